@@ -1,0 +1,36 @@
+# skyreg front door. Each target does its own set-up on a fresh Debian 12 machine.
+#   make demo    the main job on the embedded default data (simulated multi-camera observation)
+#   make test    build and run the whole test suite
+#   make build   install what is missing and build into build/ (program: build/skyreg)
+#   make bench   build and run the benchmarks (separate from tests; they print ratios to peers)
+#   make asan    build and run the tests under AddressSanitizer + UBSan (build-asan/)
+JOBS ?= $(shell nproc)
+BUILD ?= build
+
+.PHONY: deps build test demo bench asan clean
+deps:
+	@tools/install_deps.sh
+
+build: deps
+	@cmake -S . -B $(BUILD) -DCMAKE_BUILD_TYPE=Release >/dev/null
+	@cmake --build $(BUILD) -j $(JOBS)
+
+test: build
+	@cd $(BUILD) && ctest --output-on-failure -j $(JOBS)
+
+demo: build
+	@tools/demo.sh $(BUILD)/skyreg
+
+bench: deps
+	@tools/install_deps.sh --peers
+	@cmake -S . -B build-bench -DCMAKE_BUILD_TYPE=Release -DSKYREG_BUILD_BENCHMARKS=ON -DSKYREG_BUILD_TESTS=OFF >/dev/null
+	@cmake --build build-bench -j $(JOBS)
+	@tools/run_benchmarks.sh build-bench
+
+asan: deps
+	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_SANITIZE=ON >/dev/null
+	@cmake --build build-asan -j $(JOBS)
+	@cd build-asan && ctest --output-on-failure -j $(JOBS)
+
+clean:
+	rm -rf build build-bench build-asan

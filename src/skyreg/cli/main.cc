@@ -1,0 +1,40 @@
+// skyreg: the command-line program. main() is only the table of subcommands; each one lives
+// in its own <name>_command.cc (see command.h).
+#include <exception>
+#include <iostream>
+
+#include "skyreg/cli/command.h"
+#include "skyreg/util/error.h"
+
+namespace skyreg::cli {
+namespace {
+
+constexpr CommandEntry kCommands[] = {
+    {"version", AddVersionCommand},
+};
+
+}  // namespace
+}  // namespace skyreg::cli
+
+int main(int argc, char** argv) {
+  using namespace skyreg::cli;
+  CLI::App app{
+      "skyreg: calibrate cameras from the stars and register several cameras on one mount.\n"
+      "Conventions (frames, units, signs): docs/conventions.md."};
+  app.require_subcommand(1);
+  int exit_code = kExitOk;
+  for (const CommandEntry& entry : kCommands) entry.add(app, exit_code);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitError;
+  } catch (const skyreg::Error& e) {
+    std::cerr << "skyreg: error: " << e.what() << "\n";
+    return kExitError;
+  } catch (const std::exception& e) {
+    std::cerr << "skyreg: error: " << e.what() << "\n";
+    return kExitError;
+  }
+  return exit_code;
+}

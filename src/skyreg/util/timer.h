@@ -1,0 +1,22 @@
+// skyreg/util/timer.h: wall-clock stopwatch for the per-stage timings that results report.
+// (Timings are reported, never asserted: tests do not time anything.)
+#pragma once
+
+#include <chrono>
+
+namespace skyreg {
+
+class Stopwatch {
+ public:
+  Stopwatch() : start_(std::chrono::steady_clock::now()) {}
+  void Restart() { start_ = std::chrono::steady_clock::now(); }
+  double ElapsedMs() const {
+    return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_)
+        .count();
+  }
+
+ private:
+  std::chrono::steady_clock::time_point start_;
+};
+
+}  // namespace skyreg

@@ -1,0 +1,37 @@
+#!/usr/bin/env bash
+# Installs the Debian packages skyreg needs, and only those that are missing.
+# Idempotent: when everything is present it runs one dpkg-query and exits (well under a second).
+# Usage: tools/install_deps.sh [--peers]   (--peers adds the comparison tools used by benchmarks)
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config
+  libeigen3-dev libceres-dev liberfa-dev libcfitsio-dev wcslib-dev libraw-dev
+  libtiff-dev libpng-dev libjpeg-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libcairo2-dev
+  kstars-data
+  python3 python3-astropy python3-numpy python3-sep
+)
+if [[ "${1:-}" == "--peers" ]]; then
+  packages+=(astrometry.net astrometry-data-tycho2 source-extractor)
+fi
+
+# One dpkg-query for all packages; a package dpkg has never heard of prints no line.
+declare -A installed=()
+while read -r name status; do
+  [[ "$status" == "installed" ]] && installed["${name%%:*}"]=1
+done < <(dpkg-query -W -f='${Package} ${db:Status-Status}\n' "${packages[@]}" 2>/dev/null || true)
+missing=()
+for p in "${packages[@]}"; do
+  [[ -n "${installed[$p]-}" ]] || missing+=("$p")
+done
+
+if [[ ${#missing[@]} -eq 0 ]]; then
+  exit 0
+fi
+echo "install_deps: installing ${missing[*]}" >&2
+SUDO=""
+if [[ $(id -u) -ne 0 ]]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"
