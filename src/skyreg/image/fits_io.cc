@@ -1,0 +1,339 @@
+// The cfitsio facade: FITS image and header reading, FITS writing. fitsio.h stays in this file.
+#include <fitsio.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <cstring>
+
+#include "skyreg/image/image_io.h"
+#include "skyreg/image/readers.h"
+
+namespace skyreg {
+namespace {
+
+// cfitsio's text for `status` plus its error-message stack.
+std::string FitsMessage(int status) {
+  char text[FLEN_STATUS] = {0};
+  fits_get_errstatus(status, text);
+  std::string message = text;
+  char stack[FLEN_ERRMSG] = {0};
+  std::string details;
+  while (fits_read_errmsg(stack)) {
+    if (!details.empty()) details += "; ";
+    details += stack;
+  }
+  if (!details.empty()) message += " (" + details + ")";
+  return message;
+}
+
+[[noreturn]] void ThrowFits(const std::filesystem::path& path, const std::string& what,
+                            int status) {
+  throw InputError(path.string() + ": " + what + ": cfitsio: " + FitsMessage(status));
+}
+
+// RAII owner of an open fitsfile.
+class FitsFile {
+ public:
+  static FitsFile OpenRead(const std::filesystem::path& path) {
+    FitsFile file(path);
+    int status = 0;
+    // The disk-file variant does not parse cfitsio's extended file-name syntax ("a.fits[1]").
+    if (fits_open_diskfile(&file.fptr_, path.c_str(), READONLY, &status)) {
+      file.fptr_ = nullptr;
+      ThrowFits(path, "cannot open as FITS", status);
+    }
+    return file;
+  }
+  static FitsFile Create(const std::filesystem::path& path) {
+    FitsFile file(path);
+    int status = 0;
+    if (fits_create_diskfile(&file.fptr_, path.c_str(), &status)) {
+      file.fptr_ = nullptr;
+      ThrowFits(path, "cannot create FITS file", status);
+    }
+    return file;
+  }
+  FitsFile(FitsFile&& other) noexcept : path_(other.path_), fptr_(other.fptr_) {
+    other.fptr_ = nullptr;
+  }
+  FitsFile& operator=(FitsFile&&) = delete;
+  ~FitsFile() {
+    if (fptr_ != nullptr) {
+      int status = 0;
+      fits_close_file(fptr_, &status);
+    }
+  }
+  // Closes and reports any error of flushing the file.
+  void Close() {
+    int status = 0;
+    fitsfile* f = fptr_;
+    fptr_ = nullptr;
+    if (fits_close_file(f, &status)) ThrowFits(path_, "cannot close FITS file", status);
+  }
+  fitsfile* get() const { return fptr_; }
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  explicit FitsFile(std::filesystem::path path) : path_(std::move(path)) {}
+  std::filesystem::path path_;
+  fitsfile* fptr_ = nullptr;
+};
+
+struct ImageGeometry {
+  int bitpix = 0;
+  int naxis = 0;
+  long naxes[3] = {0, 0, 0};
+};
+
+ImageGeometry GetGeometry(const FitsFile& file) {
+  ImageGeometry g;
+  int status = 0;
+  if (fits_get_img_param(file.get(), 3, &g.bitpix, &g.naxis, g.naxes, &status)) {
+    ThrowFits(file.path(), "cannot read the image size", status);
+  }
+  return g;
+}
+
+// Moves to HDU `hdu` (1-based) or, for 0, to the first HDU holding a 2-D (or larger) image.
+void MoveToImageHdu(const FitsFile& file, int hdu) {
+  int status = 0;
+  int type = 0;
+  SKYREG_REQUIRE(hdu >= 0, file.path().string() << ": HDU must be >= 1 (or 0 for the first "
+                                                 << "image), got " << hdu);
+  if (hdu > 0) {
+    if (fits_movabs_hdu(file.get(), hdu, &type, &status)) {
+      ThrowFits(file.path(), "cannot move to HDU " + std::to_string(hdu), status);
+    }
+    SKYREG_REQUIRE(type == IMAGE_HDU,
+                   file.path().string() << ": HDU " << hdu << " is a table, not an image");
+    return;
+  }
+  int count = 0;
+  if (fits_get_num_hdus(file.get(), &count, &status)) {
+    ThrowFits(file.path(), "cannot count HDUs", status);
+  }
+  for (int i = 1; i <= count; ++i) {
+    if (fits_movabs_hdu(file.get(), i, &type, &status)) {
+      ThrowFits(file.path(), "cannot move to HDU " + std::to_string(i), status);
+    }
+    if (type != IMAGE_HDU) continue;
+    ImageGeometry g = GetGeometry(file);
+    if (g.naxis >= 2 && g.naxes[0] > 0 && g.naxes[1] > 0) return;
+  }
+  throw InputError(file.path().string() + ": no HDU holds a 2-D image (" +
+                   std::to_string(count) + " HDUs)");
+}
+
+std::string Unquote(const std::string& text) {
+  std::string t = text;
+  if (t.size() < 2 || t.front() != '\'') return t;
+  size_t end = t.rfind('\'');
+  std::string inner = t.substr(1, end == 0 ? std::string::npos : end - 1);
+  std::string out;
+  for (size_t i = 0; i < inner.size(); ++i) {
+    out += inner[i];
+    if (inner[i] == '\'' && i + 1 < inner.size() && inner[i + 1] == '\'') ++i;
+  }
+  while (!out.empty() && out.back() == ' ') out.pop_back();
+  return out;
+}
+
+std::string Upper(std::string s) {
+  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) {
+    return static_cast<char>(std::toupper(c));
+  });
+  return s;
+}
+
+}  // namespace
+
+namespace image_internal {
+
+Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
+  FitsFile file = FitsFile::OpenRead(path);
+  MoveToImageHdu(file, hdu);
+  ImageGeometry g = GetGeometry(file);
+  SKYREG_REQUIRE(g.naxis >= 2 && g.naxes[0] > 0 && g.naxes[1] > 0,
+                 path.string() << ": the HDU holds no 2-D image (NAXIS = " << g.naxis << ")");
+  const int width = static_cast<int>(g.naxes[0]);
+  const int height = static_cast<int>(g.naxes[1]);
+  const bool rgb = g.naxis >= 3 && g.naxes[2] == 3;
+  const int planes = rgb ? 3 : 1;
+  const size_t plane_size = static_cast<size_t>(width) * height;
+  std::vector<float> data(plane_size * planes);
+  long first[3] = {1, 1, 1};
+  int any_null = 0;
+  int status = 0;
+  // fits_read_pix applies BZERO/BSCALE and converts every BITPIX to float.
+  if (fits_read_pix(file.get(), TFLOAT, first, static_cast<LONGLONG>(data.size()), nullptr,
+                    data.data(), &any_null, &status)) {
+    ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
+  }
+  Image image(width, height);
+  if (!rgb) {
+    image.pixels = std::move(data);
+  } else {
+    for (size_t i = 0; i < plane_size; ++i) {
+      image.pixels[i] = kLumaR * data[i] + kLumaG * data[plane_size + i] +
+                        kLumaB * data[2 * plane_size + i];
+    }
+  }
+  return image;
+}
+
+}  // namespace image_internal
+
+const FitsKeyword* FitsHeader::Find(const std::string& key) const {
+  const std::string wanted = Upper(key);
+  for (const FitsKeyword& k : keywords_) {
+    if (Upper(k.key) == wanted) return &k;
+  }
+  return nullptr;
+}
+
+std::optional<std::string> FitsHeader::GetString(const std::string& key) const {
+  const FitsKeyword* k = Find(key);
+  if (k == nullptr) return std::nullopt;
+  return k->value;
+}
+
+std::optional<double> FitsHeader::GetDouble(const std::string& key) const {
+  const FitsKeyword* k = Find(key);
+  if (k == nullptr) return std::nullopt;
+  std::string text = k->value;
+  // FITS allows a Fortran 'D' exponent.
+  std::replace(text.begin(), text.end(), 'D', 'E');
+  std::replace(text.begin(), text.end(), 'd', 'e');
+  const char* begin = text.c_str();
+  while (*begin == ' ') ++begin;
+  if (*begin == '\0') return std::nullopt;
+  char* end = nullptr;
+  errno = 0;
+  double v = std::strtod(begin, &end);
+  while (end != nullptr && *end == ' ') ++end;
+  if (errno != 0 || end == begin || *end != '\0' || !std::isfinite(v)) return std::nullopt;
+  return v;
+}
+
+std::optional<long long> FitsHeader::GetInt(const std::string& key) const {
+  const FitsKeyword* k = Find(key);
+  if (k == nullptr) return std::nullopt;
+  const char* begin = k->value.c_str();
+  while (*begin == ' ') ++begin;
+  if (*begin == '\0') return std::nullopt;
+  char* end = nullptr;
+  errno = 0;
+  long long v = std::strtoll(begin, &end, 10);
+  while (end != nullptr && *end == ' ') ++end;
+  if (errno != 0 || end == begin || *end != '\0') return std::nullopt;
+  return v;
+}
+
+std::optional<bool> FitsHeader::GetBool(const std::string& key) const {
+  const FitsKeyword* k = Find(key);
+  if (k == nullptr || k->is_string) return std::nullopt;
+  if (k->value == "T") return true;
+  if (k->value == "F") return false;
+  return std::nullopt;
+}
+
+FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
+  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
+  FitsFile file = FitsFile::OpenRead(path);
+  MoveToImageHdu(file, hdu);
+  int status = 0;
+  int count = 0;
+  int more = 0;
+  if (fits_get_hdrspace(file.get(), &count, &more, &status)) {
+    ThrowFits(path, "cannot read the header", status);
+  }
+  std::vector<FitsKeyword> keywords;
+  keywords.reserve(count);
+  for (int i = 1; i <= count; ++i) {
+    char name[FLEN_KEYWORD] = {0};
+    char value[FLEN_VALUE] = {0};
+    char comment[FLEN_COMMENT] = {0};
+    if (fits_read_keyn(file.get(), i, name, value, comment, &status)) {
+      ThrowFits(path, "cannot read header card " + std::to_string(i), status);
+    }
+    FitsKeyword k;
+    k.key = name;
+    k.comment = comment;
+    k.is_string = value[0] == '\'';
+    k.value = k.is_string ? Unquote(value) : std::string(value);
+    keywords.push_back(std::move(k));
+  }
+  return FitsHeader(std::move(keywords));
+}
+
+void WriteFits(const std::filesystem::path& path,
+               const Image& image,
+               const std::vector<FitsCard>& cards,
+               FitsPixelType type) {
+  SKYREG_REQUIRE(!image.empty() && image.pixels.size() == size_t(image.width) * image.height,
+                 path.string() << ": cannot write an empty or inconsistent image");
+  std::filesystem::path tmp = path;
+  tmp += ".tmp" + std::to_string(::getpid());
+  std::error_code ec;
+  std::filesystem::remove(tmp, ec);
+  {
+    FitsFile file = FitsFile::Create(tmp);
+    int status = 0;
+    long naxes[2] = {image.width, image.height};
+    const int bitpix = type == FitsPixelType::kUint16 ? USHORT_IMG : FLOAT_IMG;
+    if (fits_create_img(file.get(), bitpix, 2, naxes, &status)) {
+      ThrowFits(path, "cannot create the image HDU", status);
+    }
+    for (const FitsCard& card : cards) {
+      SKYREG_REQUIRE(!card.key.empty(),
+                     path.string() << ": empty FITS keyword");
+      char* key = const_cast<char*>(card.key.c_str());
+      char* comment = card.comment.empty() ? nullptr : const_cast<char*>(card.comment.c_str());
+      const std::string upper = Upper(card.key);
+      if ((upper == "COMMENT" || upper == "HISTORY") &&
+          std::holds_alternative<std::string>(card.value)) {
+        const char* text = std::get<std::string>(card.value).c_str();
+        if (upper == "COMMENT") fits_write_comment(file.get(), text, &status);
+        else fits_write_history(file.get(), text, &status);
+      } else if (const auto* s = std::get_if<std::string>(&card.value)) {
+        fits_update_key(file.get(), TSTRING, key, const_cast<char*>(s->c_str()), comment,
+                        &status);
+      } else if (const auto* d = std::get_if<double>(&card.value)) {
+        double v = *d;
+        fits_update_key(file.get(), TDOUBLE, key, &v, comment, &status);
+      } else if (const auto* i = std::get_if<long long>(&card.value)) {
+        LONGLONG v = *i;
+        fits_update_key(file.get(), TLONGLONG, key, &v, comment, &status);
+      } else if (const auto* b = std::get_if<bool>(&card.value)) {
+        int v = *b ? 1 : 0;
+        fits_update_key(file.get(), TLOGICAL, key, &v, comment, &status);
+      }
+      if (status) ThrowFits(path, "cannot write header card " + card.key, status);
+    }
+    long first[2] = {1, 1};
+    const LONGLONG count = static_cast<LONGLONG>(image.pixels.size());
+    if (type == FitsPixelType::kUint16) {
+      std::vector<unsigned short> values(image.pixels.size());
+      for (size_t i = 0; i < values.size(); ++i) {
+        float v = image.pixels[i];
+        v = std::isfinite(v) ? std::clamp(std::round(v), 0.0f, 65535.0f) : 0.0f;
+        values[i] = static_cast<unsigned short>(v);
+      }
+      fits_write_pix(file.get(), TUSHORT, first, count, values.data(), &status);
+    } else {
+      std::vector<float> values = image.pixels;
+      fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
+    }
+    if (status) ThrowFits(path, "cannot write the pixels", status);
+    file.Close();
+  }
+  std::filesystem::rename(tmp, path, ec);
+  SKYREG_REQUIRE(!ec, path.string() << ": cannot rename " << tmp.string() << ": "
+                                    << ec.message());
+}
+
+}  // namespace skyreg

@@ -1,0 +1,144 @@
+// Asinh preview stretch and the cairo overlay facade (cairo.h stays in this file).
+#include "skyreg/image/preview.h"
+
+#include <cairo.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace skyreg {
+namespace {
+
+// Up to ~1e6 finite pixel values, evenly subsampled.
+std::vector<float> Sample(const Image& image) {
+  const size_t step = std::max<size_t>(1, image.pixels.size() / 1000000);
+  std::vector<float> values;
+  values.reserve(image.pixels.size() / step + 1);
+  for (size_t i = 0; i < image.pixels.size(); i += step) {
+    if (std::isfinite(image.pixels[i])) values.push_back(image.pixels[i]);
+  }
+  return values;
+}
+
+float Quantile(std::vector<float>& values, double q) {
+  const size_t k = std::min(values.size() - 1, static_cast<size_t>(q * (values.size() - 1)));
+  std::nth_element(values.begin(), values.begin() + k, values.end());
+  return values[k];
+}
+
+}  // namespace
+
+Raster8 AsinhPreview(const Image& image, const PreviewOptions& options) {
+  if (image.empty()) return {};
+  Raster8 out(image.width, image.height, 1);
+  std::vector<float> values = Sample(image);
+  if (values.empty()) return out;
+  const float median = Quantile(values, 0.5);
+  std::vector<float> deviations(values.size());
+  for (size_t i = 0; i < values.size(); ++i) deviations[i] = std::abs(values[i] - median);
+  float sigma = 1.4826f * Quantile(deviations, 0.5);
+  const float white_raw = Quantile(values, options.white_quantile);
+  float maximum = *std::max_element(values.begin(), values.end());
+  if (!(sigma > 0)) sigma = std::max(1e-6f, (maximum - median) * 1e-3f);
+  const double black = median - options.black_sigma * sigma;
+  const double soft = std::max(1e-12, options.soft_sigma * sigma);
+  const double white = std::max<double>(white_raw, black + 20.0 * sigma);
+  const double norm = 1.0 / std::asinh((white - black) / soft);
+  for (size_t i = 0; i < image.pixels.size(); ++i) {
+    const float x = image.pixels[i];
+    double y = std::isfinite(x) ? std::asinh((x - black) / soft) * norm : 0.0;
+    out.data[i] = static_cast<uint8_t>(std::clamp(y, 0.0, 1.0) * 255.0 + 0.5);
+  }
+  return out;
+}
+
+struct Overlay::Impl {
+  cairo_surface_t* surface = nullptr;
+  cairo_t* cr = nullptr;
+  int width = 0;
+  int height = 0;
+};
+
+Overlay::Overlay(const Raster8& background) : impl_(std::make_unique<Impl>()) {
+  SKYREG_REQUIRE(background.width > 0 && background.height > 0 &&
+                     (background.channels == 1 || background.channels == 3),
+                 "overlay background must be a non-empty grey or RGB raster");
+  impl_->width = background.width;
+  impl_->height = background.height;
+  impl_->surface =
+      cairo_image_surface_create(CAIRO_FORMAT_RGB24, background.width, background.height);
+  SKYREG_CHECK(cairo_surface_status(impl_->surface) == CAIRO_STATUS_SUCCESS,
+               "cairo: " << cairo_status_to_string(cairo_surface_status(impl_->surface)));
+  cairo_surface_flush(impl_->surface);
+  unsigned char* data = cairo_image_surface_get_data(impl_->surface);
+  const int stride = cairo_image_surface_get_stride(impl_->surface);
+  const int c = background.channels;
+  for (int v = 0; v < background.height; ++v) {
+    auto* row = reinterpret_cast<uint32_t*>(data + size_t(v) * stride);
+    for (int u = 0; u < background.width; ++u) {
+      const uint8_t* p = &background.data[(size_t(v) * background.width + u) * c];
+      const uint32_t r = p[0], g = p[c == 3 ? 1 : 0], b = p[c == 3 ? 2 : 0];
+      row[u] = (r << 16) | (g << 8) | b;
+    }
+  }
+  cairo_surface_mark_dirty(impl_->surface);
+  impl_->cr = cairo_create(impl_->surface);
+  // Pixel centres at integer coordinates (conventions.md): cairo's pixel (0,0) spans [0, 1].
+  cairo_translate(impl_->cr, 0.5, 0.5);
+}
+
+Overlay::~Overlay() {
+  if (impl_->cr != nullptr) cairo_destroy(impl_->cr);
+  if (impl_->surface != nullptr) cairo_surface_destroy(impl_->surface);
+}
+
+int Overlay::width() const { return impl_->width; }
+int Overlay::height() const { return impl_->height; }
+
+void Overlay::Circle(double u, double v, double radius_px, OverlayColor color, double line_px) {
+  cairo_new_path(impl_->cr);
+  cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
+  cairo_set_line_width(impl_->cr, line_px);
+  cairo_arc(impl_->cr, u, v, std::max(0.5, radius_px), 0.0, 2.0 * M_PI);
+  cairo_stroke(impl_->cr);
+}
+
+void Overlay::Cross(double u, double v, double half_size_px, OverlayColor color, double line_px) {
+  Line(u - half_size_px, v, u + half_size_px, v, color, line_px);
+  Line(u, v - half_size_px, u, v + half_size_px, color, line_px);
+}
+
+void Overlay::Line(double u0, double v0, double u1, double v1, OverlayColor color,
+                   double line_px) {
+  cairo_new_path(impl_->cr);
+  cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
+  cairo_set_line_width(impl_->cr, line_px);
+  cairo_move_to(impl_->cr, u0, v0);
+  cairo_line_to(impl_->cr, u1, v1);
+  cairo_stroke(impl_->cr);
+}
+
+void Overlay::Label(double u, double v, const std::string& text, OverlayColor color,
+                    double size_px) {
+  cairo_t* cr = impl_->cr;
+  cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+  cairo_set_font_size(cr, size_px);
+  cairo_new_path(cr);
+  cairo_move_to(cr, u, v);
+  cairo_text_path(cr, text.c_str());
+  cairo_set_source_rgb(cr, 0.0, 0.0, 0.0);
+  cairo_set_line_width(cr, std::max(1.5, size_px / 5.0));
+  cairo_stroke_preserve(cr);
+  cairo_set_source_rgb(cr, color.r, color.g, color.b);
+  cairo_fill(cr);
+}
+
+void Overlay::WritePng(const std::filesystem::path& path) const {
+  cairo_surface_flush(impl_->surface);
+  const cairo_status_t status = cairo_surface_write_to_png(impl_->surface, path.c_str());
+  SKYREG_REQUIRE(status == CAIRO_STATUS_SUCCESS,
+                 path.string() << ": cannot write overlay PNG: cairo: "
+                               << cairo_status_to_string(status));
+}
+
+}  // namespace skyreg
