@@ -1,0 +1,176 @@
+// ERFA facade for time scales. erfa.h is included only in the sky module's .cc files.
+#include "skyreg/sky/time.h"
+
+#include <erfa.h>
+
+#include <cctype>
+#include <charconv>
+#include <cmath>
+#include <cstdio>
+
+#include "skyreg/util/error.h"
+
+namespace skyreg {
+namespace {
+
+constexpr double kSecondsPerDay = 86400.0;
+
+// Digits text[pos, pos+count) as an integer; false when any is not a digit.
+bool ReadDigits(std::string_view text, size_t pos, size_t count, int* value) {
+  if (pos + count > text.size()) return false;
+  int v = 0;
+  for (size_t i = pos; i < pos + count; ++i) {
+    if (!std::isdigit(static_cast<unsigned char>(text[i]))) return false;
+    v = v * 10 + (text[i] - '0');
+  }
+  *value = v;
+  return true;
+}
+
+// eraDtf2d / eraD2dtf status to text.
+const char* CalendarStatusText(int status) {
+  switch (status) {
+    case -1: return "year before 1960 (UTC is undefined) or out of range";
+    case -2: return "month out of range 1..12";
+    case -3: return "day out of range for the month";
+    case -4: return "hour out of range 0..23";
+    case -5: return "minute out of range 0..59";
+    case -6: return "second out of range (60 is allowed only on a leap-second day)";
+    default: return "invalid calendar date";
+  }
+}
+
+}  // namespace
+
+UtcTime UtcFromCalendar(int year, int month, int day, int hour, int minute, double second) {
+  UtcTime t;
+  // Year range guard first: eraDtf2d accepts any year (before 1960 it only warns).
+  SKYREG_REQUIRE(year >= 1960 && year <= 9999,
+                 "UTC year " << year << " out of range: skyreg supports 1960..9999 (ERFA UTC)");
+  SKYREG_REQUIRE(std::isfinite(second), "UTC second must be finite");
+  int status = eraDtf2d("UTC", year, month, day, hour, minute, second, &t.jd1_utc, &t.jd2_utc);
+  // Status +1 (dubious year) is accepted (see time.h); +2 means the second runs past the end
+  // of the day (60 on a day without a leap second, or 61+): an error for us.
+  if (status >= 2) status = -6;
+  SKYREG_REQUIRE(status >= 0, "UTC " << year << "-" << month << "-" << day << " " << hour << ":"
+                                     << minute << ":" << second << ": "
+                                     << CalendarStatusText(status));
+  return t;
+}
+
+UtcTime ParseIsoUtc(std::string_view text) {
+  const std::string_view expected =
+      "expected ISO 8601 UTC 'YYYY-MM-DDTHH:MM:SS[.fff]Z' (or '+00:00' instead of 'Z')";
+  int year = 0, month = 0, day = 0, hour = 0, minute = 0, whole_second = 0;
+  bool ok = ReadDigits(text, 0, 4, &year) && text.size() > 4 && text[4] == '-' &&
+            ReadDigits(text, 5, 2, &month) && text.size() > 7 && text[7] == '-' &&
+            ReadDigits(text, 8, 2, &day) && text.size() > 10 && text[10] == 'T' &&
+            ReadDigits(text, 11, 2, &hour) && text.size() > 13 && text[13] == ':' &&
+            ReadDigits(text, 14, 2, &minute) && text.size() > 16 && text[16] == ':' &&
+            ReadDigits(text, 17, 2, &whole_second);
+  SKYREG_REQUIRE(ok, "time '" << text << "': " << expected);
+  size_t pos = 19;
+  double second = whole_second;
+  if (pos < text.size() && text[pos] == '.') {
+    size_t end = pos + 1;
+    while (end < text.size() && std::isdigit(static_cast<unsigned char>(text[end]))) ++end;
+    SKYREG_REQUIRE(end > pos + 1, "time '" << text << "': no digits after the decimal point; "
+                                           << expected);
+    double fraction = 0;
+    std::string_view digits = text.substr(pos, end - pos);  // ".fff"
+    std::string with_zero = "0" + std::string(digits);
+    auto [ptr, ec] = std::from_chars(with_zero.data(), with_zero.data() + with_zero.size(),
+                                     fraction);
+    SKYREG_CHECK(ec == std::errc() && ptr == with_zero.data() + with_zero.size(),
+                 "fraction '" << digits << "'");
+    second += fraction;
+    pos = end;
+  }
+  std::string_view zone = text.substr(pos);
+  SKYREG_REQUIRE(zone == "Z" || zone == "+00:00",
+                 "time '" << text << "': "
+                          << (zone.empty() ? "no time zone designator (UTC must be explicit)"
+                                           : "time zone '" + std::string(zone) +
+                                                 "' is not UTC")
+                          << "; " << expected);
+  try {
+    return UtcFromCalendar(year, month, day, hour, minute, second);
+  } catch (const InputError& e) {
+    throw InputError("time '" + std::string(text) + "': " + e.what());
+  }
+}
+
+std::string FormatIsoUtc(const UtcTime& time, int decimals) {
+  SKYREG_REQUIRE(decimals >= 0 && decimals <= 9,
+                 "FormatIsoUtc: decimals must be 0..9, got " << decimals);
+  int year = 0, month = 0, day = 0;
+  int hmsf[4] = {0, 0, 0, 0};
+  int status = eraD2dtf("UTC", decimals, time.jd1_utc, time.jd2_utc, &year, &month, &day, hmsf);
+  SKYREG_REQUIRE(status >= 0, "FormatIsoUtc: Julian date " << time.jd1_utc << " + "
+                                                           << time.jd2_utc
+                                                           << " is not a valid UTC instant");
+  char buffer[64];
+  if (decimals == 0) {
+    std::snprintf(buffer, sizeof(buffer), "%04d-%02d-%02dT%02d:%02d:%02dZ", year, month, day,
+                  hmsf[0], hmsf[1], hmsf[2]);
+  } else {
+    std::snprintf(buffer, sizeof(buffer), "%04d-%02d-%02dT%02d:%02d:%02d.%0*dZ", year, month,
+                  day, hmsf[0], hmsf[1], hmsf[2], decimals, hmsf[3]);
+  }
+  return buffer;
+}
+
+TaiTime TaiFromUtc(const UtcTime& time) {
+  TaiTime out;
+  int status = eraUtctai(time.jd1_utc, time.jd2_utc, &out.jd1_tai, &out.jd2_tai);
+  SKYREG_REQUIRE(status >= 0, "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
+                                                 << " is not an acceptable UTC date (ERFA)");
+  return out;
+}
+
+UtcTime UtcFromTai(const TaiTime& time) {
+  UtcTime out;
+  int status = eraTaiutc(time.jd1_tai, time.jd2_tai, &out.jd1_utc, &out.jd2_utc);
+  SKYREG_REQUIRE(status >= 0, "TAI Julian date " << time.jd1_tai << " + " << time.jd2_tai
+                                                 << " has no acceptable UTC (ERFA)");
+  return out;
+}
+
+TtTime TtFromUtc(const UtcTime& time) {
+  TaiTime tai = TaiFromUtc(time);
+  TtTime out;
+  int status = eraTaitt(tai.jd1_tai, tai.jd2_tai, &out.jd1_tt, &out.jd2_tt);
+  SKYREG_CHECK(status == 0, "eraTaitt status " << status);
+  return out;
+}
+
+Ut1Time Ut1FromUtc(const UtcTime& time, double dut1_s) {
+  SKYREG_REQUIRE(std::isfinite(dut1_s) && std::abs(dut1_s) <= 1.0,
+                 "dUT1 = UT1 - UTC must be within +-1 s (IERS keeps it below 0.9 s), got "
+                     << dut1_s << " s");
+  Ut1Time out;
+  int status = eraUtcut1(time.jd1_utc, time.jd2_utc, dut1_s, &out.jd1_ut1, &out.jd2_ut1);
+  SKYREG_REQUIRE(status >= 0, "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
+                                                 << " is not an acceptable UTC date (ERFA)");
+  return out;
+}
+
+double JulianEpochTt(const UtcTime& time) {
+  TtTime tt = TtFromUtc(time);
+  return eraEpj(tt.jd1_tt, tt.jd2_tt);
+}
+
+UtcTime AddSeconds(const UtcTime& time, double seconds) {
+  SKYREG_REQUIRE(std::isfinite(seconds), "AddSeconds: seconds must be finite");
+  TaiTime tai = TaiFromUtc(time);
+  tai.jd2_tai += seconds / kSecondsPerDay;
+  return UtcFromTai(tai);
+}
+
+double SecondsBetween(const UtcTime& from, const UtcTime& to) {
+  TaiTime a = TaiFromUtc(from);
+  TaiTime b = TaiFromUtc(to);
+  return ((b.jd1_tai - a.jd1_tai) + (b.jd2_tai - a.jd2_tai)) * kSecondsPerDay;
+}
+
+}  // namespace skyreg

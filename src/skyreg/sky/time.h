@@ -1,0 +1,73 @@
+// skyreg/sky/time.h: UTC instants and their conversion to the other time scales (through ERFA).
+//
+// Every instant is an ERFA two-part Julian date (jd1 + jd2, split anywhere; the usual split is
+// jd1 = whole days, jd2 = fraction) named for its time scale. UTC is ERFA's "quasi-JD" UTC:
+// on a leap-second day the day fraction stretches over 86401 s, so arithmetic on UTC Julian
+// dates is not SI-second arithmetic: use AddSeconds()/SecondsBetween(), which go through TAI.
+//
+// Scales (IAU conventions, ERFA implementation):
+//   UTC  input scale of the project (ISO 8601 on the command line and in rig files).
+//   TAI  = UTC + leap seconds (eraUtctai; ERFA's built-in leap-second table, eraDat).
+//   TT   = TAI + 32.184 s (eraTaitt). Used for precession-nutation, ephemerides, epochs; TDB
+//        differs from TT by < 2 ms, which is negligible for everything in skyreg.
+//   UT1  = UTC + dUT1 (eraUtcut1); dUT1 from IERS Bulletin A/B, |dUT1| < 0.9 s, default 0.
+//        dUT1 = 0.1 s moves the sky by 1.5 arcsec in hour angle.
+// Validity: ERFA's UTC is defined from 1960; years before 1960 are rejected, years more than a
+// few years after the leap-second table's last entry are "dubious" (a future leap second
+// would be missing) but accepted.
+#pragma once
+
+#include <string>
+#include <string_view>
+
+namespace skyreg {
+
+struct UtcTime {
+  double jd1_utc = 0;  // two-part quasi Julian date, UTC
+  double jd2_utc = 0;
+};
+
+struct TaiTime {
+  double jd1_tai = 0;  // two-part Julian date, TAI
+  double jd2_tai = 0;
+};
+
+struct TtTime {
+  double jd1_tt = 0;  // two-part Julian date, TT
+  double jd2_tt = 0;
+};
+
+struct Ut1Time {
+  double jd1_ut1 = 0;  // two-part Julian date, UT1
+  double jd2_ut1 = 0;
+};
+
+// Parses an ISO 8601 UTC instant: "YYYY-MM-DDTHH:MM:SS[.fff...]" followed by "Z" or "+00:00".
+// Fractional seconds of any length; second 60 only on a leap-second day. Anything else (no
+// zone, another offset, a date without a time, out-of-range fields) throws InputError naming
+// the text and the expected form.
+UtcTime ParseIsoUtc(std::string_view text);
+
+// Formats as "YYYY-MM-DDTHH:MM:SS.fffZ" with `decimals` (0..9) digits of seconds, rounded
+// (eraD2dtf; leap seconds print as :60).
+std::string FormatIsoUtc(const UtcTime& time, int decimals = 3);
+
+// A UTC instant from calendar fields (eraDtf2d); throws InputError for invalid fields.
+UtcTime UtcFromCalendar(int year, int month, int day, int hour, int minute, double second);
+
+TaiTime TaiFromUtc(const UtcTime& time);
+UtcTime UtcFromTai(const TaiTime& time);
+TtTime TtFromUtc(const UtcTime& time);
+// dut1_s = UT1 - UTC in seconds (IERS); throws InputError when |dut1_s| > 1.
+Ut1Time Ut1FromUtc(const UtcTime& time, double dut1_s);
+
+// Julian epoch of the instant on the TT scale (e.g. 2016.93 for 2016-12-07), as used for
+// proper motion (eraEpj).
+double JulianEpochTt(const UtcTime& time);
+
+// The instant `seconds` SI seconds later (leap-second aware: via TAI).
+UtcTime AddSeconds(const UtcTime& time, double seconds);
+// Elapsed SI seconds from `from` to `to` (positive when `to` is later).
+double SecondsBetween(const UtcTime& from, const UtcTime& to);
+
+}  // namespace skyreg
