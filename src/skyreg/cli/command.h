@@ -24,5 +24,6 @@ struct CommandEntry {
 };
 
 void AddVersionCommand(CLI::App& app, int& exit_code);
+void AddSkyCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

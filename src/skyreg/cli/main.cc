@@ -11,6 +11,7 @@ namespace {
 
 constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
+    {"sky", AddSkyCommand},
 };
 
 }  // namespace
