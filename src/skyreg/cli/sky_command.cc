@@ -63,7 +63,7 @@ nlohmann::json FrameJson(const ObservedFrame& frame) {
                     {"lat_deg", site.lat_rad * kRadToDeg},
                     {"height_m", site.height_m}}},
           {"time_utc", FormatIsoUtc(frame.time(), 6)},
-          {"epoch_jyear", frame.epoch_jyear()},
+          {"observation_epoch_jyear", frame.epoch_jyear()},
           {"weather", {{"pressure_hpa", w.pressure_hpa},
                        {"temperature_c", w.temperature_c},
                        {"relative_humidity", w.relative_humidity},
