@@ -42,10 +42,13 @@
 //   refracted places; they stay continuous and invertible but are not physically accurate.
 //   The inverse (eraAtoiq) agrees with eraAtioq to better than 1 microarcsecond without
 //   refraction and 0.05 arcsec at 85 deg zenith distance with it.
-// Accuracy: against astropy 5.2 (same dUT1 and polar motion) the test
-//   sky_astropy_test.cc measures sub-mas agreement without refraction and a few mas with it
-//   above 15 deg elevation; the absolute accuracy is limited by dUT1 / polar motion inputs
-//   (defaults 0: errors up to ~13 arcsec from dUT1 and ~0.5 arcsec from polar motion).
+// Accuracy: against astropy 5.2 (same dUT1 and polar motion) sky_astropy_test.cc measures at
+//   most 1.2 mas (RMS 0.1 mas) over 1200 random cases with and without refraction; the largest
+//   differences are stars without parallax and with ~0.5"/yr proper motion over ~35 years,
+//   where eraPmsafe (astropy's path) invents a distance and skyreg keeps linear motion on the
+//   sphere after J2000.0. The absolute accuracy is limited by the dUT1 / polar motion given
+//   (defaults 0: up to ~13 arcsec from dUT1, ~0.5 arcsec from polar motion) and, with
+//   refraction, by the weather data.
 // Failure: invalid site / weather / Earth orientation / dates throw InputError naming the field.
 //   Per-star functions never throw on finite input.
 // Thread safety: an ObservedFrame is immutable after construction; const methods are safe to
