@@ -31,17 +31,18 @@
 //   cos(dec) (as catalogues give it), parallax mas, radial velocity km/s, site height metres
 //   above the WGS84 ellipsoid, pressure hPa, temperature deg C, relative humidity 0..1,
 //   wavelength micrometres.
-// Refraction: ERFA's eraRefco constants A, B for the model dz = A tan z + B tan^3 z (z the
-//   unrefracted zenith distance, applied by eraAtioq with a Newton-Raphson step), from the
-//   local pressure, temperature, humidity and effective wavelength (Hohenkerk & Sinclair /
-//   Green 1987 "Spherical Astronomy" formulation, optical/IR for wavelength <= 100 um, radio
-//   above). ERFA's stated accuracy, given good weather data: within 0.05 arcsec (optical) for
-//   zenith distance < 70 deg, better than 30 arcsec at 85 deg, about 20 arcmin at the horizon.
-//   Below about 2.9 deg elevation (sin h < 0.05) eraAtioq freezes the correction at its value
-//   there, so observed elevations below ~ +3 deg, and anything below ~ -1 deg, are not real
-//   refracted places; they stay continuous and invertible but are not physically accurate.
-//   The inverse (eraAtoiq) agrees with eraAtioq to better than 1 microarcsecond without
-//   refraction and 0.05 arcsec at 85 deg zenith distance with it.
+// Refraction: ERFA's eraRefco constants A, B of the model dz = A tan z + B tan^3 z (z the
+//   observed zenith distance; eraAtioq applies it from the unrefracted side with one
+//   Newton-Raphson step), from the local pressure, temperature, humidity and effective
+//   wavelength: refractivity of moist air at the observer, Stone's beta, Green's (Spherical
+//   Astronomy, 1985) A and B; the optical/IR formula for wavelengths <= 100 um, radio above.
+//   ERFA's stated accuracy, given good weather data: within 0.05 arcsec (optical) for zenith
+//   distance < 70 deg, better than 30 arcsec at 85 deg, better than 20 arcmin at the horizon.
+//   Below about 2.9 deg elevation (sin h < 0.05) eraAtioq freezes the correction near its value
+//   there, so refracted places below ~ +3 deg elevation (and anything below the horizon) are
+//   continuous but not physically meaningful. ObservedToIcrs() refines eraAtoiq's one-step
+//   refraction inverse against eraAtioq, so forward and inverse agree to < 1 microarcsecond
+//   with or without refraction (eraAtoiq alone: a few mas at 75 deg zenith distance).
 // Accuracy: against astropy 5.2 (same dUT1 and polar motion) sky_astropy_test.cc measures at
 //   most 1.2 mas (RMS 0.1 mas) over 1200 random cases with and without refraction; the largest
 //   differences are stars without parallax and with ~0.5"/yr proper motion over ~35 years,

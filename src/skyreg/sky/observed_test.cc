@@ -89,7 +89,7 @@ TEST(ObservedFrame, RefractionRaisesTheStar) {
 
 // ICRS -> observed -> ICRS with ERFA's quick inverse: the functions are documented as
 // self-consistent to 1 microarcsecond without refraction and 0.05 arcsec at 85 deg zenith
-// distance with it; the project requires < 1 mas for observed elevations above 15 deg.
+// distance with it; ObservedToIcrs refines that inverse, and the project requires < 1 mas.
 TEST(ObservedFrame, RoundTripsThroughObserved) {
   std::mt19937_64 rng(20161207);
   std::uniform_real_distribution<double> uni(0.0, 1.0);
@@ -103,7 +103,8 @@ TEST(ObservedFrame, RoundTripsThroughObserved) {
     for (bool refraction : {false, true}) {
       const ObservedFrame frame(site, t, refraction ? weather : Weather{}, eop);
       // A direction at a random elevation, mapped back to ICRS and then forward again.
-      const double min_el_deg = refraction ? 15.0 : -10.0;
+      // Half the refracted cases go down to the horizon, where eraAtoiq alone is worst.
+      const double min_el_deg = refraction ? (i % 2 ? 15.0 : 0.0) : -10.0;
       const AzEl want{uni(rng) * kTwoPi, (min_el_deg + uni(rng) * (89.9 - min_el_deg)) * kDegToRad};
       const RaDec icrs = frame.ObservedToIcrs(want.az_rad, want.el_rad);
       const AzEl got = frame.IcrsToObserved(icrs.ra_rad, icrs.dec_rad);
