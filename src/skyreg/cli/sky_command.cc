@@ -27,20 +27,22 @@ struct FrameArgs {
 };
 
 void AddFrameOptions(CLI::App* sub, FrameArgs* args) {
-  sub->add_option("--site", args->site,
+  sub->add_option("--site",
+                  args->site,
                   "Site as LON,LAT,H: east longitude deg, geodetic latitude deg, height m "
                   "(WGS84)")
       ->required();
   sub->add_option("--time", args->time, "UTC instant, ISO 8601, e.g. 2016-12-07T15:09:29Z")
       ->required();
-  sub->add_option("--pressure-hpa", args->weather.pressure_hpa,
+  sub->add_option("--pressure-hpa",
+                  args->weather.pressure_hpa,
                   "Local pressure in hPa; 0 (default) turns refraction off");
   sub->add_option("--temperature-c", args->weather.temperature_c, "Temperature, deg C")
       ->capture_default_str();
   sub->add_option("--humidity", args->weather.relative_humidity, "Relative humidity, 0..1")
       ->capture_default_str();
-  sub->add_option("--wavelength-um", args->weather.wavelength_um,
-                  "Effective wavelength, micrometres")
+  sub->add_option(
+         "--wavelength-um", args->weather.wavelength_um, "Effective wavelength, micrometres")
       ->capture_default_str();
   sub->add_option("--dut1-s", args->dut1_s, "UT1 - UTC in seconds (IERS), default 0");
   sub->add_option("--xp-arcsec", args->xp_arcsec, "Polar motion x in arcsec (IERS), default 0");
@@ -50,24 +52,27 @@ void AddFrameOptions(CLI::App* sub, FrameArgs* args) {
 
 ObservedFrame MakeFrame(const FrameArgs& args) {
   const std::vector<double> site = ParseDoubleList(args.site, 3, "--site LON,LAT,H");
-  return ObservedFrame(Site{site[0] * kDegToRad, site[1] * kDegToRad, site[2]},
-                       ParseIsoUtc(args.time), args.weather,
-                       EarthOrientation{args.dut1_s, args.xp_arcsec * kArcsecToRad,
-                                        args.yp_arcsec * kArcsecToRad});
+  return ObservedFrame(
+      Site{site[0] * kDegToRad, site[1] * kDegToRad, site[2]},
+      ParseIsoUtc(args.time),
+      args.weather,
+      EarthOrientation{args.dut1_s, args.xp_arcsec * kArcsecToRad, args.yp_arcsec * kArcsecToRad});
 }
 
 nlohmann::json FrameJson(const ObservedFrame& frame) {
   const Site& site = frame.site();
   const Weather& w = frame.weather();
-  return {{"site", {{"lon_deg", site.lon_rad * kRadToDeg},
-                    {"lat_deg", site.lat_rad * kRadToDeg},
-                    {"height_m", site.height_m}}},
+  return {{"site",
+           {{"lon_deg", site.lon_rad * kRadToDeg},
+            {"lat_deg", site.lat_rad * kRadToDeg},
+            {"height_m", site.height_m}}},
           {"time_utc", FormatIsoUtc(frame.time(), 6)},
           {"observation_epoch_jyear", frame.epoch_jyear()},
-          {"weather", {{"pressure_hpa", w.pressure_hpa},
-                       {"temperature_c", w.temperature_c},
-                       {"relative_humidity", w.relative_humidity},
-                       {"wavelength_um", w.wavelength_um}}},
+          {"weather",
+           {{"pressure_hpa", w.pressure_hpa},
+            {"temperature_c", w.temperature_c},
+            {"relative_humidity", w.relative_humidity},
+            {"wavelength_um", w.wavelength_um}}},
           {"refraction", w.RefractionOn()},
           {"dut1_s", frame.earth_orientation().dut1_s},
           {"xp_arcsec", frame.earth_orientation().xp_rad * kRadToArcsec},
@@ -97,29 +102,29 @@ void RunAltaz(const AltazArgs& args) {
   const RaDec apparent = frame.IcrsToApparent(star);
   const RaDec cirs = frame.IcrsToCirs(star);
   if (args.frame.json) {
-    nlohmann::json out = {
-        {"az_deg", az_el.az_rad * kRadToDeg},
-        {"el_deg", az_el.el_rad * kRadToDeg},
-        {"zenith_distance_deg", 90.0 - az_el.el_rad * kRadToDeg},
-        {"apparent_ra_deg", apparent.ra_rad * kRadToDeg},
-        {"apparent_dec_deg", apparent.dec_rad * kRadToDeg},
-        {"cirs_ra_deg", cirs.ra_rad * kRadToDeg},
-        {"cirs_dec_deg", cirs.dec_rad * kRadToDeg},
-        {"input", {{"ra_deg", args.ra_deg},
-                   {"dec_deg", args.dec_deg},
-                   {"epoch_jyear", args.epoch_jyear},
-                   {"pmra_masyr", args.pmra_masyr},
-                   {"pmdec_masyr", args.pmdec_masyr},
-                   {"parallax_mas", args.parallax_mas},
-                   {"rv_kms", args.rv_kms}}}};
+    nlohmann::json out = {{"az_deg", az_el.az_rad * kRadToDeg},
+                          {"el_deg", az_el.el_rad * kRadToDeg},
+                          {"zenith_distance_deg", 90.0 - az_el.el_rad * kRadToDeg},
+                          {"apparent_ra_deg", apparent.ra_rad * kRadToDeg},
+                          {"apparent_dec_deg", apparent.dec_rad * kRadToDeg},
+                          {"cirs_ra_deg", cirs.ra_rad * kRadToDeg},
+                          {"cirs_dec_deg", cirs.dec_rad * kRadToDeg},
+                          {"input",
+                           {{"ra_deg", args.ra_deg},
+                            {"dec_deg", args.dec_deg},
+                            {"epoch_jyear", args.epoch_jyear},
+                            {"pmra_masyr", args.pmra_masyr},
+                            {"pmdec_masyr", args.pmdec_masyr},
+                            {"parallax_mas", args.parallax_mas},
+                            {"rv_kms", args.rv_kms}}}};
     out["input"].update(FrameJson(frame));
     std::cout << std::setprecision(12) << out.dump(2) << "\n";
     return;
   }
   std::cout << std::fixed << std::setprecision(6) << "az_deg " << az_el.az_rad * kRadToDeg
             << "\nel_deg " << az_el.el_rad * kRadToDeg << "\napparent_ra_deg "
-            << apparent.ra_rad * kRadToDeg << "\napparent_dec_deg "
-            << apparent.dec_rad * kRadToDeg << "\n"
+            << apparent.ra_rad * kRadToDeg << "\napparent_dec_deg " << apparent.dec_rad * kRadToDeg
+            << "\n"
             << (frame.weather().RefractionOn() ? "(refraction on)\n"
                                                : "(no refraction: --pressure-hpa 0)\n");
 }
@@ -160,7 +165,8 @@ void AddSkyCommand(CLI::App& app, int& exit_code) {
       "altaz", "Observed azimuth (from north through east) and elevation of an ICRS position");
   altaz->add_option("--ra-deg", altaz_args->ra_deg, "ICRS right ascension, deg")->required();
   altaz->add_option("--dec-deg", altaz_args->dec_deg, "ICRS declination, deg")->required();
-  altaz->add_option("--epoch-jyear", altaz_args->epoch_jyear,
+  altaz->add_option("--epoch-jyear",
+                    altaz_args->epoch_jyear,
                     "Julian epoch of the position (default 2000.0; Hipparcos 1991.25)");
   altaz->add_option("--pmra-masyr", altaz_args->pmra_masyr, "Proper motion RA*cos(dec), mas/yr");
   altaz->add_option("--pmdec-masyr", altaz_args->pmdec_masyr, "Proper motion Dec, mas/yr");

@@ -18,7 +18,7 @@ namespace skyreg {
 // The ERFA per-frame context. ERFA's per-star functions take eraASTROM* (non-const) but only
 // read it; nothing writes to a Context after the ObservedFrame constructor.
 struct ObservedFrame::Context {
-  eraASTROM astrom;            // eraApco13's ICRS <-> observed parameters
+  eraASTROM astrom;                // eraApco13's ICRS <-> observed parameters
   eraASTROM astrom_no_refraction;  // the same with refa = refb = 0 (rigid-rotation helpers)
 };
 
@@ -41,14 +41,27 @@ void JdFromJulianEpoch(double epoch_jyear, double* jd1, double* jd2) {
 
 void StarToCirs(const Star& star, eraASTROM* astrom, double* ri, double* di) {
   if (star.epoch_jyear == kJ2000Jyear) {
-    eraAtciq(star.ra_rad, star.dec_rad, RaRateRadPerYear(star), star.pmdec_masyr * kMasToRad,
-             star.parallax_mas * 1e-3, star.rv_kms, astrom, ri, di);
+    eraAtciq(star.ra_rad,
+             star.dec_rad,
+             RaRateRadPerYear(star),
+             star.pmdec_masyr * kMasToRad,
+             star.parallax_mas * 1e-3,
+             star.rv_kms,
+             astrom,
+             ri,
+             di);
     return;
   }
   Star at_j2000 = PropagateStar(star, kJ2000Jyear);
-  eraAtciq(at_j2000.ra_rad, at_j2000.dec_rad, RaRateRadPerYear(at_j2000),
-           at_j2000.pmdec_masyr * kMasToRad, at_j2000.parallax_mas * 1e-3, at_j2000.rv_kms,
-           astrom, ri, di);
+  eraAtciq(at_j2000.ra_rad,
+           at_j2000.dec_rad,
+           RaRateRadPerYear(at_j2000),
+           at_j2000.pmdec_masyr * kMasToRad,
+           at_j2000.parallax_mas * 1e-3,
+           at_j2000.rv_kms,
+           astrom,
+           ri,
+           di);
 }
 
 AzEl CirsToObserved(double ri, double di, eraASTROM* astrom) {
@@ -61,27 +74,25 @@ AzEl CirsToObserved(double ri, double di, eraASTROM* astrom) {
 
 void Site::Check() const {
   SKYREG_REQUIRE(std::isfinite(lon_rad), "site longitude must be finite");
-  SKYREG_REQUIRE(std::isfinite(lat_rad) && std::abs(lat_rad) <= 0.5 * kPi,
-                 "site latitude must be within [-90, 90] deg, got " << lat_rad * kRadToDeg
-                                                                    << " deg");
+  SKYREG_REQUIRE(
+      std::isfinite(lat_rad) && std::abs(lat_rad) <= 0.5 * kPi,
+      "site latitude must be within [-90, 90] deg, got " << lat_rad * kRadToDeg << " deg");
   SKYREG_REQUIRE(std::isfinite(height_m) && height_m >= -12000 && height_m <= 100000,
                  "site height must be within [-12000, 100000] m above the WGS84 ellipsoid, got "
                      << height_m << " m");
 }
 
 void Weather::Check() const {
-  SKYREG_REQUIRE(std::isfinite(pressure_hpa) && pressure_hpa >= 0 && pressure_hpa <= 1500,
-                 "weather pressure must be within [0, 1500] hPa (0 = no refraction), got "
-                     << pressure_hpa);
+  SKYREG_REQUIRE(
+      std::isfinite(pressure_hpa) && pressure_hpa >= 0 && pressure_hpa <= 1500,
+      "weather pressure must be within [0, 1500] hPa (0 = no refraction), got " << pressure_hpa);
   SKYREG_REQUIRE(std::isfinite(temperature_c) && temperature_c >= -150 && temperature_c <= 200,
                  "weather temperature must be within [-150, 200] deg C, got " << temperature_c);
-  SKYREG_REQUIRE(std::isfinite(relative_humidity) && relative_humidity >= 0 &&
-                     relative_humidity <= 1,
-                 "weather relative humidity must be a fraction within [0, 1], got "
-                     << relative_humidity);
+  SKYREG_REQUIRE(
+      std::isfinite(relative_humidity) && relative_humidity >= 0 && relative_humidity <= 1,
+      "weather relative humidity must be a fraction within [0, 1], got " << relative_humidity);
   SKYREG_REQUIRE(std::isfinite(wavelength_um) && wavelength_um >= 0.1 && wavelength_um <= 1e6,
-                 "weather wavelength must be within [0.1, 1e6] micrometres, got "
-                     << wavelength_um);
+                 "weather wavelength must be within [0.1, 1e6] micrometres, got " << wavelength_um);
 }
 
 void EarthOrientation::Check() const {
@@ -130,9 +141,22 @@ Star PropagateStar(const Star& star, double epoch_jyear) {
   JdFromJulianEpoch(star.epoch_jyear, &ep1a, &ep1b);
   JdFromJulianEpoch(epoch_jyear, &ep2a, &ep2b);
   double ra = 0, dec = 0, pmr = 0, pmd = 0, px_arcsec = 0, rv = 0;
-  int status = eraPmsafe(star.ra_rad, star.dec_rad, RaRateRadPerYear(star),
-                         star.pmdec_masyr * kMasToRad, star.parallax_mas * 1e-3, star.rv_kms,
-                         ep1a, ep1b, ep2a, ep2b, &ra, &dec, &pmr, &pmd, &px_arcsec, &rv);
+  int status = eraPmsafe(star.ra_rad,
+                         star.dec_rad,
+                         RaRateRadPerYear(star),
+                         star.pmdec_masyr * kMasToRad,
+                         star.parallax_mas * 1e-3,
+                         star.rv_kms,
+                         ep1a,
+                         ep1b,
+                         ep2a,
+                         ep2b,
+                         &ra,
+                         &dec,
+                         &pmr,
+                         &pmd,
+                         &px_arcsec,
+                         &rv);
   // Status > 0 are warnings (parallax 0 replaced by ERFA's minimum, excessive velocity, slow
   // convergence); -1 is ERFA's "system error", which only a broken input can cause.
   SKYREG_REQUIRE(status >= 0, "PropagateStar: eraPmsafe failed for star " << star.id);
@@ -147,7 +171,9 @@ Star PropagateStar(const Star& star, double epoch_jyear) {
   return out;
 }
 
-ObservedFrame::ObservedFrame(const Site& site, const UtcTime& time, const Weather& weather,
+ObservedFrame::ObservedFrame(const Site& site,
+                             const UtcTime& time,
+                             const Weather& weather,
                              const EarthOrientation& earth_orientation)
     : site_(site), time_(time), weather_(weather), earth_orientation_(earth_orientation) {
   site.Check();
@@ -155,14 +181,24 @@ ObservedFrame::ObservedFrame(const Site& site, const UtcTime& time, const Weathe
   earth_orientation.Check();
   auto context = std::make_shared<Context>();
   // eraApco13 with phpa = 0 sets the refraction constants to zero: refraction off.
-  int status = eraApco13(time.jd1_utc, time.jd2_utc, earth_orientation.dut1_s, site.lon_rad,
-                         site.lat_rad, site.height_m, earth_orientation.xp_rad,
-                         earth_orientation.yp_rad, weather.pressure_hpa, weather.temperature_c,
-                         weather.relative_humidity, weather.wavelength_um, &context->astrom,
+  int status = eraApco13(time.jd1_utc,
+                         time.jd2_utc,
+                         earth_orientation.dut1_s,
+                         site.lon_rad,
+                         site.lat_rad,
+                         site.height_m,
+                         earth_orientation.xp_rad,
+                         earth_orientation.yp_rad,
+                         weather.pressure_hpa,
+                         weather.temperature_c,
+                         weather.relative_humidity,
+                         weather.wavelength_um,
+                         &context->astrom,
                          &equation_of_origins_rad_);
   // +1 = "dubious year" (beyond the leap-second table's horizon): accepted, see time.h.
-  SKYREG_REQUIRE(status >= 0, "observation time " << FormatIsoUtc(time)
-                                                  << " is not an acceptable UTC date (ERFA)");
+  SKYREG_REQUIRE(
+      status >= 0,
+      "observation time " << FormatIsoUtc(time) << " is not an acceptable UTC date (ERFA)");
   context->astrom_no_refraction = context->astrom;
   context->astrom_no_refraction.refa = 0;
   context->astrom_no_refraction.refb = 0;
@@ -258,10 +294,10 @@ Eigen::Matrix3d ObservedFrame::EnuFromIcrsRotation() const {
   return enu_from_cirs * cirs_from_icrs;
 }
 
-LocalRotation ObservedFrame::EnuFromIcrsRotationNear(double ra_rad, double dec_rad,
+LocalRotation ObservedFrame::EnuFromIcrsRotationNear(double ra_rad,
+                                                     double dec_rad,
                                                      double radius_rad) const {
-  SKYREG_REQUIRE(std::isfinite(ra_rad) && std::isfinite(dec_rad) &&
-                     std::abs(dec_rad) <= 0.5 * kPi,
+  SKYREG_REQUIRE(std::isfinite(ra_rad) && std::isfinite(dec_rad) && std::abs(dec_rad) <= 0.5 * kPi,
                  "EnuFromIcrsRotationNear: centre must be a valid ra/dec");
   SKYREG_REQUIRE(radius_rad > 0 && radius_rad <= 0.5 * kPi,
                  "EnuFromIcrsRotationNear: radius must be within (0, 90] deg, got "

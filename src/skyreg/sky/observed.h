@@ -76,10 +76,10 @@ struct Site {
 
 // Local weather at the site, for refraction. pressure_hpa = 0 turns refraction off.
 struct Weather {
-  double pressure_hpa = 0;        // local (not sea-level) pressure, hPa; 0 = no refraction
-  double temperature_c = 10;      // ambient temperature, deg C
-  double relative_humidity = 0.5; // 0..1
-  double wavelength_um = 0.55;    // effective wavelength, micrometres (0.55 = V band)
+  double pressure_hpa = 0;         // local (not sea-level) pressure, hPa; 0 = no refraction
+  double temperature_c = 10;       // ambient temperature, deg C
+  double relative_humidity = 0.5;  // 0..1
+  double wavelength_um = 0.55;     // effective wavelength, micrometres (0.55 = V band)
   bool RefractionOn() const { return pressure_hpa > 0; }
   void Check() const;  // throws InputError on values outside ERFA's sensible ranges
 };
@@ -132,7 +132,9 @@ struct LocalRotation {
 // Everything star-independent for one site, instant, weather and Earth orientation.
 class ObservedFrame {
  public:
-  ObservedFrame(const Site& site, const UtcTime& time, const Weather& weather = {},
+  ObservedFrame(const Site& site,
+                const UtcTime& time,
+                const Weather& weather = {},
                 const EarthOrientation& earth_orientation = {});
 
   // Observed az/el of a catalogue star: space motion and parallax from Star::epoch_jyear to

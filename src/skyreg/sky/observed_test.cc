@@ -32,8 +32,8 @@ Star Alnilam() {
 
 TEST(EnuFromAzEl, FollowsConventions) {
   // CONVENTIONS.md: ENU, azimuth from north through east, (sin A cos h, cos A cos h, sin h).
-  EXPECT_TRUE(EnuFromAzEl(0, 0).isApprox(Eigen::Vector3d(0, 1, 0)));            // north
-  EXPECT_TRUE(EnuFromAzEl(0.5 * kPi, 0).isApprox(Eigen::Vector3d(1, 0, 0)));    // east
+  EXPECT_TRUE(EnuFromAzEl(0, 0).isApprox(Eigen::Vector3d(0, 1, 0)));          // north
+  EXPECT_TRUE(EnuFromAzEl(0.5 * kPi, 0).isApprox(Eigen::Vector3d(1, 0, 0)));  // east
   EXPECT_NEAR((EnuFromAzEl(1.0, 0.5 * kPi) - Eigen::Vector3d(0, 0, 1)).norm(), 0, 1e-15);
   const Eigen::Vector3d d = EnuFromAzEl(200 * kDegToRad, 30 * kDegToRad);
   AzEl back = AzElFromEnu(3.0 * d);  // any length
@@ -95,8 +95,8 @@ TEST(ObservedFrame, RoundTripsThroughObserved) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   double worst_dry_mas = 0, worst_wet_mas = 0;
   for (int i = 0; i < 200; ++i) {
-    const Site site{(uni(rng) * 360 - 180) * kDegToRad, std::asin(uni(rng) * 1.98 - 0.99),
-                    uni(rng) * 4000};
+    const Site site{
+        (uni(rng) * 360 - 180) * kDegToRad, std::asin(uni(rng) * 1.98 - 0.99), uni(rng) * 4000};
     const UtcTime t = AddSeconds(ParseIsoUtc("2000-01-01T00:00:00Z"), uni(rng) * 30 * 3.15e7);
     const Weather weather{uni(rng) * 500 + 550, uni(rng) * 50 - 20, uni(rng), 0.4 + uni(rng)};
     const EarthOrientation eop{uni(rng) * 1.6 - 0.8, 0, 0};
@@ -144,8 +144,8 @@ TEST(ObservedFrame, RigidRotationIsWithinAberrationOfTheObservedPlace) {
   for (int i = 0; i < 500; ++i) {
     const double ra = uni(rng) * kTwoPi, dec = std::asin(2 * uni(rng) - 1);
     const Eigen::Vector3d observed = EnuFromAzEl(frame.IcrsToObserved(ra, dec));
-    worst_arcsec = std::max(worst_arcsec,
-                            AngleBetween(r * IcrsFromRaDec(ra, dec), observed) * kRadToArcsec);
+    worst_arcsec =
+        std::max(worst_arcsec, AngleBetween(r * IcrsFromRaDec(ra, dec), observed) * kRadToArcsec);
   }
   // Annual aberration (20.50" for the mean orbital speed, 20.84" near perihelion in
   // December) + diurnal 0.32" cos(lat) = 0.25" + light deflection (a few mas away from the Sun)

@@ -74,21 +74,21 @@ std::vector<Case> MakeCases() {
     for (int i = 0; i < kCasesPerKind; ++i) {
       Case c;
       c.time_iso = FormatIsoUtc(AddSeconds(start, uni(rng) * 35.0 * 365.25 * 86400.0), 6);
-      c.site = Site{(uni(rng) * 360.0 - 180.0) * kDegToRad, std::asin(uni(rng) * 1.96 - 0.98),
+      c.site = Site{(uni(rng) * 360.0 - 180.0) * kDegToRad,
+                    std::asin(uni(rng) * 1.96 - 0.98),
                     uni(rng) * 4500.0};
       if (refraction) {
-        c.weather = Weather{500.0 + uni(rng) * 550.0, -30.0 + uni(rng) * 70.0, uni(rng),
-                            0.4 + uni(rng) * 0.6};
+        c.weather = Weather{
+            500.0 + uni(rng) * 550.0, -30.0 + uni(rng) * 70.0, uni(rng), 0.4 + uni(rng) * 0.6};
       }
-      c.eop = EarthOrientation{uni(rng) * 1.8 - 0.9, (uni(rng) - 0.5) * kArcsecToRad,
-                               (uni(rng) - 0.5) * kArcsecToRad};
+      c.eop = EarthOrientation{
+          uni(rng) * 1.8 - 0.9, (uni(rng) - 0.5) * kArcsecToRad, (uni(rng) - 0.5) * kArcsecToRad};
       const ObservedFrame frame(c.site, ParseIsoUtc(c.time_iso), c.weather, c.eop);
       // Place the star at a chosen observed elevation: the inverse only picks the input, the
       // comparison is between the two forward transformations.
       const double min_el_deg = refraction ? 15.0 : -10.0;
       auto random_direction = [&] {
-        return AzEl{uni(rng) * kTwoPi,
-                    (min_el_deg + uni(rng) * (89.5 - min_el_deg)) * kDegToRad};
+        return AzEl{uni(rng) * kTwoPi, (min_el_deg + uni(rng) * (89.5 - min_el_deg)) * kDegToRad};
       };
       const AzEl target = random_direction();
       const RaDec place = frame.ObservedToIcrs(target.az_rad, target.el_rad);
@@ -121,8 +121,8 @@ void WriteCases(const std::vector<Case>& cases, const std::string& path) {
         << ' ' << c.weather.temperature_c << ' ' << c.weather.relative_humidity << ' '
         << c.weather.wavelength_um << ' ' << c.star.ra_rad * kRadToDeg << ' '
         << c.star.dec_rad * kRadToDeg << ' ' << c.star.epoch_jyear << ' ' << c.star.pmra_masyr
-        << ' ' << c.star.pmdec_masyr << ' ' << c.star.parallax_mas << ' ' << c.star.rv_kms
-        << ' ' << c.probe.az_rad * kRadToDeg << ' ' << c.probe.el_rad * kRadToDeg << '\n';
+        << ' ' << c.star.pmdec_masyr << ' ' << c.star.parallax_mas << ' ' << c.star.rv_kms << ' '
+        << c.probe.az_rad * kRadToDeg << ' ' << c.probe.el_rad * kRadToDeg << '\n';
   }
 }
 
@@ -153,8 +153,8 @@ TEST(SkyAstropy, AgreesWithAstropyOnRandomCases) {
   const std::vector<Case> cases = MakeCases();
   WriteCases(cases, in_path);
   std::string python_output;
-  const int status = RunPython("'" + script + "' '" + in_path + "' '" + out_path + "'",
-                               &python_output);
+  const int status =
+      RunPython("'" + script + "' '" + in_path + "' '" + out_path + "'", &python_output);
   if (status == 3) {
     std::filesystem::remove_all(dir);
     GTEST_SKIP() << "astropy is not importable by " << kPython << ": " << python_output;
@@ -183,28 +183,35 @@ TEST(SkyAstropy, AgreesWithAstropyOnRandomCases) {
     const Eigen::Vector3d theirs = EnuFromAzEl(r.az_deg * kDegToRad, r.el_deg * kDegToRad);
     // The refraction budget applies above 15 deg (astropy's elevation); all cases are there
     // by construction, up to proper motion.
-    if (!wet || r.el_deg > 15.0) (wet ? observed_wet : observed_dry).Add(SeparationMas(mine, theirs));
+    if (!wet || r.el_deg > 15.0)
+      (wet ? observed_wet : observed_dry).Add(SeparationMas(mine, theirs));
 
     const RaDec my_cirs = frame.IcrsToCirs(c.star);
     cirs.Add(SeparationMas(IcrsFromRaDec(my_cirs.ra_rad, my_cirs.dec_rad),
                            IcrsFromRaDec(r.cirs_ra_deg * kDegToRad, r.cirs_dec_deg * kDegToRad)));
     const RaDec my_app = frame.IcrsToApparent(c.star);
-    apparent.Add(SeparationMas(IcrsFromRaDec(my_app.ra_rad, my_app.dec_rad),
-                               IcrsFromRaDec(r.tete_ra_deg * kDegToRad, r.tete_dec_deg * kDegToRad)));
+    apparent.Add(
+        SeparationMas(IcrsFromRaDec(my_app.ra_rad, my_app.dec_rad),
+                      IcrsFromRaDec(r.tete_ra_deg * kDegToRad, r.tete_dec_deg * kDegToRad)));
     const RaDec my_inv = frame.ObservedToIcrs(c.probe.az_rad, c.probe.el_rad);
     (wet ? inverse_wet : inverse_dry)
         .Add(SeparationMas(IcrsFromRaDec(my_inv.ra_rad, my_inv.dec_rad),
                            IcrsFromRaDec(r.inv_ra_deg * kDegToRad, r.inv_dec_deg * kDegToRad)));
   }
-  std::printf("astropy cross-check (skyreg - astropy, angular separation):\n"
-              "  observed, no refraction      %s\n"
-              "  observed, refraction, >15deg %s\n"
-              "  topocentric CIRS             %s\n"
-              "  apparent vs astropy TETE     %s\n"
-              "  inverse, no refraction       %s\n"
-              "  inverse, refraction          %s\n",
-              observed_dry.Text().c_str(), observed_wet.Text().c_str(), cirs.Text().c_str(),
-              apparent.Text().c_str(), inverse_dry.Text().c_str(), inverse_wet.Text().c_str());
+  std::printf(
+      "astropy cross-check (skyreg - astropy, angular separation):\n"
+      "  observed, no refraction      %s\n"
+      "  observed, refraction, >15deg %s\n"
+      "  topocentric CIRS             %s\n"
+      "  apparent vs astropy TETE     %s\n"
+      "  inverse, no refraction       %s\n"
+      "  inverse, refraction          %s\n",
+      observed_dry.Text().c_str(),
+      observed_wet.Text().c_str(),
+      cirs.Text().c_str(),
+      apparent.Text().c_str(),
+      inverse_dry.Text().c_str(),
+      inverse_wet.Text().c_str());
   // The budgets: 5 mas without refraction, 50 mas with it above 15 deg elevation.
   EXPECT_GE(observed_dry.count + observed_wet.count, 1000);
   EXPECT_LE(observed_dry.max, 5.0);

@@ -29,7 +29,8 @@ std::vector<Star> RandomStars(int count, double epoch_jyear) {
 
 ObservedFrame PaperFrame() {
   return ObservedFrame(Site{116.4075 * kDegToRad, 39.904 * kDegToRad, 50},
-                       ParseIsoUtc("2016-12-07T15:09:29Z"), Weather{1013.25, 10, 0.5, 0.55});
+                       ParseIsoUtc("2016-12-07T15:09:29Z"),
+                       Weather{1013.25, 10, 0.5, 0.55});
 }
 
 void BM_IcrsToObserved10k(benchmark::State& state) {

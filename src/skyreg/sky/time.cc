@@ -30,13 +30,20 @@ bool ReadDigits(std::string_view text, size_t pos, size_t count, int* value) {
 // eraDtf2d / eraD2dtf status to text.
 const char* CalendarStatusText(int status) {
   switch (status) {
-    case -1: return "year before 1960 (UTC is undefined) or out of range";
-    case -2: return "month out of range 1..12";
-    case -3: return "day out of range for the month";
-    case -4: return "hour out of range 0..23";
-    case -5: return "minute out of range 0..59";
-    case -6: return "second out of range (60 is allowed only on a leap-second day)";
-    default: return "invalid calendar date";
+    case -1:
+      return "year before 1960 (UTC is undefined) or out of range";
+    case -2:
+      return "month out of range 1..12";
+    case -3:
+      return "day out of range for the month";
+    case -4:
+      return "hour out of range 0..23";
+    case -5:
+      return "minute out of range 0..59";
+    case -6:
+      return "second out of range (60 is allowed only on a leap-second day)";
+    default:
+      return "invalid calendar date";
   }
 }
 
@@ -52,9 +59,9 @@ UtcTime UtcFromCalendar(int year, int month, int day, int hour, int minute, doub
   // Status +1 (dubious year) is accepted (see time.h); +2 means the second runs past the end
   // of the day (60 on a day without a leap second, or 61+): an error for us.
   if (status >= 2) status = -6;
-  SKYREG_REQUIRE(status >= 0, "UTC " << year << "-" << month << "-" << day << " " << hour << ":"
-                                     << minute << ":" << second << ": "
-                                     << CalendarStatusText(status));
+  SKYREG_REQUIRE(status >= 0,
+                 "UTC " << year << "-" << month << "-" << day << " " << hour << ":" << minute << ":"
+                        << second << ": " << CalendarStatusText(status));
   return t;
 }
 
@@ -74,13 +81,13 @@ UtcTime ParseIsoUtc(std::string_view text) {
   if (pos < text.size() && text[pos] == '.') {
     size_t end = pos + 1;
     while (end < text.size() && std::isdigit(static_cast<unsigned char>(text[end]))) ++end;
-    SKYREG_REQUIRE(end > pos + 1, "time '" << text << "': no digits after the decimal point; "
-                                           << expected);
+    SKYREG_REQUIRE(end > pos + 1,
+                   "time '" << text << "': no digits after the decimal point; " << expected);
     double fraction = 0;
     std::string_view digits = text.substr(pos, end - pos);  // ".fff"
     std::string with_zero = "0" + std::string(digits);
-    auto [ptr, ec] = std::from_chars(with_zero.data(), with_zero.data() + with_zero.size(),
-                                     fraction);
+    auto [ptr, ec] =
+        std::from_chars(with_zero.data(), with_zero.data() + with_zero.size(), fraction);
     SKYREG_CHECK(ec == std::errc() && ptr == with_zero.data() + with_zero.size(),
                  "fraction '" << digits << "'");
     second += fraction;
@@ -90,8 +97,7 @@ UtcTime ParseIsoUtc(std::string_view text) {
   SKYREG_REQUIRE(zone == "Z" || zone == "+00:00",
                  "time '" << text << "': "
                           << (zone.empty() ? "no time zone designator (UTC must be explicit)"
-                                           : "time zone '" + std::string(zone) +
-                                                 "' is not UTC")
+                                           : "time zone '" + std::string(zone) + "' is not UTC")
                           << "; " << expected);
   try {
     return UtcFromCalendar(year, month, day, hour, minute, second);
@@ -106,16 +112,32 @@ std::string FormatIsoUtc(const UtcTime& time, int decimals) {
   int year = 0, month = 0, day = 0;
   int hmsf[4] = {0, 0, 0, 0};
   int status = eraD2dtf("UTC", decimals, time.jd1_utc, time.jd2_utc, &year, &month, &day, hmsf);
-  SKYREG_REQUIRE(status >= 0, "FormatIsoUtc: Julian date " << time.jd1_utc << " + "
-                                                           << time.jd2_utc
-                                                           << " is not a valid UTC instant");
+  SKYREG_REQUIRE(status >= 0,
+                 "FormatIsoUtc: Julian date " << time.jd1_utc << " + " << time.jd2_utc
+                                              << " is not a valid UTC instant");
   char buffer[64];
   if (decimals == 0) {
-    std::snprintf(buffer, sizeof(buffer), "%04d-%02d-%02dT%02d:%02d:%02dZ", year, month, day,
-                  hmsf[0], hmsf[1], hmsf[2]);
+    std::snprintf(buffer,
+                  sizeof(buffer),
+                  "%04d-%02d-%02dT%02d:%02d:%02dZ",
+                  year,
+                  month,
+                  day,
+                  hmsf[0],
+                  hmsf[1],
+                  hmsf[2]);
   } else {
-    std::snprintf(buffer, sizeof(buffer), "%04d-%02d-%02dT%02d:%02d:%02d.%0*dZ", year, month,
-                  day, hmsf[0], hmsf[1], hmsf[2], decimals, hmsf[3]);
+    std::snprintf(buffer,
+                  sizeof(buffer),
+                  "%04d-%02d-%02dT%02d:%02d:%02d.%0*dZ",
+                  year,
+                  month,
+                  day,
+                  hmsf[0],
+                  hmsf[1],
+                  hmsf[2],
+                  decimals,
+                  hmsf[3]);
   }
   return buffer;
 }
@@ -123,16 +145,18 @@ std::string FormatIsoUtc(const UtcTime& time, int decimals) {
 TaiTime TaiFromUtc(const UtcTime& time) {
   TaiTime out;
   int status = eraUtctai(time.jd1_utc, time.jd2_utc, &out.jd1_tai, &out.jd2_tai);
-  SKYREG_REQUIRE(status >= 0, "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
-                                                 << " is not an acceptable UTC date (ERFA)");
+  SKYREG_REQUIRE(status >= 0,
+                 "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
+                                    << " is not an acceptable UTC date (ERFA)");
   return out;
 }
 
 UtcTime UtcFromTai(const TaiTime& time) {
   UtcTime out;
   int status = eraTaiutc(time.jd1_tai, time.jd2_tai, &out.jd1_utc, &out.jd2_utc);
-  SKYREG_REQUIRE(status >= 0, "TAI Julian date " << time.jd1_tai << " + " << time.jd2_tai
-                                                 << " has no acceptable UTC (ERFA)");
+  SKYREG_REQUIRE(status >= 0,
+                 "TAI Julian date " << time.jd1_tai << " + " << time.jd2_tai
+                                    << " has no acceptable UTC (ERFA)");
   return out;
 }
 
@@ -145,13 +169,14 @@ TtTime TtFromUtc(const UtcTime& time) {
 }
 
 Ut1Time Ut1FromUtc(const UtcTime& time, double dut1_s) {
-  SKYREG_REQUIRE(std::isfinite(dut1_s) && std::abs(dut1_s) <= 1.0,
-                 "dUT1 = UT1 - UTC must be within +-1 s (IERS keeps it below 0.9 s), got "
-                     << dut1_s << " s");
+  SKYREG_REQUIRE(
+      std::isfinite(dut1_s) && std::abs(dut1_s) <= 1.0,
+      "dUT1 = UT1 - UTC must be within +-1 s (IERS keeps it below 0.9 s), got " << dut1_s << " s");
   Ut1Time out;
   int status = eraUtcut1(time.jd1_utc, time.jd2_utc, dut1_s, &out.jd1_ut1, &out.jd2_ut1);
-  SKYREG_REQUIRE(status >= 0, "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
-                                                 << " is not an acceptable UTC date (ERFA)");
+  SKYREG_REQUIRE(status >= 0,
+                 "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
+                                    << " is not an acceptable UTC date (ERFA)");
   return out;
 }
 

@@ -41,11 +41,19 @@ TEST(ParseIsoUtc, AcceptsTheLeapSecond) {
 }
 
 TEST(ParseIsoUtc, RejectsOtherFormsWithAClearMessage) {
-  for (const char* bad :
-       {"2016-12-07T15:09:29", "2016-12-07T15:09:29+01:00", "2016-12-07 15:09:29Z",
-        "2016-12-07T15:09Z", "2016-12-07", "2016-13-07T15:09:29Z", "2016-02-30T00:00:00Z",
-        "2016-12-07T24:00:00Z", "2016-12-07T15:09:29.Z", "2016-12-07T15:09:29zz", "",
-        "1959-12-31T00:00:00Z", "2016-12-07T15:09:29Z "}) {
+  for (const char* bad : {"2016-12-07T15:09:29",
+                          "2016-12-07T15:09:29+01:00",
+                          "2016-12-07 15:09:29Z",
+                          "2016-12-07T15:09Z",
+                          "2016-12-07",
+                          "2016-13-07T15:09:29Z",
+                          "2016-02-30T00:00:00Z",
+                          "2016-12-07T24:00:00Z",
+                          "2016-12-07T15:09:29.Z",
+                          "2016-12-07T15:09:29zz",
+                          "",
+                          "1959-12-31T00:00:00Z",
+                          "2016-12-07T15:09:29Z "}) {
     try {
       ParseIsoUtc(bad);
       ADD_FAILURE() << "accepted '" << bad << "'";
@@ -58,10 +66,8 @@ TEST(ParseIsoUtc, RejectsOtherFormsWithAClearMessage) {
 
 TEST(FormatIsoUtc, RoundTripsAndRounds) {
   EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2016-12-07T15:09:29Z")), "2016-12-07T15:09:29.000Z");
-  EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2016-12-07T15:09:29.9996Z"), 3),
-            "2016-12-07T15:09:30.000Z");
-  EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2016-12-31T23:59:60.25Z"), 2),
-            "2016-12-31T23:59:60.25Z");
+  EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2016-12-07T15:09:29.9996Z"), 3), "2016-12-07T15:09:30.000Z");
+  EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2016-12-31T23:59:60.25Z"), 2), "2016-12-31T23:59:60.25Z");
   EXPECT_EQ(FormatIsoUtc(ParseIsoUtc("2000-01-01T12:00:00Z"), 0), "2000-01-01T12:00:00Z");
 }
 
@@ -83,7 +89,8 @@ TEST(TimeScales, TtMinusUtcFollowsTheLeapSeconds) {
 TEST(TimeScales, Ut1IsUtcPlusDut1) {
   UtcTime utc = ParseIsoUtc("2016-12-07T15:09:29Z");
   Ut1Time ut1 = Ut1FromUtc(utc, -0.45);
-  EXPECT_NEAR(((ut1.jd1_ut1 - utc.jd1_utc) + (ut1.jd2_ut1 - utc.jd2_utc)) * 86400.0, -0.45,
+  EXPECT_NEAR(((ut1.jd1_ut1 - utc.jd1_utc) + (ut1.jd2_ut1 - utc.jd2_utc)) * 86400.0,
+              -0.45,
               1e-6);  // 1 us: double rounding only
   EXPECT_THROW(Ut1FromUtc(utc, 1.5), InputError);
 }
