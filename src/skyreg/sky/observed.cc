@@ -34,6 +34,11 @@ double RaRateRadPerYear(const Star& star) {
   return star.pmra_masyr * kMasToRad / std::max(std::cos(star.dec_rad), kMinCosDec);
 }
 
+// Parallax in arcsec as ERFA takes it; zero or negative (noisy Gaia values) means unknown.
+double ParallaxArcsec(const Star& star) {
+  return star.parallax_mas > 0 ? star.parallax_mas * 1e-3 : 0.0;
+}
+
 // Two-part TDB (~TT) Julian date of a Julian epoch.
 void JdFromJulianEpoch(double epoch_jyear, double* jd1, double* jd2) {
   eraEpj2jd(epoch_jyear, jd1, jd2);
@@ -45,7 +50,7 @@ void StarToCirs(const Star& star, eraASTROM* astrom, double* ri, double* di) {
              star.dec_rad,
              RaRateRadPerYear(star),
              star.pmdec_masyr * kMasToRad,
-             star.parallax_mas * 1e-3,
+             ParallaxArcsec(star),
              star.rv_kms,
              astrom,
              ri,
@@ -57,7 +62,7 @@ void StarToCirs(const Star& star, eraASTROM* astrom, double* ri, double* di) {
            at_j2000.dec_rad,
            RaRateRadPerYear(at_j2000),
            at_j2000.pmdec_masyr * kMasToRad,
-           at_j2000.parallax_mas * 1e-3,
+           ParallaxArcsec(at_j2000),
            at_j2000.rv_kms,
            astrom,
            ri,
@@ -140,13 +145,15 @@ Star PropagateStar(const Star& star, double epoch_jyear) {
   double ep1a = 0, ep1b = 0, ep2a = 0, ep2b = 0;
   JdFromJulianEpoch(star.epoch_jyear, &ep1a, &ep1b);
   JdFromJulianEpoch(epoch_jyear, &ep2a, &ep2b);
+  // Without a parallax a radial velocity has no meaning (no distance): it is left out.
+  const bool has_parallax = ParallaxArcsec(star) > 0;
   double ra = 0, dec = 0, pmr = 0, pmd = 0, px_arcsec = 0, rv = 0;
   int status = eraPmsafe(star.ra_rad,
                          star.dec_rad,
                          RaRateRadPerYear(star),
                          star.pmdec_masyr * kMasToRad,
-                         star.parallax_mas * 1e-3,
-                         star.rv_kms,
+                         ParallaxArcsec(star),
+                         has_parallax ? star.rv_kms : 0.0,
                          ep1a,
                          ep1b,
                          ep2a,
@@ -157,16 +164,17 @@ Star PropagateStar(const Star& star, double epoch_jyear) {
                          &pmd,
                          &px_arcsec,
                          &rv);
-  // Status > 0 are warnings (parallax 0 replaced by ERFA's minimum, excessive velocity, slow
+  // Status > 0 are warnings (distance overridden, excessive velocity, slow
   // convergence); -1 is ERFA's "system error", which only a broken input can cause.
   SKYREG_REQUIRE(status >= 0, "PropagateStar: eraPmsafe failed for star " << star.id);
   out.ra_rad = eraAnp(ra);
   out.dec_rad = dec;
   out.pmra_masyr = pmr * std::cos(dec) / kMasToRad;
   out.pmdec_masyr = pmd / kMasToRad;
-  // eraPmsafe returns ERFA's tiny minimum parallax when none was given: keep "unknown" as 0.
-  out.parallax_mas = star.parallax_mas == 0 ? 0.0 : px_arcsec * 1e3;
-  out.rv_kms = star.rv_kms == 0 && star.parallax_mas == 0 ? 0.0 : rv;
+  // Without a parallax eraPmsafe substitutes a distance of its own (its Note 6) and derives a
+  // radial velocity from it: keep "unknown" as 0 instead.
+  out.parallax_mas = has_parallax ? px_arcsec * 1e3 : 0.0;
+  out.rv_kms = has_parallax ? rv : star.rv_kms;
   out.epoch_jyear = epoch_jyear;
   return out;
 }

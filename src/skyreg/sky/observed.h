@@ -28,7 +28,8 @@
 // Time scales: see sky/time.h. The frame takes UTC; TT for the models, UT1 = UTC + dUT1 for the
 //   Earth rotation angle.
 // Units: radians inside (names carry _rad), proper motion mas/yr with RA motion multiplied by
-//   cos(dec) (as catalogues give it), parallax mas, radial velocity km/s, site height metres
+//   cos(dec) (as catalogues give it), parallax mas (<= 0 is treated as unknown, i.e. none),
+//   radial velocity km/s (used only with a parallax), site height metres
 //   above the WGS84 ellipsoid, pressure hPa, temperature deg C, relative humidity 0..1,
 //   wavelength micrometres.
 // Refraction: ERFA's eraRefco constants A, B of the model dz = A tan z + B tan^3 z (z the
