@@ -2,8 +2,8 @@
 //
 // Positions are ICRS (or the catalogue's realisation of it: Hipparcos/Tycho-2 frames are ICRS)
 // at the catalogue epoch `epoch_jyear`; proper motion and parallax carry them to the observation
-// epoch (sky module, through ERFA). Missing values: proper motion and parallax 0 with
-// has_astrometry_ = false semantics expressed by the flags below; colour NaN.
+// epoch (sky module, through ERFA). Missing values: proper motion and parallax 0, with the flags
+// has_proper_motion / has_parallax below saying whether the catalogue gave them; colour NaN.
 #pragma once
 
 #include <cmath>
@@ -26,6 +26,8 @@ struct Star {
   double rv_kms = 0;           // radial velocity, km/s (0 when unknown)
   double mag = 0;              // magnitude (V for kstars/Tycho VT-derived, Hp for Hipparcos, G...)
   double color_bv = std::numeric_limits<double>::quiet_NaN();  // B-V colour index, NaN unknown
+  bool has_proper_motion = false;  // pmra/pmdec come from the catalogue (else 0 = unknown)
+  bool has_parallax = false;       // parallax_mas comes from the catalogue and is > 0
 };
 
 }  // namespace skyreg

@@ -2,6 +2,7 @@
 set(SKYREG_CLI_SOURCES
   main.cc
   version_command.cc
+  catalog_command.cc
   sky_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)

@@ -11,6 +11,7 @@ namespace {
 
 constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
+    {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
 };
 

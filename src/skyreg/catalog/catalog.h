@@ -1,0 +1,159 @@
+// skyreg/catalog/catalog.h: star catalogues, their binary cache, and cone searches.
+//
+// CONTRACT
+// What: read a star catalogue into std::vector<Star> (skyreg/catalog/star.h), keep it in a
+//   Catalog that answers cone searches with a magnitude limit, and cache the default catalogue
+//   in a binary file so that it is ready in a few milliseconds.
+// Formats (readers in readers.h; LoadCatalog detects the format by content with kAuto):
+//   kKStarsText    KStars stars.dat (Debian kstars-data, /usr/share/kstars/stars.dat): fixed
+//                  columns "hhmmss.ss sddmmss.s pmRA pmDec plx mag B-V SpT mult [dV per], bayer,
+//                  name"; ~126k stars to V ~ 9.0. THE DEFAULT. Positions are ICRS at epoch
+//                  J2000.0 (Hipparcos positions carried to 2000.0 by KStars; checked on Vega and
+//                  Sirius), pm in mas/yr with pmRA = mu_alpha*cos(dec), parallax mas, mag V.
+//                  The file has no catalogue numbers: id is "KS <n>" (n = 1-based record number
+//                  in stars.dat), name is the proper name, else the Bayer/Flamsteed name.
+//   kKStarsBinary  KStars binary star data (namedstars.dat, unnamedstars.dat: 124-byte text
+//                  preamble, 'KS' endianness tag, version byte, field descriptor table, HTM
+//                  trixel index, fixed 32-byte records RA/Dec/pm/plx/HD/mag/B-V/SpT scaled as the
+//                  field table says). ~43k stars to V 8.0, epoch J1991.25 (the Hipparcos
+//                  positions, NOT moved to 2000 as in stars.dat; checked on Sirius); id "HD <n>" (or
+//                  "KSB <n>" when HD is 0); names from starnames.dat beside namedstars.dat.
+//   kHipparcosMain CDS I/239 hip_main.dat ('|'-separated, byte columns of the ReadMe): ICRS at
+//                  epoch J1991.25; mag = Hp (Vmag if Hp blank); id "HIP <n>".
+//   kHipparcos2    CDS I/311 hip2.dat (fixed columns, positions in radians): ICRS at J1991.25;
+//                  mag = Hp; id "HIP <n>".
+//   kTycho2        CDS I/259 catalog.dat: mean positions ICRS at J2000.0 with pm; stars flagged
+//                  'X' (no mean position) use the observed Tycho-2 position at its own epoch
+//                  (~1991.5) with no pm. mag = Johnson V = VT - 0.090 (BT - VT) (ReadMe note 7),
+//                  VT or BT alone when only one is given; B-V = 0.850 (BT - VT); id "TYC a-b-c".
+//   kCsv           CSV with a header row, names case-insensitive: ra, dec (deg), mag required;
+//                  pmra, pmdec (mas/yr, pmra includes cos dec), parallax (mas), id, name, bv,
+//                  epoch optional. Gaia archive names are accepted: phot_g_mean_mag for mag,
+//                  source_id for id, ref_epoch for epoch. Epoch default: J2016.0 when the file
+//                  uses Gaia names (source_id or phot_g_mean_mag), else J2000.0.
+// Frames and units: Star positions are ICRS at Star::epoch_jyear (see star.h); radians inside.
+//   Cone() takes ICRS ra/dec in radians and compares catalogue positions AS STORED (no proper
+//   motion applied): callers who need the observation epoch should widen the radius by the
+//   largest motion they care about (Barnard's star: 10.4 arcsec/yr).
+// Order: a Catalog keeps its stars sorted by magnitude, brightest first (stable, so equal
+//   magnitudes keep file order). Cone() returns indices into stars() sorted by magnitude.
+// Failure behaviour: a file that cannot be read, has an unknown format, or contains one malformed
+//   line throws InputError naming the file and the 1-based line (or byte offset for binary
+//   files) and the field; a bad file never yields a silently short catalogue. Blank optional
+//   fields (pm, parallax, colour) are not errors. An empty catalogue is an error.
+// Cache: LoadCatalogCached()/LoadDefaultCatalog() keep a binary copy in
+//   CacheDir()/catalog-<hash of path+format>.bin (CacheDir(): $SKYREG_CACHE_DIR, else
+//   $XDG_CACHE_HOME/skyreg, else ~/.cache/skyreg). The header holds a magic, a format version,
+//   and the source's absolute path, size and mtime; any mismatch, or a damaged cache, rebuilds
+//   it from the source, written atomically (WriteFileAtomically). A cache that cannot be written
+//   is not an error: the catalogue is returned and Info().cache_status says why.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <limits>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "skyreg/catalog/star.h"
+
+namespace skyreg {
+
+enum class CatalogFormat {
+  kAuto,           // detect by content (DetectCatalogFormat)
+  kKStarsText,     // KStars stars.dat (text)
+  kKStarsBinary,   // KStars binary star data (namedstars.dat / unnamedstars.dat)
+  kHipparcosMain,  // CDS I/239 hip_main.dat
+  kHipparcos2,     // CDS I/311 hip2.dat
+  kTycho2,         // CDS I/259 catalog.dat
+  kCsv,            // CSV with a header row
+};
+
+// "auto", "kstars", "kstars-binary", "hip1", "hip2", "tycho2", "csv".
+std::string_view CatalogFormatName(CatalogFormat format);
+// Inverse of CatalogFormatName; throws InputError listing the accepted names.
+CatalogFormat ParseCatalogFormat(std::string_view name);
+// Looks at the first bytes / lines of the file; throws InputError when nothing fits.
+CatalogFormat DetectCatalogFormat(const std::filesystem::path& path);
+
+// Summary of a loaded catalogue (Catalog::Info()).
+struct CatalogInfo {
+  std::string path;            // source file as given
+  CatalogFormat format = CatalogFormat::kAuto;  // format it was read as
+  std::string source;          // Star::source of the stars ("kstars", "hip1", ...)
+  std::string mag_band;        // what Star::mag is: "V", "Hp", "G", ...
+  size_t star_count = 0;
+  double mag_min = 0;          // brightest magnitude
+  double mag_max = 0;          // faintest magnitude
+  double epoch_min_jyear = 0;  // range of Star::epoch_jyear (equal for most catalogues)
+  double epoch_max_jyear = 0;
+  size_t with_proper_motion = 0;  // stars with has_proper_motion
+  size_t with_parallax = 0;       // stars with has_parallax
+  std::string cache_status;    // "", "hit", "built: ...", "rebuilt: <reason>", "not written: ..."
+  double load_ms = 0;          // wall time to load (read or cache), for reports only
+
+  // One line: "126000 stars from kstars (/usr/...), V -1.44..9.00, epoch J2000.0, cache hit".
+  std::string BriefReport() const;
+};
+
+class Catalog;
+
+// Reads `path` (format detected when kAuto) with no cache. Throws InputError (see contract).
+Catalog LoadCatalog(const std::filesystem::path& path,
+                    CatalogFormat format = CatalogFormat::kAuto);
+
+// LoadCatalog through the binary cache in CacheDir() (built or rebuilt as the contract says).
+Catalog LoadCatalogCached(const std::filesystem::path& path,
+                          CatalogFormat format = CatalogFormat::kAuto);
+
+// Owns the stars and a spatial index over them.
+class Catalog {
+ public:
+  Catalog() = default;
+  // Sorts `stars` by magnitude (stable) and builds the index. `info` supplies path, format,
+  // band and cache status; counts and ranges are recomputed from the stars. Throws InputError
+  // when a star has a non-finite position or magnitude.
+  Catalog(std::vector<Star> stars, CatalogInfo info);
+
+  const std::vector<Star>& stars() const { return stars_; }
+  size_t size() const { return stars_.size(); }
+  bool empty() const { return stars_.empty(); }
+  const Star& operator[](uint32_t index) const { return stars_[index]; }
+
+  // Indices of the stars within radius_rad (great-circle distance, inclusive) of (ra_rad,
+  // dec_rad) whose mag <= mag_max, sorted by magnitude, brightest first. Any radius is
+  // accepted (>= pi returns every star brighter than mag_max); negative radius throws.
+  std::vector<uint32_t> Cone(double ra_rad, double dec_rad, double radius_rad,
+                             double mag_max = std::numeric_limits<double>::infinity()) const;
+
+  CatalogInfo Info() const { return info_; }
+
+ private:
+  friend Catalog LoadCatalog(const std::filesystem::path& path, CatalogFormat format);
+  friend Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat format);
+
+  void BuildIndex();
+  // Band / cell geometry of the equal-area-ish grid: dec bands of band_height_rad_, each
+  // split in RA into cells_in_band_[b] cells starting at band_first_cell_[b].
+  uint32_t CellOf(double ra_rad, double dec_rad) const;
+
+  std::vector<Star> stars_;
+  CatalogInfo info_;
+  double band_height_rad_ = 0;
+  std::vector<uint32_t> band_first_cell_;  // size bands + 1
+  std::vector<uint32_t> cells_in_band_;
+  std::vector<uint32_t> cell_begin_;       // size cells + 1, into the cell-ordered arrays
+  std::vector<uint32_t> cell_star_;        // star index, cell-ordered, magnitude order in cell
+  std::vector<double> cell_xyz_;           // unit vectors (3 per entry), cell-ordered
+  std::vector<float> cell_mag_;            // magnitudes, cell-ordered
+};
+
+// The embedded default: /usr/share/kstars/stars.dat (Debian kstars-data).
+std::filesystem::path DefaultCatalogPath();
+
+// LoadCatalogCached(DefaultCatalogPath(), kKStarsText). Throws InputError naming the path and
+// the Debian package when the file is absent.
+Catalog LoadDefaultCatalog();
+
+}  // namespace skyreg
