@@ -56,29 +56,21 @@ Eigen::Matrix3d Rz(double angle_rad) {
   return Eigen::AngleAxisd(angle_rad, Eigen::Vector3d::UnitZ()).toRotationMatrix();
 }
 
-}  // namespace
-
-Eigen::Vector3d EnuFromAzEl(double az_rad, double el_rad) {
-  return Eigen::Vector3d(std::sin(az_rad) * std::cos(el_rad), std::cos(az_rad) * std::cos(el_rad),
-                         std::sin(el_rad));
-}
-
-void AzElFromEnu(const Eigen::Vector3d& dir_in_enu, double* az_rad, double* el_rad) {
+// Azimuth / elevation of an ENU direction (sky/observed.h has the public version).
+void AzElOfEnu(const Eigen::Vector3d& dir_in_enu, double* az_rad, double* el_rad) {
   const double horizontal = std::hypot(dir_in_enu.x(), dir_in_enu.y());
   *az_rad = WrapTwoPi(std::atan2(dir_in_enu.x(), dir_in_enu.y()));
   *el_rad = std::atan2(dir_in_enu.z(), horizontal);
 }
 
-Eigen::Vector3d IcrsFromRaDec(double ra_rad, double dec_rad) {
-  return Eigen::Vector3d(std::cos(dec_rad) * std::cos(ra_rad), std::cos(dec_rad) * std::sin(ra_rad),
-                         std::sin(dec_rad));
-}
-
-void RaDecFromIcrs(const Eigen::Vector3d& dir_in_icrs, double* ra_rad, double* dec_rad) {
+// Right ascension / declination of an ICRS direction.
+void RaDecOfIcrs(const Eigen::Vector3d& dir_in_icrs, double* ra_rad, double* dec_rad) {
   const double equatorial = std::hypot(dir_in_icrs.x(), dir_in_icrs.y());
   *ra_rad = WrapTwoPi(std::atan2(dir_in_icrs.y(), dir_in_icrs.x()));
   *dec_rad = std::atan2(dir_in_icrs.z(), equatorial);
 }
+
+}  // namespace
 
 Eigen::Quaterniond CamFromEnuFromMount(const MountPointing& pointing) {
   Eigen::Vector3d x0, y0, z0;
@@ -91,7 +83,7 @@ MountPointing MountFromCamFromEnu(const Eigen::Quaterniond& cam_from_enu) {
   const Eigen::Vector3d x = rotation.row(0).transpose();
   const Eigen::Vector3d z = rotation.row(2).transpose();
   MountPointing pointing;
-  AzElFromEnu(z, &pointing.az_rad, &pointing.el_rad);
+  AzElOfEnu(z, &pointing.az_rad, &pointing.el_rad);
   if (std::hypot(z.x(), z.y()) < kPoleTolerance) {
     // Zenith or nadir: roll 0, and the azimuth whose x0 = (cos A, -sin A, 0) is the camera x.
     pointing.az_rad = WrapTwoPi(std::atan2(-x.y(), x.x()));
@@ -115,7 +107,7 @@ EquatorialPointing EquatorialFromCamFromIcrs(const Eigen::Quaterniond& cam_from_
   const Eigen::Vector3d x = rotation.row(0).transpose();
   const Eigen::Vector3d z = rotation.row(2).transpose();
   EquatorialPointing pointing;
-  RaDecFromIcrs(z, &pointing.ra_rad, &pointing.dec_rad);
+  RaDecOfIcrs(z, &pointing.ra_rad, &pointing.dec_rad);
   if (std::hypot(z.x(), z.y()) < kPoleTolerance) {
     // A celestial pole: roll 0, and the ra whose x0 = (sin ra, -cos ra, 0) is the camera x.
     pointing.ra_rad = WrapTwoPi(std::atan2(x.x(), -x.y()));

@@ -70,13 +70,8 @@ struct MountOffset {
   double roll_rad = 0;  // right-handed about the boresight, as the mount roll
 };
 
-// Unit direction of (az, el) in ENU and back (az in [0, 2 pi)).
-Eigen::Vector3d EnuFromAzEl(double az_rad, double el_rad);
-void AzElFromEnu(const Eigen::Vector3d& dir_in_enu, double* az_rad, double* el_rad);
-
-// Unit direction of (ra, dec) in ICRS and back (ra in [0, 2 pi)).
-Eigen::Vector3d IcrsFromRaDec(double ra_rad, double dec_rad);
-void RaDecFromIcrs(const Eigen::Vector3d& dir_in_icrs, double* ra_rad, double* dec_rad);
+// Unit directions from (az, el) and (ra, dec) are in sky/observed.h (EnuFromAzEl,
+// IcrsFromRaDec); this module does not depend on sky.
 
 // Mount pointing <-> cam_from_enu.
 Eigen::Quaterniond CamFromEnuFromMount(const MountPointing& pointing);

@@ -26,6 +26,17 @@ Eigen::Vector3d Axis(const Eigen::Quaterniond& cam_from_frame, int row) {
   return cam_from_frame.toRotationMatrix().row(row).transpose();
 }
 
+// Directions straight from the convention text: ENU (sin A cos h, cos A cos h, sin h) and
+// ICRS (cos d cos a, cos d sin a, sin d).
+Eigen::Vector3d Enu(double az_rad, double el_rad) {
+  return {std::sin(az_rad) * std::cos(el_rad), std::cos(az_rad) * std::cos(el_rad),
+          std::sin(el_rad)};
+}
+Eigen::Vector3d Icrs(double ra_rad, double dec_rad) {
+  return {std::cos(dec_rad) * std::cos(ra_rad), std::cos(dec_rad) * std::sin(ra_rad),
+          std::sin(dec_rad)};
+}
+
 Intrinsics TestCamera() {
   Intrinsics intrinsics;
   intrinsics.width = 1001;
@@ -37,26 +48,6 @@ Intrinsics TestCamera() {
   return intrinsics;
 }
 
-TEST(Directions, AzElAndRaDecHandWorked) {
-  // (sin A cos h, cos A cos h, sin h): az 90 el 0 is east, az 0 el 0 north, el 90 up.
-  ExpectVecNear(EnuFromAzEl(90 * kDeg, 0), {1, 0, 0}, kVecTol);
-  ExpectVecNear(EnuFromAzEl(0, 0), {0, 1, 0}, kVecTol);
-  ExpectVecNear(EnuFromAzEl(123 * kDeg, 90 * kDeg), {0, 0, 1}, kVecTol);
-  // az 225 el 30: (sin225 cos30, cos225 cos30, sin30) = (-0.612372, -0.612372, 0.5).
-  ExpectVecNear(EnuFromAzEl(225 * kDeg, 30 * kDeg), {-0.6123724356957945, -0.6123724356957945, 0.5},
-                1e-15);
-  double az, el;
-  AzElFromEnu({-0.6123724356957945, -0.6123724356957945, 0.5}, &az, &el);
-  EXPECT_NEAR(az, 225 * kDeg, 1e-14);
-  EXPECT_NEAR(el, 30 * kDeg, 1e-14);
-  // (cos d cos a, cos d sin a, sin d): ra 90 dec 0 is +Y.
-  ExpectVecNear(IcrsFromRaDec(90 * kDeg, 0), {0, 1, 0}, kVecTol);
-  double ra, dec;
-  RaDecFromIcrs({0, -1, 1}, &ra, &dec);  // ra 270, dec 45
-  EXPECT_NEAR(ra, 270 * kDeg, 1e-14);
-  EXPECT_NEAR(dec, 45 * kDeg, 1e-14);
-}
-
 TEST(MountPointing, Az90El0Roll0HandWorked) {
   // A = 90, h = 0: x0 = (cos 90, -sin 90, 0) = (0, -1, 0) south; z0 = (1, 0, 0) east;
   // y0 = (sin A sin h, cos A sin h, -cos h) = (0, 0, -1) down. Facing east, +x (image-right)
@@ -66,16 +57,16 @@ TEST(MountPointing, Az90El0Roll0HandWorked) {
   ExpectVecNear(Axis(cam_from_enu, 1), {0, 0, -1}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 2), {1, 0, 0}, kVecTol);
   // target_from_source: the boresight direction maps to camera +z.
-  ExpectVecNear(cam_from_enu * EnuFromAzEl(90 * kDeg, 0), {0, 0, 1}, kVecTol);
+  ExpectVecNear(cam_from_enu * Enu(90 * kDeg, 0), {0, 0, 1}, kVecTol);
   // A star at az 91 el 0: d = (sin 91, cos 91, 0) = (cos 1, -sin 1, 0); camera
   // (x0.d, y0.d, z0.d) = (sin 1, 0, cos 1): u = cx + fx tan 1 deg = 500 + 17.4550649 (right).
   // A star at az 90 el 1: d = (cos 1, 0, sin 1); camera (0, -sin 1, cos 1): v = 400 - 17.455
   // (above centre).
   const Intrinsics camera = TestCamera();
-  const Eigen::Vector2d right = camera.ImgFromCam(cam_from_enu * EnuFromAzEl(91 * kDeg, 0));
+  const Eigen::Vector2d right = camera.ImgFromCam(cam_from_enu * Enu(91 * kDeg, 0));
   EXPECT_NEAR(right.x(), 517.4550649282176, 1e-9);  // 1e-9 px: double rounding at u ~ 500
   EXPECT_NEAR(right.y(), 400.0, 1e-9);
-  const Eigen::Vector2d up = camera.ImgFromCam(cam_from_enu * EnuFromAzEl(90 * kDeg, 1 * kDeg));
+  const Eigen::Vector2d up = camera.ImgFromCam(cam_from_enu * Enu(90 * kDeg, 1 * kDeg));
   EXPECT_NEAR(up.x(), 500.0, 1e-9);
   EXPECT_NEAR(up.y(), 382.5449350717824, 1e-9);
 }
@@ -91,7 +82,7 @@ TEST(MountPointing, Az0El0Roll30HandWorked) {
   ExpectVecNear(Axis(cam_from_enu, 1), {-0.5, 0, -0.8660254037844386}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 2), {0, 1, 0}, kVecTol);
   const Eigen::Vector2d uv =
-      TestCamera().ImgFromCam(cam_from_enu * EnuFromAzEl(0, 1 * kDeg));
+      TestCamera().ImgFromCam(cam_from_enu * Enu(0, 1 * kDeg));
   EXPECT_NEAR(uv.x(), 500 - 1000 * 0.5 * 0.017455064928217585, 1e-9);
   EXPECT_NEAR(uv.y(), 400 - 1000 * 0.8660254037844386 * 0.017455064928217585, 1e-9);
 }
@@ -101,7 +92,7 @@ TEST(MountPointing, WorkedRollCheck) {
   // +90 deg. At roll 90: x = y0, y = -x0, so a star at z0 + e x0 has camera (0, -e, 1).
   // Checked at the paper's Orion pointing (az 146.3578, el 43.5525).
   const double az = 146.3578 * kDeg, el = 43.5525 * kDeg;
-  const Eigen::Vector3d z0 = EnuFromAzEl(az, el);
+  const Eigen::Vector3d z0 = Enu(az, el);
   const Eigen::Vector3d x0(std::cos(az), -std::sin(az), 0);
   const Eigen::Vector3d star = (z0 + 0.01 * x0).normalized();
   const Intrinsics camera = TestCamera();
@@ -145,10 +136,10 @@ TEST(EquatorialPointing, Ra0Dec0Roll0EastLeftNorthUp) {
   ExpectVecNear(Axis(cam_from_icrs, 1), {0, 0, -1}, kVecTol);
   ExpectVecNear(Axis(cam_from_icrs, 2), {1, 0, 0}, kVecTol);
   const Intrinsics camera = TestCamera();
-  const Eigen::Vector2d east = camera.ImgFromCam(cam_from_icrs * IcrsFromRaDec(1 * kDeg, 0));
+  const Eigen::Vector2d east = camera.ImgFromCam(cam_from_icrs * Icrs(1 * kDeg, 0));
   EXPECT_NEAR(east.x(), 482.5449350717824, 1e-9);
   EXPECT_NEAR(east.y(), 400.0, 1e-9);
-  const Eigen::Vector2d north = camera.ImgFromCam(cam_from_icrs * IcrsFromRaDec(0, 1 * kDeg));
+  const Eigen::Vector2d north = camera.ImgFromCam(cam_from_icrs * Icrs(0, 1 * kDeg));
   EXPECT_NEAR(north.x(), 500.0, 1e-9);
   EXPECT_NEAR(north.y(), 382.5449350717824, 1e-9);
 }

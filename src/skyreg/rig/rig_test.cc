@@ -3,6 +3,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
@@ -288,7 +289,8 @@ TEST(Rig, NominalAttitudeComposesMountAndOffset) {
   const RigAttitude a = rig.NominalAttitude(rig.cameras[0], rig.Exposure("a"));
   EXPECT_EQ(a.frame, RigPointing::Frame::kHorizontal);
   const Eigen::Vector3d boresight = a.cam_from_frame.inverse() * Eigen::Vector3d::UnitZ();
-  const Eigen::Vector3d expected = EnuFromAzEl(90.5 * kDegToRad, 0.0);
+  // ENU direction of az 90.5, el 0: (sin A, cos A, 0).
+  const Eigen::Vector3d expected(std::sin(90.5 * kDegToRad), std::cos(90.5 * kDegToRad), 0.0);
   EXPECT_LT((boresight - expected).norm(), 1e-15);  // a few rounding steps of unit vectors
   // The absolute pointing ignores the mount.
   const RigAttitude b = rig.NominalAttitude(rig.cameras[1], rig.Exposure("b"));
