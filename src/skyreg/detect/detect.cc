@@ -1,0 +1,421 @@
+#include "skyreg/detect/detect.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <sstream>
+
+#include "skyreg/detect/background.h"
+#include "skyreg/detect/measure.h"
+#include "skyreg/detect/parallel.h"
+#include "skyreg/util/timer.h"
+
+namespace skyreg {
+namespace {
+
+using detect_internal::Candidate;
+using detect_internal::MeasureContext;
+using detect_internal::ParallelFor;
+
+constexpr double kFwhmPerSigma = 2.3548200450309493;
+constexpr double kInitialFwhmPx = 2.5;  // first guess when the PSF width is to be estimated
+
+// The matched-filter significance map S = (g * (I - B)) / (rms * sqrt(sum g^2)), with g a
+// truncated separable Gaussian of the PSF sigma; pixels outside the image count as background.
+Image Significance(const Image& image, const Image& background, const Image& rms,
+                   double sigma_px, int threads) {
+  const int radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_px)));
+  std::vector<float> g(2 * radius + 1);
+  double sum_g2 = 0.0;
+  for (int k = -radius; k <= radius; ++k) {
+    g[k + radius] = static_cast<float>(std::exp(-0.5 * k * k / (sigma_px * sigma_px)));
+    sum_g2 += double(g[k + radius]) * g[k + radius];
+  }
+  const float inv_norm = static_cast<float>(1.0 / sum_g2);  // 1 / sqrt(sum_g2^2) in 2-D
+  const int w = image.width, h = image.height;
+  Image horizontal(w, h);
+  ParallelFor(h, threads, [&](long long begin, long long end, int) {
+    std::vector<float> row(w + 2 * radius, 0.0f);
+    for (long long v = begin; v < end; ++v) {
+      const size_t base = size_t(v) * w;
+      for (int u = 0; u < w; ++u) {
+        const float x = image.pixels[base + u] - background.pixels[base + u];
+        row[u + radius] = std::isfinite(x) ? x : 0.0f;
+      }
+      float* out = &horizontal.pixels[base];
+      for (int u = 0; u < w; ++u) {
+        const float* src = &row[u];
+        float acc = 0.0f;
+        for (int k = 0; k <= 2 * radius; ++k) acc += g[k] * src[k];
+        out[u] = acc;
+      }
+    }
+  });
+  Image significance(w, h);
+  ParallelFor(h, threads, [&](long long begin, long long end, int) {
+    std::vector<float> acc(w);
+    for (long long v = begin; v < end; ++v) {
+      std::fill(acc.begin(), acc.end(), 0.0f);
+      for (int k = -radius; k <= radius; ++k) {
+        const long long y = v + k;
+        if (y < 0 || y >= h) continue;
+        const float gk = g[k + radius];
+        const float* src = &horizontal.pixels[size_t(y) * w];
+        for (int u = 0; u < w; ++u) acc[u] += gk * src[u];
+      }
+      const size_t base = size_t(v) * w;
+      float* out = &significance.pixels[base];
+      for (int u = 0; u < w; ++u) out[u] = acc[u] * inv_norm / rms.pixels[base + u];
+    }
+  });
+  return significance;
+}
+
+// Union-find over runs.
+int FindRoot(std::vector<int>& parent, int i) {
+  while (parent[i] != i) {
+    parent[i] = parent[parent[i]];
+    i = parent[i];
+  }
+  return i;
+}
+
+struct Run {
+  int v, u0, u1;  // inclusive
+};
+
+struct Region {
+  std::vector<int> runs;
+  int area = 0;
+  int u_min = 0, u_max = 0, v_min = 0, v_max = 0;
+};
+
+// 8-connected regions of S > threshold.
+std::vector<Region> Segment(const Image& s, float threshold, std::vector<Run>& runs) {
+  const int w = s.width, h = s.height;
+  runs.clear();
+  std::vector<int> row_start(h + 1, 0);
+  for (int v = 0; v < h; ++v) {
+    row_start[v] = static_cast<int>(runs.size());
+    const float* row = &s.pixels[size_t(v) * w];
+    int u = 0;
+    while (u < w) {
+      if (row[u] > threshold) {
+        const int u0 = u;
+        while (u < w && row[u] > threshold) ++u;
+        runs.push_back({v, u0, u - 1});
+      } else {
+        ++u;
+      }
+    }
+  }
+  row_start[h] = static_cast<int>(runs.size());
+  std::vector<int> parent(runs.size());
+  std::iota(parent.begin(), parent.end(), 0);
+  for (int v = 1; v < h; ++v) {
+    int j = row_start[v - 1];
+    for (int i = row_start[v]; i < row_start[v + 1]; ++i) {
+      while (j < row_start[v] && runs[j].u1 < runs[i].u0 - 1) ++j;
+      for (int k = j; k < row_start[v] && runs[k].u0 <= runs[i].u1 + 1; ++k) {
+        const int a = FindRoot(parent, i), b = FindRoot(parent, k);
+        if (a != b) parent[std::max(a, b)] = std::min(a, b);
+      }
+    }
+  }
+  std::vector<int> region_of(runs.size(), -1);
+  std::vector<Region> regions;
+  for (size_t i = 0; i < runs.size(); ++i) {
+    const int root = FindRoot(parent, static_cast<int>(i));
+    if (region_of[root] < 0) {
+      region_of[root] = static_cast<int>(regions.size());
+      Region r;
+      r.u_min = runs[i].u0;
+      r.u_max = runs[i].u1;
+      r.v_min = r.v_max = runs[i].v;
+      regions.push_back(r);
+    }
+    Region& r = regions[region_of[root]];
+    r.runs.push_back(static_cast<int>(i));
+    r.area += runs[i].u1 - runs[i].u0 + 1;
+    r.u_min = std::min(r.u_min, runs[i].u0);
+    r.u_max = std::max(r.u_max, runs[i].u1);
+    r.v_min = std::min(r.v_min, runs[i].v);
+    r.v_max = std::max(r.v_max, runs[i].v);
+  }
+  return regions;
+}
+
+// Lowest S on the straight segment between two pixels (the saddle estimate).
+float SaddleBetween(const Image& s, int u0, int v0, int u1, int v1) {
+  const int steps = 2 * std::max(std::abs(u1 - u0), std::abs(v1 - v0));
+  float lowest = INFINITY;
+  for (int k = 0; k <= steps; ++k) {
+    const double t = steps > 0 ? double(k) / steps : 0.0;
+    const int u = static_cast<int>(std::lround(u0 + t * (u1 - u0)));
+    const int v = static_cast<int>(std::lround(v0 + t * (v1 - v0)));
+    lowest = std::min(lowest, s.at(u, v));
+  }
+  return lowest;
+}
+
+// Local maxima of S inside a region, deblended into candidates.
+void Deblend(const Image& s, const Region& region, const std::vector<Run>& runs,
+             const DetectionOptions& options, std::vector<Candidate>& out) {
+  struct Peak {
+    int u, v;
+    float value;
+  };
+  std::vector<Peak> peaks;
+  for (int index : region.runs) {
+    const Run& run = runs[index];
+    for (int u = run.u0; u <= run.u1; ++u) {
+      const float value = s.at(u, run.v);
+      bool is_max = true;
+      for (int dv = -1; dv <= 1 && is_max; ++dv) {
+        for (int du = -1; du <= 1; ++du) {
+          if (du == 0 && dv == 0) continue;
+          const int x = u + du, y = run.v + dv;
+          if (!s.Contains(x, y)) continue;
+          const float other = s.at(x, y);
+          // Ties go to the earlier pixel in raster order so a plateau yields one peak.
+          if (other > value || (other == value && (dv < 0 || (dv == 0 && du < 0)))) {
+            is_max = false;
+            break;
+          }
+        }
+      }
+      if (is_max) peaks.push_back({u, run.v, value});
+    }
+  }
+  std::sort(peaks.begin(), peaks.end(), [](const Peak& a, const Peak& b) { return a.value > b.value; });
+  constexpr size_t kMaxPeaksPerRegion = 64;  // bounds the work in huge foreground regions
+  if (peaks.size() > kMaxPeaksPerRegion) peaks.resize(kMaxPeaksPerRegion);
+  std::vector<Peak> kept;
+  for (const Peak& p : peaks) {
+    bool separate = true;
+    for (const Peak& q : kept) {
+      const float saddle = SaddleBetween(s, p.u, p.v, q.u, q.v);
+      const float rise = p.value - saddle;
+      if (rise < options.deblend_sigma || rise < options.deblend_contrast * p.value) {
+        separate = false;
+        break;
+      }
+    }
+    if (separate) kept.push_back(p);
+  }
+  const bool edge = region.u_min == 0 || region.v_min == 0 || region.u_max == s.width - 1 ||
+                    region.v_max == s.height - 1;
+  for (const Peak& p : kept) {
+    Candidate c;
+    c.peak_u = p.u;
+    c.peak_v = p.v;
+    c.peak_sigma = p.value;
+    c.area_px = region.area;
+    c.blended = kept.size() > 1;
+    c.touches_edge = edge;
+    out.push_back(c);
+  }
+}
+
+double AutoSaturation(const Image& image) {
+  float maximum = -INFINITY;
+  for (float x : image.pixels) {
+    if (x > maximum) maximum = x;
+  }
+  if (!std::isfinite(maximum)) return 0.0;
+  int count = 0;
+  for (float x : image.pixels) {
+    if (x == maximum && ++count >= 2) return maximum;
+  }
+  return 0.0;
+}
+
+struct Pass {
+  std::vector<Candidate> candidates;
+  int regions = 0;
+  int rejected_small = 0;
+};
+
+Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma_px,
+                      const DetectionOptions& options, int threads, DetectionSummary& summary) {
+  Stopwatch clock;
+  Image s = Significance(image, bkg.background, bkg.rms, sigma_px, threads);
+  summary.time_filter_ms += clock.ElapsedMs();
+  clock.Restart();
+  std::vector<Run> runs;
+  std::vector<Region> regions = Segment(s, static_cast<float>(options.threshold_sigma), runs);
+  Pass pass;
+  pass.regions = static_cast<int>(regions.size());
+  for (const Region& region : regions) {
+    if (region.area < options.min_area_px) {
+      ++pass.rejected_small;
+      continue;
+    }
+    Deblend(s, region, runs, options, pass.candidates);
+  }
+  summary.time_segment_ms += clock.ElapsedMs();
+  return pass;
+}
+
+std::vector<DetectedStar> MeasureAll(const std::vector<Candidate>& candidates,
+                                     const MeasureContext& context, int threads) {
+  std::vector<DetectedStar> stars(candidates.size());
+  ParallelFor(static_cast<long long>(candidates.size()), threads,
+              [&](long long begin, long long end, int) {
+                for (long long i = begin; i < end; ++i) {
+                  stars[i] = detect_internal::MeasureCandidate(candidates[i], context);
+                }
+              });
+  return stars;
+}
+
+// Median FWHM of the brightest clean, isolated stars; 0 when there are too few.
+double EstimateFwhm(const std::vector<DetectedStar>& stars) {
+  std::vector<const DetectedStar*> clean;
+  for (const DetectedStar& s : stars) {
+    if (s.flags != 0 || s.fwhm_px <= 0 || s.snr < 20 || s.ellipticity > 0.5) continue;
+    clean.push_back(&s);
+  }
+  if (clean.size() < 3) return 0.0;
+  std::sort(clean.begin(), clean.end(),
+            [](const DetectedStar* a, const DetectedStar* b) { return a->snr > b->snr; });
+  if (clean.size() > 50) clean.resize(50);
+  std::vector<double> fwhm;
+  for (const DetectedStar* s : clean) fwhm.push_back(s->fwhm_px);
+  std::nth_element(fwhm.begin(), fwhm.begin() + fwhm.size() / 2, fwhm.end());
+  return fwhm[fwhm.size() / 2];
+}
+
+}  // namespace
+
+void DetectionOptions::Check() const {
+  SKYREG_REQUIRE(threshold_sigma > 0, "detection threshold must be > 0 sigma, got "
+                                          << threshold_sigma);
+  SKYREG_REQUIRE(min_area_px >= 1, "minimum area must be >= 1 px, got " << min_area_px);
+  SKYREG_REQUIRE(psf_fwhm_px == 0 || (psf_fwhm_px >= 0.5 && psf_fwhm_px <= 50),
+                 "PSF FWHM must be 0 (estimate) or in [0.5, 50] px, got " << psf_fwhm_px);
+  SKYREG_REQUIRE(deblend_sigma >= 0 && deblend_contrast >= 0 && deblend_contrast < 1,
+                 "deblend thresholds out of range");
+  SKYREG_REQUIRE(saturation_adu >= 0 && gain_e_per_adu >= 0,
+                 "saturation and gain must be >= 0");
+  SKYREG_REQUIRE(sharpness_fraction >= 0 && sharpness_fraction < 1,
+                 "sharpness fraction must be in [0, 1), got " << sharpness_fraction);
+  SKYREG_REQUIRE(max_fwhm_ratio > 1, "max FWHM ratio must exceed 1, got " << max_fwhm_ratio);
+  SKYREG_REQUIRE(background_mesh_px >= 8, "background mesh must be >= 8 px, got "
+                                              << background_mesh_px);
+  SKYREG_REQUIRE(max_stars >= 0 && num_threads >= 0, "max_stars and num_threads must be >= 0");
+}
+
+std::string DetectionSummary::BriefReport() const {
+  std::ostringstream os;
+  os << stars << " stars in " << width << " x " << height << " px (" << candidates
+     << " candidates from " << regions << " regions; rejected " << rejected_small << " small, "
+     << rejected_sharp << " too sharp, " << rejected_extended << " extended; " << blended
+     << " blended, " << saturated << " saturated); background " << background_adu << " ADU, noise "
+     << noise_adu << " ADU, PSF FWHM " << psf_fwhm_px << " px"
+     << (psf_fwhm_estimated ? " (estimated)" : "") << "; " << time_total_ms << " ms on "
+     << threads << " threads";
+  if (!message.empty()) os << "; " << message;
+  return os.str();
+}
+
+DetectionResult DetectStars(const Image& image, const DetectionOptions& options) {
+  options.Check();
+  SKYREG_REQUIRE(!image.empty() && image.pixels.size() == size_t(image.width) * image.height,
+                 "cannot detect stars in an empty or inconsistent image");
+  Stopwatch total;
+  DetectionResult result;
+  DetectionSummary& summary = result.summary;
+  summary.width = image.width;
+  summary.height = image.height;
+  const int threads = detect_internal::ResolveThreads(options.num_threads, image.height);
+  summary.threads = threads;
+
+  Stopwatch clock;
+  BackgroundOptions bkg_options;
+  bkg_options.mesh_px = options.background_mesh_px;
+  bkg_options.num_threads = threads;
+  const BackgroundMap bkg = EstimateBackground(image, bkg_options);
+  summary.background_adu = bkg.global_background;
+  summary.noise_adu = bkg.global_rms;
+  summary.saturation_adu =
+      options.saturation_adu > 0 ? options.saturation_adu : AutoSaturation(image);
+  summary.time_background_ms = clock.ElapsedMs();
+
+  MeasureContext context;
+  context.image = &image;
+  context.background = &bkg.background;
+  context.rms = &bkg.rms;
+  context.saturation_adu = summary.saturation_adu;
+  context.gain_e_per_adu = options.gain_e_per_adu;
+  context.sharpness_fraction = options.sharpness_fraction;
+  context.fit_min_snr = options.fit_min_snr;
+
+  double fwhm = options.psf_fwhm_px > 0 ? options.psf_fwhm_px : kInitialFwhmPx;
+  summary.psf_fwhm_estimated = options.psf_fwhm_px <= 0;
+  auto set_width = [&](double fwhm_px) {
+    context.psf_sigma_px = fwhm_px / kFwhmPerSigma;
+    // The neighbour ratio is for the PSF before pixel integration (sigma^2 - 1/12).
+    context.neighbour_ratio = detect_internal::PsfNeighbourRatio(
+        std::sqrt(std::max(0.01, context.psf_sigma_px * context.psf_sigma_px - 1.0 / 12.0)));
+  };
+  auto measure = [&](const Pass& p, CentroidMethod method) {
+    Stopwatch watch;
+    context.centroid = method;
+    std::vector<DetectedStar> measured = MeasureAll(p.candidates, context, threads);
+    summary.time_measure_ms += watch.ElapsedMs();
+    return measured;
+  };
+  set_width(fwhm);
+  Pass pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+  if (summary.psf_fwhm_estimated) {
+    // Unknown PSF: estimate the FWHM from the clean bright stars and detect again with it,
+    // while it moves by more than 20 % (at most three passes).
+    for (int attempt = 0; attempt < 2; ++attempt) {
+      const double estimate = EstimateFwhm(measure(pass, CentroidMethod::kWindowed));
+      if (estimate <= 0) break;  // too few clean stars: keep the current width
+      const double next = std::clamp(estimate, 0.8, 30.0);
+      const bool moved = std::abs(next / fwhm - 1.0) > 0.2;
+      fwhm = next;
+      set_width(fwhm);
+      if (!moved) break;
+      pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+    }
+  }
+  std::vector<DetectedStar> stars = measure(pass, options.centroid);
+  summary.psf_fwhm_px = fwhm;
+  summary.regions = pass.regions;
+  summary.rejected_small = pass.rejected_small;
+  summary.candidates = static_cast<int>(pass.candidates.size());
+
+  std::vector<DetectedStar> kept;
+  kept.reserve(stars.size());
+  for (DetectedStar& star : stars) {
+    if (star.snr >= 15 && !star.Has(kDetectSaturated) &&
+        (star.fwhm_px <= 0 || star.fwhm_px > options.max_fwhm_ratio * fwhm)) {
+      star.flags |= kDetectExtended;
+    }
+    if (star.Has(kDetectTooSharp)) ++summary.rejected_sharp;
+    if (star.Has(kDetectExtended)) ++summary.rejected_extended;
+    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
+    if (rejected && !options.keep_rejected) continue;
+    if (star.Has(kDetectBlended)) ++summary.blended;
+    if (star.Has(kDetectSaturated)) ++summary.saturated;
+    kept.push_back(star);
+  }
+  std::stable_sort(kept.begin(), kept.end(), [](const DetectedStar& a, const DetectedStar& b) {
+    return a.flux_adu > b.flux_adu;
+  });
+  if (options.max_stars > 0 && kept.size() > size_t(options.max_stars)) kept.resize(options.max_stars);
+  result.stars = std::move(kept);
+  summary.stars = static_cast<int>(result.stars.size());
+  if (result.stars.empty()) {
+    summary.message = pass.candidates.empty()
+                          ? "no source above " + std::to_string(options.threshold_sigma) + " sigma"
+                          : "every candidate was rejected (too sharp or extended)";
+  }
+  summary.time_total_ms = total.ElapsedMs();
+  return result;
+}
+
+}  // namespace skyreg
