@@ -2,7 +2,6 @@
 
 #include <cmath>
 #include <initializer_list>
-#include <regex>
 #include <set>
 #include <sstream>
 
@@ -130,7 +129,9 @@ RigWeather ParseWeather(const Node& node) {
   if (node.Has("relative_humidity")) {
     weather.relative_humidity = node.Child("relative_humidity").NumberIn(0.0, 1.0);
   }
-  if (node.Has("wavelength_um")) weather.wavelength_um = node.Child("wavelength_um").Positive();
+  if (node.Has("wavelength_um")) {
+    weather.wavelength_um = node.Child("wavelength_um").NumberIn(0.1, 1e6);  // as sky's Check
+  }
   return weather;
 }
 
@@ -157,15 +158,16 @@ RigPointing ParsePointing(const Node& node) {
   return pointing;
 }
 
-// ISO 8601 UTC as the sky module accepts it (sky/time.h ParseIsoUtc); the calendar check is
-// the sky module's job, this only catches the wrong form early with the key path.
+// ISO 8601 UTC, checked by the sky module's parser (form and calendar), with the key path.
 std::string ParseTime(const Node& node) {
   const std::string text = node.String();
-  static const std::regex kIsoUtc(
-      R"(\d{4}-\d{2}-\d{2}T\d{2}:\d{2}:\d{2}(\.\d+)?(Z|\+00:00))");
-  SKYREG_REQUIRE(std::regex_match(text, kIsoUtc),
-                 node.Where() << "expected an ISO 8601 UTC time like \"2016-12-20T15:30:00Z\", got \""
-                              << text << "\"");
+  try {
+    ParseIsoUtc(text);
+  } catch (const InputError& error) {
+    SKYREG_REQUIRE(false, node.Where() << "expected an ISO 8601 UTC time like "
+                                          "\"2016-12-20T15:30:00Z\": "
+                                       << error.what());
+  }
   return text;
 }
 
@@ -360,6 +362,32 @@ RigAttitude Rig::NominalAttitude(const RigCamera& camera, const RigExposure& exp
   attitude.cam_from_frame = (camera.CamFromMount() * exposure.mount->CamFromFrame()).normalized();
   return attitude;
 }
+
+Site SiteOf(const Rig& rig) {
+  Site site;
+  site.lon_rad = rig.site.lon_deg * kDegToRad;
+  site.lat_rad = rig.site.lat_deg * kDegToRad;
+  site.height_m = rig.site.height_m;
+  return site;
+}
+
+Weather WeatherOf(const Rig& rig) {
+  Weather weather;
+  if (!rig.weather) return weather;  // pressure 0: refraction off
+  weather.pressure_hpa = rig.weather->pressure_hpa;
+  weather.temperature_c = rig.weather->temperature_c;
+  weather.relative_humidity = rig.weather->relative_humidity;
+  weather.wavelength_um = rig.weather->wavelength_um;
+  return weather;
+}
+
+EarthOrientation EarthOrientationOf(const Rig& rig) {
+  EarthOrientation orientation;
+  orientation.dut1_s = rig.dut1_s.value_or(0.0);
+  return orientation;
+}
+
+UtcTime UtcOf(const RigExposure& exposure) { return ParseIsoUtc(exposure.time_utc); }
 
 Rig ParseRig(const json& document, std::string_view source_name,
              const std::filesystem::path& base_dir) {

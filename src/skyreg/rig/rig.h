@@ -11,10 +11,10 @@
 // Units and conventions (docs/conventions.md): angles in degrees in the file and in these
 // structs (the file's own numbers, so writing gives back what was read); conversions to the
 // camera module's radian types are the To...() helpers. Site longitude east-positive, latitude
-// geodetic, height above the ellipsoid. Times are ISO 8601 UTC strings as written; the rig
-// module checks their form ("YYYY-MM-DDTHH:MM:SS[.fff]" + "Z" or "+00:00") but converting them
-// to Julian dates, and site/weather to the sky module's types, is left to the callers
-// (sky/time.h ParseIsoUtc, sky/observed.h Site, Weather), so rig does not depend on sky.
+// geodetic, height above the ellipsoid. Times are ISO 8601 UTC strings as written
+// ("YYYY-MM-DDTHH:MM:SS[.fff]" + "Z" or "+00:00"), validated at parse time with the sky
+// module's ParseIsoUtc; SiteOf / WeatherOf / EarthOrientationOf / UtcOf give the sky module's
+// types.
 //
 // Failure: every problem with the document (unknown key, missing required key, wrong type,
 // value out of range, duplicate or unknown names) throws InputError whose message starts with
@@ -34,6 +34,8 @@
 
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/camera/pointing.h"
+#include "skyreg/sky/observed.h"
+#include "skyreg/sky/time.h"
 
 namespace skyreg {
 
@@ -52,7 +54,7 @@ struct RigWeather {
   double pressure_hpa = 0;         // local pressure, hPa, >= 0
   double temperature_c = 10;       // ambient temperature, deg C
   double relative_humidity = 0.5;  // 0..1
-  double wavelength_um = 0.55;     // effective wavelength, micrometres, > 0
+  double wavelength_um = 0.55;     // effective wavelength, micrometres, [0.1, 1e6]
   bool operator==(const RigWeather&) const = default;
 };
 
@@ -150,6 +152,14 @@ struct Rig {
 
   bool operator==(const Rig&) const = default;
 };
+
+// The sky module's types for a rig (degrees -> radians). WeatherOf gives pressure 0
+// (refraction off) when the rig has no weather; EarthOrientationOf carries dut1_s (0 when
+// absent) and no polar motion.
+Site SiteOf(const Rig& rig);
+Weather WeatherOf(const Rig& rig);
+EarthOrientation EarthOrientationOf(const Rig& rig);
+UtcTime UtcOf(const RigExposure& exposure);
 
 // Reads and validates a rig file; base_dir is the file's folder, source_name its path.
 Rig ReadRigFile(const std::filesystem::path& path);

@@ -181,6 +181,11 @@ TEST(Rig, ErrorsNameTheKeyPath) {
   }
   {
     json d = BaseDocument();
+    d["exposures"][0]["time"] = "2020-13-01T20:00:00Z";  // the right form, but month 13
+    EXPECT_THAT(ErrorOf(d), HasSubstr("rig.json: exposures[0].time: expected an ISO 8601 UTC"));
+  }
+  {
+    json d = BaseDocument();
     d["exposures"][1]["name"] = "a";
     EXPECT_THAT(ErrorOf(d), HasSubstr("rig.json: exposures[1].name: duplicate exposure name"));
   }
@@ -276,6 +281,23 @@ TEST(Rig, BadJsonNamesTheFile) {
     EXPECT_THAT(error.what(), HasSubstr(path.string() + ": not valid JSON"));
   }
   EXPECT_THROW(ReadRigFile(dir / "does_not_exist.json"), InputError);
+}
+
+TEST(Rig, ConvertsToSkyTypes) {
+  const Rig rig = ReadRigFile(TestData("example_rig.json"));
+  const Site site = SiteOf(rig);
+  EXPECT_DOUBLE_EQ(site.lon_rad, 116.4075 * kDegToRad);
+  EXPECT_DOUBLE_EQ(site.lat_rad, 39.904 * kDegToRad);
+  EXPECT_DOUBLE_EQ(site.height_m, 50.0);
+  EXPECT_DOUBLE_EQ(WeatherOf(rig).pressure_hpa, 1013.0);
+  EXPECT_DOUBLE_EQ(EarthOrientationOf(rig).dut1_s, -0.42);
+  // 2016-12-20T14:15:00Z is JD 2457743.09375: 2017-01-01 00:00 is JD 2457754.5, so
+  // 2016-12-20 00:00 is 2457742.5, and 14:15 is 0.59375 d later.
+  const UtcTime utc = UtcOf(rig.Exposure("e1"));
+  EXPECT_NEAR(utc.jd1_utc + utc.jd2_utc, 2457743.09375, 1e-9);  // 1e-9 d = 86 us
+  const Rig single = ReadRigFile(TestData("example_single.json"));
+  EXPECT_EQ(WeatherOf(single).pressure_hpa, 0.0);  // no weather: refraction off
+  EXPECT_EQ(EarthOrientationOf(single).dut1_s, 0.0);
 }
 
 TEST(Rig, NominalAttitudeComposesMountAndOffset) {
