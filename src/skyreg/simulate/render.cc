@@ -200,7 +200,8 @@ RenderResult Render(int width,
                     int height,
                     const std::vector<RenderSource>& sources,
                     const ImageModel& model,
-                    uint64_t seed) {
+                    uint64_t seed,
+                    std::optional<uint64_t> hot_pixel_seed) {
   model.Check();
   SKYREG_REQUIRE(width > 0 && height > 0 && width <= 100000 && height <= 100000,
                  "render: image size must be positive, got " << width << " x " << height);
@@ -233,7 +234,7 @@ RenderResult Render(int width,
   // Hot pixels (a fixed pattern for a seed, drawn from its own stream).
   const size_t n_pixels = e.size();
   if (model.hot_pixel_fraction > 0) {
-    RandomSampler hot(DeriveSeed(seed, kHotPixelStream));
+    RandomSampler hot(DeriveSeed(hot_pixel_seed.value_or(seed), kHotPixelStream));
     const size_t count = static_cast<size_t>(std::llround(model.hot_pixel_fraction * n_pixels));
     result.hot_pixels.reserve(count);
     for (size_t k = 0; k < count; ++k) {

@@ -27,13 +27,15 @@
 // pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5].
 //
 // Determinism: all noise comes from RandomSampler (random.h) seeded with
-// DeriveSeed(seed, kNoiseStream) and the hot pixel map from DeriveSeed(seed, kHotPixelStream):
+// DeriveSeed(seed, kNoiseStream) and the hot pixel map from DeriveSeed(hot_pixel_seed,
+// kHotPixelStream):
 // the same seed and inputs give bit-identical images with the same build. The random draws do not
 // depend on the standard library; only last-bit differences of libm's erf/exp/log between
 // platforms could change an output value.
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -124,12 +126,16 @@ struct RenderResult {
 inline constexpr uint64_t kNoiseStream = 1;
 inline constexpr uint64_t kHotPixelStream = 2;
 
-// Renders a width x height image. Throws InputError for a bad model or size.
+// Renders a width x height image. Noise is drawn from DeriveSeed(seed, kNoiseStream), the hot
+// pixel map from DeriveSeed(hot_pixel_seed, kHotPixelStream) (hot_pixel_seed defaults to seed;
+// give one per sensor to keep its hot pixels fixed across exposures). Throws InputError for a
+// bad model or size.
 RenderResult Render(int width,
                     int height,
                     const std::vector<RenderSource>& sources,
                     const ImageModel& model,
-                    uint64_t seed);
+                    uint64_t seed,
+                    std::optional<uint64_t> hot_pixel_seed = std::nullopt);
 
 // Transmission V * C at a pixel position (exposed for the truth file and tests).
 double Transmission(const ImageModel& model, int width, int height, double u_px, double v_px);
