@@ -116,6 +116,26 @@ TEST(Intrinsics, DistortionHandWorked) {
   EXPECT_NEAR(uv2.y(), 200.4, 1e-10);
 }
 
+TEST(Intrinsics, ParityHandWorked) {
+  // fx = -1000 (mirrored), fy = 1000, cx = 500, cy = 400: the point (0.1, 0.05, 1) lands at
+  // u = -1000 * 0.1 + 500 = 400 (left of centre, where the unmirrored camera has 600) and
+  // v = 1000 * 0.05 + 400 = 450 (unchanged).
+  Intrinsics intrinsics;
+  intrinsics.width = 1001;
+  intrinsics.height = 801;
+  intrinsics.fx = -1000;
+  intrinsics.fy = 1000;
+  intrinsics.cx = 500;
+  intrinsics.cy = 400;
+  EXPECT_EQ(intrinsics.Parity(), -1);
+  const Eigen::Vector2d uv = intrinsics.ImgFromCam(Eigen::Vector3d(0.1, 0.05, 1.0));
+  EXPECT_NEAR(uv.x(), 400.0, 1e-12);  // rounding only
+  EXPECT_NEAR(uv.y(), 450.0, 1e-12);
+  // The ray back through that pixel is the same direction.
+  const Eigen::Vector3d ray = intrinsics.CamFromImg(uv);
+  EXPECT_NEAR((ray - Eigen::Vector3d(0.1, 0.05, 1.0).normalized()).norm(), 0.0, 1e-15);
+}
+
 TEST(Intrinsics, ParityFxNegativeMirrorsU) {
   // CONVENTIONS.md: a mirrored image is fx < 0. The same point lands mirrored about cx in u,
   // unchanged in v; equivalently the mirrored camera sees (x, y, z) where the normal one sees

@@ -71,20 +71,31 @@ TEST(MountPointing, Az90El0Roll0HandWorked) {
   EXPECT_NEAR(up.y(), 382.5449350717824, 1e-9);
 }
 
+TEST(MountPointing, BoresightIsTheAzElDirection) {
+  // ENU direction of az 225, el 30: (sin225 cos30, cos225 cos30, sin30) =
+  // (-0.70711 * 0.86603, -0.70711 * 0.86603, 0.5) = (-0.612372, -0.612372, 0.5): south-west, up.
+  const Eigen::Quaterniond cam_from_enu = CamFromEnuFromMount({225 * kDeg, 30 * kDeg, 0.7});
+  ExpectVecNear(Axis(cam_from_enu, 2), {-0.6123724356957945, -0.6123724356957945, 0.5}, kVecTol);
+  const MountPointing back = MountFromCamFromEnu(cam_from_enu);
+  EXPECT_NEAR(back.az_rad, 225 * kDeg, 1e-14);  // a few ulp of atan2
+  EXPECT_NEAR(back.el_rad, 30 * kDeg, 1e-14);
+  EXPECT_NEAR(back.roll_rad, 0.7, 1e-14);
+}
+
 TEST(MountPointing, Az0El0Roll30HandWorked) {
   // A = 0, h = 0: x0 = (1, 0, 0) east, y0 = (0, 0, -1) down, z0 = (0, 1, 0) north.
   // t = 30: x = cos30 x0 + sin30 y0 = (0.866025, 0, -0.5); y = -sin30 x0 + cos30 y0 =
   // (-0.5, 0, -0.866025). Star at az 0 el 1: d = (0, cos 1, sin 1):
   //   x.d = -0.5 sin 1, y.d = -0.866025 sin 1, z.d = cos 1
-  //   u = 500 + 1000 * (-0.5 tan 1) = 491.27246754, v = 400 - 866.025 tan 1 = 384.88337.
+  //   u = 500 + 1000 * (-0.5 tan 1) = 491.27247, v = 400 - 866.025 tan 1 = 384.88347.
   const Eigen::Quaterniond cam_from_enu = CamFromEnuFromMount({0, 0, 30 * kDeg});
   ExpectVecNear(Axis(cam_from_enu, 0), {0.8660254037844386, 0, -0.5}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 1), {-0.5, 0, -0.8660254037844386}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 2), {0, 1, 0}, kVecTol);
   const Eigen::Vector2d uv =
       TestCamera().ImgFromCam(cam_from_enu * Enu(0, 1 * kDeg));
-  EXPECT_NEAR(uv.x(), 500 - 1000 * 0.5 * 0.017455064928217585, 1e-9);
-  EXPECT_NEAR(uv.y(), 400 - 1000 * 0.8660254037844386 * 0.017455064928217585, 1e-9);
+  EXPECT_NEAR(uv.x(), 491.2724675358912, 1e-9);  // 1e-9 px: double rounding at u ~ 500
+  EXPECT_NEAR(uv.y(), 384.8834703474568, 1e-9);
 }
 
 TEST(MountPointing, WorkedRollCheck) {
@@ -142,6 +153,21 @@ TEST(EquatorialPointing, Ra0Dec0Roll0EastLeftNorthUp) {
   const Eigen::Vector2d north = camera.ImgFromCam(cam_from_icrs * Icrs(0, 1 * kDeg));
   EXPECT_NEAR(north.x(), 500.0, 1e-9);
   EXPECT_NEAR(north.y(), 382.5449350717824, 1e-9);
+}
+
+TEST(EquatorialPointing, Ra0Dec0Roll90NorthLeft) {
+  // Roll +90: x = y0 = (0, 0, -1) (south), y = -x0 = (0, 1, 0) (toward ra 90, east), so
+  // image-up (-y) is west. Star at dec 1: camera (x.d, y.d, z.d) = (-sin 1, 0, cos 1):
+  // u = 500 - 17.455 (north is left). Star at ra 1: (0, sin 1, cos 1): v = 400 + 17.455
+  // (east is down).
+  const Eigen::Quaterniond cam_from_icrs = CamFromIcrsFromEquatorial({0, 0, 90 * kDeg});
+  const Intrinsics camera = TestCamera();
+  const Eigen::Vector2d north = camera.ImgFromCam(cam_from_icrs * Icrs(0, 1 * kDeg));
+  EXPECT_NEAR(north.x(), 482.5449350717824, 1e-9);
+  EXPECT_NEAR(north.y(), 400.0, 1e-9);
+  const Eigen::Vector2d east = camera.ImgFromCam(cam_from_icrs * Icrs(1 * kDeg, 0));
+  EXPECT_NEAR(east.x(), 500.0, 1e-9);
+  EXPECT_NEAR(east.y(), 417.4550649282176, 1e-9);
 }
 
 TEST(EquatorialPointing, Ra90Dec45HandWorked) {
@@ -228,6 +254,18 @@ TEST(MountOffset, HandWorkedAtAz90El0) {
   ExpectVecNear(Axis(panned, 2), {std::cos(1 * kDeg), -std::sin(1 * kDeg), 0}, kVecTol);
   const Eigen::Quaterniond tilted = CamFromMount({0, 1 * kDeg, 0}) * mount_from_enu;
   ExpectVecNear(Axis(tilted, 2), {std::cos(1 * kDeg), 0, std::sin(1 * kDeg)}, kVecTol);
+}
+
+TEST(MountOffset, PanAtElevation60IsNotAnAzimuthShift) {
+  // Mount at az 0 el 60 roll 0: x0 = (1, 0, 0), z0 = (0, cos60, sin60). pan 1 deg puts the
+  // boresight at sin1 x0 + cos1 z0 = (sin1, 0.5 cos1, 0.866025 cos1): az = atan2(sin1,
+  // 0.5 cos1) = 1.99939 deg, el = asin(0.866025 cos1) = 59.98489 deg. A pan is an angle on the
+  // sky along the image x axis, about 1 / cos(el) times as much azimuth.
+  const Eigen::Quaterniond cam_from_enu =
+      CamFromMount({1 * kDeg, 0, 0}) * CamFromEnuFromMount({0, 60 * kDeg, 0});
+  const MountPointing pointing = MountFromCamFromEnu(cam_from_enu);
+  EXPECT_NEAR(pointing.az_rad / kDeg, 1.9993911360601413, 1e-12);  // 1e-12 deg: rounding
+  EXPECT_NEAR(pointing.el_rad / kDeg, 59.98488884027578, 1e-12);
 }
 
 TEST(MountOffset, AtElevationZeroIsAnAzElRollShift) {
