@@ -1,0 +1,77 @@
+// skyreg/identify/point_index.h: a small owning wrapper around a nanoflann k-d tree over
+// fixed-dimension points (internal to the identify module). Queries share a scratch buffer:
+// one PointIndex must not be queried from two threads at once.
+#pragma once
+
+#include <array>
+#include <cmath>
+#include <cstdint>
+#include <memory>
+#include <utility>
+#include <vector>
+
+#include <nanoflann.hpp>
+
+namespace skyreg::identify_internal {
+
+template <int kDim>
+class PointIndex {
+ public:
+  using Point = std::array<double, kDim>;
+  static constexpr int kLeafSize = 16;  // faster builds, queries barely slower
+
+  PointIndex() = default;
+  explicit PointIndex(std::vector<Point> points) { Build(std::move(points)); }
+
+  // (Re)builds the tree over `points`; indices returned by queries are into this vector.
+  void Build(std::vector<Point> points) {
+    tree_.reset();
+    cloud_ = std::make_unique<Cloud>();
+    cloud_->points = std::move(points);
+    if (!cloud_->points.empty()) {
+      tree_ = std::make_unique<Tree>(kDim, *cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(kLeafSize));
+    }
+  }
+
+  int size() const { return cloud_ ? static_cast<int>(cloud_->points.size()) : 0; }
+  const Point& point(int i) const { return cloud_->points[i]; }
+
+  // All points within Euclidean distance `radius` of `query` (unsorted), appended to `out`.
+  void RadiusSearch(const Point& query, double radius, std::vector<uint32_t>& out) const {
+    if (!tree_) return;
+    matches_.clear();
+    tree_->radiusSearch(query.data(), radius * radius, matches_, nanoflann::SearchParams(32, 0, false));
+    for (const auto& m : matches_) out.push_back(m.first);
+  }
+
+  // Nearest point; returns false when the index is empty. `distance` is Euclidean.
+  bool Nearest(const Point& query, int* index, double* distance) const {
+    if (!tree_) return false;
+    uint32_t i = 0;
+    double d2 = 0;
+    if (tree_->knnSearch(query.data(), 1, &i, &d2) == 0) return false;
+    *index = static_cast<int>(i);
+    *distance = std::sqrt(d2);
+    return true;
+  }
+
+ private:
+  struct Cloud {
+    std::vector<Point> points;
+    size_t kdtree_get_point_count() const { return points.size(); }
+    double kdtree_get_pt(size_t i, size_t dim) const { return points[i][dim]; }
+    template <class Bbox>
+    bool kdtree_get_bbox(Bbox&) const {
+      return false;
+    }
+  };
+  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>,
+                                                   Cloud,
+                                                   kDim,
+                                                   uint32_t>;
+  std::unique_ptr<Cloud> cloud_;
+  std::unique_ptr<Tree> tree_;
+  mutable std::vector<std::pair<uint32_t, double>> matches_;  // scratch for RadiusSearch
+};
+
+}  // namespace skyreg::identify_internal
