@@ -1,0 +1,270 @@
+// Tests of Calibrate on synthetic problems with known truth (calibrate_synthetic.h): the truth
+// comes from the camera module's projection of a chosen camera, never from the calibrator.
+#include "skyreg/calibrate/calibrate.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+using calibrate_synthetic::AttitudeError;
+using calibrate_synthetic::MakeProblem;
+using calibrate_synthetic::PaperSpec;
+using calibrate_synthetic::PixelToSkyRmsPx;
+using calibrate_synthetic::SyntheticTruth;
+
+double InjectedRmsPx(const SyntheticTruth& truth) {
+  double sum = 0;
+  for (const auto& e : truth.noise_px) sum += e.squaredNorm();
+  return std::sqrt(sum / (2.0 * truth.noise_px.size()));  // per axis, like rms_residual_px
+}
+
+// RMS per axis of the residuals of the TRUE model (observed - true projection).
+double TrueModelRmsPx(const CalibrationProblem& problem, const SyntheticTruth& truth) {
+  double sum = 0;
+  for (const auto& star : problem.stars) {
+    const Eigen::Vector2d uv = truth.intrinsics.ImgFromCam(truth.cam_from_enu * star.dir_in_enu);
+    sum += (star.uv_px - uv).squaredNorm();
+  }
+  return std::sqrt(sum / (2.0 * problem.stars.size()));
+}
+
+TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {
+  const auto spec = PaperSpec();
+  for (uint64_t seed : {1u, 2u, 3u}) {
+    SyntheticTruth truth;
+    const CalibrationProblem problem = MakeProblem(spec, seed, &truth);
+    const CalibrationResult result = Calibrate(problem);
+    ASSERT_TRUE(result.summary.success) << result.summary.BriefReport();
+    SCOPED_TRACE(result.summary.BriefReport());
+    EXPECT_EQ(result.summary.n_outliers, 0);
+    // Auto picks f, pp, k1 for the 3.5-degree half-diagonal with 150 stars.
+    EXPECT_EQ(result.summary.solved.ToString(), "f,pp,k1");
+    EXPECT_TRUE(result.summary.principal_point_prior);
+    // Issue 6: the fit may not be the limit; the centroid errors are. The injected errors and
+    // the true model's residuals are the same numbers here; the fit absorbs 7 of 300 degrees
+    // of freedom, so its RMS is below them, and 1.1x is the target.
+    const double injected = InjectedRmsPx(truth);
+    EXPECT_NEAR(TrueModelRmsPx(problem, truth), injected, 1e-6);  // same noise, checks the helper
+    EXPECT_LE(result.summary.rms_residual_px, 1.1 * injected);
+    // Issue 6 target: pixel-to-sky over the whole frame vs truth, RMS <= 0.05 px.
+    double max_px = 0;
+    const double rms_px = PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
+                                          result.cam_from_enu, &max_px);
+    EXPECT_LE(rms_px, 0.05) << "max " << max_px;
+    // Issue 6 target: focal length error <= 0.02 % (393.02 mm from the 400 mm start).
+    const double focal_mm = result.uncertainty.focal_mm.value;
+    EXPECT_LE(std::abs(focal_mm - 393.02) / 393.02, 2e-4) << focal_mm;
+    // And the reported sigma covers the error (4 sigma: a three-seed check, not a statistic).
+    EXPECT_LE(std::abs(focal_mm - 393.02), 4 * result.uncertainty.focal_mm.sigma);
+    EXPECT_NEAR(result.uncertainty.k1.value, 0.3, 4 * result.uncertainty.k1.sigma);
+  }
+}
+
+TEST(Calibrate, DoubleStarIsFlaggedAndLeavesTheRestUnchanged) {
+  // Paper Fig. 5: one blended double star with its centroid several pixels off.
+  const auto spec = PaperSpec();
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(spec, 11, &truth);
+  CalibrationProblem without = problem;
+  const int bad = 17;
+  problem.stars[bad].uv_px += Eigen::Vector2d(4.0, -3.0);  // a 5 px blend
+  without.stars.erase(without.stars.begin() + bad);
+
+  const CalibrationResult result = Calibrate(problem);
+  const CalibrationResult reference = Calibrate(without);
+  ASSERT_TRUE(result.summary.success);
+  ASSERT_TRUE(reference.summary.success);
+  ASSERT_EQ(result.outliers.size(), 1u) << result.summary.BriefReport();
+  EXPECT_EQ(result.outliers[0].star_index, bad);
+  EXPECT_NEAR(result.outliers[0].residual_px, 5.0, 0.5);  // the fit does not absorb it
+  EXPECT_NE(result.outliers[0].reason.find("sigma"), std::string::npos);
+  EXPECT_FALSE(result.residuals[bad].used);
+  EXPECT_EQ(reference.summary.n_outliers, 0);
+  // Same inliers, same final least-squares problem: the solutions agree far inside sigma
+  // (0.01 sigma allows for the different LM paths to the same minimum).
+  const auto& u = result.uncertainty;
+  const auto& r = reference.uncertainty;
+  EXPECT_NEAR(u.fx_px.value, r.fx_px.value, 0.01 * r.fx_px.sigma);
+  EXPECT_NEAR(u.cx_px.value, r.cx_px.value, 0.01 * r.cx_px.sigma);
+  EXPECT_NEAR(u.cy_px.value, r.cy_px.value, 0.01 * r.cy_px.sigma);
+  EXPECT_NEAR(u.k1.value, r.k1.value, 0.01 * r.k1.sigma);
+  const Eigen::Vector3d rot = AttitudeError(result.cam_from_enu, reference.cam_from_enu);
+  EXPECT_LE(std::abs(rot.x()) * kRadToArcsec, 0.01 * r.rot_x_sigma_arcsec);
+  EXPECT_LE(std::abs(rot.y()) * kRadToArcsec, 0.01 * r.rot_y_sigma_arcsec);
+  EXPECT_LE(std::abs(rot.z()) * kRadToArcsec, 0.01 * r.roll_sigma_arcsec);
+}
+
+TEST(Calibrate, SeveralGrossOutliersAreRemoved) {
+  // 10 % misidentifications: each star's centroid replaced by a random place 20-200 px away.
+  const auto spec = PaperSpec();
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(spec, 5, &truth);
+  std::mt19937_64 rng(99);
+  std::uniform_real_distribution<double> angle(0, kTwoPi), radius(20, 200);
+  for (int i = 0; i < 15; ++i) {
+    const double a = angle(rng), r = radius(rng);
+    problem.stars[i * 10].uv_px += r * Eigen::Vector2d(std::cos(a), std::sin(a));
+  }
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success);
+  EXPECT_EQ(result.summary.n_outliers, 15) << result.summary.BriefReport();
+  for (const auto& outlier : result.outliers) EXPECT_EQ(outlier.star_index % 10, 0);
+  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
+                            result.cam_from_enu),
+            0.05);  // the issue's target holds with the outliers present
+}
+
+TEST(Calibrate, TooFewStarsFixesTheWeakestAndSaysSo) {
+  auto spec = PaperSpec();
+  spec.n_stars = 6;
+  spec.truth.k1 = 0;  // the reduced model must be able to fit
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 3, &truth);
+  CalibrateOptions options;
+  options.auto_params = false;
+  options.params = IntrinsicsParamSet::Parse("f,pp,k1,k2");
+  const CalibrationResult result = Calibrate(problem, options);
+  ASSERT_TRUE(result.summary.success) << result.summary.BriefReport();
+  // 12 observations: with redundancy 2, at most 6 parameters: attitude + f + pp.
+  EXPECT_EQ(result.summary.solved.ToString(), "f,pp");
+  ASSERT_EQ(result.summary.fixed.size(), 2u);
+  EXPECT_EQ(result.summary.fixed[0].name, "k2");
+  EXPECT_EQ(result.summary.fixed[1].name, "k1");
+  EXPECT_NE(result.summary.fixed[0].reason.find("too few stars"), std::string::npos);
+  EXPECT_NE(result.summary.BriefReport().find("fixed k2"), std::string::npos);
+  EXPECT_EQ(result.uncertainty.k1.sigma, 0.0);  // held, not solved
+  EXPECT_FALSE(result.uncertainty.k1.solved);
+}
+
+TEST(Calibrate, FocalOnlyForTheFewestStarsAndFailureBelowTwo) {
+  auto spec = PaperSpec();
+  spec.n_stars = 1;
+  SyntheticTruth truth;
+  const CalibrationResult one = Calibrate(MakeProblem(spec, 3, &truth));
+  EXPECT_FALSE(one.summary.success);
+  EXPECT_NE(one.summary.BriefReport().find("too few stars"), std::string::npos);
+  spec.n_stars = 8;
+  spec.truth.k1 = 0;
+  spec.truth.cx = spec.initial.cx;
+  spec.truth.cy = spec.initial.cy;
+  const CalibrationResult eight = Calibrate(MakeProblem(spec, 4, &truth));
+  ASSERT_TRUE(eight.summary.success);
+  EXPECT_EQ(eight.summary.solved.ToString(), "f");  // auto: pp needs 15 stars, k1 10
+  EXPECT_NEAR(eight.uncertainty.focal_mm.value, 393.02, 4 * eight.uncertainty.focal_mm.sigma);
+}
+
+TEST(Calibrate, StarBehindTheCameraIsReported) {
+  const auto spec = PaperSpec();
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(spec, 8, &truth);
+  problem.stars[3].dir_in_enu = -problem.stars[3].dir_in_enu;
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success);
+  ASSERT_EQ(result.outliers.size(), 1u);
+  EXPECT_EQ(result.outliers[0].star_index, 3);
+  EXPECT_NE(result.outliers[0].reason.find("behind the camera"), std::string::npos);
+}
+
+TEST(Calibrate, MirroredImageKeepsItsParity) {
+  // A diagonal mirror: fx < 0 in truth and in the start (identification found the parity).
+  auto spec = PaperSpec();
+  spec.truth.fx = -spec.truth.fx;
+  spec.initial.fx = -spec.initial.fx;
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 21, &truth);
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success);
+  EXPECT_LT(result.intrinsics.fx, 0);
+  EXPECT_GT(result.intrinsics.fy, 0);
+  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
+                            result.cam_from_enu),
+            0.05);
+}
+
+TEST(Calibrate, WideFieldSolvesDistortion) {
+  // A 35 mm lens on the same sensor: half-diagonal 23 deg, strong barrel distortion.
+  calibrate_synthetic::SyntheticSpec spec;
+  spec.truth = Intrinsics::FromNominal(35.2, 6.5, 4608, 3702);
+  spec.truth.cx += 20;
+  spec.truth.cy -= 14;
+  spec.truth.k1 = -0.08;
+  spec.truth.k2 = 0.02;
+  spec.truth.p1 = 2e-4;
+  spec.truth.p2 = -1e-4;
+  spec.initial = Intrinsics::FromNominal(35.0, 6.5, 4608, 3702);
+  spec.pointing = {30 * kDegToRad, 50 * kDegToRad, 10 * kDegToRad};
+  spec.n_stars = 300;
+  spec.attitude_error_rad = 1e-3;
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 31, &truth);
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success) << result.summary.BriefReport();
+  EXPECT_EQ(result.summary.solved.ToString(), "f,pp,k1,k2,k3,p");
+  EXPECT_LE(result.summary.rms_residual_px, 1.1 * InjectedRmsPx(truth));
+  // Pixel-to-sky against truth: well under the narrow-field target (more stars, 6x the scale).
+  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
+                            result.cam_from_enu),
+            0.05);
+}
+
+TEST(Calibrate, UnknownSigmaScalesTheCovariance) {
+  auto spec = PaperSpec();
+  spec.give_sigma = false;
+  SyntheticTruth truth;
+  const CalibrationResult unknown = Calibrate(MakeProblem(spec, 41, &truth));
+  spec.give_sigma = true;
+  const CalibrationResult known = Calibrate(MakeProblem(spec, 41, &truth));
+  ASSERT_TRUE(unknown.summary.success && known.summary.success);
+  EXPECT_TRUE(unknown.summary.covariance_scaled);
+  EXPECT_FALSE(known.summary.covariance_scaled);
+  // Same data: the scaled sigma is about the known one times the unit-weight sigma of the
+  // known fit (~1). Not exactly: with unknown sigma the principal-point prior is weighed
+  // against the estimated scatter, not the true 0.1 px; 3 % covers that.
+  const double ratio = unknown.uncertainty.fx_px.sigma / known.uncertainty.fx_px.sigma;
+  EXPECT_NEAR(ratio, known.summary.unit_weight_sigma, 0.03 * ratio);
+  EXPECT_NEAR(known.summary.unit_weight_sigma, 1.0, 0.15);  // chi2/dof of 290 dof: +-8 % (1 sigma)
+}
+
+TEST(Calibrate, ReportsDerivedNumbersConsistently) {
+  const auto spec = PaperSpec();
+  SyntheticTruth truth;
+  const CalibrationResult result = Calibrate(MakeProblem(spec, 51, &truth));
+  ASSERT_TRUE(result.summary.success);
+  const auto& u = result.uncertainty;
+  // fx in px and focal in mm: 6.5 um pixels (CONVENTIONS.md: fx_px = focal_mm / pixel_um * 1000).
+  EXPECT_NEAR(u.focal_mm.value, std::abs(u.fx_px.value) * 6.5e-3, 1e-9);
+  EXPECT_NEAR(u.focal_mm.sigma, u.fx_px.sigma * 6.5e-3, 1e-12);
+  // The paper's angular pixel size (3.4" along both axes for 6.5 um at 393 mm).
+  EXPECT_NEAR(u.pixel_scale_u_arcsec.value, 6.5e-3 / 393.02 * kRadToArcsec, 1e-3);
+  // Mount angles within their sigma of the true pointing (4 sigma).
+  EXPECT_NEAR(u.az_rad.value, spec.pointing.az_rad, 4 * u.az_rad.sigma);
+  EXPECT_NEAR(u.el_rad.value, spec.pointing.el_rad, 4 * u.el_rad.sigma);
+  EXPECT_NEAR(u.mount_roll_rad.value, spec.pointing.roll_rad, 4 * u.mount_roll_rad.sigma);
+  ASSERT_EQ(result.covariance_names.size(), 7u);
+  EXPECT_EQ(result.covariance_names[3], "fx_px");
+  EXPECT_EQ(result.residuals.size(), result.summary.n_stars);
+}
+
+TEST(Calibrate, RejectsBadInput) {
+  const auto spec = PaperSpec();
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(spec, 61, &truth);
+  problem.stars[0].sigma_px = 0;  // mixed given / unknown
+  EXPECT_THROW(Calibrate(problem), InputError);
+  problem = MakeProblem(spec, 61, &truth);
+  problem.stars[2].dir_in_enu *= 2;
+  EXPECT_THROW(Calibrate(problem), InputError);
+  CalibrateOptions options;
+  options.outlier_threshold_sigma = 0;
+  EXPECT_THROW(Calibrate(MakeProblem(spec, 61, &truth), options), InputError);
+}
+
+}  // namespace
+}  // namespace skyreg
