@@ -190,8 +190,8 @@ TEST(Intrinsics, UnprojectInvertsProjectForRandomDirections) {
     std::uniform_real_distribution<double> angle(0.0, kTwoPi);
     for (int trial = 0; trial < 200; ++trial) {
       const double theta = radius(rng), phi = angle(rng);
-      const Eigen::Vector3d dir(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
-                                std::cos(theta));
+      const Eigen::Vector3d dir(
+          std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
       const Eigen::Vector3d back = intrinsics.CamFromImg(intrinsics.ImgFromCam(dir));
       // 1e-12 rad: pixel rounding (~1e-13 px) over fx >= 900 px is well below this.
       EXPECT_LT(std::atan2(dir.cross(back).norm(), dir.dot(back)), 1e-12) << config.name;
@@ -200,7 +200,8 @@ TEST(Intrinsics, UnprojectInvertsProjectForRandomDirections) {
 }
 
 // Central finite differences of ImgFromCam over the 9 parameters and the 3 point coordinates.
-void NumericJacobian(const Intrinsics& intrinsics, const Eigen::Vector3d& point,
+void NumericJacobian(const Intrinsics& intrinsics,
+                     const Eigen::Vector3d& point,
                      Eigen::Matrix<double, 2, 12>* jacobian) {
   const auto params = intrinsics.Params();
   for (int k = 0; k < 12; ++k) {
@@ -231,7 +232,8 @@ TEST(Intrinsics, JetJacobianMatchesFiniteDifferences) {
     const Intrinsics& intrinsics = config.intrinsics;
     const auto params = intrinsics.Params();
     for (const Eigen::Vector2d& uv :
-         {Eigen::Vector2d(intrinsics.cx + 3.0, intrinsics.cy - 2.0), Eigen::Vector2d(20.0, 30.0),
+         {Eigen::Vector2d(intrinsics.cx + 3.0, intrinsics.cy - 2.0),
+          Eigen::Vector2d(20.0, 30.0),
           Eigen::Vector2d(intrinsics.width - 10.0, intrinsics.height - 40.0)}) {
       const Eigen::Vector3d point = 2.5 * intrinsics.CamFromImg(uv);  // not unit: z matters
       Jet jet_params[L::kNumParams];
@@ -340,16 +342,17 @@ TEST(IntrinsicsParamSet, ParseAndPrint) {
   EXPECT_EQ(IntrinsicsParamSet::Parse(set.ToString()), set);
   EXPECT_EQ(IntrinsicsParamSet::Parse("none").NumFree(), 0);
   EXPECT_EQ(IntrinsicsParamSet::Parse("fxfy").ToString(), "fxfy");
-  EXPECT_THROW(IntrinsicsParamSet::Parse("k2"), InputError);       // k2 without k1
-  EXPECT_THROW(IntrinsicsParamSet::Parse("f,fxfy"), InputError);   // two focal modes
-  EXPECT_THROW(IntrinsicsParamSet::Parse("f,zoom"), InputError);   // unknown token
+  EXPECT_THROW(IntrinsicsParamSet::Parse("k2"), InputError);      // k2 without k1
+  EXPECT_THROW(IntrinsicsParamSet::Parse("f,fxfy"), InputError);  // two focal modes
+  EXPECT_THROW(IntrinsicsParamSet::Parse("f,zoom"), InputError);  // unknown token
 }
 
 TEST(IntrinsicsParamSet, IndexMap) {
   const IntrinsicsParamSet set = IntrinsicsParamSet::Parse("fxfy,pp,k1,k2,k3,p");
   EXPECT_EQ(set.NumFree(), 9);
-  EXPECT_EQ(set.FullIndices(), (std::vector<int>{L::kFx, L::kFy, L::kCx, L::kCy, L::kK1, L::kK2,
-                                                 L::kK3, L::kP1, L::kP2}));
+  EXPECT_EQ(
+      set.FullIndices(),
+      (std::vector<int>{L::kFx, L::kFy, L::kCx, L::kCy, L::kK1, L::kK2, L::kK3, L::kP1, L::kP2}));
   const IntrinsicsParamSet single = IntrinsicsParamSet::Parse("f,k1");
   EXPECT_EQ(single.FullIndices(), (std::vector<int>{L::kFx, L::kK1}));
   EXPECT_EQ(single.SlotNames(), (std::vector<std::string>{"f_px", "k1"}));
@@ -368,7 +371,7 @@ TEST(IntrinsicsParamSet, SingleFocalKeepsParityAndAspect) {
   EXPECT_DOUBLE_EQ(changed.fx, -1000.0);                 // parity kept
   EXPECT_DOUBLE_EQ(changed.fy, 1000.0 * 905.0 / 900.0);  // aspect kept
   EXPECT_DOUBLE_EQ(changed.cx, 500.0);
-  EXPECT_DOUBLE_EQ(changed.k1, base.k1);                 // not free: unchanged
+  EXPECT_DOUBLE_EQ(changed.k1, base.k1);  // not free: unchanged
   // Reduce then Apply is the identity for every selection.
   for (const char* spec : {"none", "f", "fxfy", "f,pp", "fxfy,pp,k1,k2,k3,p", "k1,p"}) {
     const IntrinsicsParamSet s = IntrinsicsParamSet::Parse(spec);

@@ -26,9 +26,9 @@ Intrinsics Intrinsics::FromNominal(double focal_mm, double pixel_um, int width, 
                  "nominal intrinsics: focal_mm must be positive, got " << focal_mm);
   SKYREG_REQUIRE(std::isfinite(pixel_um) && pixel_um > 0,
                  "nominal intrinsics: pixel_um must be positive, got " << pixel_um);
-  SKYREG_REQUIRE(width > 0 && height > 0,
-                 "nominal intrinsics: width and height must be positive, got " << width << "x"
-                                                                               << height);
+  SKYREG_REQUIRE(
+      width > 0 && height > 0,
+      "nominal intrinsics: width and height must be positive, got " << width << "x" << height);
   Intrinsics intrinsics;
   intrinsics.width = width;
   intrinsics.height = height;
@@ -80,7 +80,8 @@ void Intrinsics::Check() const {
 Eigen::Vector2d Intrinsics::ImgFromCam(const Eigen::Vector3d& point_in_cam) const {
   if (!(point_in_cam.z() > 0)) return Eigen::Vector2d(kNaN, kNaN);
   const auto params = Params();
-  if (HasDistortion() && !IsDistortionValid(params.data(), point_in_cam.x() / point_in_cam.z(),
+  if (HasDistortion() && !IsDistortionValid(params.data(),
+                                            point_in_cam.x() / point_in_cam.z(),
                                             point_in_cam.y() / point_in_cam.z())) {
     return Eigen::Vector2d(kNaN, kNaN);
   }
@@ -106,8 +107,10 @@ bool Intrinsics::IsInImage(const Eigen::Vector2d& uv, double margin_px) const {
 double Intrinsics::HalfDiagonalFovRad() const {
   const double u0 = -0.5, u1 = width - 0.5, v0 = -0.5, v1 = height - 0.5;
   double largest = 0;
-  for (const Eigen::Vector2d& corner : {Eigen::Vector2d(u0, v0), Eigen::Vector2d(u1, v0),
-                                        Eigen::Vector2d(u0, v1), Eigen::Vector2d(u1, v1)}) {
+  for (const Eigen::Vector2d& corner : {Eigen::Vector2d(u0, v0),
+                                        Eigen::Vector2d(u1, v0),
+                                        Eigen::Vector2d(u0, v1),
+                                        Eigen::Vector2d(u1, v1)}) {
     largest = std::max(largest, AngleFromAxis(CamFromImg(corner)));
   }
   return largest;

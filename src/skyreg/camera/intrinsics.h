@@ -97,8 +97,8 @@ inline constexpr int kUndistortMaxIterations = 50;
 namespace camera_internal {
 // Radial factor and Jacobian [[j00, j01], [j01, j11]] of the distortion map at (x, y).
 template <typename T>
-void DistortionJacobian(const T* params, const T& x, const T& y, T* radial, T* j00, T* j01,
-                        T* j11) {
+void DistortionJacobian(
+    const T* params, const T& x, const T& y, T* radial, T* j00, T* j01, T* j11) {
   using L = IntrinsicsLayout;
   const T x2 = x * x;
   const T y2 = y * y;
@@ -170,16 +170,16 @@ bool CamFromImg(const T* params, const T* uv, T* ray_in_cam) {
 
 // The intrinsics of one camera, in pixels.
 struct Intrinsics {
-  int width = 0;    // image width, pixels (number of columns)
-  int height = 0;   // image height, pixels (number of rows)
-  double fx = 0;    // focal length along u, pixels; negative means a mirrored image
-  double fy = 0;    // focal length along v, pixels; > 0
-  double cx = 0;    // principal point u, pixels (0-based, pixel centres at integers)
-  double cy = 0;    // principal point v, pixels
-  double k1 = 0;    // radial distortion coefficients (see the header comment)
+  int width = 0;   // image width, pixels (number of columns)
+  int height = 0;  // image height, pixels (number of rows)
+  double fx = 0;   // focal length along u, pixels; negative means a mirrored image
+  double fy = 0;   // focal length along v, pixels; > 0
+  double cx = 0;   // principal point u, pixels (0-based, pixel centres at integers)
+  double cy = 0;   // principal point v, pixels
+  double k1 = 0;   // radial distortion coefficients (see the header comment)
   double k2 = 0;
   double k3 = 0;
-  double p1 = 0;    // tangential distortion coefficients
+  double p1 = 0;  // tangential distortion coefficients
   double p2 = 0;
 
   // Nominal intrinsics from the data sheet: fx = fy = focal_mm / pixel_um * 1000, principal

@@ -15,8 +15,8 @@ IntrinsicsParamSet IntrinsicsParamSet::Parse(std::string_view spec, std::string_
   for (const std::string& raw : Split(trimmed, ',')) {
     const std::string_view token = Trim(raw);
     if (token == "f" || token == "fxfy") {
-      SKYREG_REQUIRE(!seen_focal, what << ": give only one of \"f\" and \"fxfy\" in \"" << spec
-                                       << "\"");
+      SKYREG_REQUIRE(!seen_focal,
+                     what << ": give only one of \"f\" and \"fxfy\" in \"" << spec << "\"");
       seen_focal = true;
       set.focal = token == "f" ? Focal::kSingle : Focal::kSeparate;
     } else if (token == "pp") {
@@ -26,15 +26,17 @@ IntrinsicsParamSet IntrinsicsParamSet::Parse(std::string_view spec, std::string_
     } else if (token == "p") {
       set.tangential = true;
     } else {
-      SKYREG_REQUIRE(false, what << ": unknown intrinsics parameter \"" << token << "\" in \""
-                                 << spec << "\" (expected f, fxfy, pp, k1, k2, k3, p or none)");
+      SKYREG_REQUIRE(false,
+                     what << ": unknown intrinsics parameter \"" << token << "\" in \"" << spec
+                          << "\" (expected f, fxfy, pp, k1, k2, k3, p or none)");
     }
   }
   for (int k = 0; k < 3; ++k) {
     if (!seen_k[k]) continue;
     for (int lower = 0; lower < k; ++lower) {
-      SKYREG_REQUIRE(seen_k[lower], what << ": k" << (k + 1) << " requires k" << (lower + 1)
-                                         << " in \"" << spec << "\"");
+      SKYREG_REQUIRE(
+          seen_k[lower],
+          what << ": k" << (k + 1) << " requires k" << (lower + 1) << " in \"" << spec << "\"");
     }
     set.radial_terms = k + 1;
   }
@@ -60,9 +62,7 @@ void IntrinsicsParamSet::Check() const {
                  "intrinsics parameter set: radial_terms must be 0..3, got " << radial_terms);
 }
 
-int IntrinsicsParamSet::NumFree() const {
-  return static_cast<int>(FullIndices().size());
-}
+int IntrinsicsParamSet::NumFree() const { return static_cast<int>(FullIndices().size()); }
 
 std::vector<int> IntrinsicsParamSet::FullIndices() const {
   using L = IntrinsicsLayout;

@@ -8,8 +8,10 @@ namespace skyreg {
 namespace {
 
 // cam_from_frame whose rows are the rolled axes x, y and the boresight z0 (pointing.h).
-Eigen::Quaterniond CamFromBasis(const Eigen::Vector3d& x0, const Eigen::Vector3d& y0,
-                                const Eigen::Vector3d& z0, double roll_rad) {
+Eigen::Quaterniond CamFromBasis(const Eigen::Vector3d& x0,
+                                const Eigen::Vector3d& y0,
+                                const Eigen::Vector3d& z0,
+                                double roll_rad) {
   const double c = std::cos(roll_rad);
   const double s = std::sin(roll_rad);
   Eigen::Matrix3d cam_from_frame;
@@ -20,14 +22,15 @@ Eigen::Quaterniond CamFromBasis(const Eigen::Vector3d& x0, const Eigen::Vector3d
 }
 
 // Roll of camera axis x against the roll-0 axes x0, y0: x = cos t x0 + sin t y0.
-double RollFromAxes(const Eigen::Vector3d& x, const Eigen::Vector3d& x0,
+double RollFromAxes(const Eigen::Vector3d& x,
+                    const Eigen::Vector3d& x0,
                     const Eigen::Vector3d& y0) {
   return WrapPi(std::atan2(x.dot(y0), x.dot(x0)));
 }
 
 // Mount basis at roll 0 (CONVENTIONS.md, "Horizontal frame and mount pointing").
-void MountBasis(double az_rad, double el_rad, Eigen::Vector3d* x0, Eigen::Vector3d* y0,
-                Eigen::Vector3d* z0) {
+void MountBasis(
+    double az_rad, double el_rad, Eigen::Vector3d* x0, Eigen::Vector3d* y0, Eigen::Vector3d* z0) {
   const double sa = std::sin(az_rad), ca = std::cos(az_rad);
   const double sh = std::sin(el_rad), ch = std::cos(el_rad);
   *x0 = Eigen::Vector3d(ca, -sa, 0.0);
@@ -36,8 +39,8 @@ void MountBasis(double az_rad, double el_rad, Eigen::Vector3d* x0, Eigen::Vector
 }
 
 // Equatorial basis at roll 0: +x toward decreasing ra, -y toward increasing dec (pointing.h).
-void EquatorialBasis(double ra_rad, double dec_rad, Eigen::Vector3d* x0, Eigen::Vector3d* y0,
-                     Eigen::Vector3d* z0) {
+void EquatorialBasis(
+    double ra_rad, double dec_rad, Eigen::Vector3d* x0, Eigen::Vector3d* y0, Eigen::Vector3d* z0) {
   const double sa = std::sin(ra_rad), ca = std::cos(ra_rad);
   const double sd = std::sin(dec_rad), cd = std::cos(dec_rad);
   *x0 = Eigen::Vector3d(sa, -ca, 0.0);
@@ -127,8 +130,7 @@ Eigen::Quaterniond CamFromMount(const MountOffset& offset) {
 }
 
 MountOffset MountOffsetFromCamFromMount(const Eigen::Quaterniond& cam_from_mount) {
-  const Eigen::Matrix3d mount_from_cam =
-      cam_from_mount.normalized().toRotationMatrix().transpose();
+  const Eigen::Matrix3d mount_from_cam = cam_from_mount.normalized().toRotationMatrix().transpose();
   // Boresight in the mount frame: (cos tilt sin pan, -sin tilt, cos tilt cos pan).
   const Eigen::Vector3d boresight = mount_from_cam.col(2);
   MountOffset offset;

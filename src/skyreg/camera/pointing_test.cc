@@ -1,12 +1,13 @@
 // Tests of camera/pointing.h. Every expected vector below is worked by hand from the text of
 // CONVENTIONS.md (the arithmetic is written next to it), not taken from the code under test.
+#include "skyreg/camera/pointing.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <random>
 
 #include "skyreg/camera/intrinsics.h"
-#include "skyreg/camera/pointing.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -29,11 +30,12 @@ Eigen::Vector3d Axis(const Eigen::Quaterniond& cam_from_frame, int row) {
 // Directions straight from the convention text: ENU (sin A cos h, cos A cos h, sin h) and
 // ICRS (cos d cos a, cos d sin a, sin d).
 Eigen::Vector3d Enu(double az_rad, double el_rad) {
-  return {std::sin(az_rad) * std::cos(el_rad), std::cos(az_rad) * std::cos(el_rad),
-          std::sin(el_rad)};
+  return {
+      std::sin(az_rad) * std::cos(el_rad), std::cos(az_rad) * std::cos(el_rad), std::sin(el_rad)};
 }
 Eigen::Vector3d Icrs(double ra_rad, double dec_rad) {
-  return {std::cos(dec_rad) * std::cos(ra_rad), std::cos(dec_rad) * std::sin(ra_rad),
+  return {std::cos(dec_rad) * std::cos(ra_rad),
+          std::cos(dec_rad) * std::sin(ra_rad),
           std::sin(dec_rad)};
 }
 
@@ -92,8 +94,7 @@ TEST(MountPointing, Az0El0Roll30HandWorked) {
   ExpectVecNear(Axis(cam_from_enu, 0), {0.8660254037844386, 0, -0.5}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 1), {-0.5, 0, -0.8660254037844386}, kVecTol);
   ExpectVecNear(Axis(cam_from_enu, 2), {0, 1, 0}, kVecTol);
-  const Eigen::Vector2d uv =
-      TestCamera().ImgFromCam(cam_from_enu * Enu(0, 1 * kDeg));
+  const Eigen::Vector2d uv = TestCamera().ImgFromCam(cam_from_enu * Enu(0, 1 * kDeg));
   EXPECT_NEAR(uv.x(), 491.2724675358912, 1e-9);  // 1e-9 px: double rounding at u ~ 500
   EXPECT_NEAR(uv.y(), 384.8834703474568, 1e-9);
 }
@@ -108,7 +109,7 @@ TEST(MountPointing, WorkedRollCheck) {
   const Eigen::Vector3d star = (z0 + 0.01 * x0).normalized();
   const Intrinsics camera = TestCamera();
   const Eigen::Vector2d at_roll0 = camera.ImgFromCam(CamFromEnuFromMount({az, el, 0}) * star);
-  EXPECT_GT(at_roll0.x(), camera.cx + 9.0);   // right of centre: fx * 0.01 = 10 px
+  EXPECT_GT(at_roll0.x(), camera.cx + 9.0);  // right of centre: fx * 0.01 = 10 px
   EXPECT_NEAR(at_roll0.y(), camera.cy, 1e-9);
   const Eigen::Vector2d at_roll90 =
       camera.ImgFromCam(CamFromEnuFromMount({az, el, 90 * kDeg}) * star);
@@ -131,8 +132,8 @@ TEST(MountPointing, ZenithHasRollZeroConvention) {
   EXPECT_EQ(back.roll_rad, 0.0);
   EXPECT_LT(RotationAngleBetween(CamFromEnuFromMount(back), rolled), 1e-14);
   // Nadir: x = (cos(A + t), -sin(A + t), 0): (A 10, t 20) comes back as (A 30, t 0).
-  const MountPointing nadir = MountFromCamFromEnu(CamFromEnuFromMount({10 * kDeg, -90 * kDeg,
-                                                                        20 * kDeg}));
+  const MountPointing nadir =
+      MountFromCamFromEnu(CamFromEnuFromMount({10 * kDeg, -90 * kDeg, 20 * kDeg}));
   EXPECT_NEAR(nadir.az_rad, 30 * kDeg, 1e-12);
   EXPECT_EQ(nadir.roll_rad, 0.0);
 }
@@ -185,11 +186,11 @@ TEST(EquatorialPointing, IsTheMountConstructionWithAzimuth90MinusRa) {
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   for (int trial = 0; trial < 100; ++trial) {
-    const EquatorialPointing eq{kPi * (1 + uniform(rng)), 0.5 * kPi * uniform(rng),
-                                kPi * uniform(rng)};
+    const EquatorialPointing eq{
+        kPi * (1 + uniform(rng)), 0.5 * kPi * uniform(rng), kPi * uniform(rng)};
     const Eigen::Quaterniond a = CamFromIcrsFromEquatorial(eq);
-    const Eigen::Quaterniond b = CamFromEnuFromMount({0.5 * kPi - eq.ra_rad, eq.dec_rad,
-                                                      eq.roll_rad});
+    const Eigen::Quaterniond b =
+        CamFromEnuFromMount({0.5 * kPi - eq.ra_rad, eq.dec_rad, eq.roll_rad});
     EXPECT_LT(RotationAngleBetween(a, b), 1e-14);  // same matrix up to rounding
   }
 }
@@ -214,15 +215,15 @@ TEST(Pointing, RoundTripsOverRandomCases) {
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   for (int trial = 0; trial < 2000; ++trial) {
     // Away from the poles (|el| < 89.9 deg) the angles themselves come back.
-    const MountPointing mount{kPi * (1 + uniform(rng)), 89.9 * kDeg * uniform(rng),
-                              kPi * uniform(rng)};
+    const MountPointing mount{
+        kPi * (1 + uniform(rng)), 89.9 * kDeg * uniform(rng), kPi * uniform(rng)};
     const MountPointing mount_back = MountFromCamFromEnu(CamFromEnuFromMount(mount));
     // 1e-11 rad: atan2 of quaternion-derived matrix entries, amplified by 1/cos(el) <= 573.
     EXPECT_NEAR(WrapPi(mount_back.az_rad - mount.az_rad), 0.0, 1e-11);
     EXPECT_NEAR(mount_back.el_rad, mount.el_rad, 1e-11);
     EXPECT_NEAR(WrapPi(mount_back.roll_rad - mount.roll_rad), 0.0, 1e-11);
-    const EquatorialPointing eq{kPi * (1 + uniform(rng)), 89.9 * kDeg * uniform(rng),
-                                kPi * uniform(rng)};
+    const EquatorialPointing eq{
+        kPi * (1 + uniform(rng)), 89.9 * kDeg * uniform(rng), kPi * uniform(rng)};
     const EquatorialPointing eq_back = EquatorialFromCamFromIcrs(CamFromIcrsFromEquatorial(eq));
     EXPECT_NEAR(WrapPi(eq_back.ra_rad - eq.ra_rad), 0.0, 1e-11);
     EXPECT_NEAR(eq_back.dec_rad, eq.dec_rad, 1e-11);
@@ -276,8 +277,7 @@ TEST(MountOffset, AtElevationZeroIsAnAzElRollShift) {
   for (int trial = 0; trial < 100; ++trial) {
     const double az = kPi * (1 + uniform(rng));
     const MountOffset offset{0.2 * uniform(rng), 0.2 * uniform(rng), 0.5 * uniform(rng)};
-    const Eigen::Quaterniond cam_from_enu =
-        CamFromMount(offset) * CamFromEnuFromMount({az, 0, 0});
+    const Eigen::Quaterniond cam_from_enu = CamFromMount(offset) * CamFromEnuFromMount({az, 0, 0});
     const Eigen::Quaterniond expected =
         CamFromEnuFromMount({az + offset.pan_rad, offset.tilt_rad, offset.roll_rad});
     EXPECT_LT(RotationAngleBetween(cam_from_enu, expected), 1e-14);

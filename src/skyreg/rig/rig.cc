@@ -24,7 +24,9 @@ class Node {
   const std::string& path() const { return path_; }
 
   // "rig.json: cameras[1].focal_mm: " prefix for messages about this node.
-  std::string Where() const { return source_ + ": " + (path_.empty() ? "(top level)" : path_) + ": "; }
+  std::string Where() const {
+    return source_ + ": " + (path_.empty() ? "(top level)" : path_) + ": ";
+  }
 
   Node Child(const std::string& key) const {
     return Node(value_.at(key), source_, path_.empty() ? key : path_ + "." + key);
@@ -49,17 +51,18 @@ class Node {
       if (known) continue;
       std::ostringstream expected;
       for (const char* key : allowed) expected << (expected.tellp() > 0 ? ", " : "") << key;
-      SKYREG_REQUIRE(false, source_ << ": " << (path_.empty() ? "" : path_ + ".") << item.key()
-                                    << ": unknown key (expected one of: " << expected.str()
-                                    << ")");
+      SKYREG_REQUIRE(false,
+                     source_ << ": " << (path_.empty() ? "" : path_ + ".") << item.key()
+                             << ": unknown key (expected one of: " << expected.str() << ")");
     }
   }
 
   bool Has(const std::string& key) const { return value_.contains(key); }
 
   Node Required(const std::string& key) const {
-    SKYREG_REQUIRE(Has(key), source_ << ": " << (path_.empty() ? "" : path_ + ".") << key
-                                     << ": required key missing");
+    SKYREG_REQUIRE(
+        Has(key),
+        source_ << ": " << (path_.empty() ? "" : path_ + ".") << key << ": required key missing");
     return Child(key);
   }
 
@@ -71,8 +74,9 @@ class Node {
   }
   double NumberIn(double low, double high) const {
     const double number = Number();
-    SKYREG_REQUIRE(number >= low && number <= high,
-                   Where() << "expected a value in [" << low << ", " << high << "], got " << number);
+    SKYREG_REQUIRE(
+        number >= low && number <= high,
+        Where() << "expected a value in [" << low << ", " << high << "], got " << number);
     return number;
   }
   double Positive() const {
@@ -81,9 +85,9 @@ class Node {
     return number;
   }
   int Integer() const {
-    SKYREG_REQUIRE(value_.is_number_integer(),
-                   Where() << "expected an integer, got " << value_.type_name() << " "
-                           << value_.dump());
+    SKYREG_REQUIRE(
+        value_.is_number_integer(),
+        Where() << "expected an integer, got " << value_.type_name() << " " << value_.dump());
     const long long number = value_.get<long long>();
     SKYREG_REQUIRE(number >= -(1LL << 30) && number <= (1LL << 30),
                    Where() << "integer out of range: " << number);
@@ -164,9 +168,10 @@ std::string ParseTime(const Node& node) {
   try {
     ParseIsoUtc(text);
   } catch (const InputError& error) {
-    SKYREG_REQUIRE(false, node.Where() << "expected an ISO 8601 UTC time like "
-                                          "\"2016-12-20T15:30:00Z\": "
-                                       << error.what());
+    SKYREG_REQUIRE(false,
+                   node.Where() << "expected an ISO 8601 UTC time like "
+                                   "\"2016-12-20T15:30:00Z\": "
+                                << error.what());
   }
   return text;
 }
@@ -191,10 +196,22 @@ RigDistortion ParseDistortion(const Node& node) {
   return distortion;
 }
 
-RigCamera ParseCamera(const Node& node, const std::vector<RigExposure>& exposures,
+RigCamera ParseCamera(const Node& node,
+                      const std::vector<RigExposure>& exposures,
                       bool single_form) {
-  node.CheckKeys({"name", "image", "images", "width", "height", "focal_mm", "pixel_um", "cx_px",
-                  "cy_px", "distortion", "parity", "mount_offset_deg", "pointing"});
+  node.CheckKeys({"name",
+                  "image",
+                  "images",
+                  "width",
+                  "height",
+                  "focal_mm",
+                  "pixel_um",
+                  "cx_px",
+                  "cy_px",
+                  "distortion",
+                  "parity",
+                  "mount_offset_deg",
+                  "pointing"});
   RigCamera camera;
   camera.name = node.Required("name").NonEmptyString();
   camera.width = node.Required("width").Integer();
@@ -249,22 +266,22 @@ RigCamera ParseCamera(const Node& node, const std::vector<RigExposure>& exposure
     }
   }
   for (const RigExposure& exposure : exposures) {
-    SKYREG_REQUIRE(camera.pointing || exposure.mount,
-                   node.Where() << "no nominal pointing: the camera has no pointing and "
-                                << (single_form ? std::string("the rig has no mount")
-                                                : "exposure \"" + exposure.name +
-                                                      "\" has no mount"));
+    SKYREG_REQUIRE(
+        camera.pointing || exposure.mount,
+        node.Where() << "no nominal pointing: the camera has no pointing and "
+                     << (single_form ? std::string("the rig has no mount")
+                                     : "exposure \"" + exposure.name + "\" has no mount"));
   }
   return camera;
 }
 
 json PointingToJson(const RigPointing& pointing) {
   if (pointing.IsHorizontal()) {
-    return {{"az_deg", pointing.az_deg}, {"el_deg", pointing.el_deg},
-            {"roll_deg", pointing.roll_deg}};
+    return {
+        {"az_deg", pointing.az_deg}, {"el_deg", pointing.el_deg}, {"roll_deg", pointing.roll_deg}};
   }
-  return {{"ra_deg", pointing.ra_deg}, {"dec_deg", pointing.dec_deg},
-          {"roll_deg", pointing.roll_deg}};
+  return {
+      {"ra_deg", pointing.ra_deg}, {"dec_deg", pointing.dec_deg}, {"roll_deg", pointing.roll_deg}};
 }
 
 }  // namespace
@@ -319,7 +336,8 @@ Intrinsics RigCamera::NominalIntrinsics() const {
 
 MountOffset RigCamera::Offset() const {
   if (!mount_offset_deg) return {};
-  return {(*mount_offset_deg)[0] * kDegToRad, (*mount_offset_deg)[1] * kDegToRad,
+  return {(*mount_offset_deg)[0] * kDegToRad,
+          (*mount_offset_deg)[1] * kDegToRad,
           (*mount_offset_deg)[2] * kDegToRad};
 }
 
@@ -355,9 +373,9 @@ RigAttitude Rig::NominalAttitude(const RigCamera& camera, const RigExposure& exp
     attitude.cam_from_frame = camera.pointing->CamFromFrame();
     return attitude;
   }
-  SKYREG_REQUIRE(exposure.mount.has_value(), source_name << ": camera \"" << camera.name
-                                                         << "\" has no pointing and exposure \""
-                                                         << exposure.name << "\" no mount");
+  SKYREG_REQUIRE(exposure.mount.has_value(),
+                 source_name << ": camera \"" << camera.name << "\" has no pointing and exposure \""
+                             << exposure.name << "\" no mount");
   attitude.frame = exposure.mount->frame;
   attitude.cam_from_frame = (camera.CamFromMount() * exposure.mount->CamFromFrame()).normalized();
   return attitude;
@@ -389,11 +407,20 @@ EarthOrientation EarthOrientationOf(const Rig& rig) {
 
 UtcTime UtcOf(const RigExposure& exposure) { return ParseIsoUtc(exposure.time_utc); }
 
-Rig ParseRig(const json& document, std::string_view source_name,
+Rig ParseRig(const json& document,
+             std::string_view source_name,
              const std::filesystem::path& base_dir) {
   const Node root(document, std::string(source_name), "");
-  root.CheckKeys({"skyreg_rig_version", "description", "site", "weather", "time", "mount",
-                  "exposures", "cameras", "dut1_s", "simulation"});
+  root.CheckKeys({"skyreg_rig_version",
+                  "description",
+                  "site",
+                  "weather",
+                  "time",
+                  "mount",
+                  "exposures",
+                  "cameras",
+                  "dut1_s",
+                  "simulation"});
   Rig rig;
   rig.source_name = source_name;
   rig.base_dir = base_dir;
@@ -504,8 +531,10 @@ json RigToJson(const Rig& rig) {
     if (camera.cx_px) entry["cx_px"] = *camera.cx_px;
     if (camera.cy_px) entry["cy_px"] = *camera.cy_px;
     if (camera.distortion) {
-      entry["distortion"] = {{"k1", camera.distortion->k1}, {"k2", camera.distortion->k2},
-                             {"k3", camera.distortion->k3}, {"p1", camera.distortion->p1},
+      entry["distortion"] = {{"k1", camera.distortion->k1},
+                             {"k2", camera.distortion->k2},
+                             {"k3", camera.distortion->k3},
+                             {"p1", camera.distortion->p1},
                              {"p2", camera.distortion->p2}};
     }
     if (camera.parity != 1) entry["parity"] = camera.parity;

@@ -132,8 +132,8 @@ struct Rig {
   std::filesystem::path base_dir;  // image paths are relative to this (the rig file's folder)
   std::string description;         // free text, optional
   RigSite site;
-  std::optional<RigWeather> weather;  // absent: no refraction
-  std::optional<double> dut1_s;       // UT1 - UTC, seconds, |dut1_s| <= 1
+  std::optional<RigWeather> weather;   // absent: no refraction
+  std::optional<double> dut1_s;        // UT1 - UTC, seconds, |dut1_s| <= 1
   std::vector<RigExposure> exposures;  // at least one
   std::vector<RigCamera> cameras;      // at least one
   nlohmann::json simulation;           // null when absent; validated by the simulate module
@@ -165,7 +165,8 @@ UtcTime UtcOf(const RigExposure& exposure);
 Rig ReadRigFile(const std::filesystem::path& path);
 // Validates a parsed document; source_name prefixes every error message. base_dir is left empty
 // (paths then resolve against the current directory) unless given.
-Rig ParseRig(const nlohmann::json& document, std::string_view source_name,
+Rig ParseRig(const nlohmann::json& document,
+             std::string_view source_name,
              const std::filesystem::path& base_dir = {});
 // The document for a rig (single-exposure form when IsSingleExposure()); ParseRig of it gives
 // back an equal Rig (source_name and base_dir aside).

@@ -108,8 +108,7 @@ TEST(Rig, RoundTripThroughJsonAndFile) {
     Rig again = ParseRig(RigToJson(rig), rig.source_name, rig.base_dir);
     EXPECT_EQ(again, rig) << name;
     // Through a file: numbers are written in shortest round-trip form, so nothing drifts.
-    const std::filesystem::path dir =
-        std::filesystem::path(SKYREG_BINARY_DIR) / "rig_test_tmp";
+    const std::filesystem::path dir = std::filesystem::path(SKYREG_BINARY_DIR) / "rig_test_tmp";
     std::filesystem::create_directories(dir);
     const std::filesystem::path path = dir / name;
     WriteRigFile(path, rig);
@@ -166,8 +165,9 @@ TEST(Rig, ErrorsNameTheKeyPath) {
   {
     json d = BaseDocument();
     d["exposures"][1]["mount"]["el_deg"] = "high";
-    EXPECT_THAT(ErrorOf(d), HasSubstr("rig.json: exposures[1].mount.el_deg: expected a number, "
-                                      "got string"));
+    EXPECT_THAT(ErrorOf(d),
+                HasSubstr("rig.json: exposures[1].mount.el_deg: expected a number, "
+                          "got string"));
   }
   {
     json d = BaseDocument();
@@ -212,15 +212,17 @@ TEST(Rig, ErrorsNameTheKeyPath) {
   {
     json d = BaseDocument();
     d["cameras"][0]["mount_offset_deg"] = {1, 2, "3"};
-    EXPECT_THAT(ErrorOf(d), HasSubstr("rig.json: cameras[0].mount_offset_deg[2]: expected a "
-                                      "number"));
+    EXPECT_THAT(ErrorOf(d),
+                HasSubstr("rig.json: cameras[0].mount_offset_deg[2]: expected a "
+                          "number"));
   }
   {
     json d = BaseDocument();
     d["cameras"][0]["mount_offset_deg"] = {0, 0, 0};
     d["cameras"][0]["pointing"] = {{"az_deg", 1}, {"el_deg", 2}};
-    EXPECT_THAT(ErrorOf(d), HasSubstr("rig.json: cameras[0]: give either mount_offset_deg or "
-                                      "pointing"));
+    EXPECT_THAT(ErrorOf(d),
+                HasSubstr("rig.json: cameras[0]: give either mount_offset_deg or "
+                          "pointing"));
   }
   {
     json d = BaseDocument();
