@@ -4,6 +4,7 @@ set(SKYREG_CLI_SOURCES
   version_command.cc
   catalog_command.cc
   sky_command.cc
+  simulate_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})

@@ -13,6 +13,7 @@ constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
+    {"simulate", AddSimulateCommand},
 };
 
 }  // namespace

@@ -6,3 +6,4 @@ skyreg_add_library(simulate
 skyreg_add_test(simulate_render_test SRCS render_test.cc DEPS skyreg_simulate)
 skyreg_add_benchmark(render_benchmark SRCS render_benchmark.cc DEPS skyreg_simulate)
 skyreg_add_benchmark(predicted_map_benchmark SRCS predicted_map_benchmark.cc DEPS skyreg_simulate)
+skyreg_add_test(simulate_test SRCS simulate_test.cc DEPS skyreg_simulate TIMEOUT 120)

@@ -158,6 +158,14 @@ std::string Stem(const RigCamera& camera, const RigExposure& exposure, bool sing
   return single ? camera.name : camera.name + "_" + exposure.name;
 }
 
+// FITS form of an ISO 8601 UTC time: "YYYY-MM-DDThh:mm:ss[.sss]" without a zone suffix.
+std::string FitsDate(const std::string& iso_utc) {
+  std::string text = iso_utc;
+  if (!text.empty() && (text.back() == 'Z' || text.back() == 'z')) text.pop_back();
+  if (text.size() > 6 && text.compare(text.size() - 6, 6, "+00:00") == 0) text.resize(text.size() - 6);
+  return text;
+}
+
 }  // namespace
 
 std::string FormatRaHms(double ra_rad) {
@@ -375,7 +383,8 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
       const double reported_ra_rad = reported.IsHorizontal() ? reported_boresight.icrs.ra_rad : reported.ra_deg * kDegToRad;
       const double reported_dec_rad = reported.IsHorizontal() ? reported_boresight.icrs.dec_rad : reported.dec_deg * kDegToRad;
       out.fits_cards = {
-          {"DATE-OBS", exposure.time_utc, "UTC instant the image shows (rendered instant)"},
+          {"DATE-OBS", FitsDate(exposure.time_utc), "UTC instant the image shows (rendered)"},
+          {"TIMESYS", std::string("UTC"), "time scale of DATE-OBS"},
           {"EXPTIME", model.exposure_s, "[s] exposure time"},
           {"SITELAT", rig.site.lat_deg, "[deg] site geodetic latitude"},
           {"SITELONG", rig.site.lon_deg, "[deg] site longitude, east positive"},

@@ -94,8 +94,9 @@ void ApplyImageModelJson(const json& object, const std::string& path, ImageModel
   Set(r.Number("read_noise_e", 0, 1e4), &m->read_noise_e);
   Set(r.Number("gain_e_per_adu", 1e-3, 1e4), &m->gain_e_per_adu);
   Set(r.Number("bias_adu", 0, 65534), &m->bias_adu);
-  Set(r.Number("full_well_e", 1, 1e9), &m->full_well_e);
+  Set(r.Number("full_well_e", 1, 1e13), &m->full_well_e);
   Set(r.Bool("noise"), &m->noise);
+  Set(r.Bool("quantize"), &m->quantize);
   Set(r.Number("poisson_exact_below_e", 0, 1e9), &m->poisson_exact_below_e);
   Set(r.Number("hot_pixel_fraction", 0, 0.01), &m->hot_pixel_fraction);
   Set(r.Number("hot_pixel_e", 0, 1e9), &m->hot_pixel_e);
@@ -128,6 +129,7 @@ json ImageModelToJson(const ImageModel& m) {
               {"bias_adu", m.bias_adu},
               {"full_well_e", m.full_well_e},
               {"noise", m.noise},
+              {"quantize", m.quantize},
               {"poisson_exact_below_e", m.poisson_exact_below_e},
               {"hot_pixel_fraction", m.hot_pixel_fraction},
               {"hot_pixel_e", m.hot_pixel_e},

@@ -17,7 +17,7 @@
 //       "max_abs_deg": 0.05},              each random part truncated to +-this (0 = no cut)
 //     "image": { ImageModel fields },      defaults for every camera (render.h; all optional):
 //        psf ("gaussian"|"moffat"), fwhm_px, moffat_beta, zero_point_mag, exposure_s,
-//        sky_e_per_px_s, read_noise_e, gain_e_per_adu, bias_adu, full_well_e, noise,
+//        sky_e_per_px_s, read_noise_e, gain_e_per_adu, bias_adu, full_well_e, noise, quantize,
 //        poisson_exact_below_e, hot_pixel_fraction, hot_pixel_e, vignetting_corner_loss,
 //        cloud {extinction_mag, direction_deg, offset_px, edge_width_px}
 //     "cameras": {                          optional; per camera name, the TRUE values that
