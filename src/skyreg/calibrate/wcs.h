@@ -1,0 +1,104 @@
+// skyreg/calibrate/wcs.h: a FITS TAN-SIP world coordinate system from a calibrated camera.
+//
+// What: the calibrated model (Intrinsics + cam_from_enu, with the full sky model of an
+//   ObservedFrame) maps every pixel to a sky direction; FitTanSip approximates that map by the
+//   FITS gnomonic (TAN) projection plus SIP polynomials, the form astrometry.net and ASTAP write,
+//   so any FITS reader (astropy.wcs, ds9, SAOImage, Siril, wcslib) can use it.
+// Frames (CONVENTIONS.md): the WCS maps pixels to ASTROMETRIC ICRS at the observation epoch
+//   (what ObservedFrame::ObservedToIcrs returns); differential aberration and refraction across
+//   the field, and the lens distortion, are absorbed by the SIP terms.
+// Pixels: skyreg's pixels are 0-based (first pixel centre (0, 0)); FITS's are 1-based. The
+//   conversion happens only here: CRPIX = (cx + 1, cy + 1), and the SIP variables are
+//   u = p1 - CRPIX1 = u0 - cx, v = p2 - CRPIX2 = v0 - cy.
+// Fit: samples on a grid_u x grid_v grid over the whole image (pixel edges included), each
+//   mapped pixel -> CamFromImg -> ENU (cam_from_enu^-1) -> az/el -> ObservedToIcrs; the
+//   reference point is the principal point (CRPIX near the image centre) whose ray is the
+//   boresight (CRVAL). The sky positions are projected to intermediate world coordinates (x, y)
+//   with wcslib's TAN (wcss2p), and per SIP order n = 1, 2, ..., max_sip_order a linear least
+//   squares fit of x, y as polynomials in (u, v) with the terms 1 <= p + q <= n gives CD (the
+//   linear terms) and A, B = CD^-1 (the higher terms). The smallest order whose largest
+//   residual over the grid AND over the grid's cell midpoints (not fitted) is below
+//   max_residual_px is kept (order 1 = plain TAN, no SIP keywords). The inverse polynomials AP,
+//   BP (terms 1 <= p + q <= m) are fitted the same way, m chosen likewise up to
+//   max_inverse_order. SIP convention: Shupe et al. 2005, "The SIP Convention for Representing
+//   Distortion in FITS Image Headers", ASP Conf. Ser. 347, 491.
+// Writing: the TAN part (CTYPE, CRPIX, CRVAL, CDi_j, CUNIT, LONPOLE, LATPOLE, RADESYS,
+//   DATE-OBS, MJD-OBS) is produced by wcslib's wcshdo from a wcsprm set up with wcsini/wcsset.
+//   The SIP keywords (A_ORDER, A_p_q, B_..., AP_..., BP_...) and the "-SIP" CTYPE suffix are
+//   written here as plain FITS cards: wcslib translates SIP keywords into its own distortion
+//   records when READING a header (wcspih), but constructing the equivalent disprm by hand for
+//   wcshdo to write back would be a detour through wcslib's internal TPD form for no gain; the
+//   cards are the published SIP keywords and are checked by reading them back with astropy.
+// Failure: pixels whose ray cannot be computed are skipped; fewer than 20 samples, or a
+//   singular fit, throw InputError. meets_tolerance = false (with message) when even the
+//   highest order misses max_residual_px: the best order is still returned.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "skyreg/camera/intrinsics.h"
+#include "skyreg/sky/observed.h"
+
+namespace skyreg {
+
+struct WcsFitOptions {
+  int grid_u = 33;  // sample columns over the image width (pixel edges included)
+  int grid_v = 27;  // sample rows over the image height
+  double max_residual_px = 0.005;  // order is raised until the largest residual is below this
+  int max_sip_order = 5;           // forward A, B
+  int max_inverse_order = 7;       // inverse AP, BP
+  void Check() const;              // throws InputError naming the field
+};
+
+struct WcsSolution {
+  int width = 0;   // NAXIS1 / IMAGEW
+  int height = 0;  // NAXIS2 / IMAGEH
+  double crpix1 = 0;  // FITS 1-based reference pixel (= principal point + 1)
+  double crpix2 = 0;
+  double crval_ra_deg = 0;  // astrometric ICRS of the reference pixel (the boresight)
+  double crval_dec_deg = 0;
+  Eigen::Matrix2d cd_deg = Eigen::Matrix2d::Identity();  // CDi_j, degrees per pixel
+  int sip_order = 0;  // A_ORDER = B_ORDER; 0 = plain TAN (no SIP)
+  Eigen::MatrixXd sip_a;  // (sip_order + 1)^2, sip_a(p, q) = A_p_q (zero for p + q < 2)
+  Eigen::MatrixXd sip_b;
+  int sip_inverse_order = 0;  // AP_ORDER = BP_ORDER
+  Eigen::MatrixXd sip_ap;     // sip_ap(p, q) = AP_p_q (zero for p + q = 0)
+  Eigen::MatrixXd sip_bp;
+  double mjd_obs = std::numeric_limits<double>::quiet_NaN();  // UTC
+  std::string date_obs;  // "YYYY-MM-DDThh:mm:ss.sss" (UTC, FITS form without a zone)
+
+  // Fit statistics, pixels (residuals mapped back through CD^-1).
+  int n_samples = 0;
+  double rms_residual_px = 0;        // forward fit, over the grid
+  double max_residual_px = 0;        // forward fit, over the grid
+  double check_max_residual_px = 0;  // forward, over the cell midpoints (not fitted)
+  double inverse_max_residual_px = 0;  // AP, BP over the grid and the midpoints
+  bool meets_tolerance = false;
+  std::string message;
+
+  // The header keyrecords (80 characters each, no END): the wcslib TAN part, then SIP, then
+  // IMAGEW, IMAGEH and COMMENT cards describing the fit.
+  std::vector<std::string> HeaderCards() const;
+};
+
+// Fits the TAN-SIP WCS of a calibrated camera (see the header comment).
+WcsSolution FitTanSip(const Intrinsics& intrinsics,
+                      const Eigen::Quaterniond& cam_from_enu,
+                      const ObservedFrame& frame,
+                      const WcsFitOptions& options = {});
+
+// Writes a .wcs file as astrometry.net does: a FITS file whose primary HDU has no data
+// (NAXIS = 0) and whose header carries the WCS. Overwrites `path`. Throws InputError with
+// cfitsio's message when the file cannot be written.
+void WriteWcsHeader(const std::string& path, const WcsSolution& wcs);
+
+// Copies the FITS file src to dst with the WCS keywords put into the first image HDU (older
+// WCS and SIP keywords there are removed first). src == dst edits the file in place. Throws
+// InputError when src is not a FITS image or its NAXIS1/NAXIS2 differ from the WCS's size.
+void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolution& wcs);
+
+}  // namespace skyreg

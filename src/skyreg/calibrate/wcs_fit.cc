@@ -1,0 +1,265 @@
+// skyreg/calibrate/wcs_fit.cc: the TAN-SIP fit of a calibrated camera (see wcs.h).
+#include <Eigen/QR>
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <utility>
+
+#include "skyreg/calibrate/wcs.h"
+#include "skyreg/calibrate/wcs_internal.h"
+#include "skyreg/sky/time.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+struct Sample {
+  Eigen::Vector2d uv_rel;  // pixel relative to the reference pixel (SIP's u, v)
+  Eigen::Vector2d xy_deg;  // intermediate world coordinates of its sky position (TAN)
+};
+
+// Exponents (p, q) with lowest <= p + q <= order, by total degree then by q.
+std::vector<std::pair<int, int>> Terms(int lowest, int order) {
+  std::vector<std::pair<int, int>> terms;
+  for (int degree = lowest; degree <= order; ++degree) {
+    for (int q = 0; q <= degree; ++q) terms.push_back({degree - q, q});
+  }
+  return terms;
+}
+
+double Monomial(double u, double v, int p, int q) { return std::pow(u, p) * std::pow(v, q); }
+
+// Sum of m(p, q) u^p v^q over the matrix.
+double Polynomial(const Eigen::MatrixXd& m, double u, double v) {
+  double sum = 0;
+  for (int p = 0; p < m.rows(); ++p) {
+    for (int q = 0; q + p < m.rows(); ++q) {
+      if (m(p, q) != 0) sum += m(p, q) * Monomial(u, v, p, q);
+    }
+  }
+  return sum;
+}
+
+// Least squares coefficients of targets (columns) on the monomials of `terms`, in pixels.
+// Solved in coordinates normalised by `scale` for conditioning, then converted back.
+Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
+                              const Eigen::MatrixXd& targets,
+                              const std::vector<std::pair<int, int>>& terms, double scale) {
+  Eigen::MatrixXd design(inputs.size(), terms.size());
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    for (size_t t = 0; t < terms.size(); ++t) {
+      design(i, t) = Monomial(inputs[i].x() / scale, inputs[i].y() / scale, terms[t].first,
+                              terms[t].second);
+    }
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
+  SKYREG_REQUIRE(qr.rank() == static_cast<int>(terms.size()),
+                 "FitTanSip: the sample grid cannot determine " << terms.size()
+                     << " polynomial terms (rank " << qr.rank() << ")");
+  Eigen::MatrixXd coefficients = qr.solve(targets);
+  for (size_t t = 0; t < terms.size(); ++t) {
+    coefficients.row(t) /= std::pow(scale, terms[t].first + terms[t].second);
+  }
+  return coefficients;
+}
+
+std::vector<Sample> SampleImage(const Intrinsics& intrinsics, const Eigen::Quaterniond& cam_from_enu,
+                                const ObservedFrame& frame, const WcsSolution& wcs,
+                                const WcsFitOptions& options, bool midpoints) {
+  const Eigen::Quaterniond enu_from_cam = cam_from_enu.conjugate();
+  std::vector<Eigen::Vector2d> uv_rel;
+  std::vector<Eigen::Vector2d> radec_deg;
+  const int nu = midpoints ? options.grid_u - 1 : options.grid_u;
+  const int nv = midpoints ? options.grid_v - 1 : options.grid_v;
+  const double offset = midpoints ? 0.5 : 0.0;
+  for (int iv = 0; iv < nv; ++iv) {
+    for (int iu = 0; iu < nu; ++iu) {
+      const Eigen::Vector2d uv(-0.5 + intrinsics.width * (iu + offset) / (options.grid_u - 1),
+                               -0.5 + intrinsics.height * (iv + offset) / (options.grid_v - 1));
+      const Eigen::Vector3d ray_in_cam = intrinsics.CamFromImg(uv);
+      if (!ray_in_cam.allFinite()) continue;
+      const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
+      const RaDec radec = frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+      uv_rel.push_back(uv - Eigen::Vector2d(intrinsics.cx, intrinsics.cy));
+      radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
+    }
+  }
+  const std::vector<Eigen::Vector2d> xy =
+      wcs_internal::TanIntermediate(wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
+  std::vector<Sample> samples;
+  for (size_t i = 0; i < xy.size(); ++i) {
+    if (xy[i].allFinite()) samples.push_back({uv_rel[i], xy[i]});
+  }
+  return samples;
+}
+
+// Forward SIP + CD: intermediate world coordinates of a relative pixel.
+Eigen::Vector2d Forward(const WcsSolution& wcs, const Eigen::Vector2d& uv) {
+  Eigen::Vector2d corrected = uv;
+  if (wcs.sip_order > 0) {
+    corrected += Eigen::Vector2d(Polynomial(wcs.sip_a, uv.x(), uv.y()),
+                                 Polynomial(wcs.sip_b, uv.x(), uv.y()));
+  }
+  return wcs.cd_deg * corrected;
+}
+
+// Largest and RMS forward residual (pixels, through CD^-1) over samples.
+std::pair<double, double> ForwardResiduals(const WcsSolution& wcs, const std::vector<Sample>& samples) {
+  const Eigen::Matrix2d cd_inverse = wcs.cd_deg.inverse();
+  double worst = 0, sum = 0;
+  for (const auto& s : samples) {
+    const double px = (cd_inverse * (Forward(wcs, s.uv_rel) - s.xy_deg)).norm();
+    worst = std::max(worst, px);
+    sum += px * px;
+  }
+  return {worst, std::sqrt(sum / samples.size())};
+}
+
+// Fits CD and A, B of the given order (1 = CD only).
+void FitForward(const std::vector<Sample>& samples, int order, double scale, WcsSolution* wcs) {
+  const auto terms = Terms(1, order);
+  std::vector<Eigen::Vector2d> inputs;
+  Eigen::MatrixXd targets(samples.size(), 2);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    inputs.push_back(samples[i].uv_rel);
+    targets.row(i) = samples[i].xy_deg.transpose();
+  }
+  const Eigen::MatrixXd c = FitPolynomial(inputs, targets, terms, scale);
+  // terms[0] = (1, 0), terms[1] = (0, 1): x = CD11 u + CD12 v + ..., y = CD21 u + CD22 v + ...
+  wcs->cd_deg << c(0, 0), c(1, 0), c(0, 1), c(1, 1);
+  const Eigen::Matrix2d cd_inverse = wcs->cd_deg.inverse();
+  wcs->sip_order = order >= 2 ? order : 0;
+  wcs->sip_a = Eigen::MatrixXd::Zero(order + 1, order + 1);
+  wcs->sip_b = Eigen::MatrixXd::Zero(order + 1, order + 1);
+  for (size_t t = 2; t < terms.size(); ++t) {
+    const Eigen::Vector2d ab = cd_inverse * c.row(t).transpose();
+    wcs->sip_a(terms[t].first, terms[t].second) = ab.x();
+    wcs->sip_b(terms[t].first, terms[t].second) = ab.y();
+  }
+}
+
+// Fits AP, BP of the given order; returns the largest inverse residual over `checks`.
+double FitInverse(const std::vector<Sample>& samples, const std::vector<Sample>& checks, int order,
+                  double scale, WcsSolution* wcs) {
+  const Eigen::Matrix2d cd_inverse = wcs->cd_deg.inverse();
+  const auto terms = Terms(1, order);
+  std::vector<Eigen::Vector2d> inputs;
+  Eigen::MatrixXd targets(samples.size(), 2);
+  for (size_t i = 0; i < samples.size(); ++i) {
+    inputs.push_back(cd_inverse * samples[i].xy_deg);  // SIP's U, V
+    targets.row(i) = (samples[i].uv_rel - inputs.back()).transpose();
+  }
+  const Eigen::MatrixXd c = FitPolynomial(inputs, targets, terms, scale);
+  wcs->sip_inverse_order = order;
+  wcs->sip_ap = Eigen::MatrixXd::Zero(order + 1, order + 1);
+  wcs->sip_bp = Eigen::MatrixXd::Zero(order + 1, order + 1);
+  for (size_t t = 0; t < terms.size(); ++t) {
+    wcs->sip_ap(terms[t].first, terms[t].second) = c(t, 0);
+    wcs->sip_bp(terms[t].first, terms[t].second) = c(t, 1);
+  }
+  double worst = 0;
+  for (const auto* set : {&samples, &checks}) {
+    for (const auto& s : *set) {
+      const Eigen::Vector2d big_uv = cd_inverse * s.xy_deg;
+      const Eigen::Vector2d uv = big_uv + Eigen::Vector2d(Polynomial(wcs->sip_ap, big_uv.x(), big_uv.y()),
+                                                          Polynomial(wcs->sip_bp, big_uv.x(), big_uv.y()));
+      worst = std::max(worst, (uv - s.uv_rel).norm());
+    }
+  }
+  return worst;
+}
+
+}  // namespace
+
+void WcsFitOptions::Check() const {
+  SKYREG_REQUIRE(grid_u >= 5 && grid_v >= 5,
+                 "WcsFitOptions.grid_u/grid_v must be >= 5, got " << grid_u << " x " << grid_v);
+  SKYREG_REQUIRE(max_residual_px > 0,
+                 "WcsFitOptions.max_residual_px must be > 0, got " << max_residual_px);
+  SKYREG_REQUIRE(max_sip_order >= 1 && max_sip_order <= 9,
+                 "WcsFitOptions.max_sip_order must be in [1, 9], got " << max_sip_order);
+  SKYREG_REQUIRE(max_inverse_order >= 1 && max_inverse_order <= 9,
+                 "WcsFitOptions.max_inverse_order must be in [1, 9], got " << max_inverse_order);
+}
+
+WcsSolution FitTanSip(const Intrinsics& intrinsics, const Eigen::Quaterniond& cam_from_enu,
+                      const ObservedFrame& frame, const WcsFitOptions& options) {
+  options.Check();
+  intrinsics.Check();
+  WcsSolution wcs;
+  wcs.width = intrinsics.width;
+  wcs.height = intrinsics.height;
+  // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1).
+  wcs.crpix1 = intrinsics.cx + 1.0;
+  wcs.crpix2 = intrinsics.cy + 1.0;
+  const AzEl boresight = AzElFromEnu(cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ());
+  const RaDec crval = frame.ObservedToIcrs(boresight.az_rad, boresight.el_rad);
+  wcs.crval_ra_deg = crval.ra_rad * kRadToDeg;
+  wcs.crval_dec_deg = crval.dec_rad * kRadToDeg;
+  const UtcTime& time = frame.time();
+  wcs.mjd_obs = (time.jd1_utc - 2400000.5) + time.jd2_utc;
+  wcs.date_obs = FormatIsoUtc(time, 3);
+  if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
+
+  const std::vector<Sample> samples = SampleImage(intrinsics, cam_from_enu, frame, wcs, options, false);
+  const std::vector<Sample> checks = SampleImage(intrinsics, cam_from_enu, frame, wcs, options, true);
+  SKYREG_REQUIRE(samples.size() >= 20, "FitTanSip: only " << samples.size()
+                                           << " image pixels map to the sky (need >= 20)");
+  wcs.n_samples = static_cast<int>(samples.size());
+  const double scale = 0.5 * std::max(intrinsics.width, intrinsics.height);
+
+  // Forward order: the smallest meeting the tolerance on the grid and the midpoints.
+  WcsSolution best;
+  double best_worst = std::numeric_limits<double>::infinity();
+  for (int order = 1; order <= options.max_sip_order; ++order) {
+    WcsSolution trial = wcs;
+    FitForward(samples, order, scale, &trial);
+    const auto [grid_max, grid_rms] = ForwardResiduals(trial, samples);
+    const double check_max = checks.empty() ? 0 : ForwardResiduals(trial, checks).first;
+    trial.max_residual_px = grid_max;
+    trial.rms_residual_px = grid_rms;
+    trial.check_max_residual_px = check_max;
+    const double worst = std::max(grid_max, check_max);
+    if (worst < best_worst) {
+      best = trial;
+      best_worst = worst;
+    }
+    if (worst < options.max_residual_px) break;
+  }
+  wcs = best;
+  wcs.meets_tolerance = best_worst < options.max_residual_px;
+
+  // Inverse order: from the forward order up, the smallest meeting the tolerance.
+  if (wcs.sip_order > 0) {
+    WcsSolution best_inverse = wcs;
+    double best_inverse_worst = std::numeric_limits<double>::infinity();
+    for (int order = wcs.sip_order; order <= std::max(options.max_inverse_order, wcs.sip_order);
+         ++order) {
+      WcsSolution trial = wcs;
+      const double worst = FitInverse(samples, checks, order, scale, &trial);
+      if (worst < best_inverse_worst) {
+        best_inverse = trial;
+        best_inverse_worst = worst;
+      }
+      if (worst < options.max_residual_px) break;
+    }
+    wcs = best_inverse;
+    wcs.inverse_max_residual_px = best_inverse_worst;
+    wcs.meets_tolerance = wcs.meets_tolerance && best_inverse_worst < options.max_residual_px;
+  }
+  std::ostringstream message;
+  message.precision(3);
+  message << "TAN" << (wcs.sip_order > 0 ? "-SIP order " + std::to_string(wcs.sip_order) : "")
+          << " (inverse " << wcs.sip_inverse_order << ") over " << wcs.n_samples
+          << " samples: max residual " << wcs.max_residual_px << " px (midpoints "
+          << wcs.check_max_residual_px << " px), inverse max " << wcs.inverse_max_residual_px
+          << " px";
+  if (!wcs.meets_tolerance) {
+    message << "; above the " << options.max_residual_px << " px tolerance at the highest order";
+  }
+  wcs.message = message.str();
+  return wcs;
+}
+
+}  // namespace skyreg

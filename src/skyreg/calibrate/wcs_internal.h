@@ -1,0 +1,16 @@
+// skyreg/calibrate/wcs_internal.h: wcslib helpers of the WCS fit (not a public header).
+#pragma once
+
+#include <Eigen/Core>
+#include <vector>
+
+namespace skyreg::wcs_internal {
+
+// Intermediate world coordinates (x, y), degrees, of sky positions (ra, dec in degrees) in the
+// FITS TAN projection with reference point (crval_ra_deg, crval_dec_deg) and the default
+// LONPOLE (wcslib's wcss2p with CRPIX 0, unit CD). NaN where wcslib cannot project (behind
+// the tangent plane).
+std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg, double crval_dec_deg,
+                                             const std::vector<Eigen::Vector2d>& radec_deg);
+
+}  // namespace skyreg::wcs_internal

@@ -1,0 +1,305 @@
+// skyreg/calibrate/wcs_io.cc: the wcslib / cfitsio facade of the WCS output (see wcs.h).
+// wcslib and cfitsio headers appear only in this file; their status codes become InputError
+// carrying the library's own message.
+#include <fitsio.h>
+#include <wcslib/wcs.h>
+#include <wcslib/wcshdr.h>
+#include <wcslib/wcsutil.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <string>
+
+#include "skyreg/calibrate/wcs.h"
+#include "skyreg/calibrate/wcs_internal.h"
+#include "skyreg/util/error.h"
+
+namespace skyreg {
+namespace {
+
+// RAII for wcsprm.
+class Wcsprm {
+ public:
+  Wcsprm() {
+    wcs_.flag = -1;
+    const int status = wcsini(1, 2, &wcs_);
+    SKYREG_CHECK(status == 0, "wcsini: " << wcs_errmsg[status]);
+  }
+  ~Wcsprm() { wcsfree(&wcs_); }
+  Wcsprm(const Wcsprm&) = delete;
+  Wcsprm& operator=(const Wcsprm&) = delete;
+  wcsprm* get() { return &wcs_; }
+
+ private:
+  wcsprm wcs_{};
+};
+
+void SetTan(wcsprm* wcs, double crval_ra_deg, double crval_dec_deg) {
+  std::strcpy(wcs->ctype[0], "RA---TAN");
+  std::strcpy(wcs->ctype[1], "DEC--TAN");
+  std::strcpy(wcs->cunit[0], "deg");
+  std::strcpy(wcs->cunit[1], "deg");
+  wcs->crval[0] = crval_ra_deg;
+  wcs->crval[1] = crval_dec_deg;
+}
+
+void WcsRequire(int status, const char* what) {
+  SKYREG_REQUIRE(status == 0, "wcslib " << what << " failed: " << wcs_errmsg[status]);
+}
+
+// One 80-character keyrecord.
+std::string Card(const std::string& text) {
+  std::string card = text.substr(0, 80);
+  card.resize(80, ' ');
+  return card;
+}
+std::string IntCard(const std::string& key, long value, const std::string& comment) {
+  char buffer[96];
+  std::snprintf(buffer, sizeof buffer, "%-8.8s= %20ld / %s", key.c_str(), value, comment.c_str());
+  return Card(buffer);
+}
+std::string RealCard(const std::string& key, double value, const std::string& comment = "") {
+  char buffer[96];
+  std::snprintf(buffer, sizeof buffer, "%-8.8s= %20.13E%s%s", key.c_str(), value,
+                comment.empty() ? "" : " / ", comment.c_str());
+  return Card(buffer);
+}
+std::string StringCard(const std::string& key, const std::string& value, const std::string& comment) {
+  char buffer[96];
+  const std::string quoted = "'" + value + std::string(value.size() < 8 ? 8 - value.size() : 0, ' ') + "'";
+  std::snprintf(buffer, sizeof buffer, "%-8.8s= %-20s / %s", key.c_str(), quoted.c_str(), comment.c_str());
+  return Card(buffer);
+}
+
+void SipCards(const char* name, int order, const Eigen::MatrixXd& m, int lowest,
+              std::vector<std::string>* cards) {
+  cards->push_back(IntCard(std::string(name) + "_ORDER", order, "SIP polynomial order"));
+  for (int degree = lowest; degree <= order; ++degree) {
+    for (int q = 0; q <= degree; ++q) {
+      const int p = degree - q;
+      cards->push_back(RealCard(std::string(name) + "_" + std::to_string(p) + "_" + std::to_string(q), m(p, q)));
+    }
+  }
+}
+
+// cfitsio status -> InputError with cfitsio's message stack.
+void FitsRequire(int status, const std::string& what) {
+  if (status == 0) return;
+  char text[FLEN_STATUS] = {0};
+  fits_get_errstatus(status, text);
+  std::string stack;
+  char message[FLEN_ERRMSG];
+  while (fits_read_errmsg(message)) stack += std::string(" | ") + message;
+  SKYREG_REQUIRE(false, what << ": cfitsio: " << text << stack);
+}
+
+struct FitsCloser {
+  fitsfile* file = nullptr;
+  ~FitsCloser() {
+    int status = 0;
+    if (file) fits_close_file(file, &status);
+  }
+};
+
+void WriteCards(fitsfile* file, const WcsSolution& wcs, const std::string& path) {
+  int status = 0;
+  for (const std::string& card : wcs.HeaderCards()) {
+    fits_write_record(file, card.c_str(), &status);
+    FitsRequire(status, path + ": writing '" + card.substr(0, 8) + "'");
+  }
+}
+
+// Removes WCS and SIP keywords from the current HDU (absent ones are fine).
+void DeleteWcsKeywords(fitsfile* file) {
+  std::vector<std::string> keys = {"WCSAXES", "LONPOLE", "LATPOLE", "RADESYS", "RADECSYS",
+                                   "EQUINOX", "EPOCH",   "A_ORDER", "B_ORDER", "AP_ORDER",
+                                   "BP_ORDER", "A_DMAX", "B_DMAX",  "IMAGEW",  "IMAGEH",
+                                   "MJDREF",  "DATEREF", "MJDREFI", "MJDREFF"};
+  for (const char* base : {"CTYPE", "CUNIT", "CRPIX", "CRVAL", "CDELT", "CROTA"}) {
+    for (int i = 1; i <= 2; ++i) keys.push_back(base + std::to_string(i));
+  }
+  for (int i = 1; i <= 2; ++i) {
+    for (int j = 1; j <= 2; ++j) {
+      keys.push_back("CD" + std::to_string(i) + "_" + std::to_string(j));
+      keys.push_back("PC" + std::to_string(i) + "_" + std::to_string(j));
+    }
+    for (int m = 0; m <= 40; ++m) keys.push_back("PV" + std::to_string(i) + "_" + std::to_string(m));
+  }
+  for (const char* base : {"A_", "B_", "AP_", "BP_"}) {
+    for (int p = 0; p <= 9; ++p) {
+      for (int q = 0; p + q <= 9; ++q) {
+        keys.push_back(base + std::to_string(p) + "_" + std::to_string(q));
+      }
+    }
+  }
+  for (const std::string& key : keys) {
+    int status = 0;
+    while (status == 0) fits_delete_key(file, key.c_str(), &status);  // duplicates too
+    fits_clear_errmsg();
+  }
+}
+
+}  // namespace
+
+namespace wcs_internal {
+
+std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg, double crval_dec_deg,
+                                             const std::vector<Eigen::Vector2d>& radec_deg) {
+  Wcsprm holder;
+  wcsprm* wcs = holder.get();
+  SetTan(wcs, crval_ra_deg, crval_dec_deg);
+  wcs->crpix[0] = 0;
+  wcs->crpix[1] = 0;  // pixcrd = intermediate world coordinates (unit PC and CDELT)
+  WcsRequire(wcsset(wcs), "wcsset (TAN)");
+  const int n = static_cast<int>(radec_deg.size());
+  std::vector<double> world(2 * n), phi(n), theta(n), imgcrd(2 * n), pixcrd(2 * n);
+  std::vector<int> stat(n);
+  for (int i = 0; i < n; ++i) {
+    world[2 * i] = radec_deg[i].x();
+    world[2 * i + 1] = radec_deg[i].y();
+  }
+  std::vector<Eigen::Vector2d> xy(n, Eigen::Vector2d::Constant(std::nan("")));
+  if (n == 0) return xy;
+  const int status = wcss2p(wcs, n, 2, world.data(), phi.data(), theta.data(), imgcrd.data(),
+                            pixcrd.data(), stat.data());
+  SKYREG_REQUIRE(status == 0 || status == 9, "wcslib wcss2p failed: " << wcs_errmsg[status]);
+  for (int i = 0; i < n; ++i) {
+    if (stat[i] == 0) xy[i] = {imgcrd[2 * i], imgcrd[2 * i + 1]};
+  }
+  return xy;
+}
+
+}  // namespace wcs_internal
+
+std::vector<std::string> WcsSolution::HeaderCards() const {
+  Wcsprm holder;
+  wcsprm* wcs = holder.get();
+  SetTan(wcs, crval_ra_deg, crval_dec_deg);
+  wcs->crpix[0] = crpix1;
+  wcs->crpix[1] = crpix2;
+  wcs->altlin = 2;  // CDi_j given
+  wcs->cd[0] = cd_deg(0, 0);
+  wcs->cd[1] = cd_deg(0, 1);
+  wcs->cd[2] = cd_deg(1, 0);
+  wcs->cd[3] = cd_deg(1, 1);
+  std::strcpy(wcs->radesys, "ICRS");
+  if (std::isfinite(mjd_obs)) wcs->mjdobs = mjd_obs;
+  std::snprintf(wcs->dateobs, sizeof wcs->dateobs, "%s", date_obs.c_str());
+  if (!date_obs.empty()) std::strcpy(wcs->timesys, "UTC");
+  WcsRequire(wcsset(wcs), "wcsset");
+  int nkeyrec = 0;
+  char* header = nullptr;
+  WcsRequire(wcshdo(WCSHDO_P14 | WCSHDO_safe, wcs, &nkeyrec, &header), "wcshdo");
+  std::vector<std::string> cards;
+  for (int i = 0; i < nkeyrec; ++i) {
+    std::string card(header + 80 * i, 80);
+    // wcsset turns the CD matrix into PCi_j with CDELTi = 1 and wcshdo writes that form; write
+    // it back as CDi_j (the form astrometry.net's SIP headers use; equal values since CDELT =
+    // 1), because Paper I forbids mixing CDi_j with CDELTi and some SIP readers want CD.
+    if (card.rfind("CDELT", 0) == 0) continue;
+    if (card.rfind("PC", 0) == 0 && card[3] == '_') {
+      const std::string key = "CD" + card.substr(2, 3);
+      const size_t slash = card.find('/');
+      card = Card(key + card.substr(5, slash - 5) + "/ Linear transformation, deg per pixel");
+    }
+    if (sip_order > 0 && card.rfind("CTYPE1  ", 0) == 0) {
+      card = StringCard("CTYPE1", "RA---TAN-SIP", "TAN (gnomonic) projection + SIP distortion");
+    } else if (sip_order > 0 && card.rfind("CTYPE2  ", 0) == 0) {
+      card = StringCard("CTYPE2", "DEC--TAN-SIP", "TAN (gnomonic) projection + SIP distortion");
+    }
+    cards.push_back(card);
+  }
+  wcsdealloc(header);
+  if (sip_order > 0) {
+    SipCards("A", sip_order, sip_a, 2, &cards);
+    SipCards("B", sip_order, sip_b, 2, &cards);
+    SipCards("AP", sip_inverse_order, sip_ap, 1, &cards);
+    SipCards("BP", sip_inverse_order, sip_bp, 1, &cards);
+  }
+  cards.push_back(IntCard("IMAGEW", width, "image width, pixels"));
+  cards.push_back(IntCard("IMAGEH", height, "image height, pixels"));
+  cards.push_back(Card("COMMENT skyreg calibrate: astrometric ICRS at the observation epoch"));
+  for (size_t start = 0; start < message.size(); start += 72) {
+    cards.push_back(Card("COMMENT " + message.substr(start, 72)));
+  }
+  return cards;
+}
+
+void WriteWcsHeader(const std::string& path, const WcsSolution& wcs) {
+  FitsCloser out;
+  int status = 0;
+  const std::string create = "!" + path;  // '!' = overwrite
+  fits_create_file(&out.file, create.c_str(), &status);
+  FitsRequire(status, path + ": cannot create");
+  fits_create_img(out.file, BYTE_IMG, 0, nullptr, &status);
+  FitsRequire(status, path + ": cannot create the primary HDU");
+  WriteCards(out.file, wcs, path);
+  fits_close_file(out.file, &status);
+  out.file = nullptr;
+  FitsRequire(status, path + ": closing");
+}
+
+void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolution& wcs) {
+  const bool in_place = src == dst;
+  int status = 0;
+  FitsCloser in;
+  fits_open_file(&in.file, src.c_str(), in_place ? READWRITE : READONLY, &status);
+  FitsRequire(status, src + ": cannot open");
+  // The first HDU holding a 2-D image, checked before anything is written.
+  int n_hdus = 0;
+  fits_get_num_hdus(in.file, &n_hdus, &status);
+  FitsRequire(status, src + ": counting HDUs");
+  int image_hdu = 0;
+  for (int hdu = 1; hdu <= n_hdus && image_hdu == 0; ++hdu) {
+    int type = 0, naxis = 0;
+    fits_movabs_hdu(in.file, hdu, &type, &status);
+    FitsRequire(status, src + ": moving to HDU " + std::to_string(hdu));
+    if (type != IMAGE_HDU) continue;
+    fits_get_img_dim(in.file, &naxis, &status);
+    FitsRequire(status, src + ": reading NAXIS");
+    if (naxis < 2) continue;
+    long naxes[3] = {0, 0, 0};
+    fits_get_img_size(in.file, 3, naxes, &status);
+    FitsRequire(status, src + ": reading the image size");
+    SKYREG_REQUIRE(naxes[0] == wcs.width && naxes[1] == wcs.height,
+                   src << ": image is " << naxes[0] << " x " << naxes[1]
+                       << " (NAXIS1 x NAXIS2), the WCS is for " << wcs.width << " x "
+                       << wcs.height);
+    image_hdu = hdu;
+  }
+  SKYREG_REQUIRE(image_hdu > 0, src << ": no 2-D image HDU to carry the WCS");
+
+  if (in_place) {
+    DeleteWcsKeywords(in.file);
+    WriteCards(in.file, wcs, dst);
+    fits_close_file(in.file, &status);
+    in.file = nullptr;
+    FitsRequire(status, dst + ": closing");
+    return;
+  }
+  // A copy of every HDU under a temporary name, renamed when complete.
+  const std::string temporary = dst + ".tmp";
+  {
+    FitsCloser out;
+    const std::string create = "!" + temporary;
+    fits_create_file(&out.file, create.c_str(), &status);
+    FitsRequire(status, temporary + ": cannot create");
+    fits_copy_file(in.file, out.file, 1, 1, 1, &status);
+    FitsRequire(status, temporary + ": copying " + src);
+    int type = 0;
+    fits_movabs_hdu(out.file, image_hdu, &type, &status);
+    FitsRequire(status, temporary + ": moving to HDU " + std::to_string(image_hdu));
+    DeleteWcsKeywords(out.file);
+    WriteCards(out.file, wcs, dst);
+    fits_close_file(out.file, &status);
+    out.file = nullptr;
+    FitsRequire(status, temporary + ": closing");
+  }
+  std::error_code error;
+  std::filesystem::rename(temporary, dst, error);
+  SKYREG_REQUIRE(!error, dst << ": cannot rename " << temporary << ": " << error.message());
+}
+
+}  // namespace skyreg
