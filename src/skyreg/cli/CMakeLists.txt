@@ -2,6 +2,7 @@
 set(SKYREG_CLI_SOURCES
   main.cc
   version_command.cc
+  solve_command.cc
   catalog_command.cc
   sky_command.cc
   simulate_command.cc

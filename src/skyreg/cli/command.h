@@ -24,6 +24,7 @@ struct CommandEntry {
 };
 
 void AddVersionCommand(CLI::App& app, int& exit_code);
+void AddSolveCommand(CLI::App& app, int& exit_code);
 void AddCatalogCommand(CLI::App& app, int& exit_code);
 void AddSkyCommand(CLI::App& app, int& exit_code);
 void AddSimulateCommand(CLI::App& app, int& exit_code);

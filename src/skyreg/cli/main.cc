@@ -11,6 +11,7 @@ namespace {
 
 constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
+    {"solve", AddSolveCommand},
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},

@@ -1,0 +1,160 @@
+#include "skyreg/solve/hints.h"
+
+#include <cmath>
+#include <vector>
+
+#include "skyreg/util/error.h"
+#include "skyreg/util/strings.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+// Splits "DD MM SS.s" / "DD:MM:SS.s" into up to three numbers; a single field is returned alone.
+std::vector<double> SplitSexagesimal(const std::string& text, const std::string& what) {
+  std::string normalised = text;
+  for (char& c : normalised) {
+    if (c == ':' || c == 'h' || c == 'm' || c == 's' || c == 'd' || c == '\'' || c == '"') {
+      c = ' ';
+    }
+  }
+  std::vector<double> parts;
+  std::string_view rest = Trim(normalised);
+  bool negative = false;
+  if (!rest.empty() && (rest.front() == '-' || rest.front() == '+')) {
+    negative = rest.front() == '-';
+    rest.remove_prefix(1);
+  }
+  while (!rest.empty()) {
+    size_t end = rest.find(' ');
+    std::string_view field = rest.substr(0, end);
+    parts.push_back(ParseDouble(field, what));
+    if (end == std::string_view::npos) break;
+    rest = Trim(rest.substr(end));
+  }
+  SKYREG_REQUIRE(!parts.empty() && parts.size() <= 3,
+                 what << ": expected 'DD MM SS.s' or a number, got '" << text << "'");
+  for (size_t i = 1; i < parts.size(); ++i) {
+    SKYREG_REQUIRE(parts[i] >= 0 && parts[i] < 60,
+                   what << ": minutes and seconds must be in [0, 60), got '" << text << "'");
+  }
+  double value = 0;
+  double unit = 1;
+  for (double p : parts) {
+    value += p / unit;
+    unit *= 60;
+  }
+  // {signed value, number of fields}: one field means the text was a plain number.
+  return {negative ? -value : value, static_cast<double>(parts.size())};
+}
+
+}  // namespace
+
+double ParseRightAscension(const std::string& text, const std::string& what) {
+  std::vector<double> v = SplitSexagesimal(text, what);
+  const bool sexagesimal = v[1] > 1;
+  const double deg = sexagesimal ? v[0] * 15.0 : v[0];
+  SKYREG_REQUIRE(deg >= 0 && deg < 360.0 + 1e-9,
+                 what << ": right ascension out of range: '" << text << "'");
+  return deg * kDegToRad;
+}
+
+double ParseSexagesimalDegrees(const std::string& text, const std::string& what) {
+  return SplitSexagesimal(text, what)[0] * kDegToRad;
+}
+
+SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name) {
+  SolveHints hints;
+  auto number = [&](const char* key) -> std::optional<double> {
+    const FitsKeyword* k = header.Find(key);
+    if (k == nullptr) return std::nullopt;
+    return ParseSexagesimalDegrees(k->value, file_name + ": FITS " + key) * kRadToDeg;
+  };
+  auto plain = [&](const char* key) -> std::optional<double> {
+    const FitsKeyword* k = header.Find(key);
+    if (k == nullptr) return std::nullopt;
+    return ParseDouble(k->value, file_name + ": FITS " + key);
+  };
+
+  if (const FitsKeyword* k = header.Find("DATE-OBS")) {
+    std::string text(Trim(k->value));
+    // Capture software often writes DATE-OBS without a zone; FITS says it is UTC.
+    if (!text.empty() && text.back() != 'Z' && text.find('+', 10) == std::string::npos) {
+      text += "Z";
+    }
+    try {
+      hints.time = ParseIsoUtc(text);
+    } catch (const InputError& e) {
+      throw InputError(file_name + ": FITS DATE-OBS: " + e.what());
+    }
+    hints.time_source = "FITS DATE-OBS";
+  }
+  std::optional<double> lat = number("SITELAT");
+  std::optional<double> lon = number("SITELONG");
+  if (lat && lon) {
+    Site site;
+    site.lat_rad = *lat * kDegToRad;
+    site.lon_rad = *lon * kDegToRad;
+    site.height_m = plain("SITEELEV").value_or(0.0);
+    site.Check();
+    hints.site = site;
+    hints.site_source = "FITS SITELAT/SITELONG";
+  }
+  std::optional<double> az = plain("OBJCTAZ");
+  std::optional<double> alt = plain("OBJCTALT");
+  const double roll_deg = plain("OBJCTROL").value_or(0.0);
+  if (az && alt) {
+    hints.mount = MountPointing{*az * kDegToRad, *alt * kDegToRad, roll_deg * kDegToRad};
+    hints.pointing_source = "FITS OBJCTAZ/OBJCTALT";
+  }
+  const FitsKeyword* ra = header.Find("OBJCTRA");
+  const FitsKeyword* dec = header.Find("OBJCTDEC");
+  if (ra && dec) {
+    hints.equatorial = EquatorialPointing{
+        ParseRightAscension(ra->value, file_name + ": FITS OBJCTRA"),
+        ParseSexagesimalDegrees(dec->value, file_name + ": FITS OBJCTDEC"),
+        roll_deg * kDegToRad};
+    if (hints.pointing_source.empty()) hints.pointing_source = "FITS OBJCTRA/OBJCTDEC";
+  }
+  if (std::optional<double> f = plain("FOCALLEN"); f && *f > 0) {
+    hints.focal_mm = *f;
+    hints.focal_source = "FITS FOCALLEN";
+  }
+  if (std::optional<double> p = plain("XPIXSZ"); p && *p > 0) {
+    // XPIXSZ is the binned pixel size in the SBIG/ASCOM convention; XBINNING is informational.
+    hints.pixel_um = *p;
+    hints.pixel_source = "FITS XPIXSZ";
+  }
+  return hints;
+}
+
+SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback) {
+  SolveHints out = primary;
+  if (!out.site) {
+    out.site = fallback.site;
+    out.site_source = fallback.site_source;
+  }
+  if (!out.time) {
+    out.time = fallback.time;
+    out.time_source = fallback.time_source;
+  }
+  if (!out.mount && !out.equatorial) {
+    out.mount = fallback.mount;
+    out.equatorial = fallback.equatorial;
+    out.pointing_source = fallback.pointing_source;
+  }
+  if (!out.focal_mm) {
+    out.focal_mm = fallback.focal_mm;
+    out.focal_source = fallback.focal_source;
+  }
+  if (!out.pixel_um) {
+    out.pixel_um = fallback.pixel_um;
+    out.pixel_source = fallback.pixel_source;
+  }
+  if (out.weather.pressure_hpa == 0 && fallback.weather.pressure_hpa != 0) {
+    out.weather = fallback.weather;
+  }
+  return out;
+}
+
+}  // namespace skyreg

@@ -1,0 +1,51 @@
+// skyreg/solve/hints.h: what the user knows about an image before it is solved.
+//
+// The paper's input (PAPER.md step 1): site, time, the mount's reported pointing and the
+// NOMINAL focal length and pixel size. Each hint may come from the command line or from the
+// FITS header that capture software wrote; the command line wins. Every hint records where it
+// came from, so the JSON result can say so.
+//
+// FITS keywords read (docs/solve.md): DATE-OBS (UTC, ISO 8601; a value without a zone is taken
+// as UTC), SITELAT / SITELONG (degrees, east-positive; also accepts "DD MM SS" text) and
+// SITEELEV (m), OBJCTAZ / OBJCTALT (degrees) with OBJCTROL (roll, degrees, docs/conventions.md;
+// 0 when absent), OBJCTRA / OBJCTDEC ("HH MM SS.s" / "+DD MM SS", or degrees), FOCALLEN (mm),
+// XPIXSZ (um; multiplied by XBINNING when present).
+#pragma once
+
+#include <optional>
+#include <string>
+
+#include "skyreg/camera/pointing.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/sky/observed.h"
+#include "skyreg/sky/time.h"
+
+namespace skyreg {
+
+struct SolveHints {
+  std::optional<Site> site;
+  std::optional<UtcTime> time;
+  Weather weather;                        // pressure 0 (default) = refraction off
+  EarthOrientation earth_orientation;     // dUT1, polar motion (default 0)
+  std::optional<MountPointing> mount;     // reported (az, el, roll) of the camera
+  std::optional<EquatorialPointing> equatorial;  // reported (ra, dec, roll)
+  std::optional<double> focal_mm;         // nominal focal length
+  std::optional<double> pixel_um;         // pixel pitch
+  // Where each hint came from ("--site", "FITS SITELAT/SITELONG", ...), for the report.
+  std::string site_source, time_source, pointing_source, focal_source, pixel_source;
+};
+
+// Hints found in a FITS header (absent keywords leave the field empty). Malformed values of
+// keywords that are present throw InputError naming the keyword.
+SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name);
+
+// `primary` wins field by field; `fallback` fills the gaps (weather and Earth orientation come
+// from `primary` unless it has pressure 0 and the fallback has some).
+SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback);
+
+// Parses "HH MM SS.s", "HH:MM:SS.s" (hours) or a plain number (degrees) into radians.
+double ParseRightAscension(const std::string& text, const std::string& what);
+// Parses "+DD MM SS.s", "+DD:MM:SS.s" or a plain number (degrees) into radians.
+double ParseSexagesimalDegrees(const std::string& text, const std::string& what);
+
+}  // namespace skyreg

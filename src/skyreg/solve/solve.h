@@ -1,0 +1,134 @@
+// skyreg/solve/solve.h: one image, from pixels to identified stars and a camera solution.
+//
+// The paper's pipeline for one camera (PAPER.md steps 1-7):
+//   1. detect star centroids in the image (detect/);
+//   2. predict the star map with the NOMINAL camera (focal_mm / pixel_um, principal point at
+//      the centre) at the REPORTED pointing (mount az/el/roll, or ra/dec/roll), the field
+//      widened by the pointing tolerance plus the focal tolerance (simulate/predicted_map.h);
+//   3. identify: quadrilaterals, SVD rotation, full matching, verification (identify/);
+//   4. turn the identification into a first camera: cam_from_enu = R^T * nominal_cam_from_enu
+//      (R = ref_cam_from_obs_cam), fx = parity * scale * fx_nominal, fy = scale * fy_nominal;
+//   5. refine (calibrate/ when built in; see SolveResult::calibrated).
+// Frames and units: docs/conventions.md. Angles inside are radians.
+//
+// Failure: a missing hint (no site, no time, no pointing, no focal length or pixel size) is an
+// InputError naming the hint and where it was looked for. "Not solved" (no stars, no verified
+// hypothesis) is a value: solved = false and summary.reason says why.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "skyreg/camera/intrinsics.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/detect.h"
+#include "skyreg/identify/identify.h"
+#include "skyreg/image/image.h"
+#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/sky/observed.h"
+#include "skyreg/solve/hints.h"
+
+namespace skyreg {
+
+struct SolveOptions {
+  // Detection (threshold, PSF, ...).
+  DetectionOptions detection;
+  // How far the true boresight may be from the reported one, degrees.
+  double pointing_tolerance_deg = 1.0;
+  // |f_true / f_nominal - 1| allowed.
+  double focal_tolerance = 0.10;
+  // Image parity: 0 = solve it, +1 / -1 = only that parity.
+  int parity = 0;
+  // Faintest catalogue magnitude in the predicted map (infinity: the whole catalogue).
+  double reference_mag_max = std::numeric_limits<double>::infinity();
+  // Brightest detections passed to identification (0 = all).
+  int max_observed_stars = 400;
+  // Detections with these flags are not used for identification (hot pixels and extended
+  // objects are already removed by detection unless it keeps them).
+  uint32_t exclude_flags = kDetectTooSharp | kDetectExtended;
+  // Identification options; pointing_tolerance_rad, focal_tolerance and parity are set from
+  // the fields above.
+  IdentifyOptions identify;
+
+  void Check() const;
+};
+
+// One identified star: a detection matched to a catalogue star.
+struct SolvedStar {
+  int detection_index = -1;      // into SolveResult::detection.stars
+  uint32_t catalog_index = 0;    // into Catalog::stars()
+  std::string id;                // catalogue id
+  std::string name;              // proper/Bayer name, may be empty
+  double mag = 0;
+  Eigen::Vector2d measured_uv_px = Eigen::Vector2d::Zero();   // detected centroid
+  Eigen::Vector2d predicted_uv_px = Eigen::Vector2d::Zero();  // through the solved camera
+  double residual_px = 0;        // |measured - predicted|
+  uint32_t detection_flags = 0;
+};
+
+struct SolveTimings {
+  double detect_ms = 0;
+  double predict_ms = 0;
+  double identify_ms = 0;
+  double calibrate_ms = 0;
+  double total_ms = 0;
+};
+
+struct SolveSummary {
+  bool solved = false;
+  std::string reason;  // "solved", or why not
+  int detected = 0;    // stars detected
+  int used = 0;        // detections passed to identification
+  int reference = 0;   // catalogue stars in the (widened) predicted map
+  int reference_in_image = 0;
+  int identified = 0;  // detections matched to a catalogue star
+  double rms_residual_px = 0;
+  // "solved: 143 of 160 stars identified, rms 0.21 px, 12.3 ms".
+  std::string BriefReport() const;
+};
+
+struct SolveResult {
+  bool solved = false;
+  SolveHints hints;                       // as used (after merging)
+  Intrinsics nominal_intrinsics;          // from the hints
+  Eigen::Quaterniond nominal_cam_from_enu = Eigen::Quaterniond::Identity();
+  DetectionResult detection;
+  simulate::PredictedMap reference;       // nominal predicted map
+  IdentifyResult identification;
+  // The solution (valid when solved): the camera's intrinsics and attitude.
+  Intrinsics intrinsics;
+  Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();
+  Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
+  double boresight_ra_rad = 0, boresight_dec_rad = 0;  // astrometric ICRS
+  double boresight_az_rad = 0, boresight_el_rad = 0;   // observed
+  std::vector<SolvedStar> stars;          // identified stars
+  SolveTimings timings;
+  SolveSummary summary;
+};
+
+// Checks that the hints are complete enough to predict a star map; throws InputError naming
+// the first missing hint (and the FITS keywords it was looked for in).
+void RequireCompleteHints(const SolveHints& hints);
+
+// The nominal camera attitude in ENU from the hints (mount pointing, or equatorial pointing
+// through the frame's rotation near the pointing).
+Eigen::Quaterniond NominalCamFromEnu(const SolveHints& hints, const ObservedFrame& frame);
+
+// Solves one image (detection included).
+SolveResult SolveImage(const Image& image,
+                       const SolveHints& hints,
+                       const Catalog& catalog,
+                       const SolveOptions& options = {});
+
+// Solves from an already detected star list (the image size is needed for the field).
+SolveResult SolveDetections(const DetectionResult& detection,
+                            int width,
+                            int height,
+                            const SolveHints& hints,
+                            const Catalog& catalog,
+                            const SolveOptions& options = {});
+
+}  // namespace skyreg

@@ -1,0 +1,189 @@
+// End-to-end solve on simulated frames: the simulator's truth is the reference.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <filesystem>
+#include <map>
+
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/rig/rig.h"
+#include "skyreg/simulate/scenarios.h"
+#include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/solve/hints.h"
+#include "skyreg/solve/solve.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+bool HaveDefaultCatalog() { return std::filesystem::exists("/usr/share/kstars/stars.dat"); }
+
+const Catalog& DefaultCatalog() {
+  static const Catalog catalog = LoadDefaultCatalog();
+  return catalog;
+}
+
+// Hints as a user of the simulated rig knows them (reported pointing, nominal camera).
+SolveHints UserHints(const Rig& user_rig, const RigCamera& camera, const RigExposure& exposure) {
+  SolveHints h;
+  h.site = SiteOf(user_rig);
+  h.time = UtcOf(exposure);
+  h.weather = WeatherOf(user_rig);
+  h.earth_orientation = EarthOrientationOf(user_rig);
+  const RigAttitude attitude = user_rig.NominalAttitude(camera, exposure);
+  EXPECT_EQ(attitude.frame, RigPointing::Frame::kHorizontal);
+  h.mount = MountFromCamFromEnu(attitude.cam_from_frame);
+  h.focal_mm = camera.focal_mm;
+  h.pixel_um = camera.pixel_um;
+  return h;
+}
+
+struct Score {
+  int with_counterpart = 0;  // detections within 1.5 px of a rendered catalogue star
+  int correct = 0;           // identified with that star's id
+  int wrong = 0;             // identified with another id
+};
+
+// Scores identifications against the truth: a detection's true identity is the rendered star
+// nearest to it within 1.5 px (the simulated FWHM is ~3 px, so a closer neighbour than that
+// is a blend which we do not count).
+Score ScoreAgainstTruth(const SolveResult& result, const simulate::SimulatedImage& truth) {
+  Score score;
+  std::map<int, const SolvedStar*> by_detection;
+  for (const SolvedStar& s : result.stars) by_detection[s.detection_index] = &s;
+  for (size_t i = 0; i < result.detection.stars.size(); ++i) {
+    const DetectedStar& d = result.detection.stars[i];
+    const simulate::TruthStar* nearest = nullptr;
+    double best = 1.5;
+    for (const simulate::TruthStar& t : truth.stars) {
+      const double dist = std::hypot(t.star.uv_px.x() - d.u_px, t.star.uv_px.y() - d.v_px);
+      if (dist < best) {
+        best = dist;
+        nearest = &t;
+      }
+    }
+    auto it = by_detection.find(static_cast<int>(i));
+    if (nearest == nullptr || nearest->companion) {
+      if (it != by_detection.end()) ++score.wrong;  // matched a detection with no catalogue star
+      continue;
+    }
+    ++score.with_counterpart;
+    if (it == by_detection.end()) continue;
+    if (it->second->id == nearest->star.id) {
+      ++score.correct;
+    } else {
+      ++score.wrong;
+    }
+  }
+  return score;
+}
+
+TEST(SolveImage, PaperOrionFramesAreIdentifiedAgainstTruth) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
+  simulate::SimulateOptions sim_options;
+  sim_options.seed = 7;
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), sim_options);
+  ASSERT_FALSE(sim.images.empty());
+  for (const simulate::SimulatedImage& image : sim.images) {
+    const RigCamera& camera = sim.user_rig.Camera(image.camera);
+    const RigExposure& exposure =
+        image.exposure.empty() ? sim.user_rig.exposures[0] : sim.user_rig.Exposure(image.exposure);
+    const SolveResult result =
+        SolveImage(image.render.image, UserHints(sim.user_rig, camera, exposure), DefaultCatalog());
+    ASSERT_TRUE(result.solved) << image.camera << ": " << result.summary.reason;
+    const Score score = ScoreAgainstTruth(result, image);
+    ASSERT_GT(score.with_counterpart, 20) << image.camera;
+    const double rate = static_cast<double>(score.correct) / score.with_counterpart;
+    // Issue 5 targets: >= 99.5 % identified, false identifications <= 0.1 % (here: none).
+    EXPECT_GE(rate, 0.995) << image.camera << ": " << score.correct << " of "
+                           << score.with_counterpart;
+    EXPECT_EQ(score.wrong, 0) << image.camera;
+    // The attitude from identification alone (no refinement) is within a few arcsec of truth:
+    // the true cam_from_enu is in the truth document.
+    const nlohmann::json& q = image.truth.at("attitude").at("cam_from_enu");
+    const Eigen::Quaterniond true_cam_from_enu(q.at("w").get<double>(), q.at("x").get<double>(),
+                                               q.at("y").get<double>(), q.at("z").get<double>());
+    // Identification alone fits rotation + scale with the nominal principal point, so the
+    // attitude is good to a fraction of the 0.05 deg mount error it removes: 30 arcsec
+    // (~7 px at 4.3 arcsec/px) is far below that error and far above the centroid noise.
+    EXPECT_LT(RotationAngleBetween(result.cam_from_enu, true_cam_from_enu) * kRadToArcsec, 30.0)
+        << image.camera;
+  }
+}
+
+TEST(SolveImage, MissingHintsNameTheHint) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  Image image(64, 64, 100.0f);
+  SolveHints hints;
+  try {
+    SolveImage(image, hints, DefaultCatalog());
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--site"), std::string::npos) << e.what();
+  }
+}
+
+TEST(SolveImage, BlankImageIsNotSolvedWithAReason) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  Image image(512, 512, 100.0f);
+  SolveHints hints;
+  hints.site = Site{116.4075 * kDegToRad, 39.904 * kDegToRad, 50};
+  hints.time = ParseIsoUtc("2016-12-07T15:09:29Z");
+  hints.mount = MountPointing{146.3578 * kDegToRad, 43.5525 * kDegToRad, -24.3 * kDegToRad};
+  hints.focal_mm = 400;
+  hints.pixel_um = 6.5;
+  const SolveResult result = SolveImage(image, hints, DefaultCatalog());
+  EXPECT_FALSE(result.solved);
+  EXPECT_NE(result.summary.reason.find("stars"), std::string::npos) << result.summary.reason;
+}
+
+TEST(Hints, FitsHeaderKeywordsAreRead) {
+  FitsHeader header({{"DATE-OBS", "2016-12-07T15:09:29", "", true},
+                     {"SITELAT", "+39 54 14.4", "", true},
+                     {"SITELONG", "116.4075", "", false},
+                     {"SITEELEV", "50", "", false},
+                     {"OBJCTAZ", "146.3578", "", false},
+                     {"OBJCTALT", "43.5525", "", false},
+                     {"OBJCTROL", "-24.3", "", false},
+                     {"OBJCTRA", "05 36 12.81", "", true},
+                     {"OBJCTDEC", "-01 12 06.9", "", true},
+                     {"FOCALLEN", "400", "", false},
+                     {"XPIXSZ", "6.5", "", false}});
+  const SolveHints h = HintsFromFitsHeader(header, "x.fits");
+  ASSERT_TRUE(h.site && h.time && h.mount && h.equatorial && h.focal_mm && h.pixel_um);
+  // 39 54 14.4 = 39 + 54/60 + 14.4/3600 = 39.904 deg exactly.
+  EXPECT_NEAR(h.site->lat_rad * kRadToDeg, 39.904, 1e-12);
+  EXPECT_NEAR(h.mount->roll_rad * kRadToDeg, -24.3, 1e-12);
+  // 05 36 12.81 h = (5 + 36/60 + 12.81/3600) * 15 = 84.053375 deg.
+  EXPECT_NEAR(h.equatorial->ra_rad * kRadToDeg, 84.053375, 1e-9);
+  // -01 12 06.9 = -(1 + 12/60 + 6.9/3600) = -1.20191666... deg.
+  EXPECT_NEAR(h.equatorial->dec_rad * kRadToDeg, -(1 + 12 / 60.0 + 6.9 / 3600.0), 1e-12);
+  EXPECT_EQ(*h.focal_mm, 400);
+}
+
+TEST(Hints, MalformedKeywordIsNamed) {
+  FitsHeader header({{"SITELAT", "north-ish", "", true}, {"SITELONG", "116", "", false}});
+  try {
+    HintsFromFitsHeader(header, "x.fits");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("SITELAT"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Hints, CommandLineWinsOverHeader) {
+  SolveHints cli;
+  cli.focal_mm = 393;
+  cli.focal_source = "--focal-mm";
+  SolveHints header;
+  header.focal_mm = 400;
+  header.pixel_um = 6.5;
+  const SolveHints merged = MergeHints(cli, header);
+  EXPECT_EQ(*merged.focal_mm, 393);
+  EXPECT_EQ(*merged.pixel_um, 6.5);
+}
+
+}  // namespace
+}  // namespace skyreg
