@@ -6,3 +6,4 @@ target_link_libraries(skyreg_calibrate PRIVATE PkgConfig::WCSLIB PkgConfig::CFIT
 skyreg_add_test(calibrate_test SRCS calibrate_test.cc DEPS skyreg_calibrate)
 skyreg_add_test(calibrate_honesty_test SRCS calibrate_honesty_test.cc DEPS skyreg_calibrate)
 skyreg_add_test(wcs_test SRCS wcs_test.cc DEPS skyreg_calibrate skyreg_image)
+skyreg_add_benchmark(calibrate_benchmark SRCS calibrate_benchmark.cc DEPS skyreg_calibrate)

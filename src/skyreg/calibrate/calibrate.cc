@@ -62,7 +62,9 @@ std::string DropWeakest(IntrinsicsParamSet* set) {
 }
 
 // The requested set trimmed until 2 n_used >= min_redundancy * n_parameters.
-IntrinsicsParamSet TrimForRedundancy(IntrinsicsParamSet set, int n_used, double min_redundancy,
+IntrinsicsParamSet TrimForRedundancy(IntrinsicsParamSet set,
+                                     int n_used,
+                                     double min_redundancy,
                                      std::vector<FixedParameter>* fixed) {
   while (2.0 * n_used < min_redundancy * NumParameters(set)) {
     const int n_params = NumParameters(set);
@@ -105,9 +107,12 @@ struct SolveOutcome {
 
 ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
   switch (loss) {
-    case RobustLoss::kTrivial: return nullptr;
-    case RobustLoss::kHuber: return new ceres::HuberLoss(scale);
-    case RobustLoss::kCauchy: return new ceres::CauchyLoss(scale);
+    case RobustLoss::kTrivial:
+      return nullptr;
+    case RobustLoss::kHuber:
+      return new ceres::HuberLoss(scale);
+    case RobustLoss::kCauchy:
+      return new ceres::CauchyLoss(scale);
   }
   return nullptr;
 }
@@ -131,9 +136,9 @@ SolveOutcome RunSolve(const SolveSetup& setup, double* quaternion, double* block
   const auto& stars = setup.problem->stars;
   for (size_t i = 0; i < stars.size(); ++i) {
     if (!(*setup.used)[i]) continue;
-    auto* cost = new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, L::kNumParams>(
-        new ReprojectionCost{stars[i].dir_in_enu, stars[i].uv_px, 1.0 / (*setup.sigma_px)[i],
-                             setup.map});
+    auto* cost =
+        new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, L::kNumParams>(new ReprojectionCost{
+            stars[i].dir_in_enu, stars[i].uv_px, 1.0 / (*setup.sigma_px)[i], setup.map});
     problem.AddResidualBlock(cost, loss, quaternion, block);
   }
   if (setup.prior) {
@@ -206,7 +211,9 @@ SolveOutcome RunSolve(const SolveSetup& setup, double* quaternion, double* block
 }
 
 // Predicted pixel of a star through the state; NaN when behind the camera.
-Eigen::Vector2d Predict(const double* quaternion, const BlockMap& map, const double* block,
+Eigen::Vector2d Predict(const double* quaternion,
+                        const BlockMap& map,
+                        const double* block,
                         const Eigen::Vector3d& dir_in_enu) {
   const Eigen::Map<const Eigen::Quaterniond> cam_from_enu(quaternion);
   const Eigen::Vector3d dir_in_cam = cam_from_enu * dir_in_enu;
@@ -237,17 +244,17 @@ void CalibrateOptions::Check() const {
   SKYREG_REQUIRE(principal_point_prior_fraction >= 0 && principal_point_prior_fraction < 1,
                  "CalibrateOptions.principal_point_prior_fraction must be in [0, 1), got "
                      << principal_point_prior_fraction);
-  SKYREG_REQUIRE(loss_scale_sigma > 0, "CalibrateOptions.loss_scale_sigma must be > 0, got "
-                                           << loss_scale_sigma);
-  SKYREG_REQUIRE(outlier_threshold_sigma > 0,
-                 "CalibrateOptions.outlier_threshold_sigma must be > 0, got "
-                     << outlier_threshold_sigma);
-  SKYREG_REQUIRE(min_outlier_residual_px >= 0,
-                 "CalibrateOptions.min_outlier_residual_px must be >= 0, got "
-                     << min_outlier_residual_px);
-  SKYREG_REQUIRE(max_rejection_rounds >= 0,
-                 "CalibrateOptions.max_rejection_rounds must be >= 0, got "
-                     << max_rejection_rounds);
+  SKYREG_REQUIRE(loss_scale_sigma > 0,
+                 "CalibrateOptions.loss_scale_sigma must be > 0, got " << loss_scale_sigma);
+  SKYREG_REQUIRE(
+      outlier_threshold_sigma > 0,
+      "CalibrateOptions.outlier_threshold_sigma must be > 0, got " << outlier_threshold_sigma);
+  SKYREG_REQUIRE(
+      min_outlier_residual_px >= 0,
+      "CalibrateOptions.min_outlier_residual_px must be >= 0, got " << min_outlier_residual_px);
+  SKYREG_REQUIRE(
+      max_rejection_rounds >= 0,
+      "CalibrateOptions.max_rejection_rounds must be >= 0, got " << max_rejection_rounds);
   SKYREG_REQUIRE(max_iterations >= 1,
                  "CalibrateOptions.max_iterations must be >= 1, got " << max_iterations);
   SKYREG_REQUIRE(min_redundancy >= 1,
@@ -268,22 +275,23 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   int n_with_sigma = 0;
   for (int i = 0; i < n; ++i) {
     const auto& star = stars[i];
-    SKYREG_REQUIRE(star.uv_px.allFinite(), "CalibrationProblem.stars[" << i
-                                               << "].uv_px must be finite");
+    SKYREG_REQUIRE(star.uv_px.allFinite(),
+                   "CalibrationProblem.stars[" << i << "].uv_px must be finite");
     SKYREG_REQUIRE(std::abs(star.dir_in_enu.norm() - 1.0) < 1e-6,
                    "CalibrationProblem.stars[" << i << "].dir_in_enu must be a unit vector, norm "
                                                << star.dir_in_enu.norm());
-    SKYREG_REQUIRE(star.sigma_px >= 0 && std::isfinite(star.sigma_px),
-                   "CalibrationProblem.stars[" << i << "].sigma_px must be >= 0, got "
-                                               << star.sigma_px);
+    SKYREG_REQUIRE(
+        star.sigma_px >= 0 && std::isfinite(star.sigma_px),
+        "CalibrationProblem.stars[" << i << "].sigma_px must be >= 0, got " << star.sigma_px);
     if (star.sigma_px > 0) ++n_with_sigma;
   }
   SKYREG_REQUIRE(n_with_sigma == 0 || n_with_sigma == n,
-                 "CalibrationProblem.stars: sigma_px given for " << n_with_sigma << " of " << n
-                     << " stars; give it for all or none");
+                 "CalibrationProblem.stars: sigma_px given for "
+                     << n_with_sigma << " of " << n << " stars; give it for all or none");
   const bool sigmas_given = n > 0 && n_with_sigma == n;
   std::vector<double> sigma_px(n);
-  for (int i = 0; i < n; ++i) sigma_px[i] = sigmas_given ? stars[i].sigma_px : options.default_sigma_px;
+  for (int i = 0; i < n; ++i)
+    sigma_px[i] = sigmas_given ? stars[i].sigma_px : options.default_sigma_px;
 
   CalibrationResult result;
   CalibrationSummary& summary = result.summary;
@@ -484,8 +492,8 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
       result.covariance *= chi2 / summary.dof;
     }
     result.covariance_names = {"rot_x_rad", "rot_y_rad", "rot_z_rad"};
-    static const char* kNames[L::kNumParams] = {"fx_px", "fy_px", "cx_px", "cy_px", "k1",
-                                                "k2",    "k3",    "p1",    "p2"};
+    static const char* kNames[L::kNumParams] = {
+        "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3", "p1", "p2"};
     for (int index : FreeFullIndices(setup.set)) result.covariance_names.push_back(kNames[index]);
   } else if (options.compute_covariance && summary.covariance_message.empty()) {
     summary.covariance_message = "no covariance: the solve failed";

@@ -134,7 +134,8 @@ struct CalibrateOptions {
 //   wide    theta >= 20 deg: f, pp, k1, k2, p1, p2 and k3 when n >= 100
 // then by star count: pp needs n >= 15, k1 n >= 10, k2 n >= 30, p1/p2 n >= 60 (dropped
 // otherwise). fx/fy are never freed separately by auto (square pixels are the rule).
-IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics, int n_stars,
+IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics,
+                                int n_stars,
                                 std::string* explanation = nullptr);
 
 // A solved number with its 1-sigma uncertainty (same unit as the value, named by the field).
@@ -176,7 +177,8 @@ struct CalibrationStarResidual {
 struct CalibrationOutlier {
   int star_index = -1;
   double residual_px = 0;  // |observed - predicted| through the final model
-  std::string reason;      // e.g. "residual 6.02 px = 60.2 sigma > 5 sigma (blend or misidentification)"
+  std::string
+      reason;  // e.g. "residual 6.02 px = 60.2 sigma > 5 sigma (blend or misidentification)"
 };
 
 struct FixedParameter {
@@ -185,15 +187,15 @@ struct FixedParameter {
 };
 
 struct CalibrationSummary {
-  bool success = false;        // a solution with used stars was found
-  std::string message;         // why not, or notes
-  std::string termination;     // Ceres termination type of the final solve ("CONVERGENCE")
-  int iterations = 0;          // LM iterations, all solves
-  int solves = 0;              // Ceres solves run
-  double initial_cost = 0;     // Ceres cost (0.5 sum r^2, sigma units) at the initial guess
-  double final_cost = 0;       // at the solution (inliers)
-  double rms_residual_px = 0;  // RMS over used stars of |residual| / sqrt(2) (per axis)
-  double max_residual_px = 0;  // largest |residual| of a used star
+  bool success = false;          // a solution with used stars was found
+  std::string message;           // why not, or notes
+  std::string termination;       // Ceres termination type of the final solve ("CONVERGENCE")
+  int iterations = 0;            // LM iterations, all solves
+  int solves = 0;                // Ceres solves run
+  double initial_cost = 0;       // Ceres cost (0.5 sum r^2, sigma units) at the initial guess
+  double final_cost = 0;         // at the solution (inliers)
+  double rms_residual_px = 0;    // RMS over used stars of |residual| / sqrt(2) (per axis)
+  double max_residual_px = 0;    // largest |residual| of a used star
   double unit_weight_sigma = 0;  // sqrt(chi2 / dof) of the final fit
   int n_stars = 0;
   int n_used = 0;
@@ -217,7 +219,7 @@ struct CalibrationSummary {
 
 struct CalibrationResult {
   CalibrationSummary summary;
-  Intrinsics intrinsics;  // refined
+  Intrinsics intrinsics;                                             // refined
   Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();  // refined
   // cam_from_enu * enu_from_icrs, the latter from ObservedFrame::EnuFromIcrsRotationNear at the
   // boresight over the half-diagonal field (only when the problem had a frame).

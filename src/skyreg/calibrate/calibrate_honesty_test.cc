@@ -56,13 +56,19 @@ void AddFrame(const CalibrationResult& result, const SyntheticTruth& truth, ZSco
   z->Add("rot_x", rot.x() * kRadToArcsec, u.rot_x_sigma_arcsec);
   z->Add("rot_y", rot.y() * kRadToArcsec, u.rot_y_sigma_arcsec);
   z->Add("roll", rot.z() * kRadToArcsec, u.roll_sigma_arcsec);
-  const std::pair<const Estimate*, double> values[] = {
-      {&u.fx_px, t.fx}, {&u.fy_px, t.fy}, {&u.cx_px, t.cx}, {&u.cy_px, t.cy}, {&u.k1, t.k1},
-      {&u.k2, t.k2},    {&u.k3, t.k3},    {&u.p1, t.p1},    {&u.p2, t.p2}};
+  const std::pair<const Estimate*, double> values[] = {{&u.fx_px, t.fx},
+                                                       {&u.fy_px, t.fy},
+                                                       {&u.cx_px, t.cx},
+                                                       {&u.cy_px, t.cy},
+                                                       {&u.k1, t.k1},
+                                                       {&u.k2, t.k2},
+                                                       {&u.k3, t.k3},
+                                                       {&u.p1, t.p1},
+                                                       {&u.p2, t.p2}};
   const char* names[] = {"fx", "fy", "cx", "cy", "k1", "k2", "k3", "p1", "p2"};
   for (int i = 0; i < 9; ++i) {
-    if (values[i].first->solved) z->Add(names[i], values[i].first->value - values[i].second,
-                                         values[i].first->sigma);
+    if (values[i].first->solved)
+      z->Add(names[i], values[i].first->value - values[i].second, values[i].first->sigma);
   }
   z->Add("focal_mm", u.focal_mm.value - std::abs(t.fx) * 6.5e-3, u.focal_mm.sigma);
 }

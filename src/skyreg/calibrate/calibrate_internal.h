@@ -18,9 +18,9 @@ using Block = std::array<double, IntrinsicsLayout::kNumParams>;
 
 // How the scaled block maps to the full intrinsics array.
 struct BlockMap {
-  Block scale{};          // full[i] = block[i] * scale[i]
-  bool tie_fy = false;    // single focal: fy = fx * fy_per_fx
-  double fy_per_fx = 1;   // fy0 / fx0 of the initial intrinsics (signed: carries the parity)
+  Block scale{};         // full[i] = block[i] * scale[i]
+  bool tie_fy = false;   // single focal: fy = fx * fy_per_fx
+  double fy_per_fx = 1;  // fy0 / fx0 of the initial intrinsics (signed: carries the parity)
 
   template <typename T>
   void Expand(const T* block, T* full) const {
@@ -65,10 +65,12 @@ struct PrincipalPointPrior {
 
   template <typename T>
   bool operator()(const T* block, T* residual) const {
-    residual[0] = (block[IntrinsicsLayout::kCx] * T(map->scale[IntrinsicsLayout::kCx]) -
-                   T(centre_px.x())) * T(inv_sigma);
-    residual[1] = (block[IntrinsicsLayout::kCy] * T(map->scale[IntrinsicsLayout::kCy]) -
-                   T(centre_px.y())) * T(inv_sigma);
+    residual[0] =
+        (block[IntrinsicsLayout::kCx] * T(map->scale[IntrinsicsLayout::kCx]) - T(centre_px.x())) *
+        T(inv_sigma);
+    residual[1] =
+        (block[IntrinsicsLayout::kCy] * T(map->scale[IntrinsicsLayout::kCy]) - T(centre_px.y())) *
+        T(inv_sigma);
     return true;
   }
 };

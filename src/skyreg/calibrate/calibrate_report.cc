@@ -14,8 +14,7 @@ namespace {
 double HalfDiagonalOrPinhole(const Intrinsics& intrinsics) {
   const double theta = intrinsics.HalfDiagonalFovRad();
   if (std::isfinite(theta)) return theta;
-  return std::atan(0.5 * std::hypot(intrinsics.width, intrinsics.height) /
-                   std::abs(intrinsics.fx));
+  return std::atan(0.5 * std::hypot(intrinsics.width, intrinsics.height) / std::abs(intrinsics.fx));
 }
 
 Eigen::Quaterniond ExpLeft(const Eigen::Vector3d& rot, const Eigen::Quaterniond& q) {
@@ -26,8 +25,10 @@ Eigen::Quaterniond ExpLeft(const Eigen::Vector3d& rot, const Eigen::Quaterniond&
 
 // Covariance (3x3, rad^2) of three angles g(q) from the camera-frame rotation covariance, by
 // central differences of g under q -> exp(rot) q. Angle differences are wrapped into [-pi, pi).
-Eigen::Matrix3d PropagateAngles(const Eigen::Quaterniond& q, const Eigen::Matrix3d& rot_cov,
-                                const std::function<Eigen::Vector3d(const Eigen::Quaterniond&)>& g) {
+Eigen::Matrix3d PropagateAngles(
+    const Eigen::Quaterniond& q,
+    const Eigen::Matrix3d& rot_cov,
+    const std::function<Eigen::Vector3d(const Eigen::Quaterniond&)>& g) {
   constexpr double kStepRad = 1e-6;  // ~0.2": linear regime, far above rounding (1e-16 rad)
   Eigen::Matrix3d jacobian;
   for (int k = 0; k < 3; ++k) {
@@ -41,7 +42,8 @@ Eigen::Matrix3d PropagateAngles(const Eigen::Quaterniond& q, const Eigen::Matrix
 
 }  // namespace
 
-IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics, int n_stars,
+IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics,
+                                int n_stars,
                                 std::string* explanation) {
   const double theta_deg = HalfDiagonalOrPinhole(intrinsics) * kRadToDeg;
   IntrinsicsParamSet set;
@@ -80,10 +82,11 @@ std::string CalibrationSummary::BriefReport() const {
     os << "not calibrated: " << message << " (" << n_stars << " stars)";
     return os.str();
   }
-  os << termination << " after " << iterations << " iterations (" << solves << " solves): "
-     << n_used << "/" << n_stars << " stars used, " << n_outliers << " outliers, RMS "
-     << rms_residual_px << " px per axis, max " << max_residual_px << " px, unit-weight sigma "
-     << unit_weight_sigma << "; solved attitude + " << solved.ToString();
+  os << termination << " after " << iterations << " iterations (" << solves
+     << " solves): " << n_used << "/" << n_stars << " stars used, " << n_outliers
+     << " outliers, RMS " << rms_residual_px << " px per axis, max " << max_residual_px
+     << " px, unit-weight sigma " << unit_weight_sigma << "; solved attitude + "
+     << solved.ToString();
   if (principal_point_prior) {
     os << " (cx,cy with prior sigma " << principal_point_prior_sigma_px
        << " px: degenerate with the attitude in narrow fields)";
@@ -103,7 +106,8 @@ namespace calibrate_internal {
 
 void FillCamFromIcrs(const CalibrationProblem& problem, CalibrationResult* result) {
   if (problem.frame == nullptr) return;
-  const Eigen::Vector3d boresight_in_enu = result->cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d boresight_in_enu =
+      result->cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
   const AzEl az_el = AzElFromEnu(boresight_in_enu);
   const RaDec boresight = problem.frame->ObservedToIcrs(az_el.az_rad, az_el.el_rad);
   const LocalRotation local = problem.frame->EnuFromIcrsRotationNear(
@@ -113,7 +117,8 @@ void FillCamFromIcrs(const CalibrationProblem& problem, CalibrationResult* resul
   result->has_cam_from_icrs = true;
 }
 
-void FillUncertainty(const CalibrationProblem& problem, const IntrinsicsParamSet& solved,
+void FillUncertainty(const CalibrationProblem& problem,
+                     const IntrinsicsParamSet& solved,
                      CalibrationResult* result) {
   using L = IntrinsicsLayout;
   const Intrinsics& k = result->intrinsics;
@@ -180,8 +185,11 @@ void FillUncertainty(const CalibrationProblem& problem, const IntrinsicsParamSet
   u.roll_sigma_arcsec = std::sqrt(rot_cov(2, 2)) * kRadToArcsec;
   u.boresight_sigma_arcsec = std::sqrt(rot_cov(0, 0) + rot_cov(1, 1)) * kRadToArcsec;
 
-  auto angles = [&](const Eigen::Vector3d& value, const Eigen::Matrix3d& cov, Estimate* a,
-                    Estimate* b, Estimate* roll) {
+  auto angles = [&](const Eigen::Vector3d& value,
+                    const Eigen::Matrix3d& cov,
+                    Estimate* a,
+                    Estimate* b,
+                    Estimate* roll) {
     Estimate* out[3] = {a, b, roll};
     for (int i = 0; i < 3; ++i) {
       out[i]->value = value[i];
@@ -195,16 +203,19 @@ void FillUncertainty(const CalibrationProblem& problem, const IntrinsicsParamSet
   };
   angles(mount(result->cam_from_enu),
          have_covariance ? PropagateAngles(result->cam_from_enu, rot_cov, mount) : rot_cov,
-         &u.az_rad, &u.el_rad, &u.mount_roll_rad);
+         &u.az_rad,
+         &u.el_rad,
+         &u.mount_roll_rad);
   if (result->has_cam_from_icrs) {
     auto equatorial = [](const Eigen::Quaterniond& q) {
       const EquatorialPointing p = EquatorialFromCamFromIcrs(q);
       return Eigen::Vector3d(p.ra_rad, p.dec_rad, p.roll_rad);
     };
     angles(equatorial(result->cam_from_icrs),
-           have_covariance ? PropagateAngles(result->cam_from_icrs, rot_cov, equatorial)
-                           : rot_cov,
-           &u.ra_rad, &u.dec_rad, &u.equatorial_roll_rad);
+           have_covariance ? PropagateAngles(result->cam_from_icrs, rot_cov, equatorial) : rot_cov,
+           &u.ra_rad,
+           &u.dec_rad,
+           &u.equatorial_roll_rad);
   }
 }
 

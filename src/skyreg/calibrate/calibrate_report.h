@@ -12,7 +12,8 @@ void FillCamFromIcrs(const CalibrationProblem& problem, CalibrationResult* resul
 
 // Fills result->uncertainty from the refined model and result->covariance (first-order
 // propagation; central differences for the mount and equatorial angles).
-void FillUncertainty(const CalibrationProblem& problem, const IntrinsicsParamSet& solved,
+void FillUncertainty(const CalibrationProblem& problem,
+                     const IntrinsicsParamSet& solved,
                      CalibrationResult* result);
 
 }  // namespace skyreg::calibrate_internal

@@ -27,14 +27,14 @@ struct SyntheticTruth {
 };
 
 struct SyntheticSpec {
-  Intrinsics truth;                     // the true intrinsics
-  MountPointing pointing;               // the true attitude
-  Intrinsics initial;                   // the initial guess handed to Calibrate
-  double attitude_error_rad = 1e-4;     // initial attitude: random rotation of about this size
+  Intrinsics truth;                  // the true intrinsics
+  MountPointing pointing;            // the true attitude
+  Intrinsics initial;                // the initial guess handed to Calibrate
+  double attitude_error_rad = 1e-4;  // initial attitude: random rotation of about this size
   int n_stars = 150;
-  double sigma_px = 0.1;                // injected centroid noise per axis
-  bool give_sigma = true;               // put sigma_px into the stars (else 0 = unknown)
-  double margin_px = 2;                 // stars at least this far inside the image
+  double sigma_px = 0.1;   // injected centroid noise per axis
+  bool give_sigma = true;  // put sigma_px into the stars (else 0 = unknown)
+  double margin_px = 2;    // stars at least this far inside the image
 };
 
 // The paper's set-up (PAPER.md section 4): 4608 x 3702 px of 6.5 um, true f 393.02 mm, the
@@ -51,7 +51,8 @@ inline SyntheticSpec PaperSpec() {
   return spec;
 }
 
-inline CalibrationProblem MakeProblem(const SyntheticSpec& spec, uint64_t seed,
+inline CalibrationProblem MakeProblem(const SyntheticSpec& spec,
+                                      uint64_t seed,
                                       SyntheticTruth* truth) {
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> gauss(0.0, 1.0);
@@ -62,8 +63,9 @@ inline CalibrationProblem MakeProblem(const SyntheticSpec& spec, uint64_t seed,
   CalibrationProblem problem;
   const Eigen::Quaterniond enu_from_cam = truth->cam_from_enu.conjugate();
   while (static_cast<int>(problem.stars.size()) < spec.n_stars) {
-    const Eigen::Vector2d uv(spec.margin_px + u01(rng) * (spec.truth.width - 1 - 2 * spec.margin_px),
-                             spec.margin_px + u01(rng) * (spec.truth.height - 1 - 2 * spec.margin_px));
+    const Eigen::Vector2d uv(
+        spec.margin_px + u01(rng) * (spec.truth.width - 1 - 2 * spec.margin_px),
+        spec.margin_px + u01(rng) * (spec.truth.height - 1 - 2 * spec.margin_px));
     const Eigen::Vector3d ray = spec.truth.CamFromImg(uv);
     if (!ray.allFinite()) continue;
     CalibrationStar star;
@@ -97,8 +99,10 @@ inline Eigen::Vector3d AttitudeError(const Eigen::Quaterniond& truth,
 
 // RMS over a grid covering the frame of the angle between the rays of the same pixel through
 // the estimated and the true model (in ENU), converted to pixels at the true |fx|.
-inline double PixelToSkyRmsPx(const Intrinsics& truth_k, const Eigen::Quaterniond& truth_q,
-                              const Intrinsics& est_k, const Eigen::Quaterniond& est_q,
+inline double PixelToSkyRmsPx(const Intrinsics& truth_k,
+                              const Eigen::Quaterniond& truth_q,
+                              const Intrinsics& est_k,
+                              const Eigen::Quaterniond& est_q,
                               double* max_px = nullptr) {
   double sum = 0, worst = 0;
   int count = 0;

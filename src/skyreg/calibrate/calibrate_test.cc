@@ -5,8 +5,10 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 
 #include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -55,8 +57,8 @@ TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {
     EXPECT_LE(result.summary.rms_residual_px, 1.1 * injected);
     // Issue 6 target: pixel-to-sky over the whole frame vs truth, RMS <= 0.05 px.
     double max_px = 0;
-    const double rms_px = PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
-                                          result.cam_from_enu, &max_px);
+    const double rms_px = PixelToSkyRmsPx(
+        truth.intrinsics, truth.cam_from_enu, result.intrinsics, result.cam_from_enu, &max_px);
     EXPECT_LE(rms_px, 0.05) << "max " << max_px;
     // Issue 6 target: focal length error <= 0.02 % (393.02 mm from the 400 mm start).
     const double focal_mm = result.uncertainty.focal_mm.value;
@@ -64,6 +66,17 @@ TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {
     // And the reported sigma covers the error (4 sigma: a three-seed check, not a statistic).
     EXPECT_LE(std::abs(focal_mm - 393.02), 4 * result.uncertainty.focal_mm.sigma);
     EXPECT_NEAR(result.uncertainty.k1.value, 0.3, 4 * result.uncertainty.k1.sigma);
+    std::printf(
+        "seed %d: fit RMS %.4f px vs injected %.4f px; pixel-to-sky RMS %.4f px (max "
+        "%.4f); f %.4f +- %.4f mm (error %.5f %%)\n",
+        static_cast<int>(seed),
+        result.summary.rms_residual_px,
+        injected,
+        rms_px,
+        max_px,
+        focal_mm,
+        result.uncertainty.focal_mm.sigma,
+        100 * (focal_mm - 393.02) / 393.02);
   }
 }
 
@@ -116,9 +129,9 @@ TEST(Calibrate, SeveralGrossOutliersAreRemoved) {
   ASSERT_TRUE(result.summary.success);
   EXPECT_EQ(result.summary.n_outliers, 15) << result.summary.BriefReport();
   for (const auto& outlier : result.outliers) EXPECT_EQ(outlier.star_index % 10, 0);
-  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
-                            result.cam_from_enu),
-            0.05);  // the issue's target holds with the outliers present
+  EXPECT_LE(
+      PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics, result.cam_from_enu),
+      0.05);  // the issue's target holds with the outliers present
 }
 
 TEST(Calibrate, TooFewStarsFixesTheWeakestAndSaysSo) {
@@ -183,9 +196,9 @@ TEST(Calibrate, MirroredImageKeepsItsParity) {
   ASSERT_TRUE(result.summary.success);
   EXPECT_LT(result.intrinsics.fx, 0);
   EXPECT_GT(result.intrinsics.fy, 0);
-  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
-                            result.cam_from_enu),
-            0.05);
+  EXPECT_LE(
+      PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics, result.cam_from_enu),
+      0.05);
 }
 
 TEST(Calibrate, WideFieldSolvesDistortion) {
@@ -209,9 +222,9 @@ TEST(Calibrate, WideFieldSolvesDistortion) {
   EXPECT_EQ(result.summary.solved.ToString(), "f,pp,k1,k2,k3,p");
   EXPECT_LE(result.summary.rms_residual_px, 1.1 * InjectedRmsPx(truth));
   // Pixel-to-sky against truth: well under the narrow-field target (more stars, 6x the scale).
-  EXPECT_LE(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics,
-                            result.cam_from_enu),
-            0.05);
+  EXPECT_LE(
+      PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics, result.cam_from_enu),
+      0.05);
 }
 
 TEST(Calibrate, UnknownSigmaScalesTheCovariance) {
@@ -250,6 +263,63 @@ TEST(Calibrate, ReportsDerivedNumbersConsistently) {
   ASSERT_EQ(result.covariance_names.size(), 7u);
   EXPECT_EQ(result.covariance_names[3], "fx_px");
   EXPECT_EQ(result.residuals.size(), result.summary.n_stars);
+}
+
+TEST(Calibrate, FullSkyModelKeepsRefractionOutOfTheDistortion) {
+  // Stars as catalogue places seen through ERFA's full sky model at 20 deg elevation with
+  // refraction (~2.6' there, ~10" differential across the field), projected by a camera WITHOUT
+  // distortion. Since the directions carry refraction, the fit must find k1 consistent with 0
+  // and residuals at the noise level; cam_from_icrs must put the boresight where the sky model
+  // says it is.
+  Site site;
+  site.lon_rad = 116.4075 * kDegToRad;
+  site.lat_rad = 39.904 * kDegToRad;
+  Weather weather;
+  weather.pressure_hpa = 1013;
+  weather.temperature_c = 0;
+  const ObservedFrame frame(site, ParseIsoUtc("2016-12-20T15:30:00Z"), weather);
+  const Intrinsics truth = Intrinsics::FromNominal(393.02, 6.5, 4608, 3702);
+  const Eigen::Quaterniond cam_from_enu =
+      CamFromEnuFromMount({120 * kDegToRad, 20 * kDegToRad, 15 * kDegToRad});
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::normal_distribution<double> gauss(0, 0.1);
+  CalibrationProblem problem;
+  problem.frame = &frame;
+  problem.pixel_um = 6.5;
+  while (problem.stars.size() < 150) {
+    // A random pixel's observed direction, turned into a catalogue place at the epoch.
+    const Eigen::Vector2d uv(u01(rng) * 4600 + 3, u01(rng) * 3690 + 5);
+    const AzEl az_el = AzElFromEnu(cam_from_enu.conjugate() * truth.CamFromImg(uv));
+    const RaDec radec = frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+    Star star;
+    star.ra_rad = radec.ra_rad;
+    star.dec_rad = radec.dec_rad;
+    star.epoch_jyear = frame.epoch_jyear();
+    CalibrationStar calibration_star;
+    calibration_star.dir_in_enu = frame.ObservedDirInEnu(star);
+    calibration_star.uv_px = truth.ImgFromCam(cam_from_enu * calibration_star.dir_in_enu) +
+                             Eigen::Vector2d(gauss(rng), gauss(rng));
+    calibration_star.sigma_px = 0.1;
+    problem.stars.push_back(calibration_star);
+  }
+  problem.cam_from_enu = cam_from_enu;
+  problem.intrinsics = Intrinsics::FromNominal(400, 6.5, 4608, 3702);
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success) << result.summary.BriefReport();
+  EXPECT_NEAR(result.intrinsics.k1, 0.0, 4 * result.uncertainty.k1.sigma);
+  EXPECT_LE(result.summary.rms_residual_px, 0.11);  // noise 0.1 px; fit leaves 7 of 300 dof
+  EXPECT_LE(PixelToSkyRmsPx(truth, cam_from_enu, result.intrinsics, result.cam_from_enu), 0.05);
+  ASSERT_TRUE(result.has_cam_from_icrs);
+  const AzEl boresight = AzElFromEnu(result.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ());
+  const RaDec expected = frame.ObservedToIcrs(boresight.az_rad, boresight.el_rad);
+  const Eigen::Vector3d a = IcrsFromRaDec(expected.ra_rad, expected.dec_rad);
+  const Eigen::Vector3d b = result.cam_from_icrs.conjugate() * Eigen::Vector3d::UnitZ();
+  // The local rigid rotation cannot absorb differential refraction: at 20 deg elevation over a
+  // 3.5 deg radius its residual is a few arcsec at the centre.
+  EXPECT_LE(std::atan2(a.cross(b).norm(), a.dot(b)) * kRadToArcsec, 5.0);
+  EXPECT_TRUE(std::isfinite(result.uncertainty.ra_rad.sigma));
+  EXPECT_GT(result.uncertainty.dec_rad.sigma, 0);
 }
 
 TEST(Calibrate, RejectsBadInput) {

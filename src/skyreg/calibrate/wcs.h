@@ -46,8 +46,8 @@
 namespace skyreg {
 
 struct WcsFitOptions {
-  int grid_u = 33;  // sample columns over the image width (pixel edges included)
-  int grid_v = 27;  // sample rows over the image height
+  int grid_u = 33;                 // sample columns over the image width (pixel edges included)
+  int grid_v = 27;                 // sample rows over the image height
   double max_residual_px = 0.005;  // order is raised until the largest residual is below this
   int max_sip_order = 5;           // forward A, B
   int max_inverse_order = 7;       // inverse AP, BP
@@ -55,14 +55,14 @@ struct WcsFitOptions {
 };
 
 struct WcsSolution {
-  int width = 0;   // NAXIS1 / IMAGEW
-  int height = 0;  // NAXIS2 / IMAGEH
+  int width = 0;      // NAXIS1 / IMAGEW
+  int height = 0;     // NAXIS2 / IMAGEH
   double crpix1 = 0;  // FITS 1-based reference pixel (= principal point + 1)
   double crpix2 = 0;
   double crval_ra_deg = 0;  // astrometric ICRS of the reference pixel (the boresight)
   double crval_dec_deg = 0;
   Eigen::Matrix2d cd_deg = Eigen::Matrix2d::Identity();  // CDi_j, degrees per pixel
-  int sip_order = 0;  // A_ORDER = B_ORDER; 0 = plain TAN (no SIP)
+  int sip_order = 0;      // A_ORDER = B_ORDER; 0 = plain TAN (no SIP)
   Eigen::MatrixXd sip_a;  // (sip_order + 1)^2, sip_a(p, q) = A_p_q (zero for p + q < 2)
   Eigen::MatrixXd sip_b;
   int sip_inverse_order = 0;  // AP_ORDER = BP_ORDER
@@ -73,9 +73,9 @@ struct WcsSolution {
 
   // Fit statistics, pixels (residuals mapped back through CD^-1).
   int n_samples = 0;
-  double rms_residual_px = 0;        // forward fit, over the grid
-  double max_residual_px = 0;        // forward fit, over the grid
-  double check_max_residual_px = 0;  // forward, over the cell midpoints (not fitted)
+  double rms_residual_px = 0;          // forward fit, over the grid
+  double max_residual_px = 0;          // forward fit, over the grid
+  double check_max_residual_px = 0;    // forward, over the cell midpoints (not fitted)
   double inverse_max_residual_px = 0;  // AP, BP over the grid and the midpoints
   bool meets_tolerance = false;
   std::string message;

@@ -45,18 +45,19 @@ double Polynomial(const Eigen::MatrixXd& m, double u, double v) {
 // Solved in coordinates normalised by `scale` for conditioning, then converted back.
 Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
                               const Eigen::MatrixXd& targets,
-                              const std::vector<std::pair<int, int>>& terms, double scale) {
+                              const std::vector<std::pair<int, int>>& terms,
+                              double scale) {
   Eigen::MatrixXd design(inputs.size(), terms.size());
   for (size_t i = 0; i < inputs.size(); ++i) {
     for (size_t t = 0; t < terms.size(); ++t) {
-      design(i, t) = Monomial(inputs[i].x() / scale, inputs[i].y() / scale, terms[t].first,
-                              terms[t].second);
+      design(i, t) =
+          Monomial(inputs[i].x() / scale, inputs[i].y() / scale, terms[t].first, terms[t].second);
     }
   }
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
   SKYREG_REQUIRE(qr.rank() == static_cast<int>(terms.size()),
-                 "FitTanSip: the sample grid cannot determine " << terms.size()
-                     << " polynomial terms (rank " << qr.rank() << ")");
+                 "FitTanSip: the sample grid cannot determine "
+                     << terms.size() << " polynomial terms (rank " << qr.rank() << ")");
   Eigen::MatrixXd coefficients = qr.solve(targets);
   for (size_t t = 0; t < terms.size(); ++t) {
     coefficients.row(t) /= std::pow(scale, terms[t].first + terms[t].second);
@@ -64,9 +65,12 @@ Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
   return coefficients;
 }
 
-std::vector<Sample> SampleImage(const Intrinsics& intrinsics, const Eigen::Quaterniond& cam_from_enu,
-                                const ObservedFrame& frame, const WcsSolution& wcs,
-                                const WcsFitOptions& options, bool midpoints) {
+std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
+                                const Eigen::Quaterniond& cam_from_enu,
+                                const ObservedFrame& frame,
+                                const WcsSolution& wcs,
+                                const WcsFitOptions& options,
+                                bool midpoints) {
   const Eigen::Quaterniond enu_from_cam = cam_from_enu.conjugate();
   std::vector<Eigen::Vector2d> uv_rel;
   std::vector<Eigen::Vector2d> radec_deg;
@@ -105,7 +109,8 @@ Eigen::Vector2d Forward(const WcsSolution& wcs, const Eigen::Vector2d& uv) {
 }
 
 // Largest and RMS forward residual (pixels, through CD^-1) over samples.
-std::pair<double, double> ForwardResiduals(const WcsSolution& wcs, const std::vector<Sample>& samples) {
+std::pair<double, double> ForwardResiduals(const WcsSolution& wcs,
+                                           const std::vector<Sample>& samples) {
   const Eigen::Matrix2d cd_inverse = wcs.cd_deg.inverse();
   double worst = 0, sum = 0;
   for (const auto& s : samples) {
@@ -140,8 +145,11 @@ void FitForward(const std::vector<Sample>& samples, int order, double scale, Wcs
 }
 
 // Fits AP, BP of the given order; returns the largest inverse residual over `checks`.
-double FitInverse(const std::vector<Sample>& samples, const std::vector<Sample>& checks, int order,
-                  double scale, WcsSolution* wcs) {
+double FitInverse(const std::vector<Sample>& samples,
+                  const std::vector<Sample>& checks,
+                  int order,
+                  double scale,
+                  WcsSolution* wcs) {
   const Eigen::Matrix2d cd_inverse = wcs->cd_deg.inverse();
   const auto terms = Terms(1, order);
   std::vector<Eigen::Vector2d> inputs;
@@ -162,8 +170,9 @@ double FitInverse(const std::vector<Sample>& samples, const std::vector<Sample>&
   for (const auto* set : {&samples, &checks}) {
     for (const auto& s : *set) {
       const Eigen::Vector2d big_uv = cd_inverse * s.xy_deg;
-      const Eigen::Vector2d uv = big_uv + Eigen::Vector2d(Polynomial(wcs->sip_ap, big_uv.x(), big_uv.y()),
-                                                          Polynomial(wcs->sip_bp, big_uv.x(), big_uv.y()));
+      const Eigen::Vector2d uv =
+          big_uv + Eigen::Vector2d(Polynomial(wcs->sip_ap, big_uv.x(), big_uv.y()),
+                                   Polynomial(wcs->sip_bp, big_uv.x(), big_uv.y()));
       worst = std::max(worst, (uv - s.uv_rel).norm());
     }
   }
@@ -183,8 +192,10 @@ void WcsFitOptions::Check() const {
                  "WcsFitOptions.max_inverse_order must be in [1, 9], got " << max_inverse_order);
 }
 
-WcsSolution FitTanSip(const Intrinsics& intrinsics, const Eigen::Quaterniond& cam_from_enu,
-                      const ObservedFrame& frame, const WcsFitOptions& options) {
+WcsSolution FitTanSip(const Intrinsics& intrinsics,
+                      const Eigen::Quaterniond& cam_from_enu,
+                      const ObservedFrame& frame,
+                      const WcsFitOptions& options) {
   options.Check();
   intrinsics.Check();
   WcsSolution wcs;
@@ -202,10 +213,13 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics, const Eigen::Quaterniond& ca
   wcs.date_obs = FormatIsoUtc(time, 3);
   if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
 
-  const std::vector<Sample> samples = SampleImage(intrinsics, cam_from_enu, frame, wcs, options, false);
-  const std::vector<Sample> checks = SampleImage(intrinsics, cam_from_enu, frame, wcs, options, true);
-  SKYREG_REQUIRE(samples.size() >= 20, "FitTanSip: only " << samples.size()
-                                           << " image pixels map to the sky (need >= 20)");
+  const std::vector<Sample> samples =
+      SampleImage(intrinsics, cam_from_enu, frame, wcs, options, false);
+  const std::vector<Sample> checks =
+      SampleImage(intrinsics, cam_from_enu, frame, wcs, options, true);
+  SKYREG_REQUIRE(
+      samples.size() >= 20,
+      "FitTanSip: only " << samples.size() << " image pixels map to the sky (need >= 20)");
   wcs.n_samples = static_cast<int>(samples.size());
   const double scale = 0.5 * std::max(intrinsics.width, intrinsics.height);
 

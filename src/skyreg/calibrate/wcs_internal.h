@@ -10,7 +10,8 @@ namespace skyreg::wcs_internal {
 // FITS TAN projection with reference point (crval_ra_deg, crval_dec_deg) and the default
 // LONPOLE (wcslib's wcss2p with CRPIX 0, unit CD). NaN where wcslib cannot project (behind
 // the tangent plane).
-std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg, double crval_dec_deg,
+std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
+                                             double crval_dec_deg,
                                              const std::vector<Eigen::Vector2d>& radec_deg);
 
 }  // namespace skyreg::wcs_internal

@@ -62,24 +62,37 @@ std::string IntCard(const std::string& key, long value, const std::string& comme
 }
 std::string RealCard(const std::string& key, double value, const std::string& comment = "") {
   char buffer[96];
-  std::snprintf(buffer, sizeof buffer, "%-8.8s= %20.13E%s%s", key.c_str(), value,
-                comment.empty() ? "" : " / ", comment.c_str());
+  std::snprintf(buffer,
+                sizeof buffer,
+                "%-8.8s= %20.13E%s%s",
+                key.c_str(),
+                value,
+                comment.empty() ? "" : " / ",
+                comment.c_str());
   return Card(buffer);
 }
-std::string StringCard(const std::string& key, const std::string& value, const std::string& comment) {
+std::string StringCard(const std::string& key,
+                       const std::string& value,
+                       const std::string& comment) {
   char buffer[96];
-  const std::string quoted = "'" + value + std::string(value.size() < 8 ? 8 - value.size() : 0, ' ') + "'";
-  std::snprintf(buffer, sizeof buffer, "%-8.8s= %-20s / %s", key.c_str(), quoted.c_str(), comment.c_str());
+  const std::string quoted =
+      "'" + value + std::string(value.size() < 8 ? 8 - value.size() : 0, ' ') + "'";
+  std::snprintf(
+      buffer, sizeof buffer, "%-8.8s= %-20s / %s", key.c_str(), quoted.c_str(), comment.c_str());
   return Card(buffer);
 }
 
-void SipCards(const char* name, int order, const Eigen::MatrixXd& m, int lowest,
+void SipCards(const char* name,
+              int order,
+              const Eigen::MatrixXd& m,
+              int lowest,
               std::vector<std::string>* cards) {
   cards->push_back(IntCard(std::string(name) + "_ORDER", order, "SIP polynomial order"));
   for (int degree = lowest; degree <= order; ++degree) {
     for (int q = 0; q <= degree; ++q) {
       const int p = degree - q;
-      cards->push_back(RealCard(std::string(name) + "_" + std::to_string(p) + "_" + std::to_string(q), m(p, q)));
+      cards->push_back(
+          RealCard(std::string(name) + "_" + std::to_string(p) + "_" + std::to_string(q), m(p, q)));
     }
   }
 }
@@ -113,10 +126,25 @@ void WriteCards(fitsfile* file, const WcsSolution& wcs, const std::string& path)
 
 // Removes WCS and SIP keywords from the current HDU (absent ones are fine).
 void DeleteWcsKeywords(fitsfile* file) {
-  std::vector<std::string> keys = {"WCSAXES", "LONPOLE", "LATPOLE", "RADESYS", "RADECSYS",
-                                   "EQUINOX", "EPOCH",   "A_ORDER", "B_ORDER", "AP_ORDER",
-                                   "BP_ORDER", "A_DMAX", "B_DMAX",  "IMAGEW",  "IMAGEH",
-                                   "MJDREF",  "DATEREF", "MJDREFI", "MJDREFF"};
+  std::vector<std::string> keys = {"WCSAXES",
+                                   "LONPOLE",
+                                   "LATPOLE",
+                                   "RADESYS",
+                                   "RADECSYS",
+                                   "EQUINOX",
+                                   "EPOCH",
+                                   "A_ORDER",
+                                   "B_ORDER",
+                                   "AP_ORDER",
+                                   "BP_ORDER",
+                                   "A_DMAX",
+                                   "B_DMAX",
+                                   "IMAGEW",
+                                   "IMAGEH",
+                                   "MJDREF",
+                                   "DATEREF",
+                                   "MJDREFI",
+                                   "MJDREFF"};
   for (const char* base : {"CTYPE", "CUNIT", "CRPIX", "CRVAL", "CDELT", "CROTA"}) {
     for (int i = 1; i <= 2; ++i) keys.push_back(base + std::to_string(i));
   }
@@ -125,7 +153,8 @@ void DeleteWcsKeywords(fitsfile* file) {
       keys.push_back("CD" + std::to_string(i) + "_" + std::to_string(j));
       keys.push_back("PC" + std::to_string(i) + "_" + std::to_string(j));
     }
-    for (int m = 0; m <= 40; ++m) keys.push_back("PV" + std::to_string(i) + "_" + std::to_string(m));
+    for (int m = 0; m <= 40; ++m)
+      keys.push_back("PV" + std::to_string(i) + "_" + std::to_string(m));
   }
   for (const char* base : {"A_", "B_", "AP_", "BP_"}) {
     for (int p = 0; p <= 9; ++p) {
@@ -145,7 +174,8 @@ void DeleteWcsKeywords(fitsfile* file) {
 
 namespace wcs_internal {
 
-std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg, double crval_dec_deg,
+std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
+                                             double crval_dec_deg,
                                              const std::vector<Eigen::Vector2d>& radec_deg) {
   Wcsprm holder;
   wcsprm* wcs = holder.get();
@@ -162,8 +192,8 @@ std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg, double crval_d
   }
   std::vector<Eigen::Vector2d> xy(n, Eigen::Vector2d::Constant(std::nan("")));
   if (n == 0) return xy;
-  const int status = wcss2p(wcs, n, 2, world.data(), phi.data(), theta.data(), imgcrd.data(),
-                            pixcrd.data(), stat.data());
+  const int status = wcss2p(
+      wcs, n, 2, world.data(), phi.data(), theta.data(), imgcrd.data(), pixcrd.data(), stat.data());
   SKYREG_REQUIRE(status == 0 || status == 9, "wcslib wcss2p failed: " << wcs_errmsg[status]);
   for (int i = 0; i < n; ++i) {
     if (stat[i] == 0) xy[i] = {imgcrd[2 * i], imgcrd[2 * i + 1]};

@@ -60,7 +60,8 @@ std::vector<Eigen::Vector2d> FrameGrid(const Intrinsics& k, int nu, int nv) {
 }
 
 // astropy's all_pix2world (origin 1: FITS pixels) of 0-based pixels, from HDU `hdu` of `path`.
-std::vector<RaDec> AstropyPixToWorld(const std::filesystem::path& path, int hdu,
+std::vector<RaDec> AstropyPixToWorld(const std::filesystem::path& path,
+                                     int hdu,
                                      const std::vector<Eigen::Vector2d>& uv0) {
   const auto script = TempPath("pix2world.py");
   const auto pixels = TempPath("pixels.txt");
@@ -98,8 +99,10 @@ std::vector<RaDec> AstropyPixToWorld(const std::filesystem::path& path, int hdu,
 }
 
 // Largest disagreement, in local pixels, between astropy's sky positions and the model's.
-double MaxDisagreementPx(const Intrinsics& k, const Eigen::Quaterniond& cam_from_enu,
-                         const ObservedFrame& frame, const std::vector<Eigen::Vector2d>& grid,
+double MaxDisagreementPx(const Intrinsics& k,
+                         const Eigen::Quaterniond& cam_from_enu,
+                         const ObservedFrame& frame,
+                         const std::vector<Eigen::Vector2d>& grid,
                          const std::vector<RaDec>& astropy) {
   EXPECT_EQ(astropy.size(), grid.size());
   double worst = 0;
@@ -159,16 +162,20 @@ TEST(FitTanSip, PaperCameraMeetsTheToleranceAndAstropyAgrees) {
   // The CD matrix's scale is the pixel scale (1 / fx rad), to the 0.1 % of aberration and
   // refraction's scale change.
   EXPECT_NEAR(std::sqrt(std::abs(wcs.cd_deg.determinant())),
-              kRadToDeg / camera.intrinsics.fx, 1e-3 * kRadToDeg / camera.intrinsics.fx);
+              kRadToDeg / camera.intrinsics.fx,
+              1e-3 * kRadToDeg / camera.intrinsics.fx);
   // Parity: a normal image has east left (u toward decreasing RA) and north up, and skyreg's
   // FITS row 1 is the TOP row (v = 0, CONVENTIONS.md), so v grows toward decreasing Dec:
   // dRA/du < 0 and dDec/dv < 0 make det(CD) > 0.
   EXPECT_GT(wcs.cd_deg.determinant(), 0);
 
-  if (!HaveAstropy()) GTEST_SKIP() << "astropy not found in " << kPython << ": skipping the file check";
+  if (!HaveAstropy())
+    GTEST_SKIP() << "astropy not found in " << kPython << ": skipping the file check";
   const auto path = TempPath("paper.wcs");
   WriteWcsHeader(path.string(), wcs);
-  if (std::getenv("SKYREG_KEEP_TEST_FILES")) std::filesystem::copy_file(path, "/tmp/skyreg_paper_example.wcs", std::filesystem::copy_options::overwrite_existing);
+  if (std::getenv("SKYREG_KEEP_TEST_FILES"))
+    std::filesystem::copy_file(
+        path, "/tmp/skyreg_paper_example.wcs", std::filesystem::copy_options::overwrite_existing);
   const auto grid = FrameGrid(camera.intrinsics, 49, 40);
   const auto astropy = AstropyPixToWorld(path, 0, grid);
   const double worst_px =
@@ -189,14 +196,17 @@ TEST(FitTanSip, FitsImageCopyCarriesTheWcs) {
   // A source image with a stale, wrong WCS that must be replaced.
   Image image(1280, 960);
   for (int v = 0; v < image.height; ++v) {
-    for (int u = 0; u < image.width; ++u) image.at(u, v) = static_cast<float>((u * 7 + v * 3) % 1000);
+    for (int u = 0; u < image.width; ++u)
+      image.at(u, v) = static_cast<float>((u * 7 + v * 3) % 1000);
   }
   const auto src = TempPath("src.fits");
   const auto dst = TempPath("dst.fits");
-  WriteFitsU16(src, image, {{"CTYPE1", std::string("GLON-CAR"), "stale"},
-                            {"CD1_1", 1.0, "stale"},
-                            {"A_ORDER", 7LL, "stale"},
-                            {"OBJECT", std::string("test field"), "kept"}});
+  WriteFitsU16(src,
+               image,
+               {{"CTYPE1", std::string("GLON-CAR"), "stale"},
+                {"CD1_1", 1.0, "stale"},
+                {"A_ORDER", 7LL, "stale"},
+                {"OBJECT", std::string("test field"), "kept"}});
   AddWcsToFits(src.string(), dst.string(), wcs);
   const FitsHeader header = ReadFitsHeader(dst, 1);
   EXPECT_EQ(header.GetString("CTYPE1").value_or(""), "RA---TAN-SIP");
@@ -227,8 +237,8 @@ TEST(FitTanSip, FitsImageCopyCarriesTheWcs) {
       const double worst_px =
           MaxDisagreementPx(camera.intrinsics, camera.cam_from_enu, frame, grid, astropy);
       EXPECT_LE(worst_px, 0.02) << path;
-      std::printf("wide camera: %s; astropy vs model worst %.5f px\n", wcs.message.c_str(),
-                  worst_px);
+      std::printf(
+          "wide camera: %s; astropy vs model worst %.5f px\n", wcs.message.c_str(), worst_px);
     }
   } else {
     std::printf("astropy not found in %s: skipping the astropy check of the FITS copy\n", kPython);
