@@ -170,6 +170,9 @@ class Identifier {
   // Rotation + scale least squares over the pairs (alternating Wahba / linear scale).
   void Refit(const std::vector<Pair>& pairs, Model* m) const;
   double RmsResidual(const std::vector<Pair>& pairs, const Model& m) const;
+  // The same from the median, so that a few chance matches do not widen the second gate:
+  // for Gaussian errors the residual norm is Rayleigh, rms / median = 1 / sqrt(ln 2).
+  double RobustRmsResidual(const std::vector<Pair>& pairs, const Model& m) const;
 
   const NominalCamera& camera_;
   const IdentifyOptions& options_;
@@ -275,6 +278,17 @@ double Identifier::RmsResidual(const std::vector<Pair>& pairs, const Model& m) c
   return n ? std::sqrt(sum2 / n) : 0.0;
 }
 
+double Identifier::RobustRmsResidual(const std::vector<Pair>& pairs, const Model& m) const {
+  std::vector<double> r;
+  Eigen::Vector2d uv;
+  for (const Pair& p : pairs) {
+    if (PredictInImage(p.ref, m, &uv)) r.push_back((uv - obs_uv_[p.obs]).norm());
+  }
+  if (r.empty()) return 0.0;
+  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+  return r[r.size() / 2] / std::sqrt(std::log(2.0));
+}
+
 bool Identifier::TryCandidate(const QuadFeature& oq,
                               const QuadFeature& rq,
                               double score,
@@ -353,11 +367,25 @@ bool Identifier::TryCandidate(const QuadFeature& oq,
   // Refit on quad + first-pass matches, then a tighter second pass over every star.
   Stopwatch refine_watch;
   for (int i = 0; i < 4; ++i) first.push_back({oq.vertex[i], rq.vertex[i], 0.0});
+  // Chance matches of the wide first gate would pull a plain least-squares fit: refit, drop
+  // pairs beyond the robust gate, refit again.
   Refit(first, &m);
-  const double rms1 = RmsResidual(first, m);
-  const double gate2 = std::clamp(options_.refined_gate_sigmas * rms1,
-                                  options_.min_refined_gate_px,
-                                  options_.match_gate_px);
+  double gate2 = options_.match_gate_px;
+  for (int round = 0; round < 2; ++round) {
+    gate2 = std::clamp(options_.refined_gate_sigmas * RobustRmsResidual(first, m),
+                       options_.min_refined_gate_px,
+                       options_.match_gate_px);
+    if (round == 1) break;
+    std::vector<Pair> inliers;
+    Eigen::Vector2d uv;
+    for (const Pair& p : first) {
+      if (PredictInImage(p.ref, m, &uv) && (uv - obs_uv_[p.obs]).norm() <= gate2) inliers.push_back(p);
+    }
+    if (inliers.size() >= 4 && inliers.size() < first.size()) {
+      first = std::move(inliers);
+      Refit(first, &m);
+    }
+  }
   std::vector<Pair> second = MatchPass(m, gate2, {}, {});
   if (static_cast<int>(second.size()) >= 4) Refit(second, &m);
   // Final figures: the quad's stars are excluded from the count when they re-matched.

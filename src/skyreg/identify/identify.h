@@ -102,7 +102,7 @@ struct IdentifyOptions {
   // misfits (spurious bright detections, colour and saturation effects), because the index
   // grows as the fourth power of this number.
   double reference_star_margin = 1.0;
-  int max_reference_quad_stars = 50;
+  int max_reference_quad_stars = 80;
   // Observed quads whose main diagonal is shorter than this fraction of the image diagonal are
   // not used (ratio noise grows as the quad shrinks).
   double min_quad_diagonal_fraction = 0.15;
@@ -117,8 +117,8 @@ struct IdentifyOptions {
 
   // Matching: gate of the first pass (rotation from 4 stars only), observed pixels.
   double match_gate_px = 10.0;
-  // Second pass gate = clamp(refined_gate_sigmas * rms residual, min_refined_gate_px,
-  // match_gate_px).
+  // Second pass gate = clamp(refined_gate_sigmas * rms residual (robust, from the median),
+  // min_refined_gate_px, match_gate_px).
   double refined_gate_sigmas = 5.0;
   double min_refined_gate_px = 2.0;
 

@@ -192,6 +192,32 @@ TEST(IdentifyStars, WidePriorAnyRollEitherParity) {
   EXPECT_LT(tally.max_model_error_px, 0.25);  // as in PaperEnvelope
 }
 
+// "A few degrees": mount error up to 4 deg with the reference map widened by 4 deg (about nine
+// times the image area), focal length within 5 %. Sky cap of 15 deg at the same density.
+TEST(IdentifyStars, FourDegreePointingError) {
+  std::mt19937_64 sky_rng(15);
+  const Sky sky = MakeSky(11790, 15 * kDegToRad, 10.0, sky_rng);
+  std::mt19937_64 rng(16);
+  std::uniform_real_distribution<double> uni(0, 1);
+  Tally tally;
+  for (int i = 0; i < 20; ++i) {
+    FrameSpec spec;
+    spec.focal_error = -0.05 + 0.1 * uni(rng);
+    spec.pointing_error_rad = 4.0 * kDegToRad * uni(rng);
+    spec.widen_rad = 4.0 * kDegToRad;
+    spec.roll_rad = 2 * kPi * uni(rng);
+    spec.roll_error_rad = 2 * kPi * uni(rng);
+    const Frame f = MakeFrame(sky, spec, 1 * kDegToRad, rng);
+    const IdentifyResult r =
+        IdentifyStars(f.observed, f.reference, f.camera, OptionsFor(4.0 * kDegToRad, 0.05));
+    tally.Add(f, r);
+  }
+  tally.Print("4 deg pointing error");
+  EXPECT_GE(tally.identified, 19);  // >= 95 %: beyond the targets, a looser bound
+  EXPECT_EQ(tally.false_frames, 0);
+  EXPECT_LE(tally.WrongFraction(), 0.001);
+}
+
 // A mirrored image at the paper's envelope: parity -1 is found and the rotation is proper.
 TEST(IdentifyStars, MirroredFrames) {
   const Sky sky = PaperSky(7);
@@ -251,8 +277,8 @@ TEST(IdentifyStars, AnyRoll) {
 }
 
 // Random (non-sky) observed positions against real reference maps: nothing may be accepted.
-// 200 frames here (the benchmark runs 1000): 150 with the narrow and 50 with the wide prior
-// (a wide-prior failure searches ~70k reference quads: the slow case, kept few for time).
+// 200 frames here (the benchmark runs 1000): 180 with the narrow and 20 with the wide prior
+// (a wide-prior failure searches ~200k reference quads, ~70 ms: the slow case, kept few).
 TEST(IdentifyStars, NoIdentificationOfRandomPositions) {
   const Sky sky = PaperSky(13);
   std::mt19937_64 rng(14);
@@ -260,7 +286,7 @@ TEST(IdentifyStars, NoIdentificationOfRandomPositions) {
   int accepted = 0;
   double max_log_odds = 0;
   for (int i = 0; i < 200; ++i) {
-    const bool wide = i % 4 == 3;
+    const bool wide = i % 10 == 9;
     FrameSpec spec;
     spec.widen_rad = (wide ? 2.0 : 0.1) * kDegToRad;
     spec.roll_rad = 2 * kPi * uni(rng);
@@ -276,6 +302,67 @@ TEST(IdentifyStars, NoIdentificationOfRandomPositions) {
   std::printf("[random positions] 200 frames, accepted %d, best rejected log-odds %.1f\n",
               accepted, max_log_odds);
   EXPECT_EQ(accepted, 0);
+}
+
+// The chance test itself: a real field reduced to its brightest `n_true` stars plus 150 fainter
+// detections at random positions. With 7 true stars the correct quad is found but only 3 other
+// stars match, against ~0.6 expected by chance (p ~ 1 - exp(-rho pi 10^2), rho ~ 250 stars /
+// 17 Mpx^2): P ~ 2 %, far from the 1e-9 needed, so "not identified" with the figures. With 20
+// true stars (16 matches) the same test accepts.
+Frame SparseTrueField(int n_true, uint64_t seed) {
+  const Sky sky = PaperSky(17);
+  std::mt19937_64 rng(seed);
+  FrameSpec spec;
+  spec.n_spurious = 0;
+  spec.missing_fraction = 0;
+  Frame f = MakeFrame(sky, spec, 3 * kDegToRad, rng);
+  std::vector<int> order(f.observed.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return f.observed[a].flux > f.observed[b].flux; });
+  Frame g = f;
+  g.observed.clear();
+  g.truth_sky_index.clear();
+  for (int i = 0; i < n_true; ++i) {
+    g.observed.push_back(f.observed[order[i]]);
+    g.truth_sky_index.push_back(f.truth_sky_index[order[i]]);
+  }
+  const double faint = f.observed[order[n_true - 1]].flux;
+  std::uniform_real_distribution<double> uni(0, 1);
+  for (int i = 0; i < 150; ++i) {
+    ObservedStar o;
+    o.uv_px = Eigen::Vector2d(uni(rng) * spec.width - 0.5, uni(rng) * spec.height - 0.5);
+    o.flux = faint * 0.9 * uni(rng);
+    g.observed.push_back(o);
+    g.truth_sky_index.push_back(-1);
+  }
+  return g;
+}
+
+TEST(IdentifyStars, WeakEvidenceIsNotAnIdentification) {
+  const Frame weak = SparseTrueField(7, 18);
+  const IdentifyResult r =
+      IdentifyStars(weak.observed, weak.reference, weak.camera, OptionsFor(0.05 * kDegToRad, 0.05));
+  EXPECT_FALSE(r.identified);
+  EXPECT_NE(r.summary.reason.find("expected by chance"), std::string::npos) << r.summary.reason;
+  EXPECT_GT(r.summary.full_verifications, 0);
+  EXPECT_LT(r.summary.best_rejected_log_odds, 20.7);
+  std::printf("[weak evidence] %s\n", r.summary.BriefReport().c_str());
+
+  const Frame strong = SparseTrueField(20, 18);
+  const IdentifyResult s = IdentifyStars(
+      strong.observed, strong.reference, strong.camera, OptionsFor(0.05 * kDegToRad, 0.05));
+  ASSERT_TRUE(s.identified) << s.summary.BriefReport();
+  EXPECT_GE(s.final_pass.log_odds, 20.7);
+  const Score score = ScoreMatches(strong, s);
+  for (const auto& m : s.matches) {
+    const int t = strong.truth_sky_index[m.observed_index];
+    if (t < 0 || strong.reference[m.reference_index].catalog_index != t) {
+      std::printf("wrong: obs %d residual %.2f px gate %.2f truth %d\n", m.observed_index, m.residual_px, s.final_pass.gate_px, t);
+    }
+  }
+  EXPECT_EQ(score.wrong, 0);
+  EXPECT_GE(score.correct, 19);  // all 20 true stars but perhaps one
 }
 
 TEST(IdentifyStars, TooFewStarsIsAnAnswerNotAnError) {

@@ -18,18 +18,18 @@ template <int kDim>
 class PointIndex {
  public:
   using Point = std::array<double, kDim>;
-  static constexpr int kLeafSize = 16;  // faster builds, queries barely slower
 
   PointIndex() = default;
-  explicit PointIndex(std::vector<Point> points) { Build(std::move(points)); }
 
   // (Re)builds the tree over `points`; indices returned by queries are into this vector.
-  void Build(std::vector<Point> points) {
+  // Larger leaves build faster and query slower: use small leaves for many queries, large ones
+  // for a big index queried a few hundred times.
+  void Build(std::vector<Point> points, int leaf_size = 16) {
     tree_.reset();
     cloud_ = std::make_unique<Cloud>();
     cloud_->points = std::move(points);
     if (!cloud_->points.empty()) {
-      tree_ = std::make_unique<Tree>(kDim, *cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(kLeafSize));
+      tree_ = std::make_unique<Tree>(kDim, *cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size));
     }
   }
 

@@ -209,7 +209,7 @@ void ReferenceQuadIndex::AddTier(const std::vector<Eigen::Vector2d>& uv,
   for (int i = first_quad; i < size(); ++i) {
     keys.push_back(Key(quads_[i].ratio_main, quads_[i].ratio_other, quads_[i].main_px));
   }
-  tier.tree.Build(std::move(keys));
+  tier.tree.Build(std::move(keys), /*leaf_size=*/64);  // built once, queried ~10-1000 times
   tiers_.push_back(std::move(tier));
 }
 
