@@ -3,6 +3,8 @@ set(SKYREG_CLI_SOURCES
   main.cc
   version_command.cc
   solve_command.cc
+  detect_command.cc
+  bench_detect_command.cc
   catalog_command.cc
   sky_command.cc
   simulate_command.cc

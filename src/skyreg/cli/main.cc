@@ -12,6 +12,8 @@ namespace {
 constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
     {"solve", AddSolveCommand},
+    {"detect", AddDetectCommand},
+    {"bench-detect", AddBenchDetectCommand},
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},
