@@ -6,6 +6,11 @@
 #include <fstream>
 #include <sstream>
 
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
 #include "skyreg/catalog/catalog_cache.h"
 #include "skyreg/catalog/readers.h"
 #include "skyreg/util/error.h"
@@ -63,21 +68,35 @@ std::string ReadPrefix(const std::filesystem::path& path, size_t max_bytes) {
   return buf;
 }
 
-// Reads a whole file with one fread (the cache load path; ReadFileToString copies twice).
-bool ReadWholeFile(const std::filesystem::path& path, std::string* out) {
-  FILE* f = std::fopen(path.c_str(), "rb");
-  if (!f) return false;
-  std::fseek(f, 0, SEEK_END);
-  long size = std::ftell(f);
-  std::fseek(f, 0, SEEK_SET);
-  bool ok = size >= 0;
-  if (ok) {
-    out->resize(static_cast<size_t>(size));
-    ok = std::fread(out->data(), 1, out->size(), f) == out->size();
+// A read-only memory map of a whole file (the cache load path: no copy, no zero-fill).
+class MappedFile {
+ public:
+  explicit MappedFile(const std::filesystem::path& path) {
+    const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+    if (fd < 0) return;
+    struct stat st;
+    if (::fstat(fd, &st) == 0 && st.st_size > 0) {
+      void* p = ::mmap(nullptr, static_cast<size_t>(st.st_size), PROT_READ, MAP_PRIVATE | MAP_POPULATE, fd, 0);
+      if (p != MAP_FAILED) {
+        data_ = p;
+        size_ = static_cast<size_t>(st.st_size);
+        ::madvise(data_, size_, MADV_SEQUENTIAL | MADV_WILLNEED);
+      }
+    }
+    ::close(fd);
   }
-  std::fclose(f);
-  return ok;
-}
+  ~MappedFile() {
+    if (data_) ::munmap(data_, size_);
+  }
+  MappedFile(const MappedFile&) = delete;
+  MappedFile& operator=(const MappedFile&) = delete;
+  bool ok() const { return data_ != nullptr; }
+  std::string_view bytes() const { return {static_cast<const char*>(data_), size_}; }
+
+ private:
+  void* data_ = nullptr;
+  size_t size_ = 0;
+};
 
 std::string MagBand(CatalogFormat format, const std::vector<Star>& stars) {
   switch (format) {
@@ -367,12 +386,11 @@ Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat forma
     return catalog;
   }
   std::string status = "built: " + cache_path.string();
-  std::string bytes;
-  if (ReadWholeFile(cache_path, &bytes)) {
+  if (const MappedFile cache(cache_path); cache.ok()) {
     std::vector<Star> stars;
     CatalogInfo info;
     std::string reason;
-    if (internal::DecodeCatalogCache(bytes, key, &stars, &info.mag_band, &reason)) {
+    if (internal::DecodeCatalogCache(cache.bytes(), key, &stars, &info.mag_band, &reason)) {
       info.path = path.string();
       info.format = format;
       info.cache_status = "hit";

@@ -5,6 +5,8 @@
 #include <cstring>
 #include <system_error>
 
+#include <sys/mman.h>
+
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 
@@ -70,6 +72,16 @@ struct Cursor {
     return s;
   }
 };
+
+// Asks the kernel to back [p, p + bytes) with transparent huge pages before it is first
+// touched: the ~23 MB star vector of the default catalogue otherwise costs ~6k page faults,
+// which dominate a cold load in a VM. Advisory only; errors are ignored.
+void AdviseHugePages(void* p, size_t bytes) {
+  constexpr uintptr_t kHuge = 2u << 20;
+  const uintptr_t begin = (reinterpret_cast<uintptr_t>(p) + kHuge - 1) & ~(kHuge - 1);
+  const uintptr_t end = (reinterpret_cast<uintptr_t>(p) + bytes) & ~(kHuge - 1);
+  if (end > begin) ::madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+}
 
 uint64_t Fnv1a(std::string_view text) {
   uint64_t h = 0xcbf29ce484222325ull;
@@ -180,6 +192,8 @@ bool DecodeCatalogCache(std::string_view bytes, const CatalogCacheKey& expected,
     return false;
   }
   stars->clear();
+  stars->reserve(count);
+  AdviseHugePages(stars->data(), count * sizeof(Star));
   stars->resize(count);
   for (Star& s : *stars) {
     s.ra_rad = c.Get<double>();

@@ -14,7 +14,7 @@
 namespace skyreg {
 
 struct Star {
-  std::string source;          // catalogue: "kstars", "hip1", "hip2", "tycho2", "csv"
+  std::string source;          // catalogue: "kstars", "hip1", "hip2", "tycho2", "csv", "gaia"
   std::string id;              // identifier in that catalogue, e.g. "HIP 26311", "TYC 4774-952-1"
   std::string name;            // proper or Bayer/Flamsteed name when known, else empty
   double ra_rad = 0;           // ICRS right ascension at epoch_jyear
