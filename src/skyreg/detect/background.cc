@@ -38,31 +38,39 @@ double InterpolatedMedian(std::vector<float>& values) {
   return m - 0.5 + (half - static_cast<double>(below)) / static_cast<double>(equal);
 }
 
-// Sigma-clipped mode and rms of one cell (Bertin & Arnouts 1996, sec. 3.1).
+// Sigma-clipped mode and rms of one cell (Bertin & Arnouts 1996, sec. 3.1): clip at
+// +-clip_sigma about the median until the kept set stops changing, then
+// mode = 2.5 median - 1.5 mean of the kept values. The clipping passes only compute sums; the
+// median is taken once on all values (to centre the clip) and once on the final kept set.
 CellStats ClipCell(std::vector<float>& values, size_t cell_pixels, double clip_sigma) {
   CellStats stats;
   if (values.size() < std::max<size_t>(8, cell_pixels / 2)) return stats;
-  double median = InterpolatedMedian(values);
+  const double centre = InterpolatedMedian(values);
+  double lo = -INFINITY, hi = INFINITY;
   double mean = 0.0, sigma = 0.0;
-  size_t previous = 0;
+  size_t previous = 0, kept = 0;
   for (int iteration = 0; iteration < 10; ++iteration) {
     double sum = 0.0, sum2 = 0.0;
+    kept = 0;
     for (float v : values) {
-      sum += v;
-      sum2 += double(v) * v;
+      if (v < lo || v > hi) continue;
+      const double d = v - centre;
+      sum += d;
+      sum2 += d * d;
+      ++kept;
     }
-    const double n = static_cast<double>(values.size());
-    mean = sum / n;
-    sigma = std::sqrt(std::max(0.0, sum2 / n - mean * mean));
-    if (values.size() == previous || sigma <= 0.0) break;
-    previous = values.size();
-    const double lo = median - clip_sigma * sigma, hi = median + clip_sigma * sigma;
-    auto end = std::remove_if(values.begin(), values.end(),
-                              [&](float v) { return v < lo || v > hi; });
-    values.erase(end, values.end());
-    if (values.size() < 8) return stats;
-    median = InterpolatedMedian(values);
+    if (kept < 8) return stats;
+    const double n = static_cast<double>(kept);
+    mean = centre + sum / n;
+    sigma = std::sqrt(std::max(0.0, sum2 / n - (sum / n) * (sum / n)));
+    if (kept == previous || sigma <= 0.0) break;
+    previous = kept;
+    lo = centre - clip_sigma * sigma;
+    hi = centre + clip_sigma * sigma;
   }
+  auto end = std::remove_if(values.begin(), values.end(), [&](float v) { return v < lo || v > hi; });
+  values.erase(end, values.end());
+  const double median = InterpolatedMedian(values);
   stats.valid = true;
   stats.rms = static_cast<float>(sigma);
   // Skewed (crowded) cells: the median is the safer estimate (SExtractor's rule).

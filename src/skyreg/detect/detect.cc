@@ -42,12 +42,13 @@ Image Significance(const Image& image, const Image& background, const Image& rms
         const float x = image.pixels[base + u] - background.pixels[base + u];
         row[u + radius] = std::isfinite(x) ? x : 0.0f;
       }
+      // Tap-outer loop order: the inner loop over u vectorises.
       float* out = &horizontal.pixels[base];
-      for (int u = 0; u < w; ++u) {
-        const float* src = &row[u];
-        float acc = 0.0f;
-        for (int k = 0; k <= 2 * radius; ++k) acc += g[k] * src[k];
-        out[u] = acc;
+      std::fill(out, out + w, 0.0f);
+      for (int k = 0; k <= 2 * radius; ++k) {
+        const float gk = g[k];
+        const float* src = &row[k];
+        for (int u = 0; u < w; ++u) out[u] += gk * src[u];
       }
     }
   });
@@ -314,7 +315,8 @@ std::string DetectionSummary::BriefReport() const {
      << " blended, " << saturated << " saturated); background " << background_adu << " ADU, noise "
      << noise_adu << " ADU, PSF FWHM " << psf_fwhm_px << " px"
      << (psf_fwhm_estimated ? " (estimated)" : "") << "; " << time_total_ms << " ms on "
-     << threads << " threads";
+     << threads << " threads (background " << time_background_ms << ", filter " << time_filter_ms
+     << ", segment " << time_segment_ms << ", measure " << time_measure_ms << ")";
   if (!message.empty()) os << "; " << message;
   return os.str();
 }
