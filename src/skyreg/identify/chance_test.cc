@@ -1,8 +1,8 @@
 #include "skyreg/identify/chance.h"
 
-#include <cmath>
-
 #include <gtest/gtest.h>
+
+#include <cmath>
 
 #include "skyreg/util/units.h"
 

@@ -36,10 +36,10 @@ void IdentifyOptions::Check() const {
   SKYREG_REQUIRE(ratio_tolerance > 0 && ratio_tolerance < 0.25,
                  "IdentifyOptions.ratio_tolerance must be in (0, 0.25), got " << ratio_tolerance);
   SKYREG_REQUIRE(lambda1 >= 0, "IdentifyOptions.lambda1 must be >= 0");
-  SKYREG_REQUIRE(initial_quad_stars >= 4 && quad_stars_step >= 1 &&
-                     max_quad_stars >= initial_quad_stars,
-                 "IdentifyOptions: need initial_quad_stars >= 4, quad_stars_step >= 1, "
-                 "max_quad_stars >= initial_quad_stars");
+  SKYREG_REQUIRE(
+      initial_quad_stars >= 4 && quad_stars_step >= 1 && max_quad_stars >= initial_quad_stars,
+      "IdentifyOptions: need initial_quad_stars >= 4, quad_stars_step >= 1, "
+      "max_quad_stars >= initial_quad_stars");
   SKYREG_REQUIRE(reference_star_margin >= 1 && max_reference_quad_stars >= 4,
                  "IdentifyOptions: need reference_star_margin >= 1, max_reference_quad_stars >= 4");
   SKYREG_REQUIRE(min_quad_diagonal_fraction >= 0 && min_quad_diagonal_fraction < 1,
@@ -135,7 +135,8 @@ class Identifier {
  private:
   // Gnomonic position of a nominal-frame direction in the nominal image, pixels.
   PointIndex<2>::Point RefPlane(const Eigen::Vector3d& d) const {
-    return {camera_.fx_px * d.x() / d.z() + camera_.cx_px, camera_.fy_px * d.y() / d.z() + camera_.cy_px};
+    return {camera_.fx_px * d.x() / d.z() + camera_.cx_px,
+            camera_.fy_px * d.y() / d.z() + camera_.cy_px};
   }
   Eigen::Vector3d ObsDir(int rank, const Model& m) const {
     return ObservedDirInObsCam(obs_uv_[rank], camera_, m.parity, m.scale);
@@ -158,7 +159,10 @@ class Identifier {
     return true;
   }
 
-  bool TryCandidate(const QuadFeature& oq, const QuadFeature& rq, double score, IdentifyResult* result);
+  bool TryCandidate(const QuadFeature& oq,
+                    const QuadFeature& rq,
+                    double score,
+                    IdentifyResult* result);
   // One-to-one gated matching of observed ranks (all, or all but `skip_obs`); reference ranks
   // in `reserved_ref` are not available.
   std::vector<Pair> MatchPass(const Model& m,
@@ -166,7 +170,8 @@ class Identifier {
                               const std::vector<int>& skip_obs,
                               const std::vector<int>& reserved_ref) const;
   int ReferenceInImage(const Model& m) const;
-  IdentifyVerification Verify(const Model& m, int n_tested, int n_matched, double gate_px, int n_reserved) const;
+  IdentifyVerification Verify(
+      const Model& m, int n_tested, int n_matched, double gate_px, int n_reserved) const;
   // Rotation + scale least squares over the pairs (alternating Wahba / linear scale).
   void Refit(const std::vector<Pair>& pairs, Model* m) const;
   double RmsResidual(const std::vector<Pair>& pairs, const Model& m) const;
@@ -226,11 +231,8 @@ int Identifier::ReferenceInImage(const Model& m) const {
   return n;
 }
 
-IdentifyVerification Identifier::Verify(const Model& m,
-                                        int n_tested,
-                                        int n_matched,
-                                        double gate_px,
-                                        int n_reserved) const {
+IdentifyVerification Identifier::Verify(
+    const Model& m, int n_tested, int n_matched, double gate_px, int n_reserved) const {
   IdentifyVerification v;
   v.n_tested = n_tested;
   v.n_matched = n_matched;
@@ -256,7 +258,8 @@ void Identifier::Refit(const std::vector<Pair>& pairs, Model* m) const {
     double num = 0, den = 0;
     for (const Pair& p : pairs) {
       const Eigen::Vector3d c = m->ref_from_obs.transpose() * ref_dir_[p.ref];
-      const double gx = m->parity * camera_.fx_px * c.x() / c.z(), gy = camera_.fy_px * c.y() / c.z();
+      const double gx = m->parity * camera_.fx_px * c.x() / c.z(),
+                   gy = camera_.fy_px * c.y() / c.z();
       num += gx * (obs_uv_[p.obs].x() - camera_.cx_px) + gy * (obs_uv_[p.obs].y() - camera_.cy_px);
       den += gx * gx + gy * gy;
     }
@@ -316,7 +319,8 @@ bool Identifier::TryCandidate(const QuadFeature& oq,
     m.scale *= sum_obs / sum_ref;
   }
   const double ft = options_.focal_tolerance;
-  if (m.scale < (1 - ft) * (1 - kScaleSlack) || m.scale > (1 + ft) * (1 + kScaleSlack)) return false;
+  if (m.scale < (1 - ft) * (1 - kScaleSlack) || m.scale > (1 + ft) * (1 + kScaleSlack))
+    return false;
 
   std::vector<Eigen::Vector3d> a(4), b(ref_dirs.begin(), ref_dirs.end());
   for (int i = 0; i < 4; ++i) a[i] = ObsDir(oq.vertex[i], m);
@@ -379,7 +383,8 @@ bool Identifier::TryCandidate(const QuadFeature& oq,
     std::vector<Pair> inliers;
     Eigen::Vector2d uv;
     for (const Pair& p : first) {
-      if (PredictInImage(p.ref, m, &uv) && (uv - obs_uv_[p.obs]).norm() <= gate2) inliers.push_back(p);
+      if (PredictInImage(p.ref, m, &uv) && (uv - obs_uv_[p.obs]).norm() <= gate2)
+        inliers.push_back(p);
     }
     if (inliers.size() >= 4 && inliers.size() < first.size()) {
       first = std::move(inliers);
@@ -393,8 +398,8 @@ bool Identifier::TryCandidate(const QuadFeature& oq,
   for (const Pair& p : second) {
     for (int i = 0; i < 4; ++i) quad_rematched += (p.obs == oq.vertex[i] && p.ref == rq.vertex[i]);
   }
-  const IdentifyVerification v2 = Verify(
-      m, n_tested, static_cast<int>(second.size()) - quad_rematched, gate2, 4);
+  const IdentifyVerification v2 =
+      Verify(m, n_tested, static_cast<int>(second.size()) - quad_rematched, gate2, 4);
   timings_.refine_ms += refine_watch.ElapsedMs();
   if (v2.log_odds < options_.log_odds_threshold ||
       static_cast<int>(second.size()) < options_.min_matches) {
@@ -416,9 +421,11 @@ bool Identifier::TryCandidate(const QuadFeature& oq,
     match.residual_px = (match.predicted_uv_px - obs_uv_[p.obs]).norm();
     result->matches.push_back(match);
   }
-  std::sort(result->matches.begin(), result->matches.end(), [](const IdentifyMatch& x, const IdentifyMatch& y) {
-    return x.observed_index < y.observed_index;
-  });
+  std::sort(result->matches.begin(),
+            result->matches.end(),
+            [](const IdentifyMatch& x, const IdentifyMatch& y) {
+              return x.observed_index < y.observed_index;
+            });
   IdentifyQuad& q = result->quad;
   for (int i = 0; i < 4; ++i) {
     q.observed[i] = obs_order_[oq.vertex[i]];
@@ -475,9 +482,9 @@ IdentifyResult Identifier::Run() {
   obs_limits.max_crossing_radius_px = options_.max_crossing_radius_fraction * image_diagonal_px_;
   ref_limits.centre = principal;
   if (options_.pointing_tolerance_rad > 0) {
-    const double off_axis_rad =
-        std::atan(obs_limits.max_crossing_radius_px / ((1 - ft) * (1 - kScaleSlack) * camera_.fx_px)) +
-        options_.pointing_tolerance_rad + options_.pointing_slack_rad;
+    const double off_axis_rad = std::atan(obs_limits.max_crossing_radius_px /
+                                          ((1 - ft) * (1 - kScaleSlack) * camera_.fx_px)) +
+                                options_.pointing_tolerance_rad + options_.pointing_slack_rad;
     ref_limits.max_crossing_radius_px =
         camera_.fx_px * std::tan(std::min(off_axis_rad, 1.5)) + 0.02 * image_diagonal_px_;
   }
@@ -488,9 +495,10 @@ IdentifyResult Identifier::Run() {
   int k_prev = 0, m_prev = 0;
   for (int k = std::min(options_.initial_quad_stars, n_obs);;
        k = std::min({k + options_.quad_stars_step, options_.max_quad_stars, n_obs})) {
-    const int m = std::min({n_ref,
-                            options_.max_reference_quad_stars,
-                            std::max(4, int(std::ceil(k * area_ratio * options_.reference_star_margin)))});
+    const int m =
+        std::min({n_ref,
+                  options_.max_reference_quad_stars,
+                  std::max(4, int(std::ceil(k * area_ratio * options_.reference_star_margin)))});
     if (k == k_prev && m == m_prev) break;
     ++summary_.tiers;
     Stopwatch watch;
@@ -518,15 +526,17 @@ IdentifyResult Identifier::Run() {
       index.Query(*oq, options_.lambda1, first_tier, candidates);
       summary_.candidates += static_cast<int>(candidates.size());
       const int n_keep = std::min<int>(options_.max_candidates_per_quad, candidates.size());
-      std::partial_sort(candidates.begin(),
-                        candidates.begin() + n_keep,
-                        candidates.end(),
-                        [](const QuadCandidate& x, const QuadCandidate& y) { return x.score < y.score; });
+      std::partial_sort(
+          candidates.begin(),
+          candidates.begin() + n_keep,
+          candidates.end(),
+          [](const QuadCandidate& x, const QuadCandidate& y) { return x.score < y.score; });
       timings_.search_ms += watch.ElapsedMs();
       for (int c = 0; c < n_keep && summary_.hypotheses < options_.max_hypotheses; ++c) {
         watch.Restart();
         const double refine_before = timings_.refine_ms;
-        const bool ok = TryCandidate(*oq, index.quad(candidates[c].reference_quad), candidates[c].score, &result);
+        const bool ok = TryCandidate(
+            *oq, index.quad(candidates[c].reference_quad), candidates[c].score, &result);
         timings_.verify_ms += watch.ElapsedMs() - (timings_.refine_ms - refine_before);
         if (ok) return finish("identified");
       }
@@ -552,7 +562,9 @@ IdentifyResult Identifier::Run() {
                   kQuickTestMinMatches,
                   kQuickTestStars);
   } else {
-    std::snprintf(buf, sizeof(buf), "no reference quad resembles any of %d observed quads",
+    std::snprintf(buf,
+                  sizeof(buf),
+                  "no reference quad resembles any of %d observed quads",
                   summary_.observed_quads);
   }
   return finish(buf);
@@ -580,15 +592,18 @@ IdentifyResult IdentifyStars(const std::vector<ObservedStar>& observed,
                      << camera.width << " x " << camera.height);
   for (size_t i = 0; i < observed.size(); ++i) {
     RequireFinite(observed[i].uv_px, "observed", static_cast<int>(i));
-    SKYREG_REQUIRE(std::isfinite(observed[i].flux), "IdentifyStars: observed[" << i << "].flux is not finite");
+    SKYREG_REQUIRE(std::isfinite(observed[i].flux),
+                   "IdentifyStars: observed[" << i << "].flux is not finite");
   }
   for (size_t i = 0; i < reference.size(); ++i) {
     RequireFinite(reference[i].uv_px, "reference", static_cast<int>(i));
     const Eigen::Vector3d& d = reference[i].dir_in_cam;
     SKYREG_REQUIRE(d.allFinite() && d.norm() > 0 && d.z() > 0,
-                   "IdentifyStars: reference[" << i << "].dir_in_cam must be a finite direction "
+                   "IdentifyStars: reference[" << i
+                                               << "].dir_in_cam must be a finite direction "
                                                   "in front of the camera (z > 0)");
-    SKYREG_REQUIRE(std::isfinite(reference[i].mag), "IdentifyStars: reference[" << i << "].mag is not finite");
+    SKYREG_REQUIRE(std::isfinite(reference[i].mag),
+                   "IdentifyStars: reference[" << i << "].mag is not finite");
   }
   Identifier identifier(observed, reference, camera, options);
   return identifier.Run();

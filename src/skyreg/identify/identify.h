@@ -9,17 +9,28 @@
 // Method (Zhang et al. 2017, section 2.2-3.1; PAPER.md "Where the paper is loose"):
 //  1. Quadrilaterals of bright observed stars whose diagonals cross; features are the two
 //     simple ratios of the diagonals (eq. 17) and the main-diagonal length, vertices in a
-//     canonical order (quad.h). Longest main diagonal first, as the paper picks it; brighter
-//     tiers first, fainter tiers added when no hypothesis verifies.
-//  2. Candidates from a k-d tree over the same features of reference quads (no scan of all
-//     4-star combinations), ranked by eq. 22.
+//     canonical order (quad.h). Longest main diagonal first, as the paper picks it, among the
+//     brightest 8 stars; tiers of 4 fainter stars (and more reference stars) are added when no
+//     hypothesis verifies.
+//  2. Candidates from k-d trees over the same features of the quads of the brightest
+//     reference stars (no scan of all 4-star combinations), ranked by eq. 22.
 //  3. Scale from the quad's angular sizes, rotation by SVD (Wahba's problem, det +1, wahba.h);
-//     a mirrored image is handled by flipping observed x (parity -1).
+//     parity from the orientation of the quad (a mirrored image: observed x flipped). The
+//     hypothesis must fit its four stars within the gate, keep the scale within the focal
+//     tolerance and the boresight within the pointing tolerance.
 //  4. Every other observed star matched by a gated nearest-neighbour test after rotation
-//     (equivalent to eq. 23 with unit vectors), VERIFIED against chance (chance.h): the match
-//     count must be improbable under random star positions, log-odds above a threshold, as
+//     (eq. 23 with unit vectors reduces to this), after a quick test (3 of the 16 brightest
+//     other stars must match), then VERIFIED against chance (chance.h): the match count must
+//     be improbable under random star positions, log-odds above a threshold, as
 //     astrometry.net does. Otherwise the next candidate is tried.
-//  5. A quick refit (rotation + scale) and a second, tighter matching pass over all stars.
+//  5. A refit (rotation + scale; pairs beyond a robust gate dropped and refitted) and a second,
+//     tighter matching pass over all stars, which must pass the chance test too.
+// Features use the caller's reference uv_px (the predicted map); all geometry after the quad
+// uses dir_in_cam, so a distorted or approximate predicted map only affects the quad search.
+//
+// Measured on synthetic frames of the paper set-up (identify_test.cc, identify_benchmark.cc):
+// pointing error <= 0.05 deg, focal +-2 %: every frame, 100 % of stars, ~0.2 ms per frame;
+// pointing error 2 deg, focal +-10 %: every frame, ~3.5 ms; no random frame accepted.
 //
 // Frames and units (CONVENTIONS.md): pixels 0-based, pixel centre at integer coordinates, u
 // right, v down; camera +x toward +u, +y toward +v, +z out along the optical axis. All
@@ -41,11 +52,10 @@
 // invalid options) throws InputError.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <string>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "skyreg/util/units.h"
 
@@ -59,7 +69,7 @@ struct ObservedStar {
 
 // One catalogue star predicted with the nominal camera at the reported pointing.
 struct ReferenceStar {
-  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();  // predicted pixel (may lie outside image)
+  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();        // predicted pixel (may lie outside image)
   Eigen::Vector3d dir_in_cam = Eigen::Vector3d::UnitZ();  // unit direction, nominal cam frame
   int catalog_index = -1;  // caller's index into its catalogue (passed through untouched)
   double mag = 0;          // magnitude (smaller = brighter), orders the stars
@@ -71,7 +81,7 @@ struct NominalCamera {
   double fy_px = 0;  // nominal focal length in pixels (> 0)
   double cx_px = 0;  // principal point, pixels
   double cy_px = 0;
-  int width = 0;     // image size, pixels
+  int width = 0;  // image size, pixels
   int height = 0;
 };
 
@@ -154,12 +164,12 @@ struct IdentifyQuad {
 
 // The chance-alignment test (chance.h) of one matching pass.
 struct IdentifyVerification {
-  int n_tested = 0;     // observed stars tested (the quad's four excluded)
-  int n_matched = 0;    // of those, matched within the gate
-  double gate_px = 0;   // gate radius, observed pixels
+  int n_tested = 0;                 // observed stars tested (the quad's four excluded)
+  int n_matched = 0;                // of those, matched within the gate
+  double gate_px = 0;               // gate radius, observed pixels
   double n_reference_in_image = 0;  // reference stars falling inside the image
   double n_expected_by_chance = 0;  // n_tested * P(a random position matches)
-  double log_odds = 0;  // -ln P(>= n_matched | random positions)
+  double log_odds = 0;              // -ln P(>= n_matched | random positions)
 };
 
 struct IdentifyTimings {
@@ -172,14 +182,14 @@ struct IdentifyTimings {
 };
 
 struct IdentifySummary {
-  std::string reason;         // why it failed, or "identified"
-  int tiers = 0;              // tiers of quad stars tried
-  int observed_quads = 0;     // observed quads queried
-  int reference_quads = 0;    // entries in the reference quad index (last tier)
+  std::string reason;            // why it failed, or "identified"
+  int tiers = 0;                 // tiers of quad stars tried
+  int observed_quads = 0;        // observed quads queried
+  int reference_quads = 0;       // entries in the reference quad index (last tier)
   int reference_quad_stars = 0;  // reference stars used for quads (last tier)
-  int candidates = 0;         // (observed quad, reference quad) pairs from the index
-  int hypotheses = 0;         // candidates that got a rotation and a quick match test
-  int full_verifications = 0; // hypotheses that reached the full chance test
+  int candidates = 0;            // (observed quad, reference quad) pairs from the index
+  int hypotheses = 0;            // candidates that got a rotation and a quick match test
+  int full_verifications = 0;    // hypotheses that reached the full chance test
   // Best rejected hypothesis (for the reason string).
   int best_rejected_matched = 0;
   double best_rejected_expected = 0;
@@ -193,13 +203,13 @@ struct IdentifyResult {
   // reference_dir_in_cam ~= ref_cam_from_obs_cam * ObservedDirInObsCam(uv, camera, parity,
   // scale); a proper rotation (det +1).
   Eigen::Matrix3d ref_cam_from_obs_cam = Eigen::Matrix3d::Identity();
-  int parity = 1;      // +1 normal, -1 mirrored
-  double scale = 1.0;  // f_true / f_nominal
-  double rms_residual_px = 0;  // over the final matches
+  int parity = 1;                      // +1 normal, -1 mirrored
+  double scale = 1.0;                  // f_true / f_nominal
+  double rms_residual_px = 0;          // over the final matches
   std::vector<IdentifyMatch> matches;  // one-to-one, sorted by observed index
   IdentifyQuad quad;
-  IdentifyVerification first_pass;   // decides acceptance
-  IdentifyVerification final_pass;   // after refit, also must pass
+  IdentifyVerification first_pass;  // decides acceptance
+  IdentifyVerification final_pass;  // after refit, also must pass
   IdentifyTimings timings;
   IdentifySummary summary;
 };

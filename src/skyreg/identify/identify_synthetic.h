@@ -8,13 +8,12 @@
 // length) produces the reference map, its field widened by a margin.
 #pragma once
 
+#include <Eigen/Core>
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <vector>
-
-#include <Eigen/Core>
-#include <Eigen/Geometry>
 
 #include "skyreg/identify/identify.h"
 
@@ -68,33 +67,35 @@ struct FrameSpec {
   // The paper's camera: 4608 x 3702 px of 6.5 um, f 400 mm -> 61538.5 px.
   double fx_nominal_px = 400.0 / 6.5 * 1000.0;
   int width = 4608, height = 3702;
-  double focal_error = 0;            // f_true = f_nominal * (1 + focal_error)
-  double pointing_error_rad = 0;     // nominal boresight this far from the true one
-  double roll_rad = 0;               // true roll
-  double roll_error_rad = 0;         // nominal roll = true roll + this
-  int parity = 1;                    // -1: the true camera is mirrored (fx < 0)
-  double centroid_sigma_px = 0.3;    // per-axis centroid noise
-  double missing_fraction = 0.03;    // detections lost at random
-  int n_spurious = 5;                // hot pixels, satellites, ... anywhere, any flux
-  double detection_mag_limit = 9.8;  // observed stars brighter than this
-  double catalog_mag_limit = 10.0;   // reference stars brighter than this
+  double focal_error = 0;                // f_true = f_nominal * (1 + focal_error)
+  double pointing_error_rad = 0;         // nominal boresight this far from the true one
+  double roll_rad = 0;                   // true roll
+  double roll_error_rad = 0;             // nominal roll = true roll + this
+  int parity = 1;                        // -1: the true camera is mirrored (fx < 0)
+  double centroid_sigma_px = 0.3;        // per-axis centroid noise
+  double missing_fraction = 0.03;        // detections lost at random
+  int n_spurious = 5;                    // hot pixels, satellites, ... anywhere, any flux
+  double detection_mag_limit = 9.8;      // observed stars brighter than this
+  double catalog_mag_limit = 10.0;       // reference stars brighter than this
   double widen_rad = 0.1 * kPi / 180.0;  // reference field margin beyond the image
-  double flux_noise_mag = 0.2;       // scatter of measured flux vs catalogue magnitude
+  double flux_noise_mag = 0.2;           // scatter of measured flux vs catalogue magnitude
 };
 
 struct Frame {
   std::vector<ObservedStar> observed;
   std::vector<ReferenceStar> reference;
   NominalCamera camera;
-  std::vector<int> truth_sky_index;  // per observed star: sky index, -1 = spurious
-  std::vector<int> sky_to_reference; // per sky star: reference index, -1 = not in the map
+  std::vector<int> truth_sky_index;   // per observed star: sky index, -1 = spurious
+  std::vector<int> sky_to_reference;  // per sky star: reference index, -1 = not in the map
   Eigen::Matrix3d ref_cam_from_obs_cam = Eigen::Matrix3d::Identity();
   double scale = 1;
   int parity = 1;
 };
 
 // The true boresight is drawn within `boresight_spread_rad` of the sky centre (+x).
-inline Frame MakeFrame(const Sky& sky, const FrameSpec& spec, double boresight_spread_rad,
+inline Frame MakeFrame(const Sky& sky,
+                       const FrameSpec& spec,
+                       double boresight_spread_rad,
                        std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uni(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
@@ -139,9 +140,9 @@ inline Frame MakeFrame(const Sky& sky, const FrameSpec& spec, double boresight_s
     if (sky.mag[i] > spec.detection_mag_limit || uni(rng) < spec.missing_fraction) continue;
     const Eigen::Vector3d c = true_from_world * sky.dir[i];
     if (c.z() <= 0) continue;
-    const Eigen::Vector2d uv(spec.parity * f_true * c.x() / c.z() + f.camera.cx_px +
-                                 spec.centroid_sigma_px * gauss(rng),
-                             f_true * c.y() / c.z() + f.camera.cy_px + spec.centroid_sigma_px * gauss(rng));
+    const Eigen::Vector2d uv(
+        spec.parity * f_true * c.x() / c.z() + f.camera.cx_px + spec.centroid_sigma_px * gauss(rng),
+        f_true * c.y() / c.z() + f.camera.cy_px + spec.centroid_sigma_px * gauss(rng));
     if (uv.x() < -0.5 || uv.x() > spec.width - 0.5 || uv.y() < -0.5 || uv.y() > spec.height - 0.5) {
       continue;
     }

@@ -1,10 +1,10 @@
 #include "skyreg/identify/identify.h"
 
-#include <cstdio>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/LU>
-#include <gtest/gtest.h>
+#include <cstdio>
+#include <random>
 
 #include "skyreg/identify/identify_synthetic.h"
 #include "skyreg/util/error.h"
@@ -39,8 +39,8 @@ double ModelErrorPx(const Frame& f, const IdentifyResult& r) {
   for (double u : {0.0, c.cx_px, c.width - 1.0}) {
     for (double v : {0.0, c.cy_px, c.height - 1.0}) {
       // The truth, written out from the frame's own definition (identify_synthetic.h).
-      const Eigen::Vector3d true_ray(f.parity * (u - c.cx_px) / (f.scale * c.fx_px),
-                                     (v - c.cy_px) / (f.scale * c.fy_px), 1.0);
+      const Eigen::Vector3d true_ray(
+          f.parity * (u - c.cx_px) / (f.scale * c.fx_px), (v - c.cy_px) / (f.scale * c.fy_px), 1.0);
       const Eigen::Vector3d truth = f.ref_cam_from_obs_cam * true_ray.normalized();
       const Eigen::Vector3d fitted =
           r.ref_cam_from_obs_cam * ObservedDirInObsCam(Eigen::Vector2d(u, v), c, r.parity, r.scale);
@@ -73,13 +73,25 @@ struct Tally {
     max_model_error_px = std::max(max_model_error_px, ModelErrorPx(f, r));
   }
   double Rate() const { return double(stars.correct) / std::max(1, stars.with_counterpart); }
-  double WrongFraction() const { return double(stars.wrong) / std::max(1, stars.correct + stars.wrong); }
+  double WrongFraction() const {
+    return double(stars.wrong) / std::max(1, stars.correct + stars.wrong);
+  }
   void Print(const char* name) const {
-    std::printf("[%s] frames %d identified %d false %d | stars correct %d / %d (%.4f %%), wrong %d "
-                "(%.4f %%) | max rotation error %.2f arcsec, scale error %.2e, model error %.3f px\n",
-                name, frames, identified, false_frames, stars.correct, stars.with_counterpart,
-                100 * Rate(), stars.wrong, 100 * WrongFraction(),
-                max_rotation_error_rad * kRadToArcsec, max_scale_error, max_model_error_px);
+    std::printf(
+        "[%s] frames %d identified %d false %d | stars correct %d / %d (%.4f %%), wrong %d "
+        "(%.4f %%) | max rotation error %.2f arcsec, scale error %.2e, model error %.3f px\n",
+        name,
+        frames,
+        identified,
+        false_frames,
+        stars.correct,
+        stars.with_counterpart,
+        100 * Rate(),
+        stars.wrong,
+        100 * WrongFraction(),
+        max_rotation_error_rad * kRadToArcsec,
+        max_scale_error,
+        max_model_error_px);
   }
 };
 
@@ -117,7 +129,7 @@ TEST(IdentifyStars, PaperEnvelope) {
   tally.Print("paper envelope");
   EXPECT_EQ(tally.identified, tally.frames);
   EXPECT_EQ(tally.false_frames, 0);
-  EXPECT_GE(tally.Rate(), 0.995);          // issue 5 target
+  EXPECT_GE(tally.Rate(), 0.995);           // issue 5 target
   EXPECT_LE(tally.WrongFraction(), 0.001);  // issue 5 target
   // Fit over ~200 stars of 0.3 px noise: the model is good to ~0.3 / sqrt(200) = 0.02 px near
   // the centre and a few times that at the corners; 0.25 px is the paper's figure without
@@ -179,8 +191,11 @@ TEST(IdentifyStars, WidePriorAnyRollEitherParity) {
     if (r.identified) {
       EXPECT_EQ(r.parity, spec.parity);
     } else {
-      std::printf("  not identified: frame %d, focal error %.3f, pointing error %.2f deg: %s\n", i,
-                  spec.focal_error, spec.pointing_error_rad * kRadToDeg, r.summary.BriefReport().c_str());
+      std::printf("  not identified: frame %d, focal error %.3f, pointing error %.2f deg: %s\n",
+                  i,
+                  spec.focal_error,
+                  spec.pointing_error_rad * kRadToDeg,
+                  r.summary.BriefReport().c_str());
     }
   }
   tally.Print("wide prior");
@@ -292,15 +307,19 @@ TEST(IdentifyStars, NoIdentificationOfRandomPositions) {
     spec.roll_rad = 2 * kPi * uni(rng);
     Frame f = MakeFrame(sky, spec, 1 * kDegToRad, rng);
     identify_synthetic::ReplaceObservedByRandom(&f, 50 + static_cast<int>(200 * uni(rng)), rng);
-    const IdentifyResult r = IdentifyStars(
-        f.observed, f.reference, f.camera, OptionsFor((wide ? 2.0 : 0.05) * kDegToRad, wide ? 0.1 : 0.05));
+    const IdentifyResult r =
+        IdentifyStars(f.observed,
+                      f.reference,
+                      f.camera,
+                      OptionsFor((wide ? 2.0 : 0.05) * kDegToRad, wide ? 0.1 : 0.05));
     accepted += r.identified;
     EXPECT_FALSE(r.summary.reason.empty());
     if (r.identified) ADD_FAILURE() << "frame " << i << ": " << r.summary.BriefReport();
     max_log_odds = std::max(max_log_odds, r.summary.best_rejected_log_odds);
   }
   std::printf("[random positions] 200 frames, accepted %d, best rejected log-odds %.1f\n",
-              accepted, max_log_odds);
+              accepted,
+              max_log_odds);
   EXPECT_EQ(accepted, 0);
 }
 
@@ -318,8 +337,9 @@ Frame SparseTrueField(int n_true, uint64_t seed) {
   Frame f = MakeFrame(sky, spec, 3 * kDegToRad, rng);
   std::vector<int> order(f.observed.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<int>(i);
-  std::sort(order.begin(), order.end(),
-            [&](int a, int b) { return f.observed[a].flux > f.observed[b].flux; });
+  std::sort(order.begin(), order.end(), [&](int a, int b) {
+    return f.observed[a].flux > f.observed[b].flux;
+  });
   Frame g = f;
   g.observed.clear();
   g.truth_sky_index.clear();
@@ -358,7 +378,11 @@ TEST(IdentifyStars, WeakEvidenceIsNotAnIdentification) {
   for (const auto& m : s.matches) {
     const int t = strong.truth_sky_index[m.observed_index];
     if (t < 0 || strong.reference[m.reference_index].catalog_index != t) {
-      std::printf("wrong: obs %d residual %.2f px gate %.2f truth %d\n", m.observed_index, m.residual_px, s.final_pass.gate_px, t);
+      std::printf("wrong: obs %d residual %.2f px gate %.2f truth %d\n",
+                  m.observed_index,
+                  m.residual_px,
+                  s.final_pass.gate_px,
+                  t);
     }
   }
   EXPECT_EQ(score.wrong, 0);

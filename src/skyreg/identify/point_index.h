@@ -7,10 +7,9 @@
 #include <cmath>
 #include <cstdint>
 #include <memory>
+#include <nanoflann.hpp>
 #include <utility>
 #include <vector>
-
-#include <nanoflann.hpp>
 
 namespace skyreg::identify_internal {
 
@@ -29,7 +28,8 @@ class PointIndex {
     cloud_ = std::make_unique<Cloud>();
     cloud_->points = std::move(points);
     if (!cloud_->points.empty()) {
-      tree_ = std::make_unique<Tree>(kDim, *cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size));
+      tree_ = std::make_unique<Tree>(
+          kDim, *cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(leaf_size));
     }
   }
 
@@ -40,7 +40,8 @@ class PointIndex {
   void RadiusSearch(const Point& query, double radius, std::vector<uint32_t>& out) const {
     if (!tree_) return;
     matches_.clear();
-    tree_->radiusSearch(query.data(), radius * radius, matches_, nanoflann::SearchParams(32, 0, false));
+    tree_->radiusSearch(
+        query.data(), radius * radius, matches_, nanoflann::SearchParams(32, 0, false));
     for (const auto& m : matches_) out.push_back(m.first);
   }
 
@@ -65,10 +66,8 @@ class PointIndex {
       return false;
     }
   };
-  using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>,
-                                                   Cloud,
-                                                   kDim,
-                                                   uint32_t>;
+  using Tree = nanoflann::
+      KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, kDim, uint32_t>;
   std::unique_ptr<Cloud> cloud_;
   std::unique_ptr<Tree> tree_;
   mutable std::vector<std::pair<uint32_t, double>> matches_;  // scratch for RadiusSearch

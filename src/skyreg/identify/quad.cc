@@ -8,7 +8,9 @@
 namespace skyreg::identify_internal {
 namespace {
 
-double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); }
+double Cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) {
+  return a.x() * b.y() - a.y() * b.x();
+}
 
 int Orientation(const Eigen::Vector2d& a, const Eigen::Vector2d& b, const Eigen::Vector2d& c) {
   return Cross(b - a, c - a) >= 0 ? 1 : -1;
@@ -217,9 +219,8 @@ void ReferenceQuadIndex::Query(const QuadFeature& observed,
                                double lambda1,
                                int first_tier,
                                std::vector<QuadCandidate>& out) const {
-  const auto key = Key(observed.ratio_main,
-                       observed.ratio_other,
-                       observed.main_px * std::exp(-log_center_));
+  const auto key =
+      Key(observed.ratio_main, observed.ratio_other, observed.main_px * std::exp(-log_center_));
   const double radius = ratio_tolerance_ * std::sqrt(3.0);  // circumscribes the box
   for (int t = std::max(0, first_tier); t < tiers(); ++t) {
     const Tier& tier = tiers_[t];
@@ -227,7 +228,8 @@ void ReferenceQuadIndex::Query(const QuadFeature& observed,
     tier.tree.RadiusSearch(key, radius, scratch_);
     for (uint32_t i : scratch_) {
       const auto& p = tier.tree.point(static_cast<int>(i));
-      if (std::abs(p[0] - key[0]) > ratio_tolerance_ || std::abs(p[1] - key[1]) > ratio_tolerance_ ||
+      if (std::abs(p[0] - key[0]) > ratio_tolerance_ ||
+          std::abs(p[1] - key[1]) > ratio_tolerance_ ||
           std::abs(p[2] - key[2]) > ratio_tolerance_) {
         continue;
       }

@@ -27,12 +27,11 @@
 // is also independent of the image size and the focal-length units.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <limits>
 #include <optional>
 #include <vector>
-
-#include <Eigen/Core>
 
 #include "skyreg/identify/point_index.h"
 
@@ -40,12 +39,12 @@ namespace skyreg::identify_internal {
 
 struct QuadFeature {
   std::array<int, 4> vertex = {-1, -1, -1, -1};  // A B C D, caller's ids
-  double ratio_main = 0;     // |AE| / |AB|
-  double ratio_other = 0;    // |CE| / |CD|
-  double main_px = 0;        // |AB|
-  double other_px = 0;       // |CD|
-  double crossing_sine = 0;  // |sin| of the angle between the diagonals
-  int orientation = 0;       // sign of (B - A) x (C - A): +1 or -1
+  double ratio_main = 0;                         // |AE| / |AB|
+  double ratio_other = 0;                        // |CE| / |CD|
+  double main_px = 0;                            // |AB|
+  double other_px = 0;                           // |CD|
+  double crossing_sine = 0;                      // |sin| of the angle between the diagonals
+  int orientation = 0;                           // sign of (B - A) x (C - A): +1 or -1
 };
 
 // Features of the four points p[0..3] with ids id[0..3]; nullopt when no two of the six
@@ -58,10 +57,10 @@ double QuadScore(const QuadFeature& observed, const QuadFeature& reference, doub
 
 // Quality limits for the observed quads that are queried.
 struct ObservedQuadLimits {
-  double min_main_px = 0;          // shorter main diagonals are skipped
-  double min_ratio = 0.03;         // both ratios at least this (else nearly a triangle)
-  double min_other_fraction = 0.2; // |CD| >= this * |AB| (else ratio_other is noisy)
-  double min_crossing_sine = 0.2;  // diagonals not nearly parallel (else E is noisy)
+  double min_main_px = 0;           // shorter main diagonals are skipped
+  double min_ratio = 0.03;          // both ratios at least this (else nearly a triangle)
+  double min_other_fraction = 0.2;  // |CD| >= this * |AB| (else ratio_other is noisy)
+  double min_crossing_sine = 0.2;   // diagonals not nearly parallel (else E is noisy)
   // The crossing E within this distance of `centre` (the paper prefers crossings near the
   // image centre: there its offset approximates the principal-point offset, section 2.2).
   Eigen::Vector2d centre = Eigen::Vector2d::Zero();
@@ -88,10 +87,10 @@ struct QuadCandidate {
 class ReferenceQuadIndex {
  public:
   struct Limits {
-    double min_main_px = 0;      // main-diagonal window, reference pixels
+    double min_main_px = 0;  // main-diagonal window, reference pixels
     double max_main_px = 0;
-    double max_extent_px = 0;    // no two vertices further apart (the quad must fit the image)
-    double min_ratio = 0;        // both ratios at least this
+    double max_extent_px = 0;  // no two vertices further apart (the quad must fit the image)
+    double min_ratio = 0;      // both ratios at least this
     // The crossing within this distance of `centre` (where observed crossings can land given
     // the pointing tolerance).
     Eigen::Vector2d centre = Eigen::Vector2d::Zero();

@@ -1,10 +1,10 @@
 #include "skyreg/identify/quad.h"
 
-#include <algorithm>
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <gtest/gtest.h>
+#include <algorithm>
+#include <random>
 
 namespace skyreg::identify_internal {
 namespace {
@@ -63,9 +63,9 @@ TEST(MakeQuadFeature, InvariantUnderSimilarityAndMirror) {
 
 TEST(MakeQuadFeature, NonConvexHasNoCrossingDiagonals) {
   // (5,2) lies inside the triangle of the other three.
-  EXPECT_FALSE(MakeQuadFeature({Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 0), Eigen::Vector2d(5, 8),
-                                Eigen::Vector2d(5, 2)},
-                               {0, 1, 2, 3}));
+  EXPECT_FALSE(MakeQuadFeature(
+      {Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 0), Eigen::Vector2d(5, 8), Eigen::Vector2d(5, 2)},
+      {0, 1, 2, 3}));
 }
 
 TEST(QuadScore, Eq22WithLengthInPercent) {
@@ -150,8 +150,10 @@ ReferenceQuadIndex::Limits WideLimits() {
 // 0.01 tie band, so both labellings are stored: A = star 1 with ratio 0.498 (canonical) and
 // A = star 0 with 0.502. |CE|/|CD| = 150/500 = 0.3 is no tie; |CD| = 500 is no length tie.
 TEST(ReferenceQuadIndex, StoresBothLabelsNearARatioTie) {
-  std::vector<Eigen::Vector2d> ref = {Eigen::Vector2d(0, 0), Eigen::Vector2d(1000, 0),
-                                      Eigen::Vector2d(502, 150), Eigen::Vector2d(502, -350)};
+  std::vector<Eigen::Vector2d> ref = {Eigen::Vector2d(0, 0),
+                                      Eigen::Vector2d(1000, 0),
+                                      Eigen::Vector2d(502, 150),
+                                      Eigen::Vector2d(502, -350)};
   ReferenceQuadIndex index(0.01, 0.1);
   index.AddTier(ref, 0, 4, WideLimits());
   ASSERT_EQ(index.size(), 2);
@@ -166,8 +168,10 @@ TEST(ReferenceQuadIndex, StoresBothLabelsNearARatioTie) {
 // stored once with AB as the main diagonal and once with CD. Ratios: on AB 0.3; on CD from the
 // nearer end (300,-399): 399/999.
 TEST(ReferenceQuadIndex, StoresBothDiagonalsNearALengthTie) {
-  std::vector<Eigen::Vector2d> ref = {Eigen::Vector2d(0, 0), Eigen::Vector2d(1000, 0),
-                                      Eigen::Vector2d(300, 600), Eigen::Vector2d(300, -399)};
+  std::vector<Eigen::Vector2d> ref = {Eigen::Vector2d(0, 0),
+                                      Eigen::Vector2d(1000, 0),
+                                      Eigen::Vector2d(300, 600),
+                                      Eigen::Vector2d(300, -399)};
   ReferenceQuadIndex index(0.01, 0.1);
   index.AddTier(ref, 0, 4, WideLimits());
   ASSERT_EQ(index.size(), 2);

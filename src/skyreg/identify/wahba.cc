@@ -17,7 +17,8 @@ Eigen::Matrix3d SolveWahba(const std::vector<Eigen::Vector3d>& a,
   for (size_t i = 0; i < a.size(); ++i) {
     attitude_profile += (weights.empty() ? 1.0 : weights[i]) * b[i] * a[i].transpose();
   }
-  Eigen::JacobiSVD<Eigen::Matrix3d> svd(attitude_profile, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(attitude_profile,
+                                        Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::Matrix3d& u = svd.matrixU();
   const Eigen::Matrix3d& v = svd.matrixV();
   Eigen::Vector3d d(1, 1, u.determinant() * v.determinant() < 0 ? -1 : 1);

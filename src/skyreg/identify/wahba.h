@@ -7,9 +7,8 @@
 // the paper's eq. 18-21 are the same orthogonal Procrustes solution without that fix).
 #pragma once
 
-#include <vector>
-
 #include <Eigen/Core>
+#include <vector>
 
 namespace skyreg::identify_internal {
 

@@ -1,10 +1,10 @@
 #include "skyreg/identify/wahba.h"
 
-#include <random>
+#include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
 #include <Eigen/LU>
-#include <gtest/gtest.h>
+#include <random>
 
 namespace skyreg::identify_internal {
 namespace {
