@@ -57,6 +57,7 @@ nlohmann::json ToJson(const std::string& image_path, const DetectionOptions& opt
   j["summary"] = {{"stars", s.stars},
                   {"background_adu", s.background_adu},
                   {"noise_adu", s.noise_adu},
+                  {"filter_noise_scale", s.filter_noise_scale},
                   {"psf_fwhm_px", s.psf_fwhm_px},
                   {"psf_fwhm_estimated", s.psf_fwhm_estimated},
                   {"saturation_adu", s.saturation_adu},

@@ -9,6 +9,7 @@
 #include "skyreg/detect/measure.h"
 #include "skyreg/detect/parallel.h"
 #include "skyreg/util/timer.h"
+#include "skyreg/util/units.h"
 
 namespace skyreg {
 namespace {
@@ -241,6 +242,27 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
                       const DetectionOptions& options, int threads, DetectionSummary& summary) {
   Stopwatch clock;
   Image s = Significance(image, bkg.background, bkg.rms, sigma_px, threads);
+  // Correlated noise (JPEG blocks, demosaicing, binning) makes the filtered noise larger than
+  // rms * sqrt(sum g^2) predicts for white noise. Measure the significance map's own robust
+  // sigma (1.4826 MAD of ~250k sampled pixels; the few star pixels barely move it) and
+  // rescale when it is larger, so the threshold stays in true sigma.
+  {
+    const size_t step = std::max<size_t>(1, s.pixels.size() / 250000);
+    std::vector<float> sample;
+    sample.reserve(s.pixels.size() / step + 1);
+    for (size_t i = 0; i < s.pixels.size(); i += step) sample.push_back(s.pixels[i]);
+    auto mid = sample.begin() + sample.size() / 2;
+    std::nth_element(sample.begin(), mid, sample.end());
+    const float median = *mid;
+    for (float& x : sample) x = std::abs(x - median);
+    std::nth_element(sample.begin(), mid, sample.end());
+    const double sigma_s = 1.4826 * *mid;
+    summary.filter_noise_scale = std::max(1.0, sigma_s);
+    if (sigma_s > 1.0) {
+      const float inv = static_cast<float>(1.0 / sigma_s);
+      for (float& x : s.pixels) x *= inv;
+    }
+  }
   summary.time_filter_ms += clock.ElapsedMs();
   clock.Restart();
   std::vector<Run> runs;
@@ -252,7 +274,14 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
       ++pass.rejected_small;
       continue;
     }
+    const size_t first = pass.candidates.size();
     Deblend(s, region, runs, options, pass.candidates);
+    // A region much larger than a star holding many peaks is structure (foreground edges,
+    // tree branches, nebulosity), not a star group: its peaks are marked extended.
+    const double psf_area = kPi * std::pow(kFwhmPerSigma * sigma_px, 2);
+    if (pass.candidates.size() - first > 8 && region.area > 50.0 * psf_area) {
+      for (size_t i = first; i < pass.candidates.size(); ++i) pass.candidates[i].structure = true;
+    }
   }
   summary.time_segment_ms += clock.ElapsedMs();
   return pass;
@@ -313,7 +342,8 @@ std::string DetectionSummary::BriefReport() const {
      << " candidates from " << regions << " regions; rejected " << rejected_small << " small, "
      << rejected_sharp << " too sharp, " << rejected_extended << " extended; " << blended
      << " blended, " << saturated << " saturated); background " << background_adu << " ADU, noise "
-     << noise_adu << " ADU, PSF FWHM " << psf_fwhm_px << " px"
+     << noise_adu << " ADU (filtered noise x" << filter_noise_scale << "), PSF FWHM "
+     << psf_fwhm_px << " px"
      << (psf_fwhm_estimated ? " (estimated)" : "") << "; " << time_total_ms << " ms on "
      << threads << " threads (background " << time_background_ms << ", filter " << time_filter_ms
      << ", segment " << time_segment_ms << ", measure " << time_measure_ms << ")";

@@ -15,7 +15,11 @@
 //     Gaussian (Ceres); flux in a circular aperture; FWHM and ellipticity from windowed second
 //     moments corrected for the window.
 //  6. Rejection: a peak pixel much sharper than the PSF allows (hot pixel, cosmic ray) is
-//     flagged kTooSharp and, unless keep_rejected, removed.
+//     flagged kTooSharp; an object much wider than the PSF, or one of more than 8 peaks in a
+//     region larger than 50 PSF areas (tree branches, roof edges, nebulosity), kExtended;
+//     unless keep_rejected, both are removed.
+// The significance map is rescaled by its own measured robust sigma when that exceeds 1
+// (correlated noise, e.g. JPEG), so the threshold stays a true sigma.
 // Steps 1, 2 and 5 run over image tiles / star batches on num_threads std::threads.
 //
 // Frames and units: u, v in docs/conventions.md pixels (centre of the first pixel at (0, 0),
@@ -40,7 +44,8 @@ enum DetectionFlag : uint32_t {
   kDetectEdge = 1u << 2,       // the measurement window is cut by the image border
   kDetectTooSharp = 1u << 3,   // sharper than the PSF: hot pixel or cosmic ray
   kDetectFitFailed = 1u << 4,  // Gaussian fit did not converge; windowed centroid kept
-  kDetectExtended = 1u << 5,   // much larger than the PSF (galaxy, foreground, blend)
+  kDetectExtended = 1u << 5,   // much larger than the PSF (galaxy, foreground, blend), or one of
+                               // many peaks in a large region (foreground structure, nebula)
 };
 
 enum class CentroidMethod {
@@ -114,6 +119,9 @@ struct DetectionSummary {
   double psf_fwhm_px = 0.0;     // FWHM used for the filter and windows
   bool psf_fwhm_estimated = false;
   double saturation_adu = 0.0;  // level used (0 = none)
+  // Measured sigma of the significance map's background (>= 1; > 1 for correlated noise such
+  // as JPEG), by which it was divided before thresholding.
+  double filter_noise_scale = 1.0;
   int regions = 0;              // regions above threshold (before area cut)
   int candidates = 0;           // peaks after deblending
   int stars = 0;                // in the result

@@ -191,6 +191,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   star.area_px = candidate.area_px;
   if (candidate.blended) star.flags |= kDetectBlended;
   if (candidate.touches_edge) star.flags |= kDetectEdge;
+  if (candidate.structure) star.flags |= kDetectExtended;
 
   // Peak: the brightest background-subtracted pixel next to the significance peak.
   int pu = candidate.peak_u, pv = candidate.peak_v;

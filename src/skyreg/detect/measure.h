@@ -16,6 +16,7 @@ struct Candidate {
   int area_px = 0;
   bool blended = false;
   bool touches_edge = false;
+  bool structure = false;  // one of many peaks in a large region (foreground, nebula)
 };
 
 // What the measurement needs to know about the image.
