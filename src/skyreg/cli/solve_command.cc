@@ -10,6 +10,8 @@
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
 #include "skyreg/solve/solve_json.h"
+#include "skyreg/solve/solve_overlay.h"
+#include "skyreg/calibrate/wcs.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
@@ -30,6 +32,10 @@ struct SolveArgs {
   int hdu = 0;
   std::string catalog_path;
   std::string json_out;
+  std::string wcs_out;
+  std::string write_fits;
+  std::string overlay_out;
+  bool no_calibrate = false;
   bool quiet = false;
 };
 
@@ -89,8 +95,26 @@ void RunSolve(const SolveArgs& a, int& exit_code) {
   options.pointing_tolerance_deg = a.pointing_tol_deg;
   options.focal_tolerance = a.focal_tol;
   options.parity = a.parity;
+  options.calibrate = !a.no_calibrate;
   const SolveResult result = SolveImage(image, hints, catalog, options);
-  const nlohmann::json doc = SolveResultToJson(result, a.image);
+  nlohmann::json doc = SolveResultToJson(result, a.image);
+  if (result.solved && (!a.wcs_out.empty() || !a.write_fits.empty())) {
+    const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
+    const WcsSolution wcs = FitTanSip(result.intrinsics, result.cam_from_enu, frame);
+    doc["wcs"] = {{"sip_order", wcs.sip_order},
+                  {"sip_inverse_order", wcs.sip_inverse_order},
+                  {"max_residual_px", wcs.max_residual_px},
+                  {"check_max_residual_px", wcs.check_max_residual_px},
+                  {"meets_tolerance", wcs.meets_tolerance},
+                  {"message", wcs.message}};
+    if (!a.wcs_out.empty()) WriteWcsHeader(a.wcs_out, wcs);
+    if (!a.write_fits.empty()) {
+      SKYREG_REQUIRE(DetectImageFormat(a.image) == ImageFormat::kFits,
+                     "--write-fits needs a FITS input image, got " << a.image);
+      AddWcsToFits(a.image, a.write_fits, wcs);
+    }
+  }
+  if (!a.overlay_out.empty()) WriteSolveOverlay(a.overlay_out, image, result);
   if (!a.json_out.empty()) {
     if (a.json_out == "-") {
       std::cout << doc.dump(2) << "\n";
@@ -114,9 +138,19 @@ void RunSolve(const SolveArgs& a, int& exit_code) {
                   cam["fx_px"].get<double>(), cam["fy_px"].get<double>(),
                   cam["parity"].get<int>(), cam["pixel_scale_arcsec"].get<double>());
       if (cam.contains("focal_mm")) std::printf("  focal %.2f mm", cam["focal_mm"].get<double>());
-      std::printf("\n  timings    detect %.1f  predict %.1f  identify %.1f  total %.1f ms\n",
+      if (result.calibrated) {
+        const nlohmann::json& est = doc["calibration"]["estimates"];
+        std::printf("\n  calibrated %s\n", result.calibration.summary.BriefReport().c_str());
+        if (est["focal_mm"]["sigma"].is_number()) {
+          std::printf("  focal      %.3f +- %.3f mm   boresight +- %.2f arcsec  roll +- %.2f arcsec",
+                      est["focal_mm"]["value"].get<double>(), est["focal_mm"]["sigma"].get<double>(),
+                      result.calibration.uncertainty.boresight_sigma_arcsec,
+                      result.calibration.uncertainty.roll_sigma_arcsec);
+        }
+      }
+      std::printf("\n  timings    detect %.1f  predict %.1f  identify %.1f  calibrate %.1f  total %.1f ms\n",
                   result.timings.detect_ms, result.timings.predict_ms, result.timings.identify_ms,
-                  result.timings.total_ms);
+                  result.timings.calibrate_ms, result.timings.total_ms);
     }
   }
   exit_code = result.solved ? kExitOk : kExitNotSolved;
@@ -156,6 +190,13 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--catalog", args->catalog_path,
                   "Star catalogue file (default: KStars stars.dat, cached)");
   sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)");
+  sub->add_option("--wcs", args->wcs_out, "Write a FITS TAN-SIP WCS header (.wcs) of the solution");
+  sub->add_option("--write-fits", args->write_fits,
+                  "Write a copy of the (FITS) image with the WCS in its header");
+  sub->add_option("--overlay", args->overlay_out,
+                  "Write a PNG: identified stars, outliers, the quad, residuals magnified");
+  sub->add_flag("--no-calibrate", args->no_calibrate,
+                "Stop after identification (rotation + scale only, no Ceres refinement)");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunSolve(*args, exit_code); });
 }

@@ -404,6 +404,12 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
           {"EGAIN", model.gain_e_per_adu, "[e-/ADU] gain"},
           {"CREATOR", std::string("skyreg simulate"), "simulated image; truth in .truth.json"},
           {"SIMSEED", static_cast<long long>(result.seed), "simulation seed"}};
+      if (rig.weather) {
+        // Weather as observatory capture software (N.I.N.A.) writes it, for refraction.
+        out.fits_cards.push_back({"PRESSURE", rig.weather->pressure_hpa, "[hPa] air pressure"});
+        out.fits_cards.push_back({"AMBTEMP", rig.weather->temperature_c, "[degC] ambient temperature"});
+        out.fits_cards.push_back({"HUMIDITY", rig.weather->relative_humidity * 100.0, "[%] relative humidity"});
+      }
       result.user_rig.cameras[c].images[exposure.name] = out.stem + ".fits";
       result.images.push_back(std::move(out));
     }

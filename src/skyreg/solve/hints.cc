@@ -116,6 +116,13 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
         roll_deg * kDegToRad};
     if (hints.pointing_source.empty()) hints.pointing_source = "FITS OBJCTRA/OBJCTDEC";
   }
+  if (std::optional<double> pressure = plain("PRESSURE")) {
+    // Weather keywords as N.I.N.A. writes them: PRESSURE hPa, AMBTEMP deg C, HUMIDITY %.
+    hints.weather.pressure_hpa = *pressure;
+    if (std::optional<double> t = plain("AMBTEMP")) hints.weather.temperature_c = *t;
+    if (std::optional<double> h = plain("HUMIDITY")) hints.weather.relative_humidity = *h / 100.0;
+    hints.weather.Check();
+  }
   if (std::optional<double> f = plain("FOCALLEN"); f && *f > 0) {
     hints.focal_mm = *f;
     hints.focal_source = "FITS FOCALLEN";

@@ -9,7 +9,9 @@
 // as UTC), SITELAT / SITELONG (degrees, east-positive; also accepts "DD MM SS" text) and
 // SITEELEV (m), OBJCTAZ / OBJCTALT (degrees) with OBJCTROL (roll, degrees, docs/conventions.md;
 // 0 when absent), OBJCTRA / OBJCTDEC ("HH MM SS.s" / "+DD MM SS", or degrees), FOCALLEN (mm),
-// XPIXSZ (um; multiplied by XBINNING when present).
+// XPIXSZ (um, the binned pixel), and the weather for refraction as N.I.N.A. writes it:
+// PRESSURE (hPa), AMBTEMP (deg C), HUMIDITY (%). Without PRESSURE refraction stays off unless
+// --pressure-hpa is given: a real image at low elevation then solves with a scale error.
 #pragma once
 
 #include <optional>

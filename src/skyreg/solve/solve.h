@@ -8,7 +8,10 @@
 //   3. identify: quadrilaterals, SVD rotation, full matching, verification (identify/);
 //   4. turn the identification into a first camera: cam_from_enu = R^T * nominal_cam_from_enu
 //      (R = ref_cam_from_obs_cam), fx = parity * scale * fx_nominal, fy = scale * fy_nominal;
-//   5. refine (calibrate/ when built in; see SolveResult::calibrated).
+//   5. re-match every detection against the catalogue predicted through that camera (gated,
+//      mutual nearest neighbours), calibrate (calibrate/: Ceres, robust, covariance), and
+//      re-match and re-calibrate once more with the refined camera, so faint stars near the
+//      edge that the first camera missed are picked up.
 // Frames and units: docs/conventions.md. Angles inside are radians.
 //
 // Failure: a missing hint (no site, no time, no pointing, no focal length or pixel size) is an
@@ -22,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/calibrate/calibrate.h"
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/detect/detect.h"
@@ -52,6 +56,13 @@ struct SolveOptions {
   // Identification options; pointing_tolerance_rad, focal_tolerance and parity are set from
   // the fields above.
   IdentifyOptions identify;
+  // Refine the camera after identification (step 5). false: the identification's camera.
+  bool calibrate = true;
+  CalibrateOptions calibration;
+  // Gate of the re-match after identification: max(this, 5 x identification rms), pixels.
+  double rematch_gate_px = 3.0;
+  // Gate of the re-match after calibration: max(this, 5 x calibration rms per axis), pixels.
+  double refined_gate_px = 1.5;
 
   void Check() const;
 };
@@ -67,6 +78,8 @@ struct SolvedStar {
   Eigen::Vector2d predicted_uv_px = Eigen::Vector2d::Zero();  // through the solved camera
   double residual_px = 0;        // |measured - predicted|
   uint32_t detection_flags = 0;
+  bool outlier = false;          // matched, but rejected by the calibration
+  std::string outlier_reason;
 };
 
 struct SolveTimings {
@@ -105,6 +118,9 @@ struct SolveResult {
   double boresight_ra_rad = 0, boresight_dec_rad = 0;  // astrometric ICRS
   double boresight_az_rad = 0, boresight_el_rad = 0;   // observed
   std::vector<SolvedStar> stars;          // identified stars
+  // The calibration (valid when calibrated): sigmas, covariance, outliers.
+  bool calibrated = false;
+  CalibrationResult calibration;
   SolveTimings timings;
   SolveSummary summary;
 };

@@ -1,5 +1,7 @@
 #include "skyreg/solve/solve_json.h"
 
+#include <cmath>
+
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/units.h"
@@ -39,6 +41,63 @@ nlohmann::json VerificationToJson(const IdentifyVerification& v) {
           {"n_reference_in_image", v.n_reference_in_image},
           {"n_expected_by_chance", v.n_expected_by_chance},
           {"log_odds", v.log_odds}};
+}
+
+nlohmann::json EstimateToJson(const Estimate& e, double scale = 1.0) {
+  nlohmann::json j = {{"value", e.value * scale}, {"solved", e.solved}};
+  j["sigma"] = std::isfinite(e.sigma) ? nlohmann::json(e.sigma * scale) : nlohmann::json(nullptr);
+  return j;
+}
+
+nlohmann::json CalibrationToJson(const CalibrationResult& c) {
+  const CalibrationSummary& s = c.summary;
+  const CalibrationUncertainty& u = c.uncertainty;
+  nlohmann::json fixed = nlohmann::json::array();
+  for (const FixedParameter& f : s.fixed) fixed.push_back({{"name", f.name}, {"reason", f.reason}});
+  nlohmann::json outliers = nlohmann::json::array();
+  for (const CalibrationOutlier& o : c.outliers) {
+    outliers.push_back({{"star_index", o.star_index}, {"residual_px", o.residual_px}, {"reason", o.reason}});
+  }
+  auto finite = [](double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); };
+  return {{"success", s.success},
+          {"report", s.BriefReport()},
+          {"message", s.message},
+          {"termination", s.termination},
+          {"iterations", s.iterations},
+          {"rms_residual_px_per_axis", s.rms_residual_px},
+          {"max_residual_px", s.max_residual_px},
+          {"unit_weight_sigma", s.unit_weight_sigma},
+          {"n_stars", s.n_stars},
+          {"n_used", s.n_used},
+          {"n_outliers", s.n_outliers},
+          {"parameters", s.solved.ToString()},
+          {"parameter_choice", s.param_choice},
+          {"fixed", fixed},
+          {"principal_point_prior_sigma_px", s.principal_point_prior ? finite(s.principal_point_prior_sigma_px) : nlohmann::json(nullptr)},
+          {"covariance_ok", s.covariance_ok},
+          {"covariance_message", s.covariance_message},
+          {"outliers", outliers},
+          {"estimates",
+           {{"fx_px", EstimateToJson(u.fx_px)},
+            {"fy_px", EstimateToJson(u.fy_px)},
+            {"cx_px", EstimateToJson(u.cx_px)},
+            {"cy_px", EstimateToJson(u.cy_px)},
+            {"k1", EstimateToJson(u.k1)},
+            {"k2", EstimateToJson(u.k2)},
+            {"k3", EstimateToJson(u.k3)},
+            {"p1", EstimateToJson(u.p1)},
+            {"p2", EstimateToJson(u.p2)},
+            {"focal_mm", EstimateToJson(u.focal_mm)},
+            {"pixel_scale_u_arcsec", EstimateToJson(u.pixel_scale_u_arcsec)},
+            {"pixel_scale_v_arcsec", EstimateToJson(u.pixel_scale_v_arcsec)},
+            {"az_deg", EstimateToJson(u.az_rad, kRadToDeg)},
+            {"el_deg", EstimateToJson(u.el_rad, kRadToDeg)},
+            {"mount_roll_deg", EstimateToJson(u.mount_roll_rad, kRadToDeg)},
+            {"ra_deg", EstimateToJson(u.ra_rad, kRadToDeg)},
+            {"dec_deg", EstimateToJson(u.dec_rad, kRadToDeg)},
+            {"equatorial_roll_deg", EstimateToJson(u.equatorial_roll_rad, kRadToDeg)},
+            {"boresight_sigma_arcsec", finite(u.boresight_sigma_arcsec)},
+            {"roll_sigma_arcsec", finite(u.roll_sigma_arcsec)}}}};
 }
 
 }  // namespace
@@ -146,10 +205,16 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
                        {"predicted_u_px", s.predicted_uv_px.x()},
                        {"predicted_v_px", s.predicted_uv_px.y()},
                        {"residual_px", s.residual_px},
-                       {"flags", s.detection_flags}});
+                       {"flags", s.detection_flags},
+                       {"outlier", s.outlier}});
+      if (s.outlier) stars.back()["outlier_reason"] = s.outlier_reason;
     }
     j["stars"] = stars;
     j["rms_residual_px"] = r.summary.rms_residual_px;
+    j["calibrated"] = r.calibrated;
+    if (r.calibrated || !r.calibration.summary.message.empty()) {
+      j["calibration"] = CalibrationToJson(r.calibration);
+    }
   }
   j["timings_ms"] = {{"detect", r.timings.detect_ms},
                      {"predict", r.timings.predict_ms},

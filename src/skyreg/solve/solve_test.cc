@@ -100,16 +100,29 @@ TEST(SolveImage, PaperOrionFramesAreIdentifiedAgainstTruth) {
     EXPECT_GE(rate, 0.995) << image.camera << ": " << score.correct << " of "
                            << score.with_counterpart;
     EXPECT_EQ(score.wrong, 0) << image.camera;
-    // The attitude from identification alone (no refinement) is within a few arcsec of truth:
-    // the true cam_from_enu is in the truth document.
-    const nlohmann::json& q = image.truth.at("attitude").at("cam_from_enu");
-    const Eigen::Quaterniond true_cam_from_enu(q.at("w").get<double>(), q.at("x").get<double>(),
-                                               q.at("y").get<double>(), q.at("z").get<double>());
-    // Identification alone fits rotation + scale with the nominal principal point, so the
-    // attitude is good to a fraction of the 0.05 deg mount error it removes: 30 arcsec
-    // (~7 px at 4.3 arcsec/px) is far below that error and far above the centroid noise.
-    EXPECT_LT(RotationAngleBetween(result.cam_from_enu, true_cam_from_enu) * kRadToArcsec, 30.0)
-        << image.camera;
+    // The solved camera against the truth. The pixel-to-sky mapping error at the identified
+    // stars (solved prediction vs exact truth position): the issue-6 target is RMS <= 0.05 px
+    // with 0.1 px centroid noise. (The attitude alone is not compared: in a 4 deg field the
+    // principal point and the attitude are degenerate to ~10 px, which the calibration reports
+    // in its sigmas; the mapping is what is determined.)
+    ASSERT_TRUE(result.calibrated) << result.calibration.summary.BriefReport();
+    std::map<std::string, const simulate::TruthStar*> truth_by_id;
+    for (const simulate::TruthStar& t : image.stars) truth_by_id[t.star.id] = &t;
+    double sum_sq = 0;
+    int n = 0;
+    for (const SolvedStar& s : result.stars) {
+      auto it = truth_by_id.find(s.id);
+      if (it == truth_by_id.end()) continue;
+      sum_sq += (s.predicted_uv_px - it->second->star.uv_px).squaredNorm();
+      ++n;
+    }
+    ASSERT_GT(n, 20);
+    EXPECT_LT(std::sqrt(sum_sq / n), 0.05) << image.camera;
+    // Focal length: issue 6 asks for <= 0.02 % (true 393.02 mm etc. from a 400 mm prior).
+    const double true_focal_mm = image.truth.at("camera").at("focal_mm").get<double>();
+    const double focal_mm = std::abs(result.intrinsics.fx) * camera.pixel_um / 1000.0;
+    EXPECT_LT(std::abs(focal_mm / true_focal_mm - 1.0), 2e-4)
+        << image.camera << ": " << focal_mm << " vs " << true_focal_mm;
   }
 }
 
