@@ -8,6 +8,7 @@ set(SKYREG_CLI_SOURCES
   catalog_command.cc
   sky_command.cc
   simulate_command.cc
+  experiment_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})

@@ -17,6 +17,7 @@ constexpr CommandEntry kCommands[] = {
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},
+    {"experiment", AddExperimentCommand},
 };
 
 }  // namespace
