@@ -8,6 +8,8 @@ set(SKYREG_CLI_SOURCES
   catalog_command.cc
   sky_command.cc
   simulate_command.cc
+  register_command.cc
+  stack_command.cc
   experiment_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)

@@ -30,6 +30,8 @@ void AddBenchDetectCommand(CLI::App& app, int& exit_code);
 void AddCatalogCommand(CLI::App& app, int& exit_code);
 void AddSkyCommand(CLI::App& app, int& exit_code);
 void AddSimulateCommand(CLI::App& app, int& exit_code);
+void AddRegisterCommand(CLI::App& app, int& exit_code);
+void AddStackCommand(CLI::App& app, int& exit_code);
 void AddExperimentCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

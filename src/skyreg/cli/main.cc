@@ -17,6 +17,8 @@ constexpr CommandEntry kCommands[] = {
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},
+    {"register", AddRegisterCommand},
+    {"stack", AddStackCommand},
     {"experiment", AddExperimentCommand},
 };
 

@@ -1,0 +1,130 @@
+// skyreg stack RIG.json --out STACK.fits: register the rig's cameras, resample every image
+// into the reference camera's frame (flux conserved) and co-add them (register/stack.h).
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <string>
+
+#include "skyreg/calibrate/wcs.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/cli/command.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/register/register.h"
+#include "skyreg/register/stack.h"
+#include "skyreg/rig/rig.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/timer.h"
+
+namespace skyreg::cli {
+namespace {
+
+struct StackArgs {
+  std::string rig;
+  std::string out;
+  std::string reference;
+  std::string exposure;
+  std::string method = "mean";
+  std::string resample = "lanczos3";
+  std::string catalog;
+  double clip_sigma = 3.0;
+  bool keep_background = false;
+  bool quiet = false;
+};
+
+void RunStack(const StackArgs& a, int& exit_code) {
+  const Rig rig = ReadRigFile(a.rig);
+  StackOptions stack_options;
+  stack_options.method = ParseStackMethod(a.method);
+  stack_options.kernel = ParseResampleKernel(a.resample);
+  stack_options.clip_sigma = a.clip_sigma;
+  stack_options.subtract_background = !a.keep_background;
+  stack_options.Check();
+  const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
+  RegisterOptions options;
+  options.reference_camera = a.reference;
+  Stopwatch clock;
+  const std::vector<Image> images = ReadRigImages(rig);
+  const RegistrationResult reg = RegisterImages(rig, images, catalog, options);
+  const double register_ms = clock.ElapsedMs();
+  SKYREG_REQUIRE(reg.summary.success, a.rig << ": " << reg.summary.BriefReport());
+  int exposure = 0;
+  if (!a.exposure.empty()) {
+    const RigExposure& named = rig.Exposure(a.exposure);
+    exposure = static_cast<int>(&named - rig.exposures.data());
+  }
+  const RegisteredView* ref = reg.View(reg.reference_camera, exposure);
+  SKYREG_REQUIRE(ref != nullptr && ref->solved,
+                 a.rig << ": the reference camera \"" << rig.cameras[reg.reference_camera].name
+                       << "\" did not solve; choose another with --reference");
+  std::vector<StackInput> inputs;
+  for (size_t k = 0; k < reg.views.size(); ++k) {
+    const RegisteredView& v = reg.views[k];
+    if (v.exposure_index != exposure) continue;
+    if (!v.solved) {
+      std::cerr << "skyreg stack: " << v.camera << " not solved, left out: " << v.solve.summary.reason << "\n";
+      continue;
+    }
+    inputs.push_back({v.camera, &images[k], v.model});
+  }
+  clock.Restart();
+  const StackResult stack = StackImages(inputs, ref->model, stack_options);
+  const double stack_ms = clock.ElapsedMs();
+  std::vector<FitsCard> cards = {
+      {"STACKMTH", std::string(StackMethodName(stack_options.method)), "co-add method"},
+      {"RESAMPLE", std::string(ResampleKernelName(stack_options.kernel)), "resampling kernel"},
+      {"NSTACK", static_cast<long long>(inputs.size()), "images co-added"},
+      {"REFCAM", ref->camera, "reference camera (output frame)"},
+      {"BKGSUB", stack_options.subtract_background, "input backgrounds subtracted"},
+      {"FLUXCONS", stack_options.conserve_flux, "flux conserved (Jacobian scaling)"}};
+  for (size_t k = 0; k < stack.inputs.size(); ++k) {
+    cards.push_back({"STKIN" + std::to_string(k + 1), stack.inputs[k].name, "input camera"});
+  }
+  const RigExposure& rig_exposure = rig.exposures[exposure];
+  const ObservedFrame frame(SiteOf(rig), UtcOf(rig_exposure), WeatherOf(rig), EarthOrientationOf(rig));
+  const WcsSolution wcs = FitTanSip(ref->model.intrinsics, ref->model.cam_from_enu, frame);
+  WriteFitsF32(a.out, stack.stack, cards);
+  AddWcsToFits(a.out, a.out, wcs);
+  std::filesystem::path weight_path(a.out);
+  weight_path.replace_extension(".weight.fits");
+  WriteFitsF32(weight_path, stack.weight, cards);
+  AddWcsToFits(weight_path.string(), weight_path.string(), wcs);
+  if (!a.quiet) {
+    std::printf("%s: stacked %zu image(s) into %s's frame (%s, %s) -> %s (+ %s)\n", a.rig.c_str(),
+                inputs.size(), ref->camera.c_str(), StackMethodName(stack_options.method),
+                ResampleKernelName(stack_options.kernel), a.out.c_str(), weight_path.string().c_str());
+    for (const StackInputSummary& s : stack.inputs) {
+      std::printf("  %-10s background %.1f ADU, noise %.2f ADU, coverage %.3f, flux scale %.4f\n",
+                  s.name.c_str(), s.background_adu, s.noise_adu, s.coverage_fraction, s.mean_flux_scale);
+    }
+    double median = 0, noise = 0;
+    RobustBackground(stack.stack, &median, &noise);
+    std::printf("  stack noise %.2f ADU; register %.0f ms, stack %.0f ms\n", noise, register_ms, stack_ms);
+  }
+  exit_code = kExitOk;
+}
+
+}  // namespace
+
+void AddStackCommand(CLI::App& app, int& exit_code) {
+  auto args = std::make_shared<StackArgs>();
+  CLI::App* sub = app.add_subcommand(
+      "stack",
+      "Register a rig's cameras and co-add their images in the reference camera's frame,\n"
+      "conserving flux; writes STACK.fits (float, with the reference camera's TAN-SIP WCS) and\n"
+      "STACK.weight.fits (inputs per pixel). Exit 0 ok, 2 error.");
+  sub->add_option("rig", args->rig, "Rig file with image paths")->required();
+  sub->add_option("--out", args->out, "Output FITS file")->required();
+  sub->add_option("--reference", args->reference, "Reference camera (default: the first)");
+  sub->add_option("--exposure", args->exposure, "Exposure to stack (default: the first)");
+  sub->add_option("--method", args->method, "mean (default), median or sigma-clip");
+  sub->add_option("--resample", args->resample, "lanczos3 (default) or bilinear");
+  sub->add_option("--clip-sigma", args->clip_sigma, "Sigma-clip threshold (default 3)");
+  sub->add_flag("--keep-background", args->keep_background,
+                "Do not subtract each image's median background before resampling");
+  sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
+  sub->add_flag("--quiet", args->quiet, "No summary on stdout");
+  sub->callback([args, &exit_code]() { RunStack(*args, exit_code); });
+}
+
+}  // namespace skyreg::cli

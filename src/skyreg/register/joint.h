@@ -1,0 +1,78 @@
+// skyreg/register/joint.h: the joint Ceres problem of register.h (not a public header).
+//
+// Model and gauge: register.h. The intrinsics block of camera c holds the reduced slots of its
+// IntrinsicsParamSet (camera/intrinsics_params.h), each divided by a fixed scale (focal length
+// and principal point in units of the initial |fx|, k_n times r_max^2n, p_n times r_max, r_max
+// the normalised half-diagonal) so the Jacobian columns are of similar size for the solver and
+// for ceres::Covariance; unused slots of the 9-value block are held by a SubsetManifold.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <vector>
+
+#include "skyreg/camera/intrinsics.h"
+#include "skyreg/camera/intrinsics_params.h"
+
+namespace skyreg::register_internal {
+
+struct JointStar {
+  int view = -1;          // index of the view (camera c, exposure e)
+  int camera = -1;
+  int exposure = -1;
+  int solved_star = -1;   // index into the view's SolveResult::stars
+  Eigen::Vector3d dir_in_enu = Eigen::Vector3d::UnitZ();  // observed, full sky model
+  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();        // measured centroid
+  double sigma_px = 1;    // relative centroid sigma (scaled by the fit's robust scale)
+};
+
+struct JointCamera {
+  bool present = false;  // has at least one star
+  bool gauge = false;    // cam_from_mount held fixed
+  IntrinsicsParamSet params;
+  Intrinsics initial;    // base of the reduced parameterisation
+  Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();  // initial value
+  Eigen::Vector2d prior_centre_px = Eigen::Vector2d::Zero();
+  double prior_sigma_px = 0;  // 0 = no principal-point prior
+};
+
+struct JointProblem {
+  std::vector<JointStar> stars;
+  std::vector<JointCamera> cameras;
+  std::vector<Eigen::Quaterniond> mount_from_enu;  // initial, per exposure
+  std::vector<char> exposure_present;
+  double outlier_threshold_sigma = 5.0;
+  double min_outlier_residual_px = 0.05;
+  int max_rejection_rounds = 3;
+  int max_iterations = 100;
+};
+
+struct JointSolution {
+  bool success = false;
+  std::string message;
+  std::string termination;
+  std::vector<Intrinsics> intrinsics;                 // per camera
+  std::vector<Eigen::Quaterniond> cam_from_mount;     // per camera
+  std::vector<Eigen::Quaterniond> mount_from_enu;     // per exposure
+  std::vector<char> inlier;                           // per star
+  std::vector<Eigen::Vector2d> residual_px;           // per star, predicted - measured
+  double rms_px = 0;                                  // per axis over inliers
+  double unit_weight_sigma = 0;
+  int n_inliers = 0;
+  int dof = 0;
+  bool covariance_ok = false;
+  std::string covariance_message;
+  // Covariance of the rotation vectors of every camera's cam_from_mount (camera frame), 3C x 3C,
+  // rad^2 (zero rows for the gauge camera), scaled by chi2 / dof.
+  Eigen::MatrixXd camera_rotation_covariance;
+  // Per exposure: covariance of mount_from_enu's rotation vector (mount frame), rad^2.
+  std::vector<Eigen::Matrix3d> mount_covariance;
+  // Per camera: the reduced slots' names and covariance (unscaled units: px, dimensionless).
+  std::vector<std::vector<std::string>> slot_names;
+  std::vector<Eigen::MatrixXd> slot_covariance;
+};
+
+JointSolution SolveJoint(const JointProblem& problem);
+
+}  // namespace skyreg::register_internal

@@ -1,0 +1,264 @@
+// skyreg/register/stack.cc: resampling into a reference camera and co-adding (stack.h).
+#include "skyreg/register/stack.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <limits>
+#include <thread>
+
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
+
+int ThreadCount(int requested) {
+  if (requested > 0) return requested;
+  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+}
+
+// Runs body(row) for rows [0, rows) on n threads.
+template <typename F>
+void ParallelRows(int rows, int threads, F body) {
+  std::atomic<int> next{0};
+  auto worker = [&]() {
+    for (int r; (r = next.fetch_add(1)) < rows;) body(r);
+  };
+  std::vector<std::thread> pool;
+  for (int t = 1; t < std::min(threads, rows); ++t) pool.emplace_back(worker);
+  worker();
+  for (std::thread& th : pool) th.join();
+}
+
+// Lanczos-3 kernel L(x) = sinc(x) sinc(x / 3) for |x| < 3.
+double Lanczos3(double x) {
+  if (x == 0) return 1.0;
+  if (std::abs(x) >= 3.0) return 0.0;
+  const double px = kPi * x;
+  return 3.0 * std::sin(px) * std::sin(px / 3.0) / (px * px);
+}
+
+// Interpolated source value at (u, v); NaN outside the image.
+float Sample(const Image& src, double u, double v, ResampleKernel kernel) {
+  if (!(u >= -0.5 && v >= -0.5 && u <= src.width - 0.5 && v <= src.height - 0.5)) return kNaNf;
+  if (kernel == ResampleKernel::kBilinear) {
+    const double uc = std::clamp(u, 0.0, src.width - 1.0);
+    const double vc = std::clamp(v, 0.0, src.height - 1.0);
+    const int u0 = std::min(static_cast<int>(uc), src.width - 2 < 0 ? 0 : src.width - 2);
+    const int v0 = std::min(static_cast<int>(vc), src.height - 2 < 0 ? 0 : src.height - 2);
+    const int u1 = std::min(u0 + 1, src.width - 1), v1 = std::min(v0 + 1, src.height - 1);
+    const double tu = uc - u0, tv = vc - v0;
+    return static_cast<float>((1 - tv) * ((1 - tu) * src.at(u0, v0) + tu * src.at(u1, v0)) +
+                              tv * ((1 - tu) * src.at(u0, v1) + tu * src.at(u1, v1)));
+  }
+  const int iu = static_cast<int>(std::floor(u));
+  const int iv = static_cast<int>(std::floor(v));
+  double wu[6], wv[6];
+  for (int k = 0; k < 6; ++k) {
+    wu[k] = Lanczos3(u - (iu - 2 + k));
+    wv[k] = Lanczos3(v - (iv - 2 + k));
+  }
+  double sum = 0, weight = 0;
+  for (int b = 0; b < 6; ++b) {
+    const int y = iv - 2 + b;
+    if (y < 0 || y >= src.height || wv[b] == 0) continue;
+    for (int a = 0; a < 6; ++a) {
+      const int x = iu - 2 + a;
+      if (x < 0 || x >= src.width) continue;
+      const double w = wu[a] * wv[b];
+      sum += w * src.at(x, y);
+      weight += w;
+    }
+  }
+  return weight > 1e-6 ? static_cast<float>(sum / weight) : kNaNf;
+}
+
+double MedianOf(std::vector<float>& v) {
+  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  double m = v[mid];
+  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
+  return m;
+}
+
+}  // namespace
+
+StackMethod ParseStackMethod(std::string_view name) {
+  if (name == "mean") return StackMethod::kMean;
+  if (name == "median") return StackMethod::kMedian;
+  if (name == "sigma-clip") return StackMethod::kSigmaClip;
+  SKYREG_REQUIRE(false, "stack method \"" << name << "\": expected mean, median or sigma-clip");
+  return StackMethod::kMean;
+}
+
+ResampleKernel ParseResampleKernel(std::string_view name) {
+  if (name == "lanczos3") return ResampleKernel::kLanczos3;
+  if (name == "bilinear") return ResampleKernel::kBilinear;
+  SKYREG_REQUIRE(false, "resampling kernel \"" << name << "\": expected lanczos3 or bilinear");
+  return ResampleKernel::kLanczos3;
+}
+
+const char* StackMethodName(StackMethod method) {
+  switch (method) {
+    case StackMethod::kMean: return "mean";
+    case StackMethod::kMedian: return "median";
+    case StackMethod::kSigmaClip: return "sigma-clip";
+  }
+  return "?";
+}
+
+const char* ResampleKernelName(ResampleKernel kernel) {
+  return kernel == ResampleKernel::kLanczos3 ? "lanczos3" : "bilinear";
+}
+
+void StackOptions::Check() const {
+  SKYREG_REQUIRE(std::isfinite(clip_sigma) && clip_sigma > 0, "clip_sigma must be > 0, got " << clip_sigma);
+  SKYREG_REQUIRE(clip_iterations >= 1, "clip_iterations must be >= 1, got " << clip_iterations);
+  SKYREG_REQUIRE(map_step_px >= 1 && map_step_px <= 256, "map_step_px must be in [1, 256], got " << map_step_px);
+  SKYREG_REQUIRE(num_threads >= 0, "num_threads must be >= 0");
+}
+
+void RobustBackground(const Image& image, double* median, double* noise) {
+  const size_t n = image.pixels.size();
+  const size_t stride = std::max<size_t>(1, n / 1000000);
+  std::vector<float> values;
+  values.reserve(n / stride + 1);
+  for (size_t i = 0; i < n; i += stride) {
+    if (std::isfinite(image.pixels[i])) values.push_back(image.pixels[i]);
+  }
+  const double m = MedianOf(values);
+  for (float& v : values) v = static_cast<float>(std::abs(v - m));
+  *median = m;
+  *noise = 1.4826 * MedianOf(values);
+}
+
+Image ResampleToCamera(const Image& source,
+                       const CameraModel& src,
+                       const CameraModel& dst,
+                       const StackOptions& options,
+                       double* mean_flux_scale) {
+  options.Check();
+  SKYREG_REQUIRE(source.width == src.intrinsics.width && source.height == src.intrinsics.height,
+                 "stack input is " << source.width << " x " << source.height << " px but its camera is "
+                                   << src.intrinsics.width << " x " << src.intrinsics.height);
+  const int w = dst.intrinsics.width, h = dst.intrinsics.height;
+  // T: destination pixel -> source pixel, sampled, and its Jacobian determinant at the nodes
+  // (central differences of the exact mapping, 0.5 px steps).
+  const SampledPixelMap map = SamplePixelMap(src, dst, options.map_step_px);
+  std::vector<double> det(map.uv_i.size(), std::numeric_limits<double>::quiet_NaN());
+  for (int b = 0; b < map.rows; ++b) {
+    for (int a = 0; a < map.columns; ++a) {
+      const double u = map.SampleU(a, w), v = map.SampleV(b, h);
+      const Eigen::Vector2d du = MapPixel(src, dst, {u + 0.5, v}) - MapPixel(src, dst, {u - 0.5, v});
+      const Eigen::Vector2d dv = MapPixel(src, dst, {u, v + 0.5}) - MapPixel(src, dst, {u, v - 0.5});
+      det[static_cast<size_t>(b) * map.columns + a] = std::abs(du.x() * dv.y() - du.y() * dv.x());
+    }
+  }
+  SampledPixelMap det_map = map;  // reuse the interpolation: det in the x slot
+  for (size_t k = 0; k < det.size(); ++k) det_map.uv_i[k] = Eigen::Vector2d(det[k], 0);
+  Image out(w, h, kNaNf);
+  std::vector<double> row_scale(h, 0.0);
+  std::vector<long> row_count(h, 0);
+  ParallelRows(h, ThreadCount(options.num_threads), [&](int v) {
+    for (int u = 0; u < w; ++u) {
+      const Eigen::Vector2d t = map.Interpolate(u, v);
+      if (!t.allFinite()) continue;
+      const float value = Sample(source, t.x(), t.y(), options.kernel);
+      if (!std::isfinite(value)) continue;
+      const double scale = options.conserve_flux ? det_map.Interpolate(u, v).x() : 1.0;
+      if (!std::isfinite(scale)) continue;
+      out.at(u, v) = static_cast<float>(value * scale);
+      row_scale[v] += scale;
+      ++row_count[v];
+    }
+  });
+  if (mean_flux_scale != nullptr) {
+    double sum = 0;
+    long count = 0;
+    for (int v = 0; v < h; ++v) sum += row_scale[v], count += row_count[v];
+    *mean_flux_scale = count > 0 ? sum / count : 0.0;
+  }
+  return out;
+}
+
+StackResult StackImages(const std::vector<StackInput>& inputs,
+                        const CameraModel& reference,
+                        const StackOptions& options) {
+  options.Check();
+  SKYREG_REQUIRE(!inputs.empty(), "stack: no input images");
+  const int w = reference.intrinsics.width, h = reference.intrinsics.height;
+  StackResult result;
+  std::vector<Image> resampled;
+  double noise_sq_sum = 0;
+  for (const StackInput& input : inputs) {
+    SKYREG_REQUIRE(input.image != nullptr && !input.image->empty(), "stack input \"" << input.name << "\" has no image");
+    StackInputSummary summary;
+    summary.name = input.name;
+    double median = 0, noise = 0;
+    RobustBackground(*input.image, &median, &noise);
+    summary.noise_adu = noise;
+    noise_sq_sum += noise * noise;
+    const Image* source = input.image;
+    Image subtracted;
+    if (options.subtract_background) {
+      summary.background_adu = median;
+      subtracted = *input.image;
+      for (float& p : subtracted.pixels) p = static_cast<float>(p - median);
+      source = &subtracted;
+    }
+    resampled.push_back(ResampleToCamera(*source, input.camera, reference, options, &summary.mean_flux_scale));
+    long covered = 0;
+    for (float p : resampled.back().pixels) covered += std::isfinite(p) ? 1 : 0;
+    summary.coverage_fraction = static_cast<double>(covered) / (static_cast<double>(w) * h);
+    result.inputs.push_back(summary);
+  }
+  const double noise_floor = std::sqrt(noise_sq_sum / inputs.size());
+  result.stack = Image(w, h, 0.0f);
+  result.weight = Image(w, h, 0.0f);
+  const size_t n = resampled.size();
+  ParallelRows(h, ThreadCount(options.num_threads), [&](int v) {
+    std::vector<float> values, work;
+    values.reserve(n);
+    for (int u = 0; u < w; ++u) {
+      values.clear();
+      for (const Image& r : resampled) {
+        const float p = r.at(u, v);
+        if (std::isfinite(p)) values.push_back(p);
+      }
+      if (values.empty()) continue;
+      double out = 0;
+      size_t used = values.size();
+      if (options.method == StackMethod::kMedian) {
+        work = values;
+        out = MedianOf(work);
+      } else {
+        if (options.method == StackMethod::kSigmaClip && values.size() >= 3) {
+          for (int iteration = 0; iteration < options.clip_iterations; ++iteration) {
+            work = values;
+            const double median = MedianOf(work);
+            for (float& x : work) x = static_cast<float>(std::abs(x - median));
+            const double s = std::max(1.4826 * MedianOf(work), noise_floor);
+            const size_t before = values.size();
+            values.erase(std::remove_if(values.begin(), values.end(),
+                                        [&](float x) { return std::abs(x - median) > options.clip_sigma * s; }),
+                         values.end());
+            if (values.size() == before || values.size() < 3) break;
+          }
+        }
+        double sum = 0;
+        for (float x : values) sum += x;
+        used = values.size();
+        out = used > 0 ? sum / used : 0.0;
+      }
+      result.stack.at(u, v) = static_cast<float>(out);
+      result.weight.at(u, v) = static_cast<float>(used);
+    }
+  });
+  return result;
+}
+
+}  // namespace skyreg
