@@ -164,8 +164,8 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       "solve",
       "Identify the stars of one image and solve its camera (attitude, focal length, parity).\n"
       "Hints not given here are read from the FITS header (DATE-OBS, SITELAT/SITELONG/SITEELEV,\n"
-      "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ). Exit 0 solved, 1 not solved,\n"
-      "2 error.");
+      "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ, PRESSURE/AMBTEMP/HUMIDITY).\n"
+      "JSON schema: docs/solve.md. Exit 0 solved, 1 not solved, 2 error.");
   sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")->required();
   sub->add_option("--site", args->site, "Site LON,LAT,H: degrees east-positive, degrees, metres");
   sub->add_option("--time", args->time, "Exposure time, UTC ISO 8601 (2016-12-07T15:09:29Z)");

@@ -29,6 +29,11 @@ uint64_t DeriveSeed(uint64_t seed, uint64_t stream) {
   return SplitMix64(SplitMix64(seed) ^ SplitMix64(stream + 0x5851F42D4C957F2Dull));
 }
 
+Xoshiro256StarStar::Xoshiro256StarStar(uint64_t seed) {
+  // The SplitMix64 sequence seed + k * golden gamma (k = 1..4) fills the 256-bit state.
+  for (int k = 0; k < 4; ++k) s_[k] = SplitMix64(seed + static_cast<uint64_t>(k) * 0x9E3779B97F4A7C15ull);
+}
+
 double RandomSampler::Uniform() {
   return static_cast<double>(engine_() >> 11) * 0x1.0p-53;
 }
