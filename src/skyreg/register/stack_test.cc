@@ -126,6 +126,33 @@ nlohmann::json IdenticalCamerasRig(int n) {
             {"cameras", truth}}}};
 }
 
+// 1.4826 MAD of the pixels farther than 8 px from every rendered star (the truth's list):
+// the background noise alone. (Star light is the same in every camera and does not average
+// down, so it must not enter the noise measurement.)
+double SkyNoise(const Image& image, const simulate::SimulatedImage& truth) {
+  std::vector<char> masked(image.pixels.size(), 0);
+  for (const simulate::TruthStar& s : truth.stars) {
+    const int u0 = static_cast<int>(std::lround(s.star.uv_px.x()));
+    const int v0 = static_cast<int>(std::lround(s.star.uv_px.y()));
+    for (int v = std::max(0, v0 - 8); v <= std::min(image.height - 1, v0 + 8); ++v) {
+      for (int u = std::max(0, u0 - 8); u <= std::min(image.width - 1, u0 + 8); ++u) {
+        masked[static_cast<size_t>(v) * image.width + u] = 1;
+      }
+    }
+  }
+  std::vector<float> values;
+  for (size_t i = 0; i < image.pixels.size(); ++i) {
+    if (!masked[i]) values.push_back(image.pixels[i]);
+  }
+  auto median = [](std::vector<float> v) {
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    return static_cast<double>(v[v.size() / 2]);
+  };
+  const double m = median(values);
+  for (float& x : values) x = static_cast<float>(std::abs(x - m));
+  return 1.4826 * median(values);
+}
+
 // Median FWHM of isolated bright stars (S/N > 40) measured by detection.
 double MedianFwhm(const Image& image) {
   const DetectionResult d = DetectStars(image);
@@ -151,9 +178,10 @@ TEST(StackImages, IdenticalCamerasBeatNoiseAsOneOverRootNAndKeepStarsSharp) {
   std::vector<StackInput> inputs;
   for (int c = 0; c < kCameras; ++c) inputs.push_back({reg.views[c].camera, &images[c], reg.views[c].model});
   const StackResult stack = StackImages(inputs, reg.views[0].model);
-  double single_median = 0, single_noise = 0, stack_median = 0, stack_noise = 0;
-  RobustBackground(images[0], &single_median, &single_noise);
-  RobustBackground(stack.stack, &stack_median, &stack_noise);
+  const double single_noise = SkyNoise(images[0], sim.images[0]);
+  const double stack_noise = SkyNoise(stack.stack, sim.images[0]);
+  double stack_median = 0, stack_mad = 0;
+  RobustBackground(stack.stack, &stack_median, &stack_mad);
   const double ratio = stack_noise / single_noise;
   std::cout << "noise: single " << single_noise << " ADU, stack " << stack_noise << " ADU, ratio "
             << ratio << " (1/sqrt(N) = " << 1 / std::sqrt(kCameras) << ")\n";
