@@ -286,7 +286,8 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
       const PredictedMap solved_map = TruthMap(setup, catalog, result.intrinsics, result.cam_from_enu);
       f.mapping = CompareMaps(truth_uv_by_id, UvById(solved_map));
       // A solution whose map misses most truth stars, or maps any of them far off, is false.
-      f.false_frame = f.mapping.max_px > options.false_frame_px ||
+      // Random positions have no true solution: any solution is false.
+      f.false_frame = options.mode == FrameMode::kRandom || f.mapping.max_px > options.false_frame_px ||
                       f.mapping.stars < static_cast<int>(truth_uv_by_id.size()) / 2;
       f.calibrated = result.calibrated;
       if (result.calibrated) {

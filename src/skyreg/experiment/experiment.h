@@ -54,7 +54,7 @@ struct ExperimentOptions {
   double centroid_sigma_px = 0.1;
   // Star-list mode: detection probability p(mag) = detect_max / (1 + exp((mag - dropout_mag50)
   // / dropout_width_mag)).
-  double dropout_mag50 = 8.0;
+  double dropout_mag50 = 9.0;  // ~130 stars per paper-orion frame, as the render detects
   double dropout_width_mag = 0.15;
   double detect_max = 0.99;
   // Frame is a false identification when a truth star maps more than this far off, pixels.
@@ -70,16 +70,18 @@ struct ExperimentOptions {
 struct IdentificationScore {
   int detections = 0;        // observed stars
   int with_counterpart = 0;  // observed stars that have a catalogue counterpart
-  int identified = 0;        // identifications (non-outlier solved stars)
+  int identified = 0;        // identifications (solved stars, outliers included)
   int correct = 0;           // identified with the counterpart's id
   int wrong = 0;             // identified with another id, or with no counterpart
-  int outliers = 0;          // matched but rejected by the calibration (not counted above)
+  int outliers = 0;          // of the identified, rejected by the calibration
   IdentificationScore& operator+=(const IdentificationScore& o);
 };
 
 // Scores identifications: truth_id_by_detection[i] is the catalogue id of detection i's true
 // counterpart ("" = none: a random point, an injected companion, an unmatched detection).
-// Solved stars flagged outlier are counted in `outliers` only.
+// Solved stars flagged outlier (matched, then left out of the fit by the calibration: e.g.
+// saturated or blended centroids) are identifications too, scored by id like the others, and
+// also counted in `outliers`.
 IdentificationScore ScoreIdentifications(std::span<const std::string> truth_id_by_detection,
                                          std::span<const SolvedStar> solved);
 

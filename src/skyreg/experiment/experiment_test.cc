@@ -23,13 +23,13 @@ TEST(ScoreIdentifications, CountsCorrectWrongAndOutliers) {
       Solved(0, "A"),        // correct
       Solved(1, "X"),        // wrong id
       Solved(2, "Y"),        // identified a detection with no counterpart: wrong
-      Solved(3, "C", true),  // outlier: counted only as such
+      Solved(3, "C", true),  // correct, then rejected by the calibration
   };                         // detection 4 not identified
   const IdentificationScore s = ScoreIdentifications(truth, solved);
   EXPECT_EQ(s.detections, 5);
   EXPECT_EQ(s.with_counterpart, 4);
-  EXPECT_EQ(s.identified, 3);
-  EXPECT_EQ(s.correct, 1);
+  EXPECT_EQ(s.identified, 4);
+  EXPECT_EQ(s.correct, 2);
   EXPECT_EQ(s.wrong, 2);
   EXPECT_EQ(s.outliers, 1);
 }

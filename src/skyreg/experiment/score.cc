@@ -46,10 +46,7 @@ IdentificationScore ScoreIdentifications(std::span<const std::string> truth_id_b
     SKYREG_CHECK(s.detection_index >= 0 &&
                      static_cast<size_t>(s.detection_index) < truth_id_by_detection.size(),
                  "solved star detection_index " << s.detection_index << " out of range");
-    if (s.outlier) {
-      ++score.outliers;
-      continue;
-    }
+    if (s.outlier) ++score.outliers;
     ++score.identified;
     const std::string& truth_id = truth_id_by_detection[s.detection_index];
     if (!truth_id.empty() && truth_id == s.id) {
@@ -242,11 +239,14 @@ std::string ReportTable(const ExperimentReport& r) {
      << " frames, mode " << FrameModeName(o.mode) << ", seed " << o.seed << "\n";
   row("star identification rate", fmt("%.3f %% (%.0f/%.0f)", 100 * r.star_identification_rate,
                                       r.total.correct, r.total.with_counterpart), ">= 99.5 %");
+  row("identified stars rejected by calibration", fmt("%.0f", r.total.outliers), "(reported)");
   row("false identifications / identifications",
       fmt("%.3f %% (%.0f/%.0f)", 100 * r.false_identification_fraction, r.total.wrong,
           r.total.identified), "<= 0.1 %");
-  row("frames identified", fmt("%.1f %% (%.0f/%.0f)", 100 * r.frame_identification_rate,
-                               r.frames_solved - r.frames_false, r.frames.size()), "all (paper) / >= 99 %");
+  const bool random = o.mode == FrameMode::kRandom;
+  row(random ? "frames identified (any is false)" : "frames identified",
+      fmt("%.1f %% (%.0f/%.0f)", 100 * Ratio(r.frames_solved, r.frames.size()), r.frames_solved, r.frames.size()),
+      random ? "0" : "all (paper) / >= 99 %");
   row("false frame identifications", fmt("%.0f", r.frames_false), "0");
   if (o.mode != FrameMode::kRandom) {
     row("focal length error, RMS / max", fmt("%.4f / %.4f %%", r.focal_error_pct_rms, r.focal_error_pct_max), "<= 0.02 %");
