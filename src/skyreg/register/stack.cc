@@ -34,11 +34,32 @@ void ParallelRows(int rows, int threads, F body) {
 }
 
 // Lanczos-3 kernel L(x) = sinc(x) sinc(x / 3) for |x| < 3.
-double Lanczos3(double x) {
+double Lanczos3Exact(double x) {
   if (x == 0) return 1.0;
   if (std::abs(x) >= 3.0) return 0.0;
   const double px = kPi * x;
   return 3.0 * std::sin(px) * std::sin(px / 3.0) / (px * px);
+}
+
+// The kernel tabulated every 1/kLanczosSteps px and interpolated linearly (error < 1e-6,
+// |L''| < 10 over the table step): the resampling of a 17 Mpx frame needs 2e8 evaluations.
+constexpr int kLanczosSteps = 1024;
+const std::vector<double>& LanczosTable() {
+  static const std::vector<double> table = [] {
+    std::vector<double> t(3 * kLanczosSteps + 2);
+    for (size_t k = 0; k < t.size(); ++k) t[k] = Lanczos3Exact(static_cast<double>(k) / kLanczosSteps);
+    return t;
+  }();
+  return table;
+}
+
+double Lanczos3(double x) {
+  const double a = std::abs(x) * kLanczosSteps;
+  if (a >= 3.0 * kLanczosSteps) return 0.0;
+  const std::vector<double>& table = LanczosTable();
+  const int k = static_cast<int>(a);
+  const double t = a - k;
+  return (1 - t) * table[k] + t * table[k + 1];
 }
 
 // Interpolated source value at (u, v); NaN outside the image.
