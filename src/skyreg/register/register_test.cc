@@ -205,5 +205,82 @@ TEST(RegisterImages, TwoExposuresGiveMountErrors) {
   EXPECT_LT(motion_error, 5.0);
 }
 
+
+// Two small cameras, two exposures (the mount moved): the joint problem has one mount attitude
+// per exposure and one cam_from_mount per camera, so cam2's mounting offset comes out of both
+// exposures with its uncertainty. The rig says [1.0, -0.5, 0] deg; the truth is
+// [1.05, -0.47, 0.3] deg.
+nlohmann::json TwoCameraTwoExposureRig() {
+  nlohmann::json cameras = nlohmann::json::array(
+      {{{"name", "cam1"}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0}},
+       {{"name", "cam2"}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0},
+        {"mount_offset_deg", {1.0, -0.5, 0.0}}}});
+  return {{"skyreg_rig_version", 1},
+          {"site", {{"lon_deg", 116.4075}, {"lat_deg", 39.904}, {"height_m", 50.0}}},
+          {"weather", {{"pressure_hpa", 1010.0}, {"temperature_c", 0.0}, {"relative_humidity", 0.4}, {"wavelength_um", 0.55}}},
+          {"exposures",
+           nlohmann::json::array(
+               {{{"name", "e1"}, {"time", "2016-12-07T15:09:29Z"}, {"mount", {{"az_deg", 146.3578}, {"el_deg", 43.5525}, {"roll_deg", -24.3}}}},
+                {{"name", "e2"}, {"time", "2016-12-07T15:12:29Z"}, {"mount", {{"az_deg", 147.9}, {"el_deg", 44.6}, {"roll_deg", -23.0}}}}})},
+          {"cameras", cameras},
+          {"simulation",
+           {{"seed", 5},
+            {"mount_error", {{"sigma_deg", {0.05, 0.05, 0.05}}, {"max_abs_deg", 0.1}}},
+            {"image",
+             {{"psf", "moffat"}, {"fwhm_px", 2.2}, {"moffat_beta", 3.0}, {"zero_point_mag", 16.0},
+              {"exposure_s", 2.0}, {"sky_e_per_px_s", 20.0}, {"read_noise_e", 4.0},
+              {"gain_e_per_adu", 1.0}, {"bias_adu", 500.0}, {"full_well_e", 60000.0}}},
+            {"cameras",
+             {{"cam1", {{"focal_mm", 50.3}, {"cx_px", 320.9}, {"cy_px", 238.7}}},
+              {"cam2", {{"focal_mm", 49.8}, {"cx_px", 318.6}, {"cy_px", 240.2}, {"mount_offset_deg", {1.05, -0.47, 0.3}}}}}}}}};
+}
+
+TEST(RegisterImages, MountingOffsetFromTwoExposures) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const Rig input = ParseRig(TwoCameraTwoExposureRig(), "two-camera-rig");
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+  ASSERT_EQ(sim.images.size(), 4u);
+  const std::vector<Image> images = ImagesOf(sim);
+  const RegistrationResult joint = RegisterImages(sim.user_rig, images, DefaultCatalog());
+  ASSERT_EQ(joint.summary.solved, 4) << joint.summary.message;
+  ASSERT_EQ(joint.pairs.size(), 2u);  // one per exposure
+  const RegisteredCamera& cam2 = joint.cameras[1];
+  ASSERT_TRUE(cam2.registered && !cam2.gauge);
+  const RegEstimate* est[3] = {&cam2.pan_deg, &cam2.tilt_deg, &cam2.roll_deg};
+  const double truth[3] = {1.05, -0.47, 0.3};
+  for (int a = 0; a < 3; ++a) {
+    std::cout << "cam2 offset axis " << a << ": " << est[a]->value << " deg +- " << est[a]->sigma * 3600
+              << " arcsec (truth " << truth[a] << ")\n";
+    // The covariance's promise (4 sigma), +2 arcsec (1/16 px) for unmodelled systematics.
+    EXPECT_NEAR(est[a]->value, truth[a], 4 * est[a]->sigma + 2.0 / 3600) << "axis " << a;
+  }
+  // The same cam_i_from_cam_j in both exposures (one cam_from_mount per camera), and each
+  // exposure's mapping reproduces the true star pixels of the other camera.
+  EXPECT_LT(RotationAngleBetween(joint.pairs[0].cam_i_from_cam_j, joint.pairs[1].cam_i_from_cam_j) * kRadToArcsec, 1e-6);
+  for (const CameraPair& pair : joint.pairs) {
+    std::cout << "pair " << pair.exposure << ": " << pair.stars.size() << " common stars, rms "
+              << pair.rms_px << " px, overlap " << pair.overlap.fraction_j_in_i << "\n";
+    EXPECT_GT(pair.stars.size(), 10u);
+    // 37 arcsec pixels, centroid noise ~0.03 px per camera: 0.1 px is ~2.5 x the expected RMS.
+    EXPECT_LT(pair.rms_px, 0.1);
+    EXPECT_GT(pair.overlap.fraction_j_in_i, 0.7);  // 1 deg of an 8.2 deg wide field is shifted out
+  }
+  // Without the joint problem each exposure's pair has its own rotation, with the sigma of the
+  // two independent calibrations; the truth is within 4 sigma of it.
+  RegisterOptions independent;
+  independent.joint = false;
+  const RegistrationResult own = RegisterImages(sim.user_rig, images, DefaultCatalog(), independent);
+  ASSERT_EQ(own.pairs.size(), 2u);
+  for (const CameraPair& pair : own.pairs) {
+    const Eigen::Quaterniond true_i = QuaternionFrom(sim.images[pair.view_i].truth.at("attitude").at("cam_from_enu"));
+    const Eigen::Quaterniond true_j = QuaternionFrom(sim.images[pair.view_j].truth.at("attitude").at("cam_from_enu"));
+    const Eigen::Vector3d error = RotationVectorArcsec(pair.cam_i_from_cam_j * (true_i * true_j.conjugate()).conjugate());
+    for (int a = 0; a < 3; ++a) {
+      ASSERT_TRUE(std::isfinite(pair.rotation_sigma_arcsec[a]));
+      EXPECT_LE(std::abs(error[a]), 4 * pair.rotation_sigma_arcsec[a] + 2.0) << "axis " << a;
+    }
+  }
+}
+
 }  // namespace
 }  // namespace skyreg
