@@ -298,6 +298,9 @@ JointProblem MakeJointProblem(const Rig& rig,
     const RegisteredView& v = views[k];
     if (!v.solved || !jp.exposure_present[v.exposure_index]) continue;
     const RigCamera& rig_camera = rig.cameras[v.camera_index];
+    // A camera with its own pointing is not on the mount: one cam_from_mount for it holds only
+    // within a single exposure.
+    if (rig_camera.pointing && rig.exposures.size() > 1) continue;
     JointCamera& camera = jp.cameras[v.camera_index];
     if (!camera.present) {
       camera.present = true;
@@ -423,7 +426,7 @@ void ApplyJointSolution(const Rig& rig,
   }
   for (size_t k = 0; k < result->views.size(); ++k) {
     RegisteredView& v = result->views[k];
-    if (!v.solved || !jp.exposure_present[v.exposure_index]) continue;
+    if (!v.solved || !jp.exposure_present[v.exposure_index] || !jp.cameras[v.camera_index].present) continue;
     const int c = v.camera_index;
     v.model.intrinsics = js.intrinsics[c];
     v.model.cam_from_enu = (js.cam_from_mount[c] * js.mount_from_enu[v.exposure_index]).normalized();
@@ -466,6 +469,7 @@ RegistrationResult RegisterSolved(const Rig& rig,
   RegistrationSummary& summary = result.summary;
   summary.views = static_cast<int>(result.views.size());
   for (RegisteredView& v : result.views) {
+    v.solved = v.solve.solved;
     if (v.solved) {
       ++summary.solved;
       UseOwnSolution(&v);

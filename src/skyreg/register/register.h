@@ -240,8 +240,11 @@ RegistrationResult RegisterRig(const Rig& rig,
                                const Catalog& catalog,
                                const RegisterOptions& options = {});
 
-// The joint problem and pair analysis on views already solved (view.solve filled, exposure-
-// major as above); used by RegisterImages and by callers that solved the cameras themselves.
+// The joint problem and pair analysis on views already solved (exposure-major as above, each
+// with camera, exposure, camera_index, exposure_index and solve filled; `solved` is taken
+// from solve.solved); used by RegisterImages and by callers that solved the cameras
+// themselves. A camera with its own `pointing` (not on the mount) takes part in the joint fit
+// only in a single-exposure rig; otherwise it keeps its own solution.
 RegistrationResult RegisterSolved(const Rig& rig,
                                   std::vector<RegisteredView> views,
                                   const Catalog& catalog,
