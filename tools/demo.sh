@@ -27,11 +27,11 @@ for fits in "$out"/*.fits; do
   if "$skyreg" solve "$fits" --json "$out/$name.solution.json"; then :; else status=$?; fi
 done
 
-if "$skyreg" --help 2>/dev/null | grep -q '^  register'; then
-  say "Register the cameras into one frame"
-  "$skyreg" register "$out/rig.json" --out "$out/registration"
-else
-  say "Not yet in skyreg: multi-camera registration (issue 7); the per-camera solutions above are what exists."
-fi
-say "Outputs are in $out (FITS, PNG previews, truth JSON, solutions)"
+say "Register the cameras into one frame (the first camera's solution seeds the others; joint Ceres fit)"
+if "$skyreg" register "$out/rig.json" --out "$out/registration"; then :; else status=$?; fi
+
+say "Fuse the three images into cam_a's frame (Lanczos-3, flux-conserving, mean)"
+if "$skyreg" stack "$out/rig.json" --out "$out/stack.fits"; then :; else status=$?; fi
+
+say "Outputs are in $out: FITS, PNG previews, truth JSON (*.truth.json), solutions, registration/, stack.fits"
 exit $status

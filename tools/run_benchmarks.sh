@@ -1,0 +1,18 @@
+#!/usr/bin/env bash
+# `make bench`: runs every Google Benchmark binary built with -DSKYREG_BUILD_BENCHMARKS=ON, then
+# the peer comparisons, which print ratios against the peer measured in the same run.
+# Benchmarks measure and report; they never fail the build on a number.
+# Usage: tools/run_benchmarks.sh BUILD_DIR   (BUILD_DIR/bench holds the binaries)
+set -uo pipefail
+build=${1:-build-bench}
+status=0
+for b in "$build"/bench/*_benchmark; do
+  [ -x "$b" ] || continue
+  printf '\n== %s\n' "$(basename "$b")"
+  "$b" --benchmark_counters_tabular=true || status=1
+done
+printf '\n== skyreg bench detect (ours vs SEP on one 4608 x 3702 frame)\n'
+"$build/skyreg" bench detect || status=1
+printf '\n== skyreg experiment identify --preset paper --frames 100 --mode starlist\n'
+"$build/skyreg" experiment identify --preset paper --frames 100 --mode starlist || status=1
+exit $status
