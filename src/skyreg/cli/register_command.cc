@@ -48,41 +48,75 @@ void RunRegister(const RegisterArgs& a, int& exit_code) {
   if (!a.quiet) {
     std::cout << a.rig << ": " << result.summary.BriefReport() << "\n";
     for (const RegisteredView& v : result.views) {
-      std::printf("  %-10s %-8s %s%s\n", v.camera.c_str(), v.exposure.c_str(),
-                  v.solve.summary.BriefReport().c_str(), v.seeded ? " (seeded)" : "");
+      std::printf("  %-10s %-8s %s%s\n",
+                  v.camera.c_str(),
+                  v.exposure.c_str(),
+                  v.solve.summary.BriefReport().c_str(),
+                  v.seeded ? " (seeded)" : "");
     }
     for (const RegisteredCamera& c : result.cameras) {
       if (!c.registered) continue;
-      std::printf("  camera %-10s focal %.3f +- %.3f mm  offset pan %+.4f tilt %+.4f roll %+.4f deg "
-                  "(+- %.1f, %.1f, %.1f arcsec)%s\n",
-                  c.name.c_str(), c.focal_mm.value, c.focal_mm.sigma, c.pan_deg.value,
-                  c.tilt_deg.value, c.roll_deg.value, c.pan_deg.sigma * 3600, c.tilt_deg.sigma * 3600,
-                  c.roll_deg.sigma * 3600, c.gauge ? " [gauge]" : "");
+      std::printf(
+          "  camera %-10s focal %.3f +- %.3f mm  offset pan %+.4f tilt %+.4f roll %+.4f deg "
+          "(+- %.1f, %.1f, %.1f arcsec)%s\n",
+          c.name.c_str(),
+          c.focal_mm.value,
+          c.focal_mm.sigma,
+          c.pan_deg.value,
+          c.tilt_deg.value,
+          c.roll_deg.value,
+          c.pan_deg.sigma * 3600,
+          c.tilt_deg.sigma * 3600,
+          c.roll_deg.sigma * 3600,
+          c.gauge ? " [gauge]" : "");
     }
     for (const RegisteredExposure& e : result.exposures) {
       if (!e.registered || !e.has_reported) continue;
-      std::printf("  mount %-8s pointing error az %+.1f (on sky) el %+.1f roll %+.1f total %.1f arcsec\n",
-                  e.name.c_str(), e.az_error_arcsec, e.el_error_arcsec, e.roll_error_arcsec,
-                  e.total_error_arcsec);
+      std::printf(
+          "  mount %-8s pointing error az %+.1f (on sky) el %+.1f roll %+.1f total %.1f arcsec\n",
+          e.name.c_str(),
+          e.az_error_arcsec,
+          e.el_error_arcsec,
+          e.roll_error_arcsec,
+          e.total_error_arcsec);
     }
     for (const CameraPair& p : result.pairs) {
-      std::printf("  pair %s <- %s %s: %zu common stars, rms %.3f px/axis, max %.3f px; rotation "
-                  "[%.1f %.1f %.1f] +- [%.1f %.1f %.1f] arcsec; overlap %.2f, gap %.3f deg\n",
-                  p.camera_i.c_str(), p.camera_j.c_str(), p.exposure.c_str(), p.stars.size(), p.rms_px,
-                  p.max_px, p.rotation_arcsec[0], p.rotation_arcsec[1], p.rotation_arcsec[2],
-                  p.rotation_sigma_arcsec[0], p.rotation_sigma_arcsec[1], p.rotation_sigma_arcsec[2],
-                  p.overlap.fraction_j_in_i, p.overlap.gap_deg);
+      std::printf(
+          "  pair %s <- %s %s: %zu common stars, rms %.3f px/axis, max %.3f px; rotation "
+          "[%.1f %.1f %.1f] +- [%.1f %.1f %.1f] arcsec; overlap %.2f, gap %.3f deg\n",
+          p.camera_i.c_str(),
+          p.camera_j.c_str(),
+          p.exposure.c_str(),
+          p.stars.size(),
+          p.rms_px,
+          p.max_px,
+          p.rotation_arcsec[0],
+          p.rotation_arcsec[1],
+          p.rotation_arcsec[2],
+          p.rotation_sigma_arcsec[0],
+          p.rotation_sigma_arcsec[1],
+          p.rotation_sigma_arcsec[2],
+          p.overlap.fraction_j_in_i,
+          p.overlap.gap_deg);
     }
     std::cout << "  wrote " << a.out << "/registration.json\n";
   }
   if (a.timing) {
-    std::printf("timing: read %.1f ms, solve %.1f ms, joint %.1f ms, pairs %.1f ms, total %.1f ms\n",
-                result.timings.read_ms, result.timings.solve_ms, result.timings.joint_ms,
-                result.timings.pairs_ms, result.timings.total_ms);
+    std::printf(
+        "timing: read %.1f ms, solve %.1f ms, joint %.1f ms, pairs %.1f ms, total %.1f ms\n",
+        result.timings.read_ms,
+        result.timings.solve_ms,
+        result.timings.joint_ms,
+        result.timings.pairs_ms,
+        result.timings.total_ms);
     for (const RegisteredView& v : result.views) {
       std::printf("  %-10s detect %.1f predict %.1f identify %.1f calibrate %.1f total %.1f ms\n",
-                  v.camera.c_str(), v.solve.timings.detect_ms, v.solve.timings.predict_ms,
-                  v.solve.timings.identify_ms, v.solve.timings.calibrate_ms, v.solve.timings.total_ms);
+                  v.camera.c_str(),
+                  v.solve.timings.detect_ms,
+                  v.solve.timings.predict_ms,
+                  v.solve.timings.identify_ms,
+                  v.solve.timings.calibrate_ms,
+                  v.solve.timings.total_ms);
     }
   }
   exit_code = result.summary.success ? kExitOk : kExitNotSolved;
@@ -100,15 +134,19 @@ void AddRegisterCommand(CLI::App& app, int& exit_code) {
   sub->add_option("rig", args->rig, "Rig file (docs/rig-file.md) with image paths")->required();
   sub->add_option("--out", args->out, "Output folder")->required();
   sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
-  sub->add_option("--reference", args->reference, "Reference (gauge and seed) camera (default: the first)");
-  sub->add_option("--pointing-tol-deg", args->pointing_tol_deg,
+  sub->add_option(
+      "--reference", args->reference, "Reference (gauge and seed) camera (default: the first)");
+  sub->add_option("--pointing-tol-deg",
+                  args->pointing_tol_deg,
                   "Pointing tolerance of the first camera's solve, degrees (default 1)");
-  sub->add_option("--seeded-tol-deg", args->seeded_tol_deg,
+  sub->add_option("--seeded-tol-deg",
+                  args->seeded_tol_deg,
                   "Pointing tolerance of the seeded cameras, degrees (default 0.5)");
   sub->add_option("--focal-tol", args->focal_tol, "Allowed relative focal-length error (0.10)");
   sub->add_flag("--no-seed", args->no_seed, "Solve every camera from the reported pointing alone");
   sub->add_flag("--no-joint", args->no_joint, "Keep each camera's own calibration (no joint fit)");
-  sub->add_option("--dense-maps", args->dense_map_step,
+  sub->add_option("--dense-maps",
+                  args->dense_map_step,
                   "Also write dense pixel maps of every pair, sampled every N pixels (0 = none)");
   sub->add_flag("--timing", args->timing, "Print the wall time of every stage");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");

@@ -62,7 +62,8 @@ void RunStack(const StackArgs& a, int& exit_code) {
     const RegisteredView& v = reg.views[k];
     if (v.exposure_index != exposure) continue;
     if (!v.solved) {
-      std::cerr << "skyreg stack: " << v.camera << " not solved, left out: " << v.solve.summary.reason << "\n";
+      std::cerr << "skyreg stack: " << v.camera
+                << " not solved, left out: " << v.solve.summary.reason << "\n";
       continue;
     }
     inputs.push_back({v.camera, &images[k], v.model});
@@ -81,7 +82,8 @@ void RunStack(const StackArgs& a, int& exit_code) {
     cards.push_back({"STKIN" + std::to_string(k + 1), stack.inputs[k].name, "input camera"});
   }
   const RigExposure& rig_exposure = rig.exposures[exposure];
-  const ObservedFrame frame(SiteOf(rig), UtcOf(rig_exposure), WeatherOf(rig), EarthOrientationOf(rig));
+  const ObservedFrame frame(
+      SiteOf(rig), UtcOf(rig_exposure), WeatherOf(rig), EarthOrientationOf(rig));
   const WcsSolution wcs = FitTanSip(ref->model.intrinsics, ref->model.cam_from_enu, frame);
   WriteFitsF32(a.out, stack.stack, cards);
   AddWcsToFits(a.out, a.out, wcs);
@@ -90,16 +92,26 @@ void RunStack(const StackArgs& a, int& exit_code) {
   WriteFitsF32(weight_path, stack.weight, cards);
   AddWcsToFits(weight_path.string(), weight_path.string(), wcs);
   if (!a.quiet) {
-    std::printf("%s: stacked %zu image(s) into %s's frame (%s, %s) -> %s (+ %s)\n", a.rig.c_str(),
-                inputs.size(), ref->camera.c_str(), StackMethodName(stack_options.method),
-                ResampleKernelName(stack_options.kernel), a.out.c_str(), weight_path.string().c_str());
+    std::printf("%s: stacked %zu image(s) into %s's frame (%s, %s) -> %s (+ %s)\n",
+                a.rig.c_str(),
+                inputs.size(),
+                ref->camera.c_str(),
+                StackMethodName(stack_options.method),
+                ResampleKernelName(stack_options.kernel),
+                a.out.c_str(),
+                weight_path.string().c_str());
     for (const StackInputSummary& s : stack.inputs) {
       std::printf("  %-10s background %.1f ADU, noise %.2f ADU, coverage %.3f, flux scale %.4f\n",
-                  s.name.c_str(), s.background_adu, s.noise_adu, s.coverage_fraction, s.mean_flux_scale);
+                  s.name.c_str(),
+                  s.background_adu,
+                  s.noise_adu,
+                  s.coverage_fraction,
+                  s.mean_flux_scale);
     }
     double median = 0, noise = 0;
     RobustBackground(stack.stack, &median, &noise);
-    std::printf("  stack noise %.2f ADU; register %.0f ms, stack %.0f ms\n", noise, register_ms, stack_ms);
+    std::printf(
+        "  stack noise %.2f ADU; register %.0f ms, stack %.0f ms\n", noise, register_ms, stack_ms);
   }
   exit_code = kExitOk;
 }
@@ -120,7 +132,8 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--method", args->method, "mean (default), median or sigma-clip");
   sub->add_option("--resample", args->resample, "lanczos3 (default) or bilinear");
   sub->add_option("--clip-sigma", args->clip_sigma, "Sigma-clip threshold (default 3)");
-  sub->add_flag("--keep-background", args->keep_background,
+  sub->add_flag("--keep-background",
+                args->keep_background,
                 "Do not subtract each image's median background before resampling");
   sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");

@@ -38,12 +38,22 @@ SlotScales MakeScales(const JointCamera& camera) {
   s.scale.fill(1.0);
   for (int slot = 0; slot < s.n; ++slot) {
     switch (full[slot]) {
-      case L::kK1: s.scale[slot] = std::pow(r_max, -2); break;
-      case L::kK2: s.scale[slot] = std::pow(r_max, -4); break;
-      case L::kK3: s.scale[slot] = std::pow(r_max, -6); break;
+      case L::kK1:
+        s.scale[slot] = std::pow(r_max, -2);
+        break;
+      case L::kK2:
+        s.scale[slot] = std::pow(r_max, -4);
+        break;
+      case L::kK3:
+        s.scale[slot] = std::pow(r_max, -6);
+        break;
       case L::kP1:
-      case L::kP2: s.scale[slot] = 1.0 / r_max; break;
-      default: s.scale[slot] = f0; break;  // focal lengths and principal point
+      case L::kP2:
+        s.scale[slot] = 1.0 / r_max;
+        break;
+      default:
+        s.scale[slot] = f0;
+        break;  // focal lengths and principal point
     }
   }
   return s;
@@ -145,12 +155,13 @@ JointSolution SolveJoint(const JointProblem& jp) {
   auto build = [&](ceres::Problem& problem) {
     for (int e = 0; e < n_exp; ++e) {
       if (!jp.exposure_present[e]) continue;
-      problem.AddParameterBlock(state.mount[e].coeffs().data(), 4,
-                                new ceres::EigenQuaternionManifold);
+      problem.AddParameterBlock(
+          state.mount[e].coeffs().data(), 4, new ceres::EigenQuaternionManifold);
     }
     for (int c = 0; c < n_cam; ++c) {
       if (!jp.cameras[c].present) continue;
-      problem.AddParameterBlock(state.cam[c].coeffs().data(), 4, new ceres::EigenQuaternionManifold);
+      problem.AddParameterBlock(
+          state.cam[c].coeffs().data(), 4, new ceres::EigenQuaternionManifold);
       if (jp.cameras[c].gauge) problem.SetParameterBlockConstant(state.cam[c].coeffs().data());
       double* block = state.block[c].data();
       problem.AddParameterBlock(block, kBlock);
@@ -166,7 +177,8 @@ JointSolution SolveJoint(const JointProblem& jp) {
                             : jp.cameras[c].params.focal == IntrinsicsParamSet::Focal::kSingle ? 1
                                                                                                : 0;
         auto* prior = new ceres::AutoDiffCostFunction<PrincipalPointPriorCost, 2, kBlock>(
-            new PrincipalPointPriorCost{cx_slot, scales[c].scale[cx_slot],
+            new PrincipalPointPriorCost{cx_slot,
+                                        scales[c].scale[cx_slot],
                                         jp.cameras[c].prior_centre_px,
                                         1.0 / jp.cameras[c].prior_sigma_px});
         problem.AddResidualBlock(prior, nullptr, block);
@@ -176,9 +188,13 @@ JointSolution SolveJoint(const JointProblem& jp) {
       if (!out.inlier[k]) continue;
       const JointStar& s = jp.stars[k];
       auto* cost = new ceres::AutoDiffCostFunction<RigReprojectionCost, 2, 4, 4, kBlock>(
-          new RigReprojectionCost{s.dir_in_enu, s.uv_px, &scales[s.camera], 1.0 / (star_scale * s.sigma_px)});
-      problem.AddResidualBlock(cost, nullptr, state.mount[s.exposure].coeffs().data(),
-                               state.cam[s.camera].coeffs().data(), state.block[s.camera].data());
+          new RigReprojectionCost{
+              s.dir_in_enu, s.uv_px, &scales[s.camera], 1.0 / (star_scale * s.sigma_px)});
+      problem.AddResidualBlock(cost,
+                               nullptr,
+                               state.mount[s.exposure].coeffs().data(),
+                               state.cam[s.camera].coeffs().data(),
+                               state.block[s.camera].data());
     }
   };
 
@@ -198,7 +214,8 @@ JointSolution SolveJoint(const JointProblem& jp) {
     for (int c = 0; c < n_cam; ++c) k[c] = IntrinsicsOf(scales[c], state.block[c]);
     for (size_t i = 0; i < n_stars; ++i) {
       const JointStar& s = jp.stars[i];
-      const Eigen::Vector3d dir_in_cam = state.cam[s.camera] * (state.mount[s.exposure] * s.dir_in_enu);
+      const Eigen::Vector3d dir_in_cam =
+          state.cam[s.camera] * (state.mount[s.exposure] * s.dir_in_enu);
       const Eigen::Vector2d uv = k[s.camera].ImgFromCam(dir_in_cam);
       out.residual_px[i] = uv - s.uv_px;
       if (!out.residual_px[i].allFinite()) out.residual_px[i].setConstant(1e9);
@@ -292,11 +309,13 @@ JointSolution SolveJoint(const JointProblem& jp) {
   }
   for (size_t a = 0; a < free_cams.size(); ++a) {
     for (size_t b = a; b < free_cams.size(); ++b) {
-      pairs.push_back({state.cam[free_cams[a]].coeffs().data(), state.cam[free_cams[b]].coeffs().data()});
+      pairs.push_back(
+          {state.cam[free_cams[a]].coeffs().data(), state.cam[free_cams[b]].coeffs().data()});
     }
   }
   for (int e = 0; e < n_exp; ++e) {
-    if (jp.exposure_present[e]) pairs.push_back({state.mount[e].coeffs().data(), state.mount[e].coeffs().data()});
+    if (jp.exposure_present[e])
+      pairs.push_back({state.mount[e].coeffs().data(), state.mount[e].coeffs().data()});
   }
   for (int c = 0; c < n_cam; ++c) {
     if (jp.cameras[c].present && scales[c].n > 0) {
@@ -318,25 +337,27 @@ JointSolution SolveJoint(const JointProblem& jp) {
                                                   block.data());
       const Eigen::Matrix3d rot = 4.0 * variance_factor * Eigen::Matrix3d(block);
       out.camera_rotation_covariance.block<3, 3>(3 * free_cams[a], 3 * free_cams[b]) = rot;
-      out.camera_rotation_covariance.block<3, 3>(3 * free_cams[b], 3 * free_cams[a]) = rot.transpose();
+      out.camera_rotation_covariance.block<3, 3>(3 * free_cams[b], 3 * free_cams[a]) =
+          rot.transpose();
     }
   }
   for (int e = 0; e < n_exp; ++e) {
     if (!jp.exposure_present[e]) continue;
     RowMajor block(3, 3);
-    covariance.GetCovarianceBlockInTangentSpace(state.mount[e].coeffs().data(),
-                                                state.mount[e].coeffs().data(), block.data());
+    covariance.GetCovarianceBlockInTangentSpace(
+        state.mount[e].coeffs().data(), state.mount[e].coeffs().data(), block.data());
     out.mount_covariance[e] = 4.0 * variance_factor * Eigen::Matrix3d(block);
   }
   for (int c = 0; c < n_cam; ++c) {
     if (!jp.cameras[c].present || scales[c].n == 0) continue;
     const int n = scales[c].n;
     RowMajor block(n, n);
-    covariance.GetCovarianceBlockInTangentSpace(state.block[c].data(), state.block[c].data(),
-                                                block.data());
+    covariance.GetCovarianceBlockInTangentSpace(
+        state.block[c].data(), state.block[c].data(), block.data());
     Eigen::VectorXd s(n);
     for (int k = 0; k < n; ++k) s[k] = scales[c].scale[k];
-    out.slot_covariance[c] = variance_factor * s.asDiagonal() * Eigen::MatrixXd(block) * s.asDiagonal();
+    out.slot_covariance[c] =
+        variance_factor * s.asDiagonal() * Eigen::MatrixXd(block) * s.asDiagonal();
   }
   out.covariance_ok = out.camera_rotation_covariance.allFinite();
   if (!out.covariance_ok) out.covariance_message = "covariance is not finite";

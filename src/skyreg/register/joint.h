@@ -18,20 +18,20 @@
 namespace skyreg::register_internal {
 
 struct JointStar {
-  int view = -1;          // index of the view (camera c, exposure e)
+  int view = -1;  // index of the view (camera c, exposure e)
   int camera = -1;
   int exposure = -1;
-  int solved_star = -1;   // index into the view's SolveResult::stars
+  int solved_star = -1;  // index into the view's SolveResult::stars
   Eigen::Vector3d dir_in_enu = Eigen::Vector3d::UnitZ();  // observed, full sky model
   Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();        // measured centroid
-  double sigma_px = 1;    // relative centroid sigma (scaled by the fit's robust scale)
+  double sigma_px = 1;  // relative centroid sigma (scaled by the fit's robust scale)
 };
 
 struct JointCamera {
   bool present = false;  // has at least one star
   bool gauge = false;    // cam_from_mount held fixed
   IntrinsicsParamSet params;
-  Intrinsics initial;    // base of the reduced parameterisation
+  Intrinsics initial;  // base of the reduced parameterisation
   Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();  // initial value
   Eigen::Vector2d prior_centre_px = Eigen::Vector2d::Zero();
   double prior_sigma_px = 0;  // 0 = no principal-point prior
@@ -52,12 +52,12 @@ struct JointSolution {
   bool success = false;
   std::string message;
   std::string termination;
-  std::vector<Intrinsics> intrinsics;                 // per camera
-  std::vector<Eigen::Quaterniond> cam_from_mount;     // per camera
-  std::vector<Eigen::Quaterniond> mount_from_enu;     // per exposure
-  std::vector<char> inlier;                           // per star
-  std::vector<Eigen::Vector2d> residual_px;           // per star, predicted - measured
-  double rms_px = 0;                                  // per axis over inliers
+  std::vector<Intrinsics> intrinsics;              // per camera
+  std::vector<Eigen::Quaterniond> cam_from_mount;  // per camera
+  std::vector<Eigen::Quaterniond> mount_from_enu;  // per exposure
+  std::vector<char> inlier;                        // per star
+  std::vector<Eigen::Vector2d> residual_px;        // per star, predicted - measured
+  double rms_px = 0;                               // per axis over inliers
   double unit_weight_sigma = 0;
   int n_inliers = 0;
   int dof = 0;

@@ -62,8 +62,8 @@ Eigen::Matrix3d PinholeMatrix(const Intrinsics& intrinsics) {
 Eigen::Matrix3d InfiniteHomography(const CameraModel& to_i, const CameraModel& from_j) {
   const Eigen::Matrix3d r_i = to_i.cam_from_enu.toRotationMatrix();
   const Eigen::Matrix3d r_j = from_j.cam_from_enu.toRotationMatrix();
-  Eigen::Matrix3d h =
-      PinholeMatrix(to_i.intrinsics) * r_i * r_j.transpose() * PinholeMatrix(from_j.intrinsics).inverse();
+  Eigen::Matrix3d h = PinholeMatrix(to_i.intrinsics) * r_i * r_j.transpose() *
+                      PinholeMatrix(from_j.intrinsics).inverse();
   if (h(2, 2) != 0) h /= h(2, 2);
   return h;
 }

@@ -72,9 +72,9 @@ SampledPixelMap SamplePixelMap(const CameraModel& to_i, const CameraModel& from_
 
 // How much of camera j's image lands inside camera i's, and how far apart they are when not.
 struct FieldOverlap {
-  double fraction_j_in_i = 0;      // share of camera j's image area inside camera i's image
-  double fraction_i_in_j = 0;      // and the other way round
-  double gap_deg = 0;              // 0 when they overlap; else smallest angle between edges
+  double fraction_j_in_i = 0;  // share of camera j's image area inside camera i's image
+  double fraction_i_in_j = 0;  // and the other way round
+  double gap_deg = 0;          // 0 when they overlap; else smallest angle between edges
   double boresight_separation_deg = 0;
 };
 

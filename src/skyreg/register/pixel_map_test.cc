@@ -42,7 +42,8 @@ TEST(InfiniteHomography, FocalRatioScalesAboutThePrincipalPoint) {
   // Same attitude, f_i = 2 f_j: H = K_i K_j^-1 doubles offsets from the principal point.
   CameraModel i{Pinhole(2000), Eigen::Quaterniond::Identity()};
   CameraModel j{Pinhole(1000), Eigen::Quaterniond::Identity()};
-  const Eigen::Vector2d uv = ApplyHomography(InfiniteHomography(i, j), Eigen::Vector2d(519.5, 389.5));
+  const Eigen::Vector2d uv =
+      ApplyHomography(InfiniteHomography(i, j), Eigen::Vector2d(519.5, 389.5));
   EXPECT_NEAR(uv.x(), 499.5 + 40.0, 1e-9);  // +20 px from cx in j -> +40 px in i
   EXPECT_NEAR(uv.y(), 399.5 - 20.0, 1e-9);  // -10 px from cy in j -> -20 px in i
 }
@@ -83,7 +84,8 @@ TEST(FieldOverlap, SideBySideFieldsHaveTheirGap) {
   // ~1e-6 deg.
   const double f = 500.0 / std::tan(5 * kDegToRad);
   CameraModel i{Pinhole(f, 1000, 8), Eigen::Quaterniond::Identity()};
-  CameraModel j{Pinhole(f, 1000, 8), Eigen::Quaterniond(Eigen::AngleAxisd(-12 * kDegToRad, Eigen::Vector3d::UnitY()))};
+  CameraModel j{Pinhole(f, 1000, 8),
+                Eigen::Quaterniond(Eigen::AngleAxisd(-12 * kDegToRad, Eigen::Vector3d::UnitY()))};
   const FieldOverlap o = ComputeFieldOverlap(i, j, 48);
   EXPECT_EQ(o.fraction_i_in_j, 0.0);
   EXPECT_EQ(o.fraction_j_in_i, 0.0);
@@ -92,7 +94,8 @@ TEST(FieldOverlap, SideBySideFieldsHaveTheirGap) {
   EXPECT_NEAR(o.gap_deg, 2.0, 1e-5);
   // Turned by 5 deg instead: the fields overlap by half (j's left half lies in i: 10 - 5 deg
   // of a 10 deg wide field, taken along u through the tangent plane: not exactly 0.5).
-  CameraModel half{Pinhole(f, 1000, 8), Eigen::Quaterniond(Eigen::AngleAxisd(-5 * kDegToRad, Eigen::Vector3d::UnitY()))};
+  CameraModel half{Pinhole(f, 1000, 8),
+                   Eigen::Quaterniond(Eigen::AngleAxisd(-5 * kDegToRad, Eigen::Vector3d::UnitY()))};
   const FieldOverlap h = ComputeFieldOverlap(i, half, 48);
   EXPECT_GT(h.fraction_j_in_i, 0.45);
   EXPECT_LT(h.fraction_j_in_i, 0.55);

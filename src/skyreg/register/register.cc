@@ -31,8 +31,9 @@ int ReferenceIndex(const Rig& rig, const RegisterOptions& options) {
   for (size_t c = 0; c < rig.cameras.size(); ++c) {
     if (rig.cameras[c].name == options.reference_camera) return static_cast<int>(c);
   }
-  SKYREG_REQUIRE(false, rig.source_name << ": reference camera \"" << options.reference_camera
-                                        << "\" is not a camera of the rig");
+  SKYREG_REQUIRE(false,
+                 rig.source_name << ": reference camera \"" << options.reference_camera
+                                 << "\" is not a camera of the rig");
   return 0;
 }
 
@@ -77,13 +78,13 @@ void UseOwnSolution(RegisteredView* view) {
 
 void RegisterOptions::Check() const {
   solve.Check();
-  SKYREG_REQUIRE(std::isfinite(seeded_pointing_tolerance_deg) && seeded_pointing_tolerance_deg > 0 &&
-                     seeded_pointing_tolerance_deg <= 30,
-                 "seeded pointing tolerance must be in (0, 30] deg, got "
-                     << seeded_pointing_tolerance_deg);
-  SKYREG_REQUIRE(principal_point_prior_fraction >= 0 && principal_point_prior_fraction < 1,
-                 "principal_point_prior_fraction must be in [0, 1), got "
-                     << principal_point_prior_fraction);
+  SKYREG_REQUIRE(
+      std::isfinite(seeded_pointing_tolerance_deg) && seeded_pointing_tolerance_deg > 0 &&
+          seeded_pointing_tolerance_deg <= 30,
+      "seeded pointing tolerance must be in (0, 30] deg, got " << seeded_pointing_tolerance_deg);
+  SKYREG_REQUIRE(
+      principal_point_prior_fraction >= 0 && principal_point_prior_fraction < 1,
+      "principal_point_prior_fraction must be in [0, 1), got " << principal_point_prior_fraction);
   SKYREG_REQUIRE(outlier_threshold_sigma > 0, "outlier_threshold_sigma must be > 0");
   SKYREG_REQUIRE(max_rejection_rounds >= 0, "max_rejection_rounds must be >= 0");
   SKYREG_REQUIRE(max_iterations > 0, "max_iterations must be > 0");
@@ -141,9 +142,9 @@ std::vector<Image> ReadRigImages(const Rig& rig) {
   for (const RigExposure& exposure : rig.exposures) {
     for (const RigCamera& camera : rig.cameras) {
       const std::optional<std::filesystem::path> path = rig.ImagePath(camera, exposure);
-      SKYREG_REQUIRE(path.has_value(), rig.source_name << ": camera \"" << camera.name
-                                                       << "\" has no image for exposure \""
-                                                       << exposure.name << "\"");
+      SKYREG_REQUIRE(path.has_value(),
+                     rig.source_name << ": camera \"" << camera.name
+                                     << "\" has no image for exposure \"" << exposure.name << "\"");
       images.push_back(ReadImage(*path));
     }
   }
@@ -166,7 +167,9 @@ RegistrationResult RegisterImages(const Rig& rig,
   Stopwatch solve_clock;
   for (int e = 0; e < n_exp; ++e) {
     const RigExposure& exposure = rig.exposures[e];
-    auto view_at = [&](int c) -> RegisteredView& { return views[static_cast<size_t>(e) * n_cam + c]; };
+    auto view_at = [&](int c) -> RegisteredView& {
+      return views[static_cast<size_t>(e) * n_cam + c];
+    };
     for (int c = 0; c < n_cam; ++c) {
       RegisteredView& v = view_at(c);
       v.camera = rig.cameras[c].name;
@@ -178,8 +181,9 @@ RegistrationResult RegisterImages(const Rig& rig,
     auto solve_view = [&](int c, const SolveHints& hints, double tolerance_deg, bool seeded) {
       RegisteredView& v = view_at(c);
       const Image& image = images[static_cast<size_t>(e) * n_cam + c];
-      SKYREG_REQUIRE(!image.empty(), rig.source_name << ": no image for camera \"" << v.camera
-                                                     << "\", exposure \"" << v.exposure << "\"");
+      SKYREG_REQUIRE(!image.empty(),
+                     rig.source_name << ": no image for camera \"" << v.camera << "\", exposure \""
+                                     << v.exposure << "\"");
       SolveOptions solve_options = options.solve;
       solve_options.pointing_tolerance_deg = tolerance_deg;
       v.solve = SolveImage(image, hints, catalog, solve_options);
@@ -196,8 +200,8 @@ RegistrationResult RegisterImages(const Rig& rig,
     size_t next = 0;
     for (; next < order.size(); ++next) {
       const int c = order[next];
-      solve_view(c, RigHints(rig, rig.cameras[c], exposure), options.solve.pointing_tolerance_deg,
-                 false);
+      solve_view(
+          c, RigHints(rig, rig.cameras[c], exposure), options.solve.pointing_tolerance_deg, false);
       if (view_at(c).solved) {
         seed = c;
         ++next;
@@ -207,7 +211,8 @@ RegistrationResult RegisterImages(const Rig& rig,
     std::vector<int> rest(order.begin() + static_cast<long>(next), order.end());
     if (seed < 0 || rest.empty()) continue;
     const Eigen::Quaterniond mount_from_enu =
-        (rig.cameras[seed].CamFromMount().conjugate() * view_at(seed).solve.cam_from_enu).normalized();
+        (rig.cameras[seed].CamFromMount().conjugate() * view_at(seed).solve.cam_from_enu)
+            .normalized();
     auto work = [&](int c) {
       const RigCamera& camera = rig.cameras[c];
       const SolveHints nominal = RigHints(rig, camera, exposure);
@@ -221,10 +226,12 @@ RegistrationResult RegisterImages(const Rig& rig,
       }
       solve_view(c, nominal, options.solve.pointing_tolerance_deg, false);
     };
-    const int threads = std::max(
-        1, std::min<int>(static_cast<int>(rest.size()),
-                         options.num_threads > 0 ? options.num_threads
-                                                 : static_cast<int>(std::thread::hardware_concurrency())));
+    const int threads =
+        std::max(1,
+                 std::min<int>(static_cast<int>(rest.size()),
+                               options.num_threads > 0
+                                   ? options.num_threads
+                                   : static_cast<int>(std::thread::hardware_concurrency())));
     std::atomic<size_t> cursor{0};
     std::vector<std::exception_ptr> errors(threads);
     auto worker = [&](int t) {
@@ -249,7 +256,9 @@ RegistrationResult RegisterImages(const Rig& rig,
   return result;
 }
 
-RegistrationResult RegisterRig(const Rig& rig, const Catalog& catalog, const RegisterOptions& options) {
+RegistrationResult RegisterRig(const Rig& rig,
+                               const Catalog& catalog,
+                               const RegisterOptions& options) {
   Stopwatch read_clock;
   const std::vector<Image> images = ReadRigImages(rig);
   const double read_ms = read_clock.ElapsedMs();
@@ -313,7 +322,8 @@ JointProblem MakeJointProblem(const Rig& rig,
       }
       camera.cam_from_mount =
           camera.gauge ? rig_camera.CamFromMount()
-                       : (v.solve.cam_from_enu * jp.mount_from_enu[v.exposure_index].conjugate()).normalized();
+                       : (v.solve.cam_from_enu * jp.mount_from_enu[v.exposure_index].conjugate())
+                             .normalized();
       const Intrinsics nominal = rig_camera.NominalIntrinsics();
       camera.prior_centre_px = Eigen::Vector2d(nominal.cx, nominal.cy);
       camera.prior_sigma_px =
@@ -334,7 +344,8 @@ JointProblem MakeJointProblem(const Rig& rig,
           star.detection_index < static_cast<int>(v.solve.detection.stars.size())) {
         const DetectedStar& d = v.solve.detection.stars[star.detection_index];
         js.sigma_px = std::hypot(d.position_sigma_px, options.centroid_sigma_floor_px);
-        constexpr uint32_t kFlagged = kDetectSaturated | kDetectBlended | kDetectEdge | kDetectFitFailed;
+        constexpr uint32_t kFlagged =
+            kDetectSaturated | kDetectBlended | kDetectEdge | kDetectFitFailed;
         if ((d.flags & kFlagged) != 0) js.sigma_px *= options.flagged_sigma_factor;
         if (!(js.sigma_px > 0) || !std::isfinite(js.sigma_px)) js.sigma_px = 1.0;
       }
@@ -366,7 +377,8 @@ void ApplyJointSolution(const Rig& rig,
     const Intrinsics& k = cam.intrinsics;
     auto set = [](RegEstimate* e, double value) { *e = RegEstimate{value, 0.0}; };
     set(&cam.fx_px, k.fx), set(&cam.fy_px, k.fy), set(&cam.cx_px, k.cx), set(&cam.cy_px, k.cy);
-    set(&cam.k1, k.k1), set(&cam.k2, k.k2), set(&cam.k3, k.k3), set(&cam.p1, k.p1), set(&cam.p2, k.p2);
+    set(&cam.k1, k.k1), set(&cam.k2, k.k2), set(&cam.k3, k.k3), set(&cam.p1, k.p1),
+        set(&cam.p2, k.p2);
     set(&cam.focal_mm, std::abs(k.fx) * pixel_um / 1000.0);
     const std::vector<std::string>& names = js.slot_names[c];
     for (size_t s = 0; s < names.size(); ++s) {
@@ -416,20 +428,25 @@ void ApplyJointSolution(const Rig& rig,
     if (reported && reported->IsHorizontal()) {
       ex.has_reported = true;
       ex.reported_mount = reported->ToMount();
-      ex.az_error_raw_arcsec = WrapPi(ex.solved_mount.az_rad - ex.reported_mount.az_rad) * kRadToArcsec;
+      ex.az_error_raw_arcsec =
+          WrapPi(ex.solved_mount.az_rad - ex.reported_mount.az_rad) * kRadToArcsec;
       ex.az_error_arcsec = ex.az_error_raw_arcsec * std::cos(ex.solved_mount.el_rad);
       ex.el_error_arcsec = (ex.solved_mount.el_rad - ex.reported_mount.el_rad) * kRadToArcsec;
-      ex.roll_error_arcsec = WrapPi(ex.solved_mount.roll_rad - ex.reported_mount.roll_rad) * kRadToArcsec;
+      ex.roll_error_arcsec =
+          WrapPi(ex.solved_mount.roll_rad - ex.reported_mount.roll_rad) * kRadToArcsec;
       ex.total_error_arcsec =
-          RotationAngleBetween(ex.mount_from_enu, CamFromEnuFromMount(ex.reported_mount)) * kRadToArcsec;
+          RotationAngleBetween(ex.mount_from_enu, CamFromEnuFromMount(ex.reported_mount)) *
+          kRadToArcsec;
     }
   }
   for (size_t k = 0; k < result->views.size(); ++k) {
     RegisteredView& v = result->views[k];
-    if (!v.solved || !jp.exposure_present[v.exposure_index] || !jp.cameras[v.camera_index].present) continue;
+    if (!v.solved || !jp.exposure_present[v.exposure_index] || !jp.cameras[v.camera_index].present)
+      continue;
     const int c = v.camera_index;
     v.model.intrinsics = js.intrinsics[c];
-    v.model.cam_from_enu = (js.cam_from_mount[c] * js.mount_from_enu[v.exposure_index]).normalized();
+    v.model.cam_from_enu =
+        (js.cam_from_mount[c] * js.mount_from_enu[v.exposure_index]).normalized();
     const ObservedFrame& frame = frames[v.exposure_index];
     const Eigen::Vector3d axis = v.model.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
     const AzEl az_el = AzElFromEnu(axis);
@@ -458,8 +475,8 @@ RegistrationResult RegisterSolved(const Rig& rig,
   for (int c = 0; c < n_cam; ++c) {
     result.cameras[c].name = rig.cameras[c].name;
     const MountOffset nominal = rig.cameras[c].Offset();
-    result.cameras[c].nominal_offset_deg = {nominal.pan_rad * kRadToDeg, nominal.tilt_rad * kRadToDeg,
-                                            nominal.roll_rad * kRadToDeg};
+    result.cameras[c].nominal_offset_deg = {
+        nominal.pan_rad * kRadToDeg, nominal.tilt_rad * kRadToDeg, nominal.roll_rad * kRadToDeg};
   }
   for (int e = 0; e < n_exp; ++e) result.exposures[e].name = rig.exposures[e].name;
   std::vector<ObservedFrame> frames;
@@ -532,7 +549,8 @@ RegistrationResult RegisterSolved(const Rig& rig,
   for (int e = 0; e < n_exp; ++e) {
     for (int i = 0; i < n_cam; ++i) {
       for (int j = i + 1; j < n_cam; ++j) {
-        const size_t ki = static_cast<size_t>(e) * n_cam + i, kj = static_cast<size_t>(e) * n_cam + j;
+        const size_t ki = static_cast<size_t>(e) * n_cam + i,
+                     kj = static_cast<size_t>(e) * n_cam + j;
         if (ki >= result.views.size() || kj >= result.views.size()) continue;
         const RegisteredView& vi = result.views[ki];
         const RegisteredView& vj = result.views[kj];
@@ -543,7 +561,8 @@ RegistrationResult RegisterSolved(const Rig& rig,
         pair.camera_i = vi.camera;
         pair.camera_j = vj.camera;
         pair.exposure = vi.exposure;
-        pair.cam_i_from_cam_j = (vi.model.cam_from_enu * vj.model.cam_from_enu.conjugate()).normalized();
+        pair.cam_i_from_cam_j =
+            (vi.model.cam_from_enu * vj.model.cam_from_enu.conjugate()).normalized();
         const Eigen::Matrix3d r_ij = pair.cam_i_from_cam_j.toRotationMatrix();
         pair.rotation_arcsec = RotationVector(pair.cam_i_from_cam_j) * kRadToArcsec;
         pair.rotation_angle_deg = pair.rotation_arcsec.norm() / 3600.0;
@@ -557,8 +576,8 @@ RegistrationResult RegisterSolved(const Rig& rig,
           const Eigen::Matrix3d sii = full.block<3, 3>(3 * i, 3 * i);
           const Eigen::Matrix3d sjj = full.block<3, 3>(3 * j, 3 * j);
           const Eigen::Matrix3d sij = full.block<3, 3>(3 * i, 3 * j);
-          cov = sii + r_ij * sjj * r_ij.transpose() - sij * r_ij.transpose() -
-                r_ij * sij.transpose();
+          cov =
+              sii + r_ij * sjj * r_ij.transpose() - sij * r_ij.transpose() - r_ij * sij.transpose();
         } else if (vi.solve.calibrated && vj.solve.calibrated &&
                    vi.solve.calibration.summary.covariance_ok &&
                    vj.solve.calibration.summary.covariance_ok) {
@@ -566,20 +585,24 @@ RegistrationResult RegisterSolved(const Rig& rig,
           const Eigen::Matrix3d cj = vj.solve.calibration.covariance.topLeftCorner<3, 3>();
           cov = ci + r_ij * cj * r_ij.transpose();  // independent solves
         }
-        const Eigen::Matrix3d jr =
-            LeftJacobian(pair.cam_i_from_cam_j, [](const Eigen::Quaterniond& q) { return RotationVector(q); });
+        const Eigen::Matrix3d jr = LeftJacobian(
+            pair.cam_i_from_cam_j, [](const Eigen::Quaterniond& q) { return RotationVector(q); });
         const Eigen::Matrix3d rot_cov = jr * cov * jr.transpose();
-        for (int a = 0; a < 3; ++a) pair.rotation_sigma_arcsec[a] = std::sqrt(rot_cov(a, a)) * kRadToArcsec;
+        for (int a = 0; a < 3; ++a)
+          pair.rotation_sigma_arcsec[a] = std::sqrt(rot_cov(a, a)) * kRadToArcsec;
         pair.homography_i_from_j = InfiniteHomography(vi.model, vj.model);
-        pair.has_distortion = vi.model.intrinsics.HasDistortion() || vj.model.intrinsics.HasDistortion();
+        pair.has_distortion =
+            vi.model.intrinsics.HasDistortion() || vj.model.intrinsics.HasDistortion();
         const Intrinsics& kj_in = vj.model.intrinsics;
         const int step = options.homography_check_step_px;
         for (int v = 0; v < kj_in.height; v += step) {
           for (int u = 0; u < kj_in.width; u += step) {
             const Eigen::Vector2d full = MapPixel(vi.model, vj.model, Eigen::Vector2d(u, v));
             if (!full.allFinite() || !vi.model.intrinsics.IsInImage(full)) continue;
-            const Eigen::Vector2d hom = ApplyHomography(pair.homography_i_from_j, Eigen::Vector2d(u, v));
-            pair.homography_max_error_px = std::max(pair.homography_max_error_px, (hom - full).norm());
+            const Eigen::Vector2d hom =
+                ApplyHomography(pair.homography_i_from_j, Eigen::Vector2d(u, v));
+            pair.homography_max_error_px =
+                std::max(pair.homography_max_error_px, (hom - full).norm());
           }
         }
         // Common stars (inliers of both views), matched by catalogue index.

@@ -107,13 +107,13 @@ struct RegisteredView {
   std::string image_path;  // as read (empty when given in memory)
   bool seeded = false;     // solved with the seeded pointing
   double pointing_tolerance_deg = 0;
-  SolveResult solve;       // the independent single-camera solution
+  SolveResult solve;  // the independent single-camera solution
   bool solved = false;
   // The registered camera (joint solution when it ran, else the solve's own).
   CameraModel model;
   Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
-  int joint_stars = 0;       // stars of this view in the joint fit (inliers)
-  double joint_rms_px = 0;   // RMS per axis of their joint residuals
+  int joint_stars = 0;      // stars of this view in the joint fit (inliers)
+  double joint_rms_px = 0;  // RMS per axis of their joint residuals
 };
 
 // A solved number and its 1-sigma uncertainty.
@@ -125,9 +125,9 @@ struct RegEstimate {
 // One camera across exposures.
 struct RegisteredCamera {
   std::string name;
-  bool registered = false;  // in the joint fit
-  bool gauge = false;       // its cam_from_mount was held at the nominal offset
-  Intrinsics intrinsics;    // joint (or the first solved view's)
+  bool registered = false;    // in the joint fit
+  bool gauge = false;         // its cam_from_mount was held at the nominal offset
+  Intrinsics intrinsics;      // joint (or the first solved view's)
   std::string solved_params;  // e.g. "f,pp,k1"
   RegEstimate focal_mm, fx_px, fy_px, cx_px, cy_px, k1, k2, k3, p1, p2;
   Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();
@@ -144,8 +144,8 @@ struct RegisteredExposure {
   bool registered = false;
   Eigen::Quaterniond mount_from_enu = Eigen::Quaterniond::Identity();
   Eigen::Matrix3d mount_from_enu_covariance = Eigen::Matrix3d::Zero();  // rad^2, mount frame
-  MountPointing solved_mount;  // angles of mount_from_enu
-  bool has_reported = false;   // the exposure gives a horizontal mount pointing
+  MountPointing solved_mount;                                           // angles of mount_from_enu
+  bool has_reported = false;  // the exposure gives a horizontal mount pointing
   MountPointing reported_mount;
   // solved - reported, arcsec (azimuth difference as an angle on the sky: d_az * cos el).
   double az_error_arcsec = 0, el_error_arcsec = 0, roll_error_arcsec = 0;
@@ -156,10 +156,10 @@ struct RegisteredExposure {
 // One inter-camera star: seen by both cameras of a pair.
 struct PairStar {
   std::string id;
-  Eigen::Vector2d uv_i_px = Eigen::Vector2d::Zero();       // measured in camera i
-  Eigen::Vector2d uv_j_px = Eigen::Vector2d::Zero();       // measured in camera j
-  Eigen::Vector2d mapped_i_px = Eigen::Vector2d::Zero();   // uv_j mapped into camera i
-  Eigen::Vector2d residual_px = Eigen::Vector2d::Zero();   // mapped - measured
+  Eigen::Vector2d uv_i_px = Eigen::Vector2d::Zero();      // measured in camera i
+  Eigen::Vector2d uv_j_px = Eigen::Vector2d::Zero();      // measured in camera j
+  Eigen::Vector2d mapped_i_px = Eigen::Vector2d::Zero();  // uv_j mapped into camera i
+  Eigen::Vector2d residual_px = Eigen::Vector2d::Zero();  // mapped - measured
 };
 
 // A pair of cameras (i < j) in one exposure.
@@ -167,7 +167,7 @@ struct CameraPair {
   int view_i = -1, view_j = -1;  // into RegistrationResult::views
   std::string camera_i, camera_j, exposure;
   Eigen::Quaterniond cam_i_from_cam_j = Eigen::Quaterniond::Identity();
-  Eigen::Vector3d rotation_arcsec = Eigen::Vector3d::Zero();  // rotation vector, arcsec
+  Eigen::Vector3d rotation_arcsec = Eigen::Vector3d::Zero();        // rotation vector, arcsec
   Eigen::Vector3d rotation_sigma_arcsec = Eigen::Vector3d::Zero();  // NaN when unknown
   double rotation_angle_deg = 0;
   Eigen::Matrix3d homography_i_from_j = Eigen::Matrix3d::Identity();  // eq. 16, H(2,2) = 1

@@ -25,7 +25,8 @@ const Fixture& PaperOrion() {
     f->catalog = LoadDefaultCatalog();
     const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
     f->sim = simulate::SimulateRig(input, f->catalog);
-    for (const simulate::SimulatedImage& image : f->sim.images) f->images.push_back(image.render.image);
+    for (const simulate::SimulatedImage& image : f->sim.images)
+      f->images.push_back(image.render.image);
     f->solved = RegisterImages(f->sim.user_rig, f->images, f->catalog);
     return f;
   }();
@@ -45,7 +46,11 @@ void BM_RegisterImagesPaperOrion(benchmark::State& state) {
     state.counters["detect_ms_cam0"] = r.views[0].solve.timings.detect_ms;
   }
 }
-BENCHMARK(BM_RegisterImagesPaperOrion)->Arg(1)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_RegisterImagesPaperOrion)
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_RegisterSolvedPaperOrion(benchmark::State& state) {
   const Fixture& f = PaperOrion();
@@ -63,11 +68,16 @@ void BM_ResampleOneCameraPaperOrion(benchmark::State& state) {
   StackOptions options;
   options.kernel = state.range(0) == 0 ? ResampleKernel::kLanczos3 : ResampleKernel::kBilinear;
   for (auto _ : state) {
-    Image out = ResampleToCamera(f.images[1], f.solved.views[1].model, f.solved.views[0].model, options);
+    Image out =
+        ResampleToCamera(f.images[1], f.solved.views[1].model, f.solved.views[0].model, options);
     benchmark::DoNotOptimize(out.pixels.data());
   }
 }
-BENCHMARK(BM_ResampleOneCameraPaperOrion)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_ResampleOneCameraPaperOrion)
+    ->Arg(0)
+    ->Arg(1)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace skyreg

@@ -20,20 +20,33 @@ using nlohmann::json;
 
 json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
-json EstimateJson(const RegEstimate& e) { return {{"value", Number(e.value)}, {"sigma", Number(e.sigma)}}; }
+json EstimateJson(const RegEstimate& e) {
+  return {{"value", Number(e.value)}, {"sigma", Number(e.sigma)}};
+}
 
 json Vector3Json(const Eigen::Vector3d& v) { return {Number(v[0]), Number(v[1]), Number(v[2])}; }
 
 json Vector2Json(const Eigen::Vector2d& v) { return {Number(v[0]), Number(v[1])}; }
 
 json MountJson(const MountPointing& m) {
-  return {{"az_deg", m.az_rad * kRadToDeg}, {"el_deg", m.el_rad * kRadToDeg}, {"roll_deg", m.roll_rad * kRadToDeg}};
+  return {{"az_deg", m.az_rad * kRadToDeg},
+          {"el_deg", m.el_rad * kRadToDeg},
+          {"roll_deg", m.roll_rad * kRadToDeg}};
 }
 
 json IntrinsicsJson(const Intrinsics& k, double pixel_um) {
-  return {{"width_px", k.width}, {"height_px", k.height}, {"fx_px", k.fx}, {"fy_px", k.fy},
-          {"cx_px", k.cx}, {"cy_px", k.cy}, {"k1", k.k1}, {"k2", k.k2}, {"k3", k.k3},
-          {"p1", k.p1}, {"p2", k.p2}, {"parity", k.Parity()},
+  return {{"width_px", k.width},
+          {"height_px", k.height},
+          {"fx_px", k.fx},
+          {"fy_px", k.fy},
+          {"cx_px", k.cx},
+          {"cy_px", k.cy},
+          {"k1", k.k1},
+          {"k2", k.k2},
+          {"k3", k.k3},
+          {"p1", k.p1},
+          {"p2", k.p2},
+          {"parity", k.Parity()},
           {"focal_mm", std::abs(k.fx) * pixel_um / 1000.0},
           {"pixel_scale_arcsec", k.PixelScaleRad() * kRadToArcsec}};
 }
@@ -51,7 +64,8 @@ void WriteText(const std::filesystem::path& path, const std::string& text) {
   SKYREG_REQUIRE(out, path.string() << ": write failed");
 }
 
-const OverlayColor kPalette[] = {kOverlayGreen, kOverlayCyan, kOverlayYellow, kOverlayMagenta, kOverlayRed};
+const OverlayColor kPalette[] = {
+    kOverlayGreen, kOverlayCyan, kOverlayYellow, kOverlayMagenta, kOverlayRed};
 
 // Gnomonic plot of every registered view's field, centred on the first exposure's mount.
 void WriteFootprints(const RegistrationResult& result, const std::filesystem::path& path) {
@@ -94,10 +108,18 @@ void WriteFootprints(const RegistrationResult& result, const std::filesystem::pa
         const double u0 = -0.5, u1 = k.width - 0.5, v0 = -0.5, v1 = k.height - 0.5;
         double u = 0, vv = 0;
         switch (side) {
-          case 0: u = u0 + t * (u1 - u0), vv = v0; break;
-          case 1: u = u1, vv = v0 + t * (v1 - v0); break;
-          case 2: u = u1 - t * (u1 - u0), vv = v1; break;
-          default: u = u0, vv = v1 - t * (v1 - v0); break;
+          case 0:
+            u = u0 + t * (u1 - u0), vv = v0;
+            break;
+          case 1:
+            u = u1, vv = v0 + t * (v1 - v0);
+            break;
+          case 2:
+            u = u1 - t * (u1 - u0), vv = v1;
+            break;
+          default:
+            u = u0, vv = v1 - t * (v1 - v0);
+            break;
         }
         Eigen::Vector2d p;
         if (project(u, vv, &p)) o.points.push_back(p);
@@ -111,7 +133,9 @@ void WriteFootprints(const RegistrationResult& result, const std::filesystem::pa
   const int size = 1000;
   const double scale = 0.45 * size / extent;  // tangent-plane units -> canvas pixels
   Overlay overlay(Raster8(size, size, 1));
-  auto canvas = [&](const Eigen::Vector2d& p) { return Eigen::Vector2d(size / 2.0 + scale * p.x(), size / 2.0 + scale * p.y()); };
+  auto canvas = [&](const Eigen::Vector2d& p) {
+    return Eigen::Vector2d(size / 2.0 + scale * p.x(), size / 2.0 + scale * p.y());
+  };
   for (const Outline& o : outlines) {
     const OverlayColor color = kPalette[o.camera % 5];
     for (size_t s = 0; s < o.points.size(); ++s) {
@@ -124,7 +148,8 @@ void WriteFootprints(const RegistrationResult& result, const std::filesystem::pa
     overlay.Label(c.x() + 8, c.y() - 8, o.label, color, 14.0);
   }
   char caption[160];
-  std::snprintf(caption, sizeof(caption),
+  std::snprintf(caption,
+                sizeof(caption),
                 "gnomonic, centred on the mount boresight; up = image up of the mount frame; "
                 "full width %.2f deg",
                 2.0 * std::atan(size / 2.0 / scale) * kRadToDeg);
@@ -133,7 +158,8 @@ void WriteFootprints(const RegistrationResult& result, const std::filesystem::pa
 }
 
 // Residual vectors of a pair in camera i's frame (the paper's Fig. 8 d).
-void WritePairResiduals(const RegistrationResult& result, const CameraPair& pair,
+void WritePairResiduals(const RegistrationResult& result,
+                        const CameraPair& pair,
                         const std::filesystem::path& path) {
   const Intrinsics& k = result.views[pair.view_i].model.intrinsics;
   const double shrink = std::min(1.0, 1200.0 / std::max(k.width, k.height));
@@ -145,7 +171,8 @@ void WritePairResiduals(const RegistrationResult& result, const CameraPair& pair
   overlay.Line(w - 1, h - 1, 0, h - 1, kOverlayCyan, 1.0);
   overlay.Line(0, h - 1, 0, 0, kOverlayCyan, 1.0);
   // Magnify so that the largest residual is ~ 60 canvas pixels (at least 10x).
-  const double magnification = std::max(10.0, pair.max_px > 0 ? 60.0 / (pair.max_px * shrink) : 10.0);
+  const double magnification =
+      std::max(10.0, pair.max_px > 0 ? 60.0 / (pair.max_px * shrink) : 10.0);
   for (const PairStar& s : pair.stars) {
     const double u = s.uv_i_px.x() * shrink, v = s.uv_i_px.y() * shrink;
     const Eigen::Vector2d tip = Eigen::Vector2d(u, v) + magnification * shrink * s.residual_px;
@@ -156,10 +183,15 @@ void WritePairResiduals(const RegistrationResult& result, const CameraPair& pair
   const double bar = 0.1 * magnification * shrink;
   overlay.Line(10, h + 12, 10 + bar, h + 12, kOverlayMagenta, 2.0);
   char caption[200];
-  std::snprintf(caption, sizeof(caption),
+  std::snprintf(caption,
+                sizeof(caption),
                 "%s <- %s: %zu stars, rms %.3f px/axis, max %.3f px; bar = 0.1 px (x%.0f)",
-                pair.camera_i.c_str(), pair.camera_j.c_str(), pair.stars.size(), pair.rms_px,
-                pair.max_px, magnification);
+                pair.camera_i.c_str(),
+                pair.camera_j.c_str(),
+                pair.stars.size(),
+                pair.rms_px,
+                pair.max_px,
+                magnification);
   overlay.Label(20 + bar, h + 17, caption, kOverlayYellow, 13.0);
   overlay.WritePng(path);
 }
@@ -178,21 +210,33 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
            {"rig", rig.source_name},
            {"reference_camera", rig.cameras.at(result.reference_camera).name},
            {"summary",
-            {{"success", s.success}, {"message", s.message}, {"views", s.views},
-             {"solved", s.solved}, {"joint_stars", s.joint_stars},
-             {"joint_outliers", s.joint_outliers}, {"joint_rms_px", s.joint_rms_px},
+            {{"success", s.success},
+             {"message", s.message},
+             {"views", s.views},
+             {"solved", s.solved},
+             {"joint_stars", s.joint_stars},
+             {"joint_outliers", s.joint_outliers},
+             {"joint_rms_px", s.joint_rms_px},
              {"joint_unit_weight_sigma", Number(s.joint_unit_weight_sigma)},
-             {"joint_termination", s.joint_termination}, {"covariance_ok", s.covariance_ok},
-             {"covariance_message", s.covariance_message}, {"brief", s.BriefReport()}}},
+             {"joint_termination", s.joint_termination},
+             {"covariance_ok", s.covariance_ok},
+             {"covariance_message", s.covariance_message},
+             {"brief", s.BriefReport()}}},
            {"timings_ms",
-            {{"read", result.timings.read_ms}, {"solve", result.timings.solve_ms},
-             {"joint", result.timings.joint_ms}, {"pairs", result.timings.pairs_ms},
+            {{"read", result.timings.read_ms},
+             {"solve", result.timings.solve_ms},
+             {"joint", result.timings.joint_ms},
+             {"pairs", result.timings.pairs_ms},
              {"total", result.timings.total_ms}}}};
   json views = json::array();
   for (const RegisteredView& v : result.views) {
     const std::string stem = ViewStem(rig, v);
-    json jv{{"camera", v.camera}, {"exposure", v.exposure}, {"image", v.image_path},
-            {"solved", v.solved}, {"reason", v.solve.summary.reason}, {"seeded", v.seeded},
+    json jv{{"camera", v.camera},
+            {"exposure", v.exposure},
+            {"image", v.image_path},
+            {"solved", v.solved},
+            {"reason", v.solve.summary.reason},
+            {"seeded", v.seeded},
             {"pointing_tolerance_deg", v.pointing_tolerance_deg},
             {"identified", v.solve.summary.identified},
             {"solve_rms_px", v.solve.summary.rms_residual_px},
@@ -208,8 +252,10 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
       jv["camera"] = IntrinsicsJson(v.model.intrinsics, rig.cameras[v.camera_index].pixel_um);
       jv["cam_from_enu"] = QuaternionToJson(v.model.cam_from_enu);
       jv["cam_from_icrs"] = QuaternionToJson(v.cam_from_icrs);
-      jv["boresight"] = {{"az_deg", az_el.az_rad * kRadToDeg}, {"el_deg", az_el.el_rad * kRadToDeg},
-                         {"ra_deg", eq.ra_rad * kRadToDeg}, {"dec_deg", eq.dec_rad * kRadToDeg}};
+      jv["boresight"] = {{"az_deg", az_el.az_rad * kRadToDeg},
+                         {"el_deg", az_el.el_rad * kRadToDeg},
+                         {"ra_deg", eq.ra_rad * kRadToDeg},
+                         {"dec_deg", eq.dec_rad * kRadToDeg}};
     }
     views.push_back(std::move(jv));
   }
@@ -217,22 +263,32 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
   json cameras = json::array();
   for (const RegisteredCamera& c : result.cameras) {
     const double pixel_um = rig.Camera(c.name).pixel_um;
-    json jc{{"name", c.name}, {"registered", c.registered}, {"gauge", c.gauge},
+    json jc{{"name", c.name},
+            {"registered", c.registered},
+            {"gauge", c.gauge},
             {"nominal_mount_offset_deg", c.nominal_offset_deg}};
     if (c.registered) {
       jc["solved_params"] = c.solved_params;
       jc["intrinsics"] = IntrinsicsJson(c.intrinsics, pixel_um);
-      jc["estimates"] = {{"focal_mm", EstimateJson(c.focal_mm)}, {"fx_px", EstimateJson(c.fx_px)},
-                         {"fy_px", EstimateJson(c.fy_px)}, {"cx_px", EstimateJson(c.cx_px)},
-                         {"cy_px", EstimateJson(c.cy_px)}, {"k1", EstimateJson(c.k1)},
-                         {"k2", EstimateJson(c.k2)}, {"k3", EstimateJson(c.k3)},
-                         {"p1", EstimateJson(c.p1)}, {"p2", EstimateJson(c.p2)}};
+      jc["estimates"] = {{"focal_mm", EstimateJson(c.focal_mm)},
+                         {"fx_px", EstimateJson(c.fx_px)},
+                         {"fy_px", EstimateJson(c.fy_px)},
+                         {"cx_px", EstimateJson(c.cx_px)},
+                         {"cy_px", EstimateJson(c.cy_px)},
+                         {"k1", EstimateJson(c.k1)},
+                         {"k2", EstimateJson(c.k2)},
+                         {"k3", EstimateJson(c.k3)},
+                         {"p1", EstimateJson(c.p1)},
+                         {"p2", EstimateJson(c.p2)}};
       jc["cam_from_mount"] = QuaternionToJson(c.cam_from_mount);
-      jc["mount_offset"] = {
-          {"pan_deg", Number(c.pan_deg.value)}, {"pan_sigma_arcsec", Number(c.pan_deg.sigma * 3600)},
-          {"tilt_deg", Number(c.tilt_deg.value)}, {"tilt_sigma_arcsec", Number(c.tilt_deg.sigma * 3600)},
-          {"roll_deg", Number(c.roll_deg.value)}, {"roll_sigma_arcsec", Number(c.roll_deg.sigma * 3600)}};
-      const Eigen::Vector3d sigma = c.cam_from_mount_covariance.diagonal().cwiseSqrt() * kRadToArcsec;
+      jc["mount_offset"] = {{"pan_deg", Number(c.pan_deg.value)},
+                            {"pan_sigma_arcsec", Number(c.pan_deg.sigma * 3600)},
+                            {"tilt_deg", Number(c.tilt_deg.value)},
+                            {"tilt_sigma_arcsec", Number(c.tilt_deg.sigma * 3600)},
+                            {"roll_deg", Number(c.roll_deg.value)},
+                            {"roll_sigma_arcsec", Number(c.roll_deg.sigma * 3600)}};
+      const Eigen::Vector3d sigma =
+          c.cam_from_mount_covariance.diagonal().cwiseSqrt() * kRadToArcsec;
       jc["cam_from_mount_rotation_sigma_arcsec"] = Vector3Json(sigma);
     }
     cameras.push_back(std::move(jc));
@@ -248,8 +304,10 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
           Vector3Json(e.mount_from_enu_covariance.diagonal().cwiseSqrt() * kRadToArcsec);
       if (e.has_reported) {
         je["reported_mount"] = MountJson(e.reported_mount);
-        je["pointing_error_arcsec"] = {{"az_on_sky", e.az_error_arcsec}, {"az", e.az_error_raw_arcsec},
-                                       {"el", e.el_error_arcsec}, {"roll", e.roll_error_arcsec},
+        je["pointing_error_arcsec"] = {{"az_on_sky", e.az_error_arcsec},
+                                       {"az", e.az_error_raw_arcsec},
+                                       {"el", e.el_error_arcsec},
+                                       {"roll", e.roll_error_arcsec},
                                        {"total", e.total_error_arcsec}};
       }
     }
@@ -259,30 +317,38 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
   json pairs = json::array();
   for (const CameraPair& p : result.pairs) {
     json h = json::array();
-    for (int r = 0; r < 3; ++r) h.push_back({p.homography_i_from_j(r, 0), p.homography_i_from_j(r, 1), p.homography_i_from_j(r, 2)});
+    for (int r = 0; r < 3; ++r)
+      h.push_back(
+          {p.homography_i_from_j(r, 0), p.homography_i_from_j(r, 1), p.homography_i_from_j(r, 2)});
     json stars = json::array();
     for (const PairStar& s : p.stars) {
-      stars.push_back({{"id", s.id}, {"uv_i_px", Vector2Json(s.uv_i_px)}, {"uv_j_px", Vector2Json(s.uv_j_px)},
-                       {"mapped_i_px", Vector2Json(s.mapped_i_px)}, {"residual_px", Vector2Json(s.residual_px)}});
+      stars.push_back({{"id", s.id},
+                       {"uv_i_px", Vector2Json(s.uv_i_px)},
+                       {"uv_j_px", Vector2Json(s.uv_j_px)},
+                       {"mapped_i_px", Vector2Json(s.mapped_i_px)},
+                       {"residual_px", Vector2Json(s.residual_px)}});
     }
-    pairs.push_back(
-        {{"camera_i", p.camera_i}, {"camera_j", p.camera_j}, {"exposure", p.exposure},
-         {"cam_i_from_cam_j", QuaternionToJson(p.cam_i_from_cam_j)},
-         {"rotation_arcsec", Vector3Json(p.rotation_arcsec)},
-         {"rotation_sigma_arcsec", Vector3Json(p.rotation_sigma_arcsec)},
-         {"rotation_angle_deg", p.rotation_angle_deg},
-         {"homography_i_from_j", h},
-         {"has_distortion", p.has_distortion},
-         {"homography_max_error_px", p.homography_max_error_px},
-         {"common_stars", p.stars.size()},
-         {"rms_px", p.rms_px},
-         {"rms_norm_px", p.rms_norm_px},
-         {"max_px", p.max_px},
-         {"overlap",
-          {{"fraction_j_in_i", p.overlap.fraction_j_in_i}, {"fraction_i_in_j", p.overlap.fraction_i_in_j},
-           {"gap_deg", p.overlap.gap_deg}, {"boresight_separation_deg", p.overlap.boresight_separation_deg}}},
-         {"residuals_png", "residuals_" + PairStem(rig, p) + ".png"},
-         {"stars", std::move(stars)}});
+    pairs.push_back({{"camera_i", p.camera_i},
+                     {"camera_j", p.camera_j},
+                     {"exposure", p.exposure},
+                     {"cam_i_from_cam_j", QuaternionToJson(p.cam_i_from_cam_j)},
+                     {"rotation_arcsec", Vector3Json(p.rotation_arcsec)},
+                     {"rotation_sigma_arcsec", Vector3Json(p.rotation_sigma_arcsec)},
+                     {"rotation_angle_deg", p.rotation_angle_deg},
+                     {"homography_i_from_j", h},
+                     {"has_distortion", p.has_distortion},
+                     {"homography_max_error_px", p.homography_max_error_px},
+                     {"common_stars", p.stars.size()},
+                     {"rms_px", p.rms_px},
+                     {"rms_norm_px", p.rms_norm_px},
+                     {"max_px", p.max_px},
+                     {"overlap",
+                      {{"fraction_j_in_i", p.overlap.fraction_j_in_i},
+                       {"fraction_i_in_j", p.overlap.fraction_i_in_j},
+                       {"gap_deg", p.overlap.gap_deg},
+                       {"boresight_separation_deg", p.overlap.boresight_separation_deg}}},
+                     {"residuals_png", "residuals_" + PairStem(rig, p) + ".png"},
+                     {"stars", std::move(stars)}});
   }
   doc["pairs"] = std::move(pairs);
   return doc;
@@ -306,7 +372,8 @@ std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& r
     }
     if (options.wcs && v.solved) {
       const RigExposure& exposure = rig.exposures.at(v.exposure_index);
-      const ObservedFrame frame(SiteOf(rig), UtcOf(exposure), WeatherOf(rig), EarthOrientationOf(rig));
+      const ObservedFrame frame(
+          SiteOf(rig), UtcOf(exposure), WeatherOf(rig), EarthOrientationOf(rig));
       const WcsSolution wcs = FitTanSip(v.model.intrinsics, v.model.cam_from_enu, frame);
       const std::filesystem::path p = out_dir / (stem + ".wcs");
       WriteWcsHeader(p.string(), wcs);

@@ -25,8 +25,10 @@ const Catalog& DefaultCatalog() {
 }
 
 Eigen::Quaterniond QuaternionFrom(const nlohmann::json& q) {
-  return Eigen::Quaterniond(q.at("w").get<double>(), q.at("x").get<double>(),
-                            q.at("y").get<double>(), q.at("z").get<double>());
+  return Eigen::Quaterniond(q.at("w").get<double>(),
+                            q.at("x").get<double>(),
+                            q.at("y").get<double>(),
+                            q.at("z").get<double>());
 }
 
 Eigen::Vector3d RotationVectorArcsec(const Eigen::Quaterniond& q) {
@@ -43,7 +45,8 @@ std::vector<Image> ImagesOf(const simulate::SimulationResult& sim) {
 // The paper's experiment: three 400 mm cameras on one mount, the user rig with nominal
 // (zero) mounting offsets; the truth has offsets up to 0.3 deg.
 TEST(RegisterImages, PaperOrionMatchesTruth) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  if (!HaveDefaultCatalog())
+    GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
   const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   ASSERT_EQ(sim.images.size(), 3u);
@@ -59,15 +62,19 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
   for (int c = 0; c < 3; ++c) {
     const nlohmann::json& tc = sim.images[c].truth.at("camera");
     const RegisteredCamera& cam = result.cameras[c];
-    const Eigen::Quaterniond true_q = QuaternionFrom(sim.images[c].truth.at("attitude").at("cam_from_enu"));
-    std::cout << "camera " << cam.name << " cx " << cam.cx_px.value << " +- " << cam.cx_px.sigma << " (true "
-              << tc.at("cx_px") << ") cy " << cam.cy_px.value << " +- " << cam.cy_px.sigma << " (true "
-              << tc.at("cy_px") << ") focal " << cam.focal_mm.value << " +- " << cam.focal_mm.sigma
-              << " (true " << tc.at("focal_mm") << ") k1 " << cam.k1.value << " +- " << cam.k1.sigma
-              << " solve cx " << result.views[c].solve.intrinsics.cx << " cy " << result.views[c].solve.intrinsics.cy
-              << " att err joint " << RotationVectorArcsec(result.views[c].model.cam_from_enu * true_q.conjugate()).transpose()
-              << " solve " << RotationVectorArcsec(result.views[c].solve.cam_from_enu * true_q.conjugate()).transpose()
-              << "\n";
+    const Eigen::Quaterniond true_q =
+        QuaternionFrom(sim.images[c].truth.at("attitude").at("cam_from_enu"));
+    std::cout
+        << "camera " << cam.name << " cx " << cam.cx_px.value << " +- " << cam.cx_px.sigma
+        << " (true " << tc.at("cx_px") << ") cy " << cam.cy_px.value << " +- " << cam.cy_px.sigma
+        << " (true " << tc.at("cy_px") << ") focal " << cam.focal_mm.value << " +- "
+        << cam.focal_mm.sigma << " (true " << tc.at("focal_mm") << ") k1 " << cam.k1.value << " +- "
+        << cam.k1.sigma << " solve cx " << result.views[c].solve.intrinsics.cx << " cy "
+        << result.views[c].solve.intrinsics.cy << " att err joint "
+        << RotationVectorArcsec(result.views[c].model.cam_from_enu * true_q.conjugate()).transpose()
+        << " solve "
+        << RotationVectorArcsec(result.views[c].solve.cam_from_enu * true_q.conjugate()).transpose()
+        << "\n";
   }
   for (const CameraPair& pair : result.pairs) {
     const simulate::SimulatedImage& ti = sim.images[pair.view_i];
@@ -79,8 +86,9 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
     const Eigen::Vector3d error = RotationVectorArcsec(pair.cam_i_from_cam_j * true_ij.conjugate());
     std::cout << pair.camera_i << "<-" << pair.camera_j << ": " << pair.stars.size()
               << " common stars, rms " << pair.rms_px << " px/axis (" << pair.rms_norm_px
-              << " px |r|), max " << pair.max_px << " px; rotation error vs truth [" << error.transpose()
-              << "] arcsec, sigma [" << pair.rotation_sigma_arcsec.transpose() << "] arcsec\n";
+              << " px |r|), max " << pair.max_px << " px; rotation error vs truth ["
+              << error.transpose() << "] arcsec, sigma [" << pair.rotation_sigma_arcsec.transpose()
+              << "] arcsec\n";
     ASSERT_GT(pair.stars.size(), 50u);
     // Issue 7 target: inter-camera re-projection RMS <= 0.15 px (per axis, as calibrate
     // reports RMS; both cameras' centroid noise is in it).
@@ -183,8 +191,10 @@ TEST(RegisterImages, TwoExposuresGiveMountErrors) {
                               t.at("mount_true").at("roll_deg").get<double>() * kDegToRad};
     true_mount.push_back(CamFromEnuFromMount(truth));
     const double true_error_arcsec =
-        RotationAngleBetween(true_mount.back(), CamFromEnuFromMount(ex.reported_mount)) * kRadToArcsec;
-    const double solved_vs_truth = RotationAngleBetween(ex.mount_from_enu, true_mount.back()) * kRadToArcsec;
+        RotationAngleBetween(true_mount.back(), CamFromEnuFromMount(ex.reported_mount)) *
+        kRadToArcsec;
+    const double solved_vs_truth =
+        RotationAngleBetween(ex.mount_from_enu, true_mount.back()) * kRadToArcsec;
     const double sigma_arcsec = std::sqrt(ex.mount_from_enu_covariance.trace()) * kRadToArcsec;
     std::cout << "exposure " << ex.name << ": reported error " << ex.total_error_arcsec
               << " arcsec (truth " << true_error_arcsec << "), solved vs truth " << solved_vs_truth
@@ -198,13 +208,13 @@ TEST(RegisterImages, TwoExposuresGiveMountErrors) {
   // The mount's MOTION between the exposures is free of that trade-off (the same camera, the
   // same principal point): within 5 arcsec of the true motion (0.15 px; the attitude of
   // each frame is good to ~0.05 px x 32 arcsec over ~50 stars).
-  const Eigen::Quaterniond solved_motion = result.exposures[1].mount_from_enu * result.exposures[0].mount_from_enu.conjugate();
+  const Eigen::Quaterniond solved_motion =
+      result.exposures[1].mount_from_enu * result.exposures[0].mount_from_enu.conjugate();
   const Eigen::Quaterniond true_motion = true_mount[1] * true_mount[0].conjugate();
   const double motion_error = RotationAngleBetween(solved_motion, true_motion) * kRadToArcsec;
   std::cout << "mount motion error " << motion_error << " arcsec\n";
   EXPECT_LT(motion_error, 5.0);
 }
-
 
 // Two small cameras, two exposures (the mount moved): the joint problem has one mount attitude
 // per exposure and one cam_from_mount per camera, so cam2's mounting offset comes out of both
@@ -213,26 +223,49 @@ TEST(RegisterImages, TwoExposuresGiveMountErrors) {
 nlohmann::json TwoCameraTwoExposureRig() {
   nlohmann::json cameras = nlohmann::json::array(
       {{{"name", "cam1"}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0}},
-       {{"name", "cam2"}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0},
+       {{"name", "cam2"},
+        {"width", 640},
+        {"height", 480},
+        {"focal_mm", 50.0},
+        {"pixel_um", 9.0},
         {"mount_offset_deg", {1.0, -0.5, 0.0}}}});
   return {{"skyreg_rig_version", 1},
           {"site", {{"lon_deg", 116.4075}, {"lat_deg", 39.904}, {"height_m", 50.0}}},
-          {"weather", {{"pressure_hpa", 1010.0}, {"temperature_c", 0.0}, {"relative_humidity", 0.4}, {"wavelength_um", 0.55}}},
+          {"weather",
+           {{"pressure_hpa", 1010.0},
+            {"temperature_c", 0.0},
+            {"relative_humidity", 0.4},
+            {"wavelength_um", 0.55}}},
           {"exposures",
            nlohmann::json::array(
-               {{{"name", "e1"}, {"time", "2016-12-07T15:09:29Z"}, {"mount", {{"az_deg", 146.3578}, {"el_deg", 43.5525}, {"roll_deg", -24.3}}}},
-                {{"name", "e2"}, {"time", "2016-12-07T15:12:29Z"}, {"mount", {{"az_deg", 147.9}, {"el_deg", 44.6}, {"roll_deg", -23.0}}}}})},
+               {{{"name", "e1"},
+                 {"time", "2016-12-07T15:09:29Z"},
+                 {"mount", {{"az_deg", 146.3578}, {"el_deg", 43.5525}, {"roll_deg", -24.3}}}},
+                {{"name", "e2"},
+                 {"time", "2016-12-07T15:12:29Z"},
+                 {"mount", {{"az_deg", 147.9}, {"el_deg", 44.6}, {"roll_deg", -23.0}}}}})},
           {"cameras", cameras},
           {"simulation",
            {{"seed", 5},
             {"mount_error", {{"sigma_deg", {0.05, 0.05, 0.05}}, {"max_abs_deg", 0.1}}},
             {"image",
-             {{"psf", "moffat"}, {"fwhm_px", 2.2}, {"moffat_beta", 3.0}, {"zero_point_mag", 16.0},
-              {"exposure_s", 2.0}, {"sky_e_per_px_s", 20.0}, {"read_noise_e", 4.0},
-              {"gain_e_per_adu", 1.0}, {"bias_adu", 500.0}, {"full_well_e", 60000.0}}},
+             {{"psf", "moffat"},
+              {"fwhm_px", 2.2},
+              {"moffat_beta", 3.0},
+              {"zero_point_mag", 16.0},
+              {"exposure_s", 2.0},
+              {"sky_e_per_px_s", 20.0},
+              {"read_noise_e", 4.0},
+              {"gain_e_per_adu", 1.0},
+              {"bias_adu", 500.0},
+              {"full_well_e", 60000.0}}},
             {"cameras",
              {{"cam1", {{"focal_mm", 50.3}, {"cx_px", 320.9}, {"cy_px", 238.7}}},
-              {"cam2", {{"focal_mm", 49.8}, {"cx_px", 318.6}, {"cy_px", 240.2}, {"mount_offset_deg", {1.05, -0.47, 0.3}}}}}}}}};
+              {"cam2",
+               {{"focal_mm", 49.8},
+                {"cx_px", 318.6},
+                {"cy_px", 240.2},
+                {"mount_offset_deg", {1.05, -0.47, 0.3}}}}}}}}};
 }
 
 TEST(RegisterImages, MountingOffsetFromTwoExposures) {
@@ -249,14 +282,16 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
   const RegEstimate* est[3] = {&cam2.pan_deg, &cam2.tilt_deg, &cam2.roll_deg};
   const double truth[3] = {1.05, -0.47, 0.3};
   for (int a = 0; a < 3; ++a) {
-    std::cout << "cam2 offset axis " << a << ": " << est[a]->value << " deg +- " << est[a]->sigma * 3600
-              << " arcsec (truth " << truth[a] << ")\n";
+    std::cout << "cam2 offset axis " << a << ": " << est[a]->value << " deg +- "
+              << est[a]->sigma * 3600 << " arcsec (truth " << truth[a] << ")\n";
     // The covariance's promise (4 sigma), +2 arcsec (1/16 px) for unmodelled systematics.
     EXPECT_NEAR(est[a]->value, truth[a], 4 * est[a]->sigma + 2.0 / 3600) << "axis " << a;
   }
   // The same cam_i_from_cam_j in both exposures (one cam_from_mount per camera), and each
   // exposure's mapping reproduces the true star pixels of the other camera.
-  EXPECT_LT(RotationAngleBetween(joint.pairs[0].cam_i_from_cam_j, joint.pairs[1].cam_i_from_cam_j) * kRadToArcsec, 1e-6);
+  EXPECT_LT(RotationAngleBetween(joint.pairs[0].cam_i_from_cam_j, joint.pairs[1].cam_i_from_cam_j) *
+                kRadToArcsec,
+            1e-6);
   for (const CameraPair& pair : joint.pairs) {
     std::cout << "pair " << pair.exposure << ": " << pair.stars.size() << " common stars, rms "
               << pair.rms_px << " px, overlap " << pair.overlap.fraction_j_in_i << "\n";
@@ -269,12 +304,16 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
   // two independent calibrations; the truth is within 4 sigma of it.
   RegisterOptions independent;
   independent.joint = false;
-  const RegistrationResult own = RegisterImages(sim.user_rig, images, DefaultCatalog(), independent);
+  const RegistrationResult own =
+      RegisterImages(sim.user_rig, images, DefaultCatalog(), independent);
   ASSERT_EQ(own.pairs.size(), 2u);
   for (const CameraPair& pair : own.pairs) {
-    const Eigen::Quaterniond true_i = QuaternionFrom(sim.images[pair.view_i].truth.at("attitude").at("cam_from_enu"));
-    const Eigen::Quaterniond true_j = QuaternionFrom(sim.images[pair.view_j].truth.at("attitude").at("cam_from_enu"));
-    const Eigen::Vector3d error = RotationVectorArcsec(pair.cam_i_from_cam_j * (true_i * true_j.conjugate()).conjugate());
+    const Eigen::Quaterniond true_i =
+        QuaternionFrom(sim.images[pair.view_i].truth.at("attitude").at("cam_from_enu"));
+    const Eigen::Quaterniond true_j =
+        QuaternionFrom(sim.images[pair.view_j].truth.at("attitude").at("cam_from_enu"));
+    const Eigen::Vector3d error =
+        RotationVectorArcsec(pair.cam_i_from_cam_j * (true_i * true_j.conjugate()).conjugate());
     for (int a = 0; a < 3; ++a) {
       ASSERT_TRUE(std::isfinite(pair.rotation_sigma_arcsec[a]));
       EXPECT_LE(std::abs(error[a]), 4 * pair.rotation_sigma_arcsec[a] + 2.0) << "axis " << a;

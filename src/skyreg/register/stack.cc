@@ -47,7 +47,8 @@ constexpr int kLanczosSteps = 1024;
 const std::vector<double>& LanczosTable() {
   static const std::vector<double> table = [] {
     std::vector<double> t(3 * kLanczosSteps + 2);
-    for (size_t k = 0; k < t.size(); ++k) t[k] = Lanczos3Exact(static_cast<double>(k) / kLanczosSteps);
+    for (size_t k = 0; k < t.size(); ++k)
+      t[k] = Lanczos3Exact(static_cast<double>(k) / kLanczosSteps);
     return t;
   }();
   return table;
@@ -125,9 +126,12 @@ ResampleKernel ParseResampleKernel(std::string_view name) {
 
 const char* StackMethodName(StackMethod method) {
   switch (method) {
-    case StackMethod::kMean: return "mean";
-    case StackMethod::kMedian: return "median";
-    case StackMethod::kSigmaClip: return "sigma-clip";
+    case StackMethod::kMean:
+      return "mean";
+    case StackMethod::kMedian:
+      return "median";
+    case StackMethod::kSigmaClip:
+      return "sigma-clip";
   }
   return "?";
 }
@@ -137,9 +141,11 @@ const char* ResampleKernelName(ResampleKernel kernel) {
 }
 
 void StackOptions::Check() const {
-  SKYREG_REQUIRE(std::isfinite(clip_sigma) && clip_sigma > 0, "clip_sigma must be > 0, got " << clip_sigma);
+  SKYREG_REQUIRE(std::isfinite(clip_sigma) && clip_sigma > 0,
+                 "clip_sigma must be > 0, got " << clip_sigma);
   SKYREG_REQUIRE(clip_iterations >= 1, "clip_iterations must be >= 1, got " << clip_iterations);
-  SKYREG_REQUIRE(map_step_px >= 1 && map_step_px <= 256, "map_step_px must be in [1, 256], got " << map_step_px);
+  SKYREG_REQUIRE(map_step_px >= 1 && map_step_px <= 256,
+                 "map_step_px must be in [1, 256], got " << map_step_px);
   SKYREG_REQUIRE(num_threads >= 0, "num_threads must be >= 0");
 }
 
@@ -164,8 +170,9 @@ Image ResampleToCamera(const Image& source,
                        double* mean_flux_scale) {
   options.Check();
   SKYREG_REQUIRE(source.width == src.intrinsics.width && source.height == src.intrinsics.height,
-                 "stack input is " << source.width << " x " << source.height << " px but its camera is "
-                                   << src.intrinsics.width << " x " << src.intrinsics.height);
+                 "stack input is " << source.width << " x " << source.height
+                                   << " px but its camera is " << src.intrinsics.width << " x "
+                                   << src.intrinsics.height);
   const int w = dst.intrinsics.width, h = dst.intrinsics.height;
   // T: destination pixel -> source pixel, sampled, and its Jacobian determinant at the nodes
   // (central differences of the exact mapping, 0.5 px steps).
@@ -174,8 +181,10 @@ Image ResampleToCamera(const Image& source,
   for (int b = 0; b < map.rows; ++b) {
     for (int a = 0; a < map.columns; ++a) {
       const double u = map.SampleU(a, w), v = map.SampleV(b, h);
-      const Eigen::Vector2d du = MapPixel(src, dst, {u + 0.5, v}) - MapPixel(src, dst, {u - 0.5, v});
-      const Eigen::Vector2d dv = MapPixel(src, dst, {u, v + 0.5}) - MapPixel(src, dst, {u, v - 0.5});
+      const Eigen::Vector2d du =
+          MapPixel(src, dst, {u + 0.5, v}) - MapPixel(src, dst, {u - 0.5, v});
+      const Eigen::Vector2d dv =
+          MapPixel(src, dst, {u, v + 0.5}) - MapPixel(src, dst, {u, v - 0.5});
       det[static_cast<size_t>(b) * map.columns + a] = std::abs(du.x() * dv.y() - du.y() * dv.x());
     }
   }
@@ -216,7 +225,8 @@ StackResult StackImages(const std::vector<StackInput>& inputs,
   std::vector<Image> resampled;
   double noise_sq_sum = 0;
   for (const StackInput& input : inputs) {
-    SKYREG_REQUIRE(input.image != nullptr && !input.image->empty(), "stack input \"" << input.name << "\" has no image");
+    SKYREG_REQUIRE(input.image != nullptr && !input.image->empty(),
+                   "stack input \"" << input.name << "\" has no image");
     StackInputSummary summary;
     summary.name = input.name;
     double median = 0, noise = 0;
@@ -231,7 +241,8 @@ StackResult StackImages(const std::vector<StackInput>& inputs,
       for (float& p : subtracted.pixels) p = static_cast<float>(p - median);
       source = &subtracted;
     }
-    resampled.push_back(ResampleToCamera(*source, input.camera, reference, options, &summary.mean_flux_scale));
+    resampled.push_back(
+        ResampleToCamera(*source, input.camera, reference, options, &summary.mean_flux_scale));
     long covered = 0;
     for (float p : resampled.back().pixels) covered += std::isfinite(p) ? 1 : 0;
     summary.coverage_fraction = static_cast<double>(covered) / (static_cast<double>(w) * h);
@@ -264,8 +275,11 @@ StackResult StackImages(const std::vector<StackInput>& inputs,
             for (float& x : work) x = static_cast<float>(std::abs(x - median));
             const double s = std::max(1.4826 * MedianOf(work), noise_floor);
             const size_t before = values.size();
-            values.erase(std::remove_if(values.begin(), values.end(),
-                                        [&](float x) { return std::abs(x - median) > options.clip_sigma * s; }),
+            values.erase(std::remove_if(values.begin(),
+                                        values.end(),
+                                        [&](float x) {
+                                          return std::abs(x - median) > options.clip_sigma * s;
+                                        }),
                          values.end());
             if (values.size() == before || values.size() < 3) break;
           }

@@ -53,9 +53,9 @@ struct StackOptions {
   bool conserve_flux = true;
   double clip_sigma = 3.0;  // sigma-clip threshold
   int clip_iterations = 3;
-  int map_step_px = 16;     // grid step of the exactly evaluated mapping
-  int num_threads = 2;      // 0 = hardware threads
-  void Check() const;       // throws InputError naming the field
+  int map_step_px = 16;  // grid step of the exactly evaluated mapping
+  int num_threads = 2;   // 0 = hardware threads
+  void Check() const;    // throws InputError naming the field
 };
 
 // One image and the camera that took it (registered model).

@@ -36,7 +36,8 @@ Image Spot(int w, int h, double u0, double v0, double sigma, double flux) {
   for (int v = 0; v < h; ++v) {
     for (int u = 0; u < w; ++u) {
       const double r2 = (u - u0) * (u - u0) + (v - v0) * (v - v0);
-      image.at(u, v) = static_cast<float>(flux / (2 * kPi * sigma * sigma) * std::exp(-0.5 * r2 / (sigma * sigma)));
+      image.at(u, v) = static_cast<float>(flux / (2 * kPi * sigma * sigma) *
+                                          std::exp(-0.5 * r2 / (sigma * sigma)));
     }
   }
   return image;
@@ -107,8 +108,10 @@ nlohmann::json IdenticalCamerasRig(int n) {
   nlohmann::json truth = nlohmann::json::object();
   for (int i = 0; i < n; ++i) {
     const std::string name = std::string("cam") + static_cast<char>('1' + i);
-    cameras.push_back({{"name", name}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0}});
-    truth[name] = {{"focal_mm", 50.4}, {"cx_px", 321.3}, {"cy_px", 238.6}, {"distortion", {{"k1", -0.02}}}};
+    cameras.push_back(
+        {{"name", name}, {"width", 640}, {"height", 480}, {"focal_mm", 50.0}, {"pixel_um", 9.0}});
+    truth[name] = {
+        {"focal_mm", 50.4}, {"cx_px", 321.3}, {"cy_px", 238.6}, {"distortion", {{"k1", -0.02}}}};
   }
   return {{"skyreg_rig_version", 1},
           {"site", {{"lon_deg", 116.4075}, {"lat_deg", 39.904}, {"height_m", 50.0}}},
@@ -119,9 +122,16 @@ nlohmann::json IdenticalCamerasRig(int n) {
            {{"seed", 99},
             {"mount_error", {{"sigma_deg", {0.05, 0.05, 0.05}}, {"max_abs_deg", 0.1}}},
             {"image",
-             {{"psf", "moffat"}, {"fwhm_px", 2.2}, {"moffat_beta", 3.0}, {"zero_point_mag", 16.0},
-              {"exposure_s", 2.0}, {"sky_e_per_px_s", 20.0}, {"read_noise_e", 4.0},
-              {"gain_e_per_adu", 1.0}, {"bias_adu", 500.0}, {"full_well_e", 60000.0},
+             {{"psf", "moffat"},
+              {"fwhm_px", 2.2},
+              {"moffat_beta", 3.0},
+              {"zero_point_mag", 16.0},
+              {"exposure_s", 2.0},
+              {"sky_e_per_px_s", 20.0},
+              {"read_noise_e", 4.0},
+              {"gain_e_per_adu", 1.0},
+              {"bias_adu", 500.0},
+              {"full_well_e", 60000.0},
               {"hot_pixel_fraction", 1e-4}}},
             {"cameras", truth}}}};
 }
@@ -166,7 +176,8 @@ double MedianFwhm(const Image& image) {
 }
 
 TEST(StackImages, IdenticalCamerasBeatNoiseAsOneOverRootNAndKeepStarsSharp) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  if (!HaveDefaultCatalog())
+    GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
   const Catalog catalog = LoadDefaultCatalog();
   constexpr int kCameras = 4;
   const Rig input = ParseRig(IdenticalCamerasRig(kCameras), "identical-cameras");
@@ -176,7 +187,8 @@ TEST(StackImages, IdenticalCamerasBeatNoiseAsOneOverRootNAndKeepStarsSharp) {
   const RegistrationResult reg = RegisterImages(sim.user_rig, images, catalog);
   ASSERT_EQ(reg.summary.solved, kCameras) << reg.summary.message;
   std::vector<StackInput> inputs;
-  for (int c = 0; c < kCameras; ++c) inputs.push_back({reg.views[c].camera, &images[c], reg.views[c].model});
+  for (int c = 0; c < kCameras; ++c)
+    inputs.push_back({reg.views[c].camera, &images[c], reg.views[c].model});
   const StackResult stack = StackImages(inputs, reg.views[0].model);
   const double single_noise = SkyNoise(images[0], sim.images[0]);
   const double stack_noise = SkyNoise(stack.stack, sim.images[0]);
@@ -194,7 +206,8 @@ TEST(StackImages, IdenticalCamerasBeatNoiseAsOneOverRootNAndKeepStarsSharp) {
   const double stack_fwhm = MedianFwhm(stack.stack);
   for (int c = 0; c < kCameras; ++c) {
     const double single_fwhm = MedianFwhm(images[c]);
-    std::cout << "fwhm " << reg.views[c].camera << " " << single_fwhm << " px, stack " << stack_fwhm << " px\n";
+    std::cout << "fwhm " << reg.views[c].camera << " " << single_fwhm << " px, stack " << stack_fwhm
+              << " px\n";
     ASSERT_GT(single_fwhm, 0);
     EXPECT_LE(stack_fwhm, 1.1 * single_fwhm);
   }
