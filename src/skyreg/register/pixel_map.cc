@@ -68,6 +68,23 @@ Eigen::Matrix3d InfiniteHomography(const CameraModel& to_i, const CameraModel& f
   return h;
 }
 
+Eigen::Quaterniond ImageFrameFromEnu(const CameraModel& camera) {
+  const Intrinsics& k = camera.intrinsics;
+  const Eigen::Vector2d centre((k.width - 1) / 2.0, (k.height - 1) / 2.0);
+  const Eigen::Quaterniond enu_from_cam = camera.cam_from_enu.conjugate();
+  const Eigen::Vector3d z = (enu_from_cam * k.CamFromImg(centre)).normalized();
+  // Central difference over +-1 px: the ray's direction of motion along u.
+  const Eigen::Vector3d plus = enu_from_cam * k.CamFromImg(centre + Eigen::Vector2d(1, 0));
+  const Eigen::Vector3d minus = enu_from_cam * k.CamFromImg(centre - Eigen::Vector2d(1, 0));
+  Eigen::Vector3d x = plus.normalized() - minus.normalized();
+  x = (x - x.dot(z) * z).normalized();
+  Eigen::Matrix3d image_from_enu;
+  image_from_enu.row(0) = x.transpose();
+  image_from_enu.row(1) = z.cross(x).transpose();
+  image_from_enu.row(2) = z.transpose();
+  return Eigen::Quaterniond(image_from_enu).normalized();
+}
+
 Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& uv) {
   const Eigen::Vector3d x = h * uv.homogeneous();
   if (x.z() == 0) return NaN2();

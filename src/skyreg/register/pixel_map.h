@@ -39,6 +39,14 @@ Eigen::Matrix3d PinholeMatrix(const Intrinsics& intrinsics);
 // pinhole parts only.
 Eigen::Matrix3d InfiniteHomography(const CameraModel& to_i, const CameraModel& from_j);
 
+// The camera's IMAGE frame in ENU, anchored on pixels instead of the principal point: +z is
+// the ray through the image centre ((width - 1) / 2, (height - 1) / 2), +x the direction in
+// which that ray moves toward increasing u, +y = z x x. Rows of the returned image_from_enu.
+// Unlike cam_from_enu it does not trade against the principal point (in a narrow field a
+// shifted cx and a tilted camera give nearly the same pixels), so the rotation between two
+// cameras' image frames is as well determined as the pixel mapping. Distortion included.
+Eigen::Quaterniond ImageFrameFromEnu(const CameraModel& camera);
+
 // Applies a homography to a pixel (NaN when the point maps to infinity).
 Eigen::Vector2d ApplyHomography(const Eigen::Matrix3d& h, const Eigen::Vector2d& uv);
 

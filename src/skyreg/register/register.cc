@@ -566,6 +566,9 @@ RegistrationResult RegisterSolved(const Rig& rig,
         const Eigen::Matrix3d r_ij = pair.cam_i_from_cam_j.toRotationMatrix();
         pair.rotation_arcsec = RotationVector(pair.cam_i_from_cam_j) * kRadToArcsec;
         pair.rotation_angle_deg = pair.rotation_arcsec.norm() / 3600.0;
+        pair.image_i_from_image_j =
+            (ImageFrameFromEnu(vi.model) * ImageFrameFromEnu(vj.model).conjugate()).normalized();
+        pair.image_rotation_arcsec = RotationVector(pair.image_i_from_image_j) * kRadToArcsec;
         // Covariance of the error rotation delta (camera-i frame): delta = a_i - R_ij a_j.
         Eigen::Matrix3d cov = Eigen::Matrix3d::Constant(kNaN);
         const bool joint_ok = result.cameras[i].registered && result.cameras[j].registered;

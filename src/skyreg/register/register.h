@@ -170,6 +170,10 @@ struct CameraPair {
   Eigen::Vector3d rotation_arcsec = Eigen::Vector3d::Zero();        // rotation vector, arcsec
   Eigen::Vector3d rotation_sigma_arcsec = Eigen::Vector3d::Zero();  // NaN when unknown
   double rotation_angle_deg = 0;
+  // The rotation between the two IMAGE frames (pixel_map.h ImageFrameFromEnu), free of the
+  // principal-point trade-off; rotation vector, arcsec (no sigma is propagated for it).
+  Eigen::Quaterniond image_i_from_image_j = Eigen::Quaterniond::Identity();
+  Eigen::Vector3d image_rotation_arcsec = Eigen::Vector3d::Zero();
   Eigen::Matrix3d homography_i_from_j = Eigen::Matrix3d::Identity();  // eq. 16, H(2,2) = 1
   bool has_distortion = false;  // the full mapping differs from the homography
   // Largest |homography - full mapping| over camera j pixels that land in camera i.

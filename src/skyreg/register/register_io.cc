@@ -335,6 +335,8 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
                      {"rotation_arcsec", Vector3Json(p.rotation_arcsec)},
                      {"rotation_sigma_arcsec", Vector3Json(p.rotation_sigma_arcsec)},
                      {"rotation_angle_deg", p.rotation_angle_deg},
+                     {"image_i_from_image_j", QuaternionToJson(p.image_i_from_image_j)},
+                     {"image_rotation_arcsec", Vector3Json(p.image_rotation_arcsec)},
                      {"homography_i_from_j", h},
                      {"has_distortion", p.has_distortion},
                      {"homography_max_error_px", p.homography_max_error_px},

@@ -36,6 +36,26 @@ Eigen::Vector3d RotationVectorArcsec(const Eigen::Quaterniond& q) {
   return aa.axis() * aa.angle() * kRadToArcsec;
 }
 
+// The true camera of a simulated image: the truth file's intrinsics and cam_from_enu.
+CameraModel TrueCamera(const simulate::SimulatedImage& image) {
+  const nlohmann::json& c = image.truth.at("camera");
+  CameraModel m;
+  m.intrinsics.width = c.at("width_px").get<int>();
+  m.intrinsics.height = c.at("height_px").get<int>();
+  m.intrinsics.fx = c.at("fx_px").get<double>();
+  m.intrinsics.fy = c.at("fy_px").get<double>();
+  m.intrinsics.cx = c.at("cx_px").get<double>();
+  m.intrinsics.cy = c.at("cy_px").get<double>();
+  const nlohmann::json& d = c.at("distortion");
+  m.intrinsics.k1 = d.at("k1").get<double>();
+  m.intrinsics.k2 = d.at("k2").get<double>();
+  m.intrinsics.k3 = d.at("k3").get<double>();
+  m.intrinsics.p1 = d.at("p1").get<double>();
+  m.intrinsics.p2 = d.at("p2").get<double>();
+  m.cam_from_enu = QuaternionFrom(image.truth.at("attitude").at("cam_from_enu"));
+  return m;
+}
+
 std::vector<Image> ImagesOf(const simulate::SimulationResult& sim) {
   std::vector<Image> images;
   for (const simulate::SimulatedImage& image : sim.images) images.push_back(image.render.image);
@@ -103,6 +123,16 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
       EXPECT_LE(std::abs(error[a]), 4 * pair.rotation_sigma_arcsec[a] + 0.1) << "axis " << a;
     }
     EXPECT_LE(std::abs(error[2]), 1.0);
+    // The rotation between the IMAGE frames (anchored on the image centre, not on the
+    // principal point) against the same construction on the true cameras: the 0.5 arcsec of
+    // issue 7 per axis (measured below 0.1 arcsec for the tilt axes; roll as above).
+    const Eigen::Quaterniond true_image_ij =
+        ImageFrameFromEnu(TrueCamera(ti)) * ImageFrameFromEnu(TrueCamera(tj)).conjugate();
+    const Eigen::Vector3d image_error =
+        RotationVectorArcsec(pair.image_i_from_image_j * true_image_ij.conjugate());
+    std::cout << "  image-frame rotation error vs truth [" << image_error.transpose()
+              << "] arcsec\n";
+    for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(image_error[a]), 0.5) << "image axis " << a;
     // The mapping itself, free of centroid noise: the TRUE pixels of every star rendered in
     // both images, mapped j -> i with the solution, land on their TRUE pixels in i. The
     // principal point / tilt trade-off does not affect the mapping, so this is tight:
