@@ -85,7 +85,9 @@ UtcTime ParseIsoUtc(std::string_view text) {
                    "time '" << text << "': no digits after the decimal point; " << expected);
     double fraction = 0;
     std::string_view digits = text.substr(pos, end - pos);  // ".fff"
-    std::string with_zero = "0" + std::string(digits);
+    // Built by append, not "0" + string: GCC 12 raises a false -Wrestrict on the operator+.
+    std::string with_zero(1, '0');
+    with_zero.append(digits);
     auto [ptr, ec] =
         std::from_chars(with_zero.data(), with_zero.data() + with_zero.size(), fraction);
     SKYREG_CHECK(ec == std::errc() && ptr == with_zero.data() + with_zero.size(),
