@@ -66,20 +66,7 @@ Setup MakeSetup(const ExperimentOptions& options) {
   }
   Rig rig = ParseRig(doc, options.scenario);
   const simulate::SimulationConfig config = simulate::ParseSimulationConfig(rig.simulation, options.scenario);
-  RigCamera truth = rig.cameras[0];
-  auto it = config.cameras.find(name);
-  if (it != config.cameras.end()) {
-    const simulate::TrueCameraOverride& o = it->second;
-    if (o.focal_mm) truth.focal_mm = *o.focal_mm;
-    if (o.cx_px) truth.cx_px = *o.cx_px;
-    if (o.cy_px) truth.cy_px = *o.cy_px;
-    if (o.distortion) {
-      const auto& k = *o.distortion;
-      truth.distortion = RigDistortion{k[0], k[1], k[2], k[3], k[4]};
-    }
-    if (o.parity) truth.parity = *o.parity;
-    if (o.mount_offset_deg) truth.mount_offset_deg = *o.mount_offset_deg;
-  }
+  const RigCamera truth = simulate::TrueRigCamera(rig.cameras[0], config);
   const RigExposure& exposure = rig.exposures[0];
   SKYREG_REQUIRE(exposure.mount && exposure.mount->IsHorizontal(),
                  "scenario " << options.scenario << ": the experiment needs a horizontal mount pointing");

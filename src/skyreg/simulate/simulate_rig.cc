@@ -89,20 +89,7 @@ struct TrueCamera {
 
 TrueCamera TrueCameraOf(const RigCamera& camera, const SimulationConfig& config) {
   TrueCamera t;
-  RigCamera truth = camera;
-  auto it = config.cameras.find(camera.name);
-  if (it != config.cameras.end()) {
-    const TrueCameraOverride& o = it->second;
-    if (o.focal_mm) truth.focal_mm = *o.focal_mm;
-    if (o.cx_px) truth.cx_px = *o.cx_px;
-    if (o.cy_px) truth.cy_px = *o.cy_px;
-    if (o.distortion) {
-      const auto& k = *o.distortion;
-      truth.distortion = RigDistortion{k[0], k[1], k[2], k[3], k[4]};
-    }
-    if (o.parity) truth.parity = *o.parity;
-    if (o.mount_offset_deg) truth.mount_offset_deg = *o.mount_offset_deg;
-  }
+  const RigCamera truth = TrueRigCamera(camera, config);
   t.intrinsics = truth.NominalIntrinsics();
   t.focal_mm = truth.focal_mm;
   t.offset = truth.Offset();

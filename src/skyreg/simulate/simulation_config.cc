@@ -234,4 +234,21 @@ SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view 
   return config;
 }
 
+RigCamera TrueRigCamera(const RigCamera& nominal, const SimulationConfig& config) {
+  RigCamera truth = nominal;
+  auto it = config.cameras.find(nominal.name);
+  if (it == config.cameras.end()) return truth;
+  const TrueCameraOverride& o = it->second;
+  if (o.focal_mm) truth.focal_mm = *o.focal_mm;
+  if (o.cx_px) truth.cx_px = *o.cx_px;
+  if (o.cy_px) truth.cy_px = *o.cy_px;
+  if (o.distortion) {
+    const auto& k = *o.distortion;
+    truth.distortion = RigDistortion{k[0], k[1], k[2], k[3], k[4]};
+  }
+  if (o.parity) truth.parity = *o.parity;
+  if (o.mount_offset_deg) truth.mount_offset_deg = *o.mount_offset_deg;
+  return truth;
+}
+
 }  // namespace skyreg::simulate

@@ -42,6 +42,7 @@
 #include <string_view>
 #include <vector>
 
+#include "skyreg/rig/rig.h"
 #include "skyreg/simulate/render.h"
 
 namespace skyreg::simulate {
@@ -85,6 +86,10 @@ struct SimulationConfig {
 
 // Validates a `simulation` object (null = everything default). `source` prefixes messages.
 SimulationConfig ParseSimulationConfig(const nlohmann::json& simulation, std::string_view source);
+
+// The TRUE camera: the rig's nominal camera with the config's overrides for it (focal length,
+// principal point, distortion, parity, mounting offset) applied.
+RigCamera TrueRigCamera(const RigCamera& nominal, const SimulationConfig& config);
 
 // Applies an ImageModel JSON object over `model` (strict; `path` names it in messages).
 void ApplyImageModelJson(const nlohmann::json& object, const std::string& path, ImageModel* model);
