@@ -42,9 +42,8 @@ double InterpolatedMedian(std::vector<float>& values) {
 // +-clip_sigma about the median until the kept set stops changing, then
 // mode = 2.5 median - 1.5 mean of the kept values. The clipping passes only compute sums; the
 // median is taken once on all values (to centre the clip) and once on the final kept set.
-CellStats ClipCell(std::vector<float>& values, size_t cell_pixels, double clip_sigma) {
+CellStats ClipCellExact(std::vector<float>& values, double clip_sigma) {
   CellStats stats;
-  if (values.size() < std::max<size_t>(8, cell_pixels / 2)) return stats;
   const double centre = InterpolatedMedian(values);
   double lo = -INFINITY, hi = INFINITY;
   double mean = 0.0, sigma = 0.0;
@@ -74,6 +73,138 @@ CellStats ClipCell(std::vector<float>& values, size_t cell_pixels, double clip_s
   stats.valid = true;
   stats.rms = static_cast<float>(sigma);
   // Skewed (crowded) cells: the median is the safer estimate (SExtractor's rule).
+  const bool skewed = sigma > 0.0 && std::abs(mean - median) > 0.3 * sigma;
+  stats.background = static_cast<float>(skewed ? median : 2.5 * median - 1.5 * mean);
+  return stats;
+}
+
+// The same statistics from a histogram of the cell (see background.h): one pass over the
+// pixels and a few passes over ~300 bins, instead of two selections and up to ten passes over
+// all values. Values are approximated by their bin centres in the clipped sums (for 1/16-sigma
+// bins that moves the variance by 1/3072) and the median is interpolated within its bin.
+// Falls back to ClipCellExact when a first robust sigma is zero (flat or nearly so).
+CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double clip_sigma,
+                   std::vector<float>& scratch, std::vector<int>& counts) {
+  CellStats stats;
+  const size_t cell_pixels = size_t(u1 - u0) * (v1 - v0);
+  // Pass 1: count the finite values, keep every 16th for a first median and MAD.
+  scratch.clear();
+  size_t n = 0;
+  bool integral = true;
+  for (int v = v0; v < v1; ++v) {
+    const float* row = &image.pixels[size_t(v) * image.width];
+    for (int u = u0; u < u1; ++u) {
+      const float x = row[u];
+      if (!std::isfinite(x)) continue;
+      if ((n++ & 15) == 0) {
+        scratch.push_back(x);
+        integral = integral && x == std::nearbyint(x);
+      }
+    }
+  }
+  if (n < std::max<size_t>(8, cell_pixels / 2)) return stats;
+  auto exact = [&]() {
+    scratch.clear();
+    for (int v = v0; v < v1; ++v) {
+      const float* row = &image.pixels[size_t(v) * image.width];
+      for (int u = u0; u < u1; ++u) {
+        if (std::isfinite(row[u])) scratch.push_back(row[u]);
+      }
+    }
+    return ClipCellExact(scratch, clip_sigma);
+  };
+  if (scratch.size() < 16) return exact();
+  const double m0 = Median(scratch);
+  for (float& x : scratch) x = std::abs(x - static_cast<float>(m0));
+  const double sigma0 = 1.4826 * Median(scratch);
+  if (!(sigma0 > 0.0)) return exact();
+  // Bins: [origin + j h, origin + (j + 1) h), j in [0, bins).
+  constexpr int kHalfWidthSigma = 10;
+  double h = sigma0 / 16.0;
+  if (integral && 2.0 * kHalfWidthSigma * sigma0 <= 8192.0) h = 1.0;
+  const int half = static_cast<int>(std::ceil(kHalfWidthSigma * sigma0 / h));
+  const int bins = 2 * half + 1;
+  const double origin = (h == 1.0 ? std::nearbyint(m0) : m0) - (half + 0.5) * h;
+  const double inv_h = 1.0 / h;
+  counts.assign(bins, 0);
+  // Values outside the histogram (stars, hot pixels, strong gradients) are kept as they are.
+  scratch.clear();
+  for (int v = v0; v < v1; ++v) {
+    const float* row = &image.pixels[size_t(v) * image.width];
+    for (int u = u0; u < u1; ++u) {
+      const float x = row[u];
+      if (!std::isfinite(x)) continue;
+      const double t = (x - origin) * inv_h;
+      if (t >= 0 && t < bins) {
+        ++counts[static_cast<int>(t)];
+      } else {
+        scratch.push_back(x);
+      }
+    }
+  }
+  const std::vector<float>& tails = scratch;
+  auto centre_of = [&](int j) { return origin + (j + 0.5) * h; };
+  // Median of the values in bins [j0, j1] plus the tail values in [lo, hi], interpolated
+  // within the median's bin; NaN when the median falls among the tail values.
+  auto median_of = [&](int j0, int j1, double lo, double hi) {
+    size_t below = 0, above = 0;
+    for (float x : tails) {
+      if (x < lo || x > hi) continue;
+      (x < origin ? below : above) += 1;
+    }
+    size_t total = below + above;
+    for (int j = j0; j <= j1; ++j) total += counts[j];
+    const double target = 0.5 * static_cast<double>(total);
+    double cumulative = static_cast<double>(below);
+    if (target <= cumulative) return double(NAN);
+    for (int j = j0; j <= j1; ++j) {
+      if (counts[j] > 0 && cumulative + counts[j] >= target) {
+        return origin + j * h + (target - cumulative) / counts[j] * h;
+      }
+      cumulative += counts[j];
+    }
+    return double(NAN);
+  };
+  double lo = -INFINITY, hi = INFINITY;
+  const double centre = median_of(0, bins - 1, lo, hi);
+  if (!std::isfinite(centre)) return exact();
+  int j0 = 0, j1 = bins - 1;
+  double mean = 0.0, sigma = 0.0;
+  size_t previous = 0, kept = 0;
+  for (int iteration = 0; iteration < 10; ++iteration) {
+    double sum = 0.0, sum2 = 0.0;
+    kept = 0;
+    for (int j = j0; j <= j1; ++j) {
+      if (counts[j] == 0) continue;
+      const double d = centre_of(j) - centre;
+      sum += counts[j] * d;
+      sum2 += counts[j] * d * d;
+      kept += counts[j];
+    }
+    for (float x : tails) {
+      if (x < lo || x > hi) continue;
+      const double d = x - centre;
+      sum += d;
+      sum2 += d * d;
+      ++kept;
+    }
+    if (kept < 8) return stats;
+    const double count = static_cast<double>(kept);
+    mean = centre + sum / count;
+    sigma = std::sqrt(std::max(0.0, sum2 / count - (sum / count) * (sum / count)));
+    if (kept == previous || sigma <= 0.0) break;
+    previous = kept;
+    lo = centre - clip_sigma * sigma;
+    hi = centre + clip_sigma * sigma;
+    // A bin is kept when its centre lies inside [lo, hi].
+    j0 = std::max(0, static_cast<int>(std::ceil((lo - origin) * inv_h - 0.5)));
+    j1 = std::min(bins - 1, static_cast<int>(std::floor((hi - origin) * inv_h - 0.5)));
+    if (j1 < j0) return exact();
+  }
+  const double median = median_of(j0, j1, lo, hi);
+  if (!std::isfinite(median)) return exact();
+  stats.valid = true;
+  stats.rms = static_cast<float>(sigma);
   const bool skewed = sigma > 0.0 && std::abs(mean - median) > 0.3 * sigma;
   stats.background = static_cast<float>(skewed ? median : 2.5 * median - 1.5 * mean);
   return stats;
@@ -160,36 +291,6 @@ inline double SplineAt(const double* y, const double* m, int n, double t) {
   return b * y[k] + a * y[k + 1] + ((b * b * b - b) * m[k] + (a * a * a - a) * m[k + 1]) / 6.0;
 }
 
-// Interpolates a coarse grid (node (i, j) at the centre of cell i, j; cells of width W / nx)
-// to the full image.
-void Interpolate(const std::vector<float>& grid, int nx, int ny, Image& out, int threads) {
-  // Spline along v for each mesh column.
-  std::vector<std::vector<double>> column_values(nx), column_m(nx);
-  for (int i = 0; i < nx; ++i) {
-    column_values[i].resize(ny);
-    for (int j = 0; j < ny; ++j) column_values[i][j] = grid[j * nx + i];
-    column_m[i] = SplineSecondDerivatives(column_values[i].data(), ny);
-  }
-  // Pixel centre u sits at cell coordinate (u + 1/2) / cell_width - 1/2.
-  const double cell_u = double(out.width) / nx, cell_v = double(out.height) / ny;
-  ParallelFor(out.height, threads, [&](long long begin, long long end, int) {
-    std::vector<double> row(nx);
-    std::vector<double> tu(out.width);
-    for (int u = 0; u < out.width; ++u) tu[u] = (u + 0.5) / cell_u - 0.5;
-    for (long long v = begin; v < end; ++v) {
-      const double tv = (v + 0.5) / cell_v - 0.5;
-      for (int i = 0; i < nx; ++i) {
-        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
-      }
-      std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
-      float* dst = &out.pixels[size_t(v) * out.width];
-      for (int u = 0; u < out.width; ++u) {
-        dst[u] = static_cast<float>(SplineAt(row.data(), m.data(), nx, tu[u]));
-      }
-    }
-  });
-}
-
 }  // namespace
 
 void BackgroundOptions::Check() const {
@@ -209,19 +310,13 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
   auto edge_v = [&](int j) { return static_cast<int>(static_cast<long long>(j) * image.height / ny); };
   std::vector<CellStats> cells(size_t(nx) * ny);
   ParallelFor(ny, options.num_threads, [&](long long begin, long long end, int) {
-    std::vector<float> values;
+    std::vector<float> scratch;
+    std::vector<int> counts;
     for (long long j = begin; j < end; ++j) {
       for (int i = 0; i < nx; ++i) {
-        values.clear();
-        const int u0 = edge_u(i), u1 = edge_u(i + 1);
-        const int v0 = edge_v(static_cast<int>(j)), v1 = edge_v(static_cast<int>(j) + 1);
-        for (int v = v0; v < v1; ++v) {
-          const float* row = &image.pixels[size_t(v) * image.width];
-          for (int u = u0; u < u1; ++u) {
-            if (std::isfinite(row[u])) values.push_back(row[u]);
-          }
-        }
-        cells[j * nx + i] = ClipCell(values, size_t(u1 - u0) * (v1 - v0), options.clip_sigma);
+        cells[j * nx + i] = ClipCell(image, edge_u(i), edge_u(i + 1), edge_v(static_cast<int>(j)),
+                                     edge_v(static_cast<int>(j) + 1), options.clip_sigma, scratch,
+                                     counts);
       }
     }
   });
@@ -234,22 +329,120 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
   back = MedianFilter(back, nx, ny, options.filter_cells);
   rms = MedianFilter(rms, nx, ny, options.filter_cells);
   BackgroundMap map;
-  map.mesh_nx = nx;
-  map.mesh_ny = ny;
+  map.width_ = image.width;
+  map.height_ = image.height;
+  map.nx_ = nx;
+  map.ny_ = ny;
   std::vector<float> sorted = back;
-  map.global_background = Median(sorted);
+  map.global_background_ = Median(sorted);
   sorted = rms;
-  map.global_rms = Median(sorted);
+  map.global_rms_ = Median(sorted);
   // A zero-noise cell (synthetic or clipped data) would make every fluctuation infinitely
   // significant; floor the rms at a small fraction of the global value.
-  const float floor_rms = static_cast<float>(std::max(1e-6, 1e-3 * map.global_rms));
+  const float floor_rms = static_cast<float>(std::max(1e-6, 1e-3 * map.global_rms_));
   for (float& r : rms) r = std::max(r, floor_rms);
-  map.background = Image(image.width, image.height);
-  map.rms = Image(image.width, image.height);
-  Interpolate(back, nx, ny, map.background, options.num_threads);
-  Interpolate(rms, nx, ny, map.rms, options.num_threads);
-  for (float& r : map.rms.pixels) r = std::max(r, floor_rms);
+  // Column weights: pixel centre u sits at cell coordinate (u + 1/2) / cell_width - 1/2.
+  const double cell_u = double(image.width) / nx;
+  map.segment_.resize(image.width);
+  map.w0_.resize(image.width);
+  map.w1_.resize(image.width);
+  map.w2_.resize(image.width);
+  map.w3_.resize(image.width);
+  for (int u = 0; u < image.width; ++u) {
+    int k = 0;
+    double a = 0.0;
+    if (nx > 1) {
+      const double t = (u + 0.5) / cell_u - 0.5;
+      k = std::clamp(static_cast<int>(std::floor(t)), 0, nx - 2);
+      a = t - k;
+    }
+    const double b = 1.0 - a;
+    map.segment_[u] = k;
+    map.w0_[u] = static_cast<float>(nx > 1 ? b : 1.0);
+    map.w1_[u] = static_cast<float>(nx > 1 ? a : 0.0);
+    map.w2_[u] = static_cast<float>(nx > 1 ? (b * b * b - b) / 6.0 : 0.0);
+    map.w3_[u] = static_cast<float>(nx > 1 ? (a * a * a - a) / 6.0 : 0.0);
+  }
+  map.Build(map.back_, back, -INFINITY);
+  map.Build(map.rms_, rms, floor_rms);
   return map;
+}
+
+
+void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floor) {
+  const int nx = nx_, ny = ny_;
+  s.floor = floor;
+  // Spline along v for each mesh column, evaluated at every row; then the row spline's second
+  // derivatives along u.
+  std::vector<std::vector<double>> column_values(nx), column_m(nx);
+  for (int i = 0; i < nx; ++i) {
+    column_values[i].resize(ny);
+    for (int j = 0; j < ny; ++j) column_values[i][j] = grid[size_t(j) * nx + i];
+    column_m[i] = SplineSecondDerivatives(column_values[i].data(), ny);
+  }
+  const double cell_v = double(height_) / ny;
+  const size_t stride = size_t(nx) + 1;
+  s.nodes.assign(size_t(height_) * stride, 0.0f);
+  s.second.assign(size_t(height_) * stride, 0.0f);
+  std::vector<double> row(nx);
+  for (int v = 0; v < height_; ++v) {
+    const double tv = (v + 0.5) / cell_v - 0.5;
+    for (int i = 0; i < nx; ++i) {
+      row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
+    }
+    const std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
+    float* nodes = &s.nodes[size_t(v) * stride];
+    float* second = &s.second[size_t(v) * stride];
+    for (int i = 0; i < nx; ++i) {
+      nodes[i] = static_cast<float>(row[i]);
+      second[i] = static_cast<float>(m[i]);
+    }
+    nodes[nx] = nodes[nx - 1];
+  }
+}
+
+float BackgroundMap::At(const Surface& s, int u, int v) const {
+  const size_t base = size_t(v) * (size_t(nx_) + 1);
+  const int k = segment_[u];
+  const float* y = &s.nodes[base + k];
+  const float* m = &s.second[base + k];
+  const float value = w0_[u] * y[0] + w1_[u] * y[1] + w2_[u] * m[0] + w3_[u] * m[1];
+  return std::max(value, s.floor);
+}
+
+void BackgroundMap::RowOf(const Surface& s, int v, float* out) const {
+  const size_t base = size_t(v) * (size_t(nx_) + 1);
+  const float* y = &s.nodes[base];
+  const float* m = &s.second[base];
+  int u = 0;
+  while (u < width_) {
+    // One segment at a time: its four node values are constants and the loop vectorises.
+    const int k = segment_[u];
+    int end = u;
+    while (end < width_ && segment_[end] == k) ++end;
+    const float y0 = y[k], y1 = y[k + 1], m0 = m[k], m1 = m[k + 1], lowest = s.floor;
+    for (int x = u; x < end; ++x) {
+      out[x] = std::max(w0_[x] * y0 + w1_[x] * y1 + w2_[x] * m0 + w3_[x] * m1, lowest);
+    }
+    u = end;
+  }
+}
+
+void BackgroundMap::Row(int v, float* background, float* rms) const {
+  if (background != nullptr) RowOf(back_, v, background);
+  if (rms != nullptr) RowOf(rms_, v, rms);
+}
+
+Image BackgroundMap::RenderBackground() const {
+  Image image(width_, height_);
+  for (int v = 0; v < height_; ++v) Row(v, &image.pixels[size_t(v) * width_], nullptr);
+  return image;
+}
+
+Image BackgroundMap::RenderRms() const {
+  Image image(width_, height_);
+  for (int v = 0; v < height_; ++v) Row(v, nullptr, &image.pixels[size_t(v) * width_]);
+  return image;
 }
 
 }  // namespace skyreg

@@ -27,12 +27,17 @@ TEST(EstimateBackground, FlatNoiseLevelAndRms) {
   // 4 ADU = 0.2 pixel sigma, for the worst of the sampled pixels.
   double sum = 0.0;
   int n = 0;
-  for (size_t i = 0; i < map.background.pixels.size(); i += 97) {
-    ASSERT_NEAR(map.background.pixels[i], 400.0, 4.0);
-    sum += map.background.pixels[i];
+  const Image background = map.RenderBackground(), noise = map.RenderRms();
+  for (size_t i = 0; i < background.pixels.size(); i += 97) {
+    ASSERT_NEAR(background.pixels[i], 400.0, 4.0);
+    sum += background.pixels[i];
     ++n;
     // The clipped rms of a Gaussian is 0.987 sigma (3-sigma clip); cell scatter ~1.1 %.
-    ASSERT_NEAR(map.rms.pixels[i] / rms, 0.987, 0.04);
+    ASSERT_NEAR(noise.pixels[i] / rms, 0.987, 0.04);
+    // Point evaluation agrees with the row sweep.
+    const int u = static_cast<int>(i % background.width), v = static_cast<int>(i / background.width);
+    ASSERT_FLOAT_EQ(map.Background(u, v), background.pixels[i]);
+    ASSERT_FLOAT_EQ(map.Rms(u, v), noise.pixels[i]);
   }
   // On average over the image: the mode of Poisson(400) is ~399.5 (skewness); the 15 cells'
   // noise averages to ~0.3 ADU.
@@ -56,12 +61,46 @@ TEST(EstimateBackground, FollowsAGradientAndIgnoresStars) {
     for (int u = 0; u < w; u += 11) {
       // A plane is reproduced by the spline up to cell noise (~0.2 ADU) and the clipping bias
       // of the star pixels (25 of 4096 per cell, clipped): well under 0.3 sigma = 3 ADU.
-      ASSERT_NEAR(map.background.at(u, v), 1000.0 + 0.5 * u + 0.25 * v, 3.0) << u << "," << v;
+      ASSERT_NEAR(map.Background(u, v), 1000.0 + 0.5 * u + 0.25 * v, 3.0) << u << "," << v;
     }
   }
   // The cell rms includes the gradient across a 64 x 64 cell (32 and 16 ADU ramps, variance
   // ramp^2 / 12) on top of the 10 ADU noise.
-  EXPECT_NEAR(map.global_rms, std::sqrt(100.0 + 32.0 * 32.0 / 12 + 16.0 * 16.0 / 12), 0.6);
+  EXPECT_NEAR(map.global_rms(), std::sqrt(100.0 + 32.0 * 32.0 / 12 + 16.0 * 16.0 / 12), 0.6);
+}
+
+// Integer-valued data (ADU counts) go through 1-ADU bins: the median interpolated within a
+// tied integer must still follow a level between the integers.
+TEST(EstimateBackground, IntegerDataFollowAFractionalLevel) {
+  const int w = 1024, h = 1024;
+  for (double level : {500.0, 500.3, 500.5, 500.8}) {
+    Image image(w, h);
+    std::mt19937 rng(11);
+    std::normal_distribution<double> noise(0.0, 5.0);
+    for (float& p : image.pixels) p = static_cast<float>(std::nearbyint(level + noise(rng)));
+    BackgroundMap map = EstimateBackground(image);
+    const Image background = map.RenderBackground();
+    double sum = 0.0;
+    for (float b : background.pixels) sum += b;
+    // 256 cells, each good to ~0.1 ADU: the mean is good to ~0.01 ADU (whole-ADU steps would
+    // be off by up to 0.5).
+    EXPECT_NEAR(sum / background.pixels.size(), level, 0.04) << level;
+    // Rounding adds 1/12 ADU^2; the 3-sigma clip keeps 0.987 of sigma.
+    EXPECT_NEAR(map.global_rms(), 0.987 * std::sqrt(25.0 + 1.0 / 12.0), 0.05) << level;
+  }
+}
+
+// Cells without finite values take their neighbours' level.
+TEST(EstimateBackground, FillsCellsWithoutData) {
+  Image image(256, 256, 100.0f);
+  std::mt19937 rng(5);
+  std::normal_distribution<float> noise(0.0f, 2.0f);
+  for (float& p : image.pixels) p += noise(rng);
+  for (int v = 0; v < 64; ++v)
+    for (int u = 0; u < 64; ++u) image.at(u, v) = NAN;
+  BackgroundMap map = EstimateBackground(image);
+  EXPECT_NEAR(map.Background(10, 10), 100.0, 0.5);
+  EXPECT_NEAR(map.Rms(10, 10), 0.987 * 2.0, 0.2);
 }
 
 TEST(EstimateBackground, RejectsBadOptions) {

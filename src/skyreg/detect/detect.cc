@@ -21,12 +21,36 @@ using detect_internal::ParallelFor;
 constexpr double kFwhmPerSigma = 2.3548200450309493;
 constexpr double kInitialFwhmPx = 2.5;  // first guess when the PSF width is to be estimated
 
+struct Run {
+  int v, u0, u1;  // inclusive
+};
+
+// The pixels of the significance map above a threshold, as runs along rows (in row order)
+// with their values, from one streaming pass; the map itself is never stored.
+struct RunSet {
+  std::vector<Run> runs;
+  std::vector<size_t> offset;  // offset[i]: first value of run i in `values`
+  std::vector<float> values;
+  std::vector<float> sample;   // S at every `step`-th pixel (raster order), for its noise
+  void Append(const RunSet& other) {
+    const size_t base = values.size();
+    runs.insert(runs.end(), other.runs.begin(), other.runs.end());
+    for (size_t o : other.offset) offset.push_back(base + o);
+    values.insert(values.end(), other.values.begin(), other.values.end());
+    sample.insert(sample.end(), other.sample.begin(), other.sample.end());
+  }
+};
+
 // The matched-filter significance map S = (g * (I - B)) / (rms * sqrt(sum g^2)), with g a
 // truncated separable Gaussian of the PSF sigma; pixels outside the image count as background.
-Image Significance(const Image& image, const Image& background, const Image& rms,
-                   double sigma_px, int threads) {
+// Each thread takes a band of rows: the background row is subtracted and the row filtered
+// along u into a ring of 2r + 1 rows, the ring is combined along v, and the output row is
+// divided by the rms row, sampled and cut into runs above `threshold`.
+RunSet SignificanceRuns(const Image& image, const BackgroundMap& bkg, double sigma_px,
+                        float threshold, size_t sample_step, int threads) {
   const int radius = std::max(1, static_cast<int>(std::ceil(3.0 * sigma_px)));
-  std::vector<float> g(2 * radius + 1);
+  const int taps = 2 * radius + 1;
+  std::vector<float> g(taps);
   double sum_g2 = 0.0;
   for (int k = -radius; k <= radius; ++k) {
     g[k + radius] = static_cast<float>(std::exp(-0.5 * k * k / (sigma_px * sigma_px)));
@@ -34,43 +58,91 @@ Image Significance(const Image& image, const Image& background, const Image& rms
   }
   const float inv_norm = static_cast<float>(1.0 / sum_g2);  // 1 / sqrt(sum_g2^2) in 2-D
   const int w = image.width, h = image.height;
-  Image horizontal(w, h);
-  ParallelFor(h, threads, [&](long long begin, long long end, int) {
-    std::vector<float> row(w + 2 * radius, 0.0f);
-    for (long long v = begin; v < end; ++v) {
-      const size_t base = size_t(v) * w;
-      for (int u = 0; u < w; ++u) {
-        const float x = image.pixels[base + u] - background.pixels[base + u];
-        row[u + radius] = std::isfinite(x) ? x : 0.0f;
-      }
-      // Tap-outer loop order: the inner loop over u vectorises.
-      float* out = &horizontal.pixels[base];
-      std::fill(out, out + w, 0.0f);
-      for (int k = 0; k <= 2 * radius; ++k) {
-        const float gk = g[k];
-        const float* src = &row[k];
-        for (int u = 0; u < w; ++u) out[u] += gk * src[u];
+  const int bands = std::max(1, threads);
+  std::vector<RunSet> parts(bands);
+  ParallelFor(bands, threads, [&](long long begin, long long end, int) {
+    for (long long band = begin; band < end; ++band) {
+      const int v_begin = static_cast<int>(h * band / bands);
+      const int v_end = static_cast<int>(h * (band + 1) / bands);
+      RunSet& out = parts[band];
+      std::vector<float> ring(size_t(taps) * w);
+      std::vector<float> padded(size_t(w) + 2 * radius, 0.0f);
+      std::vector<float> back(w), rms(w), acc(w);
+      auto filter_row = [&](int y) {
+        bkg.Row(y, back.data(), nullptr);
+        const float* in = &image.pixels[size_t(y) * w];
+        for (int u = 0; u < w; ++u) {
+          const float x = in[u] - back[u];
+          padded[u + radius] = std::isfinite(x) ? x : 0.0f;
+        }
+        // Tap-outer loop order: the inner loop over u vectorises.
+        float* dst = &ring[size_t(y % taps) * w];
+        std::fill(dst, dst + w, 0.0f);
+        for (int k = 0; k < taps; ++k) {
+          const float gk = g[k];
+          const float* src = &padded[k];
+          for (int u = 0; u < w; ++u) dst[u] += gk * src[u];
+        }
+      };
+      int next = std::max(0, v_begin - radius);
+      for (int v = v_begin; v < v_end; ++v) {
+        for (; next <= std::min(h - 1, v + radius); ++next) filter_row(next);
+        std::fill(acc.begin(), acc.end(), 0.0f);
+        for (int k = -radius; k <= radius; ++k) {
+          const int y = v + k;
+          if (y < 0 || y >= h) continue;
+          const float gk = g[k + radius];
+          const float* src = &ring[size_t(y % taps) * w];
+          for (int u = 0; u < w; ++u) acc[u] += gk * src[u];
+        }
+        bkg.Row(v, nullptr, rms.data());
+        for (int u = 0; u < w; ++u) acc[u] = acc[u] * inv_norm / rms[u];
+        const size_t row_index = size_t(v) * w;
+        for (size_t u = (sample_step - row_index % sample_step) % sample_step; u < size_t(w);
+             u += sample_step) {
+          out.sample.push_back(acc[u]);
+        }
+        int u = 0;
+        while (u < w) {
+          if (acc[u] > threshold) {
+            const int u0 = u;
+            out.offset.push_back(out.values.size());
+            while (u < w && acc[u] > threshold) out.values.push_back(acc[u++]);
+            out.runs.push_back({v, u0, u - 1});
+          } else {
+            ++u;
+          }
+        }
       }
     }
   });
-  Image significance(w, h);
-  ParallelFor(h, threads, [&](long long begin, long long end, int) {
-    std::vector<float> acc(w);
-    for (long long v = begin; v < end; ++v) {
-      std::fill(acc.begin(), acc.end(), 0.0f);
-      for (int k = -radius; k <= radius; ++k) {
-        const long long y = v + k;
-        if (y < 0 || y >= h) continue;
-        const float gk = g[k + radius];
-        const float* src = &horizontal.pixels[size_t(y) * w];
-        for (int u = 0; u < w; ++u) acc[u] += gk * src[u];
+  RunSet all = std::move(parts[0]);
+  for (int band = 1; band < bands; ++band) all.Append(parts[band]);
+  return all;
+}
+
+// Keeps the parts of runs whose values, multiplied by `scale`, exceed `threshold`.
+RunSet Rethreshold(const RunSet& in, float scale, float threshold) {
+  RunSet out;
+  for (size_t i = 0; i < in.runs.size(); ++i) {
+    const Run& run = in.runs[i];
+    const float* values = &in.values[in.offset[i]];
+    int u = run.u0;
+    while (u <= run.u1) {
+      if (values[u - run.u0] * scale > threshold) {
+        const int u0 = u;
+        out.offset.push_back(out.values.size());
+        while (u <= run.u1 && values[u - run.u0] * scale > threshold) {
+          out.values.push_back(values[u - run.u0] * scale);
+          ++u;
+        }
+        out.runs.push_back({run.v, u0, u - 1});
+      } else {
+        ++u;
       }
-      const size_t base = size_t(v) * w;
-      float* out = &significance.pixels[base];
-      for (int u = 0; u < w; ++u) out[u] = acc[u] * inv_norm / rms.pixels[base + u];
     }
-  });
-  return significance;
+  }
+  return out;
 }
 
 // Union-find over runs.
@@ -82,39 +154,20 @@ int FindRoot(std::vector<int>& parent, int i) {
   return i;
 }
 
-struct Run {
-  int v, u0, u1;  // inclusive
-};
-
 struct Region {
   std::vector<int> runs;
   int area = 0;
   int u_min = 0, u_max = 0, v_min = 0, v_max = 0;
 };
 
-// 8-connected regions of S > threshold.
-std::vector<Region> Segment(const Image& s, float threshold, std::vector<Run>& runs) {
-  const int w = s.width, h = s.height;
-  runs.clear();
-  std::vector<int> row_start(h + 1, 0);
-  for (int v = 0; v < h; ++v) {
-    row_start[v] = static_cast<int>(runs.size());
-    const float* row = &s.pixels[size_t(v) * w];
-    int u = 0;
-    while (u < w) {
-      if (row[u] > threshold) {
-        const int u0 = u;
-        while (u < w && row[u] > threshold) ++u;
-        runs.push_back({v, u0, u - 1});
-      } else {
-        ++u;
-      }
-    }
-  }
-  row_start[h] = static_cast<int>(runs.size());
+// 8-connected regions of the runs (given in row order).
+std::vector<Region> Segment(const std::vector<Run>& runs, int height) {
+  std::vector<int> row_start(height + 1, static_cast<int>(runs.size()));
+  for (int i = static_cast<int>(runs.size()) - 1; i >= 0; --i) row_start[runs[i].v] = i;
+  for (int v = height - 1; v >= 0; --v) row_start[v] = std::min(row_start[v], row_start[v + 1]);
   std::vector<int> parent(runs.size());
   std::iota(parent.begin(), parent.end(), 0);
-  for (int v = 1; v < h; ++v) {
+  for (int v = 1; v < height; ++v) {
     int j = row_start[v - 1];
     for (int i = row_start[v]; i < row_start[v + 1]; ++i) {
       while (j < row_start[v] && runs[j].u1 < runs[i].u0 - 1) ++j;
@@ -147,8 +200,32 @@ std::vector<Region> Segment(const Image& s, float threshold, std::vector<Run>& r
   return regions;
 }
 
+// The significance values of one region on its bounding box; pixels of the box outside the
+// region (all below the threshold) read as the threshold.
+struct RegionPatch {
+  int u0 = 0, v0 = 0, w = 0, h = 0;
+  std::vector<float> values;
+  bool Contains(int u, int v) const { return u >= u0 && v >= v0 && u < u0 + w && v < v0 + h; }
+  float at(int u, int v) const { return values[size_t(v - v0) * w + (u - u0)]; }
+};
+
+RegionPatch MakePatch(const Region& region, const RunSet& set, float threshold) {
+  RegionPatch p;
+  p.u0 = region.u_min;
+  p.v0 = region.v_min;
+  p.w = region.u_max - region.u_min + 1;
+  p.h = region.v_max - region.v_min + 1;
+  p.values.assign(size_t(p.w) * p.h, threshold);
+  for (int index : region.runs) {
+    const Run& run = set.runs[index];
+    std::copy(&set.values[set.offset[index]], &set.values[set.offset[index]] + (run.u1 - run.u0 + 1),
+              &p.values[size_t(run.v - p.v0) * p.w + (run.u0 - p.u0)]);
+  }
+  return p;
+}
+
 // Lowest S on the straight segment between two pixels (the saddle estimate).
-float SaddleBetween(const Image& s, int u0, int v0, int u1, int v1) {
+float SaddleBetween(const RegionPatch& s, int u0, int v0, int u1, int v1) {
   const int steps = 2 * std::max(std::abs(u1 - u0), std::abs(v1 - v0));
   float lowest = INFINITY;
   for (int k = 0; k <= steps; ++k) {
@@ -161,8 +238,9 @@ float SaddleBetween(const Image& s, int u0, int v0, int u1, int v1) {
 }
 
 // Local maxima of S inside a region, deblended into candidates.
-void Deblend(const Image& s, const Region& region, const std::vector<Run>& runs,
-             const DetectionOptions& options, std::vector<Candidate>& out) {
+void Deblend(const RegionPatch& s, const Region& region, const std::vector<Run>& runs,
+             int image_width, int image_height, const DetectionOptions& options,
+             std::vector<Candidate>& out) {
   struct Peak {
     int u, v;
     float value;
@@ -205,8 +283,8 @@ void Deblend(const Image& s, const Region& region, const std::vector<Run>& runs,
     }
     if (separate) kept.push_back(p);
   }
-  const bool edge = region.u_min == 0 || region.v_min == 0 || region.u_max == s.width - 1 ||
-                    region.v_max == s.height - 1;
+  const bool edge = region.u_min == 0 || region.v_min == 0 || region.u_max == image_width - 1 ||
+                    region.v_max == image_height - 1;
   for (const Peak& p : kept) {
     Candidate c;
     c.peak_u = p.u;
@@ -241,16 +319,18 @@ struct Pass {
 Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma_px,
                       const DetectionOptions& options, int threads, DetectionSummary& summary) {
   Stopwatch clock;
-  Image s = Significance(image, bkg.background, bkg.rms, sigma_px, threads);
+  const float threshold = static_cast<float>(options.threshold_sigma);
+  const size_t pixels = size_t(image.width) * image.height;
+  const size_t step = std::max<size_t>(1, pixels / 250000);
+  // The runs are cut at the threshold before the noise scale below is known; the scale is
+  // never below 1, so every pixel that can pass the final cut is among them.
+  RunSet set = SignificanceRuns(image, bkg, sigma_px, threshold, step, threads);
   // Correlated noise (JPEG blocks, demosaicing, binning) makes the filtered noise larger than
   // rms * sqrt(sum g^2) predicts for white noise. Measure the significance map's own robust
   // sigma (1.4826 MAD of ~250k sampled pixels; the few star pixels barely move it) and
   // rescale when it is larger, so the threshold stays in true sigma.
   {
-    const size_t step = std::max<size_t>(1, s.pixels.size() / 250000);
-    std::vector<float> sample;
-    sample.reserve(s.pixels.size() / step + 1);
-    for (size_t i = 0; i < s.pixels.size(); i += step) sample.push_back(s.pixels[i]);
+    std::vector<float>& sample = set.sample;
     auto mid = sample.begin() + sample.size() / 2;
     std::nth_element(sample.begin(), mid, sample.end());
     const float median = *mid;
@@ -258,15 +338,11 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
     std::nth_element(sample.begin(), mid, sample.end());
     const double sigma_s = 1.4826 * *mid;
     summary.filter_noise_scale = std::max(1.0, sigma_s);
-    if (sigma_s > 1.0) {
-      const float inv = static_cast<float>(1.0 / sigma_s);
-      for (float& x : s.pixels) x *= inv;
-    }
+    if (sigma_s > 1.0) set = Rethreshold(set, static_cast<float>(1.0 / sigma_s), threshold);
   }
   summary.time_filter_ms += clock.ElapsedMs();
   clock.Restart();
-  std::vector<Run> runs;
-  std::vector<Region> regions = Segment(s, static_cast<float>(options.threshold_sigma), runs);
+  std::vector<Region> regions = Segment(set.runs, image.height);
   Pass pass;
   pass.regions = static_cast<int>(regions.size());
   for (const Region& region : regions) {
@@ -275,7 +351,8 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
       continue;
     }
     const size_t first = pass.candidates.size();
-    Deblend(s, region, runs, options, pass.candidates);
+    Deblend(MakePatch(region, set, threshold), region, set.runs, image.width, image.height,
+            options, pass.candidates);
     // A region much larger than a star holding many peaks is structure (foreground edges,
     // tree branches, nebulosity), not a star group: its peaks are marked extended.
     const double psf_area = kPi * std::pow(kFwhmPerSigma * sigma_px, 2);
@@ -368,16 +445,15 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   bkg_options.mesh_px = options.background_mesh_px;
   bkg_options.num_threads = threads;
   const BackgroundMap bkg = EstimateBackground(image, bkg_options);
-  summary.background_adu = bkg.global_background;
-  summary.noise_adu = bkg.global_rms;
+  summary.background_adu = bkg.global_background();
+  summary.noise_adu = bkg.global_rms();
   summary.saturation_adu =
       options.saturation_adu > 0 ? options.saturation_adu : AutoSaturation(image);
   summary.time_background_ms = clock.ElapsedMs();
 
   MeasureContext context;
   context.image = &image;
-  context.background = &bkg.background;
-  context.rms = &bkg.rms;
+  context.background = &bkg;
   context.saturation_adu = summary.saturation_adu;
   context.gain_e_per_adu = options.gain_e_per_adu;
   context.sharpness_fraction = options.sharpness_fraction;

@@ -21,6 +21,9 @@
 // The significance map is rescaled by its own measured robust sigma when that exceeds 1
 // (correlated noise, e.g. JPEG), so the threshold stays a true sigma.
 // Steps 1, 2 and 5 run over image tiles / star batches on num_threads std::threads.
+// Memory: steps 2-3 stream over row bands (a ring of 2r + 1 filtered rows per thread) and keep
+// only the pixels above the threshold; the background and noise are evaluated per row from the
+// mesh splines. No full-frame map is allocated, so a 17 Mpx frame needs ~25 MB beyond itself.
 //
 // Frames and units: u, v in docs/conventions.md pixels (centre of the first pixel at (0, 0),
 // v down); fluxes and levels in the image's ADU. The PSF is assumed roughly constant over the

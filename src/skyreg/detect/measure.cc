@@ -11,8 +11,7 @@ namespace {
 constexpr double kFwhmPerSigma = 2.3548200450309493;  // 2 sqrt(2 ln 2)
 
 inline float Sub(const MeasureContext& c, int u, int v) {
-  const size_t i = size_t(v) * c.image->width + u;
-  const float x = c.image->pixels[i] - c.background->pixels[i];
+  const float x = c.image->pixels[size_t(v) * c.image->width + u] - c.background->Background(u, v);
   return std::isfinite(x) ? x : 0.0f;
 }
 
@@ -65,7 +64,7 @@ bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& 
     for (int i = 0; i < w; ++i) {
       const size_t k = size_t(j) * w + i;
       data[k] = Sub(c, u0 + i, v0 + j);
-      double var = std::pow(c.rms->at(u0 + i, v0 + j), 2);
+      double var = std::pow(c.background->Rms(u0 + i, v0 + j), 2);
       if (c.gain_e_per_adu > 0) var += std::max(0.0f, data[k]) / c.gain_e_per_adu;
       inv_sigma[k] = static_cast<float>(1.0 / std::sqrt(std::max(var, 1e-12)));
     }
@@ -145,8 +144,8 @@ double PsfNeighbourRatio(double sigma_px) {
   return lowest;
 }
 
-bool WindowedCentroid(const Image& image, const Image& background, double sigma_w, double& u,
-                      double& v) {
+bool WindowedCentroid(const Image& image, const BackgroundMap& background, double sigma_w,
+                      double& u, double& v) {
   const double rmax = 4.0 * sigma_w;
   const double inv2 = 1.0 / (2.0 * sigma_w * sigma_w);
   const int span = static_cast<int>(std::ceil(rmax)) + 1;
@@ -166,7 +165,7 @@ bool WindowedCentroid(const Image& image, const Image& background, double sigma_
       for (int x = u0; x <= u1; ++x) {
         const double dx = x - u;
         if (dx * dx + dy * dy > r2max) continue;
-        float value = image.pixels[row + x] - background.pixels[row + x];
+        float value = image.pixels[row + x] - background.Background(x, y);
         if (!std::isfinite(value)) continue;
         const double wi = wx[x - u0] * wy[y - v0] * value;
         sum += wi;
@@ -246,7 +245,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
         continue;
       }
       flux += Sub(c, x, y);
-      noise2 += double(c.rms->at(x, y)) * c.rms->at(x, y);
+      noise2 += double(c.background->Rms(x, y)) * c.background->Rms(x, y);
       if (c.saturation_adu > 0 && image.at(x, y) >= c.saturation_adu) saturated = true;
     }
   }
@@ -255,8 +254,8 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   star.flux_adu = flux;
   star.flux_sigma_adu = std::sqrt(noise2);
   star.snr = noise2 > 0 ? flux / std::sqrt(noise2) : 0.0;
-  star.background_adu = c.background->at(std::clamp(cu, 0, image.width - 1),
-                                          std::clamp(cv, 0, image.height - 1));
+  star.background_adu = c.background->Background(std::clamp(cu, 0, image.width - 1),
+                                                  std::clamp(cv, 0, image.height - 1));
 
   // Windowed second moments, corrected for the Gaussian window: C = (Cm^-1 - W^-1)^-1.
   {

@@ -3,6 +3,7 @@
 
 #include <vector>
 
+#include "skyreg/detect/background.h"
 #include "skyreg/detect/detect.h"
 #include "skyreg/image/image.h"
 
@@ -22,8 +23,7 @@ struct Candidate {
 // What the measurement needs to know about the image.
 struct MeasureContext {
   const Image* image = nullptr;       // raw pixels
-  const Image* background = nullptr;  // background map
-  const Image* rms = nullptr;         // noise map
+  const BackgroundMap* background = nullptr;  // background and noise
   double psf_sigma_px = 1.0;          // Gaussian sigma of the PSF (FWHM / 2.3548)
   double saturation_adu = 0.0;        // 0 = none
   double gain_e_per_adu = 0.0;
@@ -44,7 +44,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
 // Iterated Gaussian-windowed centroid (SExtractor XWIN_IMAGE, Bertin 2010 SExtractor manual
 // sec. 10.1.2): x <- x + 2 sum w I (x_i - x) / sum w I, w = exp(-r^2 / (2 sigma_w^2)), within
 // r < 4 sigma_w. Returns false when the weighted flux is not positive.
-bool WindowedCentroid(const Image& image, const Image& background, double sigma_w, double& u,
-                      double& v);
+bool WindowedCentroid(const Image& image, const BackgroundMap& background, double sigma_w,
+                      double& u, double& v);
 
 }  // namespace skyreg::detect_internal

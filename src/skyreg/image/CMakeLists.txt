@@ -1,5 +1,5 @@
 skyreg_add_library(image
-  SRCS image_io.cc fits_io.cc tiff_io.cc png_io.cc jpeg_io.cc raw_io.cc preview.cc
+  SRCS pixel_buffer.cc image_io.cc fits_io.cc tiff_io.cc png_io.cc jpeg_io.cc raw_io.cc preview.cc
   DEPS skyreg_util)
 # The C libraries are private: their headers appear only in the facade .cc files.
 target_link_libraries(skyreg_image PRIVATE

@@ -164,7 +164,8 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   const bool rgb = g.naxis >= 3 && g.naxes[2] == 3;
   const int planes = rgb ? 3 : 1;
   const size_t plane_size = static_cast<size_t>(width) * height;
-  std::vector<float> data(plane_size * planes);
+  PixelVector data;
+  data.resize(plane_size * planes);  // default-initialised: cfitsio fills every value
   long first[3] = {1, 1, 1};
   int any_null = 0;
   int status = 0;
@@ -173,10 +174,13 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
                     data.data(), &any_null, &status)) {
     ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
   }
-  Image image(width, height);
+  Image image;
+  image.width = width;
+  image.height = height;
   if (!rgb) {
     image.pixels = std::move(data);
   } else {
+    image.pixels.resize(plane_size);
     for (size_t i = 0; i < plane_size; ++i) {
       image.pixels[i] = kLumaR * data[i] + kLumaG * data[plane_size + i] +
                         kLumaB * data[2 * plane_size + i];
@@ -317,7 +321,7 @@ void WriteFits(const std::filesystem::path& path,
     long first[2] = {1, 1};
     const LONGLONG count = static_cast<LONGLONG>(image.pixels.size());
     if (type == FitsPixelType::kUint16) {
-      std::vector<unsigned short> values(image.pixels.size());
+      std::vector<unsigned short, PixelAllocator<unsigned short>> values(image.pixels.size());
       for (size_t i = 0; i < values.size(); ++i) {
         float v = image.pixels[i];
         v = std::isfinite(v) ? std::clamp(std::round(v), 0.0f, 65535.0f) : 0.0f;
@@ -325,7 +329,7 @@ void WriteFits(const std::filesystem::path& path,
       }
       fits_write_pix(file.get(), TUSHORT, first, count, values.data(), &status);
     } else {
-      std::vector<float> values = image.pixels;
+      PixelVector values = image.pixels;  // cfitsio takes a non-const pointer
       fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
     }
     if (status) ThrowFits(path, "cannot write the pixels", status);

@@ -9,14 +9,18 @@
 #include <cstddef>
 #include <vector>
 
+#include "skyreg/image/pixel_buffer.h"
 #include "skyreg/util/error.h"
 
 namespace skyreg {
 
+// Pixel storage: a std::vector with the huge-page allocator of pixel_buffer.h.
+using PixelVector = std::vector<float, PixelAllocator<float>>;
+
 struct Image {
   int width = 0;
   int height = 0;
-  std::vector<float> pixels;  // row-major: pixels[v * width + u]
+  PixelVector pixels;  // row-major: pixels[v * width + u]
 
   Image() = default;
   Image(int w, int h, float fill = 0.0f)

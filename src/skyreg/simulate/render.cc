@@ -75,7 +75,7 @@ double WindowHalfWidth(const ImageModel& m, double flux_e) {
 }
 
 void AddGaussian(const ImageModel& m, const RenderSource& s, double flux_e, const Window& w,
-                 int width, std::vector<float>& electrons) {
+                 int width, PixelVector& electrons) {
   const double sigma = m.fwhm_px / kFwhmPerSigma;
   std::vector<double> fu(w.u1 - w.u0 + 1), fv(w.v1 - w.v0 + 1);
   for (int u = w.u0; u <= w.u1; ++u) fu[u - w.u0] = GaussianInterval(u - 0.5, u + 0.5, s.u_px, sigma);
@@ -88,7 +88,7 @@ void AddGaussian(const ImageModel& m, const RenderSource& s, double flux_e, cons
 }
 
 void AddMoffat(const ImageModel& m, const RenderSource& s, double flux_e, double radius_px,
-               const Window& w, int width, std::vector<float>& electrons) {
+               const Window& w, int width, PixelVector& electrons) {
   const double beta = m.moffat_beta;
   const double alpha = m.fwhm_px / (2.0 * std::sqrt(std::pow(2.0, 1.0 / beta) - 1.0));
   const double inv_alpha2 = 1.0 / (alpha * alpha);
@@ -207,7 +207,7 @@ RenderResult Render(int width,
                  "render: image size must be positive, got " << width << " x " << height);
   RenderResult result;
   result.image = Image(width, height, 0.0f);
-  std::vector<float>& e = result.image.pixels;  // expected electrons first, ADU at the end
+  PixelVector& e = result.image.pixels;  // expected electrons first, ADU at the end
 
   // Sources.
   result.sources.resize(sources.size());
