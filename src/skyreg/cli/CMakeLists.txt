@@ -5,6 +5,7 @@ set(SKYREG_CLI_SOURCES
   solve_command.cc
   detect_command.cc
   bench_detect_command.cc
+  bench_solve_command.cc
   catalog_command.cc
   sky_command.cc
   simulate_command.cc

@@ -27,6 +27,7 @@ void AddVersionCommand(CLI::App& app, int& exit_code);
 void AddSolveCommand(CLI::App& app, int& exit_code);
 void AddDetectCommand(CLI::App& app, int& exit_code);
 void AddBenchDetectCommand(CLI::App& app, int& exit_code);
+void AddBenchSolveCommand(CLI::App& app, int& exit_code);
 void AddCatalogCommand(CLI::App& app, int& exit_code);
 void AddSkyCommand(CLI::App& app, int& exit_code);
 void AddSimulateCommand(CLI::App& app, int& exit_code);

@@ -14,6 +14,7 @@ constexpr CommandEntry kCommands[] = {
     {"solve", AddSolveCommand},
     {"detect", AddDetectCommand},
     {"bench-detect", AddBenchDetectCommand},
+    {"bench-solve", AddBenchSolveCommand},
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},

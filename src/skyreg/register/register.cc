@@ -327,7 +327,9 @@ JointProblem MakeJointProblem(const Rig& rig,
       const Intrinsics nominal = rig_camera.NominalIntrinsics();
       camera.prior_centre_px = Eigen::Vector2d(nominal.cx, nominal.cy);
       camera.prior_sigma_px =
-          options.principal_point_prior_fraction * std::hypot(nominal.width, nominal.height);
+          rig_camera.principal_point_sigma_px
+              ? *rig_camera.principal_point_sigma_px
+              : options.principal_point_prior_fraction * std::hypot(nominal.width, nominal.height);
     }
     const ObservedFrame& frame = frames[v.exposure_index];
     for (size_t s = 0; s < v.solve.stars.size(); ++s) {

@@ -202,6 +202,36 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
 
 // Two exposures of one camera (small-test): the joint problem has a mount attitude per
 // exposure; the mount pointing error of each exposure against the truth.
+// The same rig when the principal points are known (a lab calibration, given in the rig with
+// principal_point_sigma_px): then the camera frames themselves are fixed, and the relative
+// rotation of the camera frames meets issue 7's 0.5 arcsec per axis against the truth.
+TEST(RegisterImages, PaperOrionKnownPrincipalPointsGiveCameraFrameRotations) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+  Rig rig = sim.user_rig;
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    const nlohmann::json& tc = sim.images[c].truth.at("camera");
+    rig.cameras[c].cx_px = tc.at("cx_px").get<double>();
+    rig.cameras[c].cy_px = tc.at("cy_px").get<double>();
+    rig.cameras[c].principal_point_sigma_px = 0.05;
+  }
+  const RegistrationResult result = RegisterImages(rig, ImagesOf(sim), DefaultCatalog());
+  ASSERT_TRUE(result.summary.success) << result.summary.message;
+  ASSERT_EQ(result.pairs.size(), 3u);
+  for (const CameraPair& pair : result.pairs) {
+    const Eigen::Quaterniond true_ij =
+        QuaternionFrom(sim.images[pair.view_i].truth.at("attitude").at("cam_from_enu")) *
+        QuaternionFrom(sim.images[pair.view_j].truth.at("attitude").at("cam_from_enu")).conjugate();
+    const Eigen::Vector3d error = RotationVectorArcsec(pair.cam_i_from_cam_j * true_ij.conjugate());
+    std::cout << pair.camera_i << "<-" << pair.camera_j << " (known principal points): rotation "
+              << "error vs truth [" << error.transpose() << "] arcsec, sigma ["
+              << pair.rotation_sigma_arcsec.transpose() << "] arcsec\n";
+    for (int a = 0; a < 3; ++a) EXPECT_LE(std::abs(error[a]), 0.5) << "axis " << a;
+    EXPECT_LE(pair.rms_px, 0.15);
+  }
+}
+
 TEST(RegisterImages, TwoExposuresGiveMountErrors) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");

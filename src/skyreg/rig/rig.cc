@@ -208,6 +208,7 @@ RigCamera ParseCamera(const Node& node,
                   "pixel_um",
                   "cx_px",
                   "cy_px",
+                  "principal_point_sigma_px",
                   "distortion",
                   "parity",
                   "mount_offset_deg",
@@ -222,6 +223,9 @@ RigCamera ParseCamera(const Node& node,
   camera.pixel_um = node.Required("pixel_um").Positive();
   camera.cx_px = OptionalNumber(node, "cx_px");
   camera.cy_px = OptionalNumber(node, "cy_px");
+  if (node.Has("principal_point_sigma_px")) {
+    camera.principal_point_sigma_px = node.Child("principal_point_sigma_px").Positive();
+  }
   if (node.Has("distortion")) camera.distortion = ParseDistortion(node.Child("distortion"));
   if (node.Has("parity")) {
     const Node parity = node.Child("parity");
@@ -530,6 +534,9 @@ json RigToJson(const Rig& rig) {
     }
     if (camera.cx_px) entry["cx_px"] = *camera.cx_px;
     if (camera.cy_px) entry["cy_px"] = *camera.cy_px;
+    if (camera.principal_point_sigma_px) {
+      entry["principal_point_sigma_px"] = *camera.principal_point_sigma_px;
+    }
     if (camera.distortion) {
       entry["distortion"] = {{"k1", camera.distortion->k1},
                              {"k2", camera.distortion->k2},

@@ -103,6 +103,10 @@ struct RigCamera {
   double focal_mm = 0;                        // nominal focal length
   double pixel_um = 0;                        // pixel pitch
   std::optional<double> cx_px, cy_px;         // principal point (default image centre)
+  // How well cx_px, cy_px are known (1 sigma per axis, pixels; e.g. from a lab calibration):
+  // the joint registration holds the principal point to it by a prior. Absent = the register
+  // option's default (1 % of the image diagonal: a narrow field then fixes it only weakly).
+  std::optional<double> principal_point_sigma_px;
   std::optional<RigDistortion> distortion;    // nominal distortion (default none)
   int parity = 1;                             // +1, or -1 for a mirrored image (a hint only)
   // Small mounting offset from the mount frame, [pan_deg, tilt_deg, roll_deg] (MountOffset in
