@@ -342,6 +342,12 @@ SolveResult SolveDetections(const DetectionResult& detection,
       for (const CalibrationOutlier& o : result.calibration.outliers) {
         if (o.star_index == static_cast<int>(k)) s.outlier_reason = o.reason;
       }
+      // What detection knew about the centroid, the usual cause (a clipped core is centred on
+      // its plateau, a deblended peak shares its light with a neighbour).
+      if (s.outlier) {
+        if (s.detection_flags & kDetectSaturated) s.outlier_reason += "; detection: saturated core";
+        if (s.detection_flags & kDetectBlended) s.outlier_reason += "; detection: deblended from a neighbour";
+      }
       if (!s.outlier) {
         sum_sq += s.residual_px * s.residual_px;
         ++n_used;
