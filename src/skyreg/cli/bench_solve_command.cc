@@ -4,6 +4,11 @@
 // read back with astropy.wcs (/usr/bin/python3) and compared with the simulator's truth on a
 // grid over the frame, so the ratio is between two solutions whose accuracy is also printed.
 // Issue 6 target: a full solve in < 300 ms on 2 cores.
+// `skyreg bench register`: the whole rig registered from its FITS files (skyreg register) against
+// solve-field run on every camera (the hand-rolled alternative: one astrometry.net WCS per
+// camera, cameras mapped through the sky), timed in the same run; the inter-camera error of both
+// is measured on the simulator's TRUE star pixels through the WCS files (astropy.wcs).
+// Issue 7 target: register three 4608 x 3702 cameras in < 1 s wall on 2 cores.
 #include <unistd.h>
 
 #include <algorithm>
@@ -14,6 +19,8 @@
 #include <fstream>
 #include <iomanip>
 #include <iostream>
+#include <map>
+#include <sstream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -21,6 +28,8 @@
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/image/image_io.h"
+#include "skyreg/register/register.h"
+#include "skyreg/register/register_io.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
@@ -63,6 +72,22 @@ for name, path in doc['wcs'].items():
     ra = np.array(doc['ra_deg']); dec = np.array(doc['dec_deg'])
     x, y = w.all_world2pix(ra, dec, 0)
     out[name] = {'u': x.tolist(), 'v': y.tolist()}
+json.dump(out, open(sys.argv[2], 'w'))
+)PY";
+
+// Maps pixels of camera j through WCS_j to the sky and through WCS_i back to pixels.
+constexpr const char* kPairScript = R"PY(
+import json, sys, warnings
+from astropy.io import fits
+from astropy.wcs import WCS, FITSFixedWarning
+warnings.simplefilter('ignore', FITSFixedWarning)
+tasks = json.load(open(sys.argv[1]))
+out = []
+for t in tasks:
+    wj = WCS(fits.getheader(t['wcs_j'])); wi = WCS(fits.getheader(t['wcs_i']))
+    ra, dec = wj.all_pix2world(t['u'], t['v'], 0)
+    u, v = wi.all_world2pix(ra, dec, 0)
+    out.append({'u': u.tolist(), 'v': v.tolist()})
 json.dump(out, open(sys.argv[2], 'w'))
 )PY";
 
@@ -134,6 +159,36 @@ double WallMsOf(const std::string& command, int& status) {
   return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
 }
 
+// solve-field on one frame with the hints its users give it; returns the wall time (ms).
+struct PeerRun {
+  std::string command;
+  double ms = 0;
+  bool solved = false;
+};
+
+PeerRun RunSolveField(const fs::path& fits, const fs::path& wcs_out, const fs::path& dir,
+                      double scale_arcsec, const RaDec& hint, double radius_deg, int downsample,
+                      int cpulimit_s) {
+  PeerRun run;
+  std::ostringstream cmd;
+  cmd << std::setprecision(8) << "solve-field --overwrite --no-plots --dir " << dir.string()
+      << " --out " << fits.stem().string() << ".astrometry --scale-units arcsecperpix --scale-low "
+      << scale_arcsec * 0.9 << " --scale-high " << scale_arcsec * 1.1 << " --ra "
+      << hint.ra_rad * kRadToDeg << " --dec " << hint.dec_rad * kRadToDeg << " --radius "
+      << radius_deg << " --downsample " << downsample << " --cpulimit " << cpulimit_s
+      << " --new-fits none --rdls none --corr none --match none --index-xyls none --wcs "
+      << wcs_out.string() << " " << fits.string() << " > "
+      << (dir / (fits.stem().string() + ".solve-field.log")).string() << " 2>&1";
+  run.command = cmd.str();
+  fs::remove(wcs_out);
+  int status = 0;
+  run.ms = WallMsOf(run.command, status);
+  run.solved = status == 0 && fs::exists(wcs_out);
+  return run;
+}
+
+bool HaveSolveField() { return std::system("command -v solve-field > /dev/null 2>&1") == 0; }
+
 void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   const fs::path dir = args.keep_dir.empty()
                            ? fs::temp_directory_path() / ("skyreg_bench_solve_" + std::to_string(getpid()))
@@ -195,35 +250,23 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
 
   // The peer.
   const fs::path peer_wcs = dir / (simulated.stem + ".astrometry.wcs");
-  double t_peer = 0;
-  bool peer_solved = false;
-  std::string peer_command;
+  PeerRun peer;
   if (args.peer) {
-    if (std::system("command -v solve-field > /dev/null 2>&1") != 0) {
+    if (!HaveSolveField()) {
       std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
     } else {
-      const Intrinsics& nominal = ours.nominal_intrinsics;
-      const double scale_arcsec = kRadToArcsec / std::abs(nominal.fx);
       const nlohmann::json& rep = simulated.truth.at("pointing_reported");
       const ObservedFrame frame(*ours.hints.site, *ours.hints.time, ours.hints.weather,
                                 ours.hints.earth_orientation);
       const RaDec hint = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
                                               rep.at("el_deg").get<double>() * kDegToRad);
-      std::ostringstream cmd;
-      cmd << std::setprecision(8) << "solve-field --overwrite --no-plots --dir " << dir.string()
-          << " --out astrometry --scale-units arcsecperpix --scale-low " << scale_arcsec * 0.9
-          << " --scale-high " << scale_arcsec * 1.1 << " --ra " << hint.ra_rad * kRadToDeg
-          << " --dec " << hint.dec_rad * kRadToDeg << " --radius " << args.peer_radius_deg
-          << " --downsample " << args.peer_downsample << " --cpulimit " << args.peer_cpulimit_s
-          << " --new-fits none --rdls none --corr none --match none --index-xyls none"
-          << " --wcs " << peer_wcs.string() << " " << fits.string() << " > "
-          << (dir / "solve-field.log").string() << " 2>&1";
-      peer_command = cmd.str();
-      fs::remove(peer_wcs);
-      t_peer = WallMsOf(peer_command, status);
-      peer_solved = status == 0 && fs::exists(peer_wcs);
+      peer = RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
+                           hint, args.peer_radius_deg, args.peer_downsample, args.peer_cpulimit_s);
     }
   }
+  const bool peer_solved = peer.solved;
+  const double t_peer = peer.ms;
+  const std::string peer_command = peer.command;
 
   // Accuracy of both WCS files against the truth, read back by astropy: a 17 x 13 grid of
   // pixels through the TRUE camera to astrometric ICRS, then through each WCS to pixels.
@@ -302,6 +345,196 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   exit_code = kExitOk;
 }
 
+
+struct BenchRegisterArgs {
+  std::string scenario = "paper-orion";
+  int reps = 3;
+  int seed = 1;
+  bool peer = true;
+  int peer_downsample = 2;
+  double peer_radius_deg = 2.0;
+  int peer_cpulimit_s = 300;
+  std::string python = "/usr/bin/python3";
+  std::string keep_dir;
+};
+
+void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
+  const fs::path dir = args.keep_dir.empty()
+                           ? fs::temp_directory_path() / ("skyreg_bench_register_" + std::to_string(getpid()))
+                           : fs::path(args.keep_dir);
+  fs::create_directories(dir);
+  const Catalog catalog = LoadDefaultCatalog();
+  const Rig input = ParseRig(simulate::ScenarioRig(args.scenario), "scenario " + args.scenario);
+  simulate::SimulateOptions sim_options;
+  sim_options.seed = static_cast<uint64_t>(args.seed);
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, catalog, sim_options);
+  simulate::WriteSimulation(sim, dir);
+  const fs::path rig_path = dir / "rig.json";
+  std::cout << "skyreg bench register: scenario " << args.scenario << ", " << sim.images.size()
+            << " images, seed " << args.seed << "; frames in " << dir.string() << std::endl;
+
+  // skyreg from the files (the first run warms the page cache), and from images in memory.
+  std::vector<double> total_ms, read_ms, solve_ms, joint_ms, pairs_ms, memory_ms;
+  RegistrationResult result;
+  Rig rig;
+  for (int rep = 0; rep <= args.reps; ++rep) {
+    Stopwatch clock;
+    rig = ReadRigFile(rig_path);
+    result = RegisterRig(rig, catalog);
+    if (rep == 0) continue;
+    total_ms.push_back(clock.ElapsedMs());
+    read_ms.push_back(result.timings.read_ms);
+    solve_ms.push_back(result.timings.solve_ms);
+    joint_ms.push_back(result.timings.joint_ms);
+    pairs_ms.push_back(result.timings.pairs_ms);
+  }
+  SKYREG_REQUIRE(result.summary.success, "bench register: skyreg failed: " << result.summary.message);
+  std::vector<Image> images;
+  for (const simulate::SimulatedImage& image : sim.images) images.push_back(image.render.image);
+  for (int rep = 0; rep < args.reps; ++rep) {
+    Stopwatch clock;
+    const RegistrationResult r = RegisterImages(sim.user_rig, images, catalog);
+    memory_ms.push_back(clock.ElapsedMs());
+  }
+  images.clear();
+  const fs::path out = dir / "registration";
+  WriteRegistration(result, rig, out);
+  std::map<std::string, fs::path> our_wcs, peer_wcs;
+  for (const RegisteredView& view : result.views) {
+    our_wcs[ViewStem(rig, view)] = out / (ViewStem(rig, view) + ".wcs");
+  }
+
+  // The peer: solve-field on every frame, one after the other, as a script would.
+  double peer_total_ms = 0;
+  bool peer_all = args.peer && HaveSolveField();
+  if (args.peer && !peer_all) {
+    std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
+  }
+  std::vector<PeerRun> peer_runs;
+  if (peer_all) {
+    for (size_t k = 0; k < sim.images.size(); ++k) {
+      const simulate::SimulatedImage& image = sim.images[k];
+      const RigCamera& camera = rig.cameras[result.views[k].camera_index];
+      const SolveHints hints = RigHints(rig, camera, rig.exposures[result.views[k].exposure_index]);
+      const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
+      const nlohmann::json& rep = image.truth.at("pointing_reported");
+      const RaDec hint = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
+                                              rep.at("el_deg").get<double>() * kDegToRad);
+      const double scale_arcsec = kRadToArcsec / std::abs(camera.NominalIntrinsics().fx);
+      const fs::path wcs = dir / (image.stem + ".astrometry.wcs");
+      peer_runs.push_back(RunSolveField(dir / (image.stem + ".fits"), wcs, dir, scale_arcsec, hint,
+                                        args.peer_radius_deg, args.peer_downsample,
+                                        args.peer_cpulimit_s));
+      peer_total_ms += peer_runs.back().ms;
+      if (peer_runs.back().solved) {
+        peer_wcs[image.stem] = wcs;
+      } else {
+        peer_all = false;
+      }
+    }
+  }
+
+  // Inter-camera error on the TRUE pixels of stars rendered in both images, through each
+  // tool's WCS files: j -> sky -> i against the true pixel in i.
+  std::map<std::string, const simulate::SimulatedImage*> by_stem;
+  for (const simulate::SimulatedImage& image : sim.images) by_stem[image.stem] = &image;
+  auto true_pixels = [](const simulate::SimulatedImage& image) {
+    std::map<std::string, Eigen::Vector2d> uv;
+    for (const nlohmann::json& s : image.truth.at("stars")) {
+      if (!s.at("in_image").get<bool>() || s.at("companion").get<bool>()) continue;
+      uv[s.at("id").get<std::string>()] = {s.at("u_px").get<double>(), s.at("v_px").get<double>()};
+    }
+    return uv;
+  };
+  struct PairTask {
+    std::string i, j;
+    std::vector<Eigen::Vector2d> from, to;
+  };
+  std::vector<PairTask> pairs;
+  for (const CameraPair& pair : result.pairs) {
+    PairTask t;
+    t.i = ViewStem(rig, result.views[pair.view_i]);
+    t.j = ViewStem(rig, result.views[pair.view_j]);
+    const auto in_i = true_pixels(*by_stem.at(t.i)), in_j = true_pixels(*by_stem.at(t.j));
+    for (const auto& [id, uv] : in_j) {
+      auto it = in_i.find(id);
+      if (it == in_i.end()) continue;
+      t.from.push_back(uv);
+      t.to.push_back(it->second);
+    }
+    pairs.push_back(std::move(t));
+  }
+  auto pair_errors = [&](const std::map<std::string, fs::path>& wcs, const std::string& tag) {
+    nlohmann::json tasks = nlohmann::json::array();
+    for (const PairTask& t : pairs) {
+      nlohmann::json task{{"wcs_i", wcs.at(t.i).string()}, {"wcs_j", wcs.at(t.j).string()},
+                          {"u", nlohmann::json::array()}, {"v", nlohmann::json::array()}};
+      for (const Eigen::Vector2d& uv : t.from) {
+        task["u"].push_back(uv.x());
+        task["v"].push_back(uv.y());
+      }
+      tasks.push_back(task);
+    }
+    const fs::path in = dir / ("pairs_" + tag + ".json"), mapped = dir / ("mapped_" + tag + ".json"),
+                   script = dir / "pair_check.py";
+    { std::ofstream(in) << tasks.dump(); }
+    { std::ofstream(script) << kPairScript; }
+    const std::string check = args.python + " " + script.string() + " " + in.string() + " " +
+                              mapped.string();
+    SKYREG_REQUIRE(std::system(check.c_str()) == 0,
+                   "bench register: the astropy WCS check failed (" << check << ")");
+    const nlohmann::json m = nlohmann::json::parse(ReadFileToString(mapped));
+    std::vector<std::pair<double, double>> rms_max;
+    for (size_t p = 0; p < pairs.size(); ++p) {
+      double sum = 0, max = 0;
+      for (size_t k = 0; k < pairs[p].to.size(); ++k) {
+        const double du = m[p].at("u")[k].get<double>() - pairs[p].to[k].x();
+        const double dv = m[p].at("v")[k].get<double>() - pairs[p].to[k].y();
+        sum += 0.5 * (du * du + dv * dv);
+        max = std::max(max, std::hypot(du, dv));
+      }
+      rms_max.emplace_back(std::sqrt(sum / std::max<size_t>(1, pairs[p].to.size())), max);
+    }
+    return rms_max;
+  };
+  const auto ours = pair_errors(our_wcs, "skyreg");
+  std::vector<std::pair<double, double>> theirs;
+  if (peer_all) theirs = pair_errors(peer_wcs, "astrometry");
+
+  std::cout << std::fixed << std::setprecision(1);
+  std::cout << "\nskyreg register (median of " << total_ms.size()
+            << " in-process runs, rig file and FITS files to the registration):\n"
+            << "  read " << Median(read_ms) << "  solves " << Median(solve_ms) << "  joint "
+            << Median(joint_ms) << "  pairs " << Median(pairs_ms) << "  total " << Median(total_ms)
+            << " ms; from images in memory " << Median(memory_ms) << " ms\n"
+            << "  " << result.summary.BriefReport() << "\n"
+            << "  target (issue 7): < 1 s wall on 2 cores: "
+            << (Median(total_ms) < 1000 ? "met" : "NOT met") << " (from files)\n";
+  if (peer_all || !peer_runs.empty()) {
+    std::cout << "\nastrometry.net solve-field on each frame (wall, one after the other):\n";
+    for (const PeerRun& r : peer_runs) {
+      std::cout << "  " << (r.solved ? "solved" : "NOT solved") << " in " << r.ms << " ms\n";
+    }
+    std::cout << "  total " << peer_total_ms << " ms\n";
+  }
+  std::cout << "\ninter-camera error on the true pixels of common stars, through the WCS files "
+               "(astropy.wcs), per-axis RMS / max |r| in px:\n";
+  for (size_t p = 0; p < pairs.size(); ++p) {
+    std::cout << std::setprecision(4) << "  " << pairs[p].i << " <- " << pairs[p].j << " ("
+              << pairs[p].to.size() << " stars): skyreg " << ours[p].first << " / " << ours[p].second;
+    if (!theirs.empty()) {
+      std::cout << "   astrometry.net " << theirs[p].first << " / " << theirs[p].second;
+    }
+    std::cout << "\n";
+  }
+  if (peer_all) {
+    std::cout << std::setprecision(1) << "\nspeed ratio astrometry.net (3 x solve-field) / skyreg "
+              << "register: " << peer_total_ms / Median(total_ms) << "x\n";
+  }
+  if (args.keep_dir.empty()) fs::remove_all(dir);
+  exit_code = kExitOk;
+}
+
 }  // namespace
 
 void AddBenchSolveCommand(CLI::App& app, int& exit_code) {
@@ -333,6 +566,24 @@ void AddBenchSolveCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--python", args->python, "Python with astropy")->capture_default_str();
   sub->add_option("--keep", args->keep_dir, "Keep the frames and outputs in this directory");
   sub->callback([args, &exit_code]() { RunBenchSolve(*args, exit_code); });
+
+  auto rargs = std::make_shared<BenchRegisterArgs>();
+  CLI::App* reg = bench->add_subcommand(
+      "register", "Rig registration from FITS files vs astrometry.net solve-field on every camera");
+  reg->add_option("--scenario", rargs->scenario, "Simulation scenario")->capture_default_str();
+  reg->add_option("--reps", rargs->reps, "Timed in-process registrations (median reported)")
+      ->capture_default_str();
+  reg->add_option("--seed", rargs->seed)->capture_default_str();
+  reg->add_option("--peer-downsample", rargs->peer_downsample, "solve-field --downsample")
+      ->capture_default_str();
+  reg->add_option("--peer-radius", rargs->peer_radius_deg, "solve-field --radius, degrees")
+      ->capture_default_str();
+  reg->add_option("--peer-cpulimit", rargs->peer_cpulimit_s, "solve-field --cpulimit, seconds")
+      ->capture_default_str();
+  reg->add_flag("!--no-peer", rargs->peer, "Do not run solve-field");
+  reg->add_option("--python", rargs->python, "Python with astropy")->capture_default_str();
+  reg->add_option("--keep", rargs->keep_dir, "Keep the frames and outputs in this directory");
+  reg->callback([rargs, &exit_code]() { RunBenchRegister(*rargs, exit_code); });
 }
 
 }  // namespace skyreg::cli
