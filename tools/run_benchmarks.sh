@@ -13,6 +13,10 @@ for b in "$build"/bench/*_benchmark; do
 done
 printf '\n== skyreg bench detect (ours vs SEP on one 4608 x 3702 frame)\n'
 "$build/skyreg" bench detect || status=1
+printf '\n== skyreg bench solve (FITS to WCS vs astrometry.net solve-field, paper-orion cam_a)\n'
+"$build/skyreg" bench solve || status=1
+printf '\n== skyreg bench register (3 cameras from FITS vs solve-field on each, paper-orion)\n'
+"$build/skyreg" bench register || status=1
 printf '\n== skyreg experiment identify --preset paper --frames 100 --mode starlist\n'
 "$build/skyreg" experiment identify --preset paper --frames 100 --mode starlist || status=1
 exit $status
