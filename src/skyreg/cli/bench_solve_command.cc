@@ -96,33 +96,6 @@ double Median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
-// The simulator's true camera of one image (truth JSON, docs/simulate.md).
-struct TrueCamera {
-  Intrinsics intrinsics;
-  Eigen::Quaterniond cam_from_enu;
-};
-
-TrueCamera TrueCameraOf(const nlohmann::json& truth) {
-  const nlohmann::json& c = truth.at("camera");
-  TrueCamera t;
-  t.intrinsics.width = c.at("width_px").get<int>();
-  t.intrinsics.height = c.at("height_px").get<int>();
-  t.intrinsics.fx = c.at("fx_px").get<double>();
-  t.intrinsics.fy = c.at("fy_px").get<double>();
-  t.intrinsics.cx = c.at("cx_px").get<double>();
-  t.intrinsics.cy = c.at("cy_px").get<double>();
-  const nlohmann::json& d = c.at("distortion");
-  t.intrinsics.k1 = d.at("k1").get<double>();
-  t.intrinsics.k2 = d.at("k2").get<double>();
-  t.intrinsics.k3 = d.at("k3").get<double>();
-  t.intrinsics.p1 = d.at("p1").get<double>();
-  t.intrinsics.p2 = d.at("p2").get<double>();
-  const nlohmann::json& q = truth.at("attitude").at("cam_from_enu");
-  t.cam_from_enu = Eigen::Quaterniond(q.at("w").get<double>(), q.at("x").get<double>(),
-                                      q.at("y").get<double>(), q.at("z").get<double>());
-  return t;
-}
-
 // One solve from the file, as `skyreg solve FILE --wcs OUT` does it.
 struct FileSolve {
   SolveResult result;
@@ -205,7 +178,10 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   simulate::WriteSimulation(sim, dir);
   const simulate::SimulatedImage& simulated = sim.images[args.camera];
   const fs::path fits = dir / (simulated.stem + ".fits");
-  const TrueCamera truth = TrueCameraOf(simulated.truth);
+  struct {
+    Intrinsics intrinsics;
+    Eigen::Quaterniond cam_from_enu;
+  } const truth{simulated.true_intrinsics, simulated.true_cam_from_enu};
   std::cout << "skyreg bench solve: scenario " << args.scenario << ", " << simulated.stem << ".fits ("
             << truth.intrinsics.width << " x " << truth.intrinsics.height << "), seed " << args.seed
             << "; frames in " << dir.string() << std::endl;

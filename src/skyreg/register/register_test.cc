@@ -36,23 +36,11 @@ Eigen::Vector3d RotationVectorArcsec(const Eigen::Quaterniond& q) {
   return aa.axis() * aa.angle() * kRadToArcsec;
 }
 
-// The true camera of a simulated image: the truth file's intrinsics and cam_from_enu.
+// The true camera of a simulated image.
 CameraModel TrueCamera(const simulate::SimulatedImage& image) {
-  const nlohmann::json& c = image.truth.at("camera");
   CameraModel m;
-  m.intrinsics.width = c.at("width_px").get<int>();
-  m.intrinsics.height = c.at("height_px").get<int>();
-  m.intrinsics.fx = c.at("fx_px").get<double>();
-  m.intrinsics.fy = c.at("fy_px").get<double>();
-  m.intrinsics.cx = c.at("cx_px").get<double>();
-  m.intrinsics.cy = c.at("cy_px").get<double>();
-  const nlohmann::json& d = c.at("distortion");
-  m.intrinsics.k1 = d.at("k1").get<double>();
-  m.intrinsics.k2 = d.at("k2").get<double>();
-  m.intrinsics.k3 = d.at("k3").get<double>();
-  m.intrinsics.p1 = d.at("p1").get<double>();
-  m.intrinsics.p2 = d.at("p2").get<double>();
-  m.cam_from_enu = QuaternionFrom(image.truth.at("attitude").at("cam_from_enu"));
+  m.intrinsics = image.true_intrinsics;
+  m.cam_from_enu = image.true_cam_from_enu;
   return m;
 }
 

@@ -268,6 +268,8 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         cam_from_enu = truth.cam_from_mount * CamFromEnuOf(*exposure.mount, frame, radius);
         reported = *reported_mount;
       }
+      out.true_cam_from_enu = cam_from_enu;
+      out.true_intrinsics = truth.intrinsics;
       const Boresight boresight = BoresightOf(cam_from_enu, frame);
       const Eigen::Matrix3d enu_from_icrs =
           EnuFromIcrsAt(frame, boresight.icrs.ra_rad, boresight.icrs.dec_rad, radius);

@@ -56,6 +56,9 @@ struct SimulatedImage {
   std::vector<TruthStar> stars;
   std::vector<FitsCard> fits_cards;
   nlohmann::json truth;    // the truth document
+  // The true camera (the same numbers as truth["camera"] and truth["attitude"]).
+  Intrinsics true_intrinsics;
+  Eigen::Quaterniond true_cam_from_enu = Eigen::Quaterniond::Identity();
 };
 
 struct SimulationResult {
