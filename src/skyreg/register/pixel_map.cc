@@ -126,6 +126,29 @@ Eigen::Vector2d SampledPixelMap::Interpolate(double u_j, double v_j) const {
   return (1 - tv) * ((1 - tu) * p00 + tu * p10) + tv * ((1 - tu) * p01 + tu * p11);
 }
 
+void SampledPixelMap::InterpolateRow(double v_j, int width, Eigen::Vector2d* out) const {
+  if (columns < 2 || rows < 2) {
+    std::fill(out, out + width, NaN2());
+    return;
+  }
+  const int b = std::clamp(static_cast<int>(std::floor(v_j / step_px)), 0, rows - 2);
+  const double vb = b * static_cast<double>(step_px);
+  const double cell_v = (b == rows - 2) ? last_cell_v : step_px;
+  const double tv = (v_j - vb) / cell_v;
+  std::vector<Eigen::Vector2d> column(columns);
+  for (int a = 0; a < columns; ++a) {
+    column[a] = (1 - tv) * uv_i[static_cast<size_t>(b) * columns + a] +
+                tv * uv_i[static_cast<size_t>(b + 1) * columns + a];
+  }
+  for (int u = 0; u < width; ++u) {
+    const int a = std::min(u / step_px, columns - 2);
+    const double ua = a * static_cast<double>(step_px);
+    const double cell_u = (a == columns - 2) ? last_cell_u : step_px;
+    const double tu = (u - ua) / cell_u;
+    out[u] = (1 - tu) * column[a] + tu * column[a + 1];
+  }
+}
+
 SampledPixelMap SamplePixelMap(const CameraModel& to_i, const CameraModel& from_j, int step_px) {
   SampledPixelMap map;
   map.step_px = std::max(1, step_px);

@@ -71,6 +71,9 @@ struct SampledPixelMap {
 
   // Bilinear interpolation between the samples at pixel uv_j (NaN near unmappable samples).
   Eigen::Vector2d Interpolate(double u_j, double v_j) const;
+  // Interpolate(u, v_j) for every u in [0, width): out[u]. The same values, a row at a time
+  // (the v interpolation is done once per sample column).
+  void InterpolateRow(double v_j, int width, Eigen::Vector2d* out) const;
   // Sample position in camera j of column a / row b.
   double SampleU(int a, int width) const;
   double SampleV(int b, int height) const;

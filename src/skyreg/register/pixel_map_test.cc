@@ -73,6 +73,15 @@ TEST(MapPixel, DistortionIsUndoneAndRedone) {
   const Eigen::Vector2d corner = sampled.Interpolate(999, 799);
   const Eigen::Vector2d corner_exact = MapPixel(i, j, Eigen::Vector2d(999, 799));
   EXPECT_NEAR((corner - corner_exact).norm(), 0.0, 1e-9);
+  // A row at a time gives the same values (rows inside a cell, on a node row, the last row).
+  for (int v : {0, 7, 16, 399, 799}) {
+    std::vector<Eigen::Vector2d> row(1000);
+    sampled.InterpolateRow(v, 1000, row.data());
+    for (int u = 0; u < 1000; u += 37) {
+      EXPECT_NEAR((row[u] - sampled.Interpolate(u, v)).norm(), 0.0, 1e-9) << u << "," << v;
+    }
+    EXPECT_NEAR((row[999] - sampled.Interpolate(999, v)).norm(), 0.0, 1e-9);
+  }
 }
 
 TEST(FieldOverlap, SideBySideFieldsHaveTheirGap) {

@@ -41,27 +41,28 @@ double Lanczos3Exact(double x) {
   return 3.0 * std::sin(px) * std::sin(px / 3.0) / (px * px);
 }
 
-// The kernel tabulated every 1/kLanczosSteps px and interpolated linearly (error < 1e-6,
-// |L''| < 10 over the table step): the resampling of a 17 Mpx frame needs 2e8 evaluations.
-constexpr int kLanczosSteps = 1024;
-const std::vector<double>& LanczosTable() {
-  static const std::vector<double> table = [] {
-    std::vector<double> t(3 * kLanczosSteps + 2);
-    for (size_t k = 0; k < t.size(); ++k)
-      t[k] = Lanczos3Exact(static_cast<double>(k) / kLanczosSteps);
-    return t;
-  }();
-  return table;
-}
-
-double Lanczos3(double x) {
-  const double a = std::abs(x) * kLanczosSteps;
-  if (a >= 3.0 * kLanczosSteps) return 0.0;
-  const std::vector<double>& table = LanczosTable();
-  const int k = static_cast<int>(a);
-  const double t = a - k;
-  return (1 - t) * table[k] + t * table[k + 1];
-}
+// The six weights of a Lanczos-3 resampling at sub-pixel phase t in [0, 1) (taps at
+// offsets -2..3 from floor(u)), tabulated for t = k / kLanczosPhases and interpolated linearly
+// (error < 1e-6, |L''| < 10 over the step): a 17 Mpx resampling needs 2e8 kernel values.
+constexpr int kLanczosPhases = 1024;
+struct LanczosTable {
+  std::vector<float> w;  // (kLanczosPhases + 1) x 6
+  LanczosTable() : w(size_t(kLanczosPhases + 1) * 6) {
+    for (int k = 0; k <= kLanczosPhases; ++k) {
+      const double t = static_cast<double>(k) / kLanczosPhases;
+      for (int tap = 0; tap < 6; ++tap) w[size_t(k) * 6 + tap] = static_cast<float>(Lanczos3Exact(t + 2 - tap));
+    }
+  }
+  void Weights(double t, float* out) const {
+    const double x = t * kLanczosPhases;
+    const int k = std::min(static_cast<int>(x), kLanczosPhases - 1);
+    const float f = static_cast<float>(x - k);
+    const float* a = &w[size_t(k) * 6];
+    const float* b = a + 6;
+    for (int tap = 0; tap < 6; ++tap) out[tap] = a[tap] + f * (b[tap] - a[tap]);
+  }
+};
+const LanczosTable kLanczos;
 
 // Interpolated source value at (u, v); NaN outside the image.
 float Sample(const Image& src, double u, double v, ResampleKernel kernel) {
@@ -76,12 +77,28 @@ float Sample(const Image& src, double u, double v, ResampleKernel kernel) {
     return static_cast<float>((1 - tv) * ((1 - tu) * src.at(u0, v0) + tu * src.at(u1, v0)) +
                               tv * ((1 - tu) * src.at(u0, v1) + tu * src.at(u1, v1)));
   }
-  const int iu = static_cast<int>(std::floor(u));
-  const int iv = static_cast<int>(std::floor(v));
-  double wu[6], wv[6];
-  for (int k = 0; k < 6; ++k) {
-    wu[k] = Lanczos3(u - (iu - 2 + k));
-    wv[k] = Lanczos3(v - (iv - 2 + k));
+  // floor without a libm call (u, v >= -0.5 here; SSE2 has no rounding instruction).
+  int iu = static_cast<int>(u), iv = static_cast<int>(v);
+  iu -= u < iu;
+  iv -= v < iv;
+  float wu[6], wv[6];
+  kLanczos.Weights(u - iu, wu);
+  kLanczos.Weights(v - iv, wv);
+  if (iu >= 2 && iv >= 2 && iu + 3 < src.width && iv + 3 < src.height) {
+    // Interior: all 36 taps inside. Columns first: six independent accumulators (vector
+    // lanes) instead of one dependent chain of additions per row.
+    float column[6] = {0, 0, 0, 0, 0, 0};
+    const float* base = &src.pixels[size_t(iv - 2) * src.width + (iu - 2)];
+    for (int b = 0; b < 6; ++b) {
+      const float* row = base + size_t(b) * src.width;
+      const float wb = wv[b];
+      for (int a = 0; a < 6; ++a) column[a] += wb * row[a];
+    }
+    const float sum = (wu[0] * column[0] + wu[1] * column[1]) + (wu[2] * column[2] + wu[3] * column[3]) +
+                      (wu[4] * column[4] + wu[5] * column[5]);
+    const float weight = ((wu[0] + wu[1]) + (wu[2] + wu[3]) + (wu[4] + wu[5])) *
+                         ((wv[0] + wv[1]) + (wv[2] + wv[3]) + (wv[4] + wv[5]));
+    return weight > 1e-6f ? sum / weight : kNaNf;
   }
   double sum = 0, weight = 0;
   for (int b = 0; b < 6; ++b) {
@@ -90,7 +107,7 @@ float Sample(const Image& src, double u, double v, ResampleKernel kernel) {
     for (int a = 0; a < 6; ++a) {
       const int x = iu - 2 + a;
       if (x < 0 || x >= src.width) continue;
-      const double w = wu[a] * wv[b];
+      const double w = double(wu[a]) * wv[b];
       sum += w * src.at(x, y);
       weight += w;
     }
@@ -194,17 +211,30 @@ Image ResampleToCamera(const Image& source,
   std::vector<double> row_scale(h, 0.0);
   std::vector<long> row_count(h, 0);
   ParallelRows(h, ThreadCount(options.num_threads), [&](int v) {
+    thread_local std::vector<Eigen::Vector2d> where, jacobian;
+    where.resize(w);
+    map.InterpolateRow(v, w, where.data());
+    if (options.conserve_flux) {
+      jacobian.resize(w);
+      det_map.InterpolateRow(v, w, jacobian.data());
+    }
+    // Row sums kept local: rows of neighbouring v run on other threads, and updating
+    // row_scale[v] per pixel made the threads fight over its cache lines.
+    double scale_sum = 0;
+    long count = 0;
     for (int u = 0; u < w; ++u) {
-      const Eigen::Vector2d t = map.Interpolate(u, v);
+      const Eigen::Vector2d& t = where[u];
       if (!t.allFinite()) continue;
       const float value = Sample(source, t.x(), t.y(), options.kernel);
       if (!std::isfinite(value)) continue;
-      const double scale = options.conserve_flux ? det_map.Interpolate(u, v).x() : 1.0;
+      const double scale = options.conserve_flux ? jacobian[u].x() : 1.0;
       if (!std::isfinite(scale)) continue;
       out.at(u, v) = static_cast<float>(value * scale);
-      row_scale[v] += scale;
-      ++row_count[v];
+      scale_sum += scale;
+      ++count;
     }
+    row_scale[v] = scale_sum;
+    row_count[v] = count;
   });
   if (mean_flux_scale != nullptr) {
     double sum = 0;
