@@ -189,10 +189,40 @@ TEST(DetectStars, FindsAndFlagsSaturatedStars) {
   ASSERT_EQ(result.stars.size(), 2u) << result.summary.BriefReport();
   EXPECT_TRUE(result.stars[0].Has(kDetectSaturated));
   EXPECT_FALSE(result.stars[1].Has(kDetectSaturated));
-  // Symmetric plateau: its centre is still the star's centre to a fraction of a pixel.
-  EXPECT_NEAR(result.stars[0].u_px, 64.3, 0.3);
-  EXPECT_NEAR(result.stars[0].v_px, 60.7, 0.3);
+  // The unclipped wings place the star (the plateau's centre alone is off by up to ~0.3 px).
+  EXPECT_NEAR(result.stars[0].u_px, 64.3, 0.05);
+  EXPECT_NEAR(result.stars[0].v_px, 60.7, 0.05);
   EXPECT_EQ(result.summary.saturation_adu, 65535.0);
+}
+
+// Saturated stars of several brightnesses and sub-pixel phases, against the truth.
+TEST(DetectStars, SaturatedCentroidsFromTheWings) {
+  SyntheticFieldOptions o;
+  o.width = o.height = 256;
+  std::vector<testing::SyntheticStar> truth;
+  const double fluxes[] = {2e6, 5e6, 1e7, 3e7};
+  for (int k = 0; k < 16; ++k) {
+    truth.push_back({32.0 + 60.0 * (k % 4) + 0.13 * k, 32.0 + 60.0 * (k / 4) + 0.41 * (k % 3),
+                     fluxes[k % 4]});
+  }
+  testing::SyntheticField field = testing::RenderField(o, truth);
+  DetectionResult result = DetectStars(field.image);
+  ASSERT_EQ(result.stars.size(), truth.size()) << result.summary.BriefReport();
+  double sum_sq = 0;
+  for (const testing::SyntheticStar& t : truth) {
+    const DetectedStar* best = nullptr;
+    for (const DetectedStar& s : result.stars) {
+      if (best == nullptr || std::hypot(s.u_px - t.u_px, s.v_px - t.v_px) <
+                                 std::hypot(best->u_px - t.u_px, best->v_px - t.v_px)) {
+        best = &s;
+      }
+    }
+    EXPECT_TRUE(best->Has(kDetectSaturated));
+    const double err = std::hypot(best->u_px - t.u_px, best->v_px - t.v_px);
+    EXPECT_LT(err, 0.1) << t.u_px << "," << t.v_px << " flux " << t.flux_e;
+    sum_sq += err * err;
+  }
+  EXPECT_LT(std::sqrt(sum_sq / truth.size()), 0.05);
 }
 
 TEST(DetectStars, FlagsEdgeStarsAndMeasuresShape) {

@@ -2,6 +2,8 @@
 
 #include <ceres/ceres.h>
 
+#include "skyreg/util/units.h"
+
 #include <algorithm>
 #include <cmath>
 
@@ -49,10 +51,16 @@ struct GaussianResidual {
   }
 };
 
-// Refines (u, v) by the Gaussian fit; false when the fit fails or wanders off.
-bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& v) {
+// Refines (u, v) by the Gaussian fit; false when the fit fails or wanders off. With
+// extra_radius_px > 0 (a saturated star: the plateau's radius) the window grows by it and
+// pixels at or above the saturation level get no weight, so the unclipped wings alone place the
+// star.
+bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& v,
+                 double extra_radius_px = 0.0) {
   const double sigma0 = std::sqrt(std::max(0.09, c.psf_sigma_px * c.psf_sigma_px - 1.0 / 12.0));
-  const int radius = std::min(15, static_cast<int>(std::ceil(3.0 * c.psf_sigma_px)) + 1);
+  const int radius = std::min(
+      15, static_cast<int>(std::ceil(3.0 * c.psf_sigma_px + extra_radius_px)) + 1);
+  const bool mask = extra_radius_px > 0 && c.saturation_adu > 0;
   const int u0 = std::max(0, static_cast<int>(std::lround(u)) - radius);
   const int v0 = std::max(0, static_cast<int>(std::lround(v)) - radius);
   const int u1 = std::min(c.image->width - 1, static_cast<int>(std::lround(u)) + radius);
@@ -67,6 +75,7 @@ bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& 
       double var = std::pow(c.background->Rms(u0 + i, v0 + j), 2);
       if (c.gain_e_per_adu > 0) var += std::max(0.0f, data[k]) / c.gain_e_per_adu;
       inv_sigma[k] = static_cast<float>(1.0 / std::sqrt(std::max(var, 1e-12)));
+      if (mask && c.image->at(u0 + i, v0 + j) >= c.saturation_adu) inv_sigma[k] = 0.0f;
     }
   }
   double p[5] = {u, v, std::max(flux_guess, 1e-3), sigma0, 0.0};
@@ -93,7 +102,8 @@ bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& 
 
 // Centre of the 4-connected plateau of pixels at or above saturation containing (pu, pv) or a
 // neighbour of it; false when there is none.
-bool PlateauCentre(const MeasureContext& c, int pu, int pv, double& u, double& v) {
+bool PlateauCentre(const MeasureContext& c, int pu, int pv, double& u, double& v,
+                   size_t* pixels = nullptr) {
   if (c.saturation_adu <= 0) return false;
   const Image& image = *c.image;
   int su = -1, sv = -1;
@@ -130,6 +140,7 @@ bool PlateauCentre(const MeasureContext& c, int pu, int pv, double& u, double& v
   }
   u = sum_u / count;
   v = sum_v / count;
+  if (pixels != nullptr) *pixels = count;
   return true;
 }
 }  // namespace
@@ -222,7 +233,9 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   // Windowed centroid with the PSF's own width as the window; a clipped (saturated) core has
   // no usable profile, so there the centre of the clipped plateau is taken instead.
   double u = pu, v = pv;
-  if (!PlateauCentre(c, pu, pv, u, v)) {
+  size_t plateau_pixels = 0;
+  const bool plateau = PlateauCentre(c, pu, pv, u, v, &plateau_pixels);
+  if (!plateau) {
     if (!WindowedCentroid(image, *c.background, c.psf_sigma_px, u, v) ||
         std::hypot(u - pu, v - pv) > 3.0 * c.psf_sigma_px + 1.0) {
       u = pu;
@@ -297,7 +310,19 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
 
   const bool fit = c.centroid == CentroidMethod::kGaussianFit ||
                    (c.centroid == CentroidMethod::kAuto && star.snr >= c.fit_min_snr);
-  if (fit && !star.Has(kDetectSaturated) && !star.Has(kDetectTooSharp)) {
+  if (plateau && !star.Has(kDetectTooSharp)) {
+    // A clipped core: the plateau's centre is off by up to a few tenths of a pixel (its edge
+    // is ragged at the pixel scale); a fit of the unclipped wings does better. Kept only when
+    // it converges within 1.5 px of the plateau's centre.
+    const double plateau_radius = std::sqrt(static_cast<double>(plateau_pixels) / kPi);
+    double fu = u, fv = v;
+    if (FitGaussian(c, flux, fu, fv, std::max(1.0, plateau_radius))) {
+      u = fu;
+      v = fv;
+    } else {
+      star.flags |= kDetectFitFailed;
+    }
+  } else if (fit && !star.Has(kDetectSaturated) && !star.Has(kDetectTooSharp)) {
     double fu = u, fv = v;
     if (FitGaussian(c, flux, fu, fv)) {
       u = fu;
