@@ -12,7 +12,8 @@
 //  5. Measurement on the background-subtracted pixels: the windowed centroid (SExtractor's
 //     XWIN_IMAGE: iterated Gaussian-weighted first moments, window sigma = the PSF sigma),
 //     optionally refined by a weighted least-squares fit of a pixel-integrated circular
-//     Gaussian (Ceres); flux in a circular aperture; FWHM and ellipticity from windowed second
+//     Gaussian (Ceres) (for a saturated star, fitted to the unclipped wings only, starting from
+//     the centre of its clipped plateau); flux in a circular aperture; FWHM and ellipticity from windowed second
 //     moments corrected for the window.
 //  6. Rejection: a peak pixel much sharper than the PSF allows (hot pixel, cosmic ray) is
 //     flagged kTooSharp; an object much wider than the PSF, or one of more than 8 peaks in a
