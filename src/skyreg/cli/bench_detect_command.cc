@@ -271,14 +271,7 @@ void RunBench(const BenchArgs& args, int& exit_code) {
 }  // namespace
 
 void AddBenchDetectCommand(CLI::App& app, int& exit_code) {
-  CLI::App* bench = nullptr;
-  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
-    if (sub->get_name() == "bench") bench = sub;
-  }
-  if (bench == nullptr) {
-    bench = app.add_subcommand("bench", "Benchmarks against peer tools (they print ratios)");
-    bench->require_subcommand(1);
-  }
+  CLI::App* bench = BenchCommand(app);
   auto args = std::make_shared<BenchArgs>();
   CLI::App* sub = bench->add_subcommand(
       "detect", "Star detection vs SEP on a synthetic 4608 x 3702 16-bit frame with truth");

@@ -44,12 +44,11 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct BenchSolveArgs {
+// Options both benchmarks take.
+struct BenchPeerArgs {
   std::string scenario = "paper-orion";
-  int camera = 0;  // index of the simulated image
   int reps = 5;
   int seed = 1;
-  int threads = 0;
   bool peer = true;
   int peer_downsample = 2;
   double peer_radius_deg = 2.0;
@@ -57,6 +56,28 @@ struct BenchSolveArgs {
   std::string python = "/usr/bin/python3";
   std::string keep_dir;
 };
+
+struct BenchSolveArgs : BenchPeerArgs {
+  int camera = 0;  // index of the simulated image
+  int threads = 0;
+};
+
+using BenchRegisterArgs = BenchPeerArgs;
+
+void AddPeerOptions(CLI::App* sub, BenchPeerArgs& args, const std::string& reps_help) {
+  sub->add_option("--scenario", args.scenario, "Simulation scenario")->capture_default_str();
+  sub->add_option("--reps", args.reps, reps_help)->capture_default_str();
+  sub->add_option("--seed", args.seed)->capture_default_str();
+  sub->add_option("--peer-downsample", args.peer_downsample, "solve-field --downsample")
+      ->capture_default_str();
+  sub->add_option("--peer-radius", args.peer_radius_deg, "solve-field --radius, degrees")
+      ->capture_default_str();
+  sub->add_option("--peer-cpulimit", args.peer_cpulimit_s, "solve-field --cpulimit, seconds")
+      ->capture_default_str();
+  sub->add_flag("!--no-peer", args.peer, "Do not run solve-field");
+  sub->add_option("--python", args.python, "Python with astropy")->capture_default_str();
+  sub->add_option("--keep", args.keep_dir, "Keep the frames and outputs in this directory");
+}
 
 // Reads WCS headers with astropy and maps truth sky positions to pixels (0-based).
 constexpr const char* kWcsScript = R"PY(
@@ -322,18 +343,6 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
 }
 
 
-struct BenchRegisterArgs {
-  std::string scenario = "paper-orion";
-  int reps = 3;
-  int seed = 1;
-  bool peer = true;
-  int peer_downsample = 2;
-  double peer_radius_deg = 2.0;
-  int peer_cpulimit_s = 300;
-  std::string python = "/usr/bin/python3";
-  std::string keep_dir;
-};
-
 void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
   const fs::path dir = args.keep_dir.empty()
                            ? fs::temp_directory_path() / ("skyreg_bench_register_" + std::to_string(getpid()))
@@ -391,7 +400,7 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
     for (size_t k = 0; k < sim.images.size(); ++k) {
       const simulate::SimulatedImage& image = sim.images[k];
       const RigCamera& camera = rig.cameras[result.views[k].camera_index];
-      const SolveHints hints = RigHints(rig, camera, rig.exposures[result.views[k].exposure_index]);
+      const SolveHints hints = HintsFromRig(rig, camera, rig.exposures[result.views[k].exposure_index]);
       const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
       const nlohmann::json& rep = image.truth.at("pointing_reported");
       const RaDec hint = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
@@ -514,51 +523,21 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
 }  // namespace
 
 void AddBenchSolveCommand(CLI::App& app, int& exit_code) {
-  CLI::App* bench = nullptr;
-  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
-    if (sub->get_name() == "bench") bench = sub;
-  }
-  if (bench == nullptr) {
-    bench = app.add_subcommand("bench", "Benchmarks against peer tools (they print ratios)");
-    bench->require_subcommand(1);
-  }
+  CLI::App* bench = BenchCommand(app);
   auto args = std::make_shared<BenchSolveArgs>();
   CLI::App* sub = bench->add_subcommand(
       "solve", "Full solve (FITS to WCS) of a simulated frame vs astrometry.net solve-field");
-  sub->add_option("--scenario", args->scenario, "Simulation scenario")->capture_default_str();
+  AddPeerOptions(sub, *args, "Timed in-process solves (median reported)");
   sub->add_option("--camera", args->camera, "Index of the scenario's image")->capture_default_str();
-  sub->add_option("--reps", args->reps, "Timed in-process solves (median reported)")
-      ->capture_default_str();
-  sub->add_option("--seed", args->seed)->capture_default_str();
   sub->add_option("--threads", args->threads, "Detection threads (0 = all cores)")
       ->capture_default_str();
-  sub->add_option("--peer-downsample", args->peer_downsample, "solve-field --downsample")
-      ->capture_default_str();
-  sub->add_option("--peer-radius", args->peer_radius_deg, "solve-field --radius, degrees")
-      ->capture_default_str();
-  sub->add_option("--peer-cpulimit", args->peer_cpulimit_s, "solve-field --cpulimit, seconds")
-      ->capture_default_str();
-  sub->add_flag("!--no-peer", args->peer, "Do not run solve-field");
-  sub->add_option("--python", args->python, "Python with astropy")->capture_default_str();
-  sub->add_option("--keep", args->keep_dir, "Keep the frames and outputs in this directory");
   sub->callback([args, &exit_code]() { RunBenchSolve(*args, exit_code); });
 
   auto rargs = std::make_shared<BenchRegisterArgs>();
+  rargs->reps = 3;
   CLI::App* reg = bench->add_subcommand(
       "register", "Rig registration from FITS files vs astrometry.net solve-field on every camera");
-  reg->add_option("--scenario", rargs->scenario, "Simulation scenario")->capture_default_str();
-  reg->add_option("--reps", rargs->reps, "Timed in-process registrations (median reported)")
-      ->capture_default_str();
-  reg->add_option("--seed", rargs->seed)->capture_default_str();
-  reg->add_option("--peer-downsample", rargs->peer_downsample, "solve-field --downsample")
-      ->capture_default_str();
-  reg->add_option("--peer-radius", rargs->peer_radius_deg, "solve-field --radius, degrees")
-      ->capture_default_str();
-  reg->add_option("--peer-cpulimit", rargs->peer_cpulimit_s, "solve-field --cpulimit, seconds")
-      ->capture_default_str();
-  reg->add_flag("!--no-peer", rargs->peer, "Do not run solve-field");
-  reg->add_option("--python", rargs->python, "Python with astropy")->capture_default_str();
-  reg->add_option("--keep", rargs->keep_dir, "Keep the frames and outputs in this directory");
+  AddPeerOptions(reg, *rargs, "Timed in-process registrations (median reported)");
   reg->callback([rargs, &exit_code]() { RunBenchRegister(*rargs, exit_code); });
 }
 

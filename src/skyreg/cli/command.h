@@ -23,6 +23,16 @@ struct CommandEntry {
   AddCommandFn add;
 };
 
+// The `bench` parent command (created by the first bench subcommand that asks for it).
+inline CLI::App* BenchCommand(CLI::App& app) {
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
+    if (sub->get_name() == "bench") return sub;
+  }
+  CLI::App* bench = app.add_subcommand("bench", "Benchmarks against peer tools (they print ratios)");
+  bench->require_subcommand(1);
+  return bench;
+}
+
 void AddVersionCommand(CLI::App& app, int& exit_code);
 void AddSolveCommand(CLI::App& app, int& exit_code);
 void AddDetectCommand(CLI::App& app, int& exit_code);

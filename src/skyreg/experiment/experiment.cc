@@ -191,14 +191,11 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
     f.pointing_error_deg = std::acos(std::clamp((nominal_cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ())
                                                     .dot(true_cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ()),
                                                 -1.0, 1.0)) * kRadToDeg;
-    SolveHints hints;
-    hints.site = SiteOf(setup.rig);
-    hints.time = UtcOf(setup.rig.exposures[0]);
-    hints.weather = WeatherOf(setup.rig);
-    hints.earth_orientation = EarthOrientationOf(setup.rig);
+    // The rig's hints, with this frame's reported pointing and focal-length prior.
+    SolveHints hints = HintsFromRig(setup.rig, camera, setup.rig.exposures[0]);
     hints.mount = MountFromCamFromEnu(nominal_cam_from_enu);
+    hints.equatorial.reset();
     hints.focal_mm = f.focal_prior_mm;
-    hints.pixel_um = camera.pixel_um;
 
     // Observed stars with their truth.
     std::vector<std::string> truth_ids;       // per detection

@@ -115,28 +115,6 @@ const RegisteredView* RegistrationResult::View(int camera_index, int exposure_in
   return nullptr;
 }
 
-SolveHints RigHints(const Rig& rig, const RigCamera& camera, const RigExposure& exposure) {
-  SolveHints h;
-  h.site = SiteOf(rig);
-  h.site_source = "rig site";
-  h.time = UtcOf(exposure);
-  h.time_source = "rig exposure time";
-  h.weather = WeatherOf(rig);
-  h.earth_orientation = EarthOrientationOf(rig);
-  const RigAttitude attitude = rig.NominalAttitude(camera, exposure);
-  if (attitude.frame == RigPointing::Frame::kHorizontal) {
-    h.mount = MountFromCamFromEnu(attitude.cam_from_frame);
-  } else {
-    h.equatorial = EquatorialFromCamFromIcrs(attitude.cam_from_frame);
-  }
-  h.pointing_source = camera.pointing ? "rig camera pointing" : "rig mount pointing + offset";
-  h.focal_mm = camera.focal_mm;
-  h.focal_source = "rig focal_mm";
-  h.pixel_um = camera.pixel_um;
-  h.pixel_source = "rig pixel_um";
-  return h;
-}
-
 std::vector<Image> ReadRigImages(const Rig& rig) {
   std::vector<Image> images;
   for (const RigExposure& exposure : rig.exposures) {
@@ -201,7 +179,7 @@ RegistrationResult RegisterImages(const Rig& rig,
     for (; next < order.size(); ++next) {
       const int c = order[next];
       solve_view(
-          c, RigHints(rig, rig.cameras[c], exposure), options.solve.pointing_tolerance_deg, false);
+          c, HintsFromRig(rig, rig.cameras[c], exposure), options.solve.pointing_tolerance_deg, false);
       if (view_at(c).solved) {
         seed = c;
         ++next;
@@ -215,7 +193,7 @@ RegistrationResult RegisterImages(const Rig& rig,
             .normalized();
     auto work = [&](int c) {
       const RigCamera& camera = rig.cameras[c];
-      const SolveHints nominal = RigHints(rig, camera, exposure);
+      const SolveHints nominal = HintsFromRig(rig, camera, exposure);
       if (options.seed && !camera.pointing) {
         SolveHints seeded = nominal;
         seeded.equatorial.reset();

@@ -225,10 +225,6 @@ struct RegistrationResult {
   const RegisteredView* View(int camera_index, int exposure_index) const;
 };
 
-// Solve hints for camera c in exposure e from the rig (site, time, weather, dUT1, the camera's
-// nominal pointing from the rig, nominal focal length and pixel pitch).
-SolveHints RigHints(const Rig& rig, const RigCamera& camera, const RigExposure& exposure);
-
 // Images of every view, exposure-major; images[k] may be empty when the view has none.
 // Reads each camera's image via Rig::ImagePath; throws InputError when a path is missing.
 std::vector<Image> ReadRigImages(const Rig& rig);

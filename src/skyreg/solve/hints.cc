@@ -164,4 +164,26 @@ SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback) {
   return out;
 }
 
+SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposure& exposure) {
+  SolveHints h;
+  h.site = SiteOf(rig);
+  h.site_source = "rig site";
+  h.time = UtcOf(exposure);
+  h.time_source = "rig exposure time";
+  h.weather = WeatherOf(rig);
+  h.earth_orientation = EarthOrientationOf(rig);
+  const RigAttitude attitude = rig.NominalAttitude(camera, exposure);
+  if (attitude.frame == RigPointing::Frame::kHorizontal) {
+    h.mount = MountFromCamFromEnu(attitude.cam_from_frame);
+  } else {
+    h.equatorial = EquatorialFromCamFromIcrs(attitude.cam_from_frame);
+  }
+  h.pointing_source = camera.pointing ? "rig camera pointing" : "rig mount pointing + offset";
+  h.focal_mm = camera.focal_mm;
+  h.focal_source = "rig focal_mm";
+  h.pixel_um = camera.pixel_um;
+  h.pixel_source = "rig pixel_um";
+  return h;
+}
+
 }  // namespace skyreg

@@ -19,6 +19,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/image/image_io.h"
+#include "skyreg/rig/rig.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/sky/time.h"
 
@@ -40,6 +41,11 @@ struct SolveHints {
 // Hints found in a FITS header (absent keywords leave the field empty). Malformed values of
 // keywords that are present throw InputError naming the keyword.
 SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name);
+
+// Hints for camera `camera` in exposure `exposure` of a rig: the rig's site, time, weather and
+// dUT1, the camera's nominal pointing (mount pointing + mounting offset, or its own pointing),
+// nominal focal length and pixel pitch.
+SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposure& exposure);
 
 // `primary` wins field by field; `fallback` fills the gaps (weather and Earth orientation come
 // from `primary` unless it has pressure 0 and the fallback has some).

@@ -24,21 +24,6 @@ const Catalog& DefaultCatalog() {
   return catalog;
 }
 
-// Hints as a user of the simulated rig knows them (reported pointing, nominal camera).
-SolveHints UserHints(const Rig& user_rig, const RigCamera& camera, const RigExposure& exposure) {
-  SolveHints h;
-  h.site = SiteOf(user_rig);
-  h.time = UtcOf(exposure);
-  h.weather = WeatherOf(user_rig);
-  h.earth_orientation = EarthOrientationOf(user_rig);
-  const RigAttitude attitude = user_rig.NominalAttitude(camera, exposure);
-  EXPECT_EQ(attitude.frame, RigPointing::Frame::kHorizontal);
-  h.mount = MountFromCamFromEnu(attitude.cam_from_frame);
-  h.focal_mm = camera.focal_mm;
-  h.pixel_um = camera.pixel_um;
-  return h;
-}
-
 struct Score {
   int with_counterpart = 0;  // detections within 1.5 px of a rendered catalogue star
   int correct = 0;           // identified with that star's id
@@ -91,7 +76,7 @@ TEST(SolveImage, PaperOrionFramesAreIdentifiedAgainstTruth) {
     const RigExposure& exposure =
         image.exposure.empty() ? sim.user_rig.exposures[0] : sim.user_rig.Exposure(image.exposure);
     const SolveResult result =
-        SolveImage(image.render.image, UserHints(sim.user_rig, camera, exposure), DefaultCatalog());
+        SolveImage(image.render.image, HintsFromRig(sim.user_rig, camera, exposure), DefaultCatalog());
     ASSERT_TRUE(result.solved) << image.camera << ": " << result.summary.reason;
     const Score score = ScoreAgainstTruth(result, image);
     ASSERT_GT(score.with_counterpart, 20) << image.camera;
