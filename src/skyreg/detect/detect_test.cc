@@ -273,5 +273,38 @@ TEST(DetectStars, EmptySkyIsAValueNotAnError) {
   EXPECT_THROW(DetectStars(Image(8, 8), options), InputError);
 }
 
+// Degenerate frames (a few pixels, one row or column, all NaN, all saturated, smaller than
+// the filter) give an answer or a clear "no stars", never a crash; threads agree on them.
+TEST(DetectStars, DegenerateFramesAreHandled) {
+  struct Case {
+    int w, h;
+    float fill;
+  };
+  for (const Case& c : {Case{1, 1, 10.0f}, Case{3, 500, 10.0f}, Case{500, 3, 10.0f},
+                        Case{7, 7, 10.0f}, Case{64, 64, NAN}, Case{64, 64, 65535.0f}}) {
+    Image image(c.w, c.h, c.fill);
+    for (int threads : {1, 2}) {
+      DetectionOptions options;
+      options.num_threads = threads;
+      const DetectionResult r = DetectStars(image, options);
+      EXPECT_TRUE(r.stars.empty()) << c.w << "x" << c.h << " fill " << c.fill;
+      EXPECT_FALSE(r.summary.message.empty());
+    }
+  }
+  // One star in a frame narrower than the filter ring and the band split.
+  SyntheticFieldOptions o;
+  o.width = 40;
+  o.height = 9;
+  testing::SyntheticField field = testing::RenderField(o, {{20.3, 4.4, testing::FluxForSnr(200, o)}});
+  for (int threads : {1, 2}) {
+    DetectionOptions options;
+    options.num_threads = threads;
+    const DetectionResult r = DetectStars(field.image, options);
+    ASSERT_EQ(r.stars.size(), 1u) << r.summary.BriefReport();
+    EXPECT_NEAR(r.stars[0].u_px, 20.3, 0.1);
+    EXPECT_NEAR(r.stars[0].v_px, 4.4, 0.1);
+  }
+}
+
 }  // namespace
 }  // namespace skyreg
