@@ -15,6 +15,9 @@ struct CellStats {
   float background = 0.0f;
   float rms = 0.0f;
   bool valid = false;
+  // The cell's largest pixel (infinities included, NaN never) and how many pixels equal it.
+  float maximum = -INFINITY;
+  long long maximum_count = 0;
 };
 
 float Median(std::vector<float>& values) {
@@ -87,14 +90,24 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
                    std::vector<float>& scratch, std::vector<int>& counts) {
   CellStats stats;
   const size_t cell_pixels = size_t(u1 - u0) * (v1 - v0);
-  // Pass 1: count the finite values, keep every 16th for a first median and MAD.
+  // Pass 1: the maximum (for the automatic saturation level), the count of finite values,
+  // every 16th kept for a first median and MAD.
   scratch.clear();
   size_t n = 0;
   bool integral = true;
+  float maximum = -INFINITY;
+  long long maximum_count = 0;
   for (int v = v0; v < v1; ++v) {
     const float* row = &image.pixels[size_t(v) * image.width];
     for (int u = u0; u < u1; ++u) {
       const float x = row[u];
+      if (x >= maximum) {
+        if (x > maximum) {
+          maximum = x;
+          maximum_count = 0;
+        }
+        ++maximum_count;
+      }
       if (!std::isfinite(x)) continue;
       if ((n++ & 15) == 0) {
         scratch.push_back(x);
@@ -102,6 +115,8 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
       }
     }
   }
+  stats.maximum = maximum;
+  stats.maximum_count = maximum_count;
   if (n < std::max<size_t>(8, cell_pixels / 2)) return stats;
   auto exact = [&]() {
     scratch.clear();
@@ -111,7 +126,10 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
         if (std::isfinite(row[u])) scratch.push_back(row[u]);
       }
     }
-    return ClipCellExact(scratch, clip_sigma);
+    CellStats e = ClipCellExact(scratch, clip_sigma);
+    e.maximum = maximum;
+    e.maximum_count = maximum_count;
+    return e;
   };
   if (scratch.size() < 16) return exact();
   const double m0 = Median(scratch);
@@ -320,6 +338,17 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
       }
     }
   });
+  // The image maximum and its count, from the cells (before invalid cells are refilled).
+  float maximum = -INFINITY;
+  long long maximum_count = 0;
+  for (const CellStats& c : cells) {
+    if (c.maximum > maximum) {
+      maximum = c.maximum;
+      maximum_count = c.maximum_count;
+    } else if (c.maximum == maximum) {
+      maximum_count += c.maximum_count;
+    }
+  }
   FillInvalid(cells, nx, ny);
   std::vector<float> back(cells.size()), rms(cells.size());
   for (size_t k = 0; k < cells.size(); ++k) {
@@ -329,6 +358,8 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
   back = MedianFilter(back, nx, ny, options.filter_cells);
   rms = MedianFilter(rms, nx, ny, options.filter_cells);
   BackgroundMap map;
+  map.pixel_maximum_ = maximum;
+  map.pixel_maximum_count_ = maximum_count;
   map.width_ = image.width;
   map.height_ = image.height;
   map.nx_ = nx;

@@ -13,6 +13,7 @@
 // a first robust sigma; clipping and the median then run on the bins.
 #pragma once
 
+#include <cmath>
 #include <vector>
 
 #include "skyreg/image/image.h"
@@ -47,6 +48,10 @@ class BackgroundMap {
   int mesh_ny() const { return ny_; }
   double global_background() const { return global_background_; }  // median of mesh values
   double global_rms() const { return global_rms_; }                // median of mesh rms
+  // The image's largest pixel value (NaN ignored, infinities count) and how many pixels hold
+  // it, gathered in the same pass (for the automatic saturation level).
+  float pixel_maximum() const { return pixel_maximum_; }
+  long long pixel_maximum_count() const { return pixel_maximum_count_; }
 
   // At one pixel (u, v inside the image), ADU.
   float Background(int u, int v) const { return At(back_, u, v); }
@@ -72,6 +77,8 @@ class BackgroundMap {
 
   int width_ = 0, height_ = 0, nx_ = 0, ny_ = 0;
   double global_background_ = 0.0, global_rms_ = 0.0;
+  float pixel_maximum_ = -INFINITY;
+  long long pixel_maximum_count_ = 0;
   Surface back_, rms_;
   // Per column u: its segment k (nodes k, k + 1) and the spline weights at its cell coordinate.
   std::vector<int> segment_;

@@ -297,40 +297,10 @@ void Deblend(const RegionPatch& s, const Region& region, const std::vector<Run>&
   }
 }
 
-// One pass (over row bands on `threads`): the image maximum and how many pixels reach it.
-double AutoSaturation(const Image& image, int threads) {
-  struct Peak {
-    float maximum = -INFINITY;
-    long long count = 0;
-  };
-  std::vector<Peak> parts(std::max(1, threads));
-  ParallelFor(static_cast<long long>(parts.size()), threads, [&](long long begin, long long end, int) {
-    for (long long part = begin; part < end; ++part) {
-      const size_t n = image.pixels.size();
-      const size_t i0 = n * part / parts.size(), i1 = n * (part + 1) / parts.size();
-      Peak p;
-      for (size_t i = i0; i < i1; ++i) {
-        const float x = image.pixels[i];
-        if (x > p.maximum) {
-          p.maximum = x;
-          p.count = 1;
-        } else if (x == p.maximum) {
-          ++p.count;
-        }
-      }
-      parts[part] = p;
-    }
-  });
-  Peak all;
-  for (const Peak& p : parts) {
-    if (p.maximum > all.maximum) {
-      all = p;
-    } else if (p.maximum == all.maximum) {
-      all.count += p.count;
-    }
-  }
-  if (!std::isfinite(all.maximum)) return 0.0;
-  return all.count >= 2 ? all.maximum : 0.0;
+// The image maximum when at least two pixels share it (a clipped plateau), else 0 (none).
+double AutoSaturation(const BackgroundMap& bkg) {
+  if (!std::isfinite(bkg.pixel_maximum())) return 0.0;
+  return bkg.pixel_maximum_count() >= 2 ? bkg.pixel_maximum() : 0.0;
 }
 
 struct Pass {
@@ -471,7 +441,7 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   summary.background_adu = bkg.global_background();
   summary.noise_adu = bkg.global_rms();
   summary.saturation_adu =
-      options.saturation_adu > 0 ? options.saturation_adu : AutoSaturation(image, threads);
+      options.saturation_adu > 0 ? options.saturation_adu : AutoSaturation(bkg);
   summary.time_background_ms = clock.ElapsedMs();
 
   MeasureContext context;
