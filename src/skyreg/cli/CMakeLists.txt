@@ -23,3 +23,13 @@ add_executable(skyreg ${SKYREG_CLI_SOURCES})
 target_link_libraries(skyreg PRIVATE ${SKYREG_CLI_DEPS} nlohmann_json::nlohmann_json)
 target_compile_definitions(skyreg PRIVATE SKYREG_VERSION="${PROJECT_VERSION}")
 set_target_properties(skyreg PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+# Detection on the real images of ../shared/data against astrometry.net's solutions (skips, exit
+# 77, when the data or astropy is absent).
+if(SKYREG_BUILD_TESTS)
+  add_test(NAME RealImages.DetectionFindsTheBrightCatalogueStars
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_images_detect_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
+  set_tests_properties(RealImages.DetectionFindsTheBrightCatalogueStars PROPERTIES
+                       SKIP_RETURN_CODE 77 TIMEOUT 600)
+endif()

@@ -94,7 +94,7 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
   // every 16th kept for a first median and MAD.
   scratch.clear();
   size_t n = 0;
-  bool integral = true;
+  size_t integers = 0;  // sampled values that are whole numbers
   float maximum = -INFINITY;
   long long maximum_count = 0;
   for (int v = v0; v < v1; ++v) {
@@ -111,7 +111,7 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
       if (!std::isfinite(x)) continue;
       if ((n++ & 15) == 0) {
         scratch.push_back(x);
-        integral = integral && x == std::nearbyint(x);
+        integers += x == std::nearbyint(x);
       }
     }
   }
@@ -139,6 +139,11 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
   // Bins: [origin + j h, origin + (j + 1) h), j in [0, bins).
   constexpr int kHalfWidthSigma = 10;
   double h = sigma0 / 16.0;
+  // Mostly whole numbers (ADU counts; also 8-bit colour converted to luminance, where grey
+  // pixels stay whole): 1-ADU bins centred on the integers, so a median tied on an integer is
+  // spread over +-1/2 ADU rather than sticking to it (cell-to-cell jumps of the mode would
+  // otherwise reach 1.25 ADU, a sigma at 8 bits).
+  const bool integral = 2 * integers >= scratch.size();
   if (integral && 2.0 * kHalfWidthSigma * sigma0 <= 8192.0) h = 1.0;
   const int half = static_cast<int>(std::ceil(kHalfWidthSigma * sigma0 / h));
   const int bins = 2 * half + 1;

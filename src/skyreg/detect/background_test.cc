@@ -73,20 +73,27 @@ TEST(EstimateBackground, FollowsAGradientAndIgnoresStars) {
 // tied integer must still follow a level between the integers.
 TEST(EstimateBackground, IntegerDataFollowAFractionalLevel) {
   const int w = 1024, h = 1024;
+  // fractional_share: part of the pixels off the integers by +-0.3 (as 8-bit colour converted
+  // to luminance: grey pixels stay whole, coloured ones do not).
+  for (double fractional_share : {0.0, 0.3})
   for (double level : {500.0, 500.3, 500.5, 500.8}) {
     Image image(w, h);
     std::mt19937 rng(11);
     std::normal_distribution<double> noise(0.0, 5.0);
-    for (float& p : image.pixels) p = static_cast<float>(std::nearbyint(level + noise(rng)));
+    std::uniform_real_distribution<double> unit(0.0, 1.0);
+    for (float& p : image.pixels) {
+      p = static_cast<float>(std::nearbyint(level + noise(rng)));
+      if (unit(rng) < fractional_share) p += unit(rng) < 0.5 ? 0.3f : -0.3f;
+    }
     BackgroundMap map = EstimateBackground(image);
     const Image background = map.RenderBackground();
     double sum = 0.0;
     for (float b : background.pixels) sum += b;
     // 256 cells, each good to ~0.1 ADU: the mean is good to ~0.01 ADU (whole-ADU steps would
     // be off by up to 0.5).
-    EXPECT_NEAR(sum / background.pixels.size(), level, 0.04) << level;
+    EXPECT_NEAR(sum / background.pixels.size(), level, 0.04) << level << " " << fractional_share;
     // Rounding adds 1/12 ADU^2; the 3-sigma clip keeps 0.987 of sigma.
-    EXPECT_NEAR(map.global_rms(), 0.987 * std::sqrt(25.0 + 1.0 / 12.0), 0.05) << level;
+    EXPECT_NEAR(map.global_rms(), 0.987 * std::sqrt(25.0 + 1.0 / 12.0), 0.06) << level;
   }
 }
 

@@ -1,0 +1,122 @@
+#!/usr/bin/python3
+"""Detection on the real images of ../shared/data/real, against a reference skyreg did not make.
+
+For every image astrometry.net solved, the brightest catalogue stars (skyreg's default
+catalogue, KStars stars.dat, through `skyreg catalog cone`) are placed in the image with
+astrometry.net's WCS (read by astropy.wcs), and `skyreg detect` must have found a star within
+3 px of most of them. astrometry.net's solutions are good to about a pixel, and some catalogue
+stars are hidden by foreground (trees, roofs), merged with a neighbour, or (bright stars on
+photographic plates and processed astrophotos, much wider than the faint stars' PSF) flagged
+extended and dropped, so the check is a fraction, per image and over the set; the figures are
+printed. Measured 2026-12-14: 301/345 = 0.872 overall, the lowest images roof (foreground)
+5/15 and m44-1910-04-01 (plate) 8/15.
+
+Usage: real_images_detect_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
+"""
+import csv
+import json
+import math
+import os
+import subprocess
+import sys
+
+BRIGHTEST = 15        # catalogue stars per image to look for
+MATCH_PX = 3.0        # detection within this distance of the WCS position
+MARGIN_PX = 6         # stars this close to the border are not expected
+MIN_PER_IMAGE = 0.5   # every image without foreground: at least this fraction found
+MIN_OVERALL = 0.85    # all images together
+# Foreground hides part of these fields (data README: roof, tree, orion_trees); their catalogue
+# stars behind it cannot be found, so they count in the overall figure only.
+FOREGROUND = ("roof", "tree", "orion_trees")
+
+
+def main():
+    skyreg, data = sys.argv[1], sys.argv[2]
+    table = os.path.join(data, "astrometry-net-solutions.tsv")
+    if not os.path.exists(table):
+        print(f"SKIP: {table} absent (../shared/data is not part of the project)")
+        return 77
+    try:
+        from astropy.io import fits
+        from astropy.wcs import WCS, FITSFixedWarning
+    except ImportError:
+        print("SKIP: astropy absent (/usr/bin/python3 with python3-astropy)")
+        return 77
+    import warnings
+    warnings.simplefilter("ignore", FITSFixedWarning)
+
+    total_expected = total_found = 0
+    total_bright = total_pure = 0
+    failures = []
+    with open(table) as f:
+        rows = [r for r in csv.DictReader(f, delimiter="\t") if r["solved"] == "yes"]
+    for row in rows:
+        image = os.path.join(data, row["image"])
+        folder = os.path.basename(os.path.dirname(row["image"]))
+        stem = os.path.splitext(os.path.basename(row["image"]))[0]
+        wcs_path = os.path.join(data, "astrometry-net-wcs", folder, stem + ".wcs")
+        det = json.loads(subprocess.run([skyreg, "detect", image, "--json", "-"], check=True,
+                                        capture_output=True, text=True).stdout)
+        width, height = det["width_px"], det["height_px"]
+        stars = [(s["u_px"], s["v_px"]) for s in det["stars"]]
+        w = WCS(fits.getheader(wcs_path))
+        # astropy's origin 0 is docs/conventions.md's pixel frame (first pixel's centre at 0, 0;
+        # row 0 is the file's first row, FITS row 1).
+        ra0, dec0 = w.all_pix2world([(width - 1) / 2], [(height - 1) / 2], 0)
+        radius = 0.5 * math.hypot(width, height) * float(row["pixscale_arcsec"]) / 3600 * 1.05
+        cone = json.loads(subprocess.run(
+            [skyreg, "catalog", "cone", "--ra-deg", str(float(ra0[0])), "--dec-deg",
+             str(float(dec0[0])), "--radius-deg", str(radius), "--json"],
+            check=True, capture_output=True, text=True).stdout)
+        cone.sort(key=lambda s: s["mag"])
+        expected = []
+        if cone:
+            x, y = w.all_world2pix([s["ra_deg"] for s in cone], [s["dec_deg"] for s in cone], 0)
+            for s, u, v in zip(cone, x, y):
+                if MARGIN_PX <= u <= width - 1 - MARGIN_PX and MARGIN_PX <= v <= height - 1 - MARGIN_PX:
+                    expected.append((s, u, v))
+                if len(expected) == BRIGHTEST:
+                    break
+        found = 0
+        missed = []
+        for s, u, v in expected:
+            best = min((math.hypot(a - u, b - v) for a, b in stars), default=math.inf)
+            if best <= MATCH_PX:
+                found += 1
+            else:
+                missed.append(f"{s['id']} mag {s['mag']:.1f} at ({u:.0f}, {v:.0f})")
+        fraction = found / len(expected) if expected else 1.0
+        # Purity: of the brightest detections, how many have a catalogue star (any magnitude
+        # in the catalogue, to V 9) within MATCH_PX (foreground mistaken for stars shows here).
+        # Stars fainter than the catalogue (deep images) count against it too, so this is a
+        # figure to watch, not a pass/fail.
+        cat_uv = []
+        if cone:
+            cat_uv = [(u, v) for u, v in zip(x, y)
+                      if -MATCH_PX <= u <= width - 1 + MATCH_PX and -MATCH_PX <= v <= height - 1 + MATCH_PX]
+        brightest = stars[:BRIGHTEST]
+        pure = sum(1 for a, b in brightest
+                   if min((math.hypot(a - u, b - v) for u, v in cat_uv), default=math.inf) <= MATCH_PX)
+        total_bright += len(brightest)
+        total_pure += pure
+        total_expected += len(expected)
+        total_found += found
+        print(f"{row['image']}: {found}/{len(expected)} of the brightest catalogue stars found "
+              f"({len(stars)} detections; {pure}/{len(brightest)} brightest detections on a catalogue "
+              f"star); missed: {', '.join(missed) or 'none'}")
+        if fraction < MIN_PER_IMAGE and stem not in FOREGROUND:
+            failures.append(f"{row['image']}: only {found}/{len(expected)}")
+    overall = total_found / total_expected
+    print(f"overall: {total_found}/{total_expected} = {overall:.3f} over {len(rows)} images "
+          f"(targets: >= {MIN_PER_IMAGE} per image, >= {MIN_OVERALL} overall); brightest "
+          f"detections on a catalogue star: {total_pure}/{total_bright} = "
+          f"{total_pure / max(1, total_bright):.3f}")
+    if overall < MIN_OVERALL:
+        failures.append(f"overall {overall:.3f} < {MIN_OVERALL}")
+    for failure in failures:
+        print("FAIL:", failure)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
