@@ -21,8 +21,10 @@ say "Simulate the paper's rig: true focal lengths differ from the 400 mm nominal
 "$skyreg" simulate --scenario paper-orion --out "$out" --seed 1
 
 status=0
-for fits in "$out"/*.fits; do
-  name=$(basename "$fits" .fits)
+# The simulated images are the ones with a truth file (a rerun also finds stack*.fits here).
+for truth in "$out"/*.truth.json; do
+  name=$(basename "$truth" .truth.json)
+  fits="$out/$name.fits"
   say "Solve $name from the FITS header hints alone (nominal 400 mm lens, reported pointing)"
   if "$skyreg" solve "$fits" --json "$out/$name.solution.json"; then :; else status=$?; fi
 done
