@@ -206,13 +206,88 @@ void ReferenceQuadIndex::AddTier(const std::vector<Eigen::Vector2d>& uv,
   }
   Tier tier;
   tier.first_quad = first_quad;
-  std::vector<PointIndex<3>::Point> keys;
+  std::vector<std::array<double, 3>> keys;
   keys.reserve(quads_.size() - first_quad);
   for (int i = first_quad; i < size(); ++i) {
     keys.push_back(Key(quads_[i].ratio_main, quads_[i].ratio_other, quads_[i].main_px));
   }
-  tier.tree.Build(std::move(keys), /*leaf_size=*/64);  // built once, queried ~10-1000 times
+  tier.grid.Build(std::move(keys), 2 * ratio_tolerance_);
   tiers_.push_back(std::move(tier));
+}
+
+void ReferenceQuadIndex::KeyGrid::Build(std::vector<std::array<double, 3>> points,
+                                        double min_cell) {
+  keys = std::move(points);
+  const size_t n = keys.size();
+  std::array<double, 3> lo{}, hi{};
+  for (int d = 0; d < 3; ++d) {
+    lo[d] = n ? keys[0][d] : 0.0;
+    hi[d] = lo[d];
+  }
+  for (const auto& k : keys) {
+    for (int d = 0; d < 3; ++d) {
+      SKYREG_CHECK(std::isfinite(k[d]), "non-finite quad key");
+      lo[d] = std::min(lo[d], k[d]);
+      hi[d] = std::max(hi[d], k[d]);
+    }
+  }
+  // Cells of min_cell, grown when they would far outnumber the points (a sparse tier).
+  double cell = min_cell;
+  for (int grow = 0; grow < 100; ++grow) {
+    double total = 1;
+    for (int d = 0; d < 3; ++d) total *= std::floor((hi[d] - lo[d]) / cell) + 1;
+    if (total <= 4.0 * static_cast<double>(n) + 64) break;
+    cell *= 1.5;
+  }
+  origin = lo;
+  inv_cell = 1.0 / cell;
+  size_t total = 1;
+  for (int d = 0; d < 3; ++d) {
+    cells[d] = static_cast<int>(std::floor((hi[d] - lo[d]) * inv_cell)) + 1;
+    total *= static_cast<size_t>(cells[d]);
+  }
+  auto cell_of = [&](const std::array<double, 3>& k) {
+    size_t index = 0;
+    for (int d = 0; d < 3; ++d) {
+      const int c = std::clamp(static_cast<int>((k[d] - origin[d]) * inv_cell), 0, cells[d] - 1);
+      index = index * static_cast<size_t>(cells[d]) + static_cast<size_t>(c);
+    }
+    return index;
+  };
+  start.assign(total + 1, 0);
+  for (const auto& k : keys) ++start[cell_of(k) + 1];
+  for (size_t c = 0; c < total; ++c) start[c + 1] += start[c];
+  order.resize(n);
+  std::vector<uint32_t> fill(start.begin(), start.end() - 1);
+  for (size_t i = 0; i < n; ++i) order[fill[cell_of(keys[i])]++] = static_cast<uint32_t>(i);
+}
+
+void ReferenceQuadIndex::KeyGrid::Box(const std::array<double, 3>& key, double half_width,
+                                      std::vector<uint32_t>& out) const {
+  if (keys.empty()) return;
+  std::array<int, 3> c0{}, c1{};
+  for (int d = 0; d < 3; ++d) {
+    const double a = std::floor((key[d] - half_width - origin[d]) * inv_cell);
+    const double b = std::floor((key[d] + half_width - origin[d]) * inv_cell);
+    if (b < 0 || a > cells[d] - 1) return;  // the box misses the grid on this axis
+    c0[d] = static_cast<int>(std::max(a, 0.0));
+    c1[d] = static_cast<int>(std::min(b, double(cells[d] - 1)));
+  }
+  for (int x = c0[0]; x <= c1[0]; ++x) {
+    for (int y = c0[1]; y <= c1[1]; ++y) {
+      for (int z = c0[2]; z <= c1[2]; ++z) {
+        const size_t c = (static_cast<size_t>(x) * cells[1] + y) * cells[2] + z;
+        for (uint32_t j = start[c]; j < start[c + 1]; ++j) {
+          const uint32_t i = order[j];
+          const auto& k = keys[i];
+          if (std::abs(k[0] - key[0]) <= half_width && std::abs(k[1] - key[1]) <= half_width &&
+              std::abs(k[2] - key[2]) <= half_width) {
+            out.push_back(i);
+          }
+        }
+      }
+    }
+  }
 }
 
 void ReferenceQuadIndex::Query(const QuadFeature& observed,
@@ -221,18 +296,11 @@ void ReferenceQuadIndex::Query(const QuadFeature& observed,
                                std::vector<QuadCandidate>& out) const {
   const auto key =
       Key(observed.ratio_main, observed.ratio_other, observed.main_px * std::exp(-log_center_));
-  const double radius = ratio_tolerance_ * std::sqrt(3.0);  // circumscribes the box
   for (int t = std::max(0, first_tier); t < tiers(); ++t) {
     const Tier& tier = tiers_[t];
     scratch_.clear();
-    tier.tree.RadiusSearch(key, radius, scratch_);
+    tier.grid.Box(key, ratio_tolerance_, scratch_);
     for (uint32_t i : scratch_) {
-      const auto& p = tier.tree.point(static_cast<int>(i));
-      if (std::abs(p[0] - key[0]) > ratio_tolerance_ ||
-          std::abs(p[1] - key[1]) > ratio_tolerance_ ||
-          std::abs(p[2] - key[2]) > ratio_tolerance_) {
-        continue;
-      }
       const int q = tier.first_quad + static_cast<int>(i);
       out.push_back({q, QuadScore(observed, quads_[q], lambda1)});
     }

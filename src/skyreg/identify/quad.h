@@ -116,9 +116,23 @@ class ReferenceQuadIndex {
   int tiers() const { return static_cast<int>(tiers_.size()); }
 
  private:
+  // A tier's keys bucketed on a regular grid whose cells are at least twice the query
+  // half-width, so a query box meets at most 2 x 2 x 2 cells. Built by one counting sort (O(n);
+  // a k-d tree build was a third of an identification with a wide prior, ~60k quads per frame).
+  struct KeyGrid {
+    std::array<double, 3> origin{};
+    std::array<int, 3> cells{};
+    double inv_cell = 1;
+    std::vector<uint32_t> start;                // per cell: first entry in `order`; size cells + 1
+    std::vector<uint32_t> order;                // point indices sorted by cell
+    std::vector<std::array<double, 3>> keys;    // by point index
+    void Build(std::vector<std::array<double, 3>> points, double min_cell);
+    // Point indices whose key is within half_width of `key` on every axis, appended to out.
+    void Box(const std::array<double, 3>& key, double half_width, std::vector<uint32_t>& out) const;
+  };
   struct Tier {
-    int first_quad = 0;  // quads_[first_quad + i] is point i of the tree
-    PointIndex<3> tree;
+    int first_quad = 0;  // quads_[first_quad + i] is point i of the grid
+    KeyGrid grid;
   };
   std::array<double, 3> Key(double ratio_main, double ratio_other, double main_px) const;
 
