@@ -117,6 +117,18 @@ double Median(std::vector<double> v) {
   return v.empty() ? 0.0 : v[v.size() / 2];
 }
 
+ObservedFrame FrameOf(const SolveHints& hints) {
+  return ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
+}
+
+// The astrometric RA/Dec of the pointing the simulated mount reported (the --ra/--dec hint an
+// astrometry.net user gives).
+RaDec ReportedRaDec(const simulate::SimulatedImage& image, const ObservedFrame& frame) {
+  const nlohmann::json& rep = image.truth.at("pointing_reported");
+  return frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
+                              rep.at("el_deg").get<double>() * kDegToRad);
+}
+
 // One solve from the file, as `skyreg solve FILE --wcs OUT` does it.
 struct FileSolve {
   SolveResult result;
@@ -139,8 +151,7 @@ FileSolve SolveFile(const fs::path& fits, const fs::path& wcs_out, const Catalog
   f.solve_ms = clock.ElapsedMs();
   clock.Restart();
   if (f.result.solved) {
-    const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
-    WriteWcsHeader(wcs_out.string(), FitTanSip(f.result.intrinsics, f.result.cam_from_enu, frame));
+    WriteWcsHeader(wcs_out.string(), FitTanSip(f.result.intrinsics, f.result.cam_from_enu, FrameOf(hints)));
   }
   f.wcs_ms = clock.ElapsedMs();
   f.total_ms = total.ElapsedMs();
@@ -199,12 +210,9 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   simulate::WriteSimulation(sim, dir);
   const simulate::SimulatedImage& simulated = sim.images[args.camera];
   const fs::path fits = dir / (simulated.stem + ".fits");
-  struct {
-    Intrinsics intrinsics;
-    Eigen::Quaterniond cam_from_enu;
-  } const truth{simulated.true_intrinsics, simulated.true_cam_from_enu};
+  const Intrinsics& true_k = simulated.true_intrinsics;
   std::cout << "skyreg bench solve: scenario " << args.scenario << ", " << simulated.stem << ".fits ("
-            << truth.intrinsics.width << " x " << truth.intrinsics.height << "), seed " << args.seed
+            << true_k.width << " x " << true_k.height << "), seed " << args.seed
             << "; frames in " << dir.string() << std::endl;
 
   // skyreg in this process: the first run warms the page cache and the catalogue cache.
@@ -245,6 +253,8 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   }
   const double t_process = Median(process_ms);
 
+  const ObservedFrame frame = FrameOf(ours.hints);
+
   // The peer.
   const fs::path peer_wcs = dir / (simulated.stem + ".astrometry.wcs");
   PeerRun peer;
@@ -252,32 +262,23 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
     if (!HaveSolveField()) {
       std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
     } else {
-      const nlohmann::json& rep = simulated.truth.at("pointing_reported");
-      const ObservedFrame frame(*ours.hints.site, *ours.hints.time, ours.hints.weather,
-                                ours.hints.earth_orientation);
-      const RaDec hint = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
-                                              rep.at("el_deg").get<double>() * kDegToRad);
       peer = RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
-                           hint, args.peer_radius_deg, args.peer_downsample, args.peer_cpulimit_s);
+                           ReportedRaDec(simulated, frame), args.peer_radius_deg,
+                           args.peer_downsample, args.peer_cpulimit_s);
     }
   }
-  const bool peer_solved = peer.solved;
-  const double t_peer = peer.ms;
-  const std::string peer_command = peer.command;
 
   // Accuracy of both WCS files against the truth, read back by astropy: a 17 x 13 grid of
   // pixels through the TRUE camera to astrometric ICRS, then through each WCS to pixels.
-  const ObservedFrame frame(*ours.hints.site, *ours.hints.time, ours.hints.weather,
-                            ours.hints.earth_orientation);
   nlohmann::json grid{{"ra_deg", nlohmann::json::array()}, {"dec_deg", nlohmann::json::array()},
                       {"wcs", {{"skyreg", our_wcs.string()}}}};
-  if (peer_solved) grid["wcs"]["astrometry.net"] = peer_wcs.string();
+  if (peer.solved) grid["wcs"]["astrometry.net"] = peer_wcs.string();
   std::vector<Eigen::Vector2d> grid_uv;
   for (int j = 0; j <= 12; ++j) {
     for (int i = 0; i <= 16; ++i) {
-      const Eigen::Vector2d uv((truth.intrinsics.width - 1) * i / 16.0,
-                               (truth.intrinsics.height - 1) * j / 12.0);
-      const Eigen::Vector3d in_enu = truth.cam_from_enu.conjugate() * truth.intrinsics.CamFromImg(uv);
+      const Eigen::Vector2d uv((true_k.width - 1) * i / 16.0,
+                               (true_k.height - 1) * j / 12.0);
+      const Eigen::Vector3d in_enu = simulated.true_cam_from_enu.conjugate() * true_k.CamFromImg(uv);
       const AzEl azel = AzElFromEnu(in_enu);
       const RaDec radec = frame.ObservedToIcrs(azel.az_rad, azel.el_rad);
       grid["ra_deg"].push_back(radec.ra_rad * kRadToDeg);
@@ -321,20 +322,20 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   std::cout << std::setprecision(4) << "  WCS vs truth over the frame (astropy.wcs): RMS "
             << our_rms << " px, max " << our_max << " px; focal "
             << ours.intrinsics.fx * 1e-3 * ours.hints.pixel_um.value_or(0) << " mm (truth "
-            << truth.intrinsics.fx * 1e-3 * ours.hints.pixel_um.value_or(0) << ")\n";
+            << true_k.fx * 1e-3 * ours.hints.pixel_um.value_or(0) << ")\n";
   std::cout << std::setprecision(1) << "  target (issue 6): pipeline < 300 ms on 2 cores: "
             << (t_pipeline < 300 ? "met" : "NOT met") << "\n";
-  if (args.peer && !peer_command.empty()) {
+  if (args.peer && !peer.command.empty()) {
     std::cout << "\nastrometry.net solve-field (one run, wall, image2xy + index search):\n  "
-              << peer_command << "\n  " << (peer_solved ? "solved" : "NOT solved") << " in "
-              << t_peer << " ms\n";
-    if (peer_solved) {
+              << peer.command << "\n  " << (peer.solved ? "solved" : "NOT solved") << " in "
+              << peer.ms << " ms\n";
+    if (peer.solved) {
       double peer_rms = 0, peer_max = 0;
       wcs_error("astrometry.net", peer_rms, peer_max);
       std::cout << std::setprecision(4) << "  WCS vs truth over the frame (astropy.wcs): RMS "
                 << peer_rms << " px, max " << peer_max << " px\n";
       std::cout << std::setprecision(1) << "\nspeed ratio solve-field / skyreg: "
-                << t_peer / t_process << "x (both as processes, file to WCS), " << t_peer / t_total
+                << peer.ms / t_process << "x (both as processes, file to WCS), " << peer.ms / t_total
                 << "x against skyreg in-process\n";
     }
   }
@@ -401,10 +402,7 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
       const simulate::SimulatedImage& image = sim.images[k];
       const RigCamera& camera = rig.cameras[result.views[k].camera_index];
       const SolveHints hints = HintsFromRig(rig, camera, rig.exposures[result.views[k].exposure_index]);
-      const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
-      const nlohmann::json& rep = image.truth.at("pointing_reported");
-      const RaDec hint = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
-                                              rep.at("el_deg").get<double>() * kDegToRad);
+      const RaDec hint = ReportedRaDec(image, FrameOf(hints));
       const double scale_arcsec = kRadToArcsec / std::abs(camera.NominalIntrinsics().fx);
       const fs::path wcs = dir / (image.stem + ".astrometry.wcs");
       peer_runs.push_back(RunSolveField(dir / (image.stem + ".fits"), wcs, dir, scale_arcsec, hint,

@@ -29,11 +29,11 @@
 
 #include <Eigen/Core>
 #include <array>
+#include <cstdint>
 #include <limits>
 #include <optional>
 #include <vector>
 
-#include "skyreg/identify/point_index.h"
 
 namespace skyreg::identify_internal {
 

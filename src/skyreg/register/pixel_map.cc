@@ -107,23 +107,32 @@ double SampledPixelMap::SampleV(int b, int height) const {
   return std::min(static_cast<double>(b) * step_px, static_cast<double>(height - 1));
 }
 
+namespace {
+
+// The cell of a sampled map holding coordinate x along one axis (samples every `step` px, the
+// last cell `last_cell` long, ending at the clamped last sample) and x's fraction across it.
+struct CellPosition {
+  int index;
+  double t;
+};
+CellPosition CellAlong(double x, int step, int samples, double last_cell) {
+  int index = static_cast<int>(x / step);
+  index -= x < static_cast<double>(index) * step;  // floor, without a libm call
+  index = std::clamp(index, 0, samples - 2);
+  const double cell = index == samples - 2 ? last_cell : step;
+  return {index, (x - index * static_cast<double>(step)) / cell};
+}
+
+}  // namespace
+
 Eigen::Vector2d SampledPixelMap::Interpolate(double u_j, double v_j) const {
   if (columns < 2 || rows < 2) return NaN2();
-  // Cells are step_px wide except the last, which ends at the clamped last sample.
-  int a = std::clamp(static_cast<int>(std::floor(u_j / step_px)), 0, columns - 2);
-  int b = std::clamp(static_cast<int>(std::floor(v_j / step_px)), 0, rows - 2);
-  const double ua = a * static_cast<double>(step_px);
-  const double vb = b * static_cast<double>(step_px);
-  // The last cell ends at the clamped last sample, so it may be shorter than step_px.
-  const double cell_u = (a == columns - 2) ? last_cell_u : step_px;
-  const double cell_v = (b == rows - 2) ? last_cell_v : step_px;
-  const double tu = (u_j - ua) / cell_u;
-  const double tv = (v_j - vb) / cell_v;
-  const Eigen::Vector2d& p00 = uv_i[static_cast<size_t>(b) * columns + a];
-  const Eigen::Vector2d& p10 = uv_i[static_cast<size_t>(b) * columns + a + 1];
-  const Eigen::Vector2d& p01 = uv_i[static_cast<size_t>(b + 1) * columns + a];
-  const Eigen::Vector2d& p11 = uv_i[static_cast<size_t>(b + 1) * columns + a + 1];
-  return (1 - tv) * ((1 - tu) * p00 + tu * p10) + tv * ((1 - tu) * p01 + tu * p11);
+  const CellPosition cu = CellAlong(u_j, step_px, columns, last_cell_u);
+  const CellPosition cv = CellAlong(v_j, step_px, rows, last_cell_v);
+  const size_t top = static_cast<size_t>(cv.index) * columns + cu.index;
+  const size_t bottom = top + columns;
+  return (1 - cv.t) * ((1 - cu.t) * uv_i[top] + cu.t * uv_i[top + 1]) +
+         cv.t * ((1 - cu.t) * uv_i[bottom] + cu.t * uv_i[bottom + 1]);
 }
 
 void SampledPixelMap::InterpolateRow(double v_j, int width, Eigen::Vector2d* out) const {
@@ -131,21 +140,16 @@ void SampledPixelMap::InterpolateRow(double v_j, int width, Eigen::Vector2d* out
     std::fill(out, out + width, NaN2());
     return;
   }
-  const int b = std::clamp(static_cast<int>(std::floor(v_j / step_px)), 0, rows - 2);
-  const double vb = b * static_cast<double>(step_px);
-  const double cell_v = (b == rows - 2) ? last_cell_v : step_px;
-  const double tv = (v_j - vb) / cell_v;
+  // The v interpolation once per sample column, then along the row.
+  const CellPosition cv = CellAlong(v_j, step_px, rows, last_cell_v);
   std::vector<Eigen::Vector2d> column(columns);
   for (int a = 0; a < columns; ++a) {
-    column[a] = (1 - tv) * uv_i[static_cast<size_t>(b) * columns + a] +
-                tv * uv_i[static_cast<size_t>(b + 1) * columns + a];
+    column[a] = (1 - cv.t) * uv_i[static_cast<size_t>(cv.index) * columns + a] +
+                cv.t * uv_i[static_cast<size_t>(cv.index + 1) * columns + a];
   }
   for (int u = 0; u < width; ++u) {
-    const int a = std::min(u / step_px, columns - 2);
-    const double ua = a * static_cast<double>(step_px);
-    const double cell_u = (a == columns - 2) ? last_cell_u : step_px;
-    const double tu = (u - ua) / cell_u;
-    out[u] = (1 - tu) * column[a] + tu * column[a + 1];
+    const CellPosition cu = CellAlong(u, step_px, columns, last_cell_u);
+    out[u] = (1 - cu.t) * column[cu.index] + cu.t * column[cu.index + 1];
   }
 }
 
