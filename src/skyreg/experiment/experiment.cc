@@ -6,7 +6,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/rig/rig.h"
-#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/predict/predicted_map.h"
 #include "skyreg/simulate/random.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
@@ -18,8 +18,6 @@
 namespace skyreg::experiment {
 namespace {
 
-using simulate::PredictedMap;
-using simulate::PredictedStar;
 using simulate::RandomSampler;
 
 // Everything fixed over the frames: the scenario's rig restricted to one camera, its truth.
@@ -85,10 +83,10 @@ Setup MakeSetup(const ExperimentOptions& options) {
 // Truth stars inside the image through a camera.
 PredictedMap TruthMap(const Setup& s, const Catalog& catalog, const Intrinsics& intrinsics,
                       const Eigen::Quaterniond& cam_from_enu) {
-  simulate::PredictedMapOptions o;
+  PredictedMapOptions o;
   o.margin_deg = 0;
   if (s.mag_max) o.mag_max = *s.mag_max;
-  PredictedMap map = simulate::PredictStarMap(catalog, s.frame, intrinsics, cam_from_enu, o);
+  PredictedMap map = PredictStarMap(catalog, s.frame, intrinsics, cam_from_enu, o);
   std::erase_if(map.stars, [](const PredictedStar& p) { return !p.in_image; });
   return map;
 }

@@ -34,7 +34,7 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/rig/rig.h"
-#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/predict/predicted_map.h"
 #include "skyreg/simulate/render.h"
 #include "skyreg/simulate/simulation_config.h"
 

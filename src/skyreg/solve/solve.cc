@@ -100,7 +100,7 @@ bool SameMatches(const std::vector<CatalogMatch>& a, const std::vector<CatalogMa
 // linear in the number of stars.
 std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
                                             const std::vector<char>& usable,
-                                            const simulate::PredictedMap& map,
+                                            const PredictedMap& map,
                                             double gate_px) {
   const double cell = std::max(gate_px, 1.0);
   auto key = [cell](double u, double v) {
@@ -143,7 +143,7 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
 }
 
 CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
-                                          const simulate::PredictedMap& map,
+                                          const PredictedMap& map,
                                           const std::vector<CatalogMatch>& matches,
                                           const SolveResult& current,
                                           const ObservedFrame* frame,
@@ -160,7 +160,7 @@ CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
   const Eigen::Quaterniond enu_from_cam = current.cam_from_enu.conjugate();
   for (const CatalogMatch& m : matches) {
     const DetectedStar& d = detection.stars[m.detection_index];
-    const simulate::PredictedStar& p = map.stars[m.predicted_index];
+    const PredictedStar& p = map.stars[m.predicted_index];
     CalibrationStar star;
     star.uv_px = Eigen::Vector2d(d.u_px, d.v_px);
     star.sigma_px = all_sigmas ? d.position_sigma_px : 0.0;
@@ -175,7 +175,7 @@ CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
 
 SolvedStar MakeSolvedStar(const DetectionResult& detection,
                           int detection_index,
-                          const simulate::PredictedStar& p,
+                          const PredictedStar& p,
                           const Eigen::Vector2d& predicted_uv_px) {
   const DetectedStar& d = detection.stars[detection_index];
   SolvedStar s;
@@ -214,11 +214,11 @@ SolveResult SolveDetections(const DetectionResult& detection,
   const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
   result.nominal_cam_from_enu = NominalCamFromEnu(hints, frame);
   const double half_diagonal_rad = result.nominal_intrinsics.HalfDiagonalFovRad();
-  simulate::PredictedMapOptions map_options;
+  PredictedMapOptions map_options;
   map_options.margin_deg = options.pointing_tolerance_deg +
                            options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
   map_options.mag_max = options.reference_mag_max;
-  result.reference = simulate::PredictStarMap(catalog, frame, result.nominal_intrinsics,
+  result.reference = PredictStarMap(catalog, frame, result.nominal_intrinsics,
                                               result.nominal_cam_from_enu, map_options);
   result.timings.predict_ms = stage.ElapsedMs();
   result.summary.reference = static_cast<int>(result.reference.stars.size());
@@ -241,7 +241,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
   std::vector<ReferenceStar> reference;
   reference.reserve(result.reference.stars.size());
   for (size_t i = 0; i < result.reference.stars.size(); ++i) {
-    const simulate::PredictedStar& p = result.reference.stars[i];
+    const PredictedStar& p = result.reference.stars[i];
     reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
   }
   const Intrinsics& nominal = result.nominal_intrinsics;
@@ -292,16 +292,16 @@ SolveResult SolveDetections(const DetectionResult& detection,
   for (size_t i = 0; i < detection.stars.size(); ++i) {
     usable[i] = (detection.stars[i].flags & options.exclude_flags) == 0;
   }
-  simulate::PredictedMapOptions fine_options;
+  PredictedMapOptions fine_options;
   fine_options.margin_deg = 0.01;
   fine_options.mag_max = options.reference_mag_max;
   std::vector<CatalogMatch> matches;
-  simulate::PredictedMap fine_map;
+  PredictedMap fine_map;
   if (options.calibrate) {
     stage.Restart();
     double gate_px = std::max(options.rematch_gate_px, 5.0 * id.rms_residual_px);
     for (int round = 0; round < 2; ++round) {
-      fine_map = simulate::PredictStarMap(catalog, frame, result.intrinsics, result.cam_from_enu,
+      fine_map = PredictStarMap(catalog, frame, result.intrinsics, result.cam_from_enu,
                                           fine_options);
       std::vector<CatalogMatch> round_matches =
           MatchToPrediction(detection, usable, fine_map, gate_px);
@@ -335,7 +335,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
   if (result.calibrated) {
     for (size_t k = 0; k < matches.size(); ++k) {
       const CatalogMatch& m = matches[k];
-      const simulate::PredictedStar& p = fine_map.stars[m.predicted_index];
+      const PredictedStar& p = fine_map.stars[m.predicted_index];
       const CalibrationStarResidual& r = result.calibration.residuals[k];
       SolvedStar s = MakeSolvedStar(detection, m.detection_index, p, r.predicted_uv_px);
       s.outlier = !r.used;
@@ -356,7 +356,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
     }
   } else {
     for (const IdentifyMatch& m : id.matches) {
-      const simulate::PredictedStar& p = result.reference.stars[m.reference_index];
+      const PredictedStar& p = result.reference.stars[m.reference_index];
       const Eigen::Vector3d dir_in_enu = result.nominal_cam_from_enu.conjugate() * p.dir_in_cam;
       SolvedStar s = MakeSolvedStar(detection, observed_to_detection[m.observed_index], p,
                                     result.intrinsics.ImgFromCam(result.cam_from_enu * dir_in_enu));

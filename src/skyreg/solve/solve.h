@@ -4,7 +4,7 @@
 //   1. detect star centroids in the image (detect/);
 //   2. predict the star map with the NOMINAL camera (focal_mm / pixel_um, principal point at
 //      the centre) at the REPORTED pointing (mount az/el/roll, or ra/dec/roll), the field
-//      widened by the pointing tolerance plus the focal tolerance (simulate/predicted_map.h);
+//      widened by the pointing tolerance plus the focal tolerance (predict/predicted_map.h);
 //   3. identify: quadrilaterals, SVD rotation, full matching, verification (identify/);
 //   4. turn the identification into a first camera: cam_from_enu = R^T * nominal_cam_from_enu
 //      (R = ref_cam_from_obs_cam), fx = parity * scale * fx_nominal, fy = scale * fy_nominal;
@@ -31,7 +31,7 @@
 #include "skyreg/detect/detect.h"
 #include "skyreg/identify/identify.h"
 #include "skyreg/image/image.h"
-#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/predict/predicted_map.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/solve/hints.h"
 
@@ -109,7 +109,7 @@ struct SolveResult {
   Intrinsics nominal_intrinsics;          // from the hints
   Eigen::Quaterniond nominal_cam_from_enu = Eigen::Quaterniond::Identity();
   DetectionResult detection;
-  simulate::PredictedMap reference;       // nominal predicted map
+  PredictedMap reference;       // nominal predicted map
   IdentifyResult identification;
   // The solution (valid when solved): the camera's intrinsics and attitude.
   Intrinsics intrinsics;

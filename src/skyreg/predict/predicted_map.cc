@@ -1,11 +1,11 @@
-#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/predict/predicted_map.h"
 
 #include <cmath>
 
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
-namespace skyreg::simulate {
+namespace skyreg {
 namespace {
 
 // Projects one star; returns false when it is outside the widened field.
@@ -114,4 +114,4 @@ PredictedMap PredictStars(std::span<const Star> stars,
   return map;
 }
 
-}  // namespace skyreg::simulate
+}  // namespace skyreg

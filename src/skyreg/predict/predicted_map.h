@@ -1,4 +1,4 @@
-// skyreg/simulate/predicted_map.h: the predicted ("simulated") star map of one camera.
+// skyreg/predict/predicted_map.h: the predicted ("simulated") star map of one camera.
 //
 // Paper step 1 (PAPER.md): where every catalogue star should fall on a camera at a given
 // attitude. Identification calls it with the NOMINAL intrinsics and the mount's REPORTED
@@ -36,7 +36,7 @@
 #include "skyreg/catalog/star.h"
 #include "skyreg/sky/observed.h"
 
-namespace skyreg::simulate {
+namespace skyreg {
 
 struct PredictedMapOptions {
   // The field is widened by this angle on every side (the paper uses 3 arcmin).
@@ -98,4 +98,4 @@ PredictedMap PredictStars(std::span<const Star> stars,
                           const Eigen::Quaterniond& cam_from_enu,
                           const PredictedMapOptions& options = {});
 
-}  // namespace skyreg::simulate
+}  // namespace skyreg

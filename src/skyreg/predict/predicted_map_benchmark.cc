@@ -4,10 +4,10 @@
 #include <benchmark/benchmark.h>
 
 #include "skyreg/camera/pointing.h"
-#include "skyreg/simulate/predicted_map.h"
+#include "skyreg/predict/predicted_map.h"
 #include "skyreg/util/units.h"
 
-namespace skyreg::simulate {
+namespace skyreg {
 namespace {
 
 void BM_PredictStarMap5Deg(benchmark::State& state) {
@@ -31,4 +31,4 @@ void BM_PredictStarMap5Deg(benchmark::State& state) {
 BENCHMARK(BM_PredictStarMap5Deg)->Unit(benchmark::kMicrosecond);
 
 }  // namespace
-}  // namespace skyreg::simulate
+}  // namespace skyreg
