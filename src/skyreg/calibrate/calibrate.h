@@ -83,6 +83,11 @@ struct CalibrationProblem {
   Intrinsics intrinsics;  // initial intrinsics (nominal, or from identification)
   // Optional: the frame the directions came from; gives cam_from_icrs and equatorial angles.
   const ObservedFrame* frame = nullptr;
+  // The directions are astrometric ICRS, not ENU (a sky-frame solve, predict/sky_frame.h):
+  // `cam_from_enu` then holds cam_from_icrs throughout (the field names stay for the common
+  // case), the result's cam_from_icrs is that attitude, and no az/el estimates are made.
+  // `frame` must be nullptr then.
+  bool directions_in_icrs = false;
   // Optional: pixel pitch, micrometres; gives focal_mm (0 = unknown).
   double pixel_um = 0;
 };

@@ -105,6 +105,11 @@ std::string CalibrationSummary::BriefReport() const {
 namespace calibrate_internal {
 
 void FillCamFromIcrs(const CalibrationProblem& problem, CalibrationResult* result) {
+  if (problem.directions_in_icrs) {
+    result->cam_from_icrs = result->cam_from_enu.normalized();
+    result->has_cam_from_icrs = true;
+    return;
+  }
   if (problem.frame == nullptr) return;
   const Eigen::Vector3d boresight_in_enu =
       result->cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
@@ -201,11 +206,13 @@ void FillUncertainty(const CalibrationProblem& problem,
     const MountPointing p = MountFromCamFromEnu(q);
     return Eigen::Vector3d(p.az_rad, p.el_rad, p.roll_rad);
   };
-  angles(mount(result->cam_from_enu),
-         have_covariance ? PropagateAngles(result->cam_from_enu, rot_cov, mount) : rot_cov,
-         &u.az_rad,
-         &u.el_rad,
-         &u.mount_roll_rad);
+  if (!problem.directions_in_icrs) {
+    angles(mount(result->cam_from_enu),
+           have_covariance ? PropagateAngles(result->cam_from_enu, rot_cov, mount) : rot_cov,
+           &u.az_rad,
+           &u.el_rad,
+           &u.mount_roll_rad);
+  }
   if (result->has_cam_from_icrs) {
     auto equatorial = [](const Eigen::Quaterniond& q) {
       const EquatorialPointing p = EquatorialFromCamFromIcrs(q);

@@ -37,6 +37,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <limits>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -90,6 +91,14 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
                       const Eigen::Quaterniond& cam_from_enu,
                       const ObservedFrame& frame,
                       const WcsFitOptions& options = {});
+
+// The same for an attitude solved directly against astrometric ICRS (a sky-frame solve,
+// predict/sky_frame.h): pixels map through the camera and cam_from_icrs straight to ICRS.
+// `time`, when known, gives DATE-OBS / MJD-OBS; without it they are not written.
+WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
+                          const Eigen::Quaterniond& cam_from_icrs,
+                          const std::optional<UtcTime>& time,
+                          const WcsFitOptions& options = {});
 
 // Writes a .wcs file as astrometry.net does: a FITS file whose primary HDU has no data
 // (NAXIS = 0) and whose header carries the WCS. Overwrites `path`. Throws InputError with

@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 #include <sstream>
+#include <functional>
+#include <optional>
 #include <utility>
 
 #include "skyreg/calibrate/wcs.h"
@@ -65,13 +67,14 @@ Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
   return coefficients;
 }
 
+// Astrometric ICRS of a ray in the camera frame.
+using RayToIcrs = std::function<RaDec(const Eigen::Vector3d& ray_in_cam)>;
+
 std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
-                                const Eigen::Quaterniond& cam_from_enu,
-                                const ObservedFrame& frame,
+                                const RayToIcrs& to_icrs,
                                 const WcsSolution& wcs,
                                 const WcsFitOptions& options,
                                 bool midpoints) {
-  const Eigen::Quaterniond enu_from_cam = cam_from_enu.conjugate();
   std::vector<Eigen::Vector2d> uv_rel;
   std::vector<Eigen::Vector2d> radec_deg;
   const int nu = midpoints ? options.grid_u - 1 : options.grid_u;
@@ -83,8 +86,7 @@ std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
                                -0.5 + intrinsics.height * (iv + offset) / (options.grid_v - 1));
       const Eigen::Vector3d ray_in_cam = intrinsics.CamFromImg(uv);
       if (!ray_in_cam.allFinite()) continue;
-      const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
-      const RaDec radec = frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+      const RaDec radec = to_icrs(ray_in_cam);
       uv_rel.push_back(uv - Eigen::Vector2d(intrinsics.cx, intrinsics.cy));
       radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
     }
@@ -192,10 +194,45 @@ void WcsFitOptions::Check() const {
                  "WcsFitOptions.max_inverse_order must be in [1, 9], got " << max_inverse_order);
 }
 
+namespace {
+
+// The fit behind both public entry points: `to_icrs` maps camera rays to the sky.
+WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
+                            const RayToIcrs& to_icrs,
+                            const std::optional<UtcTime>& time,
+                            const WcsFitOptions& options);
+
+}  // namespace
+
 WcsSolution FitTanSip(const Intrinsics& intrinsics,
                       const Eigen::Quaterniond& cam_from_enu,
                       const ObservedFrame& frame,
                       const WcsFitOptions& options) {
+  const Eigen::Quaterniond enu_from_cam = cam_from_enu.normalized().conjugate();
+  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
+    const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
+    return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+  };
+  return FitTanSipOfRays(intrinsics, to_icrs, frame.time(), options);
+}
+
+WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
+                          const Eigen::Quaterniond& cam_from_icrs,
+                          const std::optional<UtcTime>& time,
+                          const WcsFitOptions& options) {
+  const Eigen::Quaterniond icrs_from_cam = cam_from_icrs.normalized().conjugate();
+  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
+    return RaDecFromIcrs((icrs_from_cam * ray_in_cam).normalized());
+  };
+  return FitTanSipOfRays(intrinsics, to_icrs, time, options);
+}
+
+namespace {
+
+WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
+                            const RayToIcrs& to_icrs,
+                            const std::optional<UtcTime>& time,
+                            const WcsFitOptions& options) {
   options.Check();
   intrinsics.Check();
   WcsSolution wcs;
@@ -204,19 +241,17 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
   // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1).
   wcs.crpix1 = intrinsics.cx + 1.0;
   wcs.crpix2 = intrinsics.cy + 1.0;
-  const AzEl boresight = AzElFromEnu(cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ());
-  const RaDec crval = frame.ObservedToIcrs(boresight.az_rad, boresight.el_rad);
+  const RaDec crval = to_icrs(Eigen::Vector3d::UnitZ());
   wcs.crval_ra_deg = crval.ra_rad * kRadToDeg;
   wcs.crval_dec_deg = crval.dec_rad * kRadToDeg;
-  const UtcTime& time = frame.time();
-  wcs.mjd_obs = (time.jd1_utc - 2400000.5) + time.jd2_utc;
-  wcs.date_obs = FormatIsoUtc(time, 3);
-  if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
+  if (time) {
+    wcs.mjd_obs = (time->jd1_utc - 2400000.5) + time->jd2_utc;
+    wcs.date_obs = FormatIsoUtc(*time, 3);
+    if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
+  }
 
-  const std::vector<Sample> samples =
-      SampleImage(intrinsics, cam_from_enu, frame, wcs, options, false);
-  const std::vector<Sample> checks =
-      SampleImage(intrinsics, cam_from_enu, frame, wcs, options, true);
+  const std::vector<Sample> samples = SampleImage(intrinsics, to_icrs, wcs, options, false);
+  const std::vector<Sample> checks = SampleImage(intrinsics, to_icrs, wcs, options, true);
   SKYREG_REQUIRE(
       samples.size() >= 20,
       "FitTanSip: only " << samples.size() << " image pixels map to the sky (need >= 20)");
@@ -275,5 +310,7 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
   wcs.message = message.str();
   return wcs;
 }
+
+}  // namespace
 
 }  // namespace skyreg

@@ -11,13 +11,13 @@ namespace {
 // Projects one star; returns false when it is outside the widened field.
 bool ProjectStar(const Star& star,
                  uint32_t index,
-                 const ObservedFrame& frame,
+                 const SkyFrame& world,
                  const Intrinsics& intrinsics,
-                 const Eigen::Matrix3d& cam_from_enu,
+                 const Eigen::Matrix3d& cam_from_world,
                  double margin_px,
                  PredictedStar* out) {
-  const AzEl az_el = frame.IcrsToObserved(star);
-  const Eigen::Vector3d dir_in_cam = cam_from_enu * EnuFromAzEl(az_el.az_rad, az_el.el_rad);
+  const Eigen::Vector3d dir_in_world = world.StarDir(star);
+  const Eigen::Vector3d dir_in_cam = cam_from_world * dir_in_world;
   if (!(dir_in_cam.z() > 0)) return false;
   const Eigen::Vector2d uv = intrinsics.ImgFromCam(dir_in_cam);
   if (!std::isfinite(uv.x()) || !intrinsics.IsInImage(uv, -margin_px)) return false;
@@ -25,8 +25,14 @@ bool ProjectStar(const Star& star,
   out->id = star.id;
   out->name = star.name;
   out->mag = star.mag;
-  out->az_rad = az_el.az_rad;
-  out->el_rad = az_el.el_rad;
+  if (world.horizontal()) {
+    const AzEl az_el = AzElFromEnu(dir_in_world);
+    out->az_rad = az_el.az_rad;
+    out->el_rad = az_el.el_rad;
+  } else {
+    out->az_rad = out->el_rad = 0;
+  }
+  out->dir_in_world = dir_in_world.normalized();
   out->dir_in_cam = dir_in_cam.normalized();
   out->uv_px = uv;
   out->in_image = intrinsics.IsInImage(uv, 0.0);
@@ -57,17 +63,16 @@ void PredictedMapOptions::Check() const {
 }
 
 PredictedMap PredictStarMap(const Catalog& catalog,
-                            const ObservedFrame& frame,
+                            const SkyFrame& world,
                             const Intrinsics& intrinsics,
-                            const Eigen::Quaterniond& cam_from_enu,
+                            const Eigen::Quaterniond& cam_from_world,
                             const PredictedMapOptions& options) {
   options.Check();
   intrinsics.Check();
   PredictedMap map;
-  const Eigen::Matrix3d rotation = cam_from_enu.normalized().toRotationMatrix();
-  const Eigen::Vector3d boresight_in_enu = rotation.transpose() * Eigen::Vector3d::UnitZ();
-  const AzEl boresight = AzElFromEnu(boresight_in_enu);
-  const RaDec boresight_icrs = frame.ObservedToIcrs(boresight.az_rad, boresight.el_rad);
+  const Eigen::Matrix3d rotation = cam_from_world.normalized().toRotationMatrix();
+  const Eigen::Vector3d boresight_in_world = rotation.transpose() * Eigen::Vector3d::UnitZ();
+  const RaDec boresight_icrs = world.ToIcrs(boresight_in_world);
   map.summary.boresight_ra_rad = boresight_icrs.ra_rad;
   map.summary.boresight_dec_rad = boresight_icrs.dec_rad;
   map.summary.cone_radius_rad =
@@ -78,10 +83,9 @@ PredictedMap PredictStarMap(const Catalog& catalog,
                    std::min(map.summary.cone_radius_rad, kPi), options.mag_max);
   map.summary.candidates = candidates.size();
   map.stars.reserve(candidates.size());
-  const std::vector<Star>& stars = catalog.stars();
   PredictedStar predicted;
   for (uint32_t index : candidates) {
-    if (ProjectStar(stars[index], index, frame, intrinsics, rotation, map.summary.margin_px,
+    if (ProjectStar(catalog[index], index, world, intrinsics, rotation, map.summary.margin_px,
                     &predicted)) {
       map.stars.push_back(std::move(predicted));
       if (options.max_stars > 0 && map.stars.size() >= options.max_stars) break;
@@ -89,6 +93,14 @@ PredictedMap PredictStarMap(const Catalog& catalog,
   }
   Finish(map, options);
   return map;
+}
+
+PredictedMap PredictStarMap(const Catalog& catalog,
+                            const ObservedFrame& frame,
+                            const Intrinsics& intrinsics,
+                            const Eigen::Quaterniond& cam_from_enu,
+                            const PredictedMapOptions& options) {
+  return PredictStarMap(catalog, SkyFrame(frame), intrinsics, cam_from_enu, options);
 }
 
 PredictedMap PredictStars(std::span<const Star> stars,
@@ -99,13 +111,14 @@ PredictedMap PredictStars(std::span<const Star> stars,
   options.Check();
   intrinsics.Check();
   PredictedMap map;
+  const SkyFrame world(frame);
   const Eigen::Matrix3d rotation = cam_from_enu.normalized().toRotationMatrix();
   map.summary.margin_px = MarginPx(intrinsics, options);
   map.summary.candidates = stars.size();
   PredictedStar predicted;
   for (size_t i = 0; i < stars.size(); ++i) {
     if (stars[i].mag > options.mag_max) continue;
-    if (ProjectStar(stars[i], static_cast<uint32_t>(i), frame, intrinsics, rotation,
+    if (ProjectStar(stars[i], static_cast<uint32_t>(i), world, intrinsics, rotation,
                     map.summary.margin_px, &predicted)) {
       map.stars.push_back(std::move(predicted));
     }

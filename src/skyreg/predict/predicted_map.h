@@ -5,7 +5,8 @@
 // pointing; the renderer calls it with the TRUE intrinsics and attitude, so the same code makes
 // the prediction and the ground truth.
 //
-// Method: the boresight (+z of the camera) is taken from ENU to an astrometric ICRS direction
+// Method (horizontal world; an ICRS world, sky_frame.h, skips the ERFA steps and uses the
+// catalogue places carried to the epoch): the boresight (+z of the camera) is taken from ENU to an astrometric ICRS direction
 // through the sky model (ObservedFrame::ObservedToIcrs, refraction removed when on); the
 // catalogue's cone search around it (radius: the half-diagonal field of the intrinsics,
 // distortion included, plus margin_deg plus cone_slack_deg) gives the candidates; each goes
@@ -34,6 +35,7 @@
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/catalog/star.h"
+#include "skyreg/predict/sky_frame.h"
 #include "skyreg/sky/observed.h"
 
 namespace skyreg {
@@ -59,8 +61,9 @@ struct PredictedStar {
   std::string id;              // catalogue identifier (Star::id)
   std::string name;            // proper or Bayer/Flamsteed name, may be empty
   double mag = 0;              // catalogue magnitude
-  double az_rad = 0;           // observed azimuth (refraction included when on)
-  double el_rad = 0;           // observed elevation
+  double az_rad = 0;           // observed azimuth (refraction included when on); 0 in ICRS
+  double el_rad = 0;           // observed elevation; 0 in an ICRS world
+  Eigen::Vector3d dir_in_world = Eigen::Vector3d::Zero();  // unit direction in the world frame
   Eigen::Vector3d dir_in_cam = Eigen::Vector3d::Zero();  // unit direction in the camera frame
   Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();       // exact pixel position
   bool in_image = false;       // inside the image proper (not only inside the margin)
@@ -80,6 +83,14 @@ struct PredictedMap {
   std::vector<PredictedStar> stars;
   PredictedMapSummary summary;
 };
+
+// The map in either world (sky_frame.h): cam_from_world rotates world directions into the
+// camera frame (cam_from_enu for a horizontal world, cam_from_icrs for an ICRS one).
+PredictedMap PredictStarMap(const Catalog& catalog,
+                            const SkyFrame& world,
+                            const Intrinsics& intrinsics,
+                            const Eigen::Quaterniond& cam_from_world,
+                            const PredictedMapOptions& options = {});
 
 // The camera's attitude in the horizontal frame: cam_from_enu rotates ENU directions into the
 // camera frame. Build it from a mount pointing with CamFromEnuFromMount (camera/pointing.h) and
