@@ -1,5 +1,5 @@
 skyreg_add_library(calibrate
-  SRCS calibrate.cc calibrate_internal.cc calibrate_report.cc wcs_fit.cc wcs_io.cc
+  SRCS calibrate.cc reprojection_problem.cc calibrate_report.cc wcs_fit.cc wcs_io.cc
   DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen Ceres::ceres)
 # The C libraries are private: their headers appear only in wcs_io.cc.
 target_link_libraries(skyreg_calibrate PRIVATE PkgConfig::WCSLIB PkgConfig::CFITSIO)

@@ -8,22 +8,16 @@
 #include <memory>
 #include <sstream>
 
-#include "skyreg/calibrate/calibrate_internal.h"
 #include "skyreg/calibrate/calibrate_report.h"
+#include "skyreg/calibrate/reprojection_problem.h"
 #include "skyreg/util/error.h"
 
 namespace skyreg {
 namespace {
 
-using calibrate_internal::Block;
-using calibrate_internal::BlockMap;
-using calibrate_internal::FreeFullIndices;
-using calibrate_internal::PrincipalPointPrior;
-using calibrate_internal::ReprojectionCost;
+using reprojection::BlockRef;
+using reprojection::ReprojectionProblem;
 using L = IntrinsicsLayout;
-
-// Median of |r| / sigma for 2-D Gaussian residuals of unit sigma per axis is sqrt(2 ln 2).
-constexpr double kRayleighMedian = 1.1774100225154747;
 
 int NumParameters(const IntrinsicsParamSet& set) { return 3 + set.NumFree(); }
 
@@ -78,165 +72,6 @@ IntrinsicsParamSet TrimForRedundancy(IntrinsicsParamSet set,
   return set;
 }
 
-struct SolveSetup {
-  const CalibrationProblem* problem = nullptr;
-  const CalibrateOptions* options = nullptr;
-  const std::vector<double>* sigma_px = nullptr;
-  const std::vector<char>* used = nullptr;
-  const BlockMap* map = nullptr;
-  IntrinsicsParamSet set;
-  bool prior = false;
-  Eigen::Vector2d prior_centre_px = Eigen::Vector2d::Zero();
-  double prior_sigma_px = 0;
-  RobustLoss loss = RobustLoss::kTrivial;
-  double loss_scale = 1;  // in sigma units
-  bool covariance = false;
-};
-
-struct SolveOutcome {
-  std::string termination;
-  bool usable = false;
-  int iterations = 0;
-  double initial_cost = 0;
-  double final_cost = 0;
-  bool covariance_ok = false;
-  std::string covariance_message;
-  // Tangent-space covariance converted to (rot_x, rot_y, rot_z, free full intrinsics).
-  Eigen::MatrixXd covariance;
-};
-
-ceres::LossFunction* MakeLoss(RobustLoss loss, double scale) {
-  switch (loss) {
-    case RobustLoss::kTrivial:
-      return nullptr;
-    case RobustLoss::kHuber:
-      return new ceres::HuberLoss(scale);
-    case RobustLoss::kCauchy:
-      return new ceres::CauchyLoss(scale);
-  }
-  return nullptr;
-}
-
-// One Ceres solve from (quaternion, block), updated in place.
-SolveOutcome RunSolve(const SolveSetup& setup, double* quaternion, double* block) {
-  ceres::Problem problem;
-  problem.AddParameterBlock(quaternion, 4, new ceres::EigenQuaternionManifold);
-  problem.AddParameterBlock(block, L::kNumParams);
-  const std::vector<int> free = FreeFullIndices(setup.set);
-  if (free.empty()) {
-    problem.SetParameterBlockConstant(block);
-  } else if (static_cast<int>(free.size()) < L::kNumParams) {
-    std::vector<int> constant;
-    for (int i = 0; i < L::kNumParams; ++i) {
-      if (std::find(free.begin(), free.end(), i) == free.end()) constant.push_back(i);
-    }
-    problem.SetManifold(block, new ceres::SubsetManifold(L::kNumParams, constant));
-  }
-  ceres::LossFunction* loss = MakeLoss(setup.loss, setup.loss_scale);  // shared by all stars
-  const auto& stars = setup.problem->stars;
-  for (size_t i = 0; i < stars.size(); ++i) {
-    if (!(*setup.used)[i]) continue;
-    auto* cost =
-        new ceres::AutoDiffCostFunction<ReprojectionCost, 2, 4, L::kNumParams>(new ReprojectionCost{
-            stars[i].dir_in_enu, stars[i].uv_px, 1.0 / (*setup.sigma_px)[i], setup.map});
-    problem.AddResidualBlock(cost, loss, quaternion, block);
-  }
-  if (setup.prior) {
-    auto* prior = new ceres::AutoDiffCostFunction<PrincipalPointPrior, 2, L::kNumParams>(
-        new PrincipalPointPrior{setup.prior_centre_px, 1.0 / setup.prior_sigma_px, setup.map});
-    problem.AddResidualBlock(prior, nullptr, block);
-  }
-
-  ceres::Solver::Options solver_options;
-  solver_options.minimizer_type = ceres::TRUST_REGION;
-  solver_options.trust_region_strategy_type = ceres::LEVENBERG_MARQUARDT;
-  solver_options.linear_solver_type = ceres::DENSE_QR;
-  solver_options.max_num_iterations = setup.options->max_iterations;
-  solver_options.function_tolerance = 1e-12;
-  solver_options.gradient_tolerance = 1e-14;
-  solver_options.parameter_tolerance = 1e-12;
-  solver_options.num_threads = setup.options->num_threads;
-  solver_options.logging_type = ceres::SILENT;
-  solver_options.minimizer_progress_to_stdout = false;
-  ceres::Solver::Summary summary;
-  ceres::Solve(solver_options, &problem, &summary);
-
-  SolveOutcome outcome;
-  outcome.termination = ceres::TerminationTypeToString(summary.termination_type);
-  outcome.usable = summary.IsSolutionUsable();
-  outcome.iterations = static_cast<int>(summary.iterations.size()) - 1;
-  outcome.initial_cost = summary.initial_cost;
-  outcome.final_cost = summary.final_cost;
-  if (!setup.covariance || !outcome.usable) return outcome;
-
-  ceres::Covariance::Options covariance_options;
-  covariance_options.algorithm_type = ceres::DENSE_SVD;
-  covariance_options.num_threads = setup.options->num_threads;
-  ceres::Covariance covariance(covariance_options);
-  std::vector<std::pair<const double*, const double*>> pairs = {{quaternion, quaternion}};
-  if (!free.empty()) {
-    pairs.push_back({quaternion, block});
-    pairs.push_back({block, block});
-  }
-  if (!covariance.Compute(pairs, &problem)) {
-    outcome.covariance_message =
-        "ceres::Covariance failed: the Jacobian is rank-deficient (a parameter is degenerate "
-        "with the others)";
-    return outcome;
-  }
-  const int nb = static_cast<int>(free.size());
-  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
-  RowMajor tangent(3 + nb, 3 + nb);
-  RowMajor qq(3, 3);
-  covariance.GetCovarianceBlockInTangentSpace(quaternion, quaternion, qq.data());
-  tangent.topLeftCorner(3, 3) = qq;
-  if (nb > 0) {
-    RowMajor qb(3, nb), bb(nb, nb);
-    covariance.GetCovarianceBlockInTangentSpace(quaternion, block, qb.data());
-    covariance.GetCovarianceBlockInTangentSpace(block, block, bb.data());
-    tangent.topRightCorner(3, nb) = qb;
-    tangent.bottomLeftCorner(nb, 3) = qb.transpose();
-    tangent.bottomRightCorner(nb, nb) = bb;
-  }
-  // ceres::EigenQuaternionManifold: x + delta = [sin|delta| delta/|delta|, cos|delta|] * x, a
-  // rotation by 2 |delta| applied on the left (camera frame): rot = 2 delta. The block's
-  // SubsetManifold tangent is the free values in index order, full = block * scale.
-  Eigen::VectorXd jacobian(3 + nb);
-  jacobian.head<3>().setConstant(2.0);
-  for (int k = 0; k < nb; ++k) jacobian[3 + k] = setup.map->scale[free[k]];
-  outcome.covariance = jacobian.asDiagonal() * Eigen::MatrixXd(tangent) * jacobian.asDiagonal();
-  outcome.covariance_ok = outcome.covariance.allFinite();
-  if (!outcome.covariance_ok) outcome.covariance_message = "covariance is not finite";
-  return outcome;
-}
-
-// Predicted pixel of a star through the state; NaN when behind the camera.
-Eigen::Vector2d Predict(const double* quaternion,
-                        const BlockMap& map,
-                        const double* block,
-                        const Eigen::Vector3d& dir_in_enu) {
-  const Eigen::Map<const Eigen::Quaterniond> cam_from_enu(quaternion);
-  const Eigen::Vector3d dir_in_cam = cam_from_enu * dir_in_enu;
-  if (!(dir_in_cam.z() > 0)) return Eigen::Vector2d::Constant(std::nan(""));
-  double full[L::kNumParams];
-  map.Expand(block, full);
-  Eigen::Vector2d uv;
-  ImgFromCam(full, dir_in_cam.data(), uv.data());
-  return uv;
-}
-
-// Robust unit-weight scale: median(|r_i| / sigma_i) / sqrt(2 ln 2) over the used stars.
-double RobustScale(const std::vector<double>& normalized, const std::vector<char>& used) {
-  std::vector<double> values;
-  for (size_t i = 0; i < normalized.size(); ++i) {
-    if (used[i] && std::isfinite(normalized[i])) values.push_back(normalized[i]);
-  }
-  if (values.empty()) return 1.0;
-  const auto middle = values.begin() + values.size() / 2;
-  std::nth_element(values.begin(), middle, values.end());
-  return std::max(*middle / kRayleighMedian, 1e-12);
-}
-
 }  // namespace
 
 void CalibrateOptions::Check() const {
@@ -289,9 +124,6 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
                  "CalibrationProblem.stars: sigma_px given for "
                      << n_with_sigma << " of " << n << " stars; give it for all or none");
   const bool sigmas_given = n > 0 && n_with_sigma == n;
-  std::vector<double> sigma_px(n);
-  for (int i = 0; i < n; ++i)
-    sigma_px[i] = sigmas_given ? stars[i].sigma_px : options.default_sigma_px;
 
   CalibrationResult result;
   CalibrationSummary& summary = result.summary;
@@ -299,59 +131,36 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   result.intrinsics = problem.intrinsics;
   result.cam_from_enu = problem.cam_from_enu.normalized();
 
-  // State: quaternion (x, y, z, w) and the scaled intrinsics block.
-  double quaternion[4];
-  Eigen::Map<Eigen::Quaterniond> initial_q(quaternion);
-  initial_q = result.cam_from_enu;
-  BlockMap map;
-  map.scale = calibrate_internal::BlockScales(problem.intrinsics);
-  map.fy_per_fx = problem.intrinsics.fy / problem.intrinsics.fx;
-  const auto initial_params = problem.intrinsics.Params();
-  Block initial_block{};
-  for (int i = 0; i < L::kNumParams; ++i) initial_block[i] = initial_params[i] / map.scale[i];
-  Block block = initial_block;
-
-  // Stars behind the camera at the initial attitude cannot be used.
-  std::vector<char> valid(n, 0);
-  for (int i = 0; i < n; ++i) valid[i] = (result.cam_from_enu * stars[i].dir_in_enu).z() > 0;
-  std::vector<char> used = valid;
-  auto count_used = [&used] { return static_cast<int>(std::count(used.begin(), used.end(), 1)); };
-
-  const int n_valid = count_used();
+  // Build: one rotation (cam_from_world), one camera, one observation per star. The world
+  // frame is whatever the directions are in (ENU, or ICRS for a sky-frame solve).
+  ReprojectionProblem rp;
+  rp.AddRotation(result.cam_from_enu);
+  const double prior_sigma_px = options.principal_point_prior_fraction *
+                                std::hypot(problem.intrinsics.width, problem.intrinsics.height);
+  int n_valid = 0;
+  for (int i = 0; i < n; ++i) {
+    // Stars behind the camera at the initial attitude cannot be used.
+    const bool valid = (result.cam_from_enu * stars[i].dir_in_enu).z() > 0;
+    n_valid += valid;
+  }
   summary.requested = options.auto_params
                           ? AutoParamSet(problem.intrinsics, n_valid, &summary.param_choice)
                           : options.params;
   if (!options.auto_params) summary.param_choice = "given: " + options.params.ToString();
-
-  SolveSetup setup;
-  setup.problem = &problem;
-  setup.options = &options;
-  setup.sigma_px = &sigma_px;
-  setup.used = &used;
-  setup.map = &map;
-  setup.prior_centre_px = {problem.intrinsics.cx, problem.intrinsics.cy};
-  setup.prior_sigma_px = options.principal_point_prior_fraction *
-                         std::hypot(problem.intrinsics.width, problem.intrinsics.height);
-
-  auto prepare = [&](const IntrinsicsParamSet& set) {
-    setup.set = set;
-    setup.prior = set.principal_point && setup.prior_sigma_px > 0;
-    map.tie_fy = set.focal == IntrinsicsParamSet::Focal::kSingle;
-    // Parameters not solved are held at their initial values.
-    const std::vector<int> free = FreeFullIndices(set);
-    for (int i = 0; i < L::kNumParams; ++i) {
-      if (std::find(free.begin(), free.end(), i) == free.end()) block[i] = initial_block[i];
-    }
-  };
-  std::vector<double> normalized(n, std::nan(""));  // |r| / sigma (not yet divided by s)
-  std::vector<Eigen::Vector2d> predicted(n);
-  auto update_residuals = [&] {
-    for (int i = 0; i < n; ++i) {
-      predicted[i] = Predict(quaternion, map, block.data(), stars[i].dir_in_enu);
-      normalized[i] = (stars[i].uv_px - predicted[i]).norm() / sigma_px[i];
-    }
-  };
-
+  std::vector<FixedParameter> fixed;
+  rp.AddCamera(problem.intrinsics,
+               TrimForRedundancy(summary.requested, n_valid, options.min_redundancy, &fixed),
+               Eigen::Vector2d(problem.intrinsics.cx, problem.intrinsics.cy), prior_sigma_px);
+  for (int i = 0; i < n; ++i) {
+    reprojection::Observation o;
+    o.chain = {0, -1};
+    o.camera = 0;
+    o.dir_in_world = stars[i].dir_in_enu;
+    o.uv_px = stars[i].uv_px;
+    o.sigma_px = sigmas_given ? stars[i].sigma_px : options.default_sigma_px;
+    o.eligible = o.used = (result.cam_from_enu * stars[i].dir_in_enu).z() > 0;
+    rp.AddObservation(o);
+  }
   if (n_valid < 2) {
     summary.message = "too few stars in front of the camera: " + std::to_string(n_valid) +
                       " (the attitude needs at least 2)";
@@ -359,96 +168,81 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
     return result;
   }
 
-  // Round 0: plain least squares from the initial guess; then robust rounds with rejection.
-  std::vector<FixedParameter> fixed;
-  prepare(TrimForRedundancy(summary.requested, count_used(), options.min_redundancy, &fixed));
-  setup.loss = RobustLoss::kTrivial;
-  SolveOutcome outcome = RunSolve(setup, quaternion, block.data());
-  summary.initial_cost = outcome.initial_cost;
-  summary.iterations += outcome.iterations;
-  ++summary.solves;
-  update_residuals();
-  double scale = RobustScale(normalized, used);
-  // Unknown centroid sigma: from here on the stars carry the robust estimate, so the loss, the
-  // rejection and the principal-point prior are weighed against the real scatter.
-  auto adopt_scale_as_sigma = [&] {
-    if (sigmas_given) return;
-    for (int i = 0; i < n; ++i) {
-      sigma_px[i] *= scale;
-      normalized[i] /= scale;
-    }
-    scale = 1.0;
-  };
-  adopt_scale_as_sigma();
-  for (int round = 1; round <= options.max_rejection_rounds && outcome.usable; ++round) {
-    setup.loss = options.loss;
-    setup.loss_scale = options.loss_scale_sigma * scale;
-    outcome = RunSolve(setup, quaternion, block.data());
-    summary.iterations += outcome.iterations;
-    ++summary.solves;
-    summary.rejection_rounds = round;
-    update_residuals();
-    scale = RobustScale(normalized, used);
-    std::vector<char> next(n, 0);
-    for (int i = 0; i < n; ++i) {
-      const double residual_px = normalized[i] * sigma_px[i];
-      const bool outlier = !(normalized[i] <= options.outlier_threshold_sigma * scale) &&
-                           !(residual_px <= options.min_outlier_residual_px);
-      next[i] = valid[i] && !outlier;
-    }
-    if (next == used) break;
-    used = next;
-    if (count_used() < 2) break;
-    fixed.clear();
-    prepare(TrimForRedundancy(summary.requested, count_used(), options.min_redundancy, &fixed));
-  }
-  if (count_used() < 2) {
+  // Reject: round 0 plain least squares, then robust rounds; each change of the inlier set
+  // re-trims the parameter set for redundancy. Unknown centroid sigmas adopt the robust scale.
+  reprojection::RejectionSettings rejection;
+  rejection.solve.loss = options.loss;
+  rejection.solve.max_iterations = options.max_iterations;
+  rejection.solve.num_threads = options.num_threads;
+  rejection.loss_scale_sigma = options.loss_scale_sigma;
+  rejection.outlier_threshold_sigma = options.outlier_threshold_sigma;
+  rejection.min_outlier_residual_px = options.min_outlier_residual_px;
+  rejection.max_rounds = options.max_rejection_rounds;
+  rejection.adopt_scale_as_sigma = !sigmas_given;
+  rejection.min_used = 2;
+  const reprojection::RejectionOutcome rejected =
+      rp.RejectOutliers(rejection, [&](ReprojectionProblem& p) {
+        fixed.clear();
+        p.Camera(0).SetParamSet(
+            TrimForRedundancy(summary.requested, p.NumUsed(), options.min_redundancy, &fixed));
+      });
+  summary.initial_cost = rejected.initial_cost;
+  summary.iterations += rejected.iterations;
+  summary.solves += rejected.solves;
+  summary.rejection_rounds = rejected.rounds;
+  if (rp.NumUsed() < 2) {
     summary.message = "outlier rejection left fewer than 2 stars";
     return result;
   }
 
   // Final plain least-squares solve over the inliers, with the covariance; a rank-deficient
   // covariance fixes the weakest parameter and solves again.
-  scale = RobustScale(normalized, used);
-  adopt_scale_as_sigma();
   fixed.clear();
   IntrinsicsParamSet final_set =
-      TrimForRedundancy(summary.requested, count_used(), options.min_redundancy, &fixed);
-  const int n_used = count_used();
+      TrimForRedundancy(summary.requested, rp.NumUsed(), options.min_redundancy, &fixed);
+  const int n_used = rp.NumUsed();
+  reprojection::SolveSettings plain = rejection.solve;
+  plain.loss = RobustLoss::kTrivial;
+  reprojection::SolveOutcome outcome;
+  reprojection::CovarianceOutcome covariance;
   for (;;) {
-    prepare(final_set);
-    setup.loss = RobustLoss::kTrivial;
-    setup.covariance = options.compute_covariance;
-    outcome = RunSolve(setup, quaternion, block.data());
+    rp.Camera(0).SetParamSet(final_set);
+    outcome = rp.Solve(plain);
     summary.iterations += outcome.iterations;
     ++summary.solves;
-    if (!options.compute_covariance || outcome.covariance_ok || !outcome.usable) break;
+    if (!options.compute_covariance || !outcome.usable) break;
+    std::vector<std::pair<BlockRef, BlockRef>> pairs = {
+        {BlockRef::Rotation(0), BlockRef::Rotation(0)}};
+    if (rp.Camera(0).NumFree() > 0) {
+      pairs.push_back({BlockRef::Rotation(0), BlockRef::Camera(0)});
+      pairs.push_back({BlockRef::Camera(0), BlockRef::Camera(0)});
+    }
+    covariance = rp.Covariance(pairs, options.num_threads);
+    if (covariance.ok) break;
     const std::string name = DropWeakest(&final_set);
     if (name.empty()) break;
     fixed.push_back({name, "covariance rank-deficient with it free (degenerate parameter)"});
   }
-  update_residuals();
-  scale = RobustScale(normalized, used);
+  const std::vector<double> normalized = rp.NormalizedResiduals();
+  const double scale = rp.RobustScale(normalized);
+  const IntrinsicsParamSet& solved_set = rp.Camera(0).param_set();
   summary.termination = outcome.termination;
   summary.final_cost = outcome.final_cost;
   summary.success = outcome.usable;
   if (!outcome.usable) summary.message = "the final Ceres solve failed: " + outcome.termination;
-  summary.solved = setup.set;
+  summary.solved = solved_set;
   summary.fixed = fixed;
-  summary.principal_point_prior = setup.prior;
-  summary.principal_point_prior_sigma_px = setup.prior ? setup.prior_sigma_px : 0;
+  summary.principal_point_prior = rp.HasPrior(0);
+  summary.principal_point_prior_sigma_px = rp.HasPrior(0) ? prior_sigma_px : 0;
   summary.n_used = n_used;
   summary.n_outliers = n - n_used;
-  summary.dof = 2 * n_used + (setup.prior ? 2 : 0) - NumParameters(setup.set);
+  summary.dof = 2 * n_used + (rp.HasPrior(0) ? 2 : 0) - NumParameters(solved_set);
   const double chi2 = 2.0 * outcome.final_cost;
   summary.unit_weight_sigma = summary.dof > 0 ? std::sqrt(chi2 / summary.dof) : std::nan("");
 
   // Refined model.
-  Eigen::Map<Eigen::Quaterniond> q_map(quaternion);
-  result.cam_from_enu = q_map.normalized();
-  double full[L::kNumParams];
-  map.Expand(block.data(), full);
-  result.intrinsics.SetParams(full);
+  result.cam_from_enu = rp.Rotation(0);
+  result.intrinsics = rp.Camera(0).Current();
 
   // Residuals and outliers.
   double sum_sq = 0, max_px = 0;
@@ -456,18 +250,18 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   for (int i = 0; i < n; ++i) {
     auto& residual = result.residuals[i];
     residual.star_index = i;
-    residual.predicted_uv_px = predicted[i];
-    residual.residual_px = stars[i].uv_px - predicted[i];
+    residual.predicted_uv_px = rp.Predict(i);
+    residual.residual_px = stars[i].uv_px - residual.predicted_uv_px;
     residual.normalized = normalized[i] / scale;
-    residual.used = used[i];
+    residual.used = rp.At(i).used;
     const double residual_px = residual.residual_px.norm();
-    if (used[i]) {
+    if (residual.used) {
       sum_sq += residual.residual_px.squaredNorm();
       max_px = std::max(max_px, residual_px);
       continue;
     }
     std::ostringstream why;
-    if (!valid[i]) {
+    if (!rp.At(i).eligible) {
       why << "behind the camera at the initial attitude";
     } else {
       why.precision(3);
@@ -480,26 +274,39 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   summary.rms_residual_px = std::sqrt(sum_sq / (2.0 * n_used));
   summary.max_residual_px = max_px;
 
-  // Covariance and the reported uncertainties.
-  summary.covariance_ok = outcome.covariance_ok;
-  summary.covariance_message = outcome.covariance_message;
+  // Covariance and the reported uncertainties: (rot_x, rot_y, rot_z, free slots), with the
+  // single focal slot |fx| turned into the signed fx the names promise.
+  summary.covariance_ok = outcome.usable && covariance.ok;
+  summary.covariance_message = covariance.message;
   summary.covariance_scaled =
       options.covariance_scaling == CovarianceScaling::kAlways ||
       (options.covariance_scaling == CovarianceScaling::kAuto && !sigmas_given);
-  if (outcome.covariance_ok) {
-    result.covariance = outcome.covariance;
+  if (summary.covariance_ok) {
+    const int nb = rp.Camera(0).NumFree();
+    Eigen::MatrixXd full(3 + nb, 3 + nb);
+    full.topLeftCorner(3, 3) = covariance.blocks[0];
+    if (nb > 0) {
+      full.topRightCorner(3, nb) = covariance.blocks[1];
+      full.bottomLeftCorner(nb, 3) = covariance.blocks[1].transpose();
+      full.bottomRightCorner(nb, nb) = covariance.blocks[2];
+    }
+    if (solved_set.focal == IntrinsicsParamSet::Focal::kSingle && problem.intrinsics.fx < 0) {
+      full.row(3) *= -1.0;
+      full.col(3) *= -1.0;
+    }
+    result.covariance = full;
     if (summary.covariance_scaled && summary.dof > 0) {
       result.covariance *= chi2 / summary.dof;
     }
     result.covariance_names = {"rot_x_rad", "rot_y_rad", "rot_z_rad"};
     static const char* kNames[L::kNumParams] = {
         "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3", "p1", "p2"};
-    for (int index : FreeFullIndices(setup.set)) result.covariance_names.push_back(kNames[index]);
+    for (int index : solved_set.FullIndices()) result.covariance_names.push_back(kNames[index]);
   } else if (options.compute_covariance && summary.covariance_message.empty()) {
     summary.covariance_message = "no covariance: the solve failed";
   }
   calibrate_internal::FillCamFromIcrs(problem, &result);
-  calibrate_internal::FillUncertainty(problem, setup.set, &result);
+  calibrate_internal::FillUncertainty(problem, solved_set, &result);
   return result;
 }
 

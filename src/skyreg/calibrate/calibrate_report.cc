@@ -5,7 +5,6 @@
 #include <functional>
 #include <sstream>
 
-#include "skyreg/calibrate/calibrate_internal.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -129,7 +128,7 @@ void FillUncertainty(const CalibrationProblem& problem,
   const Intrinsics& k = result->intrinsics;
   const bool have_covariance = result->summary.covariance_ok;
   const Eigen::MatrixXd& c = result->covariance;
-  const std::vector<int> free = FreeFullIndices(solved);
+  const std::vector<int> free = solved.FullIndices();
   auto slot = [&](const std::string& name) {
     for (size_t i = 0; i < result->covariance_names.size(); ++i) {
       if (result->covariance_names[i] == name) return static_cast<int>(i);
