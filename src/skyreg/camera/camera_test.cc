@@ -116,6 +116,63 @@ TEST(Intrinsics, DistortionHandWorked) {
   EXPECT_NEAR(uv2.y(), 200.4, 1e-10);
 }
 
+// Reference values of the full Brown-Conrady model with k2 and k3 non-zero (each alone and all
+// together, and a mirrored camera), computed by testdata/distortion_reference.py: the textbook
+// formula written out independently in numpy (long double), not by this code.
+struct DistortionReference {
+  const char* name;
+  double params[9];  // fx, fy, cx, cy, k1, k2, k3, p1, p2
+  double point[3];   // camera frame
+  double u, v;       // expected pixel
+};
+const DistortionReference kDistortionReference[] = {
+    {"all", {1500.5, 1498.25, 640.3, 479.7, -0.21, 0.083, -0.027, 0.0013, -0.00087}, {0.31, -0.22, 1.0}, 1091.402511249351, 160.190556583109},
+    {"all", {1500.5, 1498.25, 640.3, 479.7, -0.21, 0.083, -0.027, 0.0013, -0.00087}, {-0.52, 0.41, 1.3}, 68.484434531043, 930.117229628040},
+    {"all", {1500.5, 1498.25, 640.3, 479.7, -0.21, 0.083, -0.027, 0.0013, -0.00087}, {0.05, 0.61, 0.9}, 716.357510725034, 1414.465385871047},
+    {"all", {1500.5, 1498.25, 640.3, 479.7, -0.21, 0.083, -0.027, 0.0013, -0.00087}, {-0.7, -0.3, 1.1}, -234.822250827304, 106.411392760924},
+    {"all", {1500.5, 1498.25, 640.3, 479.7, -0.21, 0.083, -0.027, 0.0013, -0.00087}, {0.0, 0.0, 2.0}, 640.300000000000, 479.700000000000},
+    {"k2_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.083, 0.0, 0.0, 0.0}, {0.31, -0.22, 1.0}, 1106.261141873166, 149.513757180889},
+    {"k2_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.083, 0.0, 0.0, 0.0}, {-0.52, 0.41, 1.3}, 36.746179077991, 954.865393587425},
+    {"k2_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.083, 0.0, 0.0, 0.0}, {0.05, 0.61, 0.9}, 725.140924987226, 1513.207213274079},
+    {"k2_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.083, 0.0, 0.0, 0.0}, {-0.7, -0.3, 1.1}, -332.773416135261, 63.293874691868},
+    {"k2_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.083, 0.0, 0.0, 0.0}, {0.0, 0.0, 2.0}, 640.300000000000, 479.700000000000},
+    {"k3_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.0, -0.027, 0.0, 0.0}, {0.31, -0.22, 1.0}, 1105.417106475685, 150.111851853720},
+    {"k3_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.0, -0.027, 0.0, 0.0}, {-0.52, 0.41, 1.3}, 40.383079509561, 952.002137378782},
+    {"k3_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.0, -0.027, 0.0, 0.0}, {0.05, 0.61, 0.9}, 723.438485296656, 1492.468593314046},
+    {"k3_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.0, -0.027, 0.0, 0.0}, {-0.7, -0.3, 1.1}, -311.724194451621, 72.301442565676},
+    {"k3_only", {1500.5, 1498.25, 640.3, 479.7, 0.0, 0.0, -0.027, 0.0, 0.0}, {0.0, 0.0, 2.0}, 640.300000000000, 479.700000000000},
+    {"mirrored", {-2200.0, 2201.5, 1023.5, 767.5, 0.05, -0.31, 0.44, -0.0002, 0.0006}, {0.31, -0.22, 1.0}, 339.577192241810, 281.876329175918},
+    {"mirrored", {-2200.0, 2201.5, 1023.5, 767.5, 0.05, -0.31, 0.44, -0.0002, 0.0006}, {-0.52, 0.41, 1.3}, 1902.438538063967, 1461.137724575137},
+    {"mirrored", {-2200.0, 2201.5, 1023.5, 767.5, 0.05, -0.31, 0.44, -0.0002, 0.0006}, {0.05, 0.61, 0.9}, 900.650435643170, 2259.630264131365},
+    {"mirrored", {-2200.0, 2201.5, 1023.5, 767.5, 0.05, -0.31, 0.44, -0.0002, 0.0006}, {-0.7, -0.3, 1.1}, 2423.629855511608, 166.552812172429},
+    {"mirrored", {-2200.0, 2201.5, 1023.5, 767.5, 0.05, -0.31, 0.44, -0.0002, 0.0006}, {0.0, 0.0, 2.0}, 1023.500000000000, 767.500000000000},
+};
+
+TEST(Intrinsics, DistortionMatchesTextbookReference) {
+  for (const DistortionReference& ref : kDistortionReference) {
+    Intrinsics k;
+    k.width = 2048;
+    k.height = 1536;
+    k.SetParams(ref.params);
+    const Eigen::Vector3d p(ref.point[0], ref.point[1], ref.point[2]);
+    const Eigen::Vector2d uv = k.ImgFromCam(p);
+    // The table has 12 decimals; double rounding of the formula is ~1e-12 px at |u| ~ 2000.
+    EXPECT_NEAR(uv.x(), ref.u, 1e-8) << ref.name << " point " << p.transpose();
+    EXPECT_NEAR(uv.y(), ref.v, 1e-8) << ref.name << " point " << p.transpose();
+    // The templated form (what Ceres differentiates) gives the same pixel.
+    double uv_t[2];
+    ImgFromCam(ref.params, ref.point, uv_t);
+    EXPECT_NEAR(uv_t[0], ref.u, 1e-8) << ref.name;
+    EXPECT_NEAR(uv_t[1], ref.v, 1e-8) << ref.name;
+    // And the undistortion takes the reference pixel back to the point's ray (Newton converges
+    // to ~1e-16 in normalised units, intrinsics.h; acos resolves ~1e-8 rad, and 1e-7 rad is
+    // ~2e-4 px at these focal lengths).
+    const Eigen::Vector3d ray = k.CamFromImg(Eigen::Vector2d(ref.u, ref.v));
+    EXPECT_LT(std::acos(std::min(1.0, ray.normalized().dot(p.normalized()))), 1e-7)
+        << ref.name << " point " << p.transpose();
+  }
+}
+
 TEST(Intrinsics, ParityHandWorked) {
   // fx = -1000 (mirrored), fy = 1000, cx = 500, cy = 400: the point (0.1, 0.05, 1) lands at
   // u = -1000 * 0.1 + 500 = 400 (left of centre, where the unmirrored camera has 600) and
