@@ -1,9 +1,10 @@
-// Honesty of the reported uncertainties (issue 6): over 100 synthetic frames with known truth
-// and Gaussian centroid noise of known sigma, (estimate - truth) / reported sigma must have an
-// RMS between 0.7 and 1.3 for every solved parameter. With 100 frames the RMS of 100 unit
-// normal z-scores has a standard deviation of about 1/sqrt(200) = 0.07, so the band is +-4
-// of those around 1: a factor-of-2 error in the sigmas (e.g. the quaternion tangent's half
-// angles) fails it by far, a correct covariance passes with margin.
+// Honesty of the reported uncertainties (issues 6 and 14): over 400 synthetic frames with known
+// truth and Gaussian centroid noise of known sigma, (estimate - truth) / reported sigma must
+// have an RMS in [0.9, 1.1] for every solved parameter. With 400 frames the RMS of 400 unit
+// normal z-scores has a standard deviation of about 1/sqrt(800) = 0.035, so the band is about
+// +-2.8 of those around 1 (the seeds are fixed: the test is deterministic). Sigmas 20 % too
+// large give an RMS of 1/1.2 = 0.83 and sigmas 20 % too small 1.2, both outside; the test also
+// checks that this particular run would have caught either (rms / 1.2 < 0.9, rms * 1.2 > 1.1).
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -23,7 +24,10 @@ using calibrate_synthetic::MakeProblem;
 using calibrate_synthetic::SyntheticSpec;
 using calibrate_synthetic::SyntheticTruth;
 
-constexpr int kFrames = 100;
+constexpr int kFrames = 400;
+
+constexpr double kLow = 0.9;
+constexpr double kHigh = 1.1;
 
 class ZScores {
  public:
@@ -36,8 +40,11 @@ class ZScores {
   void ExpectHonest() const {
     for (const auto& [name, entry] : sums_) {
       const double rms = std::sqrt(entry.first / entry.second);
-      EXPECT_GE(rms, 0.7) << name << ": z-score RMS " << rms << " over " << entry.second;
-      EXPECT_LE(rms, 1.3) << name << ": z-score RMS " << rms << " over " << entry.second;
+      EXPECT_GE(rms, kLow) << name << ": z-score RMS " << rms << " over " << entry.second;
+      EXPECT_LE(rms, kHigh) << name << ": z-score RMS " << rms << " over " << entry.second;
+      // Sigmas 20 % too large (too small) would have failed this run.
+      EXPECT_LT(rms / 1.2, kLow) << name;
+      EXPECT_GT(rms * 1.2, kHigh) << name;
       ::testing::Test::RecordProperty("zrms_" + name, std::to_string(rms));
       printf("  z-score RMS %-9s %.3f over %d frames\n", name.c_str(), rms, entry.second);
     }
@@ -87,7 +94,7 @@ TEST(CalibrateHonesty, NarrowFieldWithPrincipalPointPrior) {
     spec.truth.k1 = 0.5 * gauss(rng);
     spec.pointing.az_rad += 0.5 * gauss(rng);
     spec.pointing.roll_rad += 0.5 * gauss(rng);
-    spec.n_stars = 60 + frame % 100;
+    spec.n_stars = 60 + frame % 100;  // 60..159 stars
     SyntheticTruth truth;
     const CalibrationProblem problem = MakeProblem(spec, 1000 + frame, &truth);
     AddFrame(Calibrate(problem), truth, &z);
