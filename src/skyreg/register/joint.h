@@ -1,15 +1,19 @@
 // skyreg/register/joint.h: the joint Ceres problem of register.h (not a public header).
 //
-// Model and gauge: register.h. The intrinsics block of camera c holds the reduced slots of its
-// IntrinsicsParamSet (camera/intrinsics_params.h), each divided by a fixed scale (focal length
-// and principal point in units of the initial |fx|, k_n times r_max^2n, p_n times r_max, r_max
-// the normalised half-diagonal) so the Jacobian columns are of similar size for the solver and
-// for ceres::Covariance; unused slots of the 9-value block are held by a SubsetManifold.
+// Model and gauge: register.h. Built on calibrate/reprojection_problem.h (the least-squares core
+// shared with Calibrate: the same scaled intrinsics blocks, principal-point prior, outlier rule,
+// rejection rounds and covariance conversion), with the rotation chain
+// (cam_from_mount_c, mount_from_world_e). Steps: build (MakeReprojection), reject
+// (ReprojectionProblem::RejectOutliers with a plain loss), final solve, covariance of only the
+// blocks reported (every camera's and exposure's own block, and the camera pairs asked for).
+// Sparse throughout: the solver and the covariance switch to sparse factorisations beyond
+// dense_max_parameters, so the cost grows about linearly with the number of cameras.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "skyreg/camera/intrinsics.h"
@@ -46,6 +50,11 @@ struct JointProblem {
   double min_outlier_residual_px = 0.05;
   int max_rejection_rounds = 3;
   int max_iterations = 100;
+  int num_threads = 1;
+  // Dense solver and covariance up to this many tangent parameters, sparse beyond.
+  int dense_max_parameters = 100;
+  // Camera pairs (a, b), a < b, whose cross-covariance of cam_from_mount is wanted.
+  std::vector<std::pair<int, int>> covariance_pairs;
 };
 
 struct JointSolution {
@@ -63,9 +72,12 @@ struct JointSolution {
   int dof = 0;
   bool covariance_ok = false;
   std::string covariance_message;
-  // Covariance of the rotation vectors of every camera's cam_from_mount (camera frame), 3C x 3C,
-  // rad^2 (zero rows for the gauge camera), scaled by chi2 / dof.
-  Eigen::MatrixXd camera_rotation_covariance;
+  // Per camera: covariance of the rotation vector of cam_from_mount (camera frame), rad^2,
+  // scaled by chi2 / dof (zero for the gauge camera and cameras not in the fit).
+  std::vector<Eigen::Matrix3d> camera_rotation_covariance;
+  // Per JointProblem::covariance_pairs entry (a, b): cov(rot_a, rot_b), rad^2 (zero when a or b
+  // is the gauge).
+  std::vector<Eigen::Matrix3d> pair_rotation_covariance;
   // Per exposure: covariance of mount_from_enu's rotation vector (mount frame), rad^2.
   std::vector<Eigen::Matrix3d> mount_covariance;
   // Per camera: the reduced slots' names and covariance (unscaled units: px, dimensionless).

@@ -92,6 +92,7 @@ void RegisterOptions::Check() const {
   SKYREG_REQUIRE(flagged_sigma_factor >= 1, "flagged_sigma_factor must be >= 1");
   SKYREG_REQUIRE(overlap_grid >= 2, "overlap_grid must be >= 2");
   SKYREG_REQUIRE(homography_check_step_px >= 1, "homography_check_step_px must be >= 1");
+  SKYREG_REQUIRE(all_pairs_max_cameras >= 0, "all_pairs_max_cameras must be >= 0");
   SKYREG_REQUIRE(num_threads >= 0, "num_threads must be >= 0");
 }
 
@@ -115,15 +116,35 @@ const RegisteredView* RegistrationResult::View(int camera_index, int exposure_in
   return nullptr;
 }
 
+namespace {
+
+// An image whose size is not the rig camera's would pull the fit (the nominal principal point
+// and the field come from the rig's width x height): refuse it.
+void RequireRigSize(const Rig& rig,
+                    const RigCamera& camera,
+                    const Image& image,
+                    const std::string& where) {
+  if (image.empty()) return;
+  SKYREG_REQUIRE(image.width == camera.width && image.height == camera.height,
+                 rig.source_name << ": camera \"" << camera.name << "\": image " << where << " is "
+                                 << image.width << " x " << image.height
+                                 << " px but the rig says width " << camera.width << ", height "
+                                 << camera.height);
+}
+
+}  // namespace
+
 std::vector<Image> ReadRigImages(const Rig& rig) {
   std::vector<Image> images;
   for (const RigExposure& exposure : rig.exposures) {
     for (const RigCamera& camera : rig.cameras) {
       const std::optional<std::filesystem::path> path = rig.ImagePath(camera, exposure);
-      SKYREG_REQUIRE(path.has_value(),
-                     rig.source_name << ": camera \"" << camera.name
-                                     << "\" has no image for exposure \"" << exposure.name << "\"");
+      if (!path) {  // the camera skips this exposure (rig-file.md allows it)
+        images.emplace_back();
+        continue;
+      }
       images.push_back(ReadImage(*path));
+      RequireRigSize(rig, camera, images.back(), path->string());
     }
   }
   return images;
@@ -156,12 +177,25 @@ RegistrationResult RegisterImages(const Rig& rig,
       v.exposure_index = e;
       if (const auto path = rig.ImagePath(rig.cameras[c], exposure)) v.image_path = path->string();
     }
+    for (int c = 0; c < n_cam; ++c) {
+      const Image& image = images[static_cast<size_t>(e) * n_cam + c];
+      const RegisteredView& v = view_at(c);
+      RequireRigSize(rig, rig.cameras[c], image,
+                     v.image_path.empty() ? "(in memory)" : v.image_path);
+      SKYREG_REQUIRE(!image.empty() || v.image_path.empty(),
+                     rig.source_name << ": camera \"" << v.camera << "\", exposure \"" << v.exposure
+                                     << "\": image " << v.image_path << " was not given");
+    }
+    auto has_image = [&](int c) { return !images[static_cast<size_t>(e) * n_cam + c].empty(); };
+    for (int c = 0; c < n_cam; ++c) {
+      if (has_image(c)) continue;
+      RegisteredView& v = view_at(c);
+      v.solve.summary.reason = "no image: the camera skips this exposure";
+      v.solved = false;
+    }
     auto solve_view = [&](int c, const SolveHints& hints, double tolerance_deg, bool seeded) {
       RegisteredView& v = view_at(c);
       const Image& image = images[static_cast<size_t>(e) * n_cam + c];
-      SKYREG_REQUIRE(!image.empty(),
-                     rig.source_name << ": no image for camera \"" << v.camera << "\", exposure \""
-                                     << v.exposure << "\"");
       SolveOptions solve_options = options.solve;
       solve_options.pointing_tolerance_deg = tolerance_deg;
       v.solve = SolveImage(image, hints, catalog, solve_options);
@@ -174,6 +208,8 @@ RegistrationResult RegisterImages(const Rig& rig,
     for (int c = 0; c < n_cam; ++c) {
       if (c != ref) order.push_back(c);
     }
+    order.erase(std::remove_if(order.begin(), order.end(), [&](int c) { return !has_image(c); }),
+                order.end());
     int seed = -1;
     size_t next = 0;
     for (; next < order.size(); ++next) {
@@ -254,6 +290,7 @@ JointProblem MakeJointProblem(const Rig& rig,
                               const std::vector<ObservedFrame>& frames,
                               const Catalog& catalog,
                               int gauge,
+                              const std::vector<std::pair<int, int>>& camera_pairs,
                               const RegisterOptions& options) {
   const int n_cam = static_cast<int>(rig.cameras.size());
   const int n_exp = static_cast<int>(rig.exposures.size());
@@ -265,6 +302,8 @@ JointProblem MakeJointProblem(const Rig& rig,
   jp.min_outlier_residual_px = options.min_outlier_residual_px;
   jp.max_rejection_rounds = options.max_rejection_rounds;
   jp.max_iterations = options.max_iterations;
+  jp.num_threads = std::max(1, options.num_threads);
+  jp.covariance_pairs = camera_pairs;
   // Mount attitude per exposure: from the gauge camera when it solved, else any solved one.
   for (int e = 0; e < n_exp; ++e) {
     int from = -1;
@@ -350,8 +389,7 @@ void ApplyJointSolution(const Rig& rig,
     cam.intrinsics = js.intrinsics[c];
     cam.solved_params = jp.cameras[c].params.ToString();
     cam.cam_from_mount = js.cam_from_mount[c];
-    cam.cam_from_mount_covariance = js.camera_rotation_covariance.block<3, 3>(3 * c, 3 * c);
-    result->camera_rotation_covariance = js.camera_rotation_covariance;
+    cam.cam_from_mount_covariance = js.camera_rotation_covariance[c];
     // Intrinsics estimates: value from the solution, sigma from the slot covariance.
     const double pixel_um = rig.cameras[c].pixel_um;
     const Intrinsics& k = cam.intrinsics;
@@ -437,6 +475,44 @@ void ApplyJointSolution(const Rig& rig,
   }
 }
 
+// The (view_i, view_j) pairs to analyse, i < j in rig order within one exposure (see
+// RegisterOptions::pairs). The overlap test compares boresights of the views' current models:
+// O(n^2) dot products, microseconds for 500 cameras; the expensive pair analysis runs only on
+// the pairs kept.
+std::vector<std::pair<size_t, size_t>> SelectPairs(const std::vector<RegisteredView>& views,
+                                                   int n_cam,
+                                                   int n_exp,
+                                                   const RegisterOptions& options) {
+  const bool all = options.pairs == RegisterOptions::PairSelection::kAll ||
+                   (options.pairs == RegisterOptions::PairSelection::kAuto &&
+                    n_cam <= options.all_pairs_max_cameras);
+  std::vector<std::pair<size_t, size_t>> pairs;
+  for (int e = 0; e < n_exp; ++e) {
+    std::vector<Eigen::Vector3d> axis(n_cam);
+    std::vector<double> half_fov(n_cam, 0);
+    for (int c = 0; c < n_cam; ++c) {
+      const size_t k = static_cast<size_t>(e) * n_cam + c;
+      if (k >= views.size() || !views[k].solved) continue;
+      axis[c] = views[k].model.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
+      half_fov[c] = views[k].model.intrinsics.HalfDiagonalFovRad();
+    }
+    for (int i = 0; i < n_cam; ++i) {
+      for (int j = i + 1; j < n_cam; ++j) {
+        const size_t ki = static_cast<size_t>(e) * n_cam + i,
+                     kj = static_cast<size_t>(e) * n_cam + j;
+        if (kj >= views.size() || !views[ki].solved || !views[kj].solved) continue;
+        if (!all) {
+          const double separation =
+              std::atan2(axis[i].cross(axis[j]).norm(), axis[i].dot(axis[j]));
+          if (!(separation < half_fov[i] + half_fov[j])) continue;
+        }
+        pairs.emplace_back(ki, kj);
+      }
+    }
+  }
+  return pairs;
+}
+
 }  // namespace
 
 RegistrationResult RegisterSolved(const Rig& rig,
@@ -491,9 +567,21 @@ RegistrationResult RegisterSolved(const Rig& rig,
   for (size_t k = 0; k < result.views.size(); ++k) {
     for (const SolvedStar& s : result.views[k].solve.stars) inlier[k].push_back(!s.outlier);
   }
+  // Pairs to analyse, chosen on the views' own solutions; their camera pairs are the only
+  // cross-covariances the joint fit computes.
+  const std::vector<std::pair<size_t, size_t>> view_pairs =
+      SelectPairs(result.views, n_cam, n_exp, options);
+  std::vector<std::pair<int, int>> camera_pairs;
+  for (const auto& [ki, kj] : view_pairs) {
+    camera_pairs.emplace_back(result.views[ki].camera_index, result.views[kj].camera_index);
+  }
+  std::sort(camera_pairs.begin(), camera_pairs.end());
+  camera_pairs.erase(std::unique(camera_pairs.begin(), camera_pairs.end()), camera_pairs.end());
+  std::map<std::pair<int, int>, Eigen::Matrix3d> cross_covariance;
   Stopwatch joint_clock;
   if (options.joint && gauge >= 0) {
-    const JointProblem jp = MakeJointProblem(rig, result.views, frames, catalog, gauge, options);
+    const JointProblem jp =
+        MakeJointProblem(rig, result.views, frames, catalog, gauge, camera_pairs, options);
     const JointSolution js = register_internal::SolveJoint(jp);
     summary.joint_termination = js.termination;
     if (js.success) {
@@ -504,6 +592,9 @@ RegistrationResult RegisterSolved(const Rig& rig,
       summary.joint_unit_weight_sigma = js.unit_weight_sigma;
       summary.covariance_ok = js.covariance_ok;
       summary.covariance_message = js.covariance_message;
+      for (size_t p = 0; p < jp.covariance_pairs.size(); ++p) {
+        cross_covariance[jp.covariance_pairs[p]] = js.pair_rotation_covariance[p];
+      }
       std::vector<double> sum_sq(result.views.size(), 0.0);
       for (size_t s = 0; s < jp.stars.size(); ++s) {
         const int k = jp.stars[s].view;
@@ -526,15 +617,12 @@ RegistrationResult RegisterSolved(const Rig& rig,
 
   // Pairs.
   Stopwatch pairs_clock;
-  for (int e = 0; e < n_exp; ++e) {
-    for (int i = 0; i < n_cam; ++i) {
-      for (int j = i + 1; j < n_cam; ++j) {
-        const size_t ki = static_cast<size_t>(e) * n_cam + i,
-                     kj = static_cast<size_t>(e) * n_cam + j;
-        if (ki >= result.views.size() || kj >= result.views.size()) continue;
+  {
+    {
+      for (const auto& [ki, kj] : view_pairs) {
         const RegisteredView& vi = result.views[ki];
         const RegisteredView& vj = result.views[kj];
-        if (!vi.solved || !vj.solved) continue;
+        const int i = vi.camera_index, j = vj.camera_index;
         CameraPair pair;
         pair.view_i = static_cast<int>(ki);
         pair.view_j = static_cast<int>(kj);
@@ -555,10 +643,11 @@ RegistrationResult RegisterSolved(const Rig& rig,
         if (joint_ok && summary.covariance_ok) {
           // From the joint covariance: delta = a_i - R_ij a_j, a_c the rotation vector of
           // cam_from_mount_c (camera frame).
-          const Eigen::MatrixXd& full = result.camera_rotation_covariance;
-          const Eigen::Matrix3d sii = full.block<3, 3>(3 * i, 3 * i);
-          const Eigen::Matrix3d sjj = full.block<3, 3>(3 * j, 3 * j);
-          const Eigen::Matrix3d sij = full.block<3, 3>(3 * i, 3 * j);
+          const Eigen::Matrix3d& sii = result.cameras[i].cam_from_mount_covariance;
+          const Eigen::Matrix3d& sjj = result.cameras[j].cam_from_mount_covariance;
+          const auto found = cross_covariance.find({i, j});
+          const Eigen::Matrix3d sij =
+              found != cross_covariance.end() ? found->second : Eigen::Matrix3d::Constant(kNaN);
           cov =
               sii + r_ij * sjj * r_ij.transpose() - sij * r_ij.transpose() - r_ij * sij.transpose();
         } else if (vi.solve.calibrated && vj.solve.calibrated &&

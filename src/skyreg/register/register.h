@@ -24,7 +24,13 @@
 //   the reference camera's cam_from_mount is held at its NOMINAL mounting offset (rig file),
 //   so "the mount" is the reference camera's nominal frame and the other offsets are measured
 //   relative to it. Outliers (residual > outlier_threshold_sigma unit-weight sigmas) are
-//   removed and the problem solved again. Covariance: ceres::Covariance scaled by chi2 / dof.
+//   removed and the problem solved again. Covariance: ceres::Covariance scaled by chi2 / dof,
+//   of only the blocks reported (each camera, exposure and analysed pair). Least-squares core
+//   shared with calibrate/ (calibrate/reprojection_problem.h); sparse solver and covariance
+//   beyond ~100 parameters, so the joint fit grows about linearly with the cameras.
+// Pairs: RegisterOptions::pairs (all pairs for small rigs, overlapping fields for large ones).
+// Incomplete rigs: a camera may skip an exposure (no image there, rig-file.md); that view is
+//   reported as not solved ("no image") and the others register as usual.
 // Relative rotation of a pair: cam_i_from_cam_j = cam_i_from_mount * cam_j_from_mount^-1 (the
 //   same in every exposure), written as the rotation vector (axis * angle) in arcsec with its
 //   1-sigma per component from the joint covariance. In a narrow field the principal point and
@@ -40,7 +46,8 @@
 //   total rotation angle.
 // Frames, units: docs/conventions.md; radians inside, JSON in degrees / arcsec. Schema of
 //   registration.json: docs/register.md.
-// Failure: bad input (unreadable image, incomplete rig) throws InputError. Views that do not
+// Failure: bad input (unreadable image, an image whose size differs from the rig camera's
+//   width x height) throws InputError naming the camera, file and both sizes. Views that do not
 //   solve are reported (solved = false with the solve's reason) and left out; the
 //   registration fails (summary.success = false, with a message) when no view solved.
 // Thread safety: pure functions; views are solved on up to num_threads threads.
@@ -92,6 +99,14 @@ struct RegisterOptions {
   int overlap_grid = 32;
   // Sample step of the homography-versus-full-mapping check, pixels.
   int homography_check_step_px = 64;
+  // Which camera pairs of an exposure are analysed (relative rotation, mapping, inter-camera
+  // error, overlap). kAll: every two cameras, n (n-1) / 2 pairs; kOverlapping: only cameras
+  // whose fields can overlap (boresight separation below the sum of the half-diagonal fields,
+  // own solutions); kAuto: kAll up to all_pairs_max_cameras cameras, kOverlapping beyond, so a
+  // 500-camera array does not do 125 000 pair analyses nobody asked for.
+  enum class PairSelection { kAuto, kAll, kOverlapping };
+  PairSelection pairs = PairSelection::kAuto;
+  int all_pairs_max_cameras = 8;
   // Threads for the seeded solves (0 = hardware threads).
   int num_threads = 2;
 
@@ -215,9 +230,6 @@ struct RegistrationResult {
   std::vector<RegisteredExposure> exposures;
   std::vector<CameraPair> pairs;
   int reference_camera = 0;
-  // Joint covariance of every camera's cam_from_mount rotation vector (3C x 3C, rad^2; zero
-  // rows for the gauge camera); empty when the joint problem did not run.
-  Eigen::MatrixXd camera_rotation_covariance;
   RegistrationTimings timings;
   RegistrationSummary summary;
 
@@ -225,8 +237,9 @@ struct RegistrationResult {
   const RegisteredView* View(int camera_index, int exposure_index) const;
 };
 
-// Images of every view, exposure-major; images[k] may be empty when the view has none.
-// Reads each camera's image via Rig::ImagePath; throws InputError when a path is missing.
+// Images of every view, exposure-major; images[k] is empty when the camera skips that exposure
+// (no path in the rig). Throws InputError for an unreadable image or one whose size is not the
+// rig camera's width x height (the message names the camera, the file and both sizes).
 std::vector<Image> ReadRigImages(const Rig& rig);
 
 // Registration from images in memory (exposure-major, one per camera x exposure).
