@@ -203,7 +203,8 @@ ObservedFrame::ObservedFrame(const Site& site,
                          weather.wavelength_um,
                          &context->astrom,
                          &equation_of_origins_rad_);
-  // +1 = "dubious year" (beyond the leap-second table's horizon): accepted, see time.h.
+  // +1 = "dubious year" (before 1960, or beyond the leap-second table's horizon): accepted,
+  // and said in warnings() (see time.h).
   SKYREG_REQUIRE(
       status >= 0,
       "observation time " << FormatIsoUtc(time) << " is not an acceptable UTC date (ERFA)");
@@ -212,6 +213,7 @@ ObservedFrame::ObservedFrame(const Site& site,
   context->astrom_no_refraction.refb = 0;
   context_ = std::move(context);
   epoch_jyear_ = JulianEpochTt(time);
+  warnings_ = TimeScaleWarnings(time);
 }
 
 double ObservedFrame::refraction_a_rad() const { return context_->astrom.refa; }

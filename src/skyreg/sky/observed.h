@@ -51,6 +51,11 @@
 //   sphere after J2000.0. The absolute accuracy is limited by the dUT1 / polar motion given
 //   (defaults 0: up to ~13 arcsec from dUT1, ~0.5 arcsec from polar motion) and, with
 //   refraction, by the weather data.
+// Dates: 1800..9999 (sky/time.h). Before 1960 the time is UT and TT = UT + 32.184 s (ERFA's
+//   pre-UTC convention), a < 1 mas approximation measured against astropy with the true Delta T
+//   (sky_astropy_test.cc); proper motion and parallax are applied from the catalogue epoch to the
+//   observation's own date (eraApco13's epoch), so a 1910 plate sees Barnard's star 15 arcmin
+//   from its J2000 place. warnings() says which approximation applies.
 // Failure: invalid site / weather / Earth orientation / dates throw InputError naming the field.
 //   Per-star functions never throw on finite input.
 // Thread safety: an ObservedFrame is immutable after construction; const methods are safe to
@@ -60,6 +65,7 @@
 #include <Eigen/Core>
 #include <memory>
 #include <span>
+#include <string>
 #include <vector>
 
 #include "skyreg/catalog/star.h"
@@ -190,6 +196,10 @@ class ObservedFrame {
   double refraction_b_rad() const;
   // Equation of the origins (CIO RA minus equinox RA), radians.
   double equation_of_origins_rad() const { return equation_of_origins_rad_; }
+  // Approximations in force for this frame, as sentences for the user (empty normally): ERFA's
+  // "dubious year" for a date before 1960 (UTC taken as UT, see sky/time.h) or beyond the
+  // leap-second table. Library code never prints them; callers show them (solve results, CLI).
+  const std::vector<std::string>& warnings() const { return warnings_; }
 
  private:
   struct Context;  // holds ERFA's eraASTROM (erfa.h stays inside observed.cc)
@@ -199,6 +209,7 @@ class ObservedFrame {
   EarthOrientation earth_orientation_;
   double epoch_jyear_ = 0;
   double equation_of_origins_rad_ = 0;
+  std::vector<std::string> warnings_;
   std::shared_ptr<Context> context_;  // never modified after construction
 };
 

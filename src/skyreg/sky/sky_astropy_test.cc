@@ -137,6 +137,130 @@ int RunPython(const std::string& args, std::string* output) {
   return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
 }
 
+// Writes `cases`, runs the astropy script on them and reads its results; false (with `why`)
+// when astropy is not importable (the caller skips) or the script failed (the caller fails).
+bool RunAstropy(const std::vector<Case>& cases, std::vector<Reference>* refs, std::string* why,
+                bool* skip) {
+  const std::string script =
+      std::string(SKYREG_SOURCE_DIR) + "/src/skyreg/sky/testdata/astropy_observed.py";
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("skyreg_sky_astropy_old_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  const std::string in_path = (dir / "cases.txt").string();
+  const std::string out_path = (dir / "astropy.txt").string();
+  WriteCases(cases, in_path);
+  const int status =
+      RunPython("'" + script + "' '" + in_path + "' '" + out_path + "'", why);
+  *skip = status == 3;
+  if (status == 0) {
+    std::ifstream in(out_path);
+    Reference r;
+    while (in >> r.az_deg >> r.el_deg >> r.cirs_ra_deg >> r.cirs_dec_deg >> r.tete_ra_deg >>
+           r.tete_dec_deg >> r.inv_ra_deg >> r.inv_dec_deg) {
+      refs->push_back(r);
+    }
+  }
+  std::filesystem::remove_all(dir);
+  return status == 0 && refs->size() == cases.size();
+}
+
+// A 1910 plate (the M44 plate of ../shared/data/real is dated 1910-04-01): high-proper-motion
+// stars seen from a mid-latitude site on that night. skyreg takes the pre-1960 time as UT and
+// TT = UT + 32.184 s (sky/time.h). Checked against astropy twice: with the same convention
+// (the implementation), and with the true Delta T (the approximation): for the second, astropy
+// gets UTC' = UT - 21.78 s (so its TT = UT + 10.4 s, Delta T in 1910) and dUT1 = +21.78 s (so
+// its UT1 is still the plate's UT).
+TEST(SkyAstropy, PlateOf1910AgreesWithAstropyWithinTheStatedApproximation) {
+  if (access(kPython, X_OK) != 0) GTEST_SKIP() << kPython << " not found (astropy check)";
+  struct Known {
+    const char* name;
+    double ra_deg, dec_deg, pmra, pmdec, plx, rv;
+  };
+  // ICRS J2000 places and space motions (Hipparcos 2007 / SIMBAD values; any consistent set
+  // will do: both sides get the same numbers).
+  const Known stars[] = {
+      {"Barnard's star", 269.452082, 4.693391, -798.58, 10328.12, 548.31, -110.6},
+      {"61 Cyg A", 316.724802, 38.749414, 4164.2, 3249.99, 285.99, -65.97},
+      {"Arcturus", 213.915300, 19.182410, -1093.39, -2000.06, 88.83, -5.19},
+      {"Groombridge 1830", 178.244220, 37.718670, 4003.98, -5813.0, 109.99, -98.35},
+      {"Kapteyn's star", 77.918988, -45.018417, 6506.05, -5731.39, 254.20, 245.19},
+      {"eps Cnc (M44)", 130.096875, 19.544990, -36.6, -11.6, 5.5, 0.0},
+  };
+  std::vector<Case> same, true_dt;
+  for (const char* when : {"1910-04-01T02:00:00Z", "1910-04-01T20:30:00Z"}) {
+    for (const Known& k : stars) {
+      Case c;
+      c.time_iso = when;
+      c.site = Site{-88.556 * kDegToRad, 42.570 * kDegToRad, 334.0};  // Yerkes Observatory
+      c.star.id = k.name;
+      c.star.ra_rad = k.ra_deg * kDegToRad;
+      c.star.dec_rad = k.dec_deg * kDegToRad;
+      c.star.pmra_masyr = k.pmra;
+      c.star.pmdec_masyr = k.pmdec;
+      c.star.parallax_mas = k.plx;
+      c.star.rv_kms = k.rv;
+      c.star.has_proper_motion = c.star.has_parallax = true;
+      c.probe = AzEl{1.0, 0.7};
+      same.push_back(c);
+      Case t = c;
+      t.time_iso = FormatIsoUtc(AddSeconds(ParseIsoUtc(when), -21.784), 6);
+      t.eop.dut1_s = 21.784;  // astropy only: skyreg never sees this case's time
+      true_dt.push_back(t);
+    }
+  }
+  std::vector<Reference> ref_same, ref_true;
+  std::string why;
+  bool skip = false;
+  if (!RunAstropy(same, &ref_same, &why, &skip)) {
+    if (skip) GTEST_SKIP() << "astropy is not importable: " << why;
+    FAIL() << "astropy script failed:\n" << why;
+  }
+  ASSERT_TRUE(RunAstropy(true_dt, &ref_true, &why, &skip)) << why;
+  Stats vs_same, vs_true, approximation;
+  for (size_t i = 0; i < same.size(); ++i) {
+    const Case& c = same[i];
+    const ObservedFrame frame(c.site, ParseIsoUtc(c.time_iso));
+    ASSERT_EQ(frame.warnings().size(), 1u);
+    EXPECT_NE(frame.warnings()[0].find("before 1960"), std::string::npos) << frame.warnings()[0];
+    const RaDec app = frame.IcrsToApparent(c.star);
+    const Eigen::Vector3d mine = IcrsFromRaDec(app.ra_rad, app.dec_rad);
+    auto tete = [](const Reference& r) {
+      return IcrsFromRaDec(r.tete_ra_deg * kDegToRad, r.tete_dec_deg * kDegToRad);
+    };
+    const Eigen::Vector3d enu = frame.ObservedDirInEnu(c.star);
+    vs_same.Add(SeparationMas(mine, tete(ref_same[i])));
+    vs_same.Add(SeparationMas(enu, EnuFromAzEl(ref_same[i].az_deg * kDegToRad,
+                                               ref_same[i].el_deg * kDegToRad)));
+    vs_true.Add(SeparationMas(mine, tete(ref_true[i])));
+    vs_true.Add(SeparationMas(enu, EnuFromAzEl(ref_true[i].az_deg * kDegToRad,
+                                               ref_true[i].el_deg * kDegToRad)));
+    approximation.Add(SeparationMas(tete(ref_same[i]), tete(ref_true[i])));
+    // Proper motion is applied to 1910, not left at J2000: Barnard's star has moved
+    // 90 yr x 10.36 "/yr = 932" (the apparent place also holds ~50 yr x 90 yr of precession,
+    // so compare the astrometric place instead).
+    if (i == 0) {
+      const RaDec astrometric =
+          frame.ObservedToIcrs(frame.IcrsToObserved(c.star).az_rad,
+                               frame.IcrsToObserved(c.star).el_rad);
+      const double moved_arcsec =
+          SeparationMas(IcrsFromRaDec(astrometric.ra_rad, astrometric.dec_rad),
+                        IcrsFromRaDec(c.star.ra_rad, c.star.dec_rad)) / 1000.0;
+      // 932" at the J2000 rate, less up to ~6" of perspective acceleration (rv -110 km/s: the
+      // proper motion was smaller in 1910), +-0.55" of parallax.
+      EXPECT_GT(moved_arcsec, 920.0);
+      EXPECT_LT(moved_arcsec, 935.0);
+    }
+  }
+  std::printf("1910 plate (skyreg - astropy): same convention %s; true Delta T %s; "
+              "approximation alone (astropy vs astropy) %s\n",
+              vs_same.Text().c_str(), vs_true.Text().c_str(), approximation.Text().c_str());
+  // The 5 mas budget of the random-case test; the approximation itself must stay below the
+  // 1 mas stated in sky/time.h.
+  EXPECT_LE(vs_same.max, 5.0);
+  EXPECT_LE(vs_true.max, 5.0);
+  EXPECT_LE(approximation.max, 1.0);
+}
+
 TEST(SkyAstropy, AgreesWithAstropyOnRandomCases) {
   if (access(kPython, X_OK) != 0) {
     GTEST_SKIP() << kPython << " not found: the astropy cross-check needs Debian's python3 with "

@@ -14,6 +14,11 @@ namespace skyreg {
 namespace {
 
 constexpr double kSecondsPerDay = 86400.0;
+// Earliest year accepted: Delta T stays within ~35 s of ERFA's pre-1960 TT = UT + 32.184 s
+// from here on (see time.h).
+constexpr int kMinYear = 1800;
+// First year of ERFA's UTC (its leap-second/drift table starts on 1960-01-01).
+constexpr int kFirstUtcYear = 1960;
 
 // Digits text[pos, pos+count) as an integer; false when any is not a digit.
 bool ReadDigits(std::string_view text, size_t pos, size_t count, int* value) {
@@ -31,7 +36,7 @@ bool ReadDigits(std::string_view text, size_t pos, size_t count, int* value) {
 const char* CalendarStatusText(int status) {
   switch (status) {
     case -1:
-      return "year before 1960 (UTC is undefined) or out of range";
+      return "year out of range";
     case -2:
       return "month out of range 1..12";
     case -3:
@@ -51,9 +56,11 @@ const char* CalendarStatusText(int status) {
 
 UtcTime UtcFromCalendar(int year, int month, int day, int hour, int minute, double second) {
   UtcTime t;
-  // Year range guard first: eraDtf2d accepts any year (before 1960 it only warns).
-  SKYREG_REQUIRE(year >= 1960 && year <= 9999,
-                 "UTC year " << year << " out of range: skyreg supports 1960..9999 (ERFA UTC)");
+  // Year range guard first: eraDtf2d accepts any year (before 1960 it only warns, and
+  // TimeScaleWarnings() says what that means).
+  SKYREG_REQUIRE(year >= kMinYear && year <= 9999,
+                 "UTC year " << year << " out of range: skyreg supports " << kMinYear
+                             << "..9999 (before 1960 as UT, see TimeScaleWarnings)");
   SKYREG_REQUIRE(std::isfinite(second), "UTC second must be finite");
   int status = eraDtf2d("UTC", year, month, day, hour, minute, second, &t.jd1_utc, &t.jd2_utc);
   // Status +1 (dubious year) is accepted (see time.h); +2 means the second runs past the end
@@ -180,6 +187,32 @@ Ut1Time Ut1FromUtc(const UtcTime& time, double dut1_s) {
                  "UTC Julian date " << time.jd1_utc << " + " << time.jd2_utc
                                     << " is not an acceptable UTC date (ERFA)");
   return out;
+}
+
+std::vector<std::string> TimeScaleWarnings(const UtcTime& time) {
+  std::vector<std::string> warnings;
+  int year = 0, month = 0, day = 0;
+  double fraction = 0;
+  if (eraJd2cal(time.jd1_utc, time.jd2_utc, &year, &month, &day, &fraction) != 0) {
+    warnings.push_back("Julian date " + std::to_string(time.jd1_utc + time.jd2_utc) +
+                       " has no calendar date (ERFA)");
+    return warnings;
+  }
+  double dat_s = 0;
+  const int status = eraDat(year, month, day, fraction, &dat_s);
+  if (status == 1 && year < kFirstUtcYear) {
+    warnings.push_back(
+        "date " + FormatIsoUtc(time, 0) +
+        " is before 1960, when UTC began: the time is taken as UT (mean solar time, = UT1 to "
+        "the clock's accuracy) and TT as UT + 32.184 s (the true TT - UT1 is Delta T, e.g. "
+        "+10 s in 1910); the effect on star places is below 1 mas, the time's own error "
+        "(15 arcsec of hour angle per second) is what matters");
+  } else if (status == 1) {
+    warnings.push_back("date " + FormatIsoUtc(time, 0) +
+                       " is beyond ERFA's leap-second table (dubious year): leap seconds "
+                       "announced after the table would be missing, ~1 s of UTC each");
+  }
+  return warnings;
 }
 
 double JulianEpochTt(const UtcTime& time) {

@@ -12,13 +12,23 @@
 //        differs from TT by < 2 ms, which is negligible for everything in skyreg.
 //   UT1  = UTC + dUT1 (eraUtcut1); dUT1 from IERS Bulletin A/B, |dUT1| < 0.9 s, default 0.
 //        dUT1 = 0.1 s moves the sky by 1.5 arcsec in hour angle.
-// Validity: ERFA's UTC is defined from 1960; years before 1960 are rejected, years more than a
-// few years after the leap-second table's last entry are "dubious" (a future leap second
-// would be missing) but accepted.
+// Validity: years 1800..9999 are accepted. Two ranges are approximations, which
+// TimeScaleWarnings() reports (ERFA's "dubious year" status) so that callers can show them:
+//   Before 1960 (old photographic plates) UTC did not exist. The time given is taken as UT
+//   (Greenwich mean time as observatories kept it, = UT1 to the clock's own accuracy; give
+//   dUT1 = 0), and ERFA's convention TAI - UTC = 0 makes TT = UT + 32.184 s where the truth is
+//   TT = UT1 + Delta T (Delta T: -3 s in 1900, +10 s in 1910, +24 s in 1930, +29 s in 1950;
+//   Morrison & Stephenson). The TT error, at most ~35 s after 1800, moves precession,
+//   nutation, aberration and the proper-motion epoch by < 1 mas (sky_astropy_test measures it
+//   against astropy with the true Delta T); what limits old plates is the recorded time
+//   itself (1 s of UT = 15 arcsec of hour angle).
+//   More than a few years after the leap-second table's last entry (ERFA's table), a leap
+//   second announced later would be missing: up to ~1 s of UTC per leap second.
 #pragma once
 
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace skyreg {
 
@@ -60,6 +70,10 @@ UtcTime UtcFromTai(const TaiTime& time);
 TtTime TtFromUtc(const UtcTime& time);
 // dut1_s = UT1 - UTC in seconds (IERS); throws InputError when |dut1_s| > 1.
 Ut1Time Ut1FromUtc(const UtcTime& time, double dut1_s);
+
+// The approximations that apply to `time` (empty for 1960 up to the leap-second table's
+// horizon): ERFA's "dubious year" status of eraDat, as sentences for a user (see Validity).
+std::vector<std::string> TimeScaleWarnings(const UtcTime& time);
 
 // Julian epoch of the instant on the TT scale (e.g. 2016.93 for 2016-12-07), as used for
 // proper motion (eraEpj).

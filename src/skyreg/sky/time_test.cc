@@ -52,7 +52,7 @@ TEST(ParseIsoUtc, RejectsOtherFormsWithAClearMessage) {
                           "2016-12-07T15:09:29.Z",
                           "2016-12-07T15:09:29zz",
                           "",
-                          "1959-12-31T00:00:00Z",
+                          "1799-12-31T00:00:00Z",
                           "2016-12-07T15:09:29Z "}) {
     try {
       ParseIsoUtc(bad);
@@ -106,6 +106,33 @@ TEST(TimeScales, AddSecondsCountsTheLeapSecond) {
   EXPECT_EQ(FormatIsoUtc(AddSeconds(before, 1.0)), "2016-12-31T23:59:60.000Z");
   EXPECT_EQ(FormatIsoUtc(AddSeconds(before, 2.0)), "2017-01-01T00:00:00.000Z");
   EXPECT_NEAR(SecondsBetween(before, ParseIsoUtc("2017-01-01T00:00:01Z")), 3.0, 1e-6);
+}
+
+}  // namespace
+}  // namespace skyreg
+
+namespace skyreg {
+namespace {
+
+TEST(TimeScales, DatesBefore1960AreUtWithAWarning) {
+  // The M44 plate of ../shared/data/real: 1910-04-01. ERFA's pre-UTC convention TAI - UTC = 0
+  // gives TT - UT = 32.184 s exactly, and the time warns (never prints).
+  const UtcTime plate = ParseIsoUtc("1910-04-01T02:00:00Z");
+  const TtTime tt = TtFromUtc(plate);
+  EXPECT_NEAR(((tt.jd1_tt - plate.jd1_utc) + (tt.jd2_tt - plate.jd2_utc)) * 86400.0, 32.184, 1e-6);
+  const std::vector<std::string> warnings = TimeScaleWarnings(plate);
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find("before 1960"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].find("1910-04-01T02:00:00Z"), std::string::npos) << warnings[0];
+  // 1910.25 as a Julian epoch: 1910-04-01 is day 90 of the year.
+  EXPECT_NEAR(JulianEpochTt(plate), 1910.0 + 90.08 / 365.25, 0.01);
+  EXPECT_TRUE(TimeScaleWarnings(ParseIsoUtc("2016-12-07T15:09:29Z")).empty());
+  // Far beyond the leap-second table: the other "dubious year".
+  const std::vector<std::string> future = TimeScaleWarnings(ParseIsoUtc("2200-01-01T00:00:00Z"));
+  ASSERT_EQ(future.size(), 1u);
+  EXPECT_NE(future[0].find("leap-second table"), std::string::npos) << future[0];
+  EXPECT_THROW(ParseIsoUtc("1799-12-31T23:59:59Z"), InputError);
+  EXPECT_NO_THROW(ParseIsoUtc("1800-01-01T00:00:00Z"));
 }
 
 }  // namespace
