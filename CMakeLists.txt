@@ -46,7 +46,7 @@ endif()
 include(cmake/SkyregHelpers.cmake)
 
 # Modules in layer order: each links only modules listed before it (ARCHITECTURE.md).
-set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify calibrate solve register experiment)
+set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register experiment)
 foreach(module ${SKYREG_MODULES})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/${module}/CMakeLists.txt)
     add_subdirectory(src/skyreg/${module})

@@ -1,0 +1,690 @@
+#include "skyreg/blind/blind.h"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <cstdio>
+#include <limits>
+#include <sstream>
+#include <unordered_set>
+
+#include "skyreg/blind/pattern_index.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/identify/chance.h"
+#include "skyreg/identify/wahba.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/timer.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+using Eigen::Matrix3d;
+using Eigen::Vector2d;
+using Eigen::Vector3d;
+using identify_internal::BinomialTailLogOdds;
+using identify_internal::ChanceMatchProbability;
+
+struct Cam {
+  double f = 1, cx = 0, cy = 0, k1 = 0;
+  int parity = 1;
+};
+
+Vector3d UnitVector(const Star& s) {
+  const double cd = std::cos(s.dec_rad);
+  return {cd * std::cos(s.ra_rad), cd * std::sin(s.ra_rad), std::sin(s.dec_rad)};
+}
+
+// Pixel of a camera-frame direction; false behind the camera or where the distortion folds.
+bool Project(const Cam& c, const Vector3d& p, Vector2d& uv) {
+  if (p.z() <= 1e-9) return false;
+  const double xn = p.x() / p.z(), yn = p.y() / p.z();
+  const double r2 = xn * xn + yn * yn;
+  if (1.0 + 3.0 * c.k1 * r2 <= 0.05) return false;  // beyond the monotonic zone of k1
+  const double radial = 1.0 + c.k1 * r2;
+  uv = {c.cx + c.parity * c.f * xn * radial, c.cy + c.f * yn * radial};
+  return true;
+}
+
+// Unit direction of an observed pixel for a pinhole of focal f (no distortion).
+Vector3d ObservedDir(const Vector2d& uv, double cx, double cy, double f, int parity) {
+  return Vector3d(parity * (uv.x() - cx) / f, (uv.y() - cy) / f, 1.0).normalized();
+}
+
+// The 24 permutations of 4 vertices.
+std::array<std::array<int, 4>, 24> MakePermutations() {
+  std::array<std::array<int, 4>, 24> out{};
+  std::array<int, 4> p = {0, 1, 2, 3};
+  int k = 0;
+  do out[k++] = p;
+  while (std::next_permutation(p.begin(), p.end()));
+  return out;
+}
+const std::array<std::array<int, 4>, 24> kPermutations = MakePermutations();
+constexpr int kPairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
+constexpr int kTriangles[4][3] = {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}};
+
+// Stars of phase 1 (all their 4-combinations) and neighbours per centre star in phase 2.
+constexpr int kPhase1Stars = 8;
+constexpr int kPhase2Neighbours = 7;
+
+struct Pair {
+  int obs;
+  int proj;  // into the projected catalogue list
+};
+
+class Solver {
+ public:
+  Solver(std::span<const Vector2d> obs, int width, int height, const PatternIndex& index,
+         const Catalog& catalog, const BlindOptions& opt)
+      : index_(index), catalog_(catalog), opt_(opt), width_(width), height_(height) {
+    const size_t n = std::min(obs.size(), static_cast<size_t>(opt.max_observed_stars));
+    obs_.assign(obs.begin(), obs.begin() + n);
+    cx_ = 0.5 * (width - 1);
+    cy_ = 0.5 * (height - 1);
+    half_long_ = 0.5 * std::max(width, height);
+    half_diag_ = 0.5 * std::hypot(width, height);
+    density_ = static_cast<double>(obs_.size()) / (static_cast<double>(width) * height);
+    const PatternIndexInfo& info = index.Info();
+    fov_min_rad_ = (opt.fov_min_deg > 0 ? opt.fov_min_deg : info.options.fov_min_deg) * kDegToRad;
+    fov_max_rad_ = (opt.fov_max_deg > 0 ? opt.fov_max_deg : info.options.fov_max_deg) * kDegToRad;
+    SKYREG_REQUIRE(fov_min_rad_ <= fov_max_rad_,
+                   "IdentifyBlind: fov_min_deg " << fov_min_rad_ * kRadToDeg
+                                                 << " exceeds fov_max_deg " << fov_max_rad_ * kRadToDeg);
+    f_min_ = FocalOf(fov_max_rad_);
+    f_max_ = FocalOf(fov_min_rad_);
+    for (const Vector2d& p : obs_) r_obs_max_ = std::max(r_obs_max_, std::hypot(p.x() - cx_, p.y() - cy_));
+  }
+
+  BlindResult Run() {
+    Stopwatch watch;
+    const int p = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
+    if (p < 4) {
+      result_.reason = "fewer than 4 observed stars";
+      result_.elapsed_ms = watch.ElapsedMs();
+      return result_;
+    }
+    auto out_of_budget = [&]() {
+      if (opt_.max_patterns > 0 && result_.patterns_tried >= opt_.max_patterns) stop_ = true;
+      if (opt_.time_budget_ms > 0 && (result_.patterns_tried & 15) == 0 &&
+          watch.ElapsedMs() > opt_.time_budget_ms) {
+        stop_ = true;
+        budget_reason_ = "time budget";
+      }
+      return stop_;
+    };
+    // Phase 1: brightest combinations first (all patterns of the first d+1 stars before star
+    // d+1), every band and trial focal length; catches clean fields in a few patterns.
+    const int p1 = std::min(p, kPhase1Stars);
+    for (int d = 3; d < p1 && !stop_; ++d)
+      for (int c = 2; c < d && !stop_; ++c)
+        for (int b = 1; b < c && !stop_; ++b)
+          for (int a = 0; a < b && !stop_; ++a) {
+            tried_.insert(PackIds({a, b, c, d}));
+            TryPattern({a, b, c, d}, -1, 0.0);
+            out_of_budget();
+          }
+    // Phase 2: patterns built as the index builds them, per band and trial focal length: each
+    // bright star with every 3 of its brightest neighbours within the band's pattern radius.
+    // Robust to dropped stars, spurious detections and brightness-order differences, because
+    // a pattern only needs its own 4 stars to be right.
+    struct BandGuess {
+      size_t band;
+      double f, eps;
+    };
+    std::vector<BandGuess> guesses;
+    for (size_t b = 0; b < index_.band_count(); ++b) {
+      double f_lo, f_hi;
+      if (!BandFocalRange(b, f_lo, f_hi)) continue;
+      const double psi = std::atan(r_obs_max_ / f_lo);
+      const double span = std::log(f_hi / f_lo);
+      // Also at most 8 % from the true focal length: the neighbour radius in pixels scales
+      // with it, and a wrong radius changes which stars are the brightest neighbours.
+      double eps = std::min(0.08, 0.006 / std::max(1e-12, 0.7 * psi * psi));
+      const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
+      eps = span / (2.0 * steps);
+      for (int s = 0; s < steps; ++s)
+        guesses.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
+    }
+    std::vector<std::unordered_set<uint64_t>> seen(guesses.size());
+    const int centres = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
+    const int m = kPhase2Neighbours;
+    std::vector<int> nb;
+    for (int s = 0; s < centres && !stop_; ++s) {
+      for (size_t g = 0; g < guesses.size() && !stop_; ++g) {
+        const double radius_px = index_.band(guesses[g].band).pattern_radius_rad * guesses[g].f;
+        nb.clear();
+        for (int j = 0; j < static_cast<int>(obs_.size()) && static_cast<int>(nb.size()) < m; ++j)
+          if (j != s && (obs_[j] - obs_[s]).norm() <= radius_px) nb.push_back(j);
+        const int n = static_cast<int>(nb.size());
+        for (int a = 0; a < n && !stop_; ++a)
+          for (int b = a + 1; b < n && !stop_; ++b)
+            for (int c = b + 1; c < n && !stop_; ++c) {
+              std::array<int, 4> ids = {s, nb[a], nb[b], nb[c]};
+              std::sort(ids.begin(), ids.end());
+              const uint64_t key = PackIds(ids);
+              if (tried_.count(key) || !seen[g].insert(key).second) continue;
+              TryPattern(ids, static_cast<int>(guesses[g].band), guesses[g].f, guesses[g].eps);
+              out_of_budget();
+            }
+      }
+    }
+    result_.elapsed_ms = watch.ElapsedMs();
+    if (!result_.identified) {
+      std::ostringstream os;
+      os << "no hypothesis verified";
+      if (!budget_reason_.empty()) os << " (" << budget_reason_ << " exhausted)";
+      os << ": " << result_.patterns_tried << " patterns, " << result_.candidates
+         << " index candidates, " << result_.hypotheses << " hypotheses; best log-odds "
+         << result_.best_rejected_log_odds << " (needs " << opt_.accept_log_odds << ")";
+      result_.reason = os.str();
+    }
+    return result_;
+  }
+
+ private:
+  double FocalOf(double fov_rad) const { return half_long_ / std::tan(0.5 * fov_rad); }
+
+  static uint64_t PackIds(const std::array<int, 4>& ids) {
+    uint64_t k = 0;
+    for (int i : ids) k = (k << 16) | static_cast<uint64_t>(i & 0xffff);
+    return k;
+  }
+
+  // Focal range of the fields band b serves (10 % overlap into its neighbours) within the
+  // allowed range; false when empty.
+  bool BandFocalRange(size_t b, double& f_lo, double& f_hi) const {
+    const PatternBandInfo& band = index_.band(b);
+    if (band.pattern_count == 0) return false;
+    const double lo = std::max(fov_min_rad_, band.fov_lo_deg * kDegToRad / 1.1);
+    const double hi = std::min(fov_max_rad_, band.fov_hi_deg * kDegToRad * 1.1);
+    if (lo > hi) return false;
+    f_lo = FocalOf(hi);
+    f_hi = FocalOf(lo);
+    return true;
+  }
+
+  // One observed pattern: in every band and trial focal length (only_band < 0), or in one band
+  // at one trial focal length.
+  void TryPattern(const std::array<int, 4>& ids, int only_band, double only_f, double only_eps = 0) {
+    ++result_.patterns_tried;
+    std::array<Vector2d, 4> uv;
+    for (int i = 0; i < 4; ++i) uv[i] = obs_[ids[i]];
+    double max_px = 0, min_px = 1e300, r_max_px = 0;
+    for (const auto& e : kPairs) {
+      const double d = (uv[e[0]] - uv[e[1]]).norm();
+      max_px = std::max(max_px, d);
+      min_px = std::min(min_px, d);
+    }
+    for (const Vector2d& q : uv) r_max_px = std::max(r_max_px, std::hypot(q.x() - cx_, q.y() - cy_));
+    const double tol_noise = 8.5 * opt_.centroid_sigma_px / max_px;
+    if (tol_noise > 0.03 || min_px < 3.0 * opt_.centroid_sigma_px) return;  // too small a shape
+    if (only_band >= 0) {
+      TryGuess(ids, uv, static_cast<size_t>(only_band), only_f, only_eps, max_px, r_max_px, tol_noise);
+      return;
+    }
+    for (size_t b = 0; b < index_.band_count() && !stop_; ++b) {
+      double f_lo, f_hi;
+      if (!BandFocalRange(b, f_lo, f_hi)) continue;
+      // Trial focal lengths: the key's non-scale dependence on f is ~0.7 psi^2 * (relative
+      // focal error) at off-axis angle psi (gnomonic unprojection); keep it below 0.006.
+      const double psi = std::atan(r_max_px / f_lo);
+      const double span = std::log(f_hi / f_lo);
+      double eps = std::min(0.5, 0.006 / std::max(1e-12, 0.7 * psi * psi));
+      const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
+      eps = span / (2.0 * steps);
+      for (int s = 0; s < steps && !stop_; ++s) {
+        const double f = f_lo * std::exp((s + 0.5) * span / steps);
+        TryGuess(ids, uv, b, f, eps, max_px, r_max_px, tol_noise);
+      }
+    }
+  }
+
+  void TryGuess(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv, size_t b,
+                double f, double eps, double max_px, double r_max_px, double tol_noise) {
+    const PatternBandInfo& band = index_.band(b);
+    std::array<Vector3d, 4> dir;
+    for (int i = 0; i < 4; ++i) dir[i] = ObservedDir(uv[i], cx_, cy_, f, 1);
+    std::array<double, 5> key;
+    const double max_chord =
+        PatternKey({dir[0].data(), dir[1].data(), dir[2].data(), dir[3].data()}, key);
+    // The true chord is within the focal step (plus distortion) of this one.
+    const double slack = 1.0 + eps + opt_.max_abs_k1 * 2.0;
+    if (max_chord * slack < band.edge_min_rad || max_chord / slack > band.edge_max_rad) return;
+    const double rn = r_max_px / f;
+    const double psi = std::atan(rn);
+    const double tol = tol_noise + 0.7 * psi * psi * eps + 2.0 * opt_.max_abs_k1 * rn * rn;
+    if (tol > 0.08) return;  // too loose to be selective
+    ++result_.lookups;
+
+    // Observed chord ratios by vertex pair (for the correspondence).
+    double obs_ratio[6];
+    for (int e = 0; e < 6; ++e) obs_ratio[e] = (dir[kPairs[e][0]] - dir[kPairs[e][1]]).norm() / max_chord;
+
+    index_.ForEachNear(b, key, tol, [&](const PatternRecord& rec) {
+      if (stop_) return;
+      ++result_.candidates;
+      std::array<Vector3d, 4> cat;
+      for (int i = 0; i < 4; ++i) {
+        SKYREG_REQUIRE(rec.star[i] < catalog_.size(),
+                       index_.Info().path << ": corrupt pattern index (star " << rec.star[i]
+                                          << " beyond the catalogue)");
+        cat[i] = UnitVector(catalog_[rec.star[i]]);
+      }
+      double cat_chord[4][4];
+      double cat_max = 0;
+      for (const auto& e : kPairs) {
+        const double d = (cat[e[0]] - cat[e[1]]).norm();
+        cat_chord[e[0]][e[1]] = cat_chord[e[1]][e[0]] = d;
+        cat_max = std::max(cat_max, d);
+      }
+      // Vertex correspondence: observed i <-> catalogue perm[i].
+      int best = -1;
+      double best_err = 1e300;
+      for (int k = 0; k < 24; ++k) {
+        const auto& pm = kPermutations[k];
+        double err = 0;
+        for (int e = 0; e < 6 && err < best_err; ++e)
+          err = std::max(err, std::abs(obs_ratio[e] - cat_chord[pm[kPairs[e][0]]][pm[kPairs[e][1]]] / cat_max));
+        if (err < best_err) {
+          best_err = err;
+          best = k;
+        }
+      }
+      if (best_err > 1.5 * tol) return;
+      const auto& pm = kPermutations[best];
+      // Parity from the orientation of the largest observed triangle.
+      double best_area = 0;
+      int tri = 0;
+      for (int t = 0; t < 4; ++t) {
+        const auto& v = kTriangles[t];
+        const double a = std::abs(dir[v[0]].dot(dir[v[1]].cross(dir[v[2]])));
+        if (a > best_area) {
+          best_area = a;
+          tri = t;
+        }
+      }
+      const auto& v = kTriangles[tri];
+      const double det_obs = dir[v[0]].dot(dir[v[1]].cross(dir[v[2]]));
+      const double det_cat = cat[pm[v[0]]].dot(cat[pm[v[1]]].cross(cat[pm[v[2]]]));
+      // A near-collinear pattern has no reliable orientation.
+      if (std::abs(det_obs) < 0.02 * max_chord * max_chord * max_chord) return;
+      const int parity = det_obs * det_cat > 0 ? 1 : -1;
+      if (opt_.parity != 0 && parity != opt_.parity) return;
+      Hypothesis(ids, uv, {cat[pm[0]], cat[pm[1]], cat[pm[2]], cat[pm[3]]},
+                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]}, f, parity,
+                 max_px, tol);
+    });
+  }
+
+  // Rotation and focal length from the 4 pairs, then verification.
+  void Hypothesis(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
+                  const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
+                  double f, int parity, double max_px, double tol) {
+    std::vector<Vector3d> a(cat.begin(), cat.end()), o(4);
+    Matrix3d rot = Matrix3d::Identity();
+    for (int iter = 0; iter < 3; ++iter) {
+      for (int i = 0; i < 4; ++i) o[i] = ObservedDir(uv[i], cx_, cy_, f, parity);
+      rot = identify_internal::SolveWahba(a, o);
+      // Focal length: least squares of (uv - c) = f * q over the 4 stars.
+      double num = 0, den = 0;
+      for (int i = 0; i < 4; ++i) {
+        const Vector3d p = rot * cat[i];
+        if (p.z() <= 0) return;
+        const Vector2d q(parity * p.x() / p.z(), p.y() / p.z());
+        const Vector2d d(uv[i].x() - cx_, uv[i].y() - cy_);
+        num += d.dot(q);
+        den += q.squaredNorm();
+      }
+      if (!(den > 0) || !(num > 0)) return;
+      f = num / den;
+    }
+    if (!rot.allFinite() || f < f_min_ / 1.15 || f > f_max_ * 1.15) return;
+    Cam cam;
+    cam.f = f;
+    cam.cx = cx_;
+    cam.cy = cy_;
+    cam.parity = parity;
+    const double gate4 = 6.0 * opt_.centroid_sigma_px + 2.0 + tol * max_px;
+    for (int i = 0; i < 4; ++i) {
+      Vector2d p;
+      if (!Project(cam, rot * cat[i], p) || (p - uv[i]).norm() > gate4) return;
+    }
+    ++result_.hypotheses;
+    if (result_.hypotheses >= opt_.max_hypotheses) {
+      stop_ = true;
+      budget_reason_ = "hypothesis budget";
+    }
+    Verify(ids, uv, cat_ids, rot, cam);
+  }
+
+  struct Projected {
+    uint32_t catalog_index;
+    Vector3d dir;
+    Vector2d uv;
+  };
+
+  // Catalogue stars in the image for the camera, brightest first, at most `limit`.
+  void ProjectCatalogue(const Matrix3d& rot, const Cam& cam, size_t limit,
+                        std::vector<Projected>& out) const {
+    out.clear();
+    const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+    const double ra = std::atan2(bore.y(), bore.x());
+    const double dec = std::asin(std::clamp(bore.z(), -1.0, 1.0));
+    const double rd = half_diag_ / cam.f;
+    const double radius =
+        std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
+    const double a = std::atan(0.5 * width_ / cam.f), b = std::atan(0.5 * height_ / cam.f);
+    const double solid_angle = 4.0 * std::asin(std::sin(a) * std::sin(b));
+    const double rank = static_cast<double>(limit) * 4.0 * kPi / solid_angle * 1.6 + 20.0;
+    const uint32_t r = static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1));
+    const double mag_max = catalog_[r].mag;
+    for (uint32_t j : catalog_.Cone(ra, dec, radius, mag_max)) {
+      const Vector3d d = UnitVector(catalog_[j]);
+      Vector2d uv;
+      if (!Project(cam, rot * d, uv)) continue;
+      if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > width_ - 0.5 || uv.y() > height_ - 0.5) continue;
+      out.push_back({j, d, uv});
+      if (out.size() >= limit) break;
+    }
+  }
+
+  // Greedy gated nearest neighbour, catalogue stars in magnitude order.
+  template <typename GateFn>
+  void Match(const std::vector<Projected>& proj, GateFn gate, std::vector<Pair>& pairs) {
+    pairs.clear();
+    used_.assign(obs_.size(), 0);
+    for (size_t j = 0; j < proj.size(); ++j) {
+      const double g = gate(j);
+      double best = g * g;
+      int bi = -1;
+      for (size_t i = 0; i < obs_.size(); ++i) {
+        if (used_[i]) continue;
+        const double d2 = (obs_[i] - proj[j].uv).squaredNorm();
+        if (d2 <= best) {
+          best = d2;
+          bi = static_cast<int>(i);
+        }
+      }
+      if (bi >= 0) {
+        used_[bi] = 1;
+        pairs.push_back({bi, static_cast<int>(j)});
+      }
+    }
+  }
+
+  // Gauss-Newton (Levenberg-Marquardt damped) on rotation, log focal and optionally k1.
+  // Robust (Cauchy weights of scale robust_px, iteratively reweighted) when robust_px > 0.
+  // Returns the robust rms residual (1.2 x the median residual).
+  double Refit(const std::vector<Projected>& proj, const std::vector<Pair>& pairs, Matrix3d& rot,
+               Cam& cam, bool fit_k1, double robust_px) const {
+    if (pairs.empty()) return 0;
+    const int np = fit_k1 ? 5 : 4;
+    std::vector<double> weight(pairs.size(), 1.0);
+    auto raw = [&](const Matrix3d& r, const Cam& c, size_t k) {
+      Vector2d uv;
+      if (!Project(c, r * proj[pairs[k].proj].dir, uv)) uv = Vector2d(1e6, 1e6);
+      return Vector2d(uv - obs_[pairs[k].obs]);
+    };
+    auto reweight = [&](const Matrix3d& r, const Cam& c) {
+      if (robust_px <= 0) return;
+      for (size_t k = 0; k < pairs.size(); ++k) {
+        const double e = raw(r, c, k).norm() / robust_px;
+        weight[k] = 1.0 / std::sqrt(1.0 + e * e);
+      }
+    };
+    auto residuals = [&](const Matrix3d& r, const Cam& c, Eigen::VectorXd& out) {
+      out.resize(2 * pairs.size());
+      for (size_t k = 0; k < pairs.size(); ++k) out.segment<2>(2 * k) = weight[k] * raw(r, c, k);
+    };
+    reweight(rot, cam);
+    auto apply = [&](const Eigen::VectorXd& x, Matrix3d& r, Cam& c) {
+      const Vector3d w = x.head<3>();
+      const double angle = w.norm();
+      if (angle > 0) r = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() * r;
+      c.f *= std::exp(x[3]);
+      if (fit_k1) c.k1 += x[4];
+    };
+    Eigen::VectorXd res;
+    residuals(rot, cam, res);
+    double cost = res.squaredNorm();
+    double mu = 1e-4;
+    for (int iter = 0; iter < 12; ++iter) {
+      if (robust_px > 0 && iter > 0) {
+        reweight(rot, cam);
+        residuals(rot, cam, res);
+        cost = res.squaredNorm();
+      }
+      Eigen::MatrixXd jac(res.size(), np);
+      const double steps[5] = {1e-7, 1e-7, 1e-7, 1e-7, 1e-6};
+      for (int p = 0; p < np; ++p) {
+        Eigen::VectorXd x = Eigen::VectorXd::Zero(np), rp, rm;
+        Matrix3d r1 = rot, r2 = rot;
+        Cam c1 = cam, c2 = cam;
+        x[p] = steps[p];
+        apply(x, r1, c1);
+        x[p] = -steps[p];
+        apply(x, r2, c2);
+        residuals(r1, c1, rp);
+        residuals(r2, c2, rm);
+        jac.col(p) = (rp - rm) / (2 * steps[p]);
+      }
+      const Eigen::MatrixXd jtj = jac.transpose() * jac;
+      const Eigen::VectorXd jtr = jac.transpose() * res;
+      bool improved = false;
+      for (int tries = 0; tries < 4 && !improved; ++tries) {
+        Eigen::MatrixXd a = jtj;
+        for (int p = 0; p < np; ++p) a(p, p) += mu * (jtj(p, p) + 1e-12);
+        const Eigen::VectorXd dx = a.ldlt().solve(-jtr);
+        if (!dx.allFinite()) break;
+        Matrix3d r1 = rot;
+        Cam c1 = cam;
+        apply(dx, r1, c1);
+        Eigen::VectorXd res1;
+        residuals(r1, c1, res1);
+        const double cost1 = res1.squaredNorm();
+        if (cost1 < cost) {
+          rot = r1;
+          cam = c1;
+          res = res1;
+          const double gain = cost - cost1;
+          cost = cost1;
+          mu = std::max(1e-8, mu * 0.3);
+          improved = true;
+          if (gain < 1e-6 * cost && robust_px <= 0) iter = 99;
+        } else {
+          mu *= 10;
+        }
+      }
+      if (!improved) break;
+    }
+    std::vector<double> abs_res(pairs.size());
+    for (size_t k = 0; k < pairs.size(); ++k) abs_res[k] = raw(rot, cam, k).norm();
+    std::nth_element(abs_res.begin(), abs_res.begin() + abs_res.size() / 2, abs_res.end());
+    return 1.2 * abs_res[abs_res.size() / 2];
+  }
+
+  void Verify(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
+              const std::array<uint32_t, 4>& cat_ids, Matrix3d rot, Cam cam) {
+    const size_t limit = 2 * obs_.size();
+    ProjectCatalogue(rot, cam, limit, proj_);
+    if (proj_.size() < 6) return;
+    const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
+    const double sigma = opt_.centroid_sigma_px;
+    const double g0 = 3.0 * sigma + 1.0;
+    auto is_pattern_star = [&](const Pair& p) {
+      for (int i = 0; i < 4; ++i)
+        if (ids[i] == p.obs || cat_ids[i] == proj_[p.proj].catalog_index) return true;
+      return false;
+    };
+    auto pattern_in_proj = [&]() {
+      int n = 0;
+      for (const Projected& p : proj_)
+        for (uint32_t c : cat_ids) n += p.catalog_index == c;
+      return n;
+    };
+    // Pass 0: gate grows away from the pattern (rotation and scale error) and with distortion.
+    auto gate0 = [&](size_t j) {
+      const double rn = std::hypot(proj_[j].uv.x() - cx_, proj_[j].uv.y() - cy_) / cam.f;
+      return g0 + 0.01 * (proj_[j].uv - centroid).norm() + 1.5 * opt_.max_abs_k1 * cam.f * rn * rn * rn;
+    };
+    Match(proj_, gate0, pairs_);
+    {
+      int k = 0;
+      double p_sum = 0;
+      for (const Pair& p : pairs_) k += !is_pattern_star(p);
+      for (size_t j = 0; j < proj_.size(); ++j) p_sum += ChanceMatchProbability(density_, gate0(j));
+      const int n = static_cast<int>(proj_.size()) - pattern_in_proj();
+      const double p_mean = std::min(0.999, p_sum / proj_.size());
+      const double lo = BinomialTailLogOdds(std::max(n, 0), k, p_mean);
+      if (k < 3 || lo < 4.0) {
+        result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, lo);
+        return;
+      }
+    }
+    const bool fit_k1 = half_diag_ / cam.f > opt_.fit_k1_min_radius;
+    const double g_min = std::max(1.5, 3.0 * sigma);
+    // Robust refit of rotation and focal length on the wide-gate pairs (the chance matches at
+    // the wide gates get small Cauchy weights), then rematching with shrinking gates; k1 joins
+    // once the pairs cover the field.
+    double rms = Refit(proj_, pairs_, rot, cam, false, 2.0 * g0);
+    double gate = 0;
+    const double alpha[4] = {0.005, 0.002, 0.0, 0.0};
+    for (int pass = 0; pass < 6; ++pass) {
+      ProjectCatalogue(rot, cam, limit, proj_);
+      if (pass < 4) {
+        const double g = std::max(g_min, 4.0 * rms), a = alpha[pass];
+        Match(proj_, [&](size_t j) { return g + a * (proj_[j].uv - centroid).norm(); }, pairs_);
+      } else {
+        gate = std::clamp(4.0 * rms, g_min, 3.0 * g0);
+        Match(proj_, [&](size_t) { return gate; }, pairs_);
+      }
+      if (pairs_.size() < 5) return;
+      const bool k1_now = fit_k1 && pairs_.size() >= 10;
+      rms = Refit(proj_, pairs_, rot, cam, k1_now, pass < 4 ? std::max(g_min, 2.0 * rms) : 0.0);
+    }
+    // Final matching with the refitted camera, at the final gate.
+    ProjectCatalogue(rot, cam, limit, proj_);
+    Match(proj_, [&](size_t) { return gate; }, pairs_);
+    int k = 0;
+    for (const Pair& p : pairs_) k += !is_pattern_star(p);
+    // The refit's extra freedom (focal length, k1) may have pulled in that many matches.
+    const int extra = fit_k1 ? 2 : 1;
+    const int n = static_cast<int>(proj_.size()) - pattern_in_proj() - extra;
+    k -= extra;
+    const double p = ChanceMatchProbability(density_, gate);
+    const double log_odds = k > 0 && n > 0 ? BinomialTailLogOdds(n, k, p) : 0.0;
+    if (log_odds < opt_.accept_log_odds || static_cast<int>(pairs_.size()) < opt_.min_matches) {
+      result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);
+      return;
+    }
+    // Accepted.
+    stop_ = true;
+    BlindResult& r = result_;
+    r.identified = true;
+    r.reason = "identified";
+    r.cam_from_icrs = Eigen::Quaterniond(rot).normalized();
+    r.focal_px = cam.f;
+    r.parity = cam.parity;
+    r.k1 = cam.k1;
+    r.cx_px = cx_;
+    r.cy_px = cy_;
+    r.fov_deg = 2.0 * std::atan(half_long_ / cam.f) * kRadToDeg;
+    const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+    r.ra_deg = WrapTwoPi(std::atan2(bore.y(), bore.x())) * kRadToDeg;
+    r.dec_deg = std::asin(std::clamp(bore.z(), -1.0, 1.0)) * kRadToDeg;
+    r.log_odds = log_odds;
+    r.catalog_tested = static_cast<int>(proj_.size());
+    r.gate_px = gate;
+    r.expected_by_chance = n * p;
+    double ss = 0;
+    for (const Pair& pr : pairs_) {
+      BlindMatch m;
+      m.observed_index = pr.obs;
+      m.catalog_index = proj_[pr.proj].catalog_index;
+      m.predicted_uv_px = proj_[pr.proj].uv;
+      m.residual_px = (obs_[pr.obs] - m.predicted_uv_px).norm();
+      ss += m.residual_px * m.residual_px;
+      r.matches.push_back(m);
+    }
+    std::sort(r.matches.begin(), r.matches.end(),
+              [](const BlindMatch& x, const BlindMatch& y) { return x.observed_index < y.observed_index; });
+    r.rms_px = r.matches.empty() ? 0 : std::sqrt(ss / r.matches.size());
+  }
+
+  const PatternIndex& index_;
+  const Catalog& catalog_;
+  const BlindOptions& opt_;
+  int width_, height_;
+  std::vector<Vector2d> obs_;
+  double cx_ = 0, cy_ = 0, half_long_ = 0, half_diag_ = 0, density_ = 0, r_obs_max_ = 0;
+  double fov_min_rad_ = 0, fov_max_rad_ = 0, f_min_ = 0, f_max_ = 0;
+  bool stop_ = false;
+  std::string budget_reason_;
+  std::unordered_set<uint64_t> tried_;  // phase-1 patterns (sorted observed ids, packed)
+  BlindResult result_;
+  std::vector<Projected> proj_;
+  std::vector<Pair> pairs_;
+  std::vector<uint8_t> used_;
+};
+
+}  // namespace
+
+void BlindOptions::Check() const {
+  SKYREG_REQUIRE(std::isfinite(fov_min_deg) && fov_min_deg >= 0 && fov_min_deg < 180,
+                 "fov_min_deg must be in [0, 180) (0 = the index's), got " << fov_min_deg);
+  SKYREG_REQUIRE(std::isfinite(fov_max_deg) && fov_max_deg >= 0 && fov_max_deg < 180,
+                 "fov_max_deg must be in [0, 180) (0 = the index's), got " << fov_max_deg);
+  SKYREG_REQUIRE(fov_max_deg == 0 || fov_min_deg <= fov_max_deg,
+                 "fov_min_deg " << fov_min_deg << " exceeds fov_max_deg " << fov_max_deg);
+  SKYREG_REQUIRE(parity == 0 || parity == 1 || parity == -1,
+                 "parity must be 0 (both), +1 or -1, got " << parity);
+  SKYREG_REQUIRE(max_observed_stars >= 4 && max_observed_stars <= 10000,
+                 "max_observed_stars must be in [4, 10000], got " << max_observed_stars);
+  SKYREG_REQUIRE(max_pattern_stars >= 4 && max_pattern_stars <= 64,
+                 "max_pattern_stars must be in [4, 64], got " << max_pattern_stars);
+  SKYREG_REQUIRE(std::isfinite(centroid_sigma_px) && centroid_sigma_px > 0 && centroid_sigma_px <= 20,
+                 "centroid_sigma_px must be in (0, 20], got " << centroid_sigma_px);
+  SKYREG_REQUIRE(std::isfinite(max_abs_k1) && max_abs_k1 >= 0 && max_abs_k1 <= 0.3,
+                 "max_abs_k1 must be in [0, 0.3], got " << max_abs_k1);
+  SKYREG_REQUIRE(std::isfinite(fit_k1_min_radius) && fit_k1_min_radius >= 0,
+                 "fit_k1_min_radius must be >= 0, got " << fit_k1_min_radius);
+  SKYREG_REQUIRE(std::isfinite(accept_log_odds) && accept_log_odds >= 5,
+                 "accept_log_odds must be >= 5 (ln 150), got " << accept_log_odds);
+  SKYREG_REQUIRE(min_matches >= 5, "min_matches must be >= 5, got " << min_matches);
+  SKYREG_REQUIRE(max_hypotheses >= 1, "max_hypotheses must be >= 1, got " << max_hypotheses);
+  SKYREG_REQUIRE(max_patterns >= 0, "max_patterns must be >= 0, got " << max_patterns);
+  SKYREG_REQUIRE(std::isfinite(time_budget_ms) && time_budget_ms >= 0,
+                 "time_budget_ms must be >= 0, got " << time_budget_ms);
+}
+
+std::string BlindResult::BriefReport() const {
+  char line[512];
+  if (identified) {
+    std::snprintf(line, sizeof(line),
+                  "identified %zu stars, ra %.4f dec %+.4f deg, fov %.3f deg, focal %.1f px, parity "
+                  "%+d, k1 %.4f, rms %.2f px, log-odds %.1f, %ld hypotheses, %.2f ms",
+                  matches.size(), ra_deg, dec_deg, fov_deg, focal_px, parity, k1, rms_px, log_odds,
+                  hypotheses, elapsed_ms);
+  } else {
+    std::snprintf(line, sizeof(line), "not identified: %s, %.2f ms", reason.c_str(), elapsed_ms);
+  }
+  return line;
+}
+
+BlindResult IdentifyBlind(std::span<const Eigen::Vector2d> observed_uv_px, int width, int height,
+                          const PatternIndex& index, const Catalog& catalog,
+                          const BlindOptions& options) {
+  options.Check();
+  SKYREG_REQUIRE(width > 0 && height > 0 && width <= 1000000 && height <= 1000000,
+                 "IdentifyBlind: image size must be positive, got " << width << " x " << height);
+  index.CheckCatalog(catalog);
+  for (size_t i = 0; i < observed_uv_px.size(); ++i)
+    SKYREG_REQUIRE(observed_uv_px[i].allFinite(),
+                   "IdentifyBlind: observed star " << i << " has a non-finite centroid");
+  Solver solver(observed_uv_px, width, height, index, catalog, options);
+  return solver.Run();
+}
+
+}  // namespace skyreg

@@ -1,0 +1,127 @@
+// skyreg/blind/blind.h: blind ("lost-in-space") identification from a list of star centroids.
+//
+// CONTRACT
+// What: given star centroids (pixels, brightest first) of an image of width x height, find
+//   which catalogue stars they are with NOTHING else known: sky position, roll, focal length
+//   (within the field range), parity and lens distortion are unknown; pixel size is not needed.
+// Camera model of the result (docs/conventions.md): camera +z the boresight, +x toward +u,
+//   +y toward +v; dir_in_cam = cam_from_icrs * dir_in_icrs; with xn = x/z, yn = y/z,
+//   r2 = xn^2 + yn^2:  u = cx + parity * focal_px * xn (1 + k1 r2),
+//                      v = cy + focal_px * yn (1 + k1 r2),
+//   cx = (width - 1) / 2, cy = (height - 1) / 2 (the image centre, 0-based pixel centres).
+//   parity -1 is a mirrored image (fx = -focal_px < 0).
+// Method:
+//  1. Observed patterns: every 4 of the brightest max_pattern_stars stars, brightest
+//     combinations first (all of the first 4, then those that add the 5th star, ...).
+//  2. For each index band whose field range meets the allowed one, a few trial focal lengths
+//     (one for narrow fields, where the key does not depend on the focal length; more for wide
+//     fields, where the gnomonic unprojection does): unit vectors, the chord key
+//     (pattern_index.h), and a lookup with a tolerance that adds centroid noise
+//     (8.5 sigma / pattern size), the trial focal's error and the key change |k1| can cause
+//     (2 |k1| r^2 at normalised radius r).
+//  3. Each candidate pattern: the vertex correspondence (the permutation of the 6 chord
+//     ratios that fits best), the parity (orientation of the largest triangle), the rotation
+//     (Wahba SVD, identify/wahba.h) and the focal length (least squares over the 4 stars,
+//     twice); it must fit the 4 stars and lie in the field range.
+//  4. Verification: catalogue stars around the boresight, as many as twice the observed stars
+//     (magnitude limit from the catalogue's sky-average counts), projected; matched to the
+//     observed stars with a gate that first allows for distortion away from the pattern, then
+//     refitted (rotation, focal length and, on fields wider than ~20 deg, k1; Gauss-Newton),
+//     rematched with a gate of 4 x the rms residual. The evidence is the binomial tail
+//     (identify/chance.h) of the match count beyond the pattern's 4 stars and the fitted
+//     parameters, with the chance of a match from the observed star density and the gate.
+//     Accepted when log_odds >= accept_log_odds (ln 1e9, astrometry.net's default) and at
+//     least min_matches stars match. The first accepted hypothesis is the answer.
+// Failure: "not identified" is a value (identified false, reason says why). Bad input
+//   (non-finite centroids, bad image size, invalid options, an index of another catalogue)
+//   throws InputError.
+// Not thread-safe for one PatternIndex (its lookup scratch): one index per thread.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <cmath>
+#include <cstdint>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace skyreg {
+
+class Catalog;
+class PatternIndex;
+
+struct BlindOptions {
+  // Field (angle across the longer image side) allowed; 0 = the index's range.
+  double fov_min_deg = 0;
+  double fov_max_deg = 0;
+  // 0 = try both; +1 = only unmirrored (fx > 0); -1 = only mirrored (fx < 0).
+  int parity = 0;
+  // Brightest observed stars used at all (patterns and verification); the rest are ignored.
+  int max_observed_stars = 60;
+  // Brightest observed stars combined into patterns (C(n, 4) patterns at most).
+  int max_pattern_stars = 16;
+  // 1-sigma centroid error of the detections, pixels (sets key tolerance and gates).
+  double centroid_sigma_px = 0.5;
+  // Largest |k1| (Brown radial term on normalised coordinates) the search allows for.
+  double max_abs_k1 = 0.05;
+  // Fit k1 in the verification refit when the half-diagonal exceeds this normalised radius.
+  double fit_k1_min_radius = 0.18;
+  // Accept when -ln P(>= k chance matches) reaches this. ln(1e9), astrometry.net's default
+  // (Lang et al. 2010, AJ 139, 1782).
+  double accept_log_odds = 20.7232658369464;
+  // An accepted hypothesis matches at least this many stars (its pattern included).
+  int min_matches = 8;
+  // Budgets: hypotheses verified, observed patterns tried (0 = all), wall time (0 = none).
+  long max_hypotheses = 50000;
+  long max_patterns = 0;
+  double time_budget_ms = 0;
+  // Throws InputError naming the field when an option is out of range.
+  void Check() const;
+};
+
+// One identified star.
+struct BlindMatch {
+  int observed_index = -1;       // into the caller's observed list
+  uint32_t catalog_index = 0;    // into catalog.stars()
+  double residual_px = 0;        // |observed - predicted|
+  Eigen::Vector2d predicted_uv_px = Eigen::Vector2d::Zero();
+};
+
+struct BlindResult {
+  bool identified = false;
+  std::string reason;  // "identified" or why not
+  // The camera (see CONTRACT).
+  Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
+  double focal_px = 0;  // |fx| = fy, pixels
+  int parity = 0;       // +1, or -1 for a mirrored image (fx < 0)
+  double k1 = 0;        // radial distortion of the refit (0 when not fitted)
+  double cx_px = 0;     // principal point used (the image centre)
+  double cy_px = 0;
+  double fov_deg = 0;   // 2 atan(longer side / 2 / focal_px)
+  double ra_deg = 0;    // boresight, ICRS
+  double dec_deg = 0;
+  // Verification of the accepted hypothesis.
+  double log_odds = 0;
+  int catalog_tested = 0;       // catalogue stars projected into the image and tested
+  double gate_px = 0;           // final match gate
+  double expected_by_chance = 0;
+  std::vector<BlindMatch> matches;
+  double rms_px = 0;            // rms of the matches' residuals
+  // Search effort.
+  long patterns_tried = 0;      // observed 4-star patterns
+  long lookups = 0;             // index lookups (pattern x band x trial focal)
+  long candidates = 0;          // index patterns returned
+  long hypotheses = 0;          // candidates that gave a rotation and were verified
+  double best_rejected_log_odds = 0;
+  double elapsed_ms = 0;
+  // One line: "identified 41 stars, fov 23.4 deg, log-odds 212.0, 3 hypotheses, 1.2 ms".
+  std::string BriefReport() const;
+};
+
+// See CONTRACT. `observed_uv_px` brightest first; `index` built from `catalog`.
+BlindResult IdentifyBlind(std::span<const Eigen::Vector2d> observed_uv_px, int width, int height,
+                          const PatternIndex& index, const Catalog& catalog,
+                          const BlindOptions& options = {});
+
+}  // namespace skyreg

@@ -1,0 +1,206 @@
+// Tests of blind identification (IdentifyBlind) on star lists made from the default catalogue
+// through the test's own pinhole + k1 projection (blind_test_util.h), and on random fields.
+#include "skyreg/blind/blind.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <random>
+
+#include "skyreg/blind/blind_test_util.h"
+#include "skyreg/blind/pattern_index.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+using blind_test::FieldSpec;
+using blind_test::MakeTrueField;
+using blind_test::TrueField;
+
+double Separation(const Star& a, const Star& b) {
+  const double c = std::sin(a.dec_rad) * std::sin(b.dec_rad) +
+                   std::cos(a.dec_rad) * std::cos(b.dec_rad) * std::cos(a.ra_rad - b.ra_rad);
+  return std::acos(std::clamp(c, -1.0, 1.0));
+}
+
+TEST(BlindOptions, RejectsBadValues) {
+  BlindOptions o;
+  EXPECT_NO_THROW(o.Check());
+  o.parity = 2;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.fov_min_deg = 30;
+  o.fov_max_deg = 20;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.max_pattern_stars = 3;
+  EXPECT_THROW(o.Check(), InputError);
+  o = {};
+  o.centroid_sigma_px = 0;
+  EXPECT_THROW(o.Check(), InputError);
+}
+
+// The default catalogue and an index of it for 8..64 deg fields (built once, in a temporary
+// file: the 1..90 deg default takes longer than a test should).
+class BlindSky : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    if (!std::filesystem::exists(DefaultCatalogPath())) return;
+    catalog_ = std::make_unique<Catalog>(LoadDefaultCatalog());
+    path_ = std::filesystem::temp_directory_path() /
+            ("skyreg-blind-test-" + std::to_string(::getpid()) + ".idx");
+    PatternIndexBuildOptions options;
+    options.fov_min_deg = 8;
+    options.fov_max_deg = 64;
+    BuildPatternIndex(*catalog_, options, path_);
+    index_ = std::make_unique<PatternIndex>(PatternIndex::Open(path_));
+  }
+  static void TearDownTestSuite() {
+    index_.reset();
+    catalog_.reset();
+    if (!path_.empty()) std::filesystem::remove(path_);
+  }
+  void SetUp() override {
+    if (!catalog_) GTEST_SKIP() << "default catalogue " << DefaultCatalogPath() << " absent";
+  }
+
+  // Runs `count` fields from `spec` (fov log-uniform in [fov_lo, fov_hi], parity alternating)
+  // and checks each identification against the truth. Returns the number identified.
+  int RunFields(FieldSpec spec, double fov_lo, double fov_hi, int count, unsigned seed,
+                bool random_k1_sign = false) {
+    std::mt19937_64 rng(seed);
+    std::uniform_real_distribution<double> uni(0.0, 1.0);
+    int identified = 0;
+    const double k1 = spec.k1;
+    for (int i = 0; i < count; ++i) {
+      spec.fov_deg = fov_lo * std::pow(fov_hi / fov_lo, uni(rng));
+      spec.parity = i % 2 ? -1 : 1;
+      spec.k1 = random_k1_sign && uni(rng) < 0.5 ? -k1 : k1;
+      const TrueField truth = MakeTrueField(*catalog_, spec, rng);
+      const BlindResult r = IdentifyBlind(truth.uv, spec.width, spec.height, *index_, *catalog_);
+      SCOPED_TRACE("field " + std::to_string(i) + " fov " + std::to_string(spec.fov_deg) + " k1 " +
+                   std::to_string(spec.k1) + " parity " + std::to_string(spec.parity) + ": " +
+                   r.BriefReport());
+      if (!r.identified) {
+        std::printf("not identified: field %d fov %.2f k1 %+.3f parity %+d, %zu stars: %s\n", i,
+                    spec.fov_deg, spec.k1, spec.parity, truth.uv.size(), r.BriefReport().c_str());
+        continue;
+      }
+      ++identified;
+      // Attitude to a fraction of a pixel, split into the boresight (any direction) and the
+      // roll about it (poorly constrained on narrow fields: 0.3 px noise over a 1000 px field
+      // gives ~1e-4 rad of roll). The refit uses ~40 stars with 0.3 px noise: boresight error
+      // ~0.3 / sqrt(40) px; 0.5 px allows the k1 fit's correlation with it on wide fields, and
+      // 0.5 px of roll at the image corner. A wrong identification is degrees off.
+      const double pixel_rad = 1.0 / truth.focal_px;
+      const Eigen::Vector3d bore = r.cam_from_icrs.inverse() * Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d bore_true = truth.cam_from_icrs.inverse() * Eigen::Vector3d::UnitZ();
+      const double bore_err = std::acos(std::min(1.0, bore.dot(bore_true)));
+      const double total_err = r.cam_from_icrs.angularDistance(truth.cam_from_icrs);
+      const double roll_err = std::sqrt(std::max(0.0, total_err * total_err - bore_err * bore_err));
+      const double half_diag_px = 0.5 * std::hypot(spec.width, spec.height);
+      EXPECT_LT(bore_err, 0.5 * pixel_rad) << "boresight error " << bore_err * kRadToArcsec << " arcsec";
+      EXPECT_LT(roll_err * half_diag_px, 0.5) << "roll error " << roll_err * kRadToArcsec << " arcsec";
+      EXPECT_EQ(r.parity, spec.parity);
+      // Focal length: 0.2 % (0.3 px noise over ~1000 px baselines; k1 trades against f on wide
+      // fields).
+      EXPECT_NEAR(r.focal_px, truth.focal_px, 2e-3 * truth.focal_px);
+      // Every matched pair is the star the test put there.
+      int wrong = 0;
+      for (const BlindMatch& m : r.matches) {
+        // A pair is wrong when the detection is spurious or the catalogue star is not the one
+        // the test put there, unless the two lie within 2 px (a close double: the detection
+        // would be their blend).
+        const int t = truth.catalog_index[m.observed_index];
+        if (t != static_cast<int>(m.catalog_index) &&
+            (t < 0 || Separation((*catalog_)[t], (*catalog_)[m.catalog_index]) > 2 * pixel_rad)) {
+          ++wrong;
+          std::printf("wrong pair: observed %d (truth %d) -> catalogue %u, residual %.2f px\n",
+                      m.observed_index, truth.catalog_index[m.observed_index], m.catalog_index,
+                      m.residual_px);
+        }
+      }
+      EXPECT_EQ(wrong, 0);
+      if (std::abs(spec.k1) > 0) EXPECT_NEAR(r.k1, spec.k1, 0.01);  // 40 stars fix k1 well
+    }
+    return identified;
+  }
+
+  static std::unique_ptr<Catalog> catalog_;
+  static std::unique_ptr<PatternIndex> index_;
+  static std::filesystem::path path_;
+};
+std::unique_ptr<Catalog> BlindSky::catalog_;
+std::unique_ptr<PatternIndex> BlindSky::index_;
+std::filesystem::path BlindSky::path_;
+
+TEST_F(BlindSky, IdentifiesCleanFieldsAnywhereBothParities) {
+  FieldSpec spec;
+  // Every field has >= 40 catalogue stars at V <= 9 from 10 deg up; all must be identified.
+  EXPECT_EQ(RunFields(spec, 10, 60, 40, 1), 40);
+}
+
+TEST_F(BlindSky, IdentifiesWideFieldsWithFivePercentBarrelOrPincushion) {
+  FieldSpec spec;
+  spec.k1 = 0.05;
+  EXPECT_EQ(RunFields(spec, 40, 64, 20, 2, /*random_k1_sign=*/true), 20);
+}
+
+TEST_F(BlindSky, IdentifiesFieldsWithMissingStarsAndSpuriousDetections) {
+  FieldSpec spec;
+  spec.drop_fraction = 0.2;
+  spec.spurious = 6;
+  spec.mag_scatter = 0.5;
+  // Measured: 28 of 30 (the two misses: 0.5 mag of order scatter and 20 % dropped leave too
+  // few of the index's own neighbour patterns among the brightest 16). Every identified field
+  // is checked against the truth above.
+  EXPECT_GE(RunFields(spec, 10, 50, 30, 3), 27);
+}
+
+TEST_F(BlindSky, RandomStarFieldsAreNeverIdentified) {
+  // Uniform positions, 8..60 stars (a random field has no scale: the star count and the
+  // image shape are what vary). Any identification is false.
+  std::mt19937_64 rng(4);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  int identified = 0;
+  for (int i = 0; i < 40; ++i) {
+    const int width = i % 3 == 0 ? 4000 : 1600, height = i % 3 == 0 ? 3000 : 1200;
+    const int n = 8 + static_cast<int>(uni(rng) * 53);
+    std::vector<Eigen::Vector2d> uv;
+    for (int k = 0; k < n; ++k) uv.push_back({uni(rng) * (width - 1), uni(rng) * (height - 1)});
+    BlindOptions options;
+    options.max_pattern_stars = 10;  // keeps the test to seconds; the selftest runs 16
+    const BlindResult r = IdentifyBlind(uv, width, height, *index_, *catalog_, options);
+    EXPECT_FALSE(r.identified) << "random field " << i << ": " << r.BriefReport();
+    identified += r.identified;
+    EXPECT_FALSE(r.reason.empty());
+  }
+  EXPECT_EQ(identified, 0);
+}
+
+TEST_F(BlindSky, TooFewStarsIsAReasonNotAnError) {
+  const std::vector<Eigen::Vector2d> uv = {{1, 2}, {300, 40}, {50, 600}};
+  const BlindResult r = IdentifyBlind(uv, 1600, 1200, *index_, *catalog_);
+  EXPECT_FALSE(r.identified);
+  EXPECT_EQ(r.reason, "fewer than 4 observed stars");
+}
+
+TEST_F(BlindSky, BadInputThrows) {
+  std::vector<Eigen::Vector2d> uv = {{1, 2}, {300, 40}, {50, 600}, {NAN, 4}};
+  EXPECT_THROW(IdentifyBlind(uv, 1600, 1200, *index_, *catalog_), InputError);
+  uv[3] = {5, 5};
+  EXPECT_THROW(IdentifyBlind(uv, 0, 1200, *index_, *catalog_), InputError);
+  const Catalog other = blind_test::RandomSkyCatalog(1000, 1);
+  EXPECT_THROW(IdentifyBlind(uv, 1600, 1200, *index_, other), InputError);
+}
+
+}  // namespace
+}  // namespace skyreg

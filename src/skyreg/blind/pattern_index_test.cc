@@ -1,0 +1,173 @@
+// Tests of the pattern index file: build, open, contents, and damaged files.
+#include "skyreg/blind/pattern_index.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <random>
+#include <string>
+
+#include "skyreg/blind/blind_test_util.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/paths.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+std::filesystem::path TempPath(const std::string& name) {
+  return std::filesystem::temp_directory_path() /
+         ("skyreg-blind-" + std::to_string(::getpid()) + "-" + name);
+}
+
+std::string ReadAll(const std::filesystem::path& p) { return ReadFileToString(p); }
+
+void WriteAll(const std::filesystem::path& p, const std::string& s) {
+  std::ofstream out(p, std::ios::binary | std::ios::trunc);
+  out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+class PatternIndexFile : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    catalog_ = new Catalog(blind_test::RandomSkyCatalog(20000, 7));
+    path_ = new std::filesystem::path(TempPath("small.idx"));
+    PatternIndexBuildOptions options;
+    options.fov_min_deg = 10;
+    options.fov_max_deg = 40;
+    BuildPatternIndex(*catalog_, options, *path_);
+  }
+  static void TearDownTestSuite() {
+    std::filesystem::remove(*path_);
+    delete path_;
+    delete catalog_;
+  }
+  static Catalog* catalog_;
+  static std::filesystem::path* path_;
+};
+Catalog* PatternIndexFile::catalog_ = nullptr;
+std::filesystem::path* PatternIndexFile::path_ = nullptr;
+
+TEST_F(PatternIndexFile, HeaderDescribesTheBuild) {
+  const PatternIndex index = PatternIndex::Open(*path_);
+  const PatternIndexInfo& info = index.Info();
+  EXPECT_EQ(info.catalog_star_count, 20000u);
+  EXPECT_EQ(info.catalog_hash, CatalogFingerprint(*catalog_));
+  EXPECT_EQ(info.options.fov_min_deg, 10);
+  EXPECT_EQ(info.options.fov_max_deg, 40);
+  // 10..40 deg with bands of ratio <= 2: exactly two bands, 10-20 and 20-40.
+  ASSERT_EQ(index.band_count(), 2u);
+  EXPECT_NEAR(index.band(0).fov_lo_deg, 10, 1e-9);
+  EXPECT_NEAR(index.band(0).fov_hi_deg, 20, 1e-9);
+  EXPECT_NEAR(index.band(1).fov_hi_deg, 40, 1e-9);
+  for (size_t b = 0; b < 2; ++b) {
+    const PatternBandInfo& band = index.band(b);
+    EXPECT_GT(band.pattern_count, 100u);
+    // Patterns: a star and neighbours within 0.4 fov_lo, so the largest chord is at most
+    // 0.8 fov_lo (chord <= angle).
+    EXPECT_LE(band.edge_max_rad, 0.8 * band.fov_lo_deg * kDegToRad + 1e-9);
+  }
+  EXPECT_NO_THROW(index.CheckCatalog(*catalog_));
+  EXPECT_THROW(index.CheckCatalog(blind_test::RandomSkyCatalog(20000, 8)), InputError);
+  EXPECT_THROW(index.CheckCatalog(blind_test::RandomSkyCatalog(100, 7)), InputError);
+}
+
+TEST_F(PatternIndexFile, StarSelectionIsEvenOverTheSky) {
+  // Equal-area cells of side fov_lo / 2 with 5 stars each: the selected count is
+  // ~5 * 4 pi / side^2 (cells are rounded per dec zone: within 10 %).
+  const PatternIndex index = PatternIndex::Open(*path_);
+  for (size_t b = 0; b < index.band_count(); ++b) {
+    const double side = index.band(b).cell_side_rad;
+    const double expected = 5 * 4 * kPi / (side * side);
+    EXPECT_NEAR(index.band(b).star_count, expected, 0.1 * expected) << "band " << b;
+  }
+}
+
+TEST_F(PatternIndexFile, LookupFindsEachStoredPatternByItsOwnKey) {
+  // Recompute the key of the catalogue stars of patterns found near a random key, and look
+  // every such pattern up again by that key at a tolerance well inside the uint16 rounding.
+  const PatternIndex index = PatternIndex::Open(*path_);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  int checked = 0;
+  for (int trial = 0; trial < 400 && checked < 200; ++trial) {
+    std::array<double, 5> key;
+    for (double& k : key) k = uni(rng);
+    std::sort(key.begin(), key.end());
+    std::vector<PatternRecord> found;
+    index.ForEachNear(0, key, 0.04, [&](const PatternRecord& p) { found.push_back(p); });
+    for (const PatternRecord& p : found) {
+      double xyz[4][3];
+      for (int i = 0; i < 4; ++i) {
+        const Star& s = (*catalog_)[p.star[i]];
+        xyz[i][0] = std::cos(s.dec_rad) * std::cos(s.ra_rad);
+        xyz[i][1] = std::cos(s.dec_rad) * std::sin(s.ra_rad);
+        xyz[i][2] = std::sin(s.dec_rad);
+      }
+      std::array<double, 5> own;
+      PatternKey({xyz[0], xyz[1], xyz[2], xyz[3]}, own);
+      bool again = false;
+      index.ForEachNear(0, own, 2.0 / 65535, [&](const PatternRecord& q) {
+        again = again || std::equal(q.star, q.star + 4, p.star);
+      });
+      EXPECT_TRUE(again);
+      ++checked;
+    }
+  }
+  EXPECT_GT(checked, 20);
+}
+
+TEST_F(PatternIndexFile, TruncatedFileIsAnInputError) {
+  const std::string bytes = ReadAll(*path_);
+  const std::filesystem::path bad = TempPath("truncated.idx");
+  for (size_t size : {size_t{0}, size_t{7}, size_t{100}, size_t{700}, bytes.size() / 2,
+                      bytes.size() - 1}) {
+    WriteAll(bad, bytes.substr(0, size));
+    EXPECT_THROW(PatternIndex::Open(bad), InputError) << "size " << size;
+  }
+  std::filesystem::remove(bad);
+  EXPECT_THROW(PatternIndex::Open(TempPath("does-not-exist.idx")), InputError);
+}
+
+TEST_F(PatternIndexFile, CorruptedHeaderOrBodyNeverCrashes) {
+  // Every header byte flipped: Open throws (checksum, magic, sizes). Random body bytes
+  // flipped: Open may succeed, but every lookup either works or throws InputError.
+  const std::string bytes = ReadAll(*path_);
+  const std::filesystem::path bad = TempPath("corrupt.idx");
+  // Header (584 bytes) and band table (2 x 96 bytes) are covered by the checksum.
+  const size_t covered = 584 + 2 * 96;
+  for (size_t i = 0; i < covered; i += 5) {
+    std::string copy = bytes;
+    copy[i] = static_cast<char>(copy[i] ^ 0x5a);
+    WriteAll(bad, copy);
+    EXPECT_THROW(PatternIndex::Open(bad), InputError) << "byte " << i;
+  }
+  std::mt19937 rng(11);
+  std::uniform_int_distribution<size_t> pos(covered, bytes.size() - 1);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  for (int trial = 0; trial < 8; ++trial) {
+    std::string copy = bytes;
+    for (int k = 0; k < 2000; ++k) copy[pos(rng)] = static_cast<char>(rng());
+    WriteAll(bad, copy);
+    try {
+      const PatternIndex index = PatternIndex::Open(bad);
+      for (int q = 0; q < 50; ++q) {
+        std::array<double, 5> key;
+        for (double& k : key) k = uni(rng);
+        std::sort(key.begin(), key.end());
+        for (size_t b = 0; b < index.band_count(); ++b)
+          index.ForEachNear(b, key, 0.05, [](const PatternRecord&) {});
+      }
+    } catch (const InputError&) {
+      // a clear error is fine
+    }
+  }
+  std::filesystem::remove(bad);
+}
+
+}  // namespace
+}  // namespace skyreg
