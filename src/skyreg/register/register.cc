@@ -161,6 +161,14 @@ RegistrationResult RegisterImages(const Rig& rig,
   SKYREG_REQUIRE(static_cast<int>(images.size()) == n_cam * n_exp,
                  rig.source_name << ": " << images.size() << " images given for " << n_cam
                                  << " cameras x " << n_exp << " exposures");
+  // Every image against its rig camera before anything is solved.
+  for (int e = 0; e < n_exp; ++e) {
+    for (int c = 0; c < n_cam; ++c) {
+      const Image& image = images[static_cast<size_t>(e) * n_cam + c];
+      const auto path = rig.ImagePath(rig.cameras[c], rig.exposures[e]);
+      RequireRigSize(rig, rig.cameras[c], image, path ? path->string() : "(in memory)");
+    }
+  }
   const int ref = ReferenceIndex(rig, options);
   std::vector<RegisteredView> views(static_cast<size_t>(n_cam) * n_exp);
   Stopwatch solve_clock;
@@ -176,15 +184,6 @@ RegistrationResult RegisterImages(const Rig& rig,
       v.camera_index = c;
       v.exposure_index = e;
       if (const auto path = rig.ImagePath(rig.cameras[c], exposure)) v.image_path = path->string();
-    }
-    for (int c = 0; c < n_cam; ++c) {
-      const Image& image = images[static_cast<size_t>(e) * n_cam + c];
-      const RegisteredView& v = view_at(c);
-      RequireRigSize(rig, rig.cameras[c], image,
-                     v.image_path.empty() ? "(in memory)" : v.image_path);
-      SKYREG_REQUIRE(!image.empty() || v.image_path.empty(),
-                     rig.source_name << ": camera \"" << v.camera << "\", exposure \"" << v.exposure
-                                     << "\": image " << v.image_path << " was not given");
     }
     auto has_image = [&](int c) { return !images[static_cast<size_t>(e) * n_cam + c].empty(); };
     for (int c = 0; c < n_cam; ++c) {

@@ -249,7 +249,7 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
       jv["wcs"] = stem + ".wcs";
       jv["joint_stars"] = v.joint_stars;
       jv["joint_rms_px"] = v.joint_rms_px;
-      jv["camera"] = IntrinsicsJson(v.model.intrinsics, rig.cameras[v.camera_index].pixel_um);
+      jv["intrinsics"] = IntrinsicsJson(v.model.intrinsics, rig.cameras[v.camera_index].pixel_um);
       jv["cam_from_enu"] = QuaternionToJson(v.model.cam_from_enu);
       jv["cam_from_icrs"] = QuaternionToJson(v.cam_from_icrs);
       jv["boresight"] = {{"az_deg", az_el.az_rad * kRadToDeg},
