@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian packages skyreg needs, and only those that are missing.
 # Idempotent: when everything is present it runs one dpkg-query and exits (well under a second).
-# Usage: tools/install_deps.sh [--peers]   (--peers adds the comparison tools used by benchmarks)
+# Usage: tools/install_deps.sh [--peers | --deep]   (--peers adds the comparison tools used by
+# benchmarks; --deep the Stellarium catalogue)
 set -euo pipefail
 
 packages=(
@@ -14,6 +15,11 @@ packages=(
 )
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(astrometry.net astrometry-data-tycho2 source-extractor)
+fi
+# --deep: Stellarium's star files (stars to V 10.5, ~0.6 million; a 246 MB download) for
+# `--catalog /usr/share/stellarium/stars/default` (docs/catalog.md)
+if [[ "${1:-}" == "--deep" ]]; then
+  packages+=(stellarium-data)
 fi
 
 # One dpkg-query for all packages; a package dpkg has never heard of prints no line.

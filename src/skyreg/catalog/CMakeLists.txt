@@ -1,8 +1,9 @@
 skyreg_add_library(catalog
   SRCS catalog.cc catalog_cache.cc kstars_reader.cc cds_readers.cc csv_reader.cc
-  DEPS skyreg_util)
+       stellarium_reader.cc
+  DEPS skyreg_util Eigen3::Eigen)
 skyreg_add_test(catalog_test
-  SRCS catalog_test.cc kstars_test.cc readers_test.cc
+  SRCS catalog_test.cc kstars_test.cc readers_test.cc stellarium_test.cc
   DEPS skyreg_catalog)
 skyreg_add_benchmark(catalog_benchmark
   SRCS catalog_benchmark.cc

@@ -10,8 +10,12 @@
 //                  name"; ~126k stars to V ~ 9.0. THE DEFAULT. Positions are ICRS at epoch
 //                  J2000.0 (Hipparcos positions carried to 2000.0 by KStars; checked on Vega and
 //                  Sirius), pm in mas/yr with pmRA = mu_alpha*cos(dec), parallax mas, mag V.
-//                  The file has no catalogue numbers: id is "KS <n>" (n = 1-based record number
-//                  in stars.dat), name is the proper name, else the Bayer/Flamsteed name.
+//                  The file has no catalogue numbers: id is "HD <n>" when namedstars.dat /
+//                  unnamedstars.dat beside it hold the star (cross-match by position within 1"
+//                  and magnitude within 0.5, each HD number given once: 34,357 of 125,982
+//                  stars), else "KS J<hhmmss.ss><sddmmss.s>" from the record's own J2000
+//                  position text (+ " #2", " #3" for the 106 repeated positions). Name: the
+//                  proper name, else the Bayer/Flamsteed name. Rule: docs/catalog.md.
 //   kKStarsBinary  KStars binary star data (namedstars.dat, unnamedstars.dat: 124-byte text
 //                  preamble, 'KS' endianness tag, version byte, field descriptor table, HTM
 //                  trixel index, fixed 32-byte records RA/Dec/pm/plx/HD/mag/B-V/SpT scaled as the
@@ -26,6 +30,12 @@
 //                  'X' (no mean position) use the observed Tycho-2 position at its own epoch
 //                  (~1991.5) with no pm. mag = Johnson V = VT - 0.090 (BT - VT) (ReadMe note 7),
 //                  VT or BT alone when only one is given; B-V = 0.850 (BT - VT); id "TYC a-b-c".
+//   kStellarium    Stellarium stars_*.cat (Debian stellarium-data 0.22, the version-0 format;
+//                  tools/install_deps.sh --deep): one file, or a directory of them (all its
+//                  stars_*.cat: ~603k stars to V ~10.5). Positions ICRS J2000.0, V, B-V,
+//                  parallax for Hipparcos stars; id "HIP <n>" or "STL J<hhmmss.ss><sddmmss.s>";
+//                  proper motions from hip_pm.dat beside the files for HIP stars (the files'
+//                  own values are defective, see stellarium_reader.cc), decoded otherwise.
 //   kCsv           CSV with a header row, names case-insensitive: ra, dec (deg), mag required;
 //                  pmra, pmdec (mas/yr, pmra includes cos dec), parallax (mas), id, name, bv,
 //                  epoch optional. Gaia archive names are accepted: phot_g_mean_mag for mag,
@@ -36,22 +46,28 @@
 //   motion applied): callers who need the observation epoch should widen the radius by the
 //   largest motion they care about (Barnard's star: 10.4 arcsec/yr).
 // Order: a Catalog keeps its stars sorted by magnitude, brightest first (stable, so equal
-//   magnitudes keep file order). Cone() returns indices into stars() sorted by magnitude.
+//   magnitudes keep file order). Cone() returns indices (operator[]) sorted by magnitude.
 // Failure behaviour: a file that cannot be read, has an unknown format, or contains one malformed
 //   line throws InputError naming the file and the 1-based line (or byte offset for binary
 //   files) and the field; a bad file never yields a silently short catalogue. Blank optional
 //   fields (pm, parallax, colour) are not errors. An empty catalogue is an error.
-// Cache: LoadCatalogCached()/LoadDefaultCatalog() keep a binary copy in
+// Cache: LoadCatalogCached()/LoadDefaultCatalog() keep the catalogue image (catalog_cache.h:
+//   88-byte star records, a string table, the cone index) in
 //   CacheDir()/catalog-<hash of path+format>.bin (CacheDir(): $SKYREG_CACHE_DIR, else
-//   $XDG_CACHE_HOME/skyreg, else ~/.cache/skyreg). The header holds a magic, a format version,
-//   and the source's absolute path, size and mtime; any mismatch, or a damaged cache, rebuilds
-//   it from the source, written atomically (WriteFileAtomically). A cache that cannot be written
-//   is not an error: the catalogue is returned and Info().cache_status says why.
+//   $XDG_CACHE_HOME/skyreg, else ~/.cache/skyreg). A hit maps the file and decodes nothing (a
+//   few page faults whatever the size). The header holds a magic, a format version, and the
+//   source's absolute path, size, mtime and a content hash of the source and its companion
+//   files (the whole file up to 1 MiB, else head, tail and 16 sampled blocks); any mismatch, or
+//   a damaged cache, rebuilds it from the source, written atomically (WriteFileAtomically). A
+//   cache that cannot be written is not an error: the catalogue is returned and
+//   Info().cache_status says why.
 #pragma once
 
 #include <cstdint>
 #include <filesystem>
 #include <limits>
+#include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -68,9 +84,10 @@ enum class CatalogFormat {
   kHipparcos2,     // CDS I/311 hip2.dat
   kTycho2,         // CDS I/259 catalog.dat
   kCsv,            // CSV with a header row
+  kStellarium,     // Stellarium stars_*.cat (one file, or a directory of them)
 };
 
-// "auto", "kstars", "kstars-binary", "hip1", "hip2", "tycho2", "csv".
+// "auto", "kstars", "kstars-binary", "hip1", "hip2", "tycho2", "csv", "stellarium".
 std::string_view CatalogFormatName(CatalogFormat format);
 // Inverse of CatalogFormatName; throws InputError listing the accepted names.
 CatalogFormat ParseCatalogFormat(std::string_view name);
@@ -107,19 +124,35 @@ Catalog LoadCatalog(const std::filesystem::path& path,
 Catalog LoadCatalogCached(const std::filesystem::path& path,
                           CatalogFormat format = CatalogFormat::kAuto);
 
-// Owns the stars and a spatial index over them.
+namespace internal {
+class CatalogData;  // catalog_cache.h: the validated image (owned bytes or a read-only mapping)
+}  // namespace internal
+
+// The stars in magnitude order and a cone-search index over them, kept as one compact image
+// (catalog_cache.h): owned bytes for a catalogue read from its source, a read-only file mapping
+// for a cache hit (nothing decoded at start). Copies are cheap and share the image.
 class Catalog {
  public:
   Catalog() = default;
-  // Sorts `stars` by magnitude (stable) and builds the index. `info` supplies path, format,
-  // band and cache status; counts and ranges are recomputed from the stars. Throws InputError
-  // when a star has a non-finite position or magnitude.
+  // Sorts `stars` by magnitude (stable) and builds the image and index. `info` supplies path,
+  // format, band and cache status; counts and ranges are recomputed from the stars. Throws
+  // InputError when a star has a non-finite position or magnitude.
   Catalog(std::vector<Star> stars, CatalogInfo info);
 
-  const std::vector<Star>& stars() const { return stars_; }
-  size_t size() const { return stars_.size(); }
-  bool empty() const { return stars_.empty(); }
-  const Star& operator[](uint32_t index) const { return stars_[index]; }
+  size_t size() const;
+  bool empty() const { return size() == 0; }
+  // The star at `index` (0 = brightest), BY VALUE: it is assembled from the image (a few
+  // string copies). `index` >= size() throws InternalError.
+  Star operator[](uint32_t index) const;
+  // Magnitude and catalogue position (ICRS at its epoch) of the star at `index`, without
+  // assembling the Star (no string copies: for loops over many stars).
+  double mag(uint32_t index) const;
+  double ra_rad(uint32_t index) const;
+  double dec_rad(uint32_t index) const;
+  // Every star in magnitude order (a copy, O(n): for tests and tools, not for start-up paths).
+  std::vector<Star> ToVector() const;
+  // Index of the brightest star whose id or name equals `key` exactly; nullopt when none. O(n).
+  std::optional<uint32_t> Find(std::string_view key) const;
 
   // Indices of the stars within radius_rad (great-circle distance, inclusive) of (ra_rad,
   // dec_rad) whose mag <= mag_max, sorted by magnitude, brightest first. Any radius is
@@ -133,20 +166,8 @@ class Catalog {
   friend Catalog LoadCatalog(const std::filesystem::path& path, CatalogFormat format);
   friend Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat format);
 
-  void BuildIndex();
-  // Band / cell geometry of the equal-area-ish grid: dec bands of band_height_rad_, each
-  // split in RA into cells_in_band_[b] cells starting at band_first_cell_[b].
-  uint32_t CellOf(double ra_rad, double dec_rad) const;
-
-  std::vector<Star> stars_;
+  std::shared_ptr<const internal::CatalogData> data_;
   CatalogInfo info_;
-  double band_height_rad_ = 0;
-  std::vector<uint32_t> band_first_cell_;  // size bands + 1
-  std::vector<uint32_t> cells_in_band_;
-  std::vector<uint32_t> cell_begin_;       // size cells + 1, into the cell-ordered arrays
-  std::vector<uint32_t> cell_star_;        // star index, cell-ordered, magnitude order in cell
-  std::vector<double> cell_xyz_;           // unit vectors (3 per entry), cell-ordered
-  std::vector<float> cell_mag_;            // magnitudes, cell-ordered
 };
 
 // The embedded default: /usr/share/kstars/stars.dat (Debian kstars-data).

@@ -1,4 +1,4 @@
-// Catalogue benchmarks: the default catalogue from its binary cache (target < 50 ms), from the
+// Catalogue benchmarks: the default catalogue from its mapped cache (target: a few ms), from the
 // text source (no cache, for the ratio), and 5-degree cones (target < 1 ms) at several
 // magnitude limits, against a peer: a nanoflann k-d tree radius search on unit vectors followed
 // by the same magnitude filter and sort.
@@ -79,7 +79,7 @@ void BM_Cone5DegNanoflannPeer(benchmark::State& state) {
   const Catalog& catalog = DefaultCatalog();
   const double mag_max = state.range(0) == 0 ? 99.0 : static_cast<double>(state.range(0));
   UnitVectors points;
-  for (const Star& s : catalog.stars()) {
+  for (const Star& s : catalog.ToVector()) {
     points.xyz.push_back(std::cos(s.dec_rad) * std::cos(s.ra_rad));
     points.xyz.push_back(std::cos(s.dec_rad) * std::sin(s.ra_rad));
     points.xyz.push_back(std::sin(s.dec_rad));

@@ -82,6 +82,23 @@ TEST(Catalog, SortsByMagnitudeStablyAndSummarises) {
   EXPECT_EQ(out.source, "test");
 }
 
+TEST(Catalog, FieldAccessorsAgreeWithTheStarsAndCopiesShareThem) {
+  const Catalog catalog(RandomSky(500, 9), CatalogInfo{});
+  const Catalog copy = catalog;  // shares the image
+  const std::vector<Star> all = catalog.ToVector();
+  ASSERT_EQ(all.size(), 500u);
+  for (uint32_t i = 0; i < catalog.size(); ++i) {
+    EXPECT_EQ(catalog.mag(i), all[i].mag);
+    EXPECT_EQ(catalog.ra_rad(i), all[i].ra_rad);
+    EXPECT_EQ(copy.dec_rad(i), all[i].dec_rad);
+    EXPECT_EQ(copy[i].id, all[i].id);
+  }
+  EXPECT_EQ(catalog.Find(all[17].id), std::optional<uint32_t>(17));
+  EXPECT_FALSE(catalog.Find("no such star").has_value());
+  EXPECT_THROW(catalog[500], InternalError);
+  EXPECT_EQ(Catalog().size(), 0u);
+}
+
 TEST(Catalog, RejectsNonFiniteStars) {
   std::vector<Star> stars(1);
   stars[0].mag = std::nan("");
@@ -218,10 +235,15 @@ TEST_F(CacheTest, RebuildsDamagedOrOldCache) {
   // Truncated.
   WriteFileAtomically(CachePath(), bytes.substr(0, bytes.size() - 10));
   EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("damaged"));
-  // One payload byte flipped (the checksum catches it).
+  // One header byte flipped (a star-count bit: the header checksum catches it).
   std::string flipped = bytes;
-  flipped[flipped.size() - 30] ^= 0x40;
+  flipped[56] ^= 0x01;  // ImageHeader::star_count (after the magic, 4 words and 4 u64s)
   WriteFileAtomically(CachePath(), flipped);
+  EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("damaged"));
+  // The source path (a checksummed section) damaged.
+  std::string path_damaged = bytes;
+  path_damaged[bytes.find(source_.filename().string())] ^= 0x20;
+  WriteFileAtomically(CachePath(), path_damaged);
   EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("checksum"));
   // Another format version (byte 8 holds the little-endian version word).
   std::string old = bytes;
@@ -232,6 +254,84 @@ TEST_F(CacheTest, RebuildsDamagedOrOldCache) {
   WriteFileAtomically(CachePath(), "hello");
   EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("magic"));
   EXPECT_EQ(LoadCatalogCached(source_).Info().cache_status, "hit");
+}
+
+TEST_F(CacheTest, RebuildsWhenContentChangesWithSameSizeAndTime) {
+  const Catalog first = LoadCatalogCached(source_);
+  const auto mtime = std::filesystem::last_write_time(source_);
+  // Same length, same modification time, one magnitude changed: Vega's " 00.03" -> " 09.03".
+  std::string text = ReadFileToString(source_);
+  const size_t line = text.find("183656.34 +384701.3");
+  ASSERT_NE(line, std::string::npos);
+  const std::string old_mag = text.substr(line + 45, 6);
+  ASSERT_EQ(old_mag, " 00.03");
+  text[line + 47] = '9';
+  {
+    std::ofstream out(source_, std::ios::binary | std::ios::trunc);
+    out << text;
+  }
+  std::filesystem::last_write_time(source_, mtime);
+  ASSERT_EQ(std::filesystem::last_write_time(source_), mtime);
+  const Catalog second = LoadCatalogCached(source_);
+  EXPECT_THAT(second.Info().cache_status, ::testing::HasSubstr("source changed (content)"));
+  // The edited star is now 9 magnitudes fainter: the faintest magnitude or the set changed.
+  std::vector<double> a, b;
+  for (uint32_t i = 0; i < first.size(); ++i) a.push_back(first.mag(i));
+  for (uint32_t i = 0; i < second.size(); ++i) b.push_back(second.mag(i));
+  EXPECT_NE(a, b) << "old magnitude " << old_mag;
+  EXPECT_EQ(LoadCatalogCached(source_).Info().cache_status, "hit");
+}
+
+TEST(CatalogImage, ContentHashSeesEditsInHeadTailAndSamplesOfALargeFile) {
+  // A 3 MiB file: edits in the first and last 256 KiB are seen; so is the same edit in the
+  // middle when it falls in a sampled block.
+  const std::filesystem::path file =
+      std::filesystem::path(::testing::TempDir()) / ("hash_" + std::to_string(::getpid()));
+  std::string bytes(3u << 20, 'x');
+  WriteFileAtomically(file, bytes);
+  const auto mtime = std::filesystem::last_write_time(file);
+  const uint64_t h0 = internal::SourceContentHash({file});
+  for (size_t pos : {size_t{10}, bytes.size() - 10}) {
+    std::string edited = bytes;
+    edited[pos] = 'y';
+    WriteFileAtomically(file, edited);
+    std::filesystem::last_write_time(file, mtime);
+    EXPECT_NE(internal::SourceContentHash({file}), h0) << "edit at " << pos;
+  }
+  WriteFileAtomically(file, bytes);
+  std::filesystem::last_write_time(file, mtime);
+  EXPECT_EQ(internal::SourceContentHash({file}), h0);
+  std::filesystem::remove(file);
+}
+
+TEST(CatalogImage, DamagedImagesAreRefusedNeverRead) {
+  // Every truncation and many single-byte corruptions of a small image either open (and then
+  // every star and cone is readable) or are refused with a reason; none crashes (ASan runs).
+  const std::string image =
+      internal::BuildCatalogImage(RandomSky(300, 5), internal::CatalogCacheKey{}, "V");
+  std::string reason;
+  ASSERT_NE(internal::CatalogData::Open(image, nullptr, &reason), nullptr) << reason;
+  auto exercise = [](const std::string& bytes) {
+    std::string why;
+    auto data = internal::CatalogData::Open(bytes, nullptr, &why);
+    if (!data) {
+      EXPECT_FALSE(why.empty());
+      return 0;
+    }
+    for (uint32_t i = 0; i < data->size(); ++i) (void)data->StarAt(i);
+    for (uint32_t i : data->Cone(1.0, 0.2, 0.5, 99)) EXPECT_LT(i, data->size());
+    return 1;
+  };
+  int opened = 0;
+  for (size_t len = 0; len < image.size(); len += 7) opened += exercise(image.substr(0, len));
+  EXPECT_EQ(opened, 0);  // any truncation changes the size
+  std::mt19937 rng(3);
+  for (int trial = 0; trial < 2000; ++trial) {
+    std::string bytes = image;
+    bytes[rng() % bytes.size()] ^= static_cast<char>(1 + rng() % 255);
+    opened += exercise(bytes);
+  }
+  EXPECT_GT(opened, 0);  // corruption of the bulk arrays is not detected, only survived
 }
 
 TEST_F(CacheTest, UnwritableCacheIsNotAnError) {

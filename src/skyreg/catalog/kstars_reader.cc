@@ -67,7 +67,10 @@ Star ParseKStarsTextLine(std::string_view line, const std::string& where, size_t
                                           "columns, got " << line.size());
   Star star;
   star.source = "kstars";
-  star.id = "KS " + std::to_string(record);
+  // Fallback id from the record's own J2000 position text (the file has no numbers); replaced
+  // by "HD <n>" when the binary files beside stars.dat identify the star (AssignHdNumbers).
+  star.id = "KS J" + std::string(line.substr(0, 9)) + std::string(line.substr(10, 9));
+  (void)record;
   double ra_h = ParseSexagesimal(line.substr(0, 9), where + " RA");
   SKYREG_REQUIRE(ra_h < 24, where << " RA: hours must be < 24, got '" << line.substr(0, 9) << "'");
   char sign = line[10];
@@ -247,6 +250,63 @@ std::string WhereLine(const std::filesystem::path& path, size_t line_number) {
 
 }  // namespace internal
 
+namespace {
+
+// Gives the stars of stars.dat the HD numbers of namedstars.dat/unnamedstars.dat (the same
+// Hipparcos stars at J1991.25, with HD numbers): each binary star is carried to J2000.0 by its
+// proper motion and matched to the nearest stars.dat star within kMatchArcsec and
+// kMatchMag; a binary star gives its number to one stars.dat star only (the nearest).
+// Measured on Debian's kstars-data: 34,357 of 125,982 stars get an HD number (the binary files
+// hold 42,864 stars to V 8, some with HD 0, alpha Cen A and B among them); the rest keep
+// "KS J...".
+void AssignHdNumbers(const std::filesystem::path& stars_dat, std::vector<Star>* stars) {
+  // 1": stars.dat rounds to 0.01 s / 0.1" and both come from the same Hipparcos positions; a
+  // wrong match needs two Hipparcos stars within 1" and 0.5 mag, which the binary files do not
+  // hold (their components share one HD number anyway).
+  constexpr double kMatchArcsec = 1.0, kMatchMag = 0.5;
+  std::vector<Star> binary;
+  for (const char* name : {"namedstars.dat", "unnamedstars.dat"}) {
+    const std::filesystem::path file = stars_dat.parent_path() / name;
+    if (!std::filesystem::exists(file)) continue;
+    for (Star& b : ReadKStarsBinary(file)) {
+      if (b.id.rfind("HD ", 0) != 0) continue;
+      const double dt = 2000.0 - b.epoch_jyear;
+      b.dec_rad += dt * b.pmdec_masyr * kMasToRad;
+      b.ra_rad += dt * b.pmra_masyr * kMasToRad / std::max(std::cos(b.dec_rad), 1e-9);
+      binary.push_back(std::move(b));
+    }
+  }
+  if (binary.empty()) return;
+  std::sort(binary.begin(), binary.end(),
+            [](const Star& a, const Star& b) { return a.dec_rad < b.dec_rad; });
+  const double radius = kMatchArcsec * kArcsecToRad;
+  // For each binary star, the stars.dat star that matched it best (index, distance).
+  std::vector<std::pair<size_t, double>> best(binary.size(), {SIZE_MAX, 1e9});
+  for (size_t i = 0; i < stars->size(); ++i) {
+    const Star& s = (*stars)[i];
+    auto lo = std::lower_bound(binary.begin(), binary.end(), s.dec_rad - radius,
+                               [](const Star& b, double d) { return b.dec_rad < d; });
+    size_t match = SIZE_MAX;
+    double match_d = radius;
+    for (auto it = lo; it != binary.end() && it->dec_rad <= s.dec_rad + radius; ++it) {
+      if (std::abs(it->mag - s.mag) > kMatchMag) continue;
+      const double c = std::sin(s.dec_rad) * std::sin(it->dec_rad) +
+                       std::cos(s.dec_rad) * std::cos(it->dec_rad) * std::cos(s.ra_rad - it->ra_rad);
+      const double d = std::acos(std::clamp(c, -1.0, 1.0));
+      if (d <= match_d) {
+        match_d = d;
+        match = static_cast<size_t>(it - binary.begin());
+      }
+    }
+    if (match != SIZE_MAX && match_d < best[match].second) best[match] = {i, match_d};
+  }
+  for (size_t k = 0; k < binary.size(); ++k) {
+    if (best[k].first != SIZE_MAX) (*stars)[best[k].first].id = binary[k].id;
+  }
+}
+
+}  // namespace
+
 std::vector<Star> ReadKStarsText(const std::filesystem::path& path) {
   const std::string text = ReadFileToString(path);
   std::vector<Star> stars;
@@ -259,6 +319,14 @@ std::vector<Star> ReadKStarsText(const std::filesystem::path& path) {
                                         stars.size() + 1));
   }
   SKYREG_REQUIRE(!stars.empty(), path.string() << ": no star records found");
+  AssignHdNumbers(path, &stars);
+  // stars.dat repeats 106 positions (components given twice): the second and later records of
+  // a repeated id get " #2", " #3"... in file order, so that ids stay unique and stable.
+  std::map<std::string, int> seen;
+  for (Star& s : stars) {
+    const int n = ++seen[s.id];
+    if (n > 1) s.id += " #" + std::to_string(n);
+  }
   return stars;
 }
 

@@ -3,8 +3,12 @@
 // stars, Hipparcos HD cross-identifications, and the record count of stars.dat.
 #include <cmath>
 #include <filesystem>
+#include <map>
+#include <set>
 #include <fstream>
 #include <string>
+
+#include <unistd.h>
 
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
@@ -85,7 +89,20 @@ TEST(KStarsText, InstalledStarsDatHasKnownStars) {
     ASSERT_NE(s, nullptr) << ref.name;
     ExpectMatchesReference(*s, ref, 2000.0);  // stars.dat is at epoch J2000.0
     EXPECT_TRUE(s->has_proper_motion);
+    // HD numbers (SIMBAD's, in kReferences) come from the binary files beside stars.dat.
+    if (std::filesystem::exists(kNamedStars)) EXPECT_EQ(s->id, ref.hd) << ref.name;
   }
+  // Ids are unique, and every star has an HD number or the position fallback.
+  std::set<std::string> ids;
+  size_t with_hd = 0;
+  for (const Star& s : stars) {
+    EXPECT_TRUE(ids.insert(s.id).second) << "duplicate id " << s.id;
+    with_hd += s.id.rfind("HD ", 0) == 0;
+    if (s.id.rfind("HD ", 0) != 0) ASSERT_EQ(s.id.rfind("KS J", 0), 0u) << s.id;
+  }
+  // The binary files hold 42864 stars to V 8, 34357 of them with an HD number that matches a
+  // stars.dat star (the others have HD 0: alpha Cen A and B, for one).
+  if (std::filesystem::exists(kNamedStars)) EXPECT_GT(with_hd, 34000u);
   // Sirius: Hipparcos pmRA*cos(dec) -546.01, pmDec -1223.08 mas/yr, parallax 379.21 mas,
   // B-V 0.009; stars.dat keeps 0.1 mas(/yr) and 0.01 mag.
   const Star& sirius = *FindByName(stars, "Sirius");
@@ -120,12 +137,32 @@ TEST(KStarsBinary, InstalledUnnamedStarsReachMagnitudeEight) {
   EXPECT_GT(faintest, 7.5);
 }
 
+TEST(KStarsText, TakesHdNumbersFromTheBinaryFilesBesideIt) {
+  // The fixture stars.dat beside the fixture namedstars.dat (Sirius, Betelgeuse, Polaris with
+  // their HD numbers at J1991.25): those three get HD numbers, the others keep "KS J...".
+  const std::filesystem::path dir =
+      std::filesystem::path(::testing::TempDir()) / ("kstars_hd_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(dir);
+  std::filesystem::copy_file(Fixture("kstars_stars.dat"), dir / "stars.dat",
+                             std::filesystem::copy_options::overwrite_existing);
+  std::filesystem::copy_file(Fixture("kstars_binary/namedstars.dat"), dir / "namedstars.dat",
+                             std::filesystem::copy_options::overwrite_existing);
+  const std::vector<Star> stars = ReadKStarsText(dir / "stars.dat");
+  std::filesystem::remove_all(dir);
+  std::map<std::string, std::string> id_of;
+  for (const Star& s : stars) id_of[s.name] = s.id;
+  EXPECT_EQ(id_of["Sirius"], "HD 48915");
+  EXPECT_EQ(id_of["Polaris"], "HD 8890");
+  EXPECT_EQ(id_of["Betelgeuse"], "HD 39801");
+  EXPECT_EQ(id_of["Vega"], "KS J183656.34+384701.3");  // not in the fixture binary file
+}
+
 TEST(KStarsText, FixtureParsesEveryField) {
   const std::vector<Star> stars = ReadKStarsText(Fixture("kstars_stars.dat"));
   ASSERT_EQ(stars.size(), 11u);
   const Star& polaris = stars[6];
   EXPECT_EQ(polaris.name, "Polaris");
-  EXPECT_EQ(polaris.id, "KS 7");
+  EXPECT_EQ(polaris.id, "KS J023149.09+891550.8");  // no binary files beside the fixture
   // 023149.09 +891550.8 written by hand: 2h31m49.09s, +89d15m50.8s.
   EXPECT_NEAR(polaris.ra_rad * kRadToDeg, HmsToDeg(2, 31, 49.09), 1e-9);
   EXPECT_NEAR(polaris.dec_rad * kRadToDeg, DmsToDeg(1, 89, 15, 50.8), 1e-9);

@@ -36,6 +36,14 @@ std::vector<Star> ReadTycho2(const std::filesystem::path& path);
 // column names are used, else J2000.0.
 std::vector<Star> ReadStarCsv(const std::filesystem::path& path, double default_epoch_jyear = 0);
 
+// Stellarium star files (stars_*.cat, the version-0 format of Stellarium <= 0.22): one file,
+// or every stars_*.cat of a directory (the stars_hip_* side files excluded).
+std::vector<Star> ReadStellarium(const std::filesystem::path& path);
+// The .cat files ReadStellarium reads for `path` (sorted); {path} for a file.
+std::vector<std::filesystem::path> StellariumFiles(const std::filesystem::path& path);
+// True when `head` starts with a Stellarium star-file magic number.
+bool IsStellariumMagic(std::string_view head);
+
 namespace internal {
 
 // Splits a whole file into lines (without "\n" or "\r\n"); `text` must outlive the views.

@@ -67,9 +67,11 @@ nlohmann::json StarJson(const Star& s, uint32_t index, double distance_deg) {
 
 void AddCatalogOptions(CLI::App* sub, CatalogArgs& args) {
   sub->add_option("--catalog", args.catalog_path,
-                  "Catalogue file (default: the KStars stars.dat of kstars-data)");
+                  "Catalogue file, or a directory of Stellarium stars_*.cat files (default: the "
+                  "KStars stars.dat of kstars-data)");
   sub->add_option("--format", args.format,
-                  "auto, kstars, kstars-binary, hip1, hip2, tycho2 or csv (default auto)");
+                  "auto, kstars, kstars-binary, hip1, hip2, tycho2, csv or stellarium (default "
+                  "auto)");
   sub->add_flag("--json", args.json, "Print JSON instead of text");
 }
 

@@ -57,7 +57,7 @@ struct PredictedMapOptions {
 
 // One catalogue star on the camera.
 struct PredictedStar {
-  uint32_t catalog_index = 0;  // index into Catalog::stars() (or into the span given)
+  uint32_t catalog_index = 0;  // index into the Catalog (operator[]) or into the span given
   std::string id;              // catalogue identifier (Star::id)
   std::string name;            // proper or Bayer/Flamsteed name, may be empty
   double mag = 0;              // catalogue magnitude

@@ -1,5 +1,6 @@
 #include "skyreg/simulate/simulate_rig.h"
 
+#include <optional>
 #include <cmath>
 #include <cstdio>
 
@@ -116,15 +117,11 @@ Star CompanionOf(const Star& primary, const CompanionSpec& spec) {
   return s;
 }
 
-const Star* FindStar(const Catalog& catalog, const std::string& key, uint32_t* index) {
-  const auto& stars = catalog.stars();
-  for (size_t i = 0; i < stars.size(); ++i) {
-    if (stars[i].name == key || stars[i].id == key) {
-      *index = static_cast<uint32_t>(i);
-      return &stars[i];
-    }
-  }
-  return nullptr;
+std::optional<Star> FindStar(const Catalog& catalog, const std::string& key, uint32_t* index) {
+  const std::optional<uint32_t> found = catalog.Find(key);
+  if (!found) return std::nullopt;
+  *index = *found;
+  return catalog[*found];
 }
 
 ObservedFrame FrameOf(const Rig& rig, const RigExposure& exposure) {
@@ -199,7 +196,7 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
   if (!config.companions.empty()) {
     const ObservedFrame frame = FrameOf(rig, rig.exposures[0]);
     for (const CompanionSpec& spec : config.companions) {
-      const Star* primary = nullptr;
+      std::optional<Star> primary;
       uint32_t index = 0;
       if (!spec.primary.empty()) {
         primary = FindStar(catalog, spec.primary, &index);
@@ -230,7 +227,7 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
                                        << " but camera " << spec.camera << " sees only " << inside.size()
                                        << " stars");
         index = inside[spec.primary_rank - 1]->catalog_index;
-        primary = &catalog.stars()[index];
+        primary = catalog[index];
       }
       companions.push_back(CompanionOf(*primary, spec));
       companion_primary.push_back(primary->id);

@@ -5,6 +5,7 @@
 //  - byte comparison for determinism.
 #include "skyreg/simulate/simulate_rig.h"
 
+#include <optional>
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
@@ -77,15 +78,13 @@ bool AstropyPixels(const std::vector<const SimulatedImage*>& images, const Rig& 
              {"stars", json::array()}};
     const auto& simulation = rig.simulation;
     for (const TruthStar& s : image->stars) {
-      const Star* star = nullptr;
+      std::optional<Star> star;
       json entry;
       if (!s.companion) {
-        star = &DefaultCatalog().stars()[s.star.catalog_index];
+        star = DefaultCatalog()[s.star.catalog_index];
       } else {
         // The companion's primary, looked up by id; its spec from the rig (one companion).
-        for (const Star& candidate : DefaultCatalog().stars()) {
-          if (candidate.id == s.primary_id) star = &candidate;
-        }
+        if (auto found = DefaultCatalog().Find(s.primary_id)) star = DefaultCatalog()[*found];
         const json& spec = simulation["companions"][0];
         entry["companion"] = {{"separation_arcsec", spec["separation_arcsec"]},
                               {"position_angle_deg", spec["position_angle_deg"]}};
