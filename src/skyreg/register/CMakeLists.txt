@@ -7,3 +7,4 @@ skyreg_add_test(register_test SRCS register_test.cc DEPS skyreg_register skyreg_
 skyreg_add_test(stack_test SRCS stack_test.cc DEPS skyreg_register skyreg_simulate skyreg_detect)
 skyreg_add_benchmark(register_benchmark SRCS register_benchmark.cc DEPS skyreg_register skyreg_simulate)
 skyreg_add_test(joint_test SRCS joint_test.cc DEPS skyreg_register)
+skyreg_add_benchmark(register_scaling_benchmark SRCS register_scaling_benchmark.cc DEPS skyreg_register)

@@ -93,6 +93,7 @@ void RegisterOptions::Check() const {
   SKYREG_REQUIRE(overlap_grid >= 2, "overlap_grid must be >= 2");
   SKYREG_REQUIRE(homography_check_step_px >= 1, "homography_check_step_px must be >= 1");
   SKYREG_REQUIRE(all_pairs_max_cameras >= 0, "all_pairs_max_cameras must be >= 0");
+  SKYREG_REQUIRE(joint_dense_max_parameters >= 0, "joint_dense_max_parameters must be >= 0");
   SKYREG_REQUIRE(num_threads >= 0, "num_threads must be >= 0");
 }
 
@@ -303,6 +304,7 @@ JointProblem MakeJointProblem(const Rig& rig,
   jp.max_iterations = options.max_iterations;
   jp.num_threads = std::max(1, options.num_threads);
   jp.covariance_pairs = camera_pairs;
+  jp.dense_max_parameters = options.joint_dense_max_parameters;
   // Mount attitude per exposure: from the gauge camera when it solved, else any solved one.
   for (int e = 0; e < n_exp; ++e) {
     int from = -1;

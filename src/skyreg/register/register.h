@@ -88,6 +88,9 @@ struct RegisterOptions {
   double min_outlier_residual_px = 0.05;
   int max_rejection_rounds = 3;
   int max_iterations = 100;  // Levenberg-Marquardt iterations per solve
+  // The joint fit uses a dense solver and covariance up to this many parameters and sparse ones
+  // beyond (calibrate/reprojection_problem.h); a very large value forces dense (benchmarks).
+  int joint_dense_max_parameters = 100;
   // Relative star weights in the joint fit: sigma_k = hypot(detection position sigma,
   // centroid_sigma_floor_px), times flagged_sigma_factor for saturated / blended / edge /
   // fit-failed detections (their formal sigmas are too small); then every sigma is scaled by
