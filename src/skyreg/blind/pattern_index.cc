@@ -164,8 +164,7 @@ BuiltBand BuildBand(const Catalog& catalog, const PatternIndexBuildOptions& opt,
   std::vector<uint8_t> selected(catalog.size(), 0);
   std::vector<uint32_t> stars;
   for (uint32_t i = 0; i < catalog.size(); ++i) {
-    const Star& s = catalog[i];
-    uint16_t& n = in_cell[grid.CellOf(s.ra_rad, s.dec_rad)];
+    uint16_t& n = in_cell[grid.CellOf(catalog.ra_rad(i), catalog.dec_rad(i))];
     if (n >= opt.stars_per_cell) continue;
     ++n;
     selected[i] = 1;
@@ -205,7 +204,7 @@ BuiltBand BuildBand(const Catalog& catalog, const PatternIndexBuildOptions& opt,
   rec.edge_max_rad = 0;
   for (const auto& q : quads) {
     double xyz[4][3];
-    for (int k = 0; k < 4; ++k) UnitVector(catalog[q[k]].ra_rad, catalog[q[k]].dec_rad, xyz[k]);
+    for (int k = 0; k < 4; ++k) UnitVector(catalog.ra_rad(q[k]), catalog.dec_rad(q[k]), xyz[k]);
     std::array<double, 5> key;
     const double max_chord = PatternKey({xyz[0], xyz[1], xyz[2], xyz[3]}, key);
     if (!(max_chord > 0) || key[0] < 1e-4) continue;  // coincident stars: no usable shape
