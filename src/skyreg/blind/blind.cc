@@ -31,9 +31,10 @@ struct Cam {
   int parity = 1;
 };
 
-Vector3d UnitVector(const Star& s) {
-  const double cd = std::cos(s.dec_rad);
-  return {cd * std::cos(s.ra_rad), cd * std::sin(s.ra_rad), std::sin(s.dec_rad)};
+Vector3d UnitVector(const Catalog& catalog, uint32_t i) {
+  const double ra = catalog.ra_rad(i), dec = catalog.dec_rad(i);
+  const double cd = std::cos(dec);
+  return {cd * std::cos(ra), cd * std::sin(ra), std::sin(dec)};
 }
 
 // Pixel of a camera-frame direction; false behind the camera or where the distortion folds.
@@ -257,6 +258,8 @@ class Solver {
     const double tol = tol_noise + 0.7 * psi * psi * eps + 2.0 * opt_.max_abs_k1 * rn * rn;
     if (tol > 0.08) return;  // too loose to be selective
     ++result_.lookups;
+    double f_band_lo, f_band_hi;
+    if (!BandFocalRange(b, f_band_lo, f_band_hi)) return;
 
     // Observed chord ratios by vertex pair (for the correspondence).
     double obs_ratio[6];
@@ -270,7 +273,7 @@ class Solver {
         SKYREG_REQUIRE(rec.star[i] < catalog_.size(),
                        index_.Info().path << ": corrupt pattern index (star " << rec.star[i]
                                           << " beyond the catalogue)");
-        cat[i] = UnitVector(catalog_[rec.star[i]]);
+        cat[i] = UnitVector(catalog_, rec.star[i]);
       }
       double cat_chord[4][4];
       double cat_max = 0;
@@ -279,6 +282,10 @@ class Solver {
         cat_chord[e[0]][e[1]] = cat_chord[e[1]][e[0]] = d;
         cat_max = std::max(cat_max, d);
       }
+      // The focal length this candidate implies must lie in the band's and the allowed range
+      // (cheap; most chance candidates fail here or at the correspondence below).
+      const double f_implied = f * max_chord / cat_max;
+      if (f_implied < f_band_lo / 1.15 || f_implied > f_band_hi * 1.15) return;
       // Vertex correspondence: observed i <-> catalogue perm[i].
       int best = -1;
       double best_err = 1e300;
@@ -313,18 +320,18 @@ class Solver {
       const int parity = det_obs * det_cat > 0 ? 1 : -1;
       if (opt_.parity != 0 && parity != opt_.parity) return;
       Hypothesis(ids, uv, {cat[pm[0]], cat[pm[1]], cat[pm[2]], cat[pm[3]]},
-                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]}, f, parity,
-                 max_px, tol);
+                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]}, f_implied,
+                 parity, r_max_px);
     });
   }
 
   // Rotation and focal length from the 4 pairs, then verification.
   void Hypothesis(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
                   const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
-                  double f, int parity, double max_px, double tol) {
+                  double f, int parity, double r_max_px) {
     std::vector<Vector3d> a(cat.begin(), cat.end()), o(4);
     Matrix3d rot = Matrix3d::Identity();
-    for (int iter = 0; iter < 3; ++iter) {
+    for (int iter = 0; iter < 2; ++iter) {
       for (int i = 0; i < 4; ++i) o[i] = ObservedDir(uv[i], cx_, cy_, f, parity);
       rot = identify_internal::SolveWahba(a, o);
       // Focal length: least squares of (uv - c) = f * q over the 4 stars.
@@ -346,7 +353,10 @@ class Solver {
     cam.cx = cx_;
     cam.cy = cy_;
     cam.parity = parity;
-    const double gate4 = 6.0 * opt_.centroid_sigma_px + 2.0 + tol * max_px;
+    // The 4 stars after rotation + scale: noise, and the part of the distortion a scale does
+    // not absorb (at most |k1| f rn^3 at normalised radius rn).
+    const double rn = r_max_px / f;
+    const double gate4 = 4.0 * opt_.centroid_sigma_px + 1.0 + opt_.max_abs_k1 * f * rn * rn * rn;
     for (int i = 0; i < 4; ++i) {
       Vector2d p;
       if (!Project(cam, rot * cat[i], p) || (p - uv[i]).norm() > gate4) return;
@@ -379,9 +389,9 @@ class Solver {
     const double solid_angle = 4.0 * std::asin(std::sin(a) * std::sin(b));
     const double rank = static_cast<double>(limit) * 4.0 * kPi / solid_angle * 1.6 + 20.0;
     const uint32_t r = static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1));
-    const double mag_max = catalog_[r].mag;
+    const double mag_max = catalog_.mag(r);
     for (uint32_t j : catalog_.Cone(ra, dec, radius, mag_max)) {
-      const Vector3d d = UnitVector(catalog_[j]);
+      const Vector3d d = UnitVector(catalog_, j);
       Vector2d uv;
       if (!Project(cam, rot * d, uv)) continue;
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > width_ - 0.5 || uv.y() > height_ - 0.5) continue;
@@ -575,7 +585,12 @@ class Solver {
     k -= extra;
     const double p = ChanceMatchProbability(density_, gate);
     const double log_odds = k > 0 && n > 0 ? BinomialTailLogOdds(n, k, p) : 0.0;
-    if (log_odds < opt_.accept_log_odds || static_cast<int>(pairs_.size()) < opt_.min_matches) {
+    // Look-elsewhere: the threshold grows with the hypotheses tried so far (Bonferroni), so
+    // that a search of N hypotheses keeps the false-solution odds at the requested level.
+    const double threshold = opt_.accept_log_odds + std::log(static_cast<double>(result_.hypotheses));
+    const double max_rms = opt_.max_rms_px > 0 ? opt_.max_rms_px : std::max(2.0, 4.0 * sigma);
+    if (log_odds < threshold || static_cast<int>(pairs_.size()) < opt_.min_matches ||
+        rms > max_rms) {
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);
       return;
     }
@@ -655,6 +670,8 @@ void BlindOptions::Check() const {
   SKYREG_REQUIRE(min_matches >= 5, "min_matches must be >= 5, got " << min_matches);
   SKYREG_REQUIRE(max_hypotheses >= 1, "max_hypotheses must be >= 1, got " << max_hypotheses);
   SKYREG_REQUIRE(max_patterns >= 0, "max_patterns must be >= 0, got " << max_patterns);
+  SKYREG_REQUIRE(std::isfinite(max_rms_px) && max_rms_px >= 0,
+                 "max_rms_px must be >= 0 (0 = automatic), got " << max_rms_px);
   SKYREG_REQUIRE(std::isfinite(time_budget_ms) && time_budget_ms >= 0,
                  "time_budget_ms must be >= 0, got " << time_budget_ms);
 }

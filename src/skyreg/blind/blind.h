@@ -30,8 +30,10 @@
 //     rematched with a gate of 4 x the rms residual. The evidence is the binomial tail
 //     (identify/chance.h) of the match count beyond the pattern's 4 stars and the fitted
 //     parameters, with the chance of a match from the observed star density and the gate.
-//     Accepted when log_odds >= accept_log_odds (ln 1e9, astrometry.net's default) and at
-//     least min_matches stars match. The first accepted hypothesis is the answer.
+//     Accepted when log_odds >= accept_log_odds (ln 1e9, astrometry.net's default) plus
+//     ln(hypotheses tried so far) (the look-elsewhere correction of a search over many
+//     hypotheses), at least min_matches stars match and the rms residual is at most
+//     max_rms_px. The first accepted hypothesis is the answer.
 // Failure: "not identified" is a value (identified false, reason says why). Bad input
 //   (non-finite centroids, bad image size, invalid options, an index of another catalogue)
 //   throws InputError.
@@ -72,6 +74,9 @@ struct BlindOptions {
   double accept_log_odds = 20.7232658369464;
   // An accepted hypothesis matches at least this many stars (its pattern included).
   int min_matches = 8;
+  // ... with a robust rms residual of at most this (0 = max(2, 4 centroid_sigma_px)): a true
+  // fit leaves the centroid noise, a chance one about half its gate.
+  double max_rms_px = 0;
   // Budgets: hypotheses verified, observed patterns tried (0 = all), wall time (0 = none).
   long max_hypotheses = 50000;
   long max_patterns = 0;

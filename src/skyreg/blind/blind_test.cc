@@ -25,9 +25,10 @@ using blind_test::FieldSpec;
 using blind_test::MakeTrueField;
 using blind_test::TrueField;
 
-double Separation(const Star& a, const Star& b) {
-  const double c = std::sin(a.dec_rad) * std::sin(b.dec_rad) +
-                   std::cos(a.dec_rad) * std::cos(b.dec_rad) * std::cos(a.ra_rad - b.ra_rad);
+double Separation(const Catalog& cat, uint32_t a, uint32_t b) {
+  const double c = std::sin(cat.dec_rad(a)) * std::sin(cat.dec_rad(b)) +
+                   std::cos(cat.dec_rad(a)) * std::cos(cat.dec_rad(b)) *
+                       std::cos(cat.ra_rad(a) - cat.ra_rad(b));
   return std::acos(std::clamp(c, -1.0, 1.0));
 }
 
@@ -121,7 +122,7 @@ class BlindSky : public ::testing::Test {
         // would be their blend).
         const int t = truth.catalog_index[m.observed_index];
         if (t != static_cast<int>(m.catalog_index) &&
-            (t < 0 || Separation((*catalog_)[t], (*catalog_)[m.catalog_index]) > 2 * pixel_rad)) {
+            (t < 0 || Separation(*catalog_, t, m.catalog_index) > 2 * pixel_rad)) {
           ++wrong;
           std::printf("wrong pair: observed %d (truth %d) -> catalogue %u, residual %.2f px\n",
                       m.observed_index, truth.catalog_index[m.observed_index], m.catalog_index,

@@ -68,16 +68,15 @@ inline TrueField MakeTrueField(const Catalog& catalog, const FieldSpec& spec, st
   struct Item { double mag; Eigen::Vector2d uv; int index; };
   std::vector<Item> items;
   for (uint32_t j = 0; j < catalog.size(); ++j) {
-    const Star& s = catalog[j];
-    const Eigen::Vector3d d(std::cos(s.dec_rad) * std::cos(s.ra_rad),
-                            std::cos(s.dec_rad) * std::sin(s.ra_rad), std::sin(s.dec_rad));
+    const double ra = catalog.ra_rad(j), dec = catalog.dec_rad(j);
+    const Eigen::Vector3d d(std::cos(dec) * std::cos(ra), std::cos(dec) * std::sin(ra), std::sin(dec));
     const Eigen::Vector3d p = rot * d;
     if (p.z() <= 0.1) continue;
     const double xn = p.x() / p.z(), yn = p.y() / p.z(), r2 = xn * xn + yn * yn;
     const double u = cx + spec.parity * field.focal_px * xn * (1 + spec.k1 * r2);
     const double v = cy + field.focal_px * yn * (1 + spec.k1 * r2);
     if (u < 0 || v < 0 || u > spec.width - 1 || v > spec.height - 1) continue;
-    items.push_back({s.mag + spec.mag_scatter * gauss(rng),
+    items.push_back({catalog.mag(j) + spec.mag_scatter * gauss(rng),
                      {u + spec.centroid_sigma_px * gauss(rng), v + spec.centroid_sigma_px * gauss(rng)},
                      static_cast<int>(j)});
   }

@@ -171,16 +171,15 @@ BuiltBand BuildBand(const Catalog& catalog, const PatternIndexBuildOptions& opt,
     stars.push_back(i);
   }
   rec.star_count = static_cast<uint32_t>(stars.size());
-  rec.mag_max = stars.empty() ? 0 : catalog[stars.back()].mag;
+  rec.mag_max = stars.empty() ? 0 : catalog.mag(stars.back());
 
   // 2. Patterns: each star with every 3 of its brightest selected neighbours in the radius.
   std::vector<std::array<uint32_t, 4>> quads;
   std::vector<uint32_t> neighbours;
   const int m = opt.neighbours_per_star;
   for (uint32_t s : stars) {
-    const Star& star = catalog[s];
     neighbours.clear();
-    for (uint32_t j : catalog.Cone(star.ra_rad, star.dec_rad, rec.pattern_radius_rad, rec.mag_max)) {
+    for (uint32_t j : catalog.Cone(catalog.ra_rad(s), catalog.dec_rad(s), rec.pattern_radius_rad, rec.mag_max)) {
       if (j == s || !selected[j]) continue;
       neighbours.push_back(j);
       if (static_cast<int>(neighbours.size()) >= m) break;
@@ -271,8 +270,7 @@ uint64_t CatalogFingerprint(const Catalog& catalog) {
   const uint64_t n = catalog.size();
   uint64_t h = Fnv1a(&n, sizeof(n));
   for (uint32_t i = 0; i < catalog.size(); ++i) {
-    const Star& s = catalog[i];
-    const double v[3] = {s.ra_rad, s.dec_rad, s.mag};
+    const double v[3] = {catalog.ra_rad(i), catalog.dec_rad(i), catalog.mag(i)};
     h = Fnv1a(v, sizeof(v), h);
   }
   return h;
@@ -339,7 +337,7 @@ void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& o
   header.band_record_bytes = sizeof(BandRecord);
   for (int k = 0; k < kSamples; ++k) {
     const uint32_t i = static_cast<uint32_t>((catalog.size() - 1) * k / (kSamples - 1));
-    header.samples[k] = {i, static_cast<float>(catalog[i].mag), catalog[i].ra_rad, catalog[i].dec_rad};
+    header.samples[k] = {i, static_cast<float>(catalog.mag(i)), catalog.ra_rad(i), catalog.dec_rad(i)};
   }
   const CatalogInfo info = catalog.Info();
   std::strncpy(header.catalog_path, info.path.c_str(), sizeof(header.catalog_path) - 1);
@@ -506,8 +504,8 @@ void PatternIndex::CheckCatalog(const Catalog& catalog) const {
                             << info_.catalog_star_count << " stars (" << info_.catalog_path
                             << "), this one has " << catalog.size());
   for (const auto& s : samples_) {
-    const Star& star = catalog[static_cast<uint32_t>(s[0])];
-    SKYREG_REQUIRE(star.ra_rad == s[1] && star.dec_rad == s[2],
+    const uint32_t i = static_cast<uint32_t>(s[0]);
+    SKYREG_REQUIRE(catalog.ra_rad(i) == s[1] && catalog.dec_rad(i) == s[2],
                    info_.path << ": pattern index was built from another catalogue ("
                               << info_.catalog_path << "): star " << s[0] << " differs");
   }

@@ -103,10 +103,10 @@ TEST_F(PatternIndexFile, LookupFindsEachStoredPatternByItsOwnKey) {
     for (const PatternRecord& p : found) {
       double xyz[4][3];
       for (int i = 0; i < 4; ++i) {
-        const Star& s = (*catalog_)[p.star[i]];
-        xyz[i][0] = std::cos(s.dec_rad) * std::cos(s.ra_rad);
-        xyz[i][1] = std::cos(s.dec_rad) * std::sin(s.ra_rad);
-        xyz[i][2] = std::sin(s.dec_rad);
+        const double ra = catalog_->ra_rad(p.star[i]), dec = catalog_->dec_rad(p.star[i]);
+        xyz[i][0] = std::cos(dec) * std::cos(ra);
+        xyz[i][1] = std::cos(dec) * std::sin(ra);
+        xyz[i][2] = std::sin(dec);
       }
       std::array<double, 5> own;
       PatternKey({xyz[0], xyz[1], xyz[2], xyz[3]}, own);
