@@ -1,6 +1,15 @@
 // `skyreg experiment identify`: measures the identification and calibration targets (issues 5
 // and 6) end to end on simulated frames with known truth (experiment/). docs/experiments.md.
+// `skyreg experiment paper`: the paper's Figs. 5-8 and the sweeps beyond them, written as
+// DIR/summary.json and, through tools/paper_report/paper_report.py, PNG plots and report.html.
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <chrono>
 #include <cstdio>
+#include <cstdlib>
+#include <ctime>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <string>
@@ -8,6 +17,8 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/experiment/experiment.h"
+#include "skyreg/experiment/paper.h"
+#include "skyreg/util/strings.h"
 #include "skyreg/util/error.h"
 #include <algorithm>
 #include <memory>
@@ -98,6 +109,124 @@ int RunExperimentIdentify(ExperimentArgs args, CLI::App* sub) {
   return kExitOk;
 }
 
+struct PaperArgs {
+  std::string out;
+  std::string only;
+  std::string catalog;
+  std::string report_script;
+  bool no_report = false;
+  experiment::PaperOptions options;
+};
+
+std::string FormatDuration(double s) {
+  char buf[32];
+  const long t = std::lround(std::max(0.0, s));
+  if (t >= 3600) {
+    std::snprintf(buf, sizeof buf, "%ldh%02ldm", t / 3600, (t / 60) % 60);
+  } else {
+    std::snprintf(buf, sizeof buf, "%ldm%02lds", t / 60, t % 60);
+  }
+  return buf;
+}
+
+double CpuSeconds() {
+  rusage u{};
+  getrusage(RUSAGE_SELF, &u);
+  return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+}
+
+std::string UtcNow() {
+  const std::time_t t = std::time(nullptr);
+  char buf[32];
+  std::strftime(buf, sizeof buf, "%Y-%m-%dT%H:%M:%SZ", std::gmtime(&t));
+  return buf;
+}
+
+// A bar with ETA on a terminal, a log line per step (and every 5 %) otherwise.
+class PaperProgressPrinter {
+ public:
+  PaperProgressPrinter() : tty_(isatty(fileno(stderr)) != 0), start_(std::chrono::steady_clock::now()) {}
+  void operator()(const experiment::PaperProgress& p) {
+    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double eta = p.fraction > 0.002 ? elapsed * (1 - p.fraction) / p.fraction : 0;
+    const std::string label = p.part + ": " + p.step;
+    if (tty_) {
+      constexpr int kWidth = 30;
+      const int filled = static_cast<int>(p.fraction * kWidth);
+      std::string bar(filled, '#');
+      bar.resize(kWidth, '.');
+      std::fprintf(stderr, "\r[%s] %5.1f %%  elapsed %s  ETA %s  %-40.40s", bar.c_str(), 100 * p.fraction,
+                   FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str(), label.c_str());
+      if (p.fraction >= 1) std::fprintf(stderr, "\n");
+      std::fflush(stderr);
+      return;
+    }
+    const int percent_bucket = static_cast<int>(p.fraction * 20);
+    if (label != last_label_ || percent_bucket != last_bucket_) {
+      std::fprintf(stderr, "experiment paper: %5.1f %% elapsed %s ETA %s  %s\n", 100 * p.fraction,
+                   FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str(), label.c_str());
+      last_label_ = label;
+      last_bucket_ = percent_bucket;
+    }
+  }
+  void Finish() {
+    if (tty_) std::fprintf(stderr, "\n");
+  }
+
+ private:
+  bool tty_;
+  std::chrono::steady_clock::time_point start_;
+  std::string last_label_;
+  int last_bucket_ = -1;
+};
+
+int RunExperimentPaper(PaperArgs args) {
+  experiment::PaperOptions& o = args.options;
+  o.out_dir = args.out;
+  if (!args.only.empty()) {
+    for (const std::string& part : Split(args.only, ',')) {
+      if (!part.empty()) o.only.push_back(part);
+    }
+  }
+  o.Check();
+  std::filesystem::create_directories(o.out_dir);
+  const Catalog catalog = args.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(args.catalog);
+  const std::string started = UtcNow();
+  const auto wall_start = std::chrono::steady_clock::now();
+  const double cpu_start = CpuSeconds();
+  auto printer = std::make_shared<PaperProgressPrinter>();
+  nlohmann::json summary =
+      experiment::RunPaperStudy(o, catalog, [printer](const experiment::PaperProgress& p) { (*printer)(p); });
+  printer->Finish();
+  double load[3] = {0, 0, 0};
+  if (getloadavg(load, 3) < 0) load[0] = load[1] = load[2] = NAN;
+  summary["run"] = {{"started_utc", started},
+                    {"finished_utc", UtcNow()},
+                    {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count()},
+                    {"cpu_s", CpuSeconds() - cpu_start},
+                    {"load_average_at_end", {load[0], load[1], load[2]}},
+                    {"cores", sysconf(_SC_NPROCESSORS_ONLN)},
+                    {"only", args.only}};
+  const std::filesystem::path json_path = o.out_dir / "summary.json";
+  {
+    std::ofstream out(json_path);
+    SKYREG_REQUIRE(out, "--out: cannot write " << json_path.string());
+    out << summary.dump(1) << "\n";
+    SKYREG_REQUIRE(out.good(), "--out: error writing " << json_path.string());
+  }
+  std::cout << "wrote " << json_path.string() << "\n";
+  if (args.no_report) return kExitOk;
+  const std::string script = args.report_script.empty() ? experiment::DefaultReportScript().string() : args.report_script;
+  SKYREG_REQUIRE(std::filesystem::exists(script), "--report-script: " << script << " does not exist");
+  const std::string command = "/usr/bin/python3 '" + script + "' '" + o.out_dir.string() + "'";
+  const int rc = std::system(command.c_str());
+  SKYREG_REQUIRE(rc == 0, "the report script failed (" << command << ", status " << rc
+                                                       << "); summary.json is written; it needs /usr/bin/python3 "
+                                                          "with matplotlib (Debian python3-matplotlib)");
+  std::cout << "wrote " << (o.out_dir / "report.html").string() << "\n";
+  return kExitOk;
+}
+
 }  // namespace
 
 void AddExperimentCommand(CLI::App& app, int& exit_code) {
@@ -145,6 +274,26 @@ void AddExperimentCommand(CLI::App& app, int& exit_code) {
   sub->add_flag("--frames-json", args->with_frames, "Include every frame's figures in the JSON");
   sub->add_flag("--progress", args->progress, "One line per frame on stderr");
   sub->callback([args, sub, &exit_code]() { exit_code = RunExperimentIdentify(*args, sub); });
+
+  CLI::App* paper = group->add_subcommand(
+      "paper",
+      "The paper's experiments (Zhang et al. 2017, Figs. 5-8) reproduced on simulated frames, and\n"
+      "sweeps beyond the paper (mount error, focal error, centroid noise, star count, double stars,\n"
+      "hot pixels, cloud, lens distortion) until they break. Writes DIR/summary.json (every figure with\n"
+      "the paper's value beside it), PNG plots and DIR/report.html. --frames N: rendered frames per\n"
+      "Fig. 6 reading, the other parts scale from it (2: a quick look of about a minute; 100: the\n"
+      "full study). The same seed gives the same numbers (timings aside). docs/experiments.md.");
+  auto pargs = std::make_shared<PaperArgs>();
+  paper->add_option("--out", pargs->out, "Output directory (created)")->required();
+  paper->add_option("--frames", pargs->options.frames, "N: rendered frames per Fig. 6 reading; the rest scales")
+      ->capture_default_str();
+  paper->add_option("--seed", pargs->options.seed, "Seed of the whole study")->capture_default_str();
+  paper->add_option("--only", pargs->only,
+                    "Comma-separated parts: fig5,fig6,fig7,fig8,mount,focal,centroid,stars,doubles,hot,cloud,distortion");
+  paper->add_option("--catalog", pargs->catalog, "Catalogue file (default: the default catalogue)");
+  paper->add_option("--report-script", pargs->report_script, "Report script (default: this tree's tools/paper_report/paper_report.py)");
+  paper->add_flag("--no-report", pargs->no_report, "Write summary.json only");
+  paper->callback([pargs, &exit_code]() { exit_code = RunExperimentPaper(*pargs); });
 }
 
 }  // namespace skyreg::cli

@@ -34,7 +34,7 @@ struct Setup {
 };
 
 Setup MakeSetup(const ExperimentOptions& options) {
-  nlohmann::json doc = simulate::ScenarioRig(options.scenario);
+  nlohmann::json doc = options.rig.is_null() ? simulate::ScenarioRig(options.scenario) : options.rig;
   SKYREG_REQUIRE(doc.contains("mount") && doc.contains("time"),
                  "scenario " << options.scenario
                              << ": the experiment needs a single-exposure rig with a mount pointing");
@@ -112,7 +112,8 @@ DetectedStar MakeDetection(double u, double v, double mag, double sigma_px) {
   return d;
 }
 
-void SortByFlux(DetectionResult* det, std::vector<std::string>* ids, std::vector<Eigen::Vector2d>* truth_uv) {
+void SortByFlux(DetectionResult* det, std::vector<std::string>* ids, std::vector<Eigen::Vector2d>* truth_uv,
+                std::vector<double>* truth_mag) {
   std::vector<size_t> order(det->stars.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
@@ -122,14 +123,94 @@ void SortByFlux(DetectionResult* det, std::vector<std::string>* ids, std::vector
   sorted.summary = det->summary;
   std::vector<std::string> sorted_ids;
   std::vector<Eigen::Vector2d> sorted_uv;
+  std::vector<double> sorted_mag;
   for (size_t i : order) {
     sorted.stars.push_back(det->stars[i]);
     sorted_ids.push_back((*ids)[i]);
     sorted_uv.push_back((*truth_uv)[i]);
+    sorted_mag.push_back((*truth_mag)[i]);
   }
   *det = std::move(sorted);
   *ids = std::move(sorted_ids);
   *truth_uv = std::move(sorted_uv);
+  *truth_mag = std::move(sorted_mag);
+}
+
+// Renders the experiment's camera with image noise `seed` and detects it; each detection's
+// truth is the rendered star within match_radius_px (a companion counts as none).
+ObservedImage RenderAndDetect(const Setup& setup, const Catalog& catalog, const ExperimentOptions& options,
+                            uint64_t seed) {
+  ObservedImage o;
+  Stopwatch clock;
+  const Rig rig = ParseRig(setup.rig_json, options.scenario);
+  simulate::SimulateOptions so;
+  so.seed = seed;
+  const simulate::SimulationResult sim = simulate::SimulateRig(rig, catalog, so);
+  SKYREG_CHECK(sim.images.size() == 1, "one image expected");
+  const simulate::SimulatedImage& image = sim.images[0];
+  o.simulate_ms = clock.ElapsedMs();
+  o.detection = DetectStars(image.render.image, options.solve.detection);
+  for (const DetectedStar& d : o.detection.stars) {
+    const simulate::TruthStar* nearest = nullptr;
+    double best = options.match_radius_px;
+    for (const simulate::TruthStar& t : image.stars) {
+      const double dist = std::hypot(t.star.uv_px.x() - d.u_px, t.star.uv_px.y() - d.v_px);
+      if (dist < best) {
+        best = dist;
+        nearest = &t;
+      }
+    }
+    const bool counterpart = nearest != nullptr && !nearest->companion;
+    o.truth_ids.push_back(counterpart ? nearest->star.id : "");
+    o.truth_uv.push_back(counterpart ? nearest->star.uv_px : Eigen::Vector2d(d.u_px, d.v_px));
+    o.truth_mag.push_back(counterpart ? nearest->star.mag : std::nan(""));
+  }
+  return o;
+}
+
+// Keeps the brightest `n` detections (detections are sorted by decreasing flux).
+void KeepBrightest(int n, ObservedImage* o) {
+  if (n <= 0 || static_cast<int>(o->detection.stars.size()) <= n) return;
+  std::vector<size_t> order(o->detection.stars.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return o->detection.stars[a].flux_adu > o->detection.stars[b].flux_adu;
+  });
+  order.resize(n);
+  std::sort(order.begin(), order.end());  // keep the detection order
+  ObservedImage kept;
+  kept.detection.summary = o->detection.summary;
+  kept.simulate_ms = o->simulate_ms;
+  for (size_t i : order) {
+    kept.detection.stars.push_back(o->detection.stars[i]);
+    kept.truth_ids.push_back(o->truth_ids[i]);
+    kept.truth_uv.push_back(o->truth_uv[i]);
+    kept.truth_mag.push_back(o->truth_mag[i]);
+  }
+  kept.detection.summary.stars = n;
+  *o = std::move(kept);
+}
+
+// Whether the identifying quad's four observed stars are the catalogue stars it names. The
+// quad's observed indices are into the list solve/ hands to identification: the detections
+// without exclude_flags, at most max_observed_stars of them, in detection order.
+bool QuadCorrect(const SolveResult& result, const std::vector<std::string>& truth_ids,
+                 const SolveOptions& solve) {
+  if (!result.identification.identified) return false;
+  std::vector<int> observed_to_detection;
+  for (size_t i = 0; i < result.detection.stars.size(); ++i) {
+    if ((result.detection.stars[i].flags & solve.exclude_flags) != 0) continue;
+    if (solve.max_observed_stars > 0 && static_cast<int>(observed_to_detection.size()) >= solve.max_observed_stars) break;
+    observed_to_detection.push_back(static_cast<int>(i));
+  }
+  const IdentifyQuad& q = result.identification.quad;
+  for (int k = 0; k < 4; ++k) {
+    if (q.observed[k] < 0 || q.observed[k] >= static_cast<int>(observed_to_detection.size())) return false;
+    if (q.reference[k] < 0 || q.reference[k] >= static_cast<int>(result.reference.stars.size())) return false;
+    const std::string& truth = truth_ids[observed_to_detection[q.observed[k]]];
+    if (truth.empty() || truth != result.reference.stars[q.reference[k]].id) return false;
+  }
+  return true;
 }
 
 }  // namespace
@@ -143,9 +224,24 @@ void ExperimentOptions::Check() const {
                    "--focal-prior-mm A:B:STEP needs 0 < A <= B, got " << focal_prior_min_mm << ":" << focal_prior_max_mm);
   }
   SKYREG_REQUIRE(focal_error >= 0 && focal_error < 0.5, "--focal-error must be in [0, 0.5), got " << focal_error);
+  for (double s : mount_sigma_deg) SKYREG_REQUIRE(s >= 0 && s < 30, "mount error sigma must be in [0, 30) deg, got " << s);
+  SKYREG_REQUIRE(render_pool >= 0 && max_detections >= 0, "render_pool and max_detections must be >= 0");
+  SKYREG_REQUIRE(!pool || !pool->empty(), "an image pool, when given, must not be empty");
   SKYREG_REQUIRE(centroid_sigma_px > 0, "--centroid-sigma-px must be positive, got " << centroid_sigma_px);
   SKYREG_REQUIRE(dropout_width_mag > 0 && detect_max > 0 && detect_max <= 1, "dropout model: width > 0 and 0 < detect_max <= 1");
   solve.Check();
+}
+
+std::vector<ObservedImage> RenderObservedImages(const ExperimentOptions& options, const Catalog& catalog,
+                                                int count) {
+  options.Check();
+  const Setup setup = MakeSetup(options);
+  std::vector<ObservedImage> out;
+  for (int i = 0; i < count; ++i) {
+    out.push_back(RenderAndDetect(setup, catalog, options,
+                                  simulate::DeriveSeed(options.seed, kPoolStream + static_cast<uint64_t>(i))));
+  }
+  return out;
 }
 
 ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const Catalog& catalog,
@@ -162,6 +258,15 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
   ExperimentReport report;
   report.options = options;
   report.camera = camera.name;
+  // Pooled images (render_pool): rendered and detected once.
+  std::vector<ObservedImage> own_pool;
+  if (options.mode == FrameMode::kRender && !options.pool) {
+    for (int i = 0; i < options.render_pool; ++i) {
+      own_pool.push_back(RenderAndDetect(setup, catalog, options,
+                                         simulate::DeriveSeed(options.seed, kPoolStream + static_cast<uint64_t>(i))));
+    }
+  }
+  const std::vector<ObservedImage>& pool = options.pool ? *options.pool : own_pool;
   int grid_count = 1;
   if (options.focal_prior_step_mm > 0) {
     grid_count = 1 + static_cast<int>(std::floor((options.focal_prior_max_mm - options.focal_prior_min_mm) /
@@ -180,8 +285,15 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
     reported.az_rad += e * (2 * rng.Uniform() - 1);
     reported.el_rad += e * (2 * rng.Uniform() - 1);
     reported.roll_rad += e * (2 * rng.Uniform() - 1);
+    // Gaussian part (drawn only when asked for, so runs without it keep their numbers).
+    double* axes[3] = {&reported.az_rad, &reported.el_rad, &reported.roll_rad};
+    for (int a = 0; a < 3; ++a) {
+      if (options.mount_sigma_deg[a] > 0) *axes[a] += options.mount_sigma_deg[a] * kDegToRad * rng.Normal();
+    }
     if (options.focal_prior_step_mm > 0) {
       f.focal_prior_mm = options.focal_prior_min_mm + (k % grid_count) * options.focal_prior_step_mm;
+    } else if (options.focal_error_signed) {
+      f.focal_prior_mm = setup.true_focal_mm * (1 + options.focal_error * (k % 2 == 0 ? 1 : -1));
     } else {
       f.focal_prior_mm = setup.true_focal_mm * (1 + options.focal_error * (2 * rng.Uniform() - 1));
     }
@@ -200,30 +312,27 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
     std::vector<Eigen::Vector2d> truth_uv;    // per detection (NaN-free only with a counterpart)
     SolveResult result;
     Stopwatch sim_clock;
+    std::vector<double> truth_mag;            // per detection (render mode)
     if (options.mode == FrameMode::kRender) {
-      nlohmann::json doc = setup.rig_json;
-      const Rig rig = ParseRig(doc, options.scenario);
-      simulate::SimulateOptions so;
-      so.seed = f.seed;
-      const simulate::SimulationResult sim = simulate::SimulateRig(rig, catalog, so);
-      SKYREG_CHECK(sim.images.size() == 1, "one image expected");
-      const simulate::SimulatedImage& image = sim.images[0];
-      f.simulate_ms = sim_clock.ElapsedMs();
-      result = SolveImage(image.render.image, hints, catalog, options.solve);
-      for (const DetectedStar& d : result.detection.stars) {
-        const simulate::TruthStar* nearest = nullptr;
-        double best = options.match_radius_px;
-        for (const simulate::TruthStar& t : image.stars) {
-          const double dist = std::hypot(t.star.uv_px.x() - d.u_px, t.star.uv_px.y() - d.v_px);
-          if (dist < best) {
-            best = dist;
-            nearest = &t;
-          }
-        }
-        const bool counterpart = nearest != nullptr && !nearest->companion;
-        truth_ids.push_back(counterpart ? nearest->star.id : "");
-        truth_uv.push_back(counterpart ? nearest->star.uv_px : Eigen::Vector2d(d.u_px, d.v_px));
+      ObservedImage fresh;
+      const ObservedImage* obs = nullptr;
+      if (pool.empty()) {
+        fresh = RenderAndDetect(setup, catalog, options, f.seed);
+        obs = &fresh;
+      } else {
+        obs = &pool[static_cast<size_t>(k) % pool.size()];
       }
+      ObservedImage kept;
+      if (options.max_detections > 0) {
+        kept = *obs;
+        KeepBrightest(options.max_detections, &kept);
+        obs = &kept;
+      }
+      f.simulate_ms = pool.empty() ? obs->simulate_ms : 0.0;
+      truth_ids = obs->truth_ids;
+      truth_uv = obs->truth_uv;
+      truth_mag = obs->truth_mag;
+      result = SolveDetections(obs->detection, camera.width, camera.height, hints, catalog, options.solve);
     } else {
       DetectionResult det;
       det.summary.width = camera.width;
@@ -241,6 +350,7 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
         det.stars.push_back(MakeDetection(u, v, p.mag, sigma));
         truth_ids.push_back(p.id);
         truth_uv.push_back(p.uv_px);
+        truth_mag.push_back(p.mag);
       }
       if (options.mode == FrameMode::kRandom) {
         // As many random points as a real list would have, with the same magnitudes' fluxes.
@@ -251,9 +361,10 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
           det.stars.push_back(MakeDetection(u, v, mag, sigma));
           truth_ids.push_back("");
           truth_uv.emplace_back(u, v);
+          truth_mag.push_back(std::nan(""));
         }
       }
-      SortByFlux(&det, &truth_ids, &truth_uv);
+      SortByFlux(&det, &truth_ids, &truth_uv, &truth_mag);
       det.summary.stars = static_cast<int>(det.stars.size());
       f.simulate_ms = sim_clock.ElapsedMs();
       result = SolveDetections(det, camera.width, camera.height, hints, catalog, options.solve);
@@ -264,6 +375,10 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
     f.reason = result.summary.reason;
     f.timings = result.timings;
     f.score = ScoreIdentifications(truth_ids, result.stars);
+    f.quad_correct = QuadCorrect(result, truth_ids, options.solve);
+    for (double m : truth_mag) {
+      if (std::isfinite(m)) f.faintest_mag = std::max(f.faintest_mag, m);
+    }
     if (result.solved) {
       const PredictedMap solved_map = TruthMap(setup, catalog, result.intrinsics, result.cam_from_enu);
       f.mapping = CompareMaps(truth_uv_by_id, UvById(solved_map));
@@ -282,6 +397,7 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options, const C
       for (const SolvedStar& s : result.stars) {
         if (s.outlier || truth_ids[s.detection_index].empty()) continue;
         reproj_sq += (s.measured_uv_px - s.predicted_uv_px).squaredNorm();
+        f.reprojection_max_px = std::max(f.reprojection_max_px, (s.measured_uv_px - s.predicted_uv_px).norm());
         injected_sq += (s.measured_uv_px - truth_uv[s.detection_index]).squaredNorm();
         ++f.fit_stars;
       }

@@ -24,8 +24,10 @@
 // Failure: bad options or scenario throw InputError; a frame that does not solve is a value.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <functional>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <span>
 #include <string>
@@ -38,18 +40,37 @@ namespace skyreg::experiment {
 
 enum class FrameMode { kStarList, kRender, kRandom };
 
+// A rendered and detected image of the experiment's camera with the truth of each detection
+// (the rendered star within match_radius_px; an injected companion counts as none).
+struct ObservedImage {
+  DetectionResult detection;
+  std::vector<std::string> truth_ids;     // per detection ("" = no catalogue counterpart)
+  std::vector<Eigen::Vector2d> truth_uv;  // per detection (the detection itself without one)
+  std::vector<double> truth_mag;          // per detection (NaN without a counterpart)
+  double simulate_ms = 0;                 // rendering time
+};
+
 struct ExperimentOptions {
   std::string scenario = "paper-orion";  // simulate/scenarios.h preset
+  // A complete rig document (rig/rig.h, with a `simulation` object) used instead of the
+  // scenario's; null = the scenario. `scenario` then only names it in messages.
+  nlohmann::json rig = nullptr;
   std::string camera;                    // camera of the scenario; empty = the first
   int frames = 100;                      // frames to run
   uint64_t seed = 1;                     // frame k uses DeriveSeed(seed, k)
   FrameMode mode = FrameMode::kStarList;
   // Reported pointing error: each of az, el, roll uniform in [-this, +this], degrees.
   double mount_error_deg = 0.05;
+  // Gaussian reported-pointing error, sigma of [az, el, roll] in degrees, added to the uniform
+  // error above (the paper's Fig. 6 model).
+  std::array<double, 3> mount_sigma_deg{0, 0, 0};
   // Focal prior grid [min, max] in step (mm), cycled over frames; used when step > 0.
   double focal_prior_min_mm = 0, focal_prior_max_mm = 0, focal_prior_step_mm = 0;
   // Otherwise the prior is f_true * (1 + U(-focal_error, +focal_error)).
   double focal_error = 0;
+  // With focal_error: the prior is f_true * (1 + s * focal_error) with s = +1 on even and -1 on
+  // odd frames (an exact error size per frame) instead of the uniform draw.
+  bool focal_error_signed = false;
   // Star-list mode: Gaussian centroid noise per axis, pixels.
   double centroid_sigma_px = 0.1;
   // Star-list mode: detection probability p(mag) = detect_max / (1 + exp((mag - dropout_mag50)
@@ -61,6 +82,16 @@ struct ExperimentOptions {
   double false_frame_px = 5.0;
   // Render mode: a detection's truth counterpart is the rendered star within this radius.
   double match_radius_px = 1.5;
+  // Render mode: 0 = every frame is rendered and detected; n > 0 = n images (seeds
+  // DeriveSeed(seed, kPoolStream + i)) are rendered and detected once and frame k solves the
+  // detections of image k % n with its own hints (only the reported pointing and focal prior
+  // change from frame to frame; the detection time is that of the pooled image).
+  int render_pool = 0;
+  // Render mode: keep only the brightest this many detections (0 = all): a star-count limit.
+  int max_detections = 0;
+  // Render mode: images rendered and detected beforehand (RenderObservedImages), shared by
+  // several experiments; frame k solves image k % size. Takes precedence over render_pool.
+  std::shared_ptr<const std::vector<ObservedImage>> pool;
   SolveOptions solve;  // pointing/focal tolerance etc.
 
   void Check() const;
@@ -107,10 +138,13 @@ struct FrameOutcome {
   std::string reason;
   IdentificationScore score;
   MappingError mapping;  // all truth stars in the image through solved vs true camera
+  bool quad_correct = false;  // identified, and the quad's four stars are the true ones
+  double faintest_mag = 0;    // faintest catalogue magnitude among the observed counterparts
   bool calibrated = false;
   double focal_mm = 0, focal_sigma_mm = 0;
   double reprojection_rms_px = 0;  // non-outlier solved stars: |measured - predicted|
   double injected_rms_px = 0;      // the same stars: |measured - truth|
+  double reprojection_max_px = 0;  // the largest |measured - predicted| of those stars
   int fit_stars = 0;
   double simulate_ms = 0;          // building the star list / rendering
   SolveTimings timings;
@@ -123,6 +157,8 @@ struct ExperimentReport {
   // Aggregates (see ReportToJson for their definitions).
   IdentificationScore total;
   int frames_solved = 0, frames_false = 0, frames_calibrated = 0;
+  int frames_quad_correct = 0;
+  double quad_identification_rate = 0;  // frames_quad_correct / frames
   double star_identification_rate = 0;  // correct / with_counterpart
   double false_identification_fraction = 0;  // wrong / identified
   double frame_identification_rate = 0;      // (solved and not false) / frames
@@ -142,6 +178,12 @@ ExperimentReport RunIdentifyExperiment(const ExperimentOptions& options,
                                        const Catalog& catalog,
                                        const FrameCallback& on_frame = {});
 
+// Renders and detects `count` images of the experiment's camera (options.scenario or
+// options.rig, without mount error); image i has noise seed DeriveSeed(options.seed,
+// kPoolStream + i), as the pool of render_pool.
+std::vector<ObservedImage> RenderObservedImages(const ExperimentOptions& options, const Catalog& catalog,
+                                                int count);
+
 // Fills the aggregates of `report` from report.frames.
 void Aggregate(ExperimentReport* report);
 
@@ -150,5 +192,8 @@ nlohmann::json ReportToJson(const ExperimentReport& report, bool with_frames);
 std::string ReportTable(const ExperimentReport& report);
 
 const char* FrameModeName(FrameMode mode);
+
+// Stream of DeriveSeed for the pooled images of render_pool.
+inline constexpr uint64_t kPoolStream = 1000000;
 
 }  // namespace skyreg::experiment

@@ -77,13 +77,14 @@ MappingError CompareMaps(const std::vector<std::pair<std::string, Eigen::Vector2
 
 void Aggregate(ExperimentReport* r) {
   r->total = {};
-  r->frames_solved = r->frames_false = r->frames_calibrated = 0;
+  r->frames_solved = r->frames_false = r->frames_calibrated = r->frames_quad_correct = 0;
   double focal_sq = 0, focal_max = 0, map_sq = 0, map_max = 0, reproj_sq = 0, injected_sq = 0,
          ratio_max = 0, z_sq = 0;
   int map_n = 0, z_n = 0;
   std::vector<double> t_sim, t_det, t_pred, t_id, t_cal, t_tot;
   for (const FrameOutcome& f : r->frames) {
     r->total += f.score;
+    if (f.quad_correct) ++r->frames_quad_correct;
     t_sim.push_back(f.simulate_ms);
     t_det.push_back(f.timings.detect_ms);
     t_pred.push_back(f.timings.predict_ms);
@@ -114,6 +115,7 @@ void Aggregate(ExperimentReport* r) {
   r->star_identification_rate = Ratio(r->total.correct, r->total.with_counterpart);
   r->false_identification_fraction = Ratio(r->total.wrong, r->total.identified);
   r->frame_identification_rate = Ratio(r->frames_solved - r->frames_false, n);
+  r->quad_identification_rate = Ratio(r->frames_quad_correct, n);
   r->focal_error_pct_rms = r->frames_calibrated > 0 ? std::sqrt(focal_sq / r->frames_calibrated) : 0;
   r->focal_error_pct_max = focal_max;
   r->mapping_rms_px = map_n > 0 ? std::sqrt(map_sq / map_n) : 0;
@@ -174,7 +176,9 @@ nlohmann::json ReportToJson(const ExperimentReport& r, bool with_frames) {
         {"solved", r.frames_solved},
         {"false", r.frames_false},
         {"calibrated", r.frames_calibrated},
-        {"identification_rate", r.frame_identification_rate}}},
+        {"identification_rate", r.frame_identification_rate},
+        {"quad_correct", r.frames_quad_correct},
+        {"quad_identification_rate", r.quad_identification_rate}}},
       {"calibration",
        {{"focal_error_pct_rms", r.focal_error_pct_rms},
         {"focal_error_pct_max", r.focal_error_pct_max},
@@ -207,6 +211,7 @@ nlohmann::json ReportToJson(const ExperimentReport& r, bool with_frames) {
                         {"correct", f.score.correct},
                         {"wrong", f.score.wrong},
                         {"outliers", f.score.outliers},
+                        {"quad_correct", f.quad_correct},
                         {"mapping_rms_px", f.mapping.rms_px},
                         {"mapping_max_px", f.mapping.max_px},
                         {"calibrated", f.calibrated},
@@ -214,6 +219,7 @@ nlohmann::json ReportToJson(const ExperimentReport& r, bool with_frames) {
                         {"focal_sigma_mm", f.focal_sigma_mm},
                         {"reprojection_rms_px", f.reprojection_rms_px},
                         {"injected_rms_px", f.injected_rms_px},
+                        {"reprojection_max_px", f.reprojection_max_px},
                         {"simulate_ms", f.simulate_ms},
                         {"solve_total_ms", f.timings.total_ms}});
     }
@@ -248,6 +254,9 @@ std::string ReportTable(const ExperimentReport& r) {
       fmt("%.1f %% (%.0f/%.0f)", 100 * Ratio(r.frames_solved, r.frames.size()), r.frames_solved, r.frames.size()),
       random ? "0" : "all (paper) / >= 99 %");
   row("false frame identifications", fmt("%.0f", r.frames_false), "0");
+  if (!random) {
+    row("quadrilateral identification (frames)", fmt("%.1f %% (%.0f/%.0f)", 100 * r.quad_identification_rate, r.frames_quad_correct, r.frames.size()), "100 % (paper)");
+  }
   if (o.mode != FrameMode::kRandom) {
     row("focal length error, RMS / max", fmt("%.4f / %.4f %%", r.focal_error_pct_rms, r.focal_error_pct_max), "<= 0.02 %");
     row("mapping error vs truth, RMS / max", fmt("%.4f / %.4f px", r.mapping_rms_px, r.mapping_max_px), "RMS <= 0.05 px");

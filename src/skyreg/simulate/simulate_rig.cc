@@ -3,6 +3,7 @@
 #include <optional>
 #include <cmath>
 #include <cstdio>
+#include <map>
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/simulate/random.h"
@@ -195,6 +196,9 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
   std::vector<std::string> companion_primary;
   if (!config.companions.empty()) {
     const ObservedFrame frame = FrameOf(rig, rig.exposures[0]);
+    // In-image catalogue stars of each camera, brightest first, predicted once per camera
+    // (a rig may inject hundreds of companions by rank).
+    std::map<size_t, std::vector<uint32_t>> inside_by_camera;
     for (const CompanionSpec& spec : config.companions) {
       std::optional<Star> primary;
       uint32_t index = 0;
@@ -207,26 +211,28 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         while (c < rig.cameras.size() && rig.cameras[c].name != spec.camera) ++c;
         SKYREG_REQUIRE(c < rig.cameras.size(), rig.source_name << ": simulation.companions: unknown camera \""
                                                                << spec.camera << "\"");
-        const RigExposure& e0 = rig.exposures[0];
-        Eigen::Quaterniond cam_from_enu;
-        const double radius = cameras[c].intrinsics.HalfDiagonalFovRad();
-        if (rig.cameras[c].pointing) {
-          cam_from_enu = CamFromEnuOf(*rig.cameras[c].pointing, frame, radius);
-        } else {
-          SKYREG_REQUIRE(e0.mount, rig.source_name << ": exposure has no mount pointing");
-          cam_from_enu = cameras[c].cam_from_mount * CamFromEnuOf(*e0.mount, frame, radius);
+        std::vector<uint32_t>& inside = inside_by_camera[c];
+        if (inside.empty()) {
+          const RigExposure& e0 = rig.exposures[0];
+          Eigen::Quaterniond cam_from_enu;
+          const double radius = cameras[c].intrinsics.HalfDiagonalFovRad();
+          if (rig.cameras[c].pointing) {
+            cam_from_enu = CamFromEnuOf(*rig.cameras[c].pointing, frame, radius);
+          } else {
+            SKYREG_REQUIRE(e0.mount, rig.source_name << ": exposure has no mount pointing");
+            cam_from_enu = cameras[c].cam_from_mount * CamFromEnuOf(*e0.mount, frame, radius);
+          }
+          PredictedMapOptions o;
+          o.margin_deg = 0;
+          o.mag_max = config.mag_max.value_or(o.mag_max);
+          const PredictedMap map = PredictStarMap(catalog, frame, cameras[c].intrinsics, cam_from_enu, o);
+          for (const PredictedStar& s : map.stars) if (s.in_image) inside.push_back(s.catalog_index);
         }
-        PredictedMapOptions o;
-        o.margin_deg = 0;
-        o.mag_max = config.mag_max.value_or(o.mag_max);
-        const PredictedMap map = PredictStarMap(catalog, frame, cameras[c].intrinsics, cam_from_enu, o);
-        std::vector<const PredictedStar*> inside;
-        for (const PredictedStar& s : map.stars) if (s.in_image) inside.push_back(&s);
         SKYREG_REQUIRE(static_cast<size_t>(spec.primary_rank) <= inside.size(),
                        rig.source_name << ": simulation.companions: primary_rank " << spec.primary_rank
                                        << " but camera " << spec.camera << " sees only " << inside.size()
                                        << " stars");
-        index = inside[spec.primary_rank - 1]->catalog_index;
+        index = inside[spec.primary_rank - 1];
         primary = catalog[index];
       }
       companions.push_back(CompanionOf(*primary, spec));
