@@ -734,9 +734,9 @@ PaperFrameCounts FrameCountsFor(int frames) {
   PaperFrameCounts n;
   n.fig6 = frames;
   n.pool = std::max(2, frames / 10);
-  n.solves = std::max(4, frames / 4);
-  n.starlist = std::max(10, frames);
-  n.renders = std::max(1, frames / 20);
+  n.solves = std::max(4, frames / 10);
+  n.starlist = std::max(10, frames / 2);
+  n.renders = std::max(1, frames / 50);
   return n;
 }
 
@@ -926,13 +926,13 @@ nlohmann::json RunPaperStudy(const PaperOptions& o, const Catalog& catalog, cons
     json s = Sweep("cloud", "Partial cloud cover", "fraction of the image under cloud", "render", o);
     s["paper_envelope_end"] = 0;
     s["paper_envelope_note"] = "the paper: clear sky";
-    s["setup"] = "a cloud of 6 mag extinction over the right part of the image (all of it at 1.0), 200 px soft edge";
+    s["setup"] = "an opaque cloud (12 mag extinction) over the right part of the image (all of it at 1.0), 200 px soft edge";
     RunSteps(&s, cloud_fraction, kRenderCost, &progress, [&](double x, int i) {
       json doc = simulate::ScenarioRig("paper-orion");
       if (x > 0) {
         // Fraction 1: the edge (and its ramp) beyond the left border.
         const double offset_px = x >= 1.0 ? -2304.0 - 200.0 : 4608 * (0.5 - x);
-        doc["simulation"]["image"]["cloud"] = {{"extinction_mag", 6.0}, {"direction_deg", 0.0},
+        doc["simulation"]["image"]["cloud"] = {{"extinction_mag", 12.0}, {"direction_deg", 0.0},
                                                {"offset_px", offset_px}, {"edge_width_px", 200.0}};
       }
       ExperimentOptions e = BeyondOptions();

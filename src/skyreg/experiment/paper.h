@@ -47,9 +47,9 @@ struct PaperOptions {
 struct PaperFrameCounts {
   int fig6 = 0;          // rendered frames per reading: N
   int pool = 0;          // pooled rendered images (fig7, mount, focal, stars): max(2, N / 10)
-  int solves = 0;        // solves per step on the pool: max(4, N / 4)
-  int starlist = 0;      // star-list frames per step (centroid): max(10, N)
-  int renders = 0;       // rendered frames per step of doubles/hot/cloud/distortion: max(1, N / 20)
+  int solves = 0;        // solves per step on the pool: max(4, N / 10)
+  int starlist = 0;      // star-list frames per step (centroid): max(10, N / 2)
+  int renders = 0;       // rendered frames per step of doubles/hot/cloud/distortion: max(1, N / 50)
 };
 PaperFrameCounts FrameCountsFor(int frames);
 
