@@ -103,6 +103,9 @@ void CalibrateOptions::Check() const {
 CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOptions& options) {
   options.Check();
   problem.intrinsics.Check();
+  SKYREG_REQUIRE(!(problem.directions_in_icrs && problem.frame != nullptr),
+                 "CalibrationProblem: directions_in_icrs (a sky-frame solve) takes no "
+                 "ObservedFrame; frame must be nullptr");
   SKYREG_REQUIRE(problem.pixel_um >= 0 && std::isfinite(problem.pixel_um),
                  "CalibrationProblem.pixel_um must be >= 0, got " << problem.pixel_um);
   const auto& stars = problem.stars;

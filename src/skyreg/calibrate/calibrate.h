@@ -12,6 +12,13 @@
 //     uv_i = ImgFromCam(K, cam_from_enu * d_i)          (camera/intrinsics.h)
 //   and the cost is sum_i rho(|(uv_i - uv_obs_i) / sigma_i|^2) (+ an optional principal-point
 //   prior). Frames, units and signs: docs/CONVENTIONS.md. Pixels are 0-based.
+// World frame: the directions may be in any frame the caller gives. ENU (the default) with an
+//   ObservedFrame gives cam_from_icrs and equatorial angles through the frame; a sky-frame
+//   solve sets directions_in_icrs with frame == nullptr: the fit is identical, cam_from_enu
+//   holds cam_from_icrs, the result's cam_from_icrs equals it, RA/Dec/roll are derived from it
+//   and no az/el are reported. ENU directions without a frame give no cam_from_icrs.
+// Implementation: calibrate/reprojection_problem.h, the least-squares core shared with the rig
+//   fit of register/ (build -> reject -> final solve -> covariance).
 // Parameters:
 //   - attitude: a unit quaternion (Eigen storage x, y, z, w) on ceres::EigenQuaternionManifold.
 //     Its uncertainty is given as a small rotation vector rot = (rot_x, rot_y, rot_z) in the

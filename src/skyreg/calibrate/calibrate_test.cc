@@ -322,6 +322,34 @@ TEST(Calibrate, FullSkyModelKeepsRefractionOutOfTheDistortion) {
   EXPECT_GT(result.uncertainty.dec_rad.sigma, 0);
 }
 
+TEST(Calibrate, SkyFrameProblemWithoutObservedFrame) {
+  // A sky-frame solve (the lead's ICRS world): directions in whatever frame the caller gives,
+  // no ObservedFrame. The synthetic problem's "ENU" directions stand in for ICRS ones: the fit
+  // is the same, cam_from_icrs is the solved cam_from_world, RA/Dec come from it and no
+  // horizontal angles are reported.
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(PaperSpec(), 31, &truth);
+  problem.directions_in_icrs = true;
+  ASSERT_EQ(problem.frame, nullptr);
+  const CalibrationResult result = Calibrate(problem);
+  ASSERT_TRUE(result.summary.success) << result.summary.BriefReport();
+  ASSERT_TRUE(result.summary.covariance_ok);
+  ASSERT_TRUE(result.has_cam_from_icrs);
+  EXPECT_LT(RotationAngleBetween(result.cam_from_icrs, result.cam_from_enu), 1e-12);
+  // The attitude against the truth (the world frame is the caller's): as the ENU case, within
+  // 4 sigma of the boresight's reported uncertainty.
+  const Eigen::Vector3d error = AttitudeError(truth.cam_from_enu, result.cam_from_enu);
+  EXPECT_LT(std::hypot(error.x(), error.y()) * kRadToArcsec,
+            4 * result.uncertainty.boresight_sigma_arcsec);
+  EXPECT_TRUE(result.uncertainty.ra_rad.solved);
+  EXPECT_TRUE(std::isfinite(result.uncertainty.dec_rad.sigma));
+  EXPECT_FALSE(result.uncertainty.az_rad.solved);
+  // A sky-frame problem with an ObservedFrame is contradictory.
+  const ObservedFrame frame(Site{}, ParseIsoUtc("2016-12-20T15:30:00Z"), Weather{});
+  problem.frame = &frame;
+  EXPECT_THROW(Calibrate(problem), InputError);
+}
+
 TEST(Calibrate, RejectsBadInput) {
   const auto spec = PaperSpec();
   SyntheticTruth truth;
