@@ -12,6 +12,7 @@ set(SKYREG_CLI_SOURCES
   register_command.cc
   stack_command.cc
   experiment_command.cc
+  index_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})

@@ -44,5 +44,6 @@ void AddSimulateCommand(CLI::App& app, int& exit_code);
 void AddRegisterCommand(CLI::App& app, int& exit_code);
 void AddStackCommand(CLI::App& app, int& exit_code);
 void AddExperimentCommand(CLI::App& app, int& exit_code);
+void AddIndexCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

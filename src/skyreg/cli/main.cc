@@ -21,6 +21,7 @@ constexpr CommandEntry kCommands[] = {
     {"register", AddRegisterCommand},
     {"stack", AddStackCommand},
     {"experiment", AddExperimentCommand},
+    {"index", AddIndexCommand},
 };
 
 }  // namespace
