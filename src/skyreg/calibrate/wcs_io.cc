@@ -15,6 +15,7 @@
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/calibrate/wcs_internal.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg {
 namespace {
@@ -258,24 +259,33 @@ std::vector<std::string> WcsSolution::HeaderCards() const {
 }
 
 void WriteWcsHeader(const std::string& path, const WcsSolution& wcs) {
-  FitsCloser out;
-  int status = 0;
-  const std::string create = "!" + path;  // '!' = overwrite
-  fits_create_file(&out.file, create.c_str(), &status);
-  FitsRequire(status, path + ": cannot create");
-  fits_create_img(out.file, BYTE_IMG, 0, nullptr, &status);
-  FitsRequire(status, path + ": cannot create the primary HDU");
-  WriteCards(out.file, wcs, path);
-  fits_close_file(out.file, &status);
-  out.file = nullptr;
-  FitsRequire(status, path + ": closing");
+  // A plain path, written atomically: cfitsio only ever sees the temporary file's name, and
+  // through fits_create_diskfile, which does not parse the extended file-name syntax.
+  OutputFile output(path, "WCS file");
+  output.RemoveTemporary();
+  {
+    FitsCloser out;
+    int status = 0;
+    fits_create_diskfile(&out.file, output.temporary().c_str(), &status);
+    FitsRequire(status, path + ": cannot create");
+    fits_create_img(out.file, BYTE_IMG, 0, nullptr, &status);
+    FitsRequire(status, path + ": cannot create the primary HDU");
+    WriteCards(out.file, wcs, path);
+    fits_close_file(out.file, &status);
+    out.file = nullptr;
+    FitsRequire(status, path + ": closing");
+  }
+  output.Commit();
 }
 
 void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolution& wcs) {
-  const bool in_place = src == dst;
+  // Output checked first (a directory or a missing parent is refused before any work).
+  OutputFile output(dst, "FITS file");
+  output.RemoveTemporary();
   int status = 0;
   FitsCloser in;
-  fits_open_file(&in.file, src.c_str(), in_place ? READWRITE : READONLY, &status);
+  // fits_open_diskfile: "img[1].fits" is a file name, not an HDU selector.
+  fits_open_diskfile(&in.file, src.c_str(), READONLY, &status);
   FitsRequire(status, src + ": cannot open");
   // The first HDU holding a 2-D image, checked before anything is written.
   int n_hdus = 0;
@@ -290,8 +300,8 @@ void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolut
     fits_get_img_dim(in.file, &naxis, &status);
     FitsRequire(status, src + ": reading NAXIS");
     if (naxis < 2) continue;
-    long naxes[3] = {0, 0, 0};
-    fits_get_img_size(in.file, 3, naxes, &status);
+    long naxes[2] = {0, 0};
+    fits_get_img_size(in.file, 2, naxes, &status);
     FitsRequire(status, src + ": reading the image size");
     SKYREG_REQUIRE(naxes[0] == wcs.width && naxes[1] == wcs.height,
                    src << ": image is " << naxes[0] << " x " << naxes[1]
@@ -300,36 +310,25 @@ void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolut
     image_hdu = hdu;
   }
   SKYREG_REQUIRE(image_hdu > 0, src << ": no 2-D image HDU to carry the WCS");
-
-  if (in_place) {
-    DeleteWcsKeywords(in.file);
-    WriteCards(in.file, wcs, dst);
-    fits_close_file(in.file, &status);
-    in.file = nullptr;
-    FitsRequire(status, dst + ": closing");
-    return;
-  }
-  // A copy of every HDU under a temporary name, renamed when complete.
-  const std::string temporary = dst + ".tmp";
+  // A copy of every HDU under the temporary name, renamed over dst when complete (also when
+  // dst is src: the original stays intact until the edited copy is whole).
   {
     FitsCloser out;
-    const std::string create = "!" + temporary;
-    fits_create_file(&out.file, create.c_str(), &status);
-    FitsRequire(status, temporary + ": cannot create");
+    const std::string temporary = output.temporary().string();
+    fits_create_diskfile(&out.file, temporary.c_str(), &status);
+    FitsRequire(status, dst + ": cannot create");
     fits_copy_file(in.file, out.file, 1, 1, 1, &status);
-    FitsRequire(status, temporary + ": copying " + src);
+    FitsRequire(status, dst + ": copying " + src);
     int type = 0;
     fits_movabs_hdu(out.file, image_hdu, &type, &status);
-    FitsRequire(status, temporary + ": moving to HDU " + std::to_string(image_hdu));
+    FitsRequire(status, dst + ": moving to HDU " + std::to_string(image_hdu));
     DeleteWcsKeywords(out.file);
     WriteCards(out.file, wcs, dst);
     fits_close_file(out.file, &status);
     out.file = nullptr;
-    FitsRequire(status, temporary + ": closing");
+    FitsRequire(status, dst + ": closing");
   }
-  std::error_code error;
-  std::filesystem::rename(temporary, dst, error);
-  SKYREG_REQUIRE(!error, dst << ": cannot rename " << temporary << ": " << error.message());
+  output.Commit();
 }
 
 }  // namespace skyreg

@@ -6,6 +6,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "skyreg/util/output_file.h"
+
 namespace skyreg {
 namespace {
 
@@ -135,10 +137,13 @@ void Overlay::Label(double u, double v, const std::string& text, OverlayColor co
 
 void Overlay::WritePng(const std::filesystem::path& path) const {
   cairo_surface_flush(impl_->surface);
-  const cairo_status_t status = cairo_surface_write_to_png(impl_->surface, path.c_str());
+  OutputFile output(path);  // plain path, atomic (util/output_file.h)
+  const cairo_status_t status =
+      cairo_surface_write_to_png(impl_->surface, output.temporary().c_str());
   SKYREG_REQUIRE(status == CAIRO_STATUS_SUCCESS,
                  path.string() << ": cannot write overlay PNG: cairo: "
                                << cairo_status_to_string(status));
+  output.Commit();
 }
 
 }  // namespace skyreg

@@ -7,6 +7,7 @@
 #include <unistd.h>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg {
 
@@ -28,6 +29,9 @@ std::filesystem::path CacheDir() {
 }
 
 std::string ReadFileToString(const std::filesystem::path& path) {
+  std::error_code ec;
+  SKYREG_REQUIRE(!std::filesystem::is_directory(path, ec),
+                 path.string() << ": is a directory, expected a file");
   std::ifstream in(path, std::ios::binary);
   SKYREG_REQUIRE(in, path.string() << ": cannot open for reading");
   std::ostringstream ss;
@@ -37,19 +41,15 @@ std::string ReadFileToString(const std::filesystem::path& path) {
 }
 
 void WriteFileAtomically(const std::filesystem::path& path, const std::string& contents) {
-  std::filesystem::path tmp = path;
-  tmp += ".tmp." + std::to_string(::getpid());
+  OutputFile output(path);
   {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    SKYREG_REQUIRE(out, tmp.string() << ": cannot open for writing");
+    std::ofstream out(output.temporary(), std::ios::binary | std::ios::trunc);
+    SKYREG_REQUIRE(out, path.string() << ": cannot open for writing");
     out.write(contents.data(), static_cast<std::streamsize>(contents.size()));
     out.flush();
-    SKYREG_REQUIRE(out, tmp.string() << ": write failed");
+    SKYREG_REQUIRE(out, path.string() << ": write failed (disk full?)");
   }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) std::filesystem::remove(tmp);
-  SKYREG_REQUIRE(!ec, path.string() << ": cannot rename temporary file: " << ec.message());
+  output.Commit();
 }
 
 }  // namespace skyreg

@@ -13,7 +13,8 @@ std::filesystem::path CacheDir();
 // Reads a whole file; throws InputError naming the path when it cannot be read.
 std::string ReadFileToString(const std::filesystem::path& path);
 
-// Writes a whole file atomically (temporary file + rename); throws InputError on failure.
+// Writes a whole file atomically through OutputFile (util/output_file.h: plain path, no
+// directory, temporary file + rename); throws InputError on failure.
 void WriteFileAtomically(const std::filesystem::path& path, const std::string& contents);
 
 }  // namespace skyreg

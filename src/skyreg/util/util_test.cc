@@ -1,6 +1,17 @@
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+
 #include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
+#include "skyreg/util/paths.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
 
@@ -50,6 +61,72 @@ TEST(WrapAngles, Ranges) {
 TEST(Checks, ThrowTheRightKind) {
   EXPECT_THROW(SKYREG_REQUIRE(false, "bad " << 1), InputError);
   EXPECT_THROW(SKYREG_CHECK(1 == 2, "bug"), InternalError);
+}
+
+namespace fs = std::filesystem;
+
+// A fresh directory per test (removed at the end).
+struct ScratchDir {
+  fs::path path = fs::temp_directory_path() / ("skyreg-util-test-" + std::to_string(::getpid()));
+  ScratchDir() {
+    fs::remove_all(path);
+    fs::create_directories(path);
+  }
+  ~ScratchDir() { fs::remove_all(path); }
+  std::vector<std::string> Names() const {
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(path)) names.push_back(e.path().filename());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+};
+
+TEST(OutputFile, NamesArePlainPaths) {
+  ScratchDir dir;
+  // cfitsio would read these as an HDU selector, a clobber flag and a template.
+  for (const char* name : {"img[1].fits", "!x.wcs", "f(template)"}) {
+    WriteFileAtomically(dir.path / name, "data");
+    EXPECT_EQ(ReadFileToString(dir.path / name), "data") << name;
+  }
+  EXPECT_EQ(dir.Names(), (std::vector<std::string>{"!x.wcs", "f(template)", "img[1].fits"}))
+      << "no temporary file may be left behind";
+}
+
+TEST(OutputFile, RefusesADirectoryAndKeepsIt) {
+  ScratchDir dir;
+  fs::create_directories(dir.path / "out");
+  try {
+    WriteFileAtomically(dir.path / "out", "data");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("is a directory"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_directory(dir.path / "out"));
+  EXPECT_THROW(WriteFileAtomically(dir.path / "new/", "x"), InputError);
+  EXPECT_THROW(WriteFileAtomically(dir.path / "missing" / "x", "x"), InputError);
+  EXPECT_THROW(WriteFileAtomically("/dev/null", "x"), InputError);
+  EXPECT_THROW(ReadFileToString(dir.path / "out"), InputError);
+}
+
+TEST(OutputFile, UncommittedLeavesTheTargetAsItWas) {
+  ScratchDir dir;
+  WriteFileAtomically(dir.path / "a.json", "old");
+  {
+    OutputFile output(dir.path / "a.json");
+    std::ofstream(output.temporary()) << "half";
+    // destroyed without Commit(): a failed writer
+  }
+  EXPECT_EQ(ReadFileToString(dir.path / "a.json"), "old");
+  EXPECT_EQ(dir.Names(), (std::vector<std::string>{"a.json"}));
+}
+
+TEST(OutputFile, FollowsASymbolicLink) {
+  ScratchDir dir;
+  WriteFileAtomically(dir.path / "real.json", "old");
+  fs::create_symlink("real.json", dir.path / "link.json");
+  WriteFileAtomically(dir.path / "link.json", "new");
+  EXPECT_TRUE(fs::is_symlink(dir.path / "link.json"));
+  EXPECT_EQ(ReadFileToString(dir.path / "real.json"), "new");
 }
 
 }  // namespace
