@@ -8,9 +8,11 @@
 #include <cmath>
 #include <cstdlib>
 #include <cstring>
+#include <vector>
 
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg {
 namespace {
@@ -48,10 +50,12 @@ class FitsFile {
     }
     return file;
   }
-  static FitsFile Create(const std::filesystem::path& path) {
+  // Creates `file_name` (a temporary name); messages name `path`, the user's name.
+  static FitsFile Create(const std::filesystem::path& file_name,
+                         const std::filesystem::path& path) {
     FitsFile file(path);
     int status = 0;
-    if (fits_create_diskfile(&file.fptr_, path.c_str(), &status)) {
+    if (fits_create_diskfile(&file.fptr_, file_name.c_str(), &status)) {
       file.fptr_ = nullptr;
       ThrowFits(path, "cannot create FITS file", status);
     }
@@ -86,12 +90,13 @@ class FitsFile {
 struct ImageGeometry {
   int bitpix = 0;
   int naxis = 0;
-  long naxes[3] = {0, 0, 0};
+  long naxes[3] = {0, 0, 0};  // NAXIS1..3 (axes beyond the third are not read)
 };
 
 ImageGeometry GetGeometry(const FitsFile& file) {
   ImageGeometry g;
   int status = 0;
+  // maxdim 3: cfitsio fills at most three axis lengths, whatever NAXIS says.
   if (fits_get_img_param(file.get(), 3, &g.bitpix, &g.naxis, g.naxes, &status)) {
     ThrowFits(file.path(), "cannot read the image size", status);
   }
@@ -149,6 +154,43 @@ std::string Upper(std::string s) {
   return s;
 }
 
+// A tile-compressed image is a binary table whose rows point (length, offset) into the
+// table's heap. cfitsio 4.2 trusts those descriptors: a length beyond the heap makes its Rice
+// decoder read past its buffer (found by fuzzing, docs/fuzzing.md). So every descriptor of every
+// variable-length column must lie inside the heap (PCOUNT bytes) before a pixel is read.
+void CheckCompressedTiles(const FitsFile& file) {
+  int status = 0;
+  int columns = 0;
+  LONGLONG rows = 0;
+  LONGLONG heap_bytes = 0;
+  if (fits_get_num_cols(file.get(), &columns, &status) ||
+      fits_get_num_rowsll(file.get(), &rows, &status) ||
+      fits_read_key(file.get(), TLONGLONG, "PCOUNT", &heap_bytes, nullptr, &status)) {
+    ThrowFits(file.path(), "cannot read the compressed image's table", status);
+  }
+  for (int col = 1; col <= columns; ++col) {
+    int type = 0;
+    LONGLONG repeat = 0, width = 0;
+    if (fits_get_coltypell(file.get(), col, &type, &repeat, &width, &status)) {
+      ThrowFits(file.path(), "cannot read the compressed image's table", status);
+    }
+    if (type >= 0) continue;  // fixed-length column: inside the table, checked by cfitsio
+    const LONGLONG element_bytes = std::max<LONGLONG>(1, width);
+    for (LONGLONG row = 1; row <= rows; ++row) {
+      LONGLONG length = 0, offset = 0;
+      if (fits_read_descriptll(file.get(), col, row, &length, &offset, &status)) {
+        ThrowFits(file.path(), "cannot read compressed tile " + std::to_string(row), status);
+      }
+      SKYREG_REQUIRE(length >= 0 && offset >= 0 && length <= heap_bytes &&
+                         offset <= heap_bytes - length * element_bytes,
+                     file.path().string()
+                         << ": corrupt tile-compressed image: tile " << row << " claims "
+                         << length << " elements at heap offset " << offset << " but the heap "
+                         << "holds " << heap_bytes << " bytes (PCOUNT)");
+    }
+  }
+}
+
 }  // namespace
 
 namespace image_internal {
@@ -159,19 +201,41 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   ImageGeometry g = GetGeometry(file);
   SKYREG_REQUIRE(g.naxis >= 2 && g.naxes[0] > 0 && g.naxes[1] > 0,
                  path.string() << ": the HDU holds no 2-D image (NAXIS = " << g.naxis << ")");
-  const int width = static_cast<int>(g.naxes[0]);
-  const int height = static_cast<int>(g.naxes[1]);
   const bool rgb = g.naxis >= 3 && g.naxes[2] == 3;
   const int planes = rgb ? 3 : 1;
+  // The declared size against the file before any pixel buffer exists: uncompressed data must
+  // lie inside the file; a tile-compressed image may not claim more than kCompressedExpansion
+  // decoded bytes per byte of file (docs/limits.md).
+  int status = 0;
+  int compressed = fits_is_compressed_image(file.get(), &status);
+  const double stored_bytes = static_cast<double>(g.naxes[0]) * g.naxes[1] * planes *
+                              (std::abs(g.bitpix) / 8);
+  if (compressed) {
+    CheckCompressedTiles(file);
+    constexpr double kCompressedExpansion = 4096;
+    CheckDeclaredSize(path, "FITS", g.naxes[0], g.naxes[1], stored_bytes, kCompressedExpansion,
+                      "tile-compressed; skyreg accepts at most 4096:1");
+  } else {
+    LONGLONG header_start = 0, data_start = 0, data_end = 0;
+    if (fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
+      ThrowFits(path, "cannot locate the data", status);
+    }
+    CheckDeclaredSize(path, "FITS", g.naxes[0], g.naxes[1],
+                      static_cast<double>(data_start) + stored_bytes, 1.0,
+                      "uncompressed: header plus NAXIS1 x NAXIS2 x |BITPIX|/8 bytes");
+  }
+  const int width = static_cast<int>(g.naxes[0]);
+  const int height = static_cast<int>(g.naxes[1]);
   const size_t plane_size = static_cast<size_t>(width) * height;
   PixelVector data;
   data.resize(plane_size * planes);  // default-initialised: cfitsio fills every value
-  long first[3] = {1, 1, 1};
+  // fits_read_pix wants one starting coordinate per axis (NAXIS of them, not 3): the first
+  // pixel of the first plane; higher axes (NAXIS3 != 3, NAXIS4 ...) stay at 1.
+  std::vector<long> first(static_cast<size_t>(g.naxis), 1);
   int any_null = 0;
-  int status = 0;
   // fits_read_pix applies BZERO/BSCALE and converts every BITPIX to float.
-  if (fits_read_pix(file.get(), TFLOAT, first, static_cast<LONGLONG>(data.size()), nullptr,
-                    data.data(), &any_null, &status)) {
+  if (fits_read_pix(file.get(), TFLOAT, first.data(), static_cast<LONGLONG>(data.size()),
+                    nullptr, data.data(), &any_null, &status)) {
     ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
   }
   Image image;
@@ -280,12 +344,11 @@ void WriteFits(const std::filesystem::path& path,
                FitsPixelType type) {
   SKYREG_REQUIRE(!image.empty() && image.pixels.size() == size_t(image.width) * image.height,
                  path.string() << ": cannot write an empty or inconsistent image");
-  std::filesystem::path tmp = path;
-  tmp += ".tmp" + std::to_string(::getpid());
-  std::error_code ec;
-  std::filesystem::remove(tmp, ec);
+  // A plain path (never cfitsio's extended file-name syntax), written atomically.
+  OutputFile output(path);
+  output.RemoveTemporary();  // fits_create_diskfile creates the file itself
   {
-    FitsFile file = FitsFile::Create(tmp);
+    FitsFile file = FitsFile::Create(output.temporary(), path);
     int status = 0;
     long naxes[2] = {image.width, image.height};
     const int bitpix = type == FitsPixelType::kUint16 ? USHORT_IMG : FLOAT_IMG;
@@ -335,9 +398,7 @@ void WriteFits(const std::filesystem::path& path,
     if (status) ThrowFits(path, "cannot write the pixels", status);
     file.Close();
   }
-  std::filesystem::rename(tmp, path, ec);
-  SKYREG_REQUIRE(!ec, path.string() << ": cannot rename " << tmp.string() << ": "
-                                    << ec.message());
+  output.Commit();
 }
 
 }  // namespace skyreg

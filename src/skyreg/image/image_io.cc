@@ -35,7 +35,55 @@ ImageFormat FormatFromExtension(const std::string& ext) {
   return ImageFormat::kUnknown;
 }
 
+// True when the first 512 bytes are printable ASCII/UTF-8 text (no NUL, few control bytes).
+bool LooksLikeText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  char buffer[512];
+  in.read(buffer, sizeof buffer);
+  const std::streamsize n = in.gcount();
+  if (n <= 0) return false;
+  for (std::streamsize i = 0; i < n; ++i) {
+    const unsigned char c = static_cast<unsigned char>(buffer[i]);
+    if (c == 0) return false;
+    if (c < 0x20 && c != '\n' && c != '\r' && c != '\t' && c != '\f') return false;
+  }
+  return true;
+}
+
 }  // namespace
+
+namespace image_internal {
+
+unsigned long long FileBytes(const std::filesystem::path& path) {
+  std::error_code ec;
+  const auto bytes = std::filesystem::file_size(path, ec);
+  SKYREG_REQUIRE(!ec, path.string() << ": cannot read the file's size: " << ec.message());
+  return bytes;
+}
+
+void CheckDeclaredSize(const std::filesystem::path& path, const char* format, long long width,
+                       long long height, double decoded_bytes, double max_expansion,
+                       const char* codec) {
+  SKYREG_REQUIRE(width > 0 && height > 0,
+                 path.string() << ": " << format << " declares an empty image (" << width
+                               << " x " << height << " pixels)");
+  const double pixels = static_cast<double>(width) * static_cast<double>(height);
+  SKYREG_REQUIRE(pixels <= static_cast<double>(kMaxImagePixels),
+                 path.string() << ": " << format << " declares " << width << " x " << height
+                               << " = " << static_cast<long long>(pixels)
+                               << " pixels, more than skyreg's limit of " << kMaxImagePixels
+                               << " pixels per image (docs/limits.md)");
+  if (max_expansion <= 0) return;
+  const double file_bytes = static_cast<double>(FileBytes(path));
+  SKYREG_REQUIRE(decoded_bytes <= file_bytes * max_expansion,
+                 path.string() << ": " << format << " declares " << width << " x " << height
+                               << " pixels (" << static_cast<long long>(decoded_bytes)
+                               << " bytes of data) but the file is only "
+                               << static_cast<long long>(file_bytes) << " bytes (" << codec
+                               << "): truncated, or the declared size is false");
+}
+
+}  // namespace image_internal
 
 const char* ImageFormatName(ImageFormat format) {
   switch (format) {
@@ -49,7 +97,19 @@ const char* ImageFormatName(ImageFormat format) {
   return "unknown";
 }
 
+void CheckReadableFile(const std::filesystem::path& path) {
+  std::error_code ec;
+  const std::filesystem::file_status status = std::filesystem::status(path, ec);
+  SKYREG_REQUIRE(std::filesystem::exists(status), path.string() << ": no such file");
+  SKYREG_REQUIRE(!std::filesystem::is_directory(status),
+                 path.string() << ": is a directory, expected an image file");
+  SKYREG_REQUIRE(std::filesystem::is_regular_file(status),
+                 path.string() << ": is not a regular file (device, pipe or socket)");
+  SKYREG_REQUIRE(image_internal::FileBytes(path) > 0, path.string() << ": file is empty");
+}
+
 ImageFormat DetectImageFormat(const std::filesystem::path& path) {
+  CheckReadableFile(path);
   std::ifstream in(path, std::ios::binary);
   SKYREG_REQUIRE(in.good(), path.string() << ": cannot open file");
   std::array<unsigned char, 16> b{};
@@ -75,10 +135,8 @@ ImageFormat DetectImageFormat(const std::filesystem::path& path) {
   return ImageFormat::kUnknown;
 }
 
-Image ReadImage(const std::filesystem::path& path, const ReadImageOptions& options) {
-  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
-  SKYREG_REQUIRE(!std::filesystem::is_directory(path), path.string() << ": is a directory");
-  SKYREG_REQUIRE(std::filesystem::file_size(path) > 0, path.string() << ": file is empty");
+ImageFormat ProbeImage(const std::filesystem::path& path, const ReadImageOptions& options) {
+  CheckReadableFile(path);
   ImageFormat content = DetectImageFormat(path);
   const ImageFormat named = FormatFromExtension(LowerExtension(path));
   // TIFF-based raw files (NEF, DNG, ARW, ...) carry the TIFF signature: the name decides.
@@ -87,6 +145,11 @@ Image ReadImage(const std::filesystem::path& path, const ReadImageOptions& optio
     SKYREG_REQUIRE(named == ImageFormat::kRaw || named == ImageFormat::kUnknown,
                    path.string() << ": not a " << ImageFormatName(named)
                                  << " file (its first bytes match no known image format)");
+    // Text (a JSON, CSV or header file given by mistake) is not an image: say so rather than
+    // letting LibRaw guess.
+    SKYREG_REQUIRE(!LooksLikeText(path),
+                   path.string() << ": not an image file (it holds text; expected FITS, TIFF, "
+                                    "PNG, JPEG or camera raw)");
     content = ImageFormat::kRaw;  // LibRaw recognises many more signatures than we list
   }
   if (!options.ignore_extension && named != ImageFormat::kUnknown) {
@@ -94,6 +157,11 @@ Image ReadImage(const std::filesystem::path& path, const ReadImageOptions& optio
                    path.string() << ": the name says " << ImageFormatName(named)
                                  << " but the content is " << ImageFormatName(content));
   }
+  return content;
+}
+
+Image ReadImage(const std::filesystem::path& path, const ReadImageOptions& options) {
+  const ImageFormat content = ProbeImage(path, options);
   switch (content) {
     case ImageFormat::kFits: return image_internal::ReadFitsImage(path, options.hdu);
     case ImageFormat::kTiff: return image_internal::ReadTiffImage(path);

@@ -34,6 +34,14 @@ namespace skyreg {
 
 enum class ImageFormat { kUnknown, kFits, kTiff, kPng, kJpeg, kRaw };
 
+// Resource limit of one image (docs/limits.md): at most 2^28 = 268,435,456 pixels (16384 x
+// 16384; 1 GiB of float pixels). Larger declared sizes are refused before anything is
+// allocated, and so is a declared size the file is too short to hold: every reader compares
+// the declared size with the file's length first (uncompressed data must fit in the file;
+// compressed data may not expand more than its codec can, e.g. deflate's 1032:1), or, where
+// the codec has no such bound (JPEG), stores rows only as they decode.
+inline constexpr long long kMaxImagePixels = 1LL << 28;
+
 // "FITS", "TIFF", "PNG", "JPEG", "raw", "unknown".
 const char* ImageFormatName(ImageFormat format);
 
@@ -53,9 +61,19 @@ struct ReadImageOptions {
   bool ignore_extension = false;
 };
 
+// Throws InputError naming the path unless it is an existing, non-empty regular file (a
+// directory is reported as a directory).
+void CheckReadableFile(const std::filesystem::path& path);
+
 // The format of the file from its first bytes (kUnknown when none matches). Throws InputError
-// when the file cannot be opened or is empty.
+// when the file cannot be opened or is empty (CheckReadableFile).
 ImageFormat DetectImageFormat(const std::filesystem::path& path);
+
+// The format ReadImage would read the file as, with every refusal ReadImage makes before
+// decoding (no such file, a directory, empty, text or another non-image, a name that says
+// another format), but without reading pixels: callers that need other inputs (hints, a
+// catalogue) call it first so that a file that is not an image is reported as such.
+ImageFormat ProbeImage(const std::filesystem::path& path, const ReadImageOptions& options = {});
 
 // Reads any supported image as float luminance. See the top of this file for failures.
 Image ReadImage(const std::filesystem::path& path, const ReadImageOptions& options = {});

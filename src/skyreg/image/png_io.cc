@@ -9,8 +9,10 @@
 
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg {
+using image_internal::CheckDeclaredSize;
 namespace {
 
 struct FileCloser {
@@ -38,7 +40,8 @@ struct PngDecoded {
 
 // Runs libpng on an open file; returns false (with `error` set) on any libpng error. Keeps all
 // state in `out` (memory that survives the longjmp) and only C-style locals.
-bool DecodePng(FILE* file, PngDecoded& out, std::string& error) {
+bool DecodePng(const std::filesystem::path& path, FILE* file, PngDecoded& out,
+               std::string& error) {
   png_structp png = png_create_read_struct(PNG_LIBPNG_VER_STRING, &error, PngError, PngWarning);
   if (png == nullptr) {
     error = "cannot create the libpng reader";
@@ -51,9 +54,26 @@ bool DecodePng(FILE* file, PngDecoded& out, std::string& error) {
     return false;
   }
   png_init_io(png, file);
+  // libpng's own ceiling on ancillary chunks (a lying iCCP/zTXt length): 8 MB.
+  png_set_chunk_malloc_max(png, 8u << 20);
   png_read_info(png, info);
   int color_type = png_get_color_type(png, info);
   int bit_depth = png_get_bit_depth(png, info);
+  try {
+    // The declared size against the file before the pixel buffer exists: the IDAT stream is a
+    // deflate stream inside the file, and deflate expands at most 1032:1, so a valid PNG's
+    // filtered rows (one filter byte + the packed samples per row) fit in 1032 x its length.
+    const double row_bytes_stored =
+        1.0 + std::ceil(double(png_get_image_width(png, info)) * bit_depth *
+                        png_get_channels(png, info) / 8.0);
+    CheckDeclaredSize(path, "PNG", png_get_image_width(png, info),
+                      png_get_image_height(png, info),
+                      row_bytes_stored * png_get_image_height(png, info), 1032.0,
+                      "deflate expands at most 1032:1");
+  } catch (...) {
+    png_destroy_read_struct(&png, &info, nullptr);
+    throw;
+  }
   if (color_type == PNG_COLOR_TYPE_PALETTE) png_set_palette_to_rgb(png);
   if (color_type == PNG_COLOR_TYPE_GRAY && bit_depth < 8) png_set_expand_gray_1_2_4_to_8(png);
   png_read_update_info(png, info);
@@ -77,11 +97,10 @@ void EncodePng(const std::filesystem::path& path, int width, int height, int cha
   SKYREG_REQUIRE(width > 0 && height > 0, path.string() << ": cannot write an empty PNG");
   SKYREG_REQUIRE(channels >= 1 && channels <= 4,
                  path.string() << ": PNG needs 1-4 channels, got " << channels);
-  std::filesystem::path tmp = path;
-  tmp += ".tmp";
+  OutputFile output(path);  // plain path, atomic (util/output_file.h)
   std::string error;
   {
-    FilePtr file(std::fopen(tmp.c_str(), "wb"));
+    FilePtr file(std::fopen(output.temporary().c_str(), "wb"));
     SKYREG_REQUIRE(file != nullptr, path.string() << ": cannot create file");
     png_structp png =
         png_create_write_struct(PNG_LIBPNG_VER_STRING, &error, PngError, PngWarning);
@@ -107,14 +126,8 @@ void EncodePng(const std::filesystem::path& path, int width, int height, int cha
     }
     if (error.empty() && std::fflush(file.get()) != 0) error = "write failed (disk full?)";
   }
-  if (!error.empty()) {
-    std::filesystem::remove(tmp);
-    throw InputError(path.string() + ": cannot write PNG: libpng: " + error);
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  SKYREG_REQUIRE(!ec, path.string() << ": cannot rename " << tmp.string() << ": "
-                                    << ec.message());
+  if (!error.empty()) throw InputError(path.string() + ": cannot write PNG: libpng: " + error);
+  output.Commit();
 }
 
 }  // namespace
@@ -126,7 +139,7 @@ Image ReadPngImage(const std::filesystem::path& path) {
   SKYREG_REQUIRE(file != nullptr, path.string() << ": cannot open file");
   PngDecoded decoded;
   std::string error;
-  if (!DecodePng(file.get(), decoded, error)) {
+  if (!DecodePng(path, file.get(), decoded, error)) {
     throw InputError(path.string() + ": cannot read PNG (truncated or corrupt?): libpng: " +
                      error);
   }

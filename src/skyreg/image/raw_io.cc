@@ -14,6 +14,15 @@ Image ReadRawImage(const std::filesystem::path& path, RawMode mode) {
   SKYREG_REQUIRE(status == LIBRAW_SUCCESS,
                  path.string() << ": not a readable image or camera raw file: LibRaw: "
                                << libraw_strerror(status));
+  {
+    // The declared sensor size against the file before LibRaw allocates the raw buffer: the
+    // sensor data are at least one bit per photosite even losslessly compressed (Huffman codes
+    // are >= 1 bit), so a file cannot hold more than 8 photosites per byte (docs/limits.md).
+    const libraw_image_sizes_t& declared = processor->imgdata.sizes;
+    CheckDeclaredSize(path, "camera raw", declared.raw_width, declared.raw_height,
+                      double(declared.raw_width) * declared.raw_height / 8.0, 1.0,
+                      "at least 1 bit per photosite");
+  }
   status = processor->unpack();
   SKYREG_REQUIRE(status == LIBRAW_SUCCESS, path.string() << ": cannot unpack camera raw data "
                                                          << "(truncated or corrupt?): LibRaw: "

@@ -15,6 +15,17 @@ Image ReadPngImage(const std::filesystem::path& path);
 Image ReadJpegImage(const std::filesystem::path& path);
 Image ReadRawImage(const std::filesystem::path& path, RawMode mode);
 
+// Throws InputError naming the path, the format and both sizes unless width x height is
+// within kMaxImagePixels and `decoded_bytes` (what the declared size decodes to) is at most
+// `max_expansion` times the file's length (1 for uncompressed data; the codec's largest
+// possible expansion otherwise; 0 = no file-length check). `codec` names the bound
+// ("uncompressed", "deflate, at most 1032:1").
+void CheckDeclaredSize(const std::filesystem::path& path, const char* format, long long width,
+                       long long height, double decoded_bytes, double max_expansion,
+                       const char* codec);
+// The file's length in bytes.
+unsigned long long FileBytes(const std::filesystem::path& path);
+
 // Rec. 709 luminance weights used for every colour input.
 inline constexpr float kLumaR = 0.2126f;
 inline constexpr float kLumaG = 0.7152f;

@@ -3,6 +3,7 @@
 
 #include <cstdarg>
 #include <cstdio>
+#include <algorithm>
 #include <cstring>
 #include <memory>
 
@@ -75,8 +76,28 @@ Image ReadTiffImage(const std::filesystem::path& path) {
   TIFFGetFieldDefaulted(tiff.get(), TIFFTAG_PHOTOMETRIC, &photometric);
   SKYREG_REQUIRE(width > 0 && height > 0,
                  path.string() << ": TIFF has no image (" << width << " x " << height << ")");
-  SKYREG_REQUIRE(width < (1u << 20) && height < (1u << 20),
-                 path.string() << ": TIFF size " << width << " x " << height << " is implausible");
+  // The declared size against the file before any pixel buffer exists, with the largest
+  // expansion the compression can produce (docs/limits.md).
+  uint16_t compression = COMPRESSION_NONE;
+  TIFFGetFieldDefaulted(tiff.get(), TIFFTAG_COMPRESSION, &compression);
+  double expansion = 4096;  // other codecs (JPEG, CCITT, ...): skyreg's ceiling
+  const char* codec = "compressed; skyreg accepts at most 4096:1";
+  if (compression == COMPRESSION_NONE) {
+    expansion = 1;
+    codec = "uncompressed";
+  } else if (compression == COMPRESSION_ADOBE_DEFLATE || compression == COMPRESSION_DEFLATE) {
+    expansion = 1032;
+    codec = "deflate expands at most 1032:1";
+  } else if (compression == COMPRESSION_PACKBITS) {
+    expansion = 64;
+    codec = "PackBits expands at most 64:1";
+  } else if (compression == COMPRESSION_LZW) {
+    expansion = 3641;
+    codec = "LZW expands at most 4096 bytes per 9-bit code";
+  }
+  const double stored_bits = std::max<double>(1, bits) * std::max<double>(1, samples);
+  CheckDeclaredSize(path, "TIFF", width, height,
+                    double(width) * height * stored_bits / 8.0, expansion, codec);
   const bool simple = (bits == 8 || bits == 16 || bits == 32) && !TIFFIsTiled(tiff.get()) &&
                       (photometric == PHOTOMETRIC_MINISBLACK || photometric == PHOTOMETRIC_RGB ||
                        photometric == PHOTOMETRIC_MINISWHITE) &&
