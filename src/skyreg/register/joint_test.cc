@@ -7,7 +7,11 @@
 #include <cstdio>
 #include <map>
 #include <string>
+#include <unistd.h>
 
+#include <filesystem>
+
+#include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/register/register_synthetic.h"
@@ -233,7 +237,7 @@ TEST(JointFit, LargeRigAnalysesOnlyOverlappingPairs) {
   EXPECT_EQ(RegisterSolved(s.rig, s.views, s.catalog, all).pairs.size(), 120u);
 }
 
-Rig TwoExposureRig(bool cam1_skips) {
+Rig TwoExposureRig(bool cam1_skips, const std::filesystem::path& base_dir = {}) {
   nlohmann::json cam0 = {{"name", "cam0"},      {"width", 64},  {"height", 48},
                          {"focal_mm", 50.0},    {"pixel_um", 5.0},
                          {"images", {{"e1", "a1.fits"}, {"e2", "a2.fits"}}}};
@@ -249,7 +253,29 @@ Rig TwoExposureRig(bool cam1_skips) {
         {{"name", "e2"}, {"time", "2016-12-20T14:25:00Z"},
          {"mount", {{"az_deg", 148.0}, {"el_deg", 44.0}, {"roll_deg", 0.0}}}}}},
       {"cameras", {cam0, cam1}}};
-  return ParseRig(doc, "two-exposure.json");
+  return ParseRig(doc, "two-exposure.json", base_dir);
+}
+
+TEST(RegisterInput, ReadRigImagesSkipsMissingExposuresAndChecksSizes) {
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("skyreg_joint_test_" + std::to_string(getpid()));
+  std::filesystem::create_directories(dir);
+  for (const char* name : {"a1.fits", "a2.fits", "b1.fits"}) WriteFitsF32(dir / name, Image(64, 48));
+  const std::vector<Image> images = ReadRigImages(TwoExposureRig(true, dir));
+  ASSERT_EQ(images.size(), 4u);  // exposure-major: e1 cam0, e1 cam1, e2 cam0, e2 cam1
+  EXPECT_FALSE(images[2].empty());
+  EXPECT_TRUE(images[3].empty());  // cam1 skips e2
+  WriteFitsF32(dir / "b1.fits", Image(48, 64));  // rotated: the sizes disagree
+  try {
+    ReadRigImages(TwoExposureRig(true, dir));
+    ADD_FAILURE() << "expected InputError";
+  } catch (const InputError& error) {
+    const std::string message = error.what();
+    EXPECT_NE(message.find("cam1"), std::string::npos) << message;
+    EXPECT_NE(message.find("b1.fits"), std::string::npos) << message;
+    EXPECT_NE(message.find("48 x 64"), std::string::npos) << message;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST(RegisterInput, CameraSkippingAnExposureIsAccepted) {
