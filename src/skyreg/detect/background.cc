@@ -374,8 +374,12 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
   sorted = rms;
   map.global_rms_ = Median(sorted);
   // A zero-noise cell (synthetic or clipped data) would make every fluctuation infinitely
-  // significant; floor the rms at a small fraction of the global value.
-  const float floor_rms = static_cast<float>(std::max(1e-6, 1e-3 * map.global_rms_));
+  // significant; floor the rms at a small fraction of the global value, and at 1e-5 of the
+  // background level: float32 keeps ~7 digits, so a flat noiseless frame at 65535 or 30000.5
+  // leaves filter residues of ~1e-3 ADU that are rounding, not sources (a floor of 1e-6 made
+  // them 5-sigma "stars" of zero flux).
+  const float floor_rms = static_cast<float>(std::max(
+      {1e-6, 1e-3 * map.global_rms_, 1e-5 * std::abs(double(map.global_background_))}));
   for (float& r : rms) r = std::max(r, floor_rms);
   // Column weights: pixel centre u sits at cell coordinate (u + 1/2) / cell_width - 1/2.
   const double cell_u = double(image.width) / nx;

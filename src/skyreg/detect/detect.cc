@@ -353,6 +353,17 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
       for (size_t i = first; i < pass.candidates.size(); ++i) pass.candidates[i].structure = true;
     }
   }
+  // Resource limit (docs/limits.md): at most kMaxStarsPerFrame candidates are measured, the
+  // most significant ones; a threshold in the noise would otherwise measure millions.
+  if (pass.candidates.size() > size_t(kMaxStarsPerFrame)) {
+    std::nth_element(pass.candidates.begin(), pass.candidates.begin() + kMaxStarsPerFrame,
+                     pass.candidates.end(), [](const Candidate& a, const Candidate& b) {
+                       return a.peak_sigma > b.peak_sigma;
+                     });
+    summary.candidates_dropped =
+        static_cast<long long>(pass.candidates.size()) - kMaxStarsPerFrame;
+    pass.candidates.resize(kMaxStarsPerFrame);
+  }
   summary.time_segment_ms += clock.ElapsedMs();
   return pass;
 }
@@ -417,6 +428,10 @@ std::string DetectionSummary::BriefReport() const {
      << (psf_fwhm_estimated ? " (estimated)" : "") << "; " << time_total_ms << " ms on "
      << threads << " threads (background " << time_background_ms << ", filter " << time_filter_ms
      << ", segment " << time_segment_ms << ", measure " << time_measure_ms << ")";
+  if (candidates_dropped > 0) {
+    os << "; " << candidates_dropped << " fainter candidates not measured (limit "
+       << kMaxStarsPerFrame << " per frame, docs/limits.md)";
+  }
   if (!message.empty()) os << "; " << message;
   return os.str();
 }
@@ -492,6 +507,12 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   std::vector<DetectedStar> kept;
   kept.reserve(stars.size());
   for (DetectedStar& star : stars) {
+    // A source without positive, finite flux is a residue of rounding, not a star.
+    if (!(star.flux_adu > 0) || !std::isfinite(star.flux_adu) || !std::isfinite(star.u_px) ||
+        !std::isfinite(star.v_px)) {
+      ++summary.rejected_small;
+      continue;
+    }
     if (star.snr >= 15 && !star.Has(kDetectSaturated) &&
         (star.fwhm_px <= 0 || star.fwhm_px > options.max_fwhm_ratio * fwhm)) {
       star.flags |= kDetectExtended;

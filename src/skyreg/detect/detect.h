@@ -59,6 +59,10 @@ enum class CentroidMethod {
                  // dominated stars, where the window is no longer near-optimal)
 };
 
+// Resource limit of one frame (docs/limits.md): at most this many candidates are measured
+// (the most significant); the summary counts the others in candidates_dropped.
+inline constexpr int kMaxStarsPerFrame = 1000000;
+
 struct DetectionOptions {
   // Detection threshold: significance of the matched-filtered image, in its own sigma.
   double threshold_sigma = 5.0;
@@ -128,6 +132,7 @@ struct DetectionSummary {
   double filter_noise_scale = 1.0;
   int regions = 0;              // regions above threshold (before area cut)
   int candidates = 0;           // peaks after deblending
+  long long candidates_dropped = 0;  // fainter peaks beyond kMaxStarsPerFrame, not measured
   int stars = 0;                // in the result
   int rejected_small = 0;       // regions below min_area_px
   int rejected_sharp = 0;       // hot pixels / cosmic rays

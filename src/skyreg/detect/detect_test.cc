@@ -273,6 +273,20 @@ TEST(DetectStars, EmptySkyIsAValueNotAnError) {
   EXPECT_THROW(DetectStars(Image(8, 8), options), InputError);
 }
 
+// Flat noiseless frames hold no source: float rounding of the filter at a high level (65535,
+// 30000.5) must not become zero-flux "stars" (issue 15 found 2-6 of them).
+TEST(DetectStars, FlatNoiselessFramesHaveNoStars) {
+  for (float level : {65535.0f, 4095.0f, 30000.5f, 1.0f, 0.0f}) {
+    for (int threads : {1, 2}) {
+      DetectionOptions options;
+      options.num_threads = threads;
+      options.keep_rejected = true;
+      const DetectionResult result = DetectStars(Image(300, 200, level), options);
+      EXPECT_EQ(result.stars.size(), 0u) << "level " << level << ", " << threads << " threads";
+    }
+  }
+}
+
 // Degenerate frames (a few pixels, one row or column, all NaN, all saturated, smaller than
 // the filter) give an answer or a clear "no stars", never a crash; threads agree on them.
 TEST(DetectStars, DegenerateFramesAreHandled) {
