@@ -11,6 +11,7 @@
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -66,12 +67,15 @@ nlohmann::json StarJson(const Star& s, uint32_t index, double distance_deg) {
 }
 
 void AddCatalogOptions(CLI::App* sub, CatalogArgs& args) {
-  sub->add_option("--catalog", args.catalog_path,
+  CLI::Option* catalog = sub->add_option("--catalog", args.catalog_path,
                   "Catalogue file, or a directory of Stellarium stars_*.cat files (default: the "
-                  "KStars stars.dat of kstars-data)");
+                  "KStars stars.dat of kstars-data)")
+      ->check(NonEmpty());
+  // --format describes the --catalog file: alone it would be silently ignored, so it needs one.
   sub->add_option("--format", args.format,
-                  "auto, kstars, kstars-binary, hip1, hip2, tycho2, csv or stellarium (default "
-                  "auto)");
+                  "Format of the --catalog file: auto, kstars, kstars-binary, hip1, hip2, tycho2, "
+                  "csv or stellarium (default auto)")
+      ->needs(catalog);
   sub->add_flag("--json", args.json, "Print JSON instead of text");
 }
 
@@ -116,14 +120,16 @@ void AddCatalogCommand(CLI::App& app, int& exit_code) {
   CLI::App* cone = cat->add_subcommand(
       "cone", "Stars within a radius of an ICRS position, brightest first");
   cone->add_option("--ra-deg", cone_args->ra_deg, "Cone centre right ascension, ICRS, degrees")
-      ->required();
+      ->required()
+      ->check(FiniteIn(0, 360));
   cone->add_option("--dec-deg", cone_args->dec_deg, "Cone centre declination, ICRS, degrees")
       ->required()
-      ->check(CLI::Range(-90.0, 90.0));
+      ->check(FiniteIn(-90.0, 90.0));
   cone->add_option("--radius-deg", cone_args->radius_deg, "Cone radius, degrees")
       ->required()
-      ->check(CLI::Range(0.0, 180.0));
-  cone->add_option("--mag-max", cone_args->mag_max, "Faintest magnitude to list (default 99)");
+      ->check(FiniteIn(0.0, 180.0));
+  cone->add_option("--mag-max", cone_args->mag_max, "Faintest magnitude to list (default 99)")
+      ->check(FiniteIn(-30, 99));
   cone->add_option("--limit", cone_args->limit, "List at most this many stars (0: all)");
   AddCatalogOptions(cone, cone_args->catalog);
   cone->callback([cone_args, &exit_code]() {

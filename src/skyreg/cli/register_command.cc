@@ -8,6 +8,7 @@
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/rig/rig.h"
@@ -132,22 +133,27 @@ void AddRegisterCommand(CLI::App& app, int& exit_code) {
       "them in one joint fit and write registration.json, per-view solutions and WCS files and\n"
       "PNGs into --out (docs/register.md). Exit 0 registered, 1 nothing solved, 2 error.");
   sub->add_option("rig", args->rig, "Rig file (docs/rig-file.md) with image paths")->required();
-  sub->add_option("--out", args->out, "Output folder")->required();
-  sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
+  sub->add_option("--out", args->out, "Output folder")->required()->check(NonEmpty());
+  sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)")
+      ->check(NonEmpty());
   sub->add_option(
       "--reference", args->reference, "Reference (gauge and seed) camera (default: the first)");
   sub->add_option("--pointing-tol-deg",
                   args->pointing_tol_deg,
-                  "Pointing tolerance of the first camera's solve, degrees (default 1)");
+                  "Pointing tolerance of the first camera's solve, degrees (0, 30], default 1")
+      ->check(FiniteIn(0, 30, true));
   sub->add_option("--seeded-tol-deg",
                   args->seeded_tol_deg,
-                  "Pointing tolerance of the seeded cameras, degrees (default 0.5)");
-  sub->add_option("--focal-tol", args->focal_tol, "Allowed relative focal-length error (0.10)");
+                  "Pointing tolerance of the seeded cameras, degrees (0, 30], default 0.5")
+      ->check(FiniteIn(0, 30, true));
+  sub->add_option("--focal-tol", args->focal_tol, "Allowed relative focal-length error [0, 0.5), default 0.10")
+      ->check(FiniteIn(0, 0.499999));
   sub->add_flag("--no-seed", args->no_seed, "Solve every camera from the reported pointing alone");
   sub->add_flag("--no-joint", args->no_joint, "Keep each camera's own calibration (no joint fit)");
   sub->add_option("--dense-maps",
                   args->dense_map_step,
-                  "Also write dense pixel maps of every pair, sampled every N pixels (0 = none)");
+                  "Also write dense pixel maps of every pair, sampled every N pixels (0 = none)")
+      ->check(CLI::Range(0, 100000));
   sub->add_flag("--timing", args->timing, "Print the wall time of every stage");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunRegister(*args, exit_code); });

@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/strings.h"
@@ -31,22 +32,31 @@ void AddFrameOptions(CLI::App* sub, FrameArgs* args) {
                   args->site,
                   "Site as LON,LAT,H: east longitude deg, geodetic latitude deg, height m "
                   "(WGS84)")
-      ->required();
+      ->required()
+      ->check(SiteList());
   sub->add_option("--time", args->time, "UTC instant, ISO 8601, e.g. 2016-12-07T15:09:29Z")
-      ->required();
+      ->required()
+      ->check(NonEmpty());
   sub->add_option("--pressure-hpa",
                   args->weather.pressure_hpa,
-                  "Local pressure in hPa; 0 (default) turns refraction off");
+                  "Local pressure in hPa; 0 (default) turns refraction off")
+      ->check(FiniteIn(0, 1500));
   sub->add_option("--temperature-c", args->weather.temperature_c, "Temperature, deg C")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteIn(-150, 200));
   sub->add_option("--humidity", args->weather.relative_humidity, "Relative humidity, 0..1")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteIn(0, 1));
   sub->add_option(
          "--wavelength-um", args->weather.wavelength_um, "Effective wavelength, micrometres")
-      ->capture_default_str();
-  sub->add_option("--dut1-s", args->dut1_s, "UT1 - UTC in seconds (IERS), default 0");
-  sub->add_option("--xp-arcsec", args->xp_arcsec, "Polar motion x in arcsec (IERS), default 0");
-  sub->add_option("--yp-arcsec", args->yp_arcsec, "Polar motion y in arcsec (IERS), default 0");
+      ->capture_default_str()
+      ->check(FiniteIn(0.1, 1e6));
+  sub->add_option("--dut1-s", args->dut1_s, "UT1 - UTC in seconds (IERS), default 0")
+      ->check(FiniteIn(-1, 1));
+  sub->add_option("--xp-arcsec", args->xp_arcsec, "Polar motion x in arcsec (IERS), default 0")
+      ->check(FiniteIn(-10, 10));
+  sub->add_option("--yp-arcsec", args->yp_arcsec, "Polar motion y in arcsec (IERS), default 0")
+      ->check(FiniteIn(-10, 10));
   sub->add_flag("--json", args->json, "Print a JSON object instead of text");
 }
 
@@ -163,15 +173,22 @@ void AddSkyCommand(CLI::App& app, int& exit_code) {
   auto altaz_args = std::make_shared<AltazArgs>();
   CLI::App* altaz = sky->add_subcommand(
       "altaz", "Observed azimuth (from north through east) and elevation of an ICRS position");
-  altaz->add_option("--ra-deg", altaz_args->ra_deg, "ICRS right ascension, deg")->required();
-  altaz->add_option("--dec-deg", altaz_args->dec_deg, "ICRS declination, deg")->required();
+  altaz->add_option("--ra-deg", altaz_args->ra_deg, "ICRS right ascension, deg [0, 360]")
+      ->required()
+      ->check(FiniteIn(0, 360));
+  altaz->add_option("--dec-deg", altaz_args->dec_deg, "ICRS declination, deg")
+      ->required()
+      ->check(FiniteIn(-90, 90));
   altaz->add_option("--epoch-jyear",
                     altaz_args->epoch_jyear,
-                    "Julian epoch of the position (default 2000.0; Hipparcos 1991.25)");
-  altaz->add_option("--pmra-masyr", altaz_args->pmra_masyr, "Proper motion RA*cos(dec), mas/yr");
-  altaz->add_option("--pmdec-masyr", altaz_args->pmdec_masyr, "Proper motion Dec, mas/yr");
-  altaz->add_option("--parallax-mas", altaz_args->parallax_mas, "Parallax, mas");
-  altaz->add_option("--rv-kms", altaz_args->rv_kms, "Radial velocity, km/s");
+                    "Julian epoch of the position (default 2000.0; Hipparcos 1991.25)")
+      ->check(FiniteIn(-10000, 10000));
+  altaz->add_option("--pmra-masyr", altaz_args->pmra_masyr, "Proper motion RA*cos(dec), mas/yr")
+      ->check(FiniteIn(-1e5, 1e5));
+  altaz->add_option("--pmdec-masyr", altaz_args->pmdec_masyr, "Proper motion Dec, mas/yr")
+      ->check(FiniteIn(-1e5, 1e5));
+  altaz->add_option("--parallax-mas", altaz_args->parallax_mas, "Parallax, mas")->check(FiniteIn(-1e4, 1e4));
+  altaz->add_option("--rv-kms", altaz_args->rv_kms, "Radial velocity, km/s")->check(FiniteIn(-1e5, 1e5));
   AddFrameOptions(altaz, &altaz_args->frame);
   altaz->callback([altaz_args, &exit_code]() {
     RunAltaz(*altaz_args);
@@ -181,9 +198,12 @@ void AddSkyCommand(CLI::App& app, int& exit_code) {
   auto radec_args = std::make_shared<RadecArgs>();
   CLI::App* radec = sky->add_subcommand(
       "radec", "Astrometric ICRS RA/Dec of an observed azimuth/elevation (inverse of altaz)");
-  radec->add_option("--az-deg", radec_args->az_deg, "Observed azimuth, deg (N=0, E=90)")
-      ->required();
-  radec->add_option("--el-deg", radec_args->el_deg, "Observed elevation, deg")->required();
+  radec->add_option("--az-deg", radec_args->az_deg, "Observed azimuth, deg (N=0, E=90), [-360, 360]")
+      ->required()
+      ->check(FiniteIn(-360, 360));
+  radec->add_option("--el-deg", radec_args->el_deg, "Observed elevation, deg")
+      ->required()
+      ->check(FiniteIn(-90, 90));
   AddFrameOptions(radec, &radec_args->frame);
   radec->callback([radec_args, &exit_code]() {
     RunRadec(*radec_args);

@@ -9,6 +9,7 @@
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/stack.h"
@@ -126,7 +127,7 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
       "conserving flux; writes STACK.fits (float, with the reference camera's TAN-SIP WCS) and\n"
       "STACK.weight.fits (inputs per pixel). Exit 0 ok, 2 error.");
   sub->add_option("rig", args->rig, "Rig file with image paths")->required();
-  sub->add_option("--out", args->out, "Output FITS file")->required();
+  sub->add_option("--out", args->out, "Output FITS file")->required()->check(OutputPath("--out"));
   sub->add_option("--reference", args->reference, "Reference camera (default: the first)");
   sub->add_option("--exposure", args->exposure, "Exposure to stack (default: the first)");
   sub->add_option("--method", args->method, "mean (default), median or sigma-clip");

@@ -63,6 +63,64 @@ double ParseSexagesimalDegrees(const std::string& text, const std::string& what)
   return SplitSexagesimal(text, what)[0] * kDegToRad;
 }
 
+void CheckHintValues(const SolveHints& h, const std::string& where) {
+  const std::string prefix = where.empty() ? std::string() : where + ": ";
+  auto deg = [](double rad) { return rad * kRadToDeg; };
+  if (h.site) {
+    const Site& s = *h.site;
+    SKYREG_REQUIRE(std::isfinite(s.lon_rad) && deg(s.lon_rad) >= -180 && deg(s.lon_rad) <= 360,
+                   prefix << h.site_source << ": site longitude must be within [-180, 360] deg, got "
+                          << deg(s.lon_rad));
+    SKYREG_REQUIRE(std::isfinite(s.lat_rad) && std::abs(deg(s.lat_rad)) <= 90,
+                   prefix << h.site_source << ": site latitude must be within [-90, 90] deg, got "
+                          << deg(s.lat_rad));
+    SKYREG_REQUIRE(std::isfinite(s.height_m) && s.height_m >= -12000 && s.height_m <= 100000,
+                   prefix << h.site_source
+                          << ": site height must be within [-12000, 100000] m, got " << s.height_m);
+  }
+  if (h.mount) {
+    const MountPointing& m = *h.mount;
+    SKYREG_REQUIRE(std::isfinite(m.az_rad) && std::abs(deg(m.az_rad)) <= 360,
+                   prefix << h.pointing_source << ": azimuth must be within [-360, 360] deg, got "
+                          << deg(m.az_rad));
+    SKYREG_REQUIRE(std::isfinite(m.el_rad) && std::abs(deg(m.el_rad)) <= 90,
+                   prefix << h.pointing_source << ": elevation must be within [-90, 90] deg, got "
+                          << deg(m.el_rad));
+    SKYREG_REQUIRE(std::isfinite(m.roll_rad) && std::abs(deg(m.roll_rad)) <= 360,
+                   prefix << h.pointing_source << ": roll must be within [-360, 360] deg, got "
+                          << deg(m.roll_rad));
+  }
+  if (h.equatorial) {
+    const EquatorialPointing& e = *h.equatorial;
+    SKYREG_REQUIRE(std::isfinite(e.ra_rad) && deg(e.ra_rad) >= 0 && deg(e.ra_rad) <= 360,
+                   prefix << h.pointing_source
+                          << ": right ascension must be within [0, 360] deg, got "
+                          << deg(e.ra_rad));
+    SKYREG_REQUIRE(std::isfinite(e.dec_rad) && std::abs(deg(e.dec_rad)) <= 90,
+                   prefix << h.pointing_source << ": declination must be within [-90, 90] deg, got "
+                          << deg(e.dec_rad));
+    SKYREG_REQUIRE(std::isfinite(e.roll_rad) && std::abs(deg(e.roll_rad)) <= 360,
+                   prefix << h.pointing_source << ": roll must be within [-360, 360] deg, got "
+                          << deg(e.roll_rad));
+  }
+  if (h.focal_mm) {
+    SKYREG_REQUIRE(std::isfinite(*h.focal_mm) && *h.focal_mm > 0 && *h.focal_mm <= 1e6,
+                   prefix << h.focal_source << ": focal length must be > 0 mm, got "
+                          << *h.focal_mm);
+  }
+  if (h.pixel_um) {
+    SKYREG_REQUIRE(std::isfinite(*h.pixel_um) && *h.pixel_um > 0 && *h.pixel_um <= 1e4,
+                   prefix << h.pixel_source << ": pixel pitch must be > 0 um, got "
+                          << *h.pixel_um);
+  }
+  try {
+    h.weather.Check();
+    h.earth_orientation.Check();
+  } catch (const InputError& e) {
+    throw InputError(prefix + e.what());
+  }
+}
+
 SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name) {
   SolveHints hints;
   auto number = [&](const char* key) -> std::optional<double> {
@@ -96,7 +154,6 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
     site.lat_rad = *lat * kDegToRad;
     site.lon_rad = *lon * kDegToRad;
     site.height_m = plain("SITEELEV").value_or(0.0);
-    site.Check();
     hints.site = site;
     hints.site_source = "FITS SITELAT/SITELONG";
   }
@@ -121,17 +178,26 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
     hints.weather.pressure_hpa = *pressure;
     if (std::optional<double> t = plain("AMBTEMP")) hints.weather.temperature_c = *t;
     if (std::optional<double> h = plain("HUMIDITY")) hints.weather.relative_humidity = *h / 100.0;
-    hints.weather.Check();
   }
-  if (std::optional<double> f = plain("FOCALLEN"); f && *f > 0) {
+  // A present FOCALLEN / XPIXSZ must be valid: 0 is an invalid value, not an absent one.
+  if (std::optional<double> f = plain("FOCALLEN")) {
     hints.focal_mm = *f;
     hints.focal_source = "FITS FOCALLEN";
   }
-  if (std::optional<double> p = plain("XPIXSZ"); p && *p > 0) {
+  if (std::optional<double> p = plain("XPIXSZ")) {
     // XPIXSZ is the binned pixel size in the SBIG/ASCOM convention; XBINNING is informational.
     hints.pixel_um = *p;
     hints.pixel_source = "FITS XPIXSZ";
   }
+  if (hints.weather.pressure_hpa != 0) {
+    // Name the keywords when the weather is out of range.
+    try {
+      hints.weather.Check();
+    } catch (const InputError& e) {
+      throw InputError(file_name + ": FITS PRESSURE/AMBTEMP/HUMIDITY: " + e.what());
+    }
+  }
+  CheckHintValues(hints, file_name);
   return hints;
 }
 
@@ -183,6 +249,7 @@ SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposu
   h.focal_source = "rig focal_mm";
   h.pixel_um = camera.pixel_um;
   h.pixel_source = "rig pixel_um";
+  CheckHintValues(h, "rig camera " + camera.name);
   return h;
 }
 

@@ -38,8 +38,17 @@ struct SolveHints {
   std::string site_source, time_source, pointing_source, focal_source, pixel_source;
 };
 
-// Hints found in a FITS header (absent keywords leave the field empty). Malformed values of
-// keywords that are present throw InputError naming the keyword.
+// Throws InputError unless every hint present holds a valid value: site longitude in
+// [-180, 360] deg, latitude [-90, 90], height [-12000, 100000] m; azimuth and roll within
+// +-360 deg, elevation and declination [-90, 90], right ascension [0, 360]; focal length and
+// pixel pitch finite and > 0; weather and Earth orientation as their Check() says. The message
+// starts with `where` (a file name, may be empty) and names the hint's source ("--site",
+// "FITS FOCALLEN"). HintsFromFitsHeader and HintsFromRig call it; so should any other source.
+void CheckHintValues(const SolveHints& hints, const std::string& where = "");
+
+// Hints found in a FITS header (absent keywords leave the field empty). Malformed or invalid
+// values of keywords that are present (FOCALLEN 0, OBJCTALT 95, SITELONG 999) throw InputError
+// naming the file and the keyword.
 SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name);
 
 // Hints for camera `camera` in exposure `exposure` of a rig: the rig's site, time, weather and
