@@ -4,10 +4,11 @@
 #   make build   install what is missing and build into build/ (program: build/skyreg)
 #   make bench   build and run the benchmarks (separate from tests; they print ratios to peers)
 #   make asan    build and run the tests under AddressSanitizer + UBSan (build-asan/)
+#   make fuzz    build the libFuzzer targets with clang and run each FUZZ_SECONDS (docs/fuzzing.md)
 JOBS ?= $(shell nproc)
 BUILD ?= build
 
-.PHONY: deps build test demo bench asan clean
+.PHONY: deps build test demo bench asan fuzz clean
 deps:
 	@tools/install_deps.sh
 
@@ -32,5 +33,12 @@ asan: deps
 	@cmake --build build-asan -j $(JOBS)
 	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS)
 
+FUZZ_SECONDS ?= 60
+fuzz: deps
+	@tools/install_deps.sh --fuzz
+	@CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_FUZZ=ON -DSKYREG_SANITIZE=ON -DSKYREG_BUILD_TESTS=OFF >/dev/null
+	@cmake --build build-fuzz -j $(JOBS) --target fuzz_all
+	@tools/run_fuzz.sh build-fuzz $(FUZZ_SECONDS)
+
 clean:
-	rm -rf build build-bench build-asan
+	rm -rf build build-bench build-asan build-fuzz

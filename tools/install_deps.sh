@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # Installs the Debian packages skyreg needs, and only those that are missing.
 # Idempotent: when everything is present it runs one dpkg-query and exits (well under a second).
-# Usage: tools/install_deps.sh [--peers | --deep]   (--peers adds the comparison tools used by
-# benchmarks; --deep the Stellarium catalogue)
+# Usage: tools/install_deps.sh [--peers | --fuzz | --deep]   (--peers adds the comparison tools
+# used by benchmarks; --fuzz clang/libFuzzer for `make fuzz`; --deep the Stellarium catalogue)
 set -euo pipefail
 
 packages=(
@@ -20,6 +20,10 @@ fi
 # `--catalog /usr/share/stellarium/stars/default` (docs/catalog.md)
 if [[ "${1:-}" == "--deep" ]]; then
   packages+=(stellarium-data)
+fi
+# --fuzz: clang with libFuzzer for `make fuzz`, Pillow for tools/make_fuzz_seeds.py (docs/fuzzing.md)
+if [[ "${1:-}" == "--fuzz" ]]; then
+  packages+=(clang libclang-rt-14-dev python3-pil)
 fi
 
 # One dpkg-query for all packages; a package dpkg has never heard of prints no line.

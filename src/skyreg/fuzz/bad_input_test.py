@@ -1,0 +1,459 @@
+#!/usr/bin/python3
+"""The bad-input table (issue 15; docs/fuzzing.md): one row per hostile input.
+
+Each row is (name, command, expected exit code, words the message must contain, words it must
+not contain, and a check of the file system afterwards). Every row runs the `skyreg` program
+given on the command line in a fresh temporary directory holding the fixtures; the message is
+stdout + stderr. Fixtures are written here by astropy / numpy / struct (never by skyreg) or
+taken from the kept fuzz corpus (src/skyreg/fuzz/corpus). Rows that need a solvable image use
+a small frame simulated once per run by `skyreg simulate` (its truth is not used: these rows
+test the paths, not the solution).
+
+  bad_input_test.py SKYREG              every row
+  bad_input_test.py SKYREG --row NAME   one row (CTest runs one test per row)
+  bad_input_test.py --list              the row names
+  bad_input_test.py SKYREG --setup      simulate the solvable frame (CTest fixture)
+Exit 0 all rows pass, 1 a row failed.
+"""
+import json
+import os
+import shutil
+import struct
+import subprocess
+import sys
+import tempfile
+
+import numpy as np
+from astropy.io import fits
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+CORPUS = os.path.join(HERE, "corpus")
+ROWS = []
+# Words that must never reach a user: internal names and bare library exception texts.
+FORBIDDEN = ["std::bad_alloc", "internal error", "check failed", "terminate called",
+             "what():", "Options.", "IdentifyStars", "PredictStarMap", "margin_deg",
+             "AddressSanitizer", "runtime error:"]
+
+SOLVE_TIME = "2021-03-15T21:30:00Z"
+SOLVE_SITE = "10,47,800"
+
+
+def row(name, args, code, words=(), absent=(), check=None, fixture=None, solvable=False,
+        xfail=None):
+    """xfail: the reason a row is expected to fail today (someone else's fix pending); such a
+    row passes when it fails, and says XPASS (remove the mark) when it passes."""
+    ROWS.append(dict(name=name, args=args, code=code, words=list(words), absent=list(absent),
+                     check=check, fixture=fixture, solvable=solvable, xfail=xfail))
+
+
+# ---------------------------------------------------------------------------------------------
+# Fixtures (written into the row's working directory).
+
+def write_fits(path, data, header=None):
+    fits.PrimaryHDU(data, header=header).writeto(path, overwrite=True)
+
+
+def noise_frame(w=64, h=48, seed=1):
+    return np.random.default_rng(seed).normal(1000, 10, (h, w)).astype(np.float32)
+
+
+def fits_with(**keys):
+    def make(d):
+        h = fits.Header()
+        for k, v in keys.items():
+            h[k.replace("_", "-") if k == "DATE_OBS" else k] = v
+        write_fits(os.path.join(d, "img.fits"), noise_frame(), h)
+    return make
+
+
+def copy_corpus(target, name, as_name=None):
+    def make(d):
+        shutil.copy(os.path.join(CORPUS, target, name), os.path.join(d, as_name or name))
+    return make
+
+
+def flat(value, dtype):
+    def make(d):
+        write_fits(os.path.join(d, "flat.fits"), np.full((256, 256), value, dtype=dtype))
+    return make
+
+
+def several(*makers):
+    def make(d):
+        for m in makers:
+            m(d)
+    return make
+
+
+def text_file(name, text):
+    def make(d):
+        with open(os.path.join(d, name), "w") as f:
+            f.write(text)
+    return make
+
+
+def truncated_fits(d):
+    path = os.path.join(d, "trunc.fits")
+    write_fits(path, noise_frame(256, 256))
+    data = open(path, "rb").read()
+    open(path, "wb").write(data[: len(data) // 2])
+
+
+def lying_fits(d):
+    """A header that declares 100000 x 100000 BITPIX 16 with one block of data."""
+    cards = ["SIMPLE  =                    T", "BITPIX  =                   16",
+             "NAXIS   =                    2", "NAXIS1  =               100000",
+             "NAXIS2  =               100000", "END"]
+    header = "".join(c.ljust(80) for c in cards).ljust(2880).encode()
+    open(os.path.join(d, "lying.fits"), "wb").write(header + b"\0" * 2880)
+
+
+def naxis4_fits(d):
+    write_fits(os.path.join(d, "cube4.fits"), noise_frame(32, 24)[None, None, :, :].repeat(2, 0))
+
+
+def nan_fits(d):
+    write_fits(os.path.join(d, "nan.fits"), np.full((64, 64), np.nan, dtype=np.float32))
+
+
+def inf_fits(d):
+    data = noise_frame()
+    data[10:20, 10:20] = np.inf
+    write_fits(os.path.join(d, "inf.fits"), data)
+
+
+def zero_size_fits(d):
+    cards = ["SIMPLE  =                    T", "BITPIX  =                   16",
+             "NAXIS   =                    2", "NAXIS1  =                    0",
+             "NAXIS2  =                   10", "END"]
+    open(os.path.join(d, "zero.fits"), "wb").write("".join(c.ljust(80) for c in cards).ljust(2880).encode())
+
+
+def png_declaring(width, height):
+    import zlib
+    def chunk(kind, payload):
+        return (struct.pack(">I", len(payload)) + kind + payload +
+                struct.pack(">I", zlib.crc32(kind + payload) & 0xFFFFFFFF))
+    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", ihdr) + chunk(b"IDAT", zlib.compress(b"\0\0")) +
+            chunk(b"IEND", b""))
+
+
+def write_bytes(name, data):
+    def make(d):
+        open(os.path.join(d, name), "wb").write(data)
+    return make
+
+
+def make_dir(name):
+    def make(d):
+        os.makedirs(os.path.join(d, name), exist_ok=True)
+    return make
+
+
+def rig_file(name, doc):
+    def make(d):
+        with open(os.path.join(d, name), "w") as f:
+            f.write(doc if isinstance(doc, str) else json.dumps(doc))
+    return make
+
+
+def exists(*names):
+    return lambda d: all(os.path.exists(os.path.join(d, n)) for n in names)
+
+
+def is_dir(name):
+    return lambda d: os.path.isdir(os.path.join(d, name))
+
+
+def only(*names):
+    """The directory holds exactly these entries besides the fixtures (no temporaries left)."""
+    return lambda d: not [n for n in os.listdir(d) if ".skyreg-" in n or n.endswith(".tmp")]
+
+
+def all_of(*checks):
+    return lambda d: all(c(d) for c in checks)
+
+
+# ---------------------------------------------------------------------------------------------
+# The table.
+
+# Memory exhaustion from tiny files: refused before any allocation, naming both sizes.
+row("png_declares_1e5_square", ["detect", "big.png"], 2,
+    ["big.png", "100000 x 100000", "268435456", "docs/limits.md"],
+    fixture=write_bytes("big.png", png_declaring(100000, 100000)))
+row("png_declares_more_than_file_holds", ["detect", "big.png"], 2,
+    ["big.png", "10000 x 10000", "bytes", "deflate"],
+    fixture=write_bytes("big.png", png_declaring(10000, 10000)))
+row("tiff_declares_40000_square", ["detect", "big.tif"], 2,
+    ["big.tif", "40000 x 40000", "268435456"],
+    fixture=copy_corpus("image_tiff", "declares_40000_square.tif", "big.tif"))
+row("tiff_declares_more_than_file_holds", ["detect", "big.tif"], 2,
+    ["big.tif", "12000 x 12000", "bytes", "uncompressed"],
+    fixture=copy_corpus("image_tiff", "declares_12000_square.tif", "big.tif"))
+row("tiff_lzw_declares_more_than_file_holds", ["detect", "big.tif"], 2,
+    ["big.tif", "12000 x 12000", "LZW"],
+    fixture=copy_corpus("image_tiff", "declares_12000_square_lzw.tif", "big.tif"))
+row("jpeg_declares_65000_square", ["detect", "big.jpg"], 2, ["big.jpg", "JPEG"],
+    fixture=copy_corpus("image_jpeg", "sof_65000_square.jpg", "big.jpg"))
+row("fits_declares_1e5_square", ["detect", "lying.fits"], 2,
+    ["lying.fits", "100000 x 100000", "268435456"], fixture=lying_fits)
+row("fits_naxis1_lies", ["detect", "lying.fits"], 2, ["lying.fits", "100000 x 16", "bytes"],
+    fixture=copy_corpus("image_fits", "lying_naxis1.fits", "lying.fits"))
+row("raw_garbage", ["detect", "x.cr2"], 2, ["x.cr2"],
+    fixture=write_bytes("x.cr2", b"II*\0\x08\0\0\0CR" + b"\xff" * 300))
+
+# Truncated files of each format.
+row("fits_truncated", ["detect", "trunc.fits"], 2, ["trunc.fits", "bytes"], fixture=truncated_fits)
+row("png_truncated", ["detect", "t.png"], 2, ["t.png", "PNG"],
+    fixture=copy_corpus("image_png", "truncated.png", "t.png"))
+row("tiff_truncated", ["detect", "t.tif"], 2, ["t.tif", "TIFF"],
+    fixture=copy_corpus("image_tiff", "truncated.tif", "t.tif"))
+row("jpeg_truncated", ["detect", "t.jpg"], 2, ["t.jpg", "JPEG"],
+    fixture=copy_corpus("image_jpeg", "truncated.jpg", "t.jpg"))
+row("fits_zero_width", ["detect", "zero.fits"], 2, ["zero.fits"], fixture=zero_size_fits)
+row("fits_naxis4", ["detect", "cube4.fits", "--json", "-"], (0, 1), ["cube4.fits"],
+    ["element"], fixture=naxis4_fits)
+
+# Not images, directories, empty and missing files.
+row("text_is_not_an_image", ["detect", "rig.json"], 2, ["rig.json", "not an image"],
+    fixture=text_file("rig.json", '{"site": {}}\n'))
+row("solve_text_is_not_an_image",
+    ["solve", "notes.txt", "--site", SOLVE_SITE, "--time", SOLVE_TIME], 2,
+    ["notes.txt", "not an image"], ["no site", "no pointing"],
+    fixture=text_file("notes.txt", "hello\n"),
+    xfail="lead: solve_file.cc must call ProbeImage (image/image_io.h) before the hints")
+row("directory_as_image", ["detect", "adir"], 2, ["adir", "is a directory"], ["empty"],
+    fixture=make_dir("adir"))
+row("empty_file", ["detect", "e.fits"], 2, ["e.fits", "empty"], fixture=write_bytes("e.fits", b""))
+row("missing_file", ["detect", "nothere.fits"], 2, ["nothere.fits", "no such file"])
+row("png_named_fits", ["detect", "x.fits"], 2, ["x.fits", "PNG"],
+    fixture=copy_corpus("image_png", "grey8.png", "x.fits"))
+
+# NaN / Inf pixels.
+row("fits_all_nan", ["detect", "nan.fits"], 1, ["nan.fits"], fixture=nan_fits)
+row("fits_some_inf", ["detect", "inf.fits", "--json", "-"], (0, 1), ["inf.fits"], fixture=inf_fits)
+
+# Degenerate frames: flat and noiseless give no stars (exit 1, a correct "no").
+for value, dtype, label in ((65535, np.uint16, "65535"), (4095, np.uint16, "4095"),
+                            (30000.5, np.float32, "30000_5"), (0, np.float32, "0")):
+    row("flat_frame_" + label, ["detect", "flat.fits"], 1, ["0 stars"], fixture=flat(value, dtype))
+
+# Values silently ignored: every given value is used or refused with exit 2.
+SOLVE = ["solve", "img.fits", "--site", SOLVE_SITE, "--time", SOLVE_TIME,
+         "--pointing-azel", "200,60,5", "--pixel-um", "4.5"]
+for value in ("-5", "0", "nan", "inf"):
+    row("focal_mm_" + value.replace("-", "minus"), SOLVE + ["--focal-mm", value], 2,
+        ["--focal-mm", value], fixture=fits_with(FOCALLEN=35.0))
+row("pixel_um_0", SOLVE[:-2] + ["--focal-mm", "35", "--pixel-um", "0"], 2, ["--pixel-um"],
+    fixture=fits_with(XPIXSZ=4.5))
+row("site_empty", ["solve", "img.fits", "--site", "", "--time", SOLVE_TIME], 2,
+    ["--site", "empty"], fixture=fits_with(SITELAT=47.0, SITELONG=10.0))
+row("site_longitude_999", SOLVE[:2] + ["--site", "999,47,800"] + SOLVE[4:] + ["--focal-mm", "35"],
+    2, ["--site", "LON", "999"], fixture=fits_with())
+row("site_latitude_91", SOLVE[:2] + ["--site", "10,91,800"] + SOLVE[4:] + ["--focal-mm", "35"],
+    2, ["--site", "LAT"], fixture=fits_with())
+row("elevation_95", SOLVE[:6] + ["--pointing-azel", "200,95,5", "--pixel-um", "4.5",
+                                 "--focal-mm", "35"], 2, ["--pointing-azel", "EL", "95"],
+    fixture=fits_with())
+row("ra_400", SOLVE[:6] + ["--pointing-radec", "400,10,0", "--pixel-um", "4.5", "--focal-mm",
+                           "35"], 2, ["--pointing-radec", "RA", "400"], fixture=fits_with())
+row("pointing_tol_31", SOLVE + ["--focal-mm", "35", "--pointing-tol-deg", "31"], 2,
+    ["--pointing-tol-deg"], fixture=fits_with())
+row("pointing_tol_nan", SOLVE + ["--focal-mm", "35", "--pointing-tol-deg", "nan"], 2,
+    ["--pointing-tol-deg"], fixture=fits_with())
+row("threshold_0", SOLVE + ["--focal-mm", "35", "--threshold", "0"], 2, ["--threshold"],
+    fixture=fits_with())
+row("parity_2", SOLVE + ["--focal-mm", "35", "--parity", "2"], 2, ["--parity"],
+    fixture=fits_with())
+row("humidity_nan", SOLVE + ["--focal-mm", "35", "--humidity", "nan"], 2, ["--humidity"],
+    fixture=fits_with())
+row("time_garbage", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", "yesterday",
+                     "--pointing-azel", "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
+    ["yesterday"], fixture=fits_with())
+row("fits_focallen_0", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", SOLVE_TIME,
+                        "--pointing-azel", "200,60,5", "--pixel-um", "4.5"], 2,
+    ["img.fits", "FOCALLEN", "focal length must be > 0"], ["absent", "no focal"],
+    fixture=fits_with(FOCALLEN=0.0))
+row("fits_objctalt_95", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", SOLVE_TIME,
+                         "--pixel-um", "4.5", "--focal-mm", "35"], 2,
+    ["img.fits", "OBJCTAZ/OBJCTALT", "elevation"], fixture=fits_with(OBJCTAZ=10.0, OBJCTALT=95.0))
+row("fits_sitelong_999", ["solve", "img.fits", "--time", SOLVE_TIME, "--pointing-azel",
+                          "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
+    ["img.fits", "SITELAT/SITELONG", "longitude"], fixture=fits_with(SITELAT=47.0, SITELONG=999.0))
+row("fits_date_obs_garbage", ["solve", "img.fits", "--site", SOLVE_SITE, "--pointing-azel",
+                              "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
+    ["img.fits", "DATE-OBS"], fixture=fits_with(DATE_OBS="not a date"))
+row("catalog_format_without_catalog", ["catalog", "info", "--format", "csv"], 2,
+    ["--format", "--catalog"])
+row("catalog_unknown_format", ["catalog", "info", "--catalog", "c.csv", "--format", "sao"], 2,
+    ["sao"], fixture=copy_corpus("catalog_csv", "stars.csv", "c.csv"))
+row("catalog_truncated", ["catalog", "info", "--catalog", "hip.dat", "--format", "hip1"], 2,
+    ["hip.dat"], fixture=copy_corpus("catalog_hip1", "truncated_hip_main.dat", "hip.dat"))
+row("catalog_csv_nan", ["catalog", "info", "--catalog", "n.csv", "--format", "csv"], 2,
+    ["n.csv:2", "nan"], fixture=copy_corpus("catalog_csv", "nan_inf.csv", "n.csv"))
+row("catalog_directory", ["catalog", "info", "--catalog", "cdir"], 2, ["cdir", "directory"],
+    fixture=make_dir("cdir"))
+row("cone_dec_nan", ["catalog", "cone", "--ra-deg", "10", "--dec-deg", "nan", "--radius-deg",
+                     "1"], 2, ["--dec-deg"])
+row("cone_ra_400", ["catalog", "cone", "--ra-deg", "400", "--dec-deg", "0", "--radius-deg",
+                    "1"], 2, ["--ra-deg"])
+SKY = ["--site", "116.4075,39.904,50", "--time", "2016-12-07T15:09:29Z"]
+row("sky_ra_nan", ["sky", "altaz", "--ra-deg", "nan", "--dec-deg", "0"] + SKY, 2, ["--ra-deg"])
+row("sky_dec_inf", ["sky", "altaz", "--ra-deg", "10", "--dec-deg", "inf"] + SKY, 2, ["--dec-deg"])
+row("sky_el_nan", ["sky", "radec", "--az-deg", "10", "--el-deg", "nan"] + SKY, 2, ["--el-deg"])
+row("sky_az_nan", ["sky", "radec", "--az-deg", "nan", "--el-deg", "10"] + SKY, 2, ["--az-deg"])
+row("sky_site_999", ["sky", "altaz", "--ra-deg", "10", "--dec-deg", "0", "--site", "999,0,0",
+                     "--time", "2016-12-07T15:09:29Z"], 2, ["--site", "LON"])
+row("sky_pressure_nan", ["sky", "altaz", "--ra-deg", "10", "--dec-deg", "0", "--pressure-hpa",
+                         "nan"] + SKY, 2, ["--pressure-hpa"])
+row("sky_pm_nan", ["sky", "altaz", "--ra-deg", "10", "--dec-deg", "0", "--pmra-masyr",
+                   "nan"] + SKY, 2, ["--pmra-masyr"])
+row("sky_time_empty", ["sky", "altaz", "--ra-deg", "10", "--dec-deg", "0", "--site",
+                       "116.4075,39.904,50", "--time", ""], 2, ["--time"])
+row("detect_threshold_nan", ["detect", "img.fits", "--threshold", "nan"], 2, ["threshold"],
+    fixture=fits_with())
+
+# Rig files.
+row("rig_not_json", ["register", "r.json", "--out", "o"], 2, ["r.json"],
+    fixture=rig_file("r.json", "{ not json"))
+row("rig_nan", ["register", "r.json", "--out", "o"], 2, ["r.json"],
+    fixture=rig_file("r.json", '{"site": {"lon_deg": NaN}}'))
+row("rig_truncated", ["register", "r.json", "--out", "o"], 2, ["r.json"],
+    fixture=copy_corpus("rig", "truncated_example_rig.json", "r.json"))
+row("rig_directory", ["register", "rdir", "--out", "o"], 2, ["rdir", "directory"],
+    fixture=make_dir("rdir"))
+
+# Hostile output paths: plain paths only, never a directory, nothing deleted, atomic.
+row("detect_json_is_directory", ["detect", "img.fits", "--json", "out"], 2,
+    ["out", "is a directory"], check=is_dir("out"), fixture=several(fits_with(), make_dir("out")))
+row("detect_overlay_is_directory", ["detect", "img.fits", "--overlay", "out"], 2,
+    ["out", "is a directory"], check=is_dir("out"), fixture=several(fits_with(), make_dir("out")))
+row("detect_json_trailing_slash", ["detect", "img.fits", "--json", "new/"], 2,
+    ["new/", "directory"], fixture=fits_with())
+row("detect_json_missing_parent", ["detect", "img.fits", "--json", "nodir/x.json"], 2,
+    ["nodir", "does not exist"], fixture=fits_with())
+row("detect_json_device", ["detect", "img.fits", "--json", "/dev/null"], 2,
+    ["/dev/null", "not a regular file"], fixture=fits_with())
+row("detect_json_brackets", ["detect", "flat.fits", "--json", "s[1].json"], 1, [],
+    check=all_of(exists("s[1].json"), only()), fixture=flat(100.0, np.float32))
+row("wcs_is_directory", SOLVE + ["--focal-mm", "35", "--wcs", "wdir"], 2,
+    ["wdir", "is a directory"], check=is_dir("wdir"), fixture=several(fits_with(), make_dir("wdir")))
+row("wcs_mem_url", SOLVE + ["--focal-mm", "35", "--wcs", "mem://x"], 2,
+    ["mem://x", "does not exist"], fixture=fits_with())
+row("write_fits_is_directory", SOLVE + ["--focal-mm", "35", "--write-fits", "fdir"], 2,
+    ["fdir", "is a directory"], check=is_dir("fdir"), fixture=several(fits_with(), make_dir("fdir")))
+row("stack_out_is_directory", ["stack", "r.json", "--out", "sdir"], 2, ["sdir", "directory"],
+    check=is_dir("sdir"), fixture=several(make_dir("sdir"),
+                                          copy_corpus("rig", "example_rig.json", "r.json")))
+# Solved frames: the outputs must appear under the exact plain names.
+SOLVED = ["solve", "frame.fits", "--quiet"]
+row("wcs_template_name", SOLVED + ["--wcs", "f(template)"], 0, [],
+    check=all_of(exists("f(template)"), only()), solvable=True)
+row("wcs_bang_name", SOLVED + ["--wcs", "!x.wcs"], 0, [], check=all_of(exists("!x.wcs"), only()),
+    solvable=True)
+row("write_fits_brackets", SOLVED + ["--write-fits", "img[1].fits"], 0, [],
+    check=all_of(exists("img[1].fits"), only()), solvable=True)
+row("write_fits_in_place", SOLVED + ["--write-fits", "frame.fits"], 0, [],
+    check=all_of(exists("frame.fits"), only()), solvable=True)
+row("pointing_tol_29_5", ["solve", "frame.fits", "--pointing-tol-deg", "29.5", "--quiet"],
+    (0, 1), [], solvable=True,
+    xfail="lead: solve.cc sets the predicted map's margin_deg = tolerance + focal slack + 0.05, "
+          "which PredictedMapOptions::Check refuses at >= 30")
+
+
+# ---------------------------------------------------------------------------------------------
+
+def simulated_frame(skyreg, cache):
+    """A small solvable frame (one 35 mm camera, 1200 x 900 px), simulated once per run."""
+    frame = os.path.join(cache, "sim", "frame.fits")
+    if os.path.exists(frame):
+        return frame
+    os.makedirs(cache, exist_ok=True)
+    rig = {
+        "site": {"lon_deg": 10.0, "lat_deg": 47.0, "height_m": 800.0},
+        "time": SOLVE_TIME,
+        "mount": {"az_deg": 200.0, "el_deg": 60.0, "roll_deg": 5.0},
+        "cameras": [{"name": "frame", "width": 1200, "height": 900, "focal_mm": 35.0,
+                     "pixel_um": 13.5}],
+        "simulation": {"seed": 15, "image": {"psf": "gaussian", "fwhm_px": 1.8,
+                                             "zero_point_mag": 14.5, "exposure_s": 5.0}},
+    }
+    rig_path = os.path.join(cache, "sim_rig.json")
+    with open(rig_path, "w") as f:
+        json.dump(rig, f)
+    out = os.path.join(cache, "sim")
+    result = subprocess.run([skyreg, "simulate", "--rig", rig_path, "--out", out],
+                            capture_output=True, text=True, timeout=300)
+    if result.returncode != 0 or not os.path.exists(frame):
+        raise RuntimeError("cannot simulate the solvable frame: " + result.stdout + result.stderr)
+    return frame
+
+
+def run_row(skyreg, r, cache):
+    with tempfile.TemporaryDirectory(prefix="skyreg-bad-input-") as d:
+        if r["fixture"]:
+            r["fixture"](d)
+        if r["solvable"]:
+            shutil.copy(simulated_frame(skyreg, cache), os.path.join(d, "frame.fits"))
+        env = dict(os.environ)
+        env.setdefault("SKYREG_CACHE_DIR", os.path.join(cache, "catalog-cache"))
+        try:
+            result = subprocess.run([skyreg] + r["args"], cwd=d, capture_output=True, text=True,
+                                    timeout=120, env=env)
+        except subprocess.TimeoutExpired:
+            return ["timed out after 120 s"]
+        message = result.stdout + result.stderr
+        problems = []
+        codes = r["code"] if isinstance(r["code"], tuple) else (r["code"],)
+        if result.returncode not in codes:
+            problems.append("exit %d, expected %s" % (result.returncode, codes))
+        for w in r["words"]:
+            if w.lower() not in message.lower():
+                problems.append("message lacks %r" % w)
+        for w in r["absent"] + FORBIDDEN:
+            if w.lower() in message.lower():
+                problems.append("message contains %r" % w)
+        if r["check"] and not r["check"](d):
+            problems.append("file-system check failed: " + " ".join(sorted(os.listdir(d))))
+        if problems:
+            problems.append("command: skyreg " + " ".join(repr(a) for a in r["args"]))
+            problems.append("output: " + message.strip()[:2000])
+        return problems
+
+
+def main(argv):
+    if "--list" in argv:
+        print(";".join(r["name"] for r in ROWS))
+        return 0
+    skyreg = os.path.abspath(argv[1])
+    if "--setup" in argv:  # CTest fixture: simulate the solvable frame once, before the rows
+        cache = os.environ.get("SKYREG_BAD_INPUT_CACHE",
+                               os.path.join(os.path.dirname(skyreg), "bad_input_cache"))
+        print("solvable frame:", simulated_frame(skyreg, cache))
+        return 0
+    wanted = argv[argv.index("--row") + 1] if "--row" in argv else None
+    cache = os.environ.get("SKYREG_BAD_INPUT_CACHE",
+                           os.path.join(os.path.dirname(skyreg), "bad_input_cache"))
+    failed = 0
+    selected = [r for r in ROWS if wanted is None or r["name"] == wanted]
+    if not selected:
+        print("no row named", wanted)
+        return 1
+    for r in selected:
+        problems = run_row(skyreg, r, cache)
+        if r["xfail"]:
+            print(("xfail " if problems else "XPASS (remove the xfail mark) ") + r["name"] +
+                  ": " + r["xfail"])
+            problems = []
+        else:
+            print(("FAIL " if problems else "ok   ") + r["name"])
+        for p in problems:
+            print("     " + p)
+        failed += bool(problems)
+    print("%d of %d rows pass" % (len(selected) - failed, len(selected)))
+    return 1 if failed else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))
