@@ -42,6 +42,7 @@
 #include <vector>
 
 #include "skyreg/camera/intrinsics.h"
+#include "skyreg/camera/plane_correction.h"
 #include "skyreg/sky/observed.h"
 
 namespace skyreg {
@@ -95,10 +96,14 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
 // The same for an attitude solved directly against astrometric ICRS (a sky-frame solve,
 // predict/sky_frame.h): pixels map through the camera and cam_from_icrs straight to ICRS.
 // `time`, when known, gives DATE-OBS / MJD-OBS; without it they are not written.
+// `plane_correction` (identity: none) maps the camera's tangent plane of the sky model to the
+// image's (camera/plane_correction.h), as a sky-frame solve fits it for the differential
+// refraction and aberration it does not model.
 WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
                           const Eigen::Quaterniond& cam_from_icrs,
                           const std::optional<UtcTime>& time,
-                          const WcsFitOptions& options = {});
+                          const WcsFitOptions& options = {},
+                          const PlaneCorrection& plane_correction = {});
 
 // Writes a .wcs file as astrometry.net does: a FITS file whose primary HDU has no data
 // (NAXIS = 0) and whose header carries the WCS. Overwrites `path`. Throws InputError with

@@ -219,10 +219,13 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
 WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
                           const Eigen::Quaterniond& cam_from_icrs,
                           const std::optional<UtcTime>& time,
-                          const WcsFitOptions& options) {
+                          const WcsFitOptions& options,
+                          const PlaneCorrection& plane_correction) {
   const Eigen::Quaterniond icrs_from_cam = cam_from_icrs.normalized().conjugate();
   auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
-    return RaDecFromIcrs((icrs_from_cam * ray_in_cam).normalized());
+    const Eigen::Vector2d xy = plane_correction.Invert(
+        Eigen::Vector2d(ray_in_cam.x() / ray_in_cam.z(), ray_in_cam.y() / ray_in_cam.z()));
+    return RaDecFromIcrs((icrs_from_cam * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized());
   };
   return FitTanSipOfRays(intrinsics, to_icrs, time, options);
 }

@@ -6,9 +6,11 @@
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/solve_file.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/solve/solve_overlay.h"
 #include "skyreg/calibrate/wcs.h"
@@ -22,19 +24,16 @@ namespace {
 struct SolveArgs {
   std::string image;
   std::string site, time, pointing_azel, pointing_radec;
-  double focal_mm = 0, pixel_um = 0;
-  double pointing_tol_deg = 1.0;
-  double focal_tol = 0.10;
-  int parity = 0;
-  double pressure_hpa = 0, temperature_c = 10, humidity = 0.5, wavelength_um = 0.55;
-  double dut1_s = 0;
-  double threshold = 5.0;
-  int hdu = 0;
+  double focal_mm = 0, pixel_um = 0;  // 0 = not given (given values must be > 0)
+  Weather weather;                    // library defaults
+  EarthOrientation earth_orientation;
+  SolveFileOptions options;           // library defaults (solve tolerances, detection, HDU)
   std::string catalog_path;
   std::string json_out;
   std::string wcs_out;
   std::string write_fits;
   std::string overlay_out;
+  bool blind = false;
   bool no_calibrate = false;
   bool quiet = false;
 };
@@ -72,88 +71,68 @@ SolveHints HintsFromArgs(const SolveArgs& a) {
     h.pixel_um = a.pixel_um;
     h.pixel_source = "--pixel-um";
   }
-  h.weather = Weather{a.pressure_hpa, a.temperature_c, a.humidity, a.wavelength_um};
+  h.weather = a.weather;
   h.weather.Check();
-  h.earth_orientation.dut1_s = a.dut1_s;
+  h.earth_orientation = a.earth_orientation;
   h.earth_orientation.Check();
   return h;
 }
 
-void RunSolve(const SolveArgs& a, int& exit_code) {
-  SolveHints hints = HintsFromArgs(a);
-  if (DetectImageFormat(a.image) == ImageFormat::kFits) {
-    hints = MergeHints(hints, HintsFromFitsHeader(ReadFitsHeader(a.image, a.hdu), a.image));
+// The human summary of a solve (the JSON document is the full record).
+void PrintSummary(const SolveFileResult& file) {
+  const SolveResult& result = file.result;
+  const nlohmann::json& doc = file.document;
+  std::cout << file.image_path << ": " << result.summary.BriefReport() << "\n";
+  if (!result.solved) return;
+  const nlohmann::json& att = doc["attitude"];
+  const nlohmann::json& cam = doc["camera"];
+  std::printf("  boresight  RA %.5f  Dec %+.5f deg", att["ra_deg"].get<double>(),
+              att["dec_deg"].get<double>());
+  if (att.contains("az_deg")) {
+    std::printf("   az %.5f  el %.5f  roll %.4f deg", att["az_deg"].get<double>(),
+                att["el_deg"].get<double>(), att["roll_deg"].get<double>());
+  } else {
+    std::printf("   roll %.4f deg (ICRS; no site/time: no az/el)",
+                att["equatorial_roll_deg"].get<double>());
   }
-  RequireCompleteHints(hints);
-  ReadImageOptions read_options;
-  read_options.hdu = a.hdu;
-  const Image image = ReadImage(a.image, read_options);
+  std::printf("\n  camera     fx %.1f px  fy %.1f px  parity %+d  pixel %.3f arcsec",
+              cam["fx_px"].get<double>(), cam["fy_px"].get<double>(), cam["parity"].get<int>(),
+              cam["pixel_scale_arcsec"].get<double>());
+  if (cam.contains("focal_mm")) std::printf("  focal %.2f mm", cam["focal_mm"].get<double>());
+  std::printf("\n  method     %s in %s\n", result.method.c_str(), result.world_frame.c_str());
+  if (result.calibrated) {
+    const nlohmann::json& est = doc["calibration"]["estimates"];
+    std::printf("  calibrated %s\n", result.calibration.summary.BriefReport().c_str());
+    if (est["focal_mm"]["sigma"].is_number()) {
+      std::printf("  focal      %.3f +- %.3f mm   boresight +- %.2f arcsec  roll +- %.2f arcsec\n",
+                  est["focal_mm"]["value"].get<double>(), est["focal_mm"]["sigma"].get<double>(),
+                  result.calibration.uncertainty.boresight_sigma_arcsec,
+                  result.calibration.uncertainty.roll_sigma_arcsec);
+    }
+  }
+  if (file.timings.index_ms > 1) std::printf("  index      %.1f ms (pattern index opened or built)\n", file.timings.index_ms);
+  std::printf("  timings    read %.1f  detect %.1f  predict %.1f  identify %.1f  calibrate %.1f  "
+              "wcs %.1f  total %.1f ms\n",
+              file.timings.read_ms, result.timings.detect_ms, result.timings.predict_ms,
+              result.timings.identify_ms, result.timings.calibrate_ms, file.timings.wcs_ms,
+              file.timings.total_ms);
+}
+
+int RunSolve(const SolveArgs& a) {
+  const SolveHints hints = HintsFromArgs(a);
+  SolveFileOptions options = a.options;
+  options.solve.calibrate = !a.no_calibrate;
+  if (a.blind) options.solve.mode = SolveMode::kBlind;
+  if (a.json_out != "-") options.json_path = a.json_out;
+  options.wcs_path = a.wcs_out;
+  options.fits_out_path = a.write_fits;
+  options.overlay_path = a.overlay_out;
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
-  SolveOptions options;
-  options.detection.threshold_sigma = a.threshold;
-  options.pointing_tolerance_deg = a.pointing_tol_deg;
-  options.focal_tolerance = a.focal_tol;
-  options.parity = a.parity;
-  options.calibrate = !a.no_calibrate;
-  const SolveResult result = SolveImage(image, hints, catalog, options);
-  nlohmann::json doc = SolveResultToJson(result, a.image);
-  if (result.solved && (!a.wcs_out.empty() || !a.write_fits.empty())) {
-    const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
-    const WcsSolution wcs = FitTanSip(result.intrinsics, result.cam_from_enu, frame);
-    doc["wcs"] = {{"sip_order", wcs.sip_order},
-                  {"sip_inverse_order", wcs.sip_inverse_order},
-                  {"max_residual_px", wcs.max_residual_px},
-                  {"check_max_residual_px", wcs.check_max_residual_px},
-                  {"meets_tolerance", wcs.meets_tolerance},
-                  {"message", wcs.message}};
-    if (!a.wcs_out.empty()) WriteWcsHeader(a.wcs_out, wcs);
-    if (!a.write_fits.empty()) {
-      SKYREG_REQUIRE(DetectImageFormat(a.image) == ImageFormat::kFits,
-                     "--write-fits needs a FITS input image, got " << a.image);
-      AddWcsToFits(a.image, a.write_fits, wcs);
-    }
-  }
-  if (!a.overlay_out.empty()) WriteSolveOverlay(a.overlay_out, image, result);
-  if (!a.json_out.empty()) {
-    if (a.json_out == "-") {
-      std::cout << doc.dump(2) << "\n";
-    } else {
-      std::ofstream out(a.json_out);
-      SKYREG_REQUIRE(out, a.json_out << ": cannot open for writing");
-      out << doc.dump(2) << "\n";
-      SKYREG_REQUIRE(out, a.json_out << ": write failed");
-    }
-  }
-  if (!a.quiet && a.json_out != "-") {
-    std::cout << a.image << ": " << result.summary.BriefReport() << "\n";
-    if (result.solved) {
-      const nlohmann::json& att = doc["attitude"];
-      const nlohmann::json& cam = doc["camera"];
-      std::printf("  boresight  RA %.5f  Dec %+.5f deg   az %.5f  el %.5f  roll %.4f deg\n",
-                  att["ra_deg"].get<double>(), att["dec_deg"].get<double>(),
-                  att["az_deg"].get<double>(), att["el_deg"].get<double>(),
-                  att["roll_deg"].get<double>());
-      std::printf("  camera     fx %.1f px  fy %.1f px  parity %+d  pixel %.3f arcsec",
-                  cam["fx_px"].get<double>(), cam["fy_px"].get<double>(),
-                  cam["parity"].get<int>(), cam["pixel_scale_arcsec"].get<double>());
-      if (cam.contains("focal_mm")) std::printf("  focal %.2f mm", cam["focal_mm"].get<double>());
-      if (result.calibrated) {
-        const nlohmann::json& est = doc["calibration"]["estimates"];
-        std::printf("\n  calibrated %s\n", result.calibration.summary.BriefReport().c_str());
-        if (est["focal_mm"]["sigma"].is_number()) {
-          std::printf("  focal      %.3f +- %.3f mm   boresight +- %.2f arcsec  roll +- %.2f arcsec",
-                      est["focal_mm"]["value"].get<double>(), est["focal_mm"]["sigma"].get<double>(),
-                      result.calibration.uncertainty.boresight_sigma_arcsec,
-                      result.calibration.uncertainty.roll_sigma_arcsec);
-        }
-      }
-      std::printf("\n  timings    detect %.1f  predict %.1f  identify %.1f  calibrate %.1f  total %.1f ms\n",
-                  result.timings.detect_ms, result.timings.predict_ms, result.timings.identify_ms,
-                  result.timings.calibrate_ms, result.timings.total_ms);
-    }
-  }
-  exit_code = result.solved ? kExitOk : kExitNotSolved;
+  const SolveFileResult file = SolveFile(a.image, hints, catalog, options);
+  if (a.json_out == "-") std::cout << file.document.dump(2) << "\n";
+  if (!a.quiet && a.json_out != "-") PrintSummary(file);
+  return file.result.solved ? kExitOk : kExitNotSolved;
 }
 
 }  // namespace
@@ -167,38 +146,72 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ, PRESSURE/AMBTEMP/HUMIDITY).\n"
       "JSON schema: docs/solve.md. Exit 0 solved, 1 not solved, 2 error.");
   sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")->required();
-  sub->add_option("--site", args->site, "Site LON,LAT,H: degrees east-positive, degrees, metres");
-  sub->add_option("--time", args->time, "Exposure time, UTC ISO 8601 (2016-12-07T15:09:29Z)");
+  sub->add_option("--site", args->site, "Site LON,LAT,H: degrees east-positive, degrees, metres")
+      ->check(SiteList());
+  sub->add_option("--time", args->time, "Exposure time, UTC ISO 8601 (2016-12-07T15:09:29Z)")
+      ->check(NonEmpty());
   sub->add_option("--pointing-azel", args->pointing_azel,
-                  "Reported mount pointing AZ,EL,ROLL in degrees (docs/conventions.md)");
+                  "Reported mount pointing AZ,EL,ROLL in degrees (docs/conventions.md)")
+      ->check(AzElRollList());
   sub->add_option("--pointing-radec", args->pointing_radec,
-                  "Reported equatorial pointing RA,DEC,ROLL in degrees (ICRS)");
-  sub->add_option("--focal-mm", args->focal_mm, "Nominal focal length, mm");
-  sub->add_option("--pixel-um", args->pixel_um, "Pixel pitch, micrometres");
-  sub->add_option("--pointing-tol-deg", args->pointing_tol_deg,
-                  "How far the true pointing may be from the hint, degrees (default 1)");
-  sub->add_option("--focal-tol", args->focal_tol,
-                  "Allowed relative focal-length error (default 0.10)");
-  sub->add_option("--parity", args->parity, "0 solve it (default), 1 normal, -1 mirrored");
-  sub->add_option("--pressure-hpa", args->pressure_hpa, "Pressure for refraction, hPa (0 = off)");
-  sub->add_option("--temperature-c", args->temperature_c, "Temperature, deg C (default 10)");
-  sub->add_option("--humidity", args->humidity, "Relative humidity 0..1 (default 0.5)");
-  sub->add_option("--wavelength-um", args->wavelength_um, "Effective wavelength, um (0.55)");
-  sub->add_option("--dut1-s", args->dut1_s, "UT1-UTC, seconds (default 0)");
-  sub->add_option("--threshold", args->threshold, "Detection threshold, sigma (default 5)");
-  sub->add_option("--hdu", args->hdu, "FITS HDU, 1-based (0 = first image HDU)");
+                  "Reported equatorial pointing RA,DEC,ROLL in degrees (ICRS)")
+      ->check(RaDecRollList());
+  sub->add_option("--focal-mm", args->focal_mm, "Nominal focal length, mm (> 0)")
+      ->check(Positive(1e6));
+  sub->add_option("--pixel-um", args->pixel_um, "Pixel pitch, micrometres (> 0)")
+      ->check(Positive(1e4));
+  sub->add_option("--pointing-tol-deg", args->options.solve.pointing_tolerance_deg,
+                  "How far the true pointing may be from the hint, degrees (0, 30], default 1")
+      ->check(FiniteIn(0, 30, true));
+  sub->add_option("--focal-tol", args->options.solve.focal_tolerance,
+                  "Allowed relative focal-length error [0, 0.5), default 0.10")
+      ->check(FiniteIn(0, 0.499999));
+  sub->add_option("--parity", args->options.solve.parity, "0 solve it (default), 1 normal, -1 mirrored")
+      ->check(CLI::IsMember({-1, 0, 1}));
+  sub->add_option("--pressure-hpa", args->weather.pressure_hpa, "Pressure for refraction, hPa (0 = off)")
+      ->check(FiniteIn(0, 1500));
+  sub->add_option("--temperature-c", args->weather.temperature_c, "Temperature, deg C (default 10)")
+      ->check(FiniteIn(-150, 200));
+  sub->add_option("--humidity", args->weather.relative_humidity, "Relative humidity 0..1 (default 0.5)")
+      ->check(FiniteIn(0, 1));
+  sub->add_option("--wavelength-um", args->weather.wavelength_um, "Effective wavelength, um (0.55)")
+      ->check(FiniteIn(0.1, 1e6));
+  sub->add_option("--dut1-s", args->earth_orientation.dut1_s, "UT1-UTC, seconds (default 0)")
+      ->check(FiniteIn(-1, 1));
+  sub->add_option("--threshold", args->options.solve.detection.threshold_sigma, "Detection threshold, sigma (default 5)")
+      ->check(Positive(1e6));
+  sub->add_option("--hdu", args->options.hdu, "FITS HDU, 1-based (0 = first image HDU)")
+      ->check(CLI::Range(0, 100000));
   sub->add_option("--catalog", args->catalog_path,
-                  "Star catalogue file (default: KStars stars.dat, cached)");
-  sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)");
-  sub->add_option("--wcs", args->wcs_out, "Write a FITS TAN-SIP WCS header (.wcs) of the solution");
+                  "Star catalogue file (default: KStars stars.dat, cached)")
+      ->check(NonEmpty());
+  sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)")
+      ->check(OutputPath("--json", true));
+  sub->add_option("--wcs", args->wcs_out, "Write a FITS TAN-SIP WCS header (.wcs) of the solution")
+      ->check(OutputPath("--wcs"));
   sub->add_option("--write-fits", args->write_fits,
-                  "Write a copy of the (FITS) image with the WCS in its header");
+                  "Write a copy of the (FITS) image with the WCS in its header")
+      ->check(OutputPath("--write-fits"));
   sub->add_option("--overlay", args->overlay_out,
-                  "Write a PNG: identified stars, outliers, the quad, residuals magnified");
+                  "Write a PNG: identified stars, outliers, the quad, residuals magnified")
+      ->check(OutputPath("--overlay"));
+  sub->add_flag("--blind", args->blind,
+                "Identify without hints (pattern index over the whole sky): parity, roll and "
+                "focal length unknown; taken automatically when the image has no pointing or "
+                "focal-length hint");
+  sub->add_option("--fov-min-deg", args->options.solve.fov_min_deg,
+                  "Blind: smallest field of view searched, degrees across the larger side "
+                  "(default: the index's range)")
+      ->check(FiniteIn(0, 180));
+  sub->add_option("--fov-max-deg", args->options.solve.fov_max_deg,
+                  "Blind: largest field of view searched, degrees (default: the index's range)")
+      ->check(FiniteIn(0, 180));
+  sub->add_flag("--ignore-header", [args](int64_t) { args->options.use_header_hints = false; },
+                "Do not take hints from the FITS header (only those given here)");
   sub->add_flag("--no-calibrate", args->no_calibrate,
                 "Stop after identification (rotation + scale only, no Ceres refinement)");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
-  sub->callback([args, &exit_code]() { RunSolve(*args, exit_code); });
+  sub->callback([args, &exit_code]() { exit_code = RunSolve(*args); });
 }
 
 }  // namespace skyreg::cli

@@ -5,6 +5,10 @@
 #include <sstream>
 #include <unordered_map>
 
+#include <Eigen/QR>
+
+#include "skyreg/camera/pointing.h"
+#include "skyreg/solve/blind_source.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
@@ -21,6 +25,11 @@ void SolveOptions::Check() const {
   SKYREG_REQUIRE(parity == 0 || parity == 1 || parity == -1,
                  "parity must be 0 (solve it), 1 or -1, got " << parity);
   SKYREG_REQUIRE(max_observed_stars >= 0, "max_observed_stars must be >= 0");
+  SKYREG_REQUIRE(std::isfinite(fov_min_deg) && std::isfinite(fov_max_deg) && fov_min_deg >= 0 &&
+                     fov_max_deg >= 0 && fov_max_deg <= 180 &&
+                     (fov_max_deg == 0 || fov_min_deg <= fov_max_deg),
+                 "field-of-view range must be 0 <= min <= max <= 180 deg (0 = the index's), got "
+                     << fov_min_deg << ".." << fov_max_deg);
 }
 
 std::string SolveSummary::BriefReport() const {
@@ -37,45 +46,155 @@ std::string SolveSummary::BriefReport() const {
   return os.str();
 }
 
+bool HintsAllowHintedSolve(const SolveHints& hints) {
+  const bool horizontal = hints.site.has_value() && hints.time.has_value();
+  const bool pointing = hints.equatorial.has_value() || (hints.mount.has_value() && horizontal);
+  return pointing && hints.focal_mm.has_value() && *hints.focal_mm > 0 &&
+         hints.pixel_um.has_value() && *hints.pixel_um > 0;
+}
+
 void RequireCompleteHints(const SolveHints& hints) {
-  SKYREG_REQUIRE(hints.site.has_value(),
-                 "no site: give --site LON,LAT,H (FITS SITELONG/SITELAT/SITEELEV absent)");
-  SKYREG_REQUIRE(hints.time.has_value(), "no time: give --time ISO (FITS DATE-OBS absent)");
   SKYREG_REQUIRE(hints.mount.has_value() || hints.equatorial.has_value(),
                  "no pointing: give --pointing-azel AZ,EL,ROLL or --pointing-radec RA,DEC,ROLL "
-                 "(FITS OBJCTAZ/OBJCTALT and OBJCTRA/OBJCTDEC absent)");
+                 "(FITS OBJCTAZ/OBJCTALT and OBJCTRA/OBJCTDEC absent), or solve blind (--blind)");
+  if (hints.mount && !hints.equatorial) {
+    SKYREG_REQUIRE(hints.site.has_value(),
+                   "an az/el pointing needs the site: give --site LON,LAT,H (FITS "
+                   "SITELONG/SITELAT/SITEELEV absent), or an RA/Dec pointing");
+    SKYREG_REQUIRE(hints.time.has_value(),
+                   "an az/el pointing needs the time: give --time ISO (FITS DATE-OBS absent), or "
+                   "an RA/Dec pointing");
+  }
   SKYREG_REQUIRE(hints.focal_mm.has_value() && *hints.focal_mm > 0,
-                 "no focal length: give --focal-mm F (FITS FOCALLEN absent)");
+                 "no focal length: give --focal-mm F (FITS FOCALLEN absent), or solve blind "
+                 "(--blind)");
   SKYREG_REQUIRE(hints.pixel_um.has_value() && *hints.pixel_um > 0,
-                 "no pixel size: give --pixel-um P (FITS XPIXSZ absent)");
+                 "no pixel size: give --pixel-um P (FITS XPIXSZ absent), or solve blind (--blind)");
 }
 
 Eigen::Quaterniond NominalCamFromEnu(const SolveHints& hints, const ObservedFrame& frame) {
-  if (hints.mount) return CamFromEnuFromMount(*hints.mount);
-  SKYREG_CHECK(hints.equatorial.has_value(), "no pointing");
+  return NominalCamFromWorld(hints, SkyFrame(frame));
+}
+
+Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& world) {
+  if (world.horizontal() && hints.mount) return CamFromEnuFromMount(*hints.mount);
+  SKYREG_REQUIRE(hints.equatorial.has_value(),
+                 "an az/el pointing needs the site and the time (give --site and --time)");
   const Eigen::Quaterniond cam_from_icrs = CamFromIcrsFromEquatorial(*hints.equatorial);
-  const LocalRotation local = frame.EnuFromIcrsRotationNear(
+  if (!world.horizontal()) return cam_from_icrs;
+  const LocalRotation local = world.observed()->EnuFromIcrsRotationNear(
       hints.equatorial->ra_rad, hints.equatorial->dec_rad, 2.0 * kDegToRad);
   const Eigen::Quaterniond enu_from_icrs(local.enu_from_icrs);
   return (cam_from_icrs * enu_from_icrs.conjugate()).normalized();
 }
 
-namespace {
-
-// Boresight and cam_from_icrs of a solved attitude.
-void FillSkyAttitude(const ObservedFrame& frame, double field_radius_rad, SolveResult* result) {
-  const Eigen::Vector3d boresight_in_enu = result->cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
-  const AzEl az_el = AzElFromEnu(boresight_in_enu);
-  result->boresight_az_rad = az_el.az_rad;
-  result->boresight_el_rad = az_el.el_rad;
-  const RaDec ra_dec = frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-  result->boresight_ra_rad = ra_dec.ra_rad;
-  result->boresight_dec_rad = ra_dec.dec_rad;
-  const LocalRotation local =
-      frame.EnuFromIcrsRotationNear(ra_dec.ra_rad, ra_dec.dec_rad, field_radius_rad);
-  result->cam_from_icrs =
-      (result->cam_from_enu * Eigen::Quaterniond(local.enu_from_icrs)).normalized();
+SkyFrame ChooseWorld(const SolveHints& hints) {
+  if (hints.site && hints.time) {
+    return SkyFrame(ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation));
+  }
+  return SkyFrame::Icrs(hints.time ? JulianEpochTt(*hints.time)
+                                   : std::numeric_limits<double>::quiet_NaN());
 }
+
+ObservedField SelectObservedField(const DetectionResult& detection,
+                                  int width,
+                                  int height,
+                                  const SolveOptions& options) {
+  ObservedField field;
+  field.detection = &detection;
+  field.width = width;
+  field.height = height;
+  field.usable.assign(detection.stars.size(), 0);
+  for (size_t i = 0; i < detection.stars.size(); ++i) {
+    const DetectedStar& d = detection.stars[i];
+    field.usable[i] = (d.flags & options.exclude_flags) == 0;
+    if (!field.usable[i]) continue;
+    if (options.max_observed_stars > 0 &&
+        static_cast<int>(field.observed.size()) >= options.max_observed_stars) {
+      continue;
+    }
+    field.observed.push_back(ObservedStar{Eigen::Vector2d(d.u_px, d.v_px), d.flux_adu});
+    field.observed_to_detection.push_back(static_cast<int>(i));
+  }
+  return field;
+}
+
+FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
+  RequireCompleteHints(in.hints);
+  const SolveOptions& options = in.options;
+  FirstSolution first;
+  Stopwatch stage;
+  first.has_nominal = true;
+  first.nominal_intrinsics =
+      Intrinsics::FromNominal(*in.hints.focal_mm, *in.hints.pixel_um, in.field.width, in.field.height);
+  first.nominal_cam_from_world = NominalCamFromWorld(in.hints, in.world);
+  const double half_diagonal_rad = first.nominal_intrinsics.HalfDiagonalFovRad();
+  PredictedMapOptions map_options;
+  map_options.margin_deg = options.pointing_tolerance_deg +
+                           options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
+  map_options.mag_max = options.reference_mag_max;
+  first.reference = PredictStarMap(in.catalog, in.world, first.nominal_intrinsics,
+                                   first.nominal_cam_from_world, map_options);
+  first.predict_ms = stage.ElapsedMs();
+  if (first.reference.stars.size() < 4) {
+    first.reason = "only " + std::to_string(first.reference.stars.size()) +
+                   " catalogue stars in the predicted field (wrong pointing or catalogue too "
+                   "shallow?)";
+    return first;
+  }
+  std::vector<ReferenceStar> reference;
+  reference.reserve(first.reference.stars.size());
+  for (size_t i = 0; i < first.reference.stars.size(); ++i) {
+    const PredictedStar& p = first.reference.stars[i];
+    reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
+  }
+  const Intrinsics& nominal = first.nominal_intrinsics;
+  const NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, in.field.width,
+                             in.field.height};
+  stage.Restart();
+  IdentifyOptions identify_options = options.identify;
+  identify_options.pointing_tolerance_rad = options.pointing_tolerance_deg * kDegToRad;
+  identify_options.focal_tolerance = options.focal_tolerance;
+  identify_options.parity = options.parity;
+  first.identification = IdentifyStars(in.field.observed, reference, camera, identify_options);
+  first.identify_ms = stage.ElapsedMs();
+  const IdentifyResult& id = first.identification;
+  if (!id.identified) {
+    first.reason = id.summary.reason;
+    return first;
+  }
+  const Eigen::Quaterniond ref_cam_from_obs_cam(id.ref_cam_from_obs_cam);
+  first.identified = true;
+  first.reason = "identified";
+  first.cam_from_world = (ref_cam_from_obs_cam.conjugate() * first.nominal_cam_from_world).normalized();
+  first.intrinsics = nominal;
+  first.intrinsics.fx = id.parity * id.scale * nominal.fx;
+  first.intrinsics.fy = id.scale * nominal.fy;
+  first.rms_residual_px = id.rms_residual_px;
+  first.log_odds = id.final_pass.log_odds;
+  first.n_matched = static_cast<int>(id.matches.size());
+  return first;
+}
+
+std::unique_ptr<CandidateSource> DefaultCandidateSource(const SolveHints& hints,
+                                                        const SolveOptions& options,
+                                                        const Catalog& catalog) {
+  if (options.mode == SolveMode::kHinted) {
+    RequireCompleteHints(hints);
+    return std::make_unique<HintedQuadSource>();
+  }
+  if (options.mode == SolveMode::kAuto && HintsAllowHintedSolve(hints)) {
+    return std::make_unique<HintedQuadSource>();
+  }
+  // An az/el pointing without a site or time is a user's mistake, not a reason to go blind.
+  if (options.mode == SolveMode::kAuto && hints.mount && !hints.equatorial &&
+      !(hints.site && hints.time)) {
+    RequireCompleteHints(hints);
+  }
+  return std::make_unique<BlindIndexSource>(DefaultIndexForThread(catalog));
+}
+
+namespace {
 
 // One detection matched to one predicted catalogue star.
 struct CatalogMatch {
@@ -149,7 +268,7 @@ CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
                                           const ObservedFrame* frame,
                                           double pixel_um) {
   CalibrationProblem problem;
-  problem.cam_from_enu = current.cam_from_enu;
+  problem.cam_from_enu = current.cam_from_world;
   problem.intrinsics = current.intrinsics;
   problem.frame = frame;
   problem.pixel_um = pixel_um;
@@ -157,14 +276,14 @@ CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
   // blended stars (their centroid errors are systematic), and a few such stars would then
   // dominate the fit; the calibration scales its covariance by chi2 / dof instead.
   const bool all_sigmas = false;
-  const Eigen::Quaterniond enu_from_cam = current.cam_from_enu.conjugate();
+  const Eigen::Quaterniond world_from_cam = current.cam_from_world.conjugate();
   for (const CatalogMatch& m : matches) {
     const DetectedStar& d = detection.stars[m.detection_index];
     const PredictedStar& p = map.stars[m.predicted_index];
     CalibrationStar star;
     star.uv_px = Eigen::Vector2d(d.u_px, d.v_px);
     star.sigma_px = all_sigmas ? d.position_sigma_px : 0.0;
-    star.dir_in_enu = (enu_from_cam * p.dir_in_cam).normalized();
+    star.dir_in_enu = (world_from_cam * p.dir_in_cam).normalized();  // world directions
     star.observed_index = m.detection_index;
     star.catalog_index = static_cast<int>(p.catalog_index);
     star.label = p.name.empty() ? p.id : p.name;
@@ -191,155 +310,154 @@ SolvedStar MakeSolvedStar(const DetectionResult& detection,
   return s;
 }
 
+
+// The problem's stars' directions with `correction` applied in the camera frame of
+// cam_from_world (raw_dirs: their uncorrected world directions).
+void ApplyPlaneCorrection(const PlaneCorrection& correction,
+                          const Eigen::Quaterniond& cam_from_world,
+                          const std::vector<Eigen::Vector3d>& raw_dirs,
+                          CalibrationProblem* problem) {
+  const Eigen::Quaterniond world_from_cam = cam_from_world.conjugate();
+  for (size_t i = 0; i < raw_dirs.size(); ++i) {
+    const Eigen::Vector3d d = cam_from_world * raw_dirs[i];
+    const Eigen::Vector2d xy = correction.Apply(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z()));
+    problem->stars[i].dir_in_enu = (world_from_cam * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized();
+  }
+}
+
+// Least squares update of the plane correction that takes the calibrated model's star
+// positions to the measured ones. Unknowns: the traceless symmetric stretch [[e1, e2],
+// [e2, -e1]] (the isotropic scale is the focal length's, the antisymmetric part the roll's),
+// and with >= 60 stars the six second-order coefficients less the two a radial term or a
+// principal-point shift already give... kept simple: all six, which the camera's k1 and
+// principal point share only at the 1e-3 level in a narrow field. Returns false when nothing
+// was fitted.
+bool UpdatePlaneCorrection(const CalibrationProblem& problem,
+                           const CalibrationResult& c,
+                           PlaneCorrection* correction,
+                           double* change) {
+  std::vector<Eigen::Vector2d> model, delta;
+  for (const CalibrationStarResidual& r : c.residuals) {
+    if (!r.used) continue;
+    const Eigen::Vector3d m = c.intrinsics.CamFromImg(problem.stars[r.star_index].uv_px);
+    const Eigen::Vector3d q = c.cam_from_enu * problem.stars[r.star_index].dir_in_enu;
+    if (!(m.z() > 0) || !(q.z() > 0)) continue;
+    const Eigen::Vector2d qq(q.x() / q.z(), q.y() / q.z());
+    model.push_back(qq);
+    delta.push_back(Eigen::Vector2d(m.x() / m.z(), m.y() / m.z()) - qq);
+  }
+  const int n = static_cast<int>(model.size());
+  if (n < 10) return false;
+  const bool second_order = n >= 60;
+  const int unknowns = second_order ? 8 : 2;
+  Eigen::MatrixXd design = Eigen::MatrixXd::Zero(2 * n, unknowns);
+  Eigen::VectorXd target(2 * n);
+  for (int i = 0; i < n; ++i) {
+    const double x = model[i].x(), y = model[i].y();
+    design(2 * i, 0) = x;
+    design(2 * i, 1) = y;
+    design(2 * i + 1, 0) = -y;
+    design(2 * i + 1, 1) = x;
+    if (second_order) {
+      design(2 * i, 2) = x * x;
+      design(2 * i, 3) = x * y;
+      design(2 * i, 4) = y * y;
+      design(2 * i + 1, 5) = x * x;
+      design(2 * i + 1, 6) = x * y;
+      design(2 * i + 1, 7) = y * y;
+    }
+    target(2 * i) = delta[i].x();
+    target(2 * i + 1) = delta[i].y();
+  }
+  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
+  if (qr.rank() < unknowns) return false;
+  const Eigen::VectorXd e = qr.solve(target);
+  PlaneCorrection step;
+  step.linear << 1 + e(0), e(1), e(1), 1 - e(0);
+  if (second_order) {
+    step.quadratic << e(2), e(3), e(4), e(5), e(6), e(7);
+  }
+  // Compose: new(p) = step(old(p)); to first order in the small terms the quadratic parts add.
+  PlaneCorrection composed;
+  composed.linear = step.linear * correction->linear;
+  composed.quadratic = correction->quadratic + step.quadratic;
+  *correction = composed;
+  double worst = 0;
+  for (const Eigen::Vector2d& p : model) worst = std::max(worst, (step.Apply(p) - p).norm());
+  *change = worst;
+  return true;
+}
+
 }  // namespace
 
-SolveResult SolveDetections(const DetectionResult& detection,
-                            int width,
-                            int height,
-                            const SolveHints& hints,
-                            const Catalog& catalog,
-                            const SolveOptions& options) {
-  Stopwatch total;
-  options.Check();
-  RequireCompleteHints(hints);
-  SolveResult result;
-  result.hints = hints;
-  result.detection = detection;
-  result.timings.detect_ms = detection.summary.time_total_ms;
-  result.summary.detected = static_cast<int>(detection.stars.size());
-
-  // 1. Nominal camera and the predicted star map.
-  Stopwatch stage;
-  result.nominal_intrinsics = Intrinsics::FromNominal(*hints.focal_mm, *hints.pixel_um, width, height);
-  const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
-  result.nominal_cam_from_enu = NominalCamFromEnu(hints, frame);
-  const double half_diagonal_rad = result.nominal_intrinsics.HalfDiagonalFovRad();
-  PredictedMapOptions map_options;
-  map_options.margin_deg = options.pointing_tolerance_deg +
-                           options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
-  map_options.mag_max = options.reference_mag_max;
-  result.reference = PredictStarMap(catalog, frame, result.nominal_intrinsics,
-                                              result.nominal_cam_from_enu, map_options);
-  result.timings.predict_ms = stage.ElapsedMs();
-  result.summary.reference = static_cast<int>(result.reference.stars.size());
-  result.summary.reference_in_image = static_cast<int>(result.reference.summary.in_image);
-
-  // 2. Identification inputs.
-  std::vector<ObservedStar> observed;
-  std::vector<int> observed_to_detection;
-  for (size_t i = 0; i < detection.stars.size(); ++i) {
-    const DetectedStar& d = detection.stars[i];
-    if ((d.flags & options.exclude_flags) != 0) continue;
-    if (options.max_observed_stars > 0 &&
-        static_cast<int>(observed.size()) >= options.max_observed_stars) {
-      break;
-    }
-    observed.push_back(ObservedStar{Eigen::Vector2d(d.u_px, d.v_px), d.flux_adu});
-    observed_to_detection.push_back(static_cast<int>(i));
-  }
-  result.summary.used = static_cast<int>(observed.size());
-  std::vector<ReferenceStar> reference;
-  reference.reserve(result.reference.stars.size());
-  for (size_t i = 0; i < result.reference.stars.size(); ++i) {
-    const PredictedStar& p = result.reference.stars[i];
-    reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
-  }
-  const Intrinsics& nominal = result.nominal_intrinsics;
-  NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, width, height};
-
-  if (observed.size() < 4) {
-    result.summary.reason = observed.empty()
-                                ? "no stars detected" + (detection.summary.message.empty()
-                                                             ? std::string()
-                                                             : ": " + detection.summary.message)
-                                : "only " + std::to_string(observed.size()) +
-                                      " usable stars detected (at least 4 are needed)";
-    result.timings.total_ms = total.ElapsedMs() + result.timings.detect_ms;
-    return result;
-  }
-  if (reference.size() < 4) {
-    result.summary.reason = "only " + std::to_string(reference.size()) +
-                            " catalogue stars in the predicted field (wrong pointing or "
-                            "catalogue too shallow?)";
-    result.timings.total_ms = total.ElapsedMs() + result.timings.detect_ms;
-    return result;
-  }
-
-  // 3. Identify.
-  stage.Restart();
-  IdentifyOptions identify_options = options.identify;
-  identify_options.pointing_tolerance_rad = options.pointing_tolerance_deg * kDegToRad;
-  identify_options.focal_tolerance = options.focal_tolerance;
-  identify_options.parity = options.parity;
-  result.identification = IdentifyStars(observed, reference, camera, identify_options);
-  result.timings.identify_ms = stage.ElapsedMs();
-  if (!result.identification.identified) {
-    result.summary.reason = result.identification.summary.reason;
-    result.timings.total_ms = total.ElapsedMs() + result.timings.detect_ms;
-    return result;
-  }
-
-  // 4. The first camera solution from the identification.
-  const IdentifyResult& id = result.identification;
-  const Eigen::Quaterniond ref_cam_from_obs_cam(id.ref_cam_from_obs_cam);
-  result.cam_from_enu = (ref_cam_from_obs_cam.conjugate() * result.nominal_cam_from_enu).normalized();
-  result.intrinsics = nominal;
-  result.intrinsics.fx = id.parity * id.scale * nominal.fx;
-  result.intrinsics.fy = id.scale * nominal.fy;
-
-  // 5. Re-match against the catalogue through this camera, calibrate, and once more.
-  std::vector<char> usable(detection.stars.size(), 0);
-  for (size_t i = 0; i < detection.stars.size(); ++i) {
-    usable[i] = (detection.stars[i].flags & options.exclude_flags) == 0;
-  }
+void RefineSolution(const ObservedField& field,
+                    const SkyFrame& world,
+                    const Catalog& catalog,
+                    const SolveOptions& options,
+                    SolveResult* result) {
+  const DetectionResult& detection = *field.detection;
+  const SolveHints& hints = result->hints;
   PredictedMapOptions fine_options;
   fine_options.margin_deg = 0.01;
   fine_options.mag_max = options.reference_mag_max;
   std::vector<CatalogMatch> matches;
   PredictedMap fine_map;
-  if (options.calibrate) {
-    stage.Restart();
-    double gate_px = std::max(options.rematch_gate_px, 5.0 * id.rms_residual_px);
-    for (int round = 0; round < 2; ++round) {
-      fine_map = PredictStarMap(catalog, frame, result.intrinsics, result.cam_from_enu,
-                                          fine_options);
-      std::vector<CatalogMatch> round_matches =
-          MatchToPrediction(detection, usable, fine_map, gate_px);
-      if (round > 0 && SameMatches(round_matches, matches)) break;
-      matches = std::move(round_matches);
-      CalibrationProblem problem = MakeCalibrationProblem(detection, fine_map, matches, result,
-                                                          &frame, hints.pixel_um.value_or(0.0));
-      CalibrationResult calibration = Calibrate(problem, options.calibration);
-      if (!calibration.summary.success) {
-        result.calibration = std::move(calibration);
-        result.calibrated = false;
-        break;
+  double gate_px = std::max(options.rematch_gate_px, 5.0 * result->identification.rms_residual_px);
+  const int rounds = options.calibrate ? 2 : 1;
+  for (int round = 0; round < rounds; ++round) {
+    fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
+    std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px);
+    if (round > 0 && SameMatches(round_matches, matches)) break;
+    matches = std::move(round_matches);
+    if (!options.calibrate) break;
+    CalibrationProblem problem = MakeCalibrationProblem(detection, fine_map, matches, *result,
+                                                        world.observed(), hints.pixel_um.value_or(0.0));
+    problem.directions_in_icrs = !world.horizontal();
+    CalibrationResult calibration;
+    // An ICRS world leaves differential refraction and aberration to the model: their first
+    // order is a traceless symmetric stretch of the tangent plane (the isotropic part is the
+    // focal length's, the antisymmetric part the roll's), fitted here in turns with the
+    // calibration until it stops changing (a stretch of 1e-4 moves a 2000 px corner 0.2 px).
+    const int affine_rounds = world.horizontal() ? 1 : 5;
+    std::vector<Eigen::Vector3d> raw_dirs;
+    for (const CalibrationStar& cs : problem.stars) raw_dirs.push_back(cs.dir_in_enu);
+    for (int a = 0; a < affine_rounds; ++a) {
+      if (!world.horizontal()) {
+        ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
       }
-      result.intrinsics = calibration.intrinsics;
-      result.cam_from_enu = calibration.cam_from_enu;
-      result.calibration = std::move(calibration);
-      result.calibrated = true;
-      gate_px = std::max(options.refined_gate_px,
-                         5.0 * result.calibration.summary.rms_residual_px);
+      calibration = Calibrate(problem, options.calibration);
+      if (!calibration.summary.success || world.horizontal()) break;
+      double change = 0;
+      if (!UpdatePlaneCorrection(problem, calibration, &result->plane_correction, &change)) break;
+      problem.cam_from_enu = calibration.cam_from_enu;
+      problem.intrinsics = calibration.intrinsics;
+      if (change * std::abs(calibration.intrinsics.fx) < 2e-3) break;  // < 0.002 px anywhere
     }
-    result.timings.calibrate_ms = stage.ElapsedMs();
-  }
-  FillSkyAttitude(frame, half_diagonal_rad, &result);
-  if (result.calibrated && result.calibration.has_cam_from_icrs) {
-    result.cam_from_icrs = result.calibration.cam_from_icrs;
+    if (!calibration.summary.success) {
+      result->calibration = std::move(calibration);
+      result->calibrated = false;
+      break;
+    }
+    result->intrinsics = calibration.intrinsics;
+    result->cam_from_world = calibration.cam_from_enu;
+    result->calibration = std::move(calibration);
+    result->calibrated = true;
+    gate_px = std::max(options.refined_gate_px, 5.0 * result->calibration.summary.rms_residual_px);
   }
 
-  // 6. The identified stars through the final camera.
+  // The identified stars through the final camera.
   double sum_sq = 0;
   int n_used = 0;
-  if (result.calibrated) {
-    for (size_t k = 0; k < matches.size(); ++k) {
-      const CatalogMatch& m = matches[k];
-      const PredictedStar& p = fine_map.stars[m.predicted_index];
-      const CalibrationStarResidual& r = result.calibration.residuals[k];
-      SolvedStar s = MakeSolvedStar(detection, m.detection_index, p, r.predicted_uv_px);
+  result->stars.clear();
+  for (size_t k = 0; k < matches.size(); ++k) {
+    const CatalogMatch& m = matches[k];
+    const PredictedStar& p = fine_map.stars[m.predicted_index];
+    SolvedStar s;
+    if (result->calibrated) {
+      const CalibrationStarResidual& r = result->calibration.residuals[k];
+      s = MakeSolvedStar(detection, m.detection_index, p, r.predicted_uv_px);
       s.outlier = !r.used;
-      for (const CalibrationOutlier& o : result.calibration.outliers) {
+      for (const CalibrationOutlier& o : result->calibration.outliers) {
         if (o.star_index == static_cast<int>(k)) s.outlier_reason = o.reason;
       }
       // What detection knew about the centroid, the usual cause (a clipped core is centred on
@@ -348,33 +466,114 @@ SolveResult SolveDetections(const DetectionResult& detection,
         if (s.detection_flags & kDetectSaturated) s.outlier_reason += "; detection: saturated core";
         if (s.detection_flags & kDetectBlended) s.outlier_reason += "; detection: deblended from a neighbour";
       }
-      if (!s.outlier) {
-        sum_sq += s.residual_px * s.residual_px;
-        ++n_used;
-      }
-      result.stars.push_back(std::move(s));
+    } else {
+      s = MakeSolvedStar(detection, m.detection_index, p, p.uv_px);
     }
-  } else {
-    for (const IdentifyMatch& m : id.matches) {
-      const PredictedStar& p = result.reference.stars[m.reference_index];
-      const Eigen::Vector3d dir_in_enu = result.nominal_cam_from_enu.conjugate() * p.dir_in_cam;
-      SolvedStar s = MakeSolvedStar(detection, observed_to_detection[m.observed_index], p,
-                                    result.intrinsics.ImgFromCam(result.cam_from_enu * dir_in_enu));
+    if (!s.outlier) {
       sum_sq += s.residual_px * s.residual_px;
       ++n_used;
-      result.stars.push_back(std::move(s));
     }
+    result->stars.push_back(std::move(s));
   }
+  result->summary.identified = n_used;
+  result->summary.reference_in_image = static_cast<int>(fine_map.summary.in_image);
+  result->summary.rms_residual_px = n_used == 0 ? 0 : std::sqrt(sum_sq / n_used);
+}
+
+void FinishAttitude(const SkyFrame& world, SolveResult* result) {
+  const Eigen::Vector3d boresight_in_world =
+      result->cam_from_world.conjugate() * Eigen::Vector3d::UnitZ();
+  const RaDec ra_dec = world.ToIcrs(boresight_in_world);
+  result->boresight_ra_rad = ra_dec.ra_rad;
+  result->boresight_dec_rad = ra_dec.dec_rad;
+  result->has_horizontal = world.horizontal();
+  if (!world.horizontal()) {
+    result->cam_from_icrs = result->cam_from_world;
+    return;
+  }
+  result->cam_from_enu = result->cam_from_world;
+  const AzEl az_el = AzElFromEnu(boresight_in_world);
+  result->boresight_az_rad = az_el.az_rad;
+  result->boresight_el_rad = az_el.el_rad;
+  if (result->calibrated && result->calibration.has_cam_from_icrs) {
+    result->cam_from_icrs = result->calibration.cam_from_icrs;
+    return;
+  }
+  const LocalRotation local = world.observed()->EnuFromIcrsRotationNear(
+      ra_dec.ra_rad, ra_dec.dec_rad, result->intrinsics.HalfDiagonalFovRad());
+  result->cam_from_icrs =
+      (result->cam_from_enu * Eigen::Quaterniond(local.enu_from_icrs)).normalized();
+}
+
+SolveResult SolveDetections(const DetectionResult& detection,
+                            int width,
+                            int height,
+                            const SolveHints& hints,
+                            const Catalog& catalog,
+                            const SolveOptions& options,
+                            CandidateSource* source) {
+  Stopwatch total;
+  options.Check();
+  std::unique_ptr<CandidateSource> default_source;
+  if (source == nullptr) {
+    default_source = DefaultCandidateSource(hints, options, catalog);
+    source = default_source.get();
+  }
+  SolveResult result;
+  result.hints = hints;
+  result.method = std::string(source->name());
+  result.detection = detection;
+  result.timings.detect_ms = detection.summary.time_total_ms;
+  result.summary.detected = static_cast<int>(detection.stars.size());
+  auto finish = [&](std::string reason) {
+    result.summary.reason = std::move(reason);
+    result.timings.total_ms = total.ElapsedMs() + result.timings.detect_ms;
+    return result;
+  };
+
+  // 1-2. The observed field and the world.
+  const ObservedField field = SelectObservedField(result.detection, width, height, options);
+  const SkyFrame world = ChooseWorld(hints);
+  result.world_frame = std::string(world.name());
+  result.summary.used = static_cast<int>(field.observed.size());
+  if (field.observed.size() < 4) {
+    return finish(field.observed.empty()
+                      ? "no stars detected" + (detection.summary.message.empty()
+                                                   ? std::string()
+                                                   : ": " + detection.summary.message)
+                      : "only " + std::to_string(field.observed.size()) +
+                            " usable stars detected (at least 4 are needed)");
+  }
+
+  // 3. The first camera.
+  FirstSolution first = source->FindFirstSolution(CandidateInput{field, hints, world, catalog, options});
+  result.has_nominal = first.has_nominal;
+  result.nominal_intrinsics = first.nominal_intrinsics;
+  result.nominal_cam_from_world = first.nominal_cam_from_world;
+  result.reference = std::move(first.reference);
+  result.identification = std::move(first.identification);
+  result.timings.predict_ms = first.predict_ms;
+  result.timings.identify_ms = first.identify_ms;
+  result.summary.reference = static_cast<int>(result.reference.stars.size());
+  result.summary.reference_in_image = static_cast<int>(result.reference.summary.in_image);
+  if (!first.identified) return finish(first.reason);
+  result.cam_from_world = first.cam_from_world;
+  result.intrinsics = first.intrinsics;
+  if (result.identification.rms_residual_px == 0) {
+    result.identification.rms_residual_px = first.rms_residual_px;
+  }
+
+  // 4-5. Refinement and the attitude.
+  Stopwatch stage;
+  RefineSolution(field, world, catalog, options, &result);
+  result.timings.calibrate_ms = stage.ElapsedMs();
+  FinishAttitude(world, &result);
   std::sort(result.stars.begin(), result.stars.end(), [](const SolvedStar& a, const SolvedStar& b) {
     return a.detection_index < b.detection_index;
   });
   result.solved = true;
   result.summary.solved = true;
-  result.summary.reason = "solved";
-  result.summary.identified = n_used;
-  result.summary.rms_residual_px = n_used == 0 ? 0 : std::sqrt(sum_sq / n_used);
-  result.timings.total_ms = total.ElapsedMs() + result.timings.detect_ms;
-  return result;
+  return finish("solved");
 }
 
 SolveResult SolveImage(const Image& image,
@@ -382,9 +581,9 @@ SolveResult SolveImage(const Image& image,
                        const Catalog& catalog,
                        const SolveOptions& options) {
   options.Check();
-  RequireCompleteHints(hints);
+  std::unique_ptr<CandidateSource> source = DefaultCandidateSource(hints, options, catalog);
   const DetectionResult detection = DetectStars(image, options.detection);
-  return SolveDetections(detection, image.width, image.height, hints, catalog, options);
+  return SolveDetections(detection, image.width, image.height, hints, catalog, options, source.get());
 }
 
 }  // namespace skyreg

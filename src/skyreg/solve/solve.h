@@ -1,32 +1,41 @@
 // skyreg/solve/solve.h: one image, from pixels to identified stars and a camera solution.
 //
-// The paper's pipeline for one camera (PAPER.md steps 1-7):
-//   1. detect star centroids in the image (detect/);
-//   2. predict the star map with the NOMINAL camera (focal_mm / pixel_um, principal point at
-//      the centre) at the REPORTED pointing (mount az/el/roll, or ra/dec/roll), the field
-//      widened by the pointing tolerance plus the focal tolerance (predict/predicted_map.h);
-//   3. identify: quadrilaterals, SVD rotation, full matching, verification (identify/);
-//   4. turn the identification into a first camera: cam_from_enu = R^T * nominal_cam_from_enu
-//      (R = ref_cam_from_obs_cam), fx = parity * scale * fx_nominal, fy = scale * fy_nominal;
-//   5. re-match every detection against the catalogue predicted through that camera (gated,
+// The paper's pipeline for one camera (PAPER.md steps 1-7), as named stages (stages.h):
+//   1. detect star centroids in the image (detect/) and select the usable ones;
+//   2. choose the world frame of the attitude (predict/sky_frame.h): the observer's ENU frame
+//      when the hints give a site and a time (the paper's), else astrometric ICRS;
+//   3. a candidate source finds a first camera and verifies it against chance. Hinted (the
+//      paper's): the star map predicted with the NOMINAL camera (focal_mm / pixel_um,
+//      principal point at the centre) at the REPORTED pointing (mount az/el/roll with site and
+//      time, or ra/dec/roll), the field widened by the pointing tolerance plus the focal
+//      tolerance; quadrilaterals, SVD rotation, verification (identify/); the first camera is
+//      cam_from_world = R^T * nominal_cam_from_world (R = ref_cam_from_obs_cam),
+//      fx = parity * scale * fx_nominal, fy = scale * fy_nominal. Blind: a pattern index, no
+//      hints at all (SolveMode::kBlind).
+//   4. re-match every detection against the catalogue predicted through that camera (gated,
 //      mutual nearest neighbours), calibrate (calibrate/: Ceres, robust, covariance), and
 //      re-match and re-calibrate once more with the refined camera, so faint stars near the
-//      edge that the first camera missed are picked up.
+//      edge that the first camera missed are picked up;
+//   5. the attitude in every frame the world allows (cam_from_icrs always; cam_from_enu and
+//      az/el when the site and time are known).
 // Frames and units: docs/conventions.md. Angles inside are radians.
 //
-// Failure: a missing hint (no site, no time, no pointing, no focal length or pixel size) is an
-// InputError naming the hint and where it was looked for. "Not solved" (no stars, no verified
-// hypothesis) is a value: solved = false and summary.reason says why.
+// Failure: a hint the chosen source needs and does not have (an az/el pointing without site
+// and time, no focal length or pixel size for a hinted solve) is an InputError naming the hint
+// and where it was looked for. "Not solved" (no stars, no verified hypothesis) is a value:
+// solved = false and summary.reason says why.
 #pragma once
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <limits>
+#include <memory>
 #include <string>
 #include <vector>
 
 #include "skyreg/calibrate/calibrate.h"
 #include "skyreg/camera/intrinsics.h"
+#include "skyreg/camera/plane_correction.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/detect/detect.h"
 #include "skyreg/identify/identify.h"
@@ -34,10 +43,24 @@
 #include "skyreg/predict/predicted_map.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/solve/hints.h"
+#include "skyreg/solve/stages.h"
 
 namespace skyreg {
 
+// How the first camera is found (stage 3).
+enum class SolveMode {
+  kAuto,    // hinted when the hints give a pointing, a focal length and a pixel size, else blind
+  kHinted,  // the paper's: reported pointing and nominal camera (missing hints are an error)
+  kBlind,   // no hints used for identification: a pattern index over the whole sky
+};
+
 struct SolveOptions {
+  // Stage 3's source (kAuto chooses from the hints).
+  SolveMode mode = SolveMode::kAuto;
+  // Blind: the field of view searched, degrees across the image's larger side (0 = the
+  // pattern index's whole range).
+  double fov_min_deg = 0;
+  double fov_max_deg = 0;
   // Detection (threshold, PSF, ...).
   DetectionOptions detection;
   // How far the true boresight may be from the reported one, degrees.
@@ -106,15 +129,25 @@ struct SolveSummary {
 struct SolveResult {
   bool solved = false;
   SolveHints hints;                       // as used (after merging)
-  Intrinsics nominal_intrinsics;          // from the hints
-  Eigen::Quaterniond nominal_cam_from_enu = Eigen::Quaterniond::Identity();
+  std::string method;                     // the candidate source: "hinted-quads", "blind-index"
+  std::string world_frame;                // "enu" (site and time known) or "icrs"
+  bool has_nominal = false;               // the hints gave a nominal camera and pointing
+  Intrinsics nominal_intrinsics;          // from the hints (when has_nominal)
+  Eigen::Quaterniond nominal_cam_from_world = Eigen::Quaterniond::Identity();
   DetectionResult detection;
-  PredictedMap reference;       // nominal predicted map
+  PredictedMap reference;                 // the source's reference map
   IdentifyResult identification;
   // The solution (valid when solved): the camera's intrinsics and attitude.
   Intrinsics intrinsics;
-  Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();
+  Eigen::Quaterniond cam_from_world = Eigen::Quaterniond::Identity();  // in world_frame
   Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
+  // ICRS world only: the differential refraction and aberration the model left out, as a map
+  // of the camera's tangent plane (camera/plane_correction.h; identity in a horizontal world).
+  // FitSolutionWcs uses it.
+  PlaneCorrection plane_correction;
+  // cam_from_enu, boresight az/el are valid only in a horizontal world (has_horizontal).
+  bool has_horizontal = false;
+  Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();
   double boresight_ra_rad = 0, boresight_dec_rad = 0;  // astrometric ICRS
   double boresight_az_rad = 0, boresight_el_rad = 0;   // observed
   std::vector<SolvedStar> stars;          // identified stars
@@ -125,13 +158,25 @@ struct SolveResult {
   SolveSummary summary;
 };
 
-// Checks that the hints are complete enough to predict a star map; throws InputError naming
-// the first missing hint (and the FITS keywords it was looked for in).
+// Checks that the hints are complete enough for a hinted solve (a pointing usable without or
+// with a site and time, a focal length, a pixel size); throws InputError naming the first
+// missing hint (and the FITS keywords it was looked for in).
 void RequireCompleteHints(const SolveHints& hints);
 
-// The nominal camera attitude in ENU from the hints (mount pointing, or equatorial pointing
-// through the frame's rotation near the pointing).
+// The nominal camera attitude in the world from the hints: a mount pointing (horizontal world
+// only), or an equatorial pointing (through the frame's rotation near the pointing in a
+// horizontal world).
+Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& world);
+// The same in the horizontal frame (kept for callers that have an ObservedFrame).
 Eigen::Quaterniond NominalCamFromEnu(const SolveHints& hints, const ObservedFrame& frame);
+
+// The candidate source `options.mode` and the hints call for: HintedQuadSource when the hints
+// allow it (kAuto) or are demanded (kHinted: missing hints are an InputError), else the blind
+// source on the catalogue's default pattern index (built and cached on first use). An az/el
+// pointing without site or time is an InputError in kAuto, not a silent blind solve.
+std::unique_ptr<CandidateSource> DefaultCandidateSource(const SolveHints& hints,
+                                                        const SolveOptions& options,
+                                                        const Catalog& catalog);
 
 // Solves one image (detection included).
 SolveResult SolveImage(const Image& image,
@@ -140,11 +185,13 @@ SolveResult SolveImage(const Image& image,
                        const SolveOptions& options = {});
 
 // Solves from an already detected star list (the image size is needed for the field).
+// `source`: stage 3's algorithm (nullptr = DefaultCandidateSource).
 SolveResult SolveDetections(const DetectionResult& detection,
                             int width,
                             int height,
                             const SolveHints& hints,
                             const Catalog& catalog,
-                            const SolveOptions& options = {});
+                            const SolveOptions& options = {},
+                            CandidateSource* source = nullptr);
 
 }  // namespace skyreg

@@ -4,6 +4,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
+#include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -133,7 +134,9 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
   hints["temperature_c"] = r.hints.weather.temperature_c;
   j["hints"] = hints;
   const double pixel_um = r.hints.pixel_um.value_or(0.0);
-  j["nominal_camera"] = IntrinsicsToJson(r.nominal_intrinsics, pixel_um);
+  j["method"] = r.method;
+  j["world_frame"] = r.world_frame;
+  if (r.has_nominal) j["nominal_camera"] = IntrinsicsToJson(r.nominal_intrinsics, pixel_um);
 
   j["detection"] = {{"stars", r.summary.detected},
                     {"used_for_identification", r.summary.used},
@@ -179,21 +182,37 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
 
   if (r.solved) {
     nlohmann::json camera = IntrinsicsToJson(r.intrinsics, pixel_um);
-    j["camera"] = camera;
-    const MountPointing mount = MountFromCamFromEnu(r.cam_from_enu);
-    const EquatorialPointing eq = EquatorialFromCamFromIcrs(r.cam_from_icrs);
-    j["attitude"] = {{"cam_from_enu", QuaternionToJson(r.cam_from_enu)},
-                     {"cam_from_icrs", QuaternionToJson(r.cam_from_icrs)},
-                     {"az_deg", mount.az_rad * kRadToDeg},
-                     {"el_deg", mount.el_rad * kRadToDeg},
-                     {"roll_deg", mount.roll_rad * kRadToDeg},
-                     {"ra_deg", eq.ra_rad * kRadToDeg},
-                     {"dec_deg", eq.dec_rad * kRadToDeg},
-                     {"equatorial_roll_deg", eq.roll_rad * kRadToDeg}};
-    if (r.hints.mount) {
-      const Eigen::Quaterniond reported = CamFromEnuFromMount(*r.hints.mount);
-      j["attitude"]["pointing_error_deg"] = RotationAngleBetween(reported, r.cam_from_enu) * kRadToDeg;
+    if (!r.has_horizontal) {
+      const PlaneCorrection& c = r.plane_correction;
+      camera["plane_correction"] = {
+          {"linear", {{c.linear(0, 0), c.linear(0, 1)}, {c.linear(1, 0), c.linear(1, 1)}}},
+          {"quadratic",
+           {{c.quadratic(0, 0), c.quadratic(0, 1), c.quadratic(0, 2)},
+            {c.quadratic(1, 0), c.quadratic(1, 1), c.quadratic(1, 2)}}}};
     }
+    j["camera"] = camera;
+    const EquatorialPointing eq = EquatorialFromCamFromIcrs(r.cam_from_icrs);
+    nlohmann::json attitude = {{"cam_from_icrs", QuaternionToJson(r.cam_from_icrs)},
+                               {"ra_deg", eq.ra_rad * kRadToDeg},
+                               {"dec_deg", eq.dec_rad * kRadToDeg},
+                               {"equatorial_roll_deg", eq.roll_rad * kRadToDeg}};
+    if (r.has_horizontal) {
+      const MountPointing mount = MountFromCamFromEnu(r.cam_from_enu);
+      attitude["cam_from_enu"] = QuaternionToJson(r.cam_from_enu);
+      attitude["az_deg"] = mount.az_rad * kRadToDeg;
+      attitude["el_deg"] = mount.el_rad * kRadToDeg;
+      attitude["roll_deg"] = mount.roll_rad * kRadToDeg;
+      if (r.hints.mount) {
+        const Eigen::Quaterniond reported = CamFromEnuFromMount(*r.hints.mount);
+        attitude["pointing_error_deg"] = RotationAngleBetween(reported, r.cam_from_enu) * kRadToDeg;
+      }
+    }
+    if (r.hints.equatorial) {
+      const Eigen::Quaterniond reported = CamFromIcrsFromEquatorial(*r.hints.equatorial);
+      attitude["equatorial_pointing_error_deg"] =
+          RotationAngleBetween(reported, r.cam_from_icrs) * kRadToDeg;
+    }
+    j["attitude"] = attitude;
     nlohmann::json stars = nlohmann::json::array();
     for (const SolvedStar& s : r.stars) {
       stars.push_back({{"detection_index", s.detection_index},
@@ -222,6 +241,206 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
                      {"calibrate", r.timings.calibrate_ms},
                      {"total", r.timings.total_ms}};
   return j;
+}
+
+}  // namespace skyreg
+
+namespace skyreg {
+namespace {
+
+// j[key] with the type checked; InputError naming the key otherwise.
+const nlohmann::json& Need(const nlohmann::json& j, const char* key, const std::string& what) {
+  SKYREG_REQUIRE(j.is_object() && j.contains(key), what << ": key \"" << key << "\" missing");
+  return j.at(key);
+}
+
+double NeedNumber(const nlohmann::json& j, const char* key, const std::string& what) {
+  const nlohmann::json& v = Need(j, key, what);
+  SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << v.dump());
+  return v.get<double>();
+}
+
+std::string OptString(const nlohmann::json& j, const char* key) {
+  return j.contains(key) && j.at(key).is_string() ? j.at(key).get<std::string>() : std::string();
+}
+
+std::optional<double> OptNumber(const nlohmann::json& j, const char* key) {
+  if (!j.contains(key) || !j.at(key).is_number()) return std::nullopt;
+  return j.at(key).get<double>();
+}
+
+}  // namespace
+
+Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string& what) {
+  const Eigen::Quaterniond q(NeedNumber(j, "w", what), NeedNumber(j, "x", what),
+                             NeedNumber(j, "y", what), NeedNumber(j, "z", what));
+  SKYREG_REQUIRE(std::abs(q.norm() - 1.0) < 1e-6,
+                 what << ": quaternion norm " << q.norm() << " is not 1");
+  return q.normalized();
+}
+
+SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what) {
+  SKYREG_REQUIRE(j.is_object(), what << ": a solve document must be a JSON object");
+  SolveRecord r;
+  r.image = OptString(j, "image");
+  const nlohmann::json& solved = Need(j, "solved", what);
+  SKYREG_REQUIRE(solved.is_boolean(), what << ": \"solved\" must be true or false");
+  r.solved = solved.get<bool>();
+  r.reason = OptString(j, "reason");
+  r.method = OptString(j, "method");
+  r.world_frame = OptString(j, "world_frame");
+  if (j.contains("detection")) r.detected = static_cast<int>(NeedNumber(j["detection"], "stars", what));
+  if (j.contains("timings_ms")) {
+    r.total_ms = OptNumber(j["timings_ms"], "total").value_or(0.0);
+    r.file_total_ms = OptNumber(j["timings_ms"], "file_total").value_or(0.0);
+  }
+  if (!r.solved) return r;
+  const std::string cam_what = what + " camera";
+  const nlohmann::json& cam = Need(j, "camera", what);
+  Intrinsics& k = r.intrinsics;
+  k.width = static_cast<int>(NeedNumber(cam, "width", cam_what));
+  k.height = static_cast<int>(NeedNumber(cam, "height", cam_what));
+  k.fx = NeedNumber(cam, "fx_px", cam_what);
+  k.fy = NeedNumber(cam, "fy_px", cam_what);
+  k.cx = NeedNumber(cam, "cx_px", cam_what);
+  k.cy = NeedNumber(cam, "cy_px", cam_what);
+  k.k1 = NeedNumber(cam, "k1", cam_what);
+  k.k2 = NeedNumber(cam, "k2", cam_what);
+  k.k3 = NeedNumber(cam, "k3", cam_what);
+  k.p1 = NeedNumber(cam, "p1", cam_what);
+  k.p2 = NeedNumber(cam, "p2", cam_what);
+  r.focal_mm = OptNumber(cam, "focal_mm");
+  if (cam.contains("plane_correction")) {
+    const nlohmann::json& pc = cam["plane_correction"];
+    auto read = [&](const char* key, int cols, auto* m) {
+      const nlohmann::json& a = Need(pc, key, cam_what + ".plane_correction");
+      SKYREG_REQUIRE(a.is_array() && a.size() == 2, cam_what << ": plane_correction." << key << " must have 2 rows");
+      for (int row = 0; row < 2; ++row) {
+        SKYREG_REQUIRE(a[row].is_array() && static_cast<int>(a[row].size()) == cols,
+                       cam_what << ": plane_correction." << key << " rows must have " << cols << " numbers");
+        for (int col = 0; col < cols; ++col) {
+          SKYREG_REQUIRE(a[row][col].is_number(), cam_what << ": plane_correction entries must be numbers");
+          (*m)(row, col) = a[row][col].get<double>();
+        }
+      }
+    };
+    read("linear", 2, &r.plane_correction.linear);
+    read("quadratic", 3, &r.plane_correction.quadratic);
+  }
+  const std::string att_what = what + " attitude";
+  const nlohmann::json& att = Need(j, "attitude", what);
+  r.cam_from_icrs = QuaternionFromJson(Need(att, "cam_from_icrs", att_what), att_what + ".cam_from_icrs");
+  r.ra_deg = NeedNumber(att, "ra_deg", att_what);
+  r.dec_deg = NeedNumber(att, "dec_deg", att_what);
+  if (att.contains("cam_from_enu")) {
+    r.cam_from_enu = QuaternionFromJson(att["cam_from_enu"], att_what + ".cam_from_enu");
+    r.az_deg = OptNumber(att, "az_deg");
+    r.el_deg = OptNumber(att, "el_deg");
+    r.roll_deg = OptNumber(att, "roll_deg");
+  }
+  r.rms_residual_px = NeedNumber(j, "rms_residual_px", what);
+  r.calibrated = j.contains("calibrated") && j["calibrated"].is_boolean() && j["calibrated"].get<bool>();
+  const nlohmann::json& stars = Need(j, "stars", what);
+  SKYREG_REQUIRE(stars.is_array(), what << ": \"stars\" must be an array");
+  for (size_t i = 0; i < stars.size(); ++i) {
+    const nlohmann::json& s = stars[i];
+    const std::string star_what = what + " stars[" + std::to_string(i) + "]";
+    SolveRecordStar out;
+    out.detection_index = static_cast<int>(NeedNumber(s, "detection_index", star_what));
+    out.catalog_id = OptString(s, "catalog_id");
+    out.name = OptString(s, "name");
+    out.mag = NeedNumber(s, "mag", star_what);
+    out.measured_uv_px = {NeedNumber(s, "measured_u_px", star_what), NeedNumber(s, "measured_v_px", star_what)};
+    out.predicted_uv_px = {NeedNumber(s, "predicted_u_px", star_what),
+                           NeedNumber(s, "predicted_v_px", star_what)};
+    out.residual_px = NeedNumber(s, "residual_px", star_what);
+    out.outlier = s.contains("outlier") && s["outlier"].is_boolean() && s["outlier"].get<bool>();
+    if (!out.outlier) ++r.identified;
+    r.stars.push_back(std::move(out));
+  }
+  return r;
+}
+
+namespace {
+
+const char* ModeName(SolveMode mode) {
+  switch (mode) {
+    case SolveMode::kAuto: return "auto";
+    case SolveMode::kHinted: return "hinted";
+    case SolveMode::kBlind: return "blind";
+  }
+  return "auto";
+}
+
+}  // namespace
+
+nlohmann::json SolveOptionsToJson(const SolveOptions& o) {
+  return {{"mode", ModeName(o.mode)},
+          {"fov_min_deg", o.fov_min_deg},
+          {"fov_max_deg", o.fov_max_deg},
+          {"pointing_tolerance_deg", o.pointing_tolerance_deg},
+          {"focal_tolerance", o.focal_tolerance},
+          {"parity", o.parity},
+          {"reference_mag_max", std::isfinite(o.reference_mag_max) ? nlohmann::json(o.reference_mag_max)
+                                                                  : nlohmann::json(nullptr)},
+          {"max_observed_stars", o.max_observed_stars},
+          {"exclude_flags", o.exclude_flags},
+          {"calibrate", o.calibrate},
+          {"rematch_gate_px", o.rematch_gate_px},
+          {"refined_gate_px", o.refined_gate_px},
+          {"detection_threshold_sigma", o.detection.threshold_sigma}};
+}
+
+SolveOptions SolveOptionsFromJson(const nlohmann::json& j, const std::string& what) {
+  SKYREG_REQUIRE(j.is_object(), what << ": must be a JSON object");
+  SolveOptions o;
+  for (auto it = j.begin(); it != j.end(); ++it) {
+    const std::string& key = it.key();
+    const nlohmann::json& v = it.value();
+    auto number = [&]() {
+      SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << v.dump());
+      return v.get<double>();
+    };
+    auto boolean = [&]() {
+      SKYREG_REQUIRE(v.is_boolean(), what << ": \"" << key << "\" must be true or false");
+      return v.get<bool>();
+    };
+    if (key == "mode") {
+      const std::string m = v.is_string() ? v.get<std::string>() : std::string();
+      if (m == "auto") o.mode = SolveMode::kAuto;
+      else if (m == "hinted") o.mode = SolveMode::kHinted;
+      else if (m == "blind") o.mode = SolveMode::kBlind;
+      else throw InputError(what + ": \"mode\" must be \"auto\", \"hinted\" or \"blind\", got " + v.dump());
+    } else if (key == "fov_min_deg") {
+      o.fov_min_deg = number();
+    } else if (key == "fov_max_deg") {
+      o.fov_max_deg = number();
+    } else if (key == "pointing_tolerance_deg") {
+      o.pointing_tolerance_deg = number();
+    } else if (key == "focal_tolerance") {
+      o.focal_tolerance = number();
+    } else if (key == "parity") {
+      o.parity = static_cast<int>(number());
+    } else if (key == "reference_mag_max") {
+      o.reference_mag_max = v.is_null() ? std::numeric_limits<double>::infinity() : number();
+    } else if (key == "max_observed_stars") {
+      o.max_observed_stars = static_cast<int>(number());
+    } else if (key == "exclude_flags") {
+      o.exclude_flags = static_cast<uint32_t>(number());
+    } else if (key == "calibrate") {
+      o.calibrate = boolean();
+    } else if (key == "rematch_gate_px") {
+      o.rematch_gate_px = number();
+    } else if (key == "refined_gate_px") {
+      o.refined_gate_px = number();
+    } else if (key == "detection_threshold_sigma") {
+      o.detection.threshold_sigma = number();
+    } else {
+      throw InputError(what + ": unknown key \"" + key + "\"");
+    }
+  }
+  o.Check();
+  return o;
 }
 
 }  // namespace skyreg

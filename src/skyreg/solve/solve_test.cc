@@ -6,12 +6,17 @@
 #include <map>
 
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/camera/pointing.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/solve_file.h"
+#include "skyreg/solve/solve_json.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -114,12 +119,27 @@ TEST(SolveImage, PaperOrionFramesAreIdentifiedAgainstTruth) {
 TEST(SolveImage, MissingHintsNameTheHint) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   Image image(64, 64, 100.0f);
+  // An az/el pointing needs a site and a time: named, not silently solved blind.
   SolveHints hints;
+  hints.mount = MountPointing{146.3578 * kDegToRad, 43.5525 * kDegToRad, -24.3 * kDegToRad};
+  hints.focal_mm = 400;
+  hints.pixel_um = 6.5;
   try {
     SolveImage(image, hints, DefaultCatalog());
     FAIL() << "no exception";
   } catch (const InputError& e) {
     EXPECT_NE(std::string(e.what()).find("--site"), std::string::npos) << e.what();
+  }
+  // A hinted solve demanded without a focal length names it.
+  SolveHints radec;
+  radec.equatorial = EquatorialPointing{84.0 * kDegToRad, -1.2 * kDegToRad, 0};
+  SolveOptions hinted;
+  hinted.mode = SolveMode::kHinted;
+  try {
+    SolveImage(image, radec, DefaultCatalog(), hinted);
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("--focal-mm"), std::string::npos) << e.what();
   }
 }
 
@@ -181,6 +201,184 @@ TEST(Hints, CommandLineWinsOverHeader) {
   const SolveHints merged = MergeHints(cli, header);
   EXPECT_EQ(*merged.focal_mm, 393);
   EXPECT_EQ(*merged.pixel_um, 6.5);
+}
+
+// One paper-orion simulation shared by the sky-frame, blind and JSON tests (seed 7, as above).
+const simulate::SimulationResult& PaperOrion() {
+  static const simulate::SimulationResult sim = [] {
+    const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
+    simulate::SimulateOptions options;
+    options.seed = 7;
+    return simulate::SimulateRig(input, DefaultCatalog(), options);
+  }();
+  return sim;
+}
+
+SolveHints HintsOf(const simulate::SimulatedImage& image) {
+  const simulate::SimulationResult& sim = PaperOrion();
+  const RigCamera& camera = sim.user_rig.Camera(image.camera);
+  const RigExposure& exposure =
+      image.exposure.empty() ? sim.user_rig.exposures[0] : sim.user_rig.Exposure(image.exposure);
+  return HintsFromRig(sim.user_rig, camera, exposure);
+}
+
+// RMS over the identified stars of (solved prediction - exact rendered position), pixels: the
+// simulator's truth, independent of the world the solve used.
+double MappingErrorVsTruthPx(const SolveResult& result, const simulate::SimulatedImage& image, int* n_out) {
+  std::map<std::string, const simulate::TruthStar*> truth_by_id;
+  for (const simulate::TruthStar& t : image.stars) truth_by_id[t.star.id] = &t;
+  double sum_sq = 0;
+  int n = 0;
+  for (const SolvedStar& s : result.stars) {
+    if (s.outlier) continue;
+    auto it = truth_by_id.find(s.id);
+    if (it == truth_by_id.end()) continue;
+    sum_sq += (s.predicted_uv_px - it->second->star.uv_px).squaredNorm();
+    ++n;
+  }
+  *n_out = n;
+  return n == 0 ? 1e9 : std::sqrt(sum_sq / n);
+}
+
+TEST(SolveImage, SkyFrameSolveWithRaDecAndTimeButNoSiteIsAsGoodAsHinted) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const simulate::SimulatedImage& image = PaperOrion().images.at(0);
+  SolveHints hints = HintsOf(image);
+  // The boresight 0.3 deg off the truth in RA/Dec, no site: an ICRS-world solve.
+  const double ra = image.truth.at("attitude").at("camera_equatorial").at("ra_deg").get<double>();
+  const double dec = image.truth.at("attitude").at("camera_equatorial").at("dec_deg").get<double>();
+  hints.equatorial = EquatorialPointing{(ra + 0.25) * kDegToRad, (dec - 0.15) * kDegToRad, 1.5 * kDegToRad};
+  hints.mount.reset();
+  hints.site.reset();
+  const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
+  ASSERT_TRUE(result.solved) << result.summary.reason;
+  EXPECT_EQ(result.world_frame, "icrs");
+  EXPECT_FALSE(result.has_horizontal);
+  const Score score = ScoreAgainstTruth(result, image);
+  EXPECT_GE(static_cast<double>(score.correct) / score.with_counterpart, 0.98);
+  EXPECT_EQ(score.wrong, 0);
+  int n = 0;
+  // Same target as the hinted solve (issue 6: 0.05 px with 0.1 px centroid noise): the plane
+  // correction absorbs the differential refraction (elevation 43.6 deg, ~0.6 px across the
+  // field without it) and aberration that an ICRS world does not model.
+  EXPECT_LT(MappingErrorVsTruthPx(result, image, &n), 0.05);
+  EXPECT_GT(n, 100);
+  // The WCS of the ICRS solve: pixel -> sky against the truth's sky at the rendered stars.
+  const WcsSolution wcs = FitSolutionWcs(result);
+  EXPECT_TRUE(wcs.meets_tolerance) << wcs.message;
+  EXPECT_TRUE(std::isnan(wcs.mjd_obs) == false);  // the time was known
+}
+
+TEST(SolveImage, BlindSolveWithoutAnyHintMatchesTheTruth) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const simulate::SimulatedImage& image = PaperOrion().images.at(1);
+  SolveHints none;  // no site, time, pointing, focal length or pixel size
+  const SolveResult result = SolveImage(image.render.image, none, DefaultCatalog());
+  ASSERT_TRUE(result.solved) << result.summary.reason;
+  EXPECT_EQ(result.method, "blind-index");
+  EXPECT_EQ(result.world_frame, "icrs");
+  const Score score = ScoreAgainstTruth(result, image);
+  EXPECT_GE(static_cast<double>(score.correct) / score.with_counterpart, 0.98);
+  EXPECT_EQ(score.wrong, 0);
+  int n = 0;
+  // Without a time the catalogue's J2000 places are used: proper motion over the 16.9 years to
+  // the exposure (tens of mas/yr, up to ~0.25 px here) stays in the residuals.
+  EXPECT_LT(MappingErrorVsTruthPx(result, image, &n), 0.12);
+  EXPECT_GT(n, 100);
+  // With the time (but still no site, pointing or focal length) it is as good as hinted.
+  SolveHints time_only;
+  time_only.time = HintsOf(image).time;
+  const SolveResult timed = SolveImage(image.render.image, time_only, DefaultCatalog());
+  ASSERT_TRUE(timed.solved) << timed.summary.reason;
+  EXPECT_LT(MappingErrorVsTruthPx(timed, image, &n), 0.05);
+  // The true focal length (the truth's pixel size converts it).
+  const double true_fx = std::abs(image.true_intrinsics.fx);
+  EXPECT_LT(std::abs(std::abs(timed.intrinsics.fx) / true_fx - 1.0), 2e-3);
+}
+
+TEST(SolveJson, RecordReadsBackWhatTheDocumentSays) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const simulate::SimulatedImage& image = PaperOrion().images.at(0);
+  const SolveResult result = SolveImage(image.render.image, HintsOf(image), DefaultCatalog());
+  ASSERT_TRUE(result.solved);
+  // Through text, as a resumed batch reads it.
+  const nlohmann::json doc = nlohmann::json::parse(SolveResultToJson(result, "cam_a.fits").dump());
+  const SolveRecord r = SolveRecordFromJson(doc, "test");
+  EXPECT_TRUE(r.solved);
+  EXPECT_EQ(r.image, "cam_a.fits");
+  EXPECT_EQ(r.method, "hinted-quads");
+  EXPECT_EQ(r.world_frame, "enu");
+  EXPECT_DOUBLE_EQ(r.intrinsics.fx, result.intrinsics.fx);
+  EXPECT_DOUBLE_EQ(r.intrinsics.k1, result.intrinsics.k1);
+  EXPECT_LT(RotationAngleBetween(r.cam_from_icrs, result.cam_from_icrs), 1e-12);
+  ASSERT_TRUE(r.cam_from_enu.has_value());
+  EXPECT_LT(RotationAngleBetween(*r.cam_from_enu, result.cam_from_enu), 1e-12);
+  ASSERT_EQ(r.stars.size(), result.stars.size());
+  EXPECT_EQ(r.identified, result.summary.identified);
+  EXPECT_EQ(r.stars[3].catalog_id, result.stars[3].id);
+  EXPECT_DOUBLE_EQ(r.stars[3].measured_uv_px.x(), result.stars[3].measured_uv_px.x());
+  // A document with a missing key names it.
+  nlohmann::json broken = doc;
+  broken["camera"].erase("fx_px");
+  try {
+    SolveRecordFromJson(broken, "night.jsonl line 3");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fx_px"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("night.jsonl line 3"), std::string::npos) << e.what();
+  }
+}
+
+TEST(SolveJson, OptionsRoundTripAndUnknownKeysAreRefused) {
+  SolveOptions o;
+  o.mode = SolveMode::kBlind;
+  o.fov_min_deg = 2;
+  o.fov_max_deg = 20;
+  o.pointing_tolerance_deg = 3;
+  o.parity = -1;
+  o.detection.threshold_sigma = 7;
+  o.calibrate = false;
+  const SolveOptions back = SolveOptionsFromJson(nlohmann::json::parse(SolveOptionsToJson(o).dump()));
+  EXPECT_EQ(back.mode, SolveMode::kBlind);
+  EXPECT_EQ(back.fov_max_deg, 20);
+  EXPECT_EQ(back.pointing_tolerance_deg, 3);
+  EXPECT_EQ(back.parity, -1);
+  EXPECT_EQ(back.detection.threshold_sigma, 7);
+  EXPECT_FALSE(back.calibrate);
+  EXPECT_TRUE(std::isinf(back.reference_mag_max));
+  EXPECT_THROW(SolveOptionsFromJson(nlohmann::json{{"pointing_tolerence_deg", 2}}), InputError);
+  EXPECT_THROW(SolveOptionsFromJson(nlohmann::json{{"parity", 3}}), InputError);
+}
+
+TEST(SolveFile, WritesTheOutputsAsked) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const simulate::SimulatedImage& image = PaperOrion().images.at(2);
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "skyreg_solve_file_test";
+  std::filesystem::create_directories(dir);
+  const std::filesystem::path fits = dir / "cam.fits";
+  WriteFitsF32(fits, image.render.image);
+  SolveFileOptions options;
+  options.json_path = dir / "cam.json";
+  options.wcs_path = dir / "cam.wcs";
+  const SolveFileResult out = SolveFile(fits, HintsOf(image), DefaultCatalog(), options);
+  ASSERT_TRUE(out.result.solved) << out.result.summary.reason;
+  ASSERT_TRUE(out.has_wcs);
+  EXPECT_TRUE(std::filesystem::exists(options.wcs_path));
+  const SolveRecord r = SolveRecordFromJson(nlohmann::json::parse(ReadFileToString(options.json_path)));
+  EXPECT_TRUE(r.solved);
+  EXPECT_GT(r.file_total_ms, 0);
+  EXPECT_EQ(r.image, fits.string());
+  // Not solved (a blank image): the JSON says why and no WCS is written.
+  const std::filesystem::path blank = dir / "blank.fits";
+  WriteFitsF32(blank, Image(256, 256, 100.0f));
+  SolveFileOptions blank_options = options;
+  blank_options.json_path = dir / "blank.json";
+  blank_options.wcs_path = dir / "blank.wcs";
+  const SolveFileResult none = SolveFile(blank, HintsOf(image), DefaultCatalog(), blank_options);
+  EXPECT_FALSE(none.result.solved);
+  EXPECT_FALSE(std::filesystem::exists(blank_options.wcs_path));
+  EXPECT_FALSE(SolveRecordFromJson(nlohmann::json::parse(ReadFileToString(blank_options.json_path))).solved);
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

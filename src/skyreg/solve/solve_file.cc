@@ -1,0 +1,145 @@
+#include "skyreg/solve/solve_file.h"
+
+#include <cmath>
+
+#include "skyreg/image/image_io.h"
+#include "skyreg/solve/solve_json.h"
+#include "skyreg/solve/solve_overlay.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/paths.h"
+#include "skyreg/util/timer.h"
+
+namespace skyreg {
+
+void SolveFileOptions::Check() const {
+  solve.Check();
+  SKYREG_REQUIRE(hdu >= 0, "HDU must be >= 0 (1-based; 0 = the first image HDU), got " << hdu);
+  wcs.Check();
+}
+
+nlohmann::json WcsSummaryToJson(const WcsSolution& wcs) {
+  return {{"sip_order", wcs.sip_order},
+          {"sip_inverse_order", wcs.sip_inverse_order},
+          {"max_residual_px", wcs.max_residual_px},
+          {"check_max_residual_px", wcs.check_max_residual_px},
+          {"meets_tolerance", wcs.meets_tolerance},
+          {"message", wcs.message}};
+}
+
+WcsSolution FitSolutionWcs(const SolveResult& result, const WcsFitOptions& options) {
+  SKYREG_CHECK(result.solved, "FitSolutionWcs: the result is not solved");
+  if (result.has_horizontal) {
+    const SolveHints& h = result.hints;
+    SKYREG_CHECK(h.site && h.time, "FitSolutionWcs: horizontal solution without site/time");
+    const ObservedFrame frame(*h.site, *h.time, h.weather, h.earth_orientation);
+    return FitTanSip(result.intrinsics, result.cam_from_enu, frame, options);
+  }
+  return FitTanSipIcrs(result.intrinsics, result.cam_from_icrs, result.hints.time, options,
+                       result.plane_correction);
+}
+
+namespace {
+
+// Everything after the image is in memory: solve, WCS, document, outputs.
+void SolveAndWrite(const Image& image,
+                   const std::string& name,
+                   const std::filesystem::path* fits_source,
+                   const Catalog& catalog,
+                   const SolveFileOptions& options,
+                   SolveFileResult* out) {
+  Stopwatch stage;
+  out->result = SolveImage(image, out->hints, catalog, options.solve);
+  out->timings.solve_ms = stage.ElapsedMs();
+  out->document = SolveResultToJson(out->result, name);
+  const bool want_wcs = !options.wcs_path.empty() || !options.fits_out_path.empty() ||
+                        options.always_fit_wcs;
+  if (out->result.solved && want_wcs) {
+    stage.Restart();
+    out->wcs = FitSolutionWcs(out->result, options.wcs);
+    out->has_wcs = true;
+    out->timings.wcs_ms = stage.ElapsedMs();
+    out->document["wcs"] = WcsSummaryToJson(out->wcs);
+  }
+  stage.Restart();
+  if (out->has_wcs && !options.wcs_path.empty()) WriteWcsHeader(options.wcs_path.string(), out->wcs);
+  if (out->has_wcs && !options.fits_out_path.empty()) {
+    SKYREG_REQUIRE(fits_source != nullptr, options.fits_out_path.string()
+                                               << ": a FITS copy with the WCS needs a FITS input "
+                                                  "file, got "
+                                               << name);
+    AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
+  }
+  if (!options.overlay_path.empty()) WriteSolveOverlay(options.overlay_path, image, out->result);
+  out->timings.write_ms = stage.ElapsedMs();
+}
+
+// The document's file-level timings, then the JSON output (last, so it holds them).
+void FinishDocument(const SolveFileOptions& options, double total_ms, SolveFileResult* out) {
+  out->timings.total_ms = total_ms;
+  nlohmann::json& t = out->document["timings_ms"];
+  t["read"] = out->timings.read_ms;
+  t["index"] = out->timings.index_ms;
+  t["wcs"] = out->timings.wcs_ms;
+  t["write"] = out->timings.write_ms;
+  t["file_total"] = out->timings.total_ms;
+  if (!options.json_path.empty()) WriteFileAtomically(options.json_path, out->document.dump(2) + "\n");
+}
+
+}  // namespace
+
+SolveFileResult SolveFile(const std::filesystem::path& image_path,
+                          const SolveHints& caller_hints,
+                          const Catalog& catalog,
+                          const SolveFileOptions& options) {
+  Stopwatch total;
+  options.Check();
+  SolveFileResult out;
+  out.image_path = image_path.string();
+  Stopwatch stage;
+  const ImageFormat format = DetectImageFormat(image_path);
+  const bool fits = format == ImageFormat::kFits;
+  SKYREG_REQUIRE(options.fits_out_path.empty() || fits,
+                 "--write-fits needs a FITS input image, got " << image_path.string() << " ("
+                                                               << ImageFormatName(format) << ")");
+  out.hints = caller_hints;
+  if (fits && options.use_header_hints) {
+    out.hints = MergeHints(caller_hints, HintsFromFitsHeader(ReadFitsHeader(image_path, options.hdu),
+                                                             image_path.string()));
+  }
+  out.timings.read_ms = stage.ElapsedMs();
+  // Hints that cannot serve the chosen mode are refused before the image is read; a blind
+  // solve opens (or builds, the first time) the catalogue's pattern index here.
+  stage.Restart();
+  DefaultCandidateSource(out.hints, options.solve, catalog);
+  out.timings.index_ms = stage.ElapsedMs();
+  stage.Restart();
+  ReadImageOptions read_options;
+  read_options.hdu = options.hdu;
+  const Image image = ReadImage(image_path, read_options);
+  out.timings.read_ms += stage.ElapsedMs();
+  SolveAndWrite(image, out.image_path, fits ? &image_path : nullptr, catalog, options, &out);
+  FinishDocument(options, total.ElapsedMs(), &out);
+  return out;
+}
+
+SolveFileResult SolveLoadedImage(const Image& image,
+                                 const std::string& name,
+                                 const SolveHints& hints,
+                                 const Catalog& catalog,
+                                 const SolveFileOptions& options) {
+  Stopwatch total;
+  options.Check();
+  SKYREG_REQUIRE(options.fits_out_path.empty(),
+                 "a FITS copy with the WCS needs a FITS file, not an image in memory");
+  SolveFileResult out;
+  out.image_path = name;
+  out.hints = hints;
+  Stopwatch stage;
+  DefaultCandidateSource(out.hints, options.solve, catalog);
+  out.timings.index_ms = stage.ElapsedMs();
+  SolveAndWrite(image, name, nullptr, catalog, options, &out);
+  FinishDocument(options, total.ElapsedMs(), &out);
+  return out;
+}
+
+}  // namespace skyreg

@@ -1,0 +1,88 @@
+// skyreg/solve/solve_file.h: one image file end to end, as a library call.
+//
+// The whole file flow behind `skyreg solve`, `skyreg batch`, the benchmarks and the Python
+// bindings: read the image (any reader of image/), take the hints from the FITS header and the
+// caller (the caller's win, field by field: MergeHints), solve (solve.h), fit the TAN-SIP WCS
+// of the solution, and write the requested outputs (JSON document, .wcs header, a FITS copy
+// with the WCS, an overlay PNG). The CLI only parses arguments and prints; everything it
+// reports is in SolveFileResult.
+//
+// Outputs are written only when asked (non-empty path), each atomically (a temporary file in
+// the same directory renamed over the target), and only after the solve: a failed solve
+// writes the JSON (it says why) and the overlay, never a WCS.
+// Failure: unreadable files and bad hints throw InputError naming the file; "not solved" is a
+// value (result.solved false, result.summary.reason).
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <optional>
+#include <string>
+
+#include "skyreg/calibrate/wcs.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/image/image.h"
+#include "skyreg/solve/hints.h"
+#include "skyreg/solve/solve.h"
+
+namespace skyreg {
+
+struct SolveFileOptions {
+  SolveOptions solve;
+  // FITS HDU, 1-based (0 = the first HDU holding an image).
+  int hdu = 0;
+  // Read hints from the FITS header (DATE-OBS, SITELAT, OBJCTRA, FOCALLEN, ...; hints.h).
+  bool use_header_hints = true;
+  // Outputs (empty = not written).
+  std::filesystem::path json_path;      // the JSON document (docs/solve.md)
+  std::filesystem::path wcs_path;       // FITS TAN-SIP header file (.wcs), when solved
+  std::filesystem::path fits_out_path;  // copy of a FITS input with the WCS, when solved
+  std::filesystem::path overlay_path;   // PNG picture of the solve
+  // Fit the WCS even when no WCS output is asked (its figures go into the JSON).
+  bool always_fit_wcs = false;
+  WcsFitOptions wcs;
+
+  void Check() const;  // throws InputError naming the field
+};
+
+struct SolveFileTimings {
+  double read_ms = 0;    // image (and header) reading
+  double index_ms = 0;   // choosing the source: opening (or first building) a pattern index
+  double solve_ms = 0;   // SolveImage: detection to calibrated camera
+  double wcs_ms = 0;     // TAN-SIP fit
+  double write_ms = 0;   // outputs
+  double total_ms = 0;   // the whole call
+};
+
+struct SolveFileResult {
+  std::string image_path;
+  SolveHints hints;      // as used (caller's merged over the header's)
+  SolveResult result;
+  bool has_wcs = false;  // wcs is valid (solved, and a WCS was fitted)
+  WcsSolution wcs;
+  nlohmann::json document;  // the JSON document, what json_path receives
+  SolveFileTimings timings;
+};
+
+// Solves the image file `image_path`.
+SolveFileResult SolveFile(const std::filesystem::path& image_path,
+                          const SolveHints& caller_hints,
+                          const Catalog& catalog,
+                          const SolveFileOptions& options = {});
+
+// The same flow for an image already in memory (Python arrays): `name` labels the JSON;
+// no header hints; fits_out_path is refused (there is no FITS file to copy).
+SolveFileResult SolveLoadedImage(const Image& image,
+                                 const std::string& name,
+                                 const SolveHints& hints,
+                                 const Catalog& catalog,
+                                 const SolveFileOptions& options = {});
+
+// The TAN-SIP WCS of a solved result, in whichever world it was solved (horizontal: through
+// the full sky model of the hints' site and time; ICRS: straight from cam_from_icrs).
+WcsSolution FitSolutionWcs(const SolveResult& result, const WcsFitOptions& options = {});
+
+// The WCS figures the JSON document carries ("wcs" object).
+nlohmann::json WcsSummaryToJson(const WcsSolution& wcs);
+
+}  // namespace skyreg

@@ -1,0 +1,126 @@
+// skyreg/solve/stages.h: the named stages of one solve, each behind a small interface.
+//
+// SolveDetections (solve.h) runs, in order:
+//   1. observed field   SelectObservedField: the detections usable for identification,
+//                       brightest first (hot pixels and extended objects excluded).
+//   2. world            ChooseWorld: the frame the attitude is solved in (predict/sky_frame.h):
+//                       horizontal ENU when the hints give a site and a time, else astrometric
+//                       ICRS.
+//   3. candidate source CandidateSource::FindFirstSolution: proposes camera hypotheses and
+//                       verifies them against chance; returns the first verified camera
+//                       (attitude in the world + pinhole intrinsics), or "not identified" with
+//                       the reason. HintedQuadSource is the paper's: the reference map predicted
+//                       with the nominal camera at the reported pointing, quadrilaterals, SVD,
+//                       chance test (identify/). A blind source (pattern index, no hints) plugs
+//                       in behind the same interface: nothing else changes.
+//   4. refinement       RefineSolution: re-match every detection against the catalogue
+//                       predicted through the current camera (gated mutual nearest neighbours),
+//                       calibrate (calibrate/: Ceres, robust, covariance), and repeat with the
+//                       refined camera until the matches stop changing (two rounds at most).
+//   5. attitude         FinishAttitude: boresight, cam_from_icrs, and, in a horizontal world,
+//                       cam_from_enu and az/el.
+// Each stage takes what the previous ones produced and nothing else, so each can be tested and
+// replaced alone. Frames and units: docs/conventions.md; radians inside.
+#pragma once
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "skyreg/camera/intrinsics.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/detect.h"
+#include "skyreg/identify/identify.h"
+#include "skyreg/predict/predicted_map.h"
+#include "skyreg/predict/sky_frame.h"
+#include "skyreg/solve/hints.h"
+
+namespace skyreg {
+
+struct SolveOptions;
+struct SolveResult;
+
+// Stage 1's product: the detections identification may use.
+struct ObservedField {
+  const DetectionResult* detection = nullptr;
+  int width = 0;   // image size, pixels
+  int height = 0;
+  std::vector<ObservedStar> observed;      // brightest first (detection order)
+  std::vector<int> observed_to_detection;  // observed[i] is detection->stars[this[i]]
+  std::vector<char> usable;                // per detection: not excluded by its flags
+};
+
+ObservedField SelectObservedField(const DetectionResult& detection,
+                                  int width,
+                                  int height,
+                                  const SolveOptions& options);
+
+// Stage 2: horizontal when the hints have a site and a time, else ICRS at the hinted epoch.
+SkyFrame ChooseWorld(const SolveHints& hints);
+
+// Stage 3's product: the first verified camera.
+struct FirstSolution {
+  bool identified = false;
+  std::string reason;  // "identified", or why not
+  // The camera (valid when identified): attitude in the world, pinhole intrinsics with the
+  // principal point where the source assumed it (fx < 0 for a mirrored image).
+  Eigen::Quaterniond cam_from_world = Eigen::Quaterniond::Identity();
+  Intrinsics intrinsics;
+  double rms_residual_px = 0;  // of the verified matches
+  double log_odds = 0;         // evidence against chance of the accepted hypothesis
+  int n_matched = 0;           // observed stars matched by the hypothesis
+  // What the source knew beforehand and matched against (for the report; may be empty).
+  bool has_nominal = false;
+  Intrinsics nominal_intrinsics;
+  Eigen::Quaterniond nominal_cam_from_world = Eigen::Quaterniond::Identity();
+  PredictedMap reference;          // the reference star map the hypotheses were tested on
+  IdentifyResult identification;   // hypothesis search and verification figures
+  double predict_ms = 0;           // building the reference
+  double identify_ms = 0;          // search and verification
+};
+
+// What a candidate source may look at.
+struct CandidateInput {
+  const ObservedField& field;
+  const SolveHints& hints;
+  const SkyFrame& world;
+  const Catalog& catalog;
+  const SolveOptions& options;
+};
+
+// Stage 3's interface (LOST-style: one interface per stage, several algorithms behind it).
+class CandidateSource {
+ public:
+  virtual ~CandidateSource() = default;
+  // "hinted-quads", "blind-index", ...: the JSON's identification.method.
+  virtual std::string_view name() const = 0;
+  // Throws InputError when the hints it needs are missing; "not identified" is a value.
+  virtual FirstSolution FindFirstSolution(const CandidateInput& input) = 0;
+};
+
+// The paper's source: needs a pointing (az/el with site and time, or RA/Dec), the nominal focal
+// length and the pixel size.
+class HintedQuadSource final : public CandidateSource {
+ public:
+  std::string_view name() const override { return "hinted-quads"; }
+  FirstSolution FindFirstSolution(const CandidateInput& input) override;
+};
+
+// True when the hints are enough for HintedQuadSource (pointing usable in its world, focal
+// length and pixel size).
+bool HintsAllowHintedSolve(const SolveHints& hints);
+
+// Stage 4: refines `result` (whose intrinsics / cam_from_world hold the first solution) in
+// place: matches, calibration, identified stars, rms. Needs result->hints.
+void RefineSolution(const ObservedField& field,
+                    const SkyFrame& world,
+                    const Catalog& catalog,
+                    const SolveOptions& options,
+                    SolveResult* result);
+
+// Stage 5: the boresight and the attitude in every frame the world allows.
+void FinishAttitude(const SkyFrame& world, SolveResult* result);
+
+}  // namespace skyreg
