@@ -355,9 +355,11 @@ def main():
         cmp_text = ("The paper prints the mount errors as &ldquo;variance 0.0025&deg; and 0.05&deg;&rdquo;. Reading A "
                     "takes the printed numbers as standard deviations (azimuth 0.0025&deg;, elevation 0.05&deg;); "
                     "reading B takes them as variances in deg&sup2; (&sigma; 0.05&deg; and 0.224&deg;). Roll error 0. "
-                    f"The paper: re-projection error &lt; 1 px. skyreg: worst star of all frames {fmt(worst)} px "
-                    f"({'inside' if worst < 1 else 'outside'} the paper's bound), in each reading. Focal prior: "
-                    f"{esc(f['focal_prior'])}.")
+                    f"The paper: re-projection error &lt; 1 px. skyreg: the worst star of all frames of both readings "
+                    f"is {fmt(worst)} px off ({'inside' if worst < 1 else 'outside'} the paper's bound; stars the "
+                    f"calibration rejected as outliers, saturated cores and blends, are not counted, as in the paper). "
+                    f"Focal prior: {esc(f['focal_prior'])}. The mount errors do not change the figures: the "
+                    f"identification absorbs them before the fit.")
         parts.append(("fig6", section("Fig. 6: mount azimuth/elevation errors", f["mode"] + f", {f['frames_per_reading']}"
                                       " full-size frames per reading, detection included", [plot_fig6(f, out_dir)],
                                       f["command"], cmp_text, table)))
@@ -414,11 +416,18 @@ def main():
         table = ("<details><summary>numbers per step</summary><table><tr><th>x</th><th>frames</th><th>frames identified"
                  "</th><th>stars identified</th><th>false stars</th><th>false frames</th><th>WCS RMS (px)</th>"
                  f"<th>median ms</th></tr>{rows}</table></details>")
-        how = (f"It breaks at {brk:g} (fewer than 95 % of frames identified, or a false frame)." if brk is not None
-               else "It did not break within the swept range.")
+        unit = "|k1| = " if sw.get("envelope_abs") else ""
+        if brk is not None:
+            how = (f"skyreg's envelope ends at {unit}{'-' if end is None else format(abs(end) if unit else end, 'g')}: "
+                   f"it breaks at {unit}{abs(brk) if unit else brk:g} (fewer than 95 % of the frames identified "
+                   "correctly, or a false frame).")
+        else:
+            how = (f"skyreg did not break within the swept range (up to {unit}{'-' if end is None else format(abs(end) if unit else end, 'g')}): "
+                   "its envelope is at least that wide.")
+        false_total = sum(st["false_frames"] for st in steps)
         cmp_text = (f"{esc(sw.get('paper_envelope_note', ''))}; the paper's envelope ends at "
-                    f"{'-' if pe is None else format(pe, 'g')}, skyreg's at {'-' if end is None else format(end, 'g')}. "
-                    f"{how} Set-up: {esc(sw.get('setup', ''))}.")
+                    f"{'-' if pe is None else format(pe, 'g')}. {how} False frames over the whole sweep: {false_total}. "
+                    f"Set-up: {esc(sw.get('setup', ''))}.")
         parts.append((sw["name"], section(f"Beyond the paper: {sw['title']}", sw["mode"], [plot_sweep(sw, out_dir)],
                                           sw["command"], cmp_text, table)))
 

@@ -3,7 +3,9 @@
 
 #include <cmath>
 
+#include "skyreg/catalog/catalog.h"
 #include "skyreg/experiment/experiment.h"
+#include "skyreg/experiment/paper.h"
 
 namespace skyreg::experiment {
 namespace {
@@ -98,6 +100,48 @@ TEST(Aggregate, RatesHonestyAndRatioFromKnownFrames) {
   EXPECT_NEAR(r.mapping_rms_px, 0.02, 1e-12);
   // Median of 1, 3, 10, 2 = (2 + 3) / 2.
   EXPECT_DOUBLE_EQ(r.median_identify_ms, 2.5);
+}
+
+// The knobs `skyreg experiment paper` uses, on one pooled rendered image of cloudy-doubles
+// (3000 x 2000 px, true focal length 198.7 mm; truth from the simulator).
+TEST(RunIdentifyExperiment, PooledImageSignedFocalErrorAndStarLimit) {
+  const Catalog catalog = LoadDefaultCatalog();
+  ExperimentOptions o;
+  o.scenario = "cloudy-doubles";
+  o.mode = FrameMode::kRender;
+  o.frames = 4;
+  o.render_pool = 1;
+  o.mount_error_deg = 0.01;
+  o.focal_error = 0.03;
+  o.focal_error_signed = true;
+  o.solve.focal_tolerance = 0.05;
+  o.max_detections = 12;
+  const ExperimentReport r = RunIdentifyExperiment(o, catalog);
+  ASSERT_EQ(r.frames.size(), 4u);
+  for (const FrameOutcome& f : r.frames) {
+    // The prior is exactly f_true (1 +- 3 %), alternating (1e-9 mm: rounding only).
+    EXPECT_NEAR(f.focal_prior_mm, 198.7 * (f.index % 2 == 0 ? 1.03 : 0.97), 1e-9);
+    // Only the 12 brightest detections are kept.
+    EXPECT_EQ(f.score.detections, 12);
+    // 12 bright stars with a 0.01 deg pointing error: identified, with the true quad.
+    EXPECT_TRUE(f.solved && !f.false_frame) << f.reason;
+    EXPECT_TRUE(f.quad_correct);
+    EXPECT_EQ(f.score.wrong, 0);
+  }
+  // One pooled image: every frame sees the same detections, so the same stars are correct.
+  EXPECT_EQ(r.frames[0].score.correct, r.frames[2].score.correct);
+  EXPECT_EQ(r.quad_identification_rate, 1.0);
+}
+
+TEST(PaperFrameCounts, ScaleFromN) {
+  const PaperFrameCounts quick = FrameCountsFor(2), full = FrameCountsFor(100);
+  EXPECT_EQ(quick.fig6, 2);
+  EXPECT_EQ(quick.pool, 2);
+  EXPECT_EQ(quick.renders, 1);
+  EXPECT_EQ(full.fig6, 100);  // the issue asks for >= 100 rendered frames per Fig. 6 reading
+  EXPECT_EQ(full.pool, 10);
+  EXPECT_EQ(full.solves, 10);
+  EXPECT_EQ(full.renders, 2);
 }
 
 }  // namespace
