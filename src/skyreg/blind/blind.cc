@@ -176,8 +176,9 @@ class Solver {
       std::ostringstream os;
       os << "no hypothesis verified";
       if (!budget_reason_.empty()) os << " (" << budget_reason_ << " exhausted)";
-      os << ": " << result_.patterns_tried << " patterns, " << result_.candidates
-         << " index candidates, " << result_.hypotheses << " hypotheses; best log-odds "
+      os << ": " << result_.patterns_tried << " patterns, " << result_.lookups << " lookups, "
+         << result_.candidates << " index candidates, " << result_.hypotheses << " hypotheses, "
+         << result_.verifications << " past the quick check; best log-odds "
          << result_.best_rejected_log_odds << " (needs " << opt_.accept_log_odds << ")";
       result_.reason = os.str();
     }
@@ -270,10 +271,8 @@ class Solver {
       ++result_.candidates;
       std::array<Vector3d, 4> cat;
       for (int i = 0; i < 4; ++i) {
-        SKYREG_REQUIRE(rec.star[i] < catalog_.size(),
-                       index_.Info().path << ": corrupt pattern index (star " << rec.star[i]
-                                          << " beyond the catalogue)");
-        cat[i] = UnitVector(catalog_, rec.star[i]);
+        const float* xyz = index_.StarXyz(rec.star[i]);  // range-checked
+        cat[i] = Vector3d(xyz[0], xyz[1], xyz[2]);
       }
       double cat_chord[4][4];
       double cat_max = 0;
@@ -331,7 +330,19 @@ class Solver {
                   double f, int parity, double r_max_px) {
     std::vector<Vector3d> a(cat.begin(), cat.end()), o(4);
     Matrix3d rot = Matrix3d::Identity();
+    // The 4 stars after rotation + scale: noise, and the part of the distortion a scale does
+    // not absorb (at most |k1| f rn^3 at normalised radius rn).
+    const double rn = r_max_px / f;
+    const double gate4 = 4.0 * opt_.centroid_sigma_px + 1.0 + opt_.max_abs_k1 * f * rn * rn * rn;
     for (int iter = 0; iter < 2; ++iter) {
+      if (iter == 1) {
+        // After one rotation and scale: far outside the gate is hopeless (saves an SVD).
+        for (int i = 0; i < 4; ++i) {
+          const Vector3d p = rot * cat[i];
+          const Vector2d q(cx_ + parity * f * p.x() / p.z(), cy_ + f * p.y() / p.z());
+          if ((q - uv[i]).norm() > 3.0 * gate4) return;
+        }
+      }
       for (int i = 0; i < 4; ++i) o[i] = ObservedDir(uv[i], cx_, cy_, f, parity);
       rot = identify_internal::SolveWahba(a, o);
       // Focal length: least squares of (uv - c) = f * q over the 4 stars.
@@ -353,10 +364,6 @@ class Solver {
     cam.cx = cx_;
     cam.cy = cy_;
     cam.parity = parity;
-    // The 4 stars after rotation + scale: noise, and the part of the distortion a scale does
-    // not absorb (at most |k1| f rn^3 at normalised radius rn).
-    const double rn = r_max_px / f;
-    const double gate4 = 4.0 * opt_.centroid_sigma_px + 1.0 + opt_.max_abs_k1 * f * rn * rn * rn;
     for (int i = 0; i < 4; ++i) {
       Vector2d p;
       if (!Project(cam, rot * cat[i], p) || (p - uv[i]).norm() > gate4) return;
@@ -366,7 +373,7 @@ class Solver {
       stop_ = true;
       budget_reason_ = "hypothesis budget";
     }
-    Verify(ids, uv, cat_ids, rot, cam);
+    Verify(ids, uv, cat, cat_ids, rot, cam);
   }
 
   struct Projected {
@@ -375,23 +382,37 @@ class Solver {
     Vector2d uv;
   };
 
-  // Catalogue stars in the image for the camera, brightest first, at most `limit`.
+  // Catalogue stars in the image for the camera, brightest first, at most `limit`, down to the
+  // magnitude at which about 1.6 x limit are expected in the image. With `centre`, only those
+  // within `disc_radius` of it (no count limit): the quick check around a pattern.
   void ProjectCatalogue(const Matrix3d& rot, const Cam& cam, size_t limit,
-                        std::vector<Projected>& out) const {
+                        std::vector<Projected>& out, const Vector3d* centre = nullptr,
+                        double disc_radius = 0) const {
     out.clear();
-    const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+    const Vector3d bore = centre ? *centre : Vector3d(rot.transpose() * Vector3d::UnitZ());
     const double ra = std::atan2(bore.y(), bore.x());
     const double dec = std::asin(std::clamp(bore.z(), -1.0, 1.0));
     const double rd = half_diag_ / cam.f;
-    const double radius =
-        std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
+    double radius = std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
+    if (centre) {
+      radius = std::min(radius, disc_radius);
+      limit = std::numeric_limits<size_t>::max();
+    }
     const double a = std::atan(0.5 * width_ / cam.f), b = std::atan(0.5 * height_ / cam.f);
     const double solid_angle = 4.0 * std::asin(std::sin(a) * std::sin(b));
-    const double rank = static_cast<double>(limit) * 4.0 * kPi / solid_angle * 1.6 + 20.0;
+    const double rank = 2.0 * obs_.size() * 4.0 * kPi / solid_angle * 1.6 + 20.0;
     const uint32_t r = static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1));
     const double mag_max = catalog_.mag(r);
     for (uint32_t j : catalog_.Cone(ra, dec, radius, mag_max)) {
-      const Vector3d d = UnitVector(catalog_, j);
+      // The quick check uses the index's float unit vectors (no trigonometry), the full
+      // verification and refit the catalogue's doubles.
+      Vector3d d;
+      if (centre) {
+        const float* xyz = index_.StarXyz(j);
+        d = Vector3d(xyz[0], xyz[1], xyz[2]);
+      } else {
+        d = UnitVector(catalog_, j);
+      }
       Vector2d uv;
       if (!Project(cam, rot * d, uv)) continue;
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > width_ - 0.5 || uv.y() > height_ - 0.5) continue;
@@ -516,13 +537,35 @@ class Solver {
   }
 
   void Verify(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
-              const std::array<uint32_t, 4>& cat_ids, Matrix3d rot, Cam cam) {
+              const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
+              Matrix3d rot, Cam cam) {
     const size_t limit = 2 * obs_.size();
-    ProjectCatalogue(rot, cam, limit, proj_);
-    if (proj_.size() < 6) return;
     const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
     const double sigma = opt_.centroid_sigma_px;
     const double g0 = 3.0 * sigma + 1.0;
+    {
+      // Quick check near the pattern, where the 4-star hypothesis is most accurate: a small
+      // cone (cheap), at least 2 more matches when >= 4 catalogue stars fall there. Most chance
+      // hypotheses end here.
+      const Vector3d c = (cat[0] + cat[1] + cat[2] + cat[3]).normalized();
+      double chord = 0;
+      for (const auto& e : kPairs) chord = std::max(chord, (cat[e[0]] - cat[e[1]]).norm());
+      ProjectCatalogue(rot, cam, limit, proj_, &c, 1.5 * chord);
+      int n = 0;
+      for (const Projected& p : proj_)
+        n += std::find(cat_ids.begin(), cat_ids.end(), p.catalog_index) == cat_ids.end();
+      if (n >= 4) {
+        Match(proj_, [&](size_t j) { return g0 + 0.01 * (proj_[j].uv - centroid).norm(); }, pairs_);
+        int k = 0;
+        for (const Pair& p : pairs_)
+          k += std::find(ids.begin(), ids.end(), p.obs) == ids.end() &&
+               std::find(cat_ids.begin(), cat_ids.end(), proj_[p.proj].catalog_index) == cat_ids.end();
+        if (k < 2) return;
+      }
+    }
+    ++result_.verifications;
+    ProjectCatalogue(rot, cam, limit, proj_);
+    if (proj_.size() < 6) return;
     auto is_pattern_star = [&](const Pair& p) {
       for (int i = 0; i < 4; ++i)
         if (ids[i] == p.obs || cat_ids[i] == proj_[p.proj].catalog_index) return true;

@@ -118,6 +118,7 @@ struct BlindResult {
   long lookups = 0;             // index lookups (pattern x band x trial focal)
   long candidates = 0;          // index patterns returned
   long hypotheses = 0;          // candidates that gave a rotation and were verified
+  long verifications = 0;       // hypotheses past the quick check near the pattern
   double best_rejected_log_odds = 0;
   double elapsed_ms = 0;
   // One line: "identified 41 stars, fov 23.4 deg, log-odds 212.0, 3 hypotheses, 1.2 ms".

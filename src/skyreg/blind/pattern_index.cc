@@ -25,7 +25,7 @@ namespace skyreg {
 namespace {
 
 constexpr char kMagic[8] = {'S', 'K', 'Y', 'R', 'P', 'I', 'D', 'X'};
-constexpr uint32_t kVersion = 1;
+constexpr uint32_t kVersion = 2;  // 2: star unit-vector table
 constexpr int kSamples = 8;
 constexpr int kMaxBands = 64;
 
@@ -51,9 +51,10 @@ struct FileHeader {
   SampleStar samples[kSamples];
   char catalog_path[256];
   char catalog_source[32];
+  uint64_t star_xyz_offset;  // float[3] unit vector per catalogue star (catalog_star_count)
   uint64_t checksum;  // FNV-1a 64 of the header (this field zero) and the band table
 };
-static_assert(sizeof(FileHeader) == 8 + 8 + 24 + 32 + 8 + 8 + 8 + 192 + 256 + 32 + 8);
+static_assert(sizeof(FileHeader) == 8 + 8 + 24 + 32 + 8 + 8 + 8 + 192 + 256 + 32 + 8 + 8);
 
 struct BandRecord {
   double fov_lo_deg, fov_hi_deg, cell_side_rad, pattern_radius_rad, edge_min_rad, edge_max_rad,
@@ -343,8 +344,11 @@ void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& o
   std::strncpy(header.catalog_path, info.path.c_str(), sizeof(header.catalog_path) - 1);
   std::strncpy(header.catalog_source, info.source.c_str(), sizeof(header.catalog_source) - 1);
 
-  // Layout: header, band table, then each band's patterns and table (8-byte aligned).
+  // Layout: header, band table, star unit vectors, then each band's patterns and table
+  // (8-byte aligned).
   uint64_t offset = sizeof(FileHeader) + bands.size() * sizeof(BandRecord);
+  header.star_xyz_offset = offset;
+  offset += catalog.size() * 3 * sizeof(float);
   for (BuiltBand& band : bands) {
     offset = (offset + 7) / 8 * 8;
     band.record.pattern_offset = offset;
@@ -363,6 +367,11 @@ void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& o
   out.reserve(offset);
   Append(out, header);
   for (const BandRecord& r : records) Append(out, r);
+  for (uint32_t i = 0; i < catalog.size(); ++i) {
+    double xyz[3];
+    UnitVector(catalog.ra_rad(i), catalog.dec_rad(i), xyz);
+    for (double v : xyz) Append(out, static_cast<float>(v));
+  }
   for (const BuiltBand& band : bands) {
     AlignTo8(out);
     SKYREG_CHECK(out.size() == band.record.pattern_offset, "layout");
@@ -385,6 +394,7 @@ PatternIndex& PatternIndex::operator=(PatternIndex&& other) noexcept {
     data_ = std::exchange(other.data_, nullptr);
     size_ = std::exchange(other.size_, 0);
     views_ = std::move(other.views_);
+    star_xyz_ = std::exchange(other.star_xyz_, nullptr);
     samples_ = std::move(other.samples_);
   }
   return *this;
@@ -448,6 +458,10 @@ PatternIndex PatternIndex::Open(const std::filesystem::path& path) {
   info.options.neighbours_per_star = h.neighbours_per_star;
   info.build_seconds = h.build_seconds;
   if (h.catalog_star_count == 0 || h.catalog_star_count > UINT32_MAX) Corrupt(path, "catalogue star count");
+  if (h.star_xyz_offset % 4 || h.star_xyz_offset > size ||
+      h.catalog_star_count * 3 * sizeof(float) > size - h.star_xyz_offset)
+    Corrupt(path, "star table beyond the end of the file");
+  index.star_xyz_ = reinterpret_cast<const float*>(index.data_ + h.star_xyz_offset);
   for (const SampleStar& s : h.samples) {
     if (s.index >= h.catalog_star_count) Corrupt(path, "sample star index");
     index.samples_.push_back({static_cast<double>(s.index), s.ra_rad, s.dec_rad});
@@ -495,6 +509,11 @@ PatternIndex PatternIndex::Open(const std::filesystem::path& path) {
     info.pattern_count += r.pattern_count;
   }
   return index;
+}
+
+void PatternIndex::ThrowStarRange(uint32_t i) const {
+  throw InputError(info_.path + ": corrupt pattern index (star " + std::to_string(i) +
+                   " beyond the catalogue's " + std::to_string(info_.catalog_star_count) + ")");
 }
 
 void PatternIndex::CheckCatalog(const Catalog& catalog) const {

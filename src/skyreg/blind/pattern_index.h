@@ -20,10 +20,11 @@
 // Table: per band, patterns are sorted by a hash of their key quantised in bins of key_quantum;
 //   a CSR offset table of 2^table_bits + 1 uint32 entries gives each slot's patterns. A lookup
 //   visits every bin of the tolerance box (ForEachNear) and checks each key.
-// File (little-endian, version kPatternIndexVersion; see pattern_index_format.h):
+// File (little-endian, version 2; layout in pattern_index.cc):
 //   header (magic "SKYRPIDX", version, sizes, catalogue identity: FNV-1a hash of every star's
 //   ra/dec/mag, star count, path, 8 sample stars; the build options; checksum of header and
-//   band table), band table, then per band the pattern records (32 bytes each: 4 catalogue
+//   band table), band table, a float[3] unit vector per catalogue star (hypotheses use these,
+//   not the catalogue), then per band the pattern records (32 bytes each: 4 catalogue
 //   indices, 5 key ratios, largest chord) and the slot table.
 // Failure behaviour: Open() validates magic, version, sizes, checksum and every offset/count
 //   against the file size; a truncated, corrupt or foreign file throws InputError naming the
@@ -127,6 +128,13 @@ class PatternIndex {
   size_t band_count() const { return info_.bands.size(); }
   const PatternBandInfo& band(size_t b) const { return info_.bands[b]; }
 
+  // Unit vector (ICRS, float) of catalogue star i, from the index's own table. Throws
+  // InputError when i is beyond the catalogue the index was built from.
+  const float* StarXyz(uint32_t i) const {
+    if (i >= info_.catalog_star_count) ThrowStarRange(i);
+    return star_xyz_ + 3 * size_t{i};
+  }
+
   // Throws InputError unless `catalog` has the index's star count and sample stars.
   void CheckCatalog(const Catalog& catalog) const;
 
@@ -143,7 +151,10 @@ class PatternIndex {
                  std::vector<uint32_t>& slots) const;
   std::span<const PatternRecord> Slot(size_t b, uint32_t slot) const;
 
+  [[noreturn]] void ThrowStarRange(uint32_t i) const;
+
   PatternIndexInfo info_;
+  const float* star_xyz_ = nullptr;
   const unsigned char* data_ = nullptr;  // the mapping (nullptr when default-constructed)
   size_t size_ = 0;
   struct BandView {

@@ -138,8 +138,8 @@ TEST_F(PatternIndexFile, CorruptedHeaderOrBodyNeverCrashes) {
   // flipped: Open may succeed, but every lookup either works or throws InputError.
   const std::string bytes = ReadAll(*path_);
   const std::filesystem::path bad = TempPath("corrupt.idx");
-  // Header (584 bytes) and band table (2 x 96 bytes) are covered by the checksum.
-  const size_t covered = 584 + 2 * 96;
+  // Header (592 bytes) and band table (2 x 96 bytes) are covered by the checksum.
+  const size_t covered = 592 + 2 * 96;
   for (size_t i = 0; i < covered; i += 5) {
     std::string copy = bytes;
     copy[i] = static_cast<char>(copy[i] ^ 0x5a);

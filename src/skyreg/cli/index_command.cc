@@ -125,6 +125,7 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
     double fov_min_deg = 8, fov_max_deg = 60;
     double k1_max = 0.05;
     unsigned seed = 1;
+    bool verbose = false;
     BlindOptions options;
   };
   auto st = std::make_shared<SelftestArgs>();
@@ -144,6 +145,7 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
   selftest->add_option("--fov-max-deg", st->fov_max_deg, "Largest simulated field (default 60)");
   selftest->add_option("--k1-max", st->k1_max, "Simulated |k1| at most (default 0.05)");
   selftest->add_option("--seed", st->seed, "Random seed (default 1)");
+  selftest->add_flag("--verbose", st->verbose, "Print every field's result");
   selftest->add_option("--time-budget-ms", st->options.time_budget_ms,
                        "Per-field time budget (default none)");
   selftest->callback([st, &exit_code]() {
@@ -186,6 +188,7 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
       for (int k = 0; k < n; ++k) uv.push_back({uni(rng) * (width - 1), uni(rng) * (height - 1)});
       const BlindResult r = IdentifyBlind(uv, width, height, index, catalog, st->options);
       ms_random.push_back(r.elapsed_ms);
+      if (st->verbose) std::printf("random field %d, %d stars: %s\n", i, n, r.BriefReport().c_str());
       if (r.identified) {
         ++false_random;
         std::printf("random field %d: FALSE %s\n", i, r.BriefReport().c_str());
