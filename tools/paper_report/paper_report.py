@@ -24,6 +24,24 @@ SKYREG_STYLE = dict(color="tab:green", linestyle="-", linewidth=2.0, alpha=0.8)
 BREAK_STYLE = dict(color="tab:red", linestyle=":", linewidth=2.0)
 
 
+# What a reader needs to read a sweep's numbers right (how a figure is scored there).
+SWEEP_NOTES = {
+    "doubles": "A detection whose nearest rendered star (within 1.5 px) is the companion has no catalogue "
+               "counterpart, so identifying it as its primary counts as a false star identification: the false "
+               "rates here are resolved companions named after their primary, not misidentified frames.",
+    "cloud": "Under the opaque part nothing is detected; from 80 % cover on no hypothesis verifies (the "
+             "predicted stars under the cloud are missing), a 'not solved' rather than a false solution.",
+    "centroid": "A false frame is a solution that maps some truth star more than 5 px off; with 5 px centroid "
+                "noise one such frame appeared.",
+    "stars": "With 6 or fewer stars the quad leaves at most 2 other stars, fewer than the 3 matches the "
+             "identification's quick verification needs: 'not solved' (7 is the floor; 8 solved every frame).",
+    "mount": "At 20 deg per axis (pointing tolerance 25 deg) the quad search over the widened predicted map finds "
+             "no verified hypothesis: 'not solved', never a false solution.",
+    "focal": "From 35 % the frames whose prior is 35-40 % too short need a focal tolerance above the solver's "
+             "limit (< 0.5): half the frames (the negative sign) cannot solve by construction.",
+}
+
+
 def pct(x):
     return "-" if x is None else f"{100 * x:.2f} %"
 
@@ -427,7 +445,7 @@ def main():
         false_total = sum(st["false_frames"] for st in steps)
         cmp_text = (f"{esc(sw.get('paper_envelope_note', ''))}; the paper's envelope ends at "
                     f"{'-' if pe is None else format(pe, 'g')}. {how} False frames over the whole sweep: {false_total}. "
-                    f"Set-up: {esc(sw.get('setup', ''))}.")
+                    f"Set-up: {esc(sw.get('setup', ''))}. {esc(SWEEP_NOTES.get(sw['name'], ''))}")
         parts.append((sw["name"], section(f"Beyond the paper: {sw['title']}", sw["mode"], [plot_sweep(sw, out_dir)],
                                           sw["command"], cmp_text, table)))
 
@@ -440,7 +458,7 @@ def main():
     n = s["frame_counts"]
     run_text = (f"Run {esc(run.get('started_utc', '?'))} to {esc(run.get('finished_utc', '?'))}: "
                 f"{fmt(run.get('wall_s'), 0)} s wall, {fmt(run.get('cpu_s'), 0)} s CPU on {run.get('cores', '?')} "
-                f"shared cores (load average at the end {esc(run.get('load_average_at_end', '?'))}); timings in "
+                f"shared cores (load average at the end {', '.join(fmt(x, 1) for x in run.get('load_average_at_end', []))}); timings in "
                 "the plots are from this shared machine.")
     page = f"""<!DOCTYPE html>
 <html lang="en"><head><meta charset="utf-8"><title>skyreg: the paper's experiments</title>
