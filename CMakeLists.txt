@@ -5,6 +5,8 @@ set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)
 set(CMAKE_CXX_EXTENSIONS OFF)
 set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+# Position-independent libraries: the Python module (python/) links them into a shared object.
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 if(NOT CMAKE_BUILD_TYPE)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
@@ -50,7 +52,7 @@ endif()
 include(cmake/SkyregHelpers.cmake)
 
 # Modules in layer order: each links only modules listed before it (ARCHITECTURE.md).
-set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register experiment)
+set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch experiment)
 foreach(module ${SKYREG_MODULES})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/${module}/CMakeLists.txt)
     add_subdirectory(src/skyreg/${module})
@@ -60,3 +62,5 @@ add_subdirectory(src/skyreg/cli)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/fuzz/CMakeLists.txt)
   add_subdirectory(src/skyreg/fuzz)
 endif()
+# The Python package (pybind11): build/python/skyreg (docs/python.md).
+add_subdirectory(python)

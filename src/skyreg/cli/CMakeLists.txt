@@ -13,6 +13,7 @@ set(SKYREG_CLI_SOURCES
   stack_command.cc
   experiment_command.cc
   index_command.cc
+  batch_command.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})

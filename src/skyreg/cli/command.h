@@ -45,5 +45,6 @@ void AddRegisterCommand(CLI::App& app, int& exit_code);
 void AddStackCommand(CLI::App& app, int& exit_code);
 void AddExperimentCommand(CLI::App& app, int& exit_code);
 void AddIndexCommand(CLI::App& app, int& exit_code);
+void AddBatchCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

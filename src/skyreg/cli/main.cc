@@ -22,6 +22,7 @@ constexpr CommandEntry kCommands[] = {
     {"stack", AddStackCommand},
     {"experiment", AddExperimentCommand},
     {"index", AddIndexCommand},
+    {"batch", AddBatchCommand},
 };
 
 }  // namespace

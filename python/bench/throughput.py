@@ -1,0 +1,140 @@
+#!/usr/bin/python3
+"""Throughput benchmark (not a test: it times): frames per second and peak memory on this
+machine for the paper's 17 Mpx frames (4608 x 3702, three 400 mm cameras), hinted and blind,
+through `skyreg batch` (one process), skyreg.batch.run in-process, and through Dask
+(a LocalCluster of worker processes).
+
+    PYTHONPATH=build/python /usr/bin/python3 python/bench/throughput.py --exe build/skyreg \
+        --work /tmp/skyreg-bench --exposures 4 [--blind] [--dask]
+
+Prints one table row per configuration: frames, wall s, frames/s, median solve ms (the
+library's own total), median per-frame wall in its job, per-frame overhead beyond the solve,
+and peak RSS. Say the machine load next to any figure you quote (uptime is printed).
+"""
+
+import argparse
+import json
+import os
+import resource
+import statistics
+import subprocess
+import sys
+import time
+
+
+def paper_rig(exposures):
+    """paper-orion with `exposures` exposures 30 s apart (the mount tracks: ~0.1 deg a frame)."""
+    exe = ARGS.exe
+    scen = subprocess.run([exe, "simulate", "--scenario", "paper-orion", "--out", ARGS.work + "/scen"],
+                          capture_output=True, text=True, check=True)
+    rig = json.load(open(os.path.join(ARGS.work, "scen", "input_rig.json")))
+    mount = rig.pop("mount")
+    rig.pop("time")
+    rig["exposures"] = [{"name": f"e{i:02d}", "time": f"2016-12-07T15:{9 + (29 + 30 * i) // 60:02d}:{(29 + 30 * i) % 60:02d}Z",
+                         "mount": dict(mount, az_deg=mount["az_deg"] + 0.1 * i)}
+                        for i in range(exposures)]
+    return rig
+
+
+def frames_dir():
+    d = os.path.join(ARGS.work, f"frames{ARGS.exposures}")
+    manifest = os.path.join(d, "manifest.txt")
+    if not os.path.exists(manifest):
+        os.makedirs(d, exist_ok=True)
+        json.dump(paper_rig(ARGS.exposures), open(os.path.join(d, "input.json"), "w"))
+        subprocess.run([ARGS.exe, "simulate", "--rig", os.path.join(d, "input.json"), "--out", d],
+                       check=True, capture_output=True)
+        names = sorted(f for f in os.listdir(d) if f.endswith(".fits"))
+        names.sort(key=lambda n: (n.rsplit("_", 1)[1], n))
+        open(manifest, "w").write("".join(n + "\n" for n in names))
+    return manifest
+
+
+def lines_in(out):
+    lines = []
+    for n in sorted(os.listdir(out)):
+        if n.endswith(".jsonl"):
+            lines += [json.loads(l) for l in open(os.path.join(out, n)) if l.strip()]
+    return lines
+
+
+def row(label, lines, wall, rss_mb):
+    solve = [l["result"]["timings_ms"]["total"] for l in lines if "result" in l and "timings_ms" in l["result"]]
+    per = [l["time_ms"] for l in lines]
+    solved = sum(l["solved"] for l in lines)
+    over = statistics.median(p - s for p, s in zip(per, solve)) if solve else float("nan")
+    print(f"{label:34s} {len(lines):4d} {solved:4d} {wall:8.2f} {len(lines) / wall:7.2f} "
+          f"{statistics.median(solve) if solve else float('nan'):9.1f} {statistics.median(per):9.1f} "
+          f"{over:8.1f} {rss_mb:8.0f}", flush=True)
+
+
+def cli(manifest, jobs, threads, blind, tag):
+    out = os.path.join(ARGS.work, f"out-{tag}")
+    subprocess.run(["rm", "-rf", out])
+    args = ["/usr/bin/time", "-f", "%M", ARGS.exe, "batch", manifest, "--out", out, "--jobs", str(jobs),
+            "--threads", str(threads), "--quiet"] + (["--blind"] if blind else [])
+    t = time.perf_counter()
+    p = subprocess.run(args, capture_output=True, text=True)
+    wall = time.perf_counter() - t
+    rss_mb = int(p.stderr.strip().splitlines()[-1]) / 1024
+    row(f"skyreg batch --jobs {jobs} --threads {threads}{' blind' if blind else ''}", lines_in(out), wall, rss_mb)
+
+
+def python_inprocess(manifest, blind):
+    import skyreg
+    out = os.path.join(ARGS.work, "out-py")
+    subprocess.run(["rm", "-rf", out])
+    skyreg.default_catalog()
+    t = time.perf_counter()
+    lines = skyreg.batch.run(manifest, out=out, threads_per_task=2, blind=blind) if blind else \
+        skyreg.batch.run(manifest, out=out, threads_per_task=2)
+    wall = time.perf_counter() - t
+    row("skyreg.batch.run (in-process, 2 thr)", lines, wall,
+        resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+
+
+def dask_run(manifest, blind):
+    import skyreg
+    from dask.distributed import Client, LocalCluster
+    out = os.path.join(ARGS.work, "out-dask")
+    subprocess.run(["rm", "-rf", out])
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        # Warm the workers: import skyreg and load the catalogue once each (not timed).
+        client.run(lambda: __import__("skyreg").default_catalog() and None)
+        t = time.perf_counter()
+        lines = skyreg.batch.run(manifest, out=out, client=client, threads_per_task=1)
+        wall = time.perf_counter() - t
+        rss = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
+    row("dask 2 workers x 1 thread", lines, wall, max(rss.values()))
+
+
+def main():
+    global ARGS
+    p = argparse.ArgumentParser()
+    p.add_argument("--exe", default="build/skyreg")
+    p.add_argument("--work", default="/tmp/skyreg-bench")
+    p.add_argument("--exposures", type=int, default=4, help="frames = 3 x exposures")
+    p.add_argument("--blind", action="store_true")
+    p.add_argument("--dask", action="store_true")
+    p.add_argument("--python", action="store_true")
+    ARGS = p.parse_args()
+    os.makedirs(ARGS.work, exist_ok=True)
+    manifest = frames_dir()
+    print("load:", open("/proc/loadavg").read().strip(), f"cores: {os.cpu_count()}")
+    print(f"{'configuration':34s} {'n':>4s} {'ok':>4s} {'wall s':>8s} {'fr/s':>7s} {'solve ms':>9s} "
+          f"{'frame ms':>9s} {'over ms':>8s} {'RSS MB':>8s}")
+    cli(manifest, 1, 1, False, "j1t1")
+    cli(manifest, 1, 2, False, "j1t2")
+    cli(manifest, 2, 2, False, "j2t2")
+    if ARGS.blind:
+        cli(manifest, 2, 2, True, "blind")
+    if ARGS.python:
+        python_inprocess(manifest, False)
+    if ARGS.dask:
+        dask_run(manifest, False)
+    print("load:", open("/proc/loadavg").read().strip())
+
+
+if __name__ == "__main__":
+    main()

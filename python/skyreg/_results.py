@@ -1,0 +1,58 @@
+"""Attribute access over the JSON documents skyreg writes (docs/solve.md, docs/register.md)."""
+
+
+class Record:
+    """A read-only view of a JSON object: ``r.attitude.ra_deg`` for ``r["attitude"]["ra_deg"]``.
+
+    Nested objects become Records, lists of objects lists of Records. ``r.to_dict()`` (or
+    ``dict(r)``) gives the document back; ``"key" in r`` and ``r.get(key)`` work as on a dict.
+    """
+
+    __slots__ = ("_data",)
+
+    def __init__(self, data):
+        object.__setattr__(self, "_data", dict(data))
+
+    @staticmethod
+    def wrap(value):
+        if isinstance(value, dict):
+            return Record(value)
+        if isinstance(value, list):
+            return [Record.wrap(v) for v in value]
+        return value
+
+    def __getattr__(self, name):
+        try:
+            return Record.wrap(self._data[name])
+        except KeyError:
+            raise AttributeError(
+                f"no field {name!r}; fields: {', '.join(sorted(self._data))}") from None
+
+    def __setattr__(self, name, value):
+        raise AttributeError("skyreg results are read-only")
+
+    def __getitem__(self, key):
+        return Record.wrap(self._data[key])
+
+    def __contains__(self, key):
+        return key in self._data
+
+    def __iter__(self):
+        return iter(self._data)
+
+    def keys(self):
+        return self._data.keys()
+
+    def get(self, key, default=None):
+        return Record.wrap(self._data.get(key, default))
+
+    def to_dict(self):
+        return self._data
+
+    def __dir__(self):
+        return list(self._data)
+
+    def __repr__(self):
+        keys = ", ".join(list(self._data)[:8])
+        more = ", ..." if len(self._data) > 8 else ""
+        return f"Record({keys}{more})"

@@ -1,0 +1,131 @@
+"""Solving one image (solve/solve.h) and registering a rig (register/register.h)."""
+
+import os
+
+import numpy as np
+
+from . import _skyreg
+from ._results import Record
+from .catalog import native as _native_catalog
+from .detection import detection_options
+
+_SOLVE_FIELDS = ("fov_min_deg", "fov_max_deg", "pointing_tolerance_deg", "focal_tolerance", "parity", "reference_mag_max",
+                 "max_observed_stars", "calibrate", "rematch_gate_px", "refined_gate_px")
+
+
+def solve_options(detection=None, blind=False, **kwargs):
+    """A SolveOptions: fields of solve/solve.h SolveOptions (pointing_tolerance_deg,
+    focal_tolerance, parity, reference_mag_max, max_observed_stars, calibrate,
+    rematch_gate_px, refined_gate_px); `detection` a dict of detect() options;
+    threshold_sigma and num_threads are passed to detection as a shortcut."""
+    options = _skyreg.SolveOptions()
+    det = dict(detection or {})
+    for shortcut in ("threshold_sigma", "num_threads"):
+        if shortcut in kwargs:
+            det[shortcut] = kwargs.pop(shortcut)
+    options.detection = detection_options(**det)
+    if blind:
+        options.mode = _skyreg.SolveMode.blind
+    for name, value in kwargs.items():
+        if name not in _SOLVE_FIELDS:
+            raise TypeError(f"solve: unknown option {name!r}; known: {', '.join(_SOLVE_FIELDS)}, "
+                            "detection, threshold_sigma, num_threads")
+        setattr(options, name, value)
+    options.check()
+    return options
+
+
+class SolveResult(Record):
+    """The solution of one image: the JSON document of `skyreg solve --json` (docs/solve.md)
+    as attributes, plus
+
+    - ``solved`` (bool) and ``reason``;
+    - ``attitude`` (ra_deg, dec_deg, az_deg, el_deg, roll_deg, cam_from_enu, cam_from_icrs);
+    - ``camera`` (fx_px, fy_px, cx_px, cy_px, k1..p2, focal_mm) and ``calibration.estimates``
+      (each with value and sigma);
+    - ``stars``: the identified stars as numpy arrays (measured_u_px, measured_v_px,
+      predicted_u_px, predicted_v_px, residual_px, mag, outlier, ...; id and name lists);
+    - ``timings`` (detect_ms, ..., total_ms);
+    - ``wcs_header()``: the TAN-SIP WCS as an astropy.io.fits.Header (astropy.wcs.WCS reads
+      it), ``wcs_cards()`` the same as 80-character FITS cards.
+    """
+
+    __slots__ = ()
+
+    def __init__(self, document, wcs_cards, stars):
+        super().__init__(document)
+        self._data["_wcs_cards"] = list(wcs_cards)
+        self._data["_stars"] = stars
+
+    @property
+    def stars(self):
+        return Record(self._data["_stars"])
+
+    @property
+    def document(self):
+        """The JSON document (as `skyreg solve --json` writes it)."""
+        return {k: v for k, v in self._data.items() if not k.startswith("_")}
+
+    def wcs_cards(self):
+        if not self._data["_wcs_cards"]:
+            raise _skyreg.InputError(f"{self._data.get('image')}: no WCS: "
+                                     + ("the image was not solved: " + self._data.get("reason", "")
+                                        if not self._data.get("solved") else "not requested (wcs=False)"))
+        return list(self._data["_wcs_cards"])
+
+    def wcs_header(self):
+        from astropy.io import fits
+        return fits.Header.fromstring("".join(card.ljust(80) for card in self.wcs_cards()))
+
+    def __repr__(self):
+        return f"<skyreg.SolveResult {self._data.get('summary', '')}>"
+
+
+def _hints_dict(hints):
+    if hints is None:
+        return {}
+    if not isinstance(hints, dict):
+        raise TypeError(f"hints: expected a dict, got {type(hints).__name__}")
+    return hints
+
+
+def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **options):
+    """Solves one image (numpy array of any image dtype, or a path: FITS, TIFF, PNG, JPEG, raw).
+
+    hints: dict(site=(lon_deg, lat_deg, height_m), time="2016-12-07T15:09:29Z",
+        pointing_azel=(az, el, roll) or pointing_radec=(ra, dec, roll) (degrees),
+        focal_mm=..., pixel_um=..., pressure_hpa=..., temperature_c=..., humidity=0..1,
+        wavelength_um=..., dut1_s=...). For a FITS path, hints missing here are read from its
+        header (DATE-OBS, SITELAT, OBJCTAZ, ...), as `skyreg solve` does.
+    blind: solve without a pointing hint (raises InputError while blind solving is absent).
+    catalog: a skyreg.Catalog or a path (default: the shared default catalogue).
+    options: solve_options() fields (pointing_tolerance_deg, focal_tolerance, parity, ...,
+        detection=dict(...), threshold_sigma, num_threads).
+    Returns a SolveResult; "not solved" is a result with solved False and a reason.
+    """
+    out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,
+                        _native_catalog(catalog), bool(wcs))
+    return SolveResult(out["document"], out["wcs_cards"], out["stars"])
+
+
+class RegistrationResult(Record):
+    """registration.json (docs/register.md) as attributes: views, cameras, exposures, pairs
+    (relative rotations, homographies, inter-camera residuals), summary."""
+
+    __slots__ = ()
+
+    def __repr__(self):
+        summary = self._data.get("summary", {})
+        return f"<skyreg.RegistrationResult {summary.get('report', summary)}>"
+
+
+def register(rig, catalog=None, pointing_tolerance_deg=1.0, seeded_pointing_tolerance_deg=0.5,
+             seed=True, joint=True, reference_camera="", num_threads=2):
+    """Registers every camera of a rig (a rig file path or a rig dict, docs/rig-file.md): seeded
+    solves, one joint fit, pair rotations, mappings and inter-camera errors."""
+    if isinstance(rig, (str, os.PathLike)):
+        rig = os.fspath(rig)
+    document = _skyreg.register(rig, _native_catalog(catalog), pointing_tolerance_deg,
+                                seeded_pointing_tolerance_deg, seed, joint, reference_camera,
+                                num_threads)
+    return RegistrationResult(document)

@@ -1,0 +1,495 @@
+// python/src/skyreg_module.cc: the `skyreg._skyreg` extension module (pybind11).
+//
+// A thin layer over the library calls the CLI makes; the Python package (python/skyreg/) wraps
+// it into the public API (docs/python.md). Conventions:
+//  - Images come in as numpy arrays of any dtype the readers accept (uint8/16/32, int8/16/32/64,
+//    float32/64), 2-D (rows, columns) or colour 3-D: (rows, columns, 3|4) interleaved as
+//    PNG/TIFF/JPEG store it, or (3, rows, columns) planar as a FITS cube; colour becomes Rec. 709
+//    luminance exactly as the readers do (alpha ignored). Or as a path, read by ReadImage.
+//  - Documents (solve results, registration results, rigs, hints) cross as JSON text and are
+//    parsed on the Python side with the json module: the JSON schema of docs/solve.md and
+//    docs/register.md is the one the Python objects mirror.
+//  - skyreg::InputError becomes skyreg.InputError (a ValueError), InternalError
+//    skyreg.InternalError (a RuntimeError), with the same message.
+//  - Long calls release the GIL; between stages the GIL is taken back for PyErr_CheckSignals,
+//    so Ctrl-C raises KeyboardInterrupt at the next stage boundary.
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <cstdint>
+#include <filesystem>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/detect.h"
+#include "skyreg/image/image.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/image/readers.h"  // the readers' luminance weights, so arrays convert the same way
+#include "skyreg/sky/observed.h"
+#include "skyreg/sky/time.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+#include "skyreg_bindings.h"
+
+namespace py = pybind11;
+
+namespace skyreg::python {
+
+void CheckSignals() {
+  py::gil_scoped_acquire gil;
+  if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+}
+
+namespace {
+
+using image_internal::kLumaB;
+using image_internal::kLumaG;
+using image_internal::kLumaR;
+
+// Converts an array of element type T (any strides) into an Image. Layout: 2-D grey,
+// (rows, cols, C) interleaved colour (C = 3 or 4), or (3, rows, cols) planar colour.
+template <typename T>
+Image ConvertTyped(const py::array& input) {
+  auto a = py::array_t<T, py::array::forcecast>::ensure(input);
+  SKYREG_REQUIRE(a, "image array: cannot view as " << py::cast<std::string>(py::dtype::of<T>().attr("name")));
+  const int nd = static_cast<int>(a.ndim());
+  if (nd == 2) {
+    const auto view = a.template unchecked<2>();
+    const py::ssize_t rows = view.shape(0), cols = view.shape(1);
+    SKYREG_REQUIRE(rows > 0 && cols > 0, "image array: shape (" << rows << ", " << cols
+                                                                << ") has no pixels");
+    Image image(static_cast<int>(cols), static_cast<int>(rows));
+    py::gil_scoped_release release;
+    for (py::ssize_t v = 0; v < rows; ++v) {
+      float* row = image.pixels.data() + static_cast<size_t>(v) * cols;
+      for (py::ssize_t u = 0; u < cols; ++u) row[u] = static_cast<float>(view(v, u));
+    }
+    return image;
+  }
+  const auto view = a.template unchecked<3>();
+  const py::ssize_t d0 = view.shape(0), d1 = view.shape(1), d2 = view.shape(2);
+  if (d2 == 3 || d2 == 4) {  // interleaved (rows, cols, channels), alpha ignored
+    SKYREG_REQUIRE(d0 > 0 && d1 > 0, "image array: shape (" << d0 << ", " << d1 << ", " << d2
+                                                            << ") has no pixels");
+    Image image(static_cast<int>(d1), static_cast<int>(d0));
+    py::gil_scoped_release release;
+    for (py::ssize_t v = 0; v < d0; ++v) {
+      float* row = image.pixels.data() + static_cast<size_t>(v) * d1;
+      for (py::ssize_t u = 0; u < d1; ++u) {
+        row[u] = kLumaR * static_cast<float>(view(v, u, 0)) +
+                 kLumaG * static_cast<float>(view(v, u, 1)) +
+                 kLumaB * static_cast<float>(view(v, u, 2));
+      }
+    }
+    return image;
+  }
+  SKYREG_REQUIRE(d0 == 3, "image array: a 3-D array must be (rows, columns, 3 or 4) colour or "
+                          "(3, rows, columns) planar colour, got shape ("
+                              << d0 << ", " << d1 << ", " << d2 << ")");
+  SKYREG_REQUIRE(d1 > 0 && d2 > 0, "image array: shape (3, " << d1 << ", " << d2
+                                                             << ") has no pixels");
+  Image image(static_cast<int>(d2), static_cast<int>(d1));
+  py::gil_scoped_release release;
+  for (py::ssize_t v = 0; v < d1; ++v) {
+    float* row = image.pixels.data() + static_cast<size_t>(v) * d2;
+    for (py::ssize_t u = 0; u < d2; ++u) {
+      row[u] = kLumaR * static_cast<float>(view(0, v, u)) +
+               kLumaG * static_cast<float>(view(1, v, u)) +
+               kLumaB * static_cast<float>(view(2, v, u));
+    }
+  }
+  return image;
+}
+
+}  // namespace
+
+Image ImageFromArray(const py::array& array) {
+  const int nd = static_cast<int>(array.ndim());
+  SKYREG_REQUIRE(nd == 2 || nd == 3, "image array: expected a 2-D (rows, columns) or 3-D colour "
+                                     "array, got "
+                                         << nd << " dimensions");
+  const py::dtype dt = array.dtype();
+  const char kind = dt.kind();
+  const size_t size = dt.itemsize();
+  if (kind == 'f') {
+    if (size == 4) return ConvertTyped<float>(array);
+    if (size == 8) return ConvertTyped<double>(array);
+  } else if (kind == 'u') {
+    if (size == 1) return ConvertTyped<uint8_t>(array);
+    if (size == 2) return ConvertTyped<uint16_t>(array);
+    if (size == 4) return ConvertTyped<uint32_t>(array);
+    if (size == 8) return ConvertTyped<uint64_t>(array);
+  } else if (kind == 'i') {
+    if (size == 1) return ConvertTyped<int8_t>(array);
+    if (size == 2) return ConvertTyped<int16_t>(array);
+    if (size == 4) return ConvertTyped<int32_t>(array);
+    if (size == 8) return ConvertTyped<int64_t>(array);
+  } else if (kind == 'b') {
+    return ConvertTyped<uint8_t>(array);
+  }
+  SKYREG_REQUIRE(false, "image array: dtype " << py::cast<std::string>(dt.attr("name"))
+                                              << " is not an image type (expected uint8/16/32, "
+                                                 "int16/32, float32/64)");
+  return {};
+}
+
+Image ImageFromObject(const py::object& source, int hdu) {
+  if (py::isinstance<py::str>(source) || py::hasattr(source, "__fspath__")) {
+    const std::string path = py::str(py::module_::import("os").attr("fspath")(source));
+    ReadImageOptions options;
+    options.hdu = hdu;
+    py::gil_scoped_release release;
+    return ReadImage(path, options);
+  }
+  py::array array = py::array::ensure(source);
+  SKYREG_REQUIRE(array, "image: expected a numpy array or a path, got "
+                            << py::str(py::type::of(source)).cast<std::string>());
+  return ImageFromArray(array);
+}
+
+py::array_t<float> ArrayFromImage(const Image& image) {
+  py::array_t<float> out({image.height, image.width});
+  std::copy(image.pixels.begin(), image.pixels.end(), out.mutable_data());
+  return out;
+}
+
+py::object JsonToPython(const nlohmann::json& document) {
+  return py::module_::import("json").attr("loads")(document.dump());
+}
+
+nlohmann::json PythonToJson(const py::object& object) {
+  // numpy scalars and arrays go through tolist(); anything else json cannot write is a TypeError.
+  py::cpp_function fallback([](const py::object& o) -> py::object {
+    if (py::hasattr(o, "tolist")) return o.attr("tolist")();
+    throw py::type_error("not JSON serialisable: " + py::str(py::type::of(o)).cast<std::string>());
+  });
+  const std::string text =
+      py::str(py::module_::import("json").attr("dumps")(object, py::arg("default") = fallback));
+  return nlohmann::json::parse(text);
+}
+
+namespace {
+
+template <typename T, typename F>
+py::array_t<T> Column(const std::vector<DetectedStar>& stars, F field) {
+  py::array_t<T> out(static_cast<py::ssize_t>(stars.size()));
+  T* data = out.mutable_data();
+  for (size_t i = 0; i < stars.size(); ++i) data[i] = static_cast<T>(field(stars[i]));
+  return out;
+}
+
+// Keyword arguments of an observing frame shared by altaz/radec.
+ObservedFrame MakeFrame(const std::vector<double>& site, const std::string& time,
+                        double pressure_hpa, double temperature_c, double humidity,
+                        double wavelength_um, double dut1_s) {
+  SKYREG_REQUIRE(site.size() == 3, "site: expected (lon_deg, lat_deg, height_m), got "
+                                       << site.size() << " values");
+  Site s{site[0] * kDegToRad, site[1] * kDegToRad, site[2]};
+  s.Check();
+  Weather w{pressure_hpa, temperature_c, humidity, wavelength_um};
+  w.Check();
+  EarthOrientation eo;
+  eo.dut1_s = dut1_s;
+  eo.Check();
+  return ObservedFrame(s, ParseIsoUtc(time), w, eo);
+}
+
+void BindDetection(py::module_& m) {
+  py::enum_<CentroidMethod>(m, "CentroidMethod")
+      .value("windowed", CentroidMethod::kWindowed)
+      .value("fit", CentroidMethod::kGaussianFit)
+      .value("auto", CentroidMethod::kAuto);
+
+  py::class_<DetectionOptions>(m, "DetectionOptions")
+      .def(py::init<>())
+      .def_readwrite("threshold_sigma", &DetectionOptions::threshold_sigma)
+      .def_readwrite("min_area_px", &DetectionOptions::min_area_px)
+      .def_readwrite("psf_fwhm_px", &DetectionOptions::psf_fwhm_px)
+      .def_readwrite("deblend_sigma", &DetectionOptions::deblend_sigma)
+      .def_readwrite("deblend_contrast", &DetectionOptions::deblend_contrast)
+      .def_readwrite("centroid", &DetectionOptions::centroid)
+      .def_readwrite("fit_min_snr", &DetectionOptions::fit_min_snr)
+      .def_readwrite("saturation_adu", &DetectionOptions::saturation_adu)
+      .def_readwrite("gain_e_per_adu", &DetectionOptions::gain_e_per_adu)
+      .def_readwrite("sharpness_fraction", &DetectionOptions::sharpness_fraction)
+      .def_readwrite("keep_rejected", &DetectionOptions::keep_rejected)
+      .def_readwrite("max_fwhm_ratio", &DetectionOptions::max_fwhm_ratio)
+      .def_readwrite("background_mesh_px", &DetectionOptions::background_mesh_px)
+      .def_readwrite("max_stars", &DetectionOptions::max_stars)
+      .def_readwrite("num_threads", &DetectionOptions::num_threads)
+      .def("check", &DetectionOptions::Check);
+
+  py::class_<DetectionSummary>(m, "DetectionSummary")
+      .def_readonly("width", &DetectionSummary::width)
+      .def_readonly("height", &DetectionSummary::height)
+      .def_readonly("background_adu", &DetectionSummary::background_adu)
+      .def_readonly("noise_adu", &DetectionSummary::noise_adu)
+      .def_readonly("psf_fwhm_px", &DetectionSummary::psf_fwhm_px)
+      .def_readonly("psf_fwhm_estimated", &DetectionSummary::psf_fwhm_estimated)
+      .def_readonly("saturation_adu", &DetectionSummary::saturation_adu)
+      .def_readonly("filter_noise_scale", &DetectionSummary::filter_noise_scale)
+      .def_readonly("regions", &DetectionSummary::regions)
+      .def_readonly("candidates", &DetectionSummary::candidates)
+      .def_readonly("stars", &DetectionSummary::stars)
+      .def_readonly("rejected_small", &DetectionSummary::rejected_small)
+      .def_readonly("rejected_sharp", &DetectionSummary::rejected_sharp)
+      .def_readonly("rejected_extended", &DetectionSummary::rejected_extended)
+      .def_readonly("blended", &DetectionSummary::blended)
+      .def_readonly("saturated", &DetectionSummary::saturated)
+      .def_readonly("threads", &DetectionSummary::threads)
+      .def_readonly("time_background_ms", &DetectionSummary::time_background_ms)
+      .def_readonly("time_filter_ms", &DetectionSummary::time_filter_ms)
+      .def_readonly("time_segment_ms", &DetectionSummary::time_segment_ms)
+      .def_readonly("time_measure_ms", &DetectionSummary::time_measure_ms)
+      .def_readonly("time_total_ms", &DetectionSummary::time_total_ms)
+      .def_readonly("message", &DetectionSummary::message)
+      .def("brief_report", &DetectionSummary::BriefReport)
+      .def("__repr__", [](const DetectionSummary& s) { return "<DetectionSummary " + s.BriefReport() + ">"; });
+
+  using R = DetectionResult;
+  py::class_<R, std::shared_ptr<R>>(m, "DetectionResult")
+      .def_readonly("summary", &R::summary)
+      .def("__len__", [](const R& r) { return r.stars.size(); })
+      .def_property_readonly("u_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.u_px; }); })
+      .def_property_readonly("v_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.v_px; }); })
+      .def_property_readonly("position_sigma_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.position_sigma_px; }); })
+      .def_property_readonly("flux_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.flux_adu; }); })
+      .def_property_readonly("flux_sigma_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.flux_sigma_adu; }); })
+      .def_property_readonly("peak_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.peak_adu; }); })
+      .def_property_readonly("background_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.background_adu; }); })
+      .def_property_readonly("snr", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.snr; }); })
+      .def_property_readonly("detection_sigma", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.detection_sigma; }); })
+      .def_property_readonly("fwhm_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.fwhm_px; }); })
+      .def_property_readonly("ellipticity", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.ellipticity; }); })
+      .def_property_readonly("theta_rad", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.theta_rad; }); })
+      .def_property_readonly("area_px", [](const R& r) { return Column<int32_t>(r.stars, [](const DetectedStar& s) { return s.area_px; }); })
+      .def_property_readonly("flags", [](const R& r) { return Column<uint32_t>(r.stars, [](const DetectedStar& s) { return s.flags; }); })
+      .def("__repr__", [](const R& r) { return "<DetectionResult " + r.summary.BriefReport() + ">"; });
+
+  m.attr("FLAG_SATURATED") = static_cast<uint32_t>(kDetectSaturated);
+  m.attr("FLAG_BLENDED") = static_cast<uint32_t>(kDetectBlended);
+  m.attr("FLAG_EDGE") = static_cast<uint32_t>(kDetectEdge);
+  m.attr("FLAG_TOO_SHARP") = static_cast<uint32_t>(kDetectTooSharp);
+  m.attr("FLAG_FIT_FAILED") = static_cast<uint32_t>(kDetectFitFailed);
+  m.attr("FLAG_EXTENDED") = static_cast<uint32_t>(kDetectExtended);
+
+  m.def(
+      "detect",
+      [](const py::object& source, const DetectionOptions& options, int hdu) {
+        options.Check();
+        Image image = ImageFromObject(source, hdu);
+        CheckSignals();
+        auto result = std::make_shared<DetectionResult>();
+        {
+          py::gil_scoped_release release;
+          *result = DetectStars(image, options);
+        }
+        CheckSignals();
+        return result;
+      },
+      py::arg("image"), py::arg("options"), py::arg("hdu") = 0,
+      "Detects stars in an image (numpy array or path); see detect/detect.h.");
+
+  m.def(
+      "image_from_array",
+      [](const py::array& array) { return ArrayFromImage(ImageFromArray(array)); },
+      py::arg("array"), "The float32 luminance image skyreg makes of an array (for checks).");
+  m.def(
+      "read_image",
+      [](const std::string& path, int hdu) {
+        ReadImageOptions options;
+        options.hdu = hdu;
+        Image image;
+        {
+          py::gil_scoped_release release;
+          image = ReadImage(path, options);
+        }
+        return ArrayFromImage(image);
+      },
+      py::arg("path"), py::arg("hdu") = 0, "Reads an image file as skyreg does: float32 (rows, columns).");
+}
+
+void BindCatalog(py::module_& m) {
+  py::class_<Catalog, std::shared_ptr<Catalog>>(m, "Catalog")
+      .def(py::init([](const std::string& path, const std::string& format, bool cache) {
+             std::shared_ptr<Catalog> catalog;
+             py::gil_scoped_release release;
+             if (path.empty()) {
+               catalog = std::make_shared<Catalog>(LoadDefaultCatalog());
+             } else {
+               const CatalogFormat f = ParseCatalogFormat(format);
+               catalog = std::make_shared<Catalog>(cache ? LoadCatalogCached(path, f)
+                                                         : LoadCatalog(path, f));
+             }
+             return catalog;
+           }),
+           py::arg("path") = "", py::arg("format") = "auto", py::arg("cache") = true,
+           "Loads a star catalogue (default: KStars stars.dat through the binary cache).")
+      .def("__len__", &Catalog::size)
+      .def_property_readonly("info", [](const Catalog& c) {
+        const CatalogInfo i = c.Info();
+        py::dict d;
+        d["path"] = i.path;
+        d["format"] = std::string(CatalogFormatName(i.format));
+        d["source"] = i.source;
+        d["mag_band"] = i.mag_band;
+        d["star_count"] = i.star_count;
+        d["mag_min"] = i.mag_min;
+        d["mag_max"] = i.mag_max;
+        d["epoch_min_jyear"] = i.epoch_min_jyear;
+        d["epoch_max_jyear"] = i.epoch_max_jyear;
+        d["with_proper_motion"] = i.with_proper_motion;
+        d["with_parallax"] = i.with_parallax;
+        d["cache_status"] = i.cache_status;
+        d["load_ms"] = i.load_ms;
+        d["report"] = i.BriefReport();
+        return d;
+      })
+      .def(
+          "cone",
+          [](const Catalog& c, double ra_deg, double dec_deg, double radius_deg, double mag_max) {
+            const std::vector<uint32_t> idx =
+                c.Cone(ra_deg * kDegToRad, dec_deg * kDegToRad, radius_deg * kDegToRad, mag_max);
+            return py::array_t<uint32_t>(static_cast<py::ssize_t>(idx.size()), idx.data());
+          },
+          py::arg("ra_deg"), py::arg("dec_deg"), py::arg("radius_deg"),
+          py::arg("mag_max") = std::numeric_limits<double>::infinity(),
+          "Indices of the stars within radius_deg of (ra_deg, dec_deg), brightest first.")
+      .def(
+          "columns",
+          [](const Catalog& c, py::object indices) {
+            std::vector<uint32_t> idx;
+            if (indices.is_none()) {
+              idx.resize(c.size());
+              for (size_t i = 0; i < idx.size(); ++i) idx[i] = static_cast<uint32_t>(i);
+            } else {
+              auto a = py::array_t<int64_t, py::array::forcecast>::ensure(indices);
+              SKYREG_REQUIRE(a && a.ndim() == 1, "indices: expected a 1-D integer array");
+              for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+                const int64_t k = a.at(i);
+                SKYREG_REQUIRE(k >= 0 && static_cast<size_t>(k) < c.size(),
+                               "indices: " << k << " is outside the catalogue (" << c.size() << " stars)");
+                idx.push_back(static_cast<uint32_t>(k));
+              }
+            }
+            const py::ssize_t n = static_cast<py::ssize_t>(idx.size());
+            py::array_t<double> ra(n), dec(n), mag(n), pmra(n), pmdec(n), plx(n), epoch(n);
+            py::list ids, names;
+            for (py::ssize_t i = 0; i < n; ++i) {
+              const Star& s = c[idx[i]];
+              ra.mutable_at(i) = s.ra_rad * kRadToDeg;
+              dec.mutable_at(i) = s.dec_rad * kRadToDeg;
+              mag.mutable_at(i) = s.mag;
+              pmra.mutable_at(i) = s.pmra_masyr;
+              pmdec.mutable_at(i) = s.pmdec_masyr;
+              plx.mutable_at(i) = s.parallax_mas;
+              epoch.mutable_at(i) = s.epoch_jyear;
+              ids.append(s.id);
+              names.append(s.name);
+            }
+            py::dict d;
+            d["ra_deg"] = ra;
+            d["dec_deg"] = dec;
+            d["mag"] = mag;
+            d["pmra_masyr"] = pmra;
+            d["pmdec_masyr"] = pmdec;
+            d["parallax_mas"] = plx;
+            d["epoch_jyear"] = epoch;
+            d["id"] = ids;
+            d["name"] = names;
+            return d;
+          },
+          py::arg("indices") = py::none(), "Star columns (numpy arrays; id/name lists).");
+}
+
+void BindSky(py::module_& m) {
+  m.def(
+      "altaz",
+      [](py::array_t<double, py::array::forcecast> ra_deg, py::array_t<double, py::array::forcecast> dec_deg,
+         const std::vector<double>& site, const std::string& time, double pressure_hpa,
+         double temperature_c, double humidity, double wavelength_um, double dut1_s,
+         double epoch_jyear, double pmra_masyr, double pmdec_masyr, double parallax_mas) {
+        const ObservedFrame frame =
+            MakeFrame(site, time, pressure_hpa, temperature_c, humidity, wavelength_um, dut1_s);
+        SKYREG_REQUIRE(ra_deg.size() == dec_deg.size(),
+                       "altaz: ra_deg and dec_deg differ in length (" << ra_deg.size() << " vs "
+                                                                     << dec_deg.size() << ")");
+        const py::ssize_t n = ra_deg.size();
+        py::array_t<double> az(n), el(n);
+        const double* ra = ra_deg.data();
+        const double* dec = dec_deg.data();
+        for (py::ssize_t i = 0; i < n; ++i) {
+          SKYREG_REQUIRE(dec[i] >= -90 && dec[i] <= 90,
+                         "altaz: dec_deg must be within [-90, 90], got " << dec[i]);
+          Star star;
+          star.ra_rad = ra[i] * kDegToRad;
+          star.dec_rad = dec[i] * kDegToRad;
+          star.epoch_jyear = epoch_jyear;
+          star.pmra_masyr = pmra_masyr;
+          star.pmdec_masyr = pmdec_masyr;
+          star.parallax_mas = parallax_mas;
+          const AzEl a = frame.IcrsToObserved(star);
+          az.mutable_at(i) = a.az_rad * kRadToDeg;
+          el.mutable_at(i) = a.el_rad * kRadToDeg;
+        }
+        return py::make_tuple(az, el);
+      },
+      py::arg("ra_deg"), py::arg("dec_deg"), py::arg("site"), py::arg("time"),
+      py::arg("pressure_hpa") = 0.0, py::arg("temperature_c") = 10.0, py::arg("humidity") = 0.5,
+      py::arg("wavelength_um") = 0.55, py::arg("dut1_s") = 0.0, py::arg("epoch_jyear") = 2000.0,
+      py::arg("pmra_masyr") = 0.0, py::arg("pmdec_masyr") = 0.0, py::arg("parallax_mas") = 0.0);
+  m.def(
+      "radec",
+      [](py::array_t<double, py::array::forcecast> az_deg, py::array_t<double, py::array::forcecast> el_deg,
+         const std::vector<double>& site, const std::string& time, double pressure_hpa,
+         double temperature_c, double humidity, double wavelength_um, double dut1_s) {
+        const ObservedFrame frame =
+            MakeFrame(site, time, pressure_hpa, temperature_c, humidity, wavelength_um, dut1_s);
+        SKYREG_REQUIRE(az_deg.size() == el_deg.size(),
+                       "radec: az_deg and el_deg differ in length (" << az_deg.size() << " vs "
+                                                                    << el_deg.size() << ")");
+        const py::ssize_t n = az_deg.size();
+        py::array_t<double> ra(n), dec(n);
+        for (py::ssize_t i = 0; i < n; ++i) {
+          const double el = el_deg.data()[i];
+          SKYREG_REQUIRE(el >= -90 && el <= 90, "radec: el_deg must be within [-90, 90], got " << el);
+          const RaDec r = frame.ObservedToIcrs(az_deg.data()[i] * kDegToRad, el * kDegToRad);
+          ra.mutable_at(i) = r.ra_rad * kRadToDeg;
+          dec.mutable_at(i) = r.dec_rad * kRadToDeg;
+        }
+        return py::make_tuple(ra, dec);
+      },
+      py::arg("az_deg"), py::arg("el_deg"), py::arg("site"), py::arg("time"),
+      py::arg("pressure_hpa") = 0.0, py::arg("temperature_c") = 10.0, py::arg("humidity") = 0.5,
+      py::arg("wavelength_um") = 0.55, py::arg("dut1_s") = 0.0);
+}
+
+}  // namespace
+}  // namespace skyreg::python
+
+PYBIND11_MODULE(_skyreg, m) {
+  using namespace skyreg::python;
+  m.doc() = "skyreg's C++ library (internal: use the skyreg package; docs/python.md)";
+  static py::exception<skyreg::Error> error(m, "Error", PyExc_RuntimeError);
+  static py::exception<skyreg::InputError> input_error(m, "InputError", PyExc_ValueError);
+  static py::exception<skyreg::InternalError> internal_error(m, "InternalError", error.ptr());
+  py::register_exception_translator([](std::exception_ptr p) {
+    try {
+      if (p) std::rethrow_exception(p);
+    } catch (const skyreg::InputError& e) {
+      input_error(e.what());
+    } catch (const skyreg::InternalError& e) {
+      internal_error(e.what());
+    } catch (const skyreg::Error& e) {
+      error(e.what());
+    }
+  });
+  BindDetection(m);
+  BindCatalog(m);
+  BindSky(m);
+  BindSolve(m);
+}

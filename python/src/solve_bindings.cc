@@ -1,0 +1,259 @@
+// python/src/solve_bindings.cc: solve, register and batch-frame bindings of skyreg._skyreg.
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "skyreg/batch/batch.h"
+#include "skyreg/batch/frame_hints.h"
+#include "skyreg/calibrate/wcs.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/register/register.h"
+#include "skyreg/register/register_io.h"
+#include "skyreg/rig/rig.h"
+#include "skyreg/solve/hints.h"
+#include "skyreg/solve/solve.h"
+#include "skyreg/solve/solve_file.h"
+#include "skyreg/solve/solve_json.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+#include "skyreg_bindings.h"
+
+namespace py = pybind11;
+
+namespace skyreg::python {
+namespace {
+
+// The caller's hints: the keys of skyreg.solve(hints=...) (batch/frame_hints.h, docs/python.md),
+// the same meaning and units as the `skyreg solve` options of the same names.
+SolveHints HintsFromDict(const py::dict& d) { return HintsFromJson(PythonToJson(d), "hints"); }
+
+// The identified stars of a solve as columns (numpy arrays; id and name lists).
+
+py::dict StarColumns(const SolveResult& r) {
+  const py::ssize_t n = static_cast<py::ssize_t>(r.stars.size());
+  py::array_t<double> mu(n), mv(n), pu(n), pv(n), res(n), mag(n);
+  py::array_t<int32_t> det(n);
+  py::array_t<uint32_t> cat(n), flags(n);
+  py::array_t<bool> outlier(n);
+  py::list ids, names;
+  for (py::ssize_t i = 0; i < n; ++i) {
+    const SolvedStar& s = r.stars[i];
+    mu.mutable_at(i) = s.measured_uv_px.x();
+    mv.mutable_at(i) = s.measured_uv_px.y();
+    pu.mutable_at(i) = s.predicted_uv_px.x();
+    pv.mutable_at(i) = s.predicted_uv_px.y();
+    res.mutable_at(i) = s.residual_px;
+    mag.mutable_at(i) = s.mag;
+    det.mutable_at(i) = s.detection_index;
+    cat.mutable_at(i) = s.catalog_index;
+    flags.mutable_at(i) = s.detection_flags;
+    outlier.mutable_at(i) = s.outlier;
+    ids.append(s.id);
+    names.append(s.name);
+  }
+  py::dict d;
+  d["measured_u_px"] = mu;
+  d["measured_v_px"] = mv;
+  d["predicted_u_px"] = pu;
+  d["predicted_v_px"] = pv;
+  d["residual_px"] = res;
+  d["mag"] = mag;
+  d["detection_index"] = det;
+  d["catalog_index"] = cat;
+  d["detection_flags"] = flags;
+  d["outlier"] = outlier;
+  d["id"] = ids;
+  d["name"] = names;
+  return d;
+}
+
+
+nlohmann::json FrameToJson(const BatchFrame& f) {
+  return {{"image", f.image}, {"camera", f.camera}, {"hints", f.hints}, {"index", f.index},
+          {"chain", f.chain}, {"seed_from", f.seed_from}};
+}
+
+BatchFrame FrameFromJson(const nlohmann::json& j) {
+  SKYREG_REQUIRE(j.is_object() && j.contains("image") && j["image"].is_string(),
+                 "batch frame: expected a dict with \"image\", got " << j.dump());
+  BatchFrame f;
+  f.image = j["image"].get<std::string>();
+  f.camera = j.value("camera", std::string());
+  f.hints = j.value("hints", nlohmann::json::object());
+  f.index = j.value("index", 0);
+  f.chain = j.value("chain", -1);
+  f.seed_from = j.value("seed_from", -1);
+  return f;
+}
+
+py::object FramesToPython(const std::vector<BatchFrame>& frames) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const BatchFrame& f : frames) a.push_back(FrameToJson(f));
+  return JsonToPython(a);
+}
+
+std::vector<BatchFrame> FramesFromPython(const py::object& frames) {
+  const nlohmann::json a = PythonToJson(frames);
+  SKYREG_REQUIRE(a.is_array(), "batch frames: expected a list of frame dicts");
+  std::vector<BatchFrame> out;
+  for (const nlohmann::json& j : a) out.push_back(FrameFromJson(j));
+  return out;
+}
+
+}  // namespace
+
+void BindSolve(py::module_& m) {
+  py::enum_<SolveMode>(m, "SolveMode")
+      .value("auto", SolveMode::kAuto)
+      .value("hinted", SolveMode::kHinted)
+      .value("blind", SolveMode::kBlind);
+  py::class_<SolveOptions>(m, "SolveOptions")
+      .def(py::init<>())
+      .def_readwrite("mode", &SolveOptions::mode)
+      .def_readwrite("fov_min_deg", &SolveOptions::fov_min_deg)
+      .def_readwrite("fov_max_deg", &SolveOptions::fov_max_deg)
+      .def_readwrite("detection", &SolveOptions::detection)
+      .def_readwrite("pointing_tolerance_deg", &SolveOptions::pointing_tolerance_deg)
+      .def_readwrite("focal_tolerance", &SolveOptions::focal_tolerance)
+      .def_readwrite("parity", &SolveOptions::parity)
+      .def_readwrite("reference_mag_max", &SolveOptions::reference_mag_max)
+      .def_readwrite("max_observed_stars", &SolveOptions::max_observed_stars)
+      .def_readwrite("calibrate", &SolveOptions::calibrate)
+      .def_readwrite("rematch_gate_px", &SolveOptions::rematch_gate_px)
+      .def_readwrite("refined_gate_px", &SolveOptions::refined_gate_px)
+      .def("check", &SolveOptions::Check);
+
+  m.def(
+      "solve",
+      [](const py::object& source, const py::dict& hints_dict, const SolveOptions& solve_options,
+         bool blind, int hdu, const Catalog& catalog, bool want_wcs) {
+        SolveFileOptions options;
+        options.solve = solve_options;
+        if (blind) options.solve.mode = SolveMode::kBlind;
+        options.hdu = hdu;
+        options.always_fit_wcs = want_wcs;
+        options.Check();
+        const SolveHints hints = HintsFromDict(hints_dict);
+        const bool is_path = py::isinstance<py::str>(source) || py::hasattr(source, "__fspath__");
+        SolveFileResult file;
+        if (is_path) {
+          const std::string path = py::str(py::module_::import("os").attr("fspath")(source));
+          py::gil_scoped_release release;
+          file = SolveFile(path, hints, catalog, options);
+        } else {
+          const Image image = ImageFromObject(source, hdu);
+          CheckSignals();
+          py::gil_scoped_release release;
+          file = SolveLoadedImage(image, "<array>", hints, catalog, options);
+        }
+        CheckSignals();
+        py::dict d;
+        d["document"] = JsonToPython(file.document);
+        d["wcs_cards"] = file.has_wcs ? file.wcs.HeaderCards() : std::vector<std::string>{};
+        d["stars"] = StarColumns(file.result);
+        return d;
+      },
+      py::arg("image"), py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("hdu"),
+      py::arg("catalog"), py::arg("wcs"),
+      "Solves one image (solve/solve_file.h): hints from the FITS header (for a FITS path) and "
+      "the caller (the caller wins); returns {document, wcs_cards, stars}.");
+
+  m.def(
+      "register",
+      [](const py::object& rig_source, const Catalog& catalog, double pointing_tol_deg,
+         double seeded_tol_deg, bool seed, bool joint, const std::string& reference,
+         int num_threads) {
+        Rig rig;
+        if (py::isinstance<py::dict>(rig_source)) {
+          rig = ParseRig(PythonToJson(rig_source), "<rig dict>");
+        } else {
+          const std::string path = py::str(py::module_::import("os").attr("fspath")(rig_source));
+          rig = ReadRigFile(path);
+        }
+        RegisterOptions options;
+        options.solve.pointing_tolerance_deg = pointing_tol_deg;
+        options.seeded_pointing_tolerance_deg = seeded_tol_deg;
+        options.seed = seed;
+        options.joint = joint;
+        options.reference_camera = reference;
+        options.num_threads = num_threads;
+        options.Check();
+        nlohmann::json document;
+        {
+          py::gil_scoped_release release;
+          const std::vector<Image> images = ReadRigImages(rig);
+          {
+            CheckSignals();
+          }
+          const RegistrationResult result = RegisterImages(rig, images, catalog, options);
+          document = RegistrationToJson(result, rig);
+        }
+        CheckSignals();
+        return JsonToPython(document);
+      },
+      py::arg("rig"), py::arg("catalog"), py::arg("pointing_tolerance_deg") = 1.0,
+      py::arg("seeded_pointing_tolerance_deg") = 0.5, py::arg("seed") = true,
+      py::arg("joint") = true, py::arg("reference_camera") = "", py::arg("num_threads") = 2,
+      "Registers every camera of a rig (path or dict); returns the registration.json document.");
+
+  py::class_<BatchOptions>(m, "BatchOptions")
+      .def(py::init<>())
+      .def_readwrite("solve", &BatchOptions::solve)
+      .def_readwrite("chain_length", &BatchOptions::chain_length)
+      .def_readwrite("seed_max_move_deg", &BatchOptions::seed_max_move_deg)
+      .def_readwrite("seed_pointing_tolerance_deg", &BatchOptions::seed_pointing_tolerance_deg)
+      .def_readwrite("seed_focal_tolerance", &BatchOptions::seed_focal_tolerance)
+      .def_readwrite("stars", &BatchOptions::stars)
+      .def_readwrite("threads", &BatchOptions::threads)
+      .def_readwrite("jobs", &BatchOptions::jobs)
+      .def("check", &BatchOptions::Check);
+  m.def("batch_read_manifest", [](const std::string& path) { return FramesToPython(ReadManifest(path)); });
+  m.def("batch_frames_from_patterns",
+        [](const std::vector<std::string>& patterns) { return FramesToPython(FramesFromPatterns(patterns)); });
+  m.def("batch_plan", [](const py::object& frames, int chain_length) {
+    std::vector<BatchFrame> f = FramesFromPython(frames);
+    for (size_t i = 0; i < f.size(); ++i) f[i].index = static_cast<int>(i);
+    PlanChains(f, chain_length);
+    return FramesToPython(f);
+  });
+  m.def("batch_select_shard", [](const py::object& frames, int k, int n) {
+    return FramesToPython(SelectShard(FramesFromPython(frames), k, n));
+  });
+  m.def(
+      "batch_solve_frame",
+      [](const py::object& frame, const py::object& previous, const BatchOptions& options,
+         const Catalog& catalog) {
+        options.Check();
+        const BatchFrame f = FrameFromJson(PythonToJson(frame));
+        const nlohmann::json prev = previous.is_none() ? nlohmann::json() : PythonToJson(previous);
+        nlohmann::json line;
+        {
+          py::gil_scoped_release release;
+          line = SolveFrame(f, f.seed_from >= 0 ? prev : nlohmann::json(), options, catalog);
+        }
+        return line.dump();
+      },
+      py::arg("frame"), py::arg("previous"), py::arg("options"), py::arg("catalog"),
+      "Solves one planned frame, seeded from the previous frame's line; returns its JSON line (text).");
+  m.def("batch_read_results", [](const std::string& dir) {
+    nlohmann::json out = nlohmann::json::object();
+    for (auto& [image, line] : ReadResults(dir)) out[image] = line;
+    return JsonToPython(out);
+  });
+  py::class_<ResultsWriter, std::shared_ptr<ResultsWriter>>(m, "ResultsWriter")
+      .def(py::init<const std::string&>())
+      .def("append", [](ResultsWriter& w, const std::string& line_text) {
+        w.Append(nlohmann::json::parse(line_text));
+      })
+      .def_property_readonly("path", [](const ResultsWriter& w) { return w.path().string(); });
+  m.def("batch_summary_table", [](const py::object& lines) {
+    const nlohmann::json a = PythonToJson(lines);
+    return SummaryTable(std::vector<nlohmann::json>(a.begin(), a.end()));
+  });
+}
+
+}  // namespace skyreg::python

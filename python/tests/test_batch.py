@@ -1,0 +1,172 @@
+"""`skyreg batch`: lines, resume after a kill, shards, seeding, and the Python in-process run."""
+
+import json
+import os
+import signal
+import subprocess
+import time
+
+import pytest
+
+import skyreg
+from conftest import run_cli
+
+# Fields that legitimately differ between two runs of the same frame.
+VOLATILE = ("time_ms", "timings", "load_ms", "time_total_ms")
+
+
+def stable(obj):
+    """A line without its wall-clock fields."""
+    if isinstance(obj, dict):
+        return {k: stable(v) for k, v in obj.items() if k not in VOLATILE and not k.endswith("_ms")}
+    if isinstance(obj, list):
+        return [stable(v) for v in obj]
+    return obj
+
+
+def lines_of(folder):
+    out = []
+    for name in sorted(os.listdir(folder)):
+        if name.endswith(".jsonl"):
+            with open(os.path.join(folder, name)) as f:
+                out += [json.loads(l) for l in f if l.strip()]
+    return out
+
+
+@pytest.fixture(scope="module")
+def reference(exe, night, tmp_path_factory):
+    """One uninterrupted batch run of the night (2 jobs x 1 thread)."""
+    out = tmp_path_factory.mktemp("ref")
+    proc = run_cli(exe, "batch", night / "manifest.txt", "--out", out, "--jobs", "2", "--threads", "2",
+                   "--chain-length", "4")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = lines_of(out)
+    return {l["image"]: l for l in lines}, proc
+
+
+def test_batch_solves_every_frame_once_with_a_summary(reference, night):
+    by_image, proc = reference
+    frames = [l for l in (night / "manifest.txt").read_text().splitlines() if l and not l.startswith("#")]
+    assert sorted(by_image) == sorted(str(night / f) for f in frames)
+    assert all(l["solved"] for l in by_image.values())
+    assert "median rms residual" in proc.stdout and "solved" in proc.stdout
+    # Plain log lines when stderr is not a terminal: one per frame.
+    assert proc.stderr.count("[") >= len(frames)
+
+
+def test_seeding_follows_cameras_and_stops_at_a_slew(reference):
+    by_image, _ = reference
+    lines = sorted(by_image.values(), key=lambda l: l["index"])
+    cameras = {l["camera"] for l in lines}
+    assert cameras == {"INSTRUME east", "INSTRUME west"}
+    for l in lines:
+        seed = l["seed"]
+        if seed.get("seeded"):
+            prev = by_image[seed["from"]]
+            assert prev["camera"] == l["camera"] and prev["index"] < l["index"]
+            assert seed["moved_deg"] < 1.0
+    seeded = [l for l in lines if l["seed"].get("seeded")]
+    # Chains of 4 over 8 frames per camera: frames 2-4 and 6-8 of each chain may be seeded, but
+    # the 3 deg slew (exposure 6) breaks one: at least 8 seeded, at most 12.
+    assert 8 <= len(seeded) <= 12, [l["seed"] for l in lines]
+    moved = [l for l in lines if l["seed"].get("moved_deg", 0) > 1.0]
+    assert moved and all(not l["seed"]["seeded"] for l in moved)
+
+
+def test_resume_after_kill_redoes_nothing_and_gives_identical_lines(exe, night, reference, tmp_path):
+    by_image, _ = reference
+    out = tmp_path / "resumed"
+    cmd = [exe, "batch", str(night / "manifest.txt"), "--out", str(out), "--jobs", "2",
+           "--threads", "2", "--chain-length", "4"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    results = out / "results.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline:
+        if results.exists() and results.read_text().count("\n") >= 5:
+            break
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    first = lines_of(out)
+    assert 5 <= len(first) < len(by_image), len(first)
+    # Cut the last line in half, as a kill in the middle of a write would.
+    text = results.read_text()
+    results.write_text(text + text.splitlines()[0][:40])
+    proc2 = subprocess.run(cmd, capture_output=True, text=True)
+    assert proc2.returncode == 0, proc2.stdout + proc2.stderr
+    after = lines_of(out)
+    images = [l["image"] for l in after]
+    assert len(images) == len(set(images)) == len(by_image)  # nothing lost, nothing twice
+    assert f"{len(first)} already done" in proc2.stdout
+    for l in after:
+        assert stable(l) == stable(by_image[l["image"]]), l["image"]
+
+
+def test_sigint_stops_cleanly_and_resumes(exe, night, reference, tmp_path):
+    by_image, _ = reference
+    out = tmp_path / "int"
+    cmd = [exe, "batch", str(night / "manifest.txt"), "--out", str(out), "--jobs", "1",
+           "--threads", "1", "--chain-length", "4"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    results = out / "results.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (results.exists() and results.read_text().count("\n") >= 2):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    stdout, _ = proc.communicate(timeout=60)
+    assert proc.returncode == 130, stdout
+    assert "INTERRUPTED" in stdout
+    subprocess.run(cmd, capture_output=True, check=True)
+    after = lines_of(out)
+    assert sorted(l["image"] for l in after) == sorted(by_image)
+    # --jobs 1 --threads 1: detection on one thread, as in the reference (1 thread per job).
+    for l in after:
+        assert stable(l) == stable(by_image[l["image"]])
+
+
+def test_shards_together_equal_the_whole(exe, night, reference, tmp_path):
+    by_image, _ = reference
+    out = tmp_path / "shards"
+    for k in (1, 2, 3):
+        run_cli(exe, "batch", night / "manifest.txt", "--out", out, "--jobs", "2", "--threads", "2",
+                "--chain-length", "4", "--shard", f"{k}/3")
+    names = sorted(os.listdir(out))
+    assert names == ["results-1of3.jsonl", "results-2of3.jsonl", "results-3of3.jsonl"]
+    after = lines_of(out)
+    assert sorted(l["image"] for l in after) == sorted(by_image)
+    for l in after:
+        assert stable(l) == stable(by_image[l["image"]])
+
+
+def test_python_in_process_run_equals_the_cli(night, reference, tmp_path):
+    by_image, _ = reference
+    lines = skyreg.batch.run(str(night / "manifest.txt"), out=tmp_path, chain_length=4)
+    assert len(lines) == len(by_image)
+    for l in lines:
+        assert stable(l) == stable(by_image[l["image"]])
+    assert "frames" in skyreg.batch.summary_table(lines)
+    # A second run does nothing and returns the same lines.
+    again = skyreg.batch.run(str(night / "manifest.txt"), out=tmp_path, chain_length=4)
+    assert [stable(l) for l in again] == [stable(l) for l in lines]
+    assert sum(1 for _ in open(tmp_path / "python.jsonl")) == len(by_image)
+
+
+def test_bad_manifest_and_usage(exe, tmp_path):
+    bad = tmp_path / "m.txt"
+    bad.write_text('{"image": "a.fits", "hint": {}}\n')
+    proc = run_cli(exe, "batch", bad, "--out", tmp_path / "o", check=False)
+    assert proc.returncode == 2 and "m.txt:1" in proc.stderr
+    proc = run_cli(exe, "batch", tmp_path / "*.nothing", "--out", tmp_path / "o", check=False)
+    assert proc.returncode == 2 and "no file matches" in proc.stderr
+    proc = run_cli(exe, "batch", bad, "--out", tmp_path / "o", "--shard", "3/2", check=False)
+    assert proc.returncode == 2
+
+
+def test_unreadable_frame_is_a_line_not_a_crash(exe, night, tmp_path):
+    m = tmp_path / "m.txt"
+    m.write_text(f"{night / 'east_e00.fits'}\n{tmp_path / 'missing.fits'}\n")
+    proc = run_cli(exe, "batch", m, "--out", tmp_path / "o")
+    assert proc.returncode == 1
+    lines = {l["image"]: l for l in lines_of(tmp_path / "o")}
+    assert lines[str(tmp_path / "missing.fits")]["reason"] == "error"
+    assert lines[str(night / "east_e00.fits")]["solved"]

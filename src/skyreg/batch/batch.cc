@@ -1,0 +1,524 @@
+#include "skyreg/batch/batch.h"
+
+#include <fcntl.h>
+#include <glob.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <condition_variable>
+#include <fstream>
+#include <map>
+#include <set>
+#include <sstream>
+#include <thread>
+
+#include "skyreg/batch/frame_hints.h"
+#include "skyreg/camera/pointing.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/solve/hints.h"
+#include "skyreg/solve/solve_file.h"
+#include "skyreg/solve/solve_json.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace fs = std::filesystem;
+
+void BatchOptions::Check() const {
+  solve.Check();
+  SKYREG_REQUIRE(chain_length >= 1, "batch: chain_length must be >= 1, got " << chain_length);
+  SKYREG_REQUIRE(seed_max_move_deg >= 0, "batch: seed_max_move_deg must be >= 0, got " << seed_max_move_deg);
+  SKYREG_REQUIRE(seed_pointing_tolerance_deg > 0,
+                 "batch: seed_pointing_tolerance_deg must be > 0, got " << seed_pointing_tolerance_deg);
+  SKYREG_REQUIRE(seed_focal_tolerance > 0, "batch: seed_focal_tolerance must be > 0, got " << seed_focal_tolerance);
+  SKYREG_REQUIRE(threads >= 0, "batch: threads must be >= 0, got " << threads);
+  SKYREG_REQUIRE(jobs >= 0, "batch: jobs must be >= 0, got " << jobs);
+  SKYREG_REQUIRE(shard_n >= 1 && shard_k >= 1 && shard_k <= shard_n,
+                 "batch: shard must be K/N with 1 <= K <= N, got " << shard_k << "/" << shard_n);
+}
+
+namespace {
+
+std::string AbsolutePath(const fs::path& path, const fs::path& base) {
+  fs::path p = path.is_absolute() ? path : base / path;
+  return fs::absolute(p).lexically_normal().string();
+}
+
+}  // namespace
+
+std::vector<BatchFrame> ReadManifest(const fs::path& path) {
+  std::ifstream in(path);
+  SKYREG_REQUIRE(in, path.string() << ": cannot open the manifest");
+  const fs::path base = fs::absolute(path).parent_path();
+  std::vector<BatchFrame> frames;
+  std::string line;
+  int line_number = 0;
+  while (std::getline(in, line)) {
+    ++line_number;
+    const size_t first = line.find_first_not_of(" \t\r");
+    if (first == std::string::npos || line[first] == '#') continue;
+    const size_t last = line.find_last_not_of(" \t\r");
+    const std::string text = line.substr(first, last - first + 1);
+    BatchFrame frame;
+    if (text[0] == '{') {
+      nlohmann::json j;
+      try {
+        j = nlohmann::json::parse(text);
+      } catch (const nlohmann::json::exception& e) {
+        SKYREG_REQUIRE(false, path.string() << ":" << line_number << ": not a JSON object: " << e.what());
+      }
+      SKYREG_REQUIRE(j.contains("image") && j["image"].is_string(),
+                     path.string() << ":" << line_number << ": the object needs \"image\": a path");
+      for (const auto& item : j.items()) {
+        SKYREG_REQUIRE(item.key() == "image" || item.key() == "camera" || item.key() == "hints",
+                       path.string() << ":" << line_number << ": unknown key \"" << item.key()
+                                     << "\" (known: image, camera, hints)");
+      }
+      frame.image = AbsolutePath(j["image"].get<std::string>(), base);
+      if (j.contains("camera")) {
+        SKYREG_REQUIRE(j["camera"].is_string(), path.string() << ":" << line_number << ": \"camera\" must be a string");
+        frame.camera = j["camera"].get<std::string>();
+      }
+      if (j.contains("hints")) {
+        SKYREG_REQUIRE(j["hints"].is_object(), path.string() << ":" << line_number << ": \"hints\" must be an object");
+        // Checked now, so a bad manifest fails before any frame is solved.
+        HintsFromJson(j["hints"], path.string() + ":" + std::to_string(line_number) + ": hints");
+        frame.hints = j["hints"];
+      }
+    } else {
+      frame.image = AbsolutePath(text, base);
+    }
+    if (frame.hints.is_null()) frame.hints = nlohmann::json::object();
+    frame.index = static_cast<int>(frames.size());
+    frames.push_back(std::move(frame));
+  }
+  SKYREG_REQUIRE(!frames.empty(), path.string() << ": the manifest lists no frames");
+  return frames;
+}
+
+std::vector<BatchFrame> FramesFromPatterns(const std::vector<std::string>& patterns) {
+  std::vector<BatchFrame> frames;
+  for (const std::string& pattern : patterns) {
+    glob_t g{};
+    const int rc = glob(pattern.c_str(), 0, nullptr, &g);
+    std::vector<std::string> matches;
+    if (rc == 0) {
+      for (size_t i = 0; i < g.gl_pathc; ++i) matches.emplace_back(g.gl_pathv[i]);
+    }
+    globfree(&g);
+    SKYREG_REQUIRE(!matches.empty(), pattern << ": no file matches");
+    std::sort(matches.begin(), matches.end());
+    for (const std::string& m : matches) {
+      BatchFrame frame;
+      frame.image = AbsolutePath(m, fs::current_path());
+      frame.hints = nlohmann::json::object();
+      frame.index = static_cast<int>(frames.size());
+      frames.push_back(std::move(frame));
+    }
+  }
+  return frames;
+}
+
+void PlanChains(std::vector<BatchFrame>& frames, int chain_length) {
+  SKYREG_REQUIRE(chain_length >= 1, "batch: chain_length must be >= 1, got " << chain_length);
+  for (BatchFrame& f : frames) {
+    if (!f.camera.empty()) continue;
+    std::string instrument;
+    try {
+      if (fs::exists(f.image) && DetectImageFormat(f.image) == ImageFormat::kFits) {
+        instrument = ReadFitsHeader(f.image).GetString("INSTRUME").value_or("");
+      }
+    } catch (const InputError&) {
+      // An unreadable frame gets its own error line when solved; it chains by folder.
+    }
+    f.camera = !instrument.empty() ? "INSTRUME " + instrument
+                                   : "folder " + fs::path(f.image).parent_path().string();
+  }
+  std::map<std::string, std::pair<int, int>> open;  // camera -> (its open chain, frames in it)
+  std::map<std::string, int> last_index;
+  int chains = 0;
+  for (BatchFrame& f : frames) {
+    auto it = open.find(f.camera);
+    if (it == open.end() || it->second.second >= chain_length) {
+      f.chain = chains++;
+      f.seed_from = -1;
+      open[f.camera] = {f.chain, 1};
+    } else {
+      f.chain = it->second.first;
+      f.seed_from = last_index[f.camera];
+      ++it->second.second;
+    }
+    last_index[f.camera] = f.index;
+  }
+}
+
+std::vector<BatchFrame> SelectShard(const std::vector<BatchFrame>& frames, int k, int n) {
+  SKYREG_REQUIRE(n >= 1 && k >= 1 && k <= n, "batch: shard must be K/N with 1 <= K <= N, got " << k << "/" << n);
+  std::vector<BatchFrame> out;
+  for (const BatchFrame& f : frames) {
+    SKYREG_CHECK(f.chain >= 0, "frames must be planned (PlanChains) before sharding");
+    if (f.chain % n == k - 1) out.push_back(f);
+  }
+  return out;
+}
+
+namespace {
+
+double Ms(std::chrono::steady_clock::time_point since) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
+}
+
+nlohmann::json PointingJson(const SolveHints& h) {
+  if (h.mount) {
+    return {{"az_deg", h.mount->az_rad * kRadToDeg}, {"el_deg", h.mount->el_rad * kRadToDeg},
+            {"roll_deg", h.mount->roll_rad * kRadToDeg}};
+  }
+  if (h.equatorial) {
+    return {{"ra_deg", h.equatorial->ra_rad * kRadToDeg}, {"dec_deg", h.equatorial->dec_rad * kRadToDeg},
+            {"roll_deg", h.equatorial->roll_rad * kRadToDeg}};
+  }
+  return nullptr;
+}
+
+Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& q) {
+  return Eigen::Quaterniond(q.at("w").get<double>(), q.at("x").get<double>(), q.at("y").get<double>(),
+                            q.at("z").get<double>());
+}
+
+// The reported attitude of a pointing JSON (mount: cam_from_enu; equatorial: cam_from_icrs).
+bool ReportedAttitude(const nlohmann::json& p, bool& horizontal, Eigen::Quaterniond& q) {
+  if (!p.is_object()) return false;
+  if (p.contains("az_deg")) {
+    horizontal = true;
+    q = CamFromEnuFromMount({p["az_deg"].get<double>() * kDegToRad, p["el_deg"].get<double>() * kDegToRad,
+                             p["roll_deg"].get<double>() * kDegToRad});
+    return true;
+  }
+  if (p.contains("ra_deg")) {
+    horizontal = false;
+    q = CamFromIcrsFromEquatorial({p["ra_deg"].get<double>() * kDegToRad, p["dec_deg"].get<double>() * kDegToRad,
+                                   p["roll_deg"].get<double>() * kDegToRad});
+    return true;
+  }
+  return false;
+}
+
+// Seeds `hints` from the previous frame's line (see the contract). Returns the seed record
+// (null when not seeded, with the reason in why_not).
+nlohmann::json Seed(const nlohmann::json& previous, SolveHints& hints, const BatchOptions& options,
+                    std::string& why_not) {
+  if (previous.is_null()) {
+    why_not = "first frame of its chain";
+    return nullptr;
+  }
+  if (!previous.value("solved", false) || !previous.contains("result") ||
+      !previous["result"].contains("attitude")) {
+    why_not = "previous frame not solved";
+    return nullptr;
+  }
+  const nlohmann::json& att = previous["result"]["attitude"];
+  bool prev_horizontal = false, cur_horizontal = false;
+  Eigen::Quaterniond prev_reported, cur_reported;
+  const bool prev_has = ReportedAttitude(previous.value("reported_pointing", nlohmann::json()),
+                                         prev_horizontal, prev_reported);
+  const bool cur_has = ReportedAttitude(PointingJson(hints), cur_horizontal, cur_reported);
+  nlohmann::json record = {{"from", previous["image"]}};
+  if (!cur_has) {
+    // No reported pointing (a blind frame): the previous solution itself, in ICRS, at the
+    // unseeded pointing tolerance (the sky drifts 0.25 deg a minute past a fixed camera).
+    const EquatorialPointing eq = EquatorialFromCamFromIcrs(QuaternionFromJson(att.at("cam_from_icrs")));
+    hints.equatorial = eq;
+    hints.mount.reset();
+    record["seeded"] = true;
+    record["kind"] = "previous solution (no reported pointing)";
+  } else {
+    if (!prev_has || prev_horizontal != cur_horizontal ||
+        (prev_horizontal && !att.contains("cam_from_enu"))) {
+      why_not = "no comparable reported pointing";
+      return nullptr;
+    }
+    const double moved_deg = RotationAngleBetween(prev_reported, cur_reported) * kRadToDeg;
+    record["moved_deg"] = moved_deg;
+    if (moved_deg > options.seed_max_move_deg) {
+      record["seeded"] = false;
+      record["why_not"] = "mount moved";
+      return record;
+    }
+    const Eigen::Quaterniond prev_solved =
+        QuaternionFromJson(att.at(prev_horizontal ? "cam_from_enu" : "cam_from_icrs"));
+    // The previous frame's pointing error, carried to this frame's reported pointing.
+    const Eigen::Quaterniond seeded = (prev_solved * prev_reported.conjugate() * cur_reported).normalized();
+    if (cur_horizontal) {
+      hints.mount = MountFromCamFromEnu(seeded);
+    } else {
+      hints.equatorial = EquatorialFromCamFromIcrs(seeded);
+    }
+    record["seeded"] = true;
+    record["kind"] = "pointing error of the previous frame";
+  }
+  hints.pointing_source = "seeded from " + previous["image"].get<std::string>();
+  const nlohmann::json& cam = previous["result"].value("camera", nlohmann::json::object());
+  if (cam.contains("focal_mm") && cam["focal_mm"].is_number()) {
+    hints.focal_mm = cam["focal_mm"].get<double>();
+    hints.focal_source = hints.pointing_source;
+    if (!hints.pixel_um && previous["result"].contains("hints") &&
+        previous["result"]["hints"].contains("pixel_um")) {
+      hints.pixel_um = previous["result"]["hints"]["pixel_um"].get<double>();
+      hints.pixel_source = hints.pointing_source;
+    }
+  }
+  return record;
+}
+
+}  // namespace
+
+nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previous,
+                          const BatchOptions& options, const Catalog& catalog) {
+  const auto start = std::chrono::steady_clock::now();
+  nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
+                         {"index", frame.index}, {"chain", frame.chain}};
+  try {
+    SolveHints own = HintsFromJson(frame.hints, frame.image + ": manifest hints");
+    if (DetectImageFormat(frame.image) == ImageFormat::kFits) {
+      own = MergeHints(own, HintsFromFitsHeader(ReadFitsHeader(frame.image), frame.image));
+    }
+    line["reported_pointing"] = PointingJson(own);
+    const Image image = ReadImage(frame.image);
+    SolveHints hints = own;
+    std::string why_not;
+    nlohmann::json seed = Seed(previous, hints, options, why_not);
+    const bool seeded = seed.is_object() && seed.value("seeded", false);
+    SolveFileOptions file_options;
+    file_options.solve = options.solve;
+    file_options.always_fit_wcs = true;  // its figures go into the line
+    if (seeded) {
+      file_options.solve.mode = SolveMode::kHinted;
+      if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;
+      file_options.solve.focal_tolerance = options.seed_focal_tolerance;
+    }
+    SolveFileResult file = SolveLoadedImage(image, frame.image, hints, catalog, file_options);
+    if (seeded && !file.result.solved) {
+      seed["retried_unseeded"] = true;
+      seed["seeded_reason"] = file.result.summary.reason;
+      file_options.solve = options.solve;
+      file = SolveLoadedImage(image, frame.image, own, catalog, file_options);
+    }
+    if (seed.is_null()) seed = {{"seeded", false}, {"why_not", why_not}};
+    line["seed"] = seed;
+    nlohmann::json doc = std::move(file.document);
+    if (!options.stars) doc.erase("stars");
+    line["solved"] = file.result.solved;
+    line["reason"] = file.result.summary.reason;
+    line["summary"] = file.result.summary.BriefReport();
+    line["identified"] = file.result.summary.identified;
+    line["rms_residual_px"] = file.result.summary.rms_residual_px;
+    line["result"] = std::move(doc);
+  } catch (const InputError& e) {
+    line["solved"] = false;
+    line["reason"] = "error";
+    line["error"] = e.what();
+  }
+  line["time_ms"] = Ms(start);
+  return line;
+}
+
+std::map<std::string, nlohmann::json> ReadResults(const fs::path& dir) {
+  std::map<std::string, nlohmann::json> out;
+  if (!fs::is_directory(dir)) return out;
+  std::vector<fs::path> files;
+  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
+    if (e.is_regular_file() && e.path().extension() == ".jsonl") files.push_back(e.path());
+  }
+  std::sort(files.begin(), files.end());
+  for (const fs::path& file : files) {
+    std::ifstream in(file, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    size_t begin = 0;
+    while (begin < text.size()) {
+      const size_t end = text.find('\n', begin);
+      if (end == std::string::npos) break;  // a cut last line: not done
+      try {
+        nlohmann::json j = nlohmann::json::parse(text.begin() + begin, text.begin() + end);
+        if (j.is_object() && j.contains("image") && j["image"].is_string()) {
+          std::string image = j["image"].get<std::string>();  // before j is moved from
+          out[image] = std::move(j);
+        }
+      } catch (const nlohmann::json::exception&) {
+      }
+      begin = end + 1;
+    }
+  }
+  return out;
+}
+
+ResultsWriter::ResultsWriter(const fs::path& path) : path_(path) {
+  if (path.has_parent_path()) fs::create_directories(path.parent_path());
+  fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
+  SKYREG_REQUIRE(fd_ >= 0, path.string() << ": cannot open for appending: " << std::strerror(errno));
+  // A line cut by a kill (no final newline) is removed: its frame was not finished.
+  const off_t size = ::lseek(fd_, 0, SEEK_END);
+  if (size > 0) {
+    std::ifstream in(path, std::ios::binary);
+    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    if (!text.empty() && text.back() != '\n') {
+      const size_t keep = text.rfind('\n') == std::string::npos ? 0 : text.rfind('\n') + 1;
+      SKYREG_REQUIRE(::ftruncate(fd_, static_cast<off_t>(keep)) == 0,
+                     path.string() << ": cannot remove the cut last line: " << std::strerror(errno));
+    }
+  }
+}
+
+ResultsWriter::~ResultsWriter() {
+  if (fd_ >= 0) ::close(fd_);
+}
+
+void ResultsWriter::Append(const nlohmann::json& line) {
+  const std::string text = line.dump() + "\n";
+  std::lock_guard<std::mutex> lock(mutex_);
+  size_t written = 0;
+  // One write() for the whole line; a short write (disk full, signal) is completed, and a cut
+  // line left by a kill is removed by the next writer.
+  while (written < text.size()) {
+    const ssize_t n = ::write(fd_, text.data() + written, text.size() - written);
+    if (n < 0 && errno == EINTR) continue;
+    SKYREG_REQUIRE(n > 0, path_.string() << ": write failed: " << std::strerror(errno));
+    written += static_cast<size_t>(n);
+  }
+}
+
+BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
+                         const std::map<std::string, nlohmann::json>& done,
+                         const BatchOptions& options_in,
+                         const Catalog& catalog,
+                         ResultsWriter& writer,
+                         const std::atomic<bool>& stop,
+                         const std::function<void(const BatchProgress&)>& progress) {
+  options_in.Check();
+  const auto start = std::chrono::steady_clock::now();
+  BatchRunSummary summary;
+  summary.frames = static_cast<int>(frames.size());
+  // Chains in order of their first frame; each is one unit of work.
+  std::vector<std::vector<const BatchFrame*>> chains;
+  std::map<int, size_t> chain_slot;
+  int to_do = 0;
+  for (const BatchFrame& f : frames) {
+    auto it = chain_slot.find(f.chain);
+    if (it == chain_slot.end()) {
+      it = chain_slot.emplace(f.chain, chains.size()).first;
+      chains.emplace_back();
+    }
+    chains[it->second].push_back(&f);
+    if (done.count(f.image)) {
+      ++summary.skipped;
+    } else {
+      ++to_do;
+    }
+  }
+  const int budget = options_in.threads > 0 ? options_in.threads
+                                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  int jobs = options_in.jobs > 0 ? options_in.jobs : budget;
+  jobs = std::max(1, std::min<int>(jobs, static_cast<int>(chains.size())));
+  BatchOptions options = options_in;
+  options.solve.detection.num_threads = std::max(1, budget / jobs);
+  options.solve.calibration.num_threads = 1;
+  summary.jobs = jobs;
+  summary.detect_threads = options.solve.detection.num_threads;
+
+  std::mutex mutex;  // guards next_chain, progress state and the callback
+  size_t next_chain = 0;
+  BatchProgress state;
+  state.total = to_do;
+  state.skipped = summary.skipped;
+  std::vector<std::exception_ptr> errors(jobs);
+  auto worker = [&](int job) {
+    try {
+      for (;;) {
+        size_t c;
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          if (stop.load() || next_chain >= chains.size()) return;
+          c = next_chain++;
+        }
+        nlohmann::json previous;  // the line of the chain's previous frame
+        for (const BatchFrame* f : chains[c]) {
+          auto it = done.find(f->image);
+          if (it != done.end()) {
+            previous = it->second;
+            continue;
+          }
+          if (stop.load()) return;
+          nlohmann::json line = SolveFrame(*f, f->seed_from >= 0 ? previous : nlohmann::json(), options, catalog);
+          writer.Append(line);
+          std::lock_guard<std::mutex> lock(mutex);
+          ++state.done;
+          if (line.value("solved", false)) ++state.solved;
+          state.elapsed_s = Ms(start) / 1000.0;
+          state.line = &line;
+          if (progress) progress(state);
+          state.line = nullptr;
+          previous = std::move(line);
+        }
+      }
+    } catch (...) {
+      errors[job] = std::current_exception();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int j = 1; j < jobs; ++j) pool.emplace_back(worker, j);
+  worker(0);
+  for (std::thread& t : pool) t.join();
+  for (const std::exception_ptr& e : errors) {
+    if (e) std::rethrow_exception(e);
+  }
+  summary.done = state.done;
+  summary.interrupted = stop.load() && state.done < to_do;
+  summary.elapsed_s = Ms(start) / 1000.0;
+  return summary;
+}
+
+std::string SummaryTable(const std::vector<nlohmann::json>& lines) {
+  int solved = 0;
+  std::map<std::string, int> reasons;
+  std::vector<double> rms, times;
+  int seeded = 0;
+  for (const nlohmann::json& l : lines) {
+    if (l.value("solved", false)) {
+      ++solved;
+      rms.push_back(l.value("rms_residual_px", 0.0));
+    } else {
+      ++reasons[l.value("reason", std::string("unknown"))];
+    }
+    if (l.contains("seed") && l["seed"].value("seeded", false)) ++seeded;
+    times.push_back(l.value("time_ms", 0.0));
+  }
+  auto median = [](std::vector<double> v) {
+    if (v.empty()) return std::nan("");
+    std::sort(v.begin(), v.end());
+    const size_t n = v.size();
+    return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  };
+  std::ostringstream os;
+  char buf[160];
+  const int n = static_cast<int>(lines.size());
+  std::snprintf(buf, sizeof buf, "  %-34s %8d\n", "frames", n);
+  os << buf;
+  std::snprintf(buf, sizeof buf, "  %-34s %8d  (%.1f %%)\n", "solved", solved, n ? 100.0 * solved / n : 0.0);
+  os << buf;
+  std::snprintf(buf, sizeof buf, "  %-34s %8d\n", "  of them seeded from the previous", seeded);
+  os << buf;
+  for (const auto& [reason, count] : reasons) {
+    const std::string label = "not solved: " + reason.substr(0, 22);
+    std::snprintf(buf, sizeof buf, "  %-34s %8d\n", label.c_str(), count);
+    os << buf;
+  }
+  std::snprintf(buf, sizeof buf, "  %-34s %8.3f px\n", "median rms residual (solved)", median(rms));
+  os << buf;
+  std::snprintf(buf, sizeof buf, "  %-34s %8.1f ms\n", "median time per frame (one job)", median(times));
+  os << buf;
+  return os.str();
+}
+
+}  // namespace skyreg

@@ -1,0 +1,164 @@
+// skyreg/batch/batch.h: many frames, unattended: manifests, seed chains, resumable JSON lines.
+//
+// MODULE CONTRACT (batch/)
+// What: the library behind `skyreg batch` and skyreg.batch.run (Python, Dask). A run is a list
+//   of frames (a manifest or globs), split into SEED CHAINS, each frame solved once (solve/),
+//   each result one JSON line appended to a .jsonl file in the output folder.
+// Manifest: a text file, one frame per line; blank lines and lines starting with '#' are
+//   skipped. A line is either an image path, or a JSON object {"image": PATH, "camera": KEY,
+//   "hints": {...}} where hints has the keys of skyreg.solve(hints=...) (docs/batch.md) and wins
+//   over the FITS header. Relative paths resolve against the manifest's folder.
+// Camera key (which frames seed each other): the manifest's "camera", else the FITS INSTRUME
+//   keyword, else the image's folder.
+// Seed chains: frames of one camera, in manifest order, cut every chain_length frames. The
+//   first frame of a chain is solved from its own hints; every later one from the previous
+//   frame's solution when that one solved and the reported pointing moved less than
+//   seed_max_move_deg between them: the previous frame's pointing error (solved attitude times
+//   the inverse of its reported one) is applied to this frame's reported pointing, the
+//   previous solved focal length replaces the nominal one, and the tolerances shrink to
+//   seed_pointing_tolerance_deg / seed_focal_tolerance. A seeded solve that fails is solved
+//   again from the frame's own hints. The plan depends only on the manifest and
+//   chain_length, never on --jobs, the shard, the machine or what was already done, and a
+//   frame's seed is read from the previous frame's JSON LINE (exact round trip of doubles),
+//   so an interrupted and resumed run, a sharded run and a Dask run give the same lines
+//   (timings aside).
+// Shards: --shard K/N takes the chains whose number c (0-based, in order of their first
+//   frame) has c % N == K - 1, so chains are never split between shards.
+// Output: DIR/<name>.jsonl, one JSON object per line, written with ONE write() on an O_APPEND
+//   descriptor under a process-wide mutex (lines never interleave); a file whose last line
+//   was cut by a kill is truncated back to its last complete line when it is opened again.
+//   Line: {"image": absolute path, "solved": bool, "reason", "summary", "camera", "index"
+//   (position in the manifest), "chain", "seed": {...}, "identified", "rms_residual_px",
+//   "time_ms" (this frame's wall time), "result": the solve document (solve/solve_json.h,
+//   without its per-star list unless BatchOptions::stars)}; an image that cannot be read is
+//   a line with solved false and "error": the message.
+// Resume: every *.jsonl in DIR is read first; a frame whose absolute image path has a line is
+//   not solved again (its line still seeds the next frame of its chain).
+// Threads: one budget of `threads` (0 = hardware threads) split between `jobs` concurrent
+//   chains (0 = as many as the budget, at most the number of chains) and each solve's detection
+//   threads (threads / jobs, at least 1): never more runnable threads than the budget.
+// Failure: a malformed manifest throws InputError naming the file and line; a frame's own
+//   problems (unreadable image, missing hints) are lines with "error", never exceptions.
+// Thread safety: SolveFrame is pure given its inputs; ResultsWriter::Append is thread-safe.
+#pragma once
+
+#include <atomic>
+#include <cstdio>
+#include <filesystem>
+#include <functional>
+#include <map>
+#include <mutex>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/solve/solve.h"
+
+namespace skyreg {
+
+struct BatchFrame {
+  std::string image;     // absolute, lexically normal path
+  std::string camera;    // seed-chain key (see the contract)
+  nlohmann::json hints;  // per-frame hints (object; may be empty)
+  int index = 0;         // position in the manifest (0-based)
+  int chain = -1;        // seed chain number (PlanChains)
+  int seed_from = -1;    // manifest index of the frame it may be seeded from (-1: none)
+};
+
+struct BatchOptions {
+  // Options of every solve; detection.num_threads is set from the thread budget.
+  SolveOptions solve;
+  // Frames per seed chain (>= 1; 1 = no seeding).
+  int chain_length = 16;
+  // Largest change of the reported pointing between two frames for seeding, degrees.
+  double seed_max_move_deg = 1.0;
+  // Pointing and focal tolerances of a seeded solve.
+  double seed_pointing_tolerance_deg = 0.25;
+  double seed_focal_tolerance = 0.02;
+  // Keep the per-star list of each solve in its line (large: ~150 bytes a star).
+  bool stars = false;
+  // Thread budget (0 = hardware threads) and concurrent chains (0 = the budget).
+  int threads = 0;
+  int jobs = 0;
+  // Shard k of n (1-based k), see the contract.
+  int shard_k = 1;
+  int shard_n = 1;
+  void Check() const;  // throws InputError naming the field
+};
+
+// Frames from a manifest file (see the contract) or from glob patterns / plain paths (each
+// pattern's matches sorted by name; a pattern matching nothing throws InputError). Fills
+// image, hints and index; camera is filled by PlanChains.
+std::vector<BatchFrame> ReadManifest(const std::filesystem::path& path);
+std::vector<BatchFrame> FramesFromPatterns(const std::vector<std::string>& patterns);
+
+// Fills camera (reading FITS INSTRUME where needed), chain and seed_from for every frame.
+void PlanChains(std::vector<BatchFrame>& frames, int chain_length);
+
+// The frames of shard k of n (1-based k), whole chains, in manifest order.
+std::vector<BatchFrame> SelectShard(const std::vector<BatchFrame>& frames, int k, int n);
+
+// Solves one frame, seeded from `previous` (the JSON line of frame.seed_from, or null), and
+// returns its JSON line. Never throws for the frame's own problems (see the contract).
+nlohmann::json SolveFrame(const BatchFrame& frame,
+                          const nlohmann::json& previous,
+                          const BatchOptions& options,
+                          const Catalog& catalog);
+
+// Every complete line of every *.jsonl in `dir`, by "image" (a later line for the same image
+// replaces an earlier one; lines that do not parse are skipped). Missing dir: empty.
+std::map<std::string, nlohmann::json> ReadResults(const std::filesystem::path& dir);
+
+// Appends JSON lines to one file (created with its folder; a cut last line is removed first).
+class ResultsWriter {
+ public:
+  explicit ResultsWriter(const std::filesystem::path& path);
+  ~ResultsWriter();
+  ResultsWriter(const ResultsWriter&) = delete;
+  ResultsWriter& operator=(const ResultsWriter&) = delete;
+  void Append(const nlohmann::json& line);  // one write(); throws InputError on failure
+  const std::filesystem::path& path() const { return path_; }
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+  std::mutex mutex_;
+};
+
+// Progress of a run, reported after every frame (from the job's thread, serialised).
+struct BatchProgress {
+  int done = 0;        // frames finished in this run
+  int total = 0;       // frames to do in this run (not already in DIR)
+  int solved = 0;      // of `done`
+  int skipped = 0;     // frames already in DIR
+  double elapsed_s = 0;
+  const nlohmann::json* line = nullptr;  // the frame just finished
+};
+
+struct BatchRunSummary {
+  int frames = 0;       // in the shard
+  int skipped = 0;      // already done before this run
+  int done = 0;         // solved or not in this run
+  bool interrupted = false;
+  double elapsed_s = 0;
+  int jobs = 1;
+  int detect_threads = 1;
+};
+
+// Runs the frames (already planned and sharded) into `writer`, skipping those in `done`.
+// `stop` is polled between frames (set it from a signal handler); frames already running
+// finish and are written. `progress` may be empty.
+BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
+                         const std::map<std::string, nlohmann::json>& done,
+                         const BatchOptions& options,
+                         const Catalog& catalog,
+                         ResultsWriter& writer,
+                         const std::atomic<bool>& stop,
+                         const std::function<void(const BatchProgress&)>& progress = {});
+
+// The table printed at the end of a run: frames, solved, not solved by reason, median rms
+// residual, time per frame (median of time_ms) over `lines`.
+std::string SummaryTable(const std::vector<nlohmann::json>& lines);
+
+}  // namespace skyreg

@@ -1,0 +1,179 @@
+// Manifests, seed chains, shards and the JSON-lines file of batch/ (the solving itself is
+// tested end to end by python/tests/test_batch.py against `skyreg solve`).
+#include "skyreg/batch/batch.h"
+
+#include <gtest/gtest.h>
+#include <unistd.h>
+
+#include <fstream>
+#include <set>
+
+#include "skyreg/batch/frame_hints.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+namespace fs = std::filesystem;
+
+class BatchTest : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dir_ = fs::temp_directory_path() /
+           ("skyreg_batch_test_" + std::to_string(::getpid()) + "_" +
+            ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  fs::path Write(const std::string& name, const std::string& text) {
+    std::ofstream(dir_ / name) << text;
+    return dir_ / name;
+  }
+  fs::path dir_;
+};
+
+TEST_F(BatchTest, ManifestReadsPathsAndObjectsRelativeToItsFolder) {
+  const fs::path m = Write("m.txt",
+                           "# night 1\n"
+                           "a.fits\n"
+                           "\n"
+                           "  /abs/b.fits  \n"
+                           "{\"image\": \"sub/c.fits\", \"camera\": \"east\", \"hints\": {\"focal_mm\": 50}}\n");
+  const std::vector<BatchFrame> f = ReadManifest(m);
+  ASSERT_EQ(f.size(), 3u);
+  EXPECT_EQ(f[0].image, (dir_ / "a.fits").string());
+  EXPECT_EQ(f[1].image, "/abs/b.fits");
+  EXPECT_EQ(f[2].image, (dir_ / "sub/c.fits").string());
+  EXPECT_EQ(f[2].camera, "east");
+  EXPECT_EQ(f[2].hints["focal_mm"], 50);
+  EXPECT_EQ(f[2].index, 2);
+}
+
+TEST_F(BatchTest, ManifestErrorsNameTheLine) {
+  const fs::path m = Write("bad.txt", "a.fits\n{\"image\": \"b.fits\", \"hint\": {}}\n");
+  try {
+    ReadManifest(m);
+    FAIL() << "no error";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("bad.txt:2: unknown key \"hint\""), std::string::npos) << e.what();
+  }
+  const fs::path h = Write("badhint.txt", "{\"image\": \"b.fits\", \"hints\": {\"focal_mm\": \"fifty\"}}\n");
+  EXPECT_THROW(ReadManifest(h), InputError);
+  EXPECT_THROW(ReadManifest(Write("empty.txt", "# nothing\n")), InputError);
+}
+
+TEST_F(BatchTest, HintsFromJsonConvertsUnitsAndRejectsUnknownKeys) {
+  const SolveHints h = HintsFromJson(
+      {{"site", {116.4, 39.9, 50}}, {"time", "2016-12-07T15:09:29Z"}, {"pointing_azel", {146.0, 43.5, -24.3}},
+       {"focal_mm", 400}, {"pixel_um", 6.5}, {"pressure_hpa", 1020}},
+      "test");
+  ASSERT_TRUE(h.site && h.mount && h.focal_mm && h.pixel_um && h.time);
+  EXPECT_DOUBLE_EQ(h.site->lat_rad, 39.9 * kDegToRad);
+  EXPECT_DOUBLE_EQ(h.mount->roll_rad, -24.3 * kDegToRad);
+  EXPECT_EQ(h.weather.pressure_hpa, 1020);
+  EXPECT_EQ(h.site_source, "test");
+  EXPECT_THROW(HintsFromJson({{"foca_mm", 400}}, "test"), InputError);
+  EXPECT_THROW(HintsFromJson({{"site", {1, 2}}}, "test"), InputError);
+  EXPECT_THROW(HintsFromJson({{"pointing_azel", {1, 2, 3}}, {"pointing_radec", {1, 2, 3}}}, "test"), InputError);
+}
+
+std::vector<BatchFrame> Frames(const std::vector<std::string>& cameras) {
+  std::vector<BatchFrame> frames;
+  for (size_t i = 0; i < cameras.size(); ++i) {
+    BatchFrame f;
+    f.image = "/x/" + std::to_string(i) + ".fits";
+    f.camera = cameras[i];
+    f.index = static_cast<int>(i);
+    frames.push_back(f);
+  }
+  return frames;
+}
+
+TEST_F(BatchTest, ChainsFollowEachCameraAndAreCutEveryChainLength) {
+  std::vector<BatchFrame> f = Frames({"a", "b", "a", "a", "b", "a"});
+  PlanChains(f, 2);
+  // a: frames 0, 2 | 3, 5; b: frames 1, 4.
+  EXPECT_EQ(f[0].seed_from, -1);
+  EXPECT_EQ(f[2].seed_from, 0);
+  EXPECT_EQ(f[2].chain, f[0].chain);
+  EXPECT_EQ(f[3].seed_from, -1);
+  EXPECT_NE(f[3].chain, f[0].chain);
+  EXPECT_EQ(f[5].seed_from, 3);
+  EXPECT_EQ(f[4].seed_from, 1);
+  EXPECT_EQ(f[1].chain, f[4].chain);
+}
+
+TEST_F(BatchTest, ShardsTakeWholeChainsAndTogetherEveryFrameOnce) {
+  std::vector<BatchFrame> f = Frames({"a", "a", "a", "b", "b", "a", "c"});
+  PlanChains(f, 2);
+  std::multiset<int> seen;
+  for (int k = 1; k <= 3; ++k) {
+    std::set<int> chains;
+    for (const BatchFrame& x : SelectShard(f, k, 3)) {
+      seen.insert(x.index);
+      chains.insert(x.chain);
+    }
+    for (const BatchFrame& x : f) {
+      // A chain is either wholly in the shard or not at all.
+      if (chains.count(x.chain)) {
+        EXPECT_EQ(x.chain % 3, k - 1);
+      }
+    }
+  }
+  EXPECT_EQ(seen.size(), f.size());
+  for (const BatchFrame& x : f) EXPECT_EQ(seen.count(x.index), 1u);
+  EXPECT_THROW(SelectShard(f, 4, 3), InputError);
+}
+
+TEST_F(BatchTest, WriterRemovesACutLastLineAndReaderSkipsIt) {
+  const fs::path file = dir_ / "out" / "r.jsonl";
+  {
+    ResultsWriter w(file);
+    w.Append({{"image", "/a"}, {"solved", true}});
+    w.Append({{"image", "/b"}, {"solved", false}});
+  }
+  // A kill in the middle of a line.
+  std::ofstream(file, std::ios::app) << "{\"image\": \"/c\", \"sol";
+  EXPECT_EQ(ReadResults(dir_ / "out").size(), 2u);
+  {
+    ResultsWriter w(file);
+    w.Append({{"image", "/c"}, {"solved", true}});
+  }
+  std::ifstream in(file);
+  std::string l;
+  int lines = 0;
+  while (std::getline(in, l)) {
+    ++lines;
+    EXPECT_NO_THROW(nlohmann::json::parse(l)) << l;
+  }
+  EXPECT_EQ(lines, 3);
+  const auto results = ReadResults(dir_ / "out");
+  ASSERT_EQ(results.size(), 3u);
+  EXPECT_TRUE(results.at("/c")["solved"].get<bool>());
+}
+
+TEST_F(BatchTest, AnUnreadableFrameIsALineWithItsError) {
+  BatchFrame f;
+  f.image = (dir_ / "missing.fits").string();
+  f.hints = nlohmann::json::object();
+  const Catalog empty;
+  const nlohmann::json line = SolveFrame(f, nullptr, BatchOptions{}, empty);
+  EXPECT_FALSE(line["solved"].get<bool>());
+  EXPECT_EQ(line["reason"], "error");
+  EXPECT_NE(line["error"].get<std::string>().find("missing.fits"), std::string::npos) << line.dump();
+}
+
+TEST_F(BatchTest, SummaryTableCountsReasons) {
+  const std::string t = SummaryTable({{{"solved", true}, {"rms_residual_px", 0.2}, {"time_ms", 10.0}},
+                                      {{"solved", true}, {"rms_residual_px", 0.4}, {"time_ms", 30.0}},
+                                      {{"solved", false}, {"reason", "no stars"}, {"time_ms", 5.0}}});
+  EXPECT_NE(t.find("solved                                    2"), std::string::npos) << t;
+  EXPECT_NE(t.find("not solved: no stars"), std::string::npos) << t;
+  EXPECT_NE(t.find("0.300 px"), std::string::npos) << t;
+  EXPECT_NE(t.find("10.0 ms"), std::string::npos) << t;
+}
+
+}  // namespace
+}  // namespace skyreg
