@@ -221,8 +221,7 @@ row("text_is_not_an_image", ["detect", "rig.json"], 2, ["rig.json", "not an imag
 row("solve_text_is_not_an_image",
     ["solve", "notes.txt", "--site", SOLVE_SITE, "--time", SOLVE_TIME], 2,
     ["notes.txt", "not an image"], ["no site", "no pointing"],
-    fixture=text_file("notes.txt", "hello\n"),
-    xfail="lead: solve_file.cc must call ProbeImage (image/image_io.h) before the hints")
+    fixture=text_file("notes.txt", "hello\n"))
 row("directory_as_image", ["detect", "adir"], 2, ["adir", "is a directory"], ["empty"],
     fixture=make_dir("adir"))
 row("empty_file", ["detect", "e.fits"], 2, ["e.fits", "empty"], fixture=write_bytes("e.fits", b""))
@@ -357,9 +356,7 @@ row("write_fits_brackets", SOLVED + ["--write-fits", "img[1].fits"], 0, [],
 row("write_fits_in_place", SOLVED + ["--write-fits", "frame.fits"], 0, [],
     check=all_of(exists("frame.fits"), only()), solvable=True)
 row("pointing_tol_29_5", ["solve", "frame.fits", "--pointing-tol-deg", "29.5", "--quiet"],
-    (0, 1), [], solvable=True,
-    xfail="lead: solve.cc sets the predicted map's margin_deg = tolerance + focal slack + 0.05, "
-          "which PredictedMapOptions::Check refuses at >= 30")
+    (0, 1), [], solvable=True)
 
 
 # ---------------------------------------------------------------------------------------------

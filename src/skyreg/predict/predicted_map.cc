@@ -55,8 +55,8 @@ void Finish(PredictedMap& map, const PredictedMapOptions& options) {
 }  // namespace
 
 void PredictedMapOptions::Check() const {
-  SKYREG_REQUIRE(std::isfinite(margin_deg) && margin_deg >= 0 && margin_deg < 30,
-                 "predicted map: margin_deg must be in [0, 30), got " << margin_deg);
+  SKYREG_REQUIRE(std::isfinite(margin_deg) && margin_deg >= 0 && margin_deg < 90,
+                 "predicted map: margin_deg must be in [0, 90), got " << margin_deg);
   SKYREG_REQUIRE(!std::isnan(mag_max), "predicted map: mag_max must not be NaN");
   SKYREG_REQUIRE(std::isfinite(cone_slack_deg) && cone_slack_deg >= 0 && cone_slack_deg < 30,
                  "predicted map: cone_slack_deg must be in [0, 30), got " << cone_slack_deg);

@@ -96,7 +96,10 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   SolveFileResult out;
   out.image_path = image_path.string();
   Stopwatch stage;
-  const ImageFormat format = DetectImageFormat(image_path);
+  ReadImageOptions read_options;
+  read_options.hdu = options.hdu;
+  // A file that is not an image is reported as such before any hint is looked at.
+  const ImageFormat format = ProbeImage(image_path, read_options);
   const bool fits = format == ImageFormat::kFits;
   SKYREG_REQUIRE(options.fits_out_path.empty() || fits,
                  "--write-fits needs a FITS input image, got " << image_path.string() << " ("
@@ -113,8 +116,6 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   DefaultCandidateSource(out.hints, options.solve, catalog);
   out.timings.index_ms = stage.ElapsedMs();
   stage.Restart();
-  ReadImageOptions read_options;
-  read_options.hdu = options.hdu;
   const Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
   SolveAndWrite(image, out.image_path, fits ? &image_path : nullptr, catalog, options, &out);
