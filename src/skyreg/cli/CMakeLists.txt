@@ -34,4 +34,11 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
   set_tests_properties(RealImages.DetectionFindsTheBrightCatalogueStars PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 600)
+  # Blind solves of the same images against astrometry.net's WCS (never wrong, a floor on the
+  # number solved).
+  add_test(NAME RealImages.BlindSolvesAgreeWithAstrometryNet
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_images_blind_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
+  set_tests_properties(RealImages.BlindSolvesAgreeWithAstrometryNet PROPERTIES
+                       SKIP_RETURN_CODE 77 TIMEOUT 900)
 endif()

@@ -1,0 +1,88 @@
+#!/usr/bin/python3
+"""Blind solves of the real images of ../shared/data/real, against astrometry.net's solutions.
+
+`skyreg solve IMAGE --blind` with no hint at all on every image. The reference is a peer's
+answer (astrometry.net 0.93 with an index from the same KStars catalogue), good to about a pixel
+in the middle of a field (data README), so:
+  - never wrong: a solved image's WCS must agree with astrometry.net's within 1.5 px RMS over the
+    central half of the image (a false solution is tens of degrees off; a 1 px convention error
+    in skyreg's WCS would show here as 1 px everywhere);
+  - a floor on how many are solved (measured 2026-12-17: 22 of 25, among them apod1, which
+    astrometry.net does not solve with this catalogue; tree and the 1910 M44 plate not solved);
+  - every image not solved exits 1 with a reason (never 2, never a crash).
+Usage: real_images_blind_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
+"""
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import warnings
+
+MIN_SOLVED = 21            # floor: 22 measured
+MAX_CENTRE_RMS_PX = 1.5    # agreement with astrometry.net over the central half
+MAX_WHOLE_RMS_PX = 3.0     # and over the whole image (their SIP and ours differ at the edges)
+
+
+def main():
+    skyreg, data = sys.argv[1], sys.argv[2]
+    table = os.path.join(data, "astrometry-net-solutions.tsv")
+    if not os.path.exists(table):
+        print(f"SKIP: {table} absent (../shared/data is not part of the project)")
+        return 77
+    try:
+        import numpy as np
+        from astropy.io import fits
+        from astropy.wcs import WCS
+    except ImportError as e:
+        print(f"SKIP: astropy/numpy not importable by /usr/bin/python3 ({e})")
+        return 77
+    warnings.simplefilter("ignore")
+    rows = []
+    with open(table) as f:
+        header = f.readline().rstrip("\n").split("\t")
+        rows = [dict(zip(header, line.rstrip("\n").split("\t"))) for line in f]
+    out = tempfile.mkdtemp(prefix="skyreg_blind_real_")
+    failures, solved = [], 0
+    for r in rows:
+        name = os.path.splitext(os.path.basename(r["image"]))[0]
+        wcs_out, json_out = os.path.join(out, name + ".wcs"), os.path.join(out, name + ".json")
+        p = subprocess.run([skyreg, "solve", os.path.join(data, r["image"]), "--blind", "--quiet",
+                            "--wcs", wcs_out, "--json", json_out], capture_output=True, text=True)
+        if p.returncode not in (0, 1):
+            failures.append(f"{name}: exit {p.returncode}: {p.stderr.strip()}")
+            continue
+        d = json.load(open(json_out))
+        if p.returncode == 1:
+            if d["solved"] or not d["reason"]:
+                failures.append(f"{name}: exit 1 without a reason")
+            print(f"{name}: not solved: {d['reason'][:100]}")
+            continue
+        solved += 1
+        ref = os.path.join(data, "astrometry-net-wcs", r["image"].split("/")[1], name + ".wcs")
+        if r["solved"] != "yes" or not os.path.exists(ref):
+            print(f"{name}: solved ({len(d['stars'])} stars); astrometry.net has no solution to compare")
+            continue
+        w, h = d["camera"]["width"], d["camera"]["height"]
+        a, b = WCS(fits.getheader(ref)), WCS(fits.getheader(wcs_out))
+        u, v = np.meshgrid(np.linspace(1, w, 24), np.linspace(1, h, 18))
+        u, v = u.ravel(), v.ravel()
+        ra, dec = a.all_pix2world(u, v, 1)
+        u2, v2 = b.all_world2pix(ra, dec, 1)
+        dist = np.hypot(u2 - u, v2 - v)
+        centre = (np.abs(u - w / 2) < w / 4) & (np.abs(v - h / 2) < h / 4)
+        rms_c, rms = np.sqrt(np.mean(dist[centre] ** 2)), np.sqrt(np.mean(dist ** 2))
+        print(f"{name}: solved, vs astrometry.net RMS {rms:.2f} px (centre {rms_c:.2f}, max {dist.max():.2f})")
+        if not (rms_c <= MAX_CENTRE_RMS_PX and rms <= MAX_WHOLE_RMS_PX):
+            failures.append(f"{name}: WCS differs from astrometry.net's: centre RMS {rms_c:.2f} px, "
+                            f"whole RMS {rms:.2f} px")
+    print(f"solved {solved} of {len(rows)} blind (floor {MIN_SOLVED})")
+    if solved < MIN_SOLVED:
+        failures.append(f"only {solved} solved (floor {MIN_SOLVED})")
+    for f in failures:
+        print("FAIL " + f)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
