@@ -48,16 +48,25 @@ void RunStack(const StackArgs& a, int& exit_code) {
   const std::vector<Image> images = ReadRigImages(rig);
   const RegistrationResult reg = RegisterImages(rig, images, catalog, options);
   const double register_ms = clock.ElapsedMs();
-  SKYREG_REQUIRE(reg.summary.success, a.rig << ": " << reg.summary.BriefReport());
+  // Nothing registered is a correct "no" (exit 1), like an image that does not solve.
+  if (!reg.summary.success) {
+    std::cerr << "skyreg stack: " << a.rig << ": nothing to stack: " << reg.summary.BriefReport() << "\n";
+    exit_code = kExitNotSolved;
+    return;
+  }
   int exposure = 0;
   if (!a.exposure.empty()) {
     const RigExposure& named = rig.Exposure(a.exposure);
     exposure = static_cast<int>(&named - rig.exposures.data());
   }
   const RegisteredView* ref = reg.View(reg.reference_camera, exposure);
-  SKYREG_REQUIRE(ref != nullptr && ref->solved,
-                 a.rig << ": the reference camera \"" << rig.cameras[reg.reference_camera].name
-                       << "\" did not solve; choose another with --reference");
+  if (ref == nullptr || !ref->solved) {
+    std::cerr << "skyreg stack: " << a.rig << ": the reference camera \""
+              << rig.cameras[reg.reference_camera].name
+              << "\" did not solve; choose another with --reference\n";
+    exit_code = kExitNotSolved;
+    return;
+  }
   std::vector<StackInput> inputs;
   for (size_t k = 0; k < reg.views.size(); ++k) {
     const RegisteredView& v = reg.views[k];
@@ -125,7 +134,7 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
       "stack",
       "Register a rig's cameras and co-add their images in the reference camera's frame,\n"
       "conserving flux; writes STACK.fits (float, with the reference camera's TAN-SIP WCS) and\n"
-      "STACK.weight.fits (inputs per pixel). Exit 0 ok, 2 error.");
+      "STACK.weight.fits (inputs per pixel). Exit 0 stacked, 1 nothing registered (or the reference camera did not solve), 2 error.");
   sub->add_option("rig", args->rig, "Rig file with image paths")->required();
   sub->add_option("--out", args->out, "Output FITS file")->required()->check(OutputPath("--out"));
   sub->add_option("--reference", args->reference, "Reference camera (default: the first)");
