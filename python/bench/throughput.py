@@ -77,7 +77,8 @@ def cli(manifest, jobs, threads, blind, tag):
     p = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - t
     rss_mb = int(p.stderr.strip().splitlines()[-1]) / 1024
-    row(f"skyreg batch --jobs {jobs} --threads {threads}{' blind' if blind else ''}", lines_in(out), wall, rss_mb)
+    row(f"skyreg batch -j{jobs} -t{threads}{' blind' if blind else ''}{' (half)' if tag == 'half' else ''}",
+        lines_in(out), wall, rss_mb)
 
 
 def python_inprocess(manifest, blind):
@@ -127,6 +128,11 @@ def main():
     cli(manifest, 1, 1, False, "j1t1")
     cli(manifest, 1, 2, False, "j1t2")
     cli(manifest, 2, 2, False, "j2t2")
+    # Linearity: the first half of the frames (same cameras, same chains).
+    names = [l for l in open(manifest) if l.strip()]
+    half = manifest.replace(".txt", "-half.txt")
+    open(half, "w").write("".join(names[: len(names) // 2]))
+    cli(half, 2, 2, False, "half")
     if ARGS.blind:
         cli(manifest, 2, 2, True, "blind")
     if ARGS.python:

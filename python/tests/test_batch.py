@@ -170,3 +170,27 @@ def test_unreadable_frame_is_a_line_not_a_crash(exe, night, tmp_path):
     lines = {l["image"]: l for l in lines_of(tmp_path / "o")}
     assert lines[str(tmp_path / "missing.fits")]["reason"] == "error"
     assert lines[str(night / "east_e00.fits")]["solved"]
+
+
+def test_python_ctrl_c_raises_keyboard_interrupt_and_resumes(night, reference, tmp_path):
+    by_image, _ = reference
+    import sys
+    out = tmp_path / "py"
+    code = ("import skyreg, sys\n"
+            f"skyreg.batch.run({str(night / 'manifest.txt')!r}, out={str(out)!r}, chain_length=4)\n")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in sys.path if p))
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True, env=env)
+    results = out / "python.jsonl"
+    deadline = time.time() + 60
+    while time.time() < deadline and not (results.exists() and results.read_text().count("\n") >= 2):
+        time.sleep(0.01)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=60)
+    assert proc.returncode != 0 and "KeyboardInterrupt" in stderr, stderr
+    first = lines_of(out)
+    assert 2 <= len(first) < len(by_image)
+    lines = skyreg.batch.run(str(night / "manifest.txt"), out=out, chain_length=4)
+    written = lines_of(out)
+    assert len(written) == len({l["image"] for l in written}) == len(by_image)
+    for l in lines:
+        assert stable(l) == stable(by_image[l["image"]])
