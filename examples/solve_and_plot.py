@@ -46,9 +46,10 @@ dv = s.measured_v_px - s.predicted_v_px
 print(f"{inlier.sum()} stars, rms {np.sqrt(np.mean(du[inlier]**2 + dv[inlier]**2) / 2):.3f} px per axis")
 
 fig, (ax_field, ax_hist) = plt.subplots(1, 2, figsize=(13, 5), gridspec_kw={"width_ratios": [2, 1]})
-scale = 500.0
+# Magnify so that a median residual is drawn 3 % of the image width long.
+scale = float(f"{0.03 * cam.width / max(np.median(s.residual_px[inlier]), 1e-6):.1g}")
 ax_field.quiver(s.measured_u_px[inlier], s.measured_v_px[inlier], du[inlier], dv[inlier],
-                angles="xy", scale_units="xy", scale=1 / scale, color="tab:blue", width=0.002)
+                angles="xy", scale_units="xy", scale=1 / scale, color="tab:blue", width=0.003)
 ax_field.scatter(s.measured_u_px[~inlier], s.measured_v_px[~inlier], marker="x", color="tab:red",
                  label="outliers")
 ax_field.set_xlim(0, cam.width)
