@@ -249,7 +249,7 @@ def plot_fig8_residuals(f, out_dir):
 
 
 def plot_sweep(s, out_dir):
-    steps = s["steps"]
+    steps = sorted(s["steps"], key=lambda st: st["x"])  # lines in x order (distortion runs by |k1|)
     xs = [st["x"] for st in steps]
     fig, axes = plt.subplots(1, 4, figsize=(17, 3.9))
     panels = [
@@ -291,6 +291,7 @@ def plot_sweep(s, out_dir):
         if s.get("x_log") == "symlog":
             positive = [x for x in xs if x > 0]
             ax.set_xscale("symlog", linthresh=min(positive) if positive else 1e-5)
+            ax.set_xlim(0, max(xs) * 1.5)
         elif s.get("x_log"):
             ax.set_xscale("log")
         if s.get("x_decreasing"):
@@ -443,8 +444,9 @@ def main():
             how = (f"skyreg did not break within the swept range (up to {unit}{'-' if end is None else format(abs(end) if unit else end, 'g')}): "
                    "its envelope is at least that wide.")
         false_total = sum(st["false_frames"] for st in steps)
-        cmp_text = (f"{esc(sw.get('paper_envelope_note', ''))}; the paper's envelope ends at "
-                    f"{'-' if pe is None else format(pe, 'g')}. {how} False frames over the whole sweep: {false_total}. "
+        paper_end = ("the paper gives no envelope for it" if pe is None
+                     else f"the paper's envelope ends at {pe:g}")
+        cmp_text = (f"{esc(sw.get('paper_envelope_note', ''))}; {paper_end}. {how} False frames over the whole sweep: {false_total}. "
                     f"Set-up: {esc(sw.get('setup', ''))}. {esc(SWEEP_NOTES.get(sw['name'], ''))}")
         parts.append((sw["name"], section(f"Beyond the paper: {sw['title']}", sw["mode"], [plot_sweep(sw, out_dir)],
                                           sw["command"], cmp_text, table)))
