@@ -12,6 +12,7 @@ packages=(
   libgtest-dev libgmock-dev libbenchmark-dev libcairo2-dev
   kstars-data
   python3 python3-astropy python3-numpy python3-sep
+  chromium  # headless browser: the paper report's test checks that every image loads
   pybind11-dev python3-dev python3-pytest python3-distributed python3-matplotlib
 )
 if [[ "${1:-}" == "--peers" ]]; then
