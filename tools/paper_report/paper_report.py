@@ -219,17 +219,19 @@ def plot_fig8_maps(f, out_dir):
 
 def plot_fig8_residuals(f, out_dir):
     fig, axes = plt.subplots(1, 3, figsize=(15, 4.4))
+    log_bins = [10 ** (-14 + 0.25 * k) for k in range(0, 61)]  # 1e-14 .. 1 px
     for pairs, ax, title in ((f["pairs"], axes[0], "rendered images (detection, refraction modelled)"),
-                             (f["exact"]["pairs"], axes[1], "exact centroids, no refraction")):
+                             (f["exact"]["pairs"], axes[1], "exact centroids, no refraction (log scale)")):
         for p in pairs:
-            ax.hist([math.hypot(*r) for r in p["residuals_px"]], bins=30, alpha=0.55,
+            values = [max(math.hypot(*r), 1e-14) for r in p["residuals_px"]]
+            ax.hist(values, bins=30 if ax is axes[0] else log_bins, alpha=0.55,
                     label=f"{p['camera_i']} <- {p['camera_j']} ({p['stars']} stars)")
         ax.set_title(title, fontsize=10)
         ax.set_xlabel("|inter-camera re-projection error| (px)")
         ax.set_ylabel("stars")
     axes[0].axvline(1.0, **PAPER_STYLE, label="paper: < 1 px")
     axes[1].axvline(0.25, **PAPER_STYLE, label="paper: < 0.25 px")
-    axes[1].set_xscale("symlog", linthresh=1e-3)
+    axes[1].set_xscale("log")
     for ax in axes[:2]:
         ax.legend(fontsize=7)
     ax = axes[2]
@@ -241,7 +243,7 @@ def plot_fig8_residuals(f, out_dir):
     lim = max([abs(c) for p in f["pairs"] for r in p["residuals_px"] for c in r] + [0.1]) * 1.2
     ax.set_xlim(-lim, lim)
     ax.set_ylim(-lim, lim)
-    ax.set_title("residual vectors, rendered (dashed: 1 px)", fontsize=10)
+    ax.set_title("residual vectors, rendered images", fontsize=10)
     ax.set_xlabel("du (px)")
     ax.set_ylabel("dv (px)")
     ax.legend(fontsize=7)
