@@ -7,9 +7,10 @@ through `skyreg batch` (one process), skyreg.batch.run in-process, and through D
     PYTHONPATH=build/python /usr/bin/python3 python/bench/throughput.py --exe build/skyreg \
         --work /tmp/skyreg-bench --exposures 4 [--blind] [--dask]
 
-Prints one table row per configuration: frames, wall s, frames/s, median solve ms (the
-library's own total), median per-frame wall in its job, per-frame overhead beyond the solve,
-and peak RSS. Say the machine load next to any figure you quote (uptime is printed).
+Prints one table row per configuration: frames, solved, wall s, frames/s, median solve ms (the
+library's own total), median per-frame wall in its job, per-frame overhead beyond the solve
+(image read, WCS fit, JSON), peak RSS, and (skyreg batch rows) process CPU per frame, which a
+loaded machine inflates far less than wall time. Say the machine load next to any figure you quote (uptime is printed).
 """
 
 import argparse
@@ -58,27 +59,28 @@ def lines_in(out):
     return lines
 
 
-def row(label, lines, wall, rss_mb):
+def row(label, lines, wall, rss_mb, cpu_s=float("nan")):
     solve = [l["result"]["timings_ms"]["total"] for l in lines if "result" in l and "timings_ms" in l["result"]]
     per = [l["time_ms"] for l in lines]
     solved = sum(l["solved"] for l in lines)
     over = statistics.median(p - s for p, s in zip(per, solve)) if solve else float("nan")
     print(f"{label:34s} {len(lines):4d} {solved:4d} {wall:8.2f} {len(lines) / wall:7.2f} "
           f"{statistics.median(solve) if solve else float('nan'):9.1f} {statistics.median(per):9.1f} "
-          f"{over:8.1f} {rss_mb:8.0f}", flush=True)
+          f"{over:8.1f} {rss_mb:8.0f} {1000 * cpu_s / len(lines):8.0f}", flush=True)
 
 
 def cli(manifest, jobs, threads, blind, tag):
     out = os.path.join(ARGS.work, f"out-{tag}")
     subprocess.run(["rm", "-rf", out])
-    args = ["/usr/bin/time", "-f", "%M", ARGS.exe, "batch", manifest, "--out", out, "--jobs", str(jobs),
+    args = ["/usr/bin/time", "-f", "%M %U %S", ARGS.exe, "batch", manifest, "--out", out, "--jobs", str(jobs),
             "--threads", str(threads), "--quiet"] + (["--blind"] if blind else [])
     t = time.perf_counter()
     p = subprocess.run(args, capture_output=True, text=True)
     wall = time.perf_counter() - t
-    rss_mb = int(p.stderr.strip().splitlines()[-1]) / 1024
+    rss_kb, user_s, sys_s = p.stderr.strip().splitlines()[-1].split()
+    rss_mb, cpu_s = int(rss_kb) / 1024, float(user_s) + float(sys_s)
     row(f"skyreg batch -j{jobs} -t{threads}{' blind' if blind else ''}{' (half)' if tag == 'half' else ''}",
-        lines_in(out), wall, rss_mb)
+        lines_in(out), wall, rss_mb, cpu_s)
 
 
 def python_inprocess(manifest, blind):
@@ -124,7 +126,7 @@ def main():
     manifest = frames_dir()
     print("load:", open("/proc/loadavg").read().strip(), f"cores: {os.cpu_count()}")
     print(f"{'configuration':34s} {'n':>4s} {'ok':>4s} {'wall s':>8s} {'fr/s':>7s} {'solve ms':>9s} "
-          f"{'frame ms':>9s} {'over ms':>8s} {'RSS MB':>8s}")
+          f"{'frame ms':>9s} {'over ms':>8s} {'RSS MB':>8s} {'CPU ms/fr':>8s}")
     cli(manifest, 1, 1, False, "j1t1")
     cli(manifest, 1, 2, False, "j1t2")
     cli(manifest, 2, 2, False, "j2t2")
