@@ -157,7 +157,8 @@ class PaperProgressPrinter {
       bar.resize(kWidth, '.');
       std::fprintf(stderr, "\r[%s] %5.1f %%  elapsed %s  ETA %s  %-40.40s", bar.c_str(), 100 * p.fraction,
                    FormatDuration(elapsed).c_str(), FormatDuration(eta).c_str(), label.c_str());
-      if (p.fraction >= 1) std::fprintf(stderr, "\n");
+      open_line_ = p.fraction < 1;
+      if (!open_line_) std::fprintf(stderr, "\n");
       std::fflush(stderr);
       return;
     }
@@ -170,7 +171,7 @@ class PaperProgressPrinter {
     }
   }
   void Finish() {
-    if (tty_) std::fprintf(stderr, "\n");
+    if (tty_ && open_line_) std::fprintf(stderr, "\n");
   }
 
  private:
@@ -178,6 +179,7 @@ class PaperProgressPrinter {
   std::chrono::steady_clock::time_point start_;
   std::string last_label_;
   int last_bucket_ = -1;
+  bool open_line_ = false;  // the bar was drawn and not ended with a newline
 };
 
 int RunExperimentPaper(PaperArgs args) {
