@@ -130,6 +130,7 @@ int RunSolve(const SolveArgs& a) {
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
   const SolveFileResult file = SolveFile(a.image, hints, catalog, options);
+  for (const std::string& w : file.result.warnings) std::cerr << "skyreg solve: warning: " << w << "\n";
   if (a.json_out == "-") std::cout << file.document.dump(2) << "\n";
   if (!a.quiet && a.json_out != "-") PrintSummary(file);
   return file.result.solved ? kExitOk : kExitNotSolved;

@@ -535,6 +535,11 @@ SolveResult SolveDetections(const DetectionResult& detection,
   const ObservedField field = SelectObservedField(result.detection, width, height, options);
   const SkyFrame world = ChooseWorld(hints);
   result.world_frame = std::string(world.name());
+  if (world.horizontal()) {
+    result.warnings = world.observed()->warnings();
+  } else if (hints.time) {
+    result.warnings = TimeScaleWarnings(*hints.time);
+  }
   result.summary.used = static_cast<int>(field.observed.size());
   if (field.observed.size() < 4) {
     return finish(field.observed.empty()

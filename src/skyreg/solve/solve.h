@@ -156,6 +156,9 @@ struct SolveResult {
   CalibrationResult calibration;
   SolveTimings timings;
   SolveSummary summary;
+  // What the user should know about the inputs (ERFA's "dubious year" for dates before 1960 or
+  // beyond the leap-second table, with the approximation used).
+  std::vector<std::string> warnings;
 };
 
 // Checks that the hints are complete enough for a hinted solve (a pointing usable without or

@@ -109,6 +109,7 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
   j["solved"] = r.solved;
   j["reason"] = r.summary.reason;
   j["summary"] = r.summary.BriefReport();
+  j["warnings"] = r.warnings;
   nlohmann::json hints;
   if (r.hints.site) {
     hints["site"] = {{"lon_deg", r.hints.site->lon_rad * kRadToDeg},
