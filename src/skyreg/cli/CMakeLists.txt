@@ -41,4 +41,9 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
   set_tests_properties(RealImages.BlindSolvesAgreeWithAstrometryNet PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # The README's worked example, run as written (a file it names must be made by it).
+  add_test(NAME Docs.ReadmeWorkedExampleRuns
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/readme_examples_test.py
+                   ${PROJECT_SOURCE_DIR}/README.md ${PROJECT_BINARY_DIR})
+  set_tests_properties(Docs.ReadmeWorkedExampleRuns PROPERTIES TIMEOUT 600)
 endif()
