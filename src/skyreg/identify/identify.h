@@ -12,7 +12,7 @@
 //     canonical order (quad.h). Longest main diagonal first, as the paper picks it, among the
 //     brightest 8 stars; tiers of 4 fainter stars (and more reference stars) are added when no
 //     hypothesis verifies.
-//  2. Candidates from k-d trees over the same features of the quads of the brightest
+//  2. Candidates from a bucket grid (quad.h, one counting sort) over the same features of the quads of the brightest
 //     reference stars (no scan of all 4-star combinations), ranked by eq. 22.
 //  3. Scale from the quad's angular sizes, rotation by SVD (Wahba's problem, det +1, wahba.h);
 //     parity from the orientation of the quad (a mirrored image: observed x flipped). The
@@ -28,9 +28,10 @@
 // Features use the caller's reference uv_px (the predicted map); all geometry after the quad
 // uses dir_in_cam, so a distorted or approximate predicted map only affects the quad search.
 //
-// Measured on synthetic frames of the paper set-up (identify_test.cc, identify_benchmark.cc):
-// pointing error <= 0.05 deg, focal +-2 %: every frame, 100 % of stars, ~0.2 ms per frame;
-// pointing error 2 deg, focal +-10 %: every frame, ~3.5 ms; no random frame accepted.
+// Measured (docs/experiments.md, `skyreg experiment identify --preset P --frames N`, idle
+// machine, 2026-12-14): paper envelope every frame, 100 % of stars, median 0.7 ms; pointing
+// error 2 deg and focal +-10 % (wide-prior, 100 frames) every frame, median 5.4 ms; random
+// preset 1000 frames, none accepted.
 //
 // Frames and units (CONVENTIONS.md): pixels 0-based, pixel centre at integer coordinates, u
 // right, v down; camera +x toward +u, +y toward +v, +z out along the optical axis. All
@@ -175,7 +176,7 @@ struct IdentifyVerification {
 struct IdentifyTimings {
   double observed_quads_ms = 0;
   double reference_index_ms = 0;
-  double search_ms = 0;  // k-d queries and eq. 22 ranking
+  double search_ms = 0;  // bucket-grid queries and eq. 22 ranking
   double verify_ms = 0;  // hypotheses: rotation, matching, chance test
   double refine_ms = 0;  // refit and second pass
   double total_ms = 0;

@@ -82,7 +82,7 @@ struct QuadCandidate {
 };
 
 // The reference quads of the brightest reference stars, added tier by tier, searchable by
-// features through k-d trees over (ratio_main, ratio_other, k ln main_px), the third axis
+// features through a bucket grid over (ratio_main, ratio_other, k ln main_px), the third axis
 // scaled so that the focal-length window has the same half-width as the ratio tolerance.
 class ReferenceQuadIndex {
  public:
