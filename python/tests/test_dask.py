@@ -76,6 +76,9 @@ def test_dask_equals_the_cli_and_survives_a_killed_worker(cluster, night, refere
     assert len(images) == len(set(images)) == len(by_image)  # nothing lost, nothing twice
     for l in written:
         assert stable(l) == stable(by_image[l["image"]]), l["image"]
+    # Each surviving worker process loaded the catalogue once, for all its tasks.
+    loads = client.run(lambda: len(__import__("skyreg.batch").batch._worker_catalogs))
+    assert loads and all(n == 1 for n in loads.values()), loads
     # A rerun submits nothing and writes nothing.
     again = skyreg.batch.run(str(night / "manifest.txt"), out=out, client=client, chain_length=4)
     assert len(again) == len(by_image)

@@ -320,6 +320,11 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
     line["solved"] = false;
     line["reason"] = "error";
     line["error"] = e.what();
+  } catch (const InternalError& e) {
+    // A bug met on one frame must not stop a night's run: the line says so, loudly.
+    line["solved"] = false;
+    line["reason"] = "internal error";
+    line["error"] = e.what();
   }
   line["time_ms"] = Ms(start);
   return line;

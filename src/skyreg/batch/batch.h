@@ -31,7 +31,8 @@
 //   (position in the manifest), "chain", "seed": {...}, "identified", "rms_residual_px",
 //   "time_ms" (this frame's wall time), "result": the solve document (solve/solve_json.h,
 //   without its per-star list unless BatchOptions::stars)}; an image that cannot be read is
-//   a line with solved false and "error": the message.
+//   a line with solved false, reason "error" and "error": the message (an InternalError met
+//   on a frame likewise, with reason "internal error": one bad frame never stops the run).
 // Resume: every *.jsonl in DIR is read first; a frame whose absolute image path has a line is
 //   not solved again (its line still seeds the next frame of its chain).
 // Threads: one budget of `threads` (0 = hardware threads) split between `jobs` concurrent
