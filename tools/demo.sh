@@ -29,6 +29,9 @@ for truth in "$out"/*.truth.json; do
   if "$skyreg" solve "$fits" --json "$out/$name.solution.json"; then :; else status=$?; fi
 done
 
+say "Solve cam_a again BLIND: no site, time, pointing, focal length or pixel size (the first run builds and caches the pattern index)"
+if "$skyreg" solve "$out/cam_a.fits" --blind --ignore-header --json "$out/cam_a.blind.json"; then :; else status=$?; fi
+
 say "Register the cameras into one frame (the first camera's solution seeds the others; joint Ceres fit)"
 if "$skyreg" register "$out/rig.json" --out "$out/registration"; then :; else status=$?; fi
 
