@@ -48,8 +48,9 @@ def options(chain_length=16, seed_max_move_deg=1.0, seed_pointing_tolerance_deg=
 
 
 def frames(frames_or_manifest, chain_length=16, shard=(1, 1)):
-    """Planned frames (dicts: image, camera, hints, index, chain, seed_from) of a manifest path,
-    a list of image paths / globs, or a list of frame dicts ({"image", "camera", "hints"});
+    """Planned frames (dicts: image, camera, hints, index, chain, seed_from, rig) of a manifest
+    path, a list of image paths / globs, or a list of frame dicts ({"image", "camera", "hints"},
+    or {"rig": path} for a rig registered as one unit);
     shard (k, n) keeps whole chains as `skyreg batch --shard k/n` does."""
     if isinstance(frames_or_manifest, (str, os.PathLike)):
         path = os.fspath(frames_or_manifest)
@@ -65,6 +66,9 @@ def frames(frames_or_manifest, chain_length=16, shard=(1, 1)):
             listed = []
             for x in items:
                 d = dict(x)
+                if "rig" in d:  # a rig to register: {"rig": path}
+                    path = os.path.abspath(os.fspath(d.pop("rig")))
+                    d = {"image": path, "rig": True, "camera": "rig " + path, "hints": {}}
                 d["image"] = os.path.abspath(os.fspath(d["image"]))
                 d.setdefault("hints", {})
                 listed.append(d)

@@ -74,7 +74,7 @@ py::dict StarColumns(const SolveResult& r) {
 
 nlohmann::json FrameToJson(const BatchFrame& f) {
   return {{"image", f.image}, {"camera", f.camera}, {"hints", f.hints}, {"index", f.index},
-          {"chain", f.chain}, {"seed_from", f.seed_from}};
+          {"chain", f.chain}, {"seed_from", f.seed_from}, {"rig", f.rig}};
 }
 
 BatchFrame FrameFromJson(const nlohmann::json& j) {
@@ -87,6 +87,7 @@ BatchFrame FrameFromJson(const nlohmann::json& j) {
   f.index = j.value("index", 0);
   f.chain = j.value("chain", -1);
   f.seed_from = j.value("seed_from", -1);
+  f.rig = j.value("rig", false);
   return f;
 }
 

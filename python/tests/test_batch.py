@@ -194,3 +194,20 @@ def test_python_ctrl_c_raises_keyboard_interrupt_and_resumes(night, reference, t
     assert len(written) == len({l["image"] for l in written}) == len(by_image)
     for l in lines:
         assert stable(l) == stable(by_image[l["image"]])
+
+
+def test_a_rig_line_registers_the_rig(exe, small, tmp_path):
+    m = tmp_path / "m.txt"
+    m.write_text(f'{{"rig": "{small / "rig.json"}"}}\n{small / "small_e1.fits"}\n')
+    proc = run_cli(exe, "batch", m, "--out", tmp_path / "o")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    lines = {l["image"]: l for l in lines_of(tmp_path / "o")}
+    rig = lines[str(small / "rig.json")]
+    assert rig["solved"] and rig["rig"] and len(rig["registration"]["views"]) == 2
+    assert lines[str(small / "small_e1.fits")]["solved"]
+    # The same through Python, with the rig given as a dict entry.
+    py = skyreg.batch.run([{"rig": str(small / "rig.json")}], out=tmp_path / "p")
+    assert py[0]["solved"]
+    # The same library call on one thread both times: the same joint fit to rounding.
+    assert py[0]["rms_residual_px"] == pytest.approx(rig["rms_residual_px"], rel=1e-9)
+    assert py[0]["identified"] == rig["identified"]

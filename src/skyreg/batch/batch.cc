@@ -18,6 +18,9 @@
 #include "skyreg/batch/frame_hints.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/image/image_io.h"
+#include "skyreg/register/register.h"
+#include "skyreg/register/register_io.h"
+#include "skyreg/rig/rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/solve/solve_json.h"
@@ -70,12 +73,23 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
       } catch (const nlohmann::json::exception& e) {
         SKYREG_REQUIRE(false, path.string() << ":" << line_number << ": not a JSON object: " << e.what());
       }
+      if (j.contains("rig")) {
+        SKYREG_REQUIRE(j.size() == 1 && j["rig"].is_string(),
+                       path.string() << ":" << line_number << ": a rig line is {\"rig\": PATH} alone");
+        frame.image = AbsolutePath(j["rig"].get<std::string>(), base);
+        frame.rig = true;
+        frame.camera = "rig " + frame.image;
+        frame.hints = nlohmann::json::object();
+        frame.index = static_cast<int>(frames.size());
+        frames.push_back(std::move(frame));
+        continue;
+      }
       SKYREG_REQUIRE(j.contains("image") && j["image"].is_string(),
-                     path.string() << ":" << line_number << ": the object needs \"image\": a path");
+                     path.string() << ":" << line_number << ": the object needs \"image\" (or \"rig\"): a path");
       for (const auto& item : j.items()) {
         SKYREG_REQUIRE(item.key() == "image" || item.key() == "camera" || item.key() == "hints",
                        path.string() << ":" << line_number << ": unknown key \"" << item.key()
-                                     << "\" (known: image, camera, hints)");
+                                     << "\" (known: image, camera, hints; or rig alone)");
       }
       frame.image = AbsolutePath(j["image"].get<std::string>(), base);
       if (j.contains("camera")) {
@@ -128,7 +142,7 @@ void PlanChains(std::vector<BatchFrame>& frames, int chain_length) {
     if (!f.camera.empty()) continue;
     std::string instrument;
     try {
-      if (fs::exists(f.image) && DetectImageFormat(f.image) == ImageFormat::kFits) {
+      if (!f.rig && fs::exists(f.image) && DetectImageFormat(f.image) == ImageFormat::kFits) {
         instrument = ReadFitsHeader(f.image).GetString("INSTRUME").value_or("");
       }
     } catch (const InputError&) {
@@ -142,7 +156,7 @@ void PlanChains(std::vector<BatchFrame>& frames, int chain_length) {
   int chains = 0;
   for (BatchFrame& f : frames) {
     auto it = open.find(f.camera);
-    if (it == open.end() || it->second.second >= chain_length) {
+    if (f.rig || it == open.end() || it->second.second >= chain_length) {
       f.chain = chains++;
       f.seed_from = -1;
       open[f.camera] = {f.chain, 1};
@@ -280,6 +294,32 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
   const auto start = std::chrono::steady_clock::now();
   nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
                          {"index", frame.index}, {"chain", frame.chain}};
+  if (frame.rig) {
+    try {
+      const Rig rig = ReadRigFile(frame.image);
+      RegisterOptions register_options;
+      register_options.solve = options.solve;
+      // The job's thread budget goes to the views solved at once, one detection thread each.
+      register_options.num_threads = std::max(1, options.solve.detection.num_threads);
+      register_options.solve.detection.num_threads = 1;
+      const RegistrationResult result = RegisterRig(rig, catalog, register_options);
+      line["rig"] = true;
+      line["solved"] = result.summary.success;
+      line["reason"] = result.summary.success ? "registered" : result.summary.message;
+      line["summary"] = result.summary.BriefReport();
+      line["identified"] = result.summary.joint_stars;
+      line["rms_residual_px"] = result.summary.joint_rms_px;
+      line["registration"] = RegistrationToJson(result, rig);
+    } catch (const InputError& e) {
+      line["reason"] = "error";
+      line["error"] = e.what();
+    } catch (const InternalError& e) {
+      line["reason"] = "internal error";
+      line["error"] = e.what();
+    }
+    line["time_ms"] = Ms(start);
+    return line;
+  }
   try {
     SolveHints own = HintsFromJson(frame.hints, frame.image + ": manifest hints");
     if (DetectImageFormat(frame.image) == ImageFormat::kFits) {

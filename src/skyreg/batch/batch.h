@@ -7,7 +7,10 @@
 // Manifest: a text file, one frame per line; blank lines and lines starting with '#' are
 //   skipped. A line is either an image path, or a JSON object {"image": PATH, "camera": KEY,
 //   "hints": {...}} where hints has the keys of skyreg.solve(hints=...) (docs/batch.md) and wins
-//   over the FITS header. Relative paths resolve against the manifest's folder.
+//   over the FITS header, or {"rig": PATH}: a rig file whose cameras and exposures are
+//   registered together (register/register.h; its own chain, never seeded; its line has
+//   "image": the rig path, "solved": the registration's success and "registration": the
+//   registration.json document). Relative paths resolve against the manifest's folder.
 // Camera key (which frames seed each other): the manifest's "camera", else the FITS INSTRUME
 //   keyword, else the image's folder.
 // Seed chains: frames of one camera, in manifest order, cut every chain_length frames. The
@@ -65,6 +68,7 @@ struct BatchFrame {
   int index = 0;         // position in the manifest (0-based)
   int chain = -1;        // seed chain number (PlanChains)
   int seed_from = -1;    // manifest index of the frame it may be seeded from (-1: none)
+  bool rig = false;      // `image` is a rig file to register (RegisterRig), not an image
 };
 
 struct BatchOptions {
