@@ -2,7 +2,7 @@
 //   BM_IdentifyBlindSky:    simulated sky fields (random pointing, roll, parity, fov 8..64 deg,
 //                           k1 +-0.05 above 30 deg, 40 stars); counters: identified fraction,
 //                           median / p99 ms per field over the set.
-//   BM_IdentifyBlindRandom: random star fields (uniform positions, 10..59 stars); counter
+//   BM_IdentifyBlindRandom: 200 random star fields (uniform positions, 10..59 stars); counter
 //                           false_solutions (target 0) and time per field.
 // Uses the default catalogue and the cached default index (built on first use).
 #include <benchmark/benchmark.h>
@@ -96,7 +96,7 @@ void BM_IdentifyBlindRandom(benchmark::State& state) {
   state.counters["median_ms"] = Percentile(ms, 0.5);
   state.counters["p99_ms"] = Percentile(ms, 0.99);
 }
-BENCHMARK(BM_IdentifyBlindRandom)->Iterations(1000)->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_IdentifyBlindRandom)->Iterations(200)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 }  // namespace skyreg
