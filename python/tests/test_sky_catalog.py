@@ -26,7 +26,7 @@ def test_altaz_equals_the_cli(exe):
     assert el == pytest.approx(cli["el_deg"], abs=1e-9)
 
 
-def test_altaz_against_astropy_within_a_few_mas():
+def test_altaz_against_astropy_within_an_arcsec():
     from astropy.coordinates import AltAz, EarthLocation, SkyCoord
     from astropy.time import Time
     import astropy.units as u
@@ -41,8 +41,8 @@ def test_altaz_against_astropy_within_a_few_mas():
         t.delta_ut1_utc = 0.0  # skyreg's default dUT1
         frame = AltAz(obstime=t, location=loc, pressure=0 * u.hPa)
         c = SkyCoord(ra * u.deg, dec * u.deg, frame="icrs").transform_to(frame)
-    # 20 mas: sky_astropy_test.cc measures <= 1.2 mas with equal Earth orientation; polar motion
-    # from astropy's bundled IERS table (skyreg uses 0) adds up to ~0.5 arcsec... so allow 1".
+    # 1": sky_astropy_test.cc measures <= 1.2 mas with equal Earth orientation; here astropy
+    # takes polar motion from its bundled IERS table (skyreg's default is 0), up to ~0.5".
     dist = np.hypot((az - c.az.deg) * np.cos(np.radians(el)), el - c.alt.deg) * 3600
     assert dist.max() < 1.0, dist
 

@@ -29,8 +29,7 @@ def py_result(frame):
 def test_python_solve_equals_the_cli(cli_result, py_result):
     cli, _ = cli_result
     assert py_result.solved and cli["solved"]
-    assert py_result.summary == cli["summary"].replace(
-        cli["summary"].split(",")[-1], py_result.summary.split(",")[-1])  # timings differ
+    assert py_result.summary == cli["summary"]  # counts and rms (no timings in it)
     for key in ("ra_deg", "dec_deg", "az_deg", "el_deg", "roll_deg"):
         # The same code on the same pixels: equal to the last bits but for threads; 1e-9 deg.
         assert py_result.attitude[key] == pytest.approx(cli["attitude"][key], abs=1e-9), key
