@@ -5,6 +5,12 @@
 # without pybind11 the package is skipped with a message and the rest builds as before.
 # The interpreter is Debian's /usr/bin/python3 (numpy, astropy, distributed live there), not
 # whatever `python3` is first on PATH.
+# A sanitizer build (make asan) would give an extension that the unsanitized interpreter cannot
+# load (the ASan runtime must come first): the package and its tests are left out there.
+if(SKYREG_SANITIZE)
+  message(STATUS "skyreg: SKYREG_SANITIZE: the Python package is not built")
+  return()
+endif()
 if(EXISTS /usr/bin/python3 AND NOT DEFINED PYTHON_EXECUTABLE)
   set(PYTHON_EXECUTABLE /usr/bin/python3)
 endif()
