@@ -631,7 +631,11 @@ class Solver {
     // Look-elsewhere: the threshold grows with the hypotheses tried so far (Bonferroni), so
     // that a search of N hypotheses keeps the false-solution odds at the requested level.
     const double threshold = opt_.accept_log_odds + std::log(static_cast<double>(result_.hypotheses));
-    const double max_rms = opt_.max_rms_px > 0 ? opt_.max_rms_px : std::max(2.0, 4.0 * sigma);
+    // Automatic: max(2 px, 4 sigma, 1e-3 half-diagonal) (large frames of wide lenses keep
+    // a few px of distortion the k1 refit does not model).
+    const double max_rms = opt_.max_rms_px > 0
+                               ? opt_.max_rms_px
+                               : std::max({2.0, 4.0 * sigma, 1e-3 * half_diag_});
     if (log_odds < threshold || static_cast<int>(pairs_.size()) < opt_.min_matches ||
         rms > max_rms) {
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);

@@ -74,8 +74,9 @@ struct BlindOptions {
   double accept_log_odds = 20.7232658369464;
   // An accepted hypothesis matches at least this many stars (its pattern included).
   int min_matches = 8;
-  // ... with a robust rms residual of at most this (0 = max(2, 4 centroid_sigma_px)): a true
-  // fit leaves the centroid noise, a chance one about half its gate.
+  // ... with a robust rms residual of at most this (0 = max(2, 4 centroid_sigma_px, 1e-3 x
+  // the half-diagonal in px)): a true fit leaves the centroid noise (and on large wide-field
+  // frames some distortion beyond k1), a chance one about half its gate.
   double max_rms_px = 0;
   // Budgets: hypotheses verified, observed patterns tried (0 = all), wall time (0 = none).
   long max_hypotheses = 50000;
