@@ -10,6 +10,7 @@
 #include <random>
 #include <string>
 
+#include "skyreg/blind/blind.h"
 #include "skyreg/blind/blind_test_util.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/error.h"
@@ -162,6 +163,34 @@ TEST_F(PatternIndexFile, CorruptedHeaderOrBodyNeverCrashes) {
         for (size_t b = 0; b < index.band_count(); ++b)
           index.ForEachNear(b, key, 0.05, [](const PatternRecord&) {});
       }
+    } catch (const InputError&) {
+      // a clear error is fine
+    }
+  }
+  std::filesystem::remove(bad);
+}
+
+TEST_F(PatternIndexFile, IdentificationOnADamagedIndexNeverCrashes) {
+  // Random body damage (patterns, slot table, star vectors): IdentifyBlind either answers or
+  // throws InputError. (Under ASan/UBSan this is the crash test of the whole lookup path.)
+  const std::string bytes = ReadAll(*path_);
+  const std::filesystem::path bad = TempPath("damaged.idx");
+  std::mt19937_64 rng(5);
+  blind_test::FieldSpec spec;
+  spec.fov_deg = 25;
+  const blind_test::TrueField field = blind_test::MakeTrueField(*catalog_, spec, rng);
+  std::uniform_int_distribution<size_t> pos(592 + 2 * 96, bytes.size() - 1);
+  BlindOptions options;
+  options.max_pattern_stars = 8;
+  for (int trial = 0; trial < 4; ++trial) {
+    std::string copy = bytes;
+    const int damaged = trial < 2 ? 20000 : 50;  // heavy damage, then a few bytes
+    for (int k = 0; k < damaged; ++k) copy[pos(rng)] = static_cast<char>(rng());
+    WriteAll(bad, copy);
+    try {
+      const PatternIndex index = PatternIndex::Open(bad);
+      const BlindResult r = IdentifyBlind(field.uv, spec.width, spec.height, index, *catalog_, options);
+      EXPECT_FALSE(r.reason.empty());
     } catch (const InputError&) {
       // a clear error is fine
     }
