@@ -81,3 +81,8 @@ if(SKYREG_BUILD_TESTS)
     message(WARNING "bad_input_test.py --list failed (astropy/numpy missing?): no BadInput tests")
   endif()
 endif()
+
+# The blind pattern index (blind/pattern_index.cc; built by the blind module's owner).
+if(TARGET skyreg_blind)
+  skyreg_fuzz_target(pattern_index SRCS ${FUZZ_DIR}/pattern_index_fuzz.cc DEPS skyreg_blind)
+endif()
