@@ -11,6 +11,7 @@
 #include "skyreg/image/preview.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -57,11 +58,9 @@ std::string PairStem(const Rig& rig, const CameraPair& pair) {
   return stem;
 }
 
+// Every file of the registration is written atomically (util/paths.h).
 void WriteText(const std::filesystem::path& path, const std::string& text) {
-  std::ofstream out(path);
-  SKYREG_REQUIRE(out, path.string() << ": cannot open for writing");
-  out << text;
-  SKYREG_REQUIRE(out, path.string() << ": write failed");
+  WriteFileAtomically(path, text);
 }
 
 const OverlayColor kPalette[] = {

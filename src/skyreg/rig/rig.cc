@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <initializer_list>
+#include <algorithm>
 #include <set>
 #include <sstream>
 
@@ -466,6 +467,13 @@ Rig ParseRig(const json& document,
   const Node cameras = root.Required("cameras");
   cameras.RequireArray();
   SKYREG_REQUIRE(!cameras.value().empty(), cameras.Where() << "expected at least one camera");
+  SKYREG_REQUIRE(cameras.value().size() <= kMaxRigCameras,
+                 cameras.Where() << cameras.value().size() << " cameras: at most " << kMaxRigCameras
+                                 << " per rig (docs/limits.md)");
+  SKYREG_REQUIRE(cameras.value().size() * std::max<size_t>(rig.exposures.size(), 1) <= kMaxRigViews,
+                 cameras.Where() << cameras.value().size() << " cameras x " << rig.exposures.size()
+                                 << " exposures: at most " << kMaxRigViews
+                                 << " images per rig (docs/limits.md)");
   std::set<std::string> camera_names;
   for (size_t i = 0; i < cameras.value().size(); ++i) {
     RigCamera camera = ParseCamera(cameras.Element(i), rig.exposures, single_form);

@@ -39,6 +39,11 @@
 
 namespace skyreg {
 
+// Resource limits of one rig (docs/limits.md): registration costs ~9 ms of CPU per camera
+// (register_scaling_benchmark, 500 cameras 4.4 s), so 4096 cameras stay within a minute.
+inline constexpr size_t kMaxRigCameras = 4096;
+inline constexpr size_t kMaxRigViews = 100000;  // cameras x exposures
+
 inline constexpr int kRigFileVersion = 1;  // "skyreg_rig_version" written by WriteRigFile
 
 struct RigSite {

@@ -3,6 +3,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include "skyreg/util/paths.h"
+
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -91,6 +93,25 @@ TEST(Rig, ExampleFileParses) {
   EXPECT_TRUE(guide.images.empty());
   EXPECT_TRUE(rig.simulation.is_null());
   EXPECT_THROW(rig.Camera("nope"), InputError);
+}
+
+TEST(Rig, TooManyCamerasIsAnInputErrorNamingTheLimit) {
+  // The example rig with its first camera repeated past kMaxRigCameras (docs/limits.md).
+  nlohmann::json document = nlohmann::json::parse(ReadFileToString(TestData("example_rig.json")));
+  const nlohmann::json first = document["cameras"][0];
+  document["cameras"] = nlohmann::json::array();
+  for (size_t i = 0; i <= kMaxRigCameras; ++i) {
+    nlohmann::json camera = first;
+    camera["name"] = "cam" + std::to_string(i);
+    document["cameras"].push_back(camera);
+  }
+  try {
+    ParseRig(document, "big.json");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("at most 4096"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("big.json"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Rig, SingleExposureFormParses) {
