@@ -20,6 +20,7 @@
 #include "skyreg/experiment/paper.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/paths.h"
 #include <algorithm>
 #include <memory>
 
@@ -100,10 +101,7 @@ int RunExperimentIdentify(ExperimentArgs args, CLI::App* sub) {
     if (args.json_out == "-") {
       std::cout << j.dump(2) << "\n";
     } else {
-      std::ofstream out(args.json_out);
-      SKYREG_REQUIRE(out, "--json: cannot write " << args.json_out);
-      out << j.dump(2) << "\n";
-      SKYREG_REQUIRE(out.good(), "--json: error writing " << args.json_out);
+      WriteFileAtomically(args.json_out, j.dump(2) + "\n");
     }
   }
   return kExitOk;
@@ -210,12 +208,7 @@ int RunExperimentPaper(PaperArgs args) {
                     {"cores", sysconf(_SC_NPROCESSORS_ONLN)},
                     {"only", args.only}};
   const std::filesystem::path json_path = o.out_dir / "summary.json";
-  {
-    std::ofstream out(json_path);
-    SKYREG_REQUIRE(out, "--out: cannot write " << json_path.string());
-    out << summary.dump(1) << "\n";
-    SKYREG_REQUIRE(out.good(), "--out: error writing " << json_path.string());
-  }
+  WriteFileAtomically(json_path, summary.dump(1) + "\n");
   std::cout << "wrote " << json_path.string() << "\n";
   if (args.no_report) return kExitOk;
   const std::string script = args.report_script.empty() ? experiment::DefaultReportScript().string() : args.report_script;
