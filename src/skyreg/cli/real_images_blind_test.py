@@ -31,9 +31,9 @@ def main():
         print(f"SKIP: {table} absent (../shared/data is not part of the project)")
         return 77
     try:
-        import numpy as np
-        from astropy.io import fits
-        from astropy.wcs import WCS
+        # The grid comparison is the benchmark tool's (tools/real_images_blind.py), one code.
+        sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "..", "tools"))
+        from real_images_blind import compare as compare_wcs
     except ImportError as e:
         print(f"SKIP: astropy/numpy not importable by /usr/bin/python3 ({e})")
         return 77
@@ -64,15 +64,8 @@ def main():
             print(f"{name}: solved ({len(d['stars'])} stars); astrometry.net has no solution to compare")
             continue
         w, h = d["camera"]["width"], d["camera"]["height"]
-        a, b = WCS(fits.getheader(ref)), WCS(fits.getheader(wcs_out))
-        u, v = np.meshgrid(np.linspace(1, w, 24), np.linspace(1, h, 18))
-        u, v = u.ravel(), v.ravel()
-        ra, dec = a.all_pix2world(u, v, 1)
-        u2, v2 = b.all_world2pix(ra, dec, 1)
-        dist = np.hypot(u2 - u, v2 - v)
-        centre = (np.abs(u - w / 2) < w / 4) & (np.abs(v - h / 2) < h / 4)
-        rms_c, rms = np.sqrt(np.mean(dist[centre] ** 2)), np.sqrt(np.mean(dist ** 2))
-        print(f"{name}: solved, vs astrometry.net RMS {rms:.2f} px (centre {rms_c:.2f}, max {dist.max():.2f})")
+        rms, worst, rms_c = compare_wcs(ref, wcs_out, w, h)
+        print(f"{name}: solved, vs astrometry.net RMS {rms:.2f} px (centre {rms_c:.2f}, max {worst:.2f})")
         if not (rms_c <= MAX_CENTRE_RMS_PX and rms <= MAX_WHOLE_RMS_PX):
             failures.append(f"{name}: WCS differs from astrometry.net's: centre RMS {rms_c:.2f} px, "
                             f"whole RMS {rms:.2f} px")
