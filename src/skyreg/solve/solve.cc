@@ -584,11 +584,16 @@ SolveResult SolveDetections(const DetectionResult& detection,
 SolveResult SolveImage(const Image& image,
                        const SolveHints& hints,
                        const Catalog& catalog,
-                       const SolveOptions& options) {
+                       const SolveOptions& options,
+                       CandidateSource* source) {
   options.Check();
-  std::unique_ptr<CandidateSource> source = DefaultCandidateSource(hints, options, catalog);
+  std::unique_ptr<CandidateSource> default_source;
+  if (source == nullptr) {
+    default_source = DefaultCandidateSource(hints, options, catalog);
+    source = default_source.get();
+  }
   const DetectionResult detection = DetectStars(image, options.detection);
-  return SolveDetections(detection, image.width, image.height, hints, catalog, options, source.get());
+  return SolveDetections(detection, image.width, image.height, hints, catalog, options, source);
 }
 
 }  // namespace skyreg

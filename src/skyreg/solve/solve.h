@@ -182,10 +182,12 @@ std::unique_ptr<CandidateSource> DefaultCandidateSource(const SolveHints& hints,
                                                         const Catalog& catalog);
 
 // Solves one image (detection included).
+// `source`: stage 3's algorithm (nullptr = DefaultCandidateSource).
 SolveResult SolveImage(const Image& image,
                        const SolveHints& hints,
                        const Catalog& catalog,
-                       const SolveOptions& options = {});
+                       const SolveOptions& options = {},
+                       CandidateSource* source = nullptr);
 
 // Solves from an already detected star list (the image size is needed for the field).
 // `source`: stage 3's algorithm (nullptr = DefaultCandidateSource).

@@ -46,9 +46,10 @@ void SolveAndWrite(const Image& image,
                    const std::filesystem::path* fits_source,
                    const Catalog& catalog,
                    const SolveFileOptions& options,
+                   CandidateSource* source,
                    SolveFileResult* out) {
   Stopwatch stage;
-  out->result = SolveImage(image, out->hints, catalog, options.solve);
+  out->result = SolveImage(image, out->hints, catalog, options.solve, source);
   out->timings.solve_ms = stage.ElapsedMs();
   out->document = SolveResultToJson(out->result, name);
   const bool want_wcs = !options.wcs_path.empty() || !options.fits_out_path.empty() ||
@@ -113,12 +114,12 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   // Hints that cannot serve the chosen mode are refused before the image is read; a blind
   // solve opens (or builds, the first time) the catalogue's pattern index here.
   stage.Restart();
-  DefaultCandidateSource(out.hints, options.solve, catalog);
+  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
   out.timings.index_ms = stage.ElapsedMs();
   stage.Restart();
   const Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
-  SolveAndWrite(image, out.image_path, fits ? &image_path : nullptr, catalog, options, &out);
+  SolveAndWrite(image, out.image_path, fits ? &image_path : nullptr, catalog, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
@@ -136,9 +137,9 @@ SolveFileResult SolveLoadedImage(const Image& image,
   out.image_path = name;
   out.hints = hints;
   Stopwatch stage;
-  DefaultCandidateSource(out.hints, options.solve, catalog);
+  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
   out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(image, name, nullptr, catalog, options, &out);
+  SolveAndWrite(image, name, nullptr, catalog, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
