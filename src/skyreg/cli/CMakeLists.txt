@@ -41,6 +41,26 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
   set_tests_properties(RealImages.BlindSolvesAgreeWithAstrometryNet PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # Every subcommand on good input, checked against the simulator's truth, astropy or published
+  # positions (one test per case), and a guard that every leaf subcommand of --help has a test.
+  set(CLI_CASES_PY ${CMAKE_CURRENT_SOURCE_DIR}/cli_commands_test.py)
+  set(CLI_CASES_DIR ${PROJECT_BINARY_DIR}/cli_commands_test)
+  execute_process(COMMAND /usr/bin/python3 ${CLI_CASES_PY} --list
+                  OUTPUT_VARIABLE CLI_CASES OUTPUT_STRIP_TRAILING_WHITESPACE)
+  set_property(DIRECTORY APPEND PROPERTY CMAKE_CONFIGURE_DEPENDS ${CLI_CASES_PY})
+  string(REPLACE "\n" ";" CLI_CASES "${CLI_CASES}")
+  add_test(NAME CliCommands.Setup
+           COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --setup)
+  set_tests_properties(CliCommands.Setup PROPERTIES FIXTURES_SETUP CliCommands TIMEOUT 300
+                       SKIP_RETURN_CODE 77)
+  foreach(case ${CLI_CASES})
+    add_test(NAME CliCommands.${case}
+             COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --case ${case})
+    set_tests_properties(CliCommands.${case} PROPERTIES FIXTURES_REQUIRED CliCommands TIMEOUT 300
+                         SKIP_RETURN_CODE 77)
+  endforeach()
+  add_test(NAME CliCommands.EverySubcommandHasATest
+           COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --check-coverage)
   # The README's worked example, run as written (a file it names must be made by it).
   add_test(NAME Docs.ReadmeWorkedExampleRuns
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/readme_examples_test.py
