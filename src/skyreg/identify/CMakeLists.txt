@@ -1,6 +1,6 @@
 find_package(nanoflann REQUIRED)
 skyreg_add_library(identify
-  SRCS identify.cc quad.cc wahba.cc chance.cc
+  SRCS identify.cc hypothesis.cc quad_source.cc verify.cc quad.cc wahba.cc chance.cc
   DEPS skyreg_util Eigen3::Eigen nanoflann::nanoflann)
 skyreg_add_test(identify_test
   SRCS identify_test.cc quad_test.cc wahba_test.cc chance_test.cc

@@ -1,0 +1,65 @@
+#include "skyreg/identify/hypothesis.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+#include <utility>
+
+namespace skyreg::identify_internal {
+
+StarField::StarField(const std::vector<ObservedStar>& observed,
+                     const std::vector<ReferenceStar>& reference,
+                     const NominalCamera& camera)
+    : camera_(camera) {
+  obs_order_.resize(observed.size());
+  std::iota(obs_order_.begin(), obs_order_.end(), 0);
+  std::stable_sort(obs_order_.begin(), obs_order_.end(), [&](int a, int b) {
+    return observed[a].flux > observed[b].flux;
+  });
+  for (int i : obs_order_) obs_uv_.push_back(observed[i].uv_px);
+  ref_order_.resize(reference.size());
+  std::iota(ref_order_.begin(), ref_order_.end(), 0);
+  std::stable_sort(ref_order_.begin(), ref_order_.end(), [&](int a, int b) {
+    return reference[a].mag < reference[b].mag;
+  });
+  std::vector<PointIndex<2>::Point> plane;
+  for (int i : ref_order_) {
+    ref_uv_.push_back(reference[i].uv_px);
+    const Eigen::Vector3d d = reference[i].dir_in_cam.normalized();
+    ref_dir_.push_back(d);
+    plane.push_back(ReferencePlane(d));
+  }
+  ref_plane_.Build(std::move(plane));
+  image_diagonal_px_ = std::hypot(camera.width, camera.height);
+}
+
+PointIndex<2>::Point StarField::ReferencePlane(const Eigen::Vector3d& d) const {
+  return {camera_.fx_px * d.x() / d.z() + camera_.cx_px,
+          camera_.fy_px * d.y() / d.z() + camera_.cy_px};
+}
+
+Eigen::Vector3d StarField::ObservedDir(int rank, const Alignment& a) const {
+  return ObservedDirInObsCam(obs_uv_[rank], camera_, a.parity, a.scale);
+}
+
+bool StarField::PredictInImage(int rank, const Alignment& a, Eigen::Vector2d* uv_px) const {
+  const Eigen::Vector3d c = a.ref_cam_from_obs_cam.transpose() * ref_dir_[rank];
+  if (c.z() <= 0) return false;
+  *uv_px = Eigen::Vector2d(a.parity * a.scale * camera_.fx_px * c.x() / c.z() + camera_.cx_px,
+                           a.scale * camera_.fy_px * c.y() / c.z() + camera_.cy_px);
+  return true;
+}
+
+bool StarField::NearestReference(int rank,
+                                 const Alignment& a,
+                                 int* ref_rank,
+                                 double* distance_px) const {
+  const Eigen::Vector3d r = a.ref_cam_from_obs_cam * ObservedDir(rank, a);
+  if (r.z() <= 0) return false;
+  double d = 0;
+  if (!ref_plane_.Nearest(ReferencePlane(r), ref_rank, &d)) return false;
+  *distance_px = d * a.scale;
+  return true;
+}
+
+}  // namespace skyreg::identify_internal

@@ -1,0 +1,227 @@
+#include "skyreg/identify/verify.h"
+
+#include <algorithm>
+#include <cmath>
+#include <utility>
+
+#include "skyreg/identify/chance.h"
+#include "skyreg/identify/wahba.h"
+#include "skyreg/util/timer.h"
+
+namespace skyreg::identify_internal {
+namespace {
+
+bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+// The chance test of a pass of `field` under `a`: the `n_reserved` reference stars the pass
+// could not match are taken out of the density.
+IdentifyVerification FieldChanceTest(const StarField& field,
+                                     const Alignment& a,
+                                     int n_tested,
+                                     int n_matched,
+                                     double gate_px,
+                                     int n_reserved) {
+  const NominalCamera& camera = field.camera();
+  const double n_reference_in_image = CountReferenceInImage(field, a);
+  // Density of the reference stars a tested star could match by chance (the reserved quad
+  // stars excluded), per observed pixel^2.
+  const double density = std::max(0.0, n_reference_in_image - n_reserved) /
+                         (double(camera.width) * camera.height);
+  IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, density);
+  v.n_reference_in_image = n_reference_in_image;
+  return v;
+}
+
+}  // namespace
+
+bool PassesQuickTest(const StarField& field,
+                     const Alignment& alignment,
+                     const std::vector<int>& skip_observed,
+                     double gate_px) {
+  int tested = 0, matched = 0;
+  for (int i = 0; i < field.num_observed() && tested < kQuickTestStars; ++i) {
+    if (Contains(skip_observed, i)) continue;
+    ++tested;
+    int ref = -1;
+    double d = 0;
+    if (field.NearestReference(i, alignment, &ref, &d) && d <= gate_px) ++matched;
+  }
+  return !(tested >= kQuickTestStars && matched < kQuickTestMinMatches);
+}
+
+std::vector<StarPair> MatchGated(const StarField& field,
+                                 const Alignment& alignment,
+                                 double gate_px,
+                                 const std::vector<int>& skip_observed,
+                                 const std::vector<int>& reserved_reference) {
+  std::vector<StarPair> candidates;
+  for (int i = 0; i < field.num_observed(); ++i) {
+    if (Contains(skip_observed, i)) continue;
+    StarPair p;
+    p.observed = i;
+    if (!field.NearestReference(i, alignment, &p.reference, &p.distance_px) ||
+        p.distance_px > gate_px) {
+      continue;
+    }
+    if (Contains(reserved_reference, p.reference)) continue;
+    candidates.push_back(p);
+  }
+  // One-to-one: where two observed stars claim one reference star the closer one keeps it.
+  std::stable_sort(candidates.begin(), candidates.end(), [](const StarPair& a, const StarPair& b) {
+    return a.distance_px < b.distance_px;
+  });
+  std::vector<char> used(field.num_reference(), 0);
+  std::vector<StarPair> pairs;
+  for (const StarPair& p : candidates) {
+    if (used[p.reference]) continue;
+    used[p.reference] = 1;
+    pairs.push_back(p);
+  }
+  return pairs;
+}
+
+int CountReferenceInImage(const StarField& field, const Alignment& alignment) {
+  const NominalCamera& camera = field.camera();
+  int n = 0;
+  Eigen::Vector2d uv;
+  for (int j = 0; j < field.num_reference(); ++j) {
+    if (!field.PredictInImage(j, alignment, &uv)) continue;
+    if (uv.x() >= -0.5 && uv.x() <= camera.width - 0.5 && uv.y() >= -0.5 &&
+        uv.y() <= camera.height - 0.5) {
+      ++n;
+    }
+  }
+  return n;
+}
+
+IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, double density_per_px2) {
+  IdentifyVerification v;
+  v.n_tested = n_tested;
+  v.n_matched = n_matched;
+  v.gate_px = gate_px;
+  const double p = ChanceMatchProbability(density_per_px2, gate_px);
+  v.n_expected_by_chance = n_tested * p;
+  v.log_odds = BinomialTailLogOdds(n_tested, n_matched, p);
+  return v;
+}
+
+void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* m) {
+  const NominalCamera& camera = field.camera();
+  const std::vector<Eigen::Vector2d>& obs_uv = field.observed_uv_px();
+  std::vector<Eigen::Vector3d> a(pairs.size()), b(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) b[i] = field.reference_dir_in_cam(pairs[i].reference);
+  for (int iteration = 0; iteration < 3; ++iteration) {
+    for (size_t i = 0; i < pairs.size(); ++i) a[i] = field.ObservedDir(pairs[i].observed, *m);
+    m->ref_cam_from_obs_cam = SolveWahba(a, b);
+    // Given the rotation, the scale is linear: u - cx = scale * parity * fx * x / z, etc.
+    double num = 0, den = 0;
+    for (const StarPair& p : pairs) {
+      const Eigen::Vector3d c =
+          m->ref_cam_from_obs_cam.transpose() * field.reference_dir_in_cam(p.reference);
+      const double gx = m->parity * camera.fx_px * c.x() / c.z(),
+                   gy = camera.fy_px * c.y() / c.z();
+      num += gx * (obs_uv[p.observed].x() - camera.cx_px) +
+             gy * (obs_uv[p.observed].y() - camera.cy_px);
+      den += gx * gx + gy * gy;
+    }
+    if (den > 0) m->scale = num / den;
+  }
+  for (size_t i = 0; i < pairs.size(); ++i) a[i] = field.ObservedDir(pairs[i].observed, *m);
+  m->ref_cam_from_obs_cam = SolveWahba(a, b);
+}
+
+double RmsResidualPx(const StarField& field, const std::vector<StarPair>& pairs, const Alignment& a) {
+  double sum2 = 0;
+  int n = 0;
+  Eigen::Vector2d uv;
+  for (const StarPair& p : pairs) {
+    if (!field.PredictInImage(p.reference, a, &uv)) continue;
+    sum2 += (uv - field.observed_uv_px()[p.observed]).squaredNorm();
+    ++n;
+  }
+  return n ? std::sqrt(sum2 / n) : 0.0;
+}
+
+double RobustRmsResidualPx(const StarField& field,
+                           const std::vector<StarPair>& pairs,
+                           const Alignment& a) {
+  std::vector<double> r;
+  Eigen::Vector2d uv;
+  for (const StarPair& p : pairs) {
+    if (field.PredictInImage(p.reference, a, &uv))
+      r.push_back((uv - field.observed_uv_px()[p.observed]).norm());
+  }
+  if (r.empty()) return 0.0;
+  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
+  return r[r.size() / 2] / std::sqrt(std::log(2.0));
+}
+
+VerifyOutcome VerifyHypothesis(const StarField& field,
+                               const Hypothesis& hypothesis,
+                               const IdentifyOptions& options) {
+  VerifyOutcome out;
+  Alignment m = hypothesis.alignment;
+  out.alignment = m;
+  const QuadFeature& oq = hypothesis.observed_quad;
+  const QuadFeature& rq = hypothesis.reference_quad;
+  const std::vector<int> quad_obs(oq.vertex.begin(), oq.vertex.end());
+  const std::vector<int> quad_ref(rq.vertex.begin(), rq.vertex.end());
+  if (!PassesQuickTest(field, m, quad_obs, options.match_gate_px)) return out;
+
+  out.stage = VerifyStage::kFirstPass;
+  const int n_tested = field.num_observed() - 4;
+  std::vector<StarPair> first = MatchGated(field, m, options.match_gate_px, quad_obs, quad_ref);
+  out.first_pass = FieldChanceTest(
+      field, m, n_tested, static_cast<int>(first.size()), options.match_gate_px, 4);
+  if (out.first_pass.log_odds < options.log_odds_threshold ||
+      static_cast<int>(first.size()) + 4 < options.min_matches) {
+    return out;
+  }
+
+  // Refit on quad + first-pass matches, then a tighter second pass over every star.
+  Stopwatch refine_watch;
+  for (int i = 0; i < 4; ++i) first.push_back({oq.vertex[i], rq.vertex[i], 0.0});
+  // Chance matches of the wide first gate would pull a plain least-squares fit: refit, drop
+  // pairs beyond the robust gate, refit again.
+  RefitAlignment(field, first, &m);
+  double gate2 = options.match_gate_px;
+  for (int round = 0; round < 2; ++round) {
+    gate2 = std::clamp(options.refined_gate_sigmas * RobustRmsResidualPx(field, first, m),
+                       options.min_refined_gate_px,
+                       options.match_gate_px);
+    if (round == 1) break;
+    std::vector<StarPair> inliers;
+    Eigen::Vector2d uv;
+    for (const StarPair& p : first) {
+      if (field.PredictInImage(p.reference, m, &uv) &&
+          (uv - field.observed_uv_px()[p.observed]).norm() <= gate2)
+        inliers.push_back(p);
+    }
+    if (inliers.size() >= 4 && inliers.size() < first.size()) {
+      first = std::move(inliers);
+      RefitAlignment(field, first, &m);
+    }
+  }
+  std::vector<StarPair> second = MatchGated(field, m, gate2, {}, {});
+  if (static_cast<int>(second.size()) >= 4) RefitAlignment(field, second, &m);
+  // Final figures: the quad's stars are excluded from the count when they re-matched.
+  int quad_rematched = 0;
+  for (const StarPair& p : second) {
+    for (int i = 0; i < 4; ++i)
+      quad_rematched += (p.observed == oq.vertex[i] && p.reference == rq.vertex[i]);
+  }
+  out.final_pass = FieldChanceTest(
+      field, m, n_tested, static_cast<int>(second.size()) - quad_rematched, gate2, 4);
+  out.refine_ms = refine_watch.ElapsedMs();
+  out.stage = VerifyStage::kFinalPass;
+  out.alignment = m;
+  out.matches = std::move(second);
+  if (out.final_pass.log_odds < options.log_odds_threshold ||
+      static_cast<int>(out.matches.size()) < options.min_matches) {
+    return out;
+  }
+  out.stage = VerifyStage::kAccepted;
+  return out;
+}
+
+}  // namespace skyreg::identify_internal
