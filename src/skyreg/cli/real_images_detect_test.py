@@ -9,7 +9,10 @@ stars are hidden by foreground (trees, roofs), merged with a neighbour, or (brig
 photographic plates and processed astrophotos, much wider than the faint stars' PSF) flagged
 extended and dropped, so the check is a fraction, per image and over the set; the figures are
 printed. Measured 2026-12-14: 301/345 = 0.872 overall, the lowest images roof (foreground)
-5/15 and m44-1910-04-01 (plate) 8/15.
+5/15 and m44-1910-04-01 (plate) 8/15. The 3 px gate cannot see a pixel-convention error, so
+the test also takes each image's median offset (detection minus WCS position) and gates the
+median over images at 0.2 px per axis: measured 2026-12-17 +0.016 / +0.016 px over 23 images
+(per image -0.07..+0.48 px; a 0.5 px convention slip would move all of them).
 
 Usage: real_images_detect_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
 """
@@ -28,6 +31,16 @@ MIN_OVERALL = 0.85    # all images together
 # Foreground hides part of these fields (data README: roof, tree, orion_trees); their catalogue
 # stars behind it cannot be found, so they count in the overall figure only.
 FOREGROUND = ("roof", "tree", "orion_trees")
+# The median over images of the per-image median offset between detections and the WCS
+# positions: astrometry.net's WCS fits these very detections' neighbours, so its own offset is
+# a few hundredths of a pixel; half a pixel (the smallest convention slip) would show clearly.
+MAX_MEDIAN_OFFSET_PX = 0.2
+
+
+def median(values):
+    v = sorted(values)
+    n = len(v)
+    return 0.0 if n == 0 else (v[n // 2] if n % 2 else 0.5 * (v[n // 2 - 1] + v[n // 2]))
 
 
 def main():
@@ -47,6 +60,7 @@ def main():
 
     total_expected = total_found = 0
     total_bright = total_pure = 0
+    image_offsets = []  # (image, median du, median dv, stars): detection minus WCS position
     failures = []
     with open(table) as f:
         rows = [r for r in csv.DictReader(f, delimiter="\t") if r["solved"] == "yes"]
@@ -79,10 +93,13 @@ def main():
                     break
         found = 0
         missed = []
+        offsets = []
         for s, u, v in expected:
-            best = min((math.hypot(a - u, b - v) for a, b in stars), default=math.inf)
+            best, du, dv = min(((math.hypot(a - u, b - v), a - u, b - v) for a, b in stars),
+                               default=(math.inf, 0, 0))
             if best <= MATCH_PX:
                 found += 1
+                offsets.append((du, dv))
             else:
                 missed.append(f"{s['id']} mag {s['mag']:.1f} at ({u:.0f}, {v:.0f})")
         fraction = found / len(expected) if expected else 1.0
@@ -97,6 +114,9 @@ def main():
         brightest = stars[:BRIGHTEST]
         pure = sum(1 for a, b in brightest
                    if min((math.hypot(a - u, b - v) for u, v in cat_uv), default=math.inf) <= MATCH_PX)
+        if offsets:
+            mu, mv = median([o[0] for o in offsets]), median([o[1] for o in offsets])
+            image_offsets.append((row["image"], mu, mv, len(offsets)))
         total_bright += len(brightest)
         total_pure += pure
         total_expected += len(expected)
@@ -113,6 +133,18 @@ def main():
           f"{total_pure / max(1, total_bright):.3f}")
     if overall < MIN_OVERALL:
         failures.append(f"overall {overall:.3f} < {MIN_OVERALL}")
+    # A pixel-convention error (0- vs 1-based, pixel corner vs centre, a flipped row order)
+    # moves every detection of every image by 0.5-1 px the same way, which the 3 px match
+    # gate cannot see; the median over images of each image's median offset (detection minus
+    # astrometry.net's WCS position) can.
+    mu = median([o[1] for o in image_offsets])
+    mv = median([o[2] for o in image_offsets])
+    for name, u, v, n in image_offsets:
+        print(f"  offset {name}: du {u:+.3f} dv {v:+.3f} px ({n} stars)")
+    print(f"median offset over {len(image_offsets)} images: du {mu:+.3f} dv {mv:+.3f} px "
+          f"(gate {MAX_MEDIAN_OFFSET_PX} px per axis)")
+    if max(abs(mu), abs(mv)) > MAX_MEDIAN_OFFSET_PX:
+        failures.append(f"median offset ({mu:+.3f}, {mv:+.3f}) px: a pixel-convention error?")
     for failure in failures:
         print("FAIL:", failure)
     return 1 if failures else 0
