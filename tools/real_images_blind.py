@@ -6,7 +6,7 @@ astrometry.net solved the image, the two WCS compared with astropy.wcs over a gr
 whole image (pixel -> sky with astrometry.net's, sky -> pixel with skyreg's): RMS and max in
 pixels. Prints one Markdown table row per image and a summary line; exit 0.
 
-Usage: tools/real_images_blind.py SKYREG [DATA_DIR] [--tycho2] [--only NAME...]
+Usage: tools/real_images_blind.py SKYREG [DATA_DIR] [--tycho2] [--only NAME...]   (--help)
 """
 import json, os, subprocess, sys, tempfile, time, warnings
 import numpy as np
@@ -39,13 +39,22 @@ def compare(wcs_ref_path, wcs_ours_path, width, height):
     return float(np.sqrt(np.mean(d ** 2))), float(d.max()), float(np.sqrt(np.mean(d[centre] ** 2)))
 
 
+def parse_args(argv=None):
+    import argparse
+    default_data = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "real")
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("skyreg", help="the skyreg executable (e.g. build/skyreg)")
+    p.add_argument("data", nargs="?", default=default_data,
+                   help="the real-image directory (default: ../shared/data/real)")
+    p.add_argument("--tycho2", action="store_true",
+                   help="compare to astrometry.net's Tycho-2 solutions instead of the KStars ones")
+    p.add_argument("--only", nargs="+", metavar="NAME", help="only these images (file stems)")
+    return p.parse_args(argv)
+
+
 def main():
-    args = [a for a in sys.argv[1:] if not a.startswith("--")]
-    tycho2 = "--tycho2" in sys.argv
-    only = sys.argv[sys.argv.index("--only") + 1:] if "--only" in sys.argv else None
-    skyreg = args[0]
-    data = args[1] if len(args) > 1 and not (only and args[1] in only) else os.path.join(
-        os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data", "real")
+    a = parse_args()
+    skyreg, data, tycho2, only = a.skyreg, a.data, a.tycho2, a.only
     solutions = load_solutions(data, tycho2)
     wcs_dir = os.path.join(data, "astrometry-net-tycho2-wcs" if tycho2 else "astrometry-net-wcs")
     out = tempfile.mkdtemp(prefix="skyreg_real_blind_")

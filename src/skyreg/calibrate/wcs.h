@@ -41,6 +41,7 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/calibrate/calibrate.h"
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/camera/plane_correction.h"
 #include "skyreg/sky/observed.h"
@@ -104,6 +105,36 @@ WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
                           const std::optional<UtcTime>& time,
                           const WcsFitOptions& options = {},
                           const PlaneCorrection& plane_correction = {});
+
+// The solution's own predicted pixel error (issue 11 section 5): how far, at 1 sigma, the
+// calibrated model may put a sky direction from where it truly falls, at a given pixel.
+// Propagation: the direction the model sees at uv is held fixed in the world; its projection
+// through the model is differentiated (central differences, steps of 1e-3 sigma) with respect
+// to every solved parameter of CalibrationResult::covariance (the camera-frame rotation vector
+// q_true = exp(rot) * q, then the free intrinsics; a single focal length scales fy with fx as
+// the calibration ties them), and the 2x2 pixel covariance is J C J^T. It covers what the
+// stars determine within the chosen model; a model error (distortion terms the calibration
+// did not solve, a sky-frame solve's plane correction, which is fitted apart and taken as
+// exact) is not in it.
+struct PixelSigma {
+  std::string where;              // "centre", "top-left", "top-right", "bottom-left", "bottom-right"
+  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();  // the pixel (0-based)
+  Eigen::Matrix2d covariance_px2 = Eigen::Matrix2d::Zero();  // of the model's position, px^2
+  double sigma_u_px = 0;          // sqrt(covariance(0, 0))
+  double sigma_v_px = 0;          // sqrt(covariance(1, 1))
+  double sigma_px = 0;            // sqrt(trace): the RMS length of the 2-D error
+};
+
+// The image centre and the four corner pixel CENTRES ((0, 0), (width - 1, 0), ...), in that
+// order, named as PixelSigma::where.
+std::vector<std::pair<std::string, Eigen::Vector2d>> CentreAndCornerPixels(int width, int height);
+
+// PixelSigma at each point for the calibration's final model (`calibration.intrinsics`,
+// `calibration.cam_from_enu`). Empty when the calibration has no usable covariance
+// (summary.covariance_ok false) or a point's ray cannot be computed.
+std::vector<PixelSigma> PredictedPixelSigmas(
+    const CalibrationResult& calibration,
+    const std::vector<std::pair<std::string, Eigen::Vector2d>>& points);
 
 // Writes a .wcs file as astrometry.net does: a FITS file whose primary HDU has no data
 // (NAXIS = 0) and whose header carries the WCS. Overwrites `path`. Throws InputError with

@@ -316,4 +316,85 @@ WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
 
 }  // namespace
 
+std::vector<std::pair<std::string, Eigen::Vector2d>> CentreAndCornerPixels(int width, int height) {
+  const double u1 = width - 1.0, v1 = height - 1.0;
+  return {{"centre", Eigen::Vector2d(0.5 * u1, 0.5 * v1)},
+          {"top-left", Eigen::Vector2d(0, 0)},
+          {"top-right", Eigen::Vector2d(u1, 0)},
+          {"bottom-left", Eigen::Vector2d(0, v1)},
+          {"bottom-right", Eigen::Vector2d(u1, v1)}};
+}
+
+std::vector<PixelSigma> PredictedPixelSigmas(
+    const CalibrationResult& calibration,
+    const std::vector<std::pair<std::string, Eigen::Vector2d>>& points) {
+  const Eigen::MatrixXd& cov = calibration.covariance;
+  const std::vector<std::string>& names = calibration.covariance_names;
+  const int n = static_cast<int>(names.size());
+  if (!calibration.summary.covariance_ok || n == 0 || cov.rows() != n || cov.cols() != n) return {};
+  const Intrinsics& k0 = calibration.intrinsics;
+  const bool has_fy = std::find(names.begin(), names.end(), "fy_px") != names.end();
+  // The model with parameter i moved by delta: the world direction `dir_in_cam` (fixed) seen
+  // through it. Rotation: q' = exp(rot) q, so a fixed world vector's camera coordinates are
+  // rotated by exp(rot).
+  auto project = [&](const Eigen::Vector3d& dir_in_cam, int i, double delta) {
+    Intrinsics k = k0;
+    Eigen::Vector3d d = dir_in_cam;
+    if (i >= 0) {
+      const std::string& name = names[i];
+      if (name == "rot_x_rad" || name == "rot_y_rad" || name == "rot_z_rad") {
+        Eigen::Vector3d rot = Eigen::Vector3d::Zero();
+        rot(name[4] - 'x') = delta;
+        d = Eigen::AngleAxisd(rot.norm(), rot.normalized()) * d;
+      } else if (name == "fx_px") {
+        k.fx += delta;
+        if (!has_fy) k.fy = k0.fy * k.fx / k0.fx;  // a single focal length keeps the aspect
+      } else if (name == "fy_px") {
+        k.fy += delta;
+      } else if (name == "cx_px") {
+        k.cx += delta;
+      } else if (name == "cy_px") {
+        k.cy += delta;
+      } else if (name == "k1") {
+        k.k1 += delta;
+      } else if (name == "k2") {
+        k.k2 += delta;
+      } else if (name == "k3") {
+        k.k3 += delta;
+      } else if (name == "p1") {
+        k.p1 += delta;
+      } else if (name == "p2") {
+        k.p2 += delta;
+      }
+    }
+    return k.ImgFromCam(d);
+  };
+  std::vector<PixelSigma> out;
+  for (const auto& [where, uv] : points) {
+    const Eigen::Vector3d dir = k0.CamFromImg(uv);
+    if (!dir.allFinite()) return {};
+    Eigen::MatrixXd jacobian(2, n);
+    for (int i = 0; i < n; ++i) {
+      const double sigma = std::sqrt(std::max(cov(i, i), 0.0));
+      if (!(sigma > 0)) {
+        jacobian.col(i).setZero();
+        continue;
+      }
+      const double h = 1e-3 * sigma;  // linear regime: the model moves by ~1e-3 of its sigma
+      const Eigen::Vector2d plus = project(dir, i, h), minus = project(dir, i, -h);
+      if (!plus.allFinite() || !minus.allFinite()) return {};
+      jacobian.col(i) = (plus - minus) / (2 * h);
+    }
+    PixelSigma p;
+    p.where = where;
+    p.uv_px = uv;
+    p.covariance_px2 = jacobian * cov * jacobian.transpose();
+    p.sigma_u_px = std::sqrt(std::max(p.covariance_px2(0, 0), 0.0));
+    p.sigma_v_px = std::sqrt(std::max(p.covariance_px2(1, 1), 0.0));
+    p.sigma_px = std::sqrt(std::max(p.covariance_px2.trace(), 0.0));
+    out.push_back(std::move(p));
+  }
+  return out;
+}
+
 }  // namespace skyreg

@@ -110,6 +110,15 @@ void PrintSummary(const SolveFileResult& file) {
                   result.calibration.uncertainty.roll_sigma_arcsec);
     }
   }
+  if (!result.predicted_error.empty()) {
+    double corner_max = 0;
+    for (const PixelSigma& p : result.predicted_error) {
+      if (p.where != "centre") corner_max = std::max(corner_max, p.sigma_px);
+    }
+    std::printf("  wcs error  1-sigma %.3f px at the centre, %.3f px at the worst corner (from the "
+                "covariance)\n",
+                result.predicted_error.front().sigma_px, corner_max);
+  }
   if (file.timings.index_ms > 1) std::printf("  index      %.1f ms (pattern index opened or built)\n", file.timings.index_ms);
   std::printf("  timings    read %.1f  detect %.1f  predict %.1f  identify %.1f  calibrate %.1f  "
               "wcs %.1f  total %.1f ms\n",

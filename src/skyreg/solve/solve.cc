@@ -571,6 +571,10 @@ SolveResult SolveDetections(const DetectionResult& detection,
   // 4-5. Refinement and the attitude.
   Stopwatch stage;
   RefineSolution(field, world, catalog, options, &result);
+  if (result.calibrated) {
+    result.predicted_error =
+        PredictedPixelSigmas(result.calibration, CentreAndCornerPixels(width, height));
+  }
   result.timings.calibrate_ms = stage.ElapsedMs();
   FinishAttitude(world, &result);
   std::sort(result.stars.begin(), result.stars.end(), [](const SolvedStar& a, const SolvedStar& b) {

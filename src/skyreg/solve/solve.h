@@ -34,6 +34,7 @@
 #include <vector>
 
 #include "skyreg/calibrate/calibrate.h"
+#include "skyreg/calibrate/wcs.h"
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/camera/plane_correction.h"
 #include "skyreg/catalog/catalog.h"
@@ -154,6 +155,9 @@ struct SolveResult {
   // The calibration (valid when calibrated): sigmas, covariance, outliers.
   bool calibrated = false;
   CalibrationResult calibration;
+  // The solution's own 1-sigma pixel error at the image centre and the four corners, from the
+  // calibration covariance (calibrate/wcs.h PredictedPixelSigmas; empty without a covariance).
+  std::vector<PixelSigma> predicted_error;
   SolveTimings timings;
   SolveSummary summary;
   // What the user should know about the inputs (ERFA's "dubious year" for dates before 1960 or

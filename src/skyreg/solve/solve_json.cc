@@ -235,6 +235,22 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
     if (r.calibrated || !r.calibration.summary.message.empty()) {
       j["calibration"] = CalibrationToJson(r.calibration);
     }
+    if (!r.predicted_error.empty()) {
+      nlohmann::json points = nlohmann::json::array();
+      double corner_max = 0;
+      for (const PixelSigma& p : r.predicted_error) {
+        points.push_back({{"where", p.where},
+                          {"u_px", p.uv_px.x()},
+                          {"v_px", p.uv_px.y()},
+                          {"sigma_px", p.sigma_px},
+                          {"sigma_u_px", p.sigma_u_px},
+                          {"sigma_v_px", p.sigma_v_px},
+                          {"covariance_px2",
+                           {p.covariance_px2(0, 0), p.covariance_px2(0, 1), p.covariance_px2(1, 1)}}});
+        if (p.where != "centre") corner_max = std::max(corner_max, p.sigma_px);
+      }
+      j["predicted_error"] = {{"points", points}, {"corner_max_sigma_px", corner_max}};
+    }
   }
   j["timings_ms"] = {{"detect", r.timings.detect_ms},
                      {"predict", r.timings.predict_ms},

@@ -116,6 +116,74 @@ TEST(SolveImage, PaperOrionFramesAreIdentifiedAgainstTruth) {
   }
 }
 
+// The solution's own predicted pixel error (SolveResult::predicted_error, from the calibration
+// covariance) against the simulator's truth over many small-test frames (20 seeds x 2
+// exposures, 800 x 600 px, k1 distortion, ~280 stars, 0.03 px centroid noise). Per frame and
+// point (centre, four corners) the actual error is where the TRUE camera puts the sky
+// direction that the solved camera puts at that pixel, and z^2 = e^T Sigma^-1 e with Sigma the
+// predicted 2x2 covariance. If the prediction is honest z^2 follows chi^2 with 2 degrees of
+// freedom: mean 2, and P(z^2 < 2.30) = 68.3 %.
+TEST(SolveImage, PredictedCornerErrorIsConsistentWithTheTruth) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");
+  double sum_z2_corner = 0, sum_z2_centre = 0;
+  int n_corner = 0, n_centre = 0, inside_corner = 0;
+  double sum_sigma_corner = 0, sum_err2_corner = 0;
+  for (uint64_t seed = 1; seed <= 20; ++seed) {
+    simulate::SimulateOptions sim_options;
+    sim_options.seed = seed;
+    const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), sim_options);
+    for (const simulate::SimulatedImage& image : sim.images) {
+      const RigCamera& camera = sim.user_rig.Camera(image.camera);
+      const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
+      const SolveResult r =
+          SolveImage(image.render.image, HintsFromRig(sim.user_rig, camera, exposure), DefaultCatalog());
+      ASSERT_TRUE(r.solved) << seed << " " << image.stem << ": " << r.summary.reason;
+      ASSERT_EQ(r.world_frame, "enu");  // the truth's frame: directions compare directly
+      ASSERT_EQ(r.predicted_error.size(), 5u) << r.calibration.summary.covariance_message;
+      for (const PixelSigma& p : r.predicted_error) {
+        const Eigen::Vector3d dir_in_enu = r.cam_from_world.conjugate() * r.intrinsics.CamFromImg(p.uv_px);
+        const Eigen::Vector2d truth_uv = image.true_intrinsics.ImgFromCam(image.true_cam_from_enu * dir_in_enu);
+        const Eigen::Vector2d e = truth_uv - p.uv_px;
+        const double z2 = e.dot(p.covariance_px2.inverse() * e);
+        if (p.where == "centre") {
+          sum_z2_centre += z2;
+          ++n_centre;
+        } else {
+          sum_z2_corner += z2;
+          ++n_corner;
+          inside_corner += z2 < 2.30;
+          sum_sigma_corner += p.sigma_px;
+          sum_err2_corner += e.squaredNorm();
+        }
+      }
+    }
+  }
+  ASSERT_EQ(n_centre, 40);
+  const double mean_z2_corner = sum_z2_corner / n_corner, mean_z2_centre = sum_z2_centre / n_centre;
+  const double inside = static_cast<double>(inside_corner) / n_corner;
+  std::printf("corner: mean z^2 %.2f, %.0f %% inside the 1-sigma ellipse, mean sigma %.4f px, "
+              "rms error %.4f px (%d); centre: mean z^2 %.2f (%d)\n",
+              mean_z2_corner, 100 * inside, sum_sigma_corner / n_corner,
+              std::sqrt(sum_err2_corner / n_corner), n_corner, mean_z2_centre, n_centre);
+  // Bands: 40 frames give 40 independent z^2 per point (the four corners of one frame are
+  // correlated, so the corner mean has about the scatter of 40, not 160, draws: chi^2_2 has
+  // sd 2, the mean of 40 sd 0.32). [1.0, 3.5] is -3 to +4.7 sd around 2: it fails for a sigma
+  // that is too small by 1.3x (mean 3.4 and up) or too large by 1.4x (mean 1.0 and down);
+  // the upper side is wider because centroid errors that the unit-weight scaling does not
+  // capture (blends, undersampled PSF) can only add to the truth's error.
+  EXPECT_GT(mean_z2_corner, 1.0);
+  EXPECT_LT(mean_z2_corner, 3.5);
+  EXPECT_GT(mean_z2_centre, 1.0);
+  EXPECT_LT(mean_z2_centre, 3.5);
+  // 68 % inside the 1-sigma ellipse if honest; binomial sd over ~40 effective draws 7 %, so
+  // 0.45..0.92 is about -3..+3.4 sd. Measured 2026-12-17: corners mean z^2 1.41, 84 % inside
+  // (the corner sigma is ~1.2x conservative: k2 and p1, p2 are free but the truth has none),
+  // centre mean z^2 2.07.
+  EXPECT_GT(inside, 0.45);
+  EXPECT_LT(inside, 0.92);
+}
+
 TEST(SolveImage, MissingHintsNameTheHint) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   Image image(64, 64, 100.0f);
