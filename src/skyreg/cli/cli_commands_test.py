@@ -389,6 +389,19 @@ def case_stack(skyreg, work):
     require(rms < 0.1, "stack: bright stars %.2f px RMS from their true pixels" % rms)
 
 
+def case_stack_registration(skyreg, work):
+    # The registration.json of `skyreg register`, reused: the same stack as registering again
+    # (that one is checked against the truth by the stack case), without detecting or solving.
+    run(skyreg, ["register", "pair/sim/rig.json", "--out", "reg", "--quiet"], work)
+    run(skyreg, ["stack", "pair/sim/rig.json", "--out", "fresh.fits", "--quiet"], work)
+    run(skyreg, ["stack", "pair/sim/rig.json", "--registration", "reg/registration.json", "--out", "reused.fits", "--quiet"], work)
+    same = open(os.path.join(work, "fresh.fits"), "rb").read() == open(os.path.join(work, "reused.fits"), "rb").read()
+    require(same, "stack --registration: not the stack of a fresh registration")
+    # A registration of another rig is bad input (exit 2), named as such.
+    p = run(skyreg, ["stack", "small/rig.json", "--registration", "reg/registration.json", "--out", "x.fits"], work, expect=2)
+    require("another rig" in p.stderr, "stack --registration of another rig: %s" % p.stderr)
+
+
 def case_batch(skyreg, work):
     out = os.path.join(work, "batch")
     shutil.rmtree(out, ignore_errors=True)
@@ -453,6 +466,7 @@ CASES = {
     "solve not-solved": case_solve_not_solved,
     "register": case_register,
     "stack": case_stack,
+    "stack registration": case_stack_registration,
     "batch": case_batch,
     "index build": case_index,
     "experiment identify": case_experiment_identify,

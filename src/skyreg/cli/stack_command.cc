@@ -1,4 +1,5 @@
-// skyreg stack RIG.json --out STACK.fits: register the rig's cameras, resample every image
+// skyreg stack RIG.json --out STACK.fits [--registration registration.json]: register the rig's
+// cameras (or take a registration an earlier `skyreg register` wrote), resample every image
 // into the reference camera's frame (flux conserved) and co-add them (register/stack.h).
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +13,7 @@
 #include "skyreg/cli/validators.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
+#include "skyreg/register/register_io.h"
 #include "skyreg/register/stack.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/util/error.h"
@@ -28,6 +30,7 @@ struct StackArgs {
   std::string method = "mean";
   std::string resample = "lanczos3";
   std::string catalog;
+  std::string registration;
   double clip_sigma = 3.0;
   bool keep_background = false;
   bool quiet = false;
@@ -41,42 +44,76 @@ void RunStack(const StackArgs& a, int& exit_code) {
   stack_options.clip_sigma = a.clip_sigma;
   stack_options.subtract_background = !a.keep_background;
   stack_options.Check();
-  const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
-  RegisterOptions options;
-  options.reference_camera = a.reference;
-  Stopwatch clock;
-  const std::vector<Image> images = ReadRigImages(rig);
-  const RegistrationResult reg = RegisterImages(rig, images, catalog, options);
-  const double register_ms = clock.ElapsedMs();
-  // Nothing registered is a correct "no" (exit 1), like an image that does not solve.
-  if (!reg.summary.success) {
-    std::cerr << "skyreg stack: " << a.rig << ": nothing to stack: " << reg.summary.BriefReport() << "\n";
-    exit_code = kExitNotSolved;
-    return;
-  }
   int exposure = 0;
   if (!a.exposure.empty()) {
     const RigExposure& named = rig.Exposure(a.exposure);
     exposure = static_cast<int>(&named - rig.exposures.data());
   }
-  const RegisteredView* ref = reg.View(reg.reference_camera, exposure);
+  // Each camera's registered model in the chosen exposure, from a fresh registration or from
+  // the registration.json of an earlier `skyreg register` (no detection, no solve).
+  struct Source {
+    std::string camera;
+    bool solved = false;
+    std::string reason;
+    CameraModel model;
+    const Image* image = nullptr;
+  };
+  std::vector<Source> sources;
+  std::vector<Image> images;
+  int reference_camera = -1;
+  std::string nothing;  // why there is nothing to stack
+  Stopwatch clock;
+  if (a.registration.empty()) {
+    const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
+    RegisterOptions options;
+    options.reference_camera = a.reference;
+    images = ReadRigImages(rig);
+    const RegistrationResult reg = RegisterImages(rig, images, catalog, options);
+    if (!reg.summary.success) nothing = reg.summary.BriefReport();
+    reference_camera = reg.reference_camera;
+    for (size_t k = 0; k < reg.views.size(); ++k) {
+      const RegisteredView& v = reg.views[k];
+      if (v.exposure_index != exposure) continue;
+      sources.push_back({v.camera, v.solved, v.solve.summary.reason, v.model, &images[k]});
+    }
+  } else {
+    const RegistrationRecord record = ReadRegistrationFile(a.registration, rig);
+    if (!record.success) nothing = a.registration + ": " + record.message;
+    const std::string reference = a.reference.empty() ? record.reference_camera : a.reference;
+    reference_camera = static_cast<int>(&rig.Camera(reference) - rig.cameras.data());
+    images.reserve(rig.cameras.size());  // sources point into it
+    for (size_t c = 0; c < rig.cameras.size(); ++c) {
+      const RegisteredViewRecord* v = record.View(static_cast<int>(c), exposure);
+      if (v == nullptr) continue;  // the registration has no view of it (no image)
+      if (v->solved) images.push_back(ReadRigImage(rig, rig.cameras[c], rig.exposures[exposure]));
+      sources.push_back({v->camera, v->solved, v->reason, v->model, v->solved ? &images.back() : nullptr});
+    }
+  }
+  const double register_ms = clock.ElapsedMs();
+  // Nothing registered is a correct "no" (exit 1), like an image that does not solve.
+  if (!nothing.empty()) {
+    std::cerr << "skyreg stack: " << a.rig << ": nothing to stack: " << nothing << "\n";
+    exit_code = kExitNotSolved;
+    return;
+  }
+  const Source* ref = nullptr;
+  for (const Source& s : sources) {
+    if (s.camera == rig.cameras[reference_camera].name) ref = &s;
+  }
   if (ref == nullptr || !ref->solved) {
     std::cerr << "skyreg stack: " << a.rig << ": the reference camera \""
-              << rig.cameras[reg.reference_camera].name
+              << rig.cameras[reference_camera].name
               << "\" did not solve; choose another with --reference\n";
     exit_code = kExitNotSolved;
     return;
   }
   std::vector<StackInput> inputs;
-  for (size_t k = 0; k < reg.views.size(); ++k) {
-    const RegisteredView& v = reg.views[k];
-    if (v.exposure_index != exposure) continue;
-    if (!v.solved) {
-      std::cerr << "skyreg stack: " << v.camera
-                << " not solved, left out: " << v.solve.summary.reason << "\n";
+  for (const Source& s : sources) {
+    if (!s.solved) {
+      std::cerr << "skyreg stack: " << s.camera << " not solved, left out: " << s.reason << "\n";
       continue;
     }
-    inputs.push_back({v.camera, &images[k], v.model});
+    inputs.push_back({s.camera, s.image, s.model});
   }
   clock.Restart();
   const StackResult stack = StackImages(inputs, ref->model, stack_options);
@@ -132,7 +169,7 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<StackArgs>();
   CLI::App* sub = app.add_subcommand(
       "stack",
-      "Register a rig's cameras and co-add their images in the reference camera's frame,\n"
+      "Register a rig's cameras (or reuse --registration) and co-add their images in the reference camera's frame,\n"
       "conserving flux; writes STACK.fits (float, with the reference camera's TAN-SIP WCS) and\n"
       "STACK.weight.fits (inputs per pixel). Exit 0 stacked, 1 nothing registered (or the reference camera did not solve), 2 error.");
   sub->add_option("rig", args->rig, "Rig file with image paths")->required();
@@ -146,6 +183,10 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
                 args->keep_background,
                 "Do not subtract each image's median background before resampling");
   sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
+  sub->add_option("--registration", args->registration,
+                  "Stack with the cameras of this registration.json (from `skyreg register` on the "
+                  "same rig) instead of registering again")
+      ->check(CLI::ExistingFile);
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunStack(*args, exit_code); });
 }

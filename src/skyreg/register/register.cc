@@ -135,18 +135,18 @@ void RequireRigSize(const Rig& rig,
 
 }  // namespace
 
+Image ReadRigImage(const Rig& rig, const RigCamera& camera, const RigExposure& exposure) {
+  const std::optional<std::filesystem::path> path = rig.ImagePath(camera, exposure);
+  if (!path) return Image();  // the camera skips this exposure (rig-file.md allows it)
+  Image image = ReadImage(*path);
+  RequireRigSize(rig, camera, image, path->string());
+  return image;
+}
+
 std::vector<Image> ReadRigImages(const Rig& rig) {
   std::vector<Image> images;
   for (const RigExposure& exposure : rig.exposures) {
-    for (const RigCamera& camera : rig.cameras) {
-      const std::optional<std::filesystem::path> path = rig.ImagePath(camera, exposure);
-      if (!path) {  // the camera skips this exposure (rig-file.md allows it)
-        images.emplace_back();
-        continue;
-      }
-      images.push_back(ReadImage(*path));
-      RequireRigSize(rig, camera, images.back(), path->string());
-    }
+    for (const RigCamera& camera : rig.cameras) images.push_back(ReadRigImage(rig, camera, exposure));
   }
   return images;
 }

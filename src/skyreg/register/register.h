@@ -244,6 +244,8 @@ struct RegistrationResult {
 // (no path in the rig). Throws InputError for an unreadable image or one whose size is not the
 // rig camera's width x height (the message names the camera, the file and both sizes).
 std::vector<Image> ReadRigImages(const Rig& rig);
+// The image of one camera in one exposure, checked the same way (empty when it skips it).
+Image ReadRigImage(const Rig& rig, const RigCamera& camera, const RigExposure& exposure);
 
 // Registration from images in memory (exposure-major, one per camera x exposure).
 RegistrationResult RegisterImages(const Rig& rig,

@@ -11,6 +11,7 @@
 #include "skyreg/image/preview.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_fields.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -417,6 +418,110 @@ std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& r
     }
   }
   return written;
+}
+
+namespace {
+
+Intrinsics IntrinsicsFromRegistrationJson(const json& j, const RigCamera& camera,
+                                          const std::string& what) {
+  Intrinsics k;
+  k.width = JsonNeedInt(j, "width_px", what);
+  k.height = JsonNeedInt(j, "height_px", what);
+  SKYREG_REQUIRE(k.width == camera.width && k.height == camera.height,
+                 what << ": " << k.width << " x " << k.height << " px, but the rig's camera \""
+                      << camera.name << "\" is " << camera.width << " x " << camera.height
+                      << " px (a registration of another rig?)");
+  k.fx = JsonNeedNumber(j, "fx_px", what);
+  k.fy = JsonNeedNumber(j, "fy_px", what);
+  k.cx = JsonNeedNumber(j, "cx_px", what);
+  k.cy = JsonNeedNumber(j, "cy_px", what);
+  k.k1 = JsonNeedNumber(j, "k1", what);
+  k.k2 = JsonNeedNumber(j, "k2", what);
+  k.k3 = JsonNeedNumber(j, "k3", what);
+  k.p1 = JsonNeedNumber(j, "p1", what);
+  k.p2 = JsonNeedNumber(j, "p2", what);
+  k.Check();
+  return k;
+}
+
+}  // namespace
+
+const RegisteredViewRecord* RegistrationRecord::View(int camera_index, int exposure_index) const {
+  for (const RegisteredViewRecord& v : views) {
+    if (v.camera_index == camera_index && v.exposure_index == exposure_index) return &v;
+  }
+  return nullptr;
+}
+
+RegistrationRecord RegistrationFromJson(const json& doc, const Rig& rig, const std::string& what) {
+  SKYREG_REQUIRE(doc.is_object(), what << ": a registration must be a JSON object");
+  SKYREG_REQUIRE(JsonOptString(doc, "format") == "skyreg-registration",
+                 what << ": \"format\" must be \"skyreg-registration\" (is this a registration.json?)");
+  SKYREG_REQUIRE(JsonNeedInt(doc, "version", what) == 1,
+                 what << ": version " << doc.at("version").dump() << " is not 1");
+  RegistrationRecord record;
+  record.rig = JsonOptString(doc, "rig");
+  record.reference_camera = JsonNeedString(doc, "reference_camera", what);
+  const json& summary = JsonNeed(doc, "summary", what);
+  record.success = JsonNeedBool(summary, "success", what + " summary");
+  record.message = JsonOptString(summary, "message");
+  const json& views = JsonNeed(doc, "views", what);
+  SKYREG_REQUIRE(views.is_array(), what << ": \"views\" must be an array");
+  for (size_t i = 0; i < views.size(); ++i) {
+    const json& jv = views[i];
+    const std::string where = what + " views[" + std::to_string(i) + "]";
+    RegisteredViewRecord v;
+    v.camera = JsonNeedString(jv, "camera", where);
+    v.exposure = JsonOptString(jv, "exposure");
+    for (size_t c = 0; c < rig.cameras.size(); ++c) {
+      if (rig.cameras[c].name == v.camera) v.camera_index = static_cast<int>(c);
+    }
+    SKYREG_REQUIRE(v.camera_index >= 0, where << ": camera \"" << v.camera << "\" is not in the rig "
+                                              << rig.source_name << " (a registration of another rig?)");
+    if (v.exposure.empty()) {
+      SKYREG_REQUIRE(rig.exposures.size() == 1,
+                     where << ": no exposure named, but the rig has " << rig.exposures.size());
+      v.exposure_index = 0;
+    } else {
+      for (size_t e = 0; e < rig.exposures.size(); ++e) {
+        if (rig.exposures[e].name == v.exposure) v.exposure_index = static_cast<int>(e);
+      }
+      SKYREG_REQUIRE(v.exposure_index >= 0, where << ": exposure \"" << v.exposure
+                                                  << "\" is not in the rig " << rig.source_name);
+    }
+    SKYREG_REQUIRE(record.View(v.camera_index, v.exposure_index) == nullptr,
+                   where << ": camera \"" << v.camera << "\" exposure \"" << v.exposure
+                         << "\" listed twice");
+    v.image_path = JsonOptString(jv, "image");
+    v.solved = JsonNeedBool(jv, "solved", where);
+    v.reason = JsonOptString(jv, "reason");
+    if (v.solved) {
+      v.model.intrinsics = IntrinsicsFromRegistrationJson(
+          JsonNeed(jv, "intrinsics", where), rig.cameras[v.camera_index], where + " intrinsics");
+      v.model.cam_from_enu = QuaternionFromJson(JsonNeed(jv, "cam_from_enu", where), where + " cam_from_enu");
+      v.cam_from_icrs = QuaternionFromJson(JsonNeed(jv, "cam_from_icrs", where), where + " cam_from_icrs");
+      v.joint_stars = JsonNeedInt(jv, "joint_stars", where);
+      v.joint_rms_px = JsonNeedNumber(jv, "joint_rms_px", where);
+    }
+    record.views.push_back(std::move(v));
+  }
+  bool reference_in_rig = false;
+  for (const RigCamera& c : rig.cameras) reference_in_rig |= c.name == record.reference_camera;
+  SKYREG_REQUIRE(reference_in_rig, what << ": reference camera \"" << record.reference_camera
+                                        << "\" is not in the rig " << rig.source_name);
+  return record;
+}
+
+RegistrationRecord ReadRegistrationFile(const std::filesystem::path& path, const Rig& rig) {
+  std::ifstream in(path);
+  SKYREG_REQUIRE(in.good(), path.string() << ": cannot open the registration file");
+  json doc;
+  try {
+    doc = json::parse(in);
+  } catch (const json::parse_error& e) {
+    throw InputError(path.string() + ": not valid JSON: " + e.what());
+  }
+  return RegistrationFromJson(doc, rig, path.string());
 }
 
 }  // namespace skyreg

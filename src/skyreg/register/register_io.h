@@ -12,6 +12,12 @@
 //                              (the paper's Fig. 8 d), drawn in camera i's frame
 // stem = camera name, or <camera>_<exposure> for multi-exposure rigs.
 // Failure: files that cannot be written throw InputError naming the path.
+//
+// RegistrationFromJson / ReadRegistrationFile read back what a later run needs of a
+// registration.json (each view's registered camera: `skyreg stack --registration`, batch
+// workers): the document must be a skyreg-registration version 1 of a rig with the same
+// cameras (names and image sizes) and exposures; anything else is an InputError naming the
+// file and the key.
 #pragma once
 
 #include <filesystem>
@@ -37,6 +43,36 @@ struct RegistrationOutputOptions {
   // unmappable). 0 = not written.
   int dense_map_step_px = 0;
 };
+
+// One view of a registration read back: the registered camera of one camera x exposure.
+struct RegisteredViewRecord {
+  std::string camera;
+  std::string exposure;  // empty for a single-exposure rig
+  int camera_index = -1;    // into rig.cameras
+  int exposure_index = -1;  // into rig.exposures
+  std::string image_path;   // as the registration read it
+  bool solved = false;
+  std::string reason;  // why not, when not solved
+  CameraModel model;   // when solved: registered intrinsics and cam_from_enu
+  Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
+  int joint_stars = 0;
+  double joint_rms_px = 0;
+};
+
+struct RegistrationRecord {
+  std::string rig;  // the rig file the registration was made from, as written
+  std::string reference_camera;
+  bool success = false;
+  std::string message;
+  std::vector<RegisteredViewRecord> views;  // as written (exposure-major)
+  // The view of a camera in an exposure, or nullptr when the registration has none.
+  const RegisteredViewRecord* View(int camera_index, int exposure_index) const;
+};
+
+// `what` names the source in messages (e.g. the file path).
+RegistrationRecord RegistrationFromJson(const nlohmann::json& doc, const Rig& rig,
+                                        const std::string& what = "registration JSON");
+RegistrationRecord ReadRegistrationFile(const std::filesystem::path& path, const Rig& rig);
 
 // Writes the files listed at the top; returns the paths written.
 std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& result,

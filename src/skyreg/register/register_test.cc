@@ -369,5 +369,63 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
   }
 }
 
+// registration.json read back (what `skyreg stack --registration` and batch workers use): every
+// view's registered camera comes back bit for bit (JSON numbers are written with 17 digits),
+// and a document of another rig or another format is refused with a message naming the key.
+TEST(RegistrationJson, ReadsBackTheRegisteredCameras) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+  const RegistrationResult result = RegisterImages(sim.user_rig, ImagesOf(sim), DefaultCatalog());
+  ASSERT_TRUE(result.summary.success) << result.summary.message;
+  const nlohmann::json doc = RegistrationToJson(result, sim.user_rig);
+  const RegistrationRecord record = RegistrationFromJson(doc, sim.user_rig, "test");
+  EXPECT_TRUE(record.success);
+  EXPECT_EQ(record.reference_camera, "small");
+  ASSERT_EQ(record.views.size(), result.views.size());
+  for (size_t k = 0; k < result.views.size(); ++k) {
+    const RegisteredView& v = result.views[k];
+    const RegisteredViewRecord* r = record.View(v.camera_index, v.exposure_index);
+    ASSERT_NE(r, nullptr);
+    EXPECT_EQ(r->camera, v.camera);
+    EXPECT_EQ(r->exposure, v.exposure);
+    ASSERT_EQ(r->solved, v.solved);
+    const Intrinsics& a = r->model.intrinsics;
+    const Intrinsics& b = v.model.intrinsics;
+    EXPECT_EQ(a.fx, b.fx);
+    EXPECT_EQ(a.fy, b.fy);
+    EXPECT_EQ(a.cx, b.cx);
+    EXPECT_EQ(a.cy, b.cy);
+    EXPECT_EQ(a.k1, b.k1);
+    EXPECT_EQ(a.k2, b.k2);
+    EXPECT_EQ(a.p1, b.p1);
+    EXPECT_EQ(a.p2, b.p2);
+    EXPECT_EQ(r->model.cam_from_enu.coeffs(), v.model.cam_from_enu.coeffs());
+  }
+  // Refused: another rig (a camera it does not have; another image size), another format.
+  Rig other = sim.user_rig;
+  other.cameras[0].name = "elsewhere";
+  EXPECT_THROW(RegistrationFromJson(doc, other, "test"), InputError);
+  Rig resized = sim.user_rig;
+  resized.cameras[0].width += 2;
+  try {
+    RegistrationFromJson(doc, resized, "test");
+    ADD_FAILURE() << "a registration of other image sizes was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("another rig"), std::string::npos) << e.what();
+  }
+  nlohmann::json wrong = doc;
+  wrong["format"] = "skyreg-solve";
+  EXPECT_THROW(RegistrationFromJson(wrong, sim.user_rig, "test"), InputError);
+  nlohmann::json missing = doc;
+  missing["views"][0].erase("cam_from_enu");
+  try {
+    RegistrationFromJson(missing, sim.user_rig, "test");
+    ADD_FAILURE() << "a view without cam_from_enu was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cam_from_enu"), std::string::npos) << e.what();
+  }
+}
+
 }  // namespace
 }  // namespace skyreg
