@@ -1,4 +1,6 @@
 // The cfitsio facade: FITS image and header reading, FITS writing. fitsio.h stays in this file.
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <fitsio.h>
 #include <unistd.h>
 
@@ -8,7 +10,9 @@
 #include <cerrno>
 #include <cmath>
 #include <cstdlib>
+#include <cstdint>
 #include <cstring>
+#include <type_traits>
 #include <vector>
 
 #include "skyreg/image/image_io.h"
@@ -74,37 +78,118 @@ bool PlainNumber(std::string text) {
 }
 
 void CheckStructuralKeywords(const std::filesystem::path& path) {
-  std::FILE* f = std::fopen(path.c_str(), "rb");
-  if (f == nullptr) return;  // cfitsio reports it
-  char card[81] = {0};
-  // Header cards up to the first END of each of the first 64 HDUs' headers; data blocks are
-  // skipped by looking for the next block starting with XTENSION.
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return;  // cfitsio reports it
+  struct stat file_stat {};
+  const long long file_bytes = ::fstat(fd, &file_stat) == 0 ? file_stat.st_size : -1;
+  // Reads up to `n` bytes at `offset`; the count read (short at the end of the file).
+  auto read_at = [&](char* buffer, size_t n, long long offset) {
+    size_t got = 0;
+    while (got < n) {
+      const ssize_t r = ::pread(fd, buffer + got, n - got, static_cast<off_t>(offset + got));
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) break;
+      got += static_cast<size_t>(r);
+    }
+    return got;
+  };
+  constexpr long long kBlock = 2880;
+  // Header cards up to the first END of each header in the first 20000 blocks. The data after
+  // a header is skipped by its size from that header (BITPIX, NAXISn, PCOUNT, GCOUNT) when the
+  // block there starts with XTENSION or the file ends there; otherwise (a size that does not
+  // fit the file) by looking for the next block starting with XTENSION, one block at a time.
+  // Why not stdio: one ftell per 80-byte card cost ~70 ms of CPU for a 34 MB frame (a seek
+  // system call per card through the whole data).
+  char block_bytes[kBlock];
   bool in_header = true;
   long long block = 0;
+  long long bitpix = 0, naxis = -1, pcount = 0, gcount = 1;
+  long long axes[1000] = {0};
+  bool sized = true;
   std::string bad;
-  while (bad.empty() && std::fread(card, 1, 80, f) == 80) {
-    const long long offset = std::ftell(f) - 80;
-    if (offset % 2880 == 0) {
-      block = offset / 2880;
-      if (!in_header && std::strncmp(card, "XTENSION", 8) == 0) in_header = true;
-      if (block > 20000) break;
+  auto data_blocks = [&]() -> long long {
+    if (!sized || naxis < 0 || naxis > 999 || bitpix == 0) return -1;
+    long long values = naxis > 0 ? 1 : 0;
+    for (long long i = 1; i <= naxis; ++i) {
+      if (axes[i] < 0 || (axes[i] > 0 && values > (1LL << 50) / axes[i])) return -1;
+      values *= axes[i];
     }
-    if (!in_header) continue;
-    std::string key(card, 8);
-    while (!key.empty() && key.back() == ' ') key.pop_back();
-    if (key == "END") {
-      in_header = false;
+    if (naxis > 0 && axes[1] == 0) return -1;  // random groups: let the scan find the end
+    if (pcount < 0 || gcount < 0 || gcount > (1 << 20) || pcount > (1LL << 50)) return -1;
+    const long long bytes = std::llabs(bitpix) / 8 * gcount * (pcount + values);
+    return (bytes + kBlock - 1) / kBlock;
+  };
+  while (bad.empty() && block <= 20000) {
+    if (!in_header) {
+      char head[8];
+      const long long skip = data_blocks();
+      if (skip >= 0) {
+        const long long next = block + skip;
+        // The data ends the file (its last block may be unpadded).
+        if (file_bytes >= 0 && next * kBlock >= file_bytes && (next - 1) * kBlock < file_bytes) {
+          break;
+        }
+        if (next > 20000) break;
+        if (read_at(head, 8, next * kBlock) == 8 && std::strncmp(head, "XTENSION", 8) == 0) {
+          block = next;
+          in_header = true;
+          continue;
+        }
+      }
+      sized = false;  // the header's size does not fit: scan as before
+      if (read_at(head, 8, block * kBlock) < 8) break;
+      if (std::strncmp(head, "XTENSION", 8) == 0) {
+        in_header = true;
+      } else {
+        ++block;
+      }
       continue;
     }
-    if (card[8] == '=' && StructuralKey(key) && !PlainNumber(std::string(card + 10, 70))) {
-      bad = key + " = '" + std::string(card + 10, 20) + "' is not a number";
-    } else if (card[8] == '=' && (key.rfind("ZTILE", 0) == 0 || key.rfind("ZNAXIS", 0) == 0) &&
-               key != "ZNAXIS" && std::strtod(card + 10, nullptr) < 1) {
-      // cfitsio divides by tile sizes while opening (an FPE for ZTILEn = 0).
-      bad = key + " = '" + std::string(card + 10, 20) + "' must be >= 1";
+    const size_t got = read_at(block_bytes, kBlock, block * kBlock);
+    for (size_t at = 0; at + 80 <= got && bad.empty(); at += 80) {
+      const char* card = block_bytes + at;
+      std::string key(card, 8);
+      while (!key.empty() && key.back() == ' ') key.pop_back();
+      if (key == "END") {
+        in_header = false;
+        break;
+      }
+      if (card[8] == '=' && StructuralKey(key) && !PlainNumber(std::string(card + 10, 70))) {
+        bad = key + " = '" + std::string(card + 10, 20) + "' is not a number";
+      } else if (card[8] == '=' && (key.rfind("ZTILE", 0) == 0 || key.rfind("ZNAXIS", 0) == 0) &&
+                 key != "ZNAXIS" && std::strtod(card + 10, nullptr) < 1) {
+        // cfitsio divides by tile sizes while opening (an FPE for ZTILEn = 0).
+        bad = key + " = '" + std::string(card + 10, 20) + "' must be >= 1";
+      } else if (card[8] == '=') {
+        // The size of the data that follows (these are plain numbers when they get here).
+        const std::string value(card + 10, 70);
+        const double number = std::strtod(value.c_str(), nullptr);
+        const bool whole = std::isfinite(number) && number == std::floor(number) &&
+                           std::abs(number) < 1e18;
+        const long long n = whole ? static_cast<long long>(number) : 0;
+        if (key == "XTENSION" || key == "SIMPLE") {
+          bitpix = 0, naxis = -1, pcount = 0, gcount = 1, sized = true;
+        } else if (key == "BITPIX") {
+          bitpix = n, sized = sized && whole;
+        } else if (key == "NAXIS") {
+          naxis = n, sized = sized && whole;
+        } else if (key == "PCOUNT") {
+          pcount = n, sized = sized && whole;
+        } else if (key == "GCOUNT") {
+          gcount = n, sized = sized && whole;
+        } else if (key.size() > 5 && key.compare(0, 5, "NAXIS") == 0 &&
+                   std::all_of(key.begin() + 5, key.end(),
+                               [](char c) { return c >= '0' && c <= '9'; })) {
+          const long long i = std::atoll(key.c_str() + 5);
+          if (i >= 1 && i <= 999) axes[i] = n;
+          sized = sized && whole;
+        }
+      }
     }
+    if (got < static_cast<size_t>(kBlock)) break;  // the file ends inside this block
+    ++block;
   }
-  std::fclose(f);
+  ::close(fd);
   SKYREG_REQUIRE(bad.empty(), path.string() << ": corrupt FITS header: " << bad);
 }
 
@@ -415,6 +500,104 @@ void CheckCompressedTiles(const FitsFile& file) {
 
 namespace image_internal {
 
+// BSCALE / BZERO of the current HDU (1 and 0 when absent), as cfitsio applies them.
+void GetScaling(const FitsFile& file, double& scale, double& zero) {
+  scale = 1.0;
+  zero = 0.0;
+  int status = 0;
+  if (fits_read_key(file.get(), TDOUBLE, "BSCALE", &scale, nullptr, &status)) scale = 1.0;
+  status = 0;
+  if (fits_read_key(file.get(), TDOUBLE, "BZERO", &zero, nullptr, &status)) zero = 0.0;
+}
+
+// Big-endian stored values [0, count) of BITPIX `bitpix` to float, value * scale + zero, with
+// the arithmetic cfitsio's converters use (fffi2r4 etc.: in double, then rounded to float; the
+// scale-free copy for BITPIX -32). When every stored integer and its sum with an integer BZERO
+// are exact in float (BITPIX 8 and 16, |BZERO| < 2^23), float arithmetic gives the same result.
+template <typename Stored>
+void ConvertBigEndian(const unsigned char* bytes, size_t count, double scale, double zero,
+                      float* out) {
+  auto value = [&](size_t i) {
+    Stored x;
+    if constexpr (sizeof(Stored) == 1) {
+      std::memcpy(&x, bytes + i, 1);
+    } else if constexpr (sizeof(Stored) == 2) {
+      uint16_t raw;
+      std::memcpy(&raw, bytes + 2 * i, 2);
+      raw = __builtin_bswap16(raw);
+      std::memcpy(&x, &raw, 2);
+    } else if constexpr (sizeof(Stored) == 4) {
+      uint32_t raw;
+      std::memcpy(&raw, bytes + 4 * i, 4);
+      raw = __builtin_bswap32(raw);
+      std::memcpy(&x, &raw, 4);
+    } else {
+      uint64_t raw;
+      std::memcpy(&raw, bytes + 8 * i, 8);
+      raw = __builtin_bswap64(raw);
+      std::memcpy(&x, &raw, 8);
+    }
+    return x;
+  };
+  const bool exact_in_float = sizeof(Stored) <= 2 && std::is_integral_v<Stored> && scale == 1.0 &&
+                              zero == std::nearbyint(zero) && std::abs(zero) < 8388608.0;
+  if (scale == 1.0 && zero == 0.0) {
+    for (size_t i = 0; i < count; ++i) out[i] = static_cast<float>(value(i));
+  } else if (exact_in_float) {
+    const float z = static_cast<float>(zero);
+    for (size_t i = 0; i < count; ++i) out[i] = static_cast<float>(value(i)) + z;
+  } else {
+    for (size_t i = 0; i < count; ++i) out[i] = static_cast<float>(value(i) * scale + zero);
+  }
+}
+
+// The uncompressed pixels read straight from the file: one pread per 1 MiB chunk, converted
+// while the chunk is in cache. Why by hand: cfitsio's fits_read_pix reads a 17 Mpx 16-bit frame
+// in ~2,400 small reads through its record buffers and converts from there: 31 ms of CPU per
+// frame against 22 ms here (most of what remains is the kernel's copy and the page faults of the
+// output), measured on the paper's 4608 x 3702 frames. False (nothing read) for a BITPIX this
+// path does not handle (64-bit integers), so cfitsio reads those.
+bool ReadUncompressedPixels(const std::filesystem::path& path, long long data_start, int bitpix,
+                            double scale, double zero, size_t count, float* out) {
+  const size_t bytes_per_value = static_cast<size_t>(std::abs(bitpix) / 8);
+  if (bitpix != BYTE_IMG && bitpix != SHORT_IMG && bitpix != LONG_IMG && bitpix != FLOAT_IMG &&
+      bitpix != DOUBLE_IMG) {
+    return false;
+  }
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) return false;  // cfitsio opened it: let it report whatever this is
+  constexpr size_t kChunkBytes = size_t(1) << 20;
+  std::vector<unsigned char> chunk(kChunkBytes);
+  const size_t values_per_chunk = kChunkBytes / bytes_per_value;
+  bool ok = true;
+  for (size_t first = 0; first < count && ok; first += values_per_chunk) {
+    const size_t n = std::min(values_per_chunk, count - first);
+    const size_t want = n * bytes_per_value;
+    size_t got = 0;
+    while (got < want) {
+      const ssize_t r = ::pread(fd, chunk.data() + got, want - got,
+                                static_cast<off_t>(data_start + first * bytes_per_value + got));
+      if (r < 0 && errno == EINTR) continue;
+      if (r <= 0) {
+        ok = false;
+        break;
+      }
+      got += static_cast<size_t>(r);
+    }
+    if (!ok) break;
+    switch (bitpix) {
+      case BYTE_IMG: ConvertBigEndian<uint8_t>(chunk.data(), n, scale, zero, out + first); break;
+      case SHORT_IMG: ConvertBigEndian<int16_t>(chunk.data(), n, scale, zero, out + first); break;
+      case LONG_IMG: ConvertBigEndian<int32_t>(chunk.data(), n, scale, zero, out + first); break;
+      case FLOAT_IMG: ConvertBigEndian<float>(chunk.data(), n, scale, zero, out + first); break;
+      default: ConvertBigEndian<double>(chunk.data(), n, scale, zero, out + first); break;
+    }
+  }
+  ::close(fd);
+  SKYREG_REQUIRE(ok, path.string() << ": cannot read the pixels (truncated or corrupt file?)");
+  return true;
+}
+
 Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   FitsFile file = FitsFile::OpenRead(path);
   MoveToImageHdu(file, hdu);
@@ -449,15 +632,29 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   const int height = static_cast<int>(g.naxes[1]);
   const size_t plane_size = static_cast<size_t>(width) * height;
   PixelVector data;
-  data.resize(plane_size * planes);  // default-initialised: cfitsio fills every value
-  // fits_read_pix wants one starting coordinate per axis (NAXIS of them, not 3): the first
-  // pixel of the first plane; higher axes (NAXIS3 != 3, NAXIS4 ...) stay at 1.
-  std::vector<long> first(static_cast<size_t>(g.naxis), 1);
-  int any_null = 0;
-  // fits_read_pix applies BZERO/BSCALE and converts every BITPIX to float.
-  if (fits_read_pix(file.get(), TFLOAT, first.data(), static_cast<LONGLONG>(data.size()),
-                    nullptr, data.data(), &any_null, &status)) {
-    ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
+  data.resize(plane_size * planes);  // default-initialised: every value is read below
+  bool read = false;
+  if (!compressed) {
+    LONGLONG header_start = 0, data_start = 0, data_end = 0;
+    if (fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
+      ThrowFits(path, "cannot locate the data", status);
+    }
+    double scale = 1.0, zero = 0.0;
+    GetScaling(file, scale, zero);
+    read = ReadUncompressedPixels(path, data_start, g.bitpix, scale, zero, data.size(),
+                                  data.data());
+  }
+  if (!read) {
+    // fits_read_pix wants one starting coordinate per axis (NAXIS of them, not 3): the first
+    // pixel of the first plane; higher axes (NAXIS3 != 3, NAXIS4 ...) stay at 1.
+    std::vector<long> first(static_cast<size_t>(g.naxis), 1);
+    int any_null = 0;
+    // fits_read_pix applies BZERO/BSCALE and converts every BITPIX to float (no null checks
+    // with a null nulval, as in ReadUncompressedPixels).
+    if (fits_read_pix(file.get(), TFLOAT, first.data(), static_cast<LONGLONG>(data.size()),
+                      nullptr, data.data(), &any_null, &status)) {
+      ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
+    }
   }
   Image image;
   image.width = width;

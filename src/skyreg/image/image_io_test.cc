@@ -145,6 +145,62 @@ TEST(ReadImage, FitsTileCompressedAndChosenHdu) {
   EXPECT_THROW(ReadImage(ext, options), InputError);
 }
 
+// The reader moves through a large image in 1 MiB pieces and skips the data of one HDU by its
+// size to check the next header: a 1100 x 700 unsigned-16 primary image (1.5 MB, two pieces),
+// then an image extension. A structural keyword of the extension made non-numeric afterwards
+// must still be found behind the primary's data.
+TEST(ReadImage, FitsLargeImageThenExtension) {
+  const fs::path path = TempDir() / "large_then_ext.fits";
+  fs::remove(path);
+  fitsfile* f = nullptr;
+  int status = 0;
+  fits_create_diskfile(&f, path.c_str(), &status);
+  const int w = 1100, h = 700;
+  long naxes[2] = {w, h};
+  fits_create_img(f, USHORT_IMG, 2, naxes, &status);  // BITPIX 16, BZERO 32768
+  std::vector<unsigned short> values(size_t(w) * h);
+  for (int v = 0; v < h; ++v)
+    for (int u = 0; u < w; ++u) values[size_t(v) * w + u] = (u * 97 + v * 31) % 65536;
+  long first[2] = {1, 1};
+  fits_write_pix(f, TUSHORT, first, values.size(), values.data(), &status);
+  long ext_axes[2] = {20, 10};
+  fits_create_img(f, FLOAT_IMG, 2, ext_axes, &status);
+  std::vector<float> ext(200);
+  for (int i = 0; i < 200; ++i) ext[i] = 0.25f * i;
+  fits_write_pix(f, TFLOAT, first, ext.size(), ext.data(), &status);
+  fits_close_file(f, &status);
+  ASSERT_EQ(status, 0) << "cfitsio fixture writer failed with status " << status;
+
+  const Image image = ReadImage(path);
+  ASSERT_EQ(image.width, w);
+  ASSERT_EQ(image.height, h);
+  for (size_t i = 0; i < values.size(); ++i) {
+    ASSERT_EQ(image.pixels[i], float(values[i])) << "pixel " << i;  // exact: integers < 2^24
+  }
+  ReadImageOptions second;
+  second.hdu = 2;
+  const Image extension = ReadImage(path, second);
+  ASSERT_EQ(extension.width, 20);
+  for (int i = 0; i < 200; ++i) ASSERT_EQ(extension.pixels[i], 0.25f * i);
+
+  // The extension's NAXIS1 value replaced by text cfitsio would choke on.
+  std::string bytes = ReadBytes(path);
+  const size_t ext_start = bytes.find("XTENSION= 'IMAGE");
+  ASSERT_NE(ext_start, std::string::npos);
+  const size_t card = bytes.find("NAXIS1  =", ext_start);
+  ASSERT_NE(card, std::string::npos);
+  bytes.replace(card + 10, 20, "       (          20");
+  const fs::path damaged = TempDir() / "large_then_bad_ext.fits";
+  WriteBytes(damaged, bytes);
+  try {
+    ReadImage(damaged);
+    ADD_FAILURE() << "no InputError for the damaged extension header";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("corrupt FITS header: NAXIS1"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(ReadFitsHeader, TypedGetters) {
   const fs::path path = TempDir() / "header.fits";
   WriteFitsFixture(path, SHORT_IMG, 1, 0, 8, 8);
