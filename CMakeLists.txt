@@ -52,12 +52,15 @@ endif()
 include(cmake/SkyregHelpers.cmake)
 
 # Modules in layer order: each links only modules listed before it (ARCHITECTURE.md).
-set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch experiment)
+set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch experiment bench)
 foreach(module ${SKYREG_MODULES})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/${module}/CMakeLists.txt)
     add_subdirectory(src/skyreg/${module})
   endif()
 endforeach()
+# Test support (skyreg_testing: synthetic truth, shared test helpers), not a module: linked by
+# tests, benchmarks and bench/ (the peer harness) only, never by the production modules.
+add_subdirectory(src/skyreg/testing)
 add_subdirectory(src/skyreg/cli)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/fuzz/CMakeLists.txt)
   add_subdirectory(src/skyreg/fuzz)

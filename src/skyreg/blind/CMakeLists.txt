@@ -3,5 +3,5 @@ skyreg_add_library(blind
   DEPS skyreg_util skyreg_catalog skyreg_identify Eigen3::Eigen)
 skyreg_add_test(blind_test
   SRCS pattern_index_test.cc blind_test.cc
-  DEPS skyreg_blind)
-skyreg_add_benchmark(blind_benchmark SRCS blind_benchmark.cc DEPS skyreg_blind)
+  DEPS skyreg_blind skyreg_testing)
+skyreg_add_benchmark(blind_benchmark SRCS blind_benchmark.cc DEPS skyreg_blind skyreg_testing)

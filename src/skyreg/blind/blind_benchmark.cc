@@ -13,7 +13,7 @@
 #include <random>
 
 #include "skyreg/blind/blind.h"
-#include "skyreg/blind/blind_test_util.h"
+#include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/blind/pattern_index.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/timer.h"

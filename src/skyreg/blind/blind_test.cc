@@ -12,7 +12,7 @@
 #include <memory>
 #include <random>
 
-#include "skyreg/blind/blind_test_util.h"
+#include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/blind/pattern_index.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/error.h"

@@ -11,7 +11,7 @@
 #include <string>
 
 #include "skyreg/blind/blind.h"
-#include "skyreg/blind/blind_test_util.h"
+#include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"

@@ -3,7 +3,7 @@ skyreg_add_library(calibrate
   DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen Ceres::ceres)
 # The C libraries are private: their headers appear only in wcs_io.cc.
 target_link_libraries(skyreg_calibrate PRIVATE PkgConfig::WCSLIB PkgConfig::CFITSIO)
-skyreg_add_test(calibrate_test SRCS calibrate_test.cc DEPS skyreg_calibrate)
-skyreg_add_test(calibrate_honesty_test SRCS calibrate_honesty_test.cc DEPS skyreg_calibrate)
-skyreg_add_test(wcs_test SRCS wcs_test.cc DEPS skyreg_calibrate skyreg_image)
-skyreg_add_benchmark(calibrate_benchmark SRCS calibrate_benchmark.cc DEPS skyreg_calibrate)
+skyreg_add_test(calibrate_test SRCS calibrate_test.cc DEPS skyreg_calibrate skyreg_testing)
+skyreg_add_test(calibrate_honesty_test SRCS calibrate_honesty_test.cc DEPS skyreg_calibrate skyreg_testing)
+skyreg_add_test(wcs_test SRCS wcs_test.cc DEPS skyreg_calibrate skyreg_image skyreg_testing)
+skyreg_add_benchmark(calibrate_benchmark SRCS calibrate_benchmark.cc DEPS skyreg_calibrate skyreg_testing)

@@ -4,7 +4,7 @@
 #include <benchmark/benchmark.h>
 
 #include "skyreg/calibrate/calibrate.h"
-#include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/units.h"

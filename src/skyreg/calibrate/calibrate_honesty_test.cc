@@ -13,7 +13,7 @@
 #include <string>
 
 #include "skyreg/calibrate/calibrate.h"
-#include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

@@ -7,7 +7,7 @@
 #include <cmath>
 #include <cstdio>
 
-#include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"

@@ -13,7 +13,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "skyreg/calibrate/calibrate_synthetic.h"
+#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"

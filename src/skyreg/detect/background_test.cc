@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "skyreg/detect/synthetic_field.h"
+#include "skyreg/testing/synthetic_field.h"
 
 namespace skyreg {
 namespace {

@@ -92,6 +92,17 @@ class HypothesisSource {
   virtual ~HypothesisSource() = default;
   // The next hypothesis; false when there is none.
   virtual bool Next(Hypothesis* hypothesis) = 0;
+  // Writes the source's counters and timings into the result: IdentifySummary tiers ..
+  // hypotheses and IdentifyTimings up to search_ms are set, and the source's share of the
+  // hypothesis time is added to the verify_ms the caller set.
+  virtual void Report(IdentifySummary* summary, IdentifyTimings* timings) const = 0;
 };
+
+// The two stages joined: each hypothesis of `source` in turn through VerifyHypothesis
+// (verify.h) until one is accepted. IdentifyStars is this with a QuadHypothesisSource; the
+// result's indices are the caller's (StarField maps the ranks back).
+IdentifyResult IdentifyFromSource(const StarField& field,
+                                  HypothesisSource& source,
+                                  const IdentifyOptions& options);
 
 }  // namespace skyreg::identify_internal

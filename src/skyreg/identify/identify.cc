@@ -77,7 +77,6 @@ using identify_internal::HypothesisSource;
 using identify_internal::kQuickTestMinMatches;
 using identify_internal::kQuickTestStars;
 using identify_internal::QuadHypothesisSource;
-using identify_internal::QuadSourceStats;
 using identify_internal::StarField;
 using identify_internal::StarPair;
 using identify_internal::VerifyHypothesis;
@@ -126,31 +125,32 @@ void FillResult(const StarField& field,
   q.score = hypothesis.score;
 }
 
-// Candidate generation (`source`) feeding verification: the first hypothesis that verifies is
-// the answer.
-IdentifyResult Identify(const StarField& field,
-                        HypothesisSource& source,
-                        const QuadSourceStats& stats,
-                        const IdentifyOptions& options) {
+void RequireFinite(const Eigen::Vector2d& v, const char* what, int i) {
+  SKYREG_REQUIRE(v.allFinite(), "IdentifyStars: " << what << "[" << i << "].uv_px is not finite");
+}
+
+}  // namespace
+
+namespace identify_internal {
+
+IdentifyResult IdentifyFromSource(const StarField& field,
+                                  HypothesisSource& source,
+                                  const IdentifyOptions& options) {
   IdentifyResult result;
   IdentifySummary& summary = result.summary;
   IdentifyTimings& timings = result.timings;
   Stopwatch total;
   double best_rejected_log_odds = -1;
   double verify_ms = 0, refine_ms = 0;
-  auto finish = [&](std::string reason) {
-    summary.reason = std::move(reason);
-    summary.tiers = stats.tiers;
-    summary.observed_quads = stats.observed_quads;
-    summary.reference_quads = stats.reference_quads;
-    summary.reference_quad_stars = stats.reference_quad_stars;
-    summary.candidates = stats.candidates;
-    summary.hypotheses = stats.hypotheses;
-    timings.observed_quads_ms = stats.observed_quads_ms;
-    timings.reference_index_ms = stats.reference_index_ms;
-    timings.search_ms = stats.search_ms;
-    timings.verify_ms = stats.fit_ms + verify_ms;
+  // The counters and timings so far (the verification's, then the source's).
+  auto report = [&]() {
+    timings.verify_ms = verify_ms;
     timings.refine_ms = refine_ms;
+    source.Report(&summary, &timings);
+  };
+  auto finish = [&](std::string reason) {
+    report();
+    summary.reason = std::move(reason);
     timings.total_ms = total.ElapsedMs();
     return result;
   };
@@ -177,6 +177,7 @@ IdentifyResult Identify(const StarField& field,
       summary.best_rejected_log_odds = v.log_odds;
     }
   }
+  report();
   char buf[200];
   if (summary.full_verifications > 0) {
     std::snprintf(buf,
@@ -184,28 +185,24 @@ IdentifyResult Identify(const StarField& field,
                   "no quad hypothesis verified: best had %d matches, %.1f expected by chance",
                   summary.best_rejected_matched,
                   summary.best_rejected_expected);
-  } else if (stats.hypotheses > 0) {
+  } else if (summary.hypotheses > 0) {
     std::snprintf(buf,
                   sizeof(buf),
                   "no quad hypothesis verified: %d candidates fitted no rotation within the "
                   "tolerances or matched fewer than %d of the brightest %d other stars",
-                  stats.hypotheses,
+                  summary.hypotheses,
                   kQuickTestMinMatches,
                   kQuickTestStars);
   } else {
     std::snprintf(buf,
                   sizeof(buf),
                   "no reference quad resembles any of %d observed quads",
-                  stats.observed_quads);
+                  summary.observed_quads);
   }
   return finish(buf);
 }
 
-void RequireFinite(const Eigen::Vector2d& v, const char* what, int i) {
-  SKYREG_REQUIRE(v.allFinite(), "IdentifyStars: " << what << "[" << i << "].uv_px is not finite");
-}
-
-}  // namespace
+}  // namespace identify_internal
 
 IdentifyResult IdentifyStars(const std::vector<ObservedStar>& observed,
                              const std::vector<ReferenceStar>& reference,
@@ -238,7 +235,7 @@ IdentifyResult IdentifyStars(const std::vector<ObservedStar>& observed,
   }
   const StarField field(observed, reference, camera);
   QuadHypothesisSource source(field, options);
-  return Identify(field, source, source.stats(), options);
+  return IdentifyFromSource(field, source, options);
 }
 
 }  // namespace skyreg

@@ -14,7 +14,7 @@
 #include <vector>
 
 #include "skyreg/identify/identify.h"
-#include "skyreg/identify/identify_synthetic.h"
+#include "skyreg/testing/identify_synthetic.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

@@ -6,7 +6,7 @@
 #include <cstdio>
 #include <random>
 
-#include "skyreg/identify/identify_synthetic.h"
+#include "skyreg/testing/identify_synthetic.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 

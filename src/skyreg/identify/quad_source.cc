@@ -189,4 +189,17 @@ bool QuadHypothesisSource::Next(Hypothesis* hypothesis) {
   return false;
 }
 
+void QuadHypothesisSource::Report(IdentifySummary* summary, IdentifyTimings* timings) const {
+  summary->tiers = stats_.tiers;
+  summary->observed_quads = stats_.observed_quads;
+  summary->reference_quads = stats_.reference_quads;
+  summary->reference_quad_stars = stats_.reference_quad_stars;
+  summary->candidates = stats_.candidates;
+  summary->hypotheses = stats_.hypotheses;
+  timings->observed_quads_ms = stats_.observed_quads_ms;
+  timings->reference_index_ms = stats_.reference_index_ms;
+  timings->search_ms = stats_.search_ms;
+  timings->verify_ms += stats_.fit_ms;
+}
+
 }  // namespace skyreg::identify_internal

@@ -70,6 +70,7 @@ class QuadHypothesisSource final : public HypothesisSource {
   QuadHypothesisSource(const StarField& field, const IdentifyOptions& options);
 
   bool Next(Hypothesis* hypothesis) override;
+  void Report(IdentifySummary* summary, IdentifyTimings* timings) const override;
 
   const QuadSourceStats& stats() const { return stats_; }
 

@@ -14,7 +14,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
-#include "skyreg/register/register_synthetic.h"
+#include "skyreg/testing/register_synthetic.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 

@@ -14,7 +14,7 @@
 #include <map>
 
 #include "skyreg/register/register.h"
-#include "skyreg/register/register_synthetic.h"
+#include "skyreg/testing/register_synthetic.h"
 
 namespace skyreg {
 namespace {

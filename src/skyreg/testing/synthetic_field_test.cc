@@ -1,5 +1,5 @@
 // The test-support renderer and Cramer-Rao bound against textbook limits.
-#include "skyreg/detect/synthetic_field.h"
+#include "skyreg/testing/synthetic_field.h"
 
 #include <gtest/gtest.h>
 

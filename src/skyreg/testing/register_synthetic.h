@@ -1,4 +1,4 @@
-// skyreg/register/register_synthetic.h: synthetic solved rigs with known truth, for the joint
+// skyreg/testing/register_synthetic.h: synthetic solved rigs with known truth, for the joint
 // honesty test and the registration scaling benchmark (test support: no image rendering, no
 // detection, no identification; header-only, not part of the library).
 //

@@ -1,4 +1,4 @@
-// skyreg/calibrate/calibrate_synthetic.h: synthetic calibration problems with known truth, for
+// skyreg/testing/calibrate_synthetic.h: synthetic calibration problems with known truth, for
 // the tests and the benchmark (no image rendering, no catalogue).
 //
 // A true camera (intrinsics + cam_from_enu) is chosen; star pixels are drawn uniformly over the

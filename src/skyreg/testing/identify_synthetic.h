@@ -1,4 +1,4 @@
-// skyreg/identify/identify_synthetic.h: synthetic ground truth for identify_test.cc and
+// skyreg/testing/identify_synthetic.h: synthetic ground truth for identify_test.cc and
 // identify_benchmark.cc (NOT part of the library; header-only, test code).
 //
 // Independent of the code under test: its own sky (uniform on a spherical cap, power-law
@@ -187,6 +187,13 @@ inline void ReplaceObservedByRandom(Frame* f, int n, std::mt19937_64& rng) {
     o.flux = uni(rng);
     f->observed.push_back(o);
   }
+}
+
+// Per observed star: the index of its true reference star, -1 when spurious or not in the map.
+inline std::vector<int> TrueReferenceOfObserved(const Frame& f) {
+  std::vector<int> out;
+  for (int t : f.truth_sky_index) out.push_back(t >= 0 ? f.sky_to_reference[t] : -1);
+  return out;
 }
 
 // Scores an identification against the truth.

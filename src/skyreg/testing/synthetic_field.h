@@ -1,4 +1,4 @@
-// skyreg/detect/synthetic_field.h: star fields with known truth for the detection tests and
+// skyreg/testing/synthetic_field.h: star fields with known truth for the detection tests and
 // the detection benchmark (test support; the full simulator lives in skyreg/simulate).
 //
 // Model (electrons): each pixel's mean is background_e + sum over stars of

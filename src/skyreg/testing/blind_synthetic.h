@@ -1,4 +1,4 @@
-// skyreg/blind/blind_test_util.h: synthetic catalogues and star lists for the blind tests,
+// skyreg/testing/blind_synthetic.h: synthetic catalogues and star lists for the blind tests,
 // written independently of the code under test (its own pinhole + k1 projection).
 #pragma once
 

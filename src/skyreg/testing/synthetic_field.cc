@@ -1,4 +1,4 @@
-#include "skyreg/detect/synthetic_field.h"
+#include "skyreg/testing/synthetic_field.h"
 
 #include <Eigen/Dense>
 
