@@ -15,6 +15,7 @@
 
 #include "skyreg/identify/identify.h"
 #include "skyreg/testing/identify_synthetic.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -82,7 +83,7 @@ void BM_Identify(benchmark::State& state, Scenario scenario, int n_frames) {
       if (r.identified) {
         const auto s = identify_synthetic::ScoreMatches(f, r);
         const bool good =
-            !random && identify_synthetic::RotationErrorRad(
+            !random && testing::RotationAngleRad(
                            r.ref_cam_from_obs_cam, f.ref_cam_from_obs_cam) < 60 * kArcsecToRad;
         identified += good;
         false_frames += !good;

@@ -7,6 +7,7 @@
 #include <random>
 
 #include "skyreg/testing/identify_synthetic.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -17,7 +18,7 @@ using identify_synthetic::Frame;
 using identify_synthetic::FrameSpec;
 using identify_synthetic::MakeFrame;
 using identify_synthetic::MakeSky;
-using identify_synthetic::RotationErrorRad;
+using testing::RotationAngleRad;
 using identify_synthetic::Score;
 using identify_synthetic::ScoreMatches;
 using identify_synthetic::Sky;
@@ -58,7 +59,7 @@ struct Tally {
     ++frames;
     if (!r.identified) return;
     const Score s = ScoreMatches(f, r);
-    const double rot = RotationErrorRad(r.ref_cam_from_obs_cam, f.ref_cam_from_obs_cam);
+    const double rot = RotationAngleRad(r.ref_cam_from_obs_cam, f.ref_cam_from_obs_cam);
     // A frame is false when its attitude is wrong (more than 1 arcmin) or its parity.
     if (rot > 60 * kArcsecToRad || r.parity != f.parity) {
       ++false_frames;

@@ -10,6 +10,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
@@ -17,17 +18,10 @@
 namespace skyreg {
 namespace {
 
-const Catalog& DefaultCatalog() {
-  static const Catalog catalog = LoadDefaultCatalog();
-  return catalog;
-}
-
-#define SKIP_WITHOUT_CATALOG()                                                              \
-  if (!std::filesystem::exists(DefaultCatalogPath()))                                      \
-  GTEST_SKIP() << "default catalogue " << DefaultCatalogPath() << " absent (kstars-data)"
+using testing::DefaultCatalog;
 
 TEST(PredictedMap, NominalMapOfPaperFieldHasAlnilamAtCentre) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   // No refraction: at this time Alnilam stands at the mount pointing, so with roll about the
   // boresight it must land on the principal point to the precision of the printed az/el
   // (1e-4 deg = 0.36 arcsec = 0.1 px at 400 mm).

@@ -12,17 +12,13 @@
 #include "skyreg/register/register_io.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
 namespace {
 
-bool HaveDefaultCatalog() { return std::filesystem::exists("/usr/share/kstars/stars.dat"); }
-
-const Catalog& DefaultCatalog() {
-  static const Catalog catalog = LoadDefaultCatalog();
-  return catalog;
-}
+using testing::DefaultCatalog;
 
 Eigen::Quaterniond QuaternionFrom(const nlohmann::json& q) {
   return Eigen::Quaterniond(q.at("w").get<double>(),
@@ -53,8 +49,7 @@ std::vector<Image> ImagesOf(const simulate::SimulationResult& sim) {
 // The paper's experiment: three 400 mm cameras on one mount, the user rig with nominal
 // (zero) mounting offsets; the truth has offsets up to 0.3 deg.
 TEST(RegisterImages, PaperOrionMatchesTruth) {
-  if (!HaveDefaultCatalog())
-    GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   ASSERT_EQ(sim.images.size(), 3u);
@@ -179,7 +174,8 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
   EXPECT_NEAR(ex.total_error_arcsec, true_error_arcsec, 4 * mount_sigma_arcsec + 2.0);
 
   // The output files are written and registration.json names every pair.
-  const std::filesystem::path out = std::filesystem::temp_directory_path() / "skyreg_register_test";
+  const testing::TempDir temp("register-test");
+  const std::filesystem::path out = temp / "out";
   WriteRegistration(result, sim.user_rig, out);
   EXPECT_TRUE(std::filesystem::exists(out / "registration.json"));
   EXPECT_TRUE(std::filesystem::exists(out / "footprints.png"));
@@ -194,7 +190,7 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
 // principal_point_sigma_px): then the camera frames themselves are fixed, and the relative
 // rotation of the camera frames meets issue 7's 0.5 arcsec per axis against the truth.
 TEST(RegisterImages, PaperOrionKnownPrincipalPointsGiveCameraFrameRotations) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(simulate::ScenarioRig("paper-orion"), "paper-orion");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   Rig rig = sim.user_rig;
@@ -221,7 +217,7 @@ TEST(RegisterImages, PaperOrionKnownPrincipalPointsGiveCameraFrameRotations) {
 }
 
 TEST(RegisterImages, TwoExposuresGiveMountErrors) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   ASSERT_EQ(sim.images.size(), 2u);
@@ -317,7 +313,7 @@ nlohmann::json TwoCameraTwoExposureRig() {
 }
 
 TEST(RegisterImages, MountingOffsetFromTwoExposures) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(TwoCameraTwoExposureRig(), "two-camera-rig");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   ASSERT_EQ(sim.images.size(), 4u);
@@ -373,7 +369,7 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
 // view's registered camera comes back bit for bit (JSON numbers are written with 17 digits),
 // and a document of another rig or another format is refused with a message naming the key.
 TEST(RegistrationJson, ReadsBackTheRegisteredCameras) {
-  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   const RegistrationResult result = RegisterImages(sim.user_rig, ImagesOf(sim), DefaultCatalog());

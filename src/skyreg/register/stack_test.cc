@@ -12,12 +12,11 @@
 #include "skyreg/detect/detect.h"
 #include "skyreg/register/register.h"
 #include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
 namespace {
-
-bool HaveDefaultCatalog() { return std::filesystem::exists("/usr/share/kstars/stars.dat"); }
 
 Intrinsics Pinhole(double f_px, int width, int height) {
   Intrinsics k;
@@ -176,9 +175,8 @@ double MedianFwhm(const Image& image) {
 }
 
 TEST(StackImages, IdenticalCamerasBeatNoiseAsOneOverRootNAndKeepStarsSharp) {
-  if (!HaveDefaultCatalog())
-    GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
-  const Catalog catalog = LoadDefaultCatalog();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
+  const Catalog& catalog = testing::DefaultCatalog();
   constexpr int kCameras = 4;
   const Rig input = ParseRig(IdenticalCamerasRig(kCameras), "identical-cameras");
   const simulate::SimulationResult sim = simulate::SimulateRig(input, catalog);

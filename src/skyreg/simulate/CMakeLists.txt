@@ -5,4 +5,4 @@ skyreg_add_library(simulate
        nlohmann_json::nlohmann_json)
 skyreg_add_test(simulate_render_test SRCS render_test.cc DEPS skyreg_simulate)
 skyreg_add_benchmark(render_benchmark SRCS render_benchmark.cc DEPS skyreg_simulate)
-skyreg_add_test(simulate_test SRCS simulate_test.cc DEPS skyreg_simulate TIMEOUT 120)
+skyreg_add_test(simulate_test SRCS simulate_test.cc DEPS skyreg_simulate skyreg_testing TIMEOUT 120)

@@ -16,6 +16,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/simulate/scenarios.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
@@ -25,16 +26,7 @@ namespace {
 
 using nlohmann::json;
 
-const Catalog& DefaultCatalog() {
-  static const Catalog catalog = LoadDefaultCatalog();
-  return catalog;
-}
-
-bool HaveCatalog() { return std::filesystem::exists(DefaultCatalogPath()); }
-
-#define SKIP_WITHOUT_CATALOG()                                                              \
-  if (!HaveCatalog()) GTEST_SKIP() << "default catalogue " << DefaultCatalogPath()          \
-                                   << " absent (Debian package kstars-data)"
+using testing::DefaultCatalog;
 
 Rig ScenarioAsRig(const std::string& name, const json& simulation_patch = json::object()) {
   json document = ScenarioRig(name);
@@ -150,18 +142,18 @@ void ExpectTruthMatchesAstropy(const Rig& rig, size_t min_stars) {
 }
 
 TEST(SimulateTruth, PaperCropMatchesAstropy) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   ExpectTruthMatchesAstropy(ParseRig(PaperCropRig(), "paper-crop"), 3);
 }
 
 TEST(SimulateTruth, SmallTestScenarioMatchesAstropy) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   // Two exposures, 50 mm with k1 = -0.03, refraction, one injected companion.
   ExpectTruthMatchesAstropy(ScenarioAsRig("small-test"), 400);
 }
 
 TEST(SimulateTruth, NoiseFreeCentroidsLandOnTruth) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig rig = ScenarioAsRig(
       "small-test", {{"image", {{"psf", "gaussian"}, {"noise", false}, {"quantize", false}, {"sky_e_per_px_s", 0},
                                 {"bias_adu", 0}, {"hot_pixel_fraction", 0}, {"full_well_e", 1e12},
@@ -202,7 +194,7 @@ TEST(SimulateTruth, NoiseFreeCentroidsLandOnTruth) {
 }
 
 TEST(SimulateRig, SameSeedSameBytesDifferentSeedDifferentNoise) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig rig = ScenarioAsRig("small-test");
   const SimulationResult a = SimulateRig(rig, DefaultCatalog());
   const SimulationResult b = SimulateRig(rig, DefaultCatalog());
@@ -225,7 +217,7 @@ TEST(SimulateRig, SameSeedSameBytesDifferentSeedDifferentNoise) {
 }
 
 TEST(SimulateRig, UserRigHasReportedPointingWithinErrorModel) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig rig = ScenarioAsRig("paper-orion", {{"image", {{"noise", false}}}});
   const SimulationResult result = SimulateRig(rig, DefaultCatalog());
   ASSERT_EQ(result.images.size(), 3u);
@@ -259,7 +251,7 @@ TEST(SimulateRig, UserRigHasReportedPointingWithinErrorModel) {
 }
 
 TEST(SimulateRig, WritesFitsWithCaptureHeader) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig rig = ScenarioAsRig("small-test");
   const SimulationResult result = SimulateRig(rig, DefaultCatalog());
   const std::filesystem::path dir = std::filesystem::temp_directory_path() /
@@ -301,7 +293,7 @@ TEST(SimulationConfig, RejectsUnknownKeysAndBadValues) {
 }
 
 TEST(SimulationConfig, RigWithUnknownCameraIsAnError) {
-  SKIP_WITHOUT_CATALOG();
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   EXPECT_THROW(SimulateRig(ScenarioAsRig("small-test", {{"cameras", {{"nope", {{"focal_mm", 50}}}}}}), DefaultCatalog()),
                InputError);
 }

@@ -217,9 +217,4 @@ inline Score ScoreMatches(const Frame& f, const IdentifyResult& r) {
   return s;
 }
 
-// Rotation angle between two rotations, radians.
-inline double RotationErrorRad(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
-  return Eigen::AngleAxisd(a.transpose() * b).angle();
-}
-
 }  // namespace skyreg::identify_synthetic
