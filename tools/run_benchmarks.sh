@@ -17,6 +17,8 @@ printf '\n== skyreg bench solve (FITS to WCS vs astrometry.net solve-field, pape
 "$build/skyreg" bench solve || status=1
 printf '\n== skyreg bench register (3 cameras from FITS vs solve-field on each, paper-orion)\n'
 "$build/skyreg" bench register || status=1
+printf '\n== skyreg bench blind (blind solves vs solve-field: real images + simulated frames, star lists, 24 Mpx)\n'
+"$build/skyreg" bench blind || status=1
 printf '\n== skyreg experiment identify --preset paper --frames 100 --mode starlist\n'
 "$build/skyreg" experiment identify --preset paper --frames 100 --mode starlist || status=1
 exit $status

@@ -6,6 +6,7 @@ set(SKYREG_CLI_SOURCES
   detect_command.cc
   bench_detect_command.cc
   bench_solve_command.cc
+  bench_blind_command.cc
   catalog_command.cc
   sky_command.cc
   simulate_command.cc

@@ -16,9 +16,11 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/bench/peer.h"
+#include "skyreg/bench/score.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/detect/detect.h"
-#include "skyreg/detect/synthetic_field.h"
+#include "skyreg/testing/synthetic_field.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
@@ -42,67 +44,17 @@ struct BenchArgs {
   std::string keep_dir;
 };
 
-// SEP on the frame: prints nothing, writes timings and positions as JSON.
-constexpr const char* kSepScript = R"PY(
-import json, sys, time
-import numpy as np
-from astropy.io import fits
-import sep
-path, sigma, thresh, reps, out = sys.argv[1], float(sys.argv[2]), float(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
-data = np.ascontiguousarray(fits.getdata(path).astype(np.float32))
-sep.set_extract_pixstack(50000000)
-sep.set_sub_object_limit(8192)
-r = int(np.ceil(3 * sigma))
-yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
-kernel = np.exp(-(xx * xx + yy * yy) / (2 * sigma * sigma)).astype(np.float32)
-best_extract = best_winpos = 1e30
-for _ in range(reps):
-    t0 = time.perf_counter()
-    bkg = sep.Background(data, bw=64, bh=64, fw=3, fh=3)
-    sub = data - bkg.back()
-    rms = bkg.rms()
-    objs = sep.extract(sub, thresh, err=rms, minarea=5, filter_kernel=kernel, filter_type='matched')
-    t1 = time.perf_counter()
-    xw, yw, flag = sep.winpos(sub, objs['x'], objs['y'], sigma)
-    t2 = time.perf_counter()
-    best_extract = min(best_extract, t1 - t0)
-    best_winpos = min(best_winpos, t2 - t1)
-json.dump({'extract_ms': best_extract * 1e3, 'winpos_ms': best_winpos * 1e3,
-           'sep_version': sep.__version__,
-           'x': xw.tolist(), 'y': yw.tolist(), 'x_iso': objs['x'].tolist(), 'y_iso': objs['y'].tolist()},
-          open(out, 'w'))
-)PY";
-
 struct Point {
   double u, v;
 };
 
-// For each truth star the nearest detection within radius (index or -1), via a cell hash.
+// For each truth star the nearest detection within radius (index or -1): bench::MatchNearest.
 std::vector<int> Match(const std::vector<testing::SyntheticStar>& truth,
                        const std::vector<Point>& found, int width, int height, double radius) {
-  const int cell = 8;
-  const int nx = width / cell + 1, ny = height / cell + 1;
-  std::vector<std::vector<int>> grid(size_t(nx) * ny);
-  for (size_t i = 0; i < found.size(); ++i) {
-    const int cx = std::clamp(static_cast<int>(found[i].u / cell), 0, nx - 1);
-    const int cy = std::clamp(static_cast<int>(found[i].v / cell), 0, ny - 1);
-    grid[size_t(cy) * nx + cx].push_back(static_cast<int>(i));
-  }
-  std::vector<int> match(truth.size(), -1);
-  for (size_t t = 0; t < truth.size(); ++t) {
-    const int cx = static_cast<int>(truth[t].u_px / cell), cy = static_cast<int>(truth[t].v_px / cell);
-    double best = radius * radius;
-    for (int y = std::max(0, cy - 1); y <= std::min(ny - 1, cy + 1); ++y)
-      for (int x = std::max(0, cx - 1); x <= std::min(nx - 1, cx + 1); ++x)
-        for (int i : grid[size_t(y) * nx + x]) {
-          const double d2 = std::pow(found[i].u - truth[t].u_px, 2) + std::pow(found[i].v - truth[t].v_px, 2);
-          if (d2 < best) {
-            best = d2;
-            match[t] = i;
-          }
-        }
-  }
-  return match;
+  std::vector<Eigen::Vector2d> t, f;
+  for (const testing::SyntheticStar& s : truth) t.emplace_back(s.u_px, s.v_px);
+  for (const Point& p : found) f.emplace_back(p.u, p.v);
+  return bench::MatchNearest(t, f, width, height, radius);
 }
 
 void RunBench(const BenchArgs& args, int& exit_code) {
@@ -166,17 +118,8 @@ void RunBench(const BenchArgs& args, int& exit_code) {
   }
 
   // SEP in one python process on the same frame.
-  const fs::path script = dir / "sep_bench.py";
-  const fs::path sep_json = dir / "sep.json";
-  { std::ofstream(script) << kSepScript; }
-  const std::string command = args.python + " " + script.string() + " " + frame.string() + " " +
-                              std::to_string(fwhm / 2.3548200450309493) + " " +
-                              std::to_string(args.threshold_sigma) + " " +
-                              std::to_string(args.reps) + " " + sep_json.string();
-  const int status = std::system(command.c_str());
-  SKYREG_REQUIRE(status == 0, "SEP run failed (" << command << "); needs " << args.python
-                                                 << " with numpy, astropy and sep");
-  const nlohmann::json sep = nlohmann::json::parse(ReadFileToString(sep_json));
+  const nlohmann::json sep = bench::RunSep(args.python, dir, frame, fwhm / 2.3548200450309493,
+                                           args.threshold_sigma, args.reps);
   std::vector<Point> sep_points, sep_iso, our_points;
   for (size_t i = 0; i < sep["x"].size(); ++i) {
     sep_points.push_back({sep["x"][i].get<double>(), sep["y"][i].get<double>()});

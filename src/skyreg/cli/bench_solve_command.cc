@@ -25,6 +25,9 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/bench/peer.h"
+#include "skyreg/bench/score.h"
+#include "skyreg/bench/wcs_check.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/image/image_io.h"
@@ -79,43 +82,8 @@ void AddPeerOptions(CLI::App* sub, BenchPeerArgs& args, const std::string& reps_
   sub->add_option("--keep", args.keep_dir, "Keep the frames and outputs in this directory");
 }
 
-// Reads WCS headers with astropy and maps truth sky positions to pixels (0-based).
-constexpr const char* kWcsScript = R"PY(
-import json, sys, warnings
-import numpy as np
-from astropy.io import fits
-from astropy.wcs import WCS, FITSFixedWarning
-warnings.simplefilter('ignore', FITSFixedWarning)
-doc = json.load(open(sys.argv[1]))
-out = {}
-for name, path in doc['wcs'].items():
-    w = WCS(fits.getheader(path))
-    ra = np.array(doc['ra_deg']); dec = np.array(doc['dec_deg'])
-    x, y = w.all_world2pix(ra, dec, 0)
-    out[name] = {'u': x.tolist(), 'v': y.tolist()}
-json.dump(out, open(sys.argv[2], 'w'))
-)PY";
-
-// Maps pixels of camera j through WCS_j to the sky and through WCS_i back to pixels.
-constexpr const char* kPairScript = R"PY(
-import json, sys, warnings
-from astropy.io import fits
-from astropy.wcs import WCS, FITSFixedWarning
-warnings.simplefilter('ignore', FITSFixedWarning)
-tasks = json.load(open(sys.argv[1]))
-out = []
-for t in tasks:
-    wj = WCS(fits.getheader(t['wcs_j'])); wi = WCS(fits.getheader(t['wcs_i']))
-    ra, dec = wj.all_pix2world(t['u'], t['v'], 0)
-    u, v = wi.all_world2pix(ra, dec, 0)
-    out.append({'u': u.tolist(), 'v': v.tolist()})
-json.dump(out, open(sys.argv[2], 'w'))
-)PY";
-
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
+using bench::Median;
+using bench::PeerRun;
 
 ObservedFrame FrameOf(const SolveHints& hints) {
   return ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
@@ -158,41 +126,20 @@ FileSolve SolveFile(const fs::path& fits, const fs::path& wcs_out, const Catalog
   return f;
 }
 
-double WallMsOf(const std::string& command, int& status) {
-  const auto t0 = std::chrono::steady_clock::now();
-  status = std::system(command.c_str());
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-}
-
-// solve-field on one frame with the hints its users give it; returns the wall time (ms).
-struct PeerRun {
-  std::string command;
-  double ms = 0;
-  bool solved = false;
-};
-
+// solve-field on one frame with the hints its users give it (scale within 10 %, RA/Dec and a
+// radius, downsampling).
 PeerRun RunSolveField(const fs::path& fits, const fs::path& wcs_out, const fs::path& dir,
                       double scale_arcsec, const RaDec& hint, double radius_deg, int downsample,
                       int cpulimit_s) {
-  PeerRun run;
-  std::ostringstream cmd;
-  cmd << std::setprecision(8) << "solve-field --overwrite --no-plots --dir " << dir.string()
-      << " --out " << fits.stem().string() << ".astrometry --scale-units arcsecperpix --scale-low "
-      << scale_arcsec * 0.9 << " --scale-high " << scale_arcsec * 1.1 << " --ra "
-      << hint.ra_rad * kRadToDeg << " --dec " << hint.dec_rad * kRadToDeg << " --radius "
-      << radius_deg << " --downsample " << downsample << " --cpulimit " << cpulimit_s
-      << " --new-fits none --rdls none --corr none --match none --index-xyls none --wcs "
-      << wcs_out.string() << " " << fits.string() << " > "
-      << (dir / (fits.stem().string() + ".solve-field.log")).string() << " 2>&1";
-  run.command = cmd.str();
-  fs::remove(wcs_out);
-  int status = 0;
-  run.ms = WallMsOf(run.command, status);
-  run.solved = status == 0 && fs::exists(wcs_out);
-  return run;
+  bench::SolveFieldOptions options;
+  options.scale_low_arcsec = scale_arcsec * 0.9;
+  options.scale_high_arcsec = scale_arcsec * 1.1;
+  options.position = hint;
+  options.radius_deg = radius_deg;
+  options.downsample = downsample;
+  options.cpulimit_s = cpulimit_s;
+  return bench::RunSolveField(fits, wcs_out, dir, options);
 }
-
-bool HaveSolveField() { return std::system("command -v solve-field > /dev/null 2>&1") == 0; }
 
 void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   const fs::path dir = args.keep_dir.empty()
@@ -239,14 +186,11 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   const double t_pipeline = median_of([](const FileSolve& f) { return f.result.timings.total_ms; });
 
   // skyreg as a separate process (cold catalogue load, binary start-up), like solve-field.
-  char self[4096];
-  const ssize_t n = readlink("/proc/self/exe", self, sizeof(self) - 1);
-  SKYREG_CHECK(n > 0, "cannot find the skyreg executable");
-  self[n] = '\0';
+  const std::string self = bench::SelfExecutable().string();
   int status = 0;
   std::vector<double> process_ms;
   for (int rep = 0; rep < std::max(1, args.reps / 2); ++rep) {
-    process_ms.push_back(WallMsOf(std::string(self) + " solve " + fits.string() + " --wcs " +
+    process_ms.push_back(bench::RunTimedMs(self + " solve " + fits.string() + " --wcs " +
                                       (dir / "process.wcs").string() + " --quiet",
                                   status));
     SKYREG_REQUIRE(status == 0, "bench solve: `skyreg solve` as a process failed");
@@ -259,7 +203,7 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   const fs::path peer_wcs = dir / (simulated.stem + ".astrometry.wcs");
   PeerRun peer;
   if (args.peer) {
-    if (!HaveSolveField()) {
+    if (!bench::HaveSolveField()) {
       std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
     } else {
       peer = RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
@@ -270,42 +214,15 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
 
   // Accuracy of both WCS files against the truth, read back by astropy: a 17 x 13 grid of
   // pixels through the TRUE camera to astrometric ICRS, then through each WCS to pixels.
-  nlohmann::json grid{{"ra_deg", nlohmann::json::array()}, {"dec_deg", nlohmann::json::array()},
-                      {"wcs", {{"skyreg", our_wcs.string()}}}};
-  if (peer.solved) grid["wcs"]["astrometry.net"] = peer_wcs.string();
-  std::vector<Eigen::Vector2d> grid_uv;
-  for (int j = 0; j <= 12; ++j) {
-    for (int i = 0; i <= 16; ++i) {
-      const Eigen::Vector2d uv((true_k.width - 1) * i / 16.0,
-                               (true_k.height - 1) * j / 12.0);
-      const Eigen::Vector3d in_enu = simulated.true_cam_from_enu.conjugate() * true_k.CamFromImg(uv);
-      const AzEl azel = AzElFromEnu(in_enu);
-      const RaDec radec = frame.ObservedToIcrs(azel.az_rad, azel.el_rad);
-      grid["ra_deg"].push_back(radec.ra_rad * kRadToDeg);
-      grid["dec_deg"].push_back(radec.dec_rad * kRadToDeg);
-      grid_uv.push_back(uv);
-    }
-  }
-  const fs::path grid_json = dir / "grid.json", mapped_json = dir / "mapped.json",
-                 script = dir / "wcs_check.py";
-  { std::ofstream(grid_json) << grid.dump(); }
-  { std::ofstream(script) << kWcsScript; }
-  const std::string check = args.python + " " + script.string() + " " + grid_json.string() + " " +
-                            mapped_json.string();
-  SKYREG_REQUIRE(std::system(check.c_str()) == 0,
-                 "bench solve: the astropy WCS check failed (" << check << ")");
-  const nlohmann::json mapped = nlohmann::json::parse(ReadFileToString(mapped_json));
+  const bench::TruthGrid grid =
+      bench::TruthGridOf(true_k, simulated.true_cam_from_enu, frame, 17, 13);
+  std::map<std::string, fs::path> wcs_files{{"skyreg", our_wcs}};
+  if (peer.solved) wcs_files["astrometry.net"] = peer_wcs;
+  const auto mapped = bench::WorldToPixels(args.python, dir, wcs_files, grid.ra_deg, grid.dec_deg);
   auto wcs_error = [&](const std::string& name, double& rms, double& max) {
-    double sum = 0;
-    max = 0;
-    const nlohmann::json& m = mapped.at(name);
-    for (size_t k = 0; k < grid_uv.size(); ++k) {
-      const double d = std::hypot(m.at("u")[k].get<double>() - grid_uv[k].x(),
-                                  m.at("v")[k].get<double>() - grid_uv[k].y());
-      sum += d * d;
-      max = std::max(max, d);
-    }
-    rms = std::sqrt(sum / grid_uv.size());
+    const bench::GridError e = bench::GridErrorOf(mapped.at(name), grid.uv);
+    rms = e.rms_px;
+    max = e.max_px;
   };
 
   std::cout << std::fixed << std::setprecision(1);
@@ -392,7 +309,7 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
 
   // The peer: solve-field on every frame, one after the other, as a script would.
   double peer_total_ms = 0;
-  bool peer_all = args.peer && HaveSolveField();
+  bool peer_all = args.peer && bench::HaveSolveField();
   if (args.peer && !peer_all) {
     std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
   }
@@ -448,31 +365,16 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
     pairs.push_back(std::move(t));
   }
   auto pair_errors = [&](const std::map<std::string, fs::path>& wcs, const std::string& tag) {
-    nlohmann::json tasks = nlohmann::json::array();
-    for (const PairTask& t : pairs) {
-      nlohmann::json task{{"wcs_i", wcs.at(t.i).string()}, {"wcs_j", wcs.at(t.j).string()},
-                          {"u", nlohmann::json::array()}, {"v", nlohmann::json::array()}};
-      for (const Eigen::Vector2d& uv : t.from) {
-        task["u"].push_back(uv.x());
-        task["v"].push_back(uv.y());
-      }
-      tasks.push_back(task);
-    }
-    const fs::path in = dir / ("pairs_" + tag + ".json"), mapped = dir / ("mapped_" + tag + ".json"),
-                   script = dir / "pair_check.py";
-    { std::ofstream(in) << tasks.dump(); }
-    { std::ofstream(script) << kPairScript; }
-    const std::string check = args.python + " " + script.string() + " " + in.string() + " " +
-                              mapped.string();
-    SKYREG_REQUIRE(std::system(check.c_str()) == 0,
-                   "bench register: the astropy WCS check failed (" << check << ")");
-    const nlohmann::json m = nlohmann::json::parse(ReadFileToString(mapped));
+    std::vector<bench::PairTask> tasks;
+    for (const PairTask& t : pairs) tasks.push_back({wcs.at(t.i), wcs.at(t.j), t.from});
+    const std::vector<std::vector<Eigen::Vector2d>> mapped =
+        bench::MapThroughPairs(args.python, dir, tag, tasks);
     std::vector<std::pair<double, double>> rms_max;
     for (size_t p = 0; p < pairs.size(); ++p) {
       double sum = 0, max = 0;
       for (size_t k = 0; k < pairs[p].to.size(); ++k) {
-        const double du = m[p].at("u")[k].get<double>() - pairs[p].to[k].x();
-        const double dv = m[p].at("v")[k].get<double>() - pairs[p].to[k].y();
+        const double du = mapped[p][k].x() - pairs[p].to[k].x();
+        const double dv = mapped[p][k].y() - pairs[p].to[k].y();
         sum += 0.5 * (du * du + dv * dv);
         max = std::max(max, std::hypot(du, dv));
       }

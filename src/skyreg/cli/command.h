@@ -38,6 +38,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code);
 void AddDetectCommand(CLI::App& app, int& exit_code);
 void AddBenchDetectCommand(CLI::App& app, int& exit_code);
 void AddBenchSolveCommand(CLI::App& app, int& exit_code);
+void AddBenchBlindCommand(CLI::App& app, int& exit_code);
 void AddCatalogCommand(CLI::App& app, int& exit_code);
 void AddSkyCommand(CLI::App& app, int& exit_code);
 void AddSimulateCommand(CLI::App& app, int& exit_code);

@@ -15,6 +15,7 @@ constexpr CommandEntry kCommands[] = {
     {"detect", AddDetectCommand},
     {"bench-detect", AddBenchDetectCommand},
     {"bench-solve", AddBenchSolveCommand},
+    {"bench-blind", AddBenchBlindCommand},
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},
