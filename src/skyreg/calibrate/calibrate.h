@@ -68,6 +68,7 @@
 #include "skyreg/camera/intrinsics_params.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/observed.h"
+#include "skyreg/util/estimate.h"
 
 namespace skyreg {
 
@@ -149,14 +150,6 @@ struct CalibrateOptions {
 IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics,
                                 int n_stars,
                                 std::string* explanation = nullptr);
-
-// A solved number with its 1-sigma uncertainty (same unit as the value, named by the field).
-// sigma = 0 when the number was held fixed, NaN when no covariance is available.
-struct Estimate {
-  double value = std::numeric_limits<double>::quiet_NaN();
-  double sigma = std::numeric_limits<double>::quiet_NaN();
-  bool solved = false;  // a free parameter of the fit (or derived from free ones)
-};
 
 // Every reported number with its sigma.
 struct CalibrationUncertainty {

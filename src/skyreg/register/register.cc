@@ -394,7 +394,12 @@ void ApplyJointSolution(const Rig& rig,
     // Intrinsics estimates: value from the solution, sigma from the slot covariance.
     const double pixel_um = rig.cameras[c].pixel_um;
     const Intrinsics& k = cam.intrinsics;
-    auto set = [](RegEstimate* e, double value) { *e = RegEstimate{value, 0.0}; };
+    // Held at its value (sigma 0) until the slot loop frees it.
+    auto set = [](Estimate* e, double value) { *e = Estimate{value, 0.0, false}; };
+    auto set_free = [](Estimate* e, double sigma) {
+      e->sigma = sigma;
+      e->solved = true;
+    };
     set(&cam.fx_px, k.fx), set(&cam.fy_px, k.fy), set(&cam.cx_px, k.cx), set(&cam.cy_px, k.cy);
     set(&cam.k1, k.k1), set(&cam.k2, k.k2), set(&cam.k3, k.k3), set(&cam.p1, k.p1),
         set(&cam.p2, k.p2);
@@ -404,37 +409,37 @@ void ApplyJointSolution(const Rig& rig,
       const double sigma = std::sqrt(js.slot_covariance[c](s, s));
       const std::string& n = names[s];
       if (n == "f_px") {
-        cam.fx_px.sigma = sigma;
-        cam.fy_px.sigma = sigma * k.fy / std::abs(k.fx);
-        cam.focal_mm.sigma = sigma * pixel_um / 1000.0;
+        set_free(&cam.fx_px, sigma);
+        set_free(&cam.fy_px, sigma * k.fy / std::abs(k.fx));
+        set_free(&cam.focal_mm, sigma * pixel_um / 1000.0);
       } else if (n == "fx_px") {
-        cam.fx_px.sigma = sigma;
-        cam.focal_mm.sigma = sigma * pixel_um / 1000.0;
+        set_free(&cam.fx_px, sigma);
+        set_free(&cam.focal_mm, sigma * pixel_um / 1000.0);
       } else if (n == "fy_px") {
-        cam.fy_px.sigma = sigma;
+        set_free(&cam.fy_px, sigma);
       } else if (n == "cx_px") {
-        cam.cx_px.sigma = sigma;
+        set_free(&cam.cx_px, sigma);
       } else if (n == "cy_px") {
-        cam.cy_px.sigma = sigma;
+        set_free(&cam.cy_px, sigma);
       } else if (n == "k1") {
-        cam.k1.sigma = sigma;
+        set_free(&cam.k1, sigma);
       } else if (n == "k2") {
-        cam.k2.sigma = sigma;
+        set_free(&cam.k2, sigma);
       } else if (n == "k3") {
-        cam.k3.sigma = sigma;
+        set_free(&cam.k3, sigma);
       } else if (n == "p1") {
-        cam.p1.sigma = sigma;
+        set_free(&cam.p1, sigma);
       } else if (n == "p2") {
-        cam.p2.sigma = sigma;
+        set_free(&cam.p2, sigma);
       }
     }
     // Mounting offset with sigma by first-order propagation.
     const Eigen::Vector3d offset = OffsetDeg(cam.cam_from_mount);
     const Eigen::Matrix3d j = LeftJacobian(cam.cam_from_mount, OffsetDeg);
     const Eigen::Matrix3d cov = j * cam.cam_from_mount_covariance * j.transpose();
-    cam.pan_deg = RegEstimate{offset[0], std::sqrt(cov(0, 0))};
-    cam.tilt_deg = RegEstimate{offset[1], std::sqrt(cov(1, 1))};
-    cam.roll_deg = RegEstimate{offset[2], std::sqrt(cov(2, 2))};
+    cam.pan_deg = Estimate{offset[0], std::sqrt(cov(0, 0)), !cam.gauge};
+    cam.tilt_deg = Estimate{offset[1], std::sqrt(cov(1, 1)), !cam.gauge};
+    cam.roll_deg = Estimate{offset[2], std::sqrt(cov(2, 2)), !cam.gauge};
   }
   for (size_t e = 0; e < rig.exposures.size(); ++e) {
     RegisteredExposure& ex = result->exposures[e];

@@ -65,6 +65,7 @@
 #include "skyreg/register/pixel_map.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/util/estimate.h"
 
 namespace skyreg {
 
@@ -134,12 +135,6 @@ struct RegisteredView {
   double joint_rms_px = 0;  // RMS per axis of their joint residuals
 };
 
-// A solved number and its 1-sigma uncertainty.
-struct RegEstimate {
-  double value = 0;
-  double sigma = 0;  // 0 = held fixed; NaN = no covariance
-};
-
 // One camera across exposures.
 struct RegisteredCamera {
   std::string name;
@@ -147,12 +142,14 @@ struct RegisteredCamera {
   bool gauge = false;         // its cam_from_mount was held at the nominal offset
   Intrinsics intrinsics;      // joint (or the first solved view's)
   std::string solved_params;  // e.g. "f,pp,k1"
-  RegEstimate focal_mm, fx_px, fy_px, cx_px, cy_px, k1, k2, k3, p1, p2;
+  // Estimates (util/estimate.h): sigma from the joint covariance, 0 for a held parameter;
+  // solved for the free ones. NaN until registered.
+  Estimate focal_mm, fx_px, fy_px, cx_px, cy_px, k1, k2, k3, p1, p2;
   Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();
   // Covariance of the camera-frame rotation vector of cam_from_mount, rad^2 (zero for gauge).
   Eigen::Matrix3d cam_from_mount_covariance = Eigen::Matrix3d::Zero();
   // Mounting offset (camera/pointing.h MountOffset) in degrees with sigmas in degrees.
-  RegEstimate pan_deg, tilt_deg, roll_deg;
+  Estimate pan_deg, tilt_deg, roll_deg;
   std::array<double, 3> nominal_offset_deg{0, 0, 0};
 };
 

@@ -22,7 +22,7 @@ using nlohmann::json;
 
 json Number(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
-json EstimateJson(const RegEstimate& e) {
+json EstimateJson(const Estimate& e) {
   return {{"value", Number(e.value)}, {"sigma", Number(e.sigma)}};
 }
 

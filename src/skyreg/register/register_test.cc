@@ -145,7 +145,7 @@ TEST(RegisterImages, PaperOrionMatchesTruth) {
   for (int c = 1; c < 3; ++c) {
     const nlohmann::json& offset = sim.images[c].truth.at("camera").at("mount_offset_deg");
     const RegisteredCamera& cam = result.cameras[c];
-    const RegEstimate* est[3] = {&cam.pan_deg, &cam.tilt_deg, &cam.roll_deg};
+    const Estimate* est[3] = {&cam.pan_deg, &cam.tilt_deg, &cam.roll_deg};
     for (int a = 0; a < 3; ++a) {
       const double truth = offset[a].get<double>();
       EXPECT_NEAR(est[a]->value, truth, 4 * est[a]->sigma + 1.0 / 3600)
@@ -323,7 +323,7 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
   ASSERT_EQ(joint.pairs.size(), 2u);  // one per exposure
   const RegisteredCamera& cam2 = joint.cameras[1];
   ASSERT_TRUE(cam2.registered && !cam2.gauge);
-  const RegEstimate* est[3] = {&cam2.pan_deg, &cam2.tilt_deg, &cam2.roll_deg};
+  const Estimate* est[3] = {&cam2.pan_deg, &cam2.tilt_deg, &cam2.roll_deg};
   const double truth[3] = {1.05, -0.47, 0.3};
   for (int a = 0; a < 3; ++a) {
     std::cout << "cam2 offset axis " << a << ": " << est[a]->value << " deg +- "
