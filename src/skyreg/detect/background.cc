@@ -2,14 +2,21 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <vector>
 
 #include "skyreg/detect/parallel.h"
+#include "skyreg/detect/simd.h"
 
 namespace skyreg {
 namespace {
 
+using detect_internal::Floats8;
+using detect_internal::Ints8;
+using detect_internal::Load8;
 using detect_internal::ParallelFor;
+using detect_internal::Store8;
 
 struct CellStats {
   float background = 0.0f;
@@ -81,6 +88,64 @@ CellStats ClipCellExact(std::vector<float>& values, double clip_sigma) {
   return stats;
 }
 
+// The largest of row[0 .. n) (NaN ignored, infinities count; -inf for none) and how many of
+// them equal `value` (simd.h: AVX2 and SSE2 clones).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
+SKYREG_DETECT_CLONES
+float RowMaximum(const float* row, int n) {
+  Floats8 m8 = Floats8{} - INFINITY;
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const Floats8 x = Load8(row + i);
+    m8 = x > m8 ? x : m8;  // a NaN compares false: never taken
+  }
+  float m = -INFINITY;
+  for (int j = 0; j < 8; ++j) m = m8[j] > m ? m8[j] : m;
+  for (; i < n; ++i) m = row[i] > m ? row[i] : m;
+  return m;
+}
+
+SKYREG_DETECT_CLONES
+long long RowCountEqual(const float* row, int n, float value) {
+  Ints8 c8 = {};
+  int i = 0;
+  for (; i + 8 <= n; i += 8) c8 -= Load8(row + i) == value;  // true is -1
+  long long c = 0;
+  for (int j = 0; j < 8; ++j) c += c8[j];
+  for (; i < n; ++i) c += row[i] == value;
+  return c;
+}
+// Adds row[0 .. n) to 1-wide bins: bin floor(x - origin) when in [0, bins); other finite values
+// are appended to `tails`, NaN and infinities dropped. The bin indices are computed 8 at a time.
+SKYREG_DETECT_CLONES
+void HistogramRow(const float* row, int n, float origin, float bins, int* counts,
+                  std::vector<float>& tails) {
+  auto one = [&](float x) {
+    const float t = x - origin;
+    if (t >= 0.0f && t < bins) {  // false for NaN and infinities
+      ++counts[static_cast<int>(t)];
+    } else if (std::isfinite(x)) {
+      tails.push_back(x);
+    }
+  };
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const Floats8 t = Load8(row + i) - origin;
+    const Ints8 inside = (t >= 0.0f) & (t < bins);
+    uint64_t lanes[4];
+    std::memcpy(lanes, &inside, sizeof lanes);
+    if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
+      const Ints8 bin = __builtin_convertvector(t, Ints8);  // truncation = floor here (t >= 0)
+      for (int j = 0; j < 8; ++j) ++counts[bin[j]];
+    } else {
+      for (int j = 0; j < 8; ++j) one(row[i + j]);
+    }
+  }
+  for (; i < n; ++i) one(row[i]);
+}
+#pragma GCC diagnostic pop
+
 // The same statistics from a histogram of the cell (see background.h): one pass over the
 // pixels and a few passes over ~300 bins, instead of two selections and up to ten passes over
 // all values. Values are approximated by their bin centres in the clipped sums (for 1/16-sigma
@@ -90,31 +155,78 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
                    std::vector<float>& scratch, std::vector<int>& counts) {
   CellStats stats;
   const size_t cell_pixels = size_t(u1 - u0) * (v1 - v0);
-  // Pass 1: the maximum (for the automatic saturation level), the count of finite values,
-  // every 16th kept for a first median and MAD.
+  // A sample of the finite values on a grid of every 4th row and column (1/16 of the pixels,
+  // 256 for a 64 x 64 cell) for a first median and MAD, which place the histogram's bins.
   scratch.clear();
-  size_t n = 0;
   size_t integers = 0;  // sampled values that are whole numbers
+  for (int v = v0; v < v1; v += 4) {
+    const float* row = &image.pixels[size_t(v) * image.width];
+    for (int u = u0; u < u1; u += 4) {
+      const float x = row[u];
+      if (!std::isfinite(x)) continue;
+      scratch.push_back(x);
+      integers += x == std::nearbyint(x);
+    }
+  }
+  double m0 = NAN, sigma0 = NAN;
+  const size_t sampled = scratch.size();
+  if (sampled >= 16) {
+    m0 = Median(scratch);
+    for (float& x : scratch) x = std::abs(x - static_cast<float>(m0));
+    sigma0 = 1.4826 * Median(scratch);
+  }
+  // Bins: [origin + j h, origin + (j + 1) h), j in [0, bins); none when the sample is too small
+  // or flat (the exact statistics below handle those cells).
+  const bool binned = sigma0 > 0.0;
+  constexpr int kHalfWidthSigma = 10;
+  double h = binned ? sigma0 / 16.0 : 1.0;
+  // Mostly whole numbers (ADU counts; also 8-bit colour converted to luminance, where grey
+  // pixels stay whole): 1-ADU bins centred on the integers, so a median tied on an integer is
+  // spread over +-1/2 ADU rather than sticking to it (cell-to-cell jumps of the mode would
+  // otherwise reach 1.25 ADU, a sigma at 8 bits).
+  const bool integral = 2 * integers >= sampled;
+  if (binned && integral && 2.0 * kHalfWidthSigma * sigma0 <= 8192.0) h = 1.0;
+  const int half = binned ? static_cast<int>(std::ceil(kHalfWidthSigma * sigma0 / h)) : 0;
+  const int bins = binned ? 2 * half + 1 : 0;
+  const double origin = binned ? (h == 1.0 ? std::nearbyint(m0) : m0) - (half + 0.5) * h : 0.0;
+  const double inv_h = 1.0 / h;
+  counts.assign(bins, 0);
+  // The maximum (for the automatic saturation level) and how many pixels hold it (the cell,
+  // 16 KB at 64 x 64, stays in the L1 cache for the passes below).
   float maximum = -INFINITY;
   long long maximum_count = 0;
   for (int v = v0; v < v1; ++v) {
+    maximum = std::max(maximum, RowMaximum(&image.pixels[size_t(v) * image.width + u0], u1 - u0));
+  }
+  for (int v = v0; v < v1; ++v) {
+    maximum_count += RowCountEqual(&image.pixels[size_t(v) * image.width + u0], u1 - u0, maximum);
+  }
+  // One pass over the pixels for the histogram; finite values outside it (stars, hot pixels,
+  // strong gradients) are kept as they are, non-finite ones dropped. With 1-ADU bins on a
+  // level below 2^22 the bin index is computed in float: x - origin is then exact (origin is a
+  // half-integer), so the same bins as in double, at half the cost.
+  scratch.clear();
+  const bool float_bins = binned && h == 1.0 && std::abs(origin) < 4194304.0;
+  for (int v = v0; v < v1; ++v) {
     const float* row = &image.pixels[size_t(v) * image.width];
-    for (int u = u0; u < u1; ++u) {
-      const float x = row[u];
-      if (x >= maximum) {
-        if (x > maximum) {
-          maximum = x;
-          maximum_count = 0;
+    if (float_bins) {
+      HistogramRow(row + u0, u1 - u0, static_cast<float>(origin), static_cast<float>(bins),
+                   counts.data(), scratch);
+    } else {
+      for (int u = u0; u < u1; ++u) {
+        const float x = row[u];
+        if (!std::isfinite(x)) continue;
+        const double t = binned ? (x - origin) * inv_h : -1.0;
+        if (t >= 0 && t < bins) {
+          ++counts[static_cast<int>(t)];
+        } else {
+          scratch.push_back(x);
         }
-        ++maximum_count;
-      }
-      if (!std::isfinite(x)) continue;
-      if ((n++ & 15) == 0) {
-        scratch.push_back(x);
-        integers += x == std::nearbyint(x);
       }
     }
   }
+  size_t n = scratch.size();
+  for (int c : counts) n += static_cast<size_t>(c);
   stats.maximum = maximum;
   stats.maximum_count = maximum_count;
   if (n < std::max<size_t>(8, cell_pixels / 2)) return stats;
@@ -131,40 +243,7 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
     e.maximum_count = maximum_count;
     return e;
   };
-  if (scratch.size() < 16) return exact();
-  const double m0 = Median(scratch);
-  for (float& x : scratch) x = std::abs(x - static_cast<float>(m0));
-  const double sigma0 = 1.4826 * Median(scratch);
-  if (!(sigma0 > 0.0)) return exact();
-  // Bins: [origin + j h, origin + (j + 1) h), j in [0, bins).
-  constexpr int kHalfWidthSigma = 10;
-  double h = sigma0 / 16.0;
-  // Mostly whole numbers (ADU counts; also 8-bit colour converted to luminance, where grey
-  // pixels stay whole): 1-ADU bins centred on the integers, so a median tied on an integer is
-  // spread over +-1/2 ADU rather than sticking to it (cell-to-cell jumps of the mode would
-  // otherwise reach 1.25 ADU, a sigma at 8 bits).
-  const bool integral = 2 * integers >= scratch.size();
-  if (integral && 2.0 * kHalfWidthSigma * sigma0 <= 8192.0) h = 1.0;
-  const int half = static_cast<int>(std::ceil(kHalfWidthSigma * sigma0 / h));
-  const int bins = 2 * half + 1;
-  const double origin = (h == 1.0 ? std::nearbyint(m0) : m0) - (half + 0.5) * h;
-  const double inv_h = 1.0 / h;
-  counts.assign(bins, 0);
-  // Values outside the histogram (stars, hot pixels, strong gradients) are kept as they are.
-  scratch.clear();
-  for (int v = v0; v < v1; ++v) {
-    const float* row = &image.pixels[size_t(v) * image.width];
-    for (int u = u0; u < u1; ++u) {
-      const float x = row[u];
-      if (!std::isfinite(x)) continue;
-      const double t = (x - origin) * inv_h;
-      if (t >= 0 && t < bins) {
-        ++counts[static_cast<int>(t)];
-      } else {
-        scratch.push_back(x);
-      }
-    }
-  }
+  if (!binned) return exact();
   const std::vector<float>& tails = scratch;
   auto centre_of = [&](int j) { return origin + (j + 0.5) * h; };
   // Median of the values in bins [j0, j1] plus the tail values in [lo, hi], interpolated
@@ -314,6 +393,24 @@ inline double SplineAt(const double* y, const double* m, int n, double t) {
   return b * y[k] + a * y[k + 1] + ((b * b * b - b) * m[k] + (a * a * a - a) * m[k + 1]) / 6.0;
 }
 
+// out[i] = max(w0[i] y0 + w1[i] y1 + w2[i] m0 + w3[i] m1, lowest), i in [0, n): one segment
+// of a row spline (simd.h: AVX2 and SSE2 clones with the same bits).
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
+SKYREG_DETECT_CLONES
+void EvaluateSegment(const float* __restrict w0, const float* __restrict w1,
+                     const float* __restrict w2, const float* __restrict w3, int n, float y0,
+                     float y1, float m0, float m1, float lowest, float* __restrict out) {
+  int i = 0;
+  for (; i + 8 <= n; i += 8) {
+    const Floats8 value =
+        Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
+    Store8(out + i, value < lowest ? Floats8{} + lowest : value);
+  }
+  for (; i < n; ++i) out[i] = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+}
+#pragma GCC diagnostic pop
+
 }  // namespace
 
 void BackgroundOptions::Check() const {
@@ -403,6 +500,13 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
     map.w2_[u] = static_cast<float>(nx > 1 ? (b * b * b - b) / 6.0 : 0.0);
     map.w3_[u] = static_cast<float>(nx > 1 ? (a * a * a - a) / 6.0 : 0.0);
   }
+  for (int u = 0; u < image.width; ++u) {
+    if (u == 0 || map.segment_[u] != map.segment_[u - 1]) {
+      map.segment_begin_.push_back(u);
+      map.segment_of_run_.push_back(map.segment_[u]);
+    }
+  }
+  map.segment_begin_.push_back(image.width);
   map.Build(map.back_, back, -INFINITY);
   map.Build(map.rms_, rms, floor_rms);
   return map;
@@ -454,17 +558,13 @@ void BackgroundMap::RowOf(const Surface& s, int v, float* out) const {
   const size_t base = size_t(v) * (size_t(nx_) + 1);
   const float* y = &s.nodes[base];
   const float* m = &s.second[base];
-  int u = 0;
-  while (u < width_) {
-    // One segment at a time: its four node values are constants and the loop vectorises.
-    const int k = segment_[u];
-    int end = u;
-    while (end < width_ && segment_[end] == k) ++end;
-    const float y0 = y[k], y1 = y[k + 1], m0 = m[k], m1 = m[k + 1], lowest = s.floor;
-    for (int x = u; x < end; ++x) {
-      out[x] = std::max(w0_[x] * y0 + w1_[x] * y1 + w2_[x] * m0 + w3_[x] * m1, lowest);
-    }
-    u = end;
+  for (size_t run = 0; run + 1 < segment_begin_.size(); ++run) {
+    // One segment at a time: its four node values are constants.
+    const int k = segment_of_run_[run];
+    const int begin = segment_begin_[run];
+    EvaluateSegment(&w0_[begin], &w1_[begin], &w2_[begin], &w3_[begin],
+                    segment_begin_[run + 1] - begin, y[k], y[k + 1], m[k], m[k + 1], s.floor,
+                    out + begin);
   }
 }
 

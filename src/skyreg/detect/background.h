@@ -83,6 +83,9 @@ class BackgroundMap {
   // Per column u: its segment k (nodes k, k + 1) and the spline weights at its cell coordinate.
   std::vector<int> segment_;
   std::vector<float> w0_, w1_, w2_, w3_;
+  // The columns of each segment, in order: segment_begin_[i] .. segment_begin_[i + 1] - 1 all
+  // have segment segment_of_run_[i].
+  std::vector<int> segment_begin_, segment_of_run_;
 };
 
 // Precondition: a non-empty image. NaN/inf pixels are ignored in the statistics. A cell with

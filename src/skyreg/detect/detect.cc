@@ -2,12 +2,15 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <numeric>
 #include <sstream>
 
 #include "skyreg/detect/background.h"
 #include "skyreg/detect/measure.h"
 #include "skyreg/detect/parallel.h"
+#include "skyreg/detect/simd.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
@@ -16,7 +19,11 @@ namespace {
 
 using detect_internal::Candidate;
 using detect_internal::MeasureContext;
+using detect_internal::Floats8;
+using detect_internal::Ints8;
+using detect_internal::Load8;
 using detect_internal::ParallelFor;
+using detect_internal::Store8;
 
 constexpr double kFwhmPerSigma = 2.3548200450309493;
 constexpr double kInitialFwhmPx = 2.5;  // first guess when the PSF width is to be estimated
@@ -40,6 +47,112 @@ struct RunSet {
     sample.insert(sample.end(), other.sample.begin(), other.sample.end());
   }
 };
+
+// The hot loops of the matched filter (simd.h: AVX2 and SSE2 clones with the same bits). The
+// callers of Load8/Store8 with vectors by value are inlined, so GCC's -Wpsabi note is moot.
+#pragma GCC diagnostic push
+#pragma GCC diagnostic ignored "-Wpsabi"
+
+// out[u] = in[u] - back[u], non-finite differences (NaN/inf pixels) as 0 (= the background).
+SKYREG_DETECT_CLONES
+void SubtractRow(const float* __restrict in, const float* __restrict back, int w,
+                 float* __restrict out) {
+  for (int u = 0; u < w; ++u) {
+    const float x = in[u] - back[u];
+    out[u] = std::isfinite(x) ? x : 0.0f;
+  }
+}
+
+// out[u] = sum_k g[k] src[u + k], k = 0 .. taps - 1, summed in that order from 0. Four blocks
+// of 8 outputs share each broadcast tap.
+SKYREG_DETECT_CLONES
+void ConvolveRow(const float* __restrict src, const float* __restrict g, int taps, int w,
+                 float* __restrict out) {
+  int u = 0;
+  for (; u + 32 <= w; u += 32) {
+    Floats8 a0 = {}, a1 = {}, a2 = {}, a3 = {};
+    for (int k = 0; k < taps; ++k) {
+      const float gk = g[k];
+      const float* s = src + u + k;
+      a0 += gk * Load8(s);
+      a1 += gk * Load8(s + 8);
+      a2 += gk * Load8(s + 16);
+      a3 += gk * Load8(s + 24);
+    }
+    Store8(out + u, a0);
+    Store8(out + u + 8, a1);
+    Store8(out + u + 16, a2);
+    Store8(out + u + 24, a3);
+  }
+  for (; u + 8 <= w; u += 8) {
+    Floats8 a = {};
+    for (int k = 0; k < taps; ++k) a += g[k] * Load8(src + u + k);
+    Store8(out + u, a);
+  }
+  for (; u < w; ++u) {
+    float a = 0.0f;
+    for (int k = 0; k < taps; ++k) a += g[k] * src[u + k];
+    out[u] = a;
+  }
+}
+
+// out[u] = (sum_i weight[i] rows[i][u]) * inv_norm / rms[u] (rows summed in order from 0);
+// returns how many outputs exceed `threshold`.
+SKYREG_DETECT_CLONES
+int CombineRows(const float* const* rows, const float* weight, int n, int w, float inv_norm,
+                const float* __restrict rms, float threshold, float* __restrict out) {
+  Ints8 above8 = {};
+  int u = 0;
+  auto finish = [&](int at, const Floats8& a) {
+    const Floats8 x = a * inv_norm / Load8(rms + at);
+    Store8(out + at, x);
+    above8 -= x > threshold;  // a true comparison is -1
+  };
+  for (; u + 32 <= w; u += 32) {
+    Floats8 a0 = {}, a1 = {}, a2 = {}, a3 = {};
+    for (int i = 0; i < n; ++i) {
+      const float gi = weight[i];
+      const float* s = rows[i] + u;
+      a0 += gi * Load8(s);
+      a1 += gi * Load8(s + 8);
+      a2 += gi * Load8(s + 16);
+      a3 += gi * Load8(s + 24);
+    }
+    finish(u, a0);
+    finish(u + 8, a1);
+    finish(u + 16, a2);
+    finish(u + 24, a3);
+  }
+  for (; u + 8 <= w; u += 8) {
+    Floats8 a = {};
+    for (int i = 0; i < n; ++i) a += weight[i] * Load8(rows[i] + u);
+    finish(u, a);
+  }
+  int above = 0;
+  for (int j = 0; j < 8; ++j) above += above8[j];
+  for (; u < w; ++u) {
+    float a = 0.0f;
+    for (int i = 0; i < n; ++i) a += weight[i] * rows[i][u];
+    const float x = a * inv_norm / rms[u];
+    out[u] = x;
+    above += x > threshold;
+  }
+  return above;
+}
+
+// The first u' >= u with row[u'] > threshold, or w when there is none; 8 at a time.
+SKYREG_DETECT_CLONES
+int NextAbove(const float* row, int u, int w, float threshold) {
+  for (; u + 8 <= w; u += 8) {
+    const Ints8 above = Load8(row + u) > threshold;
+    uint64_t lanes[4];
+    std::memcpy(lanes, &above, sizeof lanes);
+    if ((lanes[0] | lanes[1] | lanes[2] | lanes[3]) != 0) break;
+  }
+  while (u < w && !(row[u] > threshold)) ++u;
+  return u;
+}
+#pragma GCC diagnostic pop
 
 // The matched-filter significance map S = (g * (I - B)) / (rms * sqrt(sum g^2)), with g a
 // truncated separable Gaussian of the PSF sigma; pixels outside the image count as background.
@@ -68,50 +181,39 @@ RunSet SignificanceRuns(const Image& image, const BackgroundMap& bkg, double sig
       std::vector<float> ring(size_t(taps) * w);
       std::vector<float> padded(size_t(w) + 2 * radius, 0.0f);
       std::vector<float> back(w), rms(w), acc(w);
+      std::vector<const float*> rows(taps);
+      std::vector<float> weights(taps);
       auto filter_row = [&](int y) {
         bkg.Row(y, back.data(), nullptr);
-        const float* in = &image.pixels[size_t(y) * w];
-        for (int u = 0; u < w; ++u) {
-          const float x = in[u] - back[u];
-          padded[u + radius] = std::isfinite(x) ? x : 0.0f;
-        }
-        // Tap-outer loop order: the inner loop over u vectorises.
-        float* dst = &ring[size_t(y % taps) * w];
-        std::fill(dst, dst + w, 0.0f);
-        for (int k = 0; k < taps; ++k) {
-          const float gk = g[k];
-          const float* src = &padded[k];
-          for (int u = 0; u < w; ++u) dst[u] += gk * src[u];
-        }
+        SubtractRow(&image.pixels[size_t(y) * w], back.data(), w, padded.data() + radius);
+        ConvolveRow(padded.data(), g.data(), taps, w, &ring[size_t(y % taps) * w]);
       };
       int next = std::max(0, v_begin - radius);
       for (int v = v_begin; v < v_end; ++v) {
         for (; next <= std::min(h - 1, v + radius); ++next) filter_row(next);
-        std::fill(acc.begin(), acc.end(), 0.0f);
+        int n = 0;
         for (int k = -radius; k <= radius; ++k) {
           const int y = v + k;
-          if (y < 0 || y >= h) continue;
-          const float gk = g[k + radius];
-          const float* src = &ring[size_t(y % taps) * w];
-          for (int u = 0; u < w; ++u) acc[u] += gk * src[u];
+          if (y < 0 || y >= h) continue;  // outside the image: background, adds nothing
+          rows[n] = &ring[size_t(y % taps) * w];
+          weights[n] = g[k + radius];
+          ++n;
         }
         bkg.Row(v, nullptr, rms.data());
-        for (int u = 0; u < w; ++u) acc[u] = acc[u] * inv_norm / rms[u];
+        const int above = CombineRows(rows.data(), weights.data(), n, w, inv_norm, rms.data(),
+                                      threshold, acc.data());
         const size_t row_index = size_t(v) * w;
         for (size_t u = (sample_step - row_index % sample_step) % sample_step; u < size_t(w);
              u += sample_step) {
           out.sample.push_back(acc[u]);
         }
-        int u = 0;
-        while (u < w) {
-          if (acc[u] > threshold) {
-            const int u0 = u;
-            out.offset.push_back(out.values.size());
-            while (u < w && acc[u] > threshold) out.values.push_back(acc[u++]);
-            out.runs.push_back({v, u0, u - 1});
-          } else {
-            ++u;
-          }
+        if (above == 0) continue;
+        for (int u = NextAbove(acc.data(), 0, w, threshold); u < w;
+             u = NextAbove(acc.data(), u, w, threshold)) {
+          const int u0 = u;
+          out.offset.push_back(out.values.size());
+          while (u < w && acc[u] > threshold) out.values.push_back(acc[u++]);
+          out.runs.push_back({v, u0, u - 1});
         }
       }
     }
