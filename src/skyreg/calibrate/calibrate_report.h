@@ -1,4 +1,4 @@
-// skyreg/calibrate/calibrate_report.h: derived numbers of a calibration (not a public header).
+// skyreg/calibrate/calibrate_report.h: derived numbers of a calibration (internal header of calibrate).
 #pragma once
 
 #include "skyreg/calibrate/calibrate.h"

@@ -1,4 +1,4 @@
-// skyreg/calibrate/wcs_internal.h: wcslib helpers of the WCS fit (not a public header).
+// skyreg/calibrate/wcs_internal.h: wcslib helpers of the WCS fit (internal header of calibrate).
 #pragma once
 
 #include <Eigen/Core>

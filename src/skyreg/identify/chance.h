@@ -1,4 +1,5 @@
 // skyreg/identify/chance.h: how improbable is a match count under random star positions?
+// (internal header of identify, shared with blind/ as a leaf algorithm)
 //
 // Verification of a hypothesis (PAPER.md "No verification"). Under the null hypothesis
 // "the alignment is wrong", the observed stars fall at positions unrelated to the reference

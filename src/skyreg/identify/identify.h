@@ -27,6 +27,8 @@
 //     tighter matching pass over all stars, which must pass the chance test too.
 // Features use the caller's reference uv_px (the predicted map); all geometry after the quad
 // uses dir_in_cam, so a distorted or approximate predicted map only affects the quad search.
+// Steps 1-3 are the candidate source (identify/quad_source.h), 4-5 the verification
+// (identify/verify.h); hypothesis.h is the seam between them, where another source plugs in.
 //
 // Measured (docs/experiments.md, `skyreg experiment identify --preset P --frames N`, idle
 // machine, 2026-12-14): paper envelope every frame, 100 % of stars, median 0.7 ms; pointing

@@ -1,5 +1,5 @@
 // skyreg/identify/point_index.h: a small owning wrapper around a nanoflann k-d tree over
-// fixed-dimension points (internal to the identify module). Queries share a scratch buffer:
+// fixed-dimension points (internal header of identify). Queries share a scratch buffer:
 // one PointIndex must not be queried from two threads at once.
 #pragma once
 

@@ -1,5 +1,5 @@
 // skyreg/identify/quad.h: quadrilateral features of four stars and the reference quad index
-// (Zhang et al. 2017, eq. 17 and 22; PAPER.md steps 3-4).
+// (internal header of identify; Zhang et al. 2017, eq. 17 and 22; PAPER.md steps 3-4).
 //
 // Four stars in convex position have exactly one pair of crossing "diagonals". With E their
 // crossing point, the simple ratio of three collinear points (eq. 17)

@@ -1,4 +1,5 @@
 // skyreg/identify/wahba.h: the rotation that best maps one set of directions onto another.
+// (internal header of identify, shared with blind/ as a leaf algorithm)
 //
 // Wahba's problem: find the rotation R minimising sum_i w_i |b_i - R a_i|^2. Solution by SVD
 // (Markley 1988, J. Astronaut. Sci. 36, 245): B = sum_i w_i b_i a_i^T = U S V^T,

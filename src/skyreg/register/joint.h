@@ -1,4 +1,4 @@
-// skyreg/register/joint.h: the joint Ceres problem of register.h (not a public header).
+// skyreg/register/joint.h: the joint Ceres problem of register.h (internal header of register).
 //
 // Model and gauge: register.h. Built on calibrate/reprojection_problem.h (the least-squares core
 // shared with Calibrate: the same scaled intrinsics blocks, principal-point prior, outlier rule,
