@@ -30,7 +30,7 @@ StarField::StarField(const std::vector<ObservedStar>& observed,
     plane.push_back(ReferencePlane(d));
   }
   ref_plane_.Build(std::move(plane));
-  image_diagonal_px_ = std::hypot(camera.width, camera.height);
+  image_diagonal_px_ = std::hypot(camera.width_px, camera.height_px);
 }
 
 PointIndex<2>::Point StarField::ReferencePlane(const Eigen::Vector3d& d) const {

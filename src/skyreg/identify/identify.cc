@@ -215,9 +215,9 @@ IdentifyResult IdentifyStars(const std::vector<ObservedStar>& observed,
                      << camera.fx_px << ", " << camera.fy_px);
   SKYREG_REQUIRE(std::isfinite(camera.cx_px) && std::isfinite(camera.cy_px),
                  "IdentifyStars: NominalCamera principal point is not finite");
-  SKYREG_REQUIRE(camera.width > 0 && camera.height > 0,
-                 "IdentifyStars: NominalCamera width, height must be positive, got "
-                     << camera.width << " x " << camera.height);
+  SKYREG_REQUIRE(camera.width_px > 0 && camera.height_px > 0,
+                 "IdentifyStars: NominalCamera width_px, height_px must be positive, got "
+                     << camera.width_px << " x " << camera.height_px);
   for (size_t i = 0; i < observed.size(); ++i) {
     RequireFinite(observed[i].uv_px, "observed", static_cast<int>(i));
     SKYREG_REQUIRE(std::isfinite(observed[i].flux),

@@ -84,8 +84,8 @@ struct NominalCamera {
   double fy_px = 0;  // nominal focal length in pixels (> 0)
   double cx_px = 0;  // principal point, pixels
   double cy_px = 0;
-  int width = 0;  // image size, pixels
-  int height = 0;
+  int width_px = 0;  // image size, pixels
+  int height_px = 0;
 };
 
 struct IdentifyOptions {
@@ -224,7 +224,7 @@ Eigen::Vector3d ObservedDirInObsCam(const Eigen::Vector2d& uv_px,
                                     double scale);
 
 // Identifies the observed stars. Preconditions (InputError otherwise): camera fx, fy > 0 and
-// width, height > 0; every value finite; every reference dir_in_cam has z > 0 (norm is
+// width_px, height_px > 0; every value finite; every reference dir_in_cam has z > 0 (norm is
 // normalised here). Observed stars need not be sorted (they are ordered by flux inside).
 IdentifyResult IdentifyStars(const std::vector<ObservedStar>& observed,
                              const std::vector<ReferenceStar>& reference,

@@ -37,8 +37,8 @@ Sky PaperSky(uint64_t seed) {
 double ModelErrorPx(const Frame& f, const IdentifyResult& r) {
   const NominalCamera& c = f.camera;
   double worst = 0;
-  for (double u : {0.0, c.cx_px, c.width - 1.0}) {
-    for (double v : {0.0, c.cy_px, c.height - 1.0}) {
+  for (double u : {0.0, c.cx_px, c.width_px - 1.0}) {
+    for (double v : {0.0, c.cy_px, c.height_px - 1.0}) {
       // The truth, written out from the frame's own definition (identify_synthetic.h).
       const Eigen::Vector3d true_ray(
           f.parity * (u - c.cx_px) / (f.scale * c.fx_px), (v - c.cy_px) / (f.scale * c.fy_px), 1.0);

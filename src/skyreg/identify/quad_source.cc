@@ -73,7 +73,7 @@ QuadHypothesisSource::QuadHypothesisSource(const StarField& field, const Identif
     lo = lo.cwiseMin(uv);
     hi = hi.cwiseMax(uv);
   }
-  area_ratio_ = std::max(1.0, (hi - lo).prod() / (double(camera.width) * camera.height));
+  area_ratio_ = std::max(1.0, (hi - lo).prod() / (double(camera.width_px) * camera.height_px));
 
   const double ft = options.focal_tolerance;
   const double diagonal_px = field.image_diagonal_px();

@@ -26,7 +26,7 @@ IdentifyVerification FieldChanceTest(const StarField& field,
   // Density of the reference stars a tested star could match by chance (the reserved quad
   // stars excluded), per observed pixel^2.
   const double density = std::max(0.0, n_reference_in_image - n_reserved) /
-                         (double(camera.width) * camera.height);
+                         (double(camera.width_px) * camera.height_px);
   IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, density);
   v.n_reference_in_image = n_reference_in_image;
   return v;
@@ -86,8 +86,8 @@ int CountReferenceInImage(const StarField& field, const Alignment& alignment) {
   Eigen::Vector2d uv;
   for (int j = 0; j < field.num_reference(); ++j) {
     if (!field.PredictInImage(j, alignment, &uv)) continue;
-    if (uv.x() >= -0.5 && uv.x() <= camera.width - 0.5 && uv.y() >= -0.5 &&
-        uv.y() <= camera.height - 0.5) {
+    if (uv.x() >= -0.5 && uv.x() <= camera.width_px - 0.5 && uv.y() >= -0.5 &&
+        uv.y() <= camera.height_px - 0.5) {
       ++n;
     }
   }

@@ -200,8 +200,8 @@ TEST(VerifyHypothesis, AcceptsTheTruthWithEveryStarAndRejectsAWrongAlignment) {
   // The refit is off by the noise only: 0.3 px / sqrt(N ~ 250) in the centre, and a roll of
   // ~sigma / (r sqrt(N)) ~ 3 arcsec, ~0.05 px at the corners; 0.2 px allows 4x that.
   const NominalCamera& c = field->camera();
-  for (double u : {0.0, c.width - 1.0}) {
-    for (double v : {0.0, c.height - 1.0}) {
+  for (double u : {0.0, c.width_px - 1.0}) {
+    for (double v : {0.0, c.height_px - 1.0}) {
       const Eigen::Vector2d uv(u, v);
       const Alignment& a = ok.alignment;
       const Alignment& truth = t.hypothesis.alignment;

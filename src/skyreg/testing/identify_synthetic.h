@@ -101,8 +101,8 @@ inline Frame MakeFrame(const Sky& sky,
   std::normal_distribution<double> gauss(0.0, 1.0);
   Frame f;
   f.camera.fx_px = f.camera.fy_px = spec.fx_nominal_px;
-  f.camera.width = spec.width;
-  f.camera.height = spec.height;
+  f.camera.width_px = spec.width;
+  f.camera.height_px = spec.height;
   f.camera.cx_px = (spec.width - 1) / 2.0;
   f.camera.cy_px = (spec.height - 1) / 2.0;
   const Eigen::Vector3d true_axis =
@@ -183,7 +183,7 @@ inline void ReplaceObservedByRandom(Frame* f, int n, std::mt19937_64& rng) {
   f->truth_sky_index.assign(n, -1);
   for (int k = 0; k < n; ++k) {
     ObservedStar o;
-    o.uv_px = Eigen::Vector2d(uni(rng) * f->camera.width - 0.5, uni(rng) * f->camera.height - 0.5);
+    o.uv_px = Eigen::Vector2d(uni(rng) * f->camera.width_px - 0.5, uni(rng) * f->camera.height_px - 0.5);
     o.flux = uni(rng);
     f->observed.push_back(o);
   }
