@@ -18,17 +18,12 @@ using identify_synthetic::Frame;
 using identify_synthetic::FrameSpec;
 using identify_synthetic::MakeFrame;
 using identify_synthetic::MakeSky;
+using identify_synthetic::PaperSky;
 using testing::RotationAngleRad;
 using identify_synthetic::Score;
 using identify_synthetic::ScoreMatches;
 using identify_synthetic::Sky;
 
-// ~250 stars brighter than mag 10 in the paper's 4.3 x 3.5 deg field (16.7 per deg^2) on a
-// cap of 10 deg radius (5240 stars), so that even a reference map 2 deg wider is covered.
-Sky PaperSky(uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  return MakeSky(5240, 10 * kDegToRad, 10.0, rng);
-}
 
 // Largest disagreement, in pixels of the nominal camera, between where the true and the fitted
 // model send the image corners and centre into the reference frame. (The rotation angle alone

@@ -18,16 +18,11 @@ namespace {
 using identify_synthetic::Frame;
 using identify_synthetic::FrameSpec;
 using identify_synthetic::MakeFrame;
-using identify_synthetic::MakeSky;
+using identify_synthetic::PaperSky;
 using identify_synthetic::Sky;
 using identify_synthetic::TrueReferenceOfObserved;
 using testing::RotationAngleRad;
 using testing::RotationNear;
-
-Sky TestSky() {
-  std::mt19937_64 rng(5);
-  return MakeSky(5240, 10 * kDegToRad, 10.0, rng);
-}
 
 // A noiseless frame (no centroid noise, nothing missing or spurious).
 FrameSpec Noiseless() {
@@ -77,7 +72,7 @@ std::optional<TruePair> TrueQuad(const Frame& f, const StarField& field) {
 }
 
 TEST(FitQuadHypothesis, RecoversTheTrueAlignmentOfANoiselessQuad) {
-  const Sky sky = TestSky();
+  const Sky sky = PaperSky(5);
   for (int parity : {1, -1}) {
     std::mt19937_64 rng(11 + parity);
     FrameSpec spec = Noiseless();
@@ -103,7 +98,7 @@ TEST(FitQuadHypothesis, RecoversTheTrueAlignmentOfANoiselessQuad) {
 }
 
 TEST(FitQuadHypothesis, RefusesAFixedParityScaleOrPointingBeyondTolerance) {
-  const Sky sky = TestSky();
+  const Sky sky = PaperSky(5);
   std::mt19937_64 rng(21);
   FrameSpec spec = Noiseless();
   spec.parity = -1;
@@ -128,7 +123,7 @@ TEST(FitQuadHypothesis, RefusesAFixedParityScaleOrPointingBeyondTolerance) {
 }
 
 TEST(QuadHypothesisSource, YieldsTheTrueAlignmentEarly) {
-  const Sky sky = TestSky();
+  const Sky sky = PaperSky(5);
   int found = 0;
   for (int trial = 0; trial < 5; ++trial) {
     std::mt19937_64 rng(100 + trial);
@@ -158,7 +153,7 @@ TEST(QuadHypothesisSource, YieldsTheTrueAlignmentEarly) {
 }
 
 TEST(QuadHypothesisSource, EveryHypothesisIsWithinTheTolerancesAndTheBudgetHolds) {
-  const Sky sky = TestSky();
+  const Sky sky = PaperSky(5);
   std::mt19937_64 rng(7);
   Frame f = MakeFrame(sky, FrameSpec{}, 5 * kDegToRad, rng);
   identify_synthetic::ReplaceObservedByRandom(&f, 120, rng);

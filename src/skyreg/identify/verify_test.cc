@@ -19,7 +19,7 @@ namespace {
 using identify_synthetic::Frame;
 using identify_synthetic::FrameSpec;
 using identify_synthetic::MakeFrame;
-using identify_synthetic::MakeSky;
+using identify_synthetic::PaperSky;
 using identify_synthetic::Sky;
 using identify_synthetic::TrueReferenceOfObserved;
 using testing::RotationNear;
@@ -117,10 +117,7 @@ struct TrueHypothesis {
 };
 TrueHypothesis MakeTrueHypothesis(const FrameSpec& spec, uint64_t seed, const StarField** field_out,
                                   std::unique_ptr<StarField>* holder) {
-  static const Sky sky = [] {
-    std::mt19937_64 rng(5);
-    return MakeSky(5240, 10 * kDegToRad, 10.0, rng);
-  }();
+  static const Sky sky = PaperSky(5);
   std::mt19937_64 rng(seed);
   TrueHypothesis t;
   t.frame = MakeFrame(sky, spec, 5 * kDegToRad, rng);

@@ -12,6 +12,7 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <random>
 #include <vector>
 
@@ -38,6 +39,13 @@ inline Sky MakeSky(int n, double radius_rad, double mag_limit, std::mt19937_64& 
     sky.mag.push_back(mag_limit + std::log10(1.0 - uni(rng)) / 0.45);
   }
   return sky;
+}
+
+// ~250 stars brighter than mag 10 in the paper's 4.3 x 3.5 deg field (16.7 per deg^2) on a
+// cap of 10 deg radius (5240 stars), so that even a reference map 2 deg wider is covered.
+inline Sky PaperSky(uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  return MakeSky(5240, 10 * kDegToRad, 10.0, rng);
 }
 
 // cam_from_world for boresight `z` and roll `roll_rad`: x0 perpendicular to z and world +z,
