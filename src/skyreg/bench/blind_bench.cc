@@ -236,10 +236,12 @@ void RunOurs(const BlindBenchOptions& o, const fs::path& skyreg, Job& job, bool 
   fs::remove(job.our_json);
   ToolAnswer& a = job.row.ours;
   int status = 0;
-  const double ms = RunTimedMs(SkyregCommand(o, skyreg, job), status);
+  double cpu_ms = 0;
+  const double ms = RunTimedMs(SkyregCommand(o, skyreg, job), status, &cpu_ms);
   if (!timed) return;
   a.ran = true;
   a.ms = ms;
+  a.cpu_ms = cpu_ms;
   a.status = status;
   a.timed_out = status == 124 || status == 137;
   a.reported = status == 0 && fs::exists(job.our_wcs);
@@ -265,6 +267,7 @@ std::string RunPeer(const BlindBenchOptions& o, const fs::path& dir, Job& job, b
   ToolAnswer& a = job.row.peer;
   a.ran = true;
   a.ms = run.ms;
+  a.cpu_ms = run.cpu_ms;
   a.status = run.status;
   a.timed_out = run.timed_out;
   a.reported = run.solved;
@@ -372,7 +375,7 @@ StarListStats RunStarListBlind(int fields, uint64_t seed) {
 void Summarize(BlindBenchResult& result) {
   result.ours = {};
   result.peer = {};
-  std::vector<double> ours_ms, peer_ms, ratios;
+  std::vector<double> ours_ms, peer_ms, ratios, ours_cpu, peer_cpu, cpu_ratios;
   auto count = [](ToolTotals& t, const ToolAnswer& a) {
     if (a.score.verdict == Verdict::kSolved) ++t.solved;
     if (a.score.verdict == Verdict::kNotSolved) ++t.not_solved;
@@ -382,12 +385,15 @@ void Summarize(BlindBenchResult& result) {
   for (const BlindBenchRow& row : result.rows) {
     if (row.ours.ran) ours_ms.push_back(row.ours.ms);
     if (row.peer.ran) peer_ms.push_back(row.peer.ms);
+    if (row.ours.ran) ours_cpu.push_back(row.ours.cpu_ms);
+    if (row.peer.ran) peer_cpu.push_back(row.peer.cpu_ms);
     if (!row.scored) continue;
     if (row.ours.ran) count(result.ours, row.ours);
     if (row.peer.ran) count(result.peer, row.peer);
     if (row.ours.score.verdict == Verdict::kSolved && row.peer.score.verdict == Verdict::kSolved) {
       ++result.both_solved;
       ratios.push_back(row.peer.ms / row.ours.ms);
+      cpu_ratios.push_back(row.peer.cpu_ms / std::max(1e-3, row.ours.cpu_ms));
     }
   }
   result.ours.median_ms = Median(ours_ms);
@@ -395,6 +401,11 @@ void Summarize(BlindBenchResult& result) {
   result.peer.median_ms = Median(peer_ms);
   result.peer.worst_ms = Percentile(peer_ms, 1.0);
   result.median_ratio = Median(ratios);
+  result.ours.median_cpu_ms = Median(ours_cpu);
+  result.ours.worst_cpu_ms = Percentile(ours_cpu, 1.0);
+  result.peer.median_cpu_ms = Median(peer_cpu);
+  result.peer.worst_cpu_ms = Percentile(peer_cpu, 1.0);
+  result.median_cpu_ratio = Median(cpu_ratios);
 }
 
 BlindBenchResult RunBlindBench(const BlindBenchOptions& o,

@@ -60,6 +60,7 @@ struct BlindBenchOptions {
 struct ToolAnswer {
   bool ran = false;
   double ms = 0;         // wall, process start to exit
+  double cpu_ms = 0;     // user + system CPU of the process tree
   int status = 0;        // exit status
   bool reported = false; // the tool said it solved (a WCS was written)
   bool timed_out = false;
@@ -87,7 +88,8 @@ struct StarListStats {
 
 struct ToolTotals {
   int solved = 0, not_solved = 0, false_solved = 0;
-  double median_ms = 0, worst_ms = 0;  // over every image run
+  double median_ms = 0, worst_ms = 0;  // wall, over every image run
+  double median_cpu_ms = 0, worst_cpu_ms = 0;
 };
 
 struct BlindBenchResult {
@@ -95,6 +97,7 @@ struct BlindBenchResult {
   ToolTotals ours, peer;
   int both_solved = 0;
   double median_ratio = 0;  // median over images both solved of peer_ms / ours_ms
+  double median_cpu_ratio = 0;  // the same for the CPU times
   std::optional<size_t> large_row;  // index of the 24 Mpx frame
   double large_in_process_ms = 0;   // its in-process file-to-WCS time (skyreg's JSON)
   StarListStats star_list;

@@ -1,5 +1,6 @@
 #include "skyreg/bench/peer.h"
 
+#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -17,11 +18,22 @@ namespace skyreg::bench {
 
 namespace fs = std::filesystem;
 
-double RunTimedMs(const std::string& shell_command, int& status) {
+namespace {
+double ChildrenCpuMs() {
+  rusage usage{};
+  getrusage(RUSAGE_CHILDREN, &usage);
+  return (usage.ru_utime.tv_sec + usage.ru_stime.tv_sec) * 1e3 +
+         (usage.ru_utime.tv_usec + usage.ru_stime.tv_usec) * 1e-3;
+}
+}  // namespace
+
+double RunTimedMs(const std::string& shell_command, int& status, double* cpu_ms) {
+  const double cpu0 = ChildrenCpuMs();
   const auto t0 = std::chrono::steady_clock::now();
   const int raw = std::system(shell_command.c_str());
   const double ms =
       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  if (cpu_ms) *cpu_ms = ChildrenCpuMs() - cpu0;
   status = raw == -1 ? -1 : (WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw));
   return ms;
 }
@@ -103,7 +115,7 @@ PeerRun RunSolveField(const fs::path& image, const fs::path& wcs_out, const fs::
       << ShellQuote(run.log.string()) << " 2>&1";
   run.command = cmd.str();
   fs::remove(wcs_out);
-  run.ms = RunTimedMs(run.command, run.status);
+  run.ms = RunTimedMs(run.command, run.status, &run.cpu_ms);
   // coreutils timeout exits 124 on the limit (137 when it had to KILL).
   run.timed_out = options.timeout_s > 0 && (run.status == 124 || run.status == 137);
   run.solved = run.status == 0 && fs::exists(wcs_out);

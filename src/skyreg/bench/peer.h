@@ -19,8 +19,11 @@
 namespace skyreg::bench {
 
 // Runs `shell_command` through /bin/sh (std::system); returns the wall time in ms and the
-// command's exit status in `status` (the shell's decoded exit code, 0 = success).
-double RunTimedMs(const std::string& shell_command, int& status);
+// command's exit status in `status` (the shell's decoded exit code, 0 = success). `cpu_ms`,
+// when given, receives the user + system CPU time of the whole process tree (RUSAGE_CHILDREN
+// before and after: every descendant that was waited for), which a loaded machine inflates
+// far less than the wall time.
+double RunTimedMs(const std::string& shell_command, int& status, double* cpu_ms = nullptr);
 
 // Quotes a path or argument for /bin/sh (single quotes).
 std::string ShellQuote(const std::string& s);
@@ -61,6 +64,7 @@ struct SolveFieldOptions {
 struct PeerRun {
   std::string command;  // the full shell command (with the log redirection)
   double ms = 0;        // wall, process start to exit
+  double cpu_ms = 0;    // user + system CPU of the process tree
   int status = 0;       // exit status of the shell command
   bool solved = false;  // status 0 and the .wcs file written
   bool timed_out = false;

@@ -65,7 +65,7 @@ std::string Err(const bench::ToolAnswer& a) {
 }
 
 nlohmann::json AnswerJson(const bench::ToolAnswer& a) {
-  return {{"ran", a.ran}, {"ms", a.ms}, {"status", a.status}, {"reported", a.reported},
+  return {{"ran", a.ran}, {"ms", a.ms}, {"cpu_ms", a.cpu_ms}, {"status", a.status}, {"reported", a.reported},
           {"timed_out", a.timed_out}, {"verdict", bench::VerdictName(a.score.verdict)},
           {"centre_offset_deg", a.score.centre_offset_deg}, {"error_rms_px", a.error_rms_px},
           {"note", a.note}};
@@ -119,7 +119,7 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
             << " x field of the truth (simulated) or of astrometry.net's Tycho-2 reference "
                "solution (real: a peer's answer, not ground truth) = solved, beyond = FALSE; "
                "err = RMS px over the frame vs the truth / the reference\n\n";
-  std::cout << "| image | kind | size | field deg | k1 | mirrored | skyreg | ms | err px | solve-field | ms | err px | ratio |\n"
+  std::cout << "| image | kind | size | field deg | k1 | mirrored | skyreg | wall / cpu ms | err px | solve-field | wall / cpu ms | err px | ratio |\n"
             << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const bench::BlindBenchRow& row : r.rows) {
     std::ostringstream field, k1;
@@ -134,8 +134,9 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
     std::cout << "| " << row.name << " | " << row.kind << " | " << row.width << "x" << row.height << " | "
               << (row.scored ? field.str() : "-") << " | " << k1.str() << " | "
               << (row.kind == "sim" ? (row.parity < 0 ? "yes" : "no") : "") << " | "
-              << Answer(row.ours, row.scored) << " | " << Ms(row.ours.ms) << " | " << Err(row.ours) << " | "
-              << Answer(row.peer, row.scored) << " | " << (row.peer.ran ? Ms(row.peer.ms) : "-") << " | "
+              << Answer(row.ours, row.scored) << " | " << Ms(row.ours.ms) << " / " << Ms(row.ours.cpu_ms)
+              << " | " << Err(row.ours) << " | " << Answer(row.peer, row.scored) << " | "
+              << (row.peer.ran ? Ms(row.peer.ms) + " / " + Ms(row.peer.cpu_ms) : "-") << " | "
               << Err(row.peer) << " | " << ratio << " |\n";
   }
   const int scored = static_cast<int>(std::count_if(r.rows.begin(), r.rows.end(),
@@ -144,13 +145,16 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
             << r.rows.size() << " (real images without a reference solution are listed, not scored)\n"
             << "skyreg:      " << r.ours.solved << " solved, " << r.ours.not_solved << " not, "
             << r.ours.false_solved << " false; process to process median " << r.ours.median_ms
-            << " ms, worst " << r.ours.worst_ms << " ms\n";
+            << " ms, worst " << r.ours.worst_ms << " ms wall; CPU median " << r.ours.median_cpu_ms
+            << " ms, worst " << r.ours.worst_cpu_ms << " ms\n";
   if (o.run_peer) {
     std::cout << "solve-field: " << r.peer.solved << " solved, " << r.peer.not_solved << " not, "
               << r.peer.false_solved << " false; process to process median " << r.peer.median_ms
-              << " ms, worst " << r.peer.worst_ms << " ms\n"
+              << " ms, worst " << r.peer.worst_ms << " ms wall; CPU median " << r.peer.median_cpu_ms
+              << " ms, worst " << r.peer.worst_cpu_ms << " ms\n"
               << "ratio solve-field / skyreg: median of the per-image pair ratios " << r.median_ratio
-              << "x over the " << r.both_solved << " images both solved\n";
+              << "x wall (" << r.median_cpu_ratio << "x CPU) over the " << r.both_solved
+              << " images both solved\n";
   }
   if (r.star_list.fields > 0) {
     std::cout << std::setprecision(2) << "star-list blind identification (in process, "
@@ -165,7 +169,8 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
     large_ms = row.ours.ms;
     std::cout << std::setprecision(1) << "24 Mpx whole blind solve (" << row.name << ", " << row.width << "x"
               << row.height << "): " << Answer(row.ours, true) << ", " << row.ours.ms
-              << " ms process to process, " << r.large_in_process_ms << " ms in process (file to WCS)\n";
+              << " ms process to process (CPU " << row.ours.cpu_ms << " ms), " << r.large_in_process_ms
+              << " ms in process (file to WCS)\n";
   }
   std::cout << "load average before " << load_before << ", after " << load_after << " (2 cores)\n";
   auto target = [](bool ok) { return ok ? "met" : "NOT met"; };
@@ -192,7 +197,8 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
   if (!args.json_out.empty()) {
     nlohmann::json doc{{"rows", nlohmann::json::array()},
                        {"load_before", load_before}, {"load_after", load_after},
-                       {"median_ratio", r.median_ratio}, {"both_solved", r.both_solved}};
+                       {"median_ratio", r.median_ratio}, {"median_cpu_ratio", r.median_cpu_ratio},
+                       {"both_solved", r.both_solved}};
     for (const bench::BlindBenchRow& row : r.rows) {
       doc["rows"].push_back({{"name", row.name}, {"kind", row.kind}, {"width", row.width},
                              {"height", row.height}, {"field_deg", row.field_deg}, {"k1", row.k1},
