@@ -15,6 +15,7 @@
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/testing/register_synthetic.h"
+#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -257,9 +258,8 @@ Rig TwoExposureRig(bool cam1_skips, const std::filesystem::path& base_dir = {}) 
 }
 
 TEST(RegisterInput, ReadRigImagesSkipsMissingExposuresAndChecksSizes) {
-  const std::filesystem::path dir =
-      std::filesystem::temp_directory_path() / ("skyreg_joint_test_" + std::to_string(getpid()));
-  std::filesystem::create_directories(dir);
+  const testing::TempDir temp("joint-test");  // removed even when an assertion returns early
+  const std::filesystem::path& dir = temp.path();
   for (const char* name : {"a1.fits", "a2.fits", "b1.fits"}) WriteFitsF32(dir / name, Image(64, 48));
   const std::vector<Image> images = ReadRigImages(TwoExposureRig(true, dir));
   ASSERT_EQ(images.size(), 4u);  // exposure-major: e1 cam0, e1 cam1, e2 cam0, e2 cam1
@@ -275,7 +275,6 @@ TEST(RegisterInput, ReadRigImagesSkipsMissingExposuresAndChecksSizes) {
     EXPECT_NE(message.find("b1.fits"), std::string::npos) << message;
     EXPECT_NE(message.find("48 x 64"), std::string::npos) << message;
   }
-  std::filesystem::remove_all(dir);
 }
 
 TEST(RegisterInput, CameraSkippingAnExposureIsAccepted) {
