@@ -1,4 +1,4 @@
-// skyreg/detect/measure.h: per-star measurements behind DetectStars (module-internal).
+// skyreg/detect/measure.h: per-star measurements behind DetectStars (internal header of detect).
 #pragma once
 
 #include <vector>

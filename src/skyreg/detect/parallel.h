@@ -1,4 +1,4 @@
-// skyreg/detect/parallel.h: a tiny std::thread fork-join over index ranges (module-internal).
+// skyreg/detect/parallel.h: a tiny std::thread fork-join over index ranges (internal header of detect).
 #pragma once
 
 #include <algorithm>

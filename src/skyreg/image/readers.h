@@ -1,4 +1,4 @@
-// skyreg/image/readers.h: the per-format readers behind ReadImage (internal to the module).
+// skyreg/image/readers.h: the per-format readers behind ReadImage (internal header of image).
 // Each one lives in its library's facade .cc file; each throws InputError naming the path.
 #pragma once
 
