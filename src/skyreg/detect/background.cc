@@ -155,13 +155,17 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
                    std::vector<float>& scratch, std::vector<int>& counts) {
   CellStats stats;
   const size_t cell_pixels = size_t(u1 - u0) * (v1 - v0);
-  // A sample of the finite values on a grid of every 4th row and column (1/16 of the pixels,
-  // 256 for a 64 x 64 cell) for a first median and MAD, which place the histogram's bins.
+  // A sample of ~64 finite values on a grid (every 8th row and column of a 64 x 64 cell) for a
+  // first median and MAD, which only place the histogram's bins (+-10 MAD sigma: the sample's
+  // ~20 % scatter in sigma moves neither the 1-ADU bins nor the result; 1/16-sigma bins vary by
+  // as much in width, which moves the variance by (h^2 / 12) ~ 1/3000 of itself). Two selections
+  // of 256 values cost 17 ms per 17 Mpx frame in branch mispredictions; of 64, a quarter.
   scratch.clear();
   size_t integers = 0;  // sampled values that are whole numbers
-  for (int v = v0; v < v1; v += 4) {
+  const int stride = std::max(1, static_cast<int>(std::sqrt(static_cast<double>(cell_pixels) / 64.0)));
+  for (int v = v0; v < v1; v += stride) {
     const float* row = &image.pixels[size_t(v) * image.width];
-    for (int u = u0; u < u1; u += 4) {
+    for (int u = u0; u < u1; u += stride) {
       const float x = row[u];
       if (!std::isfinite(x)) continue;
       scratch.push_back(x);

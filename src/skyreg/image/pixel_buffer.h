@@ -5,6 +5,11 @@
 // than the whole detection. Large buffers are therefore aligned to 2 MiB and marked
 // MADV_HUGEPAGE (transparent huge pages in "madvise" mode, the Debian default), which cuts the
 // faults 512-fold (the same 68 MB then takes ~15 ms to touch). Small buffers use plain new.
+// Freed large buffers are kept (at most 4 and 512 MB in all, process-wide) and handed to the
+// next allocation of the same rounded size: a batch of equal frames then reuses its buffers
+// instead of having the kernel zero 68 MB of fresh pages per frame (~8 ms of CPU, 8 % of the
+// per-frame cost in `skyreg batch`). The cost: up to that much memory stays allocated after
+// the last image is freed.
 // The allocator also default-initialises on resize(n) (no zero fill of pixels about to be
 // overwritten); Image's constructor still fills explicitly.
 #pragma once
