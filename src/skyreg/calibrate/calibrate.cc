@@ -72,6 +72,40 @@ IntrinsicsParamSet TrimForRedundancy(IntrinsicsParamSet set,
   return set;
 }
 
+// At most `count` of the eligible stars, spread over the image: a grid of about count / 4
+// cells, and from every cell in turn its next star (in the caller's order) until `count` are
+// taken, so every part of the field keeps stars (the distortion needs the edges).
+std::vector<char> SpreadSample(const CalibrationProblem& problem, const ReprojectionProblem& rp,
+                               int count) {
+  const int n = static_cast<int>(problem.stars.size());
+  const double width = std::max(1, problem.intrinsics.width);
+  const double height = std::max(1, problem.intrinsics.height);
+  const double cell_px = std::sqrt(width * height / std::max(1.0, count / 4.0));
+  const int nu = std::max(1, static_cast<int>(std::ceil(width / cell_px)));
+  const int nv = std::max(1, static_cast<int>(std::ceil(height / cell_px)));
+  std::vector<std::vector<int>> cells(static_cast<size_t>(nu) * nv);
+  for (int i = 0; i < n; ++i) {
+    if (!rp.At(i).eligible) continue;
+    const Eigen::Vector2d& uv = problem.stars[i].uv_px;
+    const int cu = std::clamp(static_cast<int>(std::floor(uv.x() / cell_px)), 0, nu - 1);
+    const int cv = std::clamp(static_cast<int>(std::floor(uv.y() / cell_px)), 0, nv - 1);
+    cells[static_cast<size_t>(cv) * nu + cu].push_back(i);
+  }
+  std::vector<char> taken(n, 0);
+  int n_taken = 0;
+  for (size_t depth = 0; n_taken < count; ++depth) {
+    bool any = false;
+    for (const std::vector<int>& cell : cells) {
+      if (depth >= cell.size() || n_taken >= count) continue;
+      taken[cell[depth]] = 1;
+      ++n_taken;
+      any = true;
+    }
+    if (!any) break;
+  }
+  return taken;
+}
+
 }  // namespace
 
 void CalibrateOptions::Check() const {
@@ -90,6 +124,9 @@ void CalibrateOptions::Check() const {
   SKYREG_REQUIRE(
       max_rejection_rounds >= 0,
       "CalibrateOptions.max_rejection_rounds must be >= 0, got " << max_rejection_rounds);
+  SKYREG_REQUIRE(max_rejection_stars == 0 || max_rejection_stars >= 50,
+                 "CalibrateOptions.max_rejection_stars must be 0 (all) or >= 50, got "
+                     << max_rejection_stars);
   SKYREG_REQUIRE(max_iterations >= 1,
                  "CalibrateOptions.max_iterations must be >= 1, got " << max_iterations);
   SKYREG_REQUIRE(min_redundancy >= 1,
@@ -171,6 +208,19 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
     return result;
   }
 
+  // Many stars: the rejection rounds run on an even spread of max_rejection_stars of them.
+  std::vector<int> held_back;  // valid stars left out of the rounds
+  if (options.max_rejection_stars > 0 && n_valid > options.max_rejection_stars) {
+    const std::vector<char> sample = SpreadSample(problem, rp, options.max_rejection_stars);
+    for (int i = 0; i < n; ++i) {
+      if (rp.At(i).eligible && !sample[i]) {
+        rp.At(i).eligible = rp.At(i).used = false;
+        held_back.push_back(i);
+      }
+    }
+  }
+  summary.rejection_sample = n - static_cast<int>(held_back.size());
+
   // Reject: round 0 plain least squares, then robust rounds; each change of the inlier set
   // re-trims the parameter set for redundancy. Unknown centroid sigmas adopt the robust scale.
   reprojection::RejectionSettings rejection;
@@ -193,6 +243,17 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   summary.iterations += rejected.iterations;
   summary.solves += rejected.solves;
   summary.rejection_rounds = rejected.rounds;
+  if (!held_back.empty()) {
+    // The held-back stars against the rule, with the model and the robust scale of the rounds
+    // (their sigmas were rescaled with the others when the scale was adopted).
+    for (int i : held_back) rp.At(i).eligible = true;
+    const std::vector<double> normalized = rp.NormalizedResiduals();
+    const double scale = rp.RobustScale(normalized);
+    for (int i : held_back) {
+      const double residual_px = normalized[i] * rp.At(i).sigma_px;
+      rp.At(i).used = !reprojection::IsOutlier(normalized[i], residual_px, scale, rejection);
+    }
+  }
   if (rp.NumUsed() < 2) {
     summary.message = "outlier rejection left fewer than 2 stars";
     return result;

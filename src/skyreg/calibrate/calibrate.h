@@ -48,6 +48,11 @@
 //   residuals), after each of which every star (rejected ones too, so they can come back) is
 //   tested against outlier_threshold_sigma * s; stops when the set does not change. The final
 //   solve is plain least squares over the inliers, so the covariance is the ordinary one.
+//   With more than max_rejection_stars stars the rounds run on that many spread evenly over
+//   the image (a grid, stars taken from every cell in turn); the other stars are then tested
+//   against the same rule with the model and scale of those rounds, and the final solve and
+//   the covariance use every inlier (a wide field's thousands of stars cost the rounds
+//   nothing more, and the result is the full-data fit started at the sample's solution).
 // Covariance: ceres::Covariance (DENSE_SVD) of the attitude and free intrinsics, scaled by the
 //   a-posteriori unit-weight variance chi2 / dof when the stars carry no sigma_px (or always /
 //   never, CovarianceScaling). Derived numbers (focal_mm, pixel scale, mount and equatorial
@@ -125,6 +130,9 @@ struct CalibrateOptions {
   double min_outlier_residual_px = 0.05;
   // Rejection rounds after the initial least-squares solve (0 = no outlier rejection).
   int max_rejection_rounds = 6;
+  // Stars the rejection rounds use at most (spread over the image; the rest are classified
+  // afterwards and the final solve uses all inliers). 0 = always all stars.
+  int max_rejection_stars = 600;
   // Levenberg-Marquardt iterations per Ceres solve.
   int max_iterations = 100;
   // Fix parameters while 2 * n_used < min_redundancy * n_parameters (attitude counts 3).
@@ -206,6 +214,7 @@ struct CalibrationSummary {
   int n_used = 0;
   int n_outliers = 0;
   int rejection_rounds = 0;
+  int rejection_sample = 0;      // stars the rejection rounds ran on (= n_stars unless sampled)
   int dof = 0;                   // 2 n_used (+ 2 prior) - n_parameters
   std::string param_choice;      // how the parameter set was chosen
   IntrinsicsParamSet requested;  // the set asked for (or auto's)

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <random>
 
 #include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/sky/time.h"
@@ -225,6 +226,58 @@ TEST(Calibrate, WideFieldSolvesDistortion) {
   EXPECT_LE(
       PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, result.intrinsics, result.cam_from_enu),
       0.05);
+}
+
+// Thousands of stars (a wide field, or a deep 24 Mpx frame): the rejection rounds run on 600
+// stars spread over the image and the rest are classified afterwards. Against the truth: the
+// same outliers found, the full-data final fit as accurate as rejecting on every star, and its
+// sigmas from all inliers (so about sqrt(n / 600) smaller than a 600-star fit's).
+TEST(Calibrate, ManyStarsRejectOnASpreadSampleAndFitAll) {
+  calibrate_synthetic::SyntheticSpec spec;
+  spec.truth = Intrinsics::FromNominal(35.2, 6.5, 4608, 3702);
+  spec.truth.cx += 20;
+  spec.truth.cy -= 14;
+  spec.truth.k1 = -0.08;
+  spec.truth.k2 = 0.02;
+  spec.truth.p1 = 2e-4;
+  spec.truth.p2 = -1e-4;
+  spec.initial = Intrinsics::FromNominal(35.0, 6.5, 4608, 3702);
+  spec.pointing = {30 * kDegToRad, 50 * kDegToRad, 10 * kDegToRad};
+  spec.n_stars = 4000;
+  spec.attitude_error_rad = 1e-3;
+  SyntheticTruth truth;
+  CalibrationProblem problem = MakeProblem(spec, 77, &truth);
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> angle(0, kTwoPi), radius(3, 50);
+  for (int i = 0; i < 4000; i += 40) {  // 100 misidentifications, 3-50 px off
+    const double a = angle(rng), r = radius(rng);
+    problem.stars[i].uv_px += r * Eigen::Vector2d(std::cos(a), std::sin(a));
+  }
+  CalibrateOptions all;
+  all.max_rejection_stars = 0;
+  const CalibrationResult full = Calibrate(problem, all);
+  const CalibrationResult sampled = Calibrate(problem);  // default: 600
+  ASSERT_TRUE(full.summary.success && sampled.summary.success) << sampled.summary.BriefReport();
+  EXPECT_EQ(full.summary.rejection_sample, 4000);
+  EXPECT_EQ(sampled.summary.rejection_sample, 600);
+  // The 100 displaced stars and nothing else (3 px is 30 sigma of the 0.1 px noise).
+  for (const CalibrationResult* r : {&full, &sampled}) {
+    EXPECT_EQ(r->summary.n_outliers, 100) << r->summary.BriefReport();
+    for (const auto& outlier : r->outliers) EXPECT_EQ(outlier.star_index % 40, 0);
+  }
+  const double full_px =
+      PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, full.intrinsics, full.cam_from_enu);
+  const double sampled_px = PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu,
+                                            sampled.intrinsics, sampled.cam_from_enu);
+  std::printf("4000 stars: mapping error vs truth %.5f px (rejection on all) / %.5f px (on 600)\n",
+              full_px, sampled_px);
+  // The final fit is the same least-squares problem over the same inliers, from another start:
+  // the same solution to far below its own uncertainty (~0.003 px here).
+  EXPECT_NEAR(sampled_px, full_px, 1e-4);
+  EXPECT_NEAR(sampled.intrinsics.fx, full.intrinsics.fx, 1e-3 * full.uncertainty.fx_px.sigma);
+  EXPECT_NEAR(sampled.uncertainty.fx_px.sigma, full.uncertainty.fx_px.sigma,
+              1e-3 * full.uncertainty.fx_px.sigma);
+  EXPECT_LE(sampled_px, 0.01);
 }
 
 TEST(Calibrate, UnknownSigmaScalesTheCovariance) {

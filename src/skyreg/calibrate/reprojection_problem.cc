@@ -291,6 +291,11 @@ SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {
   return outcome;
 }
 
+bool IsOutlier(double normalized, double residual_px, double scale, const RejectionSettings& s) {
+  return !(normalized <= s.outlier_threshold_sigma * scale) &&
+         !(residual_px <= s.min_outlier_residual_px);
+}
+
 RejectionOutcome ReprojectionProblem::RejectOutliers(
     const RejectionSettings& settings,
     const std::function<void(ReprojectionProblem&)>& on_set_changed) {
@@ -331,8 +336,7 @@ RejectionOutcome ReprojectionProblem::RejectOutliers(
     for (size_t k = 0; k < observations_.size(); ++k) {
       const Observation& o = observations_[k];
       const double residual_px = normalized[k] * o.sigma_px;
-      const bool outlier = !(normalized[k] <= settings.outlier_threshold_sigma * out.scale) &&
-                           !(residual_px <= settings.min_outlier_residual_px);
+      const bool outlier = IsOutlier(normalized[k], residual_px, out.scale, settings);
       next[k] = o.eligible && !outlier;
       changed |= static_cast<bool>(next[k]) != o.used;
     }

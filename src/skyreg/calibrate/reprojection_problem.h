@@ -188,6 +188,11 @@ struct SolveOutcome {
   double final_cost = 0;
 };
 
+struct RejectionSettings;
+// The outlier rule above for one star: normalized = |r| / sigma, residual_px = |r|, scale the
+// robust unit-weight scale. A non-finite residual is an outlier.
+bool IsOutlier(double normalized, double residual_px, double scale, const RejectionSettings& s);
+
 struct RejectionSettings {
   SolveSettings solve;  // loss and loss_scale are those of the robust rounds
   double loss_scale_sigma = 3.0;  // robust loss scale in unit-weight sigmas
