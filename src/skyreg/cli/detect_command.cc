@@ -1,18 +1,16 @@
 // `skyreg detect IMAGE`: find and measure stars (detect/detect.h); the star list as JSON
-// (schema: docs/detect-json.md) and an optional annotated PNG overlay.
-#include <algorithm>
-#include <fstream>
+// (detect/detect_json.h, schema: docs/detect-json.md) and an optional annotated PNG overlay
+// (detect/detect_overlay.h). This file only parses options and prints.
 #include <iostream>
-#include <nlohmann/json.hpp>
 #include <string>
 
 #include "skyreg/cli/command.h"
 #include "skyreg/detect/detect.h"
+#include "skyreg/detect/detect_json.h"
+#include "skyreg/detect/detect_overlay.h"
 #include "skyreg/image/image_io.h"
-#include "skyreg/image/preview.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
-#include "skyreg/util/units.h"
 
 namespace skyreg::cli {
 namespace {
@@ -21,109 +19,12 @@ struct DetectArgs {
   std::string image;
   std::string json_path;
   std::string overlay_path;
-  int hdu = 0;
-  std::string centroid = "auto";
-  std::string raw_mode = "superpixel";
+  // Defaults from the library's option structs.
+  int hdu = ReadImageOptions{}.hdu;
+  std::string centroid = CentroidMethodName(DetectionOptions{}.centroid);
+  std::string raw_mode = ReadImageOptions{}.raw_mode == RawMode::kGreen ? "green" : "superpixel";
   DetectionOptions options;
 };
-
-nlohmann::json FlagNames(uint32_t flags) {
-  nlohmann::json names = nlohmann::json::array();
-  const std::pair<DetectionFlag, const char*> kNames[] = {
-      {kDetectSaturated, "saturated"}, {kDetectBlended, "blended"},
-      {kDetectEdge, "edge"},           {kDetectTooSharp, "too_sharp"},
-      {kDetectFitFailed, "fit_failed"}, {kDetectExtended, "extended"}};
-  for (const auto& [bit, name] : kNames) {
-    if (flags & bit) names.push_back(name);
-  }
-  return names;
-}
-
-nlohmann::json ToJson(const std::string& image_path, const DetectionOptions& options,
-                      const std::string& centroid, const DetectionResult& result) {
-  const DetectionSummary& s = result.summary;
-  nlohmann::json j;
-  j["schema"] = "skyreg.detect/1";
-  j["image"] = image_path;
-  j["width_px"] = s.width;
-  j["height_px"] = s.height;
-  j["options"] = {{"threshold_sigma", options.threshold_sigma},
-                  {"min_area_px", options.min_area_px},
-                  {"psf_fwhm_px", options.psf_fwhm_px},
-                  {"centroid", centroid},
-                  {"saturation_adu", options.saturation_adu},
-                  {"gain_e_per_adu", options.gain_e_per_adu},
-                  {"keep_rejected", options.keep_rejected}};
-  j["summary"] = {{"stars", s.stars},
-                  {"background_adu", s.background_adu},
-                  {"noise_adu", s.noise_adu},
-                  {"filter_noise_scale", s.filter_noise_scale},
-                  {"psf_fwhm_px", s.psf_fwhm_px},
-                  {"psf_fwhm_estimated", s.psf_fwhm_estimated},
-                  {"saturation_adu", s.saturation_adu},
-                  {"regions", s.regions},
-                  {"candidates", s.candidates},
-                  {"rejected_small", s.rejected_small},
-                  {"rejected_sharp", s.rejected_sharp},
-                  {"rejected_extended", s.rejected_extended},
-                  {"blended", s.blended},
-                  {"saturated", s.saturated},
-                  {"threads", s.threads},
-                  {"time_ms", s.time_total_ms},
-                  {"message", s.message}};
-  nlohmann::json stars = nlohmann::json::array();
-  for (const DetectedStar& star : result.stars) {
-    stars.push_back({{"u_px", star.u_px},
-                     {"v_px", star.v_px},
-                     {"position_sigma_px", star.position_sigma_px},
-                     {"flux_adu", star.flux_adu},
-                     {"flux_sigma_adu", star.flux_sigma_adu},
-                     {"peak_adu", star.peak_adu},
-                     {"background_adu", star.background_adu},
-                     {"snr", star.snr},
-                     {"detection_sigma", star.detection_sigma},
-                     {"fwhm_px", star.fwhm_px},
-                     {"ellipticity", star.ellipticity},
-                     {"theta_deg", star.theta_rad * kRadToDeg},
-                     {"area_px", star.area_px},
-                     {"flags", FlagNames(star.flags)}});
-  }
-  j["stars"] = std::move(stars);
-  return j;
-}
-
-// Every detection circled (green; yellow saturated, cyan blended, magenta edge); rejected
-// candidates (too sharp / extended) as red crosses; the 20 brightest numbered by rank.
-void WriteOverlay(const std::string& path, const Image& image, const DetectionResult& all) {
-  Overlay overlay(AsinhPreview(image));
-  const double scale = std::max(1.0, std::max(image.width, image.height) / 1000.0);
-  int rank = 0;
-  for (const DetectedStar& star : all.stars) {
-    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
-    if (rejected) {
-      overlay.Cross(star.u_px, star.v_px, 4.0 * scale, kOverlayRed, scale);
-      continue;
-    }
-    OverlayColor color = kOverlayGreen;
-    if (star.Has(kDetectEdge)) color = kOverlayMagenta;
-    if (star.Has(kDetectBlended)) color = kOverlayCyan;
-    if (star.Has(kDetectSaturated)) color = kOverlayYellow;
-    const double radius = std::max(5.0 * scale, 1.5 * star.fwhm_px + 2.0);
-    overlay.Circle(star.u_px, star.v_px, radius, color, 1.2 * scale);
-    if (++rank <= 20) {
-      overlay.Label(star.u_px + radius + 1, star.v_px - radius, std::to_string(rank), color,
-                    10.0 * scale);
-    }
-  }
-  overlay.WritePng(path);
-}
-
-CentroidMethod ParseCentroid(const std::string& name) {
-  if (name == "windowed") return CentroidMethod::kWindowed;
-  if (name == "fit") return CentroidMethod::kGaussianFit;
-  if (name == "auto") return CentroidMethod::kAuto;
-  throw InputError("--centroid must be windowed, fit or auto, got '" + name + "'");
-}
 
 void RunDetect(const DetectArgs& args, int& exit_code) {
   ReadImageOptions read;
@@ -133,33 +34,22 @@ void RunDetect(const DetectArgs& args, int& exit_code) {
   read.raw_mode = args.raw_mode == "green" ? RawMode::kGreen : RawMode::kSuperPixel;
   const Image image = ReadImage(args.image, read);
   DetectionOptions options = args.options;
-  options.centroid = ParseCentroid(args.centroid);
+  options.centroid = ParseCentroidMethod(args.centroid);
   // Detect once keeping the rejected candidates (the overlay shows them), then filter.
   DetectionOptions with_rejected = options;
   with_rejected.keep_rejected = true;
   with_rejected.max_stars = 0;
-  DetectionResult all = DetectStars(image, with_rejected);
-  DetectionResult result;
-  result.summary = all.summary;
-  for (const DetectedStar& star : all.stars) {
-    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
-    if (rejected && !options.keep_rejected) continue;
-    if (options.max_stars > 0 && static_cast<int>(result.stars.size()) >= options.max_stars) break;
-    result.stars.push_back(star);
-  }
-  result.summary.stars = static_cast<int>(result.stars.size());
-  if (result.stars.empty() && result.summary.message.empty()) {
-    result.summary.message = "every candidate was rejected (too sharp or extended)";
-  }
+  const DetectionResult all = DetectStars(image, with_rejected);
+  const DetectionResult result = ReportedStars(all, options);
   if (!args.json_path.empty()) {
-    const std::string text = ToJson(args.image, options, args.centroid, result).dump(1) + "\n";
+    const std::string text = DetectionToJson(args.image, options, result).dump(1) + "\n";
     if (args.json_path == "-") {
       std::cout << text;
     } else {
       WriteFileAtomically(args.json_path, text);
     }
   }
-  if (!args.overlay_path.empty()) WriteOverlay(args.overlay_path, image, all);
+  if (!args.overlay_path.empty()) WriteDetectionOverlay(args.overlay_path, image, all);
   if (args.json_path != "-") std::cout << args.image << ": " << result.summary.BriefReport() << "\n";
   exit_code = result.stars.empty() ? kExitNotSolved : kExitOk;
 }

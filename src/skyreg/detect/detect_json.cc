@@ -1,0 +1,108 @@
+#include "skyreg/detect/detect_json.h"
+
+#include <utility>
+
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+
+const char* CentroidMethodName(CentroidMethod method) {
+  switch (method) {
+    case CentroidMethod::kWindowed: return "windowed";
+    case CentroidMethod::kGaussianFit: return "fit";
+    case CentroidMethod::kAuto: return "auto";
+  }
+  return "auto";
+}
+
+CentroidMethod ParseCentroidMethod(const std::string& name) {
+  for (CentroidMethod m :
+       {CentroidMethod::kWindowed, CentroidMethod::kGaussianFit, CentroidMethod::kAuto}) {
+    if (name == CentroidMethodName(m)) return m;
+  }
+  throw InputError("centroid method must be windowed, fit or auto, got '" + name + "'");
+}
+
+std::vector<std::string> DetectionFlagNames(uint32_t flags) {
+  static const std::pair<DetectionFlag, const char*> kNames[] = {
+      {kDetectSaturated, "saturated"}, {kDetectBlended, "blended"},
+      {kDetectEdge, "edge"},           {kDetectTooSharp, "too_sharp"},
+      {kDetectFitFailed, "fit_failed"}, {kDetectExtended, "extended"}};
+  std::vector<std::string> names;
+  for (const auto& [bit, name] : kNames) {
+    if (flags & bit) names.push_back(name);
+  }
+  return names;
+}
+
+DetectionResult ReportedStars(const DetectionResult& all, const DetectionOptions& options) {
+  DetectionResult result;
+  result.summary = all.summary;
+  for (const DetectedStar& star : all.stars) {
+    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
+    if (rejected && !options.keep_rejected) continue;
+    if (options.max_stars > 0 && static_cast<int>(result.stars.size()) >= options.max_stars) break;
+    result.stars.push_back(star);
+  }
+  result.summary.stars = static_cast<int>(result.stars.size());
+  if (result.stars.empty() && result.summary.message.empty()) {
+    result.summary.message = "every candidate was rejected (too sharp or extended)";
+  }
+  return result;
+}
+
+nlohmann::json DetectionToJson(const std::string& image_path, const DetectionOptions& options,
+                               const DetectionResult& result) {
+  const DetectionSummary& s = result.summary;
+  nlohmann::json j;
+  j["schema"] = "skyreg.detect/1";
+  j["image"] = image_path;
+  j["width_px"] = s.width;
+  j["height_px"] = s.height;
+  j["options"] = {{"threshold_sigma", options.threshold_sigma},
+                  {"min_area_px", options.min_area_px},
+                  {"psf_fwhm_px", options.psf_fwhm_px},
+                  {"centroid", CentroidMethodName(options.centroid)},
+                  {"saturation_adu", options.saturation_adu},
+                  {"gain_e_per_adu", options.gain_e_per_adu},
+                  {"keep_rejected", options.keep_rejected}};
+  j["summary"] = {{"stars", s.stars},
+                  {"background_adu", s.background_adu},
+                  {"noise_adu", s.noise_adu},
+                  {"filter_noise_scale", s.filter_noise_scale},
+                  {"psf_fwhm_px", s.psf_fwhm_px},
+                  {"psf_fwhm_estimated", s.psf_fwhm_estimated},
+                  {"saturation_adu", s.saturation_adu},
+                  {"regions", s.regions},
+                  {"candidates", s.candidates},
+                  {"rejected_small", s.rejected_small},
+                  {"rejected_sharp", s.rejected_sharp},
+                  {"rejected_extended", s.rejected_extended},
+                  {"blended", s.blended},
+                  {"saturated", s.saturated},
+                  {"threads", s.threads},
+                  {"time_ms", s.time_total_ms},
+                  {"message", s.message}};
+  nlohmann::json stars = nlohmann::json::array();
+  for (const DetectedStar& star : result.stars) {
+    stars.push_back({{"u_px", star.u_px},
+                     {"v_px", star.v_px},
+                     {"position_sigma_px", star.position_sigma_px},
+                     {"flux_adu", star.flux_adu},
+                     {"flux_sigma_adu", star.flux_sigma_adu},
+                     {"peak_adu", star.peak_adu},
+                     {"background_adu", star.background_adu},
+                     {"snr", star.snr},
+                     {"detection_sigma", star.detection_sigma},
+                     {"fwhm_px", star.fwhm_px},
+                     {"ellipticity", star.ellipticity},
+                     {"theta_deg", star.theta_rad * kRadToDeg},
+                     {"area_px", star.area_px},
+                     {"flags", DetectionFlagNames(star.flags)}});
+  }
+  j["stars"] = std::move(stars);
+  return j;
+}
+
+}  // namespace skyreg
