@@ -222,12 +222,16 @@ void AddBenchBlindCommand(CLI::App& app, int& exit_code) {
   bench::BlindBenchOptions& o = args->options;
   CLI::App* sub = bench_app->add_subcommand(
       "blind",
-      "Blind solves vs astrometry.net solve-field (offline, Tycho-2 index files) on the real "
-      "images of ../shared/data/real and simulated frames (fields 2-60 deg, k1 in [-0.05, 0.05], "
-      "every third mirrored, one 6000 x 4000): per image solved / not / false against the truth, "
-      "median and worst process-to-process times, the median pair ratio; star-list blind "
-      "identification median/p99; the 24 Mpx whole solve (docs/blind.md). Exit 0 when it ran, 2 "
-      "when solve-field is missing (without --skip-peer)");
+      "Blind solves vs astrometry.net solve-field on real images and simulated frames: "
+      "solved/not/false, times, ratio (docs/benchmarks.md)");
+  sub->footer(
+      "Images: ../shared/data/real (reference: astrometry.net's Tycho-2 solutions stored there, "
+      "a peer's answer) and simulated frames (fields log-spaced over the --sim-fov range, k1 in "
+      "[-0.05, 0.05], every third mirrored, plus one 6000 x 4000). Each tool runs as a separate "
+      "process, alternately, timed start to exit (wall and CPU); a WCS whose image centre is "
+      "more than --max-offset x field from the truth is FALSE. Also: star-list blind "
+      "identification median/p99 in process, and the 24 Mpx whole solve. Exit 0 when it ran "
+      "(targets printed as met / NOT met), 2 when solve-field is missing (without --skip-peer).");
   sub->add_option("--real", args->real,
                   "Real images with astrometry-net-tycho2-solutions.tsv: a directory, or `none` "
                   "(default: ../shared/data/real beside the source tree, when present)")
