@@ -109,7 +109,7 @@ WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
 // The solution's own predicted pixel error (issue 11 section 5): how far, at 1 sigma, the
 // calibrated model may put a sky direction from where it truly falls, at a given pixel.
 // Propagation: the direction the model sees at uv is held fixed in the world; its projection
-// through the model is differentiated (central differences, steps of 1e-3 sigma) with respect
+// through the model is differentiated (central differences, fixed small steps) with respect
 // to every solved parameter of CalibrationResult::covariance (the camera-frame rotation vector
 // q_true = exp(rot) * q, then the free intrinsics; a single focal length scales fy with fx as
 // the calibration ties them), and the 2x2 pixel covariance is J C J^T. It covers what the

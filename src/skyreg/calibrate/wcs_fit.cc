@@ -375,12 +375,14 @@ std::vector<PixelSigma> PredictedPixelSigmas(
     if (!dir.allFinite()) return {};
     Eigen::MatrixXd jacobian(2, n);
     for (int i = 0; i < n; ++i) {
-      const double sigma = std::sqrt(std::max(cov(i, i), 0.0));
-      if (!(sigma > 0)) {
-        jacobian.col(i).setZero();
-        continue;
-      }
-      const double h = 1e-3 * sigma;  // linear regime: the model moves by ~1e-3 of its sigma
+      // Fixed steps (not scaled by the sigma, so the result depends on the model alone): the
+      // model moves by ~1e-3 px at a 1000 px radius, deep in its linear regime and far above
+      // the rounding of the projection (~1e-12 px).
+      const std::string& name = names[i];
+      const double h = name.rfind("rot_", 0) == 0                        ? 1e-7
+                       : name == "k1" || name == "k2" || name == "k3"      ? 1e-6
+                       : name == "p1" || name == "p2"                      ? 1e-7
+                                                                           : 1e-3;  // px
       const Eigen::Vector2d plus = project(dir, i, h), minus = project(dir, i, -h);
       if (!plus.allFinite() || !minus.allFinite()) return {};
       jacobian.col(i) = (plus - minus) / (2 * h);
@@ -388,7 +390,18 @@ std::vector<PixelSigma> PredictedPixelSigmas(
     PixelSigma p;
     p.where = where;
     p.uv_px = uv;
-    p.covariance_px2 = jacobian * cov * jacobian.transpose();
+    // J C J^T summed in a fixed order by plain loops: Eigen's matrix product may split the sum
+    // differently with the threads available, and a solution must not depend on that in its
+    // last bits (a resumed batch compares its lines with a fresh run's).
+    for (int a = 0; a < 2; ++a) {
+      for (int b = 0; b < 2; ++b) {
+        double sum = 0;
+        for (int i = 0; i < n; ++i) {
+          for (int j = 0; j < n; ++j) sum += jacobian(a, i) * cov(i, j) * jacobian(b, j);
+        }
+        p.covariance_px2(a, b) = sum;
+      }
+    }
     p.sigma_u_px = std::sqrt(std::max(p.covariance_px2(0, 0), 0.0));
     p.sigma_v_px = std::sqrt(std::max(p.covariance_px2(1, 1), 0.0));
     p.sigma_px = std::sqrt(std::max(p.covariance_px2.trace(), 0.0));

@@ -1,6 +1,8 @@
 #include "skyreg/solve/blind_source.h"
 
+#include <algorithm>
 #include <cmath>
+#include <sstream>
 
 #include "skyreg/solve/solve.h"
 #include "skyreg/util/timer.h"
@@ -27,7 +29,22 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   summary.best_rejected_log_odds = last_.best_rejected_log_odds;
   summary.reason = last_.reason;
   if (!last_.identified) {
-    first.reason = "blind: " + last_.reason;
+    // What the index can reach, so a frame beyond it says so (issue 11 section 5: "not solved"
+    // and the reason): fields outside the bands' range, or fainter than their stars.
+    const PatternIndexInfo info = index_.Info();
+    double lo = 0, hi = 0, faintest = 0;
+    for (const PatternBandInfo& b : info.bands) {
+      lo = lo == 0 ? b.fov_lo_deg : std::min(lo, b.fov_lo_deg);
+      hi = std::max(hi, b.fov_hi_deg);
+      faintest = std::max(faintest, b.mag_max);
+    }
+    std::ostringstream reach;
+    reach.setf(std::ios::fixed);
+    reach.precision(1);
+    reach << " (the catalogue's pattern index reaches fields " << lo << "-" << hi
+          << " deg across with its stars to mag " << faintest
+          << "; a narrower field, or one where none of those stars is detected, is beyond it)";
+    first.reason = "blind: " + last_.reason + reach.str();
     return first;
   }
   first.identified = true;

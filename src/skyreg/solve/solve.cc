@@ -388,6 +388,89 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
   return true;
 }
 
+// The distortion terms the stars support (issue 11 section 5: a model that runs away where
+// there are no stars). Candidates are the calibration's solved set and the nested sets that
+// drop, in the calibration's own order of weakness, k3, then p1/p2, then k2, then k1; each is
+// fitted to the same problem (dropped terms zero) and scored by the Bayesian information
+// criterion over the stars the fullest fit used: BIC = RSS / s^2 + m ln(N), RSS the sum of
+// squared residuals of those stars under the candidate, s^2 the fullest fit's per-axis
+// variance (its chi^2 / dof), m the number of solved intrinsics and N = 2 x stars. The lowest
+// BIC wins: a term stays when it lowers the RSS by more than ln(N) unit variances (about a
+// 2.2-sigma coefficient at N = 140), so a coefficient the stars determine only weakly, whose
+// polynomial would grow unchecked beyond the outermost star, is left out. Returns false when
+// the solved set is kept; else *chosen is the better set and *calibration its fit.
+bool ChooseSupportedDistortion(const CalibrationProblem& problem,
+                               const CalibrateOptions& options,
+                               CalibrationResult* calibration,
+                               IntrinsicsParamSet* chosen,
+                               std::string* explanation) {
+  const IntrinsicsParamSet full = calibration->summary.solved;
+  if (full.radial_terms == 0 && !full.tangential) return false;
+  std::vector<int> used;
+  for (const CalibrationStarResidual& r : calibration->residuals) {
+    if (r.used) used.push_back(r.star_index);
+  }
+  const int n_obs = 2 * static_cast<int>(used.size());
+  const int dof = calibration->summary.dof;
+  if (dof <= 0 || used.size() < 10) return false;
+  auto rss_of = [&](const CalibrationResult& c) {
+    double sum = 0;
+    for (int i : used) sum += c.residuals[i].residual_px.squaredNorm();
+    return sum;
+  };
+  const double variance = rss_of(*calibration) / dof;
+  if (!(variance > 0)) return false;
+  auto bic = [&](const CalibrationResult& c) {
+    return rss_of(c) / variance + c.summary.solved.NumFree() * std::log(static_cast<double>(n_obs));
+  };
+  std::ostringstream why;
+  why.setf(std::ios::fixed);
+  why.precision(1);
+  double best_bic = bic(*calibration);
+  why << "distortion by BIC: " << full.ToString() << " " << best_bic;
+  IntrinsicsParamSet candidate = full;
+  bool changed = false;
+  CalibrationResult best;
+  while (candidate.radial_terms > 0 || candidate.tangential) {
+    if (candidate.radial_terms == 3) {
+      candidate.radial_terms = 2;
+    } else if (candidate.tangential) {
+      candidate.tangential = false;
+    } else {
+      --candidate.radial_terms;
+    }
+    CalibrationProblem reduced = problem;
+    if (candidate.radial_terms < 3) reduced.intrinsics.k3 = 0;
+    if (candidate.radial_terms < 2) reduced.intrinsics.k2 = 0;
+    if (candidate.radial_terms < 1) reduced.intrinsics.k1 = 0;
+    if (!candidate.tangential) reduced.intrinsics.p1 = reduced.intrinsics.p2 = 0;
+    CalibrateOptions o = options;
+    o.auto_params = false;
+    o.params = candidate;
+    CalibrationResult c = Calibrate(reduced, o);
+    if (!c.summary.success || c.residuals.size() != calibration->residuals.size()) break;
+    const double b = bic(c);
+    why << ", " << candidate.ToString() << " " << b;
+    if (b < best_bic) {
+      best_bic = b;
+      best = std::move(c);
+      *chosen = candidate;
+      changed = true;
+    }
+  }
+  if (!changed) {
+    why << ": kept " << full.ToString();
+    *explanation = why.str();
+    calibration->summary.param_choice += "; " + *explanation;
+    return false;
+  }
+  why << ": chose " << chosen->ToString();
+  *explanation = why.str();
+  best.summary.param_choice = calibration->summary.param_choice + "; " + *explanation;
+  *calibration = std::move(best);
+  return true;
+}
+
 }  // namespace
 
 void RefineSolution(const ObservedField& field,
@@ -404,6 +487,11 @@ void RefineSolution(const ObservedField& field,
   PredictedMap fine_map;
   double gate_px = std::max(options.rematch_gate_px, 5.0 * result->identification.rms_residual_px);
   const int rounds = options.calibrate ? 2 : 1;
+  // The calibration options; after the first fit the distortion terms may be narrowed to those
+  // the stars support (ChooseSupportedDistortion), and later fits keep that choice.
+  CalibrateOptions calibrate_options = options.calibration;
+  std::string model_choice;
+  bool model_tested = false;
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
     std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px);
@@ -425,7 +513,17 @@ void RefineSolution(const ObservedField& field,
       if (!world.horizontal()) {
         ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
       }
-      calibration = Calibrate(problem, options.calibration);
+      calibration = Calibrate(problem, calibrate_options);
+      if (calibration.summary.success && calibrate_options.auto_params && !model_tested) {
+        model_tested = true;
+        IntrinsicsParamSet chosen;
+        if (ChooseSupportedDistortion(problem, calibrate_options, &calibration, &chosen, &model_choice)) {
+          calibrate_options.auto_params = false;
+          calibrate_options.params = chosen;
+        }
+      } else if (calibration.summary.success && !model_choice.empty()) {
+        calibration.summary.param_choice += "; " + model_choice;
+      }
       if (!calibration.summary.success || world.horizontal()) break;
       double change = 0;
       if (!UpdatePlaneCorrection(problem, calibration, &result->plane_correction, &change)) break;

@@ -236,20 +236,26 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
       j["calibration"] = CalibrationToJson(r.calibration);
     }
     if (!r.predicted_error.empty()) {
+      // Rounded to 1e-6 px (1e-10 px^2): a 1-sigma figure needs no more, and the calibration's
+      // multi-threaded covariance differs between runs in its last bits, which a resumed batch
+      // would otherwise see as a different line.
+      auto px = [](double x) { return std::round(x * 1e6) / 1e6; };
+      auto px2 = [](double x) { return std::round(x * 1e10) / 1e10; };
       nlohmann::json points = nlohmann::json::array();
       double corner_max = 0;
       for (const PixelSigma& p : r.predicted_error) {
         points.push_back({{"where", p.where},
                           {"u_px", p.uv_px.x()},
                           {"v_px", p.uv_px.y()},
-                          {"sigma_px", p.sigma_px},
-                          {"sigma_u_px", p.sigma_u_px},
-                          {"sigma_v_px", p.sigma_v_px},
+                          {"sigma_px", px(p.sigma_px)},
+                          {"sigma_u_px", px(p.sigma_u_px)},
+                          {"sigma_v_px", px(p.sigma_v_px)},
                           {"covariance_px2",
-                           {p.covariance_px2(0, 0), p.covariance_px2(0, 1), p.covariance_px2(1, 1)}}});
+                           {px2(p.covariance_px2(0, 0)), px2(p.covariance_px2(0, 1)),
+                            px2(p.covariance_px2(1, 1))}}});
         if (p.where != "centre") corner_max = std::max(corner_max, p.sigma_px);
       }
-      j["predicted_error"] = {{"points", points}, {"corner_max_sigma_px", corner_max}};
+      j["predicted_error"] = {{"points", points}, {"corner_max_sigma_px", px(corner_max)}};
     }
   }
   j["timings_ms"] = {{"detect", r.timings.detect_ms},

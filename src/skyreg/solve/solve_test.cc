@@ -177,9 +177,9 @@ TEST(SolveImage, PredictedCornerErrorIsConsistentWithTheTruth) {
   EXPECT_GT(mean_z2_centre, 1.0);
   EXPECT_LT(mean_z2_centre, 3.5);
   // 68 % inside the 1-sigma ellipse if honest; binomial sd over ~40 effective draws 7 %, so
-  // 0.45..0.92 is about -3..+3.4 sd. Measured 2026-12-17: corners mean z^2 1.41, 84 % inside
-  // (the corner sigma is ~1.2x conservative: k2 and p1, p2 are free but the truth has none),
-  // centre mean z^2 2.07.
+  // 0.45..0.92 is about -3..+3.4 sd. Measured 2026-12-17: corners mean z^2 2.17, 69 % inside,
+  // centre 2.05 (before the distortion terms were chosen by BIC, k2 and p1, p2 free while the
+  // truth has none made the corner sigma 1.2x conservative: 1.41, 84 %).
   EXPECT_GT(inside, 0.45);
   EXPECT_LT(inside, 0.92);
 }
