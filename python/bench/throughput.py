@@ -2,7 +2,7 @@
 """Throughput benchmark (not a test: it times): frames per second and peak memory on this
 machine for the paper's 17 Mpx frames (4608 x 3702, three 400 mm cameras), hinted and blind,
 through `skyreg batch` (one process), skyreg.batch.run in-process, and through Dask
-(a LocalCluster of worker processes).
+(LocalClusters of 1 worker x 2 threads and 2 workers x 1 thread).
 
     PYTHONPATH=build/python /usr/bin/python3 python/bench/throughput.py --exe build/skyreg \
         --work /tmp/skyreg-bench --exposures 4 [--blind] [--dask]
@@ -10,7 +10,9 @@ through `skyreg batch` (one process), skyreg.batch.run in-process, and through D
 Prints one table row per configuration: frames, solved, wall s, frames/s, median solve ms (the
 library's own total), median per-frame wall in its job, per-frame overhead beyond the solve
 (image read, WCS fit, JSON), peak RSS, and (skyreg batch rows) process CPU per frame, which a
-loaded machine inflates far less than wall time. Say the machine load next to any figure you quote (uptime is printed).
+loaded machine inflates far less than wall time (Dask rows: the workers' CPU; the scheduler's
+round trip of an empty task is printed under each). Say the machine load next to any figure you
+quote (the load average is printed before and after).
 """
 
 import argparse
@@ -96,20 +98,35 @@ def python_inprocess(manifest, blind):
         resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
 
 
-def dask_run(manifest, blind):
+def worker_cpu_s():
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
+def dask_run(manifest, blind, workers, threads):
     import skyreg
     from dask.distributed import Client, LocalCluster
-    out = os.path.join(ARGS.work, "out-dask")
+    out = os.path.join(ARGS.work, f"out-dask{workers}")
     subprocess.run(["rm", "-rf", out])
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+    with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
             Client(cluster) as client:
         # Warm the workers: import skyreg and load the catalogue once each (not timed).
         client.run(lambda: __import__("skyreg").default_catalog() and None)
+        # The scheduler's own cost per task: 400 empty tasks through the same client.
         t = time.perf_counter()
-        lines = skyreg.batch.run(manifest, out=out, client=client, threads_per_task=1)
+        client.gather(client.map(lambda i: i, range(400), pure=False))
+        per_task_ms = 1000 * (time.perf_counter() - t) / 400
+        cpu0 = sum(client.run(worker_cpu_s).values())
+        t = time.perf_counter()
+        extra = {"blind": True} if blind else {}
+        lines = skyreg.batch.run(manifest, out=out, client=client, threads_per_task=threads, **extra)
         wall = time.perf_counter() - t
+        cpu_s = sum(client.run(worker_cpu_s).values()) - cpu0
         rss = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
-    row("dask 2 workers x 1 thread", lines, wall, max(rss.values()))
+    row(f"dask {workers} worker{'s' if workers > 1 else ''} x {threads} thr{' blind' if blind else ''}",
+        lines, wall, max(rss.values()), cpu_s)
+    print(f"    (scheduler round trip of an empty task: {per_task_ms:.2f} ms wall; worker CPU only in the CPU column)",
+          flush=True)
 
 
 def main():
@@ -121,14 +138,17 @@ def main():
     p.add_argument("--blind", action="store_true")
     p.add_argument("--dask", action="store_true")
     p.add_argument("--python", action="store_true")
+    p.add_argument("--linearity-only", action="store_true",
+                   help="only skyreg batch -j2 -t2 on all the frames and on the first half")
     ARGS = p.parse_args()
     os.makedirs(ARGS.work, exist_ok=True)
     manifest = frames_dir()
     print("load:", open("/proc/loadavg").read().strip(), f"cores: {os.cpu_count()}")
     print(f"{'configuration':34s} {'n':>4s} {'ok':>4s} {'wall s':>8s} {'fr/s':>7s} {'solve ms':>9s} "
           f"{'frame ms':>9s} {'over ms':>8s} {'RSS MB':>8s} {'CPU ms/fr':>8s}")
-    cli(manifest, 1, 1, False, "j1t1")
-    cli(manifest, 1, 2, False, "j1t2")
+    if not ARGS.linearity_only:
+        cli(manifest, 1, 1, False, "j1t1")
+        cli(manifest, 1, 2, False, "j1t2")
     cli(manifest, 2, 2, False, "j2t2")
     # Linearity: the first half of the frames (same cameras, same chains).
     names = [l for l in open(manifest) if l.strip()]
@@ -140,7 +160,10 @@ def main():
     if ARGS.python:
         python_inprocess(manifest, False)
     if ARGS.dask:
-        dask_run(manifest, False)
+        dask_run(manifest, False, 1, 2)
+        dask_run(manifest, False, 2, 1)
+        if ARGS.blind:
+            dask_run(manifest, True, 2, 1)
     print("load:", open("/proc/loadavg").read().strip())
 
 
