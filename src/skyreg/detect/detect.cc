@@ -590,7 +590,14 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
     // Unknown PSF: estimate the FWHM from the clean bright stars and detect again with it,
     // while it moves by more than 20 % (at most three passes).
     for (int attempt = 0; attempt < 2; ++attempt) {
-      const double estimate = EstimateFwhm(measure(pass, CentroidMethod::kWindowed));
+      // Only candidates that can come out clean: a blended, edge or structure candidate keeps
+      // its flag through the measurement, and EstimateFwhm skips every flagged star, so
+      // measuring them here would not change the estimate.
+      Pass clean;
+      for (const Candidate& c : pass.candidates) {
+        if (!c.blended && !c.touches_edge && !c.structure) clean.candidates.push_back(c);
+      }
+      const double estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
       if (estimate <= 0) break;  // too few clean stars: keep the current width
       const double next = std::clamp(estimate, 0.8, 30.0);
       const bool moved = std::abs(next / fwhm - 1.0) > 0.2;
