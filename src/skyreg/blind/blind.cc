@@ -20,6 +20,10 @@
 namespace skyreg {
 namespace {
 
+// Fields this much smaller than the index's smallest band are still searched in that band.
+constexpr double kBelowSmallestBand = kBlindBelowSmallestBand;
+
+
 using Eigen::Matrix3d;
 using Eigen::Vector2d;
 using Eigen::Vector3d;
@@ -88,7 +92,9 @@ class Solver {
     half_diag_ = 0.5 * std::hypot(width, height);
     density_ = static_cast<double>(obs_.size()) / (static_cast<double>(width) * height);
     const PatternIndexInfo& info = index.Info();
-    fov_min_rad_ = (opt.fov_min_deg > 0 ? opt.fov_min_deg : info.options.fov_min_deg) * kDegToRad;
+    // By default down to the index's smallest field / kBelowSmallestBand (see BandFocalRange).
+    fov_min_rad_ = (opt.fov_min_deg > 0 ? opt.fov_min_deg : info.options.fov_min_deg / kBelowSmallestBand) *
+                   kDegToRad;
     fov_max_rad_ = (opt.fov_max_deg > 0 ? opt.fov_max_deg : info.options.fov_max_deg) * kDegToRad;
     SKYREG_REQUIRE(fov_min_rad_ <= fov_max_rad_,
                    "IdentifyBlind: fov_min_deg " << fov_min_rad_ * kRadToDeg
@@ -199,7 +205,11 @@ class Solver {
   bool BandFocalRange(size_t b, double& f_lo, double& f_hi) const {
     const PatternBandInfo& band = index_.band(b);
     if (band.pattern_count == 0) return false;
-    const double lo = std::max(fov_min_rad_, band.fov_lo_deg * kDegToRad / 1.1);
+    // The smallest band also serves fields up to 25 % smaller than its nominal range (a 0.86
+    // deg plate, the 1910 M44 of issue 11): its patterns' chords start at a few hundredths of
+    // a degree, so they fit in such a field; the verification's chance test is unchanged.
+    const double below = b == 0 ? kBelowSmallestBand : 1.1;
+    const double lo = std::max(fov_min_rad_, band.fov_lo_deg * kDegToRad / below);
     const double hi = std::min(fov_max_rad_, band.fov_hi_deg * kDegToRad * 1.1);
     if (lo > hi) return false;
     f_lo = FocalOf(hi);

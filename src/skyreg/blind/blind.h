@@ -53,8 +53,12 @@ namespace skyreg {
 class Catalog;
 class PatternIndex;
 
+// Without a fov_min_deg the search goes down to the index's smallest field divided by this.
+inline constexpr double kBlindBelowSmallestBand = 1.25;
+
 struct BlindOptions {
-  // Field (angle across the longer image side) allowed; 0 = the index's range.
+  // Field (angle across the longer image side) allowed; 0 = the index's range, its lower end
+  // extended to 1/1.25 of the smallest band's (that band's short patterns fit such a field).
   double fov_min_deg = 0;
   double fov_max_deg = 0;
   // 0 = try both; +1 = only unmirrored (fx > 0); -1 = only mirrored (fx < 0).

@@ -7,8 +7,9 @@ in the middle of a field (data README), so:
   - never wrong: a solved image's WCS must agree with astrometry.net's within 1.5 px RMS over the
     central half of the image (a false solution is tens of degrees off; a 1 px convention error
     in skyreg's WCS would show here as 1 px everywhere);
-  - a floor on how many are solved (measured 2026-12-17: 22 of 25, among them apod1, which
-    astrometry.net does not solve with this catalogue; tree and the 1910 M44 plate not solved);
+  - a floor on how many are solved (measured 2026-12-17: 23 of 25, among them apod1, which
+    astrometry.net does not solve with this catalogue, and the 1910 M44 plate; tree and sdss
+    not solved);
   - every image not solved exits 1 with a reason (never 2, never a crash).
 Usage: real_images_blind_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
 """
@@ -19,7 +20,7 @@ import sys
 import tempfile
 import warnings
 
-MIN_SOLVED = 21            # floor: 22 measured
+MIN_SOLVED = 22            # floor: 23 measured
 MAX_CENTRE_RMS_PX = 1.5    # agreement with astrometry.net over the central half
 MAX_WHOLE_RMS_PX = 3.0     # and over the whole image (their SIP and ours differ at the edges)
 

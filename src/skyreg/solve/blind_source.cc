@@ -41,7 +41,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     std::ostringstream reach;
     reach.setf(std::ios::fixed);
     reach.precision(1);
-    reach << " (the catalogue's pattern index reaches fields " << lo << "-" << hi
+    reach << " (the catalogue's pattern index reaches fields " << lo / kBlindBelowSmallestBand << "-" << hi
           << " deg across with its stars to mag " << faintest
           << "; a narrower field, or one where none of those stars is detected, is beyond it)";
     first.reason = "blind: " + last_.reason + reach.str();
