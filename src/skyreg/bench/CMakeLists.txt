@@ -1,7 +1,7 @@
 # The benchmark harness (issue 14): peer runners (solve-field, SEP), truth grids, astropy
 # scoring, and the `skyreg bench blind` run; the cli/bench_*_command.cc files only parse and print.
 skyreg_add_library(bench
-  SRCS peer.cc score.cc wcs_check.cc blind_bench.cc
+  SRCS peer.cc score.cc wcs_check.cc blind_bench.cc blind_selftest.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_simulate
        skyreg_blind skyreg_solve nlohmann_json::nlohmann_json Eigen3::Eigen
        skyreg_testing)  # synthetic fields and star lists (testing/), for bench detect and blind

@@ -1,5 +1,7 @@
 #include "skyreg/bench/blind_bench.h"
 
+#include "skyreg/bench/blind_selftest.h"
+
 #include <algorithm>
 #include <cmath>
 #include <fstream>
@@ -346,29 +348,17 @@ StarListStats RunStarListBlind(int fields, uint64_t seed) {
   if (fields <= 0) return stats;
   const Catalog catalog = LoadDefaultCatalog();
   const PatternIndex index = OpenOrBuildDefaultIndex(catalog);
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> uni(0.0, 1.0);
-  std::vector<double> ms;
-  for (int i = 0; i < fields; ++i) {
-    blind_test::FieldSpec spec;  // 1600 x 1200, 40 stars, 0.3 mag and 0.3 px of scatter
-    spec.fov_deg = 8.0 * std::pow(60.0 / 8.0, uni(rng));
-    spec.k1 = spec.fov_deg > 30 ? 0.05 * (2 * uni(rng) - 1) : 0.0;
-    spec.parity = uni(rng) < 0.5 ? 1 : -1;
-    const blind_test::TrueField f = blind_test::MakeTrueField(catalog, spec, rng);
-    const BlindResult r = IdentifyBlind(f.uv, spec.width, spec.height, index, catalog);
-    ++stats.fields;
-    if (!r.identified) continue;
-    const double err_arcsec = r.cam_from_icrs.angularDistance(f.cam_from_icrs) * kRadToArcsec;
-    if (err_arcsec > 5 * kRadToArcsec / f.focal_px || r.parity != f.parity) {
-      ++stats.wrong;
-      continue;
-    }
-    ++stats.identified;
-    ms.push_back(r.elapsed_ms);
-  }
-  stats.median_ms = Percentile(ms, 0.5);
-  stats.p99_ms = Percentile(ms, 0.99);
-  stats.max_ms = Percentile(ms, 1.0);
+  BlindSelftestOptions options;  // the selftest's envelope
+  options.fields = fields;
+  options.random_fields = 0;
+  options.seed = seed;
+  const BlindSelftestResult r = RunBlindSelftest(catalog, index, options);
+  stats.fields = r.sky_fields;
+  stats.identified = r.identified;
+  stats.wrong = r.wrong;
+  stats.median_ms = Percentile(r.ms_identified, 0.5);
+  stats.p99_ms = Percentile(r.ms_identified, 0.99);
+  stats.max_ms = Percentile(r.ms_identified, 1.0);
   return stats;
 }
 
