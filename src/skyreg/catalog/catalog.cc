@@ -139,7 +139,7 @@ CatalogFormat DetectCatalogFormat(const std::filesystem::path& path) {
     return CatalogFormat::kKStarsBinary;
   }
   // First line that is neither blank nor a '#' comment (the last one may be cut by the prefix).
-  std::vector<std::string_view> lines = internal::SplitLines(head);
+  std::vector<std::string_view> lines = catalog_internal::SplitLines(head);
   if (lines.size() > 1 && head.size() == (1u << 16)) lines.pop_back();
   std::string_view first;
   for (std::string_view line : lines) {
@@ -201,12 +201,12 @@ std::string CatalogInfo::BriefReport() const {
 }
 
 Catalog::Catalog(std::vector<Star> stars, CatalogInfo info) : info_(std::move(info)) {
-  internal::CatalogCacheKey key;
+  catalog_internal::CatalogCacheKey key;
   key.source_path = info_.path;
   key.format = info_.format;
   std::string reason;
-  data_ = internal::CatalogData::Open(
-      internal::BuildCatalogImage(std::move(stars), key, info_.mag_band), nullptr, &reason);
+  data_ = catalog_internal::CatalogData::Open(
+      catalog_internal::BuildCatalogImage(std::move(stars), key, info_.mag_band), nullptr, &reason);
   SKYREG_CHECK(data_ != nullptr, "a freshly built catalogue image is invalid: " << reason);
   data_->FillInfo(&info_);
 }
@@ -220,17 +220,17 @@ Star Catalog::operator[](uint32_t index) const {
 
 double Catalog::mag(uint32_t index) const {
   SKYREG_CHECK(data_ != nullptr, "index " << index << " into an empty catalogue");
-  return data_->FieldAt(index, offsetof(internal::StarRecord, mag));
+  return data_->FieldAt(index, offsetof(catalog_internal::StarRecord, mag));
 }
 
 double Catalog::ra_rad(uint32_t index) const {
   SKYREG_CHECK(data_ != nullptr, "index " << index << " into an empty catalogue");
-  return data_->FieldAt(index, offsetof(internal::StarRecord, ra_rad));
+  return data_->FieldAt(index, offsetof(catalog_internal::StarRecord, ra_rad));
 }
 
 double Catalog::dec_rad(uint32_t index) const {
   SKYREG_CHECK(data_ != nullptr, "index " << index << " into an empty catalogue");
-  return data_->FieldAt(index, offsetof(internal::StarRecord, dec_rad));
+  return data_->FieldAt(index, offsetof(catalog_internal::StarRecord, dec_rad));
 }
 
 std::vector<Star> Catalog::ToVector() const {
@@ -278,10 +278,10 @@ Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat forma
   Stopwatch watch;
   SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": catalogue file not found");
   if (format == CatalogFormat::kAuto) format = DetectCatalogFormat(path);
-  const internal::CatalogCacheKey key = internal::MakeCatalogCacheKey(path, format);
+  const catalog_internal::CatalogCacheKey key = catalog_internal::MakeCatalogCacheKey(path, format);
   std::filesystem::path cache_path;
   try {
-    cache_path = internal::CatalogCachePath(key);  // creates CacheDir(); may fail
+    cache_path = catalog_internal::CatalogCachePath(key);  // creates CacheDir(); may fail
   } catch (const InputError& e) {
     Catalog catalog = LoadCatalog(path, format);
     catalog.info_.cache_status = std::string("not written: ") + e.what();
@@ -290,7 +290,7 @@ Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat forma
   }
   std::string status = "built: " + cache_path.string();
   std::string reason;
-  if (auto data = internal::CatalogData::Map(cache_path, &key, &reason)) {
+  if (auto data = catalog_internal::CatalogData::Map(cache_path, &key, &reason)) {
     Catalog catalog;
     catalog.data_ = std::move(data);
     catalog.info_.path = path.string();
@@ -303,14 +303,14 @@ Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat forma
   if (std::filesystem::exists(cache_path)) status = "rebuilt: " + reason;
   std::vector<Star> stars = ReadStars(path, format);
   const std::string band = MagBand(format, stars);
-  std::string image = internal::BuildCatalogImage(std::move(stars), key, band);
+  std::string image = catalog_internal::BuildCatalogImage(std::move(stars), key, band);
   try {
     WriteFileAtomically(cache_path, image);
   } catch (const InputError& e) {
     status = std::string("not written: ") + e.what();
   }
   Catalog catalog;
-  catalog.data_ = internal::CatalogData::Open(std::move(image), &key, &reason);
+  catalog.data_ = catalog_internal::CatalogData::Open(std::move(image), &key, &reason);
   SKYREG_CHECK(catalog.data_ != nullptr, "a freshly built catalogue image is invalid: " << reason);
   catalog.info_.path = path.string();
   catalog.info_.format = format;

@@ -124,9 +124,9 @@ Catalog LoadCatalog(const std::filesystem::path& path,
 Catalog LoadCatalogCached(const std::filesystem::path& path,
                           CatalogFormat format = CatalogFormat::kAuto);
 
-namespace internal {
+namespace catalog_internal {
 class CatalogData;  // catalog_cache.h: the validated image (owned bytes or a read-only mapping)
-}  // namespace internal
+}  // namespace catalog_internal
 
 // The stars in magnitude order and a cone-search index over them, kept as one compact image
 // (catalog_cache.h): owned bytes for a catalogue read from its source, a read-only file mapping
@@ -166,7 +166,7 @@ class Catalog {
   friend Catalog LoadCatalog(const std::filesystem::path& path, CatalogFormat format);
   friend Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat format);
 
-  std::shared_ptr<const internal::CatalogData> data_;
+  std::shared_ptr<const catalog_internal::CatalogData> data_;
   CatalogInfo info_;
 };
 

@@ -17,7 +17,7 @@
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
-namespace skyreg::internal {
+namespace skyreg::catalog_internal {
 
 enum SectionId : uint32_t {
   kSourcePath,
@@ -632,4 +632,4 @@ std::vector<uint32_t> CatalogData::Cone(double ra_rad, double dec_rad, double ra
   return out;
 }
 
-}  // namespace skyreg::internal
+}  // namespace skyreg::catalog_internal

@@ -1,4 +1,4 @@
-// skyreg/catalog/catalog_cache.h: the catalogue image, which is both the in-memory form of every
+// skyreg/catalog/catalog_cache.h (internal header of catalog): the catalogue image, which is both the in-memory form of every
 // Catalog and, byte for byte, its cache file (internal to the catalog module; LoadCatalogCached()
 // in catalog.h is the public entry).
 //
@@ -43,7 +43,7 @@
 
 #include "skyreg/catalog/catalog.h"
 
-namespace skyreg::internal {
+namespace skyreg::catalog_internal {
 
 inline constexpr uint32_t kCatalogCacheVersion = 2;
 // Largest cone-index cell count accepted on open (the builder makes at most ~165k cells).
@@ -154,4 +154,4 @@ class CatalogData {
   const float* cell_mag_ = nullptr;
 };
 
-}  // namespace skyreg::internal
+}  // namespace skyreg::catalog_internal

@@ -179,8 +179,8 @@ class CacheTest : public ::testing::Test {
     std::filesystem::remove_all(dir_);
   }
   std::filesystem::path CachePath() const {
-    return internal::CatalogCachePath(
-        internal::MakeCatalogCacheKey(source_, CatalogFormat::kKStarsText));
+    return catalog_internal::CatalogCachePath(
+        catalog_internal::MakeCatalogCacheKey(source_, CatalogFormat::kKStarsText));
   }
   std::filesystem::path dir_, source_;
 };
@@ -247,7 +247,7 @@ TEST_F(CacheTest, RebuildsDamagedOrOldCache) {
   EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("checksum"));
   // Another format version (byte 8 holds the little-endian version word).
   std::string old = bytes;
-  old[8] = static_cast<char>(internal::kCatalogCacheVersion + 1);
+  old[8] = static_cast<char>(catalog_internal::kCatalogCacheVersion + 1);
   WriteFileAtomically(CachePath(), old);
   EXPECT_THAT(LoadCatalogCached(source_).Info().cache_status, ::testing::HasSubstr("version"));
   // Garbage.
@@ -290,17 +290,17 @@ TEST(CatalogImage, ContentHashSeesEditsInHeadTailAndSamplesOfALargeFile) {
   std::string bytes(3u << 20, 'x');
   WriteFileAtomically(file, bytes);
   const auto mtime = std::filesystem::last_write_time(file);
-  const uint64_t h0 = internal::SourceContentHash({file});
+  const uint64_t h0 = catalog_internal::SourceContentHash({file});
   for (size_t pos : {size_t{10}, bytes.size() - 10}) {
     std::string edited = bytes;
     edited[pos] = 'y';
     WriteFileAtomically(file, edited);
     std::filesystem::last_write_time(file, mtime);
-    EXPECT_NE(internal::SourceContentHash({file}), h0) << "edit at " << pos;
+    EXPECT_NE(catalog_internal::SourceContentHash({file}), h0) << "edit at " << pos;
   }
   WriteFileAtomically(file, bytes);
   std::filesystem::last_write_time(file, mtime);
-  EXPECT_EQ(internal::SourceContentHash({file}), h0);
+  EXPECT_EQ(catalog_internal::SourceContentHash({file}), h0);
   std::filesystem::remove(file);
 }
 
@@ -308,12 +308,12 @@ TEST(CatalogImage, DamagedImagesAreRefusedNeverRead) {
   // Every truncation and many single-byte corruptions of a small image either open (and then
   // every star and cone is readable) or are refused with a reason; none crashes (ASan runs).
   const std::string image =
-      internal::BuildCatalogImage(RandomSky(300, 5), internal::CatalogCacheKey{}, "V");
+      catalog_internal::BuildCatalogImage(RandomSky(300, 5), catalog_internal::CatalogCacheKey{}, "V");
   std::string reason;
-  ASSERT_NE(internal::CatalogData::Open(image, nullptr, &reason), nullptr) << reason;
+  ASSERT_NE(catalog_internal::CatalogData::Open(image, nullptr, &reason), nullptr) << reason;
   auto exercise = [](const std::string& bytes) {
     std::string why;
-    auto data = internal::CatalogData::Open(bytes, nullptr, &why);
+    auto data = catalog_internal::CatalogData::Open(bytes, nullptr, &why);
     if (!data) {
       EXPECT_FALSE(why.empty());
       return 0;

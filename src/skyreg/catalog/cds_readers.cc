@@ -92,10 +92,10 @@ std::vector<Star> ReadLines(const std::filesystem::path& path, ParseLine parse) 
   const std::string text = ReadFileToString(path);
   std::vector<Star> stars;
   size_t line_number = 0;
-  for (std::string_view line : internal::SplitLines(text)) {
+  for (std::string_view line : catalog_internal::SplitLines(text)) {
     ++line_number;
     if (IsBlank(line)) continue;
-    stars.push_back(parse(FixedLine(line, internal::WhereLine(path, line_number))));
+    stars.push_back(parse(FixedLine(line, catalog_internal::WhereLine(path, line_number))));
   }
   SKYREG_REQUIRE(!stars.empty(), path.string() << ": no star records found");
   return stars;

@@ -76,10 +76,10 @@ std::vector<Star> ReadStarCsv(const std::filesystem::path& path, double default_
   bool gaia_names = false;
   std::vector<Star> stars;
   size_t line_number = 0;
-  for (std::string_view line : internal::SplitLines(text)) {
+  for (std::string_view line : catalog_internal::SplitLines(text)) {
     ++line_number;
     if (IsBlank(line) || Trim(line)[0] == '#') continue;
-    const std::string where = internal::WhereLine(path, line_number);
+    const std::string where = catalog_internal::WhereLine(path, line_number);
     std::vector<std::string> fields = SplitCsv(line, where);
     if (header.empty()) {
       header = fields;

@@ -228,7 +228,7 @@ std::string FixedString(const BinFile& f, size_t record_offset, const BinField& 
 
 }  // namespace
 
-namespace internal {
+namespace catalog_internal {
 
 std::vector<std::string_view> SplitLines(std::string_view text) {
   std::vector<std::string_view> lines;
@@ -248,7 +248,7 @@ std::string WhereLine(const std::filesystem::path& path, size_t line_number) {
   return path.string() + ":" + std::to_string(line_number);
 }
 
-}  // namespace internal
+}  // namespace catalog_internal
 
 namespace {
 
@@ -312,10 +312,10 @@ std::vector<Star> ReadKStarsText(const std::filesystem::path& path) {
   std::vector<Star> stars;
   stars.reserve(text.size() / 70);
   size_t line_number = 0;
-  for (std::string_view line : internal::SplitLines(text)) {
+  for (std::string_view line : catalog_internal::SplitLines(text)) {
     ++line_number;
     if (line.empty() || line[0] == '#' || IsBlank(line)) continue;
-    stars.push_back(ParseKStarsTextLine(line, internal::WhereLine(path, line_number),
+    stars.push_back(ParseKStarsTextLine(line, catalog_internal::WhereLine(path, line_number),
                                         stars.size() + 1));
   }
   SKYREG_REQUIRE(!stars.empty(), path.string() << ": no star records found");

@@ -44,7 +44,7 @@ std::vector<std::filesystem::path> StellariumFiles(const std::filesystem::path& 
 // True when `head` starts with a Stellarium star-file magic number.
 bool IsStellariumMagic(std::string_view head);
 
-namespace internal {
+namespace catalog_internal {
 
 // Splits a whole file into lines (without "\n" or "\r\n"); `text` must outlive the views.
 std::vector<std::string_view> SplitLines(std::string_view text);
@@ -52,5 +52,5 @@ std::vector<std::string_view> SplitLines(std::string_view text);
 // "path:line" for messages.
 std::string WhereLine(const std::filesystem::path& path, size_t line_number);
 
-}  // namespace internal
+}  // namespace catalog_internal
 }  // namespace skyreg

@@ -159,7 +159,7 @@ std::unordered_map<int64_t, std::pair<double, double>> ReadHipProperMotions(
   if (!std::filesystem::exists(path)) return out;
   const std::string text = ReadFileToString(path);
   size_t line_number = 0;
-  for (std::string_view line : internal::SplitLines(text)) {
+  for (std::string_view line : catalog_internal::SplitLines(text)) {
     ++line_number;
     if (line.empty() || line[0] == '#') continue;
     long long hip = 0;
@@ -167,7 +167,7 @@ std::unordered_map<int64_t, std::pair<double, double>> ReadHipProperMotions(
     const std::string copy(line);
     SKYREG_REQUIRE(std::sscanf(copy.c_str(), "%lld %lf %lf", &hip, &pmra, &pmdec) == 3 &&
                        std::isfinite(pmra) && std::isfinite(pmdec),
-                   internal::WhereLine(path, line_number)
+                   catalog_internal::WhereLine(path, line_number)
                        << ": expected 'HIP pmRA pmDE', got '" << line.substr(0, 60) << "'");
     out[hip] = {pmra, pmdec};
   }

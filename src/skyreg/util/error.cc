@@ -1,6 +1,6 @@
 #include "skyreg/util/error.h"
 
-namespace skyreg::internal {
+namespace skyreg::util_internal {
 
 void ThrowInternal(const char* file, int line, const char* condition,
                    const std::string& message) {
@@ -10,4 +10,4 @@ void ThrowInternal(const char* file, int line, const char* condition,
   throw InternalError(os.str());
 }
 
-}  // namespace skyreg::internal
+}  // namespace skyreg::util_internal

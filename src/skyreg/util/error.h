@@ -33,10 +33,10 @@ class InternalError : public Error {
   using Error::Error;
 };
 
-namespace internal {
+namespace util_internal {
 [[noreturn]] void ThrowInternal(const char* file, int line, const char* condition,
                                 const std::string& message);
-}  // namespace internal
+}  // namespace util_internal
 
 }  // namespace skyreg
 
@@ -57,6 +57,6 @@ namespace internal {
     if (!(cond)) {                                                               \
       std::ostringstream skyreg_os_;                                             \
       skyreg_os_ << msg;                                                         \
-      ::skyreg::internal::ThrowInternal(__FILE__, __LINE__, #cond, skyreg_os_.str()); \
+      ::skyreg::util_internal::ThrowInternal(__FILE__, __LINE__, #cond, skyreg_os_.str()); \
     }                                                                            \
   } while (0)
