@@ -176,6 +176,10 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--focal-tol", args->options.solve.focal_tolerance,
                   "Allowed relative focal-length error [0, 0.5), default 0.10")
       ->check(FiniteIn(0, 0.499999));
+  sub->add_option("--reference-density", args->options.solve.reference_density_factor,
+                  "Reference stars kept: at most this many times the detections (the brightest "
+                  "catalogue stars in the image; 0 = the whole catalogue; default 2)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--parity", args->options.solve.parity, "0 solve it (default), 1 normal, -1 mirrored")
       ->check(CLI::IsMember({-1, 0, 1}));
   sub->add_option("--pressure-hpa", args->weather.pressure_hpa, "Pressure for refraction, hPa (0 = off)")

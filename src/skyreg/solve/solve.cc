@@ -25,6 +25,9 @@ void SolveOptions::Check() const {
   SKYREG_REQUIRE(parity == 0 || parity == 1 || parity == -1,
                  "parity must be 0 (solve it), 1 or -1, got " << parity);
   SKYREG_REQUIRE(max_observed_stars >= 0, "max_observed_stars must be >= 0");
+  SKYREG_REQUIRE(std::isfinite(reference_density_factor) && reference_density_factor >= 0,
+                 "reference_density_factor must be >= 0 (0 = no automatic limit), got "
+                     << reference_density_factor);
   SKYREG_REQUIRE(std::isfinite(fov_min_deg) && std::isfinite(fov_max_deg) && fov_min_deg >= 0 &&
                      fov_max_deg >= 0 && fov_max_deg <= 180 &&
                      (fov_max_deg == 0 || fov_min_deg <= fov_max_deg),
@@ -88,6 +91,33 @@ Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& 
   return (cam_from_icrs * enu_from_icrs.conjugate()).normalized();
 }
 
+double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor) {
+  const double inf = std::numeric_limits<double>::infinity();
+  if (!(factor > 0) || n_detected <= 0) return inf;
+  std::vector<double> mags;
+  for (const PredictedStar& p : map.stars) {
+    if (p.in_image) mags.push_back(p.mag);
+  }
+  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  if (mags.size() <= keep) return inf;
+  std::nth_element(mags.begin(), mags.begin() + (keep - 1), mags.end());
+  return mags[keep - 1];
+}
+
+void LimitPredictedMap(double mag_max, PredictedMap* map) {
+  if (!std::isfinite(mag_max)) return;
+  std::vector<PredictedStar> kept;
+  size_t in_image = 0;
+  for (PredictedStar& p : map->stars) {
+    if (p.mag > mag_max) continue;
+    in_image += p.in_image;
+    kept.push_back(std::move(p));
+  }
+  map->stars = std::move(kept);
+  map->summary.kept = map->stars.size();
+  map->summary.in_image = in_image;
+}
+
 SkyFrame ChooseWorld(const SolveHints& hints) {
   if (hints.site && hints.time) {
     return SkyFrame(ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation));
@@ -135,6 +165,11 @@ FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
   map_options.mag_max = options.reference_mag_max;
   first.reference = PredictStarMap(in.catalog, in.world, first.nominal_intrinsics,
                                    first.nominal_cam_from_world, map_options);
+  if (!std::isfinite(options.reference_mag_max)) {
+    LimitPredictedMap(ReferenceMagLimit(first.reference, static_cast<int>(in.field.observed.size()),
+                                        options.reference_density_factor),
+                      &first.reference);
+  }
   first.predict_ms = stage.ElapsedMs();
   if (first.reference.stars.size() < 4) {
     first.reason = "only " + std::to_string(first.reference.stars.size()) +
@@ -494,6 +529,17 @@ void RefineSolution(const ObservedField& field,
   bool model_tested = false;
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
+    if (!std::isfinite(options.reference_mag_max)) {
+      // The limit from the first refined map, kept for the later rounds. Twice the
+      // verification's factor: the re-match's 1.5-3 px gate is hardly diluted, and at 1x it
+      // lost 1-5 genuine faint matches on the real frames (tetra3: 122 -> 117 of 139).
+      if (round == 0) {
+        int usable = 0;
+        for (char u : field.usable) usable += u;
+        fine_options.mag_max = ReferenceMagLimit(fine_map, usable, 2.0 * options.reference_density_factor);
+      }
+      LimitPredictedMap(fine_options.mag_max, &fine_map);
+    }
     std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px);
     if (round > 0 && SameMatches(round_matches, matches)) break;
     matches = std::move(round_matches);

@@ -70,8 +70,15 @@ struct SolveOptions {
   double focal_tolerance = 0.10;
   // Image parity: 0 = solve it, +1 / -1 = only that parity.
   int parity = 0;
-  // Faintest catalogue magnitude in the predicted map (infinity: the whole catalogue).
+  // Faintest catalogue magnitude in the predicted map (infinity: the whole catalogue, or the
+  // automatic limit below).
   double reference_mag_max = std::numeric_limits<double>::infinity();
+  // Automatic limit (issue 11 section 4; used while reference_mag_max is infinite): the
+  // reference keeps the brightest catalogue stars inside the image up to this many times the
+  // usable detections (0 = off), so a catalogue much deeper than the image does not dilute
+  // the verification with stars the image cannot show. The factor leaves room for detections
+  // that are not catalogue stars and catalogue stars lost to blends, clouds or the edge.
+  double reference_density_factor = 2.0;
   // Brightest detections passed to identification (0 = all).
   int max_observed_stars = 400;
   // Detections with these flags are not used for identification (hot pixels and extended

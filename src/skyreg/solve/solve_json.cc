@@ -406,6 +406,7 @@ nlohmann::json SolveOptionsToJson(const SolveOptions& o) {
           {"parity", o.parity},
           {"reference_mag_max", std::isfinite(o.reference_mag_max) ? nlohmann::json(o.reference_mag_max)
                                                                   : nlohmann::json(nullptr)},
+          {"reference_density_factor", o.reference_density_factor},
           {"max_observed_stars", o.max_observed_stars},
           {"exclude_flags", o.exclude_flags},
           {"calibrate", o.calibrate},
@@ -446,6 +447,8 @@ SolveOptions SolveOptionsFromJson(const nlohmann::json& j, const std::string& wh
       o.parity = static_cast<int>(number());
     } else if (key == "reference_mag_max") {
       o.reference_mag_max = v.is_null() ? std::numeric_limits<double>::infinity() : number();
+    } else if (key == "reference_density_factor") {
+      o.reference_density_factor = number();
     } else if (key == "max_observed_stars") {
       o.max_observed_stars = static_cast<int>(number());
     } else if (key == "exclude_flags") {

@@ -184,6 +184,26 @@ TEST(SolveImage, PredictedCornerErrorIsConsistentWithTheTruth) {
   EXPECT_LT(inside, 0.92);
 }
 
+// The automatic reference limit keeps the (factor x detections) brightest stars inside the
+// image (counted by hand here), and none when the catalogue is shallower than that.
+TEST(ReferenceMagLimit, KeepsAMultipleOfTheDetectedDensity) {
+  PredictedMap map;
+  for (int i = 0; i < 100; ++i) {
+    PredictedStar p;
+    p.mag = 2.0 + 0.07 * ((i * 37) % 100);  // 100 distinct magnitudes 2.00 .. 8.93, shuffled
+    p.in_image = i % 4 != 0;                // 75 inside the image, 25 only in the margin
+    map.stars.push_back(p);
+  }
+  const double limit = ReferenceMagLimit(map, 10, 2.0);
+  int kept_in_image = 0;
+  for (const PredictedStar& p : map.stars) kept_in_image += p.in_image && p.mag <= limit;
+  EXPECT_EQ(kept_in_image, 20);
+  LimitPredictedMap(limit, &map);
+  EXPECT_EQ(map.summary.in_image, 20u);
+  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 10, 2.0)));  // 20 left: not more than 2 x 10
+  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 10, 0.0)));  // off
+}
+
 TEST(SolveImage, MissingHintsNameTheHint) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   Image image(64, 64, 100.0f);

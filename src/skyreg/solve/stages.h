@@ -57,6 +57,16 @@ ObservedField SelectObservedField(const DetectionResult& detection,
                                   int height,
                                   const SolveOptions& options);
 
+// The automatic reference magnitude limit (SolveOptions::reference_density_factor): the
+// magnitude of the (factor x n_detected)-th brightest star of `map` inside the image, so the
+// reference star density is that multiple of the detected one; infinity when the map holds
+// fewer stars than that (the catalogue is the limit) or the factor is 0. Stars of equal
+// magnitude at the cut are all kept.
+double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor);
+
+// `map` without the stars fainter than mag_max (summary counts updated).
+void LimitPredictedMap(double mag_max, PredictedMap* map);
+
 // Stage 2: horizontal when the hints have a site and a time, else ICRS at the hinted epoch.
 SkyFrame ChooseWorld(const SolveHints& hints);
 
