@@ -7,9 +7,12 @@ in the middle of a field (data README), so:
   - never wrong: a solved image's WCS must agree with astrometry.net's within 1.5 px RMS over the
     central half of the image (a false solution is tens of degrees off; a 1 px convention error
     in skyreg's WCS would show here as 1 px everywhere);
-  - a floor on how many are solved (measured 2026-12-17: 23 of 25, among them apod1, which
-    astrometry.net does not solve with this catalogue, and the 1910 M44 plate; tree and sdss
-    not solved);
+  - no pixel-convention error: the median over images of the central-half RMS must stay
+    under 0.5 px (measured 2026-12-17: 0.17 px over 23 images); a 0.5-1 px slip of the WCS origin would
+    move every image by that much, which the per-image 1.5 px gate alone cannot see;
+  - a floor on how many are solved (measured 2026-12-17: 24 of 25, every image astrometry.net
+    solves plus apod1, which it does not solve with this catalogue; sdss not solved: beyond the
+    index's reach);
   - every image not solved exits 1 with a reason (never 2, never a crash).
 Usage: real_images_blind_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
 """
@@ -20,7 +23,8 @@ import sys
 import tempfile
 import warnings
 
-MIN_SOLVED = 22            # floor: 23 measured
+MIN_SOLVED = 24            # floor: 24 measured (deterministic: no wall-time budget by default)
+MAX_MEDIAN_CENTRE_RMS_PX = 0.5  # median over the compared images of the central-half RMS
 MAX_CENTRE_RMS_PX = 1.5    # agreement with astrometry.net over the central half
 MAX_WHOLE_RMS_PX = 3.0     # and over the whole image (their SIP and ours differ at the edges)
 
@@ -44,7 +48,7 @@ def main():
         header = f.readline().rstrip("\n").split("\t")
         rows = [dict(zip(header, line.rstrip("\n").split("\t"))) for line in f]
     out = tempfile.mkdtemp(prefix="skyreg_blind_real_")
-    failures, solved = [], 0
+    failures, solved, centre_rms = [], 0, []
     for r in rows:
         name = os.path.splitext(os.path.basename(r["image"]))[0]
         wcs_out, json_out = os.path.join(out, name + ".wcs"), os.path.join(out, name + ".json")
@@ -66,10 +70,17 @@ def main():
             continue
         w, h = d["camera"]["width"], d["camera"]["height"]
         rms, worst, rms_c = compare_wcs(ref, wcs_out, w, h)
+        centre_rms.append(rms_c)
         print(f"{name}: solved, vs astrometry.net RMS {rms:.2f} px (centre {rms_c:.2f}, max {worst:.2f})")
         if not (rms_c <= MAX_CENTRE_RMS_PX and rms <= MAX_WHOLE_RMS_PX):
             failures.append(f"{name}: WCS differs from astrometry.net's: centre RMS {rms_c:.2f} px, "
                             f"whole RMS {rms:.2f} px")
+    centre_rms.sort()
+    median_c = centre_rms[len(centre_rms) // 2] if centre_rms else 0.0
+    print(f"median central-half RMS vs astrometry.net over {len(centre_rms)} images: {median_c:.3f} px "
+          f"(gate {MAX_MEDIAN_CENTRE_RMS_PX})")
+    if median_c > MAX_MEDIAN_CENTRE_RMS_PX:
+        failures.append(f"median central-half RMS {median_c:.3f} px: a pixel-convention error?")
     print(f"solved {solved} of {len(rows)} blind (floor {MIN_SOLVED})")
     if solved < MIN_SOLVED:
         failures.append(f"only {solved} solved (floor {MIN_SOLVED})")

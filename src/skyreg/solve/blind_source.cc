@@ -9,6 +9,16 @@
 #include "skyreg/util/units.h"
 
 namespace skyreg {
+namespace {
+
+// A detection is point-like when its FWHM is within this factor of the frame's PSF FWHM and its
+// ellipticity (1 - b/a) at most this: a star's measured FWHM scatters by ~10-20 % at SNR 10
+// and its ellipticity stays below ~0.2 (tracking and coma included), foliage and edges are
+// 1.5-3x the PSF and 0.3-0.6 elongated.
+constexpr double kPointLikeFwhmRatio = 1.5;
+constexpr double kPointLikeEllipticity = 0.3;
+
+}  // namespace
 
 FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   FirstSolution first;
@@ -16,11 +26,40 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   if (in.options.fov_min_deg > 0) options.fov_min_deg = in.options.fov_min_deg;
   if (in.options.fov_max_deg > 0) options.fov_max_deg = in.options.fov_max_deg;
   if (in.options.parity != 0) options.parity = in.options.parity;
-  std::vector<Eigen::Vector2d> uv;
+  // The detections in flux order first. When that finds nothing, once more with the
+  // point-like detections first (each group in flux order): lit foliage, roof edges and glints
+  // can outshine the stars (tree.jpg: 29 of its 30 brightest detections are leaves, 4-7 px wide
+  // with ellipticity 0.3-0.6 against the stars' 2.4 px and 0.08) and fill the patterns the
+  // search tries first. A star is round and about as wide as the PSF; saturated stars count as
+  // point-like. Not the only order: the bright stars of photographic plates and processed
+  // photos are wider than the faint ones (halos) and solve in flux order. Nothing is dropped.
+  std::vector<Eigen::Vector2d> uv, point_like, not_point_like;
   uv.reserve(in.field.observed.size());
-  for (const ObservedStar& s : in.field.observed) uv.push_back(s.uv_px);
+  const DetectionResult* detection = in.field.detection;
+  const double psf_px = detection != nullptr ? detection->summary.psf_fwhm_px : 0.0;
+  for (size_t i = 0; i < in.field.observed.size(); ++i) {
+    bool is_point = true;
+    if (detection != nullptr && psf_px > 0 && i < in.field.observed_to_detection.size()) {
+      const DetectedStar& d = detection->stars[in.field.observed_to_detection[i]];
+      is_point = d.Has(kDetectSaturated) ||
+                 (d.fwhm_px <= kPointLikeFwhmRatio * psf_px && d.ellipticity <= kPointLikeEllipticity);
+    }
+    uv.push_back(in.field.observed[i].uv_px);
+    (is_point ? point_like : not_point_like).push_back(in.field.observed[i].uv_px);
+  }
+  point_like.insert(point_like.end(), not_point_like.begin(), not_point_like.end());
   Stopwatch stage;
   last_ = IdentifyBlind(uv, in.field.width, in.field.height, index_, in.catalog, options);
+  // Only when the order really differs among the stars the patterns are built from.
+  const size_t head = std::min<size_t>(uv.size(), 16);
+  if (!last_.identified && !std::equal(uv.begin(), uv.begin() + head, point_like.begin())) {
+    BlindResult again = IdentifyBlind(point_like, in.field.width, in.field.height, index_, in.catalog, options);
+    if (again.identified) {
+      last_ = std::move(again);
+    } else {
+      last_.reason += "; point-like detections first: " + again.reason;
+    }
+  }
   first.identify_ms = stage.ElapsedMs();
   IdentifySummary& summary = first.identification.summary;
   summary.hypotheses = static_cast<int>(last_.hypotheses);
