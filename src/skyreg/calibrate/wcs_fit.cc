@@ -92,7 +92,7 @@ std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
     }
   }
   const std::vector<Eigen::Vector2d> xy =
-      wcs_internal::TanIntermediate(wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
+      calibrate_internal::TanIntermediate(wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
   std::vector<Sample> samples;
   for (size_t i = 0; i < xy.size(); ++i) {
     if (xy[i].allFinite()) samples.push_back({uv_rel[i], xy[i]});

@@ -4,7 +4,7 @@
 #include <Eigen/Core>
 #include <vector>
 
-namespace skyreg::wcs_internal {
+namespace skyreg::calibrate_internal {
 
 // Intermediate world coordinates (x, y), degrees, of sky positions (ra, dec in degrees) in the
 // FITS TAN projection with reference point (crval_ra_deg, crval_dec_deg) and the default
@@ -14,4 +14,4 @@ std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
                                              double crval_dec_deg,
                                              const std::vector<Eigen::Vector2d>& radec_deg);
 
-}  // namespace skyreg::wcs_internal
+}  // namespace skyreg::calibrate_internal

@@ -173,7 +173,7 @@ void DeleteWcsKeywords(fitsfile* file) {
 
 }  // namespace
 
-namespace wcs_internal {
+namespace calibrate_internal {
 
 std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
                                              double crval_dec_deg,
@@ -202,7 +202,7 @@ std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
   return xy;
 }
 
-}  // namespace wcs_internal
+}  // namespace calibrate_internal
 
 std::vector<std::string> WcsSolution::HeaderCards() const {
   Wcsprm holder;
