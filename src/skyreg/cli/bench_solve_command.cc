@@ -185,32 +185,46 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   const double t_calibrate = median_of([](const FileSolve& f) { return f.result.timings.calibrate_ms; });
   const double t_pipeline = median_of([](const FileSolve& f) { return f.result.timings.total_ms; });
 
-  // skyreg as a separate process (cold catalogue load, binary start-up), like solve-field.
+  // skyreg and solve-field as separate processes, timed ALTERNATELY (even runs skyreg first),
+  // after one untimed warm-up of each (skyreg's catalogue cache and index, solve-field's index
+  // files in the page cache): warm against warm; the ratio is the median of the per-run pairs.
   const std::string self = bench::SelfExecutable().string();
   int status = 0;
-  std::vector<double> process_ms;
-  for (int rep = 0; rep < std::max(1, args.reps / 2); ++rep) {
-    process_ms.push_back(bench::RunTimedMs(self + " solve " + fits.string() + " --wcs " +
-                                      (dir / "process.wcs").string() + " --quiet",
-                                  status));
+  const ObservedFrame frame = FrameOf(ours.hints);
+  const fs::path peer_wcs = dir / (simulated.stem + ".astrometry.wcs");
+  const bool run_peer = args.peer && bench::HaveSolveField();
+  if (args.peer && !run_peer) {
+    std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
+  }
+  auto run_ours = [&] {
+    const double ms = bench::RunTimedMs(self + " solve " + fits.string() + " --wcs " +
+                                            (dir / "process.wcs").string() + " --quiet",
+                                        status);
     SKYREG_REQUIRE(status == 0, "bench solve: `skyreg solve` as a process failed");
+    return ms;
+  };
+  auto run_peer_once = [&] {
+    return RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
+                         ReportedRaDec(simulated, frame), args.peer_radius_deg, args.peer_downsample,
+                         args.peer_cpulimit_s);
+  };
+  run_ours();  // warm-up, untimed
+  PeerRun peer;
+  if (run_peer) peer = run_peer_once();  // warm-up, untimed
+  std::vector<double> process_ms, peer_ms, pair_ratios;
+  const int pairs = std::max(1, (args.reps + 1) / 2);
+  for (int rep = 0; rep < pairs; ++rep) {
+    double ours_ms = 0;
+    if (rep % 2 == 0) ours_ms = run_ours();
+    if (run_peer) {
+      peer = run_peer_once();
+      if (peer.solved) peer_ms.push_back(peer.ms);
+    }
+    if (rep % 2 == 1) ours_ms = run_ours();
+    process_ms.push_back(ours_ms);
+    if (run_peer && peer.solved) pair_ratios.push_back(peer.ms / ours_ms);
   }
   const double t_process = Median(process_ms);
-
-  const ObservedFrame frame = FrameOf(ours.hints);
-
-  // The peer.
-  const fs::path peer_wcs = dir / (simulated.stem + ".astrometry.wcs");
-  PeerRun peer;
-  if (args.peer) {
-    if (!bench::HaveSolveField()) {
-      std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
-    } else {
-      peer = RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
-                           ReportedRaDec(simulated, frame), args.peer_radius_deg,
-                           args.peer_downsample, args.peer_cpulimit_s);
-    }
-  }
 
   // Accuracy of both WCS files against the truth, read back by astropy: a 17 x 13 grid of
   // pixels through the TRUE camera to astrometric ICRS, then through each WCS to pixels.
@@ -231,7 +245,7 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
             << "  read " << t_read << "  detect " << t_detect << "  predict " << t_predict
             << "  identify " << t_identify << "  calibrate " << t_calibrate << "  (pipeline "
             << t_pipeline << ")  wcs " << t_wcs << "  total " << t_total << " ms\n"
-            << "  as a separate process (`skyreg solve FILE --wcs OUT --quiet`, cold catalogue): "
+            << "  as a separate process (`skyreg solve FILE --wcs OUT --quiet`, median of " << pairs << ", warm): "
             << t_process << " ms wall\n"
             << "  " << ours.summary.BriefReport() << "\n";
   double our_rms = 0, our_max = 0;
@@ -242,18 +256,22 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
             << true_k.fx * 1e-3 * ours.hints.pixel_um.value_or(0) << ")\n";
   std::cout << std::setprecision(1) << "  target (issue 6): pipeline < 300 ms on 2 cores: "
             << (t_pipeline < 300 ? "met" : "NOT met") << "\n";
-  if (args.peer && !peer.command.empty()) {
-    std::cout << "\nastrometry.net solve-field (one run, wall, image2xy + index search):\n  "
-              << peer.command << "\n  " << (peer.solved ? "solved" : "NOT solved") << " in "
-              << peer.ms << " ms\n";
+  if (run_peer && !peer.command.empty()) {
+    std::cout << "\nastrometry.net solve-field (" << pairs << " timed runs after a warm-up, wall, image2xy + index search):\n  "
+              << peer.command << "\n  " << (peer.solved ? "solved" : "NOT solved");
+    if (!peer_ms.empty()) std::cout << ", median " << Median(peer_ms) << " ms";
+    std::cout << "\n";
     if (peer.solved) {
       double peer_rms = 0, peer_max = 0;
       wcs_error("astrometry.net", peer_rms, peer_max);
       std::cout << std::setprecision(4) << "  WCS vs truth over the frame (astropy.wcs): RMS "
                 << peer_rms << " px, max " << peer_max << " px\n";
+    }
+    if (!pair_ratios.empty()) {
       std::cout << std::setprecision(1) << "\nspeed ratio solve-field / skyreg: "
-                << peer.ms / t_process << "x (both as processes, file to WCS), " << peer.ms / t_total
-                << "x against skyreg in-process\n";
+                << Median(pair_ratios) << "x (median of " << pair_ratios.size()
+                << " alternating pairs of processes, file to WCS, warm against warm), "
+                << Median(peer_ms) / t_total << "x against skyreg in-process\n";
     }
   }
   if (args.keep_dir.empty()) fs::remove_all(dir);
