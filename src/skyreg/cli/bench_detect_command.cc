@@ -99,27 +99,45 @@ void RunBench(const BenchArgs& args, int& exit_code) {
   const fs::path frame = dir / "frame.fits";
   WriteFitsU16(frame, field.image, {{"BENCH", std::string("skyreg bench detect"), "synthetic"}});
 
-  // skyreg, 1 thread and all threads, best of reps.
+  // skyreg (1 thread, then all threads) and SEP (one Python process per run, its own
+  // in-process time of Background + extract + winpos) timed ALTERNATELY, reps runs each (even
+  // runs skyreg first), after one untimed warm-up of skyreg; the ratios are the medians of the
+  // per-run pairs, the times the medians of the runs.
   DetectionOptions options;
   options.threshold_sigma = args.threshold_sigma;
   options.psf_fwhm_px = fwhm;
   options.gain_e_per_adu = field_options.gain_e_per_adu;
-  DetectionResult ours;
-  double ours_ms[2] = {1e30, 1e30};
+  options.num_threads = 1;
+  DetectionResult ours = DetectStars(field.image, options);  // warm-up; its stars are scored
+  std::vector<double> ours_runs[2], sep_runs, ratio_runs[2];
   int threads_used[2] = {1, 0};
-  for (int mode = 0; mode < 2; ++mode) {
+  nlohmann::json sep;
+  auto run_ours = [&](int mode) {
     options.num_threads = mode == 0 ? 1 : 0;
-    for (int rep = 0; rep < args.reps; ++rep) {
-      DetectionResult r = DetectStars(field.image, options);
-      ours_ms[mode] = std::min(ours_ms[mode], r.summary.time_total_ms);
-      threads_used[mode] = r.summary.threads;
-      if (mode == 0 && rep == 0) ours = std::move(r);
+    const DetectionResult r = DetectStars(field.image, options);
+    threads_used[mode] = r.summary.threads;
+    return r.summary.time_total_ms;
+  };
+  for (int rep = 0; rep < std::max(1, args.reps); ++rep) {
+    double ms[2] = {0, 0};
+    if (rep % 2 == 0) {
+      ms[0] = run_ours(0);
+      ms[1] = run_ours(1);
+    }
+    sep = bench::RunSep(args.python, dir, frame, fwhm / 2.3548200450309493, args.threshold_sigma, 1);
+    const double sep_ms = sep["extract_ms"].get<double>() + sep["winpos_ms"].get<double>();
+    if (rep % 2 == 1) {
+      ms[0] = run_ours(0);
+      ms[1] = run_ours(1);
+    }
+    sep_runs.push_back(sep_ms);
+    for (int mode = 0; mode < 2; ++mode) {
+      ours_runs[mode].push_back(ms[mode]);
+      ratio_runs[mode].push_back(sep_ms / ms[mode]);
     }
   }
-
-  // SEP in one python process on the same frame.
-  const nlohmann::json sep = bench::RunSep(args.python, dir, frame, fwhm / 2.3548200450309493,
-                                           args.threshold_sigma, args.reps);
+  const double ours_ms[2] = {bench::Median(ours_runs[0]), bench::Median(ours_runs[1])};
+  const double ratio[2] = {bench::Median(ratio_runs[0]), bench::Median(ratio_runs[1])};
   std::vector<Point> sep_points, sep_iso, our_points;
   for (size_t i = 0; i < sep["x"].size(); ++i) {
     sep_points.push_back({sep["x"][i].get<double>(), sep["y"][i].get<double>()});
@@ -144,7 +162,7 @@ void RunBench(const BenchArgs& args, int& exit_code) {
     ours_found += our_match[t] >= 0;
     sep_found += sep_match[t] >= 0;
   }
-  const double sep_ms = sep["extract_ms"].get<double>() + sep["winpos_ms"].get<double>();
+  const double sep_ms = bench::Median(sep_runs);
   std::cout << std::fixed << std::setprecision(1);
   std::cout << "\n                         time_ms  detections  false  completeness(SNR>=10)\n";
   std::cout << "skyreg (1 thread)     " << std::setw(10) << ours_ms[0] << std::setw(12)
@@ -155,11 +173,12 @@ void RunBench(const BenchArgs& args, int& exit_code) {
   std::cout << "SEP " << sep["sep_version"].get<std::string>() << " (1 thread)  " << std::setw(10)
             << sep_ms << std::setw(12) << sep_points.size() << std::setw(7)
             << false_count(sep_match, sep_points.size()) << std::setw(12) << std::setprecision(2)
-            << 100.0 * sep_found / bright << " %   (Background+extract "
+            << 100.0 * sep_found / bright << " %   (last run: Background+extract "
             << std::setprecision(1) << sep["extract_ms"].get<double>() << " ms, winpos "
             << sep["winpos_ms"].get<double>() << " ms)\n";
-  std::cout << std::setprecision(2) << "speed ratio SEP / skyreg: " << sep_ms / ours_ms[0]
-            << "x on 1 thread, " << sep_ms / ours_ms[1] << "x on " << threads_used[1]
+  std::cout << "times: medians of " << sep_runs.size() << " alternating runs (skyreg warmed up once)\n";
+  std::cout << std::setprecision(2) << "speed ratio SEP / skyreg (median of the per-run pairs): "
+            << ratio[0] << "x on 1 thread, " << ratio[1] << "x on " << threads_used[1]
             << " threads (target >= 2x on 1 thread)\n";
 
   // Centroid error per SNR bin against the Cramer-Rao bound (per-axis RMS).
@@ -223,7 +242,7 @@ void AddBenchDetectCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--stars", args->stars)->capture_default_str();
   sub->add_option("--max-snr", args->max_snr)->capture_default_str();
   sub->add_option("--threshold", args->threshold_sigma)->capture_default_str();
-  sub->add_option("--reps", args->reps, "Timing repetitions (best is reported)")->capture_default_str();
+  sub->add_option("--reps", args->reps, "Timing runs of each tool, alternating (medians are reported)")->capture_default_str();
   sub->add_option("--seed", args->seed)->capture_default_str();
   sub->add_option("--python", args->python, "Python with numpy, astropy, sep")->capture_default_str();
   sub->add_option("--keep", args->keep_dir, "Keep the frame and SEP output in this directory");

@@ -331,25 +331,47 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
   if (args.peer && !peer_all) {
     std::cout << "peer: solve-field not installed (tools/install_deps.sh --peers); skipped\n";
   }
-  std::vector<PeerRun> peer_runs;
-  if (peer_all) {
-    for (size_t k = 0; k < sim.images.size(); ++k) {
-      const simulate::SimulatedImage& image = sim.images[k];
-      const RigCamera& camera = rig.cameras[result.views[k].camera_index];
-      const SolveHints hints = HintsFromRig(rig, camera, rig.exposures[result.views[k].exposure_index]);
-      const RaDec hint = ReportedRaDec(image, FrameOf(hints));
-      const double scale_arcsec = kRadToArcsec / std::abs(camera.NominalIntrinsics().fx);
-      const fs::path wcs = dir / (image.stem + ".astrometry.wcs");
-      peer_runs.push_back(RunSolveField(dir / (image.stem + ".fits"), wcs, dir, scale_arcsec, hint,
-                                        args.peer_radius_deg, args.peer_downsample,
-                                        args.peer_cpulimit_s));
-      peer_total_ms += peer_runs.back().ms;
-      if (peer_runs.back().solved) {
-        peer_wcs[image.stem] = wcs;
-      } else {
-        peer_all = false;
+  // solve-field on every frame, one after the other as a script would, and skyreg's whole
+  // registration from the files, timed ALTERNATELY in rounds (even rounds skyreg first) after
+  // one untimed solve-field run on the first frame (its index files into the page cache); the
+  // ratio is the median over the rounds of (solve-field's round total / skyreg's run).
+  std::vector<PeerRun> peer_runs;  // the last round's
+  std::vector<double> round_ratios, peer_round_ms;
+  auto solve_field_on = [&](size_t k) {
+    const simulate::SimulatedImage& image = sim.images[k];
+    const RigCamera& camera = rig.cameras[result.views[k].camera_index];
+    const SolveHints hints = HintsFromRig(rig, camera, rig.exposures[result.views[k].exposure_index]);
+    const RaDec hint = ReportedRaDec(image, FrameOf(hints));
+    const double scale_arcsec = kRadToArcsec / std::abs(camera.NominalIntrinsics().fx);
+    const fs::path wcs = dir / (image.stem + ".astrometry.wcs");
+    PeerRun run = RunSolveField(dir / (image.stem + ".fits"), wcs, dir, scale_arcsec, hint,
+                                args.peer_radius_deg, args.peer_downsample, args.peer_cpulimit_s);
+    if (run.solved) peer_wcs[image.stem] = wcs;
+    return run;
+  };
+  auto ours_from_files = [&] {
+    Stopwatch clock;
+    const RegistrationResult r = RegisterRig(ReadRigFile(rig_path), catalog);
+    SKYREG_REQUIRE(r.summary.success, "bench register: skyreg failed: " << r.summary.message);
+    return clock.ElapsedMs();
+  };
+  if (peer_all && !sim.images.empty()) {
+    solve_field_on(0);  // warm-up, untimed
+    const int rounds = std::max(1, (args.reps + 1) / 2);
+    for (int round = 0; round < rounds && peer_all; ++round) {
+      double ours_ms = round % 2 == 0 ? ours_from_files() : 0;
+      peer_runs.clear();
+      double total = 0;
+      for (size_t k = 0; k < sim.images.size(); ++k) {
+        peer_runs.push_back(solve_field_on(k));
+        total += peer_runs.back().ms;
+        if (!peer_runs.back().solved) peer_all = false;
       }
+      if (round % 2 == 1) ours_ms = ours_from_files();
+      peer_round_ms.push_back(total);
+      round_ratios.push_back(total / ours_ms);
     }
+    peer_total_ms = Median(peer_round_ms);
   }
 
   // Inter-camera error on the TRUE pixels of stars rendered in both images, through each
@@ -414,11 +436,12 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
             << "  target (issue 7): < 1 s wall on 2 cores: "
             << (Median(total_ms) < 1000 ? "met" : "NOT met") << " (from files)\n";
   if (peer_all || !peer_runs.empty()) {
-    std::cout << "\nastrometry.net solve-field on each frame (wall, one after the other):\n";
+    std::cout << "\nastrometry.net solve-field on each frame (wall, one after the other; last of "
+              << peer_round_ms.size() << " rounds):\n";
     for (const PeerRun& r : peer_runs) {
       std::cout << "  " << (r.solved ? "solved" : "NOT solved") << " in " << r.ms << " ms\n";
     }
-    std::cout << "  total " << peer_total_ms << " ms\n";
+    std::cout << "  total " << peer_total_ms << " ms (median over the rounds)\n";
   }
   std::cout << "\ninter-camera error on the true pixels of common stars, through the WCS files "
                "(astropy.wcs), per-axis RMS / max |r| in px:\n";
@@ -431,8 +454,9 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
     std::cout << "\n";
   }
   if (peer_all) {
-    std::cout << std::setprecision(1) << "\nspeed ratio astrometry.net (3 x solve-field) / skyreg "
-              << "register: " << peer_total_ms / Median(total_ms) << "x\n";
+    std::cout << std::setprecision(1) << "\nspeed ratio astrometry.net (" << sim.images.size()
+              << " x solve-field) / skyreg register from files: " << Median(round_ratios)
+              << "x (median of " << round_ratios.size() << " alternating rounds)\n";
   }
   if (args.keep_dir.empty()) fs::remove_all(dir);
   exit_code = kExitOk;
