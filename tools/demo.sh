@@ -35,8 +35,9 @@ if "$skyreg" solve "$out/cam_a.fits" --blind --ignore-header --json "$out/cam_a.
 say "Register the cameras into one frame (the first camera's solution seeds the others; joint Ceres fit)"
 if "$skyreg" register "$out/rig.json" --out "$out/registration"; then :; else status=$?; fi
 
-say "Fuse the three images into cam_a's frame (Lanczos-3, flux-conserving, mean)"
-if "$skyreg" stack "$out/rig.json" --out "$out/stack.fits"; then :; else status=$?; fi
+say "Fuse the three images into cam_a's frame (Lanczos-3, flux-conserving, mean), with the registration just written"
+if "$skyreg" stack "$out/rig.json" --registration "$out/registration/registration.json" \
+    --out "$out/stack.fits"; then :; else status=$?; fi
 
 say "Outputs are in $out: FITS, PNG previews, truth JSON (*.truth.json), solutions, registration/, stack.fits"
 exit $status
