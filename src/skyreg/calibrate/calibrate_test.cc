@@ -202,8 +202,9 @@ TEST(Calibrate, MirroredImageKeepsItsParity) {
       0.05);
 }
 
-TEST(Calibrate, WideFieldSolvesDistortion) {
-  // A 35 mm lens on the same sensor: half-diagonal 23 deg, strong barrel distortion.
+// A 35 mm lens on the paper's sensor: half-diagonal 23 deg, strong barrel distortion, the
+// principal point off-centre; the start is the data-sheet camera.
+calibrate_synthetic::SyntheticSpec WideSpec() {
   calibrate_synthetic::SyntheticSpec spec;
   spec.truth = Intrinsics::FromNominal(35.2, 6.5, 4608, 3702);
   spec.truth.cx += 20;
@@ -214,6 +215,11 @@ TEST(Calibrate, WideFieldSolvesDistortion) {
   spec.truth.p2 = -1e-4;
   spec.initial = Intrinsics::FromNominal(35.0, 6.5, 4608, 3702);
   spec.pointing = {30 * kDegToRad, 50 * kDegToRad, 10 * kDegToRad};
+  return spec;
+}
+
+TEST(Calibrate, WideFieldSolvesDistortion) {
+  calibrate_synthetic::SyntheticSpec spec = WideSpec();
   spec.n_stars = 300;
   spec.attitude_error_rad = 1e-3;
   SyntheticTruth truth;
@@ -233,16 +239,7 @@ TEST(Calibrate, WideFieldSolvesDistortion) {
 // same outliers found, the full-data final fit as accurate as rejecting on every star, and its
 // sigmas from all inliers (so about sqrt(n / 600) smaller than a 600-star fit's).
 TEST(Calibrate, ManyStarsRejectOnASpreadSampleAndFitAll) {
-  calibrate_synthetic::SyntheticSpec spec;
-  spec.truth = Intrinsics::FromNominal(35.2, 6.5, 4608, 3702);
-  spec.truth.cx += 20;
-  spec.truth.cy -= 14;
-  spec.truth.k1 = -0.08;
-  spec.truth.k2 = 0.02;
-  spec.truth.p1 = 2e-4;
-  spec.truth.p2 = -1e-4;
-  spec.initial = Intrinsics::FromNominal(35.0, 6.5, 4608, 3702);
-  spec.pointing = {30 * kDegToRad, 50 * kDegToRad, 10 * kDegToRad};
+  calibrate_synthetic::SyntheticSpec spec = WideSpec();
   spec.n_stars = 4000;
   spec.attitude_error_rad = 1e-3;
   SyntheticTruth truth;

@@ -5,6 +5,7 @@
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_fields.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -269,34 +270,11 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
 }  // namespace skyreg
 
 namespace skyreg {
-namespace {
 
-// j[key] with the type checked; InputError naming the key otherwise.
-const nlohmann::json& Need(const nlohmann::json& j, const char* key, const std::string& what) {
-  SKYREG_REQUIRE(j.is_object() && j.contains(key), what << ": key \"" << key << "\" missing");
-  return j.at(key);
-}
-
-double NeedNumber(const nlohmann::json& j, const char* key, const std::string& what) {
-  const nlohmann::json& v = Need(j, key, what);
-  SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << v.dump());
-  return v.get<double>();
-}
-
-std::string OptString(const nlohmann::json& j, const char* key) {
-  return j.contains(key) && j.at(key).is_string() ? j.at(key).get<std::string>() : std::string();
-}
-
-std::optional<double> OptNumber(const nlohmann::json& j, const char* key) {
-  if (!j.contains(key) || !j.at(key).is_number()) return std::nullopt;
-  return j.at(key).get<double>();
-}
-
-}  // namespace
-
+// The readers below use util/json_fields.h's typed reads (shared with register_io).
 Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string& what) {
-  const Eigen::Quaterniond q(NeedNumber(j, "w", what), NeedNumber(j, "x", what),
-                             NeedNumber(j, "y", what), NeedNumber(j, "z", what));
+  const Eigen::Quaterniond q(JsonNeedNumber(j, "w", what), JsonNeedNumber(j, "x", what),
+                             JsonNeedNumber(j, "y", what), JsonNeedNumber(j, "z", what));
   SKYREG_REQUIRE(std::abs(q.norm() - 1.0) < 1e-6,
                  what << ": quaternion norm " << q.norm() << " is not 1");
   return q.normalized();
@@ -305,38 +283,38 @@ Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string
 SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what) {
   SKYREG_REQUIRE(j.is_object(), what << ": a solve document must be a JSON object");
   SolveRecord r;
-  r.image = OptString(j, "image");
-  const nlohmann::json& solved = Need(j, "solved", what);
+  r.image = JsonOptString(j, "image");
+  const nlohmann::json& solved = JsonNeed(j, "solved", what);
   SKYREG_REQUIRE(solved.is_boolean(), what << ": \"solved\" must be true or false");
   r.solved = solved.get<bool>();
-  r.reason = OptString(j, "reason");
-  r.method = OptString(j, "method");
-  r.world_frame = OptString(j, "world_frame");
-  if (j.contains("detection")) r.detected = static_cast<int>(NeedNumber(j["detection"], "stars", what));
+  r.reason = JsonOptString(j, "reason");
+  r.method = JsonOptString(j, "method");
+  r.world_frame = JsonOptString(j, "world_frame");
+  if (j.contains("detection")) r.detected = static_cast<int>(JsonNeedNumber(j["detection"], "stars", what));
   if (j.contains("timings_ms")) {
-    r.total_ms = OptNumber(j["timings_ms"], "total").value_or(0.0);
-    r.file_total_ms = OptNumber(j["timings_ms"], "file_total").value_or(0.0);
+    r.total_ms = JsonOptNumber(j["timings_ms"], "total").value_or(0.0);
+    r.file_total_ms = JsonOptNumber(j["timings_ms"], "file_total").value_or(0.0);
   }
   if (!r.solved) return r;
   const std::string cam_what = what + " camera";
-  const nlohmann::json& cam = Need(j, "camera", what);
+  const nlohmann::json& cam = JsonNeed(j, "camera", what);
   Intrinsics& k = r.intrinsics;
-  k.width = static_cast<int>(NeedNumber(cam, "width", cam_what));
-  k.height = static_cast<int>(NeedNumber(cam, "height", cam_what));
-  k.fx = NeedNumber(cam, "fx_px", cam_what);
-  k.fy = NeedNumber(cam, "fy_px", cam_what);
-  k.cx = NeedNumber(cam, "cx_px", cam_what);
-  k.cy = NeedNumber(cam, "cy_px", cam_what);
-  k.k1 = NeedNumber(cam, "k1", cam_what);
-  k.k2 = NeedNumber(cam, "k2", cam_what);
-  k.k3 = NeedNumber(cam, "k3", cam_what);
-  k.p1 = NeedNumber(cam, "p1", cam_what);
-  k.p2 = NeedNumber(cam, "p2", cam_what);
-  r.focal_mm = OptNumber(cam, "focal_mm");
+  k.width = static_cast<int>(JsonNeedNumber(cam, "width", cam_what));
+  k.height = static_cast<int>(JsonNeedNumber(cam, "height", cam_what));
+  k.fx = JsonNeedNumber(cam, "fx_px", cam_what);
+  k.fy = JsonNeedNumber(cam, "fy_px", cam_what);
+  k.cx = JsonNeedNumber(cam, "cx_px", cam_what);
+  k.cy = JsonNeedNumber(cam, "cy_px", cam_what);
+  k.k1 = JsonNeedNumber(cam, "k1", cam_what);
+  k.k2 = JsonNeedNumber(cam, "k2", cam_what);
+  k.k3 = JsonNeedNumber(cam, "k3", cam_what);
+  k.p1 = JsonNeedNumber(cam, "p1", cam_what);
+  k.p2 = JsonNeedNumber(cam, "p2", cam_what);
+  r.focal_mm = JsonOptNumber(cam, "focal_mm");
   if (cam.contains("plane_correction")) {
     const nlohmann::json& pc = cam["plane_correction"];
     auto read = [&](const char* key, int cols, auto* m) {
-      const nlohmann::json& a = Need(pc, key, cam_what + ".plane_correction");
+      const nlohmann::json& a = JsonNeed(pc, key, cam_what + ".plane_correction");
       SKYREG_REQUIRE(a.is_array() && a.size() == 2, cam_what << ": plane_correction." << key << " must have 2 rows");
       for (int row = 0; row < 2; ++row) {
         SKYREG_REQUIRE(a[row].is_array() && static_cast<int>(a[row].size()) == cols,
@@ -351,32 +329,32 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
     read("quadratic", 3, &r.plane_correction.quadratic);
   }
   const std::string att_what = what + " attitude";
-  const nlohmann::json& att = Need(j, "attitude", what);
-  r.cam_from_icrs = QuaternionFromJson(Need(att, "cam_from_icrs", att_what), att_what + ".cam_from_icrs");
-  r.ra_deg = NeedNumber(att, "ra_deg", att_what);
-  r.dec_deg = NeedNumber(att, "dec_deg", att_what);
+  const nlohmann::json& att = JsonNeed(j, "attitude", what);
+  r.cam_from_icrs = QuaternionFromJson(JsonNeed(att, "cam_from_icrs", att_what), att_what + ".cam_from_icrs");
+  r.ra_deg = JsonNeedNumber(att, "ra_deg", att_what);
+  r.dec_deg = JsonNeedNumber(att, "dec_deg", att_what);
   if (att.contains("cam_from_enu")) {
     r.cam_from_enu = QuaternionFromJson(att["cam_from_enu"], att_what + ".cam_from_enu");
-    r.az_deg = OptNumber(att, "az_deg");
-    r.el_deg = OptNumber(att, "el_deg");
-    r.roll_deg = OptNumber(att, "roll_deg");
+    r.az_deg = JsonOptNumber(att, "az_deg");
+    r.el_deg = JsonOptNumber(att, "el_deg");
+    r.roll_deg = JsonOptNumber(att, "roll_deg");
   }
-  r.rms_residual_px = NeedNumber(j, "rms_residual_px", what);
+  r.rms_residual_px = JsonNeedNumber(j, "rms_residual_px", what);
   r.calibrated = j.contains("calibrated") && j["calibrated"].is_boolean() && j["calibrated"].get<bool>();
-  const nlohmann::json& stars = Need(j, "stars", what);
+  const nlohmann::json& stars = JsonNeed(j, "stars", what);
   SKYREG_REQUIRE(stars.is_array(), what << ": \"stars\" must be an array");
   for (size_t i = 0; i < stars.size(); ++i) {
     const nlohmann::json& s = stars[i];
     const std::string star_what = what + " stars[" + std::to_string(i) + "]";
     SolveRecordStar out;
-    out.detection_index = static_cast<int>(NeedNumber(s, "detection_index", star_what));
-    out.catalog_id = OptString(s, "catalog_id");
-    out.name = OptString(s, "name");
-    out.mag = NeedNumber(s, "mag", star_what);
-    out.measured_uv_px = {NeedNumber(s, "measured_u_px", star_what), NeedNumber(s, "measured_v_px", star_what)};
-    out.predicted_uv_px = {NeedNumber(s, "predicted_u_px", star_what),
-                           NeedNumber(s, "predicted_v_px", star_what)};
-    out.residual_px = NeedNumber(s, "residual_px", star_what);
+    out.detection_index = static_cast<int>(JsonNeedNumber(s, "detection_index", star_what));
+    out.catalog_id = JsonOptString(s, "catalog_id");
+    out.name = JsonOptString(s, "name");
+    out.mag = JsonNeedNumber(s, "mag", star_what);
+    out.measured_uv_px = {JsonNeedNumber(s, "measured_u_px", star_what), JsonNeedNumber(s, "measured_v_px", star_what)};
+    out.predicted_uv_px = {JsonNeedNumber(s, "predicted_u_px", star_what),
+                           JsonNeedNumber(s, "predicted_v_px", star_what)};
+    out.residual_px = JsonNeedNumber(s, "residual_px", star_what);
     out.outlier = s.contains("outlier") && s["outlier"].is_boolean() && s["outlier"].get<bool>();
     if (!out.outlier) ++r.identified;
     r.stars.push_back(std::move(out));
