@@ -469,7 +469,7 @@ void AddBenchSolveCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<BenchSolveArgs>();
   CLI::App* sub = bench->add_subcommand(
       "solve", "Full solve (FITS to WCS) of a simulated frame vs astrometry.net solve-field");
-  AddPeerOptions(sub, *args, "Timed in-process solves (median reported)");
+  AddPeerOptions(sub, *args, "Timed in-process solves (median reported); (N+1)/2 alternating process pairs with solve-field give the ratio");
   sub->add_option("--camera", args->camera, "Index of the scenario's image")->capture_default_str();
   sub->add_option("--threads", args->threads, "Detection threads (0 = all cores)")
       ->capture_default_str();
@@ -479,7 +479,7 @@ void AddBenchSolveCommand(CLI::App& app, int& exit_code) {
   rargs->reps = 3;
   CLI::App* reg = bench->add_subcommand(
       "register", "Rig registration from FITS files vs astrometry.net solve-field on every camera");
-  AddPeerOptions(reg, *rargs, "Timed in-process registrations (median reported)");
+  AddPeerOptions(reg, *rargs, "Timed in-process registrations (median reported); (N+1)/2 alternating rounds with solve-field give the ratio");
   reg->callback([rargs, &exit_code]() { RunBenchRegister(*rargs, exit_code); });
 }
 
