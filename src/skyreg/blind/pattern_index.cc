@@ -64,7 +64,7 @@ struct BandRecord {
 };
 static_assert(sizeof(BandRecord) == 96);
 
-uint64_t Fnv1a(const void* data, size_t n, uint64_t h = 1469598103934665603ull) {
+uint64_t Fnv1a(const void* data, size_t n, uint64_t h = 14695981039346656037ull) {
   const unsigned char* p = static_cast<const unsigned char*>(data);
   for (size_t i = 0; i < n; ++i) {
     h ^= p[i];
@@ -267,15 +267,7 @@ void PatternIndexBuildOptions::Check() const {
                  "pattern_radius_fraction must be in (0.05, 1], got " << pattern_radius_fraction);
 }
 
-uint64_t CatalogFingerprint(const Catalog& catalog) {
-  const uint64_t n = catalog.size();
-  uint64_t h = Fnv1a(&n, sizeof(n));
-  for (uint32_t i = 0; i < catalog.size(); ++i) {
-    const double v[3] = {catalog.ra_rad(i), catalog.dec_rad(i), catalog.mag(i)};
-    h = Fnv1a(v, sizeof(v), h);
-  }
-  return h;
-}
+uint64_t CatalogFingerprint(const Catalog& catalog) { return catalog.fingerprint(); }
 
 double PatternKey(const std::array<const double*, 4>& xyz, std::array<double, 5>& key) {
   double chord[6];

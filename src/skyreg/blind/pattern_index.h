@@ -101,7 +101,8 @@ struct PatternRecord {
 };
 static_assert(sizeof(PatternRecord) == 32);
 
-// FNV-1a 64 over the star count and every star's (ra_rad, dec_rad, mag) doubles.
+// catalog.fingerprint() (catalog.h: FNV-1a 64 over the star count and every star's ra_rad,
+// dec_rad, mag doubles; kept in the catalogue image, so O(1)).
 uint64_t CatalogFingerprint(const Catalog& catalog);
 
 // The chord key of 4 unit vectors (see CONTRACT); returns the largest chord.

@@ -218,6 +218,8 @@ Star Catalog::operator[](uint32_t index) const {
   return data_->StarAt(index);
 }
 
+uint64_t Catalog::fingerprint() const { return data_ ? data_->fingerprint() : 0; }
+
 double Catalog::mag(uint32_t index) const {
   SKYREG_CHECK(data_ != nullptr, "index " << index << " into an empty catalogue");
   return data_->FieldAt(index, offsetof(catalog_internal::StarRecord, mag));

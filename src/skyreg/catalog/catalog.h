@@ -161,6 +161,10 @@ class Catalog {
                              double mag_max = std::numeric_limits<double>::infinity()) const;
 
   CatalogInfo Info() const { return info_; }
+  // FNV-1a 64 over the star count (u64) and every star's ra_rad, dec_rad, mag (doubles, in
+  // magnitude order): changes whenever a position or magnitude does. O(1): computed when the
+  // image is built and kept in it (a cache hit reads it from the header). 0 when empty.
+  uint64_t fingerprint() const;
 
  private:
   friend Catalog LoadCatalog(const std::filesystem::path& path, CatalogFormat format);

@@ -56,6 +56,7 @@ struct ImageHeader {
   uint64_t with_proper_motion, with_parallax;
   uint32_t first_source_offset;  // Star::source of the brightest star (CatalogInfo::source)
   uint32_t reserved;
+  uint64_t fingerprint;  // PositionFingerprint() of the records (Catalog::fingerprint)
   Section sections[kSectionCount];
   uint64_t checksum;  // ChecksumOf(header before this field + the small sections)
 };
@@ -86,6 +87,24 @@ uint64_t MixWord(uint64_t h, uint64_t w) {
 uint64_t Fnv1a(std::string_view text) {
   uint64_t h = 0xcbf29ce484222325ull;
   for (unsigned char c : text) h = (h ^ c) * 0x100000001b3ull;
+  return h;
+}
+
+// FNV-1a over the star count (u64) and each record's ra_rad, dec_rad, mag (three doubles, in
+// record order): what a pattern index checks it was built from (blind/pattern_index.h), kept
+// in the header so that a process asks for it without reading every record.
+uint64_t PositionFingerprint(const std::vector<StarRecord>& records) {
+  uint64_t h = 0xcbf29ce484222325ull;
+  auto add = [&h](const void* data, size_t bytes) {
+    const unsigned char* p = static_cast<const unsigned char*>(data);
+    for (size_t i = 0; i < bytes; ++i) h = (h ^ p[i]) * 0x100000001b3ull;
+  };
+  const uint64_t n = records.size();
+  add(&n, sizeof(n));
+  for (const StarRecord& r : records) {
+    const double v[3] = {r.ra_rad, r.dec_rad, r.mag};
+    add(v, sizeof(v));
+  }
   return h;
 }
 
@@ -311,6 +330,7 @@ std::string BuildCatalogImage(std::vector<Star> stars, const CatalogCacheKey& ke
     r.source_offset = it->second;
     r.flags = static_cast<uint8_t>((s.has_proper_motion ? 1 : 0) | (s.has_parallax ? 2 : 0));
   }
+  h.fingerprint = PositionFingerprint(records);
   if (n > 0) {
     h.mag_min = stars.front().mag;
     h.mag_max = stars.back().mag;
@@ -573,6 +593,8 @@ double CatalogData::FieldAt(uint32_t index, size_t field_offset) const {
   std::memcpy(&value, records_ + size_t{index} * sizeof(StarRecord) + field_offset, sizeof(value));
   return value;
 }
+
+uint64_t CatalogData::fingerprint() const { return header_->fingerprint; }
 
 void CatalogData::FillInfo(CatalogInfo* info) const {
   info->star_count = star_count_;

@@ -10,7 +10,8 @@
 // Layout (host byte order, little-endian in practice, checked by an endianness word; every
 // section starts on an 8-byte boundary):
 //   ImageHeader (below): magic "SKYRGCAT", version, endianness, format, sizes, the source key
-//     (size, mtime, content hash), counts, summary statistics, a table of sections
+//     (size, mtime, content hash), counts, summary statistics, the position fingerprint
+//     (Catalog::fingerprint, computed at build), a table of sections
 //     {offset, bytes} and a checksum.
 //   kSourcePath   char[]          absolute source path
 //   kMagBand      char[]          what Star::mag is ("V", "Hp", "G", ...)
@@ -45,7 +46,7 @@
 
 namespace skyreg::catalog_internal {
 
-inline constexpr uint32_t kCatalogCacheVersion = 2;
+inline constexpr uint32_t kCatalogCacheVersion = 3;
 // Largest cone-index cell count accepted on open (the builder makes at most ~165k cells).
 inline constexpr uint64_t kMaxCells = 1u << 22;
 
@@ -120,6 +121,8 @@ class CatalogData {
   // Bounds-checked string-table entry ("" when the offset is out of the table).
   std::string_view StringAt(uint32_t offset) const;
   std::string_view mag_band() const { return mag_band_; }
+  // The header's position fingerprint (Catalog::fingerprint), computed when the image was built.
+  uint64_t fingerprint() const;
   std::string_view source_path() const { return source_path_; }
   // Header statistics (as CatalogInfo holds them).
   void FillInfo(CatalogInfo* info) const;

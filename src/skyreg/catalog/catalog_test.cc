@@ -99,6 +99,37 @@ TEST(Catalog, FieldAccessorsAgreeWithTheStarsAndCopiesShareThem) {
   EXPECT_EQ(Catalog().size(), 0u);
 }
 
+// FNV-1a 64 of the stars as the accessors return them (the contract's definition, written out
+// here from the published FNV constants, not taken from the catalogue code).
+uint64_t FingerprintOf(const std::vector<Star>& stars) {
+  uint64_t h = 14695981039346656037ull;
+  auto add = [&h](const void* data, size_t bytes) {
+    for (size_t i = 0; i < bytes; ++i) {
+      h ^= static_cast<const unsigned char*>(data)[i];
+      h *= 1099511628211ull;
+    }
+  };
+  const uint64_t n = stars.size();
+  add(&n, 8);
+  for (const Star& s : stars) {
+    add(&s.ra_rad, 8);
+    add(&s.dec_rad, 8);
+    add(&s.mag, 8);
+  }
+  return h;
+}
+
+TEST(Catalog, FingerprintIsTheFnvOfPositionsAndMagnitudesAndSeesOneChange) {
+  std::vector<Star> stars = RandomSky(300, 4);
+  const Catalog catalog(stars, CatalogInfo{});
+  EXPECT_EQ(catalog.fingerprint(), FingerprintOf(catalog.ToVector()));
+  stars[123].mag += 1e-9;
+  const Catalog changed(stars, CatalogInfo{});
+  EXPECT_NE(changed.fingerprint(), catalog.fingerprint());
+  EXPECT_EQ(changed.fingerprint(), FingerprintOf(changed.ToVector()));
+  EXPECT_EQ(Catalog().fingerprint(), 0u);
+}
+
 TEST(Catalog, RejectsNonFiniteStars) {
   std::vector<Star> stars(1);
   stars[0].mag = std::nan("");
@@ -207,6 +238,9 @@ TEST_F(CacheTest, BuildsThenHitsWithIdenticalStars) {
   }
   EXPECT_EQ(hit.Info().mag_band, "V");
   EXPECT_EQ(hit.Info().format, CatalogFormat::kKStarsText);
+  // The fingerprint a hit reads from the header is that of the stars it serves.
+  EXPECT_EQ(hit.fingerprint(), FingerprintOf(hit.ToVector()));
+  EXPECT_EQ(hit.fingerprint(), built.fingerprint());
 }
 
 TEST_F(CacheTest, RebuildsWhenSourceChanges) {
