@@ -361,56 +361,96 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 }
 
 // Least squares update of the plane correction that takes the calibrated model's star
-// positions to the measured ones. Unknowns: the traceless symmetric stretch [[e1, e2],
-// [e2, -e1]] (the isotropic scale is the focal length's, the antisymmetric part the roll's),
-// and with >= 60 stars the six second-order coefficients less the two a radial term or a
-// principal-point shift already give... kept simple: all six, which the camera's k1 and
-// principal point share only at the 1e-3 level in a narrow field. Returns false when nothing
-// was fitted.
+// positions to the measured ones (tangent-plane coordinates of the camera frame). Unknowns:
+// the traceless symmetric stretch [[e1, e2], [e2, -e1]] (the isotropic scale is the focal
+// length's, the antisymmetric part the roll's) and, with >= 60 stars and no tangential terms in
+// the camera (whose p1, p2 with a tilt span every quadratic field), four second-order terms:
+// the six coefficients less the two a camera tilt t = (a, b) gives (t + (a x^2 + b x y,
+// a x y + b y^2), which the attitude and principal point fit), i.e. q1 (x^2, -x y),
+// q2 (x y, -y^2), q3 (y^2 in x), q4 (x^2 in y).
+// The step is the correction's part of one joint Gauss-Newton step in pixels with the
+// calibration's own free parameters (the attitude's three angles and the solved intrinsics,
+// linearised by forward differences) except the principal point, which the calibration holds
+// with its prior (left free here, it trades with the quadratic terms through the distortion's
+// gradient and the turns diverge). Fitted alone, the correction would take up a part of what
+// the camera's terms fit, hand it back at the next calibration, and converge at about 0.5 a
+// turn on a 10 deg field (orion_belt: 0.25, 0.08, 0.04, 0.02 ... px, 16 calibrations); jointly
+// the second turn moves it by 0.001 px. Returns false when nothing was fitted.
 bool UpdatePlaneCorrection(const CalibrationProblem& problem,
                            const CalibrationResult& c,
                            PlaneCorrection* correction,
                            double* change) {
-  std::vector<Eigen::Vector2d> model, delta;
+  std::vector<int> stars;  // the used stars in front of the camera
+  std::vector<Eigen::Vector2d> model;  // their tangent-plane positions under `c`
   for (const CalibrationStarResidual& r : c.residuals) {
     if (!r.used) continue;
-    const Eigen::Vector3d m = c.intrinsics.CamFromImg(problem.stars[r.star_index].uv_px);
     const Eigen::Vector3d q = c.cam_from_enu * problem.stars[r.star_index].dir_in_enu;
-    if (!(m.z() > 0) || !(q.z() > 0)) continue;
-    const Eigen::Vector2d qq(q.x() / q.z(), q.y() / q.z());
-    model.push_back(qq);
-    delta.push_back(Eigen::Vector2d(m.x() / m.z(), m.y() / m.z()) - qq);
+    if (!(q.z() > 0)) continue;
+    stars.push_back(r.star_index);
+    model.emplace_back(q.x() / q.z(), q.y() / q.z());
   }
-  const int n = static_cast<int>(model.size());
+  const int n = static_cast<int>(stars.size());
   if (n < 10) return false;
-  const bool second_order = n >= 60;
-  const int unknowns = second_order ? 8 : 2;
-  Eigen::MatrixXd design = Eigen::MatrixXd::Zero(2 * n, unknowns);
-  Eigen::VectorXd target(2 * n);
-  for (int i = 0; i < n; ++i) {
-    const double x = model[i].x(), y = model[i].y();
-    design(2 * i, 0) = x;
-    design(2 * i, 1) = y;
-    design(2 * i + 1, 0) = -y;
-    design(2 * i + 1, 1) = x;
+  IntrinsicsParamSet free_set = c.summary.solved;
+  free_set.principal_point = false;
+  const bool second_order = n >= 60 && !free_set.tangential;
+  const int own = second_order ? 6 : 2;
+  const int unknowns = own + 3 + free_set.NumFree();
+  // The displacement of a tangent-plane point under the correction's unknowns `e`.
+  auto displacement = [&](const Eigen::Vector2d& p, const Eigen::VectorXd& e) {
+    const double x = p.x(), y = p.y();
+    Eigen::Vector2d d(e(0) * x + e(1) * y, e(1) * x - e(0) * y);
     if (second_order) {
-      design(2 * i, 2) = x * x;
-      design(2 * i, 3) = x * y;
-      design(2 * i, 4) = y * y;
-      design(2 * i + 1, 5) = x * x;
-      design(2 * i + 1, 6) = x * y;
-      design(2 * i + 1, 7) = y * y;
+      d.x() += e(2) * x * x + e(3) * x * y + e(4) * y * y;
+      d.y() += -e(2) * x * y - e(3) * y * y + e(5) * x * x;
     }
-    target(2 * i) = delta[i].x();
-    target(2 * i + 1) = delta[i].y();
+    return d;
+  };
+  // Predicted pixels of the stars for a camera, a turn of its attitude and correction
+  // unknowns `e` applied to the model's tangent-plane points.
+  auto predict = [&](const Intrinsics& k, const Eigen::Quaterniond& turn, const Eigen::VectorXd& e) {
+    Eigen::VectorXd uv(2 * n);
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector3d q = turn * c.cam_from_enu * problem.stars[stars[i]].dir_in_enu;
+      const Eigen::Vector2d t = Eigen::Vector2d(q.x() / q.z(), q.y() / q.z()) + displacement(model[i], e);
+      uv.segment<2>(2 * i) = k.ImgFromCam(Eigen::Vector3d(t.x(), t.y(), 1.0));
+    }
+    return uv;
+  };
+  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(own);
+  const Eigen::Quaterniond none = Eigen::Quaterniond::Identity();
+  const Eigen::VectorXd base = predict(c.intrinsics, none, zero);
+  Eigen::VectorXd target(2 * n);
+  for (int i = 0; i < n; ++i) target.segment<2>(2 * i) = problem.stars[stars[i]].uv_px - base.segment<2>(2 * i);
+  Eigen::MatrixXd design(2 * n, unknowns);
+  for (int j = 0; j < own; ++j) {
+    constexpr double kStep = 1e-7;  // tangent-plane units
+    Eigen::VectorXd e = zero;
+    e(j) = kStep;
+    design.col(j) = (predict(c.intrinsics, none, e) - base) / kStep;
   }
+  for (int axis = 0; axis < 3; ++axis) {
+    constexpr double kAngleStep = 1e-7;  // rad
+    const Eigen::Quaterniond turn(Eigen::AngleAxisd(kAngleStep, Eigen::Vector3d::Unit(axis)));
+    design.col(own + axis) = (predict(c.intrinsics, turn, zero) - base) / kAngleStep;
+  }
+  std::vector<double> reduced(free_set.NumFree());
+  free_set.Reduce(c.intrinsics, reduced.data());
+  for (int p = 0; p < free_set.NumFree(); ++p) {
+    std::vector<double> moved = reduced;
+    const double h = 1e-6 * std::max(1.0, std::abs(reduced[p]));
+    moved[p] += h;
+    design.col(own + 3 + p) = (predict(free_set.Apply(moved.data(), c.intrinsics), none, zero) - base) / h;
+  }
+  if (!design.allFinite() || !target.allFinite()) return false;
   const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
   if (qr.rank() < unknowns) return false;
   const Eigen::VectorXd e = qr.solve(target);
   PlaneCorrection step;
   step.linear << 1 + e(0), e(1), e(1), 1 - e(0);
   if (second_order) {
-    step.quadratic << e(2), e(3), e(4), e(5), e(6), e(7);
+    // Rows: the x and y displacements; columns: x^2, x y, y^2.
+    step.quadratic << e(2), e(3), e(4), e(5), -e(2), -e(3);
   }
   // Compose: new(p) = step(old(p)); to first order in the small terms the quadratic parts add.
   PlaneCorrection composed;
@@ -421,6 +461,46 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
   for (const Eigen::Vector2d& p : model) worst = std::max(worst, (step.Apply(p) - p).norm());
   *change = worst;
   return true;
+}
+
+// The stars `fit` used, as a problem of their own (raw_dirs, when given, gets their
+// uncorrected world directions from `all_raw_dirs`).
+CalibrationProblem InliersOf(const CalibrationProblem& problem,
+                             const CalibrationResult& fit,
+                             const std::vector<Eigen::Vector3d>* all_raw_dirs = nullptr,
+                             std::vector<Eigen::Vector3d>* raw_dirs = nullptr) {
+  CalibrationProblem inliers = problem;
+  inliers.stars.clear();
+  if (raw_dirs != nullptr) raw_dirs->clear();
+  for (const CalibrationStarResidual& r : fit.residuals) {
+    if (!r.used) continue;
+    inliers.stars.push_back(problem.stars[r.star_index]);
+    if (raw_dirs != nullptr) raw_dirs->push_back((*all_raw_dirs)[r.star_index]);
+  }
+  return inliers;
+}
+
+// Starts `problem` from `fit`'s attitude and intrinsics, except the principal point, which
+// stays the problem's (it is the centre of the principal-point prior).
+void WarmStart(const CalibrationResult& fit, CalibrationProblem* problem) {
+  const double cx = problem->intrinsics.cx, cy = problem->intrinsics.cy;
+  problem->intrinsics = fit.intrinsics;
+  problem->intrinsics.cx = cx;
+  problem->intrinsics.cy = cy;
+  problem->cam_from_enu = fit.cam_from_enu;
+}
+
+// Options for a fit to a held inlier set with the parameter set `params`: one plain solve, no
+// rejection, no covariance (the intermediate fits of the model choice and of the plane
+// correction; the result a caller reports always comes from a full Calibrate).
+CalibrateOptions HeldFitOptions(const CalibrateOptions& options, const IntrinsicsParamSet& params) {
+  CalibrateOptions o = options;
+  o.auto_params = false;
+  o.params = params;
+  o.max_rejection_rounds = 0;
+  o.max_rejection_stars = 0;
+  o.compute_covariance = false;
+  return o;
 }
 
 // The distortion terms the stars support (issue 11 section 5: a model that runs away where
@@ -441,31 +521,28 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
                                std::string* explanation) {
   const IntrinsicsParamSet full = calibration->summary.solved;
   if (full.radial_terms == 0 && !full.tangential) return false;
-  std::vector<int> used;
-  for (const CalibrationStarResidual& r : calibration->residuals) {
-    if (r.used) used.push_back(r.star_index);
-  }
-  const int n_obs = 2 * static_cast<int>(used.size());
+  // Every candidate is fitted to the fullest fit's inliers, held (no rejection of its own), so
+  // the sets are compared on the same stars.
+  const CalibrationProblem inliers = InliersOf(problem, *calibration);
+  const int n_obs = 2 * static_cast<int>(inliers.stars.size());
   const int dof = calibration->summary.dof;
-  if (dof <= 0 || used.size() < 10) return false;
-  auto rss_of = [&](const CalibrationResult& c) {
-    double sum = 0;
-    for (int i : used) sum += c.residuals[i].residual_px.squaredNorm();
-    return sum;
-  };
-  const double variance = rss_of(*calibration) / dof;
+  if (dof <= 0 || inliers.stars.size() < 10) return false;
+  double full_rss = 0;
+  for (const CalibrationStarResidual& r : calibration->residuals) {
+    if (r.used) full_rss += r.residual_px.squaredNorm();
+  }
+  const double variance = full_rss / dof;
   if (!(variance > 0)) return false;
-  auto bic = [&](const CalibrationResult& c) {
-    return rss_of(c) / variance + c.summary.solved.NumFree() * std::log(static_cast<double>(n_obs));
+  auto bic = [&](double rss, const IntrinsicsParamSet& set) {
+    return rss / variance + set.NumFree() * std::log(static_cast<double>(n_obs));
   };
   std::ostringstream why;
   why.setf(std::ios::fixed);
   why.precision(1);
-  double best_bic = bic(*calibration);
+  double best_bic = bic(full_rss, full);
   why << "distortion by BIC: " << full.ToString() << " " << best_bic;
   IntrinsicsParamSet candidate = full;
   bool changed = false;
-  CalibrationResult best;
   while (candidate.radial_terms > 0 || candidate.tangential) {
     if (candidate.radial_terms == 3) {
       candidate.radial_terms = 2;
@@ -474,21 +551,20 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
     } else {
       --candidate.radial_terms;
     }
-    CalibrationProblem reduced = problem;
+    CalibrationProblem reduced = inliers;
+    WarmStart(*calibration, &reduced);
     if (candidate.radial_terms < 3) reduced.intrinsics.k3 = 0;
     if (candidate.radial_terms < 2) reduced.intrinsics.k2 = 0;
     if (candidate.radial_terms < 1) reduced.intrinsics.k1 = 0;
     if (!candidate.tangential) reduced.intrinsics.p1 = reduced.intrinsics.p2 = 0;
-    CalibrateOptions o = options;
-    o.auto_params = false;
-    o.params = candidate;
-    CalibrationResult c = Calibrate(reduced, o);
-    if (!c.summary.success || c.residuals.size() != calibration->residuals.size()) break;
-    const double b = bic(c);
+    const CalibrationResult c = Calibrate(reduced, HeldFitOptions(options, candidate));
+    if (!c.summary.success || c.summary.n_used != static_cast<int>(reduced.stars.size())) break;
+    double rss = 0;
+    for (const CalibrationStarResidual& r : c.residuals) rss += r.residual_px.squaredNorm();
+    const double b = bic(rss, c.summary.solved);
     why << ", " << candidate.ToString() << " " << b;
     if (b < best_bic) {
       best_bic = b;
-      best = std::move(c);
       *chosen = candidate;
       changed = true;
     }
@@ -501,6 +577,23 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
   }
   why << ": chose " << chosen->ToString();
   *explanation = why.str();
+  // The chosen set's reported fit: a full calibration (its own rejection and covariance).
+  CalibrationProblem reduced = problem;
+  WarmStart(*calibration, &reduced);
+  if (chosen->radial_terms < 3) reduced.intrinsics.k3 = 0;
+  if (chosen->radial_terms < 2) reduced.intrinsics.k2 = 0;
+  if (chosen->radial_terms < 1) reduced.intrinsics.k1 = 0;
+  if (!chosen->tangential) reduced.intrinsics.p1 = reduced.intrinsics.p2 = 0;
+  CalibrateOptions o = options;
+  o.auto_params = false;
+  o.params = *chosen;
+  CalibrationResult best = Calibrate(reduced, o);
+  if (!best.summary.success || best.residuals.size() != calibration->residuals.size()) {
+    why << " (its full fit failed: kept " << full.ToString() << ")";
+    *explanation = why.str();
+    calibration->summary.param_choice += "; " + *explanation;
+    return false;
+  }
   best.summary.param_choice = calibration->summary.param_choice + "; " + *explanation;
   *calibration = std::move(best);
   return true;
@@ -552,30 +645,56 @@ void RefineSolution(const ObservedField& field,
     // order is a traceless symmetric stretch of the tangent plane (the isotropic part is the
     // focal length's, the antisymmetric part the roll's), fitted here in turns with the
     // calibration until it stops changing (a stretch of 1e-4 moves a 2000 px corner 0.2 px).
+    // The turns after the first full calibration fit its inliers, held (one plain solve each);
+    // when the correction moved, a last full calibration (rejection, covariance) follows with it.
     const int affine_rounds = world.horizontal() ? 1 : 5;
     std::vector<Eigen::Vector3d> raw_dirs;
     for (const CalibrationStar& cs : problem.stars) raw_dirs.push_back(cs.dir_in_enu);
-    for (int a = 0; a < affine_rounds; ++a) {
-      if (!world.horizontal()) {
-        ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
-      }
-      calibration = Calibrate(problem, calibrate_options);
-      if (calibration.summary.success && calibrate_options.auto_params && !model_tested) {
+    if (!world.horizontal()) {
+      ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
+    }
+    auto calibrate_full = [&]() {
+      CalibrationResult c = Calibrate(problem, calibrate_options);
+      if (c.summary.success && calibrate_options.auto_params && !model_tested) {
         model_tested = true;
         IntrinsicsParamSet chosen;
-        if (ChooseSupportedDistortion(problem, calibrate_options, &calibration, &chosen, &model_choice)) {
+        if (ChooseSupportedDistortion(problem, calibrate_options, &c, &chosen, &model_choice)) {
           calibrate_options.auto_params = false;
           calibrate_options.params = chosen;
         }
-      } else if (calibration.summary.success && !model_choice.empty()) {
-        calibration.summary.param_choice += "; " + model_choice;
+      } else if (c.summary.success && !model_choice.empty()) {
+        c.summary.param_choice += "; " + model_choice;
       }
-      if (!calibration.summary.success || world.horizontal()) break;
-      double change = 0;
-      if (!UpdatePlaneCorrection(problem, calibration, &result->plane_correction, &change)) break;
-      problem.cam_from_enu = calibration.cam_from_enu;
-      problem.intrinsics = calibration.intrinsics;
-      if (change * std::abs(calibration.intrinsics.fx) < 2e-3) break;  // < 0.002 px anywhere
+      return c;
+    };
+    calibration = calibrate_full();
+    if (calibration.summary.success && !world.horizontal()) {
+      std::vector<Eigen::Vector3d> held_raw;
+      CalibrationProblem held = InliersOf(problem, calibration, &raw_dirs, &held_raw);
+      CalibrationResult fit;
+      const CalibrationProblem* fitted_problem = &problem;
+      const CalibrationResult* last = &calibration;
+      bool moved = false;
+      for (int a = 1; a < affine_rounds; ++a) {
+        double change = 0;
+        if (!UpdatePlaneCorrection(*fitted_problem, *last, &result->plane_correction, &change)) break;
+        if (change * std::abs(last->intrinsics.fx) < 2e-3) break;  // < 0.002 px anywhere
+        held.cam_from_enu = last->cam_from_enu;
+        held.intrinsics = last->intrinsics;
+        const IntrinsicsParamSet solved = last->summary.solved;
+        ApplyPlaneCorrection(result->plane_correction, held.cam_from_enu, held_raw, &held);
+        fit = Calibrate(held, HeldFitOptions(calibrate_options, solved));
+        moved = true;
+        if (!fit.summary.success) break;
+        fitted_problem = &held;
+        last = &fit;
+      }
+      if (moved) {
+        problem.cam_from_enu = last->cam_from_enu;
+        problem.intrinsics = last->intrinsics;
+        ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
+        calibration = calibrate_full();
+      }
     }
     if (!calibration.summary.success) {
       result->calibration = std::move(calibration);
