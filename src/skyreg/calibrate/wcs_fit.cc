@@ -30,14 +30,30 @@ std::vector<std::pair<int, int>> Terms(int lowest, int order) {
   return terms;
 }
 
-double Monomial(double u, double v, int p, int q) { return std::pow(u, p) * std::pow(v, q); }
+// x^n for a small n >= 0 by products (std::pow's log and exp cost 6 % of a small blind solve).
+double IntPow(double x, int n) {
+  double r = 1;
+  for (int i = 0; i < n; ++i) r *= x;
+  return r;
+}
 
-// Sum of m(p, q) u^p v^q over the matrix.
+double Monomial(double u, double v, int p, int q) { return IntPow(u, p) * IntPow(v, q); }
+
+// Sum of m(p, q) u^p v^q over the matrix (SIP orders stay below kMaxPowers).
 double Polynomial(const Eigen::MatrixXd& m, double u, double v) {
+  constexpr int kMaxPowers = 16;
+  const int n = static_cast<int>(m.rows());
+  SKYREG_CHECK(n <= kMaxPowers, "SIP matrix of " << n << " rows");
+  double up[kMaxPowers], vp[kMaxPowers];
+  up[0] = vp[0] = 1;
+  for (int i = 1; i < n; ++i) {
+    up[i] = up[i - 1] * u;
+    vp[i] = vp[i - 1] * v;
+  }
   double sum = 0;
-  for (int p = 0; p < m.rows(); ++p) {
-    for (int q = 0; q + p < m.rows(); ++q) {
-      if (m(p, q) != 0) sum += m(p, q) * Monomial(u, v, p, q);
+  for (int p = 0; p < n; ++p) {
+    for (int q = 0; q + p < n; ++q) {
+      if (m(p, q) != 0) sum += m(p, q) * (up[p] * vp[q]);
     }
   }
   return sum;
@@ -62,7 +78,7 @@ Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
                      << terms.size() << " polynomial terms (rank " << qr.rank() << ")");
   Eigen::MatrixXd coefficients = qr.solve(targets);
   for (size_t t = 0; t < terms.size(); ++t) {
-    coefficients.row(t) /= std::pow(scale, terms[t].first + terms[t].second);
+    coefficients.row(t) /= IntPow(scale, terms[t].first + terms[t].second);
   }
   return coefficients;
 }
