@@ -416,14 +416,18 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
   Stopwatch clock;
   const float threshold = static_cast<float>(options.threshold_sigma);
   const size_t pixels = size_t(image.width) * image.height;
-  const size_t step = std::max<size_t>(1, pixels / 250000);
+  // ~50k sampled pixels (the MAD's relative error is then ~0.4 %, 0.02 sigma at a 5-sigma
+  // threshold; its two selections over 250k were 60 % of the detection of a 0.26 Mpx frame),
+  // at an odd step so that the samples do not keep one phase of 8-pixel JPEG blocks.
+  size_t step = std::max<size_t>(1, pixels / 50000);
+  if (step % 2 == 0) ++step;
   // The runs are cut at the threshold before the noise scale below is known; the scale is
   // never below 1, so every pixel that can pass the final cut is among them.
   RunSet set = SignificanceRuns(image, bkg, sigma_px, threshold, step, threads);
   // Correlated noise (JPEG blocks, demosaicing, binning) makes the filtered noise larger than
   // rms * sqrt(sum g^2) predicts for white noise. Measure the significance map's own robust
-  // sigma (1.4826 MAD of ~250k sampled pixels; the few star pixels barely move it) and
-  // rescale when it is larger, so the threshold stays in true sigma.
+  // sigma (1.4826 MAD of the sampled pixels; the few star pixels barely move it) and rescale
+  // when it is larger, so the threshold stays in true sigma.
   {
     std::vector<float>& sample = set.sample;
     auto mid = sample.begin() + sample.size() / 2;
