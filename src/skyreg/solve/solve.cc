@@ -513,12 +513,15 @@ CalibrateOptions HeldFitOptions(const CalibrateOptions& options, const Intrinsic
 // BIC wins: a term stays when it lowers the RSS by more than ln(N) unit variances (about a
 // 2.2-sigma coefficient at N = 140), so a coefficient the stars determine only weakly, whose
 // polynomial would grow unchecked beyond the outermost star, is left out. Returns false when
-// the solved set is kept; else *chosen is the better set and *calibration its fit.
+// the solved set is kept (its explanation appended to *calibration's parameter choice); else
+// *chosen is the better set and *chosen_fit its fit to *calibration's inliers, held (the
+// caller's last full calibration reports it).
 bool ChooseSupportedDistortion(const CalibrationProblem& problem,
                                const CalibrateOptions& options,
                                CalibrationResult* calibration,
                                IntrinsicsParamSet* chosen,
-                               std::string* explanation) {
+                               std::string* explanation,
+                               CalibrationResult* chosen_fit) {
   const IntrinsicsParamSet full = calibration->summary.solved;
   if (full.radial_terms == 0 && !full.tangential) return false;
   // Every candidate is fitted to the fullest fit's inliers, held (no rejection of its own), so
@@ -557,7 +560,7 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
     if (candidate.radial_terms < 2) reduced.intrinsics.k2 = 0;
     if (candidate.radial_terms < 1) reduced.intrinsics.k1 = 0;
     if (!candidate.tangential) reduced.intrinsics.p1 = reduced.intrinsics.p2 = 0;
-    const CalibrationResult c = Calibrate(reduced, HeldFitOptions(options, candidate));
+    CalibrationResult c = Calibrate(reduced, HeldFitOptions(options, candidate));
     if (!c.summary.success || c.summary.n_used != static_cast<int>(reduced.stars.size())) break;
     double rss = 0;
     for (const CalibrationStarResidual& r : c.residuals) rss += r.residual_px.squaredNorm();
@@ -566,6 +569,7 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
     if (b < best_bic) {
       best_bic = b;
       *chosen = candidate;
+      *chosen_fit = std::move(c);
       changed = true;
     }
   }
@@ -577,25 +581,6 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
   }
   why << ": chose " << chosen->ToString();
   *explanation = why.str();
-  // The chosen set's reported fit: a full calibration (its own rejection and covariance).
-  CalibrationProblem reduced = problem;
-  WarmStart(*calibration, &reduced);
-  if (chosen->radial_terms < 3) reduced.intrinsics.k3 = 0;
-  if (chosen->radial_terms < 2) reduced.intrinsics.k2 = 0;
-  if (chosen->radial_terms < 1) reduced.intrinsics.k1 = 0;
-  if (!chosen->tangential) reduced.intrinsics.p1 = reduced.intrinsics.p2 = 0;
-  CalibrateOptions o = options;
-  o.auto_params = false;
-  o.params = *chosen;
-  CalibrationResult best = Calibrate(reduced, o);
-  if (!best.summary.success || best.residuals.size() != calibration->residuals.size()) {
-    why << " (its full fit failed: kept " << full.ToString() << ")";
-    *explanation = why.str();
-    calibration->summary.param_choice += "; " + *explanation;
-    return false;
-  }
-  best.summary.param_choice = calibration->summary.param_choice + "; " + *explanation;
-  *calibration = std::move(best);
   return true;
 }
 
@@ -653,47 +638,54 @@ void RefineSolution(const ObservedField& field,
     if (!world.horizontal()) {
       ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
     }
-    auto calibrate_full = [&]() {
-      CalibrationResult c = Calibrate(problem, calibrate_options);
-      if (c.summary.success && calibrate_options.auto_params && !model_tested) {
-        model_tested = true;
-        IntrinsicsParamSet chosen;
-        if (ChooseSupportedDistortion(problem, calibrate_options, &c, &chosen, &model_choice)) {
-          calibrate_options.auto_params = false;
-          calibrate_options.params = chosen;
-        }
-      } else if (c.summary.success && !model_choice.empty()) {
-        c.summary.param_choice += "; " + model_choice;
+    calibration = Calibrate(problem, calibrate_options);
+    // A narrower distortion model chosen here is fitted held below and reported by the last
+    // full calibration.
+    bool refit = false;
+    CalibrationResult chosen_fit;
+    if (calibration.summary.success && calibrate_options.auto_params && !model_tested) {
+      model_tested = true;
+      IntrinsicsParamSet chosen;
+      if (ChooseSupportedDistortion(problem, calibrate_options, &calibration, &chosen,
+                                    &model_choice, &chosen_fit)) {
+        calibrate_options.auto_params = false;
+        calibrate_options.params = chosen;
+        refit = true;
       }
-      return c;
-    };
-    calibration = calibrate_full();
-    if (calibration.summary.success && !world.horizontal()) {
+    } else if (calibration.summary.success && !model_choice.empty()) {
+      calibration.summary.param_choice += "; " + model_choice;
+    }
+    if (calibration.summary.success && (refit || !world.horizontal())) {
       std::vector<Eigen::Vector3d> held_raw;
       CalibrationProblem held = InliersOf(problem, calibration, &raw_dirs, &held_raw);
       CalibrationResult fit;
       const CalibrationProblem* fitted_problem = &problem;
       const CalibrationResult* last = &calibration;
-      bool moved = false;
+      if (refit) {
+        fit = std::move(chosen_fit);
+        fitted_problem = &held;
+        last = &fit;
+      }
       for (int a = 1; a < affine_rounds; ++a) {
         double change = 0;
         if (!UpdatePlaneCorrection(*fitted_problem, *last, &result->plane_correction, &change)) break;
         if (change * std::abs(last->intrinsics.fx) < 2e-3) break;  // < 0.002 px anywhere
-        held.cam_from_enu = last->cam_from_enu;
-        held.intrinsics = last->intrinsics;
+        WarmStart(*last, &held);
         const IntrinsicsParamSet solved = last->summary.solved;
         ApplyPlaneCorrection(result->plane_correction, held.cam_from_enu, held_raw, &held);
         fit = Calibrate(held, HeldFitOptions(calibrate_options, solved));
-        moved = true;
+        refit = true;
         if (!fit.summary.success) break;
         fitted_problem = &held;
         last = &fit;
       }
-      if (moved) {
-        problem.cam_from_enu = last->cam_from_enu;
-        problem.intrinsics = last->intrinsics;
-        ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
-        calibration = calibrate_full();
+      if (refit) {
+        WarmStart(*last, &problem);
+        if (!world.horizontal()) {
+          ApplyPlaneCorrection(result->plane_correction, problem.cam_from_enu, raw_dirs, &problem);
+        }
+        calibration = Calibrate(problem, calibrate_options);
+        if (calibration.summary.success) calibration.summary.param_choice += "; " + model_choice;
       }
     }
     if (!calibration.summary.success) {
