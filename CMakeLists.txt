@@ -39,6 +39,8 @@ pkg_check_modules(LIBTIFF REQUIRED IMPORTED_TARGET libtiff-4)
 pkg_check_modules(LIBPNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 find_package(JPEG REQUIRED)
+# cfitsio and cairo are opened on first use, not linked (cmake/SkyregLazyLibraries.cmake).
+include(cmake/SkyregLazyLibraries.cmake)
 
 if(SKYREG_BUILD_TESTS)
   enable_testing()
