@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <random>
 
+#include "skyreg/calibrate/reprojection_problem.h"
 #include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
@@ -36,6 +37,69 @@ double TrueModelRmsPx(const CalibrationProblem& problem, const SyntheticTruth& t
     sum += (star.uv_px - uv).squaredNorm();
   }
   return std::sqrt(sum / (2.0 * problem.stars.size()));
+}
+
+// The hand-written Jacobians of the star residual against Ceres' automatic differentiation of
+// the templated functor (an independent way to differentiate the same projection): mirrored
+// and not, every distortion term, single and separate focal lengths, quaternions of norm 1 and
+// slightly off (the solver's ambient coordinates are not exactly unit between steps).
+TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiation) {
+  using reprojection::ChainReprojectionCost;
+  using reprojection::ReprojectionCostAnalytic;
+  using reprojection::ScaledIntrinsics;
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  const char* sets[] = {"f,pp,k1,k2,k3,p", "fxfy,pp,k1", "f", "none", "f,k1,k2,p"};
+  int compared = 0;
+  for (int trial = 0; trial < 200; ++trial) {
+    Intrinsics k;
+    k.width = 2000;
+    k.height = 1500;
+    k.fx = (trial % 3 == 0 ? -1 : 1) * (1500 + 500 * uni(rng));
+    k.fy = std::abs(k.fx) * (1 + 0.01 * uni(rng));
+    k.cx = 1000 + 30 * uni(rng);
+    k.cy = 750 + 30 * uni(rng);
+    k.k1 = 0.05 * uni(rng);
+    k.k2 = 0.01 * uni(rng);
+    k.k3 = 0.002 * uni(rng);
+    k.p1 = 1e-3 * uni(rng);
+    k.p2 = 1e-3 * uni(rng);
+    const ScaledIntrinsics scaled(k, IntrinsicsParamSet::Parse(sets[trial % 5]));
+    const Eigen::Vector3d dir = Eigen::Vector3d(0.3 * uni(rng), 0.3 * uni(rng), 1).normalized();
+    Eigen::Quaterniond q(Eigen::AngleAxisd(0.2 * uni(rng), Eigen::Vector3d(uni(rng), uni(rng), uni(rng)).normalized()));
+    if (trial % 2 == 1) q.coeffs() *= 1 + 1e-3 * uni(rng);
+    const Eigen::Vector2d uv_obs(1000 + 500 * uni(rng), 700 + 400 * uni(rng));
+    const double inv_sigma = 1.0 / (0.1 + uni(rng) * uni(rng));
+    ceres::AutoDiffCostFunction<ChainReprojectionCost<1>, 2, 4, ScaledIntrinsics::kBlockSize> automatic(
+        new ChainReprojectionCost<1>{dir, uv_obs, inv_sigma, &scaled});
+    const ReprojectionCostAnalytic analytic(dir, uv_obs, inv_sigma, &scaled);
+    const double* parameters[2] = {q.coeffs().data(), scaled.block()};
+    double r_auto[2], r_analytic[2], jq_auto[8], jq_analytic[8], jk_auto[18], jk_analytic[18];
+    double* j_auto[2] = {jq_auto, jk_auto};
+    double* j_analytic[2] = {jq_analytic, jk_analytic};
+    ASSERT_TRUE(automatic.Evaluate(parameters, r_auto, j_auto));
+    ASSERT_TRUE(analytic.Evaluate(parameters, r_analytic, j_analytic));
+    // The same value to rounding (the compiler contracts and vectorises the double and the Jet
+    // arithmetic differently), and Jacobians relative to the row's largest entry likewise.
+    for (int i = 0; i < 2; ++i) {
+      EXPECT_NEAR(r_analytic[i], r_auto[i], 1e-12 * std::max(1.0, std::abs(r_auto[i]))) << "trial " << trial;
+    }
+    for (int row = 0; row < 2; ++row) {
+      double scale_q = 0, scale_k = 0;
+      for (int c = 0; c < 4; ++c) scale_q = std::max(scale_q, std::abs(jq_auto[row * 4 + c]));
+      for (int c = 0; c < 9; ++c) scale_k = std::max(scale_k, std::abs(jk_auto[row * 9 + c]));
+      for (int c = 0; c < 4; ++c) {
+        EXPECT_NEAR(jq_analytic[row * 4 + c], jq_auto[row * 4 + c], 1e-12 * scale_q)
+            << "trial " << trial << " quaternion row " << row << " col " << c;
+      }
+      for (int c = 0; c < scaled.NumFree(); ++c) {
+        EXPECT_NEAR(jk_analytic[row * 9 + c], jk_auto[row * 9 + c], 1e-12 * scale_k)
+            << "trial " << trial << " set " << sets[trial % 5] << " row " << row << " slot " << c;
+      }
+    }
+    ++compared;
+  }
+  EXPECT_EQ(compared, 200);
 }
 
 TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {

@@ -96,6 +96,96 @@ void ScaledIntrinsics::SetParamSet(const IntrinsicsParamSet& set) {
   set_.Reduce(base, reduced);
   block_.fill(0.0);
   for (int k = 0; k < n_free_; ++k) block_[k] = reduced[k] / scale_[k];
+  // Expand is linear in the block: column k is Expand(e_k) - Expand(0).
+  expand_jacobian_.fill(0.0);
+  std::array<double, kBlockSize> zero{}, unit{}, full0{}, full1{};
+  Expand(zero.data(), full0.data());
+  for (int k = 0; k < n_free_; ++k) {
+    unit.fill(0.0);
+    unit[k] = 1.0;
+    Expand(unit.data(), full1.data());
+    for (int i = 0; i < kBlockSize; ++i) expand_jacobian_[i * kBlockSize + k] = full1[i] - full0[i];
+  }
+}
+
+bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double* residuals,
+                                        double** jacobians) const {
+  using L = IntrinsicsLayout;
+  constexpr int kN = ScaledIntrinsics::kBlockSize;
+  const Eigen::Map<const Eigen::Quaterniond> q(parameters[0]);
+  double full[L::kNumParams];
+  intrinsics_->Expand(parameters[1], full);
+  // p = q * d as Eigen computes it: t = 2 u x d, p = d + w t + u x t (u the vector part).
+  const Eigen::Vector3d u = q.vec();
+  const Eigen::Vector3d t = 2.0 * u.cross(dir_in_world_);
+  const Eigen::Vector3d p = dir_in_world_ + q.w() * t + u.cross(t);
+  double uv[2];
+  ImgFromCam(full, p.data(), uv);
+  residuals[0] = (uv[0] - uv_obs_px_.x()) * inv_sigma_;
+  residuals[1] = (uv[1] - uv_obs_px_.y()) * inv_sigma_;
+  if (jacobians == nullptr) return true;
+
+  const double xn = p.x() / p.z(), yn = p.y() / p.z();
+  const double x2 = xn * xn, y2 = yn * yn, xy = xn * yn, r2 = x2 + y2;
+  const double fx = full[L::kFx], fy = full[L::kFy];
+  if (jacobians[0] != nullptr) {
+    double radial, j00, j01, j11;
+    camera_internal::DistortionJacobian(full, xn, yn, &radial, &j00, &j01, &j11);
+    // d(u, v)/dp = diag(fx, fy) J_distortion d(xn, yn)/dp, in sigmas.
+    const double iz = 1.0 / p.z();
+    Eigen::Matrix<double, 2, 3> d_norm;
+    d_norm << iz, 0, -xn * iz, 0, iz, -yn * iz;
+    Eigen::Matrix2d d_dist;
+    d_dist << fx * j00, fx * j01, fy * j01, fy * j11;
+    const Eigen::Matrix<double, 2, 3> d_uv_p = inv_sigma_ * (d_dist * d_norm);
+    auto skew = [](const Eigen::Vector3d& a) {
+      Eigen::Matrix3d m;
+      m << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
+      return m;
+    };
+    // dp/du = -2 w [d]x - [t]x - 2 [u]x [d]x, dp/dw = t.
+    const Eigen::Matrix3d d_skew = skew(dir_in_world_);
+    const Eigen::Matrix3d dp_du = -2.0 * q.w() * d_skew - skew(t) - 2.0 * skew(u) * d_skew;
+    Eigen::Map<Eigen::Matrix<double, 2, 4, Eigen::RowMajor>> jq(jacobians[0]);
+    jq.leftCols<3>() = d_uv_p * dp_du;
+    jq.col(3) = d_uv_p * t;
+  }
+  if (jacobians[1] != nullptr) {
+    const double xd_rad = 1.0 + r2 * (full[L::kK1] + r2 * (full[L::kK2] + r2 * full[L::kK3]));
+    const double xd = xn * xd_rad + 2.0 * full[L::kP1] * xy + full[L::kP2] * (r2 + 2.0 * x2);
+    const double yd = yn * xd_rad + full[L::kP1] * (r2 + 2.0 * y2) + 2.0 * full[L::kP2] * xy;
+    // d(u, v)/d(full parameters), in sigmas.
+    double du[L::kNumParams] = {0}, dv[L::kNumParams] = {0};
+    du[L::kFx] = xd;
+    du[L::kCx] = 1.0;
+    dv[L::kFy] = yd;
+    dv[L::kCy] = 1.0;
+    const double r4 = r2 * r2, r6 = r4 * r2;
+    du[L::kK1] = fx * xn * r2;
+    du[L::kK2] = fx * xn * r4;
+    du[L::kK3] = fx * xn * r6;
+    du[L::kP1] = fx * 2.0 * xy;
+    du[L::kP2] = fx * (r2 + 2.0 * x2);
+    dv[L::kK1] = fy * yn * r2;
+    dv[L::kK2] = fy * yn * r4;
+    dv[L::kK3] = fy * yn * r6;
+    dv[L::kP1] = fy * (r2 + 2.0 * y2);
+    dv[L::kP2] = fy * 2.0 * xy;
+    const auto& e = intrinsics_->ExpandJacobian();
+    double* jk = jacobians[1];
+    for (int k = 0; k < kN; ++k) {
+      double su = 0, sv = 0;
+      for (int i = 0; i < L::kNumParams; ++i) {
+        const double c = e[i * kN + k];
+        if (c == 0) continue;
+        su += du[i] * c;
+        sv += dv[i] * c;
+      }
+      jk[k] = su * inv_sigma_;
+      jk[kN + k] = sv * inv_sigma_;
+    }
+  }
+  return true;
 }
 
 Intrinsics ScaledIntrinsics::Current() const {
@@ -243,9 +333,7 @@ SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {
     if (!o.used) continue;
     ScaledIntrinsics* k = &cameras_[o.camera].intrinsics;
     if (o.chain[1] < 0) {
-      using Cost = ChainReprojectionCost<1>;
-      auto* cost = new ceres::AutoDiffCostFunction<Cost, 2, 4, ScaledIntrinsics::kBlockSize>(
-          new Cost{o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k});
+      auto* cost = new ReprojectionCostAnalytic(o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k);
       problem.AddResidualBlock(cost, loss, rotations_[o.chain[0]].data(), k->block());
     } else {
       using Cost = ChainReprojectionCost<2>;

@@ -87,6 +87,9 @@ class ScaledIntrinsics {
     for (int k = 0; k < n_free_; ++k) reduced[k] = block[k] * T(scale_[k]);
     set_.Expand(reduced, initial_, full);
   }
+  // d full[i] / d block[k] at row-major [i * kBlockSize + k] (Expand is linear in the block;
+  // zero for the slots past NumFree()).
+  const std::array<double, kBlockSize * kBlockSize>& ExpandJacobian() const { return expand_jacobian_; }
 
  private:
   Intrinsics initial_;
@@ -94,6 +97,7 @@ class ScaledIntrinsics {
   int n_free_ = 0;
   std::array<double, kBlockSize> scale_{};
   std::array<double, kBlockSize> block_{};
+  std::array<double, kBlockSize * kBlockSize> expand_jacobian_{};
 };
 
 // Reprojection residual in sigmas of one star through a chain of kChain rotations (outermost
@@ -135,6 +139,28 @@ struct ChainReprojectionCost {
     residual[1] = (uv[1] - T(uv_obs_px.y())) * T(inv_sigma);
     return true;
   }
+};
+
+// ChainReprojectionCost<1> with its Jacobians written out (the star solve's hot loop: Ceres'
+// Jets of 13 components made 40-50 % of a blind solve's CPU). Same residual, computed by the
+// same double code; Jacobians with respect to the quaternion's four stored coefficients (x, y,
+// z, w: the ambient space EigenQuaternionManifold expects, as automatic differentiation of
+// Eigen's q * v gives them) and to the scaled intrinsics block. Checked against
+// AutoDiffCostFunction<ChainReprojectionCost<1>> in calibrate_test.
+class ReprojectionCostAnalytic final : public ceres::SizedCostFunction<2, 4, ScaledIntrinsics::kBlockSize> {
+ public:
+  ReprojectionCostAnalytic(const Eigen::Vector3d& dir_in_world, const Eigen::Vector2d& uv_obs_px,
+                           double inv_sigma, const ScaledIntrinsics* intrinsics)
+      : dir_in_world_(dir_in_world), uv_obs_px_(uv_obs_px), inv_sigma_(inv_sigma),
+        intrinsics_(intrinsics) {}
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override;
+
+ private:
+  Eigen::Vector3d dir_in_world_;
+  Eigen::Vector2d uv_obs_px_;
+  double inv_sigma_;
+  const ScaledIntrinsics* intrinsics_;  // outlives the Ceres problem
 };
 
 // Gaussian prior on a camera's principal point: ((cx, cy) - centre) / sigma, in pixels.
