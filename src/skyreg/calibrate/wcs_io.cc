@@ -1,7 +1,6 @@
 // skyreg/calibrate/wcs_io.cc: the wcslib / cfitsio facade of the WCS output (see wcs.h).
 // wcslib and cfitsio headers appear only in this file; their status codes become InputError
 // carrying the library's own message.
-#include <fitsio.h>
 #include <wcslib/wcs.h>
 #include <wcslib/wcshdr.h>
 #include <wcslib/wcsutil.h>
@@ -10,10 +9,14 @@
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
+#include <fstream>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/calibrate/wcs_internal.h"
+#include "skyreg/util/cfitsio_api.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/output_file.h"
 
@@ -61,6 +64,15 @@ std::string IntCard(const std::string& key, long value, const std::string& comme
   std::snprintf(buffer, sizeof buffer, "%-8.8s= %20ld / %s", key.c_str(), value, comment.c_str());
   return Card(buffer);
 }
+// FITS logical card: T or F right-justified in column 30 (FITS 4.0 sec. 4.2.2).
+std::string LogicalCard(const std::string& key, bool value, const std::string& comment) {
+  char buffer[96];
+  std::snprintf(
+      buffer, sizeof buffer, "%-8.8s= %20s / %s", key.c_str(), value ? "T" : "F", comment.c_str());
+  return Card(buffer);
+}
+// FITS files are sequences of 2880-byte blocks (FITS 4.0 sec. 3.1).
+constexpr size_t kFitsBlock = 2880;
 std::string RealCard(const std::string& key, double value, const std::string& comment = "") {
   char buffer[96];
   std::snprintf(buffer,
@@ -102,10 +114,10 @@ void SipCards(const char* name,
 void FitsRequire(int status, const std::string& what) {
   if (status == 0) return;
   char text[FLEN_STATUS] = {0};
-  fits_get_errstatus(status, text);
+  Cfitsio().fits_get_errstatus(status, text);
   std::string stack;
   char message[FLEN_ERRMSG];
-  while (fits_read_errmsg(message)) stack += std::string(" | ") + message;
+  while (Cfitsio().fits_read_errmsg(message)) stack += std::string(" | ") + message;
   SKYREG_REQUIRE(false, what << ": cfitsio: " << text << stack);
 }
 
@@ -113,14 +125,14 @@ struct FitsCloser {
   fitsfile* file = nullptr;
   ~FitsCloser() {
     int status = 0;
-    if (file) fits_close_file(file, &status);
+    if (file) Cfitsio().fits_close_file(file, &status);
   }
 };
 
 void WriteCards(fitsfile* file, const WcsSolution& wcs, const std::string& path) {
   int status = 0;
   for (const std::string& card : wcs.HeaderCards()) {
-    fits_write_record(file, card.c_str(), &status);
+    Cfitsio().fits_write_record(file, card.c_str(), &status);
     FitsRequire(status, path + ": writing '" + card.substr(0, 8) + "'");
   }
 }
@@ -166,8 +178,8 @@ void DeleteWcsKeywords(fitsfile* file) {
   }
   for (const std::string& key : keys) {
     int status = 0;
-    while (status == 0) fits_delete_key(file, key.c_str(), &status);  // duplicates too
-    fits_clear_errmsg();
+    while (status == 0) Cfitsio().fits_delete_key(file, key.c_str(), &status);  // duplicates too
+    Cfitsio().fits_clear_errmsg();
   }
 }
 
@@ -259,21 +271,39 @@ std::vector<std::string> WcsSolution::HeaderCards() const {
 }
 
 void WriteWcsHeader(const std::string& path, const WcsSolution& wcs) {
-  // A plain path, written atomically: cfitsio only ever sees the temporary file's name, and
-  // through fits_create_diskfile, which does not parse the extended file-name syntax.
+  // Written by hand, not through cfitsio: this is the one FITS write of a JPEG/TIFF solve with
+  // --wcs, and opening cfitsio (Debian's pulls libcurl-gnutls and ~30 libraries) cost 7.6 ms of
+  // the 41 ms orion_belt blind solve (perf stat -r 30, idle). The file is only a primary header
+  // with no data (FITS 4.0 sec. 3.3, 4.4.1): the mandatory SIMPLE / BITPIX / NAXIS cards, EXTEND,
+  // the cards HeaderCards() already formats (wcslib's wcshdo plus our SIP cards, 80 characters
+  // each), END, and spaces up to a multiple of 2880 bytes. wcs_test checks it against the
+  // cfitsio-written form with cfitsio and astropy. AddWcsToFits (editing a real FITS file) and
+  // every reader still use cfitsio.
+  std::vector<std::string> cards = {
+      LogicalCard("SIMPLE", true, "file does conform to FITS standard"),
+      IntCard("BITPIX", 8, "number of bits per data pixel"),
+      IntCard("NAXIS", 0, "number of data axes"),
+      LogicalCard("EXTEND", true, "FITS dataset may contain extensions")};
+  for (std::string& card : wcs.HeaderCards()) cards.push_back(std::move(card));
+  cards.push_back(Card("END"));
+  std::string header;
+  for (std::string& card : cards) {
+    // Header text is printable ASCII only (FITS 4.0 sec. 4.1.1): any other byte (a UTF-8 path
+    // in a COMMENT) becomes a space, as cfitsio's fits_write_record does.
+    for (char& c : card) {
+      if (c < 0x20 || c > 0x7e) c = ' ';
+    }
+    header += card;
+  }
+  header.resize((header.size() + kFitsBlock - 1) / kFitsBlock * kFitsBlock, ' ');
+
   OutputFile output(path, "WCS file");
-  output.RemoveTemporary();
   {
-    FitsCloser out;
-    int status = 0;
-    fits_create_diskfile(&out.file, output.temporary().c_str(), &status);
-    FitsRequire(status, path + ": cannot create");
-    fits_create_img(out.file, BYTE_IMG, 0, nullptr, &status);
-    FitsRequire(status, path + ": cannot create the primary HDU");
-    WriteCards(out.file, wcs, path);
-    fits_close_file(out.file, &status);
-    out.file = nullptr;
-    FitsRequire(status, path + ": closing");
+    std::ofstream out(output.temporary(), std::ios::binary | std::ios::trunc);
+    SKYREG_REQUIRE(out, path << ": cannot open for writing");
+    out.write(header.data(), static_cast<std::streamsize>(header.size()));
+    out.flush();
+    SKYREG_REQUIRE(out, path << ": write failed (disk full?)");
   }
   output.Commit();
 }
@@ -285,23 +315,23 @@ void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolut
   int status = 0;
   FitsCloser in;
   // fits_open_diskfile: "img[1].fits" is a file name, not an HDU selector.
-  fits_open_diskfile(&in.file, src.c_str(), READONLY, &status);
+  Cfitsio().fits_open_diskfile(&in.file, src.c_str(), READONLY, &status);
   FitsRequire(status, src + ": cannot open");
   // The first HDU holding a 2-D image, checked before anything is written.
   int n_hdus = 0;
-  fits_get_num_hdus(in.file, &n_hdus, &status);
+  Cfitsio().fits_get_num_hdus(in.file, &n_hdus, &status);
   FitsRequire(status, src + ": counting HDUs");
   int image_hdu = 0;
   for (int hdu = 1; hdu <= n_hdus && image_hdu == 0; ++hdu) {
     int type = 0, naxis = 0;
-    fits_movabs_hdu(in.file, hdu, &type, &status);
+    Cfitsio().fits_movabs_hdu(in.file, hdu, &type, &status);
     FitsRequire(status, src + ": moving to HDU " + std::to_string(hdu));
     if (type != IMAGE_HDU) continue;
-    fits_get_img_dim(in.file, &naxis, &status);
+    Cfitsio().fits_get_img_dim(in.file, &naxis, &status);
     FitsRequire(status, src + ": reading NAXIS");
     if (naxis < 2) continue;
     long naxes[2] = {0, 0};
-    fits_get_img_size(in.file, 2, naxes, &status);
+    Cfitsio().fits_get_img_size(in.file, 2, naxes, &status);
     FitsRequire(status, src + ": reading the image size");
     SKYREG_REQUIRE(naxes[0] == wcs.width && naxes[1] == wcs.height,
                    src << ": image is " << naxes[0] << " x " << naxes[1]
@@ -315,16 +345,16 @@ void AddWcsToFits(const std::string& src, const std::string& dst, const WcsSolut
   {
     FitsCloser out;
     const std::string temporary = output.temporary().string();
-    fits_create_diskfile(&out.file, temporary.c_str(), &status);
+    Cfitsio().fits_create_diskfile(&out.file, temporary.c_str(), &status);
     FitsRequire(status, dst + ": cannot create");
-    fits_copy_file(in.file, out.file, 1, 1, 1, &status);
+    Cfitsio().fits_copy_file(in.file, out.file, 1, 1, 1, &status);
     FitsRequire(status, dst + ": copying " + src);
     int type = 0;
-    fits_movabs_hdu(out.file, image_hdu, &type, &status);
+    Cfitsio().fits_movabs_hdu(out.file, image_hdu, &type, &status);
     FitsRequire(status, dst + ": moving to HDU " + std::to_string(image_hdu));
     DeleteWcsKeywords(out.file);
     WriteCards(out.file, wcs, dst);
-    fits_close_file(out.file, &status);
+    Cfitsio().fits_close_file(out.file, &status);
     out.file = nullptr;
     FitsRequire(status, dst + ": closing");
   }

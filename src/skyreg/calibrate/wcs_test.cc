@@ -4,6 +4,7 @@
 // (issue 6). Skipped with a message when astropy is absent.
 #include "skyreg/calibrate/wcs.h"
 
+#include <fitsio.h>
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -12,10 +13,12 @@
 #include <filesystem>
 #include <fstream>
 #include <sstream>
+#include <string>
+#include <vector>
 
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/sky/time.h"
+#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -184,6 +187,96 @@ TEST(FitTanSip, PaperCameraMeetsTheToleranceAndAstropyAgrees) {
   RecordProperty("paper_worst_px", std::to_string(worst_px));
   std::printf("paper camera: %s; astropy vs model worst %.5f px\n", wcs.message.c_str(), worst_px);
   std::filesystem::remove(path);
+}
+
+// WriteWcsHeader writes the header-only .wcs file by hand (wcs_io.cc says why: cfitsio's
+// load); the reference is the same cards written by cfitsio itself (fits_create_img with
+// NAXIS = 0, then fits_write_record, as WriteWcsHeader did before). cfitsio must read the hand
+// written file as the same header, and astropy must find it standard-conforming
+// (HDUList.verify('exception')) and map pixels to the sky exactly as from cfitsio's file.
+TEST(FitTanSip, WcsHeaderFileReadsAsTheCfitsioWrittenOne) {
+  const Camera camera = PaperCamera();
+  const WcsSolution wcs = FitTanSip(camera.intrinsics, camera.cam_from_enu, BeijingFrame(1010));
+  ASSERT_GE(wcs.sip_order, 3);
+  const auto ours = TempPath("ours.wcs");
+  const auto reference = TempPath("cfitsio.wcs");
+  WriteWcsHeader(ours.string(), wcs);
+  {
+    std::filesystem::remove(reference);
+    fitsfile* file = nullptr;
+    int status = 0;
+    fits_create_diskfile(&file, reference.c_str(), &status);
+    fits_create_img(file, BYTE_IMG, 0, nullptr, &status);
+    for (const std::string& card : wcs.HeaderCards())
+      fits_write_record(file, card.c_str(), &status);
+    fits_close_file(file, &status);
+    ASSERT_EQ(status, 0) << "cfitsio writing the reference";
+  }
+  // FITS files are whole 2880-byte blocks.
+  EXPECT_EQ(std::filesystem::file_size(ours) % 2880, 0u);
+
+  // cfitsio reads both as the same records, in the same order, except the two COMMENT cards
+  // cfitsio adds after EXTEND (the FITS reference).
+  auto records = [](const std::filesystem::path& path) {
+    fitsfile* file = nullptr;
+    int status = 0;
+    fits_open_diskfile(&file, path.c_str(), READONLY, &status);
+    int n_keys = 0, more = 0;
+    fits_get_hdrspace(file, &n_keys, &more, &status);
+    std::vector<std::string> cards;
+    for (int i = 1; i <= n_keys; ++i) {
+      char card[FLEN_CARD] = {0};
+      fits_read_record(file, i, card, &status);
+      if (std::string(card).rfind("COMMENT   FITS (Flexible", 0) == 0 ||
+          std::string(card).rfind("COMMENT   and Astrophysics", 0) == 0)
+        continue;
+      cards.push_back(card);
+    }
+    int hdus = 0;
+    fits_get_num_hdus(file, &hdus, &status);
+    EXPECT_EQ(hdus, 1) << path;
+    fits_close_file(file, &status);
+    EXPECT_EQ(status, 0) << "cfitsio reading " << path;
+    return cards;
+  };
+  const std::vector<std::string> our_cards = records(ours);
+  EXPECT_EQ(our_cards, records(reference));
+  EXPECT_EQ(our_cards.size(), wcs.HeaderCards().size() + 4);  // + SIMPLE BITPIX NAXIS EXTEND
+
+  if (!HaveAstropy()) {
+    std::filesystem::remove(ours);
+    std::filesystem::remove(reference);
+    GTEST_SKIP() << "astropy not found in " << kPython << ": skipping the astropy check";
+  }
+  const auto script = TempPath("compare.py");
+  {
+    std::ofstream out(script);
+    out << "import sys, warnings\n"
+           "import numpy as np\n"
+           "from astropy.io import fits\n"
+           "from astropy.wcs import WCS\n"
+           "warnings.simplefilter('ignore')\n"
+           "worlds = []\n"
+           "for path in sys.argv[1:3]:\n"
+           "    with fits.open(path) as hdul:\n"
+           "        hdul.verify('exception')\n"
+           "        assert len(hdul) == 1 and hdul[0].data is None\n"
+           "        w = WCS(hdul[0].header)\n"
+           "        assert w.sip is not None\n"
+           "        width, height = hdul[0].header['IMAGEW'], hdul[0].header['IMAGEH']\n"
+           "        u, v = np.meshgrid(np.linspace(0.5, width + 0.5, 33),\n"
+           "                           np.linspace(0.5, height + 0.5, 27))\n"
+           "        worlds.append(w.all_pix2world(np.c_[u.ravel(), v.ravel()], 1))\n"
+           "d = worlds[0] - worlds[1]\n"
+           "d[:, 0] = (d[:, 0] + 180) % 360 - 180\n"
+           "print(np.abs(d).max())\n"
+           "sys.exit(0 if np.abs(d).max() == 0 else 1)\n";
+  }
+  const std::string command =
+      std::string(kPython) + " " + script.string() + " " + ours.string() + " " + reference.string();
+  // Same cards, so astropy's sky positions must be identical (exit 0 only for a zero difference).
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  for (const auto& path : {ours, reference, script}) std::filesystem::remove(path);
 }
 
 TEST(FitTanSip, FitsImageCopyCarriesTheWcs) {

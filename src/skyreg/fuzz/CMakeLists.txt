@@ -49,7 +49,7 @@ endfunction()
 foreach(format fits png tiff jpeg raw any)
   skyreg_fuzz_target(image_${format} FORMAT ${format}
     SRCS ${FUZZ_DIR}/image_fuzz.cc ${HINTS_SRC}
-    DEPS skyreg_image skyreg_rig skyreg_sky skyreg_camera PkgConfig::CFITSIO)
+    DEPS skyreg_image skyreg_rig skyreg_sky skyreg_camera)
 endforeach()
 foreach(format kstars kstars_binary hip1 hip2 tycho2 csv auto)
   skyreg_fuzz_target(catalog_${format} FORMAT ${format}
@@ -58,7 +58,7 @@ endforeach()
 skyreg_fuzz_target(rig SRCS ${FUZZ_DIR}/rig_fuzz.cc ${HINTS_SRC}
   DEPS skyreg_rig skyreg_image skyreg_sky skyreg_camera)
 skyreg_fuzz_target(wcs SRCS ${FUZZ_DIR}/wcs_fuzz.cc ${WCS_IO_SRC}
-  DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen PkgConfig::CFITSIO PkgConfig::WCSLIB)
+  DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen skyreg_cfitsio_headers PkgConfig::WCSLIB)
 
 # The bad-input table (docs/fuzzing.md): every row runs the skyreg program on a hostile input
 # and checks the exit code and the words of the message; one CTest test per row.

@@ -1,7 +1,7 @@
-// The cfitsio facade: FITS image and header reading, FITS writing. fitsio.h stays in this file.
+// The cfitsio facade: FITS image and header reading, FITS writing. fitsio.h (through
+// util/cfitsio_api.h, which loads cfitsio on first use) stays in this file.
 #include <fcntl.h>
 #include <sys/stat.h>
-#include <fitsio.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -9,14 +9,15 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
-#include <cstdlib>
 #include <cstdint>
+#include <cstdlib>
 #include <cstring>
 #include <type_traits>
 #include <vector>
 
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
+#include "skyreg/util/cfitsio_api.h"
 #include "skyreg/util/output_file.h"
 
 namespace skyreg {
@@ -25,11 +26,11 @@ namespace {
 // cfitsio's text for `status` plus its error-message stack.
 std::string FitsMessage(int status) {
   char text[FLEN_STATUS] = {0};
-  fits_get_errstatus(status, text);
+  Cfitsio().fits_get_errstatus(status, text);
   std::string message = text;
   char stack[FLEN_ERRMSG] = {0};
   std::string details;
-  while (fits_read_errmsg(stack)) {
+  while (Cfitsio().fits_read_errmsg(stack)) {
     if (!details.empty()) details += "; ";
     details += stack;
   }
@@ -201,7 +202,7 @@ class FitsFile {
     FitsFile file(path);
     int status = 0;
     // The disk-file variant does not parse cfitsio's extended file-name syntax ("a.fits[1]").
-    if (fits_open_diskfile(&file.fptr_, path.c_str(), READONLY, &status)) {
+    if (Cfitsio().fits_open_diskfile(&file.fptr_, path.c_str(), READONLY, &status)) {
       file.fptr_ = nullptr;
       ThrowFits(path, "cannot open as FITS", status);
     }
@@ -212,7 +213,7 @@ class FitsFile {
                          const std::filesystem::path& path) {
     FitsFile file(path);
     int status = 0;
-    if (fits_create_diskfile(&file.fptr_, file_name.c_str(), &status)) {
+    if (Cfitsio().fits_create_diskfile(&file.fptr_, file_name.c_str(), &status)) {
       file.fptr_ = nullptr;
       ThrowFits(path, "cannot create FITS file", status);
     }
@@ -225,7 +226,7 @@ class FitsFile {
   ~FitsFile() {
     if (fptr_ != nullptr) {
       int status = 0;
-      fits_close_file(fptr_, &status);
+      Cfitsio().fits_close_file(fptr_, &status);
     }
   }
   // Closes and reports any error of flushing the file.
@@ -233,7 +234,7 @@ class FitsFile {
     int status = 0;
     fitsfile* f = fptr_;
     fptr_ = nullptr;
-    if (fits_close_file(f, &status)) ThrowFits(path_, "cannot close FITS file", status);
+    if (Cfitsio().fits_close_file(f, &status)) ThrowFits(path_, "cannot close FITS file", status);
   }
   fitsfile* get() const { return fptr_; }
   const std::filesystem::path& path() const { return path_; }
@@ -254,7 +255,7 @@ ImageGeometry GetGeometry(const FitsFile& file) {
   ImageGeometry g;
   int status = 0;
   // maxdim 3: cfitsio fills at most three axis lengths, whatever NAXIS says.
-  if (fits_get_img_param(file.get(), 3, &g.bitpix, &g.naxis, g.naxes, &status)) {
+  if (Cfitsio().fits_get_img_param(file.get(), 3, &g.bitpix, &g.naxis, g.naxes, &status)) {
     ThrowFits(file.path(), "cannot read the image size", status);
   }
   return g;
@@ -267,7 +268,7 @@ void MoveToImageHdu(const FitsFile& file, int hdu) {
   SKYREG_REQUIRE(hdu >= 0, file.path().string() << ": HDU must be >= 1 (or 0 for the first "
                                                  << "image), got " << hdu);
   if (hdu > 0) {
-    if (fits_movabs_hdu(file.get(), hdu, &type, &status)) {
+    if (Cfitsio().fits_movabs_hdu(file.get(), hdu, &type, &status)) {
       ThrowFits(file.path(), "cannot move to HDU " + std::to_string(hdu), status);
     }
     SKYREG_REQUIRE(type == IMAGE_HDU,
@@ -275,11 +276,11 @@ void MoveToImageHdu(const FitsFile& file, int hdu) {
     return;
   }
   int count = 0;
-  if (fits_get_num_hdus(file.get(), &count, &status)) {
+  if (Cfitsio().fits_get_num_hdus(file.get(), &count, &status)) {
     ThrowFits(file.path(), "cannot count HDUs", status);
   }
   for (int i = 1; i <= count; ++i) {
-    if (fits_movabs_hdu(file.get(), i, &type, &status)) {
+    if (Cfitsio().fits_movabs_hdu(file.get(), i, &type, &status)) {
       ThrowFits(file.path(), "cannot move to HDU " + std::to_string(i), status);
     }
     if (type != IMAGE_HDU) continue;
@@ -398,13 +399,13 @@ bool RiceTileIsSafe(const unsigned char* c, size_t size, long long nx, long long
 void CheckRiceTiles(const FitsFile& file) {
   int status = 0;
   char cmptype[FLEN_VALUE] = {0};
-  if (fits_read_key(file.get(), TSTRING, "ZCMPTYPE", cmptype, nullptr, &status)) return;
+  if (Cfitsio().fits_read_key(file.get(), TSTRING, "ZCMPTYPE", cmptype, nullptr, &status)) return;
   const std::string type = Upper(cmptype);
   if (type != "RICE_1" && type != "RICE_ONE") return;
   auto key = [&](const char* name, long long fallback) {
     long long value = fallback;
     int s = 0;
-    if (fits_read_key(file.get(), TLONGLONG, name, &value, nullptr, &s)) value = fallback;
+    if (Cfitsio().fits_read_key(file.get(), TLONGLONG, name, &value, nullptr, &s)) value = fallback;
     return value;
   };
   // ZVALn hold BLOCKSIZE / BYTEPIX when ZNAMEn says so.
@@ -413,7 +414,7 @@ void CheckRiceTiles(const FitsFile& file) {
     char name[FLEN_VALUE] = {0};
     int s = 0;
     const std::string zname = "ZNAME" + std::to_string(n);
-    if (fits_read_key(file.get(), TSTRING, zname.c_str(), name, nullptr, &s)) break;
+    if (Cfitsio().fits_read_key(file.get(), TSTRING, zname.c_str(), name, nullptr, &s)) break;
     const std::string zval = "ZVAL" + std::to_string(n);
     if (Upper(name) == "BLOCKSIZE") nblock = key(zval.c_str(), 32);
     if (Upper(name) == "BYTEPIX") bytepix = key(zval.c_str(), 4);
@@ -431,16 +432,16 @@ void CheckRiceTiles(const FitsFile& file) {
     count[d] = (size[d] + tile[d] - 1) / tile[d];
   }
   int col = 0;
-  if (fits_get_colnum(file.get(), CASEINSEN, const_cast<char*>("COMPRESSED_DATA"), &col,
-                      &status)) {
+  if (Cfitsio().fits_get_colnum(
+          file.get(), CASEINSEN, const_cast<char*>("COMPRESSED_DATA"), &col, &status)) {
     return;  // cfitsio reports the missing column itself
   }
   LONGLONG rows = 0;
-  fits_get_num_rowsll(file.get(), &rows, &status);
+  Cfitsio().fits_get_num_rowsll(file.get(), &rows, &status);
   std::vector<unsigned char> bytes;
   for (LONGLONG row = 1; row <= rows && status == 0; ++row) {
     LONGLONG length = 0, offset = 0;
-    fits_read_descriptll(file.get(), col, row, &length, &offset, &status);
+    Cfitsio().fits_read_descriptll(file.get(), col, row, &length, &offset, &status);
     if (status || length == 0) continue;  // an empty tile is stored in another column
     long long nx = 1;
     long long index = row - 1;
@@ -451,8 +452,8 @@ void CheckRiceTiles(const FitsFile& file) {
     }
     bytes.resize(static_cast<size_t>(length));
     int any_null = 0;
-    if (fits_read_col(file.get(), TBYTE, col, row, 1, length, nullptr, bytes.data(), &any_null,
-                      &status)) {
+    if (Cfitsio().fits_read_col(
+            file.get(), TBYTE, col, row, 1, length, nullptr, bytes.data(), &any_null, &status)) {
       ThrowFits(file.path(), "cannot read compressed tile " + std::to_string(row), status);
     }
     SKYREG_REQUIRE(RiceTileIsSafe(bytes.data(), bytes.size(), nx, nblock, static_cast<int>(bytepix)),
@@ -468,22 +469,22 @@ void CheckCompressedTiles(const FitsFile& file) {
   int columns = 0;
   LONGLONG rows = 0;
   LONGLONG heap_bytes = 0;
-  if (fits_get_num_cols(file.get(), &columns, &status) ||
-      fits_get_num_rowsll(file.get(), &rows, &status) ||
-      fits_read_key(file.get(), TLONGLONG, "PCOUNT", &heap_bytes, nullptr, &status)) {
+  if (Cfitsio().fits_get_num_cols(file.get(), &columns, &status) ||
+      Cfitsio().fits_get_num_rowsll(file.get(), &rows, &status) ||
+      Cfitsio().fits_read_key(file.get(), TLONGLONG, "PCOUNT", &heap_bytes, nullptr, &status)) {
     ThrowFits(file.path(), "cannot read the compressed image's table", status);
   }
   for (int col = 1; col <= columns; ++col) {
     int type = 0;
     LONGLONG repeat = 0, width = 0;
-    if (fits_get_coltypell(file.get(), col, &type, &repeat, &width, &status)) {
+    if (Cfitsio().fits_get_coltypell(file.get(), col, &type, &repeat, &width, &status)) {
       ThrowFits(file.path(), "cannot read the compressed image's table", status);
     }
     if (type >= 0) continue;  // fixed-length column: inside the table, checked by cfitsio
     const LONGLONG element_bytes = std::max<LONGLONG>(1, width);
     for (LONGLONG row = 1; row <= rows; ++row) {
       LONGLONG length = 0, offset = 0;
-      if (fits_read_descriptll(file.get(), col, row, &length, &offset, &status)) {
+      if (Cfitsio().fits_read_descriptll(file.get(), col, row, &length, &offset, &status)) {
         ThrowFits(file.path(), "cannot read compressed tile " + std::to_string(row), status);
       }
       SKYREG_REQUIRE(length >= 0 && offset >= 0 && length <= heap_bytes &&
@@ -505,9 +506,9 @@ void GetScaling(const FitsFile& file, double& scale, double& zero) {
   scale = 1.0;
   zero = 0.0;
   int status = 0;
-  if (fits_read_key(file.get(), TDOUBLE, "BSCALE", &scale, nullptr, &status)) scale = 1.0;
+  if (Cfitsio().fits_read_key(file.get(), TDOUBLE, "BSCALE", &scale, nullptr, &status)) scale = 1.0;
   status = 0;
-  if (fits_read_key(file.get(), TDOUBLE, "BZERO", &zero, nullptr, &status)) zero = 0.0;
+  if (Cfitsio().fits_read_key(file.get(), TDOUBLE, "BZERO", &zero, nullptr, &status)) zero = 0.0;
 }
 
 // Big-endian stored values [0, count) of BITPIX `bitpix` to float, value * scale + zero, with
@@ -610,7 +611,7 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   // lie inside the file; a tile-compressed image may not claim more than kCompressedExpansion
   // decoded bytes per byte of file (docs/limits.md).
   int status = 0;
-  int compressed = fits_is_compressed_image(file.get(), &status);
+  int compressed = Cfitsio().fits_is_compressed_image(file.get(), &status);
   const double stored_bytes = static_cast<double>(g.naxes[0]) * g.naxes[1] * planes *
                               (std::abs(g.bitpix) / 8);
   if (compressed) {
@@ -621,7 +622,7 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
                       "tile-compressed; skyreg accepts at most 4096:1");
   } else {
     LONGLONG header_start = 0, data_start = 0, data_end = 0;
-    if (fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
+    if (Cfitsio().fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
       ThrowFits(path, "cannot locate the data", status);
     }
     CheckDeclaredSize(path, "FITS", g.naxes[0], g.naxes[1],
@@ -636,7 +637,7 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   bool read = false;
   if (!compressed) {
     LONGLONG header_start = 0, data_start = 0, data_end = 0;
-    if (fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
+    if (Cfitsio().fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {
       ThrowFits(path, "cannot locate the data", status);
     }
     double scale = 1.0, zero = 0.0;
@@ -651,8 +652,14 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
     int any_null = 0;
     // fits_read_pix applies BZERO/BSCALE and converts every BITPIX to float (no null checks
     // with a null nulval, as in ReadUncompressedPixels).
-    if (fits_read_pix(file.get(), TFLOAT, first.data(), static_cast<LONGLONG>(data.size()),
-                      nullptr, data.data(), &any_null, &status)) {
+    if (Cfitsio().fits_read_pix(file.get(),
+                                TFLOAT,
+                                first.data(),
+                                static_cast<LONGLONG>(data.size()),
+                                nullptr,
+                                data.data(),
+                                &any_null,
+                                &status)) {
       ThrowFits(path, "cannot read the pixels (truncated or corrupt file?)", status);
     }
   }
@@ -734,7 +741,7 @@ FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
   int status = 0;
   int count = 0;
   int more = 0;
-  if (fits_get_hdrspace(file.get(), &count, &more, &status)) {
+  if (Cfitsio().fits_get_hdrspace(file.get(), &count, &more, &status)) {
     ThrowFits(path, "cannot read the header", status);
   }
   std::vector<FitsKeyword> keywords;
@@ -743,7 +750,7 @@ FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
     char name[FLEN_KEYWORD] = {0};
     char value[FLEN_VALUE] = {0};
     char comment[FLEN_COMMENT] = {0};
-    if (fits_read_keyn(file.get(), i, name, value, comment, &status)) {
+    if (Cfitsio().fits_read_keyn(file.get(), i, name, value, comment, &status)) {
       ThrowFits(path, "cannot read header card " + std::to_string(i), status);
     }
     FitsKeyword k;
@@ -770,7 +777,7 @@ void WriteFits(const std::filesystem::path& path,
     int status = 0;
     long naxes[2] = {image.width, image.height};
     const int bitpix = type == FitsPixelType::kUint16 ? USHORT_IMG : FLOAT_IMG;
-    if (fits_create_img(file.get(), bitpix, 2, naxes, &status)) {
+    if (Cfitsio().fits_create_img(file.get(), bitpix, 2, naxes, &status)) {
       ThrowFits(path, "cannot create the image HDU", status);
     }
     for (const FitsCard& card : cards) {
@@ -782,20 +789,22 @@ void WriteFits(const std::filesystem::path& path,
       if ((upper == "COMMENT" || upper == "HISTORY") &&
           std::holds_alternative<std::string>(card.value)) {
         const char* text = std::get<std::string>(card.value).c_str();
-        if (upper == "COMMENT") fits_write_comment(file.get(), text, &status);
-        else fits_write_history(file.get(), text, &status);
+        if (upper == "COMMENT")
+          Cfitsio().fits_write_comment(file.get(), text, &status);
+        else
+          Cfitsio().fits_write_history(file.get(), text, &status);
       } else if (const auto* s = std::get_if<std::string>(&card.value)) {
-        fits_update_key(file.get(), TSTRING, key, const_cast<char*>(s->c_str()), comment,
-                        &status);
+        Cfitsio().fits_update_key(
+            file.get(), TSTRING, key, const_cast<char*>(s->c_str()), comment, &status);
       } else if (const auto* d = std::get_if<double>(&card.value)) {
         double v = *d;
-        fits_update_key(file.get(), TDOUBLE, key, &v, comment, &status);
+        Cfitsio().fits_update_key(file.get(), TDOUBLE, key, &v, comment, &status);
       } else if (const auto* i = std::get_if<long long>(&card.value)) {
         LONGLONG v = *i;
-        fits_update_key(file.get(), TLONGLONG, key, &v, comment, &status);
+        Cfitsio().fits_update_key(file.get(), TLONGLONG, key, &v, comment, &status);
       } else if (const auto* b = std::get_if<bool>(&card.value)) {
         int v = *b ? 1 : 0;
-        fits_update_key(file.get(), TLOGICAL, key, &v, comment, &status);
+        Cfitsio().fits_update_key(file.get(), TLOGICAL, key, &v, comment, &status);
       }
       if (status) ThrowFits(path, "cannot write header card " + card.key, status);
     }
@@ -808,10 +817,10 @@ void WriteFits(const std::filesystem::path& path,
         v = std::isfinite(v) ? std::clamp(std::round(v), 0.0f, 65535.0f) : 0.0f;
         values[i] = static_cast<unsigned short>(v);
       }
-      fits_write_pix(file.get(), TUSHORT, first, count, values.data(), &status);
+      Cfitsio().fits_write_pix(file.get(), TUSHORT, first, count, values.data(), &status);
     } else {
       PixelVector values = image.pixels;  // cfitsio takes a non-const pointer
-      fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
+      Cfitsio().fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
     }
     if (status) ThrowFits(path, "cannot write the pixels", status);
     file.Close();

@@ -1,14 +1,16 @@
-// Asinh preview stretch and the cairo overlay facade (cairo.h stays in this file).
+// Asinh preview stretch and the cairo overlay facade (cairo.h, through image/cairo_api.h, stays
+// in this file). Cairo is loaded on the first overlay (cairo_api.h says why).
 #include "skyreg/image/preview.h"
-
-#include <cairo.h>
 
 #include <algorithm>
 #include <cmath>
 
+#include "skyreg/image/cairo_api.h"
 #include "skyreg/util/output_file.h"
 
 namespace skyreg {
+
+using image_internal::Cairo;
 namespace {
 
 // Up to ~1e6 finite pixel values, evenly subsampled.
@@ -68,12 +70,13 @@ Overlay::Overlay(const Raster8& background) : impl_(std::make_unique<Impl>()) {
   impl_->width = background.width;
   impl_->height = background.height;
   impl_->surface =
-      cairo_image_surface_create(CAIRO_FORMAT_RGB24, background.width, background.height);
-  SKYREG_CHECK(cairo_surface_status(impl_->surface) == CAIRO_STATUS_SUCCESS,
-               "cairo: " << cairo_status_to_string(cairo_surface_status(impl_->surface)));
-  cairo_surface_flush(impl_->surface);
-  unsigned char* data = cairo_image_surface_get_data(impl_->surface);
-  const int stride = cairo_image_surface_get_stride(impl_->surface);
+      Cairo().cairo_image_surface_create(CAIRO_FORMAT_RGB24, background.width, background.height);
+  SKYREG_CHECK(
+      Cairo().cairo_surface_status(impl_->surface) == CAIRO_STATUS_SUCCESS,
+      "cairo: " << Cairo().cairo_status_to_string(Cairo().cairo_surface_status(impl_->surface)));
+  Cairo().cairo_surface_flush(impl_->surface);
+  unsigned char* data = Cairo().cairo_image_surface_get_data(impl_->surface);
+  const int stride = Cairo().cairo_image_surface_get_stride(impl_->surface);
   const int c = background.channels;
   for (int v = 0; v < background.height; ++v) {
     auto* row = reinterpret_cast<uint32_t*>(data + size_t(v) * stride);
@@ -83,26 +86,26 @@ Overlay::Overlay(const Raster8& background) : impl_(std::make_unique<Impl>()) {
       row[u] = (r << 16) | (g << 8) | b;
     }
   }
-  cairo_surface_mark_dirty(impl_->surface);
-  impl_->cr = cairo_create(impl_->surface);
+  Cairo().cairo_surface_mark_dirty(impl_->surface);
+  impl_->cr = Cairo().cairo_create(impl_->surface);
   // Pixel centres at integer coordinates (conventions.md): cairo's pixel (0,0) spans [0, 1].
-  cairo_translate(impl_->cr, 0.5, 0.5);
+  Cairo().cairo_translate(impl_->cr, 0.5, 0.5);
 }
 
 Overlay::~Overlay() {
-  if (impl_->cr != nullptr) cairo_destroy(impl_->cr);
-  if (impl_->surface != nullptr) cairo_surface_destroy(impl_->surface);
+  if (impl_->cr != nullptr) Cairo().cairo_destroy(impl_->cr);
+  if (impl_->surface != nullptr) Cairo().cairo_surface_destroy(impl_->surface);
 }
 
 int Overlay::width() const { return impl_->width; }
 int Overlay::height() const { return impl_->height; }
 
 void Overlay::Circle(double u, double v, double radius_px, OverlayColor color, double line_px) {
-  cairo_new_path(impl_->cr);
-  cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
-  cairo_set_line_width(impl_->cr, line_px);
-  cairo_arc(impl_->cr, u, v, std::max(0.5, radius_px), 0.0, 2.0 * M_PI);
-  cairo_stroke(impl_->cr);
+  Cairo().cairo_new_path(impl_->cr);
+  Cairo().cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
+  Cairo().cairo_set_line_width(impl_->cr, line_px);
+  Cairo().cairo_arc(impl_->cr, u, v, std::max(0.5, radius_px), 0.0, 2.0 * M_PI);
+  Cairo().cairo_stroke(impl_->cr);
 }
 
 void Overlay::Cross(double u, double v, double half_size_px, OverlayColor color, double line_px) {
@@ -112,37 +115,37 @@ void Overlay::Cross(double u, double v, double half_size_px, OverlayColor color,
 
 void Overlay::Line(double u0, double v0, double u1, double v1, OverlayColor color,
                    double line_px) {
-  cairo_new_path(impl_->cr);
-  cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
-  cairo_set_line_width(impl_->cr, line_px);
-  cairo_move_to(impl_->cr, u0, v0);
-  cairo_line_to(impl_->cr, u1, v1);
-  cairo_stroke(impl_->cr);
+  Cairo().cairo_new_path(impl_->cr);
+  Cairo().cairo_set_source_rgb(impl_->cr, color.r, color.g, color.b);
+  Cairo().cairo_set_line_width(impl_->cr, line_px);
+  Cairo().cairo_move_to(impl_->cr, u0, v0);
+  Cairo().cairo_line_to(impl_->cr, u1, v1);
+  Cairo().cairo_stroke(impl_->cr);
 }
 
 void Overlay::Label(double u, double v, const std::string& text, OverlayColor color,
                     double size_px) {
   cairo_t* cr = impl_->cr;
-  cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
-  cairo_set_font_size(cr, size_px);
-  cairo_new_path(cr);
-  cairo_move_to(cr, u, v);
-  cairo_text_path(cr, text.c_str());
-  cairo_set_source_rgb(cr, 0.0, 0.0, 0.0);
-  cairo_set_line_width(cr, std::max(1.5, size_px / 5.0));
-  cairo_stroke_preserve(cr);
-  cairo_set_source_rgb(cr, color.r, color.g, color.b);
-  cairo_fill(cr);
+  Cairo().cairo_select_font_face(cr, "sans-serif", CAIRO_FONT_SLANT_NORMAL, CAIRO_FONT_WEIGHT_BOLD);
+  Cairo().cairo_set_font_size(cr, size_px);
+  Cairo().cairo_new_path(cr);
+  Cairo().cairo_move_to(cr, u, v);
+  Cairo().cairo_text_path(cr, text.c_str());
+  Cairo().cairo_set_source_rgb(cr, 0.0, 0.0, 0.0);
+  Cairo().cairo_set_line_width(cr, std::max(1.5, size_px / 5.0));
+  Cairo().cairo_stroke_preserve(cr);
+  Cairo().cairo_set_source_rgb(cr, color.r, color.g, color.b);
+  Cairo().cairo_fill(cr);
 }
 
 void Overlay::WritePng(const std::filesystem::path& path) const {
-  cairo_surface_flush(impl_->surface);
+  Cairo().cairo_surface_flush(impl_->surface);
   OutputFile output(path);  // plain path, atomic (util/output_file.h)
   const cairo_status_t status =
-      cairo_surface_write_to_png(impl_->surface, output.temporary().c_str());
+      Cairo().cairo_surface_write_to_png(impl_->surface, output.temporary().c_str());
   SKYREG_REQUIRE(status == CAIRO_STATUS_SUCCESS,
                  path.string() << ": cannot write overlay PNG: cairo: "
-                               << cairo_status_to_string(status));
+                               << Cairo().cairo_status_to_string(status));
   output.Commit();
 }
 

@@ -11,7 +11,8 @@ namespace skyreg {
 namespace {
 
 CfitsioApi Load() {
-  static const SharedLibrary library(SKYREG_CFITSIO_SONAME, "to read or write FITS files (cfitsio)");
+  static const SharedLibrary library(SKYREG_CFITSIO_SONAME,
+                                     "to read or write FITS files (cfitsio)");
   CfitsioApi api;
 #define SKYREG_CFITSIO_RESOLVE(name) api.name = library.Function<decltype(&::name)>(#name);
   SKYREG_CFITSIO_FUNCTIONS(SKYREG_CFITSIO_RESOLVE)

@@ -14,37 +14,37 @@
 namespace skyreg {
 
 // ff* name of each fits_* call (fitsio.h), one X(name) each.
-#define SKYREG_CFITSIO_FUNCTIONS(X)                                            \
-  X(ffclos)   /* fits_close_file */                                            \
-  X(ffcmsg)   /* fits_clear_errmsg */                                          \
-  X(ffcpfl)   /* fits_copy_file */                                             \
-  X(ffcrim)   /* fits_create_img */                                            \
-  X(ffdkey)   /* fits_delete_key */                                            \
-  X(ffdkinit) /* fits_create_diskfile */                                       \
-  X(ffdkopn)  /* fits_open_diskfile */                                         \
-  X(ffgcno)   /* fits_get_colnum */                                            \
-  X(ffgcv)    /* fits_read_col */                                              \
-  X(ffgdesll) /* fits_read_descriptll */                                       \
-  X(ffgerr)   /* fits_get_errstatus */                                         \
-  X(ffghadll) /* fits_get_hduaddrll */                                         \
-  X(ffghsp)   /* fits_get_hdrspace */                                          \
-  X(ffgidm)   /* fits_get_img_dim */                                           \
-  X(ffgipr)   /* fits_get_img_param */                                         \
-  X(ffgisz)   /* fits_get_img_size */                                          \
-  X(ffgky)    /* fits_read_key */                                              \
-  X(ffgkyn)   /* fits_read_keyn */                                             \
-  X(ffgmsg)   /* fits_read_errmsg */                                           \
-  X(ffgncl)   /* fits_get_num_cols */                                          \
-  X(ffgnrwll) /* fits_get_num_rowsll */                                        \
-  X(ffgpxv)   /* fits_read_pix */                                              \
-  X(ffgtclll) /* fits_get_coltypell */                                         \
-  X(ffmahd)   /* fits_movabs_hdu */                                            \
-  X(ffpcom)   /* fits_write_comment */                                         \
-  X(ffphis)   /* fits_write_history */                                         \
-  X(ffppx)    /* fits_write_pix */                                             \
-  X(ffprec)   /* fits_write_record */                                          \
-  X(ffthdu)   /* fits_get_num_hdus */                                          \
-  X(ffuky)    /* fits_update_key */                                            \
+#define SKYREG_CFITSIO_FUNCTIONS(X)      \
+  X(ffclos)   /* fits_close_file */      \
+  X(ffcmsg)   /* fits_clear_errmsg */    \
+  X(ffcpfl)   /* fits_copy_file */       \
+  X(ffcrim)   /* fits_create_img */      \
+  X(ffdkey)   /* fits_delete_key */      \
+  X(ffdkinit) /* fits_create_diskfile */ \
+  X(ffdkopn)  /* fits_open_diskfile */   \
+  X(ffgcno)   /* fits_get_colnum */      \
+  X(ffgcv)    /* fits_read_col */        \
+  X(ffgdesll) /* fits_read_descriptll */ \
+  X(ffgerr)   /* fits_get_errstatus */   \
+  X(ffghadll) /* fits_get_hduaddrll */   \
+  X(ffghsp)   /* fits_get_hdrspace */    \
+  X(ffgidm)   /* fits_get_img_dim */     \
+  X(ffgipr)   /* fits_get_img_param */   \
+  X(ffgisz)   /* fits_get_img_size */    \
+  X(ffgky)    /* fits_read_key */        \
+  X(ffgkyn)   /* fits_read_keyn */       \
+  X(ffgmsg)   /* fits_read_errmsg */     \
+  X(ffgncl)   /* fits_get_num_cols */    \
+  X(ffgnrwll) /* fits_get_num_rowsll */  \
+  X(ffgpxv)   /* fits_read_pix */        \
+  X(ffgtclll) /* fits_get_coltypell */   \
+  X(ffmahd)   /* fits_movabs_hdu */      \
+  X(ffpcom)   /* fits_write_comment */   \
+  X(ffphis)   /* fits_write_history */   \
+  X(ffppx)    /* fits_write_pix */       \
+  X(ffprec)   /* fits_write_record */    \
+  X(ffthdu)   /* fits_get_num_hdus */    \
+  X(ffuky)    /* fits_update_key */      \
   X(fits_is_compressed_image)
 
 struct CfitsioApi {
