@@ -233,7 +233,19 @@ SolveFieldOptions PeerOptions(const BlindBenchOptions& o, const Job& job) {
   return p;
 }
 
+// Reads the image through once (into the page cache), so that each tool's timed run starts
+// warm, whatever the other tool's run before it evicted: warm against warm. A cold read of the
+// 48 MB 24 Mpx FITS from this machine's disk alone takes ~340 ms, which would otherwise land on
+// whichever tool happens to run after the other's long solve.
+void WarmImage(const fs::path& image) {
+  std::ifstream in(image, std::ios::binary);
+  std::vector<char> chunk(1 << 20);
+  while (in.read(chunk.data(), static_cast<std::streamsize>(chunk.size())) || in.gcount() > 0) {
+  }
+}
+
 void RunOurs(const BlindBenchOptions& o, const fs::path& skyreg, Job& job, bool timed) {
+  if (timed) WarmImage(job.row.image);
   fs::remove(job.our_wcs);
   fs::remove(job.our_json);
   ToolAnswer& a = job.row.ours;
@@ -264,6 +276,7 @@ void RunOurs(const BlindBenchOptions& o, const fs::path& skyreg, Job& job, bool 
 }
 
 std::string RunPeer(const BlindBenchOptions& o, const fs::path& dir, Job& job, bool timed) {
+  if (timed) WarmImage(job.row.image);
   const PeerRun run = RunSolveField(job.row.image, job.peer_wcs, dir, PeerOptions(o, job));
   if (!timed) return run.command;
   ToolAnswer& a = job.row.peer;

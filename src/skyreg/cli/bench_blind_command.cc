@@ -228,7 +228,8 @@ void AddBenchBlindCommand(CLI::App& app, int& exit_code) {
       "Images: ../shared/data/real (reference: astrometry.net's Tycho-2 solutions stored there, "
       "a peer's answer) and simulated frames (fields log-spaced over the --sim-fov range, k1 in "
       "[-0.05, 0.05], every third mirrored, plus one 6000 x 4000). Each tool runs as a separate "
-      "process, alternately, timed start to exit (wall and CPU); a WCS whose image centre is "
+      "process, alternately, timed start to exit (wall and CPU), the image read once into the "
+      "page cache before each timed run (warm against warm); a WCS whose image centre is "
       "more than --max-offset x field from the truth is FALSE. Also: star-list blind "
       "identification median/p99 in process, and the 24 Mpx whole solve. Exit 0 when it ran "
       "(targets printed as met / NOT met), 2 when solve-field is missing (without --skip-peer).");
