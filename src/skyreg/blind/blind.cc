@@ -233,7 +233,7 @@ class Solver {
     const double tol_noise = 8.5 * opt_.centroid_sigma_px / max_px;
     if (tol_noise > 0.03 || min_px < 3.0 * opt_.centroid_sigma_px) return;  // too small a shape
     if (only_band >= 0) {
-      TryGuess(ids, uv, static_cast<size_t>(only_band), only_f, only_eps, max_px, r_max_px, tol_noise);
+      TryGuess(ids, uv, static_cast<size_t>(only_band), only_f, only_eps, r_max_px, tol_noise);
       return;
     }
     for (size_t b = 0; b < index_.band_count() && !stop_; ++b) {
@@ -248,13 +248,13 @@ class Solver {
       eps = span / (2.0 * steps);
       for (int s = 0; s < steps && !stop_; ++s) {
         const double f = f_lo * std::exp((s + 0.5) * span / steps);
-        TryGuess(ids, uv, b, f, eps, max_px, r_max_px, tol_noise);
+        TryGuess(ids, uv, b, f, eps, r_max_px, tol_noise);
       }
     }
   }
 
   void TryGuess(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv, size_t b,
-                double f, double eps, double max_px, double r_max_px, double tol_noise) {
+                double f, double eps, double r_max_px, double tol_noise) {
     const PatternBandInfo& band = index_.band(b);
     std::array<Vector3d, 4> dir;
     for (int i = 0; i < 4; ++i) dir[i] = ObservedDir(uv[i], cx_, cy_, f, 1);
