@@ -267,8 +267,6 @@ void PatternIndexBuildOptions::Check() const {
                  "pattern_radius_fraction must be in (0.05, 1], got " << pattern_radius_fraction);
 }
 
-uint64_t CatalogFingerprint(const Catalog& catalog) { return catalog.fingerprint(); }
-
 double PatternKey(const std::array<const double*, 4>& xyz, std::array<double, 5>& key) {
   double chord[6];
   int k = 0;
@@ -318,7 +316,7 @@ void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& o
   std::memcpy(header.magic, kMagic, sizeof(kMagic));
   header.version = kVersion;
   header.header_bytes = sizeof(FileHeader);
-  header.catalog_hash = CatalogFingerprint(catalog);
+  header.catalog_hash = catalog.fingerprint();
   header.catalog_star_count = catalog.size();
   header.fov_min_deg = options.fov_min_deg;
   header.fov_max_deg = options.fov_max_deg;
@@ -593,7 +591,7 @@ std::string PatternIndexInfo::Report() const {
 std::filesystem::path PatternIndexPathFor(const Catalog& catalog) {
   char name[96];
   std::snprintf(name, sizeof(name), "pattern-index-v%u-%016llx.bin", kVersion,
-                static_cast<unsigned long long>(CatalogFingerprint(catalog)));
+                static_cast<unsigned long long>(catalog.fingerprint()));
   return CacheDir() / name;
 }
 
@@ -606,7 +604,7 @@ PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog) {
       PatternIndex index = PatternIndex::Open(path);
       index.CheckCatalog(catalog);
       const PatternIndexBuildOptions& o = index.Info().options;
-      if (index.Info().catalog_hash == CatalogFingerprint(catalog) &&
+      if (index.Info().catalog_hash == catalog.fingerprint() &&
           o.fov_min_deg == defaults.fov_min_deg && o.fov_max_deg == defaults.fov_max_deg &&
           o.stars_per_cell == defaults.stars_per_cell &&
           o.neighbours_per_star == defaults.neighbours_per_star &&

@@ -82,7 +82,7 @@ struct PatternIndexInfo {
   uint64_t file_bytes = 0;
   std::string catalog_path;      // catalogue the index was built from (as its Info() said)
   std::string catalog_source;    // Star::source of it
-  uint64_t catalog_hash = 0;     // CatalogFingerprint() of it
+  uint64_t catalog_hash = 0;     // Catalog::fingerprint() of it
   uint64_t catalog_star_count = 0;
   PatternIndexBuildOptions options;
   double build_seconds = 0;      // wall time of the build that wrote the file
@@ -100,10 +100,6 @@ struct PatternRecord {
   float max_chord;             // largest chord between the 4 unit vectors (~ angle, rad)
 };
 static_assert(sizeof(PatternRecord) == 32);
-
-// catalog.fingerprint() (catalog.h: FNV-1a 64 over the star count and every star's ra_rad,
-// dec_rad, mag doubles; kept in the catalogue image, so O(1)).
-uint64_t CatalogFingerprint(const Catalog& catalog);
 
 // The chord key of 4 unit vectors (see CONTRACT); returns the largest chord.
 double PatternKey(const std::array<const double*, 4>& xyz, std::array<double, 5>& key);

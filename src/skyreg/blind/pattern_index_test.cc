@@ -57,7 +57,7 @@ TEST_F(PatternIndexFile, HeaderDescribesTheBuild) {
   const PatternIndex index = PatternIndex::Open(*path_);
   const PatternIndexInfo& info = index.Info();
   EXPECT_EQ(info.catalog_star_count, 20000u);
-  EXPECT_EQ(info.catalog_hash, CatalogFingerprint(*catalog_));
+  EXPECT_EQ(info.catalog_hash, catalog_->fingerprint());
   EXPECT_EQ(info.options.fov_min_deg, 10);
   EXPECT_EQ(info.options.fov_max_deg, 40);
   // 10..40 deg with bands of ratio <= 2: exactly two bands, 10-20 and 20-40.

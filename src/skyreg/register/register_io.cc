@@ -431,15 +431,7 @@ Intrinsics IntrinsicsFromRegistrationJson(const json& j, const RigCamera& camera
                  what << ": " << k.width << " x " << k.height << " px, but the rig's camera \""
                       << camera.name << "\" is " << camera.width << " x " << camera.height
                       << " px (a registration of another rig?)");
-  k.fx = JsonNeedNumber(j, "fx_px", what);
-  k.fy = JsonNeedNumber(j, "fy_px", what);
-  k.cx = JsonNeedNumber(j, "cx_px", what);
-  k.cy = JsonNeedNumber(j, "cy_px", what);
-  k.k1 = JsonNeedNumber(j, "k1", what);
-  k.k2 = JsonNeedNumber(j, "k2", what);
-  k.k3 = JsonNeedNumber(j, "k3", what);
-  k.p1 = JsonNeedNumber(j, "p1", what);
-  k.p2 = JsonNeedNumber(j, "p2", what);
+  IntrinsicParamsFromJson(j, what, &k);
   k.Check();
   return k;
 }

@@ -272,6 +272,18 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
 namespace skyreg {
 
 // The readers below use util/json_fields.h's typed reads (shared with register_io).
+void IntrinsicParamsFromJson(const nlohmann::json& j, const std::string& what, Intrinsics* k) {
+  k->fx = JsonNeedNumber(j, "fx_px", what);
+  k->fy = JsonNeedNumber(j, "fy_px", what);
+  k->cx = JsonNeedNumber(j, "cx_px", what);
+  k->cy = JsonNeedNumber(j, "cy_px", what);
+  k->k1 = JsonNeedNumber(j, "k1", what);
+  k->k2 = JsonNeedNumber(j, "k2", what);
+  k->k3 = JsonNeedNumber(j, "k3", what);
+  k->p1 = JsonNeedNumber(j, "p1", what);
+  k->p2 = JsonNeedNumber(j, "p2", what);
+}
+
 Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string& what) {
   const Eigen::Quaterniond q(JsonNeedNumber(j, "w", what), JsonNeedNumber(j, "x", what),
                              JsonNeedNumber(j, "y", what), JsonNeedNumber(j, "z", what));
@@ -301,15 +313,7 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
   Intrinsics& k = r.intrinsics;
   k.width = static_cast<int>(JsonNeedNumber(cam, "width", cam_what));
   k.height = static_cast<int>(JsonNeedNumber(cam, "height", cam_what));
-  k.fx = JsonNeedNumber(cam, "fx_px", cam_what);
-  k.fy = JsonNeedNumber(cam, "fy_px", cam_what);
-  k.cx = JsonNeedNumber(cam, "cx_px", cam_what);
-  k.cy = JsonNeedNumber(cam, "cy_px", cam_what);
-  k.k1 = JsonNeedNumber(cam, "k1", cam_what);
-  k.k2 = JsonNeedNumber(cam, "k2", cam_what);
-  k.k3 = JsonNeedNumber(cam, "k3", cam_what);
-  k.p1 = JsonNeedNumber(cam, "p1", cam_what);
-  k.p2 = JsonNeedNumber(cam, "p2", cam_what);
+  IntrinsicParamsFromJson(cam, cam_what, &k);
   r.focal_mm = JsonOptNumber(cam, "focal_mm");
   if (cam.contains("plane_correction")) {
     const nlohmann::json& pc = cam["plane_correction"];

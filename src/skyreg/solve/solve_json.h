@@ -28,6 +28,10 @@ nlohmann::json SolveResultToJson(const SolveResult& result, const std::string& i
 nlohmann::json QuaternionToJson(const Eigen::Quaterniond& q);
 // Inverse of QuaternionToJson; throws InputError naming `what` when malformed.
 Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string& what);
+// The nine intrinsic parameters of a camera object (fx_px, fy_px, cx_px, cy_px, k1, k2, k3, p1,
+// p2: the keys both the solve JSON and registration.json write) into *k; the image size is the
+// caller's (its keys differ between the two). Throws InputError naming `what` and the key.
+void IntrinsicParamsFromJson(const nlohmann::json& j, const std::string& what, Intrinsics* k);
 
 // One identified star as the document lists it.
 struct SolveRecordStar {
