@@ -1,12 +1,12 @@
 # skyreg_add_library(NAME SRCS a.cc b.cc DEPS skyreg_util ...)
 #   Defines the module library target skyreg_NAME. Headers are included by full path
-#   ("skyreg/NAME/foo.h"), so the include root is src/.
+#   ("skyreg/NAME/foo.h"), so the include root is src/. Libraries carry no source-tree path
+#   (the product must not depend on where it was built; bench/ adds its tools directory).
 function(skyreg_add_library name)
   cmake_parse_arguments(ARG "" "" "SRCS;DEPS" ${ARGN})
   add_library(skyreg_${name} STATIC ${ARG_SRCS})
   target_include_directories(skyreg_${name} PUBLIC ${PROJECT_SOURCE_DIR}/src)
   target_link_libraries(skyreg_${name} PUBLIC ${ARG_DEPS})
-  target_compile_definitions(skyreg_${name} PRIVATE SKYREG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endfunction()
 
 # skyreg_add_test(NAME SRCS foo_test.cc DEPS skyreg_foo ...)
