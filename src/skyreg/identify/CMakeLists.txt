@@ -1,7 +1,7 @@
 find_package(nanoflann REQUIRED)
 skyreg_add_library(identify
   SRCS identify.cc hypothesis.cc quad_source.cc verify.cc quad.cc wahba.cc chance.cc
-  DEPS skyreg_util Eigen3::Eigen nanoflann::nanoflann)
+  DEPS skyreg_util skyreg_camera Eigen3::Eigen nanoflann::nanoflann)
 skyreg_add_test(identify_test
   SRCS identify_test.cc quad_test.cc wahba_test.cc chance_test.cc quad_source_test.cc verify_test.cc
   DEPS skyreg_identify skyreg_testing)

@@ -38,15 +38,41 @@ PointIndex<2>::Point StarField::ReferencePlane(const Eigen::Vector3d& d) const {
           camera_.fy_px * d.y() / d.z() + camera_.cy_px};
 }
 
+Intrinsics ScaledCamera(const NominalCamera& nominal, int parity, double scale) {
+  Intrinsics k;
+  k.width = nominal.width_px;
+  k.height = nominal.height_px;
+  k.fx = parity * (scale * nominal.fx_px);
+  k.fy = scale * nominal.fy_px;
+  k.cx = nominal.cx_px;
+  k.cy = nominal.cy_px;
+  return k;
+}
+
+Alignment StarField::NominalAlignment() const {
+  Alignment a;
+  a.camera = ScaledCamera(camera_, 1, 1.0);
+  return a;
+}
+
 Eigen::Vector3d StarField::ObservedDir(int rank, const Alignment& a) const {
-  return ObservedDirInObsCam(obs_uv_[rank], camera_, a.parity, a.scale);
+  const Intrinsics& k = a.camera;
+  if (k.HasDistortion()) return k.CamFromImg(obs_uv_[rank]);
+  // The pinhole directly (no undistortion iteration); for ScaledCamera the same numbers as
+  // ObservedDirInObsCam (a sign moved from the numerator to fx is exact).
+  const Eigen::Vector2d& uv = obs_uv_[rank];
+  return Eigen::Vector3d((uv.x() - k.cx) / k.fx, (uv.y() - k.cy) / k.fy, 1.0).normalized();
 }
 
 bool StarField::PredictInImage(int rank, const Alignment& a, Eigen::Vector2d* uv_px) const {
   const Eigen::Vector3d c = a.ref_cam_from_obs_cam.transpose() * ref_dir_[rank];
   if (c.z() <= 0) return false;
-  *uv_px = Eigen::Vector2d(a.parity * a.scale * camera_.fx_px * c.x() / c.z() + camera_.cx_px,
-                           a.scale * camera_.fy_px * c.y() / c.z() + camera_.cy_px);
+  const Intrinsics& k = a.camera;
+  if (k.HasDistortion()) {
+    *uv_px = k.ImgFromCam(c);
+    return uv_px->allFinite();
+  }
+  *uv_px = Eigen::Vector2d(k.fx * c.x() / c.z() + k.cx, k.fy * c.y() / c.z() + k.cy);
   return true;
 }
 
@@ -55,10 +81,10 @@ bool StarField::NearestReference(int rank,
                                  int* ref_rank,
                                  double* distance_px) const {
   const Eigen::Vector3d r = a.ref_cam_from_obs_cam * ObservedDir(rank, a);
-  if (r.z() <= 0) return false;
+  if (!(r.z() > 0)) return false;
   double d = 0;
   if (!ref_plane_.Nearest(ReferencePlane(r), ref_rank, &d)) return false;
-  *distance_px = d * a.scale;
+  *distance_px = d * Scale(a);
   return true;
 }
 

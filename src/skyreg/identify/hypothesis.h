@@ -4,13 +4,15 @@
 // IdentifyStars (identify.h) is two stages with one seam between them (LOST: one interface
 // per stage):
 //   candidate generation  a HypothesisSource yields hypotheses best first: an alignment
-//                         (rotation, parity, scale) and the four star pairs it came from
+//                         (rotation and the observed camera: camera/intrinsics.h, so focal
+//                         length, parity, principal point and distortion) and the four star
+//                         pairs it came from
 //                         (quad_source.h: the paper's quads of the hinted reference map);
 //   verification          VerifyHypothesis (verify.h): quick test, gated matching, chance test,
 //                         robust refit, second pass; the first hypothesis it accepts is the
 //                         answer.
-// A second candidate source (e.g. a blind pattern index giving rotation, parity and scale)
-// implements HypothesisSource and plugs into the same verification, touching neither stage.
+// A second candidate source (e.g. a blind pattern index giving rotation, focal length, parity
+// and distortion) implements HypothesisSource and plugs into the same verification, touching neither stage.
 //
 // Stars are addressed by RANK: observed stars by decreasing flux, reference stars by
 // increasing magnitude (stable orders, so ties keep the caller's order); StarField maps ranks
@@ -20,23 +22,33 @@
 #include <Eigen/Core>
 #include <vector>
 
+#include "skyreg/camera/intrinsics.h"
 #include "skyreg/identify/identify.h"
 #include "skyreg/identify/point_index.h"
 #include "skyreg/identify/quad.h"
 
 namespace skyreg::identify_internal {
 
-// The camera hypothesis: reference_dir_in_cam ~= ref_cam_from_obs_cam *
-// ObservedDirInObsCam(uv, camera, parity, scale) (identify.h's top comment).
+// The camera hypothesis: reference_dir_in_cam ~= ref_cam_from_obs_cam * camera.CamFromImg(uv),
+// the observed camera being the full model of camera/intrinsics.h (fx < 0 for a mirrored
+// image, principal point, Brown distortion). The hinted sources give the nominal pinhole
+// scaled, ScaledCamera(nominal, parity, scale); then camera.CamFromImg(uv) is identify.h's
+// ObservedDirInObsCam(uv, nominal, parity, scale).
 struct Alignment {
   Eigen::Matrix3d ref_cam_from_obs_cam = Eigen::Matrix3d::Identity();  // proper rotation
-  int parity = 1;                                                       // +1 or -1 (mirrored)
-  double scale = 1;                                                     // f_true / f_nominal
+  Intrinsics camera;  // the observed camera (width, height as the image's)
+  int parity() const { return camera.Parity(); }
 };
 
+// The nominal pinhole with focal lengths times `scale` and the sign of fx `parity`:
+// fx = parity * (scale * fx_px), fy = scale * fy_px, the nominal principal point, no distortion.
+Intrinsics ScaledCamera(const NominalCamera& nominal, int parity, double scale);
+
 // One hypothesis of a candidate source: the alignment fitted to four star pairs. The pairs are
-// observed_quad.vertex[i] <-> reference_quad.vertex[i] (ranks); a source that is not quad
-// based fills vertex[] and leaves the feature fields at 0.
+// observed_quad.vertex[i] <-> reference_quad.vertex[i]; a source that is not quad based fills
+// vertex[] and leaves the feature fields at 0. Observed vertices are observed ranks; reference
+// vertices are ranks of the source's reference set (the StarField's reference ranks for the
+// hinted sources, catalogue indices for the pattern-index source of blind/).
 struct Hypothesis {
   Alignment alignment;
   QuadFeature observed_quad;
@@ -65,12 +77,20 @@ class StarField {
   int observed_index(int rank) const { return obs_order_[rank]; }
   int reference_index(int rank) const { return ref_order_[rank]; }
 
-  // Unit direction of observed star `rank` in the observed camera frame.
+  // The nominal camera as an alignment: identity rotation, ScaledCamera(camera(), 1, 1).
+  Alignment NominalAlignment() const;
+  // f_true / f_nominal of `a`: a.camera.fy / camera().fy_px.
+  double Scale(const Alignment& a) const { return a.camera.fy / camera_.fy_px; }
+
+  // Unit direction of observed star `rank` in the observed camera frame (a.camera's
+  // CamFromImg; NaN when its undistortion fails).
   Eigen::Vector3d ObservedDir(int rank, const Alignment& a) const;
-  // Reference star `rank` predicted in the observed image, pixels; false behind the camera.
+  // Reference star `rank` predicted in the observed image, pixels (a.camera's ImgFromCam);
+  // false behind the camera or outside the distortion's valid region.
   bool PredictInImage(int rank, const Alignment& a, Eigen::Vector2d* uv_px) const;
-  // Nearest reference star to observed star `rank` under `a`; distance in observed pixels.
-  // False when the observed star maps behind the nominal camera.
+  // Nearest reference star to observed star `rank` under `a`; distance in observed pixels
+  // (on the nominal image plane, times Scale(a)). False when the observed star maps behind
+  // the nominal camera.
   bool NearestReference(int rank, const Alignment& a, int* ref_rank, double* distance_px) const;
 
  private:

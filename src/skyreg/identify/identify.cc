@@ -91,8 +91,8 @@ void FillResult(const StarField& field,
   const Alignment& m = outcome.alignment;
   result->identified = true;
   result->ref_cam_from_obs_cam = m.ref_cam_from_obs_cam;
-  result->parity = m.parity;
-  result->scale = m.scale;
+  result->parity = m.parity();
+  result->scale = field.Scale(m);
   result->rms_residual_px = identify_internal::RmsResidualPx(field, outcome.matches, m);
   result->first_pass = outcome.first_pass;
   result->final_pass = outcome.final_pass;

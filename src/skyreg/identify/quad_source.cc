@@ -15,15 +15,16 @@ bool FitQuadHypothesis(const StarField& field,
                        const IdentifyOptions& options,
                        Alignment* alignment) {
   const NominalCamera& camera = field.camera();
-  Alignment m;
-  m.parity = oq.orientation == rq.orientation ? 1 : -1;
-  if (options.parity != 0 && m.parity != options.parity) return false;
+  const int parity = oq.orientation == rq.orientation ? 1 : -1;
+  if (options.parity != 0 && parity != options.parity) return false;
   // Scale: first from the diagonal lengths (eq. 13), then from the angular sizes, which do not
   // depend on where in the (gnomonic) reference map the quad lies.
-  m.scale = (oq.main_px + oq.other_px) / (rq.main_px + rq.other_px);
+  double scale = (oq.main_px + oq.other_px) / (rq.main_px + rq.other_px);
+  Alignment m;
   std::array<Eigen::Vector3d, 4> ref_dirs;
   for (int i = 0; i < 4; ++i) ref_dirs[i] = field.reference_dir_in_cam(rq.vertex[i]);
   for (int iteration = 0; iteration < 2; ++iteration) {
+    m.camera = ScaledCamera(camera, parity, scale);
     double sum_obs = 0, sum_ref = 0;
     std::array<Eigen::Vector3d, 4> obs_dirs;
     for (int i = 0; i < 4; ++i) obs_dirs[i] = field.ObservedDir(oq.vertex[i], m);
@@ -34,17 +35,17 @@ bool FitQuadHypothesis(const StarField& field,
       }
     }
     if (sum_ref <= 0) return false;
-    m.scale *= sum_obs / sum_ref;
+    scale *= sum_obs / sum_ref;
   }
   const double ft = options.focal_tolerance;
-  if (m.scale < (1 - ft) * (1 - kScaleSlack) || m.scale > (1 + ft) * (1 + kScaleSlack))
-    return false;
+  if (scale < (1 - ft) * (1 - kScaleSlack) || scale > (1 + ft) * (1 + kScaleSlack)) return false;
+  m.camera = ScaledCamera(camera, parity, scale);
 
   std::vector<Eigen::Vector3d> a(4), b(ref_dirs.begin(), ref_dirs.end());
   for (int i = 0; i < 4; ++i) a[i] = field.ObservedDir(oq.vertex[i], m);
   m.ref_cam_from_obs_cam = SolveWahba(a, b);
   // The four stars themselves must fit a rotation within the gate.
-  const double gate_rad = options.match_gate_px / (m.scale * camera.fx_px);
+  const double gate_rad = options.match_gate_px / (scale * camera.fx_px);
   for (int i = 0; i < 4; ++i) {
     if ((m.ref_cam_from_obs_cam * a[i] - b[i]).norm() > gate_rad) return false;
   }

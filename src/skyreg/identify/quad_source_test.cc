@@ -87,10 +87,10 @@ TEST(FitQuadHypothesis, RecoversTheTrueAlignmentOfANoiselessQuad) {
     IdentifyOptions options;
     Alignment a;
     ASSERT_TRUE(FitQuadHypothesis(field, quad->observed, quad->reference, options, &a));
-    EXPECT_EQ(a.parity, parity);
+    EXPECT_EQ(a.parity(), parity);
     // Noiseless: the only error is the 4-star fit of the scale by angular sizes (two
     // iterations of a contraction), far below a pixel (1e-6 of 61538 px = 0.06 px).
-    EXPECT_NEAR(a.scale, 1.02, 1e-6);
+    EXPECT_NEAR(field.Scale(a), 1.02, 1e-6);
     // A quad spanning >= 15 % of the field fixes the rotation to ~scale error x field angle.
     EXPECT_THAT(a.ref_cam_from_obs_cam, RotationNear(f.ref_cam_from_obs_cam, 1 * kArcsecToRad));
     EXPECT_NEAR(a.ref_cam_from_obs_cam.determinant(), 1.0, 1e-12);  // a proper rotation
@@ -167,8 +167,8 @@ TEST(QuadHypothesisSource, EveryHypothesisIsWithinTheTolerancesAndTheBudgetHolds
     ++yielded;
     const Alignment& a = h.alignment;
     EXPECT_NEAR(a.ref_cam_from_obs_cam.determinant(), 1.0, 1e-9);
-    EXPECT_GE(a.scale, (1 - options.focal_tolerance) * (1 - kScaleSlack));
-    EXPECT_LE(a.scale, (1 + options.focal_tolerance) * (1 + kScaleSlack));
+    EXPECT_GE(field.Scale(a), (1 - options.focal_tolerance) * (1 - kScaleSlack));
+    EXPECT_LE(field.Scale(a), (1 + options.focal_tolerance) * (1 + kScaleSlack));
     const double offset_rad = std::acos(std::clamp(a.ref_cam_from_obs_cam(2, 2), -1.0, 1.0));
     EXPECT_LE(offset_rad, options.pointing_tolerance_rad + options.pointing_slack_rad);
   }

@@ -6,9 +6,10 @@
 //   PassesQuickTest      3 of the 16 brightest non-quad stars within the gate (cheap reject);
 //   MatchGated           one-to-one gated nearest-neighbour matching (eq. 23 with unit vectors);
 //   ChanceTest           the match count against random positions (chance.h);
-//   RefitAlignment       rotation + scale least squares over matched pairs;
+//   RefitAlignment       rotation + focal scale least squares over matched pairs;
 //   RobustRmsResidualPx  the rms residual from the median (sets the second gate).
-// All work on ranks of a StarField (hypothesis.h) and on observed-image pixels.
+// All work on ranks of a StarField (hypothesis.h) and on observed-image pixels, through the
+// alignment's full camera (camera/intrinsics.h: a hypothesis may carry distortion).
 #pragma once
 
 #include <vector>
@@ -58,8 +59,9 @@ int CountReferenceInImage(const StarField& field, const Alignment& alignment);
 // left 0 for the caller. Shared with any identifier that verifies a matching pass this way.
 IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, double density_per_px2);
 
-// Rotation + scale least squares over `pairs` (alternating Wahba and the linear scale, three
-// rounds, then a last Wahba); parity unchanged. Needs >= 2 pairs with distinct directions.
+// Rotation + focal scale least squares over `pairs` (alternating Wahba and the linear scale of
+// fx and fy against the nominal camera, three rounds, then a last Wahba); parity, principal
+// point and distortion of a->camera held. Needs >= 2 pairs with distinct directions.
 void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* a);
 
 // RMS of |predicted - observed| over the pairs, pixels (0 when none is in front).

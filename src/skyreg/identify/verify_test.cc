@@ -49,7 +49,7 @@ TEST(MatchGated, OneToOneWithinTheGateClosestKeeps) {
   const StarField field(ObservedAt({{50.5, 50}, {51.5, 50}, {20, 33}, {80, 70.2}}),
                         reference,
                         kCamera);
-  const Alignment identity;
+  const Alignment identity = field.NominalAlignment();
   // Observed 0 and 1 both claim reference 0: the closer (0, 0.5 px) keeps it; observed 2 is
   // 3 px from reference 1, beyond the 2 px gate. Sorted by distance.
   std::vector<StarPair> pairs = MatchGated(field, identity, 2.0, {}, {});
@@ -79,7 +79,7 @@ TEST(CountReferenceInImage, OnlyPredictionsInsideTheImage) {
                          ReferenceAt(50, -1, 4)},
                         kCamera);
   // (100.4, 0) is inside [-0.5, 100.5]; (150, 50) and (50, -1) are not.
-  EXPECT_EQ(CountReferenceInImage(field, Alignment{}), 2);
+  EXPECT_EQ(CountReferenceInImage(field, field.NominalAlignment()), 2);
 }
 
 TEST(ChanceTest, AgreesWithTheClosedForm) {
@@ -103,10 +103,10 @@ TEST(ResidualsPx, RmsAndRobustRmsOfKnownOffsets) {
                          ReferenceAt(10, 10, 4)},
                         kCamera);
   const std::vector<StarPair> pairs = {{0, 0, 0}, {1, 1, 0}, {2, 2, 0}};  // offsets 1, 2, 3 px
-  EXPECT_NEAR(RmsResidualPx(field, pairs, Alignment{}), std::sqrt(14.0 / 3.0), 1e-9);
+  EXPECT_NEAR(RmsResidualPx(field, pairs, field.NominalAlignment()), std::sqrt(14.0 / 3.0), 1e-9);
   // Median 2 px; Rayleigh rms / median = 1 / sqrt(ln 2).
-  EXPECT_NEAR(RobustRmsResidualPx(field, pairs, Alignment{}), 2 / std::sqrt(std::log(2.0)), 1e-9);
-  EXPECT_EQ(RmsResidualPx(field, {}, Alignment{}), 0);
+  EXPECT_NEAR(RobustRmsResidualPx(field, pairs, field.NominalAlignment()), 2 / std::sqrt(std::log(2.0)), 1e-9);
+  EXPECT_EQ(RmsResidualPx(field, {}, field.NominalAlignment()), 0);
 }
 
 // A synthetic frame, its StarField, and the true hypothesis on its four brightest stars.
@@ -132,8 +132,7 @@ TrueHypothesis MakeTrueHypothesis(const FrameSpec& spec, uint64_t seed, const St
     if (ref >= 0) t.pairs.push_back({r, ref_rank[ref], 0});
   }
   t.hypothesis.alignment.ref_cam_from_obs_cam = t.frame.ref_cam_from_obs_cam;
-  t.hypothesis.alignment.parity = t.frame.parity;
-  t.hypothesis.alignment.scale = t.frame.scale;
+  t.hypothesis.alignment.camera = ScaledCamera(t.frame.camera, t.frame.parity, t.frame.scale);
   for (int i = 0; i < 4; ++i) {
     t.hypothesis.observed_quad.vertex[i] = t.pairs[i].observed;
     t.hypothesis.reference_quad.vertex[i] = t.pairs[i].reference;
@@ -151,15 +150,16 @@ TEST(RefitAlignment, RecoversRotationAndScaleFromExactPairs) {
   const TrueHypothesis t = MakeTrueHypothesis(spec, 3, &field, &holder);
   ASSERT_GE(t.pairs.size(), 50u);
   Alignment a = t.hypothesis.alignment;
-  a.scale *= 1.002;  // 0.2 % = 0.2 px per 100 px from the centre
+  a.camera.fx *= 1.002;  // 0.2 % = 0.2 px per 100 px from the centre
+  a.camera.fy *= 1.002;
   a.ref_cam_from_obs_cam =
       Eigen::AngleAxisd(20 * kArcsecToRad, Eigen::Vector3d(1, 2, 3).normalized()) *
       a.ref_cam_from_obs_cam;
   RefitAlignment(*field, t.pairs, &a);
-  EXPECT_EQ(a.parity, t.frame.parity);
+  EXPECT_EQ(a.parity(), t.frame.parity);
   // Exact pairs: the alternation converges geometrically; three rounds leave well under
   // 1e-7 of scale (0.006 px at 61538 px) and 0.01 arcsec.
-  EXPECT_NEAR(a.scale, t.frame.scale, 1e-7);
+  EXPECT_NEAR(field->Scale(a), t.frame.scale, 1e-7);
   EXPECT_THAT(a.ref_cam_from_obs_cam, RotationNear(t.frame.ref_cam_from_obs_cam, 0.01 * kArcsecToRad));
   EXPECT_LT(RmsResidualPx(*field, t.pairs, a), 0.01);
 }
@@ -203,9 +203,9 @@ TEST(VerifyHypothesis, AcceptsTheTruthWithEveryStarAndRejectsAWrongAlignment) {
       const Alignment& a = ok.alignment;
       const Alignment& truth = t.hypothesis.alignment;
       const Eigen::Vector3d fitted =
-          a.ref_cam_from_obs_cam * ObservedDirInObsCam(uv, c, a.parity, a.scale);
+          a.ref_cam_from_obs_cam * ObservedDirInObsCam(uv, c, a.parity(), field->Scale(a));
       const Eigen::Vector3d expected =
-          truth.ref_cam_from_obs_cam * ObservedDirInObsCam(uv, c, truth.parity, truth.scale);
+          truth.ref_cam_from_obs_cam * ObservedDirInObsCam(uv, c, truth.parity(), field->Scale(truth));
       EXPECT_LT(std::acos(std::min(1.0, fitted.dot(expected))) * c.fx_px, 0.2) << u << ", " << v;
     }
   }
@@ -217,6 +217,63 @@ TEST(VerifyHypothesis, AcceptsTheTruthWithEveryStarAndRejectsAWrongAlignment) {
   const VerifyOutcome bad = VerifyHypothesis(*field, wrong, options);
   EXPECT_FALSE(bad.accepted());
   EXPECT_EQ(bad.stage, VerifyStage::kQuickTest);
+}
+
+// A hypothesis carries the full camera (camera/intrinsics.h): a wide field (f = 500 px over
+// 1001 px, corners 45 deg off axis) with barrel distortion k1 = -0.05 and the principal point
+// 7 px off centre. The observed stars are the camera's projections of a grid of directions, so
+// the truth is exact.
+TEST(VerifyHypothesis, TheAlignmentsDistortionIsUsedAndHeldByTheRefit) {
+  const NominalCamera nominal{500, 500, 500, 500, 1001, 1001};
+  Intrinsics truth = ScaledCamera(nominal, -1, 1.0);
+  truth.k1 = -0.05;
+  truth.cx += 7;
+  std::vector<ReferenceStar> reference;
+  std::vector<Eigen::Vector2d> uv;
+  for (int i = -4; i <= 4; ++i) {
+    for (int j = -4; j <= 4; ++j) {
+      ReferenceStar r;
+      r.dir_in_cam = Eigen::Vector3d(0.21 * i + 0.01 * j, 0.2 * j, 1).normalized();
+      r.mag = 5 + 0.01 * (9 * (i + 4) + j + 4);
+      r.uv_px = Eigen::Vector2d(500 + 500 * r.dir_in_cam.x() / r.dir_in_cam.z(),
+                                500 + 500 * r.dir_in_cam.y() / r.dir_in_cam.z());
+      const Eigen::Vector2d p = truth.ImgFromCam(r.dir_in_cam);
+      ASSERT_TRUE(p.allFinite());
+      if (!truth.IsInImage(p)) continue;
+      reference.push_back(r);
+      uv.push_back(p);
+    }
+  }
+  ASSERT_GE(uv.size(), 60u);
+  const StarField field(ObservedAt(uv), reference, nominal);
+  Alignment right = field.NominalAlignment();
+  right.camera = truth;
+  // Ranks: observed in the given order, reference by magnitude (the same order here).
+  const std::vector<StarPair> all = MatchGated(field, right, 0.5, {}, {});
+  ASSERT_EQ(all.size(), uv.size());
+  for (const StarPair& p : all) {
+    EXPECT_EQ(p.observed, p.reference);
+    EXPECT_LT(p.distance_px, 1e-6);
+  }
+  EXPECT_LT(RmsResidualPx(field, all, right), 1e-9);
+  // Without the distortion the outer stars are ~25 px off.
+  Alignment pinhole = right;
+  pinhole.camera.k1 = 0;
+  EXPECT_GT(RmsResidualPx(field, all, pinhole), 5.0);
+  // The refit recovers focal length and rotation with k1 and the principal point held.
+  Alignment off = right;
+  off.camera.fx *= 1.002;
+  off.camera.fy *= 1.002;
+  off.ref_cam_from_obs_cam =
+      Eigen::AngleAxisd(20 * kArcsecToRad, Eigen::Vector3d(1, -2, 0.5).normalized()).toRotationMatrix();
+  RefitAlignment(field, all, &off);
+  EXPECT_EQ(off.camera.k1, truth.k1);
+  EXPECT_EQ(off.camera.cx, truth.cx);
+  EXPECT_EQ(off.parity(), -1);
+  // Exact pairs: as RefitAlignment.RecoversRotationAndScaleFromExactPairs.
+  EXPECT_NEAR(field.Scale(off), 1.0, 1e-7);
+  EXPECT_THAT(off.ref_cam_from_obs_cam, RotationNear(Eigen::Matrix3d::Identity(), 0.01 * kArcsecToRad));
+  EXPECT_LT(RmsResidualPx(field, all, off), 0.01);
 }
 
 // A second candidate source plugs into the same verification: here one that knows the truth.
