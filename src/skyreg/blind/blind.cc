@@ -7,22 +7,17 @@
 #include <cstdio>
 #include <limits>
 #include <sstream>
-#include <unordered_set>
 
 #include "skyreg/blind/pattern_index.h"
+#include "skyreg/blind/pattern_source.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/identify/chance.h"
-#include "skyreg/identify/wahba.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
 namespace {
-
-// Fields this much smaller than the index's smallest band are still searched in that band.
-constexpr double kBelowSmallestBand = kBlindBelowSmallestBand;
-
 
 using Eigen::Matrix3d;
 using Eigen::Vector2d;
@@ -52,27 +47,7 @@ bool Project(const Cam& c, const Vector3d& p, Vector2d& uv) {
   return true;
 }
 
-// Unit direction of an observed pixel for a pinhole of focal f (no distortion).
-Vector3d ObservedDir(const Vector2d& uv, double cx, double cy, double f, int parity) {
-  return Vector3d(parity * (uv.x() - cx) / f, (uv.y() - cy) / f, 1.0).normalized();
-}
-
-// The 24 permutations of 4 vertices.
-std::array<std::array<int, 4>, 24> MakePermutations() {
-  std::array<std::array<int, 4>, 24> out{};
-  std::array<int, 4> p = {0, 1, 2, 3};
-  int k = 0;
-  do out[k++] = p;
-  while (std::next_permutation(p.begin(), p.end()));
-  return out;
-}
-const std::array<std::array<int, 4>, 24> kPermutations = MakePermutations();
 constexpr int kPairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
-constexpr int kTriangles[4][3] = {{0, 1, 2}, {0, 1, 3}, {0, 2, 3}, {1, 2, 3}};
-
-// Stars of phase 1 (all their 4-combinations) and neighbours per centre star in phase 2.
-constexpr int kPhase1Stars = 8;
-constexpr int kPhase2Neighbours = 7;
 
 struct Pair {
   int obs;
@@ -83,7 +58,8 @@ class Solver {
  public:
   Solver(std::span<const Vector2d> obs, int width, int height, const PatternIndex& index,
          const Catalog& catalog, const BlindOptions& opt)
-      : index_(index), catalog_(catalog), opt_(opt), width_(width), height_(height) {
+      : index_(index), catalog_(catalog), opt_(opt), width_(width), height_(height),
+        obs_span_(obs) {
     const size_t n = std::min(obs.size(), static_cast<size_t>(opt.max_observed_stars));
     obs_.assign(obs.begin(), obs.begin() + n);
     cx_ = 0.5 * (width - 1);
@@ -91,97 +67,30 @@ class Solver {
     half_long_ = 0.5 * std::max(width, height);
     half_diag_ = 0.5 * std::hypot(width, height);
     density_ = static_cast<double>(obs_.size()) / (static_cast<double>(width) * height);
-    const PatternIndexInfo& info = index.Info();
-    // By default down to the index's smallest field / kBelowSmallestBand (see BandFocalRange).
-    fov_min_rad_ = (opt.fov_min_deg > 0 ? opt.fov_min_deg : info.options.fov_min_deg / kBelowSmallestBand) *
-                   kDegToRad;
-    fov_max_rad_ = (opt.fov_max_deg > 0 ? opt.fov_max_deg : info.options.fov_max_deg) * kDegToRad;
-    SKYREG_REQUIRE(fov_min_rad_ <= fov_max_rad_,
-                   "IdentifyBlind: fov_min_deg " << fov_min_rad_ * kRadToDeg
-                                                 << " exceeds fov_max_deg " << fov_max_rad_ * kRadToDeg);
-    f_min_ = FocalOf(fov_max_rad_);
-    f_max_ = FocalOf(fov_min_rad_);
-    for (const Vector2d& p : obs_) r_obs_max_ = std::max(r_obs_max_, std::hypot(p.x() - cx_, p.y() - cy_));
   }
 
   BlindResult Run() {
     Stopwatch watch;
+    blind_internal::PatternIndexSource source(obs_span_, width_, height_, index_, opt_);
     const int p = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
     if (p < 4) {
       result_.reason = "fewer than 4 observed stars";
       result_.elapsed_ms = watch.ElapsedMs();
       return result_;
     }
-    auto out_of_budget = [&]() {
-      if (opt_.max_patterns > 0 && result_.patterns_tried >= opt_.max_patterns) stop_ = true;
-      if (opt_.time_budget_ms > 0 && (result_.patterns_tried & 15) == 0 &&
-          watch.ElapsedMs() > opt_.time_budget_ms) {
-        stop_ = true;
-        budget_reason_ = "time budget";
-      }
-      return stop_;
-    };
-    // Phase 1: brightest combinations first (all patterns of the first d+1 stars before star
-    // d+1), every band and trial focal length; catches clean fields in a few patterns.
-    const int p1 = std::min(p, kPhase1Stars);
-    for (int d = 3; d < p1 && !stop_; ++d)
-      for (int c = 2; c < d && !stop_; ++c)
-        for (int b = 1; b < c && !stop_; ++b)
-          for (int a = 0; a < b && !stop_; ++a) {
-            tried_.insert(PackIds({a, b, c, d}));
-            TryPattern({a, b, c, d}, -1, 0.0);
-            out_of_budget();
-          }
-    // Phase 2: patterns built as the index builds them, per band and trial focal length: each
-    // bright star with every 3 of its brightest neighbours within the band's pattern radius.
-    // Robust to dropped stars, spurious detections and brightness-order differences, because
-    // a pattern only needs its own 4 stars to be right.
-    struct BandGuess {
-      size_t band;
-      double f, eps;
-    };
-    std::vector<BandGuess> guesses;
-    for (size_t b = 0; b < index_.band_count(); ++b) {
-      double f_lo, f_hi;
-      if (!BandFocalRange(b, f_lo, f_hi)) continue;
-      const double psi = std::atan(r_obs_max_ / f_lo);
-      const double span = std::log(f_hi / f_lo);
-      // Also at most 8 % from the true focal length: the neighbour radius in pixels scales
-      // with it, and a wrong radius changes which stars are the brightest neighbours.
-      double eps = std::min(0.08, 0.006 / std::max(1e-12, 0.7 * psi * psi));
-      const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
-      eps = span / (2.0 * steps);
-      for (int s = 0; s < steps; ++s)
-        guesses.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
-    }
-    std::vector<std::unordered_set<uint64_t>> seen(guesses.size());
-    const int centres = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
-    const int m = kPhase2Neighbours;
-    std::vector<int> nb;
-    for (int s = 0; s < centres && !stop_; ++s) {
-      for (size_t g = 0; g < guesses.size() && !stop_; ++g) {
-        const double radius_px = index_.band(guesses[g].band).pattern_radius_rad * guesses[g].f;
-        nb.clear();
-        for (int j = 0; j < static_cast<int>(obs_.size()) && static_cast<int>(nb.size()) < m; ++j)
-          if (j != s && (obs_[j] - obs_[s]).norm() <= radius_px) nb.push_back(j);
-        const int n = static_cast<int>(nb.size());
-        for (int a = 0; a < n && !stop_; ++a)
-          for (int b = a + 1; b < n && !stop_; ++b)
-            for (int c = b + 1; c < n && !stop_; ++c) {
-              std::array<int, 4> ids = {s, nb[a], nb[b], nb[c]};
-              std::sort(ids.begin(), ids.end());
-              const uint64_t key = PackIds(ids);
-              if (tried_.count(key) || !seen[g].insert(key).second) continue;
-              TryPattern(ids, static_cast<int>(guesses[g].band), guesses[g].f, guesses[g].eps);
-              out_of_budget();
-            }
-      }
-    }
+    source_ = &source;
+    identify_internal::Hypothesis h;
+    while (!result_.identified && source.Next(&h)) Verify(h);
+    const blind_internal::PatternSourceStats& st = source.stats();
+    result_.patterns_tried = st.patterns_tried;
+    result_.lookups = st.lookups;
+    result_.candidates = st.candidates;
+    result_.hypotheses = st.hypotheses;
     result_.elapsed_ms = watch.ElapsedMs();
     if (!result_.identified) {
       std::ostringstream os;
       os << "no hypothesis verified";
-      if (!budget_reason_.empty()) os << " (" << budget_reason_ << " exhausted)";
+      if (!source.budget_reason().empty()) os << " (" << source.budget_reason() << " exhausted)";
       os << ": " << result_.patterns_tried << " patterns, " << result_.lookups << " lookups, "
          << result_.candidates << " index candidates, " << result_.hypotheses << " hypotheses, "
          << result_.verifications << " past the quick check; best log-odds "
@@ -192,200 +101,6 @@ class Solver {
   }
 
  private:
-  double FocalOf(double fov_rad) const { return half_long_ / std::tan(0.5 * fov_rad); }
-
-  static uint64_t PackIds(const std::array<int, 4>& ids) {
-    uint64_t k = 0;
-    for (int i : ids) k = (k << 16) | static_cast<uint64_t>(i & 0xffff);
-    return k;
-  }
-
-  // Focal range of the fields band b serves (10 % overlap into its neighbours) within the
-  // allowed range; false when empty.
-  bool BandFocalRange(size_t b, double& f_lo, double& f_hi) const {
-    const PatternBandInfo& band = index_.band(b);
-    if (band.pattern_count == 0) return false;
-    // The smallest band also serves fields up to 25 % smaller than its nominal range (a 0.86
-    // deg plate, the 1910 M44 of issue 11): its patterns' chords start at a few hundredths of
-    // a degree, so they fit in such a field; the verification's chance test is unchanged.
-    const double below = b == 0 ? kBelowSmallestBand : 1.1;
-    const double lo = std::max(fov_min_rad_, band.fov_lo_deg * kDegToRad / below);
-    const double hi = std::min(fov_max_rad_, band.fov_hi_deg * kDegToRad * 1.1);
-    if (lo > hi) return false;
-    f_lo = FocalOf(hi);
-    f_hi = FocalOf(lo);
-    return true;
-  }
-
-  // One observed pattern: in every band and trial focal length (only_band < 0), or in one band
-  // at one trial focal length.
-  void TryPattern(const std::array<int, 4>& ids, int only_band, double only_f, double only_eps = 0) {
-    ++result_.patterns_tried;
-    std::array<Vector2d, 4> uv;
-    for (int i = 0; i < 4; ++i) uv[i] = obs_[ids[i]];
-    double max_px = 0, min_px = 1e300, r_max_px = 0;
-    for (const auto& e : kPairs) {
-      const double d = (uv[e[0]] - uv[e[1]]).norm();
-      max_px = std::max(max_px, d);
-      min_px = std::min(min_px, d);
-    }
-    for (const Vector2d& q : uv) r_max_px = std::max(r_max_px, std::hypot(q.x() - cx_, q.y() - cy_));
-    const double tol_noise = 8.5 * opt_.centroid_sigma_px / max_px;
-    if (tol_noise > 0.03 || min_px < 3.0 * opt_.centroid_sigma_px) return;  // too small a shape
-    if (only_band >= 0) {
-      TryGuess(ids, uv, static_cast<size_t>(only_band), only_f, only_eps, r_max_px, tol_noise);
-      return;
-    }
-    for (size_t b = 0; b < index_.band_count() && !stop_; ++b) {
-      double f_lo, f_hi;
-      if (!BandFocalRange(b, f_lo, f_hi)) continue;
-      // Trial focal lengths: the key's non-scale dependence on f is ~0.7 psi^2 * (relative
-      // focal error) at off-axis angle psi (gnomonic unprojection); keep it below 0.006.
-      const double psi = std::atan(r_max_px / f_lo);
-      const double span = std::log(f_hi / f_lo);
-      double eps = std::min(0.5, 0.006 / std::max(1e-12, 0.7 * psi * psi));
-      const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
-      eps = span / (2.0 * steps);
-      for (int s = 0; s < steps && !stop_; ++s) {
-        const double f = f_lo * std::exp((s + 0.5) * span / steps);
-        TryGuess(ids, uv, b, f, eps, r_max_px, tol_noise);
-      }
-    }
-  }
-
-  void TryGuess(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv, size_t b,
-                double f, double eps, double r_max_px, double tol_noise) {
-    const PatternBandInfo& band = index_.band(b);
-    std::array<Vector3d, 4> dir;
-    for (int i = 0; i < 4; ++i) dir[i] = ObservedDir(uv[i], cx_, cy_, f, 1);
-    std::array<double, 5> key;
-    const double max_chord =
-        PatternKey({dir[0].data(), dir[1].data(), dir[2].data(), dir[3].data()}, key);
-    // The true chord is within the focal step (plus distortion) of this one.
-    const double slack = 1.0 + eps + opt_.max_abs_k1 * 2.0;
-    if (max_chord * slack < band.edge_min_rad || max_chord / slack > band.edge_max_rad) return;
-    const double rn = r_max_px / f;
-    const double psi = std::atan(rn);
-    const double tol = tol_noise + 0.7 * psi * psi * eps + 2.0 * opt_.max_abs_k1 * rn * rn;
-    if (tol > 0.08) return;  // too loose to be selective
-    ++result_.lookups;
-    double f_band_lo, f_band_hi;
-    if (!BandFocalRange(b, f_band_lo, f_band_hi)) return;
-
-    // Observed chord ratios by vertex pair (for the correspondence).
-    double obs_ratio[6];
-    for (int e = 0; e < 6; ++e) obs_ratio[e] = (dir[kPairs[e][0]] - dir[kPairs[e][1]]).norm() / max_chord;
-
-    index_.ForEachNear(b, key, tol, [&](const PatternRecord& rec) {
-      if (stop_) return;
-      ++result_.candidates;
-      std::array<Vector3d, 4> cat;
-      for (int i = 0; i < 4; ++i) {
-        const float* xyz = index_.StarXyz(rec.star[i]);  // range-checked
-        cat[i] = Vector3d(xyz[0], xyz[1], xyz[2]);
-      }
-      double cat_chord[4][4];
-      double cat_max = 0;
-      for (const auto& e : kPairs) {
-        const double d = (cat[e[0]] - cat[e[1]]).norm();
-        cat_chord[e[0]][e[1]] = cat_chord[e[1]][e[0]] = d;
-        cat_max = std::max(cat_max, d);
-      }
-      // The focal length this candidate implies must lie in the band's and the allowed range
-      // (cheap; most chance candidates fail here or at the correspondence below).
-      const double f_implied = f * max_chord / cat_max;
-      if (f_implied < f_band_lo / 1.15 || f_implied > f_band_hi * 1.15) return;
-      // Vertex correspondence: observed i <-> catalogue perm[i].
-      int best = -1;
-      double best_err = 1e300;
-      for (int k = 0; k < 24; ++k) {
-        const auto& pm = kPermutations[k];
-        double err = 0;
-        for (int e = 0; e < 6 && err < best_err; ++e)
-          err = std::max(err, std::abs(obs_ratio[e] - cat_chord[pm[kPairs[e][0]]][pm[kPairs[e][1]]] / cat_max));
-        if (err < best_err) {
-          best_err = err;
-          best = k;
-        }
-      }
-      if (best_err > 1.5 * tol) return;
-      const auto& pm = kPermutations[best];
-      // Parity from the orientation of the largest observed triangle.
-      double best_area = 0;
-      int tri = 0;
-      for (int t = 0; t < 4; ++t) {
-        const auto& v = kTriangles[t];
-        const double a = std::abs(dir[v[0]].dot(dir[v[1]].cross(dir[v[2]])));
-        if (a > best_area) {
-          best_area = a;
-          tri = t;
-        }
-      }
-      const auto& v = kTriangles[tri];
-      const double det_obs = dir[v[0]].dot(dir[v[1]].cross(dir[v[2]]));
-      const double det_cat = cat[pm[v[0]]].dot(cat[pm[v[1]]].cross(cat[pm[v[2]]]));
-      // A near-collinear pattern has no reliable orientation.
-      if (std::abs(det_obs) < 0.02 * max_chord * max_chord * max_chord) return;
-      const int parity = det_obs * det_cat > 0 ? 1 : -1;
-      if (opt_.parity != 0 && parity != opt_.parity) return;
-      Hypothesis(ids, uv, {cat[pm[0]], cat[pm[1]], cat[pm[2]], cat[pm[3]]},
-                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]}, f_implied,
-                 parity, r_max_px);
-    });
-  }
-
-  // Rotation and focal length from the 4 pairs, then verification.
-  void Hypothesis(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
-                  const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
-                  double f, int parity, double r_max_px) {
-    std::vector<Vector3d> a(cat.begin(), cat.end()), o(4);
-    Matrix3d rot = Matrix3d::Identity();
-    // The 4 stars after rotation + scale: noise, and the part of the distortion a scale does
-    // not absorb (at most |k1| f rn^3 at normalised radius rn).
-    const double rn = r_max_px / f;
-    const double gate4 = 4.0 * opt_.centroid_sigma_px + 1.0 + opt_.max_abs_k1 * f * rn * rn * rn;
-    for (int iter = 0; iter < 2; ++iter) {
-      if (iter == 1) {
-        // After one rotation and scale: far outside the gate is hopeless (saves an SVD).
-        for (int i = 0; i < 4; ++i) {
-          const Vector3d p = rot * cat[i];
-          const Vector2d q(cx_ + parity * f * p.x() / p.z(), cy_ + f * p.y() / p.z());
-          if ((q - uv[i]).norm() > 3.0 * gate4) return;
-        }
-      }
-      for (int i = 0; i < 4; ++i) o[i] = ObservedDir(uv[i], cx_, cy_, f, parity);
-      rot = identify_internal::SolveWahba(a, o);
-      // Focal length: least squares of (uv - c) = f * q over the 4 stars.
-      double num = 0, den = 0;
-      for (int i = 0; i < 4; ++i) {
-        const Vector3d p = rot * cat[i];
-        if (p.z() <= 0) return;
-        const Vector2d q(parity * p.x() / p.z(), p.y() / p.z());
-        const Vector2d d(uv[i].x() - cx_, uv[i].y() - cy_);
-        num += d.dot(q);
-        den += q.squaredNorm();
-      }
-      if (!(den > 0) || !(num > 0)) return;
-      f = num / den;
-    }
-    if (!rot.allFinite() || f < f_min_ / 1.15 || f > f_max_ * 1.15) return;
-    Cam cam;
-    cam.f = f;
-    cam.cx = cx_;
-    cam.cy = cy_;
-    cam.parity = parity;
-    for (int i = 0; i < 4; ++i) {
-      Vector2d p;
-      if (!Project(cam, rot * cat[i], p) || (p - uv[i]).norm() > gate4) return;
-    }
-    ++result_.hypotheses;
-    if (result_.hypotheses >= opt_.max_hypotheses) {
-      stop_ = true;
-      budget_reason_ = "hypothesis budget";
-    }
-    Verify(ids, uv, cat, cat_ids, rot, cam);
-  }
-
   struct Projected {
     uint32_t catalog_index;
     Vector3d dir;
@@ -546,9 +261,24 @@ class Solver {
     return 1.2 * abs_res[abs_res.size() / 2];
   }
 
-  void Verify(const std::array<int, 4>& ids, const std::array<Vector2d, 4>& uv,
-              const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
-              Matrix3d rot, Cam cam) {
+  void Verify(const identify_internal::Hypothesis& h) {
+    std::array<int, 4> ids;
+    std::array<Vector2d, 4> uv;
+    std::array<Vector3d, 4> cat;
+    std::array<uint32_t, 4> cat_ids;
+    for (int i = 0; i < 4; ++i) {
+      ids[i] = h.observed_quad.vertex[i];
+      uv[i] = obs_[ids[i]];
+      cat_ids[i] = static_cast<uint32_t>(h.reference_quad.vertex[i]);
+      const float* xyz = index_.StarXyz(cat_ids[i]);
+      cat[i] = Vector3d(xyz[0], xyz[1], xyz[2]);
+    }
+    Matrix3d rot = h.alignment.ref_cam_from_obs_cam.transpose();  // cam_from_icrs
+    Cam cam;
+    cam.f = h.alignment.camera.fy;
+    cam.cx = h.alignment.camera.cx;
+    cam.cy = h.alignment.camera.cy;
+    cam.parity = h.alignment.parity();
     const size_t limit = 2 * obs_.size();
     const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
     const double sigma = opt_.centroid_sigma_px;
@@ -640,7 +370,8 @@ class Solver {
     const double log_odds = k > 0 && n > 0 ? BinomialTailLogOdds(n, k, p) : 0.0;
     // Look-elsewhere: the threshold grows with the hypotheses tried so far (Bonferroni), so
     // that a search of N hypotheses keeps the false-solution odds at the requested level.
-    const double threshold = opt_.accept_log_odds + std::log(static_cast<double>(result_.hypotheses));
+    const double threshold =
+        opt_.accept_log_odds + std::log(static_cast<double>(source_->stats().hypotheses));
     // Automatic: max(2 px, 4 sigma, 1e-3 half-diagonal) (large frames of wide lenses keep
     // a few px of distortion the k1 refit does not model).
     const double max_rms = opt_.max_rms_px > 0
@@ -652,7 +383,6 @@ class Solver {
       return;
     }
     // Accepted.
-    stop_ = true;
     BlindResult& r = result_;
     r.identified = true;
     r.reason = "identified";
@@ -689,12 +419,10 @@ class Solver {
   const Catalog& catalog_;
   const BlindOptions& opt_;
   int width_, height_;
+  std::span<const Vector2d> obs_span_;
   std::vector<Vector2d> obs_;
-  double cx_ = 0, cy_ = 0, half_long_ = 0, half_diag_ = 0, density_ = 0, r_obs_max_ = 0;
-  double fov_min_rad_ = 0, fov_max_rad_ = 0, f_min_ = 0, f_max_ = 0;
-  bool stop_ = false;
-  std::string budget_reason_;
-  std::unordered_set<uint64_t> tried_;  // phase-1 patterns (sorted observed ids, packed)
+  double cx_ = 0, cy_ = 0, half_long_ = 0, half_diag_ = 0, density_ = 0;
+  const blind_internal::PatternIndexSource* source_ = nullptr;
   BlindResult result_;
   std::vector<Projected> proj_;
   std::vector<Pair> pairs_;

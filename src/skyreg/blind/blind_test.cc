@@ -14,6 +14,7 @@
 
 #include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/blind/pattern_index.h"
+#include "skyreg/blind/pattern_source.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
@@ -164,6 +165,48 @@ TEST_F(BlindSky, IdentifiesFieldsWithMissingStarsAndSpuriousDetections) {
   // few of the index's own neighbour patterns among the brightest 16). Every identified field
   // is checked against the truth above.
   EXPECT_GE(RunFields(spec, 10, 50, 30, 3), 27);
+}
+
+// The pattern-index search on its own (the candidate source of identify's seam): on clean
+// fields one of its first hypotheses pairs 4 observed stars with the catalogue stars the
+// simulator put there, and its alignment (4-star fit: rotation, focal length, parity) is near
+// the truth; every hypothesis keeps the CONTRACT of pattern_source.h.
+TEST_F(BlindSky, PatternSourceYieldsTheTrueStarsEarly) {
+  std::mt19937_64 rng(77);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  BlindOptions options;
+  options.max_hypotheses = 2000;
+  for (int i = 0; i < 10; ++i) {
+    FieldSpec spec;
+    spec.fov_deg = 10 * std::pow(4.0, uni(rng));
+    spec.parity = i % 2 ? -1 : 1;
+    const TrueField truth = MakeTrueField(*catalog_, spec, rng);
+    SCOPED_TRACE("field " + std::to_string(i) + " fov " + std::to_string(spec.fov_deg));
+    blind_internal::PatternIndexSource source(truth.uv, spec.width, spec.height, *index_, options);
+    identify_internal::Hypothesis h;
+    bool found = false;
+    while (!found && source.Next(&h)) {
+      const Intrinsics& k = h.alignment.camera;
+      ASSERT_EQ(k.fy, std::abs(k.fx));
+      ASSERT_EQ(k.cx, 0.5 * (spec.width - 1));
+      ASSERT_EQ(k.cy, 0.5 * (spec.height - 1));
+      ASSERT_FALSE(k.HasDistortion());
+      ASSERT_NEAR(h.alignment.ref_cam_from_obs_cam.determinant(), 1.0, 1e-9);
+      found = true;
+      for (int v = 0; v < 4; ++v)
+        found = found && truth.catalog_index[h.observed_quad.vertex[v]] == h.reference_quad.vertex[v];
+    }
+    ASSERT_TRUE(found) << source.stats().hypotheses << " hypotheses";
+    EXPECT_LT(source.stats().hypotheses, 200);
+    EXPECT_EQ(h.alignment.parity(), truth.parity);
+    // Two rounds of the 4-star focal fit from the trial focal length: within a few per cent
+    // (the verification refits it).
+    EXPECT_NEAR(h.alignment.camera.fy, truth.focal_px, 0.03 * truth.focal_px);
+    // The boresight from 4 stars with 0.3 px noise: within a few pixels' angle.
+    const Eigen::Vector3d bore = h.alignment.ref_cam_from_obs_cam * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d bore_true = truth.cam_from_icrs.inverse() * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(std::acos(std::min(1.0, bore.dot(bore_true))) * truth.focal_px, 10.0);
+  }
 }
 
 TEST_F(BlindSky, RandomStarFieldsAreNeverIdentified) {

@@ -116,6 +116,9 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
       } else if (!f.random && f.wrong) {
         std::printf("field %d fov %.2f: WRONG (%.1f arcsec): %s\n", f.index, f.fov_deg,
                     f.error_arcsec, f.report.c_str());
+      } else if (!f.random && st->verbose) {
+        std::printf("field %d fov %.2f k1 %+.3f parity %+d stars %d: %s\n", f.index, f.fov_deg, f.k1,
+                    f.parity, f.stars, f.report.c_str());
       } else if (f.random && (f.wrong || st->verbose)) {
         std::printf("random field %d, %d stars: %s%s\n", f.index, f.stars, f.wrong ? "FALSE " : "",
                     f.report.c_str());
