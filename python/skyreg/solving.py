@@ -9,15 +9,13 @@ from ._results import Record
 from .catalog import native as _native_catalog
 from .detection import detection_options
 
-_SOLVE_FIELDS = ("fov_min_deg", "fov_max_deg", "pointing_tolerance_deg", "focal_tolerance", "parity", "reference_mag_max",
-                 "max_observed_stars", "calibrate", "rematch_gate_px", "refined_gate_px")
+# The one options table (solve/solve_options_table.h), from the binding: the keywords, their
+# defaults, ranges and docs below are generated from it, as are the CLI flags and JSON keys.
+SOLVE_OPTION_TABLE = tuple(_skyreg.solve_option_table())
+_SOLVE_FIELDS = tuple(row["name"] for row in SOLVE_OPTION_TABLE)
 
 
 def solve_options(detection=None, blind=False, **kwargs):
-    """A SolveOptions: fields of solve/solve.h SolveOptions (pointing_tolerance_deg,
-    focal_tolerance, parity, reference_mag_max, max_observed_stars, calibrate,
-    rematch_gate_px, refined_gate_px); `detection` a dict of detect() options;
-    threshold_sigma and num_threads are passed to detection as a shortcut."""
     options = _skyreg.SolveOptions()
     det = dict(detection or {})
     for shortcut in ("threshold_sigma", "num_threads"):
@@ -25,14 +23,39 @@ def solve_options(detection=None, blind=False, **kwargs):
             det[shortcut] = kwargs.pop(shortcut)
     options.detection = detection_options(**det)
     if blind:
-        options.mode = _skyreg.SolveMode.blind
+        options.mode = "blind"
     for name, value in kwargs.items():
         if name not in _SOLVE_FIELDS:
             raise TypeError(f"solve: unknown option {name!r}; known: {', '.join(_SOLVE_FIELDS)}, "
-                            "detection, threshold_sigma, num_threads")
-        setattr(options, name, value)
+                            "detection, blind, threshold_sigma, num_threads")
+        setattr(options, name, value)  # the table's strict check (InputError naming the option)
     options.check()
     return options
+
+
+def _options_doc():
+    lines = ["A SolveOptions (solve/solve.h), every keyword checked as `skyreg solve` checks its flag.",
+             "",
+             "detection: a dict of detect() options (detect/detect.h DetectionOptions);",
+             "threshold_sigma and num_threads are passed to detection as a shortcut;",
+             "blind=True is mode=\"blind\". The options table (SOLVE_OPTION_TABLE):", ""]
+    for row in SOLVE_OPTION_TABLE:
+        lines.append(f"{row['name']} ({row['cli_flag']}): {row['help']}")
+    return "\n".join(lines)
+
+
+def _options_signature():
+    import inspect
+    kw = inspect.Parameter.KEYWORD_ONLY
+    params = [inspect.Parameter("detection", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None),
+              inspect.Parameter("blind", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=False)]
+    params += [inspect.Parameter(row["name"], kw, default=row["default"]) for row in SOLVE_OPTION_TABLE]
+    params += [inspect.Parameter(name, kw, default=None) for name in ("threshold_sigma", "num_threads")]
+    return inspect.Signature(params)
+
+
+solve_options.__doc__ = _options_doc()
+solve_options.__signature__ = _options_signature()
 
 
 class SolveResult(Record):
@@ -97,10 +120,11 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
         focal_mm=..., pixel_um=..., pressure_hpa=..., temperature_c=..., humidity=0..1,
         wavelength_um=..., dut1_s=...). For a FITS path, hints missing here are read from its
         header (DATE-OBS, SITELAT, OBJCTAZ, ...), as `skyreg solve` does.
-    blind: solve without a pointing hint (raises InputError while blind solving is absent).
+    blind: solve blind (mode="blind": no pointing or lens hint used for identification).
     catalog: a skyreg.Catalog or a path (default: the shared default catalogue).
-    options: solve_options() fields (pointing_tolerance_deg, focal_tolerance, parity, ...,
-        detection=dict(...), threshold_sigma, num_threads).
+    options: solve_options() keywords: every row of SOLVE_OPTION_TABLE (the options of
+        `skyreg solve`, under their JSON names: pointing_tolerance_deg, focal_tolerance, parity,
+        reference_density_factor, ...), detection=dict(...), threshold_sigma, num_threads.
     Returns a SolveResult; "not solved" is a result with solved False and a reason.
     """
     out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,

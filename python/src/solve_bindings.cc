@@ -2,6 +2,10 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cmath>
+#include <deque>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -18,7 +22,9 @@
 #include "skyreg/solve/solve.h"
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/solve/solve_json.h"
+#include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
 #include "skyreg_bindings.h"
 
@@ -105,6 +111,81 @@ std::vector<BatchFrame> FramesFromPython(const py::object& frames) {
   return out;
 }
 
+
+const char* KindName(OptionKind kind) {
+  switch (kind) {
+    case OptionKind::kNumber: return "number";
+    case OptionKind::kInteger: return "integer";
+    case OptionKind::kFlags: return "flags";
+    case OptionKind::kBool: return "bool";
+    case OptionKind::kChoice: return "choice";
+  }
+  return "number";
+}
+
+// A table value as Python: float (None for an unset limit), int, bool or the choice's name.
+py::object OptionToPython(const SolveOptionField& f, double v) {
+  switch (f.kind) {
+    case OptionKind::kBool: return py::bool_(v != 0);
+    case OptionKind::kInteger:
+    case OptionKind::kFlags: return py::int_(static_cast<long long>(v));
+    case OptionKind::kChoice: return py::str(Split(f.choices, '|').at(static_cast<size_t>(v)));
+    case OptionKind::kNumber: break;
+  }
+  if (f.infinity_is_unset && std::isinf(v)) return py::none();
+  return py::float_(v);
+}
+
+// A Python value for a table row, as strictly as the CLI: a bool only for booleans, an int
+// (not a bool, not a float) for integers, a real number (not a bool) for numbers, a str for
+// choices; then the row's range. InputError names the keyword and the accepted range.
+double OptionFromPython(const SolveOptionField& f, const py::object& v) {
+  const std::string where = std::string("solve option ") + f.name;
+  const bool is_bool = py::isinstance<py::bool_>(v);
+  auto refuse = [&]() -> double {
+    throw InputError(where + ": must be " + OptionRangeText(f) + (*f.unit ? " " : "") + f.unit +
+                     (f.infinity_is_unset ? " or None" : "") + ", got " +
+                     std::string(py::repr(v)).substr(0, 60));
+  };
+  double value = 0;
+  switch (f.kind) {
+    case OptionKind::kBool:
+      if (!is_bool) return refuse();
+      value = v.cast<bool>() ? 1 : 0;
+      break;
+    case OptionKind::kChoice: {
+      if (!py::isinstance<py::str>(v)) return refuse();
+      const std::vector<std::string> c = Split(f.choices, '|');
+      const auto it = std::find(c.begin(), c.end(), v.cast<std::string>());
+      if (it == c.end()) return refuse();
+      value = static_cast<double>(it - c.begin());
+      break;
+    }
+    case OptionKind::kInteger:
+    case OptionKind::kFlags: {
+      if (is_bool || py::isinstance<py::float_>(v) || !py::hasattr(v, "__index__")) return refuse();
+      int overflow = 0;
+      const py::int_ i(v.attr("__index__")());
+      const long long n = PyLong_AsLongLongAndOverflow(i.ptr(), &overflow);
+      if (overflow != 0) return refuse();
+      value = static_cast<double>(n);
+      break;
+    }
+    case OptionKind::kNumber:
+      if (v.is_none() && f.infinity_is_unset) return std::numeric_limits<double>::infinity();
+      if (is_bool || py::isinstance<py::str>(v) || !py::hasattr(v, "__float__")) return refuse();
+      try {
+        value = py::float_(v).cast<double>();
+      } catch (const py::error_already_set&) {
+        return refuse();  // an int too large for a double
+      }
+      if (!std::isfinite(value)) return refuse();
+      break;
+  }
+  CheckOptionValue(f, value, where);
+  return value;
+}
+
 }  // namespace
 
 void BindSolve(py::module_& m) {
@@ -112,21 +193,45 @@ void BindSolve(py::module_& m) {
       .value("auto", SolveMode::kAuto)
       .value("hinted", SolveMode::kHinted)
       .value("blind", SolveMode::kBlind);
-  py::class_<SolveOptions>(m, "SolveOptions")
-      .def(py::init<>())
-      .def_readwrite("mode", &SolveOptions::mode)
-      .def_readwrite("fov_min_deg", &SolveOptions::fov_min_deg)
-      .def_readwrite("fov_max_deg", &SolveOptions::fov_max_deg)
+  // One property per row of the options table (solve/solve_options_table.h), each set through
+  // the table's strict check; `detection` is the nested DetectionOptions.
+  py::class_<SolveOptions> options_class(m, "SolveOptions");
+  options_class.def(py::init<>())
       .def_readwrite("detection", &SolveOptions::detection)
-      .def_readwrite("pointing_tolerance_deg", &SolveOptions::pointing_tolerance_deg)
-      .def_readwrite("focal_tolerance", &SolveOptions::focal_tolerance)
-      .def_readwrite("parity", &SolveOptions::parity)
-      .def_readwrite("reference_mag_max", &SolveOptions::reference_mag_max)
-      .def_readwrite("max_observed_stars", &SolveOptions::max_observed_stars)
-      .def_readwrite("calibrate", &SolveOptions::calibrate)
-      .def_readwrite("rematch_gate_px", &SolveOptions::rematch_gate_px)
-      .def_readwrite("refined_gate_px", &SolveOptions::refined_gate_px)
-      .def("check", &SolveOptions::Check);
+      .def("check", &SolveOptions::Check)
+      .def("to_dict", [](const SolveOptions& o) { return JsonToPython(SolveOptionsToJson(o)); },
+           "The options as SolveOptionsToJson writes them (the table's JSON keys).")
+      .def_static("from_dict",
+                  [](const py::object& d) { return SolveOptionsFromJson(PythonToJson(d), "solve options"); },
+                  "SolveOptionsFromJson: unknown keys and out-of-range values raise InputError.");
+  static std::deque<std::string> docs;  // pybind11 keeps the property doc's pointer
+  for (const SolveOptionField& field : SolveOptionTable()) {
+    const SolveOptionField* f = &field;
+    docs.push_back(OptionHelpText(*f));
+    options_class.def_property(
+        f->name, py::cpp_function([f](const SolveOptions& o) { return OptionToPython(*f, f->get(o)); }),
+        py::cpp_function([f](SolveOptions& o, const py::object& v) { f->set(o, OptionFromPython(*f, v)); }),
+        docs.back().c_str());
+  }
+  m.def("solve_option_table", []() {
+    py::list rows;
+    for (const SolveOptionField& f : SolveOptionTable()) {
+      py::dict row;
+      row["name"] = f.name;
+      row["cli_flag"] = f.cli_flag;
+      row["kind"] = KindName(f.kind);
+      row["lo"] = f.lo;
+      row["hi"] = f.hi;
+      row["range"] = OptionRangeText(f);
+      row["unit"] = f.unit;
+      row["choices"] = f.kind == OptionKind::kChoice ? py::cast(Split(f.choices, '|')) : py::none();
+      row["default"] = OptionToPython(f, f.get(SolveOptions{}));
+      row["doc"] = f.doc;
+      row["help"] = OptionHelpText(f);
+      rows.append(row);
+    }
+    return rows;
+  }, "The solve options table (solve/solve_options_table.h): one dict per option.");
 
   m.def(
       "solve",

@@ -33,10 +33,13 @@ namespace fs = std::filesystem;
 void BatchOptions::Check() const {
   solve.Check();
   SKYREG_REQUIRE(chain_length >= 1, "batch: chain_length must be >= 1, got " << chain_length);
-  SKYREG_REQUIRE(seed_max_move_deg >= 0, "batch: seed_max_move_deg must be >= 0, got " << seed_max_move_deg);
-  SKYREG_REQUIRE(seed_pointing_tolerance_deg > 0,
-                 "batch: seed_pointing_tolerance_deg must be > 0, got " << seed_pointing_tolerance_deg);
-  SKYREG_REQUIRE(seed_focal_tolerance > 0, "batch: seed_focal_tolerance must be > 0, got " << seed_focal_tolerance);
+  SKYREG_REQUIRE(std::isfinite(seed_max_move_deg) && seed_max_move_deg >= 0 && seed_max_move_deg <= 180,
+                 "batch: seed_max_move_deg must be in [0, 180], got " << seed_max_move_deg);
+  SKYREG_REQUIRE(std::isfinite(seed_pointing_tolerance_deg) && seed_pointing_tolerance_deg > 0 &&
+                     seed_pointing_tolerance_deg <= 30,
+                 "batch: seed_pointing_tolerance_deg must be in (0, 30], got " << seed_pointing_tolerance_deg);
+  SKYREG_REQUIRE(std::isfinite(seed_focal_tolerance) && seed_focal_tolerance > 0 && seed_focal_tolerance < 0.5,
+                 "batch: seed_focal_tolerance must be in (0, 0.5), got " << seed_focal_tolerance);
   SKYREG_REQUIRE(threads >= 0, "batch: threads must be >= 0, got " << threads);
   SKYREG_REQUIRE(jobs >= 0, "batch: jobs must be >= 0, got " << jobs);
   SKYREG_REQUIRE(shard_n >= 1 && shard_k >= 1 && shard_k <= shard_n,

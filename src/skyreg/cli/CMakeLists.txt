@@ -29,6 +29,9 @@ set_target_properties(skyreg PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINAR
 
 # Detection on the real images of ../shared/data against astrometry.net's solutions (skips, exit
 # 77, when the data or astropy is absent).
+# The solve options' flags generated from solve/solve_options_table.h, and the strict checks.
+skyreg_add_test(solve_option_flags_test SRCS solve_option_flags_test.cc DEPS skyreg_solve)
+
 if(SKYREG_BUILD_TESTS)
   add_test(NAME RealImages.DetectionFindsTheBrightCatalogueStars
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_images_detect_test.py
@@ -62,6 +65,11 @@ if(SKYREG_BUILD_TESTS)
   endforeach()
   add_test(NAME CliCommands.EverySubcommandHasATest
            COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --check-coverage)
+  # Every numeric option of every subcommand refuses inf, nan, 1e400, hex floats, trailing
+  # junk and -1 for counts (issue 25 section 3).
+  add_test(NAME CliCommands.EveryNumericOptionIsStrict
+           COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --check-strict-numbers)
+  set_tests_properties(CliCommands.EveryNumericOptionIsStrict PROPERTIES TIMEOUT 300)
   # The README's worked example, run as written (a file it names must be made by it).
   add_test(NAME Docs.ReadmeWorkedExampleRuns
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/readme_examples_test.py

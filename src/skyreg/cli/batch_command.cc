@@ -14,8 +14,11 @@
 #include "skyreg/batch/batch.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/solve_option_flags.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/strings.h"
 
 namespace skyreg::cli {
 namespace {
@@ -31,9 +34,7 @@ struct BatchArgs {
   int chain_length = 16;
   double seed_max_move_deg = 1.0;
   double seed_tol_deg = 0.25;
-  double pointing_tol_deg = 1.0;
-  double focal_tol = 0.10;
-  double threshold = 5.0;
+  SolveOptions solve;  // the table's flags (cli/solve_option_flags.h)
   std::string catalog_path;
   bool stars = false;
   bool blind = false;
@@ -67,18 +68,23 @@ std::string Duration(double s) {
 void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   int shard_k = 1, shard_n = 1;
   {
-    char slash = 0;
-    std::istringstream is(a.shard);
-    SKYREG_REQUIRE((is >> shard_k >> slash >> shard_n) && slash == '/' && is.peek() == EOF,
-                   "--shard: expected K/N (e.g. 3/10), got \"" << a.shard << "\"");
+    const std::vector<std::string> parts = Split(a.shard, '/');
+    try {
+      SKYREG_REQUIRE(parts.size() == 2, "");
+      const long long k = ParseInt(parts[0], "--shard"), n = ParseInt(parts[1], "--shard");
+      SKYREG_REQUIRE(k >= 1 && k <= n && n <= 1000000, "");
+      shard_k = static_cast<int>(k);
+      shard_n = static_cast<int>(n);
+    } catch (const InputError&) {
+      throw InputError("--shard: expected K/N with decimal integers 1 <= K <= N <= 1000000 (e.g. 3/10), got \"" +
+                       a.shard.substr(0, 40) + "\"");
+    }
   }
   BatchOptions options;
+  options.solve = a.solve;
   options.chain_length = a.chain_length;
   options.seed_max_move_deg = a.seed_max_move_deg;
   options.seed_pointing_tolerance_deg = a.seed_tol_deg;
-  options.solve.pointing_tolerance_deg = a.pointing_tol_deg;
-  options.solve.focal_tolerance = a.focal_tol;
-  options.solve.detection.threshold_sigma = a.threshold;
   options.stars = a.stars;
   if (a.blind) options.solve.mode = SolveMode::kBlind;
   options.threads = a.threads;
@@ -180,19 +186,23 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
       "interrupted.");
   sub->add_option("inputs", args->inputs, "MANIFEST, or image files / glob patterns")->required();
   sub->add_option("--out", args->out, "Output folder (results*.jsonl)")->required();
-  sub->add_option("--jobs", args->jobs, "Frames solved at once (0 = the thread budget)");
+  sub->add_option("--jobs", args->jobs, "Frames solved at once (0 = the thread budget)")->check(Count());
   sub->add_option("--threads", args->threads,
-                  "Thread budget shared by the jobs and their detection (0 = all cores)");
+                  "Thread budget shared by the jobs and their detection (0 = all cores)")
+      ->check(Count());
   sub->add_option("--shard", args->shard, "Take shard K of N (K/N, 1-based; whole seed chains)");
   sub->add_option("--chain-length", args->chain_length,
-                  "Frames per seed chain (1 = no seeding; default 16)");
+                  "Frames per seed chain (1 = no seeding; default 16)")
+      ->check(IntIn(1, 1000000));
   sub->add_option("--seed-max-move-deg", args->seed_max_move_deg,
-                  "Seed only when the reported pointing moved less than this (default 1)");
-  sub->add_option("--seed-tol-deg", args->seed_tol_deg, "Pointing tolerance of a seeded solve (0.25)");
-  sub->add_option("--pointing-tol-deg", args->pointing_tol_deg, "Pointing tolerance unseeded (1)");
-  sub->add_option("--focal-tol", args->focal_tol, "Relative focal tolerance unseeded (0.10)");
-  sub->add_option("--threshold", args->threshold, "Detection threshold, sigma (default 5)");
-  sub->add_option("--catalog", args->catalog_path, "Star catalogue (default KStars stars.dat, cached)");
+                  "Seed only when the reported pointing moved less than this (default 1)")
+      ->check(FiniteIn(0, 180));
+  sub->add_option("--seed-tol-deg", args->seed_tol_deg, "Pointing tolerance of a seeded solve (0.25)")
+      ->check(FiniteIn(0, 30, true));
+  // The unseeded solves' options: the same flags as `skyreg solve` (solve/solve_options_table.h).
+  AddSolveOptionFlags(sub, &args->solve);
+  sub->add_option("--catalog", args->catalog_path, "Star catalogue (default KStars stars.dat, cached)")
+      ->check(NonEmpty());
   sub->add_flag("--blind",
                 args->blind,
                 "Solve frames blind (no pointing hint); frames seeded from the previous one are "

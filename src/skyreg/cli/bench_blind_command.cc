@@ -17,6 +17,7 @@
 #include "skyreg/bench/blind_bench.h"
 #include "skyreg/bench/peer.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 
@@ -237,8 +238,8 @@ void AddBenchBlindCommand(CLI::App& app, int& exit_code) {
                   "Real images with astrometry-net-tycho2-solutions.tsv: a directory, or `none` "
                   "(default: ../shared/data/real beside the source tree, when present)")
       ->capture_default_str();
-  sub->add_option("--simulated", o.simulated, "Simulated frames besides the 24 Mpx one")
-      ->check(CLI::Range(0, 1000))->capture_default_str();
+  sub->add_option("--simulated", o.simulated, "Simulated frames besides the 24 Mpx one")->capture_default_str()
+      ->check(IntIn(0, 1000));
   sub->add_option("--sim-fov-min-deg", o.sim_fov_min_deg, "Smallest simulated field, degrees (longer side)")
       ->capture_default_str();
   sub->add_option("--sim-fov-max-deg", o.sim_fov_max_deg, "Largest simulated field, degrees")

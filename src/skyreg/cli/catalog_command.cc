@@ -130,7 +130,8 @@ void AddCatalogCommand(CLI::App& app, int& exit_code) {
       ->check(FiniteIn(0.0, 180.0));
   cone->add_option("--mag-max", cone_args->mag_max, "Faintest magnitude to list (default 99)")
       ->check(FiniteIn(-30, 99));
-  cone->add_option("--limit", cone_args->limit, "List at most this many stars (0: all)");
+  cone->add_option("--limit", cone_args->limit, "List at most this many stars (0: all)")
+      ->check(Count());
   AddCatalogOptions(cone, cone_args->catalog);
   cone->callback([cone_args, &exit_code]() {
     const ConeArgs& a = *cone_args;

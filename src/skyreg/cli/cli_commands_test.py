@@ -10,7 +10,11 @@ neither a case here nor a named test elsewhere, so a new command cannot ship unt
 The cases share one simulated observation made by `--setup` (a fixture): the `small-test`
 scenario (one 800 x 600 camera, two exposures) and a two-camera rig of the same kind.
 
-Usage: cli_commands_test.py SKYREG WORK_DIR (--setup | --case NAME | --check-coverage | --list)
+`--check-strict-numbers` runs every numeric option of every leaf subcommand with values it must
+refuse (inf, nan, 1e400, hex, trailing junk, -1 for counts): exit 2 and the flag named.
+
+Usage: cli_commands_test.py SKYREG WORK_DIR (--setup | --case NAME | --check-coverage |
+                                            --check-strict-numbers | --list)
 Exit 0 pass, 1 fail, 77 skipped (no catalogue or no astropy).
 """
 import json, math, os, re, shutil, subprocess, sys
@@ -519,6 +523,53 @@ def check_coverage(skyreg):
     require(not missing, "subcommands with no test: %s" % ", ".join(missing))
 
 
+# Values no numeric option may accept (issue 25 section 3): CLI11's own conversions take them
+# (strtold: inf, nan, 1e400 as infinity, hex floats; strtoll base 0: hex and octal integers).
+BAD_FLOATS = ["inf", "-inf", "nan", "1e400", "0x1p3", "1.5junk"]
+BAD_INTS = ["0x10", "1.5", "inf", "99999999999999999999", "7junk"]
+
+
+def numeric_options(skyreg, leaf):
+    """[(flag, type, help line)] of the options `skyreg LEAF --help` lists as FLOAT or INT."""
+    p = subprocess.run([skyreg] + leaf.split() + ["--help"], capture_output=True, text=True)
+    out = []
+    for line in p.stdout.splitlines():
+        m = re.match(r"^\s+(?:-\w,)?(--[a-z0-9-]+)(?:,\S+)? (FLOAT|INT|UINT)\b", line)
+        if m:
+            out.append((m.group(1), m.group(2), line))
+    return out
+
+
+def check_strict_numbers(skyreg):
+    """Every numeric option of every leaf subcommand refuses the values above (exit 2, a message
+    naming the flag), and integer options refuse -1 unless their range starts below 0."""
+    # One bad value per option, in turn (every value is met by many options; the unit tests
+    # solve_option_flags_test and solve_options_table_test try each on one option), plus -1.
+    checked, bad, turn = 0, [], 0
+    for leaf in leaf_commands(skyreg):
+        for flag, kind, line in numeric_options(skyreg, leaf):
+            pool = BAD_FLOATS if kind == "FLOAT" else BAD_INTS
+            values = [pool[turn % len(pool)]]
+            turn += 1
+            if kind != "FLOAT" and "[-" not in line:
+                values.append("-1")
+            for value in values:
+                checked += 1
+                try:
+                    p = subprocess.run([skyreg] + leaf.split() + [flag, value],
+                                       capture_output=True, text=True, timeout=20)
+                except subprocess.TimeoutExpired:
+                    bad.append("skyreg %s %s %s: accepted (still running after 20 s)" % (leaf, flag, value))
+                    continue
+                message = p.stdout + p.stderr
+                if p.returncode != 2 or flag not in message:
+                    bad.append("skyreg %s %s %s: exit %d: %s" % (leaf, flag, value, p.returncode,
+                                                                 message.strip()[-200:]))
+    print("%d (option, value) pairs checked" % checked)
+    require(checked > 100, "only %d option values checked (help parser broken?)" % checked)
+    require(not bad, "accepted or unclear:\n" + "\n".join(bad[:40]))
+
+
 def main():
     if "--list" in sys.argv:
         print("\n".join(c.replace(" ", "_") for c in CASES))
@@ -527,6 +578,9 @@ def main():
     try:
         if "--check-coverage" in sys.argv:
             check_coverage(skyreg)
+            return 0
+        if "--check-strict-numbers" in sys.argv:
+            check_strict_numbers(skyreg)
             return 0
         if not os.path.exists(CATALOG):
             print("SKIP: %s is absent (apt-get install kstars-data)" % CATALOG)

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/detect/detect.h"
 #include "skyreg/detect/detect_json.h"
 #include "skyreg/detect/detect_overlay.h"
@@ -67,26 +68,35 @@ void AddDetectCommand(CLI::App& app, int& exit_code) {
                   "Write a PNG preview with every detection circled and rejects crossed");
   sub->add_option("--threshold", args->options.threshold_sigma,
                   "Detection threshold in sigma of the matched-filtered image")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(Positive(1e6));
   sub->add_option("--hdu", args->hdu, "FITS HDU (1 = primary; 0 = first image HDU)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(IntIn(0, 100000));
   sub->add_option("--fwhm", args->options.psf_fwhm_px, "PSF FWHM in px (0 = estimate)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteIn(0, 1000));
   sub->add_option("--min-area", args->options.min_area_px, "Minimum pixels above threshold")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(Count(1000000));
   sub->add_option("--centroid", args->centroid, "windowed, fit (Gaussian) or auto")
       ->capture_default_str();
   sub->add_option("--saturation", args->options.saturation_adu,
                   "Saturation level in ADU (0 = automatic)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteIn(0, 1e30));
   sub->add_option("--gain", args->options.gain_e_per_adu, "Gain e-/ADU (0 = unknown)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(FiniteIn(0, 1e6));
   sub->add_option("--max-stars", args->options.max_stars, "Keep the N brightest (0 = all)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(Count());
   sub->add_option("--mesh", args->options.background_mesh_px, "Background mesh cell, px")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(Count(1000000));
   sub->add_option("--threads", args->options.num_threads, "Threads (0 = all cores)")
-      ->capture_default_str();
+      ->capture_default_str()
+      ->check(Count());
   sub->add_option("--raw", args->raw_mode, "Camera raw: superpixel or green")
       ->capture_default_str();
   sub->add_flag("--keep-rejected", args->options.keep_rejected,

@@ -16,6 +16,7 @@
 #include "skyreg/bench/blind_selftest.h"
 #include "skyreg/bench/score.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
@@ -47,13 +48,17 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
   build->add_option("--format", build_args->format,
                     "auto, kstars, kstars-binary, hip1, hip2, tycho2 or csv (default auto)");
   build->add_option("--fov-min-deg", build_args->options.fov_min_deg,
-                    "Smallest field served, degrees across the longer image side (default 1)");
+                    "Smallest field served, degrees across the longer image side (default 1)")
+      ->check(FiniteIn(0, 180));
   build->add_option("--fov-max-deg", build_args->options.fov_max_deg,
-                    "Largest field served, degrees (default 90)");
+                    "Largest field served, degrees (default 90)")
+      ->check(FiniteIn(0, 180));
   build->add_option("--stars-per-cell", build_args->options.stars_per_cell,
-                    "Brightest stars kept per equal-area cell of side fov/2 (default 5)");
+                    "Brightest stars kept per equal-area cell of side fov/2 (default 5)")
+      ->check(Count(1000000));
   build->add_option("--neighbours", build_args->options.neighbours_per_star,
-                    "Neighbours each star forms patterns with (default 6)");
+                    "Neighbours each star forms patterns with (default 6)")
+      ->check(Count(1000));
   build->add_option("--out", build_args->out, "Index file to write (atomically)")->required();
   build->callback([build_args, &exit_code]() {
     build_args->options.Check();
@@ -93,16 +98,22 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
   selftest->add_option("--format", st->format, "Catalogue format (default auto)");
   selftest->add_option("--index", st->index_path,
                        "Pattern index (default: the cached default index, built on first use)");
-  selftest->add_option("--fields", st->options.fields, "Simulated sky fields (default 200)");
+  selftest->add_option("--fields", st->options.fields, "Simulated sky fields (default 200)")
+      ->check(Count(100000000));
   selftest->add_option("--random-fields", st->options.random_fields,
-                       "Random star fields, uniform positions (default 1000)");
-  selftest->add_option("--fov-min-deg", st->options.fov_min_deg, "Smallest simulated field (default 8)");
-  selftest->add_option("--fov-max-deg", st->options.fov_max_deg, "Largest simulated field (default 60)");
-  selftest->add_option("--k1-max", st->options.k1_max, "Simulated |k1| at most (default 0.05)");
+                       "Random star fields, uniform positions (default 1000)")
+      ->check(Count(100000000));
+  selftest->add_option("--fov-min-deg", st->options.fov_min_deg, "Smallest simulated field (default 8)")
+      ->check(FiniteIn(0, 180));
+  selftest->add_option("--fov-max-deg", st->options.fov_max_deg, "Largest simulated field (default 60)")
+      ->check(FiniteIn(0, 180));
+  selftest->add_option("--k1-max", st->options.k1_max, "Simulated |k1| at most (default 0.05)")
+      ->check(FiniteIn(0, 1));
   selftest->add_option("--seed", st->options.seed, "Random seed (default 1)");
   selftest->add_flag("--verbose", st->verbose, "Print every field's result");
   selftest->add_option("--time-budget-ms", st->options.blind.time_budget_ms,
-                       "Per-field time budget (default none)");
+                       "Per-field time budget (default none)")
+      ->check(FiniteIn(0, 1e9));
   selftest->callback([st, &exit_code]() {
     const Catalog catalog = LoadIndexCatalog(st->catalog_path, st->format);
     const PatternIndex index =

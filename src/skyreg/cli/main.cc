@@ -4,6 +4,7 @@
 #include <iostream>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/util/error.h"
 
 namespace skyreg::cli {
@@ -37,6 +38,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   int exit_code = kExitOk;
   for (const CommandEntry& entry : kCommands) entry.add(app, exit_code);
+  // Every numeric option parsed strictly (cli/validators.h), also those a command left unchecked.
+  RequireStrictNumbers(app);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -153,7 +153,7 @@ void AddRegisterCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--dense-maps",
                   args->dense_map_step,
                   "Also write dense pixel maps of every pair, sampled every N pixels (0 = none)")
-      ->check(CLI::Range(0, 100000));
+      ->check(IntIn(0, 100000));
   sub->add_flag("--timing", args->timing, "Print the wall time of every stage");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunRegister(*args, exit_code); });

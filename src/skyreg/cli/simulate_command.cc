@@ -1,4 +1,5 @@
 // `skyreg simulate`: renders a rig (or a named scenario) with ground truth (simulate/).
+#include <limits>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -7,6 +8,7 @@
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/validators.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
@@ -87,7 +89,7 @@ void AddSimulateCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--scenario", args->scenario, "A preset instead of --rig (see --list-scenarios)");
   sub->add_option("--out", args->out, "Output directory (created when missing)");
   sub->add_option("--seed", args->seed, "Random seed (default: simulation.seed, else 1)")
-      ->check(CLI::NonNegativeNumber);
+      ->check(IntIn(0, std::numeric_limits<long long>::max()));
   sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
   sub->add_flag("--list-scenarios", args->list, "List the presets and exit");
   sub->add_flag("--json", args->json, "Print the summary as JSON");

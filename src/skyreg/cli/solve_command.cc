@@ -6,6 +6,7 @@
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/solve_option_flags.h"
 #include "skyreg/cli/validators.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/hints.h"
@@ -34,7 +35,6 @@ struct SolveArgs {
   std::string write_fits;
   std::string overlay_out;
   bool blind = false;
-  bool no_calibrate = false;
   bool quiet = false;
 };
 
@@ -130,7 +130,6 @@ void PrintSummary(const SolveFileResult& file) {
 int RunSolve(const SolveArgs& a) {
   const SolveHints hints = HintsFromArgs(a);
   SolveFileOptions options = a.options;
-  options.solve.calibrate = !a.no_calibrate;
   if (a.blind) options.solve.mode = SolveMode::kBlind;
   if (a.json_out != "-") options.json_path = a.json_out;
   options.wcs_path = a.wcs_out;
@@ -170,18 +169,6 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       ->check(Positive(1e6));
   sub->add_option("--pixel-um", args->pixel_um, "Pixel pitch, micrometres (> 0)")
       ->check(Positive(1e4));
-  sub->add_option("--pointing-tol-deg", args->options.solve.pointing_tolerance_deg,
-                  "How far the true pointing may be from the hint, degrees (0, 30], default 1")
-      ->check(FiniteIn(0, 30, true));
-  sub->add_option("--focal-tol", args->options.solve.focal_tolerance,
-                  "Allowed relative focal-length error [0, 0.5), default 0.10")
-      ->check(FiniteIn(0, 0.499999));
-  sub->add_option("--reference-density", args->options.solve.reference_density_factor,
-                  "Reference stars kept: at most this many times the detections (the brightest "
-                  "catalogue stars in the image; 0 = the whole catalogue; default 2)")
-      ->check(CLI::NonNegativeNumber);
-  sub->add_option("--parity", args->options.solve.parity, "0 solve it (default), 1 normal, -1 mirrored")
-      ->check(CLI::IsMember({-1, 0, 1}));
   sub->add_option("--pressure-hpa", args->weather.pressure_hpa, "Pressure for refraction, hPa (0 = off)")
       ->check(FiniteIn(0, 1500));
   sub->add_option("--temperature-c", args->weather.temperature_c, "Temperature, deg C (default 10)")
@@ -192,10 +179,11 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       ->check(FiniteIn(0.1, 1e6));
   sub->add_option("--dut1-s", args->earth_orientation.dut1_s, "UT1-UTC, seconds (default 0)")
       ->check(FiniteIn(-1, 1));
-  sub->add_option("--threshold", args->options.solve.detection.threshold_sigma, "Detection threshold, sigma (default 5)")
-      ->check(Positive(1e6));
+  // The solve options (mode, tolerances, limits, threshold, --calibrate/--no-calibrate): one
+  // flag per row of solve/solve_options_table.h.
+  AddSolveOptionFlags(sub, &args->options.solve);
   sub->add_option("--hdu", args->options.hdu, "FITS HDU, 1-based (0 = first image HDU)")
-      ->check(CLI::Range(0, 100000));
+      ->check(IntIn(0, 100000));
   sub->add_option("--catalog", args->catalog_path,
                   "Star catalogue file (default: KStars stars.dat, cached)")
       ->check(NonEmpty());
@@ -210,20 +198,11 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write a PNG: identified stars, outliers, the quad, residuals magnified")
       ->check(OutputPath("--overlay"));
   sub->add_flag("--blind", args->blind,
-                "Identify without hints (pattern index over the whole sky): parity, roll and "
-                "focal length unknown; taken automatically when the image has no pointing or "
-                "focal-length hint");
-  sub->add_option("--fov-min-deg", args->options.solve.fov_min_deg,
-                  "Blind: smallest field of view searched, degrees across the larger side "
-                  "(default: the index's range)")
-      ->check(FiniteIn(0, 180));
-  sub->add_option("--fov-max-deg", args->options.solve.fov_max_deg,
-                  "Blind: largest field of view searched, degrees (default: the index's range)")
-      ->check(FiniteIn(0, 180));
+                "Identify without hints (pattern index over the whole sky; = --mode blind): "
+                "parity, roll and focal length unknown; taken automatically when the image has "
+                "no pointing or focal-length hint");
   sub->add_flag("--ignore-header", [args](int64_t) { args->options.use_header_hints = false; },
                 "Do not take hints from the FITS header (only those given here)");
-  sub->add_flag("--no-calibrate", args->no_calibrate,
-                "Stop after identification (rotation + scale only, no Ceres refinement)");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { exit_code = RunSolve(*args); });
 }

@@ -178,7 +178,8 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--exposure", args->exposure, "Exposure to stack (default: the first)");
   sub->add_option("--method", args->method, "mean (default), median or sigma-clip");
   sub->add_option("--resample", args->resample, "lanczos3 (default) or bilinear");
-  sub->add_option("--clip-sigma", args->clip_sigma, "Sigma-clip threshold (default 3)");
+  sub->add_option("--clip-sigma", args->clip_sigma, "Sigma-clip threshold (default 3)")
+      ->check(Positive(1e6));
   sub->add_flag("--keep-background",
                 args->keep_background,
                 "Do not subtract each image's median background before resampling");

@@ -1,11 +1,18 @@
 // skyreg/cli/validators.h: CLI11 validators for option values, so that every value a user
 // gives is checked and either used or refused with exit 2 (never silently dropped).
-// CLI11's own PositiveNumber / Range let NaN through (every comparison with NaN is false);
-// these parse the text strictly (util/strings.h) and require a finite number.
+// CLI11's own PositiveNumber / Range let NaN through (every comparison with NaN is false), and
+// its conversions take "inf", "1e400" (as infinity), hex floats ("0x1p3"), hex and octal
+// integers ("0x10", "010" = 8) and "-1" for unsigned counts (as 2^64 - 1). These parse the text
+// strictly (util/strings.h: a whole decimal number) and require a finite number or an integer in
+// range; CLI11 then converts the same decimal text (integers with leading zeros, which it would
+// read as octal, are refused). They are named kStrictValidator; RequireStrictNumbers (main.cc) gives every numeric
+// option that has none a default one (any finite number; integers >= 0, counts).
 #pragma once
 
 #include <CLI/CLI.hpp>
 #include <cmath>
+#include <string_view>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -16,15 +23,22 @@
 
 namespace skyreg::cli {
 
+// The name of the strict number validators below (RequireStrictNumbers looks for it).
+inline constexpr const char* kStrictValidator = "strict-number";
+
+
 // A finite number in [lo, hi] (or (lo, hi] when lo_open): "nan", "inf", "" and text refused.
 inline CLI::Validator FiniteIn(double lo, double hi, bool lo_open = false) {
-  std::ostringstream name;
-  name << (lo_open ? "(" : "[") << lo << ", " << hi << "]";
+  std::ostringstream name_os;
+  name_os.precision(15);
+  name_os << (lo_open ? "(" : "[") << lo << ", " << hi << "]";
+  const std::string name = name_os.str();
   return CLI::Validator(
-      [lo, hi, lo_open](std::string& text) -> std::string {
+      [lo, hi, lo_open, name](std::string& text) -> std::string {
         try {
           const double v = ParseDouble(text, "value");
           std::ostringstream os;
+          os.precision(15);
           if (lo_open ? !(v > lo) : !(v >= lo)) {
             os << "must be " << (lo_open ? "> " : ">= ") << lo << ", got '" << text << "'";
             return os.str();
@@ -34,12 +48,38 @@ inline CLI::Validator FiniteIn(double lo, double hi, bool lo_open = false) {
             return os.str();
           }
         } catch (const InputError&) {
-          return "expected a finite number, got '" + text + "'";
+          return "expected a finite decimal number in " + name + ", got '" + text + "'";
         }
         return {};
       },
-      "NUMBER in " + name.str());
+      "NUMBER in " + name, kStrictValidator);
 }
+
+// A whole decimal integer in [lo, hi] (counts: lo = 0): "-1", "0x10", "1.5", "1e3" refused.
+inline CLI::Validator IntIn(long long lo, long long hi) {
+  const std::string name = "[" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  return CLI::Validator(
+      [lo, hi, name](std::string& text) -> std::string {
+        long long v = 0;
+        try {
+          v = ParseInt(text, "value");
+        } catch (const InputError&) {
+          return "expected a decimal integer in " + name + ", got '" + text + "'";
+        }
+        // CLI11 converts with strtoll base 0, which reads "010" as octal 8 (a check cannot
+        // rewrite the text it converts): leading zeros are refused instead.
+        std::string_view digits = Trim(text);
+        if (!digits.empty() && (digits.front() == '-' || digits.front() == '+')) digits.remove_prefix(1);
+        if (digits.size() > 1 && digits.front() == '0') {
+          return "expected a decimal integer without leading zeros, got '" + text + "'";
+        }
+        if (v < lo || v > hi) return "must be an integer in " + name + ", got '" + text + "'";
+        return {};
+      },
+      "INTEGER in " + name, kStrictValidator);
+}
+// A count: an integer in [0, hi].
+inline CLI::Validator Count(long long hi = std::numeric_limits<int>::max()) { return IntIn(0, hi); }
 // Any finite number.
 inline CLI::Validator Finite() { return FiniteIn(-1e300, 1e300); }
 // A finite number > 0 (focal lengths, pixel pitches, thresholds).
@@ -116,6 +156,27 @@ inline CLI::Validator OutputPath(const std::string& what, bool stdout_ok = false
         return {};
       },
       "FILE");
+}
+
+// Gives every option of `app` and its subcommands whose value is a number (CLI11 type FLOAT,
+// INT or UINT) and that has no strict validator a default one: any finite number, or an
+// integer in [0, INT64_MAX] (counts and seeds; an integer option that may be negative declares
+// its own IntIn). Call once, after every command is added.
+inline void RequireStrictNumbers(CLI::App& app) {
+  for (CLI::Option* option : app.get_options()) {
+    const std::string type = option->get_type_name();
+    const bool is_float = type.rfind("FLOAT", 0) == 0;
+    const bool is_int = type.rfind("INT", 0) == 0 || type.rfind("UINT", 0) == 0;
+    if (!is_float && !is_int) continue;
+    bool strict = false;
+    try {
+      strict = option->get_validator(kStrictValidator) != nullptr;
+    } catch (const CLI::OptionNotFound&) {
+    }
+    if (strict) continue;
+    option->check(is_float ? Finite() : IntIn(0, std::numeric_limits<long long>::max()));
+  }
+  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) RequireStrictNumbers(*sub);
 }
 
 }  // namespace skyreg::cli

@@ -359,6 +359,49 @@ row("pointing_tol_29_5", ["solve", "frame.fits", "--pointing-tol-deg", "29.5", "
     (0, 1), [], solvable=True)
 
 
+# Strict numbers (issue 25 section 3; house-options): inf, overflow, hex floats, trailing junk,
+# octal-looking integers and -1 for counts are refused by every command, naming the flag and
+# the accepted range (cli/validators.h, solve/solve_options_table.h).
+def not_made(name):
+    return lambda d: not os.path.exists(os.path.join(d, name))
+
+
+row("solve_focal_tol_inf", SOLVE + ["--focal-tol", "inf"], 2, ["--focal-tol", "[0, 0.5)"],
+    fixture=fits_with())
+row("solve_pointing_tol_1e400", SOLVE + ["--pointing-tol-deg", "1e400"], 2,
+    ["--pointing-tol-deg", "(0, 30]"], fixture=fits_with())
+row("solve_fov_hex_float", SOLVE + ["--fov-max-deg", "0x1p3"], 2, ["--fov-max-deg", "[0, 180]"],
+    fixture=fits_with())
+row("solve_max_observed_minus_1", SOLVE + ["--max-observed-stars", "-1"], 2,
+    ["--max-observed-stars", "[0, 10000000]"], fixture=fits_with())
+row("solve_threshold_junk", SOLVE + ["--threshold", "5sigma"], 2, ["--threshold"],
+    fixture=fits_with())
+row("solve_hdu_hex", SOLVE + ["--hdu", "0x1"], 2, ["--hdu", "[0, 100000]"], fixture=fits_with())
+row("batch_jobs_minus_1", ["batch", "img.fits", "--out", "o", "--jobs", "-1"], 2,
+    ["--jobs", "[0, "], check=not_made("o"), fixture=fits_with())
+row("batch_chain_length_0", ["batch", "img.fits", "--out", "o", "--chain-length", "0"], 2,
+    ["--chain-length", "[1, 1000000]"], check=not_made("o"), fixture=fits_with())
+row("batch_shard_hex", ["batch", "img.fits", "--out", "o", "--shard", "0x1/2"], 2,
+    ["--shard", "K/N"], fixture=fits_with())
+row("batch_focal_tol_nan", ["batch", "img.fits", "--out", "o", "--focal-tol", "nan"], 2,
+    ["--focal-tol"], check=not_made("o"), fixture=fits_with())
+row("detect_max_stars_minus_1", ["detect", "img.fits", "--max-stars", "-1"], 2,
+    ["--max-stars"], fixture=fits_with())
+row("detect_mesh_octal", ["detect", "img.fits", "--mesh", "010"], 2,
+    ["--mesh", "leading zeros"], fixture=fits_with())
+row("detect_gain_1e400", ["detect", "img.fits", "--gain", "1e400"], 2, ["--gain"],
+    fixture=fits_with())
+row("stack_clip_sigma_inf", ["stack", "r.json", "--out", "s.fits", "--clip-sigma", "inf"], 2,
+    ["--clip-sigma"], fixture=copy_corpus("rig", "example_rig.json", "r.json"))
+row("register_dense_maps_hex", ["register", "r.json", "--out", "o", "--dense-maps", "0x10"], 2,
+    ["--dense-maps"], fixture=copy_corpus("rig", "example_rig.json", "r.json"))
+row("simulate_seed_minus_1", ["simulate", "--scenario", "small-test", "--out", "o", "--seed", "-1"],
+    2, ["--seed"], check=not_made("o"))
+row("index_selftest_fields_minus_1", ["index", "selftest", "--fields", "-1"], 2, ["--fields"])
+row("catalog_cone_limit_minus_1", ["catalog", "cone", "--ra-deg", "10", "--dec-deg", "0",
+                                   "--radius-deg", "1", "--limit", "-1"], 2, ["--limit"])
+
+
 # ---------------------------------------------------------------------------------------------
 
 def simulated_frame(skyreg, cache):

@@ -9,6 +9,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/solve/blind_source.h"
+#include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
@@ -17,20 +18,9 @@ namespace skyreg {
 
 void SolveOptions::Check() const {
   detection.Check();
-  SKYREG_REQUIRE(std::isfinite(pointing_tolerance_deg) && pointing_tolerance_deg > 0 &&
-                     pointing_tolerance_deg <= 30,
-                 "pointing tolerance must be in (0, 30] deg, got " << pointing_tolerance_deg);
-  SKYREG_REQUIRE(std::isfinite(focal_tolerance) && focal_tolerance >= 0 && focal_tolerance < 0.5,
-                 "focal tolerance must be in [0, 0.5), got " << focal_tolerance);
-  SKYREG_REQUIRE(parity == 0 || parity == 1 || parity == -1,
-                 "parity must be 0 (solve it), 1 or -1, got " << parity);
-  SKYREG_REQUIRE(max_observed_stars >= 0, "max_observed_stars must be >= 0");
-  SKYREG_REQUIRE(std::isfinite(reference_density_factor) && reference_density_factor >= 0,
-                 "reference_density_factor must be >= 0 (0 = no automatic limit), got "
-                     << reference_density_factor);
-  SKYREG_REQUIRE(std::isfinite(fov_min_deg) && std::isfinite(fov_max_deg) && fov_min_deg >= 0 &&
-                     fov_max_deg >= 0 && fov_max_deg <= 180 &&
-                     (fov_max_deg == 0 || fov_min_deg <= fov_max_deg),
+  // Every option of the table against its range (solve_options_table.h), then what relates two.
+  for (const SolveOptionField& f : SolveOptionTable()) CheckOptionValue(f, f.get(*this), f.name);
+  SKYREG_REQUIRE(fov_max_deg == 0 || fov_min_deg <= fov_max_deg,
                  "field-of-view range must be 0 <= min <= max <= 180 deg (0 = the index's), got "
                      << fov_min_deg << ".." << fov_max_deg);
 }

@@ -4,6 +4,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
+#include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_fields.h"
 #include "skyreg/util/units.h"
@@ -366,86 +367,24 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
   return r;
 }
 
-namespace {
-
-const char* ModeName(SolveMode mode) {
-  switch (mode) {
-    case SolveMode::kAuto: return "auto";
-    case SolveMode::kHinted: return "hinted";
-    case SolveMode::kBlind: return "blind";
-  }
-  return "auto";
-}
-
-}  // namespace
-
+// Both directions come from the one options table (solve_options_table.h).
 nlohmann::json SolveOptionsToJson(const SolveOptions& o) {
-  return {{"mode", ModeName(o.mode)},
-          {"fov_min_deg", o.fov_min_deg},
-          {"fov_max_deg", o.fov_max_deg},
-          {"pointing_tolerance_deg", o.pointing_tolerance_deg},
-          {"focal_tolerance", o.focal_tolerance},
-          {"parity", o.parity},
-          {"reference_mag_max", std::isfinite(o.reference_mag_max) ? nlohmann::json(o.reference_mag_max)
-                                                                  : nlohmann::json(nullptr)},
-          {"reference_density_factor", o.reference_density_factor},
-          {"max_observed_stars", o.max_observed_stars},
-          {"exclude_flags", o.exclude_flags},
-          {"calibrate", o.calibrate},
-          {"rematch_gate_px", o.rematch_gate_px},
-          {"refined_gate_px", o.refined_gate_px},
-          {"detection_threshold_sigma", o.detection.threshold_sigma}};
+  nlohmann::json j = nlohmann::json::object();
+  for (const SolveOptionField& f : SolveOptionTable()) j[f.name] = OptionValueToJson(f, f.get(o));
+  return j;
 }
 
 SolveOptions SolveOptionsFromJson(const nlohmann::json& j, const std::string& what) {
   SKYREG_REQUIRE(j.is_object(), what << ": must be a JSON object");
   SolveOptions o;
   for (auto it = j.begin(); it != j.end(); ++it) {
-    const std::string& key = it.key();
-    const nlohmann::json& v = it.value();
-    auto number = [&]() {
-      SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << v.dump());
-      return v.get<double>();
-    };
-    auto boolean = [&]() {
-      SKYREG_REQUIRE(v.is_boolean(), what << ": \"" << key << "\" must be true or false");
-      return v.get<bool>();
-    };
-    if (key == "mode") {
-      const std::string m = v.is_string() ? v.get<std::string>() : std::string();
-      if (m == "auto") o.mode = SolveMode::kAuto;
-      else if (m == "hinted") o.mode = SolveMode::kHinted;
-      else if (m == "blind") o.mode = SolveMode::kBlind;
-      else throw InputError(what + ": \"mode\" must be \"auto\", \"hinted\" or \"blind\", got " + v.dump());
-    } else if (key == "fov_min_deg") {
-      o.fov_min_deg = number();
-    } else if (key == "fov_max_deg") {
-      o.fov_max_deg = number();
-    } else if (key == "pointing_tolerance_deg") {
-      o.pointing_tolerance_deg = number();
-    } else if (key == "focal_tolerance") {
-      o.focal_tolerance = number();
-    } else if (key == "parity") {
-      o.parity = static_cast<int>(number());
-    } else if (key == "reference_mag_max") {
-      o.reference_mag_max = v.is_null() ? std::numeric_limits<double>::infinity() : number();
-    } else if (key == "reference_density_factor") {
-      o.reference_density_factor = number();
-    } else if (key == "max_observed_stars") {
-      o.max_observed_stars = static_cast<int>(number());
-    } else if (key == "exclude_flags") {
-      o.exclude_flags = static_cast<uint32_t>(number());
-    } else if (key == "calibrate") {
-      o.calibrate = boolean();
-    } else if (key == "rematch_gate_px") {
-      o.rematch_gate_px = number();
-    } else if (key == "refined_gate_px") {
-      o.refined_gate_px = number();
-    } else if (key == "detection_threshold_sigma") {
-      o.detection.threshold_sigma = number();
-    } else {
-      throw InputError(what + ": unknown key \"" + key + "\"");
+    const SolveOptionField* f = FindSolveOption(it.key());
+    if (f == nullptr) {
+      std::string known;
+      for (const SolveOptionField& k : SolveOptionTable()) known += (known.empty() ? "" : ", ") + std::string(k.name);
+      throw InputError(what + ": unknown key \"" + it.key().substr(0, 80) + "\"; known: " + known);
     }
+    f->set(o, OptionValueFromJson(*f, it.value(), what + " \"" + it.key() + "\""));
   }
   o.Check();
   return o;
