@@ -11,7 +11,10 @@
 #include "skyreg/blind/pattern_index.h"
 #include "skyreg/blind/pattern_source.h"
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/camera/intrinsics.h"
 #include "skyreg/identify/chance.h"
+#include "skyreg/identify/point_index.h"
+#include "skyreg/identify/verify.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
@@ -24,11 +27,8 @@ using Eigen::Vector2d;
 using Eigen::Vector3d;
 using identify_internal::BinomialTailLogOdds;
 using identify_internal::ChanceMatchProbability;
-
-struct Cam {
-  double f = 1, cx = 0, cy = 0, k1 = 0;
-  int parity = 1;
-};
+using identify_internal::DiscountedLogOdds;
+using identify_internal::LookElsewhereThreshold;
 
 Vector3d UnitVector(const Catalog& catalog, uint32_t i) {
   const double ra = catalog.ra_rad(i), dec = catalog.dec_rad(i);
@@ -36,15 +36,11 @@ Vector3d UnitVector(const Catalog& catalog, uint32_t i) {
   return {cd * std::cos(ra), cd * std::sin(ra), std::sin(dec)};
 }
 
-// Pixel of a camera-frame direction; false behind the camera or where the distortion folds.
-bool Project(const Cam& c, const Vector3d& p, Vector2d& uv) {
-  if (p.z() <= 1e-9) return false;
-  const double xn = p.x() / p.z(), yn = p.y() / p.z();
-  const double r2 = xn * xn + yn * yn;
-  if (1.0 + 3.0 * c.k1 * r2 <= 0.05) return false;  // beyond the monotonic zone of k1
-  const double radial = 1.0 + c.k1 * r2;
-  uv = {c.cx + c.parity * c.f * xn * radial, c.cy + c.f * yn * radial};
-  return true;
+// Pixel of a camera-frame direction through the hypothesis's camera (camera/intrinsics.h);
+// false behind the camera or outside the distortion's valid region (where it folds).
+bool Project(const Intrinsics& c, const Vector3d& p, Vector2d& uv) {
+  uv = c.ImgFromCam(p);
+  return uv.allFinite();
 }
 
 constexpr int kPairs[6][2] = {{0, 1}, {0, 2}, {0, 3}, {1, 2}, {1, 3}, {2, 3}};
@@ -67,6 +63,9 @@ class Solver {
     half_long_ = 0.5 * std::max(width, height);
     half_diag_ = 0.5 * std::hypot(width, height);
     density_ = static_cast<double>(obs_.size()) / (static_cast<double>(width) * height);
+    std::vector<identify_internal::PointIndex<2>::Point> points;
+    for (const Vector2d& p : obs_) points.push_back({p.x(), p.y()});
+    obs_index_.Build(std::move(points));
   }
 
   BlindResult Run() {
@@ -110,20 +109,20 @@ class Solver {
   // Catalogue stars in the image for the camera, brightest first, at most `limit`, down to the
   // magnitude at which about 1.6 x limit are expected in the image. With `centre`, only those
   // within `disc_radius` of it (no count limit): the quick check around a pattern.
-  void ProjectCatalogue(const Matrix3d& rot, const Cam& cam, size_t limit,
+  void ProjectCatalogue(const Matrix3d& rot, const Intrinsics& cam, size_t limit,
                         std::vector<Projected>& out, const Vector3d* centre = nullptr,
                         double disc_radius = 0) const {
     out.clear();
     const Vector3d bore = centre ? *centre : Vector3d(rot.transpose() * Vector3d::UnitZ());
     const double ra = std::atan2(bore.y(), bore.x());
     const double dec = std::asin(std::clamp(bore.z(), -1.0, 1.0));
-    const double rd = half_diag_ / cam.f;
+    const double rd = half_diag_ / cam.fy;
     double radius = std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
     if (centre) {
       radius = std::min(radius, disc_radius);
       limit = std::numeric_limits<size_t>::max();
     }
-    const double a = std::atan(0.5 * width_ / cam.f), b = std::atan(0.5 * height_ / cam.f);
+    const double a = std::atan(0.5 * width_ / cam.fy), b = std::atan(0.5 * height_ / cam.fy);
     const double solid_angle = 4.0 * std::asin(std::sin(a) * std::sin(b));
     const double rank = 2.0 * obs_.size() * 4.0 * kPi / solid_angle * 1.6 + 20.0;
     const uint32_t r = static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1));
@@ -146,19 +145,23 @@ class Solver {
     }
   }
 
-  // Greedy gated nearest neighbour, catalogue stars in magnitude order.
+  // Greedy gated nearest neighbour, catalogue stars in magnitude order: each takes the nearest
+  // observed star not yet taken within its gate (the k-d tree of identify/point_index.h over
+  // the observed pixels; of equal distances the later observed star, as a scan would).
   template <typename GateFn>
   void Match(const std::vector<Projected>& proj, GateFn gate, std::vector<Pair>& pairs) {
     pairs.clear();
     used_.assign(obs_.size(), 0);
     for (size_t j = 0; j < proj.size(); ++j) {
       const double g = gate(j);
+      near_.clear();
+      obs_index_.RadiusSearch({proj[j].uv.x(), proj[j].uv.y()}, g, near_);
       double best = g * g;
       int bi = -1;
-      for (size_t i = 0; i < obs_.size(); ++i) {
+      for (uint32_t i : near_) {
         if (used_[i]) continue;
         const double d2 = (obs_[i] - proj[j].uv).squaredNorm();
-        if (d2 <= best) {
+        if (d2 < best || (d2 == best && static_cast<int>(i) > bi)) {
           best = d2;
           bi = static_cast<int>(i);
         }
@@ -172,34 +175,36 @@ class Solver {
 
   // Gauss-Newton (Levenberg-Marquardt damped) on rotation, log focal and optionally k1.
   // Robust (Cauchy weights of scale robust_px, iteratively reweighted) when robust_px > 0.
-  // Returns the robust rms residual (1.2 x the median residual).
+  // Returns the robust rms residual (identify's rule, RobustRmsFromNormsPx).
   double Refit(const std::vector<Projected>& proj, const std::vector<Pair>& pairs, Matrix3d& rot,
-               Cam& cam, bool fit_k1, double robust_px) const {
+               Intrinsics& cam, bool fit_k1, double robust_px) const {
     if (pairs.empty()) return 0;
     const int np = fit_k1 ? 5 : 4;
     std::vector<double> weight(pairs.size(), 1.0);
-    auto raw = [&](const Matrix3d& r, const Cam& c, size_t k) {
+    auto raw = [&](const Matrix3d& r, const Intrinsics& c, size_t k) {
       Vector2d uv;
       if (!Project(c, r * proj[pairs[k].proj].dir, uv)) uv = Vector2d(1e6, 1e6);
       return Vector2d(uv - obs_[pairs[k].obs]);
     };
-    auto reweight = [&](const Matrix3d& r, const Cam& c) {
+    auto reweight = [&](const Matrix3d& r, const Intrinsics& c) {
       if (robust_px <= 0) return;
       for (size_t k = 0; k < pairs.size(); ++k) {
         const double e = raw(r, c, k).norm() / robust_px;
         weight[k] = 1.0 / std::sqrt(1.0 + e * e);
       }
     };
-    auto residuals = [&](const Matrix3d& r, const Cam& c, Eigen::VectorXd& out) {
+    auto residuals = [&](const Matrix3d& r, const Intrinsics& c, Eigen::VectorXd& out) {
       out.resize(2 * pairs.size());
       for (size_t k = 0; k < pairs.size(); ++k) out.segment<2>(2 * k) = weight[k] * raw(r, c, k);
     };
     reweight(rot, cam);
-    auto apply = [&](const Eigen::VectorXd& x, Matrix3d& r, Cam& c) {
+    auto apply = [&](const Eigen::VectorXd& x, Matrix3d& r, Intrinsics& c) {
       const Vector3d w = x.head<3>();
       const double angle = w.norm();
       if (angle > 0) r = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() * r;
-      c.f *= std::exp(x[3]);
+      const double scale = std::exp(x[3]);  // fx, fy together: parity and aspect kept
+      c.fx *= scale;
+      c.fy *= scale;
       if (fit_k1) c.k1 += x[4];
     };
     Eigen::VectorXd res;
@@ -217,7 +222,7 @@ class Solver {
       for (int p = 0; p < np; ++p) {
         Eigen::VectorXd x = Eigen::VectorXd::Zero(np), rp, rm;
         Matrix3d r1 = rot, r2 = rot;
-        Cam c1 = cam, c2 = cam;
+        Intrinsics c1 = cam, c2 = cam;
         x[p] = steps[p];
         apply(x, r1, c1);
         x[p] = -steps[p];
@@ -235,7 +240,7 @@ class Solver {
         const Eigen::VectorXd dx = a.ldlt().solve(-jtr);
         if (!dx.allFinite()) break;
         Matrix3d r1 = rot;
-        Cam c1 = cam;
+        Intrinsics c1 = cam;
         apply(dx, r1, c1);
         Eigen::VectorXd res1;
         residuals(r1, c1, res1);
@@ -257,8 +262,7 @@ class Solver {
     }
     std::vector<double> abs_res(pairs.size());
     for (size_t k = 0; k < pairs.size(); ++k) abs_res[k] = raw(rot, cam, k).norm();
-    std::nth_element(abs_res.begin(), abs_res.begin() + abs_res.size() / 2, abs_res.end());
-    return 1.2 * abs_res[abs_res.size() / 2];
+    return identify_internal::RobustRmsFromNormsPx(std::move(abs_res));
   }
 
   void Verify(const identify_internal::Hypothesis& h) {
@@ -274,11 +278,7 @@ class Solver {
       cat[i] = Vector3d(xyz[0], xyz[1], xyz[2]);
     }
     Matrix3d rot = h.alignment.ref_cam_from_obs_cam.transpose();  // cam_from_icrs
-    Cam cam;
-    cam.f = h.alignment.camera.fy;
-    cam.cx = h.alignment.camera.cx;
-    cam.cy = h.alignment.camera.cy;
-    cam.parity = h.alignment.parity();
+    Intrinsics cam = h.alignment.camera;  // the 4-star pinhole; the refit adds k1
     const size_t limit = 2 * obs_.size();
     const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
     const double sigma = opt_.centroid_sigma_px;
@@ -319,8 +319,8 @@ class Solver {
     };
     // Pass 0: gate grows away from the pattern (rotation and scale error) and with distortion.
     auto gate0 = [&](size_t j) {
-      const double rn = std::hypot(proj_[j].uv.x() - cx_, proj_[j].uv.y() - cy_) / cam.f;
-      return g0 + 0.01 * (proj_[j].uv - centroid).norm() + 1.5 * opt_.max_abs_k1 * cam.f * rn * rn * rn;
+      const double rn = std::hypot(proj_[j].uv.x() - cx_, proj_[j].uv.y() - cy_) / cam.fy;
+      return g0 + 0.01 * (proj_[j].uv - centroid).norm() + 1.5 * opt_.max_abs_k1 * cam.fy * rn * rn * rn;
     };
     Match(proj_, gate0, pairs_);
     {
@@ -336,7 +336,7 @@ class Solver {
         return;
       }
     }
-    const bool fit_k1 = half_diag_ / cam.f > opt_.fit_k1_min_radius;
+    const bool fit_k1 = half_diag_ / cam.fy > opt_.fit_k1_min_radius;
     const double g_min = std::max(1.5, 3.0 * sigma);
     // Robust refit of rotation and focal length on the wide-gate pairs (the chance matches at
     // the wide gates get small Cauchy weights), then rematching with shrinking gates; k1 joins
@@ -360,18 +360,16 @@ class Solver {
     // Final matching with the refitted camera, at the final gate.
     ProjectCatalogue(rot, cam, limit, proj_);
     Match(proj_, [&](size_t) { return gate; }, pairs_);
+    // The chance test (identify/chance.h, the one false-positive argument): the pattern's
+    // stars neither tested nor counted, the refit's freed parameters (focal length, and k1)
+    // discounted, the threshold grown with the hypotheses tried so far (look-elsewhere).
     int k = 0;
     for (const Pair& p : pairs_) k += !is_pattern_star(p);
-    // The refit's extra freedom (focal length, k1) may have pulled in that many matches.
-    const int extra = fit_k1 ? 2 : 1;
-    const int n = static_cast<int>(proj_.size()) - pattern_in_proj() - extra;
-    k -= extra;
+    const int freed = fit_k1 ? 2 : 1;
+    const int n_tested = static_cast<int>(proj_.size()) - pattern_in_proj();
     const double p = ChanceMatchProbability(density_, gate);
-    const double log_odds = k > 0 && n > 0 ? BinomialTailLogOdds(n, k, p) : 0.0;
-    // Look-elsewhere: the threshold grows with the hypotheses tried so far (Bonferroni), so
-    // that a search of N hypotheses keeps the false-solution odds at the requested level.
-    const double threshold =
-        opt_.accept_log_odds + std::log(static_cast<double>(source_->stats().hypotheses));
+    const double log_odds = DiscountedLogOdds(n_tested, k, freed, p);
+    const double threshold = LookElsewhereThreshold(opt_.accept_log_odds, source_->stats().hypotheses);
     // Automatic: max(2 px, 4 sigma, 1e-3 half-diagonal) (large frames of wide lenses keep
     // a few px of distortion the k1 refit does not model).
     const double max_rms = opt_.max_rms_px > 0
@@ -387,19 +385,19 @@ class Solver {
     r.identified = true;
     r.reason = "identified";
     r.cam_from_icrs = Eigen::Quaterniond(rot).normalized();
-    r.focal_px = cam.f;
-    r.parity = cam.parity;
+    r.focal_px = cam.fy;
+    r.parity = cam.Parity();
     r.k1 = cam.k1;
     r.cx_px = cx_;
     r.cy_px = cy_;
-    r.fov_deg = 2.0 * std::atan(half_long_ / cam.f) * kRadToDeg;
+    r.fov_deg = 2.0 * std::atan(half_long_ / cam.fy) * kRadToDeg;
     const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
     r.ra_deg = WrapTwoPi(std::atan2(bore.y(), bore.x())) * kRadToDeg;
     r.dec_deg = std::asin(std::clamp(bore.z(), -1.0, 1.0)) * kRadToDeg;
     r.log_odds = log_odds;
     r.catalog_tested = static_cast<int>(proj_.size());
     r.gate_px = gate;
-    r.expected_by_chance = n * p;
+    r.expected_by_chance = (n_tested - freed) * p;
     double ss = 0;
     for (const Pair& pr : pairs_) {
       BlindMatch m;
@@ -426,6 +424,8 @@ class Solver {
   BlindResult result_;
   std::vector<Projected> proj_;
   std::vector<Pair> pairs_;
+  identify_internal::PointIndex<2> obs_index_;  // observed pixels
+  std::vector<uint32_t> near_;                   // scratch of Match
   std::vector<uint8_t> used_;
 };
 

@@ -10,7 +10,8 @@
 //                      v = cy + focal_px * yn (1 + k1 r2),
 //   cx = (width - 1) / 2, cy = (height - 1) / 2 (the image centre, 0-based pixel centres).
 //   parity -1 is a mirrored image (fx = -focal_px < 0).
-// Method:
+// Method (steps 1-3 are the candidate source, blind/pattern_source.h, a HypothesisSource of
+// identify/hypothesis.h; step 4 the verification, blind.cc):
 //  1. Observed patterns: every 4 of the brightest max_pattern_stars stars, brightest
 //     combinations first (all of the first 4, then those that add the 5th star, ...).
 //  2. For each index band whose field range meets the allowed one, a few trial focal lengths
@@ -26,14 +27,16 @@
 //  4. Verification: catalogue stars around the boresight, as many as twice the observed stars
 //     (magnitude limit from the catalogue's sky-average counts), projected; matched to the
 //     observed stars with a gate that first allows for distortion away from the pattern, then
-//     refitted (rotation, focal length and, on fields wider than ~20 deg, k1; Gauss-Newton),
-//     rematched with a gate of 4 x the rms residual. The evidence is the binomial tail
-//     (identify/chance.h) of the match count beyond the pattern's 4 stars and the fitted
-//     parameters, with the chance of a match from the observed star density and the gate.
-//     Accepted when log_odds >= accept_log_odds (ln 1e9, astrometry.net's default) plus
-//     ln(hypotheses tried so far) (the look-elsewhere correction of a search over many
-//     hypotheses), at least min_matches stars match and the rms residual is at most
-//     max_rms_px. The first accepted hypothesis is the answer.
+//     refitted (rotation, focal length and, on fields wider than ~20 deg, k1 of the
+//     hypothesis's camera/intrinsics.h camera; Gauss-Newton), rematched with a gate of 4 x the
+//     robust rms residual (identify/verify.h's rule, median / sqrt(ln 2)), the matching a k-d
+//     tree over the observed pixels. The evidence and acceptance are identify/chance.h's one
+//     false-positive argument: the binomial tail of the match count beyond the pattern's 4
+//     stars, discounted by the refit's freed parameters, with the chance of a match from the
+//     observed star density and the gate; accepted when log_odds >= accept_log_odds (ln 1e9,
+//     astrometry.net's default) plus ln(hypotheses tried so far) (the look-elsewhere
+//     correction of a search over many hypotheses), at least min_matches stars match and the
+//     rms residual is at most max_rms_px. The first accepted hypothesis is the answer.
 // Failure: "not identified" is a value (identified false, reason says why). Bad input
 //   (non-finite centroids, bad image size, invalid options, an index of another catalogue)
 //   throws InputError.

@@ -16,7 +16,7 @@
 // Key: the 6 chords between the pattern's unit vectors; the 5 smaller ones divided by the
 //   largest, sorted ascending (tetra3's edge ratios). Invariant to rotation, scale and mirror, so
 //   one lookup serves both parities; the vertex correspondence is recovered after lookup by the
-//   permutation that fits the 6 ratios best (blind.cc). Stored as uint16 (ratio * 65535).
+//   permutation that fits the 6 ratios best (pattern_source.cc). Stored as uint16 (ratio * 65535).
 // Table: per band, patterns are sorted by a hash of their key quantised in bins of key_quantum;
 //   a CSR offset table of 2^table_bits + 1 uint32 entries gives each slot's patterns. A lookup
 //   visits every bin of the tolerance box (ForEachNear) and checks each key.

@@ -32,4 +32,13 @@ double BinomialTailLogOdds(int n, int k, double p) {
   return std::max(0.0, -(max_term + std::log(sum)));
 }
 
+double DiscountedLogOdds(int n_tested, int n_matched, int n_freed, double p) {
+  const int n = n_tested - n_freed, k = n_matched - n_freed;
+  return k > 0 && n > 0 ? BinomialTailLogOdds(n, k, p) : 0.0;
+}
+
+double LookElsewhereThreshold(double base_log_odds, long hypotheses_tried) {
+  return base_log_odds + std::log(static_cast<double>(std::max(1L, hypotheses_tried)));
+}
+
 }  // namespace skyreg::identify_internal

@@ -1,15 +1,39 @@
-// skyreg/identify/chance.h: how improbable is a match count under random star positions?
-// (internal header of identify, shared with blind/ as a leaf algorithm)
+// skyreg/identify/chance.h: THE false-positive argument of skyreg's star identification, in
+// one place for review (internal header of identify; used by identify/verify.cc for hinted
+// identification and by blind/blind.cc for blind identification).
 //
-// Verification of a hypothesis (PAPER.md "No verification"). Under the null hypothesis
-// "the alignment is wrong", the observed stars fall at positions unrelated to the reference
-// stars; each tested star then lands within the gate radius g of some reference star with
-// probability p = 1 - exp(-rho pi g^2) (Poisson positions of density rho), independently, so
-// the number of chance matches is Binomial(n, p). The evidence for the hypothesis is
-//   log_odds = -ln P(K >= k | Binomial(n, p)),
-// and a hypothesis is accepted when it exceeds a threshold; astrometry.net accepts at odds
-// 1e9 (ln 1e9 = 20.7; Lang, Hogg, Mierle, Blanton & Roweis 2010, AJ 139, 1782, section 2.3).
-// With <= 1e4 hypotheses per frame this keeps false identifications below ~1e-5 per frame.
+// A camera hypothesis (an alignment of the observed stars with catalogue stars, from any
+// candidate source of identify/hypothesis.h) is accepted only through this argument:
+//
+// 1. The null hypothesis: "the alignment is wrong". Then the observed stars fall at positions
+//    unrelated to the predicted catalogue stars; each tested star lands within the gate radius
+//    g of some catalogue star with probability p = 1 - exp(-rho pi g^2) (Poisson positions of
+//    density rho; ChanceMatchProbability), independently, so the number of chance matches K is
+//    Binomial(n, p). The evidence of a pass that matched k of n is
+//      log_odds = -ln P(K >= k | Binomial(n, p))   (BinomialTailLogOdds),
+//    the false-positive probability of the test in log units.
+// 2. What is counted. The stars that made the hypothesis (its 4 pairs) are neither tested nor
+//    counted (they match by construction). When the pass that decides follows a refit that
+//    freed parameters the hypothesis did not fit from its 4 pairs, each freed parameter can pull
+//    in about one chance match: n and k are both reduced by their number (DiscountedLogOdds).
+//    Hinted (verify.h): the decisive pass is before the refit (the final pass after it must
+//    pass too), nothing to discount. Blind (blind.h): the decisive pass follows the refit of
+//    the focal length (and k1 on wide fields): 1 or 2 discounted.
+// 3. Look-elsewhere. A search tries many hypotheses; by the union bound the probability of
+//    accepting a wrong one in a frame is at most sum_h P(chance hypothesis h passes)
+//    <= sum_h exp(-t_h) for the thresholds t_h used. Two policies keep that sum small:
+//    - a fixed threshold t with a hypothesis budget H: <= H exp(-t). Hinted: t = ln 1e9
+//      (IdentifyOptions::log_odds_threshold, astrometry.net's default odds; Lang, Hogg, Mierle,
+//      Blanton & Roweis 2010, AJ 139, 1782, section 2.3), H = max_hypotheses = 4000: <= 4e-6;
+//    - a threshold growing with the hypotheses tried so far, t_h = t0 + ln h
+//      (LookElsewhereThreshold): sum_h exp(-t0) / h <= exp(-t0) (1 + ln H) for any budget.
+//      Blind: t0 = ln 1e9 (BlindOptions::accept_log_odds), H = max_hypotheses = 50000:
+//      <= 1.2e-8. Without it one of 200 simulated sky fields got a false solution (11 stars,
+//      rms 3.5 px, log-odds 21.3 after 1522 hypotheses; docs/blind.md).
+// The binomial is the astrometry.net form with Poisson positions; the bound assumes the tests
+// of different hypotheses are no worse than independent, which the random-field runs check
+// (0 false in 1000 random fields: `skyreg index selftest`; `skyreg experiment identify
+// --preset random`).
 #pragma once
 
 namespace skyreg::identify_internal {
@@ -20,5 +44,14 @@ double ChanceMatchProbability(double density, double gate_radius);
 
 // -ln P(K >= k) for K ~ Binomial(n, p); 0 when k <= 0; large but finite when p is tiny.
 double BinomialTailLogOdds(int n, int k, double p);
+
+// Item 2: the evidence of k = n_matched of n_tested after a refit that freed n_freed
+// parameters: BinomialTailLogOdds(n_tested - n_freed, n_matched - n_freed, p), 0 when either
+// count is not positive.
+double DiscountedLogOdds(int n_tested, int n_matched, int n_freed, double p);
+
+// Item 3, the growing policy: the log-odds a hypothesis needs when it is the
+// hypotheses_tried-th of the search (counting itself): base_log_odds + ln(max(1, tried)).
+double LookElsewhereThreshold(double base_log_odds, long hypotheses_tried);
 
 }  // namespace skyreg::identify_internal

@@ -34,5 +34,27 @@ TEST(ChanceMatchProbability, PoissonDisc) {
   EXPECT_EQ(ChanceMatchProbability(0.0, 5.0), 0.0);
 }
 
+TEST(DiscountedLogOdds, RemovesTheFreedParametersFromBothCounts) {
+  // 12 of 40 matched after freeing 2 parameters = 10 of 38.
+  EXPECT_EQ(DiscountedLogOdds(40, 12, 2, 0.01), BinomialTailLogOdds(38, 10, 0.01));
+  EXPECT_EQ(DiscountedLogOdds(40, 12, 0, 0.01), BinomialTailLogOdds(40, 12, 0.01));
+  EXPECT_EQ(DiscountedLogOdds(40, 2, 2, 0.01), 0.0);  // nothing left beyond the freed ones
+  EXPECT_EQ(DiscountedLogOdds(1, 3, 2, 0.01), 0.0);
+}
+
+TEST(LookElsewhereThreshold, GrowsWithTheLogOfTheHypothesesTried) {
+  const double t0 = std::log(1e9);
+  EXPECT_EQ(LookElsewhereThreshold(t0, 1), t0);
+  EXPECT_EQ(LookElsewhereThreshold(t0, 0), t0);
+  EXPECT_NEAR(LookElsewhereThreshold(t0, 1522), std::log(1e9 * 1522), 1e-12);
+  // The union bound over a search of H hypotheses: sum_h exp(-t_h) = exp(-t0) * H_H (the
+  // harmonic number) <= exp(-t0) (1 + ln H).
+  double sum = 0;
+  const long h_max = 50000;
+  for (long h = 1; h <= h_max; ++h) sum += std::exp(-LookElsewhereThreshold(t0, h));
+  EXPECT_LE(sum, 1e-9 * (1 + std::log(double(h_max))));
+  EXPECT_LT(sum, 1.2e-8);
+}
+
 }  // namespace
 }  // namespace skyreg::identify_internal

@@ -11,8 +11,11 @@
 //   verification          VerifyHypothesis (verify.h): quick test, gated matching, chance test,
 //                         robust refit, second pass; the first hypothesis it accepts is the
 //                         answer.
-// A second candidate source (e.g. a blind pattern index giving rotation, focal length, parity
-// and distortion) implements HypothesisSource and plugs into the same verification, touching neither stage.
+// Another candidate source implements HypothesisSource: blind/pattern_source.h (the pattern
+// index: rotation, focal length, parity) does. Its hypotheses are verified by blind/blind.cc
+// against the catalogue around each one, not (yet) by IdentifyFromSource / VerifyHypothesis,
+// whose StarField holds one fixed reference set; both verifications accept only through the
+// one false-positive argument of chance.h.
 //
 // Stars are addressed by RANK: observed stars by decreasing flux, reference stars by
 // increasing magnitude (stable orders, so ties keep the caller's order); StarField maps ranks

@@ -166,6 +166,10 @@ double RobustRmsResidualPx(const StarField& field,
     if (field.PredictInImage(p.reference, a, &uv))
       r.push_back((uv - field.observed_uv_px()[p.observed]).norm());
   }
+  return RobustRmsFromNormsPx(std::move(r));
+}
+
+double RobustRmsFromNormsPx(std::vector<double> r) {
   if (r.empty()) return 0.0;
   std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
   return r[r.size() / 2] / std::sqrt(std::log(2.0));

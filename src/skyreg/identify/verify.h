@@ -5,7 +5,8 @@
 // their own and reused by another identifier:
 //   PassesQuickTest      3 of the 16 brightest non-quad stars within the gate (cheap reject);
 //   MatchGated           one-to-one gated nearest-neighbour matching (eq. 23 with unit vectors);
-//   ChanceTest           the match count against random positions (chance.h);
+//   ChanceTest           the match count against random positions (chance.h: the one
+//                        false-positive argument, shared with blind identification);
 //   RefitAlignment       rotation + focal scale least squares over matched pairs;
 //   RobustRmsResidualPx  the rms residual from the median (sets the second gate).
 // All work on ranks of a StarField (hypothesis.h) and on observed-image pixels, through the
@@ -71,6 +72,9 @@ double RmsResidualPx(const StarField& field, const std::vector<StarPair>& pairs,
 double RobustRmsResidualPx(const StarField& field,
                            const std::vector<StarPair>& pairs,
                            const Alignment& a);
+// That rule on residual norms (pixels): the upper median / sqrt(ln 2); 0 when empty. The one
+// robust rms of identification (hinted and blind).
+double RobustRmsFromNormsPx(std::vector<double> norms_px);
 
 // How far a hypothesis got.
 enum class VerifyStage {
