@@ -43,8 +43,11 @@ uint64_t PackIds(const std::array<int, 4>& ids) {
 
 }  // namespace
 
-PatternIndexSource::PatternIndexSource(std::span<const Vector2d> obs, int width, int height,
-                                       const PatternIndex& index, const BlindOptions& opt)
+PatternIndexSource::PatternIndexSource(std::span<const Vector2d> obs,
+                                       int width,
+                                       int height,
+                                       const PatternIndex& index,
+                                       const BlindOptions& opt)
     : index_(index), opt_(opt), width_(width), height_(height) {
   const size_t n = std::min(obs.size(), static_cast<size_t>(opt.max_observed_stars));
   obs_.assign(obs.begin(), obs.begin() + n);
@@ -58,11 +61,13 @@ PatternIndexSource::PatternIndexSource(std::span<const Vector2d> obs, int width,
       kDegToRad;
   fov_max_rad_ = (opt.fov_max_deg > 0 ? opt.fov_max_deg : info.options.fov_max_deg) * kDegToRad;
   SKYREG_REQUIRE(fov_min_rad_ <= fov_max_rad_,
-                 "IdentifyBlind: fov_min_deg " << fov_min_rad_ * kRadToDeg << " exceeds fov_max_deg "
+                 "IdentifyBlind: fov_min_deg " << fov_min_rad_ * kRadToDeg
+                                               << " exceeds fov_max_deg "
                                                << fov_max_rad_ * kRadToDeg);
   f_min_ = FocalOf(fov_max_rad_);
   f_max_ = FocalOf(fov_min_rad_);
-  for (const Vector2d& p : obs_) r_obs_max_ = std::max(r_obs_max_, std::hypot(p.x() - cx_, p.y() - cy_));
+  for (const Vector2d& p : obs_)
+    r_obs_max_ = std::max(r_obs_max_, std::hypot(p.x() - cx_, p.y() - cy_));
 
   const int p = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
   if (p < 4) {
@@ -90,13 +95,16 @@ PatternIndexSource::PatternIndexSource(std::span<const Vector2d> obs, int width,
     double eps = std::min(0.08, 0.006 / std::max(1e-12, 0.7 * psi * psi));
     const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
     eps = span / (2.0 * steps);
-    for (int s = 0; s < steps; ++s) guesses_.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
+    for (int s = 0; s < steps; ++s)
+      guesses_.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
   }
   seen_.resize(guesses_.size());
   centres_ = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
 }
 
-double PatternIndexSource::FocalOf(double fov_rad) const { return half_long_ / std::tan(0.5 * fov_rad); }
+double PatternIndexSource::FocalOf(double fov_rad) const {
+  return half_long_ / std::tan(0.5 * fov_rad);
+}
 
 bool PatternIndexSource::BandFocalRange(size_t b, double& f_lo, double& f_hi) const {
   const PatternBandInfo& band = index_.band(b);
@@ -165,9 +173,12 @@ bool PatternIndexSource::NextPattern() {
       combos_.clear();
       combo_next_ = 0;
       const int s = centre_;
-      const double radius_px = index_.band(guesses_[guess_].band).pattern_radius_rad * guesses_[guess_].f;
+      const double radius_px =
+          index_.band(guesses_[guess_].band).pattern_radius_rad * guesses_[guess_].f;
       std::vector<int> nb;
-      for (int j = 0; j < static_cast<int>(obs_.size()) && static_cast<int>(nb.size()) < kPhase2Neighbours; ++j)
+      for (int j = 0;
+           j < static_cast<int>(obs_.size()) && static_cast<int>(nb.size()) < kPhase2Neighbours;
+           ++j)
         if (j != s && (obs_[j] - obs_[s]).norm() <= radius_px) nb.push_back(j);
       const int n = static_cast<int>(nb.size());
       for (int a = 0; a < n; ++a)
@@ -209,7 +220,8 @@ void PatternIndexSource::StartPattern(const std::array<int, 4>& ids, const Looku
     max_px = std::max(max_px, d);
     min_px = std::min(min_px, d);
   }
-  for (const Vector2d& q : pt.uv) pt.r_max_px = std::max(pt.r_max_px, std::hypot(q.x() - cx_, q.y() - cy_));
+  for (const Vector2d& q : pt.uv)
+    pt.r_max_px = std::max(pt.r_max_px, std::hypot(q.x() - cx_, q.y() - cy_));
   pt.tol_noise = 8.5 * opt_.centroid_sigma_px / max_px;
   if (pt.tol_noise > 0.03 || min_px < 3.0 * opt_.centroid_sigma_px) return;  // too small a shape
   if (only != nullptr) {
@@ -226,7 +238,8 @@ void PatternIndexSource::StartPattern(const std::array<int, 4>& ids, const Looku
     double eps = std::min(0.5, 0.006 / std::max(1e-12, 0.7 * psi * psi));
     const int steps = std::clamp(static_cast<int>(std::ceil(span / (2.0 * eps))), 1, 16);
     eps = span / (2.0 * steps);
-    for (int s = 0; s < steps; ++s) lookups_.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
+    for (int s = 0; s < steps; ++s)
+      lookups_.push_back({b, f_lo * std::exp((s + 0.5) * span / steps), eps});
   }
 }
 
@@ -237,10 +250,12 @@ bool PatternIndexSource::StartLookup(const Lookup& l) {
   q.f = l.f;
   for (int i = 0; i < 4; ++i) q.dir[i] = PinholeDir(pt.uv[i], cx_, cy_, l.f, 1);
   std::array<double, 5> key;
-  q.max_chord = PatternKey({q.dir[0].data(), q.dir[1].data(), q.dir[2].data(), q.dir[3].data()}, key);
+  q.max_chord =
+      PatternKey({q.dir[0].data(), q.dir[1].data(), q.dir[2].data(), q.dir[3].data()}, key);
   // The true chord is within the focal step (plus distortion) of this one.
   const double slack = 1.0 + l.eps + opt_.max_abs_k1 * 2.0;
-  if (q.max_chord * slack < band.edge_min_rad || q.max_chord / slack > band.edge_max_rad) return false;
+  if (q.max_chord * slack < band.edge_min_rad || q.max_chord / slack > band.edge_max_rad)
+    return false;
   const double rn = pt.r_max_px / l.f;
   const double psi = std::atan(rn);
   q.tol = pt.tol_noise + 0.7 * psi * psi * l.eps + 2.0 * opt_.max_abs_k1 * rn * rn;
@@ -248,8 +263,10 @@ bool PatternIndexSource::StartLookup(const Lookup& l) {
   ++stats_.lookups;
   if (!BandFocalRange(l.band, q.f_band_lo, q.f_band_hi)) return false;
   // Observed chord ratios by vertex pair (for the correspondence).
-  for (int e = 0; e < 6; ++e) q.obs_ratio[e] = (q.dir[kPairs[e][0]] - q.dir[kPairs[e][1]]).norm() / q.max_chord;
-  index_.ForEachNear(l.band, key, q.tol, [&](const PatternRecord& rec) { records_.push_back(rec); });
+  for (int e = 0; e < 6; ++e)
+    q.obs_ratio[e] = (q.dir[kPairs[e][0]] - q.dir[kPairs[e][1]]).norm() / q.max_chord;
+  index_.ForEachNear(
+      l.band, key, q.tol, [&](const PatternRecord& rec) { records_.push_back(rec); });
   return true;
 }
 
@@ -279,7 +296,8 @@ bool PatternIndexSource::FitCandidate(const PatternRecord& rec, Hypothesis* hypo
     const auto& pm = kPermutations[k];
     double err = 0;
     for (int e = 0; e < 6 && err < best_err; ++e)
-      err = std::max(err, std::abs(q.obs_ratio[e] - cat_chord[pm[kPairs[e][0]]][pm[kPairs[e][1]]] / cat_max));
+      err = std::max(
+          err, std::abs(q.obs_ratio[e] - cat_chord[pm[kPairs[e][0]]][pm[kPairs[e][1]]] / cat_max));
     if (err < best_err) {
       best_err = err;
       best = k;
@@ -306,12 +324,17 @@ bool PatternIndexSource::FitCandidate(const PatternRecord& rec, Hypothesis* hypo
   const int parity = det_obs * det_cat > 0 ? 1 : -1;
   if (opt_.parity != 0 && parity != opt_.parity) return false;
   return FitFour({cat[pm[0]], cat[pm[1]], cat[pm[2]], cat[pm[3]]},
-                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]}, f_implied, parity,
+                 {rec.star[pm[0]], rec.star[pm[1]], rec.star[pm[2]], rec.star[pm[3]]},
+                 f_implied,
+                 parity,
                  hypothesis);
 }
 
-bool PatternIndexSource::FitFour(const std::array<Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
-                                 double f, int parity, Hypothesis* hypothesis) const {
+bool PatternIndexSource::FitFour(const std::array<Vector3d, 4>& cat,
+                                 const std::array<uint32_t, 4>& cat_ids,
+                                 double f,
+                                 int parity,
+                                 Hypothesis* hypothesis) const {
   const std::array<Vector2d, 4>& uv = pattern_.uv;
   std::vector<Vector3d> a(cat.begin(), cat.end()), o(4);
   Matrix3d rot = Matrix3d::Identity();  // cam_from_icrs

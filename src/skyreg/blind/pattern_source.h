@@ -67,8 +67,11 @@ class PatternIndexSource final : public identify_internal::HypothesisSource {
  public:
   // Throws InputError when the field range is empty (fov_min_deg > fov_max_deg after the
   // index's defaults are applied).
-  PatternIndexSource(std::span<const Eigen::Vector2d> observed_uv_px, int width, int height,
-                     const PatternIndex& index, const BlindOptions& options);
+  PatternIndexSource(std::span<const Eigen::Vector2d> observed_uv_px,
+                     int width,
+                     int height,
+                     const PatternIndex& index,
+                     const BlindOptions& options);
 
   bool Next(identify_internal::Hypothesis* hypothesis) override;
   // IdentifySummary: observed_quads = patterns tried, candidates, hypotheses; the timings are
@@ -113,8 +116,11 @@ class PatternIndexSource final : public identify_internal::HypothesisSource {
   // The hypothesis of candidate `rec` of the current lookup, if it fits.
   bool FitCandidate(const PatternRecord& rec, identify_internal::Hypothesis* hypothesis);
   // The 4-star rotation and focal length (step 4's last part).
-  bool FitFour(const std::array<Eigen::Vector3d, 4>& cat, const std::array<uint32_t, 4>& cat_ids,
-               double f, int parity, identify_internal::Hypothesis* hypothesis) const;
+  bool FitFour(const std::array<Eigen::Vector3d, 4>& cat,
+               const std::array<uint32_t, 4>& cat_ids,
+               double f,
+               int parity,
+               identify_internal::Hypothesis* hypothesis) const;
   // Max patterns and time: true (and exhausted_) when spent.
   bool OutOfBudget();
 
