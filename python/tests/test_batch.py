@@ -1,6 +1,7 @@
 """`skyreg batch`: lines, resume after a kill, shards, seeding, and the Python in-process run."""
 
 import json
+import math
 import os
 import signal
 import subprocess
@@ -22,6 +23,24 @@ def stable(obj):
     if isinstance(obj, list):
         return [stable(v) for v in obj]
     return obj
+
+
+def assert_same(a, b, path=""):
+    """Two stable() lines equal, numbers to 1e-12 relative: every solved value of a rerun is the
+    same to the last bit, but sigmas built on a linear-algebra library's threaded kernels
+    (the covariance of the distortion model choice) may differ there by an ulp between runs."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        assert a.keys() == b.keys(), (path, sorted(set(a) ^ set(b)))
+        for k in a:
+            assert_same(a[k], b[k], f"{path}/{k}")
+    elif isinstance(a, list) and isinstance(b, list):
+        assert len(a) == len(b), (path, len(a), len(b))
+        for i, (x, y) in enumerate(zip(a, b)):
+            assert_same(x, y, f"{path}[{i}]")
+    elif isinstance(a, float) and isinstance(b, float):
+        assert math.isclose(a, b, rel_tol=1e-12, abs_tol=1e-300), (path, a, b)
+    else:
+        assert a == b, (path, a, b)
 
 
 def lines_of(folder):
@@ -99,7 +118,7 @@ def test_resume_after_kill_redoes_nothing_and_gives_identical_lines(exe, night, 
     assert len(images) == len(set(images)) == len(by_image)  # nothing lost, nothing twice
     assert f"{len(first)} already done" in proc2.stdout
     for l in after:
-        assert stable(l) == stable(by_image[l["image"]]), l["image"]
+        assert_same(stable(l), stable(by_image[l["image"]]))
 
 
 def test_sigint_stops_cleanly_and_resumes(exe, night, reference, tmp_path):
@@ -121,7 +140,7 @@ def test_sigint_stops_cleanly_and_resumes(exe, night, reference, tmp_path):
     assert sorted(l["image"] for l in after) == sorted(by_image)
     # --jobs 1 --threads 1: detection on one thread, as in the reference (1 thread per job).
     for l in after:
-        assert stable(l) == stable(by_image[l["image"]])
+        assert_same(stable(l), stable(by_image[l["image"]]))
 
 
 def test_shards_together_equal_the_whole(exe, night, reference, tmp_path):
@@ -135,7 +154,7 @@ def test_shards_together_equal_the_whole(exe, night, reference, tmp_path):
     after = lines_of(out)
     assert sorted(l["image"] for l in after) == sorted(by_image)
     for l in after:
-        assert stable(l) == stable(by_image[l["image"]])
+        assert_same(stable(l), stable(by_image[l["image"]]))
 
 
 def test_python_in_process_run_equals_the_cli(night, reference, tmp_path):
@@ -143,11 +162,11 @@ def test_python_in_process_run_equals_the_cli(night, reference, tmp_path):
     lines = skyreg.batch.run(str(night / "manifest.txt"), out=tmp_path, chain_length=4)
     assert len(lines) == len(by_image)
     for l in lines:
-        assert stable(l) == stable(by_image[l["image"]])
+        assert_same(stable(l), stable(by_image[l["image"]]))
     assert "frames" in skyreg.batch.summary_table(lines)
     # A second run does nothing and returns the same lines.
     again = skyreg.batch.run(str(night / "manifest.txt"), out=tmp_path, chain_length=4)
-    assert [stable(l) for l in again] == [stable(l) for l in lines]
+    assert_same([stable(l) for l in again], [stable(l) for l in lines])
     assert sum(1 for _ in open(tmp_path / "python.jsonl")) == len(by_image)
 
 
@@ -193,7 +212,7 @@ def test_python_ctrl_c_raises_keyboard_interrupt_and_resumes(night, reference, t
     written = lines_of(out)
     assert len(written) == len({l["image"] for l in written}) == len(by_image)
     for l in lines:
-        assert stable(l) == stable(by_image[l["image"]])
+        assert_same(stable(l), stable(by_image[l["image"]]))
 
 
 def test_a_rig_line_registers_the_rig(exe, small, tmp_path):

@@ -13,7 +13,7 @@ import time
 import pytest
 
 import skyreg
-from test_batch import lines_of, reference, stable  # noqa: F401  (the reference fixture)
+from test_batch import assert_same, lines_of, reference, stable  # noqa: F401  (the reference fixture)
 
 distributed = pytest.importorskip("distributed")
 
@@ -75,7 +75,7 @@ def test_dask_equals_the_cli_and_survives_a_killed_worker(cluster, night, refere
     images = [l["image"] for l in written]
     assert len(images) == len(set(images)) == len(by_image)  # nothing lost, nothing twice
     for l in written:
-        assert stable(l) == stable(by_image[l["image"]]), l["image"]
+        assert_same(stable(l), stable(by_image[l["image"]]))
     # Each surviving worker process loaded the catalogue once, for all its tasks.
     loads = client.run(lambda: len(__import__("skyreg.batch").batch._worker_catalogs))
     assert loads and all(n == 1 for n in loads.values()), loads

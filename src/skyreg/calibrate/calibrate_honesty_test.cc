@@ -5,6 +5,8 @@
 // +-2.8 of those around 1 (the seeds are fixed: the test is deterministic). Sigmas 20 % too
 // large give an RMS of 1/1.2 = 0.83 and sigmas 20 % too small 1.2, both outside; the test also
 // checks that this particular run would have caught either (rms / 1.2 < 0.9, rms * 1.2 > 1.1).
+// The narrow-field frames go through FitCamera (camera_fit.h), the path a solve takes, so the
+// distortion model choice and its widened sigmas are covered (docs/solve.md, "Model choice").
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -13,6 +15,7 @@
 #include <string>
 
 #include "skyreg/calibrate/calibrate.h"
+#include "skyreg/calibrate/camera_fit.h"
 #include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/units.h"
 
@@ -97,7 +100,9 @@ TEST(CalibrateHonesty, NarrowFieldWithPrincipalPointPrior) {
     spec.n_stars = 60 + frame % 100;  // 60..159 stars
     SyntheticTruth truth;
     const CalibrationProblem problem = MakeProblem(spec, 1000 + frame, &truth);
-    AddFrame(Calibrate(problem), truth, &z);
+    // The path a solve takes (calibrate/camera_fit.h): the automatic parameter set, then the
+    // distortion model choice by BIC, which drops k1 where the stars do not support it.
+    AddFrame(FitCamera(problem, PlaneCorrection{}).calibration, truth, &z);
   }
   z.ExpectHonest();
 }

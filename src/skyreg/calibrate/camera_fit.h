@@ -1,0 +1,132 @@
+// skyreg/calibrate/camera_fit.h: the whole calibration of one camera from its matched stars, the
+// call a solve makes (Calibrate in calibrate.h is one Ceres fit; this is the strategy around it).
+//
+// CONTRACT
+// What: FitCamera runs, on one CalibrationProblem,
+//   1. a full Calibrate (robust rounds, outlier rejection, covariance);
+//   2. when options.choose_distortion and the parameter set is automatic: the model choice, the
+//      distortion terms the stars support by the Bayesian information criterion
+//      (ChooseSupportedDistortion below): a term the stars determine only weakly, whose
+//      polynomial would grow unchecked beyond the outermost star, is left out;
+//   3. in a sky-frame world (problem.directions_in_icrs): the tangent-plane correction
+//      (camera/plane_correction.h), what differential refraction and aberration do to a field
+//      that the sky model of an ICRS solve leaves out, fitted in turns with the camera
+//      (UpdatePlaneCorrection below) until it moves no star by more than
+//      options.plane_change_px;
+//   4. when 2 or 3 changed the model: one last full Calibrate with it, which is what the
+//      result reports.
+//   The turns of 2 and 3 fit the inliers of the first full calibration, held (one plain solve
+//   each, no rejection, no covariance), so the candidates are compared on the same stars and
+//   the turns cost one Ceres solve each.
+// World: the directions of problem.stars are in the world the problem names (ENU with a site
+//   and time, ICRS for a sky-frame solve); the correction acts on them in the camera frame.
+// Result: CameraFit.calibration is the reported calibration (its param_choice ends with the
+//   model choice's explanation when one was made); plane_correction the correction the
+//   calibration's directions were corrected by (start unchanged in an ENU world).
+// Failure: as Calibrate (a failed fit is summary.success == false, not thrown).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "skyreg/calibrate/calibrate.h"
+#include "skyreg/camera/intrinsics_params.h"
+#include "skyreg/camera/plane_correction.h"
+
+namespace skyreg {
+
+struct CameraFitOptions {
+  CalibrateOptions calibration;
+  // Test narrower distortion sets by BIC after the first full calibration (only when
+  // calibration.auto_params; a given parameter set is kept as given).
+  bool choose_distortion = true;
+  // Plane-correction turns after the first full calibration (sky-frame worlds only).
+  int max_plane_turns = 4;
+  // The turns stop when a turn moves no star by more than this, pixels.
+  double plane_change_px = 2e-3;
+  // A later round of a solve whose earlier model choice narrowed the parameter set (given in
+  // calibration.params): that round's fullest fit (CameraFit::fullest), whose estimates and
+  // covariance widen the sigmas as in the round that chose (see CameraFit::calibration).
+  // Not owned; nullptr: none.
+  const CalibrationResult* earlier_fullest = nullptr;
+};
+
+struct CameraFit {
+  // The last full calibration: what the caller reports. When the model choice narrowed the
+  // parameters, the sigma of every parameter and derived number (calibration.uncertainty)
+  // includes the bias the dropped terms may have caused (their correlation with the focal
+  // length moves the focal length when a term that is not zero is dropped): the narrow fit's
+  // covariance plus A (d d^T - S)_+ A^T, from the fullest tested fit's estimates d of the
+  // dropped terms, their covariance S and their cross-covariance with the kept parameters
+  // (A = -C_kd S^-1; camera_fit.cc). Measured (2026-12-23): calibrate_honesty_test's 400 paper
+  // frames with k1 ~ N(0, 0.5), where the choice drops k1 in 13: z-score RMS of f 1.19 with the
+  // narrow sigmas, 1.08 with these (1.00 with the fullest model's, which are too large when the
+  // term is truly zero: `skyreg experiment identify --preset paper --frames 100`, no
+  // distortion, focal honesty 0.96 narrow, 0.49 fullest, 0.85 these). The covariance matrix,
+  // and the pixel-error predictions made from it, stay the chosen model's: within the stars
+  // the fit compensates a dropped term, and the bias term in parameter space would lose the
+  // correlations that cancel at the corners. covariance_message says when sigmas were widened.
+  CalibrationResult calibration;
+  PlaneCorrection plane_correction;  // applied to the problem's directions in `calibration`
+  bool distortion_tested = false;    // the BIC model choice ran
+  bool distortion_narrowed = false;  // ... and chose a narrower set than the solved one
+  IntrinsicsParamSet chosen_params;  // that set (valid when distortion_narrowed)
+  CalibrationResult fullest;         // the fit it was chosen from (valid when distortion_narrowed)
+  std::string model_choice;          // the BIC's explanation (empty when it did not run)
+};
+
+// See CONTRACT. `start` is the plane correction to begin from (identity, or an earlier round's).
+CameraFit FitCamera(const CalibrationProblem& problem,
+                    const PlaneCorrection& start,
+                    const CameraFitOptions& options = {});
+
+// The pieces of FitCamera, public so that each is tested on its own.
+
+// `problem` with `correction` applied to the directions `raw_dirs` (one per star, their
+// uncorrected world directions) in the camera frame of cam_from_world.
+void ApplyPlaneCorrection(const PlaneCorrection& correction,
+                          const Eigen::Quaterniond& cam_from_world,
+                          const std::vector<Eigen::Vector3d>& raw_dirs,
+                          CalibrationProblem* problem);
+
+// One turn of the plane correction: the least-squares update that takes the calibrated model's
+// star positions (`fit` of `problem`) to the measured ones, composed into *correction; *change
+// is the largest move of a star in tangent-plane units. Unknowns: the traceless symmetric
+// stretch [[e1, e2], [e2, -e1]] (the isotropic scale is the focal length's, the antisymmetric
+// part the roll's) and, with >= 60 stars and no tangential terms in the camera (whose p1, p2
+// with a tilt span every quadratic field), four second-order terms: the six coefficients less
+// the two a camera tilt t = (a, b) gives (t + (a x^2 + b x y, a x y + b y^2), which the attitude
+// and principal point fit), i.e. q1 (x^2, -x y), q2 (x y, -y^2), q3 (y^2 in x), q4 (x^2 in y).
+// The step is the correction's part of one joint Gauss-Newton step in pixels with the
+// calibration's own free parameters (the attitude's three angles and the solved intrinsics,
+// linearised by forward differences) except the principal point, which the calibration holds
+// with its prior (left free here, it trades with the quadratic terms through the distortion's
+// gradient and the turns diverge). Fitted alone, the correction would take up a part of what
+// the camera's terms fit, hand it back at the next calibration, and converge at about 0.5 a
+// turn on a 10 deg field (orion_belt: 0.25, 0.08, 0.04, 0.02 ... px, 16 calibrations); jointly
+// the second turn moves it by 0.001 px. Returns false (nothing changed) when fewer than 10
+// stars are in front of the camera or the step is not determined.
+bool UpdatePlaneCorrection(const CalibrationProblem& problem,
+                           const CalibrationResult& fit,
+                           PlaneCorrection* correction,
+                           double* change);
+
+// The distortion terms the stars support (issue 11 section 5: a model that runs away where
+// there are no stars). Candidates are the calibration's solved set and the nested sets that
+// drop, in the calibration's own order of weakness, k3, then p1/p2, then k2, then k1; each is
+// fitted to the inliers of `calibration` (dropped terms zero, held) and scored by the Bayesian
+// information criterion: BIC = RSS / s^2 + m ln(N), RSS the sum of squared residuals of those
+// stars under the candidate, s^2 the fullest fit's per-axis variance (its chi^2 / dof), m the
+// number of solved intrinsics and N = 2 x stars. The lowest BIC wins: a term stays when it
+// lowers the RSS by more than ln(N) unit variances (about a 2.2-sigma coefficient at N = 140).
+// Returns false when the solved set is kept; else *chosen is the better set and *chosen_fit its
+// held fit. *explanation lists every candidate's BIC and the verdict (empty when the test could
+// not run: no distortion solved, fewer than 10 inliers or no degrees of freedom).
+bool ChooseSupportedDistortion(const CalibrationProblem& problem,
+                               const CalibrateOptions& options,
+                               const CalibrationResult& calibration,
+                               IntrinsicsParamSet* chosen,
+                               std::string* explanation,
+                               CalibrationResult* chosen_fit);
+
+}  // namespace skyreg

@@ -1,0 +1,216 @@
+// FitCamera (camera_fit.h) on its own: the plane correction against ERFA's refraction and
+// aberration (a sky-frame problem whose directions leave them out), and the distortion model
+// choice against cameras whose true distortion terms are known.
+#include "skyreg/calibrate/camera_fit.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+
+#include "skyreg/camera/pointing.h"
+#include "skyreg/sky/observed.h"
+#include "skyreg/sky/time.h"
+#include "skyreg/testing/calibrate_synthetic.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+using calibrate_synthetic::MakeProblem;
+using calibrate_synthetic::PixelToSkyRmsPx;
+using calibrate_synthetic::SyntheticSpec;
+using calibrate_synthetic::SyntheticTruth;
+
+// The model's pixel of an ICRS direction: camera frame, plane correction, intrinsics.
+Eigen::Vector2d ModelPixel(const CameraFit& fit, const Eigen::Vector3d& dir_in_icrs) {
+  const Eigen::Vector3d q = fit.calibration.cam_from_enu * dir_in_icrs;
+  const Eigen::Vector2d t = fit.plane_correction.Apply(Eigen::Vector2d(q.x() / q.z(), q.y() / q.z()));
+  return fit.calibration.intrinsics.ImgFromCam(Eigen::Vector3d(t.x(), t.y(), 1.0));
+}
+
+// A sky-frame problem made with the full sky model: a camera at (az 200, el `el_deg`) sees the
+// OBSERVED directions (refraction at 10 C, 1013 hPa, aberration, ...); the problem gets each
+// star's astrometric ICRS direction (ObservedToIcrs, the catalogue place), as a solve without a
+// site does. Truth for a pixel: its observed ray turned back into ICRS by ERFA.
+struct SkyFrameCase {
+  ObservedFrame frame;
+  Intrinsics truth;
+  Eigen::Quaterniond cam_from_enu;
+  CalibrationProblem problem;
+};
+
+SkyFrameCase MakeSkyFrameCase(double el_deg, uint64_t seed) {
+  Site site;
+  site.lon_rad = 116.4075 * kDegToRad;
+  site.lat_rad = 39.904 * kDegToRad;
+  Weather weather;
+  weather.pressure_hpa = 1013;
+  weather.temperature_c = 10;
+  SkyFrameCase c{ObservedFrame(site, ParseIsoUtc("2016-12-07T15:09:29Z"), weather),
+                 Intrinsics::FromNominal(135.0, 6.5, 4608, 3702), Eigen::Quaterniond::Identity(), {}};
+  c.truth.k1 = 0.05;
+  c.cam_from_enu = CamFromEnuFromMount({200 * kDegToRad, el_deg * kDegToRad, 10 * kDegToRad});
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::normal_distribution<double> gauss(0, 0.05);
+  while (c.problem.stars.size() < 200) {
+    const Eigen::Vector2d uv(3 + u01(rng) * 4600, 3 + u01(rng) * 3694);
+    const AzEl az_el = AzElFromEnu(c.cam_from_enu.conjugate() * c.truth.CamFromImg(uv));
+    const RaDec radec = c.frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+    CalibrationStar star;
+    star.dir_in_enu = IcrsFromRaDec(radec.ra_rad, radec.dec_rad);  // ICRS (directions_in_icrs)
+    star.uv_px = uv + Eigen::Vector2d(gauss(rng), gauss(rng));
+    c.problem.stars.push_back(star);
+  }
+  // The start an identification hands over: the rigid rotation that best fits the field.
+  const AzEl centre = AzElFromEnu(c.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ());
+  const RaDec boresight = c.frame.ObservedToIcrs(centre.az_rad, centre.el_rad);
+  const LocalRotation local = c.frame.EnuFromIcrsRotationNear(boresight.ra_rad, boresight.dec_rad,
+                                                              c.truth.HalfDiagonalFovRad());
+  c.problem.cam_from_enu = (c.cam_from_enu * Eigen::Quaterniond(local.enu_from_icrs)).normalized();
+  c.problem.intrinsics = Intrinsics::FromNominal(135.0, 6.5, 4608, 3702);
+  c.problem.directions_in_icrs = true;
+  c.problem.pixel_um = 6.5;
+  return c;
+}
+
+// RMS over a 21 x 21 grid of |model pixel - pixel| for each pixel's true ICRS direction.
+double GridErrorRmsPx(const SkyFrameCase& c, const CameraFit& fit) {
+  double sum = 0;
+  int n = 0;
+  for (int iv = 0; iv <= 20; ++iv) {
+    for (int iu = 0; iu <= 20; ++iu) {
+      const Eigen::Vector2d uv(-0.5 + 4608.0 * iu / 20, -0.5 + 3702.0 * iv / 20);
+      const AzEl az_el = AzElFromEnu(c.cam_from_enu.conjugate() * c.truth.CamFromImg(uv));
+      const RaDec radec = c.frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+      sum += (ModelPixel(fit, IcrsFromRaDec(radec.ra_rad, radec.dec_rad)) - uv).squaredNorm();
+      ++n;
+    }
+  }
+  return std::sqrt(sum / n);
+}
+
+TEST(CameraFit, PlaneCorrectionTakesUpRefractionInASkyFrameSolve) {
+  // A 135 mm lens on the paper's sensor (12.7 x 10.2 deg). At 25 deg elevation differential
+  // refraction deforms the field by ~1 px rms against a rigid rotation with the best focal
+  // length; the correction's stretch and four quadratic terms must take up most of it. What is
+  // left at 25 deg is refraction's higher orders (its tan^3 z term and the curvature the four
+  // terms cannot follow), which a physical refraction model would carry (issue 21 targets
+  // <= 0.03 px there); at 60 deg the correction reaches the fit's noise.
+  // Measured 2026-12-23 (printed below): el 25: 1.007 px without the correction, 0.114 with;
+  // el 60: 0.084 and 0.013. The bounds leave ~30 % over those.
+  struct Case {
+    double el_deg, max_fit_px, min_gain;
+  };
+  for (const Case& k : {Case{25.0, 0.15, 5.0}, Case{60.0, 0.02, 4.0}}) {
+    SCOPED_TRACE(k.el_deg);
+    const SkyFrameCase c = MakeSkyFrameCase(k.el_deg, 11);
+    CameraFitOptions without;
+    without.max_plane_turns = 0;
+    const CameraFit plain = FitCamera(c.problem, PlaneCorrection{}, without);
+    const CameraFit fit = FitCamera(c.problem, PlaneCorrection{});
+    ASSERT_TRUE(plain.calibration.summary.success) << plain.calibration.summary.BriefReport();
+    ASSERT_TRUE(fit.calibration.summary.success) << fit.calibration.summary.BriefReport();
+    const double plain_px = GridErrorRmsPx(c, plain);
+    const double fit_px = GridErrorRmsPx(c, fit);
+    printf("  el %.0f: grid error vs truth without the correction %.4f px, with it %.4f px\n",
+           k.el_deg, plain_px, fit_px);
+    EXPECT_FALSE(fit.plane_correction.IsIdentity());
+    EXPECT_TRUE(plain.plane_correction.IsIdentity());
+    EXPECT_LT(fit_px, k.max_fit_px);
+    EXPECT_GT(plain_px, k.min_gain * fit_px);
+  }
+}
+
+TEST(CameraFit, PlaneCorrectionStaysOffInAnEnuWorld) {
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(calibrate_synthetic::PaperSpec(), 5, &truth);
+  const CameraFit fit = FitCamera(problem, PlaneCorrection{});
+  ASSERT_TRUE(fit.calibration.summary.success);
+  EXPECT_TRUE(fit.plane_correction.IsIdentity());
+}
+
+// A wide camera (1280 x 960 at fx 1600 px: half-diagonal ~27 deg), where "auto" solves
+// k1, k2, p1, p2 and k3 from 400 stars.
+SyntheticSpec WideSpec() {
+  SyntheticSpec spec;
+  spec.truth = Intrinsics::FromNominal(8.0, 5.0, 1280, 960);
+  spec.initial = Intrinsics::FromNominal(8.0, 5.0, 1280, 960);
+  spec.pointing = {0.3, 0.9, 0.2};
+  spec.attitude_error_rad = 2e-3;
+  spec.n_stars = 400;
+  spec.sigma_px = 0.2;
+  spec.give_sigma = false;
+  return spec;
+}
+
+TEST(CameraFit, ModelChoiceDropsTermsTheStarsDoNotSupport) {
+  // The true lens has k1 only: k3 and p1, p2 are noise in a fit, and their polynomials grow
+  // beyond the outermost star. The BIC must drop them and keep k1.
+  SyntheticSpec spec = WideSpec();
+  spec.truth.k1 = -0.12;
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 21, &truth);
+  const CameraFit fit = FitCamera(problem, PlaneCorrection{});
+  ASSERT_TRUE(fit.calibration.summary.success) << fit.calibration.summary.BriefReport();
+  ASSERT_TRUE(fit.distortion_tested);
+  ASSERT_TRUE(fit.distortion_narrowed) << fit.model_choice;
+  EXPECT_GE(fit.chosen_params.radial_terms, 1) << fit.model_choice;
+  EXPECT_LT(fit.chosen_params.radial_terms, 3) << fit.model_choice;
+  EXPECT_FALSE(fit.chosen_params.tangential) << fit.model_choice;
+  // The reported calibration is the chosen model's, and says how it was chosen.
+  EXPECT_EQ(fit.calibration.summary.solved.radial_terms, fit.chosen_params.radial_terms);
+  EXPECT_NE(fit.calibration.summary.param_choice.find("distortion by BIC"), std::string::npos);
+  // The narrower model is at least as close to the truth over the whole frame.
+  CameraFitOptions keep_all;
+  keep_all.choose_distortion = false;
+  const CameraFit full = FitCamera(problem, PlaneCorrection{}, keep_all);
+  ASSERT_TRUE(full.calibration.summary.success);
+  EXPECT_EQ(full.calibration.summary.solved.radial_terms, 3);
+  const double chosen_px = PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu,
+                                           fit.calibration.intrinsics, fit.calibration.cam_from_enu);
+  const double full_px = PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu,
+                                         full.calibration.intrinsics, full.calibration.cam_from_enu);
+  printf("  frame error vs truth: chosen %s %.4f px, full %.4f px\n",
+         fit.chosen_params.ToString().c_str(), chosen_px, full_px);
+  EXPECT_LE(chosen_px, full_px * 1.05);
+}
+
+TEST(CameraFit, ModelChoiceKeepsTermsTheLensHas) {
+  // A lens with strong k2 and decentring (p1, p2 ~ 2e-3: ~2 px at the corners): every term is
+  // many sigma and must stay.
+  SyntheticSpec spec = WideSpec();
+  spec.truth.k1 = -0.12;
+  spec.truth.k2 = 0.05;
+  spec.truth.p1 = 2e-3;
+  spec.truth.p2 = -1.5e-3;
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 22, &truth);
+  const CameraFit fit = FitCamera(problem, PlaneCorrection{});
+  ASSERT_TRUE(fit.calibration.summary.success) << fit.calibration.summary.BriefReport();
+  ASSERT_TRUE(fit.distortion_tested);
+  const IntrinsicsParamSet solved = fit.calibration.summary.solved;
+  EXPECT_GE(solved.radial_terms, 2) << fit.model_choice;
+  EXPECT_TRUE(solved.tangential) << fit.model_choice;
+  EXPECT_LT(PixelToSkyRmsPx(truth.intrinsics, truth.cam_from_enu, fit.calibration.intrinsics,
+                            fit.calibration.cam_from_enu),
+            0.05);
+}
+
+TEST(CameraFit, GivenParameterSetIsNotNarrowed) {
+  SyntheticSpec spec = WideSpec();
+  spec.truth.k1 = -0.12;
+  SyntheticTruth truth;
+  const CalibrationProblem problem = MakeProblem(spec, 23, &truth);
+  CameraFitOptions options;
+  options.calibration.auto_params = false;
+  options.calibration.params = IntrinsicsParamSet::Parse("f,pp,k1,k2,k3");
+  const CameraFit fit = FitCamera(problem, PlaneCorrection{}, options);
+  ASSERT_TRUE(fit.calibration.summary.success);
+  EXPECT_FALSE(fit.distortion_tested);
+  EXPECT_EQ(fit.calibration.summary.solved.radial_terms, 3);
+}
+
+}  // namespace
+}  // namespace skyreg

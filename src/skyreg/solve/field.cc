@@ -1,0 +1,70 @@
+// Stages 1-2 of a solve (stages.h): the observed field, the world, and the reference
+// magnitude limit both candidate sources and the refinement use.
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <vector>
+
+#include "skyreg/solve/solve.h"
+
+namespace skyreg {
+
+double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor) {
+  const double inf = std::numeric_limits<double>::infinity();
+  if (!(factor > 0) || n_detected <= 0) return inf;
+  std::vector<double> mags;
+  for (const PredictedStar& p : map.stars) {
+    if (p.in_image) mags.push_back(p.mag);
+  }
+  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  if (mags.size() <= keep) return inf;
+  std::nth_element(mags.begin(), mags.begin() + (keep - 1), mags.end());
+  return mags[keep - 1];
+}
+
+void LimitPredictedMap(double mag_max, PredictedMap* map) {
+  if (!std::isfinite(mag_max)) return;
+  std::vector<PredictedStar> kept;
+  size_t in_image = 0;
+  for (PredictedStar& p : map->stars) {
+    if (p.mag > mag_max) continue;
+    in_image += p.in_image;
+    kept.push_back(std::move(p));
+  }
+  map->stars = std::move(kept);
+  map->summary.kept = map->stars.size();
+  map->summary.in_image = in_image;
+}
+
+SkyFrame ChooseWorld(const SolveHints& hints) {
+  if (hints.site && hints.time) {
+    return SkyFrame(ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation));
+  }
+  return SkyFrame::Icrs(hints.time ? JulianEpochTt(*hints.time)
+                                   : std::numeric_limits<double>::quiet_NaN());
+}
+
+ObservedField SelectObservedField(const DetectionResult& detection,
+                                  int width,
+                                  int height,
+                                  const SolveOptions& options) {
+  ObservedField field;
+  field.detection = &detection;
+  field.width = width;
+  field.height = height;
+  field.usable.assign(detection.stars.size(), 0);
+  for (size_t i = 0; i < detection.stars.size(); ++i) {
+    const DetectedStar& d = detection.stars[i];
+    field.usable[i] = (d.flags & options.exclude_flags) == 0;
+    if (!field.usable[i]) continue;
+    if (options.max_observed_stars > 0 &&
+        static_cast<int>(field.observed.size()) >= options.max_observed_stars) {
+      continue;
+    }
+    field.observed.push_back(ObservedStar{Eigen::Vector2d(d.u_px, d.v_px), d.flux_adu});
+    field.observed_to_detection.push_back(static_cast<int>(i));
+  }
+  return field;
+}
+
+}  // namespace skyreg
