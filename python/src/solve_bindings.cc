@@ -11,7 +11,6 @@
 #include <vector>
 
 #include "skyreg/batch/batch.h"
-#include "skyreg/batch/frame_hints.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/image/image_io.h"
@@ -33,7 +32,7 @@ namespace py = pybind11;
 namespace skyreg::python {
 namespace {
 
-// The caller's hints: the keys of skyreg.solve(hints=...) (batch/frame_hints.h, docs/python.md),
+// The caller's hints: the keys of skyreg.solve(hints=...) (solve/hints.h HintsFromJson, docs/python.md),
 // the same meaning and units as the `skyreg solve` options of the same names.
 SolveHints HintsFromDict(const py::dict& d) { return HintsFromJson(PythonToJson(d), "hints"); }
 

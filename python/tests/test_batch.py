@@ -230,3 +230,67 @@ def test_a_rig_line_registers_the_rig(exe, small, tmp_path):
     # The same library call on one thread both times: the same joint fit to rounding.
     assert py[0]["rms_residual_px"] == pytest.approx(rig["rms_residual_px"], rel=1e-9)
     assert py[0]["identified"] == rig["identified"]
+
+
+# Issue 23 section 3: a folder of JPEGs without lens hints (no pixel size, so a blind solve
+# knows the focal length in pixels only) used to fail every frame after a solved one with
+# "no focal length", even with --blind. Truth: astrometry.net's solutions of the same images.
+REAL = os.environ.get("SKYREG_SHARED_DATA_DIR", os.path.join(os.path.dirname(__file__), "..", "..",
+                                                             "..", "shared", "data"))
+JPEGS = ["orion2.jpg", "orion_belt.jpg", "orion_trees.jpg"]
+
+
+@pytest.mark.parametrize("blind", [False, True], ids=["auto", "blind"])
+def test_jpegs_without_lens_hints_solve_after_a_solved_frame(exe, tmp_path, blind):
+    src = os.path.join(REAL, "real", "images", "cedar-solve")
+    table = os.path.join(REAL, "real", "astrometry-net-solutions.tsv")
+    if not all(os.path.exists(os.path.join(src, j)) for j in JPEGS) or not os.path.exists(table):
+        pytest.skip("the real images of ../shared/data are absent")
+    truth = {}
+    with open(table) as f:
+        for line in f:
+            cols = line.rstrip("\n").split("\t")
+            if cols[0].startswith("images/cedar-solve/") and cols[1] == "yes":
+                truth[os.path.basename(cols[0])] = (float(cols[4]), float(cols[5]))
+    folder = tmp_path / "jpegs"
+    folder.mkdir()
+    for j in JPEGS:
+        os.symlink(os.path.join(src, j), folder / j)
+    out = tmp_path / "out"
+    args = ["batch", *[folder / j for j in JPEGS], "--out", out, "--quiet"] + (["--blind"] if blind else [])
+    proc = run_cli(exe, *args)
+    lines = {os.path.basename(l["image"]): l for l in lines_of(out)}
+    assert sorted(lines) == sorted(JPEGS), proc.stderr
+    for name, line in lines.items():
+        assert "error" not in line, (name, line.get("error"))
+        assert line["solved"], (name, line["reason"])
+        # Not seeded: the blind solutions have no focal length in mm to seed a hinted solve.
+        assert not line["seed"]["seeded"], line["seed"]
+        # The boresight (through the fitted principal point) against astrometry.net's field
+        # centre: within 0.5 deg of a 10 deg field (a wrong solution is degrees away).
+        ra, dec = truth[name]
+        att = line["result"]["attitude"]
+        cos_dec = math.cos(math.radians(dec))
+        assert math.hypot(((att["ra_deg"] - ra + 180) % 360 - 180) * cos_dec, att["dec_deg"] - dec) < 0.5, \
+            (name, att["ra_deg"], att["dec_deg"], ra, dec)
+    assert proc.returncode == 0
+    # The first frame of the chain has no previous frame; the others say why they were not seeded.
+    reasons = sorted(l["seed"]["why_not"] for l in lines.values())
+    assert sum("focal length" in r for r in reasons) == len(JPEGS) - 1, reasons
+
+
+def test_a_bad_previous_line_costs_only_the_seed(night):
+    """A damaged previous line (a quaternion that is text) seeds nothing and the frame solves."""
+    frames = skyreg.batch.frames(str(night / "manifest.txt"))
+    first, second = frames[0], next(f for f in frames if f["seed_from"] == frames[0]["index"])
+    options = skyreg.batch.options()
+    good = json.loads(skyreg.batch.solve_frame(first, None, options))
+    assert good["solved"]
+    bad = json.loads(json.dumps(good))
+    bad["result"]["attitude"]["cam_from_icrs"] = {"w": "one", "x": 0, "y": 0, "z": 0}
+    line = json.loads(skyreg.batch.solve_frame(second, bad, options))
+    assert line["solved"] and "error" not in line
+    assert not line["seed"]["seeded"] and line["seed"]["why_not"].startswith("bad seed"), line["seed"]
+    assert "cam_from_icrs" in line["seed"]["why_not"]
+    # The same frame seeded from the good line is seeded.
+    assert json.loads(skyreg.batch.solve_frame(second, good, options))["seed"]["seeded"]

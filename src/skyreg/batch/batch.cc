@@ -15,7 +15,6 @@
 #include <sstream>
 #include <thread>
 
-#include "skyreg/batch/frame_hints.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
@@ -25,6 +24,7 @@
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_fields.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -200,60 +200,61 @@ nlohmann::json PointingJson(const SolveHints& h) {
   return nullptr;
 }
 
-Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& q) {
-  return Eigen::Quaterniond(q.at("w").get<double>(), q.at("x").get<double>(), q.at("y").get<double>(),
-                            q.at("z").get<double>());
-}
-
-// The reported attitude of a pointing JSON (mount: cam_from_enu; equatorial: cam_from_icrs).
-bool ReportedAttitude(const nlohmann::json& p, bool& horizontal, Eigen::Quaterniond& q) {
-  if (!p.is_object()) return false;
+// The reported attitude of a pointing JSON as PointingJson writes it (mount: cam_from_enu;
+// equatorial: cam_from_icrs); null = none. Checked reads: InputError naming `what` and the key.
+bool ReportedAttitude(const nlohmann::json& p, const std::string& what, bool& horizontal,
+                      Eigen::Quaterniond& q) {
+  if (p.is_null()) return false;
+  SKYREG_REQUIRE(p.is_object(), what << ": must be an object or null, got a " << p.type_name());
+  const double roll = JsonNeedNumber(p, "roll_deg", what) * kDegToRad;
   if (p.contains("az_deg")) {
     horizontal = true;
-    q = CamFromEnuFromMount({p["az_deg"].get<double>() * kDegToRad, p["el_deg"].get<double>() * kDegToRad,
-                             p["roll_deg"].get<double>() * kDegToRad});
+    q = CamFromEnuFromMount({JsonNeedNumber(p, "az_deg", what) * kDegToRad,
+                             JsonNeedNumber(p, "el_deg", what) * kDegToRad, roll});
     return true;
   }
-  if (p.contains("ra_deg")) {
-    horizontal = false;
-    q = CamFromIcrsFromEquatorial({p["ra_deg"].get<double>() * kDegToRad, p["dec_deg"].get<double>() * kDegToRad,
-                                   p["roll_deg"].get<double>() * kDegToRad});
-    return true;
-  }
-  return false;
+  horizontal = false;
+  q = CamFromIcrsFromEquatorial({JsonNeedNumber(p, "ra_deg", what) * kDegToRad,
+                                 JsonNeedNumber(p, "dec_deg", what) * kDegToRad, roll});
+  return true;
 }
 
-// Seeds `hints` from the previous frame's line (see the contract). Returns the seed record
-// (null when not seeded, with the reason in why_not).
+// Seeds `hints` from the previous frame's line (see the contract), read through the typed
+// solve record (SolveRecordFromJson). Returns the seed record (null when not seeded, with the
+// reason in why_not); `hints` is changed only when seeded. A malformed line throws InputError.
 nlohmann::json Seed(const nlohmann::json& previous, SolveHints& hints, const BatchOptions& options,
                     std::string& why_not) {
   if (previous.is_null()) {
     why_not = "first frame of its chain";
     return nullptr;
   }
-  if (!previous.value("solved", false) || !previous.contains("result") ||
-      !previous["result"].contains("attitude")) {
+  SKYREG_REQUIRE(previous.is_object(), "previous line: must be an object, got a " << previous.type_name());
+  const std::string from = JsonOptString(previous, "image");
+  const std::string what = "the line of " + (from.empty() ? std::string("the previous frame") : from);
+  if (!previous.value("solved", false) || !previous.contains("result")) {
     why_not = "previous frame not solved";
     return nullptr;
   }
-  const nlohmann::json& att = previous["result"]["attitude"];
+  const SolveRecord prev = SolveRecordFromJson(previous["result"], what);
+  if (!prev.solved) {
+    why_not = "previous frame not solved";
+    return nullptr;
+  }
   bool prev_horizontal = false, cur_horizontal = false;
   Eigen::Quaterniond prev_reported, cur_reported;
   const bool prev_has = ReportedAttitude(previous.value("reported_pointing", nlohmann::json()),
-                                         prev_horizontal, prev_reported);
-  const bool cur_has = ReportedAttitude(PointingJson(hints), cur_horizontal, cur_reported);
-  nlohmann::json record = {{"from", previous["image"]}};
+                                         what + " reported_pointing", prev_horizontal, prev_reported);
+  const bool cur_has = ReportedAttitude(PointingJson(hints), "reported pointing", cur_horizontal, cur_reported);
+  SolveHints seeded_hints = hints;
+  nlohmann::json record = {{"from", from}};
   if (!cur_has) {
     // No reported pointing (a blind frame): the previous solution itself, in ICRS, at the
     // unseeded pointing tolerance (the sky drifts 0.25 deg a minute past a fixed camera).
-    const EquatorialPointing eq = EquatorialFromCamFromIcrs(QuaternionFromJson(att.at("cam_from_icrs")));
-    hints.equatorial = eq;
-    hints.mount.reset();
-    record["seeded"] = true;
+    seeded_hints.equatorial = EquatorialFromCamFromIcrs(prev.cam_from_icrs);
+    seeded_hints.mount.reset();
     record["kind"] = "previous solution (no reported pointing)";
   } else {
-    if (!prev_has || prev_horizontal != cur_horizontal ||
-        (prev_horizontal && !att.contains("cam_from_enu"))) {
+    if (!prev_has || prev_horizontal != cur_horizontal || (prev_horizontal && !prev.cam_from_enu)) {
       why_not = "no comparable reported pointing";
       return nullptr;
     }
@@ -264,29 +265,35 @@ nlohmann::json Seed(const nlohmann::json& previous, SolveHints& hints, const Bat
       record["why_not"] = "mount moved";
       return record;
     }
-    const Eigen::Quaterniond prev_solved =
-        QuaternionFromJson(att.at(prev_horizontal ? "cam_from_enu" : "cam_from_icrs"));
+    const Eigen::Quaterniond prev_solved = prev_horizontal ? *prev.cam_from_enu : prev.cam_from_icrs;
     // The previous frame's pointing error, carried to this frame's reported pointing.
     const Eigen::Quaterniond seeded = (prev_solved * prev_reported.conjugate() * cur_reported).normalized();
     if (cur_horizontal) {
-      hints.mount = MountFromCamFromEnu(seeded);
+      seeded_hints.mount = MountFromCamFromEnu(seeded);
     } else {
-      hints.equatorial = EquatorialFromCamFromIcrs(seeded);
+      seeded_hints.equatorial = EquatorialFromCamFromIcrs(seeded);
     }
-    record["seeded"] = true;
     record["kind"] = "pointing error of the previous frame";
   }
-  hints.pointing_source = "seeded from " + previous["image"].get<std::string>();
-  const nlohmann::json& cam = previous["result"].value("camera", nlohmann::json::object());
-  if (cam.contains("focal_mm") && cam["focal_mm"].is_number()) {
-    hints.focal_mm = cam["focal_mm"].get<double>();
-    hints.focal_source = hints.pointing_source;
-    if (!hints.pixel_um && previous["result"].contains("hints") &&
-        previous["result"]["hints"].contains("pixel_um")) {
-      hints.pixel_um = previous["result"]["hints"]["pixel_um"].get<double>();
-      hints.pixel_source = hints.pointing_source;
+  const std::string source = "seeded from " + from;
+  seeded_hints.pointing_source = source;
+  if (prev.focal_mm) {
+    seeded_hints.focal_mm = *prev.focal_mm;
+    seeded_hints.focal_source = source;
+    if (!seeded_hints.pixel_um && prev.pixel_um) {
+      seeded_hints.pixel_um = *prev.pixel_um;
+      seeded_hints.pixel_source = source;
     }
   }
+  // A seeded solve is hinted: it needs a focal length and a pixel size. A blind solve of an
+  // image without a pixel size has a focal length in pixels only: that frame is not seeded
+  // and is solved as the options say (blind), rather than failing for want of a lens hint.
+  if (!seeded_hints.focal_mm || !seeded_hints.pixel_um) {
+    why_not = "no focal length in mm to seed with (the previous solution had no pixel size)";
+    return nullptr;
+  }
+  hints = seeded_hints;
+  record["seeded"] = true;
   return record;
 }
 
@@ -324,15 +331,26 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
     return line;
   }
   try {
-    SolveHints own = HintsFromJson(frame.hints, frame.image + ": manifest hints");
-    if (DetectImageFormat(frame.image) == ImageFormat::kFits) {
-      own = MergeHints(own, HintsFromFitsHeader(ReadFitsHeader(frame.image), frame.image));
-    }
+    // The manifest's hints over the FITS header's (the one reader, solve/hints.h).
+    const SolveHints own = HintsForImageFile(HintsFromJson(frame.hints, frame.image + ": manifest hints"), frame.image);
     line["reported_pointing"] = PointingJson(own);
     const Image image = ReadImage(frame.image);
     SolveHints hints = own;
     std::string why_not;
-    nlohmann::json seed = Seed(previous, hints, options, why_not);
+    nlohmann::json seed;
+    try {
+      seed = Seed(previous, hints, options, why_not);
+    } catch (const InputError& e) {
+      // A bad previous line (damaged, hand-edited, another version's) costs only the seed:
+      // this frame is solved unseeded and its line says why.
+      hints = own;
+      seed = nullptr;
+      why_not = std::string("bad seed (solved unseeded): ") + e.what();
+    } catch (const nlohmann::json::exception& e) {
+      hints = own;
+      seed = nullptr;
+      why_not = std::string("bad seed (solved unseeded): ") + e.what();
+    }
     const bool seeded = seed.is_object() && seed.value("seeded", false);
     SolveFileOptions file_options;
     file_options.solve = options.solve;

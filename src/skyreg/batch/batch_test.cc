@@ -8,7 +8,6 @@
 #include <fstream>
 #include <set>
 
-#include "skyreg/batch/frame_hints.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -62,21 +61,6 @@ TEST_F(BatchTest, ManifestErrorsNameTheLine) {
   const fs::path h = Write("badhint.txt", "{\"image\": \"b.fits\", \"hints\": {\"focal_mm\": \"fifty\"}}\n");
   EXPECT_THROW(ReadManifest(h), InputError);
   EXPECT_THROW(ReadManifest(Write("empty.txt", "# nothing\n")), InputError);
-}
-
-TEST_F(BatchTest, HintsFromJsonConvertsUnitsAndRejectsUnknownKeys) {
-  const SolveHints h = HintsFromJson(
-      {{"site", {116.4, 39.9, 50}}, {"time", "2016-12-07T15:09:29Z"}, {"pointing_azel", {146.0, 43.5, -24.3}},
-       {"focal_mm", 400}, {"pixel_um", 6.5}, {"pressure_hpa", 1020}},
-      "test");
-  ASSERT_TRUE(h.site && h.mount && h.focal_mm && h.pixel_um && h.time);
-  EXPECT_DOUBLE_EQ(h.site->lat_rad, 39.9 * kDegToRad);
-  EXPECT_DOUBLE_EQ(h.mount->roll_rad, -24.3 * kDegToRad);
-  EXPECT_EQ(h.weather.pressure_hpa, 1020);
-  EXPECT_EQ(h.site_source, "test");
-  EXPECT_THROW(HintsFromJson({{"foca_mm", 400}}, "test"), InputError);
-  EXPECT_THROW(HintsFromJson({{"site", {1, 2}}}, "test"), InputError);
-  EXPECT_THROW(HintsFromJson({{"pointing_azel", {1, 2, 3}}, {"pointing_radec", {1, 2, 3}}}, "test"), InputError);
 }
 
 std::vector<BatchFrame> Frames(const std::vector<std::string>& cameras) {

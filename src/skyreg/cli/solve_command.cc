@@ -1,5 +1,8 @@
 // skyreg solve IMAGE: detect, predict, identify (and calibrate) one image.
 #include <fstream>
+#include <map>
+#include <utility>
+#include <vector>
 #include <iostream>
 #include <memory>
 #include <string>
@@ -24,10 +27,8 @@ namespace {
 
 struct SolveArgs {
   std::string image;
-  std::string site, time, pointing_azel, pointing_radec;
-  double focal_mm = 0, pixel_um = 0;  // 0 = not given (given values must be > 0)
-  Weather weather;                    // library defaults
-  EarthOrientation earth_orientation;
+  // The hint flags given: flag -> text (HintsFromText parses and checks them).
+  std::map<std::string, std::string> hint_text;
   SolveFileOptions options;           // library defaults (solve tolerances, detection, HDU)
   std::string catalog_path;
   std::string json_out;
@@ -38,44 +39,12 @@ struct SolveArgs {
   bool quiet = false;
 };
 
+// The hints given as flags, read by the one hints reader (solve/hints.h HintsFromText): each
+// flag's text under its own name, so the result records "--site" and so on as the source.
 SolveHints HintsFromArgs(const SolveArgs& a) {
-  SolveHints h;
-  if (!a.site.empty()) {
-    std::vector<double> v = ParseDoubleList(a.site, 3, "--site LON,LAT,H");
-    Site site{v[0] * kDegToRad, v[1] * kDegToRad, v[2]};
-    site.Check();
-    h.site = site;
-    h.site_source = "--site";
-  }
-  if (!a.time.empty()) {
-    h.time = ParseIsoUtc(a.time);
-    h.time_source = "--time";
-  }
-  SKYREG_REQUIRE(a.pointing_azel.empty() || a.pointing_radec.empty(),
-                 "give --pointing-azel or --pointing-radec, not both");
-  if (!a.pointing_azel.empty()) {
-    std::vector<double> v = ParseDoubleList(a.pointing_azel, 3, "--pointing-azel AZ,EL,ROLL");
-    h.mount = MountPointing{v[0] * kDegToRad, v[1] * kDegToRad, v[2] * kDegToRad};
-    h.pointing_source = "--pointing-azel";
-  }
-  if (!a.pointing_radec.empty()) {
-    std::vector<double> v = ParseDoubleList(a.pointing_radec, 3, "--pointing-radec RA,DEC,ROLL");
-    h.equatorial = EquatorialPointing{v[0] * kDegToRad, v[1] * kDegToRad, v[2] * kDegToRad};
-    h.pointing_source = "--pointing-radec";
-  }
-  if (a.focal_mm > 0) {
-    h.focal_mm = a.focal_mm;
-    h.focal_source = "--focal-mm";
-  }
-  if (a.pixel_um > 0) {
-    h.pixel_um = a.pixel_um;
-    h.pixel_source = "--pixel-um";
-  }
-  h.weather = a.weather;
-  h.weather.Check();
-  h.earth_orientation = a.earth_orientation;
-  h.earth_orientation.Check();
-  return h;
+  std::vector<std::pair<std::string, std::string>> given;
+  for (const auto& [flag, text] : a.hint_text) given.emplace_back(flag, text);
+  return HintsFromText(given);
 }
 
 // The human summary of a solve (the JSON document is the full record).
@@ -155,30 +124,33 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ, PRESSURE/AMBTEMP/HUMIDITY).\n"
       "JSON schema: docs/solve.md. Exit 0 solved, 1 not solved, 2 error.");
   sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")->required();
-  sub->add_option("--site", args->site, "Site LON,LAT,H: degrees east-positive, degrees, metres")
-      ->check(SiteList());
-  sub->add_option("--time", args->time, "Exposure time, UTC ISO 8601 (2016-12-07T15:09:29Z)")
-      ->check(NonEmpty());
-  sub->add_option("--pointing-azel", args->pointing_azel,
-                  "Reported mount pointing AZ,EL,ROLL in degrees (docs/conventions.md)")
-      ->check(AzElRollList());
-  sub->add_option("--pointing-radec", args->pointing_radec,
-                  "Reported equatorial pointing RA,DEC,ROLL in degrees (ICRS)")
-      ->check(RaDecRollList());
-  sub->add_option("--focal-mm", args->focal_mm, "Nominal focal length, mm (> 0)")
-      ->check(Positive(1e6));
-  sub->add_option("--pixel-um", args->pixel_um, "Pixel pitch, micrometres (> 0)")
-      ->check(Positive(1e4));
-  sub->add_option("--pressure-hpa", args->weather.pressure_hpa, "Pressure for refraction, hPa (0 = off)")
-      ->check(FiniteIn(0, 1500));
-  sub->add_option("--temperature-c", args->weather.temperature_c, "Temperature, deg C (default 10)")
-      ->check(FiniteIn(-150, 200));
-  sub->add_option("--humidity", args->weather.relative_humidity, "Relative humidity 0..1 (default 0.5)")
-      ->check(FiniteIn(0, 1));
-  sub->add_option("--wavelength-um", args->weather.wavelength_um, "Effective wavelength, um (0.55)")
-      ->check(FiniteIn(0.1, 1e6));
-  sub->add_option("--dut1-s", args->earth_orientation.dut1_s, "UT1-UTC, seconds (default 0)")
-      ->check(FiniteIn(-1, 1));
+  // The hints (solve/hints.h; the keys of a manifest line's "hints" and of Python's hints=).
+  struct HintFlag {
+    const char* flag;
+    const char* help;
+    CLI::Validator check;
+    bool number;
+  };
+  const HintFlag hint_flags[] = {
+      {"--site", "Site LON,LAT,H: degrees east-positive, degrees, metres", SiteList(), false},
+      {"--time", "Exposure time, UTC ISO 8601 (2016-12-07T15:09:29Z)", NonEmpty(), false},
+      {"--pointing-azel", "Reported mount pointing AZ,EL,ROLL in degrees (docs/conventions.md)", AzElRollList(), false},
+      {"--pointing-radec", "Reported equatorial pointing RA,DEC,ROLL in degrees (ICRS)", RaDecRollList(), false},
+      {"--focal-mm", "Nominal focal length, mm (> 0)", Positive(1e6), true},
+      {"--pixel-um", "Pixel pitch, micrometres (> 0)", Positive(1e4), true},
+      {"--pressure-hpa", "Pressure for refraction, hPa (0 = off)", FiniteIn(0, 1500), true},
+      {"--temperature-c", "Temperature, deg C (default 10)", FiniteIn(-150, 200), true},
+      {"--humidity", "Relative humidity 0..1 (default 0.5)", FiniteIn(0, 1), true},
+      {"--wavelength-um", "Effective wavelength, um (0.55)", FiniteIn(0.1, 1e6), true},
+      {"--dut1-s", "UT1-UTC, seconds (default 0)", FiniteIn(-1, 1), true},
+  };
+  for (const HintFlag& h : hint_flags) {
+    const std::string flag = h.flag;
+    CLI::Option* option = sub->add_option_function<std::string>(
+        flag, [args, flag](const std::string& text) { args->hint_text[flag] = text; }, h.help);
+    option->check(h.check);
+    if (h.number) option->type_name("FLOAT");
+  }
   // The solve options (mode, tolerances, limits, threshold, --calibrate/--no-calibrate): one
   // flag per row of solve/solve_options_table.h.
   AddSolveOptionFlags(sub, &args->options.solve);

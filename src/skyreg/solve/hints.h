@@ -1,8 +1,10 @@
 // skyreg/solve/hints.h: what the user knows about an image before it is solved.
 //
 // The paper's input (PAPER.md step 1): site, time, the mount's reported pointing and the
-// NOMINAL focal length and pixel size. Each hint may come from the command line or from the
-// FITS header that capture software wrote; the command line wins. Every hint records where it
+// NOMINAL focal length and pixel size. Each hint may come from the caller (command-line flags,
+// a batch manifest line, Python's hints=; HintsFromText / HintsFromJson below) or from the FITS
+// header that capture software wrote (HintsFromFitsHeader); the caller wins (MergeHints,
+// HintsForImageFile). Every hint records where it
 // came from, so the JSON result can say so.
 //
 // FITS keywords read (docs/solve.md): DATE-OBS (UTC, ISO 8601; a value without a zone is taken
@@ -14,8 +16,12 @@
 // --pressure-hpa is given: a real image at low elevation then solves with a scale error.
 #pragma once
 
+#include <filesystem>
+#include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/image/image_io.h"
@@ -59,6 +65,28 @@ SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposu
 // `primary` wins field by field; `fallback` fills the gaps (weather and Earth orientation come
 // from `primary` unless it has pressure 0 and the fallback has some).
 SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback);
+
+// ---- The caller's hints (one reader for the CLI, batch manifests and Python) ----
+// Keys (all optional; units in the names, angles in degrees, as the `skyreg solve` flags of the
+// same names, --site for "site", --pointing-azel for "pointing_azel", ...):
+//   site [lon_deg, lat_deg, height_m] (east-positive longitude, WGS84), time "ISO 8601 UTC",
+//   pointing_azel [az, el, roll] or pointing_radec [ra, dec, roll], focal_mm, pixel_um,
+//   pressure_hpa (0 = refraction off), temperature_c, humidity (0..1), wavelength_um, dut1_s.
+// Precedence, field by field (MergeHints): the caller's hints (CLI flags, a manifest line's
+// "hints", Python's hints=) over the FITS header's (HintsFromFitsHeader) over the library
+// defaults; batch seeds then replace the pointing and the focal length (batch/batch.h).
+// Failure: an unknown key, a wrong type or an out-of-range value throws InputError naming the
+// key (and `what`, or the flag).
+
+// From JSON (manifest lines, Python dicts); null = no hints. Every hint given records `what`
+// as its source.
+SolveHints HintsFromJson(const nlohmann::json& hints, const std::string& what);
+// From CLI text: {key or flag, text} pairs ({"site", "116.4,39.9,50"}, {"--focal-mm", "400"});
+// numbers are parsed strictly (util/strings.h). Every hint records its flag as its source.
+SolveHints HintsFromText(const std::vector<std::pair<std::string, std::string>>& key_values);
+// The hints of one image file: `caller` over the FITS header's (HDU `hdu`, 0 = the first
+// image HDU) when the file is FITS; other formats carry no hints.
+SolveHints HintsForImageFile(const SolveHints& caller, const std::filesystem::path& image_path, int hdu = 0);
 
 // Parses "HH MM SS.s", "HH:MM:SS.s" (hours) or a plain number (degrees) into radians.
 double ParseRightAscension(const std::string& text, const std::string& what);

@@ -105,11 +105,9 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   SKYREG_REQUIRE(options.fits_out_path.empty() || fits,
                  "--write-fits needs a FITS input image, got " << image_path.string() << " ("
                                                                << ImageFormatName(format) << ")");
-  out.hints = caller_hints;
-  if (fits && options.use_header_hints) {
-    out.hints = MergeHints(caller_hints, HintsFromFitsHeader(ReadFitsHeader(image_path, options.hdu),
-                                                             image_path.string()));
-  }
+  // The caller's hints over the header's (solve/hints.h, the reader batch and Python use too).
+  out.hints = fits && options.use_header_hints ? HintsForImageFile(caller_hints, image_path, options.hdu)
+                                               : caller_hints;
   out.timings.read_ms = stage.ElapsedMs();
   // Hints that cannot serve the chosen mode are refused before the image is read; a blind
   // solve opens (or builds, the first time) the catalogue's pattern index here.

@@ -308,6 +308,7 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
     r.total_ms = JsonOptNumber(j["timings_ms"], "total").value_or(0.0);
     r.file_total_ms = JsonOptNumber(j["timings_ms"], "file_total").value_or(0.0);
   }
+  if (j.contains("hints") && j["hints"].is_object()) r.pixel_um = JsonOptNumber(j["hints"], "pixel_um");
   if (!r.solved) return r;
   const std::string cam_what = what + " camera";
   const nlohmann::json& cam = JsonNeed(j, "camera", what);
@@ -346,7 +347,8 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
   }
   r.rms_residual_px = JsonNeedNumber(j, "rms_residual_px", what);
   r.calibrated = j.contains("calibrated") && j["calibrated"].is_boolean() && j["calibrated"].get<bool>();
-  const nlohmann::json& stars = JsonNeed(j, "stars", what);
+  if (!j.contains("stars")) return r;  // a batch line without --stars
+  const nlohmann::json& stars = j["stars"];
   SKYREG_REQUIRE(stars.is_array(), what << ": \"stars\" must be an array");
   for (size_t i = 0; i < stars.size(); ++i) {
     const nlohmann::json& s = stars[i];

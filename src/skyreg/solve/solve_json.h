@@ -55,6 +55,7 @@ struct SolveRecord {
   // Valid when solved:
   Intrinsics intrinsics;
   std::optional<double> focal_mm;  // when the pixel size was known
+  std::optional<double> pixel_um;  // the pixel-size hint the solve used ("hints".pixel_um)
   PlaneCorrection plane_correction;  // SolveResult::plane_correction (ICRS solves)
   Eigen::Quaterniond cam_from_icrs = Eigen::Quaterniond::Identity();
   std::optional<Eigen::Quaterniond> cam_from_enu;  // horizontal solves only
@@ -71,6 +72,7 @@ struct SolveRecord {
 
 // Reads a document written by SolveResultToJson (or SolveFile); throws InputError naming the
 // key when a required key is missing or has the wrong type. `what` names the source (a file).
+// "stars" may be absent (batch lines without --stars): no stars, identified = 0.
 SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what = "solve JSON");
 
 // The options that change a solve's answer (mode, tolerances, detection threshold, limits).
