@@ -272,13 +272,7 @@ void BindSolve(py::module_& m) {
       [](const py::object& rig_source, const Catalog& catalog, double pointing_tol_deg,
          double seeded_tol_deg, bool seed, bool joint, const std::string& reference,
          int num_threads) {
-        Rig rig;
-        if (py::isinstance<py::dict>(rig_source)) {
-          rig = ParseRig(PythonToJson(rig_source), "<rig dict>");
-        } else {
-          const std::string path = py::str(py::module_::import("os").attr("fspath")(rig_source));
-          rig = ReadRigFile(path);
-        }
+        // The options first: a bad value is refused before the rig and its images are read.
         RegisterOptions options;
         options.solve.pointing_tolerance_deg = pointing_tol_deg;
         options.seeded_pointing_tolerance_deg = seeded_tol_deg;
@@ -287,6 +281,13 @@ void BindSolve(py::module_& m) {
         options.reference_camera = reference;
         options.num_threads = num_threads;
         options.Check();
+        Rig rig;
+        if (py::isinstance<py::dict>(rig_source)) {
+          rig = ParseRig(PythonToJson(rig_source), "<rig dict>");
+        } else {
+          const std::string path = py::str(py::module_::import("os").attr("fspath")(rig_source));
+          rig = ReadRigFile(path);
+        }
         nlohmann::json document;
         {
           py::gil_scoped_release release;

@@ -84,3 +84,17 @@ def test_bad_values_are_refused_naming_the_option():
     assert solve_options(focal_tolerance=np.float32(0.25)).focal_tolerance == 0.25
     with pytest.raises(skyreg.InputError, match="unknown key"):
         _skyreg.SolveOptions.from_dict({"focal_tol": 0.1})
+
+
+def test_register_and_batch_options_are_checked_before_any_work(tmp_path):
+    # The rig file does not exist: the option is refused first, naming it.
+    with pytest.raises(skyreg.InputError, match="pointing_tolerance_deg"):
+        skyreg.register(tmp_path / "absent.json", pointing_tolerance_deg=math.inf)
+    with pytest.raises(skyreg.InputError, match="seeded pointing tolerance"):
+        skyreg.register(tmp_path / "absent.json", seeded_pointing_tolerance_deg=math.nan)
+    for name, value in (("seed_max_move_deg", math.inf), ("seed_pointing_tolerance_deg", 0),
+                        ("seed_focal_tolerance", math.nan), ("chain_length", 0)):
+        with pytest.raises(skyreg.InputError, match=name):
+            skyreg.batch.options(**{name: value})
+    with pytest.raises(skyreg.InputError, match="focal_tolerance"):
+        skyreg.batch.options(focal_tolerance=math.inf)
