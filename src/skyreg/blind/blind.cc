@@ -176,6 +176,10 @@ class Solver {
   // Gauss-Newton (Levenberg-Marquardt damped) on rotation, log focal and optionally k1.
   // Robust (Cauchy weights of scale robust_px, iteratively reweighted) when robust_px > 0.
   // Returns the robust rms residual (identify's rule, RobustRmsFromNormsPx).
+  // Written by hand in the first implementation (4-5 parameters, numeric Jacobian, a few
+  // hundred refits per unidentifiable field); it is the last copy of issue 23 section 1:
+  // the refit of a hypothesis's free intrinsics belongs in identify/verify.h on Ceres
+  // (calibrate/'s least-squares core), with the cost per hypothesis measured on a quiet machine.
   double Refit(const std::vector<Projected>& proj, const std::vector<Pair>& pairs, Matrix3d& rot,
                Intrinsics& cam, bool fit_k1, double robust_px) const {
     if (pairs.empty()) return 0;
