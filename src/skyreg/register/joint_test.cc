@@ -6,6 +6,7 @@
 #include <cmath>
 #include <cstdio>
 #include <map>
+#include <set>
 #include <string>
 #include <unistd.h>
 
@@ -219,6 +220,18 @@ TEST(JointFit, RegistrationJsonMatchesTruth) {
   }
 }
 
+// The cameras of the analysed pairs, as rig indices.
+std::set<std::pair<int, int>> PairIndices(const SyntheticRig& s, const RegistrationResult& r) {
+  std::map<std::string, int> index;
+  for (size_t c = 0; c < s.rig.cameras.size(); ++c) index[s.rig.cameras[c].name] = static_cast<int>(c);
+  std::set<std::pair<int, int>> out;
+  for (const CameraPair& p : r.pairs) {
+    const int i = index.at(p.camera_i), j = index.at(p.camera_j);
+    out.insert({std::min(i, j), std::max(i, j)});
+  }
+  return out;
+}
+
 TEST(JointFit, LargeRigAnalysesOnlyOverlappingPairs) {
   SyntheticRigSpec spec;
   spec.n_cameras = 16;  // 4 x 4 grid 5 deg apart, fields 7.3 x 5.5 deg (half-diagonal 4.6 deg)
@@ -227,15 +240,59 @@ TEST(JointFit, LargeRigAnalysesOnlyOverlappingPairs) {
   const RegistrationResult r = RegisterSolved(s.rig, s.views, s.catalog);
   ASSERT_TRUE(r.summary.success);
   ASSERT_TRUE(r.summary.covariance_ok) << r.summary.covariance_message;
-  // Boresights closer than 9.2 deg: grid neighbours (5 deg) and diagonals (7.1 deg), not 10 deg
-  // steps: 4 x 3 x 2 straight + 3 x 3 x 2 diagonal = 42 of the 120 pairs.
-  EXPECT_EQ(r.pairs.size(), 42u);
   for (const CameraPair& pair : r.pairs) {
     EXPECT_TRUE(std::isfinite(pair.rotation_sigma_arcsec.z())) << pair.camera_i << pair.camera_j;
   }
+  // Fields overlap when the boresights are closer than 9.2 deg: grid neighbours (5 deg) and
+  // diagonals (7.1 deg), 42 of the 120 pairs. Each camera is analysed with the reference
+  // (camera 0) when they overlap and with its 4 nearest overlapping cameras: every pair of grid
+  // neighbours (nobody has more than 4), no pair farther apart than a diagonal, and at most
+  // 16 x 5 pairs.
+  const std::set<std::pair<int, int>> pairs = PairIndices(s, r);
+  EXPECT_LE(pairs.size(), 42u);
+  EXPECT_LE(pairs.size(), 16u * 5u);
+  for (int i = 0; i < 16; ++i) {
+    for (int j = i + 1; j < 16; ++j) {
+      const int di = std::abs(i / 4 - j / 4), dj = std::abs(i % 4 - j % 4);
+      if (di + dj == 1) {
+        EXPECT_TRUE(pairs.count({i, j})) << i << "-" << j << " (grid neighbours)";
+      }
+      if (std::max(di, dj) > 1) {
+        EXPECT_FALSE(pairs.count({i, j})) << i << "-" << j;
+      }
+    }
+  }
+  EXPECT_TRUE(pairs.count({0, 5}));  // the reference's diagonal neighbour
   RegisterOptions all;
   all.pairs = RegisterOptions::PairSelection::kAll;
   EXPECT_EQ(RegisterSolved(s.rig, s.views, s.catalog, all).pairs.size(), 120u);
+}
+
+TEST(JointFit, CamerasThatAllSeeTheSameStarsGiveLinearlyManyPairs) {
+  // Issue 25: 100 cameras on one field analysed all 4,950 pairs (110 s, 2.4 GB, 4,950 residual
+  // plots). Forty coincident cameras: each is paired with the reference and at most its 4
+  // nearest, so between 39 and 40 x 5 pairs, every camera in one, and all pairs with kAll.
+  SyntheticRigSpec spec;
+  spec.n_cameras = 40;
+  spec.spacing_deg = 0;
+  spec.stars_per_camera = 30;
+  const SyntheticRig s = MakeSyntheticRig(spec);
+  const RegistrationResult r = RegisterSolved(s.rig, s.views, s.catalog);
+  ASSERT_TRUE(r.summary.success) << r.summary.message;
+  const std::set<std::pair<int, int>> pairs = PairIndices(s, r);
+  EXPECT_GE(pairs.size(), 39u);
+  EXPECT_LE(pairs.size(), 40u * 5u);
+  std::set<int> seen;
+  for (const auto& [i, j] : pairs) {
+    seen.insert(i);
+    seen.insert(j);
+  }
+  EXPECT_EQ(seen.size(), 40u);
+  for (int c = 1; c < 40; ++c) EXPECT_TRUE(pairs.count({0, c})) << c;
+  RegisterOptions all;
+  all.pairs = RegisterOptions::PairSelection::kAll;
+  all.joint = false;  // only the pair selection is compared
+  EXPECT_EQ(RegisterSolved(s.rig, s.views, s.catalog, all).pairs.size(), 40u * 39u / 2);
 }
 
 Rig TwoExposureRig(bool cam1_skips, const std::filesystem::path& base_dir = {}) {

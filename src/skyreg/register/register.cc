@@ -7,6 +7,7 @@
 #include <cmath>
 #include <limits>
 #include <map>
+#include <set>
 #include <sstream>
 #include <thread>
 
@@ -93,6 +94,8 @@ void RegisterOptions::Check() const {
   SKYREG_REQUIRE(overlap_grid >= 2, "overlap_grid must be >= 2");
   SKYREG_REQUIRE(homography_check_step_px >= 1, "homography_check_step_px must be >= 1");
   SKYREG_REQUIRE(all_pairs_max_cameras >= 0, "all_pairs_max_cameras must be >= 0");
+  SKYREG_REQUIRE(overlap_neighbours >= 1 && overlap_neighbours <= 64,
+                 "overlap_neighbours must be in [1, 64], got " << overlap_neighbours);
   SKYREG_REQUIRE(joint_dense_max_parameters >= 0, "joint_dense_max_parameters must be >= 0");
   SKYREG_REQUIRE(num_threads >= 0, "num_threads must be >= 0");
 }
@@ -483,38 +486,57 @@ void ApplyJointSolution(const Rig& rig,
 
 // The (view_i, view_j) pairs to analyse, i < j in rig order within one exposure (see
 // RegisterOptions::pairs). The overlap test compares boresights of the views' current models:
-// O(n^2) dot products, microseconds for 500 cameras; the expensive pair analysis runs only on
-// the pairs kept.
+// O(n^2) dot products, a few milliseconds for 500 cameras; the expensive pair analysis runs
+// only on the pairs kept, at most n (overlap_neighbours + 1) of them.
 std::vector<std::pair<size_t, size_t>> SelectPairs(const std::vector<RegisteredView>& views,
                                                    int n_cam,
                                                    int n_exp,
+                                                   int reference_camera,
                                                    const RegisterOptions& options) {
   const bool all = options.pairs == RegisterOptions::PairSelection::kAll ||
                    (options.pairs == RegisterOptions::PairSelection::kAuto &&
                     n_cam <= options.all_pairs_max_cameras);
   std::vector<std::pair<size_t, size_t>> pairs;
   for (int e = 0; e < n_exp; ++e) {
-    std::vector<Eigen::Vector3d> axis(n_cam);
+    auto view = [&](int c) { return static_cast<size_t>(e) * n_cam + c; };
+    auto solved = [&](int c) { return view(c) < views.size() && views[view(c)].solved; };
+    if (all) {
+      for (int i = 0; i < n_cam; ++i) {
+        for (int j = i + 1; j < n_cam; ++j) {
+          if (solved(i) && solved(j)) pairs.emplace_back(view(i), view(j));
+        }
+      }
+      continue;
+    }
+    std::vector<Eigen::Vector3d> axis(n_cam, Eigen::Vector3d::Zero());
     std::vector<double> half_fov(n_cam, 0);
     for (int c = 0; c < n_cam; ++c) {
-      const size_t k = static_cast<size_t>(e) * n_cam + c;
-      if (k >= views.size() || !views[k].solved) continue;
-      axis[c] = views[k].model.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
-      half_fov[c] = views[k].model.intrinsics.HalfDiagonalFovRad();
+      if (!solved(c)) continue;
+      axis[c] = views[view(c)].model.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
+      half_fov[c] = views[view(c)].model.intrinsics.HalfDiagonalFovRad();
     }
+    auto separation = [&](int i, int j) {
+      return std::atan2(axis[i].cross(axis[j]).norm(), axis[i].dot(axis[j]));
+    };
+    auto overlaps = [&](int i, int j) { return separation(i, j) < half_fov[i] + half_fov[j]; };
+    std::set<std::pair<int, int>> chosen;
+    auto choose = [&](int i, int j) { chosen.insert({std::min(i, j), std::max(i, j)}); };
+    std::vector<std::pair<double, int>> near;
     for (int i = 0; i < n_cam; ++i) {
-      for (int j = i + 1; j < n_cam; ++j) {
-        const size_t ki = static_cast<size_t>(e) * n_cam + i,
-                     kj = static_cast<size_t>(e) * n_cam + j;
-        if (kj >= views.size() || !views[ki].solved || !views[kj].solved) continue;
-        if (!all) {
-          const double separation =
-              std::atan2(axis[i].cross(axis[j]).norm(), axis[i].dot(axis[j]));
-          if (!(separation < half_fov[i] + half_fov[j])) continue;
-        }
-        pairs.emplace_back(ki, kj);
+      if (!solved(i)) continue;
+      if (reference_camera >= 0 && reference_camera != i && solved(reference_camera) &&
+          overlaps(i, reference_camera)) {
+        choose(i, reference_camera);
       }
+      near.clear();
+      for (int j = 0; j < n_cam; ++j) {
+        if (j != i && solved(j) && overlaps(i, j)) near.emplace_back(separation(i, j), j);
+      }
+      const size_t k = std::min(near.size(), static_cast<size_t>(options.overlap_neighbours));
+      std::partial_sort(near.begin(), near.begin() + k, near.end());
+      for (size_t n = 0; n < k; ++n) choose(i, near[n].second);
     }
+    for (const auto& [i, j] : chosen) pairs.emplace_back(view(i), view(j));
   }
   return pairs;
 }
@@ -576,7 +598,7 @@ RegistrationResult RegisterSolved(const Rig& rig,
   // Pairs to analyse, chosen on the views' own solutions; their camera pairs are the only
   // cross-covariances the joint fit computes.
   const std::vector<std::pair<size_t, size_t>> view_pairs =
-      SelectPairs(result.views, n_cam, n_exp, options);
+      SelectPairs(result.views, n_cam, n_exp, result.reference_camera, options);
   std::vector<std::pair<int, int>> camera_pairs;
   for (const auto& [ki, kj] : view_pairs) {
     camera_pairs.emplace_back(result.views[ki].camera_index, result.views[kj].camera_index);

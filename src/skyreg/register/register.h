@@ -104,13 +104,17 @@ struct RegisterOptions {
   // Sample step of the homography-versus-full-mapping check, pixels.
   int homography_check_step_px = 64;
   // Which camera pairs of an exposure are analysed (relative rotation, mapping, inter-camera
-  // error, overlap). kAll: every two cameras, n (n-1) / 2 pairs; kOverlapping: only cameras
-  // whose fields can overlap (boresight separation below the sum of the half-diagonal fields,
-  // own solutions); kAuto: kAll up to all_pairs_max_cameras cameras, kOverlapping beyond, so a
-  // 500-camera array does not do 125 000 pair analyses nobody asked for.
+  // error, overlap). kAll: every two cameras, n (n-1) / 2 pairs; kOverlapping: cameras whose
+  // fields can overlap (boresight separation below the sum of the half-diagonal fields, own
+  // solutions), at most each camera with the reference camera and with its
+  // overlap_neighbours nearest overlapping cameras, so the pairs (and the joint fit's
+  // cross-covariances, residual plots and JSON) grow linearly with the cameras even when all of
+  // them see the same stars; kAuto: kAll up to all_pairs_max_cameras cameras, kOverlapping
+  // beyond, so a 500-camera array does not do 125 000 pair analyses nobody asked for.
   enum class PairSelection { kAuto, kAll, kOverlapping };
   PairSelection pairs = PairSelection::kAuto;
   int all_pairs_max_cameras = 8;
+  int overlap_neighbours = 4;
   // Threads for the seeded solves (0 = hardware threads).
   int num_threads = 2;
 
