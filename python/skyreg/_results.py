@@ -22,11 +22,18 @@ class Record:
         return value
 
     def __getattr__(self, name):
+        if name.startswith("_"):  # private and dunder names (__setstate__, _data before it is set)
+            raise AttributeError(name)
         try:
             return Record.wrap(self._data[name])
         except KeyError:
             raise AttributeError(
                 f"no field {name!r}; fields: {', '.join(sorted(self._data))}") from None
+
+    def __reduce__(self):
+        # pickle (Dask, multiprocessing): rebuilt from the document; without this, unpickling
+        # looked __setstate__ up through __getattr__ before _data existed and recursed forever.
+        return (type(self), (self._data,))
 
     def __setattr__(self, name, value):
         raise AttributeError("skyreg results are read-only")

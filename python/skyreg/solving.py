@@ -79,10 +79,17 @@ class SolveResult(Record):
         super().__init__(document)
         self._data["_wcs_cards"] = list(wcs_cards)
         self._data["_stars"] = stars
+        self._data["_stars_record"] = Record(stars)  # built once: the same arrays every access
+        for column in stars.values():
+            if hasattr(column, "flags"):
+                column.flags.writeable = False  # shared views: results are read-only
 
     @property
     def stars(self):
-        return Record(self._data["_stars"])
+        return self._data["_stars_record"]
+
+    def __reduce__(self):
+        return (SolveResult, (self.document, self._data["_wcs_cards"], self._data["_stars"]))
 
     @property
     def document(self):

@@ -22,6 +22,7 @@
 #include <filesystem>
 #include <memory>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "skyreg/catalog/catalog.h"
@@ -174,12 +175,80 @@ nlohmann::json PythonToJson(const py::object& object) {
 
 namespace {
 
-template <typename T, typename F>
-py::array_t<T> Column(const std::vector<DetectedStar>& stars, F field) {
+// One column of DetectionResult: its numpy array from the stars, and back (for unpickling).
+struct StarColumnField {
+  const char* name;
+  py::array (*column)(const std::vector<DetectedStar>& stars);
+  void (*restore)(const py::handle& column, std::vector<DetectedStar>& stars);
+};
+
+template <auto Member>
+using StarColumnType = std::conditional_t<
+    std::is_same_v<std::remove_cvref_t<decltype(std::declval<DetectedStar>().*Member)>, int>,
+    int32_t, std::remove_cvref_t<decltype(std::declval<DetectedStar>().*Member)>>;
+
+template <auto Member>
+py::array StarColumn(const std::vector<DetectedStar>& stars) {
+  using T = StarColumnType<Member>;
   py::array_t<T> out(static_cast<py::ssize_t>(stars.size()));
   T* data = out.mutable_data();
-  for (size_t i = 0; i < stars.size(); ++i) data[i] = static_cast<T>(field(stars[i]));
+  for (size_t i = 0; i < stars.size(); ++i) data[i] = static_cast<T>(stars[i].*Member);
   return out;
+}
+
+template <auto Member>
+void RestoreStarColumn(const py::handle& column, std::vector<DetectedStar>& stars) {
+  using T = StarColumnType<Member>;
+  const auto a = py::array_t<T, py::array::forcecast>::ensure(column);
+  SKYREG_REQUIRE(a && a.ndim() == 1, "DetectionResult pickle: a column is not a 1-D array");
+  const size_t n = static_cast<size_t>(a.shape(0));
+  if (stars.empty()) stars.resize(n);
+  SKYREG_REQUIRE(stars.size() == n, "DetectionResult pickle: columns differ in length");
+  for (size_t i = 0; i < n; ++i) stars[i].*Member = a.at(static_cast<py::ssize_t>(i));
+}
+
+#define SKYREG_STAR_COLUMN(field) \
+  StarColumnField{#field, &StarColumn<&DetectedStar::field>, &RestoreStarColumn<&DetectedStar::field>}
+const StarColumnField kStarColumns[] = {
+    SKYREG_STAR_COLUMN(u_px),           SKYREG_STAR_COLUMN(v_px),
+    SKYREG_STAR_COLUMN(position_sigma_px), SKYREG_STAR_COLUMN(flux_adu),
+    SKYREG_STAR_COLUMN(flux_sigma_adu), SKYREG_STAR_COLUMN(peak_adu),
+    SKYREG_STAR_COLUMN(background_adu), SKYREG_STAR_COLUMN(snr),
+    SKYREG_STAR_COLUMN(detection_sigma), SKYREG_STAR_COLUMN(fwhm_px),
+    SKYREG_STAR_COLUMN(ellipticity),    SKYREG_STAR_COLUMN(theta_rad),
+    SKYREG_STAR_COLUMN(area_px),        SKYREG_STAR_COLUMN(flags),
+};
+#undef SKYREG_STAR_COLUMN
+
+// Every field of a DetectionSummary, for its pickle state (a dict of the field names).
+template <typename S, typename F>
+void ForEachSummaryField(S& s, F&& f) {
+  f("width", s.width); f("height", s.height); f("background_adu", s.background_adu);
+  f("noise_adu", s.noise_adu); f("psf_fwhm_px", s.psf_fwhm_px);
+  f("psf_fwhm_estimated", s.psf_fwhm_estimated); f("saturation_adu", s.saturation_adu);
+  f("filter_noise_scale", s.filter_noise_scale); f("regions", s.regions);
+  f("candidates", s.candidates); f("candidates_dropped", s.candidates_dropped);
+  f("stars", s.stars); f("rejected_small", s.rejected_small);
+  f("rejected_sharp", s.rejected_sharp); f("rejected_extended", s.rejected_extended);
+  f("blended", s.blended); f("saturated", s.saturated); f("threads", s.threads);
+  f("time_background_ms", s.time_background_ms); f("time_filter_ms", s.time_filter_ms);
+  f("time_segment_ms", s.time_segment_ms); f("time_measure_ms", s.time_measure_ms);
+  f("time_total_ms", s.time_total_ms); f("message", s.message);
+}
+
+py::dict SummaryState(const DetectionSummary& s) {
+  py::dict d;
+  ForEachSummaryField(s, [&](const char* name, const auto& value) { d[name] = value; });
+  return d;
+}
+
+DetectionSummary SummaryFromState(const py::dict& d) {
+  DetectionSummary s;
+  ForEachSummaryField(s, [&](const char* name, auto& value) {
+    SKYREG_REQUIRE(d.contains(name), "DetectionSummary pickle: no field " << name);
+    value = d[name].template cast<std::remove_cvref_t<decltype(value)>>();
+  });
+  return s;
 }
 
 // Keyword arguments of an observing frame shared by altaz/radec.
@@ -247,29 +316,48 @@ void BindDetection(py::module_& m) {
       .def_readonly("time_measure_ms", &DetectionSummary::time_measure_ms)
       .def_readonly("time_total_ms", &DetectionSummary::time_total_ms)
       .def_readonly("message", &DetectionSummary::message)
+      .def_readonly("candidates_dropped", &DetectionSummary::candidates_dropped)
       .def("brief_report", &DetectionSummary::BriefReport)
+      .def(py::pickle([](const DetectionSummary& s) { return SummaryState(s); },
+                      [](const py::dict& d) { return SummaryFromState(d); }))
       .def("__repr__", [](const DetectionSummary& s) { return "<DetectionSummary " + s.BriefReport() + ">"; });
 
+  // The star columns: built once per result on first access and kept (read-only numpy arrays)
+  // in the instance __dict__, so `r.u_px` is the same array every time, not a copy per access.
+  // Pickling (Dask ships results between processes) writes the summary and the columns and
+  // rebuilds the C++ stars from them; the JSON of detect_json.h has no reader, hence this state.
   using R = DetectionResult;
-  py::class_<R, std::shared_ptr<R>>(m, "DetectionResult")
-      .def_readonly("summary", &R::summary)
+  py::class_<R, std::shared_ptr<R>> result_class(m, "DetectionResult", py::dynamic_attr());
+  result_class.def_readonly("summary", &R::summary)
       .def("__len__", [](const R& r) { return r.stars.size(); })
-      .def_property_readonly("u_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.u_px; }); })
-      .def_property_readonly("v_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.v_px; }); })
-      .def_property_readonly("position_sigma_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.position_sigma_px; }); })
-      .def_property_readonly("flux_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.flux_adu; }); })
-      .def_property_readonly("flux_sigma_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.flux_sigma_adu; }); })
-      .def_property_readonly("peak_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.peak_adu; }); })
-      .def_property_readonly("background_adu", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.background_adu; }); })
-      .def_property_readonly("snr", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.snr; }); })
-      .def_property_readonly("detection_sigma", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.detection_sigma; }); })
-      .def_property_readonly("fwhm_px", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.fwhm_px; }); })
-      .def_property_readonly("ellipticity", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.ellipticity; }); })
-      .def_property_readonly("theta_rad", [](const R& r) { return Column<double>(r.stars, [](const DetectedStar& s) { return s.theta_rad; }); })
-      .def_property_readonly("area_px", [](const R& r) { return Column<int32_t>(r.stars, [](const DetectedStar& s) { return s.area_px; }); })
-      .def_property_readonly("flags", [](const R& r) { return Column<uint32_t>(r.stars, [](const DetectedStar& s) { return s.flags; }); })
-      .def("__repr__", [](const R& r) { return "<DetectionResult " + r.summary.BriefReport() + ">"; });
-
+      .def("__repr__", [](const R& r) { return "<DetectionResult " + r.summary.BriefReport() + ">"; })
+      .def(py::pickle(
+          [](const py::object& self) {
+            const R& r = self.cast<const R&>();
+            py::dict columns;
+            for (const StarColumnField& f : kStarColumns) columns[f.name] = f.column(r.stars);
+            return py::make_tuple(SummaryState(r.summary), columns);
+          },
+          [](const py::tuple& state) {
+            SKYREG_REQUIRE(state.size() == 2, "DetectionResult pickle: expected (summary, columns)");
+            auto r = std::make_shared<R>();
+            r->summary = SummaryFromState(state[0].cast<py::dict>());
+            const py::dict columns = state[1].cast<py::dict>();
+            for (const StarColumnField& f : kStarColumns) f.restore(columns[f.name], r->stars);
+            return std::make_pair(r, py::dict());
+          }));
+  for (const StarColumnField& field : kStarColumns) {
+    const StarColumnField* f = &field;
+    result_class.def_property_readonly(f->name, [f](const py::object& self) -> py::object {
+      py::dict cache = self.attr("__dict__");
+      const py::str key(std::string("_column_") + f->name);
+      if (cache.contains(key)) return cache[key];
+      py::array column = f->column(self.cast<const R&>().stars);
+      column.attr("flags").attr("writeable") = false;
+      cache[key] = column;
+      return column;
+    });
+  }
   m.attr("FLAG_SATURATED") = static_cast<uint32_t>(kDetectSaturated);
   m.attr("FLAG_BLENDED") = static_cast<uint32_t>(kDetectBlended);
   m.attr("FLAG_EDGE") = static_cast<uint32_t>(kDetectEdge);
