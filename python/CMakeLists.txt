@@ -22,14 +22,16 @@ endif()
 
 set(SKYREG_PYTHON_DIR ${PROJECT_BINARY_DIR}/python)
 # NO_EXTRAS: no link-time optimisation (it made this link take minutes on 2 busy cores).
-pybind11_add_module(skyreg_python MODULE NO_EXTRAS src/skyreg_module.cc src/solve_bindings.cc)
+pybind11_add_module(skyreg_python MODULE NO_EXTRAS src/skyreg_module.cc src/solve_bindings.cc
+                    src/field.cc)
 set(SKYREG_PYTHON_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})
   if(TARGET skyreg_${module})
     list(APPEND SKYREG_PYTHON_DEPS skyreg_${module})
   endif()
 endforeach()
-target_link_libraries(skyreg_python PRIVATE ${SKYREG_PYTHON_DEPS} nlohmann_json::nlohmann_json)
+target_link_libraries(skyreg_python PRIVATE ${SKYREG_PYTHON_DEPS} nlohmann_json::nlohmann_json
+                      PkgConfig::WCSLIB)
 target_include_directories(skyreg_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 set_target_properties(skyreg_python PROPERTIES
   OUTPUT_NAME _skyreg

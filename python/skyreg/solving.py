@@ -69,14 +69,17 @@ class SolveResult(Record):
     - ``stars``: the identified stars as numpy arrays (measured_u_px, measured_v_px,
       predicted_u_px, predicted_v_px, residual_px, mag, outlier, ...; id and name lists);
     - ``timings`` (detect_ms, ..., total_ms);
+    - ``field``: the image centre's ra/dec, width/height (deg), pixscale_arcsec,
+      orientation_deg and parity through the WCS (None without one);
     - ``wcs_header()``: the TAN-SIP WCS as an astropy.io.fits.Header (astropy.wcs.WCS reads
       it), ``wcs_cards()`` the same as 80-character FITS cards.
     """
 
     __slots__ = ()
 
-    def __init__(self, document, wcs_cards, stars):
+    def __init__(self, document, wcs_cards, stars, field=None):
         super().__init__(document)
+        self._data["_field"] = field
         self._data["_wcs_cards"] = list(wcs_cards)
         self._data["_stars"] = stars
         self._data["_stars_record"] = Record(stars)  # built once: the same arrays every access
@@ -89,7 +92,18 @@ class SolveResult(Record):
         return self._data["_stars_record"]
 
     def __reduce__(self):
-        return (SolveResult, (self.document, self._data["_wcs_cards"], self._data["_stars"]))
+        return (SolveResult, (self.document, self._data["_wcs_cards"], self._data["_stars"],
+                              self._data["_field"]))
+
+    @property
+    def field(self):
+        """The field through the solve's WCS (None without one; docs/python.md "Field"):
+        ra_center_deg, dec_center_deg (ICRS at the image centre pixel), width_deg, height_deg
+        (across the pixel edges through the centre), pixscale_arcsec (at the centre),
+        orientation_deg (position angle of +v, north through east), parity (the sign of det(CD):
+        +1 as a camera sees the sky, -1 mirrored, as camera.parity)."""
+        field = self._data["_field"]
+        return None if field is None else Record(field)
 
     @property
     def document(self):
@@ -136,7 +150,7 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
     """
     out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,
                         _native_catalog(catalog), bool(wcs))
-    return SolveResult(out["document"], out["wcs_cards"], out["stars"])
+    return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
 
 
 class RegistrationResult(Record):

@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 
 #include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
 
 #include "skyreg/image/image.h"
 
@@ -24,6 +26,10 @@ pybind11::array_t<float> ArrayFromImage(const Image& image);
 // JSON documents across the boundary (through Python's json module).
 pybind11::object JsonToPython(const nlohmann::json& document);
 nlohmann::json PythonToJson(const pybind11::object& object);
+
+// The solve's field (centre RA/Dec, size, pixel scale, orientation, parity) through its WCS
+// header cards (field.cc); a dict of the names SolveResult.field documents.
+pybind11::dict FieldOfWcs(const std::vector<std::string>& cards, int width, int height);
 
 // Solve, register and batch bindings (solve_bindings.cc).
 void BindSolve(pybind11::module_& m);

@@ -260,6 +260,9 @@ void BindSolve(py::module_& m) {
         d["document"] = JsonToPython(file.document);
         d["wcs_cards"] = file.has_wcs ? file.wcs.HeaderCards() : std::vector<std::string>{};
         d["stars"] = StarColumns(file.result);
+        d["field"] = file.has_wcs ? py::object(FieldOfWcs(file.wcs.HeaderCards(), file.wcs.width,
+                                                          file.wcs.height))
+                                  : py::object(py::none());
         return d;
       },
       py::arg("image"), py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("hdu"),

@@ -29,6 +29,7 @@ def test_solve_result_round_trip(solved):
     assert back.document == solved.document
     assert back.attitude.ra_deg == solved.attitude.ra_deg
     assert back.wcs_cards() == solved.wcs_cards()
+    assert back.field.to_dict() == solved.field.to_dict()
     assert_same_columns(back.stars, solved.stars, ["measured_u_px", "predicted_v_px", "outlier",
                                                    "residual_px", "catalog_index", "id", "name"])
     # Nested records pickle on their own too (a Record of the attitude, a list of estimates).
