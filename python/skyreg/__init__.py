@@ -13,7 +13,7 @@ The API mirrors the library calls the ``skyreg`` program makes (docs/python.md):
     az, el = skyreg.sky.altaz(84.05, -1.20, site=(116.4075, 39.904, 50), time="2016-12-07T15:09:29Z")
     skyreg.batch.run(frames, client=dask.distributed.Client(...), out="results/")
 
-Bad input raises skyreg.InputError (a ValueError) with the library's message; Ctrl-C raises
+Bad input raises skyreg.InputError (a skyreg.Error and a ValueError) with the library's message; Ctrl-C raises
 KeyboardInterrupt at the next stage boundary of a long call (the GIL is released meanwhile).
 """
 

@@ -9,8 +9,8 @@
 //  - Documents (solve results, registration results, rigs, hints) cross as JSON text and are
 //    parsed on the Python side with the json module: the JSON schema of docs/solve.md and
 //    docs/register.md is the one the Python objects mirror.
-//  - skyreg::InputError becomes skyreg.InputError (a ValueError), InternalError
-//    skyreg.InternalError (a RuntimeError), with the same message.
+//  - skyreg::InputError becomes skyreg.InputError (a skyreg.Error and a ValueError),
+//    InternalError skyreg.InternalError (a skyreg.Error, a RuntimeError), with the same message.
 //  - Long calls release the GIL; between stages the GIL is taken back for PyErr_CheckSignals,
 //    so Ctrl-C raises KeyboardInterrupt at the next stage boundary.
 #include <pybind11/numpy.h>
@@ -563,13 +563,22 @@ PYBIND11_MODULE(_skyreg, m) {
   using namespace skyreg::python;
   m.doc() = "skyreg's C++ library (internal: use the skyreg package; docs/python.md)";
   static py::exception<skyreg::Error> error(m, "Error", PyExc_RuntimeError);
-  static py::exception<skyreg::InputError> input_error(m, "InputError", PyExc_ValueError);
+  // InputError is both a skyreg.Error and a ValueError: a class of two bases, which
+  // py::exception cannot make. Owned by the module attribute for the interpreter's life.
+  const py::tuple input_error_bases = py::make_tuple(error, py::handle(PyExc_ValueError));
+  static PyObject* input_error = PyErr_NewExceptionWithDoc(
+      "skyreg.InputError",
+      "Bad input (a file, key, field or value), with the library's message naming it; a "
+      "skyreg.Error and a ValueError.",
+      input_error_bases.ptr(), nullptr);
+  if (input_error == nullptr) throw py::error_already_set();
+  m.attr("InputError") = py::handle(input_error);
   static py::exception<skyreg::InternalError> internal_error(m, "InternalError", error.ptr());
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);
     } catch (const skyreg::InputError& e) {
-      input_error(e.what());
+      PyErr_SetString(input_error, e.what());
     } catch (const skyreg::InternalError& e) {
       internal_error(e.what());
     } catch (const skyreg::Error& e) {
