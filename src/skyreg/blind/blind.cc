@@ -92,8 +92,13 @@ class Solver {
       if (!source.budget_reason().empty()) os << " (" << source.budget_reason() << " exhausted)";
       os << ": " << result_.patterns_tried << " patterns, " << result_.lookups << " lookups, "
          << result_.candidates << " index candidates, " << result_.hypotheses << " hypotheses, "
-         << result_.verifications << " past the quick check; best log-odds "
-         << result_.best_rejected_log_odds << " (needs " << opt_.accept_log_odds << ")";
+         << result_.verifications << " past the quick check";
+      if (!result_.best_rejection.empty()) {
+        os << "; " << result_.best_rejection;
+      } else {
+        os << "; none reached the final chance test (best log-odds so far "
+           << result_.best_rejected_log_odds << ")";
+      }
       result_.reason = os.str();
     }
     return result_;
@@ -379,9 +384,53 @@ class Solver {
     const double max_rms = opt_.max_rms_px > 0
                                ? opt_.max_rms_px
                                : std::max({2.0, 4.0 * sigma, 1e-3 * half_diag_});
-    if (log_odds < threshold || static_cast<int>(pairs_.size()) < opt_.min_matches ||
-        rms > max_rms) {
+    const int matched = static_cast<int>(pairs_.size());
+    if (log_odds < threshold || matched < opt_.min_matches || rms > max_rms) {
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);
+      if (log_odds > best_final_log_odds_) {
+        best_final_log_odds_ = log_odds;
+        std::ostringstream why;
+        why.setf(std::ios::fixed);
+        why.precision(1);
+        const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+        why << "the best hypothesis (" << matched << " stars matched, log-odds " << log_odds
+            << ", field " << 2.0 * std::atan(half_long_ / cam.fy) * kRadToDeg << " deg at RA "
+            << WrapTwoPi(std::atan2(bore.y(), bore.x())) * kRadToDeg << ", Dec "
+            << std::asin(std::clamp(bore.z(), -1.0, 1.0)) * kRadToDeg << ") was refused: ";
+        std::vector<std::string> failed;
+        auto text = [](auto&& write) {
+          std::ostringstream os;
+          os.setf(std::ios::fixed);
+          os.precision(2);
+          write(os);
+          return os.str();
+        };
+        if (log_odds < threshold) {
+          failed.push_back(text([&](std::ostream& os) {
+            os << "log-odds " << log_odds << " < " << threshold << " (accept_log_odds "
+               << opt_.accept_log_odds << " + ln of " << source_->stats().hypotheses
+               << " hypotheses tried)";
+          }));
+        }
+        if (matched < opt_.min_matches) {
+          failed.push_back(text([&](std::ostream& os) {
+            os << matched << " matches < min_matches " << opt_.min_matches;
+          }));
+        }
+        if (rms > max_rms) {
+          failed.push_back(text([&](std::ostream& os) {
+            os << "rms " << rms << " px > limit " << max_rms << " px";
+            if (opt_.max_rms_px > 0) {
+              os << " (max_rms_px)";
+            } else {
+              os << " (max of 2 px, 4 x centroid sigma " << sigma << " px, 1e-3 x half-diagonal "
+                 << half_diag_ << " px)";
+            }
+          }));
+        }
+        for (size_t i = 0; i < failed.size(); ++i) why << (i ? "; " : "") << failed[i];
+        result_.best_rejection = why.str();
+      }
       return;
     }
     // Accepted.
@@ -428,6 +477,7 @@ class Solver {
   BlindResult result_;
   std::vector<Projected> proj_;
   std::vector<Pair> pairs_;
+  double best_final_log_odds_ = -std::numeric_limits<double>::infinity();
   identify_internal::PointIndex<2> obs_index_;  // observed pixels
   std::vector<uint32_t> near_;                   // scratch of Match
   std::vector<uint8_t> used_;

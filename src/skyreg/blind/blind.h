@@ -37,7 +37,9 @@
 //     astrometry.net's default) plus ln(hypotheses tried so far) (the look-elsewhere
 //     correction of a search over many hypotheses), at least min_matches stars match and the
 //     rms residual is at most max_rms_px. The first accepted hypothesis is the answer.
-// Failure: "not identified" is a value (identified false, reason says why). Bad input
+// Failure: "not identified" is a value (identified false, reason says why: the search effort,
+//   and the check that refused the best hypothesis that reached the final test, with its
+//   numbers: best_rejection). Bad input
 //   (non-finite centroids, bad image size, invalid options, an index of another catalogue)
 //   throws InputError.
 // Not thread-safe for one PatternIndex (its lookup scratch): one index per thread.
@@ -128,6 +130,11 @@ struct BlindResult {
   long hypotheses = 0;          // candidates that gave a rotation and were verified
   long verifications = 0;       // hypotheses past the quick check near the pattern
   double best_rejected_log_odds = 0;
+  // The hypothesis that reached the final test with the most evidence and was still refused,
+  // and the check that refused it with its numbers ("log-odds 15.2 < 24.1 (ln 1e9 + ln of 2,300
+  // hypotheses)", "rms 3.10 px > limit 2.12 px (...)", "7 matches < 8"); empty when none got
+  // that far. `reason` quotes it.
+  std::string best_rejection;
   double elapsed_ms = 0;
   // One line: "identified 41 stars, fov 23.4 deg, log-odds 212.0, 3 hypotheses, 1.2 ms".
   std::string BriefReport() const;

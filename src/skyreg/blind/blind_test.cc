@@ -226,6 +226,18 @@ TEST_F(BlindSky, RandomStarFieldsAreNeverIdentified) {
     EXPECT_FALSE(r.identified) << "random field " << i << ": " << r.BriefReport();
     identified += r.identified;
     EXPECT_FALSE(r.reason.empty());
+    // "Not solved" says which check refused the best hypothesis, with its numbers (issue 21:
+    // "best log-odds 118.7 (needs 20.7)" read as a pass), or that none got that far.
+    if (!r.best_rejection.empty()) {
+      EXPECT_NE(r.reason.find(r.best_rejection), std::string::npos) << r.reason;
+      EXPECT_NE(r.best_rejection.find(" was refused: "), std::string::npos) << r.best_rejection;
+      const bool named = r.best_rejection.find("log-odds ") != std::string::npos &&
+                         (r.best_rejection.find(" < ") != std::string::npos ||
+                          r.best_rejection.find(" > limit ") != std::string::npos);
+      EXPECT_TRUE(named) << r.best_rejection;
+    } else {
+      EXPECT_NE(r.reason.find("none reached the final chance test"), std::string::npos) << r.reason;
+    }
   }
   EXPECT_EQ(identified, 0);
 }
