@@ -33,7 +33,9 @@ asan: deps
 	@cmake --build build-asan -j $(JOBS)
 	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS)
 
-FUZZ_SECONDS ?= 60
+# 25 s per target (half with a memory cap, half without): 23 targets ~ 10 min of fuzzing, a
+# CI-sized budget (docs/fuzzing.md). Not part of .ci/run: the test suite replays the corpora.
+FUZZ_SECONDS ?= 25
 fuzz: deps
 	@tools/install_deps.sh --fuzz
 	@CC=clang CXX=clang++ cmake -S . -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_FUZZ=ON -DSKYREG_SANITIZE=ON -DSKYREG_BUILD_TESTS=OFF >/dev/null

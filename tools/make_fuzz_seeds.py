@@ -5,6 +5,7 @@ Small valid files of every format and layout the readers accept, and the hostile
 issue-15 campaign (sizes that lie, truncations), written by independent encoders (astropy,
 Pillow, zlib by hand), never by skyreg. Run with the Debian interpreter: /usr/bin/python3.
 """
+import bz2
 import io
 import os
 import shutil
@@ -18,6 +19,10 @@ from PIL import Image
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORPUS = os.path.join(ROOT, "src", "skyreg", "fuzz", "corpus")
+# Corpora this script does not write (pattern_index: `skyreg index build`, docs/fuzzing.md).
+KEPT = {"pattern_index"}
+sys.path.insert(0, os.path.join(ROOT, "src", "skyreg", "fuzz"))
+import compressed_fits  # noqa: E402  (the tile-compressed files and their corruptions)
 rng = np.random.default_rng(15)
 
 
@@ -75,7 +80,9 @@ def pil_bytes(image, fmt, **kw):
 
 def main():
     if os.path.isdir(CORPUS):
-        shutil.rmtree(CORPUS)
+        for name in os.listdir(CORPUS):
+            if name not in KEPT:
+                shutil.rmtree(os.path.join(CORPUS, name))
     noise16 = rng.normal(1000, 20, (16, 16)).astype(np.int16)
     header = fits.Header()
     header["DATE-OBS"] = "2016-12-07T15:09:29"
@@ -163,7 +170,59 @@ def main():
         put("rig", "truncated_" + name, data[: len(data) // 2])
     put("rig", "nan.json", b'{"site": {"lon_deg": NaN}}')
     put("rig", "deep.json", b"[" * 5000 + b"]" * 5000)
+    compressed_seeds()
     print("seeds written to", CORPUS)
+
+
+def compressed_seeds():
+    """Every tile compression (issue 25): whole files for image_fits / image_any, and single
+    tiles for the fits_tile_<codec> targets (fits_tile_fuzz.cc: 3 bytes of layout, then the
+    tile's stored bytes)."""
+    cf = compressed_fits
+    i16 = cf.frame(np.int16)
+    files = {"nocompress": cf.nocompress(i16)}
+    for ct in cf.ASTROPY_TYPES:
+        files[ct.lower()] = cf.compressed(i16, ct)
+    for ct in ("RICE_1", "GZIP_1", "GZIP_2"):
+        files[ct.lower() + "_f32"] = cf.compressed(i16.astype(np.float32), ct, quantize_method=1,
+                                                   dither_seed=7)
+        files[ct.lower() + "_u8"] = cf.compressed(cf.frame(np.uint8), ct)
+        files[ct.lower() + "_i32"] = cf.compressed(i16.astype(np.int32), ct)
+    files["gzip_2_f32_lossless"] = cf.compressed(i16.astype(np.float32), "GZIP_2",
+                                                 quantize_level=0.0)
+    for name, data in sorted(files.items()):
+        put("image_fits", "compressed_%s.fits" % name, data)
+        put("image_any", "compressed_%s.fits" % name, data)
+        if name == "nocompress":
+            continue
+        for how in ("garbage", "cut", "header_byte"):
+            put("image_fits", "compressed_%s_%s.fits" % (name, how),
+                cf.corrupt_first_tile(data, how))
+    put("image_fits", "compressed_rice_1_ztile2_1000.fits",
+        cf.set_card(files["rice_1"], "ZTILE2", 1000))
+    put("image_fits", "compressed_rice_1_f32_zdither0_minus5.fits",
+        cf.set_card(files["rice_1_f32"], "ZDITHER0", -5))
+    put("image_fits", "compressed_rice_1_bytepix_4.fits",
+        cf.set_card(files["rice_1"], "ZVAL2", 4))
+
+    height, width = i16.shape
+    layout = bytes([1, width - 1, height - 1])  # ZBITPIX 16, one tile of the whole frame
+    tiles = {"nocompress": i16.astype(">i2").tobytes(),
+             "bzip2": bz2.compress(i16.astype(">i2").tobytes())}
+    for ct, codec in (("RICE_1", "rice"), ("GZIP_1", "gzip1"), ("GZIP_2", "gzip2"),
+                      ("HCOMPRESS_1", "hcompress"), ("PLIO_1", "plio")):
+        data = cf.compressed(i16, ct, tile_size=(width, height))
+        with fits.open(io.BytesIO(data), disable_image_compression=True) as hdul:
+            tiles[codec] = bytes(hdul[1].data["COMPRESSED_DATA"][0].tobytes())
+    for codec, tile in sorted(tiles.items()):
+        target = "fits_tile_" + codec
+        put(target, "frame_40x24.bin", layout + tile)
+        put(target, "cut.bin", layout + tile[: len(tile) // 2])
+        damaged = bytearray(tile)
+        for i in range(len(tile) // 3, 2 * len(tile) // 3):
+            damaged[i] = 0xFF
+        put(target, "garbage.bin", layout + bytes(damaged))
+        put(target, "small_8x4.bin", bytes([0, 7, 3]) + tile[:40])
 
 
 if __name__ == "__main__":

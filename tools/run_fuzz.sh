@@ -1,6 +1,9 @@
 #!/usr/bin/env bash
 # Runs every libFuzzer target of a fuzz build (make fuzz; docs/fuzzing.md) for a set time each,
-# under ASan + UBSan with a memory limit, starting from the kept seed corpus.
+# under ASan + UBSan, starting from the kept seed corpus: the first half of the time with a
+# memory limit (-rss_limit_mb / -malloc_limit_mb), the second half without one, both with
+# -timeout (a capped run reports unbounded growth as out-of-memory and may stop it before it
+# shows as a hang; an uncapped run lets a runaway loop show as the timeout it is).
 # Usage: tools/run_fuzz.sh BUILD_DIR [SECONDS_PER_TARGET] [TARGET_NAME_FILTER]
 # Exit 0 when no target found anything; else 1, with the crashing inputs in
 # BUILD_DIR/fuzz/artifacts/<target>/ (copy each into src/skyreg/fuzz/crashers/<target>/ once
@@ -26,15 +29,20 @@ for binary in "$build"/fuzz/fuzz_*; do
   seeds="$root/src/skyreg/fuzz/corpus/$name"
   crashers="$root/src/skyreg/fuzz/crashers/$name"
   dirs=("$work"); [[ -d "$seeds" ]] && dirs+=("$seeds"); [[ -d "$crashers" ]] && dirs+=("$crashers")
-  echo "fuzz: $name for ${seconds}s (rss limit ${rss_mb} MB)"
-  if ! TMPDIR="$work/.." "$binary" -max_total_time="$seconds" -rss_limit_mb="$rss_mb" \
-      -malloc_limit_mb="$rss_mb" -timeout=20 -print_final_stats=1 \
-      -artifact_prefix="$artifacts/" "${dirs[@]}" >"$build/fuzz/$name.log" 2>&1; then
-    echo "fuzz: $name FOUND something: $build/fuzz/$name.log, inputs in $artifacts/"
-    failed+=("$name")
-  fi
-  grep -E "^stat::number_of_executed_units|^stat::peak_rss_mb" "$build/fuzz/$name.log" | tr '\n' ' '
-  echo
+  half=$(( (seconds + 1) / 2 ))
+  for pass in capped uncapped; do
+    if [[ $pass == capped ]]; then limit=$rss_mb; else limit=0; fi
+    log="$build/fuzz/$name.$pass.log"
+    echo "fuzz: $name for ${half}s ($pass: rss/malloc limit ${limit} MB, 0 = none; timeout 20 s)"
+    if ! TMPDIR="$work/.." "$binary" -max_total_time="$half" -rss_limit_mb="$limit" \
+        -malloc_limit_mb="$limit" -timeout=20 -print_final_stats=1 \
+        -artifact_prefix="$artifacts/" "${dirs[@]}" >"$log" 2>&1; then
+      echo "fuzz: $name FOUND something: $log, inputs in $artifacts/"
+      failed+=("$name/$pass")
+    fi
+    grep -E "^stat::number_of_executed_units|^stat::peak_rss_mb" "$log" | tr '\n' ' '
+    echo
+  done
 done
 if [[ ${#failed[@]} -gt 0 ]]; then
   echo "fuzz: findings in ${failed[*]}"

@@ -33,6 +33,7 @@
 #include "skyreg/sky/observed.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/units.h"
 #include "skyreg_bindings.h"
 
@@ -106,6 +107,29 @@ Image ConvertTyped(const py::array& input) {
   return image;
 }
 
+// The image's size from the array's shape, in 64 bits, against the pixel limit of the file
+// readers (kMaxImagePixels, docs/limits.md), before any element is read or copied: a dimension
+// of 2^32 or more used to be truncated to int and read out of bounds, and a huge array skipped
+// the limit (and a forcecast copy of it would be allocated first).
+void CheckArraySize(const py::array& array) {
+  const int nd = static_cast<int>(array.ndim());
+  long long rows = 0, cols = 0;
+  if (nd == 2) {
+    rows = array.shape(0), cols = array.shape(1);
+  } else if (array.shape(2) == 3 || array.shape(2) == 4) {
+    rows = array.shape(0), cols = array.shape(1);
+  } else {
+    rows = array.shape(1), cols = array.shape(2);  // (3, rows, cols); other shapes fail later
+  }
+  if (rows <= 0 || cols <= 0) return;  // "has no pixels", said by the conversion
+  const double pixels = static_cast<double>(rows) * static_cast<double>(cols);
+  SKYREG_REQUIRE(pixels <= static_cast<double>(kMaxImagePixels),
+                 "image array: " << rows << " rows x " << cols << " columns = "
+                                 << static_cast<unsigned long long>(pixels)
+                                 << " pixels, more than skyreg's limit of " << kMaxImagePixels
+                                 << " pixels per image (docs/limits.md)");
+}
+
 }  // namespace
 
 Image ImageFromArray(const py::array& array) {
@@ -113,6 +137,7 @@ Image ImageFromArray(const py::array& array) {
   SKYREG_REQUIRE(nd == 2 || nd == 3, "image array: expected a 2-D (rows, columns) or 3-D colour "
                                      "array, got "
                                          << nd << " dimensions");
+  CheckArraySize(array);
   const py::dtype dt = array.dtype();
   const char kind = dt.kind();
   const size_t size = dt.itemsize();
@@ -170,7 +195,7 @@ nlohmann::json PythonToJson(const py::object& object) {
   });
   const std::string text =
       py::str(py::module_::import("json").attr("dumps")(object, py::arg("default") = fallback));
-  return nlohmann::json::parse(text);
+  return ParseJson(text, "a Python value");
 }
 
 namespace {

@@ -23,6 +23,7 @@
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
 #include "skyreg_bindings.h"
@@ -84,7 +85,7 @@ nlohmann::json FrameToJson(const BatchFrame& f) {
 
 BatchFrame FrameFromJson(const nlohmann::json& j) {
   SKYREG_REQUIRE(j.is_object() && j.contains("image") && j["image"].is_string(),
-                 "batch frame: expected a dict with \"image\", got " << j.dump());
+                 "batch frame: expected a dict with \"image\", got " << JsonExcerpt(j));
   BatchFrame f;
   f.image = j["image"].get<std::string>();
   f.camera = j.value("camera", std::string());
@@ -356,7 +357,7 @@ void BindSolve(py::module_& m) {
   py::class_<ResultsWriter, std::shared_ptr<ResultsWriter>>(m, "ResultsWriter")
       .def(py::init<const std::string&>())
       .def("append", [](ResultsWriter& w, const std::string& line_text) {
-        w.Append(nlohmann::json::parse(line_text));
+        w.Append(ParseJson(line_text, "a results line"));
       })
       .def_property_readonly("path", [](const ResultsWriter& w) { return w.path().string(); });
   m.def("batch_summary_table", [](const py::object& lines) {

@@ -104,3 +104,24 @@ def test_detect_options_are_checked():
 def test_missing_file_raises_with_the_path(tmp_path):
     with pytest.raises(skyreg.InputError, match="nothere.fits"):
         skyreg.detect(str(tmp_path / "nothere.fits"))
+
+
+def _huge_view(shape, dtype=np.uint8):
+    """An array of `shape` over one element (strides 0): no memory behind its size."""
+    base = np.zeros(1, dtype=dtype)
+    return np.lib.stride_tricks.as_strided(base, shape=shape, strides=(0,) * len(shape))
+
+
+@pytest.mark.parametrize("shape", [
+    (1, 2**32),            # a dimension >= 2^32: was truncated to 0 columns (or read past)
+    (2**32 + 5, 3),        # rows >= 2^32
+    (3, 2**31, 2),         # planar: 2^32 pixels
+    (2**15, 2**15, 3),     # interleaved colour: 2^30 pixels
+    (16385, 16384),        # one row past the file readers' limit (2^28 pixels, docs/limits.md)
+])
+def test_arrays_beyond_the_pixel_limit_raise_input_error(shape):
+    with pytest.raises(skyreg.InputError, match="more than skyreg's limit of 268435456 pixels"):
+        skyreg.image_from_array(_huge_view(shape))
+    with pytest.raises(skyreg.InputError, match="268435456"):
+        skyreg.detect(_huge_view(shape, np.float32))
+

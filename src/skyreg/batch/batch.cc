@@ -25,6 +25,8 @@
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_fields.h"
+#include "skyreg/util/json_read.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -70,12 +72,7 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
     const std::string text = line.substr(first, last - first + 1);
     BatchFrame frame;
     if (text[0] == '{') {
-      nlohmann::json j;
-      try {
-        j = nlohmann::json::parse(text);
-      } catch (const nlohmann::json::exception& e) {
-        SKYREG_REQUIRE(false, path.string() << ":" << line_number << ": not a JSON object: " << e.what());
-      }
+      const nlohmann::json j = ParseJson(text, path.string() + ":" + std::to_string(line_number));
       if (j.contains("rig")) {
         SKYREG_REQUIRE(j.size() == 1 && j["rig"].is_string(),
                        path.string() << ":" << line_number << ": a rig line is {\"rig\": PATH} alone");
@@ -407,12 +404,13 @@ std::map<std::string, nlohmann::json> ReadResults(const fs::path& dir) {
       const size_t end = text.find('\n', begin);
       if (end == std::string::npos) break;  // a cut last line: not done
       try {
-        nlohmann::json j = nlohmann::json::parse(text.begin() + begin, text.begin() + end);
+        nlohmann::json j = ParseJson(std::string_view(text).substr(begin, end - begin),
+                                     file.string());
         if (j.is_object() && j.contains("image") && j["image"].is_string()) {
           std::string image = j["image"].get<std::string>();  // before j is moved from
           out[image] = std::move(j);
         }
-      } catch (const nlohmann::json::exception&) {
+      } catch (const InputError&) {  // not JSON, or nested too deep: not a result
       }
       begin = end + 1;
     }
@@ -483,9 +481,8 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
       ++to_do;
     }
   }
-  const int budget = options_in.threads > 0 ? options_in.threads
-                                            : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-  int jobs = options_in.jobs > 0 ? options_in.jobs : budget;
+  const int budget = ClampThreads(options_in.threads);
+  int jobs = options_in.jobs > 0 ? ClampThreads(options_in.jobs) : budget;
   jobs = std::max(1, std::min<int>(jobs, static_cast<int>(chains.size())));
   BatchOptions options = options_in;
   options.solve.detection.num_threads = std::max(1, budget / jobs);
@@ -532,10 +529,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
       errors[job] = std::current_exception();
     }
   };
-  std::vector<std::thread> pool;
-  for (int j = 1; j < jobs; ++j) pool.emplace_back(worker, j);
-  worker(0);
-  for (std::thread& t : pool) t.join();
+  RunOnThreads(jobs, worker);
   for (const std::exception_ptr& e : errors) {
     if (e) std::rethrow_exception(e);
   }

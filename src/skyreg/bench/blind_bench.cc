@@ -22,6 +22,7 @@
 #include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -264,7 +265,7 @@ void RunOurs(const BlindBenchOptions& o, const fs::path& skyreg, Job& job, bool 
       a.note = "timed out";
     } else if (fs::exists(job.our_json)) {
       try {
-        const json doc = json::parse(ReadFileToString(job.our_json));
+        const json doc = ParseJson(ReadFileToString(job.our_json), job.our_json.string());
         a.note = doc.value("reason", std::string());
       } catch (const std::exception&) {
         a.note = "unreadable JSON";
@@ -448,7 +449,7 @@ BlindBenchResult RunBlindBench(const BlindBenchOptions& o,
     if (jobs[j].row.name == "sim24mpx") {
       result.large_row = j;
       if (jobs[j].row.ours.reported) {
-        const json doc = json::parse(ReadFileToString(jobs[j].our_json));
+        const json doc = ParseJson(ReadFileToString(jobs[j].our_json), jobs[j].our_json.string());
         if (doc.contains("timings_ms")) result.large_in_process_ms = doc["timings_ms"].value("file_total", 0.0);
       }
     }

@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -169,7 +170,7 @@ nlohmann::json RunSep(const std::string& python, const fs::path& dir, const fs::
   const int status = std::system(command.c_str());
   SKYREG_REQUIRE(status == 0, "SEP run failed (" << command << "); needs " << python
                                                  << " with numpy, astropy and sep");
-  return nlohmann::json::parse(ReadFileToString(sep_json));
+  return ParseJson(ReadFileToString(sep_json), sep_json.string());
 }
 
 }  // namespace skyreg::bench

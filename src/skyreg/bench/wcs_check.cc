@@ -7,6 +7,7 @@
 
 #include "skyreg/bench/peer.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -72,7 +73,7 @@ nlohmann::json RunWcsScript(const std::string& python, const fs::path& dir, cons
   SKYREG_REQUIRE(std::system(check.c_str()) == 0,
                  "the astropy WCS check failed (" << check << "); needs " << python
                                                   << " with numpy and astropy");
-  return nlohmann::json::parse(ReadFileToString(out));
+  return ParseJson(ReadFileToString(out), out.string());
 }
 
 }  // namespace

@@ -139,7 +139,7 @@ void CalibrateOptions::Check() const {
 
 CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOptions& options) {
   options.Check();
-  problem.intrinsics.Check();
+  problem.intrinsics.CheckPlausible("CalibrationProblem.intrinsics (the fit's start)");
   SKYREG_REQUIRE(!(problem.directions_in_icrs && problem.frame != nullptr),
                  "CalibrationProblem: directions_in_icrs (a sky-frame solve) takes no "
                  "ObservedFrame; frame must be nullptr");

@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/threads.h"
 
 namespace skyreg::reprojection {
 namespace {
@@ -363,7 +364,7 @@ SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {
   options.function_tolerance = 1e-12;
   options.gradient_tolerance = 1e-14;
   options.parameter_tolerance = 1e-12;
-  options.num_threads = settings.num_threads;
+  options.num_threads = ClampThreads(settings.num_threads);
   options.logging_type = ceres::SILENT;
   options.minimizer_progress_to_stdout = false;
   ceres::Solver::Summary summary;
@@ -475,7 +476,7 @@ CovarianceOutcome ReprojectionProblem::Covariance(
         ceres::IsSparseLinearAlgebraLibraryTypeAvailable(ceres::SUITE_SPARSE) ? ceres::SUITE_SPARSE
                                                                               : ceres::EIGEN_SPARSE;
   }
-  options.num_threads = num_threads;
+  options.num_threads = ClampThreads(num_threads);
   ceres::Covariance covariance(options);
   std::vector<std::pair<const double*, const double*>> blocks;
   for (const auto& [a, b] : pairs) blocks.emplace_back(BlockPointer(a), BlockPointer(b));

@@ -77,6 +77,32 @@ void Intrinsics::Check() const {
   SKYREG_REQUIRE(fy > 0, "intrinsics: fy must be positive (parity is carried by fx), got " << fy);
 }
 
+void Intrinsics::CheckPlausible(const std::string& what) const {
+  Check();
+  SKYREG_REQUIRE(width <= kMaxIntrinsicsSide && height <= kMaxIntrinsicsSide,
+                 what << ": image size " << width << " x " << height << " exceeds "
+                      << kMaxIntrinsicsSide << " pixels a side");
+  SKYREG_REQUIRE(std::abs(fx) >= kMinFocalPx && std::abs(fx) <= kMaxFocalPx && fy >= kMinFocalPx &&
+                     fy <= kMaxFocalPx,
+                 what << ": focal length fx = " << fx << ", fy = " << fy << " px, expected "
+                      << kMinFocalPx << " to " << kMaxFocalPx << " px");
+  SKYREG_REQUIRE(cx >= -width && cx <= 2.0 * width,
+                 what << ": principal point cx = " << cx << " px is far outside the "
+                      << width << "-pixel-wide image (expected " << -width << " to "
+                      << 2 * width << ")");
+  SKYREG_REQUIRE(cy >= -height && cy <= 2.0 * height,
+                 what << ": principal point cy = " << cy << " px is far outside the "
+                      << height << "-pixel-high image (expected " << -height << " to "
+                      << 2 * height << ")");
+  const double coefficients[] = {k1, k2, k3, p1, p2};
+  const char* names[] = {"k1", "k2", "k3", "p1", "p2"};
+  for (int i = 0; i < 5; ++i) {
+    SKYREG_REQUIRE(std::abs(coefficients[i]) <= kMaxDistortion,
+                   what << ": distortion " << names[i] << " = " << coefficients[i]
+                        << ", expected within +-" << kMaxDistortion);
+  }
+}
+
 Eigen::Vector2d Intrinsics::ImgFromCam(const Eigen::Vector3d& point_in_cam) const {
   if (!(point_in_cam.z() > 0)) return Eigen::Vector2d(kNaN, kNaN);
   const auto params = Params();

@@ -197,6 +197,16 @@ struct Intrinsics {
 
   // Throws InputError unless width, height > 0, fx != 0, fy > 0 and everything is finite.
   void Check() const;
+  // Check() and the ranges a real camera lies in, for values a user gives (a rig file) and for
+  // the start of a fit (Ceres aborted on a principal point of 1e9 px): width and height at
+  // most kMaxIntrinsicsSide, |fx| and fy in [kMinFocalPx, kMaxFocalPx], the principal point
+  // at most one image size outside the image (cx in [-width, 2 width], cy likewise), each
+  // distortion coefficient within +-kMaxDistortion. InputError names `what` and the value.
+  void CheckPlausible(const std::string& what) const;
+  static constexpr int kMaxIntrinsicsSide = 1 << 20;
+  static constexpr double kMinFocalPx = 1e-3;
+  static constexpr double kMaxFocalPx = 1e9;  // 10 m focal length on 10 nm pixels
+  static constexpr double kMaxDistortion = 1e3;
 
   // Projects a point in the camera frame; (NaN, NaN) when point_in_cam.z() <= 0 or the point
   // lies outside the valid region of the distortion (IsDistortionValid).

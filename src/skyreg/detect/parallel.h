@@ -2,21 +2,21 @@
 #pragma once
 
 #include <algorithm>
-#include <exception>
-#include <thread>
-#include <vector>
+
+#include "skyreg/util/threads.h"
 
 namespace skyreg::detect_internal {
 
-// Threads to use for `requested` (0 = all hardware threads), never more than `work_items`.
+// Threads to use for `requested` (0 = all hardware threads; at most ClampThreads' limit), never
+// more than `work_items`.
 inline int ResolveThreads(int requested, long long work_items) {
-  int n = requested > 0 ? requested : static_cast<int>(std::thread::hardware_concurrency());
-  n = std::max(1, n);
+  const int n = ClampThreads(requested);
   return static_cast<int>(std::max<long long>(1, std::min<long long>(n, work_items)));
 }
 
-// Calls body(begin, end, thread_index) on `threads` contiguous chunks of [0, count) and joins.
-// The first exception thrown by any chunk is rethrown here.
+// Calls body(begin, end, thread_index) on `threads` contiguous chunks of [0, count) and joins
+// (RunOnThreads: a chunk whose thread cannot be started runs on the caller). The first
+// exception thrown by any chunk is rethrown here.
 template <typename Body>
 void ParallelFor(long long count, int threads, Body&& body) {
   if (count <= 0) return;
@@ -25,23 +25,9 @@ void ParallelFor(long long count, int threads, Body&& body) {
     body(0LL, count, 0);
     return;
   }
-  std::vector<std::thread> pool;
-  std::vector<std::exception_ptr> errors(threads);
-  for (int t = 0; t < threads; ++t) {
-    const long long begin = count * t / threads;
-    const long long end = count * (t + 1) / threads;
-    pool.emplace_back([&, begin, end, t]() {
-      try {
-        body(begin, end, t);
-      } catch (...) {
-        errors[t] = std::current_exception();
-      }
-    });
-  }
-  for (std::thread& thread : pool) thread.join();
-  for (const std::exception_ptr& e : errors) {
-    if (e) std::rethrow_exception(e);
-  }
+  RunOnThreads(threads, [&](int t) {
+    body(count * t / threads, count * (t + 1) / threads, t);
+  });
 }
 
 }  // namespace skyreg::detect_internal

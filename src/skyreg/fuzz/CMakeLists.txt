@@ -3,11 +3,8 @@
 #    libFuzzer), and CTest test Fuzz.Replay.<name> replays corpus/<name> and crashers/<name>;
 #  - with -DSKYREG_FUZZ=ON (clang, see `make fuzz`) as fuzz_<name>: the target linked with
 #    libFuzzer, ASan and UBSan.
-# The image, rig and WCS targets compile hints.cc / wcs_io.cc themselves so that a fuzz build
-# needs neither Ceres-heavy calibration nor detection.
+# Each target links the module libraries it exercises (never another module's .cc file).
 set(FUZZ_DIR ${CMAKE_CURRENT_SOURCE_DIR})
-set(HINTS_SRC ${PROJECT_SOURCE_DIR}/src/skyreg/solve/hints.cc)
-set(WCS_IO_SRC ${PROJECT_SOURCE_DIR}/src/skyreg/calibrate/wcs_io.cc)
 if(SKYREG_FUZZ)
   add_custom_target(fuzz_all)  # `make fuzz` builds only this (and the libraries it needs)
 endif()
@@ -48,17 +45,19 @@ endfunction()
 
 foreach(format fits png tiff jpeg raw any)
   skyreg_fuzz_target(image_${format} FORMAT ${format}
-    SRCS ${FUZZ_DIR}/image_fuzz.cc ${HINTS_SRC}
-    DEPS skyreg_image skyreg_rig skyreg_sky skyreg_camera)
+    SRCS ${FUZZ_DIR}/image_fuzz.cc DEPS skyreg_image skyreg_solve)
+endforeach()
+# One target per tile compression of FITS (the input is one tile; fits_tile_fuzz.cc).
+foreach(codec rice gzip1 gzip2 hcompress plio nocompress bzip2)
+  skyreg_fuzz_target(fits_tile_${codec} FORMAT ${codec}
+    SRCS ${FUZZ_DIR}/fits_tile_fuzz.cc DEPS skyreg_image)
 endforeach()
 foreach(format kstars kstars_binary hip1 hip2 tycho2 csv auto)
   skyreg_fuzz_target(catalog_${format} FORMAT ${format}
     SRCS ${FUZZ_DIR}/catalog_fuzz.cc DEPS skyreg_catalog)
 endforeach()
-skyreg_fuzz_target(rig SRCS ${FUZZ_DIR}/rig_fuzz.cc ${HINTS_SRC}
-  DEPS skyreg_rig skyreg_image skyreg_sky skyreg_camera)
-skyreg_fuzz_target(wcs SRCS ${FUZZ_DIR}/wcs_fuzz.cc ${WCS_IO_SRC}
-  DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen skyreg_cfitsio_headers PkgConfig::WCSLIB)
+skyreg_fuzz_target(rig SRCS ${FUZZ_DIR}/rig_fuzz.cc DEPS skyreg_rig skyreg_solve)
+skyreg_fuzz_target(wcs SRCS ${FUZZ_DIR}/wcs_fuzz.cc DEPS skyreg_calibrate)
 
 # The bad-input table (docs/fuzzing.md): every row runs the skyreg program on a hostile input
 # and checks the exit code and the words of the message; one CTest test per row.

@@ -17,6 +17,7 @@ Exit 0 all rows pass, 1 a row failed.
 """
 import json
 import os
+import resource
 import shutil
 import struct
 import subprocess
@@ -28,6 +29,8 @@ from astropy.io import fits
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 CORPUS = os.path.join(HERE, "corpus")
+sys.path.insert(0, HERE)
+import compressed_fits  # noqa: E402  (tile-compressed files and their corruptions)
 ROWS = []
 # Words that must never reach a user: internal names and bare library exception texts.
 FORBIDDEN = ["std::bad_alloc", "internal error", "check failed", "terminate called",
@@ -39,11 +42,14 @@ SOLVE_SITE = "10,47,800"
 
 
 def row(name, args, code, words=(), absent=(), check=None, fixture=None, solvable=False,
-        xfail=None):
+        xfail=None, limit_as_mb=None):
     """xfail: the reason a row is expected to fail today (someone else's fix pending); such a
-    row passes when it fails, and says XPASS (remove the mark) when it passes."""
+    row passes when it fails, and says XPASS (remove the mark) when it passes.
+    limit_as_mb: run under that address-space limit (`ulimit -v`; not under ASan, whose shadow
+    memory needs terabytes of address space)."""
     ROWS.append(dict(name=name, args=args, code=code, words=list(words), absent=list(absent),
-                     check=check, fixture=fixture, solvable=solvable, xfail=xfail))
+                     check=check, fixture=fixture, solvable=solvable, xfail=xfail,
+                     limit_as_mb=limit_as_mb))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -323,6 +329,101 @@ row("rig_truncated", ["register", "r.json", "--out", "o"], 2, ["r.json"],
 row("rig_directory", ["register", "rdir", "--out", "o"], 2, ["rdir", "directory"],
     fixture=make_dir("rdir"))
 
+# Issue 25, section 1: crashes and hangs (rel-crash). Every tile compression cfitsio offers is
+# checked before cfitsio decodes a tile, or refused (image/fits_tiles.cc, docs/limits.md).
+CF = compressed_fits
+
+
+def compressed_file(name, compression, corrupt=None, dtype=np.int16, card=None, **kw):
+    def make(d):
+        data = (CF.nocompress(CF.frame()) if compression == "NOCOMPRESS"
+                else CF.compressed(CF.frame(dtype), compression, **kw))
+        if corrupt:
+            data = CF.corrupt_first_tile(data, corrupt)
+        if card:
+            data = CF.set_card(data, *card)
+        open(os.path.join(d, name), "wb").write(data)
+    return make
+
+
+for ct in ("RICE_1", "GZIP_1", "GZIP_2", "NOCOMPRESS"):
+    row("fits_%s_reads" % ct.lower(), ["detect", "c.fits", "--json", "-"], (0, 1),
+        ['"width_px": 40'], fixture=compressed_file("c.fits", ct))
+for ct in ("HCOMPRESS_1", "PLIO_1"):
+    row("fits_%s_refused" % ct.lower(), ["detect", "c.fits"], 2,
+        ["c.fits", ct, "funpack"], fixture=compressed_file("c.fits", ct))
+# The issue's reproducer: one changed byte in an HCOMPRESS tile's header (a heap overflow).
+row("fits_hcompress_1_header_byte", ["detect", "c.fits"], 2, ["c.fits", "HCOMPRESS_1"],
+    fixture=compressed_file("c.fits", "HCOMPRESS_1", "header_byte"))
+for ct in ("RICE_1", "GZIP_1", "GZIP_2"):
+    for how in ("garbage", "cut", "header_byte"):
+        # Garbled Rice bits may still be a valid stream (wrong pixels, nothing read past the
+        # tile): exit 0/1 or 2, never a crash; a cut tile and any GZIP damage are refused.
+        refused = ct != "RICE_1" or how == "cut"
+        row("fits_%s_tile_%s" % (ct.lower(), how), ["detect", "c.fits"], 2 if refused else (0, 1, 2),
+            ["c.fits"] + (["corrupt tile-compressed image", "tile 1"] if refused else []),
+            fixture=compressed_file("c.fits", ct, how))
+row("fits_gzip_1_float_tile_cut", ["detect", "c.fits"], 2, ["c.fits", "GZIP_1", "tile 1"],
+    fixture=compressed_file("c.fits", "GZIP_1", "cut", np.float32))
+row("fits_compressed_bzip2", ["detect", "c.fits"], 2, ["c.fits", "BZIP2_1"],
+    fixture=compressed_file("c.fits", "GZIP_1", card=("ZCMPTYPE", "'BZIP2_1 '")))
+# cfitsio itself refuses ZTILE2 beyond the image, ZNAXIS 7 and an unknown ZQUANTIZ while
+# opening (the HDU is then not an image); fits_tiles.cc checks them too for the files it sees.
+row("fits_compressed_ztile_beyond_image", ["detect", "c.fits"], 2, ["c.fits"],
+    fixture=compressed_file("c.fits", "RICE_1", card=("ZTILE2", 1000)))
+row("fits_compressed_zbitpix_12", ["detect", "c.fits"], 2, ["c.fits", "ZBITPIX = 12"],
+    fixture=compressed_file("c.fits", "GZIP_1", card=("ZBITPIX", 12)))
+row("fits_compressed_znaxis_7", ["detect", "c.fits"], 2, ["c.fits"],
+    fixture=compressed_file("c.fits", "GZIP_1", card=("ZNAXIS", 7)))
+row("fits_compressed_zdither0_negative", ["detect", "c.fits"], 2, ["c.fits", "ZDITHER0 = -5"],
+    fixture=compressed_file("c.fits", "RICE_1", dtype=np.float32, card=("ZDITHER0", -5),
+                            quantize_method=1, dither_seed=7))
+row("fits_compressed_zquantiz_unknown", ["detect", "c.fits"], 2, ["c.fits"],
+    fixture=compressed_file("c.fits", "RICE_1", dtype=np.float32,
+                            card=("ZQUANTIZ", "'SUBTRACTIVE_DITHER_9'")))
+row("fits_compressed_rice_bytepix_4_for_16_bit", ["detect", "c.fits"], 2,
+    ["c.fits", "BYTEPIX = 4"], fixture=compressed_file("c.fits", "RICE_1", card=("ZVAL2", 4)))
+
+# JSON nested 100,000 deep, and values too long to print whole.
+DEEP = "[" * 100000 + "]" * 100000
+row("rig_nested_100000_deep", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "nested deeper than 64"], fixture=rig_file(
+        "r.json", '{"site": {"lon_deg": 1, "lat_deg": 2, "height_m": 3}, "simulation": %s}' % DEEP))
+row("rig_value_of_a_megabyte", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "skyreg_rig_version"], ["x" * 300],
+    fixture=rig_file("r.json", '{"skyreg_rig_version": ["%s"]}' % ("x" * 1000000)))
+row("registration_nested_100000_deep", ["stack", "r.json", "--out", "s.fits", "--registration",
+                                       "reg.json"], 2, ["reg.json", "nested deeper than 64"],
+    fixture=several(copy_corpus("rig", "example_rig.json", "r.json"),
+                    text_file("reg.json", '{"format": %s}' % DEEP)))
+row("batch_manifest_nested_100000_deep", ["batch", "m.txt", "--out", "o"], 2,
+    ["m.txt:1", "nested deeper than 64"],
+    fixture=text_file("m.txt", '{"image": "a.fits", "hints": %s}\n' % DEEP))
+
+# Thread counts beyond reason under an address-space limit: clamped (util/threads.h), and a
+# thread that cannot start runs its work on the caller.
+row("detect_threads_5000_ulimit", ["detect", "img.fits", "--threads", "5000", "--json", "-"],
+    (0, 1), ['"stars"'], fixture=fits_with(), limit_as_mb=1024)
+row("batch_jobs_100000_ulimit", ["batch", "img.fits", "--jobs", "100000", "--threads", "5000",
+                                 "--out", "o", "--site", SOLVE_SITE], (0, 1, 2), [],
+    ["terminate"], fixture=fits_with(), limit_as_mb=1024)
+
+# Rig intrinsics far outside a real camera's: refused when the rig is read, before Ceres.
+def rig_with_camera(**camera):
+    doc = json.load(open(os.path.join(CORPUS, "rig", "example_rig.json")))
+    doc["cameras"][0].update(camera)
+    return rig_file("r.json", doc)
+
+
+row("rig_cx_1e9", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "cameras[0].cx_px", "far outside"], fixture=rig_with_camera(cx_px=1e9))
+row("rig_cy_minus_1e6", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "cameras[0].cy_px", "far outside"], fixture=rig_with_camera(cy_px=-1e6))
+row("rig_focal_1e300", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "canon_400mm", "focal length"], fixture=rig_with_camera(focal_mm=1e300))
+row("rig_k1_1e12", ["register", "r.json", "--out", "o"], 2,
+    ["r.json", "canon_400mm", "k1"], fixture=rig_with_camera(distortion={"k1": 1e12}))
+
 # Hostile output paths: plain paths only, never a directory, nothing deleted, atomic.
 row("detect_json_is_directory", ["detect", "img.fits", "--json", "out"], 2,
     ["out", "is a directory"], check=is_dir("out"), fixture=several(fits_with(), make_dir("out")))
@@ -430,6 +531,12 @@ def simulated_frame(skyreg, cache):
     return frame
 
 
+def sanitized(skyreg):
+    """True when the program is built with ASan (make asan): it links libasan."""
+    out = subprocess.run(["ldd", skyreg], capture_output=True, text=True).stdout
+    return "libasan" in out
+
+
 def run_row(skyreg, r, cache):
     with tempfile.TemporaryDirectory(prefix="skyreg-bad-input-") as d:
         if r["fixture"]:
@@ -438,9 +545,14 @@ def run_row(skyreg, r, cache):
             shutil.copy(simulated_frame(skyreg, cache), os.path.join(d, "frame.fits"))
         env = dict(os.environ)
         env.setdefault("SKYREG_CACHE_DIR", os.path.join(cache, "catalog-cache"))
+        limit = r["limit_as_mb"] if r["limit_as_mb"] and not sanitized(skyreg) else None
+
+        def set_limit():
+            if limit:
+                resource.setrlimit(resource.RLIMIT_AS, (limit << 20, limit << 20))
         try:
             result = subprocess.run([skyreg] + r["args"], cwd=d, capture_output=True, text=True,
-                                    timeout=120, env=env)
+                                    timeout=120, env=env, preexec_fn=set_limit)
         except subprocess.TimeoutExpired:
             return ["timed out after 120 s"]
         message = result.stdout + result.stderr

@@ -15,6 +15,7 @@
 #include <type_traits>
 #include <vector>
 
+#include "skyreg/image/fits_tiles.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
 #include "skyreg/util/cfitsio_api.h"
@@ -312,191 +313,6 @@ std::string Upper(std::string s) {
   return s;
 }
 
-// A tile-compressed image is a binary table whose rows point (length, offset) into the
-// table's heap. cfitsio 4.2 trusts those descriptors: a length beyond the heap makes its Rice
-// decoder read past its buffer (found by fuzzing, docs/fuzzing.md). So every descriptor of every
-// variable-length column must lie inside the heap (PCOUNT bytes) before a pixel is read.
-// Walks one RICE_1 tile (nx pixels, blocks of `nblock`, `bytepix` bytes per pixel) exactly as
-// cfitsio 4.2's fits_rdecomp* consume it, but bounded: false when the decoder would read past
-// the tile's `size` bytes. Why by hand: cfitsio's zero-run loop ("while (b == 0) b = *c++")
-// has no bound, so a corrupted tile makes it read past its buffer (found by fuzzing) before its
-// own end-of-stream check; no cfitsio call validates a tile without decoding it.
-bool RiceTileIsSafe(const unsigned char* c, size_t size, long long nx, long long nblock,
-                    int bytepix) {
-  int fsbits = 0, fsmax = 0, bbits = 0;
-  switch (bytepix) {
-    case 1: fsbits = 3; fsmax = 6; bbits = 8; break;
-    case 2: fsbits = 4; fsmax = 14; bbits = 16; break;
-    case 4: fsbits = 5; fsmax = 25; bbits = 32; break;
-    default: return false;
-  }
-  if (nblock <= 0 || nx < 0) return false;
-  size_t pos = static_cast<size_t>(bytepix);  // the first pixel, stored whole
-  auto next = [&](unsigned long long& byte) {
-    if (pos >= size) return false;
-    byte = c[pos++];
-    return true;
-  };
-  unsigned long long b = 0;
-  if (!next(b)) return nx == 0;
-  long long nbits = 8;
-  for (long long i = 0; i < nx;) {
-    nbits -= fsbits;
-    while (nbits < 0) {
-      unsigned long long byte = 0;
-      if (!next(byte)) return false;
-      b = (b << 8) | byte;
-      nbits += 8;
-    }
-    const long long fs = static_cast<long long>(b >> nbits) - 1;
-    b &= (1ull << nbits) - 1;
-    const long long imax = std::min(i + nblock, nx);
-    if (fs < 0) {
-      i = imax;  // a block of equal pixels: no more bits
-    } else if (fs == fsmax) {
-      for (; i < imax; ++i) {  // raw differences of bbits bits
-        long long k = bbits - nbits;
-        unsigned long long byte = 0;
-        for (k -= 8; k >= 0; k -= 8) {
-          if (!next(byte)) return false;
-        }
-        if (nbits > 0) {
-          if (!next(byte)) return false;
-          b = byte & ((1ull << nbits) - 1);
-        } else {
-          b = 0;
-        }
-      }
-    } else if (fs > fsmax) {
-      return false;  // cfitsio indexes nothing with it but decodes garbage: refuse
-    } else {
-      for (; i < imax; ++i) {
-        while (b == 0) {  // the unary high part
-          nbits += 8;
-          if (!next(b)) return false;
-        }
-        const long long nzero = nbits - std::bit_width(b);
-        nbits -= nzero + 1;
-        if (nbits < 0 || nbits >= 64) return false;
-        b ^= 1ull << nbits;
-        nbits -= fs;
-        while (nbits < 0) {
-          unsigned long long byte = 0;
-          if (!next(byte)) return false;
-          b = (b << 8) | byte;
-          nbits += 8;
-        }
-        if (nbits >= 64) return false;
-        b &= (1ull << nbits) - 1;
-      }
-    }
-  }
-  return true;
-}
-
-// The RICE_1 tiles of a tile-compressed image, each walked by RiceTileIsSafe before cfitsio
-// decodes any of them (other codecs are left to cfitsio).
-void CheckRiceTiles(const FitsFile& file) {
-  int status = 0;
-  char cmptype[FLEN_VALUE] = {0};
-  if (Cfitsio().fits_read_key(file.get(), TSTRING, "ZCMPTYPE", cmptype, nullptr, &status)) return;
-  const std::string type = Upper(cmptype);
-  if (type != "RICE_1" && type != "RICE_ONE") return;
-  auto key = [&](const char* name, long long fallback) {
-    long long value = fallback;
-    int s = 0;
-    if (Cfitsio().fits_read_key(file.get(), TLONGLONG, name, &value, nullptr, &s)) value = fallback;
-    return value;
-  };
-  // ZVALn hold BLOCKSIZE / BYTEPIX when ZNAMEn says so.
-  long long nblock = 32, bytepix = 4;
-  for (int n = 1; n <= 9; ++n) {
-    char name[FLEN_VALUE] = {0};
-    int s = 0;
-    const std::string zname = "ZNAME" + std::to_string(n);
-    if (Cfitsio().fits_read_key(file.get(), TSTRING, zname.c_str(), name, nullptr, &s)) break;
-    const std::string zval = "ZVAL" + std::to_string(n);
-    if (Upper(name) == "BLOCKSIZE") nblock = key(zval.c_str(), 32);
-    if (Upper(name) == "BYTEPIX") bytepix = key(zval.c_str(), 4);
-  }
-  const long long naxis = key("ZNAXIS", 0);
-  if (naxis < 1 || naxis > 3) return;
-  long long size[3] = {1, 1, 1}, tile[3] = {1, 1, 1}, count[3] = {1, 1, 1};
-  for (int d = 0; d < naxis; ++d) {
-    size[d] = key(("ZNAXIS" + std::to_string(d + 1)).c_str(), 0);
-    tile[d] = key(("ZTILE" + std::to_string(d + 1)).c_str(), d == 0 ? size[0] : 1);
-    SKYREG_REQUIRE(size[d] > 0 && tile[d] > 0,
-                   file.path().string() << ": corrupt tile-compressed image: ZNAXIS" << d + 1
-                                        << " = " << size[d] << ", ZTILE" << d + 1 << " = "
-                                        << tile[d]);
-    count[d] = (size[d] + tile[d] - 1) / tile[d];
-  }
-  int col = 0;
-  if (Cfitsio().fits_get_colnum(
-          file.get(), CASEINSEN, const_cast<char*>("COMPRESSED_DATA"), &col, &status)) {
-    return;  // cfitsio reports the missing column itself
-  }
-  LONGLONG rows = 0;
-  Cfitsio().fits_get_num_rowsll(file.get(), &rows, &status);
-  std::vector<unsigned char> bytes;
-  for (LONGLONG row = 1; row <= rows && status == 0; ++row) {
-    LONGLONG length = 0, offset = 0;
-    Cfitsio().fits_read_descriptll(file.get(), col, row, &length, &offset, &status);
-    if (status || length == 0) continue;  // an empty tile is stored in another column
-    long long nx = 1;
-    long long index = row - 1;
-    for (int d = 0; d < 3; ++d) {
-      const long long t = index % count[d];
-      index /= count[d];
-      nx *= std::min(tile[d], size[d] - t * tile[d]);
-    }
-    bytes.resize(static_cast<size_t>(length));
-    int any_null = 0;
-    if (Cfitsio().fits_read_col(
-            file.get(), TBYTE, col, row, 1, length, nullptr, bytes.data(), &any_null, &status)) {
-      ThrowFits(file.path(), "cannot read compressed tile " + std::to_string(row), status);
-    }
-    SKYREG_REQUIRE(RiceTileIsSafe(bytes.data(), bytes.size(), nx, nblock, static_cast<int>(bytepix)),
-                   file.path().string() << ": corrupt tile-compressed image: Rice tile " << row
-                                        << " (" << length << " bytes for " << nx
-                                        << " pixels) does not decode");
-  }
-  if (status) ThrowFits(file.path(), "cannot read the compressed tiles", status);
-}
-
-void CheckCompressedTiles(const FitsFile& file) {
-  int status = 0;
-  int columns = 0;
-  LONGLONG rows = 0;
-  LONGLONG heap_bytes = 0;
-  if (Cfitsio().fits_get_num_cols(file.get(), &columns, &status) ||
-      Cfitsio().fits_get_num_rowsll(file.get(), &rows, &status) ||
-      Cfitsio().fits_read_key(file.get(), TLONGLONG, "PCOUNT", &heap_bytes, nullptr, &status)) {
-    ThrowFits(file.path(), "cannot read the compressed image's table", status);
-  }
-  for (int col = 1; col <= columns; ++col) {
-    int type = 0;
-    LONGLONG repeat = 0, width = 0;
-    if (Cfitsio().fits_get_coltypell(file.get(), col, &type, &repeat, &width, &status)) {
-      ThrowFits(file.path(), "cannot read the compressed image's table", status);
-    }
-    if (type >= 0) continue;  // fixed-length column: inside the table, checked by cfitsio
-    const LONGLONG element_bytes = std::max<LONGLONG>(1, width);
-    for (LONGLONG row = 1; row <= rows; ++row) {
-      LONGLONG length = 0, offset = 0;
-      if (Cfitsio().fits_read_descriptll(file.get(), col, row, &length, &offset, &status)) {
-        ThrowFits(file.path(), "cannot read compressed tile " + std::to_string(row), status);
-      }
-      SKYREG_REQUIRE(length >= 0 && offset >= 0 && length <= heap_bytes &&
-                         offset <= heap_bytes - length * element_bytes,
-                     file.path().string()
-                         << ": corrupt tile-compressed image: tile " << row << " claims "
-                         << length << " elements at heap offset " << offset << " but the heap "
-                         << "holds " << heap_bytes << " bytes (PCOUNT)");
-    }
-  }
-}
-
 }  // namespace
 
 namespace image_internal {
@@ -615,11 +431,10 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   const double stored_bytes = static_cast<double>(g.naxes[0]) * g.naxes[1] * planes *
                               (std::abs(g.bitpix) / 8);
   if (compressed) {
-    CheckCompressedTiles(file);
-    CheckRiceTiles(file);
     constexpr double kCompressedExpansion = 4096;
     CheckDeclaredSize(path, "FITS", g.naxes[0], g.naxes[1], stored_bytes, kCompressedExpansion,
                       "tile-compressed; skyreg accepts at most 4096:1");
+    CheckCompressedImage(file.get(), path);  // every tile, before cfitsio decodes one
   } else {
     LONGLONG header_start = 0, data_start = 0, data_end = 0;
     if (Cfitsio().fits_get_hduaddrll(file.get(), &header_start, &data_start, &data_end, &status)) {

@@ -14,6 +14,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/joint.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
@@ -245,10 +246,7 @@ RegistrationResult RegisterImages(const Rig& rig,
     };
     const int threads =
         std::max(1,
-                 std::min<int>(static_cast<int>(rest.size()),
-                               options.num_threads > 0
-                                   ? options.num_threads
-                                   : static_cast<int>(std::thread::hardware_concurrency())));
+                 std::min<int>(static_cast<int>(rest.size()), ClampThreads(options.num_threads)));
     std::atomic<size_t> cursor{0};
     std::vector<std::exception_ptr> errors(threads);
     auto worker = [&](int t) {
@@ -258,10 +256,7 @@ RegistrationResult RegisterImages(const Rig& rig,
         errors[t] = std::current_exception();
       }
     };
-    std::vector<std::thread> pool;
-    for (int t = 1; t < threads; ++t) pool.emplace_back(worker, t);
-    worker(0);
-    for (std::thread& th : pool) th.join();
+    RunOnThreads(threads, worker);
     for (const std::exception_ptr& error : errors) {
       if (error) std::rethrow_exception(error);
     }

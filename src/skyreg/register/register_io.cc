@@ -12,6 +12,7 @@
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_fields.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -450,7 +451,7 @@ RegistrationRecord RegistrationFromJson(const json& doc, const Rig& rig, const s
   SKYREG_REQUIRE(JsonOptString(doc, "format") == "skyreg-registration",
                  what << ": \"format\" must be \"skyreg-registration\" (is this a registration.json?)");
   SKYREG_REQUIRE(JsonNeedInt(doc, "version", what) == 1,
-                 what << ": version " << doc.at("version").dump() << " is not 1");
+                 what << ": version " << JsonExcerpt(doc.at("version")) << " is not 1");
   RegistrationRecord record;
   record.rig = JsonOptString(doc, "rig");
   record.reference_camera = JsonNeedString(doc, "reference_camera", what);
@@ -505,14 +506,10 @@ RegistrationRecord RegistrationFromJson(const json& doc, const Rig& rig, const s
 }
 
 RegistrationRecord ReadRegistrationFile(const std::filesystem::path& path, const Rig& rig) {
-  std::ifstream in(path);
+  std::ifstream in(path, std::ios::binary);
   SKYREG_REQUIRE(in.good(), path.string() << ": cannot open the registration file");
-  json doc;
-  try {
-    doc = json::parse(in);
-  } catch (const json::parse_error& e) {
-    throw InputError(path.string() + ": not valid JSON: " + e.what());
-  }
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const json doc = ParseJson(text, path.string());
   return RegistrationFromJson(doc, rig, path.string());
 }
 

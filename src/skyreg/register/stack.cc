@@ -8,6 +8,7 @@
 #include <thread>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -15,10 +16,7 @@ namespace {
 
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
-int ThreadCount(int requested) {
-  if (requested > 0) return requested;
-  return std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
-}
+int ThreadCount(int requested) { return ClampThreads(requested); }
 
 // Runs body(row) for rows [0, rows) on n threads.
 template <typename F>
@@ -27,10 +25,7 @@ void ParallelRows(int rows, int threads, F body) {
   auto worker = [&]() {
     for (int r; (r = next.fetch_add(1)) < rows;) body(r);
   };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < std::min(threads, rows); ++t) pool.emplace_back(worker);
-  worker();
-  for (std::thread& th : pool) th.join();
+  RunOnThreads(std::min(threads, rows), [&](int) { worker(); });
 }
 
 // Lanczos-3 kernel L(x) = sinc(x) sinc(x / 3) for |x| < 3.

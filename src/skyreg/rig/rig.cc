@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -88,7 +89,7 @@ class Node {
   int Integer() const {
     SKYREG_REQUIRE(
         value_.is_number_integer(),
-        Where() << "expected an integer, got " << value_.type_name() << " " << value_.dump());
+        Where() << "expected an integer, got " << value_.type_name() << " " << JsonExcerpt(value_));
     const long long number = value_.get<long long>();
     SKYREG_REQUIRE(number >= -(1LL << 30) && number <= (1LL << 30),
                    Where() << "integer out of range: " << number);
@@ -225,7 +226,8 @@ RigCamera ParseCamera(const Node& node,
   camera.cx_px = OptionalNumber(node, "cx_px");
   camera.cy_px = OptionalNumber(node, "cy_px");
   if (node.Has("principal_point_sigma_px")) {
-    camera.principal_point_sigma_px = node.Child("principal_point_sigma_px").Positive();
+    // Ceres weighs the prior by 1 / sigma: 1e-300 made the cost overflow.
+    camera.principal_point_sigma_px = node.Child("principal_point_sigma_px").NumberIn(1e-6, 1e9);
   }
   if (node.Has("distortion")) camera.distortion = ParseDistortion(node.Child("distortion"));
   if (node.Has("parity")) {
@@ -247,6 +249,18 @@ RigCamera ParseCamera(const Node& node,
     camera.mount_offset_deg = angles;
   }
   if (node.Has("pointing")) camera.pointing = ParsePointing(node.Child("pointing"));
+  // The camera model these values make, in the ranges of a real camera (Ceres aborted on a
+  // principal point of 1e9 px; docs/rig-file.md).
+  for (const char* key : {"cx_px", "cy_px"}) {
+    if (!node.Has(key)) continue;
+    const double limit = key[1] == 'x' ? camera.width : camera.height;
+    const double value = node.Child(key).Number();
+    SKYREG_REQUIRE(value >= -limit && value <= 2 * limit,
+                   node.Child(key).Where() << "principal point " << value << " px is far outside "
+                                           << "the image (expected " << -limit << " to "
+                                           << 2 * limit << ")");
+  }
+  camera.NominalIntrinsics().CheckPlausible(node.Where() + "camera \"" + camera.name + "\"");
 
   SKYREG_REQUIRE(!(node.Has("image") && node.Has("images")),
                  node.Where() << "give either image or images, not both");
@@ -432,7 +446,7 @@ Rig ParseRig(const json& document,
   if (root.Has("skyreg_rig_version")) {
     const Node version = root.Child("skyreg_rig_version");
     SKYREG_REQUIRE(version.Integer() == kRigFileVersion,
-                   version.Where() << "unsupported version " << version.value().dump()
+                   version.Where() << "unsupported version " << JsonExcerpt(version.value())
                                    << " (this skyreg reads version " << kRigFileVersion << ")");
   }
   if (root.Has("description")) rig.description = root.Child("description").String();
@@ -492,12 +506,7 @@ Rig ParseRig(const json& document,
 
 Rig ReadRigFile(const std::filesystem::path& path) {
   const std::string text = ReadFileToString(path);
-  json document;
-  try {
-    document = json::parse(text);
-  } catch (const json::parse_error& error) {
-    SKYREG_REQUIRE(false, path.string() << ": not valid JSON: " << error.what());
-  }
+  const json document = ParseJson(text, path.string());
   return ParseRig(document, path.string(), path.parent_path());
 }
 

@@ -1,6 +1,6 @@
 // skyreg/util/cfitsio_api.h: cfitsio, loaded on first use (see shared_library.h for why).
-// Included only by the cfitsio facades (image/fits_io.cc, calibrate/wcs_io.cc); nothing else
-// sees fitsio.h.
+// Included only by the cfitsio facades (image/fits_io.cc and fits_tiles.*, calibrate/wcs_io.cc);
+// nothing else sees fitsio.h.
 //
 // Cfitsio() returns a table of pointers to exactly the cfitsio functions skyreg calls, each of
 // its prototype's type (decltype of the declaration in fitsio.h, so every call is type-checked).
@@ -23,6 +23,7 @@ namespace skyreg {
   X(ffdkinit) /* fits_create_diskfile */ \
   X(ffdkopn)  /* fits_open_diskfile */   \
   X(ffgcno)   /* fits_get_colnum */      \
+  X(ffgcrd)   /* fits_read_card */       \
   X(ffgcv)    /* fits_read_col */        \
   X(ffgdesll) /* fits_read_descriptll */ \
   X(ffgerr)   /* fits_get_errstatus */   \

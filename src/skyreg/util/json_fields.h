@@ -8,6 +8,7 @@
 #include <string>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/json_read.h"
 
 namespace skyreg {
 
@@ -20,27 +21,27 @@ inline const nlohmann::json& JsonNeed(const nlohmann::json& j, const char* key,
 
 inline double JsonNeedNumber(const nlohmann::json& j, const char* key, const std::string& what) {
   const nlohmann::json& v = JsonNeed(j, key, what);
-  SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << v.dump());
+  SKYREG_REQUIRE(v.is_number(), what << ": \"" << key << "\" must be a number, got " << JsonExcerpt(v));
   return v.get<double>();
 }
 
 inline int JsonNeedInt(const nlohmann::json& j, const char* key, const std::string& what) {
   const nlohmann::json& v = JsonNeed(j, key, what);
   SKYREG_REQUIRE(v.is_number_integer(),
-                 what << ": \"" << key << "\" must be an integer, got " << v.dump());
+                 what << ": \"" << key << "\" must be an integer, got " << JsonExcerpt(v));
   return v.get<int>();
 }
 
 inline bool JsonNeedBool(const nlohmann::json& j, const char* key, const std::string& what) {
   const nlohmann::json& v = JsonNeed(j, key, what);
-  SKYREG_REQUIRE(v.is_boolean(), what << ": \"" << key << "\" must be true or false, got " << v.dump());
+  SKYREG_REQUIRE(v.is_boolean(), what << ": \"" << key << "\" must be true or false, got " << JsonExcerpt(v));
   return v.get<bool>();
 }
 
 inline std::string JsonNeedString(const nlohmann::json& j, const char* key,
                                   const std::string& what) {
   const nlohmann::json& v = JsonNeed(j, key, what);
-  SKYREG_REQUIRE(v.is_string(), what << ": \"" << key << "\" must be a string, got " << v.dump());
+  SKYREG_REQUIRE(v.is_string(), what << ": \"" << key << "\" must be a string, got " << JsonExcerpt(v));
   return v.get<std::string>();
 }
 
