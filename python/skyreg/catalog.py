@@ -1,5 +1,6 @@
 """Star catalogues (catalog/catalog.h)."""
 
+import os
 import threading
 
 import numpy as np
@@ -51,11 +52,20 @@ _default_lock = threading.Lock()
 
 
 def default_catalog():
-    """The default catalogue, loaded once per process and shared."""
+    """The default catalogue, loaded once per process and shared.
+
+    Returns
+    -------
+    Catalog
+        The catalogue file named by the environment variable ``SKYREG_CATALOG`` (any format
+        `Catalog` reads, detected from the file) when it is set and not empty, else the
+        embedded default (Debian's KStars ``stars.dat``). Read when first called.
+    """
     global _default
     with _default_lock:
         if _default is None:
-            _default = Catalog()
+            path = os.environ.get("SKYREG_CATALOG", "")
+            _default = Catalog(path) if path else Catalog()
         return _default
 
 
