@@ -1,6 +1,7 @@
 #include "skyreg/batch/batch.h"
 
 #include <fcntl.h>
+#include <sys/file.h>
 #include <glob.h>
 #include <unistd.h>
 
@@ -11,6 +12,7 @@
 #include <condition_variable>
 #include <fstream>
 #include <map>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -27,6 +29,7 @@
 #include "skyreg/util/json_fields.h"
 #include "skyreg/util/json_read.h"
 #include "skyreg/util/threads.h"
+#include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -388,33 +391,79 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
   return line;
 }
 
-std::map<std::string, nlohmann::json> ReadResults(const fs::path& dir) {
-  std::map<std::string, nlohmann::json> out;
-  if (!fs::is_directory(dir)) return out;
+namespace {
+
+// The frame a line is for: "image", or the exact bytes of "image_bytes_hex" when the path is
+// not UTF-8 (Append writes both; "image" then has U+FFFD in place of the invalid bytes).
+std::optional<std::string> LineKey(const nlohmann::json& j) {
+  if (!j.is_object()) return std::nullopt;
+  if (auto hex = j.find("image_bytes_hex"); hex != j.end() && hex->is_string()) {
+    if (std::optional<std::string> bytes = BytesFromHex(hex->get<std::string>())) return bytes;
+  }
+  if (auto image = j.find("image"); image != j.end() && image->is_string()) {
+    return image->get<std::string>();
+  }
+  return std::nullopt;
+}
+
+// Calls `visit(key, line)` for every complete line of every *.jsonl in `dir` (sorted by
+// name), streaming: one line in memory at a time. A last line without its newline (cut by a
+// kill or a full disk) and lines that do not parse are skipped.
+void ForEachResultLine(const fs::path& dir,
+                       const std::function<void(std::string, nlohmann::json)>& visit) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return;
   std::vector<fs::path> files;
-  for (const fs::directory_entry& e : fs::directory_iterator(dir)) {
-    if (e.is_regular_file() && e.path().extension() == ".jsonl") files.push_back(e.path());
+  for (const fs::directory_entry& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec) && e.path().extension() == ".jsonl") files.push_back(e.path());
   }
   std::sort(files.begin(), files.end());
+  std::string text;
   for (const fs::path& file : files) {
     std::ifstream in(file, std::ios::binary);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    size_t begin = 0;
-    while (begin < text.size()) {
-      const size_t end = text.find('\n', begin);
-      if (end == std::string::npos) break;  // a cut last line: not done
+    while (std::getline(in, text)) {
+      if (in.eof()) break;  // no newline after it: a cut last line, not done
       try {
-        nlohmann::json j = ParseJson(std::string_view(text).substr(begin, end - begin),
-                                     file.string());
-        if (j.is_object() && j.contains("image") && j["image"].is_string()) {
-          std::string image = j["image"].get<std::string>();  // before j is moved from
-          out[image] = std::move(j);
-        }
+        nlohmann::json j = ParseJson(text, file.string());
+        if (std::optional<std::string> key = LineKey(j)) visit(std::move(*key), std::move(j));
       } catch (const InputError&) {  // not JSON, or nested too deep: not a result
       }
-      begin = end + 1;
     }
   }
+}
+
+// What a resume keeps of a line: all of it but the registration document and, in the solve
+// document, the per-star lists and any other long array (kept lists are bounded); what the seed
+// reads (SolveRecordFromJson: attitude, camera, hints, rms, ...) and the summary table reads
+// stays. A few kB a frame instead of the whole line.
+nlohmann::json ResumeRecord(nlohmann::json line) {
+  line.erase("registration");
+  if (auto result = line.find("result"); result != line.end() && result->is_object()) {
+    result->erase("stars");
+    for (auto it = result->begin(); it != result->end();) {
+      if (it->is_array() && it->size() > 32) {
+        it = result->erase(it);
+      } else {
+        ++it;
+      }
+    }
+  }
+  return line;
+}
+
+}  // namespace
+
+std::map<std::string, nlohmann::json> ReadResults(const fs::path& dir) {
+  std::map<std::string, nlohmann::json> out;
+  ForEachResultLine(dir, [&](std::string key, nlohmann::json line) { out[key] = std::move(line); });
+  return out;
+}
+
+std::map<std::string, nlohmann::json> ReadResumeState(const fs::path& dir) {
+  std::map<std::string, nlohmann::json> out;
+  ForEachResultLine(dir, [&](std::string key, nlohmann::json line) {
+    out[key] = ResumeRecord(std::move(line));
+  });
   return out;
 }
 
@@ -422,15 +471,46 @@ ResultsWriter::ResultsWriter(const fs::path& path) : path_(path) {
   if (path.has_parent_path()) fs::create_directories(path.parent_path());
   fd_ = ::open(path.c_str(), O_RDWR | O_CREAT | O_APPEND | O_CLOEXEC, 0644);
   SKYREG_REQUIRE(fd_ >= 0, path.string() << ": cannot open for appending: " << std::strerror(errno));
-  // A line cut by a kill (no final newline) is removed: its frame was not finished.
+  // One writer per results file: a second run on the same --out (and shard) would solve every
+  // frame again and write every line twice. The lock goes with the descriptor (a killed run
+  // releases it).
+  if (::flock(fd_, LOCK_EX | LOCK_NB) != 0) {
+    const int error = errno;
+    ::close(fd_);
+    fd_ = -1;
+    SKYREG_REQUIRE(error != EWOULDBLOCK,
+                   path.string() << ": another skyreg batch is writing this file (it holds its "
+                                    "lock); wait for it to finish (a rerun then resumes) or give "
+                                    "another --out");
+    SKYREG_REQUIRE(false, path.string() << ": cannot lock: " << std::strerror(error));
+  }
+  // A line cut by a kill or a full disk (no final newline) is removed: its frame was not
+  // finished. Only the file's tail is read.
   const off_t size = ::lseek(fd_, 0, SEEK_END);
   if (size > 0) {
-    std::ifstream in(path, std::ios::binary);
-    std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-    if (!text.empty() && text.back() != '\n') {
-      const size_t keep = text.rfind('\n') == std::string::npos ? 0 : text.rfind('\n') + 1;
-      SKYREG_REQUIRE(::ftruncate(fd_, static_cast<off_t>(keep)) == 0,
+    char last = '\n';
+    SKYREG_REQUIRE(::pread(fd_, &last, 1, size - 1) == 1,
+                   path.string() << ": cannot read: " << std::strerror(errno));
+    if (last != '\n') {
+      off_t keep = 0;
+      std::vector<char> block(1 << 16);
+      for (off_t end = size; end > 0 && keep == 0;) {
+        const off_t begin = std::max<off_t>(0, end - static_cast<off_t>(block.size()));
+        const ssize_t got = ::pread(fd_, block.data(), static_cast<size_t>(end - begin), begin);
+        SKYREG_REQUIRE(got == end - begin, path.string() << ": cannot read: " << std::strerror(errno));
+        for (ssize_t i = got - 1; i >= 0; --i) {
+          if (block[static_cast<size_t>(i)] == '\n') {
+            keep = begin + i + 1;
+            break;
+          }
+        }
+        end = begin;
+      }
+      SKYREG_REQUIRE(::ftruncate(fd_, keep) == 0,
                      path.string() << ": cannot remove the cut last line: " << std::strerror(errno));
+      warning_ = path.string() + ": the last line was cut (" + std::to_string(size - keep) +
+                 " bytes without a newline: a killed run or a full disk); removed, its frame "
+                 "is solved again";
     }
   }
 }
@@ -439,16 +519,34 @@ ResultsWriter::~ResultsWriter() {
   if (fd_ >= 0) ::close(fd_);
 }
 
-void ResultsWriter::Append(const nlohmann::json& line) {
-  const std::string text = line.dump() + "\n";
+void ResultsWriter::Append(const nlohmann::json& line_in) {
+  // A file name that is not UTF-8 cannot be a JSON string: "image" gets U+FFFD for the bad
+  // bytes and "image_bytes_hex" the exact bytes (the resume key); no dump may throw.
+  const nlohmann::json* line = &line_in;
+  nlohmann::json copy;
+  if (auto image = line_in.find("image");
+      image != line_in.end() && image->is_string() && !IsValidUtf8(image->get_ref<const std::string&>())) {
+    copy = line_in;
+    copy["image_bytes_hex"] = HexBytes(image->get_ref<const std::string&>());
+    line = &copy;
+  }
+  const std::string text =
+      line->dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
   std::lock_guard<std::mutex> lock(mutex_);
+  // The line is written whole or not at all: a short write (disk full) is retried, and when
+  // the rest cannot be written the part that was is cut off again (we hold the file's lock, so
+  // its end is ours).
+  const off_t start = ::lseek(fd_, 0, SEEK_END);
   size_t written = 0;
-  // One write() for the whole line; a short write (disk full, signal) is completed, and a cut
-  // line left by a kill is removed by the next writer.
   while (written < text.size()) {
     const ssize_t n = ::write(fd_, text.data() + written, text.size() - written);
     if (n < 0 && errno == EINTR) continue;
-    SKYREG_REQUIRE(n > 0, path_.string() << ": write failed: " << std::strerror(errno));
+    if (n <= 0) {
+      const int error = n < 0 ? errno : ENOSPC;
+      if (start >= 0 && written > 0) (void)::ftruncate(fd_, start);
+      SKYREG_REQUIRE(false, path_.string() << ": write failed (" << std::strerror(error)
+                                           << "); the line was not written");
+    }
     written += static_cast<size_t>(n);
   }
 }

@@ -27,17 +27,20 @@
 //   (timings aside).
 // Shards: --shard K/N takes the chains whose number c (0-based, in order of their first
 //   frame) has c % N == K - 1, so chains are never split between shards.
-// Output: DIR/<name>.jsonl, one JSON object per line, written with ONE write() on an O_APPEND
-//   descriptor under a process-wide mutex (lines never interleave); a file whose last line
-//   was cut by a kill is truncated back to its last complete line when it is opened again.
+// Output: DIR/<name>.jsonl, one JSON object per line, written whole or not at all on an
+//   O_APPEND descriptor under a process-wide mutex (lines never interleave), by one process at
+//   a time (an exclusive flock; a second run on the same file is refused); a file whose last
+//   line was cut by a kill or a full disk is truncated back to its last complete line, with a
+//   warning, when it is opened again.
 //   Line: {"image": absolute path, "solved": bool, "reason", "summary", "camera", "index"
 //   (position in the manifest), "chain", "seed": {...}, "identified", "rms_residual_px",
 //   "time_ms" (this frame's wall time), "result": the solve document (solve/solve_json.h,
 //   without its per-star list unless BatchOptions::stars)}; an image that cannot be read is
 //   a line with solved false, reason "error" and "error": the message (an InternalError met
 //   on a frame likewise, with reason "internal error": one bad frame never stops the run).
-// Resume: every *.jsonl in DIR is read first; a frame whose absolute image path has a line is
-//   not solved again (its line still seeds the next frame of its chain).
+// Resume: every *.jsonl in DIR is streamed first, keeping a few kB per done frame
+//   (ReadResumeState: no star lists); a frame whose absolute image path has a line is not
+//   solved again (its line still seeds the next frame of its chain).
 // Threads: one budget of `threads` (0 = hardware threads) split between `jobs` concurrent
 //   chains (0 = as many as the budget, at most the number of chains) and each solve's detection
 //   threads (threads / jobs, at least 1): never more runnable threads than the budget.
@@ -112,10 +115,22 @@ nlohmann::json SolveFrame(const BatchFrame& frame,
                           const Catalog& catalog);
 
 // Every complete line of every *.jsonl in `dir`, by "image" (a later line for the same image
-// replaces an earlier one; lines that do not parse are skipped). Missing dir: empty.
+// replaces an earlier one; lines that do not parse and a cut last line are skipped; a line
+// with "image_bytes_hex" is keyed by those exact bytes). Missing dir: empty. Streams the files
+// but keeps every whole line: for a resume use ReadResumeState.
 std::map<std::string, nlohmann::json> ReadResults(const std::filesystem::path& dir);
+// The same keys, each with only what a resume needs (the line without its registration
+// document, its solve document without the per-star lists or any other array of more than 32
+// entries; what seeds the next frame and the summary table stays): what RunBatch takes as
+// `done`.
+std::map<std::string, nlohmann::json> ReadResumeState(const std::filesystem::path& dir);
 
-// Appends JSON lines to one file (created with its folder; a cut last line is removed first).
+// Appends JSON lines to one file (created with its folder). One writer per file: the
+// constructor takes an exclusive lock (flock) on it and throws InputError when another process
+// holds it (a second run on the same output). A cut last line (no newline) is removed first and
+// said in warning(). Each line is written whole or not at all (a failed write is cut off again
+// and throws). An "image" that is not UTF-8 is written with U+FFFD for the invalid bytes and
+// the exact bytes in "image_bytes_hex".
 class ResultsWriter {
  public:
   explicit ResultsWriter(const std::filesystem::path& path);
@@ -124,9 +139,12 @@ class ResultsWriter {
   ResultsWriter& operator=(const ResultsWriter&) = delete;
   void Append(const nlohmann::json& line);  // one write(); throws InputError on failure
   const std::filesystem::path& path() const { return path_; }
+  // Non-empty when the constructor removed a cut last line (for the user to see).
+  const std::string& warning() const { return warning_; }
 
  private:
   std::filesystem::path path_;
+  std::string warning_;
   int fd_ = -1;
   std::mutex mutex_;
 };

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <fstream>
 #include <set>
 
@@ -136,6 +137,67 @@ TEST_F(BatchTest, WriterRemovesACutLastLineAndReaderSkipsIt) {
   const auto results = ReadResults(dir_ / "out");
   ASSERT_EQ(results.size(), 3u);
   EXPECT_TRUE(results.at("/c")["solved"].get<bool>());
+}
+
+TEST_F(BatchTest, ASecondWriterOnTheSameFileIsRefused) {
+  const fs::path file = dir_ / "out" / "results.jsonl";
+  {
+    ResultsWriter first(file);
+    first.Append({{"image", "/a"}});
+    try {
+      ResultsWriter second(file);  // a second run on the same --out
+      FAIL() << "no exception";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("another skyreg batch"), std::string::npos) << e.what();
+    }
+    first.Append({{"image", "/b"}});
+  }
+  ResultsWriter rerun(file);  // sequential: resumes
+  EXPECT_TRUE(rerun.warning().empty());
+  EXPECT_EQ(ReadResults(dir_ / "out").size(), 2u);
+}
+
+TEST_F(BatchTest, ACutLineIsReportedAndResumeKeepsOnlyWhatItNeeds) {
+  const fs::path file = dir_ / "out" / "results.jsonl";
+  nlohmann::json big = {{"image", "/a"}, {"solved", true}, {"seed", {{"seeded", false}}},
+                        {"time_ms", 5.0},
+                        {"result", {{"attitude", {{"cam_from_icrs", {1, 0, 0, 0}}}},
+                                    {"camera", {{"focal_mm", 50.0}}},
+                                    {"hints", {{"pixel_um", 9.0}}},
+                                    {"stars", nlohmann::json::array()}}}};
+  for (int i = 0; i < 1000; ++i) big["result"]["stars"].push_back({{"u_px", i}, {"v_px", i}});
+  {
+    ResultsWriter w(file);
+    w.Append(big);
+  }
+  std::ofstream(file, std::ios::app) << "{\"image\": \"/b\", \"sol";  // a full disk
+  const auto state = ReadResumeState(dir_ / "out");
+  ASSERT_EQ(state.size(), 1u);
+  const nlohmann::json& kept = state.at("/a");
+  EXPECT_FALSE(kept["result"].contains("stars"));
+  EXPECT_EQ(kept["result"]["camera"]["focal_mm"], 50.0);
+  EXPECT_EQ(kept["result"]["hints"]["pixel_um"], 9.0);
+  EXPECT_EQ(kept["seed"]["seeded"], false);
+  EXPECT_LT(kept.dump().size(), 300u);
+  ResultsWriter w(file);
+  EXPECT_NE(w.warning().find("last line was cut"), std::string::npos) << w.warning();
+  std::ifstream in(file);
+  const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  EXPECT_EQ(text.back(), '\n');
+  EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1);
+}
+
+TEST_F(BatchTest, ANameThatIsNotUtf8IsWrittenLosslessly) {
+  const fs::path file = dir_ / "out" / "results.jsonl";
+  const std::string latin1 = "/night/caf\xe9.fits";
+  {
+    ResultsWriter w(file);
+    w.Append({{"image", latin1}, {"solved", false}});  // nlohmann's dump() would throw
+  }
+  const auto results = ReadResults(dir_ / "out");
+  ASSERT_EQ(results.count(latin1), 1u);  // keyed by the exact bytes: a rerun skips it
+  EXPECT_EQ(results.at(latin1)["image_bytes_hex"], "2f6e696768742f636166e92e66697473");
+  EXPECT_EQ(results.at(latin1)["image"], "/night/caf\xef\xbf\xbd.fits");  // U+FFFD
 }
 
 TEST_F(BatchTest, AnUnreadableFrameIsALineWithItsError) {

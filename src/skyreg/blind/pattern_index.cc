@@ -296,8 +296,11 @@ uint32_t PatternSlot(const std::array<int32_t, 5>& bins, uint32_t mask) {
   return static_cast<uint32_t>(h) & mask;
 }
 
-void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& options,
-                       const std::filesystem::path& path) {
+namespace {
+
+// The index file's bytes (BuildPatternIndex writes them; OpenOrBuildDefaultIndex keeps them in
+// memory when the cache cannot be written).
+std::string PatternIndexBytes(const Catalog& catalog, const PatternIndexBuildOptions& options) {
   options.Check();
   SKYREG_REQUIRE(!catalog.empty(), "BuildPatternIndex: the catalogue is empty");
   Stopwatch watch;
@@ -372,7 +375,14 @@ void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& o
     out.append(reinterpret_cast<const char*>(band.table.data()), band.table.size() * sizeof(uint32_t));
   }
   SKYREG_CHECK(out.size() == header.file_bytes, "layout");
-  WriteFileAtomically(path, out);
+  return out;
+}
+
+}  // namespace
+
+void BuildPatternIndex(const Catalog& catalog, const PatternIndexBuildOptions& options,
+                       const std::filesystem::path& path) {
+  WriteFileAtomically(path, PatternIndexBytes(catalog, options));
 }
 
 PatternIndex::PatternIndex(PatternIndex&& other) noexcept { *this = std::move(other); }
@@ -410,6 +420,22 @@ PatternIndex PatternIndex::Open(const std::filesystem::path& path) {
   void* map = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
   ::close(fd);
   SKYREG_REQUIRE(map != MAP_FAILED, path.string() << ": cannot map pattern index: " << std::strerror(errno));
+  return FromMapping(map, size, path);
+}
+
+PatternIndex PatternIndex::FromBytes(std::string_view bytes, const std::filesystem::path& name) {
+  SKYREG_REQUIRE(bytes.size() >= sizeof(FileHeader), name.string() << ": pattern index of "
+                                                                   << bytes.size() << " bytes");
+  // An anonymous mapping, so that the destructor's munmap serves both kinds.
+  void* map = mmap(nullptr, bytes.size(), PROT_READ | PROT_WRITE, MAP_PRIVATE | MAP_ANONYMOUS, -1, 0);
+  SKYREG_REQUIRE(map != MAP_FAILED,
+                 name.string() << ": no memory for the pattern index: " << std::strerror(errno));
+  std::memcpy(map, bytes.data(), bytes.size());
+  ::mprotect(map, bytes.size(), PROT_READ);
+  return FromMapping(map, bytes.size(), name);
+}
+
+PatternIndex PatternIndex::FromMapping(void* map, size_t size, const std::filesystem::path& path) {
   PatternIndex index;
   index.data_ = static_cast<const unsigned char*>(map);
   index.size_ = size;  // unmapped by the destructor if validation throws
@@ -596,10 +622,16 @@ std::filesystem::path PatternIndexPathFor(const Catalog& catalog) {
 }
 
 PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog) {
-  const std::filesystem::path path = PatternIndexPathFor(catalog);
   const PatternIndexBuildOptions defaults;
+  std::filesystem::path path;
+  std::string not_written;
+  try {
+    path = PatternIndexPathFor(catalog);  // creates CacheDir(); may fail (read-only home)
+  } catch (const InputError& e) {
+    not_written = e.what();
+  }
   std::error_code ec;
-  if (std::filesystem::exists(path, ec)) {
+  if (not_written.empty() && std::filesystem::exists(path, ec)) {
     try {
       PatternIndex index = PatternIndex::Open(path);
       index.CheckCatalog(catalog);
@@ -615,9 +647,23 @@ PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog) {
       // damaged or foreign: rebuilt below
     }
   }
-  BuildPatternIndex(catalog, defaults, path);
-  PatternIndex index = PatternIndex::Open(path);
+  const std::string bytes = PatternIndexBytes(catalog, defaults);
+  if (not_written.empty()) {
+    try {
+      WriteFileAtomically(path, bytes);
+      PatternIndex index = PatternIndex::Open(path);
+      index.CheckCatalog(catalog);
+      return index;
+    } catch (const InputError& e) {
+      not_written = e.what();
+    }
+  }
+  // The cache cannot be written (read-only home on a cluster node, full disk): the index
+  // lives in memory for this process, as the catalogue cache does (catalog.h).
+  PatternIndex index = PatternIndex::FromBytes(
+      bytes, path.empty() ? std::filesystem::path("pattern index (in memory)") : path);
   index.CheckCatalog(catalog);
+  index.info_.cache_status = "not written (in memory, rebuilt by every process): " + not_written;
   return index;
 }
 

@@ -42,6 +42,7 @@
 #include <filesystem>
 #include <span>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace skyreg {
@@ -86,6 +87,9 @@ struct PatternIndexInfo {
   uint64_t catalog_star_count = 0;
   PatternIndexBuildOptions options;
   double build_seconds = 0;      // wall time of the build that wrote the file
+  // "" for a file; "not written (in memory ...): <why>" when OpenOrBuildDefaultIndex could not
+  // write the cache and built the index in memory (a warning for the user).
+  std::string cache_status;
   std::vector<PatternBandInfo> bands;
   uint64_t pattern_count = 0;    // all bands
   // Several lines: header, then one line per band.
@@ -113,6 +117,8 @@ class PatternIndex {
  public:
   // Maps the file read-only and validates it (see CONTRACT). Throws InputError.
   static PatternIndex Open(const std::filesystem::path& path);
+  // The same checks on an index image held in memory (copied; `name` for messages).
+  static PatternIndex FromBytes(std::string_view bytes, const std::filesystem::path& name);
 
   PatternIndex() = default;
   PatternIndex(PatternIndex&& other) noexcept;
@@ -149,6 +155,8 @@ class PatternIndex {
   std::span<const PatternRecord> Slot(size_t b, uint32_t slot) const;
 
   [[noreturn]] void ThrowStarRange(uint32_t i) const;
+  static PatternIndex FromMapping(void* map, size_t size, const std::filesystem::path& path);
+  friend PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog);
 
   PatternIndexInfo info_;
   const float* star_xyz_ = nullptr;
@@ -188,8 +196,10 @@ bool PatternIndex::ForEachNear(size_t b, const std::array<double, 5>& key, doubl
 std::filesystem::path PatternIndexPathFor(const Catalog& catalog);
 
 // Opens PatternIndexPathFor(catalog); builds it with default options first when it is absent,
-// unreadable, of another version or of another catalogue. Throws InputError when it cannot be
-// built or written.
+// unreadable, of another version or of another catalogue. When the cache cannot be written
+// (no cache directory, read-only, full), the index is built in memory instead and
+// Info().cache_status says so (the caller shows it as a warning). Throws InputError only when
+// it cannot be built.
 PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog);
 
 }  // namespace skyreg

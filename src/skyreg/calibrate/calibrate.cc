@@ -4,9 +4,11 @@
 #include <ceres/ceres.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <memory>
 #include <sstream>
+#include <string>
 
 #include "skyreg/calibrate/calibrate_report.h"
 #include "skyreg/calibrate/reprojection_problem.h"
@@ -372,6 +374,57 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   calibrate_internal::FillCamFromIcrs(problem, &result);
   calibrate_internal::FillUncertainty(problem, solved_set, &result);
   return result;
+}
+
+std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
+  if (!intrinsics.HasDistortion()) return {};
+  const std::array<double, IntrinsicsLayout::kNumParams> params = intrinsics.Params();
+  const double fx = std::abs(intrinsics.fx), fy = std::abs(intrinsics.fy);
+  const double half_diagonal_px = 0.5 * std::hypot(intrinsics.width, intrinsics.height);
+  auto describe = [&](const char* what, double u, double v) {
+    std::ostringstream os;
+    os << "the fitted distortion (k1 " << intrinsics.k1 << ", k2 " << intrinsics.k2 << ", k3 "
+       << intrinsics.k3 << ", p1 " << intrinsics.p1 << ", p2 " << intrinsics.p2 << ") " << what
+       << " at pixel (" << std::lround(u) << ", " << std::lround(v)
+       << "): implausible for a lens (too few or badly placed stars)";
+    return os.str();
+  };
+  // Radial profile from the centre to beyond the farthest corner (normalised radius).
+  double r_max = 0;
+  for (double u : {-0.5, intrinsics.width - 0.5}) {
+    for (double v : {-0.5, intrinsics.height - 0.5}) {
+      r_max = std::max(r_max, std::hypot((u - intrinsics.cx) / fx, (v - intrinsics.cy) / fy));
+    }
+  }
+  for (int k = 1; k <= 64; ++k) {
+    const double r = 1.05 * r_max * k / 64, r2 = r * r;
+    const double slope = 1 + r2 * (3 * intrinsics.k1 + r2 * (5 * intrinsics.k2 + r2 * 7 * intrinsics.k3));
+    if (!(slope > 0)) {
+      return describe("folds back (radial profile not increasing)", intrinsics.cx + r * fx,
+                      intrinsics.cy);
+    }
+  }
+  constexpr int kGrid = 17;
+  for (int j = 0; j < kGrid; ++j) {
+    for (int i = 0; i < kGrid; ++i) {
+      const double u = -0.5 + intrinsics.width * i / (kGrid - 1.0);
+      const double v = -0.5 + intrinsics.height * j / (kGrid - 1.0);
+      const Eigen::Vector3d ray = intrinsics.CamFromImg(Eigen::Vector2d(u, v));
+      if (!ray.allFinite() || !(ray.z() > 0)) return describe("cannot be inverted", u, v);
+      const double xn = ray.x() / ray.z(), yn = ray.y() / ray.z();
+      if (!IsDistortionValid(params.data(), xn, yn)) return describe("is not monotonic", u, v);
+      // The shift: where the pixel would be without distortion.
+      const double shift_px = std::hypot(intrinsics.fx * xn + intrinsics.cx - u,
+                                         intrinsics.fy * yn + intrinsics.cy - v);
+      if (shift_px > kMaxDistortionShiftFraction * half_diagonal_px) {
+        std::ostringstream what;
+        what << "moves a pixel by " << std::lround(shift_px) << " px (more than "
+             << kMaxDistortionShiftFraction * 100 << " % of the half diagonal)";
+        return describe(what.str().c_str(), u, v);
+      }
+    }
+  }
+  return {};
 }
 
 }  // namespace skyreg

@@ -253,4 +253,14 @@ struct CalibrationResult {
 CalibrationResult Calibrate(const CalibrationProblem& problem,
                             const CalibrateOptions& options = {});
 
+// Why a fitted distortion cannot be a lens's (empty when it can): over the whole image (a
+// 17 x 17 grid of pixels, edges and corners included) the model must be invertible (every
+// pixel has a ray), monotonic (the radial profile r (1 + k1 r^2 + k2 r^4 + k3 r^6) increasing
+// from the centre out to the farthest corner, and a positive Jacobian determinant at every grid
+// point) and move no pixel by more than kMaxDistortionShiftFraction of the image's half
+// diagonal. A fit on too few or badly placed stars (k2 = -77 from a frame with 30 % blank
+// pixels) fails this, and the solve says "not solved" with this reason instead of reporting it.
+inline constexpr double kMaxDistortionShiftFraction = 0.25;
+std::string ImplausibleDistortion(const Intrinsics& intrinsics);
+
 }  // namespace skyreg

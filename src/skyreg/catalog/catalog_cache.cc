@@ -58,6 +58,7 @@ struct ImageHeader {
   uint32_t reserved;
   uint64_t fingerprint;  // PositionFingerprint() of the records (Catalog::fingerprint)
   Section sections[kSectionCount];
+  uint64_t data_checksum;  // DataChecksum() of the large sections (star records, cell tables)
   uint64_t checksum;  // ChecksumOf(header before this field + the small sections)
 };
 
@@ -116,6 +117,40 @@ uint64_t HeaderChecksum(std::string_view image, const ImageHeader& h) {
     sum = Mix(sum, image.substr(h.sections[s].offset, h.sections[s].bytes));
   }
   return sum;
+}
+
+// Checksum of the large sections (the star records, strings and cell tables: ~16 MB for the
+// KStars catalogue), verified on every map so that a damaged record is a rebuild, not a solve
+// that is silently off. Four independent lanes of xxHash64's round (so the multiplies overlap:
+// a few GB/s, the read of the pages dominates); written here because none of the project's
+// libraries offers a fast non-cryptographic hash. Guards against accidents, not adversaries.
+uint64_t DataChecksum(std::string_view image, const ImageHeader& h) {
+  constexpr uint64_t kP1 = 0x9E3779B185EBCA87ull, kP2 = 0xC2B2AE3D27D4EB4Full;
+  auto round = [](uint64_t acc, uint64_t w) {
+    acc += w * kP2;
+    acc = (acc << 31) | (acc >> 33);
+    return acc * kP1;
+  };
+  uint64_t lane[4] = {kP1 + kP2, kP2, 0, 0 - kP1};
+  uint64_t total = 0;
+  for (SectionId s : {kRecords, kStrings, kCellStar, kCellXyz, kCellMag}) {
+    const std::string_view bytes = image.substr(h.sections[s].offset, h.sections[s].bytes);
+    const char* p = bytes.data();
+    size_t i = 0;
+    for (; i + 32 <= bytes.size(); i += 32) {
+      uint64_t w[4];
+      std::memcpy(w, p + i, 32);
+      for (int k = 0; k < 4; ++k) lane[k] = round(lane[k], w[k]);
+    }
+    for (; i < bytes.size(); ++i) lane[0] = round(lane[0], static_cast<unsigned char>(p[i]) + 1);
+    total += bytes.size();
+  }
+  uint64_t sum = ((lane[0] << 1) | (lane[0] >> 63)) + ((lane[1] << 7) | (lane[1] >> 57)) +
+                 ((lane[2] << 12) | (lane[2] >> 52)) + ((lane[3] << 18) | (lane[3] >> 46));
+  sum ^= total;
+  sum ^= sum >> 33;
+  sum *= kP2;
+  return sum ^ (sum >> 29);
 }
 
 // Reads `bytes` at `offset` of an open file into `out` (appends); false on a short read.
@@ -391,6 +426,7 @@ std::string BuildCatalogImage(std::vector<Star> stars, const CatalogCacheKey& ke
   section(kCellMag, cell_mag.data(), n * sizeof(float));
   Align8(out);
   h.file_bytes = out.size();
+  h.data_checksum = DataChecksum(out, h);
   std::memcpy(out.data(), &h, sizeof(h));
   h.checksum = HeaderChecksum(out, h);
   std::memcpy(out.data(), &h, sizeof(h));
@@ -497,6 +533,10 @@ bool CatalogData::Validate(const CatalogCacheKey* expected, std::string* reason)
   }
   if (HeaderChecksum(b, *h) != h->checksum) {
     *reason = "damaged (checksum)";
+    return false;
+  }
+  if (DataChecksum(b, *h) != h->data_checksum) {
+    *reason = "damaged (star records or cell tables: checksum)";
     return false;
   }
   auto at = [&](SectionId s) { return b.data() + h->sections[s].offset; };

@@ -23,13 +23,15 @@
 //   kCellStar     u32[n]          star index, cell-ordered (magnitude order inside a cell)
 //   kCellXyz      f64[3n]         unit vectors, cell-ordered
 //   kCellMag      f32[n]          magnitudes, cell-ordered
-// Validation on open (O(1) in the star count): magic, version, endianness, header size, the
-// file's size, every section's offset/alignment/size against the counts, the band and cell
-// tables (bounded: at most kMaxCells cells), and a checksum over the header, the path, the band
-// and the band/cell tables. The bulk arrays (records, strings, cell_star/xyz/mag) are NOT
-// checksummed (that would read the whole file); every access to them is bounds-checked
-// instead (a string offset past the table reads as empty, a cell entry naming a star past the
-// end is skipped), so a damaged file can give wrong stars but never a crash or an over-read.
+// Validation on open: magic, version, endianness, header size, the file's size, every
+// section's offset/alignment/size against the counts, the band and cell tables (bounded: at
+// most kMaxCells cells), a checksum over the header, the path, the band and the band/cell
+// tables, and a second checksum (data_checksum, 4-lane xxHash64 rounds) over the bulk arrays
+// (records, strings, cell_star/xyz/mag), so that a damaged star record is caught (the cache is
+// rebuilt from the source, status "rebuilt: damaged ...") instead of giving a solve that is
+// silently off. That reads the whole file on every open (measured in docs/catalog.md). Every
+// access to the bulk arrays is bounds-checked as well (a string offset past the table reads as
+// empty, a cell entry naming a star past the end is skipped): never a crash or an over-read.
 // The file is only ever written whole and renamed into place (WriteFileAtomically), so a torn
 // write cannot happen; truncation changes the size and is caught.
 // Bump kCatalogCacheVersion whenever the layout or the meaning of any reader's output changes.
@@ -46,7 +48,7 @@
 
 namespace skyreg::catalog_internal {
 
-inline constexpr uint32_t kCatalogCacheVersion = 3;
+inline constexpr uint32_t kCatalogCacheVersion = 4;  // 4: checksum of the star records
 // Largest cone-index cell count accepted on open (the builder makes at most ~165k cells).
 inline constexpr uint64_t kMaxCells = 1u << 22;
 

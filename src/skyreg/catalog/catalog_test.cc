@@ -356,6 +356,7 @@ TEST(CatalogImage, DamagedImagesAreRefusedNeverRead) {
     for (uint32_t i : data->Cone(1.0, 0.2, 0.5, 99)) EXPECT_LT(i, data->size());
     return 1;
   };
+  const auto original = catalog_internal::CatalogData::Open(image, nullptr, &reason);
   int opened = 0;
   for (size_t len = 0; len < image.size(); len += 7) opened += exercise(image.substr(0, len));
   EXPECT_EQ(opened, 0);  // any truncation changes the size
@@ -363,9 +364,36 @@ TEST(CatalogImage, DamagedImagesAreRefusedNeverRead) {
   for (int trial = 0; trial < 2000; ++trial) {
     std::string bytes = image;
     bytes[rng() % bytes.size()] ^= static_cast<char>(1 + rng() % 255);
-    opened += exercise(bytes);
+    if (exercise(bytes) == 0) continue;
+    // Only a flip in the alignment padding between sections may open, and then every star
+    // reads as before: the star records and cell tables are checksummed too (issue 25).
+    ++opened;
+    auto data = catalog_internal::CatalogData::Open(bytes, nullptr, &reason);
+    ASSERT_NE(data, nullptr);
+    for (uint32_t i = 0; i < data->size(); ++i) {
+      const Star a = data->StarAt(i), b = original->StarAt(i);
+      EXPECT_TRUE(a.ra_rad == b.ra_rad && a.dec_rad == b.dec_rad && a.mag == b.mag && a.id == b.id)
+          << "trial " << trial << " star " << i;
+    }
   }
-  EXPECT_GT(opened, 0);  // corruption of the bulk arrays is not detected, only survived
+  EXPECT_LT(opened, 40);  // padding is well under 1 % of the image
+}
+
+TEST_F(CacheTest, ADamagedStarRecordIsCaughtAndRebuilt) {
+  const Catalog built = LoadCatalogCached(source_);
+  const std::string bytes = ReadFileToString(CachePath());
+  // The brightest star's ra_rad, as stored in its record (the only place it is stored: the cone
+  // index holds unit vectors): one mantissa byte changed moves the star by arcminutes.
+  const double ra_rad = built.ra_rad(0);
+  const size_t at = bytes.find(std::string(reinterpret_cast<const char*>(&ra_rad), sizeof(ra_rad)));
+  ASSERT_NE(at, std::string::npos);
+  std::string damaged = bytes;
+  damaged[at + 4] ^= 0x10;
+  WriteFileAtomically(CachePath(), damaged);
+  const Catalog again = LoadCatalogCached(source_);
+  EXPECT_THAT(again.Info().cache_status, ::testing::HasSubstr("rebuilt: damaged (star records"));
+  EXPECT_EQ(again.ra_rad(0), ra_rad);
+  EXPECT_EQ(LoadCatalogCached(source_).Info().cache_status, "hit");
 }
 
 TEST_F(CacheTest, UnwritableCacheIsNotAnError) {

@@ -100,10 +100,13 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   frames = manifest ? ReadManifest(a.inputs[0]) : FramesFromPatterns(a.inputs);
   PlanChains(frames, options.chain_length);
   const std::vector<BatchFrame> shard = SelectShard(frames, shard_k, shard_n);
-  const std::map<std::string, nlohmann::json> done = ReadResults(a.out);
   const std::string name = shard_n == 1 ? "results.jsonl"
                                         : "results-" + std::to_string(shard_k) + "of" + std::to_string(shard_n) + ".jsonl";
+  // The writer first: it locks its file (a second run on this --out is refused here) and
+  // removes a cut last line before the done frames are read.
   ResultsWriter writer(fs::path(a.out) / name);
+  if (!writer.warning().empty()) std::fprintf(stderr, "skyreg batch: warning: %s\n", writer.warning().c_str());
+  const std::map<std::string, nlohmann::json> done = ReadResumeState(a.out);
 
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog_path);
   const bool tty = !a.no_progress && ::isatty(STDERR_FILENO);
@@ -150,7 +153,7 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   if (tty && run.interrupted) std::fprintf(stderr, "\n");
 
   // The table over every frame of this shard that has a line.
-  const std::map<std::string, nlohmann::json> all = ReadResults(a.out);
+  const std::map<std::string, nlohmann::json> all = ReadResumeState(a.out);
   std::vector<nlohmann::json> lines;
   for (const BatchFrame& f : shard) {
     auto it = all.find(f.image);
@@ -184,7 +187,9 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
       "Input: one manifest (a path per line, or {\"image\", \"camera\", \"hints\"} JSON lines) or\n"
       "image paths / globs. Docs: docs/batch.md. Exit 0 all solved, 1 some not, 2 error, 130\n"
       "interrupted.");
-  sub->add_option("inputs", args->inputs, "MANIFEST, or image files / glob patterns")->required();
+  sub->add_option("inputs", args->inputs, "MANIFEST, or image files / glob patterns")
+      ->required()
+      ->check(InputPath("input"));
   sub->add_option("--out", args->out, "Output folder (results*.jsonl)")->required();
   sub->add_option("--jobs", args->jobs, "Frames solved at once (0 = the thread budget)")->check(Count());
   sub->add_option("--threads", args->threads,
@@ -202,7 +207,8 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
   // The unseeded solves' options: the same flags as `skyreg solve` (solve/solve_options_table.h).
   AddSolveOptionFlags(sub, &args->solve);
   sub->add_option("--catalog", args->catalog_path, "Star catalogue (default KStars stars.dat, cached)")
-      ->check(NonEmpty());
+      ->check(NonEmpty())
+      ->check(InputPath("--catalog"));
   sub->add_flag("--blind",
                 args->blind,
                 "Solve frames blind (no pointing hint); frames seeded from the previous one are "

@@ -12,6 +12,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
+#include "skyreg/util/json_fields.h"
 
 namespace skyreg::cli {
 namespace {
@@ -43,7 +44,7 @@ void RunDetect(const DetectArgs& args, int& exit_code) {
   const DetectionResult all = DetectStars(image, with_rejected);
   const DetectionResult result = ReportedStars(all, options);
   if (!args.json_path.empty()) {
-    const std::string text = DetectionToJson(args.image, options, result).dump(1) + "\n";
+    const std::string text = DumpJson(DetectionToJson(args.image, options, result), 1) + "\n";
     if (args.json_path == "-") {
       std::cout << text;
     } else {
@@ -61,11 +62,13 @@ void AddDetectCommand(CLI::App& app, int& exit_code) {
   auto args = std::make_shared<DetectArgs>();
   CLI::App* sub = app.add_subcommand(
       "detect", "Find stars in an image (FITS, TIFF, PNG, JPEG, camera raw) and measure them");
-  sub->add_option("IMAGE", args->image, "Image file")->required();
+  sub->add_option("IMAGE", args->image, "Image file")->required()->check(InputPath("image"));
   sub->add_option("--json", args->json_path,
-                  "Write the star list as JSON (docs/detect-json.md); '-' for stdout");
+                  "Write the star list as JSON (docs/detect-json.md); '-' for stdout")
+      ->check(OutputPath("--json", true));
   sub->add_option("--overlay", args->overlay_path,
-                  "Write a PNG preview with every detection circled and rejects crossed");
+                  "Write a PNG preview with every detection circled and rejects crossed")
+      ->check(OutputPath("--overlay"));
   sub->add_option("--threshold", args->options.threshold_sigma,
                   "Detection threshold in sigma of the matched-filtered image")
       ->capture_default_str()

@@ -44,7 +44,8 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
   CLI::App* build = idx->add_subcommand(
       "build", "Build a pattern index from a catalogue (4-star patterns, multi-scale, whole sky)");
   build->add_option("--catalog", build_args->catalog_path,
-                    "Catalogue file (default: the KStars stars.dat of kstars-data)");
+                    "Catalogue file (default: the KStars stars.dat of kstars-data)")
+      ->check(InputPath("--catalog"));
   build->add_option("--format", build_args->format,
                     "auto, kstars, kstars-binary, hip1, hip2, tycho2 or csv (default auto)");
   build->add_option("--fov-min-deg", build_args->options.fov_min_deg,
@@ -59,7 +60,9 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
   build->add_option("--neighbours", build_args->options.neighbours_per_star,
                     "Neighbours each star forms patterns with (default 6)")
       ->check(Count(1000));
-  build->add_option("--out", build_args->out, "Index file to write (atomically)")->required();
+  build->add_option("--out", build_args->out, "Index file to write (atomically)")
+      ->required()
+      ->check(OutputPath("--out"));
   build->callback([build_args, &exit_code]() {
     build_args->options.Check();
     Stopwatch watch;

@@ -34,6 +34,7 @@ struct RegisterArgs {
 
 void RunRegister(const RegisterArgs& a, int& exit_code) {
   const Rig rig = ReadRigFile(a.rig);
+  RegisterRigImagesAsInputs(rig);  // no output may replace one (util/output_file.h)
   const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
   RegisterOptions options;
   options.solve.pointing_tolerance_deg = a.pointing_tol_deg;
@@ -132,7 +133,9 @@ void AddRegisterCommand(CLI::App& app, int& exit_code) {
       "Solve every camera of a rig from the stars (the first solution seeds the others), register\n"
       "them in one joint fit and write registration.json, per-view solutions and WCS files and\n"
       "PNGs into --out (docs/register.md). Exit 0 registered, 1 nothing solved, 2 error.");
-  sub->add_option("rig", args->rig, "Rig file (docs/rig-file.md) with image paths")->required();
+  sub->add_option("rig", args->rig, "Rig file (docs/rig-file.md) with image paths")
+      ->required()
+      ->check(InputPath("rig file"));
   sub->add_option("--out", args->out, "Output folder")->required()->check(NonEmpty());
   sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)")
       ->check(NonEmpty());

@@ -21,6 +21,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
+#include "skyreg/util/json_fields.h"
 
 namespace skyreg::cli {
 namespace {
@@ -108,7 +109,7 @@ int RunSolve(const SolveArgs& a) {
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
   const SolveFileResult file = SolveFile(a.image, hints, catalog, options);
   for (const std::string& w : file.result.warnings) std::cerr << "skyreg solve: warning: " << w << "\n";
-  if (a.json_out == "-") std::cout << file.document.dump(2) << "\n";
+  if (a.json_out == "-") std::cout << DumpJson(file.document, 2) << "\n";
   if (!a.quiet && a.json_out != "-") PrintSummary(file);
   return file.result.solved ? kExitOk : kExitNotSolved;
 }
@@ -123,7 +124,9 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       "Hints not given here are read from the FITS header (DATE-OBS, SITELAT/SITELONG/SITEELEV,\n"
       "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ, PRESSURE/AMBTEMP/HUMIDITY).\n"
       "JSON schema: docs/solve.md. Exit 0 solved, 1 not solved, 2 error.");
-  sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")->required();
+  sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")
+      ->required()
+      ->check(InputPath("image"));
   // The hints (solve/hints.h; the keys of a manifest line's "hints" and of Python's hints=).
   struct HintFlag {
     const char* flag;
@@ -158,7 +161,8 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       ->check(IntIn(0, 100000));
   sub->add_option("--catalog", args->catalog_path,
                   "Star catalogue file (default: KStars stars.dat, cached)")
-      ->check(NonEmpty());
+      ->check(NonEmpty())
+      ->check(InputPath("--catalog"));
   sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)")
       ->check(OutputPath("--json", true));
   sub->add_option("--wcs", args->wcs_out, "Write a FITS TAN-SIP WCS header (.wcs) of the solution")

@@ -38,6 +38,7 @@ struct StackArgs {
 
 void RunStack(const StackArgs& a, int& exit_code) {
   const Rig rig = ReadRigFile(a.rig);
+  RegisterRigImagesAsInputs(rig);  // --out may not be one of them (util/output_file.h)
   StackOptions stack_options;
   stack_options.method = ParseStackMethod(a.method);
   stack_options.kernel = ParseResampleKernel(a.resample);
@@ -172,7 +173,7 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
       "Register a rig's cameras (or reuse --registration) and co-add their images in the reference camera's frame,\n"
       "conserving flux; writes STACK.fits (float, with the reference camera's TAN-SIP WCS) and\n"
       "STACK.weight.fits (inputs per pixel). Exit 0 stacked, 1 nothing registered (or the reference camera did not solve), 2 error.");
-  sub->add_option("rig", args->rig, "Rig file with image paths")->required();
+  sub->add_option("rig", args->rig, "Rig file with image paths")->required()->check(InputPath("rig file"));
   sub->add_option("--out", args->out, "Output FITS file")->required()->check(OutputPath("--out"));
   sub->add_option("--reference", args->reference, "Reference camera (default: the first)");
   sub->add_option("--exposure", args->exposure, "Exposure to stack (default: the first)");
@@ -183,11 +184,13 @@ void AddStackCommand(CLI::App& app, int& exit_code) {
   sub->add_flag("--keep-background",
                 args->keep_background,
                 "Do not subtract each image's median background before resampling");
-  sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)");
+  sub->add_option("--catalog", args->catalog, "Star catalogue file (default: KStars stars.dat)")
+      ->check(InputPath("--catalog"));
   sub->add_option("--registration", args->registration,
                   "Stack with the cameras of this registration.json (from `skyreg register` on the "
                   "same rig) instead of registering again")
-      ->check(CLI::ExistingFile);
+      ->check(CLI::ExistingFile)
+      ->check(InputPath("--registration"));
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunStack(*args, exit_code); });
 }

@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/rig/rig.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/output_file.h"
 #include "skyreg/util/strings.h"
@@ -143,13 +144,14 @@ inline CLI::Validator RaDecRollList() {
 }
 
 // An output file name (util/output_file.h rules: a plain path, not a directory, an existing
-// parent directory), checked before any work is done. `stdout_ok`: "-" means stdout.
+// parent directory, not an input or another output of the command), checked and registered
+// (RegisterOutputFile) before any work is done. `stdout_ok`: "-" means stdout.
 inline CLI::Validator OutputPath(const std::string& what, bool stdout_ok = false) {
   return CLI::Validator(
       [what, stdout_ok](std::string& text) -> std::string {
         if (stdout_ok && text == "-") return {};
         try {
-          CheckOutputPath(text, what);
+          RegisterOutputFile(text, what);
         } catch (const InputError& e) {
           return e.what();
         }
@@ -177,6 +179,32 @@ inline void RequireStrictNumbers(CLI::App& app) {
     option->check(is_float ? Finite() : IntIn(0, std::numeric_limits<long long>::max()));
   }
   for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) RequireStrictNumbers(*sub);
+}
+
+// A file the command reads: registered (RegisterInputFile) so that no output of the command
+// may replace it. A missing file passes here; its reader names it.
+inline CLI::Validator InputPath(const std::string& what) {
+  return CLI::Validator(
+      [what](std::string& text) -> std::string {
+        try {
+          RegisterInputFile(text, what);
+        } catch (const InputError& e) {
+          return e.what();
+        }
+        return {};
+      },
+      "FILE");
+}
+
+// Registers every image the rig names (RegisterInputFile), so that no output may replace one.
+inline void RegisterRigImagesAsInputs(const Rig& rig) {
+  for (const RigExposure& exposure : rig.exposures) {
+    for (const RigCamera& camera : rig.cameras) {
+      if (std::optional<std::filesystem::path> image = rig.ImagePath(camera, exposure)) {
+        RegisterInputFile(*image, "image of camera " + camera.name);
+      }
+    }
+  }
 }
 
 }  // namespace skyreg::cli

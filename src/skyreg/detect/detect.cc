@@ -632,7 +632,8 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
     }
     if (star.Has(kDetectTooSharp)) ++summary.rejected_sharp;
     if (star.Has(kDetectExtended)) ++summary.rejected_extended;
-    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
+    if (star.Has(kDetectMasked)) ++summary.rejected_masked;
+    const bool rejected = star.Rejected();
     if (rejected && !options.keep_rejected) continue;
     if (star.Has(kDetectBlended)) ++summary.blended;
     if (star.Has(kDetectSaturated)) ++summary.saturated;
@@ -647,7 +648,7 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   if (result.stars.empty()) {
     summary.message = pass.candidates.empty()
                           ? "no source above " + std::to_string(options.threshold_sigma) + " sigma"
-                          : "every candidate was rejected (too sharp or extended)";
+                          : "every candidate was rejected (too sharp, extended or on blank pixels)";
   }
   summary.time_total_ms = total.ElapsedMs();
   return result;

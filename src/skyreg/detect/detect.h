@@ -17,8 +17,10 @@
 //     moments corrected for the window.
 //  6. Rejection: a peak pixel much sharper than the PSF allows (hot pixel, cosmic ray) is
 //     flagged kTooSharp; an object much wider than the PSF, or one of more than 8 peaks in a
-//     region larger than 50 PSF areas (tree branches, roof edges, nebulosity), kExtended;
-//     unless keep_rejected, both are removed.
+//     region larger than 50 PSF areas (tree branches, roof edges, nebulosity), kExtended; a
+//     blank (NaN) or infinite pixel near the peak, kMasked (blank pixels are never a star and
+//     never read as signal); unless keep_rejected, all three are removed. A single saturated
+//     pixel gets the sharpness test too (only a saturated plateau of 2+ pixels is exempt).
 // The significance map is rescaled by its own measured robust sigma when that exceeds 1
 // (correlated noise, e.g. JPEG), so the threshold stays a true sigma.
 // Steps 1, 2 and 5 run over image tiles / star batches on num_threads std::threads.
@@ -50,6 +52,8 @@ enum DetectionFlag : uint32_t {
   kDetectFitFailed = 1u << 4,  // Gaussian fit did not converge; windowed centroid kept
   kDetectExtended = 1u << 5,   // much larger than the PSF (galaxy, foreground, blend), or one of
                                // many peaks in a large region (foreground structure, nebula)
+  kDetectMasked = 1u << 6,     // a blank (NaN) or infinite pixel within 1.5 PSF sigma of the
+                               // peak: not measurable (rejected, like kDetectTooSharp)
 };
 
 enum class CentroidMethod {
@@ -117,6 +121,8 @@ struct DetectedStar {
   int area_px = 0;                 // pixels above threshold in its region
   uint32_t flags = 0;              // DetectionFlag bits
   bool Has(DetectionFlag flag) const { return (flags & flag) != 0; }
+  // Too sharp, extended or masked: not a usable star (removed unless keep_rejected).
+  bool Rejected() const { return Has(kDetectTooSharp) || Has(kDetectExtended) || Has(kDetectMasked); }
 };
 
 struct DetectionSummary {
@@ -136,6 +142,7 @@ struct DetectionSummary {
   int stars = 0;                // in the result
   int rejected_small = 0;       // regions below min_area_px
   int rejected_sharp = 0;       // hot pixels / cosmic rays
+  int rejected_masked = 0;      // blank (NaN) pixels at the star (kDetectMasked)
   int rejected_extended = 0;
   int blended = 0;
   int saturated = 0;

@@ -28,7 +28,8 @@ std::vector<std::string> DetectionFlagNames(uint32_t flags) {
   static const std::pair<DetectionFlag, const char*> kNames[] = {
       {kDetectSaturated, "saturated"}, {kDetectBlended, "blended"},
       {kDetectEdge, "edge"},           {kDetectTooSharp, "too_sharp"},
-      {kDetectFitFailed, "fit_failed"}, {kDetectExtended, "extended"}};
+      {kDetectFitFailed, "fit_failed"}, {kDetectExtended, "extended"},
+      {kDetectMasked, "masked"}};
   std::vector<std::string> names;
   for (const auto& [bit, name] : kNames) {
     if (flags & bit) names.push_back(name);
@@ -40,14 +41,14 @@ DetectionResult ReportedStars(const DetectionResult& all, const DetectionOptions
   DetectionResult result;
   result.summary = all.summary;
   for (const DetectedStar& star : all.stars) {
-    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
+    const bool rejected = star.Rejected();
     if (rejected && !options.keep_rejected) continue;
     if (options.max_stars > 0 && static_cast<int>(result.stars.size()) >= options.max_stars) break;
     result.stars.push_back(star);
   }
   result.summary.stars = static_cast<int>(result.stars.size());
   if (result.stars.empty() && result.summary.message.empty()) {
-    result.summary.message = "every candidate was rejected (too sharp or extended)";
+    result.summary.message = "every candidate was rejected (too sharp, extended or on blank pixels)";
   }
   return result;
 }
@@ -78,6 +79,7 @@ nlohmann::json DetectionToJson(const std::string& image_path, const DetectionOpt
                   {"candidates", s.candidates},
                   {"rejected_small", s.rejected_small},
                   {"rejected_sharp", s.rejected_sharp},
+                  {"rejected_masked", s.rejected_masked},
                   {"rejected_extended", s.rejected_extended},
                   {"blended", s.blended},
                   {"saturated", s.saturated},

@@ -20,7 +20,7 @@ void WriteDetectionOverlay(const std::filesystem::path& path, const Image& image
   const double scale = std::max(1.0, std::max(image.width, image.height) / 1000.0);
   int rank = 0;
   for (const DetectedStar& star : all.stars) {
-    const bool rejected = star.Has(kDetectTooSharp) || star.Has(kDetectExtended);
+    const bool rejected = star.Rejected();
     if (rejected) {
       overlay.Cross(star.u_px, star.v_px, 4.0 * scale, kOverlayRed, scale);
       continue;

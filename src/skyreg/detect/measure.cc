@@ -220,13 +220,33 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   }
   star.peak_adu = peak;
 
-  // Hot pixel / cosmic-ray test against the PSF's own neighbour ratio.
+  // Hot pixel / cosmic-ray test against the PSF's own neighbour ratio. A clipped (saturated)
+  // peak is only a lower bound of the true one, so the test still holds for it (a real star's
+  // neighbours are at least the ratio times the clipped value); only a saturated PLATEAU (a
+  // 4-neighbour clipped too: a bright star's flat top) has no usable ratio. A single saturated
+  // pixel is the commonest hot pixel (and sets the automatic saturation level when there are
+  // many), so it must not be exempt.
   if (pu > 0 && pv > 0 && pu < image.width - 1 && pv < image.height - 1 && peak > 0) {
     const double row_pair = 0.5 * (Sub(c, pu - 1, pv) + Sub(c, pu + 1, pv));
     const double col_pair = 0.5 * (Sub(c, pu, pv - 1) + Sub(c, pu, pv + 1));
-    const bool clipped = c.saturation_adu > 0 && image.at(pu, pv) >= c.saturation_adu;
-    if (!clipped && std::min(row_pair, col_pair) < c.sharpness_fraction * c.neighbour_ratio * peak) {
+    const auto clipped = [&](int x, int y) {
+      return c.saturation_adu > 0 && image.at(x, y) >= c.saturation_adu;
+    };
+    const bool plateau_top = clipped(pu, pv) && (clipped(pu - 1, pv) || clipped(pu + 1, pv) ||
+                                                 clipped(pu, pv - 1) || clipped(pu, pv + 1));
+    if (!plateau_top &&
+        std::min(row_pair, col_pair) < c.sharpness_fraction * c.neighbour_ratio * peak) {
       star.flags |= kDetectTooSharp;
+    }
+  }
+  // Blank (NaN) or infinite pixels near the peak: the star's profile is unknown there (they
+  // would read as background and pull the centroid), so it is masked out, not measured.
+  {
+    const int r = std::max(1, static_cast<int>(std::ceil(1.5 * c.psf_sigma_px)));
+    for (int y = std::max(0, pv - r); y <= std::min(image.height - 1, pv + r); ++y) {
+      for (int x = std::max(0, pu - r); x <= std::min(image.width - 1, pu + r); ++x) {
+        if (!std::isfinite(image.at(x, y))) star.flags |= kDetectMasked;
+      }
     }
   }
 

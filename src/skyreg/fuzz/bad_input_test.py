@@ -433,8 +433,9 @@ row("detect_json_trailing_slash", ["detect", "img.fits", "--json", "new/"], 2,
     ["new/", "directory"], fixture=fits_with())
 row("detect_json_missing_parent", ["detect", "img.fits", "--json", "nodir/x.json"], 2,
     ["nodir", "does not exist"], fixture=fits_with())
-row("detect_json_device", ["detect", "img.fits", "--json", "/dev/null"], 2,
-    ["/dev/null", "not a regular file"], fixture=fits_with())
+row("detect_json_device", ["detect", "img.fits", "--json", "/dev/null"], (0, 1), [],
+    check=lambda d: os.path.exists("/dev/null") and not os.path.isfile("/dev/null"),
+    fixture=fits_with())  # a device is written as a stream (util/output_file.h), never replaced
 row("detect_json_brackets", ["detect", "flat.fits", "--json", "s[1].json"], 1, [],
     check=all_of(exists("s[1].json"), only()), fixture=flat(100.0, np.float32))
 row("wcs_is_directory", SOLVE + ["--focal-mm", "35", "--wcs", "wdir"], 2,
@@ -454,8 +455,9 @@ row("wcs_bang_name", SOLVED + ["--wcs", "!x.wcs"], 0, [], check=all_of(exists("!
     solvable=True)
 row("write_fits_brackets", SOLVED + ["--write-fits", "img[1].fits"], 0, [],
     check=all_of(exists("img[1].fits"), only()), solvable=True)
-row("write_fits_in_place", SOLVED + ["--write-fits", "frame.fits"], 0, [],
-    check=all_of(exists("frame.fits"), only()), solvable=True)
+row("write_fits_in_place", SOLVED + ["--write-fits", "frame.fits"], 2,
+    ["--write-fits", "same file as the image"], check=all_of(exists("frame.fits"), only()),
+    solvable=True)  # an output is never an input (util/output_file.h)
 row("pointing_tol_29_5", ["solve", "frame.fits", "--pointing-tol-deg", "29.5", "--quiet"],
     (0, 1), [], solvable=True)
 
@@ -502,6 +504,95 @@ row("index_selftest_fields_minus_1", ["index", "selftest", "--fields", "-1"], 2,
 row("catalog_cone_limit_minus_1", ["catalog", "cone", "--ra-deg", "10", "--dec-deg", "0",
                                    "--radius-deg", "1", "--limit", "-1"], 2, ["--limit"])
 
+
+# ---------------------------------------------------------------------------------------------
+# Issue 25 sections 2-3 (files, silently wrong answers): rows of the rel-files change.
+
+def fits_is_intact(name):
+    return lambda d: open(os.path.join(d, name), "rb").read(6) == b"SIMPLE"
+
+
+def json_is_intact(name):
+    def check(d):
+        with open(os.path.join(d, name)) as f:
+            json.load(f)
+        return True
+    return check
+
+
+def symlink(target, name):
+    def make(d):
+        os.symlink(target, os.path.join(d, name))
+    return make
+
+
+def rig_of_cameras(*names, image=None, exposures=None):
+    doc = {"site": {"lon_deg": 10.0, "lat_deg": 47.0, "height_m": 800.0},
+           "cameras": [{"name": n, "width": 64, "height": 48, "focal_mm": 35.0,
+                        "pixel_um": 5.0} for n in names]}
+    if exposures:
+        doc["exposures"] = [{"name": e, "time": SOLVE_TIME,
+                             "mount": {"az_deg": 200.0, "el_deg": 60.0}} for e in exposures]
+    else:
+        doc["time"] = SOLVE_TIME
+        doc["mount"] = {"az_deg": 200.0, "el_deg": 60.0}
+    if image:
+        doc["cameras"][0]["image"] = image
+    return doc
+
+
+HINTED = ["--site", SOLVE_SITE, "--time", SOLVE_TIME, "--pointing-azel", "200,60,0",
+          "--focal-mm", "35", "--pixel-um", "5"]
+# Outputs that are inputs or each other: refused before any work, the input intact.
+row("solve_json_onto_input", ["solve", "img.fits", "--json", "img.fits"] + HINTED, 2,
+    ["--json", "same file as the image"], check=fits_is_intact("img.fits"), fixture=fits_with())
+row("solve_wcs_link_to_input", ["solve", "img.fits", "--wcs", "l.wcs"] + HINTED, 2,
+    ["--wcs", "same file as the image"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), symlink("img.fits", "l.wcs")))
+row("solve_two_outputs_one_file", ["solve", "img.fits", "--json", "a.out", "--overlay", "a.out"]
+    + HINTED, 2, ["--overlay", "two outputs"], fixture=fits_with())
+row("detect_json_onto_input", ["detect", "img.fits", "--json", "img.fits"], 2,
+    ["same file as the image"], check=fits_is_intact("img.fits"), fixture=fits_with())
+row("stack_out_onto_rig", ["stack", "r.json", "--out", "r.json"], 2,
+    ["--out", "same file as the rig file"], check=json_is_intact("r.json"),
+    fixture=rig_file("r.json", rig_of_cameras("cam", image="img.fits")))
+row("stack_out_onto_image", ["stack", "r.json", "--out", "img.fits"], 2,
+    ["--out", "same file as the image of camera cam"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), rig_file("r.json", rig_of_cameras("cam", image="img.fits"))))
+row("index_build_onto_catalogue", ["index", "build", "--catalog", "cat.csv", "--out", "cat.csv"],
+    2, ["--out", "same file as the --catalog"], check=exists("cat.csv"),
+    fixture=text_file("cat.csv", "ra_deg,dec_deg,mag\n10,20,5\n"))
+# Streams are written as streams: /dev/stdout is the open descriptor (here the harness's pipe).
+row("detect_json_dev_stdout", ["detect", "img.fits", "--json", "/dev/stdout"], (0, 1),
+    ['"summary"'], fixture=fits_with())
+# Rig names become file names: checked when the rig is read, before any work.
+row("rig_camera_name_escapes", ["register", "r.json", "--out", "o"], 2,
+    ["cameras[0].name", "file names"], check=lambda d: not os.path.exists(os.path.join(d, "o")),
+    fixture=rig_file("r.json", rig_of_cameras("../../x")))
+row("rig_camera_name_absolute", ["register", "r.json", "--out", "o"], 2, ["cameras[0].name"],
+    fixture=rig_file("r.json", rig_of_cameras("/abs/x")))
+row("rig_names_collide", ["register", "r.json", "--out", "o"], 2,
+    ["a_b_c.wcs", "rename one"], check=lambda d: not os.path.exists(os.path.join(d, "o")),
+    fixture=rig_file("r.json", rig_of_cameras("a_b", "a", exposures=["c", "b_c"])))
+# TIMESYS the reader cannot convert: the header's time is not used, and the message says why.
+row("fits_timesys_unknown", ["solve", "img.fits", "--site", SOLVE_SITE, "--pointing-azel",
+                             "200,60,0", "--focal-mm", "35", "--pixel-um", "5"], 2,
+    ["TIMESYS 'LOCAL'", "--time"],
+    fixture=fits_with(DATE_OBS="2021-03-15T21:30:00", TIMESYS="LOCAL"))
+# A file name that is not UTF-8: the batch writes its line (lossless hex) and never aborts.
+def latin1_frame(d):
+    write_fits(os.path.join(d, os.fsdecode(b"caf\xe9.fits")), noise_frame())
+
+
+def batch_line_has_hex(d):
+    with open(os.path.join(d, "o", "results.jsonl"), "rb") as f:
+        lines = f.read().splitlines()
+    return len(lines) == 1 and json.loads(lines[0])["image_bytes_hex"].endswith("636166e92e66697473")
+
+
+row("batch_non_utf8_name", ["batch", os.fsdecode(b"caf\xe9.fits"), "--out", "o", "--quiet"],
+    (0, 1), [],
+    check=batch_line_has_hex, fixture=latin1_frame)
 
 # ---------------------------------------------------------------------------------------------
 

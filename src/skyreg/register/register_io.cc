@@ -55,9 +55,7 @@ json IntrinsicsJson(const Intrinsics& k, double pixel_um) {
 }
 
 std::string PairStem(const Rig& rig, const CameraPair& pair) {
-  std::string stem = pair.camera_i + "_" + pair.camera_j;
-  if (!rig.IsSingleExposure()) stem += "_" + pair.exposure;
-  return stem;
+  return RigPairStem(rig, pair.camera_i, pair.camera_j, pair.exposure);  // unique (rig.h)
 }
 
 // Every file of the registration is written atomically (util/paths.h).
@@ -200,8 +198,7 @@ void WritePairResiduals(const RegistrationResult& result,
 }  // namespace
 
 std::string ViewStem(const Rig& rig, const RegisteredView& view) {
-  if (rig.IsSingleExposure() || view.exposure.empty()) return view.camera;
-  return view.camera + "_" + view.exposure;
+  return RigViewStem(rig, view.camera, view.exposure);  // unique per rig (rig.h)
 }
 
 nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& rig) {
@@ -364,13 +361,13 @@ std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& r
   std::filesystem::create_directories(out_dir);
   std::vector<std::filesystem::path> written;
   const std::filesystem::path json_path = out_dir / "registration.json";
-  WriteText(json_path, RegistrationToJson(result, rig).dump(2) + "\n");
+  WriteText(json_path, DumpJson(RegistrationToJson(result, rig), 2) + "\n");
   written.push_back(json_path);
   for (const RegisteredView& v : result.views) {
     const std::string stem = ViewStem(rig, v);
     if (options.solutions) {
       const std::filesystem::path p = out_dir / (stem + ".solve.json");
-      WriteText(p, SolveResultToJson(v.solve, v.image_path).dump(2) + "\n");
+      WriteText(p, DumpJson(SolveResultToJson(v.solve, v.image_path), 2) + "\n");
       written.push_back(p);
     }
     if (options.wcs && v.solved) {

@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <set>
 #include <sstream>
+#include <string_view>
+#include <unordered_map>
 
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
@@ -182,6 +184,7 @@ RigExposure ParseExposure(const Node& node) {
   node.CheckKeys({"name", "time", "mount"});
   RigExposure exposure;
   exposure.name = node.Required("name").NonEmptyString();
+  CheckRigName(exposure.name, node.Child("name").Where() + "exposure name");
   exposure.time_utc = ParseTime(node.Required("time"));
   if (node.Has("mount")) exposure.mount = ParsePointing(node.Child("mount"));
   return exposure;
@@ -217,6 +220,7 @@ RigCamera ParseCamera(const Node& node,
                   "pointing"});
   RigCamera camera;
   camera.name = node.Required("name").NonEmptyString();
+  CheckRigName(camera.name, node.Child("name").Where() + "camera name");
   camera.width = node.Required("width").Integer();
   SKYREG_REQUIRE(camera.width > 0, node.Child("width").Where() << "expected a positive width");
   camera.height = node.Required("height").Integer();
@@ -426,6 +430,97 @@ EarthOrientation EarthOrientationOf(const Rig& rig) {
 
 UtcTime UtcOf(const RigExposure& exposure) { return ParseIsoUtc(exposure.time_utc); }
 
+void CheckRigName(std::string_view name, const std::string& where) {
+  auto quoted = [&] {
+    std::string q;  // the name as text a terminal shows safely (no control bytes), cut at 80
+    for (unsigned char c : name.substr(0, 80)) {
+      q += (c >= 0x20 && c < 0x7f) ? static_cast<char>(c) : '?';
+    }
+    return "\"" + q + (name.size() > 80 ? "...\"" : "\"");
+  };
+  SKYREG_REQUIRE(!name.empty() && name.size() <= kMaxRigNameLength,
+                 where << " " << quoted() << ": expected 1.." << kMaxRigNameLength
+                       << " characters, got " << name.size());
+  for (unsigned char c : name) {
+    const bool ok = std::isalnum(c) || c == '_' || c == '-' || c == '.';
+    SKYREG_REQUIRE(ok && c < 0x80,
+                   where << " " << quoted()
+                         << ": names become file names; use only letters A-Z a-z, digits, '_', "
+                            "'-' and '.' (no '/', spaces or other characters)");
+  }
+  SKYREG_REQUIRE(name.front() != '.' && name.front() != '-',
+                 where << " " << quoted() << ": must not start with '.' or '-'");
+}
+
+std::string RigViewStem(const Rig& rig, std::string_view camera, std::string_view exposure) {
+  std::string stem(camera);
+  if (!rig.IsSingleExposure() && !exposure.empty()) stem.append("_").append(exposure);
+  return stem;
+}
+
+std::string RigPairStem(const Rig& rig,
+                        std::string_view camera_i,
+                        std::string_view camera_j,
+                        std::string_view exposure) {
+  std::string stem(camera_i);
+  stem.append("_").append(camera_j);
+  if (!rig.IsSingleExposure()) stem.append("_").append(exposure);
+  return stem;
+}
+
+void CheckRigFileStems(const Rig& rig) {
+  // Views: every camera x exposure (at most kMaxRigViews).
+  std::unordered_map<std::string, std::string> views;
+  for (const RigCamera& camera : rig.cameras) {
+    for (const RigExposure& exposure : rig.exposures) {
+      const std::string stem = RigViewStem(rig, camera.name, exposure.name);
+      const std::string who = "camera \"" + camera.name + "\" in exposure \"" + exposure.name + "\"";
+      auto [it, added] = views.emplace(stem, who);
+      SKYREG_REQUIRE(added, rig.source_name << ": " << who << " and " << it->second
+                                            << " would write the same files (\"" << stem
+                                            << ".wcs\"); rename one");
+    }
+  }
+  // Pairs: "ci_cj" = "ck_cl" with ci != ck needs one camera name to be another's followed by
+  // '_' ("a" and "a_b"); only then are the (N^2) pair stems compared.
+  std::vector<std::string> names;
+  for (const RigCamera& camera : rig.cameras) names.push_back(camera.name);
+  std::sort(names.begin(), names.end());
+  // Names with the prefix a sort right after a, together.
+  const std::string* shorter = nullptr;
+  const std::string* longer = nullptr;
+  for (size_t i = 0; i < names.size() && longer == nullptr; ++i) {
+    for (size_t j = i + 1; j < names.size() && longer == nullptr; ++j) {
+      const std::string& a = names[i];
+      const std::string& b = names[j];
+      if (b.size() <= a.size() || b.compare(0, a.size(), a) != 0) break;
+      if (b[a.size()] == '_') shorter = &a, longer = &b;
+    }
+  }
+  if (longer == nullptr) return;
+  const double pair_stems = 0.5 * static_cast<double>(rig.cameras.size()) *
+                            static_cast<double>(rig.cameras.size()) *
+                            static_cast<double>(rig.exposures.size());
+  SKYREG_REQUIRE(pair_stems <= 2e6,
+                 rig.source_name << ": camera names \"" << *shorter << "\" and \"" << *longer
+                                 << "\": a name that is another's followed by '_' can make two "
+                                    "camera pairs write the same residuals file; rename one");
+  std::unordered_map<std::string, std::string> pairs;
+  for (const RigExposure& exposure : rig.exposures) {
+    for (size_t i = 0; i < rig.cameras.size(); ++i) {
+      for (size_t j = i + 1; j < rig.cameras.size(); ++j) {
+        const std::string stem =
+            RigPairStem(rig, rig.cameras[i].name, rig.cameras[j].name, exposure.name);
+        const std::string who = "cameras \"" + rig.cameras[i].name + "\" and \"" + rig.cameras[j].name + "\"";
+        auto [it, added] = pairs.emplace(stem, who);
+        SKYREG_REQUIRE(added, rig.source_name << ": " << who << " and " << it->second
+                                              << " would write the same file (\"residuals_"
+                                              << stem << ".png\"); rename one");
+      }
+    }
+  }
+}
+
 Rig ParseRig(const json& document,
              std::string_view source_name,
              const std::filesystem::path& base_dir) {
@@ -497,6 +592,7 @@ Rig ParseRig(const json& document,
     rig.cameras.push_back(std::move(camera));
   }
 
+  CheckRigFileStems(rig);
   if (root.Has("simulation")) {
     root.Child("simulation").RequireObject();
     rig.simulation = document.at("simulation");

@@ -177,6 +177,24 @@ Rig ReadRigFile(const std::filesystem::path& path);
 Rig ParseRig(const nlohmann::json& document,
              std::string_view source_name,
              const std::filesystem::path& base_dir = {});
+// Camera and exposure names become file names (registration outputs, simulated images):
+// 1..kMaxRigNameLength characters from A-Z a-z 0-9 '_' '-' '.', not starting with '.' or '-'
+// (so no path separator, no "..", no hidden file, nothing a shell or terminal reads specially).
+// Throws InputError starting with `where` otherwise. ParseRig checks every name.
+inline constexpr size_t kMaxRigNameLength = 64;
+void CheckRigName(std::string_view name, const std::string& where);
+// The file-name stems of a view ("camera", or "camera_exposure" with named exposures) and of a
+// camera pair ("ci_cj[_exposure]"), as register and simulate name their files.
+std::string RigViewStem(const Rig& rig, std::string_view camera, std::string_view exposure);
+std::string RigPairStem(const Rig& rig,
+                        std::string_view camera_i,
+                        std::string_view camera_j,
+                        std::string_view exposure);
+// Throws InputError when two views, or two camera pairs, of the rig get the same stem
+// (camera "a_b" in exposure "c" and "a" in "b_c"): ParseRig calls it, so on every rig it
+// accepts the name-to-file mapping is injective and no output replaces another.
+void CheckRigFileStems(const Rig& rig);
+
 // The document for a rig (single-exposure form when IsSingleExposure()); ParseRig of it gives
 // back an equal Rig (source_name and base_dir aside).
 nlohmann::json RigToJson(const Rig& rig);

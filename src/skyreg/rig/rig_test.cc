@@ -287,6 +287,52 @@ TEST(Rig, ErrorsNameTheKeyPath) {
   }
 }
 
+// Names become file names (docs/rig-file.md "Names"): nothing outside --out, no collisions.
+TEST(Rig, NamesThatAreNotSafeFileNamesAreRefused) {
+  for (const char* bad : {"../../x", "/abs/x", "a/b", ".hidden", "..", "-rf", "a b", "caf\xc3\xa9",
+                          "tab\there"}) {
+    json d = BaseDocument();
+    d["cameras"][0]["name"] = bad;
+    EXPECT_THAT(ErrorOf(d), HasSubstr("cameras[0].name")) << bad;
+    d = BaseDocument();
+    d["exposures"][1]["name"] = bad;
+    EXPECT_THAT(ErrorOf(d), HasSubstr("exposures[1].name")) << bad;
+  }
+  json d = BaseDocument();
+  d["cameras"][0]["name"] = std::string(kMaxRigNameLength + 1, 'x');
+  EXPECT_THAT(ErrorOf(d), HasSubstr("1..64 characters"));
+  d["cameras"][0]["name"] = std::string(kMaxRigNameLength, 'x');
+  EXPECT_EQ(ErrorOf(d), "");
+  d["cameras"][0]["name"] = "Canon_400mm-2.b";
+  EXPECT_EQ(ErrorOf(d), "");
+}
+
+TEST(Rig, NamesThatWouldShareAFileAreRefused) {
+  // View stems: camera "a_b" in exposure "c" and camera "a" in exposure "b_c" -> a_b_c.
+  json d = BaseDocument();
+  d["exposures"][0]["name"] = "c";
+  d["exposures"][1]["name"] = "b_c";
+  d["cameras"][0]["name"] = "a_b";
+  d["cameras"][1]["name"] = "a";
+  d["cameras"][1]["images"] = json::object();
+  EXPECT_THAT(ErrorOf(d), HasSubstr("would write the same files (\"a_b_c.wcs\")"));
+  // Pair stems: (a_b, c) and (a, b_c) in exposure "a" -> residuals_a_b_c_a.png.
+  d = BaseDocument();
+  const json first = d["cameras"][0];
+  d["cameras"] = json::array();
+  for (const char* name : {"a_b", "c", "a", "b_c"}) {
+    json camera = first;
+    camera["name"] = name;
+    d["cameras"].push_back(camera);
+  }
+  const std::string error = ErrorOf(d);
+  EXPECT_THAT(error, HasSubstr("residuals_a_b_c_a.png")) << error;
+  // "a" and "a_x" alone do not collide.
+  d["cameras"].erase(3);
+  d["cameras"][1]["name"] = "a_x";
+  EXPECT_EQ(ErrorOf(d), "");
+}
+
 TEST(Rig, BadJsonNamesTheFile) {
   const std::filesystem::path dir = std::filesystem::path(SKYREG_BINARY_DIR) / "rig_test_tmp";
   std::filesystem::create_directories(dir);

@@ -139,10 +139,6 @@ ObservedFrame FrameOf(const Rig& rig, const RigExposure& exposure) {
   return ObservedFrame(site, ParseIsoUtc(exposure.time_utc), weather, eop);
 }
 
-std::string Stem(const RigCamera& camera, const RigExposure& exposure, bool single) {
-  return single ? camera.name : camera.name + "_" + exposure.name;
-}
-
 // FITS form of an ISO 8601 UTC time: "YYYY-MM-DDThh:mm:ss[.sss]" without a zone suffix.
 std::string FitsDate(const std::string& iso_utc) {
   std::string text = iso_utc;
@@ -186,7 +182,6 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
   result.user_rig.description =
       "What a user knows of the simulated observation (skyreg simulate, seed " +
       std::to_string(result.seed) + "): nominal cameras, the mount's REPORTED pointing";
-  const bool single = rig.IsSingleExposure();
 
   std::vector<TrueCamera> cameras;
   for (const RigCamera& camera : rig.cameras) cameras.push_back(TrueCameraOf(camera, config));
@@ -256,7 +251,7 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
       SimulatedImage out;
       out.camera = camera.name;
       out.exposure = exposure.name;
-      out.stem = Stem(camera, exposure, single);
+      out.stem = RigViewStem(rig, camera.name, exposure.name);  // unique per rig (rig.h)
 
       // True attitude and the pointing a user is told.
       Eigen::Quaterniond cam_from_enu;

@@ -7,6 +7,8 @@
 #include <charconv>
 #include <cmath>
 #include <cstdio>
+#include <optional>
+#include <string>
 
 #include "skyreg/util/error.h"
 
@@ -72,19 +74,27 @@ UtcTime UtcFromCalendar(int year, int month, int day, int hour, int minute, doub
   return t;
 }
 
-UtcTime ParseIsoUtc(std::string_view text) {
-  const std::string_view expected =
-      "expected ISO 8601 UTC 'YYYY-MM-DDTHH:MM:SS[.fff]Z' (or '+00:00' instead of 'Z')";
-  int year = 0, month = 0, day = 0, hour = 0, minute = 0, whole_second = 0;
-  bool ok = ReadDigits(text, 0, 4, &year) && text.size() > 4 && text[4] == '-' &&
-            ReadDigits(text, 5, 2, &month) && text.size() > 7 && text[7] == '-' &&
-            ReadDigits(text, 8, 2, &day) && text.size() > 10 && text[10] == 'T' &&
-            ReadDigits(text, 11, 2, &hour) && text.size() > 13 && text[13] == ':' &&
-            ReadDigits(text, 14, 2, &minute) && text.size() > 16 && text[16] == ':' &&
+namespace {
+
+// The fields of "YYYY-MM-DDTHH:MM:SS[.fff...]<zone>"; `zone` is the rest of the text.
+struct IsoFields {
+  int year = 0, month = 0, day = 0, hour = 0, minute = 0;
+  double second = 0;
+  std::string_view zone;
+};
+
+IsoFields ParseIsoFields(std::string_view text, std::string_view expected) {
+  IsoFields f;
+  int whole_second = 0;
+  bool ok = ReadDigits(text, 0, 4, &f.year) && text.size() > 4 && text[4] == '-' &&
+            ReadDigits(text, 5, 2, &f.month) && text.size() > 7 && text[7] == '-' &&
+            ReadDigits(text, 8, 2, &f.day) && text.size() > 10 && text[10] == 'T' &&
+            ReadDigits(text, 11, 2, &f.hour) && text.size() > 13 && text[13] == ':' &&
+            ReadDigits(text, 14, 2, &f.minute) && text.size() > 16 && text[16] == ':' &&
             ReadDigits(text, 17, 2, &whole_second);
   SKYREG_REQUIRE(ok, "time '" << text << "': " << expected);
   size_t pos = 19;
-  double second = whole_second;
+  f.second = whole_second;
   if (pos < text.size() && text[pos] == '.') {
     size_t end = pos + 1;
     while (end < text.size() && std::isdigit(static_cast<unsigned char>(text[end]))) ++end;
@@ -99,20 +109,134 @@ UtcTime ParseIsoUtc(std::string_view text) {
         std::from_chars(with_zero.data(), with_zero.data() + with_zero.size(), fraction);
     SKYREG_CHECK(ec == std::errc() && ptr == with_zero.data() + with_zero.size(),
                  "fraction '" << digits << "'");
-    second += fraction;
+    f.second += fraction;
     pos = end;
   }
-  std::string_view zone = text.substr(pos);
-  SKYREG_REQUIRE(zone == "Z" || zone == "+00:00",
+  f.zone = text.substr(pos);
+  return f;
+}
+
+// A two-part Julian date on `scale` (not UTC) to UTC.
+UtcTime UtcFromScaleJd(double jd1, double jd2, TimeScale scale, double dut1_s) {
+  constexpr double kTtMinusTaiDays = 32.184 / kSecondsPerDay;
+  constexpr double kTaiMinusGpsDays = 19.0 / kSecondsPerDay;
+  switch (scale) {
+    case TimeScale::kUtc:
+      return UtcTime{jd1, jd2};
+    case TimeScale::kTai:
+      return UtcFromTai(TaiTime{jd1, jd2});
+    case TimeScale::kTt:
+      return UtcFromTai(TaiTime{jd1, jd2 - kTtMinusTaiDays});
+    case TimeScale::kGps:
+      return UtcFromTai(TaiTime{jd1, jd2 + kTaiMinusGpsDays});
+    case TimeScale::kUt1: {
+      SKYREG_REQUIRE(std::isfinite(dut1_s) && std::abs(dut1_s) <= 1.0,
+                     "dUT1 = UT1 - UTC must be within +-1 s, got " << dut1_s << " s");
+      UtcTime out;
+      const int status = eraUt1utc(jd1, jd2, dut1_s, &out.jd1_utc, &out.jd2_utc);
+      SKYREG_REQUIRE(status >= 0, "UT1 Julian date " << jd1 << " + " << jd2
+                                                      << " has no acceptable UTC (ERFA)");
+      return out;
+    }
+  }
+  SKYREG_CHECK(false, "unknown time scale");
+  return {};
+}
+
+}  // namespace
+
+UtcTime ParseIsoUtc(std::string_view text) {
+  const std::string_view expected =
+      "expected ISO 8601 UTC 'YYYY-MM-DDTHH:MM:SS[.fff]Z' (or '+00:00' instead of 'Z')";
+  const IsoFields f = ParseIsoFields(text, expected);
+  SKYREG_REQUIRE(f.zone == "Z" || f.zone == "+00:00",
                  "time '" << text << "': "
-                          << (zone.empty() ? "no time zone designator (UTC must be explicit)"
-                                           : "time zone '" + std::string(zone) + "' is not UTC")
+                          << (f.zone.empty() ? "no time zone designator (UTC must be explicit)"
+                                             : "time zone '" + std::string(f.zone) + "' is not UTC")
                           << "; " << expected);
   try {
-    return UtcFromCalendar(year, month, day, hour, minute, second);
+    return UtcFromCalendar(f.year, f.month, f.day, f.hour, f.minute, f.second);
   } catch (const InputError& e) {
     throw InputError("time '" + std::string(text) + "': " + e.what());
   }
+}
+
+std::optional<TimeScale> TimeScaleFromName(std::string_view name) {
+  std::string upper;
+  for (char c : name) upper += static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+  if (upper == "UTC") return TimeScale::kUtc;
+  if (upper == "TAI" || upper == "IAT") return TimeScale::kTai;
+  if (upper == "TT" || upper == "TDT" || upper == "ET" || upper == "TDB") return TimeScale::kTt;
+  if (upper == "GPS") return TimeScale::kGps;
+  if (upper == "UT1" || upper == "UT") return TimeScale::kUt1;
+  return std::nullopt;
+}
+
+const char* TimeScaleName(TimeScale scale) {
+  switch (scale) {
+    case TimeScale::kUtc:
+      return "UTC";
+    case TimeScale::kTai:
+      return "TAI";
+    case TimeScale::kTt:
+      return "TT";
+    case TimeScale::kGps:
+      return "GPS";
+    case TimeScale::kUt1:
+      return "UT1";
+  }
+  return "?";
+}
+
+UtcTime ParseIsoInScale(std::string_view text, TimeScale scale, double dut1_s) {
+  if (scale == TimeScale::kUtc) return ParseIsoUtc(text);
+  const std::string expected = std::string("expected ISO 8601 'YYYY-MM-DDTHH:MM:SS[.fff]' on the ") +
+                               TimeScaleName(scale) + " scale, without a zone";
+  const IsoFields f = ParseIsoFields(text, expected);
+  SKYREG_REQUIRE(f.zone.empty(), "time '" << text << "': a zone designator ('" << f.zone
+                                          << "') names UTC; " << expected);
+  SKYREG_REQUIRE(f.year >= kMinYear && f.year <= 9999,
+                 "time '" << text << "': year out of range: skyreg supports " << kMinYear
+                          << "..9999");
+  SKYREG_REQUIRE(f.year >= kFirstUtcYear || scale == TimeScale::kUt1,
+                 "time '" << text << "': " << TimeScaleName(scale)
+                          << " before 1960 has no UTC to convert to; give the time as UT");
+  double jd1 = 0, jd2 = 0;
+  // Scales other than UTC have no leap seconds: eraDtf2d takes every day as 86400 s.
+  const int status =
+      eraDtf2d(TimeScaleName(scale), f.year, f.month, f.day, f.hour, f.minute, f.second, &jd1, &jd2);
+  SKYREG_REQUIRE(status == 0 || status == 1,
+                 "time '" << text << "': " << CalendarStatusText(status >= 2 ? -6 : status));
+  try {
+    return UtcFromScaleJd(jd1, jd2, scale, dut1_s);
+  } catch (const InputError& e) {
+    throw InputError("time '" + std::string(text) + "': " + e.what());
+  }
+}
+
+UtcTime UtcFromMjdInScale(double mjd, TimeScale scale, double dut1_s) {
+  // Years 1800..9999 as for calendar input (MJD -21504 .. 2973483).
+  SKYREG_REQUIRE(std::isfinite(mjd) && mjd >= -21504.0 && mjd < 2973484.0,
+                 "MJD " << mjd << " out of range: skyreg supports the years " << kMinYear
+                        << "..9999");
+  SKYREG_REQUIRE(mjd >= 36934.0 || scale == TimeScale::kUt1 || scale == TimeScale::kUtc,
+                 TimeScaleName(scale) << " MJD " << mjd
+                                      << " is before 1960 and has no UTC to convert to");
+  const double jd1 = 2400000.5 + std::floor(mjd);
+  const double jd2 = mjd - std::floor(mjd);
+  if (scale == TimeScale::kUtc) {
+    // ERFA's quasi-JD UTC: on a leap-second day the fraction covers 86401 s; MJD-OBS (FITS)
+    // is the plain day count, so go through the calendar to land on the same clock reading.
+    int year = 0, month = 0, day = 0;
+    double fraction = 0;
+    SKYREG_REQUIRE(eraJd2cal(jd1, jd2, &year, &month, &day, &fraction) == 0,
+                   "MJD " << mjd << " has no calendar date");
+    const double seconds = fraction * kSecondsPerDay;
+    const int hour = static_cast<int>(seconds / 3600.0);
+    const int minute = static_cast<int>((seconds - hour * 3600.0) / 60.0);
+    return UtcFromCalendar(year, month, day, hour, minute, seconds - hour * 3600.0 - minute * 60.0);
+  }
+  return UtcFromScaleJd(jd1, jd2, scale, dut1_s);
 }
 
 std::string FormatIsoUtc(const UtcTime& time, int decimals) {

@@ -26,6 +26,7 @@
 //   second announced later would be missing: up to ~1 s of UTC per leap second.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -57,6 +58,23 @@ struct Ut1Time {
 // zone, another offset, a date without a time, out-of-range fields) throws InputError naming
 // the text and the expected form.
 UtcTime ParseIsoUtc(std::string_view text);
+
+// Time scales an instant may be given in (FITS TIMESYS, FITS 4.0 section 9.2.1), converted to
+// UTC through ERFA: TAI (= UTC + leap seconds), TT (= TAI + 32.184 s; TDT and ET are its old
+// names; TDB, within 2 ms of TT, is taken as TT), GPS (= TAI - 19 s), UT1 (= UTC + dUT1; "UT"
+// is taken as UT1, as before 1960).
+enum class TimeScale { kUtc, kTai, kTt, kGps, kUt1 };
+// The scale a TIMESYS value names (case-insensitive), or nullopt for one skyreg does not convert
+// (e.g. "LOCAL", "TCG", "TCB").
+std::optional<TimeScale> TimeScaleFromName(std::string_view name);
+const char* TimeScaleName(TimeScale scale);
+// "YYYY-MM-DDTHH:MM:SS[.fff]" read on `scale` (no zone designator; for kUtc as ParseIsoUtc, which
+// needs one), as a UTC instant. `dut1_s` (UT1 - UTC) is used only for kUt1. Years 1960..9999
+// (1800..9999 for UT1/UTC). Throws InputError naming the text.
+UtcTime ParseIsoInScale(std::string_view text, TimeScale scale, double dut1_s = 0);
+// A modified Julian date (JD - 2400000.5, days of 86400 s on the scale's own clock; a UTC MJD is
+// read as the clock reading, as FITS MJD-OBS is) on `scale`, as a UTC instant.
+UtcTime UtcFromMjdInScale(double mjd, TimeScale scale, double dut1_s = 0);
 
 // Formats as "YYYY-MM-DDTHH:MM:SS.fffZ" with `decimals` (0..9) digits of seconds, rounded
 // (eraD2dtf; leap seconds print as :60).

@@ -22,6 +22,10 @@ class BlindIndexSource final : public CandidateSource {
   explicit BlindIndexSource(const PatternIndex& index, BlindOptions options = {})
       : index_(index), options_(options) {}
   std::string_view name() const override { return "blind-index"; }
+  std::vector<std::string> Warnings() const override {
+    if (index_.Info().cache_status.empty()) return {};
+    return {"pattern index " + index_.Info().cache_status};
+  }
   FirstSolution FindFirstSolution(const CandidateInput& input) override;
   // The blind identification of the last call (figures for the report).
   const BlindResult& last() const { return last_; }

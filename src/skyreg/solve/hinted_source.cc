@@ -27,9 +27,12 @@ void RequireCompleteHints(const SolveHints& hints) {
     SKYREG_REQUIRE(hints.site.has_value(),
                    "an az/el pointing needs the site: give --site LON,LAT,H (FITS "
                    "SITELONG/SITELAT/SITEELEV absent), or an RA/Dec pointing");
-    SKYREG_REQUIRE(hints.time.has_value(),
-                   "an az/el pointing needs the time: give --time ISO (FITS DATE-OBS absent), or "
-                   "an RA/Dec pointing");
+    std::string why_absent = "FITS DATE-OBS absent";
+    for (const std::string& w : hints.warnings) {
+      if (w.find("TIMESYS") != std::string::npos) why_absent = w;  // the header's time unusable
+    }
+    SKYREG_REQUIRE(hints.time.has_value(), "an az/el pointing needs the time: give --time ISO ("
+                                               << why_absent << "), or an RA/Dec pointing");
   }
   SKYREG_REQUIRE(hints.focal_mm.has_value() && *hints.focal_mm > 0,
                  "no focal length: give --focal-mm F (FITS FOCALLEN absent), or solve blind "

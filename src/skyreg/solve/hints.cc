@@ -134,18 +134,51 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
     return ParseDouble(k->value, file_name + ": FITS " + key);
   };
 
-  if (const FitsKeyword* k = header.Find("DATE-OBS")) {
-    std::string text(Trim(k->value));
-    // Capture software often writes DATE-OBS without a zone; FITS says it is UTC.
-    if (!text.empty() && text.back() != 'Z' && text.find('+', 10) == std::string::npos) {
-      text += "Z";
+  // DATE-OBS (or, without it, MJD-OBS) on the scale TIMESYS names (FITS 4.0: UTC when absent).
+  const FitsKeyword* date_obs = header.Find("DATE-OBS");
+  const FitsKeyword* mjd_obs = date_obs ? nullptr : header.Find("MJD-OBS");
+  if (date_obs != nullptr || mjd_obs != nullptr) {
+    std::optional<TimeScale> scale = TimeScale::kUtc;
+    std::string scale_text = "UTC";
+    if (const FitsKeyword* k = header.Find("TIMESYS")) {
+      scale_text = std::string(Trim(k->value));
+      scale = TimeScaleFromName(scale_text);
     }
-    try {
-      hints.time = ParseIsoUtc(text);
-    } catch (const InputError& e) {
-      throw InputError(file_name + ": FITS DATE-OBS: " + e.what());
+    const std::string keyword = date_obs ? "DATE-OBS" : "MJD-OBS";
+    if (!scale) {
+      // A time on an unknown clock is not used: a wrong time would move az/el silently.
+      hints.warnings.push_back(file_name + ": FITS TIMESYS '" + scale_text +
+                               "' is not a time scale skyreg converts (UTC, TAI, TT, GPS, UT1); "
+                               "the " + keyword + " time hint is not used (give --time)");
+    } else {
+      try {
+        if (date_obs != nullptr) {
+          std::string text(Trim(date_obs->value));
+          if (*scale == TimeScale::kUtc) {
+            // Capture software often writes DATE-OBS without a zone; FITS says it is UTC.
+            if (!text.empty() && text.back() != 'Z' && text.find('+', 10) == std::string::npos) {
+              text += "Z";
+            }
+            hints.time = ParseIsoUtc(text);
+          } else {
+            if (!text.empty() && text.back() == 'Z') text.pop_back();  // the scale is TIMESYS's
+            hints.time = ParseIsoInScale(text, *scale);
+          }
+        } else {
+          hints.time = UtcFromMjdInScale(ParseDouble(mjd_obs->value, "value"), *scale);
+        }
+      } catch (const InputError& e) {
+        throw InputError(file_name + ": FITS " + keyword + ": " + e.what());
+      }
+      hints.time_source = "FITS " + keyword;
+      if (*scale != TimeScale::kUtc) {
+        hints.time_source += std::string(" (TIMESYS ") + TimeScaleName(*scale) + ")";
+      }
+      if (*scale == TimeScale::kUt1) {
+        hints.warnings.push_back(file_name + ": FITS TIMESYS '" + scale_text +
+                                 "': the time is taken as UT1 with UT1 - UTC = 0 (|dUT1| < 0.9 s)");
+      }
     }
-    hints.time_source = "FITS DATE-OBS";
   }
   std::optional<double> lat = number("SITELAT");
   std::optional<double> lon = number("SITELONG");
@@ -224,6 +257,7 @@ SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback) {
     out.pixel_um = fallback.pixel_um;
     out.pixel_source = fallback.pixel_source;
   }
+  out.warnings.insert(out.warnings.end(), fallback.warnings.begin(), fallback.warnings.end());
   if (out.weather.pressure_hpa == 0 && fallback.weather.pressure_hpa != 0) {
     out.weather = fallback.weather;
   }

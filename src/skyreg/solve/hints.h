@@ -7,8 +7,9 @@
 // HintsForImageFile). Every hint records where it
 // came from, so the JSON result can say so.
 //
-// FITS keywords read (docs/solve.md): DATE-OBS (UTC, ISO 8601; a value without a zone is taken
-// as UTC), SITELAT / SITELONG (degrees, east-positive; also accepts "DD MM SS" text) and
+// FITS keywords read (docs/solve.md): DATE-OBS (ISO 8601; or MJD-OBS when DATE-OBS is absent)
+// on the time scale TIMESYS names (UTC when absent, also TAI, TT, GPS, UT1/UT; another value is
+// a warning and the time is not used; a UTC value without a zone is taken as UTC), SITELAT / SITELONG (degrees, east-positive; also accepts "DD MM SS" text) and
 // SITEELEV (m), OBJCTAZ / OBJCTALT (degrees) with OBJCTROL (roll, degrees, docs/conventions.md;
 // 0 when absent), OBJCTRA / OBJCTDEC ("HH MM SS.s" / "+DD MM SS", or degrees), FOCALLEN (mm),
 // XPIXSZ (um, the binned pixel), and the weather for refraction as N.I.N.A. writes it:
@@ -42,6 +43,9 @@ struct SolveHints {
   std::optional<double> pixel_um;         // pixel pitch
   // Where each hint came from ("--site", "FITS SITELAT/SITELONG", ...), for the report.
   std::string site_source, time_source, pointing_source, focal_source, pixel_source;
+  // What the user should know about the hints (e.g. a FITS TIMESYS skyreg cannot convert, so
+  // the header's time was not used); SolveImage adds them to the result's warnings.
+  std::vector<std::string> warnings;
 };
 
 // Throws InputError unless every hint present holds a valid value: site longitude in

@@ -88,6 +88,8 @@ SolveResult SolveDetections(const DetectionResult& detection,
   } else if (hints.time) {
     result.warnings = TimeScaleWarnings(*hints.time);
   }
+  result.warnings.insert(result.warnings.end(), hints.warnings.begin(), hints.warnings.end());
+  for (std::string& w : source->Warnings()) result.warnings.push_back(std::move(w));
   result.summary.used = static_cast<int>(field.observed.size());
   if (field.observed.size() < 4) {
     return finish(field.observed.empty()
@@ -124,6 +126,10 @@ SolveResult SolveDetections(const DetectionResult& detection,
         PredictedPixelSigmas(result.calibration, CentreAndCornerPixels(width, height));
   }
   result.timings.calibrate_ms = stage.ElapsedMs();
+  if (result.calibrated) {
+    // An absurd distortion is a wrong answer, not a solution (calibrate.h).
+    if (std::string why = ImplausibleDistortion(result.intrinsics); !why.empty()) return finish(why);
+  }
   FinishAttitude(world, &result);
   std::sort(result.stars.begin(), result.stars.end(), [](const SolvedStar& a, const SolvedStar& b) {
     return a.detection_index < b.detection_index;

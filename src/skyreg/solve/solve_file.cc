@@ -8,6 +8,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/timer.h"
+#include "skyreg/util/json_fields.h"
 
 namespace skyreg {
 
@@ -83,7 +84,7 @@ void FinishDocument(const SolveFileOptions& options, double total_ms, SolveFileR
   t["wcs"] = out->timings.wcs_ms;
   t["write"] = out->timings.write_ms;
   t["file_total"] = out->timings.total_ms;
-  if (!options.json_path.empty()) WriteFileAtomically(options.json_path, out->document.dump(2) + "\n");
+  if (!options.json_path.empty()) WriteFileAtomically(options.json_path, DumpJson(out->document, 2) + "\n");
 }
 
 }  // namespace

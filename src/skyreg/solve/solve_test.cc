@@ -269,6 +269,47 @@ TEST(Hints, FitsHeaderKeywordsAreRead) {
   EXPECT_EQ(*h.focal_mm, 400);
 }
 
+// TIMESYS names the scale of DATE-OBS / MJD-OBS. Truth: astropy.time, e.g.
+// Time('2016-12-07T15:09:29', scale='tai').utc.isot = '2016-12-07T15:08:53.000';
+// scale='tt' -> 15:08:20.816; GPS = TAI - 19 s: (Time(.., scale='tai') + 19 s).utc -> 15:09:12.000;
+// Time('2017-01-01T00:00:36.5', scale='tai').utc = '2016-12-31T23:59:60.500' (the leap second);
+// Time(57729.63158564815, format='mjd', scale='tt').utc = '2016-12-07T15:08:20.816'.
+TEST(Hints, FitsTimesysIsHonoured) {
+  auto utc = [](std::vector<FitsKeyword> keys) {
+    const SolveHints h = HintsFromFitsHeader(FitsHeader(std::move(keys)), "x.fits");
+    return h.time ? FormatIsoUtc(*h.time, 3) : std::string("none");
+  };
+  EXPECT_EQ(utc({{"DATE-OBS", "2016-12-07T15:09:29", "", true}}), "2016-12-07T15:09:29.000Z");
+  EXPECT_EQ(utc({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "UTC", "", true}}),
+            "2016-12-07T15:09:29.000Z");
+  EXPECT_EQ(utc({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "TAI", "", true}}),
+            "2016-12-07T15:08:53.000Z");
+  EXPECT_EQ(utc({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "TT", "", true}}),
+            "2016-12-07T15:08:20.816Z");
+  EXPECT_EQ(utc({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "gps", "", true}}),
+            "2016-12-07T15:09:12.000Z");
+  EXPECT_EQ(utc({{"DATE-OBS", "2017-01-01T00:00:36.5", "", true}, {"TIMESYS", "TAI", "", true}}),
+            "2016-12-31T23:59:60.500Z");
+  EXPECT_EQ(utc({{"MJD-OBS", "57729.63158564815", "", false}, {"TIMESYS", "TT", "", true}}),
+            "2016-12-07T15:08:20.816Z");
+  EXPECT_EQ(utc({{"MJD-OBS", "57729.63158564815", "", false}}), "2016-12-07T15:09:29.000Z");
+  // UT1 is taken with dUT1 = 0, and says so.
+  const SolveHints ut1 = HintsFromFitsHeader(
+      FitsHeader({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "UT1", "", true}}),
+      "x.fits");
+  ASSERT_TRUE(ut1.time);
+  EXPECT_EQ(FormatIsoUtc(*ut1.time, 3), "2016-12-07T15:09:29.000Z");
+  EXPECT_EQ(ut1.warnings.size(), 1u);
+  // An unknown scale: the time is not used, with a warning naming the keyword.
+  const SolveHints local = HintsFromFitsHeader(
+      FitsHeader({{"DATE-OBS", "2016-12-07T15:09:29", "", true}, {"TIMESYS", "LOCAL", "", true}}),
+      "x.fits");
+  EXPECT_FALSE(local.time);
+  ASSERT_EQ(local.warnings.size(), 1u);
+  EXPECT_NE(local.warnings[0].find("TIMESYS 'LOCAL'"), std::string::npos) << local.warnings[0];
+  EXPECT_EQ(MergeHints(SolveHints(), local).warnings.size(), 1u);
+}
+
 TEST(Hints, MalformedKeywordIsNamed) {
   FitsHeader header({{"SITELAT", "north-ish", "", true}, {"SITELONG", "116", "", false}});
   try {

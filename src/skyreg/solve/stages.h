@@ -108,6 +108,9 @@ class CandidateSource {
   virtual std::string_view name() const = 0;
   // Throws InputError when the hints it needs are missing; "not identified" is a value.
   virtual FirstSolution FindFirstSolution(const CandidateInput& input) = 0;
+  // What the user should know about the source (e.g. a pattern index that could not be cached
+  // on disk); SolveDetections adds it to the result's warnings.
+  virtual std::vector<std::string> Warnings() const { return {}; }
 };
 
 // The paper's source: needs a pointing (az/el with site and time, or RA/Dec), the nominal focal

@@ -5,7 +5,10 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <cstdlib>
 #include <cstring>
+#include <mutex>
+#include <optional>
 #include <system_error>
 #include <vector>
 
@@ -13,10 +16,85 @@
 
 namespace skyreg {
 namespace fs = std::filesystem;
+namespace {
+
+// The descriptor a path names by itself (/dev/stdout, /dev/stderr, /dev/fd/N,
+// /proc/self/fd/N), before any link is followed: these must be written through the open
+// descriptor, never re-opened (a re-open would truncate or overwrite what the shell opened).
+std::optional<int> NamedDescriptor(const fs::path& path) {
+  const std::string name = path.lexically_normal().string();
+  if (name == "/dev/stdout") return 1;
+  if (name == "/dev/stderr") return 2;
+  for (const char* prefix : {"/dev/fd/", "/proc/self/fd/"}) {
+    const std::string p = prefix;
+    if (name.size() > p.size() && name.compare(0, p.size(), p) == 0) {
+      const std::string digits = name.substr(p.size());
+      if (digits.size() > 9 || digits.find_first_not_of("0123456789") != std::string::npos) {
+        return std::nullopt;
+      }
+      return std::atoi(digits.c_str());
+    }
+  }
+  return std::nullopt;
+}
+
+bool IsStreamType(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return false;
+  return S_ISCHR(st.st_mode) || S_ISFIFO(st.st_mode) || S_ISSOCK(st.st_mode);
+}
+
+struct FileId {
+  dev_t dev = 0;
+  ino_t ino = 0;
+};
+std::optional<FileId> IdOf(const fs::path& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) != 0) return std::nullopt;
+  return FileId{st.st_dev, st.st_ino};
+}
+
+struct RegisteredFile {
+  std::string what;
+  std::string name;       // as the user gave it
+  std::string canonical;  // resolved absolute path (outputs)
+  std::optional<FileId> id;
+};
+struct Registry {
+  std::mutex mutex;
+  std::vector<RegisteredFile> inputs, outputs;
+};
+Registry& Roles() {
+  static Registry* registry = new Registry;  // never destroyed: used until exit
+  return *registry;
+}
+
+bool SameId(const std::optional<FileId>& a, const std::optional<FileId>& b) {
+  return a && b && a->dev == b->dev && a->ino == b->ino;
+}
+
+// The registered input that `id` is, or nullptr. Caller holds the mutex.
+const RegisteredFile* InputWithId(const Registry& r, const std::optional<FileId>& id) {
+  for (const RegisteredFile& f : r.inputs) {
+    if (SameId(f.id, id)) return &f;
+  }
+  return nullptr;
+}
+
+}  // namespace
+
+bool IsStreamOutput(const fs::path& path) {
+  return NamedDescriptor(path).has_value() || IsStreamType(path);
+}
 
 fs::path CheckOutputPath(const fs::path& path, const std::string& what) {
   const std::string name = path.string();
   SKYREG_REQUIRE(!name.empty(), what << ": empty output file name");
+  if (std::optional<int> fd = NamedDescriptor(path)) {
+    SKYREG_REQUIRE(::fcntl(*fd, F_GETFL) != -1,
+                   what << " " << name << ": descriptor " << *fd << " is not open");
+    return path;
+  }
   SKYREG_REQUIRE(name.back() != '/',
                  what << " " << name << ": names a directory (ends in '/'), expected a file name");
   std::error_code ec;
@@ -32,10 +110,15 @@ fs::path CheckOutputPath(const fs::path& path, const std::string& what) {
   if (fs::exists(status)) {
     SKYREG_REQUIRE(!fs::is_directory(status),
                    what << " " << name << ": is a directory, expected a file name");
+    if (IsStreamType(target)) return path;  // a device, FIFO or socket: written as a stream
     SKYREG_REQUIRE(fs::is_regular_file(status),
-                   what << " " << name
-                        << ": exists and is not a regular file (device, pipe or socket); refusing "
-                           "to replace it");
+                   what << " " << name << ": exists and is not a regular file; refusing to replace it");
+    Registry& r = Roles();
+    std::lock_guard<std::mutex> lock(r.mutex);
+    if (const RegisteredFile* input = InputWithId(r, IdOf(target))) {
+      throw InputError(what + " " + name + ": is the same file as the " + input->what + " " +
+                       input->name + "; refusing to overwrite an input (choose another name)");
+    }
   }
   fs::path parent = target.parent_path();
   if (parent.empty()) parent = ".";
@@ -47,11 +130,61 @@ fs::path CheckOutputPath(const fs::path& path, const std::string& what) {
   return target;
 }
 
+void RegisterInputFile(const fs::path& path, const std::string& what) {
+  const std::optional<FileId> id = IdOf(path);
+  if (!id || IsStreamOutput(path)) return;  // missing (the reader says so) or a stream
+  Registry& r = Roles();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  for (const RegisteredFile& out : r.outputs) {
+    if (SameId(out.id, id)) {
+      throw InputError(out.what + " " + out.name + ": is the same file as the " + what + " " +
+                       path.string() + "; refusing to overwrite an input (choose another name)");
+    }
+  }
+  if (InputWithId(r, id) == nullptr) r.inputs.push_back({what, path.string(), "", id});
+}
+
+void RegisterOutputFile(const fs::path& path, const std::string& what) {
+  const fs::path target = CheckOutputPath(path, what);  // refuses a registered input
+  if (IsStreamOutput(path) || IsStreamOutput(target)) return;
+  std::error_code ec;
+  RegisteredFile file{what, path.string(), fs::weakly_canonical(fs::absolute(target, ec), ec).string(),
+                      IdOf(target)};
+  if (ec) file.canonical = fs::absolute(target).lexically_normal().string();
+  Registry& r = Roles();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  for (const RegisteredFile& out : r.outputs) {
+    if (out.canonical != file.canonical && !SameId(out.id, file.id)) continue;
+    if (out.what == what) return;  // the same option checked twice
+    throw InputError(what + " " + file.name + ": is the same file as " + out.what + " " + out.name +
+                     "; two outputs of one command cannot share a file");
+  }
+  r.outputs.push_back(std::move(file));
+}
+
+void ClearFileRoles() {
+  Registry& r = Roles();
+  std::lock_guard<std::mutex> lock(r.mutex);
+  r.inputs.clear();
+  r.outputs.clear();
+}
+
 OutputFile::OutputFile(const fs::path& path, const std::string& what) : path_(path) {
   target_ = CheckOutputPath(path, what);
+  stream_ = IsStreamOutput(path) || IsStreamOutput(target_);
   fs::path parent = target_.parent_path();
-  std::string pattern = (parent.empty() ? fs::path(".") : parent) / ("." + target_.filename().string());
-  pattern += ".skyreg-XXXXXX";
+  std::string pattern;
+  if (stream_) {
+    // A stream has no directory of its own: stage the bytes in the temporary directory.
+    const char* tmp = std::getenv("TMPDIR");
+    parent = (tmp != nullptr && *tmp != '\0') ? fs::path(tmp) : fs::path("/tmp");
+    pattern = (parent / ".stream.skyreg-XXXXXX").string();
+  } else {
+    // Built by append, not "." + string: GCC 12 raises a false -Wrestrict on the operator+.
+    std::string hidden(1, '.');
+    hidden.append(target_.filename().string()).append(".skyreg-XXXXXX");
+    pattern = ((parent.empty() ? fs::path(".") : parent) / hidden).string();
+  }
   std::vector<char> buffer(pattern.begin(), pattern.end());
   buffer.push_back('\0');
   const int fd = ::mkstemp(buffer.data());
@@ -61,7 +194,7 @@ OutputFile::OutputFile(const fs::path& path, const std::string& what) : path_(pa
   // mkstemp makes the file 0600; give it what fopen would (0666 minus the umask).
   const mode_t mask = ::umask(0);
   ::umask(mask);
-  ::fchmod(fd, 0666 & ~mask);
+  if (!stream_) ::fchmod(fd, 0666 & ~mask);
   ::close(fd);
   temporary_ = buffer.data();
 }
@@ -78,8 +211,45 @@ void OutputFile::RemoveTemporary() {
   fs::remove(temporary_, ec);
 }
 
+void OutputFile::CopyToStream() {
+  const int in = ::open(temporary_.c_str(), O_RDONLY);
+  SKYREG_REQUIRE(in >= 0, path_.string() << ": the temporary file " << temporary_.string()
+                                         << " vanished before it was complete");
+  const std::optional<int> named = NamedDescriptor(path_);
+  const int out = named ? *named : ::open(path_.c_str(), O_WRONLY | O_NOCTTY | O_CLOEXEC);
+  if (out < 0) {
+    const int error = errno;
+    ::close(in);
+    throw InputError(path_.string() + ": cannot open for writing: " + std::strerror(error));
+  }
+  std::vector<char> buffer(1 << 16);
+  std::string failure;
+  for (;;) {
+    const ssize_t n = ::read(in, buffer.data(), buffer.size());
+    if (n < 0 && errno == EINTR) continue;
+    if (n < 0) failure = std::string("cannot read the temporary file: ") + std::strerror(errno);
+    if (n <= 0) break;
+    for (ssize_t done = 0; done < n && failure.empty();) {
+      const ssize_t w = ::write(out, buffer.data() + done, static_cast<size_t>(n - done));
+      if (w < 0 && errno == EINTR) continue;
+      if (w <= 0) failure = std::string("write failed: ") + std::strerror(w < 0 ? errno : ENOSPC);
+      if (w > 0) done += w;
+    }
+    if (!failure.empty()) break;
+  }
+  ::close(in);
+  if (!named) ::close(out);
+  RemoveTemporary();
+  SKYREG_REQUIRE(failure.empty(), path_.string() << ": " << failure);
+}
+
 void OutputFile::Commit() {
   SKYREG_CHECK(!committed_, "OutputFile committed twice");
+  if (stream_) {
+    CopyToStream();
+    committed_ = true;
+    return;
+  }
   const int fd = ::open(temporary_.c_str(), O_RDONLY);
   SKYREG_REQUIRE(fd >= 0, path_.string() << ": the temporary file " << temporary_.string()
                                          << " vanished before it was complete");

@@ -5,14 +5,28 @@
 //  - It is a plain path. No library sees the user's text as anything else: cfitsio's extended
 //    file-name syntax ("!x", "x[1]", "mem://", "f(template)") is never parsed, because the
 //    libraries are only ever handed the temporary file's name, which skyreg makes up.
-//  - An existing directory, a name ending in '/', an existing non-regular file (device, FIFO,
-//    socket) and a missing or non-directory parent are refused (InputError naming the path).
-//  - Writing is atomic: the bytes go to a temporary file in the same directory
+//  - An existing directory, a name ending in '/' and a missing or non-directory parent are
+//    refused (InputError naming the path).
+//  - Writing a file is atomic: the bytes go to a temporary file in the same directory
 //    (".<name>.skyreg-XXXXXX", created exclusively by mkstemp), which is renamed over the
 //    target only when complete. A failed write leaves the target as it was and removes only
 //    the temporary file. Nothing else is ever deleted.
 //  - A symbolic link is followed: the file it points to is replaced, the link stays.
 //  - The new file gets mode 0666 minus the umask (as a plain fopen would).
+//  - Streams are written as streams, never renamed over: /dev/stdout, /dev/stderr,
+//    /dev/fd/N and /proc/self/fd/N are written to the process's already open descriptor
+//    (so `--json /dev/stdout >> log` appends to the log, and `> log` writes where the shell
+//    put it), and a path that is (or links to) a character device, a FIFO or a socket
+//    (/dev/null, a named pipe) is opened for writing and written to. The bytes still go to a
+//    temporary file first (in $TMPDIR, else /tmp) and are copied to the stream by Commit(), so a
+//    failed writer sends nothing. Streams are exempt from the file-role rules below.
+//  - File roles: a command registers the files it reads (RegisterInputFile) and writes
+//    (RegisterOutputFile; the CLI's OutputPath validator does it for every output option).
+//    An output that is an input (same st_dev and st_ino as the existing file, symbolic links
+//    resolved; also a hard link) or another output of the same command (the same file, or the
+//    same resolved path when it does not exist yet) is refused with an InputError naming both,
+//    whichever of the two is registered second, so a command refuses it before any work.
+//    CheckOutputPath (and so every OutputFile) refuses a registered input as well.
 #pragma once
 
 #include <filesystem>
@@ -22,9 +36,21 @@ namespace skyreg {
 
 // Throws InputError (naming `what`, e.g. "--wcs", and the path) unless `path` can be the target
 // of an OutputFile (rules above). Returns the path that will really be replaced (symbolic
-// links resolved). Lets a command refuse a bad output path before doing any work.
+// links resolved; for a stream, `path` itself). Lets a command refuse a bad output path before
+// doing any work.
 std::filesystem::path CheckOutputPath(const std::filesystem::path& path,
                                       const std::string& what = "output file");
+
+// True when `path` is written as a stream (rules above).
+bool IsStreamOutput(const std::filesystem::path& path);
+
+// The running command's file roles (rules above). `what` names the role in messages ("image",
+// "--json"). A missing input is ignored (its reader reports it). Both throw InputError when the
+// new file clashes with one registered before. The registry is process-wide and thread-safe.
+void RegisterInputFile(const std::filesystem::path& path, const std::string& what);
+void RegisterOutputFile(const std::filesystem::path& path, const std::string& what);
+// Forgets every registered file (tests; a long-lived process between commands).
+void ClearFileRoles();
 
 class OutputFile {
  public:
@@ -41,14 +67,19 @@ class OutputFile {
   // The file that Commit() replaces (symbolic links resolved) and the name the user gave.
   const std::filesystem::path& target() const { return target_; }
   const std::filesystem::path& path() const { return path_; }
+  bool is_stream() const { return stream_; }
 
-  // Flushes the temporary file to disk and renames it over the target.
+  // Flushes the temporary file to disk and renames it over the target (a stream: copies it to
+  // the stream and removes it).
   void Commit();
 
  private:
+  void CopyToStream();
+
   std::filesystem::path path_;
   std::filesystem::path target_;
   std::filesystem::path temporary_;
+  bool stream_ = false;
   bool committed_ = false;
 };
 

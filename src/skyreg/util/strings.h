@@ -3,6 +3,7 @@
 // text is not entirely a number of the expected kind; whitespace around the number is allowed.
 #pragma once
 
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -24,5 +25,13 @@ std::vector<std::string> Split(std::string_view text, char sep);
 
 // Parses "a,b,c" into exactly `count` doubles; throws InputError naming `what` otherwise.
 std::vector<double> ParseDoubleList(std::string_view text, size_t count, std::string_view what);
+
+// True when `text` is well-formed UTF-8 (no overlong forms, surrogates or code points past
+// U+10FFFF): what a JSON string must be (nlohmann's dump() throws on anything else).
+bool IsValidUtf8(std::string_view text);
+// The bytes as lower-case hex ("ab\xff" -> "6162ff"), and back (nullopt for text that is not an
+// even number of hex digits). A lossless JSON form of a file name that is not UTF-8.
+std::string HexBytes(std::string_view bytes);
+std::optional<std::string> BytesFromHex(std::string_view hex);
 
 }  // namespace skyreg

@@ -4,6 +4,8 @@
 #include <string>
 #include <vector>
 
+#include <fcntl.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <filesystem>
@@ -104,7 +106,8 @@ TEST(OutputFile, RefusesADirectoryAndKeepsIt) {
   EXPECT_TRUE(fs::is_directory(dir.path / "out"));
   EXPECT_THROW(WriteFileAtomically(dir.path / "new/", "x"), InputError);
   EXPECT_THROW(WriteFileAtomically(dir.path / "missing" / "x", "x"), InputError);
-  EXPECT_THROW(WriteFileAtomically("/dev/null", "x"), InputError);
+  WriteFileAtomically("/dev/null", "x");  // a character device: written as a stream
+  EXPECT_TRUE(IsStreamOutput("/dev/null"));
   EXPECT_THROW(ReadFileToString(dir.path / "out"), InputError);
 }
 
@@ -127,6 +130,76 @@ TEST(OutputFile, FollowsASymbolicLink) {
   WriteFileAtomically(dir.path / "link.json", "new");
   EXPECT_TRUE(fs::is_symlink(dir.path / "link.json"));
   EXPECT_EQ(ReadFileToString(dir.path / "real.json"), "new");
+}
+
+
+TEST(OutputFile, AnOutputThatIsAnInputIsRefused) {
+  ScratchDir dir;
+  ClearFileRoles();
+  WriteFileAtomically(dir.path / "img.fits", "pixels");
+  fs::create_symlink("img.fits", dir.path / "link.wcs");
+  fs::create_hard_link(dir.path / "img.fits", dir.path / "hard.json");
+  RegisterInputFile(dir.path / "img.fits", "image");
+  for (const char* name : {"img.fits", "link.wcs", "hard.json"}) {
+    try {
+      RegisterOutputFile(dir.path / name, "--json");
+      FAIL() << name << ": no exception";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("same file as the image"), std::string::npos) << e.what();
+    }
+    EXPECT_THROW(WriteFileAtomically(dir.path / name, "json"), InputError) << name;
+  }
+  EXPECT_EQ(ReadFileToString(dir.path / "img.fits"), "pixels");
+  // The other order: an output registered first, then an input that is the same file.
+  ClearFileRoles();
+  RegisterOutputFile(dir.path / "link.wcs", "--wcs");
+  EXPECT_THROW(RegisterInputFile(dir.path / "img.fits", "image"), InputError);
+  ClearFileRoles();
+  WriteFileAtomically(dir.path / "hard.json", "fine once no input is registered");
+}
+
+TEST(OutputFile, TwoOutputsOfOneCommandMayNotShareAFile) {
+  ScratchDir dir;
+  ClearFileRoles();
+  RegisterOutputFile(dir.path / "a.json", "--json");
+  RegisterOutputFile(dir.path / "a.json", "--json");  // the same option again: fine
+  EXPECT_THROW(RegisterOutputFile(dir.path / "." / "a.json", "--wcs"), InputError);  // not there yet
+  WriteFileAtomically(dir.path / "b.json", "x");
+  fs::create_symlink("b.json", dir.path / "c.json");
+  RegisterOutputFile(dir.path / "b.json", "--json2");
+  EXPECT_THROW(RegisterOutputFile(dir.path / "c.json", "--overlay"), InputError);
+  RegisterOutputFile("/dev/stdout", "--a");  // streams are exempt
+  RegisterOutputFile("/dev/stdout", "--b");
+  ClearFileRoles();
+}
+
+// `--json /dev/stdout >> log`: the bytes go to the open descriptor (append), the log stays.
+TEST(OutputFile, DescriptorNamesAreWrittenAsStreams) {
+  ScratchDir dir;
+  const fs::path log = dir.path / "log";
+  WriteFileAtomically(log, "first line\n");
+  const int fd = ::open(log.c_str(), O_WRONLY | O_APPEND);
+  ASSERT_GE(fd, 0);
+  const std::string name = "/proc/self/fd/" + std::to_string(fd);
+  EXPECT_TRUE(IsStreamOutput(name));
+  WriteFileAtomically(name, "second\n");
+  WriteFileAtomically("/dev/fd/" + std::to_string(fd), "third\n");
+  ::close(fd);
+  EXPECT_EQ(ReadFileToString(log), "first line\nsecond\nthird\n");
+  EXPECT_FALSE(fs::is_symlink(log));
+  EXPECT_EQ(dir.Names(), (std::vector<std::string>{"log"}));
+  // A FIFO is opened and written, not replaced.
+  const fs::path fifo = dir.path / "pipe";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  const int reader = ::open(fifo.c_str(), O_RDONLY | O_NONBLOCK);
+  ASSERT_GE(reader, 0);
+  WriteFileAtomically(fifo, "through the pipe");
+  char buffer[64] = {};
+  EXPECT_EQ(::read(reader, buffer, sizeof(buffer) - 1), 16);
+  ::close(reader);
+  EXPECT_EQ(std::string(buffer), "through the pipe");
+  EXPECT_EQ(fs::status(fifo).type(), fs::file_type::fifo);
+  EXPECT_THROW(WriteFileAtomically("/dev/fd/987", "x"), InputError);  // not open
 }
 
 }  // namespace
