@@ -131,7 +131,9 @@ class BlindSky : public ::testing::Test {
         }
       }
       EXPECT_EQ(wrong, 0);
-      if (std::abs(spec.k1) > 0) EXPECT_NEAR(r.k1, spec.k1, 0.01);  // 40 stars fix k1 well
+      if (std::abs(spec.k1) > 0) {
+        EXPECT_NEAR(r.k1, spec.k1, 0.01);  // 40 stars fix k1 well
+      }
     }
     return identified;
   }

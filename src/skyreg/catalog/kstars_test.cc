@@ -90,7 +90,9 @@ TEST(KStarsText, InstalledStarsDatHasKnownStars) {
     ExpectMatchesReference(*s, ref, 2000.0);  // stars.dat is at epoch J2000.0
     EXPECT_TRUE(s->has_proper_motion);
     // HD numbers (SIMBAD's, in kReferences) come from the binary files beside stars.dat.
-    if (std::filesystem::exists(kNamedStars)) EXPECT_EQ(s->id, ref.hd) << ref.name;
+    if (std::filesystem::exists(kNamedStars)) {
+      EXPECT_EQ(s->id, ref.hd) << ref.name;
+    }
   }
   // Ids are unique, and every star has an HD number or the position fallback.
   std::set<std::string> ids;
@@ -98,11 +100,15 @@ TEST(KStarsText, InstalledStarsDatHasKnownStars) {
   for (const Star& s : stars) {
     EXPECT_TRUE(ids.insert(s.id).second) << "duplicate id " << s.id;
     with_hd += s.id.rfind("HD ", 0) == 0;
-    if (s.id.rfind("HD ", 0) != 0) ASSERT_EQ(s.id.rfind("KS J", 0), 0u) << s.id;
+    if (s.id.rfind("HD ", 0) != 0) {
+      ASSERT_EQ(s.id.rfind("KS J", 0), 0u) << s.id;
+    }
   }
   // The binary files hold 42864 stars to V 8, 34357 of them with an HD number that matches a
   // stars.dat star (the others have HD 0: alpha Cen A and B, for one).
-  if (std::filesystem::exists(kNamedStars)) EXPECT_GT(with_hd, 34000u);
+  if (std::filesystem::exists(kNamedStars)) {
+    EXPECT_GT(with_hd, 34000u);
+  }
   // Sirius: Hipparcos pmRA*cos(dec) -546.01, pmDec -1223.08 mas/yr, parallax 379.21 mas,
   // B-V 0.009; stars.dat keeps 0.1 mas(/yr) and 0.01 mag.
   const Star& sirius = *FindByName(stars, "Sirius");

@@ -107,7 +107,12 @@ std::string OptionRangeText(const SolveOptionField& f) {
     case OptionKind::kNumber: break;
   }
   std::string out = f.kind == OptionKind::kInteger ? "an integer in " : "a finite number in ";
-  out += (f.lo_open ? "(" : "[") + Number(f.lo) + ", " + Number(f.hi) + (f.hi_open ? ")" : "]");
+  // Appended piece by piece: GCC 12's -Wrestrict misfires on `const char* + std::string&&`.
+  out += f.lo_open ? "(" : "[";
+  out += Number(f.lo);
+  out += ", ";
+  out += Number(f.hi);
+  out += f.hi_open ? ")" : "]";
   return out;
 }
 
@@ -192,7 +197,15 @@ nlohmann::json OptionValueToJson(const SolveOptionField& f, double v) {
 }
 
 double OptionValueFromJson(const SolveOptionField& f, const nlohmann::json& j, std::string_view where) {
-  std::string got = j.is_string() ? "\"" + j.get<std::string>().substr(0, 40) + "\"" : j.type_name();
+  // Built piece by piece: GCC 12's -Wrestrict misfires on `const char* + std::string&&`.
+  std::string got;
+  if (j.is_string()) {
+    got = "\"";
+    got += j.get<std::string>().substr(0, 40);
+    got += "\"";
+  } else {
+    got = j.type_name();
+  }
   if (j.is_number()) got = Number(j.get<double>());
   double v = 0;
   bool ok = true;
