@@ -53,6 +53,35 @@ class PatternIndexFile : public ::testing::Test {
 Catalog* PatternIndexFile::catalog_ = nullptr;
 std::filesystem::path* PatternIndexFile::path_ = nullptr;
 
+TEST_F(PatternIndexFile, UnwritableCacheBuildsTheIndexInMemory) {
+  // Issue 25: a blind solve exited 2 when the index cache could not be written (read-only home
+  // on a cluster node). A cache "directory" under a regular file cannot be created, as root
+  // too: the index is built in memory, says so, and works.
+  const std::filesystem::path blocker = TempPath("blocker");
+  std::ofstream(blocker) << "x";
+  const char* old = std::getenv("SKYREG_CACHE_DIR");
+  const std::string saved = old ? old : "";
+  setenv("SKYREG_CACHE_DIR", (blocker / "sub").c_str(), 1);
+  const PatternIndex index = OpenOrBuildDefaultIndex(*catalog_);
+  if (old) {
+    setenv("SKYREG_CACHE_DIR", saved.c_str(), 1);
+  } else {
+    unsetenv("SKYREG_CACHE_DIR");
+  }
+  std::filesystem::remove(blocker);
+  EXPECT_EQ(index.Info().cache_status.rfind("not written", 0), 0u) << index.Info().cache_status;
+  ASSERT_GT(index.band_count(), 0u);
+  // The same index as a file built with the default options would hold.
+  const std::filesystem::path file = TempPath("default.idx");
+  BuildPatternIndex(*catalog_, PatternIndexBuildOptions{}, file);
+  const PatternIndex from_file = PatternIndex::Open(file);
+  std::filesystem::remove(file);
+  ASSERT_EQ(index.band_count(), from_file.band_count());
+  for (size_t b = 0; b < index.band_count(); ++b) {
+    EXPECT_EQ(index.band(b).pattern_radius_rad, from_file.band(b).pattern_radius_rad) << b;
+  }
+}
+
 TEST_F(PatternIndexFile, HeaderDescribesTheBuild) {
   const PatternIndex index = PatternIndex::Open(*path_);
   const PatternIndexInfo& info = index.Info();
