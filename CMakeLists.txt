@@ -1,5 +1,8 @@
 cmake_minimum_required(VERSION 3.20)
 project(skyreg VERSION 0.1.0 LANGUAGES C CXX)
+# The version's one source (the line above): skyreg/version.h for the program and the Python
+# module, and setup.py reads that line for the package metadata.
+configure_file(cmake/version.h.in ${PROJECT_BINARY_DIR}/generated/skyreg/version.h @ONLY)
 
 set(CMAKE_CXX_STANDARD 20)
 set(CMAKE_CXX_STANDARD_REQUIRED ON)

@@ -32,13 +32,15 @@ foreach(module ${SKYREG_MODULES})
 endforeach()
 target_link_libraries(skyreg_python PRIVATE ${SKYREG_PYTHON_DEPS} nlohmann_json::nlohmann_json
                       PkgConfig::WCSLIB)
-target_include_directories(skyreg_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_include_directories(skyreg_python PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src
+                           ${PROJECT_BINARY_DIR}/generated)  # skyreg/version.h
 set_target_properties(skyreg_python PROPERTIES
   OUTPUT_NAME _skyreg
   LIBRARY_OUTPUT_DIRECTORY ${SKYREG_PYTHON_DIR}/skyreg)
 
-# The pure-Python files, copied beside the extension on every build that changes them.
-file(GLOB SKYREG_PYTHON_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/skyreg/*.py)
+# The pure-Python files (and the stubs, py.typed), copied beside the extension on every build that changes them.
+file(GLOB SKYREG_PYTHON_FILES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/skyreg/*.py
+     ${CMAKE_CURRENT_SOURCE_DIR}/skyreg/*.pyi ${CMAKE_CURRENT_SOURCE_DIR}/skyreg/py.typed)
 set(SKYREG_PYTHON_COPIES)
 foreach(file ${SKYREG_PYTHON_FILES})
   get_filename_component(name ${file} NAME)
@@ -54,8 +56,22 @@ if(TARGET skyreg)
   add_dependencies(skyreg_python skyreg)
 endif()
 
-install(DIRECTORY ${SKYREG_PYTHON_DIR}/skyreg DESTINATION lib/python3/dist-packages
-        FILES_MATCHING PATTERN "*.py" PATTERN "*.so")
+# Installed as the component "python". Under scikit-build (`pip install .`, setup.py) only the
+# module: setuptools packs it with python/skyreg/*.py, the stubs and py.typed, and skbuild takes
+# what lands in python/skyreg/ of its install prefix as part of that package. The target
+# install-python builds the module (and what it links) and installs just that component, so the
+# package build compiles no tests.
+if(SKBUILD)
+  install(TARGETS skyreg_python LIBRARY DESTINATION python/skyreg COMPONENT python)
+else()
+  install(DIRECTORY ${SKYREG_PYTHON_DIR}/skyreg DESTINATION lib/python3/dist-packages
+          COMPONENT python FILES_MATCHING PATTERN "*.py" PATTERN "*.pyi" PATTERN "py.typed"
+          PATTERN "*.so")
+endif()
+add_custom_target(install-python
+                  COMMAND ${CMAKE_COMMAND} --install ${PROJECT_BINARY_DIR} --component python
+                  DEPENDS skyreg_python
+                  COMMENT "Installing the Python package (component python)")
 
 # The pytest suite (python/tests), one CTest test. Exit 5 (no test collected) fails it: the
 # suite always has tests. Slow Dask test included; each test takes seconds.

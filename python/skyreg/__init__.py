@@ -34,4 +34,4 @@ __all__ = [
     "read_image", "image_from_array", "FLAG_SATURATED", "FLAG_BLENDED", "FLAG_EDGE",
     "FLAG_TOO_SHARP", "FLAG_FIT_FAILED", "FLAG_EXTENDED",
 ]
-__version__ = _skyreg.__version__ if hasattr(_skyreg, "__version__") else "0.1.0"
+__version__ = _skyreg.__version__  # CMakeLists.txt project() version, via skyreg/version.h

@@ -35,6 +35,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
 #include "skyreg/util/units.h"
+#include "skyreg/version.h"
 #include "skyreg_bindings.h"
 
 namespace py = pybind11;
@@ -587,6 +588,7 @@ void BindSky(py::module_& m) {
 PYBIND11_MODULE(_skyreg, m) {
   using namespace skyreg::python;
   m.doc() = "skyreg's C++ library (internal: use the skyreg package; docs/python.md)";
+  m.attr("__version__") = SKYREG_VERSION;  // skyreg/version.h, from CMakeLists.txt's project()
   static py::exception<skyreg::Error> error(m, "Error", PyExc_RuntimeError);
   // InputError is both a skyreg.Error and a ValueError: a class of two bases, which
   // py::exception cannot make. Owned by the module attribute for the interpreter's life.

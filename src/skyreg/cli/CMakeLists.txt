@@ -24,7 +24,7 @@ foreach(module ${SKYREG_MODULES})
 endforeach()
 add_executable(skyreg ${SKYREG_CLI_SOURCES})
 target_link_libraries(skyreg PRIVATE ${SKYREG_CLI_DEPS} nlohmann_json::nlohmann_json)
-target_compile_definitions(skyreg PRIVATE SKYREG_VERSION="${PROJECT_VERSION}")
+target_include_directories(skyreg PRIVATE ${PROJECT_BINARY_DIR}/generated)  # skyreg/version.h
 set_target_properties(skyreg PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
 # Detection on the real images of ../shared/data against astrometry.net's solutions (skips, exit

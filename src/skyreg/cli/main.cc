@@ -2,10 +2,12 @@
 // in its own <name>_command.cc (see command.h).
 #include <exception>
 #include <iostream>
+#include <string>
 
 #include "skyreg/cli/command.h"
 #include "skyreg/cli/validators.h"
 #include "skyreg/util/error.h"
+#include "skyreg/version.h"
 
 namespace skyreg::cli {
 namespace {
@@ -35,6 +37,8 @@ int main(int argc, char** argv) {
   CLI::App app{
       "skyreg: calibrate cameras from the stars and register several cameras on one mount.\n"
       "Conventions (frames, units, signs): docs/conventions.md."};
+  // `skyreg --version` (as `skyreg version`): the project() version of CMakeLists.txt.
+  app.set_version_flag("--version", std::string("skyreg ") + SKYREG_VERSION);
   app.require_subcommand(1);
   int exit_code = kExitOk;
   for (const CommandEntry& entry : kCommands) entry.add(app, exit_code);

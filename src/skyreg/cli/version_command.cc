@@ -1,6 +1,7 @@
 #include <iostream>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/version.h"
 
 namespace skyreg::cli {
 
