@@ -276,19 +276,24 @@ row("humidity_nan", SOLVE + ["--focal-mm", "35", "--humidity", "nan"], 2, ["--hu
 row("time_garbage", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", "yesterday",
                      "--pointing-azel", "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
     ["yesterday"], fixture=fits_with())
+# A header card that cannot be read is a warning naming it, and that hint is dropped; the frame
+# (noise) is then not solved, exit 1, never refused (issue 21 section 4).
 row("fits_focallen_0", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", SOLVE_TIME,
-                        "--pointing-azel", "200,60,5", "--pixel-um", "4.5"], 2,
-    ["img.fits", "FOCALLEN", "focal length must be > 0"], ["absent", "no focal"],
+                        "--pointing-azel", "200,60,5", "--pixel-um", "4.5"], 1,
+    ["img.fits: FITS FOCALLEN = 0", "focal length must be > 0", "hint is not used"],
     fixture=fits_with(FOCALLEN=0.0))
 row("fits_objctalt_95", ["solve", "img.fits", "--site", SOLVE_SITE, "--time", SOLVE_TIME,
-                         "--pixel-um", "4.5", "--focal-mm", "35"], 2,
-    ["img.fits", "OBJCTAZ/OBJCTALT", "elevation"], fixture=fits_with(OBJCTAZ=10.0, OBJCTALT=95.0))
+                         "--pixel-um", "4.5", "--focal-mm", "35"], 1,
+    ["img.fits: FITS OBJCTAZ = 10.0, OBJCTALT = 95.0", "elevation"],
+    fixture=fits_with(OBJCTAZ=10.0, OBJCTALT=95.0))
 row("fits_sitelong_999", ["solve", "img.fits", "--time", SOLVE_TIME, "--pointing-azel",
-                          "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
-    ["img.fits", "SITELAT/SITELONG", "longitude"], fixture=fits_with(SITELAT=47.0, SITELONG=999.0))
+                          "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 1,
+    ["img.fits: FITS SITELAT = 47.0, SITELONG = 999.0", "longitude", "pointing", "not used"],
+    fixture=fits_with(SITELAT=47.0, SITELONG=999.0))
 row("fits_date_obs_garbage", ["solve", "img.fits", "--site", SOLVE_SITE, "--pointing-azel",
-                              "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 2,
-    ["img.fits", "DATE-OBS"], fixture=fits_with(DATE_OBS="not a date"))
+                              "200,60,5", "--pixel-um", "4.5", "--focal-mm", "35"], 1,
+    ["img.fits: FITS DATE-OBS = 'not a date'", "time hint is not used", "pointing"],
+    fixture=fits_with(DATE_OBS="not a date"))
 row("catalog_format_without_catalog", ["catalog", "info", "--format", "csv"], 2,
     ["--format", "--catalog"])
 row("catalog_unknown_format", ["catalog", "info", "--catalog", "c.csv", "--format", "sao"], 2,
@@ -574,10 +579,11 @@ row("rig_camera_name_absolute", ["register", "r.json", "--out", "o"], 2, ["camer
 row("rig_names_collide", ["register", "r.json", "--out", "o"], 2,
     ["a_b_c.wcs", "rename one"], check=lambda d: not os.path.exists(os.path.join(d, "o")),
     fixture=rig_file("r.json", rig_of_cameras("a_b", "a", exposures=["c", "b_c"])))
-# TIMESYS the reader cannot convert: the header's time is not used, and the message says why.
+# TIMESYS the reader cannot convert: the header's time is not used, and the message says why;
+# the az/el pointing that needed it is dropped and the (noise) frame is not solved blind.
 row("fits_timesys_unknown", ["solve", "img.fits", "--site", SOLVE_SITE, "--pointing-azel",
-                             "200,60,0", "--focal-mm", "35", "--pixel-um", "5"], 2,
-    ["TIMESYS 'LOCAL'", "--time"],
+                             "200,60,0", "--focal-mm", "35", "--pixel-um", "5"], 1,
+    ["TIMESYS 'LOCAL'", "--time", "az/el pointing (--pointing-azel) is not used"],
     fixture=fits_with(DATE_OBS="2021-03-15T21:30:00", TIMESYS="LOCAL"))
 # A file name that is not UTF-8: the batch writes its line (lossless hex) and never aborts.
 def latin1_frame(d):

@@ -176,7 +176,34 @@ SolveHints HintsFromText(const std::vector<std::pair<std::string, std::string>>&
 
 SolveHints HintsForImageFile(const SolveHints& caller, const std::filesystem::path& image_path, int hdu) {
   if (DetectImageFormat(image_path) != ImageFormat::kFits) return caller;
-  return MergeHints(caller, HintsFromFitsHeader(ReadFitsHeader(image_path, hdu), image_path.string()));
+  const SolveHints header = HintsFromFitsHeader(ReadFitsHeader(image_path, hdu), image_path.string());
+  SolveHints merged = MergeHints(caller, header);
+  // An az/el pointing needs the site and the time. When the header is why they are missing
+  // (its cards could not be read) or the pointing is the header's own, the image is not refused
+  // (issue 21 section 4): the pointing is dropped and the solve goes on without it. A caller's
+  // pointing with the caller's site and time missing stays an error (RequireCompleteHints).
+  if (merged.mount && !merged.equatorial && !(merged.site && merged.time)) {
+    std::string dropped;
+    for (const std::string& w : header.warnings) {
+      for (const char* card : {"FITS SITELAT", "FITS DATE", "FITS MJD-OBS", "FITS TIMESYS"}) {
+        if (dropped.empty() && w.find(card) != std::string::npos) {
+          dropped = card == std::string("FITS SITELAT") ? "site" : "time";
+        }
+      }
+    }
+    const bool from_header = merged.pointing_source.rfind("FITS", 0) == 0;
+    if (!dropped.empty() || from_header) {
+      merged.warnings.push_back(
+          image_path.string() + ": the az/el pointing (" + merged.pointing_source +
+          ") is not used: it needs the site and the time, and " +
+          (dropped.empty() ? std::string("the header gives no ") + (merged.site ? "time" : "site")
+                           : "the header's " + dropped + " could not be read") +
+          " (give --site and --time, or --pointing-radec)");
+      merged.mount.reset();
+      merged.pointing_source.clear();
+    }
+  }
+  return merged;
 }
 
 }  // namespace skyreg

@@ -7,9 +7,11 @@
 // HintsForImageFile). Every hint records where it
 // came from, so the JSON result can say so.
 //
-// FITS keywords read (docs/solve.md): DATE-OBS (ISO 8601; or MJD-OBS when DATE-OBS is absent)
-// on the time scale TIMESYS names (UTC when absent, also TAI, TT, GPS, UT1/UT; another value is
-// a warning and the time is not used; a UTC value without a zone is taken as UTC), SITELAT / SITELONG (degrees, east-positive; also accepts "DD MM SS" text) and
+// FITS keywords read (docs/solve.md): DATE-OBS (ISO 8601, a date with TIME-OBS / UT / UTC, or
+// the pre-1999 'dd/mm/yy' = 19yy), else MJD-OBS, else DATE (with a warning), on the time scale
+// TIMESYS names (UTC when absent, also TAI, TT, GPS, UT1/UT; another value is a warning and the
+// time is not used; a UTC value without a zone is taken as UTC), SITELAT / SITELONG (degrees,
+// east-positive; also accepts "DD MM SS" text) and
 // SITEELEV (m), OBJCTAZ / OBJCTALT (degrees) with OBJCTROL (roll, degrees, docs/conventions.md;
 // 0 when absent), OBJCTRA / OBJCTDEC ("HH MM SS.s" / "+DD MM SS", or degrees), FOCALLEN (mm),
 // XPIXSZ (um, the binned pixel), and the weather for refraction as N.I.N.A. writes it:
@@ -53,12 +55,14 @@ struct SolveHints {
 // +-360 deg, elevation and declination [-90, 90], right ascension [0, 360]; focal length and
 // pixel pitch finite and > 0; weather and Earth orientation as their Check() says. The message
 // starts with `where` (a file name, may be empty) and names the hint's source ("--site",
-// "FITS FOCALLEN"). HintsFromFitsHeader and HintsFromRig call it; so should any other source.
+// "FITS FOCALLEN"). HintsFromFitsHeader (per hint) and HintsFromRig call it; so should any other
+// source.
 void CheckHintValues(const SolveHints& hints, const std::string& where = "");
 
-// Hints found in a FITS header (absent keywords leave the field empty). Malformed or invalid
-// values of keywords that are present (FOCALLEN 0, OBJCTALT 95, SITELONG 999) throw InputError
-// naming the file and the keyword.
+// Hints found in a FITS header (absent keywords leave the field empty; solve/hints_fits.cc).
+// Never throws for a card's value: a malformed or invalid one (FOCALLEN 0, OBJCTALT 95,
+// SITELAT 'abc', DATE-OBS '12/31/99') is a warning in `warnings` naming the file, the card and
+// its value (bounded), and drops that hint only.
 SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file_name);
 
 // Hints for camera `camera` in exposure `exposure` of a rig: the rig's site, time, weather and

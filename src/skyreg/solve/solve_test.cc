@@ -310,14 +310,12 @@ TEST(Hints, FitsTimesysIsHonoured) {
   EXPECT_EQ(MergeHints(SolveHints(), local).warnings.size(), 1u);
 }
 
-TEST(Hints, MalformedKeywordIsNamed) {
+TEST(Hints, MalformedKeywordIsAWarningNamingIt) {
   FitsHeader header({{"SITELAT", "north-ish", "", true}, {"SITELONG", "116", "", false}});
-  try {
-    HintsFromFitsHeader(header, "x.fits");
-    FAIL() << "no exception";
-  } catch (const InputError& e) {
-    EXPECT_NE(std::string(e.what()).find("SITELAT"), std::string::npos) << e.what();
-  }
+  const SolveHints h = HintsFromFitsHeader(header, "x.fits");
+  EXPECT_FALSE(h.site);
+  ASSERT_EQ(h.warnings.size(), 1u);
+  EXPECT_NE(h.warnings[0].find("SITELAT = 'north-ish'"), std::string::npos) << h.warnings[0];
 }
 
 TEST(Hints, CommandLineWinsOverHeader) {
