@@ -54,8 +54,9 @@ class Solver {
  public:
   Solver(std::span<const Vector2d> obs, int width, int height, const PatternIndex& index,
          const Catalog& catalog, const BlindOptions& opt)
-      : index_(index), catalog_(catalog), opt_(opt), width_(width), height_(height),
-        obs_span_(obs) {
+      : index_(index), catalog_(catalog), caller_opt_(opt), psf_scale_(PsfScale(opt)),
+        opt_(ScaledToPsf(opt)),
+        width_(width), height_(height), obs_span_(obs) {
     const size_t n = std::min(obs.size(), static_cast<size_t>(opt.max_observed_stars));
     obs_.assign(obs.begin(), obs.begin() + n);
     cx_ = 0.5 * (width - 1);
@@ -70,7 +71,10 @@ class Solver {
 
   BlindResult Run() {
     Stopwatch watch;
-    blind_internal::PatternIndexSource source(obs_span_, width_, height_, index_, opt_);
+    // The pattern source keeps the caller's centroid sigma: its key tolerance is relative to
+    // the pattern's size, and a sigma grown with a wide PSF (apod3.jpg: 10 px) made every
+    // pattern "too small a shape" (tol_noise > 0.03) and the frame unsolvable.
+    blind_internal::PatternIndexSource source(obs_span_, width_, height_, index_, caller_opt_);
     const int p = std::min(static_cast<int>(obs_.size()), opt_.max_pattern_stars);
     if (p < 4) {
       result_.reason = "fewer than 4 observed stars";
@@ -291,7 +295,7 @@ class Solver {
     const size_t limit = 2 * obs_.size();
     const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
     const double sigma = opt_.centroid_sigma_px;
-    const double g0 = 3.0 * sigma + 1.0;
+    const double g0 = 3.0 * sigma + 1.0 * psf_scale_;
     {
       // Quick check near the pattern, where the 4-star hypothesis is most accurate: a small
       // cone (cheap), at least 2 more matches when >= 4 catalogue stars fall there. Most chance
@@ -346,7 +350,7 @@ class Solver {
       }
     }
     const bool fit_k1 = half_diag_ / cam.fy > opt_.fit_k1_min_radius;
-    const double g_min = std::max(1.5, 3.0 * sigma);
+    const double g_min = std::max(1.5 * psf_scale_, 3.0 * sigma);
     // Robust refit of rotation and focal length on the wide-gate pairs (the chance matches at
     // the wide gates get small Cauchy weights), then rematching with shrinking gates; k1 joins
     // once the pairs cover the field.
@@ -379,11 +383,12 @@ class Solver {
     const double p = ChanceMatchProbability(density_, gate);
     const double log_odds = DiscountedLogOdds(n_tested, k, freed, p);
     const double threshold = LookElsewhereThreshold(opt_.accept_log_odds, source_->stats().hypotheses);
-    // Automatic: max(2 px, 4 sigma, 1e-3 half-diagonal) (large frames of wide lenses keep
-    // a few px of distortion the k1 refit does not model).
+    // Automatic: max(2 px x the PSF scale, 4 sigma, 1e-3 half-diagonal) (large frames of wide
+    // lenses keep a few px of distortion the k1 refit does not model); every term grows with
+    // the image's resolution when the PSF is wider than the reference (blind.h).
     const double max_rms = opt_.max_rms_px > 0
                                ? opt_.max_rms_px
-                               : std::max({2.0, 4.0 * sigma, 1e-3 * half_diag_});
+                               : std::max({2.0 * psf_scale_, 4.0 * sigma, 1e-3 * half_diag_});
     const int matched = static_cast<int>(pairs_.size());
     if (log_odds < threshold || matched < opt_.min_matches || rms > max_rms) {
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);
@@ -423,8 +428,13 @@ class Solver {
             if (opt_.max_rms_px > 0) {
               os << " (max_rms_px)";
             } else {
-              os << " (max of 2 px, 4 x centroid sigma " << sigma << " px, 1e-3 x half-diagonal "
-                 << half_diag_ << " px)";
+              os << " (max of 2 px";
+              if (psf_scale_ > 1) {
+                os << " x PSF scale " << psf_scale_ << " (FWHM " << opt_.psf_fwhm_px << " px / "
+                   << kBlindReferenceFwhmPx << ")";
+              }
+              os << ", 4 x centroid sigma " << sigma << " px, 1e-3 x half-diagonal " << half_diag_
+                 << " px)";
             }
           }));
         }
@@ -468,7 +478,20 @@ class Solver {
 
   const PatternIndex& index_;
   const Catalog& catalog_;
-  const BlindOptions& opt_;
+  // max(1, psf_fwhm_px / kBlindReferenceFwhmPx): the unit of the pixel constants (blind.h).
+  static double PsfScale(const BlindOptions& opt) {
+    return std::max(1.0, opt.psf_fwhm_px / kBlindReferenceFwhmPx);
+  }
+  // The options with the centroid sigma grown with the PSF (the verification's gates and rms
+  // limit follow it).
+  static BlindOptions ScaledToPsf(const BlindOptions& opt) {
+    BlindOptions scaled = opt;
+    scaled.centroid_sigma_px *= PsfScale(opt);
+    return scaled;
+  }
+  const BlindOptions& caller_opt_;
+  const double psf_scale_;
+  const BlindOptions opt_;
   int width_, height_;
   std::span<const Vector2d> obs_span_;
   std::vector<Vector2d> obs_;
@@ -509,6 +532,8 @@ void BlindOptions::Check() const {
   SKYREG_REQUIRE(min_matches >= 5, "min_matches must be >= 5, got " << min_matches);
   SKYREG_REQUIRE(max_hypotheses >= 1, "max_hypotheses must be >= 1, got " << max_hypotheses);
   SKYREG_REQUIRE(max_patterns >= 0, "max_patterns must be >= 0, got " << max_patterns);
+  SKYREG_REQUIRE(std::isfinite(psf_fwhm_px) && psf_fwhm_px >= 0 && psf_fwhm_px <= 100,
+                 "psf_fwhm_px must be in [0, 100] (0 = unknown), got " << psf_fwhm_px);
   SKYREG_REQUIRE(std::isfinite(max_rms_px) && max_rms_px >= 0,
                  "max_rms_px must be >= 0 (0 = automatic), got " << max_rms_px);
   SKYREG_REQUIRE(std::isfinite(time_budget_ms) && time_budget_ms >= 0,

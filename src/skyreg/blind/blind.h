@@ -58,6 +58,10 @@ namespace skyreg {
 class Catalog;
 class PatternIndex;
 
+// The PSF FWHM (pixels) up to which BlindOptions' pixel quantities are used as they are, and
+// beyond which they grow with it (the small-test frame's detections measure 2.42 px).
+inline constexpr double kBlindReferenceFwhmPx = 2.5;
+
 // Without a fov_min_deg the search goes down to the index's smallest field divided by this.
 inline constexpr double kBlindBelowSmallestBand = 1.25;
 
@@ -72,8 +76,18 @@ struct BlindOptions {
   int max_observed_stars = 60;
   // Brightest observed stars combined into patterns (C(n, 4) patterns at most).
   int max_pattern_stars = 16;
-  // 1-sigma centroid error of the detections, pixels (sets key tolerance and gates).
+  // 1-sigma centroid error of the detections, pixels (sets key tolerance and gates), for a PSF
+  // of at most kBlindReferenceFwhmPx; see psf_fwhm_px.
   double centroid_sigma_px = 0.5;
+  // FWHM of the frame's PSF, pixels (0 = unknown; SolveImage passes the detections'). The
+  // verification's pixel quantities (centroid_sigma_px there, the match gates' floors, the
+  // automatic rms limit's 2 px floor) hold for a PSF up to kBlindReferenceFwhmPx and grow in
+  // proportion to a wider one (centroid error, seeing and defocus blur scale with it), so
+  // that the same sky rendered at twice the resolution is judged the same. A sharper or unknown
+  // PSF keeps them: a centroid is not better than a fraction of a pixel, and the part of the
+  // distortion the model does not hold is in the half-diagonal term of max_rms_px. The pattern
+  // search keeps centroid_sigma_px as given (its key tolerance is relative to the pattern).
+  double psf_fwhm_px = 0;
   // Largest |k1| (Brown radial term on normalised coordinates) the search allows for.
   double max_abs_k1 = 0.05;
   // Fit k1 in the verification refit when the half-diagonal exceeds this normalised radius.
@@ -83,9 +97,11 @@ struct BlindOptions {
   double accept_log_odds = 20.7232658369464;
   // An accepted hypothesis matches at least this many stars (its pattern included).
   int min_matches = 8;
-  // ... with a robust rms residual of at most this (0 = max(2, 4 centroid_sigma_px, 1e-3 x
-  // the half-diagonal in px)): a true fit leaves the centroid noise (and on large wide-field
-  // frames some distortion beyond k1), a chance one about half its gate.
+  // ... with a robust rms residual of at most this (0 = automatic: max(2 px x the PSF scale,
+  // 4 centroid sigmas, 1e-3 x the half-diagonal in px), the PSF scale max(1, psf_fwhm_px /
+  // kBlindReferenceFwhmPx) and the centroid sigma centroid_sigma_px x that scale): a true fit
+  // leaves the centroid noise (and on large wide-field frames some distortion beyond k1, which
+  // grows with the half-diagonal), a chance one about half its gate.
   double max_rms_px = 0;
   // Budgets: hypotheses verified, observed patterns tried (0 = all), wall time (0 = none).
   long max_hypotheses = 50000;

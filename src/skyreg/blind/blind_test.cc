@@ -244,6 +244,91 @@ TEST_F(BlindSky, RandomStarFieldsAreNeverIdentified) {
   EXPECT_EQ(identified, 0);
 }
 
+// Acceptance limits that scale with the image (issue 21 section 4: a 12 Mpx phone frame was
+// refused by the rms limit while the same frame shrunk 2x solved). The same sky at 1x and 2x
+// the resolution: every pixel quantity doubles (image size, focal length, centroid noise, the
+// distortion beyond k1 that the blind model does not fit, the PSF). Both must be identified
+// with the stars the test put there; before the limits followed the PSF, the 2x fields were
+// refused ("rms ... px > limit 2.00 px") while the 1x ones solved.
+TEST_F(BlindSky, TheSameSkyAtTwiceTheResolutionIsJudgedTheSame) {
+  int identified[2] = {0, 0};
+  int refused_without_psf = 0;
+  const int kFields = 6;
+  const double kK2 = 2.0;
+  for (int field = 0; field < kFields; ++field) {
+    for (int s = 1; s <= 2; ++s) {
+      std::mt19937_64 rng(500 + field);
+      FieldSpec spec;
+      spec.width = 1600 * s;
+      spec.height = 1200 * s;
+      spec.fov_deg = 30;
+      spec.centroid_sigma_px = 0;  // added below, in proportion to the PSF
+      TrueField truth = MakeTrueField(*catalog_, spec, rng);
+      // A k2 the blind model (k1 only) does not hold: 2.5 % at the corner (normalised radius
+      // 0.335 there), and 0.9 px x s of centroid noise (faint stars in a 3 px x s PSF).
+      std::mt19937_64 noise(900 + field);
+      std::normal_distribution<double> gauss(0.0, 1.0);
+      const Eigen::Vector2d c(0.5 * (spec.width - 1), 0.5 * (spec.height - 1));
+      for (Eigen::Vector2d& uv : truth.uv) {
+        const double r2 = ((uv - c) / truth.focal_px).squaredNorm();
+        uv = c + (uv - c) * (1.0 + kK2 * r2 * r2) +
+             0.9 * s * Eigen::Vector2d(gauss(noise), gauss(noise));
+      }
+      BlindOptions options;
+      if (s == 2) {
+        // The limits of before (no PSF given: the pixel constants of a 2.5 px PSF).
+        const BlindResult fixed = IdentifyBlind(truth.uv, spec.width, spec.height, *index_,
+                                                *catalog_, options);
+        std::printf("field %d at 2x, no PSF: %s\n", field, fixed.BriefReport().c_str());
+        refused_without_psf += !fixed.identified &&
+                               fixed.best_rejection.find("> limit 2.00 px") != std::string::npos;
+      }
+      options.psf_fwhm_px = 3.0 * s;
+      const BlindResult r = IdentifyBlind(truth.uv, spec.width, spec.height, *index_, *catalog_,
+                                          options);
+      std::printf("field %d at %dx: %s\n", field, s, r.BriefReport().c_str());
+      if (!r.identified) continue;
+      ++identified[s - 1];
+      int wrong = 0;
+      for (const BlindMatch& m : r.matches) {
+        const int t = truth.catalog_index[m.observed_index];
+        wrong += t != static_cast<int>(m.catalog_index) &&
+                 (t < 0 || Separation(*catalog_, t, m.catalog_index) > 2.0 / truth.focal_px);
+      }
+      EXPECT_EQ(wrong, 0) << "field " << field << " at " << s << "x";
+      const Eigen::Vector3d bore = r.cam_from_icrs.inverse() * Eigen::Vector3d::UnitZ();
+      const Eigen::Vector3d bore_true = truth.cam_from_icrs.inverse() * Eigen::Vector3d::UnitZ();
+      EXPECT_LT(std::acos(std::min(1.0, bore.dot(bore_true))) * truth.focal_px, 2.0 * s);
+    }
+  }
+  EXPECT_EQ(identified[0], kFields);
+  EXPECT_EQ(identified[1], kFields);
+  // Measured: every 2x field was refused by the fixed limit (rms 2.18-3.21 px > 2.00 px) while
+  // its 1x copy solved with rms 1.17-1.64 px.
+  EXPECT_EQ(refused_without_psf, kFields);
+}
+
+// The wider limits of a wide PSF still refuse every random field (the chance test is what
+// refuses them; the gates grow with the PSF, and with them the chance of a match).
+TEST_F(BlindSky, RandomStarFieldsWithAWidePsfAreNeverIdentified) {
+  std::mt19937_64 rng(5);
+  std::uniform_real_distribution<double> uni(0.0, 1.0);
+  int identified = 0;
+  for (int i = 0; i < 20; ++i) {
+    const int width = i % 2 == 0 ? 4000 : 3200, height = i % 2 == 0 ? 3000 : 2400;
+    const int n = 8 + static_cast<int>(uni(rng) * 53);
+    std::vector<Eigen::Vector2d> uv;
+    for (int k = 0; k < n; ++k) uv.push_back({uni(rng) * (width - 1), uni(rng) * (height - 1)});
+    BlindOptions options;
+    options.max_pattern_stars = 10;
+    options.psf_fwhm_px = i % 2 == 0 ? 6.0 : 10.0;  // PSF scale 2.4 and 4
+    const BlindResult r = IdentifyBlind(uv, width, height, *index_, *catalog_, options);
+    EXPECT_FALSE(r.identified) << "random field " << i << ": " << r.BriefReport();
+    identified += r.identified;
+  }
+  EXPECT_EQ(identified, 0);
+}
+
 TEST_F(BlindSky, TooFewStarsIsAReasonNotAnError) {
   const std::vector<Eigen::Vector2d> uv = {{1, 2}, {300, 40}, {50, 600}};
   const BlindResult r = IdentifyBlind(uv, 1600, 1200, *index_, *catalog_);

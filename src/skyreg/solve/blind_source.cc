@@ -37,6 +37,11 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   uv.reserve(in.field.observed.size());
   const DetectionResult* detection = in.field.detection;
   const double psf_px = detection != nullptr ? detection->summary.psf_fwhm_px : 0.0;
+  // The acceptance limits follow the measured PSF (blind.h psf_fwhm_px): a 12 Mpx phone frame
+  // was refused by a 2 px rms floor its 2x-shrunk copy passed.
+  if (options.psf_fwhm_px == 0 && std::isfinite(psf_px) && psf_px > 0 && psf_px <= 100) {
+    options.psf_fwhm_px = psf_px;
+  }
   for (size_t i = 0; i < in.field.observed.size(); ++i) {
     bool is_point = true;
     if (detection != nullptr && psf_px > 0 && i < in.field.observed_to_detection.size()) {
