@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs the Debian packages skyreg needs, and only those that are missing.
 # Idempotent: when everything is present it runs one dpkg-query and exits (well under a second).
-# Usage: tools/install_deps.sh [--peers | --fuzz | --deep]   (--peers adds the comparison tools
-# used by benchmarks; --fuzz clang/libFuzzer for `make fuzz`; --deep the Stellarium catalogue)
+# Usage: tools/install_deps.sh [--peers | --fuzz | --deep | --package]   (--peers adds the
+# comparison tools used by benchmarks; --fuzz clang/libFuzzer for `make fuzz`; --deep the
+# Stellarium catalogue; --package scikit-build for `pip install .`, tools/pip_install_check.sh)
 set -euo pipefail
 
 packages=(
@@ -26,6 +27,11 @@ fi
 # --fuzz: clang with libFuzzer for `make fuzz`, Pillow for tools/make_fuzz_seeds.py (docs/fuzzing.md)
 if [[ "${1:-}" == "--fuzz" ]]; then
   packages+=(clang libclang-rt-14-dev python3-pil)
+fi
+
+# --package: scikit-build 0.16 for `pip install .` (setup.py; docs/python.md)
+if [[ "${1:-}" == "--package" ]]; then
+  packages+=(python3-skbuild)
 fi
 
 # One dpkg-query for all packages; a package dpkg has never heard of prints no line.
