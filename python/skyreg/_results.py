@@ -6,6 +6,16 @@ class Record:
 
     Nested objects become Records, lists of objects lists of Records. ``r.to_dict()`` (or
     ``dict(r)``) gives the document back; ``"key" in r`` and ``r.get(key)`` work as on a dict.
+
+    Parameters
+    ----------
+    data : dict
+        The JSON object (copied shallowly).
+
+    Raises
+    ------
+    AttributeError
+        On a missing field (the message lists the fields) and on any assignment.
     """
 
     __slots__ = ("_data",)
@@ -15,6 +25,18 @@ class Record:
 
     @staticmethod
     def wrap(value):
+        """A JSON value as results show it.
+
+        Parameters
+        ----------
+        value : object
+            A value of a JSON document (dict, list, str, number, bool or None).
+
+        Returns
+        -------
+        object
+            A Record for a dict, a list of wrapped values for a list, else `value` itself.
+        """
         if isinstance(value, dict):
             return Record(value)
         if isinstance(value, list):
@@ -48,12 +70,40 @@ class Record:
         return iter(self._data)
 
     def keys(self):
+        """The document's keys.
+
+        Returns
+        -------
+        dict_keys
+            The top-level keys, in the document's order.
+        """
         return self._data.keys()
 
     def get(self, key, default=None):
+        """One field, or a default when it is absent.
+
+        Parameters
+        ----------
+        key : str
+            The field name.
+        default : object, optional
+            Returned when the field is absent (None unless given).
+
+        Returns
+        -------
+        object
+            The field (wrapped as attribute access gives it) or `default`.
+        """
         return Record.wrap(self._data.get(key, default))
 
     def to_dict(self):
+        """The JSON document behind the record.
+
+        Returns
+        -------
+        dict
+            The document itself (not a copy: do not modify it).
+        """
         return self._data
 
     def __dir__(self):

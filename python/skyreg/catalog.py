@@ -15,6 +15,20 @@ class Catalog:
     ``Catalog()`` loads the embedded default (KStars stars.dat, 126k stars to V 9, through
     skyreg's binary cache); ``Catalog(path, format="auto")`` any catalogue skyreg reads (KStars
     text/binary, Hipparcos, Tycho-2, CSV/Gaia). Positions are ICRS degrees at each star's epoch.
+
+    Parameters
+    ----------
+    path : str or os.PathLike, optional
+        The catalogue file (None: the embedded default).
+    format : str, optional
+        "auto" (detected from the file) or a format name as ``skyreg catalog --format`` takes.
+    cache : bool, optional
+        Use and write skyreg's binary cache of the file (default True).
+
+    Raises
+    ------
+    InputError
+        When the file cannot be read or is not a catalogue of that format.
     """
 
     def __init__(self, path=None, format="auto", cache=True):
@@ -25,20 +39,51 @@ class Catalog:
 
     @property
     def info(self):
-        """Summary: path, format, star_count, mag range, epochs, cache status, load_ms."""
+        """Summary of the catalogue.
+
+        Returns
+        -------
+        Record
+            path, format, star_count, mag range, epochs, cache status, load_ms.
+        """
         return Record(self._native.info)
 
     def cone(self, ra_deg, dec_deg, radius_deg, mag_max=np.inf):
-        """Stars within radius_deg of (ra_deg, dec_deg) with mag <= mag_max, brightest first:
-        a Record of numpy arrays (index, ra_deg, dec_deg, mag, pmra_masyr, pmdec_masyr,
-        parallax_mas, epoch_jyear) and lists (id, name)."""
+        """Stars within a cone, brightest first.
+
+        Parameters
+        ----------
+        ra_deg, dec_deg : float
+            ICRS centre of the cone, degrees.
+        radius_deg : float
+            Radius of the cone, degrees.
+        mag_max : float, optional
+            Faintest magnitude kept (default: no limit).
+
+        Returns
+        -------
+        Record
+            numpy arrays index, ra_deg, dec_deg, mag, pmra_masyr, pmdec_masyr, parallax_mas,
+            epoch_jyear and lists id, name.
+
+        Raises
+        ------
+        InputError
+            When the centre or radius is not finite or out of range.
+        """
         index = self._native.cone(float(ra_deg), float(dec_deg), float(radius_deg), float(mag_max))
         columns = self._native.columns(index)
         columns["index"] = index
         return Record(columns)
 
     def stars(self):
-        """Every star as columns (as cone())."""
+        """Every star of the catalogue.
+
+        Returns
+        -------
+        Record
+            The columns of `cone`, for every star in catalogue order.
+        """
         columns = self._native.columns(None)
         columns["index"] = np.arange(len(self), dtype=np.uint32)
         return Record(columns)
@@ -60,6 +105,11 @@ def default_catalog():
         The catalogue file named by the environment variable ``SKYREG_CATALOG`` (any format
         `Catalog` reads, detected from the file) when it is set and not empty, else the
         embedded default (Debian's KStars ``stars.dat``). Read when first called.
+
+    Raises
+    ------
+    InputError
+        When ``SKYREG_CATALOG`` names a file that cannot be read as a catalogue.
     """
     global _default
     with _default_lock:
@@ -70,7 +120,18 @@ def default_catalog():
 
 
 def native(catalog):
-    """The extension's catalogue object behind `catalog` (None: the shared default)."""
+    """The extension's catalogue object behind a catalogue argument.
+
+    Parameters
+    ----------
+    catalog : Catalog, skyreg._skyreg.Catalog, str, os.PathLike or None
+        A catalogue, a path to load, or None for the shared default.
+
+    Returns
+    -------
+    skyreg._skyreg.Catalog
+        The native catalogue the library calls take.
+    """
     if catalog is None:
         catalog = default_catalog()
     if isinstance(catalog, Catalog):

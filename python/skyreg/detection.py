@@ -9,11 +9,28 @@ _CENTROIDS = {"auto": _skyreg.CentroidMethod.auto, "windowed": _skyreg.CentroidM
 
 
 def detection_options(**kwargs):
-    """A DetectionOptions with the given fields (names as in detect/detect.h DetectionOptions:
-    threshold_sigma, min_area_px, psf_fwhm_px, deblend_sigma, deblend_contrast, centroid
-    ("auto", "windowed", "fit"), fit_min_snr, saturation_adu, gain_e_per_adu,
-    sharpness_fraction, keep_rejected, max_fwhm_ratio, background_mesh_px, max_stars,
-    num_threads)."""
+    """Detection options, checked.
+
+    Parameters
+    ----------
+    **kwargs
+        Fields of detect/detect.h DetectionOptions: threshold_sigma, min_area_px, psf_fwhm_px,
+        deblend_sigma, deblend_contrast, centroid ("auto", "windowed", "fit"), fit_min_snr,
+        saturation_adu, gain_e_per_adu, sharpness_fraction, keep_rejected, max_fwhm_ratio,
+        background_mesh_px, max_stars, num_threads.
+
+    Returns
+    -------
+    skyreg._skyreg.DetectionOptions
+        The options, checked as `skyreg detect` checks its flags.
+
+    Raises
+    ------
+    TypeError
+        On an unknown option name.
+    InputError
+        On a value out of range (the message names the field).
+    """
     options = _skyreg.DetectionOptions()
     for name, value in kwargs.items():
         if name == "centroid" and isinstance(value, str):
@@ -29,11 +46,32 @@ def detection_options(**kwargs):
 
 
 def detect(image, hdu=0, **options):
-    """Detects stars in `image` (a numpy array of any image dtype, 2-D or colour 3-D, or a path).
+    """Detects stars in an image.
 
-    Returns a DetectionResult: numpy arrays u_px, v_px (0-based pixel centres, docs/
-    conventions.md), position_sigma_px, flux_adu, flux_sigma_adu, peak_adu, background_adu,
-    snr, detection_sigma, fwhm_px, ellipticity, theta_rad, area_px, flags (FLAG_* bits), sorted
-    by flux, brightest first; and .summary (background, noise, PSF, counts, timings, message).
+    Parameters
+    ----------
+    image : numpy.ndarray, str or os.PathLike
+        A numpy array of any image dtype, 2-D or colour 3-D (docs/python.md), or a path
+        (FITS, TIFF, PNG, JPEG, camera raw).
+    hdu : int, optional
+        The FITS HDU to read (0: the first with an image).
+    **options
+        `detection_options` keywords (threshold_sigma, num_threads, ...).
+
+    Returns
+    -------
+    DetectionResult
+        numpy arrays u_px, v_px (0-based pixel centres, docs/conventions.md),
+        position_sigma_px, flux_adu, flux_sigma_adu, peak_adu, background_adu, snr,
+        detection_sigma, fwhm_px, ellipticity, theta_rad, area_px, flags (FLAG_* bits), sorted
+        by flux, brightest first; and .summary (background, noise, PSF, counts, timings,
+        message).
+
+    Raises
+    ------
+    InputError
+        When the image cannot be read or converted, or an option is out of range.
+    TypeError
+        On an unknown option name.
     """
     return _skyreg.detect(image, detection_options(**options), hdu)

@@ -34,13 +34,20 @@ def solve_options(detection=None, blind=False, **kwargs):
 
 
 def _options_doc():
-    lines = ["A SolveOptions (solve/solve.h), every keyword checked as `skyreg solve` checks its flag.",
+    lines = ["Solve options (solve/solve.h), every keyword checked as `skyreg solve` checks its flag.",
              "",
-             "detection: a dict of detect() options (detect/detect.h DetectionOptions);",
-             "threshold_sigma and num_threads are passed to detection as a shortcut;",
-             "blind=True is mode=\"blind\". The options table (SOLVE_OPTION_TABLE):", ""]
-    for row in SOLVE_OPTION_TABLE:
-        lines.append(f"{row['name']} ({row['cli_flag']}): {row['help']}")
+             "Parameters", "----------",
+             "detection : dict, optional",
+             "    detect() options (detect/detect.h DetectionOptions).",
+             "blind : bool, optional",
+             "    True is mode=\"blind\".",
+             "threshold_sigma, num_threads : optional",
+             "    Shortcuts passed to detection."]
+    for row in SOLVE_OPTION_TABLE:  # the options table (SOLVE_OPTION_TABLE)
+        lines += [f"{row['name']} : optional", f"    {row['help']} ({row['cli_flag']})"]
+    lines += ["", "Returns", "-------", "skyreg._skyreg.SolveOptions", "    The checked options.",
+              "", "Raises", "------", "TypeError", "    On an unknown option name.",
+              "InputError", "    On a value of the wrong kind or out of range (naming the option)."]
     return "\n".join(lines)
 
 
@@ -60,7 +67,7 @@ solve_options.__signature__ = _options_signature()
 
 class SolveResult(Record):
     """The solution of one image: the JSON document of `skyreg solve --json` (docs/solve.md)
-    as attributes, plus
+    as attributes (made by `solve`), plus
 
     - ``solved`` (bool) and ``reason``;
     - ``attitude`` (ra_deg, dec_deg, az_deg, el_deg, roll_deg, cam_from_enu, cam_from_icrs);
@@ -73,6 +80,17 @@ class SolveResult(Record):
       orientation_deg and parity through the WCS (None without one);
     - ``wcs_header()``: the TAN-SIP WCS as an astropy.io.fits.Header (astropy.wcs.WCS reads
       it), ``wcs_cards()`` the same as 80-character FITS cards.
+
+    Parameters
+    ----------
+    document : dict
+        The solve document.
+    wcs_cards : list of str
+        The TAN-SIP WCS as FITS cards (empty when there is none).
+    stars : dict
+        The identified stars as numpy columns.
+    field : dict, optional
+        The field (image centre, size, scale, orientation, parity), None without a WCS.
     """
 
     __slots__ = ()
@@ -89,6 +107,14 @@ class SolveResult(Record):
 
     @property
     def stars(self):
+        """The identified stars (built once, read-only numpy columns).
+
+        Returns
+        -------
+        Record
+            measured_u_px, measured_v_px, predicted_u_px, predicted_v_px, residual_px, mag,
+            outlier, ... arrays; id and name lists.
+        """
         return self._data["_stars_record"]
 
     def __reduce__(self):
@@ -101,16 +127,40 @@ class SolveResult(Record):
         ra_center_deg, dec_center_deg (ICRS at the image centre pixel), width_deg, height_deg
         (across the pixel edges through the centre), pixscale_arcsec (at the centre),
         orientation_deg (position angle of +v, north through east), parity (the sign of det(CD):
-        +1 as a camera sees the sky, -1 mirrored, as camera.parity)."""
+        +1 as a camera sees the sky, -1 mirrored, as camera.parity).
+
+        Returns
+        -------
+        Record or None
+            The field, None when the image was not solved or the solve made no WCS.
+        """
         field = self._data["_field"]
         return None if field is None else Record(field)
 
     @property
     def document(self):
-        """The JSON document (as `skyreg solve --json` writes it)."""
+        """The JSON document.
+
+        Returns
+        -------
+        dict
+            The document as `skyreg solve --json` writes it.
+        """
         return {k: v for k, v in self._data.items() if not k.startswith("_")}
 
     def wcs_cards(self):
+        """The solve's TAN-SIP WCS as FITS cards.
+
+        Returns
+        -------
+        list of str
+            80-character FITS header cards (as the ``--wcs`` file holds).
+
+        Raises
+        ------
+        InputError
+            When the image was not solved or the solve was run with ``wcs=False``.
+        """
         if not self._data["_wcs_cards"]:
             raise _skyreg.InputError(f"{self._data.get('image')}: no WCS: "
                                      + ("the image was not solved: " + self._data.get("reason", "")
@@ -118,6 +168,18 @@ class SolveResult(Record):
         return list(self._data["_wcs_cards"])
 
     def wcs_header(self):
+        """The solve's TAN-SIP WCS as an astropy header.
+
+        Returns
+        -------
+        astropy.io.fits.Header
+            The cards of `wcs_cards` (``astropy.wcs.WCS`` reads it).
+
+        Raises
+        ------
+        InputError
+            When there is no WCS (see `wcs_cards`).
+        """
         from astropy.io import fits
         return fits.Header.fromstring("".join(card.ljust(80) for card in self.wcs_cards()))
 
@@ -134,19 +196,43 @@ def _hints_dict(hints):
 
 
 def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **options):
-    """Solves one image (numpy array of any image dtype, or a path: FITS, TIFF, PNG, JPEG, raw).
+    """Solves one image.
 
-    hints: dict(site=(lon_deg, lat_deg, height_m), time="2016-12-07T15:09:29Z",
+    Parameters
+    ----------
+    image : numpy.ndarray, str or os.PathLike
+        A numpy array of any image dtype, or a path (FITS, TIFF, PNG, JPEG, camera raw).
+    hints : dict, optional
+        site=(lon_deg, lat_deg, height_m), time="2016-12-07T15:09:29Z",
         pointing_azel=(az, el, roll) or pointing_radec=(ra, dec, roll) (degrees),
-        focal_mm=..., pixel_um=..., pressure_hpa=..., temperature_c=..., humidity=0..1,
-        wavelength_um=..., dut1_s=...). For a FITS path, hints missing here are read from its
-        header (DATE-OBS, SITELAT, OBJCTAZ, ...), as `skyreg solve` does.
-    blind: solve blind (mode="blind": no pointing or lens hint used for identification).
-    catalog: a skyreg.Catalog or a path (default: the shared default catalogue).
-    options: solve_options() keywords: every row of SOLVE_OPTION_TABLE (the options of
-        `skyreg solve`, under their JSON names: pointing_tolerance_deg, focal_tolerance, parity,
-        reference_density_factor, ...), detection=dict(...), threshold_sigma, num_threads.
-    Returns a SolveResult; "not solved" is a result with solved False and a reason.
+        focal_mm, pixel_um, pressure_hpa, temperature_c, humidity (0..1), wavelength_um,
+        dut1_s. For a FITS path, hints missing here are read from its header (DATE-OBS,
+        SITELAT, OBJCTAZ, ...), as `skyreg solve` does.
+    blind : bool, optional
+        Solve blind (mode="blind": no pointing or lens hint used for identification).
+    catalog : Catalog, str or os.PathLike, optional
+        The reference catalogue (default: the shared `default_catalog`).
+    hdu : int, optional
+        The FITS HDU to read.
+    wcs : bool, optional
+        Fit the TAN-SIP WCS (default True; `SolveResult.field` needs it).
+    **options
+        `solve_options` keywords: every row of SOLVE_OPTION_TABLE (the options of
+        `skyreg solve`, under their JSON names: pointing_tolerance_deg, focal_tolerance,
+        parity, reference_density_factor, ...), detection=dict(...), threshold_sigma,
+        num_threads.
+
+    Returns
+    -------
+    SolveResult
+        "Not solved" is a result with solved False and a reason, not an exception.
+
+    Raises
+    ------
+    InputError
+        When the image cannot be read, a hint or an option is bad (naming it).
+    TypeError
+        On an unknown option name or hints that are not a dict.
     """
     out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,
                         _native_catalog(catalog), bool(wcs))
@@ -154,8 +240,15 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
 
 
 class RegistrationResult(Record):
-    """registration.json (docs/register.md) as attributes: views, cameras, exposures, pairs
-    (relative rotations, homographies, inter-camera residuals), summary."""
+    """registration.json (docs/register.md) as attributes (made by `register`): views,
+    cameras, exposures, pairs (relative rotations, homographies, inter-camera residuals),
+    summary.
+
+    Parameters
+    ----------
+    data : dict
+        The registration document.
+    """
 
     __slots__ = ()
 
@@ -166,8 +259,38 @@ class RegistrationResult(Record):
 
 def register(rig, catalog=None, pointing_tolerance_deg=1.0, seeded_pointing_tolerance_deg=0.5,
              seed=True, joint=True, reference_camera="", num_threads=2):
-    """Registers every camera of a rig (a rig file path or a rig dict, docs/rig-file.md): seeded
-    solves, one joint fit, pair rotations, mappings and inter-camera errors."""
+    """Registers every camera of a rig: seeded solves, one joint fit, pair rotations, mappings
+    and inter-camera errors.
+
+    Parameters
+    ----------
+    rig : str, os.PathLike or dict
+        A rig file or a rig dict (docs/rig-file.md).
+    catalog : Catalog, str or os.PathLike, optional
+        The reference catalogue (default: the shared `default_catalog`).
+    pointing_tolerance_deg : float, optional
+        Pointing tolerance of the first, unseeded solves.
+    seeded_pointing_tolerance_deg : float, optional
+        Pointing tolerance of the solves seeded from another camera.
+    seed : bool, optional
+        Seed solves from cameras already solved.
+    joint : bool, optional
+        Run the joint fit of all cameras and exposures.
+    reference_camera : str, optional
+        The camera whose frame the others are given in ("": the first).
+    num_threads : int, optional
+        Threads of the solves.
+
+    Returns
+    -------
+    RegistrationResult
+        registration.json as a Record.
+
+    Raises
+    ------
+    InputError
+        When the rig or an image cannot be read, or an option is out of range.
+    """
     if isinstance(rig, (str, os.PathLike)):
         rig = os.fspath(rig)
     document = _skyreg.register(rig, _native_catalog(catalog), pointing_tolerance_deg,

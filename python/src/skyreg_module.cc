@@ -206,6 +206,7 @@ struct StarColumnField {
   const char* name;
   py::array (*column)(const std::vector<DetectedStar>& stars);
   void (*restore)(const py::handle& column, std::vector<DetectedStar>& stars);
+  const char* doc;  // the property's docstring (detect/detect.h DetectedStar)
 };
 
 template <auto Member>
@@ -233,16 +234,23 @@ void RestoreStarColumn(const py::handle& column, std::vector<DetectedStar>& star
   for (size_t i = 0; i < n; ++i) stars[i].*Member = a.at(static_cast<py::ssize_t>(i));
 }
 
-#define SKYREG_STAR_COLUMN(field) \
-  StarColumnField{#field, &StarColumn<&DetectedStar::field>, &RestoreStarColumn<&DetectedStar::field>}
+#define SKYREG_STAR_COLUMN(field, doc) \
+  StarColumnField{#field, &StarColumn<&DetectedStar::field>, &RestoreStarColumn<&DetectedStar::field>, doc}
 const StarColumnField kStarColumns[] = {
-    SKYREG_STAR_COLUMN(u_px),           SKYREG_STAR_COLUMN(v_px),
-    SKYREG_STAR_COLUMN(position_sigma_px), SKYREG_STAR_COLUMN(flux_adu),
-    SKYREG_STAR_COLUMN(flux_sigma_adu), SKYREG_STAR_COLUMN(peak_adu),
-    SKYREG_STAR_COLUMN(background_adu), SKYREG_STAR_COLUMN(snr),
-    SKYREG_STAR_COLUMN(detection_sigma), SKYREG_STAR_COLUMN(fwhm_px),
-    SKYREG_STAR_COLUMN(ellipticity),    SKYREG_STAR_COLUMN(theta_rad),
-    SKYREG_STAR_COLUMN(area_px),        SKYREG_STAR_COLUMN(flags),
+    SKYREG_STAR_COLUMN(u_px, "Column of each star's centroid, px (0-based pixel centres)."),
+    SKYREG_STAR_COLUMN(v_px, "Row of each star's centroid, px (0-based pixel centres)."),
+    SKYREG_STAR_COLUMN(position_sigma_px, "1-sigma centroid uncertainty per axis, px."),
+    SKYREG_STAR_COLUMN(flux_adu, "Background-subtracted flux, ADU."),
+    SKYREG_STAR_COLUMN(flux_sigma_adu, "1-sigma flux uncertainty, ADU."),
+    SKYREG_STAR_COLUMN(peak_adu, "Peak pixel above the background, ADU."),
+    SKYREG_STAR_COLUMN(background_adu, "Local background level, ADU."),
+    SKYREG_STAR_COLUMN(snr, "Signal-to-noise ratio of the flux."),
+    SKYREG_STAR_COLUMN(detection_sigma, "Matched-filter peak in noise sigmas."),
+    SKYREG_STAR_COLUMN(fwhm_px, "Full width at half maximum, px."),
+    SKYREG_STAR_COLUMN(ellipticity, "1 - minor/major axis of the second moments."),
+    SKYREG_STAR_COLUMN(theta_rad, "Major-axis angle from +u toward +v, radians."),
+    SKYREG_STAR_COLUMN(area_px, "Pixels above the threshold in the star's region."),
+    SKYREG_STAR_COLUMN(flags, "FLAG_* bits (saturated, blended, edge, too sharp, fit failed, extended)."),
 };
 #undef SKYREG_STAR_COLUMN
 
@@ -353,8 +361,16 @@ void BindDetection(py::module_& m) {
   // Pickling (Dask ships results between processes) writes the summary and the columns and
   // rebuilds the C++ stars from them; the JSON of detect_json.h has no reader, hence this state.
   using R = DetectionResult;
-  py::class_<R, std::shared_ptr<R>> result_class(m, "DetectionResult", py::dynamic_attr());
-  result_class.def_readonly("summary", &R::summary)
+  py::class_<R, std::shared_ptr<R>> result_class(
+      m, "DetectionResult",
+      "The stars detected in one image (made by skyreg.detect): one read-only numpy column per "
+      "measured quantity, sorted by flux, brightest first, and the summary; len() is the "
+      "number of stars.",
+      py::dynamic_attr());
+  result_class
+      .def_readonly("summary", &R::summary,
+                    "The detection's summary: background, noise, PSF width, counts, timings, "
+                    "message (a DetectionSummary).")
       .def("__len__", [](const R& r) { return r.stars.size(); })
       .def("__repr__", [](const R& r) { return "<DetectionResult " + r.summary.BriefReport() + ">"; })
       .def(py::pickle(
@@ -382,7 +398,7 @@ void BindDetection(py::module_& m) {
       column.attr("flags").attr("writeable") = false;
       cache[key] = column;
       return column;
-    });
+    }, f->doc);
   }
   m.attr("FLAG_SATURATED") = static_cast<uint32_t>(kDetectSaturated);
   m.attr("FLAG_BLENDED") = static_cast<uint32_t>(kDetectBlended);
@@ -411,7 +427,12 @@ void BindDetection(py::module_& m) {
   m.def(
       "image_from_array",
       [](const py::array& array) { return ArrayFromImage(ImageFromArray(array)); },
-      py::arg("array"), "The float32 luminance image skyreg makes of an array (for checks).");
+      py::arg("array"),
+      "The float32 luminance image skyreg makes of an array (for checks).\n\n"
+      "Parameters\n----------\narray : numpy.ndarray\n"
+      "    2-D or colour 3-D image of any supported dtype (docs/python.md).\n\n"
+      "Returns\n-------\nnumpy.ndarray\n    float32 (rows, columns): what skyreg detects on.\n\n"
+      "Raises\n------\nInputError\n    On an unsupported dtype, shape or size.\n");
   m.def(
       "read_image",
       [](const std::string& path, int hdu) {
@@ -424,7 +445,12 @@ void BindDetection(py::module_& m) {
         }
         return ArrayFromImage(image);
       },
-      py::arg("path"), py::arg("hdu") = 0, "Reads an image file as skyreg does: float32 (rows, columns).");
+      py::arg("path"), py::arg("hdu") = 0,
+      "Reads an image file as skyreg does.\n\n"
+      "Parameters\n----------\npath : str\n    FITS, TIFF, PNG, JPEG or camera raw file.\n"
+      "hdu : int, optional\n    The FITS HDU (0: the first with an image).\n\n"
+      "Returns\n-------\nnumpy.ndarray\n    float32 (rows, columns) luminance.\n\n"
+      "Raises\n------\nInputError\n    When the file cannot be read as an image.\n");
 }
 
 void BindCatalog(py::module_& m) {
@@ -601,6 +627,10 @@ PYBIND11_MODULE(_skyreg, m) {
   if (input_error == nullptr) throw py::error_already_set();
   m.attr("InputError") = py::handle(input_error);
   static py::exception<skyreg::InternalError> internal_error(m, "InternalError", error.ptr());
+  error.attr("__doc__") =
+      "Any error skyreg raises (a RuntimeError); InputError and InternalError are kinds of it.";
+  internal_error.attr("__doc__") =
+      "A bug in skyreg (a check of the library's own invariants failed): please report it.";
   py::register_exception_translator([](std::exception_ptr p) {
     try {
       if (p) std::rethrow_exception(p);

@@ -2,12 +2,21 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <Python.h>
+
 #include <algorithm>
+#include <atomic>
+#include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <deque>
+#include <exception>
 #include <limits>
+#include <map>
 #include <memory>
+#include <mutex>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "skyreg/batch/batch.h"
@@ -109,6 +118,83 @@ std::vector<BatchFrame> FramesFromPython(const py::object& frames) {
   std::vector<BatchFrame> out;
   for (const nlohmann::json& j : a) out.push_back(FrameFromJson(j));
   return out;
+}
+
+// The C++ batch (RunBatch, batch/batch.h: its chains, seeding, jobs and threads) driven from
+// Python. RunBatch runs on a thread of its own while the calling thread waits with the GIL
+// released; each new line is handed to `on_line` (Python, on the calling thread) as it is
+// written, and Ctrl-C is polled there, because only Python's main thread sees signals: a
+// KeyboardInterrupt (or an exception from `on_line`) sets RunBatch's stop flag, the frames
+// running finish (and are written), then it is raised. Returns the lines of this run (text).
+py::list RunBatchFromPython(const py::object& frames_in, const py::object& done_in,
+                            const BatchOptions& options, const Catalog& catalog,
+                            const std::shared_ptr<ResultsWriter>& writer,
+                            const py::object& on_line) {
+  options.Check();
+  const std::vector<BatchFrame> frames = FramesFromPython(frames_in);
+  std::map<std::string, nlohmann::json> done;
+  if (!done_in.is_none()) {
+    const nlohmann::json d = PythonToJson(done_in);
+    SKYREG_REQUIRE(d.is_object(), "batch done lines: expected a dict {image: line}");
+    for (const auto& [image, line] : d.items()) done.emplace(image, line);
+  }
+  std::mutex mutex;
+  std::condition_variable wake;
+  std::deque<std::string> fresh;  // lines written, not yet handed to Python
+  bool finished = false;
+  std::exception_ptr error;
+  std::atomic<bool> stop{false};
+  const BatchLineSink append = [&](const nlohmann::json& line) {
+    if (writer) writer->Append(line);
+    std::string text = line.dump();
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      fresh.push_back(std::move(text));
+    }
+    wake.notify_one();
+  };
+  std::thread runner([&] {
+    try {
+      RunBatch(frames, done, options, catalog, append, stop);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      std::lock_guard<std::mutex> lock(mutex);
+      finished = true;
+    }
+    wake.notify_one();
+  });
+  // Whatever leaves this function (a return, KeyboardInterrupt, an error) stops and joins the
+  // runner first: it holds references to this frame.
+  struct Joiner {
+    std::thread& runner;
+    std::atomic<bool>& stop;
+    ~Joiner() {
+      stop = true;
+      py::gil_scoped_release release;
+      if (runner.joinable()) runner.join();
+    }
+  } joiner{runner, stop};
+  py::list lines;
+  for (bool end = false; !end;) {
+    std::deque<std::string> ready;
+    {
+      py::gil_scoped_release release;
+      std::unique_lock<std::mutex> lock(mutex);
+      wake.wait_for(lock, std::chrono::milliseconds(100), [&] { return finished || !fresh.empty(); });
+      ready.swap(fresh);
+      end = finished;
+    }
+    for (std::string& text : ready) {
+      py::str line(text);
+      lines.append(line);
+      if (!on_line.is_none()) on_line(line);
+    }
+    if (!end && PyErr_CheckSignals() != 0) throw py::error_already_set();
+  }
+  if (error) std::rethrow_exception(error);
+  return lines;
 }
 
 
@@ -360,6 +446,12 @@ void BindSolve(py::module_& m) {
         w.Append(ParseJson(line_text, "a results line"));
       })
       .def_property_readonly("path", [](const ResultsWriter& w) { return w.path().string(); });
+  m.def("batch_run", &RunBatchFromPython, py::arg("frames"), py::arg("done"), py::arg("options"),
+        py::arg("catalog"), py::arg("writer"), py::arg("on_line"),
+        "Runs planned frames through the C++ batch (batch/batch.h RunBatch: chains in order, "
+        "seeded, jobs x threads of options), skipping those in done ({image: line}); each line "
+        "goes to writer (a ResultsWriter, or None) and to on_line(text) as it is written. "
+        "Returns this run's lines (JSON text).");
   m.def("batch_summary_table", [](const py::object& lines) {
     const nlohmann::json a = PythonToJson(lines);
     return SummaryTable(std::vector<nlohmann::json>(a.begin(), a.end()));

@@ -170,6 +170,37 @@ def test_python_in_process_run_equals_the_cli(night, reference, tmp_path):
     assert sum(1 for _ in open(tmp_path / "python.jsonl")) == len(by_image)
 
 
+def test_python_run_is_the_cli_batch_line_for_line(exe, night, reference, tmp_path):
+    # The same manifest through `skyreg batch` and skyreg.batch.run (one RunBatch call with the
+    # same jobs and threads) gives the same lines in the same per-chain order, timings aside.
+    by_image, _ = reference
+    lines = skyreg.batch.run(str(night / "manifest.txt"), out=tmp_path / "py", chain_length=4,
+                             jobs=2, threads=2)
+    written = lines_of(tmp_path / "py")
+    assert len(written) == len(lines) == len(by_image)
+    for l in written:
+        ref = by_image[l["image"]]
+        assert_same(stable(l), stable(ref))
+        assert l["seed"] == ref["seed"] and l["chain"] == ref["chain"]
+    assert sum(1 for l in written if l["seed"].get("seeded")) == sum(
+        1 for l in by_image.values() if l["seed"].get("seeded")) > 0
+
+
+def test_a_dask_chain_task_resumes_inside_its_chain(night, reference):
+    # One chain as a Dask task runs it (the C++ batch over the chain): given the lines of its
+    # first two frames, it solves only the others, seeded from the second, as the CLI did.
+    by_image, _ = reference
+    planned = skyreg.batch.frames(str(night / "manifest.txt"), chain_length=4)
+    chain = [f for f in planned if f["chain"] == planned[0]["chain"]]
+    assert len(chain) == 4
+    done = {f["image"]: by_image[f["image"]] for f in chain[:2]}
+    texts = skyreg.batch._chain_task(chain, done, {"chain_length": 4}, None, 1)
+    got = [json.loads(t) for t in texts]
+    assert [l["image"] for l in got] == [f["image"] for f in chain[2:]]
+    for l in got:
+        assert_same(stable(l), stable(by_image[l["image"]]))
+
+
 def test_bad_manifest_and_usage(exe, tmp_path):
     bad = tmp_path / "m.txt"
     bad.write_text('{"image": "a.fits", "hint": {}}\n')

@@ -553,9 +553,20 @@ void ResultsWriter::Append(const nlohmann::json& line_in) {
 
 BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
                          const std::map<std::string, nlohmann::json>& done,
-                         const BatchOptions& options_in,
+                         const BatchOptions& options,
                          const Catalog& catalog,
                          ResultsWriter& writer,
+                         const std::atomic<bool>& stop,
+                         const std::function<void(const BatchProgress&)>& progress) {
+  const BatchLineSink append = [&writer](const nlohmann::json& line) { writer.Append(line); };
+  return RunBatch(frames, done, options, catalog, append, stop, progress);
+}
+
+BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
+                         const std::map<std::string, nlohmann::json>& done,
+                         const BatchOptions& options_in,
+                         const Catalog& catalog,
+                         const BatchLineSink& append,
                          const std::atomic<bool>& stop,
                          const std::function<void(const BatchProgress&)>& progress) {
   options_in.Check();
@@ -612,7 +623,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
           }
           if (stop.load()) return;
           nlohmann::json line = SolveFrame(*f, f->seed_from >= 0 ? previous : nlohmann::json(), options, catalog);
-          writer.Append(line);
+          append(line);
           std::lock_guard<std::mutex> lock(mutex);
           ++state.done;
           if (line.value("solved", false)) ++state.solved;

@@ -179,6 +179,18 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
                          ResultsWriter& writer,
                          const std::atomic<bool>& stop,
                          const std::function<void(const BatchProgress&)>& progress = {});
+// The same run with each finished line handed to `append` instead of a file (Python's
+// skyreg.batch.run: a Dask task runs one chain and returns its lines to the driver, which
+// writes them). `append` is called from the job threads, concurrently: it must be thread-safe;
+// an exception from it ends that job and is rethrown by RunBatch.
+using BatchLineSink = std::function<void(const nlohmann::json& line)>;
+BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
+                         const std::map<std::string, nlohmann::json>& done,
+                         const BatchOptions& options,
+                         const Catalog& catalog,
+                         const BatchLineSink& append,
+                         const std::atomic<bool>& stop,
+                         const std::function<void(const BatchProgress&)>& progress = {});
 
 // The table printed at the end of a run: frames, solved, not solved by reason, median rms
 // residual, time per frame (median of time_ms) over `lines`.
