@@ -91,8 +91,10 @@ def python_inprocess(manifest, blind):
     subprocess.run(["rm", "-rf", out])
     skyreg.default_catalog()
     t = time.perf_counter()
-    lines = skyreg.batch.run(manifest, out=out, threads_per_task=2, blind=blind) if blind else \
-        skyreg.batch.run(manifest, out=out, threads_per_task=2)
+    # One RunBatch call in this process (the CLI's batch): a budget of 2 threads, as
+    # `skyreg batch --threads 2` (threads_per_task is the Dask tasks' setting).
+    lines = skyreg.batch.run(manifest, out=out, threads=2, blind=blind) if blind else \
+        skyreg.batch.run(manifest, out=out, threads=2)
     wall = time.perf_counter() - t
     row("skyreg.batch.run (in-process, 2 thr)", lines, wall,
         resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)
