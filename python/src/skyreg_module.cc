@@ -29,7 +29,7 @@
 #include "skyreg/detect/detect.h"
 #include "skyreg/image/image.h"
 #include "skyreg/image/image_io.h"
-#include "skyreg/image/readers.h"  // the readers' luminance weights, so arrays convert the same way
+#include "skyreg/util/luminance.h"  // the readers' conversion, so arrays convert the same way
 #include "skyreg/sky/observed.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
@@ -49,9 +49,6 @@ void CheckSignals() {
 
 namespace {
 
-using image_internal::kLumaB;
-using image_internal::kLumaG;
-using image_internal::kLumaR;
 
 // Converts an array of element type T (any strides) into an Image. Layout: 2-D grey,
 // (rows, cols, C) interleaved colour (C = 3 or 4), or (3, rows, cols) planar colour.
@@ -83,9 +80,8 @@ Image ConvertTyped(const py::array& input) {
     for (py::ssize_t v = 0; v < d0; ++v) {
       float* row = image.pixels.data() + static_cast<size_t>(v) * d1;
       for (py::ssize_t u = 0; u < d1; ++u) {
-        row[u] = kLumaR * static_cast<float>(view(v, u, 0)) +
-                 kLumaG * static_cast<float>(view(v, u, 1)) +
-                 kLumaB * static_cast<float>(view(v, u, 2));
+        row[u] = Luminance(static_cast<float>(view(v, u, 0)), static_cast<float>(view(v, u, 1)),
+                           static_cast<float>(view(v, u, 2)));
       }
     }
     return image;
@@ -100,9 +96,8 @@ Image ConvertTyped(const py::array& input) {
   for (py::ssize_t v = 0; v < d1; ++v) {
     float* row = image.pixels.data() + static_cast<size_t>(v) * d2;
     for (py::ssize_t u = 0; u < d2; ++u) {
-      row[u] = kLumaR * static_cast<float>(view(0, v, u)) +
-               kLumaG * static_cast<float>(view(1, v, u)) +
-               kLumaB * static_cast<float>(view(2, v, u));
+      row[u] = Luminance(static_cast<float>(view(0, v, u)), static_cast<float>(view(1, v, u)),
+                         static_cast<float>(view(2, v, u)));
     }
   }
   return image;

@@ -6,7 +6,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <condition_variable>
@@ -30,6 +29,7 @@
 #include "skyreg/util/json_read.h"
 #include "skyreg/util/threads.h"
 #include "skyreg/util/strings.h"
+#include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -184,10 +184,6 @@ std::vector<BatchFrame> SelectShard(const std::vector<BatchFrame>& frames, int k
 
 namespace {
 
-double Ms(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since).count();
-}
-
 nlohmann::json PointingJson(const SolveHints& h) {
   if (h.mount) {
     return {{"az_deg", h.mount->az_rad * kRadToDeg}, {"el_deg", h.mount->el_rad * kRadToDeg},
@@ -301,7 +297,7 @@ nlohmann::json Seed(const nlohmann::json& previous, SolveHints& hints, const Bat
 
 nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previous,
                           const BatchOptions& options, const Catalog& catalog) {
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
                          {"index", frame.index}, {"chain", frame.chain}};
   if (frame.rig) {
@@ -327,7 +323,7 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
       line["reason"] = "internal error";
       line["error"] = e.what();
     }
-    line["time_ms"] = Ms(start);
+    line["time_ms"] = watch.ElapsedMs();
     return line;
   }
   try {
@@ -387,7 +383,7 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
     line["reason"] = "internal error";
     line["error"] = e.what();
   }
-  line["time_ms"] = Ms(start);
+  line["time_ms"] = watch.ElapsedMs();
   return line;
 }
 
@@ -570,7 +566,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
                          const std::atomic<bool>& stop,
                          const std::function<void(const BatchProgress&)>& progress) {
   options_in.Check();
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   BatchRunSummary summary;
   summary.frames = static_cast<int>(frames.size());
   // Chains in order of their first frame; each is one unit of work.
@@ -627,7 +623,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
           std::lock_guard<std::mutex> lock(mutex);
           ++state.done;
           if (line.value("solved", false)) ++state.solved;
-          state.elapsed_s = Ms(start) / 1000.0;
+          state.elapsed_s = watch.ElapsedS();
           state.line = &line;
           if (progress) progress(state);
           state.line = nullptr;
@@ -644,7 +640,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
   }
   summary.done = state.done;
   summary.interrupted = stop.load() && state.done < to_do;
-  summary.elapsed_s = Ms(start) / 1000.0;
+  summary.elapsed_s = watch.ElapsedS();
   return summary;
 }
 

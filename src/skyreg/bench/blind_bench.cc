@@ -370,7 +370,7 @@ StarListStats RunStarListBlind(int fields, uint64_t seed) {
   stats.fields = r.sky_fields;
   stats.identified = r.identified;
   stats.wrong = r.wrong;
-  stats.median_ms = Percentile(r.ms_identified, 0.5);
+  stats.median_ms = Median(r.ms_identified);
   stats.p99_ms = Percentile(r.ms_identified, 0.99);
   stats.max_ms = Percentile(r.ms_identified, 1.0);
   return stats;

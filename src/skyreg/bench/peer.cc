@@ -4,7 +4,6 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
@@ -13,6 +12,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
 #include "skyreg/util/paths.h"
+#include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg::bench {
@@ -30,10 +30,9 @@ double ChildrenCpuMs() {
 
 double RunTimedMs(const std::string& shell_command, int& status, double* cpu_ms) {
   const double cpu0 = ChildrenCpuMs();
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   const int raw = std::system(shell_command.c_str());
-  const double ms =
-      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+  const double ms = watch.ElapsedMs();
   if (cpu_ms) *cpu_ms = ChildrenCpuMs() - cpu0;
   status = raw == -1 ? -1 : (WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw));
   return ms;

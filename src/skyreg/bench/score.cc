@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/median.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg::bench {
@@ -51,10 +52,7 @@ BlindScore ScoreBlind(const std::optional<RaDec>& solved_centre, const RaDec& tr
   return score;
 }
 
-double Median(std::vector<double> v) {
-  std::sort(v.begin(), v.end());
-  return v.empty() ? 0.0 : v[v.size() / 2];
-}
+double Median(const std::vector<double>& v) { return skyreg::Median(v, 0.0); }
 
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return 0.0;

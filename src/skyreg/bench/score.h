@@ -42,9 +42,9 @@ BlindScore ScoreBlind(const std::optional<RaDec>& solved_centre, const RaDec& tr
 // Angle between two ICRS directions, degrees.
 double SeparationDeg(const RaDec& a, const RaDec& b);
 
-// The upper median (v[n/2] of the sorted values; 0 for none), as the benchmarks always
-// reported it.
-double Median(std::vector<double> v);
+// numpy's median (util/median.h: the mean of the two middle values of an even count); 0 for
+// none. Until 2026-12-23 the benchmarks reported the upper median (v[n/2]).
+double Median(const std::vector<double>& v);
 // The q-quantile by nearest rank (q in [0, 1]; 0 for none): v[round(q (n - 1))].
 double Percentile(std::vector<double> v, double q);
 

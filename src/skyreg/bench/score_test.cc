@@ -53,7 +53,7 @@ TEST(BenchScore, VerdictFromTheCentreOffset) {
 TEST(BenchScore, MedianPercentileAndMatching) {
   EXPECT_EQ(Median({}), 0.0);
   EXPECT_EQ(Median({3, 1, 2}), 2.0);
-  EXPECT_EQ(Median({4, 1, 3, 2}), 3.0);  // the upper median, as the benchmarks report it
+  EXPECT_EQ(Median({4, 1, 3, 2}), 2.5);  // numpy.median([4, 1, 3, 2])
   std::vector<double> v;
   for (int i = 1; i <= 100; ++i) v.push_back(i);
   EXPECT_EQ(Percentile(v, 0.99), 99.0);  // nearest rank: v[round(0.99 * 99)] = v[98]

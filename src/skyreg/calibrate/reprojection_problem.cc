@@ -6,6 +6,7 @@
 #include <limits>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/median.h"
 #include "skyreg/util/threads.h"
 
 namespace skyreg::reprojection {
@@ -286,9 +287,7 @@ double ReprojectionProblem::RobustScale(const std::vector<double>& normalized) c
     if (observations_[k].used && std::isfinite(normalized[k])) values.push_back(normalized[k]);
   }
   if (values.empty()) return 1.0;
-  const auto middle = values.begin() + values.size() / 2;
-  std::nth_element(values.begin(), middle, values.end());
-  return std::max(*middle / kRayleighMedian, 1e-12);
+  return std::max(UpperMedianInPlace(values) / kRayleighMedian, 1e-12);
 }
 
 SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {

@@ -5,7 +5,6 @@
 #include <sys/resource.h>
 #include <unistd.h>
 
-#include <chrono>
 #include <cstdio>
 #include <cstdlib>
 #include <ctime>
@@ -21,6 +20,7 @@
 #include "skyreg/util/strings.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
+#include "skyreg/util/timer.h"
 #include <algorithm>
 #include <memory>
 
@@ -143,9 +143,9 @@ std::string UtcNow() {
 // A bar with ETA on a terminal, a log line per step (and every 5 %) otherwise.
 class PaperProgressPrinter {
  public:
-  PaperProgressPrinter() : tty_(isatty(fileno(stderr)) != 0), start_(std::chrono::steady_clock::now()) {}
+  PaperProgressPrinter() : tty_(isatty(fileno(stderr)) != 0) {}
   void operator()(const experiment::PaperProgress& p) {
-    const double elapsed = std::chrono::duration<double>(std::chrono::steady_clock::now() - start_).count();
+    const double elapsed = watch_.ElapsedS();
     const double eta = p.fraction > 0.002 ? elapsed * (1 - p.fraction) / p.fraction : 0;
     const std::string label = p.part + ": " + p.step;
     if (tty_) {
@@ -174,7 +174,7 @@ class PaperProgressPrinter {
 
  private:
   bool tty_;
-  std::chrono::steady_clock::time_point start_;
+  Stopwatch watch_;
   std::string last_label_;
   int last_bucket_ = -1;
   bool open_line_ = false;  // the bar was drawn and not ended with a newline
@@ -192,7 +192,7 @@ int RunExperimentPaper(PaperArgs args) {
   std::filesystem::create_directories(o.out_dir);
   const Catalog catalog = args.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(args.catalog);
   const std::string started = UtcNow();
-  const auto wall_start = std::chrono::steady_clock::now();
+  const Stopwatch wall;
   const double cpu_start = CpuSeconds();
   auto printer = std::make_shared<PaperProgressPrinter>();
   nlohmann::json summary =
@@ -202,7 +202,7 @@ int RunExperimentPaper(PaperArgs args) {
   if (getloadavg(load, 3) < 0) load[0] = load[1] = load[2] = NAN;
   summary["run"] = {{"started_utc", started},
                     {"finished_utc", UtcNow()},
-                    {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count()},
+                    {"wall_s", wall.ElapsedS()},
                     {"cpu_s", CpuSeconds() - cpu_start},
                     {"load_average_at_end", {load[0], load[1], load[2]}},
                     {"cores", sysconf(_SC_NPROCESSORS_ONLN)},

@@ -144,13 +144,13 @@ void AddIndexCommand(CLI::App& app, int& exit_code) {
                 r.identified, r.sky_fields, r.wrong, o.fov_min_deg, o.fov_max_deg, o.k1_max, o.stars,
                 o.width_px, o.height_px);
     std::printf("  time identified: median %.2f ms, p90 %.2f ms, p99 %.2f ms, max %.2f ms\n",
-                pct(r.ms_identified, 0.5), pct(r.ms_identified, 0.9), pct(r.ms_identified, 0.99),
-                pct(r.ms_identified, 1.0));
-    std::printf("  time all:        median %.2f ms, p99 %.2f ms\n", pct(r.ms_sky, 0.5),
+                bench::Median(r.ms_identified), pct(r.ms_identified, 0.9),
+                pct(r.ms_identified, 0.99), pct(r.ms_identified, 1.0));
+    std::printf("  time all:        median %.2f ms, p99 %.2f ms\n", bench::Median(r.ms_sky),
                 pct(r.ms_sky, 0.99));
     std::printf("random fields: %d false of %d (10..59 uniform stars)\n", r.false_random,
                 r.random_fields);
-    std::printf("  time: median %.2f ms, p99 %.2f ms, max %.2f ms\n", pct(r.ms_random, 0.5),
+    std::printf("  time: median %.2f ms, p99 %.2f ms, max %.2f ms\n", bench::Median(r.ms_random),
                 pct(r.ms_random, 0.99), pct(r.ms_random, 1.0));
     exit_code = r.Clean() ? kExitOk : kExitNotSolved;
   });

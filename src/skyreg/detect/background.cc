@@ -6,8 +6,9 @@
 #include <cstring>
 #include <vector>
 
-#include "skyreg/detect/parallel.h"
 #include "skyreg/detect/simd.h"
+#include "skyreg/util/median.h"
+#include "skyreg/util/threads.h"
 
 namespace skyreg {
 namespace {
@@ -15,7 +16,6 @@ namespace {
 using detect_internal::Floats8;
 using detect_internal::Ints8;
 using detect_internal::Load8;
-using detect_internal::ParallelFor;
 using detect_internal::Store8;
 
 struct CellStats {
@@ -27,11 +27,9 @@ struct CellStats {
   long long maximum_count = 0;
 };
 
-float Median(std::vector<float>& values) {
-  const size_t k = values.size() / 2;
-  std::nth_element(values.begin(), values.begin() + k, values.end());
-  return values[k];
-}
+// The upper median (util/median.h): an element of the data, which InterpolatedMedian's tie
+// count needs.
+float Median(std::vector<float>& values) { return UpperMedianInPlace(values); }
 
 // Median of data that may be integer-valued (ADU counts): when many values tie at the median,
 // spread each tied value uniformly over [m - 1/2, m + 1/2] and interpolate, so the estimate

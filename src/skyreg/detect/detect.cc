@@ -9,8 +9,9 @@
 
 #include "skyreg/detect/background.h"
 #include "skyreg/detect/measure.h"
-#include "skyreg/detect/parallel.h"
 #include "skyreg/detect/simd.h"
+#include "skyreg/util/median.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
@@ -22,7 +23,6 @@ using detect_internal::MeasureContext;
 using detect_internal::Floats8;
 using detect_internal::Ints8;
 using detect_internal::Load8;
-using detect_internal::ParallelFor;
 using detect_internal::Store8;
 
 constexpr double kFwhmPerSigma = 2.3548200450309493;
@@ -430,12 +430,9 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
   // when it is larger, so the threshold stays in true sigma.
   {
     std::vector<float>& sample = set.sample;
-    auto mid = sample.begin() + sample.size() / 2;
-    std::nth_element(sample.begin(), mid, sample.end());
-    const float median = *mid;
+    const float median = UpperMedianInPlace(sample);
     for (float& x : sample) x = std::abs(x - median);
-    std::nth_element(sample.begin(), mid, sample.end());
-    const double sigma_s = 1.4826 * *mid;
+    const double sigma_s = 1.4826 * UpperMedianInPlace(sample);
     summary.filter_noise_scale = std::max(1.0, sigma_s);
     if (sigma_s > 1.0) set = Rethreshold(set, static_cast<float>(1.0 / sigma_s), threshold);
   }
@@ -499,8 +496,7 @@ double EstimateFwhm(const std::vector<DetectedStar>& stars) {
   if (clean.size() > 50) clean.resize(50);
   std::vector<double> fwhm;
   for (const DetectedStar* s : clean) fwhm.push_back(s->fwhm_px);
-  std::nth_element(fwhm.begin(), fwhm.begin() + fwhm.size() / 2, fwhm.end());
-  return fwhm[fwhm.size() / 2];
+  return UpperMedianInPlace(fwhm);
 }
 
 }  // namespace
@@ -551,7 +547,7 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   DetectionSummary& summary = result.summary;
   summary.width = image.width;
   summary.height = image.height;
-  const int threads = detect_internal::ResolveThreads(options.num_threads, image.height);
+  const int threads = ResolveThreads(options.num_threads, image.height);
   summary.threads = threads;
 
   Stopwatch clock;

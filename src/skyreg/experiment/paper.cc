@@ -16,6 +16,7 @@
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/median.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg::experiment {
@@ -98,12 +99,8 @@ ExperimentReport Subset(const ExperimentReport& r, const std::function<bool(cons
   return s;
 }
 
-double MedianOf(std::vector<double> v) {
-  if (v.empty()) return 0;
-  std::sort(v.begin(), v.end());
-  const size_t n = v.size();
-  return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
+// numpy's median (util/median.h); 0 for no values.
+double MedianOf(const std::vector<double>& v) { return Median(v, 0.0); }
 
 json StepJson(double x, const ExperimentReport& r) {
   double stars = 0, faintest = 0;

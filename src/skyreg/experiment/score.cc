@@ -7,19 +7,13 @@
 
 #include "skyreg/experiment/experiment.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/median.h"
 
 namespace skyreg::experiment {
 namespace {
 
-double Median(std::vector<double> v) {
-  if (v.empty()) return 0;
-  const size_t n = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + n, v.end());
-  if (v.size() % 2 == 1) return v[n];
-  const double hi = v[n];
-  std::nth_element(v.begin(), v.begin() + n - 1, v.end());
-  return 0.5 * (v[n - 1] + hi);
-}
+// numpy's median (util/median.h); 0 when no frame has the timing.
+double Median(const std::vector<double>& v) { return skyreg::Median(v, 0.0); }
 
 double Ratio(double a, double b) { return b > 0 ? a / b : 0.0; }
 

@@ -6,6 +6,7 @@
 
 #include "skyreg/identify/chance.h"
 #include "skyreg/identify/wahba.h"
+#include "skyreg/util/median.h"
 #include "skyreg/util/timer.h"
 
 namespace skyreg::identify_internal {
@@ -171,8 +172,7 @@ double RobustRmsResidualPx(const StarField& field,
 
 double RobustRmsFromNormsPx(std::vector<double> r) {
   if (r.empty()) return 0.0;
-  std::nth_element(r.begin(), r.begin() + r.size() / 2, r.end());
-  return r[r.size() / 2] / std::sqrt(std::log(2.0));
+  return UpperMedianInPlace(r) / std::sqrt(std::log(2.0));
 }
 
 VerifyOutcome VerifyHypothesis(const StarField& field,

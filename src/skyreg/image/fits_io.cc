@@ -18,6 +18,7 @@
 #include "skyreg/image/fits_tiles.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
+#include "skyreg/util/luminance.h"
 #include "skyreg/util/cfitsio_api.h"
 #include "skyreg/util/output_file.h"
 
@@ -486,8 +487,7 @@ Image ReadFitsImage(const std::filesystem::path& path, int hdu) {
   } else {
     image.pixels.resize(plane_size);
     for (size_t i = 0; i < plane_size; ++i) {
-      image.pixels[i] = kLumaR * data[i] + kLumaG * data[plane_size + i] +
-                        kLumaB * data[2 * plane_size + i];
+      image.pixels[i] = Luminance(data[i], data[plane_size + i], data[2 * plane_size + i]);
     }
   }
   return image;

@@ -10,8 +10,9 @@
 //   Camera raw (LibRaw: CR2, CR3, NEF, ARW, DNG, ORF, RW2, RAF, PEF, ...): the undemosaiced
 //         sensor data, black level subtracted, as 2x2 super-pixels (sum of the Bayer cell; half
 //         the resolution) or only the green photosites (mean of the two greens of each cell).
-// Colour becomes luminance L = 0.2126 R + 0.7152 G + 0.0722 B (Rec. 709 weights) of the values
-// as stored (no gamma is undone: star detection only needs a monotone brightness).
+// Colour becomes luminance L = 0.2126 R + 0.7152 G + 0.0722 B (Rec. 709 weights; one home,
+// util/luminance.h) of the values as stored (no gamma is undone: star detection only needs a
+// monotone brightness).
 //
 // Pixels follow docs/conventions.md: row 0 of the Image is the first row stored in the file
 // (FITS row 1, the top row of a PNG/TIFF/JPEG). Values are in the file's own units (ADU).

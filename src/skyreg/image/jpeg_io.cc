@@ -9,6 +9,7 @@
 #include <jerror.h>
 
 #include "skyreg/image/readers.h"
+#include "skyreg/util/luminance.h"
 
 namespace skyreg::image_internal {
 namespace {
@@ -100,7 +101,7 @@ bool DecodeJpeg(const std::filesystem::path& path, FILE* file, JpegDecoded& out,
     } else {
       for (size_t u = 0; u < width; ++u) {
         const JSAMPLE* p = &row[3 * u];
-        dst[u] = kLumaR * p[0] + kLumaG * p[1] + kLumaB * p[2];
+        dst[u] = Luminance(p[0], p[1], p[2]);
       }
     }
   }

@@ -9,6 +9,7 @@
 
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/readers.h"
+#include "skyreg/util/luminance.h"
 #include "skyreg/util/output_file.h"
 
 namespace skyreg {
@@ -153,8 +154,7 @@ Image ReadPngImage(const std::filesystem::path& path) {
   for (size_t i = 0; i < image.pixels.size(); ++i) {
     const size_t base = i * c;
     // Alpha (channel 2 of grey+alpha, 4 of RGBA) is ignored.
-    image.pixels[i] = c >= 3 ? kLumaR * sample(base) + kLumaG * sample(base + 1) +
-                                   kLumaB * sample(base + 2)
+    image.pixels[i] = c >= 3 ? Luminance(sample(base), sample(base + 1), sample(base + 2))
                              : sample(base);
   }
   return image;

@@ -5,6 +5,7 @@
 #include <memory>
 
 #include "skyreg/image/readers.h"
+#include "skyreg/util/luminance.h"
 
 namespace skyreg::image_internal {
 
@@ -77,9 +78,9 @@ Image ReadRawImage(const std::filesystem::path& path, RawMode mode) {
     for (int u = 0; u < width; ++u) {
       const size_t i = size_t(v + sizes.top_margin) * sizes.raw_width + u + sizes.left_margin;
       const unsigned short* p = pixels != nullptr ? pixels[i] : raw.color3_image[i];
-      image.at(u, v) = kLumaR * std::max(0.0f, p[0] - black_of(0)) +
-                       kLumaG * std::max(0.0f, p[1] - black_of(1)) +
-                       kLumaB * std::max(0.0f, p[2] - black_of(2));
+      image.at(u, v) = Luminance(std::max(0.0f, p[0] - black_of(0)),
+                                 std::max(0.0f, p[1] - black_of(1)),
+                                 std::max(0.0f, p[2] - black_of(2)));
     }
   }
   return image;

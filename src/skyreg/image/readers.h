@@ -26,9 +26,4 @@ void CheckDeclaredSize(const std::filesystem::path& path, const char* format, lo
 // The file's length in bytes.
 unsigned long long FileBytes(const std::filesystem::path& path);
 
-// Rec. 709 luminance weights used for every colour input.
-inline constexpr float kLumaR = 0.2126f;
-inline constexpr float kLumaG = 0.7152f;
-inline constexpr float kLumaB = 0.0722f;
-
 }  // namespace skyreg::image_internal

@@ -8,6 +8,7 @@
 #include <memory>
 
 #include "skyreg/image/readers.h"
+#include "skyreg/util/luminance.h"
 
 namespace skyreg::image_internal {
 namespace {
@@ -111,8 +112,7 @@ Image ReadTiffImage(const std::filesystem::path& path) {
       ThrowTiff(path, "cannot decode the TIFF image (truncated or unsupported layout?)");
     }
     for (size_t i = 0; i < rgba.size(); ++i) {
-      image.pixels[i] = kLumaR * TIFFGetR(rgba[i]) + kLumaG * TIFFGetG(rgba[i]) +
-                        kLumaB * TIFFGetB(rgba[i]);
+      image.pixels[i] = Luminance(TIFFGetR(rgba[i]), TIFFGetG(rgba[i]), TIFFGetB(rgba[i]));
     }
     return image;
   }
@@ -130,16 +130,15 @@ Image ReadTiffImage(const std::filesystem::path& path) {
       float* out = &image.pixels[size_t(v) * width];
       for (uint32_t u = 0; u < width; ++u) {
         size_t base = size_t(u) * samples;
-        out[u] = colour ? kLumaR * Sample(row, bits, format, base) +
-                              kLumaG * Sample(row, bits, format, base + 1) +
-                              kLumaB * Sample(row, bits, format, base + 2)
+        out[u] = colour ? Luminance(Sample(row, bits, format, base),
+                                   Sample(row, bits, format, base + 1),
+                                   Sample(row, bits, format, base + 2))
                         : Sample(row, bits, format, base);
       }
     }
   } else {
-    const float weights[3] = {kLumaR, kLumaG, kLumaB};
     for (uint16_t plane = 0; plane < (colour ? 3 : 1); ++plane) {
-      const float w = colour ? weights[plane] : 1.0f;
+      const float w = colour ? kLuminanceWeights[plane] : 1.0f;
       for (uint32_t v = 0; v < height; ++v) {
         read_row(v, plane);
         float* out = &image.pixels[size_t(v) * width];

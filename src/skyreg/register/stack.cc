@@ -2,12 +2,11 @@
 #include "skyreg/register/stack.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <limits>
-#include <thread>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/median.h"
 #include "skyreg/util/threads.h"
 #include "skyreg/util/units.h"
 
@@ -15,18 +14,6 @@ namespace skyreg {
 namespace {
 
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
-
-int ThreadCount(int requested) { return ClampThreads(requested); }
-
-// Runs body(row) for rows [0, rows) on n threads.
-template <typename F>
-void ParallelRows(int rows, int threads, F body) {
-  std::atomic<int> next{0};
-  auto worker = [&]() {
-    for (int r; (r = next.fetch_add(1)) < rows;) body(r);
-  };
-  RunOnThreads(std::min(threads, rows), [&](int) { worker(); });
-}
 
 // Lanczos-3 kernel L(x) = sinc(x) sinc(x / 3) for |x| < 3.
 double Lanczos3Exact(double x) {
@@ -110,14 +97,8 @@ float Sample(const Image& src, double u, double v, ResampleKernel kernel) {
   return weight > 1e-6 ? static_cast<float>(sum / weight) : kNaNf;
 }
 
-double MedianOf(std::vector<float>& v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const size_t mid = v.size() / 2;
-  std::nth_element(v.begin(), v.begin() + mid, v.end());
-  double m = v[mid];
-  if (v.size() % 2 == 0) m = 0.5 * (m + *std::max_element(v.begin(), v.begin() + mid));
-  return m;
-}
+// numpy's median (util/median.h), NaN for no values.
+double MedianOf(std::vector<float>& v) { return MedianInPlace(v); }
 
 }  // namespace
 
@@ -205,7 +186,7 @@ Image ResampleToCamera(const Image& source,
   Image out(w, h, kNaNf);
   std::vector<double> row_scale(h, 0.0);
   std::vector<long> row_count(h, 0);
-  ParallelRows(h, ThreadCount(options.num_threads), [&](int v) {
+  ParallelForEach(h, options.num_threads, [&](int v) {
     thread_local std::vector<Eigen::Vector2d> where, jacobian;
     where.resize(w);
     map.InterpolateRow(v, w, where.data());
@@ -277,7 +258,7 @@ StackResult StackImages(const std::vector<StackInput>& inputs,
   result.stack = Image(w, h, 0.0f);
   result.weight = Image(w, h, 0.0f);
   const size_t n = resampled.size();
-  ParallelRows(h, ThreadCount(options.num_threads), [&](int v) {
+  ParallelForEach(h, options.num_threads, [&](int v) {
     std::vector<float> values, work;
     values.reserve(n);
     for (int u = 0; u < w; ++u) {

@@ -4,4 +4,5 @@ target_link_libraries(skyreg_util PRIVATE skyreg_cfitsio_headers ${CMAKE_DL_LIBS
 set_source_files_properties(cfitsio_api.cc PROPERTIES
   COMPILE_DEFINITIONS SKYREG_CFITSIO_SONAME="${SKYREG_CFITSIO_SONAME}")
 skyreg_add_test(util_test SRCS util_test.cc shared_library_test.cc json_read_test.cc threads_test.cc
+  conventions_test.cc
   DEPS skyreg_util nlohmann_json::nlohmann_json Threads::Threads)

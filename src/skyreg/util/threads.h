@@ -4,10 +4,13 @@
 // std::terminate: each std::thread reserves a stack (8 MiB by default), and a thread that cannot
 // be started throws std::system_error from the std::thread constructor. So every place that
 // starts threads asks ClampThreads for the count and starts them with RunOnThreads, which runs
-// the work of a thread that could not be started on the calling thread instead.
+// the work of a thread that could not be started on the calling thread instead. This is the one
+// thread pool: ParallelFor (contiguous chunks) and ParallelForEach (one index at a time from a
+// shared counter, for uneven work) are built on RunOnThreads.
 #pragma once
 
 #include <algorithm>
+#include <atomic>
 #include <exception>
 #include <system_error>
 #include <thread>
@@ -63,6 +66,38 @@ int RunOnThreads(int n, Worker&& worker) {
     if (e) std::rethrow_exception(e);
   }
   return threads;
+}
+
+// Threads to use for `requested` (<= 0 = one per hardware thread; at most ClampThreads' limit),
+// never more than `work_items`.
+inline int ResolveThreads(int requested, long long work_items) {
+  const int n = ClampThreads(requested);
+  return static_cast<int>(std::max<long long>(1, std::min<long long>(n, work_items)));
+}
+
+// Calls body(begin, end, thread_index) on `threads` contiguous chunks of [0, count) and joins
+// (RunOnThreads: a chunk whose thread cannot be started runs on the caller). The first
+// exception thrown by any chunk is rethrown here.
+template <typename Body>
+void ParallelFor(long long count, int threads, Body&& body) {
+  if (count <= 0) return;
+  threads = ResolveThreads(threads, count);
+  if (threads == 1) {
+    body(0LL, count, 0);
+    return;
+  }
+  RunOnThreads(threads, [&](int t) { body(count * t / threads, count * (t + 1) / threads, t); });
+}
+
+// Calls body(i) for every i in [0, count) on up to `threads` threads, each taking the next index
+// from a shared counter (for items of uneven cost), and joins; exceptions as RunOnThreads.
+template <typename Body>
+void ParallelForEach(int count, int threads, Body&& body) {
+  if (count <= 0) return;
+  std::atomic<int> next{0};
+  RunOnThreads(ResolveThreads(threads, count), [&](int) {
+    for (int i; (i = next.fetch_add(1)) < count;) body(i);
+  });
 }
 
 }  // namespace skyreg

@@ -10,6 +10,7 @@
 #include <fstream>
 #include <stdexcept>
 #include <thread>
+#include <vector>
 
 namespace skyreg {
 namespace {
@@ -21,6 +22,30 @@ TEST(ClampThreads, StaysWithinFourPerHardwareThreadAnd256) {
   EXPECT_EQ(ClampThreads(1), 1);
   EXPECT_EQ(ClampThreads(5000), std::min(256, 4 * hardware));
   EXPECT_EQ(ClampThreads(100000), std::min(256, 4 * hardware));
+}
+
+TEST(ParallelFor, CoversTheRangeOnceInContiguousChunks) {
+  for (int threads : {1, 3, 8}) {
+    std::vector<std::atomic<int>> hits(100);
+    ParallelFor(100, threads, [&](long long begin, long long end, int) {
+      EXPECT_LE(begin, end);
+      for (long long i = begin; i < end; ++i) ++hits[static_cast<size_t>(i)];
+    });
+    for (const std::atomic<int>& h : hits) EXPECT_EQ(h.load(), 1);
+  }
+  int calls = 0;
+  ParallelFor(0, 4, [&](long long, long long, int) { ++calls; });
+  EXPECT_EQ(calls, 0);
+}
+
+TEST(ParallelForEach, CallsEveryIndexOnceAndRethrows) {
+  std::vector<std::atomic<int>> hits(37);
+  ParallelForEach(37, 5, [&](int i) { ++hits[static_cast<size_t>(i)]; });
+  for (const std::atomic<int>& h : hits) EXPECT_EQ(h.load(), 1);
+  EXPECT_THROW(ParallelForEach(10, 3, [](int i) {
+                 if (i == 7) throw std::runtime_error("seven");
+               }),
+               std::runtime_error);
 }
 
 TEST(RunOnThreads, RunsEveryWorkerOnceAndRethrowsAfterJoining) {

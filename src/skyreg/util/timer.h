@@ -1,4 +1,5 @@
-// skyreg/util/timer.h: wall-clock stopwatch for the per-stage timings that results report.
+// skyreg/util/timer.h: the one wall-clock stopwatch (std::chrono::steady_clock, monotonic) for
+// the per-stage timings that results, batch lines, benchmarks and progress bars report.
 // (Timings are reported, never asserted: tests do not time anything.)
 #pragma once
 
@@ -14,6 +15,7 @@ class Stopwatch {
     return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start_)
         .count();
   }
+  double ElapsedS() const { return ElapsedMs() / 1000.0; }
 
  private:
   std::chrono::steady_clock::time_point start_;
