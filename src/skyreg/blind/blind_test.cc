@@ -276,9 +276,12 @@ TEST_F(BlindSky, TheSameSkyAtTwiceTheResolutionIsJudgedTheSame) {
       }
       BlindOptions options;
       if (s == 2) {
-        // The limits of before (no PSF given: the pixel constants of a 2.5 px PSF).
+        // The limits of before (no PSF given: the pixel constants of a 2.5 px PSF). The true
+        // hypothesis comes within the first 3; 50 keep the refused search short (under ASan).
+        BlindOptions fixed_options = options;
+        fixed_options.max_hypotheses = 50;
         const BlindResult fixed = IdentifyBlind(truth.uv, spec.width, spec.height, *index_,
-                                                *catalog_, options);
+                                                *catalog_, fixed_options);
         std::printf("field %d at 2x, no PSF: %s\n", field, fixed.BriefReport().c_str());
         refused_without_psf += !fixed.identified &&
                                fixed.best_rejection.find("> limit 2.00 px") != std::string::npos;
