@@ -56,19 +56,15 @@ endif()
 
 include(cmake/SkyregHelpers.cmake)
 
-# Modules in layer order: each links only modules listed before it (ARCHITECTURE.md).
-set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch experiment bench)
+# The pipeline's modules in layer order: each links only modules listed before it
+# (ARCHITECTURE.md). The skyreg program and the Python module link these and nothing else.
+set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch)
 foreach(module ${SKYREG_MODULES})
-  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/${module}/CMakeLists.txt)
-    add_subdirectory(src/skyreg/${module})
-  endif()
+  add_subdirectory(src/skyreg/${module})
 endforeach()
-# Test support (skyreg_testing: synthetic truth, shared test helpers), not a module: linked by
-# tests, benchmarks and bench/ (the peer harness) only, never by the production modules.
-add_subdirectory(src/skyreg/testing)
 add_subdirectory(src/skyreg/cli)
-if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/skyreg/fuzz/CMakeLists.txt)
-  add_subdirectory(src/skyreg/fuzz)
-endif()
+# Evaluation, out of the product (issue 23 section 4): test support (skyreg_testing, linked by
+# the modules' tests), benchmarks, experiments, fuzz targets and the skyreg-eval program.
+add_subdirectory(eval)
 # The Python package (pybind11): build/python/skyreg (docs/python.md).
 add_subdirectory(python)

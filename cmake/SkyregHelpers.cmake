@@ -1,7 +1,8 @@
 # skyreg_add_library(NAME SRCS a.cc b.cc DEPS skyreg_util ...)
 #   Defines the module library target skyreg_NAME. Headers are included by full path
 #   ("skyreg/NAME/foo.h"), so the include root is src/. Libraries carry no source-tree path
-#   (the product must not depend on where it was built; bench/ adds its tools directory).
+#   (the product must not depend on where it was built; eval/bench and eval/experiment add the
+#   tools directory they run scripts from).
 function(skyreg_add_library name)
   cmake_parse_arguments(ARG "" "" "SRCS;DEPS" ${ARGN})
   add_library(skyreg_${name} STATIC ${ARG_SRCS})

@@ -1,5 +1,5 @@
 #!/usr/bin/python3
-"""Writes the seed corpus of the fuzz targets (docs/fuzzing.md) into src/skyreg/fuzz/corpus/.
+"""Writes the seed corpus of the fuzz targets (docs/fuzzing.md) into eval/fuzz/corpus/.
 
 Small valid files of every format and layout the readers accept, and the hostile shapes of the
 issue-15 campaign (sizes that lie, truncations), written by independent encoders (astropy,
@@ -18,10 +18,10 @@ from astropy.io import fits
 from PIL import Image
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-CORPUS = os.path.join(ROOT, "src", "skyreg", "fuzz", "corpus")
+CORPUS = os.path.join(ROOT, "eval", "fuzz", "corpus")
 # Corpora this script does not write (pattern_index: `skyreg index build`, docs/fuzzing.md).
 KEPT = {"pattern_index"}
-sys.path.insert(0, os.path.join(ROOT, "src", "skyreg", "fuzz"))
+sys.path.insert(0, os.path.join(ROOT, "eval", "fuzz"))
 import compressed_fits  # noqa: E402  (the tile-compressed files and their corruptions)
 rng = np.random.default_rng(15)
 

@@ -6,7 +6,7 @@
 # shows as a hang; an uncapped run lets a runaway loop show as the timeout it is).
 # Usage: tools/run_fuzz.sh BUILD_DIR [SECONDS_PER_TARGET] [TARGET_NAME_FILTER]
 # Exit 0 when no target found anything; else 1, with the crashing inputs in
-# BUILD_DIR/fuzz/artifacts/<target>/ (copy each into src/skyreg/fuzz/crashers/<target>/ once
+# BUILD_DIR/fuzz/artifacts/<target>/ (copy each into eval/fuzz/crashers/<target>/ once
 # fixed: the test suite then replays it).
 set -uo pipefail
 cd "$(dirname "$0")/.."
@@ -26,8 +26,8 @@ for binary in "$build"/fuzz/fuzz_*; do
   [[ -n "$filter" && "$name" != *$filter* ]] && continue
   work="$build/fuzz/work/$name"; artifacts="$build/fuzz/artifacts/$name"
   mkdir -p "$work" "$artifacts"
-  seeds="$root/src/skyreg/fuzz/corpus/$name"
-  crashers="$root/src/skyreg/fuzz/crashers/$name"
+  seeds="$root/eval/fuzz/corpus/$name"
+  crashers="$root/eval/fuzz/crashers/$name"
   dirs=("$work"); [[ -d "$seeds" ]] && dirs+=("$seeds"); [[ -d "$crashers" ]] && dirs+=("$crashers")
   half=$(( (seconds + 1) / 2 ))
   for pass in capped uncapped; do

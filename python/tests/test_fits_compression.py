@@ -9,8 +9,8 @@ import pytest
 
 import skyreg
 
-sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "src",
-                                "skyreg", "fuzz"))
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "eval",
+                                "fuzz"))
 import compressed_fits as cf  # noqa: E402
 
 

@@ -12,8 +12,8 @@
 #include <memory>
 #include <random>
 
+#include "eval/testing/blind_synthetic.h"
 #include "skyreg/blind/blind.h"
-#include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/blind/pattern_index.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/timer.h"

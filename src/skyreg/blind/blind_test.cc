@@ -12,7 +12,7 @@
 #include <memory>
 #include <random>
 
-#include "skyreg/testing/blind_synthetic.h"
+#include "eval/testing/blind_synthetic.h"
 #include "skyreg/blind/pattern_index.h"
 #include "skyreg/blind/pattern_source.h"
 #include "skyreg/catalog/catalog.h"

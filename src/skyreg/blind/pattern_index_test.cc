@@ -10,8 +10,8 @@
 #include <random>
 #include <string>
 
+#include "eval/testing/blind_synthetic.h"
 #include "skyreg/blind/blind.h"
-#include "skyreg/testing/blind_synthetic.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"

@@ -3,8 +3,8 @@
 // cores (issue 6); these are the calibration's and the WCS's shares.
 #include <benchmark/benchmark.h>
 
+#include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/calibrate.h"
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/units.h"

@@ -14,9 +14,9 @@
 #include <map>
 #include <string>
 
+#include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/calibrate.h"
 #include "skyreg/calibrate/camera_fit.h"
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

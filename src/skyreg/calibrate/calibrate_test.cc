@@ -8,8 +8,8 @@
 #include <cstdio>
 #include <random>
 
+#include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/reprojection_problem.h"
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"

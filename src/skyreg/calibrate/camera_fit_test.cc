@@ -8,10 +8,10 @@
 #include <cmath>
 #include <random>
 
+#include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/sky/time.h"
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

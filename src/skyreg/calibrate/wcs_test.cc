@@ -16,9 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/sky/time.h"
-#include "skyreg/testing/calibrate_synthetic.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 

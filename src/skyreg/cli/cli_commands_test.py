@@ -24,7 +24,7 @@ CATALOG = "/usr/share/kstars/stars.dat"
 # Leaf subcommands exercised by another CTest, not here (name: the test that runs them).
 COVERED_ELSEWHERE = {
     "experiment paper": "PaperReport.QuickReportLoadsInChromium (tools/paper_report/browser_test.py)",
-    "bench blind": "Bench.BlindSmokeTwoSimulatedFrames (src/skyreg/bench/CMakeLists.txt)",
+    "bench blind": "Bench.BlindSmokeTwoSimulatedFrames (eval/bench/CMakeLists.txt)",
 }
 # Benchmarks: timing against peers, run by tools/run_benchmarks.sh, not by the test suite (the
 # project's rule: speed targets belong in benchmarks, not in timed tests).

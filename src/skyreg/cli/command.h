@@ -8,6 +8,8 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
+#include <exception>
+#include <iostream>
 
 namespace skyreg::cli {
 
@@ -23,28 +25,30 @@ struct CommandEntry {
   AddCommandFn add;
 };
 
-// The `bench` parent command (created by the first bench subcommand that asks for it).
-inline CLI::App* BenchCommand(CLI::App& app) {
-  for (CLI::App* sub : app.get_subcommands([](CLI::App*) { return true; })) {
-    if (sub->get_name() == "bench") return sub;
+// Parses the command line and runs the chosen subcommand's callback; returns the exit code
+// (library errors and usage errors: a message on stderr and kExitError). The one main() body of
+// skyreg and skyreg-eval (eval/cli/main.cc).
+inline int ParseAndRun(CLI::App& app, int argc, char** argv, const int& exit_code) {
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? kExitOk : kExitError;
+  } catch (const std::exception& e) {  // skyreg::Error and anything else
+    std::cerr << "skyreg: error: " << e.what() << "\n";
+    return kExitError;
   }
-  CLI::App* bench = app.add_subcommand("bench", "Benchmarks against peer tools (they print ratios)");
-  bench->require_subcommand(1);
-  return bench;
+  return exit_code;
 }
 
 void AddVersionCommand(CLI::App& app, int& exit_code);
 void AddSolveCommand(CLI::App& app, int& exit_code);
 void AddDetectCommand(CLI::App& app, int& exit_code);
-void AddBenchDetectCommand(CLI::App& app, int& exit_code);
-void AddBenchSolveCommand(CLI::App& app, int& exit_code);
-void AddBenchBlindCommand(CLI::App& app, int& exit_code);
 void AddCatalogCommand(CLI::App& app, int& exit_code);
 void AddSkyCommand(CLI::App& app, int& exit_code);
 void AddSimulateCommand(CLI::App& app, int& exit_code);
 void AddRegisterCommand(CLI::App& app, int& exit_code);
 void AddStackCommand(CLI::App& app, int& exit_code);
-void AddExperimentCommand(CLI::App& app, int& exit_code);
 void AddIndexCommand(CLI::App& app, int& exit_code);
 void AddBatchCommand(CLI::App& app, int& exit_code);
 

@@ -1,12 +1,10 @@
 // skyreg: the command-line program. main() is only the table of subcommands; each one lives
 // in its own <name>_command.cc (see command.h).
-#include <exception>
-#include <iostream>
 #include <string>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/eval_forward.h"
 #include "skyreg/cli/validators.h"
-#include "skyreg/util/error.h"
 #include "skyreg/version.h"
 
 namespace skyreg::cli {
@@ -16,15 +14,13 @@ constexpr CommandEntry kCommands[] = {
     {"version", AddVersionCommand},
     {"solve", AddSolveCommand},
     {"detect", AddDetectCommand},
-    {"bench-detect", AddBenchDetectCommand},
-    {"bench-solve", AddBenchSolveCommand},
-    {"bench-blind", AddBenchBlindCommand},
+    {"bench", AddBenchForwardCommand},  // skyreg-eval (eval_forward.h)
     {"catalog", AddCatalogCommand},
     {"sky", AddSkyCommand},
     {"simulate", AddSimulateCommand},
     {"register", AddRegisterCommand},
     {"stack", AddStackCommand},
-    {"experiment", AddExperimentCommand},
+    {"experiment", AddExperimentForwardCommand},  // skyreg-eval
     {"index", AddIndexCommand},
     {"batch", AddBatchCommand},
 };
@@ -34,6 +30,9 @@ constexpr CommandEntry kCommands[] = {
 
 int main(int argc, char** argv) {
   using namespace skyreg::cli;
+  // bench, experiment and index selftest are the evaluation program's (eval/): hand them over
+  // before parsing, with the same arguments (their --help too).
+  if (IsEvalCommand(argc, argv)) return RunEval(argc, argv);
   CLI::App app{
       "skyreg: calibrate cameras from the stars and register several cameras on one mount.\n"
       "Conventions (frames, units, signs): docs/conventions.md."};
@@ -44,17 +43,5 @@ int main(int argc, char** argv) {
   for (const CommandEntry& entry : kCommands) entry.add(app, exit_code);
   // Every numeric option parsed strictly (cli/validators.h), also those a command left unchecked.
   RequireStrictNumbers(app);
-  try {
-    app.parse(argc, argv);
-  } catch (const CLI::ParseError& e) {
-    int code = app.exit(e);
-    return code == 0 ? kExitOk : kExitError;
-  } catch (const skyreg::Error& e) {
-    std::cerr << "skyreg: error: " << e.what() << "\n";
-    return kExitError;
-  } catch (const std::exception& e) {
-    std::cerr << "skyreg: error: " << e.what() << "\n";
-    return kExitError;
-  }
-  return exit_code;
+  return ParseAndRun(app, argc, argv, exit_code);
 }

@@ -6,7 +6,7 @@
 #include <cmath>
 #include <random>
 
-#include "skyreg/testing/synthetic_field.h"
+#include "eval/testing/synthetic_field.h"
 
 namespace skyreg {
 namespace {

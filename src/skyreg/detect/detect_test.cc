@@ -8,7 +8,7 @@
 #include <iostream>
 #include <random>
 
-#include "skyreg/testing/synthetic_field.h"
+#include "eval/testing/synthetic_field.h"
 
 namespace skyreg {
 namespace {

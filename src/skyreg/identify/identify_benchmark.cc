@@ -13,9 +13,9 @@
 #include <random>
 #include <vector>
 
+#include "eval/testing/identify_synthetic.h"
+#include "eval/testing/test_util.h"
 #include "skyreg/identify/identify.h"
-#include "skyreg/testing/identify_synthetic.h"
-#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

@@ -6,8 +6,8 @@
 #include <cstdio>
 #include <random>
 
-#include "skyreg/testing/identify_synthetic.h"
-#include "skyreg/testing/test_util.h"
+#include "eval/testing/identify_synthetic.h"
+#include "eval/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 

@@ -8,8 +8,8 @@
 #include <optional>
 #include <random>
 
-#include "skyreg/testing/identify_synthetic.h"
-#include "skyreg/testing/matchers.h"
+#include "eval/testing/identify_synthetic.h"
+#include "eval/testing/matchers.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg::identify_internal {

@@ -8,9 +8,9 @@
 #include <cmath>
 #include <random>
 
+#include "eval/testing/identify_synthetic.h"
+#include "eval/testing/matchers.h"
 #include "skyreg/identify/quad_source.h"
-#include "skyreg/testing/identify_synthetic.h"
-#include "skyreg/testing/matchers.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg::identify_internal {

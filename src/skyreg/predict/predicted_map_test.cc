@@ -8,9 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include "eval/testing/test_util.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
-#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"

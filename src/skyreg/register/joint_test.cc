@@ -12,11 +12,11 @@
 
 #include <filesystem>
 
+#include "eval/testing/register_synthetic.h"
+#include "eval/testing/test_util.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
-#include "skyreg/testing/register_synthetic.h"
-#include "skyreg/testing/test_util.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 

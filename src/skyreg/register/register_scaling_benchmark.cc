@@ -13,8 +13,8 @@
 
 #include <map>
 
+#include "eval/testing/register_synthetic.h"
 #include "skyreg/register/register.h"
-#include "skyreg/testing/register_synthetic.h"
 
 namespace skyreg {
 namespace {

@@ -9,10 +9,10 @@
 #include <iostream>
 #include <map>
 
+#include "eval/testing/test_util.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
-#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {

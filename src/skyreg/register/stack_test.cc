@@ -9,10 +9,10 @@
 #include <filesystem>
 #include <iostream>
 
+#include "eval/testing/test_util.h"
 #include "skyreg/detect/detect.h"
 #include "skyreg/register/register.h"
 #include "skyreg/simulate/simulate_rig.h"
-#include "skyreg/testing/test_util.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
