@@ -527,7 +527,7 @@ void ResultsWriter::Append(const nlohmann::json& line_in) {
     line = &copy;
   }
   const std::string text =
-      line->dump(-1, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+      DumpJson(*line) + "\n";
   std::lock_guard<std::mutex> lock(mutex_);
   // The line is written whole or not at all: a short write (disk full) is retried, and when
   // the rest cannot be written the part that was is cut off again (we hold the file's lock, so

@@ -365,9 +365,7 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
       result.covariance *= chi2 / summary.dof;
     }
     result.covariance_names = {"rot_x_rad", "rot_y_rad", "rot_z_rad"};
-    static const char* kNames[L::kNumParams] = {
-        "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3", "p1", "p2"};
-    for (int index : solved_set.FullIndices()) result.covariance_names.push_back(kNames[index]);
+    for (int index : solved_set.FullIndices()) result.covariance_names.push_back(L::kNames[index]);
   } else if (options.compute_covariance && summary.covariance_message.empty()) {
     summary.covariance_message = "no covariance: the solve failed";
   }

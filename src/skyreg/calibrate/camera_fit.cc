@@ -1,6 +1,7 @@
 #include "skyreg/calibrate/camera_fit.h"
 
 #include "skyreg/calibrate/calibrate_report.h"
+#include "skyreg/util/error.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
@@ -53,14 +54,12 @@ CalibrateOptions HeldFitOptions(const CalibrateOptions& options, const Intrinsic
   return o;
 }
 
-// The value of a distortion term of `k` by its covariance name.
+// The value of a distortion term of `k` by its covariance name (NaN for any other name).
 double DistortionTerm(const Intrinsics& k, const std::string& name) {
-  if (name == "k1") return k.k1;
-  if (name == "k2") return k.k2;
-  if (name == "k3") return k.k3;
-  if (name == "p1") return k.p1;
-  if (name == "p2") return k.p2;
-  return std::numeric_limits<double>::quiet_NaN();
+  using L = IntrinsicsLayout;
+  const int index = L::IndexOf(name);
+  if (index < L::kK1) return std::numeric_limits<double>::quiet_NaN();
+  return k.Params()[index];
 }
 
 // The sigmas of `narrow`'s parameters (its uncertainty block) with the bias that dropping terms
@@ -350,17 +349,151 @@ CameraFit FitCamera(const CalibrationProblem& given,
       WarmStart(*last, &problem);
       if (sky_frame) ApplyPlaneCorrection(out.plane_correction, problem.cam_from_enu, raw_dirs, &problem);
       calibration = Calibrate(problem, calibrate_options);
-      if (out.distortion_narrowed) AddDroppedTermBias(problem, out.fullest, &calibration);
     }
   }
-  if (calibration.summary.success && !out.distortion_narrowed && options.earlier_fullest != nullptr) {
-    AddDroppedTermBias(problem, *options.earlier_fullest, &calibration);
+  if (calibration.summary.success) {
+    // The refraction scale's uncertainty first (it stays in the covariance matrix), then the
+    // dropped terms' bias (in the sigmas only).
+    if (options.refraction_rates != nullptr) {
+      AddRefractionScaleUncertainty(problem, *options.refraction_rates, options.refraction_scale_sigma,
+                                    calibrate_options, &calibration);
+    }
+    const CalibrationResult* fullest = out.distortion_narrowed ? &out.fullest : options.earlier_fullest;
+    if (fullest != nullptr) AddDroppedTermBias(problem, *fullest, &calibration);
   }
   if (calibration.summary.success && !out.model_choice.empty()) {
     calibration.summary.param_choice += "; " + out.model_choice;
   }
   out.calibration = std::move(calibration);
   return out;
+}
+
+void ApplyRefractionScale(double scale, const std::vector<Eigen::Vector3d>& rates,
+                          CalibrationProblem* problem) {
+  SKYREG_REQUIRE(rates.size() == problem->stars.size(),
+                 "ApplyRefractionScale: " << rates.size() << " rates for " << problem->stars.size()
+                                          << " stars");
+  for (size_t i = 0; i < rates.size(); ++i) {
+    CalibrationStar& star = problem->stars[i];
+    star.dir_in_enu = (star.dir_in_enu + (scale - 1.0) * rates[i]).normalized();
+  }
+}
+
+RefractionScaleFit FitRefractionScale(const CalibrationProblem& problem,
+                                      const std::vector<Eigen::Vector3d>& rates,
+                                      const CalibrationResult& calibration,
+                                      const CalibrateOptions& options,
+                                      double prior_sigma) {
+  RefractionScaleFit out;
+  out.sigma = prior_sigma;
+  if (!calibration.summary.success) {
+    out.message = "the calibration failed";
+    return out;
+  }
+  SKYREG_REQUIRE(rates.size() == problem.stars.size(),
+                 "FitRefractionScale: " << rates.size() << " rates for " << problem.stars.size()
+                                        << " stars");
+  std::vector<Eigen::Vector3d> held_rates;
+  for (const CalibrationStarResidual& r : calibration.residuals) {
+    if (r.used) held_rates.push_back(rates[r.star_index]);
+  }
+  CalibrationProblem held = InliersOf(problem, calibration);
+  if (held.stars.size() < 10) {
+    out.message = "fewer than 10 inliers";
+    return out;
+  }
+  WarmStart(calibration, &held);
+  const IntrinsicsParamSet solved = calibration.summary.solved;
+  const CalibrateOptions held_options = HeldFitOptions(options, solved);
+  constexpr double kStep = 0.1;
+  CalibrationResult fits[3];
+  double rss[3];
+  for (int k = 0; k < 3; ++k) {
+    CalibrationProblem moved = held;
+    ApplyRefractionScale(1.0 + (k - 1) * kStep, held_rates, &moved);
+    fits[k] = Calibrate(moved, held_options);
+    if (!fits[k].summary.success || fits[k].summary.n_used != static_cast<int>(moved.stars.size()) ||
+        !(fits[k].summary.solved == solved)) {
+      out.message = "a held fit failed";
+      return out;
+    }
+    rss[k] = 0;
+    for (const CalibrationStarResidual& r : fits[k].residuals) rss[k] += r.residual_px.squaredNorm();
+  }
+  const int dof = fits[1].summary.dof;
+  const double variance = dof > 0 ? rss[1] / dof : 0.0;
+  if (!(variance > 0)) {
+    out.message = "no degrees of freedom";
+    return out;
+  }
+  out.measured = true;
+  // chi^2(s) / variance = (s - s_data)^2 / data_sigma^2 + const through the three points.
+  const double second = (rss[2] - 2.0 * rss[1] + rss[0]) / variance;  // = 2 h^2 / data_sigma^2
+  double w_data = 0;
+  if (second > 0) {
+    out.data_scale = 1.0 - kStep * (rss[2] - rss[0]) / variance / (2.0 * second);
+    out.data_sigma = kStep * std::sqrt(2.0 / second);
+    w_data = 1.0 / (out.data_sigma * out.data_sigma);
+  }
+  const double w_prior = prior_sigma > 0 ? 1.0 / (prior_sigma * prior_sigma) : 0.0;
+  if (w_data + w_prior > 0) {
+    out.scale = std::clamp((w_data * out.data_scale + w_prior * 1.0) / (w_data + w_prior), 0.0, 2.0);
+    out.sigma = 1.0 / std::sqrt(w_data + w_prior);
+  }
+  return out;
+}
+
+bool AddRefractionScaleUncertainty(const CalibrationProblem& problem,
+                                   const std::vector<Eigen::Vector3d>& rates,
+                                   double sigma,
+                                   const CalibrateOptions& options,
+                                   CalibrationResult* calibration) {
+  if (!calibration->summary.success || !calibration->summary.covariance_ok ||
+      calibration->covariance.rows() == 0 || !(sigma > 0) || rates.size() != problem.stars.size()) {
+    return false;
+  }
+  std::vector<Eigen::Vector3d> held_rates;
+  for (const CalibrationStarResidual& r : calibration->residuals) {
+    if (r.used) held_rates.push_back(rates[r.star_index]);
+  }
+  CalibrationProblem held = InliersOf(problem, *calibration);
+  WarmStart(*calibration, &held);
+  const IntrinsicsParamSet solved = calibration->summary.solved;
+  constexpr double kStep = 0.1;
+  CalibrationResult fits[2];
+  for (int k = 0; k < 2; ++k) {
+    CalibrationProblem moved = held;
+    ApplyRefractionScale(1.0 + (2 * k - 1) * kStep, held_rates, &moved);
+    fits[k] = Calibrate(moved, HeldFitOptions(options, solved));
+    if (!fits[k].summary.success || !(fits[k].summary.solved == solved)) return false;
+  }
+  const std::vector<std::string>& names = calibration->covariance_names;
+  Eigen::VectorXd gradient = Eigen::VectorXd::Zero(static_cast<int>(names.size()));
+  const Eigen::AngleAxisd turn(fits[1].cam_from_enu * fits[0].cam_from_enu.conjugate());
+  const Eigen::Vector3d rot = turn.angle() * turn.axis();
+  const auto plus = fits[1].intrinsics.Params(), minus = fits[0].intrinsics.Params();
+  for (size_t j = 0; j < names.size(); ++j) {
+    double diff = 0;
+    if (names[j] == "rot_x_rad") {
+      diff = rot.x();
+    } else if (names[j] == "rot_y_rad") {
+      diff = rot.y();
+    } else if (names[j] == "rot_z_rad") {
+      diff = rot.z();
+    } else if (const int index = IntrinsicsLayout::IndexOf(names[j]); index >= 0) {
+      diff = plus[index] - minus[index];
+    }
+    gradient(static_cast<int>(j)) = diff / (2.0 * kStep);
+  }
+  if (gradient.size() != calibration->covariance.rows() || !gradient.allFinite()) return false;
+  calibration->covariance += gradient * gradient.transpose() * (sigma * sigma);
+  calibrate_internal::FillUncertainty(problem, solved, calibration);
+  std::ostringstream note;
+  note.precision(3);
+  note << "covariance includes the refraction scale's uncertainty (sigma " << sigma << ")";
+  calibration->summary.covariance_message +=
+      std::string(calibration->summary.covariance_message.empty() ? "" : "; ") + note.str();
+  return true;
 }
 
 }  // namespace skyreg

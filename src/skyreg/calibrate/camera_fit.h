@@ -26,6 +26,8 @@
 // Failure: as Calibrate (a failed fit is summary.success == false, not thrown).
 #pragma once
 
+#include <Eigen/Core>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -49,6 +51,12 @@ struct CameraFitOptions {
   // covariance widen the sigmas as in the round that chose (see CameraFit::calibration).
   // Not owned; nullptr: none.
   const CalibrationResult* earlier_fullest = nullptr;
+  // A refraction scale fitted with sigma refraction_scale_sigma (> 0) that the problem's
+  // directions were made with, and their refraction rates (one per star, FitRefractionScale):
+  // the scale's uncertainty is added to the reported covariance (AddRefractionScaleUncertainty,
+  // for the finally chosen parameters). Not owned; nullptr: none.
+  const std::vector<Eigen::Vector3d>* refraction_rates = nullptr;
+  double refraction_scale_sigma = 0;
 };
 
 struct CameraFit {
@@ -128,5 +136,51 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
                                IntrinsicsParamSet* chosen,
                                std::string* explanation,
                                CalibrationResult* chosen_fit);
+
+// ---- The refraction scale (a weather nobody measured) ----
+// When the solve assumed the weather (sky/observed.h StandardAtmosphere), the refraction the
+// directions carry is right only to a few per cent, and on a wide field or at a low elevation
+// that is a visible fraction of a pixel (paper sensor, 135 mm lens, 25 deg elevation: the
+// whole refraction left out is 1 px at the corners). The scale s multiplies the refraction of
+// the assumed weather (s = pressure ratio; ERFA's refraction constants are proportional to
+// pressure). The directions move linearly with it, d_i(s) = unit(d_i + (s - 1) r_i), r_i the
+// refraction rate of star i (FitRefractionScale's `rates`).
+struct RefractionScaleFit {
+  bool measured = false;  // the held fits ran; false: scale 1, sigma = the prior's
+  double scale = 1;       // the estimate: the stars' measurement combined with the prior
+  double sigma = 0;       // its 1-sigma
+  // What the stars alone say (data_sigma infinite when they do not measure it at all).
+  double data_scale = 1;
+  double data_sigma = std::numeric_limits<double>::infinity();
+  std::string message;  // why it was not measured, when not
+};
+
+// The scale from the held inliers of `calibration` (its solved set kept, the principal-point
+// prior as in the calibration): three held fits at s = 1 - h, 1, 1 + h (h = 0.1) give the
+// profile chi^2(s), which is a parabola to first order (the model is linear in s); its minimum
+// and curvature, in units of the fit's unit-weight variance chi^2 / dof, are the stars'
+// measurement (data_scale, data_sigma); with the prior N(1, prior_sigma^2) the estimate is the
+// precision-weighted mean, clamped to [0, 2]. Needs >= 10 inliers and dof > 0.
+RefractionScaleFit FitRefractionScale(const CalibrationProblem& problem,
+                                      const std::vector<Eigen::Vector3d>& rates,
+                                      const CalibrationResult& calibration,
+                                      const CalibrateOptions& options,
+                                      double prior_sigma);
+
+// unit(d_i + (scale - 1) r_i) for every star of `problem` (rates one per star).
+void ApplyRefractionScale(double scale, const std::vector<Eigen::Vector3d>& rates,
+                          CalibrationProblem* problem);
+
+// The scale's uncertainty carried into `calibration` (a fit of `problem`, whose directions are
+// at the estimated scale): covariance + g g^T sigma^2, g = d(parameters)/d(scale) in the order
+// of its covariance_names (rotation vector in the camera frame, then the solved intrinsics),
+// the central difference of two held fits of its inliers at scale -+ 0.1; then every sigma and
+// derived number refreshed. The parameters are then marginal over the scale. Returns false
+// (nothing changed) without a covariance or when a held fit fails.
+bool AddRefractionScaleUncertainty(const CalibrationProblem& problem,
+                                   const std::vector<Eigen::Vector3d>& rates,
+                                   double sigma,
+                                   const CalibrateOptions& options,
+                                   CalibrationResult* calibration);
 
 }  // namespace skyreg

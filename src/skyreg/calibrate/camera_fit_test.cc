@@ -29,6 +29,23 @@ Eigen::Vector2d ModelPixel(const CameraFit& fit, const Eigen::Vector3d& dir_in_i
   return fit.calibration.intrinsics.ImgFromCam(Eigen::Vector3d(t.x(), t.y(), 1.0));
 }
 
+// The site and instant of the paper's observation (Beijing, 2016-12-07).
+Site BeijingSite() {
+  Site site;
+  site.lon_rad = 116.4075 * kDegToRad;
+  site.lat_rad = 39.904 * kDegToRad;
+  return site;
+}
+UtcTime PaperTime() { return ParseIsoUtc("2016-12-07T15:09:29Z"); }
+
+// The astrometric ICRS place the true camera (truth, cam_from_enu) sees at pixel uv, through
+// `frame`'s full sky model.
+RaDec TrueRaDecAt(const ObservedFrame& frame, const Intrinsics& truth,
+                  const Eigen::Quaterniond& cam_from_enu, const Eigen::Vector2d& uv) {
+  const AzEl az_el = AzElFromEnu(cam_from_enu.conjugate() * truth.CamFromImg(uv));
+  return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+}
+
 // A sky-frame problem made with the full sky model: a camera at (az 200, el `el_deg`) sees the
 // OBSERVED directions (refraction at 10 C, 1013 hPa, aberration, ...); the problem gets each
 // star's astrometric ICRS direction (ObservedToIcrs, the catalogue place), as a solve without a
@@ -41,13 +58,10 @@ struct SkyFrameCase {
 };
 
 SkyFrameCase MakeSkyFrameCase(double el_deg, uint64_t seed) {
-  Site site;
-  site.lon_rad = 116.4075 * kDegToRad;
-  site.lat_rad = 39.904 * kDegToRad;
   Weather weather;
   weather.pressure_hpa = 1013;
   weather.temperature_c = 10;
-  SkyFrameCase c{ObservedFrame(site, ParseIsoUtc("2016-12-07T15:09:29Z"), weather),
+  SkyFrameCase c{ObservedFrame(BeijingSite(), PaperTime(), weather),
                  Intrinsics::FromNominal(135.0, 6.5, 4608, 3702), Eigen::Quaterniond::Identity(), {}};
   c.truth.k1 = 0.05;
   c.cam_from_enu = CamFromEnuFromMount({200 * kDegToRad, el_deg * kDegToRad, 10 * kDegToRad});
@@ -56,8 +70,7 @@ SkyFrameCase MakeSkyFrameCase(double el_deg, uint64_t seed) {
   std::normal_distribution<double> gauss(0, 0.05);
   while (c.problem.stars.size() < 200) {
     const Eigen::Vector2d uv(3 + u01(rng) * 4600, 3 + u01(rng) * 3694);
-    const AzEl az_el = AzElFromEnu(c.cam_from_enu.conjugate() * c.truth.CamFromImg(uv));
-    const RaDec radec = c.frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+    const RaDec radec = TrueRaDecAt(c.frame, c.truth, c.cam_from_enu, uv);
     CalibrationStar star;
     star.dir_in_enu = IcrsFromRaDec(radec.ra_rad, radec.dec_rad);  // ICRS (directions_in_icrs)
     star.uv_px = uv + Eigen::Vector2d(gauss(rng), gauss(rng));
@@ -82,8 +95,7 @@ double GridErrorRmsPx(const SkyFrameCase& c, const CameraFit& fit) {
   for (int iv = 0; iv <= 20; ++iv) {
     for (int iu = 0; iu <= 20; ++iu) {
       const Eigen::Vector2d uv(-0.5 + 4608.0 * iu / 20, -0.5 + 3702.0 * iv / 20);
-      const AzEl az_el = AzElFromEnu(c.cam_from_enu.conjugate() * c.truth.CamFromImg(uv));
-      const RaDec radec = c.frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+      const RaDec radec = TrueRaDecAt(c.frame, c.truth, c.cam_from_enu, uv);
       sum += (ModelPixel(fit, IcrsFromRaDec(radec.ra_rad, radec.dec_rad)) - uv).squaredNorm();
       ++n;
     }
@@ -210,6 +222,148 @@ TEST(CameraFit, GivenParameterSetIsNotNarrowed) {
   ASSERT_TRUE(fit.calibration.summary.success);
   EXPECT_FALSE(fit.distortion_tested);
   EXPECT_EQ(fit.calibration.summary.solved.radial_terms, 3);
+}
+
+// ---- The refraction scale of an assumed weather ----
+// A camera at 25 deg elevation under a real weather that the standard atmosphere misses by
+// more than it usually does (a cold high: 1030 hPa, -15 C at sea level, 13.5 % more refraction
+// than ISA's 1013 hPa, 15 C); the solve knows the site and the time only.
+struct AssumedWeatherCase {
+  ObservedFrame truth_frame;
+  ObservedFrame assumed_frame;
+  Intrinsics truth;
+  Eigen::Quaterniond cam_from_enu;
+  std::vector<Star> stars;
+  CalibrationProblem problem;  // directions from the assumed frame
+  std::vector<Eigen::Vector3d> rates;
+};
+
+Star StarAt(const RaDec& radec, double epoch_jyear) {
+  Star s;
+  s.ra_rad = radec.ra_rad;
+  s.dec_rad = radec.dec_rad;
+  s.epoch_jyear = epoch_jyear;
+  return s;
+}
+
+AssumedWeatherCase MakeAssumedWeatherCase(double el_deg, uint64_t seed) {
+  const Site site = BeijingSite();
+  Weather real;
+  real.pressure_hpa = 1030;
+  real.temperature_c = -15;
+  real.relative_humidity = 0.3;
+  const UtcTime time = PaperTime();
+  AssumedWeatherCase c{ObservedFrame(site, time, real), ObservedFrame(site, time, StandardAtmosphere(0)),
+                       Intrinsics::FromNominal(135.0, 6.5, 4608, 3702), Eigen::Quaterniond::Identity(),
+                       {}, {}, {}};
+  c.truth.k1 = 0.05;
+  c.cam_from_enu = CamFromEnuFromMount({200 * kDegToRad, el_deg * kDegToRad, 10 * kDegToRad});
+  Weather more = c.assumed_frame.weather();
+  more.pressure_hpa *= 1.1;
+  const ObservedFrame assumed_more(site, time, more);
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> u01(0, 1);
+  std::normal_distribution<double> gauss(0, 0.05);
+  while (c.problem.stars.size() < 200) {
+    const Eigen::Vector2d uv(3 + u01(rng) * 4600, 3 + u01(rng) * 3694);
+    const Star star = StarAt(TrueRaDecAt(c.truth_frame, c.truth, c.cam_from_enu, uv), c.truth_frame.epoch_jyear());
+    CalibrationStar cs;
+    cs.dir_in_enu = c.assumed_frame.ObservedDirInEnu(star);
+    cs.uv_px = uv + Eigen::Vector2d(gauss(rng), gauss(rng));
+    c.problem.stars.push_back(cs);
+    c.rates.push_back((assumed_more.ObservedDirInEnu(star) - cs.dir_in_enu) / 0.1);
+    c.stars.push_back(star);
+  }
+  c.problem.cam_from_enu = c.cam_from_enu;
+  c.problem.intrinsics = Intrinsics::FromNominal(135.0, 6.5, 4608, 3702);
+  c.problem.pixel_um = 6.5;
+  return c;
+}
+
+// RMS over a 21 x 21 grid of |model pixel - pixel|: each pixel's true ICRS direction through
+// the model's frame (`model_frame`: the weather the fit used) and camera.
+double AssumedGridErrorRmsPx(const AssumedWeatherCase& c, const ObservedFrame& model_frame,
+                             const CalibrationResult& fit) {
+  double sum = 0;
+  int n = 0;
+  for (int iv = 0; iv <= 20; ++iv) {
+    for (int iu = 0; iu <= 20; ++iu) {
+      const Eigen::Vector2d uv(-0.5 + 4608.0 * iu / 20, -0.5 + 3702.0 * iv / 20);
+      const Star star = StarAt(TrueRaDecAt(c.truth_frame, c.truth, c.cam_from_enu, uv), c.truth_frame.epoch_jyear());
+      const Eigen::Vector2d model = fit.intrinsics.ImgFromCam(fit.cam_from_enu * model_frame.ObservedDirInEnu(star));
+      sum += (model - uv).squaredNorm();
+      ++n;
+    }
+  }
+  return std::sqrt(sum / n);
+}
+
+TEST(CameraFit, StandardAtmosphereMatchesThePublishedTable) {
+  // ISO 2533 / ICAO standard atmosphere (published tables, by geometric height): 1013.25 hPa
+  // and 15.0 C at 0 m, 898.76 hPa and 8.5 C at 1000 m, 795.01 hPa and 2.0 C at 2000 m,
+  // 701.21 hPa and -4.5 C at 3000 m.
+  struct Row {
+    double h_m, p_hpa, t_c;
+  };
+  for (const Row& r : {Row{0, 1013.25, 15.0}, Row{1000, 898.76, 8.5}, Row{2000, 795.01, 2.0},
+                       Row{3000, 701.21, -4.5}}) {
+    const Weather w = StandardAtmosphere(r.h_m);
+    EXPECT_NEAR(w.pressure_hpa, r.p_hpa, 0.02) << r.h_m;
+    EXPECT_NEAR(w.temperature_c, r.t_c, 0.01) << r.h_m;
+  }
+}
+
+TEST(CameraFit, RefractionScaleOfAnAssumedWeatherIsFittedAtLowElevation) {
+  // At 25 deg elevation on a 12.7 x 10.2 deg field the stars measure the refraction scale: the
+  // fit must find the real weather's (truth: ERFA's refraction constant A at the two weathers)
+  // within 3 sigma, and bring the model to <= 0.02 px of the truth over the frame (issue 21's
+  // target from the header alone), where no refraction or the standard atmosphere alone are
+  // visibly off. At 60 deg the field says less; the estimate must still be honest.
+  struct Case {
+    double el_deg, max_fitted_px;
+  };
+  for (const Case& k : {Case{25.0, 0.02}, Case{60.0, 0.02}}) {
+    SCOPED_TRACE(k.el_deg);
+    const AssumedWeatherCase c = MakeAssumedWeatherCase(k.el_deg, 31);
+    const double true_scale = c.truth_frame.refraction_a_rad() / c.assumed_frame.refraction_a_rad();
+    // No refraction at all (the old default without weather).
+    CalibrationProblem none = c.problem;
+    const Site site = c.truth_frame.site();
+    const ObservedFrame vacuum(site, c.truth_frame.time(), Weather{});
+    for (size_t i = 0; i < c.stars.size(); ++i) none.stars[i].dir_in_enu = vacuum.ObservedDirInEnu(c.stars[i]);
+    const CameraFit fit_none = FitCamera(none, PlaneCorrection{});
+    // The standard atmosphere, scale held at 1.
+    const CameraFit fit_standard = FitCamera(c.problem, PlaneCorrection{});
+    ASSERT_TRUE(fit_none.calibration.summary.success);
+    ASSERT_TRUE(fit_standard.calibration.summary.success);
+    // The scale fitted, then the frame at that scale, as a solve does (solve/refine.cc).
+    const RefractionScaleFit scale = FitRefractionScale(c.problem, c.rates, fit_standard.calibration,
+                                                        CalibrateOptions{}, kStandardAtmosphereSigma);
+    ASSERT_TRUE(scale.measured) << scale.message;
+    Weather used = c.assumed_frame.weather();
+    used.pressure_hpa *= scale.scale;
+    const ObservedFrame used_frame(site, c.truth_frame.time(), used);
+    CalibrationProblem refit = c.problem;
+    for (size_t i = 0; i < c.stars.size(); ++i) refit.stars[i].dir_in_enu = used_frame.ObservedDirInEnu(c.stars[i]);
+    CameraFitOptions options;
+    options.refraction_rates = &c.rates;
+    options.refraction_scale_sigma = scale.sigma;
+    const CameraFit fit_scaled = FitCamera(refit, PlaneCorrection{}, options);
+    ASSERT_TRUE(fit_scaled.calibration.summary.success);
+    const double none_px = AssumedGridErrorRmsPx(c, vacuum, fit_none.calibration);
+    const double standard_px = AssumedGridErrorRmsPx(c, c.assumed_frame, fit_standard.calibration);
+    const double scaled_px = AssumedGridErrorRmsPx(c, used_frame, fit_scaled.calibration);
+    printf("  el %.0f: true scale %.4f, fitted %.4f +- %.4f (stars alone %.4f +- %.4f); grid error "
+           "vs truth: no refraction %.4f px, standard atmosphere %.4f px, fitted scale %.4f px\n",
+           k.el_deg, true_scale, scale.scale, scale.sigma, scale.data_scale, scale.data_sigma, none_px,
+           standard_px, scaled_px);
+    EXPECT_LT(std::abs(scale.scale - true_scale), 3.0 * scale.sigma);
+    EXPECT_LT(scaled_px, k.max_fitted_px);
+    EXPECT_LE(scaled_px, standard_px * 1.05);
+    // The reported covariance carries the scale's uncertainty.
+    EXPECT_NE(fit_scaled.calibration.summary.covariance_message.find("refraction scale"), std::string::npos)
+        << fit_scaled.calibration.summary.covariance_message;
+  }
 }
 
 }  // namespace

@@ -26,6 +26,7 @@
 #include <array>
 #include <cmath>
 #include <string>
+#include <string_view>
 
 namespace skyreg {
 
@@ -41,6 +42,16 @@ struct IntrinsicsLayout {
   static constexpr int kP1 = 7;  // tangential (decentering) p1
   static constexpr int kP2 = 8;  // tangential (decentering) p2
   static constexpr int kNumParams = 9;
+  // Each parameter's name in covariance_names, JSON and messages, by index.
+  static constexpr const char* kNames[kNumParams] = {"fx_px", "fy_px", "cx_px", "cy_px", "k1",
+                                                     "k2",    "k3",    "p1",    "p2"};
+  // The index of the parameter called `name`, or -1.
+  static constexpr int IndexOf(std::string_view name) {
+    for (int i = 0; i < kNumParams; ++i) {
+      if (name == kNames[i]) return i;
+    }
+    return -1;
+  }
 };
 
 namespace camera_internal {

@@ -396,6 +396,9 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         out.fits_cards.push_back({"PRESSURE", rig.weather->pressure_hpa, "[hPa] air pressure"});
         out.fits_cards.push_back({"AMBTEMP", rig.weather->temperature_c, "[degC] ambient temperature"});
         out.fits_cards.push_back({"HUMIDITY", rig.weather->relative_humidity * 100.0, "[%] relative humidity"});
+      } else {
+        // No atmosphere was simulated: say so, or a solve would assume the standard one.
+        out.fits_cards.push_back({"PRESSURE", 0.0, "[hPa] 0: no atmosphere simulated"});
       }
       result.user_rig.cameras[c].images[exposure.name] = out.stem + ".fits";
       result.images.push_back(std::move(out));

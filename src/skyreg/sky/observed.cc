@@ -348,4 +348,17 @@ LocalRotation ObservedFrame::EnuFromIcrsRotationNear(double ra_rad,
   return out;
 }
 
+Weather StandardAtmosphere(double height_m) {
+  // The standard's formulas are in geopotential height; a site's height is geometric.
+  constexpr double kEarthRadiusM = 6356766.0;  // ISO 2533's
+  const double z = std::clamp(std::isfinite(height_m) ? height_m : 0.0, -500.0, 11000.0);
+  const double h = kEarthRadiusM * z / (kEarthRadiusM + z);
+  Weather w;
+  w.pressure_hpa = 1013.25 * std::pow(1.0 - 2.25577e-5 * h, 5.25588);
+  w.temperature_c = 15.0 - 0.0065 * h;
+  w.relative_humidity = 0.5;
+  w.wavelength_um = 0.55;
+  return w;
+}
+
 }  // namespace skyreg

@@ -91,6 +91,18 @@ struct Weather {
   void Check() const;  // throws InputError on values outside ERFA's sensible ranges
 };
 
+// The weather to assume at a site nobody measured: the ICAO standard atmosphere (ISO 2533) at
+// the site's height, pressure 1013.25 hPa (1 - 2.25577e-5 h)^5.25588 and temperature
+// 15 C - 6.5 K/km h (the troposphere's lapse rate; h the geopotential height of the site's
+// geometric height, clamped to [-500, 11000] m),
+// relative humidity 0.5, V band. Real weather departs from it by a few per cent in pressure
+// and +-15 K in temperature: refraction from it is right to about kStandardAtmosphereSigma of
+// its size (a fit of the refraction scale, calibrate/camera_fit.h, takes it as the prior).
+Weather StandardAtmosphere(double height_m);
+// The 1-sigma fractional error of refraction computed from StandardAtmosphere instead of the
+// real weather: sqrt(3 %^2 (pressure) + 5 %^2 (temperature, 15 K of 288 K)) ~ 6 %.
+inline constexpr double kStandardAtmosphereSigma = 0.06;
+
 // IERS Earth orientation parameters for the instant (Bulletin A/B). Defaults: none known.
 struct EarthOrientation {
   double dut1_s = 0;  // UT1 - UTC, seconds (|dut1| < 0.9 s)

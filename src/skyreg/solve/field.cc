@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <sstream>
 #include <vector>
 
 #include "skyreg/solve/solve.h"
@@ -34,6 +35,25 @@ void LimitPredictedMap(double mag_max, PredictedMap* map) {
   map->stars = std::move(kept);
   map->summary.kept = map->stars.size();
   map->summary.in_image = in_image;
+}
+
+SolveHints WithAssumedWeather(const SolveHints& hints, RefractionEstimate* estimate) {
+  SolveHints out = hints;
+  *estimate = RefractionEstimate{};
+  estimate->weather_source = hints.weather_source;
+  if (!hints.weather_source.empty() || !hints.site || !hints.time) return out;
+  out.weather = StandardAtmosphere(hints.site->height_m);
+  std::ostringstream source;
+  source.setf(std::ios::fixed);
+  source.precision(1);
+  source << "standard atmosphere at " << hints.site->height_m << " m (" << out.weather.pressure_hpa
+         << " hPa, " << out.weather.temperature_c << " C): no weather given";
+  out.weather_source = source.str();
+  estimate->weather_source = out.weather_source;
+  estimate->assumed = true;
+  estimate->assumed_weather = out.weather;
+  estimate->scale_sigma = kStandardAtmosphereSigma;
+  return out;
 }
 
 SkyFrame ChooseWorld(const SolveHints& hints) {

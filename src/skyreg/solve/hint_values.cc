@@ -89,6 +89,7 @@ SolveHints Apply(const std::vector<HintValue>& values, const std::string& source
       (key == "focal_mm" ? h.focal_source : h.pixel_source) = src;
     } else if (key == "pressure_hpa") {
       h.weather.pressure_hpa = n[0];
+      h.weather_source = src;
     } else if (key == "temperature_c") {
       h.weather.temperature_c = n[0];
     } else if (key == "humidity") {

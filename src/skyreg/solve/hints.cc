@@ -145,8 +145,9 @@ SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback) {
     out.pixel_source = fallback.pixel_source;
   }
   out.warnings.insert(out.warnings.end(), fallback.warnings.begin(), fallback.warnings.end());
-  if (out.weather.pressure_hpa == 0 && fallback.weather.pressure_hpa != 0) {
+  if (out.weather_source.empty() && !fallback.weather_source.empty()) {
     out.weather = fallback.weather;
+    out.weather_source = fallback.weather_source;
   }
   return out;
 }
@@ -158,6 +159,8 @@ SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposu
   h.time = UtcOf(exposure);
   h.time_source = "rig exposure time";
   h.weather = WeatherOf(rig);
+  // A rig without weather means no refraction (rig.h): given, not unknown.
+  h.weather_source = rig.weather ? "rig weather" : "rig (no weather: refraction off)";
   h.earth_orientation = EarthOrientationOf(rig);
   const RigAttitude attitude = rig.NominalAttitude(camera, exposure);
   if (attitude.frame == RigPointing::Frame::kHorizontal) {

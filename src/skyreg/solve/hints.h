@@ -15,8 +15,8 @@
 // SITEELEV (m), OBJCTAZ / OBJCTALT (degrees) with OBJCTROL (roll, degrees, docs/conventions.md;
 // 0 when absent), OBJCTRA / OBJCTDEC ("HH MM SS.s" / "+DD MM SS", or degrees), FOCALLEN (mm),
 // XPIXSZ (um, the binned pixel), and the weather for refraction as N.I.N.A. writes it:
-// PRESSURE (hPa), AMBTEMP (deg C), HUMIDITY (%). Without PRESSURE refraction stays off unless
-// --pressure-hpa is given: a real image at low elevation then solves with a scale error.
+// PRESSURE (hPa), AMBTEMP (deg C), HUMIDITY (%). Without any weather the solve assumes the
+// standard atmosphere and fits the refraction scale (solve.h RefractionEstimate).
 #pragma once
 
 #include <filesystem>
@@ -37,14 +37,19 @@ namespace skyreg {
 struct SolveHints {
   std::optional<Site> site;
   std::optional<UtcTime> time;
-  Weather weather;                        // pressure 0 (default) = refraction off
+  // The weather for refraction. When nobody gave one (weather_source empty) and the site and
+  // time are known, the solve assumes the standard atmosphere for the site's height and fits
+  // the refraction scale where the field measures it (solve.h WithAssumedWeather); a weather
+  // given with pressure 0 turns refraction off.
+  Weather weather;
   EarthOrientation earth_orientation;     // dUT1, polar motion (default 0)
   std::optional<MountPointing> mount;     // reported (az, el, roll) of the camera
   std::optional<EquatorialPointing> equatorial;  // reported (ra, dec, roll)
   std::optional<double> focal_mm;         // nominal focal length
   std::optional<double> pixel_um;         // pixel pitch
   // Where each hint came from ("--site", "FITS SITELAT/SITELONG", ...), for the report.
-  std::string site_source, time_source, pointing_source, focal_source, pixel_source;
+  std::string site_source, time_source, pointing_source, focal_source, pixel_source,
+      weather_source;
   // What the user should know about the hints (e.g. a FITS TIMESYS skyreg cannot convert, so
   // the header's time was not used); SolveImage adds them to the result's warnings.
   std::vector<std::string> warnings;
@@ -70,8 +75,9 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
 // nominal focal length and pixel pitch.
 SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposure& exposure);
 
-// `primary` wins field by field; `fallback` fills the gaps (weather and Earth orientation come
-// from `primary` unless it has pressure 0 and the fallback has some).
+// `primary` wins field by field; `fallback` fills the gaps (the weather comes from `primary`
+// when it gave one, else from the fallback; Earth orientation from `primary` unless it has
+// pressure 0 and the fallback has some weather).
 SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback);
 
 // ---- The caller's hints (one reader for the CLI, batch manifests and Python) ----

@@ -329,7 +329,8 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
   }
   if (header.Has("PRESSURE")) {
     // Weather keywords as N.I.N.A. writes them: PRESSURE hPa, AMBTEMP deg C, HUMIDITY %.
-    reader.Try({"PRESSURE", "AMBTEMP", "HUMIDITY"}, "refraction stays off (give --pressure-hpa)",
+    reader.Try({"PRESSURE", "AMBTEMP", "HUMIDITY"},
+               "the standard atmosphere is assumed (give --pressure-hpa)",
                [&] {
                  Weather w;
                  w.pressure_hpa = *plain("PRESSURE");
@@ -337,6 +338,7 @@ SolveHints HintsFromFitsHeader(const FitsHeader& header, const std::string& file
                  if (std::optional<double> h = plain("HUMIDITY")) w.relative_humidity = *h / 100.0;
                  w.Check();
                  hints.weather = w;
+                 hints.weather_source = "FITS PRESSURE";
                });
   }
   // A present FOCALLEN / XPIXSZ must be valid: 0 is an invalid value, not an absent one.

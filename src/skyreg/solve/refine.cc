@@ -129,15 +129,79 @@ SolvedStar MakeSolvedStar(const DetectionResult& detection,
 }
 
 
+// The refraction scale of an assumed weather (solve.h RefractionEstimate), fitted to the final
+// matches after the rounds: the scale from three held fits (camera_fit.h FitRefractionScale),
+// then the frame with the weather it gives, the directions from it (ERFA, not the linear
+// model), and one last FitCamera whose covariance carries the scale's uncertainty. *world
+// becomes that frame; result->hints.weather the weather used.
+void FitAssumedRefraction(const DetectionResult& detection,
+                          const PredictedMap& map,
+                          const std::vector<CatalogMatch>& matches,
+                          const Catalog& catalog,
+                          CameraFitOptions fit_options,
+                          SkyFrame* world,
+                          SolveResult* result) {
+  RefractionEstimate& estimate = result->refraction;
+  const ObservedFrame& frame = *world->observed();
+  // The refraction rates: d direction / d scale, from ERFA at 1.1 x the pressure.
+  constexpr double kRateStep = 0.1;
+  Weather more = frame.weather();
+  more.pressure_hpa *= 1.0 + kRateStep;
+  const ObservedFrame frame_more(frame.site(), frame.time(), more, frame.earth_orientation());
+  CalibrationProblem problem = MakeCalibrationProblem(detection, map, matches, *result, &frame,
+                                                      result->hints.pixel_um.value_or(0.0));
+  std::vector<Star> stars;
+  std::vector<Eigen::Vector3d> rates;
+  for (const CatalogMatch& m : matches) {
+    stars.push_back(catalog[map.stars[m.predicted_index].catalog_index]);
+  }
+  for (size_t i = 0; i < stars.size(); ++i) {
+    problem.stars[i].dir_in_enu = frame.ObservedDirInEnu(stars[i]);
+    rates.push_back((frame_more.ObservedDirInEnu(stars[i]) - problem.stars[i].dir_in_enu) / kRateStep);
+  }
+  const RefractionScaleFit fit =
+      FitRefractionScale(problem, rates, result->calibration, fit_options.calibration, estimate.scale_sigma);
+  if (!fit.measured) {
+    estimate.message = "refraction scale not fitted: " + fit.message;
+    return;
+  }
+  estimate.stars_scale = fit.data_scale;
+  estimate.stars_sigma = fit.data_sigma;
+  Weather used = frame.weather();
+  used.pressure_hpa *= fit.scale;
+  const ObservedFrame frame_used(frame.site(), frame.time(), used, frame.earth_orientation());
+  for (size_t i = 0; i < stars.size(); ++i) problem.stars[i].dir_in_enu = frame_used.ObservedDirInEnu(stars[i]);
+  problem.frame = &frame_used;
+  // The whole fit again at the scale, the model choice included (a refraction scale that is
+  // off looks like radial distortion to it), with the scale's uncertainty in the covariance.
+  fit_options.refraction_rates = &rates;
+  fit_options.refraction_scale_sigma = fit.sigma;
+  CameraFit fitted = FitCamera(problem, result->plane_correction, fit_options);
+  if (!fitted.calibration.summary.success) {
+    estimate.message = "refraction scale not used: the calibration at scale " +
+                       std::to_string(fit.scale) + " failed";
+    return;
+  }
+  estimate.scale_fitted = true;
+  estimate.scale = fit.scale;
+  estimate.scale_sigma = fit.sigma;
+  result->intrinsics = fitted.calibration.intrinsics;
+  result->cam_from_world = fitted.calibration.cam_from_enu;
+  result->calibration = std::move(fitted.calibration);
+  result->hints.weather = used;
+  *world = SkyFrame(frame_used);
+}
+
 }  // namespace
 
 void RefineSolution(const ObservedField& field,
-                    const SkyFrame& world,
+                    SkyFrame* world_ptr,
                     const Catalog& catalog,
                     const SolveOptions& options,
                     SolveResult* result) {
   const DetectionResult& detection = *field.detection;
   const SolveHints& hints = result->hints;
+  const SkyFrame& world = *world_ptr;
   PredictedMapOptions fine_options;
   fine_options.margin_deg = 0.01;
   fine_options.mag_max = options.reference_mag_max;
@@ -198,6 +262,14 @@ void RefineSolution(const ObservedField& field,
     result->calibration = std::move(calibration);
     result->calibrated = true;
     gate_px = std::max(options.refined_gate_px, 5.0 * result->calibration.summary.rms_residual_px);
+  }
+
+  if (result->calibrated && result->refraction.assumed && world.horizontal() &&
+      world.observed()->weather().RefractionOn()) {
+    // As the first round's fit: the parameters automatic when they were, the model chosen again.
+    CameraFitOptions first_options;
+    first_options.calibration = options.calibration;
+    FitAssumedRefraction(detection, fine_map, matches, catalog, first_options, world_ptr, result);
   }
 
   // The identified stars through the final camera.

@@ -68,7 +68,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
     source = default_source.get();
   }
   SolveResult result;
-  result.hints = hints;
+  result.hints = WithAssumedWeather(hints, &result.refraction);
   result.method = std::string(source->name());
   result.detection = detection;
   result.timings.detect_ms = detection.summary.time_total_ms;
@@ -81,7 +81,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
 
   // 1-2. The observed field and the world.
   const ObservedField field = SelectObservedField(result.detection, width, height, options);
-  const SkyFrame world = ChooseWorld(hints);
+  SkyFrame world = ChooseWorld(result.hints);
   result.world_frame = std::string(world.name());
   if (world.horizontal()) {
     result.warnings = world.observed()->warnings();
@@ -101,7 +101,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
   }
 
   // 3. The first camera.
-  FirstSolution first = source->FindFirstSolution(CandidateInput{field, hints, world, catalog, options});
+  FirstSolution first = source->FindFirstSolution(CandidateInput{field, result.hints, world, catalog, options});
   result.has_nominal = first.has_nominal;
   result.nominal_intrinsics = first.nominal_intrinsics;
   result.nominal_cam_from_world = first.nominal_cam_from_world;
@@ -120,7 +120,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
 
   // 4-5. Refinement and the attitude.
   Stopwatch stage;
-  RefineSolution(field, world, catalog, options, &result);
+  RefineSolution(field, &world, catalog, options, &result);
   if (result.calibrated) {
     result.predicted_error =
         PredictedPixelSigmas(result.calibration, CentreAndCornerPixels(width, height));

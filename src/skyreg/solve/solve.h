@@ -134,6 +134,31 @@ struct SolveSummary {
   std::string BriefReport() const;
 };
 
+// The refraction a horizontal solve used. Given weather is used as given. With a site and time
+// but no weather, the solve assumes the standard atmosphere at the site's height
+// (sky/observed.h StandardAtmosphere) and, once calibrated, fits the refraction scale s
+// (calibrate/camera_fit.h FitRefractionScale) with the prior N(1, kStandardAtmosphereSigma^2):
+// where the field measures refraction (wide fields, low elevations) the stars decide, elsewhere
+// the standard atmosphere stands with its few per cent, and the camera's covariance carries
+// the scale's uncertainty either way. hints.weather is then the weather used: the assumed one
+// with its pressure times s.
+struct RefractionEstimate {
+  std::string weather_source;  // the hint's source ("FITS PRESSURE", "--pressure-hpa", ...)
+  bool assumed = false;        // nobody gave a weather: the standard atmosphere was assumed
+  Weather assumed_weather;     // that atmosphere (valid when assumed)
+  bool scale_fitted = false;   // the stars' refraction scale was measured
+  double scale = 1;            // the refraction used / the assumed weather's
+  double scale_sigma = 0;      // its 1-sigma (the prior's when the stars say nothing)
+  // What the stars alone say (stars_sigma infinite when they do not measure it).
+  double stars_scale = 1;
+  double stars_sigma = std::numeric_limits<double>::infinity();
+  std::string message;         // why the scale was not fitted, when it was not
+};
+
+// `hints` with the weather to use: as given when a weather hint was given (weather_source not
+// empty), else, with a site and a time, StandardAtmosphere(site height) (*estimate says so).
+SolveHints WithAssumedWeather(const SolveHints& hints, RefractionEstimate* estimate);
+
 struct SolveResult {
   bool solved = false;
   SolveHints hints;                       // as used (after merging)
@@ -153,6 +178,7 @@ struct SolveResult {
   // of the camera's tangent plane (camera/plane_correction.h; identity in a horizontal world).
   // FitSolutionWcs uses it.
   PlaneCorrection plane_correction;
+  RefractionEstimate refraction;  // horizontal world: the refraction used and its scale
   // cam_from_enu, boresight az/el are valid only in a horizontal world (has_horizontal).
   bool has_horizontal = false;
   Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();

@@ -135,7 +135,25 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
   if (r.hints.pixel_um) hints["pixel_um"] = *r.hints.pixel_um;
   hints["pressure_hpa"] = r.hints.weather.pressure_hpa;
   hints["temperature_c"] = r.hints.weather.temperature_c;
+  if (!r.hints.weather_source.empty()) hints["weather_source"] = r.hints.weather_source;
   j["hints"] = hints;
+  if (r.world_frame == "enu") {
+    const RefractionEstimate& e = r.refraction;
+    nlohmann::json refraction = {{"weather_source", e.weather_source},
+                                 {"assumed", e.assumed},
+                                 {"pressure_hpa", r.hints.weather.pressure_hpa},
+                                 {"temperature_c", r.hints.weather.temperature_c}};
+    if (e.assumed) {
+      refraction["scale"] = e.scale;
+      refraction["scale_sigma"] = e.scale_sigma;
+      refraction["scale_fitted"] = e.scale_fitted;
+      refraction["stars_scale"] = e.stars_scale;
+      refraction["stars_scale_sigma"] =
+          std::isfinite(e.stars_sigma) ? nlohmann::json(e.stars_sigma) : nlohmann::json(nullptr);
+      if (!e.message.empty()) refraction["message"] = e.message;
+    }
+    j["refraction"] = refraction;
+  }
   const double pixel_um = r.hints.pixel_um.value_or(0.0);
   j["method"] = r.method;
   j["world_frame"] = r.world_frame;

@@ -126,9 +126,11 @@ class HintedQuadSource final : public CandidateSource {
 bool HintsAllowHintedSolve(const SolveHints& hints);
 
 // Stage 4: refines `result` (whose intrinsics / cam_from_world hold the first solution) in
-// place: matches, calibration, identified stars, rms. Needs result->hints.
+// place: matches, calibration, identified stars, rms. Needs result->hints. When the weather was
+// assumed (result->refraction, solve.h), the refraction scale is fitted last and *world
+// replaced by the frame with the weather used (result->hints.weather).
 void RefineSolution(const ObservedField& field,
-                    const SkyFrame& world,
+                    SkyFrame* world,
                     const Catalog& catalog,
                     const SolveOptions& options,
                     SolveResult* result);

@@ -12,12 +12,6 @@
 
 namespace skyreg {
 
-// j.dump(indent) that never throws: a string that is not UTF-8 (a file name with Latin-1 bytes)
-// is written with U+FFFD for each invalid byte, so a JSON output never fails after the work.
-inline std::string DumpJson(const nlohmann::json& j, int indent = -1) {
-  return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
-}
-
 // j[key]; InputError when j is not an object or has no such key.
 inline const nlohmann::json& JsonNeed(const nlohmann::json& j, const char* key,
                                       const std::string& what) {

@@ -27,11 +27,14 @@ inline std::string BoundedText(std::string_view text, size_t max_chars = 200) {
   return std::string(text.substr(0, max_chars)) + "...";
 }
 
-namespace util_internal {
-// dump() that never throws on invalid UTF-8 (a cut string may end inside a character).
-inline std::string DumpLenient(const nlohmann::json& value) {
-  return value.dump(-1, ' ', false, nlohmann::json::error_handler_t::replace);
+// j.dump(indent) that never throws: a string that is not UTF-8 (a file name with Latin-1 bytes,
+// a cut excerpt ending inside a character) is written with U+FFFD for each invalid byte, so a
+// JSON output never fails after the work. Every JSON writer and excerpt goes through it.
+inline std::string DumpJson(const nlohmann::json& j, int indent = -1) {
+  return j.dump(indent, ' ', false, nlohmann::json::error_handler_t::replace);
 }
+
+namespace util_internal {
 
 inline void AppendExcerpt(const nlohmann::json& value, size_t budget, int depth,
                           std::string& out) {
@@ -46,15 +49,15 @@ inline void AppendExcerpt(const nlohmann::json& value, size_t budget, int depth,
       for (auto it = value.begin(); it != value.end() && out.size() < budget; ++it) {
         if (!first) out += ", ";
         first = false;
-        if (object) out += DumpLenient(BoundedText(it.key(), budget)) + ": ";
+        if (object) out += DumpJson(BoundedText(it.key(), budget)) + ": ";
         AppendExcerpt(*it, budget, depth + 1, out);
       }
     }
     out += object ? '}' : ']';
   } else if (value.is_string()) {
-    out += DumpLenient(BoundedText(value.get_ref<const std::string&>(), budget));
+    out += DumpJson(BoundedText(value.get_ref<const std::string&>(), budget));
   } else {
-    out += DumpLenient(value);  // a number, true, false or null: short
+    out += DumpJson(value);  // a number, true, false or null: short
   }
 }
 }  // namespace util_internal
