@@ -10,6 +10,7 @@
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/sky/observed.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
 #include "skyreg/solve/solve_file.h"
@@ -182,6 +183,83 @@ TEST(SolveImage, PredictedCornerErrorIsConsistentWithTheTruth) {
   // truth has none made the corner sigma 1.2x conservative: 1.41, 84 %).
   EXPECT_GT(inside, 0.45);
   EXPECT_LT(inside, 0.92);
+}
+
+// A frame rendered with a real weather (a cold high the standard atmosphere misses by 14 %:
+// 1030 hPa, -15 C at 50 m) by a 135 mm lens at 25 deg elevation, solved from the site and time
+// with no weather: the solve assumes the standard atmosphere and fits the refraction scale
+// (solve.h RefractionEstimate). Truth: each pixel's true ray (true camera) turned into ICRS
+// with the REAL weather by ERFA; the model: that ICRS place through the weather the solve
+// used and its camera. Issue 21's target from the header alone: <= 0.02 px over the frame.
+TEST(SolveImage, AnAssumedWeatherGetsItsRefractionScaleFromTheStars) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  for (const double el_deg : {25.0, 85.0}) {
+    SCOPED_TRACE(el_deg);
+    const nlohmann::json doc = {
+        {"skyreg_rig_version", 1},
+        {"site", {{"lon_deg", 116.4075}, {"lat_deg", 39.904}, {"height_m", 50.0}}},
+        {"weather", {{"pressure_hpa", 1030.0}, {"temperature_c", -15.0}, {"relative_humidity", 0.3}}},
+        {"time", "2016-12-07T15:09:29Z"},
+        {"mount", {{"az_deg", 200.0}, {"el_deg", el_deg}, {"roll_deg", 10.0}}},
+        {"cameras", nlohmann::json::array({{{"name", "cam"}, {"width", 4608}, {"height", 3702},
+                                            {"focal_mm", 135.0}, {"pixel_um", 6.5}}})},
+        {"simulation",
+         {{"seed", 100},
+          {"mount_error", {{"sigma_deg", {0.02, 0.02, 0.02}}, {"max_abs_deg", 0.05}}},
+          {"image", {{"psf", "moffat"}, {"fwhm_px", 2.4}, {"moffat_beta", 3.0}, {"zero_point_mag", 18.5},
+                     {"exposure_s", 2.0}, {"sky_e_per_px_s", 25.0}, {"read_noise_e", 3.0},
+                     {"gain_e_per_adu", 1.0}, {"bias_adu", 2048.0}, {"full_well_e", 60000.0}}},
+          {"cameras", {{"cam", {{"focal_mm", 133.65}, {"cx_px", 2306.7}, {"cy_px", 1848.4},
+                                {"distortion", {{"k1", 0.02}}}}}}}}}};
+    const Rig input = ParseRig(doc, "assumed weather");
+    const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), {});
+    const simulate::SimulatedImage& image = sim.images.at(0);
+    const RigCamera& camera = sim.user_rig.Camera(image.camera);
+    const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
+    const ObservedFrame truth_frame(SiteOf(sim.user_rig), UtcOf(exposure), WeatherOf(sim.user_rig));
+    // Model pixel error against the truth over a 21 x 21 grid, rms.
+    auto grid_error_px = [&](const SolveResult& r) {
+      const ObservedFrame used(SiteOf(sim.user_rig), UtcOf(exposure), r.hints.weather);
+      double sum = 0;
+      for (int iv = 0; iv <= 20; ++iv) {
+        for (int iu = 0; iu <= 20; ++iu) {
+          const Eigen::Vector2d uv(4607.0 * iu / 20, 3701.0 * iv / 20);
+          const AzEl az_el = AzElFromEnu(image.true_cam_from_enu.conjugate() * image.true_intrinsics.CamFromImg(uv));
+          const RaDec radec = truth_frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+          Star star;
+          star.ra_rad = radec.ra_rad;
+          star.dec_rad = radec.dec_rad;
+          star.epoch_jyear = truth_frame.epoch_jyear();
+          sum += (r.intrinsics.ImgFromCam(r.cam_from_world * used.ObservedDirInEnu(star)) - uv).squaredNorm();
+        }
+      }
+      return std::sqrt(sum / 441);
+    };
+    SolveHints no_weather = HintsFromRig(sim.user_rig, camera, exposure);
+    no_weather.weather = Weather{};
+    no_weather.weather_source.clear();
+    SolveHints refraction_off = no_weather;
+    refraction_off.weather_source = "--pressure-hpa";  // given as 0
+    const SolveResult r = SolveImage(image.render.image, no_weather, DefaultCatalog());
+    const SolveResult off = SolveImage(image.render.image, refraction_off, DefaultCatalog());
+    ASSERT_TRUE(r.solved) << r.summary.reason;
+    ASSERT_TRUE(off.solved) << off.summary.reason;
+    ASSERT_TRUE(r.refraction.assumed);
+    ASSERT_TRUE(r.refraction.scale_fitted) << r.refraction.message;
+    EXPECT_FALSE(off.refraction.assumed);
+    const ObservedFrame assumed(SiteOf(sim.user_rig), UtcOf(exposure), r.refraction.assumed_weather);
+    const double true_scale = truth_frame.refraction_a_rad() / assumed.refraction_a_rad();
+    const double error_px = grid_error_px(r), off_px = grid_error_px(off);
+    std::printf("el %.0f: scale truth %.4f, fitted %.4f +- %.4f; grid error vs truth %.4f px "
+                "(refraction off %.4f px)\n",
+                el_deg, true_scale, r.refraction.scale, r.refraction.scale_sigma, error_px, off_px);
+    EXPECT_LT(std::abs(r.refraction.scale - true_scale), 3 * r.refraction.scale_sigma);
+    EXPECT_LT(error_px, 0.02);
+    if (el_deg < 30) {
+      EXPECT_GT(off_px, 0.3);  // near the zenith refraction is nearly a scale
+    }
+    EXPECT_NEAR(r.hints.weather.pressure_hpa, r.refraction.scale * r.refraction.assumed_weather.pressure_hpa, 1e-9);
+  }
 }
 
 // The automatic reference limit keeps the (factor x detections) brightest stars inside the
