@@ -68,3 +68,16 @@ add_subdirectory(src/skyreg/cli)
 add_subdirectory(eval)
 # The Python package (pybind11): build/python/skyreg (docs/python.md).
 add_subdirectory(python)
+# The product links no evaluation code: no symbol of skyreg::bench, skyreg::experiment or
+# skyreg::testing in the skyreg program or the Python module when it is built (nm; issue 23
+# section 4; a sanitizer build has no Python module).
+if(SKYREG_BUILD_TESTS)
+  set(SKYREG_PRODUCTS $<TARGET_FILE:skyreg>)
+  if(TARGET skyreg_python)
+    list(APPEND SKYREG_PRODUCTS $<TARGET_FILE:skyreg_python>)
+  endif()
+  add_test(NAME Layout.ProductLinksNoEvaluationCode
+           COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/eval/cli/product_links_no_eval_test.py
+                   $<TARGET_FILE:skyreg-eval> ${SKYREG_PRODUCTS})
+  set_tests_properties(Layout.ProductLinksNoEvaluationCode PROPERTIES TIMEOUT 60)
+endif()

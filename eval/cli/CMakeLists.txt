@@ -16,11 +16,5 @@ target_link_libraries(skyreg-eval PRIVATE ${SKYREG_EVAL_DEPS} skyreg_experiment 
                       skyreg_testing nlohmann_json::nlohmann_json)
 set_target_properties(skyreg-eval PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
 
-# The product links no evaluation code: no symbol of skyreg::bench, skyreg::experiment or
-# skyreg::testing in the skyreg program or the Python module (nm; issue 23 section 4).
-if(SKYREG_BUILD_TESTS)
-  add_test(NAME Layout.ProductLinksNoEvaluationCode
-           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/product_links_no_eval_test.py
-                   $<TARGET_FILE:skyreg> $<TARGET_FILE:skyreg-eval> $<TARGET_FILE:skyreg_python>)
-  set_tests_properties(Layout.ProductLinksNoEvaluationCode PROPERTIES TIMEOUT 60)
-endif()
+# Layout.ProductLinksNoEvaluationCode is declared in the top-level CMakeLists.txt, after the
+# Python module (which a sanitizer build does not have).

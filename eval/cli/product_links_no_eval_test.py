@@ -1,9 +1,9 @@
 """The product links no evaluation code (issue 23 section 4).
 
-Usage: product_links_no_eval_test.py SKYREG SKYREG_EVAL PYTHON_MODULE
+Usage: product_links_no_eval_test.py SKYREG_EVAL SKYREG [PYTHON_MODULE]
 
-nm -C lists the symbols of each binary; the skyreg program and the Python module must define
-none in the namespaces of eval/ (skyreg::bench, skyreg::experiment, skyreg::testing), and
+nm -C lists the symbols of each binary; the skyreg program and the Python module (when built)
+must define none in the namespaces of eval/ (skyreg::bench, skyreg::experiment, skyreg::testing), and
 skyreg-eval must define some (so the check can see them when they are there).
 """
 import re
@@ -20,9 +20,11 @@ def eval_symbols(path):
 
 
 def main():
-    skyreg, skyreg_eval, python_module = sys.argv[1:4]
+    if len(sys.argv) < 3:
+        sys.exit(__doc__)
+    skyreg_eval, products = sys.argv[1], sys.argv[2:]
     failed = False
-    for product in (skyreg, python_module):
+    for product in products:
         found = eval_symbols(product)
         print("%s: %d evaluation symbols" % (product, len(found)))
         for line in found[:10]:
