@@ -19,6 +19,7 @@ namespace skyreg {
   X(ffcmsg)   /* fits_clear_errmsg */    \
   X(ffcpfl)   /* fits_copy_file */       \
   X(ffcrim)   /* fits_create_img */      \
+  X(ffcrtb)   /* fits_create_tbl */      \
   X(ffdkey)   /* fits_delete_key */      \
   X(ffdkinit) /* fits_create_diskfile */ \
   X(ffdkopn)  /* fits_open_diskfile */   \
@@ -42,6 +43,7 @@ namespace skyreg {
   X(ffmahd)   /* fits_movabs_hdu */      \
   X(ffpcom)   /* fits_write_comment */   \
   X(ffphis)   /* fits_write_history */   \
+  X(ffpcl)    /* fits_write_col */       \
   X(ffppx)    /* fits_write_pix */       \
   X(ffprec)   /* fits_write_record */    \
   X(ffthdu)   /* fits_get_num_hdus */    \

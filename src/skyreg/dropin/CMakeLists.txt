@@ -1,0 +1,36 @@
+# Drop-in programs for software that calls ASTAP or astrometry.net (issue 22; docs/dropin.md):
+# the library (argument parsing into SolveFile options, the .ini / wcsinfo / table writers) and
+# the programs, built at the top of the build directory as build/astap_cli, build/solve-field
+# and build/wcsinfo.
+skyreg_add_library(dropin
+  SRCS astap.cc astap_solution.cc text_output.cc wcs_sky.cc wcs_info.cc star_table.cc solve_field.cc
+  DEPS skyreg_solve skyreg_calibrate skyreg_image skyreg_catalog skyreg_util Eigen3::Eigen)
+target_link_libraries(skyreg_dropin PRIVATE PkgConfig::WCSLIB skyreg_cfitsio_headers)
+target_include_directories(skyreg_dropin PRIVATE ${PROJECT_BINARY_DIR}/generated)  # skyreg/version.h
+
+add_executable(astap_cli astap_main.cc)
+target_link_libraries(astap_cli PRIVATE skyreg_dropin)
+set_target_properties(astap_cli PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+add_executable(solve-field solve_field_main.cc)
+target_link_libraries(solve-field PRIVATE skyreg_dropin)
+target_include_directories(solve-field PRIVATE ${PROJECT_BINARY_DIR}/generated)  # skyreg/version.h
+add_executable(wcsinfo wcsinfo_main.cc)
+target_link_libraries(wcsinfo PRIVATE skyreg_dropin)
+set_target_properties(solve-field wcsinfo PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+
+if(SKYREG_BUILD_TESTS)
+  # ASTAP's command lines as N.I.N.A. and StellarSolver pass them, on a simulated frame; the
+  # .ini checked with astropy against the simulator's truth; the exit codes of ASTAP.
+  add_test(NAME Dropin.AstapCli
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/astap_cli_test.py
+                   $<TARGET_FILE:astap_cli> $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/dropin_test)
+  set_tests_properties(Dropin.AstapCli PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # solve-field and wcsinfo with StellarSolver's and Siril's argument lists, images and .xyls
+  # star lists; the .wcs against the simulator's truth, wcsinfo's figures against astropy.wcs,
+  # the .corr's identifications against the simulator's catalogue indices.
+  add_test(NAME Dropin.SolveFieldAndWcsinfo
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/solve_field_test.py
+                   $<TARGET_FILE:solve-field> $<TARGET_FILE:wcsinfo> $<TARGET_FILE:skyreg>
+                   ${PROJECT_BINARY_DIR}/dropin_solve_field_test)
+  set_tests_properties(Dropin.SolveFieldAndWcsinfo PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()

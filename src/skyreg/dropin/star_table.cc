@@ -1,0 +1,239 @@
+// skyreg/dropin/star_table.cc: see star_table.h.
+#include "skyreg/dropin/star_table.h"
+
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "skyreg/dropin/wcs_sky.h"
+#include "skyreg/util/cfitsio_api.h"
+#include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
+
+namespace skyreg {
+namespace {
+
+using dropin_internal::ParsedWcs;
+
+std::string FitsMessage(int status) {
+  char text[FLEN_STATUS] = {0};
+  Cfitsio().fits_get_errstatus(status, text);
+  return text;
+}
+
+class FitsFile {
+ public:
+  ~FitsFile() {
+    int status = 0;
+    if (file != nullptr) Cfitsio().fits_close_file(file, &status);
+  }
+  fitsfile* file = nullptr;
+};
+
+void Require(int status, const std::string& path, const std::string& what) {
+  if (status != 0) throw InputError(path + ": " + what + " (cfitsio: " + FitsMessage(status) + ")");
+}
+
+// Moves to the first binary table; false when there is none or the primary HDU holds an image.
+bool FindTable(fitsfile* f, int* status) {
+  int n = 0, type = 0, naxis = 0;
+  if (Cfitsio().fits_get_num_hdus(f, &n, status) != 0) return false;
+  Cfitsio().fits_movabs_hdu(f, 1, &type, status);
+  Cfitsio().fits_get_img_dim(f, &naxis, status);
+  if (*status != 0 || naxis != 0) return false;
+  for (int hdu = 2; hdu <= n; ++hdu) {
+    if (Cfitsio().fits_movabs_hdu(f, hdu, &type, status) != 0) return false;
+    if (type == BINARY_TBL) return true;
+  }
+  return false;
+}
+
+std::vector<double> ReadColumn(fitsfile* f, const std::string& path, const std::string& name, long long rows,
+                               bool required, bool* found) {
+  int status = 0, col = 0;
+  std::vector<char> key(name.begin(), name.end());
+  key.push_back('\0');
+  Cfitsio().fits_get_colnum(f, CASEINSEN, key.data(), &col, &status);
+  *found = status == 0;
+  if (!*found) {
+    if (required) throw InputError(path + ": the star table has no column " + name);
+    return {};
+  }
+  std::vector<double> values(static_cast<size_t>(rows));
+  if (rows > 0) {
+    int anynul = 0;
+    Cfitsio().fits_read_col(f, TDOUBLE, col, 1, 1, rows, nullptr, values.data(), &anynul, &status);
+    Require(status, path, "reading column " + name);
+  }
+  return values;
+}
+
+double ReadKey(fitsfile* f, const char* key) {
+  int status = 0;
+  double value = 0;
+  std::vector<char> k(key, key + std::strlen(key) + 1);
+  if (Cfitsio().fits_read_key(f, TDOUBLE, k.data(), &value, nullptr, &status) != 0) return 0;
+  return value;
+}
+
+// One FITS binary table of double (or int) columns, written through OutputFile.
+struct Column {
+  Column(std::string n, std::string u, bool i = false) : name(std::move(n)), unit(std::move(u)), integer(i) {}
+  std::string name, unit;
+  bool integer = false;
+  std::vector<double> values;
+};
+
+void WriteTable(const std::string& path, const std::string& what, const std::vector<Column>& columns) {
+  OutputFile output(path, what);
+  output.RemoveTemporary();
+  {
+    FitsFile out;
+    int status = 0;
+    Cfitsio().fits_create_diskfile(&out.file, output.temporary().c_str(), &status);
+    Require(status, path, "cannot create the " + what);
+    long no_axes[1] = {0};
+    Cfitsio().fits_create_img(out.file, BYTE_IMG, 0, no_axes, &status);
+    std::vector<std::vector<char>> names, forms, units;
+    std::vector<char*> ttype, tform, tunit;
+    for (const Column& c : columns) {
+      names.emplace_back(c.name.begin(), c.name.end());
+      forms.push_back(c.integer ? std::vector<char>{'1', 'J'} : std::vector<char>{'1', 'D'});
+      units.emplace_back(c.unit.begin(), c.unit.end());
+    }
+    for (size_t i = 0; i < columns.size(); ++i) {
+      names[i].push_back('\0');
+      forms[i].push_back('\0');
+      units[i].push_back('\0');
+      ttype.push_back(names[i].data());
+      tform.push_back(forms[i].data());
+      tunit.push_back(units[i].data());
+    }
+    const long long rows = columns.empty() ? 0 : static_cast<long long>(columns[0].values.size());
+    Cfitsio().fits_create_tbl(out.file, BINARY_TBL, rows, static_cast<int>(columns.size()), ttype.data(),
+                              tform.data(), tunit.data(), nullptr, &status);
+    Require(status, path, "cannot create the table of the " + what);
+    for (size_t i = 0; i < columns.size(); ++i) {
+      if (rows == 0) break;
+      std::vector<double> values = columns[i].values;
+      Cfitsio().fits_write_col(out.file, TDOUBLE, static_cast<int>(i + 1), 1, 1, rows, values.data(), &status);
+    }
+    Require(status, path, "cannot write the " + what);
+    Cfitsio().fits_close_file(out.file, &status);
+    out.file = nullptr;
+    Require(status, path, "cannot close the " + what);
+  }
+  output.Commit();
+}
+
+}  // namespace
+
+bool IsStarTable(const std::string& path) {
+  try {
+    FitsFile in;
+    int status = 0;
+    if (Cfitsio().fits_open_diskfile(&in.file, path.c_str(), READONLY, &status) != 0) return false;
+    return FindTable(in.file, &status);
+  } catch (const InputError&) {
+    return false;
+  }
+}
+
+StarTable ReadStarTable(const std::string& path, const StarTableOptions& options) {
+  FitsFile in;
+  int status = 0;
+  Cfitsio().fits_open_diskfile(&in.file, path.c_str(), READONLY, &status);
+  Require(status, path, "cannot open the star table");
+  double primary_w = ReadKey(in.file, "IMAGEW"), primary_h = ReadKey(in.file, "IMAGEH");
+  if (!FindTable(in.file, &status)) throw InputError(path + ": no binary star table (X, Y) in the file");
+  long long rows = 0;
+  Cfitsio().fits_get_num_rowsll(in.file, &rows, &status);
+  Require(status, path, "reading the number of rows");
+  SKYREG_REQUIRE(rows <= 10000000, path << ": " << rows << " stars: more than the 10,000,000 a star list may hold");
+  bool found = false;
+  const std::vector<double> x = ReadColumn(in.file, path, options.x_column, rows, true, &found);
+  const std::vector<double> y = ReadColumn(in.file, path, options.y_column, rows, true, &found);
+  bool has_flux = false;
+  std::vector<double> flux = ReadColumn(in.file, path, "FLUX", rows, false, &has_flux);
+  bool has_sort = false;
+  std::vector<double> sort_key;
+  if (!options.sort_column.empty()) sort_key = ReadColumn(in.file, path, options.sort_column, rows, true, &has_sort);
+  const double table_w = ReadKey(in.file, "IMAGEW"), table_h = ReadKey(in.file, "IMAGEH");
+  StarTable t;
+  t.width = options.width > 0 ? options.width : static_cast<int>(std::lround(table_w > 0 ? table_w : primary_w));
+  t.height = options.height > 0 ? options.height : static_cast<int>(std::lround(table_h > 0 ? table_h : primary_h));
+  SKYREG_REQUIRE(t.width > 0 && t.height > 0 && t.width <= 1000000 && t.height <= 1000000,
+                 path << ": no image size (IMAGEW/IMAGEH in the header, or --width/--height)");
+  std::vector<size_t> order(static_cast<size_t>(rows));
+  std::iota(order.begin(), order.end(), 0);
+  if (has_sort) {
+    std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+      return options.sort_ascending ? sort_key[a] < sort_key[b] : sort_key[a] > sort_key[b];
+    });
+  }
+  for (size_t rank = 0; rank < order.size(); ++rank) {
+    const size_t i = order[rank];
+    SKYREG_REQUIRE(std::isfinite(x[i]) && std::isfinite(y[i]), path << ": row " << i + 1 << " has a non-finite X or Y");
+    DetectedStar d;
+    d.u_px = x[i] - 1;
+    d.v_px = y[i] - 1;
+    d.position_sigma_px = 0.1;
+    // The stored (or sorted) order is the brightness order the solver uses.
+    d.flux_adu = has_flux && std::isfinite(flux[i]) && !has_sort ? flux[i] : static_cast<double>(order.size() - rank);
+    d.snr = 100;
+    d.detection_sigma = 100;
+    t.detection.stars.push_back(d);
+  }
+  std::stable_sort(t.detection.stars.begin(), t.detection.stars.end(),
+                   [](const DetectedStar& a, const DetectedStar& b) { return a.flux_adu > b.flux_adu; });
+  t.detection.summary.width = t.width;
+  t.detection.summary.height = t.height;
+  return t;
+}
+
+void WriteCorrTable(const std::string& path, const SolveResult& result, const WcsSolution& wcs, const Catalog& catalog) {
+  const ParsedWcs sky(wcs.HeaderCards());
+  std::vector<Column> c = {{"field_x", "pix"}, {"field_y", "pix"}, {"field_ra", "deg"}, {"field_dec", "deg"},
+                           {"index_x", "pix"}, {"index_y", "pix"}, {"index_ra", "deg"}, {"index_dec", "deg"},
+                           {"index_id", "", true}, {"field_id", "", true}, {"match_weight", ""}};
+  for (const SolvedStar& s : result.stars) {
+    if (s.outlier) continue;
+    const double fx = s.measured_uv_px.x() + 1, fy = s.measured_uv_px.y() + 1;
+    double fra = NAN, fdec = NAN, ix = NAN, iy = NAN;
+    sky.ToSky(fx, fy, &fra, &fdec);
+    const double ira = catalog.ra_rad(s.catalog_index) * 180 / M_PI, idec = catalog.dec_rad(s.catalog_index) * 180 / M_PI;
+    sky.ToPixel(ira, idec, &ix, &iy);
+    const double row[] = {fx, fy, fra, fdec, ix, iy, ira, idec, static_cast<double>(s.catalog_index),
+                          static_cast<double>(s.detection_index), 1.0};
+    for (size_t k = 0; k < c.size(); ++k) c[k].values.push_back(row[k]);
+  }
+  WriteTable(path, "correspondence table (.corr)", c);
+}
+
+void WriteRdlsTable(const std::string& path, const SolveResult& result, const WcsSolution& wcs, const Catalog& catalog) {
+  const ParsedWcs sky(wcs.HeaderCards());
+  double mag_max = -100;
+  for (const SolvedStar& s : result.stars) mag_max = std::max(mag_max, s.mag);
+  double ra0, dec0, ra1, dec1;
+  SKYREG_REQUIRE(sky.ToSky((wcs.width + 1) / 2.0, (wcs.height + 1) / 2.0, &ra0, &dec0) && sky.ToSky(0.5, 0.5, &ra1, &dec1),
+                 path << ": the WCS maps the image nowhere");
+  const double d2r = M_PI / 180;
+  const double cos_r = std::sin(dec0 * d2r) * std::sin(dec1 * d2r) +
+                       std::cos(dec0 * d2r) * std::cos(dec1 * d2r) * std::cos((ra1 - ra0) * d2r);
+  const double radius_rad = std::acos(std::clamp(cos_r, -1.0, 1.0)) * 1.2;
+  std::vector<Column> c = {{"RA", "deg"}, {"DEC", "deg"}};
+  for (uint32_t i : catalog.Cone(ra0 * d2r, dec0 * d2r, radius_rad, mag_max)) {
+    const double ra = catalog.ra_rad(i) / d2r, dec = catalog.dec_rad(i) / d2r;
+    double x, y;
+    if (!sky.ToPixel(ra, dec, &x, &y) || x < 0.5 || y < 0.5 || x > wcs.width + 0.5 || y > wcs.height + 0.5) continue;
+    c[0].values.push_back(ra);
+    c[1].values.push_back(dec);
+  }
+  WriteTable(path, "reference star table (.rdls)", c);
+}
+
+}  // namespace skyreg
