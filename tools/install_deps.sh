@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian packages skyreg needs, and only those that are missing.
 # Idempotent: when everything is present it runs one dpkg-query and exits (well under a second).
-# Usage: tools/install_deps.sh [--peers | --fuzz | --deep | --package]   (--peers adds the
+# Usage: tools/install_deps.sh [--peers | --fuzz | --deep | --package | --stellarsolver]   (--peers adds the
 # comparison tools used by benchmarks; --fuzz clang/libFuzzer for `make fuzz`; --deep the
 # Stellarium catalogue; --package scikit-build for `pip install .`, tools/pip_install_check.sh)
 set -euo pipefail
@@ -27,6 +27,12 @@ fi
 # --fuzz: clang with libFuzzer for `make fuzz`, Pillow for tools/make_fuzz_seeds.py (docs/fuzzing.md)
 if [[ "${1:-}" == "--fuzz" ]]; then
   packages+=(clang libclang-rt-14-dev python3-pil)
+fi
+
+# --stellarsolver: Debian's StellarSolver 2.4 (the library KStars/Ekos solves with) for the
+# drop-in programs' harness (src/skyreg/dropin/stellarsolver_harness.cc; docs/dropin.md)
+if [[ "${1:-}" == "--stellarsolver" ]]; then
+  packages+=(libstellarsolver-dev)
 fi
 
 # --package: scikit-build 0.16 for `pip install .` (setup.py; docs/python.md)

@@ -34,3 +34,32 @@ if(SKYREG_BUILD_TESTS)
                    ${PROJECT_BINARY_DIR}/dropin_solve_field_test)
   set_tests_properties(Dropin.SolveFieldAndWcsinfo PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
+
+# The real client (optional): Debian's StellarSolver 2.4 (tools/install_deps.sh --stellarsolver)
+# solving through astap_cli and through solve-field + wcsinfo. Without the library (or in a
+# sanitizer build) the test is reported as skipped.
+find_package(Qt5 QUIET COMPONENTS Core)
+# The library and its header, not its CMake package: that package's link interface names
+# libgsl.so (the -dev symlink), which libstellarsolver-dev does not pull in; the shared library
+# itself carries its dependencies.
+find_library(SKYREG_STELLARSOLVER_LIBRARY stellarsolver)
+find_path(SKYREG_STELLARSOLVER_INCLUDE libstellarsolver/stellarsolver.h)
+# Not in a sanitizer build: Qt and StellarSolver are not instrumented (their leaks at exit would
+# fail LeakSanitizer, not skyreg).
+if(Qt5_FOUND AND SKYREG_STELLARSOLVER_LIBRARY AND SKYREG_STELLARSOLVER_INCLUDE AND NOT SKYREG_SANITIZE)
+  add_executable(stellarsolver_harness stellarsolver_harness.cc)
+  target_include_directories(stellarsolver_harness PRIVATE ${SKYREG_STELLARSOLVER_INCLUDE}
+                             ${SKYREG_STELLARSOLVER_INCLUDE}/libstellarsolver)
+  target_link_libraries(stellarsolver_harness PRIVATE ${SKYREG_STELLARSOLVER_LIBRARY} Qt5::Core
+                        skyreg_image skyreg_cfitsio_headers)
+  set(SKYREG_STELLARSOLVER_HARNESS $<TARGET_FILE:stellarsolver_harness>)
+else()
+  set(SKYREG_STELLARSOLVER_HARNESS none)
+endif()
+if(SKYREG_BUILD_TESTS)
+  add_test(NAME Dropin.StellarSolverSolvesThroughTheDropins
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/stellarsolver_test.py
+                   ${SKYREG_STELLARSOLVER_HARNESS} ${PROJECT_BINARY_DIR} $<TARGET_FILE:skyreg>
+                   ${PROJECT_BINARY_DIR}/dropin_stellarsolver_test)
+  set_tests_properties(Dropin.StellarSolverSolvesThroughTheDropins PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+endif()

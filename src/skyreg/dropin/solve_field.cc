@@ -20,6 +20,7 @@
 #include "skyreg/solve/solve.h"
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/version.h"
 
@@ -313,11 +314,28 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args) {
     if (!wcs_path.empty()) WriteWcsHeader(wcs_path, file.wcs);
     if (!solved_path.empty()) WriteTextFile(solved_path, std::string(1, '\x01'), "solved file");
     if (!new_path.empty()) {
-      if (format == ImageFormat::kFits) AddWcsToFits(input, new_path, file.wcs);
-      else if (!table) out.push_back("No new FITS file for \"" + input + "\": not a FITS image.");
+      if (format == ImageFormat::kFits) {
+        AddWcsToFits(input, new_path, file.wcs);
+      } else if (!table) {
+        // TIFF, PNG, JPEG, raw: the image skyreg solved (float luminance, row 0 = FITS row 1,
+        // the WCS's own pixels) as a FITS file with the WCS, written whole or not at all.
+        OutputFile output(new_path, "new FITS file");
+        WriteFitsF32(output.temporary(), image);
+        AddWcsToFits(output.temporary().string(), output.temporary().string(), file.wcs);
+        output.Commit();
+      }
     }
     if (!corr_path.empty()) WriteCorrTable(corr_path, file.result, file.wcs, *catalog);
     if (!rdls_path.empty()) WriteRdlsTable(rdls_path, file.result, file.wcs, *catalog);
+    {
+      int matched = 0;
+      for (const SolvedStar& star : file.result.stars) matched += star.outlier ? 0 : 1;
+      const FieldInfo info = FieldInfoFromCards(file.wcs.HeaderCards(), input);
+      char text[200];
+      std::snprintf(text, sizeof text, "Matched %d stars: RMS %.3f pixels = %.3f arcsec.", matched,
+                    file.result.summary.rms_residual_px, file.result.summary.rms_residual_px * info.pixscale_arcsec);
+      out.push_back(text);
+    }
     out.push_back("Field 1 solved: writing to file " + (solved_path.empty() ? std::string("(none)") : solved_path) +
                   " to indicate this.");
     out.push_back("Field: " + input);

@@ -16,14 +16,16 @@
 //     X, Y), --sort-column (default: the table's order; FLUX sorted brightest first, or
 //     ascending with --sort-ascending).
 //   - Outputs (astrometry.net's names): BASE.wcs (-W/--wcs) and BASE.solved (-S/--solved, one
-//     byte 1), BASE.new (-N/--new-fits: the FITS input with the WCS), BASE.corr (-B/--corr)
-//     and BASE.rdls (-R/--rdls) as text tables (dropin/tables.h), each "none" = not written;
+//     byte 1), BASE.new (-N/--new-fits: a FITS input with the WCS; a TIFF/PNG/JPEG/raw input as
+//     the float luminance image skyreg solved, with the WCS), BASE.corr (-B/--corr) and
+//     BASE.rdls (-R/--rdls) as astrometry.net's FITS tables (star_table.h), "none" = not written;
 //     BASE = --out, else the input's name without its extension, in --dir, else the input's
 //     directory. Existing outputs are replaced only with -O/--overwrite (else the input is
 //     skipped, as solve-field does). --cancel F: when F exists (before the solve or before
 //     the outputs are written) nothing is written.
-//   - stdout: the lines Siril and scripts parse: "Field center: (RA,Dec) = (...) deg.", the
-//     H:M:S line, "Field size:", "Field rotation angle:", "Field parity:" (wcs_info.h), or
+//   - stdout: "Matched N stars: RMS x pixels = y arcsec.", then the lines Siril and scripts
+//     parse: "Field center: (RA,Dec) = (...) deg.", the H:M:S line, "Field size:", "Field
+//     rotation angle:", "Field parity:" (wcs_info.h), or
 //     "Did not solve (or no WCS file was written)."; exit 0 either way (as solve-field).
 // Not supported: plots, --crpix-center (accepted; the WCS's CRPIX is the lens axis, the
 // field centre is in wcsinfo's ra_center/dec_center), --tweak-order (SIP is chosen by the

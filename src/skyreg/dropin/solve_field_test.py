@@ -167,6 +167,22 @@ def main():
     check(len(rd) >= len(corr) and inside.all(), ".rdls: %d catalogue stars, all inside the image" % len(rd))
     check(open(os.path.join(WORK, "t.solved"), "rb").read() == b"\x01", "--solved: one byte 1")
 
+    # The RMS line, and a .new FITS file for a PNG input (the image solved, with the WCS).
+    p = run(SOLVE_FIELD, ["-O", "-p", "-N", "png.new", "-W", "png.wcs", "small/small_e1.png"])
+    m = re.search(r"^Matched (\d+) stars: RMS ([0-9.]+) pixels = ([0-9.]+) arcsec\.$", p.stdout, re.M)
+    check(m is not None and int(m.group(1)) > 100 and abs(float(m.group(3)) - 36.85 * float(m.group(2))) < 0.01 + 1e-3 * float(m.group(3)),
+          "PNG: the Matched/RMS line: %s" % (m.group(0) if m else None))
+    if os.path.exists(os.path.join(WORK, "png.new")):
+        new_hdu = fits.open(os.path.join(WORK, "png.new"))[0]
+        w_new, w_wcs = WCS(new_hdu.header), WCS(fits.getheader(os.path.join(WORK, "png.wcs")))
+        sky_new = w_new.all_pix2world([[0, 0], [799, 599], [400, 300]], 0)
+        sky_wcs = w_wcs.all_pix2world([[0, 0], [799, 599], [400, 300]], 0)
+        check(new_hdu.data.shape == (600, 800) and np.abs(sky_new - sky_wcs).max() < 1e-9,
+              "PNG: png.new is the 800 x 600 image with the .wcs's WCS")
+        wcs_vs_truth("png.wcs", truth, "PNG input", 0.1)
+    else:
+        check(False, "PNG: png.new written")
+
     # --cancel: the cancel file exists: nothing is written.
     open(os.path.join(WORK, "stop.now"), "w").close()
     p = run(SOLVE_FIELD, ["-O", "-p", "--cancel", "stop.now", "-W", "cancelled.wcs", "siril.xyls"])

@@ -1,0 +1,102 @@
+// stellarsolver_harness: the real client. Debian's StellarSolver 2.4 (libstellarsolver, the
+// library KStars/Ekos plate-solves with) solving an image through its external-program modes
+// with the paths pointed at skyreg's drop-ins: SOLVER_ASTAP runs build/astap_cli and reads its
+// .ini and .wcs; SOLVER_LOCALASTROMETRY runs build/solve-field and then build/wcsinfo on the
+// .wcs. StellarSolver builds the command lines itself (its ExternalExtractorSolver), so this
+// tests skyreg against StellarSolver's own code, not a copy of its arguments.
+//
+// Usage: stellarsolver_harness astap|astrometry IMAGE.fits PROGRAM_DIR WORK_DIR
+//            [SCALE_LO SCALE_HI (arcsec/px) [RA_DEG DEC_DEG]]
+// Prints one line of JSON: {"solved": true|false, "ra_deg", "dec_deg", "orientation_deg",
+// "pixscale_arcsec", "field_width_arcmin", "field_height_arcmin", "parity", "has_wcs"}.
+// Exit 0 when StellarSolver solved, 1 when it did not, 2 on bad usage or an unreadable image.
+#include <QCoreApplication>
+#include <QDir>
+#include <QString>
+#include <algorithm>
+#include <cstdio>
+#include <exception>
+#include <string>
+#include <vector>
+
+#include <fitsio.h>  // TFLOAT, the Statistic data type code
+#include <libstellarsolver/stellarsolver.h>
+
+#include "skyreg/image/image_io.h"
+
+int main(int argc, char** argv) {
+  QCoreApplication app(argc, argv);
+  if (argc != 5 && argc != 7 && argc != 9) {
+    std::fprintf(stderr, "usage: %s astap|astrometry IMAGE.fits PROGRAM_DIR WORK_DIR [LO HI [RA DEC]]\n", argv[0]);
+    return 2;
+  }
+  const std::string mode = argv[1];
+  skyreg::Image image;
+  try {
+    image = skyreg::ReadImage(argv[2]);
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "%s\n", e.what());
+    return 2;
+  }
+  // The buffer StellarSolver takes: 32-bit float, one channel, row 0 first (FITS order).
+  std::vector<float> pixels(image.pixels.begin(), image.pixels.end());
+  FITSImage::Statistic stats;
+  stats.dataType = TFLOAT;
+  stats.bytesPerPixel = 4;
+  stats.ndim = 2;
+  stats.width = static_cast<uint16_t>(image.width);
+  stats.height = static_cast<uint16_t>(image.height);
+  stats.channels = 1;
+  stats.samples_per_channel = static_cast<uint32_t>(image.width * image.height);
+  stats.size = static_cast<int64_t>(pixels.size() * sizeof(float));
+  float lo = pixels.empty() ? 0 : pixels[0], hi = lo;
+  double sum = 0;
+  for (float p : pixels) {
+    lo = std::min(lo, p);
+    hi = std::max(hi, p);
+    sum += p;
+  }
+  stats.min[0] = lo;
+  stats.max[0] = hi;
+  stats.mean[0] = pixels.empty() ? 0 : sum / pixels.size();
+
+  StellarSolver solver(SSolver::SOLVE, stats, reinterpret_cast<const uint8_t*>(pixels.data()));
+  const QString programs = QString::fromStdString(argv[3]);
+  const QString work = QString::fromStdString(argv[4]);
+  QDir().mkpath(work);
+  ExternalProgramPaths paths = StellarSolver::getDefaultExternalPaths(LINUX_DEFAULT);
+  paths.astapBinaryPath = programs + "/astap_cli";
+  paths.solverPath = programs + "/solve-field";
+  paths.wcsPath = programs + "/wcsinfo";
+  paths.confPath = work + "/astrometry.cfg";
+  solver.setExternalFilePaths(paths);
+  solver.setProperty("BasePath", work);
+  solver.setProperty("ProcessType", SSolver::SOLVE);
+  solver.setProperty("ExtractorType", SSolver::EXTRACTOR_BUILTIN);
+  solver.setProperty("SolverType", mode == "astap" ? SSolver::SOLVER_ASTAP : SSolver::SOLVER_LOCALASTROMETRY);
+  solver.setProperty("FileToProcess", QString::fromStdString(argv[2]));
+  solver.setProperty("AutoGenerateAstroConfig", true);
+  solver.setParameters(StellarSolver::getBuiltInProfiles()[SSolver::Parameters::DEFAULT]);
+  if (argc >= 7) {
+    solver.setSearchScale(std::stod(argv[5]), std::stod(argv[6]), SSolver::ARCSEC_PER_PIX);
+    solver.setProperty("UseScale", true);
+  }
+  if (argc == 9) {
+    solver.setSearchPositionInDegrees(std::stod(argv[7]), std::stod(argv[8]));
+    solver.setProperty("UsePosition", true);
+  }
+  QObject::connect(&solver, &StellarSolver::logOutput,
+                   [](const QString& text) { std::fprintf(stderr, "stellarsolver: %s\n", text.toUtf8().constData()); });
+  const bool solved = solver.solve() && solver.solvingDone() && !solver.failed();
+  const FITSImage::Solution& s = solver.getSolution();
+  if (solved) {
+    std::printf("{\"solved\": true, \"ra_deg\": %.9f, \"dec_deg\": %.9f, \"orientation_deg\": %.6f, "
+                "\"pixscale_arcsec\": %.9f, \"field_width_arcmin\": %.6f, \"field_height_arcmin\": %.6f, "
+                "\"parity\": \"%s\", \"has_wcs\": %s}\n",
+                s.ra, s.dec, s.orientation, s.pixscale, s.fieldWidth, s.fieldHeight,
+                FITSImage::getShortParityText(s.parity).toUtf8().constData(), solver.hasWCSData() ? "true" : "false");
+  } else {
+    std::printf("{\"solved\": false}\n");
+  }
+  return solved ? 0 : 1;
+}

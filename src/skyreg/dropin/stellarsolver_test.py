@@ -1,0 +1,76 @@
+#!/usr/bin/env python3
+"""Debian's StellarSolver 2.4 (the library KStars/Ekos solves with) solving a frame simulated by
+`skyreg simulate --scenario small-test` through skyreg's drop-ins, with StellarSolver's own
+code building the command lines and reading the results (stellarsolver_harness.cc): its ASTAP
+mode (astap_cli, the .ini and .wcs) and its local astrometry.net mode (solve-field, then
+wcsinfo), with scale and position hints and blind. Truth: a TAN WCS fitted by astropy to the
+simulator's true star pixels and their ICRS (astropy from the observed az/el): the centre,
+the pixel scale and the field size StellarSolver reports must agree with it.
+
+Usage: stellarsolver_test.py HARNESS|none PROGRAM_DIR SKYREG WORK_DIR   (exit 77 = skipped)"""
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+HARNESS, PROGRAMS, SKYREG, WORK = sys.argv[1:5]
+if HARNESS == "none":
+    print("skipped: StellarSolver (libstellarsolver-dev) or Qt5 not found at configure time "
+          "(tools/install_deps.sh --stellarsolver, then re-run cmake), or a sanitizer build")
+    sys.exit(77)
+try:
+    import numpy as np
+    from astropy.coordinates import SkyCoord
+    from astropy.wcs.utils import fit_wcs_from_points
+    import astropy.units as u
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    from dropin_testing import check, finish, truth_icrs
+except ImportError as e:
+    print("skipped: %s" % e)
+    sys.exit(77)
+
+
+def harness(args, what):
+    p = subprocess.run([HARNESS] + args, cwd=WORK, capture_output=True, text=True, timeout=240)
+    check(p.returncode == 0, "%s: harness exit %d\n%s" % (what, p.returncode, p.stderr[-3000:]))
+    try:
+        return json.loads(p.stdout.strip().splitlines()[-1])
+    except (ValueError, IndexError):
+        return {"solved": False}
+
+
+def main():
+    shutil.rmtree(WORK, ignore_errors=True)
+    os.makedirs(WORK)
+    subprocess.run([SKYREG, "simulate", "--scenario", "small-test", "--out", "small"], cwd=WORK, check=True, capture_output=True)
+    truth = json.load(open(os.path.join(WORK, "small", "small_e1.truth.json")))
+    ra, dec, uv, _ = truth_icrs(truth)
+    w = fit_wcs_from_points((uv[:, 0], uv[:, 1]), SkyCoord(ra * u.deg, dec * u.deg), projection="TAN")
+    centre = w.pixel_to_world(399.5, 299.5)
+    scale = 3600 * np.sqrt(abs(np.linalg.det(w.pixel_scale_matrix)))
+    b = truth["attitude"]["boresight"]
+    image = os.path.join(WORK, "small", "small_e1.fits")
+    cases = [("astap", ["35", "39", "%.6f" % b["ra_deg"], "%.6f" % b["dec_deg"]], "ASTAP mode, hinted"),
+             ("astap", [], "ASTAP mode, blind"),
+             ("astrometry", ["35", "39", "%.6f" % b["ra_deg"], "%.6f" % b["dec_deg"]], "astrometry.net mode, hinted"),
+             ("astrometry", [], "astrometry.net mode, blind")]
+    for mode, hints, what in cases:
+        s = harness([mode, image, PROGRAMS, os.path.join(WORK, mode + str(len(hints)))] + hints, what)
+        check(s.get("solved") is True, "%s: StellarSolver reports solved" % what)
+        if not s.get("solved"):
+            continue
+        sep = SkyCoord(s["ra_deg"] * u.deg, s["dec_deg"] * u.deg).separation(centre).arcsec
+        # 2" = 0.05 px of 36.8"/px: the centre of a correct solve; a wrong one is degrees off.
+        check(sep < 2.0, "%s: centre (%.5f, %.5f) vs truth %.1f\" (limit 2\")" % (what, s["ra_deg"], s["dec_deg"], sep))
+        check(abs(abs(s["pixscale_arcsec"]) / scale - 1) < 2e-3,
+              "%s: pixel scale %.4f\" vs truth %.4f\" (limit 0.2 %%)" % (what, s["pixscale_arcsec"], scale))
+        fw = 800 * scale / 60
+        check(abs(abs(s["field_width_arcmin"]) / fw - 1) < 5e-3,
+              "%s: field width %.2f' vs truth %.2f' (limit 0.5 %%)" % (what, s["field_width_arcmin"], fw))
+        check(s.get("has_wcs") is True, "%s: StellarSolver loaded the .wcs (has_wcs)" % what)
+    return finish()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
