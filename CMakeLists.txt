@@ -41,6 +41,7 @@ pkg_check_modules(LIBRAW REQUIRED IMPORTED_TARGET libraw)
 pkg_check_modules(LIBTIFF REQUIRED IMPORTED_TARGET libtiff-4)
 pkg_check_modules(LIBPNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
+pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)  # cache checksums (util/verified_file.h)
 find_package(JPEG REQUIRED)
 # cfitsio and cairo are opened on first use, not linked (cmake/SkyregLazyLibraries.cmake).
 include(cmake/SkyregLazyLibraries.cmake)

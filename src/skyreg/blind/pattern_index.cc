@@ -17,6 +17,7 @@
 #include "skyreg/util/paths.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
+#include "skyreg/util/verified_file.h"
 
 static_assert(std::endian::native == std::endian::little,
               "the pattern index file is little-endian and read in place");
@@ -25,7 +26,7 @@ namespace skyreg {
 namespace {
 
 constexpr char kMagic[8] = {'S', 'K', 'Y', 'R', 'P', 'I', 'D', 'X'};
-constexpr uint32_t kVersion = 2;  // 2: star unit-vector table
+constexpr uint32_t kVersion = 3;  // 2: star unit-vector table; 3: body checksum
 constexpr int kSamples = 8;
 constexpr int kMaxBands = 64;
 
@@ -52,9 +53,12 @@ struct FileHeader {
   char catalog_path[256];
   char catalog_source[32];
   uint64_t star_xyz_offset;  // float[3] unit vector per catalogue star (catalog_star_count)
+  // BodyChecksum (XXH3-64, util/verified_file.h) of everything after the band table: the star
+  // unit vectors, the pattern records and the slot tables (padding included).
+  uint64_t body_checksum;
   uint64_t checksum;  // FNV-1a 64 of the header (this field zero) and the band table
 };
-static_assert(sizeof(FileHeader) == 8 + 8 + 24 + 32 + 8 + 8 + 8 + 192 + 256 + 32 + 8 + 8);
+static_assert(sizeof(FileHeader) == 8 + 8 + 24 + 32 + 8 + 8 + 8 + 192 + 256 + 32 + 8 + 8 + 8);
 
 struct BandRecord {
   double fov_lo_deg, fov_hi_deg, cell_side_rad, pattern_radius_rad, edge_min_rad, edge_max_rad,
@@ -354,11 +358,10 @@ std::string PatternIndexBytes(const Catalog& catalog, const PatternIndexBuildOpt
   header.build_seconds = watch.ElapsedMs() / 1000.0;
   std::vector<BandRecord> records;
   for (const BuiltBand& band : bands) records.push_back(band.record);
-  header.checksum = HeaderChecksum(header, records.data(), records.size() * sizeof(BandRecord));
 
   std::string out;
   out.reserve(offset);
-  Append(out, header);
+  Append(out, header);  // rewritten below, once the body checksum is known
   for (const BandRecord& r : records) Append(out, r);
   for (uint32_t i = 0; i < catalog.size(); ++i) {
     double xyz[3];
@@ -375,6 +378,10 @@ std::string PatternIndexBytes(const Catalog& catalog, const PatternIndexBuildOpt
     out.append(reinterpret_cast<const char*>(band.table.data()), band.table.size() * sizeof(uint32_t));
   }
   SKYREG_CHECK(out.size() == header.file_bytes, "layout");
+  const size_t body_begin = sizeof(FileHeader) + records.size() * sizeof(BandRecord);
+  header.body_checksum = BodyChecksum(std::string_view(out).substr(body_begin));
+  header.checksum = HeaderChecksum(header, records.data(), records.size() * sizeof(BandRecord));
+  std::memcpy(out.data(), &header, sizeof(header));
   return out;
 }
 
@@ -420,7 +427,8 @@ PatternIndex PatternIndex::Open(const std::filesystem::path& path) {
   void* map = mmap(nullptr, size, PROT_READ, MAP_PRIVATE, fd, 0);
   ::close(fd);
   SKYREG_REQUIRE(map != MAP_FAILED, path.string() << ": cannot map pattern index: " << std::strerror(errno));
-  return FromMapping(map, size, path);
+  const FileIdentity identity = IdentityOf(st);
+  return FromMapping(map, size, path, &identity);
 }
 
 PatternIndex PatternIndex::FromBytes(std::string_view bytes, const std::filesystem::path& name) {
@@ -432,10 +440,11 @@ PatternIndex PatternIndex::FromBytes(std::string_view bytes, const std::filesyst
                  name.string() << ": no memory for the pattern index: " << std::strerror(errno));
   std::memcpy(map, bytes.data(), bytes.size());
   ::mprotect(map, bytes.size(), PROT_READ);
-  return FromMapping(map, bytes.size(), name);
+  return FromMapping(map, bytes.size(), name, nullptr);
 }
 
-PatternIndex PatternIndex::FromMapping(void* map, size_t size, const std::filesystem::path& path) {
+PatternIndex PatternIndex::FromMapping(void* map, size_t size, const std::filesystem::path& path,
+                                       const FileIdentity* identity) {
   PatternIndex index;
   index.data_ = static_cast<const unsigned char*>(map);
   index.size_ = size;  // unmapped by the destructor if validation throws
@@ -457,6 +466,16 @@ PatternIndex PatternIndex::FromMapping(void* map, size_t size, const std::filesy
   std::vector<BandRecord> records(h.band_count);
   std::memcpy(records.data(), index.data_ + sizeof(FileHeader), band_bytes);
   if (HeaderChecksum(h, records.data(), band_bytes) != h.checksum) Corrupt(path, "header checksum");
+  // The body (92 MB for the default index) is read whole only when no stamp says this very
+  // file (identity: device, inode, size, mtime, ctime) was checked before (util/verified_file.h),
+  // so a damaged star table or pattern record is refused instead of giving wrong hypotheses.
+  if (!identity || !VerifiedBefore(path, *identity, h.body_checksum)) {
+    const std::string_view body(reinterpret_cast<const char*>(index.data_) + sizeof(FileHeader) + band_bytes,
+                                size - sizeof(FileHeader) - band_bytes);
+    if (BodyChecksum(body) != h.body_checksum)
+      Corrupt(path, "body checksum: the star table, pattern records or slot tables are damaged");
+    if (identity) RecordVerified(path, *identity, h.body_checksum);
+  }
 
   PatternIndexInfo& info = index.info_;
   info.path = path.string();

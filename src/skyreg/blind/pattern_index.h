@@ -20,16 +20,20 @@
 // Table: per band, patterns are sorted by a hash of their key quantised in bins of key_quantum;
 //   a CSR offset table of 2^table_bits + 1 uint32 entries gives each slot's patterns. A lookup
 //   visits every bin of the tolerance box (ForEachNear) and checks each key.
-// File (little-endian, version 2; layout in pattern_index.cc):
+// File (little-endian, version 3; layout in pattern_index.cc):
 //   header (magic "SKYRPIDX", version, sizes, catalogue identity: FNV-1a hash of every star's
-//   ra/dec/mag, star count, path, 8 sample stars; the build options; checksum of header and
-//   band table), band table, a float[3] unit vector per catalogue star (hypotheses use these,
+//   ra/dec/mag, star count, path, 8 sample stars; the build options; XXH3-64 checksum of the
+//   body; checksum of header and band table), band table, a float[3] unit vector per catalogue star (hypotheses use these,
 //   not the catalogue), then per band the pattern records (32 bytes each: 4 catalogue
 //   indices, 5 key ratios, largest chord) and the slot table.
-// Failure behaviour: Open() validates magic, version, sizes, checksum and every offset/count
-//   against the file size; a truncated, corrupt or foreign file throws InputError naming the
-//   path and the field. Accessors re-check each slot range and catalogue index they hand out
-//   (cheap), so a corrupted body gives wrong patterns (which verification rejects) or an
+// Failure behaviour: Open() validates magic, version, sizes, the header checksum and every
+//   offset/count against the file size, and the body checksum (star table, patterns, slot
+//   tables) unless a stamp in CacheDir() says this same file (device, inode, size, mtime,
+//   ctime) was verified before (util/verified_file.h: the body is read whole once per file, not
+//   on every open); a truncated, corrupt or foreign file throws InputError naming the path and
+//   the field (OpenOrBuildDefaultIndex rebuilds its cache then).
+//   Accessors re-check each slot range and catalogue index they hand out (cheap), so even a
+//   body the checksum did not see gives wrong patterns (which verification rejects) or an
 //   InputError, never an out-of-bounds read. CheckCatalog() throws when the catalogue is not
 //   the one the index was built from.
 // Size and time (default catalogue, 126k stars to V 9, default options): see docs/blind.md.
@@ -48,6 +52,7 @@
 namespace skyreg {
 
 class Catalog;
+struct FileIdentity;
 
 struct PatternIndexBuildOptions {
   double fov_min_deg = 1.0;   // smallest field served (longer image side), degrees
@@ -155,7 +160,9 @@ class PatternIndex {
   std::span<const PatternRecord> Slot(size_t b, uint32_t slot) const;
 
   [[noreturn]] void ThrowStarRange(uint32_t i) const;
-  static PatternIndex FromMapping(void* map, size_t size, const std::filesystem::path& path);
+  // identity: of the mapped file (its stamp may spare the body checksum); null: always check.
+  static PatternIndex FromMapping(void* map, size_t size, const std::filesystem::path& path,
+                                  const FileIdentity* identity);
   friend PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog);
 
   PatternIndexInfo info_;

@@ -2,9 +2,11 @@
 #include "skyreg/blind/pattern_index.h"
 
 #include <gtest/gtest.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -16,6 +18,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
+#include "skyreg/util/verified_file.h"
 
 namespace skyreg {
 namespace {
@@ -30,6 +33,33 @@ std::string ReadAll(const std::filesystem::path& p) { return ReadFileToString(p)
 void WriteAll(const std::filesystem::path& p, const std::string& s) {
   std::ofstream out(p, std::ios::binary | std::ios::trunc);
   out.write(s.data(), static_cast<std::streamsize>(s.size()));
+}
+
+// Layout facts of the version-3 file (pattern_index.cc): a 600-byte header ending in the body
+// checksum (offset 584) and the header checksum (592), then 96 bytes per band.
+constexpr size_t kHeaderBytes = 600, kBandBytes = 96;
+
+// Makes damaged bytes pass the checksums again (body: XXH3-64; header: FNV-1a of the header
+// with its checksum field zero, then the band table), so that the tests below still reach the
+// lookup path with damaged records, as a stale stamp or a change below the file system would.
+void Reseal(std::string& bytes, size_t bands) {
+  const size_t body = kHeaderBytes + bands * kBandBytes;
+  const uint64_t body_sum = BodyChecksum(std::string_view(bytes).substr(body));
+  std::memcpy(bytes.data() + 584, &body_sum, 8);
+  std::memset(bytes.data() + 592, 0, 8);
+  uint64_t h = 14695981039346656037ull;
+  for (size_t i = 0; i < body; ++i) {
+    h ^= static_cast<unsigned char>(bytes[i]);
+    h *= 1099511628211ull;
+  }
+  std::memcpy(bytes.data() + 592, &h, 8);
+}
+
+// Overwrites `bytes.size()` bytes at `offset` of an existing file in place (same inode).
+void PatchInPlace(const std::filesystem::path& p, size_t offset, const std::string& bytes) {
+  std::fstream f(p, std::ios::in | std::ios::out | std::ios::binary);
+  f.seekp(static_cast<std::streamoff>(offset));
+  f.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
 }
 
 class PatternIndexFile : public ::testing::Test {
@@ -80,6 +110,61 @@ TEST_F(PatternIndexFile, UnwritableCacheBuildsTheIndexInMemory) {
   for (size_t b = 0; b < index.band_count(); ++b) {
     EXPECT_EQ(index.band(b).pattern_radius_rad, from_file.band(b).pattern_radius_rad) << b;
   }
+}
+
+TEST_F(PatternIndexFile, ADamagedCachedIndexIsRebuiltAndStillSolves) {
+  // Issue 25: the cached index's body had no checksum, so damaged records were used. Bytes
+  // flipped in place in the body of a cache file that a stamp says was verified (the worst
+  // case: the stamp was written before the damage) are caught, the cache is rebuilt, and a
+  // blind solve on it finds the simulator's true attitude.
+  const std::filesystem::path dir = TempPath("cache-damage");
+  std::filesystem::create_directories(dir);
+  const char* old = std::getenv("SKYREG_CACHE_DIR");
+  const std::string saved = old ? old : "";
+  setenv("SKYREG_CACHE_DIR", dir.c_str(), 1);
+  const std::filesystem::path cached = PatternIndexPathFor(*catalog_);
+  std::string first_body;
+  {
+    const PatternIndex index = OpenOrBuildDefaultIndex(*catalog_);
+    ASSERT_TRUE(index.Info().cache_status.empty()) << index.Info().cache_status;
+    ASSERT_TRUE(std::filesystem::exists(cached));
+    first_body = ReadAll(cached).substr(kHeaderBytes + index.band_count() * kBandBytes);
+  }
+  struct stat st{};
+  ASSERT_EQ(::stat(cached.c_str(), &st), 0);
+  FileIdentity id = IdentityOf(st);
+  uint64_t body_sum = 0;
+  std::memcpy(&body_sum, ReadAll(cached).data() + 584, 8);
+  ASSERT_TRUE(RecordVerified(cached, id, body_sum, id.ctime_ns + 10'000'000'000));
+  ASSERT_TRUE(VerifiedBefore(cached, id, body_sum));
+  // A few bytes of the star table and of a pattern record, in place.
+  usleep(20000);
+  const size_t bands = PatternIndex::Open(cached).band_count();
+  PatchInPlace(cached, kHeaderBytes + bands * kBandBytes + 12 * 77, std::string("\x3f\x80", 2));
+  PatchInPlace(cached, st.st_size / 2, std::string("\x01\x02\x03\x04", 4));
+  try {
+    PatternIndex::Open(cached);
+    ADD_FAILURE() << "the damaged cache was opened";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("body checksum"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find(cached.string()), std::string::npos) << e.what();
+  }
+  const PatternIndex rebuilt = OpenOrBuildDefaultIndex(*catalog_);
+  EXPECT_TRUE(rebuilt.Info().cache_status.empty()) << rebuilt.Info().cache_status;
+  EXPECT_EQ(ReadAll(cached).substr(kHeaderBytes + bands * kBandBytes), first_body);
+  std::mt19937_64 rng(3);
+  blind_test::FieldSpec spec;
+  spec.fov_deg = 20;
+  const blind_test::TrueField truth = blind_test::MakeTrueField(*catalog_, spec, rng);
+  const BlindResult r = IdentifyBlind(truth.uv, spec.width, spec.height, rebuilt, *catalog_, {});
+  EXPECT_TRUE(r.identified) << r.reason;
+  EXPECT_LT(r.cam_from_icrs.angularDistance(truth.cam_from_icrs) * kRadToDeg * 3600, 60.0);
+  if (old) {
+    setenv("SKYREG_CACHE_DIR", saved.c_str(), 1);
+  } else {
+    unsetenv("SKYREG_CACHE_DIR");
+  }
+  std::filesystem::remove_all(dir);
 }
 
 TEST_F(PatternIndexFile, HeaderDescribesTheBuild) {
@@ -168,8 +253,8 @@ TEST_F(PatternIndexFile, CorruptedHeaderOrBodyNeverCrashes) {
   // flipped: Open may succeed, but every lookup either works or throws InputError.
   const std::string bytes = ReadAll(*path_);
   const std::filesystem::path bad = TempPath("corrupt.idx");
-  // Header (592 bytes) and band table (2 x 96 bytes) are covered by the checksum.
-  const size_t covered = 592 + 2 * 96;
+  // Header and band table (2 bands) are covered by the header checksum.
+  const size_t covered = kHeaderBytes + 2 * kBandBytes;
   for (size_t i = 0; i < covered; i += 5) {
     std::string copy = bytes;
     copy[i] = static_cast<char>(copy[i] ^ 0x5a);
@@ -182,6 +267,16 @@ TEST_F(PatternIndexFile, CorruptedHeaderOrBodyNeverCrashes) {
   for (int trial = 0; trial < 8; ++trial) {
     std::string copy = bytes;
     for (int k = 0; k < 2000; ++k) copy[pos(rng)] = static_cast<char>(rng());
+    WriteAll(bad, copy);
+    // Issue 25: a damaged body is refused by its checksum, never used.
+    try {
+      PatternIndex::Open(bad);
+      ADD_FAILURE() << "a damaged body was opened, trial " << trial;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("body checksum"), std::string::npos) << e.what();
+    }
+    // Resealed (as if the checksum could not see the damage), lookups still never crash.
+    Reseal(copy, 2);
     WriteAll(bad, copy);
     try {
       const PatternIndex index = PatternIndex::Open(bad);
@@ -208,13 +303,14 @@ TEST_F(PatternIndexFile, IdentificationOnADamagedIndexNeverCrashes) {
   blind_test::FieldSpec spec;
   spec.fov_deg = 25;
   const blind_test::TrueField field = blind_test::MakeTrueField(*catalog_, spec, rng);
-  std::uniform_int_distribution<size_t> pos(592 + 2 * 96, bytes.size() - 1);
+  std::uniform_int_distribution<size_t> pos(kHeaderBytes + 2 * kBandBytes, bytes.size() - 1);
   BlindOptions options;
   options.max_pattern_stars = 8;
   for (int trial = 0; trial < 4; ++trial) {
     std::string copy = bytes;
     const int damaged = trial < 2 ? 20000 : 50;  // heavy damage, then a few bytes
     for (int k = 0; k < damaged; ++k) copy[pos(rng)] = static_cast<char>(rng());
+    Reseal(copy, 2);  // past the body checksum, to reach the lookup path
     WriteAll(bad, copy);
     try {
       const PatternIndex index = PatternIndex::Open(bad);
