@@ -181,8 +181,9 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
                                 std::hypot(problem.intrinsics.width, problem.intrinsics.height);
   int n_valid = 0;
   for (int i = 0; i < n; ++i) {
-    // Stars behind the camera at the initial attitude cannot be used.
-    const bool valid = (result.cam_from_enu * stars[i].dir_in_enu).z() > 0;
+    // Stars behind the camera at the initial attitude cannot be used (a fisheye sees them).
+    const bool valid =
+        CanProject(problem.intrinsics.projection, result.cam_from_enu * stars[i].dir_in_enu);
     n_valid += valid;
   }
   summary.requested = options.auto_params
@@ -200,7 +201,8 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
     o.dir_in_world = stars[i].dir_in_enu;
     o.uv_px = stars[i].uv_px;
     o.sigma_px = sigmas_given ? stars[i].sigma_px : options.default_sigma_px;
-    o.eligible = o.used = (result.cam_from_enu * stars[i].dir_in_enu).z() > 0;
+    o.eligible = o.used =
+        CanProject(problem.intrinsics.projection, result.cam_from_enu * stars[i].dir_in_enu);
     rp.AddObservation(o);
   }
   if (n_valid < 2) {
@@ -374,6 +376,40 @@ CalibrationResult Calibrate(const CalibrationProblem& problem, const CalibrateOp
   return result;
 }
 
+namespace {
+
+// ImplausibleDistortion for a fisheye: over the usable frame (the image circle's disc within
+// the image, when there is one) every grid pixel must have a ray inside the valid region
+// (camera/intrinsics.h IsFisheyeThetaValid: r(theta) increasing from the axis out to it), and
+// the theta polynomial must move no pixel by more than kMaxDistortionShiftFraction of the half
+// diagonal (f |g(theta_d) - g(theta)|, the projection without its terms as the reference).
+template <typename Describe>
+std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe& describe) {
+  const double half_diagonal_px = 0.5 * std::hypot(intrinsics.width, intrinsics.height);
+  Intrinsics bare = intrinsics;
+  bare.k1 = bare.k2 = bare.k3 = 0;
+  constexpr int kGrid = 17;
+  for (int j = 0; j < kGrid; ++j) {
+    for (int i = 0; i < kGrid; ++i) {
+      const double u = -0.5 + intrinsics.width * i / (kGrid - 1.0);
+      const double v = -0.5 + intrinsics.height * j / (kGrid - 1.0);
+      if (!intrinsics.IsInImage(Eigen::Vector2d(u, v))) continue;  // outside the circle
+      const Eigen::Vector3d ray = intrinsics.CamFromImg(Eigen::Vector2d(u, v));
+      if (!ray.allFinite()) return describe("is not monotonic or cannot be inverted", u, v);
+      const double shift_px = (bare.ImgFromCam(ray) - Eigen::Vector2d(u, v)).norm();
+      if (!(shift_px <= kMaxDistortionShiftFraction * half_diagonal_px)) {
+        std::ostringstream what;
+        what << "moves a pixel by " << std::lround(shift_px) << " px (more than "
+             << kMaxDistortionShiftFraction * 100 << " % of the half diagonal)";
+        return describe(what.str().c_str(), u, v);
+      }
+    }
+  }
+  return {};
+}
+
+}  // namespace
+
 std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
   if (!intrinsics.HasDistortion()) return {};
   const std::array<double, IntrinsicsLayout::kNumParams> params = intrinsics.Params();
@@ -387,6 +423,7 @@ std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
        << "): implausible for a lens (too few or badly placed stars)";
     return os.str();
   };
+  if (IsFisheye(intrinsics.projection)) return ImplausibleFisheyeTerms(intrinsics, describe);
   // Radial profile from the centre to beyond the farthest corner (normalised radius).
   double r_max = 0;
   for (double u : {-0.5, intrinsics.width - 0.5}) {

@@ -154,7 +154,8 @@ struct CalibrateOptions {
 //   medium  theta < 20 deg: f, pp, k1, k2, and p1, p2 when n >= 60
 //   wide    theta >= 20 deg: f, pp, k1, k2, p1, p2 and k3 when n >= 100
 // then by star count: pp needs n >= 15, k1 n >= 10, k2 n >= 30, p1/p2 n >= 60 (dropped
-// otherwise). fx/fy are never freed separately by auto (square pixels are the rule).
+// otherwise). fx/fy are never freed separately by auto (square pixels are the rule). A fisheye
+// projection never gets p1, p2 (its model has none; its k1..k3 are theta's terms).
 IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics,
                                 int n_stars,
                                 std::string* explanation = nullptr);
@@ -260,6 +261,9 @@ CalibrationResult Calibrate(const CalibrationProblem& problem,
 // point) and move no pixel by more than kMaxDistortionShiftFraction of the image's half
 // diagonal. A fit on too few or badly placed stars (k2 = -77 from a frame with 30 % blank
 // pixels) fails this, and the solve says "not solved" with this reason instead of reporting it.
+// A fisheye: every grid pixel of the usable frame (inside the image circle) has a ray in the
+// valid region (r(theta) increasing out to it) and the theta terms move no pixel by more than
+// that fraction relative to the bare projection.
 inline constexpr double kMaxDistortionShiftFraction = 0.25;
 std::string ImplausibleDistortion(const Intrinsics& intrinsics);
 

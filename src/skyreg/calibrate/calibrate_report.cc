@@ -64,6 +64,7 @@ IntrinsicsParamSet AutoParamSet(const Intrinsics& intrinsics,
   if (n_stars < 10) set.radial_terms = 0;
   if (n_stars < 30) set.radial_terms = std::min(set.radial_terms, 1);
   if (n_stars < 60) set.tangential = false;
+  if (IsFisheye(intrinsics.projection)) set.tangential = false;  // the model has no p1, p2
   if (explanation) {
     std::ostringstream os;
     os.precision(3);

@@ -100,7 +100,8 @@ void ScaledIntrinsics::SetParamSet(const IntrinsicsParamSet& set) {
   for (int k = 0; k < n_free_; ++k) block_[k] = reduced[k] / scale_[k];
   // Expand is linear in the block: column k is Expand(e_k) - Expand(0).
   expand_jacobian_.fill(0.0);
-  std::array<double, kBlockSize> zero{}, unit{}, full0{}, full1{};
+  std::array<double, kBlockSize> zero{}, unit{};
+  std::array<double, L::kNumParams> full0{}, full1{};
   Expand(zero.data(), full0.data());
   for (int k = 0; k < n_free_; ++k) {
     unit.fill(0.0);
@@ -177,7 +178,7 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     double* jk = jacobians[1];
     for (int k = 0; k < kN; ++k) {
       double su = 0, sv = 0;
-      for (int i = 0; i < L::kNumParams; ++i) {
+      for (int i = 0; i < L::kNumCoefficients; ++i) {
         const double c = e[i * kN + k];
         if (c == 0) continue;
         su += du[i] * c;
@@ -268,8 +269,9 @@ Eigen::Vector2d ReprojectionProblem::Predict(int k) const {
   for (int i = 1; i >= 0; --i) {
     if (o.chain[i] >= 0) dir = Rotation(o.chain[i]) * dir;
   }
-  if (!(dir.z() > 0)) return Eigen::Vector2d::Constant(kNaN);
-  return cameras_[o.camera].intrinsics.Current().ImgFromCam(dir);
+  const Intrinsics camera = cameras_[o.camera].intrinsics.Current();
+  if (!CanProject(camera.projection, dir)) return Eigen::Vector2d::Constant(kNaN);
+  return camera.ImgFromCam(dir);
 }
 
 std::vector<double> ReprojectionProblem::NormalizedResiduals() const {
@@ -332,8 +334,13 @@ SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {
   for (const Observation& o : observations_) {
     if (!o.used) continue;
     ScaledIntrinsics* k = &cameras_[o.camera].intrinsics;
-    if (o.chain[1] < 0) {
+    if (o.chain[1] < 0 && !IsFisheye(k->initial().projection)) {
       auto* cost = new ReprojectionCostAnalytic(o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k);
+      problem.AddResidualBlock(cost, loss, rotations_[o.chain[0]].data(), k->block());
+    } else if (o.chain[1] < 0) {  // a fisheye: the analytic Jacobians are perspective only
+      using Cost = ChainReprojectionCost<1>;
+      auto* cost = new ceres::AutoDiffCostFunction<Cost, 2, 4, ScaledIntrinsics::kBlockSize>(
+          new Cost{o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k});
       problem.AddResidualBlock(cost, loss, rotations_[o.chain[0]].data(), k->block());
     } else {
       using Cost = ChainReprojectionCost<2>;

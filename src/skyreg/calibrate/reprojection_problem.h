@@ -63,7 +63,7 @@ double IntrinsicsParameterScale(const Intrinsics& initial, int full_index);
 // One camera's intrinsics as a scaled Ceres block over the reduced slots of a parameter set.
 class ScaledIntrinsics {
  public:
-  static constexpr int kBlockSize = IntrinsicsLayout::kNumParams;
+  static constexpr int kBlockSize = IntrinsicsLayout::kNumCoefficients;
 
   ScaledIntrinsics() = default;
   ScaledIntrinsics(const Intrinsics& initial, const IntrinsicsParamSet& set);
@@ -87,8 +87,8 @@ class ScaledIntrinsics {
     for (int k = 0; k < n_free_; ++k) reduced[k] = block[k] * T(scale_[k]);
     set_.Expand(reduced, initial_, full);
   }
-  // d full[i] / d block[k] at row-major [i * kBlockSize + k] (Expand is linear in the block;
-  // zero for the slots past NumFree()).
+  // d full[i] / d block[k] at row-major [i * kBlockSize + k], i < kNumCoefficients (Expand is
+  // linear in the block; zero for the slots past NumFree(); the projection code has none).
   const std::array<double, kBlockSize * kBlockSize>& ExpandJacobian() const { return expand_jacobian_; }
 
  private:

@@ -267,14 +267,14 @@ void NumericJacobian(const Intrinsics& intrinsics,
     for (int i = 0; i < L::kNumParams; ++i) p_plus[i] = p_minus[i] = params[i];
     for (int i = 0; i < 3; ++i) x_plus[i] = x_minus[i] = point[i];
     double h;
-    if (k < L::kNumParams) {
+    if (k < L::kNumCoefficients) {
       h = 1e-6 * std::max(1.0, std::abs(params[k]));
       p_plus[k] += h;
       p_minus[k] -= h;
     } else {
       h = 1e-6;
-      x_plus[k - L::kNumParams] += h;
-      x_minus[k - L::kNumParams] -= h;
+      x_plus[k - L::kNumCoefficients] += h;
+      x_minus[k - L::kNumCoefficients] -= h;
     }
     double uv_plus[2], uv_minus[2];
     ImgFromCam(p_plus, x_plus, uv_plus);
@@ -295,8 +295,8 @@ TEST(Intrinsics, JetJacobianMatchesFiniteDifferences) {
       const Eigen::Vector3d point = 2.5 * intrinsics.CamFromImg(uv);  // not unit: z matters
       Jet jet_params[L::kNumParams];
       Jet jet_point[3];
-      for (int i = 0; i < L::kNumParams; ++i) jet_params[i] = Jet(params[i], i);
-      for (int i = 0; i < 3; ++i) jet_point[i] = Jet(point[i], L::kNumParams + i);
+      for (int i = 0; i < L::kNumParams; ++i) jet_params[i] = i < L::kNumCoefficients ? Jet(params[i], i) : Jet(params[i]);
+      for (int i = 0; i < 3; ++i) jet_point[i] = Jet(point[i], L::kNumCoefficients + i);
       Jet jet_uv[2];
       ImgFromCam(jet_params, jet_point, jet_uv);
       Eigen::Matrix<double, 2, 12> numeric;
@@ -323,8 +323,8 @@ TEST(Intrinsics, JetThroughUndistortionMatchesFiniteDifferences) {
     const double uv[2] = {intrinsics.width * 0.9, intrinsics.height * 0.15};
     Jet jet_params[L::kNumParams];
     Jet jet_uv[2];
-    for (int i = 0; i < L::kNumParams; ++i) jet_params[i] = Jet(params[i], i);
-    for (int i = 0; i < 2; ++i) jet_uv[i] = Jet(uv[i], L::kNumParams + i);
+    for (int i = 0; i < L::kNumParams; ++i) jet_params[i] = i < L::kNumCoefficients ? Jet(params[i], i) : Jet(params[i]);
+    for (int i = 0; i < 2; ++i) jet_uv[i] = Jet(uv[i], L::kNumCoefficients + i);
     Jet ray[3];
     ASSERT_TRUE(CamFromImg(jet_params, jet_uv, ray)) << config.name;
     for (int k = 0; k < 11; ++k) {
@@ -332,14 +332,14 @@ TEST(Intrinsics, JetThroughUndistortionMatchesFiniteDifferences) {
       double uv_plus[2] = {uv[0], uv[1]}, uv_minus[2] = {uv[0], uv[1]};
       for (int i = 0; i < L::kNumParams; ++i) p_plus[i] = p_minus[i] = params[i];
       double h;
-      if (k < L::kNumParams) {
+      if (k < L::kNumCoefficients) {
         h = 1e-6 * std::max(1.0, std::abs(params[k]));
         p_plus[k] += h;
         p_minus[k] -= h;
       } else {
         h = 1e-4;
-        uv_plus[k - L::kNumParams] += h;
-        uv_minus[k - L::kNumParams] -= h;
+        uv_plus[k - L::kNumCoefficients] += h;
+        uv_minus[k - L::kNumCoefficients] -= h;
       }
       double ray_plus[3], ray_minus[3];
       ASSERT_TRUE(CamFromImg(p_plus, uv_plus, ray_plus));

@@ -77,10 +77,8 @@ std::vector<int> IntrinsicsParamSet::FullIndices() const {
 }
 
 std::vector<std::string> IntrinsicsParamSet::SlotNames() const {
-  static const char* const kNames[IntrinsicsLayout::kNumParams] = {
-      "fx_px", "fy_px", "cx_px", "cy_px", "k1", "k2", "k3", "p1", "p2"};
   std::vector<std::string> names;
-  for (int index : FullIndices()) names.push_back(kNames[index]);
+  for (int index : FullIndices()) names.push_back(IntrinsicsLayout::kNames[index]);
   if (focal == Focal::kSingle) names[0] = "f_px";
   return names;
 }

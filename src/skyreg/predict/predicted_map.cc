@@ -18,7 +18,8 @@ bool ProjectStar(const Star& star,
                  PredictedStar* out) {
   const Eigen::Vector3d dir_in_world = world.StarDir(star);
   const Eigen::Vector3d dir_in_cam = cam_from_world * dir_in_world;
-  if (!(dir_in_cam.z() > 0)) return false;
+  // A fisheye sees beyond 90 deg off the axis; ImgFromCam gives NaN outside its valid region.
+  if (!IsFisheye(intrinsics.projection) && !(dir_in_cam.z() > 0)) return false;
   const Eigen::Vector2d uv = intrinsics.ImgFromCam(dir_in_cam);
   if (!std::isfinite(uv.x()) || !intrinsics.IsInImage(uv, -margin_px)) return false;
   out->catalog_index = index;

@@ -49,6 +49,7 @@ json IntrinsicsJson(const Intrinsics& k, double pixel_um) {
           {"k3", k.k3},
           {"p1", k.p1},
           {"p2", k.p2},
+          {"projection", ProjectionName(k.projection)},
           {"parity", k.Parity()},
           {"focal_mm", std::abs(k.fx) * pixel_um / 1000.0},
           {"pixel_scale_arcsec", k.PixelScaleRad() * kRadToArcsec}};

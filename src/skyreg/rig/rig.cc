@@ -215,6 +215,8 @@ RigCamera ParseCamera(const Node& node,
                   "cy_px",
                   "principal_point_sigma_px",
                   "distortion",
+                  "projection",
+                  "image_circle_px",
                   "parity",
                   "mount_offset_deg",
                   "pointing"});
@@ -234,6 +236,13 @@ RigCamera ParseCamera(const Node& node,
     camera.principal_point_sigma_px = node.Child("principal_point_sigma_px").NumberIn(1e-6, 1e9);
   }
   if (node.Has("distortion")) camera.distortion = ParseDistortion(node.Child("distortion"));
+  if (node.Has("projection")) {
+    camera.projection = ParseProjection(node.Child("projection").NonEmptyString(),
+                                        node.Child("projection").Where() + "projection");
+  }
+  if (node.Has("image_circle_px")) {
+    camera.image_circle_px = node.Child("image_circle_px").Positive();
+  }
   if (node.Has("parity")) {
     const Node parity = node.Child("parity");
     camera.parity = parity.Integer();
@@ -353,6 +362,8 @@ Intrinsics RigCamera::NominalIntrinsics() const {
     intrinsics.p1 = distortion->p1;
     intrinsics.p2 = distortion->p2;
   }
+  intrinsics.projection = projection;
+  if (image_circle_px) intrinsics.image_circle_px = *image_circle_px;
   if (parity < 0) intrinsics.fx = -intrinsics.fx;
   return intrinsics;
 }
@@ -657,6 +668,8 @@ json RigToJson(const Rig& rig) {
                              {"p1", camera.distortion->p1},
                              {"p2", camera.distortion->p2}};
     }
+    if (IsFisheye(camera.projection)) entry["projection"] = ProjectionName(camera.projection);
+    if (camera.image_circle_px) entry["image_circle_px"] = *camera.image_circle_px;
     if (camera.parity != 1) entry["parity"] = camera.parity;
     if (camera.mount_offset_deg) entry["mount_offset_deg"] = *camera.mount_offset_deg;
     if (camera.pointing) entry["pointing"] = PointingToJson(*camera.pointing);

@@ -113,6 +113,10 @@ struct RigCamera {
   // option's default (1 % of the image diagonal: a narrow field then fixes it only weakly).
   std::optional<double> principal_point_sigma_px;
   std::optional<RigDistortion> distortion;    // nominal distortion (default none)
+  // The lens's projection ("projection": a name of camera/intrinsics.h's ProjectionName,
+  // default perspective) and a circular fisheye's image circle ("image_circle_px", radius).
+  Projection projection = Projection::kPerspective;
+  std::optional<double> image_circle_px;
   int parity = 1;                             // +1, or -1 for a mirrored image (a hint only)
   // Small mounting offset from the mount frame, [pan_deg, tilt_deg, roll_deg] (MountOffset in
   // camera/pointing.h); absent = aligned with the mount.
@@ -121,7 +125,8 @@ struct RigCamera {
   // the mount, or one known better than the mount). Exclusive with mount_offset_deg.
   std::optional<RigPointing> pointing;
 
-  // Nominal intrinsics: Intrinsics::FromNominal, then cx/cy, distortion and parity (fx < 0).
+  // Nominal intrinsics: Intrinsics::FromNominal, then cx/cy, distortion, projection, image
+  // circle and parity (fx < 0).
   Intrinsics NominalIntrinsics() const;
   // MountOffset from mount_offset_deg (zero when absent) and its cam_from_mount.
   MountOffset Offset() const;

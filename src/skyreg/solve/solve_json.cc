@@ -32,7 +32,9 @@ nlohmann::json IntrinsicsToJson(const Intrinsics& k, double pixel_um) {
                       {"k3", k.k3},
                       {"p1", k.p1},
                       {"p2", k.p2},
+                      {"projection", ProjectionName(k.projection)},
                       {"pixel_scale_arcsec", k.PixelScaleRad() * kRadToArcsec}};
+  if (k.image_circle_px > 0) j["image_circle_px"] = k.image_circle_px;
   if (pixel_um > 0) j["focal_mm"] = std::abs(k.fx) * pixel_um / 1000.0;
   return j;
 }
@@ -301,6 +303,11 @@ void IntrinsicParamsFromJson(const nlohmann::json& j, const std::string& what, I
   k->k3 = JsonNeedNumber(j, "k3", what);
   k->p1 = JsonNeedNumber(j, "p1", what);
   k->p2 = JsonNeedNumber(j, "p2", what);
+  // Optional (files written before the fisheye models have neither): perspective, no circle.
+  const std::string projection = JsonOptString(j, "projection");
+  k->projection = projection.empty() ? Projection::kPerspective
+                                     : ParseProjection(projection, what + ": projection");
+  k->image_circle_px = JsonOptNumber(j, "image_circle_px").value_or(0.0);
 }
 
 Eigen::Quaterniond QuaternionFromJson(const nlohmann::json& j, const std::string& what) {
