@@ -1,5 +1,6 @@
 skyreg_add_library(calibrate
-  SRCS calibrate.cc camera_fit.cc reprojection_problem.cc calibrate_report.cc wcs_fit.cc wcs_io.cc
+  SRCS calibrate.cc camera_fit.cc projection_choice.cc reprojection_problem.cc calibrate_report.cc wcs_fit.cc
+       wcs_io.cc
   DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen Ceres::ceres)
 # The C libraries are private: their headers appear only in wcs_io.cc. cfitsio is opened on
 # first use (util/cfitsio_api.h): headers only.
@@ -11,3 +12,4 @@ skyreg_add_test(wcs_test SRCS wcs_test.cc
   DEPS skyreg_calibrate skyreg_image skyreg_testing PkgConfig::CFITSIO)
 skyreg_add_benchmark(calibrate_benchmark SRCS calibrate_benchmark.cc DEPS skyreg_calibrate skyreg_testing)
 skyreg_add_test(camera_fit_test SRCS camera_fit_test.cc DEPS skyreg_calibrate skyreg_testing)
+skyreg_add_test(fisheye_fit_test SRCS fisheye_fit_test.cc DEPS skyreg_calibrate skyreg_simulate skyreg_testing)

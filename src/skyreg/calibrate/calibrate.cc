@@ -396,7 +396,11 @@ std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe
       if (!intrinsics.IsInImage(Eigen::Vector2d(u, v))) continue;  // outside the circle
       const Eigen::Vector3d ray = intrinsics.CamFromImg(Eigen::Vector2d(u, v));
       if (!ray.allFinite()) return describe("is not monotonic or cannot be inverted", u, v);
-      const double shift_px = (bare.ImgFromCam(ray) - Eigen::Vector2d(u, v)).norm();
+      const Eigen::Vector2d bare_uv = bare.ImgFromCam(ray);
+      if (!bare_uv.allFinite()) {  // beyond the bare projection's own range (orthographic)
+        return describe("reaches beyond the projection's range", u, v);
+      }
+      const double shift_px = (bare_uv - Eigen::Vector2d(u, v)).norm();
       if (!(shift_px <= kMaxDistortionShiftFraction * half_diagonal_px)) {
         std::ostringstream what;
         what << "moves a pixel by " << std::lround(shift_px) << " px (more than "

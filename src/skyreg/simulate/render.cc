@@ -201,7 +201,8 @@ RenderResult Render(int width,
                     const std::vector<RenderSource>& sources,
                     const ImageModel& model,
                     uint64_t seed,
-                    std::optional<uint64_t> hot_pixel_seed) {
+                    std::optional<uint64_t> hot_pixel_seed,
+                    const std::vector<uint8_t>* dark_mask) {
   model.Check();
   SKYREG_REQUIRE(width > 0 && height > 0 && width <= 100000 && height <= 100000,
                  "render: image size must be positive, got " << width << " x " << height);
@@ -259,6 +260,15 @@ RenderResult Render(int width,
           row[u] += static_cast<float>(sky_e * Vignetting(model, width, height, u, v));
         }
       }
+    }
+  }
+  // Pixels no light reaches (outside a fisheye's image circle, the ground): no sky, no stars.
+  if (dark_mask != nullptr) {
+    SKYREG_REQUIRE(dark_mask->size() == e.size(),
+                   "render: dark mask has " << dark_mask->size() << " pixels, expected "
+                                            << e.size());
+    for (size_t i = 0; i < e.size(); ++i) {
+      if ((*dark_mask)[i]) e[i] = 0.0f;
     }
   }
   for (const HotPixel& h : result.hot_pixels) {

@@ -128,14 +128,17 @@ inline constexpr uint64_t kHotPixelStream = 2;
 
 // Renders a width x height image. Noise is drawn from DeriveSeed(seed, kNoiseStream), the hot
 // pixel map from DeriveSeed(hot_pixel_seed, kHotPixelStream) (hot_pixel_seed defaults to seed;
-// give one per sensor to keep its hot pixels fixed across exposures). Throws InputError for a
-// bad model or size.
+// give one per sensor to keep its hot pixels fixed across exposures). dark_mask (optional,
+// width * height, row-major): a nonzero pixel receives no light (no sky, no stars: outside a
+// fisheye's image circle, the ground below the horizon); it keeps its noise, bias and hot
+// pixel. Throws InputError for a bad model or size.
 RenderResult Render(int width,
                     int height,
                     const std::vector<RenderSource>& sources,
                     const ImageModel& model,
                     uint64_t seed,
-                    std::optional<uint64_t> hot_pixel_seed = std::nullopt);
+                    std::optional<uint64_t> hot_pixel_seed = std::nullopt,
+                    const std::vector<uint8_t>* dark_mask = nullptr);
 
 // Transmission V * C at a pixel position (exposed for the truth file and tests).
 double Transmission(const ImageModel& model, int width, int height, double u_px, double v_px);

@@ -142,6 +142,74 @@ json CloudyDoubles() {
                       {{"primary_rank", 3}, {"camera", "cam200"}, {"separation_arcsec", 30.0}, {"position_angle_deg", 250.0}, {"delta_mag", 2.0}}})}}}};
 }
 
+// Issue 20's wide cameras: a night in central Europe (the single-wide site and time), the
+// full sky model (refraction), ground below elevation 0 masked.
+json WideSite(const char* description) {
+  return json{
+      {"skyreg_rig_version", 1},
+      {"description", description},
+      {"site", {{"lon_deg", 10.0}, {"lat_deg", 47.0}, {"height_m", 800.0}}},
+      {"weather", {{"pressure_hpa", 920.0}, {"temperature_c", 2.0}, {"relative_humidity", 0.6}, {"wavelength_um", 0.55}}},
+      {"time", "2021-03-15T21:30:00Z"}};
+}
+
+json WideImage() {
+  return {{"psf", "gaussian"}, {"fwhm_px", 2.0}, {"zero_point_mag", 15.0}, {"exposure_s", 10.0},
+          {"sky_e_per_px_s", 5.0}, {"read_noise_e", 3.0}, {"gain_e_per_adu", 1.0}, {"bias_adu", 256.0},
+          {"full_well_e", 60000.0}, {"hot_pixel_fraction", 1e-5}};
+}
+
+// A circular equisolid all-sky camera at the zenith: f = 712 px (1.71 mm on 2.4 um pixels),
+// the image circle (1000 px) holds 179.6 deg.
+json AllSky() {
+  json rig = WideSite("allsky: a 2048 x 2048 circular equisolid fisheye (1.7 mm, 180 deg) at the zenith");
+  rig["mount"] = {{"az_deg", 0.0}, {"el_deg", 90.0}, {"roll_deg", 0.0}};
+  rig["cameras"] = json::array({{{"name", "allsky"}, {"width", 2048}, {"height", 2048}, {"focal_mm", 1.7},
+                                 {"pixel_um", 2.4}, {"projection", "equisolid"}, {"image_circle_px", 1000.0}}});
+  rig["simulation"] = {{"seed", 20},
+                       {"mag_max", 5.0},
+                       {"ground", true},
+                       {"mount_error", {{"sigma_deg", {1.0, 0.5, 1.0}}, {"max_abs_deg", 2.0}}},
+                       {"image", WideImage()},
+                       {"cameras", {{"allsky", {{"focal_mm", 1.7088}, {"cx_px", 1027.4}, {"cy_px", 1019.6},
+                                                {"distortion", {{"k1", 0.012}}}}}}}};
+  return rig;
+}
+
+// A 15 mm diagonal (full-frame) equisolid fisheye, 36 x 24 mm read out at 18 um pixels
+// (2000 x 1333), 184 deg across the diagonal, at 35 deg elevation: the ground fills the bottom.
+json FisheyeDiagonal() {
+  json rig = WideSite("fisheye-diagonal: a 15 mm full-frame equisolid fisheye (184 deg diagonal) at 35 deg elevation");
+  rig["mount"] = {{"az_deg", 180.0}, {"el_deg", 35.0}, {"roll_deg", 0.0}};
+  rig["cameras"] = json::array({{{"name", "fisheye"}, {"width", 2000}, {"height", 1333}, {"focal_mm", 15.0},
+                                 {"pixel_um", 18.0}, {"projection", "equisolid"}}});
+  rig["simulation"] = {{"seed", 15},
+                       {"mag_max", 5.5},
+                       {"ground", true},
+                       {"mount_error", {{"sigma_deg", {0.5, 0.5, 0.5}}, {"max_abs_deg", 1.0}}},
+                       {"image", WideImage()},
+                       {"cameras", {{"fisheye", {{"focal_mm", 15.08}, {"cx_px", 1002.2}, {"cy_px", 663.9},
+                                                 {"distortion", {{"k1", 0.008}}}}}}}};
+  return rig;
+}
+
+// A meteor-network camera: 1920 x 1080 of 2.9 um behind a 3.5 mm lens, 88 deg across, strong
+// barrel distortion (k1 -0.2, k2 0.02: monotonic over the whole frame).
+json Meteor() {
+  json rig = WideSite("meteor: a 1920 x 1080 meteor camera, 88 x 56 deg, k1 = -0.2, at 45 deg elevation");
+  rig["mount"] = {{"az_deg", 60.0}, {"el_deg", 45.0}, {"roll_deg", 0.0}};
+  rig["cameras"] = json::array({{{"name", "meteor"}, {"width", 1920}, {"height", 1080}, {"focal_mm", 3.5},
+                                 {"pixel_um", 2.9}}});
+  rig["simulation"] = {{"seed", 88},
+                       {"mag_max", 6.5},
+                       {"ground", true},
+                       {"mount_error", {{"sigma_deg", {0.5, 0.5, 0.5}}, {"max_abs_deg", 1.0}}},
+                       {"image", WideImage()},
+                       {"cameras", {{"meteor", {{"focal_mm", 3.47}, {"cx_px", 963.1}, {"cy_px", 537.4},
+                                                {"distortion", {{"k1", -0.2}, {"k2", 0.02}}}}}}}};
+  return rig;
+}
+
 struct Entry {
   const char* name;
   const char* summary;
@@ -154,6 +222,9 @@ const Entry kScenarios[] = {
     {"mosaic", "four non-overlapping 135 mm cameras tiling 20 x 13 deg, nominal offsets known to ~0.05 deg", Mosaic},
     {"small-test", "one 800 x 600 px 50 mm camera, two exposures, distortion, refraction, one companion (fast; for tests)", SmallTest},
     {"cloudy-doubles", "one 200 mm camera, partial cloud, vignetting, hot pixels, three close injected doubles", CloudyDoubles},
+    {"allsky", "a 2048 x 2048 circular equisolid all-sky camera at the zenith (image circle 1000 px, ground masked)", AllSky},
+    {"fisheye-diagonal", "a 15 mm full-frame equisolid fisheye (184 deg diagonal, 2000 x 1333) at 35 deg elevation, ground in the frame", FisheyeDiagonal},
+    {"meteor", "a 1920 x 1080 meteor camera, 88 deg across, k1 = -0.2 perspective, at 45 deg elevation", Meteor},
 };
 
 }  // namespace

@@ -1,5 +1,7 @@
 #include "skyreg/simulate/simulate_rig.h"
 
+#include <algorithm>
+
 #include <optional>
 #include <cmath>
 #include <cstdio>
@@ -58,7 +60,9 @@ RigPointing AddError(const RigPointing& p, const std::array<double, 3>& error_de
 
 // Rotation from ENU to ICRS near a direction (aberration and refraction absorbed locally).
 Eigen::Matrix3d EnuFromIcrsAt(const ObservedFrame& frame, double ra_rad, double dec_rad, double radius_rad) {
-  return frame.EnuFromIcrsRotationNear(ra_rad, dec_rad, std::max(radius_rad, 1e-3)).enu_from_icrs;
+  // A fisheye's half diagonal may pass 90 deg; the best rotation is then fitted over 90 deg.
+  return frame.EnuFromIcrsRotationNear(ra_rad, dec_rad, std::clamp(radius_rad, 1e-3, kPi / 2))
+      .enu_from_icrs;
 }
 
 // cam_from_enu of a pointing (horizontal: direct; equatorial: through the local rotation).
@@ -88,6 +92,32 @@ struct TrueCamera {
   Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();
   ImageModel model;
 };
+
+// The pixels no light reaches (Render's dark_mask): outside the image circle or the model's
+// valid region (a fisheye), and with the ground, those whose ray points below elevation 0.
+// Empty when every pixel is lit (a perspective camera without ground, as before fisheyes).
+std::vector<uint8_t> DarkMask(const Intrinsics& k, const Eigen::Quaterniond& cam_from_enu,
+                              bool ground) {
+  const bool circle = k.image_circle_px > 0;
+  if (!circle && !IsFisheye(k.projection) && !ground) return {};
+  const Eigen::Matrix3d enu_from_cam = cam_from_enu.conjugate().toRotationMatrix();
+  std::vector<uint8_t> dark(static_cast<size_t>(k.width) * k.height, 0);
+  bool any = false;
+  for (int v = 0; v < k.height; ++v) {
+    for (int u = 0; u < k.width; ++u) {
+      const Eigen::Vector2d uv(u, v);
+      bool unlit = circle && !k.IsInImage(uv);
+      if (!unlit && (IsFisheye(k.projection) || ground)) {
+        const Eigen::Vector3d ray = k.CamFromImg(uv);
+        unlit = !ray.allFinite() || (ground && (enu_from_cam * ray).z() < 0);
+      }
+      dark[static_cast<size_t>(v) * k.width + u] = unlit;
+      any = any || unlit;
+    }
+  }
+  if (!any) dark.clear();
+  return dark;
+}
 
 TrueCamera TrueCameraOf(const RigCamera& camera, const SimulationConfig& config) {
   TrueCamera t;
@@ -284,10 +314,15 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         PredictedMap extra = PredictStars(companions, frame, truth.intrinsics, cam_from_enu, map_options);
         for (PredictedStar& s : extra.stars) map.stars.push_back(std::move(s));
       }
+      if (config.ground) {
+        std::erase_if(map.stars, [](const PredictedStar& s) { return s.el_rad < 0; });
+      }
+      const std::vector<uint8_t> dark = DarkMask(truth.intrinsics, cam_from_enu, config.ground);
       std::vector<RenderSource> sources;
       for (const PredictedStar& s : map.stars) sources.push_back({s.uv_px.x(), s.uv_px.y(), model.FluxFromMag(s.mag)});
       out.render = Render(truth.intrinsics.width, truth.intrinsics.height, sources, model,
-                          DeriveSeed(result.seed, 3000000 + 1024 * e + c), DeriveSeed(result.seed, 4000000 + c));
+                          DeriveSeed(result.seed, 3000000 + 1024 * e + c), DeriveSeed(result.seed, 4000000 + c),
+                          dark.empty() ? nullptr : &dark);
       json stars = json::array();
       for (size_t i = 0; i < map.stars.size(); ++i) {
         TruthStar t;
@@ -347,6 +382,8 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
             {"cx_px", k.cx},
             {"cy_px", k.cy},
             {"distortion", {{"k1", k.k1}, {"k2", k.k2}, {"k3", k.k3}, {"p1", k.p1}, {"p2", k.p2}}},
+            {"projection", ProjectionName(k.projection)},
+            {"image_circle_px", k.image_circle_px},
             {"mount_offset_deg", {truth.offset.pan_rad * kRadToDeg, truth.offset.tilt_rad * kRadToDeg, truth.offset.roll_rad * kRadToDeg}},
             {"cam_from_mount", QuaternionJson(truth.cam_from_mount)}}},
           {"exposure", {{"index", e}, {"name", exposure.name}, {"time_utc", exposure.time_utc}, {"exposure_s", model.exposure_s}}},

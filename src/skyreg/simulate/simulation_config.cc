@@ -162,6 +162,7 @@ SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view 
     config.seed = static_cast<uint64_t>(*seed);
   }
   config.mag_max = r.Number("mag_max", -30, 30);
+  Set(r.Bool("ground"), &config.ground);
   if (const json* error = r.Get("mount_error")) {
     ObjectReader e(*error, r.PathOf("mount_error"));
     Set(e.Array<3>("sigma_deg", 0, 10), &config.mount_error.sigma_deg);
@@ -191,6 +192,10 @@ SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view 
         dr.Finish();
         o.distortion = k;
       }
+      if (auto projection = c.String("projection")) {
+        o.projection = ParseProjection(*projection, c.PathOf("projection"));
+      }
+      o.image_circle_px = c.Number("image_circle_px", 1e-3, 1e7);
       if (auto parity = c.Number("parity", -1, 1)) {
         SKYREG_REQUIRE(*parity == 1 || *parity == -1, c.PathOf("parity") << ": expected 1 or -1");
         o.parity = static_cast<int>(*parity);
@@ -246,6 +251,8 @@ RigCamera TrueRigCamera(const RigCamera& nominal, const SimulationConfig& config
     const auto& k = *o.distortion;
     truth.distortion = RigDistortion{k[0], k[1], k[2], k[3], k[4]};
   }
+  if (o.projection) truth.projection = *o.projection;
+  if (o.image_circle_px) truth.image_circle_px = *o.image_circle_px;
   if (o.parity) truth.parity = *o.parity;
   if (o.mount_offset_deg) truth.mount_offset_deg = *o.mount_offset_deg;
   return truth;

@@ -10,6 +10,7 @@
 //   "simulation": {
 //     "seed": 1,                           optional; --seed overrides
 //     "mag_max": 9.5,                      optional; faintest catalogue star rendered
+//     "ground": false,                     optional; true: nothing below elevation 0 is lit
 //     "mount_error": {                     optional; default no error
 //       "sigma_deg": [0.025, 0.025, 0.02], Gaussian sigma of [az, el, roll] (or [ra, dec, roll]
 //                                          for an equatorial camera pointing), degrees
@@ -23,6 +24,8 @@
 //     "cameras": {                          optional; per camera name, the TRUE values that
 //       "<name>": {                         differ from the rig's nominal ones (all optional):
 //         "focal_mm", "cx_px", "cy_px", "distortion": {k1, k2, k3, p1, p2}, "parity",
+//         "projection": "perspective"|"equidistant"|"equisolid"|"stereographic"|"orthographic",
+//         "image_circle_px" (radius of a circular fisheye's image about the principal point),
 //         "mount_offset_deg": [pan, tilt, roll], "image": { ImageModel overrides }}},
 //     "companions": [                       optional; injected double stars
 //       {"primary": "Alnilam" (a catalogue name or id) | "primary_rank": 3 with "camera":
@@ -57,6 +60,8 @@ struct TrueCameraOverride {
   std::optional<double> focal_mm;
   std::optional<double> cx_px, cy_px;
   std::optional<std::array<double, 5>> distortion;  // k1, k2, k3, p1, p2
+  std::optional<Projection> projection;             // camera/intrinsics.h; a fisheye's k are theta's
+  std::optional<double> image_circle_px;            // circular fisheye: usable disc radius, px
   std::optional<int> parity;
   std::optional<std::array<double, 3>> mount_offset_deg;  // pan, tilt, roll
   nlohmann::json image;  // ImageModel overrides (object or null), applied over the defaults
@@ -74,6 +79,9 @@ struct CompanionSpec {
 struct SimulationConfig {
   std::optional<uint64_t> seed;
   std::optional<double> mag_max;
+  // The ground ("ground": true): stars below observed elevation 0 are not rendered and the
+  // pixels that look below the horizon receive no light. Default false (as before fisheyes).
+  bool ground = false;
   MountErrorModel mount_error;
   nlohmann::json image_defaults;  // object (possibly empty)
   std::map<std::string, TrueCameraOverride> cameras;
@@ -88,7 +96,7 @@ struct SimulationConfig {
 SimulationConfig ParseSimulationConfig(const nlohmann::json& simulation, std::string_view source);
 
 // The TRUE camera: the rig's nominal camera with the config's overrides for it (focal length,
-// principal point, distortion, parity, mounting offset) applied.
+// principal point, distortion, projection, image circle, parity, mounting offset) applied.
 RigCamera TrueRigCamera(const RigCamera& nominal, const SimulationConfig& config);
 
 // Applies an ImageModel JSON object over `model` (strict; `path` names it in messages).

@@ -1,0 +1,126 @@
+#include "skyreg/calibrate/projection_choice.h"
+
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+#include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+std::vector<Projection> AutomaticCandidates(const CalibrationProblem& problem,
+                                            const ProjectionChoiceOptions& options) {
+  std::vector<Projection> candidates;
+  double widest_rad = 0;
+  for (const CalibrationStar& star : problem.stars) {
+    const Eigen::Vector3d d = problem.cam_from_enu * star.dir_in_enu;
+    widest_rad = std::max(widest_rad, std::atan2(d.head<2>().norm(), d.z()));
+  }
+  if (widest_rad <= options.max_perspective_deg * kDegToRad) {
+    candidates.push_back(Projection::kPerspective);
+  }
+  for (Projection p : {Projection::kEquidistant, Projection::kEquisolid,
+                       Projection::kStereographic, Projection::kOrthographic}) {
+    candidates.push_back(p);
+  }
+  return candidates;
+}
+
+}  // namespace
+
+void ProjectionChoiceOptions::Check() const {
+  fit.calibration.Check();
+  SKYREG_REQUIRE(std::isfinite(max_perspective_deg) && max_perspective_deg > 0 &&
+                     max_perspective_deg < 90,
+                 "projection choice: max_perspective_deg must be in (0, 90), got "
+                     << max_perspective_deg);
+}
+
+ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
+                                             const PlaneCorrection& start,
+                                             const ProjectionChoiceOptions& options) {
+  options.Check();
+  ProjectionChoice out;
+  const std::vector<Projection> projections =
+      options.candidates.empty() ? AutomaticCandidates(problem, options) : options.candidates;
+  std::vector<CameraFit> fits;
+  for (Projection projection : projections) {
+    CalibrationProblem candidate_problem = problem;
+    Intrinsics& k = candidate_problem.intrinsics;
+    if (projection != k.projection) k.k1 = k.k2 = k.k3 = 0;  // the terms mean other things
+    k.projection = projection;
+    if (IsFisheye(projection)) k.p1 = k.p2 = 0;
+    ProjectionCandidate c;
+    c.projection = projection;
+    fits.push_back(FitCamera(candidate_problem, start, options.fit));
+    const CalibrationResult& r = fits.back().calibration;
+    if (!r.summary.success) {
+      c.message = "fit failed: " + r.summary.message;
+    } else if (const std::string why = ImplausibleDistortion(r.intrinsics); !why.empty()) {
+      c.message = why;
+    } else if (r.summary.dof <= 0) {
+      c.message = "no degrees of freedom";
+    } else {
+      c.success = true;
+      c.solved = r.summary.solved;
+      double rss = 0;
+      for (const CalibrationStarResidual& s : r.residuals) {
+        if (s.used) rss += s.residual_px.squaredNorm();
+      }
+      c.unit_variance_px2 = rss / r.summary.dof;
+    }
+    out.candidates.push_back(c);
+  }
+  // The stars every successful candidate used: the criterion compares fits of the same data.
+  std::vector<char> common(problem.stars.size(), 1);
+  double variance = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < fits.size(); ++i) {
+    if (!out.candidates[i].success) continue;
+    variance = std::min(variance, out.candidates[i].unit_variance_px2);
+    for (const CalibrationStarResidual& s : fits[i].calibration.residuals) {
+      if (!s.used) common[s.star_index] = 0;
+    }
+  }
+  int n_common = 0;
+  for (char c : common) n_common += c;
+  out.common_stars = n_common;
+  std::ostringstream why;
+  why.setf(std::ios::fixed);
+  why.precision(1);
+  why << "projection by BIC over " << n_common << " common stars:";
+  double best = std::numeric_limits<double>::infinity();
+  for (size_t i = 0; i < fits.size(); ++i) {
+    ProjectionCandidate& c = out.candidates[i];
+    why << (i == 0 ? " " : ", ") << ProjectionName(c.projection);
+    if (!c.success || n_common < 10 || !(variance > 0)) {
+      c.success = c.success && n_common >= 10 && variance > 0;
+      why << " (" << (c.message.empty() ? "too few common stars" : c.message) << ")";
+      continue;
+    }
+    double rss = 0;
+    for (const CalibrationStarResidual& s : fits[i].calibration.residuals) {
+      if (common[s.star_index]) rss += s.residual_px.squaredNorm();
+    }
+    c.rss_px2 = rss;
+    c.bic = rss / variance + c.solved.NumFree() * std::log(2.0 * n_common);
+    why << " " << c.solved.ToString() << " " << c.bic;
+    if (c.bic < best) {
+      best = c.bic;
+      out.chosen_index = static_cast<int>(i);
+    }
+  }
+  if (out.chosen_index < 0) {
+    why << ": none succeeded";
+    out.fit = fits.empty() ? CameraFit{} : std::move(fits[0]);
+  } else {
+    out.projection = out.candidates[out.chosen_index].projection;
+    why << ": chose " << ProjectionName(out.projection);
+    out.fit = std::move(fits[out.chosen_index]);
+  }
+  out.explanation = why.str();
+  return out;
+}
+
+}  // namespace skyreg
