@@ -16,6 +16,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
+#include "skyreg/util/verified_file.h"
 
 namespace skyreg::catalog_internal {
 
@@ -120,37 +121,15 @@ uint64_t HeaderChecksum(std::string_view image, const ImageHeader& h) {
 }
 
 // Checksum of the large sections (the star records, strings and cell tables: ~16 MB for the
-// KStars catalogue), verified on every map so that a damaged record is a rebuild, not a solve
-// that is silently off. Four independent lanes of xxHash64's round (so the multiplies overlap:
-// a few GB/s, the read of the pages dominates); written here because none of the project's
-// libraries offers a fast non-cryptographic hash. Guards against accidents, not adversaries.
+// KStars catalogue): XXH3-64 (util/verified_file.h) chained over the sections, so that a
+// damaged record is a rebuild, not a solve that is silently off. Map() reads them whole only
+// when no stamp says this same file was verified before.
 uint64_t DataChecksum(std::string_view image, const ImageHeader& h) {
-  constexpr uint64_t kP1 = 0x9E3779B185EBCA87ull, kP2 = 0xC2B2AE3D27D4EB4Full;
-  auto round = [](uint64_t acc, uint64_t w) {
-    acc += w * kP2;
-    acc = (acc << 31) | (acc >> 33);
-    return acc * kP1;
-  };
-  uint64_t lane[4] = {kP1 + kP2, kP2, 0, 0 - kP1};
-  uint64_t total = 0;
+  uint64_t sum = 0x9E3779B185EBCA87ull;
   for (SectionId s : {kRecords, kStrings, kCellStar, kCellXyz, kCellMag}) {
-    const std::string_view bytes = image.substr(h.sections[s].offset, h.sections[s].bytes);
-    const char* p = bytes.data();
-    size_t i = 0;
-    for (; i + 32 <= bytes.size(); i += 32) {
-      uint64_t w[4];
-      std::memcpy(w, p + i, 32);
-      for (int k = 0; k < 4; ++k) lane[k] = round(lane[k], w[k]);
-    }
-    for (; i < bytes.size(); ++i) lane[0] = round(lane[0], static_cast<unsigned char>(p[i]) + 1);
-    total += bytes.size();
+    sum = BodyChecksum(image.substr(h.sections[s].offset, h.sections[s].bytes), sum);
   }
-  uint64_t sum = ((lane[0] << 1) | (lane[0] >> 63)) + ((lane[1] << 7) | (lane[1] >> 57)) +
-                 ((lane[2] << 12) | (lane[2] >> 52)) + ((lane[3] << 18) | (lane[3] >> 46));
-  sum ^= total;
-  sum ^= sum >> 33;
-  sum *= kP2;
-  return sum ^ (sum >> 29);
+  return sum;
 }
 
 // Reads `bytes` at `offset` of an open file into `out` (appends); false on a short read.
@@ -454,7 +433,7 @@ std::shared_ptr<const CatalogData> CatalogData::Open(std::string owned,
     }
   }
   data->bytes_ = data->owned_;
-  if (!data->Validate(expected, reason)) return nullptr;
+  if (!data->Validate(expected, reason, nullptr, nullptr)) return nullptr;
   return data;
 }
 
@@ -482,11 +461,13 @@ std::shared_ptr<const CatalogData> CatalogData::Map(const std::filesystem::path&
   data->map_ = p;
   data->map_bytes_ = static_cast<size_t>(st.st_size);
   data->bytes_ = std::string_view(static_cast<const char*>(p), data->map_bytes_);
-  if (!data->Validate(expected, reason)) return nullptr;
+  const FileIdentity identity = IdentityOf(st);
+  if (!data->Validate(expected, reason, &path, &identity)) return nullptr;
   return data;
 }
 
-bool CatalogData::Validate(const CatalogCacheKey* expected, std::string* reason) {
+bool CatalogData::Validate(const CatalogCacheKey* expected, std::string* reason,
+                           const std::filesystem::path* path, const FileIdentity* identity) {
   const std::string_view b = bytes_;
   if (b.size() < sizeof(kMagic) || std::memcmp(b.data(), kMagic, sizeof(kMagic)) != 0) {
     *reason = "not a skyreg catalogue cache (bad magic)";
@@ -535,9 +516,13 @@ bool CatalogData::Validate(const CatalogCacheKey* expected, std::string* reason)
     *reason = "damaged (checksum)";
     return false;
   }
-  if (DataChecksum(b, *h) != h->data_checksum) {
-    *reason = "damaged (star records or cell tables: checksum)";
-    return false;
+  const bool stamped = path && identity && VerifiedBefore(*path, *identity, h->data_checksum);
+  if (!stamped) {
+    if (DataChecksum(b, *h) != h->data_checksum) {
+      *reason = "damaged (star records or cell tables: checksum)";
+      return false;
+    }
+    if (path && identity) RecordVerified(*path, *identity, h->data_checksum);
   }
   auto at = [&](SectionId s) { return b.data() + h->sections[s].offset; };
   band_first_cell_ = reinterpret_cast<const uint32_t*>(at(kBandFirstCell));

@@ -26,10 +26,13 @@
 // Validation on open: magic, version, endianness, header size, the file's size, every
 // section's offset/alignment/size against the counts, the band and cell tables (bounded: at
 // most kMaxCells cells), a checksum over the header, the path, the band and the band/cell
-// tables, and a second checksum (data_checksum, 4-lane xxHash64 rounds) over the bulk arrays
+// tables, and a second checksum (data_checksum, XXH3-64 from libxxhash) over the bulk arrays
 // (records, strings, cell_star/xyz/mag), so that a damaged star record is caught (the cache is
 // rebuilt from the source, status "rebuilt: damaged ...") instead of giving a solve that is
-// silently off. That reads the whole file on every open (measured in docs/catalog.md). Every
+// silently off. That reads the whole file, so a mapped file is checked once: a stamp in
+// CacheDir() records its device, inode, size, mtime and ctime (util/verified_file.h), and a
+// later open of that same file skips the bulk checksum (any write moves the ctime; measured in
+// docs/limits.md). Every
 // access to the bulk arrays is bounds-checked as well (a string offset past the table reads as
 // empty, a cell entry naming a star past the end is skipped): never a crash or an over-read.
 // The file is only ever written whole and renamed into place (WriteFileAtomically), so a torn
@@ -46,9 +49,14 @@
 
 #include "skyreg/catalog/catalog.h"
 
+namespace skyreg {
+struct FileIdentity;
+}
+
 namespace skyreg::catalog_internal {
 
-inline constexpr uint32_t kCatalogCacheVersion = 4;  // 4: checksum of the star records
+// 4: checksum of the star records; 5: that checksum is XXH3-64, verified once per file
+inline constexpr uint32_t kCatalogCacheVersion = 5;
 // Largest cone-index cell count accepted on open (the builder makes at most ~165k cells).
 inline constexpr uint64_t kMaxCells = 1u << 22;
 
@@ -136,7 +144,9 @@ class CatalogData {
 
  private:
   CatalogData() = default;
-  bool Validate(const CatalogCacheKey* expected, std::string* reason);
+  // path, identity: of the mapped file (a stamp may spare the bulk checksum); null: check.
+  bool Validate(const CatalogCacheKey* expected, std::string* reason,
+                const std::filesystem::path* path, const FileIdentity* identity);
 
   std::string owned_;
   void* map_ = nullptr;

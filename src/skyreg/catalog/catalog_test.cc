@@ -5,12 +5,14 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <random>
 #include <thread>
 
 #include <stdlib.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <gmock/gmock.h>
@@ -20,6 +22,7 @@
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
+#include "skyreg/util/verified_file.h"
 
 namespace skyreg {
 namespace {
@@ -394,6 +397,53 @@ TEST_F(CacheTest, ADamagedStarRecordIsCaughtAndRebuilt) {
   EXPECT_THAT(again.Info().cache_status, ::testing::HasSubstr("rebuilt: damaged (star records"));
   EXPECT_EQ(again.ra_rad(0), ra_rad);
   EXPECT_EQ(LoadCatalogCached(source_).Info().cache_status, "hit");
+}
+
+TEST_F(CacheTest, AStampedCacheDamagedLaterIsStillCaught) {
+  // Issue 25, the checksum's cost: the bulk checksum runs once per file; a stamp in the cache
+  // directory (util/verified_file.h) records the file's identity after the check. Damage
+  // written after the stamp moves the file's ctime, so it is still caught and rebuilt.
+  const Catalog built = LoadCatalogCached(source_);
+  const std::string bytes = ReadFileToString(CachePath());
+  uint32_t header_bytes = 0;
+  std::memcpy(&header_bytes, bytes.data() + 20, 4);  // ImageHeader::header_bytes
+  uint64_t data_sum = 0;  // ImageHeader::data_checksum, just before the last field
+  std::memcpy(&data_sum, bytes.data() + header_bytes - 16, 8);
+  auto identity = [&] {
+    struct stat st{};
+    EXPECT_EQ(::stat(CachePath().c_str(), &st), 0);
+    return IdentityOf(st);
+  };
+  const FileIdentity id = identity();
+  ASSERT_TRUE(RecordVerified(CachePath(), id, data_sum, id.ctime_ns + 10'000'000'000));
+  ASSERT_TRUE(VerifiedBefore(CachePath(), id, data_sum));
+  EXPECT_EQ(LoadCatalogCached(source_).Info().cache_status, "hit");
+  const double ra_rad = built.ra_rad(0);
+  const size_t at = bytes.find(std::string(reinterpret_cast<const char*>(&ra_rad), sizeof(ra_rad)));
+  ASSERT_NE(at, std::string::npos);
+  usleep(20000);
+  {
+    std::fstream f(CachePath(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(at + 4));
+    f.put(static_cast<char>(bytes[at + 4] ^ 0x10));
+  }
+  ASSERT_EQ(identity().inode, id.inode);  // damaged in place, same inode and size
+  const Catalog again = LoadCatalogCached(source_);
+  EXPECT_THAT(again.Info().cache_status, ::testing::HasSubstr("rebuilt: damaged (star records"));
+  EXPECT_EQ(again.ra_rad(0), ra_rad);
+  // What a stamp cannot see: damage that leaves the identity as stamped (here a stamp forged
+  // for the damaged file; in life, a change below the file system). The bulk checksum is then
+  // skipped: this is the saving, and the limit docs/limits.md states.
+  {
+    std::fstream f(CachePath(), std::ios::in | std::ios::out | std::ios::binary);
+    f.seekp(static_cast<std::streamoff>(at + 4));
+    f.put(static_cast<char>(bytes[at + 4] ^ 0x10));
+  }
+  const FileIdentity damaged_id = identity();
+  ASSERT_TRUE(RecordVerified(CachePath(), damaged_id, data_sum, damaged_id.ctime_ns + 10'000'000'000));
+  const Catalog stamped = LoadCatalogCached(source_);
+  EXPECT_EQ(stamped.Info().cache_status, "hit");
+  EXPECT_NE(stamped.ra_rad(0), ra_rad);
 }
 
 TEST_F(CacheTest, UnwritableCacheIsNotAnError) {
