@@ -455,11 +455,55 @@ std::map<std::string, nlohmann::json> ReadResults(const fs::path& dir) {
   return out;
 }
 
-std::map<std::string, nlohmann::json> ReadResumeState(const fs::path& dir) {
+std::map<std::string, nlohmann::json> ReadResumeState(const fs::path& dir,
+                                                      const std::vector<BatchFrame>& frames) {
+  std::set<std::string_view> wanted;
+  for (const BatchFrame& f : frames) wanted.insert(f.image);
+  // Pass 1: which frames are done (keys only).
   std::map<std::string, nlohmann::json> out;
-  ForEachResultLine(dir, [&](std::string key, nlohmann::json line) {
-    out[key] = ResumeRecord(std::move(line));
+  ForEachResultLine(dir, [&](std::string key, nlohmann::json) {
+    if (wanted.count(key)) out.emplace(std::move(key), nullptr);
   });
+  // The done frames whose next frame in the chain is still to do: their lines seed it.
+  std::map<int, const BatchFrame*> by_index;
+  for (const BatchFrame& f : frames) by_index[f.index] = &f;
+  std::set<std::string_view> seeds;
+  for (const BatchFrame& f : frames) {
+    if (f.seed_from < 0 || out.count(f.image)) continue;
+    auto it = by_index.find(f.seed_from);
+    if (it != by_index.end() && out.count(it->second->image)) seeds.insert(it->second->image);
+  }
+  // Pass 2: those lines (a later line for an image replaces an earlier one, as in pass 1).
+  if (!seeds.empty()) {
+    ForEachResultLine(dir, [&](std::string key, nlohmann::json line) {
+      if (seeds.count(key)) out[key] = ResumeRecord(std::move(line));
+    });
+  }
+  return out;
+}
+
+std::vector<nlohmann::json> ReadSummaryLines(const fs::path& dir,
+                                             const std::vector<BatchFrame>& frames) {
+  std::map<std::string_view, size_t> slot;
+  for (size_t i = 0; i < frames.size(); ++i) slot.emplace(frames[i].image, i);
+  std::vector<nlohmann::json> kept(frames.size());
+  ForEachResultLine(dir, [&](std::string key, nlohmann::json line) {
+    auto it = slot.find(key);
+    if (it == slot.end()) return;
+    nlohmann::json small = nlohmann::json::object();
+    small["solved"] = line.value("solved", false);
+    for (const char* field : {"reason", "rms_residual_px", "time_ms"}) {
+      if (auto f = line.find(field); f != line.end() && (f->is_string() || f->is_number()))
+        small[field] = std::move(*f);
+    }
+    if (auto seed = line.find("seed"); seed != line.end() && seed->is_object())
+      small["seed"] = {{"seeded", seed->value("seeded", false)}};
+    kept[it->second] = std::move(small);
+  });
+  std::vector<nlohmann::json> out;
+  for (nlohmann::json& j : kept) {
+    if (!j.is_null()) out.push_back(std::move(j));
+  }
   return out;
 }
 

@@ -38,9 +38,11 @@
 //   without its per-star list unless BatchOptions::stars)}; an image that cannot be read is
 //   a line with solved false, reason "error" and "error": the message (an InternalError met
 //   on a frame likewise, with reason "internal error": one bad frame never stops the run).
-// Resume: every *.jsonl in DIR is streamed first, keeping a few kB per done frame
-//   (ReadResumeState: no star lists); a frame whose absolute image path has a line is not
-//   solved again (its line still seeds the next frame of its chain).
+// Resume: every *.jsonl in DIR is streamed first (ReadResumeState), keeping the key of each
+//   done frame of the run and the line (without its star lists) only of a done frame whose
+//   next frame in its chain is still to do: the seeds; a frame whose absolute image path has
+//   a line is not solved again (its line still seeds the next frame of its chain). The table
+//   at the end streams the files again keeping five numbers a frame (ReadSummaryLines).
 // Threads: one budget of `threads` (0 = hardware threads) split between `jobs` concurrent
 //   chains (0 = as many as the budget, at most the number of chains) and each solve's detection
 //   threads (threads / jobs, at least 1): never more runnable threads than the budget.
@@ -119,11 +121,18 @@ nlohmann::json SolveFrame(const BatchFrame& frame,
 // with "image_bytes_hex" is keyed by those exact bytes). Missing dir: empty. Streams the files
 // but keeps every whole line: for a resume use ReadResumeState.
 std::map<std::string, nlohmann::json> ReadResults(const std::filesystem::path& dir);
-// The same keys, each with only what a resume needs (the line without its registration
-// document, its solve document without the per-star lists or any other array of more than 32
-// entries; what seeds the next frame and the summary table stays): what RunBatch takes as
-// `done`.
-std::map<std::string, nlohmann::json> ReadResumeState(const std::filesystem::path& dir);
+// What RunBatch takes as `done` for `frames` (planned: chain and seed_from filled), streaming
+// the files twice: every frame of `frames` that has a line is a key; its value is null unless
+// the next frame of its chain (the frame whose seed_from it is) has no line, and then the line
+// without its registration document and without the per-star lists or any other array of more
+// than 32 entries in its solve document (what seeds the next frame stays). So the memory is a
+// key per done frame plus a line per chain to resume, not a line per frame.
+std::map<std::string, nlohmann::json> ReadResumeState(const std::filesystem::path& dir,
+                                                      const std::vector<BatchFrame>& frames);
+// The lines of `frames` that have one, in the order of `frames`, each reduced to what
+// SummaryTable reads (solved, reason, rms_residual_px, time_ms, seed.seeded).
+std::vector<nlohmann::json> ReadSummaryLines(const std::filesystem::path& dir,
+                                             const std::vector<BatchFrame>& frames);
 
 // Appends JSON lines to one file (created with its folder). One writer per file: the
 // constructor takes an exclusive lock (flock) on it and throws InputError when another process

@@ -3,6 +3,8 @@
 #include "skyreg/batch/batch.h"
 
 #include <gtest/gtest.h>
+#include <sys/resource.h>
+#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -171,7 +173,15 @@ TEST_F(BatchTest, ACutLineIsReportedAndResumeKeepsOnlyWhatItNeeds) {
     w.Append(big);
   }
   std::ofstream(file, std::ios::app) << "{\"image\": \"/b\", \"sol";  // a full disk
-  const auto state = ReadResumeState(dir_ / "out");
+  BatchFrame a, b;
+  a.image = "/a";
+  a.index = 0;
+  a.chain = 0;
+  b.image = "/b";
+  b.index = 1;
+  b.chain = 0;
+  b.seed_from = 0;  // /b is to do, so /a's line is kept as its seed
+  const auto state = ReadResumeState(dir_ / "out", {a, b});
   ASSERT_EQ(state.size(), 1u);
   const nlohmann::json& kept = state.at("/a");
   EXPECT_FALSE(kept["result"].contains("stars"));
@@ -185,6 +195,127 @@ TEST_F(BatchTest, ACutLineIsReportedAndResumeKeepsOnlyWhatItNeeds) {
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_EQ(text.back(), '\n');
   EXPECT_EQ(std::count(text.begin(), text.end(), '\n'), 1);
+}
+
+// Peak RSS growth of fn() run in a forked child, in kB (ru_maxrss at the end minus the resident
+// size at the start of the child: a forked child's high-water mark starts at its resident size).
+long ChildRssGrowthKb(const std::function<void()>& fn) {
+  int fds[2];
+  if (::pipe(fds) != 0) return -1;
+  const pid_t pid = ::fork();
+  if (pid == 0) {
+    long pages = 0, resident = 0;
+    if (FILE* f = std::fopen("/proc/self/statm", "r")) {
+      if (std::fscanf(f, "%ld %ld", &pages, &resident) != 2) resident = 0;
+      std::fclose(f);
+    }
+    const long before_kb = resident * (::sysconf(_SC_PAGESIZE) / 1024);
+    fn();
+    struct rusage ru{};
+    ::getrusage(RUSAGE_SELF, &ru);
+    const long growth = ru.ru_maxrss - before_kb;
+    if (::write(fds[1], &growth, sizeof growth) != sizeof growth) ::_exit(3);
+    ::_exit(0);
+  }
+  ::close(fds[1]);
+  long growth = -1;
+  if (::read(fds[0], &growth, sizeof growth) != sizeof growth) growth = -1;
+  ::close(fds[0]);
+  int status = 0;
+  ::waitpid(pid, &status, 0);
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? growth : -1;
+}
+
+TEST_F(BatchTest, AResumeOfALargeNightKeepsKeysAndSeedsOnly) {
+  // Issue 25: a resume kept every line of every results file (2.7 GB for 30,000 frames), then a
+  // few kB a frame. 2,000 frames of one camera in chains of 16, each line ~6 kB with a solve
+  // document of the shapes a real one has (short arrays and objects that the old resume state
+  // kept, 50 stars it dropped); the first 1,800 done but for 4 holes.
+  constexpr int kFrames = 2000, kDone = 1800;
+  const std::set<int> holes = {100, 517, 1300, 1555};
+  BatchFrame one_camera;
+  one_camera.camera = "c";
+  std::vector<BatchFrame> frames(kFrames, one_camera);
+  for (int i = 0; i < kFrames; ++i) {
+    char name[64];
+    std::snprintf(name, sizeof name, "/night/frame%05d.fits", i);
+    frames[i].image = name;
+    frames[i].index = i;
+    frames[i].chain = i / 16;
+    frames[i].seed_from = i % 16 ? i - 1 : -1;
+  }
+  auto line_of = [](const BatchFrame& f) {
+    nlohmann::json camera = nlohmann::json::object();
+    for (int k = 0; k < 20; ++k) {
+      char key[8];
+      std::snprintf(key, sizeof key, "p%d", k);
+      camera[key] = 1000.0 + f.index + k / 7.0;
+    }
+    nlohmann::json matches = nlohmann::json::array();
+    for (int k = 0; k < 30; ++k)
+      matches.push_back({{"id", k}, {"u_px", k * 1.5}, {"v_px", k * 2.5}, {"mag", 5.0}, {"ok", true}});
+    nlohmann::json stars = nlohmann::json::array();
+    for (int k = 0; k < 50; ++k) stars.push_back({{"u_px", k + 0.25}, {"v_px", k + 0.5}, {"flux", 1e4}});
+    return nlohmann::json{
+        {"image", f.image}, {"solved", f.index % 7 != 0}, {"reason", f.index % 7 ? "solved" : "few stars"},
+        {"summary", "x"}, {"camera", "c"}, {"index", f.index}, {"chain", f.chain},
+        {"seed", {{"seeded", f.seed_from >= 0}}}, {"rms_residual_px", 0.1 + f.index * 1e-5},
+        {"time_ms", 50.0},
+        {"result", {{"attitude", {{"cam_from_icrs", {1.0, 0.0, 0.0, f.index * 1e-6}}}},
+                    {"camera", camera}, {"matches_summary", matches}, {"stars", stars}}}};
+  };
+  fs::create_directories(dir_ / "out");
+  {
+    std::ofstream out(dir_ / "out" / "results.jsonl");
+    for (int i = 0; i < kDone; ++i) {
+      if (!holes.count(i)) out << line_of(frames[i]).dump() << "\n";
+    }
+  }
+  ASSERT_GT(fs::file_size(dir_ / "out" / "results.jsonl"), 7u << 20);
+  // The state, against what the test wrote: every done frame a key, a line only for the done
+  // frames whose next frame is to do (the one before each hole, and frame 2699).
+  const auto state = ReadResumeState(dir_ / "out", frames);
+  EXPECT_EQ(state.size(), static_cast<size_t>(kDone - holes.size()));
+  std::set<int> seeds;
+  for (int i = 0; i < kFrames; ++i) {
+    auto it = state.find(frames[i].image);
+    const bool done = i < kDone && !holes.count(i);
+    ASSERT_EQ(it != state.end(), done) << i;
+    if (!done || it->second.is_null()) continue;
+    seeds.insert(i);
+    const nlohmann::json full = line_of(frames[i]);
+    EXPECT_EQ(it->second["result"]["attitude"], full["result"]["attitude"]) << i;
+    EXPECT_EQ(it->second["result"]["camera"], full["result"]["camera"]) << i;
+    EXPECT_EQ(it->second["seed"], full["seed"]) << i;
+    EXPECT_FALSE(it->second["result"].contains("stars")) << i;
+  }
+  EXPECT_EQ(seeds, (std::set<int>{99, 516, 1299, 1554, kDone - 1}));
+  // The summary lines: one per done frame, in frame order, with what the table reads.
+  const std::vector<nlohmann::json> summary = ReadSummaryLines(dir_ / "out", frames);
+  ASSERT_EQ(summary.size(), state.size());
+  EXPECT_EQ(summary[0], (nlohmann::json{{"solved", false}, {"reason", "few stars"},
+                                        {"rms_residual_px", 0.1}, {"time_ms", 50.0},
+                                        {"seed", {{"seeded", false}}}}));
+  // Memory: the resume state and the summary lines stay a few MB (before: every line but its
+  // star lists, the short arrays and objects above, was kept).
+  const long state_kb = ChildRssGrowthKb([&] { ReadResumeState(dir_ / "out", frames); });
+  const long summary_kb = ChildRssGrowthKb([&] { ReadSummaryLines(dir_ / "out", frames); });
+  ASSERT_GE(state_kb, 0);
+  ASSERT_GE(summary_kb, 0);
+#if defined(__SANITIZE_ADDRESS__)
+  GTEST_SKIP() << "ASan keeps freed blocks in quarantine: RSS is not the live memory (state "
+               << state_kb << " kB, summary " << summary_kb << " kB)";
+#else
+  EXPECT_LT(state_kb, 10 * 1024);
+  EXPECT_LT(summary_kb, 10 * 1024);
+  // The measurement sees memory: ReadResults (every whole line, Python's read_results) is far
+  // above the bound on the same file.
+  const long whole_kb = ChildRssGrowthKb([&] { ReadResults(dir_ / "out"); });
+  EXPECT_GT(whole_kb, 10 * 1024);
+  std::printf("RSS growth for %d done frames: resume state %ld kB, summary lines %ld kB, "
+              "whole lines %ld kB\n",
+              kDone - static_cast<int>(holes.size()), state_kb, summary_kb, whole_kb);
+#endif
 }
 
 TEST_F(BatchTest, ANameThatIsNotUtf8IsWrittenLosslessly) {

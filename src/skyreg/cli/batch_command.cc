@@ -106,7 +106,7 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   // removes a cut last line before the done frames are read.
   ResultsWriter writer(fs::path(a.out) / name);
   if (!writer.warning().empty()) std::fprintf(stderr, "skyreg batch: warning: %s\n", writer.warning().c_str());
-  const std::map<std::string, nlohmann::json> done = ReadResumeState(a.out);
+  const std::map<std::string, nlohmann::json> done = ReadResumeState(a.out, shard);
 
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog_path);
   const bool tty = !a.no_progress && ::isatty(STDERR_FILENO);
@@ -153,12 +153,7 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   if (tty && run.interrupted) std::fprintf(stderr, "\n");
 
   // The table over every frame of this shard that has a line.
-  const std::map<std::string, nlohmann::json> all = ReadResumeState(a.out);
-  std::vector<nlohmann::json> lines;
-  for (const BatchFrame& f : shard) {
-    auto it = all.find(f.image);
-    if (it != all.end()) lines.push_back(it->second);
-  }
+  const std::vector<nlohmann::json> lines = ReadSummaryLines(a.out, shard);
   if (!a.quiet) {
     std::printf("%s: %d frames in %.1f s (%.2f frames/s; %d jobs x %d detection threads)%s, %d already done\n",
                 writer.path().c_str(), run.done, run.elapsed_s, run.elapsed_s > 0 ? run.done / run.elapsed_s : 0.0,
