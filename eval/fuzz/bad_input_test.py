@@ -372,18 +372,27 @@ row("fits_gzip_1_float_tile_cut", ["detect", "c.fits"], 2, ["c.fits", "GZIP_1", 
     fixture=compressed_file("c.fits", "GZIP_1", "cut", np.float32))
 row("fits_compressed_bzip2", ["detect", "c.fits"], 2, ["c.fits", "BZIP2_1"],
     fixture=compressed_file("c.fits", "GZIP_1", card=("ZCMPTYPE", "'BZIP2_1 '")))
-# cfitsio itself refuses ZTILE2 beyond the image, ZNAXIS 7 and an unknown ZQUANTIZ while
-# opening (the HDU is then not an image); fits_tiles.cc checks them too for the files it sees.
-row("fits_compressed_ztile_beyond_image", ["detect", "c.fits"], 2, ["c.fits"],
-    fixture=compressed_file("c.fits", "RICE_1", card=("ZTILE2", 1000)))
-row("fits_compressed_zbitpix_12", ["detect", "c.fits"], 2, ["c.fits", "ZBITPIX = 12"],
+# cfitsio itself refuses ZTILE2 beyond the image, ZNAXIS 7 and an unknown ZCMPTYPE while
+# opening (the HDU is then not an image, "no HDU holds a 2-D image"): fits_io.cc's header scan
+# names the HDU and the keyword first; fits_tiles.cc checks the rest, naming the HDU too.
+row("fits_compressed_ztile_beyond_image", ["detect", "c.fits"], 2,
+    ["c.fits", "HDU 2", "ZTILE2 = 1000", "rows", "one row per tile"],
+    absent=["no HDU holds"], fixture=compressed_file("c.fits", "RICE_1", card=("ZTILE2", 1000)))
+row("fits_compressed_zbitpix_12", ["detect", "c.fits"], 2, ["c.fits", "HDU 2", "ZBITPIX = 12"],
     fixture=compressed_file("c.fits", "GZIP_1", card=("ZBITPIX", 12)))
-row("fits_compressed_znaxis_7", ["detect", "c.fits"], 2, ["c.fits"],
+row("fits_compressed_znaxis_7", ["detect", "c.fits"], 2,
+    ["c.fits", "HDU 2", "ZNAXIS = 7, expected 1 to 6"], absent=["no HDU holds"],
     fixture=compressed_file("c.fits", "GZIP_1", card=("ZNAXIS", 7)))
+row("fits_compressed_zcmptype_unknown", ["detect", "c.fits"], 2,
+    ["c.fits", "HDU 2", "ZCMPTYPE = 'XYZ_1' is not a tile compression"], absent=["no HDU holds"],
+    fixture=compressed_file("c.fits", "GZIP_1", card=("ZCMPTYPE", "'XYZ_1   '")))
 row("fits_compressed_zdither0_negative", ["detect", "c.fits"], 2, ["c.fits", "ZDITHER0 = -5"],
     fixture=compressed_file("c.fits", "RICE_1", dtype=np.float32, card=("ZDITHER0", -5),
                             quantize_method=1, dither_seed=7))
-row("fits_compressed_zquantiz_unknown", ["detect", "c.fits"], 2, ["c.fits"],
+# (This fixture's 22-character value shifts the cards after it by two columns, so the header has
+# no END card where FITS wants it: cfitsio cannot read the HDU, and the message says so and why.)
+row("fits_compressed_zquantiz_unknown", ["detect", "c.fits"], 2,
+    ["c.fits", "HDU 2 cannot be read", "illegal character"],
     fixture=compressed_file("c.fits", "RICE_1", dtype=np.float32,
                             card=("ZQUANTIZ", "'SUBTRACTIVE_DITHER_9'")))
 row("fits_compressed_rice_bytepix_4_for_16_bit", ["detect", "c.fits"], 2,

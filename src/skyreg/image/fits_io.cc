@@ -37,6 +37,12 @@ std::string FitsMessage(int status) {
     details += stack;
   }
   if (!details.empty()) message += " (" + details + ")";
+  // cfitsio quotes the bytes of a damaged card: never pass them on raw (not UTF-8, control
+  // characters), and keep the message short (it repeats itself for every HDU it tried).
+  for (char& c : message) {
+    if (static_cast<unsigned char>(c) < 0x20 || static_cast<unsigned char>(c) > 0x7e) c = '?';
+  }
+  if (message.size() > 400) message = message.substr(0, 400) + " ...";
   return message;
 }
 
@@ -110,6 +116,51 @@ void CheckStructuralKeywords(const std::filesystem::path& path) {
   long long axes[1000] = {0};
   bool sized = true;
   std::string bad;
+  // The tile-compression keywords of the current header: cfitsio does not take a header whose
+  // ZNAXIS, ZTILEn or ZCMPTYPE it cannot use as an image, and then says only that the file has
+  // no image (or fewer HDUs); so they are checked here, naming the HDU.
+  int hdu = 0;
+  bool zimage = false;
+  long long znaxis = -1;
+  long long zaxes[10] = {0}, ztiles[10] = {0};
+  std::string zcmptype, zquantiz;
+  auto check_compressed = [&]() -> std::string {
+    if (!zimage) return "";
+    const std::string where = " (HDU " + std::to_string(hdu) + ", a tile-compressed image)";
+    if (znaxis < 1 || znaxis > 6) {
+      return "ZNAXIS = " + std::to_string(znaxis) + ", expected 1 to 6" + where;
+    }
+    // One table row per tile: cfitsio refuses the HDU otherwise (a tile larger than the image
+    // is allowed: it is cut to the image, as HCOMPRESS files have).
+    long long tiles = 1;
+    std::string sizes;
+    for (long long i = 1; i <= znaxis; ++i) {
+      const long long tile = ztiles[i] > 0 ? ztiles[i] : (i == 1 ? zaxes[1] : 1);
+      if (zaxes[i] < 1 || tile < 1) return "";  // reported by the >= 1 check, or by cfitsio
+      tiles *= (zaxes[i] + tile - 1) / tile;
+      sizes += (sizes.empty() ? "" : ", ") + std::string("ZNAXIS") + std::to_string(i) + " = " +
+               std::to_string(zaxes[i]) + " and ZTILE" + std::to_string(i) + " = " +
+               std::to_string(tile);
+    }
+    if (axes[2] != tiles) {
+      return "the tile table has " + std::to_string(axes[2]) + " rows, but " + sizes + " give " +
+             std::to_string(tiles) + " tiles (one row per tile expected)" + where;
+    }
+    static const char* const kKnown[] = {"RICE_1", "RICE_ONE", "GZIP_1", "GZIP_2", "PLIO_1",
+                                         "HCOMPRESS_1", "BZIP2_1", "NOCOMPRESS"};
+    if (std::none_of(std::begin(kKnown), std::end(kKnown),
+                     [&](const char* k) { return zcmptype == k; })) {
+      return "ZCMPTYPE = '" + zcmptype.substr(0, 20) +
+             "' is not a tile compression (RICE_1, GZIP_1, GZIP_2, PLIO_1, HCOMPRESS_1, "
+             "BZIP2_1 or NOCOMPRESS)" + where;
+    }
+    if (!zquantiz.empty() && zquantiz != "NO_DITHER" && zquantiz != "SUBTRACTIVE_DITHER_1" &&
+        zquantiz != "SUBTRACTIVE_DITHER_2" && zquantiz != "NONE") {
+      return "ZQUANTIZ = '" + zquantiz.substr(0, 24) +
+             "', expected NO_DITHER, SUBTRACTIVE_DITHER_1, SUBTRACTIVE_DITHER_2 or NONE" + where;
+    }
+    return "";
+  };
   auto data_blocks = [&]() -> long long {
     if (!sized || naxis < 0 || naxis > 999 || bitpix == 0) return -1;
     long long values = naxis > 0 ? 1 : 0;
@@ -155,14 +206,16 @@ void CheckStructuralKeywords(const std::filesystem::path& path) {
       while (!key.empty() && key.back() == ' ') key.pop_back();
       if (key == "END") {
         in_header = false;
+        bad = check_compressed();
         break;
       }
+      const std::string in_hdu = " (HDU " + std::to_string(std::max(hdu, 1)) + ")";
       if (card[8] == '=' && StructuralKey(key) && !PlainNumber(std::string(card + 10, 70))) {
-        bad = key + " = '" + std::string(card + 10, 20) + "' is not a number";
+        bad = key + " = '" + std::string(card + 10, 20) + "' is not a number" + in_hdu;
       } else if (card[8] == '=' && (key.rfind("ZTILE", 0) == 0 || key.rfind("ZNAXIS", 0) == 0) &&
                  key != "ZNAXIS" && std::strtod(card + 10, nullptr) < 1) {
         // cfitsio divides by tile sizes while opening (an FPE for ZTILEn = 0).
-        bad = key + " = '" + std::string(card + 10, 20) + "' must be >= 1";
+        bad = key + " = '" + std::string(card + 10, 20) + "' must be >= 1" + in_hdu;
       } else if (card[8] == '=') {
         // The size of the data that follows (these are plain numbers when they get here).
         const std::string value(card + 10, 70);
@@ -172,6 +225,27 @@ void CheckStructuralKeywords(const std::filesystem::path& path) {
         const long long n = whole ? static_cast<long long>(number) : 0;
         if (key == "XTENSION" || key == "SIMPLE") {
           bitpix = 0, naxis = -1, pcount = 0, gcount = 1, sized = true;
+          ++hdu;
+          zimage = false, znaxis = -1, zcmptype.clear(), zquantiz.clear();
+          std::fill(std::begin(zaxes), std::end(zaxes), 0);
+          std::fill(std::begin(ztiles), std::end(ztiles), 0);
+        } else if (key == "ZIMAGE") {
+          zimage = value.find_first_not_of(' ') != std::string::npos &&
+                   value[value.find_first_not_of(' ')] == 'T';
+        } else if (key == "ZNAXIS") {
+          znaxis = whole ? n : -1;
+        } else if (key == "ZCMPTYPE" || key == "ZQUANTIZ") {
+          std::string& text = key == "ZCMPTYPE" ? zcmptype : zquantiz;
+          const size_t open = value.find('\''), close = value.find('\'', open + 1);
+          text = open != std::string::npos && close != std::string::npos
+                     ? value.substr(open + 1, close - open - 1)
+                     : "?";
+          while (!text.empty() && text.back() == ' ') text.pop_back();
+          for (char& c : text) c = static_cast<char>(std::toupper(static_cast<unsigned char>(c)));
+        } else if ((key.rfind("ZNAXIS", 0) == 0 || key.rfind("ZTILE", 0) == 0) &&
+                   key.size() == (key[1] == 'N' ? 7u : 6u) && key.back() >= '1' &&
+                   key.back() <= '9') {
+          (key[1] == 'N' ? zaxes : ztiles)[key.back() - '0'] = whole ? n : 0;
         } else if (key == "BITPIX") {
           bitpix = n, sized = sized && whole;
         } else if (key == "NAXIS") {
@@ -289,8 +363,15 @@ void MoveToImageHdu(const FitsFile& file, int hdu) {
     ImageGeometry g = GetGeometry(file);
     if (g.naxis >= 2 && g.naxes[0] > 0 && g.naxes[1] > 0) return;
   }
+  // An HDU after the last one cfitsio counted that it cannot read: say why.
+  std::string unreadable;
+  if (Cfitsio().fits_movabs_hdu(file.get(), count + 1, &type, &status) &&
+      status != END_OF_FILE) {
+    unreadable = "; HDU " + std::to_string(count + 1) + " cannot be read: cfitsio: " +
+                 FitsMessage(status);
+  }
   throw InputError(file.path().string() + ": no HDU holds a 2-D image (" +
-                   std::to_string(count) + " HDUs)");
+                   std::to_string(count) + " HDUs)" + unreadable);
 }
 
 std::string Unquote(const std::string& text) {

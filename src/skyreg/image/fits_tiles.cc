@@ -52,7 +52,15 @@ std::string UpperCase(std::string s) {
 // Reads of the compressed table's header and columns; every error names the file.
 class TileTable {
  public:
-  TileTable(fitsfile* fptr, const std::filesystem::path& path) : fptr_(fptr), path_(path) {}
+  TileTable(fitsfile* fptr, const std::filesystem::path& path)
+      : fptr_(fptr), path_(path), where_(Where(fptr, path)) {}
+
+  // "<path> (HDU n)": messages name the file and the HDU (HDUposition is cfitsio's 0-based
+  // current HDU, a public field of fitsfile).
+  static std::string Where(fitsfile* fptr, const std::filesystem::path& path) {
+    return path.string() + " (HDU " + std::to_string(fptr->HDUposition + 1) + ")";
+  }
+  const std::string& where() const { return where_; }
 
   const std::filesystem::path& path() const { return path_; }
 
@@ -65,7 +73,7 @@ class TileTable {
       Cfitsio().fits_clear_errmsg();
       return std::nullopt;
     }
-    SKYREG_REQUIRE(status == 0, path_.string() << ": tile-compressed image: " << key
+    SKYREG_REQUIRE(status == 0, where_ << ": tile-compressed image: " << key
                                                << " is not an integer");
     return value;
   }
@@ -123,12 +131,13 @@ class TileTable {
   fitsfile* get() const { return fptr_; }
   [[noreturn]] void Fail(const std::string& what) const {
     Cfitsio().fits_clear_errmsg();
-    throw InputError(path_.string() + ": corrupt tile-compressed image: " + what);
+    throw InputError(where_ + ": corrupt tile-compressed image: " + what);
   }
 
  private:
   fitsfile* fptr_;
   const std::filesystem::path& path_;
+  std::string where_;
 };
 
 // Every descriptor of every variable-length column inside the heap (PCOUNT bytes): cfitsio
@@ -262,7 +271,7 @@ bool RiceTileIsSafe(const unsigned char* c, size_t size, long long nx, long long
 
 void CheckCompressedImage(fitsfile* fptr, const std::filesystem::path& path) {
   const TileTable table(fptr, path);
-  const std::string name = path.string() + ": tile-compressed image";
+  const std::string name = table.where() + ": tile-compressed image";
   const std::string type = UpperCase(table.String("ZCMPTYPE").value_or(""));
   enum class Codec { kRice, kGzip, kNone } codec = Codec::kNone;
   if (type == "RICE_1" || type == "RICE_ONE") {
