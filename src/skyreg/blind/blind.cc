@@ -14,6 +14,7 @@
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/identify/chance.h"
 #include "skyreg/identify/point_index.h"
+#include "skyreg/identify/refit.h"
 #include "skyreg/identify/verify.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
@@ -182,100 +183,21 @@ class Solver {
     }
   }
 
-  // Gauss-Newton (Levenberg-Marquardt damped) on rotation, log focal and optionally k1.
-  // Robust (Cauchy weights of scale robust_px, iteratively reweighted) when robust_px > 0.
-  // Returns the robust rms residual (identify's rule, RobustRmsFromNormsPx).
-  // Written by hand in the first implementation (4-5 parameters, numeric Jacobian, a few
-  // hundred refits per unidentifiable field); it is the last copy of issue 23 section 1:
-  // the refit of a hypothesis's free intrinsics belongs in identify/verify.h on Ceres
-  // (calibrate/'s least-squares core), with the cost per hypothesis measured on a quiet machine.
+  // The one refit of identification (identify/refit.h: Ceres, rotation, focal scale and
+  // optionally k1, Cauchy's loss of scale robust_px when > 0) on the matched pairs; returns
+  // the robust rms residual (identify's rule, RobustRmsFromNormsPx).
   double Refit(const std::vector<Projected>& proj, const std::vector<Pair>& pairs, Matrix3d& rot,
-               Intrinsics& cam, bool fit_k1, double robust_px) const {
-    if (pairs.empty()) return 0;
-    const int np = fit_k1 ? 5 : 4;
-    std::vector<double> weight(pairs.size(), 1.0);
-    auto raw = [&](const Matrix3d& r, const Intrinsics& c, size_t k) {
-      Vector2d uv;
-      if (!Project(c, r * proj[pairs[k].proj].dir, uv)) uv = Vector2d(1e6, 1e6);
-      return Vector2d(uv - obs_[pairs[k].obs]);
-    };
-    auto reweight = [&](const Matrix3d& r, const Intrinsics& c) {
-      if (robust_px <= 0) return;
-      for (size_t k = 0; k < pairs.size(); ++k) {
-        const double e = raw(r, c, k).norm() / robust_px;
-        weight[k] = 1.0 / std::sqrt(1.0 + e * e);
-      }
-    };
-    auto residuals = [&](const Matrix3d& r, const Intrinsics& c, Eigen::VectorXd& out) {
-      out.resize(2 * pairs.size());
-      for (size_t k = 0; k < pairs.size(); ++k) out.segment<2>(2 * k) = weight[k] * raw(r, c, k);
-    };
-    reweight(rot, cam);
-    auto apply = [&](const Eigen::VectorXd& x, Matrix3d& r, Intrinsics& c) {
-      const Vector3d w = x.head<3>();
-      const double angle = w.norm();
-      if (angle > 0) r = Eigen::AngleAxisd(angle, w / angle).toRotationMatrix() * r;
-      const double scale = std::exp(x[3]);  // fx, fy together: parity and aspect kept
-      c.fx *= scale;
-      c.fy *= scale;
-      if (fit_k1) c.k1 += x[4];
-    };
-    Eigen::VectorXd res;
-    residuals(rot, cam, res);
-    double cost = res.squaredNorm();
-    double mu = 1e-4;
-    for (int iter = 0; iter < 12; ++iter) {
-      if (robust_px > 0 && iter > 0) {
-        reweight(rot, cam);
-        residuals(rot, cam, res);
-        cost = res.squaredNorm();
-      }
-      Eigen::MatrixXd jac(res.size(), np);
-      const double steps[5] = {1e-7, 1e-7, 1e-7, 1e-7, 1e-6};
-      for (int p = 0; p < np; ++p) {
-        Eigen::VectorXd x = Eigen::VectorXd::Zero(np), rp, rm;
-        Matrix3d r1 = rot, r2 = rot;
-        Intrinsics c1 = cam, c2 = cam;
-        x[p] = steps[p];
-        apply(x, r1, c1);
-        x[p] = -steps[p];
-        apply(x, r2, c2);
-        residuals(r1, c1, rp);
-        residuals(r2, c2, rm);
-        jac.col(p) = (rp - rm) / (2 * steps[p]);
-      }
-      const Eigen::MatrixXd jtj = jac.transpose() * jac;
-      const Eigen::VectorXd jtr = jac.transpose() * res;
-      bool improved = false;
-      for (int tries = 0; tries < 4 && !improved; ++tries) {
-        Eigen::MatrixXd a = jtj;
-        for (int p = 0; p < np; ++p) a(p, p) += mu * (jtj(p, p) + 1e-12);
-        const Eigen::VectorXd dx = a.ldlt().solve(-jtr);
-        if (!dx.allFinite()) break;
-        Matrix3d r1 = rot;
-        Intrinsics c1 = cam;
-        apply(dx, r1, c1);
-        Eigen::VectorXd res1;
-        residuals(r1, c1, res1);
-        const double cost1 = res1.squaredNorm();
-        if (cost1 < cost) {
-          rot = r1;
-          cam = c1;
-          res = res1;
-          const double gain = cost - cost1;
-          cost = cost1;
-          mu = std::max(1e-8, mu * 0.3);
-          improved = true;
-          if (gain < 1e-6 * cost && robust_px <= 0) iter = 99;
-        } else {
-          mu *= 10;
-        }
-      }
-      if (!improved) break;
+               Intrinsics& cam, bool fit_k1, double robust_px) {
+    refit_dir_.clear();
+    refit_uv_.clear();
+    for (const Pair& p : pairs) {
+      refit_dir_.push_back(proj[p.proj].dir);
+      refit_uv_.push_back(obs_[p.obs]);
     }
-    std::vector<double> abs_res(pairs.size());
-    for (size_t k = 0; k < pairs.size(); ++k) abs_res[k] = raw(rot, cam, k).norm();
-    return identify_internal::RobustRmsFromNormsPx(std::move(abs_res));
+    identify_internal::RefitOptions refit;
+    refit.fit_k1 = fit_k1;
+    refit.robust_px = robust_px;
+    return identify_internal::RefitCamera(refit_dir_, refit_uv_, &rot, &cam, refit);
   }
 
   void Verify(const identify_internal::Hypothesis& h) {
@@ -504,6 +426,8 @@ class Solver {
   identify_internal::PointIndex<2> obs_index_;  // observed pixels
   std::vector<uint32_t> near_;                   // scratch of Match
   std::vector<uint8_t> used_;
+  std::vector<Vector3d> refit_dir_;  // scratch of Refit
+  std::vector<Vector2d> refit_uv_;
 };
 
 }  // namespace

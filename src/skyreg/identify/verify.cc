@@ -5,7 +5,7 @@
 #include <utility>
 
 #include "skyreg/identify/chance.h"
-#include "skyreg/identify/wahba.h"
+#include "skyreg/identify/refit.h"
 #include "skyreg/util/median.h"
 #include "skyreg/util/timer.h"
 
@@ -107,43 +107,15 @@ IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, dou
 }
 
 void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* m) {
-  const NominalCamera& camera = field.camera();
-  const std::vector<Eigen::Vector2d>& obs_uv = field.observed_uv_px();
-  Intrinsics& k = m->camera;
-  const int parity = k.Parity();
-  const auto params = k.Params();  // distortion and principal point, held
-  std::vector<Eigen::Vector3d> a(pairs.size()), b(pairs.size());
-  for (size_t i = 0; i < pairs.size(); ++i) b[i] = field.reference_dir_in_cam(pairs[i].reference);
-  for (int iteration = 0; iteration < 3; ++iteration) {
-    for (size_t i = 0; i < pairs.size(); ++i) a[i] = field.ObservedDir(pairs[i].observed, *m);
-    m->ref_cam_from_obs_cam = SolveWahba(a, b);
-    // Given the rotation, the focal scale s is linear: u - cx = s * parity * fx_nominal * xd,
-    // v - cy = s * fy_nominal * yd, (xd, yd) the distorted normalised coordinates.
-    double num = 0, den = 0;
-    for (const StarPair& p : pairs) {
-      const Eigen::Vector3d c =
-          m->ref_cam_from_obs_cam.transpose() * field.reference_dir_in_cam(p.reference);
-      double gx = 0, gy = 0;
-      if (k.HasDistortion()) {
-        double xd = 0, yd = 0;
-        DistortNormalized(params.data(), c.x() / c.z(), c.y() / c.z(), &xd, &yd);
-        gx = parity * camera.fx_px * xd;
-        gy = camera.fy_px * yd;
-      } else {
-        gx = parity * camera.fx_px * c.x() / c.z();
-        gy = camera.fy_px * c.y() / c.z();
-      }
-      num += gx * (obs_uv[p.observed].x() - k.cx) + gy * (obs_uv[p.observed].y() - k.cy);
-      den += gx * gx + gy * gy;
-    }
-    if (den > 0) {
-      const double scale = num / den;
-      k.fx = parity * (scale * camera.fx_px);
-      k.fy = scale * camera.fy_px;
-    }
+  std::vector<Eigen::Vector3d> reference_dir(pairs.size());
+  std::vector<Eigen::Vector2d> observed_uv(pairs.size());
+  for (size_t i = 0; i < pairs.size(); ++i) {
+    reference_dir[i] = field.reference_dir_in_cam(pairs[i].reference);
+    observed_uv[i] = field.observed_uv_px()[pairs[i].observed];
   }
-  for (size_t i = 0; i < pairs.size(); ++i) a[i] = field.ObservedDir(pairs[i].observed, *m);
-  m->ref_cam_from_obs_cam = SolveWahba(a, b);
+  Eigen::Matrix3d obs_cam_from_ref_cam = m->ref_cam_from_obs_cam.transpose();
+  RefitCamera(reference_dir, observed_uv, &obs_cam_from_ref_cam, &m->camera);
+  m->ref_cam_from_obs_cam = obs_cam_from_ref_cam.transpose();
 }
 
 double RmsResidualPx(const StarField& field, const std::vector<StarPair>& pairs, const Alignment& a) {

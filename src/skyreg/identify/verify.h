@@ -7,7 +7,7 @@
 //   MatchGated           one-to-one gated nearest-neighbour matching (eq. 23 with unit vectors);
 //   ChanceTest           the match count against random positions (chance.h: the one
 //                        false-positive argument, shared with blind identification);
-//   RefitAlignment       rotation + focal scale least squares over matched pairs;
+//   RefitAlignment       rotation + focal scale least squares over matched pairs (refit.h);
 //   RobustRmsResidualPx  the rms residual from the median (sets the second gate).
 // All work on ranks of a StarField (hypothesis.h) and on observed-image pixels, through the
 // alignment's full camera (camera/intrinsics.h: a hypothesis may carry distortion).
@@ -60,9 +60,9 @@ int CountReferenceInImage(const StarField& field, const Alignment& alignment);
 // left 0 for the caller. Shared with any identifier that verifies a matching pass this way.
 IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, double density_per_px2);
 
-// Rotation + focal scale least squares over `pairs` (alternating Wahba and the linear scale of
-// fx and fy against the nominal camera, three rounds, then a last Wahba); parity, principal
-// point and distortion of a->camera held. Needs >= 2 pairs with distinct directions.
+// Rotation + focal scale least squares over `pairs` in observed pixels: identification's one
+// refit (refit.h, Ceres LM, no robust loss, k1 held); parity, principal point and distortion
+// of a->camera held. Needs >= 2 pairs in front of the camera (else a is unchanged).
 void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* a);
 
 // RMS of |predicted - observed| over the pairs, pixels (0 when none is in front).
