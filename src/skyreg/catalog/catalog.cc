@@ -29,6 +29,7 @@ constexpr FormatName kFormatNames[] = {
     {CatalogFormat::kKStarsBinary, "kstars-binary"}, {CatalogFormat::kHipparcosMain, "hip1"},
     {CatalogFormat::kHipparcos2, "hip2"},     {CatalogFormat::kTycho2, "tycho2"},
     {CatalogFormat::kCsv, "csv"},      {CatalogFormat::kStellarium, "stellarium"},
+    {CatalogFormat::kAstrometryNetIndex, "anindex"},
 };
 
 bool AllDigits(std::string_view text) {
@@ -64,7 +65,8 @@ std::string ReadPrefix(const std::filesystem::path& path, size_t max_bytes) {
   return buf;
 }
 
-std::string MagBand(CatalogFormat format, const std::vector<Star>& stars) {
+std::string MagBand(CatalogFormat format, const std::vector<Star>& stars,
+                    const std::filesystem::path& path) {
   switch (format) {
     case CatalogFormat::kKStarsText:
     case CatalogFormat::kKStarsBinary:
@@ -76,6 +78,8 @@ std::string MagBand(CatalogFormat format, const std::vector<Star>& stars) {
       return "Hp";
     case CatalogFormat::kCsv:
       return !stars.empty() && stars.front().source == "gaia" ? "G" : "mag";
+    case CatalogFormat::kAstrometryNetIndex:
+      return AstrometryNetIndexBand(path);
     case CatalogFormat::kAuto:
       break;
   }
@@ -98,6 +102,8 @@ std::vector<Star> ReadStars(const std::filesystem::path& path, CatalogFormat for
       return ReadStarCsv(path);
     case CatalogFormat::kStellarium:
       return ReadStellarium(path);
+    case CatalogFormat::kAstrometryNetIndex:
+      return ReadAstrometryNetIndex(path);
     case CatalogFormat::kAuto:
       break;
   }
@@ -126,13 +132,21 @@ CatalogFormat ParseCatalogFormat(std::string_view name) {
 
 CatalogFormat DetectCatalogFormat(const std::filesystem::path& path) {
   if (std::filesystem::is_directory(path)) {
-    SKYREG_REQUIRE(!StellariumFiles(path).empty(),
+    if (!StellariumFiles(path).empty()) return CatalogFormat::kStellarium;
+    SKYREG_REQUIRE(!AstrometryNetIndexFile(path).empty(),
                    path.string() << ": a directory, and it holds no Stellarium stars_*.cat "
-                                    "files; --catalog takes a catalogue file or such a directory");
-    return CatalogFormat::kStellarium;
+                                    "files and no astrometry.net index files; --catalog takes a "
+                                    "catalogue file or such a directory");
+    return CatalogFormat::kAstrometryNetIndex;
   }
   const std::string head = ReadPrefix(path, 1 << 16);
   SKYREG_REQUIRE(!head.empty(), path.string() << ": empty file, not a star catalogue");
+  if (head.compare(0, 9, "SIMPLE  =") == 0) {
+    SKYREG_REQUIRE(IsAstrometryNetIndex(path),
+                   path.string() << ": a FITS file without an astrometry.net star kd-tree; the "
+                                    "FITS catalogues skyreg reads are astrometry.net index files");
+    return CatalogFormat::kAstrometryNetIndex;
+  }
   if (head.size() >= 32 && IsStellariumMagic(head)) return CatalogFormat::kStellarium;
   if (head.size() >= 129 && head.compare(0, 6, "KStars") == 0 &&
       ((head[124] == 'S' && head[125] == 'K') || (head[124] == 'K' && head[125] == 'S'))) {
@@ -181,8 +195,8 @@ CatalogFormat DetectCatalogFormat(const std::filesystem::path& path) {
                                "line: '"
                             << first.substr(0, 60)
                             << "'); expected KStars stars.dat/namedstars.dat, CDS hip_main.dat, "
-                               "hip2.dat, Tycho-2 catalog.dat, Stellarium stars_*.cat, or CSV with "
-                               "ra,dec,mag header");
+                               "hip2.dat, Tycho-2 catalog.dat, Stellarium stars_*.cat, an astrometry.net "
+                               "index file, or CSV with ra,dec,mag header");
 }
 
 std::string CatalogInfo::BriefReport() const {
@@ -270,7 +284,7 @@ Catalog LoadCatalog(const std::filesystem::path& path, CatalogFormat format) {
   CatalogInfo info;
   info.path = path.string();
   info.format = format;
-  info.mag_band = MagBand(format, stars);
+  info.mag_band = MagBand(format, stars, path);
   Catalog catalog(std::move(stars), std::move(info));
   catalog.info_.load_ms = watch.ElapsedMs();
   return catalog;
@@ -304,7 +318,7 @@ Catalog LoadCatalogCached(const std::filesystem::path& path, CatalogFormat forma
   }
   if (std::filesystem::exists(cache_path)) status = "rebuilt: " + reason;
   std::vector<Star> stars = ReadStars(path, format);
-  const std::string band = MagBand(format, stars);
+  const std::string band = MagBand(format, stars, path);
   std::string image = catalog_internal::BuildCatalogImage(std::move(stars), key, band);
   try {
     WriteFileAtomically(cache_path, image);

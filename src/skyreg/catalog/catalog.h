@@ -36,6 +36,12 @@
 //                  parallax for Hipparcos stars; id "HIP <n>" or "STL J<hhmmss.ss><sddmmss.s>";
 //                  proper motions from hip_pm.dat beside the files for HIP stars (the files'
 //                  own values are defective, see stellarium_reader.cc), decoded otherwise.
+//   kAstrometryNetIndex  astrometry.net index files (readers.h ReadAstrometryNetIndex): one
+//                  file, or a directory (the file with the most stars). Debian's
+//                  astrometry-data-tycho2 index-tycho2-07 holds 1,871,011 Tycho-2 stars, VT
+//                  0.1..15.2, at most 10 per 22.5' healpix cell (about 45 per square degree
+//                  wherever Tycho-2 has them); positions J2000.0 with no proper motion (the
+//                  index has none), mag = the tag-along VT; id "AN <INDEXID> #<row>".
 //   kCsv           CSV with a header row, names case-insensitive: ra, dec (deg), mag required;
 //                  pmra, pmdec (mas/yr, pmra includes cos dec), parallax (mas), id, name, bv,
 //                  epoch optional. Gaia archive names are accepted: phot_g_mean_mag for mag,
@@ -85,9 +91,10 @@ enum class CatalogFormat {
   kTycho2,         // CDS I/259 catalog.dat
   kCsv,            // CSV with a header row
   kStellarium,     // Stellarium stars_*.cat (one file, or a directory of them)
+  kAstrometryNetIndex,  // astrometry.net index file(s) (FITS star kd-tree + tag-along mags)
 };
 
-// "auto", "kstars", "kstars-binary", "hip1", "hip2", "tycho2", "csv", "stellarium".
+// "auto", "kstars", "kstars-binary", "hip1", "hip2", "tycho2", "csv", "stellarium", "anindex".
 std::string_view CatalogFormatName(CatalogFormat format);
 // Inverse of CatalogFormatName; throws InputError listing the accepted names.
 CatalogFormat ParseCatalogFormat(std::string_view name);

@@ -208,6 +208,9 @@ std::vector<std::filesystem::path> CatalogSourceFiles(const std::filesystem::pat
       files = StellariumFiles(path);
       if (!files.empty()) files.push_back(files.front().parent_path() / "hip_pm.dat");
       break;
+    case CatalogFormat::kAstrometryNetIndex:
+      files = {AstrometryNetIndexFile(path)};
+      break;
     default:
       files = {path};
   }

@@ -44,6 +44,22 @@ std::vector<std::filesystem::path> StellariumFiles(const std::filesystem::path& 
 // True when `head` starts with a Stellarium star-file magic number.
 bool IsStellariumMagic(std::string_view head);
 
+// An astrometry.net index file (FITS: the star kd-tree and the tag-along magnitudes; Debian
+// astrometry-data-tycho2: /usr/share/astrometry/index-tycho2-NN.*.fits), or a directory of them,
+// of which the file with the most stars is read (the finest-scale index holds the others'
+// stars). Positions as the index holds them (Tycho-2: mean positions at J2000.0), no proper
+// motion (the index carries none); mag from the tag-along column (MAG_VT for Tycho-2); id
+// "AN <INDEXID> #<row>".
+std::vector<Star> ReadAstrometryNetIndex(const std::filesystem::path& path);
+// The file ReadAstrometryNetIndex reads for `path`: path itself for a file; for a directory its
+// index file with the most stars (empty when there is none).
+std::filesystem::path AstrometryNetIndexFile(const std::filesystem::path& path);
+// The band of the magnitudes ReadAstrometryNetIndex takes from `path`: "VT" for MAG_VT, "G" for
+// MAG_G or PHOT_G_MEAN_MAG, "V" for MAG_V, else the column's name.
+std::string AstrometryNetIndexBand(const std::filesystem::path& path);
+// True when `path` is a FITS file with an astrometry.net star kd-tree.
+bool IsAstrometryNetIndex(const std::filesystem::path& path);
+
 namespace catalog_internal {
 
 // Splits a whole file into lines (without "\n" or "\r\n"); `text` must outlive the views.

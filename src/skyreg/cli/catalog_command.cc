@@ -68,13 +68,13 @@ nlohmann::json StarJson(const Star& s, uint32_t index, double distance_deg) {
 
 void AddCatalogOptions(CLI::App* sub, CatalogArgs& args) {
   CLI::Option* catalog = sub->add_option("--catalog", args.catalog_path,
-                  "Catalogue file, or a directory of Stellarium stars_*.cat files (default: the "
-                  "KStars stars.dat of kstars-data)")
+                  "Catalogue file, or a directory of Stellarium stars_*.cat files or of "
+                  "astrometry.net index files (default: the KStars stars.dat of kstars-data)")
       ->check(NonEmpty());
   // --format describes the --catalog file: alone it would be silently ignored, so it needs one.
   sub->add_option("--format", args.format,
                   "Format of the --catalog file: auto, kstars, kstars-binary, hip1, hip2, tycho2, "
-                  "csv or stellarium (default auto)")
+                  "csv, stellarium or anindex (default auto)")
       ->needs(catalog);
   sub->add_flag("--json", args.json, "Print JSON instead of text");
 }

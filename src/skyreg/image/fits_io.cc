@@ -12,6 +12,7 @@
 #include <cstdint>
 #include <cstdlib>
 #include <cstring>
+#include <limits>
 #include <type_traits>
 #include <vector>
 
@@ -630,15 +631,14 @@ std::optional<bool> FitsHeader::GetBool(const std::string& key) const {
   return std::nullopt;
 }
 
-FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
-  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
-  FitsFile file = FitsFile::OpenRead(path);
-  MoveToImageHdu(file, hdu);
+namespace {
+// The keywords of the current HDU of `file`.
+FitsHeader CurrentHeader(const FitsFile& file) {
   int status = 0;
   int count = 0;
   int more = 0;
   if (Cfitsio().fits_get_hdrspace(file.get(), &count, &more, &status)) {
-    ThrowFits(path, "cannot read the header", status);
+    ThrowFits(file.path(), "cannot read the header", status);
   }
   std::vector<FitsKeyword> keywords;
   keywords.reserve(count);
@@ -647,7 +647,7 @@ FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
     char value[FLEN_VALUE] = {0};
     char comment[FLEN_COMMENT] = {0};
     if (Cfitsio().fits_read_keyn(file.get(), i, name, value, comment, &status)) {
-      ThrowFits(path, "cannot read header card " + std::to_string(i), status);
+      ThrowFits(file.path(), "cannot read header card " + std::to_string(i), status);
     }
     FitsKeyword k;
     k.key = name;
@@ -657,6 +657,100 @@ FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
     keywords.push_back(std::move(k));
   }
   return FitsHeader(std::move(keywords));
+}
+}  // namespace
+
+FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu) {
+  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
+  FitsFile file = FitsFile::OpenRead(path);
+  MoveToImageHdu(file, hdu);
+  return CurrentHeader(file);
+}
+
+std::vector<FitsHduInfo> ReadFitsHdus(const std::filesystem::path& path) {
+  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
+  FitsFile file = FitsFile::OpenRead(path);
+  std::error_code error;
+  const long long file_bytes = static_cast<long long>(std::filesystem::file_size(path, error));
+  int status = 0;
+  int count = 0;
+  if (Cfitsio().fits_get_num_hdus(file.get(), &count, &status)) {
+    ThrowFits(path, "cannot count HDUs", status);
+  }
+  std::vector<FitsHduInfo> hdus;
+  for (int i = 1; i <= count; ++i) {
+    int type = 0;
+    if (Cfitsio().fits_movabs_hdu(file.get(), i, &type, &status)) {
+      ThrowFits(path, "cannot move to HDU " + std::to_string(i), status);
+    }
+    FitsHduInfo info;
+    info.hdu = i;
+    info.binary_table = type == BINARY_TBL;
+    info.header = CurrentHeader(file);
+    long long head_start = 0, data_start = 0, data_end = 0;
+    if (Cfitsio().fits_get_hduaddrll(file.get(), &head_start, &data_start, &data_end, &status)) {
+      ThrowFits(path, "cannot locate the data of HDU " + std::to_string(i), status);
+    }
+    info.data_offset = data_start;
+    if (info.binary_table) {
+      const long long row = info.header.GetInt("NAXIS1").value_or(-1);
+      const long long rows = info.header.GetInt("NAXIS2").value_or(-1);
+      SKYREG_REQUIRE(row >= 0 && rows >= 0 && (row == 0 || rows <= (1LL << 50) / row),
+                     path.string() << ": HDU " << i << ": binary table of bad size NAXIS1 " << row
+                                   << " x NAXIS2 " << rows);
+      info.data_bytes = row * rows;
+    } else {
+      info.data_bytes = std::max(0LL, data_end - data_start);
+    }
+    SKYREG_REQUIRE(file_bytes < 0 || info.data_offset + info.data_bytes <= file_bytes,
+                   path.string() << ": HDU " << i << ": its data (" << info.data_bytes
+                                 << " bytes at offset " << info.data_offset
+                                 << ") runs past the end of the file (" << file_bytes
+                                 << " bytes): truncated");
+    hdus.push_back(std::move(info));
+  }
+  return hdus;
+}
+
+std::vector<double> ReadFitsColumn(const std::filesystem::path& path, int hdu,
+                                   const std::string& column, long long max_rows) {
+  SKYREG_REQUIRE(std::filesystem::exists(path), path.string() << ": no such file");
+  FitsFile file = FitsFile::OpenRead(path);
+  const std::string where = path.string() + ": HDU " + std::to_string(hdu);
+  int status = 0;
+  int type = 0;
+  if (Cfitsio().fits_movabs_hdu(file.get(), hdu, &type, &status)) {
+    ThrowFits(path, "cannot move to HDU " + std::to_string(hdu), status);
+  }
+  SKYREG_REQUIRE(type == BINARY_TBL, where << " is not a binary table");
+  std::string name = column;  // fits_get_colnum wants a writable template
+  int number = 0;
+  if (Cfitsio().fits_get_colnum(file.get(), CASEINSEN, name.data(), &number, &status)) {
+    throw InputError(where + ": no column '" + column + "'");
+  }
+  int code = 0;
+  long long repeat = 0, width = 0;
+  if (Cfitsio().fits_get_coltypell(file.get(), number, &code, &repeat, &width, &status)) {
+    ThrowFits(path, "cannot read the type of column '" + column + "'", status);
+  }
+  SKYREG_REQUIRE(code != TSTRING && code != TLOGICAL && code != TBIT && code > 0 && repeat == 1,
+                 where << ": column '" << column << "' is not a numeric scalar column (type "
+                       << code << ", repeat " << repeat << ")");
+  long long rows = 0;
+  if (Cfitsio().fits_get_num_rowsll(file.get(), &rows, &status)) {
+    ThrowFits(path, "cannot count the rows", status);
+  }
+  SKYREG_REQUIRE(rows >= 0 && rows <= max_rows,
+                 where << ": " << rows << " rows, more than the " << max_rows << " accepted");
+  std::vector<double> values(static_cast<size_t>(rows));
+  if (rows == 0) return values;
+  double null_value = std::numeric_limits<double>::quiet_NaN();
+  int any_null = 0;
+  if (Cfitsio().fits_read_col(file.get(), TDOUBLE, number, 1, 1, rows, &null_value, values.data(),
+                              &any_null, &status)) {
+    ThrowFits(path, "cannot read column '" + column + "'", status);
+  }
+  return values;
 }
 
 void WriteFits(const std::filesystem::path& path,

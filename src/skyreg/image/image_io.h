@@ -115,6 +115,29 @@ class FitsHeader {
 // image keywords there, with ZBITPIX/ZNAXISn describing the stored image).
 FitsHeader ReadFitsHeader(const std::filesystem::path& path, int hdu = 0);
 
+// FITS binary tables (star lists, astrometry.net index files).
+
+// One HDU as found in the file: its keywords and where its data lies.
+struct FitsHduInfo {
+  int hdu = 0;                 // 1-based
+  bool binary_table = false;   // XTENSION = 'BINTABLE'
+  FitsHeader header;           // its keywords, in file order
+  long long data_offset = 0;   // byte offset of the data (the main table of a binary table)
+  long long data_bytes = 0;    // bytes of the data: NAXIS1 x NAXIS2 for a binary table (the
+                               // heap excluded), checked to lie inside the file
+};
+
+// Every HDU of the file, in order. Throws InputError naming the file when it is not FITS or a
+// header cannot be read (the same structural checks as ReadImage before cfitsio opens it).
+std::vector<FitsHduInfo> ReadFitsHdus(const std::filesystem::path& path);
+
+// Column `column` (its TTYPE, case-insensitive) of binary-table HDU `hdu`, every row, converted
+// to double by cfitsio (TSCAL/TZERO applied; a null value is NaN). Throws InputError naming the
+// file, HDU and column when the HDU is not a binary table, the column is absent or not a
+// numeric scalar column, or the table has more than max_rows rows.
+std::vector<double> ReadFitsColumn(const std::filesystem::path& path, int hdu,
+                                   const std::string& column, long long max_rows);
+
 // ---------------------------------------------------------------------------------------------
 // FITS writing.
 
