@@ -5,11 +5,13 @@
 #include <cmath>
 #include <cstring>
 #include <numeric>
+#include <optional>
 #include <string>
 #include <utility>
 #include <vector>
 
 #include "skyreg/dropin/wcs_sky.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/util/cfitsio_api.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/output_file.h"
@@ -38,46 +40,28 @@ void Require(int status, const std::string& path, const std::string& what) {
   if (status != 0) throw InputError(path + ": " + what + " (cfitsio: " + FitsMessage(status) + ")");
 }
 
-// Moves to the first binary table; false when there is none or the primary HDU holds an image.
-bool FindTable(fitsfile* f, int* status) {
-  int n = 0, type = 0, naxis = 0;
-  if (Cfitsio().fits_get_num_hdus(f, &n, status) != 0) return false;
-  Cfitsio().fits_movabs_hdu(f, 1, &type, status);
-  Cfitsio().fits_get_img_dim(f, &naxis, status);
-  if (*status != 0 || naxis != 0) return false;
-  for (int hdu = 2; hdu <= n; ++hdu) {
-    if (Cfitsio().fits_movabs_hdu(f, hdu, &type, status) != 0) return false;
-    if (type == BINARY_TBL) return true;
+// The first binary table of a file whose primary HDU holds no image (image/'s FITS facade,
+// which checks the headers before cfitsio opens the file); null when there is none.
+const FitsHduInfo* FindTable(const std::vector<FitsHduInfo>& hdus) {
+  if (hdus.empty() || hdus.front().header.GetInt("NAXIS").value_or(-1) != 0) return nullptr;
+  for (const FitsHduInfo& h : hdus) {
+    if (h.binary_table) return &h;
+  }
+  return nullptr;
+}
+
+bool HasColumn(const FitsHduInfo& table, const std::string& name) {
+  std::string wanted = name;
+  std::transform(wanted.begin(), wanted.end(), wanted.begin(), ::toupper);
+  for (int i = 1; i <= 999; ++i) {
+    const std::optional<std::string> ttype = table.header.GetString("TTYPE" + std::to_string(i));
+    if (!ttype) break;
+    std::string t = *ttype;
+    std::transform(t.begin(), t.end(), t.begin(), ::toupper);
+    while (!t.empty() && t.back() == ' ') t.pop_back();
+    if (t == wanted) return true;
   }
   return false;
-}
-
-std::vector<double> ReadColumn(fitsfile* f, const std::string& path, const std::string& name, long long rows,
-                               bool required, bool* found) {
-  int status = 0, col = 0;
-  std::vector<char> key(name.begin(), name.end());
-  key.push_back('\0');
-  Cfitsio().fits_get_colnum(f, CASEINSEN, key.data(), &col, &status);
-  *found = status == 0;
-  if (!*found) {
-    if (required) throw InputError(path + ": the star table has no column " + name);
-    return {};
-  }
-  std::vector<double> values(static_cast<size_t>(rows));
-  if (rows > 0) {
-    int anynul = 0;
-    Cfitsio().fits_read_col(f, TDOUBLE, col, 1, 1, rows, nullptr, values.data(), &anynul, &status);
-    Require(status, path, "reading column " + name);
-  }
-  return values;
-}
-
-double ReadKey(fitsfile* f, const char* key) {
-  int status = 0;
-  double value = 0;
-  std::vector<char> k(key, key + std::strlen(key) + 1);
-  if (Cfitsio().fits_read_key(f, TDOUBLE, k.data(), &value, nullptr, &status) != 0) return 0;
-  return value;
 }
 
 // One FITS binary table of double (or int) columns, written through OutputFile.
@@ -134,35 +118,35 @@ void WriteTable(const std::string& path, const std::string& what, const std::vec
 
 bool IsStarTable(const std::string& path) {
   try {
-    FitsFile in;
-    int status = 0;
-    if (Cfitsio().fits_open_diskfile(&in.file, path.c_str(), READONLY, &status) != 0) return false;
-    return FindTable(in.file, &status);
+    return FindTable(ReadFitsHdus(path)) != nullptr;
   } catch (const InputError&) {
     return false;
   }
 }
 
 StarTable ReadStarTable(const std::string& path, const StarTableOptions& options) {
-  FitsFile in;
-  int status = 0;
-  Cfitsio().fits_open_diskfile(&in.file, path.c_str(), READONLY, &status);
-  Require(status, path, "cannot open the star table");
-  double primary_w = ReadKey(in.file, "IMAGEW"), primary_h = ReadKey(in.file, "IMAGEH");
-  if (!FindTable(in.file, &status)) throw InputError(path + ": no binary star table (X, Y) in the file");
-  long long rows = 0;
-  Cfitsio().fits_get_num_rowsll(in.file, &rows, &status);
-  Require(status, path, "reading the number of rows");
+  const std::vector<FitsHduInfo> hdus = ReadFitsHdus(path);
+  const FitsHduInfo* table = FindTable(hdus);
+  if (table == nullptr) throw InputError(path + ": no binary star table (X, Y) in the file");
+  const long long rows = table->header.GetInt("NAXIS2").value_or(0);
   SKYREG_REQUIRE(rows <= 10000000, path << ": " << rows << " stars: more than the 10,000,000 a star list may hold");
-  bool found = false;
-  const std::vector<double> x = ReadColumn(in.file, path, options.x_column, rows, true, &found);
-  const std::vector<double> y = ReadColumn(in.file, path, options.y_column, rows, true, &found);
-  bool has_flux = false;
-  std::vector<double> flux = ReadColumn(in.file, path, "FLUX", rows, false, &has_flux);
-  bool has_sort = false;
-  std::vector<double> sort_key;
-  if (!options.sort_column.empty()) sort_key = ReadColumn(in.file, path, options.sort_column, rows, true, &has_sort);
-  const double table_w = ReadKey(in.file, "IMAGEW"), table_h = ReadKey(in.file, "IMAGEH");
+  auto column = [&](const std::string& name, bool required) -> std::vector<double> {
+    if (!HasColumn(*table, name)) {
+      if (required) throw InputError(path + ": the star table has no column " + name);
+      return {};
+    }
+    return ReadFitsColumn(path, table->hdu, name, 10000000);
+  };
+  const std::vector<double> x = column(options.x_column, true);
+  const std::vector<double> y = column(options.y_column, true);
+  const std::vector<double> flux = column("FLUX", false);
+  const bool has_flux = !flux.empty();
+  const bool has_sort = !options.sort_column.empty();
+  const std::vector<double> sort_key = has_sort ? column(options.sort_column, true) : std::vector<double>{};
+  const double primary_w = hdus.front().header.GetDouble("IMAGEW").value_or(0);
+  const double primary_h = hdus.front().header.GetDouble("IMAGEH").value_or(0);
+  const double table_w = table->header.GetDouble("IMAGEW").value_or(0);
+  const double table_h = table->header.GetDouble("IMAGEH").value_or(0);
   StarTable t;
   t.width = options.width > 0 ? options.width : static_cast<int>(std::lround(table_w > 0 ? table_w : primary_w));
   t.height = options.height > 0 ? options.height : static_cast<int>(std::lround(table_h > 0 ? table_h : primary_h));
