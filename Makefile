@@ -28,10 +28,15 @@ bench: deps
 	@cmake --build build-bench -j $(JOBS)
 	@tools/run_benchmarks.sh build-bench
 
+# -O1 -g1 (line tables): half the compile time of -O2 -g under the sanitizers, reports keep
+# file:line. Tests labelled no_sanitizer (their time is a browser's or hundreds of process
+# starts, and every path they reach runs under the sanitizers in another test) are left out.
+ASAN_FLAGS = -O1 -g1 -DNDEBUG
 asan: deps
-	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_SANITIZE=ON >/dev/null
+	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_SANITIZE=ON \
+	  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(ASAN_FLAGS)" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$(ASAN_FLAGS)" >/dev/null
 	@cmake --build build-asan -j $(JOBS)
-	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS)
+	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS) -LE no_sanitizer
 
 # 25 s per target (half with a memory cap, half without): 23 targets ~ 10 min of fuzzing, a
 # CI-sized budget (docs/fuzzing.md). Not part of .ci/run: the test suite replays the corpora.

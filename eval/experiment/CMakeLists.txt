@@ -13,5 +13,7 @@ if(SKYREG_BUILD_TESTS)
   add_test(NAME PaperReport.QuickReportLoadsInChromium
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/paper_report/browser_test.py
                    $<TARGET_FILE:skyreg> ${CMAKE_CURRENT_BINARY_DIR}/paper_report_test)
-  set_tests_properties(PaperReport.QuickReportLoadsInChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # Left out of `make asan` (label no_sanitizer): 3 of its 4 minutes there are headless Chromium.
+  set_tests_properties(PaperReport.QuickReportLoadsInChromium PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 900
+                       LABELS no_sanitizer)
 endif()

@@ -65,7 +65,9 @@ if(SKYREG_BUILD_TESTS)
   # junk and -1 for counts (issue 25 section 3).
   add_test(NAME CliCommands.EveryNumericOptionIsStrict
            COMMAND /usr/bin/python3 ${CLI_CASES_PY} $<TARGET_FILE:skyreg> ${CLI_CASES_DIR} --check-strict-numbers)
-  set_tests_properties(CliCommands.EveryNumericOptionIsStrict PROPERTIES TIMEOUT 300)
+  # Left out of `make asan` (label no_sanitizer): ~600 process starts, 3 minutes there; the
+  # option parser runs under the sanitizers in every other CLI test.
+  set_tests_properties(CliCommands.EveryNumericOptionIsStrict PROPERTIES TIMEOUT 300 LABELS no_sanitizer)
   # The README's worked example, run as written (a file it names must be made by it).
   add_test(NAME Docs.ReadmeWorkedExampleRuns
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/readme_examples_test.py
