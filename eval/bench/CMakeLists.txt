@@ -1,14 +1,14 @@
 # The benchmark harness (issue 14): peer runners (solve-field, SEP), truth grids, astropy
 # scoring, and the `skyreg bench blind` run; eval/cli/bench_*_command.cc only parse and print.
 skyreg_add_library(bench
-  SRCS peer.cc score.cc wcs_check.cc blind_bench.cc blind_selftest.cc
+  SRCS peer.cc score.cc wcs_check.cc blind_bench.cc blind_selftest.cc floor_pass.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_simulate
        skyreg_blind skyreg_solve nlohmann_json::nlohmann_json Eigen3::Eigen
        skyreg_testing)  # synthetic fields and star lists (testing/), for bench detect and blind
 # The astropy scoring scripts are run from the source tree's tools/ (wcs_check.cc).
 target_compile_definitions(skyreg_bench PRIVATE SKYREG_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 target_include_directories(skyreg_bench PUBLIC ${PROJECT_SOURCE_DIR})  # "eval/bench/..."
-skyreg_add_test(bench_test SRCS score_test.cc peer_test.cc DEPS skyreg_bench skyreg_calibrate)
+skyreg_add_test(bench_test SRCS score_test.cc peer_test.cc floor_pass_test.cc DEPS skyreg_bench skyreg_calibrate)
 # `skyreg bench blind` on two simulated frames without the peer: table shape and verdicts
 # against the simulator's truth, no timing (skips, exit 77, without astropy).
 if(SKYREG_BUILD_TESTS)

@@ -1,7 +1,9 @@
 // `skyreg bench detect`: speed and centroid accuracy of skyreg's star detection against SEP
 // (python3-sep: sep.Background, sep.extract with the same matched filter and threshold, then
 // sep.winpos) on one synthetic 16-bit frame with known truth, in one run. Prints the time
-// ratio, completeness, and the centroid error per SNR bin against the Cramer-Rao bound.
+// ratio, completeness, and the centroid error per SNR bin against the Cramer-Rao bound; and,
+// in the same runs, the detection time against the floor: one streaming pass over the frame's
+// 16-bit pixels on as many threads (eval/bench/floor_pass.h, issue 24 section 1).
 #include <unistd.h>
 
 #include <algorithm>
@@ -16,6 +18,7 @@
 #include <string>
 #include <vector>
 
+#include "eval/bench/floor_pass.h"
 #include "eval/bench/peer.h"
 #include "eval/bench/score.h"
 #include "eval/cli/eval_command.h"
@@ -24,6 +27,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/timer.h"
 
 namespace skyreg::cli {
@@ -99,45 +103,65 @@ void RunBench(const BenchArgs& args, int& exit_code) {
   const fs::path frame = dir / "frame.fits";
   WriteFitsU16(frame, field.image, {{"BENCH", std::string("skyreg bench detect"), "synthetic"}});
 
-  // skyreg (1 thread, then all threads) and SEP (one Python process per run, its own
-  // in-process time of Background + extract + winpos) timed ALTERNATELY, reps runs each (even
-  // runs skyreg first), after one untimed warm-up of skyreg; the ratios are the medians of the
-  // per-run pairs, the times the medians of the runs.
+  // The floor (eval/bench/floor_pass.h): the frame's pixels as the 16-bit values the file
+  // holds (rounded and clipped as WriteFitsU16 does), summed as floats in one streaming pass.
+  std::vector<uint16_t> raw(field.image.pixels.size());
+  for (size_t i = 0; i < raw.size(); ++i) {
+    raw[i] = static_cast<uint16_t>(std::clamp(std::lround(field.image.pixels[i]), 0L, 65535L));
+  }
+
+  // skyreg (1 thread, then all threads), each beside the floor pass on as many threads, and SEP
+  // (one Python process per run, its own in-process time of Background + extract + winpos)
+  // timed ALTERNATELY, reps runs each (even runs skyreg and the floor first, the floor before
+  // skyreg; odd runs SEP first, skyreg before the floor), after one untimed warm-up of skyreg
+  // and of the floor; the ratios are the medians of the per-run pairs, the times the medians
+  // of the runs.
   DetectionOptions options;
   options.threshold_sigma = args.threshold_sigma;
   options.psf_fwhm_px = fwhm;
   options.gain_e_per_adu = field_options.gain_e_per_adu;
   options.num_threads = 1;
   DetectionResult ours = DetectStars(field.image, options);  // warm-up; its stars are scored
-  std::vector<double> ours_runs[2], sep_runs, ratio_runs[2];
-  int threads_used[2] = {1, 0};
+  const int threads_used[2] = {1, ResolveThreads(0, args.height)};
+  double floor_sum = bench::StreamingFloorSum(raw.data(), raw.size(), threads_used[1]);  // warm-up
+  std::vector<double> ours_runs[2], floor_runs[2], sep_runs, ratio_runs[2], floor_ratio_runs[2];
   nlohmann::json sep;
+  auto run_floor = [&](int mode) {
+    Stopwatch watch;
+    floor_sum = bench::StreamingFloorSum(raw.data(), raw.size(), threads_used[mode]);
+    return watch.ElapsedMs();
+  };
   auto run_ours = [&](int mode) {
-    options.num_threads = mode == 0 ? 1 : 0;
+    options.num_threads = threads_used[mode];
     const DetectionResult r = DetectStars(field.image, options);
-    threads_used[mode] = r.summary.threads;
     return r.summary.time_total_ms;
   };
   for (int rep = 0; rep < std::max(1, args.reps); ++rep) {
-    double ms[2] = {0, 0};
-    if (rep % 2 == 0) {
-      ms[0] = run_ours(0);
-      ms[1] = run_ours(1);
-    }
+    double ms[2] = {0, 0}, floor_ms[2] = {0, 0};
+    auto run_both = [&]() {
+      for (int mode = 0; mode < 2; ++mode) {
+        if (rep % 2 == 0) floor_ms[mode] = run_floor(mode);
+        ms[mode] = run_ours(mode);
+        if (rep % 2 == 1) floor_ms[mode] = run_floor(mode);
+      }
+    };
+    if (rep % 2 == 0) run_both();
     sep = bench::RunSep(args.python, dir, frame, fwhm / 2.3548200450309493, args.threshold_sigma, 1);
     const double sep_ms = sep["extract_ms"].get<double>() + sep["winpos_ms"].get<double>();
-    if (rep % 2 == 1) {
-      ms[0] = run_ours(0);
-      ms[1] = run_ours(1);
-    }
+    if (rep % 2 == 1) run_both();
     sep_runs.push_back(sep_ms);
     for (int mode = 0; mode < 2; ++mode) {
       ours_runs[mode].push_back(ms[mode]);
+      floor_runs[mode].push_back(floor_ms[mode]);
       ratio_runs[mode].push_back(sep_ms / ms[mode]);
+      floor_ratio_runs[mode].push_back(ms[mode] / floor_ms[mode]);
     }
   }
   const double ours_ms[2] = {bench::Median(ours_runs[0]), bench::Median(ours_runs[1])};
   const double ratio[2] = {bench::Median(ratio_runs[0]), bench::Median(ratio_runs[1])};
+  const double floor_ms[2] = {bench::Median(floor_runs[0]), bench::Median(floor_runs[1])};
+  const double floor_ratio[2] = {bench::Median(floor_ratio_runs[0]),
+                                 bench::Median(floor_ratio_runs[1])};
   std::vector<Point> sep_points, sep_iso, our_points;
   for (size_t i = 0; i < sep["x"].size(); ++i) {
     sep_points.push_back({sep["x"][i].get<double>(), sep["y"][i].get<double>()});
@@ -180,6 +204,13 @@ void RunBench(const BenchArgs& args, int& exit_code) {
   std::cout << std::setprecision(2) << "speed ratio SEP / skyreg (median of the per-run pairs): "
             << ratio[0] << "x on 1 thread, " << ratio[1] << "x on " << threads_used[1]
             << " threads (target >= 2x on 1 thread)\n";
+  std::cout << "floor (one streaming pass over the " << raw.size()
+            << " 16-bit pixels, converted to float and summed; sum " << std::setprecision(0)
+            << floor_sum << "): " << std::setprecision(2) << floor_ms[0] << " ms on 1 thread, "
+            << floor_ms[1] << " ms on " << threads_used[1] << " threads\n"
+            << "detection / floor (median of the per-run pairs): " << std::setprecision(1)
+            << floor_ratio[0] << "x on 1 thread, " << floor_ratio[1] << "x on " << threads_used[1]
+            << " threads (target <= 10x, issue 24)\n";
 
   // Centroid error per SNR bin against the Cramer-Rao bound (per-axis RMS).
   const double edges[] = {5, 10, 20, 50, 100, 200, 500, 1e9};
@@ -236,7 +267,9 @@ void AddBenchDetectCommand(CLI::App& app, int& exit_code) {
   CLI::App* bench = BenchCommand(app);
   auto args = std::make_shared<BenchArgs>();
   CLI::App* sub = bench->add_subcommand(
-      "detect", "Star detection vs SEP on a synthetic 4608 x 3702 16-bit frame with truth");
+      "detect",
+      "Star detection vs SEP and vs the floor (one streaming pass over the 16-bit pixels) on a "
+      "synthetic 4608 x 3702 16-bit frame with truth");
   sub->add_option("--width", args->width)->capture_default_str();
   sub->add_option("--height", args->height)->capture_default_str();
   sub->add_option("--stars", args->stars)->capture_default_str();
