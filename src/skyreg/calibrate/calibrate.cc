@@ -381,7 +381,7 @@ namespace {
 // ImplausibleDistortion for a fisheye: over the usable frame (the image circle's disc within
 // the image, when there is one) every grid pixel must have a ray inside the valid region
 // (camera/intrinsics.h IsFisheyeThetaValid: r(theta) increasing from the axis out to it), and
-// the theta polynomial must move no pixel by more than kMaxDistortionShiftFraction of the half
+// the theta polynomial must move no pixel by more than kMaxFisheyeTermShiftFraction of the half
 // diagonal (f |g(theta_d) - g(theta)|, the projection without its terms as the reference).
 template <typename Describe>
 std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe& describe) {
@@ -401,10 +401,10 @@ std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe
         return describe("reaches beyond the projection's range", u, v);
       }
       const double shift_px = (bare_uv - Eigen::Vector2d(u, v)).norm();
-      if (!(shift_px <= kMaxDistortionShiftFraction * half_diagonal_px)) {
+      if (!(shift_px <= kMaxFisheyeTermShiftFraction * half_diagonal_px)) {
         std::ostringstream what;
         what << "moves a pixel by " << std::lround(shift_px) << " px (more than "
-             << kMaxDistortionShiftFraction * 100 << " % of the half diagonal)";
+             << kMaxFisheyeTermShiftFraction * 100 << " % of the half diagonal)";
         return describe(what.str().c_str(), u, v);
       }
     }

@@ -259,12 +259,16 @@ CalibrationResult Calibrate(const CalibrationProblem& problem,
 // pixel has a ray), monotonic (the radial profile r (1 + k1 r^2 + k2 r^4 + k3 r^6) increasing
 // from the centre out to the farthest corner, and a positive Jacobian determinant at every grid
 // point) and move no pixel by more than kMaxDistortionShiftFraction of the image's half
-// diagonal. A fit on too few or badly placed stars (k2 = -77 from a frame with 30 % blank
-// pixels) fails this, and the solve says "not solved" with this reason instead of reporting it.
+// diagonal from where the pinhole puts it. A fit on too few or badly placed stars (k2 = -77
+// from a frame with 30 % blank pixels) fails this, and the solve says "not solved" with this
+// reason instead of reporting it. Half the half diagonal: a 3.5 mm meteor lens on a 1920 x 1080
+// sensor (k1 -0.2, k2 0.02) moves its corners by 34 % (374 px), and a lens that moves them by
+// more than half is a fisheye, which the fisheye projections hold with small terms.
 // A fisheye: every grid pixel of the usable frame (inside the image circle) has a ray in the
 // valid region (r(theta) increasing out to it) and the theta terms move no pixel by more than
-// that fraction relative to the bare projection.
-inline constexpr double kMaxDistortionShiftFraction = 0.25;
+// kMaxFisheyeTermShiftFraction of the half diagonal relative to the bare projection.
+inline constexpr double kMaxDistortionShiftFraction = 0.5;
+inline constexpr double kMaxFisheyeTermShiftFraction = 0.25;
 std::string ImplausibleDistortion(const Intrinsics& intrinsics);
 
 }  // namespace skyreg

@@ -245,8 +245,19 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
   std::ostringstream why;
   why.setf(std::ios::fixed);
   why.precision(1);
-  double best_bic = bic(full_rss, full);
-  why << "distortion by BIC: " << full.ToString() << " " << best_bic;
+  // A set whose fit is not a lens's (ImplausibleDistortion, calibrate.h: it folds or cannot
+  // be inverted somewhere in the frame, typically in corners without stars) cannot win: a
+  // meteor lens (k1 -0.2, k2 0.02) fitted with k3 folded in its empty corners, and the solve
+  // refused the frame although k1, k2 alone fit it to the noise.
+  auto plausible = [](const CalibrationResult& c) { return ImplausibleDistortion(c.intrinsics).empty(); };
+  const bool full_plausible = plausible(calibration);
+  double best_bic = full_plausible ? bic(full_rss, full) : std::numeric_limits<double>::infinity();
+  why << "distortion by BIC: " << full.ToString() << " ";
+  if (full_plausible) {
+    why << best_bic;
+  } else {
+    why << "implausible";
+  }
   IntrinsicsParamSet candidate = full;
   bool changed = false;
   while (candidate.radial_terms > 0 || candidate.tangential) {
@@ -269,6 +280,10 @@ bool ChooseSupportedDistortion(const CalibrationProblem& problem,
     for (const CalibrationStarResidual& r : c.residuals) rss += r.residual_px.squaredNorm();
     const double b = bic(rss, c.summary.solved);
     why << ", " << candidate.ToString() << " " << b;
+    if (!plausible(c)) {
+      why << " implausible";
+      continue;
+    }
     if (b < best_bic) {
       best_bic = b;
       *chosen = candidate;

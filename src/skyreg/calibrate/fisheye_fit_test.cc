@@ -167,9 +167,8 @@ TEST(FisheyeFit, DiagonalFisheyeRendersTheGroundDarkAndFitsEquisolid) {
 }
 
 // The meteor camera is a perspective lens with strong barrel distortion: FitCamera with the
-// perspective model as a solve runs it. (The projection choice rejects its perspective fit:
-// ImplausibleDistortion's 25 % shift rule, which the true lens itself breaks, 399 px at the
-// corners; then a stereographic fit wins at 0.031 px. Not changed here: perspective results.)
+// perspective model as a solve runs it. (ImplausibleDistortion's shift rule was 25 % of the
+// half diagonal, which the true lens itself breaks, 399 px at the corners; it is 50 % since.)
 TEST(FisheyeFit, MeteorCameraFitsPerspective) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const SimulationResult sim = Simulate("meteor");

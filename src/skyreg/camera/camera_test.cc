@@ -438,5 +438,16 @@ TEST(IntrinsicsParamSet, SingleFocalKeepsParityAndAspect) {
   }
 }
 
+TEST(Intrinsics, HalfDiagonalOfABarrelLensWhoseCornersFoldIsTheFold) {
+  // A 1920 x 1080 meteor camera, f = 1207 px, k1 = -0.2: r_d = r (1 + k1 r^2) peaks at
+  // r = 1 / sqrt(-3 k1) = 1.291 (r_d = 0.861), short of the corners' r_d = 0.913, so no ray
+  // reaches a corner. The half diagonal is the fold's angle atan(1.291), not 0 (which made
+  // every solve of such a frame fail with "radius must be within (0, 90] deg").
+  Intrinsics intrinsics = Intrinsics::FromNominal(3.5, 2.9, 1920, 1080);
+  intrinsics.k1 = -0.2;
+  ASSERT_FALSE(intrinsics.CamFromImg({-0.5, -0.5}).allFinite());
+  EXPECT_NEAR(intrinsics.HalfDiagonalFovRad(), std::atan(1.0 / std::sqrt(0.6)), 2e-3);
+}
+
 }  // namespace
 }  // namespace skyreg

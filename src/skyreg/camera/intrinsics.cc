@@ -207,12 +207,14 @@ double Intrinsics::HalfDiagonalFovRad() const {
                                         Eigen::Vector2d(u1, v1)}) {
     const Eigen::Vector3d ray = CamFromImg(corner);
     const bool usable = ray.allFinite() && (image_circle_px <= 0 || IsInImage(corner));
-    if (usable || !IsFisheye(projection)) {
-      largest = std::max(largest, AngleFromAxis(ray));  // NaN is skipped by std::max
+    if (usable) {
+      largest = std::max(largest, AngleFromAxis(ray));
       continue;
     }
-    // A fisheye corner outside the image circle or the model's valid region: the last usable
-    // point on the way out from the principal point, by bisection (to 1e-6 of the distance).
+    // A corner outside the image circle or the model's valid region (a fisheye's circle, or a
+    // strong barrel k1 whose radial map folds before the corner, as a 3.5 mm meteor lens's
+    // does): the last usable point on the way out from the principal point, by bisection (to
+    // 1e-6 of the distance). Skipping it made a frame whose four corners fold report 0.
     double inside = 0, outside = 1;
     for (int step = 0; step < 20; ++step) {
       const double mid = 0.5 * (inside + outside);

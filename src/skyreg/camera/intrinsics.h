@@ -434,10 +434,10 @@ struct Intrinsics {
   // Field-of-view helpers, radians, computed through CamFromImg (distortion included):
   // the largest angle between the optical axis (+z) and the rays through the four outer image
   // corners (pixel edges); the full angle between the rays through the middle of the left and
-  // right edges (row cy) and of the top and bottom edges (column cx). A perspective corner
-  // whose ray is outside the valid region is skipped (NaN); a fisheye corner outside the image
-  // circle or the valid region is replaced by the last usable point on the line from the
-  // principal point to it (so a circular fisheye's half diagonal is its circle's edge).
+  // right edges (row cy) and of the top and bottom edges (column cx). A corner outside the
+  // image circle or the distortion's valid region (where the radial map folds) is replaced by
+  // the last usable point on the line from the principal point to it (so a circular fisheye's
+  // half diagonal is its circle's edge, and a barrel lens's the fold's).
   double HalfDiagonalFovRad() const;
   double HorizontalFovRad() const;
   double VerticalFovRad() const;

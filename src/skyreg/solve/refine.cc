@@ -8,6 +8,7 @@
 #include <utility>
 #include <vector>
 
+#include "skyreg/calibrate/calibrate.h"
 #include "skyreg/calibrate/camera_fit.h"
 #include "skyreg/solve/solve.h"
 
@@ -129,6 +130,65 @@ SolvedStar MakeSolvedStar(const DetectionResult& detection,
 }
 
 
+// The region identification's camera holds, grown out to the frame (issue 20 section 2). The
+// identification's camera is a pinhole with a focal scale; on a wide lens it is right near the
+// principal point only (a 3.5 mm meteor lens moves its corners by 370 px), and one re-match
+// over the whole frame then pairs the outer stars with their neighbours, the fit takes those
+// for distortion and settles in a wrong minimum (k1 -0.29, k2 0.33 for the true -0.2, 0.02).
+// So: the radius that holds 90 % of the identified stars; the stars predicted inside it
+// matched at the refined gate and fitted (the distortion terms chosen by the stars, camera_fit.h);
+// the radius grown by kGrowth and again, until it holds the whole frame. A frame whose
+// identified stars already reach its corners (every narrow field) is not touched.
+void GrowFromCentre(const ObservedField& field,
+                    const SkyFrame& world,
+                    const Catalog& catalog,
+                    const SolveOptions& options,
+                    const PredictedMapOptions& map_options,
+                    double* gate_px,
+                    SolveResult* result) {
+  constexpr double kGrowth = 1.3;
+  constexpr double kHeldFraction = 0.9;
+  const DetectionResult& detection = *field.detection;
+  const Intrinsics& start = result->intrinsics;
+  const Eigen::Vector2d centre(start.cx, start.cy);
+  double frame_radius = 0;
+  for (double u : {-0.5, start.width - 0.5}) {
+    for (double v : {-0.5, start.height - 0.5}) {
+      frame_radius = std::max(frame_radius, (Eigen::Vector2d(u, v) - centre).norm());
+    }
+  }
+  std::vector<double> radii;
+  for (const IdentifyMatch& m : result->identification.matches) {
+    radii.push_back((m.predicted_uv_px - centre).norm());
+  }
+  if (radii.size() < 10) return;
+  std::sort(radii.begin(), radii.end());
+  double radius = radii[static_cast<size_t>(kHeldFraction * (radii.size() - 1))];
+  if (radius >= frame_radius / kGrowth) return;
+  CameraFitOptions fit_options;
+  fit_options.calibration = options.calibration;
+  while (radius < frame_radius) {
+    radius = std::min(frame_radius, radius * kGrowth);
+    PredictedMap map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, map_options);
+    std::vector<PredictedStar> inside;
+    for (const PredictedStar& p : map.stars) {
+      if ((p.uv_px - centre).norm() <= radius) inside.push_back(p);
+    }
+    map.stars = std::move(inside);
+    const std::vector<CatalogMatch> matches = MatchToPrediction(detection, field.usable, map, *gate_px);
+    if (matches.size() < 10) return;
+    CalibrationProblem problem = MakeCalibrationProblem(detection, map, matches, *result, world.observed(),
+                                                        result->hints.pixel_um.value_or(0.0));
+    problem.directions_in_icrs = !world.horizontal();
+    CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
+    if (!fit.calibration.summary.success || !ImplausibleDistortion(fit.calibration.intrinsics).empty()) return;
+    result->plane_correction = fit.plane_correction;
+    result->intrinsics = fit.calibration.intrinsics;
+    result->cam_from_world = fit.calibration.cam_from_enu;
+    *gate_px = std::max(options.refined_gate_px, 5.0 * fit.calibration.summary.rms_residual_px);
+  }
+}
+
 // The refraction scale of an assumed weather (solve.h RefractionEstimate), fitted to the final
 // matches after the rounds: the scale from three held fits (camera_fit.h FitRefractionScale),
 // then the frame with the weather it gives, the directions from it (ERFA, not the linear
@@ -208,13 +268,23 @@ void RefineSolution(const ObservedField& field,
   std::vector<CatalogMatch> matches;
   PredictedMap fine_map;
   double gate_px = std::max(options.rematch_gate_px, 5.0 * result->identification.rms_residual_px);
-  const int rounds = options.calibrate ? 2 : 1;
+  int rounds = options.calibrate ? 2 : 1;
   // The calibration options; after the first fit the distortion terms may be narrowed to those
   // the stars support (FitCamera's model choice), and later fits keep that choice.
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
   CalibrationResult fullest;  // the first round's fullest fit when its model choice narrowed
   std::string model_choice;
+  if (options.calibrate) {
+    PredictedMapOptions grow_options = fine_options;
+    if (!std::isfinite(grow_options.mag_max)) {
+      int usable = 0;
+      for (char u : field.usable) usable += u;
+      PredictedMap first = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
+      grow_options.mag_max = ReferenceMagLimit(first, usable, 2.0 * options.reference_density_factor);
+    }
+    GrowFromCentre(field, world, catalog, options, grow_options, &gate_px, result);
+  }
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
     if (!std::isfinite(options.reference_mag_max)) {
@@ -238,6 +308,17 @@ void RefineSolution(const ObservedField& field,
     // The whole fit (calibrate/camera_fit.h): calibration, the distortion model choice in the
     // first round, the plane-correction turns of an ICRS world.
     CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
+    if (!fit.distortion_tested && fit_options.calibration.auto_params && fit.calibration.summary.success &&
+        !ImplausibleDistortion(fit.calibration.intrinsics).empty()) {
+      // The set the first round kept on its fewer matches is not a lens's on these (a meteor
+      // lens's k3 folded in the corners, where there are no stars): choose again, the sets
+      // that are not a lens's excluded (camera_fit.h ChooseSupportedDistortion).
+      CameraFitOptions again = fit_options;
+      again.choose_distortion = true;
+      fit = FitCamera(problem, result->plane_correction, again);
+      // The matches were made through the implausible model: one more round through this one.
+      if (round == rounds - 1) ++rounds;
+    }
     CalibrationResult calibration = std::move(fit.calibration);
     result->plane_correction = fit.plane_correction;
     if (fit.distortion_tested) {

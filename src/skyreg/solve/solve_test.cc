@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <filesystem>
+#include <iostream>
 #include <map>
 
 #include "skyreg/catalog/catalog.h"
@@ -584,6 +585,57 @@ TEST(SolveFile, WritesTheOutputsAsked) {
   EXPECT_FALSE(std::filesystem::exists(blank_options.wcs_path));
   EXPECT_FALSE(SolveRecordFromJson(nlohmann::json::parse(ReadFileToString(blank_options.json_path))).solved);
   std::filesystem::remove_all(dir);
+}
+
+// A meteor camera (1920 x 1080, 3.5 mm, 88 x 56 deg, k1 -0.2, k2 0.02; issue 20's target frame)
+// solved from its header hints: the identification's pinhole holds near the centre only, and
+// the solve grows the fit out to the corners (refine.cc GrowFromCentre). Against the truth:
+// every identification correct, and the solved camera within 0.02 px RMS of the true one above
+// 5 deg elevation (issue 20: meteor <= 0.02 px). Before: "not solved" (the corners fold under
+// the fitted k3), and with that fixed alone, 355 stars at 0.40 px (k1 -0.29, k2 0.33).
+TEST(SolveImage, MeteorLensGrowsFromTheCentreToTheTrueDistortion) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  const Rig input = ParseRig(simulate::ScenarioRig("meteor"), "meteor");
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+  ASSERT_EQ(sim.images.size(), 1u);
+  const simulate::SimulatedImage& image = sim.images[0];
+  const RigCamera& camera = sim.user_rig.Camera(image.camera);
+  const SolveResult result = SolveImage(
+      image.render.image, HintsFromRig(sim.user_rig, camera, sim.user_rig.exposures[0]), DefaultCatalog());
+  ASSERT_TRUE(result.solved) << result.summary.reason;
+  // At 172"/px close doubles are one image: an identification is right when a rendered star of
+  // that id lies within 1.5 px of the detection (ScoreAgainstTruth takes the nearest only).
+  const Score score = ScoreAgainstTruth(result, image);
+  int wrong = 0;
+  for (const SolvedStar& st : result.stars) {
+    bool rendered_there = false;
+    for (const simulate::TruthStar& t : image.stars) {
+      rendered_there |= t.star.id == st.id && (t.star.uv_px - st.measured_uv_px).norm() < 1.5;
+    }
+    wrong += !rendered_there;
+  }
+  EXPECT_GE(score.correct, 0.98 * score.with_counterpart) << score.correct << " of " << score.with_counterpart;
+  EXPECT_EQ(wrong, 0);
+  const Intrinsics& truth = image.true_intrinsics;
+  double sum_sq = 0, worst = 0;
+  int points = 0;
+  for (int j = 0; j < 48; ++j) {
+    for (int i = 0; i < 48; ++i) {
+      const Eigen::Vector2d uv((i + 0.5) * truth.width / 48.0 - 0.5, (j + 0.5) * truth.height / 48.0 - 0.5);
+      const Eigen::Vector3d dir_in_enu = image.true_cam_from_enu.conjugate() * truth.CamFromImg(uv);
+      if (!dir_in_enu.allFinite() || AzElFromEnu(dir_in_enu).el_rad < 5.0 * kDegToRad) continue;
+      const Eigen::Vector2d model = result.intrinsics.ImgFromCam(result.cam_from_world * dir_in_enu);
+      const double d = model.allFinite() ? (model - uv).norm() : 1e9;
+      sum_sq += d * d;
+      worst = std::max(worst, d);
+      ++points;
+    }
+  }
+  ASSERT_GT(points, 1500);
+  const double rms = std::sqrt(sum_sq / points);
+  std::cout << "meteor solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst << " px, "
+            << score.correct << " of " << score.with_counterpart << " identified\n";
+  EXPECT_LE(rms, 0.02);
 }
 
 }  // namespace
