@@ -66,6 +66,8 @@ endforeach()
 add_subdirectory(src/skyreg/cli)
 # Drop-in programs for ASTAP's and astrometry.net's callers (astap_cli, solve-field, wcsinfo).
 add_subdirectory(src/skyreg/dropin)
+# skyreg serve: nova.astrometry.net's API (the skyreg program links it).
+add_subdirectory(src/skyreg/serve)
 # Evaluation, out of the product (issue 23 section 4): test support (skyreg_testing, linked by
 # the modules' tests), benchmarks, experiments, fuzz targets and the skyreg-eval program.
 add_subdirectory(eval)

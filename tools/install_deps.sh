@@ -10,7 +10,7 @@ packages=(
   build-essential cmake pkg-config
   libeigen3-dev libceres-dev liberfa-dev libcfitsio-dev wcslib-dev libraw-dev
   libtiff-dev libpng-dev libjpeg-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
-  libgtest-dev libgmock-dev libbenchmark-dev libcairo2-dev libxxhash-dev
+  libgtest-dev libgmock-dev libbenchmark-dev libcairo2-dev libxxhash-dev libcpp-httplib-dev
   kstars-data
   python3 python3-astropy python3-numpy python3-sep
   chromium  # headless browser: the paper report's test checks that every image loads

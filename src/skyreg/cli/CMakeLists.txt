@@ -12,12 +12,14 @@ set(SKYREG_CLI_SOURCES
   stack_command.cc
   index_command.cc
   batch_command.cc
+  serve_command.cc
   eval_forward.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})
   list(APPEND SKYREG_CLI_DEPS skyreg_${module})
 endforeach()
+list(APPEND SKYREG_CLI_DEPS skyreg_serve)  # `skyreg serve` (src/skyreg/serve, added after dropin)
 add_executable(skyreg ${SKYREG_CLI_SOURCES})
 target_link_libraries(skyreg PRIVATE ${SKYREG_CLI_DEPS} nlohmann_json::nlohmann_json)
 target_include_directories(skyreg PRIVATE ${PROJECT_BINARY_DIR}/generated)  # skyreg/version.h

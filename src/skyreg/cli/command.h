@@ -51,5 +51,6 @@ void AddRegisterCommand(CLI::App& app, int& exit_code);
 void AddStackCommand(CLI::App& app, int& exit_code);
 void AddIndexCommand(CLI::App& app, int& exit_code);
 void AddBatchCommand(CLI::App& app, int& exit_code);
+void AddServeCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

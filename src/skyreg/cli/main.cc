@@ -23,6 +23,7 @@ constexpr CommandEntry kCommands[] = {
     {"experiment", AddExperimentForwardCommand},  // skyreg-eval
     {"index", AddIndexCommand},
     {"batch", AddBatchCommand},
+    {"serve", AddServeCommand},
 };
 
 }  // namespace

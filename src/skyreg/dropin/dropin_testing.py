@@ -37,3 +37,16 @@ def truth_icrs(truth):
                   relative_humidity=weather["relative_humidity"], obswl=weather["wavelength_um"] * u.um)
     c = SkyCoord(az=[s["az_deg"] for s in stars] * u.deg, alt=[s["el_deg"] for s in stars] * u.deg, frame=frame).icrs
     return c.ra.deg, c.dec.deg, np.array([[s["u_px"], s["v_px"]] for s in stars]), stars
+
+
+def fresh_small_test(skyreg, work):
+    """An empty `work` holding `skyreg simulate --scenario small-test --out small`; its truth."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    shutil.rmtree(work, ignore_errors=True)
+    os.makedirs(work)
+    subprocess.run([skyreg, "simulate", "--scenario", "small-test", "--out", "small"], cwd=work, check=True,
+                   capture_output=True)
+    return json.load(open(os.path.join(work, "small", "small_e1.truth.json")))

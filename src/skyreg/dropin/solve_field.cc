@@ -210,7 +210,7 @@ std::string SolveFieldHelp() {
       "Other solve-field options are accepted and have no effect. Exit 0 (solved or not, as solve-field).\n";
 }
 
-SolveFieldRun RunSolveField(const SolveFieldArgs& args) {
+SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_catalog) {
   SolveFieldRun run;
   std::vector<std::string>& out = run.lines;
   out = ArgumentReport(args.warnings, args.ignored);
@@ -218,7 +218,8 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args) {
     std::error_code ec;
     return !args.cancel.empty() && args.cancel != "none" && fs::exists(args.cancel, ec);
   };
-  std::optional<Catalog> catalog;
+  std::optional<Catalog> loaded;
+  const Catalog* catalog = given_catalog;
   for (const std::string& input : args.inputs) {
     if (cancelled()) {
       out.push_back("Cancel file " + args.cancel + " exists: stopping.");
@@ -270,7 +271,7 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args) {
       out.push_back("Did not solve (or no WCS file was written).");
       continue;
     }
-    if (!catalog) catalog = LoadDefaultCatalog();
+    if (catalog == nullptr) catalog = &loaded.emplace(LoadDefaultCatalog());
     const int width = table ? table->width : image.width;
     const int height = table ? table->height : image.height;
     SolveFileOptions options;

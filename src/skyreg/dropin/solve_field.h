@@ -38,6 +38,8 @@
 #include <string>
 #include <vector>
 
+#include "skyreg/catalog/catalog.h"
+
 namespace skyreg {
 
 struct SolveFieldArgs {
@@ -63,6 +65,8 @@ struct SolveFieldRun {
   int solved = 0;                  // inputs solved
 };
 
-SolveFieldRun RunSolveField(const SolveFieldArgs& args);
+// `catalog`: the star catalogue to solve with (nullptr: the default catalogue, loaded on the
+// first input). A long-lived caller (skyreg serve) passes its own, loaded once.
+SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* catalog = nullptr);
 
 }  // namespace skyreg

@@ -179,6 +179,14 @@ StarTable ReadStarTable(const std::string& path, const StarTableOptions& options
   return t;
 }
 
+void WriteXyTable(const std::string& path, const std::vector<double>& x_px, const std::vector<double>& y_px) {
+  if (x_px.size() != y_px.size()) throw InputError(path + ": star list: " + std::to_string(x_px.size()) + " x values but " + std::to_string(y_px.size()) + " y values");
+  std::vector<Column> c = {{"X", "pix"}, {"Y", "pix"}};
+  c[0].values = x_px;
+  c[1].values = y_px;
+  WriteTable(path, "star list (.xyls)", c);
+}
+
 void WriteCorrTable(const std::string& path, const SolveResult& result, const WcsSolution& wcs, const Catalog& catalog) {
   const ParsedWcs sky(wcs.HeaderCards());
   std::vector<Column> c = {{"field_x", "pix"}, {"field_y", "pix"}, {"field_ra", "deg"}, {"field_dec", "deg"},

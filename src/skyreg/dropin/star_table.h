@@ -15,6 +15,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
@@ -38,6 +39,10 @@ struct StarTable {
 // True when `path` is a FITS file with a binary table and no image in its primary HDU.
 bool IsStarTable(const std::string& path);
 StarTable ReadStarTable(const std::string& path, const StarTableOptions& options = {});
+
+// Writes an .xyls star list: X, Y columns (FITS's 1-based pixels, as given), in the given
+// order (brightest first, as astrometry.net expects), e.g. the centroids skyreg serve receives.
+void WriteXyTable(const std::string& path, const std::vector<double>& x_px, const std::vector<double>& y_px);
 
 void WriteCorrTable(const std::string& path, const SolveResult& result, const WcsSolution& wcs, const Catalog& catalog);
 void WriteRdlsTable(const std::string& path, const SolveResult& result, const WcsSolution& wcs, const Catalog& catalog);

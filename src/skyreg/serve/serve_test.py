@@ -1,0 +1,236 @@
+"""skyreg serve against astroquery's own AstrometryNet client (Debian python3-astroquery).
+
+The simulator's truth is the reference: its in-image stars, placed in ICRS by astropy from their
+true observed az/el (dropin_testing.truth_icrs), give a TAN WCS fitted by astropy, and from it
+the centre, pixel scale, orientation and parity as nova defines them (net/wcs.py TanWCS). Also:
+an upload that is not an image fails cleanly, a hostile file name writes nothing outside --data,
+url_upload is refused, a server killed with jobs queued resumes them and keeps finished ones,
+the API key and the upload size limit are enforced, a public --bind without a key is refused.
+
+Usage: serve_test.py SKYREG WORK_DIR   (exit 77 = skipped: no astroquery or astropy)"""
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+
+try:
+    import numpy as np
+    import requests
+    from astropy.coordinates import SkyCoord
+    from astropy.io import fits
+    from astropy.wcs import WCS
+    from astropy.wcs.utils import fit_wcs_from_points
+    import astropy.units as u
+    from astroquery.astrometry_net import AstrometryNet
+    from astroquery.utils import url_helpers
+except ImportError as e:
+    print("skipped: %s (python3-astroquery, python3-astropy)" % e)
+    sys.exit(77)
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "dropin"))
+from dropin_testing import check, finish, fresh_small_test, truth_icrs  # noqa: E402
+
+SKYREG, WORK = sys.argv[1], os.path.abspath(sys.argv[2])
+DATA = os.path.join(WORK, "data")
+
+
+def start(*extra):
+    p = subprocess.Popen([SKYREG, "serve", "--port", "0", "--data", DATA] + list(extra),
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = p.stdout.readline()
+    if "listening on http://" not in line:
+        print("server did not start: %r %s" % (line, p.stderr.read()))
+        sys.exit(1)
+    url = line.split("listening on ")[1].split("/ ")[0]
+    print("started: " + line.strip())
+    return p, url, line
+
+
+def api(url, path):
+    return requests.get(url + path, timeout=30).json()
+
+
+def login(url, key="anything"):
+    return requests.post(url + "/api/login", data={"request-json": json.dumps({"apikey": key})}, timeout=30).json()
+
+
+def upload(url, session, name, content, **settings):
+    settings["session"] = session
+    r = requests.post(url + "/api/upload", data={"request-json": json.dumps(settings)},
+                      files={"file": (name, content)}, timeout=60)
+    return r
+
+
+def wait_done(url, job, timeout=120):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        s = api(url, "/api/jobs/%d" % job)["status"]
+        if s in ("success", "failure"):
+            return s
+        time.sleep(0.1)
+    return "timeout"
+
+
+def truth_figures(truth, width, height):
+    """nova's calibration figures of the simulator's truth (a TAN WCS fitted by astropy)."""
+    ra, dec, uv, _ = truth_icrs(truth)
+    w = fit_wcs_from_points((uv[:, 0], uv[:, 1]), SkyCoord(ra * u.deg, dec * u.deg), proj_point="center",
+                            projection="TAN", sip_degree=None)
+    cd = w.wcs.cd if w.wcs.has_cd() else w.pixel_scale_matrix
+    det = cd[0, 0] * cd[1, 1] - cd[0, 1] * cd[1, 0]
+    parity = 1.0 if det >= 0 else -1.0
+    c = w.pixel_to_world((width - 1) / 2, (height - 1) / 2)
+    pixscale = 3600 * math.sqrt(abs(det))
+    orientation = -math.degrees(math.atan2(parity * cd[1, 0] - cd[0, 1], parity * cd[0, 0] + cd[1, 1]))
+    return {"ra": c.ra.deg, "dec": c.dec.deg, "pixscale": pixscale, "orientation": orientation, "parity": parity,
+            "radius": pixscale * math.hypot(width, height) / 2 / 3600}, (ra, dec, uv)
+
+
+def wcs_error_px(header, stars):
+    ra, dec, uv = stars
+    px = np.array(WCS(header).all_world2pix(ra, dec, 0)).T
+    return float(np.sqrt(np.mean(np.sum((px - uv) ** 2, axis=1))))
+
+
+def main():
+    truth = fresh_small_test(SKYREG, WORK)
+    fits_path = os.path.join(WORK, "small", "small_e1.fits")
+    png_path = os.path.join(WORK, "small", "small_e1.png")
+    want, stars = truth_figures(truth, 800, 600)
+
+    # A public address without an API key is refused before anything starts.
+    p = subprocess.run([SKYREG, "serve", "--bind", "0.0.0.0", "--port", "0", "--data", DATA], capture_output=True,
+                       text=True, timeout=60)
+    check(p.returncode == 2 and "--api-key" in p.stderr, "--bind 0.0.0.0 without --api-key: exit 2, %r" % p.stderr.strip())
+
+    server, url, _ = start("--jobs", "1")
+    try:
+        # astroquery itself, pointed at the server (its URL / API_URL attributes; conf.server is
+        # read when the module is imported).
+        an = AstrometryNet
+        an.api_key = "any-key"
+        an.URL = url
+        an.API_URL = url_helpers.join(url, "api")
+        an.cache_location = os.path.join(WORK, "astroquery-cache")
+        os.makedirs(an.cache_location, exist_ok=True)
+        header = an.solve_from_image(fits_path, force_image_upload=True, solve_timeout=120)
+        check(bool(header) and "CRVAL1" in header, "astroquery solve_from_image: a WCS header came back")
+        if header:
+            err = wcs_error_px(header, stars)
+            check(err < 0.1, "astroquery's header vs the simulator's stars: %.4f px rms" % err)
+        sub = api(url, "/api/submissions/1")
+        check(sub["jobs"] == [1] and sub["job_calibrations"] == [[1, 1]], "submission 1: jobs %s, job_calibrations %s"
+              % (sub["jobs"], sub["job_calibrations"]))
+        cal = api(url, "/api/jobs/1/calibration/")
+        info = api(url, "/api/jobs/1/info/")
+        check(info["status"] == "success" and info["original_filename"] == "small_e1.fits" and info["calibration"] == cal,
+              "jobs/1/info: success, original_filename, the calibration")
+        dpos = SkyCoord(cal["ra"] * u.deg, cal["dec"] * u.deg).separation(SkyCoord(want["ra"] * u.deg, want["dec"] * u.deg)).arcsec
+        check(dpos < 1.0, "calibration centre (%.6f, %.6f) vs truth (%.6f, %.6f): %.3f arcsec"
+              % (cal["ra"], cal["dec"], want["ra"], want["dec"], dpos))
+        check(abs(cal["pixscale"] / want["pixscale"] - 1) < 1e-3, "pixscale %.5f vs truth %.5f arcsec/px"
+              % (cal["pixscale"], want["pixscale"]))
+        dorient = (cal["orientation"] - want["orientation"] + 180) % 360 - 180
+        check(abs(dorient) < 0.02, "orientation %.4f vs truth %.4f deg" % (cal["orientation"], want["orientation"]))
+        check(cal["parity"] == want["parity"], "parity %s vs truth %s" % (cal["parity"], want["parity"]))
+        check(abs(cal["radius"] / want["radius"] - 1) < 1e-3, "radius %.5f vs truth %.5f deg" % (cal["radius"], want["radius"]))
+        new = requests.get(url + "/new_fits_file/1", timeout=30)
+        check(new.status_code == 200 and new.content[:9] == b"SIMPLE  =", "new_fits_file/1: a FITS file")
+
+        session = login(url)["session"]
+        # A PNG through the same API, with nova's scale settings.
+        r = upload(url, session, "frame.png", open(png_path, "rb").read(), scale_units="arcsecperpix",
+                   scale_type="ev", scale_est=want["pixscale"], scale_err=10)
+        png_job = r.json()["subid"]
+        check(wait_done(url, png_job) == "success", "PNG upload with scale_est/scale_err: solved")
+        wcs_png = fits.Header.fromstring(requests.get(url + "/wcs_file/%d" % png_job, timeout=30).text)
+        check(wcs_error_px(wcs_png, stars) < 0.1, "PNG's WCS vs the simulator's stars: %.4f px" % wcs_error_px(wcs_png, stars))
+
+        # Not an image: astroquery gets its "failure" (an empty result), the job says why.
+        with open(os.path.join(WORK, "notes.txt"), "w") as f:
+            f.write("these are not the stars you are looking for\n" * 50)
+        res = an.solve_from_image(os.path.join(WORK, "notes.txt"), force_image_upload=True, solve_timeout=60)
+        bad_job = png_job + 1  # astroquery does not return the submission id
+        bad = api(url, "/api/jobs/%d/info" % bad_job)
+        check(res == {} and bad["status"] == "failure" and "not an image" in bad.get("error_message", ""),
+              "a text upload: astroquery returns {}, job failure: %r" % bad.get("error_message"))
+        check(requests.get(url + "/wcs_file/%d" % bad_job, timeout=30).status_code == 404, "no wcs_file for the failed job")
+        # A FITS file with no stars solves to a clean failure too.
+        rng = np.random.default_rng(3)
+        empty = os.path.join(WORK, "empty.fits")
+        fits.writeto(empty, (500 + 5 * rng.standard_normal((600, 800))).astype("f4"), overwrite=True)
+        r = upload(url, session, "empty.fits", open(empty, "rb").read())
+        check(wait_done(url, r.json()["subid"]) == "failure", "an empty sky: status failure")
+
+        # A star list through astroquery's solve_from_source_list (url_upload with x, y): the
+        # simulator's stars, brightest first, in FITS's 1-based pixels (an xylist's convention).
+        _, _, _, recs = truth_icrs(truth)
+        recs = sorted(recs, key=lambda r: r["mag"])[:300]
+        header = an.solve_from_source_list([r["u_px"] + 1 for r in recs], [r["v_px"] + 1 for r in recs], 800, 600,
+                                           solve_timeout=120)
+        check(bool(header) and wcs_error_px(header, stars) < 0.1, "astroquery solve_from_source_list: WCS %.4f px rms"
+              " from the simulator's stars" % (wcs_error_px(header, stars) if header else float("nan")))
+
+        # Hostile file names: kept as data, never a path.
+        hostile = ["../../../escape.fits", "/tmp/skyreg-serve-escape.fits", "..\\..\\escape2.fits", "a/../../b.fits"]
+        ids = []
+        for name in hostile:
+            r = upload(url, session, name, open(fits_path, "rb").read())
+            ids.append(r.json()["subid"])
+        for job, name in zip(ids, hostile):
+            got = api(url, "/api/jobs/%d/info" % job)["original_filename"]
+            # (urllib3 escapes a backslash in the multipart header as two; the server keeps the bytes sent)
+            check(got.replace("\\\\", "\\") == name, "file name %r kept as data: %r" % (name, got))
+        outside = [p for p in [os.path.join(WORK, "escape.fits"), os.path.join(os.path.dirname(WORK), "escape.fits"),
+                               "/tmp/skyreg-serve-escape.fits", os.path.join(WORK, "b.fits"), os.path.join(WORK, "escape2.fits")]
+                   if os.path.exists(p)]
+        check(not outside, "nothing written outside --data: %s" % outside)
+        check(requests.get(url + "/wcs_file/..%2F..%2Fsessions.json", timeout=30).status_code == 404,
+              "a path in a file route: 404")
+
+        # url_upload of a URL is refused (the server never fetches a URL).
+        r = requests.post(url + "/api/url_upload", data={"request-json": json.dumps(
+            {"session": session, "url": "http://example.com/x.fits"})}, timeout=30).json()
+        check(r["status"] == "error", "url_upload refused: %s" % r.get("errormessage"))
+        check(upload(url, "not-a-session", "x.fits", b"SIMPLE  = T").json()["status"] == "error",
+              "an upload without a valid session is refused")
+        for job in ids:
+            wait_done(url, job)
+
+        # Kill the server (SIGKILL: no chance to tidy) right after queueing three more jobs.
+        queued = [upload(url, session, "q%d.fits" % i, open(fits_path, "rb").read()).json()["subid"] for i in range(3)]
+        server.send_signal(signal.SIGKILL)
+        server.wait()
+        before_cal = cal
+        before_wcs = open(os.path.join(DATA, "jobs", "1", "wcs.fits"), "rb").read()
+    finally:
+        if server.poll() is None:
+            server.kill()
+            server.wait()
+
+    # Restart on the same data, with an API key and a 0.5 MB upload limit.
+    server, url, line = start("--jobs", "2", "--api-key", "sekrit", "--max-upload-mb", "0.5")
+    try:
+        check(all(wait_done(url, j) == "success" for j in queued), "after a SIGKILL the queued jobs %s are solved"
+              " on restart (%s)" % (queued, line.split("(")[1].strip().rstrip(")")))
+        check(api(url, "/api/jobs/1/calibration") == before_cal, "restart: job 1's calibration is served unchanged")
+        check(requests.get(url + "/wcs_file/1", timeout=30).content == before_wcs, "restart: job 1's wcs_file unchanged")
+        check(login(url, "wrong")["status"] == "error", "--api-key: a wrong key is refused")
+        good = login(url, "sekrit")
+        check(good["status"] == "success", "--api-key: the right key logs in")
+        r = upload(url, good["session"], "big.fits", open(fits_path, "rb").read())
+        check(r.status_code == 413, "a %.1f MB upload over --max-upload-mb 0.5: HTTP %d" % (os.path.getsize(fits_path) / 1e6, r.status_code))
+        names = sorted(set(f for _, _, fs_ in os.walk(DATA) for f in fs_))
+        allowed = {"job.json", "upload", "wcs.fits", "new.fits", "corr.fits", "rdls.fits", "sessions.json"}
+        check(set(names) <= allowed, "only the server's own file names under --data: %s" % names)
+    finally:
+        server.send_signal(signal.SIGTERM)
+        server.wait()
+    return finish()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
