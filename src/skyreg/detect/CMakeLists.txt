@@ -4,4 +4,5 @@ skyreg_add_library(detect
        nlohmann_json::nlohmann_json)
 # Star fields with known truth: testing/synthetic_field.h (skyreg_testing).
 skyreg_add_test(detect_test SRCS detect_test.cc background_test.cc detect_json_test.cc
+  detect_paths_test.cc
   DEPS skyreg_detect skyreg_testing)

@@ -86,39 +86,63 @@ CellStats ClipCellExact(std::vector<float>& values, double clip_sigma) {
   return stats;
 }
 
-// The largest of row[0 .. n) (NaN ignored, infinities count; -inf for none) and how many of
-// them equal `value` (simd.h: AVX2 and SSE2 clones).
+// The largest value of some pixels (NaN ignored, infinities count; -inf for none) and how many
+// of them equal it, accumulated row by row: per lane of 8, the lane's largest value and how
+// many of its values equal it; a row's result joins the running one by Join. Exact (a maximum
+// and a count), so it gives what a pass for the maximum and a second one counting it would.
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
-SKYREG_DETECT_CLONES
-float RowMaximum(const float* row, int n) {
-  Floats8 m8 = Floats8{} - INFINITY;
-  int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 x = Load8(row + i);
-    m8 = x > m8 ? x : m8;  // a NaN compares false: never taken
+struct MaxCount {
+  float maximum = -INFINITY;
+  long long count = 0;
+  void Join(float value, long long n) {
+    if (value > maximum) {
+      maximum = value;
+      count = n;
+    } else if (value == maximum) {
+      count += n;
+    }
   }
-  float m = -INFINITY;
-  for (int j = 0; j < 8; ++j) m = m8[j] > m ? m8[j] : m;
-  for (; i < n; ++i) m = row[i] > m ? row[i] : m;
-  return m;
+  void Add(float x) {  // one value (a NaN compares false both ways: ignored)
+    if (x > maximum) {
+      maximum = x;
+      count = 1;
+    } else if (x == maximum) {
+      ++count;
+    }
+  }
+};
+
+struct MaxCount8 {
+  Floats8 maximum = Floats8{} - INFINITY;
+  Ints8 count = {};
+  [[gnu::always_inline]] void Add(const Floats8& x) {
+    const Ints8 above = x > maximum, equal = x == maximum;  // true is -1
+    maximum = above ? x : maximum;
+    count = above ? Ints8{} + 1 : count - equal;
+  }
+  [[gnu::always_inline]] void JoinInto(MaxCount& out) const {
+    for (int j = 0; j < 8; ++j) out.Join(maximum[j], count[j]);
+  }
+};
+
+// RowMaxCount: the maximum and its count of row[0 .. n) joined into `out` (simd.h: AVX2 and
+// SSE2 clones).
+SKYREG_DETECT_CLONES
+void RowMaxCount(const float* row, int n, MaxCount& out) {
+  MaxCount8 m8;
+  int i = 0;
+  for (; i + 8 <= n; i += 8) m8.Add(Load8(row + i));
+  m8.JoinInto(out);
+  for (; i < n; ++i) out.Add(row[i]);
 }
 
-SKYREG_DETECT_CLONES
-long long RowCountEqual(const float* row, int n, float value) {
-  Ints8 c8 = {};
-  int i = 0;
-  for (; i + 8 <= n; i += 8) c8 -= Load8(row + i) == value;  // true is -1
-  long long c = 0;
-  for (int j = 0; j < 8; ++j) c += c8[j];
-  for (; i < n; ++i) c += row[i] == value;
-  return c;
-}
 // Adds row[0 .. n) to 1-wide bins: bin floor(x - origin) when in [0, bins); other finite values
-// are appended to `tails`, NaN and infinities dropped. The bin indices are computed 8 at a time.
+// are appended to `tails`, NaN and infinities dropped. The bin indices are computed 8 at a time,
+// and the row's maximum and its count joined into `max_count` from the same loads.
 SKYREG_DETECT_CLONES
 void HistogramRow(const float* row, int n, float origin, float bins, int* counts,
-                  std::vector<float>& tails) {
+                  std::vector<float>& tails, MaxCount& max_count) {
   auto one = [&](float x) {
     const float t = x - origin;
     if (t >= 0.0f && t < bins) {  // false for NaN and infinities
@@ -127,9 +151,12 @@ void HistogramRow(const float* row, int n, float origin, float bins, int* counts
       tails.push_back(x);
     }
   };
+  MaxCount8 m8;
   int i = 0;
   for (; i + 8 <= n; i += 8) {
-    const Floats8 t = Load8(row + i) - origin;
+    const Floats8 x = Load8(row + i);
+    m8.Add(x);
+    const Floats8 t = x - origin;
     const Ints8 inside = (t >= 0.0f) & (t < bins);
     uint64_t lanes[4];
     std::memcpy(lanes, &inside, sizeof lanes);
@@ -140,7 +167,11 @@ void HistogramRow(const float* row, int n, float origin, float bins, int* counts
       for (int j = 0; j < 8; ++j) one(row[i + j]);
     }
   }
-  for (; i < n; ++i) one(row[i]);
+  m8.JoinInto(max_count);
+  for (; i < n; ++i) {
+    max_count.Add(row[i]);
+    one(row[i]);
+  }
 }
 #pragma GCC diagnostic pop
 
@@ -193,28 +224,21 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
   const double origin = binned ? (h == 1.0 ? std::nearbyint(m0) : m0) - (half + 0.5) * h : 0.0;
   const double inv_h = 1.0 / h;
   counts.assign(bins, 0);
-  // The maximum (for the automatic saturation level) and how many pixels hold it (the cell,
-  // 16 KB at 64 x 64, stays in the L1 cache for the passes below).
-  float maximum = -INFINITY;
-  long long maximum_count = 0;
-  for (int v = v0; v < v1; ++v) {
-    maximum = std::max(maximum, RowMaximum(&image.pixels[size_t(v) * image.width + u0], u1 - u0));
-  }
-  for (int v = v0; v < v1; ++v) {
-    maximum_count += RowCountEqual(&image.pixels[size_t(v) * image.width + u0], u1 - u0, maximum);
-  }
-  // One pass over the pixels for the histogram; finite values outside it (stars, hot pixels,
-  // strong gradients) are kept as they are, non-finite ones dropped. With 1-ADU bins on a
-  // level below 2^22 the bin index is computed in float: x - origin is then exact (origin is a
-  // half-integer), so the same bins as in double, at half the cost.
+  // One pass over the pixels for the histogram and for the maximum (the automatic saturation
+  // level) and how many pixels hold it; finite values outside the histogram (stars, hot
+  // pixels, strong gradients) are kept as they are, non-finite ones dropped. With 1-ADU bins
+  // on a level below 2^22 the bin index is computed in float: x - origin is then exact (origin
+  // is a half-integer), so the same bins as in double, at half the cost.
   scratch.clear();
+  MaxCount max_count;
   const bool float_bins = binned && h == 1.0 && std::abs(origin) < 4194304.0;
   for (int v = v0; v < v1; ++v) {
     const float* row = &image.pixels[size_t(v) * image.width];
     if (float_bins) {
       HistogramRow(row + u0, u1 - u0, static_cast<float>(origin), static_cast<float>(bins),
-                   counts.data(), scratch);
+                   counts.data(), scratch, max_count);
     } else {
+      RowMaxCount(row + u0, u1 - u0, max_count);
       for (int u = u0; u < u1; ++u) {
         const float x = row[u];
         if (!std::isfinite(x)) continue;
@@ -227,6 +251,8 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
       }
     }
   }
+  const float maximum = max_count.maximum;
+  const long long maximum_count = max_count.count;
   size_t n = scratch.size();
   for (int c : counts) n += static_cast<size_t>(c);
   stats.maximum = maximum;

@@ -539,6 +539,12 @@ std::string DetectionSummary::BriefReport() const {
 }
 
 DetectionResult DetectStars(const Image& image, const DetectionOptions& options) {
+  return detect_internal::DetectStarsOnPath(image, options, false);
+}
+
+DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
+                                                   const DetectionOptions& options,
+                                                   bool reference_path) {
   options.Check();
   SKYREG_REQUIRE(!image.empty() && image.pixels.size() == size_t(image.width) * image.height,
                  "cannot detect stars in an empty or inconsistent image");
@@ -568,6 +574,7 @@ DetectionResult DetectStars(const Image& image, const DetectionOptions& options)
   context.gain_e_per_adu = options.gain_e_per_adu;
   context.sharpness_fraction = options.sharpness_fraction;
   context.fit_min_snr = options.fit_min_snr;
+  context.reference_path = reference_path;
 
   double fwhm = options.psf_fwhm_px > 0 ? options.psf_fwhm_px : kInitialFwhmPx;
   summary.psf_fwhm_estimated = options.psf_fwhm_px <= 0;

@@ -12,8 +12,9 @@ namespace {
 
 constexpr double kFwhmPerSigma = 2.3548200450309493;  // 2 sqrt(2 ln 2)
 
-inline float Sub(const MeasureContext& c, int u, int v) {
-  const float x = c.image->pixels[size_t(v) * c.image->width + u] - c.background->Background(u, v);
+// The background-subtracted pixel, a non-finite one as 0 (= the background).
+inline float Sub(PixelCache& pixels, int u, int v) {
+  const float x = pixels.Diff(u, v);
   return std::isfinite(x) ? x : 0.0f;
 }
 
@@ -51,12 +52,87 @@ struct GaussianResidual {
   }
 };
 
+// The same residuals with their Jacobian written out (the fast path; GaussianResidual through
+// Ceres' automatic differentiation is the reference path, MeasureContext::reference_path).
+// Automatic differentiation carries a 5-derivative jet through every pixel's residual; here
+// the erf terms and their derivatives are computed once per column and per row, and a pixel's
+// row of the Jacobian costs a few products. The residuals are GaussianResidual's expression in
+// the same order (the same bits); the derivatives agree with the jets' to rounding, so the fit
+// converges to the same point (detect_paths_test: within 1e-3 px, in practice ~1e-12).
+//   Px(i) = (erf(zp) - erf(zm)) / 2, zp/m = (u0 + i +/- 1/2 - x) / s, s = sqrt(2) sigma;
+//   dPx/dx = (g(zm) - g(zp)) / s, dPx/dsigma = (zm g(zm) - zp g(zp)) / sigma,
+//   g(z) = exp(-z^2) / sqrt(pi) (= half of erf's derivative).
+class GaussianCost : public ceres::CostFunction {
+ public:
+  GaussianCost(const std::vector<float>* data, const std::vector<float>* inv_sigma, int u0,
+               int v0, int w, int h)
+      : data_(data), inv_sigma_(inv_sigma), u0_(u0), v0_(v0), w_(w), h_(h) {
+    set_num_residuals(w * h);
+    mutable_parameter_block_sizes()->push_back(5);
+  }
+
+  bool Evaluate(double const* const* parameters, double* residuals,
+                double** jacobians) const override {
+    const double* p = parameters[0];
+    double ex[32], ey[32], dex_dx[32], dey_dy[32], dex_ds[32], dey_ds[32];
+    const double s = p[3] * std::sqrt(2.0);
+    const bool jacobian = jacobians != nullptr && jacobians[0] != nullptr;
+    // Pixel i's upper edge is pixel i + 1's lower one (first + i + 1/2 is exact in double),
+    // so erf and g are evaluated once per edge: n + 1 of them.
+    auto axis = [&](int first, int n, double centre, double* e, double* de_dc, double* de_ds) {
+      double z_low = (double(first) - 0.5 - centre) / s;
+      double erf_low = std::erf(z_low);
+      double g_low = jacobian ? std::exp(-z_low * z_low) * kInvSqrtPi : 0.0;
+      for (int i = 0; i < n; ++i) {
+        const double z_high = (double(first + i) + 0.5 - centre) / s;
+        const double erf_high = std::erf(z_high);
+        e[i] = 0.5 * (erf_high - erf_low);
+        if (jacobian) {
+          const double g_high = std::exp(-z_high * z_high) * kInvSqrtPi;
+          de_dc[i] = (g_low - g_high) / s;
+          de_ds[i] = (z_low * g_low - z_high * g_high) / p[3];
+          g_low = g_high;
+        }
+        z_low = z_high;
+        erf_low = erf_high;
+      }
+    };
+    axis(u0_, w_, p[0], ex, dex_dx, dex_ds);
+    axis(v0_, h_, p[1], ey, dey_dy, dey_ds);
+    const float* data = data_->data();
+    const float* inv_sigma = inv_sigma_->data();
+    for (int j = 0; j < h_; ++j) {
+      for (int i = 0; i < w_; ++i) {
+        const size_t k = size_t(j) * w_ + i;
+        const double is = inv_sigma[k];
+        residuals[k] = (double(data[k]) - p[2] * ex[i] * ey[j] - p[4]) * is;
+        if (!jacobian) continue;
+        double* row = jacobians[0] + 5 * k;
+        const double f_is = p[2] * is;
+        row[0] = -f_is * dex_dx[i] * ey[j];
+        row[1] = -f_is * ex[i] * dey_dy[j];
+        row[2] = -ex[i] * ey[j] * is;
+        row[3] = -f_is * (dex_ds[i] * ey[j] + ex[i] * dey_ds[j]);
+        row[4] = -is;
+      }
+    }
+    return true;
+  }
+
+ private:
+  static constexpr double kInvSqrtPi = 0.56418958354775628695;  // 1 / sqrt(pi)
+  const std::vector<float>* data_;
+  const std::vector<float>* inv_sigma_;
+  int u0_, v0_, w_, h_;
+};
+
 // Refines (u, v) by the Gaussian fit; false when the fit fails or wanders off. With
 // extra_radius_px > 0 (a saturated star: the plateau's radius) the window grows by it and
 // pixels at or above the saturation level get no weight, so the unclipped wings alone place the
 // star.
-bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& v,
+bool FitGaussian(PixelCache& pixels, double flux_guess, double& u, double& v,
                  double extra_radius_px = 0.0) {
+  const MeasureContext& c = pixels.context();
   const double sigma0 = std::sqrt(std::max(0.09, c.psf_sigma_px * c.psf_sigma_px - 1.0 / 12.0));
   const int radius = std::min(
       15, static_cast<int>(std::ceil(3.0 * c.psf_sigma_px + extra_radius_px)) + 1);
@@ -71,7 +147,7 @@ bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& 
   for (int j = 0; j < h; ++j) {
     for (int i = 0; i < w; ++i) {
       const size_t k = size_t(j) * w + i;
-      data[k] = Sub(c, u0 + i, v0 + j);
+      data[k] = Sub(pixels, u0 + i, v0 + j);
       double var = std::pow(c.background->Rms(u0 + i, v0 + j), 2);
       if (c.gain_e_per_adu > 0) var += std::max(0.0f, data[k]) / c.gain_e_per_adu;
       inv_sigma[k] = static_cast<float>(1.0 / std::sqrt(std::max(var, 1e-12)));
@@ -80,8 +156,12 @@ bool FitGaussian(const MeasureContext& c, double flux_guess, double& u, double& 
   }
   double p[5] = {u, v, std::max(flux_guess, 1e-3), sigma0, 0.0};
   ceres::Problem problem;
-  auto* cost = new ceres::AutoDiffCostFunction<GaussianResidual, ceres::DYNAMIC, 5>(
-      new GaussianResidual{&data, &inv_sigma, u0, v0, w, h}, w * h);
+  ceres::CostFunction* cost =
+      c.reference_path
+          ? static_cast<ceres::CostFunction*>(
+                new ceres::AutoDiffCostFunction<GaussianResidual, ceres::DYNAMIC, 5>(
+                    new GaussianResidual{&data, &inv_sigma, u0, v0, w, h}, w * h))
+          : new GaussianCost(&data, &inv_sigma, u0, v0, w, h);
   problem.AddResidualBlock(cost, nullptr, p);
   problem.SetParameterLowerBound(p, 3, 0.2);
   problem.SetParameterUpperBound(p, 3, 4.0 * sigma0 + 1.0);
@@ -155,8 +235,18 @@ double PsfNeighbourRatio(double sigma_px) {
   return lowest;
 }
 
-bool WindowedCentroid(const Image& image, const BackgroundMap& background, double sigma_w,
-                      double& u, double& v) {
+PixelCache::PixelCache(const MeasureContext& c, int centre_u, int centre_v, int half_side)
+    : c_(c) {
+  if (c.reference_path) return;
+  u0_ = centre_u - half_side;
+  v0_ = centre_v - half_side;
+  side_ = 2 * half_side + 1;
+  values_.resize(size_t(side_) * side_);
+  filled_.assign(size_t(side_) * side_, 0);
+}
+
+bool WindowedCentroid(PixelCache& pixels, double sigma_w, double& u, double& v) {
+  const Image& image = *pixels.context().image;
   const double rmax = 4.0 * sigma_w;
   const double inv2 = 1.0 / (2.0 * sigma_w * sigma_w);
   const int span = static_cast<int>(std::ceil(rmax)) + 1;
@@ -172,11 +262,10 @@ bool WindowedCentroid(const Image& image, const BackgroundMap& background, doubl
     const double r2max = rmax * rmax;
     for (int y = v0; y <= v1; ++y) {
       const double dy = y - v;
-      const size_t row = size_t(y) * image.width;
       for (int x = u0; x <= u1; ++x) {
         const double dx = x - u;
         if (dx * dx + dy * dy > r2max) continue;
-        float value = image.pixels[row + x] - background.Background(x, y);
+        float value = pixels.Diff(x, y);
         if (!std::isfinite(value)) continue;
         const double wi = wx[x - u0] * wy[y - v0] * value;
         sum += wi;
@@ -203,6 +292,13 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   if (candidate.touches_edge) star.flags |= kDetectEdge;
   if (candidate.structure) star.flags |= kDetectExtended;
 
+  // The background-subtracted pixels the measurements below read, kept once computed: a box
+  // holding the centroid's window (4 sigma) after the largest move it may make (3 sigma + 1),
+  // and the fit's (3 sigma + 1); at most 81 x 81 (beyond it they are computed as read).
+  const int window = static_cast<int>(std::ceil(4.0 * c.psf_sigma_px));
+  PixelCache pixels(c, candidate.peak_u, candidate.peak_v,
+                    std::min(40, window + static_cast<int>(std::ceil(3.0 * c.psf_sigma_px)) + 3));
+
   // Peak: the brightest background-subtracted pixel next to the significance peak.
   int pu = candidate.peak_u, pv = candidate.peak_v;
   float peak = -INFINITY;
@@ -210,7 +306,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
     for (int du = -1; du <= 1; ++du) {
       const int x = candidate.peak_u + du, y = candidate.peak_v + dv;
       if (!image.Contains(x, y)) continue;
-      const float value = Sub(c, x, y);
+      const float value = Sub(pixels, x, y);
       if (value > peak) {
         peak = value;
         pu = x;
@@ -227,8 +323,8 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   // pixel is the commonest hot pixel (and sets the automatic saturation level when there are
   // many), so it must not be exempt.
   if (pu > 0 && pv > 0 && pu < image.width - 1 && pv < image.height - 1 && peak > 0) {
-    const double row_pair = 0.5 * (Sub(c, pu - 1, pv) + Sub(c, pu + 1, pv));
-    const double col_pair = 0.5 * (Sub(c, pu, pv - 1) + Sub(c, pu, pv + 1));
+    const double row_pair = 0.5 * (Sub(pixels, pu - 1, pv) + Sub(pixels, pu + 1, pv));
+    const double col_pair = 0.5 * (Sub(pixels, pu, pv - 1) + Sub(pixels, pu, pv + 1));
     const auto clipped = [&](int x, int y) {
       return c.saturation_adu > 0 && image.at(x, y) >= c.saturation_adu;
     };
@@ -256,7 +352,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   size_t plateau_pixels = 0;
   const bool plateau = PlateauCentre(c, pu, pv, u, v, &plateau_pixels);
   if (!plateau) {
-    if (!WindowedCentroid(image, *c.background, c.psf_sigma_px, u, v) ||
+    if (!WindowedCentroid(pixels, c.psf_sigma_px, u, v) ||
         std::hypot(u - pu, v - pv) > 3.0 * c.psf_sigma_px + 1.0) {
       u = pu;
       v = pv;
@@ -277,7 +373,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
         star.flags |= kDetectEdge;
         continue;
       }
-      flux += Sub(c, x, y);
+      flux += Sub(pixels, x, y);
       noise2 += double(c.background->Rms(x, y)) * c.background->Rms(x, y);
       if (c.saturation_adu > 0 && image.at(x, y) >= c.saturation_adu) saturated = true;
     }
@@ -301,7 +397,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
         if (!image.Contains(x, y)) continue;
         const double dx = x - u, dy = y - v, r2 = dx * dx + dy * dy;
         if (r2 > rmax * rmax) continue;
-        const double wi = std::exp(-r2 / (2.0 * sw2)) * Sub(c, x, y);
+        const double wi = std::exp(-r2 / (2.0 * sw2)) * Sub(pixels, x, y);
         sum += wi;
         sxx += wi * dx * dx;
         syy += wi * dy * dy;
@@ -336,7 +432,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
     // it converges within 1.5 px of the plateau's centre.
     const double plateau_radius = std::sqrt(static_cast<double>(plateau_pixels) / kPi);
     double fu = u, fv = v;
-    if (FitGaussian(c, flux, fu, fv, std::max(1.0, plateau_radius))) {
+    if (FitGaussian(pixels, flux, fu, fv, std::max(1.0, plateau_radius))) {
       u = fu;
       v = fv;
     } else {
@@ -344,7 +440,7 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
     }
   } else if (fit && !star.Has(kDetectSaturated) && !star.Has(kDetectTooSharp)) {
     double fu = u, fv = v;
-    if (FitGaussian(c, flux, fu, fv)) {
+    if (FitGaussian(pixels, flux, fu, fv)) {
       u = fu;
       v = fv;
     } else {
