@@ -105,6 +105,7 @@ nlohmann::json JobRecordToJson(const JobRecord& r) {
           {"finished_utc", r.finished_utc},
           {"error_message", r.error_message},
           {"calibration", r.calibration},
+          {"objects_in_field", r.objects_in_field},
           {"log", r.log}};
 }
 
@@ -130,6 +131,7 @@ JobRecord JobRecordFromJson(const nlohmann::json& j, const std::string& what) {
     r.error_message = j.at("error_message").get<std::string>();
     r.calibration = j.at("calibration");
     r.log = j.at("log").get<std::vector<std::string>>();
+    r.objects_in_field = j.value("objects_in_field", std::vector<std::string>{});
     return r;
   } catch (const nlohmann::json::exception& e) {
     throw InputError(what + ": not a job record: " + e.what());

@@ -45,6 +45,7 @@ struct JobRecord {
   std::string submitted_utc, started_utc, finished_utc;
   std::string error_message;      // why a job failed
   nlohmann::json calibration;     // nova's calibration object when solved (null otherwise)
+  std::vector<std::string> objects_in_field;  // named catalogue stars the solve identified
   std::vector<std::string> log;   // the solver's lines
 };
 

@@ -19,8 +19,10 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/dropin/solve_field.h"
 #include "skyreg/dropin/star_table.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/dropin/wcs_info.h"
 #include "skyreg/serve/job_store.h"
+#include "skyreg/serve/web_page.h"
 #include "skyreg/solve/blind_source.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
@@ -237,6 +239,22 @@ std::string ReadCentroids(const json& j, std::vector<double>* x, std::vector<dou
   return "";
 }
 
+// The named catalogue stars among a solve's identifications (its .corr table's index_id, a
+// catalogue index: 0 = brightest), brightest first, at most 50.
+std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog& catalog) {
+  std::set<uint32_t> indices;
+  for (double id : ReadFitsColumn(corr_path, 2, "index_id", 1000000)) {
+    if (id >= 0 && id < static_cast<double>(catalog.size())) indices.insert(static_cast<uint32_t>(id));
+  }
+  std::vector<std::string> names;
+  for (uint32_t index : indices) {
+    const Star star = catalog[index];
+    if (!star.name.empty()) names.push_back(star.name);
+    if (names.size() >= 50) break;
+  }
+  return names;
+}
+
 const char* NovaStatus(JobStatus s) { return s == JobStatus::kQueued ? "processing" : JobStatusName(s); }
 
 std::string TimeOrNone(const std::string& t) { return t.empty() ? "None" : t; }
@@ -333,6 +351,7 @@ struct NovaServer::Impl {
       std::error_code ec;
       if (run.solved == 1 && fs::exists(wcs, ec)) {
         job.calibration = CalibrationJson(wcs);
+        job.objects_in_field = ObjectsInField(store.OutputPath(id, "corr.fits"), catalog);
         job.status = JobStatus::kSuccess;
       } else {
         job.status = JobStatus::kFailure;
@@ -395,6 +414,9 @@ void NovaServer::Impl::Routes() {
       }
     };
   };
+  http.Get("/", [](const httplib::Request&, httplib::Response& res) {
+    res.set_content(ServeWebPage(), "text/html; charset=utf-8");
+  });
   http.Post("/api/login", guarded([this](const httplib::Request& req, httplib::Response& res) {
     std::string error;
     const std::optional<json> j = RequestJson(req, &error);
@@ -476,7 +498,7 @@ void NovaServer::Impl::Routes() {
   http.Get(R"(/api/jobs/(\d+)/info/?)", with_job([](const JobRecord& job, httplib::Response& res) {
     json body = {{"status", NovaStatus(job.status)},
                  {"original_filename", job.original_filename},
-                 {"objects_in_field", json::array()},
+                 {"objects_in_field", job.objects_in_field},
                  {"machine_tags", json::array()},
                  {"tags", json::array()}};
     if (job.status == JobStatus::kSuccess) body["calibration"] = job.calibration;
@@ -492,8 +514,8 @@ void NovaServer::Impl::Routes() {
   http.Get(R"(/api/jobs/(\d+)/(tags|machine_tags)/?)", with_job([](const JobRecord&, httplib::Response& res) {
     Reply(res, {{"tags", json::array()}});
   }));
-  http.Get(R"(/api/jobs/(\d+)/objects_in_field/?)", with_job([](const JobRecord&, httplib::Response& res) {
-    Reply(res, {{"objects_in_field", json::array()}});
+  http.Get(R"(/api/jobs/(\d+)/objects_in_field/?)", with_job([](const JobRecord& job, httplib::Response& res) {
+    Reply(res, {{"objects_in_field", job.objects_in_field}});
   }));
   // The solver's files, by fixed names inside the job's directory.
   const std::pair<const char*, const char*> kFiles[] = {

@@ -17,8 +17,8 @@
 //   GET  /api/submissions/N {"user", "processing_started", "processing_finished",
 //                           "user_images", "jobs", "job_calibrations": [[job, calibration]]}
 //   GET  /api/jobs/N        {"status": "processing" (queued) | "solving" | "success" | "failure"}
-//   GET  /api/jobs/N/info   status, original_filename, tags, machine_tags, objects_in_field,
-//                           and calibration when solved
+//   GET  /api/jobs/N/info   status, original_filename, tags, machine_tags (empty),
+//                           objects_in_field, and calibration when solved
 //   GET  /api/jobs/N/calibration  {"ra", "dec", "radius", "pixscale", "orientation", "parity",
 //                           "width_arcsec", "height_arcsec"} as nova computes them from the
 //                           WCS (net/wcs.py TanWCS: centre = WCS at ((W+1)/2, (H+1)/2) in FITS
@@ -26,8 +26,11 @@
 //                           det CD >= 0, else -1; orientation = -atan2(p CD21 - CD12,
 //                           p CD11 + CD22) deg, "up is ... E of N"; radius = pixscale *
 //                           hypot(W, H) / 2 in deg), through dropin/wcs_info.h
-//   GET  /api/jobs/N/tags, /machine_tags, /objects_in_field  empty lists (nothing named yet)
+//   GET  /api/jobs/N/objects_in_field  the named catalogue stars the solve identified (the
+//                           .corr's index_id), brightest first, at most 50
+//   GET  /api/jobs/N/tags, /machine_tags  empty lists
 //   GET  /wcs_file/N, /new_fits_file/N, /corr_file/N, /rdls_file/N  the solver's files
+//   GET  /                  the web page (web_page.h): drop an image, watch it solve
 // Solving: uploads become jobs (job_store.h) on a queue served by `jobs` worker threads, each
 // solving with dropin's solve-field flow (RunSolveField: blind, scale hints, WCS, .new,
 // .corr, .rdls) on the one catalogue loaded at start and the pattern index each worker opens

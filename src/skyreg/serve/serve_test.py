@@ -11,6 +11,7 @@ Usage: serve_test.py SKYREG WORK_DIR   (exit 77 = skipped: no astroquery or astr
 import json
 import math
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -137,9 +138,27 @@ def main():
         check(abs(dorient) < 0.02, "orientation %.4f vs truth %.4f deg" % (cal["orientation"], want["orientation"]))
         check(cal["parity"] == want["parity"], "parity %s vs truth %s" % (cal["parity"], want["parity"]))
         check(abs(cal["radius"] / want["radius"] - 1) < 1e-3, "radius %.5f vs truth %.5f deg" % (cal["radius"], want["radius"]))
+        names = api(url, "/api/jobs/1/objects_in_field")["objects_in_field"]
+        true_names = {s_["name"] for s_ in truth["stars"] if s_["in_image"] and s_["name"]}
+        check(len(names) >= 3 and set(names) <= true_names and info["objects_in_field"] == names,
+              "objects_in_field: %s, all named stars of the simulated image (%d there)" % (names[:6], len(true_names)))
         new = requests.get(url + "/new_fits_file/1", timeout=30)
         check(new.status_code == 200 and new.content[:9] == b"SIMPLE  =", "new_fits_file/1: a FITS file")
 
+        # The page at "/" in headless Chromium (when installed): /?job=1 polls the job and shows
+        # its calibration, named stars and download links.
+        chromium = next((shutil.which(n) for n in ("chromium", "chromium-browser") if shutil.which(n)), None)
+        if chromium is None:
+            print("note: chromium not installed, the page is not checked")
+        else:
+            page = requests.get(url + "/", timeout=30)
+            check(page.status_code == 200 and "text/html" in page.headers["Content-Type"], "GET /: the page")
+            dom = subprocess.run([chromium, "--headless", "--no-sandbox", "--disable-gpu", "--disable-background-networking",
+                                  "--user-data-dir=" + os.path.join(WORK, "chromium"), "--virtual-time-budget=8000",
+                                  "--dump-dom", url + "/?job=1"], capture_output=True, text=True, timeout=120).stdout
+            check('id="calibration"' in dom and ("%.6f, %.6f deg" % (cal["ra"], cal["dec"])) in dom and
+                  "Alnilam" in dom and 'href="/wcs_file/1"' in dom and "solved" in dom,
+                  "the page in Chromium shows job 1's centre, named stars and WCS link")
         session = login(url)["session"]
         # A PNG through the same API, with nova's scale settings.
         r = upload(url, session, "frame.png", open(png_path, "rb").read(), scale_units="arcsecperpix",
