@@ -1,5 +1,6 @@
 // skyreg/calibrate/calibrate.cc: the robust Ceres calibration (see calibrate.h).
 #include "skyreg/calibrate/calibrate.h"
+#include "skyreg/util/units.h"
 
 #include <ceres/ceres.h>
 
@@ -383,6 +384,9 @@ namespace {
 // (camera/intrinsics.h IsFisheyeThetaValid: r(theta) increasing from the axis out to it), and
 // the theta polynomial must move no pixel by more than kMaxFisheyeTermShiftFraction of the half
 // diagonal (f |g(theta_d) - g(theta)|, the projection without its terms as the reference).
+// The widest half field of a fisheye lens: 190 deg circular fisheyes see 95 deg off the axis.
+constexpr double kMaxFisheyeHalfFieldRad = 100.0 * kDegToRad;
+
 template <typename Describe>
 std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe& describe) {
   const double half_diagonal_px = 0.5 * std::hypot(intrinsics.width, intrinsics.height);
@@ -394,6 +398,10 @@ std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe
       const double u = -0.5 + intrinsics.width * i / (kGrid - 1.0);
       const double v = -0.5 + intrinsics.height * j / (kGrid - 1.0);
       if (!intrinsics.IsInImage(Eigen::Vector2d(u, v))) continue;  // outside the circle
+      // Without an image circle, the pixels the bare projection puts beyond kMaxFisheyeHalfFieldRad
+      // off the axis (a circular fisheye's black corners) see nothing any lens sees.
+      const Eigen::Vector3d bare_ray = bare.CamFromImg(Eigen::Vector2d(u, v));
+      if (!bare_ray.allFinite() || std::atan2(bare_ray.head<2>().norm(), bare_ray.z()) > kMaxFisheyeHalfFieldRad) continue;
       const Eigen::Vector3d ray = intrinsics.CamFromImg(Eigen::Vector2d(u, v));
       if (!ray.allFinite()) return describe("is not monotonic or cannot be inverted", u, v);
       const Eigen::Vector2d bare_uv = bare.ImgFromCam(ray);

@@ -141,6 +141,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       {"--pointing-radec", "Reported equatorial pointing RA,DEC,ROLL in degrees (ICRS)", RaDecRollList(), false},
       {"--focal-mm", "Nominal focal length, mm (> 0)", Positive(1e6), true},
       {"--pixel-um", "Pixel pitch, micrometres (> 0)", Positive(1e4), true},
+      {"--projection", "Lens projection: perspective (default), equidistant, equisolid, stereographic or orthographic (a fisheye's nominal camera)", CLI::IsMember({"perspective", "equidistant", "equisolid", "stereographic", "orthographic"}), false},
       {"--pressure-hpa", "Pressure for refraction, hPa (0 = off; not given, and no PRESSURE card: the standard atmosphere at the site's height, refraction scale fitted)", FiniteIn(0, 1500), true},
       {"--temperature-c", "Temperature, deg C (default 10)", FiniteIn(-150, 200), true},
       {"--humidity", "Relative humidity 0..1 (default 0.5)", FiniteIn(0, 1), true},

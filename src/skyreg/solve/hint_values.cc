@@ -29,6 +29,8 @@ constexpr HintKey kHintKeys[] = {
     {"pointing_radec", "--pointing-radec", HintForm::kTriple, "(ra, dec, roll deg)"},
     {"focal_mm", "--focal-mm", HintForm::kNumber, "a number > 0"},
     {"pixel_um", "--pixel-um", HintForm::kNumber, "a number > 0"},
+    {"projection", "--projection", HintForm::kText,
+     "perspective, equidistant, equisolid, stereographic or orthographic"},
     {"pressure_hpa", "--pressure-hpa", HintForm::kNumber, "a number"},
     {"temperature_c", "--temperature-c", HintForm::kNumber, "a number"},
     {"humidity", "--humidity", HintForm::kNumber, "a number in [0, 1]"},
@@ -87,6 +89,9 @@ SolveHints Apply(const std::vector<HintValue>& values, const std::string& source
       SKYREG_REQUIRE(n[0] > 0, at << ": must be positive, got " << n[0]);
       (key == "focal_mm" ? h.focal_mm : h.pixel_um) = n[0];
       (key == "focal_mm" ? h.focal_source : h.pixel_source) = src;
+    } else if (key == "projection") {
+      h.projection = ParseProjection(v.text, at);
+      h.projection_source = src;
     } else if (key == "pressure_hpa") {
       h.weather.pressure_hpa = n[0];
       h.weather_source = src;

@@ -1,5 +1,6 @@
 // The paper's candidate source (stages.h stage 3): the reference map predicted with the nominal
 // camera at the reported pointing, quadrilaterals, SVD, chance test (identify/).
+#include <algorithm>
 #include <cmath>
 #include <string>
 #include <vector>
@@ -57,6 +58,80 @@ Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& 
   return (cam_from_icrs * enu_from_icrs.conjugate()).normalized();
 }
 
+namespace {
+
+// A fisheye's hinted identification (issue 20 section 2): the quads, the rotation and the
+// matching of identify/ are perspective, and over a fisheye's field the image is far from one
+// (a gnomonic map does not even reach 90 deg). Near the axis it nearly is: the observed stars
+// within kVirtualHalfFieldRad of the nominal axis (through the nominal fisheye's CamFromImg)
+// and the predicted ones there (their nominal-camera directions) are put on a virtual pinhole
+// of the same focal length and principal point, and identified there. The result's indices,
+// quad and predicted pixels are mapped back to the caller's stars and the fisheye image (the
+// focal scale found applies to the fisheye's focal length); the solve's refinement then grows
+// the fit outwards to the image circle (refine.cc GrowFromCentre).
+constexpr double kVirtualHalfFieldRad = 50.0 * kDegToRad;
+
+IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& observed,
+                                             const PredictedMap& map,
+                                             const Intrinsics& nominal,
+                                             const IdentifyOptions& options) {
+  const double f = std::abs(nominal.fy);
+  const double half_px = f * std::tan(kVirtualHalfFieldRad);
+  const int size = 2 * static_cast<int>(std::ceil(half_px)) + 1;
+  const NominalCamera virtual_camera{f, f, 0.5 * (size - 1), 0.5 * (size - 1), size, size};
+  auto to_virtual = [&](const Eigen::Vector3d& dir) {
+    return Eigen::Vector2d(virtual_camera.fx_px * dir.x() / dir.z() + virtual_camera.cx_px,
+                           virtual_camera.fy_px * dir.y() / dir.z() + virtual_camera.cy_px);
+  };
+  const double cos_limit = std::cos(kVirtualHalfFieldRad);
+  std::vector<ObservedStar> near_obs;
+  std::vector<int> obs_index;
+  for (size_t i = 0; i < observed.size(); ++i) {
+    const Eigen::Vector3d d = nominal.CamFromImg(observed[i].uv_px).normalized();
+    if (!d.allFinite() || d.z() < cos_limit) continue;
+    near_obs.push_back(ObservedStar{to_virtual(d), observed[i].flux});
+    obs_index.push_back(static_cast<int>(i));
+  }
+  // The reference stars out to the field plus the pointing tolerance (the true axis may be
+  // that far from the nominal one).
+  const double cos_ref = std::cos(std::min(0.5 * kPi - 0.05, kVirtualHalfFieldRad + options.pointing_tolerance_rad));
+  std::vector<ReferenceStar> near_ref;
+  std::vector<int> ref_index;
+  for (size_t i = 0; i < map.stars.size(); ++i) {
+    const Eigen::Vector3d d = map.stars[i].dir_in_cam.normalized();
+    if (d.z() < cos_ref) continue;
+    near_ref.push_back(ReferenceStar{to_virtual(d), d, static_cast<int>(i), map.stars[i].mag});
+    ref_index.push_back(static_cast<int>(i));
+  }
+  IdentifyResult id = IdentifyStars(near_obs, near_ref, virtual_camera, options);
+  if (!id.identified) {
+    id.summary.reason += " (fisheye: identified on a virtual pinhole of the stars within " +
+                         std::to_string(static_cast<int>(kVirtualHalfFieldRad * kRadToDeg)) +
+                         " deg of the nominal axis)";
+    return id;
+  }
+  // Back to the caller's stars and to the fisheye image through the identified camera.
+  Intrinsics found = nominal;
+  found.fx = id.parity * id.scale * nominal.fx;
+  found.fy = id.scale * nominal.fy;
+  const Eigen::Matrix3d obs_cam_from_ref_cam = id.ref_cam_from_obs_cam.transpose();
+  for (IdentifyMatch& m : id.matches) {
+    const int ref = m.reference_index;
+    m.observed_index = obs_index[m.observed_index];
+    m.reference_index = ref_index[ref];
+    m.predicted_uv_px = found.ImgFromCam(obs_cam_from_ref_cam * map.stars[m.reference_index].dir_in_cam);
+    m.residual_px = (m.predicted_uv_px - observed[m.observed_index].uv_px).norm();
+  }
+  std::sort(id.matches.begin(), id.matches.end(), [](const IdentifyMatch& a, const IdentifyMatch& b) {
+    return a.observed_index < b.observed_index;
+  });
+  for (int& v : id.quad.observed) v = v >= 0 ? obs_index[v] : v;
+  for (int& v : id.quad.reference) v = v >= 0 ? ref_index[v] : v;
+  return id;
+}
+
+}  // namespace
+
 FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
   RequireCompleteHints(in.hints);
   const SolveOptions& options = in.options;
@@ -65,6 +140,7 @@ FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
   first.has_nominal = true;
   first.nominal_intrinsics =
       Intrinsics::FromNominal(*in.hints.focal_mm, *in.hints.pixel_um, in.field.width, in.field.height);
+  if (in.hints.projection) first.nominal_intrinsics.projection = *in.hints.projection;
   first.nominal_cam_from_world = NominalCamFromWorld(in.hints, in.world);
   const double half_diagonal_rad = first.nominal_intrinsics.HalfDiagonalFovRad();
   PredictedMapOptions map_options;
@@ -85,21 +161,26 @@ FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
                    "shallow?)";
     return first;
   }
-  std::vector<ReferenceStar> reference;
-  reference.reserve(first.reference.stars.size());
-  for (size_t i = 0; i < first.reference.stars.size(); ++i) {
-    const PredictedStar& p = first.reference.stars[i];
-    reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
-  }
   const Intrinsics& nominal = first.nominal_intrinsics;
-  const NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, in.field.width,
-                             in.field.height};
   stage.Restart();
   IdentifyOptions identify_options = options.identify;
   identify_options.pointing_tolerance_rad = options.pointing_tolerance_deg * kDegToRad;
   identify_options.focal_tolerance = options.focal_tolerance;
   identify_options.parity = options.parity;
-  first.identification = IdentifyStars(in.field.observed, reference, camera, identify_options);
+  if (IsFisheye(nominal.projection)) {
+    first.identification = IdentifyThroughVirtualPinhole(in.field.observed, first.reference, nominal,
+                                                         identify_options);
+  } else {
+    std::vector<ReferenceStar> reference;
+    reference.reserve(first.reference.stars.size());
+    for (size_t i = 0; i < first.reference.stars.size(); ++i) {
+      const PredictedStar& p = first.reference.stars[i];
+      reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
+    }
+    const NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, in.field.width,
+                               in.field.height};
+    first.identification = IdentifyStars(in.field.observed, reference, camera, identify_options);
+  }
   first.identify_ms = stage.ElapsedMs();
   const IdentifyResult& id = first.identification;
   if (!id.identified) {

@@ -144,6 +144,10 @@ SolveHints MergeHints(const SolveHints& primary, const SolveHints& fallback) {
     out.pixel_um = fallback.pixel_um;
     out.pixel_source = fallback.pixel_source;
   }
+  if (!out.projection) {
+    out.projection = fallback.projection;
+    out.projection_source = fallback.projection_source;
+  }
   out.warnings.insert(out.warnings.end(), fallback.warnings.begin(), fallback.warnings.end());
   if (out.weather_source.empty() && !fallback.weather_source.empty()) {
     out.weather = fallback.weather;
@@ -173,6 +177,10 @@ SolveHints HintsFromRig(const Rig& rig, const RigCamera& camera, const RigExposu
   h.focal_source = "rig focal_mm";
   h.pixel_um = camera.pixel_um;
   h.pixel_source = "rig pixel_um";
+  if (camera.projection != Projection::kPerspective) {
+    h.projection = camera.projection;
+    h.projection_source = "rig projection";
+  }
   CheckHintValues(h, "rig camera " + camera.name);
   return h;
 }

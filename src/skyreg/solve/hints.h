@@ -26,6 +26,7 @@
 #include <utility>
 #include <vector>
 
+#include "skyreg/camera/intrinsics.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/rig/rig.h"
@@ -47,9 +48,12 @@ struct SolveHints {
   std::optional<EquatorialPointing> equatorial;  // reported (ra, dec, roll)
   std::optional<double> focal_mm;         // nominal focal length
   std::optional<double> pixel_um;         // pixel pitch
+  // The lens's projection (camera/intrinsics.h): a fisheye's nominal camera is that projection
+  // at the nominal focal length; none given = perspective.
+  std::optional<Projection> projection;
   // Where each hint came from ("--site", "FITS SITELAT/SITELONG", ...), for the report.
   std::string site_source, time_source, pointing_source, focal_source, pixel_source,
-      weather_source;
+      projection_source, weather_source;
   // What the user should know about the hints (e.g. a FITS TIMESYS skyreg cannot convert, so
   // the header's time was not used); SolveImage adds them to the result's warnings.
   std::vector<std::string> warnings;

@@ -135,6 +135,7 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
   }
   if (r.hints.focal_mm) hints["focal_mm"] = *r.hints.focal_mm;
   if (r.hints.pixel_um) hints["pixel_um"] = *r.hints.pixel_um;
+  if (r.hints.projection) hints["projection"] = ProjectionName(*r.hints.projection);
   hints["pressure_hpa"] = r.hints.weather.pressure_hpa;
   hints["temperature_c"] = r.hints.weather.temperature_c;
   if (!r.hints.weather_source.empty()) hints["weather_source"] = r.hints.weather_source;

@@ -587,6 +587,31 @@ TEST(SolveFile, WritesTheOutputsAsked) {
   std::filesystem::remove_all(dir);
 }
 
+// The solved camera against the true one over a 48 x 48 grid of the frame: the pixel where the
+// solution puts the direction the true camera sees at each grid pixel above 5 deg elevation
+// (issue 20's figure); the RMS over those points, *worst the largest distance.
+double ModelVsTruthAbove5Deg(const SolveResult& result, const simulate::SimulatedImage& image,
+                             double* worst, int* points) {
+  const Intrinsics& truth = image.true_intrinsics;
+  double sum_sq = 0;
+  *worst = 0;
+  *points = 0;
+  for (int j = 0; j < 48; ++j) {
+    for (int i = 0; i < 48; ++i) {
+      const Eigen::Vector2d uv((i + 0.5) * truth.width / 48.0 - 0.5, (j + 0.5) * truth.height / 48.0 - 0.5);
+      if (!truth.IsInImage(uv)) continue;
+      const Eigen::Vector3d dir_in_enu = image.true_cam_from_enu.conjugate() * truth.CamFromImg(uv);
+      if (!dir_in_enu.allFinite() || AzElFromEnu(dir_in_enu).el_rad < 5.0 * kDegToRad) continue;
+      const Eigen::Vector2d model = result.intrinsics.ImgFromCam(result.cam_from_world * dir_in_enu);
+      const double d = model.allFinite() ? (model - uv).norm() : 1e9;
+      sum_sq += d * d;
+      *worst = std::max(*worst, d);
+      ++*points;
+    }
+  }
+  return std::sqrt(sum_sq / std::max(1, *points));
+}
+
 // A meteor camera (1920 x 1080, 3.5 mm, 88 x 56 deg, k1 -0.2, k2 0.02; issue 20's target frame)
 // solved from its header hints: the identification's pinhole holds near the centre only, and
 // the solve grows the fit out to the corners (refine.cc GrowFromCentre). Against the truth:
@@ -616,26 +641,49 @@ TEST(SolveImage, MeteorLensGrowsFromTheCentreToTheTrueDistortion) {
   }
   EXPECT_GE(score.correct, 0.98 * score.with_counterpart) << score.correct << " of " << score.with_counterpart;
   EXPECT_EQ(wrong, 0);
-  const Intrinsics& truth = image.true_intrinsics;
-  double sum_sq = 0, worst = 0;
+  double worst = 0;
   int points = 0;
-  for (int j = 0; j < 48; ++j) {
-    for (int i = 0; i < 48; ++i) {
-      const Eigen::Vector2d uv((i + 0.5) * truth.width / 48.0 - 0.5, (j + 0.5) * truth.height / 48.0 - 0.5);
-      const Eigen::Vector3d dir_in_enu = image.true_cam_from_enu.conjugate() * truth.CamFromImg(uv);
-      if (!dir_in_enu.allFinite() || AzElFromEnu(dir_in_enu).el_rad < 5.0 * kDegToRad) continue;
-      const Eigen::Vector2d model = result.intrinsics.ImgFromCam(result.cam_from_world * dir_in_enu);
-      const double d = model.allFinite() ? (model - uv).norm() : 1e9;
-      sum_sq += d * d;
-      worst = std::max(worst, d);
-      ++points;
-    }
-  }
+  const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
   ASSERT_GT(points, 1500);
-  const double rms = std::sqrt(sum_sq / points);
   std::cout << "meteor solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst << " px, "
             << score.correct << " of " << score.with_counterpart << " identified\n";
   EXPECT_LE(rms, 0.02);
+}
+
+// Fisheyes from their hints (site, time, pointing, focal length and the lens's projection, as a
+// fixed station knows them): a circular equisolid all-sky camera at the zenith (2048 x 2048)
+// and a 15 mm diagonal fisheye at 35 deg elevation with ground in the frame. Identification
+// runs on a virtual pinhole of the stars within 50 deg of the axis (hinted_source.cc), the
+// solve grows the fit to the horizon. Issue 20's target: <= 0.05 px RMS above 5 deg.
+TEST(SolveImage, FisheyesFromTheirHintsMatchTheTruthToTheHorizon) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  for (const char* scenario : {"allsky", "fisheye-diagonal"}) {
+    const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
+    const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+    ASSERT_EQ(sim.images.size(), 1u);
+    const simulate::SimulatedImage& image = sim.images[0];
+    const RigCamera& camera = sim.user_rig.Camera(image.camera);
+    const SolveHints hints = HintsFromRig(sim.user_rig, camera, sim.user_rig.exposures[0]);
+    ASSERT_TRUE(hints.projection.has_value()) << scenario;
+    const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
+    ASSERT_TRUE(result.solved) << scenario << ": " << result.summary.reason;
+    EXPECT_EQ(result.intrinsics.projection, image.true_intrinsics.projection) << scenario;
+    double worst = 0;
+    int points = 0;
+    const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
+    std::cout << scenario << " solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst
+              << " px over " << points << " points, " << result.stars.size() << " stars\n";
+    EXPECT_GT(points, 800) << scenario;
+    EXPECT_LE(rms, 0.05) << scenario;
+    // Without the projection hint the perspective identification cannot hold the field: a
+    // clear "not solved", not a wrong answer.
+    SolveHints perspective = hints;
+    perspective.projection.reset();
+    const SolveResult plain = SolveImage(image.render.image, perspective, DefaultCatalog());
+    EXPECT_FALSE(plain.solved && plain.summary.reason == "solved" &&
+                 ModelVsTruthAbove5Deg(plain, image, &worst, &points) > 1.0)
+        << scenario << ": a wrong solution reported as solved";
+  }
 }
 
 }  // namespace
