@@ -535,13 +535,14 @@ BackgroundMap EstimateBackground(const Image& image, const BackgroundOptions& op
     }
   }
   map.segment_begin_.push_back(image.width);
-  map.Build(map.back_, back, -INFINITY);
-  map.Build(map.rms_, rms, floor_rms);
+  map.Build(map.back_, back, -INFINITY, options.num_threads);
+  map.Build(map.rms_, rms, floor_rms, options.num_threads);
   return map;
 }
 
 
-void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floor) {
+void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floor,
+                          int threads) {
   const int nx = nx_, ny = ny_;
   s.floor = floor;
   // Spline along v for each mesh column, evaluated at every row; then the row spline's second
@@ -556,21 +557,24 @@ void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floo
   const size_t stride = size_t(nx) + 1;
   s.nodes.assign(size_t(height_) * stride, 0.0f);
   s.second.assign(size_t(height_) * stride, 0.0f);
-  std::vector<double> row(nx);
-  for (int v = 0; v < height_; ++v) {
-    const double tv = (v + 0.5) / cell_v - 0.5;
-    for (int i = 0; i < nx; ++i) {
-      row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
+  // Rows are independent: split over the threads (the same values on any number of them).
+  ParallelFor(height_, threads, [&](long long begin, long long end, int) {
+    std::vector<double> row(nx);
+    for (long long v = begin; v < end; ++v) {
+      const double tv = (static_cast<double>(v) + 0.5) / cell_v - 0.5;
+      for (int i = 0; i < nx; ++i) {
+        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
+      }
+      const std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
+      float* nodes = &s.nodes[size_t(v) * stride];
+      float* second = &s.second[size_t(v) * stride];
+      for (int i = 0; i < nx; ++i) {
+        nodes[i] = static_cast<float>(row[i]);
+        second[i] = static_cast<float>(m[i]);
+      }
+      nodes[nx] = nodes[nx - 1];
     }
-    const std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
-    float* nodes = &s.nodes[size_t(v) * stride];
-    float* second = &s.second[size_t(v) * stride];
-    for (int i = 0; i < nx; ++i) {
-      nodes[i] = static_cast<float>(row[i]);
-      second[i] = static_cast<float>(m[i]);
-    }
-    nodes[nx] = nodes[nx - 1];
-  }
+  });
 }
 
 float BackgroundMap::At(const Surface& s, int u, int v) const {

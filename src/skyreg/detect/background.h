@@ -73,7 +73,7 @@ class BackgroundMap {
   };
   float At(const Surface& s, int u, int v) const;
   void RowOf(const Surface& s, int v, float* out) const;
-  void Build(Surface& s, const std::vector<float>& grid, float floor);
+  void Build(Surface& s, const std::vector<float>& grid, float floor, int threads);
 
   int width_ = 0, height_ = 0, nx_ = 0, ny_ = 0;
   double global_background_ = 0.0, global_rms_ = 0.0;
