@@ -278,6 +278,7 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     options.solve.mode = SolveMode::kBlind;
     options.always_fit_wcs = true;
     options.use_header_hints = false;
+    if (!table) options.overlay_path = args.overlay;
     if (args.objs) options.solve.max_observed_stars = *args.objs;
     const auto fov = FovRange(args, width, height);
     auto solve = [&]() {

@@ -50,6 +50,9 @@ struct SolveFieldArgs {
   std::optional<int> objs, width, height;
   std::string wcs = "", solved = "", new_fits = "", corr = "", rdls = "";
   std::string cancel, dir, out;
+  // Not a solve-field option: a library caller (skyreg serve) may ask for skyreg's picture of
+  // the solve (solve/solve_overlay.h) of an image input, written whether solved or not.
+  std::string overlay;
   std::string x_column = "X", y_column = "Y", sort_column;
   bool sort_ascending = false, overwrite = false, version = false, help = false;
   std::vector<std::string> ignored;

@@ -5,7 +5,7 @@
 // used as a path):
 //   job.json   the record (JobRecord: status, settings, times, calibration, the solver's log)
 //   upload     the uploaded bytes, when they are an image or a star list (content-checked)
-//   wcs.fits, new.fits, corr.fits, rdls.fits   the solver's outputs when solved
+//   wcs.fits, new.fits, corr.fits, rdls.fits, annotated.png   the solver's outputs
 // Every write is atomic (util/paths.h WriteFileAtomically: a temporary file renamed over the
 // target), so a server killed at any moment leaves each job as it was before or after a step:
 // a restart (Open) finds the queued and the interrupted jobs (Resumable) and serves the
@@ -71,7 +71,8 @@ class JobStore {
 
   std::filesystem::path JobDir(int id) const;
   std::filesystem::path UploadPath(int id) const { return JobDir(id) / "upload"; }
-  // An output of a job by its fixed name ("wcs.fits", "new.fits", "corr.fits", "rdls.fits").
+  // An output of a job by its fixed name ("wcs.fits", "new.fits", "corr.fits", "rdls.fits",
+  // "annotated.png").
   std::filesystem::path OutputPath(int id, const char* name) const { return JobDir(id) / name; }
   const std::filesystem::path& data_dir() const { return data_dir_; }
 

@@ -189,6 +189,7 @@ SolveFieldArgs ArgsForJob(const JobStore& store, const JobRecord& job) {
   a.corr = store.OutputPath(job.id, "corr.fits").string();
   a.rdls = store.OutputPath(job.id, "rdls.fits").string();
   a.solved = "none";
+  a.overlay = store.OutputPath(job.id, "annotated.png").string();
   a.overwrite = true;
   const json& s = job.settings;
   if (s.contains("scale_units") && s["scale_units"].is_string()) a.scale_units = s["scale_units"].get<std::string>();
@@ -520,7 +521,8 @@ void NovaServer::Impl::Routes() {
   // The solver's files, by fixed names inside the job's directory.
   const std::pair<const char*, const char*> kFiles[] = {
       {R"(/wcs_file/(\d+)/?)", "wcs.fits"}, {R"(/new_fits_file/(\d+)/?)", "new.fits"},
-      {R"(/corr_file/(\d+)/?)", "corr.fits"}, {R"(/rdls_file/(\d+)/?)", "rdls.fits"}};
+      {R"(/corr_file/(\d+)/?)", "corr.fits"}, {R"(/rdls_file/(\d+)/?)", "rdls.fits"},
+      {R"(/annotated_display/(\d+)/?)", "annotated.png"}};
   for (const auto& [route, name] : kFiles) {
     const char* file_name = name;
     http.Get(route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
@@ -529,8 +531,9 @@ void NovaServer::Impl::Routes() {
       if (job.status != JobStatus::kSuccess || !fs::exists(path, ec)) {
         return Reply(res, ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name), 404);
       }
-      res.set_content(ReadFileToString(path), "application/fits");
-      res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
+      const bool png = fs::path(file_name).extension() == ".png";
+      res.set_content(ReadFileToString(path), png ? "image/png" : "application/fits");
+      if (!png) res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
     }));
   }
 }

@@ -30,6 +30,9 @@
 //                           .corr's index_id), brightest first, at most 50
 //   GET  /api/jobs/N/tags, /machine_tags  empty lists
 //   GET  /wcs_file/N, /new_fits_file/N, /corr_file/N, /rdls_file/N  the solver's files
+//   GET  /annotated_display/N  skyreg's picture of the solve (PNG, solve/solve_overlay.h:
+//                           identified stars circled and named, outliers, residuals) of an
+//                           image job
 //   GET  /                  the web page (web_page.h): drop an image, watch it solve
 // Solving: uploads become jobs (job_store.h) on a queue served by `jobs` worker threads, each
 // solving with dropin's solve-field flow (RunSolveField: blind, scale hints, WCS, .new,

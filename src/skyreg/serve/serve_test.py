@@ -142,6 +142,12 @@ def main():
         true_names = {s_["name"] for s_ in truth["stars"] if s_["in_image"] and s_["name"]}
         check(len(names) >= 3 and set(names) <= true_names and info["objects_in_field"] == names,
               "objects_in_field: %s, all named stars of the simulated image (%d there)" % (names[:6], len(true_names)))
+        png = requests.get(url + "/annotated_display/1", timeout=30)
+        shape = None
+        if png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n":
+            shape = (int.from_bytes(png.content[16:20], "big"), int.from_bytes(png.content[20:24], "big"))
+        check(shape == (800, 600) and png.headers["Content-Type"] == "image/png",
+              "annotated_display/1: an 800 x 600 PNG (%s)" % (shape,))
         new = requests.get(url + "/new_fits_file/1", timeout=30)
         check(new.status_code == 200 and new.content[:9] == b"SIMPLE  =", "new_fits_file/1: a FITS file")
 
@@ -243,7 +249,7 @@ def main():
         r = upload(url, good["session"], "big.fits", open(fits_path, "rb").read())
         check(r.status_code == 413, "a %.1f MB upload over --max-upload-mb 0.5: HTTP %d" % (os.path.getsize(fits_path) / 1e6, r.status_code))
         names = sorted(set(f for _, _, fs_ in os.walk(DATA) for f in fs_))
-        allowed = {"job.json", "upload", "wcs.fits", "new.fits", "corr.fits", "rdls.fits", "sessions.json"}
+        allowed = {"job.json", "upload", "wcs.fits", "new.fits", "corr.fits", "rdls.fits", "annotated.png", "sessions.json"}
         check(set(names) <= allowed, "only the server's own file names under --data: %s" % names)
     finally:
         server.send_signal(signal.SIGTERM)

@@ -78,6 +78,12 @@ function show(job, info) {
     links.appendChild(a); links.appendChild(document.createTextNode(" "));
   }
   out.appendChild(links);
+  const img = document.createElement("img");  // a star list has no picture: removed on error
+  img.id = "annotated"; img.style.maxWidth = "100%";
+  img.alt = "the solve: identified stars circled and named";
+  img.onerror = () => img.remove();
+  img.src = "/annotated_display/" + job;
+  out.appendChild(img);
   return true;
 }
 async function watch(job) {
