@@ -130,17 +130,20 @@ IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& ob
   return id;
 }
 
-}  // namespace
+// Pinhole half diagonals beyond which a failed perspective identification is retried as a
+// fisheye (HintedQuadSource::FindFirstSolution).
+constexpr double kWideLensHalfDiagonalRad = 45.0 * kDegToRad;
 
-FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
-  RequireCompleteHints(in.hints);
+// The first solution with the nominal camera of `projection`: the reference map, then the
+// quads (perspective) or the virtual pinhole (a fisheye).
+FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projection) {
   const SolveOptions& options = in.options;
   FirstSolution first;
   Stopwatch stage;
   first.has_nominal = true;
   first.nominal_intrinsics =
       Intrinsics::FromNominal(*in.hints.focal_mm, *in.hints.pixel_um, in.field.width, in.field.height);
-  if (in.hints.projection) first.nominal_intrinsics.projection = *in.hints.projection;
+  first.nominal_intrinsics.projection = projection;
   first.nominal_cam_from_world = NominalCamFromWorld(in.hints, in.world);
   const double half_diagonal_rad = first.nominal_intrinsics.HalfDiagonalFovRad();
   PredictedMapOptions map_options;
@@ -198,6 +201,30 @@ FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
   first.log_odds = id.final_pass.log_odds;
   first.n_matched = static_cast<int>(id.matches.size());
   return first;
+}
+
+}  // namespace
+
+FirstSolution HintedQuadSource::FindFirstSolution(const CandidateInput& in) {
+  RequireCompleteHints(in.hints);
+  if (in.hints.projection) return IdentifyWithProjection(in, *in.hints.projection);
+  FirstSolution first = IdentifyWithProjection(in, Projection::kPerspective);
+  // No projection given and the perspective identification failed on a lens this wide: a
+  // fisheye is likelier than not (an all-sky camera's 1.7 mm lens gives a pinhole half diagonal
+  // of 64 deg, a full-frame 15 mm fisheye 55, a 3.5 mm meteor lens, which perspective holds,
+  // 42). Near the axis the fisheye projections agree (r = f theta to first order), so the
+  // identification takes equisolid, and the refinement chooses the projection by the stars
+  // (refine.cc, calibrate/projection_choice.h).
+  if (first.identified || first.nominal_intrinsics.HalfDiagonalFovRad() < kWideLensHalfDiagonalRad) return first;
+  FirstSolution fisheye = IdentifyWithProjection(in, Projection::kEquisolid);
+  fisheye.predict_ms += first.predict_ms;
+  fisheye.identify_ms += first.identify_ms;
+  if (!fisheye.identified) {
+    first.reason += "; as a fisheye (no --projection given; equisolid tried since the lens is "
+                    "wider than 45 deg): " + fisheye.reason;
+    return first;
+  }
+  return fisheye;
 }
 
 }  // namespace skyreg

@@ -10,6 +10,7 @@
 
 #include "skyreg/calibrate/calibrate.h"
 #include "skyreg/calibrate/camera_fit.h"
+#include "skyreg/calibrate/projection_choice.h"
 #include "skyreg/solve/solve.h"
 
 namespace skyreg {
@@ -307,7 +308,21 @@ void RefineSolution(const ObservedField& field,
     problem.directions_in_icrs = !world.horizontal();
     // The whole fit (calibrate/camera_fit.h): calibration, the distortion model choice in the
     // first round, the plane-correction turns of an ICRS world.
-    CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
+    CameraFit fit;
+    std::string projection_choice;
+    if (round == 0 && IsFisheye(result->intrinsics.projection) && !hints.projection) {
+      // A fisheye nobody named (hinted_source.cc took equisolid to identify it): its projection
+      // chosen by the stars (calibrate/projection_choice.h), among the fisheye projections.
+      ProjectionChoiceOptions choice_options;
+      choice_options.fit = fit_options;
+      choice_options.candidates = {Projection::kEquidistant, Projection::kEquisolid,
+                                   Projection::kStereographic, Projection::kOrthographic};
+      ProjectionChoice choice = FitCameraChoosingProjection(problem, result->plane_correction, choice_options);
+      projection_choice = choice.explanation;
+      fit = std::move(choice.fit);
+    } else {
+      fit = FitCamera(problem, result->plane_correction, fit_options);
+    }
     if (!fit.distortion_tested && fit_options.calibration.auto_params && fit.calibration.summary.success &&
         !ImplausibleDistortion(fit.calibration.intrinsics).empty()) {
       // The set the first round kept on its fewer matches is not a lens's on these (a meteor
@@ -332,6 +347,10 @@ void RefineSolution(const ObservedField& field,
       }
     } else if (calibration.summary.success && !model_choice.empty()) {
       calibration.summary.param_choice += "; " + model_choice;
+    }
+    if (!projection_choice.empty()) {
+      model_choice = projection_choice + (model_choice.empty() ? "" : "; " + model_choice);
+      if (calibration.summary.success) calibration.summary.param_choice += "; " + projection_choice;
     }
     if (!calibration.summary.success) {
       result->calibration = std::move(calibration);

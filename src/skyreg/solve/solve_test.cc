@@ -650,39 +650,54 @@ TEST(SolveImage, MeteorLensGrowsFromTheCentreToTheTrueDistortion) {
   EXPECT_LE(rms, 0.02);
 }
 
-// Fisheyes from their hints (site, time, pointing, focal length and the lens's projection, as a
-// fixed station knows them): a circular equisolid all-sky camera at the zenith (2048 x 2048)
-// and a 15 mm diagonal fisheye at 35 deg elevation with ground in the frame. Identification
-// runs on a virtual pinhole of the stars within 50 deg of the axis (hinted_source.cc), the
-// solve grows the fit to the horizon. Issue 20's target: <= 0.05 px RMS above 5 deg.
+// Fisheyes from their hints (site, time, pointing and focal length, as a fixed station knows
+// them), with and without the lens's projection: a circular equisolid all-sky camera at the
+// zenith (2048 x 2048), the same camera as an equidistant lens (its circle clipped by the
+// frame), and a 15 mm diagonal fisheye at 35 deg elevation with ground in the frame.
+// Identification runs on a virtual pinhole of the stars within 50 deg of the axis
+// (hinted_source.cc; without a projection hint, equisolid once the perspective identification
+// fails on a lens wider than 45 deg), the solve grows the fit to the horizon and, when nobody
+// named the projection, chooses it by the stars. Issue 20's target: <= 0.05 px RMS above 5 deg.
 TEST(SolveImage, FisheyesFromTheirHintsMatchTheTruthToTheHorizon) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
-  for (const char* scenario : {"allsky", "fisheye-diagonal"}) {
-    const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
+  struct Case {
+    const char* scenario;
+    const char* projection;  // replaces the scenario's
+    bool also_hinted;        // solve also with the projection hint (else only chosen)
+  };
+  for (const Case& c : {Case{"allsky", "equisolid", true}, Case{"allsky", "equidistant", false},
+                        Case{"fisheye-diagonal", "equisolid", true}}) {
+    auto rig = simulate::ScenarioRig(c.scenario);
+    ASSERT_EQ(rig["cameras"][0]["projection"], "equisolid");
+    rig["cameras"][0]["projection"] = c.projection;
+    const Rig input = ParseRig(rig, c.scenario);
     const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
     ASSERT_EQ(sim.images.size(), 1u);
     const simulate::SimulatedImage& image = sim.images[0];
+    const std::string name = std::string(c.scenario) + " " + c.projection;
+    ASSERT_EQ(ProjectionName(image.true_intrinsics.projection), c.projection);
     const RigCamera& camera = sim.user_rig.Camera(image.camera);
     const SolveHints hints = HintsFromRig(sim.user_rig, camera, sim.user_rig.exposures[0]);
-    ASSERT_TRUE(hints.projection.has_value()) << scenario;
-    const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
-    ASSERT_TRUE(result.solved) << scenario << ": " << result.summary.reason;
-    EXPECT_EQ(result.intrinsics.projection, image.true_intrinsics.projection) << scenario;
-    double worst = 0;
-    int points = 0;
-    const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
-    std::cout << scenario << " solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst
-              << " px over " << points << " points, " << result.stars.size() << " stars\n";
-    EXPECT_GT(points, 800) << scenario;
-    EXPECT_LE(rms, 0.05) << scenario;
-    // Without the projection hint the perspective identification cannot hold the field: a
-    // clear "not solved", not a wrong answer.
-    SolveHints perspective = hints;
-    perspective.projection.reset();
-    const SolveResult plain = SolveImage(image.render.image, perspective, DefaultCatalog());
-    EXPECT_FALSE(plain.solved && plain.summary.reason == "solved" &&
-                 ModelVsTruthAbove5Deg(plain, image, &worst, &points) > 1.0)
-        << scenario << ": a wrong solution reported as solved";
+    ASSERT_TRUE(hints.projection.has_value()) << name;
+    const SolveHints unnamed = [&] {
+      SolveHints u = hints;
+      u.projection.reset();
+      return u;
+    }();
+    for (const SolveHints* h : {&hints, &unnamed}) {
+      if (h->projection && !c.also_hinted) continue;
+      const std::string what = name + (h->projection ? " (projection hinted)" : " (projection chosen)");
+      const SolveResult result = SolveImage(image.render.image, *h, DefaultCatalog());
+      ASSERT_TRUE(result.solved) << what << ": " << result.summary.reason;
+      EXPECT_EQ(result.intrinsics.projection, image.true_intrinsics.projection) << what;
+      double worst = 0;
+      int points = 0;
+      const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
+      std::cout << what << " solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst
+                << " px over " << points << " points, " << result.stars.size() << " stars\n";
+      EXPECT_GT(points, 800) << what;
+      EXPECT_LE(rms, 0.05) << what;
+    }
   }
 }
 
