@@ -43,6 +43,14 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
   set_tests_properties(RealImages.BlindSolvesAgreeWithAstrometryNet PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 900)
+  # A real all-sky frame (Svalbard, circular fisheye, no projection given) solved from its site,
+  # time and "pointing up", judged zone by zone to 5 deg elevation (issue 20 section 5). It is
+  # also detection's regression test of a PSF estimate that ran away with aurora (detect.cc).
+  add_test(NAME RealImages.AllSkyFrameSolvesToTheHorizon
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/real_allsky_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_SOURCE_DIR}/../shared/data/real)
+  set_tests_properties(RealImages.AllSkyFrameSolvesToTheHorizon PROPERTIES
+                       SKIP_RETURN_CODE 77 TIMEOUT 600)
   # Every subcommand on good input, checked against the simulator's truth, astropy or published
   # positions (one test per case), and a guard that every leaf subcommand of --help has a test.
   set(CLI_CASES_PY ${CMAKE_CURRENT_SOURCE_DIR}/cli_commands_test.py)

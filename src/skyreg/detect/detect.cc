@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <cstring>
+#include <limits>
 #include <numeric>
 #include <sstream>
 
@@ -483,20 +484,55 @@ std::vector<DetectedStar> MeasureAll(const std::vector<Candidate>& candidates,
   return stars;
 }
 
-// Median FWHM of the brightest clean, isolated stars; 0 when there are too few.
-double EstimateFwhm(const std::vector<DetectedStar>& stars) {
+// Two estimates of the PSF FWHM from the brightest clean, isolated sources (both 0 when fewer
+// than 3): `median`, the upper median of the 50 brightest (photographic plates, whose bright
+// stars are wider than the faint, need it), and `locus`, the width of the stellar locus: the
+// 100 brightest, their widths in bins of 0.05 dex, the upper median of the fullest window of 3
+// bins (+-12 %; the narrowest on a tie). Stars share one width; what else comes out clean and
+// bright (aurora and airglow knots, a moonlit cloud edge, a fisheye circle's rim) spreads over
+// many, and there the median follows the extended sources.
+struct FwhmEstimate {
+  double median = 0;
+  double locus = 0;
+};
+
+FwhmEstimate EstimateFwhm(const std::vector<DetectedStar>& stars) {
   std::vector<const DetectedStar*> clean;
   for (const DetectedStar& s : stars) {
     if (s.flags != 0 || s.fwhm_px <= 0 || s.snr < 20 || s.ellipticity > 0.5) continue;
     clean.push_back(&s);
   }
-  if (clean.size() < 3) return 0.0;
+  if (clean.size() < 3) return {};
   std::sort(clean.begin(), clean.end(),
             [](const DetectedStar* a, const DetectedStar* b) { return a->snr > b->snr; });
-  if (clean.size() > 50) clean.resize(50);
+  FwhmEstimate out;
   std::vector<double> fwhm;
-  for (const DetectedStar* s : clean) fwhm.push_back(s->fwhm_px);
-  return UpperMedianInPlace(fwhm);
+  for (size_t i = 0; i < std::min<size_t>(clean.size(), 50); ++i) fwhm.push_back(clean[i]->fwhm_px);
+  out.median = UpperMedianInPlace(fwhm);
+  if (clean.size() > 100) clean.resize(100);
+  constexpr double kBinDex = 0.05;
+  std::vector<int> bin(clean.size());
+  int lo = std::numeric_limits<int>::max(), hi = std::numeric_limits<int>::min();
+  for (size_t i = 0; i < clean.size(); ++i) {
+    bin[i] = static_cast<int>(std::floor(std::log10(clean[i]->fwhm_px) / kBinDex));
+    lo = std::min(lo, bin[i]);
+    hi = std::max(hi, bin[i]);
+  }
+  int best_bin = lo, best_count = -1;
+  for (int b = lo; b <= hi; ++b) {
+    int count = 0;
+    for (int k : bin) count += std::abs(k - b) <= 1;
+    if (count > best_count) {
+      best_count = count;
+      best_bin = b;
+    }
+  }
+  fwhm.clear();
+  for (size_t i = 0; i < clean.size(); ++i) {
+    if (std::abs(bin[i] - best_bin) <= 1) fwhm.push_back(clean[i]->fwhm_px);
+  }
+  out.locus = UpperMedianInPlace(fwhm);
+  return out;
 }
 
 }  // namespace
@@ -596,6 +632,7 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
   if (summary.psf_fwhm_estimated) {
     // Unknown PSF: estimate the FWHM from the clean bright stars and detect again with it,
     // while it moves by more than 20 % (at most three passes).
+    double first_locus = 0;
     for (int attempt = 0; attempt < 2; ++attempt) {
       // Only candidates that can come out clean: a blended, edge or structure candidate keeps
       // its flag through the measurement, and EstimateFwhm skips every flagged star, so
@@ -604,9 +641,20 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
       for (const Candidate& c : pass.candidates) {
         if (!c.blended && !c.touches_edge && !c.structure) clean.candidates.push_back(c);
       }
-      const double estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
-      if (estimate <= 0) break;  // too few clean stars: keep the current width
-      const double next = std::clamp(estimate, 0.8, 30.0);
+      const FwhmEstimate estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
+      if (estimate.median <= 0) break;  // too few clean stars: keep the current width
+      if (attempt == 0) first_locus = estimate.locus;
+      double next = std::clamp(estimate.median, 0.8, 30.0);
+      if (attempt > 0 && next > 2.0 * fwhm) {
+        // The estimate runs away with the filter (a wider filter finds wider sources: 2.5 ->
+        // 5.2 -> 43 px on a real all-sky frame with aurora, for stars of 3 px): the first
+        // pass's stellar locus instead, detected once more.
+        next = std::clamp(first_locus, 0.8, 30.0);
+        fwhm = next;
+        set_width(fwhm);
+        pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+        break;
+      }
       const bool moved = std::abs(next / fwhm - 1.0) > 0.2;
       fwhm = next;
       set_width(fwhm);
