@@ -50,6 +50,12 @@ def start(*extra):
     return p, url, line
 
 
+def quiet(server, what):
+    """The server wrote nothing to stderr (a sanitizer build reports there: make asan)."""
+    err = server.stderr.read()
+    check(err.strip() == "", "%s wrote nothing to stderr%s" % (what, (": " + err[:2000]) if err.strip() else ""))
+
+
 def api(url, path):
     return requests.get(url + path, timeout=30).json()
 
@@ -229,6 +235,7 @@ def main():
         queued = [upload(url, session, "q%d.fits" % i, open(fits_path, "rb").read()).json()["subid"] for i in range(3)]
         server.send_signal(signal.SIGKILL)
         server.wait()
+        quiet(server, "the first server")
         before_cal = cal
         before_wcs = open(os.path.join(DATA, "jobs", "1", "wcs.fits"), "rb").read()
     finally:
@@ -254,6 +261,7 @@ def main():
     finally:
         server.send_signal(signal.SIGTERM)
         server.wait()
+    quiet(server, "the restarted server")
     return finish()
 
 
