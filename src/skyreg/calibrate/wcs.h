@@ -54,13 +54,17 @@ struct WcsFitOptions {
   double max_residual_px = 0.005;  // order is raised until the largest residual is below this
   int max_sip_order = 5;           // forward A, B
   int max_inverse_order = 7;       // inverse AP, BP
+  // The reference pixel (CRPIX) at the image centre ((width + 1) / 2, (height + 1) / 2 in
+  // FITS's 1-based pixels; astrometry.net's --crpix-center) instead of the principal point;
+  // CRVAL is then the model's direction of that pixel.
+  bool reference_at_centre = false;
   void Check() const;              // throws InputError naming the field
 };
 
 struct WcsSolution {
   int width = 0;      // NAXIS1 / IMAGEW
   int height = 0;     // NAXIS2 / IMAGEH
-  double crpix1 = 0;  // FITS 1-based reference pixel (= principal point + 1)
+  double crpix1 = 0;  // FITS 1-based reference pixel (= principal point + 1, or the centre)
   double crpix2 = 0;
   double crval_ra_deg = 0;  // astrometric ICRS of the reference pixel (the boresight)
   double crval_dec_deg = 0;

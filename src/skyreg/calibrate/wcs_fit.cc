@@ -103,7 +103,7 @@ std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
       const Eigen::Vector3d ray_in_cam = intrinsics.CamFromImg(uv);
       if (!ray_in_cam.allFinite()) continue;
       const RaDec radec = to_icrs(ray_in_cam);
-      uv_rel.push_back(uv - Eigen::Vector2d(intrinsics.cx, intrinsics.cy));
+      uv_rel.push_back(uv - Eigen::Vector2d(wcs.crpix1 - 1.0, wcs.crpix2 - 1.0));
       radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
     }
   }
@@ -257,10 +257,18 @@ WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
   WcsSolution wcs;
   wcs.width = intrinsics.width;
   wcs.height = intrinsics.height;
-  // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1).
-  wcs.crpix1 = intrinsics.cx + 1.0;
-  wcs.crpix2 = intrinsics.cy + 1.0;
-  const RaDec crval = to_icrs(Eigen::Vector3d::UnitZ());
+  // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1),
+  // the image centre ((width - 1) / 2, (height - 1) / 2) FITS ((width + 1) / 2, (height + 1) / 2).
+  const Eigen::Vector2d reference = options.reference_at_centre
+                                        ? Eigen::Vector2d(0.5 * (intrinsics.width - 1), 0.5 * (intrinsics.height - 1))
+                                        : Eigen::Vector2d(intrinsics.cx, intrinsics.cy);
+  wcs.crpix1 = reference.x() + 1.0;
+  wcs.crpix2 = reference.y() + 1.0;
+  const Eigen::Vector3d reference_ray = options.reference_at_centre
+                                            ? Eigen::Vector3d(intrinsics.CamFromImg(reference))
+                                            : Eigen::Vector3d(Eigen::Vector3d::UnitZ());
+  SKYREG_REQUIRE(reference_ray.allFinite(), "FitTanSip: the model has no ray at the reference pixel");
+  const RaDec crval = to_icrs(reference_ray);
   wcs.crval_ra_deg = crval.ra_rad * kRadToDeg;
   wcs.crval_dec_deg = crval.dec_rad * kRadToDeg;
   if (time) {

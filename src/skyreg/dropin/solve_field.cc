@@ -100,7 +100,8 @@ void SetFlag(const std::string& name, SolveFieldArgs* a) {
   else if (name == "sort-ascending") a->sort_ascending = true;
   else if (name == "version") a->version = true;
   else if (name == "help") a->help = true;
-  else if (name == "no-plots" || name == "no-verify" || name == "crpix-center" || name == "temp-axy" ||
+  else if (name == "crpix-center") a->crpix_center = true;
+  else if (name == "no-plots" || name == "no-verify" || name == "temp-axy" ||
            name == "no-remove-lines" || name == "no-background-subtraction" || name == "fits-image" ||
            name == "verbose" || name == "no-tweak" || name == "resort" || name == "no-fits2fits") {
     // Accepted: nothing to do differently (solve_field.h).
@@ -278,6 +279,7 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     options.solve.mode = SolveMode::kBlind;
     options.always_fit_wcs = true;
     options.use_header_hints = false;
+    options.wcs.reference_at_centre = args.crpix_center;
     if (!table) options.overlay_path = args.overlay;
     if (args.objs) options.solve.max_observed_stars = *args.objs;
     const auto fov = FovRange(args, width, height);

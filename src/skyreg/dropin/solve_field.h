@@ -27,8 +27,8 @@
 //     parse: "Field center: (RA,Dec) = (...) deg.", the H:M:S line, "Field size:", "Field
 //     rotation angle:", "Field parity:" (wcs_info.h), or
 //     "Did not solve (or no WCS file was written)."; exit 0 either way (as solve-field).
-// Not supported: plots, --crpix-center (accepted; the WCS's CRPIX is the lens axis, the
-// field centre is in wcsinfo's ra_center/dec_center), --tweak-order (SIP is chosen by the
+// --crpix-center puts the WCS's CRPIX at the image centre (else the lens axis).
+// Not supported: plots, --tweak-order (SIP is chosen by the
 // fit), --backend-config/--config (accepted: no index files are used), --depth, odds options.
 // Failure: an input that cannot be read is a message and the next input; an output that
 // cannot be written throws InputError.
@@ -55,6 +55,7 @@ struct SolveFieldArgs {
   std::string overlay;
   std::string x_column = "X", y_column = "Y", sort_column;
   bool sort_ascending = false, overwrite = false, version = false, help = false;
+  bool crpix_center = false;  // --crpix-center: the WCS's CRPIX at the image centre
   std::vector<std::string> ignored;
   std::vector<std::string> warnings;
 };

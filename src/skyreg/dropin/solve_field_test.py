@@ -119,6 +119,11 @@ def main():
                                "-W", "ss.wcs", "small/small_e1.fits"])
     wcs_vs_truth("ss.wcs", truth, "StellarSolver image", 0.05)
     check_wcsinfo("ss.wcs", "StellarSolver image")
+    # --crpix-center: CRPIX at the image centre, FITS ((800 + 1) / 2, (600 + 1) / 2), read by astropy.
+    from astropy.io import fits as _fits
+    header = _fits.Header.fromfile(os.path.join(WORK, "ss.wcs"))
+    check(abs(header["CRPIX1"] - 400.5) < 1e-9 and abs(header["CRPIX2"] - 300.5) < 1e-9,
+          "--crpix-center: CRPIX (%s, %s), expected (400.5, 300.5)" % (header["CRPIX1"], header["CRPIX2"]))
     # StellarSolver with its own extraction: an .xyls with X_IMAGE/Y_IMAGE/MAG_AUTO.
     write_xyls("ss.xyls", shuffled, ("X_IMAGE", "Y_IMAGE", "MAG_AUTO"), mag=True, image_size=False)
     run(SOLVE_FIELD, common + ["-L", "7", "-H", "9", "-u", "degwidth", "--width", "800", "--height", "600",
