@@ -17,6 +17,10 @@ namespace {
 // 1.5-3x the PSF and 0.3-0.6 elongated.
 constexpr double kPointLikeFwhmRatio = 1.5;
 constexpr double kPointLikeEllipticity = 0.3;
+// The central patches tried when the whole frame finds nothing: half sides as fractions of the
+// frame's short side (0.12 of an all-sky camera's 2048 px is 20 deg off the axis of its 1.7 mm
+// equisolid lens, where it is 2.6 % from a pinhole; 0.25 holds a diagonal fisheye's 40 deg).
+constexpr double kPatchFractions[] = {0.25, 0.12};
 
 }  // namespace
 
@@ -65,6 +69,47 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       last_.reason += "; point-like detections first: " + again.reason;
     }
   }
+  // A fisheye (or any lens whose whole field no pinhole with k1 holds): the stars of a central
+  // patch, where every projection is nearly perspective (issue 20 section 2: "find the field
+  // from a patch"), identified as an image of their own; the refinement grows the fit out to
+  // the frame and chooses the projection (refine.cc).
+  Eigen::Vector2d patch_origin = Eigen::Vector2d::Zero();
+  std::vector<int> patch_index;  // patch star -> index into in.field.observed
+  if (!last_.identified) {
+    // Each patch is one more search of the same frame: its acceptance threshold grows by the
+    // log of the searches made (look-elsewhere over the attempts, as over hypotheses in blind.h).
+    int searches = std::equal(uv.begin(), uv.begin() + head, point_like.begin()) ? 1 : 2;
+    for (double fraction : kPatchFractions) {
+      const double half = fraction * std::min(in.field.width, in.field.height);
+      const Eigen::Vector2d centre(0.5 * (in.field.width - 1), 0.5 * (in.field.height - 1));
+      const Eigen::Vector2d origin = centre - Eigen::Vector2d(half, half);
+      std::vector<Eigen::Vector2d> patch;
+      std::vector<int> index;
+      for (size_t i = 0; i < point_like.size(); ++i) {
+        if ((point_like[i] - centre).norm() > half) continue;
+        patch.push_back(point_like[i] - origin);
+        for (size_t j = 0; j < uv.size(); ++j) {
+          if (uv[j] == point_like[i]) {
+            index.push_back(static_cast<int>(j));
+            break;
+          }
+        }
+      }
+      if (patch.size() < 20) continue;
+      const int size = static_cast<int>(std::ceil(2 * half));
+      BlindOptions patch_options = options;
+      patch_options.accept_log_odds += std::log(static_cast<double>(++searches));
+      BlindResult central = IdentifyBlind(patch, size, size, index_, in.catalog, patch_options);
+      if (!central.identified) {
+        last_.reason += "; central patch " + std::to_string(size) + " px: " + central.reason;
+        continue;
+      }
+      last_ = std::move(central);
+      patch_origin = origin;
+      patch_index = std::move(index);
+      break;
+    }
+  }
   first.identify_ms = stage.ElapsedMs();
   IdentifySummary& summary = first.identification.summary;
   summary.hypotheses = static_cast<int>(last_.hypotheses);
@@ -98,12 +143,34 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   k.height = in.field.height;
   k.fx = last_.parity * last_.focal_px;
   k.fy = last_.focal_px;
-  k.cx = last_.cx_px;
-  k.cy = last_.cy_px;
+  k.cx = last_.cx_px + patch_origin.x();
+  k.cy = last_.cy_px + patch_origin.y();
   k.k1 = last_.k1;
+  if (!patch_index.empty()) {
+    // Identified on the central patch: near the axis r = f theta for every projection, so the
+    // patch's focal length is the lens's. A frame wider than a pinhole of that focal length
+    // holds (45 deg half diagonal, as hinted_source.cc) starts as equisolid, without k1.
+    k.k1 = 0;
+    if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > 45.0 * kDegToRad) {
+      k.projection = Projection::kEquisolid;
+    }
+    for (BlindMatch& m : last_.matches) {
+      m.observed_index = patch_index[m.observed_index];
+      m.predicted_uv_px += patch_origin;
+    }
+  }
+  // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre).
+  for (const BlindMatch& m : last_.matches) {
+    IdentifyMatch im;
+    im.observed_index = m.observed_index;
+    im.predicted_uv_px = m.predicted_uv_px;
+    im.residual_px = m.residual_px;
+    first.identification.matches.push_back(im);
+  }
   if (in.world.horizontal()) {
+    // The local rotation over at most the hemisphere (a fisheye's field reaches beyond).
     const LocalRotation local = in.world.observed()->EnuFromIcrsRotationNear(
-        last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, k.HalfDiagonalFovRad());
+        last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, std::min(0.5 * kPi, k.HalfDiagonalFovRad()));
     first.cam_from_world =
         (last_.cam_from_icrs * Eigen::Quaterniond(local.enu_from_icrs).conjugate()).normalized();
   } else {

@@ -168,6 +168,9 @@ void GrowFromCentre(const ObservedField& field,
   if (radius >= frame_radius / kGrowth) return;
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
+  // The terms by the calibration's automatic rule (the field and the star count) at each step;
+  // the BIC choice (five held fits) only when the automatic set is not a lens's there.
+  fit_options.choose_distortion = false;
   while (radius < frame_radius) {
     radius = std::min(frame_radius, radius * kGrowth);
     PredictedMap map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, map_options);
@@ -182,6 +185,11 @@ void GrowFromCentre(const ObservedField& field,
                                                         result->hints.pixel_um.value_or(0.0));
     problem.directions_in_icrs = !world.horizontal();
     CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
+    if (fit.calibration.summary.success && !ImplausibleDistortion(fit.calibration.intrinsics).empty()) {
+      CameraFitOptions choose = fit_options;
+      choose.choose_distortion = true;
+      fit = FitCamera(problem, result->plane_correction, choose);
+    }
     if (!fit.calibration.summary.success || !ImplausibleDistortion(fit.calibration.intrinsics).empty()) return;
     result->plane_correction = fit.plane_correction;
     result->intrinsics = fit.calibration.intrinsics;

@@ -701,5 +701,37 @@ TEST(SolveImage, FisheyesFromTheirHintsMatchTheTruthToTheHorizon) {
   }
 }
 
+// Fisheyes blind: only the site and the time (no pointing, no focal length, no projection). The
+// whole frame finds nothing (no pinhole with k1 holds it); a central patch, where the lens is
+// nearly perspective, is identified as an image of its own (blind_source.cc), and the fit grows
+// out to the horizon with the projection chosen by the stars. Issue 20: blind solves of them.
+TEST(SolveImage, FisheyesBlindFromACentralPatch) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  for (const char* scenario : {"allsky", "fisheye-diagonal"}) {
+    const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
+    const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
+    ASSERT_EQ(sim.images.size(), 1u);
+    const simulate::SimulatedImage& image = sim.images[0];
+    const RigCamera& camera = sim.user_rig.Camera(image.camera);
+    const SolveHints all = HintsFromRig(sim.user_rig, camera, sim.user_rig.exposures[0]);
+    SolveHints hints;
+    hints.site = all.site;
+    hints.time = all.time;
+    hints.weather = all.weather;
+    hints.weather_source = all.weather_source;
+    const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
+    ASSERT_TRUE(result.solved) << scenario << ": " << result.summary.reason;
+    EXPECT_EQ(result.method, "blind-index") << scenario;
+    EXPECT_EQ(result.intrinsics.projection, image.true_intrinsics.projection) << scenario;
+    double worst = 0;
+    int points = 0;
+    const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
+    std::cout << scenario << " blind vs truth above 5 deg: " << rms << " px RMS, worst " << worst
+              << " px over " << points << " points, " << result.stars.size() << " stars\n";
+    EXPECT_GT(points, 800) << scenario;
+    EXPECT_LE(rms, 0.05) << scenario;
+  }
+}
+
 }  // namespace
 }  // namespace skyreg
