@@ -154,18 +154,19 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > 45.0 * kDegToRad) {
       k.projection = Projection::kEquisolid;
     }
+    // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre).
+    // Only here: fed from whole-frame blind solves, the growth (with its first trigger, the
+    // identified stars' 90 % radius against the frame's corners) moved a real frame
+    // (orion_trees.jpg, python/tests/test_batch.py) 0.83 deg off; not understood yet.
     for (BlindMatch& m : last_.matches) {
       m.observed_index = patch_index[m.observed_index];
       m.predicted_uv_px += patch_origin;
+      IdentifyMatch im;
+      im.observed_index = m.observed_index;
+      im.predicted_uv_px = m.predicted_uv_px;
+      im.residual_px = m.residual_px;
+      first.identification.matches.push_back(im);
     }
-  }
-  // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre).
-  for (const BlindMatch& m : last_.matches) {
-    IdentifyMatch im;
-    im.observed_index = m.observed_index;
-    im.predicted_uv_px = m.predicted_uv_px;
-    im.residual_px = m.residual_px;
-    first.identification.matches.push_back(im);
   }
   if (in.world.horizontal()) {
     // The local rotation over at most the hemisphere (a fisheye's field reaches beyond).

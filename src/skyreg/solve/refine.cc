@@ -139,7 +139,8 @@ SolvedStar MakeSolvedStar(const DetectionResult& detection,
 // So: the radius that holds 90 % of the identified stars; the stars predicted inside it
 // matched at the refined gate and fitted (the distortion terms chosen by the stars, camera_fit.h);
 // the radius grown by kGrowth and again, until it holds the whole frame. A frame whose
-// identified stars already reach its corners (every narrow field) is not touched.
+// identified stars spread as far as its detections (the 90 % radius of the identified stars
+// at least 1 / kGrowth of the detections': every field a pinhole holds) is not touched.
 void GrowFromCentre(const ObservedField& field,
                     const SkyFrame& world,
                     const Catalog& catalog,
@@ -165,7 +166,18 @@ void GrowFromCentre(const ObservedField& field,
   if (radii.size() < 10) return;
   std::sort(radii.begin(), radii.end());
   double radius = radii[static_cast<size_t>(kHeldFraction * (radii.size() - 1))];
-  if (radius >= frame_radius / kGrowth) return;
+  // Against the same quantile of the usable detections' radii: identified stars spread as the
+  // detections (every field a pinhole holds) leave the solve as it was.
+  std::vector<double> detected;
+  for (size_t i = 0; i < detection.stars.size(); ++i) {
+    if (field.usable[i]) {
+      detected.push_back((Eigen::Vector2d(detection.stars[i].u_px, detection.stars[i].v_px) - centre).norm());
+    }
+  }
+  if (detected.size() < 10) return;
+  std::sort(detected.begin(), detected.end());
+  const double detected_radius = detected[static_cast<size_t>(kHeldFraction * (detected.size() - 1))];
+  if (radius >= detected_radius / kGrowth) return;
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
   // The terms by the calibration's automatic rule (the field and the star count) at each step;
