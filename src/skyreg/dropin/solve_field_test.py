@@ -83,6 +83,23 @@ def check_wcsinfo(path, what):
     p = 1 if det >= 0 else -1
     orient = -math.degrees(math.atan2(p * cd[1, 0] - cd[0, 1], p * cd[0, 0] + cd[1, 1]))
     check(abs(float(info["orientation"]) - orient) < 1e-5, "%s: orientation %s vs %.6f" % (what, info["orientation"], orient))
+    # The Mercator lines: astrometry.net's definitions (x = RA / 360, y = 1/2 + asinh(tan Dec) /
+    # 2 pi) on astropy's centre, and, where astrometry.net is installed, its own wcsinfo.
+    check(abs(float(info["ra_center_merc"]) - c.ra.deg / 360) < 1e-8 and
+          abs(float(info["dec_center_merc"]) - (0.5 + math.asinh(math.tan(c.dec.rad)) / (2 * math.pi))) < 1e-8,
+          "%s: ra/dec_center_merc %s %s" % (what, info["ra_center_merc"], info["dec_center_merc"]))
+    peer = shutil.which("wcsinfo", path="/usr/bin")
+    if peer:
+        out = subprocess.run([peer, os.path.join(WORK, path)], capture_output=True, text=True).stdout
+        theirs = dict(line.split(" ", 1) for line in out.splitlines() if " " in line)
+        for key in ["ra_center_merc", "dec_center_merc", "ra_min_merc", "ra_max_merc", "dec_min_merc",
+                    "dec_max_merc", "merc_diff"]:
+            check(key in theirs and key in info and abs(float(info[key]) - float(theirs[key])) < 2e-5,
+                  "%s: %s %s vs astrometry.net's wcsinfo %s" % (what, key, info.get(key), theirs.get(key)))
+        check(info.get("merczoom") == theirs.get("merczoom"),
+              "%s: merczoom %s vs astrometry.net's %s" % (what, info.get("merczoom"), theirs.get("merczoom")))
+    else:
+        print("note  astrometry.net's wcsinfo absent: Mercator lines checked by their definition only")
     return info
 
 

@@ -10,6 +10,7 @@
 #include "skyreg/dropin/wcs_sky.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/units.h"
 
 namespace skyreg {
 namespace {
@@ -206,6 +207,12 @@ std::vector<std::string> WcsinfoLines(const FieldInfo& f) {
   add("dec_center_s", Format(g12, ds));
   add("ra_center_hms", RaHmsString(f.ra_center_deg));
   add("dec_center_dms", DecDmsString(f.dec_center_deg));
+  // The Mercator lines (web map tiles): x = RA / 360, y = 1/2 + asinh(tan Dec) / (2 pi), as
+  // astrometry.net's wcsinfo prints them (checked against it, dropin/solve_field_test.py).
+  auto merc_x = [](double ra_deg) { return ra_deg / 360.0; };
+  auto merc_y = [](double dec_deg) { return 0.5 + std::asinh(std::tan(dec_deg * kDegToRad)) / (2.0 * kPi); };
+  add("ra_center_merc", Format("%.8f", merc_x(ra)));
+  add("dec_center_merc", Format("%.8f", merc_y(f.dec_center_deg)));
   add("fieldarea", Format("%g", f.fieldarea_deg2));
   add("fieldw", Format("%.4g", f.fieldw));
   add("fieldh", Format("%.4g", f.fieldh));
@@ -214,6 +221,17 @@ std::vector<std::string> WcsinfoLines(const FieldInfo& f) {
   add("decmax", Format("%g", f.decmax));
   add("ramin", Format("%g", f.ramin));
   add("ramax", Format("%g", f.ramax));
+  // astrometry.net's names: ra_min_merc is the largest RA's x (x grows westward on the map's
+  // left-to-right), dec_min_merc the largest Dec's y.
+  const double ra_min_merc = merc_x(f.ramax), ra_max_merc = merc_x(f.ramin);
+  const double dec_min_merc = merc_y(f.decmax), dec_max_merc = merc_y(f.decmin);
+  add("ra_min_merc", Format("%g", ra_min_merc));
+  add("ra_max_merc", Format("%g", ra_max_merc));
+  add("dec_min_merc", Format("%g", dec_min_merc));
+  add("dec_max_merc", Format("%g", dec_max_merc));
+  const double merc_diff = std::max(std::abs(ra_max_merc - ra_min_merc), std::abs(dec_max_merc - dec_min_merc));
+  add("merc_diff", Format("%g", merc_diff));
+  add("merczoom", std::to_string(merc_diff > 0 ? -static_cast<int>(std::floor(std::log2(merc_diff))) : 0));
   return out;
 }
 

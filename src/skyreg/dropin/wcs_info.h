@@ -49,7 +49,7 @@ FieldInfo FieldInfoFromFile(const std::string& path);
 std::string RaHmsString(double ra_deg);
 std::string DecDmsString(double dec_deg);
 
-// wcsinfo's "key value" lines, in its order (the Mercator lines left out).
+// wcsinfo's "key value" lines, in its order, the Mercator lines included.
 std::vector<std::string> WcsinfoLines(const FieldInfo& info);
 
 // solve-field's lines after a solve: "Field center: (RA,Dec) = (...) deg.", the H:M:S line,
