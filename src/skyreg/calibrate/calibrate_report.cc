@@ -115,10 +115,8 @@ void FillCamFromIcrs(const CalibrationProblem& problem, CalibrationResult* resul
       result->cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
   const AzEl az_el = AzElFromEnu(boresight_in_enu);
   const RaDec boresight = problem.frame->ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-  // The rotation fitted over the field, at most the hemisphere around the axis (a fisheye's
-  // field reaches 90 deg and beyond; EnuFromIcrsRotationNear takes up to 90).
   const LocalRotation local = problem.frame->EnuFromIcrsRotationNear(
-      boresight.ra_rad, boresight.dec_rad, std::min(0.5 * kPi, HalfDiagonalOrPinhole(result->intrinsics)));
+      boresight.ra_rad, boresight.dec_rad, HalfDiagonalOrPinhole(result->intrinsics));
   result->cam_from_icrs =
       (result->cam_from_enu * Eigen::Quaterniond(local.enu_from_icrs)).normalized();
   result->has_cam_from_icrs = true;

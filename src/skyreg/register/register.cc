@@ -474,7 +474,7 @@ void ApplyJointSolution(const Rig& rig,
     const AzEl az_el = AzElFromEnu(axis);
     const RaDec ra_dec = frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
     const LocalRotation local = frame.EnuFromIcrsRotationNear(
-        ra_dec.ra_rad, ra_dec.dec_rad, std::min(0.5 * kPi, v.model.intrinsics.HalfDiagonalFovRad()));
+        ra_dec.ra_rad, ra_dec.dec_rad, v.model.intrinsics.HalfDiagonalFovRad());
     v.cam_from_icrs = (v.model.cam_from_enu * Eigen::Quaterniond(local.enu_from_icrs)).normalized();
   }
 }

@@ -309,9 +309,9 @@ LocalRotation ObservedFrame::EnuFromIcrsRotationNear(double ra_rad,
                                                      double radius_rad) const {
   SKYREG_REQUIRE(std::isfinite(ra_rad) && std::isfinite(dec_rad) && std::abs(dec_rad) <= 0.5 * kPi,
                  "EnuFromIcrsRotationNear: centre must be a valid ra/dec");
-  SKYREG_REQUIRE(radius_rad > 0 && radius_rad <= 0.5 * kPi,
-                 "EnuFromIcrsRotationNear: radius must be within (0, 90] deg, got "
-                     << radius_rad * kRadToDeg << " deg");
+  SKYREG_REQUIRE(radius_rad > 0, "EnuFromIcrsRotationNear: radius must be > 0 deg, got "
+                                     << radius_rad * kRadToDeg << " deg");
+  radius_rad = std::min(radius_rad, 0.5 * kPi);  // at most the hemisphere (header)
   const Eigen::Vector3d centre = IcrsFromRaDec(ra_rad, dec_rad);
   const Eigen::Vector3d east(-std::sin(ra_rad), std::cos(ra_rad), 0.0);
   const Eigen::Vector3d north = centre.cross(east);

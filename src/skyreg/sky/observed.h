@@ -194,7 +194,8 @@ class ObservedFrame {
   // (ra_rad, dec_rad) to their full observed ENU directions, including aberration, deflection
   // and, when the frame has it, refraction at that part of the sky (Kabsch/Wahba solution,
   // SVD). The residuals report what a rigid rotation cannot absorb: differential aberration
-  // (~20.5" x field radius in radians) and differential refraction.
+  // (~20.5" x field radius in radians) and differential refraction. A radius beyond 90 deg (a
+  // fisheye's field) is fitted over the hemisphere around the centre; radius_rad must be > 0.
   LocalRotation EnuFromIcrsRotationNear(double ra_rad, double dec_rad, double radius_rad) const;
 
   const Site& site() const { return site_; }

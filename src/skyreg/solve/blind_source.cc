@@ -38,6 +38,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   // point-like. Not the only order: the bright stars of photographic plates and processed
   // photos are wider than the faint ones (halos) and solve in flux order. Nothing is dropped.
   std::vector<Eigen::Vector2d> uv, point_like, not_point_like;
+  std::vector<int> point_like_index, not_point_like_index;  // into in.field.observed
   uv.reserve(in.field.observed.size());
   const DetectionResult* detection = in.field.detection;
   const double psf_px = detection != nullptr ? detection->summary.psf_fwhm_px : 0.0;
@@ -55,8 +56,10 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     }
     uv.push_back(in.field.observed[i].uv_px);
     (is_point ? point_like : not_point_like).push_back(in.field.observed[i].uv_px);
+    (is_point ? point_like_index : not_point_like_index).push_back(static_cast<int>(i));
   }
   point_like.insert(point_like.end(), not_point_like.begin(), not_point_like.end());
+  point_like_index.insert(point_like_index.end(), not_point_like_index.begin(), not_point_like_index.end());
   Stopwatch stage;
   last_ = IdentifyBlind(uv, in.field.width, in.field.height, index_, in.catalog, options);
   // Only when the order really differs among the stars the patterns are built from.
@@ -79,21 +82,16 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     // Each patch is one more search of the same frame: its acceptance threshold grows by the
     // log of the searches made (look-elsewhere over the attempts, as over hypotheses in blind.h).
     int searches = std::equal(uv.begin(), uv.begin() + head, point_like.begin()) ? 1 : 2;
+    const Eigen::Vector2d centre(0.5 * (in.field.width - 1), 0.5 * (in.field.height - 1));
     for (double fraction : kPatchFractions) {
       const double half = fraction * std::min(in.field.width, in.field.height);
-      const Eigen::Vector2d centre(0.5 * (in.field.width - 1), 0.5 * (in.field.height - 1));
       const Eigen::Vector2d origin = centre - Eigen::Vector2d(half, half);
       std::vector<Eigen::Vector2d> patch;
       std::vector<int> index;
       for (size_t i = 0; i < point_like.size(); ++i) {
         if ((point_like[i] - centre).norm() > half) continue;
         patch.push_back(point_like[i] - origin);
-        for (size_t j = 0; j < uv.size(); ++j) {
-          if (uv[j] == point_like[i]) {
-            index.push_back(static_cast<int>(j));
-            break;
-          }
-        }
+        index.push_back(point_like_index[i]);
       }
       if (patch.size() < 20) continue;
       const int size = static_cast<int>(std::ceil(2 * half));
@@ -148,10 +146,10 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   k.k1 = last_.k1;
   if (!patch_index.empty()) {
     // Identified on the central patch: near the axis r = f theta for every projection, so the
-    // patch's focal length is the lens's. A frame wider than a pinhole of that focal length
-    // holds (45 deg half diagonal, as hinted_source.cc) starts as equisolid, without k1.
+    // patch's focal length is the lens's. A frame wider than kWideLensHalfDiagonalRad at it
+    // (stages.h) starts as equisolid, without k1.
     k.k1 = 0;
-    if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > 45.0 * kDegToRad) {
+    if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > kWideLensHalfDiagonalRad) {
       k.projection = Projection::kEquisolid;
     }
     // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre).
@@ -169,9 +167,8 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     }
   }
   if (in.world.horizontal()) {
-    // The local rotation over at most the hemisphere (a fisheye's field reaches beyond).
     const LocalRotation local = in.world.observed()->EnuFromIcrsRotationNear(
-        last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, std::min(0.5 * kPi, k.HalfDiagonalFovRad()));
+        last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, k.HalfDiagonalFovRad());
     first.cam_from_world =
         (last_.cam_from_icrs * Eigen::Quaterniond(local.enu_from_icrs).conjugate()).normalized();
   } else {

@@ -130,10 +130,6 @@ IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& ob
   return id;
 }
 
-// Pinhole half diagonals beyond which a failed perspective identification is retried as a
-// fisheye (HintedQuadSource::FindFirstSolution).
-constexpr double kWideLensHalfDiagonalRad = 45.0 * kDegToRad;
-
 // The first solution with the nominal camera of `projection`: the reference map, then the
 // quads (perspective) or the virtual pinhole (a fisheye).
 FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projection) {

@@ -145,7 +145,7 @@ void GrowFromCentre(const ObservedField& field,
                     const SkyFrame& world,
                     const Catalog& catalog,
                     const SolveOptions& options,
-                    const PredictedMapOptions& map_options,
+                    const PredictedMapOptions& fine_options,
                     double* gate_px,
                     SolveResult* result) {
   constexpr double kGrowth = 1.3;
@@ -178,6 +178,15 @@ void GrowFromCentre(const ObservedField& field,
   std::sort(detected.begin(), detected.end());
   const double detected_radius = detected[static_cast<size_t>(kHeldFraction * (detected.size() - 1))];
   if (radius >= detected_radius / kGrowth) return;
+  // The reference magnitude limit as the rounds take it (only for frames that grow: it costs
+  // a predicted map).
+  PredictedMapOptions map_options = fine_options;
+  if (!std::isfinite(map_options.mag_max)) {
+    int usable = 0;
+    for (char u : field.usable) usable += u;
+    const PredictedMap first = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, map_options);
+    map_options.mag_max = ReferenceMagLimit(first, usable, 2.0 * options.reference_density_factor);
+  }
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
   // The terms by the calibration's automatic rule (the field and the star count) at each step;
@@ -296,16 +305,7 @@ void RefineSolution(const ObservedField& field,
   fit_options.calibration = options.calibration;
   CalibrationResult fullest;  // the first round's fullest fit when its model choice narrowed
   std::string model_choice;
-  if (options.calibrate) {
-    PredictedMapOptions grow_options = fine_options;
-    if (!std::isfinite(grow_options.mag_max)) {
-      int usable = 0;
-      for (char u : field.usable) usable += u;
-      PredictedMap first = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
-      grow_options.mag_max = ReferenceMagLimit(first, usable, 2.0 * options.reference_density_factor);
-    }
-    GrowFromCentre(field, world, catalog, options, grow_options, &gate_px, result);
-  }
+  if (options.calibrate) GrowFromCentre(field, world, catalog, options, fine_options, &gate_px, result);
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
     if (!std::isfinite(options.reference_mag_max)) {

@@ -125,6 +125,13 @@ class HintedQuadSource final : public CandidateSource {
 // length and pixel size).
 bool HintsAllowHintedSolve(const SolveHints& hints);
 
+// A lens whose pinhole half diagonal (at its focal length) is wider than this is taken for a
+// fisheye when nothing says otherwise: a failed perspective identification is retried as
+// equisolid (HintedQuadSource), and a blind first solution from a central patch starts as one
+// (BlindIndexSource). An all-sky camera's 1.7 mm lens gives 64 deg, a full-frame 15 mm fisheye
+// 55, a 3.5 mm meteor lens, which perspective holds, 42.
+inline constexpr double kWideLensHalfDiagonalRad = 45.0 * kDegToRad;
+
 // Stage 4: refines `result` (whose intrinsics / cam_from_world hold the first solution) in
 // place: matches, calibration, identified stars, rms. Needs result->hints. When the weather was
 // assumed (result->refraction, solve.h), the refraction scale is fitted last and *world
