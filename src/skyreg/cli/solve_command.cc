@@ -36,6 +36,7 @@ struct SolveArgs {
   std::string wcs_out;
   std::string write_fits;
   std::string overlay_out;
+  std::string maps_out;
   bool blind = false;
   bool quiet = false;
 };
@@ -105,6 +106,7 @@ int RunSolve(const SolveArgs& a) {
   options.wcs_path = a.wcs_out;
   options.fits_out_path = a.write_fits;
   options.overlay_path = a.overlay_out;
+  options.maps_path = a.maps_out;
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
   const SolveFileResult file = SolveFile(a.image, hints, catalog, options);
@@ -172,8 +174,12 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write a copy of the (FITS) image with the WCS in its header")
       ->check(OutputPath("--write-fits"));
   sub->add_option("--overlay", args->overlay_out,
-                  "Write a PNG: identified stars, outliers, the quad, residuals magnified")
+                  "Write a PNG: identified stars, outliers, the quad, residuals magnified; the horizon, altitude circles and the brightest named stars")
       ->check(OutputPath("--overlay"));
+  sub->add_option("--maps", args->maps_out,
+                  "Write per-pixel sky maps (FITS image extensions AZ, EL: observed, refraction "
+                  "included; RA, DEC: ICRS; degrees, NaN outside the usable frame), when solved")
+      ->check(OutputPath("--maps"));
   sub->add_flag("--blind", args->blind,
                 "Identify without hints (pattern index over the whole sky; = --mode blind): "
                 "parity, roll and focal length unknown; taken automatically when the image has "

@@ -753,6 +753,44 @@ std::vector<double> ReadFitsColumn(const std::filesystem::path& path, int hdu,
   return values;
 }
 
+namespace {
+
+// Appends `cards` to the current HDU's header.
+void WriteFitsCards(fitsfile* file, const std::filesystem::path& path,
+                    const std::vector<FitsCard>& cards) {
+  int status = 0;
+  for (const FitsCard& card : cards) {
+    SKYREG_REQUIRE(!card.key.empty(),
+                   path.string() << ": empty FITS keyword");
+    char* key = const_cast<char*>(card.key.c_str());
+    char* comment = card.comment.empty() ? nullptr : const_cast<char*>(card.comment.c_str());
+    const std::string upper = Upper(card.key);
+    if ((upper == "COMMENT" || upper == "HISTORY") &&
+        std::holds_alternative<std::string>(card.value)) {
+      const char* text = std::get<std::string>(card.value).c_str();
+      if (upper == "COMMENT")
+        Cfitsio().fits_write_comment(file, text, &status);
+      else
+        Cfitsio().fits_write_history(file, text, &status);
+    } else if (const auto* s = std::get_if<std::string>(&card.value)) {
+      Cfitsio().fits_update_key(
+          file, TSTRING, key, const_cast<char*>(s->c_str()), comment, &status);
+    } else if (const auto* d = std::get_if<double>(&card.value)) {
+      double v = *d;
+      Cfitsio().fits_update_key(file, TDOUBLE, key, &v, comment, &status);
+    } else if (const auto* i = std::get_if<long long>(&card.value)) {
+      LONGLONG v = *i;
+      Cfitsio().fits_update_key(file, TLONGLONG, key, &v, comment, &status);
+    } else if (const auto* b = std::get_if<bool>(&card.value)) {
+      int v = *b ? 1 : 0;
+      Cfitsio().fits_update_key(file, TLOGICAL, key, &v, comment, &status);
+    }
+    if (status) ThrowFits(path, "cannot write header card " + card.key, status);
+  }
+}
+
+}  // namespace
+
 void WriteFits(const std::filesystem::path& path,
                const Image& image,
                const std::vector<FitsCard>& cards,
@@ -770,34 +808,7 @@ void WriteFits(const std::filesystem::path& path,
     if (Cfitsio().fits_create_img(file.get(), bitpix, 2, naxes, &status)) {
       ThrowFits(path, "cannot create the image HDU", status);
     }
-    for (const FitsCard& card : cards) {
-      SKYREG_REQUIRE(!card.key.empty(),
-                     path.string() << ": empty FITS keyword");
-      char* key = const_cast<char*>(card.key.c_str());
-      char* comment = card.comment.empty() ? nullptr : const_cast<char*>(card.comment.c_str());
-      const std::string upper = Upper(card.key);
-      if ((upper == "COMMENT" || upper == "HISTORY") &&
-          std::holds_alternative<std::string>(card.value)) {
-        const char* text = std::get<std::string>(card.value).c_str();
-        if (upper == "COMMENT")
-          Cfitsio().fits_write_comment(file.get(), text, &status);
-        else
-          Cfitsio().fits_write_history(file.get(), text, &status);
-      } else if (const auto* s = std::get_if<std::string>(&card.value)) {
-        Cfitsio().fits_update_key(
-            file.get(), TSTRING, key, const_cast<char*>(s->c_str()), comment, &status);
-      } else if (const auto* d = std::get_if<double>(&card.value)) {
-        double v = *d;
-        Cfitsio().fits_update_key(file.get(), TDOUBLE, key, &v, comment, &status);
-      } else if (const auto* i = std::get_if<long long>(&card.value)) {
-        LONGLONG v = *i;
-        Cfitsio().fits_update_key(file.get(), TLONGLONG, key, &v, comment, &status);
-      } else if (const auto* b = std::get_if<bool>(&card.value)) {
-        int v = *b ? 1 : 0;
-        Cfitsio().fits_update_key(file.get(), TLOGICAL, key, &v, comment, &status);
-      }
-      if (status) ThrowFits(path, "cannot write header card " + card.key, status);
-    }
+    WriteFitsCards(file.get(), path, cards);
     long first[2] = {1, 1};
     const LONGLONG count = static_cast<LONGLONG>(image.pixels.size());
     if (type == FitsPixelType::kUint16) {
@@ -813,6 +824,51 @@ void WriteFits(const std::filesystem::path& path,
       Cfitsio().fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
     }
     if (status) ThrowFits(path, "cannot write the pixels", status);
+    file.Close();
+  }
+  output.Commit();
+}
+
+void WriteFitsPlanes(const std::filesystem::path& path,
+                     const std::vector<FitsCard>& primary_cards,
+                     const std::vector<FitsPlane>& planes,
+                     FitsPlaneType type) {
+  SKYREG_REQUIRE(!planes.empty(), path.string() << ": no image planes to write");
+  for (const FitsPlane& plane : planes) {
+    SKYREG_REQUIRE(plane.width > 0 && plane.height > 0 &&
+                       plane.values.size() == size_t(plane.width) * plane.height,
+                   path.string() << ": plane " << plane.name << " is empty or inconsistent");
+  }
+  OutputFile output(path);
+  output.RemoveTemporary();  // fits_create_diskfile creates the file itself
+  {
+    FitsFile file = FitsFile::Create(output.temporary(), path);
+    int status = 0;
+    // An empty primary HDU (NAXIS = 0) holding the cards shared by every plane.
+    if (Cfitsio().fits_create_img(file.get(), BYTE_IMG, 0, nullptr, &status)) {
+      ThrowFits(path, "cannot create the primary HDU", status);
+    }
+    WriteFitsCards(file.get(), path, primary_cards);
+    for (const FitsPlane& plane : planes) {
+      long naxes[2] = {plane.width, plane.height};
+      const int bitpix = type == FitsPlaneType::kFloat64 ? DOUBLE_IMG : FLOAT_IMG;
+      if (Cfitsio().fits_create_img(file.get(), bitpix, 2, naxes, &status)) {
+        ThrowFits(path, "cannot create the image extension " + plane.name, status);
+      }
+      std::vector<FitsCard> cards = {{"EXTNAME", plane.name, ""}};
+      cards.insert(cards.end(), plane.cards.begin(), plane.cards.end());
+      WriteFitsCards(file.get(), path, cards);
+      long first[2] = {1, 1};
+      const LONGLONG count = static_cast<LONGLONG>(plane.values.size());
+      if (type == FitsPlaneType::kFloat64) {
+        std::vector<double> values = plane.values;  // cfitsio takes a non-const pointer
+        Cfitsio().fits_write_pix(file.get(), TDOUBLE, first, count, values.data(), &status);
+      } else {
+        std::vector<float> values(plane.values.begin(), plane.values.end());
+        Cfitsio().fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
+      }
+      if (status) ThrowFits(path, "cannot write the pixels of " + plane.name, status);
+    }
     file.Close();
   }
   output.Commit();

@@ -170,6 +170,28 @@ inline void WriteFitsF32(const std::filesystem::path& path,
   WriteFits(path, image, cards, FitsPixelType::kFloat32);
 }
 
+// One named image plane of a multi-extension FITS file (an IMAGE extension with EXTNAME =
+// name), row-major, row 0 = FITS row 1; NaN where a value is undefined.
+struct FitsPlane {
+  std::string name;
+  int width = 0;
+  int height = 0;
+  std::vector<double> values;    // width * height
+  std::vector<FitsCard> cards;   // after EXTNAME
+};
+enum class FitsPlaneType {
+  kFloat32,  // BITPIX -32
+  kFloat64,  // BITPIX -64
+};
+
+// Writes an empty primary HDU with `primary_cards`, then one IMAGE extension per plane.
+// Replaces an existing file (written to a temporary name first, then renamed); throws
+// InputError naming the path when it cannot be written.
+void WriteFitsPlanes(const std::filesystem::path& path,
+                     const std::vector<FitsCard>& primary_cards,
+                     const std::vector<FitsPlane>& planes,
+                     FitsPlaneType type);
+
 // ---------------------------------------------------------------------------------------------
 // 8/16-bit rasters and PNG writing.
 

@@ -1,6 +1,7 @@
 skyreg_add_library(solve
   SRCS blind_source.cc field.cc hint_values.cc hinted_source.cc hints.cc hints_fits.cc refine.cc
-       solve.cc solve_file.cc solve_json.cc solve_options_table.cc solve_overlay.cc
+       sky_maps.cc solve.cc solve_file.cc solve_json.cc solve_options_table.cc
+       solve_overlay.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_detect
        skyreg_predict skyreg_identify skyreg_blind skyreg_calibrate nlohmann_json::nlohmann_json)
 skyreg_add_test(solve_test SRCS solve_test.cc DEPS skyreg_solve skyreg_simulate skyreg_rig)
@@ -15,4 +16,11 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/header_hints_test)
   set_tests_properties(HeaderHints.UnreadableCardsAreWarningsAndTheFrameSolves PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 300)
+  # The wide-field products (--maps, the JSON's OpenCV vectors, the overlay's horizon) of a
+  # simulated all-sky and meteor camera against the simulator's truth, astropy and OpenCV.
+  add_test(NAME SkyProducts.MapsOpenCvAndHorizonMatchTheTruth
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sky_products_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/sky_products_test)
+  set_tests_properties(SkyProducts.MapsOpenCvAndHorizonMatchTheTruth PROPERTIES
+                       SKIP_RETURN_CODE 77 TIMEOUT 600)
 endif()

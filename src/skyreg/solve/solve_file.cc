@@ -5,6 +5,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/solve/solve_overlay.h"
+#include "skyreg/solve/sky_maps.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/timer.h"
@@ -71,7 +72,23 @@ void SolveAndWrite(const Image& image,
                                                << name);
     AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
   }
-  if (!options.overlay_path.empty()) WriteSolveOverlay(options.overlay_path, image, out->result);
+  if (!options.overlay_path.empty()) {
+    WriteSolveOverlay(options.overlay_path, image, out->result, &catalog);
+  }
+  if (out->result.solved && !options.maps_path.empty()) {
+    Stopwatch maps_watch;
+    const SkyMaps maps = ComputeSkyMaps(out->result);
+    WriteSkyMaps(options.maps_path, out->result, maps);
+    nlohmann::json planes = nlohmann::json::array();
+    if (maps.has_horizontal) planes = {"AZ", "EL"};
+    planes.push_back("RA");
+    planes.push_back("DEC");
+    out->document["maps"] = {{"path", options.maps_path.string()},
+                             {"planes", planes},
+                             {"pixels_defined", maps.n_defined},
+                             {"time_ms", maps_watch.ElapsedMs()}};
+    if (maps.has_horizontal) out->document["maps"]["pixels_above_horizon"] = maps.n_above_horizon;
+  }
   out->timings.write_ms = stage.ElapsedMs();
 }
 

@@ -38,6 +38,7 @@ struct SolveFileOptions {
   std::filesystem::path wcs_path;       // FITS TAN-SIP header file (.wcs), when solved
   std::filesystem::path fits_out_path;  // copy of a FITS input with the WCS, when solved
   std::filesystem::path overlay_path;   // PNG picture of the solve
+  std::filesystem::path maps_path;      // per-pixel AZ/EL/RA/DEC planes (sky_maps.h), when solved
   // Fit the WCS even when no WCS output is asked (its figures go into the JSON).
   bool always_fit_wcs = false;
   WcsFitOptions wcs;

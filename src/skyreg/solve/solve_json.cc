@@ -2,6 +2,7 @@
 
 #include <cmath>
 
+#include "skyreg/camera/opencv_model.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/solve/solve_options_table.h"
@@ -214,6 +215,19 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
            {{c.quadratic(0, 0), c.quadratic(0, 1), c.quadratic(0, 2)},
             {c.quadratic(1, 0), c.quadratic(1, 1), c.quadratic(1, 2)}}}};
     }
+    const OpenCvModel cv = ToOpenCv(r.intrinsics);
+    camera["opencv"] = {{"model", cv.model},
+                        {"camera_matrix", {{cv.camera_matrix[0], cv.camera_matrix[1], cv.camera_matrix[2]},
+                                           {cv.camera_matrix[3], cv.camera_matrix[4], cv.camera_matrix[5]},
+                                           {cv.camera_matrix[6], cv.camera_matrix[7], cv.camera_matrix[8]}}},
+                        {"dist_coeffs", cv.dist_coeffs},
+                        {"exact", cv.exact},
+                        {"max_error_px", cv.max_error_px}};
+    if (cv.model == "fisheye") {
+      camera["opencv"]["valid_to_deg"] = cv.valid_to_deg;
+      camera["opencv"]["frame_max_deg"] = cv.frame_max_deg;
+    }
+    if (!cv.message.empty()) camera["opencv"]["message"] = cv.message;
     j["camera"] = camera;
     const EquatorialPointing eq = EquatorialFromCamFromIcrs(r.cam_from_icrs);
     nlohmann::json attitude = {{"cam_from_icrs", QuaternionToJson(r.cam_from_icrs)},
