@@ -23,7 +23,7 @@ endif()
 set(SKYREG_PYTHON_DIR ${PROJECT_BINARY_DIR}/python)
 # NO_EXTRAS: no link-time optimisation (it made this link take minutes on 2 busy cores).
 pybind11_add_module(skyreg_python MODULE NO_EXTRAS src/skyreg_module.cc src/solve_bindings.cc
-                    src/field.cc)
+                    src/field.cc src/night_bindings.cc)
 set(SKYREG_PYTHON_DEPS skyreg_util)
 foreach(module ${SKYREG_MODULES})
   if(TARGET skyreg_${module})

@@ -8,6 +8,7 @@ from ._skyreg import (Error as Error, FLAG_BLENDED as FLAG_BLENDED, FLAG_EDGE as
                       image_from_array as image_from_array, read_image as read_image)
 from .catalog import Catalog as Catalog, default_catalog as default_catalog
 from .detection import DetectionResult as DetectionResult, detect as detect
+from .night import NightResult as NightResult, calibrate_night as calibrate_night
 from .solving import (RegistrationResult as RegistrationResult, SolveResult as SolveResult,
                       register as register, solve as solve)
 

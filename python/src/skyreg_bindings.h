@@ -33,5 +33,7 @@ pybind11::dict FieldOfWcs(const std::vector<std::string>& cards, int width, int 
 
 // Solve, register and batch bindings (solve_bindings.cc).
 void BindSolve(pybind11::module_& m);
+// skyreg.calibrate_night (night_bindings.cc).
+void BindNight(pybind11::module_& m);
 
 }  // namespace skyreg::python

@@ -641,4 +641,5 @@ PYBIND11_MODULE(_skyreg, m) {
   BindCatalog(m);
   BindSky(m);
   BindSolve(m);
+  BindNight(m);
 }

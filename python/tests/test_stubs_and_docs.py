@@ -23,7 +23,7 @@ import skyreg
 
 PACKAGE = os.path.dirname(skyreg.__file__)
 MODULES = ["skyreg", "skyreg._skyreg", "skyreg._results", "skyreg.batch", "skyreg.catalog",
-           "skyreg.detection", "skyreg.sky", "skyreg.solving"]
+           "skyreg.detection", "skyreg.night", "skyreg.sky", "skyreg.solving"]
 
 
 def module(name):

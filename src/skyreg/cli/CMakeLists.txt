@@ -13,6 +13,7 @@ set(SKYREG_CLI_SOURCES
   index_command.cc
   batch_command.cc
   serve_command.cc
+  night_command.cc
   eval_forward.cc
 )
 set(SKYREG_CLI_DEPS skyreg_util)

@@ -474,6 +474,53 @@ def case_experiment_identify(skyreg, work):
             "experiment identify: stars %s" % stars)
 
 
+def case_night(skyreg, work):
+    # small-test's one camera over its two exposures (the mount moved between them: --attitude
+    # free), against the simulator's truth: the one model's focal length and distortion, each
+    # frame's attitude, and a WCS per frame.
+    out = os.path.join(work, "night")
+    run(skyreg, ["night", small(work, "rig.json"), "--attitude", "free", "--out", out, "--quiet"], work)
+    night = load(os.path.join(out, "night.json"))
+    require(night["format"] == "skyreg-night" and night["attitude"] == "free", "night: %s" % night["format"])
+    require(night["summary"]["success"] and night["summary"]["solved"] == 2, "night: %s" % night["summary"])
+    est = night["camera"]["estimates"]
+    for k, frame in enumerate(night["frames"]):
+        name = "e%d" % (k + 1)
+        truth = load(small(work, "small_%s.truth.json" % name))
+        fx_true = truth["camera"]["fx_px"]
+        # The joint fit over ~2 x 270 stars: its focal is good to ~0.005 % (one frame's
+        # to ~0.003 % of 5600 px, check_solution); 0.1 % catches a model error.
+        require(abs(est["fx_px"]["value"] / fx_true - 1) < 1e-3, "night: fx %.2f vs truth %.2f" % (est["fx_px"]["value"], fx_true))
+        require(abs(est["k1"]["value"] - truth["camera"]["distortion"]["k1"]) < 0.005,
+                "night: k1 %.4f vs truth %.4f" % (est["k1"]["value"], truth["camera"]["distortion"]["k1"]))
+        # Every truth star's observed direction (the simulator's az/el) through the frame's
+        # joint model (cam_from_enu, then the pinhole with radial distortion, conventions.md),
+        # written out here, against the simulator's pixel.
+        w, x, y, z = (frame["cam_from_enu"][c] for c in "wxyz")
+        rot = [[1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+               [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+               [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]]
+        cam = night["camera"]["intrinsics"]
+        errors = []
+        for st in truth_stars(truth).values():
+            az, el = math.radians(st["az_deg"]), math.radians(st["el_deg"])
+            d = (math.cos(el) * math.sin(az), math.cos(el) * math.cos(az), math.sin(el))
+            pc = [sum(rot[i][j] * d[j] for j in range(3)) for i in range(3)]
+            xn, yn = pc[0] / pc[2], pc[1] / pc[2]
+            r2 = xn * xn + yn * yn
+            radial = 1 + cam["k1"] * r2 + cam["k2"] * r2 * r2 + cam["k3"] * r2 ** 3
+            u, v = cam["fx_px"] * xn * radial + cam["cx_px"], cam["fy_px"] * yn * radial + cam["cy_px"]
+            errors.append(math.hypot(u - st["u_px"], v - st["v_px"]))
+        rms = math.sqrt(sum(e * e for e in errors) / len(errors))
+        # As check_solution: the model is good to ~0.01 px over ~270 stars a frame; 0.05 px
+        # catches a wrong term, attitude or convention.
+        require(rms < 0.05, "night: frame %s: model vs the true pixels %.4f px RMS over %d stars" % (name, rms, len(errors)))
+        require(os.path.exists(os.path.join(out, "camera_%s.wcs" % name)), "night: no WCS for %s" % name)
+        print("night: frame %s: joint model vs true pixels %.4f px RMS over %d stars" % (name, rms, len(errors)))
+    print("night: fx %.3f +- %.3f px (truth %.3f), k1 %.5f" % (
+        est["fx_px"]["value"], est["fx_px"]["sigma"], fx_true, est["k1"]["value"]))
+
+
 CASES = {
     "version": case_version,
     "catalog info": case_catalog_info,
@@ -489,6 +536,7 @@ CASES = {
     "stack": case_stack,
     "stack registration": case_stack_registration,
     "batch": case_batch,
+    "night": case_night,
     "index build": case_index,
     "experiment identify": case_experiment_identify,
 }

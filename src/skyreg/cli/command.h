@@ -52,5 +52,6 @@ void AddStackCommand(CLI::App& app, int& exit_code);
 void AddIndexCommand(CLI::App& app, int& exit_code);
 void AddBatchCommand(CLI::App& app, int& exit_code);
 void AddServeCommand(CLI::App& app, int& exit_code);
+void AddNightCommand(CLI::App& app, int& exit_code);
 
 }  // namespace skyreg::cli

@@ -24,6 +24,7 @@ constexpr CommandEntry kCommands[] = {
     {"index", AddIndexCommand},
     {"batch", AddBatchCommand},
     {"serve", AddServeCommand},
+    {"night", AddNightCommand},
 };
 
 }  // namespace

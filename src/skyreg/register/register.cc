@@ -282,9 +282,31 @@ RegistrationResult RegisterRig(const Rig& rig,
 
 namespace {
 
+// The joint problem's exposure of each exposure: itself when one of its views on the mount
+// solved (-1 when none did), or with one_mount_attitude the first such exposure for all.
+std::vector<int> JointExposures(const Rig& rig,
+                                const std::vector<RegisteredView>& views,
+                                const RegisterOptions& options) {
+  const int n_exp = static_cast<int>(rig.exposures.size());
+  std::vector<int> joint_exposure(n_exp, -1);
+  for (const RegisteredView& v : views) {
+    if (v.solved && !rig.cameras[v.camera_index].pointing) joint_exposure[v.exposure_index] = v.exposure_index;
+  }
+  if (options.one_mount_attitude) {
+    int first = -1;
+    for (int& je : joint_exposure) {
+      if (je < 0) continue;
+      if (first < 0) first = je;
+      je = first;
+    }
+  }
+  return joint_exposure;
+}
+
 // Fills the joint problem from the solved views.
 JointProblem MakeJointProblem(const Rig& rig,
                               const std::vector<RegisteredView>& views,
+                              const std::vector<int>& joint_exposure,
                               const std::vector<ObservedFrame>& frames,
                               const Catalog& catalog,
                               int gauge,
@@ -304,7 +326,9 @@ JointProblem MakeJointProblem(const Rig& rig,
   jp.covariance_pairs = camera_pairs;
   jp.dense_max_parameters = options.joint_dense_max_parameters;
   // Mount attitude per exposure: from the gauge camera when it solved, else any solved one.
+  // One shared attitude (one_mount_attitude): only the first such exposure's is a parameter.
   for (int e = 0; e < n_exp; ++e) {
+    if (joint_exposure[e] != e) continue;
     int from = -1;
     for (const RegisteredView& v : views) {
       if (v.exposure_index != e || !v.solved || rig.cameras[v.camera_index].pointing) continue;
@@ -321,7 +345,7 @@ JointProblem MakeJointProblem(const Rig& rig,
   }
   for (size_t k = 0; k < views.size(); ++k) {
     const RegisteredView& v = views[k];
-    if (!v.solved || !jp.exposure_present[v.exposure_index]) continue;
+    if (!v.solved || joint_exposure[v.exposure_index] < 0) continue;
     const RigCamera& rig_camera = rig.cameras[v.camera_index];
     // A camera with its own pointing is not on the mount: one cam_from_mount for it holds only
     // within a single exposure.
@@ -337,9 +361,10 @@ JointProblem MakeJointProblem(const Rig& rig,
         camera.params = IntrinsicsParamSet::Parse("f");
       }
       camera.cam_from_mount =
-          camera.gauge ? rig_camera.CamFromMount()
-                       : (v.solve.cam_from_enu * jp.mount_from_enu[v.exposure_index].conjugate())
-                             .normalized();
+          camera.gauge
+              ? rig_camera.CamFromMount()
+              : (v.solve.cam_from_enu * jp.mount_from_enu[joint_exposure[v.exposure_index]].conjugate())
+                    .normalized();
       const Intrinsics nominal = rig_camera.NominalIntrinsics();
       camera.prior_centre_px = Eigen::Vector2d(nominal.cx, nominal.cy);
       camera.prior_sigma_px =
@@ -354,7 +379,7 @@ JointProblem MakeJointProblem(const Rig& rig,
       JointStar js;
       js.view = static_cast<int>(k);
       js.camera = v.camera_index;
-      js.exposure = v.exposure_index;
+      js.exposure = joint_exposure[v.exposure_index];
       js.solved_star = static_cast<int>(s);
       js.dir_in_enu = frame.ObservedDirInEnu(catalog[star.catalog_index]);
       js.uv_px = star.measured_uv_px;
@@ -375,6 +400,7 @@ JointProblem MakeJointProblem(const Rig& rig,
 
 // Fills cameras[] and exposures[] and the views' models from the joint solution.
 void ApplyJointSolution(const Rig& rig,
+                        const std::vector<int>& joint_exposure,
                         const JointProblem& jp,
                         const JointSolution& js,
                         const std::vector<ObservedFrame>& frames,
@@ -441,10 +467,11 @@ void ApplyJointSolution(const Rig& rig,
   }
   for (size_t e = 0; e < rig.exposures.size(); ++e) {
     RegisteredExposure& ex = result->exposures[e];
-    if (!jp.exposure_present[e]) continue;
+    const int je = joint_exposure[e];
+    if (je < 0 || !jp.exposure_present[je]) continue;
     ex.registered = true;
-    ex.mount_from_enu = js.mount_from_enu[e];
-    ex.mount_from_enu_covariance = js.mount_covariance[e];
+    ex.mount_from_enu = js.mount_from_enu[je];
+    ex.mount_from_enu_covariance = js.mount_covariance[je];
     ex.solved_mount = MountFromCamFromEnu(ex.mount_from_enu);
     const std::optional<RigPointing>& reported = rig.exposures[e].mount;
     if (reported && reported->IsHorizontal()) {
@@ -463,12 +490,12 @@ void ApplyJointSolution(const Rig& rig,
   }
   for (size_t k = 0; k < result->views.size(); ++k) {
     RegisteredView& v = result->views[k];
-    if (!v.solved || !jp.exposure_present[v.exposure_index] || !jp.cameras[v.camera_index].present)
+    const int je = joint_exposure[v.exposure_index];
+    if (!v.solved || je < 0 || !jp.exposure_present[je] || !jp.cameras[v.camera_index].present)
       continue;
     const int c = v.camera_index;
     v.model.intrinsics = js.intrinsics[c];
-    v.model.cam_from_enu =
-        (js.cam_from_mount[c] * js.mount_from_enu[v.exposure_index]).normalized();
+    v.model.cam_from_enu = (js.cam_from_mount[c] * js.mount_from_enu[je]).normalized();
     const ObservedFrame& frame = frames[v.exposure_index];
     const Eigen::Vector3d axis = v.model.cam_from_enu.conjugate() * Eigen::Vector3d::UnitZ();
     const AzEl az_el = AzElFromEnu(axis);
@@ -603,12 +630,13 @@ RegistrationResult RegisterSolved(const Rig& rig,
   std::map<std::pair<int, int>, Eigen::Matrix3d> cross_covariance;
   Stopwatch joint_clock;
   if (options.joint && gauge >= 0) {
-    const JointProblem jp =
-        MakeJointProblem(rig, result.views, frames, catalog, gauge, camera_pairs, options);
+    const std::vector<int> joint_exposure = JointExposures(rig, result.views, options);
+    const JointProblem jp = MakeJointProblem(
+        rig, result.views, joint_exposure, frames, catalog, gauge, camera_pairs, options);
     const JointSolution js = register_internal::SolveJoint(jp);
     summary.joint_termination = js.termination;
     if (js.success) {
-      ApplyJointSolution(rig, jp, js, frames, &result);
+      ApplyJointSolution(rig, joint_exposure, jp, js, frames, &result);
       summary.joint_stars = js.n_inliers;
       summary.joint_outliers = static_cast<int>(jp.stars.size()) - js.n_inliers;
       summary.joint_rms_px = js.rms_px;

@@ -23,7 +23,8 @@
 //   same Gaussian prior as calibrate/). Quaternions on ceres::EigenQuaternionManifold. Gauge:
 //   the reference camera's cam_from_mount is held at its NOMINAL mounting offset (rig file),
 //   so "the mount" is the reference camera's nominal frame and the other offsets are measured
-//   relative to it. Outliers (residual > outlier_threshold_sigma unit-weight sigmas) are
+//   relative to it. With RegisterOptions::one_mount_attitude every exposure shares ONE
+//   mount_from_enu (a mount that never moved). Outliers (residual > outlier_threshold_sigma unit-weight sigmas) are
 //   removed and the problem solved again. Covariance: ceres::Covariance scaled by chi2 / dof,
 //   of only the blocks reported (each camera, exposure and analysed pair). Least-squares core
 //   shared with calibrate/ (calibrate/reprojection_problem.h); sparse solver and covariance
@@ -82,6 +83,11 @@ struct RegisterOptions {
   std::string reference_camera;
   // Run the joint problem (false: each view keeps its own calibration).
   bool joint = true;
+  // One mount attitude for every exposure: a mount (or a fixed camera) that never moved between
+  // them, so the exposures' times alone move the stars (night/night.h, attitude "tied"). The
+  // joint fit then has one mount_from_enu, reported for every exposure with the same sigma.
+  // false: one mount_from_enu per exposure.
+  bool one_mount_attitude = false;
   // Principal-point prior sigma as a fraction of the image diagonal (0 = none), as calibrate.
   double principal_point_prior_fraction = 0.01;
   // Joint-fit outlier rule: |residual| > this many unit-weight sigmas and > min_outlier_px.

@@ -1,0 +1,60 @@
+"""skyreg.calibrate_night (night/night.h, docs/night.md) on small-test's one camera over its two
+exposures, against the simulator's truth; the rig, file-list and array forms agree; bad input
+raises InputError."""
+
+import json
+
+import numpy as np
+import pytest
+
+import skyreg
+
+
+def truth(small, name):
+    return json.loads((small / f"small_{name}.truth.json").read_text())
+
+
+def check_model(night, small):
+    assert night.summary["success"], night.summary
+    assert night.summary["solved"] == 2
+    est = night.camera["estimates"]
+    t = truth(small, "e1")["camera"]
+    # The joint fit over ~2 x 270 stars fixes the focal length to ~0.005 % (docs/night.md,
+    # CliCommands.night); 0.1 % and 0.005 in k1 catch a wrong model, far above the noise.
+    assert abs(est["fx_px"]["value"] / t["fx_px"] - 1) < 1e-3, (est["fx_px"], t["fx_px"])
+    assert abs(est["k1"]["value"] - t["distortion"]["k1"]) < 0.005, (est["k1"], t["distortion"])
+    assert est["fx_px"]["sigma"] > 0
+
+
+def test_rig_files_and_arrays_give_one_model(small, tmp_path):
+    from astropy.io import fits
+    by_rig = skyreg.calibrate_night(small / "rig.json", attitude="free", out=tmp_path / "n")
+    check_model(by_rig, small)
+    assert (tmp_path / "n" / "night.json").exists() and (tmp_path / "n" / "camera_e1.wcs").exists()
+    assert [f["name"] for f in by_rig.frames] == ["e1", "e2"]
+    paths = [small / "small_e1.fits", small / "small_e2.fits"]
+    by_files = skyreg.calibrate_night(paths, attitude="free")
+    check_model(by_files, small)
+    # Arrays carry no header: the hints come from the caller (site for all, time per frame).
+    frames = []
+    for p, name in zip(paths, ["e1", "e2"]):
+        header = fits.getheader(p)
+        frames.append({"image": fits.getdata(p).astype(np.float32), "name": name,
+                       "hints": {"time": header["DATE-OBS"].rstrip("Z") + "Z",  # FITS: UTC, no zone
+                                 "pointing_azel": [header["OBJCTAZ"], header["OBJCTALT"], header.get("OBJCTROL", 0.0)],
+                                 "focal_mm": header["FOCALLEN"], "pixel_um": header["XPIXSZ"]}})
+    hints = {"site": [header["SITELONG"], header["SITELAT"], header["SITEELEV"]]}
+    by_arrays = skyreg.calibrate_night(frames, attitude="free", hints=hints)
+    check_model(by_arrays, small)
+    fx = [n.camera["estimates"]["fx_px"]["value"] for n in (by_rig, by_files, by_arrays)]
+    assert max(fx) - min(fx) < 0.05, fx  # the same frames and hints (the rig's weather aside)
+
+
+def test_bad_input_raises(small):
+    with pytest.raises(skyreg.InputError, match="no frames"):
+        skyreg.calibrate_night([])
+    with pytest.raises(skyreg.InputError, match="tied"):
+        skyreg.calibrate_night(small / "rig.json", attitude="sometimes")
+    image = np.zeros((50, 60), np.float32)
+    with pytest.raises(skyreg.InputError, match="no time"):
+        skyreg.calibrate_night([{"image": image, "hints": {"site": [10, 47, 800]}}])

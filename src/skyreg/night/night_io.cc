@@ -1,0 +1,88 @@
+// skyreg/night/night_io.cc: night.json and the night's files (night_io.h).
+#include "skyreg/night/night_io.h"
+
+#include "skyreg/camera/pointing.h"
+#include "skyreg/register/register_io.h"
+#include "skyreg/solve/solve_json.h"
+#include "skyreg/util/json_read.h"
+#include "skyreg/util/paths.h"
+#include "skyreg/util/units.h"
+
+namespace skyreg {
+namespace {
+
+nlohmann::json ZonesToJson(const std::vector<NightZone>& zones) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const NightZone& z : zones) {
+    out.push_back({{"name", z.name},
+                   {"low", z.low},
+                   {"high", z.high},
+                   {"stars", z.stars},
+                   {"rms_px", z.rms_px},
+                   {"median_px", z.median_px},
+                   {"max_px", z.max_px}});
+  }
+  return out;
+}
+
+}  // namespace
+
+nlohmann::json NightToJson(const NightResult& result) {
+  const nlohmann::json registration = RegistrationToJson(result.registration, result.rig);
+  nlohmann::json doc;
+  doc["format"] = "skyreg-night";
+  doc["version"] = 1;
+  doc["attitude"] = NightAttitudeName(result.attitude);
+  doc["summary"] = {{"success", result.success},
+                    {"message", result.message},
+                    {"frames", result.frames},
+                    {"solved", result.solved},
+                    {"joint_stars", result.registration.summary.joint_stars},
+                    {"joint_outliers", result.registration.summary.joint_outliers},
+                    {"joint_rms_px", result.registration.summary.joint_rms_px},
+                    {"joint_unit_weight_sigma", result.registration.summary.joint_unit_weight_sigma},
+                    {"covariance_ok", result.registration.summary.covariance_ok},
+                    {"covariance_message", result.registration.summary.covariance_message},
+                    {"brief", result.BriefReport()}};
+  doc["camera"] = registration.contains("cameras") && !registration["cameras"].empty()
+                      ? registration["cameras"][0]
+                      : nlohmann::json(nullptr);
+  nlohmann::json frames = nlohmann::json::array();
+  for (size_t k = 0; k < result.frame_reports.size(); ++k) {
+    const NightFrameReport& r = result.frame_reports[k];
+    nlohmann::json f = {{"name", r.name},
+                        {"image", r.image_path},
+                        {"solved", r.solved},
+                        {"reason", r.reason},
+                        {"seeded", r.seeded},
+                        {"identified", r.identified},
+                        {"solve_rms_px", r.solve_rms_px},
+                        {"joint_stars", r.joint_stars},
+                        {"joint_rms_px", r.joint_rms_px}};
+    if (const CameraModel* m = result.FrameModel(k); m != nullptr && result.success) {
+      f["cam_from_enu"] = QuaternionToJson(m->cam_from_enu);
+      const MountPointing p = MountFromCamFromEnu(m->cam_from_enu);
+      f["boresight"] = {{"az_deg", p.az_rad * kRadToDeg},
+                        {"el_deg", p.el_rad * kRadToDeg},
+                        {"roll_deg", p.roll_rad * kRadToDeg}};
+    }
+    frames.push_back(f);
+  }
+  doc["frames"] = frames;
+  doc["attitudes"] = registration.value("exposures", nlohmann::json::array());
+  doc["radial_zones"] = ZonesToJson(result.radial_zones);
+  doc["elevation_zones"] = ZonesToJson(result.elevation_zones);
+  return doc;
+}
+
+std::vector<std::filesystem::path> WriteNight(const NightResult& result,
+                                              const std::filesystem::path& out_dir) {
+  std::filesystem::create_directories(out_dir);
+  const std::filesystem::path json_path = out_dir / "night.json";
+  WriteFileAtomically(json_path, DumpJson(NightToJson(result), 2) + "\n");
+  std::vector<std::filesystem::path> written = {json_path};
+  for (const auto& p : WriteRegistration(result.registration, result.rig, out_dir)) written.push_back(p);
+  return written;
+}
+
+}  // namespace skyreg

@@ -1,0 +1,29 @@
+// skyreg/night/night_io.h: night.json and the output files of a night (night.h).
+//
+// night.json (format "skyreg-night", version 1; schema: docs/night.md): the attitude mode, the
+// summary, the one camera model (registration.json's cameras[0]: intrinsics, estimates with
+// sigmas, solved_params), each frame (name, image, solved, reason, seeded, identified,
+// solve_rms_px, joint_stars, joint_rms_px, cam_from_enu, boresight az/el), the attitudes
+// (registration.json's exposures[]) and the zone tables (radial_zones, elevation_zones: name,
+// low, high, stars, rms_px, median_px, max_px).
+// WriteNight writes into out_dir (created when missing) night.json and what WriteRegistration
+// writes for the night's one-camera rig (register_io.h): registration.json,
+// camera_<frame>.solve.json and camera_<frame>.wcs (the joint model's TAN-SIP WCS of each frame,
+// calibrate/wcs.h FitTanSip), footprints.png.
+// Failure: files that cannot be written throw InputError naming the path.
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <vector>
+
+#include "skyreg/night/night.h"
+
+namespace skyreg {
+
+nlohmann::json NightToJson(const NightResult& result);
+
+std::vector<std::filesystem::path> WriteNight(const NightResult& result,
+                                              const std::filesystem::path& out_dir);
+
+}  // namespace skyreg
