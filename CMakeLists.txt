@@ -59,7 +59,7 @@ include(cmake/SkyregHelpers.cmake)
 
 # The pipeline's modules in layer order: each links only modules listed before it
 # (ARCHITECTURE.md). The skyreg program and the Python module link these and nothing else.
-set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register batch night)
+set(SKYREG_MODULES util catalog sky camera rig image detect predict simulate identify blind calibrate solve register night batch)
 foreach(module ${SKYREG_MODULES})
   add_subdirectory(src/skyreg/${module})
 endforeach()

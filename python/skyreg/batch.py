@@ -86,7 +86,8 @@ def frames(frames_or_manifest, chain_length=16, shard=(1, 1)):
     ----------
     frames_or_manifest : str, os.PathLike or list
         A manifest path, a list of image paths / globs, or a list of frame dicts
-        ({"image", "camera", "hints"}, or {"rig": path} for a rig registered as one unit).
+        ({"image", "camera", "hints"}, or {"rig": path} for a rig registered as one unit, or
+        {"night": path, "attitude": "tied" or "free"} for a night of one fixed camera).
     chain_length : int, optional
         Frames per seed chain.
     shard : tuple of int, optional
@@ -95,7 +96,8 @@ def frames(frames_or_manifest, chain_length=16, shard=(1, 1)):
     Returns
     -------
     list of dict
-        image, camera, hints, index, chain, seed_from, rig of each frame, in manifest order.
+        image, camera, hints, index, chain, seed_from, rig, night_attitude of each frame, in
+        manifest order.
 
     Raises
     ------
@@ -119,6 +121,14 @@ def frames(frames_or_manifest, chain_length=16, shard=(1, 1)):
                 if "rig" in d:  # a rig to register: {"rig": path}
                     path = os.path.abspath(os.fspath(d.pop("rig")))
                     d = {"image": path, "rig": True, "camera": "rig " + path, "hints": {}}
+                elif "night" in d:  # a night of one fixed camera: {"night": path, "attitude": ...}
+                    path = os.path.abspath(os.fspath(d.pop("night")))
+                    attitude = d.pop("attitude", "tied")
+                    if attitude not in ("tied", "free") or d:
+                        raise _skyreg.InputError(f"batch: a night entry is {{'night': path, 'attitude': "
+                                                 f"'tied' or 'free'}}, got attitude {attitude!r} and {sorted(d)}")
+                    d = {"image": path, "rig": True, "night_attitude": attitude, "camera": "night " + path,
+                         "hints": {}}
                 d["image"] = os.path.abspath(os.fspath(d["image"]))
                 d.setdefault("hints", {})
                 listed.append(d)

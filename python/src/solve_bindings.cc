@@ -89,7 +89,7 @@ py::dict StarColumns(const SolveResult& r) {
 
 nlohmann::json FrameToJson(const BatchFrame& f) {
   return {{"image", f.image}, {"camera", f.camera}, {"hints", f.hints}, {"index", f.index},
-          {"chain", f.chain}, {"seed_from", f.seed_from}, {"rig", f.rig}};
+          {"chain", f.chain}, {"seed_from", f.seed_from}, {"rig", f.rig}, {"night_attitude", f.night_attitude}};
 }
 
 BatchFrame FrameFromJson(const nlohmann::json& j) {
@@ -103,6 +103,7 @@ BatchFrame FrameFromJson(const nlohmann::json& j) {
   f.chain = j.value("chain", -1);
   f.seed_from = j.value("seed_from", -1);
   f.rig = j.value("rig", false);
+  f.night_attitude = j.value("night_attitude", std::string());
   return f;
 }
 

@@ -263,6 +263,26 @@ def test_a_rig_line_registers_the_rig(exe, small, tmp_path):
     assert py[0]["identified"] == rig["identified"]
 
 
+def test_a_night_line_calibrates_one_model(exe, small, tmp_path):
+    # small-test's one camera over its two exposures as a night (free: its mount moved), through
+    # `skyreg batch` and skyreg.batch.run; the model's focal length against the simulator's truth.
+    m = tmp_path / "m.txt"
+    m.write_text(f'{{"night": "{small / "rig.json"}", "attitude": "free"}}\n')
+    proc = run_cli(exe, "batch", m, "--out", tmp_path / "o")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (line,) = lines_of(tmp_path / "o")
+    assert line["solved"] and line["night"]["attitude"] == "free", line.get("reason")
+    assert line["night"]["summary"]["solved"] == 2
+    truth = json.loads((small / "small_e1.truth.json").read_text())
+    fx = line["night"]["camera"]["estimates"]["fx_px"]["value"]
+    # 0.1 %: the joint focal length is good to ~0.005 % (test_night.py)
+    assert abs(fx / truth["camera"]["fx_px"] - 1) < 1e-3, (fx, truth["camera"]["fx_px"])
+    py = skyreg.batch.run([{"night": str(small / "rig.json"), "attitude": "free"}], out=tmp_path / "p")
+    assert py[0]["solved"] and py[0]["identified"] == line["identified"]
+    with pytest.raises(skyreg.InputError, match="night"):
+        skyreg.batch.run([{"night": str(small / "rig.json"), "attitude": "often"}], out=tmp_path / "q")
+
+
 # Issue 23 section 3: a folder of JPEGs without lens hints (no pixel size, so a blind solve
 # knows the focal length in pixels only) used to fail every frame after a solved one with
 # "no focal length", even with --blind. Truth: astrometry.net's solutions of the same images.

@@ -20,6 +20,8 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
+#include "skyreg/night/night.h"
+#include "skyreg/night/night_io.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve_file.h"
@@ -76,6 +78,27 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
     BatchFrame frame;
     if (text[0] == '{') {
       const nlohmann::json j = ParseJson(text, path.string() + ":" + std::to_string(line_number));
+      if (j.contains("night")) {
+        const std::string where = path.string() + ":" + std::to_string(line_number);
+        for (const auto& item : j.items()) {
+          SKYREG_REQUIRE(item.key() == "night" || item.key() == "attitude",
+                         where << ": a night line is {\"night\": PATH, \"attitude\": \"tied\" or \"free\"}, not \""
+                               << item.key() << "\"");
+        }
+        SKYREG_REQUIRE(j["night"].is_string(), where << ": \"night\" must be a rig file's path");
+        const std::string attitude = j.contains("attitude") && j["attitude"].is_string()
+                                         ? j["attitude"].get<std::string>()
+                                         : (j.contains("attitude") ? "(not a string)" : "tied");
+        ParseNightAttitude(attitude, where + ": \"attitude\"");
+        frame.image = AbsolutePath(j["night"].get<std::string>(), base);
+        frame.rig = true;
+        frame.night_attitude = attitude;
+        frame.camera = "night " + frame.image;
+        frame.hints = nlohmann::json::object();
+        frame.index = static_cast<int>(frames.size());
+        frames.push_back(std::move(frame));
+        continue;
+      }
       if (j.contains("rig")) {
         SKYREG_REQUIRE(j.size() == 1 && j["rig"].is_string(),
                        path.string() << ":" << line_number << ": a rig line is {\"rig\": PATH} alone");
@@ -88,7 +111,7 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
         continue;
       }
       SKYREG_REQUIRE(j.contains("image") && j["image"].is_string(),
-                     path.string() << ":" << line_number << ": the object needs \"image\" (or \"rig\"): a path");
+                     path.string() << ":" << line_number << ": the object needs \"image\" (or \"rig\" or \"night\"): a path");
       for (const auto& item : j.items()) {
         SKYREG_REQUIRE(item.key() == "image" || item.key() == "camera" || item.key() == "hints",
                        path.string() << ":" << line_number << ": unknown key \"" << item.key()
@@ -300,6 +323,32 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
   const Stopwatch watch;
   nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
                          {"index", frame.index}, {"chain", frame.chain}};
+  if (frame.rig && !frame.night_attitude.empty()) {
+    try {
+      NightOptions night_options;
+      night_options.attitude = ParseNightAttitude(frame.night_attitude, frame.image + ": attitude");
+      night_options.solve = options.solve;
+      // The job's thread budget goes to the frames solved at once, one detection thread each.
+      night_options.num_threads = std::max(1, options.solve.detection.num_threads);
+      night_options.solve.detection.num_threads = 1;
+      const NightResult result =
+          CalibrateNight(NightFramesFromRig(ReadRigFile(frame.image)), catalog, night_options);
+      line["solved"] = result.success;
+      line["reason"] = result.success ? "calibrated" : result.message;
+      line["summary"] = result.BriefReport();
+      line["identified"] = result.registration.summary.joint_stars;
+      line["rms_residual_px"] = result.registration.summary.joint_rms_px;
+      line["night"] = NightToJson(result);
+    } catch (const InputError& e) {
+      line["reason"] = "error";
+      line["error"] = e.what();
+    } catch (const InternalError& e) {
+      line["reason"] = "internal error";
+      line["error"] = e.what();
+    }
+    line["time_ms"] = watch.ElapsedMs();
+    return line;
+  }
   if (frame.rig) {
     try {
       const Rig rig = ReadRigFile(frame.image);

@@ -10,7 +10,9 @@
 //   over the FITS header, or {"rig": PATH}: a rig file whose cameras and exposures are
 //   registered together (register/register.h; its own chain, never seeded; its line has
 //   "image": the rig path, "solved": the registration's success and "registration": the
-//   registration.json document). Relative paths resolve against the manifest's folder.
+//   registration.json document), or {"night": PATH, "attitude": "tied"|"free"}: a rig file of
+//   one camera over several exposures calibrated as one model (night/night.h; its own chain;
+//   its line has "night": the night.json document). Relative paths resolve against the manifest's folder.
 // Camera key (which frames seed each other): the manifest's "camera", else the FITS INSTRUME
 //   keyword, else the image's folder.
 // Seed chains: frames of one camera, in manifest order, cut every chain_length frames. The
@@ -74,6 +76,9 @@ struct BatchFrame {
   int chain = -1;        // seed chain number (PlanChains)
   int seed_from = -1;    // manifest index of the frame it may be seeded from (-1: none)
   bool rig = false;      // `image` is a rig file to register (RegisterRig), not an image
+  // With rig: "tied" or "free" makes it a night of one fixed camera (night/night.h
+  // CalibrateNight) instead of a registration; empty = a registration.
+  std::string night_attitude;
 };
 
 struct BatchOptions {

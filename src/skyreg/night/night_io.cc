@@ -1,6 +1,8 @@
 // skyreg/night/night_io.cc: night.json and the night's files (night_io.h).
 #include "skyreg/night/night_io.h"
 
+#include <cmath>
+
 #include "skyreg/camera/pointing.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/solve/solve_json.h"
@@ -47,6 +49,19 @@ nlohmann::json NightToJson(const NightResult& result) {
   doc["camera"] = registration.contains("cameras") && !registration["cameras"].empty()
                       ? registration["cameras"][0]
                       : nlohmann::json(nullptr);
+  if (!result.registration.cameras.empty() && result.registration.cameras[0].registered) {
+    const RegisteredCamera& camera = result.registration.cameras[0];
+    nlohmann::json matrix = nlohmann::json::array();
+    for (Eigen::Index i = 0; i < camera.intrinsics_covariance.rows(); ++i) {
+      nlohmann::json row = nlohmann::json::array();
+      for (Eigen::Index j = 0; j < camera.intrinsics_covariance.cols(); ++j) {
+        const double v = camera.intrinsics_covariance(i, j);
+        row.push_back(std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr));
+      }
+      matrix.push_back(row);
+    }
+    doc["camera_covariance"] = {{"slots", camera.intrinsics_slots}, {"matrix", matrix}};
+  }
   nlohmann::json frames = nlohmann::json::array();
   for (size_t k = 0; k < result.frame_reports.size(); ++k) {
     const NightFrameReport& r = result.frame_reports[k];

@@ -2,7 +2,7 @@
 //
 // night.json (format "skyreg-night", version 1; schema: docs/night.md): the attitude mode, the
 // summary, the one camera model (registration.json's cameras[0]: intrinsics, estimates with
-// sigmas, solved_params), each frame (name, image, solved, reason, seeded, identified,
+// sigmas, solved_params), camera_covariance (the free intrinsics' joint covariance), each frame (name, image, solved, reason, seeded, identified,
 // solve_rms_px, joint_stars, joint_rms_px, cam_from_enu, boresight az/el), the attitudes
 // (registration.json's exposures[]) and the zone tables (radial_zones, elevation_zones: name,
 // low, high, stars, rms_px, median_px, max_px).

@@ -183,6 +183,11 @@ TEST(CalibrateNight, TiedNightBeatsOneFrameAtTheEdgeAgainstTheTruth) {
   EXPECT_LT(e4.rms_px[3], e1.rms_px[3]);
   EXPECT_LE(e4.all_rms_px, 0.01);
   EXPECT_GT(four.radial_zones[3].stars, 2 * one.radial_zones[3].stars);
+  const RegisteredCamera& model = four.registration.cameras[0];
+  ASSERT_EQ(model.intrinsics_covariance.rows(), static_cast<Eigen::Index>(model.intrinsics_slots.size()));
+  ASSERT_GE(model.intrinsics_slots.size(), 5u);  // f, cx, cy, k1, k2
+  EXPECT_EQ(model.intrinsics_slots[0], "f_px");
+  EXPECT_DOUBLE_EQ(std::sqrt(model.intrinsics_covariance(0, 0)), model.fx_px.sigma);
   EXPECT_GT(four.registration.cameras[0].fx_px.sigma, 0);
   EXPECT_LT(four.registration.cameras[0].fx_px.sigma, one.registration.cameras[0].fx_px.sigma);
 }
@@ -275,8 +280,8 @@ TEST(CalibrateNight, BadInputIsRefusedAndAnUnsolvedFrameIsLeftOut) {
 //            --gtest_filter='*NightTable*'
 TEST(CalibrateNight, DISABLED_NightTable) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << DefaultCatalogAbsentMessage();
-  std::printf("| scenario | attitude | N | solved | stars | r 0-0.25 | r 0.25-0.5 | r 0.5-0.75 | r 0.75-1 | all > 5 deg |\n");
-  std::printf("|---|---|---|---|---|---|---|---|---|---|\n");
+  std::printf("| scenario | attitude | N | solved | stars | r 0-0.25 | r 0.25-0.5 | r 0.5-0.75 | r 0.75-1 | all > 5 deg | z fx, cx, cy |\n");
+  std::printf("|---|---|---|---|---|---|---|---|---|---|---|\n");
   for (const char* scenario : {"meteor", "fisheye-diagonal", "allsky"}) {
     const Night night = SimulateNight(scenario, 8);
     for (const NightAttitude attitude : {NightAttitude::kTied, NightAttitude::kFree}) {
@@ -293,9 +298,13 @@ TEST(CalibrateNight, DISABLED_NightTable) {
           continue;
         }
         const ZoneErrors e = ModelVsTruth(*r.FrameModel(0), night.sim.images[0]);
-        std::printf("| %s | %s | %zu | %d | %d | %.5f | %.5f | %.5f | %.5f | %.5f |\n", scenario,
+        // (estimate - truth) / sigma of the joint covariance.
+        const RegisteredCamera& c = r.registration.cameras[0];
+        const Intrinsics& t = night.sim.images[0].true_intrinsics;
+        std::printf("| %s | %s | %zu | %d | %d | %.5f | %.5f | %.5f | %.5f | %.5f | %.1f, %.1f, %.1f |\n", scenario,
                     NightAttitudeName(attitude), n, r.solved, r.registration.summary.joint_stars, e.rms_px[0],
-                    e.rms_px[1], e.rms_px[2], e.rms_px[3], e.all_rms_px);
+                    e.rms_px[1], e.rms_px[2], e.rms_px[3], e.all_rms_px, (c.fx_px.value - t.fx) / c.fx_px.sigma,
+                    (c.cx_px.value - t.cx) / c.cx_px.sigma, (c.cy_px.value - t.cy) / c.cy_px.sigma);
         std::fflush(stdout);
       }
     }

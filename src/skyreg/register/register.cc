@@ -428,6 +428,8 @@ void ApplyJointSolution(const Rig& rig,
     set(&cam.k1, k.k1), set(&cam.k2, k.k2), set(&cam.k3, k.k3), set(&cam.p1, k.p1),
         set(&cam.p2, k.p2);
     set(&cam.focal_mm, std::abs(k.fx) * pixel_um / 1000.0);
+    cam.intrinsics_slots = js.slot_names[c];
+    cam.intrinsics_covariance = js.slot_covariance[c];
     const std::vector<std::string>& names = js.slot_names[c];
     for (size_t s = 0; s < names.size(); ++s) {
       const double sigma = std::sqrt(js.slot_covariance[c](s, s));

@@ -155,6 +155,12 @@ struct RegisteredCamera {
   // Estimates (util/estimate.h): sigma from the joint covariance, 0 for a held parameter;
   // solved for the free ones. NaN until registered.
   Estimate focal_mm, fx_px, fy_px, cx_px, cy_px, k1, k2, k3, p1, p2;
+  // The joint covariance of the free intrinsics, scaled by chi2 / dof (the sigmas above are
+  // its diagonal): intrinsics_slots names its rows (IntrinsicsParamSet::SlotNames: "f_px",
+  // "cx_px", "k1", ...; pixels or dimensionless). Empty until registered; NaN when the
+  // covariance failed.
+  std::vector<std::string> intrinsics_slots;
+  Eigen::MatrixXd intrinsics_covariance;
   Eigen::Quaterniond cam_from_mount = Eigen::Quaterniond::Identity();
   // Covariance of the camera-frame rotation vector of cam_from_mount, rad^2 (zero for gauge).
   Eigen::Matrix3d cam_from_mount_covariance = Eigen::Matrix3d::Zero();
