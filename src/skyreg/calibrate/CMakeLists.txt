@@ -9,7 +9,8 @@ skyreg_add_test(calibrate_test SRCS calibrate_test.cc DEPS skyreg_calibrate skyr
 skyreg_add_test(calibrate_honesty_test SRCS calibrate_honesty_test.cc DEPS skyreg_calibrate skyreg_testing)
 # wcs_test writes a reference .wcs file with cfitsio itself (linked directly).
 skyreg_add_test(wcs_test SRCS wcs_test.cc
-  DEPS skyreg_calibrate skyreg_image skyreg_testing PkgConfig::CFITSIO)
+  DEPS skyreg_calibrate skyreg_image skyreg_simulate skyreg_rig skyreg_testing PkgConfig::CFITSIO
+       PkgConfig::WCSLIB)
 skyreg_add_benchmark(calibrate_benchmark SRCS calibrate_benchmark.cc DEPS skyreg_calibrate skyreg_testing)
 skyreg_add_test(camera_fit_test SRCS camera_fit_test.cc DEPS skyreg_calibrate skyreg_testing)
 skyreg_add_test(fisheye_fit_test SRCS fisheye_fit_test.cc DEPS skyreg_calibrate skyreg_simulate skyreg_testing)

@@ -1,34 +1,51 @@
-// skyreg/calibrate/wcs.h: a FITS TAN-SIP world coordinate system from a calibrated camera.
+// skyreg/calibrate/wcs.h: a FITS world coordinate system (TAN-SIP, or a zenithal projection
+// with SIP for a fisheye) from a calibrated camera.
 //
 // What: the calibrated model (Intrinsics + cam_from_enu, with the full sky model of an
-//   ObservedFrame) maps every pixel to a sky direction; FitTanSip approximates that map by the
-//   FITS gnomonic (TAN) projection plus SIP polynomials, the form astrometry.net and ASTAP write,
-//   so any FITS reader (astropy.wcs, ds9, SAOImage, Siril, wcslib) can use it.
+//   ObservedFrame) maps every pixel to a sky direction; FitTanSip approximates that map by a
+//   FITS projection (Calabretta & Greisen 2002) plus SIP polynomials, the form astrometry.net
+//   and ASTAP write, so any FITS reader (astropy.wcs, ds9, SAOImage, Siril, wcslib) can use it.
+// Projection (WcsProjectionCode): the one the lens is without its distortion terms:
+//   perspective TAN, equidistant ARC, equisolid ZEA, stereographic STG, orthographic SIN
+//   (CTYPE1 = 'RA---ZEA-SIP' etc.; TAN cannot hold a field near or beyond 180 deg at all). A
+//   perspective lens that TAN-SIP misses the tolerance on (a wide, strongly barrel-distorted
+//   lens) is also fitted in ZEA and ARC and the projection that reproduces the model best is
+//   kept; every lens TAN-SIP holds keeps TAN.
 // Frames (CONVENTIONS.md): the WCS maps pixels to ASTROMETRIC ICRS at the observation epoch
 //   (what ObservedFrame::ObservedToIcrs returns); differential aberration and refraction across
 //   the field, and the lens distortion, are absorbed by the SIP terms.
 // Pixels: skyreg's pixels are 0-based (first pixel centre (0, 0)); FITS's are 1-based. The
 //   conversion happens only here: CRPIX = (cx + 1, cy + 1), and the SIP variables are
 //   u = p1 - CRPIX1 = u0 - cx, v = p2 - CRPIX2 = v0 - cy.
-// Fit: samples on a grid_u x grid_v grid over the whole image (pixel edges included), each
-//   mapped pixel -> CamFromImg -> ENU (cam_from_enu^-1) -> az/el -> ObservedToIcrs; the
-//   reference point is the principal point (CRPIX near the image centre) whose ray is the
-//   boresight (CRVAL). The sky positions are projected to intermediate world coordinates (x, y)
-//   with wcslib's TAN (wcss2p), and per SIP order n = 1, 2, ..., max_sip_order a linear least
-//   squares fit of x, y as polynomials in (u, v) with the terms 1 <= p + q <= n gives CD (the
-//   linear terms) and A, B = CD^-1 (the higher terms). The smallest order whose largest
-//   residual over the grid AND over the grid's cell midpoints (not fitted) is below
-//   max_residual_px is kept (order 1 = plain TAN, no SIP keywords). The inverse polynomials AP,
-//   BP (terms 1 <= p + q <= m) are fitted the same way, m chosen likewise up to
-//   max_inverse_order. SIP convention: Shupe et al. 2005, "The SIP Convention for Representing
-//   Distortion in FITS Image Headers", ASP Conf. Ser. 347, 491.
-// Writing: the TAN part (CTYPE, CRPIX, CRVAL, CDi_j, CUNIT, LONPOLE, LATPOLE, RADESYS,
+// Usable frame: samples on a grid_u x grid_v grid over the whole image (pixel edges included);
+//   a circular fisheye keeps the points inside its image circle and adds points on the circle;
+//   FitTanSip drops rays below min_elevation_deg (the ground, and the last degrees where
+//   refraction grows faster than a polynomial follows; the WCS there is an extrapolation).
+// Fit: each sample is mapped pixel -> CamFromImg -> ENU (cam_from_enu^-1) -> az/el ->
+//   ObservedToIcrs; the reference point is the principal point (CRPIX near the image centre)
+//   whose ray is the boresight (CRVAL). The sky positions are projected to intermediate world
+//   coordinates (x, y) with wcslib (wcss2p) in the chosen projection, and per SIP order
+//   n = 1, 2, ..., max_sip_order a linear least squares fit of x, y as polynomials in (u, v)
+//   with the terms 1 <= p + q <= n gives CD (the linear terms) and A, B = CD^-1 (the higher
+//   terms). The smallest order whose largest residual over the grid AND over the grid's cell
+//   midpoints (not fitted) is below max_residual_px is kept (order 1 = no SIP keywords). The
+//   inverse polynomials AP, BP (terms 1 <= p + q <= m) are fitted the same way, m chosen
+//   likewise up to max_inverse_order. Orders stop at 9: wcslib evaluates SIP as its TPD
+//   polynomial, which goes to degree 9 (wcslib/dis.h); astropy's SIP has no limit. SIP
+//   convention: Shupe et al. 2005, "The SIP Convention for Representing Distortion in FITS
+//   Image Headers", ASP Conf. Ser. 347, 491. Where order 9 cannot follow the lens (measured
+//   in docs/solve.md, "The WCS of a wide or fisheye camera") the best order is written with
+//   meets_tolerance = false and the header says how far it is; no distortion lookup table
+//   (Paper IV CPDIS 'LOOKUP') is written yet.
+// Writing: the projection part (CTYPE, CRPIX, CRVAL, CDi_j, CUNIT, LONPOLE, LATPOLE, RADESYS,
 //   DATE-OBS, MJD-OBS) is produced by wcslib's wcshdo from a wcsprm set up with wcsini/wcsset.
 //   The SIP keywords (A_ORDER, A_p_q, B_..., AP_..., BP_...) and the "-SIP" CTYPE suffix are
 //   written here as plain FITS cards: wcslib translates SIP keywords into its own distortion
 //   records when READING a header (wcspih), but constructing the equivalent disprm by hand for
 //   wcshdo to write back would be a detour through wcslib's internal TPD form for no gain; the
-//   cards are the published SIP keywords and are checked by reading them back with astropy.
+//   cards are the published SIP keywords and are checked by reading them back with astropy
+//   and wcslib. COMMENT cards carry the fit's message: the largest and RMS residual against
+//   the camera model over the fitted points and over the points not fitted.
 // Failure: pixels whose ray cannot be computed are skipped; fewer than 20 samples, or a
 //   singular fit, throw InputError. meets_tolerance = false (with message) when even the
 //   highest order misses max_residual_px: the best order is still returned.
@@ -52,12 +69,18 @@ struct WcsFitOptions {
   int grid_u = 33;                 // sample columns over the image width (pixel edges included)
   int grid_v = 27;                 // sample rows over the image height
   double max_residual_px = 0.005;  // order is raised until the largest residual is below this
-  int max_sip_order = 5;           // forward A, B
-  int max_inverse_order = 7;       // inverse AP, BP
+  // SIP orders: at most 9, the degree wcslib reads (it evaluates SIP as its TPD polynomial,
+  // dis.h, degree <= 9); astropy's own SIP code has no limit, astrometry.net writes up to 9-10.
+  int max_sip_order = 9;           // forward A, B
+  int max_inverse_order = 9;       // inverse AP, BP
   // The reference pixel (CRPIX) at the image centre ((width + 1) / 2, (height + 1) / 2 in
   // FITS's 1-based pixels; astrometry.net's --crpix-center) instead of the principal point;
   // CRVAL is then the model's direction of that pixel.
   bool reference_at_centre = false;
+  // FitTanSip (a horizontal solve): rays below this observed elevation are neither fitted nor
+  // checked (the ground, and the last degrees where refraction grows faster than any
+  // polynomial follows). FitTanSipIcrs has no horizon and uses every ray.
+  double min_elevation_deg = 5;
   void Check() const;              // throws InputError naming the field
 };
 
@@ -68,6 +91,9 @@ struct WcsSolution {
   double crpix2 = 0;
   double crval_ra_deg = 0;  // astrometric ICRS of the reference pixel (the boresight)
   double crval_dec_deg = 0;
+  // The FITS projection (WcsProjectionCode: TAN for a perspective camera, ARC / ZEA / STG / SIN
+  // for the fisheyes); CTYPE1 = "RA---" + projection (+ "-SIP").
+  std::string projection = "TAN";
   Eigen::Matrix2d cd_deg = Eigen::Matrix2d::Identity();  // CDi_j, degrees per pixel
   int sip_order = 0;      // A_ORDER = B_ORDER; 0 = plain TAN (no SIP)
   Eigen::MatrixXd sip_a;  // (sip_order + 1)^2, sip_a(p, q) = A_p_q (zero for p + q < 2)
@@ -83,6 +109,7 @@ struct WcsSolution {
   double rms_residual_px = 0;          // forward fit, over the grid
   double max_residual_px = 0;          // forward fit, over the grid
   double check_max_residual_px = 0;    // forward, over the cell midpoints (not fitted)
+  double check_rms_residual_px = 0;    // forward, over the cell midpoints (not fitted)
   double inverse_max_residual_px = 0;  // AP, BP over the grid and the midpoints
   bool meets_tolerance = false;
   std::string message;
@@ -92,7 +119,14 @@ struct WcsSolution {
   std::vector<std::string> HeaderCards() const;
 };
 
-// Fits the TAN-SIP WCS of a calibrated camera (see the header comment).
+// The FITS projection (Calabretta & Greisen 2002) that is the camera's projection without its
+// distortion terms: perspective TAN, equidistant ARC, equisolid ZEA, stereographic STG,
+// orthographic SIN (camera/intrinsics.h). With CD = 1 / f (radians to degrees) and CRPIX the
+// principal point, that projection alone is the undistorted camera; SIP carries the rest.
+std::string WcsProjectionCode(Projection projection);
+
+// Fits the WCS of a calibrated camera (see the header comment); the name stays from when every
+// WCS was TAN-SIP.
 WcsSolution FitTanSip(const Intrinsics& intrinsics,
                       const Eigen::Quaterniond& cam_from_enu,
                       const ObservedFrame& frame,

@@ -83,8 +83,42 @@ Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
   return coefficients;
 }
 
-// Astrometric ICRS of a ray in the camera frame.
+// Astrometric ICRS of a ray in the camera frame; NaN for a ray outside the usable sky (below
+// WcsFitOptions::min_elevation_deg), which is then neither fitted nor checked.
 using RayToIcrs = std::function<RaDec(const Eigen::Vector3d& ray_in_cam)>;
+
+// The pixels sampled over the usable frame: a grid_u x grid_v grid (pixel edges included), or
+// with `midpoints` its cell midpoints (the points not fitted). A circular fisheye keeps the
+// points inside its image circle and adds points on the circle itself (between the grid's own
+// angles for the midpoints), so the polynomials are held at the rim, not extrapolated to it.
+std::vector<Eigen::Vector2d> UsablePixels(const Intrinsics& intrinsics,
+                                          const WcsFitOptions& options,
+                                          bool midpoints) {
+  std::vector<Eigen::Vector2d> pixels;
+  const int nu = midpoints ? options.grid_u - 1 : options.grid_u;
+  const int nv = midpoints ? options.grid_v - 1 : options.grid_v;
+  const double offset = midpoints ? 0.5 : 0.0;
+  const bool circle = intrinsics.image_circle_px > 0;
+  const Eigen::Vector2d centre(intrinsics.cx, intrinsics.cy);
+  for (int iv = 0; iv < nv; ++iv) {
+    for (int iu = 0; iu < nu; ++iu) {
+      const Eigen::Vector2d uv(-0.5 + intrinsics.width * (iu + offset) / (options.grid_u - 1),
+                               -0.5 + intrinsics.height * (iv + offset) / (options.grid_v - 1));
+      if (circle && (uv - centre).norm() > intrinsics.image_circle_px) continue;
+      pixels.push_back(uv);
+    }
+  }
+  if (circle) {
+    const int n_rim = 2 * (options.grid_u + options.grid_v);
+    for (int i = 0; i < n_rim; ++i) {
+      const double angle = 2 * M_PI * (i + offset) / n_rim;
+      const Eigen::Vector2d uv =
+          centre + intrinsics.image_circle_px * Eigen::Vector2d(std::cos(angle), std::sin(angle));
+      if (intrinsics.IsInImage(uv)) pixels.push_back(uv);  // a circle cut by the frame's edge
+    }
+  }
+  return pixels;
+}
 
 std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
                                 const RayToIcrs& to_icrs,
@@ -93,22 +127,16 @@ std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
                                 bool midpoints) {
   std::vector<Eigen::Vector2d> uv_rel;
   std::vector<Eigen::Vector2d> radec_deg;
-  const int nu = midpoints ? options.grid_u - 1 : options.grid_u;
-  const int nv = midpoints ? options.grid_v - 1 : options.grid_v;
-  const double offset = midpoints ? 0.5 : 0.0;
-  for (int iv = 0; iv < nv; ++iv) {
-    for (int iu = 0; iu < nu; ++iu) {
-      const Eigen::Vector2d uv(-0.5 + intrinsics.width * (iu + offset) / (options.grid_u - 1),
-                               -0.5 + intrinsics.height * (iv + offset) / (options.grid_v - 1));
-      const Eigen::Vector3d ray_in_cam = intrinsics.CamFromImg(uv);
-      if (!ray_in_cam.allFinite()) continue;
-      const RaDec radec = to_icrs(ray_in_cam);
-      uv_rel.push_back(uv - Eigen::Vector2d(wcs.crpix1 - 1.0, wcs.crpix2 - 1.0));
-      radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
-    }
+  for (const Eigen::Vector2d& uv : UsablePixels(intrinsics, options, midpoints)) {
+    const Eigen::Vector3d ray_in_cam = intrinsics.CamFromImg(uv);
+    if (!ray_in_cam.allFinite()) continue;
+    const RaDec radec = to_icrs(ray_in_cam);
+    if (!std::isfinite(radec.ra_rad) || !std::isfinite(radec.dec_rad)) continue;
+    uv_rel.push_back(uv - Eigen::Vector2d(wcs.crpix1 - 1.0, wcs.crpix2 - 1.0));
+    radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
   }
-  const std::vector<Eigen::Vector2d> xy =
-      calibrate_internal::TanIntermediate(wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
+  const std::vector<Eigen::Vector2d> xy = calibrate_internal::ProjectIntermediate(
+      wcs.projection, wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
   std::vector<Sample> samples;
   for (size_t i = 0; i < xy.size(); ++i) {
     if (xy[i].allFinite()) samples.push_back({uv_rel[i], xy[i]});
@@ -199,6 +227,17 @@ double FitInverse(const std::vector<Sample>& samples,
 
 }  // namespace
 
+std::string WcsProjectionCode(Projection projection) {
+  switch (projection) {
+    case Projection::kEquidistant: return "ARC";
+    case Projection::kEquisolid: return "ZEA";
+    case Projection::kStereographic: return "STG";
+    case Projection::kOrthographic: return "SIN";
+    case Projection::kPerspective: break;
+  }
+  return "TAN";
+}
+
 void WcsFitOptions::Check() const {
   SKYREG_REQUIRE(grid_u >= 5 && grid_v >= 5,
                  "WcsFitOptions.grid_u/grid_v must be >= 5, got " << grid_u << " x " << grid_v);
@@ -208,6 +247,8 @@ void WcsFitOptions::Check() const {
                  "WcsFitOptions.max_sip_order must be in [1, 9], got " << max_sip_order);
   SKYREG_REQUIRE(max_inverse_order >= 1 && max_inverse_order <= 9,
                  "WcsFitOptions.max_inverse_order must be in [1, 9], got " << max_inverse_order);
+  SKYREG_REQUIRE(min_elevation_deg >= -90 && min_elevation_deg < 90,
+                 "WcsFitOptions.min_elevation_deg must be in [-90, 90), got " << min_elevation_deg);
 }
 
 namespace {
@@ -215,6 +256,7 @@ namespace {
 // The fit behind both public entry points: `to_icrs` maps camera rays to the sky.
 WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
                             const RayToIcrs& to_icrs,
+                            const RayToIcrs& reference_to_icrs,
                             const std::optional<UtcTime>& time,
                             const WcsFitOptions& options);
 
@@ -225,11 +267,17 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
                       const ObservedFrame& frame,
                       const WcsFitOptions& options) {
   const Eigen::Quaterniond enu_from_cam = cam_from_enu.normalized().conjugate();
+  const double min_el_rad = options.min_elevation_deg * kDegToRad;
   auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
+    const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
+    if (az_el.el_rad < min_el_rad) return RaDec{std::nan(""), std::nan("")};
+    return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+  };
+  auto reference_to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
     const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
     return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
   };
-  return FitTanSipOfRays(intrinsics, to_icrs, frame.time(), options);
+  return FitTanSipOfRays(intrinsics, to_icrs, reference_to_icrs, frame.time(), options);
 }
 
 WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
@@ -243,47 +291,28 @@ WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
         Eigen::Vector2d(ray_in_cam.x() / ray_in_cam.z(), ray_in_cam.y() / ray_in_cam.z()));
     return RaDecFromIcrs((icrs_from_cam * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized());
   };
-  return FitTanSipOfRays(intrinsics, to_icrs, time, options);
+  return FitTanSipOfRays(intrinsics, to_icrs, to_icrs, time, options);
 }
 
 namespace {
 
-WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
+// The fit in projection `base.projection` (the linear part, SIP, inverse; see the header
+// comment): `base` carries CRPIX, CRVAL and the time. *n_checks: the points not fitted.
+WcsSolution FitInProjection(const Intrinsics& intrinsics,
                             const RayToIcrs& to_icrs,
-                            const std::optional<UtcTime>& time,
-                            const WcsFitOptions& options) {
-  options.Check();
-  intrinsics.Check();
-  WcsSolution wcs;
-  wcs.width = intrinsics.width;
-  wcs.height = intrinsics.height;
-  // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1),
-  // the image centre ((width - 1) / 2, (height - 1) / 2) FITS ((width + 1) / 2, (height + 1) / 2).
-  const Eigen::Vector2d reference = options.reference_at_centre
-                                        ? Eigen::Vector2d(0.5 * (intrinsics.width - 1), 0.5 * (intrinsics.height - 1))
-                                        : Eigen::Vector2d(intrinsics.cx, intrinsics.cy);
-  wcs.crpix1 = reference.x() + 1.0;
-  wcs.crpix2 = reference.y() + 1.0;
-  const Eigen::Vector3d reference_ray = options.reference_at_centre
-                                            ? Eigen::Vector3d(intrinsics.CamFromImg(reference))
-                                            : Eigen::Vector3d(Eigen::Vector3d::UnitZ());
-  SKYREG_REQUIRE(reference_ray.allFinite(), "FitTanSip: the model has no ray at the reference pixel");
-  const RaDec crval = to_icrs(reference_ray);
-  wcs.crval_ra_deg = crval.ra_rad * kRadToDeg;
-  wcs.crval_dec_deg = crval.dec_rad * kRadToDeg;
-  if (time) {
-    wcs.mjd_obs = (time->jd1_utc - 2400000.5) + time->jd2_utc;
-    wcs.date_obs = FormatIsoUtc(*time, 3);
-    if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
-  }
-
+                            const WcsSolution& base,
+                            const WcsFitOptions& options,
+                            size_t* n_checks) {
+  WcsSolution wcs = base;
   const std::vector<Sample> samples = SampleImage(intrinsics, to_icrs, wcs, options, false);
   const std::vector<Sample> checks = SampleImage(intrinsics, to_icrs, wcs, options, true);
   SKYREG_REQUIRE(
       samples.size() >= 20,
       "FitTanSip: only " << samples.size() << " image pixels map to the sky (need >= 20)");
   wcs.n_samples = static_cast<int>(samples.size());
-  const double scale = 0.5 * std::max(intrinsics.width, intrinsics.height);
+  const double scale = intrinsics.image_circle_px > 0
+                           ? intrinsics.image_circle_px
+                           : 0.5 * std::max(intrinsics.width, intrinsics.height);
 
   // Forward order: the smallest meeting the tolerance on the grid and the midpoints.
   WcsSolution best;
@@ -292,10 +321,12 @@ WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
     WcsSolution trial = wcs;
     FitForward(samples, order, scale, &trial);
     const auto [grid_max, grid_rms] = ForwardResiduals(trial, samples);
-    const double check_max = checks.empty() ? 0 : ForwardResiduals(trial, checks).first;
+    const auto [check_max, check_rms] =
+        checks.empty() ? std::pair<double, double>(0, 0) : ForwardResiduals(trial, checks);
     trial.max_residual_px = grid_max;
     trial.rms_residual_px = grid_rms;
     trial.check_max_residual_px = check_max;
+    trial.check_rms_residual_px = check_rms;
     const double worst = std::max(grid_max, check_max);
     if (worst < best_worst) {
       best = trial;
@@ -324,13 +355,73 @@ WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
     wcs.inverse_max_residual_px = best_inverse_worst;
     wcs.meets_tolerance = wcs.meets_tolerance && best_inverse_worst < options.max_residual_px;
   }
+  *n_checks = checks.size();
+  return wcs;
+}
+
+WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
+                            const RayToIcrs& to_icrs,
+                            const RayToIcrs& reference_to_icrs,
+                            const std::optional<UtcTime>& time,
+                            const WcsFitOptions& options) {
+  options.Check();
+  intrinsics.Check();
+  WcsSolution wcs;
+  wcs.width = intrinsics.width;
+  wcs.height = intrinsics.height;
+  wcs.projection = WcsProjectionCode(intrinsics.projection);
+  // FITS pixels are 1-based: the principal point (0-based cx, cy) is FITS (cx + 1, cy + 1),
+  // the image centre ((width - 1) / 2, (height - 1) / 2) FITS ((width + 1) / 2, (height + 1) / 2).
+  const Eigen::Vector2d reference = options.reference_at_centre
+                                        ? Eigen::Vector2d(0.5 * (intrinsics.width - 1), 0.5 * (intrinsics.height - 1))
+                                        : Eigen::Vector2d(intrinsics.cx, intrinsics.cy);
+  wcs.crpix1 = reference.x() + 1.0;
+  wcs.crpix2 = reference.y() + 1.0;
+  const Eigen::Vector3d reference_ray = options.reference_at_centre
+                                            ? Eigen::Vector3d(intrinsics.CamFromImg(reference))
+                                            : Eigen::Vector3d(Eigen::Vector3d::UnitZ());
+  SKYREG_REQUIRE(reference_ray.allFinite(), "FitTanSip: the model has no ray at the reference pixel");
+  const RaDec crval = reference_to_icrs(reference_ray);
+  wcs.crval_ra_deg = crval.ra_rad * kRadToDeg;
+  wcs.crval_dec_deg = crval.dec_rad * kRadToDeg;
+  if (time) {
+    wcs.mjd_obs = (time->jd1_utc - 2400000.5) + time->jd2_utc;
+    wcs.date_obs = FormatIsoUtc(*time, 3);
+    if (!wcs.date_obs.empty() && wcs.date_obs.back() == 'Z') wcs.date_obs.pop_back();
+  }
+
+  size_t n_checks = 0;
+  WcsSolution chosen = FitInProjection(intrinsics, to_icrs, wcs, options, &n_checks);
+  // A perspective lens that TAN-SIP cannot hold (a wide, strongly barrel-distorted lens, as a
+  // meteor camera's): its pixels follow the off-axis angle more nearly as a zenithal
+  // equal-area or equidistant projection does, so those are tried too and the one that
+  // reproduces the model best is kept. Lenses TAN-SIP holds keep TAN.
+  if (!chosen.meets_tolerance && chosen.projection == "TAN") {
+    for (const char* code : {"ZEA", "ARC"}) {
+      WcsSolution trial_base = wcs;
+      trial_base.projection = code;
+      size_t trial_checks = 0;
+      WcsSolution trial = FitInProjection(intrinsics, to_icrs, trial_base, options, &trial_checks);
+      auto worst = [](const WcsSolution& w) {
+        return std::max({w.max_residual_px, w.check_max_residual_px, w.inverse_max_residual_px});
+      };
+      if (worst(trial) < worst(chosen)) {
+        chosen = std::move(trial);
+        n_checks = trial_checks;
+      }
+    }
+  }
+  wcs = std::move(chosen);
   std::ostringstream message;
   message.precision(3);
-  message << "TAN" << (wcs.sip_order > 0 ? "-SIP order " + std::to_string(wcs.sip_order) : "")
-          << " (inverse " << wcs.sip_inverse_order << ") over " << wcs.n_samples
-          << " samples: max residual " << wcs.max_residual_px << " px (midpoints "
-          << wcs.check_max_residual_px << " px), inverse max " << wcs.inverse_max_residual_px
-          << " px";
+  message << wcs.projection
+          << (wcs.sip_order > 0 ? "-SIP order " + std::to_string(wcs.sip_order) : "")
+          << " (inverse " << wcs.sip_inverse_order << ") vs the camera model over "
+          << (intrinsics.image_circle_px > 0 ? "the image circle" : "the frame") << ": "
+          << wcs.n_samples << " fitted points max " << wcs.max_residual_px << " px rms "
+          << wcs.rms_residual_px << " px; " << n_checks << " points not fitted max "
+          << wcs.check_max_residual_px << " px rms " << wcs.check_rms_residual_px
+          << " px; inverse max " << wcs.inverse_max_residual_px << " px";
   if (!wcs.meets_tolerance) {
     message << "; above the " << options.max_residual_px << " px tolerance at the highest order";
   }

@@ -40,9 +40,12 @@ class Wcsprm {
   wcsprm wcs_{};
 };
 
-void SetTan(wcsprm* wcs, double crval_ra_deg, double crval_dec_deg) {
-  std::strcpy(wcs->ctype[0], "RA---TAN");
-  std::strcpy(wcs->ctype[1], "DEC--TAN");
+// The celestial axes in projection `code` (three letters, wcslib's: TAN, ARC, ZEA, STG, SIN).
+void SetProjection(wcsprm* wcs, const std::string& code, double crval_ra_deg,
+                   double crval_dec_deg) {
+  SKYREG_CHECK(code.size() == 3, "WCS projection code '" << code << "'");
+  std::snprintf(wcs->ctype[0], sizeof wcs->ctype[0], "RA---%s", code.c_str());
+  std::snprintf(wcs->ctype[1], sizeof wcs->ctype[1], "DEC--%s", code.c_str());
   std::strcpy(wcs->cunit[0], "deg");
   std::strcpy(wcs->cunit[1], "deg");
   wcs->crval[0] = crval_ra_deg;
@@ -108,6 +111,18 @@ void SipCards(const char* name,
           RealCard(std::string(name) + "_" + std::to_string(p) + "_" + std::to_string(q), m(p, q)));
     }
   }
+}
+
+// The CTYPE card's comment: the projection's name (Calabretta & Greisen 2002, Paper II).
+std::string ProjectionComment(const std::string& code) {
+  const char* name = code == "TAN"   ? "gnomonic"
+                     : code == "ARC" ? "zenithal equidistant"
+                     : code == "ZEA" ? "zenithal equal-area"
+                     : code == "STG" ? "stereographic"
+                     : code == "SIN" ? "orthographic"
+                                     : "";
+  if (code == "TAN") return "TAN (gnomonic) projection + SIP distortion";
+  return std::string(name) + " projection + SIP distortion";  // fits the 47 columns
 }
 
 // cfitsio status -> InputError with cfitsio's message stack.
@@ -187,15 +202,16 @@ void DeleteWcsKeywords(fitsfile* file) {
 
 namespace calibrate_internal {
 
-std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
-                                             double crval_dec_deg,
-                                             const std::vector<Eigen::Vector2d>& radec_deg) {
+std::vector<Eigen::Vector2d> ProjectIntermediate(const std::string& projection,
+                                                 double crval_ra_deg,
+                                                 double crval_dec_deg,
+                                                 const std::vector<Eigen::Vector2d>& radec_deg) {
   Wcsprm holder;
   wcsprm* wcs = holder.get();
-  SetTan(wcs, crval_ra_deg, crval_dec_deg);
+  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg);
   wcs->crpix[0] = 0;
   wcs->crpix[1] = 0;  // pixcrd = intermediate world coordinates (unit PC and CDELT)
-  WcsRequire(wcsset(wcs), "wcsset (TAN)");
+  WcsRequire(wcsset(wcs), "wcsset (intermediate coordinates)");
   const int n = static_cast<int>(radec_deg.size());
   std::vector<double> world(2 * n), phi(n), theta(n), imgcrd(2 * n), pixcrd(2 * n);
   std::vector<int> stat(n);
@@ -219,7 +235,7 @@ std::vector<Eigen::Vector2d> TanIntermediate(double crval_ra_deg,
 std::vector<std::string> WcsSolution::HeaderCards() const {
   Wcsprm holder;
   wcsprm* wcs = holder.get();
-  SetTan(wcs, crval_ra_deg, crval_dec_deg);
+  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg);
   wcs->crpix[0] = crpix1;
   wcs->crpix[1] = crpix2;
   wcs->altlin = 2;  // CDi_j given
@@ -248,9 +264,9 @@ std::vector<std::string> WcsSolution::HeaderCards() const {
       card = Card(key + card.substr(5, slash - 5) + "/ Linear transformation, deg per pixel");
     }
     if (sip_order > 0 && card.rfind("CTYPE1  ", 0) == 0) {
-      card = StringCard("CTYPE1", "RA---TAN-SIP", "TAN (gnomonic) projection + SIP distortion");
+      card = StringCard("CTYPE1", "RA---" + projection + "-SIP", ProjectionComment(projection));
     } else if (sip_order > 0 && card.rfind("CTYPE2  ", 0) == 0) {
-      card = StringCard("CTYPE2", "DEC--TAN-SIP", "TAN (gnomonic) projection + SIP distortion");
+      card = StringCard("CTYPE2", "DEC--" + projection + "-SIP", ProjectionComment(projection));
     }
     cards.push_back(card);
   }

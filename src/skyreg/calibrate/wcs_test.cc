@@ -1,4 +1,5 @@
-// Tests of the TAN-SIP WCS. The reference is astropy.wcs (Debian's /usr/bin/python3): the file
+// Tests of the TAN-SIP (and, for wide and fisheye lenses, ZEA/ARC/STG/SIN-SIP) WCS. The
+// reference is astropy.wcs (Debian's /usr/bin/python3): the file
 // written here is read by astropy, whose all_pix2world must agree with the internal model
 // (pixel -> CamFromImg -> ENU -> ObservedToIcrs) to <= 0.02 px everywhere in the frame
 // (issue 6). Skipped with a message when astropy is absent.
@@ -16,8 +17,15 @@
 #include <string>
 #include <vector>
 
+#include <wcslib/wcshdr.h>
+#include <wcslib/wcs.h>
+
 #include "eval/testing/calibrate_synthetic.h"
+#include "eval/testing/test_util.h"
 #include "skyreg/image/image_io.h"
+#include "skyreg/rig/rig.h"
+#include "skyreg/simulate/scenarios.h"
+#include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
@@ -26,6 +34,13 @@ namespace skyreg {
 namespace {
 
 constexpr const char* kPython = "/usr/bin/python3";
+// The first lines of every astropy script here.
+constexpr const char* kAstropyPreamble =
+    "import sys, warnings\n"
+    "import numpy as np\n"
+    "from astropy.io import fits\n"
+    "from astropy.wcs import WCS\n"
+    "warnings.simplefilter('ignore')\n";
 
 bool HaveAstropy() {
   static const bool have = [] {
@@ -71,11 +86,7 @@ std::vector<RaDec> AstropyPixToWorld(const std::filesystem::path& path,
   const auto world = TempPath("world.txt");
   {
     std::ofstream out(script);
-    out << "import sys, warnings\n"
-           "import numpy as np\n"
-           "from astropy.io import fits\n"
-           "from astropy.wcs import WCS\n"
-           "warnings.simplefilter('ignore')\n"
+    out << kAstropyPreamble <<
            "header = fits.getheader(sys.argv[1], ext=int(sys.argv[2]))\n"
            "w = WCS(header)\n"
            "assert (w.sip is not None) == header['CTYPE1'].endswith('-SIP')\n"
@@ -251,11 +262,7 @@ TEST(FitTanSip, WcsHeaderFileReadsAsTheCfitsioWrittenOne) {
   const auto script = TempPath("compare.py");
   {
     std::ofstream out(script);
-    out << "import sys, warnings\n"
-           "import numpy as np\n"
-           "from astropy.io import fits\n"
-           "from astropy.wcs import WCS\n"
-           "warnings.simplefilter('ignore')\n"
+    out << kAstropyPreamble <<
            "worlds = []\n"
            "for path in sys.argv[1:3]:\n"
            "    with fits.open(path) as hdul:\n"
@@ -362,6 +369,198 @@ TEST(FitTanSip, RejectsBadOptions) {
   options.max_sip_order = 0;
   EXPECT_THROW(FitTanSip(camera.intrinsics, camera.cam_from_enu, BeijingFrame(0), options),
                InputError);
+}
+
+// ---- Wide and fisheye cameras (issue 20 section 3): the simulator's scenarios ----
+
+// astropy's all_pix2world of FITS pixels and all_world2pix of sky positions (degrees), from
+// the primary header of `path`: returns {pix2world rows..., world2pix rows...} as (a, b) pairs.
+std::vector<Eigen::Vector2d> AstropyBothWays(const std::filesystem::path& path,
+                                             const std::vector<Eigen::Vector2d>& fits_pixels,
+                                             const std::vector<Eigen::Vector2d>& radec_deg) {
+  const auto script = TempPath("both.py");
+  const auto in_pix = TempPath("in_pix.txt");
+  const auto in_sky = TempPath("in_sky.txt");
+  const auto out = TempPath("out.txt");
+  {
+    std::ofstream f(script);
+    f << kAstropyPreamble <<
+         "header = fits.getheader(sys.argv[1])\n"
+         "w = WCS(header)\n"
+         "assert w.sip is not None and w.wcs.ctype[0][:8] == header['CTYPE1'][:8]\n"
+         "pix = np.loadtxt(sys.argv[2], ndmin=2)\n"
+         "sky = np.loadtxt(sys.argv[3], ndmin=2)\n"
+         "a = w.all_pix2world(pix, 1)\n"
+         "b = w.all_world2pix(sky, 1, tolerance=1e-8, maxiter=200)\n"
+         "np.savetxt(sys.argv[4], np.r_[a, b], fmt='%.13f')\n";
+  }
+  auto write = [](const std::filesystem::path& file, const std::vector<Eigen::Vector2d>& rows) {
+    std::ofstream f(file);
+    f.precision(15);
+    for (const auto& r : rows) f << r.x() << " " << r.y() << "\n";
+  };
+  write(in_pix, fits_pixels);
+  write(in_sky, radec_deg);
+  const std::string command = std::string(kPython) + " " + script.string() + " " +
+                              path.string() + " " + in_pix.string() + " " + in_sky.string() +
+                              " " + out.string();
+  EXPECT_EQ(std::system(command.c_str()), 0) << command;
+  std::vector<Eigen::Vector2d> result;
+  std::ifstream in(out);
+  double a, b;
+  while (in >> a >> b) result.push_back({a, b});
+  for (const auto& f : {script, in_pix, in_sky, out}) std::filesystem::remove(f);
+  return result;
+}
+
+// wcslib's own reading of the header cards (wcspih, SIP as wcslib's distortion) evaluating
+// FITS pixels to the sky; NaN where it finds none.
+std::vector<Eigen::Vector2d> WcslibPixToWorld(const std::vector<std::string>& cards,
+                                              const std::vector<Eigen::Vector2d>& fits_pixels) {
+  std::string header;
+  for (const auto& card : cards) header += card;
+  int nreject = 0, nwcs = 0;
+  wcsprm* wcs = nullptr;
+  EXPECT_EQ(wcspih(header.data(), static_cast<int>(header.size() / 80), WCSHDR_all, 0, &nreject,
+                   &nwcs, &wcs),
+            0);
+  std::vector<Eigen::Vector2d> world(fits_pixels.size(), Eigen::Vector2d::Constant(std::nan("")));
+  if (nwcs < 1) return world;
+  EXPECT_EQ(wcsset(wcs), 0);
+  for (size_t i = 0; i < fits_pixels.size(); ++i) {
+    double pix[2] = {fits_pixels[i].x(), fits_pixels[i].y()}, img[2], phi, theta, w[2];
+    int stat = 0;
+    if (wcsp2s(wcs, 1, 2, pix, img, &phi, &theta, w, &stat) == 0 && stat == 0) world[i] = {w[0], w[1]};
+  }
+  wcsvfree(&nwcs, &wcs);
+  return world;
+}
+
+// The issue's target is 0.01 px everywhere in the usable frame; SIP of order 9 (wcslib's
+// limit) does not reach it on these lenses (docs/solve.md, "The WCS of a wide or fisheye
+// camera"), so the limits are the measured figures with a margin, well below what the TAN-SIP
+// of order <= 5 written before gave (meteor 2 px max, the fisheyes no WCS at all).
+struct WideCase {
+  const char* scenario;
+  const char* projection;  // CTYPE's projection expected
+  double max_px;           // largest |WCS - model| and |WCS - truth|, astropy and wcslib
+  double rms_px;           // their RMS
+};
+
+// For each scenario: the simulator's true camera (intrinsics, attitude, the rig's site, time
+// and weather) fitted by FitTanSip, the .wcs written, then (1) astropy and wcslib map a dense
+// grid of pixels NOT fitted (offset from the fit's grid and its midpoints; inside the image
+// circle, above 5 deg elevation) to the sky and the model's pixel of that sky direction is
+// compared with the grid pixel; (2) astropy maps every rendered star above 5 deg (the
+// simulator's truth: its exact pixel and its observed place, turned back into ICRS) to a
+// pixel, compared with the simulator's pixel.
+void CheckWideScenario(const WideCase& c) {
+  const Rig rig = ParseRig(simulate::ScenarioRig(c.scenario), c.scenario);
+  const simulate::SimulationResult sim = simulate::SimulateRig(rig, testing::DefaultCatalog());
+  ASSERT_EQ(sim.images.size(), 1u);
+  const simulate::SimulatedImage& image = sim.images[0];
+  const Intrinsics& k = image.true_intrinsics;
+  const Eigen::Quaterniond& cam_from_enu = image.true_cam_from_enu;
+  const ObservedFrame frame(SiteOf(rig), UtcOf(rig.exposures[0]), WeatherOf(rig),
+                            EarthOrientationOf(rig));
+  const WcsSolution wcs = FitTanSip(k, cam_from_enu, frame);
+  SCOPED_TRACE(wcs.message);
+  EXPECT_EQ(wcs.projection, c.projection);
+  const auto path = TempPath(std::string(c.scenario) + ".wcs");
+  WriteWcsHeader(path.string(), wcs);
+  if (std::getenv("SKYREG_KEEP_TEST_FILES"))
+    std::filesystem::copy_file(path, std::string("/tmp/skyreg_") + c.scenario + ".wcs",
+                               std::filesystem::copy_options::overwrite_existing);
+
+  // (1) the grid, 0-based pixels.
+  std::vector<Eigen::Vector2d> grid, fits_grid;
+  constexpr int kN = 80;
+  for (int j = 0; j < kN; ++j) {
+    for (int i = 0; i < kN; ++i) {
+      const Eigen::Vector2d uv(-0.5 + k.width * (i + 0.37) / kN, -0.5 + k.height * (j + 0.61) / kN);
+      if (!k.IsInImage(uv)) continue;
+      const Eigen::Vector3d ray = k.CamFromImg(uv);
+      if (!ray.allFinite() || AzElFromEnu(cam_from_enu.conjugate() * ray).el_rad < 5 * kDegToRad)
+        continue;
+      grid.push_back(uv);
+      fits_grid.push_back(uv + Eigen::Vector2d(1, 1));
+    }
+  }
+  ASSERT_GT(grid.size(), 1500u);
+  // (2) the rendered stars above 5 deg.
+  std::vector<Eigen::Vector2d> star_uv, star_radec_deg;
+  for (const simulate::TruthStar& t : image.stars) {
+    if (!t.star.in_image || t.companion || t.star.el_rad < 5 * kDegToRad) continue;
+    const RaDec radec = frame.ObservedToIcrs(t.star.az_rad, t.star.el_rad);
+    star_uv.push_back(t.star.uv_px);
+    star_radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
+  }
+  ASSERT_GT(star_uv.size(), 100u);
+
+  // The model's pixel of a sky position (degrees).
+  auto model_pixel = [&](const Eigen::Vector2d& radec_deg) {
+    const AzEl az_el = frame.IcrsToObserved(radec_deg.x() * kDegToRad, radec_deg.y() * kDegToRad);
+    return k.ImgFromCam(cam_from_enu * EnuFromAzEl(az_el.az_rad, az_el.el_rad));
+  };
+  auto stats = [](const std::vector<double>& d) {
+    double worst = 0, sum = 0;
+    for (double x : d) {
+      worst = std::max(worst, x);
+      sum += x * x;
+    }
+    return std::pair<double, double>(worst, std::sqrt(sum / std::max<size_t>(1, d.size())));
+  };
+  std::vector<double> wcslib_vs_model;
+  const auto wcslib = WcslibPixToWorld(wcs.HeaderCards(), fits_grid);
+  for (size_t i = 0; i < grid.size(); ++i) {
+    const Eigen::Vector2d m = wcslib[i].allFinite() ? model_pixel(wcslib[i]) : Eigen::Vector2d(1e9, 1e9);
+    wcslib_vs_model.push_back((m - grid[i]).norm());
+  }
+  const auto [wcslib_max, wcslib_rms] = stats(wcslib_vs_model);
+  EXPECT_LE(wcslib_max, c.max_px) << "wcslib vs the model over the usable frame";
+  EXPECT_LE(wcslib_rms, c.rms_px) << "wcslib vs the model over the usable frame";
+  std::printf("%s: %s\n  wcslib vs model (%zu grid points not fitted): max %.5f px rms %.5f px\n",
+              c.scenario, wcs.message.c_str(), grid.size(), wcslib_max, wcslib_rms);
+  if (!HaveAstropy()) {
+    std::filesystem::remove(path);
+    GTEST_SKIP() << "astropy not found in " << kPython << ": skipping the astropy check";
+  }
+  const auto both = AstropyBothWays(path, fits_grid, star_radec_deg);
+  ASSERT_EQ(both.size(), grid.size() + star_uv.size());
+  std::vector<double> astropy_vs_model, astropy_vs_truth;
+  for (size_t i = 0; i < grid.size(); ++i) astropy_vs_model.push_back((model_pixel(both[i]) - grid[i]).norm());
+  for (size_t i = 0; i < star_uv.size(); ++i)
+    astropy_vs_truth.push_back((both[grid.size() + i] - Eigen::Vector2d(1, 1) - star_uv[i]).norm());
+  const auto [model_max, model_rms] = stats(astropy_vs_model);
+  const auto [truth_max, truth_rms] = stats(astropy_vs_truth);
+  EXPECT_LE(model_max, c.max_px) << "astropy vs the model over the usable frame";
+  EXPECT_LE(model_rms, c.rms_px) << "astropy vs the model over the usable frame";
+  EXPECT_LE(truth_max, c.max_px) << "astropy vs the simulator's star pixels";
+  EXPECT_LE(truth_rms, c.rms_px) << "astropy vs the simulator's star pixels";
+  std::printf("  astropy vs model (the same points): max %.5f px rms %.5f px\n"
+              "  astropy vs the simulator's truth (%zu stars above 5 deg): max %.5f px rms %.5f px\n",
+              model_max, model_rms, star_uv.size(), truth_max, truth_rms);
+  std::filesystem::remove(path);
+}
+
+// Measured (2026-12-24): max 0.090 px, RMS 0.012 px vs the model; vs truth 0.079 / 0.012.
+TEST(FitTanSip, AllSkyEquisolidCircleIsZeaSipAgreeingWithTheTruth) {
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
+  CheckWideScenario({"allsky", "ZEA", 0.12, 0.016});
+}
+
+// Measured: max 0.090 px, RMS 0.0052 px vs the model; vs truth 0.033 / 0.0055.
+TEST(FitTanSip, DiagonalFisheyeIsZeaSipAgreeingWithTheTruth) {
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
+  CheckWideScenario({"fisheye-diagonal", "ZEA", 0.12, 0.008});
+}
+
+// A perspective lens TAN-SIP cannot hold (TAN-SIP order 9: 2.15 px max over the fitted grid):
+// ZEA-SIP follows it better. Measured: max 0.40 px, RMS 0.050 px vs the model; vs truth 0.30 /
+// 0.053.
+TEST(FitTanSip, MeteorCameraTakesZeaSipWhereTanSipCannotHoldIt) {
+  SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
+  CheckWideScenario({"meteor", "ZEA", 0.5, 0.065});
 }
 
 }  // namespace

@@ -168,7 +168,9 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       ->check(InputPath("--catalog"));
   sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)")
       ->check(OutputPath("--json", true));
-  sub->add_option("--wcs", args->wcs_out, "Write a FITS TAN-SIP WCS header (.wcs) of the solution")
+  sub->add_option("--wcs", args->wcs_out,
+                  "Write a FITS WCS header (.wcs) of the solution: TAN-SIP, or "
+                  "ZEA/ARC/STG/SIN-SIP for a fisheye")
       ->check(OutputPath("--wcs"));
   sub->add_option("--write-fits", args->write_fits,
                   "Write a copy of the (FITS) image with the WCS in its header")

@@ -210,13 +210,23 @@ void WriteRdlsTable(const std::string& path, const SolveResult& result, const Wc
   const ParsedWcs sky(wcs.HeaderCards());
   double mag_max = -100;
   for (const SolvedStar& s : result.stars) mag_max = std::max(mag_max, s.mag);
-  double ra0, dec0, ra1, dec1;
-  SKYREG_REQUIRE(sky.ToSky((wcs.width + 1) / 2.0, (wcs.height + 1) / 2.0, &ra0, &dec0) && sky.ToSky(0.5, 0.5, &ra1, &dec1),
+  double ra0, dec0;
+  SKYREG_REQUIRE(sky.ToSky((wcs.width + 1) / 2.0, (wcs.height + 1) / 2.0, &ra0, &dec0),
                  path << ": the WCS maps the image nowhere");
+  // The cone: the farthest of a 9 x 9 grid of pixels (edges included) that the WCS maps; a
+  // fisheye's corners may lie outside its projection's domain (no sky there).
   const double d2r = M_PI / 180;
-  const double cos_r = std::sin(dec0 * d2r) * std::sin(dec1 * d2r) +
-                       std::cos(dec0 * d2r) * std::cos(dec1 * d2r) * std::cos((ra1 - ra0) * d2r);
-  const double radius_rad = std::acos(std::clamp(cos_r, -1.0, 1.0)) * 1.2;
+  double max_angle_rad = 0;
+  for (int j = 0; j <= 8; ++j) {
+    for (int i = 0; i <= 8; ++i) {
+      double ra1, dec1;
+      if (!sky.ToSky(0.5 + wcs.width * i / 8.0, 0.5 + wcs.height * j / 8.0, &ra1, &dec1)) continue;
+      const double cos_r = std::sin(dec0 * d2r) * std::sin(dec1 * d2r) +
+                           std::cos(dec0 * d2r) * std::cos(dec1 * d2r) * std::cos((ra1 - ra0) * d2r);
+      max_angle_rad = std::max(max_angle_rad, std::acos(std::clamp(cos_r, -1.0, 1.0)));
+    }
+  }
+  const double radius_rad = std::min(max_angle_rad * 1.2, M_PI);
   std::vector<Column> c = {{"RA", "deg"}, {"DEC", "deg"}};
   for (uint32_t i : catalog.Cone(ra0 * d2r, dec0 * d2r, radius_rad, mag_max)) {
     const double ra = catalog.ra_rad(i) / d2r, dec = catalog.dec_rad(i) / d2r;

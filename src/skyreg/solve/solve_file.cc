@@ -20,10 +20,13 @@ void SolveFileOptions::Check() const {
 }
 
 nlohmann::json WcsSummaryToJson(const WcsSolution& wcs) {
-  return {{"sip_order", wcs.sip_order},
+  return {{"projection", wcs.projection},
+          {"sip_order", wcs.sip_order},
           {"sip_inverse_order", wcs.sip_inverse_order},
           {"max_residual_px", wcs.max_residual_px},
           {"check_max_residual_px", wcs.check_max_residual_px},
+          {"check_rms_residual_px", wcs.check_rms_residual_px},
+          {"inverse_max_residual_px", wcs.inverse_max_residual_px},
           {"meets_tolerance", wcs.meets_tolerance},
           {"message", wcs.message}};
 }
