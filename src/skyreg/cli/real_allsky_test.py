@@ -9,9 +9,8 @@ lens on 8.4 um pixels, with no projection given (the solve identifies it as a fi
 chooses the projection). The solution is judged zone by zone from the zenith to the horizon:
 in each band of elevation the identified stars and their median residual (detected centroid vs
 the catalogue star through the solution); every band down to 5 deg must hold at least 20 stars
-at a median residual of 1 px or less. The elevation of a star is taken from its radius through the solved fisheye
-(theta = r / f for the equidistant and equisolid models near enough for 15-30 deg zones; the
-camera points within 2 deg of the zenith).
+at a median residual of 1 px or less. The elevation of a star is that of its pixel's ray through
+the solved camera (projection, Kannala-Brandt terms and attitude from the JSON, inverted here).
 
 Usage: real_allsky_test.py SKYREG REAL_DIR (../shared/data/real; exit 77 when the frame is absent)
 """
@@ -46,10 +45,32 @@ def main():
     print(f"solved as {projection}, f {f:.1f} px, centre ({cx:.1f}, {cy:.1f}), "
           f"{len(result['stars'])} stars, rms {result['rms_residual_px']:.3f} px")
 
+    k1, k2, k3 = cam["k1"], cam["k2"], cam["k3"]
+    q = result["attitude"]["cam_from_enu"]
+    w, x, y, z = q["w"], q["x"], q["y"], q["z"]
+    # Row 2 of enu_from_cam = column 2 of cam_from_enu's rotation matrix: the up component.
+    up_from_cam = (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y))
+
     def elevation_deg(u, v):
-        r = math.hypot(u - cx, v - cy)
-        theta = r / f if projection == "equidistant" else 2 * math.asin(min(1.0, r / (2 * f)))
-        return 90.0 - math.degrees(theta)
+        """Elevation of the pixel's ray through the solved fisheye (camera/intrinsics.h's model,
+        inverted here: r -> theta_d by the projection, theta_d -> theta by bisection)."""
+        xd, yd = (u - cx) / cam["fx_px"], (v - cy) / cam["fy_px"]
+        r = math.hypot(xd, yd)
+        g_inverse = {"equidistant": lambda r: r, "equisolid": lambda r: 2 * math.asin(min(1.0, r / 2)),
+                     "stereographic": lambda r: 2 * math.atan(r / 2),
+                     "orthographic": lambda r: math.asin(min(1.0, r))}[projection]
+        theta_d = g_inverse(r)
+        lo, hi = 0.0, math.pi
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            s = mid * mid
+            if mid * (1 + s * (k1 + s * (k2 + s * k3))) < theta_d:
+                lo = mid
+            else:
+                hi = mid
+        theta = 0.5 * (lo + hi)
+        ray = (math.sin(theta) * xd / r, math.sin(theta) * yd / r, math.cos(theta)) if r > 0 else (0, 0, 1)
+        return math.degrees(math.asin(sum(a * b for a, b in zip(up_from_cam, ray))))
 
     zones = [(60, 90), (30, 60), (15, 30), (5, 15)]
     failures = []

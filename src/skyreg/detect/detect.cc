@@ -668,6 +668,11 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
   summary.rejected_small = pass.rejected_small;
   summary.candidates = static_cast<int>(pass.candidates.size());
 
+  if (options.find_image_circle) {
+    Stopwatch watch;
+    result.image_circle = FindImageCircle(image, {}, &result.image_circle_why_not);
+    summary.time_image_circle_ms = watch.ElapsedMs();
+  }
   std::vector<DetectedStar> kept;
   kept.reserve(stars.size());
   for (DetectedStar& star : stars) {
@@ -684,6 +689,13 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
     if (star.Has(kDetectTooSharp)) ++summary.rejected_sharp;
     if (star.Has(kDetectExtended)) ++summary.rejected_extended;
     if (star.Has(kDetectMasked)) ++summary.rejected_masked;
+    // Within a PSF FWHM of the rim a star is cut by it; beyond, the frame sees no sky.
+    if (result.image_circle &&
+        std::hypot(star.u_px - result.image_circle->cx_px, star.v_px - result.image_circle->cy_px) >
+            result.image_circle->radius_px - fwhm) {
+      star.flags |= kDetectOutsideCircle;
+      ++summary.rejected_outside_circle;
+    }
     const bool rejected = star.Rejected();
     if (rejected && !options.keep_rejected) continue;
     if (star.Has(kDetectBlended)) ++summary.blended;

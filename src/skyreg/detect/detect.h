@@ -37,9 +37,11 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
+#include "skyreg/detect/image_circle.h"
 #include "skyreg/image/image.h"
 
 namespace skyreg {
@@ -54,6 +56,8 @@ enum DetectionFlag : uint32_t {
                                // many peaks in a large region (foreground structure, nebula)
   kDetectMasked = 1u << 6,     // a blank (NaN) or infinite pixel within 1.5 PSF sigma of the
                                // peak: not measurable (rejected, like kDetectTooSharp)
+  kDetectOutsideCircle = 1u << 7,  // beyond the image circle found (image_circle.h): not sky
+                                   // (rejected)
 };
 
 enum class CentroidMethod {
@@ -100,6 +104,9 @@ struct DetectionOptions {
   int background_mesh_px = 64;
   // At most this many stars (brightest first); 0 = all.
   int max_stars = 0;
+  // Look for a circular fisheye's image circle (image_circle.h) and report it; detections
+  // outside it are flagged kDetectOutsideCircle.
+  bool find_image_circle = true;
   // Threads (0 = all hardware threads).
   int num_threads = 0;
   void Check() const;
@@ -122,7 +129,9 @@ struct DetectedStar {
   uint32_t flags = 0;              // DetectionFlag bits
   bool Has(DetectionFlag flag) const { return (flags & flag) != 0; }
   // Too sharp, extended or masked: not a usable star (removed unless keep_rejected).
-  bool Rejected() const { return Has(kDetectTooSharp) || Has(kDetectExtended) || Has(kDetectMasked); }
+  bool Rejected() const {
+    return Has(kDetectTooSharp) || Has(kDetectExtended) || Has(kDetectMasked) || Has(kDetectOutsideCircle);
+  }
 };
 
 struct DetectionSummary {
@@ -143,6 +152,7 @@ struct DetectionSummary {
   int rejected_small = 0;       // regions below min_area_px
   int rejected_sharp = 0;       // hot pixels / cosmic rays
   int rejected_masked = 0;      // blank (NaN) pixels at the star (kDetectMasked)
+  int rejected_outside_circle = 0;  // beyond the image circle (kDetectOutsideCircle)
   int rejected_extended = 0;
   int blended = 0;
   int saturated = 0;
@@ -151,6 +161,7 @@ struct DetectionSummary {
   double time_filter_ms = 0.0;
   double time_segment_ms = 0.0;
   double time_measure_ms = 0.0;
+  double time_image_circle_ms = 0.0;
   double time_total_ms = 0.0;
   std::string message;  // empty when stars were found, else why not
   std::string BriefReport() const;
@@ -159,6 +170,9 @@ struct DetectionSummary {
 struct DetectionResult {
   std::vector<DetectedStar> stars;  // sorted by flux, brightest first
   DetectionSummary summary;
+  // A circular fisheye's image circle, when find_image_circle and the frame has one.
+  std::optional<ImageCircle> image_circle;
+  std::string image_circle_why_not;  // why none was found (find_image_circle on)
 };
 
 DetectionResult DetectStars(const Image& image, const DetectionOptions& options = {});

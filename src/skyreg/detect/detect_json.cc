@@ -24,12 +24,25 @@ CentroidMethod ParseCentroidMethod(const std::string& name) {
   throw InputError("centroid method must be windowed, fit or auto, got '" + name + "'");
 }
 
+nlohmann::json ImageCircleToJson(const DetectionResult& result) {
+  if (result.image_circle) {
+    const ImageCircle& c = *result.image_circle;
+    return {{"found", true}, {"cx_px", c.cx_px}, {"cy_px", c.cy_px}, {"radius_px", c.radius_px},
+            {"rms_px", c.rms_px}, {"points", c.n_points}, {"coverage_deg", c.coverage_deg},
+            {"dark_adu", c.dark_adu}, {"sky_adu", c.sky_adu}};
+  }
+  if (!result.image_circle_why_not.empty()) {
+    return {{"found", false}, {"why_not", result.image_circle_why_not}};
+  }
+  return nullptr;
+}
+
 std::vector<std::string> DetectionFlagNames(uint32_t flags) {
   static const std::pair<DetectionFlag, const char*> kNames[] = {
       {kDetectSaturated, "saturated"}, {kDetectBlended, "blended"},
       {kDetectEdge, "edge"},           {kDetectTooSharp, "too_sharp"},
       {kDetectFitFailed, "fit_failed"}, {kDetectExtended, "extended"},
-      {kDetectMasked, "masked"}};
+      {kDetectMasked, "masked"}, {kDetectOutsideCircle, "outside_circle"}};
   std::vector<std::string> names;
   for (const auto& [bit, name] : kNames) {
     if (flags & bit) names.push_back(name);
@@ -40,6 +53,8 @@ std::vector<std::string> DetectionFlagNames(uint32_t flags) {
 DetectionResult ReportedStars(const DetectionResult& all, const DetectionOptions& options) {
   DetectionResult result;
   result.summary = all.summary;
+  result.image_circle = all.image_circle;
+  result.image_circle_why_not = all.image_circle_why_not;
   for (const DetectedStar& star : all.stars) {
     const bool rejected = star.Rejected();
     if (rejected && !options.keep_rejected) continue;
@@ -80,12 +95,14 @@ nlohmann::json DetectionToJson(const std::string& image_path, const DetectionOpt
                   {"rejected_small", s.rejected_small},
                   {"rejected_sharp", s.rejected_sharp},
                   {"rejected_masked", s.rejected_masked},
+                  {"rejected_outside_circle", s.rejected_outside_circle},
                   {"rejected_extended", s.rejected_extended},
                   {"blended", s.blended},
                   {"saturated", s.saturated},
                   {"threads", s.threads},
                   {"time_ms", s.time_total_ms},
                   {"message", s.message}};
+  if (nlohmann::json circle = ImageCircleToJson(result); !circle.is_null()) j["image_circle"] = circle;
   nlohmann::json stars = nlohmann::json::array();
   for (const DetectedStar& star : result.stars) {
     stars.push_back({{"u_px", star.u_px},

@@ -20,6 +20,10 @@ CentroidMethod ParseCentroidMethod(const std::string& name);
 // "too_sharp", "fit_failed", "extended").
 std::vector<std::string> DetectionFlagNames(uint32_t flags);
 
+// The `image_circle` object of the detect JSON (docs/detect-json.md): found with the circle, or
+// not found with why; null when the search was not run.
+nlohmann::json ImageCircleToJson(const DetectionResult& result);
+
 // The stars a caller reports from a detection made with keep_rejected = true and max_stars = 0
 // (as `skyreg detect` does, so that its overlay can show the rejects): too-sharp and extended
 // candidates are dropped unless options.keep_rejected, then at most options.max_stars kept

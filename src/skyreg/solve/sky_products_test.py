@@ -15,8 +15,10 @@ header (site, time, weather, pointing, focal length) with --json, --maps and --o
   projected with OpenCV's own functions (cv2.projectPoints for "pinhole", cv2.fisheye.
   projectPoints for "fisheye") through the solved camera's vectors, against the true pixel. When
   cv2 is not installed, the same formulas written out from OpenCV's documentation (numpy).
-- overlay (--overlay): the true horizon (the simulator's camera model, written out here from
-  docs/conventions.md, at elevation 0) must be drawn in orange along the image circle.
+- the image circle: the all-sky camera's disc is found from the pixels (detect/image_circle.h);
+  the maps are NaN beyond the TRUE circle (2 px margin) and defined within it.
+- overlay (--overlay): the true 10 deg altitude circle (the simulator's camera model, written
+  out here from docs/conventions.md) must be drawn (grey) along its whole length.
 
 Usage: sky_products_test.py SKYREG WORKDIR   (exit 77 when astropy is missing)
 """
@@ -227,24 +229,23 @@ def main():
         scale = math.degrees(math.atan(1 / abs(truth["camera"]["fx_px"]))) * 3600
         c = truth["camera"]
         circle = (c["cx_px"], c["cy_px"], c["image_circle_px"]) if c.get("image_circle_px") else None
-        check_camera(skyreg, work, name, truth, header, doc, work / f"{name}_maps.fits", scale, None)
+        check_camera(skyreg, work, name, truth, header, doc, work / f"{name}_maps.fits", scale, circle)
         if name == "allsky":
-            # The overlay's horizon along the true horizon.
+            # The overlay's altitude circles along the true ones: the 10 deg circle (grey; the
+            # horizon itself lies just beyond this lens's image circle, where nothing is drawn).
             from PIL import Image
             png = np.asarray(Image.open(work / f"{name}.png").convert("RGB")).astype(int)
             hits = total = 0
             for i in range(360):
-                up, vp = true_pixel(c, truth["attitude"]["cam_from_enu"],
-                                    unit(float(i), 0.0))
+                up, vp = true_pixel(c, truth["attitude"]["cam_from_enu"], unit(float(i), 10.0))
                 if not (3 <= up < c["width_px"] - 3 and 3 <= vp < c["height_px"] - 3):
                     continue
                 total += 1
                 patch = png[int(vp) - 3:int(vp) + 4, int(up) - 3:int(up) + 4]
-                orange = (patch[..., 0] > 200) & (patch[..., 1] > 100) & (patch[..., 1] < 190) & \
-                         (patch[..., 2] < 80)
-                hits += bool(orange.any())
-            print(f"{name}: overlay horizon drawn at {hits} of {total} true horizon points")
-            check(total >= 250 and hits >= 0.95 * total, f"{name}: overlay horizon on the true horizon")
+                grey = (patch.min(axis=-1) > 120) & (patch.max(axis=-1) - patch.min(axis=-1) < 40)
+                hits += bool(grey.any())
+            print(f"{name}: overlay's 10 deg altitude circle drawn at {hits} of {total} true points")
+            check(total >= 300 and hits >= 0.9 * total, f"{name}: overlay altitude circle on the true one")
     if FAILURES:
         print("FAILED:", *FAILURES, sep="\n  ")
         return 1

@@ -4,6 +4,7 @@
 
 #include "skyreg/camera/opencv_model.h"
 #include "skyreg/camera/pointing.h"
+#include "skyreg/detect/detect_json.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
@@ -168,6 +169,9 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
                     {"background_adu", r.detection.summary.background_adu},
                     {"noise_adu", r.detection.summary.noise_adu},
                     {"psf_fwhm_px", r.detection.summary.psf_fwhm_px}};
+  if (nlohmann::json circle = ImageCircleToJson(r.detection); !circle.is_null()) {
+    j["detection"]["image_circle"] = circle;
+  }
   j["predicted_map"] = {{"stars", r.summary.reference},
                         {"in_image", r.summary.reference_in_image},
                         {"margin_px", r.reference.summary.margin_px}};
