@@ -153,14 +153,14 @@ TEST(CalibrateNight, TiedNightBeatsOneFrameAtTheEdgeAgainstTheTruth) {
   const NightResult four = CalibrateNight(night.frames, DefaultCatalog(), options);
   ASSERT_TRUE(one.success) << one.message;
   ASSERT_TRUE(four.success) << four.message;
-  // One of the four (00:50 UTC) "solves" at ~12 px RMS with f,pp (solve/refine.cc's growth
-  // stopping short; docs/night.md) and is left out; the others are seeded and share one
-  // attitude.
+  // One of the four (00:50 UTC) fits its stars at ~11 px RMS only (solve/refine.cc's growth
+  // stopping short; docs/night.md): the solve refuses it ("a wrong camera model"), so it is
+  // not solved (its seeded try and its own); the others are seeded and share one attitude.
   EXPECT_GE(four.solved, 3);
   for (size_t k = 0; k < 4; ++k) {
     const NightFrameReport& r = four.frame_reports[k];
     std::printf("frame %zu: %s, %d identified, solve rms %.4f px\n", k, r.reason.c_str(), r.identified, r.solve_rms_px);
-    if (k > 0) {
+    if (k > 0 && r.solved) {
       EXPECT_TRUE(r.seeded) << k;
     }
     if (!r.solved) {

@@ -12,6 +12,12 @@
 
 namespace skyreg {
 
+namespace {
+// The largest RMS residual (|residual|, px) of a solution: max(this, kMaxSolvedRmsFwhm PSF FWHM).
+constexpr double kMaxSolvedRmsPx = 2.0;
+constexpr double kMaxSolvedRmsFwhm = 2.0;
+}  // namespace
+
 void SolveOptions::Check() const {
   detection.Check();
   // Every option of the table against its range (solve_options_table.h), then what relates two.
@@ -137,6 +143,20 @@ SolveResult SolveDetections(const DetectionResult& detection,
   if (result.calibrated) {
     // An absurd distortion is a wrong answer, not a solution (calibrate.h).
     if (std::string why = ImplausibleDistortion(result.intrinsics); !why.empty()) return finish(why);
+  }
+  // A camera that leaves the identified stars, on average, several PSF widths from where it puts
+  // them is not a description of the frame, however many were matched (the re-match gate grows
+  // with the rms, so a wrong model can gather stars at its own scale: a meteor frame "solved" at
+  // 11.5 px RMS with 770 stars). Not solved, with the figures.
+  const double rms_limit_px =
+      std::max(kMaxSolvedRmsPx, kMaxSolvedRmsFwhm * result.detection.summary.psf_fwhm_px);
+  if (result.summary.rms_residual_px > rms_limit_px) {
+    std::ostringstream why;
+    why.precision(3);
+    why << "the fitted camera leaves the " << result.summary.identified << " identified stars "
+        << result.summary.rms_residual_px << " px RMS from its predictions (more than " << rms_limit_px
+        << " px, " << kMaxSolvedRmsFwhm << " PSF FWHM): a wrong camera model";
+    return finish(why.str());
   }
   FinishAttitude(world, &result);
   std::sort(result.stars.begin(), result.stars.end(), [](const SolvedStar& a, const SolvedStar& b) {
