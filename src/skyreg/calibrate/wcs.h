@@ -7,10 +7,12 @@
 //   and ASTAP write, so any FITS reader (astropy.wcs, ds9, SAOImage, Siril, wcslib) can use it.
 // Projection (WcsProjectionCode): the one the lens is without its distortion terms:
 //   perspective TAN, equidistant ARC, equisolid ZEA, stereographic STG, orthographic SIN
-//   (CTYPE1 = 'RA---ZEA-SIP' etc.; TAN cannot hold a field near or beyond 180 deg at all). A
-//   perspective lens that TAN-SIP misses the tolerance on (a wide, strongly barrel-distorted
-//   lens) is also fitted in ZEA and ARC and the projection that reproduces the model best is
-//   kept; every lens TAN-SIP holds keeps TAN.
+//   (CTYPE1 = 'RA---ZEA-SIP' etc.; TAN cannot hold a field near or beyond 180 deg at all).
+//   When that misses the tolerance at the highest SIP order, other projections are fitted and
+//   the one that reproduces the model best is kept: ZEA and ARC for a perspective lens, and
+//   for any lens ZPN (zenithal polynomial, PV2_1..PV2_11) fitted to the lens's radial map and
+//   to the sky's (WcsSolution::pv2; not with reference_at_centre: ZPN is radial about CRVAL).
+//   Every lens the first projection holds keeps it.
 // Frames (CONVENTIONS.md): the WCS maps pixels to ASTROMETRIC ICRS at the observation epoch
 //   (what ObservedFrame::ObservedToIcrs returns); differential aberration and refraction across
 //   the field, and the lens distortion, are absorbed by the SIP terms.
@@ -36,7 +38,7 @@
 //   Image Headers", ASP Conf. Ser. 347, 491. Where order 9 cannot follow the lens (measured
 //   in docs/solve.md, "The WCS of a wide or fisheye camera") the best order is written with
 //   meets_tolerance = false and the header says how far it is; no distortion lookup table
-//   (Paper IV CPDIS 'LOOKUP') is written yet.
+//   (Paper IV CPDIS 'LOOKUP') is written: wcslib refuses a header carrying one.
 // Writing: the projection part (CTYPE, CRPIX, CRVAL, CDi_j, CUNIT, LONPOLE, LATPOLE, RADESYS,
 //   DATE-OBS, MJD-OBS) is produced by wcslib's wcshdo from a wcsprm set up with wcsini/wcsset.
 //   The SIP keywords (A_ORDER, A_p_q, B_..., AP_..., BP_...) and the "-SIP" CTYPE suffix are
@@ -94,6 +96,9 @@ struct WcsSolution {
   // The FITS projection (WcsProjectionCode: TAN for a perspective camera, ARC / ZEA / STG / SIN
   // for the fisheyes); CTYPE1 = "RA---" + projection (+ "-SIP").
   std::string projection = "TAN";
+  // ZPN (zenithal polynomial) only: PV2_m, m = 0, 1, ..., the radius R = (180 / pi)
+  // sum_m PV2_m zeta^m of the off-axis angle zeta (radians); empty for the other projections.
+  std::vector<double> pv2;
   Eigen::Matrix2d cd_deg = Eigen::Matrix2d::Identity();  // CDi_j, degrees per pixel
   int sip_order = 0;      // A_ORDER = B_ORDER; 0 = plain TAN (no SIP)
   Eigen::MatrixXd sip_a;  // (sip_order + 1)^2, sip_a(p, q) = A_p_q (zero for p + q < 2)

@@ -83,10 +83,6 @@ Eigen::MatrixXd FitPolynomial(const std::vector<Eigen::Vector2d>& inputs,
   return coefficients;
 }
 
-// Astrometric ICRS of a ray in the camera frame; NaN for a ray outside the usable sky (below
-// WcsFitOptions::min_elevation_deg), which is then neither fitted nor checked.
-using RayToIcrs = std::function<RaDec(const Eigen::Vector3d& ray_in_cam)>;
-
 // The pixels sampled over the usable frame: a grid_u x grid_v grid (pixel edges included), or
 // with `midpoints` its cell midpoints (the points not fitted). A circular fisheye keeps the
 // points inside its image circle and adds points on the circle itself (between the grid's own
@@ -120,6 +116,80 @@ std::vector<Eigen::Vector2d> UsablePixels(const Intrinsics& intrinsics,
   return pixels;
 }
 
+// Astrometric ICRS of a ray in the camera frame; NaN for a ray outside the usable sky (below
+// WcsFitOptions::min_elevation_deg), which is then neither fitted nor checked.
+using RayToIcrs = std::function<RaDec(const Eigen::Vector3d& ray_in_cam)>;
+
+// ZPN (zenithal polynomial, Calabretta & Greisen 2002 sec. 5.1.7) coefficients PV2_0..PV2_n
+// from pairs (zeta, radius): the radius of a pixel about the principal point in focal lengths
+// as a polynomial in the off-axis angle zeta (radians), degree kZpnDegree, PV2_0 = 0 (the axis
+// is the reference point), least squares. Degree 11: the coefficients are written to 14
+// digits and cancel more at higher degrees. Empty when too few pairs.
+constexpr int kZpnDegree = 11;
+std::vector<double> ZpnFit(const std::vector<double>& zetas, const std::vector<double>& radii) {
+  if (static_cast<int>(zetas.size()) < 4 * kZpnDegree) return {};
+  const double max_zeta = *std::max_element(zetas.begin(), zetas.end());
+  if (!(max_zeta > 0)) return {};
+  std::vector<Eigen::Vector2d> inputs;  // (zeta / max_zeta, 0)
+  Eigen::MatrixXd targets(radii.size(), 1);
+  for (size_t i = 0; i < zetas.size(); ++i) {
+    inputs.push_back({zetas[i] / max_zeta, 0.0});
+    targets(i, 0) = radii[i];
+  }
+  std::vector<std::pair<int, int>> terms;
+  for (int m = 1; m <= kZpnDegree; ++m) terms.push_back({m, 0});
+  const Eigen::MatrixXd c = FitPolynomial(inputs, targets, terms, 1.0);
+  std::vector<double> pv2(kZpnDegree + 1, 0.0);
+  for (int m = 1; m <= kZpnDegree; ++m) pv2[m] = c(m - 1, 0) / IntPow(max_zeta, m);
+  return pv2;
+}
+
+// Two ZPN candidates, as every lens model here is radial about its axis:
+//  - of the lens: the model's own radius of a ray at zeta (400 angles up to the usable
+//    frame's largest), so the projection carries the lens and SIP the sky's non-radial part
+//    (refraction, aberration) and the tangential terms;
+//  - of the sky: over the usable frame's pixels, the pixel's radius against the angle between
+//    its sky position and CRVAL, so a camera at the zenith has the refraction (radial about
+//    the zenith) in the projection too.
+std::vector<double> ZpnOfLens(const Intrinsics& intrinsics, const WcsFitOptions& options) {
+  double max_zeta = 0;
+  for (const Eigen::Vector2d& uv : UsablePixels(intrinsics, options, false)) {
+    const Eigen::Vector3d ray = intrinsics.CamFromImg(uv);
+    if (ray.allFinite()) max_zeta = std::max(max_zeta, std::atan2(ray.head<2>().norm(), ray.z()));
+  }
+  std::vector<double> zetas, radii;
+  constexpr int kAngles = 400;
+  for (int i = 1; i <= kAngles; ++i) {
+    const double zeta = max_zeta * i / kAngles;
+    const Eigen::Vector2d uv =
+        intrinsics.ImgFromCam(Eigen::Vector3d(std::sin(zeta), 0.0, std::cos(zeta)));
+    if (!uv.allFinite()) continue;
+    zetas.push_back(zeta);
+    radii.push_back((uv.x() - intrinsics.cx) / intrinsics.fx);
+  }
+  return ZpnFit(zetas, radii);
+}
+
+std::vector<double> ZpnOfSky(const Intrinsics& intrinsics,
+                             const RayToIcrs& to_icrs,
+                             const RaDec& crval,
+                             const WcsFitOptions& options) {
+  const Eigen::Vector3d axis = IcrsFromRaDec(crval.ra_rad, crval.dec_rad);
+  std::vector<double> zetas, radii;
+  for (const Eigen::Vector2d& uv : UsablePixels(intrinsics, options, false)) {
+    const Eigen::Vector3d ray = intrinsics.CamFromImg(uv);
+    if (!ray.allFinite()) continue;
+    const RaDec radec = to_icrs(ray);
+    if (!std::isfinite(radec.ra_rad) || !std::isfinite(radec.dec_rad)) continue;
+    const Eigen::Vector3d dir = IcrsFromRaDec(radec.ra_rad, radec.dec_rad);
+    zetas.push_back(std::atan2(axis.cross(dir).norm(), axis.dot(dir)));
+    radii.push_back(Eigen::Vector2d((uv.x() - intrinsics.cx) / intrinsics.fx,
+                                    (uv.y() - intrinsics.cy) / intrinsics.fy)
+                        .norm());
+  }
+  return ZpnFit(zetas, radii);
+}
+
 std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
                                 const RayToIcrs& to_icrs,
                                 const WcsSolution& wcs,
@@ -136,7 +206,7 @@ std::vector<Sample> SampleImage(const Intrinsics& intrinsics,
     radec_deg.push_back({radec.ra_rad * kRadToDeg, radec.dec_rad * kRadToDeg});
   }
   const std::vector<Eigen::Vector2d> xy = calibrate_internal::ProjectIntermediate(
-      wcs.projection, wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg);
+      wcs.projection, wcs.crval_ra_deg, wcs.crval_dec_deg, radec_deg, wcs.pv2);
   std::vector<Sample> samples;
   for (size_t i = 0; i < xy.size(); ++i) {
     if (xy[i].allFinite()) samples.push_back({uv_rel[i], xy[i]});
@@ -396,19 +466,31 @@ WcsSolution FitTanSipOfRays(const Intrinsics& intrinsics,
   // meteor camera's): its pixels follow the off-axis angle more nearly as a zenithal
   // equal-area or equidistant projection does, so those are tried too and the one that
   // reproduces the model best is kept. Lenses TAN-SIP holds keep TAN.
+  std::vector<std::pair<std::string, std::vector<double>>> candidates;  // projection, PV2
   if (!chosen.meets_tolerance && chosen.projection == "TAN") {
-    for (const char* code : {"ZEA", "ARC"}) {
-      WcsSolution trial_base = wcs;
-      trial_base.projection = code;
-      size_t trial_checks = 0;
-      WcsSolution trial = FitInProjection(intrinsics, to_icrs, trial_base, options, &trial_checks);
-      auto worst = [](const WcsSolution& w) {
-        return std::max({w.max_residual_px, w.check_max_residual_px, w.inverse_max_residual_px});
-      };
-      if (worst(trial) < worst(chosen)) {
-        chosen = std::move(trial);
-        n_checks = trial_checks;
-      }
+    candidates = {{"ZEA", {}}, {"ARC", {}}};
+  }
+  // Any lens SIP of order 9 cannot hold in its own projection: the zenithal polynomial of the
+  // lens's radial map, and of the sky's (ZpnOfLens, ZpnOfSky), when the reference pixel is the
+  // principal point (ZPN is radial about CRVAL, which must then be the optical axis).
+  if (!chosen.meets_tolerance && !options.reference_at_centre) {
+    for (std::vector<double> pv2 :
+         {ZpnOfLens(intrinsics, options), ZpnOfSky(intrinsics, to_icrs, crval, options)}) {
+      if (!pv2.empty()) candidates.push_back({"ZPN", std::move(pv2)});
+    }
+  }
+  for (const auto& [code, pv2] : candidates) {
+    WcsSolution trial_base = wcs;
+    trial_base.projection = code;
+    trial_base.pv2 = pv2;
+    size_t trial_checks = 0;
+    WcsSolution trial = FitInProjection(intrinsics, to_icrs, trial_base, options, &trial_checks);
+    auto worst = [](const WcsSolution& w) {
+      return std::max({w.max_residual_px, w.check_max_residual_px, w.inverse_max_residual_px});
+    };
+    if (worst(trial) < worst(chosen)) {
+      chosen = std::move(trial);
+      n_checks = trial_checks;
     }
   }
   wcs = std::move(chosen);

@@ -5,6 +5,7 @@
 #include <wcslib/wcshdr.h>
 #include <wcslib/wcsutil.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -42,7 +43,7 @@ class Wcsprm {
 
 // The celestial axes in projection `code` (three letters, wcslib's: TAN, ARC, ZEA, STG, SIN).
 void SetProjection(wcsprm* wcs, const std::string& code, double crval_ra_deg,
-                   double crval_dec_deg) {
+                   double crval_dec_deg, const std::vector<double>& pv2) {
   SKYREG_CHECK(code.size() == 3, "WCS projection code '" << code << "'");
   std::snprintf(wcs->ctype[0], sizeof wcs->ctype[0], "RA---%s", code.c_str());
   std::snprintf(wcs->ctype[1], sizeof wcs->ctype[1], "DEC--%s", code.c_str());
@@ -50,6 +51,16 @@ void SetProjection(wcsprm* wcs, const std::string& code, double crval_ra_deg,
   std::strcpy(wcs->cunit[1], "deg");
   wcs->crval[0] = crval_ra_deg;
   wcs->crval[1] = crval_dec_deg;
+  SKYREG_CHECK(static_cast<int>(pv2.size()) <= std::min(wcs->npvmax, 21),
+               "ZPN with " << pv2.size() << " coefficients");  // PV2_0 .. PV2_20 (Paper II)
+  wcs->npv = 0;
+  for (size_t m = 0; m < pv2.size(); ++m) {
+    if (pv2[m] == 0) continue;
+    wcs->pv[wcs->npv].i = 2;  // the latitude axis carries ZPN's coefficients
+    wcs->pv[wcs->npv].m = static_cast<int>(m);
+    wcs->pv[wcs->npv].value = pv2[m];
+    ++wcs->npv;
+  }
 }
 
 void WcsRequire(int status, const char* what) {
@@ -120,6 +131,7 @@ std::string ProjectionComment(const std::string& code) {
                      : code == "ZEA" ? "zenithal equal-area"
                      : code == "STG" ? "stereographic"
                      : code == "SIN" ? "orthographic"
+                     : code == "ZPN" ? "zenithal polynomial"
                                      : "";
   if (code == "TAN") return "TAN (gnomonic) projection + SIP distortion";
   return std::string(name) + " projection + SIP distortion";  // fits the 47 columns
@@ -205,10 +217,11 @@ namespace calibrate_internal {
 std::vector<Eigen::Vector2d> ProjectIntermediate(const std::string& projection,
                                                  double crval_ra_deg,
                                                  double crval_dec_deg,
-                                                 const std::vector<Eigen::Vector2d>& radec_deg) {
+                                                 const std::vector<Eigen::Vector2d>& radec_deg,
+                                                 const std::vector<double>& pv2) {
   Wcsprm holder;
   wcsprm* wcs = holder.get();
-  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg);
+  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg, pv2);
   wcs->crpix[0] = 0;
   wcs->crpix[1] = 0;  // pixcrd = intermediate world coordinates (unit PC and CDELT)
   WcsRequire(wcsset(wcs), "wcsset (intermediate coordinates)");
@@ -235,7 +248,7 @@ std::vector<Eigen::Vector2d> ProjectIntermediate(const std::string& projection,
 std::vector<std::string> WcsSolution::HeaderCards() const {
   Wcsprm holder;
   wcsprm* wcs = holder.get();
-  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg);
+  SetProjection(wcs, projection, crval_ra_deg, crval_dec_deg, pv2);
   wcs->crpix[0] = crpix1;
   wcs->crpix[1] = crpix2;
   wcs->altlin = 2;  // CDi_j given

@@ -436,10 +436,11 @@ std::vector<Eigen::Vector2d> WcslibPixToWorld(const std::vector<std::string>& ca
   return world;
 }
 
-// The issue's target is 0.01 px everywhere in the usable frame; SIP of order 9 (wcslib's
-// limit) does not reach it on these lenses (docs/solve.md, "The WCS of a wide or fisheye
-// camera"), so the limits are the measured figures with a margin, well below what the TAN-SIP
-// of order <= 5 written before gave (meteor 2 px max, the fisheyes no WCS at all).
+// The issue's target is 0.01 px everywhere in the usable frame (checked here on points not
+// fitted, above 5 deg). The all-sky and meteor cameras reach it in ZPN-SIP; the diagonal
+// fisheye at 35 deg elevation is held by refraction's non-radial growth near the horizon
+// (docs/solve.md, "The WCS of a wide or fisheye camera"), its limits are the measured figures
+// with a margin, well below what the TAN-SIP of order <= 5 written before gave.
 struct WideCase {
   const char* scenario;
   const char* projection;  // CTYPE's projection expected
@@ -543,24 +544,25 @@ void CheckWideScenario(const WideCase& c) {
   std::filesystem::remove(path);
 }
 
-// Measured (2026-12-24): max 0.090 px, RMS 0.012 px vs the model; vs truth 0.079 / 0.012.
-TEST(FitTanSip, AllSkyEquisolidCircleIsZeaSipAgreeingWithTheTruth) {
+// Measured (2026-12-24): ZPN-SIP order 6, max 0.0055 px, RMS 0.00083 px vs the model; vs
+// truth 0.0052 / 0.00086 (ZEA-SIP order 9: 0.090 / 0.012).
+TEST(FitTanSip, AllSkyEquisolidCircleIsZpnSipWithinTheTargetOfTheTruth) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
-  CheckWideScenario({"allsky", "ZEA", 0.12, 0.016});
+  CheckWideScenario({"allsky", "ZPN", 0.01, 0.002});
 }
 
-// Measured: max 0.090 px, RMS 0.0052 px vs the model; vs truth 0.033 / 0.0055.
+// Measured: ZEA-SIP order 9, max 0.090 px, RMS 0.0052 px vs the model; vs truth 0.033 / 0.0055.
 TEST(FitTanSip, DiagonalFisheyeIsZeaSipAgreeingWithTheTruth) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   CheckWideScenario({"fisheye-diagonal", "ZEA", 0.12, 0.008});
 }
 
-// A perspective lens TAN-SIP cannot hold (TAN-SIP order 9: 2.15 px max over the fitted grid):
-// ZEA-SIP follows it better. Measured: max 0.40 px, RMS 0.050 px vs the model; vs truth 0.30 /
-// 0.053.
-TEST(FitTanSip, MeteorCameraTakesZeaSipWhereTanSipCannotHoldIt) {
+// A perspective lens TAN-SIP cannot hold (TAN-SIP order 9: 2.15 px max over the fitted grid;
+// ZEA-SIP 0.43 px): ZPN-SIP order 9, max 0.0078 px, RMS 0.00092 px vs the model; vs truth
+// 0.0069 / 0.00096.
+TEST(FitTanSip, MeteorCameraTakesZpnSipWhereTanSipCannotHoldIt) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
-  CheckWideScenario({"meteor", "ZEA", 0.5, 0.065});
+  CheckWideScenario({"meteor", "ZPN", 0.01, 0.002});
 }
 
 }  // namespace

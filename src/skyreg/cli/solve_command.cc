@@ -170,7 +170,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       ->check(OutputPath("--json", true));
   sub->add_option("--wcs", args->wcs_out,
                   "Write a FITS WCS header (.wcs) of the solution: TAN-SIP, or "
-                  "ZEA/ARC/STG/SIN-SIP for a fisheye")
+                  "ZPN/ZEA/ARC/STG/SIN-SIP for a fisheye or a lens TAN-SIP cannot hold")
       ->check(OutputPath("--wcs"));
   sub->add_option("--write-fits", args->write_fits,
                   "Write a copy of the (FITS) image with the WCS in its header")
