@@ -155,6 +155,50 @@ double CoverageDeg(const std::vector<Eigen::Vector2d>& points, const Eigen::Vect
   return (2 * M_PI - gap) * 180.0 / M_PI;
 }
 
+// The dark and sky levels of a block grid (step 2 of the header's method).
+struct Levels {
+  double dark_adu = 0, sky_adu = 0, contrast = 0, noise = 0;
+  size_t n_blocks = 0, n_central = 0, n_dark = 0;  // n_dark: below half way up
+};
+
+Levels MeasureLevels(const Blocks& blocks, const Eigen::Vector2d& frame_centre, int small_side) {
+  Levels levels;
+  std::vector<double> all, central;
+  for (int j = 0; j < blocks.ny; ++j) {
+    for (int i = 0; i < blocks.nx; ++i) {
+      const double x = blocks.At(i, j);
+      if (!std::isfinite(x)) continue;
+      all.push_back(x);
+      if ((blocks.Centre(i, j) - frame_centre).norm() < 0.25 * small_side) central.push_back(x);
+    }
+  }
+  levels.n_blocks = all.size();
+  levels.n_central = central.size();
+  if (all.empty() || central.empty()) return levels;
+  levels.dark_adu = Quantile(all, 0.05);
+  levels.sky_adu = Median(central);
+  levels.contrast = levels.sky_adu - levels.dark_adu;
+  std::vector<double> darkest;
+  const double fifth = Quantile(all, 0.2);
+  for (double x : all) {
+    if (x <= fifth) darkest.push_back(x);
+  }
+  const double dark_median = Median(darkest);
+  for (double& x : darkest) x = std::abs(x - dark_median);
+  levels.noise = std::max({1.4826 * Median(darkest),
+                           1e-6 * std::max(std::abs(levels.sky_adu), std::abs(levels.dark_adu)),
+                           1e-12});
+  const double mid = levels.dark_adu + 0.5 * levels.contrast;
+  for (double x : all) levels.n_dark += x < mid;
+  return levels;
+}
+
+std::string NoSurround(double contrast_sigma) {
+  std::ostringstream os;
+  os << "no dark surround: the centre's level is " << contrast_sigma << " sigma above the darkest blocks'";
+  return os.str();
+}
+
 }  // namespace
 
 std::optional<ImageCircle> FindImageCircle(const Image& image, const ImageCircleOptions& options,
@@ -167,40 +211,37 @@ std::optional<ImageCircle> FindImageCircle(const Image& image, const ImageCircle
   const int small_side = std::min(image.width, image.height);
   if (small_side < 64) return refuse("frame smaller than 64 px");
   const int side = std::max(4, small_side / 200);
+  const Eigen::Vector2d frame_centre((image.width - 1) / 2.0, (image.height - 1) / 2.0);
+
+  // 1b. A cheap look first (issue 24: this runs on every detection): the same levels on a
+  // coarse grid (32 blocks across, ~1000 blocks of 16 samples each, well under a ms). Each
+  // coarse block is a median of 16 samples like a fine one, so the contrast in noise units is
+  // estimated alike; a frame below half the threshold there, or with under half the dark
+  // fraction, has no circle the fine grid could find. A real fisheye's disc stands hundreds of
+  // sigma above its surround.
+  {
+    const Blocks coarse = BlockMedians(image, std::max(side, small_side / 32));
+    const Levels levels = MeasureLevels(coarse, frame_centre, small_side);
+    if (levels.n_blocks >= 100 && levels.n_central > 0) {
+      if (!(levels.contrast > 0.5 * options.min_contrast_sigma * levels.noise)) {
+        return refuse(NoSurround(levels.contrast / levels.noise));
+      }
+      if (levels.n_dark < 0.5 * options.min_dark_fraction * levels.n_blocks) {
+        return refuse("too little dark frame");
+      }
+    }
+  }
   const Blocks blocks = BlockMedians(image, side);
 
   // 2. Levels.
-  std::vector<double> all, central;
-  const Eigen::Vector2d frame_centre((image.width - 1) / 2.0, (image.height - 1) / 2.0);
-  for (int j = 0; j < blocks.ny; ++j) {
-    for (int i = 0; i < blocks.nx; ++i) {
-      const double x = blocks.At(i, j);
-      if (!std::isfinite(x)) continue;
-      all.push_back(x);
-      if ((blocks.Centre(i, j) - frame_centre).norm() < 0.25 * small_side) central.push_back(x);
-    }
-  }
-  if (all.size() < 100 || central.empty()) return refuse("too few measurable blocks");
+  const Levels levels = MeasureLevels(blocks, frame_centre, small_side);
+  if (levels.n_blocks < 100 || levels.n_central == 0) return refuse("too few measurable blocks");
   ImageCircle circle;
-  circle.dark_adu = Quantile(all, 0.05);
-  circle.sky_adu = Median(central);
-  const double contrast = circle.sky_adu - circle.dark_adu;
-  std::vector<double> darkest;
-  const double fifth = Quantile(all, 0.2);
-  for (double x : all) {
-    if (x <= fifth) darkest.push_back(x);
-  }
-  const double dark_median = Median(darkest);
-  for (double& x : darkest) x = std::abs(x - dark_median);
-  const double noise = std::max({1.4826 * Median(darkest),
-                                 1e-6 * std::max(std::abs(circle.sky_adu), std::abs(circle.dark_adu)),
-                                 1e-12});
-  if (!(contrast > options.min_contrast_sigma * noise)) {
-    std::ostringstream os;
-    os << "no dark surround: the centre's level is " << contrast / noise
-       << " sigma above the darkest blocks'";
-    return refuse(os.str());
-  }
+  circle.dark_adu = levels.dark_adu;
+  circle.sky_adu = levels.sky_adu;
+  const double contrast = levels.contrast;
+  const double noise = levels.noise;
+  if (!(contrast > options.min_contrast_sigma * noise)) return refuse(NoSurround(contrast / noise));
   const double mid = circle.dark_adu + 0.5 * contrast;
   // The sky of a real lens fades toward its rim (to a third of the centre's level on a
   // circular fisheye's last 5 %): the rim is where the level is nearly the dark one.
@@ -220,7 +261,7 @@ std::optional<ImageCircle> FindImageCircle(const Image& image, const ImageCircle
       }
     }
   }
-  if (n_dark < options.min_dark_fraction * all.size()) return refuse("too little dark frame");
+  if (n_dark < options.min_dark_fraction * levels.n_blocks) return refuse("too little dark frame");
   if (n_lit == 0) return refuse("no lit blocks");
   const Eigen::Vector2d start = lit_sum / static_cast<double>(n_lit);
 

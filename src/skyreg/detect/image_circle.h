@@ -10,31 +10,34 @@
 // would be a dependency for one call and finds edges of stars and trees as readily):
 //  1. Block medians: the frame cut into square blocks (side about min(width, height) / 200,
 //     at least 4 px), each block's median over a lattice of 16 of its pixels (stars and hot
-//     pixels do not move it; a few ms on any frame).
+//     pixels do not move it; a few ms on any frame). Before it, the same levels (step 2) on a
+//     coarse grid (32 blocks across, well under a ms): a frame with under half the contrast or
+//     half the dark fraction step 2 needs is refused there, so a frame without a circle (most
+//     frames) pays only that.
 //  2. Levels: `dark` = the 5th percentile of the blocks, `sky` = the median of the blocks within
 //     a quarter of the frame's smaller side of the centre. No circle unless the contrast
 //     sky - dark exceeds `min_contrast_sigma` times the blocks' noise in the dark (1.4826 MAD of
 //     the darkest fifth) and at least `min_dark_fraction` of the blocks are dark.
 //  3. Rays: from the centroid of the lit blocks (above (dark + sky) / 2), 720 rays; rays lit
 //     at the frame's edge (the circle is cut there) give nothing. Each ray walks OUT from the
-//     centre to the first place the blocks stay within 20 % of the way from the dark level to
+//     centre to the first place the blocks stay within 5 % of the way from the dark level to
 //     the sky's for a block (a real lens's sky fades toward the rim, to a third of the centre's
 //     level on the Svalbard frame's last 5 %, and still holds stars: the rim is where it is
 //     nearly dark; whatever glows beyond it is not sky); that coarse edge is refined at full
 //     resolution: the radial profile along the ray (mean over a 5 px wide strip, 0.5 px steps)
-//     falls below 20 % of the way from the dark level to the sky level just inside the edge.
+//     falls below 5 % of the way from the dark level to the sky level just inside the edge.
 //  4. Fit: the circle through the edge points by linear least squares (Kasa: x^2 + y^2 + D x +
 //     E y + F = 0, Eigen), points off by more than max(3 x 1.4826 MAD, 1 px) dropped and the
 //     circle refitted until none is dropped (trees and buildings in front of the rim are such
 //     points).
 //  5. Checks (else no circle): at least `min_points` edge points kept, spread over at least
-//     `min_coverage_deg` of angle about the centre; their RMS below max(1.5 px, 0.3 % of the
-//     radius) below max(1.5 px, 0.75 % of the radius) (a vignetted real rim is soft: 0.5 %);
+//     `min_coverage_deg` of angle about the centre; their RMS below max(1.5 px, 0.75 % of the
+//     radius) (a vignetted real rim is soft: 0.5 %);
 //     at least half of them falling steeply (from 60 % to 10 % of the sky's level within the
 //     5-block window: a lens's vignetting falls over a good part of the frame instead); at
 //     least 90 % of the blocks wholly outside the circle (and in the frame) dark and at least
 //     half of those wholly inside lit.
-// Result: the circle's centre and radius (where the level is 20 % of the way up) in skyreg pixels (docs/conventions.md), the fit's
+// Result: the circle's centre and radius (where the level is 5 % of the way up) in skyreg pixels (docs/conventions.md), the fit's
 // RMS, points and levels.
 #pragma once
 
@@ -56,7 +59,7 @@ struct ImageCircleOptions {
 struct ImageCircle {
   double cx_px = 0;      // centre, skyreg pixels (0-based pixel centres)
   double cy_px = 0;
-  double radius_px = 0;  // where the level is 20 % of the way from the dark to the sky
+  double radius_px = 0;  // where the level is 5 % of the way from the dark to the sky
   double rms_px = 0;     // of the kept edge points about the circle
   int n_points = 0;      // edge points kept
   int n_rays = 0;        // rays that reached a dark frame edge
