@@ -166,6 +166,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       first.identification.matches.push_back(im);
     }
   }
+  ApplyImageCircle(in.field, &k);
   if (in.world.horizontal()) {
     const LocalRotation local = in.world.observed()->EnuFromIcrsRotationNear(
         last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, k.HalfDiagonalFovRad());

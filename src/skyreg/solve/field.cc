@@ -64,6 +64,11 @@ SkyFrame ChooseWorld(const SolveHints& hints) {
                                    : std::numeric_limits<double>::quiet_NaN());
 }
 
+void ApplyImageCircle(const ObservedField& field, Intrinsics* intrinsics) {
+  if (field.detection == nullptr || !field.detection->image_circle) return;
+  intrinsics->image_circle_px = field.detection->image_circle->RadiusAbout(intrinsics->cx, intrinsics->cy);
+}
+
 ObservedField SelectObservedField(const DetectionResult& detection,
                                   int width,
                                   int height,

@@ -140,6 +140,7 @@ FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projec
   first.nominal_intrinsics =
       Intrinsics::FromNominal(*in.hints.focal_mm, *in.hints.pixel_um, in.field.width, in.field.height);
   first.nominal_intrinsics.projection = projection;
+  ApplyImageCircle(in.field, &first.nominal_intrinsics);
   first.nominal_cam_from_world = NominalCamFromWorld(in.hints, in.world);
   const double half_diagonal_rad = first.nominal_intrinsics.HalfDiagonalFovRad();
   PredictedMapOptions map_options;

@@ -120,12 +120,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
   if (!first.identified) return finish(first.reason);
   result.cam_from_world = first.cam_from_world;
   result.intrinsics = first.intrinsics;
-  // A circular fisheye's disc (detect/image_circle.h) is the camera's usable frame: the largest
-  // disc about the principal point inside it, set again once the fit has moved that point.
-  auto set_circle = [&](Intrinsics* k) {
-    if (detection.image_circle) k->image_circle_px = detection.image_circle->RadiusAbout(k->cx, k->cy);
-  };
-  set_circle(&result.intrinsics);
+  ApplyImageCircle(field, &result.intrinsics);  // the built-in sources set it; any other may not
   if (result.identification.rms_residual_px == 0) {
     result.identification.rms_residual_px = first.rms_residual_px;
   }
@@ -133,8 +128,9 @@ SolveResult SolveDetections(const DetectionResult& detection,
   // 4-5. Refinement and the attitude.
   Stopwatch stage;
   RefineSolution(field, &world, catalog, options, &result);
-  set_circle(&result.intrinsics);
-  set_circle(&result.calibration.intrinsics);
+  // The fit has moved the principal point: the usable disc about it again (stages.h).
+  ApplyImageCircle(field, &result.intrinsics);
+  ApplyImageCircle(field, &result.calibration.intrinsics);
   if (result.calibrated) {
     result.predicted_error =
         PredictedPixelSigmas(result.calibration, CentreAndCornerPixels(width, height));

@@ -57,6 +57,13 @@ ObservedField SelectObservedField(const DetectionResult& detection,
                                   int height,
                                   const SolveOptions& options);
 
+// A circular fisheye's disc (detect/image_circle.h, found by the detection) is the camera's
+// usable frame: sets intrinsics->image_circle_px to the largest disc about its principal point
+// inside the found circle. Every camera the solve builds for the field takes it (the candidate
+// sources' nominal and first cameras, so their reference maps stop at the rim, and the refined
+// camera, whose principal point the fit has moved). No-op when the detection found none.
+void ApplyImageCircle(const ObservedField& field, Intrinsics* intrinsics);
+
 // The automatic reference magnitude limit (SolveOptions::reference_density_factor): the
 // magnitude of the (factor x n_detected)-th brightest star of `map` inside the image, so the
 // reference star density is that multiple of the detected one; infinity when the map holds
