@@ -858,14 +858,20 @@ void WriteFitsPlanes(const std::filesystem::path& path,
       std::vector<FitsCard> cards = {{"EXTNAME", plane.name, ""}};
       cards.insert(cards.end(), plane.cards.begin(), plane.cards.end());
       WriteFitsCards(file.get(), path, cards);
-      long first[2] = {1, 1};
-      const LONGLONG count = static_cast<LONGLONG>(plane.values.size());
-      if (type == FitsPlaneType::kFloat64) {
-        std::vector<double> values = plane.values;  // cfitsio takes a non-const pointer
-        Cfitsio().fits_write_pix(file.get(), TDOUBLE, first, count, values.data(), &status);
-      } else {
-        std::vector<float> values(plane.values.begin(), plane.values.end());
-        Cfitsio().fits_write_pix(file.get(), TFLOAT, first, count, values.data(), &status);
+      // Row by row through one row's buffer (cfitsio takes a non-const pointer, and a whole
+      // plane's copy would be 34 MB for a 2048 x 2048 map).
+      std::vector<double> row64(type == FitsPlaneType::kFloat64 ? plane.width : 0);
+      std::vector<float> row32(type == FitsPlaneType::kFloat64 ? 0 : plane.width);
+      for (int y = 0; y < plane.height && status == 0; ++y) {
+        long first[2] = {1, y + 1};
+        const double* source = plane.values.data() + static_cast<size_t>(y) * plane.width;
+        if (type == FitsPlaneType::kFloat64) {
+          std::copy(source, source + plane.width, row64.begin());
+          Cfitsio().fits_write_pix(file.get(), TDOUBLE, first, plane.width, row64.data(), &status);
+        } else {
+          std::copy(source, source + plane.width, row32.begin());
+          Cfitsio().fits_write_pix(file.get(), TFLOAT, first, plane.width, row32.data(), &status);
+        }
       }
       if (status) ThrowFits(path, "cannot write the pixels of " + plane.name, status);
     }
