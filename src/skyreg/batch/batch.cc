@@ -316,6 +316,99 @@ nlohmann::json Seed(const nlohmann::json& previous, SolveHints& hints, const Bat
   return record;
 }
 
+// The job's thread budget goes to the views (frames of a night, cameras of a rig) solved at
+// once, one detection thread each; returns the view count's budget.
+int ViewThreads(SolveOptions* solve) {
+  const int views = std::max(1, solve->detection.num_threads);
+  solve->detection.num_threads = 1;
+  return views;
+}
+
+// A night line ({"night": RIG, "attitude": ...}): one camera calibrated from all its frames.
+void SolveNightLine(const BatchFrame& frame, const BatchOptions& options, const Catalog& catalog,
+                    nlohmann::json& line) {
+  NightOptions night_options;
+  night_options.attitude = ParseNightAttitude(frame.night_attitude, frame.image + ": attitude");
+  night_options.solve = options.solve;
+  night_options.num_threads = ViewThreads(&night_options.solve);
+  const NightResult result =
+      CalibrateNight(NightFramesFromRig(ReadRigFile(frame.image)), catalog, night_options);
+  line["solved"] = result.success;
+  line["reason"] = result.success ? "calibrated" : result.message;
+  line["summary"] = result.BriefReport();
+  line["identified"] = result.registration.summary.joint_stars;
+  line["rms_residual_px"] = result.registration.summary.joint_rms_px;
+  line["night"] = NightToJson(result);
+}
+
+// A rig line ({"rig": RIG}): the rig registered.
+void SolveRigLine(const BatchFrame& frame, const BatchOptions& options, const Catalog& catalog,
+                  nlohmann::json& line) {
+  const Rig rig = ReadRigFile(frame.image);
+  RegisterOptions register_options;
+  register_options.solve = options.solve;
+  register_options.num_threads = ViewThreads(&register_options.solve);
+  const RegistrationResult result = RegisterRig(rig, catalog, register_options);
+  line["rig"] = true;
+  line["solved"] = result.summary.success;
+  line["reason"] = result.summary.success ? "registered" : result.summary.message;
+  line["summary"] = result.summary.BriefReport();
+  line["identified"] = result.summary.joint_stars;
+  line["rms_residual_px"] = result.summary.joint_rms_px;
+  line["registration"] = RegistrationToJson(result, rig);
+}
+
+// An image line: the frame solved, seeded from the previous line of its chain when it can be.
+void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, const BatchOptions& options,
+                    const Catalog& catalog, nlohmann::json& line) {
+  // The manifest's hints over the FITS header's (the one reader, solve/hints.h).
+  const SolveHints own = HintsForImageFile(HintsFromJson(frame.hints, frame.image + ": manifest hints"), frame.image);
+  line["reported_pointing"] = PointingJson(own);
+  const Image image = ReadImage(frame.image);
+  SolveHints hints = own;
+  std::string why_not;
+  nlohmann::json seed;
+  try {
+    seed = Seed(previous, hints, options, why_not);
+  } catch (const InputError& e) {
+    // A bad previous line (damaged, hand-edited, another version's) costs only the seed:
+    // this frame is solved unseeded and its line says why.
+    hints = own;
+    seed = nullptr;
+    why_not = std::string("bad seed (solved unseeded): ") + e.what();
+  } catch (const nlohmann::json::exception& e) {
+    hints = own;
+    seed = nullptr;
+    why_not = std::string("bad seed (solved unseeded): ") + e.what();
+  }
+  const bool seeded = seed.is_object() && seed.value("seeded", false);
+  SolveFileOptions file_options;
+  file_options.solve = options.solve;
+  file_options.always_fit_wcs = true;  // its figures go into the line
+  if (seeded) {
+    file_options.solve.mode = SolveMode::kHinted;
+    if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;
+    file_options.solve.focal_tolerance = options.seed_focal_tolerance;
+  }
+  SolveFileResult file = SolveLoadedImage(image, frame.image, hints, catalog, file_options);
+  if (seeded && !file.result.solved) {
+    seed["retried_unseeded"] = true;
+    seed["seeded_reason"] = file.result.summary.reason;
+    file_options.solve = options.solve;
+    file = SolveLoadedImage(image, frame.image, own, catalog, file_options);
+  }
+  if (seed.is_null()) seed = {{"seeded", false}, {"why_not", why_not}};
+  line["seed"] = seed;
+  nlohmann::json doc = std::move(file.document);
+  if (!options.stars) doc.erase("stars");
+  line["solved"] = file.result.solved;
+  line["reason"] = file.result.summary.reason;
+  line["summary"] = file.result.summary.BriefReport();
+  line["identified"] = file.result.summary.identified;
+  line["rms_residual_px"] = file.result.summary.rms_residual_px;
+  line["result"] = std::move(doc);
+}
+
 }  // namespace
 
 nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previous,
@@ -323,105 +416,14 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
   const Stopwatch watch;
   nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
                          {"index", frame.index}, {"chain", frame.chain}};
-  if (frame.rig && !frame.night_attitude.empty()) {
-    try {
-      NightOptions night_options;
-      night_options.attitude = ParseNightAttitude(frame.night_attitude, frame.image + ": attitude");
-      night_options.solve = options.solve;
-      // The job's thread budget goes to the frames solved at once, one detection thread each.
-      night_options.num_threads = std::max(1, options.solve.detection.num_threads);
-      night_options.solve.detection.num_threads = 1;
-      const NightResult result =
-          CalibrateNight(NightFramesFromRig(ReadRigFile(frame.image)), catalog, night_options);
-      line["solved"] = result.success;
-      line["reason"] = result.success ? "calibrated" : result.message;
-      line["summary"] = result.BriefReport();
-      line["identified"] = result.registration.summary.joint_stars;
-      line["rms_residual_px"] = result.registration.summary.joint_rms_px;
-      line["night"] = NightToJson(result);
-    } catch (const InputError& e) {
-      line["reason"] = "error";
-      line["error"] = e.what();
-    } catch (const InternalError& e) {
-      line["reason"] = "internal error";
-      line["error"] = e.what();
-    }
-    line["time_ms"] = watch.ElapsedMs();
-    return line;
-  }
-  if (frame.rig) {
-    try {
-      const Rig rig = ReadRigFile(frame.image);
-      RegisterOptions register_options;
-      register_options.solve = options.solve;
-      // The job's thread budget goes to the views solved at once, one detection thread each.
-      register_options.num_threads = std::max(1, options.solve.detection.num_threads);
-      register_options.solve.detection.num_threads = 1;
-      const RegistrationResult result = RegisterRig(rig, catalog, register_options);
-      line["rig"] = true;
-      line["solved"] = result.summary.success;
-      line["reason"] = result.summary.success ? "registered" : result.summary.message;
-      line["summary"] = result.summary.BriefReport();
-      line["identified"] = result.summary.joint_stars;
-      line["rms_residual_px"] = result.summary.joint_rms_px;
-      line["registration"] = RegistrationToJson(result, rig);
-    } catch (const InputError& e) {
-      line["reason"] = "error";
-      line["error"] = e.what();
-    } catch (const InternalError& e) {
-      line["reason"] = "internal error";
-      line["error"] = e.what();
-    }
-    line["time_ms"] = watch.ElapsedMs();
-    return line;
-  }
   try {
-    // The manifest's hints over the FITS header's (the one reader, solve/hints.h).
-    const SolveHints own = HintsForImageFile(HintsFromJson(frame.hints, frame.image + ": manifest hints"), frame.image);
-    line["reported_pointing"] = PointingJson(own);
-    const Image image = ReadImage(frame.image);
-    SolveHints hints = own;
-    std::string why_not;
-    nlohmann::json seed;
-    try {
-      seed = Seed(previous, hints, options, why_not);
-    } catch (const InputError& e) {
-      // A bad previous line (damaged, hand-edited, another version's) costs only the seed:
-      // this frame is solved unseeded and its line says why.
-      hints = own;
-      seed = nullptr;
-      why_not = std::string("bad seed (solved unseeded): ") + e.what();
-    } catch (const nlohmann::json::exception& e) {
-      hints = own;
-      seed = nullptr;
-      why_not = std::string("bad seed (solved unseeded): ") + e.what();
+    if (frame.rig && !frame.night_attitude.empty()) {
+      SolveNightLine(frame, options, catalog, line);
+    } else if (frame.rig) {
+      SolveRigLine(frame, options, catalog, line);
+    } else {
+      SolveImageLine(frame, previous, options, catalog, line);
     }
-    const bool seeded = seed.is_object() && seed.value("seeded", false);
-    SolveFileOptions file_options;
-    file_options.solve = options.solve;
-    file_options.always_fit_wcs = true;  // its figures go into the line
-    if (seeded) {
-      file_options.solve.mode = SolveMode::kHinted;
-      if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;
-      file_options.solve.focal_tolerance = options.seed_focal_tolerance;
-    }
-    SolveFileResult file = SolveLoadedImage(image, frame.image, hints, catalog, file_options);
-    if (seeded && !file.result.solved) {
-      seed["retried_unseeded"] = true;
-      seed["seeded_reason"] = file.result.summary.reason;
-      file_options.solve = options.solve;
-      file = SolveLoadedImage(image, frame.image, own, catalog, file_options);
-    }
-    if (seed.is_null()) seed = {{"seeded", false}, {"why_not", why_not}};
-    line["seed"] = seed;
-    nlohmann::json doc = std::move(file.document);
-    if (!options.stars) doc.erase("stars");
-    line["solved"] = file.result.solved;
-    line["reason"] = file.result.summary.reason;
-    line["summary"] = file.result.summary.BriefReport();
-    line["identified"] = file.result.summary.identified;
-    line["rms_residual_px"] = file.result.summary.rms_residual_px;
-    line["result"] = std::move(doc);
   } catch (const InputError& e) {
     line["solved"] = false;
     line["reason"] = "error";
