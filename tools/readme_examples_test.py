@@ -17,7 +17,12 @@ def main():
     section = text[text.index("## Worked example"):]
     block = re.search(r"```sh\n(.*?)```", section, re.S).group(1)
     commands = [c.strip() for c in block.replace("\\\n", " ").splitlines() if c.strip()]
-    work = tempfile.mkdtemp(prefix="skyreg_readme_")
+    # Removed afterwards (its outputs are ~180 MB a run; CI and developers run it often).
+    with tempfile.TemporaryDirectory(prefix="skyreg_readme_") as work:
+        return run_all(commands, build, work)
+
+
+def run_all(commands, build, work):
     os.symlink(build, os.path.join(work, "build"))
     failures = []
     for command in commands:

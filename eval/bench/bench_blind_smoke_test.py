@@ -8,7 +8,9 @@ well inside what blind solving serves), the centre within 0.1 x field and the WC
 RMS of the true camera over the frame (a right blind solve is within ~1 px; a wrong scale or
 parity is tens of px). Usage: bench_blind_smoke_test.py SKYREG (exit 77 = skipped: no astropy)
 """
+import atexit
 import json
+import shutil
 import os
 import subprocess
 import sys
@@ -22,6 +24,7 @@ def main():
         print("SKIP: /usr/bin/python3 has no astropy/numpy (the benchmark scores with it)")
         return 77
     out = tempfile.mkdtemp(prefix="skyreg_bench_blind_smoke_")
+    atexit.register(shutil.rmtree, out, True)  # removed afterwards: CI and developers run it often
     doc_path = os.path.join(out, "bench.json")
     cmd = [skyreg, "bench", "blind", "--skip-peer", "--real", "none", "--simulated", "2",
            "--sim-fov-min-deg", "10", "--sim-fov-max-deg", "30", "--no-24mpx",

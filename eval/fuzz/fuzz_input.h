@@ -21,17 +21,26 @@
 
 namespace skyreg::fuzz {
 
+// This process's directory for its inputs, removed when the process exits normally (the
+// replay tests start thousands of processes: left behind, their directories filled /tmp).
+struct FuzzTempDir {
+  std::filesystem::path path;
+  FuzzTempDir() {
+    const char* tmp = std::getenv("TMPDIR");
+    path = std::filesystem::path(tmp && *tmp ? tmp : "/tmp") / ("skyreg-fuzz-" + std::to_string(::getpid()));
+    std::filesystem::create_directories(path);
+  }
+  ~FuzzTempDir() {
+    std::error_code ignored;
+    std::filesystem::remove_all(path, ignored);
+  }
+};
+
 // The temporary file for this process's inputs: $TMPDIR/skyreg-fuzz-<pid>/input<extension>.
 inline std::filesystem::path WriteInput(const uint8_t* data, size_t size,
                                         const std::string& extension) {
-  static const std::filesystem::path dir = [] {
-    const char* tmp = std::getenv("TMPDIR");
-    std::filesystem::path d = std::filesystem::path(tmp && *tmp ? tmp : "/tmp") /
-                              ("skyreg-fuzz-" + std::to_string(::getpid()));
-    std::filesystem::create_directories(d);
-    return d;
-  }();
-  const std::filesystem::path path = dir / ("input" + extension);
+  static const FuzzTempDir dir;
+  const std::filesystem::path path = dir.path / ("input" + extension);
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   out.write(reinterpret_cast<const char*>(data), static_cast<std::streamsize>(size));
   out.close();

@@ -16,7 +16,9 @@ in the middle of a field (data README), so:
   - every image not solved exits 1 with a reason (never 2, never a crash).
 Usage: real_images_blind_test.py SKYREG DATA_DIR   (exit 77 = skipped: no data or no astropy)
 """
+import atexit
 import json
+import shutil
 import os
 import subprocess
 import sys
@@ -48,6 +50,7 @@ def main():
         header = f.readline().rstrip("\n").split("\t")
         rows = [dict(zip(header, line.rstrip("\n").split("\t"))) for line in f]
     out = tempfile.mkdtemp(prefix="skyreg_blind_real_")
+    atexit.register(shutil.rmtree, out, True)  # removed afterwards: CI and developers run it often
     failures, solved, centre_rms = [], 0, []
     for r in rows:
         name = os.path.splitext(os.path.basename(r["image"]))[0]
