@@ -135,7 +135,7 @@ std::vector<NightFrame> FirstFrames(const Night& night, size_t n) {
 // elevation, 1920 x 1080; halved to 960 x 540 the solve of one frame misses the distortion,
 // f,pp instead of f,pp,k1,k2, 28 px off: a solver matter, not the night's): 4 frames over the
 // night tied to one attitude against frame 0 alone. The joint model must be better than one
-// frame's at the edge (the outer quarter of the radius; measured 0.00118 -> 0.00081 px with the 3 frames kept) and
+// frame's at the edge (the outer quarter of the radius; measured 0.00118 -> 0.00055 px with the 4 frames) and
 // within 0.01 px RMS of the truth above 5 deg (issue 20: meteor <= 0.02 px), with more edge
 // stars and a smaller focal sigma. Tied: every frame has the same attitude, equal to the truth
 // within 10 arcsec.
@@ -153,10 +153,9 @@ TEST(CalibrateNight, TiedNightBeatsOneFrameAtTheEdgeAgainstTheTruth) {
   const NightResult four = CalibrateNight(night.frames, DefaultCatalog(), options);
   ASSERT_TRUE(one.success) << one.message;
   ASSERT_TRUE(four.success) << four.message;
-  // One of the four (00:50 UTC) fits its stars at ~11 px RMS only (solve/refine.cc's growth
-  // stopping short; docs/night.md): the solve refuses it ("a wrong camera model"), so it is
-  // not solved (its seeded try and its own); the others are seeded and share one attitude.
-  EXPECT_GE(four.solved, 3);
+  // Every frame solves (the one at 00:50 UTC was refused at 11 px RMS as "a wrong camera model"
+  // until solve/refine.cc's ConsensusOfVerifiedPairs); the later ones seeded, one attitude.
+  EXPECT_EQ(four.solved, 4);
   for (size_t k = 0; k < 4; ++k) {
     const NightFrameReport& r = four.frame_reports[k];
     std::printf("frame %zu: %s, %d identified, solve rms %.4f px\n", k, r.reason.c_str(), r.identified, r.solve_rms_px);
@@ -194,7 +193,9 @@ TEST(CalibrateNight, TiedNightBeatsOneFrameAtTheEdgeAgainstTheTruth) {
 
 // Free attitudes: frame 2's camera bumped by 0.3 deg (the simulator renders it so); the free
 // night gives every frame its own attitude (frame 2's within 10 arcsec of its truth), the tied
-// one cannot hold the bump (its one attitude is frame 0's, 0.3 deg from frame 2's truth).
+// one cannot hold the bump: its one attitude is the three frames' compromise, weighted by their
+// stars (measured 0.157 deg from frame 2's truth, which has 1109 of the 2547 joint stars; 0.2 deg
+// and more while frame 2's seeded solve identified only 618 of its 1125 detections).
 TEST(CalibrateNight, FreeAttitudesFollowABumpedFrame) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << DefaultCatalogAbsentMessage();
   json rig = NightRig("meteor", 3);
@@ -223,7 +224,7 @@ TEST(CalibrateNight, FreeAttitudesFollowABumpedFrame) {
               tied.registration.summary.joint_stars);
   EXPECT_LT(free.registration.summary.joint_rms_px, 0.1);
   ASSERT_TRUE(tied.success) << tied.message;
-  EXPECT_GT(RotationAngleRad(tied.FrameModel(2)->cam_from_enu, sim.images[2].true_cam_from_enu) * kRadToDeg, 0.2);
+  EXPECT_GT(RotationAngleRad(tied.FrameModel(2)->cam_from_enu, sim.images[2].true_cam_from_enu) * kRadToDeg, 0.1);
   EXPECT_GT(tied.registration.summary.joint_rms_px, 10 * free.registration.summary.joint_rms_px);
 }
 

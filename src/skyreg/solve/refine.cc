@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <random>
 #include <string>
 #include <unordered_map>
 #include <utility>
@@ -11,6 +12,7 @@
 #include "skyreg/calibrate/calibrate.h"
 #include "skyreg/calibrate/camera_fit.h"
 #include "skyreg/calibrate/projection_choice.h"
+#include "skyreg/identify/refit.h"
 #include "skyreg/solve/solve.h"
 
 namespace skyreg {
@@ -131,21 +133,128 @@ SolvedStar MakeSolvedStar(const DetectionResult& detection,
 }
 
 
-// The region identification's camera holds, grown out to the frame (issue 20 section 2). The
+// The identification's verified pairs that one lens agrees on, and the camera through them
+// (issue 20: the meteor hours). Verification proves the field against chance; it does
+// not make every pair true: on a dense wide field its 10 px gate takes about as many chance
+// pairs as the catalogue's density gives (meteor camera at 2021-03-16T00:04Z: 126 pairs, 53
+// expected by chance, 62 wrong against the simulator's truth), and its camera is a pinhole fitted
+// over all of them, a compromise between the pairs (there 13 px off at the centre and 15-25 px
+// out to 800 px). A fit, or a re-match at 5 x its rms, from that camera stays with the chance
+// pairs it chose: at a 35 px gate every detection has a catalogue star (the reference spacing
+// is about 20 px) and the fit settles at the chance pairs' own scale (8 px RMS per axis, no
+// outlier, k1 -0.06 for the true -0.2). So before anything is fitted: the largest set of pairs a
+// lens (attitude, focal length and k1 through the first camera's projection; identify/refit.h)
+// puts within rematch_gate_px of their detections, by sampling triples of pairs (RANSAC,
+// Fischler and Bolles 1981, with its local refit: each larger set is refitted and counted again)
+// until a better set is unlikely (kConfidence); the camera refitted to that set replaces the
+// first one. Written here rather than taken from a library: the sample's fit is identification's
+// own refit, and none of the field's libraries (Ceres, Eigen) samples. Returns the set's pixel
+// positions through that camera and its rms in *rms_px; an empty vector (nothing changed) when
+// the reference directions are unknown (a blind source's matches), or fewer than kMinPairs pairs
+// agree.
+std::vector<Eigen::Vector2d> ConsensusOfVerifiedPairs(const ObservedField& field,
+                                                      const SolveOptions& options,
+                                                      SolveResult* result,
+                                                      double* rms_px) {
+  constexpr size_t kMinPairs = 10;
+  constexpr int kMaxSamples = 500;
+  constexpr double kConfidence = 0.999;
+  const DetectionResult& detection = *field.detection;
+  std::vector<Eigen::Vector3d> dirs;
+  std::vector<Eigen::Vector2d> uvs;
+  for (const IdentifyMatch& m : result->identification.matches) {
+    if (m.reference_index < 0 || m.reference_index >= static_cast<int>(result->reference.stars.size()) ||
+        m.observed_index < 0 || m.observed_index >= static_cast<int>(field.observed_to_detection.size())) {
+      continue;
+    }
+    const DetectedStar& d = detection.stars[field.observed_to_detection[m.observed_index]];
+    dirs.push_back(result->reference.stars[m.reference_index].dir_in_world);
+    uvs.push_back(Eigen::Vector2d(d.u_px, d.v_px));
+  }
+  const size_t n = dirs.size();
+  if (n < kMinPairs || n != result->identification.matches.size()) return {};
+  const double tolerance_px = options.rematch_gate_px;
+  identify_internal::RefitOptions refit;
+  refit.fit_k1 = true;
+  auto inliers_of = [&](const Eigen::Matrix3d& cam_from_world, const Intrinsics& camera) {
+    std::vector<int> in;
+    for (size_t k = 0; k < n; ++k) {
+      const Eigen::Vector2d uv = camera.ImgFromCam(cam_from_world * dirs[k]);
+      if (uv.allFinite() && (uv - uvs[k]).norm() < tolerance_px) in.push_back(static_cast<int>(k));
+    }
+    return in;
+  };
+  auto fit = [&](const std::vector<int>& pairs, Eigen::Matrix3d* cam_from_world, Intrinsics* camera) {
+    std::vector<Eigen::Vector3d> d;
+    std::vector<Eigen::Vector2d> uv;
+    for (int k : pairs) {
+      d.push_back(dirs[k]);
+      uv.push_back(uvs[k]);
+    }
+    return identify_internal::RefitCamera(d, uv, cam_from_world, camera, refit);
+  };
+  const Eigen::Matrix3d start_rotation = result->cam_from_world.toRotationMatrix();
+  std::vector<int> best;
+  Eigen::Matrix3d best_rotation = start_rotation;
+  Intrinsics best_camera = result->intrinsics;
+  double best_rms = 0;
+  std::mt19937 random(20261224);  // fixed: a solve is repeatable
+  std::uniform_int_distribution<size_t> pick(0, n - 1);
+  int needed = kMaxSamples;
+  for (int sample = 0; sample < needed; ++sample) {
+    std::vector<int> triple;
+    while (triple.size() < 3) {
+      const int k = static_cast<int>(pick(random));
+      if (std::find(triple.begin(), triple.end(), k) == triple.end()) triple.push_back(k);
+    }
+    Eigen::Matrix3d rotation = start_rotation;
+    Intrinsics camera = result->intrinsics;
+    fit(triple, &rotation, &camera);
+    std::vector<int> in = inliers_of(rotation, camera);
+    if (in.size() <= std::max(best.size(), size_t{2})) continue;
+    double rms = 0;
+    for (int turn = 0; turn < 3; ++turn) {  // the local refit, until the set stops growing
+      rms = fit(in, &rotation, &camera);
+      std::vector<int> again = inliers_of(rotation, camera);
+      if (again.size() <= in.size()) break;
+      in = std::move(again);
+    }
+    if (in.size() <= best.size()) continue;
+    best = std::move(in);
+    best_rotation = rotation;
+    best_camera = camera;
+    best_rms = rms;
+    const double w = static_cast<double>(best.size()) / static_cast<double>(n);
+    if (w >= 1.0) break;
+    needed = std::min(kMaxSamples, static_cast<int>(std::ceil(std::log(1.0 - kConfidence) /
+                                                              std::log(1.0 - w * w * w))));
+  }
+  if (best.size() < kMinPairs) return {};
+  result->cam_from_world = Eigen::Quaterniond(best_rotation).normalized();
+  result->intrinsics = best_camera;
+  *rms_px = best_rms;
+  std::vector<Eigen::Vector2d> held;
+  for (int k : best) held.push_back(best_camera.ImgFromCam(best_rotation * dirs[k]));
+  return held;
+}
+
+// The region the first camera holds, grown out to the frame (issue 20 section 2). The
 // identification's camera is a pinhole with a focal scale; on a wide lens it is right near the
 // principal point only (a 3.5 mm meteor lens moves its corners by 370 px), and one re-match
 // over the whole frame then pairs the outer stars with their neighbours, the fit takes those
 // for distortion and settles in a wrong minimum (k1 -0.29, k2 0.33 for the true -0.2, 0.02).
-// So: the radius that holds 90 % of the identified stars; the stars predicted inside it
-// matched at the refined gate and fitted (the distortion terms chosen by the stars, camera_fit.h);
-// the radius grown by kGrowth and again, until it holds the whole frame. A frame whose
-// identified stars spread as far as its detections (the 90 % radius of the identified stars
-// at least 1 / kGrowth of the detections': every field a pinhole holds) is not touched.
+// So: the radius that holds 90 % of the pairs the first camera holds (`held_uv_px`, through
+// it: ConsensusOfVerifiedPairs); the stars predicted inside it matched at the refined gate and
+// fitted (the distortion terms chosen by the stars, camera_fit.h); the radius grown by kGrowth
+// and again, until it holds the whole frame. A frame whose held pairs spread as far as its
+// detections (their 90 % radius at least 1 / kGrowth of the detections': every field a pinhole
+// holds) is not touched.
 void GrowFromCentre(const ObservedField& field,
                     const SkyFrame& world,
                     const Catalog& catalog,
                     const SolveOptions& options,
                     const PredictedMapOptions& fine_options,
+                    const std::vector<Eigen::Vector2d>& held_uv_px,
                     double* gate_px,
                     SolveResult* result) {
   constexpr double kGrowth = 1.3;
@@ -160,9 +269,7 @@ void GrowFromCentre(const ObservedField& field,
     }
   }
   std::vector<double> radii;
-  for (const IdentifyMatch& m : result->identification.matches) {
-    radii.push_back((m.predicted_uv_px - centre).norm());
-  }
+  for (const Eigen::Vector2d& uv : held_uv_px) radii.push_back((uv - centre).norm());
   if (radii.size() < 10) return;
   std::sort(radii.begin(), radii.end());
   double radius = radii[static_cast<size_t>(kHeldFraction * (radii.size() - 1))];
@@ -305,7 +412,20 @@ void RefineSolution(const ObservedField& field,
   fit_options.calibration = options.calibration;
   CalibrationResult fullest;  // the first round's fullest fit when its model choice narrowed
   std::string model_choice;
-  if (options.calibrate) GrowFromCentre(field, world, catalog, options, fine_options, &gate_px, result);
+  // The first camera's projection is to be chosen by the stars (round 0).
+  const bool choose_projection =
+      !hints.projection && (IsFisheye(result->intrinsics.projection) ||
+                            result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad);
+  if (options.calibrate) {
+    double held_rms_px = 0;
+    std::vector<Eigen::Vector2d> held = ConsensusOfVerifiedPairs(field, options, result, &held_rms_px);
+    if (held.empty()) {
+      for (const IdentifyMatch& m : result->identification.matches) held.push_back(m.predicted_uv_px);
+    } else {
+      gate_px = std::max(options.rematch_gate_px, 5.0 * held_rms_px);
+    }
+    GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, result);
+  }
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
     if (!std::isfinite(options.reference_mag_max)) {
@@ -330,13 +450,20 @@ void RefineSolution(const ObservedField& field,
     // first round, the plane-correction turns of an ICRS world.
     CameraFit fit;
     std::string projection_choice;
-    if (round == 0 && IsFisheye(result->intrinsics.projection) && !hints.projection) {
-      // A fisheye nobody named (hinted_source.cc took equisolid to identify it): its projection
-      // chosen by the stars (calibrate/projection_choice.h), among the fisheye projections.
+    if (round == 0 && choose_projection) {
+      // A projection nobody named, on a lens a pinhole may not hold: chosen by the stars
+      // (calibrate/projection_choice.h). A fisheye (hinted_source.cc took equisolid to identify
+      // it) among the fisheye projections; a lens identified as perspective but wider than
+      // kWideLensHalfDiagonalRad (stages.h) among perspective and the fisheyes: a full-frame
+      // fisheye's centre is near enough to a pinhole for the perspective identification to be
+      // verified at some hours (fisheye-diagonal at 2021-03-15T19:30Z), and a perspective fit
+      // then holds its centre only (352 of 821 stars, k1 -0.34).
       ProjectionChoiceOptions choice_options;
       choice_options.fit = fit_options;
-      choice_options.candidates = {Projection::kEquidistant, Projection::kEquisolid,
-                                   Projection::kStereographic, Projection::kOrthographic};
+      if (IsFisheye(result->intrinsics.projection)) {
+        choice_options.candidates = {Projection::kEquidistant, Projection::kEquisolid,
+                                     Projection::kStereographic, Projection::kOrthographic};
+      }
       ProjectionChoice choice = FitCameraChoosingProjection(problem, result->plane_correction, choice_options);
       projection_choice = choice.explanation;
       fit = std::move(choice.fit);

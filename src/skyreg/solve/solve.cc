@@ -140,10 +140,13 @@ SolveResult SolveDetections(const DetectionResult& detection,
     // An absurd distortion is a wrong answer, not a solution (calibrate.h).
     if (std::string why = ImplausibleDistortion(result.intrinsics); !why.empty()) return finish(why);
   }
-  // A camera that leaves the identified stars, on average, several PSF widths from where it puts
-  // them is not a description of the frame, however many were matched (the re-match gate grows
-  // with the rms, so a wrong model can gather stars at its own scale: a meteor frame "solved" at
-  // 11.5 px RMS with 770 stars). Not solved, with the figures.
+  // The last line of defence: a camera that leaves the identified stars, on average, several PSF
+  // widths from where it puts them is not a description of the frame, however many were matched
+  // (the re-match gate grows with the rms, so a wrong model can gather chance pairs at its own
+  // scale). Added for the meteor hours that "solved" at 11.5 px RMS with 770 stars, whose cause,
+  // chance pairs among identification's, refine.cc's ConsensusOfVerifiedPairs now removes: no
+  // frame of the simulated nights (meteor, fisheye-diagonal, all-sky; 8 and 16 frames) reaches
+  // it since. Kept for a first camera refinement cannot mend. Not solved, with the figures.
   const double rms_limit_px =
       std::max(kMaxSolvedRmsPx, kMaxSolvedRmsFwhm * result.detection.summary.psf_fwhm_px);
   if (result.summary.rms_residual_px > rms_limit_px) {

@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <string>
+#include <vector>
 
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/camera/pointing.h"
@@ -648,6 +650,84 @@ TEST(SolveImage, MeteorLensGrowsFromTheCentreToTheTrueDistortion) {
   std::cout << "meteor solve vs truth above 5 deg: " << rms << " px RMS, worst " << worst << " px, "
             << score.correct << " of " << score.with_counterpart << " identified\n";
   EXPECT_LE(rms, 0.02);
+}
+
+// Wide lenses at the hours of a night whose solve went wrong (issue 20; the frames of
+// tools/night_rig.py's 8-frame night): the meteor camera at 2021-03-16T00:04:17Z and 01:12:51Z,
+// where identification's pinhole, fitted over pairs of which half were chance (62 of 126 against
+// the truth), was 13-25 px off over the whole frame and the solve ended at 11.5 px RMS with 770
+// "identified" stars (refused since 0b8b7e6 as "a wrong camera model"); and the 15 mm diagonal
+// fisheye at 2021-03-15T19:30Z (as at 22:55:42Z), whose perspective identification verifies,
+// where the solve ended at 14.8 px RMS (refused), or, once the pairs were sorted, as a
+// perspective camera holding 352 of 821 stars. Now (refine.cc ConsensusOfVerifiedPairs, and the projection
+// chosen for a lens wider than kWideLensHalfDiagonalRad): each frame solved with the true
+// projection, every identified star's true image within 1.5 px of its detection and its
+// predicted pixel within a few thousandths of a pixel of the true one (the simulator's), and the
+// camera within 0.01 px RMS of the truth over the frame above 5 deg (measured <= 0.0011 px).
+TEST(SolveImage, WideLensesSolveAtTheHoursThatFailed) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
+  struct Case {
+    const char* scenario;
+    std::vector<const char*> times;  // at most two
+  };
+  for (const Case& c : {Case{"meteor", {"2021-03-16T00:04:17Z", "2021-03-16T01:12:51Z"}},
+                        Case{"fisheye-diagonal", {"2021-03-15T19:30:00Z"}}}) {
+    nlohmann::json rig = simulate::ScenarioRig(c.scenario);
+    const nlohmann::json mount = rig["mount"];
+    rig.erase("mount");
+    rig.erase("time");
+    rig["exposures"] = nlohmann::json::array();
+    for (size_t k = 0; k < c.times.size(); ++k) {
+      const char* names[] = {"t0", "t1"};
+      rig["exposures"].push_back({{"name", names[k]}, {"time", c.times[k]}, {"mount", mount}});
+    }
+    const simulate::SimulationResult sim = simulate::SimulateRig(ParseRig(rig, c.scenario), DefaultCatalog());
+    ASSERT_EQ(sim.images.size(), c.times.size());
+    for (size_t k = 0; k < sim.images.size(); ++k) {
+      const simulate::SimulatedImage& image = sim.images[k];
+      std::string what = c.scenario;
+      what += " at ";
+      what += c.times[k];
+      const SolveHints hints =
+          HintsFromRig(sim.user_rig, sim.user_rig.Camera(image.camera), sim.user_rig.exposures[k]);
+      const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
+      ASSERT_TRUE(result.solved) << what << ": " << result.summary.reason;
+      EXPECT_EQ(result.intrinsics.projection, image.true_intrinsics.projection) << what;
+      int used = 0, wrong = 0;
+      double sum_sq = 0, worst_star = 0;
+      for (const SolvedStar& st : result.stars) {
+        if (st.outlier) continue;
+        const simulate::TruthStar* rendered = nullptr;
+        for (const simulate::TruthStar& t : image.stars) {
+          if (t.star.id == st.id && (t.star.uv_px - st.measured_uv_px).norm() < 1.5) rendered = &t;
+        }
+        if (rendered == nullptr) {
+          ++wrong;
+          continue;
+        }
+        const double d = (st.predicted_uv_px - rendered->star.uv_px).norm();
+        sum_sq += d * d;
+        worst_star = std::max(worst_star, d);
+        ++used;
+      }
+      const Score score = ScoreAgainstTruth(result, image);
+      double worst = 0;
+      int points = 0;
+      const double rms = ModelVsTruthAbove5Deg(result, image, &worst, &points);
+      const double star_rms = std::sqrt(sum_sq / std::max(1, used));
+      std::cout << what << ": " << result.summary.BriefReport() << "; " << used
+                << " stars' predicted pixels vs true: " << star_rms << " px RMS, worst " << worst_star
+                << "; camera vs truth above 5 deg: " << rms << " px RMS, worst " << worst << " px over "
+                << points << " points\n";
+      EXPECT_EQ(wrong, 0) << what;
+      EXPECT_GE(score.correct, 0.95 * score.with_counterpart) << what << ": " << score.correct << " of "
+                                                             << score.with_counterpart;
+      EXPECT_LE(star_rms, 0.005) << what;
+      EXPECT_GT(points, 800) << what;
+      EXPECT_LE(rms, 0.01) << what;
+      EXPECT_LE(worst, 0.05) << what;
+    }
+  }
 }
 
 // Fisheyes from their hints (site, time, pointing and focal length, as a fixed station knows
