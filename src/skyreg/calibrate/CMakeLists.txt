@@ -1,6 +1,6 @@
 skyreg_add_library(calibrate
-  SRCS calibrate.cc camera_fit.cc projection_choice.cc reprojection_problem.cc calibrate_report.cc wcs_fit.cc
-       wcs_io.cc
+  SRCS calibrate.cc camera_fit.cc projection_choice.cc reprojection_problem.cc calibrate_report.cc sky_direction.cc
+       wcs_fit.cc wcs_io.cc
   DEPS skyreg_util skyreg_camera skyreg_sky Eigen3::Eigen Ceres::ceres)
 # The C libraries are private: their headers appear only in wcs_io.cc. cfitsio is opened on
 # first use (util/cfitsio_api.h): headers only.

@@ -24,7 +24,8 @@
 //   FitTanSip drops rays below min_elevation_deg (the ground, and the last degrees where
 //   refraction grows faster than a polynomial follows; the WCS there is an extrapolation).
 // Fit: each sample is mapped pixel -> CamFromImg -> ENU (cam_from_enu^-1) -> az/el ->
-//   ObservedToIcrs; the reference point is the principal point (CRPIX near the image centre)
+//   ObservedToIcrs (calibrate/sky_direction.h, the mapping the maps and overlay use too); the
+//   reference point is the principal point (CRPIX near the image centre)
 //   whose ray is the boresight (CRVAL). The sky positions are projected to intermediate world
 //   coordinates (x, y) with wcslib (wcss2p) in the chosen projection, and per SIP order
 //   n = 1, 2, ..., max_sip_order a linear least squares fit of x, y as polynomials in (u, v)

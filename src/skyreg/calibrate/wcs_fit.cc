@@ -7,6 +7,7 @@
 #include <optional>
 #include <utility>
 
+#include "skyreg/calibrate/sky_direction.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/calibrate/wcs_internal.h"
 #include "skyreg/sky/time.h"
@@ -336,17 +337,10 @@ WcsSolution FitTanSip(const Intrinsics& intrinsics,
                       const Eigen::Quaterniond& cam_from_enu,
                       const ObservedFrame& frame,
                       const WcsFitOptions& options) {
-  const Eigen::Quaterniond enu_from_cam = cam_from_enu.normalized().conjugate();
+  const SkyDirection sky = SkyDirection::Horizontal(cam_from_enu, frame);
   const double min_el_rad = options.min_elevation_deg * kDegToRad;
-  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
-    const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
-    if (az_el.el_rad < min_el_rad) return RaDec{std::nan(""), std::nan("")};
-    return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-  };
-  auto reference_to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
-    const AzEl az_el = AzElFromEnu(enu_from_cam * ray_in_cam);
-    return frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-  };
+  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam, min_el_rad); };
+  auto reference_to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam); };
   return FitTanSipOfRays(intrinsics, to_icrs, reference_to_icrs, frame.time(), options);
 }
 
@@ -355,12 +349,8 @@ WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
                           const std::optional<UtcTime>& time,
                           const WcsFitOptions& options,
                           const PlaneCorrection& plane_correction) {
-  const Eigen::Quaterniond icrs_from_cam = cam_from_icrs.normalized().conjugate();
-  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) {
-    const Eigen::Vector2d xy = plane_correction.Invert(
-        Eigen::Vector2d(ray_in_cam.x() / ray_in_cam.z(), ray_in_cam.y() / ray_in_cam.z()));
-    return RaDecFromIcrs((icrs_from_cam * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized());
-  };
+  const SkyDirection sky = SkyDirection::SkyFrame(cam_from_icrs, plane_correction);
+  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam); };
   return FitTanSipOfRays(intrinsics, to_icrs, to_icrs, time, options);
 }
 

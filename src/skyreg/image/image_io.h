@@ -25,6 +25,7 @@
 #include <cstdint>
 #include <filesystem>
 #include <optional>
+#include <span>
 #include <string>
 #include <variant>
 #include <vector>
@@ -171,13 +172,14 @@ inline void WriteFitsF32(const std::filesystem::path& path,
 }
 
 // One named image plane of a multi-extension FITS file (an IMAGE extension with EXTNAME =
-// name), row-major, row 0 = FITS row 1; NaN where a value is undefined.
+// name), row-major, row 0 = FITS row 1; NaN where a value is undefined. `values` is a view
+// (the caller's array, not copied: a 2048 x 2048 plane is 34 MB).
 struct FitsPlane {
   std::string name;
   int width = 0;
   int height = 0;
-  std::vector<double> values;    // width * height
-  std::vector<FitsCard> cards;   // after EXTNAME
+  std::span<const double> values;  // width * height
+  std::vector<FitsCard> cards;     // after EXTNAME
 };
 enum class FitsPlaneType {
   kFloat32,  // BITPIX -32

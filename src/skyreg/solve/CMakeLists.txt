@@ -8,6 +8,7 @@ skyreg_add_test(solve_test SRCS solve_test.cc DEPS skyreg_solve skyreg_simulate 
 skyreg_add_test(solve_options_table_test SRCS solve_options_table_test.cc DEPS skyreg_solve)
 skyreg_add_test(hint_values_test SRCS hint_values_test.cc DEPS skyreg_solve)
 skyreg_add_test(hints_fits_test SRCS hints_fits_test.cc DEPS skyreg_solve)
+skyreg_add_test(sky_maps_test SRCS sky_maps_test.cc DEPS skyreg_solve)
 if(SKYREG_BUILD_TESTS)
   # A header card that cannot be read drops its hint with a warning and the frame still solves
   # (the small-test frame against the simulator's truth; legacy times against astropy.time).

@@ -13,31 +13,58 @@
 //  - NaN where the pixel is outside the usable frame (a circular fisheye's image circle) or its
 //    ray cannot be computed (beyond the lens model's valid region). Pixels below the horizon
 //    keep their values (EL < 0: ground or sky behind the horizon; mask them with EL).
-// Cost: one CamFromImg and one ERFA observed-to-ICRS transform per pixel, on `threads` threads.
+// How (the one mapping is calibrate/sky_direction.h): per pixel, exactly, the lens
+//   (CamFromImg), the attitude and AZ / EL. RA / DEC of a horizontal solution are NOT one ERFA
+//   call per pixel (about 3 us: the inverse of ERFA's refraction takes several), but
+//    - the refraction undone through a table of ERFA's own refraction in elevation (cubic
+//      interpolation; refraction depends on the elevation alone),
+//    - then the frame's rigid ICRS <- ENU rotation (Earth rotation, polar motion,
+//      precession-nutation: ObservedFrame::EnuFromIcrsRotation),
+//    - plus the rest (aberration, light deflection: a smooth field of <= 22") interpolated
+//      bilinearly from its exact value (ObservedToIcrs minus the two steps above) at the
+//      nodes of a grid of cells sized for ~1e-5 px (8 to 64 px).
+//   Each cell's centre pixel is compared with ObservedToIcrs; a cell that misses by more than
+//   5e-5 px (at the central pixel scale), or lacks a node, is computed by ERFA per pixel, as
+//   are pixels beyond the table (10 deg and more below the horizon). sky_maps_test measures
+//   the maps against ObservedToIcrs at random pixels (all-sky, meteor and narrow cameras, the
+//   zenith, the celestial pole, the horizon). A sky-frame solve has no ERFA per pixel: exact.
+// Cost: a few atan2 and CamFromImg per pixel, on `threads` threads (docs/solve.md).
 #pragma once
 
 #include <filesystem>
 #include <vector>
 
+#include "skyreg/calibrate/sky_direction.h"
+#include "skyreg/image/pixel_buffer.h"
 #include "skyreg/solve/solve.h"
 
 namespace skyreg {
 
+// The solution's sky direction of a pixel (calibrate/sky_direction.h) for a solved result: a
+// horizontal solution's cam_from_enu and ObservedFrame (the hints' site, time, weather, Earth
+// orientation), or a sky-frame one's cam_from_icrs and plane correction. Throws InputError
+// when the result is not solved.
+SkyDirection SkyDirectionOf(const SolveResult& result);
+
 struct SkyMapsOptions {
-  int threads = 0;  // 0 = std::thread::hardware_concurrency()
+  int threads = 0;  // 0 = one per hardware thread (util/threads.h ClampThreads)
   void Check() const;
 };
+
+// A plane of width * height values (image/pixel_buffer.h: huge pages, default-initialised).
+using SkyMapPlane = std::vector<double, PixelAllocator<double>>;
 
 struct SkyMaps {
   int width = 0;
   int height = 0;
   bool has_horizontal = false;   // az_deg / el_deg filled
-  std::vector<double> az_deg;    // width * height, or empty without a horizontal solution
-  std::vector<double> el_deg;
-  std::vector<double> ra_deg;    // width * height
-  std::vector<double> dec_deg;
+  SkyMapPlane az_deg;            // width * height, or empty without a horizontal solution
+  SkyMapPlane el_deg;
+  SkyMapPlane ra_deg;            // width * height
+  SkyMapPlane dec_deg;
   long long n_defined = 0;       // pixels with a direction
   long long n_above_horizon = 0; // of those, EL >= 0 (horizontal solutions)
+  long long n_by_erfa = 0;       // of those, RA / DEC by ERFA per pixel (not interpolated)
 };
 
 // The maps of a solved result. Throws InputError when the result is not solved.

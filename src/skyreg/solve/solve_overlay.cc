@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "skyreg/sky/observed.h"
+#include "skyreg/solve/sky_maps.h"
 #include "skyreg/util/units.h"
 
 #include "skyreg/image/preview.h"
@@ -82,25 +83,13 @@ void DrawHorizontalGrid(Overlay* overlay, const SolveResult& result, double step
 void DrawNamedStars(Overlay* overlay, const SolveResult& result, const Catalog& catalog,
                     double mag_max, double scale) {
   const Intrinsics& k = result.intrinsics;
-  std::optional<ObservedFrame> frame;
-  if (result.has_horizontal) {
-    frame.emplace(*result.hints.site, *result.hints.time, result.hints.weather,
-                  result.hints.earth_orientation);
-  }
+  const SkyDirection sky = SkyDirectionOf(result);
   for (uint32_t i = 0; i < catalog.size() && catalog.mag(i) <= mag_max; ++i) {
     const Star star = catalog[i];
     if (star.name.empty()) continue;
-    Eigen::Vector3d dir_in_cam;
-    if (frame) {
-      const Eigen::Vector3d enu = frame->ObservedDirInEnu(star);
-      if (enu.z() < 0) continue;  // below the horizon
-      dir_in_cam = result.cam_from_enu * enu;
-    } else {
-      // A sky-frame solve: the catalogue direction (the plane correction, a sub-pixel term,
-      // does not matter for a label).
-      dir_in_cam = result.cam_from_icrs * IcrsFromRaDec(star.ra_rad, star.dec_rad);
-    }
-    const std::optional<Eigen::Vector2d> uv = PixelOf(k, dir_in_cam);
+    const std::optional<Eigen::Vector3d> ray = sky.RayOfStar(star);  // none below the horizon
+    if (!ray) continue;
+    const std::optional<Eigen::Vector2d> uv = PixelOf(k, *ray);
     if (!uv) continue;
     overlay->Cross(uv->x(), uv->y(), 6 * scale, kOverlayWhite, 1.2 * scale);
     overlay->Label(uv->x() + 7 * scale, uv->y() + 14 * scale, star.name, kOverlayWhite, 12.0 * scale);

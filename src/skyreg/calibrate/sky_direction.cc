@@ -1,0 +1,65 @@
+// skyreg/calibrate/sky_direction.cc: the solution's sky direction of a pixel (see the header).
+#include "skyreg/calibrate/sky_direction.h"
+
+#include <cmath>
+
+#include "skyreg/util/error.h"
+
+namespace skyreg {
+
+SkyDirection SkyDirection::Horizontal(const Eigen::Quaterniond& cam_from_enu, const ObservedFrame& frame) {
+  SkyDirection sky;
+  sky.frame_.emplace(frame);
+  sky.cam_from_world_ = cam_from_enu.normalized().toRotationMatrix();
+  sky.world_from_cam_ = sky.cam_from_world_.transpose();
+  return sky;
+}
+
+SkyDirection SkyDirection::SkyFrame(const Eigen::Quaterniond& cam_from_icrs,
+                                    const PlaneCorrection& plane_correction) {
+  SkyDirection sky;
+  sky.cam_from_world_ = cam_from_icrs.normalized().toRotationMatrix();
+  sky.world_from_cam_ = sky.cam_from_world_.transpose();
+  sky.plane_correction_ = plane_correction;
+  return sky;
+}
+
+Eigen::Vector3d SkyDirection::EnuOfRay(const Eigen::Vector3d& ray_in_cam) const {
+  SKYREG_CHECK(frame_, "SkyDirection::EnuOfRay needs a horizontal solution");
+  return (world_from_cam_ * ray_in_cam).normalized();
+}
+
+RaDec SkyDirection::IcrsOfObserved(const AzEl& az_el) const {
+  SKYREG_CHECK(frame_, "SkyDirection::IcrsOfObserved needs a horizontal solution");
+  return frame_->ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+}
+
+RaDec SkyDirection::IcrsOfRay(const Eigen::Vector3d& ray_in_cam, double min_elevation_rad) const {
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  if (frame_) {
+    const AzEl az_el = AzElFromEnu(world_from_cam_ * ray_in_cam);
+    if (az_el.el_rad < min_elevation_rad) return RaDec{nan, nan};
+    return frame_->ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+  }
+  // The image's tangent-plane point back to the sky model's (PlaneCorrection: observed plane
+  // point = Apply(model plane point)).
+  if (!(ray_in_cam.z() > 0)) return RaDec{nan, nan};
+  const Eigen::Vector2d xy =
+      plane_correction_.Invert(Eigen::Vector2d(ray_in_cam.x() / ray_in_cam.z(), ray_in_cam.y() / ray_in_cam.z()));
+  return RaDecFromIcrs((world_from_cam_ * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized());
+}
+
+std::optional<Eigen::Vector3d> SkyDirection::RayOfStar(const Star& star) const {
+  if (frame_) {
+    const Eigen::Vector3d enu = frame_->ObservedDirInEnu(star);
+    if (enu.z() < 0) return std::nullopt;  // below the horizon
+    return cam_from_world_ * enu;
+  }
+  // A sky-frame solve knows no epoch for space motion: the catalogue place.
+  const Eigen::Vector3d model = cam_from_world_ * IcrsFromRaDec(star.ra_rad, star.dec_rad);
+  if (!(model.z() > 0)) return std::nullopt;
+  const Eigen::Vector2d xy = plane_correction_.Apply(Eigen::Vector2d(model.x() / model.z(), model.y() / model.z()));
+  return Eigen::Vector3d(xy.x(), xy.y(), 1.0).normalized();
+}
+
+}  // namespace skyreg
