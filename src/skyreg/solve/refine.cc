@@ -412,10 +412,21 @@ void RefineSolution(const ObservedField& field,
   fit_options.calibration = options.calibration;
   CalibrationResult fullest;  // the first round's fullest fit when its model choice narrowed
   std::string model_choice;
-  // The first camera's projection is to be chosen by the stars (round 0).
-  const bool choose_projection =
-      !hints.projection && (IsFisheye(result->intrinsics.projection) ||
-                            result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad);
+  // The first camera's projection is to be chosen by the stars (round 0) when nobody named it
+  // and it is a fisheye or a lens wider than kWideLensHalfDiagonalRad (stages.h) identified as
+  // perspective. The latter starts as equisolid at the identified focal length, as a failed
+  // perspective identification does (hinted_source.cc; near the axis every projection is
+  // r = f theta): a pinhole cannot be grown out over such a field (a full-frame fisheye at some
+  // hours, an all-sky camera once its reference stops at the image circle), and grown as one it
+  // ended on the centre's stars (352 of 821, k1 -0.34; 160 of 854 chosen orthographic).
+  const bool wide_perspective = !IsFisheye(result->intrinsics.projection) &&
+                                result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad;
+  const bool choose_projection = !hints.projection && (IsFisheye(result->intrinsics.projection) || wide_perspective);
+  if (choose_projection && wide_perspective) {
+    Intrinsics& k = result->intrinsics;
+    k.projection = Projection::kEquisolid;
+    k.k1 = k.k2 = k.k3 = k.p1 = k.p2 = 0;
+  }
   if (options.calibrate) {
     double held_rms_px = 0;
     std::vector<Eigen::Vector2d> held = ConsensusOfVerifiedPairs(field, options, result, &held_rms_px);
@@ -452,15 +463,12 @@ void RefineSolution(const ObservedField& field,
     std::string projection_choice;
     if (round == 0 && choose_projection) {
       // A projection nobody named, on a lens a pinhole may not hold: chosen by the stars
-      // (calibrate/projection_choice.h). A fisheye (hinted_source.cc took equisolid to identify
-      // it) among the fisheye projections; a lens identified as perspective but wider than
-      // kWideLensHalfDiagonalRad (stages.h) among perspective and the fisheyes: a full-frame
-      // fisheye's centre is near enough to a pinhole for the perspective identification to be
-      // verified at some hours (fisheye-diagonal at 2021-03-15T19:30Z), and a perspective fit
-      // then holds its centre only (352 of 821 stars, k1 -0.34).
+      // (calibrate/projection_choice.h). A fisheye hinted_source.cc identified as one among the
+      // fisheye projections; a lens identified as perspective (wide_perspective above) among
+      // perspective (when every star is within 80 deg of the axis) and the fisheyes.
       ProjectionChoiceOptions choice_options;
       choice_options.fit = fit_options;
-      if (IsFisheye(result->intrinsics.projection)) {
+      if (!wide_perspective) {
         choice_options.candidates = {Projection::kEquidistant, Projection::kEquisolid,
                                      Projection::kStereographic, Projection::kOrthographic};
       }
