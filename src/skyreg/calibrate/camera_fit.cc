@@ -127,8 +127,7 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
   const Eigen::Quaterniond world_from_cam = cam_from_world.conjugate();
   for (size_t i = 0; i < raw_dirs.size(); ++i) {
     const Eigen::Vector3d d = cam_from_world * raw_dirs[i];
-    const Eigen::Vector2d xy = correction.Apply(Eigen::Vector2d(d.x() / d.z(), d.y() / d.z()));
-    problem->stars[i].dir_in_enu = (world_from_cam * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized();
+    problem->stars[i].dir_in_enu = (world_from_cam * correction.ApplyToRay(d)).normalized();
   }
 }
 
@@ -136,14 +135,14 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
                            const CalibrationResult& c,
                            PlaneCorrection* correction,
                            double* change) {
-  std::vector<int> stars;  // the used stars in front of the camera
-  std::vector<Eigen::Vector2d> model;  // their tangent-plane positions under `c`
+  std::vector<int> stars;  // the used stars (a fisheye's beyond 90 deg too: plane_correction.h)
+  std::vector<Eigen::Vector2d> model;  // their plane points under `c`
   for (const CalibrationStarResidual& r : c.residuals) {
     if (!r.used) continue;
     const Eigen::Vector3d q = c.cam_from_enu * problem.stars[r.star_index].dir_in_enu;
-    if (!(q.z() > 0)) continue;
+    if (!q.allFinite()) continue;
     stars.push_back(r.star_index);
-    model.emplace_back(q.x() / q.z(), q.y() / q.z());
+    model.push_back(PlanePointOfRay(q));
   }
   const int n = static_cast<int>(stars.size());
   if (n < 10) return false;
@@ -152,7 +151,7 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
   const bool second_order = n >= 60 && !free_set.tangential;
   const int own = second_order ? 6 : 2;
   const int unknowns = own + 3 + free_set.NumFree();
-  // The displacement of a tangent-plane point under the correction's unknowns `e`.
+  // The displacement of a plane point under the correction's unknowns `e`.
   auto displacement = [&](const Eigen::Vector2d& p, const Eigen::VectorXd& e) {
     const double x = p.x(), y = p.y();
     Eigen::Vector2d d(e(0) * x + e(1) * y, e(1) * x - e(0) * y);
@@ -163,13 +162,13 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
     return d;
   };
   // Predicted pixels of the stars for a camera, a turn of its attitude and correction
-  // unknowns `e` applied to the model's tangent-plane points.
+  // unknowns `e` applied to the model's plane points (plane_correction.h).
   auto predict = [&](const Intrinsics& k, const Eigen::Quaterniond& turn, const Eigen::VectorXd& e) {
     Eigen::VectorXd uv(2 * n);
     for (int i = 0; i < n; ++i) {
       const Eigen::Vector3d q = turn * c.cam_from_enu * problem.stars[stars[i]].dir_in_enu;
-      const Eigen::Vector2d t = Eigen::Vector2d(q.x() / q.z(), q.y() / q.z()) + displacement(model[i], e);
-      uv.segment<2>(2 * i) = k.ImgFromCam(Eigen::Vector3d(t.x(), t.y(), 1.0));
+      const Eigen::Vector2d t = PlanePointOfRay(q) + displacement(model[i], e);
+      uv.segment<2>(2 * i) = k.ImgFromCam(RayOfPlanePoint(t));
     }
     return uv;
   };
@@ -180,7 +179,7 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
   for (int i = 0; i < n; ++i) target.segment<2>(2 * i) = problem.stars[stars[i]].uv_px - base.segment<2>(2 * i);
   Eigen::MatrixXd design(2 * n, unknowns);
   for (int j = 0; j < own; ++j) {
-    constexpr double kStep = 1e-7;  // tangent-plane units
+    constexpr double kStep = 1e-7;  // plane units (radians)
     Eigen::VectorXd e = zero;
     e(j) = kStep;
     design.col(j) = (predict(c.intrinsics, none, e) - base) / kStep;

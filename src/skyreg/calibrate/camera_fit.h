@@ -8,7 +8,7 @@
 //      distortion terms the stars support by the Bayesian information criterion
 //      (ChooseSupportedDistortion below): a term the stars determine only weakly, whose
 //      polynomial would grow unchecked beyond the outermost star, is left out;
-//   3. in a sky-frame world (problem.directions_in_icrs): the tangent-plane correction
+//   3. in a sky-frame world (problem.directions_in_icrs): the plane correction
 //      (camera/plane_correction.h), what differential refraction and aberration do to a field
 //      that the sky model of an ICRS solve leaves out, fitted in turns with the camera
 //      (UpdatePlaneCorrection below) until it moves no star by more than
@@ -99,7 +99,7 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 
 // One turn of the plane correction: the least-squares update that takes the calibrated model's
 // star positions (`fit` of `problem`) to the measured ones, composed into *correction; *change
-// is the largest move of a star in tangent-plane units. Unknowns: the traceless symmetric
+// is the largest move of a star in plane units (radians; plane_correction.h). Unknowns: the traceless symmetric
 // stretch [[e1, e2], [e2, -e1]] (the isotropic scale is the focal length's, the antisymmetric
 // part the roll's) and, with >= 60 stars and no tangential terms in the camera (whose p1, p2
 // with a tilt span every quadratic field), four second-order terms: the six coefficients less

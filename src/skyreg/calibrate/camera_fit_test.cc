@@ -135,6 +135,36 @@ TEST(CameraFit, PlaneCorrectionTakesUpRefractionInASkyFrameSolve) {
   }
 }
 
+// The plane points (camera/plane_correction.h) against closed forms: the tangent plane's
+// (x/z, y/z) to third order near the axis, the angle itself as the radius out to 180 deg, and
+// a correction that keeps a ray beyond 90 deg on its own side of the sky (the tangent plane's
+// (x/z, y/z) sent a fisheye's 92 deg ray to 88 deg on the other side).
+TEST(CameraFit, PlanePointsHoldRaysBeyondNinetyDegrees) {
+  for (double theta_deg : {0.5, 5.0, 30.0, 89.0, 92.0, 120.0, 179.0}) {
+    for (double phi_deg : {0.0, 37.0, 200.0}) {
+      const double theta = theta_deg * kDegToRad, phi = phi_deg * kDegToRad;
+      const Eigen::Vector3d ray(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+      const Eigen::Vector2d p = PlanePointOfRay(3.0 * ray);  // any length
+      EXPECT_NEAR(p.norm(), theta, 1e-12) << theta_deg;
+      EXPECT_NEAR(std::atan2(p.y(), p.x()), std::atan2(std::sin(phi), std::cos(phi)), 1e-12);
+      EXPECT_LT((RayOfPlanePoint(p) - ray).norm(), 1e-12) << theta_deg;
+      if (theta_deg <= 5.0) {
+        const Eigen::Vector2d tangent(ray.x() / ray.z(), ray.y() / ray.z());
+        // tan(theta) - theta = theta^3 / 3 + ...
+        EXPECT_NEAR((tangent - p).norm(), std::pow(theta, 3) / 3, 0.2 * std::pow(theta, 3));
+      }
+      PlaneCorrection c;
+      c.linear << 1 + 2e-4, 1e-4, 1e-4, 1 - 2e-4;
+      c.quadratic << 1e-5, 0, -2e-5, 0, 1e-5, 3e-5;
+      const Eigen::Vector3d moved = c.ApplyToRay(ray);
+      // A correction of ~1e-4 moves a ray by ~1e-4 rad (the quadratic part by theta^2 ~ 1e-5 x 10).
+      EXPECT_LT(std::acos(std::min(1.0, moved.dot(ray))), 1e-3) << theta_deg;
+      EXPECT_LT((c.InvertRay(moved) - ray).norm(), 1e-9) << theta_deg;
+    }
+  }
+  EXPECT_EQ(PlanePointOfRay(Eigen::Vector3d(0, 0, 2)), Eigen::Vector2d::Zero());
+}
+
 TEST(CameraFit, PlaneCorrectionStaysOffInAnEnuWorld) {
   SyntheticTruth truth;
   const CalibrationProblem problem = MakeProblem(calibrate_synthetic::PaperSpec(), 5, &truth);

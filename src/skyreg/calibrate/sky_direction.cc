@@ -41,12 +41,10 @@ RaDec SkyDirection::IcrsOfRay(const Eigen::Vector3d& ray_in_cam, double min_elev
     if (az_el.el_rad < min_elevation_rad) return RaDec{nan, nan};
     return frame_->ObservedToIcrs(az_el.az_rad, az_el.el_rad);
   }
-  // The image's tangent-plane point back to the sky model's (PlaneCorrection: observed plane
-  // point = Apply(model plane point)).
-  if (!(ray_in_cam.z() > 0)) return RaDec{nan, nan};
-  const Eigen::Vector2d xy =
-      plane_correction_.Invert(Eigen::Vector2d(ray_in_cam.x() / ray_in_cam.z(), ray_in_cam.y() / ray_in_cam.z()));
-  return RaDecFromIcrs((world_from_cam_ * Eigen::Vector3d(xy.x(), xy.y(), 1.0)).normalized());
+  // The image's direction back to the sky model's (PlaneCorrection: observed plane point =
+  // Apply(model plane point), in a plane that holds rays beyond 90 deg: plane_correction.h).
+  if (!(ray_in_cam.squaredNorm() > 0)) return RaDec{nan, nan};
+  return RaDecFromIcrs((world_from_cam_ * plane_correction_.InvertRay(ray_in_cam.normalized())).normalized());
 }
 
 std::optional<Eigen::Vector3d> SkyDirection::RayOfStar(const Star& star) const {
@@ -57,9 +55,7 @@ std::optional<Eigen::Vector3d> SkyDirection::RayOfStar(const Star& star) const {
   }
   // A sky-frame solve knows no epoch for space motion: the catalogue place.
   const Eigen::Vector3d model = cam_from_world_ * IcrsFromRaDec(star.ra_rad, star.dec_rad);
-  if (!(model.z() > 0)) return std::nullopt;
-  const Eigen::Vector2d xy = plane_correction_.Apply(Eigen::Vector2d(model.x() / model.z(), model.y() / model.z()));
-  return Eigen::Vector3d(xy.x(), xy.y(), 1.0).normalized();
+  return plane_correction_.ApplyToRay(model.normalized());
 }
 
 }  // namespace skyreg

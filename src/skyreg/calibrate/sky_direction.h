@@ -62,7 +62,8 @@ class SkyDirection {
   // The camera-frame unit direction in which the solution sees a catalogue star (space motion
   // to the epoch, then the observed place; or, in the sky frame, its catalogue place through
   // the plane correction). nullopt below the horizon (observed elevation < 0) of a horizontal
-  // solution, or behind the camera plane of a sky-frame one.
+  // solution; a sky-frame one has a ray for every star (whether the camera images it is the
+  // caller's ImgFromCam / IsInImage).
   std::optional<Eigen::Vector3d> RayOfStar(const Star& star) const;
 
  private:

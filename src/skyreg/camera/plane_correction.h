@@ -6,13 +6,36 @@
 // aberration toward the apex), to second order a few arcseconds' curvature over a wide field at
 // low elevation. The solve fits this map to the stars after the calibration (the isotropic
 // scale, the rotation and the radial terms are the camera's own, so they are left out) and the
-// WCS fit carries it: observed plane point = Apply(model plane point), where a plane point is
-// (x/z, y/z) of a camera-frame direction.
+// WCS fit carries it: observed plane point = Apply(model plane point).
+//
+// A plane point of a camera-frame direction is its azimuthal equidistant position about the
+// axis, theta (x, y) / |(x, y)| with theta the angle from the axis (PlanePointOfRay). Near the
+// axis it is the tangent plane's (x/z, y/z) to third order in theta (at 5 deg off axis they
+// differ by 0.25 %, which the fitted coefficients, ~1e-4, turn into 1e-7 of a radian); unlike
+// the tangent plane it is finite and one-to-one out to 180 deg, so a fisheye's rays at and
+// beyond 90 deg keep their side of the sky (as (x/z, y/z), a ray at 92 deg came back as the
+// ray at 88 deg on the opposite side: a blind diagonal fisheye's WCS was 30 px RMS off).
 #pragma once
 
 #include <Eigen/Core>
+#include <cmath>
 
 namespace skyreg {
+
+// The plane point of a camera-frame direction (any length; the zero vector has none).
+inline Eigen::Vector2d PlanePointOfRay(const Eigen::Vector3d& ray) {
+  const double rho = std::hypot(ray.x(), ray.y());
+  if (!(rho > 0)) return Eigen::Vector2d::Zero();  // on the axis
+  return std::atan2(rho, ray.z()) / rho * Eigen::Vector2d(ray.x(), ray.y());
+}
+
+// The unit direction of a plane point (PlanePointOfRay's inverse for |point| < pi).
+inline Eigen::Vector3d RayOfPlanePoint(const Eigen::Vector2d& point) {
+  const double theta = point.norm();
+  if (!(theta > 0)) return Eigen::Vector3d::UnitZ();
+  const double s = std::sin(theta) / theta;
+  return {s * point.x(), s * point.y(), std::cos(theta)};
+}
 
 struct PlaneCorrection {
   // Linear part (identity = none).
@@ -36,6 +59,16 @@ struct PlaneCorrection {
           (observed - quadratic * Eigen::Vector3d(p.x() * p.x(), p.x() * p.y(), p.y() * p.y()));
     }
     return p;
+  }
+  // The same on camera-frame directions: the model's direction to the observed one, and back
+  // (unit directions; a direction is returned as given when the correction is the identity).
+  Eigen::Vector3d ApplyToRay(const Eigen::Vector3d& model_ray) const {
+    if (IsIdentity()) return model_ray;
+    return RayOfPlanePoint(Apply(PlanePointOfRay(model_ray)));
+  }
+  Eigen::Vector3d InvertRay(const Eigen::Vector3d& observed_ray) const {
+    if (IsIdentity()) return observed_ray;
+    return RayOfPlanePoint(Invert(PlanePointOfRay(observed_ray)));
   }
 };
 
