@@ -19,6 +19,8 @@ printf '\n== skyreg bench register (3 cameras from FITS vs solve-field on each, 
 "$build/skyreg" bench register || status=1
 printf '\n== skyreg bench blind (blind solves vs solve-field: real images + simulated frames, star lists, 24 Mpx)\n'
 "$build/skyreg" bench blind || status=1
+printf '\n== skyreg bench wide (all-sky, diagonal fisheye, meteor: hinted and blind vs solve-field, WCS vs truth above 5 deg)\n'
+"$build/skyreg" bench wide || status=1
 printf '\n== skyreg experiment identify --preset paper --frames 100 --mode starlist\n'
 "$build/skyreg" experiment identify --preset paper --frames 100 --mode starlist || status=1
 exit $status

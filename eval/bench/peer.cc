@@ -88,6 +88,8 @@ void SolveFieldOptions::Check() const {
                                                       << scale_high_arcsec << "] arcsec/px invalid");
   SKYREG_REQUIRE(radius_deg >= 0 && downsample >= 0 && cpulimit_s >= 0 && timeout_s >= 0,
                  "solve-field options: radius, downsample, cpulimit and timeout must be >= 0");
+  SKYREG_REQUIRE(tweak_order >= 0 && tweak_order <= 10,
+                 "solve-field options: tweak order must be in [0, 10], got " << tweak_order);
 }
 
 PeerRun RunSolveField(const fs::path& image, const fs::path& wcs_out, const fs::path& dir,
@@ -111,6 +113,7 @@ PeerRun RunSolveField(const fs::path& image, const fs::path& wcs_out, const fs::
   if (options.downsample > 0) cmd << " --downsample " << options.downsample;
   if (options.cpulimit_s > 0) cmd << " --cpulimit " << options.cpulimit_s;
   if (options.fast_extraction) cmd << " --no-remove-lines --uniformize 0";
+  if (options.tweak_order > 0) cmd << " --tweak-order " << options.tweak_order;
   cmd << " --new-fits none --rdls none --corr none --match none --index-xyls none --wcs "
       << ShellQuote(wcs_out.string()) << " " << ShellQuote(image.string()) << " > "
       << ShellQuote(run.log.string()) << " 2>&1";

@@ -59,6 +59,8 @@ struct SolveFieldOptions {
   // Pass --no-remove-lines and --uniformize 0 (faster source extraction; off by default, as a
   // user would run it).
   bool fast_extraction = false;
+  // --tweak-order N, the SIP order solve-field fits (0 = not given: its default, 2).
+  int tweak_order = 0;
   void Check() const;  // throws InputError naming the field
 };
 

@@ -36,8 +36,12 @@ if mode == 'world2pix':
     for name, path in doc['wcs'].items():
         w = WCS(fits.getheader(path))
         ra = np.array(doc['ra_deg']); dec = np.array(doc['dec_deg'])
-        x, y = w.all_world2pix(ra, dec, 0)
-        out[name] = {'u': x.tolist(), 'v': y.tolist()}
+        # quiet: a WCS whose inverse diverges somewhere (a TAN-SIP far outside where it holds)
+        # gives its last iterate there, which the comparison then counts as the error it is.
+        x, y = w.all_world2pix(ra, dec, 0, quiet=True)
+        # NaN (no pixel for that direction) goes out as null, which JSON can hold.
+        fin = lambda a: [float(t) if np.isfinite(t) else None for t in a]
+        out[name] = {'u': fin(x), 'v': fin(y)}
 elif mode == 'pix2world':
     out = []
     for t in doc['tasks']:
@@ -113,7 +117,9 @@ std::map<std::string, std::vector<Eigen::Vector2d>> WorldToPixels(
     const nlohmann::json& m = mapped.at(name);
     std::vector<Eigen::Vector2d>& uv = out[name];
     for (size_t k = 0; k < m.at("u").size(); ++k) {
-      uv.emplace_back(m.at("u")[k].get<double>(), m.at("v")[k].get<double>());
+      const nlohmann::json& u = m.at("u")[k];
+      const nlohmann::json& v = m.at("v")[k];
+      uv.emplace_back(u.is_null() ? std::nan("") : u.get<double>(), v.is_null() ? std::nan("") : v.get<double>());
     }
   }
   return out;

@@ -36,7 +36,9 @@ TruthGrid TruthGridOf(const Intrinsics& true_intrinsics, const Eigen::Quaternion
 RaDec TruthSkyAt(const Intrinsics& true_intrinsics, const Eigen::Quaterniond& true_cam_from_enu,
                  const ObservedFrame& frame, const Eigen::Vector2d& uv);
 
-// Sky positions through each named WCS file to pixels (0-based), by astropy all_world2pix.
+// Sky positions through each named WCS file to pixels (0-based), by astropy all_world2pix
+// (quiet: where its inverse iteration diverges, its last iterate); NaN where the WCS gives no
+// pixel for a direction.
 std::map<std::string, std::vector<Eigen::Vector2d>> WorldToPixels(
     const std::string& python, const std::filesystem::path& dir,
     const std::map<std::string, std::filesystem::path>& wcs, const std::vector<double>& ra_deg,

@@ -5,6 +5,7 @@ add_executable(skyreg-eval
   bench_detect_command.cc
   bench_solve_command.cc
   bench_blind_command.cc
+  bench_wide_command.cc
   experiment_command.cc
   index_selftest_command.cc
 )

@@ -23,6 +23,7 @@ inline CLI::App* BenchCommand(CLI::App& app) {
 void AddBenchDetectCommand(CLI::App& app, int& exit_code);
 void AddBenchSolveCommand(CLI::App& app, int& exit_code);
 void AddBenchBlindCommand(CLI::App& app, int& exit_code);
+void AddBenchWideCommand(CLI::App& app, int& exit_code);
 void AddExperimentCommand(CLI::App& app, int& exit_code);
 // `index selftest` (the `index` parent holds only it here; build and info are skyreg's).
 void AddIndexSelftestCommand(CLI::App& app, int& exit_code);

@@ -10,6 +10,7 @@ constexpr CommandEntry kEvalCommands[] = {
     {"bench-detect", AddBenchDetectCommand},
     {"bench-solve", AddBenchSolveCommand},
     {"bench-blind", AddBenchBlindCommand},
+    {"bench-wide", AddBenchWideCommand},
     {"experiment", AddExperimentCommand},
     {"index-selftest", AddIndexSelftestCommand},
 };

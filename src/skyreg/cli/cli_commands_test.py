@@ -25,6 +25,7 @@ CATALOG = "/usr/share/kstars/stars.dat"
 COVERED_ELSEWHERE = {
     "experiment paper": "PaperReport.QuickReportLoadsInChromium (tools/paper_report/browser_test.py)",
     "bench blind": "Bench.BlindSmokeTwoSimulatedFrames (eval/bench/CMakeLists.txt)",
+    "bench wide": "Bench.WideSmokeDiagonalFisheye (eval/bench/CMakeLists.txt)",
     "serve": "Serve.AstroqueryAgainstSkyregServe (src/skyreg/serve/serve_test.py)",
 }
 # Benchmarks: timing against peers, run by tools/run_benchmarks.sh, not by the test suite (the

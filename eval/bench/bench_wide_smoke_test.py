@@ -1,0 +1,52 @@
+#!/usr/bin/python3
+"""`skyreg bench wide` on the diagonal fisheye without the peer: the table's shape, and both
+WCS (hinted and blind) against the simulator's truth above 5 deg, as astropy.wcs reads them.
+
+Targets: hinted <= 0.05 px RMS (issue 20); blind <= 1 px RMS, since a blind solve has no site
+and so no refraction model (a blind fisheye's WCS was 30 px RMS off while the plane correction
+sent rays beyond 90 deg to the other side of the sky). No timing is checked.
+Usage: bench_wide_smoke_test.py SKYREG. Exit 0 pass, 1 fail, 77 skipped (no astropy).
+"""
+import subprocess
+import sys
+
+
+def main():
+    skyreg = sys.argv[1]
+    if subprocess.run(["/usr/bin/python3", "-c", "import astropy.wcs, numpy"],
+                      capture_output=True).returncode != 0:
+        print("SKIP: /usr/bin/python3 has no astropy/numpy (the benchmark scores with it)")
+        return 77
+    cmd = [skyreg, "bench", "wide", "--scenarios", "fisheye-diagonal", "--pairs", "1", "--no-peer",
+           "--grid", "32"]
+    p = subprocess.run(cmd, capture_output=True, text=True)
+    print(p.stdout)
+    failures = []
+    if p.returncode != 0:
+        failures.append("exit %d: %s" % (p.returncode, p.stderr.strip()[-300:]))
+    rows = {}
+    for line in p.stdout.splitlines():
+        cells = [c.strip() for c in line.strip().strip("|").split("|")]
+        if len(cells) == 10 and cells[0] == "fisheye-diagonal":
+            rows[cells[2]] = cells
+    limits = {"hinted": 0.05, "blind": 1.0}
+    for mode, limit in limits.items():
+        if mode not in rows:
+            failures.append("no %s row" % mode)
+            continue
+        cells = rows[mode]
+        if cells[3] != "solved":
+            failures.append("%s: skyreg %s" % (mode, cells[3]))
+            continue
+        rms = float(cells[5].split("/")[0])
+        if not rms <= limit:
+            failures.append("%s: WCS vs truth %.4f px RMS (limit %.2f)" % (mode, rms, limit))
+        if cells[6] != "-":
+            failures.append("%s: a peer column without the peer: %s" % (mode, cells[6]))
+    for f in failures:
+        print("FAIL " + f)
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
