@@ -163,6 +163,7 @@ TEST(CameraFit, PlanePointsHoldRaysBeyondNinetyDegrees) {
     }
   }
   EXPECT_EQ(PlanePointOfRay(Eigen::Vector3d(0, 0, 2)), Eigen::Vector2d::Zero());
+  EXPECT_FALSE(PlanePointOfRay(Eigen::Vector3d(0, 0, -1)).allFinite());  // the antipode: none
 }
 
 TEST(CameraFit, PlaneCorrectionStaysOffInAnEnuWorld) {

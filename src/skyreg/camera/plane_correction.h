@@ -19,19 +19,26 @@
 
 #include <Eigen/Core>
 #include <cmath>
+#include <limits>
 
 namespace skyreg {
 
-// The plane point of a camera-frame direction (any length; the zero vector has none).
+// The plane point of a camera-frame direction (any length). NaN for the two directions that
+// have none: the zero vector and the axis's antipode (180 deg, where every azimuth meets).
 inline Eigen::Vector2d PlanePointOfRay(const Eigen::Vector3d& ray) {
   const double rho = std::hypot(ray.x(), ray.y());
-  if (!(rho > 0)) return Eigen::Vector2d::Zero();  // on the axis
+  if (!(rho > 0)) {
+    if (ray.z() > 0) return Eigen::Vector2d::Zero();  // on the axis
+    return Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+  }
   return std::atan2(rho, ray.z()) / rho * Eigen::Vector2d(ray.x(), ray.y());
 }
 
-// The unit direction of a plane point (PlanePointOfRay's inverse for |point| < pi).
+// The unit direction of a plane point (PlanePointOfRay's inverse for |point| < pi); NaN for a
+// NaN point.
 inline Eigen::Vector3d RayOfPlanePoint(const Eigen::Vector2d& point) {
   const double theta = point.norm();
+  if (!std::isfinite(theta)) return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
   if (!(theta > 0)) return Eigen::Vector3d::UnitZ();
   const double s = std::sin(theta) / theta;
   return {s * point.x(), s * point.y(), std::cos(theta)};

@@ -208,7 +208,8 @@ TEST(SkyDirection, RayOfStarInvertsIcrsOfRay) {
     }
     EXPECT_LT(worst * kRadToArcsec, 1e-5) << (r == &horizontal ? "horizontal" : "sky frame");
   }
-  // Below the horizon or behind the camera plane: none.
+  // Below the horizon, or a sky-frame solution's axis antipode (the one direction its plane
+  // correction has no point for, camera/plane_correction.h): none.
   const SkyDirection sky = SkyDirectionOf(horizontal);
   EXPECT_TRUE(std::isnan(sky.IcrsOfRay(Eigen::Vector3d::UnitZ(), 45 * kDegToRad).ra_rad));
   EXPECT_TRUE(std::isnan(SkyDirectionOf(sky_frame).IcrsOfRay(-Eigen::Vector3d::UnitZ()).ra_rad));
