@@ -16,7 +16,7 @@ if(SKYREG_BUILD_TESTS)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench_blind_smoke_test.py
                    $<TARGET_FILE:skyreg>)
   set_tests_properties(Bench.BlindSmokeTwoSimulatedFrames PROPERTIES SKIP_RETURN_CODE 77 TIMEOUT 300)
-  # `skyreg bench wide` on the diagonal fisheye without the peer: both WCS against the truth.
+  # `skyreg bench wide` on the diagonal fisheye and the meteor camera without the peer: both WCS against the truth.
   add_test(NAME Bench.WideSmokeDiagonalFisheye
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/bench_wide_smoke_test.py
                    $<TARGET_FILE:skyreg>)

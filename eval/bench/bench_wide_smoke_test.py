@@ -1,10 +1,12 @@
 #!/usr/bin/python3
-"""`skyreg bench wide` on the diagonal fisheye without the peer: the table's shape, and both
-WCS (hinted and blind) against the simulator's truth above 5 deg, as astropy.wcs reads them.
+"""`skyreg bench wide` on the diagonal fisheye and the meteor camera without the peer: the
+table's shape, and both WCS (hinted and blind) against the simulator's truth above 5 deg, as
+astropy.wcs reads them.
 
-Targets: hinted <= 0.05 px RMS (issue 20); blind <= 1 px RMS, since a blind solve has no site
-and so no refraction model (a blind fisheye's WCS was 30 px RMS off while the plane correction
-sent rays beyond 90 deg to the other side of the sky). No timing is checked.
+Targets: hinted <= 0.05 px RMS (meteor 0.02, issue 20); blind <= 1 px RMS, since a blind solve
+has no site and so no refraction model (a blind fisheye's WCS was 30 px RMS off while the plane
+correction sent rays beyond 90 deg to the other side of the sky; the blind meteor's was 37 px
+while its fitted k1 was thrown away for an equisolid start). No timing is checked.
 Usage: bench_wide_smoke_test.py SKYREG. Exit 0 pass, 1 fail, 77 skipped (no astropy).
 """
 import subprocess
@@ -17,7 +19,7 @@ def main():
                       capture_output=True).returncode != 0:
         print("SKIP: /usr/bin/python3 has no astropy/numpy (the benchmark scores with it)")
         return 77
-    cmd = [skyreg, "bench", "wide", "--scenarios", "fisheye-diagonal", "--pairs", "1", "--no-peer",
+    cmd = [skyreg, "bench", "wide", "--scenarios", "fisheye-diagonal,meteor", "--pairs", "1", "--no-peer",
            "--grid", "32"]
     p = subprocess.run(cmd, capture_output=True, text=True)
     print(p.stdout)
@@ -27,12 +29,13 @@ def main():
     rows = {}
     for line in p.stdout.splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
-        if len(cells) == 10 and cells[0] == "fisheye-diagonal":
-            rows[cells[2]] = cells
-    limits = {"hinted": 0.05, "blind": 1.0}
+        if len(cells) == 10 and cells[0] in ("fisheye-diagonal", "meteor"):
+            rows[(cells[0], cells[2])] = cells
+    limits = {("fisheye-diagonal", "hinted"): 0.05, ("fisheye-diagonal", "blind"): 1.0,
+              ("meteor", "hinted"): 0.02, ("meteor", "blind"): 1.0}
     for mode, limit in limits.items():
         if mode not in rows:
-            failures.append("no %s row" % mode)
+            failures.append("no %s row" % (mode,))
             continue
         cells = rows[mode]
         if cells[3] != "solved":

@@ -419,8 +419,13 @@ void RefineSolution(const ObservedField& field,
   // r = f theta): a pinhole cannot be grown out over such a field (a full-frame fisheye at some
   // hours, an all-sky camera once its reference stops at the image circle), and grown as one it
   // ended on the centre's stars (352 of 821, k1 -0.34; 160 of 854 chosen orthographic).
+  // Only a distortion-free pinhole (the hinted identification's): a first camera that carries
+  // its own fitted radial terms (a whole-frame blind solve's k1) keeps them and its projection
+  // (restarted as equisolid with k1 = 0, the blind meteor frame grew only 114 of 721 stars and
+  // its WCS was 37 px RMS off the truth).
   const bool wide_perspective = !IsFisheye(result->intrinsics.projection) &&
-                                result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad;
+                                result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad &&
+                                result->intrinsics.k1 == 0 && result->intrinsics.k2 == 0;
   const bool choose_projection = !hints.projection && (IsFisheye(result->intrinsics.projection) || wide_perspective);
   if (choose_projection && wide_perspective) {
     Intrinsics& k = result->intrinsics;
