@@ -38,6 +38,15 @@ double RunTimedMs(const std::string& shell_command, int& status, double* cpu_ms)
   return ms;
 }
 
+std::string LoadAverageText() {
+  std::ifstream in("/proc/loadavg");
+  double a = 0, b = 0, c = 0;
+  in >> a >> b >> c;
+  std::ostringstream s;
+  s << std::fixed << std::setprecision(2) << a << " " << b << " " << c;
+  return s.str();
+}
+
 std::string ShellQuote(const std::string& s) {
   bool safe = !s.empty();
   for (char c : s) {

@@ -28,6 +28,10 @@ double RunTimedMs(const std::string& shell_command, int& status, double* cpu_ms 
 // Quotes a path or argument for /bin/sh (single quotes).
 std::string ShellQuote(const std::string& s);
 
+// The 1, 5 and 15 minute load averages (/proc/loadavg) as "a b c" with two decimals, which a
+// benchmark prints beside its times.
+std::string LoadAverageText();
+
 // The skyreg program next to the running executable (skyreg-eval; /proc/self/exe): benchmarks
 // run `skyreg ...` as a process.
 std::filesystem::path SelfExecutable();

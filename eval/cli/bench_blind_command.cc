@@ -35,15 +35,6 @@ struct BenchBlindArgs {
   std::string json_out;
 };
 
-std::string LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  double a = 0, b = 0, c = 0;
-  in >> a >> b >> c;
-  std::ostringstream s;
-  s << std::fixed << std::setprecision(2) << a << " " << b << " " << c;
-  return s.str();
-}
-
 std::string Ms(double ms) {
   std::ostringstream s;
   s << std::fixed << std::setprecision(ms < 100 ? 1 : 0) << ms;
@@ -96,7 +87,7 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
                            : fs::path(args.keep_dir);
   fs::create_directories(dir);
   o.work_dir = dir;
-  const std::string load_before = LoadAverage();
+  const std::string load_before = bench::LoadAverageText();
   std::cout << "skyreg bench blind: real images " << (o.real_dir.empty() ? "none" : o.real_dir.string())
             << ", " << o.simulated << " simulated frames (fields " << o.sim_fov_min_deg << "-"
             << o.sim_fov_max_deg << " deg, " << o.sim_width << " x " << o.sim_height << ")"
@@ -112,7 +103,7 @@ void RunBenchBlind(BenchBlindArgs& args, int& exit_code) {
     }
     std::cerr << std::endl;
   });
-  const std::string load_after = LoadAverage();
+  const std::string load_after = bench::LoadAverageText();
 
   std::cout << "\nskyreg:      " << r.ours_command_example << "\n";
   if (o.run_peer) std::cout << "solve-field: " << r.peer_command_example << "\n";

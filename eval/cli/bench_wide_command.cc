@@ -80,13 +80,6 @@ double MedianOr(const std::vector<double>& v, double fallback) {
   return v.empty() ? fallback : bench::Median(v);
 }
 
-std::string LoadAverage() {
-  std::ifstream in("/proc/loadavg");
-  std::string a, b, c;
-  in >> a >> b >> c;
-  return a + " " + b + " " + c;
-}
-
 // The pixels of a grid x grid lattice whose TRUE ray is inside the usable frame and above
 // `min_el_deg` of observed elevation, and the astrometric ICRS direction the true camera sees
 // there.
@@ -123,7 +116,7 @@ void RunBenchWide(const BenchWideArgs& args, int& exit_code) {
   std::cout << "skyreg bench wide: " << args.scenarios.size() << " scenarios, " << args.pairs
             << " alternating pairs per mode after a warm-up of each tool; WCS vs the simulator's "
                "truth above "
-            << args.min_elevation_deg << " deg elevation (astropy.wcs); load " << LoadAverage()
+            << args.min_elevation_deg << " deg elevation (astropy.wcs); load " << bench::LoadAverageText()
             << "; frames in " << dir.string() << "\n\n";
   std::cout << "| scenario | size | mode | skyreg | wall ms (in process) | WCS vs truth RMS / max px | "
                "solve-field | wall ms | WCS vs truth RMS / max px | ratio |\n"
