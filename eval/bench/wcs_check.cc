@@ -90,12 +90,23 @@ RaDec TruthSkyAt(const Intrinsics& k, const Eigen::Quaterniond& cam_from_enu,
 }
 
 TruthGrid TruthGridOf(const Intrinsics& k, const Eigen::Quaterniond& cam_from_enu,
-                      const ObservedFrame& frame, int nu, int nv) {
+                      const ObservedFrame& frame, const TruthGridOptions& options) {
+  const int nu = options.nu, nv = options.nv;
   SKYREG_REQUIRE(nu >= 2 && nv >= 2, "truth grid: at least 2 x 2 points (got " << nu << " x " << nv << ")");
   TruthGrid grid;
   for (int j = 0; j < nv; ++j) {
     for (int i = 0; i < nu; ++i) {
-      const Eigen::Vector2d uv((k.width - 1) * i / double(nu - 1), (k.height - 1) * j / double(nv - 1));
+      const Eigen::Vector2d uv =
+          options.cell_centres
+              ? Eigen::Vector2d((i + 0.5) * k.width / nu - 0.5, (j + 0.5) * k.height / nv - 0.5)
+              : Eigen::Vector2d((k.width - 1) * i / double(nu - 1), (k.height - 1) * j / double(nv - 1));
+      if (options.min_elevation_deg) {
+        if (!k.IsInImage(uv)) continue;
+        const Eigen::Vector3d dir_in_enu = cam_from_enu.conjugate() * k.CamFromImg(uv);
+        if (!dir_in_enu.allFinite() || AzElFromEnu(dir_in_enu).el_rad < *options.min_elevation_deg * kDegToRad) {
+          continue;
+        }
+      }
       const RaDec radec = TruthSkyAt(k, cam_from_enu, frame, uv);
       grid.ra_deg.push_back(radec.ra_rad * kRadToDeg);
       grid.dec_deg.push_back(radec.dec_rad * kRadToDeg);
@@ -103,6 +114,12 @@ TruthGrid TruthGridOf(const Intrinsics& k, const Eigen::Quaterniond& cam_from_en
     }
   }
   return grid;
+}
+
+RaDec ReportedRaDecOf(const nlohmann::json& truth, const ObservedFrame& frame) {
+  const nlohmann::json& rep = truth.at("pointing_reported");
+  return frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
+                              rep.at("el_deg").get<double>() * kDegToRad);
 }
 
 std::map<std::string, std::vector<Eigen::Vector2d>> WorldToPixels(

@@ -12,7 +12,9 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <filesystem>
+#include <nlohmann/json_fwd.hpp>
 #include <map>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,10 +29,26 @@ struct TruthGrid {
   std::vector<double> ra_deg, dec_deg;
 };
 
-// nu x nv pixels spanning the frame corner to corner (pixel centres 0 and width-1), row-major
-// from the top, through the true intrinsics and cam_from_enu to az/el and ICRS in `frame`.
+// Which pixels a truth grid holds.
+struct TruthGridOptions {
+  int nu = 17, nv = 13;  // points across and down
+  // false: corner to corner (pixel centres 0 and width-1); true: the centres of nu x nv equal
+  // cells, so no point sits on the frame's edge (a fisheye's corners see nothing).
+  bool cell_centres = false;
+  // When set, only pixels inside the usable image (Intrinsics::IsInImage) whose TRUE ray has an
+  // observed elevation of at least this are kept (a wide lens sees the ground and the horizon's
+  // refraction).
+  std::optional<double> min_elevation_deg;
+};
+
+// Pixels of a grid, row-major from the top, through the true intrinsics and cam_from_enu to
+// az/el and ICRS in `frame`.
 TruthGrid TruthGridOf(const Intrinsics& true_intrinsics, const Eigen::Quaterniond& true_cam_from_enu,
-                      const ObservedFrame& frame, int nu = 17, int nv = 13);
+                      const ObservedFrame& frame, const TruthGridOptions& options = {});
+
+// The astrometric RA/Dec of the pointing a simulated mount reported (the truth's
+// "pointing_reported" az/el through `frame`): the --ra/--dec hint a peer's user gives.
+RaDec ReportedRaDecOf(const nlohmann::json& truth, const ObservedFrame& frame);
 
 // The ICRS direction the true camera sees at one pixel (0-based).
 RaDec TruthSkyAt(const Intrinsics& true_intrinsics, const Eigen::Quaterniond& true_cam_from_enu,

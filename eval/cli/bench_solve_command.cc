@@ -89,14 +89,6 @@ ObservedFrame FrameOf(const SolveHints& hints) {
   return ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
 }
 
-// The astrometric RA/Dec of the pointing the simulated mount reported (the --ra/--dec hint an
-// astrometry.net user gives).
-RaDec ReportedRaDec(const simulate::SimulatedImage& image, const ObservedFrame& frame) {
-  const nlohmann::json& rep = image.truth.at("pointing_reported");
-  return frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
-                              rep.at("el_deg").get<double>() * kDegToRad);
-}
-
 // One solve from the file, as `skyreg solve FILE --wcs OUT` does it.
 struct FileSolve {
   SolveResult result;
@@ -205,7 +197,7 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   };
   auto run_peer_once = [&] {
     return RunSolveField(fits, peer_wcs, dir, kRadToArcsec / std::abs(ours.nominal_intrinsics.fx),
-                         ReportedRaDec(simulated, frame), args.peer_radius_deg, args.peer_downsample,
+                         bench::ReportedRaDecOf(simulated.truth, frame), args.peer_radius_deg, args.peer_downsample,
                          args.peer_cpulimit_s);
   };
   run_ours();  // warm-up, untimed
@@ -229,7 +221,7 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
   // Accuracy of both WCS files against the truth, read back by astropy: a 17 x 13 grid of
   // pixels through the TRUE camera to astrometric ICRS, then through each WCS to pixels.
   const bench::TruthGrid grid =
-      bench::TruthGridOf(true_k, simulated.true_cam_from_enu, frame, 17, 13);
+      bench::TruthGridOf(true_k, simulated.true_cam_from_enu, frame);
   std::map<std::string, fs::path> wcs_files{{"skyreg", our_wcs}};
   if (peer.solved) wcs_files["astrometry.net"] = peer_wcs;
   const auto mapped = bench::WorldToPixels(args.python, dir, wcs_files, grid.ra_deg, grid.dec_deg);
@@ -341,7 +333,7 @@ void RunBenchRegister(const BenchRegisterArgs& args, int& exit_code) {
     const simulate::SimulatedImage& image = sim.images[k];
     const RigCamera& camera = rig.cameras[result.views[k].camera_index];
     const SolveHints hints = HintsFromRig(rig, camera, rig.exposures[result.views[k].exposure_index]);
-    const RaDec hint = ReportedRaDec(image, FrameOf(hints));
+    const RaDec hint = bench::ReportedRaDecOf(image.truth, FrameOf(hints));
     const double scale_arcsec = kRadToArcsec / std::abs(camera.NominalIntrinsics().fx);
     const fs::path wcs = dir / (image.stem + ".astrometry.wcs");
     PeerRun run = RunSolveField(dir / (image.stem + ".fits"), wcs, dir, scale_arcsec, hint,

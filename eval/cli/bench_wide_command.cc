@@ -80,28 +80,6 @@ double MedianOr(const std::vector<double>& v, double fallback) {
   return v.empty() ? fallback : bench::Median(v);
 }
 
-// The pixels of a grid x grid lattice whose TRUE ray is inside the usable frame and above
-// `min_el_deg` of observed elevation, and the astrometric ICRS direction the true camera sees
-// there.
-bench::TruthGrid SkyGrid(const simulate::SimulatedImage& image, const ObservedFrame& frame, int grid,
-                         double min_el_deg) {
-  const Intrinsics& k = image.true_intrinsics;
-  bench::TruthGrid out;
-  for (int j = 0; j < grid; ++j) {
-    for (int i = 0; i < grid; ++i) {
-      const Eigen::Vector2d uv((i + 0.5) * k.width / grid - 0.5, (j + 0.5) * k.height / grid - 0.5);
-      if (!k.IsInImage(uv)) continue;
-      const Eigen::Vector3d dir_in_enu = image.true_cam_from_enu.conjugate() * k.CamFromImg(uv);
-      if (!dir_in_enu.allFinite() || AzElFromEnu(dir_in_enu).el_rad < min_el_deg * kDegToRad) continue;
-      const RaDec sky = bench::TruthSkyAt(k, image.true_cam_from_enu, frame, uv);
-      out.uv.push_back(uv);
-      out.ra_deg.push_back(sky.ra_rad * kRadToDeg);
-      out.dec_deg.push_back(sky.dec_rad * kRadToDeg);
-    }
-  }
-  return out;
-}
-
 void RunBenchWide(const BenchWideArgs& args, int& exit_code) {
   SKYREG_REQUIRE(args.pairs >= 1, "bench wide: --pairs must be >= 1, got " << args.pairs);
   SKYREG_REQUIRE(args.grid >= 4 && args.grid <= 400, "bench wide: --grid must be in [4, 400], got " << args.grid);
@@ -138,13 +116,16 @@ void RunBenchWide(const BenchWideArgs& args, int& exit_code) {
     const SolveHints hints = HintsFromFitsHeader(ReadFitsHeader(fits), fits.string());
     RequireCompleteHints(hints);
     const ObservedFrame frame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
-    const bench::TruthGrid grid = SkyGrid(image, frame, args.grid, args.min_elevation_deg);
+    bench::TruthGridOptions grid_options;
+    grid_options.nu = grid_options.nv = args.grid;
+    grid_options.cell_centres = true;
+    grid_options.min_elevation_deg = args.min_elevation_deg;
+    const bench::TruthGrid grid =
+        bench::TruthGridOf(image.true_intrinsics, image.true_cam_from_enu, frame, grid_options);
     last_grid_points = grid.uv.size();
     const Intrinsics& k = image.true_intrinsics;
     const double scale_arcsec = kRadToArcsec / std::abs(k.fx);  // the nominal scale at the centre
-    const nlohmann::json& rep = image.truth.at("pointing_reported");
-    const RaDec reported = frame.ObservedToIcrs(rep.at("az_deg").get<double>() * kDegToRad,
-                                                rep.at("el_deg").get<double>() * kDegToRad);
+    const RaDec reported = bench::ReportedRaDecOf(image.truth, frame);
 
     for (const bool blind : {false, true}) {
       if (blind && !args.blind) continue;

@@ -29,6 +29,11 @@ Eigen::Vector3d SkyDirection::EnuOfRay(const Eigen::Vector3d& ray_in_cam) const 
   return (world_from_cam_ * ray_in_cam).normalized();
 }
 
+Eigen::Vector3d SkyDirection::RayOfEnu(const Eigen::Vector3d& observed_enu) const {
+  SKYREG_CHECK(frame_, "SkyDirection::RayOfEnu needs a horizontal solution");
+  return cam_from_world_ * observed_enu.normalized();
+}
+
 RaDec SkyDirection::IcrsOfObserved(const AzEl& az_el) const {
   SKYREG_CHECK(frame_, "SkyDirection::IcrsOfObserved needs a horizontal solution");
   return frame_->ObservedToIcrs(az_el.az_rad, az_el.el_rad);

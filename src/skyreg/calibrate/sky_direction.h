@@ -9,11 +9,12 @@
 //    sky model (ObservedFrame::ObservedToIcrs: refraction removed, then ERFA eraAtoiq and
 //    eraAticq, i.e. Earth rotation, polar motion, precession-nutation, aberration, light
 //    deflection). A catalogue star maps back through ObservedFrame::ObservedDirInEnu.
-//  - sky frame (an ICRS solve, predict/sky_frame.h): the camera's tangent-plane point
-//    (x / z, y / z) of a ray is the image's; PlaneCorrection::Invert takes it to the sky
-//    model's plane, and icrs_from_cam (cam_from_icrs^-1) to astrometric ICRS. A ray at or
-//    behind the camera plane (z <= 0) has no tangent-plane point: NaN. A catalogue star goes
-//    the other way (its catalogue place, PlaneCorrection::Apply).
+//  - sky frame (an ICRS solve, predict/sky_frame.h): a camera ray is the image's direction;
+//    PlaneCorrection::InvertRay takes it to the sky model's (in the azimuthal equidistant
+//    plane about the axis, which holds rays beyond 90 deg: camera/plane_correction.h), and
+//    icrs_from_cam (cam_from_icrs^-1) to astrometric ICRS. Only the ray opposite the axis has
+//    no plane point: NaN. A catalogue star goes the other way (its catalogue place,
+//    PlaneCorrection::ApplyToRay).
 // Cost: a horizontal IcrsOfRay is one ObservedToIcrs (about 3 us: ERFA, with refraction the
 //   fixed-point inverse of eraAtioq); the dense maps (solve/sky_maps.h) interpolate its smooth
 //   part instead of calling it per pixel.
@@ -48,12 +49,15 @@ class SkyDirection {
 
   // Observed ENU direction (unit) of a camera ray; horizontal solutions only.
   Eigen::Vector3d EnuOfRay(const Eigen::Vector3d& ray_in_cam) const;
+  // The camera ray (unit) of an observed ENU direction (az / el as the camera sees them,
+  // refraction included: the horizon, altitude circles); horizontal solutions only.
+  Eigen::Vector3d RayOfEnu(const Eigen::Vector3d& observed_enu) const;
   // Observed azimuth / elevation (refraction included) of a camera ray; horizontal only.
   AzEl ObservedOfRay(const Eigen::Vector3d& ray_in_cam) const { return AzElFromEnu(EnuOfRay(ray_in_cam)); }
 
   // Astrometric ICRS RA / Dec of a camera ray, exactly (ERFA per call). NaN (both) for a
   // horizontal ray whose observed elevation is below min_elevation_rad, and for a sky-frame
-  // ray at or behind the camera plane.
+  // ray the plane correction cannot map (the antipode of the axis).
   RaDec IcrsOfRay(const Eigen::Vector3d& ray_in_cam,
                   double min_elevation_rad = -std::numeric_limits<double>::infinity()) const;
   // Astrometric ICRS of an observed az / el (horizontal only): the frame's ObservedToIcrs.

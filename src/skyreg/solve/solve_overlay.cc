@@ -27,16 +27,15 @@ std::optional<Eigen::Vector2d> PixelOf(const Intrinsics& k, const Eigen::Vector3
   return uv;
 }
 
-// A curve of directions (ENU) drawn as segments between consecutive samples inside the frame;
-// returns the topmost drawn point (for a label), or nullopt when none is in the frame.
-std::optional<Eigen::Vector2d> DrawCurve(Overlay* overlay, const Intrinsics& k,
-                                         const Eigen::Quaterniond& cam_from_enu,
+// A curve of observed directions (ENU) drawn as segments between consecutive samples inside
+// the frame; returns the topmost drawn point (for a label), or nullopt when none is in the frame.
+std::optional<Eigen::Vector2d> DrawCurve(Overlay* overlay, const Intrinsics& k, const SkyDirection& sky,
                                          const std::vector<Eigen::Vector3d>& enu, OverlayColor color,
                                          double line) {
   const double max_step_px = 0.1 * std::max(k.width, k.height);
   std::optional<Eigen::Vector2d> previous, top;
   for (const Eigen::Vector3d& d : enu) {
-    const std::optional<Eigen::Vector2d> uv = PixelOf(k, cam_from_enu * d);
+    const std::optional<Eigen::Vector2d> uv = PixelOf(k, sky.RayOfEnu(d));
     if (uv && previous && (*uv - *previous).norm() < max_step_px) {
       overlay->Line(previous->x(), previous->y(), uv->x(), uv->y(), color, line);
     }
@@ -50,6 +49,7 @@ std::optional<Eigen::Vector2d> DrawCurve(Overlay* overlay, const Intrinsics& k,
 void DrawHorizontalGrid(Overlay* overlay, const SolveResult& result, double step_deg,
                         double scale) {
   const Intrinsics& k = result.intrinsics;
+  const SkyDirection sky = SkyDirectionOf(result);
   constexpr int kSamples = 1440;  // every 0.25 deg of azimuth
   std::vector<double> altitudes = {0.0};
   if (step_deg > 0) {
@@ -62,7 +62,7 @@ void DrawHorizontalGrid(Overlay* overlay, const SolveResult& result, double step
     }
     const bool horizon = alt_deg == 0.0;
     const std::optional<Eigen::Vector2d> top =
-        DrawCurve(overlay, k, result.cam_from_enu, enu, horizon ? kOverlayOrange : kOverlayGrey,
+        DrawCurve(overlay, k, sky, enu, horizon ? kOverlayOrange : kOverlayGrey,
                   (horizon ? 2.0 : 1.0) * scale);
     if (top && !horizon) {
       char text[16];
@@ -74,7 +74,7 @@ void DrawHorizontalGrid(Overlay* overlay, const SolveResult& result, double step
   for (int i = 0; i < 4; ++i) {
     // Just above the horizon, so the letter sits inside the sky of a circular fisheye.
     const std::optional<Eigen::Vector2d> uv =
-        PixelOf(k, result.cam_from_enu * EnuFromAzEl(i * M_PI / 2, 2.0 * kDegToRad));
+        PixelOf(k, sky.RayOfEnu(EnuFromAzEl(i * M_PI / 2, 2.0 * kDegToRad)));
     if (uv) overlay->Label(uv->x() - 5 * scale, uv->y() + 5 * scale, names[i], kOverlayOrange, 16.0 * scale);
   }
 }
