@@ -1,5 +1,6 @@
 skyreg_add_library(experiment
-  SRCS experiment.cc score.cc paper.cc
+  SRCS experiment.cc score.cc paper.cc paper_common.cc paper_fig5.cc paper_mount_figs.cc paper_fig8.cc
+       paper_sweeps.cc paper_headline.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_detect skyreg_simulate
        skyreg_solve skyreg_register nlohmann_json::nlohmann_json)
 target_include_directories(skyreg_experiment PUBLIC ${PROJECT_SOURCE_DIR})  # "eval/experiment/..."

@@ -1,11 +1,15 @@
 // Scoring and aggregation of the experiment on hand-made outcomes (no simulation, no timing).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
 #include <cmath>
+#include <filesystem>
 
 #include "eval/experiment/experiment.h"
 #include "eval/experiment/paper.h"
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/util/error.h"
 
 namespace skyreg::experiment {
 namespace {
@@ -142,6 +146,77 @@ TEST(PaperFrameCounts, ScaleFromN) {
   EXPECT_EQ(full.pool, 10);
   EXPECT_EQ(full.solves, 10);
   EXPECT_EQ(full.renders, 2);
+}
+
+// The paper's own claims, checked on the figures the study computes (not only that its report
+// loads): Fig. 5 (a double star is an outlier and removing it leaves the others unchanged),
+// Fig. 8 (inter-camera error < 1 px; < 0.25 px without atmosphere and centroid error), and the
+// centroid-noise sweep inside the paper's envelope (0.5 px), each frame scored against the
+// simulator's truth. The parts that render one 17 Mpx frame or three (about 10 s).
+TEST(PaperStudy, FiguresAgreeWithThePaperAndTheTruth) {
+  const Catalog catalog = LoadDefaultCatalog();
+  PaperOptions o;
+  o.frames = 1;
+  o.only = {"fig5", "fig8", "centroid"};
+  o.out_dir = std::filesystem::temp_directory_path() / ("skyreg_paper_values_" + std::to_string(::getpid()));
+  std::filesystem::create_directories(o.out_dir);
+  const nlohmann::json out = RunPaperStudy(o, catalog);
+  std::filesystem::remove_all(o.out_dir);
+
+  const nlohmann::json& f5 = out.at("fig5");
+  EXPECT_TRUE(f5.at("solved_with").get<bool>() && f5.at("solved_without").get<bool>());
+  EXPECT_TRUE(f5.at("double_identified").get<bool>());
+  EXPECT_TRUE(f5.at("double_flagged").get<bool>()) << "the paper: the double star shows as an outlier";
+  EXPECT_LT(f5.at("others_moved_max_px").get<double>(), 0.05) << "the paper: the others are unchanged";
+  EXPECT_LE(f5.at("double_residual_rank_without").get<int>(), 5) << "without rejection the blend is among the worst";
+  EXPECT_NEAR(f5.at("focal_with_mm").get<double>(), 393.02, 0.05);  // the simulator's true focal length
+
+  const nlohmann::json& f8 = out.at("fig8");
+  ASSERT_EQ(f8.at("pairs").size(), 3u);
+  for (const nlohmann::json& p : f8.at("pairs")) {
+    EXPECT_GE(p.at("stars").get<int>(), 50);
+    EXPECT_LT(p.at("max_px").get<double>(), 1.0) << "the paper: < 1 px between cameras";
+    EXPECT_LT(p.at("rms_px").get<double>(), 0.1);  // the simulated centroid noise is ~0.02 px
+    EXPECT_LT(p.at("image_rotation_error_arcsec").get<double>(), 1.0);  // against the truth
+  }
+  for (const nlohmann::json& p : f8.at("exact").at("pairs")) {
+    EXPECT_LT(p.at("max_px").get<double>(), 0.25) << "the paper: < 0.25 px without atmosphere and centroid error";
+  }
+
+  ASSERT_EQ(out.at("sweeps").size(), 1u);
+  const nlohmann::json& sweep = out.at("sweeps")[0];
+  ASSERT_EQ(sweep.at("name"), "centroid");
+  for (const nlohmann::json& step : sweep.at("steps")) {
+    const double sigma_px = step.at("x").get<double>();
+    if (sigma_px > 0.5) continue;  // the paper's envelope: centroid error ~0.5 px
+    EXPECT_EQ(step.at("frame_identification_rate").get<double>(), 1.0) << "sigma " << sigma_px;
+    EXPECT_EQ(step.at("false_frames").get<int>(), 0) << "sigma " << sigma_px;
+    EXPECT_EQ(step.at("stars_wrong").get<int>(), 0) << "sigma " << sigma_px;
+    // The solved camera against the true one: better than one star's noise (many stars average).
+    EXPECT_LT(step.at("mapping_rms_px").get<double>(), sigma_px) << "sigma " << sigma_px;
+  }
+  EXPECT_GE(sweep.at("skyreg_envelope_end").get<double>(), 0.5);
+  for (const nlohmann::json& row : out.at("headline")) {
+    EXPECT_TRUE(row.at("agrees").get<bool>()) << row.dump();
+  }
+}
+
+TEST(PaperStudy, OnlyNamesAPartOfTheTable) {
+  const std::vector<std::string> parts = PaperParts();
+  EXPECT_EQ(parts.size(), 12u);
+  EXPECT_EQ(parts.front(), "fig5");
+  EXPECT_EQ(parts.back(), "distortion");
+  PaperOptions o;
+  o.out_dir = "x";
+  o.only = {"fig9"};
+  try {
+    o.Check();
+    ADD_FAILURE() << "fig9 accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("fig5 fig6 fig7 fig8 mount focal centroid stars doubles hot cloud distortion"),
+              std::string::npos)
+        << e.what();
+  }
 }
 
 }  // namespace
