@@ -21,6 +21,8 @@ printf '\n== skyreg bench blind (blind solves vs solve-field: real images + simu
 "$build/skyreg" bench blind || status=1
 printf '\n== skyreg bench wide (all-sky, diagonal fisheye, meteor: hinted and blind vs solve-field, WCS vs truth above 5 deg)\n'
 "$build/skyreg" bench wide || status=1
+printf '\n== tools/latency_bench.py (per-solve latency: serve, astap_cli, solve-field drop-in, skyreg solve, astrometry.net)\n'
+/usr/bin/python3 "$(dirname "$0")/latency_bench.py" "$build" || status=1
 printf '\n== skyreg experiment identify --preset paper --frames 100 --mode starlist\n'
 "$build/skyreg" experiment identify --preset paper --frames 100 --mode starlist || status=1
 exit $status

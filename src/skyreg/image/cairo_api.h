@@ -35,7 +35,6 @@ namespace skyreg::image_internal {
   X(cairo_surface_flush)            \
   X(cairo_surface_mark_dirty)       \
   X(cairo_surface_status)           \
-  X(cairo_surface_write_to_png)     \
   X(cairo_text_path)                \
   X(cairo_translate)
 

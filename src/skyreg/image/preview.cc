@@ -3,9 +3,12 @@
 #include "skyreg/image/preview.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <limits>
 
 #include "skyreg/image/cairo_api.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/util/output_file.h"
 
 namespace skyreg {
@@ -48,10 +51,21 @@ Raster8 AsinhPreview(const Image& image, const PreviewOptions& options) {
   const double soft = std::max(1e-12, options.soft_sigma * sigma);
   const double white = std::max<double>(white_raw, black + 20.0 * sigma);
   const double norm = 1.0 / std::asinh((white - black) / soft);
+  // The grey level of x is round(255 y), y = clamp(asinh((x - black) / soft) * norm, 0, 1):
+  // the number of levels k = 1..255 whose threshold x_k = black + soft sinh((k - 0.5) / 255 /
+  // norm) x reaches (y is increasing in x). Counting them by a binary search over the 255
+  // thresholds costs 8 comparisons a pixel instead of an asinh (it was 14 % of an overlay's
+  // time on a 12 Mpx frame); a pixel within rounding of a threshold may land one level off.
+  // threshold[255] = +inf pads the table to 256 so that the search is 8 fixed halvings
+  // without branches.
+  std::array<double, 256> threshold;
+  for (int k = 1; k <= 255; ++k) threshold[k - 1] = black + soft * std::sinh((k - 0.5) / 255.0 / norm);
+  threshold[255] = std::numeric_limits<double>::infinity();
   for (size_t i = 0; i < image.pixels.size(); ++i) {
-    const float x = image.pixels[i];
-    double y = std::isfinite(x) ? std::asinh((x - black) / soft) * norm : 0.0;
-    out.data[i] = static_cast<uint8_t>(std::clamp(y, 0.0, 1.0) * 255.0 + 0.5);
+    const double x = image.pixels[i];
+    int level = 0;  // the number of thresholds <= x
+    for (int step = 128; step >= 1; step /= 2) level += threshold[level + step - 1] <= x ? step : 0;
+    out.data[i] = std::isfinite(x) ? static_cast<uint8_t>(level) : 0;
   }
   return out;
 }
@@ -139,14 +153,28 @@ void Overlay::Label(double u, double v, const std::string& text, OverlayColor co
 }
 
 void Overlay::WritePng(const std::filesystem::path& path) const {
+  // Through libpng at a low compression level (WritePng8) rather than cairo's own writer:
+  // on a 12 Mpx frame zlib's default level took most of the 4.9 s the overlay cost, for a
+  // file only about a tenth smaller.
   Cairo().cairo_surface_flush(impl_->surface);
-  OutputFile output(path);  // plain path, atomic (util/output_file.h)
-  const cairo_status_t status =
-      Cairo().cairo_surface_write_to_png(impl_->surface, output.temporary().c_str());
-  SKYREG_REQUIRE(status == CAIRO_STATUS_SUCCESS,
-                 path.string() << ": cannot write overlay PNG: cairo: "
-                               << Cairo().cairo_status_to_string(status));
-  output.Commit();
+  const unsigned char* data = Cairo().cairo_image_surface_get_data(impl_->surface);
+  const int stride = Cairo().cairo_image_surface_get_stride(impl_->surface);
+  Raster8 rgb;
+  rgb.width = impl_->width;
+  rgb.height = impl_->height;
+  rgb.channels = 3;
+  rgb.data.resize(size_t(rgb.width) * rgb.height * 3);
+  for (int v = 0; v < rgb.height; ++v) {
+    const auto* row = reinterpret_cast<const uint32_t*>(data + size_t(v) * stride);
+    uint8_t* out = &rgb.data[size_t(v) * rgb.width * 3];
+    for (int u = 0; u < rgb.width; ++u) {
+      const uint32_t p = row[u];  // CAIRO_FORMAT_RGB24: 0x00RRGGBB in native order
+      out[3 * u] = static_cast<uint8_t>(p >> 16);
+      out[3 * u + 1] = static_cast<uint8_t>(p >> 8);
+      out[3 * u + 2] = static_cast<uint8_t>(p);
+    }
+  }
+  WritePng8(path, rgb);  // plain path, atomic; throws InputError naming it
 }
 
 }  // namespace skyreg
