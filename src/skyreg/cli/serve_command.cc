@@ -25,7 +25,18 @@ void AddServeCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--data", *data,
                   "job directory (default $XDG_DATA_HOME/skyreg/serve, else ~/.local/share/skyreg/serve)");
   sub->add_option("--jobs", options->jobs, "solver workers (0: one per core)")->capture_default_str();
-  sub->add_option("--max-upload-mb", *upload_mb, "largest upload accepted, in MB (10^6 bytes)")
+  sub->add_option("--max-upload-mb", *upload_mb,
+                  "largest upload accepted, in MB (10^6 bytes); written to --data as it arrives, never held in "
+                  "memory; a larger one gets HTTP 413")
+      ->capture_default_str();
+  sub->add_option("--session-days", options->session_lifetime_days,
+                  "a login session unused for this many days expires (refused, removed from sessions.json)")
+      ->capture_default_str();
+  sub->add_option("--max-sessions", options->max_sessions,
+                  "sessions kept in sessions.json; a login beyond drops the least recently used")
+      ->capture_default_str();
+  sub->add_option("--max-queued", options->max_queued_jobs,
+                  "jobs waiting or solving; an upload beyond gets HTTP 503 (server busy)")
       ->capture_default_str();
   sub->callback([options, data, upload_mb, &exit_code]() {
     if (!data->empty()) options->data_dir = *data;

@@ -1,8 +1,15 @@
 // skyreg/serve/job_store.cc: see job_store.h.
 #include "skyreg/serve/job_store.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+#include <xxhash.h>
+
+#include <algorithm>
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
+#include <cstring>
 #include <ctime>
 #include <string>
 #include <system_error>
@@ -31,6 +38,52 @@ std::optional<int> JobIdFromName(const std::string& name) {
 }
 
 }  // namespace
+
+UploadSpool::UploadSpool(const fs::path& incoming_dir) {
+  std::string name = (incoming_dir / "upload-XXXXXX").string();
+  fd_ = ::mkostemp(name.data(), O_CLOEXEC);
+  if (fd_ < 0) throw InputError(incoming_dir.string() + ": cannot create an upload file: " + std::strerror(errno));
+  path_ = name;
+  state_ = XXH3_createState();
+  XXH3_64bits_reset(state_);
+}
+
+UploadSpool::~UploadSpool() {
+  if (fd_ >= 0) ::close(fd_);
+  if (!path_.empty()) ::unlink(path_.c_str());
+  XXH3_freeState(state_);
+}
+
+bool UploadSpool::Write(const char* data, size_t n) {
+  if (!write_error_.empty()) return false;
+  if (head_.size() < 2880) head_.append(data, std::min(n, 2880 - head_.size()));
+  XXH3_64bits_update(state_, data, n);
+  bytes_ += static_cast<int64_t>(n);
+  while (n > 0) {
+    const ssize_t written = ::write(fd_, data, n);
+    if (written < 0 && errno == EINTR) continue;
+    if (written <= 0) {
+      write_error_ = std::string("cannot store the upload: ") + std::strerror(errno);
+      return false;
+    }
+    data += written;
+    n -= static_cast<size_t>(written);
+  }
+  return true;
+}
+
+bool UploadSpool::Finish() {
+  if (write_error_.empty() && ::fsync(fd_) != 0) {
+    write_error_ = std::string("cannot store the upload: ") + std::strerror(errno);
+  }
+  if (::close(fd_) != 0 && write_error_.empty()) {
+    write_error_ = std::string("cannot store the upload: ") + std::strerror(errno);
+  }
+  fd_ = -1;
+  return write_error_.empty();
+}
+
+uint64_t UploadSpool::hash() const { return XXH3_64bits_digest(state_); }
 
 UploadKind SniffUpload(const std::string& bytes) {
   auto starts = [&bytes](const char* magic, size_t n) { return bytes.size() >= n && bytes.compare(0, n, magic, n) == 0; };
@@ -144,6 +197,14 @@ JobStore::JobStore(const fs::path& data_dir) : data_dir_(data_dir) {
   if (ec || !fs::is_directory(data_dir_ / "jobs")) {
     throw InputError("--data " + data_dir_.string() + ": cannot create the jobs directory: " + ec.message());
   }
+  fs::create_directories(IncomingDir(), ec);
+  if (ec || !fs::is_directory(IncomingDir())) {
+    throw InputError("--data " + data_dir_.string() + ": cannot create the incoming directory: " + ec.message());
+  }
+  // Uploads cut off by a stop: the store owns this directory and its "upload-" files.
+  for (const fs::directory_entry& file : fs::directory_iterator(IncomingDir())) {
+    if (file.path().filename().string().rfind("upload-", 0) == 0) fs::remove(file.path(), ec);
+  }
   for (const fs::directory_entry& entry : fs::directory_iterator(data_dir_ / "jobs")) {
     const std::optional<int> id = JobIdFromName(entry.path().filename().string());
     if (!id || !entry.is_directory()) continue;
@@ -166,7 +227,7 @@ JobStore::JobStore(const fs::path& data_dir) : data_dir_(data_dir) {
 
 fs::path JobStore::JobDir(int id) const { return data_dir_ / "jobs" / std::to_string(id); }
 
-JobRecord JobStore::Create(JobRecord record, const std::string* upload) {
+JobRecord JobStore::Create(JobRecord record, UploadSpool* upload) {
   {
     std::lock_guard<std::mutex> lock(mutex_);
     record.id = next_id_++;
@@ -174,7 +235,12 @@ JobRecord JobStore::Create(JobRecord record, const std::string* upload) {
   std::error_code ec;
   fs::create_directories(JobDir(record.id), ec);
   if (ec) throw InputError(JobDir(record.id).string() + ": cannot create the job directory: " + ec.message());
-  if (upload != nullptr) WriteFileAtomically(UploadPath(record.id), *upload);
+  if (upload != nullptr) {
+    // The same file system (both under --data), so a rename: whole or not there.
+    fs::rename(upload->path(), UploadPath(record.id), ec);
+    if (ec) throw InputError(UploadPath(record.id).string() + ": cannot store the upload: " + ec.message());
+    upload->Release();
+  }
   Save(record);
   return record;
 }

@@ -5,6 +5,9 @@
 // used as a path):
 //   job.json   the record (JobRecord: status, settings, times, calibration, the solver's log)
 //   upload     the uploaded bytes, when they are an image or a star list (content-checked)
+// An upload is received into DATA/incoming/upload-XXXXXX as it arrives (UploadSpool: never held
+// whole in memory) and renamed to its job's `upload` when complete; a server stopped while
+// receiving leaves such a file, which the next start removes.
 //   wcs.fits, new.fits, corr.fits, rdls.fits, annotated.png   the solver's outputs
 // Every write is atomic (util/paths.h WriteFileAtomically: a temporary file renamed over the
 // target), so a server killed at any moment leaves each job as it was before or after a step:
@@ -23,6 +26,8 @@
 #include <string>
 #include <vector>
 
+struct XXH3_state_s;
+
 namespace skyreg {
 
 // What an upload is, by its content (never by its name).
@@ -32,6 +37,37 @@ enum class UploadKind { kUnknown, kFitsImage, kStarList, kJpeg, kPng, kTiff };
 // binary table follows, told apart later by dropin/star_table.h), JPEG, PNG, TIFF magic bytes.
 UploadKind SniffUpload(const std::string& bytes);
 const char* UploadKindName(UploadKind kind);
+
+// An upload being received: its bytes go to a new file in `incoming_dir` as they come (so memory
+// does not grow with the upload), with their XXH3-64 and the first 2880 bytes (a FITS header
+// block, enough for SniffUpload) kept on the side. The file is removed by the destructor unless
+// JobStore::Create took it. Throws InputError when the file cannot be created.
+class UploadSpool {
+ public:
+  explicit UploadSpool(const std::filesystem::path& incoming_dir);
+  ~UploadSpool();
+  UploadSpool(const UploadSpool&) = delete;
+  UploadSpool& operator=(const UploadSpool&) = delete;
+
+  // Appends; false when the write failed (a full disk: write_error() says why).
+  bool Write(const char* data, size_t n);
+  // Flushes to disk and closes; false (and write_error()) when that failed.
+  bool Finish();
+  int64_t bytes() const { return bytes_; }
+  const std::string& head() const { return head_; }
+  uint64_t hash() const;
+  const std::filesystem::path& path() const { return path_; }
+  const std::string& write_error() const { return write_error_; }
+  void Release() { path_.clear(); }  // the file now belongs to a job
+
+ private:
+  std::filesystem::path path_;
+  int fd_ = -1;
+  int64_t bytes_ = 0;
+  std::string head_;
+  std::string write_error_;
+  XXH3_state_s* state_ = nullptr;
+};
 
 enum class JobStatus { kQueued, kSolving, kSuccess, kFailure };
 const char* JobStatusName(JobStatus status);
@@ -57,11 +93,13 @@ std::string NowUtcText();
 
 class JobStore {
  public:
-  // Creates DATA/jobs when missing and reads every job.json under it.
+  // Creates DATA/jobs and DATA/incoming when missing, empties DATA/incoming (uploads cut off by
+  // a stop) and reads every job.json under DATA/jobs.
   explicit JobStore(const std::filesystem::path& data_dir);
 
-  // A new job: writes the upload (when `upload` is given) and job.json; returns the record.
-  JobRecord Create(JobRecord record, const std::string* upload);
+  // A new job: moves the received upload (when `upload` is given; it must be Finish()ed) to the
+  // job's `upload` and writes job.json; returns the record.
+  JobRecord Create(JobRecord record, UploadSpool* upload);
   // Replaces the record of record.id (job.json, atomically).
   void Save(const JobRecord& record);
   std::optional<JobRecord> Get(int id) const;
@@ -70,6 +108,7 @@ class JobStore {
   size_t size() const;
 
   std::filesystem::path JobDir(int id) const;
+  std::filesystem::path IncomingDir() const { return data_dir_ / "incoming"; }
   std::filesystem::path UploadPath(int id) const { return JobDir(id) / "upload"; }
   // An output of a job by its fixed name ("wcs.fits", "new.fits", "corr.fits", "rdls.fits",
   // "annotated.png").

@@ -8,10 +8,10 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
-#include <random>
 #include <set>
 #include <thread>
 #include <vector>
@@ -22,6 +22,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/dropin/wcs_info.h"
 #include "skyreg/serve/job_store.h"
+#include "skyreg/serve/session_store.h"
 #include "skyreg/serve/web_page.h"
 #include "skyreg/solve/blind_source.h"
 #include "skyreg/util/error.h"
@@ -31,7 +32,6 @@
 // After every header that includes Eigen: httplib.h brings in <resolv.h>, whose `_res` macro
 // breaks Eigen's parameter names.
 #include <httplib.h>
-#include <xxhash.h>
 
 namespace skyreg {
 
@@ -47,6 +47,18 @@ void ServeOptions::Check() const {
   if (jobs < 0 || jobs > 256) throw InputError("--jobs: expected 0..256, got " + std::to_string(jobs));
   if (max_upload_bytes < 1024 || max_upload_bytes > (int64_t{1} << 34)) {
     throw InputError("--max-upload-mb: expected a size from 1 kB to 16 GB");
+  }
+  if (!(session_lifetime_days > 0 && session_lifetime_days <= 36500)) {
+    throw InputError("--session-days: expected a lifetime above 0 and at most 36500 days");
+  }
+  if (max_sessions < 1 || max_sessions > 1000000) {
+    throw InputError("--max-sessions: expected 1..1000000, got " + std::to_string(max_sessions));
+  }
+  if (max_queued_jobs < 1 || max_queued_jobs > 1000000) {
+    throw InputError("--max-queued: expected 1..1000000, got " + std::to_string(max_queued_jobs));
+  }
+  if (http_threads < 1 || http_threads > 256) {
+    throw InputError("http_threads: expected 1..256, got " + std::to_string(http_threads));
   }
 }
 
@@ -136,18 +148,6 @@ std::optional<json> RequestJsonFromBody(const httplib::Request& req, const httpl
     return std::nullopt;
   }
   return ParseRequestJson(text, error);
-}
-
-std::string RandomHex(int bytes) {
-  std::random_device device;
-  std::string out;
-  static const char* kHex = "0123456789abcdef";
-  for (int i = 0; i < bytes; ++i) {
-    const unsigned v = device() & 0xFF;
-    out += kHex[v >> 4];
-    out += kHex[v & 15];
-  }
-  return out;
 }
 
 // A client's file name as data: at most 256 characters, control characters dropped.
@@ -273,42 +273,49 @@ struct NovaServer::Impl {
   std::mutex queue_mutex;
   std::condition_variable queue_cv;
   std::deque<int> queue;
+  int solving = 0;  // jobs taken off the queue and not finished (queue_mutex)
   bool stopping = false;
   std::vector<std::thread> workers;
 
-  std::mutex session_mutex;
-  std::set<std::string> sessions;
+  // Sessions survive a restart (DATA/sessions.json), so a client logged in before keeps
+  // uploading, until the session expires.
+  SessionStore sessions;
 
   explicit Impl(const ServeOptions& o)
-      : options(o), store(o.data_dir.empty() ? DefaultServeDataDir() : o.data_dir), catalog(LoadDefaultCatalog()) {
-    LoadSessions();
-  }
+      : options(o),
+        store(o.data_dir.empty() ? DefaultServeDataDir() : o.data_dir),
+        catalog(LoadDefaultCatalog()),
+        sessions(store.data_dir() / "sessions.json", static_cast<int64_t>(o.session_lifetime_days * 86400),
+                 static_cast<size_t>(o.max_sessions)) {}
 
-  fs::path SessionsPath() const { return store.data_dir() / "sessions.json"; }
-
-  // Sessions survive a restart, so a client logged in before keeps uploading.
-  void LoadSessions() {
-    std::error_code ec;
-    if (!fs::exists(SessionsPath(), ec)) return;
-    const json j = ParseJson(ReadFileToString(SessionsPath()), SessionsPath().string());
-    if (!j.is_array()) throw InputError(SessionsPath().string() + ": expected a JSON array of session keys");
-    for (const json& k : j) {
-      if (k.is_string()) sessions.insert(k.get<std::string>());
+  // "" when the request names a live session, else the reason to refuse it.
+  std::string SessionError(const json& request) {
+    if (!request.contains("session") || !request["session"].is_string()) {
+      return "no session with that key: log in first (/api/login)";
     }
+    switch (sessions.Use(request["session"].get<std::string>())) {
+      case SessionState::kValid: return "";
+      case SessionState::kExpired:
+        return "session expired (unused for more than " + FormatDays(options.session_lifetime_days) +
+               " days): log in again (/api/login)";
+      case SessionState::kUnknown: break;
+    }
+    return "no session with that key: log in first (/api/login)";
   }
 
-  std::string NewSession() {
-    std::lock_guard<std::mutex> lock(session_mutex);
-    const std::string key = RandomHex(16);
-    sessions.insert(key);
-    WriteFileAtomically(SessionsPath(), json(sessions).dump() + "\n");
-    return key;
+  static std::string FormatDays(double days) {
+    char text[32];
+    std::snprintf(text, sizeof text, "%g", days);
+    return text;
   }
 
-  bool ValidSession(const json& request) {
-    if (!request.contains("session") || !request["session"].is_string()) return false;
-    std::lock_guard<std::mutex> lock(session_mutex);
-    return sessions.count(request["session"].get<std::string>()) != 0;
+  // "" when another job may be queued, else why not (max_queued_jobs).
+  std::string BusyError() {
+    std::lock_guard<std::mutex> lock(queue_mutex);
+    const size_t in_flight = queue.size() + static_cast<size_t>(solving);
+    if (in_flight < static_cast<size_t>(options.max_queued_jobs)) return "";
+    return "server busy: " + std::to_string(in_flight) + " jobs queued or solving (--max-queued " +
+           std::to_string(options.max_queued_jobs) + "); try again later";
   }
 
   void Enqueue(int id) {
@@ -333,8 +340,11 @@ struct NovaServer::Impl {
         if (stopping) return;
         id = queue.front();
         queue.pop_front();
+        ++solving;
       }
       RunJob(id);
+      std::lock_guard<std::mutex> lock(queue_mutex);
+      --solving;
     }
   }
 
@@ -371,6 +381,7 @@ struct NovaServer::Impl {
 
   void Routes();
   void UrlUpload(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
+  void Upload(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
 };
 
 void NovaServer::Impl::UrlUpload(const httplib::Request& req, httplib::Response& res,
@@ -380,7 +391,8 @@ void NovaServer::Impl::UrlUpload(const httplib::Request& req, httplib::Response&
   std::optional<json> j =
       RequestJsonFromBody(req, reader, static_cast<size_t>(options.max_upload_bytes), &too_big, &error);
   if (!j) return Reply(res, ErrorJson(error), too_big ? 413 : 200);
-  if (!ValidSession(*j)) return Reply(res, ErrorJson("no session with that key: log in first (/api/login)"));
+  if (const std::string why = SessionError(*j); !why.empty()) return Reply(res, ErrorJson(why));
+  if (const std::string why = BusyError(); !why.empty()) return Reply(res, ErrorJson(why), 503);
   if (!j->contains("x") || !j->contains("y")) {
     return Reply(res, ErrorJson("url_upload of a URL is not offered: skyreg serve never fetches a URL; upload "
                                 "the file (/api/upload) or send a star list (x, y, image_width, image_height)"));
@@ -405,6 +417,105 @@ void NovaServer::Impl::UrlUpload(const httplib::Request& req, httplib::Response&
   Reply(res, {{"status", "success"}, {"subid", job.id}, {"hash", ""}});
 }
 
+// /api/upload, read part by part as it arrives: request-json (at most 1 MB) in memory, the
+// file part straight into an UploadSpool in the job store, counted against max_upload_bytes.
+// Once a request is to be refused (too large, server busy, no session) its remaining bytes are
+// read and dropped, so the client reads the answer instead of a reset connection; a body with a
+// Content-Length over the limit is drained by cpp-httplib itself, unread.
+void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& res,
+                              const httplib::ContentReader& reader) {
+  constexpr size_t kMaxJsonBytes = 1 << 20;
+  const std::string limit_error = "upload larger than the server's limit (--max-upload-mb " +
+                                  FormatDays(static_cast<double>(options.max_upload_bytes) / 1e6) + ")";
+  if (!req.is_multipart_form_data()) {
+    reader([](const char*, size_t) { return true; });
+    return Reply(res, ErrorJson("upload: expected a multipart/form-data body with the parts request-json and file"));
+  }
+  const std::string busy = BusyError();
+  enum class Part { kOther, kJson, kFile } part = Part::kOther;
+  std::string json_text, filename, refused;  // refused: why the file is not kept (decided early)
+  bool json_found = false, file_found = false, too_big = false;
+  std::optional<json> request;
+  std::unique_ptr<UploadSpool> spool;
+  const bool read_all = reader(
+      [&](const httplib::MultipartFormData& p) {
+        part = Part::kOther;
+        if (p.name == "request-json" && !json_found) {
+          part = Part::kJson;
+          json_found = true;
+        } else if (p.name == "file" && !file_found) {
+          part = Part::kFile;
+          file_found = true;
+          filename = p.filename;
+          if (json_found && !too_big) {  // nova's clients send request-json first: check it now
+            request = ParseRequestJson(json_text, &refused);
+            if (request) refused = SessionError(*request);
+          }
+          if (refused.empty() && busy.empty()) {
+            try {
+              spool = std::make_unique<UploadSpool>(store.IncomingDir());
+            } catch (const std::exception& e) {
+              refused = std::string("server error: ") + e.what();
+            }
+          }
+        }
+        return true;
+      },
+      [&](const char* data, size_t n) {
+        if (part == Part::kJson) {
+          too_big = too_big || json_text.size() + n > kMaxJsonBytes;
+          if (!too_big) json_text.append(data, n);
+        } else if (part == Part::kFile && spool) {
+          if (spool->bytes() + static_cast<int64_t>(n) > options.max_upload_bytes) {
+            too_big = true;
+            spool.reset();  // the file is removed; the rest is dropped as it comes
+          } else {
+            spool->Write(data, n);  // a failed write is reported by Finish()
+          }
+        }
+        return true;
+      });
+  if (!read_all) {
+    const std::string length = req.get_header_value("Content-Length");
+    if (!length.empty() && std::strtoull(length.c_str(), nullptr, 10) > static_cast<uint64_t>(options.max_upload_bytes) + (1u << 20)) {
+      return Reply(res, ErrorJson(limit_error), 413);
+    }
+    return Reply(res, ErrorJson("upload: the body was cut off or is not a well-formed multipart form"), 400);
+  }
+  if (too_big) return Reply(res, ErrorJson(limit_error), 413);
+  if (!busy.empty()) return Reply(res, ErrorJson(busy), 503);
+  if (!refused.empty()) return Reply(res, ErrorJson(refused));
+  std::string error;
+  if (!request) {
+    if (!json_found) return Reply(res, ErrorJson("no json: the form field 'request-json' is missing"));
+    request = ParseRequestJson(json_text, &error);
+    if (!request) return Reply(res, ErrorJson(error));
+    if (const std::string why = SessionError(*request); !why.empty()) return Reply(res, ErrorJson(why));
+  }
+  if (!file_found || !spool) return Reply(res, ErrorJson("no file: the multipart part 'file' is missing"));
+  if (!spool->Finish()) return Reply(res, ErrorJson("server error: " + spool->write_error()), 500);
+  request->erase("session");
+  JobRecord job;
+  job.original_filename = CleanFilename(filename);
+  job.settings = *request;
+  job.submitted_utc = NowUtcText();
+  const UploadKind kind = SniffUpload(spool->head());
+  job.kind = UploadKindName(kind);
+  if (kind == UploadKind::kUnknown) {
+    // Not stored: a failed job that says why, so nova's clients see a "failure" status.
+    job.status = JobStatus::kFailure;
+    job.started_utc = job.finished_utc = job.submitted_utc;
+    job.error_message = "the upload is not an image (FITS, JPEG, PNG, TIFF) or an .xyls/.axy star list";
+    job = store.Create(job, nullptr);
+  } else {
+    job = store.Create(job, spool.get());
+    Enqueue(job.id);
+  }
+  char hash[17];
+  std::snprintf(hash, sizeof hash, "%016llx", static_cast<unsigned long long>(spool->hash()));
+  Reply(res, {{"status", "success"}, {"subid", job.id}, {"hash", hash}});
+}
+
 void NovaServer::Impl::Routes() {
   auto guarded = [](auto handler) {
     return [handler](const httplib::Request& req, httplib::Response& res) {
@@ -426,40 +537,16 @@ void NovaServer::Impl::Routes() {
     if (!options.api_key.empty() && (*j)["apikey"].get<std::string>() != options.api_key) {
       return Reply(res, ErrorJson("bad apikey"));
     }
-    Reply(res, {{"status", "success"}, {"message", "authenticated user: skyreg"}, {"session", NewSession()}});
+    Reply(res, {{"status", "success"}, {"message", "authenticated user: skyreg"}, {"session", sessions.Create()}});
   }));
-  http.Post("/api/upload", guarded([this](const httplib::Request& req, httplib::Response& res) {
-    std::string error;
-    std::optional<json> j = RequestJson(req, &error);
-    if (!j) return Reply(res, ErrorJson(error));
-    if (!ValidSession(*j)) return Reply(res, ErrorJson("no session with that key: log in first (/api/login)"));
-    if (!req.has_file("file")) return Reply(res, ErrorJson("no file: the multipart part 'file' is missing"));
-    const httplib::MultipartFormData file = req.get_file_value("file");
-    if (static_cast<int64_t>(file.content.size()) > options.max_upload_bytes) {
-      return Reply(res, ErrorJson("upload larger than the server's limit"), 413);
+  http.Post("/api/upload", [this](const httplib::Request& req, httplib::Response& res,
+                                   const httplib::ContentReader& reader) {
+    try {
+      Upload(req, res, reader);
+    } catch (const std::exception& e) {
+      Reply(res, ErrorJson(std::string("server error: ") + e.what()), 500);
     }
-    j->erase("session");
-    JobRecord job;
-    job.original_filename = CleanFilename(file.filename);
-    job.settings = *j;
-    job.submitted_utc = NowUtcText();
-    const UploadKind kind = SniffUpload(file.content);
-    job.kind = UploadKindName(kind);
-    if (kind == UploadKind::kUnknown) {
-      // Not stored: a failed job that says why, so nova's clients see a "failure" status.
-      job.status = JobStatus::kFailure;
-      job.started_utc = job.finished_utc = job.submitted_utc;
-      job.error_message = "the upload is not an image (FITS, JPEG, PNG, TIFF) or an .xyls/.axy star list";
-      job = store.Create(job, nullptr);
-    } else {
-      job = store.Create(job, &file.content);
-      Enqueue(job.id);
-    }
-    char hash[17];
-    std::snprintf(hash, sizeof hash, "%016llx",
-                  static_cast<unsigned long long>(XXH3_64bits(file.content.data(), file.content.size())));
-    Reply(res, {{"status", "success"}, {"subid", job.id}, {"hash", hash}});
-  }));
+  });
   // url_upload: a URL is never fetched; a list of centroids (astroquery's
   // solve_from_source_list: "x", "y", "image_width", "image_height") becomes a star-list job.
   http.Post("/api/url_upload", [this](const httplib::Request& req, httplib::Response& res,
@@ -543,6 +630,8 @@ NovaServer::NovaServer(const ServeOptions& options) {
   impl_ = std::make_unique<Impl>(options);
   Impl& s = *impl_;
   s.http.set_payload_max_length(static_cast<size_t>(options.max_upload_bytes) + (1 << 20));
+  const size_t http_threads = static_cast<size_t>(options.http_threads);
+  s.http.new_task_queue = [http_threads] { return new httplib::ThreadPool(http_threads); };
   s.Routes();
   if (options.port == 0) {
     s.port = s.http.bind_to_any_port(options.bind);

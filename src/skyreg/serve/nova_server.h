@@ -39,8 +39,14 @@
 // .corr, .rdls) on the one catalogue loaded at start and the pattern index each worker opens
 // once (solve/blind_source.h DefaultIndexForThread), so a solve costs the solve.
 // Safety: binds to 127.0.0.1 unless told; another address needs an API key (Check());
-// uploads over max_upload_bytes are refused (413) before they are stored; the type is decided
-// by the content; paths are made of the data directory and server-made integers only.
+// an upload is written to the job store as it arrives (job_store.h UploadSpool), never held
+// whole in memory, and one over max_upload_bytes is refused (413) as soon as it is known (its
+// Content-Length, else while reading; the rest is read and dropped so the client sees the
+// answer); the type is decided by the content; paths are made of the data directory and
+// server-made integers only. Bounded: at most http_threads requests are served at once (the
+// rest wait in the kernel's listen queue), each holding a fixed-size buffer; at most
+// max_queued_jobs jobs wait or run (an upload beyond is refused with 503); sessions expire
+// (session_store.h) and at most max_sessions are kept.
 // Failure: options that Check() refuses, or a port that cannot be bound, throw InputError;
 // everything a client sends is answered (an "error" status, a "failure" job), never thrown.
 #pragma once
@@ -59,6 +65,10 @@ struct ServeOptions {
   std::filesystem::path data_dir;  // empty: DefaultServeDataDir()
   int jobs = 0;                    // solver workers; 0: the machine's cores
   int64_t max_upload_bytes = 200LL * 1024 * 1024;
+  double session_lifetime_days = 7;  // a session unused this long is refused and forgotten
+  int max_sessions = 10000;          // sessions.json's cap: the least recently used go first
+  int max_queued_jobs = 1000;        // jobs waiting or solving; an upload beyond: 503
+  int http_threads = 8;              // requests served at once
 
   void Check() const;  // throws InputError naming the option
 };

@@ -5,7 +5,11 @@ true observed az/el (dropin_testing.truth_icrs), give a TAN WCS fitted by astrop
 the centre, pixel scale, orientation and parity as nova defines them (net/wcs.py TanWCS). Also:
 an upload that is not an image fails cleanly, a hostile file name writes nothing outside --data,
 url_upload is refused, a server killed with jobs queued resumes them and keeps finished ones,
-the API key and the upload size limit are enforced, a public --bind without a key is refused.
+the API key and the upload size limit are enforced, a public --bind without a key is refused,
+a session unused for longer than --session-days is refused and gone from sessions.json, the
+file keeps at most --max-sessions, an upload over the limit (with a Content-Length, and sent
+chunked without one) gets 413 without the server's peak RSS growing by its size, an upload cut
+off by a kill leaves nothing behind, --max-queued refuses uploads beyond it with 503.
 
 Usage: serve_test.py SKYREG WORK_DIR   (exit 77 = skipped: no astroquery or astropy)"""
 import json
@@ -69,6 +73,30 @@ def upload(url, session, name, content, **settings):
     r = requests.post(url + "/api/upload", data={"request-json": json.dumps(settings)},
                       files={"file": (name, content)}, timeout=60)
     return r
+
+
+def peak_rss_kb(server):
+    for line in open("/proc/%d/status" % server.pid):
+        if line.startswith("VmHWM:"):
+            return int(line.split()[1])
+    return 0
+
+
+def chunked_upload(url, session, mb):
+    """A multipart upload of `mb` MB of zeros sent chunked (no Content-Length): the size is
+    known only while reading, so it must be counted as it arrives."""
+    boundary = "skyregtestboundary"
+    def body():
+        yield ('--%s\r\nContent-Disposition: form-data; name="request-json"\r\n\r\n%s\r\n'
+               '--%s\r\nContent-Disposition: form-data; name="file"; filename="big.fits"\r\n'
+               'Content-Type: application/octet-stream\r\n\r\nSIMPLE  =' % (boundary, json.dumps({"session": session}),
+                                                                            boundary)).encode()
+        chunk = b"\0" * (1 << 20)
+        for _ in range(int(mb)):
+            yield chunk
+        yield ("\r\n--%s--\r\n" % boundary).encode()
+    return requests.post(url + "/api/upload", data=body(), timeout=120,
+                         headers={"Content-Type": "multipart/form-data; boundary=" + boundary})
 
 
 def wait_done(url, job, timeout=120):
@@ -243,9 +271,35 @@ def main():
             server.kill()
             server.wait()
 
-    # Restart on the same data, with an API key and a 0.5 MB upload limit.
-    server, url, line = start("--jobs", "2", "--api-key", "sekrit", "--max-upload-mb", "0.5")
+    # Sessions: one last used 8 days ago, one 6 days ago (the server's own file format,
+    # session_store.h); and an upload cut off by the kill (a file left in DATA/incoming).
+    sessions_path = os.path.join(DATA, "sessions.json")
+    on_disk = json.load(open(sessions_path))["sessions"]
+    check(session in on_disk and len(on_disk) >= 2, "sessions.json lists the sessions of the first run (%d)" % len(on_disk))
+    old_key, recent_key = "0" * 31 + "1", "0" * 31 + "2"
+    on_disk[old_key] = int(time.time()) - 8 * 86400
+    on_disk[recent_key] = int(time.time()) - 6 * 86400
+    json.dump({"sessions": on_disk}, open(sessions_path, "w"))
+    leftover = os.path.join(DATA, "incoming", "upload-cutoff")
+    open(leftover, "wb").write(b"SIMPLE  =" + b"\0" * 1000)
+
+    # Restart on the same data, with an API key, a 0.5 MB upload limit and 4 sessions at most.
+    server, url, line = start("--jobs", "2", "--api-key", "sekrit", "--max-upload-mb", "0.5", "--max-sessions", "8")
     try:
+        check(not os.path.exists(leftover), "restart: an upload cut off by the kill is removed")
+        on_disk = json.load(open(sessions_path))["sessions"]
+        check(old_key not in on_disk and recent_key in on_disk and len(on_disk) <= 8,
+              "restart: the session unused for 8 days (> --session-days 7) is gone from sessions.json, the one "
+              "of 6 days kept, at most --max-sessions 8 kept (%d)" % len(on_disk))
+        r = upload(url, old_key, "small.fits", open(fits_path, "rb").read()).json()
+        check(r["status"] == "error" and "session" in r["errormessage"], "the expired session is refused: %s" % r)
+        r = upload(url, recent_key, "x.txt", b"x").json()
+        check(r["status"] == "success", "the session used 6 days ago is accepted")
+        for _ in range(10):
+            login(url, "sekrit")
+        on_disk = json.load(open(sessions_path))["sessions"]
+        check(len(on_disk) == 8 and recent_key not in on_disk,
+              "ten logins: sessions.json holds 8 (--max-sessions), the least recently used dropped first")
         check(all(wait_done(url, j) == "success" for j in queued), "after a SIGKILL the queued jobs %s are solved"
               " on restart (%s)" % (queued, line.split("(")[1].strip().rstrip(")")))
         check(api(url, "/api/jobs/1/calibration") == before_cal, "restart: job 1's calibration is served unchanged")
@@ -253,8 +307,19 @@ def main():
         check(login(url, "wrong")["status"] == "error", "--api-key: a wrong key is refused")
         good = login(url, "sekrit")
         check(good["status"] == "success", "--api-key: the right key logs in")
-        r = upload(url, good["session"], "big.fits", open(fits_path, "rb").read())
+        session = login(url, "sekrit")["session"]
+        r = upload(url, session, "big.fits", open(fits_path, "rb").read())
         check(r.status_code == 413, "a %.1f MB upload over --max-upload-mb 0.5: HTTP %d" % (os.path.getsize(fits_path) / 1e6, r.status_code))
+        # 64 MB sent chunked: refused while reading (413), the bytes never held in memory
+        # (cpp-httplib's own limit covers only a Content-Length; before, the server grew by them).
+        before_kb = peak_rss_kb(server)
+        r = chunked_upload(url, session, 64)
+        after_kb = peak_rss_kb(server)
+        check(r.status_code == 413 and "limit" in r.json()["errormessage"],
+              "64 MB chunked over --max-upload-mb 0.5: HTTP %d %s" % (r.status_code, r.text[:100]))
+        check(after_kb - before_kb < 16 * 1024, "the server's peak RSS grew by %d kB for the 64 MB upload (< 16 MB)"
+              % (after_kb - before_kb))
+        check(os.listdir(os.path.join(DATA, "incoming")) == [], "nothing left in DATA/incoming")
         names = sorted(set(f for _, _, fs_ in os.walk(DATA) for f in fs_))
         allowed = {"job.json", "upload", "wcs.fits", "new.fits", "corr.fits", "rdls.fits", "annotated.png", "sessions.json"}
         check(set(names) <= allowed, "only the server's own file names under --data: %s" % names)
@@ -262,6 +327,22 @@ def main():
         server.send_signal(signal.SIGTERM)
         server.wait()
     quiet(server, "the restarted server")
+
+    # --max-queued 1 with one worker: uploads sent back to back while a job solves get 503.
+    server, url, _ = start("--jobs", "1", "--max-queued", "1")
+    try:
+        session = login(url)["session"]
+        replies = [upload(url, session, "b%d.fits" % i, open(fits_path, "rb").read()) for i in range(4)]
+        busy = [r for r in replies if r.status_code == 503]
+        accepted = [r.json()["subid"] for r in replies if r.status_code == 200]
+        check(busy and "busy" in busy[0].json()["errormessage"] and accepted,
+              "--max-queued 1: %d of 4 back-to-back uploads refused with 503 (%s)"
+              % (len(busy), busy[0].json()["errormessage"] if busy else "none"))
+        check(all(wait_done(url, j) == "success" for j in accepted), "the accepted uploads %s solve" % accepted)
+    finally:
+        server.send_signal(signal.SIGTERM)
+        server.wait()
+    quiet(server, "the --max-queued server")
     return finish()
 
 
