@@ -373,6 +373,7 @@ class Solver {
     r.focal_px = cam.fy;
     r.parity = cam.Parity();
     r.k1 = cam.k1;
+    r.k1_fitted = fit_k1;
     r.cx_px = cx_;
     r.cy_px = cy_;
     r.fov_deg = 2.0 * std::atan(half_long_ / cam.fy) * kRadToDeg;

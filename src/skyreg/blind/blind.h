@@ -127,6 +127,7 @@ struct BlindResult {
   double focal_px = 0;  // |fx| = fy, pixels
   int parity = 0;       // +1, or -1 for a mirrored image (fx < 0)
   double k1 = 0;        // radial distortion of the refit (0 when not fitted)
+  bool k1_fitted = false;  // the refit fitted k1 (the field is wider than fit_k1_min_radius)
   double cx_px = 0;     // principal point used (the image centre)
   double cy_px = 0;
   double fov_deg = 0;   // 2 atan(longer side / 2 / focal_px)

@@ -144,11 +144,13 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   k.cx = last_.cx_px + patch_origin.x();
   k.cy = last_.cy_px + patch_origin.y();
   k.k1 = last_.k1;
+  first.distortion_fitted = last_.k1_fitted;
   if (!patch_index.empty()) {
     // Identified on the central patch: near the axis r = f theta for every projection, so the
     // patch's focal length is the lens's. A frame wider than kWideLensHalfDiagonalRad at it
     // (stages.h) starts as equisolid, without k1.
     k.k1 = 0;
+    first.distortion_fitted = false;
     if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > kWideLensHalfDiagonalRad) {
       k.projection = Projection::kEquisolid;
     }

@@ -192,6 +192,7 @@ FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projec
   first.reason = "identified";
   first.cam_from_world = (ref_cam_from_obs_cam.conjugate() * first.nominal_cam_from_world).normalized();
   first.intrinsics = nominal;
+  first.distortion_fitted = false;  // a pinhole with a focal scale: the nominal's terms, none fitted
   first.intrinsics.fx = id.parity * id.scale * nominal.fx;
   first.intrinsics.fy = id.scale * nominal.fy;
   first.rms_residual_px = id.rms_residual_px;

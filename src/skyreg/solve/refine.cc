@@ -392,6 +392,7 @@ void FitAssumedRefraction(const DetectionResult& detection,
 }  // namespace
 
 void RefineSolution(const ObservedField& field,
+                    bool first_distortion_fitted,
                     SkyFrame* world_ptr,
                     const Catalog& catalog,
                     const SolveOptions& options,
@@ -419,13 +420,13 @@ void RefineSolution(const ObservedField& field,
   // r = f theta): a pinhole cannot be grown out over such a field (a full-frame fisheye at some
   // hours, an all-sky camera once its reference stops at the image circle), and grown as one it
   // ended on the centre's stars (352 of 821, k1 -0.34; 160 of 854 chosen orthographic).
-  // Only a distortion-free pinhole (the hinted identification's): a first camera that carries
-  // its own fitted radial terms (a whole-frame blind solve's k1) keeps them and its projection
-  // (restarted as equisolid with k1 = 0, the blind meteor frame grew only 114 of 721 stars and
-  // its WCS was 37 px RMS off the truth).
-  const bool wide_perspective = !IsFisheye(result->intrinsics.projection) &&
-                                result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad &&
-                                result->intrinsics.k1 == 0 && result->intrinsics.k2 == 0;
+  // Only a camera whose distortion the source did not fit (FirstSolution::distortion_fitted:
+  // the hinted identification's pinhole): one that carries its own fitted radial terms (a
+  // whole-frame blind solve's k1) keeps them and its projection (restarted as equisolid with
+  // k1 = 0, the blind meteor frame grew only 114 of 721 stars and its WCS was 37 px RMS off the
+  // truth).
+  const bool wide_perspective = !IsFisheye(result->intrinsics.projection) && !first_distortion_fitted &&
+                                result->intrinsics.HalfDiagonalFovRad() >= kWideLensHalfDiagonalRad;
   const bool choose_projection = !hints.projection && (IsFisheye(result->intrinsics.projection) || wide_perspective);
   if (choose_projection && wide_perspective) {
     Intrinsics& k = result->intrinsics;
@@ -565,6 +566,9 @@ void RefineSolution(const ObservedField& field,
   result->summary.identified = n_used;
   result->summary.reference_in_image = static_cast<int>(fine_map.summary.in_image);
   result->summary.rms_residual_px = n_used == 0 ? 0 : std::sqrt(sum_sq / n_used);
+  // The fit has moved the principal point: the usable disc about it again (stages.h).
+  ApplyImageCircle(field, &result->intrinsics);
+  ApplyImageCircle(field, &result->calibration.intrinsics);
 }
 
 void FinishAttitude(const SkyFrame& world, SolveResult* result) {

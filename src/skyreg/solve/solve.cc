@@ -127,10 +127,7 @@ SolveResult SolveDetections(const DetectionResult& detection,
 
   // 4-5. Refinement and the attitude.
   Stopwatch stage;
-  RefineSolution(field, &world, catalog, options, &result);
-  // The fit has moved the principal point: the usable disc about it again (stages.h).
-  ApplyImageCircle(field, &result.intrinsics);
-  ApplyImageCircle(field, &result.calibration.intrinsics);
+  RefineSolution(field, first.distortion_fitted, &world, catalog, options, &result);
   if (result.calibrated) {
     result.predicted_error =
         PredictedPixelSigmas(result.calibration, CentreAndCornerPixels(width, height));

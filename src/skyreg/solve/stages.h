@@ -85,6 +85,10 @@ struct FirstSolution {
   // principal point where the source assumed it (fx < 0 for a mirrored image).
   Eigen::Quaterniond cam_from_world = Eigen::Quaterniond::Identity();
   Intrinsics intrinsics;
+  // The source fitted the camera's distortion terms (a whole-frame blind solve's k1), so they
+  // and its projection describe the lens; false for a distortion-free pinhole (the hinted
+  // identification's, a blind central patch's), whose projection the refinement may choose.
+  bool distortion_fitted = false;
   double rms_residual_px = 0;  // of the verified matches
   double log_odds = 0;         // evidence against chance of the accepted hypothesis
   int n_matched = 0;           // observed stars matched by the hypothesis
@@ -139,11 +143,14 @@ bool HintsAllowHintedSolve(const SolveHints& hints);
 // 55, a 3.5 mm meteor lens, which perspective holds, 42.
 inline constexpr double kWideLensHalfDiagonalRad = 45.0 * kDegToRad;
 
-// Stage 4: refines `result` (whose intrinsics / cam_from_world hold the first solution) in
-// place: matches, calibration, identified stars, rms. Needs result->hints. When the weather was
-// assumed (result->refraction, solve.h), the refraction scale is fitted last and *world
-// replaced by the frame with the weather used (result->hints.weather).
+// Stage 4: refines `result` (whose intrinsics / cam_from_world hold the first solution, whose
+// distortion the source fitted when first_distortion_fitted: FirstSolution) in place: matches,
+// calibration, identified stars, rms; the refined camera takes the image circle about its
+// moved principal point (ApplyImageCircle). Needs result->hints. When the weather was assumed
+// (result->refraction, solve.h), the refraction scale is fitted last and *world replaced by the
+// frame with the weather used (result->hints.weather).
 void RefineSolution(const ObservedField& field,
+                    bool first_distortion_fitted,
                     SkyFrame* world,
                     const Catalog& catalog,
                     const SolveOptions& options,
