@@ -239,6 +239,57 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
     return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
 
 
+def solve_centroids(centroids, size, flux=None, hints=None, blind=False, catalog=None, wcs=True, **options):
+    """Solves a star list given as centroids, as tetra3 and cedar-solve users do.
+
+    Parameters
+    ----------
+    centroids : array_like, shape (N, 2)
+        Star centroids (u, v) in skyreg's pixels (docs/conventions.md: the centre of the first
+        pixel is (0, 0), u to the right, v down), brightest first unless `flux` is given.
+        tetra3's (y, x) centroids are ``centroids[:, ::-1]``; a 1-based FITS table's X, Y less 1.
+    size : tuple of int
+        The image's (width, height) in pixels (tetra3's ``size`` is (height, width)).
+    flux : array_like, shape (N,), optional
+        A brightness per star (larger = brighter); the stars are ordered by it.
+    hints : dict, optional
+        As for `solve` (site, time, pointing, focal_mm, pixel_um, ...). Without a pointing and a
+        lens the solve is blind.
+    blind : bool, optional
+        Solve blind (no pointing or lens hint used for identification).
+    catalog : Catalog, str or os.PathLike, optional
+        The reference catalogue (default: the shared `default_catalog`).
+    wcs : bool, optional
+        Fit the TAN-SIP WCS (default True; `SolveResult.field` needs it).
+    **options
+        `solve_options` keywords, as for `solve`.
+
+    Returns
+    -------
+    SolveResult
+        "Not solved" is a result with solved False and a reason, not an exception.
+
+    Raises
+    ------
+    InputError
+        When a centroid is not finite or outside the image, the shapes do not match, or a hint
+        or an option is bad (naming it).
+    TypeError
+        On an unknown option name or hints that are not a dict.
+    """
+    c = np.asarray(centroids, dtype=float)
+    if c.ndim != 2 or c.shape[1] != 2:
+        raise _skyreg.InputError(f"centroids: expected an array of shape (N, 2) of (u, v) pixels, got shape {c.shape}")
+    try:
+        width, height = (int(x) for x in size)
+    except (TypeError, ValueError):
+        raise _skyreg.InputError(f"size: expected (width, height) in pixels, got {size!r}") from None
+    f = [] if flux is None else np.asarray(flux, dtype=float).ravel().tolist()
+    out = _skyreg.solve_centroids(c[:, 0].tolist(), c[:, 1].tolist(), f, width, height, _hints_dict(hints),
+                                  solve_options(**options), bool(blind), _native_catalog(catalog), bool(wcs))
+    return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
+
+
 class RegistrationResult(Record):
     """registration.json (docs/register.md) as attributes (made by `register`): views,
     cameras, exposures, pairs (relative rotations, homographies, inter-camera residuals),

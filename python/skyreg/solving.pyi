@@ -1,6 +1,6 @@
 # Stub of skyreg.solving (made by stubgen, typed by hand; test_stubs_and_docs.py keeps it true).
 import os
-from typing import Any, Mapping, Optional, Union
+from typing import Any, Mapping, Optional, Sequence, Union
 
 import astropy.io.fits
 import numpy
@@ -32,6 +32,12 @@ def solve(image: Union[numpy.ndarray, str, os.PathLike[str]],
           hints: Optional[Mapping[str, Any]] = ..., blind: bool = ...,
           catalog: Union[Catalog, str, os.PathLike[str], None] = ..., hdu: int = ...,
           wcs: bool = ..., **options: Any) -> SolveResult: ...
+
+def solve_centroids(centroids: Union[numpy.ndarray, Sequence[Sequence[float]]], size: Sequence[int],
+                    flux: Union[numpy.ndarray, Sequence[float], None] = ...,
+                    hints: Optional[Mapping[str, Any]] = ..., blind: bool = ...,
+                    catalog: Union[Catalog, str, os.PathLike[str], None] = ..., wcs: bool = ...,
+                    **options: Any) -> SolveResult: ...
 
 class RegistrationResult(Record): ...
 

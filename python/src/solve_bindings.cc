@@ -22,6 +22,7 @@
 #include "skyreg/batch/batch.h"
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/centroid_list.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
@@ -273,6 +274,17 @@ double OptionFromPython(const SolveOptionField& f, const py::object& v) {
   return value;
 }
 
+// What skyreg.solve and skyreg.solve_centroids return: {document, wcs_cards, stars, field}.
+py::dict FileResultDict(const SolveFileResult& file) {
+  py::dict d;
+  d["document"] = JsonToPython(file.document);
+  d["wcs_cards"] = file.has_wcs ? file.wcs.HeaderCards() : std::vector<std::string>{};
+  d["stars"] = StarColumns(file.result);
+  d["field"] = file.has_wcs ? py::object(FieldOfWcs(file.wcs.HeaderCards(), file.wcs.width, file.wcs.height))
+                            : py::object(py::none());
+  return d;
+}
+
 }  // namespace
 
 void BindSolve(py::module_& m) {
@@ -344,19 +356,43 @@ void BindSolve(py::module_& m) {
           file = SolveLoadedImage(image, "<array>", hints, catalog, options);
         }
         CheckSignals();
-        py::dict d;
-        d["document"] = JsonToPython(file.document);
-        d["wcs_cards"] = file.has_wcs ? file.wcs.HeaderCards() : std::vector<std::string>{};
-        d["stars"] = StarColumns(file.result);
-        d["field"] = file.has_wcs ? py::object(FieldOfWcs(file.wcs.HeaderCards(), file.wcs.width,
-                                                          file.wcs.height))
-                                  : py::object(py::none());
-        return d;
+        return FileResultDict(file);
       },
       py::arg("image"), py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("hdu"),
       py::arg("catalog"), py::arg("wcs"),
       "Solves one image (solve/solve_file.h): hints from the FITS header (for a FITS path) and "
       "the caller (the caller wins); returns {document, wcs_cards, stars}.");
+
+  m.def(
+      "solve_centroids",
+      [](const std::vector<double>& u_px, const std::vector<double>& v_px, const std::vector<double>& flux,
+         int width, int height, const py::dict& hints_dict, const SolveOptions& solve_options, bool blind,
+         const Catalog& catalog, bool want_wcs) {
+        SolveFileOptions options;
+        options.solve = solve_options;
+        if (blind) options.solve.mode = SolveMode::kBlind;
+        options.always_fit_wcs = want_wcs;
+        options.Check();
+        const SolveHints hints = HintsFromDict(hints_dict);
+        CentroidList list;
+        list.u_px = u_px;
+        list.v_px = v_px;
+        list.flux = flux;
+        list.width = width;
+        list.height = height;
+        const DetectionResult stars = DetectionFromCentroids(list, "centroids");
+        SolveFileResult file;
+        {
+          py::gil_scoped_release release;
+          file = SolveStarList(stars, "<centroids>", hints, catalog, options);
+        }
+        CheckSignals();
+        return FileResultDict(file);
+      },
+      py::arg("u_px"), py::arg("v_px"), py::arg("flux"), py::arg("width"), py::arg("height"),
+      py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("catalog"), py::arg("wcs"),
+      "Solves a star list given as centroids (detect/centroid_list.h, solve/solve_file.h "
+      "SolveStarList); returns {document, wcs_cards, stars, field}.");
 
   m.def(
       "register",

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/dropin/star_table.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/cli/solve_option_flags.h"
 #include "skyreg/cli/validators.h"
@@ -37,6 +38,7 @@ struct SolveArgs {
   std::string write_fits;
   std::string overlay_out;
   std::string maps_out;
+  std::string image_size;  // W,H of a star list without IMAGEW/IMAGEH
   bool blind = false;
   bool quiet = false;
 };
@@ -109,7 +111,28 @@ int RunSolve(const SolveArgs& a) {
   options.maps_path = a.maps_out;
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
-  const SolveFileResult file = SolveFile(a.image, hints, catalog, options);
+  SolveFileResult file;
+  if (IsStarTable(a.image)) {
+    // An .xyls / .axy star list (astrometry.net's, SEP's or image2xy's centroids): no pixels,
+    // no header hints; the size from the table or --image-size.
+    StarTableOptions table_options;
+    if (!a.image_size.empty()) {
+      const std::vector<std::string> parts = Split(a.image_size, ',');
+      SKYREG_REQUIRE(parts.size() == 2, "--image-size: expected W,H in pixels, got \"" << a.image_size << "\"");
+      const long long w = ParseInt(Trim(parts[0]), "--image-size width");
+      const long long h = ParseInt(Trim(parts[1]), "--image-size height");
+      SKYREG_REQUIRE(w >= 1 && h >= 1 && w <= 1000000 && h <= 1000000,
+                     "--image-size: expected 1..1000000 pixels each way, got \"" << a.image_size << "\"");
+      table_options.width = static_cast<int>(w);
+      table_options.height = static_cast<int>(h);
+    }
+    const StarTable table = ReadStarTable(a.image, table_options);
+    file = SolveStarList(table.detection, a.image, hints, catalog, options);
+  } else {
+    SKYREG_REQUIRE(a.image_size.empty(), "--image-size is for a star list (.xyls / .axy table); "
+                                             << a.image << " is an image, whose size is its own");
+    file = SolveFile(a.image, hints, catalog, options);
+  }
   for (const std::string& w : file.result.warnings) std::cerr << "skyreg solve: warning: " << w << "\n";
   if (a.json_out == "-") std::cout << DumpJson(file.document, 2) << "\n";
   if (!a.quiet && a.json_out != "-") PrintSummary(file);
@@ -125,8 +148,11 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
       "Identify the stars of one image and solve its camera (attitude, focal length, parity).\n"
       "Hints not given here are read from the FITS header (DATE-OBS, SITELAT/SITELONG/SITEELEV,\n"
       "OBJCTAZ/OBJCTALT/OBJCTROL, OBJCTRA/OBJCTDEC, FOCALLEN, XPIXSZ, PRESSURE/AMBTEMP/HUMIDITY).\n"
+      "A star list (.xyls/.axy) is solved from its centroids (no overlay or FITS copy).\n"
       "JSON schema: docs/solve.md. Exit 0 solved, 1 not solved, 2 error.");
-  sub->add_option("image", args->image, "Image file (FITS, TIFF, PNG, JPEG, raw)")
+  sub->add_option("image", args->image,
+                  "Image file (FITS, TIFF, PNG, JPEG, raw), or a star list: an astrometry.net .xyls/.axy FITS "
+                  "table of X, Y (1-based) and optional FLUX, brightest first")
       ->required()
       ->check(InputPath("image"));
   // The hints (solve/hints.h; the keys of a manifest line's "hints" and of Python's hints=).
@@ -182,6 +208,9 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write per-pixel sky maps (FITS image extensions AZ, EL: observed, refraction "
                   "included; RA, DEC: ICRS; degrees, NaN outside the usable frame), when solved")
       ->check(OutputPath("--maps"));
+  sub->add_option("--image-size", args->image_size,
+                  "W,H: the image size of a star list whose table has no IMAGEW/IMAGEH (pixels)")
+      ->type_name("W,H");
   sub->add_flag("--blind", args->blind,
                 "Identify without hints (pattern index over the whole sky; = --mode blind): "
                 "parity, roll and focal length unknown; taken automatically when the image has "

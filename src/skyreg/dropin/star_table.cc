@@ -10,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "skyreg/detect/centroid_list.h"
 #include "skyreg/dropin/wcs_sky.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/cfitsio_api.h"
@@ -159,23 +160,23 @@ StarTable ReadStarTable(const std::string& path, const StarTableOptions& options
       return options.sort_ascending ? sort_key[a] < sort_key[b] : sort_key[a] > sort_key[b];
     });
   }
+  // The stored (or sorted) order is the brightness order unless the stored fluxes say otherwise.
+  CentroidList list;
+  list.width = t.width;
+  list.height = t.height;
+  bool use_flux = has_flux && !has_sort;
   for (size_t rank = 0; rank < order.size(); ++rank) {
     const size_t i = order[rank];
     SKYREG_REQUIRE(std::isfinite(x[i]) && std::isfinite(y[i]), path << ": row " << i + 1 << " has a non-finite X or Y");
-    DetectedStar d;
-    d.u_px = x[i] - 1;
-    d.v_px = y[i] - 1;
-    d.position_sigma_px = 0.1;
-    // The stored (or sorted) order is the brightness order the solver uses.
-    d.flux_adu = has_flux && std::isfinite(flux[i]) && !has_sort ? flux[i] : static_cast<double>(order.size() - rank);
-    d.snr = 100;
-    d.detection_sigma = 100;
-    t.detection.stars.push_back(d);
+    list.u_px.push_back(x[i] - 1);  // FITS's 1-based pixels
+    list.v_px.push_back(y[i] - 1);
+    if (use_flux) {
+      use_flux = std::isfinite(flux[i]);
+      list.flux.push_back(flux[i]);
+    }
   }
-  std::stable_sort(t.detection.stars.begin(), t.detection.stars.end(),
-                   [](const DetectedStar& a, const DetectedStar& b) { return a.flux_adu > b.flux_adu; });
-  t.detection.summary.width = t.width;
-  t.detection.summary.height = t.height;
+  if (!use_flux) list.flux.clear();  // a non-finite flux: the stored order stands
+  t.detection = DetectionFromCentroids(list, path);
   return t;
 }
 

@@ -5,7 +5,8 @@
 //   case-insensitively; FITS's 1-based pixels, so skyreg's u = X - 1, v = Y - 1) and optional
 //   FLUX; the image size from the table's or the primary header's IMAGEW/IMAGEH unless given.
 //   Order: as stored, or by `sort_column` (descending, brightest first; ascending on request,
-//   for magnitudes). Each star gets a nominal 0.1 px centroid sigma (weights only).
+//   for magnitudes). The stars become a detection through detect/centroid_list.h (a nominal
+//   0.1 px centroid sigma, weights only).
 // Write: astrometry.net's .corr (one row per identified star: field_x, field_y, field_ra,
 //   field_dec, index_x, index_y, index_ra, index_dec, index_id, field_id, match_weight; pixels
 //   1-based, degrees) and .rdls (RA, DEC of the catalogue stars inside the solved field, down to

@@ -45,8 +45,10 @@ WcsSolution FitSolutionWcs(const SolveResult& result, const WcsFitOptions& optio
 
 namespace {
 
-// Everything after the image is in memory: solve, WCS, document, outputs.
-void SolveAndWrite(const Image& image,
+// Everything after the image (or the star list) is in memory: solve, WCS, document, outputs.
+// Exactly one of `image` and `stars` is given.
+void SolveAndWrite(const Image* image,
+                   const DetectionResult* stars,
                    const std::string& name,
                    const std::filesystem::path* fits_source,
                    const Catalog& catalog,
@@ -54,7 +56,10 @@ void SolveAndWrite(const Image& image,
                    CandidateSource* source,
                    SolveFileResult* out) {
   Stopwatch stage;
-  out->result = SolveImage(image, out->hints, catalog, options.solve, source);
+  out->result = image != nullptr
+                    ? SolveImage(*image, out->hints, catalog, options.solve, source)
+                    : SolveDetections(*stars, stars->summary.width, stars->summary.height, out->hints, catalog,
+                                      options.solve, source);
   out->timings.solve_ms = stage.ElapsedMs();
   out->document = SolveResultToJson(out->result, name);
   const bool want_wcs = !options.wcs_path.empty() || !options.fits_out_path.empty() ||
@@ -75,8 +80,8 @@ void SolveAndWrite(const Image& image,
                                                << name);
     AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
   }
-  if (!options.overlay_path.empty()) {
-    WriteSolveOverlay(options.overlay_path, image, out->result, &catalog);
+  if (!options.overlay_path.empty() && image != nullptr) {
+    WriteSolveOverlay(options.overlay_path, *image, out->result, &catalog);
   }
   if (out->result.solved && !options.maps_path.empty()) {
     Stopwatch maps_watch;
@@ -138,7 +143,7 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   stage.Restart();
   const Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
-  SolveAndWrite(image, out.image_path, fits ? &image_path : nullptr, catalog, options, source.get(), &out);
+  SolveAndWrite(&image, nullptr, out.image_path, fits ? &image_path : nullptr, catalog, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
@@ -158,7 +163,30 @@ SolveFileResult SolveLoadedImage(const Image& image,
   Stopwatch stage;
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
   out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(image, name, nullptr, catalog, options, source.get(), &out);
+  SolveAndWrite(&image, nullptr, name, nullptr, catalog, options, source.get(), &out);
+  FinishDocument(options, total.ElapsedMs(), &out);
+  return out;
+}
+
+SolveFileResult SolveStarList(const DetectionResult& stars,
+                              const std::string& name,
+                              const SolveHints& hints,
+                              const Catalog& catalog,
+                              const SolveFileOptions& options) {
+  Stopwatch total;
+  options.Check();
+  SKYREG_REQUIRE(options.fits_out_path.empty(), "a FITS copy with the WCS needs a FITS image, not a star list ("
+                                                    << name << ")");
+  SKYREG_REQUIRE(options.overlay_path.empty(), "an overlay needs an image to draw on, not a star list (" << name << ")");
+  SKYREG_REQUIRE(stars.summary.width > 0 && stars.summary.height > 0,
+                 name << ": a star list needs the image's size");
+  SolveFileResult out;
+  out.image_path = name;
+  out.hints = hints;
+  Stopwatch stage;
+  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
+  out.timings.index_ms = stage.ElapsedMs();
+  SolveAndWrite(nullptr, &stars, name, nullptr, catalog, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }

@@ -79,6 +79,16 @@ SolveFileResult SolveLoadedImage(const Image& image,
                                  const Catalog& catalog,
                                  const SolveFileOptions& options = {});
 
+// The same flow for a star list instead of an image (centroids: detect/centroid_list.h, an
+// .xyls table: dropin/star_table.h; tetra3's and cedar-solve's input): `stars` brightest first,
+// with the image's size in its summary; `name` labels the JSON. No header hints; an overlay and
+// a FITS copy are refused (there are no pixels); the JSON, the WCS and the maps are written.
+SolveFileResult SolveStarList(const DetectionResult& stars,
+                              const std::string& name,
+                              const SolveHints& hints,
+                              const Catalog& catalog,
+                              const SolveFileOptions& options = {});
+
 // The TAN-SIP WCS of a solved result, in whichever world it was solved (horizontal: through
 // the full sky model of the hints' site and time; ICRS: straight from cam_from_icrs).
 WcsSolution FitSolutionWcs(const SolveResult& result, const WcsFitOptions& options = {});
