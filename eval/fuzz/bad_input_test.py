@@ -19,6 +19,7 @@ import json
 import os
 import resource
 import shutil
+import signal
 import struct
 import subprocess
 import sys
@@ -42,14 +43,16 @@ SOLVE_SITE = "10,47,800"
 
 
 def row(name, args, code, words=(), absent=(), check=None, fixture=None, solvable=False,
-        xfail=None, limit_as_mb=None):
+        xfail=None, limit_as_mb=None, limit_file_kb=None):
     """xfail: the reason a row is expected to fail today (someone else's fix pending); such a
     row passes when it fails, and says XPASS (remove the mark) when it passes.
     limit_as_mb: run under that address-space limit (`ulimit -v`; not under ASan, whose shadow
-    memory needs terabytes of address space)."""
+    memory needs terabytes of address space).
+    limit_file_kb: no file may grow beyond that (`ulimit -f`, SIGXFSZ ignored, so a write past
+    it fails with EFBIG): a full device, for an unprivileged test on a normal file system."""
     ROWS.append(dict(name=name, args=args, code=code, words=list(words), absent=list(absent),
                      check=check, fixture=fixture, solvable=solvable, xfail=xfail,
-                     limit_as_mb=limit_as_mb))
+                     limit_as_mb=limit_as_mb, limit_file_kb=limit_file_kb))
 
 
 # ---------------------------------------------------------------------------------------------
@@ -418,8 +421,9 @@ row("batch_manifest_nested_100000_deep", ["batch", "m.txt", "--out", "o"], 2,
 # thread that cannot start runs its work on the caller.
 row("detect_threads_5000_ulimit", ["detect", "img.fits", "--threads", "5000", "--json", "-"],
     (0, 1), ['"stars"'], fixture=fits_with(), limit_as_mb=1024)
+# (Without --site, which batch does not take: with it the row stopped at the command line.)
 row("batch_jobs_100000_ulimit", ["batch", "img.fits", "--jobs", "100000", "--threads", "5000",
-                                 "--out", "o", "--site", SOLVE_SITE], (0, 1, 2), [],
+                                 "--out", "o"], (0, 1), [],
     ["terminate"], fixture=fits_with(), limit_as_mb=1024)
 
 # Rig intrinsics far outside a real camera's: refused when the rig is read, before Ceres.
@@ -599,6 +603,50 @@ def latin1_frame(d):
     write_fits(os.path.join(d, os.fsdecode(b"caf\xe9.fits")), noise_frame())
 
 
+# `solve --maps` (sky_maps.h, WriteFitsPlanes) and the other outputs on hostile paths: refused at
+# the command line, before the solve (so a --json beside it is never written), or, for a device
+# that fills up, a clear failure with nothing left under a final name (util/output_file.h).
+MAPS = SOLVED + ["--json", "s.json", "--maps"]
+row("maps_is_directory", MAPS + ["mdir"], 2, ["--maps", "mdir", "is a directory"],
+    check=all_of(is_dir("mdir"), not_made("s.json")), fixture=make_dir("mdir"), solvable=True)
+row("maps_parent_is_a_file", MAPS + ["afile/m.fits"], 2, ["--maps", "afile is not a directory"],
+    check=all_of(exists("afile"), not_made("s.json")), fixture=text_file("afile", "x"),
+    solvable=True)
+row("maps_onto_input", MAPS + ["frame.fits"], 2, ["--maps", "same file as the image"],
+    check=all_of(fits_is_intact("frame.fits"), not_made("s.json")), solvable=True)
+row("maps_link_to_input", MAPS + ["l.fits"], 2, ["--maps", "l.fits", "same file as the image"],
+    check=all_of(fits_is_intact("frame.fits"), not_made("s.json")),
+    fixture=symlink("frame.fits", "l.fits"), solvable=True)
+row("maps_hard_link_to_input", ["solve", "img.fits", "--quiet", "--json", "s.json", "--maps",
+                                "h.fits"] + HINTED, 2, ["--maps", "h.fits", "same file as the image"],
+    check=all_of(fits_is_intact("img.fits"), not_made("s.json")),
+    fixture=several(fits_with(), lambda d: os.link(os.path.join(d, "img.fits"), os.path.join(d, "h.fits"))))
+row("maps_onto_json", MAPS + ["s.json"], 2, ["--maps", "same file as --json", "two outputs"],
+    check=not_made("s.json"), solvable=True)
+row("maps_under_dev_full", MAPS + ["/dev/full/m.fits"], 2, ["--maps", "/dev/full is not a directory"],
+    check=not_made("s.json"), solvable=True)
+row("maps_in_proc", MAPS + ["/proc/skyreg-maps.fits"], 2, ["--maps", "cannot create a file in /proc"],
+    check=not_made("s.json"), solvable=True)
+row("maps_in_sys", MAPS + ["/sys/skyreg-maps.fits"], 2, ["--maps", "cannot create a file in /sys"],
+    check=not_made("s.json"), solvable=True)
+if os.geteuid() != 0:  # root writes into a mode-0555 directory (the /proc and /sys rows stop it)
+    def read_only_dir(d):
+        os.makedirs(os.path.join(d, "ro"))
+        os.chmod(os.path.join(d, "ro"), 0o555)
+    row("maps_read_only_dir", MAPS + ["ro/m.fits"], 2, ["--maps", "cannot create a file in ro"],
+        check=not_made("s.json"), fixture=read_only_dir, solvable=True)
+# A device that is full: /dev/full is a stream (written when the maps are done), and a regular
+# file on a full file system is made by `ulimit -f` (the maps are 17 MB, the limit 1 MB).
+row("maps_dev_full", MAPS + ["/dev/full"], 2, ["/dev/full", "No space left on device"],
+    check=not_made("s.json"), solvable=True)
+row("maps_file_system_full", MAPS + ["m.fits"], 2, ["m.fits", "cannot write the pixels of AZ",
+                                                     "File too large"],
+    check=all_of(not_made("m.fits"), not_made("s.json"), only()), solvable=True,
+    limit_file_kb=1024)
+for opt in ("--json", "--wcs", "--write-fits", "--overlay"):
+    row("solve_%s_file_system_full" % opt[2:].replace("-", "_"), SOLVED + [opt, "o.out"], 2,
+        ["o.out"], check=all_of(not_made("o.out"), only()), solvable=True, limit_file_kb=4)
+
 def batch_line_has_hex(d):
     with open(os.path.join(d, "o", "results.jsonl"), "rb") as f:
         lines = f.read().splitlines()
@@ -656,6 +704,9 @@ def run_row(skyreg, r, cache):
         def set_limit():
             if limit:
                 resource.setrlimit(resource.RLIMIT_AS, (limit << 20, limit << 20))
+            if r["limit_file_kb"]:
+                signal.signal(signal.SIGXFSZ, signal.SIG_IGN)
+                resource.setrlimit(resource.RLIMIT_FSIZE, (r["limit_file_kb"] << 10,) * 2)
         try:
             result = subprocess.run([skyreg] + r["args"], cwd=d, capture_output=True, text=True,
                                     timeout=120, env=env, preexec_fn=set_limit)

@@ -829,6 +829,16 @@ void WriteFits(const std::filesystem::path& path,
   output.Commit();
 }
 
+namespace {
+
+// " (No space left on device)" when the last system call failed, else "": cfitsio reports a
+// failed write only as "error writing to FITS file", without the system's reason.
+std::string SystemReason() {
+  return errno == 0 ? std::string() : std::string(" (") + std::strerror(errno) + ")";
+}
+
+}  // namespace
+
 void WriteFitsPlanes(const std::filesystem::path& path,
                      const std::vector<FitsCard>& primary_cards,
                      const std::vector<FitsPlane>& planes,
@@ -862,6 +872,7 @@ void WriteFitsPlanes(const std::filesystem::path& path,
       // plane's copy would be 34 MB for a 2048 x 2048 map).
       std::vector<double> row64(type == FitsPlaneType::kFloat64 ? plane.width : 0);
       std::vector<float> row32(type == FitsPlaneType::kFloat64 ? 0 : plane.width);
+      errno = 0;  // cfitsio's message does not say why a write failed; errno does (ENOSPC, EFBIG)
       for (int y = 0; y < plane.height && status == 0; ++y) {
         long first[2] = {1, y + 1};
         const double* source = plane.values.data() + static_cast<size_t>(y) * plane.width;
@@ -873,9 +884,14 @@ void WriteFitsPlanes(const std::filesystem::path& path,
           Cfitsio().fits_write_pix(file.get(), TFLOAT, first, plane.width, row32.data(), &status);
         }
       }
-      if (status) ThrowFits(path, "cannot write the pixels of " + plane.name, status);
+      if (status) ThrowFits(path, "cannot write the pixels of " + plane.name + SystemReason(), status);
     }
-    file.Close();
+    errno = 0;
+    try {
+      file.Close();  // cfitsio writes its last buffered rows here
+    } catch (const InputError& e) {
+      throw InputError(e.what() + SystemReason());
+    }
   }
   output.Commit();
 }

@@ -147,6 +147,10 @@ void RegisterInputFile(const fs::path& path, const std::string& what) {
 void RegisterOutputFile(const fs::path& path, const std::string& what) {
   const fs::path target = CheckOutputPath(path, what);  // refuses a registered input
   if (IsStreamOutput(path) || IsStreamOutput(target)) return;
+  // The directory must take a new file now, before the command's work, not only when the
+  // result is written (a read-only directory or file system, /proc, /sys, no inodes left): the
+  // temporary file the OutputFile will make, created and removed at once.
+  { OutputFile probe(path, what); }
   std::error_code ec;
   RegisteredFile file{what, path.string(), fs::weakly_canonical(fs::absolute(target, ec), ec).string(),
                       IdOf(target)};

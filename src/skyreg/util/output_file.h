@@ -27,6 +27,10 @@
 //    same resolved path when it does not exist yet) is refused with an InputError naming both,
 //    whichever of the two is registered second, so a command refuses it before any work.
 //    CheckOutputPath (and so every OutputFile) refuses a registered input as well.
+//    RegisterOutputFile also makes (and removes at once) the temporary file the write will
+//    need, so a directory that takes no new file (read-only, /proc, /sys) is refused before
+//    any work too. A full device is found only when the bytes are written: the write fails,
+//    the target is left as it was, and the message names the file and the system's reason.
 #pragma once
 
 #include <filesystem>
