@@ -281,6 +281,7 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     options.use_header_hints = false;
     options.wcs.reference_at_centre = args.crpix_center;
     if (!table) options.overlay_path = args.overlay;
+    options.overlay.max_side_px = args.overlay_max_side_px;
     if (args.objs) options.solve.max_observed_stars = *args.objs;
     const auto fov = FovRange(args, width, height);
     auto solve = [&]() {

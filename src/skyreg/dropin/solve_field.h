@@ -53,6 +53,7 @@ struct SolveFieldArgs {
   // Not a solve-field option: a library caller (skyreg serve) may ask for skyreg's picture of
   // the solve (solve/solve_overlay.h) of an image input, written whether solved or not.
   std::string overlay;
+  int overlay_max_side_px = 0;  // 0: full size; else shrunk to at most this (SolveOverlayOptions)
   std::string x_column = "X", y_column = "Y", sort_column;
   bool sort_ascending = false, overwrite = false, version = false, help = false;
   bool crpix_center = false;  // --crpix-center: the WCS's CRPIX at the image centre

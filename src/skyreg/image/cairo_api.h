@@ -24,6 +24,7 @@ namespace skyreg::image_internal {
   X(cairo_line_to)                  \
   X(cairo_move_to)                  \
   X(cairo_new_path)                 \
+  X(cairo_scale)                    \
   X(cairo_select_font_face)         \
   X(cairo_set_font_size)            \
   X(cairo_set_line_width)           \

@@ -9,6 +9,7 @@
 
 #include "skyreg/image/cairo_api.h"
 #include "skyreg/image/image_io.h"
+#include "skyreg/util/error.h"
 #include "skyreg/util/output_file.h"
 
 namespace skyreg {
@@ -35,8 +36,41 @@ float Quantile(std::vector<float>& values, double q) {
 
 }  // namespace
 
-Raster8 AsinhPreview(const Image& image, const PreviewOptions& options) {
-  if (image.empty()) return {};
+namespace {
+
+// The mean of the finite pixels of each bin x bin block (NaN where none is).
+Image BinnedMean(const Image& image, int bin) {
+  Image out(image.width / bin, image.height / bin);
+  std::vector<double> sum(out.width), count(out.width);
+  for (int v = 0; v < out.height; ++v) {
+    std::fill(sum.begin(), sum.end(), 0.0);
+    std::fill(count.begin(), count.end(), 0.0);
+    for (int dv = 0; dv < bin; ++dv) {
+      const float* row = &image.pixels[size_t(v * bin + dv) * image.width];
+      for (int u = 0; u < out.width; ++u) {
+        for (int du = 0; du < bin; ++du) {
+          const float x = row[u * bin + du];
+          if (std::isfinite(x)) {
+            sum[u] += x;
+            count[u] += 1;
+          }
+        }
+      }
+    }
+    for (int u = 0; u < out.width; ++u) {
+      out.at(u, v) = count[u] > 0 ? static_cast<float>(sum[u] / count[u]) : std::numeric_limits<float>::quiet_NaN();
+    }
+  }
+  return out;
+}
+
+}  // namespace
+
+Raster8 AsinhPreview(const Image& full, const PreviewOptions& options) {
+  SKYREG_REQUIRE(options.bin >= 1 && options.bin <= 4096, "preview: bin must be 1..4096, got " << options.bin);
+  if (full.empty() || full.width / options.bin < 1 || full.height / options.bin < 1) return {};
+  const Image binned = options.bin > 1 ? BinnedMean(full, options.bin) : Image();
+  const Image& image = options.bin > 1 ? binned : full;
   Raster8 out(image.width, image.height, 1);
   std::vector<float> values = Sample(image);
   if (values.empty()) return out;
@@ -77,7 +111,8 @@ struct Overlay::Impl {
   int height = 0;
 };
 
-Overlay::Overlay(const Raster8& background) : impl_(std::make_unique<Impl>()) {
+Overlay::Overlay(const Raster8& background, int bin) : impl_(std::make_unique<Impl>()) {
+  SKYREG_REQUIRE(bin >= 1 && bin <= 4096, "overlay: bin must be 1..4096, got " << bin);
   SKYREG_REQUIRE(background.width > 0 && background.height > 0 &&
                      (background.channels == 1 || background.channels == 3),
                  "overlay background must be a non-empty grey or RGB raster");
@@ -102,7 +137,9 @@ Overlay::Overlay(const Raster8& background) : impl_(std::make_unique<Impl>()) {
   }
   Cairo().cairo_surface_mark_dirty(impl_->surface);
   impl_->cr = Cairo().cairo_create(impl_->surface);
-  // Pixel centres at integer coordinates (conventions.md): cairo's pixel (0,0) spans [0, 1].
+  // Pixel centres at integer coordinates (conventions.md): cairo's pixel (0,0) spans [0, 1];
+  // an image pixel u spans [u, u + 1] / bin of the shrunk picture, so u goes to (u + 0.5) / bin.
+  if (bin > 1) Cairo().cairo_scale(impl_->cr, 1.0 / bin, 1.0 / bin);
   Cairo().cairo_translate(impl_->cr, 0.5, 0.5);
 }
 

@@ -25,9 +25,13 @@ struct PreviewOptions {
   double soft_sigma = 4.0;
   // White point: this quantile of the pixel values (bright star cores saturate above it).
   double white_quantile = 0.9995;
+  // Shrink by this factor first (the mean of each bin x bin block of finite pixels; the last
+  // partial row and column of blocks dropped): a display-size picture of a large frame.
+  int bin = 1;
 };
 
-// 8-bit grey preview (channels = 1). An empty image gives an empty raster.
+// 8-bit grey preview (channels = 1), width / bin x height / bin. An empty image gives an empty
+// raster; a bin outside 1..4096 is an InputError.
 Raster8 AsinhPreview(const Image& image, const PreviewOptions& options = {});
 
 // An RGB colour, each channel in [0, 1].
@@ -45,7 +49,10 @@ inline constexpr OverlayColor kOverlayMagenta{1.0, 0.3, 1.0};
 // A drawing surface initialised from a grey or RGB preview.
 class Overlay {
  public:
-  explicit Overlay(const Raster8& background);
+  // Coordinates are pixels of an image `background` shows shrunk `bin` times (AsinhPreview's
+  // bin; 1: the image's own size), so that the same drawing serves a full-size picture and a
+  // display-size one; sizes (radii, line widths, text) shrink with it.
+  explicit Overlay(const Raster8& background, int bin = 1);
   ~Overlay();
   Overlay(const Overlay&) = delete;
   Overlay& operator=(const Overlay&) = delete;

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "skyreg/image/image_io.h"
+#include "skyreg/util/error.h"
 
 namespace skyreg {
 namespace {
@@ -91,6 +92,37 @@ TEST(Overlay, DrawsAndWritesPng) {
   EXPECT_GT(back.at(25, 15), 50.0f);
   EXPECT_EQ(back.at(20, 15), 0.0f);
   std::filesystem::remove(path);
+}
+
+// A display-size picture: the preview is the block mean shrunk `bin` times, and an overlay drawn
+// in the image's own pixels lands where those pixels are in it ((u + 0.5) / bin - 0.5).
+TEST(Overlay, BinnedPictureKeepsTheImagesCoordinates) {
+  Image image(400, 302, 100.0f);  // 302: the last partial row of 4 x 4 blocks is dropped
+  for (int v = 0; v < 4; ++v)
+    for (int u = 0; u < 4; ++u) image.at(40 + u, 80 + v) = 100.0f + 16 * (u + 4 * v);  // block (10, 20)
+  PreviewOptions o;
+  o.bin = 4;
+  const Raster8 preview = AsinhPreview(image, o);
+  ASSERT_EQ(preview.width, 100);
+  ASSERT_EQ(preview.height, 75);
+  // Only the block (10, 20) holds the bright pixels (mean 220 over a sky of 100).
+  EXPECT_GT(preview.data[20 * 100 + 10], preview.data[20 * 100 + 11] + 50);
+  EXPECT_EQ(preview.data[20 * 100 + 11], preview.data[21 * 100 + 10]);
+  Raster8 black(100, 75, 1);
+  Overlay overlay(black, 4);
+  overlay.Circle(200, 150, 20, kOverlayGreen, 4);  // image pixels: (50.125 - 0.5, 37.625 - 0.5), r 5
+  const std::filesystem::path path =
+      std::filesystem::temp_directory_path() / ("skyreg_overlay_bin_" + std::to_string(getpid()) + ".png");
+  overlay.WritePng(path);
+  const Image back = ReadImage(path);
+  std::filesystem::remove(path);
+  ASSERT_EQ(back.width, 100);
+  EXPECT_GT(back.at(55, 37), 50.0f);  // on the circle: 49.6 + 5
+  EXPECT_GT(back.at(44, 37), 50.0f);  // 49.6 - 5
+  EXPECT_GT(back.at(50, 32), 50.0f);  // 37.1 - 5
+  EXPECT_LT(back.at(50, 37), 5.0f);   // the centre stays black
+  EXPECT_LT(back.at(60, 37), 5.0f);   // beyond it too
+  EXPECT_THROW(AsinhPreview(image, PreviewOptions{1.0, 4.0, 0.9995, 0}), InputError);
 }
 
 }  // namespace

@@ -190,6 +190,9 @@ SolveFieldArgs ArgsForJob(const JobStore& store, const JobRecord& job) {
   a.rdls = store.OutputPath(job.id, "rdls.fits").string();
   a.solved = "none";
   a.overlay = store.OutputPath(job.id, "annotated.png").string();
+  // At display size, as nova's annotated_display: a full-size picture of a 12 Mpx frame cost
+  // more than the solve (tools/latency_bench.py).
+  a.overlay_max_side_px = 1024;
   a.overwrite = true;
   const json& s = job.settings;
   if (s.contains("scale_units") && s["scale_units"].is_string()) a.scale_units = s["scale_units"].get<std::string>();

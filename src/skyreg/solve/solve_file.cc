@@ -17,6 +17,7 @@ void SolveFileOptions::Check() const {
   solve.Check();
   SKYREG_REQUIRE(hdu >= 0, "HDU must be >= 0 (1-based; 0 = the first image HDU), got " << hdu);
   wcs.Check();
+  overlay.Check();
 }
 
 nlohmann::json WcsSummaryToJson(const WcsSolution& wcs) {
@@ -81,7 +82,7 @@ void SolveAndWrite(const Image* image,
     AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
   }
   if (!options.overlay_path.empty() && image != nullptr) {
-    WriteSolveOverlay(options.overlay_path, *image, out->result, &catalog);
+    WriteSolveOverlay(options.overlay_path, *image, out->result, &catalog, options.overlay);
   }
   if (out->result.solved && !options.maps_path.empty()) {
     Stopwatch maps_watch;

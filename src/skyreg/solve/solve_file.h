@@ -24,6 +24,7 @@
 #include "skyreg/image/image.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/solve_overlay.h"
 
 namespace skyreg {
 
@@ -38,6 +39,7 @@ struct SolveFileOptions {
   std::filesystem::path wcs_path;       // FITS TAN-SIP header file (.wcs), when solved
   std::filesystem::path fits_out_path;  // copy of a FITS input with the WCS, when solved
   std::filesystem::path overlay_path;   // PNG picture of the solve
+  SolveOverlayOptions overlay;          // its options (size, labels)
   std::filesystem::path maps_path;      // per-pixel AZ/EL/RA/DEC planes (sky_maps.h), when solved
   // Fit the WCS even when no WCS output is asked (its figures go into the JSON).
   bool always_fit_wcs = false;

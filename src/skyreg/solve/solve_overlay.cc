@@ -7,6 +7,7 @@
 
 #include "skyreg/sky/observed.h"
 #include "skyreg/solve/sky_maps.h"
+#include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
 #include "skyreg/image/preview.h"
@@ -98,12 +99,23 @@ void DrawNamedStars(Overlay* overlay, const SolveResult& result, const Catalog& 
 
 }  // namespace
 
+void SolveOverlayOptions::Check() const {
+  SKYREG_REQUIRE(max_side_px == 0 || (max_side_px >= 16 && max_side_px <= 1000000),
+                 "overlay: max_side_px must be 0 (full size) or 16..1000000, got " << max_side_px);
+}
+
 void WriteSolveOverlay(const std::filesystem::path& path,
                        const Image& image,
                        const SolveResult& result,
                        const Catalog* catalog,
                        const SolveOverlayOptions& options) {
-  Overlay overlay(AsinhPreview(image));
+  options.Check();
+  const int longer = std::max(image.width, image.height);
+  PreviewOptions preview;
+  if (options.max_side_px > 0 && longer > options.max_side_px) {
+    preview.bin = (longer + options.max_side_px - 1) / options.max_side_px;
+  }
+  Overlay overlay(AsinhPreview(image, preview), preview.bin);
   // Sizes scale with the image so the marks stay visible on large frames viewed shrunk.
   const double scale = std::max(1.0, std::max(image.width, image.height) / 1200.0);
   const double radius = 8.0 * scale;

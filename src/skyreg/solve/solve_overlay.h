@@ -22,6 +22,10 @@ struct SolveOverlayOptions {
   // With a catalogue: the named catalogue stars brighter than this, marked where the solution
   // puts them (detected or not) and named.
   double named_star_mag_max = 2.5;
+  // 0: the picture at the image's size; else shrunk by a whole factor (block means) so that its
+  // larger side is at most this many pixels (a display picture: nova's annotated_display).
+  int max_side_px = 0;
+  void Check() const;  // throws InputError naming the field
 };
 
 // Writes an asinh preview of `image` with: identified stars circled (green) and labelled,
