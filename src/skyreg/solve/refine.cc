@@ -83,6 +83,29 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
   return out;
 }
 
+// The catalogue predicted through the solution's camera as the fit sees it: PredictStarMap
+// places a star through the intrinsics and the attitude alone, while a sky-frame solve's fit
+// (camera_fit.h) puts it through its plane correction too (plane_correction.h: the stretch and
+// curvature of refraction and aberration), and its residuals, whose rms sets the re-match gate,
+// are measured there. Without it, the maps that the growth and the rounds re-match against were
+// off by the correction, which grows with the distance from the axis: on the real indi-allsky
+// frame (linear part 0.999 / 0.003, 0.3 % of the radius) about the 1.5 px gate near 450 px;
+// the fit held the centre only (194 of 1338 detections) and put the stars beyond 6-27 px from
+// their detections. dir_in_cam stays the catalogue's (the fit's problem takes it and applies the
+// correction itself); in_image is the uncorrected position's (the correction moves a star by a
+// few pixels at most).
+PredictedMap PredictThroughSolution(const Catalog& catalog,
+                                    const SkyFrame& world,
+                                    const SolveResult& solution,
+                                    const PredictedMapOptions& options) {
+  PredictedMap map = PredictStarMap(catalog, world, solution.intrinsics, solution.cam_from_world, options);
+  if (solution.plane_correction.IsIdentity()) return map;
+  for (PredictedStar& p : map.stars) {
+    p.uv_px = solution.intrinsics.ImgFromCam(solution.plane_correction.ApplyToRay(p.dir_in_cam));
+  }
+  return map;
+}
+
 CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
                                           const PredictedMap& map,
                                           const std::vector<CatalogMatch>& matches,
@@ -291,7 +314,7 @@ void GrowFromCentre(const ObservedField& field,
   if (!std::isfinite(map_options.mag_max)) {
     int usable = 0;
     for (char u : field.usable) usable += u;
-    const PredictedMap first = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, map_options);
+    const PredictedMap first = PredictThroughSolution(catalog, world, *result, map_options);
     map_options.mag_max = ReferenceMagLimit(first, usable, 2.0 * options.reference_density_factor);
   }
   CameraFitOptions fit_options;
@@ -301,7 +324,7 @@ void GrowFromCentre(const ObservedField& field,
   fit_options.choose_distortion = false;
   while (radius < frame_radius) {
     radius = std::min(frame_radius, radius * kGrowth);
-    PredictedMap map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, map_options);
+    PredictedMap map = PredictThroughSolution(catalog, world, *result, map_options);
     std::vector<PredictedStar> inside;
     for (const PredictedStar& p : map.stars) {
       if ((p.uv_px - centre).norm() <= radius) inside.push_back(p);
@@ -444,7 +467,7 @@ void RefineSolution(const ObservedField& field,
     GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, result);
   }
   for (int round = 0; round < rounds; ++round) {
-    fine_map = PredictStarMap(catalog, world, result->intrinsics, result->cam_from_world, fine_options);
+    fine_map = PredictThroughSolution(catalog, world, *result, fine_options);
     if (!std::isfinite(options.reference_mag_max)) {
       // The limit from the first refined map, kept for the later rounds. Twice the
       // verification's factor: the re-match's 1.5-3 px gate is hardly diluted, and at 1x it
