@@ -317,8 +317,12 @@ def main():
         after_kb = peak_rss_kb(server)
         check(r.status_code == 413 and "limit" in r.json()["errormessage"],
               "64 MB chunked over --max-upload-mb 0.5: HTTP %d %s" % (r.status_code, r.text[:100]))
-        check(after_kb - before_kb < 16 * 1024, "the server's peak RSS grew by %d kB for the 64 MB upload (< 16 MB)"
-              % (after_kb - before_kb))
+        if "libasan" in subprocess.run(["ldd", SKYREG], capture_output=True, text=True).stdout:
+            # ASan's quarantine keeps freed blocks (up to 256 MB), so RSS is not the upload's.
+            print("note: sanitizer build, peak RSS grew by %d kB (not checked)" % (after_kb - before_kb))
+        else:
+            check(after_kb - before_kb < 16 * 1024, "the server's peak RSS grew by %d kB for the 64 MB upload "
+                  "(< 16 MB)" % (after_kb - before_kb))
         check(os.listdir(os.path.join(DATA, "incoming")) == [], "nothing left in DATA/incoming")
         names = sorted(set(f for _, _, fs_ in os.walk(DATA) for f in fs_))
         allowed = {"job.json", "upload", "wcs.fits", "new.fits", "corr.fits", "rdls.fits", "annotated.png", "sessions.json"}
