@@ -149,6 +149,26 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   return out;
 }
 
+namespace {
+
+// The flow of an input already in memory (an image or a star list; exactly one is given): no
+// header hints, the source, then SolveAndWrite and the document. The options are checked.
+SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, const std::string& name,
+                              const SolveHints& hints, const Catalog& catalog, const SolveFileOptions& options,
+                              const Stopwatch& total) {
+  SolveFileResult out;
+  out.image_path = name;
+  out.hints = hints;
+  Stopwatch stage;
+  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
+  out.timings.index_ms = stage.ElapsedMs();
+  SolveAndWrite(image, stars, name, nullptr, catalog, options, source.get(), &out);
+  FinishDocument(options, total.ElapsedMs(), &out);
+  return out;
+}
+
+}  // namespace
+
 SolveFileResult SolveLoadedImage(const Image& image,
                                  const std::string& name,
                                  const SolveHints& hints,
@@ -158,15 +178,7 @@ SolveFileResult SolveLoadedImage(const Image& image,
   options.Check();
   SKYREG_REQUIRE(options.fits_out_path.empty(),
                  "a FITS copy with the WCS needs a FITS file, not an image in memory");
-  SolveFileResult out;
-  out.image_path = name;
-  out.hints = hints;
-  Stopwatch stage;
-  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
-  out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(&image, nullptr, name, nullptr, catalog, options, source.get(), &out);
-  FinishDocument(options, total.ElapsedMs(), &out);
-  return out;
+  return SolveInMemory(&image, nullptr, name, hints, catalog, options, total);
 }
 
 SolveFileResult SolveStarList(const DetectionResult& stars,
@@ -181,15 +193,7 @@ SolveFileResult SolveStarList(const DetectionResult& stars,
   SKYREG_REQUIRE(options.overlay_path.empty(), "an overlay needs an image to draw on, not a star list (" << name << ")");
   SKYREG_REQUIRE(stars.summary.width > 0 && stars.summary.height > 0,
                  name << ": a star list needs the image's size");
-  SolveFileResult out;
-  out.image_path = name;
-  out.hints = hints;
-  Stopwatch stage;
-  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
-  out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(nullptr, &stars, name, nullptr, catalog, options, source.get(), &out);
-  FinishDocument(options, total.ElapsedMs(), &out);
-  return out;
+  return SolveInMemory(nullptr, &stars, name, hints, catalog, options, total);
 }
 
 }  // namespace skyreg
