@@ -4,18 +4,19 @@
 For each case a one-camera rig is simulated with a REAL weather (the simulator renders
 refraction with it), the weather cards (PRESSURE, AMBTEMP, HUMIDITY) are removed from the FITS
 header, and `skyreg solve` runs from the header alone; then the same frame is solved with the
-weather given and with refraction off (`--pressure-hpa 0`, what a solve without weather did
-before the standard atmosphere). Each WCS is read by astropy.wcs (all_world2pix, SIP included)
+weather given, with refraction off (`--pressure-hpa 0`, what a solve without weather did
+before the standard atmosphere) and with no hint at all (`--blind --ignore-header`: the
+sky-frame solve, which fits a zenith direction and a refraction scale itself). Each WCS is read by astropy.wcs (all_world2pix, SIP included)
 and compared with the simulator's truth: every rendered star's true pixel (truth.json u_px,
 v_px, noise-free) against the WCS pixel of its true ICRS place, which is the star's true
 observed az/el turned back into ICRS by ERFA with the true weather (skyreg.sky.radec, the sky
 model the benchmarks' truth grids use).
 
 Usage: PYTHONPATH=build/python /usr/bin/python3 tools/refraction_check.py [--skyreg build/skyreg]
-       [--out DIR] [--cases 135:25,135:60,400:43.6]
+       [--out DIR] [--cases 135:25,135:60,135:89,400:43.6]
 Prints one row per case and solve mode: rms and max |WCS - truth| in pixels over the stars,
 and the refraction scale the solve reports. Exit 1 if a header-only solve is above --max-px
-(0.02 by default, the issue's target).
+(0.02 by default) or a no-hint solve above --max-blind-px (0.03), the issue's targets.
 """
 import argparse
 import json
@@ -83,11 +84,17 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--skyreg", default=os.environ.get("SKYREG_EXE", "build/skyreg"))
     ap.add_argument("--out", default=None)
-    ap.add_argument("--cases", default="135:25,135:60,400:43.6")
+    ap.add_argument("--cases", default="135:25,135:60,135:89,400:43.6")
     ap.add_argument("--max-px", type=float, default=0.02)
+    ap.add_argument("--max-blind-px", type=float, default=0.03)
     a = ap.parse_args()
     out = a.out or tempfile.mkdtemp(prefix="skyreg_refraction_")
+    # The true weather's refraction against the sea-level standard atmosphere's, the scale a
+    # no-hint solve should find (ERFA's A through skyreg.sky is not exposed: the ratio of
+    # eraRefco's A is the refractivity's, about pressure / temperature).
+    true_scale = (WEATHER["pressure_hpa"] / 1013.25) * (288.15 / (273.15 + WEATHER["temperature_c"]))
     worst = 0.0
+    worst_blind = 0.0
     print("%-14s %-10s %9s %9s %6s  %s" % ("case", "weather", "rms px", "max px", "stars", "refraction"))
     for i, case in enumerate(a.cases.split(",")):
         focal, el = (float(x) for x in case.split(":"))
@@ -106,14 +113,16 @@ def main():
             for key in ("PRESSURE", "AMBTEMP", "HUMIDITY"):
                 h[0].header.remove(key, ignore_missing=True)
             h.writeto(bare, overwrite=True)
-        modes = [("header", bare, []), ("given", image, []), ("none", bare, ["--pressure-hpa", "0"])]
+        modes = [("header", bare, []), ("given", image, []), ("none", bare, ["--pressure-hpa", "0"]),
+                 ("no hint", bare, ["--blind", "--ignore-header"])]
         for mode, path, extra in modes:
-            wcs = os.path.join(d, mode + ".wcs")
-            js = os.path.join(d, mode + ".json")
+            wcs = os.path.join(d, mode.replace(" ", "_") + ".wcs")
+            js = os.path.join(d, mode.replace(" ", "_") + ".json")
             rc, text = run([a.skyreg, "solve", path, "--wcs", wcs, "--json", js, "--quiet"] + extra)
             if rc != 0:
                 print("%-14s %-10s not solved: %s" % (case, mode, text.strip()[:200]))
                 worst = math.inf if mode == "header" else worst
+                worst_blind = math.inf if mode == "no hint" else worst_blind
                 continue
             rms, mx, n = wcs_error_px(wcs, truth)
             r = json.load(open(js)).get("refraction", {})
@@ -122,11 +131,17 @@ def main():
                 s = r.get("stars_scale_sigma")
                 note = "scale %.4f +- %.4f (stars %.4f +- %s)" % (r["scale"], r["scale_sigma"], r["stars_scale"],
                                                                "inf" if s is None else "%.4f" % s)
+            elif "model" in r:
+                note = "zenith fitted: axis el %.2f (true %g), scale %.3f +- %.3f (true ~%.3f)" % (
+                    r["axis_elevation_deg"], el, r["scale"], r["scale_sigma"], true_scale)
             print("%-14s %-10s %9.4f %9.4f %6d  %s" % (case, mode, rms, mx, n, note))
             if mode == "header":
                 worst = max(worst, rms)
-    print("worst header-only rms %.4f px (target <= %.3f); files in %s" % (worst, a.max_px, out))
-    return 0 if worst <= a.max_px else 1
+            if mode == "no hint":
+                worst_blind = max(worst_blind, rms)
+    print("worst header-only rms %.4f px (target <= %.3f), no-hint rms %.4f px (target <= %.3f); files in %s"
+          % (worst, a.max_px, worst_blind, a.max_blind_px, out))
+    return 0 if worst <= a.max_px and worst_blind <= a.max_blind_px else 1
 
 
 if __name__ == "__main__":

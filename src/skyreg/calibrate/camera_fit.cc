@@ -1,10 +1,13 @@
 #include "skyreg/calibrate/camera_fit.h"
 
 #include "skyreg/calibrate/calibrate_report.h"
+#include "skyreg/sky/observed.h"
 #include "skyreg/util/error.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
+#include <ceres/ceres.h>
+#include <functional>
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -131,90 +134,246 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
   }
 }
 
-bool UpdatePlaneCorrection(const CalibrationProblem& problem,
-                           const CalibrationResult& c,
-                           PlaneCorrection* correction,
-                           double* change) {
+namespace {
+
+// One joint Gauss-Newton step of the plane correction with the camera (UpdatePlaneCorrection),
+// from the correction `start`, linearised on the raw directions. `refraction`: the step fits
+// the zenith (two angles) and the refraction's scale in place of the linear stretch.
+struct PlaneStep {
+  bool ok = false;
+  PlaneCorrection next;
+  double rss_after = 0;  // the linearised sum of squared residuals after the step (priors in)
+  double change = 0;     // largest move of a star, plane units (radians)
+};
+
+PlaneStep JointPlaneStep(const CalibrationProblem& problem,
+                         const std::vector<Eigen::Vector3d>& raw_dirs,
+                         const CalibrationResult& c,
+                         const PlaneCorrection& start,
+                         bool refraction,
+                         bool free_principal_point,
+                         const PlaneFitOptions& options) {
+  PlaneStep out;
   std::vector<int> stars;  // the used stars (a fisheye's beyond 90 deg too: plane_correction.h)
-  std::vector<Eigen::Vector2d> model;  // their plane points under `c`
+  std::vector<Eigen::Vector3d> rays;  // their raw directions in the camera frame of `c`
+  double rss_before = 0;
   for (const CalibrationStarResidual& r : c.residuals) {
     if (!r.used) continue;
-    const Eigen::Vector3d q = c.cam_from_enu * problem.stars[r.star_index].dir_in_enu;
+    const Eigen::Vector3d q = c.cam_from_enu * raw_dirs[r.star_index];
     if (!q.allFinite()) continue;
     stars.push_back(r.star_index);
-    model.push_back(PlanePointOfRay(q));
+    rays.push_back(q.normalized());
+    rss_before += r.residual_px.squaredNorm();
   }
   const int n = static_cast<int>(stars.size());
-  if (n < 10) return false;
+  if (n < 10) return out;
   IntrinsicsParamSet free_set = c.summary.solved;
-  free_set.principal_point = false;
-  const bool second_order = n >= 60 && !free_set.tangential;
-  const int own = second_order ? 6 : 2;
+  // The principal point: held (with its prior, by the calibration) in the turns, as the
+  // polynomial's quadratic terms and refraction's second order trade with it (through the
+  // distortion's gradient; in a narrow field a principal point offset is a rotation but for
+  // terms of the field radius squared). Free, with the calibration's prior, in the first turn
+  // with refraction, which chooses the zenith: the calibration before it has bent the principal
+  // point to take up what refraction's second order did, and held there, it sent the zenith to
+  // the wrong side (135 mm at 25 deg elevation: 0.18 px rms against the truth; free, 0.013).
+  if (!free_principal_point) free_set.principal_point = false;
+  const bool second_order = !refraction && n >= 60 && !free_set.tangential;
+  const int n_linear = refraction ? 0 : 2;
+  const int n_quadratic = second_order ? 4 : 0;
+  const int n_refraction = refraction ? 3 : 0;
+  const int own = n_linear + n_quadratic + n_refraction;
   const int unknowns = own + 3 + free_set.NumFree();
-  // The displacement of a plane point under the correction's unknowns `e`.
-  auto displacement = [&](const Eigen::Vector2d& p, const Eigen::VectorXd& e) {
-    const double x = p.x(), y = p.y();
-    Eigen::Vector2d d(e(0) * x + e(1) * y, e(1) * x - e(0) * y);
+  // Two unit vectors across the zenith, for its two angles.
+  Eigen::Vector3d across1 = Eigen::Vector3d::UnitX(), across2 = Eigen::Vector3d::UnitY();
+  if (refraction) {
+    across1 = start.zenith.unitOrthogonal();
+    across2 = start.zenith.cross(across1);
+  }
+  const double start_scale = refraction ? start.refraction_a / options.refraction_a0 : 1.0;
+  // The correction for unknowns `e`.
+  auto corrected = [&](const Eigen::VectorXd& e) {
+    PlaneCorrection k = start;
+    int j = 0;
+    if (n_linear > 0) {
+      Eigen::Matrix2d step;
+      step << 1 + e(0), e(1), e(1), 1 - e(0);
+      k.linear = step * start.linear;
+      j = 2;
+    }
     if (second_order) {
-      d.x() += e(2) * x * x + e(3) * x * y + e(4) * y * y;
-      d.y() += -e(2) * x * y - e(3) * y * y + e(5) * x * x;
+      // Rows: the x and y displacements; columns: x^2, x y, y^2.
+      Eigen::Matrix<double, 2, 3> q;
+      q << e(j), e(j + 1), e(j + 2), e(j + 3), -e(j), -e(j + 1);
+      k.quadratic = start.quadratic + q;
+      j += 4;
     }
-    return d;
-  };
-  // Predicted pixels of the stars for a camera, a turn of its attitude and correction
-  // unknowns `e` applied to the model's plane points (plane_correction.h).
-  auto predict = [&](const Intrinsics& k, const Eigen::Quaterniond& turn, const Eigen::VectorXd& e) {
-    Eigen::VectorXd uv(2 * n);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector3d q = turn * c.cam_from_enu * problem.stars[stars[i]].dir_in_enu;
-      const Eigen::Vector2d t = PlanePointOfRay(q) + displacement(model[i], e);
-      uv.segment<2>(2 * i) = k.ImgFromCam(RayOfPlanePoint(t));
+    if (refraction) {
+      k.zenith = (start.zenith + e(j) * across1 + e(j + 1) * across2).normalized();
+      k.refraction_a = start.refraction_a * (1 + e(j + 2));
+      k.refraction_b = start.refraction_b * (1 + e(j + 2));
     }
-    return uv;
+    return k;
   };
-  const Eigen::VectorXd zero = Eigen::VectorXd::Zero(own);
-  const Eigen::Quaterniond none = Eigen::Quaterniond::Identity();
-  const Eigen::VectorXd base = predict(c.intrinsics, none, zero);
-  Eigen::VectorXd target(2 * n);
-  for (int i = 0; i < n; ++i) target.segment<2>(2 * i) = problem.stars[stars[i]].uv_px - base.segment<2>(2 * i);
-  Eigen::MatrixXd design(2 * n, unknowns);
-  for (int j = 0; j < own; ++j) {
-    constexpr double kStep = 1e-7;  // plane units (radians)
-    Eigen::VectorXd e = zero;
-    e(j) = kStep;
-    design.col(j) = (predict(c.intrinsics, none, e) - base) / kStep;
-  }
-  for (int axis = 0; axis < 3; ++axis) {
-    constexpr double kAngleStep = 1e-7;  // rad
-    const Eigen::Quaterniond turn(Eigen::AngleAxisd(kAngleStep, Eigen::Vector3d::Unit(axis)));
-    design.col(own + axis) = (predict(c.intrinsics, turn, zero) - base) / kAngleStep;
-  }
+  // The residuals of the stars (measured - predicted, pixels) and of the priors for the
+  // unknowns x = (correction's e, the attitude's turn as a rotation vector, the free
+  // intrinsics): a least-squares problem for Ceres (Levenberg-Marquardt; the zenith is far from
+  // linear, and one Gauss-Newton step from a rough zenith overshoots and oscillates with the
+  // calibration between turns: a 135 mm frame at 25 deg elevation swung between 30 and 42 deg).
   std::vector<double> reduced(free_set.NumFree());
   free_set.Reduce(c.intrinsics, reduced.data());
-  for (int p = 0; p < free_set.NumFree(); ++p) {
-    std::vector<double> moved = reduced;
-    const double h = 1e-6 * std::max(1.0, std::abs(reduced[p]));
-    moved[p] += h;
-    design.col(own + 3 + p) = (predict(free_set.Apply(moved.data(), c.intrinsics), none, zero) - base) / h;
+  const bool pp_prior = refraction && free_set.principal_point && options.principal_point_prior_sigma_px > 0;
+  const int priors = (refraction ? 3 : 0) + (pp_prior ? 2 : 0);
+  const double sigma_px = std::max(std::sqrt(rss_before / std::max(1, 2 * n - unknowns)), 1e-3);
+  auto residuals = [&](const double* x, double* r) {
+    const Eigen::Map<const Eigen::VectorXd> e(x, own);
+    const Eigen::Vector3d rotation(x[own], x[own + 1], x[own + 2]);
+    const double angle = rotation.norm();
+    const Eigen::Quaterniond turn =
+        angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, rotation / angle)) : Eigen::Quaterniond::Identity();
+    std::vector<double> moved(reduced);
+    for (int p = 0; p < free_set.NumFree(); ++p) moved[p] = reduced[p] + x[own + 3 + p];
+    const Intrinsics k = free_set.Apply(moved.data(), c.intrinsics);
+    const PlaneCorrection correction = corrected(e);
+    for (int i = 0; i < n; ++i) {
+      const Eigen::Vector2d uv = k.ImgFromCam(correction.ApplyToRay(turn * rays[i]));
+      const Eigen::Vector2d d = problem.stars[stars[i]].uv_px - uv;
+      r[2 * i] = d.x();
+      r[2 * i + 1] = d.y();
+    }
+    if (refraction) {
+      // Priors in units of the residuals' sigma: the scale N(1, prior sigma) (a site's height
+      // and weather unknown), each zenith angle's move N(0, 0.5 rad) (a damping that decides
+      // only where the stars do not: near the zenith a move of the zenith changes nothing).
+      const double scale = start_scale * (1 + x[own - 1]);
+      r[2 * n] = sigma_px * (scale - 1) / options.refraction_scale_prior_sigma;
+      r[2 * n + 1] = sigma_px * x[own - 3] / 0.5;
+      r[2 * n + 2] = sigma_px * x[own - 2] / 0.5;
+    }
+    if (pp_prior) {
+      // The calibration's prior on the principal point, in the same units.
+      r[2 * n + 3] = sigma_px * (k.cx - options.principal_point_prior_cx) / options.principal_point_prior_sigma_px;
+      r[2 * n + 4] = sigma_px * (k.cy - options.principal_point_prior_cy) / options.principal_point_prior_sigma_px;
+    }
+    for (int q = 0; q < 2 * n + priors; ++q) {
+      if (!std::isfinite(r[q])) return false;
+    }
+    return true;
+  };
+  struct Cost {
+    std::function<bool(const double*, double*)> f;
+    bool operator()(double const* const* parameters, double* r) const { return f(parameters[0], r); }
+  };
+  auto* cost = new ceres::DynamicNumericDiffCostFunction<Cost, ceres::CENTRAL>(new Cost{residuals});
+  cost->AddParameterBlock(unknowns);
+  cost->SetNumResiduals(2 * n + priors);
+  std::vector<double> x(unknowns, 0.0);
+  ceres::Problem least_squares;
+  least_squares.AddResidualBlock(cost, nullptr, x.data());
+  ceres::Solver::Options solver;
+  solver.linear_solver_type = ceres::DENSE_QR;
+  solver.max_num_iterations = 50;
+  solver.function_tolerance = 1e-12;
+  solver.parameter_tolerance = 1e-12;
+  solver.num_threads = 1;
+  solver.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(solver, &least_squares, &summary);
+  if (!summary.IsSolutionUsable()) return out;
+  out.rss_after = 2 * summary.final_cost;
+  const Eigen::Map<const Eigen::VectorXd> e(x.data(), own);
+  if (refraction) {
+    // The scale's 1-sigma from the solution's Jacobian (the priors in).
+    ceres::CRSMatrix jacobian;
+    double final_cost = 0;
+    least_squares.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr, &jacobian);
+    Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(jacobian.num_rows, jacobian.num_cols);
+    for (int row = 0; row < jacobian.num_rows; ++row) {
+      for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) jac(row, jacobian.cols[k]) = jacobian.values[k];
+    }
+    const Eigen::LDLT<Eigen::MatrixXd> ldlt(jac.transpose() * jac);
+    if (ldlt.info() == Eigen::Success) {
+      Eigen::VectorXd unit = Eigen::VectorXd::Zero(unknowns);
+      unit(own - 1) = 1;
+      const double variance = ldlt.solve(unit)(own - 1);
+      const double rms = std::sqrt(2 * final_cost / std::max(1, 2 * n - unknowns));
+      if (variance > 0) out.next.refraction_scale_sigma = start_scale * rms * std::sqrt(variance);
+    }
   }
-  if (!design.allFinite() || !target.allFinite()) return false;
-  const Eigen::ColPivHouseholderQR<Eigen::MatrixXd> qr(design);
-  if (qr.rank() < unknowns) return false;
-  const Eigen::VectorXd e = qr.solve(target);
-  PlaneCorrection step;
-  step.linear << 1 + e(0), e(1), e(1), 1 - e(0);
-  if (second_order) {
-    // Rows: the x and y displacements; columns: x^2, x y, y^2.
-    step.quadratic << e(2), e(3), e(4), e(5), -e(2), -e(3);
-  }
-  // Compose: new(p) = step(old(p)); to first order in the small terms the quadratic parts add.
-  PlaneCorrection composed;
-  composed.linear = step.linear * correction->linear;
-  composed.quadratic = correction->quadratic + step.quadratic;
-  *correction = composed;
+  const double scale_sigma = out.next.refraction_scale_sigma;
+  out.next = corrected(e);
+  out.next.refraction_scale_sigma = refraction ? scale_sigma : start.refraction_scale_sigma;
   double worst = 0;
-  for (const Eigen::Vector2d& p : model) worst = std::max(worst, (step.Apply(p) - p).norm());
-  *change = worst;
+  for (const Eigen::Vector3d& q : rays) {
+    worst = std::max(worst, (PlanePointOfRay(out.next.ApplyToRay(q)) - PlanePointOfRay(start.ApplyToRay(q))).norm());
+  }
+  out.change = worst;
+  out.ok = std::isfinite(worst);
+  return out;
+}
+
+}  // namespace
+
+PlaneFitOptions PlaneFitOptions::StandardAtmosphereAtSeaLevel() {
+  PlaneFitOptions options;
+  RefractionConstants(StandardAtmosphere(0.0), &options.refraction_a0, &options.refraction_b0);
+  return options;
+}
+
+bool UpdatePlaneCorrection(const CalibrationProblem& problem,
+                           const std::vector<Eigen::Vector3d>& raw_dirs,
+                           const CalibrationResult& c,
+                           const PlaneFitOptions& options,
+                           PlaneCorrection* correction,
+                           double* change) {
+  SKYREG_REQUIRE(raw_dirs.size() == problem.stars.size(),
+                 "UpdatePlaneCorrection: " << raw_dirs.size() << " directions for " << problem.stars.size()
+                                           << " stars");
+  const bool refraction = options.refraction && options.refraction_a0 > 0;
+  PlaneStep step;
+  if (refraction && !correction->HasRefraction()) {
+    // The zenith's first guesses: the camera's axis (an all-sky camera looking up), and the two
+    // directions the stars' stretch points to. Refraction compresses the field along the
+    // vertical by A tan^2 z more than across it (z the axis's zenith distance), which is the
+    // traceless stretch's eigenvalue difference 2 m along its compressed axis v; the zenith is
+    // at z = atan(sqrt(2 m / A)) from the axis along +v or -v (the second order tells which).
+    // Each starts one joint step and the lowest sum of squares wins.
+    const PlaneStep polynomial = JointPlaneStep(problem, raw_dirs, c, *correction, false, false, options);
+    std::vector<Eigen::Vector3d> zeniths = {Eigen::Vector3d::UnitZ()};
+    if (polynomial.ok) {
+      const Eigen::Matrix2d& l = polynomial.next.linear;
+      const double e0 = (l(0, 0) - l(1, 1)) / 2, e1 = (l(0, 1) + l(1, 0)) / 2;
+      const double m = std::hypot(e0, e1);
+      const double angle = std::atan2(e1, e0) / 2 + M_PI / 2;  // the compressed axis
+      const double z = std::min(std::atan(std::sqrt(2 * m / options.refraction_a0)), 85.0 * M_PI / 180);
+      for (double sign : {1.0, -1.0}) {
+        zeniths.emplace_back(sign * std::sin(z) * std::cos(angle), sign * std::sin(z) * std::sin(angle), std::cos(z));
+      }
+    }
+    for (const Eigen::Vector3d& zenith : zeniths) {
+      PlaneCorrection candidate = *correction;
+      candidate.linear = Eigen::Matrix2d::Identity();
+      candidate.zenith = zenith.normalized();
+      candidate.refraction_a = options.refraction_a0;
+      candidate.refraction_b = options.refraction_b0;
+      const PlaneStep s = JointPlaneStep(problem, raw_dirs, c, candidate, true, true, options);
+      if (s.ok && (!step.ok || s.rss_after < step.rss_after)) step = s;
+    }
+    if (step.ok) {
+      // The move is counted from the correction as it was.
+      double worst = 0;
+      for (const CalibrationStarResidual& r : c.residuals) {
+        if (!r.used) continue;
+        const Eigen::Vector3d q = (c.cam_from_enu * raw_dirs[r.star_index]).normalized();
+        if (!q.allFinite()) continue;
+        worst = std::max(worst, (PlanePointOfRay(step.next.ApplyToRay(q)) - PlanePointOfRay(correction->ApplyToRay(q))).norm());
+      }
+      step.change = worst;
+    }
+  } else {
+    step = JointPlaneStep(problem, raw_dirs, c, *correction, refraction && correction->HasRefraction(), false, options);
+  }
+  if (!step.ok) return false;
+  *correction = step.next;
+  *change = step.change;
   return true;
 }
 
@@ -345,18 +504,89 @@ CameraFit FitCamera(const CalibrationProblem& given,
       fitted_problem = &held;
       last = &fit;
     }
-    const int turns = sky_frame ? options.max_plane_turns : 0;
-    for (int turn = 0; turn < turns; ++turn) {
-      double change = 0;
-      if (!UpdatePlaneCorrection(*fitted_problem, *last, &out.plane_correction, &change)) break;
-      if (change * std::abs(last->intrinsics.fx) < options.plane_change_px) break;
-      WarmStart(*last, &held);
-      const IntrinsicsParamSet solved = last->summary.solved;
-      ApplyPlaneCorrection(out.plane_correction, held.cam_from_enu, held_raw, &held);
-      fit = Calibrate(held, HeldFitOptions(calibrate_options, solved));
-      refit = true;
-      if (!fit.summary.success) break;
-      fitted_problem = &held;
+    // The turns from a correction, with or without the refraction model, on a copy of the
+    // held problem; the result's fit is the last turn's (or the start's when none ran).
+    struct Turns {
+      PlaneCorrection correction;
+      CalibrationResult fit;
+      bool refit = false;
+      double rss = 0;  // of the held stars under `fit`
+      int unknowns = 0;
+    };
+    const bool start_is_held = fitted_problem == &held;
+    auto run_turns = [&](bool model_refraction, const PlaneCorrection& start_correction) {
+      Turns t;
+      t.correction = start_correction;
+      CalibrationProblem h = held;
+      CalibrationResult f;
+      const CalibrationProblem* fp = start_is_held ? &h : &problem;
+      const CalibrationResult* l = last;
+      t.refit = refit;
+      PlaneFitOptions plane = options.plane;
+      plane.refraction = model_refraction;
+      if (l->summary.principal_point_prior) {
+        plane.principal_point_prior_cx = given.intrinsics.cx;
+        plane.principal_point_prior_cy = given.intrinsics.cy;
+        plane.principal_point_prior_sigma_px = l->summary.principal_point_prior_sigma_px;
+      }
+      const int turns = !sky_frame ? 0 : model_refraction ? options.max_refraction_turns : options.max_plane_turns;
+      for (int turn = 0; turn < turns; ++turn) {
+        double change = 0;
+        const std::vector<Eigen::Vector3d>& fitted_raw = fp == &problem ? raw_dirs : held_raw;
+        if (!UpdatePlaneCorrection(*fp, fitted_raw, *l, plane, &t.correction, &change)) break;
+        if (change * std::abs(l->intrinsics.fx) < options.plane_change_px) break;
+        WarmStart(*l, &h);
+        const IntrinsicsParamSet solved = l->summary.solved;
+        ApplyPlaneCorrection(t.correction, h.cam_from_enu, held_raw, &h);
+        f = Calibrate(h, HeldFitOptions(calibrate_options, solved));
+        t.refit = true;
+        if (!f.summary.success) break;
+        fp = &h;
+        l = &f;
+      }
+      t.fit = *l;
+      for (const CalibrationStarResidual& r : t.fit.residuals) {
+        if (r.used) t.rss += r.residual_px.squaredNorm();
+      }
+      const bool second_order =
+          !model_refraction && t.fit.summary.n_used >= 60 && !t.fit.summary.solved.tangential;
+      t.unknowns = model_refraction ? 3 : 2 + (second_order ? 4 : 0);
+      return t;
+    };
+    // With the refraction model on and no correction yet, both models run and the Bayesian
+    // information criterion (as the distortion choice's: RSS / s^2 + m ln N) keeps one: a
+    // field whose stretch is not refraction's (a resampled JPEG, a lens's own) keeps the
+    // polynomial, which follows any stretch (orion_trees.jpg: rms 0.13 px polynomial, 0.15 with
+    // refraction, whose fit then bent the principal point by 25 px); a field refraction shaped
+    // keeps refraction (the 135 mm frame at 25 deg: 0.012 px against the truth, polynomial 0.11).
+    const bool refraction_on = sky_frame && options.plane.refraction && options.plane.refraction_a0 > 0;
+    Turns chosen;
+    if (!sky_frame) {
+      chosen = run_turns(false, out.plane_correction);  // no turns: the model choice's refit only
+    } else if (out.plane_correction.HasRefraction()) {
+      chosen = run_turns(refraction_on, out.plane_correction);  // an earlier round chose refraction
+    } else if (!out.plane_correction.PolynomialIsIdentity() || !refraction_on) {
+      chosen = run_turns(false, out.plane_correction);  // ... or the polynomial
+    } else {
+      Turns with = run_turns(true, out.plane_correction);
+      Turns without = run_turns(false, out.plane_correction);
+      const int n_obs = 2 * std::max(1, with.fit.summary.n_used);
+      const double variance = std::max(std::min(with.rss, without.rss) / std::max(1, with.fit.summary.dof), 1e-12);
+      const double bic_with = with.rss / variance + with.unknowns * std::log(static_cast<double>(n_obs));
+      const double bic_without = without.rss / variance + without.unknowns * std::log(static_cast<double>(n_obs));
+      const bool keep_refraction = with.fit.summary.success && (bic_with <= bic_without || !without.fit.summary.success);
+      std::ostringstream why;
+      why.setf(std::ios::fixed);
+      why.precision(1);
+      why << "sky-frame correction by BIC: refraction " << bic_with << ", polynomial " << bic_without << ": "
+          << (keep_refraction ? "refraction" : "polynomial");
+      out.plane_model_choice = why.str();
+      chosen = keep_refraction ? std::move(with) : std::move(without);
+    }
+    out.plane_correction = chosen.correction;
+    refit = chosen.refit;
+    if (refit) {
+      fit = std::move(chosen.fit);
       last = &fit;
     }
     if (refit) {
@@ -377,6 +607,9 @@ CameraFit FitCamera(const CalibrationProblem& given,
   }
   if (calibration.summary.success && !out.model_choice.empty()) {
     calibration.summary.param_choice += "; " + out.model_choice;
+  }
+  if (calibration.summary.success && !out.plane_model_choice.empty()) {
+    calibration.summary.param_choice += "; " + out.plane_model_choice;
   }
   out.calibration = std::move(calibration);
   return out;

@@ -37,8 +37,31 @@
 
 namespace skyreg {
 
+// How the plane correction is fitted (UpdatePlaneCorrection).
+struct PlaneFitOptions {
+  // Model refraction about a fitted zenith (camera/plane_correction.h) in place of the
+  // polynomial's linear stretch: a sky-frame solve has no site, so no zenith, yet refraction is
+  // most of what its sky model leaves out.
+  bool refraction = true;
+  // The refraction constants the fitted scale multiplies (eraRefco's A, B, radians); 0: no
+  // refraction model whatever `refraction` says.
+  double refraction_a0 = 0, refraction_b0 = 0;
+  // The scale's prior sigma about 1 (the site's height and weather unknown: 0.25 spans sea
+  // level to 2 km and +-20 K).
+  double refraction_scale_prior_sigma = 0.25;
+  // The calibration's principal-point prior (calibrate.h), which the refraction step frees the
+  // principal point with: its centre and sigma, pixels (sigma 0: none). FitCamera sets them.
+  double principal_point_prior_cx = 0, principal_point_prior_cy = 0;
+  double principal_point_prior_sigma_px = 0;
+  // refraction on, with the ICAO standard atmosphere at sea level's constants (sky/observed.h).
+  static PlaneFitOptions StandardAtmosphereAtSeaLevel();
+};
+
 struct CameraFitOptions {
   CalibrateOptions calibration;
+  PlaneFitOptions plane = PlaneFitOptions::StandardAtmosphereAtSeaLevel();
+  // The turns when the plane correction models refraction (its zenith is nonlinear).
+  int max_refraction_turns = 10;
   // Test narrower distortion sets by BIC after the first full calibration (only when
   // calibration.auto_params; a given parameter set is kept as given).
   bool choose_distortion = true;
@@ -81,6 +104,9 @@ struct CameraFit {
   IntrinsicsParamSet chosen_params;  // that set (valid when distortion_narrowed)
   CalibrationResult fullest;         // the fit it was chosen from (valid when distortion_narrowed)
   std::string model_choice;          // the BIC's explanation (empty when it did not run)
+  // In a sky-frame world, the first fit's choice between the refraction model and the
+  // polynomial (FitCamera; empty when an earlier round's correction was continued).
+  std::string plane_model_choice;
 };
 
 // See CONTRACT. `start` is the plane correction to begin from (identity, or an earlier round's).
@@ -98,10 +124,16 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
                           CalibrationProblem* problem);
 
 // One turn of the plane correction: the least-squares update that takes the calibrated model's
-// star positions (`fit` of `problem`) to the measured ones, composed into *correction; *change
-// is the largest move of a star in plane units (radians; plane_correction.h). Unknowns: the traceless symmetric
+// star positions (`fit` of `problem`) to the measured ones, as a new *correction; *change is
+// the largest move of a star in plane units (radians; plane_correction.h). `raw_dirs` are the
+// stars' uncorrected world directions (one per star of `problem`): the step is linearised on
+// them through the whole correction. Unknowns: without refraction, the traceless symmetric
 // stretch [[e1, e2], [e2, -e1]] (the isotropic scale is the focal length's, the antisymmetric
-// part the roll's) and, with >= 60 stars and no tangential terms in the camera (whose p1, p2
+// part the roll's); with refraction (options.refraction), in its place the zenith's direction
+// (two angles) and the refraction's scale (A and B together), with the priors of
+// PlaneFitOptions; the first turn with refraction starts from the camera's axis and the two
+// zeniths the polynomial stretch points to, and keeps the best. Either way, with >= 60 stars
+// and no tangential terms in the camera (whose p1, p2
 // with a tilt span every quadratic field), four second-order terms: the six coefficients less
 // the two a camera tilt t = (a, b) gives (t + (a x^2 + b x y, a x y + b y^2), which the attitude
 // and principal point fit), i.e. q1 (x^2, -x y), q2 (x y, -y^2), q3 (y^2 in x), q4 (x^2 in y).
@@ -115,7 +147,9 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 // the second turn moves it by 0.001 px. Returns false (nothing changed) when fewer than 10
 // stars are in front of the camera or the step is not determined.
 bool UpdatePlaneCorrection(const CalibrationProblem& problem,
+                           const std::vector<Eigen::Vector3d>& raw_dirs,
                            const CalibrationResult& fit,
+                           const PlaneFitOptions& options,
                            PlaneCorrection* correction,
                            double* change);
 

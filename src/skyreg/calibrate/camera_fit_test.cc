@@ -25,8 +25,7 @@ using calibrate_synthetic::SyntheticTruth;
 // The model's pixel of an ICRS direction: camera frame, plane correction, intrinsics.
 Eigen::Vector2d ModelPixel(const CameraFit& fit, const Eigen::Vector3d& dir_in_icrs) {
   const Eigen::Vector3d q = fit.calibration.cam_from_enu * dir_in_icrs;
-  const Eigen::Vector2d t = fit.plane_correction.Apply(Eigen::Vector2d(q.x() / q.z(), q.y() / q.z()));
-  return fit.calibration.intrinsics.ImgFromCam(Eigen::Vector3d(t.x(), t.y(), 1.0));
+  return fit.calibration.intrinsics.ImgFromCam(fit.plane_correction.ApplyToRay(q.normalized()));
 }
 
 // The site and instant of the paper's observation (Beijing, 2016-12-07).
@@ -106,33 +105,91 @@ double GridErrorRmsPx(const SkyFrameCase& c, const CameraFit& fit) {
 TEST(CameraFit, PlaneCorrectionTakesUpRefractionInASkyFrameSolve) {
   // A 135 mm lens on the paper's sensor (12.7 x 10.2 deg). At 25 deg elevation differential
   // refraction deforms the field by ~1 px rms against a rigid rotation with the best focal
-  // length; the correction's stretch and four quadratic terms must take up most of it. What is
-  // left at 25 deg is refraction's higher orders (its tan^3 z term and the curvature the four
-  // terms cannot follow), which a physical refraction model would carry (issue 21 targets
-  // <= 0.03 px there); at 60 deg the correction reaches the fit's noise.
-  // Measured 2026-12-23 (printed below): el 25: 1.007 px without the correction, 0.114 with;
-  // el 60: 0.084 and 0.013. The bounds leave ~30 % over those.
-  struct Case {
-    double el_deg, max_fit_px, min_gain;
-  };
-  for (const Case& k : {Case{25.0, 0.15, 5.0}, Case{60.0, 0.02, 4.0}}) {
-    SCOPED_TRACE(k.el_deg);
-    const SkyFrameCase c = MakeSkyFrameCase(k.el_deg, 11);
+  // length. The correction models it (camera/plane_correction.h): a zenith found in the camera
+  // frame and a scale of the sea-level standard atmosphere's refraction, with no site given.
+  // Measured 2026-12-24 (printed below): el 25: 1.007 px without the correction, 0.0125 px with
+  // it (the polynomial stretch and quadratic of before: 0.114), zenith 0.5 deg from the truth;
+  // el 40: 0.36 and 0.012; at el 60 and 89.9 the polynomial and the refraction model fit alike
+  // (0.012 / 0.010 px) and the model choice may keep either. Bounds: the issue's 0.03 px less a
+  // third; where refraction is kept (el <= 40), the zenith within 1.5 deg and the scale within
+  // 3 sigma of the truth.
+  double a0 = 0, b0 = 0, a_true = 0, b_true = 0;
+  RefractionConstants(StandardAtmosphere(0.0), &a0, &b0);
+  Weather weather;  // MakeSkyFrameCase's
+  weather.pressure_hpa = 1013;
+  weather.temperature_c = 10;
+  RefractionConstants(weather, &a_true, &b_true);
+  for (double el_deg : {25.0, 40.0, 60.0, 89.9}) {
+    SCOPED_TRACE(el_deg);
+    const SkyFrameCase c = MakeSkyFrameCase(el_deg, 11);
     CameraFitOptions without;
     without.max_plane_turns = 0;
+    without.max_refraction_turns = 0;
     const CameraFit plain = FitCamera(c.problem, PlaneCorrection{}, without);
     const CameraFit fit = FitCamera(c.problem, PlaneCorrection{});
     ASSERT_TRUE(plain.calibration.summary.success) << plain.calibration.summary.BriefReport();
     ASSERT_TRUE(fit.calibration.summary.success) << fit.calibration.summary.BriefReport();
     const double plain_px = GridErrorRmsPx(c, plain);
     const double fit_px = GridErrorRmsPx(c, fit);
-    printf("  el %.0f: grid error vs truth without the correction %.4f px, with it %.4f px\n",
-           k.el_deg, plain_px, fit_px);
-    EXPECT_FALSE(fit.plane_correction.IsIdentity());
+    const PlaneCorrection& pc = fit.plane_correction;
+    // Where refraction shapes the field the model choice keeps it; higher up either model fits.
+    if (el_deg <= 40) {
+      ASSERT_TRUE(pc.HasRefraction()) << fit.plane_model_choice;
+    }
+    const Eigen::Vector3d true_zenith = c.cam_from_enu * Eigen::Vector3d::UnitZ();
+    const double zenith_error_deg = std::acos(std::min(1.0, pc.zenith.dot(true_zenith))) * kRadToDeg;
+    const double scale = pc.refraction_a / a0;
+    printf("  el %.1f: grid error vs truth without the correction %.4f px, with it %.4f px; %s; zenith %.2f deg "
+           "off, scale %.3f +- %.3f (truth %.3f)\n",
+           el_deg, plain_px, fit_px, fit.plane_model_choice.c_str(), zenith_error_deg, scale,
+           pc.refraction_scale_sigma, a_true / a0);
     EXPECT_TRUE(plain.plane_correction.IsIdentity());
-    EXPECT_LT(fit_px, k.max_fit_px);
-    EXPECT_GT(plain_px, k.min_gain * fit_px);
+    EXPECT_LT(fit_px, 0.02);
+    if (el_deg <= 40) {
+      EXPECT_GT(plain_px, 4 * fit_px);
+      EXPECT_LT(zenith_error_deg, 1.5);
+      EXPECT_LT(std::abs(scale - a_true / a0), 3 * pc.refraction_scale_sigma + 1e-3);
+    }
   }
+}
+
+// The plane correction's refraction lift (camera/plane_correction.h RefractTowardZenith)
+// against ERFA's: eraAtioq's observed direction with the weather's refraction and without,
+// in ENU (whose zenith is +z), from 90 deg down to 1 deg elevation (below 2.9 deg both hold
+// the lift by the same precautions), and the inverse back.
+TEST(CameraFit, RefractionLiftIsErfasAboutAnyZenith) {
+  Weather weather;
+  weather.pressure_hpa = 1030;
+  weather.temperature_c = -15;
+  const ObservedFrame with(BeijingSite(), PaperTime(), weather);
+  const ObservedFrame without(BeijingSite(), PaperTime(), Weather{});
+  double a = 0, b = 0;
+  RefractionConstants(weather, &a, &b);
+  EXPECT_DOUBLE_EQ(a, with.refraction_a_rad());
+  EXPECT_DOUBLE_EQ(b, with.refraction_b_rad());
+  // Any zenith: the same directions turned by a rotation R, about R's zenith.
+  const Eigen::Quaterniond turn(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -0.5, 0.8).normalized()));
+  double worst = 0, worst_inverse = 0;
+  for (double el_deg : {89.99, 80.0, 60.0, 40.0, 25.0, 15.0, 10.0, 5.0, 3.0, 1.0}) {
+    for (double az_deg : {0.0, 100.0, 250.0}) {
+      const AzEl observed_without{az_deg * kDegToRad, el_deg * kDegToRad};
+      const RaDec place = without.ObservedToIcrs(observed_without.az_rad, observed_without.el_rad);
+      const Eigen::Vector3d unrefracted = EnuFromAzEl(observed_without);
+      const Eigen::Vector3d refracted = EnuFromAzEl(with.IcrsToObserved(place.ra_rad, place.dec_rad));
+      const Eigen::Vector3d lifted = turn.conjugate() * RefractTowardZenith(turn * unrefracted, turn * Eigen::Vector3d::UnitZ(), a, b);
+      worst = std::max(worst, (lifted - refracted).norm());
+      const Eigen::Vector3d back = UnrefractFromZenith(refracted, Eigen::Vector3d::UnitZ(), a, b);
+      worst_inverse = std::max(worst_inverse, (back - unrefracted).norm());
+      // The refraction is there: at 25 deg ~2', at 1 deg ~20'.
+      if (el_deg < 80) {
+        EXPECT_GT((refracted - unrefracted).norm(), 30 * kArcsecToRad) << el_deg;
+      }
+    }
+  }
+  printf("  lift vs eraAtioq: worst %.3g uas, inverse %.3g uas\n", worst / kArcsecToRad * 1e6,
+         worst_inverse / kArcsecToRad * 1e6);
+  EXPECT_LT(worst, 1e-6 * kArcsecToRad * 100);         // 100 micro-arcseconds
+  EXPECT_LT(worst_inverse, 1e-6 * kArcsecToRad * 100);
 }
 
 // The plane points (camera/plane_correction.h) against closed forms: the tangent plane's

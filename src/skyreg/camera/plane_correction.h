@@ -8,6 +8,19 @@
 // scale, the rotation and the radial terms are the camera's own, so they are left out) and the
 // WCS fit carries it: observed plane point = Apply(model plane point).
 //
+// Refraction without a site (issue 21 section 1): a polynomial holds refraction to second order
+// only, and at low elevations or across wide fields the third order is tenths of a pixel (135 mm
+// at 25 deg elevation: 0.2 px at the edge) and near the horizon of an all-sky camera arcminutes.
+// So the correction can also carry refraction itself, about a zenith it knows only as a
+// direction in the camera frame: a model ray is first lifted toward `zenith` by
+// dz = refraction_a tan z + refraction_b tan^3 z (z its angle from the zenith), as ERFA's
+// eraAtioq lifts an unrefracted direction (the same A tan z + B tan^3 z model with its
+// Newton-Raphson step, and its precautions below 2.9 deg elevation), then the polynomial acts.
+// Written here rather than called from ERFA because eraAtioq takes a whole CIRS astrometry
+// context and a site's latitude, which a sky-frame solve does not have, and this layer does not
+// link ERFA; plane_correction_test.cc checks it against eraAtioq (through sky/observed.h) to
+// micro-arcseconds. Observed ray = Polynomial(Refract(model ray)).
+//
 // A plane point of a camera-frame direction is its azimuthal equidistant position about the
 // axis, theta (x, y) / |(x, y)| with theta the angle from the axis (PlanePointOfRay). Near the
 // axis it is the tangent plane's (x/z, y/z) to third order in theta (at 5 deg off axis they
@@ -18,6 +31,8 @@
 #pragma once
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -44,15 +59,57 @@ inline Eigen::Vector3d RayOfPlanePoint(const Eigen::Vector2d& point) {
   return {s * point.x(), s * point.y(), std::cos(theta)};
 }
 
+// The ray `ray` (unit) lifted toward the unit direction `zenith` by the refraction
+// dz = a tan z + b tan^3 z (radians), with eraAtioq's Newton-Raphson step (the constants are
+// for the observed zenith distance, the ray is the unrefracted one) and its precautions: the
+// sine of the angle from the zenith is held at >= 1e-6 and its cosine at >= 0.05 (about 2.9 deg
+// above the horizon; below, the lift is continuous but not physical). Unit result.
+inline Eigen::Vector3d RefractTowardZenith(const Eigen::Vector3d& ray, const Eigen::Vector3d& zenith,
+                                           double a, double b) {
+  const double cos_z = ray.dot(zenith);
+  const Eigen::Vector3d horizontal = ray - cos_z * zenith;
+  const double sin_z_true = horizontal.norm();
+  if (!(sin_z_true > 0)) return ray;  // at the zenith: no lift, and no direction to lift along
+  const double r = std::max(sin_z_true, 1e-6);
+  const double z = std::max(cos_z, 0.05);
+  const double tz = r / z;
+  const double w = b * tz * tz;
+  const double del = (a + w) * tz / (1.0 + (a + 3.0 * w) / (z * z));
+  const double cos_del = 1.0 - del * del / 2.0;
+  const double f = cos_del - del * z / r;
+  return (f * horizontal + (cos_del * cos_z + del * r) * zenith).normalized();
+}
+
+// RefractTowardZenith's inverse: the unrefracted ray whose lift is `observed` (fixed-point
+// iteration; the lift's gradient differs from 1 by ~A sec^2 z, so each step gains that factor:
+// 8 steps reach 1e-15 rad at 80 deg).
+inline Eigen::Vector3d UnrefractFromZenith(const Eigen::Vector3d& observed, const Eigen::Vector3d& zenith,
+                                           double a, double b) {
+  Eigen::Vector3d ray = observed;
+  for (int i = 0; i < 8; ++i) {
+    ray = (ray + observed - RefractTowardZenith(ray, zenith, a, b)).normalized();
+  }
+  return ray;
+}
+
 struct PlaneCorrection {
   // Linear part (identity = none).
   Eigen::Matrix2d linear = Eigen::Matrix2d::Identity();
   // Second-order part: row r holds the coefficients of (x^2, x y, y^2) added to coordinate r.
   Eigen::Matrix<double, 2, 3> quadratic = Eigen::Matrix<double, 2, 3>::Zero();
+  // Refraction (see the top): the zenith as a camera-frame unit vector (zero: none) and the
+  // constants A, B of dz = A tan z + B tan^3 z, radians. refraction_scale_sigma is the fit's
+  // 1-sigma of the refraction's scale (A / the standard atmosphere's A), reported, not applied.
+  Eigen::Vector3d zenith = Eigen::Vector3d::Zero();
+  double refraction_a = 0;
+  double refraction_b = 0;
+  double refraction_scale_sigma = 0;
 
-  bool IsIdentity() const {
+  bool HasRefraction() const { return zenith.squaredNorm() > 0 && (refraction_a != 0 || refraction_b != 0); }
+  bool PolynomialIsIdentity() const {
     return linear == Eigen::Matrix2d::Identity() && quadratic.isZero(0.0);
   }
+  bool IsIdentity() const { return PolynomialIsIdentity() && !HasRefraction(); }
   Eigen::Vector2d Apply(const Eigen::Vector2d& p) const {
     return linear * p + quadratic * Eigen::Vector3d(p.x() * p.x(), p.x() * p.y(), p.y() * p.y());
   }
@@ -69,13 +126,19 @@ struct PlaneCorrection {
   }
   // The same on camera-frame directions: the model's direction to the observed one, and back
   // (unit directions; a direction is returned as given when the correction is the identity).
+  // With refraction, the polynomial acts on the refracted ray.
   Eigen::Vector3d ApplyToRay(const Eigen::Vector3d& model_ray) const {
-    if (IsIdentity()) return model_ray;
-    return RayOfPlanePoint(Apply(PlanePointOfRay(model_ray)));
+    const Eigen::Vector3d refracted =
+        HasRefraction() ? RefractTowardZenith(model_ray.normalized(), zenith, refraction_a, refraction_b)
+                        : model_ray;
+    if (PolynomialIsIdentity()) return refracted;
+    return RayOfPlanePoint(Apply(PlanePointOfRay(refracted)));
   }
   Eigen::Vector3d InvertRay(const Eigen::Vector3d& observed_ray) const {
-    if (IsIdentity()) return observed_ray;
-    return RayOfPlanePoint(Invert(PlanePointOfRay(observed_ray)));
+    const Eigen::Vector3d refracted =
+        PolynomialIsIdentity() ? observed_ray : RayOfPlanePoint(Invert(PlanePointOfRay(observed_ray)));
+    if (!HasRefraction() || !refracted.allFinite()) return refracted;
+    return UnrefractFromZenith(refracted.normalized(), zenith, refraction_a, refraction_b);
   }
 };
 

@@ -216,6 +216,15 @@ ObservedFrame::ObservedFrame(const Site& site,
   warnings_ = TimeScaleWarnings(time);
 }
 
+void RefractionConstants(const Weather& weather, double* a_rad, double* b_rad) {
+  weather.Check();
+  *a_rad = 0;
+  *b_rad = 0;
+  if (!weather.RefractionOn()) return;
+  eraRefco(weather.pressure_hpa, weather.temperature_c, weather.relative_humidity, weather.wavelength_um,
+           a_rad, b_rad);
+}
+
 double ObservedFrame::refraction_a_rad() const { return context_->astrom.refa; }
 double ObservedFrame::refraction_b_rad() const { return context_->astrom.refb; }
 

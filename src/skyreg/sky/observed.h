@@ -103,6 +103,12 @@ Weather StandardAtmosphere(double height_m);
 // real weather: sqrt(3 %^2 (pressure) + 5 %^2 (temperature, 15 K of 288 K)) ~ 6 %.
 inline constexpr double kStandardAtmosphereSigma = 0.06;
 
+// ERFA's refraction constants (eraRefco) of a weather: the A and B, radians, of the model
+// dz = A tan z + B tan^3 z that eraAtioq applies (a weather with pressure 0 gives 0, 0). A
+// sky-frame solve (no site) scales StandardAtmosphere(0)'s about a zenith it fits
+// (camera/plane_correction.h).
+void RefractionConstants(const Weather& weather, double* a_rad, double* b_rad);
+
 // IERS Earth orientation parameters for the instant (Bulletin A/B). Defaults: none known.
 struct EarthOrientation {
   double dut1_s = 0;  // UT1 - UTC, seconds (|dut1| < 0.9 s)

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <cstdint>
 #include <random>
+#include <sstream>
 #include <string>
 #include <unordered_map>
 #include <utility>
@@ -412,6 +413,84 @@ void FitAssumedRefraction(const DetectionResult& detection,
   *world = SkyFrame(frame_used);
 }
 
+// The frame's epoch from the identified stars' proper motions (solve.h EpochEstimate), when a
+// sky-frame solve has no time: the catalogue places move along their proper motions, linear in
+// the epoch offset t (dir + t rate), so the one-parameter fit of FitRefractionScale applies with
+// the rates per kEpochUnitYears (s = 1 + t / unit; its prior N(1, sigma / unit)); then one last
+// FitCamera with the places carried to the epoch found, and *world the ICRS world of that epoch.
+void FitCatalogueEpoch(const DetectionResult& detection,
+                       const PredictedMap& map,
+                       const std::vector<CatalogMatch>& matches,
+                       const Catalog& catalog,
+                       CameraFitOptions fit_options,
+                       SkyFrame* world,
+                       SolveResult* result) {
+  EpochEstimate& estimate = result->epoch;
+  constexpr double kEpochUnitYears = 40.0;  // the clamp of the scale, [0, 2], is +-40 years
+  CalibrationProblem problem =
+      MakeCalibrationProblem(detection, map, matches, *result, nullptr, result->hints.pixel_um.value_or(0.0));
+  problem.directions_in_icrs = true;
+  std::vector<Eigen::Vector3d> rates;
+  double moving = 0;
+  for (size_t i = 0; i < matches.size(); ++i) {
+    const Star& star = catalog[map.stars[matches[i].predicted_index].catalog_index];
+    if (i == 0) estimate.catalogue_jyear = star.epoch_jyear;
+    // ERFA's space motion over a year (PropagateStar), per unit.
+    const Star later = PropagateStar(star, star.epoch_jyear + 1.0);
+    const Eigen::Vector3d now = IcrsFromRaDec(star.ra_rad, star.dec_rad);
+    rates.push_back((IcrsFromRaDec(later.ra_rad, later.dec_rad) - now) * kEpochUnitYears);
+    moving += rates.back().norm() > 0 ? 1 : 0;
+    // The catalogue place itself: the map's direction is in the camera frame of the attitude
+    // it was predicted with, which the last fit has moved since.
+    problem.stars[i].dir_in_enu = now;
+  }
+  estimate.jyear = estimate.catalogue_jyear;
+  estimate.sigma_years = kEpochPriorSigmaYears;
+  if (moving < 10) {
+    estimate.message = "epoch not fitted: fewer than 10 identified stars with a proper motion";
+    return;
+  }
+  // The held fits compare the calibration's own model: the directions through its plane
+  // correction (the rates are left as they are: the correction changes them by ~1e-4 of
+  // themselves). FitCamera below takes the raw directions and applies the correction itself.
+  CalibrationProblem corrected = problem;
+  std::vector<Eigen::Vector3d> raw_dirs;
+  for (const CalibrationStar& star : problem.stars) raw_dirs.push_back(star.dir_in_enu);
+  ApplyPlaneCorrection(result->plane_correction, result->calibration.cam_from_enu, raw_dirs, &corrected);
+  const RefractionScaleFit fit = FitRefractionScale(corrected, rates, result->calibration, fit_options.calibration,
+                                                    kEpochPriorSigmaYears / kEpochUnitYears);
+  if (!fit.measured) {
+    estimate.message = "epoch not fitted: " + fit.message;
+    return;
+  }
+  const double offset_years = (fit.scale - 1.0) * kEpochUnitYears;
+  estimate.stars_sigma_years = fit.data_sigma * kEpochUnitYears;
+  // Stars that hardly measure the epoch leave the catalogue's: a refit for a shift of a few
+  // milliarcseconds would only move the camera by its own noise.
+  if (!(estimate.stars_sigma_years <= kEpochMeasuredYears)) {
+    std::ostringstream why;
+    why.precision(3);
+    why << "epoch not fitted: the stars' proper motions measure it to +-" << estimate.stars_sigma_years
+        << " years only (needs " << kEpochMeasuredYears << ")";
+    estimate.message = why.str();
+    return;
+  }
+  estimate.sigma_years = fit.sigma * kEpochUnitYears;
+  ApplyRefractionScale(fit.scale, rates, &problem);
+  CameraFit fitted = FitCamera(problem, result->plane_correction, fit_options);
+  if (!fitted.calibration.summary.success) {
+    estimate.message = "epoch not used: the calibration at the epoch found failed";
+    return;
+  }
+  estimate.fitted = true;
+  estimate.jyear = estimate.catalogue_jyear + offset_years;
+  result->plane_correction = fitted.plane_correction;
+  result->intrinsics = fitted.calibration.intrinsics;
+  result->cam_from_world = fitted.calibration.cam_from_enu;
+  result->calibration = std::move(fitted.calibration);
+  *world = SkyFrame::Icrs(estimate.jyear);
+}
+
 }  // namespace
 
 void RefineSolution(const ObservedField& field,
@@ -554,6 +633,11 @@ void RefineSolution(const ObservedField& field,
     CameraFitOptions first_options;
     first_options.calibration = options.calibration;
     FitAssumedRefraction(detection, fine_map, matches, catalog, first_options, world_ptr, result);
+  }
+  if (result->calibrated && !world.horizontal() && !std::isfinite(world.epoch_jyear())) {
+    // With the rounds' options: their model choice stands (the epoch moves the stars by
+    // milliarcseconds, which no distortion term follows).
+    FitCatalogueEpoch(detection, fine_map, matches, catalog, fit_options, world_ptr, result);
   }
 
   // The identified stars through the final camera.

@@ -159,6 +159,24 @@ struct RefractionEstimate {
 // empty), else, with a site and a time, StandardAtmosphere(site height) (*estimate says so).
 SolveHints WithAssumedWeather(const SolveHints& hints, RefractionEstimate* estimate);
 
+// The epoch of a sky-frame solve without a time (issue 21 section 1): the catalogue's places
+// are at its own epoch (J2000.0), the sky at the frame's, and proper motions of 10-50 mas/yr
+// over 17 years are 0.03 px on a 10"/px frame. The solve fits the epoch offset from the
+// identified stars' proper motions (refine.cc FitCatalogueEpoch: one linear parameter, three
+// held fits, prior N(catalogue epoch, kEpochPriorSigmaYears^2)) and uses it when the stars
+// measure it to kEpochMeasuredYears: the WCS maps to the astrometric places at the epoch found.
+struct EpochEstimate {
+  bool fitted = false;             // the stars' proper motions measured the epoch
+  double catalogue_jyear = 2000;   // the catalogue's epoch
+  double jyear = 2000;             // the epoch used (Julian years)
+  double sigma_years = 0;          // its 1-sigma (the prior's when the stars say little)
+  double stars_sigma_years = std::numeric_limits<double>::infinity();  // the stars' alone
+  std::string message;             // why it was not fitted, when it was not
+};
+inline constexpr double kEpochPriorSigmaYears = 30.0;
+// The stars' own sigma of the epoch below which the fitted epoch is used.
+inline constexpr double kEpochMeasuredYears = 10.0;
+
 struct SolveResult {
   bool solved = false;
   SolveHints hints;                       // as used (after merging)
@@ -179,6 +197,7 @@ struct SolveResult {
   // FitSolutionWcs uses it.
   PlaneCorrection plane_correction;
   RefractionEstimate refraction;  // horizontal world: the refraction used and its scale
+  EpochEstimate epoch;            // ICRS world without a time: the epoch the stars gave
   // cam_from_enu, boresight az/el are valid only in a horizontal world (has_horizontal).
   bool has_horizontal = false;
   Eigen::Quaterniond cam_from_enu = Eigen::Quaterniond::Identity();

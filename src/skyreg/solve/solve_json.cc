@@ -1,10 +1,12 @@
 #include "skyreg/solve/solve_json.h"
 
+#include <algorithm>
 #include <cmath>
 
 #include "skyreg/camera/opencv_model.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/detect/detect_json.h"
+#include "skyreg/sky/observed.h"
 #include "skyreg/sky/time.h"
 #include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
@@ -107,6 +109,25 @@ nlohmann::json CalibrationToJson(const CalibrationResult& c) {
             {"roll_sigma_arcsec", finite(u.roll_sigma_arcsec)}}}};
 }
 
+// A sky-frame solve's refraction (camera/plane_correction.h): the zenith it found and the
+// scale of the sea-level standard atmosphere's refraction.
+nlohmann::json SkyFrameRefractionJson(const SolveResult& r) {
+  const PlaneCorrection& c = r.plane_correction;
+  double a0 = 0, b0 = 0;
+  RefractionConstants(StandardAtmosphere(0.0), &a0, &b0);
+  const Eigen::Vector3d zenith_icrs = (r.cam_from_icrs.conjugate() * c.zenith).normalized();
+  const RaDec zenith = RaDecFromIcrs(zenith_icrs);
+  return {{"model", "fitted without a site: a zenith direction and a scale of the sea-level standard "
+                    "atmosphere's refraction (ERFA's A tan z + B tan^3 z)"},
+          {"scale", a0 > 0 ? c.refraction_a / a0 : 0.0},
+          {"scale_sigma", c.refraction_scale_sigma},
+          {"a_arcsec", c.refraction_a * kRadToArcsec},
+          {"b_arcsec", c.refraction_b * kRadToArcsec},
+          {"zenith_ra_deg", zenith.ra_rad * kRadToDeg},
+          {"zenith_dec_deg", zenith.dec_rad * kRadToDeg},
+          {"axis_elevation_deg", 90.0 - std::acos(std::clamp(c.zenith.z(), -1.0, 1.0)) * kRadToDeg}};
+}
+
 }  // namespace
 
 nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_path) {
@@ -158,6 +179,20 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
       if (!e.message.empty()) refraction["message"] = e.message;
     }
     j["refraction"] = refraction;
+  } else if (r.solved && r.plane_correction.HasRefraction()) {
+    j["refraction"] = SkyFrameRefractionJson(r);
+  }
+  if (r.epoch.fitted || !r.epoch.message.empty()) {
+    const EpochEstimate& e = r.epoch;
+    nlohmann::json epoch = {{"source", "the identified stars' proper motions (no time given)"},
+                            {"fitted", e.fitted},
+                            {"jyear", e.jyear},
+                            {"sigma_years", e.sigma_years},
+                            {"catalogue_jyear", e.catalogue_jyear}};
+    epoch["stars_sigma_years"] =
+        std::isfinite(e.stars_sigma_years) ? nlohmann::json(e.stars_sigma_years) : nlohmann::json(nullptr);
+    if (!e.message.empty()) epoch["message"] = e.message;
+    j["epoch"] = epoch;
   }
   const double pixel_um = r.hints.pixel_um.value_or(0.0);
   j["method"] = r.method;
@@ -218,6 +253,11 @@ nlohmann::json SolveResultToJson(const SolveResult& r, const std::string& image_
           {"quadratic",
            {{c.quadratic(0, 0), c.quadratic(0, 1), c.quadratic(0, 2)},
             {c.quadratic(1, 0), c.quadratic(1, 1), c.quadratic(1, 2)}}}};
+      if (c.HasRefraction()) {
+        camera["plane_correction"]["zenith_in_camera"] = {c.zenith.x(), c.zenith.y(), c.zenith.z()};
+        camera["plane_correction"]["refraction_a_arcsec"] = c.refraction_a * kRadToArcsec;
+        camera["plane_correction"]["refraction_b_arcsec"] = c.refraction_b * kRadToArcsec;
+      }
     }
     const OpenCvModel cv = ToOpenCv(r.intrinsics);
     camera["opencv"] = {{"model", cv.model},
@@ -377,6 +417,19 @@ SolveRecord SolveRecordFromJson(const nlohmann::json& j, const std::string& what
     };
     read("linear", 2, &r.plane_correction.linear);
     read("quadratic", 3, &r.plane_correction.quadratic);
+    if (pc.contains("zenith_in_camera")) {
+      const nlohmann::json& z = pc["zenith_in_camera"];
+      SKYREG_REQUIRE(z.is_array() && z.size() == 3 && z[0].is_number() && z[1].is_number() && z[2].is_number(),
+                     cam_what << ": plane_correction.zenith_in_camera must be 3 numbers");
+      const Eigen::Vector3d zenith(z[0].get<double>(), z[1].get<double>(), z[2].get<double>());
+      SKYREG_REQUIRE(std::abs(zenith.norm() - 1) < 1e-6,
+                     cam_what << ": plane_correction.zenith_in_camera must be a unit vector");
+      r.plane_correction.zenith = zenith;
+      r.plane_correction.refraction_a =
+          JsonNeedNumber(pc, "refraction_a_arcsec", cam_what + ".plane_correction") * kArcsecToRad;
+      r.plane_correction.refraction_b =
+          JsonNeedNumber(pc, "refraction_b_arcsec", cam_what + ".plane_correction") * kArcsecToRad;
+    }
   }
   const std::string att_what = what + " attitude";
   const nlohmann::json& att = JsonNeed(j, "attitude", what);

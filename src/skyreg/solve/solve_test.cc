@@ -489,10 +489,20 @@ TEST(SolveImage, BlindSolveWithoutAnyHintMatchesTheTruth) {
   EXPECT_GE(static_cast<double>(score.correct) / score.with_counterpart, 0.98);
   EXPECT_EQ(score.wrong, 0);
   int n = 0;
-  // Without a time the catalogue's J2000 places are used: proper motion over the 16.9 years to
-  // the exposure (tens of mas/yr, up to ~0.25 px here) stays in the residuals.
-  EXPECT_LT(MappingErrorVsTruthPx(result, image, &n), 0.12);
+  // Without a time the catalogue's J2000 places are carried to the epoch the identified stars'
+  // proper motions give (solve.h EpochEstimate); before, proper motion over the 16.9 years to
+  // the exposure (tens of mas/yr, up to ~0.25 px here) stayed in the residuals and the mapping
+  // was 0.1 px off the truth.
+  const double mapping_px = MappingErrorVsTruthPx(result, image, &n);
+  const double true_epoch = JulianEpochTt(*HintsOf(image).time);
+  printf("  no hint: mapping vs truth %.4f px over %d stars; epoch %s %.2f +- %.2f (truth %.2f)%s\n", mapping_px, n,
+         result.epoch.fitted ? "fitted" : "not fitted", result.epoch.jyear, result.epoch.sigma_years, true_epoch,
+         result.epoch.message.c_str());
+  EXPECT_LT(mapping_px, 0.03);
   EXPECT_GT(n, 100);
+  ASSERT_TRUE(result.epoch.fitted) << result.epoch.message;
+  EXPECT_LT(std::abs(result.epoch.jyear - true_epoch), 3 * result.epoch.sigma_years + 0.1);
+  EXPECT_LT(result.epoch.sigma_years, 5.0);
   // With the time (but still no site, pointing or focal length) it is as good as hinted.
   SolveHints time_only;
   time_only.time = HintsOf(image).time;
