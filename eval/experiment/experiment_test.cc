@@ -137,6 +137,27 @@ TEST(RunIdentifyExperiment, PooledImageSignedFocalErrorAndStarLimit) {
   EXPECT_EQ(r.quad_identification_rate, 1.0);
 }
 
+// Issue 21 section 2: no wrong identification at high centroid noise. The paper's Orion field as
+// a star list with 1 px of noise per axis (the experiment's star-list mode: truth positions, the
+// simulator's identities): a nearest-neighbour re-match named 14 of 3908 stars wrongly over 30
+// frames, every one in a catalogue pair 1.6-3.5 px apart; each match must carry its own evidence
+// (solve/refine.cc MatchToPrediction), so none is wrong, and the stars it gives up are the pairs'
+// only (at least 97 % of the stars with a counterpart stay identified).
+TEST(RunIdentifyExperiment, NoWrongIdentificationAtOnePixelCentroidNoise) {
+  const Catalog catalog = LoadDefaultCatalog();
+  ExperimentOptions o;
+  o.frames = 30;
+  o.centroid_sigma_px = 1.0;
+  o.focal_error = 0.02;
+  o.solve.focal_tolerance = 0.04;
+  const ExperimentReport r = RunIdentifyExperiment(o, catalog);
+  ASSERT_EQ(r.frames.size(), 30u);
+  EXPECT_EQ(r.frames_solved, 30);
+  EXPECT_EQ(r.frames_false, 0);
+  EXPECT_EQ(r.total.wrong, 0) << r.total.identified << " identified";
+  EXPECT_GE(r.star_identification_rate, 0.97) << r.total.correct << " of " << r.total.with_counterpart;
+}
+
 TEST(PaperFrameCounts, ScaleFromN) {
   const PaperFrameCounts quick = FrameCountsFor(2), full = FrameCountsFor(100);
   EXPECT_EQ(quick.fig6, 2);

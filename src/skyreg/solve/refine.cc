@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <random>
 #include <string>
 #include <unordered_map>
@@ -17,6 +18,11 @@
 
 namespace skyreg {
 namespace {
+
+// The re-match gate is this many times the last fit's per-axis residual rms (floored by
+// SolveOptions::rematch_gate_px / refined_gate_px), so gate / kGateSigmas is the position
+// sigma per axis that MatchToPrediction weighs a detection's candidate stars with.
+constexpr double kGateSigmas = 5.0;
 
 // One detection matched to one predicted catalogue star.
 struct CatalogMatch {
@@ -36,13 +42,49 @@ bool SameMatches(const std::vector<CatalogMatch>& a, const std::vector<CatalogMa
   return true;
 }
 
+// The detections' PSF width: the median FWHM of the usable detections, or kDefaultFwhmPx for a
+// star list that carries none. Two catalogue stars closer than it are seen as one detection.
+double MedianFwhmPx(const DetectionResult& detection, const std::vector<char>& usable) {
+  constexpr double kDefaultFwhmPx = 2.0;
+  std::vector<double> fwhm;
+  for (size_t i = 0; i < detection.stars.size(); ++i) {
+    if (usable[i] && detection.stars[i].fwhm_px > 0) fwhm.push_back(detection.stars[i].fwhm_px);
+  }
+  if (fwhm.empty()) return kDefaultFwhmPx;
+  std::nth_element(fwhm.begin(), fwhm.begin() + fwhm.size() / 2, fwhm.end());
+  return fwhm[fwhm.size() / 2];
+}
+
+// log(sum exp(x)) without overflow; -inf for an empty list.
+double LogSumExp(const std::vector<double>& x) {
+  if (x.empty()) return -std::numeric_limits<double>::infinity();
+  const double top = *std::max_element(x.begin(), x.end());
+  double sum = 0;
+  for (double v : x) sum += std::exp(v - top);
+  return top + std::log(sum);
+}
+
 // Mutual nearest neighbours within gate_px between usable detections and the predicted stars
-// inside the image, sorted by detection index. A bucket grid of gate-sized cells keeps it
-// linear in the number of stars.
+// inside the image, sorted by detection index, each kept only when its own evidence names its
+// star (issue 21 section 2). Nearest is not enough: where two catalogue stars lie within a few
+// sigma_px of each other the centroid noise decides which is nearer (the paper's Orion frames
+// at 1 px noise per axis: 14 of 3908 identifications wrong, every one in a pair 1.6-3.5 px
+// apart whose detections the noise had moved nearer the other star, swapped the pair, or whose
+// other star was not detected). So each detection's hypotheses, among the predicted stars of
+// its neighbourhood: "the light of star j" at j's prediction, and, for two stars closer than
+// the PSF (psf_fwhm_px, the detections' median FWHM), "the blended light of j and k" at their
+// flux-weighted centroid: a rendered pair that close is one detection, and that is no
+// ambiguity (the detection is reported as the nearer star, as a blend's identity is scored).
+// Each hypothesis is a 2-D Gaussian of sigma_px per axis about its position (equal priors);
+// the hypotheses naming the same star add up. The match is kept when the star it names is at
+// least kOddsNeeded times as likely as all other stars together (a posterior of 99 %).
+// A bucket grid of gate-sized cells keeps it linear in the number of stars.
 std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
                                             const std::vector<char>& usable,
                                             const PredictedMap& map,
-                                            double gate_px) {
+                                            double gate_px,
+                                            double sigma_px) {
+  constexpr double kOddsNeeded = 100.0;
   const double cell = std::max(gate_px, 1.0);
   auto key = [cell](double u, double v) {
     return (static_cast<int64_t>(std::floor(u / cell)) << 32) ^
@@ -75,8 +117,42 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
     auto [it, inserted] = best_detection_for_star.try_emplace(best.predicted_index, static_cast<int>(i));
     if (!inserted && nearest[it->second].distance_px > best.distance_px) it->second = static_cast<int>(i);
   }
+  const double psf_fwhm_px = MedianFwhmPx(detection, usable);
+  const double inv_two_var = 1.0 / (2.0 * sigma_px * sigma_px);
+  const double log_odds_needed = std::log(kOddsNeeded);
+  auto unambiguous = [&](const CatalogMatch& m) {
+    const Eigen::Vector2d uv(detection.stars[m.detection_index].u_px, detection.stars[m.detection_index].v_px);
+    std::vector<int> near;  // the predicted stars of the detection's neighbourhood
+    for (int du = -1; du <= 1; ++du) {
+      for (int dv = -1; dv <= 1; ++dv) {
+        auto it = buckets.find(key(uv.x() + du * cell, uv.y() + dv * cell));
+        if (it != buckets.end()) near.insert(near.end(), it->second.begin(), it->second.end());
+      }
+    }
+    std::vector<double> named, other;  // log-likelihoods of the hypotheses naming m's star / another
+    auto add = [&](int star, const Eigen::Vector2d& at) {
+      (star == m.predicted_index ? named : other).push_back(-(at - uv).squaredNorm() * inv_two_var);
+    };
+    for (size_t a = 0; a < near.size(); ++a) {
+      const PredictedStar& pa = map.stars[near[a]];
+      add(near[a], pa.uv_px);
+      for (size_t b = a + 1; b < near.size(); ++b) {
+        const PredictedStar& pb = map.stars[near[b]];
+        if ((pa.uv_px - pb.uv_px).norm() >= psf_fwhm_px) continue;
+        // Fluxes from the catalogue magnitudes (equal when one is unknown).
+        const bool mags = std::isfinite(pa.mag) && std::isfinite(pb.mag);
+        const double fa = mags ? std::pow(10.0, -0.4 * (pa.mag - pb.mag)) : 1.0;
+        const Eigen::Vector2d centroid = (fa * pa.uv_px + pb.uv_px) / (fa + 1.0);
+        const bool a_nearer = (pa.uv_px - uv).squaredNorm() <= (pb.uv_px - uv).squaredNorm();
+        add(a_nearer ? near[a] : near[b], centroid);
+      }
+    }
+    return LogSumExp(named) - LogSumExp(other) >= log_odds_needed;
+  };
   std::vector<CatalogMatch> out;
-  for (const auto& [star, det] : best_detection_for_star) out.push_back(nearest[det]);
+  for (const auto& [star, det] : best_detection_for_star) {
+    if (unambiguous(nearest[det])) out.push_back(nearest[det]);
+  }
   std::sort(out.begin(), out.end(), [](const CatalogMatch& a, const CatalogMatch& b) {
     return a.detection_index < b.detection_index;
   });
@@ -330,7 +406,7 @@ void GrowFromCentre(const ObservedField& field,
       if ((p.uv_px - centre).norm() <= radius) inside.push_back(p);
     }
     map.stars = std::move(inside);
-    const std::vector<CatalogMatch> matches = MatchToPrediction(detection, field.usable, map, *gate_px);
+    const std::vector<CatalogMatch> matches = MatchToPrediction(detection, field.usable, map, *gate_px, *gate_px / kGateSigmas);
     if (matches.size() < 10) return;
     CalibrationProblem problem = MakeCalibrationProblem(detection, map, matches, *result, world.observed(),
                                                         result->hints.pixel_um.value_or(0.0));
@@ -345,7 +421,7 @@ void GrowFromCentre(const ObservedField& field,
     result->plane_correction = fit.plane_correction;
     result->intrinsics = fit.calibration.intrinsics;
     result->cam_from_world = fit.calibration.cam_from_enu;
-    *gate_px = std::max(options.refined_gate_px, 5.0 * fit.calibration.summary.rms_residual_px);
+    *gate_px = std::max(options.refined_gate_px, kGateSigmas * fit.calibration.summary.rms_residual_px);
   }
 }
 
@@ -428,7 +504,7 @@ void RefineSolution(const ObservedField& field,
   fine_options.mag_max = options.reference_mag_max;
   std::vector<CatalogMatch> matches;
   PredictedMap fine_map;
-  double gate_px = std::max(options.rematch_gate_px, 5.0 * result->identification.rms_residual_px);
+  double gate_px = std::max(options.rematch_gate_px, kGateSigmas * result->identification.rms_residual_px);
   int rounds = options.calibrate ? 2 : 1;
   // The calibration options; after the first fit the distortion terms may be narrowed to those
   // the stars support (FitCamera's model choice), and later fits keep that choice.
@@ -462,7 +538,7 @@ void RefineSolution(const ObservedField& field,
     if (held.empty()) {
       for (const IdentifyMatch& m : result->identification.matches) held.push_back(m.predicted_uv_px);
     } else {
-      gate_px = std::max(options.rematch_gate_px, 5.0 * held_rms_px);
+      gate_px = std::max(options.rematch_gate_px, kGateSigmas * held_rms_px);
     }
     GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, result);
   }
@@ -479,7 +555,7 @@ void RefineSolution(const ObservedField& field,
       }
       LimitPredictedMap(fine_options.mag_max, &fine_map);
     }
-    std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px);
+    std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px, gate_px / kGateSigmas);
     if (round > 0 && SameMatches(round_matches, matches)) break;
     matches = std::move(round_matches);
     if (!options.calibrate) break;
@@ -545,7 +621,7 @@ void RefineSolution(const ObservedField& field,
     result->cam_from_world = calibration.cam_from_enu;
     result->calibration = std::move(calibration);
     result->calibrated = true;
-    gate_px = std::max(options.refined_gate_px, 5.0 * result->calibration.summary.rms_residual_px);
+    gate_px = std::max(options.refined_gate_px, kGateSigmas * result->calibration.summary.rms_residual_px);
   }
 
   if (result->calibrated && result->refraction.assumed && world.horizontal() &&
