@@ -142,7 +142,7 @@ TEST(RunIdentifyExperiment, PooledImageSignedFocalErrorAndStarLimit) {
 // simulator's identities): a nearest-neighbour re-match named 14 of 3908 stars wrongly over 30
 // frames, every one in a catalogue pair 1.6-3.5 px apart; each match must carry its own evidence
 // (solve/refine.cc MatchToPrediction), so none is wrong, and the stars it gives up are the pairs'
-// only (at least 97 % of the stars with a counterpart stay identified).
+// only (98.6 % of the stars with a counterpart stay identified; 99.3 % before, with the 14).
 TEST(RunIdentifyExperiment, NoWrongIdentificationAtOnePixelCentroidNoise) {
   const Catalog catalog = LoadDefaultCatalog();
   ExperimentOptions o;
@@ -155,7 +155,7 @@ TEST(RunIdentifyExperiment, NoWrongIdentificationAtOnePixelCentroidNoise) {
   EXPECT_EQ(r.frames_solved, 30);
   EXPECT_EQ(r.frames_false, 0);
   EXPECT_EQ(r.total.wrong, 0) << r.total.identified << " identified";
-  EXPECT_GE(r.star_identification_rate, 0.97) << r.total.correct << " of " << r.total.with_counterpart;
+  EXPECT_GE(r.star_identification_rate, 0.98) << r.total.correct << " of " << r.total.with_counterpart;
 }
 
 TEST(PaperFrameCounts, ScaleFromN) {

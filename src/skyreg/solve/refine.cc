@@ -75,9 +75,12 @@ double LogSumExp(const std::vector<double>& x) {
 // the PSF (psf_fwhm_px, the detections' median FWHM), "the blended light of j and k" at their
 // flux-weighted centroid: a rendered pair that close is one detection, and that is no
 // ambiguity (the detection is reported as the nearer star, as a blend's identity is scored).
-// Each hypothesis is a 2-D Gaussian of sigma_px per axis about its position (equal priors);
-// the hypotheses naming the same star add up. The match is kept when the star it names is at
-// least kOddsNeeded times as likely as all other stars together (a posterior of 99 %).
+// Each hypothesis is a 2-D Gaussian of sigma_px per axis about its position (equal priors),
+// times the agreement of the detection's brightness with the star's (or the blend's) magnitude
+// (below); the hypotheses naming the same star add up. The match is kept when the star it
+// names is at least kOddsNeeded times as likely as all other stars together (a posterior of
+// 99 %). The nearest star is always favoured by the positions, and the magnitudes alone can
+// never give kOddsNeeded (their term is capped), so they decide only with the positions.
 // A bucket grid of gate-sized cells keeps it linear in the number of stars.
 std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
                                             const std::vector<char>& usable,
@@ -119,6 +122,36 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
   }
   const double psf_fwhm_px = MedianFwhmPx(detection, usable);
   const double inv_two_var = 1.0 / (2.0 * sigma_px * sigma_px);
+  // The detections' brightness as a second witness: the zero point between their flux and the
+  // catalogue magnitude, and its scatter, from the nearest pairs themselves (median and MAD;
+  // saturated cores left out, their flux is clipped). The scatter is at least kMagSigmaFloor
+  // (the catalogue's band is not the sensor's), and a hypothesis loses at most kMagZCap sigma
+  // to it (a variable star, a colour term, a blend with a star fainter than the map), so the
+  // magnitudes tip a pair only together with the positions.
+  constexpr double kMagSigmaFloor = 0.1;
+  constexpr double kMagZCap = 3.0;
+  constexpr size_t kMinMagPairs = 10;
+  auto measurable = [&](int i) {
+    const DetectedStar& d = detection.stars[i];
+    return d.flux_adu > 0 && std::isfinite(d.flux_adu) && !d.Has(kDetectSaturated);
+  };
+  std::vector<double> zero_points;
+  for (const auto& [star, det] : best_detection_for_star) {
+    if (measurable(det) && std::isfinite(map.stars[star].mag)) {
+      zero_points.push_back(map.stars[star].mag + 2.5 * std::log10(detection.stars[det].flux_adu));
+    }
+  }
+  const bool use_mags = zero_points.size() >= kMinMagPairs;
+  double zero_point = 0, mag_sigma = 0;
+  if (use_mags) {
+    auto median = [](std::vector<double> x) {
+      std::nth_element(x.begin(), x.begin() + x.size() / 2, x.end());
+      return x[x.size() / 2];
+    };
+    zero_point = median(zero_points);
+    for (double& z : zero_points) z = std::abs(z - zero_point);
+    mag_sigma = std::max(kMagSigmaFloor, 1.4826 * median(zero_points));
+  }
   const double log_odds_needed = std::log(kOddsNeeded);
   auto unambiguous = [&](const CatalogMatch& m) {
     const Eigen::Vector2d uv(detection.stars[m.detection_index].u_px, detection.stars[m.detection_index].v_px);
@@ -129,13 +162,20 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
         if (it != buckets.end()) near.insert(near.end(), it->second.begin(), it->second.end());
       }
     }
+    const bool with_mag = use_mags && measurable(m.detection_index);
+    const double mag_seen = with_mag ? zero_point - 2.5 * std::log10(detection.stars[m.detection_index].flux_adu) : 0;
     std::vector<double> named, other;  // log-likelihoods of the hypotheses naming m's star / another
-    auto add = [&](int star, const Eigen::Vector2d& at) {
-      (star == m.predicted_index ? named : other).push_back(-(at - uv).squaredNorm() * inv_two_var);
+    auto add = [&](int star, const Eigen::Vector2d& at, double mag) {
+      double log_likelihood = -(at - uv).squaredNorm() * inv_two_var;
+      if (with_mag && std::isfinite(mag)) {
+        const double z = std::min(kMagZCap, std::abs(mag - mag_seen) / mag_sigma);
+        log_likelihood -= 0.5 * z * z;
+      }
+      (star == m.predicted_index ? named : other).push_back(log_likelihood);
     };
     for (size_t a = 0; a < near.size(); ++a) {
       const PredictedStar& pa = map.stars[near[a]];
-      add(near[a], pa.uv_px);
+      add(near[a], pa.uv_px, pa.mag);
       for (size_t b = a + 1; b < near.size(); ++b) {
         const PredictedStar& pb = map.stars[near[b]];
         if ((pa.uv_px - pb.uv_px).norm() >= psf_fwhm_px) continue;
@@ -144,7 +184,8 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
         const double fa = mags ? std::pow(10.0, -0.4 * (pa.mag - pb.mag)) : 1.0;
         const Eigen::Vector2d centroid = (fa * pa.uv_px + pb.uv_px) / (fa + 1.0);
         const bool a_nearer = (pa.uv_px - uv).squaredNorm() <= (pb.uv_px - uv).squaredNorm();
-        add(a_nearer ? near[a] : near[b], centroid);
+        const double blend_mag = mags ? pb.mag - 2.5 * std::log10(fa + 1.0) : std::nan("");
+        add(a_nearer ? near[a] : near[b], centroid, blend_mag);
       }
     }
     return LogSumExp(named) - LogSumExp(other) >= log_odds_needed;
