@@ -155,7 +155,8 @@ TEST(RunIdentifyExperiment, NoWrongIdentificationAtOnePixelCentroidNoise) {
   EXPECT_EQ(r.frames_solved, 30);
   EXPECT_EQ(r.frames_false, 0);
   EXPECT_EQ(r.total.wrong, 0) << r.total.identified << " identified";
-  EXPECT_GE(r.star_identification_rate, 0.98) << r.total.correct << " of " << r.total.with_counterpart;
+  EXPECT_GE(r.star_identification_rate, 0.98)
+      << r.total.correct << " of " << r.total.with_counterpart;
 }
 
 TEST(PaperFrameCounts, ScaleFromN) {

@@ -154,7 +154,8 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
   }
   const double log_odds_needed = std::log(kOddsNeeded);
   auto unambiguous = [&](const CatalogMatch& m) {
-    const Eigen::Vector2d uv(detection.stars[m.detection_index].u_px, detection.stars[m.detection_index].v_px);
+    const Eigen::Vector2d uv(detection.stars[m.detection_index].u_px,
+                             detection.stars[m.detection_index].v_px);
     std::vector<int> near;  // the predicted stars of the detection's neighbourhood
     for (int du = -1; du <= 1; ++du) {
       for (int dv = -1; dv <= 1; ++dv) {
@@ -163,8 +164,10 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
       }
     }
     const bool with_mag = use_mags && measurable(m.detection_index);
-    const double mag_seen = with_mag ? zero_point - 2.5 * std::log10(detection.stars[m.detection_index].flux_adu) : 0;
-    std::vector<double> named, other;  // log-likelihoods of the hypotheses naming m's star / another
+    const double mag_seen =
+        with_mag ? zero_point - 2.5 * std::log10(detection.stars[m.detection_index].flux_adu) : 0;
+    // The log-likelihoods of the hypotheses naming m's star, and those naming another.
+    std::vector<double> named, other;
     auto add = [&](int star, const Eigen::Vector2d& at, double mag) {
       double log_likelihood = -(at - uv).squaredNorm() * inv_two_var;
       if (with_mag && std::isfinite(mag)) {
@@ -447,7 +450,8 @@ void GrowFromCentre(const ObservedField& field,
       if ((p.uv_px - centre).norm() <= radius) inside.push_back(p);
     }
     map.stars = std::move(inside);
-    const std::vector<CatalogMatch> matches = MatchToPrediction(detection, field.usable, map, *gate_px, *gate_px / kGateSigmas);
+    const std::vector<CatalogMatch> matches =
+        MatchToPrediction(detection, field.usable, map, *gate_px, *gate_px / kGateSigmas);
     if (matches.size() < 10) return;
     CalibrationProblem problem = MakeCalibrationProblem(detection, map, matches, *result, world.observed(),
                                                         result->hints.pixel_um.value_or(0.0));
@@ -462,7 +466,8 @@ void GrowFromCentre(const ObservedField& field,
     result->plane_correction = fit.plane_correction;
     result->intrinsics = fit.calibration.intrinsics;
     result->cam_from_world = fit.calibration.cam_from_enu;
-    *gate_px = std::max(options.refined_gate_px, kGateSigmas * fit.calibration.summary.rms_residual_px);
+    *gate_px =
+        std::max(options.refined_gate_px, kGateSigmas * fit.calibration.summary.rms_residual_px);
   }
 }
 
@@ -545,7 +550,8 @@ void RefineSolution(const ObservedField& field,
   fine_options.mag_max = options.reference_mag_max;
   std::vector<CatalogMatch> matches;
   PredictedMap fine_map;
-  double gate_px = std::max(options.rematch_gate_px, kGateSigmas * result->identification.rms_residual_px);
+  double gate_px =
+      std::max(options.rematch_gate_px, kGateSigmas * result->identification.rms_residual_px);
   int rounds = options.calibrate ? 2 : 1;
   // The calibration options; after the first fit the distortion terms may be narrowed to those
   // the stars support (FitCamera's model choice), and later fits keep that choice.
@@ -596,7 +602,8 @@ void RefineSolution(const ObservedField& field,
       }
       LimitPredictedMap(fine_options.mag_max, &fine_map);
     }
-    std::vector<CatalogMatch> round_matches = MatchToPrediction(detection, field.usable, fine_map, gate_px, gate_px / kGateSigmas);
+    std::vector<CatalogMatch> round_matches =
+        MatchToPrediction(detection, field.usable, fine_map, gate_px, gate_px / kGateSigmas);
     if (round > 0 && SameMatches(round_matches, matches)) break;
     matches = std::move(round_matches);
     if (!options.calibrate) break;
@@ -662,7 +669,8 @@ void RefineSolution(const ObservedField& field,
     result->cam_from_world = calibration.cam_from_enu;
     result->calibration = std::move(calibration);
     result->calibrated = true;
-    gate_px = std::max(options.refined_gate_px, kGateSigmas * result->calibration.summary.rms_residual_px);
+    gate_px = std::max(options.refined_gate_px,
+                       kGateSigmas * result->calibration.summary.rms_residual_px);
   }
 
   if (result->calibrated && result->refraction.assumed && world.horizontal() &&
