@@ -20,9 +20,16 @@ namespace skyreg {
 namespace {
 
 // The re-match gate is this many times the last fit's per-axis residual rms (floored by
-// SolveOptions::rematch_gate_px / refined_gate_px), so gate / kGateSigmas is the position
-// sigma per axis that MatchToPrediction weighs a detection's candidate stars with.
+// SolveOptions::rematch_gate_px / refined_gate_px).
 constexpr double kGateSigmas = 5.0;
+
+// The position sigma per axis that MatchToPrediction weighs a detection's candidate stars
+// with: the last fit's per-axis residual rms, at least kMinMatchSigmaPx (below a tenth of a
+// pixel a centroid's error is its PSF sampling and its blends rather than its noise).
+double MatchSigmaPx(double rms_px) {
+  constexpr double kMinMatchSigmaPx = 0.1;
+  return std::max(kMinMatchSigmaPx, rms_px);
+}
 
 // One detection matched to one predicted catalogue star.
 struct CatalogMatch {
@@ -72,15 +79,18 @@ double LogSumExp(const std::vector<double>& x) {
 // apart whose detections the noise had moved nearer the other star, swapped the pair, or whose
 // other star was not detected). So each detection's hypotheses, among the predicted stars of
 // its neighbourhood: "the light of star j" at j's prediction, and, for two stars closer than
-// the PSF (psf_fwhm_px, the detections' median FWHM), "the blended light of j and k" at their
-// flux-weighted centroid: a rendered pair that close is one detection, and that is no
-// ambiguity (the detection is reported as the nearer star, as a blend's identity is scored).
-// Each hypothesis is a 2-D Gaussian of sigma_px per axis about its position (equal priors),
-// times the agreement of the detection's brightness with the star's (or the blend's) magnitude
-// (below); the hypotheses naming the same star add up. The match is kept when the star it
-// names is at least kOddsNeeded times as likely as all other stars together (a posterior of
-// 99 %). The nearest star is always favoured by the positions, and the magnitudes alone can
-// never give kOddsNeeded (their term is capped), so they decide only with the positions.
+// kBlendFwhms PSFs (psf_fwhm_px, the detections' median FWHM), "the blended light of j and k"
+// at their flux-weighted centroid with their summed flux: a rendered pair that close is one
+// detection, and that is no ambiguity (the detection is reported as the nearer star, as a
+// blend's identity is scored). Each hypothesis is a 2-D Gaussian of sigma_px per axis about
+// its position (equal priors), times the agreement of the detection's brightness with the
+// star's (or the blend's) magnitude (below); the hypotheses naming the match's star add up,
+// and so do those naming a star within kSameLightFwhms PSFs of it (no centroid and no
+// deblender separates those: a catalogue's duplicate entries, 0.01 px apart on the single-wide
+// frames; either name is the same light). The match is kept when its star is at least
+// kOddsNeeded times as likely as all other stars together (a posterior of 99 %). Of the
+// single stars the positions always favour the nearest (the mutual nearest neighbour); the
+// magnitudes weigh in with a bounded term (kMagZCap).
 // A bucket grid of gate-sized cells keeps it linear in the number of stars.
 std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
                                             const std::vector<char>& usable,
@@ -88,6 +98,8 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
                                             double gate_px,
                                             double sigma_px) {
   constexpr double kOddsNeeded = 100.0;
+  constexpr double kBlendFwhms = 1.5;
+  constexpr double kSameLightFwhms = 0.25;
   const double cell = std::max(gate_px, 1.0);
   auto key = [cell](double u, double v) {
     return (static_cast<int64_t>(std::floor(u / cell)) << 32) ^
@@ -126,10 +138,12 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
   // catalogue magnitude, and its scatter, from the nearest pairs themselves (median and MAD;
   // saturated cores left out, their flux is clipped). The scatter is at least kMagSigmaFloor
   // (the catalogue's band is not the sensor's), and a hypothesis loses at most kMagZCap sigma
-  // to it (a variable star, a colour term, a blend with a star fainter than the map), so the
-  // magnitudes tip a pair only together with the positions.
+  // to it (a variable star, a colour term, vignetting, a blend with a star fainter than the
+  // map): at most e^(3.5^2 / 2) = 457 against a hypothesis, enough to tell an unresolved
+  // blend from either of its stars alone where the positions cannot (the rendered frames'
+  // doubles; at 3 sigma, 90, they were given up), and a bounded weight against the positions.
   constexpr double kMagSigmaFloor = 0.1;
-  constexpr double kMagZCap = 3.0;
+  constexpr double kMagZCap = 3.5;
   constexpr size_t kMinMagPairs = 10;
   auto measurable = [&](int i) {
     const DetectedStar& d = detection.stars[i];
@@ -174,14 +188,17 @@ std::vector<CatalogMatch> MatchToPrediction(const DetectionResult& detection,
         const double z = std::min(kMagZCap, std::abs(mag - mag_seen) / mag_sigma);
         log_likelihood -= 0.5 * z * z;
       }
-      (star == m.predicted_index ? named : other).push_back(log_likelihood);
+      const bool same_light = star == m.predicted_index ||
+                              (map.stars[star].uv_px - map.stars[m.predicted_index].uv_px).norm() <
+                                  kSameLightFwhms * psf_fwhm_px;
+      (same_light ? named : other).push_back(log_likelihood);
     };
     for (size_t a = 0; a < near.size(); ++a) {
       const PredictedStar& pa = map.stars[near[a]];
       add(near[a], pa.uv_px, pa.mag);
       for (size_t b = a + 1; b < near.size(); ++b) {
         const PredictedStar& pb = map.stars[near[b]];
-        if ((pa.uv_px - pb.uv_px).norm() >= psf_fwhm_px) continue;
+        if ((pa.uv_px - pb.uv_px).norm() >= kBlendFwhms * psf_fwhm_px) continue;
         // Fluxes from the catalogue magnitudes (equal when one is unknown).
         const bool mags = std::isfinite(pa.mag) && std::isfinite(pb.mag);
         const double fa = mags ? std::pow(10.0, -0.4 * (pa.mag - pb.mag)) : 1.0;
@@ -399,6 +416,7 @@ void GrowFromCentre(const ObservedField& field,
                     const PredictedMapOptions& fine_options,
                     const std::vector<Eigen::Vector2d>& held_uv_px,
                     double* gate_px,
+                    double* rms_px,
                     SolveResult* result) {
   constexpr double kGrowth = 1.3;
   constexpr double kHeldFraction = 0.9;
@@ -451,7 +469,7 @@ void GrowFromCentre(const ObservedField& field,
     }
     map.stars = std::move(inside);
     const std::vector<CatalogMatch> matches =
-        MatchToPrediction(detection, field.usable, map, *gate_px, *gate_px / kGateSigmas);
+        MatchToPrediction(detection, field.usable, map, *gate_px, MatchSigmaPx(*rms_px));
     if (matches.size() < 10) return;
     CalibrationProblem problem = MakeCalibrationProblem(detection, map, matches, *result, world.observed(),
                                                         result->hints.pixel_um.value_or(0.0));
@@ -466,8 +484,8 @@ void GrowFromCentre(const ObservedField& field,
     result->plane_correction = fit.plane_correction;
     result->intrinsics = fit.calibration.intrinsics;
     result->cam_from_world = fit.calibration.cam_from_enu;
-    *gate_px =
-        std::max(options.refined_gate_px, kGateSigmas * fit.calibration.summary.rms_residual_px);
+    *rms_px = fit.calibration.summary.rms_residual_px;
+    *gate_px = std::max(options.refined_gate_px, kGateSigmas * *rms_px);
   }
 }
 
@@ -550,8 +568,8 @@ void RefineSolution(const ObservedField& field,
   fine_options.mag_max = options.reference_mag_max;
   std::vector<CatalogMatch> matches;
   PredictedMap fine_map;
-  double gate_px =
-      std::max(options.rematch_gate_px, kGateSigmas * result->identification.rms_residual_px);
+  double rms_px = result->identification.rms_residual_px;  // the last fit's residual rms
+  double gate_px = std::max(options.rematch_gate_px, kGateSigmas * rms_px);
   int rounds = options.calibrate ? 2 : 1;
   // The calibration options; after the first fit the distortion terms may be narrowed to those
   // the stars support (FitCamera's model choice), and later fits keep that choice.
@@ -585,9 +603,10 @@ void RefineSolution(const ObservedField& field,
     if (held.empty()) {
       for (const IdentifyMatch& m : result->identification.matches) held.push_back(m.predicted_uv_px);
     } else {
-      gate_px = std::max(options.rematch_gate_px, kGateSigmas * held_rms_px);
+      rms_px = held_rms_px;
+      gate_px = std::max(options.rematch_gate_px, kGateSigmas * rms_px);
     }
-    GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, result);
+    GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, &rms_px, result);
   }
   for (int round = 0; round < rounds; ++round) {
     fine_map = PredictThroughSolution(catalog, world, *result, fine_options);
@@ -603,7 +622,7 @@ void RefineSolution(const ObservedField& field,
       LimitPredictedMap(fine_options.mag_max, &fine_map);
     }
     std::vector<CatalogMatch> round_matches =
-        MatchToPrediction(detection, field.usable, fine_map, gate_px, gate_px / kGateSigmas);
+        MatchToPrediction(detection, field.usable, fine_map, gate_px, MatchSigmaPx(rms_px));
     if (round > 0 && SameMatches(round_matches, matches)) break;
     matches = std::move(round_matches);
     if (!options.calibrate) break;
@@ -669,8 +688,8 @@ void RefineSolution(const ObservedField& field,
     result->cam_from_world = calibration.cam_from_enu;
     result->calibration = std::move(calibration);
     result->calibrated = true;
-    gate_px = std::max(options.refined_gate_px,
-                       kGateSigmas * result->calibration.summary.rms_residual_px);
+    rms_px = result->calibration.summary.rms_residual_px;
+    gate_px = std::max(options.refined_gate_px, kGateSigmas * rms_px);
   }
 
   if (result->calibrated && result->refraction.assumed && world.horizontal() &&
