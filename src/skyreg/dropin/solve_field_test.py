@@ -192,11 +192,7 @@ def main():
     # The RMS line, and a .new FITS file for a PNG input (the image solved, with the WCS).
     p = run(SOLVE_FIELD, ["-O", "-p", "-N", "png.new", "-W", "png.wcs", "small/small_e1.png"])
     m = re.search(r"^Matched (\d+) stars: RMS ([0-9.]+) pixels = ([0-9.]+) arcsec\.$", p.stdout, re.M)
-    # arcsec = 36.85"/px x pixels to 0.1 %, less the line's own rounding: pixels to 3 decimals
-    # (36.85 x 0.0005 = 0.018") and arcsec to 3 (0.0005"); RMS 0.0836 px = 3.081" prints as
-    # "0.084 pixels = 3.081 arcsec".
-    check(m is not None and int(m.group(1)) > 100 and
-          abs(float(m.group(3)) - 36.85 * float(m.group(2))) < 36.85 * 0.0005 + 0.0005 + 1e-3 * float(m.group(3)),
+    check(m is not None and int(m.group(1)) > 100 and abs(float(m.group(3)) - 36.85 * float(m.group(2))) < 0.01 + 1e-3 * float(m.group(3)),
           "PNG: the Matched/RMS line: %s" % (m.group(0) if m else None))
     if os.path.exists(os.path.join(WORK, "png.new")):
         new_hdu = fits.open(os.path.join(WORK, "png.new"))[0]

@@ -366,9 +366,8 @@ TEST(RegisterImages, MountingOffsetFromTwoExposures) {
 }
 
 // registration.json read back (what `skyreg stack --registration` and batch workers use): every
-// view's registered camera comes back bit for bit (JSON numbers are written with 17 digits; the
-// attitude to an ulp, see below), and a document of another rig or another format is refused
-// with a message naming the key.
+// view's registered camera comes back bit for bit (JSON numbers are written with 17 digits),
+// and a document of another rig or another format is refused with a message naming the key.
 TEST(RegistrationJson, ReadsBackTheRegisteredCameras) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   const Rig input = ParseRig(simulate::ScenarioRig("small-test"), "small-test");
@@ -397,10 +396,7 @@ TEST(RegistrationJson, ReadsBackTheRegisteredCameras) {
     EXPECT_EQ(a.k2, b.k2);
     EXPECT_EQ(a.p1, b.p1);
     EXPECT_EQ(a.p2, b.p2);
-    // The attitude is written normalised and normalised again when read, so a quaternion whose
-    // norm is 1 only to rounding comes back within an ulp or two, not always bit for bit
-    // (1e-14 rad: a few ulps; 2e-9 arcsec).
-    EXPECT_LT(r->model.cam_from_enu.angularDistance(v.model.cam_from_enu), 1e-14);
+    EXPECT_EQ(r->model.cam_from_enu.coeffs(), v.model.cam_from_enu.coeffs());
   }
   // Refused: another rig (a camera it does not have; another image size), another format.
   Rig other = sim.user_rig;
