@@ -74,15 +74,15 @@ double LogSumExp(const std::vector<double>& x) {
 // Mutual nearest neighbours within gate_px between usable detections and the predicted stars
 // inside the image, sorted by detection index, each kept only when its own evidence names its
 // star (issue 21 section 2). Nearest is not enough: where two catalogue stars lie within a few
-// sigma_px of each other the centroid noise decides which is nearer (the paper's Orion frames
-// at 1 px noise per axis: 14 of 3908 identifications wrong, every one in a pair 1.6-3.5 px
-// apart whose detections the noise had moved nearer the other star, swapped the pair, or whose
-// other star was not detected). So each detection's hypotheses, among the predicted stars of
-// its neighbourhood: "the light of star j" at j's prediction, and, for two stars closer than
-// kBlendFwhms PSFs (psf_fwhm_px, the detections' median FWHM), "the blended light of j and k"
-// at their flux-weighted centroid with their summed flux: a rendered pair that close is one
-// detection, and that is no ambiguity (the detection is reported as the nearer star, as a
-// blend's identity is scored). Each hypothesis is a 2-D Gaussian of sigma_px per axis about
+// sigma_px of each other the centroid noise decides which is nearer (the paper's Orion field
+// as a star list at 1 px noise per axis: 14 of 3908 identifications wrong, every one in a pair
+// 1.6-3.5 px apart whose detections the noise had moved nearer the other star, swapped the
+// pair, or whose other star was not detected). So each detection's hypotheses, among the
+// predicted stars of its neighbourhood: "the light of star j" at j's prediction, and, for two
+// stars closer than kBlendFwhms PSFs (psf_fwhm_px, the detections' median FWHM), "the blended
+// light of j and k" at their flux-weighted centroid with their summed flux: a rendered pair
+// that close is one detection, and that is no ambiguity (the detection is reported as the
+// nearer star, as a blend's identity is scored). Each hypothesis is a 2-D Gaussian of sigma_px per axis about
 // its position (equal priors), times the agreement of the detection's brightness with the
 // star's (or the blend's) magnitude (below); the hypotheses naming the match's star add up,
 // and so do those naming a star within kSameLightFwhms PSFs of it (no centroid and no
