@@ -48,9 +48,10 @@ def check_against_truth(result, star_list, limit_px):
 def test_blind_centroids_solve_to_the_truth(star_list, truth):
     uv, _, _ = star_list
     r = skyreg.solve_centroids(uv, (truth["camera"]["width_px"], truth["camera"]["height_px"]), blind=True)
-    # No site or time: a sky-frame solve (docs/solve.md: within 0.12 px of the truth without a
-    # time); the camera from 120 stars at 0.05 px is good to ~0.01 px, the sky model is the rest.
-    check_against_truth(r, star_list, 0.12)
+    # No site or time: a sky-frame solve, which fits refraction about a zenith and the epoch from
+    # the proper motions (docs/solve.md); the camera from 120 stars at 0.05 px is good to
+    # ~0.01 px. Measured 2026-12-24: 0.017 px (0.10 before both were fitted).
+    check_against_truth(r, star_list, 0.03)
     assert r.camera.fx_px == pytest.approx(truth["camera"]["fx_px"], rel=2e-3)
     assert r.field is not None
 

@@ -351,6 +351,7 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
     for (const Eigen::Vector3d& zenith : zeniths) {
       PlaneCorrection candidate = *correction;
       candidate.linear = Eigen::Matrix2d::Identity();
+      candidate.quadratic.setZero();  // refraction carries the second order itself
       candidate.zenith = zenith.normalized();
       candidate.refraction_a = options.refraction_a0;
       candidate.refraction_b = options.refraction_b0;
@@ -512,6 +513,7 @@ CameraFit FitCamera(const CalibrationProblem& given,
       bool refit = false;
       double rss = 0;  // of the held stars under `fit`
       int unknowns = 0;
+      int below_horizon = 0;  // held stars below the horizon of the refraction's zenith
     };
     const bool start_is_held = fitted_problem == &held;
     auto run_turns = [&](bool model_refraction, const PlaneCorrection& start_correction) {
@@ -551,6 +553,11 @@ CameraFit FitCamera(const CalibrationProblem& given,
       const bool second_order =
           !model_refraction && t.fit.summary.n_used >= 60 && !t.fit.summary.solved.tangential;
       t.unknowns = model_refraction ? 3 : 2 + (second_order ? 4 : 0);
+      if (t.correction.HasRefraction()) {
+        for (const Eigen::Vector3d& d : held_raw) {
+          t.below_horizon += (t.fit.cam_from_enu * d).dot(t.correction.zenith) < 0 ? 1 : 0;
+        }
+      }
       return t;
     };
     // With the refraction model on and no correction yet, both models run and the Bayesian
@@ -565,21 +572,33 @@ CameraFit FitCamera(const CalibrationProblem& given,
       chosen = run_turns(false, out.plane_correction);  // no turns: the model choice's refit only
     } else if (out.plane_correction.HasRefraction()) {
       chosen = run_turns(refraction_on, out.plane_correction);  // an earlier round chose refraction
-    } else if (!out.plane_correction.PolynomialIsIdentity() || !refraction_on) {
-      chosen = run_turns(false, out.plane_correction);  // ... or the polynomial
+    } else if (!refraction_on) {
+      chosen = run_turns(false, out.plane_correction);
     } else {
-      Turns with = run_turns(true, out.plane_correction);
+      // Refraction from no correction (its turns start from the zeniths the stretch points to);
+      // the polynomial from where it was. A later round, with the stars its re-match added,
+      // tries refraction again: an all-sky camera at the zenith has its refraction radial about
+      // the axis, which the lens's radial terms take up until the stars below 15 deg come in.
+      PlaneCorrection fresh;
+      fresh.linear = out.plane_correction.linear;  // the stretch the first guesses read
+      Turns with = run_turns(true, fresh);
       Turns without = run_turns(false, out.plane_correction);
       const int n_obs = 2 * std::max(1, with.fit.summary.n_used);
       const double variance = std::max(std::min(with.rss, without.rss) / std::max(1, with.fit.summary.dof), 1e-12);
       const double bic_with = with.rss / variance + with.unknowns * std::log(static_cast<double>(n_obs));
       const double bic_without = without.rss / variance + without.unknowns * std::log(static_cast<double>(n_obs));
-      const bool keep_refraction = with.fit.summary.success && (bic_with <= bic_without || !without.fit.summary.success);
+      // (A refraction run whose first turn could not start has no model of its own to offer, and
+      // a zenith that puts stars below its horizon is no atmosphere's: the real indi-allsky frame,
+      // whose residual pattern is not refraction's, fitted a zenith 94 deg from its axis.)
+      const bool physical = with.below_horizon <= static_cast<int>(0.01 * held_raw.size());
+      const bool keep_refraction = with.correction.HasRefraction() && with.refit && with.fit.summary.success &&
+                                   physical && (bic_with <= bic_without || !without.fit.summary.success);
       std::ostringstream why;
       why.setf(std::ios::fixed);
       why.precision(1);
       why << "sky-frame correction by BIC: refraction " << bic_with << ", polynomial " << bic_without << ": "
           << (keep_refraction ? "refraction" : "polynomial");
+      if (!physical) why << " (refraction's zenith has " << with.below_horizon << " stars below its horizon)";
       out.plane_model_choice = why.str();
       chosen = keep_refraction ? std::move(with) : std::move(without);
     }

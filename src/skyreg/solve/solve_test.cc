@@ -262,6 +262,26 @@ TEST(SolveImage, AnAssumedWeatherGetsItsRefractionScaleFromTheStars) {
       EXPECT_GT(off_px, 0.3);  // near the zenith refraction is nearly a scale
     }
     EXPECT_NEAR(r.hints.weather.pressure_hpa, r.refraction.scale * r.refraction.assumed_weather.pressure_hpa, 1e-9);
+    // The same frame with no hint at all (issue 21 section 1: <= 0.03 px): the sky-frame solve
+    // models refraction about a zenith it fits and the epoch from the proper motions; its model
+    // (camera, attitude in ICRS, plane correction) against the truth over the grid.
+    const SolveResult blind = SolveImage(image.render.image, SolveHints{}, DefaultCatalog());
+    ASSERT_TRUE(blind.solved) << blind.summary.reason;
+    ASSERT_EQ(blind.world_frame, "icrs");
+    double sum = 0;
+    for (int iv = 0; iv <= 20; ++iv) {
+      for (int iu = 0; iu <= 20; ++iu) {
+        const Eigen::Vector2d uv(4607.0 * iu / 20, 3701.0 * iv / 20);
+        const AzEl az_el = AzElFromEnu(image.true_cam_from_enu.conjugate() * image.true_intrinsics.CamFromImg(uv));
+        const RaDec radec = truth_frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
+        const Eigen::Vector3d ray = blind.cam_from_icrs * IcrsFromRaDec(radec.ra_rad, radec.dec_rad);
+        sum += (blind.intrinsics.ImgFromCam(blind.plane_correction.ApplyToRay(ray)) - uv).squaredNorm();
+      }
+    }
+    const double blind_px = std::sqrt(sum / 441);
+    std::printf("el %.0f, no hint: grid error vs truth %.4f px; %s; epoch %.2f +- %.2f\n", el_deg, blind_px,
+                blind.calibration.summary.param_choice.c_str(), blind.epoch.jyear, blind.epoch.sigma_years);
+    EXPECT_LT(blind_px, 0.03);
   }
 }
 

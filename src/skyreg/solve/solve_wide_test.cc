@@ -26,18 +26,30 @@ const Catalog& DefaultCatalog() {
   return catalog;
 }
 
-// The fisheye-diagonal scenario (2000 x 1333, 184 deg diagonal, 35 deg elevation) solved with no
-// hint at all: ICRS world, so the fit carries a plane correction (camera/plane_correction.h),
-// and the first camera is a central patch's, grown out by refine.cc. Before the re-match went
+// Wide scenarios solved with no hint at all: ICRS world, so the fit carries a plane correction
+// (camera/plane_correction.h), and the first camera is a central patch's, grown out by
+// refine.cc. Every identified star is checked against the truth: its truth position within
+// 1 px of its detection, and no detection identified as another star than the true star on it.
+// The true stars in the image are counted by elevation band.
+//
+// fisheye-diagonal (2000 x 1333, 184 deg diagonal, 35 deg elevation): before the re-match went
 // through the plane correction (refine.cc PredictThroughSolution), 429 of the 577 true stars
 // above 5 deg were identified (74.4 %: 138 of 166 at 15-30 deg); after, 465 (80.6 %: 165 of
-// 166); the rest are below 15 deg, where refraction, which a solve without a site does not
-// model, moves them by pixels. Every identified star is checked against the truth: its truth
-// position within 1 px of its detection, and no detection identified as another star than the
-// true star on it.
-TEST(SolveWide, BlindFisheyeIdentifiesTheStarsOutToTheEdge) {
+// 166; 0 of 65 at 5-10 deg, 20 of 63 at 10-15); with refraction modelled about a fitted zenith
+// (2026-12-24), 564 (97.7 %: 65 of 65 at 5-10 deg, 54 of 63 at 10-15). allsky: 670 of 729
+// (91.9 %; 53 of 82 at 5-10 deg) before, 703 (96.4 %; 76 of 82) with refraction, as many as the
+// solve hinted with the site and time. Bounds: about 2/3 of the way from before to now.
+struct WideCase {
+  const char* scenario;
+  double min_above5, min_5_to_15;  // fractions of the true stars identified
+};
+
+class SolveWideBlind : public ::testing::TestWithParam<WideCase> {};
+
+TEST_P(SolveWideBlind, IdentifiesTheStarsOutToTheHorizon) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent (apt-get install kstars-data)";
-  const Rig input = ParseRig(simulate::ScenarioRig("fisheye-diagonal"), "fisheye-diagonal");
+  const WideCase& c = GetParam();
+  const Rig input = ParseRig(simulate::ScenarioRig(c.scenario), c.scenario);
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog());
   ASSERT_EQ(sim.images.size(), 1u);
   const simulate::SimulatedImage& image = sim.images[0];
@@ -81,23 +93,42 @@ TEST(SolveWide, BlindFisheyeIdentifiesTheStarsOutToTheEdge) {
       ADD_FAILURE() << "the detection of " << id << " identified as " << s.id;
     }
   }
-  int above = 0, found = 0, above15 = 0, found15 = 0;
+  const double bands_deg[] = {5, 10, 15, 30, 60, 90.01};
+  int band_true[5] = {}, band_found[5] = {};
   for (const auto& [id, t] : truth) {
-    if (!t->in_image || t->el_rad < 5 * kDegToRad) continue;
-    ++above;
-    found += identified.count(id) ? 1 : 0;
-    if (t->el_rad >= 15 * kDegToRad && t->el_rad < 30 * kDegToRad) {
-      ++above15;
-      found15 += identified.count(id) ? 1 : 0;
+    if (!t->in_image) continue;
+    const double el_deg = t->el_rad * kRadToDeg;
+    for (int b = 0; b < 5; ++b) {
+      if (el_deg >= bands_deg[b] && el_deg < bands_deg[b + 1]) {
+        ++band_true[b];
+        band_found[b] += identified.count(id) ? 1 : 0;
+      }
     }
   }
-  std::cout << "blind fisheye-diagonal: " << found << " of " << above << " true stars above 5 deg identified ("
-            << found15 << " of " << above15 << " at 15-30 deg), " << wrong << " wrong\n";
+  int above = 0, found = 0;
+  std::cout << "blind " << c.scenario << ":";
+  for (int b = 0; b < 5; ++b) {
+    above += band_true[b];
+    found += band_found[b];
+    std::cout << " " << bands_deg[b] << "-" << std::lround(bands_deg[b + 1]) << " deg " << band_found[b] << "/"
+              << band_true[b] << ";";
+  }
+  std::cout << " above 5 deg " << found << " of " << above << ", " << wrong << " wrong; "
+            << result.calibration.summary.param_choice << "\n";
   EXPECT_EQ(wrong, 0);
   EXPECT_GT(above, 500);
-  EXPECT_GE(found, 0.78 * above);
-  EXPECT_GE(found15, 0.95 * above15);
+  EXPECT_GE(found, c.min_above5 * above);
+  EXPECT_GE(band_found[0] + band_found[1], c.min_5_to_15 * (band_true[0] + band_true[1]));
+  EXPECT_GE(band_found[2], 0.95 * band_true[2]);
 }
+
+INSTANTIATE_TEST_SUITE_P(Scenarios, SolveWideBlind,
+                         ::testing::Values(WideCase{"fisheye-diagonal", 0.92, 0.6}, WideCase{"allsky", 0.95, 0.85}),
+                         [](const ::testing::TestParamInfo<WideCase>& info) {
+                           std::string name = info.param.scenario;
+                           std::replace(name.begin(), name.end(), '-', '_');
+                           return name;
+                         });
 
 }  // namespace
 }  // namespace skyreg
