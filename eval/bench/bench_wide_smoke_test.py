@@ -3,10 +3,12 @@
 table's shape, and both WCS (hinted and blind) against the simulator's truth above 5 deg, as
 astropy.wcs reads them.
 
-Targets: hinted <= 0.05 px RMS (meteor 0.02, issue 20); blind <= 1 px RMS, since a blind solve
-has no site and so no refraction model (a blind fisheye's WCS was 30 px RMS off while the plane
-correction sent rays beyond 90 deg to the other side of the sky; the blind meteor's was 37 px
-while its fitted k1 was thrown away for an equisolid start). No timing is checked.
+Targets: issue 20's, hinted and blind alike: <= 0.05 px RMS (meteor 0.02). A blind solve has no
+site; it fits refraction about a zenith of its own and its WCS leaves out what lies below that
+zenith's 5 deg (docs/solve.md). Measured 2026-12-24: blind fisheye 0.0197, meteor 0.0037 px;
+before the refraction model 0.26 and 0.056 px, and earlier 30 px (the plane correction sent rays
+beyond 90 deg to the other side of the sky) and 37 px (the meteor's fitted k1 thrown away for an
+equisolid start). No timing is checked.
 Usage: bench_wide_smoke_test.py SKYREG. Exit 0 pass, 1 fail, 77 skipped (no astropy).
 """
 import subprocess
@@ -31,8 +33,8 @@ def main():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         if len(cells) == 10 and cells[0] in ("fisheye-diagonal", "meteor"):
             rows[(cells[0], cells[2])] = cells
-    limits = {("fisheye-diagonal", "hinted"): 0.05, ("fisheye-diagonal", "blind"): 1.0,
-              ("meteor", "hinted"): 0.02, ("meteor", "blind"): 1.0}
+    limits = {("fisheye-diagonal", "hinted"): 0.05, ("fisheye-diagonal", "blind"): 0.05,
+              ("meteor", "hinted"): 0.02, ("meteor", "blind"): 0.02}
     for mode, limit in limits.items():
         if mode not in rows:
             failures.append("no %s row" % (mode,))

@@ -1,6 +1,9 @@
 // skyreg/calibrate/sky_direction.cc: the solution's sky direction of a pixel (see the header).
 #include "skyreg/calibrate/sky_direction.h"
 
+#include <algorithm>
+#include <cmath>
+
 #include <cmath>
 
 #include "skyreg/util/error.h"
@@ -49,6 +52,12 @@ RaDec SkyDirection::IcrsOfRay(const Eigen::Vector3d& ray_in_cam, double min_elev
   // The image's direction back to the sky model's (PlaneCorrection: observed plane point =
   // Apply(model plane point), in a plane that holds rays beyond 90 deg: plane_correction.h).
   if (!(ray_in_cam.squaredNorm() > 0)) return RaDec{nan, nan};
+  // A correction that carries refraction knows the zenith: its horizon is the horizontal
+  // solution's (the ground, and the last degrees where refraction stops being physical).
+  if (plane_correction_.HasRefraction()) {
+    const double sin_el = std::clamp(ray_in_cam.normalized().dot(plane_correction_.zenith), -1.0, 1.0);
+    if (std::asin(sin_el) < min_elevation_rad) return RaDec{nan, nan};
+  }
   return RaDecFromIcrs((world_from_cam_ * plane_correction_.InvertRay(ray_in_cam.normalized())).normalized());
 }
 
@@ -60,6 +69,9 @@ std::optional<Eigen::Vector3d> SkyDirection::RayOfStar(const Star& star) const {
   }
   // A sky-frame solve knows no epoch for space motion: the catalogue place.
   const Eigen::Vector3d model = cam_from_world_ * IcrsFromRaDec(star.ra_rad, star.dec_rad);
+  if (plane_correction_.HasRefraction() && model.dot(plane_correction_.zenith) < 0) {
+    return std::nullopt;  // below the horizon of the refraction's zenith
+  }
   return plane_correction_.ApplyToRay(model.normalized());
 }
 

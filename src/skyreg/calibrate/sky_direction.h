@@ -56,8 +56,9 @@ class SkyDirection {
   AzEl ObservedOfRay(const Eigen::Vector3d& ray_in_cam) const { return AzElFromEnu(EnuOfRay(ray_in_cam)); }
 
   // Astrometric ICRS RA / Dec of a camera ray, exactly (ERFA per call). NaN (both) for a
-  // horizontal ray whose observed elevation is below min_elevation_rad, and for a sky-frame
-  // ray the plane correction cannot map (the antipode of the axis).
+  // horizontal ray whose observed elevation is below min_elevation_rad, for a sky-frame ray
+  // below it when the plane correction carries refraction (whose zenith defines the elevation),
+  // and for a sky-frame ray the plane correction cannot map (the antipode of the axis).
   RaDec IcrsOfRay(const Eigen::Vector3d& ray_in_cam,
                   double min_elevation_rad = -std::numeric_limits<double>::infinity()) const;
   // Astrometric ICRS of an observed az / el (horizontal only): the frame's ObservedToIcrs.
@@ -66,7 +67,8 @@ class SkyDirection {
   // The camera-frame unit direction in which the solution sees a catalogue star (space motion
   // to the epoch, then the observed place; or, in the sky frame, its catalogue place through
   // the plane correction). nullopt below the horizon (observed elevation < 0) of a horizontal
-  // solution; a sky-frame one has a ray for every star (whether the camera images it is the
+  // solution, or of a sky-frame one whose plane correction carries refraction (its zenith); a
+  // sky-frame one without has a ray for every star (whether the camera images it is the
   // caller's ImgFromCam / IsInImage).
   std::optional<Eigen::Vector3d> RayOfStar(const Star& star) const;
 

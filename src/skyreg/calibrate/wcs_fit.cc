@@ -350,8 +350,14 @@ WcsSolution FitTanSipIcrs(const Intrinsics& intrinsics,
                           const WcsFitOptions& options,
                           const PlaneCorrection& plane_correction) {
   const SkyDirection sky = SkyDirection::SkyFrame(cam_from_icrs, plane_correction);
-  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam); };
-  return FitTanSipOfRays(intrinsics, to_icrs, to_icrs, time, options);
+  // A correction with refraction knows its zenith, and so the horizon below which FitTanSip
+  // drops the rays as it does a horizontal solution's (below it, ground and a refraction that is
+  // not physical: a blind diagonal fisheye's ZPN-SIP fitted them and missed the sky by 0.125 px).
+  const double min_el_rad = plane_correction.HasRefraction() ? options.min_elevation_deg * kDegToRad
+                                                             : -std::numeric_limits<double>::infinity();
+  auto to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam, min_el_rad); };
+  auto reference_to_icrs = [&](const Eigen::Vector3d& ray_in_cam) { return sky.IcrsOfRay(ray_in_cam); };
+  return FitTanSipOfRays(intrinsics, to_icrs, reference_to_icrs, time, options);
 }
 
 namespace {
