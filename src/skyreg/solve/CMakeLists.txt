@@ -1,7 +1,7 @@
 skyreg_add_library(solve
   SRCS blind_source.cc field.cc hint_values.cc hinted_source.cc hints.cc hints_fits.cc refine.cc
        sky_maps.cc solve.cc solve_file.cc solve_json.cc solve_options_table.cc
-       solve_overlay.cc
+       solve_overlay.cc sub_image.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_detect
        skyreg_predict skyreg_identify skyreg_blind skyreg_calibrate nlohmann_json::nlohmann_json)
 skyreg_add_test(solve_test SRCS solve_test.cc DEPS skyreg_solve skyreg_simulate skyreg_rig)
@@ -10,6 +10,7 @@ skyreg_add_test(solve_options_table_test SRCS solve_options_table_test.cc DEPS s
 skyreg_add_test(hint_values_test SRCS hint_values_test.cc DEPS skyreg_solve)
 skyreg_add_test(hints_fits_test SRCS hints_fits_test.cc DEPS skyreg_solve)
 skyreg_add_test(sky_maps_test SRCS sky_maps_test.cc DEPS skyreg_solve)
+skyreg_add_test(sub_image_test SRCS sub_image_test.cc DEPS skyreg_solve)
 if(SKYREG_BUILD_TESTS)
   # A header card that cannot be read drops its hint with a warning and the frame still solves
   # (the small-test frame against the simulator's truth; legacy times against astropy.time).

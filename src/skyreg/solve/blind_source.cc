@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/sub_image.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
 
@@ -77,7 +78,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   // from a patch"), identified as an image of their own; the refinement grows the fit out to
   // the frame and chooses the projection (refine.cc).
   Eigen::Vector2d patch_origin = Eigen::Vector2d::Zero();
-  std::vector<int> patch_index;  // patch star -> index into in.field.observed
+  SubImage patch_in_frame;  // the identifying patch's stars in in.field.observed (sub_image.h)
   if (!last_.identified) {
     // Each patch is one more search of the same frame: its acceptance threshold grows by the
     // log of the searches made (look-elsewhere over the attempts, as over hypotheses in blind.h).
@@ -87,11 +88,11 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       const double half = fraction * std::min(in.field.width, in.field.height);
       const Eigen::Vector2d origin = centre - Eigen::Vector2d(half, half);
       std::vector<Eigen::Vector2d> patch;
-      std::vector<int> index;
+      SubImage sub;
       for (size_t i = 0; i < point_like.size(); ++i) {
         if ((point_like[i] - centre).norm() > half) continue;
         patch.push_back(point_like[i] - origin);
-        index.push_back(point_like_index[i]);
+        sub.observed_in_frame.push_back(point_like_index[i]);
       }
       if (patch.size() < 20) continue;
       const int size = static_cast<int>(std::ceil(2 * half));
@@ -104,7 +105,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       }
       last_ = std::move(central);
       patch_origin = origin;
-      patch_index = std::move(index);
+      patch_in_frame = std::move(sub);
       break;
     }
   }
@@ -145,7 +146,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   k.cy = last_.cy_px + patch_origin.y();
   k.k1 = last_.k1;
   first.distortion_fitted = last_.k1_fitted;
-  if (!patch_index.empty()) {
+  if (!patch_in_frame.observed_in_frame.empty()) {
     // Identified on the central patch: near the axis r = f theta for every projection, so the
     // patch's focal length is the lens's. A frame wider than kWideLensHalfDiagonalRad at it
     // (stages.h) starts as equisolid, without k1.
@@ -154,19 +155,22 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     if (std::atan(0.5 * std::hypot(k.width, k.height) / last_.focal_px) > kWideLensHalfDiagonalRad) {
       k.projection = Projection::kEquisolid;
     }
-    // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre).
-    // Only here: fed from whole-frame blind solves, the growth (with its first trigger, the
-    // identified stars' 90 % radius against the frame's corners) moved a real frame
-    // (orion_trees.jpg, python/tests/test_batch.py) 0.83 deg off; not understood yet.
-    for (BlindMatch& m : last_.matches) {
-      m.observed_index = patch_index[m.observed_index];
-      m.predicted_uv_px += patch_origin;
+    // The matches for the refinement's growth from the centre (refine.cc GrowFromCentre), in
+    // the frame (a patch pixel is the frame's less the patch's origin). They name catalogue
+    // stars, not a reference map's (reference_index -1). Only here: fed from whole-frame blind
+    // solves, the growth (with its first trigger, the identified stars' 90 % radius against
+    // the frame's corners) moved a real frame (orion_trees.jpg, python/tests/test_batch.py)
+    // 0.83 deg off; not understood yet.
+    for (const BlindMatch& m : last_.matches) {
       IdentifyMatch im;
       im.observed_index = m.observed_index;
       im.predicted_uv_px = m.predicted_uv_px;
       im.residual_px = m.residual_px;
       first.identification.matches.push_back(im);
     }
+    MapIdentificationToFrame(patch_in_frame, in.field.observed, [&](const Eigen::Vector2d& uv) {
+      return Eigen::Vector2d(uv + patch_origin);
+    }, &first.identification);
   }
   ApplyImageCircle(in.field, &k);
   if (in.world.horizontal()) {

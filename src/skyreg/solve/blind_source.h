@@ -27,7 +27,9 @@ class BlindIndexSource final : public CandidateSource {
     return {"pattern index " + index_.Info().cache_status};
   }
   FirstSolution FindFirstSolution(const CandidateInput& input) override;
-  // The blind identification of the last call (figures for the report).
+  // The blind identification of the last call (figures for the report), as blind/ made it: one
+  // made on a central patch has its matches' indices and pixels in the patch (sub_image.h;
+  // FindFirstSolution's identification carries them in the frame).
   const BlindResult& last() const { return last_; }
 
  private:

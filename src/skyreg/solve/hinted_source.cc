@@ -7,6 +7,7 @@
 
 #include "skyreg/camera/pointing.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/sub_image.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
 #include "skyreg/util/units.h"
@@ -60,15 +61,24 @@ Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& 
 
 namespace {
 
-// A fisheye's hinted identification (issue 20 section 2): the quads, the rotation and the
-// matching of identify/ are perspective, and over a fisheye's field the image is far from one
-// (a gnomonic map does not even reach 90 deg). Near the axis it nearly is: the observed stars
-// within kVirtualHalfFieldRad of the nominal axis (through the nominal fisheye's CamFromImg)
-// and the predicted ones there (their nominal-camera directions) are put on a virtual pinhole
-// of the same focal length and principal point, and identified there. The result's indices,
-// quad and predicted pixels are mapped back to the caller's stars and the fisheye image (the
-// focal scale found applies to the fisheye's focal length); the solve's refinement then grows
-// the fit outwards to the image circle (refine.cc GrowFromCentre).
+// The camera identify/ found from `nominal`: its focal lengths times the scale found, fx's sign
+// the parity found, nothing else changed (a pinhole's distortion terms, a fisheye's projection).
+Intrinsics IdentifiedCamera(const Intrinsics& nominal, const IdentifyResult& id) {
+  Intrinsics found = nominal;
+  found.fx = id.parity * id.scale * nominal.fx;
+  found.fy = id.scale * nominal.fy;
+  return found;
+}
+
+// A fisheye's hinted identification (issue 20 section 2), a sub-image of the frame (sub_image.h):
+// the quads, the rotation and the matching of identify/ are perspective, and over a fisheye's
+// field the image is far from one (a gnomonic map does not even reach 90 deg). Near the axis it
+// nearly is: the observed stars within kVirtualHalfFieldRad of the nominal axis (through the
+// nominal fisheye's CamFromImg) and the predicted ones there (their nominal-camera directions)
+// are put on a virtual pinhole of the same focal length and principal point, and identified
+// there. The result is carried back to the caller's stars and the fisheye image through the
+// identified cameras (the focal scale found applies to the fisheye's focal length); the
+// solve's refinement then grows the fit outwards to the image circle (refine.cc GrowFromCentre).
 constexpr double kVirtualHalfFieldRad = 50.0 * kDegToRad;
 
 IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& observed,
@@ -84,24 +94,23 @@ IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& ob
                            virtual_camera.fy_px * dir.y() / dir.z() + virtual_camera.cy_px);
   };
   const double cos_limit = std::cos(kVirtualHalfFieldRad);
+  SubImage sub;
   std::vector<ObservedStar> near_obs;
-  std::vector<int> obs_index;
   for (size_t i = 0; i < observed.size(); ++i) {
     const Eigen::Vector3d d = nominal.CamFromImg(observed[i].uv_px).normalized();
     if (!d.allFinite() || d.z() < cos_limit) continue;
     near_obs.push_back(ObservedStar{to_virtual(d), observed[i].flux});
-    obs_index.push_back(static_cast<int>(i));
+    sub.observed_in_frame.push_back(static_cast<int>(i));
   }
   // The reference stars out to the field plus the pointing tolerance (the true axis may be
   // that far from the nominal one).
   const double cos_ref = std::cos(std::min(0.5 * kPi - 0.05, kVirtualHalfFieldRad + options.pointing_tolerance_rad));
   std::vector<ReferenceStar> near_ref;
-  std::vector<int> ref_index;
   for (size_t i = 0; i < map.stars.size(); ++i) {
     const Eigen::Vector3d d = map.stars[i].dir_in_cam.normalized();
     if (d.z() < cos_ref) continue;
     near_ref.push_back(ReferenceStar{to_virtual(d), d, static_cast<int>(i), map.stars[i].mag});
-    ref_index.push_back(static_cast<int>(i));
+    sub.reference_in_frame.push_back(static_cast<int>(i));
   }
   IdentifyResult id = IdentifyStars(near_obs, near_ref, virtual_camera, options);
   if (!id.identified) {
@@ -110,23 +119,17 @@ IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& ob
                          " deg of the nominal axis)";
     return id;
   }
-  // Back to the caller's stars and to the fisheye image through the identified camera.
-  Intrinsics found = nominal;
-  found.fx = id.parity * id.scale * nominal.fx;
-  found.fy = id.scale * nominal.fy;
-  const Eigen::Matrix3d obs_cam_from_ref_cam = id.ref_cam_from_obs_cam.transpose();
-  for (IdentifyMatch& m : id.matches) {
-    const int ref = m.reference_index;
-    m.observed_index = obs_index[m.observed_index];
-    m.reference_index = ref_index[ref];
-    m.predicted_uv_px = found.ImgFromCam(obs_cam_from_ref_cam * map.stars[m.reference_index].dir_in_cam);
-    m.residual_px = (m.predicted_uv_px - observed[m.observed_index].uv_px).norm();
-  }
-  std::sort(id.matches.begin(), id.matches.end(), [](const IdentifyMatch& a, const IdentifyMatch& b) {
-    return a.observed_index < b.observed_index;
-  });
-  for (int& v : id.quad.observed) v = v >= 0 ? obs_index[v] : v;
-  for (int& v : id.quad.reference) v = v >= 0 ? ref_index[v] : v;
+  // A virtual pixel's ray through the identified virtual pinhole, then the fisheye image's
+  // pixel of that ray through the identified fisheye.
+  Intrinsics virtual_pinhole;
+  virtual_pinhole.width = virtual_pinhole.height = size;
+  virtual_pinhole.fx = virtual_pinhole.fy = f;
+  virtual_pinhole.cx = virtual_pinhole.cy = 0.5 * (size - 1);
+  const Intrinsics virtual_found = IdentifiedCamera(virtual_pinhole, id);
+  const Intrinsics found = IdentifiedCamera(nominal, id);
+  MapIdentificationToFrame(sub, observed, [&](const Eigen::Vector2d& uv) {
+    return found.ImgFromCam(virtual_found.CamFromImg(uv));
+  }, &id);
   return id;
 }
 
@@ -191,10 +194,8 @@ FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projec
   first.identified = true;
   first.reason = "identified";
   first.cam_from_world = (ref_cam_from_obs_cam.conjugate() * first.nominal_cam_from_world).normalized();
-  first.intrinsics = nominal;
+  first.intrinsics = IdentifiedCamera(nominal, id);
   first.distortion_fitted = false;  // a pinhole with a focal scale: the nominal's terms, none fitted
-  first.intrinsics.fx = id.parity * id.scale * nominal.fx;
-  first.intrinsics.fy = id.scale * nominal.fy;
   first.rms_residual_px = id.rms_residual_px;
   first.log_odds = id.final_pass.log_odds;
   first.n_matched = static_cast<int>(id.matches.size());
