@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "eval/testing/test_util.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/camera/pointing.h"
 #include "skyreg/rig/rig.h"
@@ -26,12 +27,8 @@
 namespace skyreg {
 namespace {
 
-bool HaveDefaultCatalog() { return std::filesystem::exists("/usr/share/kstars/stars.dat"); }
-
-const Catalog& DefaultCatalog() {
-  static const Catalog catalog = LoadDefaultCatalog();
-  return catalog;
-}
+using testing::DefaultCatalog;
+using testing::HaveDefaultCatalog;
 
 struct Score {
   int with_counterpart = 0;  // detections within 1.5 px of a rendered catalogue star

@@ -4,11 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
-#include <filesystem>
 #include <iostream>
 #include <map>
 #include <string>
 
+#include "eval/testing/test_util.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
@@ -19,12 +19,8 @@
 namespace skyreg {
 namespace {
 
-bool HaveDefaultCatalog() { return std::filesystem::exists("/usr/share/kstars/stars.dat"); }
-
-const Catalog& DefaultCatalog() {
-  static const Catalog catalog = LoadDefaultCatalog();
-  return catalog;
-}
+using testing::DefaultCatalog;
+using testing::HaveDefaultCatalog;
 
 // The fisheye-diagonal scenario (2000 x 1333, 184 deg diagonal, 35 deg elevation) solved with no
 // hint at all: ICRS world, so the fit carries a plane correction (camera/plane_correction.h),
