@@ -173,14 +173,11 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
     }, &first.identification);
   }
   ApplyImageCircle(in.field, &k);
-  if (in.world.horizontal()) {
-    const LocalRotation local = in.world.observed()->EnuFromIcrsRotationNear(
-        last_.ra_deg * kDegToRad, last_.dec_deg * kDegToRad, k.HalfDiagonalFovRad());
-    first.cam_from_world =
-        (last_.cam_from_icrs * Eigen::Quaterniond(local.enu_from_icrs).conjugate()).normalized();
-  } else {
-    first.cam_from_world = last_.cam_from_icrs;
-  }
+  first.cam_from_world = CamFromWorldFromIcrs(in.world,
+                                               last_.cam_from_icrs,
+                                               last_.ra_deg * kDegToRad,
+                                               last_.dec_deg * kDegToRad,
+                                               k.HalfDiagonalFovRad());
   first.rms_residual_px = last_.rms_px;
   first.log_odds = last_.log_odds;
   first.n_matched = static_cast<int>(last_.matches.size());

@@ -64,6 +64,16 @@ SkyFrame ChooseWorld(const SolveHints& hints) {
                                    : std::numeric_limits<double>::quiet_NaN());
 }
 
+Eigen::Quaterniond CamFromWorldFromIcrs(const SkyFrame& world,
+                                        const Eigen::Quaterniond& cam_from_icrs,
+                                        double ra_rad,
+                                        double dec_rad,
+                                        double radius_rad) {
+  if (!world.horizontal()) return cam_from_icrs;
+  const LocalRotation local = world.observed()->EnuFromIcrsRotationNear(ra_rad, dec_rad, radius_rad);
+  return (cam_from_icrs * Eigen::Quaterniond(local.enu_from_icrs).conjugate()).normalized();
+}
+
 void ApplyImageCircle(const ObservedField& field, Intrinsics* intrinsics) {
   if (field.detection == nullptr || !field.detection->image_circle) return;
   intrinsics->image_circle_px = field.detection->image_circle->RadiusAbout(intrinsics->cx, intrinsics->cy);

@@ -51,12 +51,11 @@ Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& 
   if (world.horizontal() && hints.mount) return CamFromEnuFromMount(*hints.mount);
   SKYREG_REQUIRE(hints.equatorial.has_value(),
                  "an az/el pointing needs the site and the time (give --site and --time)");
-  const Eigen::Quaterniond cam_from_icrs = CamFromIcrsFromEquatorial(*hints.equatorial);
-  if (!world.horizontal()) return cam_from_icrs;
-  const LocalRotation local = world.observed()->EnuFromIcrsRotationNear(
-      hints.equatorial->ra_rad, hints.equatorial->dec_rad, 2.0 * kDegToRad);
-  const Eigen::Quaterniond enu_from_icrs(local.enu_from_icrs);
-  return (cam_from_icrs * enu_from_icrs.conjugate()).normalized();
+  return CamFromWorldFromIcrs(world,
+                              CamFromIcrsFromEquatorial(*hints.equatorial),
+                              hints.equatorial->ra_rad,
+                              hints.equatorial->dec_rad,
+                              2.0 * kDegToRad);
 }
 
 namespace {

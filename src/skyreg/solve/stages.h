@@ -77,6 +77,17 @@ void LimitPredictedMap(double mag_max, PredictedMap* map);
 // Stage 2: horizontal when the hints have a site and a time, else ICRS at the hinted epoch.
 SkyFrame ChooseWorld(const SolveHints& hints);
 
+// An attitude found in ICRS (a pointing hint's, a blind identification's) as the attitude in
+// `world`: itself in the ICRS world (radius_rad unused); in a horizontal world carried to ENU by
+// the frame's best rigid ENU <- ICRS rotation over the cone of radius_rad about (ra, dec)
+// (ObservedFrame::EnuFromIcrsRotationNear: aberration and refraction bend the map, so no one
+// rotation holds everywhere). Both candidate sources' first attitude goes through it.
+Eigen::Quaterniond CamFromWorldFromIcrs(const SkyFrame& world,
+                                        const Eigen::Quaterniond& cam_from_icrs,
+                                        double ra_rad,
+                                        double dec_rad,
+                                        double radius_rad);
+
 // Stage 3's product: the first verified camera.
 struct FirstSolution {
   bool identified = false;
