@@ -21,8 +21,9 @@
 // Not here: choosing the sub-image's stars (by radius for a patch, by angle from the nominal
 //   axis for the virtual pinhole) and the camera the frame takes from the sub-image's (a
 //   patch's principal point moved by its origin; the fisheye's nominal with the focal scale
-//   found): each source's own rule, applied before the call. `frame_px_from_sub_px` is that
-//   camera's pixel map.
+//   found): each source's own rule. The caller gives the sub-image -> frame pixel map,
+//   `frame_px_from_sub_px`: a patch's translation by its origin; for the virtual pinhole, a
+//   pixel's ray through the identified pinhole, imaged by the identified fisheye.
 // Failure: an index outside its table is a broken invariant (InternalError).
 #pragma once
 
