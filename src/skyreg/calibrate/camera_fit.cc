@@ -152,7 +152,8 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
                          const PlaneCorrection& start,
                          bool refraction,
                          bool free_principal_point,
-                         const PlaneFitOptions& options) {
+                         const PlaneFitOptions& options,
+                         int max_iterations = 50) {
   PlaneStep out;
   std::vector<int> stars;  // the used stars (a fisheye's beyond 90 deg too: plane_correction.h)
   std::vector<Eigen::Vector3d> rays;  // their raw directions in the camera frame of `c`
@@ -168,13 +169,13 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   const int n = static_cast<int>(stars.size());
   if (n < 10) return out;
   IntrinsicsParamSet free_set = c.summary.solved;
-  // The principal point: held (with its prior, by the calibration) in the turns, as the
-  // polynomial's quadratic terms and refraction's second order trade with it (through the
-  // distortion's gradient; in a narrow field a principal point offset is a rotation but for
-  // terms of the field radius squared). Free, with the calibration's prior, in the first turn
-  // with refraction, which chooses the zenith: the calibration before it has bent the principal
-  // point to take up what refraction's second order did, and held there, it sent the zenith to
-  // the wrong side (135 mm at 25 deg elevation: 0.18 px rms against the truth; free, 0.013).
+  // The principal point: held (with its prior, by the calibration) for the polynomial, whose
+  // quadratic terms trade with it through the distortion's gradient (the turns diverged when it
+  // was free). Free, with the calibration's prior (PlaneFitOptions), with refraction: the
+  // calibration before the first turn has bent the principal point to take up what
+  // refraction's second order did, and held there it sent the zenith to the wrong side (135 mm
+  // at 25 deg elevation: 0.18 px rms against the truth; free, 0.013); held in the later turns,
+  // the turns converged by only 5x each (pp moving in the calibration between them).
   if (!free_principal_point) free_set.principal_point = false;
   const bool second_order = !refraction && n >= 60 && !free_set.tangential;
   const int n_linear = refraction ? 0 : 2;
@@ -262,7 +263,7 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
     std::function<bool(const double*, double*)> f;
     bool operator()(double const* const* parameters, double* r) const { return f(parameters[0], r); }
   };
-  auto* cost = new ceres::DynamicNumericDiffCostFunction<Cost, ceres::CENTRAL>(new Cost{residuals});
+  auto* cost = new ceres::DynamicNumericDiffCostFunction<Cost, ceres::FORWARD>(new Cost{residuals});
   cost->AddParameterBlock(unknowns);
   cost->SetNumResiduals(2 * n + priors);
   std::vector<double> x(unknowns, 0.0);
@@ -270,9 +271,9 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   least_squares.AddResidualBlock(cost, nullptr, x.data());
   ceres::Solver::Options solver;
   solver.linear_solver_type = ceres::DENSE_QR;
-  solver.max_num_iterations = 50;
-  solver.function_tolerance = 1e-12;
-  solver.parameter_tolerance = 1e-12;
+  solver.max_num_iterations = max_iterations;
+  solver.function_tolerance = 1e-9;  // of the cost: far below the 2e-3 px the turns stop at
+  solver.parameter_tolerance = 1e-10;
   solver.num_threads = 1;
   solver.logging_type = ceres::SILENT;
   ceres::Solver::Summary summary;
@@ -355,7 +356,9 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
       candidate.zenith = zenith.normalized();
       candidate.refraction_a = options.refraction_a0;
       candidate.refraction_b = options.refraction_b0;
-      const PlaneStep s = JointPlaneStep(problem, raw_dirs, c, candidate, true, true, options);
+      // A first guess needs only to show its basin: a few iterations each, the turns refine the
+      // winner.
+      const PlaneStep s = JointPlaneStep(problem, raw_dirs, c, candidate, true, true, options, 8);
       if (s.ok && (!step.ok || s.rss_after < step.rss_after)) step = s;
     }
     if (step.ok) {
@@ -370,7 +373,8 @@ bool UpdatePlaneCorrection(const CalibrationProblem& problem,
       step.change = worst;
     }
   } else {
-    step = JointPlaneStep(problem, raw_dirs, c, *correction, refraction && correction->HasRefraction(), false, options);
+    const bool with_refraction = refraction && correction->HasRefraction();
+    step = JointPlaneStep(problem, raw_dirs, c, *correction, with_refraction, with_refraction, options);
   }
   if (!step.ok) return false;
   *correction = step.next;
