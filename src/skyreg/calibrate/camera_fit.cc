@@ -281,8 +281,10 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   if (!summary.IsSolutionUsable()) return out;
   out.rss_after = 2 * summary.final_cost;
   const Eigen::Map<const Eigen::VectorXd> e(x.data(), own);
+  // The scale's 1-sigma from the solution's Jacobian (the priors in); without refraction the
+  // start's stands.
+  double scale_sigma = refraction ? 0.0 : start.refraction_scale_sigma;
   if (refraction) {
-    // The scale's 1-sigma from the solution's Jacobian (the priors in).
     ceres::CRSMatrix jacobian;
     double final_cost = 0;
     least_squares.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr, &jacobian);
@@ -296,12 +298,11 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
       unit(own - 1) = 1;
       const double variance = ldlt.solve(unit)(own - 1);
       const double rms = std::sqrt(2 * final_cost / std::max(1, 2 * n - unknowns));
-      if (variance > 0) out.next.refraction_scale_sigma = start_scale * rms * std::sqrt(variance);
+      if (variance > 0) scale_sigma = start_scale * rms * std::sqrt(variance);
     }
   }
-  const double scale_sigma = out.next.refraction_scale_sigma;
   out.next = corrected(e);
-  out.next.refraction_scale_sigma = refraction ? scale_sigma : start.refraction_scale_sigma;
+  out.next.refraction_scale_sigma = scale_sigma;
   double worst = 0;
   for (const Eigen::Vector3d& q : rays) {
     worst = std::max(worst, (PlanePointOfRay(out.next.ApplyToRay(q)) - PlanePointOfRay(start.ApplyToRay(q))).norm());
@@ -571,50 +572,58 @@ CameraFit FitCamera(const CalibrationProblem& given,
     // refraction, whose fit then bent the principal point by 25 px); a field refraction shaped
     // keeps refraction (the 135 mm frame at 25 deg: 0.012 px against the truth, polynomial 0.11).
     const bool refraction_on = sky_frame && options.plane.refraction && options.plane.refraction_a0 > 0;
-    Turns chosen;
-    if (!sky_frame) {
-      chosen = run_turns(false, out.plane_correction);  // no turns: the model choice's refit only
-    } else if (out.plane_correction.HasRefraction()) {
-      chosen = run_turns(refraction_on, out.plane_correction);  // an earlier round chose refraction
-    } else if (!refraction_on) {
-      chosen = run_turns(false, out.plane_correction);
-    } else {
-      // Refraction from no correction (its turns start from the zeniths the stretch points to);
-      // the polynomial from where it was. A later round, with the stars its re-match added,
-      // tries refraction again: an all-sky camera at the zenith has its refraction radial about
-      // the axis, which the lens's radial terms take up until the stars below 15 deg come in.
-      PlaneCorrection fresh;
-      fresh.linear = out.plane_correction.linear;  // the stretch the first guesses read
-      Turns with = run_turns(true, fresh);
-      Turns without = run_turns(false, out.plane_correction);
-      const int n_obs = 2 * std::max(1, with.fit.summary.n_used);
-      const double variance = std::max(std::min(with.rss, without.rss) / std::max(1, with.fit.summary.dof), 1e-12);
-      const double bic_with = with.rss / variance + with.unknowns * std::log(static_cast<double>(n_obs));
-      const double bic_without = without.rss / variance + without.unknowns * std::log(static_cast<double>(n_obs));
-      // (A refraction run whose first turn could not start has no model of its own to offer, and
-      // a zenith that puts stars below its horizon is no atmosphere's: the real indi-allsky frame,
-      // whose residual pattern is not refraction's, fitted a zenith 94 deg from its axis.)
-      const bool physical = with.below_horizon <= static_cast<int>(0.01 * held_raw.size());
-      const bool keep_refraction = with.correction.HasRefraction() && with.refit && with.fit.summary.success &&
-                                   physical && (bic_with <= bic_without || !without.fit.summary.success);
-      std::ostringstream why;
-      why.setf(std::ios::fixed);
-      why.precision(1);
-      why << "sky-frame correction by BIC: refraction " << bic_with << ", polynomial " << bic_without << ": "
-          << (keep_refraction ? "refraction" : "polynomial");
-      if (!physical) why << " (refraction's zenith has " << with.below_horizon << " stars below its horizon)";
-      out.plane_model_choice = why.str();
-      chosen = keep_refraction ? std::move(with) : std::move(without);
-    }
-    out.plane_correction = chosen.correction;
-    refit = chosen.refit;
-    if (refit) {
-      fit = std::move(chosen.fit);
-      last = &fit;
+    // An ENU world has no turns: only the model choice's refit, in `fit` already.
+    if (sky_frame) {
+      Turns chosen;
+      if (out.plane_correction.HasRefraction()) {
+        chosen =
+            run_turns(refraction_on, out.plane_correction);  // an earlier round chose refraction
+      } else if (!refraction_on) {
+        chosen = run_turns(false, out.plane_correction);
+      } else {
+        // Refraction from no correction (its turns start from the zeniths the stretch points to);
+        // the polynomial from where it was. A later round, with the stars its re-match added,
+        // tries refraction again: an all-sky camera at the zenith has its refraction radial about
+        // the axis, which the lens's radial terms take up until the stars below 15 deg come in.
+        PlaneCorrection fresh;
+        fresh.linear = out.plane_correction.linear;  // the stretch the first guesses read
+        Turns with = run_turns(true, fresh);
+        Turns without = run_turns(false, out.plane_correction);
+        const int n_obs = 2 * std::max(1, with.fit.summary.n_used);
+        const double variance =
+            std::max(std::min(with.rss, without.rss) / std::max(1, with.fit.summary.dof), 1e-12);
+        const double bic_with =
+            with.rss / variance + with.unknowns * std::log(static_cast<double>(n_obs));
+        const double bic_without =
+            without.rss / variance + without.unknowns * std::log(static_cast<double>(n_obs));
+        // (A refraction run whose first turn could not start has no model of its own to offer, and
+        // a zenith that puts stars below its horizon is no atmosphere's: the real indi-allsky
+        // frame, whose residual pattern is not refraction's, fitted a zenith 94 deg from its axis.)
+        const bool physical = with.below_horizon <= static_cast<int>(0.01 * held_raw.size());
+        const bool keep_refraction = with.correction.HasRefraction() && with.refit &&
+                                     with.fit.summary.success && physical &&
+                                     (bic_with <= bic_without || !without.fit.summary.success);
+        std::ostringstream why;
+        why.setf(std::ios::fixed);
+        why.precision(1);
+        why << "sky-frame correction by BIC: refraction " << bic_with << ", polynomial "
+            << bic_without << ": " << (keep_refraction ? "refraction" : "polynomial");
+        if (!physical)
+          why << " (refraction's zenith has " << with.below_horizon << " stars below its horizon)";
+        out.plane_model_choice = why.str();
+        chosen = keep_refraction ? std::move(with) : std::move(without);
+      }
+      out.plane_correction = chosen.correction;
+      refit = chosen.refit;
+      if (refit) {
+        fit = std::move(chosen.fit);
+        last = &fit;
+      }
     }
     if (refit) {
       WarmStart(*last, &problem);
-      if (sky_frame) ApplyPlaneCorrection(out.plane_correction, problem.cam_from_enu, raw_dirs, &problem);
+      if (sky_frame)
+        ApplyPlaneCorrection(out.plane_correction, problem.cam_from_enu, raw_dirs, &problem);
       calibration = Calibrate(problem, calibrate_options);
     }
   }

@@ -217,23 +217,29 @@ TEST(SolveImage, AnAssumedWeatherGetsItsRefractionScaleFromTheStars) {
     const RigCamera& camera = sim.user_rig.Camera(image.camera);
     const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
     const ObservedFrame truth_frame(SiteOf(sim.user_rig), UtcOf(exposure), WeatherOf(sim.user_rig));
-    // Model pixel error against the truth over a 21 x 21 grid, rms.
-    auto grid_error_px = [&](const SolveResult& r) {
-      const ObservedFrame used(SiteOf(sim.user_rig), UtcOf(exposure), r.hints.weather);
+    // Model pixel error against the truth over a 21 x 21 grid, rms: each grid pixel's true
+    // astrometric place through `model_px` (the solution's pixel of an ICRS place).
+    auto grid_rms_px = [&](const auto& model_px) {
       double sum = 0;
       for (int iv = 0; iv <= 20; ++iv) {
         for (int iu = 0; iu <= 20; ++iu) {
           const Eigen::Vector2d uv(4607.0 * iu / 20, 3701.0 * iv / 20);
           const AzEl az_el = AzElFromEnu(image.true_cam_from_enu.conjugate() * image.true_intrinsics.CamFromImg(uv));
-          const RaDec radec = truth_frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-          Star star;
-          star.ra_rad = radec.ra_rad;
-          star.dec_rad = radec.dec_rad;
-          star.epoch_jyear = truth_frame.epoch_jyear();
-          sum += (r.intrinsics.ImgFromCam(r.cam_from_world * used.ObservedDirInEnu(star)) - uv).squaredNorm();
+          sum += (model_px(truth_frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad)) - uv).squaredNorm();
         }
       }
       return std::sqrt(sum / 441);
+    };
+    // A horizontal solution: the place observed through the weather the solve used.
+    auto grid_error_px = [&](const SolveResult& r) {
+      const ObservedFrame used(SiteOf(sim.user_rig), UtcOf(exposure), r.hints.weather);
+      return grid_rms_px([&](const RaDec& radec) {
+        Star star;
+        star.ra_rad = radec.ra_rad;
+        star.dec_rad = radec.dec_rad;
+        star.epoch_jyear = truth_frame.epoch_jyear();
+        return r.intrinsics.ImgFromCam(r.cam_from_world * used.ObservedDirInEnu(star));
+      });
     };
     SolveHints no_weather = HintsFromRig(sim.user_rig, camera, exposure);
     no_weather.weather = Weather{};
@@ -265,17 +271,10 @@ TEST(SolveImage, AnAssumedWeatherGetsItsRefractionScaleFromTheStars) {
     const SolveResult blind = SolveImage(image.render.image, SolveHints{}, DefaultCatalog());
     ASSERT_TRUE(blind.solved) << blind.summary.reason;
     ASSERT_EQ(blind.world_frame, "icrs");
-    double sum = 0;
-    for (int iv = 0; iv <= 20; ++iv) {
-      for (int iu = 0; iu <= 20; ++iu) {
-        const Eigen::Vector2d uv(4607.0 * iu / 20, 3701.0 * iv / 20);
-        const AzEl az_el = AzElFromEnu(image.true_cam_from_enu.conjugate() * image.true_intrinsics.CamFromImg(uv));
-        const RaDec radec = truth_frame.ObservedToIcrs(az_el.az_rad, az_el.el_rad);
-        const Eigen::Vector3d ray = blind.cam_from_icrs * IcrsFromRaDec(radec.ra_rad, radec.dec_rad);
-        sum += (blind.intrinsics.ImgFromCam(blind.plane_correction.ApplyToRay(ray)) - uv).squaredNorm();
-      }
-    }
-    const double blind_px = std::sqrt(sum / 441);
+    const double blind_px = grid_rms_px([&](const RaDec& radec) {
+      const Eigen::Vector3d ray = blind.cam_from_icrs * IcrsFromRaDec(radec.ra_rad, radec.dec_rad);
+      return blind.intrinsics.ImgFromCam(blind.plane_correction.ApplyToRay(ray));
+    });
     std::printf("el %.0f, no hint: grid error vs truth %.4f px; %s; epoch %.2f +- %.2f\n", el_deg, blind_px,
                 blind.calibration.summary.param_choice.c_str(), blind.epoch.jyear, blind.epoch.sigma_years);
     EXPECT_LT(blind_px, 0.03);
