@@ -30,13 +30,17 @@ bench: deps
 
 # -O1 -g1 (line tables): half the compile time of -O2 -g under the sanitizers, reports keep
 # file:line. Tests labelled no_sanitizer (their time is a browser's or hundreds of process
-# starts, and every path they reach runs under the sanitizers in another test) are left out.
+# starts, and every path they reach runs under the sanitizers in another test) are left out,
+# and so are the five heaviest gtest cases named in ASAN_SKIP (gtest_discover_tests gives no
+# per-case label): 370 of the 1,223 test-seconds under ASan on 2026-12-24, each a repetition of
+# a path another case runs under the sanitizers (docs/fuzzing.md section 3 names the other).
 ASAN_FLAGS = -O1 -g1 -DNDEBUG
+ASAN_SKIP = ^(Bench\.WideSmokeDiagonalFisheye|JointFit\.CovarianceIsHonest|RealImages\.BlindSolvesAgreeWithAstrometryNet|PaperStudy\.FiguresAgreeWithThePaperAndTheTruth|SolveImage\.FisheyesFromTheirHintsMatchTheTruthToTheHorizon)$$
 asan: deps
 	@cmake -S . -B build-asan -DCMAKE_BUILD_TYPE=RelWithDebInfo -DSKYREG_SANITIZE=ON \
 	  "-DCMAKE_CXX_FLAGS_RELWITHDEBINFO=$(ASAN_FLAGS)" "-DCMAKE_C_FLAGS_RELWITHDEBINFO=$(ASAN_FLAGS)" >/dev/null
 	@cmake --build build-asan -j $(JOBS)
-	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS) -LE no_sanitizer
+	@cd build-asan && LSAN_OPTIONS=suppressions=$(CURDIR)/tools/lsan.supp ctest --output-on-failure -j $(JOBS) -LE no_sanitizer -E '$(ASAN_SKIP)'
 
 # 25 s per target (half with a memory cap, half without): 23 targets ~ 10 min of fuzzing, a
 # CI-sized budget (docs/fuzzing.md). Not part of .ci/run: the test suite replays the corpora.
