@@ -385,6 +385,7 @@ void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, con
   SolveFileOptions file_options;
   file_options.solve = options.solve;
   file_options.always_fit_wcs = true;  // its figures go into the line
+  file_options.deeper_catalogs = options.deeper_catalogs;
   if (seeded) {
     file_options.solve.mode = SolveMode::kHinted;
     if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;

@@ -93,6 +93,8 @@ struct BatchOptions {
   double seed_focal_tolerance = 0.02;
   // Keep the per-star list of each solve in its line (large: ~150 bytes a star).
   bool stars = false;
+  // Deeper catalogues for narrow hinted frames (SolveFileOptions::deeper_catalogs).
+  std::vector<std::filesystem::path> deeper_catalogs;
   // Thread budget (0 = hardware threads) and concurrent chains (0 = the budget).
   int threads = 0;
   int jobs = 0;

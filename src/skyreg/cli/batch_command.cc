@@ -36,6 +36,7 @@ struct BatchArgs {
   double seed_tol_deg = 0.25;
   SolveOptions solve;  // the table's flags (cli/solve_option_flags.h)
   std::string catalog_path;
+  std::string deep_catalog;  // empty = the installed ones when --catalog is not given; "none"
   bool stars = false;
   bool blind = false;
   bool no_progress = false;
@@ -86,6 +87,8 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   options.seed_max_move_deg = a.seed_max_move_deg;
   options.seed_pointing_tolerance_deg = a.seed_tol_deg;
   options.stars = a.stars;
+  // Narrow fields: a deeper catalogue when the given one is too shallow (solve/catalog_depth.h).
+  options.deeper_catalogs = DeeperCatalogsFor(a.deep_catalog, a.catalog_path);
   if (a.blind) options.solve.mode = SolveMode::kBlind;
   options.threads = a.threads;
   options.jobs = a.jobs;
@@ -204,6 +207,7 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--catalog", args->catalog_path, "Star catalogue (default KStars stars.dat, cached)")
       ->check(NonEmpty())
       ->check(InputPath("--catalog"));
+  AddDeepCatalogOption(sub, &args->deep_catalog);
   sub->add_flag("--blind",
                 args->blind,
                 "Solve frames blind (no pointing hint); frames seeded from the previous one are "

@@ -33,6 +33,7 @@ struct SolveArgs {
   std::map<std::string, std::string> hint_text;
   SolveFileOptions options;           // library defaults (solve tolerances, detection, HDU)
   std::string catalog_path;
+  std::string deep_catalog;  // empty = the installed ones when --catalog is not given; "none"
   std::string json_out;
   std::string wcs_out;
   std::string write_fits;
@@ -111,6 +112,8 @@ int RunSolve(const SolveArgs& a) {
   options.maps_path = a.maps_out;
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
+  // Narrow fields: a deeper catalogue when the given one is too shallow (solve/catalog_depth.h).
+  options.deeper_catalogs = DeeperCatalogsFor(a.deep_catalog, a.catalog_path);
   SolveFileResult file;
   if (IsStarTable(a.image)) {
     // An .xyls / .axy star list (astrometry.net's, SEP's or image2xy's centroids): no pixels,
@@ -192,6 +195,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Star catalogue file (default: KStars stars.dat, cached)")
       ->check(NonEmpty())
       ->check(InputPath("--catalog"));
+  AddDeepCatalogOption(sub, &args->deep_catalog);
   sub->add_option("--json", args->json_out, "Write the result as JSON to this file (- = stdout)")
       ->check(OutputPath("--json", true));
   sub->add_option("--wcs", args->wcs_out,

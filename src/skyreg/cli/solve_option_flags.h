@@ -9,6 +9,7 @@
 #include <string>
 
 #include "skyreg/cli/validators.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
 
@@ -45,6 +46,36 @@ inline void AddSolveOptionFlags(CLI::App* sub, SolveOptions* options,
         },
         "", kStrictValidator));
   }
+}
+
+// --deep-catalog (skyreg solve and skyreg batch): the deeper catalogue of narrow fields
+// (solve/catalog_depth.h), a file or directory, or "none".
+inline void AddDeepCatalogOption(CLI::App* sub, std::string* deep_catalog) {
+  sub->add_option("--deep-catalog", *deep_catalog,
+                  "Deeper catalogue for narrow fields: used instead when a hinted frame holds fewer than 25 stars "
+                  "of the catalogue (default, without --catalog: /usr/share/astrometry's Tycho-2 index files, then "
+                  "Stellarium's stars, when installed; none = never). docs/catalog.md")
+      ->check(NonEmpty())
+      ->check(CLI::Validator(
+          [](std::string& text) -> std::string {
+            if (text == "none") return {};
+            try {
+              RegisterInputFile(text, "--deep-catalog");
+            } catch (const InputError& e) {
+              return e.what();
+            }
+            return {};
+          },
+          "FILE|none"));
+}
+
+// The deeper catalogues for --deep-catalog's value and --catalog's (empty = not given): the
+// named one; none; or, when neither is given, those installed.
+inline std::vector<std::filesystem::path> DeeperCatalogsFor(const std::string& deep_catalog,
+                                                            const std::string& catalog_path) {
+  if (deep_catalog == "none") return {};
+  if (!deep_catalog.empty()) return {deep_catalog};
+  return catalog_path.empty() ? InstalledDeeperCatalogs() : std::vector<std::filesystem::path>{};
 }
 
 }  // namespace skyreg::cli

@@ -1,6 +1,6 @@
 skyreg_add_library(solve
   SRCS blind_source.cc field.cc hint_values.cc hinted_source.cc hints.cc hints_fits.cc refine.cc
-       sky_maps.cc solve.cc solve_file.cc solve_json.cc solve_options_table.cc
+       sky_maps.cc solve.cc catalog_depth.cc solve_file.cc solve_json.cc solve_options_table.cc
        solve_overlay.cc sub_image.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_detect
        skyreg_predict skyreg_identify skyreg_blind skyreg_calibrate nlohmann_json::nlohmann_json)
@@ -11,6 +11,7 @@ skyreg_add_test(hint_values_test SRCS hint_values_test.cc DEPS skyreg_solve)
 skyreg_add_test(hints_fits_test SRCS hints_fits_test.cc DEPS skyreg_solve)
 skyreg_add_test(sky_maps_test SRCS sky_maps_test.cc DEPS skyreg_solve)
 skyreg_add_test(sub_image_test SRCS sub_image_test.cc DEPS skyreg_solve)
+skyreg_add_test(catalog_depth_test SRCS catalog_depth_test.cc DEPS skyreg_solve skyreg_testing)
 if(SKYREG_BUILD_TESTS)
   # A header card that cannot be read drops its hint with a warning and the frame still solves
   # (the small-test frame against the simulator's truth; legacy times against astropy.time).
@@ -26,4 +27,11 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/sky_products_test)
   set_tests_properties(SkyProducts.MapsOpenCvAndHorizonMatchTheTruth PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 600)
+  # A 0.85 deg field on a sky deeper than the default catalogue: the shortfall said, then the
+  # deeper catalogue taken by itself and the frame solved against the simulator's truth.
+  add_test(NAME NarrowField.TakesADeeperCatalogueAndSolvesToTheTruth
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/narrow_field_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/narrow_field_test)
+  set_tests_properties(NarrowField.TakesADeeperCatalogueAndSolvesToTheTruth PROPERTIES
+                       SKIP_RETURN_CODE 77 TIMEOUT 300)
 endif()

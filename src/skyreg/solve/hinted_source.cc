@@ -14,6 +14,11 @@
 
 namespace skyreg {
 
+// A window of the hinted search allows this fraction of the field's half diagonal of pointing
+// error (the quads identified a 0.85 x 0.64 deg field at 0.5 deg, 0.95 of its half diagonal,
+// and failed at 1 deg).
+constexpr double kWindowToleranceOfHalfDiagonal = 0.6;
+
 bool HintsAllowHintedSolve(const SolveHints& hints) {
   const bool horizontal = hints.site.has_value() && hints.time.has_value();
   const bool pointing = hints.equatorial.has_value() || (hints.mount.has_value() && horizontal);
@@ -132,72 +137,125 @@ IdentifyResult IdentifyThroughVirtualPinhole(const std::vector<ObservedStar>& ob
   return id;
 }
 
+// One identification with the nominal camera at the attitude `cam_from_world` (the hint's, or
+// a window of it), allowing `tolerance_deg` of pointing error and requiring `log_odds_bump`
+// more evidence than the options' threshold (the look-elsewhere cost of several windows).
+void IdentifyAt(const CandidateInput& in, const Eigen::Quaterniond& cam_from_world, double tolerance_deg,
+                double log_odds_bump, FirstSolution* first) {
+  const SolveOptions& options = in.options;
+  const Intrinsics& nominal = first->nominal_intrinsics;
+  Stopwatch stage;
+  const double half_diagonal_rad = nominal.HalfDiagonalFovRad();
+  PredictedMapOptions map_options;
+  map_options.margin_deg = tolerance_deg + options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
+  map_options.mag_max = options.reference_mag_max;
+  first->reference = PredictStarMap(in.catalog, in.world, nominal, cam_from_world, map_options);
+  if (!std::isfinite(options.reference_mag_max)) {
+    LimitPredictedMap(ReferenceMagLimit(first->reference, static_cast<int>(in.field.observed.size()),
+                                        options.reference_density_factor),
+                      &first->reference);
+  }
+  first->predict_ms += stage.ElapsedMs();
+  if (first->reference.stars.size() < 4) {
+    first->reason = "only " + std::to_string(first->reference.stars.size()) +
+                    " catalogue stars in the predicted field (wrong pointing or catalogue too "
+                    "shallow?)";
+    return;
+  }
+  stage.Restart();
+  IdentifyOptions identify_options = options.identify;
+  identify_options.pointing_tolerance_rad = tolerance_deg * kDegToRad;
+  identify_options.focal_tolerance = options.focal_tolerance;
+  identify_options.parity = options.parity;
+  identify_options.log_odds_threshold += log_odds_bump;
+  if (IsFisheye(nominal.projection)) {
+    first->identification = IdentifyThroughVirtualPinhole(in.field.observed, first->reference, nominal,
+                                                          identify_options);
+  } else {
+    std::vector<ReferenceStar> reference;
+    reference.reserve(first->reference.stars.size());
+    for (size_t i = 0; i < first->reference.stars.size(); ++i) {
+      const PredictedStar& p = first->reference.stars[i];
+      reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
+    }
+    const NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, in.field.width,
+                               in.field.height};
+    first->identification = IdentifyStars(in.field.observed, reference, camera, identify_options);
+  }
+  first->identify_ms += stage.ElapsedMs();
+  const IdentifyResult& id = first->identification;
+  if (!id.identified) {
+    first->reason = id.summary.reason;
+    return;
+  }
+  const Eigen::Quaterniond ref_cam_from_obs_cam(id.ref_cam_from_obs_cam);
+  first->identified = true;
+  first->reason = "identified";
+  first->cam_from_world = (ref_cam_from_obs_cam.conjugate() * cam_from_world).normalized();
+  first->intrinsics = IdentifiedCamera(nominal, id);
+  first->distortion_fitted = false;  // a pinhole with a focal scale: the nominal's terms, none fitted
+  first->rms_residual_px = id.rms_residual_px;
+  first->log_odds = id.final_pass.log_odds;
+  first->n_matched = static_cast<int>(id.matches.size());
+}
+
 // The first solution with the nominal camera of `projection`: the reference map, then the
 // quads (perspective) or the virtual pinhole (a fisheye).
+//
+// A pointing tolerance much larger than the field (a 0.85 deg field with the default 1 deg)
+// predicts a reference map many fields wide whose brightest stars, the ones the quads are made
+// of, mostly lie outside the image: the quads then find nothing (tried: 1,591 hypotheses, none
+// verified, where a 0.5 deg tolerance identifies 35 of 37 stars). Where the first attempt fails
+// so, the tolerance's disc is searched in windows: attitudes offset from the hint on a square
+// grid, spiralling out, each allowing the window's own tolerance (a fraction of the field) and
+// needing ln(windows) more log-odds, the look-elsewhere cost of the extra tries.
 FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projection) {
   const SolveOptions& options = in.options;
   FirstSolution first;
-  Stopwatch stage;
   first.has_nominal = true;
   first.nominal_intrinsics =
       Intrinsics::FromNominal(*in.hints.focal_mm, *in.hints.pixel_um, in.field.width, in.field.height);
   first.nominal_intrinsics.projection = projection;
   ApplyImageCircle(in.field, &first.nominal_intrinsics);
   first.nominal_cam_from_world = NominalCamFromWorld(in.hints, in.world);
-  const double half_diagonal_rad = first.nominal_intrinsics.HalfDiagonalFovRad();
-  PredictedMapOptions map_options;
-  map_options.margin_deg = options.pointing_tolerance_deg +
-                           options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
-  map_options.mag_max = options.reference_mag_max;
-  first.reference = PredictStarMap(in.catalog, in.world, first.nominal_intrinsics,
-                                   first.nominal_cam_from_world, map_options);
-  if (!std::isfinite(options.reference_mag_max)) {
-    LimitPredictedMap(ReferenceMagLimit(first.reference, static_cast<int>(in.field.observed.size()),
-                                        options.reference_density_factor),
-                      &first.reference);
-  }
-  first.predict_ms = stage.ElapsedMs();
-  if (first.reference.stars.size() < 4) {
-    first.reason = "only " + std::to_string(first.reference.stars.size()) +
-                   " catalogue stars in the predicted field (wrong pointing or catalogue too "
-                   "shallow?)";
+  IdentifyAt(in, first.nominal_cam_from_world, options.pointing_tolerance_deg, 0.0, &first);
+  const double window_deg = kWindowToleranceOfHalfDiagonal * first.nominal_intrinsics.HalfDiagonalFovRad() * kRadToDeg;
+  if (first.identified || IsFisheye(projection) || options.pointing_tolerance_deg <= 1.5 * window_deg) {
     return first;
   }
-  const Intrinsics& nominal = first.nominal_intrinsics;
-  stage.Restart();
-  IdentifyOptions identify_options = options.identify;
-  identify_options.pointing_tolerance_rad = options.pointing_tolerance_deg * kDegToRad;
-  identify_options.focal_tolerance = options.focal_tolerance;
-  identify_options.parity = options.parity;
-  if (IsFisheye(nominal.projection)) {
-    first.identification = IdentifyThroughVirtualPinhole(in.field.observed, first.reference, nominal,
-                                                         identify_options);
-  } else {
-    std::vector<ReferenceStar> reference;
-    reference.reserve(first.reference.stars.size());
-    for (size_t i = 0; i < first.reference.stars.size(); ++i) {
-      const PredictedStar& p = first.reference.stars[i];
-      reference.push_back(ReferenceStar{p.uv_px, p.dir_in_cam, static_cast<int>(i), p.mag});
+  // The windows: grid spacing 1.3 window tolerances (discs of that radius cover the plane at a
+  // spacing up to sqrt(2) of it), offsets within the tolerance plus half a spacing, nearest
+  // the hint first.
+  const double spacing_deg = 1.3 * window_deg;
+  const double reach_deg = options.pointing_tolerance_deg + 0.5 * spacing_deg;
+  const int n = static_cast<int>(std::ceil(reach_deg / spacing_deg));
+  std::vector<Eigen::Vector2d> offsets;
+  for (int i = -n; i <= n; ++i) {
+    for (int j = -n; j <= n; ++j) {
+      const Eigen::Vector2d o(i * spacing_deg, j * spacing_deg);
+      if (o.norm() <= reach_deg) offsets.push_back(o);  // the hint itself first, at the window's tolerance
     }
-    const NominalCamera camera{nominal.fx, nominal.fy, nominal.cx, nominal.cy, in.field.width,
-                               in.field.height};
-    first.identification = IdentifyStars(in.field.observed, reference, camera, identify_options);
   }
-  first.identify_ms = stage.ElapsedMs();
-  const IdentifyResult& id = first.identification;
-  if (!id.identified) {
-    first.reason = id.summary.reason;
-    return first;
+  std::stable_sort(offsets.begin(), offsets.end(),
+                   [](const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.norm() < b.norm(); });
+  const double bump = std::log(static_cast<double>(offsets.size() + 1));
+  const std::string first_reason = first.reason;
+  for (const Eigen::Vector2d& o : offsets) {
+    // The camera turned by the offset about its own y (x offset) and x (y offset) axes.
+    const Eigen::Quaterniond turn = Eigen::AngleAxisd(o.x() * kDegToRad, Eigen::Vector3d::UnitY()) *
+                                    Eigen::AngleAxisd(-o.y() * kDegToRad, Eigen::Vector3d::UnitX());
+    FirstSolution window = first;
+    IdentifyAt(in, (turn * first.nominal_cam_from_world).normalized(), window_deg, bump, &window);
+    first.predict_ms = window.predict_ms;
+    first.identify_ms = window.identify_ms;
+    if (window.identified) {
+      window.reason = "identified";
+      return window;
+    }
   }
-  const Eigen::Quaterniond ref_cam_from_obs_cam(id.ref_cam_from_obs_cam);
-  first.identified = true;
-  first.reason = "identified";
-  first.cam_from_world = (ref_cam_from_obs_cam.conjugate() * first.nominal_cam_from_world).normalized();
-  first.intrinsics = IdentifiedCamera(nominal, id);
-  first.distortion_fitted = false;  // a pinhole with a focal scale: the nominal's terms, none fitted
-  first.rms_residual_px = id.rms_residual_px;
-  first.log_odds = id.final_pass.log_odds;
-  first.n_matched = static_cast<int>(id.matches.size());
+  first.reason = first_reason + "; nor in " + std::to_string(offsets.size()) +
+                 " windows of the pointing tolerance (each " + std::to_string(window_deg).substr(0, 5) +
+                 " deg, log-odds threshold + " + std::to_string(bump).substr(0, 4) + ")";
   return first;
 }
 

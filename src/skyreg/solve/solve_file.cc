@@ -4,6 +4,7 @@
 
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/solve_json.h"
+#include "skyreg/solve/stages.h"
 #include "skyreg/solve/solve_overlay.h"
 #include "skyreg/solve/sky_maps.h"
 #include "skyreg/util/error.h"
@@ -62,7 +63,11 @@ void SolveAndWrite(const Image* image,
                     : SolveDetections(*stars, stars->summary.width, stars->summary.height, out->hints, catalog,
                                       options.solve, source);
   out->timings.solve_ms = stage.ElapsedMs();
+  if (!out->result.solved && !out->catalog.shortfall.empty()) {
+    out->result.summary.reason += "; " + out->catalog.shortfall;
+  }
   out->document = SolveResultToJson(out->result, name);
+  out->document["catalog"] = CatalogChoiceToJson(out->catalog);
   const bool want_wcs = !options.wcs_path.empty() || !options.fits_out_path.empty() ||
                         options.always_fit_wcs;
   if (out->result.solved && want_wcs) {
@@ -99,6 +104,19 @@ void SolveAndWrite(const Image* image,
     if (maps.has_horizontal) out->document["maps"]["pixels_above_horizon"] = maps.n_above_horizon;
   }
   out->timings.write_ms = stage.ElapsedMs();
+}
+
+// The catalogue for the frame: a hinted solve of a field the given catalogue is too shallow for
+// takes a deeper one (solve/catalog_depth.h); a blind one keeps the given catalogue.
+const Catalog& CatalogForFrame(const Catalog& given, const SolveFileOptions& options, int width, int height,
+                               Catalog* storage, SolveFileResult* out) {
+  const bool hinted = options.solve.mode == SolveMode::kHinted ||
+                      (options.solve.mode == SolveMode::kAuto && HintsAllowHintedSolve(out->hints));
+  out->catalog = CatalogChoice();
+  out->catalog.given_path = given.Info().path;
+  if (!hinted) return given;
+  return *ChooseCatalogForField(given, out->hints, width, height, options.deeper_catalogs,
+                                options.min_catalog_stars_in_field, storage, &out->catalog);
 }
 
 // The document's file-level timings, then the JSON output (last, so it holds them).
@@ -144,7 +162,11 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   stage.Restart();
   const Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
-  SolveAndWrite(&image, nullptr, out.image_path, fits ? &image_path : nullptr, catalog, options, source.get(), &out);
+  stage.Restart();
+  Catalog deeper;
+  const Catalog& used = CatalogForFrame(catalog, options, image.width, image.height, &deeper, &out);
+  out.timings.index_ms += stage.ElapsedMs();
+  SolveAndWrite(&image, nullptr, out.image_path, fits ? &image_path : nullptr, used, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
@@ -161,8 +183,12 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
   out.hints = hints;
   Stopwatch stage;
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
+  Catalog deeper;
+  const Catalog& used =
+      image != nullptr ? CatalogForFrame(catalog, options, image->width, image->height, &deeper, &out)
+                       : CatalogForFrame(catalog, options, stars->summary.width, stars->summary.height, &deeper, &out);
   out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(image, stars, name, nullptr, catalog, options, source.get(), &out);
+  SolveAndWrite(image, stars, name, nullptr, used, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }

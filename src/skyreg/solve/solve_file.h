@@ -22,6 +22,7 @@
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/image/image.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
 #include "skyreg/solve/solve_overlay.h"
@@ -44,6 +45,12 @@ struct SolveFileOptions {
   // Fit the WCS even when no WCS output is asked (its figures go into the JSON).
   bool always_fit_wcs = false;
   WcsFitOptions wcs;
+  // Narrow fields (solve/catalog_depth.h): in a hinted solve whose frame holds fewer than
+  // min_catalog_stars_in_field stars of the given catalogue, the first of these that holds more
+  // is used instead (the CLI passes InstalledDeeperCatalogs() when no --catalog is given).
+  // Empty: the given catalogue always; a shortfall is then said in a "not solved" reason.
+  std::vector<std::filesystem::path> deeper_catalogs;
+  double min_catalog_stars_in_field = kMinCatalogStarsInField;
 
   void Check() const;  // throws InputError naming the field
 };
@@ -61,6 +68,7 @@ struct SolveFileResult {
   std::string image_path;
   SolveHints hints;      // as used (caller's merged over the header's)
   SolveResult result;
+  CatalogChoice catalog;  // the catalogue used and its stars in the field (the JSON's "catalog")
   bool has_wcs = false;  // wcs is valid (solved, and a WCS was fitted)
   WcsSolution wcs;
   nlohmann::json document;  // the JSON document, what json_path receives
