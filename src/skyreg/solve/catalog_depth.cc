@@ -23,9 +23,11 @@ bool HoldsAstrometryNetIndex(const std::filesystem::path& dir) {
   return false;
 }
 
-// A deeper catalogue loaded once per process (a batch of narrow frames opens it for each; a
-// Catalog copy shares the mapped image).
-Catalog LoadDeeperCatalog(const std::filesystem::path& path) {
+}  // namespace
+
+const Catalog& LoadDeeperCatalog(const std::filesystem::path& path) {
+  // Never freed: its address keys the blind pattern index's per-thread cache
+  // (DefaultIndexForThread), so a batch of narrow frames opens each index once per thread.
   static std::mutex mutex;
   static std::map<std::string, Catalog> loaded;
   const std::lock_guard<std::mutex> lock(mutex);
@@ -33,8 +35,6 @@ Catalog LoadDeeperCatalog(const std::filesystem::path& path) {
   if (it == loaded.end()) it = loaded.emplace(path.string(), LoadCatalogCached(path, CatalogFormat::kAuto)).first;
   return it->second;
 }
-
-}  // namespace
 
 CatalogStarsInField CountCatalogStarsInField(const Catalog& catalog, const SolveHints& hints, int width,
                                              int height) {
@@ -82,20 +82,19 @@ std::vector<std::filesystem::path> InstalledDeeperCatalogs() {
 
 const Catalog* ChooseCatalogForField(const Catalog& given, const SolveHints& hints, int width, int height,
                                      const std::vector<std::filesystem::path>& deeper, double min_stars,
-                                     Catalog* storage, CatalogChoice* choice) {
+                                     CatalogChoice* choice) {
   *choice = CatalogChoice();
   choice->given_path = given.Info().path;
   choice->given = CountCatalogStarsInField(given, hints, width, height);
   if (!choice->given.known || choice->given.stars >= min_stars) return &given;
   for (const std::filesystem::path& path : deeper) {
-    Catalog candidate = LoadDeeperCatalog(path);
+    const Catalog& candidate = LoadDeeperCatalog(path);
     const CatalogStarsInField count = CountCatalogStarsInField(candidate, hints, width, height);
     if (count.stars > choice->given.stars) {
-      *storage = std::move(candidate);
       choice->deeper_used = true;
       choice->deeper_path = path.string();
       choice->deeper = count;
-      return storage;
+      return &candidate;
     }
   }
   std::ostringstream os;
@@ -120,6 +119,10 @@ const Catalog* ChooseCatalogForField(const Catalog& given, const SolveHints& hin
 
 nlohmann::json CatalogChoiceToJson(const CatalogChoice& choice) {
   nlohmann::json j = {{"path", choice.deeper_used ? choice.deeper_path : choice.given_path}};
+  if (choice.blind_retry) {
+    j["deeper_than"] = {{"path", choice.given_path}, {"why", "the blind solve identified nothing with it"}};
+    return j;
+  }
   if (!choice.given.known) {
     j["stars_in_field"] = nullptr;
     return j;

@@ -9,7 +9,9 @@
 // more is used instead (Debian's astrometry-data-tycho2 index files: 1.87 million Tycho-2
 // stars to about V 12, ~45 per square degree; Stellarium's stars to V 10.5; or one the caller
 // names). Where none is installed, a frame that is then not solved says so, with the count.
-// A blind solve (no field size) keeps the catalogue it was given.
+// A blind solve (no field size) tries the deeper catalogues only when the given one identified
+// nothing (SolveFile; not when the caller's smallest field, --fov-min-deg, is wider than
+// kBlindDeeperCatalogMaxFovDeg: such a field has stars enough in any catalogue).
 #pragma once
 
 #include <filesystem>
@@ -27,6 +29,7 @@ namespace skyreg {
 // The identification needs a dozen or so stars for its quads and their verification, the fit
 // of focal length, principal point and distortion two or three times that.
 inline constexpr double kMinCatalogStarsInField = 25.0;
+inline constexpr double kBlindDeeperCatalogMaxFovDeg = 5.0;
 
 // The catalogue stars expected in the frame of a hinted camera.
 struct CatalogStarsInField {
@@ -55,6 +58,7 @@ struct CatalogChoice {
   CatalogStarsInField given;           // the given catalogue's count
   std::string given_path;
   bool deeper_used = false;
+  bool blind_retry = false;            // the deeper one came in after a blind solve found nothing
   std::string deeper_path;             // the catalogue used instead, when deeper_used
   CatalogStarsInField deeper;          // its count
   // Set when the given catalogue is short of stars for the field and nothing deeper was used:
@@ -62,13 +66,17 @@ struct CatalogChoice {
   std::string shortfall;
 };
 
-// Counts the given catalogue's stars in the field and, below min_stars, loads the first of
-// `deeper` (LoadCatalogCached, format detected) that holds more stars there into *storage,
-// returning it; otherwise returns &given. A deeper catalogue that cannot be read throws
-// InputError naming it (a path the caller gave or an installed package that is broken).
+// Counts the given catalogue's stars in the field and, below min_stars, returns the first of
+// `deeper` (LoadDeeperCatalog) that holds more stars there; otherwise &given. A deeper
+// catalogue that cannot be read throws InputError naming it (a path the caller gave or an
+// installed package that is broken).
 const Catalog* ChooseCatalogForField(const Catalog& given, const SolveHints& hints, int width, int height,
                                      const std::vector<std::filesystem::path>& deeper, double min_stars,
-                                     Catalog* storage, CatalogChoice* choice);
+                                     CatalogChoice* choice);
+
+// The catalogue at `path` (LoadCatalogCached, format detected), loaded once per process and
+// kept for its life (thread-safe; the reference stays valid).
+const Catalog& LoadDeeperCatalog(const std::filesystem::path& path);
 
 nlohmann::json CatalogChoiceToJson(const CatalogChoice& choice);
 

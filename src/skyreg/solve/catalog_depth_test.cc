@@ -111,11 +111,11 @@ TEST(CatalogDepth, ANarrowFieldTakesTheDeeperCatalogueThatHoldsMore) {
   hints.focal_mm = 1000.0;
   hints.pixel_um = 5.0;
   hints.equatorial = EquatorialPointing{150.0 * kDegToRad, 20.0 * kDegToRad, 0.0};
-  Catalog storage;
   CatalogChoice choice;
   const Catalog* used = ChooseCatalogForField(shallow, hints, 2000, 1500, {csv}, kMinCatalogStarsInField,
-                                              &storage, &choice);
-  ASSERT_EQ(used, &storage);
+                                              &choice);
+  ASSERT_NE(used, &shallow);
+  EXPECT_EQ(used, &LoadDeeperCatalog(csv));
   EXPECT_TRUE(choice.deeper_used);
   EXPECT_EQ(choice.deeper_path, csv.string());
   EXPECT_LT(choice.given.stars, 1.0);
@@ -123,14 +123,14 @@ TEST(CatalogDepth, ANarrowFieldTakesTheDeeperCatalogueThatHoldsMore) {
   EXPECT_NEAR(choice.deeper.stars, 3000 * (0.573 * 0.430) / (4.0 * 4.0 * std::cos(20 * kDegToRad)), 20.0);
   EXPECT_TRUE(choice.shortfall.empty());
   // Nothing deeper: the given catalogue, and the shortfall said.
-  used = ChooseCatalogForField(shallow, hints, 2000, 1500, {}, kMinCatalogStarsInField, &storage, &choice);
+  used = ChooseCatalogForField(shallow, hints, 2000, 1500, {}, kMinCatalogStarsInField, &choice);
   EXPECT_EQ(used, &shallow);
   EXPECT_FALSE(choice.deeper_used);
   EXPECT_NE(choice.shortfall.find("fewer than 25"), std::string::npos) << choice.shortfall;
   EXPECT_NE(choice.shortfall.find("astrometry-data-tycho2"), std::string::npos) << choice.shortfall;
   // A field the given catalogue fills: kept, nothing loaded.
   hints.focal_mm = 20.0;  // 28 x 21 deg: ~37 of the 2,000
-  used = ChooseCatalogForField(shallow, hints, 2000, 1500, {csv}, kMinCatalogStarsInField, &storage, &choice);
+  used = ChooseCatalogForField(shallow, hints, 2000, 1500, {csv}, kMinCatalogStarsInField, &choice);
   EXPECT_EQ(used, &shallow);
   EXPECT_TRUE(choice.shortfall.empty());
 }

@@ -17,7 +17,9 @@ square degree), written as a CSV catalogue. The frame holds about 2 KStars stars
 - `--deep-catalog none`: the default catalogue only, as the first case;
 - with Debian's astrometry-data-tycho2 installed, the frame rendered from its index files
   (`simulate --catalog /usr/share/astrometry`) is solved by a plain `skyreg solve FRAME`: the
-  index files taken by themselves, the WCS within 0.1 px of every true star.
+  index files taken by themselves, the WCS within 0.1 px of every true star; and with no hint
+  (`--blind --ignore-header`) the default catalogue's blind search fails and the index files'
+  pattern index solves it.
 
 Usage: narrow_field_test.py SKYREG WORKDIR   (exit 77 = skipped: astropy or the default
 catalogue absent)
@@ -258,6 +260,21 @@ def installed_index(rig_path, ra0, dec0):
                 len(errs), rms, max(errs) if errs else 0))
     print("index: solved from %s with %d stars in the image; WCS vs truth rms %.4f px, max %.4f px" % (
         index, len(in_image), rms, max(errs) if errs else 0))
+    # With no hint at all: the default catalogue's blind search finds nothing, the index files'
+    # pattern index (built on first use, ~26 s) does.
+    run, doc, wcs_path = solve(frame, "index_blind", ["--blind", "--ignore-header"])
+    require(run.returncode == 0 and doc and doc["solved"],
+            "index_blind: not solved: %s" % ((doc or {}).get("reason"), ))
+    if not (doc and doc["solved"]):
+        return
+    require(doc["catalog"]["path"] == index and "deeper_than" in doc["catalog"],
+            "index_blind: catalog %s" % doc["catalog"])
+    errs = wcs_errors(wcs_path, in_image, radec)
+    rms = math.sqrt(sum(e * e for e in errs) / max(1, len(errs)))
+    require(len(errs) >= 4 and max(errs) < 0.1,
+            "index_blind: WCS vs truth rms %.4f max %.4f px (bound 0.1)" % (rms, max(errs) if errs else 0))
+    print("index_blind: solved blind from %s; WCS vs truth rms %.4f px, max %.4f px" % (
+        index, rms, max(errs) if errs else 0))
 
 if __name__ == "__main__":
     main()

@@ -62,6 +62,33 @@ void SolveAndWrite(const Image* image,
                     ? SolveImage(*image, out->hints, catalog, options.solve, source)
                     : SolveDetections(*stars, stars->summary.width, stars->summary.height, out->hints, catalog,
                                       options.solve, source);
+  // A blind solve that the given catalogue could not identify may be of a field too narrow for
+  // it: the detections are tried again against each deeper catalogue's pattern index (the
+  // first build of the Tycho-2 index files' takes ~26 s and 1.6 GB; later opens ~0.1 s).
+  const Catalog* used = &catalog;
+  if (!out->result.solved && out->result.method == "blind-index" && !options.deeper_catalogs.empty() &&
+      out->result.summary.detected >= 5 &&
+      !(options.solve.fov_min_deg > kBlindDeeperCatalogMaxFovDeg)) {
+    const int width = image != nullptr ? image->width : stars->summary.width;
+    const int height = image != nullptr ? image->height : stars->summary.height;
+    for (const std::filesystem::path& path : options.deeper_catalogs) {
+      const Catalog& deep = LoadDeeperCatalog(path);
+      Stopwatch index_watch;
+      const std::unique_ptr<CandidateSource> deep_source = DefaultCandidateSource(out->hints, options.solve, deep);
+      out->timings.index_ms += index_watch.ElapsedMs();
+      SolveResult retry =
+          SolveDetections(out->result.detection, width, height, out->hints, deep, options.solve, deep_source.get());
+      if (retry.solved) {
+        out->result = std::move(retry);
+        out->catalog.deeper_used = true;
+        out->catalog.deeper_path = path.string();
+        out->catalog.blind_retry = true;
+        used = &deep;
+        break;
+      }
+      out->result.summary.reason += "; with " + path.string() + ": " + retry.summary.reason;
+    }
+  }
   out->timings.solve_ms = stage.ElapsedMs();
   if (!out->result.solved && !out->catalog.shortfall.empty()) {
     out->result.summary.reason += "; " + out->catalog.shortfall;
@@ -87,7 +114,7 @@ void SolveAndWrite(const Image* image,
     AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
   }
   if (!options.overlay_path.empty() && image != nullptr) {
-    WriteSolveOverlay(options.overlay_path, *image, out->result, &catalog, options.overlay);
+    WriteSolveOverlay(options.overlay_path, *image, out->result, used, options.overlay);
   }
   if (out->result.solved && !options.maps_path.empty()) {
     Stopwatch maps_watch;
@@ -109,14 +136,14 @@ void SolveAndWrite(const Image* image,
 // The catalogue for the frame: a hinted solve of a field the given catalogue is too shallow for
 // takes a deeper one (solve/catalog_depth.h); a blind one keeps the given catalogue.
 const Catalog& CatalogForFrame(const Catalog& given, const SolveFileOptions& options, int width, int height,
-                               Catalog* storage, SolveFileResult* out) {
+                               SolveFileResult* out) {
   const bool hinted = options.solve.mode == SolveMode::kHinted ||
                       (options.solve.mode == SolveMode::kAuto && HintsAllowHintedSolve(out->hints));
   out->catalog = CatalogChoice();
   out->catalog.given_path = given.Info().path;
   if (!hinted) return given;
   return *ChooseCatalogForField(given, out->hints, width, height, options.deeper_catalogs,
-                                options.min_catalog_stars_in_field, storage, &out->catalog);
+                                options.min_catalog_stars_in_field, &out->catalog);
 }
 
 // The document's file-level timings, then the JSON output (last, so it holds them).
@@ -163,8 +190,7 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   const Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
   stage.Restart();
-  Catalog deeper;
-  const Catalog& used = CatalogForFrame(catalog, options, image.width, image.height, &deeper, &out);
+  const Catalog& used = CatalogForFrame(catalog, options, image.width, image.height, &out);
   out.timings.index_ms += stage.ElapsedMs();
   SolveAndWrite(&image, nullptr, out.image_path, fits ? &image_path : nullptr, used, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
@@ -183,10 +209,9 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
   out.hints = hints;
   Stopwatch stage;
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
-  Catalog deeper;
   const Catalog& used =
-      image != nullptr ? CatalogForFrame(catalog, options, image->width, image->height, &deeper, &out)
-                       : CatalogForFrame(catalog, options, stars->summary.width, stars->summary.height, &deeper, &out);
+      image != nullptr ? CatalogForFrame(catalog, options, image->width, image->height, &out)
+                       : CatalogForFrame(catalog, options, stars->summary.width, stars->summary.height, &out);
   out.timings.index_ms = stage.ElapsedMs();
   SolveAndWrite(image, stars, name, nullptr, used, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
