@@ -1,6 +1,7 @@
 // skyreg/bench/blind_selftest.cc: see blind_selftest.h.
 #include "eval/bench/blind_selftest.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -53,9 +54,22 @@ BlindSelftestResult RunBlindSelftest(const Catalog& catalog, const PatternIndex&
     out.ms_sky.push_back(r.elapsed_ms);
     if (r.identified) {
       f.error_arcsec = r.cam_from_icrs.angularDistance(truth.cam_from_icrs) * kRadToArcsec;
-      // Right within 5 pixels' angle: a right solution is within a fraction of a pixel of the
-      // 0.3 px centroid noise; a wrong one is a whole field or more away.
-      f.wrong = f.error_arcsec > 5 * kRadToArcsec / truth.focal_px || r.parity != truth.parity;
+      // Right within 5 pixels at the centre and the corners: a right solution is within a
+      // fraction of a pixel of the 0.3 px centroid noise; a wrong one is a whole field or more
+      // away. (Not the rotation's angle in pixels: in a 1 deg field the roll's uncertainty, a
+      // few 1e-5 rad, is 10-60 arcsec, while it moves the corners by a fraction of a pixel.)
+      const double cx = 0.5 * (spec.width - 1), cy = 0.5 * (spec.height - 1);
+      const double points[5][2] = {{cx, cy}, {0, 0}, {spec.width - 1.0, 0}, {0, spec.height - 1.0},
+                                   {spec.width - 1.0, spec.height - 1.0}};
+      f.error_px = 0;
+      for (const auto& p : points) {
+        const Eigen::Vector3d d =
+            Eigen::Vector3d(truth.parity * (p[0] - cx) / truth.focal_px, (p[1] - cy) / truth.focal_px, 1.0)
+                .normalized();
+        const Eigen::Vector3d moved = r.cam_from_icrs * (truth.cam_from_icrs.conjugate() * d);
+        f.error_px = std::max(f.error_px, std::atan2(d.cross(moved).norm(), d.dot(moved)) * truth.focal_px);
+      }
+      f.wrong = f.error_px > 5 || r.parity != truth.parity;
       if (f.wrong) {
         ++out.wrong;
       } else {

@@ -50,6 +50,7 @@ struct BlindSelftestField {
   bool identified = false;
   bool wrong = false;      // identified but wrong (sky) / identified at all (random: FALSE)
   double error_arcsec = 0; // rotation error of an identified sky field
+  double error_px = 0;     // its largest pixel error at the centre and the corners (> 5: wrong)
   double ms = 0;
   std::string report;  // BlindResult::BriefReport()
 };

@@ -64,8 +64,8 @@ void AddIndexSelftestCommand(CLI::App& app, int& exit_code) {
         std::printf("field %d fov %.2f k1 %+.3f parity %+d stars %d: %s\n", f.index, f.fov_deg, f.k1,
                     f.parity, f.stars, f.report.c_str());
       } else if (!f.random && f.wrong) {
-        std::printf("field %d fov %.2f: WRONG (%.1f arcsec): %s\n", f.index, f.fov_deg,
-                    f.error_arcsec, f.report.c_str());
+        std::printf("field %d fov %.2f: WRONG (%.1f px at a corner, rotation %.1f arcsec): %s\n", f.index,
+                    f.fov_deg, f.error_px, f.error_arcsec, f.report.c_str());
       } else if (!f.random && st->verbose) {
         std::printf("field %d fov %.2f k1 %+.3f parity %+d stars %d: %s\n", f.index, f.fov_deg, f.k1,
                     f.parity, f.stars, f.report.c_str());
