@@ -17,6 +17,7 @@
 #include "skyreg/dropin/text_output.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/hints.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/strings.h"
@@ -188,6 +189,9 @@ AstapRunResult RunAstap(const AstapArgs& args) {
   options.solve.mode = SolveMode::kBlind;
   options.always_fit_wcs = true;
   options.use_header_hints = false;  // read above (HintsForImageFile), passed as the caller's
+  // Without -d, a narrow field the default catalogue cannot solve tries the installed deeper
+  // catalogues (solve/catalog_depth.h; N.I.N.A.'s telescope fields are often under 1 deg).
+  if (args.database.empty()) options.deeper_catalogs = InstalledDeeperCatalogs();
   if (args.max_stars && *args.max_stars > 0) options.solve.max_observed_stars = *args.max_stars;
   const double aspect = static_cast<double>(std::max(image.width, image.height)) /
                         std::max(1, image.height);

@@ -18,6 +18,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/solve_file.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/output_file.h"
@@ -280,6 +281,10 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     options.always_fit_wcs = true;
     options.use_header_hints = false;
     options.wcs.reference_at_centre = args.crpix_center;
+    // The default catalogue's blind search failing on a narrow field tries the installed
+    // deeper catalogues (solve/catalog_depth.h: Debian's Tycho-2 index files, the very files
+    // astrometry.net itself would use here).
+    if (given_catalog == nullptr) options.deeper_catalogs = InstalledDeeperCatalogs();
     if (!table) options.overlay_path = args.overlay;
     options.overlay.max_side_px = args.overlay_max_side_px;
     if (args.objs) options.solve.max_observed_stars = *args.objs;
@@ -330,8 +335,10 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
         output.Commit();
       }
     }
-    if (!corr_path.empty()) WriteCorrTable(corr_path, file.result, file.wcs, *catalog);
-    if (!rdls_path.empty()) WriteRdlsTable(rdls_path, file.result, file.wcs, *catalog);
+    // The catalogue the result indexes (a narrow field's blind retry may have used a deeper one).
+    const Catalog& used = file.catalog_used != nullptr ? *file.catalog_used : *catalog;
+    if (!corr_path.empty()) WriteCorrTable(corr_path, file.result, file.wcs, used);
+    if (!rdls_path.empty()) WriteRdlsTable(rdls_path, file.result, file.wcs, used);
     {
       int matched = 0;
       for (const SolvedStar& star : file.result.stars) matched += star.outlier ? 0 : 1;

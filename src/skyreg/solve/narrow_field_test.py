@@ -275,6 +275,31 @@ def installed_index(rig_path, ra0, dec0):
             "index_blind: WCS vs truth rms %.4f max %.4f px (bound 0.1)" % (rms, max(errs) if errs else 0))
     print("index_blind: solved blind from %s; WCS vs truth rms %.4f px, max %.4f px" % (
         index, rms, max(errs) if errs else 0))
+    # The drop-ins as N.I.N.A. and StellarSolver call them: blind from the default catalogue,
+    # then the index files; the .corr table's stars are the index files' (not the default
+    # catalogue's indices: that was an internal error).
+    bindir = os.path.dirname(os.path.abspath(SKYREG))
+    fov_h = 2 * math.degrees(math.atan(0.5 * 1200 * 7.4e-3 / 800.0))
+    astap = subprocess.run([os.path.join(bindir, "astap_cli"), "-f", frame, "-r", "30", "-fov",
+                            "%.4f" % fov_h, "-z", "0", "-s", "500", "-o",
+                            os.path.join(WORK, "astap")], capture_output=True, text=True)
+    ini = open(os.path.join(WORK, "astap.ini")).read() if os.path.exists(
+        os.path.join(WORK, "astap.ini")) else ""
+    require(astap.returncode == 0 and "PLTSOLVD=T" in ini,
+            "astap_cli: exit %d, ini %r" % (astap.returncode, ini[:200]))
+    sf_dir = os.path.join(WORK, "solve_field")
+    os.makedirs(sf_dir, exist_ok=True)
+    sf = subprocess.run([os.path.join(bindir, "solve-field"), "--overwrite", "--no-plots", "--dir",
+                         sf_dir, frame], capture_output=True, text=True)
+    corr = os.path.join(sf_dir, "cam.corr")
+    require(sf.returncode == 0 and os.path.exists(corr),
+            "solve-field: exit %d: %s" % (sf.returncode, (sf.stdout + sf.stderr)[-300:]))
+    if os.path.exists(corr):
+        rows = fits.getdata(corr, 1)
+        require(len(rows) >= 4, "solve-field: %d rows in .corr" % len(rows))
+        worst = max(math.hypot(r["field_x"] - r["index_x"], r["field_y"] - r["index_y"]) for r in rows)
+        require(worst < 0.5, "solve-field: a .corr star %.3f px from its index star" % worst)
+        print("drop-ins: astap_cli PLTSOLVD=T; solve-field %d .corr rows, worst %.3f px" % (len(rows), worst))
 
 if __name__ == "__main__":
     main()

@@ -89,6 +89,7 @@ void SolveAndWrite(const Image* image,
       out->result.summary.reason += "; with " + path.string() + ": " + retry.summary.reason;
     }
   }
+  out->catalog_used = used;
   out->timings.solve_ms = stage.ElapsedMs();
   if (!out->result.solved && !out->catalog.shortfall.empty()) {
     out->result.summary.reason += "; " + out->catalog.shortfall;

@@ -69,6 +69,9 @@ struct SolveFileResult {
   SolveHints hints;      // as used (caller's merged over the header's)
   SolveResult result;
   CatalogChoice catalog;  // the catalogue used and its stars in the field (the JSON's "catalog")
+  // The catalogue the result's catalogue indices refer to: the caller's, or a deeper one
+  // (process lifetime, solve/catalog_depth.h). Index anything by the result through this one.
+  const Catalog* catalog_used = nullptr;
   bool has_wcs = false;  // wcs is valid (solved, and a WCS was fitted)
   WcsSolution wcs;
   nlohmann::json document;  // the JSON document, what json_path receives
