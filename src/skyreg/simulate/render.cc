@@ -162,6 +162,16 @@ void ImageModel::Check() const {
                  "image model: hot_pixel_fraction must be in [0, 0.01], got " << hot_pixel_fraction);
   SKYREG_REQUIRE(hot_pixel_e >= 0 && std::isfinite(hot_pixel_e),
                  "image model: hot_pixel_e must be >= 0, got " << hot_pixel_e);
+  SKYREG_REQUIRE(warm_pixel_fraction >= 0 && warm_pixel_fraction <= 0.01,
+                 "image model: warm_pixel_fraction must be in [0, 0.01], got " << warm_pixel_fraction);
+  SKYREG_REQUIRE(warm_pixel_e >= 0 && std::isfinite(warm_pixel_e),
+                 "image model: warm_pixel_e must be >= 0, got " << warm_pixel_e);
+  SKYREG_REQUIRE(column_noise_e >= 0 && std::isfinite(column_noise_e),
+                 "image model: column_noise_e must be >= 0, got " << column_noise_e);
+  SKYREG_REQUIRE(adc_bits >= 8 && adc_bits <= 16,
+                 "image model: adc_bits must be in [8, 16], got " << adc_bits);
+  SKYREG_REQUIRE(bias_adu < AdcMax(),
+                 "image model: bias_adu must be below the ADC top " << AdcMax() << ", got " << bias_adu);
   SKYREG_REQUIRE(vignetting_corner_loss >= 0 && vignetting_corner_loss < 1,
                  "image model: vignetting_corner_loss must be in [0, 1), got "
                      << vignetting_corner_loss);
@@ -179,6 +189,8 @@ void ImageModel::Check() const {
                  "image model: poisson_exact_below_e must be >= 0, got " << poisson_exact_below_e);
   SKYREG_REQUIRE(wing_threshold_e > 0, "image model: wing_threshold_e must be positive");
 }
+
+double ImageModel::AdcMax() const { return std::ldexp(1.0, adc_bits) - 1.0; }
 
 double ImageModel::FluxFromMag(double mag) const {
   return exposure_s * std::pow(10.0, -0.4 * (mag - zero_point_mag));
@@ -247,6 +259,27 @@ RenderResult Render(int width,
       result.hot_pixels.push_back(h);
     }
   }
+  if (model.warm_pixel_fraction > 0) {
+    // Its own stream: adding warm pixels leaves a sensor's hot pixels where they were.
+    RandomSampler warm(DeriveSeed(DeriveSeed(hot_pixel_seed.value_or(seed), kHotPixelStream), 1));
+    const size_t count = static_cast<size_t>(std::llround(model.warm_pixel_fraction * n_pixels));
+    for (size_t k = 0; k < count; ++k) {
+      const uint64_t index = warm.Index(n_pixels);
+      HotPixel h;
+      h.u = static_cast<int>(index % width);
+      h.v = static_cast<int>(index / width);
+      h.excess_e = model.warm_pixel_e * (0.2 + 0.8 * warm.Uniform());
+      h.warm = true;
+      result.hot_pixels.push_back(h);
+    }
+  }
+  if (model.column_noise_e > 0) {
+    RandomSampler columns(DeriveSeed(hot_pixel_seed.value_or(seed), kColumnStream));
+    result.column_offset_e.resize(width);
+    for (int u = 0; u < width; ++u) {
+      result.column_offset_e[u] = static_cast<float>(model.column_noise_e * columns.Normal());
+    }
+  }
 
   // Sky background through the vignetting.
   const double sky_e = model.sky_e_per_px_s * model.exposure_s;
@@ -276,7 +309,8 @@ RenderResult Render(int width,
   }
 
   // Saturation flags from the expected image, before noise.
-  const double adc_top_e = (kAdcMax - model.bias_adu) * model.gain_e_per_adu;
+  const double adc_max = model.AdcMax();
+  const double adc_top_e = (adc_max - model.bias_adu) * model.gain_e_per_adu;
   const double saturation_e = std::min(model.full_well_e, adc_top_e);
   for (size_t i = 0; i < sources.size(); ++i) {
     RenderedSource& out = result.sources[i];
@@ -310,8 +344,9 @@ RenderResult Render(int width,
       }
     }
     electrons = std::min(electrons, model.full_well_e);
+    if (!result.column_offset_e.empty()) electrons += result.column_offset_e[k % width];
     double adu = model.bias_adu + electrons * inv_gain;
-    if (model.quantize) adu = std::clamp(std::nearbyint(adu), 0.0, kAdcMax);
+    if (model.quantize) adu = std::clamp(std::nearbyint(adu), 0.0, adc_max);
     e[k] = static_cast<float>(adu);
   }
   return result;

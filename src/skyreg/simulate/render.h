@@ -7,8 +7,9 @@
 //   electrons(u, v) = sum over sources of T(source) * flux_e * PSF pixel integral
 //                   + V(u, v) * sky_e_per_px_s * exposure_s + hot pixel excess
 // then Poisson shot noise on that mean (Gaussian above poisson_exact_below_e), Gaussian read
-// noise, saturation at the full well,
-// conversion to ADU through gain and bias, and the 16-bit ADC range.
+// noise, saturation at the full well, a fixed offset per column (column_noise_e: a sensor's
+// column pattern, drawn with the hot pixel map), conversion to ADU through gain and bias, and
+// the ADC range (adc_bits: 16, or 8 for a machine-vision camera's 8-bit output).
 //   T(source) = V(u, v) * C(u, v) at the source position (vignetting times cloud),
 //   V = 1 - vignetting_corner_loss * (r / r_corner)^2 (r from the image centre),
 //   C = 10^(-0.4 * extinction_mag * s), s a linear ramp from 0 to 1 across the cloud edge.
@@ -27,8 +28,8 @@
 // pixel (i, j) covers [i - 0.5, i + 0.5] x [j - 0.5, j + 0.5].
 //
 // Determinism: all noise comes from RandomSampler (random.h) seeded with
-// DeriveSeed(seed, kNoiseStream) and the hot pixel map from DeriveSeed(hot_pixel_seed,
-// kHotPixelStream):
+// DeriveSeed(seed, kNoiseStream), the hot and warm pixel map from DeriveSeed(hot_pixel_seed,
+// kHotPixelStream) and the column offsets from DeriveSeed(hot_pixel_seed, kColumnStream):
 // the same seed and inputs give bit-identical images with the same build. The random draws do not
 // depend on the standard library; only last-bit differences of libm's erf/exp/log between
 // platforms could change an output value.
@@ -82,6 +83,10 @@ struct ImageModel {
   bool quantize = true;              // round ADU to integers and clip to [0, 65535]
   double hot_pixel_fraction = 0;     // fraction of pixels that are hot
   double hot_pixel_e = 20000.0;      // a hot pixel's excess is uniform in [0.2, 1] x this, e-
+  double warm_pixel_fraction = 0;    // fraction of pixels that are warm (drawn after the hot ones)
+  double warm_pixel_e = 500.0;       // a warm pixel's excess is uniform in [0.2, 1] x this, e-
+  double column_noise_e = 0;         // fixed-pattern column offsets: Gaussian sigma, e- (per sensor)
+  int adc_bits = 16;                 // ADC depth: ADU are clipped to [0, 2^adc_bits - 1] (8..16)
   double vignetting_corner_loss = 0; // fraction of light lost at the corners (0 = none, < 1)
   CloudModel cloud;                  // partial cloud (extinction_mag 0 = none)
   double window_fwhm = 5.0;          // half-width of a source's render window, in FWHM
@@ -90,6 +95,8 @@ struct ImageModel {
 
   // Throws InputError naming the field when a value is out of range.
   void Check() const;
+  // The ADC's top value, 2^adc_bits - 1 ADU.
+  double AdcMax() const;
   // Total photo-electrons of a source of magnitude `mag` in this exposure (before T).
   double FluxFromMag(double mag) const;
 };
@@ -114,17 +121,20 @@ struct HotPixel {
   int u = 0;
   int v = 0;
   double excess_e = 0;
+  bool warm = false;  // drawn from the warm population (warm_pixel_fraction)
 };
 
 struct RenderResult {
   Image image;                           // ADU (bias included), see ImageModel::quantize
   std::vector<RenderedSource> sources;   // one per input source
-  std::vector<HotPixel> hot_pixels;      // the hot pixel map that was applied
+  std::vector<HotPixel> hot_pixels;      // the hot (then warm) pixel map that was applied
+  std::vector<float> column_offset_e;    // per column offset applied (empty: no column noise)
 };
 
 // Stream numbers of DeriveSeed used by Render.
 inline constexpr uint64_t kNoiseStream = 1;
 inline constexpr uint64_t kHotPixelStream = 2;
+inline constexpr uint64_t kColumnStream = 3;
 
 // Renders a width x height image. Noise is drawn from DeriveSeed(seed, kNoiseStream), the hot
 // pixel map from DeriveSeed(hot_pixel_seed, kHotPixelStream) (hot_pixel_seed defaults to seed;

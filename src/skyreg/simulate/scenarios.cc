@@ -1,5 +1,8 @@
 #include "skyreg/simulate/scenarios.h"
 
+#include <array>
+#include <string>
+
 #include "skyreg/util/error.h"
 
 namespace skyreg::simulate {
@@ -210,6 +213,60 @@ json Meteor() {
   return rig;
 }
 
+// Issue 21 section 2: a machine-vision star tracker (Sony ICX285-like, 1392 x 1040 of 6.45 um,
+// 8-bit output) behind an 85 mm lens, 6.0 x 4.5 deg: 15-25 stars brighter than V 7 among
+// about 1,000 hot and warm pixels fixed on the sensor, column noise, strong vignetting. Three
+// exposures drifting across Cygnus; no atmosphere (PRESSURE 0), so the test is identification.
+json StarTrackerRig(const char* description, double focal_mm, double true_focal_mm, int seed,
+                    json image, const std::array<std::array<double, 3>, 3>& pointings) {
+  json exposures = json::array();
+  const char* times[3] = {"2024-08-10T22:00:00Z", "2024-08-10T22:00:10Z", "2024-08-10T22:00:20Z"};
+  for (int i = 0; i < 3; ++i) {
+    exposures.push_back({{"name", std::string("t") + char('1' + i)},
+                         {"time", times[i]},
+                         {"mount", {{"ra_deg", pointings[i][0]}, {"dec_deg", pointings[i][1]}, {"roll_deg", pointings[i][2]}}}});
+  }
+  return json{
+      {"skyreg_rig_version", 1},
+      {"description", description},
+      {"site", {{"lon_deg", 10.0}, {"lat_deg", 47.0}, {"height_m", 800.0}}},
+      {"exposures", exposures},
+      {"cameras", json::array({{{"name", "tracker"}, {"width", 1392}, {"height", 1040}, {"focal_mm", focal_mm}, {"pixel_um", 6.45}}})},
+      {"simulation",
+       {{"seed", seed},
+        {"mount_error", {{"sigma_deg", {0.5, 0.5, 1.0}}, {"max_abs_deg", 1.0}}},
+        {"image", image},
+        {"cameras", {{"tracker", {{"focal_mm", true_focal_mm}, {"cx_px", 701.3}, {"cy_px", 515.8}, {"distortion", {{"k1", -0.01}}}}}}}}}};
+}
+
+// 8-bit, 8 e-/ADU: the sky sits at ~20 ADU with 1.9 ADU of noise; a V 7 star peaks ~12 ADU above it.
+json StarTrackerImage() {
+  return {{"psf", "gaussian"}, {"fwhm_px", 1.5}, {"zero_point_mag", 16.0}, {"exposure_s", 0.1},
+          {"sky_e_per_px_s", 800.0}, {"read_noise_e", 12.0}, {"gain_e_per_adu", 8.0}, {"bias_adu", 10.0},
+          {"full_well_e", 18000.0}, {"adc_bits", 8}, {"hot_pixel_fraction", 2e-4}, {"hot_pixel_e", 1600.0},
+          {"warm_pixel_fraction", 5e-4}, {"warm_pixel_e", 300.0}, {"column_noise_e", 12.0},
+          {"vignetting_corner_loss", 0.35}};
+}
+
+json StarTracker() {
+  return StarTrackerRig("star-tracker: a 1392 x 1040 8-bit machine-vision star tracker, 85 mm (6.0 x 4.5 deg), ~1000 hot and warm pixels, three exposures",
+                        85.0, 85.6, 2021, StarTrackerImage(),
+                        {{{305.0, 40.0, 10.0}, {305.8, 40.3, 10.0}, {306.6, 40.6, 10.2}}});
+}
+
+// The noisy wide variant: a 30 mm lens (17 x 12.7 deg), more read noise, twice the hot pixels.
+json StarTrackerWide() {
+  json image = StarTrackerImage();
+  image["read_noise_e"] = 20.0;
+  image["zero_point_mag"] = 15.6;
+  image["hot_pixel_fraction"] = 4e-4;
+  image["warm_pixel_fraction"] = 1e-3;
+  image["column_noise_e"] = 16.0;
+  return StarTrackerRig("star-tracker-wide: the star tracker behind a 30 mm lens (17 x 12.7 deg), noisier, ~2000 hot and warm pixels, three exposures",
+                        30.0, 30.3, 1717, image,
+                        {{{290.0, 20.0, -5.0}, {291.5, 20.5, -5.0}, {293.0, 21.0, -4.8}}});
+}
+
 struct Entry {
   const char* name;
   const char* summary;
@@ -224,6 +281,8 @@ const Entry kScenarios[] = {
     {"cloudy-doubles", "one 200 mm camera, partial cloud, vignetting, hot pixels, three close injected doubles", CloudyDoubles},
     {"allsky", "a 2048 x 2048 circular equisolid all-sky camera at the zenith (image circle 1000 px, ground masked)", AllSky},
     {"fisheye-diagonal", "a 15 mm full-frame equisolid fisheye (184 deg diagonal, 2000 x 1333) at 35 deg elevation, ground in the frame", FisheyeDiagonal},
+    {"star-tracker", "a 1392 x 1040 8-bit star tracker, 85 mm (6 x 4.5 deg), Cygnus, ~1000 hot and warm pixels, column noise, vignetting, three exposures", StarTracker},
+    {"star-tracker-wide", "the star tracker at 30 mm (17 x 12.7 deg), Aquila, noisier, ~2000 hot and warm pixels, three exposures", StarTrackerWide},
     {"meteor", "a 1920 x 1080 meteor camera, 88 deg across, k1 = -0.2 perspective, at 45 deg elevation", Meteor},
 };
 

@@ -323,6 +323,7 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
       out.render = Render(truth.intrinsics.width, truth.intrinsics.height, sources, model,
                           DeriveSeed(result.seed, 3000000 + 1024 * e + c), DeriveSeed(result.seed, 4000000 + c),
                           dark.empty() ? nullptr : &dark);
+      out.adc_bits = model.adc_bits;
       json stars = json::array();
       for (size_t i = 0; i < map.stars.size(); ++i) {
         TruthStar t;
@@ -354,7 +355,7 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         out.stars.push_back(std::move(t));
       }
       json hot = json::array();
-      for (const HotPixel& h : out.render.hot_pixels) hot.push_back({{"u_px", h.u}, {"v_px", h.v}, {"excess_e", h.excess_e}});
+      for (const HotPixel& h : out.render.hot_pixels) hot.push_back({{"u_px", h.u}, {"v_px", h.v}, {"excess_e", h.excess_e}, {"warm", h.warm}});
 
       // Reported pointing as the capture software would write it.
       Eigen::Quaterniond reported_cam_from_enu = CamFromEnuOf(reported, frame, radius);

@@ -53,6 +53,7 @@ struct SimulatedImage {
   std::string exposure;    // empty for a single-exposure rig
   std::string stem;        // file name stem
   RenderResult render;     // the image (ADU) and per-source info
+  int adc_bits = 16;       // the camera's ADC depth (<= 8: the PNG is the raw frame)
   std::vector<TruthStar> stars;
   std::vector<FitsCard> fits_cards;
   nlohmann::json truth;    // the truth document

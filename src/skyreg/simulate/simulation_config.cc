@@ -100,6 +100,13 @@ void ApplyImageModelJson(const json& object, const std::string& path, ImageModel
   Set(r.Number("poisson_exact_below_e", 0, 1e9), &m->poisson_exact_below_e);
   Set(r.Number("hot_pixel_fraction", 0, 0.01), &m->hot_pixel_fraction);
   Set(r.Number("hot_pixel_e", 0, 1e9), &m->hot_pixel_e);
+  Set(r.Number("warm_pixel_fraction", 0, 0.01), &m->warm_pixel_fraction);
+  Set(r.Number("warm_pixel_e", 0, 1e9), &m->warm_pixel_e);
+  Set(r.Number("column_noise_e", 0, 1e6), &m->column_noise_e);
+  if (auto bits = r.Number("adc_bits", 8, 16)) {
+    SKYREG_REQUIRE(std::floor(*bits) == *bits, r.PathOf("adc_bits") << ": expected a whole number");
+    m->adc_bits = static_cast<int>(*bits);
+  }
   Set(r.Number("vignetting_corner_loss", 0, 0.99), &m->vignetting_corner_loss);
   if (const json* cloud = r.Get("cloud")) {
     ObjectReader c(*cloud, r.PathOf("cloud"));
@@ -133,6 +140,10 @@ json ImageModelToJson(const ImageModel& m) {
               {"poisson_exact_below_e", m.poisson_exact_below_e},
               {"hot_pixel_fraction", m.hot_pixel_fraction},
               {"hot_pixel_e", m.hot_pixel_e},
+              {"warm_pixel_fraction", m.warm_pixel_fraction},
+              {"warm_pixel_e", m.warm_pixel_e},
+              {"column_noise_e", m.column_noise_e},
+              {"adc_bits", m.adc_bits},
               {"vignetting_corner_loss", m.vignetting_corner_loss},
               {"cloud",
                {{"extinction_mag", m.cloud.extinction_mag},

@@ -1,4 +1,6 @@
 // Writing a SimulationResult to disk (simulate_rig.h): FITS, PNG preview, truth JSON, rigs.
+#include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <system_error>
 
@@ -8,6 +10,17 @@
 #include "skyreg/util/paths.h"
 
 namespace skyreg::simulate {
+namespace {
+
+Raster8 AsRaster8(const Image& image) {
+  Raster8 raster(image.width, image.height, 1);
+  for (size_t i = 0; i < raster.data.size(); ++i) {
+    raster.data[i] = static_cast<uint8_t>(std::clamp(std::lround(image.pixels[i]), 0L, 255L));
+  }
+  return raster;
+}
+
+}  // namespace
 
 std::vector<std::filesystem::path> WriteSimulation(const SimulationResult& result,
                                                    const std::filesystem::path& out_dir) {
@@ -21,7 +34,12 @@ std::vector<std::filesystem::path> WriteSimulation(const SimulationResult& resul
     WriteFitsU16(fits, image.render.image, image.fits_cards);
     written.push_back(fits);
     const std::filesystem::path png = out_dir / (image.stem + ".png");
-    WritePng8(png, AsinhPreview(image.render.image));
+    if (image.adc_bits <= 8) {
+      // An 8-bit camera's frame is its own preview: the PNG holds the ADU as recorded.
+      WritePng8(png, AsRaster8(image.render.image));
+    } else {
+      WritePng8(png, AsinhPreview(image.render.image));
+    }
     written.push_back(png);
     const std::filesystem::path truth = out_dir / (image.stem + ".truth.json");
     WriteFileAtomically(truth, image.truth.dump(1) + "\n");
