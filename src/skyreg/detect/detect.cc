@@ -1,5 +1,7 @@
 #include "skyreg/detect/detect.h"
 
+#include "skyreg/detect/column_pattern.h"
+
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -442,8 +444,18 @@ Pass DetectCandidates(const Image& image, const BackgroundMap& bkg, double sigma
   std::vector<Region> regions = Segment(set.runs, image.height);
   Pass pass;
   pass.regions = static_cast<int>(regions.size());
+  // The area cut keeps a point source whose filtered peak rises about 1.4 x above the
+  // threshold at the default PSF (FWHM kInitialFwhmPx): its region above t covers
+  // 4 pi sigma^2 ln(S0 / t) pixels (PSF and filter both of width sigma). A sharper PSF makes
+  // every region smaller, and the fixed 5 px cut then threw away stars up to 11 sigma at FWHM
+  // 1.5 px (the star-tracker scenario: 11 of 25 stars brighter than V 7 kept); scaled with
+  // sigma^2 (never above min_area_px, never below 1) it keeps the same peak significance.
+  const double reference_sigma_px = kInitialFwhmPx / kFwhmPerSigma;
+  const int min_area_px = std::clamp(
+      static_cast<int>(std::lround(options.min_area_px * std::pow(sigma_px / reference_sigma_px, 2))),
+      1, options.min_area_px);
   for (const Region& region : regions) {
-    if (region.area < options.min_area_px) {
+    if (region.area < min_area_px) {
       ++pass.rejected_small;
       continue;
     }
@@ -497,10 +509,18 @@ struct FwhmEstimate {
 };
 
 FwhmEstimate EstimateFwhm(const std::vector<DetectedStar>& stars) {
+  // Bright (SNR >= 20) sources when there are 3; a frame with few stars (a star tracker's
+  // dozen, most of them at SNR 5-20) takes its clean sources down to SNR 8 instead: without
+  // them the width stayed at the first guess (2.5 px for stars of 1.5 px), and the sharpness
+  // and area cuts, made for the guess, were wrong for the frame's stars.
   std::vector<const DetectedStar*> clean;
-  for (const DetectedStar& s : stars) {
-    if (s.flags != 0 || s.fwhm_px <= 0 || s.snr < 20 || s.ellipticity > 0.5) continue;
-    clean.push_back(&s);
+  for (double min_snr : {20.0, 8.0}) {
+    clean.clear();
+    for (const DetectedStar& s : stars) {
+      if (s.flags != 0 || s.fwhm_px <= 0 || s.snr < min_snr || s.ellipticity > 0.5) continue;
+      clean.push_back(&s);
+    }
+    if (clean.size() >= 3) break;
   }
   if (clean.size() < 3) return {};
   std::sort(clean.begin(), clean.end(),
@@ -561,7 +581,9 @@ std::string DetectionSummary::BriefReport() const {
      << " candidates from " << regions << " regions; rejected " << rejected_small << " small, "
      << rejected_sharp << " too sharp, " << rejected_extended << " extended; " << blended
      << " blended, " << saturated << " saturated); background " << background_adu << " ADU, noise "
-     << noise_adu << " ADU (filtered noise x" << filter_noise_scale << "), PSF FWHM "
+     << noise_adu << " ADU (filtered noise x" << filter_noise_scale << ")"
+     << (column_pattern_removed ? ", column pattern removed (rms " + std::to_string(column_pattern_rms_adu) + " ADU)" : "")
+     << ", PSF FWHM "
      << psf_fwhm_px << " px"
      << (psf_fwhm_estimated ? " (estimated)" : "") << "; " << time_total_ms << " ms on "
      << threads << " threads (background " << time_background_ms << ", filter " << time_filter_ms
@@ -596,15 +618,30 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
   BackgroundOptions bkg_options;
   bkg_options.mesh_px = options.background_mesh_px;
   bkg_options.num_threads = threads;
-  const BackgroundMap bkg = EstimateBackground(image, bkg_options);
-  summary.background_adu = bkg.global_background();
-  summary.noise_adu = bkg.global_rms();
+  BackgroundMap bkg = EstimateBackground(image, bkg_options);
   summary.saturation_adu =
       options.saturation_adu > 0 ? options.saturation_adu : AutoSaturation(bkg);
+  // A sensor's column pattern (column_pattern.h): removed from a copy when significant, and
+  // the background measured again on it (its noise no longer holds the pattern).
+  const Image* work = &image;
+  Image corrected;
+  if (options.remove_column_pattern) {
+    const detect_internal::ColumnPattern pattern =
+        detect_internal::MeasureColumnPattern(image, bkg, summary.saturation_adu);
+    summary.column_pattern_rms_adu = pattern.rms_adu;
+    if (pattern.significant) {
+      corrected = detect_internal::SubtractColumnPattern(image, pattern, summary.saturation_adu);
+      bkg = EstimateBackground(corrected, bkg_options);
+      work = &corrected;
+      summary.column_pattern_removed = true;
+    }
+  }
+  summary.background_adu = bkg.global_background();
+  summary.noise_adu = bkg.global_rms();
   summary.time_background_ms = clock.ElapsedMs();
 
   MeasureContext context;
-  context.image = &image;
+  context.image = work;
   context.background = &bkg;
   context.saturation_adu = summary.saturation_adu;
   context.gain_e_per_adu = options.gain_e_per_adu;
@@ -628,7 +665,7 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
     return measured;
   };
   set_width(fwhm);
-  Pass pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+  Pass pass = DetectCandidates(*work, bkg, context.psf_sigma_px, options, threads, summary);
   if (summary.psf_fwhm_estimated) {
     // Unknown PSF: estimate the FWHM from the clean bright stars and detect again with it,
     // while it moves by more than 20 % (at most three passes).
@@ -652,14 +689,14 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
         next = std::clamp(first_locus, 0.8, 30.0);
         fwhm = next;
         set_width(fwhm);
-        pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+        pass = DetectCandidates(*work, bkg, context.psf_sigma_px, options, threads, summary);
         break;
       }
       const bool moved = std::abs(next / fwhm - 1.0) > 0.2;
       fwhm = next;
       set_width(fwhm);
       if (!moved) break;
-      pass = DetectCandidates(image, bkg, context.psf_sigma_px, options, threads, summary);
+      pass = DetectCandidates(*work, bkg, context.psf_sigma_px, options, threads, summary);
     }
   }
   std::vector<DetectedStar> stars = measure(pass, options.centroid);

@@ -21,6 +21,9 @@
 //     blank (NaN) or infinite pixel near the peak, kMasked (blank pixels are never a star and
 //     never read as signal); unless keep_rejected, all three are removed. A single saturated
 //     pixel gets the sharpness test too (only a saturated plateau of 2+ pixels is exempt).
+// Before step 2, a sensor's column pattern (a constant offset per column) is measured against
+// the background and, when significant, subtracted from a copy of the image that the rest
+// of the pipeline works on (column_pattern.h).
 // The significance map is rescaled by its own measured robust sigma when that exceeds 1
 // (correlated noise, e.g. JPEG), so the threshold stays a true sigma.
 // Steps 1, 2 and 5 run over image tiles / star batches on num_threads std::threads.
@@ -100,6 +103,9 @@ struct DetectionOptions {
   // Flag as extended (and drop unless keep_rejected) objects with FWHM above this multiple of
   // the PSF FWHM (foreground edges, galaxies, unresolved blends).
   double max_fwhm_ratio = 3.0;
+  // Measure the sensor's column pattern (a fixed offset per column) and, when it is
+  // significant, detect on a copy with it subtracted (column_pattern.h).
+  bool remove_column_pattern = true;
   // Background mesh cell size in pixels.
   int background_mesh_px = 64;
   // At most this many stars (brightest first); 0 = all.
@@ -142,6 +148,8 @@ struct DetectionSummary {
   double psf_fwhm_px = 0.0;     // FWHM used for the filter and windows
   bool psf_fwhm_estimated = false;
   double saturation_adu = 0.0;  // level used (0 = none)
+  double column_pattern_rms_adu = 0.0;  // rms of the column offsets measured (0: not measured)
+  bool column_pattern_removed = false;  // significant, and subtracted before detection
   // Measured sigma of the significance map's background (>= 1; > 1 for correlated noise such
   // as JPEG), by which it was divided before thresholding.
   double filter_noise_scale = 1.0;

@@ -87,6 +87,8 @@ nlohmann::json DetectionToJson(const std::string& image_path, const DetectionOpt
                   {"background_adu", s.background_adu},
                   {"noise_adu", s.noise_adu},
                   {"filter_noise_scale", s.filter_noise_scale},
+                  {"column_pattern_rms_adu", s.column_pattern_rms_adu},
+                  {"column_pattern_removed", s.column_pattern_removed},
                   {"psf_fwhm_px", s.psf_fwhm_px},
                   {"psf_fwhm_estimated", s.psf_fwhm_estimated},
                   {"saturation_adu", s.saturation_adu},

@@ -6,6 +6,7 @@ skyreg_add_library(solve
        skyreg_predict skyreg_identify skyreg_blind skyreg_calibrate nlohmann_json::nlohmann_json)
 skyreg_add_test(solve_test SRCS solve_test.cc DEPS skyreg_solve skyreg_simulate skyreg_rig skyreg_testing)
 skyreg_add_test(solve_wide_test SRCS solve_wide_test.cc DEPS skyreg_solve skyreg_simulate skyreg_rig skyreg_testing)
+skyreg_add_test(star_tracker_test SRCS star_tracker_test.cc DEPS skyreg_solve skyreg_simulate skyreg_rig skyreg_testing)
 skyreg_add_test(solve_options_table_test SRCS solve_options_table_test.cc DEPS skyreg_solve)
 skyreg_add_test(hint_values_test SRCS hint_values_test.cc DEPS skyreg_solve)
 skyreg_add_test(hints_fits_test SRCS hints_fits_test.cc DEPS skyreg_solve)

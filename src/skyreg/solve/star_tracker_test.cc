@@ -1,0 +1,106 @@
+// Star-tracker frames (issue 21 section 2) solved hinted and blind, scored against the
+// simulator's truth: a dozen to a few dozen stars among ~1000 (star-tracker) or ~2000
+// (star-tracker-wide) hot and warm pixels, column noise, vignetting, 8-bit (docs/detect.md).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <string>
+
+#include "eval/testing/test_util.h"
+#include "skyreg/rig/rig.h"
+#include "skyreg/simulate/scenarios.h"
+#include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/solve/hints.h"
+#include "skyreg/solve/solve.h"
+
+namespace skyreg {
+namespace {
+
+using testing::DefaultCatalog;
+using testing::HaveDefaultCatalog;
+
+struct TrackerScore {
+  int identified = 0;
+  int wrong = 0;            // the named star's light is not at the detection
+  double mapping_rms_px = 0;  // solved prediction vs the exact rendered position
+  double mapping_max_px = 0;
+};
+
+// An identification is right when its catalogue star was rendered within 1.5 px of the
+// detection and no rendered star more than 1 mag brighter is nearer to it (then the light is
+// that star's, and naming the faint one is wrong). Hot pixels and noise have no rendered star
+// near them, so a chance match with one is wrong.
+TrackerScore Score(const SolveResult& result, const simulate::SimulatedImage& image) {
+  std::map<std::string, const simulate::TruthStar*> by_id;
+  for (const simulate::TruthStar& t : image.stars) by_id[t.star.id] = &t;
+  TrackerScore score;
+  double sum_sq = 0;
+  for (const SolvedStar& s : result.stars) {
+    if (s.outlier) continue;
+    ++score.identified;
+    auto it = by_id.find(s.id);
+    bool right = it != by_id.end() && (it->second->star.uv_px - s.measured_uv_px).norm() <= 1.5;
+    if (right) {
+      const double d_named = (it->second->star.uv_px - s.measured_uv_px).norm();
+      for (const simulate::TruthStar& t : image.stars) {
+        if (t.star.mag < it->second->star.mag - 1.0 && (t.star.uv_px - s.measured_uv_px).norm() < d_named) right = false;
+      }
+    }
+    if (!right) {
+      ++score.wrong;
+      continue;
+    }
+    const double e = (s.predicted_uv_px - it->second->star.uv_px).norm();
+    sum_sq += e * e;
+    score.mapping_max_px = std::max(score.mapping_max_px, e);
+  }
+  const int right = score.identified - score.wrong;
+  score.mapping_rms_px = right > 0 ? std::sqrt(sum_sq / right) : 1e9;
+  return score;
+}
+
+void SolveEveryExposure(const char* scenario, int min_identified, double max_mapping_rms_px) {
+  const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
+  const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), {});
+  ASSERT_EQ(sim.images.size(), 3u);
+  for (const simulate::SimulatedImage& image : sim.images) {
+    const RigCamera& camera = sim.user_rig.Camera(image.camera);
+    const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
+    for (const bool blind : {false, true}) {
+      const SolveHints hints = blind ? SolveHints{} : HintsFromRig(sim.user_rig, camera, exposure);
+      const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
+      const std::string what = std::string(scenario) + " " + image.stem + (blind ? " blind" : " hinted");
+      ASSERT_TRUE(result.solved) << what << ": " << result.summary.reason;
+      const TrackerScore score = Score(result, image);
+      std::printf("  %s: %d detected, %d identified, %d wrong, mapping vs truth %.3f px rms, %.3f max\n",
+                  what.c_str(), result.summary.detected, score.identified, score.wrong,
+                  score.mapping_rms_px, score.mapping_max_px);
+      EXPECT_EQ(score.wrong, 0) << what;
+      EXPECT_GE(score.identified, min_identified) << what;
+      EXPECT_LT(score.mapping_rms_px, max_mapping_rms_px) << what;
+      // The worst star: 3.5 x the rms bound (a Rayleigh tail over ~50-80 stars reaches ~2.5-3 x).
+      EXPECT_LT(score.mapping_max_px, 3.5 * max_mapping_rms_px) << what;
+    }
+  }
+}
+
+// Measured (docs/detect.md, 2026-12-24): 41-44 identified per frame, 0 wrong, WCS vs truth
+// 0.032-0.067 px rms; before the detection changes 11-17 identified. The bounds leave room
+// for a different machine's last bits, not for the stars lost before (at most 18).
+TEST(StarTracker, FewStarsAmongHotPixelsAreSolvedWithoutAWrongStar) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  // The per-star centroid error of these 8-bit frames is ~0.1-0.2 px (their fit rms): the
+  // mapping averages it over ~40 stars to ~0.03-0.07 px; bound 0.1 px.
+  SolveEveryExposure("star-tracker", 30, 0.1);
+}
+
+// Measured: 68-81 identified, 0 wrong, 0.033-0.049 px rms; before 26-28.
+TEST(StarTracker, WideNoisyFramesAreSolvedWithoutAWrongStar) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  SolveEveryExposure("star-tracker-wide", 55, 0.1);
+}
+
+}  // namespace
+}  // namespace skyreg
