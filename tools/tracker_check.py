@@ -1,10 +1,10 @@
 #!/usr/bin/python3
 """Star-tracker frames (issue 21 section 2) scored against the simulator's truth.
 
-For each scenario (`star-tracker`, `star-tracker-wide`) the three exposures are simulated and
-each frame is solved twice: hinted (`skyreg solve FRAME.fits`, site, time and the reported
-pointing from its header) and blind (`skyreg solve FRAME.png --focal-mm F --pixel-um P
---blind`... no: `--blind` on the 8-bit PNG with no hint at all). Per solve:
+For each scenario (`star-tracker`, `star-tracker-wide`, `star-tracker-sparse`) the exposures are
+simulated and each frame is solved twice: hinted (`skyreg solve FRAME.fits`: site, time and the
+reported pointing from its header) and blind (`skyreg solve FRAME.png --blind`: the 8-bit PNG
+with no hint at all). Per solve:
 - solved or not;
 - identified: the solution's stars that are not outliers;
 - wrong: identified stars whose detection is not the light of that catalogue star: no rendered
@@ -15,7 +15,8 @@ pointing from its header) and blind (`skyreg solve FRAME.png --focal-mm F --pixe
   skyreg.sky.radec, no atmosphere as simulated), rms and max in px.
 
 Usage: PYTHONPATH=build/python /usr/bin/python3 tools/tracker_check.py [--build build]
-       [--out DIR] [--scenarios star-tracker,star-tracker-wide] [--modes hinted,blind]
+       [--out DIR] [--scenarios star-tracker,star-tracker-wide,star-tracker-sparse]
+       [--modes hinted,blind] [--simulate-build DIR]
        [--solve-args '--threshold 3']
 """
 import argparse
@@ -71,7 +72,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default="build")
     ap.add_argument("--out", default=None)
-    ap.add_argument("--scenarios", default="star-tracker,star-tracker-wide")
+    ap.add_argument("--simulate-build", default=None,
+                    help="build whose skyreg simulates (default --build): to score an older solve")
+    ap.add_argument("--scenarios", default="star-tracker,star-tracker-wide,star-tracker-sparse")
     ap.add_argument("--modes", default="hinted,blind")
     ap.add_argument("--solve-args", default="", help="extra skyreg solve flags, e.g. '--threshold 3'")
     args = ap.parse_args()
@@ -82,7 +85,7 @@ def main():
           f"{'wrong':>5} {'rms':>6} {'wcs_rms':>8} {'wcs_max':>8}")
     for scenario in args.scenarios.split(","):
         d = os.path.join(out, scenario)
-        subprocess.run([exe, "simulate", "--scenario", scenario, "--out", d], check=True,
+        subprocess.run([os.path.join(args.simulate_build or args.build, "skyreg"), "simulate", "--scenario", scenario, "--out", d], check=True,
                        capture_output=True)
         stems = sorted(f[:-11] for f in os.listdir(d) if f.endswith(".truth.json"))
         for stem in stems:

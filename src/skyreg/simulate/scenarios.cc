@@ -2,6 +2,7 @@
 
 #include <array>
 #include <string>
+#include <vector>
 
 #include "skyreg/util/error.h"
 
@@ -217,13 +218,13 @@ json Meteor() {
 // 8-bit output) behind an 85 mm lens, 6.0 x 4.5 deg: 15-25 stars brighter than V 7 among
 // about 1,000 hot and warm pixels fixed on the sensor, column noise, strong vignetting. Three
 // exposures drifting across Cygnus; no atmosphere (PRESSURE 0), so the test is identification.
+// Exposures t1, t2, ... 10 s apart from 2024-08-10T22:00:00Z.
 json StarTrackerRig(const char* description, double focal_mm, double true_focal_mm, int seed,
-                    json image, const std::array<std::array<double, 3>, 3>& pointings) {
+                    json image, const std::vector<std::array<double, 3>>& pointings) {
   json exposures = json::array();
-  const char* times[3] = {"2024-08-10T22:00:00Z", "2024-08-10T22:00:10Z", "2024-08-10T22:00:20Z"};
-  for (int i = 0; i < 3; ++i) {
+  for (size_t i = 0; i < pointings.size(); ++i) {
     exposures.push_back({{"name", std::string("t") + char('1' + i)},
-                         {"time", times[i]},
+                         {"time", "2024-08-10T22:0" + std::to_string(i / 6) + ":" + std::to_string(i % 6) + "0Z"},
                          {"mount", {{"ra_deg", pointings[i][0]}, {"dec_deg", pointings[i][1]}, {"roll_deg", pointings[i][2]}}}});
   }
   return json{
@@ -251,7 +252,16 @@ json StarTrackerImage() {
 json StarTracker() {
   return StarTrackerRig("star-tracker: a 1392 x 1040 8-bit machine-vision star tracker, 85 mm (6.0 x 4.5 deg), ~1000 hot and warm pixels, three exposures",
                         85.0, 85.6, 2021, StarTrackerImage(),
-                        {{{305.0, 40.0, 10.0}, {305.8, 40.3, 10.0}, {306.6, 40.6, 10.2}}});
+                        {{305.0, 40.0, 10.0}, {305.8, 40.3, 10.0}, {306.6, 40.6, 10.2}});
+}
+
+// Sparse fields: the star-tracker at six pointings far from the Milky Way, 4-9 stars brighter
+// than V 7 in each (the few-star end: a frame needs 4 stars for a quad and more to verify it).
+json StarTrackerSparse() {
+  return StarTrackerRig("star-tracker-sparse: the star tracker at six high-latitude pointings with 4-9 stars brighter than V 7",
+                        85.0, 85.6, 2022, StarTrackerImage(),
+                        {{190.0, 28.0, 10.0}, {150.0, 55.0, 10.0}, {0.0, 20.0, 10.0},
+                         {250.0, 40.0, 10.0}, {230.0, 10.0, 10.0}, {340.0, -20.0, 10.0}});
 }
 
 // The noisy wide variant: a 30 mm lens (17 x 12.7 deg), more read noise, twice the hot pixels.
@@ -264,7 +274,7 @@ json StarTrackerWide() {
   image["column_noise_e"] = 16.0;
   return StarTrackerRig("star-tracker-wide: the star tracker behind a 30 mm lens (17 x 12.7 deg), noisier, ~2000 hot and warm pixels, three exposures",
                         30.0, 30.3, 1717, image,
-                        {{{290.0, 20.0, -5.0}, {291.5, 20.5, -5.0}, {293.0, 21.0, -4.8}}});
+                        {{290.0, 20.0, -5.0}, {291.5, 20.5, -5.0}, {293.0, 21.0, -4.8}});
 }
 
 struct Entry {
@@ -282,6 +292,7 @@ const Entry kScenarios[] = {
     {"allsky", "a 2048 x 2048 circular equisolid all-sky camera at the zenith (image circle 1000 px, ground masked)", AllSky},
     {"fisheye-diagonal", "a 15 mm full-frame equisolid fisheye (184 deg diagonal, 2000 x 1333) at 35 deg elevation, ground in the frame", FisheyeDiagonal},
     {"star-tracker", "a 1392 x 1040 8-bit star tracker, 85 mm (6 x 4.5 deg), Cygnus, ~1000 hot and warm pixels, column noise, vignetting, three exposures", StarTracker},
+    {"star-tracker-sparse", "the star tracker at six high-latitude pointings, 4-9 stars brighter than V 7 each (the few-star end)", StarTrackerSparse},
     {"star-tracker-wide", "the star tracker at 30 mm (17 x 12.7 deg), Aquila, noisier, ~2000 hot and warm pixels, three exposures", StarTrackerWide},
     {"meteor", "a 1920 x 1080 meteor camera, 88 deg across, k1 = -0.2 perspective, at 45 deg elevation", Meteor},
 };

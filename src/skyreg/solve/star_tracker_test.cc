@@ -3,10 +3,12 @@
 // (star-tracker-wide) hot and warm pixels, column noise, vignetting, 8-bit (docs/detect.md).
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <string>
+#include <vector>
 
 #include "eval/testing/test_util.h"
 #include "skyreg/rig/rig.h"
@@ -61,18 +63,28 @@ TrackerScore Score(const SolveResult& result, const simulate::SimulatedImage& im
   return score;
 }
 
-void SolveEveryExposure(const char* scenario, int min_identified, double max_mapping_rms_px) {
+// Solves every exposure of `scenario` hinted and blind; each of `must_solve` (exposure names)
+// must be solved, every solution (of any exposure) must have no wrong star, at least
+// min_identified identified and its mapping within the bounds.
+void SolveEveryExposure(const char* scenario,
+                        const std::vector<std::string>& must_solve,
+                        int min_identified,
+                        double max_mapping_rms_px) {
   const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), {});
-  ASSERT_EQ(sim.images.size(), 3u);
   for (const simulate::SimulatedImage& image : sim.images) {
+    const bool needed = std::find(must_solve.begin(), must_solve.end(), image.exposure) != must_solve.end();
     const RigCamera& camera = sim.user_rig.Camera(image.camera);
     const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
     for (const bool blind : {false, true}) {
       const SolveHints hints = blind ? SolveHints{} : HintsFromRig(sim.user_rig, camera, exposure);
       const SolveResult result = SolveImage(image.render.image, hints, DefaultCatalog());
       const std::string what = std::string(scenario) + " " + image.stem + (blind ? " blind" : " hinted");
-      ASSERT_TRUE(result.solved) << what << ": " << result.summary.reason;
+      if (!result.solved) {
+        std::printf("  %s: not solved (%s)\n", what.c_str(), result.summary.reason.c_str());
+        EXPECT_FALSE(needed) << what << ": " << result.summary.reason;
+        continue;
+      }
       const TrackerScore score = Score(result, image);
       std::printf("  %s: %d detected, %d identified, %d wrong, mapping vs truth %.3f px rms, %.3f max\n",
                   what.c_str(), result.summary.detected, score.identified, score.wrong,
@@ -93,13 +105,25 @@ TEST(StarTracker, FewStarsAmongHotPixelsAreSolvedWithoutAWrongStar) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   // The per-star centroid error of these 8-bit frames is ~0.1-0.2 px (their fit rms): the
   // mapping averages it over ~40 stars to ~0.03-0.07 px; bound 0.1 px.
-  SolveEveryExposure("star-tracker", 30, 0.1);
+  SolveEveryExposure("star-tracker", {"t1", "t2", "t3"}, 30, 0.1);
 }
 
 // Measured: 68-81 identified, 0 wrong, 0.033-0.049 px rms; before 26-28.
 TEST(StarTracker, WideNoisyFramesAreSolvedWithoutAWrongStar) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
-  SolveEveryExposure("star-tracker-wide", 55, 0.1);
+  SolveEveryExposure("star-tracker-wide", {"t1", "t2", "t3"}, 55, 0.1);
+}
+
+// Measured: t1, t2, t5 solved hinted and blind with 13-14 stars, 0 wrong, 0.05-0.10 px rms
+// (before the detection changes none of the six: 2-5 stars detected). t3, t4 and t6 have 6-10
+// detections of which 6-7 are stars and are refused by the chance test at 1e9 (blind: 7
+// matched, log-odds 15.8-16.7): the evidence does not allow them, and they must not solve
+// wrongly.
+TEST(StarTracker, SparseFieldsSolveWhereTheEvidenceAllowsAndNeverWrongly) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
+  // Fewer stars over the frame: the mapping's rms is the centroid error over ~13 stars
+  // (0.15-0.2 px / sqrt(13) ~ 0.05 px) with the corners extrapolated; bound 0.15 px.
+  SolveEveryExposure("star-tracker-sparse", {"t1", "t2", "t5"}, 10, 0.15);
 }
 
 }  // namespace
