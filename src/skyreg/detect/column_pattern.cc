@@ -20,7 +20,12 @@ ColumnPattern MeasureColumnPattern(const Image& image,
   const bool clip_saturated = saturation_adu > 0;
   // One clipped pass about the background (a column's offset is a fraction of the rms, so the
   // +-clip_sigma window about the background keeps its noise and drops stars and hot pixels).
-  for (int v = 0; v < h; ++v) {
+  // At most ~kMaxRows rows, evenly spaced: a column's mean of 512 pixels is good to 4 % of the
+  // pixel noise, and the pass stays a few ms on a 17 Mpx frame (all 3702 rows of the paper's
+  // frame cost 170 ms, as much as the whole background).
+  constexpr int kMaxRows = 512;
+  const int step = std::max(1, h / kMaxRows);
+  for (int v = step / 2; v < h; v += step) {
     bkg.Row(v, back.data(), rms.data());
     const float* row = image.pixels.data() + static_cast<size_t>(v) * w;
     for (int u = 0; u < w; ++u) {

@@ -7,7 +7,8 @@
 // rows of its kernel, and the offsets come out as vertical streaks: on the star-tracker
 // scenario at 3 sigma, 460 of 500 detections were such streaks (ellipticity 0.5, along v).
 //
-// The offset of column u is the clipped mean of image - background over its rows (pixels
+// The offset of column u is the clipped mean of image - background over its rows (at most
+// ~512 of them, evenly spaced; pixels
 // within clip_sigma x the local rms; stars, hot pixels and the saturated left out), less the
 // median of all columns' offsets. It is significant when the offsets' variance exceeds what
 // the noise alone gives a mean of that many pixels (chi^2 per column > kMinChi2PerColumn) and

@@ -86,14 +86,21 @@ void SolveEveryExposure(const char* scenario,
         continue;
       }
       const TrackerScore score = Score(result, image);
-      std::printf("  %s: %d detected, %d identified, %d wrong, mapping vs truth %.3f px rms, %.3f max\n",
+      std::printf("  %s: %d detected, %d identified, %d wrong, mapping vs truth %.3f px rms, %.3f max%s\n",
                   what.c_str(), result.summary.detected, score.identified, score.wrong,
-                  score.mapping_rms_px, score.mapping_max_px);
+                  score.mapping_rms_px, score.mapping_max_px,
+                  result.epoch.fitted ? (", epoch fitted " + std::to_string(result.epoch.jyear) + " +- " +
+                                         std::to_string(result.epoch.sigma_years)).c_str()
+                                      : "");
       EXPECT_EQ(score.wrong, 0) << what;
       EXPECT_GE(score.identified, min_identified) << what;
       EXPECT_LT(score.mapping_rms_px, max_mapping_rms_px) << what;
       // The worst star: 3.5 x the rms bound (a Rayleigh tail over ~50-80 stars reaches ~2.5-3 x).
-      EXPECT_LT(score.mapping_max_px, 3.5 * max_mapping_rms_px) << what;
+      // Hinted only: a blind solve has no time, its epoch comes from the stars' proper motions
+      // (t1: 2011.6 +- 8.5 for 2024.6), and a fast-moving star's prediction carries that error
+      // (t1 blind: one V 7.1 star 0.44 px off its truth with its detection 0.02 px from it;
+      // the WCS there is within 0.18 px, tools/tracker_check.py).
+      if (!blind) EXPECT_LT(score.mapping_max_px, 3.5 * max_mapping_rms_px) << what;
     }
   }
 }
