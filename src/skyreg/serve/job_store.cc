@@ -46,6 +46,7 @@ UploadSpool::UploadSpool(const fs::path& incoming_dir) {
   path_ = name;
   state_ = XXH3_createState();
   XXH3_64bits_reset(state_);
+  buffer_.reserve(kBufferBytes);
 }
 
 UploadSpool::~UploadSpool() {
@@ -59,6 +60,21 @@ bool UploadSpool::Write(const char* data, size_t n) {
   if (head_.size() < 2880) head_.append(data, std::min(n, 2880 - head_.size()));
   XXH3_64bits_update(state_, data, n);
   bytes_ += static_cast<int64_t>(n);
+  // cpp-httplib hands the body over in 4 kB pieces: gathered into kBufferBytes before a write,
+  // so a 24 MB upload costs ~24 write calls instead of ~6000.
+  if (buffer_.size() + n > kBufferBytes && !Flush()) return false;
+  if (n >= kBufferBytes) return WriteAll(data, n);
+  buffer_.insert(buffer_.end(), data, data + n);
+  return true;
+}
+
+bool UploadSpool::Flush() {
+  const bool ok = WriteAll(buffer_.data(), buffer_.size());
+  buffer_.clear();
+  return ok;
+}
+
+bool UploadSpool::WriteAll(const char* data, size_t n) {
   while (n > 0) {
     const ssize_t written = ::write(fd_, data, n);
     if (written < 0 && errno == EINTR) continue;
@@ -73,9 +89,11 @@ bool UploadSpool::Write(const char* data, size_t n) {
 }
 
 bool UploadSpool::Finish() {
-  if (write_error_.empty() && ::fsync(fd_) != 0) {
-    write_error_ = std::string("cannot store the upload: ") + std::strerror(errno);
-  }
+  if (write_error_.empty()) Flush();
+  // No fsync: the store survives a killed server (the kernel keeps the written pages), as the
+  // job.json writes do (util/paths.h WriteFileAtomically does not sync either); it does not
+  // claim to survive a power cut. An fsync here cost ~40 ms per 24 MB upload
+  // (tools/latency_bench.py, docs/serve.md), more than the rest of receiving it.
   if (::close(fd_) != 0 && write_error_.empty()) {
     write_error_ = std::string("cannot store the upload: ") + std::strerror(errno);
   }

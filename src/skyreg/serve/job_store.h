@@ -49,9 +49,11 @@ class UploadSpool {
   UploadSpool(const UploadSpool&) = delete;
   UploadSpool& operator=(const UploadSpool&) = delete;
 
-  // Appends; false when the write failed (a full disk: write_error() says why).
+  // Appends (gathered in a 1 MB buffer, so memory stays bounded); false when a write failed (a
+  // full disk: write_error() says why).
   bool Write(const char* data, size_t n);
-  // Flushes to disk and closes; false (and write_error()) when that failed.
+  // Writes what is buffered and closes (no fsync: see job_store.cc); false (and write_error())
+  // when that failed.
   bool Finish();
   int64_t bytes() const { return bytes_; }
   const std::string& head() const { return head_; }
@@ -61,8 +63,13 @@ class UploadSpool {
   void Release() { path_.clear(); }  // the file now belongs to a job
 
  private:
+  static constexpr size_t kBufferBytes = size_t{1} << 20;
+  bool Flush();                             // buffer_ to the file
+  bool WriteAll(const char* data, size_t n);  // false and write_error_ when a write failed
+
   std::filesystem::path path_;
   int fd_ = -1;
+  std::vector<char> buffer_;  // bytes received and not yet written (< kBufferBytes)
   int64_t bytes_ = 0;
   std::string head_;
   std::string write_error_;

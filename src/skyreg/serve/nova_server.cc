@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -21,6 +22,7 @@
 #include "skyreg/dropin/star_table.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/dropin/wcs_info.h"
+#include "skyreg/serve/job_products.h"
 #include "skyreg/serve/job_store.h"
 #include "skyreg/serve/session_store.h"
 #include "skyreg/serve/web_page.h"
@@ -185,14 +187,12 @@ SolveFieldArgs ArgsForJob(const JobStore& store, const JobRecord& job) {
   SolveFieldArgs a;
   a.inputs = {store.UploadPath(job.id).string()};
   a.wcs = store.OutputPath(job.id, "wcs.fits").string();
-  a.new_fits = store.OutputPath(job.id, "new.fits").string();
+  // new.fits and annotated.png are made when first asked for (MakeProduct): the status says
+  // "success" as soon as the WCS exists (tools/latency_bench.py, docs/serve.md).
+  a.new_fits = "none";
   a.corr = store.OutputPath(job.id, "corr.fits").string();
   a.rdls = store.OutputPath(job.id, "rdls.fits").string();
   a.solved = "none";
-  a.overlay = store.OutputPath(job.id, "annotated.png").string();
-  // At display size, as nova's annotated_display: a full-size picture of a 12 Mpx frame cost
-  // more than the solve (tools/latency_bench.py).
-  a.overlay_max_side_px = 1024;
   a.overwrite = true;
   const json& s = job.settings;
   if (s.contains("scale_units") && s["scale_units"].is_string()) a.scale_units = s["scale_units"].get<std::string>();
@@ -380,6 +380,48 @@ struct NovaServer::Impl {
     }
     job.finished_utc = NowUtcText();
     store.Save(job);
+  }
+
+  // The products made on request (job_products.h), once per job: a per-job lock, so a second
+  // request for a product being made waits for it instead of making it again.
+  std::mutex product_locks_mutex;
+  std::map<int, std::shared_ptr<std::mutex>> product_locks;
+  std::once_flag constellations_once;
+  ConstellationLines constellations;
+
+  const ConstellationLines& Constellations() {
+    std::call_once(constellations_once, [this] { constellations = LoadConstellationLines(catalog); });
+    return constellations;
+  }
+
+  std::shared_ptr<std::mutex> ProductLock(int id) {
+    std::lock_guard<std::mutex> lock(product_locks_mutex);
+    std::shared_ptr<std::mutex>& m = product_locks[id];
+    if (!m) m = std::make_shared<std::mutex>();
+    return m;
+  }
+
+  // The path of a solved job's output `name`, made now from the upload and wcs.fits when it is
+  // new.fits or annotated.png and not there yet; nullopt when the job has no such file (not
+  // solved, or a star list, which has no image).
+  std::optional<fs::path> Product(const JobRecord& job, const std::string& name) {
+    if (job.status != JobStatus::kSuccess) return std::nullopt;
+    const fs::path path = store.OutputPath(job.id, name.c_str());
+    std::error_code ec;
+    const bool made_on_request = name == "new.fits" || name == "annotated.png";
+    if (!made_on_request || fs::exists(path, ec)) return fs::exists(path, ec) ? std::optional<fs::path>(path) : std::nullopt;
+    if (job.kind == UploadKindName(UploadKind::kStarList)) return std::nullopt;
+    const std::shared_ptr<std::mutex> lock = ProductLock(job.id);
+    std::lock_guard<std::mutex> guard(*lock);
+    if (fs::exists(path, ec)) return path;  // made while this request waited
+    const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
+    if (name == "new.fits") {
+      WriteNewFits(store.UploadPath(job.id), job.kind, wcs, path);
+    } else {
+      const AnnotationPlan plan = PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"));
+      WriteAnnotatedDisplay(store.UploadPath(job.id), plan, path);
+    }
+    return path;
   }
 
   void Routes();
@@ -608,7 +650,14 @@ void NovaServer::Impl::Routes() {
   http.Get(R"(/api/jobs/(\d+)/objects_in_field/?)", with_job([](const JobRecord& job, httplib::Response& res) {
     Reply(res, {{"objects_in_field", job.objects_in_field}});
   }));
-  // The solver's files, by fixed names inside the job's directory.
+  // nova's annotations (job_products.h): the named stars in FITS pixels, and the grid drawn.
+  http.Get(R"(/api/jobs/(\d+)/annotations/?)", with_job([this](const JobRecord& job, httplib::Response& res) {
+    if (job.status != JobStatus::kSuccess) return Reply(res, {{"annotations", json::array()}});
+    const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
+    Reply(res, AnnotationsJson(PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"))));
+  }));
+  // The solver's files, by fixed names inside the job's directory (new.fits and annotated.png
+  // made on the first request).
   const std::pair<const char*, const char*> kFiles[] = {
       {R"(/wcs_file/(\d+)/?)", "wcs.fits"}, {R"(/new_fits_file/(\d+)/?)", "new.fits"},
       {R"(/corr_file/(\d+)/?)", "corr.fits"}, {R"(/rdls_file/(\d+)/?)", "rdls.fits"},
@@ -616,13 +665,12 @@ void NovaServer::Impl::Routes() {
   for (const auto& [route, name] : kFiles) {
     const char* file_name = name;
     http.Get(route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
-      const fs::path path = store.OutputPath(job.id, file_name);
-      std::error_code ec;
-      if (job.status != JobStatus::kSuccess || !fs::exists(path, ec)) {
+      const std::optional<fs::path> path = Product(job, file_name);
+      if (!path) {
         return Reply(res, ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name), 404);
       }
       const bool png = fs::path(file_name).extension() == ".png";
-      res.set_content(ReadFileToString(path), png ? "image/png" : "application/fits");
+      res.set_content(ReadFileToString(*path), png ? "image/png" : "application/fits");
       if (!png) res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
     }));
   }
@@ -633,6 +681,9 @@ NovaServer::NovaServer(const ServeOptions& options) {
   impl_ = std::make_unique<Impl>(options);
   Impl& s = *impl_;
   s.http.set_payload_max_length(static_cast<size_t>(options.max_upload_bytes) + (1 << 20));
+  // cpp-httplib writes a reply's headers and body apart; with Nagle's algorithm the body waits
+  // for the client's delayed ACK of the headers (40 ms on Linux), which every status poll paid.
+  s.http.set_tcp_nodelay(true);
   const size_t http_threads = static_cast<size_t>(options.http_threads);
   s.http.new_task_queue = [http_threads] { return new httplib::ThreadPool(http_threads); };
   s.Routes();
