@@ -31,6 +31,7 @@ try:
     import astropy.units as u
     from astroquery.astrometry_net import AstrometryNet
     from astroquery.utils import url_helpers
+    from PIL import Image
 except ImportError as e:
     print("skipped: %s (python3-astroquery, python3-astropy)" % e)
     sys.exit(77)
@@ -130,6 +131,116 @@ def wcs_error_px(header, stars):
     return float(np.sqrt(np.mean(np.sum((px - uv) ** 2, axis=1))))
 
 
+def nova_figures(w, width, height):
+    """nova's calibration figures (net/wcs.py TanWCS) of an astropy WCS."""
+    cd = w.wcs.cd if w.wcs.has_cd() else w.pixel_scale_matrix
+    det = cd[0, 0] * cd[1, 1] - cd[0, 1] * cd[1, 0]
+    parity = 1.0 if det >= 0 else -1.0
+    ra, dec = w.all_pix2world([[(width + 1) / 2, (height + 1) / 2]], 1)[0]
+    return {"ra": ra, "dec": dec, "pixscale": 3600 * math.sqrt(abs(det)), "parity": parity,
+            "orientation": -math.degrees(math.atan2(parity * cd[1, 0] - cd[0, 1], parity * cd[0, 0] + cd[1, 1]))}
+
+
+def check_new_fits(url, job, want_data, job_wcs, cal, stars, shape=None):
+    """/new_fits_file/JOB made on request: the upload's pixels (for a FITS upload) with a WCS that
+    is the job's (astropy: the same sky at every pixel of a grid as the job's wcs_file; nova's
+    figures equal to the job's calibration) and fits the simulator's stars."""
+    r = requests.get(url + "/new_fits_file/%d" % job, timeout=60)
+    check(r.status_code == 200 and r.content[:9] == b"SIMPLE  =", "new_fits_file/%d: a FITS file" % job)
+    if r.status_code != 200:
+        return
+    with fits.open(__import__("io").BytesIO(r.content)) as h:
+        data, header = h[0].data, h[0].header
+    if want_data is not None:
+        check(data is not None and data.shape == want_data.shape and np.array_equal(data, want_data),
+              "new_fits_file/%d: the upload's pixels unchanged" % job)
+    else:
+        check(data is not None and data.shape == shape, "new_fits_file/%d: the luminance image, %s" % (job, None if data is None else data.shape))
+    w = WCS(header)
+    height, width = data.shape
+    gx, gy = np.meshgrid(np.linspace(0, width - 1, 9), np.linspace(0, height - 1, 7))
+    a = np.array(w.all_pix2world(gx.ravel(), gy.ravel(), 0)).T
+    b = np.array(job_wcs.all_pix2world(gx.ravel(), gy.ravel(), 0)).T
+    sep = SkyCoord(a[:, 0] * u.deg, a[:, 1] * u.deg).separation(SkyCoord(b[:, 0] * u.deg, b[:, 1] * u.deg)).arcsec
+    # 1e-4": the cards are written with 14 significant digits (wcslib's WCSHDO_P14).
+    check(sep.max() < 1e-4, "new_fits_file/%d: its WCS is the job's wcs_file at 63 pixels (largest %.2g arcsec)"
+          % (job, sep.max()))
+    got = nova_figures(w, width, height)
+    dpos = SkyCoord(got["ra"] * u.deg, got["dec"] * u.deg).separation(SkyCoord(cal["ra"] * u.deg, cal["dec"] * u.deg)).arcsec
+    check(dpos < 1e-3 and abs(got["pixscale"] / cal["pixscale"] - 1) < 1e-9 and got["parity"] == cal["parity"] and
+          abs((got["orientation"] - cal["orientation"] + 180) % 360 - 180) < 1e-6,
+          "new_fits_file/%d: astropy's centre, scale, parity, orientation = the job's calibration (centre %.1g arcsec)"
+          % (job, dpos))
+    err = wcs_error_px(header, stars)
+    check(err < 0.1, "new_fits_file/%d's WCS vs the simulator's stars: %.4f px rms" % (job, err))
+
+
+def check_annotations(url, job, truth, job_wcs, size):
+    """The annotated display against the simulator's truth and astropy: the named stars where the
+    simulator put them, the constellation figures' ends on true stars, the RA/Dec grid lines drawn
+    where astropy.wcs (of the job's WCS file) puts those RA and Dec."""
+    width, height = size
+    ann = api(url, "/api/jobs/%d/annotations" % job)
+    true_stars = [s_ for s_ in truth["stars"] if s_["in_image"] and not s_["companion"]]
+    by_name = {s_["name"]: s_ for s_ in true_stars if s_["name"]}
+    worst, named = 0.0, set()
+    for a in ann["annotations"]:
+        t = by_name.get(a["names"][0])
+        if t is None:
+            worst = float("inf")
+            continue
+        named.add(a["names"][0])
+        # FITS 1-based pixels (nova's convention) against the simulator's 0-based ones.
+        worst = max(worst, math.hypot(a["pixelx"] - 1 - t["u_px"], a["pixely"] - 1 - t["v_px"]))
+    want = {n for n, s_ in by_name.items() if s_["mag"] <= 6.0}
+    # 0.1 px: the WCS fits the true stars to 0.008 px rms; catalogue places carried by proper
+    # motion only (no parallax) differ from the simulator's by < 0.02 px at 37"/px.
+    check(named == want and worst < 0.1, "annotations: the named stars %s where the simulator put them (worst %.4f px)"
+          % (sorted(named), worst))
+    ends = [(x, y) for seg in ann["constellation_lines"] for x, y in (seg[:2], seg[2:])
+            if 0.5 <= x <= width + 0.5 and 0.5 <= y <= height + 0.5]
+    uv = np.array([[s_["u_px"], s_["v_px"]] for s_ in true_stars])
+    off = [np.min(np.hypot(uv[:, 0] - (x - 1), uv[:, 1] - (y - 1))) for x, y in ends]
+    check(len(ends) >= 2 and max(off) < 0.1, "annotations: %d constellation line ends in the image, each on a true star"
+          " (worst %.4f px; %d of the sky's segments drawable, %d lack an HD id)" % (
+              len(ends), max(off) if off else float("nan"), ann["constellation_figures"]["segments"],
+              ann["constellation_figures"]["unmatched"]))
+    r = requests.get(url + "/annotated_display/%d" % job, timeout=60)
+    check(r.status_code == 200 and r.headers["Content-Type"] == "image/png", "annotated_display/%d: a PNG" % job)
+    img = np.asarray(Image.open(__import__("io").BytesIO(r.content)).convert("RGB"), dtype=int)
+    check(img.shape[:2] == (height, width), "annotated_display/%d: %d x %d (the image's size)" % (job, img.shape[1], img.shape[0]))
+    # The grid colour (0.3, 0.5, 1.0) blended with a grey sky: blue well above red.
+    blue = (img[:, :, 2] >= 150) & (img[:, :, 2] - img[:, :, 0] >= 60)
+
+    def drawn(ra, dec):
+        """Fraction of the points (ra[i], dec[i]) inside the image (12 px from its edges) with a
+        grid pixel within 1 px, and how many there were."""
+        x, y = job_wcs.all_world2pix(ra, dec, 0)
+        ok = (x > 12) & (x < width - 13) & (y > 12) & (y < height - 13)
+        hits = [blue[int(round(yy)) - 1:int(round(yy)) + 2, int(round(xx)) - 1:int(round(xx)) + 2].any()
+                for xx, yy in zip(x[ok], y[ok])]
+        return (float(np.mean(hits)) if hits else 0.0), len(hits)
+
+    g = ann["grid"]
+    dec_span = np.linspace(min(g["dec_deg"]) - 2 * g["dec_step_deg"], max(g["dec_deg"]) + 2 * g["dec_step_deg"], 400)
+    ra_span = np.linspace(min(g["ra_deg"]) - 2 * g["ra_step_deg"], max(g["ra_deg"]) + 2 * g["ra_step_deg"], 400)
+    on, off_line = [], []
+    for ra in g["ra_deg"]:
+        on.append(drawn(np.full_like(dec_span, ra), dec_span))
+        off_line.append(drawn(np.full_like(dec_span, ra + g["ra_step_deg"] / 2), dec_span))
+    for dec in g["dec_deg"]:
+        on.append(drawn(ra_span, np.full_like(ra_span, dec)))
+        off_line.append(drawn(ra_span, np.full_like(ra_span, dec + g["dec_step_deg"] / 2)))
+    on_frac = min(f for f, n in on if n > 0)
+    off_frac = max(f for f, n in off_line if n > 0)
+    # A label or a star's mark may hide a few points of a line; halfway between two lines only
+    # the crossing lines and labels are blue.
+    check(len(g["ra_deg"]) >= 2 and len(g["dec_deg"]) >= 2 and on_frac > 0.9 and off_frac < 0.15,
+          "annotated_display: grid RA %s, Dec %s (step %g, %g deg) drawn where astropy puts them (worst line %.0f%% of "
+          "its points; halfway between lines at most %.0f%%)" % (g["ra_deg"], g["dec_deg"], g["ra_step_deg"],
+                                                              g["dec_step_deg"], 100 * on_frac, 100 * off_frac))
+
+
 def main():
     truth = fresh_small_test(SKYREG, WORK)
     fits_path = os.path.join(WORK, "small", "small_e1.fits")
@@ -176,14 +287,17 @@ def main():
         true_names = {s_["name"] for s_ in truth["stars"] if s_["in_image"] and s_["name"]}
         check(len(names) >= 3 and set(names) <= true_names and info["objects_in_field"] == names,
               "objects_in_field: %s, all named stars of the simulated image (%d there)" % (names[:6], len(true_names)))
-        png = requests.get(url + "/annotated_display/1", timeout=30)
-        shape = None
-        if png.status_code == 200 and png.content[:8] == b"\x89PNG\r\n\x1a\n":
-            shape = (int.from_bytes(png.content[16:20], "big"), int.from_bytes(png.content[20:24], "big"))
-        check(shape == (800, 600) and png.headers["Content-Type"] == "image/png",
-              "annotated_display/1: an 800 x 600 PNG (%s)" % (shape,))
-        new = requests.get(url + "/new_fits_file/1", timeout=30)
-        check(new.status_code == 200 and new.content[:9] == b"SIMPLE  =", "new_fits_file/1: a FITS file")
+        # Success is reported before the products nobody asked for exist: new.fits and the
+        # annotated display are made on their first request.
+        job_dir = os.path.join(DATA, "jobs", "1")
+        check(not os.path.exists(os.path.join(job_dir, "new.fits")) and
+              not os.path.exists(os.path.join(job_dir, "annotated.png")) and
+              os.path.exists(os.path.join(job_dir, "wcs.fits")),
+              "status success while new.fits and annotated.png are not yet written (%s)" % sorted(os.listdir(job_dir)))
+        wcs_bytes = requests.get(url + "/wcs_file/1", timeout=30).content
+        job_wcs = WCS(fits.Header.fromstring(wcs_bytes.decode()))
+        check_new_fits(url, 1, fits.getdata(fits_path), job_wcs, cal, stars)
+        check_annotations(url, 1, truth, job_wcs, (800, 600))
 
         # The page at "/" in headless Chromium (when installed): /?job=1 polls the job and shows
         # its calibration, named stars and download links.
@@ -207,6 +321,9 @@ def main():
         check(wait_done(url, png_job) == "success", "PNG upload with scale_est/scale_err: solved")
         wcs_png = fits.Header.fromstring(requests.get(url + "/wcs_file/%d" % png_job, timeout=30).text)
         check(wcs_error_px(wcs_png, stars) < 0.1, "PNG's WCS vs the simulator's stars: %.4f px" % wcs_error_px(wcs_png, stars))
+        png_pixels = np.asarray(Image.open(png_path).convert("L"), dtype=float)
+        check_new_fits(url, png_job, None, WCS(wcs_png), api(url, "/api/jobs/%d/calibration" % png_job), stars,
+                       shape=png_pixels.shape)
 
         # Not an image: astroquery gets its "failure" (an empty result), the job says why.
         with open(os.path.join(WORK, "notes.txt"), "w") as f:
