@@ -17,4 +17,11 @@ if(SKYREG_BUILD_TESTS)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/serve_test.py
                    $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/serve_test)
   set_tests_properties(Serve.AstroqueryAgainstSkyregServe PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
+  # The page at `/` in headless Chromium (DevTools protocol over a pipe): the small-test frame
+  # dropped on it solves, its centre vs the simulator's truth, its picture and links (skips, 77,
+  # without chromium).
+  add_test(NAME Serve.PageDropInChromium
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/serve_page_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/serve_page_test)
+  set_tests_properties(Serve.PageDropInChromium PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()

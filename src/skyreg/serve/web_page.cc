@@ -80,7 +80,7 @@ function show(job, info) {
   out.appendChild(links);
   const img = document.createElement("img");  // a star list has no picture: removed on error
   img.id = "annotated"; img.style.maxWidth = "100%";
-  img.alt = "the solve: identified stars circled and named";
+  img.alt = "the solve: matched stars circled, named stars, constellation lines, RA/Dec grid";
   img.onerror = () => img.remove();
   img.src = "/annotated_display/" + job;
   out.appendChild(img);
