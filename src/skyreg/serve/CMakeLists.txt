@@ -3,11 +3,12 @@
 # (cpp-httplib, Debian's libcpp-httplib-dev); solves go through dropin's solve-field flow.
 pkg_check_modules(HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
 skyreg_add_library(serve
-  SRCS job_products.cc job_store.cc nova_server.cc session_store.cc web_page.cc
+  SRCS job_products.cc job_store.cc multipart_stream.cc nova_server.cc session_store.cc web_page.cc
   DEPS skyreg_dropin skyreg_solve skyreg_catalog skyreg_util nlohmann_json::nlohmann_json)
 target_link_libraries(skyreg_serve PRIVATE PkgConfig::HTTPLIB PkgConfig::XXHASH Threads::Threads)
 
 skyreg_add_test(session_store_test SRCS session_store_test.cc DEPS skyreg_serve skyreg_util)
+skyreg_add_test(multipart_stream_test SRCS multipart_stream_test.cc DEPS skyreg_serve)
 
 if(SKYREG_BUILD_TESTS)
   # astroquery's AstrometryNet (Debian python3-astroquery) against `skyreg serve` on a free

@@ -24,6 +24,7 @@
 #include "skyreg/dropin/wcs_info.h"
 #include "skyreg/serve/job_products.h"
 #include "skyreg/serve/job_store.h"
+#include "skyreg/serve/multipart_stream.h"
 #include "skyreg/serve/session_store.h"
 #include "skyreg/serve/web_page.h"
 #include "skyreg/solve/blind_source.h"
@@ -472,7 +473,8 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
   constexpr size_t kMaxJsonBytes = 1 << 20;
   const std::string limit_error = "upload larger than the server's limit (--max-upload-mb " +
                                   FormatDays(static_cast<double>(options.max_upload_bytes) / 1e6) + ")";
-  if (!req.is_multipart_form_data()) {
+  const std::string boundary = MultipartStream::BoundaryOf(req.get_header_value("Content-Type"));
+  if (!req.is_multipart_form_data() || boundary.empty()) {
     reader([](const char*, size_t) { return true; });
     return Reply(res, ErrorJson("upload: expected a multipart/form-data body with the parts request-json and file"));
   }
@@ -482,8 +484,9 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
   bool json_found = false, file_found = false, too_big = false;
   std::optional<json> request;
   std::unique_ptr<UploadSpool> spool;
-  const bool read_all = reader(
-      [&](const httplib::MultipartFormData& p) {
+  MultipartStream body(
+      boundary,
+      [&](const MultipartStream::PartHeader& p) {
         part = Part::kOther;
         if (p.name == "request-json" && !json_found) {
           part = Part::kJson;
@@ -504,7 +507,6 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
             }
           }
         }
-        return true;
       },
       [&](const char* data, size_t n) {
         if (part == Part::kJson) {
@@ -518,8 +520,22 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
             spool->Write(data, n);  // a failed write is reported by Finish()
           }
         }
-        return true;
       });
+  // The body goes to MultipartStream (multipart_stream.h: cpp-httplib's own multipart parser
+  // cost more than receiving and storing the bytes). cpp-httplib picks its parser when `reader`
+  // runs, from the request's Content-Type, so the request is relabelled first: the handler's
+  // own Request object, which cpp-httplib passes as const but does not read again.
+  {
+    httplib::Headers& headers = const_cast<httplib::Request&>(req).headers;
+    headers.erase("Content-Type");
+    headers.emplace("Content-Type", "application/octet-stream");
+  }
+  bool malformed = false;
+  bool read_all = reader([&](const char* data, size_t n) {
+    if (!malformed && !body.Feed(data, n)) malformed = true;  // the rest is read and dropped
+    return true;
+  });
+  if (read_all && (malformed || !body.finished())) read_all = false;
   if (!read_all) {
     const std::string length = req.get_header_value("Content-Length");
     if (!length.empty() && std::strtoull(length.c_str(), nullptr, 10) > static_cast<uint64_t>(options.max_upload_bytes) + (1u << 20)) {
