@@ -14,6 +14,7 @@ packages=(
   kstars-data
   python3 python3-astropy python3-numpy python3-sep
   chromium  # headless browser: the paper report's test checks that every image loads
+  python3-astroquery python3-requests python3-pil  # ctest -R Serve: astroquery's own nova client; the annotated display's pixels
   pybind11-dev python3-dev python3-pytest python3-distributed python3-matplotlib
 )
 if [[ "${1:-}" == "--peers" ]]; then

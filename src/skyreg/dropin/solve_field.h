@@ -50,7 +50,7 @@ struct SolveFieldArgs {
   std::optional<int> objs, width, height;
   std::string wcs = "", solved = "", new_fits = "", corr = "", rdls = "";
   std::string cancel, dir, out;
-  // Not a solve-field option: a library caller (skyreg serve) may ask for skyreg's picture of
+  // Not a solve-field option: a library caller may ask for skyreg's picture of
   // the solve (solve/solve_overlay.h) of an image input, written whether solved or not.
   std::string overlay;
   int overlay_max_side_px = 0;  // 0: full size; else shrunk to at most this (SolveOverlayOptions)

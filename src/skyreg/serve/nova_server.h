@@ -29,17 +29,21 @@
 //   GET  /api/jobs/N/objects_in_field  the named catalogue stars the solve identified (the
 //                           .corr's index_id), brightest first, at most 50
 //   GET  /api/jobs/N/tags, /machine_tags  empty lists
+//   GET  /api/jobs/N/annotations  the named stars the annotated display marks, in nova's
+//                           shape (FITS pixels), and the grid and constellation lines drawn
 //   GET  /wcs_file/N, /new_fits_file/N, /corr_file/N, /rdls_file/N  the solver's files
-//   GET  /annotated_display/N  skyreg's picture of the solve (PNG, solve/solve_overlay.h:
-//                           identified stars circled and named, outliers, residuals) of an
-//                           image job
+//   GET  /annotated_display/N  the annotated display of an image job (job_products.h: RA/Dec
+//                           grid, constellation lines, matched and named stars)
 //   GET  /                  the web page (web_page.h): drop an image, watch it solve
 // Solving: uploads become jobs (job_store.h) on a queue served by `jobs` worker threads, each
-// solving with dropin's solve-field flow (RunSolveField: blind, scale hints, WCS, .new,
-// .corr, .rdls) on the one catalogue loaded at start and the pattern index each worker opens
-// once (solve/blind_source.h DefaultIndexForThread), so a solve costs the solve.
+// solving with dropin's solve-field flow (RunSolveField: blind, scale hints, WCS, .corr,
+// .rdls) on the one catalogue loaded at start and the pattern index each worker opens once
+// (solve/blind_source.h DefaultIndexForThread), so a solve costs the solve. A job says
+// "success" as soon as its WCS exists; new.fits and annotated.png are made from the files on
+// disk on their first request (job_products.h), once per job.
 // Safety: binds to 127.0.0.1 unless told; another address needs an API key (Check());
-// an upload is written to the job store as it arrives (job_store.h UploadSpool), never held
+// an upload is parsed as it arrives (multipart_stream.h) and written to the job store
+// (job_store.h UploadSpool), never held
 // whole in memory, and one over max_upload_bytes is refused (413) as soon as it is known (its
 // Content-Length, else while reading; the rest is read and dropped so the client sees the
 // answer); the type is decided by the content; paths are made of the data directory and
