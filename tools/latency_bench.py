@@ -6,7 +6,7 @@ the arguments the service itself uses), through `skyreg solve FILE` (header hint
 peer astrometry.net `solve-field` as a fresh process. docs/benchmarks.md.
 
 Usage: /usr/bin/python3 tools/latency_bench.py BUILD_DIR [--scenario small-test] [--rounds 7]
-       [--no-peer] [--work DIR]
+       [--no-peer] [--work DIR] [--serve-also OTHER_BUILD_DIR]
 
 One frame of the scenario (its first image) is solved by every mode once per round; the order
 of the modes rotates each round, after one warm-up round that is not timed (it builds the
@@ -17,7 +17,10 @@ answer is checked against the simulator's truth: the solved WCS file, read by as
 maps the true stars' ICRS positions (astropy from their true az/el, not skyreg) to pixels, and
 the RMS against their true pixels is printed. A ratio is per round (two modes in the same
 round), and its median over the rounds is printed: warm against warm for the service, cold
-process against cold process for the rest. Not a ctest: run on an idle machine.
+process against cold process for the rest. --serve-also runs a second server, the `skyreg` of
+another build (an earlier commit, say), as one more mode of the same rounds, so that a change to
+the service is measured before and after under the same load. Not a ctest: run on an idle
+machine.
 """
 import argparse
 import json
@@ -85,6 +88,8 @@ def main():
     ap.add_argument("--rounds", type=int, default=7, help="timed rounds after the warm-up (>= 1)")
     ap.add_argument("--no-peer", action="store_true", help="leave out astrometry.net's solve-field")
     ap.add_argument("--work", default=None, help="keep the frames and answers here (default: a temporary directory, removed)")
+    ap.add_argument("--serve-also", default=None, metavar="OTHER_BUILD_DIR",
+                    help="also time `skyreg serve` of this other build in the same rounds (before/after a change)")
     a = ap.parse_args()
     if a.rounds < 1:
         sys.exit("--rounds must be >= 1")
@@ -122,32 +127,40 @@ def run(a, work, skyreg, astap, ours_sf, peer):
     lo, hi = scale * 0.9, scale * 1.1
     radius = max(5.0, math.hypot(width, height) * scale / 3600)  # half the diagonal, at least 5 deg
 
-    server = subprocess.Popen([skyreg, "serve", "--port", "0", "--data", os.path.join(work, "data")],
-                              stdout=subprocess.PIPE, text=True)
-    try:
+    servers = []
+
+    def start_server(binary, data):
+        server = subprocess.Popen([binary, "serve", "--port", "0", "--data", os.path.join(work, data)],
+                                  stdout=subprocess.PIPE, text=True)
+        servers.append(server)
         line = server.stdout.readline()
         url = line.split("listening on ")[1].split("/ ")[0]
         session = requests.Session()
         key = session.post(url + "/api/login", data={"request-json": json.dumps({"apikey": "latency"})}).json()["session"]
+        return url, session, key
+
+    try:
         blob = open(image, "rb").read()
 
-        def serve(tag):
-            t0 = time.perf_counter()
-            r = session.post(url + "/api/upload",
-                             data={"request-json": json.dumps({"session": key, "scale_units": "arcsecperpix",
-                                                               "scale_type": "ul", "scale_lower": lo, "scale_upper": hi})},
-                             files={"file": (os.path.basename(image), blob)})
-            sub = r.json()["subid"]
-            while True:
-                st = session.get(url + "/api/jobs/%d" % sub).json()["status"]
-                if st in ("success", "failure"):
-                    break
-                time.sleep(0.002)
-            ms = (time.perf_counter() - t0) * 1000
-            out = os.path.join(work, tag + ".wcs")
-            if st == "success":
-                open(out, "wb").write(session.get(url + "/wcs_file/%d" % sub).content)
-            return ms, st == "success", out
+        def serve_mode(url, session, key):
+            def serve(tag):
+                t0 = time.perf_counter()
+                r = session.post(url + "/api/upload",
+                                 data={"request-json": json.dumps({"session": key, "scale_units": "arcsecperpix",
+                                                                   "scale_type": "ul", "scale_lower": lo, "scale_upper": hi})},
+                                 files={"file": (os.path.basename(image), blob)})
+                sub = r.json()["subid"]
+                while True:
+                    st = session.get(url + "/api/jobs/%d" % sub).json()["status"]
+                    if st in ("success", "failure"):
+                        break
+                    time.sleep(0.002)
+                ms = (time.perf_counter() - t0) * 1000
+                out = os.path.join(work, tag + ".wcs")
+                if st == "success":
+                    open(out, "wb").write(session.get(url + "/wcs_file/%d" % sub).content)
+                return ms, st == "success", out
+            return serve
 
         def process(cmd, out):
             def go(tag):
@@ -163,13 +176,16 @@ def run(a, work, skyreg, astap, ours_sf, peer):
                    "--new-fits", "none", "--rdls", "none", "-u", "arcsecperpix", "-L", "%.4f" % lo, "-H", "%.4f" % hi,
                    "--solved", "none", "-W", "@OUT.wcs"]
         modes = [
-            ("skyreg serve (nova API, resident)", serve),
+            ("skyreg serve (nova API, resident)", serve_mode(*start_server(skyreg, "data"))),
             ("solve-field drop-in, fresh process", process([ours_sf] + sf_args + [image], (".wcs",))),
             ("astap_cli, N.I.N.A.'s arguments", process(
                 [astap, "-f", image, "-fov", "%.4f" % fov_h, "-z", "0", "-s", "500", "-r", "30",
                  "-ra", "%.6f" % (rep_ra / 15), "-spd", "%.6f" % (rep_dec + 90), "-o", "@OUT", "-wcs"], (".wcs",))),
             ("skyreg solve FILE (header hints)", process([skyreg, "solve", image, "--wcs", "@OUT.wcs", "--quiet"], (".wcs",))),
         ]
+        if a.serve_also:
+            other = os.path.join(os.path.abspath(a.serve_also), "skyreg")
+            modes.append(("skyreg serve of " + a.serve_also, serve_mode(*start_server(other, "data-other"))))
         if peer:
             peer_dir = os.path.join(work, "peer")
             os.makedirs(peer_dir, exist_ok=True)
@@ -217,12 +233,16 @@ def run(a, work, skyreg, astap, ours_sf, peer):
         print("\nper-round ratios (median over %d rounds):" % a.rounds)
         print("  fresh solve-field drop-in / serve: %s (what the resident service saves a caller)" % ratio(1, 0))
         print("  fresh skyreg solve / serve: %s" % ratio(3, 0))
+        if a.serve_also:
+            print("  serve of %s / serve: %s" % (a.serve_also, ratio(4, 0)))
         if peer:
-            print("  astrometry.net solve-field / serve: %s" % ratio(4, 0))
-            print("  astrometry.net solve-field / astap_cli drop-in: %s (both fresh processes)" % ratio(4, 2))
+            k = 5 if a.serve_also else 4
+            print("  astrometry.net solve-field / serve: %s" % ratio(k, 0))
+            print("  astrometry.net solve-field / astap_cli drop-in: %s (both fresh processes)" % ratio(k, 2))
     finally:
-        server.terminate()
-        server.wait()
+        for server in servers:
+            server.terminate()
+            server.wait()
     return 0
 
 

@@ -8,8 +8,9 @@
 #include <fstream>
 #include <map>
 #include <optional>
-#include <sstream>
 
+// dropin's wcslib reading of a header (ParsedWcs), the one the .rdls writer and wcsinfo use: serve
+// sits above dropin and places its marks the same way every FITS reader would.
 #include "skyreg/dropin/wcs_sky.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/image/preview.h"
