@@ -30,7 +30,8 @@ constexpr double kD2r = M_PI / 180;
 
 double RequireDouble(const FitsHeader& h, const std::string& key, const fs::path& path) {
   const std::optional<double> v = h.GetDouble(key);
-  SKYREG_REQUIRE(v && std::isfinite(*v), path.string() << ": keyword " << key << ": expected a number");
+  SKYREG_REQUIRE(v && std::isfinite(*v),
+                 path.string() << ": keyword " << key << ": expected a number");
   return *v;
 }
 
@@ -54,7 +55,8 @@ double Separation(double ra1, double dec1, double ra2, double dec2) {
 
 // The grid step (deg) from a "round" list giving about `target` lines over `span_deg`.
 double GridStep(double span_deg, int target) {
-  static const double kSteps[] = {1.0 / 60, 2.0 / 60, 5.0 / 60, 10.0 / 60, 15.0 / 60, 0.5, 1, 2, 5, 10, 15, 30, 45};
+  static const double kSteps[] = {
+      1.0 / 60, 2.0 / 60, 5.0 / 60, 10.0 / 60, 15.0 / 60, 0.5, 1, 2, 5, 10, 15, 30, 45};
   for (double s : kSteps) {
     if (span_deg / s <= target) return s;
   }
@@ -67,8 +69,13 @@ bool Inside(double x, double y, int w, int h, double margin) {
 
 // A line of the sky traced through the WCS: points (ra(t), dec(t)) for t in [0, 1], in FITS
 // pixels, split where a point has no pixel, lies far outside the image, or jumps (a wrap).
-std::vector<std::vector<std::pair<double, double>>> TraceLine(const ParsedWcs& sky, int w, int h,
-                                                              double ra0, double dec0, double ra1, double dec1,
+std::vector<std::vector<std::pair<double, double>>> TraceLine(const ParsedWcs& sky,
+                                                              int w,
+                                                              int h,
+                                                              double ra0,
+                                                              double dec0,
+                                                              double ra1,
+                                                              double dec1,
                                                               bool* touches_image) {
   constexpr int kSamples = 400;
   const double margin = 0.1 * std::max(w, h), jump = 0.25 * std::max(w, h);
@@ -76,8 +83,8 @@ std::vector<std::vector<std::pair<double, double>>> TraceLine(const ParsedWcs& s
   for (int k = 0; k <= kSamples; ++k) {
     const double t = static_cast<double>(k) / kSamples;
     double x, y;
-    const bool ok = sky.ToPixel(ra0 + t * (ra1 - ra0), dec0 + t * (dec1 - dec0), &x, &y) && std::isfinite(x) &&
-                    std::isfinite(y) && Inside(x, y, w, h, margin);
+    const bool ok = sky.ToPixel(ra0 + t * (ra1 - ra0), dec0 + t * (dec1 - dec0), &x, &y) &&
+                    std::isfinite(x) && std::isfinite(y) && Inside(x, y, w, h, margin);
     if (ok && !out.back().empty()) {
       const auto& last = out.back().back();
       if (std::hypot(x - last.first, y - last.second) > jump) out.emplace_back();
@@ -102,12 +109,14 @@ WcsSolution ReadWcsFile(const fs::path& path) {
   const FitsHeader h = ReadFitsHeader(path, 1);
   WcsSolution w;
   const std::string ctype1 = h.GetString("CTYPE1").value_or("");
-  SKYREG_REQUIRE(ctype1.size() >= 8 && ctype1.rfind("RA---", 0) == 0,
-                 path.string() << ": keyword CTYPE1: expected 'RA---XXX[-SIP]', got '" << ctype1 << "'");
+  SKYREG_REQUIRE(
+      ctype1.size() >= 8 && ctype1.rfind("RA---", 0) == 0,
+      path.string() << ": keyword CTYPE1: expected 'RA---XXX[-SIP]', got '" << ctype1 << "'");
   w.projection = ctype1.substr(5, 3);
   w.width = static_cast<int>(h.GetInt("IMAGEW").value_or(0));
   w.height = static_cast<int>(h.GetInt("IMAGEH").value_or(0));
-  SKYREG_REQUIRE(w.width > 0 && w.height > 0, path.string() << ": keywords IMAGEW, IMAGEH: expected the image size");
+  SKYREG_REQUIRE(w.width > 0 && w.height > 0,
+                 path.string() << ": keywords IMAGEW, IMAGEH: expected the image size");
   w.crpix1 = RequireDouble(h, "CRPIX1", path);
   w.crpix2 = RequireDouble(h, "CRPIX2", path);
   w.crval_ra_deg = RequireDouble(h, "CRVAL1", path);
@@ -116,7 +125,8 @@ WcsSolution ReadWcsFile(const fs::path& path) {
   // elements at their default (PCi_i = 1, PCi_j = 0).
   for (int i = 0; i < 2; ++i) {
     for (int j = 0; j < 2; ++j) {
-      w.cd_deg(i, j) = h.GetDouble("CD" + std::to_string(i + 1) + "_" + std::to_string(j + 1)).value_or(i == j ? 1.0 : 0.0);
+      w.cd_deg(i, j) = h.GetDouble("CD" + std::to_string(i + 1) + "_" + std::to_string(j + 1))
+                           .value_or(i == j ? 1.0 : 0.0);
     }
   }
   for (int m = 0; m <= 20; ++m) {
@@ -127,8 +137,9 @@ WcsSolution ReadWcsFile(const fs::path& path) {
   }
   if (ctype1.size() >= 12 && ctype1.substr(8, 4) == "-SIP") {
     w.sip_order = static_cast<int>(h.GetInt("A_ORDER").value_or(0));
-    SKYREG_REQUIRE(w.sip_order >= 1 && w.sip_order <= 9 && h.GetInt("B_ORDER").value_or(-1) == w.sip_order,
-                   path.string() << ": keywords A_ORDER, B_ORDER: expected one order 1..9");
+    SKYREG_REQUIRE(
+        w.sip_order >= 1 && w.sip_order <= 9 && h.GetInt("B_ORDER").value_or(-1) == w.sip_order,
+        path.string() << ": keywords A_ORDER, B_ORDER: expected one order 1..9");
     w.sip_a = SipMatrix(h, "A", w.sip_order);
     w.sip_b = SipMatrix(h, "B", w.sip_order);
     w.sip_inverse_order = static_cast<int>(h.GetInt("AP_ORDER").value_or(0));
@@ -155,7 +166,10 @@ WcsSolution ReadWcsFile(const fs::path& path) {
   return w;
 }
 
-void WriteNewFits(const fs::path& upload, const std::string& kind, const WcsSolution& wcs, const fs::path& out) {
+void WriteNewFits(const fs::path& upload,
+                  const std::string& kind,
+                  const WcsSolution& wcs,
+                  const fs::path& out) {
   if (kind == "fits") return AddWcsToFits(upload.string(), out.string(), wcs);
   // TIFF, PNG, JPEG: the image skyreg solved (float luminance, row 0 = FITS row 1, the WCS's
   // own pixels) as a FITS file with the WCS, written whole or not at all (as solve-field's -N).
@@ -191,7 +205,8 @@ ConstellationLines LoadConstellationLines(const Catalog& catalog) {
     if (line[0] != 'M' && line[0] != 'D') continue;
     const long hd = std::strtol(line.c_str() + 1, nullptr, 10);
     const auto it = by_hd.find(hd);
-    const std::optional<uint32_t> here = it == by_hd.end() ? std::nullopt : std::optional<uint32_t>(it->second);
+    const std::optional<uint32_t> here =
+        it == by_hd.end() ? std::nullopt : std::optional<uint32_t>(it->second);
     if (line[0] == 'D' && previous_known) {
       if (previous && here) {
         lines.segments.emplace_back(*previous, *here);
@@ -206,13 +221,18 @@ ConstellationLines LoadConstellationLines(const Catalog& catalog) {
 }
 
 void AnnotatedDisplayOptions::Check() const {
-  SKYREG_REQUIRE(max_side_px >= 16 && max_side_px <= 1000000, "annotated display: max_side_px must be 16..1000000");
+  SKYREG_REQUIRE(max_side_px >= 16 && max_side_px <= 1000000,
+                 "annotated display: max_side_px must be 16..1000000");
   SKYREG_REQUIRE(named_count_max >= 0, "annotated display: named_count_max must be >= 0");
-  SKYREG_REQUIRE(grid_lines_target >= 1 && grid_lines_target <= 100, "annotated display: grid_lines_target must be 1..100");
+  SKYREG_REQUIRE(grid_lines_target >= 1 && grid_lines_target <= 100,
+                 "annotated display: grid_lines_target must be 1..100");
 }
 
-AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, const ConstellationLines& lines,
-                               const fs::path& corr_path, const AnnotatedDisplayOptions& options) {
+AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
+                               const Catalog& catalog,
+                               const ConstellationLines& lines,
+                               const fs::path& corr_path,
+                               const AnnotatedDisplayOptions& options) {
   options.Check();
   AnnotationPlan plan;
   const int w = wcs.width, h = wcs.height;
@@ -220,7 +240,8 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, c
   plan.height = h;
   const ParsedWcs sky(wcs.HeaderCards(), "job WCS");
   double ra0, dec0;
-  SKYREG_REQUIRE(sky.ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0, &dec0), "job WCS: maps the image centre nowhere");
+  SKYREG_REQUIRE(sky.ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0, &dec0),
+                 "job WCS: maps the image centre nowhere");
   // The field: a 33 x 33 grid of pixels (edges included), RA unwrapped about the centre.
   double radius_rad = 0, ra_lo = 0, ra_hi = 0, dec_lo = dec0, dec_hi = dec0;
   for (int j = 0; j <= 32; ++j) {
@@ -243,10 +264,14 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, c
       (pole > 0 ? dec_hi : dec_lo) = pole;
     }
   }
-  const double epoch_jyear = std::isfinite(wcs.mjd_obs) ? 2000.0 + (wcs.mjd_obs - 51544.5) / 365.25 : 2000.0;
+  const double epoch_jyear =
+      std::isfinite(wcs.mjd_obs) ? 2000.0 + (wcs.mjd_obs - 51544.5) / 365.25 : 2000.0;
 
   // Named stars, brightest first.
-  for (uint32_t i : catalog.Cone(ra0 * kD2r, dec0 * kD2r, std::min(radius_rad * 1.05 + 0.001, M_PI), options.named_mag_max)) {
+  for (uint32_t i : catalog.Cone(ra0 * kD2r,
+                                 dec0 * kD2r,
+                                 std::min(radius_rad * 1.05 + 0.001, M_PI),
+                                 options.named_mag_max)) {
     if (static_cast<int>(plan.named.size()) >= options.named_count_max) break;
     Star star = catalog[i];
     if (star.name.empty()) continue;
@@ -259,16 +284,19 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, c
   // The grid: round steps giving about grid_lines_target lines over the field's extent.
   plan.dec_step_deg = GridStep(dec_hi - dec_lo, options.grid_lines_target);
   plan.ra_step_deg = GridStep(ra_hi - ra_lo, options.grid_lines_target);
-  const double dec_a = std::max(-90.0, dec_lo - plan.dec_step_deg), dec_b = std::min(90.0, dec_hi + plan.dec_step_deg);
+  const double dec_a = std::max(-90.0, dec_lo - plan.dec_step_deg),
+               dec_b = std::min(90.0, dec_hi + plan.dec_step_deg);
   const double ra_first = std::floor((ra0 + ra_lo) / plan.ra_step_deg) * plan.ra_step_deg;
-  const int n_ra = std::min(100, static_cast<int>(std::ceil((ra_hi - ra_lo) / plan.ra_step_deg)) + 1);
+  const int n_ra =
+      std::min(100, static_cast<int>(std::ceil((ra_hi - ra_lo) / plan.ra_step_deg)) + 1);
   for (int k = 0; k <= n_ra; ++k) {
     const double ra = ra_first + k * plan.ra_step_deg;
     if (k > 0 && ra - ra_first >= 360 - 1e-9) break;
     bool touches = false;
     auto polylines = TraceLine(sky, w, h, ra, dec_a, ra, dec_b, &touches);
     if (!touches) continue;
-    plan.grid.push_back({true, std::fmod(std::fmod(ra, 360.0) + 360.0, 360.0), std::move(polylines)});
+    plan.grid.push_back(
+        {true, std::fmod(std::fmod(ra, 360.0) + 360.0, 360.0), std::move(polylines)});
   }
   for (double dec = std::ceil(dec_a / plan.dec_step_deg) * plan.dec_step_deg; dec <= dec_b + 1e-9;
        dec += plan.dec_step_deg) {
@@ -279,12 +307,20 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, c
     const double a = ra0 + ra_lo - plan.ra_step_deg, b = ra0 + ra_hi + plan.ra_step_deg;
     const int pieces = std::max(1, static_cast<int>(std::ceil((b - a) / 90)));
     for (int p = 0; p < pieces; ++p) {
-      for (auto& line : TraceLine(sky, w, h, a + (b - a) * p / pieces, dec, a + (b - a) * (p + 1) / pieces, dec, &touches)) {
+      for (auto& line : TraceLine(sky,
+                                  w,
+                                  h,
+                                  a + (b - a) * p / pieces,
+                                  dec,
+                                  a + (b - a) * (p + 1) / pieces,
+                                  dec,
+                                  &touches)) {
         polylines.push_back(std::move(line));
       }
     }
     if (!touches) continue;
-    plan.grid.push_back({false, std::round(dec / plan.dec_step_deg) * plan.dec_step_deg, std::move(polylines)});
+    plan.grid.push_back(
+        {false, std::round(dec / plan.dec_step_deg) * plan.dec_step_deg, std::move(polylines)});
   }
 
   // Constellation segments with an end in the image.
@@ -292,11 +328,14 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs, const Catalog& catalog, c
   plan.constellation_known = lines.segments.size();
   plan.constellation_unmatched = lines.unmatched;
   for (const auto& [a, b] : lines.segments) {
-    if (Separation(catalog.ra_rad(a) / kD2r, catalog.dec_rad(a) / kD2r, ra0, dec0) > radius_rad + 0.6 &&
-        Separation(catalog.ra_rad(b) / kD2r, catalog.dec_rad(b) / kD2r, ra0, dec0) > radius_rad + 0.6) {
+    if (Separation(catalog.ra_rad(a) / kD2r, catalog.dec_rad(a) / kD2r, ra0, dec0) >
+            radius_rad + 0.6 &&
+        Separation(catalog.ra_rad(b) / kD2r, catalog.dec_rad(b) / kD2r, ra0, dec0) >
+            radius_rad + 0.6) {
       continue;  // both ends far outside (0.6 rad: segments are shorter than ~35 deg)
     }
-    const Star sa = PropagateStar(catalog[a], epoch_jyear), sb = PropagateStar(catalog[b], epoch_jyear);
+    const Star sa = PropagateStar(catalog[a], epoch_jyear),
+               sb = PropagateStar(catalog[b], epoch_jyear);
     double xa, ya, xb, yb;
     if (!sky.ToPixel(sa.ra_rad / kD2r, sa.dec_rad / kD2r, &xa, &ya) ||
         !sky.ToPixel(sb.ra_rad / kD2r, sb.dec_rad / kD2r, &xb, &yb)) {
@@ -335,7 +374,8 @@ json AnnotationsJson(const AnnotationPlan& plan) {
                            {"dec", s.dec_deg}});
   }
   std::vector<double> ra_deg, dec_deg;
-  for (const AnnotationPlan::GridLine& g : plan.grid) (g.constant_ra ? ra_deg : dec_deg).push_back(g.value_deg);
+  for (const AnnotationPlan::GridLine& g : plan.grid)
+    (g.constant_ra ? ra_deg : dec_deg).push_back(g.value_deg);
   return {{"annotations", annotations},
           {"grid",
            {{"ra_step_deg", plan.ra_step_deg},
@@ -349,14 +389,17 @@ json AnnotationsJson(const AnnotationPlan& plan) {
             {"unmatched", plan.constellation_unmatched}}}};
 }
 
-void WriteAnnotatedDisplay(const fs::path& upload, const AnnotationPlan& plan, const fs::path& out,
+void WriteAnnotatedDisplay(const fs::path& upload,
+                           const AnnotationPlan& plan,
+                           const fs::path& out,
                            const AnnotatedDisplayOptions& options) {
   options.Check();
   const Image image = ReadImage(upload);
   SKYREG_REQUIRE(image.width == plan.width && image.height == plan.height,
-                 upload.string() << ": the image is " << image.width << " x " << image.height << ", its WCS is for "
-                                 << plan.width << " x " << plan.height);
-  const int bin = std::max(1, (std::max(image.width, image.height) + options.max_side_px - 1) / options.max_side_px);
+                 upload.string() << ": the image is " << image.width << " x " << image.height
+                                 << ", its WCS is for " << plan.width << " x " << plan.height);
+  const int bin = std::max(
+      1, (std::max(image.width, image.height) + options.max_side_px - 1) / options.max_side_px);
   PreviewOptions preview;
   preview.bin = bin;
   Overlay overlay(AsinhPreview(image, preview), bin);
@@ -372,13 +415,20 @@ void WriteAnnotatedDisplay(const fs::path& upload, const AnnotationPlan& plan, c
   // The grid, each line labelled with its value where it first runs inside the image.
   for (const AnnotationPlan::GridLine& g : plan.grid) {
     for (const auto& p : g.pieces) {
-      for (size_t i = 1; i < p.size(); ++i) line(p[i - 1].first, p[i - 1].second, p[i].first, p[i].second, kGrid, 1.5);
+      for (size_t i = 1; i < p.size(); ++i)
+        line(p[i - 1].first, p[i - 1].second, p[i].first, p[i].second, kGrid, 1.5);
     }
   }
   for (const AnnotationPlan::GridLine& g : plan.grid) {
     const double step = g.constant_ra ? plan.ra_step_deg : plan.dec_step_deg;
     char text[48];
-    std::snprintf(text, sizeof text, "%s %.*f", g.constant_ra ? "RA" : "Dec", step >= 1 ? 0 : step >= 0.25 ? 2 : 3,
+    std::snprintf(text,
+                  sizeof text,
+                  "%s %.*f",
+                  g.constant_ra ? "RA" : "Dec",
+                  step >= 1      ? 0
+                  : step >= 0.25 ? 2
+                                 : 3,
                   g.value_deg);
     // Where the label reads inside the picture: a Dec line's leftmost point, an RA line's
     // lowest, at least `inset` from the edges (text runs right and up from there).
@@ -386,14 +436,18 @@ void WriteAnnotatedDisplay(const fs::path& upload, const AnnotationPlan& plan, c
     std::optional<std::pair<double, double>> at;
     for (const auto& p : g.pieces) {
       for (const auto& [px, py] : p) {
-        if (px > plan.width + 0.5 - 70 * s || py < 0.5 + 14 * s || !Inside(px, py, plan.width, plan.height, -inset)) continue;
+        if (px > plan.width + 0.5 - 70 * s || py < 0.5 + 14 * s ||
+            !Inside(px, py, plan.width, plan.height, -inset))
+          continue;
         if (!at || (g.constant_ra ? py > at->second : px < at->first)) at = std::make_pair(px, py);
       }
     }
     if (at) overlay.Label(at->first - 1 + 3 * s, at->second - 1 - 3 * s, text, kGrid, 11.0 * s);
   }
-  for (const auto& seg : plan.constellation_segments) line(seg[0], seg[1], seg[2], seg[3], kFigure, 1.5);
-  for (const auto& [mx, my] : plan.matched) overlay.Circle(mx - 1, my - 1, 6 * s, kOverlayGreen, 1.2 * s);
+  for (const auto& seg : plan.constellation_segments)
+    line(seg[0], seg[1], seg[2], seg[3], kFigure, 1.5);
+  for (const auto& [mx, my] : plan.matched)
+    overlay.Circle(mx - 1, my - 1, 6 * s, kOverlayGreen, 1.2 * s);
   for (const AnnotationPlan::NamedStar& n : plan.named) {
     overlay.Cross(n.x - 1, n.y - 1, 5 * s, kWhite, 1.2 * s);
     overlay.Label(n.x - 1 + 7 * s, n.y - 1 + 14 * s, n.name, kWhite, 12.0 * s);

@@ -41,25 +41,27 @@ namespace skyreg {
 WcsSolution ReadWcsFile(const std::filesystem::path& path);
 
 // new.fits of an upload (kind: UploadKindName, "fits" or an image format) with `wcs`.
-void WriteNewFits(const std::filesystem::path& upload, const std::string& kind, const WcsSolution& wcs,
+void WriteNewFits(const std::filesystem::path& upload,
+                  const std::string& kind,
+                  const WcsSolution& wcs,
                   const std::filesystem::path& out);
 
 // KStars' constellation figures (clines.dat: "M HD" starts a line, "D HD" draws to the next
 // star, "C" names the culture; only the first culture, "Western", is read) as pairs of
 // catalogue indices, found through the catalogue's "HD n" ids. Empty when the file is absent.
 struct ConstellationLines {
-  std::filesystem::path source;                        // the file read, empty when none
+  std::filesystem::path source;                         // the file read, empty when none
   std::vector<std::pair<uint32_t, uint32_t>> segments;  // catalogue indices
-  size_t unmatched = 0;                                // segments with a star not in the catalogue
+  size_t unmatched = 0;                                 // segments with a star not in the catalogue
 };
 ConstellationLines LoadConstellationLines(const Catalog& catalog);
 
 struct AnnotatedDisplayOptions {
-  int max_side_px = 1024;        // display size: shrunk by a whole factor to at most this
-  double named_mag_max = 6.0;    // named stars brighter than this are marked and named
-  int named_count_max = 40;      // at most this many (the brightest)
-  int grid_lines_target = 6;     // the grid step gives about this many lines across the field
-  void Check() const;            // throws InputError naming the field
+  int max_side_px = 1024;      // display size: shrunk by a whole factor to at most this
+  double named_mag_max = 6.0;  // named stars brighter than this are marked and named
+  int named_count_max = 40;    // at most this many (the brightest)
+  int grid_lines_target = 6;   // the grid step gives about this many lines across the field
+  void Check() const;          // throws InputError naming the field
 };
 
 // What the display shows, before drawing: the job's marks in FITS pixels.

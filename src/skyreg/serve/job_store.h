@@ -64,7 +64,7 @@ class UploadSpool {
 
  private:
   static constexpr size_t kBufferBytes = size_t{1} << 20;
-  bool Flush();                             // buffer_ to the file
+  bool Flush();                               // buffer_ to the file
   bool WriteAll(const char* data, size_t n);  // false and write_error_ when a write failed
 
   std::filesystem::path path_;

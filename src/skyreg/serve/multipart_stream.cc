@@ -78,10 +78,11 @@ bool MultipartStream::ParseHeaders(std::string_view block) {
       return Fail("multipart: a part header line without ':'");
     }
     if (Lower(Trim(line.substr(0, colon))) != "content-disposition") continue;
-    ForEachParameter(line.substr(colon + 1), [&header](const std::string& key, std::string_view value) {
-      if (key == "name") header.name = std::string(value);
-      if (key == "filename") header.filename = std::string(value);
-    });
+    ForEachParameter(line.substr(colon + 1),
+                     [&header](const std::string& key, std::string_view value) {
+                       if (key == "name") header.name = std::string(value);
+                       if (key == "filename") header.filename = std::string(value);
+                     });
   }
   on_part_(header);
   return true;
@@ -109,7 +110,8 @@ bool MultipartStream::Feed(const char* data, size_t n) {
         break;
       }
       case State::kAfterDelimiter: {
-        while (pos < buf.size() && (buf[pos] == ' ' || buf[pos] == '\t')) ++pos;  // transport padding
+        while (pos < buf.size() && (buf[pos] == ' ' || buf[pos] == '\t'))
+          ++pos;  // transport padding
         if (buf.size() - pos < 2) {
           more = false;
           break;
@@ -120,7 +122,8 @@ bool MultipartStream::Feed(const char* data, size_t n) {
           more = false;
           break;
         }
-        if (buf.compare(pos, 2, "\r\n") != 0) return Fail("multipart: a boundary not followed by CRLF or '--'");
+        if (buf.compare(pos, 2, "\r\n") != 0)
+          return Fail("multipart: a boundary not followed by CRLF or '--'");
         pos += 2;
         state_ = State::kHeaders;
         break;
@@ -134,7 +137,8 @@ bool MultipartStream::Feed(const char* data, size_t n) {
         }
         const size_t end = buf.find("\r\n\r\n", pos);
         if (end == std::string_view::npos) {
-          if (buf.size() - pos > kMaxHeaderBytes) return Fail("multipart: part headers longer than 16 kB");
+          if (buf.size() - pos > kMaxHeaderBytes)
+            return Fail("multipart: part headers longer than 16 kB");
           more = false;
           break;
         }

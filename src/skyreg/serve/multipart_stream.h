@@ -50,7 +50,7 @@ class MultipartStream {
   OnPart on_part_;
   OnData on_data_;
   State state_ = State::kPreamble;
-  std::string buffer_;     // bytes received and not yet consumed
+  std::string buffer_;  // bytes received and not yet consumed
   std::string error_;
 };
 

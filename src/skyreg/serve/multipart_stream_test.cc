@@ -31,7 +31,8 @@ Parsed Parse(const std::string& boundary, const std::string& body, size_t piece)
         p.data.back().append(data, n);
       });
   const size_t step = piece == 0 ? body.size() : piece;
-  for (size_t i = 0; i < body.size() && p.ok; i += step) p.ok = stream.Feed(body.data() + i, std::min(step, body.size() - i));
+  for (size_t i = 0; i < body.size() && p.ok; i += step)
+    p.ok = stream.Feed(body.data() + i, std::min(step, body.size() - i));
   p.finished = stream.finished();
   return p;
 }
@@ -48,10 +49,19 @@ std::string TrickyBytes() {
 TEST(MultipartStream, TwoPartsInEveryPieceSize) {
   const std::string file = TrickyBytes();
   const std::string body =
-      "--XyZ\r\nContent-Disposition: form-data; name=\"request-json\"\r\n\r\n{\"session\": \"k\"}\r\n"
+      "--XyZ\r\nContent-Disposition: form-data; name=\"request-json\"\r\n\r\n{\"session\": "
+      "\"k\"}\r\n"
       "--XyZ\r\ncontent-disposition: form-data; name=\"file\"; filename=\"..\\\\a \\\"b.fits\"\r\n"
-      "Content-Type: application/octet-stream\r\n\r\n" + file + "\r\n--XyZ--\r\n";
-  for (size_t piece : {size_t{0}, size_t{1}, size_t{2}, size_t{3}, size_t{5}, size_t{7}, size_t{64}, size_t{4096}}) {
+      "Content-Type: application/octet-stream\r\n\r\n" +
+      file + "\r\n--XyZ--\r\n";
+  for (size_t piece : {size_t{0},
+                       size_t{1},
+                       size_t{2},
+                       size_t{3},
+                       size_t{5},
+                       size_t{7},
+                       size_t{64},
+                       size_t{4096}}) {
     const Parsed p = Parse("XyZ", body, piece);
     ASSERT_TRUE(p.ok) << "piece " << piece;
     EXPECT_TRUE(p.finished) << "piece " << piece;
@@ -68,7 +78,8 @@ TEST(MultipartStream, TwoPartsInEveryPieceSize) {
 
 TEST(MultipartStream, PreambleEpiloguePaddingAndEmptyPart) {
   const std::string body =
-      "this is a preamble\r\n--b  \t\r\nContent-Disposition: form-data; name=x\r\n\r\n\r\n--b\r\n\r\nno headers\r\n"
+      "this is a preamble\r\n--b  \t\r\nContent-Disposition: form-data; "
+      "name=x\r\n\r\n\r\n--b\r\n\r\nno headers\r\n"
       "--b-- epilogue\r\n--b\r\nContent-Disposition: form-data; name=\"late\"\r\n\r\nignored";
   const Parsed p = Parse("b", body, 1);
   ASSERT_TRUE(p.ok);
@@ -98,11 +109,13 @@ TEST(MultipartStream, CutOffAndMalformedBodies) {
 
 TEST(MultipartStream, BoundaryOfContentType) {
   EXPECT_EQ(MultipartStream::BoundaryOf("multipart/form-data; boundary=abc123"), "abc123");
-  EXPECT_EQ(MultipartStream::BoundaryOf("Multipart/Form-Data; charset=utf-8; boundary=\"a b;c\""), "a b;c");
+  EXPECT_EQ(MultipartStream::BoundaryOf("Multipart/Form-Data; charset=utf-8; boundary=\"a b;c\""),
+            "a b;c");
   EXPECT_EQ(MultipartStream::BoundaryOf("multipart/form-data; boundary=abc; other=1"), "abc");
   EXPECT_EQ(MultipartStream::BoundaryOf("application/x-www-form-urlencoded; boundary=abc"), "");
   EXPECT_EQ(MultipartStream::BoundaryOf("multipart/form-data"), "");
-  EXPECT_EQ(MultipartStream::BoundaryOf("multipart/form-data; boundary=" + std::string(71, 'x')), "");
+  EXPECT_EQ(MultipartStream::BoundaryOf("multipart/form-data; boundary=" + std::string(71, 'x')),
+            "");
 }
 
 }  // namespace

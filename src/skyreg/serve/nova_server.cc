@@ -20,8 +20,8 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/dropin/solve_field.h"
 #include "skyreg/dropin/star_table.h"
-#include "skyreg/image/image_io.h"
 #include "skyreg/dropin/wcs_info.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/serve/job_products.h"
 #include "skyreg/serve/job_store.h"
 #include "skyreg/serve/multipart_stream.h"
@@ -391,7 +391,8 @@ struct NovaServer::Impl {
   ConstellationLines constellations;
 
   const ConstellationLines& Constellations() {
-    std::call_once(constellations_once, [this] { constellations = LoadConstellationLines(catalog); });
+    std::call_once(constellations_once,
+                   [this] { constellations = LoadConstellationLines(catalog); });
     return constellations;
   }
 
@@ -410,7 +411,8 @@ struct NovaServer::Impl {
     const fs::path path = store.OutputPath(job.id, name.c_str());
     std::error_code ec;
     const bool made_on_request = name == "new.fits" || name == "annotated.png";
-    if (!made_on_request || fs::exists(path, ec)) return fs::exists(path, ec) ? std::optional<fs::path>(path) : std::nullopt;
+    if (!made_on_request || fs::exists(path, ec))
+      return fs::exists(path, ec) ? std::optional<fs::path>(path) : std::nullopt;
     if (job.kind == UploadKindName(UploadKind::kStarList)) return std::nullopt;
     const std::shared_ptr<std::mutex> lock = ProductLock(job.id);
     std::lock_guard<std::mutex> guard(*lock);
@@ -419,7 +421,8 @@ struct NovaServer::Impl {
     if (name == "new.fits") {
       WriteNewFits(store.UploadPath(job.id), job.kind, wcs, path);
     } else {
-      const AnnotationPlan plan = PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"));
+      const AnnotationPlan plan =
+          PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"));
       WriteAnnotatedDisplay(store.UploadPath(job.id), plan, path);
     }
     return path;
@@ -667,11 +670,15 @@ void NovaServer::Impl::Routes() {
     Reply(res, {{"objects_in_field", job.objects_in_field}});
   }));
   // nova's annotations (job_products.h): the named stars in FITS pixels, and the grid drawn.
-  http.Get(R"(/api/jobs/(\d+)/annotations/?)", with_job([this](const JobRecord& job, httplib::Response& res) {
-    if (job.status != JobStatus::kSuccess) return Reply(res, {{"annotations", json::array()}});
-    const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
-    Reply(res, AnnotationsJson(PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"))));
-  }));
+  http.Get(R"(/api/jobs/(\d+)/annotations/?)",
+           with_job([this](const JobRecord& job, httplib::Response& res) {
+             if (job.status != JobStatus::kSuccess)
+               return Reply(res, {{"annotations", json::array()}});
+             const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
+             Reply(res,
+                   AnnotationsJson(PlanAnnotations(
+                       wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"))));
+           }));
   // The solver's files, by fixed names inside the job's directory (new.fits and annotated.png
   // made on the first request).
   const std::pair<const char*, const char*> kFiles[] = {
@@ -680,15 +687,20 @@ void NovaServer::Impl::Routes() {
       {R"(/annotated_display/(\d+)/?)", "annotated.png"}};
   for (const auto& [route, name] : kFiles) {
     const char* file_name = name;
-    http.Get(route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
-      const std::optional<fs::path> path = Product(job, file_name);
-      if (!path) {
-        return Reply(res, ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name), 404);
-      }
-      const bool png = fs::path(file_name).extension() == ".png";
-      res.set_content(ReadFileToString(*path), png ? "image/png" : "application/fits");
-      if (!png) res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
-    }));
+    http.Get(
+        route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
+          const std::optional<fs::path> path = Product(job, file_name);
+          if (!path) {
+            return Reply(
+                res,
+                ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name),
+                404);
+          }
+          const bool png = fs::path(file_name).extension() == ".png";
+          res.set_content(ReadFileToString(*path), png ? "image/png" : "application/fits");
+          if (!png)
+            res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
+        }));
   }
 }
 
