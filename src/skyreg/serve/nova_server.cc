@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <deque>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -19,9 +20,11 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/dropin/solve_field.h"
 #include "skyreg/dropin/star_table.h"
-#include "skyreg/image/image_io.h"
 #include "skyreg/dropin/wcs_info.h"
+#include "skyreg/image/image_io.h"
+#include "skyreg/serve/job_products.h"
 #include "skyreg/serve/job_store.h"
+#include "skyreg/serve/multipart_stream.h"
 #include "skyreg/serve/session_store.h"
 #include "skyreg/serve/web_page.h"
 #include "skyreg/solve/blind_source.h"
@@ -185,14 +188,12 @@ SolveFieldArgs ArgsForJob(const JobStore& store, const JobRecord& job) {
   SolveFieldArgs a;
   a.inputs = {store.UploadPath(job.id).string()};
   a.wcs = store.OutputPath(job.id, "wcs.fits").string();
-  a.new_fits = store.OutputPath(job.id, "new.fits").string();
+  // new.fits and annotated.png are made when first asked for (MakeProduct): the status says
+  // "success" as soon as the WCS exists (tools/latency_bench.py, docs/serve.md).
+  a.new_fits = "none";
   a.corr = store.OutputPath(job.id, "corr.fits").string();
   a.rdls = store.OutputPath(job.id, "rdls.fits").string();
   a.solved = "none";
-  a.overlay = store.OutputPath(job.id, "annotated.png").string();
-  // At display size, as nova's annotated_display: a full-size picture of a 12 Mpx frame cost
-  // more than the solve (tools/latency_bench.py).
-  a.overlay_max_side_px = 1024;
   a.overwrite = true;
   const json& s = job.settings;
   if (s.contains("scale_units") && s["scale_units"].is_string()) a.scale_units = s["scale_units"].get<std::string>();
@@ -382,6 +383,51 @@ struct NovaServer::Impl {
     store.Save(job);
   }
 
+  // The products made on request (job_products.h), once per job: a per-job lock, so a second
+  // request for a product being made waits for it instead of making it again.
+  std::mutex product_locks_mutex;
+  std::map<int, std::shared_ptr<std::mutex>> product_locks;
+  std::once_flag constellations_once;
+  ConstellationLines constellations;
+
+  const ConstellationLines& Constellations() {
+    std::call_once(constellations_once,
+                   [this] { constellations = LoadConstellationLines(catalog); });
+    return constellations;
+  }
+
+  std::shared_ptr<std::mutex> ProductLock(int id) {
+    std::lock_guard<std::mutex> lock(product_locks_mutex);
+    std::shared_ptr<std::mutex>& m = product_locks[id];
+    if (!m) m = std::make_shared<std::mutex>();
+    return m;
+  }
+
+  // The path of a solved job's output `name`, made now from the upload and wcs.fits when it is
+  // new.fits or annotated.png and not there yet; nullopt when the job has no such file (not
+  // solved, or a star list, which has no image).
+  std::optional<fs::path> Product(const JobRecord& job, const std::string& name) {
+    if (job.status != JobStatus::kSuccess) return std::nullopt;
+    const fs::path path = store.OutputPath(job.id, name.c_str());
+    std::error_code ec;
+    const bool made_on_request = name == "new.fits" || name == "annotated.png";
+    if (!made_on_request || fs::exists(path, ec))
+      return fs::exists(path, ec) ? std::optional<fs::path>(path) : std::nullopt;
+    if (job.kind == UploadKindName(UploadKind::kStarList)) return std::nullopt;
+    const std::shared_ptr<std::mutex> lock = ProductLock(job.id);
+    std::lock_guard<std::mutex> guard(*lock);
+    if (fs::exists(path, ec)) return path;  // made while this request waited
+    const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
+    if (name == "new.fits") {
+      WriteNewFits(store.UploadPath(job.id), job.kind, wcs, path);
+    } else {
+      const AnnotationPlan plan =
+          PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"));
+      WriteAnnotatedDisplay(store.UploadPath(job.id), plan, path);
+    }
+    return path;
+  }
+
   void Routes();
   void UrlUpload(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
   void Upload(const httplib::Request& req, httplib::Response& res, const httplib::ContentReader& reader);
@@ -430,7 +476,8 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
   constexpr size_t kMaxJsonBytes = 1 << 20;
   const std::string limit_error = "upload larger than the server's limit (--max-upload-mb " +
                                   FormatDays(static_cast<double>(options.max_upload_bytes) / 1e6) + ")";
-  if (!req.is_multipart_form_data()) {
+  const std::string boundary = MultipartStream::BoundaryOf(req.get_header_value("Content-Type"));
+  if (!req.is_multipart_form_data() || boundary.empty()) {
     reader([](const char*, size_t) { return true; });
     return Reply(res, ErrorJson("upload: expected a multipart/form-data body with the parts request-json and file"));
   }
@@ -440,8 +487,9 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
   bool json_found = false, file_found = false, too_big = false;
   std::optional<json> request;
   std::unique_ptr<UploadSpool> spool;
-  const bool read_all = reader(
-      [&](const httplib::MultipartFormData& p) {
+  MultipartStream body(
+      boundary,
+      [&](const MultipartStream::PartHeader& p) {
         part = Part::kOther;
         if (p.name == "request-json" && !json_found) {
           part = Part::kJson;
@@ -462,7 +510,6 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
             }
           }
         }
-        return true;
       },
       [&](const char* data, size_t n) {
         if (part == Part::kJson) {
@@ -476,8 +523,22 @@ void NovaServer::Impl::Upload(const httplib::Request& req, httplib::Response& re
             spool->Write(data, n);  // a failed write is reported by Finish()
           }
         }
-        return true;
       });
+  // The body goes to MultipartStream (multipart_stream.h: cpp-httplib's own multipart parser
+  // cost more than receiving and storing the bytes). cpp-httplib picks its parser when `reader`
+  // runs, from the request's Content-Type, so the request is relabelled first: the handler's
+  // own Request object, which cpp-httplib passes as const but does not read again.
+  {
+    httplib::Headers& headers = const_cast<httplib::Request&>(req).headers;
+    headers.erase("Content-Type");
+    headers.emplace("Content-Type", "application/octet-stream");
+  }
+  bool malformed = false;
+  bool read_all = reader([&](const char* data, size_t n) {
+    if (!malformed && !body.Feed(data, n)) malformed = true;  // the rest is read and dropped
+    return true;
+  });
+  if (read_all && (malformed || !body.finished())) read_all = false;
   if (!read_all) {
     const std::string length = req.get_header_value("Content-Length");
     if (!length.empty() && std::strtoull(length.c_str(), nullptr, 10) > static_cast<uint64_t>(options.max_upload_bytes) + (1u << 20)) {
@@ -608,23 +669,38 @@ void NovaServer::Impl::Routes() {
   http.Get(R"(/api/jobs/(\d+)/objects_in_field/?)", with_job([](const JobRecord& job, httplib::Response& res) {
     Reply(res, {{"objects_in_field", job.objects_in_field}});
   }));
-  // The solver's files, by fixed names inside the job's directory.
+  // nova's annotations (job_products.h): the named stars in FITS pixels, and the grid drawn.
+  http.Get(R"(/api/jobs/(\d+)/annotations/?)",
+           with_job([this](const JobRecord& job, httplib::Response& res) {
+             if (job.status != JobStatus::kSuccess)
+               return Reply(res, {{"annotations", json::array()}});
+             const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
+             Reply(res,
+                   AnnotationsJson(PlanAnnotations(
+                       wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"))));
+           }));
+  // The solver's files, by fixed names inside the job's directory (new.fits and annotated.png
+  // made on the first request).
   const std::pair<const char*, const char*> kFiles[] = {
       {R"(/wcs_file/(\d+)/?)", "wcs.fits"}, {R"(/new_fits_file/(\d+)/?)", "new.fits"},
       {R"(/corr_file/(\d+)/?)", "corr.fits"}, {R"(/rdls_file/(\d+)/?)", "rdls.fits"},
       {R"(/annotated_display/(\d+)/?)", "annotated.png"}};
   for (const auto& [route, name] : kFiles) {
     const char* file_name = name;
-    http.Get(route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
-      const fs::path path = store.OutputPath(job.id, file_name);
-      std::error_code ec;
-      if (job.status != JobStatus::kSuccess || !fs::exists(path, ec)) {
-        return Reply(res, ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name), 404);
-      }
-      const bool png = fs::path(file_name).extension() == ".png";
-      res.set_content(ReadFileToString(path), png ? "image/png" : "application/fits");
-      if (!png) res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
-    }));
+    http.Get(
+        route, with_job([this, file_name](const JobRecord& job, httplib::Response& res) {
+          const std::optional<fs::path> path = Product(job, file_name);
+          if (!path) {
+            return Reply(
+                res,
+                ErrorJson(std::string("job ") + std::to_string(job.id) + " has no " + file_name),
+                404);
+          }
+          const bool png = fs::path(file_name).extension() == ".png";
+          res.set_content(ReadFileToString(*path), png ? "image/png" : "application/fits");
+          if (!png)
+            res.set_header("Content-Disposition", std::string("attachment; filename=") + file_name);
+        }));
   }
 }
 
@@ -633,6 +709,9 @@ NovaServer::NovaServer(const ServeOptions& options) {
   impl_ = std::make_unique<Impl>(options);
   Impl& s = *impl_;
   s.http.set_payload_max_length(static_cast<size_t>(options.max_upload_bytes) + (1 << 20));
+  // cpp-httplib writes a reply's headers and body apart; with Nagle's algorithm the body waits
+  // for the client's delayed ACK of the headers (40 ms on Linux), which every status poll paid.
+  s.http.set_tcp_nodelay(true);
   const size_t http_threads = static_cast<size_t>(options.http_threads);
   s.http.new_task_queue = [http_threads] { return new httplib::ThreadPool(http_threads); };
   s.Routes();
