@@ -46,11 +46,11 @@ Eigen::MatrixXd SipMatrix(const FitsHeader& h, const std::string& name, int orde
   return m;
 }
 
-// Angular distance (rad) between two (ra, dec) in degrees.
+// Angular distance (rad) between two (ra, dec) in degrees, through the sky module's unit
+// vectors (atan2 of the cross and dot products: exact at small and large angles alike).
 double Separation(double ra1, double dec1, double ra2, double dec2) {
-  const double c = std::sin(dec1 * kD2r) * std::sin(dec2 * kD2r) +
-                   std::cos(dec1 * kD2r) * std::cos(dec2 * kD2r) * std::cos((ra1 - ra2) * kD2r);
-  return std::acos(std::clamp(c, -1.0, 1.0));
+  const Eigen::Vector3d a = IcrsFromRaDec(ra1 * kD2r, dec1 * kD2r), b = IcrsFromRaDec(ra2 * kD2r, dec2 * kD2r);
+  return std::atan2(a.cross(b).norm(), a.dot(b));
 }
 
 // The grid step (deg) from a "round" list giving about `target` lines over `span_deg`.

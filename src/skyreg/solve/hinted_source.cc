@@ -2,6 +2,7 @@
 // camera at the reported pointing, quadrilaterals, SVD, chance test (identify/).
 #include <algorithm>
 #include <cmath>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -244,18 +245,25 @@ FirstSolution IdentifyWithProjection(const CandidateInput& in, Projection projec
     // The camera turned by the offset about its own y (x offset) and x (y offset) axes.
     const Eigen::Quaterniond turn = Eigen::AngleAxisd(o.x() * kDegToRad, Eigen::Vector3d::UnitY()) *
                                     Eigen::AngleAxisd(-o.y() * kDegToRad, Eigen::Vector3d::UnitX());
-    FirstSolution window = first;
+    // A fresh solution with the nominal camera and the time spent so far (IdentifyAt fills
+    // the rest), not a copy of `first` with its reference map.
+    FirstSolution window;
+    window.has_nominal = true;
+    window.nominal_intrinsics = first.nominal_intrinsics;
+    window.nominal_cam_from_world = first.nominal_cam_from_world;
+    window.predict_ms = first.predict_ms;
+    window.identify_ms = first.identify_ms;
     IdentifyAt(in, (turn * first.nominal_cam_from_world).normalized(), window_deg, bump, &window);
+    if (window.identified) return window;
     first.predict_ms = window.predict_ms;
     first.identify_ms = window.identify_ms;
-    if (window.identified) {
-      window.reason = "identified";
-      return window;
-    }
   }
-  first.reason = first_reason + "; nor in " + std::to_string(offsets.size()) +
-                 " windows of the pointing tolerance (each " + std::to_string(window_deg).substr(0, 5) +
-                 " deg, log-odds threshold + " + std::to_string(bump).substr(0, 4) + ")";
+  std::ostringstream why;
+  why.setf(std::ios::fixed);
+  why.precision(2);
+  why << first_reason << "; nor in " << offsets.size() << " windows of the pointing tolerance (each "
+      << window_deg << " deg, log-odds threshold + " << bump << ")";
+  first.reason = why.str();
   return first;
 }
 

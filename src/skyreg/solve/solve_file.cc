@@ -140,9 +140,11 @@ const Catalog& CatalogForFrame(const Catalog& given, const SolveFileOptions& opt
                                SolveFileResult* out) {
   const bool hinted = options.solve.mode == SolveMode::kHinted ||
                       (options.solve.mode == SolveMode::kAuto && HintsAllowHintedSolve(out->hints));
-  out->catalog = CatalogChoice();
-  out->catalog.given_path = given.Info().path;
-  if (!hinted) return given;
+  if (!hinted) {
+    out->catalog = CatalogChoice();
+    out->catalog.given_path = given.Info().path;
+    return given;
+  }
   return *ChooseCatalogForField(given, out->hints, width, height, options.deeper_catalogs,
                                 options.min_catalog_stars_in_field, &out->catalog);
 }
@@ -210,9 +212,8 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
   out.hints = hints;
   Stopwatch stage;
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
-  const Catalog& used =
-      image != nullptr ? CatalogForFrame(catalog, options, image->width, image->height, &out)
-                       : CatalogForFrame(catalog, options, stars->summary.width, stars->summary.height, &out);
+  const Catalog& used = CatalogForFrame(catalog, options, image != nullptr ? image->width : stars->summary.width,
+                                        image != nullptr ? image->height : stars->summary.height, &out);
   out.timings.index_ms = stage.ElapsedMs();
   SolveAndWrite(image, stars, name, nullptr, used, options, source.get(), &out);
   FinishDocument(options, total.ElapsedMs(), &out);
