@@ -303,8 +303,29 @@ class Solver {
     const int freed = fit_k1 ? 2 : 1;
     const int n_tested = static_cast<int>(proj_.size()) - pattern_in_proj();
     const double p = ChanceMatchProbability(density_, gate);
-    const double log_odds = DiscountedLogOdds(n_tested, k, freed, p);
+    double log_odds = DiscountedLogOdds(n_tested, k, freed, p);
     const double threshold = LookElsewhereThreshold(opt_.accept_log_odds, source_->stats().hypotheses);
+    // Few pairs short of the evidence at this gate: the tight gates of their leave-one-out
+    // residuals (chance.h item 4), the same refit as the last pass, no discount.
+    identify_internal::TightGateEvidence tight;
+    const int n_pairs = static_cast<int>(pairs_.size());
+    if (log_odds < threshold && n_pairs >= opt_.min_matches && n_pairs <= identify_internal::kTightGateMaxPairs) {
+      refit_dir_.clear();
+      refit_uv_.clear();
+      std::vector<int> left_out;
+      for (const Pair& pr : pairs_) {
+        if (!is_pattern_star(pr)) left_out.push_back(static_cast<int>(refit_dir_.size()));
+        refit_dir_.push_back(proj_[pr.proj].dir);
+        refit_uv_.push_back(obs_[pr.obs]);
+      }
+      identify_internal::RefitOptions refit;
+      refit.fit_k1 = fit_k1 && n_pairs >= 10;
+      const std::vector<double> loo =
+          identify_internal::LeaveOneOutResidualsPx(refit_dir_, refit_uv_, rot, cam, left_out, refit);
+      tight = identify_internal::TightGateLogOdds(n_tested, loo, gate, identify_internal::kTightGateMinPx * psf_scale_, density_);
+      if (tight.log_odds > log_odds) log_odds = tight.log_odds;
+    }
+    const bool by_tight_gate = tight.gates > 0 && log_odds == tight.log_odds;
     // Automatic: max(2 px x the PSF scale, 4 sigma, 1e-3 half-diagonal) (large frames of wide
     // lenses keep a few px of distortion the k1 refit does not model); every term grows with
     // the image's resolution when the PSF is wider than the reference (blind.h).
@@ -336,7 +357,13 @@ class Solver {
           failed.push_back(text([&](std::ostream& os) {
             os << "log-odds " << log_odds << " < " << threshold << " (accept_log_odds "
                << opt_.accept_log_odds << " + ln of " << source_->stats().hypotheses
-               << " hypotheses tried)";
+               << " hypotheses tried";
+            if (tight.gates > 0) {
+              os << "; at the gate " << gate << " px " << DiscountedLogOdds(n_tested, k, freed, p)
+                 << ", at the tightest leave-one-out gate of " << tight.gates << " "
+                 << tight.log_odds << " (" << tight.n_matched << " within " << tight.gate_px << " px)";
+            }
+            os << ")";
           }));
         }
         if (matched < opt_.min_matches) {
@@ -383,7 +410,10 @@ class Solver {
     r.log_odds = log_odds;
     r.catalog_tested = static_cast<int>(proj_.size());
     r.gate_px = gate;
-    r.expected_by_chance = (n_tested - freed) * p;
+    r.tight_gate = by_tight_gate;
+    r.evidence_gate_px = by_tight_gate ? tight.gate_px : gate;
+    r.expected_by_chance = by_tight_gate ? n_tested * ChanceMatchProbability(density_, tight.gate_px)
+                                         : (n_tested - freed) * p;
     double ss = 0;
     for (const Pair& pr : pairs_) {
       BlindMatch m;

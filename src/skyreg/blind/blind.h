@@ -36,7 +36,9 @@
 //     observed star density and the gate; accepted when log_odds >= accept_log_odds (ln 1e9,
 //     astrometry.net's default) plus ln(hypotheses tried so far) (the look-elsewhere
 //     correction of a search over many hypotheses), at least min_matches stars match and the
-//     rms residual is at most max_rms_px. The first accepted hypothesis is the answer.
+//     rms residual is at most max_rms_px. A hypothesis of few pairs short of the threshold is
+//     tested again on its leave-one-out residuals at tighter gates (chance.h item 4). The
+//     first accepted hypothesis is the answer.
 // Failure: "not identified" is a value (identified false, reason says why: the search effort,
 //   and the check that refused the best hypothesis that reached the final test, with its
 //   numbers: best_rejection). Bad input
@@ -95,8 +97,10 @@ struct BlindOptions {
   // Accept when -ln P(>= k chance matches) reaches this. ln(1e9), astrometry.net's default
   // (Lang et al. 2010, AJ 139, 1782).
   double accept_log_odds = 20.7232658369464;
-  // An accepted hypothesis matches at least this many stars (its pattern included).
-  int min_matches = 8;
+  // An accepted hypothesis matches at least this many stars (its pattern included). The
+  // evidence decides above it: with 6 stars it takes the leave-one-out test's tight gates
+  // (identify/chance.h item 4) at a density of a star tracker's (docs/detect.md).
+  int min_matches = 6;
   // ... with a robust rms residual of at most this (0 = automatic: max(2 px x the PSF scale,
   // 4 centroid sigmas, 1e-3 x the half-diagonal in px), the PSF scale max(1, psf_fwhm_px /
   // kBlindReferenceFwhmPx) and the centroid sigma centroid_sigma_px x that scale): a true fit
@@ -137,7 +141,11 @@ struct BlindResult {
   double log_odds = 0;
   int catalog_tested = 0;       // catalogue stars projected into the image and tested
   double gate_px = 0;           // final match gate
-  double expected_by_chance = 0;
+  // The chance test that decided: the standard one at gate_px, or (tight_gate) the
+  // leave-one-out residuals' test at the tighter evidence_gate_px (identify/chance.h item 4).
+  bool tight_gate = false;
+  double evidence_gate_px = 0;
+  double expected_by_chance = 0;  // at evidence_gate_px
   std::vector<BlindMatch> matches;
   double rms_px = 0;            // rms of the matches' residuals
   // Search effort.

@@ -30,6 +30,9 @@ using detect_internal::Store8;
 
 constexpr double kFwhmPerSigma = 2.3548200450309493;
 constexpr double kInitialFwhmPx = 2.5;  // first guess when the PSF width is to be estimated
+// The narrowest second guess when too few sources are clean under the first (a PSF sampled at
+// 1 px FWHM is already undersampled; below it a star and a hot pixel look alike).
+constexpr double kNarrowestGuessFwhmPx = 1.0;
 
 struct Run {
   int v, u0, u1;  // inclusive
@@ -678,7 +681,20 @@ DetectionResult detect_internal::DetectStarsOnPath(const Image& image,
       for (const Candidate& c : pass.candidates) {
         if (!c.blended && !c.touches_edge && !c.structure) clean.candidates.push_back(c);
       }
-      const FwhmEstimate estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
+      FwhmEstimate estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
+      if (estimate.median <= 0 && attempt == 0) {
+        // Too few clean sources under the first guess: a star sharper than the guess fails the
+        // sharpness test made for it (a star tracker's 1.6 px stars against 2.5 px: t3-t5 of
+        // star-tracker-sparse kept 2.5 px and lost most of their stars to the area and sharpness
+        // cuts). Narrower guesses, a factor 1.25 apart down to kNarrowestGuessFwhmPx, until
+        // three sources come out clean; the widest such guess, so that the stars, wider than
+        // the single hot pixels, pass before those do. The estimate is their measured width.
+        for (double guess = fwhm / 1.25; guess >= kNarrowestGuessFwhmPx && estimate.median <= 0; guess /= 1.25) {
+          set_width(guess);
+          estimate = EstimateFwhm(measure(clean, CentroidMethod::kWindowed));
+        }
+        set_width(fwhm);
+      }
       if (estimate.median <= 0) break;  // too few clean stars: keep the current width
       if (attempt == 0) first_locus = estimate.locus;
       double next = std::clamp(estimate.median, 0.8, 30.0);

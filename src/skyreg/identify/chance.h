@@ -30,11 +30,27 @@
 //      Blind: t0 = ln 1e9 (BlindOptions::accept_log_odds), H = max_hypotheses = 50000:
 //      <= 1.2e-8. Without it one of 200 simulated sky fields got a false solution (11 stars,
 //      rms 3.5 px, log-odds 21.3 after 1522 hypotheses; docs/blind.md).
+// 4. Tight gates from the measured residuals (frames of few stars). A pass's gate is a few
+//    pixels (it must hold the worst centroids and what the hypothesis's camera does not
+//    model), which spends the evidence of a frame whose true residuals are 0.1-0.2 px: a star
+//    tracker's 7 stars at a 1.5 px gate are 16 in log-odds, short of ln 1e9. Each matched
+//    pair's leave-one-out residual (refit.h LeaveOneOutResidualsPx: its star predicted by the
+//    refit on all the other pairs) does not depend on the pair's own position, so under the
+//    null it lands within g of its star with probability p(g) whatever the refit freed (no
+//    discount). With k(g) of the n tested stars within g, for the gates g_j = wide / 2^j,
+//    j = 0 .. J-1, down to min_gate, the evidence is
+//      max_j BinomialTailLogOdds(n, k(g_j), p(g_j)) - ln(2 J)       (TightGateLogOdds):
+//    by the union bound over the J gates it is at least as strict as a single test at the
+//    threshold, and the ln 2 keeps this test and the standard one it only ever follows within
+//    1.5 exp(-t) together. Both verifications (hinted and blind) try it when their standard
+//    test fails with few pairs (kTightGateMaxPairs); the random-field runs check it as well.
 // The binomial is the astrometry.net form with Poisson positions; the bound assumes the tests
 // of different hypotheses are no worse than independent, which the random-field runs check
 // (0 false in 1000 random fields: `skyreg index selftest`; `skyreg experiment identify
 // --preset random`).
 #pragma once
+
+#include <span>
 
 namespace skyreg::identify_internal {
 
@@ -53,5 +69,29 @@ double DiscountedLogOdds(int n_tested, int n_matched, int n_freed, double p);
 // Item 3, the growing policy: the log-odds a hypothesis needs when it is the
 // hypotheses_tried-th of the search (counting itself): base_log_odds + ln(max(1, tried)).
 double LookElsewhereThreshold(double base_log_odds, long hypotheses_tried);
+
+// Item 4. The tight-gate test is tried only on hypotheses of at most this many matched pairs
+// (one refit per pair; with more, a gate of a few pixels already carries the evidence).
+inline constexpr int kTightGateMaxPairs = 40;
+// ... and its smallest gate, pixels (blind grows it with a PSF wider than its reference): below
+// the best centroids' error a gate only loses matches.
+inline constexpr double kTightGateMinPx = 0.1;
+
+struct TightGateEvidence {
+  double log_odds = 0;  // the best gate's evidence, less ln(2 gates)
+  double gate_px = 0;   // that gate
+  int n_matched = 0;    // leave-one-out residuals within it
+  int gates = 0;        // J, the gates tried
+};
+
+// Item 4: the evidence of `loo_residuals_px` (one per matched tested star; the tested stars
+// without a match count as misses) of n_tested stars, over the gates wide_gate / 2^j >=
+// min_gate (at least the wide gate), with the chance of a match p(g) from density (per
+// pixel^2, ChanceMatchProbability).
+TightGateEvidence TightGateLogOdds(int n_tested,
+                                   std::span<const double> loo_residuals_px,
+                                   double wide_gate_px,
+                                   double min_gate_px,
+                                   double density);
 
 }  // namespace skyreg::identify_internal

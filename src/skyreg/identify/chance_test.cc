@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <random>
+#include <vector>
 
 #include "skyreg/util/units.h"
 
@@ -54,6 +56,52 @@ TEST(LookElsewhereThreshold, GrowsWithTheLogOfTheHypothesesTried) {
   for (long h = 1; h <= h_max; ++h) sum += std::exp(-LookElsewhereThreshold(t0, h));
   EXPECT_LE(sum, 1e-9 * (1 + std::log(double(h_max))));
   EXPECT_LT(sum, 1.2e-8);
+}
+
+// Item 4 under its null hypothesis, by simulation: each of n tested stars has a leave-one-out
+// residual to its nearest chance star of a Poisson field (P(r <= g) = 1 - exp(-rho pi g^2),
+// drawn exactly; stars beyond the wide gate are misses). The test passes a threshold t no more
+// often than exp(-t) / 2 (the union bound over its gates with the ln(2 J) it charges).
+TEST(TightGateLogOdds, UnderTheNullPassesNoMoreOftenThanItsBound) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> uniform(0.0, 1.0);
+  const double density = 2e-4, wide = 3.0;  // p(wide) = 0.0057 per star
+  for (const int n : {6, 12, 40}) {
+    for (const double t : {2.0, 3.0, 4.0}) {
+      const int trials = 40000;
+      int passed = 0;
+      std::vector<double> r;
+      for (int trial = 0; trial < trials; ++trial) {
+        r.clear();
+        for (int i = 0; i < n; ++i) {
+          const double d = std::sqrt(-std::log(1.0 - uniform(rng)) / (density * kPi));
+          if (d <= wide) r.push_back(d);
+        }
+        passed += TightGateLogOdds(n, r, wide, 0.1, density).log_odds >= t;
+      }
+      const double bound = 0.5 * std::exp(-t);
+      // 3 binomial sigmas above the bound.
+      EXPECT_LE(passed, trials * bound + 3 * std::sqrt(trials * bound)) << "n " << n << ", t " << t;
+    }
+  }
+}
+
+// Gates wide / 2^j down to min_gate; the best is the one where the residuals sit.
+TEST(TightGateLogOdds, FindsTheGateOfTheResidualsAndChargesForTheGatesTried) {
+  const double density = 5e-5, wide = 1.6;
+  const std::vector<double> r = {0.08, 0.15, 0.19, 1.5};  // three within 0.2, one only within 1.6
+  const TightGateEvidence e = TightGateLogOdds(10, r, wide, 0.09, density);
+  EXPECT_EQ(e.gates, 5);  // 1.6, 0.8, 0.4, 0.2, 0.1
+  EXPECT_DOUBLE_EQ(e.gate_px, 0.2);
+  EXPECT_EQ(e.n_matched, 3);
+  EXPECT_NEAR(e.log_odds,
+              BinomialTailLogOdds(10, 3, ChanceMatchProbability(density, 0.2)) - std::log(10.0), 1e-12);
+  // The standard test at the wide gate, with all four, has less evidence.
+  EXPECT_LT(BinomialTailLogOdds(10, 4, ChanceMatchProbability(density, wide)), e.log_odds);
+  // No residuals: no evidence, still one gate at least.
+  const TightGateEvidence none = TightGateLogOdds(10, {}, 0.05, 0.1, density);
+  EXPECT_EQ(none.gates, 1);
+  EXPECT_LT(none.log_odds, 0.0);
 }
 
 }  // namespace

@@ -173,6 +173,9 @@ struct IdentifyVerification {
   double n_reference_in_image = 0;  // reference stars falling inside the image
   double n_expected_by_chance = 0;  // n_tested * P(a random position matches)
   double log_odds = 0;              // -ln P(>= n_matched | random positions)
+  // The evidence is chance.h item 4's: leave-one-out residuals within the tight gate_px, its
+  // log_odds net of the ln(2 gates) that test costs (a frame of few stars).
+  bool tight_gate = false;
 };
 
 struct IdentifyTimings {

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "skyreg/identify/verify.h"
+#include "skyreg/util/error.h"
 
 namespace skyreg::identify_internal {
 namespace {
@@ -135,6 +136,37 @@ double RefitCamera(std::span<const Eigen::Vector3d> reference_dir,
     }
   }
   return robust_rms();
+}
+
+std::vector<double> LeaveOneOutResidualsPx(std::span<const Eigen::Vector3d> reference_dir,
+                                           std::span<const Eigen::Vector2d> observed_uv_px,
+                                           const Eigen::Matrix3d& cam_from_ref,
+                                           const Intrinsics& camera,
+                                           std::span<const int> left_out,
+                                           const RefitOptions& options) {
+  const size_t n = std::min(reference_dir.size(), observed_uv_px.size());
+  std::vector<double> residuals;
+  residuals.reserve(left_out.size());
+  std::vector<Eigen::Vector3d> dirs;
+  std::vector<Eigen::Vector2d> uvs;
+  dirs.reserve(n);
+  uvs.reserve(n);
+  for (int k : left_out) {
+    SKYREG_CHECK(k >= 0 && static_cast<size_t>(k) < n, "left-out pair " << k << " of " << n);
+    dirs.clear();
+    uvs.clear();
+    for (size_t i = 0; i < n; ++i) {
+      if (static_cast<int>(i) == k) continue;
+      dirs.push_back(reference_dir[i]);
+      uvs.push_back(observed_uv_px[i]);
+    }
+    Eigen::Matrix3d rot = cam_from_ref;
+    Intrinsics cam = camera;
+    RefitCamera(dirs, uvs, &rot, &cam, options);
+    const Eigen::Vector2d uv = cam.ImgFromCam(rot * reference_dir[k]);
+    residuals.push_back(uv.allFinite() ? (uv - observed_uv_px[k]).norm() : 1e6);
+  }
+  return residuals;
 }
 
 }  // namespace skyreg::identify_internal

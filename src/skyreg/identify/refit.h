@@ -20,6 +20,7 @@
 
 #include <Eigen/Core>
 #include <span>
+#include <vector>
 
 #include "skyreg/camera/intrinsics.h"
 
@@ -42,5 +43,19 @@ double RefitCamera(std::span<const Eigen::Vector3d> reference_dir,
                    Eigen::Matrix3d* cam_from_ref,
                    Intrinsics* camera,
                    const RefitOptions& options = {});
+
+// The leave-one-out residuals of the refit (chance.h item 4): for each k of `left_out`
+// (indices into the pairs), RefitCamera with `options` from (cam_from_ref, camera) on every
+// pair but k, and |camera_k.ImgFromCam(cam_from_ref_k * reference_dir[k]) - observed_uv_px[k]|,
+// pixels (1e6 when it cannot be projected). A pair's own position cannot pull that
+// prediction, so under the null hypothesis (a wrong alignment) it lands near its observed star
+// only by chance, whatever the refit's freedom. One refit per left-out pair: for the few-star
+// hypotheses that need it (tens of pairs), not the hot path.
+std::vector<double> LeaveOneOutResidualsPx(std::span<const Eigen::Vector3d> reference_dir,
+                                           std::span<const Eigen::Vector2d> observed_uv_px,
+                                           const Eigen::Matrix3d& cam_from_ref,
+                                           const Intrinsics& camera,
+                                           std::span<const int> left_out,
+                                           const RefitOptions& options = {});
 
 }  // namespace skyreg::identify_internal

@@ -120,5 +120,36 @@ TEST(RefitCamera, TooFewPairsInFrontLeaveTheInputs) {
   EXPECT_EQ(RefitCamera({}, {}, &rot, &cam), 0.0);
 }
 
+// Leave-one-out: a pair displaced by a known offset among exact pairs. The plain refit pulls
+// toward it (its own residual shrinks below the offset); its leave-one-out residual is the
+// offset, the exact pairs' stay small. Seven pairs, as on a star tracker's sparse frame.
+TEST(LeaveOneOutResidualsPx, ShowsADisplacedPairAtItsOwnOffset) {
+  Scene s = MakeScene(7, 1, 0.0, 0.0, 21);
+  const Eigen::Vector2d offset(1.2, -1.6);  // 2 px
+  s.uv[5] += offset;
+  Eigen::Matrix3d rot =
+      Eigen::AngleAxisd(1e-3, Eigen::Vector3d(1, 0.5, -0.2).normalized()).toRotationMatrix() * s.cam_from_ref;
+  Intrinsics cam = s.camera;
+  cam.fx *= 0.995;
+  cam.fy *= 0.995;
+  const std::vector<int> left_out = {4, 5, 6};
+  const std::vector<double> loo = LeaveOneOutResidualsPx(s.dir, s.uv, rot, cam, left_out);
+  ASSERT_EQ(loo.size(), 3u);
+  EXPECT_NEAR(loo[1], 2.0, 1e-6);  // pair 5: the other six are exact
+  // Pairs 4 and 6 are predicted by fits that hold the displaced pair: pulled, but by less than
+  // the offset.
+  EXPECT_GT(loo[0], 1e-3);
+  EXPECT_LT(loo[0], 2.0);
+  // The plain refit on all seven leaves pair 5 closer than its offset.
+  Eigen::Matrix3d rot_all = rot;
+  Intrinsics cam_all = cam;
+  RefitCamera(s.dir, s.uv, &rot_all, &cam_all);
+  EXPECT_LT((cam_all.ImgFromCam(rot_all * s.dir[5]) - s.uv[5]).norm(), 1.9);
+  // Inputs unchanged; an exact scene has zero leave-one-out residuals.
+  const Scene exact = MakeScene(7, -1, 0.0, 0.0, 22);
+  for (double r : LeaveOneOutResidualsPx(exact.dir, exact.uv, exact.cam_from_ref, exact.camera, left_out))
+    EXPECT_LT(r, 1e-6);
+}
+
 }  // namespace
 }  // namespace skyreg::identify_internal

@@ -33,6 +33,44 @@ IdentifyVerification FieldChanceTest(const StarField& field,
   return v;
 }
 
+// chance.h item 4 for a pass whose standard test `v` fell short: the leave-one-out residuals of
+// the `tested` pairs, each predicted by the refit (RefitAlignment's: rotation and focal scale)
+// from `a` on every other pair of `tested` and `held` (the quad's, always fitted, never
+// counted), over the gates from wide_gate_px down. *v becomes that test when it has more
+// evidence.
+void TryTightGate(const StarField& field,
+                  const Alignment& a,
+                  const std::vector<StarPair>& tested,
+                  const std::vector<StarPair>& held,
+                  double wide_gate_px,
+                  int n_reserved,
+                  IdentifyVerification* v) {
+  const int n_pairs = static_cast<int>(tested.size() + held.size());
+  if (tested.empty() || n_pairs > kTightGateMaxPairs) return;
+  std::vector<Eigen::Vector3d> dirs;
+  std::vector<Eigen::Vector2d> uvs;
+  std::vector<int> left_out;
+  for (const std::vector<StarPair>* set : {&tested, &held}) {
+    for (const StarPair& p : *set) {
+      if (set == &tested) left_out.push_back(static_cast<int>(dirs.size()));
+      dirs.push_back(field.reference_dir_in_cam(p.reference));
+      uvs.push_back(field.observed_uv_px()[p.observed]);
+    }
+  }
+  const std::vector<double> loo =
+      LeaveOneOutResidualsPx(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out);
+  const NominalCamera& camera = field.camera();
+  const double density = std::max(0.0, v->n_reference_in_image - n_reserved) /
+                         (double(camera.width_px) * camera.height_px);
+  const TightGateEvidence t = TightGateLogOdds(v->n_tested, loo, wide_gate_px, kTightGateMinPx, density);
+  if (t.log_odds <= v->log_odds) return;
+  v->tight_gate = true;
+  v->log_odds = t.log_odds;
+  v->gate_px = t.gate_px;
+  v->n_matched = t.n_matched;
+  v->n_expected_by_chance = v->n_tested * ChanceMatchProbability(density, t.gate_px);
+}
+
 }  // namespace
 
 bool PassesQuickTest(const StarField& field,
@@ -164,6 +202,12 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
   std::vector<StarPair> first = MatchGated(field, m, options.match_gate_px, quad_obs, quad_ref);
   out.first_pass = FieldChanceTest(
       field, m, n_tested, static_cast<int>(first.size()), options.match_gate_px, 4);
+  std::vector<StarPair> quad_pairs;
+  for (int i = 0; i < 4; ++i) quad_pairs.push_back({oq.vertex[i], rq.vertex[i], 0.0});
+  if (out.first_pass.log_odds < options.log_odds_threshold &&
+      static_cast<int>(first.size()) + 4 >= options.min_matches) {
+    TryTightGate(field, m, first, quad_pairs, options.match_gate_px, 4, &out.first_pass);
+  }
   if (out.first_pass.log_odds < options.log_odds_threshold ||
       static_cast<int>(first.size()) + 4 < options.min_matches) {
     return out;
@@ -171,7 +215,7 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
 
   // Refit on quad + first-pass matches, then a tighter second pass over every star.
   Stopwatch refine_watch;
-  for (int i = 0; i < 4; ++i) first.push_back({oq.vertex[i], rq.vertex[i], 0.0});
+  first.insert(first.end(), quad_pairs.begin(), quad_pairs.end());
   // Chance matches of the wide first gate would pull a plain least-squares fit: refit, drop
   // pairs beyond the robust gate, refit again.
   RefitAlignment(field, first, &m);
@@ -196,13 +240,17 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
   std::vector<StarPair> second = MatchGated(field, m, gate2, {}, {});
   if (static_cast<int>(second.size()) >= 4) RefitAlignment(field, second, &m);
   // Final figures: the quad's stars are excluded from the count when they re-matched.
-  int quad_rematched = 0;
+  std::vector<StarPair> counted, quad_rematched;
   for (const StarPair& p : second) {
-    for (int i = 0; i < 4; ++i)
-      quad_rematched += (p.observed == oq.vertex[i] && p.reference == rq.vertex[i]);
+    bool in_quad = false;
+    for (int i = 0; i < 4; ++i) in_quad |= (p.observed == oq.vertex[i] && p.reference == rq.vertex[i]);
+    (in_quad ? quad_rematched : counted).push_back(p);
   }
-  out.final_pass = FieldChanceTest(
-      field, m, n_tested, static_cast<int>(second.size()) - quad_rematched, gate2, 4);
+  out.final_pass = FieldChanceTest(field, m, n_tested, static_cast<int>(counted.size()), gate2, 4);
+  if (out.final_pass.log_odds < options.log_odds_threshold &&
+      static_cast<int>(second.size()) >= options.min_matches) {
+    TryTightGate(field, m, counted, quad_rematched, gate2, 4, &out.final_pass);
+  }
   out.refine_ms = refine_watch.ElapsedMs();
   out.stage = VerifyStage::kFinalPass;
   out.alignment = m;

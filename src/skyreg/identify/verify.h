@@ -107,6 +107,10 @@ struct VerifyOutcome {
 //     RobustRmsResidualPx, clamped to [min_refined_gate_px, match_gate_px]) dropped and refit;
 //  4. second pass: MatchGated of every star at the robust gate, refit, ChanceTest (the quad's
 //     re-matched pairs not counted); the same two thresholds.
+// A chance test of step 2 or 4 short of the threshold with at most kTightGateMaxPairs pairs
+// (and at least min_matches) is tried again on the pairs' leave-one-out residuals at tighter
+// gates (chance.h item 4; IdentifyVerification::tight_gate): a frame of few stars whose
+// residuals are a fraction of the gate.
 VerifyOutcome VerifyHypothesis(const StarField& field,
                                const Hypothesis& hypothesis,
                                const IdentifyOptions& options);

@@ -187,9 +187,10 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   id.rms_residual_px = last_.rms_px;
   id.final_pass.n_tested = last_.catalog_tested;
   id.final_pass.n_matched = static_cast<int>(last_.matches.size());
-  id.final_pass.gate_px = last_.gate_px;
+  id.final_pass.gate_px = last_.evidence_gate_px;
   id.final_pass.n_expected_by_chance = last_.expected_by_chance;
   id.final_pass.log_odds = last_.log_odds;
+  id.final_pass.tight_gate = last_.tight_gate;
   id.first_pass = id.final_pass;
   summary.reason = "identified";
   return first;

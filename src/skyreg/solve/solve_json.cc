@@ -49,7 +49,8 @@ nlohmann::json VerificationToJson(const IdentifyVerification& v) {
           {"gate_px", v.gate_px},
           {"n_reference_in_image", v.n_reference_in_image},
           {"n_expected_by_chance", v.n_expected_by_chance},
-          {"log_odds", v.log_odds}};
+          {"log_odds", v.log_odds},
+          {"tight_gate", v.tight_gate}};
 }
 
 nlohmann::json EstimateToJson(const Estimate& e, double scale = 1.0) {

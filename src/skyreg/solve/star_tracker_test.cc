@@ -63,17 +63,27 @@ TrackerScore Score(const SolveResult& result, const simulate::SimulatedImage& im
   return score;
 }
 
+struct Bounds {
+  int min_identified = 0;
+  double max_mapping_rms_px = 0;
+};
+
 // Solves every exposure of `scenario` hinted and blind; each of `must_solve` (exposure names)
 // must be solved, every solution (of any exposure) must have no wrong star, at least
-// min_identified identified and its mapping within the bounds.
+// min_identified identified and its mapping within the bounds (an exposure's own in
+// `per_exposure`, else `bounds`).
 void SolveEveryExposure(const char* scenario,
                         const std::vector<std::string>& must_solve,
-                        int min_identified,
-                        double max_mapping_rms_px) {
+                        Bounds bounds,
+                        const std::map<std::string, Bounds>& per_exposure = {}) {
   const Rig input = ParseRig(simulate::ScenarioRig(scenario), scenario);
   const simulate::SimulationResult sim = simulate::SimulateRig(input, DefaultCatalog(), {});
   for (const simulate::SimulatedImage& image : sim.images) {
     const bool needed = std::find(must_solve.begin(), must_solve.end(), image.exposure) != must_solve.end();
+    const auto own = per_exposure.find(image.exposure);
+    const int min_identified = own != per_exposure.end() ? own->second.min_identified : bounds.min_identified;
+    const double max_mapping_rms_px =
+        own != per_exposure.end() ? own->second.max_mapping_rms_px : bounds.max_mapping_rms_px;
     const RigCamera& camera = sim.user_rig.Camera(image.camera);
     const RigExposure& exposure = sim.user_rig.Exposure(image.exposure);
     for (const bool blind : {false, true}) {
@@ -100,7 +110,9 @@ void SolveEveryExposure(const char* scenario,
       // (t1: 2011.6 +- 8.5 for 2024.6), and a fast-moving star's prediction carries that error
       // (t1 blind: one V 7.1 star 0.44 px off its truth with its detection 0.02 px from it;
       // the WCS there is within 0.18 px, tools/tracker_check.py).
-      if (!blind) EXPECT_LT(score.mapping_max_px, 3.5 * max_mapping_rms_px) << what;
+      if (!blind) {
+        EXPECT_LT(score.mapping_max_px, 3.5 * max_mapping_rms_px) << what;
+      }
     }
   }
 }
@@ -112,25 +124,29 @@ TEST(StarTracker, FewStarsAmongHotPixelsAreSolvedWithoutAWrongStar) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   // The per-star centroid error of these 8-bit frames is ~0.1-0.2 px (their fit rms): the
   // mapping averages it over ~40 stars to ~0.03-0.07 px; bound 0.1 px.
-  SolveEveryExposure("star-tracker", {"t1", "t2", "t3"}, 30, 0.1);
+  SolveEveryExposure("star-tracker", {"t1", "t2", "t3"}, {30, 0.1});
 }
 
 // Measured: 68-81 identified, 0 wrong, 0.033-0.049 px rms; before 26-28.
 TEST(StarTracker, WideNoisyFramesAreSolvedWithoutAWrongStar) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
-  SolveEveryExposure("star-tracker-wide", {"t1", "t2", "t3"}, 55, 0.1);
+  SolveEveryExposure("star-tracker-wide", {"t1", "t2", "t3"}, {55, 0.1});
 }
 
-// Measured: t1, t2, t5 solved hinted and blind with 13-14 stars, 0 wrong, 0.05-0.10 px rms
-// (before the detection changes none of the six: 2-5 stars detected). t3, t4 and t6 have 6-10
-// detections of which 6-7 are stars and are refused by the chance test at 1e9 (blind: 7
-// matched, log-odds 15.8-16.7): the evidence does not allow them, and they must not solve
-// wrongly.
+// Measured (docs/detect.md, 2026-12-24): all six solved hinted and blind, 0 wrong. t1, t2 and
+// t5 with 13-14 stars, 0.05-0.11 px rms; t3 with 10 (its PSF now measured: 11 detections where
+// the 2.5 px first guess kept 6); t4 and t6 with 7 of 8-9 detections, by the leave-one-out
+// test's tight gates (identify/chance.h item 4: blind log-odds 31.5-31.9 at 0.375 px, where the
+// 1.5 px gate gave 15.8-16.7), mapping 0.06-0.22 px rms. Before the detection changes none of
+// the six (2-5 stars detected).
 TEST(StarTracker, SparseFieldsSolveWhereTheEvidenceAllowsAndNeverWrongly) {
   if (!HaveDefaultCatalog()) GTEST_SKIP() << "KStars stars.dat absent";
   // Fewer stars over the frame: the mapping's rms is the centroid error over ~13 stars
-  // (0.15-0.2 px / sqrt(13) ~ 0.05 px) with the corners extrapolated; bound 0.15 px.
-  SolveEveryExposure("star-tracker-sparse", {"t1", "t2", "t5"}, 10, 0.15);
+  // (0.15-0.2 px / sqrt(13) ~ 0.05 px) with the corners extrapolated; bound 0.15 px. Over the 7
+  // stars of t4 and t6, a fit of rotation and focal length on 7 centroids of 0.15-0.2 px
+  // (blind: no time, the proper motions from the stars' epoch): bound 0.3 px.
+  SolveEveryExposure("star-tracker-sparse", {"t1", "t2", "t3", "t4", "t5", "t6"}, {10, 0.15},
+                     {{"t3", {9, 0.2}}, {"t4", {6, 0.3}}, {"t6", {6, 0.3}}});
 }
 
 }  // namespace
