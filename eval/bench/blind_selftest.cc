@@ -14,6 +14,9 @@ namespace skyreg::bench {
 void BlindSelftestOptions::Check() const {
   SKYREG_REQUIRE(fields >= 0 && random_fields >= 0,
                  "selftest: --fields and --random-fields must be >= 0");
+  SKYREG_REQUIRE(random_min_stars >= 4 && random_max_stars >= random_min_stars && random_max_stars <= 100000,
+                 "selftest: random field stars must satisfy 4 <= min <= max <= 100000, got "
+                     << random_min_stars << ".." << random_max_stars);
   SKYREG_REQUIRE(fov_min_deg > 0 && fov_max_deg >= fov_min_deg && fov_max_deg < 180,
                  "selftest: need 0 < fov_min_deg <= fov_max_deg < 180, got " << fov_min_deg << " and "
                                                                               << fov_max_deg);
@@ -80,7 +83,8 @@ BlindSelftestResult RunBlindSelftest(const Catalog& catalog, const PatternIndex&
     out.fields.push_back(std::move(f));
   }
   for (int i = 0; i < o.random_fields; ++i) {
-    const int n = 10 + static_cast<int>(uni(rng) * 50);
+    const int span = o.random_max_stars - o.random_min_stars + 1;
+    const int n = o.random_min_stars + std::min(span - 1, static_cast<int>(uni(rng) * span));
     std::vector<Eigen::Vector2d> uv;
     for (int k = 0; k < n; ++k) uv.push_back({uni(rng) * (o.width_px - 1), uni(rng) * (o.height_px - 1)});
     const BlindResult r = IdentifyBlind(uv, o.width_px, o.height_px, index, catalog, o.blind);
@@ -93,6 +97,7 @@ BlindSelftestResult RunBlindSelftest(const Catalog& catalog, const PatternIndex&
     f.report = r.BriefReport();
     ++out.random_fields;
     out.false_random += r.identified;
+    out.random_tight_gate_tests += r.tight_gate_tests;
     out.ms_random.push_back(r.elapsed_ms);
     out.fields.push_back(std::move(f));
   }

@@ -9,7 +9,8 @@
 // centroid_sigma_px of centroid noise, projected by testing/blind_synthetic.h's own pinhole
 // (written apart from the blind module). A field is identified right when the solved rotation
 // is within 5 pixels' angle of the truth and the parity is right, WRONG otherwise.
-// Random fields: 10-59 stars uniform over the image; any identification is FALSE.
+// Random fields: random_min_stars..random_max_stars (10-59) stars uniform over the image; any
+// identification is FALSE.
 // Times are BlindResult::elapsed_ms (in process, one thread).
 #pragma once
 
@@ -26,6 +27,8 @@ namespace skyreg::bench {
 struct BlindSelftestOptions {
   int fields = 200;          // simulated sky fields
   int random_fields = 1000;  // random star fields (false-positive test)
+  int random_min_stars = 10;  // stars in a random field, uniform in [min, max]
+  int random_max_stars = 59;
   double fov_min_deg = 8;    // smallest simulated field, longer side
   double fov_max_deg = 60;   // largest
   double k1_max = 0.05;      // |k1| at most, for fields wider than 30 deg
@@ -59,6 +62,7 @@ struct BlindSelftestResult {
   std::vector<BlindSelftestField> fields;  // sky fields, then random fields
   int sky_fields = 0, identified = 0, wrong = 0;
   int random_fields = 0, false_random = 0;
+  long random_tight_gate_tests = 0;  // hypotheses of the random fields that took chance.h item 4
   std::vector<double> ms_identified, ms_sky, ms_random;  // per field, in run order
   bool Clean() const { return wrong == 0 && false_random == 0; }
 };

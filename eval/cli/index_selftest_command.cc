@@ -40,6 +40,12 @@ void AddIndexSelftestCommand(CLI::App& app, int& exit_code) {
   selftest->add_option("--random-fields", st->options.random_fields,
                        "Random star fields, uniform positions (default 1000)")
       ->check(Count(100000000));
+  selftest->add_option("--random-min-stars", st->options.random_min_stars,
+                       "Fewest stars in a random field (default 10)")
+      ->check(CLI::Range(4, 100000));
+  selftest->add_option("--random-max-stars", st->options.random_max_stars,
+                       "Most stars in a random field (default 59)")
+      ->check(CLI::Range(4, 100000));
   selftest->add_option("--fov-min-deg", st->options.fov_min_deg, "Smallest simulated field (default 8)")
       ->check(FiniteIn(0, 180));
   selftest->add_option("--fov-max-deg", st->options.fov_max_deg, "Largest simulated field (default 60)")
@@ -84,8 +90,10 @@ void AddIndexSelftestCommand(CLI::App& app, int& exit_code) {
                 pct(r.ms_identified, 0.99), pct(r.ms_identified, 1.0));
     std::printf("  time all:        median %.2f ms, p99 %.2f ms\n", bench::Median(r.ms_sky),
                 pct(r.ms_sky, 0.99));
-    std::printf("random fields: %d false of %d (10..59 uniform stars)\n", r.false_random,
-                r.random_fields);
+    std::printf("random fields: %d false of %d (%d..%d uniform stars; %ld hypotheses took the "
+                "leave-one-out test)\n",
+                r.false_random, r.random_fields, o.random_min_stars, o.random_max_stars,
+                r.random_tight_gate_tests);
     std::printf("  time: median %.2f ms, p99 %.2f ms, max %.2f ms\n", bench::Median(r.ms_random),
                 pct(r.ms_random, 0.99), pct(r.ms_random, 1.0));
     exit_code = r.Clean() ? kExitOk : kExitNotSolved;

@@ -322,6 +322,7 @@ class Solver {
       refit.fit_k1 = fit_k1 && n_pairs >= 10;
       const std::vector<double> loo =
           identify_internal::LeaveOneOutResidualsPx(refit_dir_, refit_uv_, rot, cam, left_out, refit);
+      ++result_.tight_gate_tests;
       tight = identify_internal::TightGateLogOdds(n_tested, loo, gate, identify_internal::kTightGateMinPx * psf_scale_, density_);
       if (tight.log_odds > log_odds) log_odds = tight.log_odds;
     }

@@ -154,6 +154,7 @@ struct BlindResult {
   long candidates = 0;          // index patterns returned
   long hypotheses = 0;          // candidates that gave a rotation and were verified
   long verifications = 0;       // hypotheses past the quick check near the pattern
+  long tight_gate_tests = 0;    // hypotheses that took the leave-one-out test (chance.h item 4)
   double best_rejected_log_odds = 0;
   // The hypothesis that reached the final test with the most evidence and was still refused,
   // and the check that refused it with its numbers ("log-odds 15.2 < 24.1 (ln 1e9 + ln of 2,300
