@@ -25,14 +25,16 @@ from ._skyreg import (FLAG_SATURATED, FLAG_BLENDED, FLAG_EDGE, FLAG_TOO_SHARP,
 from ._results import Record
 from .catalog import Catalog, default_catalog
 from .detection import detect, DetectionResult
-from .solving import solve, solve_centroids, SolveResult, register, RegistrationResult
+from .solving import (solve, solve_centroids, SolveResult, register, RegistrationResult,
+                      installed_deeper_catalogs)
 from .night import calibrate_night, NightResult
 from . import sky
 from . import batch
 
 __all__ = [
     "Error", "InputError", "InternalError", "Record", "Catalog", "default_catalog", "detect",
-    "DetectionResult", "solve", "solve_centroids", "SolveResult", "register", "RegistrationResult", "calibrate_night",
+    "DetectionResult", "solve", "solve_centroids", "SolveResult", "register", "RegistrationResult",
+    "installed_deeper_catalogs", "calibrate_night",
     "NightResult", "sky", "batch",
     "read_image", "image_from_array", "FLAG_SATURATED", "FLAG_BLENDED", "FLAG_EDGE",
     "FLAG_TOO_SHARP", "FLAG_FIT_FAILED", "FLAG_EXTENDED",

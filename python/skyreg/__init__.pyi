@@ -10,7 +10,8 @@ from .catalog import Catalog as Catalog, default_catalog as default_catalog
 from .detection import DetectionResult as DetectionResult, detect as detect
 from .night import NightResult as NightResult, calibrate_night as calibrate_night
 from .solving import (RegistrationResult as RegistrationResult, SolveResult as SolveResult,
-                      register as register, solve as solve, solve_centroids as solve_centroids)
+                      installed_deeper_catalogs as installed_deeper_catalogs, register as register,
+                      solve as solve, solve_centroids as solve_centroids)
 
 __version__: str
 __all__: list[str]

@@ -76,6 +76,8 @@ class SolveResult(Record):
     - ``stars``: the identified stars as numpy arrays (measured_u_px, measured_v_px,
       predicted_u_px, predicted_v_px, residual_px, mag, outlier, ...; id and name lists);
     - ``timings`` (detect_ms, ..., total_ms);
+    - ``catalog``: the catalogue used (path, stars in the field; ``deeper_than`` when a deeper
+      one was taken for a narrow field: `solve`'s deep_catalog);
     - ``field``: the image centre's ra/dec, width/height (deg), pixscale_arcsec,
       orientation_deg and parity through the WCS (None without one);
     - ``wcs_header()``: the TAN-SIP WCS as an astropy.io.fits.Header (astropy.wcs.WCS reads
@@ -195,7 +197,39 @@ def _hints_dict(hints):
     return hints
 
 
-def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **options):
+def installed_deeper_catalogs():
+    """The deeper catalogues installed on this machine, deepest first: Debian's
+    astrometry-data-tycho2 index files (/usr/share/astrometry), then Stellarium's stars
+    (docs/catalog.md). What `solve` takes for a narrow field when no catalogue is given.
+
+    Returns
+    -------
+    list of str
+        Their paths, deepest first; empty when none is installed.
+    """
+    return _skyreg.installed_deeper_catalogs()
+
+
+def _deeper_catalogs(deep_catalog, catalog):
+    """The deeper catalogues of a narrow field for `deep_catalog` (as `skyreg solve
+    --deep-catalog`): None = those installed when no `catalog` is given, else none; False or
+    "none" = none; a path; or a list of paths, tried in order."""
+    if deep_catalog is None:
+        return _skyreg.installed_deeper_catalogs() if catalog is None else []
+    if deep_catalog is False or (isinstance(deep_catalog, str) and deep_catalog == "none"):
+        return []
+    if isinstance(deep_catalog, (str, os.PathLike)):
+        return [os.fspath(deep_catalog)]
+    if isinstance(deep_catalog, (list, tuple)):
+        for p in deep_catalog:
+            if not isinstance(p, (str, os.PathLike)):
+                raise TypeError(f"deep_catalog: expected paths, got {type(p).__name__} in the list")
+        return [os.fspath(p) for p in deep_catalog]
+    raise TypeError(f"deep_catalog: expected None, False, 'none', a path or a list of paths, "
+                    f"got {type(deep_catalog).__name__}")
+
+
+def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, deep_catalog=None, **options):
     """Solves one image.
 
     Parameters
@@ -216,6 +250,13 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
         The FITS HDU to read.
     wcs : bool, optional
         Fit the TAN-SIP WCS (default True; `SolveResult.field` needs it).
+    deep_catalog : str, os.PathLike, list, False or None, optional
+        A deeper catalogue for narrow fields, as `skyreg solve --deep-catalog`: used instead
+        when a hinted frame holds fewer than 25 stars of the catalogue, and tried by a blind
+        solve that finds nothing (docs/catalog.md). None (default): the installed ones
+        (`installed_deeper_catalogs()`: Debian's astrometry-data-tycho2 index files, then
+        Stellarium's stars) when no `catalog` is given, else none; False or "none": never.
+        `SolveResult.catalog` says which was used.
     **options
         `solve_options` keywords: every row of SOLVE_OPTION_TABLE (the options of
         `skyreg solve`, under their JSON names: pointing_tolerance_deg, focal_tolerance,
@@ -234,12 +275,14 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, **optio
     TypeError
         On an unknown option name or hints that are not a dict.
     """
+    deeper = _deeper_catalogs(deep_catalog, catalog)
     out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,
-                        _native_catalog(catalog), bool(wcs))
+                        _native_catalog(catalog), bool(wcs), deeper)
     return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
 
 
-def solve_centroids(centroids, size, flux=None, hints=None, blind=False, catalog=None, wcs=True, **options):
+def solve_centroids(centroids, size, flux=None, hints=None, blind=False, catalog=None, wcs=True,
+                    deep_catalog=None, **options):
     """Solves a star list given as centroids, as tetra3 and cedar-solve users do.
 
     Parameters
@@ -261,6 +304,8 @@ def solve_centroids(centroids, size, flux=None, hints=None, blind=False, catalog
         The reference catalogue (default: the shared `default_catalog`).
     wcs : bool, optional
         Fit the TAN-SIP WCS (default True; `SolveResult.field` needs it).
+    deep_catalog : str, os.PathLike, list, False or None, optional
+        A deeper catalogue for narrow fields, as for `solve`.
     **options
         `solve_options` keywords, as for `solve`.
 
@@ -285,8 +330,10 @@ def solve_centroids(centroids, size, flux=None, hints=None, blind=False, catalog
     except (TypeError, ValueError):
         raise _skyreg.InputError(f"size: expected (width, height) in pixels, got {size!r}") from None
     f = [] if flux is None else np.asarray(flux, dtype=float).ravel().tolist()
+    deeper = _deeper_catalogs(deep_catalog, catalog)
     out = _skyreg.solve_centroids(c[:, 0].tolist(), c[:, 1].tolist(), f, width, height, _hints_dict(hints),
-                                  solve_options(**options), bool(blind), _native_catalog(catalog), bool(wcs))
+                                  solve_options(**options), bool(blind), _native_catalog(catalog), bool(wcs),
+                                  deeper)
     return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
 
 

@@ -31,12 +31,16 @@ class SolveResult(Record):
 def solve(image: Union[numpy.ndarray, str, os.PathLike[str]],
           hints: Optional[Mapping[str, Any]] = ..., blind: bool = ...,
           catalog: Union[Catalog, str, os.PathLike[str], None] = ..., hdu: int = ...,
-          wcs: bool = ..., **options: Any) -> SolveResult: ...
+          wcs: bool = ..., deep_catalog: Union[str, os.PathLike[str], Sequence[Union[str, os.PathLike[str]]], bool, None] = ...,
+          **options: Any) -> SolveResult: ...
+
+def installed_deeper_catalogs() -> list[str]: ...
 
 def solve_centroids(centroids: Union[numpy.ndarray, Sequence[Sequence[float]]], size: Sequence[int],
                     flux: Union[numpy.ndarray, Sequence[float], None] = ...,
                     hints: Optional[Mapping[str, Any]] = ..., blind: bool = ...,
                     catalog: Union[Catalog, str, os.PathLike[str], None] = ..., wcs: bool = ...,
+                    deep_catalog: Union[str, os.PathLike[str], Sequence[Union[str, os.PathLike[str]]], bool, None] = ...,
                     **options: Any) -> SolveResult: ...
 
 class RegistrationResult(Record): ...

@@ -312,6 +312,15 @@ void BindSolve(py::module_& m) {
         py::cpp_function([f](SolveOptions& o, const py::object& v) { f->set(o, OptionFromPython(*f, v)); }),
         docs.back().c_str());
   }
+  m.def(
+      "installed_deeper_catalogs",
+      []() {
+        std::vector<std::string> paths;
+        for (const std::filesystem::path& p : InstalledDeeperCatalogs()) paths.push_back(p.string());
+        return paths;
+      },
+      "The deeper catalogues installed on this machine, deepest first (solve/catalog_depth.h: "
+      "Debian's astrometry-data-tycho2 index files, then Stellarium's stars).");
   m.def("solve_option_table", []() {
     py::list rows;
     for (const SolveOptionField& f : SolveOptionTable()) {
@@ -335,11 +344,13 @@ void BindSolve(py::module_& m) {
   m.def(
       "solve",
       [](const py::object& source, const py::dict& hints_dict, const SolveOptions& solve_options,
-         bool blind, int hdu, const Catalog& catalog, bool want_wcs) {
+         bool blind, int hdu, const Catalog& catalog, bool want_wcs,
+         const std::vector<std::string>& deeper_catalogs) {
         SolveFileOptions options;
         options.solve = solve_options;
         if (blind) options.solve.mode = SolveMode::kBlind;
         options.hdu = hdu;
+        options.deeper_catalogs.assign(deeper_catalogs.begin(), deeper_catalogs.end());
         options.always_fit_wcs = want_wcs;
         options.Check();
         const SolveHints hints = HintsFromDict(hints_dict);
@@ -359,18 +370,20 @@ void BindSolve(py::module_& m) {
         return FileResultDict(file);
       },
       py::arg("image"), py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("hdu"),
-      py::arg("catalog"), py::arg("wcs"),
+      py::arg("catalog"), py::arg("wcs"), py::arg("deeper_catalogs"),
       "Solves one image (solve/solve_file.h): hints from the FITS header (for a FITS path) and "
-      "the caller (the caller wins); returns {document, wcs_cards, stars}.");
+      "the caller (the caller wins), the deeper catalogues of a narrow field "
+      "(SolveFileOptions::deeper_catalogs); returns {document, wcs_cards, stars}.");
 
   m.def(
       "solve_centroids",
       [](const std::vector<double>& u_px, const std::vector<double>& v_px, const std::vector<double>& flux,
          int width, int height, const py::dict& hints_dict, const SolveOptions& solve_options, bool blind,
-         const Catalog& catalog, bool want_wcs) {
+         const Catalog& catalog, bool want_wcs, const std::vector<std::string>& deeper_catalogs) {
         SolveFileOptions options;
         options.solve = solve_options;
         if (blind) options.solve.mode = SolveMode::kBlind;
+        options.deeper_catalogs.assign(deeper_catalogs.begin(), deeper_catalogs.end());
         options.always_fit_wcs = want_wcs;
         options.Check();
         const SolveHints hints = HintsFromDict(hints_dict);
@@ -391,6 +404,7 @@ void BindSolve(py::module_& m) {
       },
       py::arg("u_px"), py::arg("v_px"), py::arg("flux"), py::arg("width"), py::arg("height"),
       py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("catalog"), py::arg("wcs"),
+      py::arg("deeper_catalogs"),
       "Solves a star list given as centroids (detect/centroid_list.h, solve/solve_file.h "
       "SolveStarList); returns {document, wcs_cards, stars, field}.");
 

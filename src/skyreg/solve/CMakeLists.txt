@@ -34,5 +34,6 @@ if(SKYREG_BUILD_TESTS)
            COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/narrow_field_test.py
                    $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/narrow_field_test)
   set_tests_properties(NarrowField.TakesADeeperCatalogueAndSolvesToTheTruth PROPERTIES
-                       SKIP_RETURN_CODE 77 TIMEOUT 300)
+                       SKIP_RETURN_CODE 77 TIMEOUT 300
+                       ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
 endif()

@@ -15,6 +15,8 @@ square degree), written as a CSV catalogue. The frame holds about 2 KStars stars
   default tolerance of 1 deg from nothing, larger than the field: the hinted search runs in
   windows (solve/hinted_source.cc) and must still find it;
 - `--deep-catalog none`: the default catalogue only, as the first case;
+- the same through the Python API (`skyreg.solve(FRAME, deep_catalog=SKY)` solved at the truth,
+  `deep_catalog=False` not solved, a bad value a TypeError), when the module is built;
 - with Debian's astrometry-data-tycho2 installed, the frame rendered from its index files
   (`simulate --catalog /usr/share/astrometry`) is solved by a plain `skyreg solve FRAME`: the
   index files taken by themselves, the WCS within 0.1 px of every true star; and with no hint
@@ -216,7 +218,44 @@ def main():
     print("deep: WCS vs truth over %d true stars: rms %.4f px, max %.4f px" % (len(errs), rms, max(errs)))
     print("deep: solved, %d identified with a truth, worst prediction %.4f px; catalog %s" % (
         matched, worst, json.dumps(cat)))
+    python_api(frame, sky, true_px)
     installed_index(rig_path, ra0, dec0)
+
+
+def python_api(frame, sky, true_px):
+    """The same choice through the Python API (skyreg.solve's deep_catalog), when the module is
+    built (PYTHONPATH from ctest)."""
+    try:
+        import skyreg
+    except ImportError as e:
+        print("python: the skyreg module is not importable (%s): its part skipped" % e)
+        return
+    installed = skyreg.installed_deeper_catalogs()
+    if os.path.isdir("/usr/share/astrometry"):
+        require(installed and installed[0].startswith("/usr/share/astrometry"),
+                "python: installed_deeper_catalogs() %s does not start with /usr/share/astrometry" % installed)
+    r = skyreg.solve(frame, deep_catalog=sky)
+    require(r.solved, "python: deep_catalog=SKY not solved: %s" % r.reason)
+    if r.solved:
+        require(r.catalog["path"] == sky and r.catalog["deeper_than"]["stars_in_field"] < 10,
+                "python: catalog %s" % r.catalog)
+        worst, n = 0.0, 0
+        for cid, pu, pv, out in zip(r.stars.id, r.stars.predicted_u_px, r.stars.predicted_v_px,
+                                    r.stars.outlier):
+            if out or cid not in true_px:
+                continue
+            worst = max(worst, math.hypot(pu - true_px[cid][0], pv - true_px[cid][1]))
+            n += 1
+        require(n >= 20 and worst < 0.1, "python: %d stars with a truth, worst prediction %.3f px" % (n, worst))
+        print("python: deep_catalog=SKY solved, %d identified with a truth, worst prediction %.4f px" % (n, worst))
+    r = skyreg.solve(frame, deep_catalog=False)
+    require(not r.solved and "stars in this" in r.reason,
+            "python: deep_catalog=False: solved %s, reason %r" % (r.solved, r.reason))
+    try:
+        skyreg.solve(frame, deep_catalog=3)
+        require(False, "python: deep_catalog=3 accepted")
+    except TypeError:
+        pass
 
 
 def wcs_errors(wcs_path, stars, radec):
