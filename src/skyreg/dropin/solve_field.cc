@@ -212,7 +212,9 @@ std::string SolveFieldHelp() {
       "Other solve-field options are accepted and have no effect. Exit 0 (solved or not, as solve-field).\n";
 }
 
-SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_catalog) {
+SolveFieldRun RunSolveField(const SolveFieldArgs& args,
+                            const Catalog* given_catalog,
+                            const std::optional<std::vector<std::filesystem::path>>& deeper_catalogs) {
   SolveFieldRun run;
   std::vector<std::string>& out = run.lines;
   out = ArgumentReport(args.warnings, args.ignored);
@@ -284,7 +286,11 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     // The default catalogue's blind search failing on a narrow field tries the installed
     // deeper catalogues (solve/catalog_depth.h: Debian's Tycho-2 index files, the very files
     // astrometry.net itself would use here).
-    if (given_catalog == nullptr) options.deeper_catalogs = InstalledDeeperCatalogs();
+    if (deeper_catalogs) {
+      options.deeper_catalogs = *deeper_catalogs;
+    } else if (given_catalog == nullptr) {
+      options.deeper_catalogs = InstalledDeeperCatalogs();
+    }
     if (!table) options.overlay_path = args.overlay;
     options.overlay.max_side_px = args.overlay_max_side_px;
     if (args.objs) options.solve.max_observed_stars = *args.objs;
@@ -337,6 +343,7 @@ SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* given_cat
     }
     // The catalogue the result indexes (a narrow field's blind retry may have used a deeper one).
     const Catalog& used = file.catalog_used != nullptr ? *file.catalog_used : *catalog;
+    run.catalog_used = &used;
     if (!corr_path.empty()) WriteCorrTable(corr_path, file.result, file.wcs, used);
     if (!rdls_path.empty()) WriteRdlsTable(rdls_path, file.result, file.wcs, used);
     {

@@ -34,6 +34,7 @@
 // cannot be written throws InputError.
 #pragma once
 
+#include <filesystem>
 #include <optional>
 #include <string>
 #include <vector>
@@ -68,10 +69,18 @@ struct SolveFieldRun {
   int exit_code = 0;
   std::vector<std::string> lines;  // stdout
   int solved = 0;                  // inputs solved
+  // The catalogue the last solved input's .corr and .rdls index: the given (or default) one,
+  // or a deeper one a narrow field took (solve/catalog_depth.h, process lifetime).
+  const Catalog* catalog_used = nullptr;
 };
 
 // `catalog`: the star catalogue to solve with (nullptr: the default catalogue, loaded on the
 // first input). A long-lived caller (skyreg serve) passes its own, loaded once.
-SolveFieldRun RunSolveField(const SolveFieldArgs& args, const Catalog* catalog = nullptr);
+// `deeper_catalogs`: what a blind solve that finds nothing tries next (SolveFileOptions);
+// nullopt = the installed ones (InstalledDeeperCatalogs) when `catalog` is nullptr, else none.
+// skyreg serve passes the installed ones with its default catalogue.
+SolveFieldRun RunSolveField(const SolveFieldArgs& args,
+                            const Catalog* catalog = nullptr,
+                            const std::optional<std::vector<std::filesystem::path>>& deeper_catalogs = std::nullopt);
 
 }  // namespace skyreg

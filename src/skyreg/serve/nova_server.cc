@@ -27,6 +27,7 @@
 #include "skyreg/serve/multipart_stream.h"
 #include "skyreg/serve/session_store.h"
 #include "skyreg/serve/web_page.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/blind_source.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
@@ -360,13 +361,16 @@ struct NovaServer::Impl {
     job.started_utc = NowUtcText();
     store.Save(job);
     try {
-      const SolveFieldRun run = RunSolveField(ArgsForJob(store, job), &catalog);
+      // The default catalogue, and for a narrow field the installed deeper ones (Debian's
+      // Tycho-2 index files), as the solve-field drop-in itself takes them.
+      const SolveFieldRun run = RunSolveField(ArgsForJob(store, job), &catalog, InstalledDeeperCatalogs());
       job.log = run.lines;
       const fs::path wcs = store.OutputPath(id, "wcs.fits");
       std::error_code ec;
       if (run.solved == 1 && fs::exists(wcs, ec)) {
         job.calibration = CalibrationJson(wcs);
-        job.objects_in_field = ObjectsInField(store.OutputPath(id, "corr.fits"), catalog);
+        job.objects_in_field =
+            ObjectsInField(store.OutputPath(id, "corr.fits"), run.catalog_used ? *run.catalog_used : catalog);
         job.status = JobStatus::kSuccess;
       } else {
         job.status = JobStatus::kFailure;

@@ -21,7 +21,8 @@ square degree), written as a CSV catalogue. The frame holds about 2 KStars stars
   (`simulate --catalog /usr/share/astrometry`) is solved by a plain `skyreg solve FRAME`: the
   index files taken by themselves, the WCS within 0.1 px of every true star; and with no hint
   (`--blind --ignore-header`) the default catalogue's blind search fails and the index files'
-  pattern index solves it.
+  pattern index solves it; so do the astap_cli and solve-field drop-ins, and `skyreg serve`
+  through the nova API with no option.
 
 Usage: narrow_field_test.py SKYREG WORKDIR   (exit 77 = skipped: astropy or the default
 catalogue absent)
@@ -33,6 +34,7 @@ import random
 import shutil
 import subprocess
 import sys
+import time
 
 try:
     import numpy as np
@@ -339,6 +341,53 @@ def installed_index(rig_path, ra0, dec0):
         worst = max(math.hypot(r["field_x"] - r["index_x"], r["field_y"] - r["index_y"]) for r in rows)
         require(worst < 0.5, "solve-field: a .corr star %.3f px from its index star" % worst)
         print("drop-ins: astap_cli PLTSOLVD=T; solve-field %d .corr rows, worst %.3f px" % (len(rows), worst))
+    serve_narrow(frame, wcs_path)
+
+
+def serve_narrow(frame, blind_wcs_path):
+    """`skyreg serve` (the nova API, as astroquery and StellarSolver's online mode call it) with
+    no option: the default catalogue, then the installed index files, as the drop-in does. The
+    job's calibration centre and scale against the blind WCS checked above against the truth."""
+    try:
+        import requests
+    except ImportError:
+        print("python3-requests absent: the serve part skipped")
+        return
+    data = os.path.join(WORK, "serve_data")
+    shutil.rmtree(data, ignore_errors=True)
+    server = subprocess.Popen([SKYREG, "serve", "--port", "0", "--data", data],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        line = server.stdout.readline()
+        if "listening on http://" not in line:
+            require(False, "serve: did not start: %r" % line)
+            return
+        url = line.split("listening on ")[1].split("/ ")[0]
+        session = requests.post(url + "/api/login", data={"request-json": json.dumps({"apikey": "x"})},
+                                timeout=30).json()["session"]
+        with open(frame, "rb") as f:
+            reply = requests.post(url + "/api/upload", data={"request-json": json.dumps({"session": session})},
+                                  files={"file": ("narrow.fits", f.read())}, timeout=60).json()
+        job, status, t0 = reply["subid"], "", time.time()
+        while time.time() - t0 < 240 and status not in ("success", "failure"):
+            time.sleep(0.2)
+            status = requests.get(url + "/api/jobs/%d" % job, timeout=30).json()["status"]
+        require(status == "success", "serve: the narrow frame's job ended %r" % status)
+        if status != "success":
+            return
+        cal = requests.get(url + "/api/jobs/%d/calibration" % job, timeout=30).json()
+        w = WCS(fits.getheader(blind_wcs_path))
+        centre = w.pixel_to_world(0.5 * (1600 - 1), 0.5 * (1200 - 1))
+        sep = centre.separation(SkyCoord(cal["ra"] * u.deg, cal["dec"] * u.deg)).arcsec
+        scale = 3600 * math.sqrt(abs(np.linalg.det(w.pixel_scale_matrix)))
+        require(sep < 3.0 and abs(cal["pixscale"] / scale - 1) < 0.005,
+                "serve: centre %.2f arcsec from the checked WCS's, pixscale %.4f vs %.4f" % (
+                    sep, cal["pixscale"], scale))
+        print("serve: the narrow frame solved from the installed index files; centre %.2f arcsec from "
+              "the checked WCS's, pixscale %.4f arcsec (WCS %.4f)" % (sep, cal["pixscale"], scale))
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
 
 if __name__ == "__main__":
     main()
