@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <fstream>
 #include <iomanip>
 #include <map>
@@ -20,6 +21,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/simulate_rig.h"
+#include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
@@ -33,6 +35,10 @@ using nlohmann::json;
 
 void BlindBenchOptions::Check() const {
   SKYREG_REQUIRE(simulated >= 0 && simulated <= 1000, "bench blind: --simulated " << simulated << " outside [0, 1000]");
+  SKYREG_REQUIRE(narrow >= 0 && narrow <= 1000, "bench blind: --narrow " << narrow << " outside [0, 1000]");
+  SKYREG_REQUIRE(narrow_fov_min_deg > 0 && narrow_fov_max_deg >= narrow_fov_min_deg && narrow_fov_max_deg <= 10,
+                 "bench blind: narrow field range [" << narrow_fov_min_deg << ", " << narrow_fov_max_deg
+                                                     << "] deg must satisfy 0 < min <= max <= 10");
   SKYREG_REQUIRE(sim_fov_min_deg > 0 && sim_fov_max_deg >= sim_fov_min_deg && sim_fov_max_deg <= 90,
                  "bench blind: simulated field range [" << sim_fov_min_deg << ", " << sim_fov_max_deg
                                                         << "] deg must be within (0, 90]");
@@ -158,6 +164,7 @@ std::vector<Job> SimulatedJobs(const BlindBenchOptions& o, const Catalog& catalo
     int width, height;
     double pixel_um, fov_deg, k1;
     int parity;
+    const Catalog* sky = nullptr;  // rendered from (nullptr: `catalog`)
   };
   std::vector<Spec> specs;
   for (int i = 0; i < o.simulated; ++i) {
@@ -170,12 +177,25 @@ std::vector<Job> SimulatedJobs(const BlindBenchOptions& o, const Catalog& catalo
     specs.push_back({name, o.sim_width, o.sim_height, 5.0, fov, k1, i % 3 == 2 ? -1 : 1});
   }
   if (o.large_frame) specs.push_back({"sim24mpx", 6000, 4000, 3.9, 12.0, -0.02, 1});
+  const std::vector<fs::path> deeper = o.narrow > 0 ? InstalledDeeperCatalogs() : std::vector<fs::path>{};
+  if (o.narrow > 0 && deeper.empty()) {
+    std::fprintf(stderr, "bench blind: no deeper catalogue installed (apt-get install astrometry-data-tycho2): "
+                         "the %d narrow rows left out\n", o.narrow);
+  }
+  for (int i = 0; i < o.narrow && !deeper.empty(); ++i) {
+    const double t = o.narrow == 1 ? 0.5 : double(i) / (o.narrow - 1);
+    const double fov = o.narrow_fov_min_deg * std::pow(o.narrow_fov_max_deg / o.narrow_fov_min_deg, t);
+    char name[32];
+    std::snprintf(name, sizeof(name), "narrow%02d", i);
+    // A long-focus camera: no distortion to speak of, unmirrored.
+    specs.push_back({name, o.sim_width, o.sim_height, 5.0, fov, 0.0, 1, &LoadDeeperCatalog(deeper.front())});
+  }
   for (const Spec& s : specs) {
     const json doc = SimulatedRig(s.name, s.width, s.height, s.pixel_um, s.fov_deg, s.k1, s.parity, rng);
     const Rig rig = ParseRig(doc, "bench blind " + s.name);
     simulate::SimulateOptions sim_options;
     sim_options.seed = o.seed * 1000 + jobs.size();
-    const simulate::SimulationResult sim = simulate::SimulateRig(rig, catalog, sim_options);
+    const simulate::SimulationResult sim = simulate::SimulateRig(rig, s.sky ? *s.sky : catalog, sim_options);
     const fs::path dir = o.work_dir / "frames" / s.name;
     simulate::WriteSimulation(sim, dir);
     const simulate::SimulatedImage& image = sim.images.at(0);

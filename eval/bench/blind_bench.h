@@ -37,6 +37,14 @@ struct BlindBenchOptions {
   int sim_height = 1200;
   // One 6000 x 4000 (24 Mpx) frame of a 12 deg field in addition.
   bool large_frame = true;
+  // Narrow fields (issue 21 section 3): frames of the same size, fields log-spaced over
+  // [narrow_fov_min, narrow_fov_max], rendered from the first installed deeper catalogue
+  // (solve/catalog_depth.h InstalledDeeperCatalogs: Debian's Tycho-2 index files), which the
+  // default catalogue is too shallow for; none when nothing deeper is installed. skyreg gets
+  // no catalogue option (its blind retry takes the installed one), solve-field its own index.
+  int narrow = 3;
+  double narrow_fov_min_deg = 0.5;
+  double narrow_fov_max_deg = 1.5;
   uint64_t seed = 1;
   // Both tools are given the field range [field / f, field * f] (skyreg: --fov-min-deg /
   // --fov-max-deg across the longer side; solve-field: the same as arcsec per pixel);

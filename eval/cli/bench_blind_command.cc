@@ -236,6 +236,15 @@ void AddBenchBlindCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--sim-fov-max-deg", o.sim_fov_max_deg, "Largest simulated field, degrees")
       ->capture_default_str();
   sub->add_flag("--no-24mpx", args->no_large, "Leave out the 6000 x 4000 frame");
+  sub->add_option("--narrow", o.narrow,
+                  "Narrow simulated frames (fields log-spaced over --narrow-fov), rendered from the installed "
+                  "deeper catalogue (astrometry-data-tycho2's index files); left out when none is installed")
+      ->capture_default_str()
+      ->check(IntIn(0, 1000));
+  sub->add_option("--narrow-fov-min-deg", o.narrow_fov_min_deg, "Smallest narrow field, degrees")
+      ->capture_default_str();
+  sub->add_option("--narrow-fov-max-deg", o.narrow_fov_max_deg, "Largest narrow field, degrees")
+      ->capture_default_str();
   sub->add_option("--seed", o.seed, "Seed of the simulated frames and star lists")->capture_default_str();
   sub->add_option("--fov-range", o.fov_range_factor,
                   "Both tools get the field range [field/F, field*F] (skyreg --fov-min/max-deg, "
