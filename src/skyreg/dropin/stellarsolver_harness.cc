@@ -2,11 +2,15 @@
 // library KStars/Ekos plate-solves with) solving an image through its external-program modes
 // with the paths pointed at skyreg's drop-ins: SOLVER_ASTAP runs build/astap_cli and reads its
 // .ini and .wcs; SOLVER_LOCALASTROMETRY runs build/solve-field and then build/wcsinfo on the
-// .wcs. StellarSolver builds the command lines itself (its ExternalExtractorSolver), so this
-// tests skyreg against StellarSolver's own code, not a copy of its arguments.
+// .wcs; SOLVER_ONLINEASTROMETRY ("online", KStars' online astrometry.net mode) talks the nova
+// API to the URL given instead of PROGRAM_DIR (skyreg serve): login, upload, the submission's
+// job, its status, calibration and WCS file. StellarSolver builds the command lines and the
+// requests itself (its ExternalExtractorSolver and OnlineSolver), so this tests skyreg against
+// StellarSolver's own code, not a copy of its arguments.
 //
 // Usage: stellarsolver_harness astap|astrometry IMAGE.fits PROGRAM_DIR WORK_DIR
 //            [SCALE_LO SCALE_HI (arcsec/px) [RA_DEG DEC_DEG]]
+//        stellarsolver_harness online IMAGE.fits URL WORK_DIR [...]  (URL: http://HOST:PORT, the API below it)
 // Prints one line of JSON: {"solved": true|false, "ra_deg", "dec_deg", "orientation_deg",
 // "pixscale_arcsec", "field_width_arcmin", "field_height_arcmin", "parity", "has_wcs"}.
 // Exit 0 when StellarSolver solved, 1 when it did not, 2 on bad usage or an unreadable image.
@@ -27,10 +31,15 @@
 int main(int argc, char** argv) {
   QCoreApplication app(argc, argv);
   if (argc != 5 && argc != 7 && argc != 9) {
-    std::fprintf(stderr, "usage: %s astap|astrometry IMAGE.fits PROGRAM_DIR WORK_DIR [LO HI [RA DEC]]\n", argv[0]);
+    std::fprintf(stderr, "usage: %s astap|astrometry|online IMAGE.fits PROGRAM_DIR|URL WORK_DIR [LO HI [RA DEC]]\n",
+                 argv[0]);
     return 2;
   }
   const std::string mode = argv[1];
+  if (mode != "astap" && mode != "astrometry" && mode != "online") {
+    std::fprintf(stderr, "mode must be astap, astrometry or online, got %s\n", mode.c_str());
+    return 2;
+  }
   skyreg::Image image;
   try {
     image = skyreg::ReadImage(argv[2]);
@@ -73,7 +82,13 @@ int main(int argc, char** argv) {
   solver.setProperty("BasePath", work);
   solver.setProperty("ProcessType", SSolver::SOLVE);
   solver.setProperty("ExtractorType", SSolver::EXTRACTOR_BUILTIN);
-  solver.setProperty("SolverType", mode == "astap" ? SSolver::SOLVER_ASTAP : SSolver::SOLVER_LOCALASTROMETRY);
+  solver.setProperty("SolverType", mode == "astap"       ? SSolver::SOLVER_ASTAP
+                                   : mode == "online" ? SSolver::SOLVER_ONLINEASTROMETRY
+                                                      : SSolver::SOLVER_LOCALASTROMETRY);
+  if (mode == "online") {
+    solver.setProperty("AstrometryAPIURL", programs);
+    solver.setProperty("AstrometryAPIKey", QString("skyreg-harness"));
+  }
   solver.setProperty("FileToProcess", QString::fromStdString(argv[2]));
   solver.setProperty("AutoGenerateAstroConfig", true);
   solver.setParameters(StellarSolver::getBuiltInProfiles()[SSolver::Parameters::DEFAULT]);

@@ -2,8 +2,10 @@
 """Debian's StellarSolver 2.4 (the library KStars/Ekos solves with) solving a frame simulated by
 `skyreg simulate --scenario small-test` through skyreg's drop-ins, with StellarSolver's own
 code building the command lines and reading the results (stellarsolver_harness.cc): its ASTAP
-mode (astap_cli, the .ini and .wcs) and its local astrometry.net mode (solve-field, then
-wcsinfo), with scale and position hints and blind. Truth: a TAN WCS fitted by astropy to the
+mode (astap_cli, the .ini and .wcs), its local astrometry.net mode (solve-field, then
+wcsinfo) and its online astrometry.net mode (the nova API of `skyreg serve`, started here on a
+free port: login, upload, submission, job status, calibration, WCS file), each with scale and
+position hints and blind. Truth: a TAN WCS fitted by astropy to the
 simulator's true star pixels and their ICRS (astropy from the observed az/el): the centre,
 the pixel scale and the field size StellarSolver reports must agree with it.
 
@@ -55,8 +57,25 @@ def main():
              ("astap", [], "ASTAP mode, blind"),
              ("astrometry", ["35", "39", "%.6f" % b["ra_deg"], "%.6f" % b["dec_deg"]], "astrometry.net mode, hinted"),
              ("astrometry", [], "astrometry.net mode, blind")]
+    cases += [("online", ["35", "39", "%.6f" % b["ra_deg"], "%.6f" % b["dec_deg"]], "online mode (skyreg serve), hinted"),
+              ("online", [], "online mode (skyreg serve), blind")]
+    server = subprocess.Popen([SKYREG, "serve", "--port", "0", "--data", os.path.join(WORK, "serve")],
+                              stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    line = server.stdout.readline()
+    check("listening on http://" in line, "skyreg serve started: %r" % line)
+    url = line.split("listening on ")[1].split("/ ")[0] if "listening on " in line else "http://127.0.0.1:1"
+    try:
+        run_cases(cases, image, url, centre, scale)
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
+    return finish()
+
+
+def run_cases(cases, image, url, centre, scale):
     for mode, hints, what in cases:
-        s = harness([mode, image, PROGRAMS, os.path.join(WORK, mode + str(len(hints)))] + hints, what)
+        where = url if mode == "online" else PROGRAMS
+        s = harness([mode, image, where, os.path.join(WORK, mode + str(len(hints)))] + hints, what)
         check(s.get("solved") is True, "%s: StellarSolver reports solved" % what)
         if not s.get("solved"):
             continue
@@ -69,7 +88,6 @@ def main():
         check(abs(abs(s["field_width_arcmin"]) / fw - 1) < 5e-3,
               "%s: field width %.2f' vs truth %.2f' (limit 0.5 %%)" % (what, s["field_width_arcmin"], fw))
         check(s.get("has_wcs") is True, "%s: StellarSolver loaded the .wcs (has_wcs)" % what)
-    return finish()
 
 
 if __name__ == "__main__":
