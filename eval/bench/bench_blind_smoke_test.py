@@ -6,7 +6,9 @@ has its header and one row per frame, and the JSON rows agree with the simulator
 benchmark scores it: no frame FALSE, every frame solved (fields 10-30 deg, 1600 x 1200, V <= 9:
 well inside what blind solving serves), the centre within 0.1 x field and the WCS within 5 px
 RMS of the true camera over the frame (a right blind solve is within ~1 px; a wrong scale or
-parity is tens of px). Usage: bench_blind_smoke_test.py SKYREG (exit 77 = skipped: no astropy)
+parity is tens of px). Where Debian's astrometry-data-tycho2 is installed, also one narrow row
+(a 1.2 deg field rendered from its index files: skyreg's blind retry with them must solve it).
+Usage: bench_blind_smoke_test.py SKYREG (exit 77 = skipped: no astropy)
 """
 import atexit
 import json
@@ -29,6 +31,10 @@ def main():
     cmd = [skyreg, "bench", "blind", "--skip-peer", "--real", "none", "--simulated", "2",
            "--sim-fov-min-deg", "10", "--sim-fov-max-deg", "30", "--no-24mpx",
            "--star-list-fields", "20", "--json", doc_path, "--keep", os.path.join(out, "work")]
+    index = "/usr/share/astrometry"
+    narrow = 1 if os.path.isdir(index) and any(f.startswith("index-") for f in os.listdir(index)) else 0
+    cmd += ["--narrow", str(narrow), "--narrow-fov-min-deg", "1.2", "--narrow-fov-max-deg", "1.2"]
+    want = 2 + narrow
     p = subprocess.run(cmd, capture_output=True, text=True)
     print(p.stdout)
     failures = []
@@ -36,15 +42,15 @@ def main():
         failures.append("exit %d: %s" % (p.returncode, p.stderr.strip()[-300:]))
     lines = p.stdout.splitlines()
     header = [l for l in lines if l.startswith("| image | kind |")]
-    rows = [l for l in lines if l.startswith("| sim")]
-    if len(header) != 1 or len(rows) != 2:
-        failures.append("table: %d header lines and %d frame rows (want 1 and 2)" % (len(header), len(rows)))
+    rows = [l for l in lines if l.startswith("| sim") or l.startswith("| narrow")]
+    if len(header) != 1 or len(rows) != want:
+        failures.append("table: %d header lines and %d frame rows (want 1 and %d)" % (len(header), len(rows), want))
     for l in rows:
         if l.count("|") != 14:
             failures.append("row with %d cells: %s" % (l.count("|") - 1, l))
     if os.path.exists(doc_path):
         doc = json.load(open(doc_path))
-        if len(doc["rows"]) != 2:
+        if len(doc["rows"]) != want:
             failures.append("%d JSON rows" % len(doc["rows"]))
         for r in doc["rows"]:
             s = r["skyreg"]

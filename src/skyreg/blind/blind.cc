@@ -320,13 +320,12 @@ class Solver {
       }
       identify_internal::RefitOptions refit;
       refit.fit_k1 = fit_k1 && n_pairs >= 10;
-      const std::vector<double> loo =
-          identify_internal::LeaveOneOutResidualsPx(refit_dir_, refit_uv_, rot, cam, left_out, refit);
-      ++result_.tight_gate_tests;
-      tight = identify_internal::TightGateLogOdds(n_tested, loo, gate, identify_internal::kTightGateMinPx * psf_scale_, density_);
-      if (tight.log_odds > log_odds) log_odds = tight.log_odds;
+      tight = identify_internal::TightGateTest(refit_dir_, refit_uv_, rot, cam, left_out, refit, n_tested, gate,
+                                               identify_internal::kTightGateMinPx * psf_scale_, density_, threshold);
+      result_.tight_gate_tests += tight.leave_one_out;
+      if (tight.leave_one_out && tight.log_odds > log_odds) log_odds = tight.log_odds;
     }
-    const bool by_tight_gate = tight.gates > 0 && log_odds == tight.log_odds;
+    const bool by_tight_gate = tight.leave_one_out && tight.gates > 0 && log_odds == tight.log_odds;
     // Automatic: max(2 px x the PSF scale, 4 sigma, 1e-3 half-diagonal) (large frames of wide
     // lenses keep a few px of distortion the k1 refit does not model); every term grows with
     // the image's resolution when the PSF is wider than the reference (blind.h).
@@ -359,7 +358,7 @@ class Solver {
             os << "log-odds " << log_odds << " < " << threshold << " (accept_log_odds "
                << opt_.accept_log_odds << " + ln of " << source_->stats().hypotheses
                << " hypotheses tried";
-            if (tight.gates > 0) {
+            if (tight.gates > 0 && tight.leave_one_out) {
               os << "; at the gate " << gate << " px " << DiscountedLogOdds(n_tested, k, freed, p)
                  << ", at the tightest leave-one-out gate of " << tight.gates << " "
                  << tight.log_odds << " (" << tight.n_matched << " within " << tight.gate_px << " px)";

@@ -82,6 +82,7 @@ struct TightGateEvidence {
   double gate_px = 0;   // that gate
   int n_matched = 0;    // leave-one-out residuals within it
   int gates = 0;        // J, the gates tried
+  bool leave_one_out = true;  // false: an optimistic bound from the plain residuals (verify.h TightGateTest)
 };
 
 // Item 4: the evidence of `loo_residuals_px` (one per matched tested star; the tested stars

@@ -44,6 +44,7 @@ void TryTightGate(const StarField& field,
                   const std::vector<StarPair>& held,
                   double wide_gate_px,
                   int n_reserved,
+                  double needed_log_odds,
                   IdentifyVerification* v) {
   const int n_pairs = static_cast<int>(tested.size() + held.size());
   if (tested.empty() || n_pairs > kTightGateMaxPairs) return;
@@ -57,13 +58,13 @@ void TryTightGate(const StarField& field,
       uvs.push_back(field.observed_uv_px()[p.observed]);
     }
   }
-  const std::vector<double> loo =
-      LeaveOneOutResidualsPx(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out);
   const NominalCamera& camera = field.camera();
   const double density = std::max(0.0, v->n_reference_in_image - n_reserved) /
                          (double(camera.width_px) * camera.height_px);
-  const TightGateEvidence t = TightGateLogOdds(v->n_tested, loo, wide_gate_px, kTightGateMinPx, density);
-  if (t.log_odds <= v->log_odds) return;
+  const TightGateEvidence t =
+      TightGateTest(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out, RefitOptions{},
+                    v->n_tested, wide_gate_px, kTightGateMinPx, density, needed_log_odds);
+  if (!t.leave_one_out || t.log_odds <= v->log_odds) return;
   v->tight_gate = true;
   v->log_odds = t.log_odds;
   v->gate_px = t.gate_px;
@@ -72,6 +73,36 @@ void TryTightGate(const StarField& field,
 }
 
 }  // namespace
+
+TightGateEvidence TightGateTest(std::span<const Eigen::Vector3d> reference_dir,
+                                std::span<const Eigen::Vector2d> observed_uv_px,
+                                const Eigen::Matrix3d& cam_from_ref,
+                                const Intrinsics& camera,
+                                std::span<const int> tested,
+                                const RefitOptions& refit,
+                                int n_tested,
+                                double wide_gate_px,
+                                double min_gate_px,
+                                double density,
+                                double needed_log_odds) {
+  Eigen::Matrix3d rot = cam_from_ref;
+  Intrinsics cam = camera;
+  RefitCamera(reference_dir, observed_uv_px, &rot, &cam, refit);
+  std::vector<double> plain;
+  plain.reserve(tested.size());
+  for (int k : tested) {
+    const Eigen::Vector2d uv = cam.ImgFromCam(rot * reference_dir[k]);
+    plain.push_back(uv.allFinite() ? (uv - observed_uv_px[k]).norm() : 1e6);
+  }
+  TightGateEvidence bound = TightGateLogOdds(n_tested, plain, wide_gate_px, min_gate_px, density);
+  if (bound.log_odds < needed_log_odds) {
+    bound.leave_one_out = false;
+    return bound;
+  }
+  const std::vector<double> loo =
+      LeaveOneOutResidualsPx(reference_dir, observed_uv_px, cam_from_ref, camera, tested, refit);
+  return TightGateLogOdds(n_tested, loo, wide_gate_px, min_gate_px, density);
+}
 
 bool PassesQuickTest(const StarField& field,
                      const Alignment& alignment,
@@ -206,7 +237,7 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
   for (int i = 0; i < 4; ++i) quad_pairs.push_back({oq.vertex[i], rq.vertex[i], 0.0});
   if (out.first_pass.log_odds < options.log_odds_threshold &&
       static_cast<int>(first.size()) + 4 >= options.min_matches) {
-    TryTightGate(field, m, first, quad_pairs, options.match_gate_px, 4, &out.first_pass);
+    TryTightGate(field, m, first, quad_pairs, options.match_gate_px, 4, options.log_odds_threshold, &out.first_pass);
   }
   if (out.first_pass.log_odds < options.log_odds_threshold ||
       static_cast<int>(first.size()) + 4 < options.min_matches) {
@@ -249,7 +280,7 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
   out.final_pass = FieldChanceTest(field, m, n_tested, static_cast<int>(counted.size()), gate2, 4);
   if (out.final_pass.log_odds < options.log_odds_threshold &&
       static_cast<int>(second.size()) >= options.min_matches) {
-    TryTightGate(field, m, counted, quad_rematched, gate2, 4, &out.final_pass);
+    TryTightGate(field, m, counted, quad_rematched, gate2, 4, options.log_odds_threshold, &out.final_pass);
   }
   out.refine_ms = refine_watch.ElapsedMs();
   out.stage = VerifyStage::kFinalPass;

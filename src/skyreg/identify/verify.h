@@ -15,8 +15,14 @@
 
 #include <vector>
 
+#include <Eigen/Core>
+#include <span>
+
+#include "skyreg/camera/intrinsics.h"
+#include "skyreg/identify/chance.h"
 #include "skyreg/identify/hypothesis.h"
 #include "skyreg/identify/identify.h"
+#include "skyreg/identify/refit.h"
 
 namespace skyreg::identify_internal {
 
@@ -75,6 +81,28 @@ double RobustRmsResidualPx(const StarField& field,
 // That rule on residual norms (pixels): the upper median / sqrt(ln 2); 0 when empty. The one
 // robust rms of identification (hinted and blind).
 double RobustRmsFromNormsPx(std::vector<double> norms_px);
+
+// chance.h item 4 on matched pairs: `reference_dir` (in the frame `cam_from_ref` turns into the
+// camera's) and `observed_uv_px`, of which those indexed by `tested` are counted (the others,
+// a pattern's, are always fitted and never counted), with n_tested stars tested at density
+// `density` per px^2, over the gates from wide_gate_px down to min_gate_px, the refit of
+// RefitCamera(`refit`). The leave-one-out residuals cost one refit per tested pair, so first
+// the refit on every pair: its residuals are no larger than the leave-one-out ones (for least
+// squares, r_loo = r / (1 - h) with leverage h in [0, 1)), so when their test cannot reach
+// `needed_log_odds` neither can the leave-one-out one, and that is returned (log_odds below
+// the need, leave_one_out false) without the refits. The one tight-gate test of both
+// verifications.
+TightGateEvidence TightGateTest(std::span<const Eigen::Vector3d> reference_dir,
+                                std::span<const Eigen::Vector2d> observed_uv_px,
+                                const Eigen::Matrix3d& cam_from_ref,
+                                const Intrinsics& camera,
+                                std::span<const int> tested,
+                                const RefitOptions& refit,
+                                int n_tested,
+                                double wide_gate_px,
+                                double min_gate_px,
+                                double density,
+                                double needed_log_odds);
 
 // How far a hypothesis got.
 enum class VerifyStage {
