@@ -76,3 +76,13 @@ void FreePixels(void* p, size_t bytes) noexcept {
 }
 
 }  // namespace skyreg::image_internal
+
+namespace skyreg {
+
+void ReleasePixelPages(void* p, size_t bytes) noexcept {
+  if (p == nullptr || bytes < image_internal::kHugeThreshold) return;
+  // Large buffers start on a 2 MiB boundary and span RoundUp(bytes) (AllocatePixels).
+  (void)madvise(p, image_internal::RoundUp(bytes), MADV_DONTNEED);
+}
+
+}  // namespace skyreg

@@ -26,6 +26,15 @@ void* AllocatePixels(size_t bytes);
 void FreePixels(void* p, size_t bytes) noexcept;
 }  // namespace image_internal
 
+// Hands the physical pages of a large pixel buffer (one from this allocator, `bytes` long)
+// back to the system at once (madvise MADV_DONTNEED): resident memory drops by its size, and
+// the buffer, when next used, reads as zeros and faults fresh pages like a new one. For a
+// caller done with an image while the process has more to do (SolveFile after the detection:
+// the pattern index and catalogue pages the solve touches would otherwise add to the image in
+// the peak RSS); freeing alone would keep the pages in the cache above. Buffers below the
+// huge-page threshold (plain new) are left alone.
+void ReleasePixelPages(void* p, size_t bytes) noexcept;
+
 template <typename T>
 struct PixelAllocator {
   using value_type = T;

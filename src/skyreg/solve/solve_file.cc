@@ -47,21 +47,22 @@ WcsSolution FitSolutionWcs(const SolveResult& result, const WcsFitOptions& optio
 
 namespace {
 
-// Everything after the image (or the star list) is in memory: solve, WCS, document, outputs.
-// Exactly one of `image` and `stars` is given.
-void SolveAndWrite(const Image* image,
-                   const DetectionResult* stars,
+// Everything after the detections are in memory: solve, WCS, document, outputs. `stars`
+// holds the image's size in its summary; `image` is the image they came from (for the
+// overlay), or null (a star list, or an image already released). `solve_watch` started before
+// the detection (the timings' solve_ms covers it).
+void SolveAndWrite(const DetectionResult& stars,
+                   const Image* image,
                    const std::string& name,
                    const std::filesystem::path* fits_source,
                    const Catalog& catalog,
                    const SolveFileOptions& options,
                    CandidateSource* source,
+                   const Stopwatch& solve_watch,
                    SolveFileResult* out) {
-  Stopwatch stage;
-  out->result = image != nullptr
-                    ? SolveImage(*image, out->hints, catalog, options.solve, source)
-                    : SolveDetections(*stars, stars->summary.width, stars->summary.height, out->hints, catalog,
-                                      options.solve, source);
+  Stopwatch stage = solve_watch;
+  out->result = SolveDetections(stars, stars.summary.width, stars.summary.height, out->hints, catalog,
+                                options.solve, source);
   // A blind solve that the given catalogue could not identify may be of a field too narrow for
   // it: the detections are tried again against each deeper catalogue's pattern index (the
   // first build of the Tycho-2 index files' takes ~26 s and 1.6 GB; later opens ~0.1 s).
@@ -69,8 +70,8 @@ void SolveAndWrite(const Image* image,
   if (!out->result.solved && out->result.method == "blind-index" && !options.deeper_catalogs.empty() &&
       out->result.summary.detected >= 5 &&
       !(options.solve.fov_min_deg > kBlindDeeperCatalogMaxFovDeg)) {
-    const int width = image != nullptr ? image->width : stars->summary.width;
-    const int height = image != nullptr ? image->height : stars->summary.height;
+    const int width = stars.summary.width;
+    const int height = stars.summary.height;
     for (const std::filesystem::path& path : options.deeper_catalogs) {
       const Catalog& deep = LoadDeeperCatalog(path);
       Stopwatch index_watch;
@@ -190,12 +191,25 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
   out.timings.index_ms = stage.ElapsedMs();
   stage.Restart();
-  const Image image = ReadImage(image_path, read_options);
+  Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
+  // Detection first (SolveImage's order: it is DetectStars, then SolveDetections). Without an
+  // overlay the image's pages then go back to the system before the solve maps the pattern
+  // index and catalogue pages it reads: the peak RSS is the larger of the two, not their sum
+  // (docs/benchmarks.md, "Memory").
+  const Stopwatch solve_watch;
+  const DetectionResult stars = DetectStars(image, options.solve.detection);
+  if (options.overlay_path.empty()) {
+    ReleasePixelPages(image.pixels.data(), image.pixels.size() * sizeof(float));
+    image = Image();
+  }
   stage.Restart();
-  const Catalog& used = CatalogForFrame(catalog, options, image.width, image.height, &out);
-  out.timings.index_ms += stage.ElapsedMs();
-  SolveAndWrite(&image, nullptr, out.image_path, fits ? &image_path : nullptr, used, options, source.get(), &out);
+  const Catalog& used = CatalogForFrame(catalog, options, stars.summary.width, stars.summary.height, &out);
+  const double catalog_ms = stage.ElapsedMs();
+  out.timings.index_ms += catalog_ms;
+  SolveAndWrite(stars, image.empty() ? nullptr : &image, out.image_path, fits ? &image_path : nullptr, used,
+                options, source.get(), solve_watch, &out);
+  out.timings.solve_ms -= catalog_ms;  // counted in index_ms
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
@@ -215,7 +229,10 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
   const Catalog& used = CatalogForFrame(catalog, options, image != nullptr ? image->width : stars->summary.width,
                                         image != nullptr ? image->height : stars->summary.height, &out);
   out.timings.index_ms = stage.ElapsedMs();
-  SolveAndWrite(image, stars, name, nullptr, used, options, source.get(), &out);
+  const Stopwatch solve_watch;
+  const DetectionResult detected = image != nullptr ? DetectStars(*image, options.solve.detection) : DetectionResult();
+  SolveAndWrite(image != nullptr ? detected : *stars, image, name, nullptr, used, options, source.get(), solve_watch,
+                &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }

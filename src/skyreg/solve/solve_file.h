@@ -78,7 +78,10 @@ struct SolveFileResult {
   SolveFileTimings timings;
 };
 
-// Solves the image file `image_path`.
+// Solves the image file `image_path`. Without an overlay to draw, the image's pages go back to
+// the system once its stars are detected (ReleasePixelPages, image/pixel_buffer.h), before the
+// solve touches the pattern index and the catalogue: the peak RSS is then the larger of the
+// two phases, not their sum (docs/benchmarks.md, "Memory").
 SolveFileResult SolveFile(const std::filesystem::path& image_path,
                           const SolveHints& caller_hints,
                           const Catalog& catalog,
