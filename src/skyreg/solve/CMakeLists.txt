@@ -35,4 +35,12 @@ if(SKYREG_BUILD_TESTS)
                    $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/narrow_field_test)
   set_tests_properties(NarrowField.TakesADeeperCatalogueAndSolvesToTheTruth PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 300)
+  # Peak RSS of a 24 Mpx blind solve against a small one's: the image's pages are handed back
+  # before the pattern index is read (issue 24 section 2). Not under the sanitizers (their
+  # shadow memory is the figure there).
+  add_test(NAME PeakRss.BlindSolveDoesNotHoldTheImageAndTheIndexTogether
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/peak_rss_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/peak_rss_test)
+  set_tests_properties(PeakRss.BlindSolveDoesNotHoldTheImageAndTheIndexTogether PROPERTIES
+                       TIMEOUT 300 LABELS no_sanitizer)
 endif()
