@@ -41,21 +41,24 @@ std::string SolveSummary::BriefReport() const {
   return os.str();
 }
 
-std::unique_ptr<CandidateSource> DefaultCandidateSource(const SolveHints& hints,
-                                                        const SolveOptions& options,
-                                                        const Catalog& catalog) {
+bool HintedSolveFor(const SolveHints& hints, const SolveOptions& options) {
   if (options.mode == SolveMode::kHinted) {
     RequireCompleteHints(hints);
-    return std::make_unique<HintedQuadSource>();
+    return true;
   }
-  if (options.mode == SolveMode::kAuto && HintsAllowHintedSolve(hints)) {
-    return std::make_unique<HintedQuadSource>();
-  }
+  if (options.mode == SolveMode::kAuto && HintsAllowHintedSolve(hints)) return true;
   // An az/el pointing without a site or time is a user's mistake, not a reason to go blind.
   if (options.mode == SolveMode::kAuto && hints.mount && !hints.equatorial &&
       !(hints.site && hints.time)) {
     RequireCompleteHints(hints);
   }
+  return false;
+}
+
+std::unique_ptr<CandidateSource> DefaultCandidateSource(const SolveHints& hints,
+                                                        const SolveOptions& options,
+                                                        const Catalog& catalog) {
+  if (HintedSolveFor(hints, options)) return std::make_unique<HintedQuadSource>();
   return std::make_unique<BlindIndexSource>(DefaultIndexForThread(catalog));
 }
 

@@ -229,6 +229,12 @@ Eigen::Quaterniond NominalCamFromWorld(const SolveHints& hints, const SkyFrame& 
 // The same in the horizontal frame (kept for callers that have an ObservedFrame).
 Eigen::Quaterniond NominalCamFromEnu(const SolveHints& hints, const ObservedFrame& frame);
 
+// Whether `options.mode` and the hints make a hinted solve (true) or a blind one (false),
+// throwing what DefaultCandidateSource throws (missing hints in kHinted, an az/el pointing
+// without site or time in kAuto) without building a source: for a caller that refuses bad
+// hints before reading the image but opens the pattern index later (SolveFile).
+bool HintedSolveFor(const SolveHints& hints, const SolveOptions& options);
+
 // The candidate source `options.mode` and the hints call for: HintedQuadSource when the hints
 // allow it (kAuto) or are demanded (kHinted: missing hints are an InputError), else the blind
 // source on the catalogue's default pattern index (built and cached on first use). An az/el

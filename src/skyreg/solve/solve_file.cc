@@ -139,9 +139,7 @@ void SolveAndWrite(const DetectionResult& stars,
 // takes a deeper one (solve/catalog_depth.h); a blind one keeps the given catalogue.
 const Catalog& CatalogForFrame(const Catalog& given, const SolveFileOptions& options, int width, int height,
                                SolveFileResult* out) {
-  const bool hinted = options.solve.mode == SolveMode::kHinted ||
-                      (options.solve.mode == SolveMode::kAuto && HintsAllowHintedSolve(out->hints));
-  if (!hinted) {
+  if (!HintedSolveFor(out->hints, options.solve)) {
     out->catalog = CatalogChoice();
     out->catalog.given_path = given.Info().path;
     return given;
@@ -185,17 +183,15 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   out.hints = fits && options.use_header_hints ? HintsForImageFile(caller_hints, image_path, options.hdu)
                                                : caller_hints;
   out.timings.read_ms = stage.ElapsedMs();
-  // Hints that cannot serve the chosen mode are refused before the image is read; a blind
-  // solve opens (or builds, the first time) the catalogue's pattern index here.
-  stage.Restart();
-  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
-  out.timings.index_ms = stage.ElapsedMs();
+  // Hints that cannot serve the chosen mode are refused before the image is read.
+  HintedSolveFor(out.hints, options.solve);
   stage.Restart();
   Image image = ReadImage(image_path, read_options);
   out.timings.read_ms += stage.ElapsedMs();
   // Detection first (SolveImage's order: it is DetectStars, then SolveDetections). Without an
-  // overlay the image's pages then go back to the system before the solve maps the pattern
-  // index and catalogue pages it reads: the peak RSS is the larger of the two, not their sum
+  // overlay the image's pages then go back to the system before the pattern index is opened
+  // (a blind solve opens, or the first time builds, it here) and before the solve reads the
+  // index and catalogue pages: the peak RSS is the larger of the two phases, not their sum
   // (docs/benchmarks.md, "Memory").
   const Stopwatch solve_watch;
   const DetectionResult stars = DetectStars(image, options.solve.detection);
@@ -204,12 +200,13 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
     image = Image();
   }
   stage.Restart();
+  const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
   const Catalog& used = CatalogForFrame(catalog, options, stars.summary.width, stars.summary.height, &out);
-  const double catalog_ms = stage.ElapsedMs();
-  out.timings.index_ms += catalog_ms;
+  const double index_ms = stage.ElapsedMs();
+  out.timings.index_ms = index_ms;
   SolveAndWrite(stars, image.empty() ? nullptr : &image, out.image_path, fits ? &image_path : nullptr, used,
                 options, source.get(), solve_watch, &out);
-  out.timings.solve_ms -= catalog_ms;  // counted in index_ms
+  out.timings.solve_ms -= index_ms;  // counted in index_ms
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }

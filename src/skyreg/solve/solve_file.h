@@ -79,9 +79,10 @@ struct SolveFileResult {
 };
 
 // Solves the image file `image_path`. Without an overlay to draw, the image's pages go back to
-// the system once its stars are detected (ReleasePixelPages, image/pixel_buffer.h), before the
-// solve touches the pattern index and the catalogue: the peak RSS is then the larger of the
-// two phases, not their sum (docs/benchmarks.md, "Memory").
+// the system once its stars are detected (ReleasePixelPages, image/pixel_buffer.h), before a
+// blind solve opens the pattern index and before the solve reads it and the catalogue: the
+// peak RSS is then the larger of the two phases, not their sum (docs/benchmarks.md, "Memory").
+// Bad hints are still refused before the image is read (HintedSolveFor, solve.h).
 SolveFileResult SolveFile(const std::filesystem::path& image_path,
                           const SolveHints& caller_hints,
                           const Catalog& catalog,
