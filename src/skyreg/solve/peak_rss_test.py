@@ -2,15 +2,17 @@
 """A blind solve of a 24 Mpx frame does not hold the image and the pattern index at once (issue 24
 section 2; docs/benchmarks.md "Memory").
 
-Two frames are simulated: one 6000 x 4000 camera of the mosaic scenario (135 mm, Orion; a 48 MB
-16-bit FITS whose float image is 96 MB) and the small-test frame (800 x 600). Each is solved
-blind, `skyreg solve FRAME --blind`, in a fresh process, and its peak RSS taken from wait4
-(ru_maxrss; the small frame is solved twice and the second run counts, so that a first build of
-the pattern index is not in it). Both must solve. The small solve's peak is the pattern index,
-the catalogue and the libraries with next to no image; the large one's must not exceed it by
-half the large frame's float image: SolveFile hands the image's pages back after the detection,
-before the blind search reads the index (before that, the index came on top of the image: the
-difference was the whole image, 96 MB, against a limit of 48).
+One 6000 x 4000 camera of the mosaic scenario is simulated (135 mm, Orion; a 48 MB 16-bit FITS
+whose float image is 96 MB). In fresh processes, `skyreg detect FRAME` (the image, detection and
+the libraries: no catalogue, no pattern index) and `skyreg solve FRAME --blind` (must solve; its
+second run counts, the first may build the pattern index); each peak RSS from wait4
+(ru_maxrss). The solve's peak must not exceed the detection's by half the float image:
+SolveFile hands the image's pages back after the detection and only then opens the pattern
+index, so the solve's peak is the larger of the detection and the index search, and the index
+search (index and catalogue pages, the libraries, next to no image) stays below the detection
+of a frame this size. Before, the index came on top of the image: 77-97 MB more than
+the detection (how much of the index is resident depends on the page cache), against a limit
+of 48.
 
 Usage: peak_rss_test.py SKYREG WORKDIR
 """
@@ -42,10 +44,10 @@ RIG = {
 }
 
 
-def solve_peak_kb(skyreg, frame, json_path):
-    """Exit code, the JSON's solved flag and the peak RSS in kB of `skyreg solve FRAME --blind`."""
-    process = subprocess.Popen([skyreg, "solve", frame, "--blind", "--json", json_path],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+def peak_kb(command, json_path):
+    """Exit code, the JSON's solved flag (a solve) and the peak RSS in kB of `command --json PATH`."""
+    process = subprocess.Popen(command + ["--json", json_path], stdout=subprocess.DEVNULL,
+                               stderr=subprocess.PIPE)
     _, status, usage = os.wait4(process.pid, 0)
     code = os.waitstatus_to_exitcode(status)
     solved = code == 0 and json.load(open(json_path)).get("solved") is True
@@ -61,27 +63,26 @@ def main():
         json.dump(RIG, f)
     subprocess.run([skyreg, "simulate", "--rig", rig, "--out", os.path.join(work, "big")], check=True,
                    stdout=subprocess.DEVNULL)
-    subprocess.run([skyreg, "simulate", "--scenario", "small-test", "--out", os.path.join(work, "small")],
-                   check=True, stdout=subprocess.DEVNULL)
     big = os.path.join(work, "big", "tile_a.fits")
-    small = os.path.join(work, "small", "small_e1.fits")
     failures = []
-    solve_peak_kb(skyreg, small, os.path.join(work, "small.json"))  # builds the index if need be
-    code_small, solved_small, small_kb = solve_peak_kb(skyreg, small, os.path.join(work, "small.json"))
-    code_big, solved_big, big_kb = solve_peak_kb(skyreg, big, os.path.join(work, "big.json"))
+    code_detect, _, detect_kb = peak_kb([skyreg, "detect", big], os.path.join(work, "stars.json"))
+    # The first blind solve on a machine builds the pattern index (cached): not what is measured.
+    peak_kb([skyreg, "solve", big, "--blind"], os.path.join(work, "solve.json"))
+    code_solve, solved, solve_kb = peak_kb([skyreg, "solve", big, "--blind"], os.path.join(work, "solve.json"))
     image_kb = 6000 * 4000 * 4 / 1024.0
     file_kb = os.path.getsize(big) / 1024.0
-    print("small-test blind: exit %d, peak RSS %d kB; 24 Mpx blind: exit %d, peak RSS %d kB (%.2fx its %.0f kB "
+    print("24 Mpx: detect exit %d, peak RSS %d kB; solve --blind exit %d, peak RSS %d kB (%.2fx its %.0f kB "
           "file); difference %d kB, limit %.0f kB (half the float image)"
-          % (code_small, small_kb, code_big, big_kb, big_kb / file_kb, file_kb, big_kb - small_kb, image_kb / 2))
-    if not solved_small:
-        failures.append("the small-test frame was not solved blind (exit %d)" % code_small)
-    if not solved_big:
-        failures.append("the 24 Mpx frame was not solved blind (exit %d)" % code_big)
-    if big_kb - small_kb > image_kb / 2:
-        failures.append("the 24 Mpx blind solve's peak exceeds the small one's by %d kB, more than half its "
-                        "float image (%.0f kB): the image and the pattern index were resident together"
-                        % (big_kb - small_kb, image_kb / 2))
+          % (code_detect, detect_kb, code_solve, solve_kb, solve_kb / file_kb, file_kb, solve_kb - detect_kb,
+             image_kb / 2))
+    if code_detect != 0:
+        failures.append("skyreg detect failed (exit %d)" % code_detect)
+    if not solved:
+        failures.append("the 24 Mpx frame was not solved blind (exit %d)" % code_solve)
+    if solve_kb - detect_kb > image_kb / 2:
+        failures.append("the blind solve's peak exceeds the detection's by %d kB, more than half the float "
+                        "image (%.0f kB): the image and the pattern index were resident together"
+                        % (solve_kb - detect_kb, image_kb / 2))
     for failure in failures:
         print("FAIL:", failure)
     if not failures:
