@@ -158,7 +158,7 @@ struct BlindResult {
   double best_rejected_log_odds = 0;
   // The hypothesis that reached the final test with the most evidence and was still refused,
   // and the check that refused it with its numbers ("log-odds 15.2 < 24.1 (ln 1e9 + ln of 2,300
-  // hypotheses)", "rms 3.10 px > limit 2.12 px (...)", "7 matches < 8"); empty when none got
+  // hypotheses)", "rms 3.10 px > limit 2.12 px (...)", "5 matches < min_matches 6"); empty when none got
   // that far. `reason` quotes it.
   std::string best_rejection;
   double elapsed_ms = 0;
