@@ -16,6 +16,7 @@ packages=(
   chromium  # headless browser: the paper report's test checks that every image loads
   python3-astroquery python3-requests python3-pil  # ctest -R Serve: astroquery's own nova client; the annotated display's pixels
   pybind11-dev python3-dev python3-pytest python3-distributed python3-matplotlib
+  libstellarsolver-dev  # ctest -R Dropin.StellarSolver: Debian's StellarSolver 2.4 (KStars' solver) runs its own code against the drop-ins and skyreg serve
 )
 if [[ "${1:-}" == "--peers" ]]; then
   packages+=(astrometry.net astrometry-data-tycho2 source-extractor)
@@ -30,10 +31,10 @@ if [[ "${1:-}" == "--fuzz" ]]; then
   packages+=(clang libclang-rt-14-dev python3-pil)
 fi
 
-# --stellarsolver: Debian's StellarSolver 2.4 (the library KStars/Ekos solves with) for the
-# drop-in programs' harness (src/skyreg/dropin/stellarsolver_harness.cc; docs/dropin.md)
+# --stellarsolver: accepted for older instructions; libstellarsolver-dev (the drop-in programs'
+# harness, src/skyreg/dropin/stellarsolver_harness.cc; docs/dropin.md) is in the default set.
 if [[ "${1:-}" == "--stellarsolver" ]]; then
-  packages+=(libstellarsolver-dev)
+  :
 fi
 
 # --package: scikit-build 0.16 for `pip install .` (setup.py; docs/python.md)

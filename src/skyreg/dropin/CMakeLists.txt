@@ -35,7 +35,7 @@ if(SKYREG_BUILD_TESTS)
   set_tests_properties(Dropin.SolveFieldAndWcsinfo PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 
-# The real client (optional): Debian's StellarSolver 2.4 (tools/install_deps.sh --stellarsolver)
+# The real client: Debian's StellarSolver 2.4 (libstellarsolver-dev, in tools/install_deps.sh's set)
 # solving through astap_cli and through solve-field + wcsinfo. Without the library (or in a
 # sanitizer build) the test is reported as skipped.
 find_package(Qt5 QUIET COMPONENTS Core)

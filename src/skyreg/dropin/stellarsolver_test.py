@@ -19,7 +19,7 @@ import sys
 HARNESS, PROGRAMS, SKYREG, WORK = sys.argv[1:5]
 if HARNESS == "none":
     print("skipped: StellarSolver (libstellarsolver-dev) or Qt5 not found at configure time "
-          "(tools/install_deps.sh --stellarsolver, then re-run cmake), or a sanitizer build")
+          "(libstellarsolver-dev, which tools/install_deps.sh installs; then re-run cmake), or a sanitizer build")
     sys.exit(77)
 try:
     import numpy as np
