@@ -308,6 +308,7 @@ class Solver {
     // Few pairs short of the evidence at this gate: the tight gates of their leave-one-out
     // residuals (chance.h item 4), the same refit as the last pass, no discount.
     identify_internal::TightGateEvidence tight;
+    bool by_tight_gate = false;  // the evidence is the tight gate's, not the gate's
     const int n_pairs = static_cast<int>(pairs_.size());
     if (log_odds < threshold && n_pairs >= opt_.min_matches && n_pairs <= identify_internal::kTightGateMaxPairs) {
       refit_dir_.clear();
@@ -323,9 +324,11 @@ class Solver {
       tight = identify_internal::TightGateTest(refit_dir_, refit_uv_, rot, cam, left_out, refit, n_tested, gate,
                                                identify_internal::kTightGateMinPx * psf_scale_, density_, threshold);
       result_.tight_gate_tests += tight.leave_one_out;
-      if (tight.leave_one_out && tight.log_odds > log_odds) log_odds = tight.log_odds;
+      if (tight.leave_one_out && tight.gates > 0 && tight.log_odds > log_odds) {
+        log_odds = tight.log_odds;
+        by_tight_gate = true;
+      }
     }
-    const bool by_tight_gate = tight.leave_one_out && tight.gates > 0 && log_odds == tight.log_odds;
     // Automatic: max(2 px x the PSF scale, 4 sigma, 1e-3 half-diagonal) (large frames of wide
     // lenses keep a few px of distortion the k1 refit does not model); every term grows with
     // the image's resolution when the PSF is wider than the reference (blind.h).

@@ -271,6 +271,9 @@ struct NovaServer::Impl {
   ServeOptions options;
   JobStore store;
   Catalog catalog;
+  // The installed deeper catalogues (Debian's Tycho-2 index files) for narrow fields, listed
+  // once at start: installing one takes a restart.
+  std::vector<fs::path> deeper_catalogs;
   httplib::Server http;
   int port = 0;
   size_t jobs_on_disk = 0, resumed = 0;
@@ -290,6 +293,7 @@ struct NovaServer::Impl {
       : options(o),
         store(o.data_dir.empty() ? DefaultServeDataDir() : o.data_dir),
         catalog(LoadDefaultCatalog()),
+        deeper_catalogs(InstalledDeeperCatalogs()),
         sessions(store.data_dir() / "sessions.json", static_cast<int64_t>(o.session_lifetime_days * 86400),
                  static_cast<size_t>(o.max_sessions)) {}
 
@@ -363,7 +367,7 @@ struct NovaServer::Impl {
     try {
       // The default catalogue, and for a narrow field the installed deeper ones (Debian's
       // Tycho-2 index files), as the solve-field drop-in itself takes them.
-      const SolveFieldRun run = RunSolveField(ArgsForJob(store, job), &catalog, InstalledDeeperCatalogs());
+      const SolveFieldRun run = RunSolveField(ArgsForJob(store, job), &catalog, deeper_catalogs);
       job.log = run.lines;
       const fs::path wcs = store.OutputPath(id, "wcs.fits");
       std::error_code ec;
