@@ -229,7 +229,8 @@ def _deeper_catalogs(deep_catalog, catalog):
                     f"got {type(deep_catalog).__name__}")
 
 
-def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, deep_catalog=None, **options):
+def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, deep_catalog=None, mask=None,
+          **options):
     """Solves one image.
 
     Parameters
@@ -257,6 +258,11 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, deep_ca
         (`installed_deeper_catalogs()`: Debian's astrometry-data-tycho2 index files, then
         Stellarium's stars) when no `catalog` is given, else none; False or "none": never.
         `SolveResult.catalog` says which was used.
+    mask : numpy.ndarray, str or os.PathLike, optional
+        A sky mask, as `skyreg solve --mask`: an image of the frame's size (a path or an array),
+        white where the frame sees sky, black where trees, buildings or the ground hide it
+        (below half its maximum = masked). Masked pixels are never detected nor fitted; the
+        document's "sky_mask" says how many were masked. None (default): all sky.
     **options
         `solve_options` keywords: every row of SOLVE_OPTION_TABLE (the options of
         `skyreg solve`, under their JSON names: pointing_tolerance_deg, focal_tolerance,
@@ -277,7 +283,7 @@ def solve(image, hints=None, blind=False, catalog=None, hdu=0, wcs=True, deep_ca
     """
     deeper = _deeper_catalogs(deep_catalog, catalog)
     out = _skyreg.solve(image, _hints_dict(hints), solve_options(**options), bool(blind), hdu,
-                        _native_catalog(catalog), bool(wcs), deeper)
+                        _native_catalog(catalog), bool(wcs), deeper, mask)
     return SolveResult(out["document"], out["wcs_cards"], out["stars"], out["field"])
 
 

@@ -32,6 +32,7 @@ def solve(image: Union[numpy.ndarray, str, os.PathLike[str]],
           hints: Optional[Mapping[str, Any]] = ..., blind: bool = ...,
           catalog: Union[Catalog, str, os.PathLike[str], None] = ..., hdu: int = ...,
           wcs: bool = ..., deep_catalog: Union[str, os.PathLike[str], Sequence[Union[str, os.PathLike[str]]], bool, None] = ...,
+          mask: Union[numpy.ndarray, str, os.PathLike[str], None] = ...,
           **options: Any) -> SolveResult: ...
 
 def installed_deeper_catalogs() -> list[str]: ...

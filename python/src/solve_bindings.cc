@@ -345,7 +345,7 @@ void BindSolve(py::module_& m) {
       "solve",
       [](const py::object& source, const py::dict& hints_dict, const SolveOptions& solve_options,
          bool blind, int hdu, const Catalog& catalog, bool want_wcs,
-         const std::vector<std::string>& deeper_catalogs) {
+         const std::vector<std::string>& deeper_catalogs, const py::object& mask) {
         SolveFileOptions options;
         options.solve = solve_options;
         if (blind) options.solve.mode = SolveMode::kBlind;
@@ -353,6 +353,15 @@ void BindSolve(py::module_& m) {
         options.deeper_catalogs.assign(deeper_catalogs.begin(), deeper_catalogs.end());
         options.always_fit_wcs = want_wcs;
         options.Check();
+        // The sky mask (detect/sky_mask.h): a path, or an array of the image's size.
+        if (!mask.is_none()) {
+          if (py::isinstance<py::str>(mask) || py::hasattr(mask, "__fspath__")) {
+            options.sky_mask = std::make_shared<const SkyMask>(
+                ReadSkyMask(std::string(py::str(py::module_::import("os").attr("fspath")(mask)))));
+          } else {
+            options.sky_mask = std::make_shared<const SkyMask>(SkyMaskFromImage(ImageFromObject(mask, 0), "<array>"));
+          }
+        }
         const SolveHints hints = HintsFromDict(hints_dict);
         const bool is_path = py::isinstance<py::str>(source) || py::hasattr(source, "__fspath__");
         SolveFileResult file;
@@ -370,10 +379,11 @@ void BindSolve(py::module_& m) {
         return FileResultDict(file);
       },
       py::arg("image"), py::arg("hints"), py::arg("options"), py::arg("blind"), py::arg("hdu"),
-      py::arg("catalog"), py::arg("wcs"), py::arg("deeper_catalogs"),
+      py::arg("catalog"), py::arg("wcs"), py::arg("deeper_catalogs"), py::arg("mask") = py::none(),
       "Solves one image (solve/solve_file.h): hints from the FITS header (for a FITS path) and "
       "the caller (the caller wins), the deeper catalogues of a narrow field "
-      "(SolveFileOptions::deeper_catalogs); returns {document, wcs_cards, stars}.");
+      "(SolveFileOptions::deeper_catalogs), the sky mask (a path or an array; None = none); "
+      "returns {document, wcs_cards, stars}.");
 
   m.def(
       "solve_centroids",

@@ -386,6 +386,7 @@ void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, con
   file_options.solve = options.solve;
   file_options.always_fit_wcs = true;  // its figures go into the line
   file_options.deeper_catalogs = options.deeper_catalogs;
+  file_options.sky_mask = options.sky_mask;
   if (seeded) {
     file_options.solve.mode = SolveMode::kHinted;
     if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;

@@ -58,12 +58,14 @@
 #include <filesystem>
 #include <functional>
 #include <map>
+#include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/sky_mask.h"
 #include "skyreg/solve/solve.h"
 
 namespace skyreg {
@@ -95,6 +97,9 @@ struct BatchOptions {
   bool stars = false;
   // Deeper catalogues for narrow hinted frames (SolveFileOptions::deeper_catalogs).
   std::vector<std::filesystem::path> deeper_catalogs;
+  // The sky mask of every image frame (SolveFileOptions::sky_mask; a frame of another size is
+  // an error line); null = none.
+  std::shared_ptr<const SkyMask> sky_mask;
   // Thread budget (0 = hardware threads) and concurrent chains (0 = the budget).
   int threads = 0;
   int jobs = 0;

@@ -37,6 +37,7 @@ struct BatchArgs {
   SolveOptions solve;  // the table's flags (cli/solve_option_flags.h)
   std::string catalog_path;
   std::string deep_catalog;  // empty = the installed ones when --catalog is not given; "none"
+  std::string mask;          // sky mask image (detect/sky_mask.h)
   bool stars = false;
   bool blind = false;
   bool no_progress = false;
@@ -90,6 +91,7 @@ void RunBatchCommand(const BatchArgs& a, int& exit_code) {
   // Narrow fields: a deeper catalogue when the given one is too shallow (solve/catalog_depth.h).
   options.deeper_catalogs = DeeperCatalogsFor(a.deep_catalog, a.catalog_path);
   if (a.blind) options.solve.mode = SolveMode::kBlind;
+  if (!a.mask.empty()) options.sky_mask = std::make_shared<const SkyMask>(ReadSkyMask(a.mask));
   options.threads = a.threads;
   options.jobs = a.jobs;
   options.shard_k = shard_k;
@@ -208,6 +210,10 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
       ->check(NonEmpty())
       ->check(InputPath("--catalog"));
   AddDeepCatalogOption(sub, &args->deep_catalog);
+  sub->add_option("--mask", args->mask,
+                  "Sky mask of the camera (an image of the frames' size, white = sky, black = trees, "
+                  "buildings, ground): masked pixels are never detected nor fitted, in every image frame")
+      ->check(InputPath("--mask"));
   sub->add_flag("--blind",
                 args->blind,
                 "Solve frames blind (no pointing hint); frames seeded from the previous one are "

@@ -9,6 +9,7 @@
 #include "skyreg/detect/detect.h"
 #include "skyreg/detect/detect_json.h"
 #include "skyreg/detect/detect_overlay.h"
+#include "skyreg/detect/sky_mask.h"
 #include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
@@ -21,6 +22,7 @@ struct DetectArgs {
   std::string image;
   std::string json_path;
   std::string overlay_path;
+  std::string mask;  // sky mask image (detect/sky_mask.h)
   // Defaults from the library's option structs.
   int hdu = ReadImageOptions{}.hdu;
   std::string centroid = CentroidMethodName(DetectionOptions{}.centroid);
@@ -34,7 +36,8 @@ void RunDetect(const DetectArgs& args, int& exit_code) {
   SKYREG_REQUIRE(args.raw_mode == "superpixel" || args.raw_mode == "green",
                  "--raw must be superpixel or green, got '" << args.raw_mode << "'");
   read.raw_mode = args.raw_mode == "green" ? RawMode::kGreen : RawMode::kSuperPixel;
-  const Image image = ReadImage(args.image, read);
+  Image image = ReadImage(args.image, read);
+  if (!args.mask.empty()) ApplySkyMask(ReadSkyMask(args.mask), &image);
   DetectionOptions options = args.options;
   options.centroid = ParseCentroidMethod(args.centroid);
   // Detect once keeping the rejected candidates (the overlay shows them), then filter.
@@ -69,6 +72,10 @@ void AddDetectCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--overlay", args->overlay_path,
                   "Write a PNG preview with every detection circled and rejects crossed")
       ->check(OutputPath("--overlay"));
+  sub->add_option("--mask", args->mask,
+                  "Sky mask: an image of the frame's size, white = sky, black = masked (trees, "
+                  "buildings, ground); nothing is detected on masked pixels")
+      ->check(InputPath("--mask"));
   sub->add_option("--threshold", args->options.threshold_sigma,
                   "Detection threshold in sigma of the matched-filtered image")
       ->capture_default_str()

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/sky_mask.h"
 #include "skyreg/dropin/star_table.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/cli/solve_option_flags.h"
@@ -40,6 +41,7 @@ struct SolveArgs {
   std::string overlay_out;
   std::string maps_out;
   std::string image_size;  // W,H of a star list without IMAGEW/IMAGEH
+  std::string mask;        // sky mask image (detect/sky_mask.h)
   bool blind = false;
   bool quiet = false;
 };
@@ -110,6 +112,7 @@ int RunSolve(const SolveArgs& a) {
   options.fits_out_path = a.write_fits;
   options.overlay_path = a.overlay_out;
   options.maps_path = a.maps_out;
+  if (!a.mask.empty()) options.sky_mask = std::make_shared<const SkyMask>(ReadSkyMask(a.mask));
   const Catalog catalog = a.catalog_path.empty() ? LoadDefaultCatalog()
                                                  : LoadCatalogCached(a.catalog_path, CatalogFormat::kAuto);
   // Narrow fields: a deeper catalogue when the given one is too shallow (solve/catalog_depth.h).
@@ -212,6 +215,11 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write per-pixel sky maps (FITS image extensions AZ, EL: observed, refraction "
                   "included; RA, DEC: ICRS; degrees, NaN outside the usable frame), when solved")
       ->check(OutputPath("--maps"));
+  sub->add_option("--mask", args->mask,
+                  "Sky mask: an image of the frame's size, white where it sees sky, black where trees, "
+                  "buildings or the ground hide it (below half its maximum = masked); masked pixels are "
+                  "never detected nor fitted")
+      ->check(InputPath("--mask"));
   sub->add_option("--image-size", args->image_size,
                   "W,H: the image size of a star list whose table has no IMAGEW/IMAGEH (pixels)")
       ->type_name("W,H");

@@ -1,5 +1,5 @@
 skyreg_add_library(detect
-  SRCS background.cc column_pattern.cc detect.cc image_circle.cc measure.cc detect_json.cc detect_overlay.cc centroid_list.cc
+  SRCS background.cc column_pattern.cc detect.cc image_circle.cc measure.cc detect_json.cc detect_overlay.cc centroid_list.cc sky_mask.cc
   DEPS skyreg_util skyreg_image Ceres::ceres Eigen3::Eigen Threads::Threads
        nlohmann_json::nlohmann_json)
 # Star fields with known truth: testing/synthetic_field.h (skyreg_testing).

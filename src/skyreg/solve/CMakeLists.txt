@@ -36,6 +36,13 @@ if(SKYREG_BUILD_TESTS)
   set_tests_properties(NarrowField.TakesADeeperCatalogueAndSolvesToTheTruth PROPERTIES
                        SKIP_RETURN_CODE 77 TIMEOUT 300
                        ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
+  # The sky mask (detect/sky_mask.h): house lights in a sector of an all-sky frame, masked
+  # from the detections and the fit; CLI and Python; bad masks refused.
+  add_test(NAME SkyMask.MaskedSectorNeitherDetectedNorFitted
+           COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/sky_mask_test.py
+                   $<TARGET_FILE:skyreg> ${PROJECT_BINARY_DIR}/sky_mask_test)
+  set_tests_properties(SkyMask.MaskedSectorNeitherDetectedNorFitted PROPERTIES
+                       TIMEOUT 300 ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python")
   # Peak RSS of a 24 Mpx blind solve against a small one's: the image's pages are handed back
   # before the pattern index is read (issue 24 section 2). Not under the sanitizers (their
   # shadow memory is the figure there).

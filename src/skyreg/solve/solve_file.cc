@@ -157,6 +157,12 @@ void FinishDocument(const SolveFileOptions& options, double total_ms, SolveFileR
   t["wcs"] = out->timings.wcs_ms;
   t["write"] = out->timings.write_ms;
   t["file_total"] = out->timings.total_ms;
+  if (options.sky_mask) {
+    out->document["sky_mask"] = {{"width_px", options.sky_mask->width},
+                                 {"height_px", options.sky_mask->height},
+                                 {"masked_px", options.sky_mask->masked_px},
+                                 {"masked_fraction", options.sky_mask->MaskedFraction()}};
+  }
   if (!options.json_path.empty()) WriteFileAtomically(options.json_path, DumpJson(out->document, 2) + "\n");
 }
 
@@ -187,6 +193,7 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   HintedSolveFor(out.hints, options.solve);
   stage.Restart();
   Image image = ReadImage(image_path, read_options);
+  if (options.sky_mask) ApplySkyMask(*options.sky_mask, &image);
   out.timings.read_ms += stage.ElapsedMs();
   // Detection first (SolveImage's order: it is DetectStars, then SolveDetections). Without an
   // overlay the image's pages then go back to the system before the pattern index is opened
@@ -213,6 +220,24 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
 
 namespace {
 
+// The stars of a list that fall on the mask's sky (a star off the frame is dropped with them).
+DetectionResult StarsOnSky(const DetectionResult& stars, const SkyMask& mask) {
+  SKYREG_REQUIRE(mask.width == stars.summary.width && mask.height == stars.summary.height,
+                 "sky mask is " << mask.width << " x " << mask.height << " px but the star list's image is "
+                                << stars.summary.width << " x " << stars.summary.height
+                                << " px: draw the mask at the frame's size");
+  DetectionResult out = stars;
+  out.stars.clear();
+  for (const DetectedStar& s : stars.stars) {
+    const long long u = std::llround(s.u_px), v = std::llround(s.v_px);
+    if (u >= 0 && v >= 0 && u < mask.width && v < mask.height && mask.sky[static_cast<size_t>(v) * mask.width + u]) {
+      out.stars.push_back(s);
+    }
+  }
+  out.summary.stars = static_cast<int>(out.stars.size());
+  return out;
+}
+
 // The flow of an input already in memory (an image or a star list; exactly one is given): no
 // header hints, the source, then SolveAndWrite and the document. The options are checked.
 SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, const std::string& name,
@@ -227,9 +252,18 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
                                         image != nullptr ? image->height : stars->summary.height, &out);
   out.timings.index_ms = stage.ElapsedMs();
   const Stopwatch solve_watch;
-  const DetectionResult detected = image != nullptr ? DetectStars(*image, options.solve.detection) : DetectionResult();
-  SolveAndWrite(image != nullptr ? detected : *stars, image, name, nullptr, used, options, source.get(), solve_watch,
-                &out);
+  // The sky mask on a copy (the caller's image stays as given), or on the star list.
+  Image masked;
+  if (image != nullptr && options.sky_mask) {
+    masked = *image;
+    ApplySkyMask(*options.sky_mask, &masked);
+    image = &masked;
+  }
+  const DetectionResult detected = image != nullptr ? DetectStars(*image, options.solve.detection)
+                                   : options.sky_mask ? StarsOnSky(*stars, *options.sky_mask)
+                                                      : DetectionResult();
+  SolveAndWrite(image != nullptr || options.sky_mask ? detected : *stars, image, name, nullptr, used, options,
+                source.get(), solve_watch, &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }

@@ -15,12 +15,14 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <string>
 
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/sky_mask.h"
 #include "skyreg/image/image.h"
 #include "skyreg/solve/catalog_depth.h"
 #include "skyreg/solve/hints.h"
@@ -51,6 +53,10 @@ struct SolveFileOptions {
   // Empty: the given catalogue always; a shortfall is then said in a "not solved" reason.
   std::vector<std::filesystem::path> deeper_catalogs;
   double min_catalog_stars_in_field = kMinCatalogStarsInField;
+  // The part of the frame that is sky (detect/sky_mask.h; null = all of it): the masked pixels
+  // are blanked before the detection (a star list: its stars on masked pixels are dropped), and
+  // the JSON's "sky_mask" says how much was masked. Its size must be the frame's.
+  std::shared_ptr<const SkyMask> sky_mask;
 
   void Check() const;  // throws InputError naming the field
 };
