@@ -6,6 +6,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -15,6 +16,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/night/night.h"
 #include "skyreg/night/night_io.h"
+#include "skyreg/night/sky_obstruction.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/util/error.h"
@@ -32,6 +34,7 @@ struct NightArgs {
   double pointing_tol_deg = 1.0;
   double seeded_tol_deg = 1.0;
   bool no_seed = false;
+  bool learn_mask = false;  // --learn-mask: sky_obstruction.h
   bool quiet = false;
 };
 
@@ -85,7 +88,9 @@ void RunNight(const NightArgs& a, int& exit_code) {
   const std::vector<NightFrame> frames = FramesFromArgs(a);
   const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
   const NightResult result = CalibrateNight(frames, catalog, options);
-  WriteNight(result, a.out);
+  std::optional<SkyObstruction> obstruction;
+  if (a.learn_mask) obstruction = LearnSkyObstruction(result, catalog);
+  WriteNight(result, a.out, obstruction ? &*obstruction : nullptr);
   if (!a.quiet) {
     std::cout << result.BriefReport() << "\n";
     for (const NightFrameReport& f : result.frame_reports) {
@@ -106,6 +111,10 @@ void RunNight(const NightArgs& a, int& exit_code) {
                       z.median_px, z.rms_px, z.max_px);
         }
       }
+    }
+    if (obstruction) {
+      std::cout << "  sky mask: " << obstruction->message << "\n";
+      if (obstruction->learned) std::cout << "  wrote " << a.out << "/sky_mask.png\n";
     }
     std::cout << "  wrote " << a.out << "/night.json\n";
   }
@@ -149,6 +158,10 @@ void AddNightCommand(CLI::App& app, int& exit_code) {
                   "Pointing tolerance of the frames seeded by the first solved one, degrees (0, 30], default 1")
       ->check(FiniteIn(0, 30, true));
   sub->add_flag("--no-seed", args->no_seed, "Solve every frame from its own hints");
+  sub->add_flag("--learn-mask", args->learn_mask,
+                "Learn the camera's sky mask from the night: cells where stars bright enough to be found "
+                "elsewhere at that elevation were predicted and not found (trees, buildings), and those "
+                "below the horizon; written to --out/sky_mask.png (white = sky) for `skyreg solve --mask`");
   sub->add_flag("--quiet", args->quiet, "No summary on stdout");
   sub->callback([args, &exit_code]() { RunNight(*args, exit_code); });
 }

@@ -4,6 +4,7 @@
 #include <cmath>
 
 #include "skyreg/camera/pointing.h"
+#include "skyreg/image/image_io.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/solve/solve_json.h"
 #include "skyreg/util/json_read.h"
@@ -91,11 +92,35 @@ nlohmann::json NightToJson(const NightResult& result) {
 }
 
 std::vector<std::filesystem::path> WriteNight(const NightResult& result,
-                                              const std::filesystem::path& out_dir) {
+                                              const std::filesystem::path& out_dir,
+                                              const SkyObstruction* obstruction) {
   std::filesystem::create_directories(out_dir);
   const std::filesystem::path json_path = out_dir / "night.json";
-  WriteFileAtomically(json_path, DumpJson(NightToJson(result), 2) + "\n");
+  nlohmann::json doc = NightToJson(result);
   std::vector<std::filesystem::path> written = {json_path};
+  if (obstruction != nullptr) {
+    const SkyObstruction& o = *obstruction;
+    nlohmann::json& j = doc["sky_obstruction"];
+    j = {{"learned", o.learned}, {"message", o.message}};
+    if (o.learned) {
+      j["cell_px"] = o.cell_px;
+      j["cells"] = {o.cells_x, o.cells_y};
+      j["limit_mag"] = o.limit_mag;
+      j["predicted"] = o.predicted;
+      j["identified"] = o.identified;
+      j["cells_judged"] = o.cells_judged;
+      j["cells_obstructed"] = o.cells_obstructed;
+      j["cells_below_horizon"] = o.cells_below_horizon;
+      j["masked_fraction"] = o.mask.MaskedFraction();
+      const std::filesystem::path png = out_dir / "sky_mask.png";
+      Raster8 raster(o.mask.width, o.mask.height, 1);
+      for (size_t i = 0; i < o.mask.sky.size(); ++i) raster.data[i] = o.mask.sky[i] ? 255 : 0;
+      WritePng8(png, raster);
+      j["mask"] = "sky_mask.png";
+      written.push_back(png);
+    }
+  }
+  WriteFileAtomically(json_path, DumpJson(doc, 2) + "\n");
   for (const auto& p : WriteRegistration(result.registration, result.rig, out_dir)) written.push_back(p);
   return written;
 }

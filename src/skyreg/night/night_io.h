@@ -9,7 +9,7 @@
 // WriteNight writes into out_dir (created when missing) night.json and what WriteRegistration
 // writes for the night's one-camera rig (register_io.h): registration.json,
 // camera_<frame>.solve.json and camera_<frame>.wcs (the joint model's TAN-SIP WCS of each frame,
-// calibrate/wcs.h FitTanSip), footprints.png.
+// calibrate/wcs.h FitTanSip), footprints.png; with a learned sky obstruction, sky_mask.png.
 // Failure: files that cannot be written throw InputError naming the path.
 #pragma once
 
@@ -18,12 +18,17 @@
 #include <vector>
 
 #include "skyreg/night/night.h"
+#include "skyreg/night/sky_obstruction.h"
 
 namespace skyreg {
 
 nlohmann::json NightToJson(const NightResult& result);
 
+// `obstruction` (optional, sky_obstruction.h): its summary goes into night.json as
+// "sky_obstruction" and, when learned, its mask into sky_mask.png (8-bit: 255 sky, 0 masked;
+// `skyreg solve --mask` reads it).
 std::vector<std::filesystem::path> WriteNight(const NightResult& result,
-                                              const std::filesystem::path& out_dir);
+                                              const std::filesystem::path& out_dir,
+                                              const SkyObstruction* obstruction = nullptr);
 
 }  // namespace skyreg

@@ -14,6 +14,7 @@
 
 #include "eval/testing/test_util.h"
 #include "skyreg/night/night_io.h"
+#include "skyreg/night/sky_obstruction.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
@@ -189,6 +190,86 @@ TEST(CalibrateNight, TiedNightBeatsOneFrameAtTheEdgeAgainstTheTruth) {
   EXPECT_DOUBLE_EQ(std::sqrt(model.intrinsics_covariance(0, 0)), model.fx_px.sigma);
   EXPECT_GT(four.registration.cameras[0].fx_px.sigma, 0);
   EXPECT_LT(four.registration.cameras[0].fx_px.sigma, one.registration.cameras[0].fx_px.sigma);
+}
+
+// The sky mask a night teaches (sky_obstruction.h) against the simulator's landscape: an
+// all-sky camera (halved to 1024 x 1024) over 12 frames of a night, with a wall of trees 25 deg
+// high from azimuth 60 to 150 (the simulator's `horizon` profile: stars behind it are not
+// rendered, its pixels are dark). Judged against the truth, cell by cell through the true
+// camera: most cells well behind the trees are learned obstructed, none well above them is,
+// and the open horizon at the same elevations (extinction and vignetting lower it too) is not
+// taken for trees; a frame solved with the learned mask keeps its stars.
+TEST(SkyObstruction, ANightLearnsTheTreesAndNotTheOpenHorizon) {
+  if (!HaveDefaultCatalog()) GTEST_SKIP() << DefaultCatalogAbsentMessage();
+  json rig = NightRig("allsky", 12, 2);
+  rig["simulation"]["horizon"] = json::array({json::array({0, 0}), json::array({50, 0}), json::array({60, 25}),
+                                              json::array({150, 25}), json::array({160, 0})});
+  const simulate::SimulationConfig config = simulate::ParseSimulationConfig(rig["simulation"], "test");
+  Night night;
+  night.sim = simulate::SimulateRig(ParseRig(rig, "allsky-trees"), DefaultCatalog());
+  for (size_t e = 0; e < night.sim.images.size(); ++e) {
+    NightFrame f;
+    f.name = night.sim.user_rig.exposures[e].name;
+    f.image = night.sim.images[e].render.image;
+    f.hints = HintsFromRig(night.sim.user_rig, night.sim.user_rig.cameras[0], night.sim.user_rig.exposures[e]);
+    night.frames.push_back(std::move(f));
+  }
+  const NightResult result = CalibrateNight(night.frames, DefaultCatalog());
+  ASSERT_TRUE(result.success) << result.message;
+  const SkyObstruction learned = LearnSkyObstruction(result, DefaultCatalog());
+  ASSERT_TRUE(learned.learned) << learned.message;
+  std::printf("%s\n", learned.message.c_str());
+  // Each cell's centre through the true camera: its elevation and the trees' there.
+  const simulate::SimulatedImage& truth = night.sim.images[0];
+  const Eigen::Matrix3d enu_from_cam = truth.true_cam_from_enu.conjugate().toRotationMatrix();
+  int behind = 0, behind_found = 0, above = 0, above_found = 0, open = 0, open_found = 0;
+  for (int cy = 0; cy < learned.cells_y; ++cy) {
+    for (int cx = 0; cx < learned.cells_x; ++cx) {
+      const Eigen::Vector2d centre((cx + 0.5) * learned.cell_px - 0.5, (cy + 0.5) * learned.cell_px - 0.5);
+      if (centre.x() > truth.true_intrinsics.width - 1 || centre.y() > truth.true_intrinsics.height - 1) continue;
+      if (!truth.true_intrinsics.IsInImage(centre)) continue;
+      const Eigen::Vector3d enu = (enu_from_cam * truth.true_intrinsics.CamFromImg(centre)).normalized();
+      if (!enu.allFinite()) continue;
+      const double el = std::asin(enu.z()) * kRadToDeg;
+      const double az = std::atan2(enu.x(), enu.y()) * kRadToDeg;
+      const double trees = config.HorizonElevationDeg(az);
+      const bool masked = learned.mask.sky[static_cast<size_t>(std::lround(centre.y())) * learned.mask.width +
+                                           static_cast<size_t>(std::lround(centre.x()))] == 0;
+      if (el > 3 && el < trees - 6) {  // well behind the trees
+        ++behind;
+        behind_found += masked;
+      } else if (el > trees + 8) {  // well above any obstacle
+        if (masked) {
+          const size_t c = static_cast<size_t>(cy) * learned.cells_x + cx;
+          std::printf("masked above the trees: cell %d,%d el %.1f az %.1f predicted %d identified %d state %d\n", cx,
+                      cy, el, az, learned.cell_predicted[c], learned.cell_identified[c], learned.cell_state[c]);
+        }
+        ++above;
+        above_found += masked;
+        if (el < 25 && trees <= 0) {  // the open horizon at the trees' elevations
+          ++open;
+          open_found += masked;
+        }
+      }
+    }
+  }
+  std::printf("cells behind the trees masked %d of %d; above them %d of %d; open horizon (el 8-25) %d of %d\n",
+              behind_found, behind, above_found, above, open_found, open);
+  ASSERT_GT(behind, 20);
+  ASSERT_GT(open, 50);
+  EXPECT_GE(behind_found, 0.7 * behind);
+  EXPECT_LE(above_found, 0.01 * above);
+  EXPECT_LE(open_found, 0.05 * open);
+  // Frame 0 solved with the learned mask: as many stars (the masked part holds none).
+  SolveOptions solve;
+  const SolveResult plain = SolveImage(night.frames[0].image, night.frames[0].hints, DefaultCatalog(), solve);
+  Image masked = night.frames[0].image;
+  ApplySkyMask(learned.mask, &masked);
+  const SolveResult with_mask = SolveImage(masked, night.frames[0].hints, DefaultCatalog(), solve);
+  ASSERT_TRUE(plain.solved && with_mask.solved) << with_mask.summary.reason;
+  std::printf("frame 0: %d stars identified, %d with the learned mask\n", plain.summary.identified,
+              with_mask.summary.identified);
+  EXPECT_GE(with_mask.summary.identified, 0.97 * plain.summary.identified);
 }
 
 // Free attitudes: frame 2's camera bumped by 0.3 deg (the simulator renders it so); the free

@@ -94,10 +94,12 @@ struct TrueCamera {
 };
 
 // The pixels no light reaches (Render's dark_mask): outside the image circle or the model's
-// valid region (a fisheye), and with the ground, those whose ray points below elevation 0.
+// valid region (a fisheye), and with the ground, those whose ray points below elevation 0 or
+// below the landscape's horizon profile (config.horizon: trees and buildings).
 // Empty when every pixel is lit (a perspective camera without ground, as before fisheyes).
 std::vector<uint8_t> DarkMask(const Intrinsics& k, const Eigen::Quaterniond& cam_from_enu,
-                              bool ground) {
+                              const SimulationConfig& config) {
+  const bool ground = config.ground;
   const bool circle = k.image_circle_px > 0;
   if (!circle && !IsFisheye(k.projection) && !ground) return {};
   const Eigen::Matrix3d enu_from_cam = cam_from_enu.conjugate().toRotationMatrix();
@@ -109,7 +111,14 @@ std::vector<uint8_t> DarkMask(const Intrinsics& k, const Eigen::Quaterniond& cam
       bool unlit = circle && !k.IsInImage(uv);
       if (!unlit && (IsFisheye(k.projection) || ground)) {
         const Eigen::Vector3d ray = k.CamFromImg(uv);
-        unlit = !ray.allFinite() || (ground && (enu_from_cam * ray).z() < 0);
+        unlit = !ray.allFinite();
+        if (!unlit && ground) {
+          const Eigen::Vector3d enu = (enu_from_cam * ray).normalized();
+          const double el_deg = std::asin(std::clamp(enu.z(), -1.0, 1.0)) * kRadToDeg;
+          const double horizon_deg =
+              config.horizon.empty() ? 0.0 : config.HorizonElevationDeg(std::atan2(enu.x(), enu.y()) * kRadToDeg);
+          unlit = el_deg < std::max(0.0, horizon_deg);
+        }
       }
       dark[static_cast<size_t>(v) * k.width + u] = unlit;
       any = any || unlit;
@@ -315,9 +324,11 @@ SimulationResult SimulateRig(const Rig& rig, const Catalog& catalog, const Simul
         for (PredictedStar& s : extra.stars) map.stars.push_back(std::move(s));
       }
       if (config.ground) {
-        std::erase_if(map.stars, [](const PredictedStar& s) { return s.el_rad < 0; });
+        std::erase_if(map.stars, [&](const PredictedStar& s) {
+          return s.el_rad * kRadToDeg < std::max(0.0, config.HorizonElevationDeg(s.az_rad * kRadToDeg));
+        });
       }
-      const std::vector<uint8_t> dark = DarkMask(truth.intrinsics, cam_from_enu, config.ground);
+      const std::vector<uint8_t> dark = DarkMask(truth.intrinsics, cam_from_enu, config);
       std::vector<RenderSource> sources;
       for (const PredictedStar& s : map.stars) sources.push_back({s.uv_px.x(), s.uv_px.y(), model.FluxFromMag(s.mag)});
       out.render = Render(truth.intrinsics.width, truth.intrinsics.height, sources, model,

@@ -162,6 +162,29 @@ ImageModel SimulationConfig::ImageModelFor(const std::string& camera_name) const
   return model;
 }
 
+double SimulationConfig::HorizonElevationDeg(double az_deg) const {
+  if (horizon.empty()) return 0.0;
+  const double az = az_deg - 360.0 * std::floor(az_deg / 360.0);
+  // The segment [a, b] holding az, the last point joined to the first across 360.
+  for (size_t i = 0; i < horizon.size(); ++i) {
+    const std::array<double, 2>& a = horizon[i];
+    const std::array<double, 2>& b = horizon[(i + 1) % horizon.size()];
+    const double a_az = a[0];
+    double b_az = b[0], x = az;
+    if (i + 1 == horizon.size()) {
+      b_az += 360.0;
+      if (x < a_az) x += 360.0;
+    } else if (!(x >= a_az && x <= b_az)) {
+      continue;
+    }
+    if (i + 1 == horizon.size() && !(x >= a_az && x <= b_az)) continue;
+    const double t = b_az > a_az ? (x - a_az) / (b_az - a_az) : 0.0;
+    return a[1] + t * (b[1] - a[1]);
+  }
+  // Before the first point: on the wrapping segment (handled above); not reached.
+  return horizon.front()[1];
+}
+
 SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view source) {
   SimulationConfig config;
   config.image_defaults = json::object();
@@ -174,6 +197,25 @@ SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view 
   }
   config.mag_max = r.Number("mag_max", -30, 30);
   Set(r.Bool("ground"), &config.ground);
+  if (const json* horizon = r.Get("horizon")) {
+    const std::string path = r.PathOf("horizon");
+    SKYREG_REQUIRE(horizon->is_array() && horizon->size() >= 2,
+                   path << ": expected an array of at least 2 [az_deg, el_deg] points");
+    for (size_t i = 0; i < horizon->size(); ++i) {
+      const json& p = (*horizon)[i];
+      SKYREG_REQUIRE(p.is_array() && p.size() == 2 && p[0].is_number() && p[1].is_number(),
+                     path << "[" << i << "]: expected [az_deg, el_deg]");
+      const double az = p[0].get<double>(), el = p[1].get<double>();
+      SKYREG_REQUIRE(std::isfinite(az) && az >= 0 && az < 360 && std::isfinite(el) && el >= -10 && el <= 90,
+                     path << "[" << i << "]: expected az in [0, 360) and el in [-10, 90] degrees, got [" << az
+                          << ", " << el << "]");
+      SKYREG_REQUIRE(i == 0 || az > config.horizon.back()[0],
+                     path << "[" << i << "]: azimuths must increase, got " << az << " after "
+                          << config.horizon.back()[0]);
+      config.horizon.push_back({az, el});
+    }
+    config.ground = true;
+  }
   if (const json* error = r.Get("mount_error")) {
     ObjectReader e(*error, r.PathOf("mount_error"));
     Set(e.Array<3>("sigma_deg", 0, 10), &config.mount_error.sigma_deg);

@@ -82,6 +82,13 @@ struct SimulationConfig {
   // The ground ("ground": true): stars below observed elevation 0 are not rendered and the
   // pixels that look below the horizon receive no light. Default false (as before fisheyes).
   bool ground = false;
+  // The landscape's horizon ("horizon": [[az_deg, el_deg], ...], azimuth from north through
+  // east, at least 2 points): trees and buildings up to el(az), linear in azimuth between the
+  // points (wrapping at 360). Stars below it are not rendered and the pixels that look below it
+  // receive no light (a dark silhouette); it implies the ground. Empty: the flat horizon.
+  std::vector<std::array<double, 2>> horizon;
+  // The landscape's elevation at azimuth `az_deg`, degrees (0 without a horizon profile).
+  double HorizonElevationDeg(double az_deg) const;
   MountErrorModel mount_error;
   nlohmann::json image_defaults;  // object (possibly empty)
   std::map<std::string, TrueCameraOverride> cameras;
