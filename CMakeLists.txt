@@ -42,6 +42,7 @@ pkg_check_modules(LIBTIFF REQUIRED IMPORTED_TARGET libtiff-4)
 pkg_check_modules(LIBPNG REQUIRED IMPORTED_TARGET libpng)
 pkg_check_modules(CAIRO REQUIRED IMPORTED_TARGET cairo)
 pkg_check_modules(XXHASH REQUIRED IMPORTED_TARGET libxxhash)  # cache checksums (util/verified_file.h)
+pkg_check_modules(SQLITE3 REQUIRED IMPORTED_TARGET sqlite3)  # KStars' deep-sky catalogue (catalog/deep_sky.h)
 find_package(JPEG REQUIRED)
 # cfitsio and cairo are opened on first use, not linked (cmake/SkyregLazyLibraries.cmake).
 include(cmake/SkyregLazyLibraries.cmake)

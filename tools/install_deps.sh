@@ -11,6 +11,7 @@ packages=(
   libeigen3-dev libceres-dev liberfa-dev libcfitsio-dev wcslib-dev libraw-dev
   libtiff-dev libpng-dev libjpeg-dev libnanoflann-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev libcairo2-dev libxxhash-dev libcpp-httplib-dev
+  libsqlite3-dev  # the deep-sky objects of KStars' OpenNGC.kscat (catalog/deep_sky.h)
   kstars-data
   python3 python3-astropy python3-numpy python3-sep
   chromium  # headless browser: the paper report's test checks that every image loads

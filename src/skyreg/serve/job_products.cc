@@ -226,13 +226,58 @@ void AnnotatedDisplayOptions::Check() const {
   SKYREG_REQUIRE(named_count_max >= 0, "annotated display: named_count_max must be >= 0");
   SKYREG_REQUIRE(grid_lines_target >= 1 && grid_lines_target <= 100,
                  "annotated display: grid_lines_target must be 1..100");
+  SKYREG_REQUIRE(deep_sky_count_max >= 0, "annotated display: deep_sky_count_max must be >= 0");
+}
+
+std::vector<std::string> DeepSkyNames(const DeepSkyObject& object) {
+  std::vector<std::string> out;
+  for (const std::string& n : object.names) {
+    const bool designation = n.rfind("M ", 0) == 0 || n.rfind("NGC ", 0) == 0 || n.rfind("IC ", 0) == 0;
+    const bool common = std::none_of(n.begin(), n.end(), [](char c) { return c >= '0' && c <= '9'; });
+    if (designation || common) out.push_back(n);
+  }
+  if (out.empty() && !object.names.empty()) out.push_back(object.names.front());
+  return out;
+}
+
+std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const WcsSolution& wcs,
+                                                    const std::vector<DeepSkyObject>& deep_sky,
+                                                    int count_max) {
+  std::vector<AnnotationPlan::DeepSky> out;
+  if (deep_sky.empty() || count_max <= 0) return out;
+  const int w = wcs.width, h = wcs.height;
+  const ParsedWcs sky(wcs.HeaderCards(), "job WCS");
+  double ra0, dec0;
+  SKYREG_REQUIRE(sky.ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0, &dec0), "job WCS: maps the image centre nowhere");
+  // The field's radius from its edge pixels; objects beyond it (or 90 deg: a projection sends
+  // what is behind it to wrong places) are not tried.
+  double radius_rad = 0;
+  for (int j = 0; j <= 16; ++j) {
+    for (int i = 0; i <= 16; ++i) {
+      double ra, dec;
+      if (sky.ToSky(0.5 + w * i / 16.0, 0.5 + h * j / 16.0, &ra, &dec))
+        radius_rad = std::max(radius_rad, Separation(ra, dec, ra0, dec0));
+    }
+  }
+  // The pixel scale for the radii: the WCS's at the reference pixel (sqrt |det CD|).
+  const double scale_arcsec = std::sqrt(std::fabs(wcs.cd_deg.determinant())) * 3600.0;
+  for (const DeepSkyObject& o : deep_sky) {
+    if (static_cast<int>(out.size()) >= count_max) break;
+    if (Separation(o.ra_deg, o.dec_deg, ra0, dec0) > std::min(radius_rad * 1.05 + 0.001, M_PI / 2)) continue;
+    double x, y;
+    if (!sky.ToPixel(o.ra_deg, o.dec_deg, &x, &y) || !Inside(x, y, w, h, 0)) continue;
+    const double radius = std::isfinite(o.major_arcmin) && scale_arcsec > 0 ? 30.0 * o.major_arcmin / scale_arcsec : 0;
+    out.push_back({o.catalog, DeepSkyNames(o), o.mag, o.ra_deg, o.dec_deg, x, y, radius});
+  }
+  return out;
 }
 
 AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
                                const Catalog& catalog,
                                const ConstellationLines& lines,
                                const fs::path& corr_path,
-                               const AnnotatedDisplayOptions& options) {
+                               const AnnotatedDisplayOptions& options,
+                               const std::vector<DeepSkyObject>& deep_sky) {
   options.Check();
   AnnotationPlan plan;
   const int w = wcs.width, h = wcs.height;
@@ -280,6 +325,8 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
     if (!sky.ToPixel(ra, dec, &x, &y) || !Inside(x, y, w, h, 0)) continue;
     plan.named.push_back({i, star.name, star.id, star.mag, ra, dec, x, y});
   }
+
+  plan.deep_sky = DeepSkyInField(wcs, deep_sky, options.deep_sky_count_max);
 
   // The grid: round steps giving about grid_lines_target lines over the field's extent.
   plan.dec_step_deg = GridStep(dec_hi - dec_lo, options.grid_lines_target);
@@ -373,6 +420,16 @@ json AnnotationsJson(const AnnotationPlan& plan) {
                            {"ra", s.ra_deg},
                            {"dec", s.dec_deg}});
   }
+  for (const AnnotationPlan::DeepSky& d : plan.deep_sky) {
+    annotations.push_back({{"type", d.catalog},
+                           {"names", d.names},
+                           {"pixelx", d.x},
+                           {"pixely", d.y},
+                           {"radius", d.radius_px},
+                           {"vmag", std::isfinite(d.mag) ? json(d.mag) : json(nullptr)},
+                           {"ra", d.ra_deg},
+                           {"dec", d.dec_deg}});
+  }
   std::vector<double> ra_deg, dec_deg;
   for (const AnnotationPlan::GridLine& g : plan.grid)
     (g.constant_ra ? ra_deg : dec_deg).push_back(g.value_deg);
@@ -448,6 +505,14 @@ void WriteAnnotatedDisplay(const fs::path& upload,
     line(seg[0], seg[1], seg[2], seg[3], kFigure, 1.5);
   for (const auto& [mx, my] : plan.matched)
     overlay.Circle(mx - 1, my - 1, 6 * s, kOverlayGreen, 1.2 * s);
+  constexpr OverlayColor kDeepSky{0.95, 0.45, 0.95};
+  for (const AnnotationPlan::DeepSky& d : plan.deep_sky) {
+    overlay.Circle(d.x - 1, d.y - 1, std::max(d.radius_px, 8 * s), kDeepSky, 1.2 * s);
+    if (!d.names.empty()) {
+      overlay.Label(d.x - 1 + std::max(d.radius_px, 8 * s) * 0.7 + 2 * s, d.y - 1 - std::max(d.radius_px, 8 * s) * 0.7,
+                    d.names.front(), kDeepSky, 11.0 * s);
+    }
+  }
   for (const AnnotationPlan::NamedStar& n : plan.named) {
     overlay.Cross(n.x - 1, n.y - 1, 5 * s, kWhite, 1.2 * s);
     overlay.Label(n.x - 1 + 7 * s, n.y - 1 + 14 * s, n.name, kWhite, 12.0 * s);

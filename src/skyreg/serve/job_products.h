@@ -11,8 +11,10 @@
 //                  display size (shrunk by a whole factor so the longer side is at most
 //                  max_side_px) with an RA/Dec grid, the constellation lines of KStars'
 //                  clines.dat (the catalogue's own, beside stars.dat; none when absent), the
-//                  stars the solve matched (corr.fits, green circles) and the named catalogue
-//                  stars in the field (crosses and names), all placed through the job's WCS
+//                  stars the solve matched (corr.fits, green circles), the named catalogue
+//                  stars in the field (crosses and names) and the deep-sky objects whose centre
+//                  is in it (catalog/deep_sky.h: KStars' OpenNGC; circles of their major axis,
+//                  named), all placed through the job's WCS
 //                  (wcslib), catalogue stars carried to the WCS's epoch (MJD-OBS) by their
 //                  proper motion. The same marks are returned as nova's /api/jobs/N/annotations
 //                  (AnnotationsJson) so a client can place them itself.
@@ -31,6 +33,7 @@
 
 #include "skyreg/calibrate/wcs.h"
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/catalog/deep_sky.h"
 
 namespace skyreg {
 
@@ -61,6 +64,7 @@ struct AnnotatedDisplayOptions {
   double named_mag_max = 6.0;  // named stars brighter than this are marked and named
   int named_count_max = 40;    // at most this many (the brightest)
   int grid_lines_target = 6;   // the grid step gives about this many lines across the field
+  int deep_sky_count_max = 100;  // deep-sky objects marked: at most this many (the brightest)
   void Check() const;          // throws InputError naming the field
 };
 
@@ -74,6 +78,18 @@ struct AnnotationPlan {
     double x = 0, y = 0;             // FITS 1-based pixel
   };
   std::vector<NamedStar> named;
+  // Deep-sky objects with their centre in the image, brightest first: the catalogue's
+  // ("ngc", "ic", "other"), the names a user reads (DeepSkyNames), the J2000 place, the FITS
+  // pixel and the radius of the major axis in pixels (0 when unknown).
+  struct DeepSky {
+    std::string catalog;
+    std::vector<std::string> names;
+    double mag = 0;
+    double ra_deg = 0, dec_deg = 0;
+    double x = 0, y = 0;
+    double radius_px = 0;
+  };
+  std::vector<DeepSky> deep_sky;
   // Grid: every line of constant RA or of constant Dec that crosses the image, as polylines
   // in FITS pixels (broken where the WCS maps nothing, far outside the image, or at a wrap).
   struct GridLine {
@@ -95,10 +111,22 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
                                const Catalog& catalog,
                                const ConstellationLines& lines,
                                const std::filesystem::path& corr_path,  // empty: no matched stars
-                               const AnnotatedDisplayOptions& options = {});
+                               const AnnotatedDisplayOptions& options = {},
+                               const std::vector<DeepSkyObject>& deep_sky = {});
+
+// The deep-sky objects of `deep_sky` (brightest first) whose centre falls in the image of
+// `wcs`, at most count_max (PlanAnnotations' deep_sky; also the job's objects_in_field).
+std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const WcsSolution& wcs,
+                                                    const std::vector<DeepSkyObject>& deep_sky,
+                                                    int count_max);
+
+// The names of a deep-sky object a user reads: Messier, NGC and IC designations and common
+// names (no digits), in the catalogue's order; other catalogues' numbers (PGC, UGC, ...) left out.
+std::vector<std::string> DeepSkyNames(const DeepSkyObject& object);
 
 // nova's /api/jobs/N/annotations: {"annotations": [{"type": "bright", "names": [...],
-// "pixelx", "pixely", "radius": 0, "vmag"}...]} plus skyreg's "grid" ({"ra_step_deg",
+// "pixelx", "pixely", "radius": 0, "vmag"}..., then the deep-sky objects {"type": "ngc" | "ic" |
+// "other", "names", "pixelx", "pixely", "radius" (px), "vmag" (null when unknown), "ra", "dec"}]} plus skyreg's "grid" ({"ra_step_deg",
 // "dec_step_deg", "ra_deg": [...], "dec_deg": [...]}) and "constellation_lines" ([[x1, y1, x2,
 // y2], ...] in FITS pixels) with "constellation_figures" ({"source", "segments", "unmatched"}:
 // the sky's segments found in the catalogue and those left out, a star lacking its HD id).

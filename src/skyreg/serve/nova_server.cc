@@ -246,8 +246,11 @@ std::string ReadCentroids(const json& j, std::vector<double>* x, std::vector<dou
 }
 
 // The named catalogue stars among a solve's identifications (its .corr table's index_id, a
-// catalogue index: 0 = brightest), brightest first, at most 50.
-std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog& catalog) {
+// catalogue index: 0 = brightest), brightest first, at most 50; then the names of the deep-sky
+// objects whose centre is in the field of `wcs_path` (job_products.h DeepSkyInField, brightest
+// first, at most 50 objects).
+std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog& catalog, const fs::path& wcs_path,
+                                        const std::vector<DeepSkyObject>& deep_sky) {
   std::set<uint32_t> indices;
   for (double id : ReadFitsColumn(corr_path, 2, "index_id", 1000000)) {
     if (id >= 0 && id < static_cast<double>(catalog.size())) indices.insert(static_cast<uint32_t>(id));
@@ -257,6 +260,11 @@ std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog
     const Star star = catalog[index];
     if (!star.name.empty()) names.push_back(star.name);
     if (names.size() >= 50) break;
+  }
+  if (!deep_sky.empty()) {
+    for (const AnnotationPlan::DeepSky& d : DeepSkyInField(ReadWcsFile(wcs_path), deep_sky, 50)) {
+      for (const std::string& n : d.names) names.push_back(n);
+    }
   }
   return names;
 }
@@ -274,6 +282,9 @@ struct NovaServer::Impl {
   // The installed deeper catalogues (Debian's Tycho-2 index files) for narrow fields, listed
   // once at start: installing one takes a restart.
   std::vector<fs::path> deeper_catalogs;
+  // KStars' deep-sky objects (catalog/deep_sky.h), read once at start: the annotations' and
+  // objects_in_field's NGC/IC/Messier objects (none when kstars-data's OpenNGC.kscat is absent).
+  std::vector<DeepSkyObject> deep_sky;
   httplib::Server http;
   int port = 0;
   size_t jobs_on_disk = 0, resumed = 0;
@@ -294,6 +305,7 @@ struct NovaServer::Impl {
         store(o.data_dir.empty() ? DefaultServeDataDir() : o.data_dir),
         catalog(LoadDefaultCatalog()),
         deeper_catalogs(InstalledDeeperCatalogs()),
+        deep_sky(LoadDefaultDeepSkyCatalog()),
         sessions(store.data_dir() / "sessions.json", static_cast<int64_t>(o.session_lifetime_days * 86400),
                  static_cast<size_t>(o.max_sessions)) {}
 
@@ -374,7 +386,8 @@ struct NovaServer::Impl {
       if (run.solved == 1 && fs::exists(wcs, ec)) {
         job.calibration = CalibrationJson(wcs);
         job.objects_in_field =
-            ObjectsInField(store.OutputPath(id, "corr.fits"), run.catalog_used ? *run.catalog_used : catalog);
+            ObjectsInField(store.OutputPath(id, "corr.fits"), run.catalog_used ? *run.catalog_used : catalog, wcs,
+                           deep_sky);
         job.status = JobStatus::kSuccess;
       } else {
         job.status = JobStatus::kFailure;
@@ -430,7 +443,7 @@ struct NovaServer::Impl {
       WriteNewFits(store.UploadPath(job.id), job.kind, wcs, path);
     } else {
       const AnnotationPlan plan =
-          PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"));
+          PlanAnnotations(wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"), {}, deep_sky);
       WriteAnnotatedDisplay(store.UploadPath(job.id), plan, path);
     }
     return path;
@@ -677,7 +690,7 @@ void NovaServer::Impl::Routes() {
   http.Get(R"(/api/jobs/(\d+)/objects_in_field/?)", with_job([](const JobRecord& job, httplib::Response& res) {
     Reply(res, {{"objects_in_field", job.objects_in_field}});
   }));
-  // nova's annotations (job_products.h): the named stars in FITS pixels, and the grid drawn.
+  // nova's annotations (job_products.h): the named stars and deep-sky objects in FITS pixels, and the grid drawn.
   http.Get(R"(/api/jobs/(\d+)/annotations/?)",
            with_job([this](const JobRecord& job, httplib::Response& res) {
              if (job.status != JobStatus::kSuccess)
@@ -685,7 +698,7 @@ void NovaServer::Impl::Routes() {
              const WcsSolution wcs = ReadWcsFile(store.OutputPath(job.id, "wcs.fits"));
              Reply(res,
                    AnnotationsJson(PlanAnnotations(
-                       wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"))));
+                       wcs, catalog, Constellations(), store.OutputPath(job.id, "corr.fits"), {}, deep_sky)));
            }));
   // The solver's files, by fixed names inside the job's directory (new.fits and annotated.png
   // made on the first request).

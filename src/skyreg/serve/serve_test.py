@@ -175,6 +175,47 @@ def check_new_fits(url, job, want_data, job_wcs, cal, stars, shape=None):
     check(err < 0.1, "new_fits_file/%d's WCS vs the simulator's stars: %.4f px rms" % (job, err))
 
 
+def deep_sky_in_field(job_wcs, size):
+    """KStars' OpenNGC objects (read here with Python's sqlite3, not skyreg's reader) whose centre
+    astropy.wcs puts in the image: {first name: (FITS x, y, radius px)}; None without the file."""
+    import sqlite3
+    path = "/usr/share/kstars/OpenNGC.kscat"
+    if not os.path.exists(path):
+        return None
+    width, height = size
+    db = sqlite3.connect("file:%s?mode=ro" % path, uri=True)
+    rows = db.execute("SELECT ra, dec, name, major_axis FROM cat WHERE type NOT IN (0, 1, 17, 255)").fetchall()
+    ra = np.array([r[0] for r in rows])
+    dec = np.array([r[1] for r in rows])
+    ra0, dec0 = job_wcs.all_pix2world((width + 1) / 2, (height + 1) / 2, 1)
+    near = SkyCoord(ra * u.deg, dec * u.deg).separation(SkyCoord(ra0 * u.deg, dec0 * u.deg)).deg < 30
+    x, y = job_wcs.all_world2pix(ra[near], dec[near], 1, tolerance=1e-10, maxiter=100, quiet=True)
+    scale = np.sqrt(abs(np.linalg.det(job_wcs.pixel_scale_matrix))) * 3600
+    out = {}
+    for k, i in enumerate(np.where(near)[0]):
+        if 0.5 <= x[k] <= width + 0.5 and 0.5 <= y[k] <= height + 0.5:
+            major = rows[i][3]
+            out[rows[i][2].strip()] = (x[k], y[k], 30.0 * major / scale if major else 0.0)
+    return out
+
+
+def check_deep_sky(ann, names, job_wcs, size):
+    """The deep-sky annotations and objects_in_field against an independent reading of the
+    catalogue placed by astropy.wcs: the same objects, at the same pixels, with their major axes."""
+    want = deep_sky_in_field(job_wcs, size)
+    if want is None:
+        print("skip deep-sky objects: /usr/share/kstars/OpenNGC.kscat absent")
+        return
+    got = {a["names"][0]: a for a in ann["annotations"] if a["type"] != "bright"}
+    worst = max((math.hypot(a["pixelx"] - want[n][0], a["pixely"] - want[n][1]) for n, a in got.items() if n in want),
+                default=float("inf"))
+    worst_r = max((abs(a["radius"] - want[n][2]) for n, a in got.items() if n in want), default=float("inf"))
+    check(len(want) >= 5 and set(got) == set(want) and worst < 0.01 and worst_r < 1e-6,
+          "annotations: the %d deep-sky objects astropy puts in the image (%s), each within %.2g px, radius within %.2g px"
+          % (len(got), sorted(got)[:6], worst, worst_r))
+    check(all(n in names for n in want), "objects_in_field names every deep-sky object in the field (%d)" % len(want))
+
+
 def check_annotations(url, job, truth, job_wcs, size):
     """The annotated display against the simulator's truth and astropy: the named stars where the
     simulator put them, the constellation figures' ends on true stars, the RA/Dec grid lines drawn
@@ -185,6 +226,8 @@ def check_annotations(url, job, truth, job_wcs, size):
     by_name = {s_["name"]: s_ for s_ in true_stars if s_["name"]}
     worst, named = 0.0, set()
     for a in ann["annotations"]:
+        if a["type"] != "bright":
+            continue  # the deep-sky objects: check_deep_sky
         t = by_name.get(a["names"][0])
         if t is None:
             worst = float("inf")
@@ -285,8 +328,17 @@ def main():
         check(abs(cal["radius"] / want["radius"] - 1) < 1e-3, "radius %.5f vs truth %.5f deg" % (cal["radius"], want["radius"]))
         names = api(url, "/api/jobs/1/objects_in_field")["objects_in_field"]
         true_names = {s_["name"] for s_ in truth["stars"] if s_["in_image"] and s_["name"]}
-        check(len(names) >= 3 and set(names) <= true_names and info["objects_in_field"] == names,
-              "objects_in_field: %s, all named stars of the simulated image (%d there)" % (names[:6], len(true_names)))
+        wcs_bytes = requests.get(url + "/wcs_file/1", timeout=30).content
+        job_wcs = WCS(fits.Header.fromstring(wcs_bytes.decode()))
+        dso_names = set()
+        for a in api(url, "/api/jobs/1/annotations")["annotations"]:
+            if a["type"] != "bright":
+                dso_names.update(a["names"])
+        star_names = [n for n in names if n not in dso_names]
+        check(len(star_names) >= 3 and set(star_names) <= true_names and info["objects_in_field"] == names,
+              "objects_in_field: %s, all named stars of the simulated image (%d there), then %d deep-sky names"
+              % (star_names[:6], len(true_names), len(names) - len(star_names)))
+        check_deep_sky(api(url, "/api/jobs/1/annotations"), names, job_wcs, (800, 600))
         # Success is reported before the products nobody asked for exist: new.fits and the
         # annotated display are made on their first request.
         job_dir = os.path.join(DATA, "jobs", "1")
