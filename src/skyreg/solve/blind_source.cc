@@ -62,27 +62,33 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   point_like.insert(point_like.end(), not_point_like.begin(), not_point_like.end());
   point_like_index.insert(point_like_index.end(), not_point_like_index.begin(), not_point_like_index.end());
   Stopwatch stage;
-  last_ = IdentifyBlind(uv, in.field.width, in.field.height, index_, in.catalog, options);
-  // Only when the order really differs among the stars the patterns are built from.
-  const size_t head = std::min<size_t>(uv.size(), 16);
-  if (!last_.identified && !std::equal(uv.begin(), uv.begin() + head, point_like.begin())) {
-    BlindResult again = IdentifyBlind(point_like, in.field.width, in.field.height, index_, in.catalog, options);
-    if (again.identified) {
-      last_ = std::move(again);
-    } else {
-      last_.reason += "; point-like detections first: " + again.reason;
+  // The searches, each one more look at the same frame: the k-th's acceptance threshold grows
+  // by ln k (look-elsewhere over the attempts, as over hypotheses in blind.h).
+  int searches = 0;
+  auto search = [&](std::span<const Eigen::Vector2d> points, int width, int height) {
+    BlindOptions o = options;
+    o.accept_log_odds += std::log(static_cast<double>(++searches));
+    return IdentifyBlind(points, width, height, index_, in.catalog, o);
+  };
+  auto whole_frame = [&]() {
+    BlindResult r = search(uv, in.field.width, in.field.height);
+    // Only when the order really differs among the stars the patterns are built from.
+    const size_t head = std::min<size_t>(uv.size(), 16);
+    if (!r.identified && !std::equal(uv.begin(), uv.begin() + head, point_like.begin())) {
+      BlindResult again = search(point_like, in.field.width, in.field.height);
+      if (again.identified) return again;
+      r.reason += "; point-like detections first: " + again.reason;
     }
-  }
+    return r;
+  };
   // A fisheye (or any lens whose whole field no pinhole with k1 holds): the stars of a central
   // patch, where every projection is nearly perspective (issue 20 section 2: "find the field
   // from a patch"), identified as an image of their own; the refinement grows the fit out to
   // the frame and chooses the projection (refine.cc).
   Eigen::Vector2d patch_origin = Eigen::Vector2d::Zero();
   SubImage patch_in_frame;  // the identifying patch's stars in in.field.observed (sub_image.h)
-  if (!last_.identified) {
-    // Each patch is one more search of the same frame: its acceptance threshold grows by the
-    // log of the searches made (look-elsewhere over the attempts, as over hypotheses in blind.h).
-    int searches = std::equal(uv.begin(), uv.begin() + head, point_like.begin()) ? 1 : 2;
+  std::string patch_reasons;
+  auto central_patches = [&]() {
     const Eigen::Vector2d centre(0.5 * (in.field.width - 1), 0.5 * (in.field.height - 1));
     for (double fraction : kPatchFractions) {
       const double half = fraction * std::min(in.field.width, in.field.height);
@@ -96,17 +102,37 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       }
       if (patch.size() < 20) continue;
       const int size = static_cast<int>(std::ceil(2 * half));
-      BlindOptions patch_options = options;
-      patch_options.accept_log_odds += std::log(static_cast<double>(++searches));
-      BlindResult central = IdentifyBlind(patch, size, size, index_, in.catalog, patch_options);
+      BlindResult central = search(patch, size, size);
       if (!central.identified) {
-        last_.reason += "; central patch " + std::to_string(size) + " px: " + central.reason;
+        patch_reasons += "; central patch " + std::to_string(size) + " px: " + central.reason;
         continue;
       }
-      last_ = std::move(central);
       patch_origin = origin;
       patch_in_frame = std::move(sub);
-      break;
+      return central;
+    }
+    return BlindResult();
+  };
+  // A circular fisheye's disc found by the detection (detect/image_circle.h) says the whole
+  // frame is beyond any pinhole: its central patches first (the all-sky frame's two whole-frame
+  // searches cost ~0.5 s before they fail), the whole frame after them.
+  const bool circular_fisheye = detection != nullptr && detection->image_circle.has_value();
+  if (circular_fisheye) {
+    last_ = central_patches();
+    if (!last_.identified) {
+      const std::string patches = patch_reasons;
+      last_ = whole_frame();
+      last_.reason += patches;
+    }
+  } else {
+    last_ = whole_frame();
+    if (!last_.identified) {
+      BlindResult central = central_patches();
+      if (central.identified) {
+        last_ = std::move(central);
+      } else {
+        last_.reason += patch_reasons;
+      }
     }
   }
   first.identify_ms = stage.ElapsedMs();
