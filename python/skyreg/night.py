@@ -13,15 +13,37 @@ class NightResult(Record):
     """night.json (docs/night.md) as attributes (made by `calibrate_night`): attitude, summary,
     camera (the one model: intrinsics, estimates with sigmas, solved_params), frames (each
     frame's solve and joint residuals, its cam_from_enu), attitudes, radial_zones and
-    elevation_zones.
+    elevation_zones; with ``learn_mask=True`` also sky_obstruction and `sky_mask`.
 
     Parameters
     ----------
     data : dict
         The night document.
+    sky_mask : numpy.ndarray, optional
+        The learned sky mask (height x width uint8, 255 sky, 0 masked).
     """
 
-    __slots__ = ()
+    __slots__ = ("_sky_mask",)
+
+    def __init__(self, data, sky_mask=None):
+        super().__init__(data)
+        object.__setattr__(self, "_sky_mask", sky_mask)
+
+    @property
+    def sky_mask(self):
+        """The sky mask the night taught (``calibrate_night(..., learn_mask=True)``).
+
+        Returns
+        -------
+        numpy.ndarray or None
+            Height x width uint8: 255 where the frame sees sky, 0 where trees, buildings or the
+            ground hide it (night/sky_obstruction.h); `skyreg.solve(..., mask=)` takes it. None
+            when not asked for or not learned (``sky_obstruction.message`` says why).
+        """
+        return self._sky_mask
+
+    def __reduce__(self):
+        return (type(self), (self._data, self._sky_mask))
 
     def __repr__(self):
         summary = self._data.get("summary", {})
@@ -45,7 +67,7 @@ def _frame(item):
 
 def calibrate_night(frames, attitude="tied", catalog=None, hints=None, out=None,
                     pointing_tolerance_deg=1.0, seeded_pointing_tolerance_deg=1.0, seed=True,
-                    num_threads=2):
+                    num_threads=2, learn_mask=False):
     """One camera model from a night of frames of a fixed camera: every frame solved (the first
     solved one seeds the rest), one joint fit of the intrinsics with one attitude for the night
     ("tied") or one per frame ("free"), residuals per frame and zone by zone.
@@ -73,6 +95,11 @@ def calibrate_night(frames, attitude="tied", catalog=None, hints=None, out=None,
         Seed the later frames from the first solution.
     num_threads : int, optional
         Threads of the solves.
+    learn_mask : bool, optional
+        Also learn the camera's sky mask from the night (`skyreg night --learn-mask`: cells
+        where stars bright enough elsewhere at that elevation are predicted and never found,
+        and those below the horizon; docs/night.md): `NightResult.sky_mask`, and
+        sky_mask.png in `out`.
 
     Returns
     -------
@@ -96,10 +123,15 @@ def calibrate_night(frames, attitude="tied", catalog=None, hints=None, out=None,
             if hints:
                 frame["hints"] = {**dict(hints), **dict(frame.get("hints") or {})}
             source.append(frame)
-    document = _skyreg.calibrate_night(source, _native_catalog(catalog), attitude,
-                                       pointing_tolerance_deg, seeded_pointing_tolerance_deg, seed,
-                                       num_threads, "" if out is None else os.fspath(out))
-    return NightResult(document)
+    document, mask = _skyreg.calibrate_night(source, _native_catalog(catalog), attitude,
+                                             pointing_tolerance_deg, seeded_pointing_tolerance_deg, seed,
+                                             num_threads, "" if out is None else os.fspath(out),
+                                             bool(learn_mask))
+    sky_mask = None
+    if mask is not None:
+        data, height, width = mask
+        sky_mask = np.frombuffer(data, dtype=np.uint8).reshape(height, width).copy()
+    return NightResult(document, sky_mask)
 
 
 __all__ = ["calibrate_night", "NightResult"]

@@ -7,7 +7,10 @@ import numpy
 from ._results import Record
 from .catalog import Catalog
 
-class NightResult(Record): ...
+class NightResult(Record):
+    def __init__(self, data: Mapping[str, Any], sky_mask: Optional[numpy.ndarray] = ...) -> None: ...
+    @property
+    def sky_mask(self) -> Optional[numpy.ndarray]: ...
 
 def calibrate_night(frames: Union[str, os.PathLike[str], Mapping[str, Any],
                                   Iterable[Union[str, os.PathLike[str], numpy.ndarray, Mapping[str, Any]]]],
@@ -15,6 +18,6 @@ def calibrate_night(frames: Union[str, os.PathLike[str], Mapping[str, Any],
                     hints: Optional[Mapping[str, Any]] = ...,
                     out: Union[str, os.PathLike[str], None] = ...,
                     pointing_tolerance_deg: float = ..., seeded_pointing_tolerance_deg: float = ...,
-                    seed: bool = ..., num_threads: int = ...) -> NightResult: ...
+                    seed: bool = ..., num_threads: int = ..., learn_mask: bool = ...) -> NightResult: ...
 
 __all__: list[str]

@@ -2,6 +2,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -9,6 +10,7 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/night/night.h"
 #include "skyreg/night/night_io.h"
+#include "skyreg/night/sky_obstruction.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg_bindings.h"
@@ -48,7 +50,7 @@ void BindNight(py::module_& m) {
       "calibrate_night",
       [](const py::object& source, const Catalog& catalog, const std::string& attitude,
          double pointing_tol_deg, double seeded_tol_deg, bool seed, int num_threads,
-         const std::string& out) {
+         const std::string& out, bool learn_mask) {
         // The options first: a bad value is refused before any image is read.
         NightOptions options;
         options.attitude = ParseNightAttitude(attitude, "attitude");
@@ -68,20 +70,31 @@ void BindNight(py::module_& m) {
           frames = NightFramesFromRig(ReadRigFile(path));
         }
         nlohmann::json document;
+        std::optional<SkyObstruction> obstruction;
         {
           py::gil_scoped_release release;
           const NightResult result = CalibrateNight(frames, catalog, options);
           CheckSignals();
+          if (learn_mask) obstruction = LearnSkyObstruction(result, catalog);
           document = NightToJson(result);
-          if (!out.empty()) WriteNight(result, out);
+          if (obstruction) document["sky_obstruction"] = SkyObstructionToJson(*obstruction);
+          if (!out.empty()) WriteNight(result, out, obstruction ? &*obstruction : nullptr);
         }
-        return JsonToPython(document);
+        // (document, the learned mask as height x width bytes 255 sky / 0 masked, or None).
+        py::object mask = py::none();
+        if (obstruction && obstruction->learned) {
+          std::string bytes(obstruction->mask.sky.size(), '\0');
+          for (size_t i = 0; i < bytes.size(); ++i) bytes[i] = obstruction->mask.sky[i] ? char(255) : char(0);
+          mask = py::make_tuple(py::bytes(bytes), obstruction->mask.height, obstruction->mask.width);
+        }
+        return py::make_tuple(JsonToPython(document), mask);
       },
       py::arg("frames"), py::arg("catalog"), py::arg("attitude") = "tied",
       py::arg("pointing_tolerance_deg") = 1.0, py::arg("seeded_pointing_tolerance_deg") = 1.0,
-      py::arg("seed") = true, py::arg("num_threads") = 2, py::arg("out") = "",
+      py::arg("seed") = true, py::arg("num_threads") = 2, py::arg("out") = "", py::arg("learn_mask") = false,
       "One camera model from a night of frames of a fixed camera (night/night.h): frames is a rig "
-      "(path or dict) or a list of {image, hints, name} dicts; returns the night.json document.");
+      "(path or dict) or a list of {image, hints, name} dicts; returns (the night.json document, "
+      "the learned sky mask as (bytes, height, width) or None; night/sky_obstruction.h).");
 }
 
 }  // namespace skyreg::python

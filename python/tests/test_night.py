@@ -58,3 +58,31 @@ def test_bad_input_raises(small):
     image = np.zeros((50, 60), np.float32)
     with pytest.raises(skyreg.InputError, match="no time"):
         skyreg.calibrate_night([{"image": image, "hints": {"site": [10, 47, 800]}}])
+
+
+def test_learned_sky_mask_masks_what_the_frame_cannot_see(exe, tmp_path):
+    """learn_mask=True on the simulated all-sky camera (one frame): the mask has the frame's
+    shape, its masked fraction is the document's, the corners beyond the image circle (which
+    look below the horizon: the truth's circle radius) are masked and the zenith is sky; it
+    pickles with the result and solves the frame through skyreg.solve(mask=)."""
+    import pickle
+    import subprocess
+    sim = tmp_path / "allsky"
+    subprocess.run([str(exe), "simulate", "--scenario", "allsky", "--out", str(sim)], check=True,
+                   capture_output=True)
+    night = skyreg.calibrate_night(sim / "rig.json", learn_mask=True, out=tmp_path / "n")
+    assert night.summary["success"], night.summary
+    mask = night.sky_mask
+    t = json.loads((sim / "allsky.truth.json").read_text())
+    h, w = t["camera"]["height_px"], t["camera"]["width_px"]
+    assert mask.shape == (h, w) and mask.dtype == np.uint8
+    assert abs(float(np.mean(mask == 0)) - night.sky_obstruction.masked_fraction) < 1e-12
+    cx, cy, radius = t["camera"]["cx_px"], t["camera"]["cy_px"], t["camera"]["image_circle_px"]
+    for u, v in [(0, 0), (w - 1, 0), (0, h - 1), (w - 1, h - 1)]:
+        assert np.hypot(u - cx, v - cy) > radius and mask[v, u] == 0, (u, v)
+    assert mask[int(round(cy)), int(round(cx))] == 255
+    assert (tmp_path / "n" / "sky_mask.png").exists()
+    again = pickle.loads(pickle.dumps(night))
+    assert np.array_equal(again.sky_mask, mask)
+    r = skyreg.solve(sim / "allsky.fits", mask=mask)
+    assert r.solved and r.document["sky_mask"]["masked_px"] == int(np.sum(mask == 0))

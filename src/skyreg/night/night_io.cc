@@ -91,6 +91,22 @@ nlohmann::json NightToJson(const NightResult& result) {
   return doc;
 }
 
+nlohmann::json SkyObstructionToJson(const SkyObstruction& o) {
+  nlohmann::json j = {{"learned", o.learned}, {"message", o.message}};
+  if (o.learned) {
+    j["cell_px"] = o.cell_px;
+    j["cells"] = {o.cells_x, o.cells_y};
+    j["limit_mag"] = o.limit_mag;
+    j["predicted"] = o.predicted;
+    j["identified"] = o.identified;
+    j["cells_judged"] = o.cells_judged;
+    j["cells_obstructed"] = o.cells_obstructed;
+    j["cells_below_horizon"] = o.cells_below_horizon;
+    j["masked_fraction"] = o.mask.MaskedFraction();
+  }
+  return j;
+}
+
 std::vector<std::filesystem::path> WriteNight(const NightResult& result,
                                               const std::filesystem::path& out_dir,
                                               const SkyObstruction* obstruction) {
@@ -101,17 +117,8 @@ std::vector<std::filesystem::path> WriteNight(const NightResult& result,
   if (obstruction != nullptr) {
     const SkyObstruction& o = *obstruction;
     nlohmann::json& j = doc["sky_obstruction"];
-    j = {{"learned", o.learned}, {"message", o.message}};
+    j = SkyObstructionToJson(o);
     if (o.learned) {
-      j["cell_px"] = o.cell_px;
-      j["cells"] = {o.cells_x, o.cells_y};
-      j["limit_mag"] = o.limit_mag;
-      j["predicted"] = o.predicted;
-      j["identified"] = o.identified;
-      j["cells_judged"] = o.cells_judged;
-      j["cells_obstructed"] = o.cells_obstructed;
-      j["cells_below_horizon"] = o.cells_below_horizon;
-      j["masked_fraction"] = o.mask.MaskedFraction();
       const std::filesystem::path png = out_dir / "sky_mask.png";
       Raster8 raster(o.mask.width, o.mask.height, 1);
       for (size_t i = 0; i < o.mask.sky.size(); ++i) raster.data[i] = o.mask.sky[i] ? 255 : 0;

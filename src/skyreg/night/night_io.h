@@ -24,6 +24,10 @@ namespace skyreg {
 
 nlohmann::json NightToJson(const NightResult& result);
 
+// night.json's "sky_obstruction" (docs/night.md): learned, message and, when learned, the
+// counts, limit_mag and masked_fraction (the mask itself is sky_mask.png).
+nlohmann::json SkyObstructionToJson(const SkyObstruction& obstruction);
+
 // `obstruction` (optional, sky_obstruction.h): its summary goes into night.json as
 // "sky_obstruction" and, when learned, its mask into sky_mask.png (8-bit: 255 sky, 0 masked;
 // `skyreg solve --mask` reads it).
