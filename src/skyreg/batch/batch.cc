@@ -113,9 +113,9 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
       SKYREG_REQUIRE(j.contains("image") && j["image"].is_string(),
                      path.string() << ":" << line_number << ": the object needs \"image\" (or \"rig\" or \"night\"): a path");
       for (const auto& item : j.items()) {
-        SKYREG_REQUIRE(item.key() == "image" || item.key() == "camera" || item.key() == "hints",
+        SKYREG_REQUIRE(item.key() == "image" || item.key() == "camera" || item.key() == "hints" || item.key() == "mask",
                        path.string() << ":" << line_number << ": unknown key \"" << item.key()
-                                     << "\" (known: image, camera, hints; or rig alone)");
+                                     << "\" (known: image, camera, hints, mask; or rig alone)");
       }
       frame.image = AbsolutePath(j["image"].get<std::string>(), base);
       if (j.contains("camera")) {
@@ -127,6 +127,11 @@ std::vector<BatchFrame> ReadManifest(const fs::path& path) {
         // Checked now, so a bad manifest fails before any frame is solved.
         HintsFromJson(j["hints"], path.string() + ":" + std::to_string(line_number) + ": hints");
         frame.hints = j["hints"];
+      }
+      if (j.contains("mask")) {
+        SKYREG_REQUIRE(j["mask"].is_string() && !j["mask"].get<std::string>().empty(),
+                       path.string() << ":" << line_number << ": \"mask\" must be a path (a sky mask image)");
+        frame.mask = AbsolutePath(j["mask"].get<std::string>(), base);
       }
     } else {
       frame.image = AbsolutePath(text, base);
@@ -386,7 +391,9 @@ void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, con
   file_options.solve = options.solve;
   file_options.always_fit_wcs = true;  // its figures go into the line
   file_options.deeper_catalogs = options.deeper_catalogs;
-  file_options.sky_mask = options.sky_mask;
+  // The line's own mask over the run's (--mask).
+  file_options.sky_mask =
+      frame.mask.empty() ? options.sky_mask : std::make_shared<const SkyMask>(ReadSkyMask(frame.mask));
   if (seeded) {
     file_options.solve.mode = SolveMode::kHinted;
     if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;

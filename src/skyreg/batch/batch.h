@@ -74,6 +74,7 @@ struct BatchFrame {
   std::string image;     // absolute, lexically normal path
   std::string camera;    // seed-chain key (see the contract)
   nlohmann::json hints;  // per-frame hints (object; may be empty)
+  std::string mask;      // the line's sky mask image ("mask"; absolute), empty = the run's
   int index = 0;         // position in the manifest (0-based)
   int chain = -1;        // seed chain number (PlanChains)
   int seed_from = -1;    // manifest index of the frame it may be seeded from (-1: none)

@@ -42,9 +42,12 @@ TEST_F(BatchTest, ManifestReadsPathsAndObjectsRelativeToItsFolder) {
                            "a.fits\n"
                            "\n"
                            "  /abs/b.fits  \n"
-                           "{\"image\": \"sub/c.fits\", \"camera\": \"east\", \"hints\": {\"focal_mm\": 50}}\n");
+                           "{\"image\": \"sub/c.fits\", \"camera\": \"east\", \"hints\": {\"focal_mm\": 50}, "
+                           "\"mask\": \"east_mask.png\"}\n");
   const std::vector<BatchFrame> f = ReadManifest(m);
   ASSERT_EQ(f.size(), 3u);
+  EXPECT_EQ(f[2].mask, (dir_ / "east_mask.png").string());
+  EXPECT_TRUE(f[0].mask.empty());
   EXPECT_EQ(f[0].image, (dir_ / "a.fits").string());
   EXPECT_EQ(f[1].image, "/abs/b.fits");
   EXPECT_EQ(f[2].image, (dir_ / "sub/c.fits").string());
@@ -64,6 +67,7 @@ TEST_F(BatchTest, ManifestErrorsNameTheLine) {
   const fs::path h = Write("badhint.txt", "{\"image\": \"b.fits\", \"hints\": {\"focal_mm\": \"fifty\"}}\n");
   EXPECT_THROW(ReadManifest(h), InputError);
   EXPECT_THROW(ReadManifest(Write("empty.txt", "# nothing\n")), InputError);
+  EXPECT_THROW(ReadManifest(Write("badmask.txt", "{\"image\": \"b.fits\", \"mask\": 3}\n")), InputError);
 }
 
 std::vector<BatchFrame> Frames(const std::vector<std::string>& cameras) {

@@ -9,7 +9,8 @@ real all-sky frames, and a mask that is black over that sector. Checked:
   identified star lies in the masked sector, the frame still solves, the identified stars
   outside it are as many as without the mask, and every identified star is the light of
   that catalogue star (its truth pixel within 1 px of the measured one);
-- the solve JSON's "sky_mask" counts the masked pixels;
+- the solve JSON's "sky_mask" counts the masked pixels, also in `skyreg batch` with a manifest
+  line's own "mask";
 - a mask of another size and an all-black mask are refused (exit 2, named).
 
 Usage: sky_mask_test.py SKYREG WORKDIR   (PYTHONPATH=build/python for the Python part)
@@ -140,6 +141,20 @@ check(n1 >= (n0 - inside0) * 0.97, f"with the mask {n1} identified, >= 97 % of t
 expected_masked = int(np.sum(mask == 0))
 got = doc1.get("sky_mask", {}).get("masked_px")
 check(got == expected_masked, f"the JSON's sky_mask.masked_px {got} = the mask's black pixels {expected_masked}")
+
+# skyreg batch: a manifest line's own "mask".
+manifest = os.path.join(work, "manifest.txt")
+with open(manifest, "w") as f:
+    f.write(json.dumps({"image": os.path.basename(lit), "mask": os.path.basename(mask_path)}) + "\n")
+batch_out = os.path.join(work, "batch_out")
+r = run("batch", manifest, "--out", batch_out, "--no-progress", "--quiet")
+lines = []
+for name in sorted(os.listdir(batch_out)) if os.path.isdir(batch_out) else []:
+    if name.endswith(".jsonl"):
+        lines += [json.loads(t) for t in open(os.path.join(batch_out, name)) if t.strip()]
+got_b = lines[0].get("result", {}).get("sky_mask", {}).get("masked_px") if lines else None
+check(r.returncode == 0 and len(lines) == 1 and lines[0]["solved"] and got_b == expected_masked,
+      f"skyreg batch with a manifest line's mask: solved, sky_mask.masked_px {got_b} (rc {r.returncode})")
 
 # Refusals.
 small = os.path.join(work, "small_mask.fits")
