@@ -1,14 +1,16 @@
 #include "skyreg/calibrate/camera_fit.h"
 
 #include "skyreg/calibrate/calibrate_report.h"
+#include "skyreg/calibrate/reprojection_problem.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/util/error.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <ceres/ceres.h>
-#include <functional>
+#include <ceres/rotation.h>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -146,6 +148,132 @@ struct PlaneStep {
   double change = 0;     // largest move of a star, plane units (radians)
 };
 
+// The correction a joint plane step fits as a function of its unknowns e, on any scalar type
+// (ceres::Jet for the residuals' derivatives, double for the step's result): the one map from
+// e to the correction. e holds, in this order, the linear stretch's two traceless symmetric
+// terms (`linear`), the quadratic part's four trace-free terms (`second_order`), and the
+// zenith's two angles and the refraction's relative scale (`refraction`).
+struct PlaneStepModel {
+  static constexpr int kMaxUnknowns = 6;
+  PlaneCorrection start;
+  bool linear = false;
+  bool second_order = false;
+  bool refraction = false;
+  // Two unit vectors across the start's zenith, for its two angles.
+  Eigen::Vector3d across1 = Eigen::Vector3d::UnitX(), across2 = Eigen::Vector3d::UnitY();
+
+  int NumUnknowns() const { return (linear ? 2 : 0) + (second_order ? 4 : 0) + (refraction ? 3 : 0); }
+  // The index in e of the first refraction unknown (the zenith's angles, then the scale).
+  int RefractionIndex() const { return (linear ? 2 : 0) + (second_order ? 4 : 0); }
+  // Which parts of the correction act: by the unknowns and the start, never by the values (a
+  // Jet at the identity polynomial carries its derivatives).
+  bool AppliesRefraction() const { return refraction || start.HasRefraction(); }
+  bool AppliesPolynomial() const { return linear || second_order || !start.PolynomialIsIdentity(); }
+
+  template <typename T>
+  void Parts(const T* e,
+             Eigen::Matrix<T, 2, 2>* linear_part,
+             Eigen::Matrix<T, 2, 3>* quadratic_part,
+             Eigen::Matrix<T, 3, 1>* zenith,
+             T* a,
+             T* b) const {
+    *linear_part = start.linear.cast<T>();
+    *quadratic_part = start.quadratic.cast<T>();
+    *zenith = start.zenith.cast<T>();
+    *a = T(start.refraction_a);
+    *b = T(start.refraction_b);
+    int j = 0;
+    if (linear) {
+      Eigen::Matrix<T, 2, 2> step;
+      step << T(1.0) + e[0], e[1], e[1], T(1.0) - e[0];
+      *linear_part = step * start.linear.cast<T>();
+      j = 2;
+    }
+    if (second_order) {
+      // Rows: the x and y displacements; columns: x^2, x y, y^2.
+      Eigen::Matrix<T, 2, 3> q;
+      q << e[j], e[j + 1], e[j + 2], e[j + 3], -e[j], -e[j + 1];
+      *quadratic_part += q;
+      j += 4;
+    }
+    if (refraction) {
+      *zenith = (start.zenith.cast<T>() + e[j] * across1.cast<T>() + e[j + 1] * across2.cast<T>()).normalized();
+      *a = T(start.refraction_a) * (T(1.0) + e[j + 2]);
+      *b = T(start.refraction_b) * (T(1.0) + e[j + 2]);
+    }
+  }
+  // The observed camera-frame ray of the model ray `ray` under the correction of e.
+  template <typename T>
+  Eigen::Matrix<T, 3, 1> ApplyToRay(const T* e, const Eigen::Matrix<T, 3, 1>& ray) const {
+    Eigen::Matrix<T, 2, 2> l;
+    Eigen::Matrix<T, 2, 3> q;
+    Eigen::Matrix<T, 3, 1> zenith;
+    T a, b;
+    Parts(e, &l, &q, &zenith, &a, &b);
+    return CorrectRay<T>(ray, AppliesRefraction(), zenith, a, b, AppliesPolynomial(), l, q);
+  }
+  PlaneCorrection Corrected(const double* e) const {
+    PlaneCorrection k = start;
+    Parts(e, &k.linear, &k.quadratic, &k.zenith, &k.refraction_a, &k.refraction_b);
+    return k;
+  }
+};
+
+// One star of a plane step: measured - predicted pixel of its raw camera-frame direction `ray`
+// turned by the rotation vector, corrected (PlaneStepModel) and projected by the intrinsics of
+// the (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
+// behind the camera, outside the distortion's or the fisheye's valid region), so that a trial
+// step there fails as it does for the calibration.
+struct PlaneStepStarCost {
+  const PlaneStepModel* model = nullptr;                     // outlives the Ceres problem
+  const reprojection::ScaledIntrinsics* intrinsics = nullptr;  // outlives the Ceres problem
+  Eigen::Vector3d ray = Eigen::Vector3d::UnitZ();
+  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();
+
+  template <typename T>
+  bool operator()(const T* e, const T* rotation, const T* block, T* residual) const {
+    using camera_internal::ScalarPart;
+    using L = IntrinsicsLayout;
+    const T raw[3] = {T(ray.x()), T(ray.y()), T(ray.z())};
+    Eigen::Matrix<T, 3, 1> turned;
+    ceres::AngleAxisRotatePoint(rotation, raw, turned.data());
+    const Eigen::Matrix<T, 3, 1> corrected = model->ApplyToRay(e, turned);
+    T full[L::kNumParams];
+    intrinsics->Expand(block, full);
+    double full_value[L::kNumParams];
+    for (int i = 0; i < L::kNumParams; ++i) full_value[i] = ScalarPart(full[i]);
+    Intrinsics k = intrinsics->initial();
+    k.SetParams(full_value);
+    const Eigen::Vector3d corrected_value(ScalarPart(corrected.x()), ScalarPart(corrected.y()),
+                                          ScalarPart(corrected.z()));
+    if (!k.ImgFromCam(corrected_value).allFinite()) return false;
+    T uv[2];
+    ImgFromCam(full, corrected.data(), uv);
+    residual[0] = T(uv_px.x()) - uv[0];
+    residual[1] = T(uv_px.y()) - uv[1];
+    return std::isfinite(ScalarPart(residual[0])) && std::isfinite(ScalarPart(residual[1]));
+  }
+};
+
+// The refraction step's priors on e, in units of the residuals' sigma: the scale
+// N(1, scale_prior_sigma) (a site's height and weather unknown), each zenith angle's move
+// N(0, 0.5 rad) (a damping that decides only where the stars do not: near the zenith a move of
+// the zenith changes nothing).
+struct PlaneStepRefractionPriorCost {
+  int index = 0;  // PlaneStepModel::RefractionIndex
+  double start_scale = 1;
+  double sigma_px = 1;
+  double scale_prior_sigma = 0.25;
+  template <typename T>
+  bool operator()(const T* e, T* r) const {
+    const T scale = T(start_scale) * (T(1.0) + e[index + 2]);
+    r[0] = T(sigma_px) * (scale - T(1.0)) / T(scale_prior_sigma);
+    r[1] = T(sigma_px) * e[index] / T(0.5);
+    r[2] = T(sigma_px) * e[index + 1] / T(0.5);
+    return true;
+  }
+};
+
 PlaneStep JointPlaneStep(const CalibrationProblem& problem,
                          const std::vector<Eigen::Vector3d>& raw_dirs,
                          const CalibrationResult& c,
@@ -177,98 +305,74 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   // at 25 deg elevation: 0.18 px rms against the truth; free, 0.013); held in the later turns,
   // the turns converged by only 5x each (pp moving in the calibration between them).
   if (!free_principal_point) free_set.principal_point = false;
-  const bool second_order = !refraction && n >= 60 && !free_set.tangential;
-  const int n_linear = refraction ? 0 : 2;
-  const int n_quadratic = second_order ? 4 : 0;
-  const int n_refraction = refraction ? 3 : 0;
-  const int own = n_linear + n_quadratic + n_refraction;
-  const int unknowns = own + 3 + free_set.NumFree();
-  // Two unit vectors across the zenith, for its two angles.
-  Eigen::Vector3d across1 = Eigen::Vector3d::UnitX(), across2 = Eigen::Vector3d::UnitY();
+  PlaneStepModel model;
+  model.start = start;
+  model.linear = !refraction;
+  model.second_order = !refraction && n >= 60 && !free_set.tangential;
+  model.refraction = refraction;
   if (refraction) {
-    across1 = start.zenith.unitOrthogonal();
-    across2 = start.zenith.cross(across1);
+    model.across1 = start.zenith.unitOrthogonal();
+    model.across2 = start.zenith.cross(model.across1);
   }
+  const int own = model.NumUnknowns();
+  const int unknowns = own + 3 + free_set.NumFree();
   const double start_scale = refraction ? start.refraction_a / options.refraction_a0 : 1.0;
-  // The correction for unknowns `e`.
-  auto corrected = [&](const Eigen::VectorXd& e) {
-    PlaneCorrection k = start;
-    int j = 0;
-    if (n_linear > 0) {
-      Eigen::Matrix2d step;
-      step << 1 + e(0), e(1), e(1), 1 - e(0);
-      k.linear = step * start.linear;
-      j = 2;
-    }
-    if (second_order) {
-      // Rows: the x and y displacements; columns: x^2, x y, y^2.
-      Eigen::Matrix<double, 2, 3> q;
-      q << e(j), e(j + 1), e(j + 2), e(j + 3), -e(j), -e(j + 1);
-      k.quadratic = start.quadratic + q;
-      j += 4;
-    }
-    if (refraction) {
-      k.zenith = (start.zenith + e(j) * across1 + e(j + 1) * across2).normalized();
-      k.refraction_a = start.refraction_a * (1 + e(j + 2));
-      k.refraction_b = start.refraction_b * (1 + e(j + 2));
-    }
-    return k;
-  };
   // The residuals of the stars (measured - predicted, pixels) and of the priors for the
-  // unknowns x = (correction's e, the attitude's turn as a rotation vector, the free
-  // intrinsics): a least-squares problem for Ceres (Levenberg-Marquardt; the zenith is far from
-  // linear, and one Gauss-Newton step from a rough zenith overshoots and oscillates with the
-  // calibration between turns: a 135 mm frame at 25 deg elevation swung between 30 and 42 deg).
-  std::vector<double> reduced(free_set.NumFree());
-  free_set.Reduce(c.intrinsics, reduced.data());
+  // unknowns (the correction's e, the attitude's turn as a rotation vector, the free
+  // intrinsics as calibrate's scaled block), with exact derivatives (automatic
+  // differentiation; forward differences of one residual function over all the unknowns cost
+  // unknowns + 1 evaluations a Jacobian and were ~1e-8 accurate): a least-squares problem for
+  // Ceres (Levenberg-Marquardt; the zenith is far from linear, and one Gauss-Newton step from a
+  // rough zenith overshoots and oscillates with the calibration between turns: a 135 mm frame
+  // at 25 deg elevation swung between 30 and 42 deg).
   const bool pp_prior = refraction && free_set.principal_point && options.principal_point_prior_sigma_px > 0;
-  const int priors = (refraction ? 3 : 0) + (pp_prior ? 2 : 0);
   const double sigma_px = std::max(std::sqrt(rss_before / std::max(1, 2 * n - unknowns)), 1e-3);
-  auto residuals = [&](const double* x, double* r) {
-    const Eigen::Map<const Eigen::VectorXd> e(x, own);
-    const Eigen::Vector3d rotation(x[own], x[own + 1], x[own + 2]);
-    const double angle = rotation.norm();
-    const Eigen::Quaterniond turn =
-        angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, rotation / angle)) : Eigen::Quaterniond::Identity();
-    std::vector<double> moved(reduced);
-    for (int p = 0; p < free_set.NumFree(); ++p) moved[p] = reduced[p] + x[own + 3 + p];
-    const Intrinsics k = free_set.Apply(moved.data(), c.intrinsics);
-    const PlaneCorrection correction = corrected(e);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector2d uv = k.ImgFromCam(correction.ApplyToRay(turn * rays[i]));
-      const Eigen::Vector2d d = problem.stars[stars[i]].uv_px - uv;
-      r[2 * i] = d.x();
-      r[2 * i + 1] = d.y();
-    }
-    if (refraction) {
-      // Priors in units of the residuals' sigma: the scale N(1, prior sigma) (a site's height
-      // and weather unknown), each zenith angle's move N(0, 0.5 rad) (a damping that decides
-      // only where the stars do not: near the zenith a move of the zenith changes nothing).
-      const double scale = start_scale * (1 + x[own - 1]);
-      r[2 * n] = sigma_px * (scale - 1) / options.refraction_scale_prior_sigma;
-      r[2 * n + 1] = sigma_px * x[own - 3] / 0.5;
-      r[2 * n + 2] = sigma_px * x[own - 2] / 0.5;
-    }
-    if (pp_prior) {
-      // The calibration's prior on the principal point, in the same units.
-      r[2 * n + 3] = sigma_px * (k.cx - options.principal_point_prior_cx) / options.principal_point_prior_sigma_px;
-      r[2 * n + 4] = sigma_px * (k.cy - options.principal_point_prior_cy) / options.principal_point_prior_sigma_px;
-    }
-    for (int q = 0; q < 2 * n + priors; ++q) {
-      if (!std::isfinite(r[q])) return false;
-    }
-    return true;
-  };
-  struct Cost {
-    std::function<bool(const double*, double*)> f;
-    bool operator()(double const* const* parameters, double* r) const { return f(parameters[0], r); }
-  };
-  auto* cost = new ceres::DynamicNumericDiffCostFunction<Cost, ceres::FORWARD>(new Cost{residuals});
-  cost->AddParameterBlock(unknowns);
-  cost->SetNumResiduals(2 * n + priors);
-  std::vector<double> x(unknowns, 0.0);
+  std::array<double, PlaneStepModel::kMaxUnknowns> e{};
+  std::array<double, 3> rotation{};
+  reprojection::ScaledIntrinsics intrinsics(c.intrinsics, free_set);
+  constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
   ceres::Problem least_squares;
-  least_squares.AddResidualBlock(cost, nullptr, x.data());
+  least_squares.AddParameterBlock(e.data(), own);
+  least_squares.AddParameterBlock(rotation.data(), 3);
+  least_squares.AddParameterBlock(intrinsics.block(), kBlock);
+  if (intrinsics.NumFree() == 0) {
+    least_squares.SetParameterBlockConstant(intrinsics.block());
+  } else if (intrinsics.NumFree() < kBlock) {
+    std::vector<int> held;
+    for (int s = intrinsics.NumFree(); s < kBlock; ++s) held.push_back(s);
+    least_squares.SetManifold(intrinsics.block(), new ceres::SubsetManifold(kBlock, held));
+  }
+  // The e block at its own size (the Jets carry no derivative for an unused slot).
+  auto star_cost = [&](int i) -> ceres::CostFunction* {
+    auto* cost = new PlaneStepStarCost{&model, &intrinsics, rays[i], problem.stars[stars[i]].uv_px};
+    switch (own) {
+      case 2: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 2, 3, kBlock>(cost);
+      case 3: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 3, 3, kBlock>(cost);
+      default: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 6, 3, kBlock>(cost);
+    }
+  };
+  for (int i = 0; i < n; ++i) {
+    least_squares.AddResidualBlock(star_cost(i), nullptr, e.data(), rotation.data(), intrinsics.block());
+  }
+  if (refraction) {
+    using Cost = PlaneStepRefractionPriorCost;
+    least_squares.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<Cost, 3, 3>(new Cost{
+            model.RefractionIndex(), start_scale, sigma_px, options.refraction_scale_prior_sigma}),
+        nullptr, e.data());
+  }
+  if (pp_prior) {
+    // The calibration's prior on the principal point, in the same units.
+    const std::vector<int> full = free_set.FullIndices();
+    const int cx_slot = static_cast<int>(std::find(full.begin(), full.end(), IntrinsicsLayout::kCx) - full.begin());
+    using Cost = reprojection::PrincipalPointPriorCost;
+    least_squares.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<Cost, 2, kBlock>(new Cost{
+            cx_slot, intrinsics.SlotScale(cx_slot),
+            Eigen::Vector2d(options.principal_point_prior_cx, options.principal_point_prior_cy),
+            sigma_px / options.principal_point_prior_sigma_px}),
+        nullptr, intrinsics.block());
+  }
   ceres::Solver::Options solver;
   solver.linear_solver_type = ceres::DENSE_QR;
   solver.max_num_iterations = max_iterations;
@@ -280,28 +384,35 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   ceres::Solve(solver, &least_squares, &summary);
   if (!summary.IsSolutionUsable()) return out;
   out.rss_after = 2 * summary.final_cost;
-  const Eigen::Map<const Eigen::VectorXd> e(x.data(), own);
   // The scale's 1-sigma from the solution's Jacobian (the priors in); without refraction the
   // start's stands.
   double scale_sigma = refraction ? 0.0 : start.refraction_scale_sigma;
   if (refraction) {
+    // Columns: e's free slots, the rotation, the free intrinsics (tangent spaces).
+    ceres::Problem::EvaluateOptions evaluate;
+    evaluate.parameter_blocks = {e.data(), rotation.data()};
+    if (intrinsics.NumFree() > 0) evaluate.parameter_blocks.push_back(intrinsics.block());
     ceres::CRSMatrix jacobian;
     double final_cost = 0;
-    least_squares.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr, &jacobian);
+    least_squares.Evaluate(evaluate, &final_cost, nullptr, nullptr, &jacobian);
     Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(jacobian.num_rows, jacobian.num_cols);
     for (int row = 0; row < jacobian.num_rows; ++row) {
       for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) jac(row, jacobian.cols[k]) = jacobian.values[k];
     }
+    SKYREG_REQUIRE(jacobian.num_cols == unknowns,
+                   "JointPlaneStep: a Jacobian of " << jacobian.num_cols << " columns for " << unknowns
+                                                    << " unknowns");
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(jac.transpose() * jac);
     if (ldlt.info() == Eigen::Success) {
+      const int scale_column = model.RefractionIndex() + 2;
       Eigen::VectorXd unit = Eigen::VectorXd::Zero(unknowns);
-      unit(own - 1) = 1;
-      const double variance = ldlt.solve(unit)(own - 1);
+      unit(scale_column) = 1;
+      const double variance = ldlt.solve(unit)(scale_column);
       const double rms = std::sqrt(2 * final_cost / std::max(1, 2 * n - unknowns));
       if (variance > 0) scale_sigma = start_scale * rms * std::sqrt(variance);
     }
   }
-  out.next = corrected(e);
+  out.next = model.Corrected(e.data());
   out.next.refraction_scale_sigma = scale_sigma;
   double worst = 0;
   for (const Eigen::Vector3d& q : rays) {

@@ -5,8 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <ceres/jet.h>
+
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/camera/pointing.h"
@@ -221,6 +224,99 @@ TEST(CameraFit, PlanePointsHoldRaysBeyondNinetyDegrees) {
   }
   EXPECT_EQ(PlanePointOfRay(Eigen::Vector3d(0, 0, 2)), Eigen::Vector2d::Zero());
   EXPECT_FALSE(PlanePointOfRay(Eigen::Vector3d(0, 0, -1)).allFinite());  // the antipode: none
+}
+
+// The templated ray path (CorrectRay<T>, camera/plane_correction.h, which the plane step
+// differentiates with Ceres Jets) against central differences of the double PlaneCorrection::
+// ApplyToRay, with respect to all its inputs (the linear and quadratic parts, the zenith, A, B
+// and the ray), at rays that take each branch: a generic one, one on the axis (the plane
+// point's and the ray's first-order branches), refraction just above and just below the 0.05
+// clamp of the zenith distance's cosine (the held value has no derivative), a fisheye ray
+// 100 deg off the axis, and the identity polynomial (the refraction step's, which the Jets
+// still differentiate).
+TEST(CameraFit, RayPathJetJacobianMatchesCentralDifferencesOfTheDoublePath) {
+  constexpr int kInputs = 4 + 6 + 3 + 2 + 3;
+  using Jet = ceres::Jet<double, kInputs>;
+  struct Case {
+    const char* name;
+    Eigen::Vector3d ray;
+    Eigen::Vector3d zenith;  // zero: no refraction
+    bool identity_polynomial;
+  };
+  const auto unit = [](double theta_deg, double phi_deg) {
+    const double t = theta_deg * kDegToRad, f = phi_deg * kDegToRad;
+    return Eigen::Vector3d(std::sin(t) * std::cos(f), std::sin(t) * std::sin(f), std::cos(t));
+  };
+  // The zenith 60 deg off the axis toward -y; a ray at angle z from it along the same great
+  // circle has cos z = cos(z): the clamp cases sit at 87.08 and 87.19 deg from the zenith.
+  const Eigen::Vector3d zenith = unit(60.0, -90.0);
+  const std::vector<Case> cases = {
+      {"generic", unit(20.0, 30.0), zenith, false},
+      {"axis", Eigen::Vector3d::UnitZ(), Eigen::Vector3d::Zero(), false},  // refraction would move it
+      {"above clamp", unit(60.0 - std::acos(0.051) / kDegToRad, -90.0), zenith, false},
+      {"below clamp", unit(60.0 - std::acos(0.049) / kDegToRad, -90.0), zenith, false},
+      {"fisheye 100 deg", unit(100.0, 120.0), unit(30.0, 100.0), false},
+      {"identity polynomial", unit(15.0, 200.0), zenith, true},
+  };
+  for (const Case& c : cases) {
+    PlaneCorrection k;
+    if (!c.identity_polynomial) {
+      k.linear << 1 + 2e-4, 1e-4, -3e-4, 1 - 1e-4;
+      k.quadratic << 1e-5, -2e-5, 3e-5, 2e-5, 1e-5, -1e-5;
+    }
+    const bool refraction = c.zenith.squaredNorm() > 0;
+    k.zenith = c.zenith;
+    if (refraction) RefractionConstants(StandardAtmosphere(0.0), &k.refraction_a, &k.refraction_b);
+    ASSERT_NEAR(c.ray.norm(), 1.0, 1e-15);
+    double x[kInputs];
+    for (int i = 0; i < 4; ++i) x[i] = k.linear(i / 2, i % 2);
+    for (int i = 0; i < 6; ++i) x[4 + i] = k.quadratic(i / 3, i % 3);
+    for (int i = 0; i < 3; ++i) x[10 + i] = k.zenith(i);
+    x[13] = k.refraction_a;
+    x[14] = k.refraction_b;
+    for (int i = 0; i < 3; ++i) x[15 + i] = c.ray(i);
+    // The double path at inputs x (the polynomial acts whenever x makes it other than the
+    // identity, as in PlaneCorrection).
+    const auto apply = [](const double* in) {
+      PlaneCorrection m;
+      for (int i = 0; i < 4; ++i) m.linear(i / 2, i % 2) = in[i];
+      for (int i = 0; i < 6; ++i) m.quadratic(i / 3, i % 3) = in[4 + i];
+      m.zenith = Eigen::Vector3d(in[10], in[11], in[12]);
+      m.refraction_a = in[13];
+      m.refraction_b = in[14];
+      return m.ApplyToRay(Eigen::Vector3d(in[15], in[16], in[17]));
+    };
+    Jet jx[kInputs];
+    for (int i = 0; i < kInputs; ++i) jx[i] = Jet(x[i], i);
+    Eigen::Matrix<Jet, 2, 2> linear;
+    Eigen::Matrix<Jet, 2, 3> quadratic;
+    for (int i = 0; i < 4; ++i) linear(i / 2, i % 2) = jx[i];
+    for (int i = 0; i < 6; ++i) quadratic(i / 3, i % 3) = jx[4 + i];
+    const Eigen::Matrix<Jet, 3, 1> jet_zenith(jx[10], jx[11], jx[12]);
+    const Eigen::Matrix<Jet, 3, 1> jet_ray(jx[15], jx[16], jx[17]);
+    const Eigen::Matrix<Jet, 3, 1> out =
+        CorrectRay<Jet>(jet_ray, refraction, jet_zenith, jx[13], jx[14], true, linear, quadratic);
+    // The value is the double path's (the same code; rounding of the polynomial's round trip at
+    // the identity).
+    EXPECT_LT((Eigen::Vector3d(out.x().a, out.y().a, out.z().a) - apply(x)).norm(), 1e-15) << c.name;
+    for (int i = 0; i < kInputs; ++i) {
+      if (!refraction && i >= 10 && i < 15) continue;  // not inputs of a path without refraction
+      // Step 1e-7 (relative for A and B): truncation ~h^2 ~ 1e-14, rounding ~eps / h ~ 2e-9 of
+      // the ray's unit size; far inside the clamp cases' 1e-3 margin.
+      const double h = i == 13 || i == 14 ? 1e-7 * std::abs(x[i]) : 1e-7;
+      double plus[kInputs], minus[kInputs];
+      std::copy(x, x + kInputs, plus);
+      std::copy(x, x + kInputs, minus);
+      plus[i] += h;
+      minus[i] -= h;
+      const Eigen::Vector3d central = (apply(plus) - apply(minus)) / (2 * h);
+      const Eigen::Vector3d jet(out.x().v(i), out.y().v(i), out.z().v(i));
+      // 1e-6 relative, with a floor for the rounding above scaled by the step (A and B's
+      // derivatives are large, their steps small).
+      EXPECT_LE((jet - central).norm(), 1e-6 * central.norm() + 4e-16 / h)
+          << c.name << " input " << i << ": jet " << jet.transpose() << " central " << central.transpose();
+    }
+  }
 }
 
 TEST(CameraFit, PlaneCorrectionStaysOffInAnEnuWorld) {

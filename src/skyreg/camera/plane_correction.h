@@ -32,52 +32,122 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
-#include <algorithm>
 #include <cmath>
 #include <limits>
+#include <type_traits>
+
+#include "skyreg/camera/intrinsics.h"
 
 namespace skyreg {
 
+// The ray path below is templated on the scalar type T (double, or a ceres::Jet: the sky-frame
+// plane step differentiates it automatically, calibrate/camera_fit.cc); the double overloads are
+// the same code. Where the double version takes a branch on a value (the axis, the clamps), the
+// Jet version takes it on the value's scalar part and keeps first-order derivatives there.
+
 // The plane point of a camera-frame direction (any length). NaN for the two directions that
 // have none: the zero vector and the axis's antipode (180 deg, where every azimuth meets).
-inline Eigen::Vector2d PlanePointOfRay(const Eigen::Vector3d& ray) {
-  const double rho = std::hypot(ray.x(), ray.y());
-  if (!(rho > 0)) {
-    if (ray.z() > 0) return Eigen::Vector2d::Zero();  // on the axis
-    return Eigen::Vector2d::Constant(std::numeric_limits<double>::quiet_NaN());
+// On the axis the point is (x/z, y/z) to first order, which is what a Jet carries there
+// (atan2(rho, z) / rho has no derivative at rho = 0).
+template <typename T>
+Eigen::Matrix<T, 2, 1> PlanePointOfRay(const Eigen::Matrix<T, 3, 1>& ray) {
+  using camera_internal::ScalarPart;
+  using std::atan2;
+  using std::hypot;
+  const T rho = hypot(ray.x(), ray.y());
+  if (!(ScalarPart(rho) > 0)) {
+    if (ScalarPart(ray.z()) > 0) {  // on the axis
+      if constexpr (std::is_same_v<T, double>) {
+        return Eigen::Vector2d::Zero();
+      } else {
+        return Eigen::Matrix<T, 2, 1>(ray.x() / ray.z(), ray.y() / ray.z());
+      }
+    }
+    return Eigen::Matrix<T, 2, 1>::Constant(T(std::numeric_limits<double>::quiet_NaN()));
   }
-  return std::atan2(rho, ray.z()) / rho * Eigen::Vector2d(ray.x(), ray.y());
+  return Eigen::Matrix<T, 2, 1>(ray.x(), ray.y()) * (atan2(rho, ray.z()) / rho);
 }
+inline Eigen::Vector2d PlanePointOfRay(const Eigen::Vector3d& ray) { return PlanePointOfRay<double>(ray); }
 
 // The unit direction of a plane point (PlanePointOfRay's inverse for |point| < pi); NaN for a
-// NaN point.
-inline Eigen::Vector3d RayOfPlanePoint(const Eigen::Vector2d& point) {
-  const double theta = point.norm();
-  if (!std::isfinite(theta)) return Eigen::Vector3d::Constant(std::numeric_limits<double>::quiet_NaN());
-  if (!(theta > 0)) return Eigen::Vector3d::UnitZ();
-  const double s = std::sin(theta) / theta;
-  return {s * point.x(), s * point.y(), std::cos(theta)};
+// NaN point. At the axis, (x, y, 1) to first order (the Jet's derivatives there).
+template <typename T>
+Eigen::Matrix<T, 3, 1> RayOfPlanePoint(const Eigen::Matrix<T, 2, 1>& point) {
+  using camera_internal::ScalarPart;
+  using std::cos;
+  using std::sin;
+  const T theta = point.norm();
+  if (!std::isfinite(ScalarPart(theta))) {
+    return Eigen::Matrix<T, 3, 1>::Constant(T(std::numeric_limits<double>::quiet_NaN()));
+  }
+  if (!(ScalarPart(theta) > 0)) {
+    if constexpr (std::is_same_v<T, double>) {
+      return Eigen::Vector3d::UnitZ();
+    } else {
+      return Eigen::Matrix<T, 3, 1>(point.x(), point.y(), T(1.0));
+    }
+  }
+  const T s = sin(theta) / theta;
+  return Eigen::Matrix<T, 3, 1>(s * point.x(), s * point.y(), cos(theta));
 }
+inline Eigen::Vector3d RayOfPlanePoint(const Eigen::Vector2d& point) { return RayOfPlanePoint<double>(point); }
 
 // The ray `ray` (unit) lifted toward the unit direction `zenith` by the refraction
 // dz = a tan z + b tan^3 z (radians), with eraAtioq's Newton-Raphson step (the constants are
 // for the observed zenith distance, the ray is the unrefracted one) and its precautions: the
 // sine of the angle from the zenith is held at >= 1e-6 and its cosine at >= 0.05 (about 2.9 deg
-// above the horizon; below, the lift is continuous but not physical). Unit result.
+// above the horizon; below, the lift is continuous but not physical; a held value has no
+// derivative). Unit result.
+template <typename T>
+Eigen::Matrix<T, 3, 1> RefractTowardZenith(const Eigen::Matrix<T, 3, 1>& ray,
+                                           const Eigen::Matrix<T, 3, 1>& zenith,
+                                           const T& a,
+                                           const T& b) {
+  using camera_internal::ScalarPart;
+  const T cos_z = ray.dot(zenith);
+  const Eigen::Matrix<T, 3, 1> horizontal = ray - cos_z * zenith;
+  const T sin_z_true = horizontal.norm();
+  if (!(ScalarPart(sin_z_true) > 0)) return ray;  // at the zenith: no lift, and no direction to lift along
+  // std::max(value, floor) as branches on the scalar part (the floor when value < floor).
+  const T r = ScalarPart(sin_z_true) < 1e-6 ? T(1e-6) : sin_z_true;
+  const T z = ScalarPart(cos_z) < 0.05 ? T(0.05) : cos_z;
+  const T tz = r / z;
+  const T w = b * tz * tz;
+  const T del = (a + w) * tz / (1.0 + (a + 3.0 * w) / (z * z));
+  const T cos_del = 1.0 - del * del / 2.0;
+  const T f = cos_del - del * z / r;
+  return (f * horizontal + (cos_del * cos_z + del * r) * zenith).normalized();
+}
 inline Eigen::Vector3d RefractTowardZenith(const Eigen::Vector3d& ray, const Eigen::Vector3d& zenith,
                                            double a, double b) {
-  const double cos_z = ray.dot(zenith);
-  const Eigen::Vector3d horizontal = ray - cos_z * zenith;
-  const double sin_z_true = horizontal.norm();
-  if (!(sin_z_true > 0)) return ray;  // at the zenith: no lift, and no direction to lift along
-  const double r = std::max(sin_z_true, 1e-6);
-  const double z = std::max(cos_z, 0.05);
-  const double tz = r / z;
-  const double w = b * tz * tz;
-  const double del = (a + w) * tz / (1.0 + (a + 3.0 * w) / (z * z));
-  const double cos_del = 1.0 - del * del / 2.0;
-  const double f = cos_del - del * z / r;
-  return (f * horizontal + (cos_del * cos_z + del * r) * zenith).normalized();
+  return RefractTowardZenith<double>(ray, zenith, a, b);
+}
+
+// The polynomial of PlaneCorrection (linear p + quadratic (x^2, x y, y^2)) on any scalar type.
+template <typename T>
+Eigen::Matrix<T, 2, 1> ApplyPlanePolynomial(const Eigen::Matrix<T, 2, 2>& linear,
+                                            const Eigen::Matrix<T, 2, 3>& quadratic,
+                                            const Eigen::Matrix<T, 2, 1>& p) {
+  return linear * p + quadratic * Eigen::Matrix<T, 3, 1>(p.x() * p.x(), p.x() * p.y(), p.y() * p.y());
+}
+
+// PlaneCorrection::ApplyToRay's path with its parts given: the refraction (when `refraction`)
+// lifts the normalised ray toward `zenith` by (a, b), then the polynomial (when `polynomial`)
+// acts on its plane point. Which parts act is the caller's choice, not read from the values, so
+// a Jet at the identity polynomial still carries the polynomial's derivatives.
+template <typename T>
+Eigen::Matrix<T, 3, 1> CorrectRay(const Eigen::Matrix<T, 3, 1>& model_ray,
+                                  bool refraction,
+                                  const Eigen::Matrix<T, 3, 1>& zenith,
+                                  const T& a,
+                                  const T& b,
+                                  bool polynomial,
+                                  const Eigen::Matrix<T, 2, 2>& linear,
+                                  const Eigen::Matrix<T, 2, 3>& quadratic) {
+  const Eigen::Matrix<T, 3, 1> refracted =
+      refraction ? RefractTowardZenith<T>(model_ray.normalized(), zenith, a, b) : model_ray;
+  if (!polynomial) return refracted;
+  return RayOfPlanePoint<T>(ApplyPlanePolynomial<T>(linear, quadratic, PlanePointOfRay<T>(refracted)));
 }
 
 // RefractTowardZenith's inverse: the unrefracted ray whose lift is `observed` (fixed-point
@@ -110,9 +180,7 @@ struct PlaneCorrection {
     return linear == Eigen::Matrix2d::Identity() && quadratic.isZero(0.0);
   }
   bool IsIdentity() const { return PolynomialIsIdentity() && !HasRefraction(); }
-  Eigen::Vector2d Apply(const Eigen::Vector2d& p) const {
-    return linear * p + quadratic * Eigen::Vector3d(p.x() * p.x(), p.x() * p.y(), p.y() * p.y());
-  }
+  Eigen::Vector2d Apply(const Eigen::Vector2d& p) const { return ApplyPlanePolynomial<double>(linear, quadratic, p); }
   // Inverse by fixed-point iteration (the correction is ~1e-4 of the field; 4 steps reach
   // double precision far inside any image).
   Eigen::Vector2d Invert(const Eigen::Vector2d& observed) const {
@@ -128,11 +196,8 @@ struct PlaneCorrection {
   // (unit directions; a direction is returned as given when the correction is the identity).
   // With refraction, the polynomial acts on the refracted ray.
   Eigen::Vector3d ApplyToRay(const Eigen::Vector3d& model_ray) const {
-    const Eigen::Vector3d refracted =
-        HasRefraction() ? RefractTowardZenith(model_ray.normalized(), zenith, refraction_a, refraction_b)
-                        : model_ray;
-    if (PolynomialIsIdentity()) return refracted;
-    return RayOfPlanePoint(Apply(PlanePointOfRay(refracted)));
+    return CorrectRay<double>(model_ray, HasRefraction(), zenith, refraction_a, refraction_b,
+                              !PolynomialIsIdentity(), linear, quadratic);
   }
   Eigen::Vector3d InvertRay(const Eigen::Vector3d& observed_ray) const {
     const Eigen::Vector3d refracted =
