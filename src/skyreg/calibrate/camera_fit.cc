@@ -14,6 +14,7 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 
 namespace skyreg {
@@ -223,36 +224,104 @@ struct PlaneStepModel {
 // turned by the rotation vector, corrected (PlaneStepModel) and projected by the intrinsics of
 // the (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
 // behind the camera, outside the distortion's or the fisheye's valid region), so that a trial
-// step there fails as it does for the calibration.
-struct PlaneStepStarCost {
-  const PlaneStepModel* model = nullptr;                     // outlives the Ceres problem
-  const reprojection::ScaledIntrinsics* intrinsics = nullptr;  // outlives the Ceres problem
-  Eigen::Vector3d ray = Eigen::Vector3d::UnitZ();
-  Eigen::Vector2d uv_px = Eigen::Vector2d::Zero();
+// step there fails as it does for the calibration. The Jacobians are automatic derivatives in
+// two stages, each with Jets as wide as its own inputs, chained: the corrected ray of (e, the
+// rotation), kOwn + 3, then the pixel of (the ray, the intrinsics block), 3 + 9 (one functor's
+// Jets over all kOwn + 12 unknowns carried the intrinsics' zero derivatives through the whole
+// ray path: a Jacobian cost 1.9x the forward differences' kOwn + 13 double evaluations).
+template <int kOwn>
+class PlaneStepStarCost final
+    : public ceres::SizedCostFunction<2, kOwn, 3, reprojection::ScaledIntrinsics::kBlockSize> {
+ public:
+  static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
+  PlaneStepStarCost(const PlaneStepModel* model,
+                    const reprojection::ScaledIntrinsics* intrinsics,
+                    const Eigen::Vector3d& ray,
+                    const Eigen::Vector2d& uv_px)
+      : model_(model), intrinsics_(intrinsics), ray_(ray), uv_px_(uv_px) {}
 
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    if (jacobians == nullptr) {
+      const Eigen::Vector3d corrected = CorrectedRay(parameters[0], parameters[1]);
+      double uv[2];
+      if (!Project(corrected, corrected.data(), parameters[2], uv)) return false;
+      residuals[0] = uv_px_.x() - uv[0];
+      residuals[1] = uv_px_.y() - uv[1];
+      return true;
+    }
+    using RayJet = ceres::Jet<double, kOwn + 3>;
+    using PixelJet = ceres::Jet<double, 3 + kBlock>;
+    // Stage 1: the corrected ray.
+    RayJet e[PlaneStepModel::kMaxUnknowns], rotation[3];  // (e's slots past kOwn are not read)
+    for (int k = 0; k < kOwn; ++k) e[k] = RayJet(parameters[0][k], k);
+    for (int k = 0; k < 3; ++k) rotation[k] = RayJet(parameters[1][k], kOwn + k);
+    const Eigen::Matrix<RayJet, 3, 1> corrected = CorrectedRay(e, rotation);
+    // Stage 2: its pixel.
+    const Eigen::Vector3d corrected_value(corrected.x().a, corrected.y().a, corrected.z().a);
+    PixelJet ray[3], block[kBlock];
+    for (int i = 0; i < 3; ++i) ray[i] = PixelJet(corrected_value(i), i);
+    for (int k = 0; k < kBlock; ++k) block[k] = PixelJet(parameters[2][k], 3 + k);
+    PixelJet uv[2];
+    if (!Project(corrected_value, ray, block, uv)) return false;
+    residuals[0] = uv_px_.x() - uv[0].a;
+    residuals[1] = uv_px_.y() - uv[1].a;
+    // d residual / d ray (2 x 3) times d ray / d (e, rotation) (3 x (kOwn + 3)).
+    Eigen::Matrix<double, 2, 3> d_ray;
+    Eigen::Matrix<double, 3, kOwn + 3> ray_d;
+    for (int r = 0; r < 2; ++r) d_ray.row(r) = -uv[r].v.template head<3>().transpose();
+    for (int i = 0; i < 3; ++i) ray_d.row(i) = corrected(i).v.transpose();
+    const Eigen::Matrix<double, 2, kOwn + 3> chained = d_ray * ray_d;
+    if (jacobians[0] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 2, kOwn, Eigen::RowMajor>> d_e(jacobians[0]);
+      d_e = chained.template leftCols<kOwn>();
+    }
+    if (jacobians[1] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 2, 3, Eigen::RowMajor>> d_rotation(jacobians[1]);
+      d_rotation = chained.template rightCols<3>();
+    }
+    if (jacobians[2] != nullptr) {
+      for (int r = 0; r < 2; ++r) {
+        for (int c = 0; c < kBlock; ++c) jacobians[2][r * kBlock + c] = -uv[r].v(3 + c);
+      }
+    }
+    return true;
+  }
+
+ private:
+  // The raw ray turned by the rotation vector and corrected.
   template <typename T>
-  bool operator()(const T* e, const T* rotation, const T* block, T* residual) const {
-    using camera_internal::ScalarPart;
-    using L = IntrinsicsLayout;
-    const T raw[3] = {T(ray.x()), T(ray.y()), T(ray.z())};
+  Eigen::Matrix<T, 3, 1> CorrectedRay(const T* e, const T* rotation) const {
+    const T raw[3] = {T(ray_.x()), T(ray_.y()), T(ray_.z())};
     Eigen::Matrix<T, 3, 1> turned;
     ceres::AngleAxisRotatePoint(rotation, raw, turned.data());
-    const Eigen::Matrix<T, 3, 1> corrected = model->ApplyToRay(e, turned);
-    T full[L::kNumParams];
-    intrinsics->Expand(block, full);
-    double full_value[L::kNumParams];
-    for (int i = 0; i < L::kNumParams; ++i) full_value[i] = ScalarPart(full[i]);
-    Intrinsics k = intrinsics->initial();
-    k.SetParams(full_value);
-    const Eigen::Vector3d corrected_value(ScalarPart(corrected.x()), ScalarPart(corrected.y()),
-                                          ScalarPart(corrected.z()));
-    if (!k.ImgFromCam(corrected_value).allFinite()) return false;
-    T uv[2];
-    ImgFromCam(full, corrected.data(), uv);
-    residual[0] = T(uv_px.x()) - uv[0];
-    residual[1] = T(uv_px.y()) - uv[1];
-    return std::isfinite(ScalarPart(residual[0])) && std::isfinite(ScalarPart(residual[1]));
+    return model_->ApplyToRay(e, turned);
   }
+  // The pixel of `ray` (whose value is `ray_value`) by the intrinsics of `block`; false where
+  // the double projection has none, or the pixel is not finite.
+  template <typename T>
+  bool Project(const Eigen::Vector3d& ray_value, const T* ray, const T* block, T* uv) const {
+    using camera_internal::ScalarPart;
+    T full[IntrinsicsLayout::kNumParams];
+    intrinsics_->Expand(block, full);
+    double full_value[IntrinsicsLayout::kNumParams];
+    for (int i = 0; i < IntrinsicsLayout::kNumParams; ++i) full_value[i] = ScalarPart(full[i]);
+    Intrinsics k = intrinsics_->initial();
+    k.SetParams(full_value);
+    const Eigen::Vector2d uv_value = k.ImgFromCam(ray_value);
+    if (!uv_value.allFinite()) return false;
+    if constexpr (std::is_same_v<T, double>) {
+      uv[0] = uv_value.x();
+      uv[1] = uv_value.y();
+    } else {
+      ImgFromCam(full, ray, uv);
+    }
+    return std::isfinite(ScalarPart(uv[0])) && std::isfinite(ScalarPart(uv[1]));
+  }
+
+  const PlaneStepModel* model_;                      // outlives the Ceres problem
+  const reprojection::ScaledIntrinsics* intrinsics_;  // outlives the Ceres problem
+  Eigen::Vector3d ray_;
+  Eigen::Vector2d uv_px_;
 };
 
 // The refraction step's priors on e, in units of the residuals' sigma: the scale
@@ -344,11 +413,11 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   }
   // The e block at its own size (the Jets carry no derivative for an unused slot).
   auto star_cost = [&](int i) -> ceres::CostFunction* {
-    auto* cost = new PlaneStepStarCost{&model, &intrinsics, rays[i], problem.stars[stars[i]].uv_px};
+    const Eigen::Vector2d& uv_px = problem.stars[stars[i]].uv_px;
     switch (own) {
-      case 2: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 2, 3, kBlock>(cost);
-      case 3: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 3, 3, kBlock>(cost);
-      default: return new ceres::AutoDiffCostFunction<PlaneStepStarCost, 2, 6, 3, kBlock>(cost);
+      case 2: return new PlaneStepStarCost<2>(&model, &intrinsics, rays[i], uv_px);
+      case 3: return new PlaneStepStarCost<3>(&model, &intrinsics, rays[i], uv_px);
+      default: return new PlaneStepStarCost<6>(&model, &intrinsics, rays[i], uv_px);
     }
   };
   for (int i = 0; i < n; ++i) {
