@@ -230,8 +230,7 @@ struct PlaneStepModel {
 // Jets over all kOwn + 12 unknowns carried the intrinsics' zero derivatives through the whole
 // ray path: a Jacobian cost 1.9x the forward differences' kOwn + 13 double evaluations).
 template <int kOwn>
-class PlaneStepStarCost final
-    : public ceres::SizedCostFunction<2, kOwn, 3, reprojection::ScaledIntrinsics::kBlockSize> {
+class PlaneStepStarCost {
  public:
   static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
   PlaneStepStarCost(const PlaneStepModel* model,
@@ -240,7 +239,9 @@ class PlaneStepStarCost final
                     const Eigen::Vector2d& uv_px)
       : model_(model), intrinsics_(intrinsics), ray_(ray), uv_px_(uv_px) {}
 
-  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+  // As ceres::CostFunction::Evaluate for the star's two rows (each Jacobian 2 x its block's
+  // size, row-major).
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
     if (jacobians == nullptr) {
       const Eigen::Vector3d corrected = CorrectedRay(parameters[0], parameters[1]);
       double uv[2];
@@ -322,6 +323,38 @@ class PlaneStepStarCost final
   const reprojection::ScaledIntrinsics* intrinsics_;  // outlives the Ceres problem
   Eigen::Vector3d ray_;
   Eigen::Vector2d uv_px_;
+};
+
+// The stars of a plane step as one residual block of two rows a star (PlaneStepStarCost
+// each). As blocks of their own, Ceres' bookkeeping of 254 blocks (checking, scattering each
+// one's Jacobian into the dense matrix) cost as much again as a third of their derivatives
+// (callgrind, 135 mm at 25 deg: the step 452 M instructions, its stars' costs 238 M).
+template <int kOwn>
+class PlaneStepStarsCost final : public ceres::CostFunction {
+ public:
+  static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
+  explicit PlaneStepStarsCost(std::vector<PlaneStepStarCost<kOwn>> stars) : stars_(std::move(stars)) {
+    set_num_residuals(2 * static_cast<int>(stars_.size()));
+    *mutable_parameter_block_sizes() = {kOwn, 3, kBlock};
+  }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    constexpr int kSizes[3] = {kOwn, 3, kBlock};
+    double* star_jacobians[3] = {nullptr, nullptr, nullptr};
+    for (size_t i = 0; i < stars_.size(); ++i) {
+      if (jacobians != nullptr) {
+        for (int b = 0; b < 3; ++b) {
+          star_jacobians[b] = jacobians[b] == nullptr ? nullptr : jacobians[b] + 2 * i * kSizes[b];
+        }
+      }
+      if (!stars_[i].Evaluate(parameters, residuals + 2 * i, jacobians == nullptr ? nullptr : star_jacobians)) {
+        return false;
+      }
+    }
+    return true;
+  }
+
+ private:
+  std::vector<PlaneStepStarCost<kOwn>> stars_;
 };
 
 // The refraction step's priors on e, in units of the residuals' sigma: the scale
@@ -412,17 +445,16 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
     least_squares.SetManifold(intrinsics.block(), new ceres::SubsetManifold(kBlock, held));
   }
   // The e block at its own size (the Jets carry no derivative for an unused slot).
-  auto star_cost = [&](int i) -> ceres::CostFunction* {
-    const Eigen::Vector2d& uv_px = problem.stars[stars[i]].uv_px;
-    switch (own) {
-      case 2: return new PlaneStepStarCost<2>(&model, &intrinsics, rays[i], uv_px);
-      case 3: return new PlaneStepStarCost<3>(&model, &intrinsics, rays[i], uv_px);
-      default: return new PlaneStepStarCost<6>(&model, &intrinsics, rays[i], uv_px);
-    }
+  auto stars_cost = [&]<int kOwn>() -> ceres::CostFunction* {
+    std::vector<PlaneStepStarCost<kOwn>> costs;
+    costs.reserve(n);
+    for (int i = 0; i < n; ++i) costs.emplace_back(&model, &intrinsics, rays[i], problem.stars[stars[i]].uv_px);
+    return new PlaneStepStarsCost<kOwn>(std::move(costs));
   };
-  for (int i = 0; i < n; ++i) {
-    least_squares.AddResidualBlock(star_cost(i), nullptr, e.data(), rotation.data(), intrinsics.block());
-  }
+  ceres::CostFunction* cost = own == 2   ? stars_cost.template operator()<2>()
+                              : own == 3 ? stars_cost.template operator()<3>()
+                                         : stars_cost.template operator()<6>();
+  least_squares.AddResidualBlock(cost, nullptr, e.data(), rotation.data(), intrinsics.block());
   if (refraction) {
     using Cost = PlaneStepRefractionPriorCost;
     least_squares.AddResidualBlock(

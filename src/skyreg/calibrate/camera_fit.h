@@ -138,8 +138,8 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 // the two a camera tilt t = (a, b) gives (t + (a x^2 + b x y, a x y + b y^2), which the attitude
 // and principal point fit), i.e. q1 (x^2, -x y), q2 (x y, -y^2), q3 (y^2 in x), q4 (x^2 in y).
 // The step is the correction's part of one joint Gauss-Newton step in pixels with the
-// calibration's own free parameters (the attitude's three angles and the solved intrinsics,
-// linearised by forward differences) except the principal point, which the calibration holds
+// calibration's own free parameters (the attitude's three angles and the solved intrinsics;
+// exact derivatives by automatic differentiation) except the principal point, which the calibration holds
 // with its prior (left free here, it trades with the quadratic terms through the distortion's
 // gradient and the turns diverge). Fitted alone, the correction would take up a part of what
 // the camera's terms fit, hand it back at the next calibration, and converge at about 0.5 a

@@ -18,7 +18,7 @@
 // Newton-Raphson step, and its precautions below 2.9 deg elevation), then the polynomial acts.
 // Written here rather than called from ERFA because eraAtioq takes a whole CIRS astrometry
 // context and a site's latitude, which a sky-frame solve does not have, and this layer does not
-// link ERFA; plane_correction_test.cc checks it against eraAtioq (through sky/observed.h) to
+// link ERFA; calibrate/camera_fit_test.cc checks it against eraAtioq (through sky/observed.h) to
 // micro-arcseconds. Observed ray = Polynomial(Refract(model ray)).
 //
 // A plane point of a camera-frame direction is its azimuthal equidistant position about the
