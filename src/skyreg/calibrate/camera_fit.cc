@@ -171,51 +171,52 @@ struct PlaneStepModel {
   bool AppliesRefraction() const { return refraction || start.HasRefraction(); }
   bool AppliesPolynomial() const { return linear || second_order || !start.PolynomialIsIdentity(); }
 
+  // The correction's parts for e, which every star of an evaluation shares.
   template <typename T>
-  void Parts(const T* e,
-             Eigen::Matrix<T, 2, 2>* linear_part,
-             Eigen::Matrix<T, 2, 3>* quadratic_part,
-             Eigen::Matrix<T, 3, 1>* zenith,
-             T* a,
-             T* b) const {
-    *linear_part = start.linear.cast<T>();
-    *quadratic_part = start.quadratic.cast<T>();
-    *zenith = start.zenith.cast<T>();
-    *a = T(start.refraction_a);
-    *b = T(start.refraction_b);
+  struct Parts {
+    Eigen::Matrix<T, 2, 2> linear;
+    Eigen::Matrix<T, 2, 3> quadratic;
+    Eigen::Matrix<T, 3, 1> zenith;
+    T a, b;
+  };
+  template <typename T>
+  Parts<T> PartsOf(const T* e) const {
+    Parts<T> p{start.linear.cast<T>(), start.quadratic.cast<T>(), start.zenith.cast<T>(),
+               T(start.refraction_a), T(start.refraction_b)};
     int j = 0;
     if (linear) {
       Eigen::Matrix<T, 2, 2> step;
       step << T(1.0) + e[0], e[1], e[1], T(1.0) - e[0];
-      *linear_part = step * start.linear.cast<T>();
+      p.linear = step * start.linear.cast<T>();
       j = 2;
     }
     if (second_order) {
       // Rows: the x and y displacements; columns: x^2, x y, y^2.
       Eigen::Matrix<T, 2, 3> q;
       q << e[j], e[j + 1], e[j + 2], e[j + 3], -e[j], -e[j + 1];
-      *quadratic_part += q;
+      p.quadratic += q;
       j += 4;
     }
     if (refraction) {
-      *zenith = (start.zenith.cast<T>() + e[j] * across1.cast<T>() + e[j + 1] * across2.cast<T>()).normalized();
-      *a = T(start.refraction_a) * (T(1.0) + e[j + 2]);
-      *b = T(start.refraction_b) * (T(1.0) + e[j + 2]);
+      p.zenith = (start.zenith.cast<T>() + e[j] * across1.cast<T>() + e[j + 1] * across2.cast<T>()).normalized();
+      p.a = T(start.refraction_a) * (T(1.0) + e[j + 2]);
+      p.b = T(start.refraction_b) * (T(1.0) + e[j + 2]);
     }
+    return p;
   }
-  // The observed camera-frame ray of the model ray `ray` under the correction of e.
+  // The observed camera-frame ray of the model ray `ray` under the correction of `parts`.
   template <typename T>
-  Eigen::Matrix<T, 3, 1> ApplyToRay(const T* e, const Eigen::Matrix<T, 3, 1>& ray) const {
-    Eigen::Matrix<T, 2, 2> l;
-    Eigen::Matrix<T, 2, 3> q;
-    Eigen::Matrix<T, 3, 1> zenith;
-    T a, b;
-    Parts(e, &l, &q, &zenith, &a, &b);
-    return CorrectRay<T>(ray, AppliesRefraction(), zenith, a, b, AppliesPolynomial(), l, q);
+  Eigen::Matrix<T, 3, 1> ApplyToRay(const Parts<T>& p, const Eigen::Matrix<T, 3, 1>& ray) const {
+    return CorrectRay<T>(ray, AppliesRefraction(), p.zenith, p.a, p.b, AppliesPolynomial(), p.linear, p.quadratic);
   }
   PlaneCorrection Corrected(const double* e) const {
+    const Parts<double> p = PartsOf(e);
     PlaneCorrection k = start;
-    Parts(e, &k.linear, &k.quadratic, &k.zenith, &k.refraction_a, &k.refraction_b);
+    k.linear = p.linear;
+    k.quadratic = p.quadratic;
+    k.zenith = p.zenith;
+    k.refraction_a = p.a;
+    k.refraction_b = p.b;
     return k;
   }
 };
@@ -239,29 +240,35 @@ class PlaneStepStarCost {
                     const Eigen::Vector2d& uv_px)
       : model_(model), intrinsics_(intrinsics), ray_(ray), uv_px_(uv_px) {}
 
-  // As ceres::CostFunction::Evaluate for the star's two rows (each Jacobian 2 x its block's
-  // size, row-major).
-  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const {
-    if (jacobians == nullptr) {
-      const Eigen::Vector3d corrected = CorrectedRay(parameters[0], parameters[1]);
-      double uv[2];
-      if (!Project(corrected, corrected.data(), parameters[2], uv)) return false;
-      residuals[0] = uv_px_.x() - uv[0];
-      residuals[1] = uv_px_.y() - uv[1];
-      return true;
-    }
-    using RayJet = ceres::Jet<double, kOwn + 3>;
+  using RayJet = ceres::Jet<double, kOwn + 3>;  // over (e, the rotation vector)
+  // The star's residuals given the evaluation's rotation matrix and correction.
+  bool Residuals(const Eigen::Matrix3d& rotation,
+                 const PlaneStepModel::Parts<double>& parts,
+                 const double* block,
+                 double* residuals) const {
+    const Eigen::Vector3d corrected = model_->ApplyToRay(parts, Eigen::Vector3d(rotation * ray_));
+    double uv[2];
+    if (!Project(corrected, corrected.data(), block, uv)) return false;
+    residuals[0] = uv_px_.x() - uv[0];
+    residuals[1] = uv_px_.y() - uv[1];
+    return true;
+  }
+  // The same with the Jacobians (each 2 x its block's size, row-major; any may be null) from
+  // the rotation matrix and correction as Jets over (e, the rotation vector).
+  bool Evaluate(const Eigen::Matrix<RayJet, 3, 3>& rotation,
+                const PlaneStepModel::Parts<RayJet>& parts,
+                const double* block_values,
+                double* residuals,
+                double** jacobians) const {
     using PixelJet = ceres::Jet<double, 3 + kBlock>;
     // Stage 1: the corrected ray.
-    RayJet e[PlaneStepModel::kMaxUnknowns], rotation[3];  // (e's slots past kOwn are not read)
-    for (int k = 0; k < kOwn; ++k) e[k] = RayJet(parameters[0][k], k);
-    for (int k = 0; k < 3; ++k) rotation[k] = RayJet(parameters[1][k], kOwn + k);
-    const Eigen::Matrix<RayJet, 3, 1> corrected = CorrectedRay(e, rotation);
+    const Eigen::Matrix<RayJet, 3, 1> corrected =
+        model_->ApplyToRay(parts, Eigen::Matrix<RayJet, 3, 1>(rotation * ray_.cast<RayJet>()));
     // Stage 2: its pixel.
     const Eigen::Vector3d corrected_value(corrected.x().a, corrected.y().a, corrected.z().a);
     PixelJet ray[3], block[kBlock];
     for (int i = 0; i < 3; ++i) ray[i] = PixelJet(corrected_value(i), i);
-    for (int k = 0; k < kBlock; ++k) block[k] = PixelJet(parameters[2][k], 3 + k);
+    for (int k = 0; k < kBlock; ++k) block[k] = PixelJet(block_values[k], 3 + k);
     PixelJet uv[2];
     if (!Project(corrected_value, ray, block, uv)) return false;
     residuals[0] = uv_px_.x() - uv[0].a;
@@ -289,14 +296,6 @@ class PlaneStepStarCost {
   }
 
  private:
-  // The raw ray turned by the rotation vector and corrected.
-  template <typename T>
-  Eigen::Matrix<T, 3, 1> CorrectedRay(const T* e, const T* rotation) const {
-    const T raw[3] = {T(ray_.x()), T(ray_.y()), T(ray_.z())};
-    Eigen::Matrix<T, 3, 1> turned;
-    ceres::AngleAxisRotatePoint(rotation, raw, turned.data());
-    return model_->ApplyToRay(e, turned);
-  }
   // The pixel of `ray` (whose value is `ray_value`) by the intrinsics of `block`; false where
   // the double projection has none, or the pixel is not finite.
   template <typename T>
@@ -333,27 +332,41 @@ template <int kOwn>
 class PlaneStepStarsCost final : public ceres::CostFunction {
  public:
   static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
-  explicit PlaneStepStarsCost(std::vector<PlaneStepStarCost<kOwn>> stars) : stars_(std::move(stars)) {
+  PlaneStepStarsCost(const PlaneStepModel* model, std::vector<PlaneStepStarCost<kOwn>> stars)
+      : model_(model), stars_(std::move(stars)) {
     set_num_residuals(2 * static_cast<int>(stars_.size()));
     *mutable_parameter_block_sizes() = {kOwn, 3, kBlock};
   }
   bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    if (jacobians == nullptr) {
+      Eigen::Matrix3d rotation;
+      ceres::AngleAxisToRotationMatrix(parameters[1], rotation.data());  // column-major, as Eigen's
+      const PlaneStepModel::Parts<double> parts = model_->PartsOf(parameters[0]);
+      for (size_t i = 0; i < stars_.size(); ++i) {
+        if (!stars_[i].Residuals(rotation, parts, parameters[2], residuals + 2 * i)) return false;
+      }
+      return true;
+    }
+    using RayJet = typename PlaneStepStarCost<kOwn>::RayJet;
+    RayJet e[PlaneStepModel::kMaxUnknowns], angle_axis[3];  // (e's slots past kOwn are not read)
+    for (int k = 0; k < kOwn; ++k) e[k] = RayJet(parameters[0][k], k);
+    for (int k = 0; k < 3; ++k) angle_axis[k] = RayJet(parameters[1][k], kOwn + k);
+    Eigen::Matrix<RayJet, 3, 3> rotation;
+    ceres::AngleAxisToRotationMatrix(angle_axis, rotation.data());
+    const PlaneStepModel::Parts<RayJet> parts = model_->PartsOf(e);
     constexpr int kSizes[3] = {kOwn, 3, kBlock};
-    double* star_jacobians[3] = {nullptr, nullptr, nullptr};
+    double* star_jacobians[3];
     for (size_t i = 0; i < stars_.size(); ++i) {
-      if (jacobians != nullptr) {
-        for (int b = 0; b < 3; ++b) {
-          star_jacobians[b] = jacobians[b] == nullptr ? nullptr : jacobians[b] + 2 * i * kSizes[b];
-        }
+      for (int b = 0; b < 3; ++b) {
+        star_jacobians[b] = jacobians[b] == nullptr ? nullptr : jacobians[b] + 2 * i * kSizes[b];
       }
-      if (!stars_[i].Evaluate(parameters, residuals + 2 * i, jacobians == nullptr ? nullptr : star_jacobians)) {
-        return false;
-      }
+      if (!stars_[i].Evaluate(rotation, parts, parameters[2], residuals + 2 * i, star_jacobians)) return false;
     }
     return true;
   }
 
  private:
+  const PlaneStepModel* model_;  // outlives the Ceres problem
   std::vector<PlaneStepStarCost<kOwn>> stars_;
 };
 
@@ -449,7 +462,7 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
     std::vector<PlaneStepStarCost<kOwn>> costs;
     costs.reserve(n);
     for (int i = 0; i < n; ++i) costs.emplace_back(&model, &intrinsics, rays[i], problem.stars[stars[i]].uv_px);
-    return new PlaneStepStarsCost<kOwn>(std::move(costs));
+    return new PlaneStepStarsCost<kOwn>(&model, std::move(costs));
   };
   ceres::CostFunction* cost = own == 2   ? stars_cost.template operator()<2>()
                               : own == 3 ? stars_cost.template operator()<3>()
