@@ -488,7 +488,10 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
         nullptr, intrinsics.block());
   }
   ceres::Solver::Options solver;
-  solver.linear_solver_type = ceres::DENSE_QR;
+  // Normal equations of <= 18 unknowns (Ceres scales the columns): the step 286 M instructions
+  // where DENSE_QR took 312 M, the same scale to 1e-8 and the same WCS against the truth
+  // (callgrind and tools/refraction_check.py, 135 mm at 25 deg).
+  solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   solver.max_num_iterations = max_iterations;
   solver.function_tolerance = 1e-9;  // of the cost: far below the 2e-3 px the turns stop at
   solver.parameter_tolerance = 1e-10;
