@@ -222,14 +222,14 @@ struct PlaneStepModel {
 };
 
 // One star of a plane step: measured - predicted pixel of its raw camera-frame direction `ray`
-// turned by the rotation vector, corrected (PlaneStepModel) and projected by the intrinsics of
-// the (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
+// turned by the rotation, corrected (PlaneStepModel) and projected by the intrinsics of the
+// (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
 // behind the camera, outside the distortion's or the fisheye's valid region), so that a trial
 // step there fails as it does for the calibration. The Jacobians are automatic derivatives in
 // two stages, each with Jets as wide as its own inputs, chained: the corrected ray of (e, the
-// rotation), kOwn + 3, then the pixel of (the ray, the intrinsics block), 3 + 9 (one functor's
-// Jets over all kOwn + 12 unknowns carried the intrinsics' zero derivatives through the whole
-// ray path: a Jacobian cost 1.9x the forward differences' kOwn + 13 double evaluations).
+// rotation vector), kOwn + 3, then the pixel of (the ray, the intrinsics block), 3 + 9 (one
+// AutoDiffCostFunction's Jets over all kOwn + 12 unknowns carried the intrinsics' zero
+// derivatives through the whole ray path: a Jacobian cost 1.9x the forward differences').
 template <int kOwn>
 class PlaneStepStarCost {
  public:
@@ -325,9 +325,12 @@ class PlaneStepStarCost {
 };
 
 // The stars of a plane step as one residual block of two rows a star (PlaneStepStarCost
-// each). As blocks of their own, Ceres' bookkeeping of 254 blocks (checking, scattering each
-// one's Jacobian into the dense matrix) cost as much again as a third of their derivatives
-// (callgrind, 135 mm at 25 deg: the step 452 M instructions, its stars' costs 238 M).
+// each), so that the rotation matrix and the correction's parts (PlaneStepModel::Parts) are
+// made once an evaluation, as Jets over (e, the rotation vector), for all the stars. As 254
+// blocks of their own, Ceres' bookkeeping of the blocks was 64 M of the step's 452 M
+// instructions and each star turned and normalised the zenith again (callgrind, 135 mm at
+// 25 deg, no hint: 452 M per star, 388 M one block, 312 M with the shared parts; forward
+// differences 335 M).
 template <int kOwn>
 class PlaneStepStarsCost final : public ceres::CostFunction {
  public:
