@@ -155,7 +155,7 @@ struct PlaneStep {
 // terms (`linear`), the quadratic part's four trace-free terms (`second_order`), and the
 // zenith's two angles and the refraction's relative scale (`refraction`).
 struct PlaneStepModel {
-  static constexpr int kMaxUnknowns = 6;
+  static constexpr int kMaxUnknowns = 6;  // the polynomial with its second order: 2 + 4
   PlaneCorrection start;
   bool linear = false;
   bool second_order = false;
