@@ -1,17 +1,20 @@
 #include "skyreg/calibrate/camera_fit.h"
 
 #include "skyreg/calibrate/calibrate_report.h"
+#include "skyreg/calibrate/reprojection_problem.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/util/error.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <ceres/ceres.h>
-#include <functional>
+#include <ceres/rotation.h>
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
+#include <type_traits>
 #include <utility>
 
 namespace skyreg {
@@ -146,6 +149,249 @@ struct PlaneStep {
   double change = 0;     // largest move of a star, plane units (radians)
 };
 
+// The correction a joint plane step fits as a function of its unknowns e, on any scalar type
+// (ceres::Jet for the residuals' derivatives, double for the step's result): the one map from
+// e to the correction. e holds, in this order, the linear stretch's two traceless symmetric
+// terms (`linear`), the quadratic part's four trace-free terms (`second_order`), and the
+// zenith's two angles and the refraction's relative scale (`refraction`).
+struct PlaneStepModel {
+  static constexpr int kMaxUnknowns = 6;  // the polynomial with its second order: 2 + 4
+  PlaneCorrection start;
+  bool linear = false;
+  bool second_order = false;
+  bool refraction = false;
+  // Two unit vectors across the start's zenith, for its two angles.
+  Eigen::Vector3d across1 = Eigen::Vector3d::UnitX(), across2 = Eigen::Vector3d::UnitY();
+
+  int NumUnknowns() const { return (linear ? 2 : 0) + (second_order ? 4 : 0) + (refraction ? 3 : 0); }
+  // The index in e of the first refraction unknown (the zenith's angles, then the scale).
+  int RefractionIndex() const { return (linear ? 2 : 0) + (second_order ? 4 : 0); }
+  // Which parts of the correction act: by the unknowns and the start, never by the values (a
+  // Jet at the identity polynomial carries its derivatives).
+  bool AppliesRefraction() const { return refraction || start.HasRefraction(); }
+  bool AppliesPolynomial() const { return linear || second_order || !start.PolynomialIsIdentity(); }
+
+  // The correction's parts for e, which every star of an evaluation shares.
+  template <typename T>
+  struct Parts {
+    Eigen::Matrix<T, 2, 2> linear;
+    Eigen::Matrix<T, 2, 3> quadratic;
+    Eigen::Matrix<T, 3, 1> zenith;
+    T a, b;
+  };
+  template <typename T>
+  Parts<T> PartsOf(const T* e) const {
+    Parts<T> p{start.linear.cast<T>(), start.quadratic.cast<T>(), start.zenith.cast<T>(),
+               T(start.refraction_a), T(start.refraction_b)};
+    int j = 0;
+    if (linear) {
+      Eigen::Matrix<T, 2, 2> step;
+      step << T(1.0) + e[0], e[1], e[1], T(1.0) - e[0];
+      p.linear = step * start.linear.cast<T>();
+      j = 2;
+    }
+    if (second_order) {
+      // Rows: the x and y displacements; columns: x^2, x y, y^2.
+      Eigen::Matrix<T, 2, 3> q;
+      q << e[j], e[j + 1], e[j + 2], e[j + 3], -e[j], -e[j + 1];
+      p.quadratic += q;
+      j += 4;
+    }
+    if (refraction) {
+      p.zenith = (start.zenith.cast<T>() + e[j] * across1.cast<T>() + e[j + 1] * across2.cast<T>()).normalized();
+      p.a = T(start.refraction_a) * (T(1.0) + e[j + 2]);
+      p.b = T(start.refraction_b) * (T(1.0) + e[j + 2]);
+    }
+    return p;
+  }
+  // The observed camera-frame ray of the model ray `ray` under the correction of `parts`.
+  template <typename T>
+  Eigen::Matrix<T, 3, 1> ApplyToRay(const Parts<T>& p, const Eigen::Matrix<T, 3, 1>& ray) const {
+    return CorrectRay<T>(ray, AppliesRefraction(), p.zenith, p.a, p.b, AppliesPolynomial(), p.linear, p.quadratic);
+  }
+  PlaneCorrection Corrected(const double* e) const {
+    const Parts<double> p = PartsOf(e);
+    PlaneCorrection k = start;
+    k.linear = p.linear;
+    k.quadratic = p.quadratic;
+    k.zenith = p.zenith;
+    k.refraction_a = p.a;
+    k.refraction_b = p.b;
+    return k;
+  }
+};
+
+// One star of a plane step: measured - predicted pixel of its raw camera-frame direction `ray`
+// turned by the rotation, corrected (PlaneStepModel) and projected by the intrinsics of the
+// (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
+// behind the camera, outside the distortion's or the fisheye's valid region), so that a trial
+// step there fails as it does for the calibration. The Jacobians are automatic derivatives in
+// two stages, each with Jets as wide as its own inputs, chained: the corrected ray of (e, the
+// rotation vector), kOwn + 3, then the pixel of (the ray, the intrinsics block), 3 + 9 (one
+// AutoDiffCostFunction's Jets over all kOwn + 12 unknowns carried the intrinsics' zero
+// derivatives through the whole ray path: a Jacobian cost 1.9x the forward differences').
+template <int kOwn>
+class PlaneStepStarCost {
+ public:
+  static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
+  PlaneStepStarCost(const PlaneStepModel* model,
+                    const reprojection::ScaledIntrinsics* intrinsics,
+                    const Eigen::Vector3d& ray,
+                    const Eigen::Vector2d& uv_px)
+      : model_(model), intrinsics_(intrinsics), ray_(ray), uv_px_(uv_px) {}
+
+  using RayJet = ceres::Jet<double, kOwn + 3>;  // over (e, the rotation vector)
+  // The star's residuals given the evaluation's rotation matrix and correction.
+  bool Residuals(const Eigen::Matrix3d& rotation,
+                 const PlaneStepModel::Parts<double>& parts,
+                 const double* block,
+                 double* residuals) const {
+    const Eigen::Vector3d corrected = model_->ApplyToRay(parts, Eigen::Vector3d(rotation * ray_));
+    double uv[2];
+    if (!Project(corrected, corrected.data(), block, uv)) return false;
+    residuals[0] = uv_px_.x() - uv[0];
+    residuals[1] = uv_px_.y() - uv[1];
+    return true;
+  }
+  // The same with the Jacobians (each 2 x its block's size, row-major; any may be null) from
+  // the rotation matrix and correction as Jets over (e, the rotation vector).
+  bool Evaluate(const Eigen::Matrix<RayJet, 3, 3>& rotation,
+                const PlaneStepModel::Parts<RayJet>& parts,
+                const double* block_values,
+                double* residuals,
+                double** jacobians) const {
+    using PixelJet = ceres::Jet<double, 3 + kBlock>;
+    // Stage 1: the corrected ray.
+    const Eigen::Matrix<RayJet, 3, 1> corrected =
+        model_->ApplyToRay(parts, Eigen::Matrix<RayJet, 3, 1>(rotation * ray_.cast<RayJet>()));
+    // Stage 2: its pixel.
+    const Eigen::Vector3d corrected_value(corrected.x().a, corrected.y().a, corrected.z().a);
+    PixelJet ray[3], block[kBlock];
+    for (int i = 0; i < 3; ++i) ray[i] = PixelJet(corrected_value(i), i);
+    for (int k = 0; k < kBlock; ++k) block[k] = PixelJet(block_values[k], 3 + k);
+    PixelJet uv[2];
+    if (!Project(corrected_value, ray, block, uv)) return false;
+    residuals[0] = uv_px_.x() - uv[0].a;
+    residuals[1] = uv_px_.y() - uv[1].a;
+    // d residual / d ray (2 x 3) times d ray / d (e, rotation) (3 x (kOwn + 3)).
+    Eigen::Matrix<double, 2, 3> d_ray;
+    Eigen::Matrix<double, 3, kOwn + 3> ray_d;
+    for (int r = 0; r < 2; ++r) d_ray.row(r) = -uv[r].v.template head<3>().transpose();
+    for (int i = 0; i < 3; ++i) ray_d.row(i) = corrected(i).v.transpose();
+    const Eigen::Matrix<double, 2, kOwn + 3> chained = d_ray * ray_d;
+    if (jacobians[0] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 2, kOwn, Eigen::RowMajor>> d_e(jacobians[0]);
+      d_e = chained.template leftCols<kOwn>();
+    }
+    if (jacobians[1] != nullptr) {
+      Eigen::Map<Eigen::Matrix<double, 2, 3, Eigen::RowMajor>> d_rotation(jacobians[1]);
+      d_rotation = chained.template rightCols<3>();
+    }
+    if (jacobians[2] != nullptr) {
+      for (int r = 0; r < 2; ++r) {
+        for (int c = 0; c < kBlock; ++c) jacobians[2][r * kBlock + c] = -uv[r].v(3 + c);
+      }
+    }
+    return true;
+  }
+
+ private:
+  // The pixel of `ray` (whose value is `ray_value`) by the intrinsics of `block`; false where
+  // the double projection has none, or the pixel is not finite.
+  template <typename T>
+  bool Project(const Eigen::Vector3d& ray_value, const T* ray, const T* block, T* uv) const {
+    using camera_internal::ScalarPart;
+    T full[IntrinsicsLayout::kNumParams];
+    intrinsics_->Expand(block, full);
+    double full_value[IntrinsicsLayout::kNumParams];
+    for (int i = 0; i < IntrinsicsLayout::kNumParams; ++i) full_value[i] = ScalarPart(full[i]);
+    Intrinsics k = intrinsics_->initial();
+    k.SetParams(full_value);
+    const Eigen::Vector2d uv_value = k.ImgFromCam(ray_value);
+    if (!uv_value.allFinite()) return false;
+    if constexpr (std::is_same_v<T, double>) {
+      uv[0] = uv_value.x();
+      uv[1] = uv_value.y();
+    } else {
+      ImgFromCam(full, ray, uv);
+    }
+    return std::isfinite(ScalarPart(uv[0])) && std::isfinite(ScalarPart(uv[1]));
+  }
+
+  const PlaneStepModel* model_;                      // outlives the Ceres problem
+  const reprojection::ScaledIntrinsics* intrinsics_;  // outlives the Ceres problem
+  Eigen::Vector3d ray_;
+  Eigen::Vector2d uv_px_;
+};
+
+// The stars of a plane step as one residual block of two rows a star (PlaneStepStarCost
+// each), so that the rotation matrix and the correction's parts (PlaneStepModel::Parts) are
+// made once an evaluation, as Jets over (e, the rotation vector), for all the stars. As 254
+// blocks of their own, Ceres' bookkeeping of the blocks was 64 M of the step's 452 M
+// instructions and each star turned and normalised the zenith again (callgrind, 135 mm at
+// 25 deg, no hint: 452 M per star, 388 M one block, 312 M with the shared parts; forward
+// differences 335 M).
+template <int kOwn>
+class PlaneStepStarsCost final : public ceres::CostFunction {
+ public:
+  static constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
+  PlaneStepStarsCost(const PlaneStepModel* model, std::vector<PlaneStepStarCost<kOwn>> stars)
+      : model_(model), stars_(std::move(stars)) {
+    set_num_residuals(2 * static_cast<int>(stars_.size()));
+    *mutable_parameter_block_sizes() = {kOwn, 3, kBlock};
+  }
+  bool Evaluate(double const* const* parameters, double* residuals, double** jacobians) const override {
+    if (jacobians == nullptr) {
+      Eigen::Matrix3d rotation;
+      ceres::AngleAxisToRotationMatrix(parameters[1], rotation.data());  // column-major, as Eigen's
+      const PlaneStepModel::Parts<double> parts = model_->PartsOf(parameters[0]);
+      for (size_t i = 0; i < stars_.size(); ++i) {
+        if (!stars_[i].Residuals(rotation, parts, parameters[2], residuals + 2 * i)) return false;
+      }
+      return true;
+    }
+    using RayJet = typename PlaneStepStarCost<kOwn>::RayJet;
+    RayJet e[PlaneStepModel::kMaxUnknowns], angle_axis[3];  // (e's slots past kOwn are not read)
+    for (int k = 0; k < kOwn; ++k) e[k] = RayJet(parameters[0][k], k);
+    for (int k = 0; k < 3; ++k) angle_axis[k] = RayJet(parameters[1][k], kOwn + k);
+    Eigen::Matrix<RayJet, 3, 3> rotation;
+    ceres::AngleAxisToRotationMatrix(angle_axis, rotation.data());
+    const PlaneStepModel::Parts<RayJet> parts = model_->PartsOf(e);
+    constexpr int kSizes[3] = {kOwn, 3, kBlock};
+    double* star_jacobians[3];
+    for (size_t i = 0; i < stars_.size(); ++i) {
+      for (int b = 0; b < 3; ++b) {
+        star_jacobians[b] = jacobians[b] == nullptr ? nullptr : jacobians[b] + 2 * i * kSizes[b];
+      }
+      if (!stars_[i].Evaluate(rotation, parts, parameters[2], residuals + 2 * i, star_jacobians)) return false;
+    }
+    return true;
+  }
+
+ private:
+  const PlaneStepModel* model_;  // outlives the Ceres problem
+  std::vector<PlaneStepStarCost<kOwn>> stars_;
+};
+
+// The refraction step's priors on e, in units of the residuals' sigma: the scale
+// N(1, scale_prior_sigma) (a site's height and weather unknown), each zenith angle's move
+// N(0, 0.5 rad) (a damping that decides only where the stars do not: near the zenith a move of
+// the zenith changes nothing).
+struct PlaneStepRefractionPriorCost {
+  int index = 0;  // PlaneStepModel::RefractionIndex
+  double start_scale = 1;
+  double sigma_px = 1;
+  double scale_prior_sigma = 0.25;
+  template <typename T>
+  bool operator()(const T* e, T* r) const {
+    const T scale = T(start_scale) * (T(1.0) + e[index + 2]);
+    r[0] = T(sigma_px) * (scale - T(1.0)) / T(scale_prior_sigma);
+    r[1] = T(sigma_px) * e[index] / T(0.5);
+    r[2] = T(sigma_px) * e[index + 1] / T(0.5);
+    return true;
+  }
+};
+
 PlaneStep JointPlaneStep(const CalibrationProblem& problem,
                          const std::vector<Eigen::Vector3d>& raw_dirs,
                          const CalibrationResult& c,
@@ -177,100 +423,78 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   // at 25 deg elevation: 0.18 px rms against the truth; free, 0.013); held in the later turns,
   // the turns converged by only 5x each (pp moving in the calibration between them).
   if (!free_principal_point) free_set.principal_point = false;
-  const bool second_order = !refraction && n >= 60 && !free_set.tangential;
-  const int n_linear = refraction ? 0 : 2;
-  const int n_quadratic = second_order ? 4 : 0;
-  const int n_refraction = refraction ? 3 : 0;
-  const int own = n_linear + n_quadratic + n_refraction;
-  const int unknowns = own + 3 + free_set.NumFree();
-  // Two unit vectors across the zenith, for its two angles.
-  Eigen::Vector3d across1 = Eigen::Vector3d::UnitX(), across2 = Eigen::Vector3d::UnitY();
+  PlaneStepModel model;
+  model.start = start;
+  model.linear = !refraction;
+  model.second_order = !refraction && n >= 60 && !free_set.tangential;
+  model.refraction = refraction;
   if (refraction) {
-    across1 = start.zenith.unitOrthogonal();
-    across2 = start.zenith.cross(across1);
+    model.across1 = start.zenith.unitOrthogonal();
+    model.across2 = start.zenith.cross(model.across1);
   }
+  const int own = model.NumUnknowns();
+  const int unknowns = own + 3 + free_set.NumFree();
   const double start_scale = refraction ? start.refraction_a / options.refraction_a0 : 1.0;
-  // The correction for unknowns `e`.
-  auto corrected = [&](const Eigen::VectorXd& e) {
-    PlaneCorrection k = start;
-    int j = 0;
-    if (n_linear > 0) {
-      Eigen::Matrix2d step;
-      step << 1 + e(0), e(1), e(1), 1 - e(0);
-      k.linear = step * start.linear;
-      j = 2;
-    }
-    if (second_order) {
-      // Rows: the x and y displacements; columns: x^2, x y, y^2.
-      Eigen::Matrix<double, 2, 3> q;
-      q << e(j), e(j + 1), e(j + 2), e(j + 3), -e(j), -e(j + 1);
-      k.quadratic = start.quadratic + q;
-      j += 4;
-    }
-    if (refraction) {
-      k.zenith = (start.zenith + e(j) * across1 + e(j + 1) * across2).normalized();
-      k.refraction_a = start.refraction_a * (1 + e(j + 2));
-      k.refraction_b = start.refraction_b * (1 + e(j + 2));
-    }
-    return k;
-  };
   // The residuals of the stars (measured - predicted, pixels) and of the priors for the
-  // unknowns x = (correction's e, the attitude's turn as a rotation vector, the free
-  // intrinsics): a least-squares problem for Ceres (Levenberg-Marquardt; the zenith is far from
-  // linear, and one Gauss-Newton step from a rough zenith overshoots and oscillates with the
-  // calibration between turns: a 135 mm frame at 25 deg elevation swung between 30 and 42 deg).
-  std::vector<double> reduced(free_set.NumFree());
-  free_set.Reduce(c.intrinsics, reduced.data());
+  // unknowns (the correction's e, the attitude's turn as a rotation vector, the free
+  // intrinsics as calibrate's scaled block), with exact derivatives (automatic
+  // differentiation; forward differences of one residual function over all the unknowns cost
+  // unknowns + 1 evaluations a Jacobian and were ~1e-8 accurate): a least-squares problem for
+  // Ceres (Levenberg-Marquardt; the zenith is far from linear, and one Gauss-Newton step from a
+  // rough zenith overshoots and oscillates with the calibration between turns: a 135 mm frame
+  // at 25 deg elevation swung between 30 and 42 deg).
   const bool pp_prior = refraction && free_set.principal_point && options.principal_point_prior_sigma_px > 0;
-  const int priors = (refraction ? 3 : 0) + (pp_prior ? 2 : 0);
   const double sigma_px = std::max(std::sqrt(rss_before / std::max(1, 2 * n - unknowns)), 1e-3);
-  auto residuals = [&](const double* x, double* r) {
-    const Eigen::Map<const Eigen::VectorXd> e(x, own);
-    const Eigen::Vector3d rotation(x[own], x[own + 1], x[own + 2]);
-    const double angle = rotation.norm();
-    const Eigen::Quaterniond turn =
-        angle > 0 ? Eigen::Quaterniond(Eigen::AngleAxisd(angle, rotation / angle)) : Eigen::Quaterniond::Identity();
-    std::vector<double> moved(reduced);
-    for (int p = 0; p < free_set.NumFree(); ++p) moved[p] = reduced[p] + x[own + 3 + p];
-    const Intrinsics k = free_set.Apply(moved.data(), c.intrinsics);
-    const PlaneCorrection correction = corrected(e);
-    for (int i = 0; i < n; ++i) {
-      const Eigen::Vector2d uv = k.ImgFromCam(correction.ApplyToRay(turn * rays[i]));
-      const Eigen::Vector2d d = problem.stars[stars[i]].uv_px - uv;
-      r[2 * i] = d.x();
-      r[2 * i + 1] = d.y();
-    }
-    if (refraction) {
-      // Priors in units of the residuals' sigma: the scale N(1, prior sigma) (a site's height
-      // and weather unknown), each zenith angle's move N(0, 0.5 rad) (a damping that decides
-      // only where the stars do not: near the zenith a move of the zenith changes nothing).
-      const double scale = start_scale * (1 + x[own - 1]);
-      r[2 * n] = sigma_px * (scale - 1) / options.refraction_scale_prior_sigma;
-      r[2 * n + 1] = sigma_px * x[own - 3] / 0.5;
-      r[2 * n + 2] = sigma_px * x[own - 2] / 0.5;
-    }
-    if (pp_prior) {
-      // The calibration's prior on the principal point, in the same units.
-      r[2 * n + 3] = sigma_px * (k.cx - options.principal_point_prior_cx) / options.principal_point_prior_sigma_px;
-      r[2 * n + 4] = sigma_px * (k.cy - options.principal_point_prior_cy) / options.principal_point_prior_sigma_px;
-    }
-    for (int q = 0; q < 2 * n + priors; ++q) {
-      if (!std::isfinite(r[q])) return false;
-    }
-    return true;
-  };
-  struct Cost {
-    std::function<bool(const double*, double*)> f;
-    bool operator()(double const* const* parameters, double* r) const { return f(parameters[0], r); }
-  };
-  auto* cost = new ceres::DynamicNumericDiffCostFunction<Cost, ceres::FORWARD>(new Cost{residuals});
-  cost->AddParameterBlock(unknowns);
-  cost->SetNumResiduals(2 * n + priors);
-  std::vector<double> x(unknowns, 0.0);
+  std::array<double, PlaneStepModel::kMaxUnknowns> e{};
+  std::array<double, 3> rotation{};
+  reprojection::ScaledIntrinsics intrinsics(c.intrinsics, free_set);
+  constexpr int kBlock = reprojection::ScaledIntrinsics::kBlockSize;
   ceres::Problem least_squares;
-  least_squares.AddResidualBlock(cost, nullptr, x.data());
+  least_squares.AddParameterBlock(e.data(), own);
+  least_squares.AddParameterBlock(rotation.data(), 3);
+  least_squares.AddParameterBlock(intrinsics.block(), kBlock);
+  if (intrinsics.NumFree() == 0) {
+    least_squares.SetParameterBlockConstant(intrinsics.block());
+  } else if (intrinsics.NumFree() < kBlock) {
+    std::vector<int> held;
+    for (int s = intrinsics.NumFree(); s < kBlock; ++s) held.push_back(s);
+    least_squares.SetManifold(intrinsics.block(), new ceres::SubsetManifold(kBlock, held));
+  }
+  // The e block at its own size (the Jets carry no derivative for an unused slot).
+  auto stars_cost = [&]<int kOwn>() -> ceres::CostFunction* {
+    std::vector<PlaneStepStarCost<kOwn>> costs;
+    costs.reserve(n);
+    for (int i = 0; i < n; ++i) costs.emplace_back(&model, &intrinsics, rays[i], problem.stars[stars[i]].uv_px);
+    return new PlaneStepStarsCost<kOwn>(&model, std::move(costs));
+  };
+  ceres::CostFunction* cost = own == 2   ? stars_cost.template operator()<2>()
+                              : own == 3 ? stars_cost.template operator()<3>()
+                                         : stars_cost.template operator()<6>();
+  least_squares.AddResidualBlock(cost, nullptr, e.data(), rotation.data(), intrinsics.block());
+  if (refraction) {
+    using Cost = PlaneStepRefractionPriorCost;
+    least_squares.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<Cost, 3, 3>(new Cost{
+            model.RefractionIndex(), start_scale, sigma_px, options.refraction_scale_prior_sigma}),
+        nullptr, e.data());
+  }
+  if (pp_prior) {
+    // The calibration's prior on the principal point, in the same units.
+    const std::vector<int> full = free_set.FullIndices();
+    const int cx_slot = static_cast<int>(std::find(full.begin(), full.end(), IntrinsicsLayout::kCx) - full.begin());
+    using Cost = reprojection::PrincipalPointPriorCost;
+    least_squares.AddResidualBlock(
+        new ceres::AutoDiffCostFunction<Cost, 2, kBlock>(new Cost{
+            cx_slot, intrinsics.SlotScale(cx_slot),
+            Eigen::Vector2d(options.principal_point_prior_cx, options.principal_point_prior_cy),
+            sigma_px / options.principal_point_prior_sigma_px}),
+        nullptr, intrinsics.block());
+  }
   ceres::Solver::Options solver;
-  solver.linear_solver_type = ceres::DENSE_QR;
+  // Normal equations of <= 18 unknowns (Ceres scales the columns): the step 286 M instructions
+  // where DENSE_QR took 312 M, the same scale to 1e-8 and the same WCS against the truth
+  // (callgrind and tools/refraction_check.py, 135 mm at 25 deg).
+  solver.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
   solver.max_num_iterations = max_iterations;
   solver.function_tolerance = 1e-9;  // of the cost: far below the 2e-3 px the turns stop at
   solver.parameter_tolerance = 1e-10;
@@ -280,28 +504,35 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   ceres::Solve(solver, &least_squares, &summary);
   if (!summary.IsSolutionUsable()) return out;
   out.rss_after = 2 * summary.final_cost;
-  const Eigen::Map<const Eigen::VectorXd> e(x.data(), own);
   // The scale's 1-sigma from the solution's Jacobian (the priors in); without refraction the
   // start's stands.
   double scale_sigma = refraction ? 0.0 : start.refraction_scale_sigma;
   if (refraction) {
+    // Columns: e's free slots, the rotation, the free intrinsics (tangent spaces).
+    ceres::Problem::EvaluateOptions evaluate;
+    evaluate.parameter_blocks = {e.data(), rotation.data()};
+    if (intrinsics.NumFree() > 0) evaluate.parameter_blocks.push_back(intrinsics.block());
     ceres::CRSMatrix jacobian;
     double final_cost = 0;
-    least_squares.Evaluate(ceres::Problem::EvaluateOptions(), &final_cost, nullptr, nullptr, &jacobian);
+    least_squares.Evaluate(evaluate, &final_cost, nullptr, nullptr, &jacobian);
     Eigen::MatrixXd jac = Eigen::MatrixXd::Zero(jacobian.num_rows, jacobian.num_cols);
     for (int row = 0; row < jacobian.num_rows; ++row) {
       for (int k = jacobian.rows[row]; k < jacobian.rows[row + 1]; ++k) jac(row, jacobian.cols[k]) = jacobian.values[k];
     }
+    SKYREG_REQUIRE(jacobian.num_cols == unknowns,
+                   "JointPlaneStep: a Jacobian of " << jacobian.num_cols << " columns for " << unknowns
+                                                    << " unknowns");
     const Eigen::LDLT<Eigen::MatrixXd> ldlt(jac.transpose() * jac);
     if (ldlt.info() == Eigen::Success) {
+      const int scale_column = model.RefractionIndex() + 2;
       Eigen::VectorXd unit = Eigen::VectorXd::Zero(unknowns);
-      unit(own - 1) = 1;
-      const double variance = ldlt.solve(unit)(own - 1);
+      unit(scale_column) = 1;
+      const double variance = ldlt.solve(unit)(scale_column);
       const double rms = std::sqrt(2 * final_cost / std::max(1, 2 * n - unknowns));
       if (variance > 0) scale_sigma = start_scale * rms * std::sqrt(variance);
     }
   }
-  out.next = corrected(e);
+  out.next = model.Corrected(e.data());
   out.next.refraction_scale_sigma = scale_sigma;
   double worst = 0;
   for (const Eigen::Vector3d& q : rays) {
