@@ -101,6 +101,7 @@ nlohmann::json SkyObstructionToJson(const SkyObstruction& o) {
     j["identified"] = o.identified;
     j["cells_judged"] = o.cells_judged;
     j["cells_obstructed"] = o.cells_obstructed;
+    j["cells_filled"] = o.cells_filled;
     j["cells_below_horizon"] = o.cells_below_horizon;
     j["masked_fraction"] = o.mask.MaskedFraction();
   }

@@ -203,7 +203,7 @@ SkyObstruction LearnSkyObstruction(const NightResult& night, const Catalog& cata
         }
         if (blocked >= 3) {
           next[c] = 0;
-          ++out.cells_obstructed;
+          ++out.cells_filled;
         }
       }
     }
@@ -251,8 +251,8 @@ SkyObstruction LearnSkyObstruction(const NightResult& night, const Catalog& cata
   os.setf(std::ios::fixed);
   os.precision(1);
   os << out.cells_obstructed << " of " << out.cells_judged << " judged cells of " << out.cell_px
-     << " px obstructed (stars to mag " << out.limit_mag << ": " << out.identified << " of " << out.predicted
-     << " identified), " << out.cells_below_horizon << " below the horizon; " << 100.0 * out.mask.MaskedFraction()
+     << " px obstructed and " << out.cells_filled << " more among them (stars to mag " << out.limit_mag << ": "
+     << out.identified << " of " << out.predicted << " identified), " << out.cells_below_horizon << " below the horizon; " << 100.0 * out.mask.MaskedFraction()
      << " % of the frame masked";
   out.message = os.str();
   return out;

@@ -56,6 +56,7 @@ struct SkyObstruction {
   long long identified = 0;    // of which identified
   int cells_judged = 0;        // cells with >= min_predicted stars
   int cells_obstructed = 0;    // judged and obstructed
+  int cells_filled = 0;        // not judged (too few stars), none found, among obstructed neighbours
   int cells_below_horizon = 0; // centre ray below the astronomical horizon
   // Per cell (row-major, cells_y x cells_x): stars predicted and identified (all frames), and
   // the state: 0 sky (judged clear, or not judged), 1 obstructed, 2 below the horizon.
