@@ -4,6 +4,7 @@
 #include "skyreg/calibrate/reprojection_problem.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/threads.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
@@ -818,8 +819,12 @@ CameraFit FitCamera(const CalibrationProblem& given,
         // the axis, which the lens's radial terms take up until the stars below 15 deg come in.
         PlaneCorrection fresh;
         fresh.linear = out.plane_correction.linear;  // the stretch the first guesses read
-        Turns with = run_turns(true, fresh);
-        Turns without = run_turns(false, out.plane_correction);
+        // The two runs are independent: on two threads when the options allow.
+        Turns with, without;
+        ParallelForEach(2, options.threads, [&](int i) {
+          if (i == 0) with = run_turns(true, fresh);
+          if (i == 1) without = run_turns(false, out.plane_correction);
+        });
         const int n_obs = 2 * std::max(1, with.fit.summary.n_used);
         const double variance =
             std::max(std::min(with.rss, without.rss) / std::max(1, with.fit.summary.dof), 1e-12);

@@ -80,6 +80,11 @@ struct CameraFitOptions {
   // for the finally chosen parameters). Not owned; nullptr: none.
   const std::vector<Eigen::Vector3d>* refraction_rates = nullptr;
   double refraction_scale_sigma = 0;
+  // Independent fits run at once: the sky-frame turns with the refraction model and with the
+  // polynomial (FitCamera), the candidate projections (projection_choice.h). 1 = one after
+  // the other, <= 0 = one per hardware thread (util/threads.h). Each fit is the same
+  // computation on any number of threads, so the result does not depend on it.
+  int threads = 1;
 };
 
 struct CameraFit {

@@ -138,6 +138,14 @@ TEST(FisheyeFit, AllSkyRendersItsCircleAndFitsEquisolidFromTheData) {
   // Honest covariance: the focal length within 3 sigma of the truth.
   EXPECT_LT(std::abs(fit.uncertainty.fx_px.value - std::abs(truth.fx)),
             3 * fit.uncertainty.fx_px.sigma + 1e-9);
+  // The candidates on two threads: the same fits, so the same choice to the last bit.
+  ProjectionChoiceOptions two_threads;
+  two_threads.fit.threads = 2;
+  const ProjectionChoice parallel = FitCameraChoosingProjection(problem, PlaneCorrection{}, two_threads);
+  EXPECT_EQ(parallel.explanation, choice.explanation);
+  EXPECT_EQ(parallel.fit.calibration.intrinsics.fx, fit.intrinsics.fx);
+  EXPECT_EQ(parallel.fit.calibration.intrinsics.k1, fit.intrinsics.k1);
+  EXPECT_EQ(parallel.fit.calibration.summary.n_used, fit.summary.n_used);
 }
 
 TEST(FisheyeFit, DiagonalFisheyeRendersTheGroundDarkAndFitsEquisolid) {

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "skyreg/util/error.h"
+#include "skyreg/util/threads.h"
 #include "skyreg/util/units.h"
 
 namespace skyreg {
@@ -45,17 +46,28 @@ ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
   ProjectionChoice out;
   const std::vector<Projection> projections =
       options.candidates.empty() ? AutomaticCandidates(problem, options) : options.candidates;
-  std::vector<CameraFit> fits;
-  for (Projection projection : projections) {
+  // The candidates' fits are independent: up to options.fit.threads at once, each fit itself
+  // on one thread then (the same computation either way).
+  const int n_candidates = static_cast<int>(projections.size());
+  std::vector<CameraFit> fits(projections.size());
+  CameraFitOptions fit_options = options.fit;
+  if (ResolveThreads(options.fit.threads, n_candidates) > 1) fit_options.threads = 1;
+  // Taken last first: the list ends with the projections furthest from a first guess
+  // (orthographic; its fit of an all-sky lens takes longest), which then do not start last.
+  ParallelForEach(n_candidates, options.fit.threads, [&](int taken) {
+    const int i = n_candidates - 1 - taken;
     CalibrationProblem candidate_problem = problem;
     Intrinsics& k = candidate_problem.intrinsics;
-    if (projection != k.projection) k.k1 = k.k2 = k.k3 = 0;  // the terms mean other things
-    k.projection = projection;
-    if (IsFisheye(projection)) k.p1 = k.p2 = 0;
+    if (projections[i] != k.projection) k.k1 = k.k2 = k.k3 = 0;  // the terms mean other things
+    k.projection = projections[i];
+    if (IsFisheye(projections[i])) k.p1 = k.p2 = 0;
+    fits[i] = FitCamera(candidate_problem, start, fit_options);
+  });
+  for (int i = 0; i < n_candidates; ++i) {
+    const Projection projection = projections[i];
     ProjectionCandidate c;
     c.projection = projection;
-    fits.push_back(FitCamera(candidate_problem, start, options.fit));
-    const CalibrationResult& r = fits.back().calibration;
+    const CalibrationResult& r = fits[i].calibration;
     if (!r.summary.success) {
       c.message = "fit failed: " + r.summary.message;
     } else if (const std::string why = ImplausibleDistortion(r.intrinsics); !why.empty()) {

@@ -16,6 +16,8 @@
 //   needs the fewest terms: the lens's own. Candidates: `candidates` when given; else the four
 //   fisheye projections, and perspective when every star lies within max_perspective_deg of
 //   the axis at the initial attitude (beyond it a perspective model cannot hold the field).
+// Threads: the candidates are fitted up to options.fit.threads at once (each the same
+//   computation as alone, so the choice does not depend on it).
 // Result: the chosen candidate's CameraFit, as FitCamera reports it (its covariance and sigmas
 //   are that fit's, with FitCamera's widening for dropped terms; the projection is a discrete
 //   choice whose uncertainty is not in the covariance: `explanation` lists every candidate's

@@ -458,6 +458,7 @@ void GrowFromCentre(const ObservedField& field,
   }
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
+  fit_options.threads = options.detection.num_threads;  // the frame's thread budget (solve.h)
   // The terms by the calibration's automatic rule (the field and the star count) at each step;
   // the BIC choice (five held fits) only when the automatic set is not a lens's there.
   fit_options.choose_distortion = false;
@@ -654,6 +655,7 @@ void RefineSolution(const ObservedField& field,
   // the stars support (FitCamera's model choice), and later fits keep that choice.
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
+  fit_options.threads = options.detection.num_threads;  // the frame's thread budget (solve.h)
   CalibrationResult fullest;  // the first round's fullest fit when its model choice narrowed
   std::string model_choice;
   // The first camera's projection is to be chosen by the stars (round 0) when nobody named it

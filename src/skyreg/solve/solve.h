@@ -62,7 +62,9 @@ struct SolveOptions {
   // pattern index's whole range).
   double fov_min_deg = 0;
   double fov_max_deg = 0;
-  // Detection (threshold, PSF, ...).
+  // Detection (threshold, PSF, ...). Its num_threads is the frame's thread budget: the
+  // detection's threads and the fit's independent candidates (calibrate/camera_fit.h
+  // CameraFitOptions::threads; the result does not depend on it).
   DetectionOptions detection;
   // How far the true boresight may be from the reported one, degrees.
   double pointing_tolerance_deg = 1.0;
