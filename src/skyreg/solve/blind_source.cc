@@ -23,6 +23,39 @@ constexpr double kPointLikeEllipticity = 0.3;
 // equisolid lens, where it is 2.6 % from a pinhole; 0.25 holds a diagonal fisheye's 40 deg).
 constexpr double kPatchFractions[] = {0.25, 0.12};
 
+// The field range searched on a central patch of half side `half_px`, degrees across it (0, 0:
+// the index's whole range). The frame's own range (a hint, degrees across its larger side)
+// names a focal length only through the lens's projection, unknown here: the patch's range
+// spans what a pinhole (r = f tan theta) and an equidistant fisheye (r = f theta) give for
+// the hint's ends. Without a hint, a circular fisheye's image circle of radius R (the lens's
+// theta_max, 75-110 deg off the axis for fields of 150-220 deg) bounds f: R / 2.86 (a
+// stereographic 220 deg lens) to R / 0.966 (an orthographic 150 deg lens), every projection of
+// camera/intrinsics.h between; 10 % more each way for the circle's and the patch's edges.
+void PatchFovRange(int width, int height, const BlindOptions& frame, const ImageCircle* circle,
+                   double half_px, double* lo_deg, double* hi_deg) {
+  *lo_deg = *hi_deg = 0;
+  auto across_patch_deg = [&](double focal_px) { return 2.0 * std::atan(half_px / focal_px) * kRadToDeg; };
+  if (frame.fov_max_deg > 0 || frame.fov_min_deg > 0) {
+    const double half_long = 0.5 * std::max(width, height);
+    auto pinhole_f = [&](double fov_deg) { return half_long / std::tan(0.5 * fov_deg * kDegToRad); };
+    auto fisheye_f = [&](double fov_deg) { return half_long / (0.5 * fov_deg * kDegToRad); };
+    if (frame.fov_min_deg > 0) {
+      *lo_deg = std::min(across_patch_deg(pinhole_f(frame.fov_min_deg)),
+                         across_patch_deg(fisheye_f(frame.fov_min_deg)));
+    }
+    if (frame.fov_max_deg > 0) {
+      *hi_deg = std::max(across_patch_deg(pinhole_f(frame.fov_max_deg)),
+                         across_patch_deg(fisheye_f(frame.fov_max_deg)));
+    }
+    if (*hi_deg == 0) *hi_deg = 179.0;  // only a lower bound given
+    return;
+  }
+  if (circle != nullptr && circle->radius_px > 0) {
+    *lo_deg = across_patch_deg(circle->radius_px / 0.966) / 1.1;
+    *hi_deg = std::min(179.0, across_patch_deg(circle->radius_px / 2.86) * 1.1);
+  }
+}
+
 }  // namespace
 
 FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
@@ -65,8 +98,13 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   // The searches, each one more look at the same frame: the k-th's acceptance threshold grows
   // by ln k (look-elsewhere over the attempts, as over hypotheses in blind.h).
   int searches = 0;
-  auto search = [&](std::span<const Eigen::Vector2d> points, int width, int height) {
+  auto search = [&](std::span<const Eigen::Vector2d> points, int width, int height,
+                    double fov_min_deg = 0, double fov_max_deg = 0) {
     BlindOptions o = options;
+    if (fov_max_deg > 0) {
+      o.fov_min_deg = fov_min_deg;
+      o.fov_max_deg = fov_max_deg;
+    }
     o.accept_log_odds += std::log(static_cast<double>(++searches));
     return IdentifyBlind(points, width, height, index_, in.catalog, o);
   };
@@ -90,6 +128,8 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   std::string patch_reasons;
   auto central_patches = [&]() {
     const Eigen::Vector2d centre(0.5 * (in.field.width - 1), 0.5 * (in.field.height - 1));
+    const ImageCircle* circle =
+        detection != nullptr && detection->image_circle.has_value() ? &*detection->image_circle : nullptr;
     for (double fraction : kPatchFractions) {
       const double half = fraction * std::min(in.field.width, in.field.height);
       const Eigen::Vector2d origin = centre - Eigen::Vector2d(half, half);
@@ -102,7 +142,9 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
       }
       if (patch.size() < 20) continue;
       const int size = static_cast<int>(std::ceil(2 * half));
-      BlindResult central = search(patch, size, size);
+      double lo = 0, hi = 0;
+      PatchFovRange(in.field.width, in.field.height, options, circle, half, &lo, &hi);
+      BlindResult central = search(patch, size, size, lo, hi);
       if (!central.identified) {
         patch_reasons += "; central patch " + std::to_string(size) + " px: " + central.reason;
         continue;

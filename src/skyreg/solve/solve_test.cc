@@ -1,6 +1,7 @@
 // End-to-end solve on simulated frames: the simulator's truth is the reference.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -836,6 +837,22 @@ TEST(SolveImage, FisheyesBlindFromACentralPatch) {
               << " px over " << points << " points, " << result.stars.size() << " stars\n";
     EXPECT_GT(points, 800) << scenario;
     EXPECT_LE(rms, 0.05) << scenario;
+    if (std::string(scenario) != "fisheye-diagonal") continue;
+    // With the frame's field as a hint (degrees across its larger side, +-20 % about the true
+    // one): the central patch searches the field the patch spans (blind_source.cc
+    // PatchFovRange), not the frame's 120-170 deg, where it found nothing.
+    const Intrinsics& truth = image.true_intrinsics;
+    const Eigen::Vector3d left = truth.CamFromImg({-0.5, truth.cy});
+    const Eigen::Vector3d right = truth.CamFromImg({truth.width - 0.5, truth.cy});
+    const double fov_deg = std::acos(std::clamp(left.normalized().dot(right.normalized()), -1.0, 1.0)) * kRadToDeg;
+    SolveOptions ranged;
+    ranged.fov_min_deg = fov_deg / 1.2;
+    ranged.fov_max_deg = std::min(179.0, fov_deg * 1.2);
+    const SolveResult with_range = SolveImage(image.render.image, hints, DefaultCatalog(), ranged);
+    ASSERT_TRUE(with_range.solved) << scenario << " with the field " << ranged.fov_min_deg << "-"
+                                   << ranged.fov_max_deg << " deg: " << with_range.summary.reason;
+    EXPECT_EQ(with_range.method, "blind-index");
+    EXPECT_LE(ModelVsTruthAbove5Deg(with_range, image, &worst, &points), 0.05);
   }
 }
 
