@@ -146,6 +146,20 @@ TEST(FisheyeFit, AllSkyRendersItsCircleAndFitsEquisolidFromTheData) {
   EXPECT_EQ(parallel.fit.calibration.intrinsics.fx, fit.intrinsics.fx);
   EXPECT_EQ(parallel.fit.calibration.intrinsics.k1, fit.intrinsics.k1);
   EXPECT_EQ(parallel.fit.calibration.summary.n_used, fit.summary.n_used);
+  // The screen (projection_choice.h): the orthographic model cannot hold a lens to 86 deg off
+  // its axis and is not fitted; with no screen it is, and loses, and the choice is the same fit.
+  bool orthographic_screened = false;
+  for (const ProjectionCandidate& c : choice.candidates) {
+    if (c.projection == Projection::kOrthographic) orthographic_screened = c.message.rfind("screened out", 0) == 0;
+  }
+  EXPECT_TRUE(orthographic_screened) << choice.explanation;
+  ProjectionChoiceOptions unscreened;
+  unscreened.screen_variance_ratio = 1e300;
+  const ProjectionChoice every = FitCameraChoosingProjection(problem, PlaneCorrection{}, unscreened);
+  std::cout << "unscreened: " << every.explanation << "\n";
+  EXPECT_EQ(every.projection, choice.projection);
+  EXPECT_EQ(every.fit.calibration.intrinsics.fx, fit.intrinsics.fx);
+  EXPECT_EQ(every.fit.calibration.intrinsics.k1, fit.intrinsics.k1);
 }
 
 TEST(FisheyeFit, DiagonalFisheyeRendersTheGroundDarkAndFitsEquisolid) {

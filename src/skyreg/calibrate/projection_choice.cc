@@ -1,5 +1,6 @@
 #include "skyreg/calibrate/projection_choice.h"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -37,6 +38,8 @@ void ProjectionChoiceOptions::Check() const {
                      max_perspective_deg < 90,
                  "projection choice: max_perspective_deg must be in (0, 90), got "
                      << max_perspective_deg);
+  SKYREG_REQUIRE(std::isfinite(screen_variance_ratio) && screen_variance_ratio >= 10,
+                 "projection choice: screen_variance_ratio must be >= 10, got " << screen_variance_ratio);
 }
 
 ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
@@ -49,6 +52,38 @@ ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
   // The candidates' fits are independent: up to options.fit.threads at once, each fit itself
   // on one thread then (the same computation either way).
   const int n_candidates = static_cast<int>(projections.size());
+  std::vector<CalibrationProblem> problems(projections.size(), problem);
+  for (int i = 0; i < n_candidates; ++i) {
+    Intrinsics& k = problems[i].intrinsics;
+    if (projections[i] != k.projection) k.k1 = k.k2 = k.k3 = 0;  // the terms mean other things
+    k.projection = projections[i];
+    if (IsFisheye(projections[i])) k.p1 = k.p2 = 0;
+  }
+  // The screen: one plain fit of each (CONTRACT); its per-axis variance, infinite when it failed.
+  std::vector<double> screen(projections.size(), std::numeric_limits<double>::infinity());
+  CalibrateOptions plain = options.fit.calibration;
+  plain.max_rejection_rounds = 0;
+  plain.compute_covariance = false;
+  ParallelForEach(n_candidates, options.fit.threads, [&](int i) {
+    CalibrationProblem p = problems[i];
+    if (p.directions_in_icrs) {
+      std::vector<Eigen::Vector3d> raw;
+      for (const CalibrationStar& star : problem.stars) raw.push_back(star.dir_in_enu);
+      ApplyPlaneCorrection(start, p.cam_from_enu, raw, &p);
+    }
+    const CalibrationResult r = Calibrate(p, plain);
+    if (!r.summary.success || r.summary.dof <= 0) return;
+    double rss = 0;
+    for (const CalibrationStarResidual& s : r.residuals) {
+      if (s.used) rss += s.residual_px.squaredNorm();
+    }
+    screen[i] = rss / r.summary.dof;
+  });
+  const double best_screen = *std::min_element(screen.begin(), screen.end());
+  std::vector<char> screened_out(projections.size(), 0);
+  for (int i = 0; i < n_candidates; ++i) {
+    screened_out[i] = std::isfinite(screen[i]) && screen[i] > options.screen_variance_ratio * best_screen;
+  }
   std::vector<CameraFit> fits(projections.size());
   CameraFitOptions fit_options = options.fit;
   if (ResolveThreads(options.fit.threads, n_candidates) > 1) fit_options.threads = 1;
@@ -56,19 +91,19 @@ ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
   // (orthographic; its fit of an all-sky lens takes longest), which then do not start last.
   ParallelForEach(n_candidates, options.fit.threads, [&](int taken) {
     const int i = n_candidates - 1 - taken;
-    CalibrationProblem candidate_problem = problem;
-    Intrinsics& k = candidate_problem.intrinsics;
-    if (projections[i] != k.projection) k.k1 = k.k2 = k.k3 = 0;  // the terms mean other things
-    k.projection = projections[i];
-    if (IsFisheye(projections[i])) k.p1 = k.p2 = 0;
-    fits[i] = FitCamera(candidate_problem, start, fit_options);
+    if (!screened_out[i]) fits[i] = FitCamera(problems[i], start, fit_options);
   });
   for (int i = 0; i < n_candidates; ++i) {
     const Projection projection = projections[i];
     ProjectionCandidate c;
     c.projection = projection;
     const CalibrationResult& r = fits[i].calibration;
-    if (!r.summary.success) {
+    if (screened_out[i]) {
+      std::ostringstream why;
+      why.precision(3);
+      why << "screened out: its plain fit's variance " << screen[i] / best_screen << " x the best's";
+      c.message = why.str();
+    } else if (!r.summary.success) {
       c.message = "fit failed: " + r.summary.message;
     } else if (const std::string why = ImplausibleDistortion(r.intrinsics); !why.empty()) {
       c.message = why;

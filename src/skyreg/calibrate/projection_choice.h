@@ -16,6 +16,13 @@
 //   needs the fewest terms: the lens's own. Candidates: `candidates` when given; else the four
 //   fisheye projections, and perspective when every star lies within max_perspective_deg of
 //   the axis at the initial attitude (beyond it a perspective model cannot hold the field).
+// Screen: before the fits, one plain Calibrate of each candidate (no rejection rounds, no
+//   covariance, no plane turns); a candidate whose plain fit's per-axis variance exceeds
+//   screen_variance_ratio times the smallest is not fitted (its message says so): it cannot
+//   win the criterion, its RSS being (ratio - 1) x dof variances above the best's against the
+//   few ln(N) of a term (an orthographic model of the simulated all-sky lens: 40 px RMS against
+//   0.01 px, and its robust rounds took most of the choice's time). The same stars for every
+//   candidate, so outliers weigh on all alike.
 // Threads: the candidates are fitted up to options.fit.threads at once (each the same
 //   computation as alone, so the choice does not depend on it).
 // Result: the chosen candidate's CameraFit, as FitCamera reports it (its covariance and sigmas
@@ -37,6 +44,7 @@ struct ProjectionChoiceOptions {
   CameraFitOptions fit;                // each candidate's FitCamera options
   std::vector<Projection> candidates;  // empty: automatic (see CONTRACT)
   double max_perspective_deg = 80.0;   // automatic candidates: perspective only within this
+  double screen_variance_ratio = 100;  // see CONTRACT "Screen" (>= 10)
 
   // Throws InputError naming the field when a value is out of range.
   void Check() const;
