@@ -365,7 +365,7 @@ void SolveRigLine(const BatchFrame& frame, const BatchOptions& options, const Ca
 
 // An image line: the frame solved, seeded from the previous line of its chain when it can be.
 void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, const BatchOptions& options,
-                    const Catalog& catalog, nlohmann::json& line) {
+                    const Catalog& catalog, SkyMaskCache* masks, nlohmann::json& line) {
   // The manifest's hints over the FITS header's (the one reader, solve/hints.h).
   const SolveHints own = HintsForImageFile(HintsFromJson(frame.hints, frame.image + ": manifest hints"), frame.image);
   line["reported_pointing"] = PointingJson(own);
@@ -391,9 +391,14 @@ void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, con
   file_options.solve = options.solve;
   file_options.always_fit_wcs = true;  // its figures go into the line
   file_options.deeper_catalogs = options.deeper_catalogs;
-  // The line's own mask over the run's (--mask).
-  file_options.sky_mask =
-      frame.mask.empty() ? options.sky_mask : std::make_shared<const SkyMask>(ReadSkyMask(frame.mask));
+  // The line's own mask over the run's (--mask), read once per run (SkyMaskCache).
+  if (frame.mask.empty()) {
+    file_options.sky_mask = options.sky_mask;
+  } else if (masks) {
+    file_options.sky_mask = masks->Get(frame.mask);
+  } else {
+    file_options.sky_mask = std::make_shared<const SkyMask>(ReadSkyMask(frame.mask));
+  }
   if (seeded) {
     file_options.solve.mode = SolveMode::kHinted;
     if (seed.contains("moved_deg")) file_options.solve.pointing_tolerance_deg = options.seed_pointing_tolerance_deg;
@@ -420,8 +425,32 @@ void SolveImageLine(const BatchFrame& frame, const nlohmann::json& previous, con
 
 }  // namespace
 
+std::shared_ptr<const SkyMask> SkyMaskCache::Get(const std::string& path) {
+  std::promise<std::shared_ptr<const SkyMask>> read;
+  std::shared_future<std::shared_ptr<const SkyMask>> mask;
+  bool first = false;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    auto it = masks_.find(path);
+    if (it == masks_.end()) {
+      it = masks_.emplace(path, read.get_future().share()).first;
+      first = true;
+    }
+    mask = it->second;
+  }
+  if (first) {
+    // Read outside the lock: other paths are not held up; Get of this one waits on `mask`.
+    try {
+      read.set_value(std::make_shared<const SkyMask>(ReadSkyMask(path)));
+    } catch (...) {
+      read.set_exception(std::current_exception());
+    }
+  }
+  return mask.get();
+}
+
 nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previous,
-                          const BatchOptions& options, const Catalog& catalog) {
+                          const BatchOptions& options, const Catalog& catalog, SkyMaskCache* masks) {
   const Stopwatch watch;
   nlohmann::json line = {{"image", frame.image}, {"solved", false}, {"camera", frame.camera},
                          {"index", frame.index}, {"chain", frame.chain}};
@@ -431,7 +460,7 @@ nlohmann::json SolveFrame(const BatchFrame& frame, const nlohmann::json& previou
     } else if (frame.rig) {
       SolveRigLine(frame, options, catalog, line);
     } else {
-      SolveImageLine(frame, previous, options, catalog, line);
+      SolveImageLine(frame, previous, options, catalog, masks, line);
     }
   } catch (const InputError& e) {
     line["solved"] = false;
@@ -705,6 +734,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
   state.total = to_do;
   state.skipped = summary.skipped;
   std::vector<std::exception_ptr> errors(jobs);
+  SkyMaskCache masks;  // the manifest lines' own masks, each read once in this run
   auto worker = [&](int job) {
     try {
       for (;;) {
@@ -722,7 +752,7 @@ BatchRunSummary RunBatch(const std::vector<BatchFrame>& frames,
             continue;
           }
           if (stop.load()) return;
-          nlohmann::json line = SolveFrame(*f, f->seed_from >= 0 ? previous : nlohmann::json(), options, catalog);
+          nlohmann::json line = SolveFrame(*f, f->seed_from >= 0 ? previous : nlohmann::json(), options, catalog, &masks);
           append(line);
           std::lock_guard<std::mutex> lock(mutex);
           ++state.done;

@@ -50,13 +50,17 @@
 //   threads (threads / jobs, at least 1): never more runnable threads than the budget.
 // Failure: a malformed manifest throws InputError naming the file and line; a frame's own
 //   problems (unreadable image, missing hints) are lines with "error", never exceptions.
-// Thread safety: SolveFrame is pure given its inputs; ResultsWriter::Append is thread-safe.
+// Sky masks: a manifest line's "mask" is read once per run however many lines name it
+//   (SkyMaskCache, one per RunBatch), and its SkyMask shared by their solves.
+// Thread safety: SolveFrame is pure given its inputs; ResultsWriter::Append and
+//   SkyMaskCache::Get are thread-safe.
 #pragma once
 
 #include <atomic>
 #include <cstdio>
 #include <filesystem>
 #include <functional>
+#include <future>
 #include <map>
 #include <memory>
 #include <mutex>
@@ -122,12 +126,28 @@ void PlanChains(std::vector<BatchFrame>& frames, int chain_length);
 // The frames of shard k of n (1-based k), whole chains, in manifest order.
 std::vector<BatchFrame> SelectShard(const std::vector<BatchFrame>& frames, int k, int n);
 
+// The sky masks of manifest lines (BatchFrame::mask) by absolute path, each read once
+// (ReadSkyMask) on its first Get and shared from then on; a mask that cannot be read is read
+// once too, and every Get of it throws that InputError again. Thread-safe: two threads asking
+// for one path wait for one read; different paths are read concurrently.
+class SkyMaskCache {
+ public:
+  std::shared_ptr<const SkyMask> Get(const std::string& path);
+
+ private:
+  std::mutex mutex_;  // guards masks_ (not the reads)
+  std::map<std::string, std::shared_future<std::shared_ptr<const SkyMask>>> masks_;
+};
+
 // Solves one frame, seeded from `previous` (the JSON line of frame.seed_from, or null), and
-// returns its JSON line. Never throws for the frame's own problems (see the contract).
+// returns its JSON line. Never throws for the frame's own problems (see the contract). The
+// line's own mask (frame.mask) is taken from `masks` (RunBatch passes the run's), or read for
+// this call when `masks` is null.
 nlohmann::json SolveFrame(const BatchFrame& frame,
                           const nlohmann::json& previous,
                           const BatchOptions& options,
-                          const Catalog& catalog);
+                          const Catalog& catalog,
+                          SkyMaskCache* masks = nullptr);
 
 // Every complete line of every *.jsonl in `dir`, by "image" (a later line for the same image
 // replaces an earlier one; lines that do not parse and a cut last line are skipped; a line

@@ -10,7 +10,9 @@
 #include <algorithm>
 #include <fstream>
 #include <set>
+#include <thread>
 
+#include "skyreg/image/image_io.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -344,6 +346,38 @@ TEST_F(BatchTest, AnUnreadableFrameIsALineWithItsError) {
   EXPECT_FALSE(line["solved"].get<bool>());
   EXPECT_EQ(line["reason"], "error");
   EXPECT_NE(line["error"].get<std::string>().find("missing.fits"), std::string::npos) << line.dump();
+}
+
+TEST_F(BatchTest, AManifestMaskIsReadOncePerRun) {
+  // A 4 x 3 mask, its left column masked: 3 of 12 pixels.
+  Raster8 raster(4, 3, 1);
+  for (int v = 0; v < 3; ++v) {
+    for (int u = 1; u < 4; ++u) raster.data[v * 4 + u] = 255;
+  }
+  const fs::path png = dir_ / "mask.png";
+  WritePng8(png, raster);
+  SkyMaskCache masks;
+  std::vector<std::shared_ptr<const SkyMask>> got(4);
+  std::vector<std::thread> threads;
+  for (size_t i = 0; i < got.size(); ++i) threads.emplace_back([&, i] { got[i] = masks.Get(png.string()); });
+  for (std::thread& t : threads) t.join();
+  ASSERT_TRUE(got[0]);
+  EXPECT_EQ(got[0]->width, 4);
+  EXPECT_EQ(got[0]->masked_px, 3);
+  for (const auto& m : got) EXPECT_EQ(m.get(), got[0].get());  // one SkyMask shared
+  // Not read again: the file gone, the cache still has it.
+  fs::remove(png);
+  EXPECT_EQ(masks.Get(png.string()).get(), got[0].get());
+  // A mask that cannot be read fails every Get with its message, not only the first.
+  const std::string missing = (dir_ / "missing_mask.png").string();
+  for (int i = 0; i < 2; ++i) {
+    try {
+      masks.Get(missing);
+      FAIL() << "no error";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("missing_mask.png"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST_F(BatchTest, SummaryTableCountsReasons) {
