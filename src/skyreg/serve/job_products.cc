@@ -240,34 +240,130 @@ std::vector<std::string> DeepSkyNames(const DeepSkyObject& object) {
   return out;
 }
 
-std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const WcsSolution& wcs,
+JobField::JobField(const WcsSolution& wcs)
+    : sky(std::make_unique<ParsedWcs>(wcs.HeaderCards(), "job WCS")), width(wcs.width), height(wcs.height) {
+  const int w = width, h = height;
+  SKYREG_REQUIRE(sky->ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0_deg, &dec0_deg),
+                 "job WCS: maps the image centre nowhere");
+  // The grid, RA unwrapped about the centre.
+  dec_lo_deg = dec_hi_deg = dec0_deg;
+  for (int j = 0; j <= 32; ++j) {
+    for (int i = 0; i <= 32; ++i) {
+      double ra, dec;
+      if (!sky->ToSky(0.5 + w * i / 32.0, 0.5 + h * j / 32.0, &ra, &dec)) continue;
+      radius_rad = std::max(radius_rad, Separation(ra, dec, ra0_deg, dec0_deg));
+      const double dra = std::remainder(ra - ra0_deg, 360.0);
+      ra_lo_deg = std::min(ra_lo_deg, dra);
+      ra_hi_deg = std::max(ra_hi_deg, dra);
+      dec_lo_deg = std::min(dec_lo_deg, dec);
+      dec_hi_deg = std::max(dec_hi_deg, dec);
+    }
+  }
+  double x, y;
+  for (double pole : {90.0, -90.0}) {
+    if (sky->ToPixel(0, pole, &x, &y) && Inside(x, y, w, h, 0)) {
+      ra_lo_deg = -180;
+      ra_hi_deg = 180;
+      (pole > 0 ? dec_hi_deg : dec_lo_deg) = pole;
+    }
+  }
+  scale_arcsec = std::sqrt(std::fabs(wcs.cd_deg.determinant())) * 3600.0;
+  // The edge, its points at most a pixel apart (at most 8192 a side: the refinement does the
+  // rest).
+  for (int side = 0; side < 4; ++side) {
+    const int length = side < 2 ? w : h;
+    const int steps = std::clamp(length, 1, 8192);
+    edge_step_px_[side] = static_cast<double>(length) / steps;
+    for (int k = 0; k <= steps; ++k) {
+      const double t = 0.5 + edge_step_px_[side] * k;
+      const Eigen::Vector2d p = EdgePixel(side, t);
+      double ra, dec;
+      if (sky->ToSky(p.x(), p.y(), &ra, &dec)) edge_.push_back({side, t, IcrsFromRaDec(ra * kD2r, dec * kD2r)});
+    }
+  }
+}
+
+JobField::~JobField() = default;
+
+Eigen::Vector2d JobField::EdgePixel(int side, double t) const {
+  switch (side) {
+    case 0:
+      return {t, 0.5};
+    case 1:
+      return {t, height + 0.5};
+    case 2:
+      return {0.5, t};
+    default:
+      return {width + 0.5, t};
+  }
+}
+
+double JobField::DistanceToEdgeRad(double ra_deg, double dec_deg) const {
+  const Eigen::Vector3d to = IcrsFromRaDec(ra_deg * kD2r, dec_deg * kD2r);
+  // Each side's nearest point (a corner is on two sides).
+  const EdgePoint* nearest[4] = {nullptr, nullptr, nullptr, nullptr};
+  for (const EdgePoint& e : edge_) {
+    const EdgePoint*& n = nearest[e.side];
+    if (!n || e.dir.dot(to) > n->dir.dot(to)) n = &e;
+  }
+  double best = M_PI;  // M_PI: no point of the edge is on the sky
+  for (const EdgePoint* n : nearest) {
+    if (!n) continue;
+    best = std::min(best, std::atan2(n->dir.cross(to).norm(), n->dir.dot(to)));
+    auto distance = [&](double t) {
+      const Eigen::Vector2d p = EdgePixel(n->side, t);
+      double ra, dec;
+      return sky->ToSky(p.x(), p.y(), &ra, &dec) ? Separation(ra, dec, ra_deg, dec_deg) : M_PI;
+    };
+    // The side's minimum lies within a step of its nearest point (a point's distance along a
+    // straight run of pixels has one minimum): golden section there.
+    const double step = edge_step_px_[n->side];
+    const double end = 0.5 + (n->side < 2 ? width : height);
+    double a = std::max(0.5, n->t - step), b = std::min(end, n->t + step);
+    const double g = (std::sqrt(5.0) - 1) / 2;
+    double c = b - g * (b - a), d = a + g * (b - a);
+    double fc = distance(c), fd = distance(d);
+    while (b - a > 1e-6) {
+      if (fc < fd) {
+        b = d;
+        d = c;
+        fd = fc;
+        c = b - g * (b - a);
+        fc = distance(c);
+      } else {
+        a = c;
+        c = d;
+        fc = fd;
+        d = a + g * (b - a);
+        fd = distance(d);
+      }
+    }
+    best = std::min({best, fc, fd});
+  }
+  return best;
+}
+
+std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const JobField& field,
                                                     const std::vector<DeepSkyObject>& deep_sky,
                                                     int count_max) {
   std::vector<AnnotationPlan::DeepSky> out;
   if (deep_sky.empty() || count_max <= 0) return out;
-  const int w = wcs.width, h = wcs.height;
-  const ParsedWcs sky(wcs.HeaderCards(), "job WCS");
-  double ra0, dec0;
-  SKYREG_REQUIRE(sky.ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0, &dec0), "job WCS: maps the image centre nowhere");
-  // The field's radius from its edge pixels; objects beyond it (or 90 deg: a projection sends
-  // what is behind it to wrong places) are not tried.
-  double radius_rad = 0;
-  for (int j = 0; j <= 16; ++j) {
-    for (int i = 0; i <= 16; ++i) {
-      double ra, dec;
-      if (sky.ToSky(0.5 + w * i / 16.0, 0.5 + h * j / 16.0, &ra, &dec))
-        radius_rad = std::max(radius_rad, Separation(ra, dec, ra0, dec0));
-    }
-  }
-  // The pixel scale for the radii: the WCS's at the reference pixel (sqrt |det CD|).
-  const double scale_arcsec = std::sqrt(std::fabs(wcs.cd_deg.determinant())) * 3600.0;
   for (const DeepSkyObject& o : deep_sky) {
     if (static_cast<int>(out.size()) >= count_max) break;
-    if (Separation(o.ra_deg, o.dec_deg, ra0, dec0) > std::min(radius_rad * 1.05 + 0.001, M_PI / 2)) continue;
+    // Half the major axis: how far the object reaches from its centre.
+    const double reach_rad =
+        std::isfinite(o.major_arcmin) && o.major_arcmin > 0 ? o.major_arcmin / 120.0 * kD2r : 0;
+    // Objects beyond the field's radius by more than their reach are not tried.
+    const double from_centre = Separation(o.ra_deg, o.dec_deg, field.ra0_deg, field.dec0_deg);
+    if (from_centre > std::min(field.radius_rad * 1.05 + 0.001 + reach_rad, M_PI / 2)) continue;
     double x, y;
-    if (!sky.ToPixel(o.ra_deg, o.dec_deg, &x, &y) || !Inside(x, y, w, h, 0)) continue;
-    const double radius = std::isfinite(o.major_arcmin) && scale_arcsec > 0 ? 30.0 * o.major_arcmin / scale_arcsec : 0;
-    out.push_back({o.catalog, DeepSkyNames(o), o.mag, o.ra_deg, o.dec_deg, x, y, radius});
+    if (!field.sky->ToPixel(o.ra_deg, o.dec_deg, &x, &y)) continue;
+    if (!Inside(x, y, field.width, field.height, 0) &&
+        !(reach_rad > 0 && field.DistanceToEdgeRad(o.ra_deg, o.dec_deg) <= reach_rad)) {
+      continue;
+    }
+    const double radius_px = reach_rad > 0 && field.scale_arcsec > 0 ? 30.0 * o.major_arcmin / field.scale_arcsec : 0;
+    out.push_back({o.catalog, DeepSkyNames(o), o.mag, o.ra_deg, o.dec_deg, x, y, radius_px});
   }
   return out;
 }
@@ -280,35 +376,15 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
                                const std::vector<DeepSkyObject>& deep_sky) {
   options.Check();
   AnnotationPlan plan;
+  const JobField field(wcs);
+  const ParsedWcs& sky = *field.sky;
   const int w = wcs.width, h = wcs.height;
   plan.width = w;
   plan.height = h;
-  const ParsedWcs sky(wcs.HeaderCards(), "job WCS");
-  double ra0, dec0;
-  SKYREG_REQUIRE(sky.ToSky((w + 1) / 2.0, (h + 1) / 2.0, &ra0, &dec0),
-                 "job WCS: maps the image centre nowhere");
-  // The field: a 33 x 33 grid of pixels (edges included), RA unwrapped about the centre.
-  double radius_rad = 0, ra_lo = 0, ra_hi = 0, dec_lo = dec0, dec_hi = dec0;
-  for (int j = 0; j <= 32; ++j) {
-    for (int i = 0; i <= 32; ++i) {
-      double ra, dec;
-      if (!sky.ToSky(0.5 + w * i / 32.0, 0.5 + h * j / 32.0, &ra, &dec)) continue;
-      radius_rad = std::max(radius_rad, Separation(ra, dec, ra0, dec0));
-      const double dra = std::remainder(ra - ra0, 360.0);
-      ra_lo = std::min(ra_lo, dra);
-      ra_hi = std::max(ra_hi, dra);
-      dec_lo = std::min(dec_lo, dec);
-      dec_hi = std::max(dec_hi, dec);
-    }
-  }
+  const double ra0 = field.ra0_deg, dec0 = field.dec0_deg, radius_rad = field.radius_rad;
+  const double ra_lo = field.ra_lo_deg, ra_hi = field.ra_hi_deg, dec_lo = field.dec_lo_deg,
+               dec_hi = field.dec_hi_deg;
   double x, y;
-  for (double pole : {90.0, -90.0}) {
-    if (sky.ToPixel(0, pole, &x, &y) && Inside(x, y, w, h, 0)) {
-      ra_lo = -180;
-      ra_hi = 180;
-      (pole > 0 ? dec_hi : dec_lo) = pole;
-    }
-  }
   const double epoch_jyear =
       std::isfinite(wcs.mjd_obs) ? 2000.0 + (wcs.mjd_obs - 51544.5) / 365.25 : 2000.0;
 
@@ -326,7 +402,7 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
     plan.named.push_back({i, star.name, star.id, star.mag, ra, dec, x, y});
   }
 
-  plan.deep_sky = DeepSkyInField(wcs, deep_sky, options.deep_sky_count_max);
+  plan.deep_sky = DeepSkyInField(field, deep_sky, options.deep_sky_count_max);
 
   // The grid: round steps giving about grid_lines_target lines over the field's extent.
   plan.dec_step_deg = GridStep(dec_hi - dec_lo, options.grid_lines_target);

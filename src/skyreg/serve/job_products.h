@@ -12,8 +12,8 @@
 //                  max_side_px) with an RA/Dec grid, the constellation lines of KStars'
 //                  clines.dat (the catalogue's own, beside stars.dat; none when absent), the
 //                  stars the solve matched (corr.fits, green circles), the named catalogue
-//                  stars in the field (crosses and names) and the deep-sky objects whose centre
-//                  is in it (catalog/deep_sky.h: KStars' OpenNGC; circles of their major axis,
+//                  stars in the field (crosses and names) and the deep-sky objects that reach
+//                  into it (catalog/deep_sky.h: KStars' OpenNGC; circles of their major axis,
 //                  named), all placed through the job's WCS
 //                  (wcslib), catalogue stars carried to the WCS's epoch (MJD-OBS) by their
 //                  proper motion. The same marks are returned as nova's /api/jobs/N/annotations
@@ -23,6 +23,7 @@
 // Failure: unreadable or missing inputs throw InputError naming the file.
 #pragma once
 
+#include <Eigen/Core>
 #include <array>
 #include <filesystem>
 #include <memory>
@@ -36,6 +37,10 @@
 #include "skyreg/catalog/deep_sky.h"
 
 namespace skyreg {
+
+namespace dropin_internal {
+class ParsedWcs;
+}
 
 // The WcsSolution of a .wcs file written by WriteWcsHeader (CTYPE, CRPIX, CRVAL, CDi_j, PV2_m,
 // SIP A/B/AP/BP, IMAGEW/IMAGEH, MJD-OBS, DATE-OBS; the fit statistics are not in the file and
@@ -59,6 +64,42 @@ struct ConstellationLines {
 };
 ConstellationLines LoadConstellationLines(const Catalog& catalog);
 
+// A job's WCS as the annotations place things with it, parsed once: wcslib's reading of its
+// cards (SIP included; dropin's ParsedWcs) and the part of the sky the image covers, from a
+// 33 x 33 grid of pixels (edges included) and from its edge. Throws InputError when the WCS
+// maps the image centre nowhere.
+struct JobField {
+  explicit JobField(const WcsSolution& wcs);
+  ~JobField();
+  JobField(const JobField&) = delete;
+  JobField& operator=(const JobField&) = delete;
+
+  // Angular distance (rad) from a sky position (deg) to the nearest point of the image's edge
+  // (the FITS pixel rectangle 0.5 .. width + 0.5, 0.5 .. height + 0.5 on the sky): on each
+  // side the nearest of its points (at most a pixel apart), refined along the side by golden
+  // section to 1e-6 of a pixel; M_PI when no point of the edge has a sky position.
+  double DistanceToEdgeRad(double ra_deg, double dec_deg) const;
+
+  std::unique_ptr<dropin_internal::ParsedWcs> sky;
+  int width = 0, height = 0;
+  double ra0_deg = 0, dec0_deg = 0;  // the image centre's sky position
+  double radius_rad = 0;             // the largest distance from it to a grid pixel
+  // The grid's RA as offsets from ra0_deg (RA unwrapped about the centre) and its Dec; with a
+  // pole in the image, RA -180 .. 180 and that pole's Dec.
+  double ra_lo_deg = 0, ra_hi_deg = 0, dec_lo_deg = 0, dec_hi_deg = 0;
+  double scale_arcsec = 0;  // the pixel scale at the reference pixel (sqrt |det CD|), arcsec/px
+
+ private:
+  struct EdgePoint {
+    int side = 0;         // 0: y = 0.5, 1: y = height + 0.5, 2: x = 0.5, 3: x = width + 0.5
+    double t = 0;         // the other coordinate (FITS pixels)
+    Eigen::Vector3d dir;  // ICRS unit vector
+  };
+  Eigen::Vector2d EdgePixel(int side, double t) const;
+  std::vector<EdgePoint> edge_;  // the points of the edge that have a sky position
+  double edge_step_px_[4] = {1, 1, 1, 1};
+};
+
 struct AnnotatedDisplayOptions {
   int max_side_px = 1024;      // display size: shrunk by a whole factor to at most this
   double named_mag_max = 6.0;  // named stars brighter than this are marked and named
@@ -78,7 +119,7 @@ struct AnnotationPlan {
     double x = 0, y = 0;             // FITS 1-based pixel
   };
   std::vector<NamedStar> named;
-  // Deep-sky objects with their centre in the image, brightest first: the catalogue's
+  // Deep-sky objects that reach into the image (DeepSkyInField), brightest first: the catalogue's
   // ("ngc", "ic", "other"), the names a user reads (DeepSkyNames), the J2000 place, the FITS
   // pixel and the radius of the major axis in pixels (0 when unknown).
   struct DeepSky {
@@ -114,9 +155,14 @@ AnnotationPlan PlanAnnotations(const WcsSolution& wcs,
                                const AnnotatedDisplayOptions& options = {},
                                const std::vector<DeepSkyObject>& deep_sky = {});
 
-// The deep-sky objects of `deep_sky` (brightest first) whose centre falls in the image of
-// `wcs`, at most count_max (PlanAnnotations' deep_sky; also the job's objects_in_field).
-std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const WcsSolution& wcs,
+// The deep-sky objects of `deep_sky` (brightest first) that reach into the image of `field`,
+// at most count_max (PlanAnnotations' deep_sky; also the job's objects_in_field), as
+// nova.astrometry.net lists them: an object whose centre is in the image, or whose circle of
+// its major axis (OpenNGC's; an ellipse's extent in every direction) reaches the image's edge
+// (JobField::DistanceToEdgeRad <= half the major axis: so also an object larger than the
+// image holding it). Only objects whose centre has a pixel and lies within 90 deg of the
+// image centre (a projection sends what is behind it to wrong places).
+std::vector<AnnotationPlan::DeepSky> DeepSkyInField(const JobField& field,
                                                     const std::vector<DeepSkyObject>& deep_sky,
                                                     int count_max);
 

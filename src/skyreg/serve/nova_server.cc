@@ -216,8 +216,8 @@ SolveFieldArgs ArgsForJob(const JobStore& store, const JobRecord& job) {
 }
 
 // nova's calibration object of a solved job's WCS file (net/wcs.py TanWCS; nova_server.h).
-json CalibrationJson(const fs::path& wcs_path) {
-  const FieldInfo info = FieldInfoFromFile(wcs_path.string());
+json CalibrationJson(const WcsSolution& wcs, const fs::path& wcs_path) {
+  const FieldInfo info = FieldInfoFromCards(wcs.HeaderCards(), wcs_path.string());
   return {{"ra", info.ra_center_deg},
           {"dec", info.dec_center_deg},
           {"radius", info.pixscale_arcsec * std::hypot(info.imagew, info.imageh) / 2 / 3600},
@@ -247,9 +247,9 @@ std::string ReadCentroids(const json& j, std::vector<double>* x, std::vector<dou
 
 // The named catalogue stars among a solve's identifications (its .corr table's index_id, a
 // catalogue index: 0 = brightest), brightest first, at most 50; then the names of the deep-sky
-// objects whose centre is in the field of `wcs_path` (job_products.h DeepSkyInField, brightest
-// first, at most 50 objects).
-std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog& catalog, const fs::path& wcs_path,
+// objects that reach into the field of `wcs` (job_products.h DeepSkyInField, brightest first,
+// at most 50 objects).
+std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog& catalog, const WcsSolution& wcs,
                                         const std::vector<DeepSkyObject>& deep_sky) {
   std::set<uint32_t> indices;
   for (double id : ReadFitsColumn(corr_path, 2, "index_id", 1000000)) {
@@ -262,7 +262,7 @@ std::vector<std::string> ObjectsInField(const fs::path& corr_path, const Catalog
     if (names.size() >= 50) break;
   }
   if (!deep_sky.empty()) {
-    for (const AnnotationPlan::DeepSky& d : DeepSkyInField(ReadWcsFile(wcs_path), deep_sky, 50)) {
+    for (const AnnotationPlan::DeepSky& d : DeepSkyInField(JobField(wcs), deep_sky, 50)) {
       for (const std::string& n : d.names) names.push_back(n);
     }
   }
@@ -384,9 +384,11 @@ struct NovaServer::Impl {
       const fs::path wcs = store.OutputPath(id, "wcs.fits");
       std::error_code ec;
       if (run.solved == 1 && fs::exists(wcs, ec)) {
-        job.calibration = CalibrationJson(wcs);
+        // wcs.fits read once, for the calibration and the objects in the field.
+        const WcsSolution solved = ReadWcsFile(wcs);
+        job.calibration = CalibrationJson(solved, wcs);
         job.objects_in_field =
-            ObjectsInField(store.OutputPath(id, "corr.fits"), run.catalog_used ? *run.catalog_used : catalog, wcs,
+            ObjectsInField(store.OutputPath(id, "corr.fits"), run.catalog_used ? *run.catalog_used : catalog, solved,
                            deep_sky);
         job.status = JobStatus::kSuccess;
       } else {

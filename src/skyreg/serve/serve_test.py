@@ -176,8 +176,11 @@ def check_new_fits(url, job, want_data, job_wcs, cal, stars, shape=None):
 
 
 def deep_sky_in_field(job_wcs, size):
-    """KStars' OpenNGC objects (read here with Python's sqlite3, not skyreg's reader) whose centre
-    astropy.wcs puts in the image: {first name: (FITS x, y, radius px)}; None without the file."""
+    """KStars' OpenNGC objects (read here with Python's sqlite3, not skyreg's reader) that reach
+    into the image as astropy.wcs places it, as nova.astrometry.net lists them: the centre in the
+    image, or the circle of half the major axis about it reaching the image's edge (the edge
+    sampled every 0.05 px and put on the sky by astropy). Returns ({first name: (FITS x, y,
+    radius px, centre in the image)}, {names too close to call}); None without the file."""
     import sqlite3
     path = "/usr/share/kstars/OpenNGC.kscat"
     if not os.path.exists(path):
@@ -187,32 +190,64 @@ def deep_sky_in_field(job_wcs, size):
     rows = db.execute("SELECT ra, dec, name, major_axis FROM cat WHERE type NOT IN (0, 1, 17, 255)").fetchall()
     ra = np.array([r[0] for r in rows])
     dec = np.array([r[1] for r in rows])
+    reach = np.radians(np.array([r[3] or 0.0 for r in rows]) / 120.0)  # half the major axis, rad
     ra0, dec0 = job_wcs.all_pix2world((width + 1) / 2, (height + 1) / 2, 1)
-    near = SkyCoord(ra * u.deg, dec * u.deg).separation(SkyCoord(ra0 * u.deg, dec0 * u.deg)).deg < 30
-    x, y = job_wcs.all_world2pix(ra[near], dec[near], 1, tolerance=1e-10, maxiter=100, quiet=True)
+    centre = SkyCoord(ra0 * u.deg, dec0 * u.deg)
+    # The image's edge: its four sides every 0.05 px, as unit vectors.
+    step = 0.05
+    xs = np.arange(0.5, width + 0.5 + 1e-9, step)
+    ys = np.arange(0.5, height + 0.5 + 1e-9, step)
+    ex = np.concatenate([xs, xs, np.full_like(ys, 0.5), np.full_like(ys, width + 0.5)])
+    ey = np.concatenate([np.full_like(xs, 0.5), np.full_like(xs, height + 0.5), ys, ys])
+    edge = SkyCoord(*job_wcs.all_pix2world(ex, ey, 1), unit="deg")
+    edge_xyz = edge.cartesian.xyz.value
+    field_radius = edge.separation(centre).radian.max()
     scale = np.sqrt(abs(np.linalg.det(job_wcs.pixel_scale_matrix))) * 3600
-    out = {}
+    # Between two edge points the true nearest point can be closer than the nearer of them by at
+    # most half a step: an object within a step of the threshold is too close to call.
+    margin = np.radians(step * scale / 3600)
+    objects = SkyCoord(ra * u.deg, dec * u.deg)
+    near = objects.separation(centre).radian < field_radius + reach + 2 * margin
+    x, y = job_wcs.all_world2pix(ra[near], dec[near], 1, tolerance=1e-10, maxiter=100, quiet=True)
+    out, close = {}, set()
     for k, i in enumerate(np.where(near)[0]):
+        name, major = rows[i][2].strip(), rows[i][3]
+        radius = 30.0 * major / scale if major else 0.0
         if 0.5 <= x[k] <= width + 0.5 and 0.5 <= y[k] <= height + 0.5:
-            major = rows[i][3]
-            out[rows[i][2].strip()] = (x[k], y[k], 30.0 * major / scale if major else 0.0)
-    return out
+            out[name] = (x[k], y[k], radius, True)
+            continue
+        if not major:
+            continue
+        chord = np.linalg.norm(edge_xyz - objects[i].cartesian.xyz.value[:, None], axis=0).min()
+        to_edge = 2 * np.arcsin(chord / 2)
+        if abs(to_edge - reach[i]) < margin:
+            close.add(name)
+        elif to_edge <= reach[i]:
+            out[name] = (x[k], y[k], radius, False)
+    return out, close
 
 
-def check_deep_sky(ann, names, job_wcs, size):
+def check_deep_sky(ann, names, job_wcs, size, objects_min=5, reaching_min=0):
     """The deep-sky annotations and objects_in_field against an independent reading of the
-    catalogue placed by astropy.wcs: the same objects, at the same pixels, with their major axes."""
-    want = deep_sky_in_field(job_wcs, size)
-    if want is None:
+    catalogue placed by astropy.wcs: the same objects (at least `objects_min`), at the same pixels,
+    with their major axes, among them at least `reaching_min` whose centre is outside the image
+    but whose extent reaches in."""
+    found = deep_sky_in_field(job_wcs, size)
+    if found is None:
         print("skip deep-sky objects: /usr/share/kstars/OpenNGC.kscat absent")
         return
+    want, close = found
     got = {a["names"][0]: a for a in ann["annotations"] if a["type"] != "bright"}
     worst = max((math.hypot(a["pixelx"] - want[n][0], a["pixely"] - want[n][1]) for n, a in got.items() if n in want),
                 default=float("inf"))
     worst_r = max((abs(a["radius"] - want[n][2]) for n, a in got.items() if n in want), default=float("inf"))
-    check(len(want) >= 5 and set(got) == set(want) and worst < 0.01 and worst_r < 1e-6,
-          "annotations: the %d deep-sky objects astropy puts in the image (%s), each within %.2g px, radius within %.2g px"
-          % (len(got), sorted(got)[:6], worst, worst_r))
+    reaching = sorted(n for n, w in want.items() if not w[3])
+    check(len(want) >= objects_min and set(got) - close == set(want) and worst < 0.01 and worst_r < 1e-6,
+          "annotations: the %d deep-sky objects astropy puts in or reaching into the image (%s), each within %.2g px, radius within "
+          "%.2g px (%d too close to call: %s)" % (len(want), sorted(want)[:6], worst, worst_r, len(close), sorted(close)))
+    check(len(reaching) >= reaching_min,
+          "%d of them with the centre outside the image and the circle of the major axis reaching in: %s (pixels %s)"
+          % (len(reaching), reaching[:6], ["(%.1f, %.1f)" % want[n][:2] for n in reaching[:6]]))
     check(all(n in names for n in want), "objects_in_field names every deep-sky object in the field (%d)" % len(want))
 
 
@@ -392,6 +427,22 @@ def main():
         fits.writeto(empty, (500 + 5 * rng.standard_normal((600, 800))).astype("f4"), overwrite=True)
         r = upload(url, session, "empty.fits", open(empty, "rb").read())
         check(wait_done(url, r.json()["subid"]) == "failure", "an empty sky: status failure")
+
+        # A crop whose left edge passes through IC 434's extent but not its centre (job 1 puts the
+        # centre at x = 288 and half its 90' major axis at 73 px; the crop starts at x = 320): an
+        # object listed with its centre outside the image, as nova lists it.
+        with fits.open(fits_path) as hdul:
+            crop = np.ascontiguousarray(hdul[0].data[:, 319:], dtype="f4")
+        crop_path = os.path.join(WORK, "crop.fits")
+        fits.writeto(crop_path, crop, overwrite=True)
+        r = upload(url, session, "crop.fits", open(crop_path, "rb").read(), scale_units="arcsecperpix",
+                   scale_type="ev", scale_est=want["pixscale"], scale_err=10)
+        crop_job = r.json()["subid"]
+        check(wait_done(url, crop_job) == "success", "the frame's right %d columns: solved" % crop.shape[1])
+        crop_wcs = WCS(fits.Header.fromstring(requests.get(url + "/wcs_file/%d" % crop_job, timeout=30).content.decode()))
+        check_deep_sky(api(url, "/api/jobs/%d/annotations" % crop_job),
+                       api(url, "/api/jobs/%d/objects_in_field" % crop_job)["objects_in_field"], crop_wcs,
+                       (crop.shape[1], crop.shape[0]), objects_min=4, reaching_min=1)
 
         # A star list through astroquery's solve_from_source_list (url_upload with x, y): the
         # simulator's stars, brightest first, in FITS's 1-based pixels (an xylist's convention).
