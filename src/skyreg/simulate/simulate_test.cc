@@ -292,6 +292,23 @@ TEST(SimulationConfig, RejectsUnknownKeysAndBadValues) {
   EXPECT_EQ(ok.ImageModelFor("cam_a").psf, PsfType::kMoffat);
 }
 
+TEST(SimulationConfig, HorizonIsLinearInAzimuthAndWrapsAt360) {
+  const SimulationConfig c =
+      ParseSimulationConfig(json{{"horizon", {{10.0, 5.0}, {100.0, 20.0}, {300.0, 8.0}}}}, "r.json");
+  // Expected values by hand from the three points: linear between them, and from (300, 8) to
+  // (10 + 360, 5) across north. 1e-12: a few roundings of numbers below 400.
+  EXPECT_NEAR(c.HorizonElevationDeg(10.0), 5.0, 1e-12);
+  EXPECT_NEAR(c.HorizonElevationDeg(55.0), 12.5, 1e-12);
+  EXPECT_NEAR(c.HorizonElevationDeg(100.0), 20.0, 1e-12);
+  EXPECT_NEAR(c.HorizonElevationDeg(200.0), 14.0, 1e-12);
+  EXPECT_NEAR(c.HorizonElevationDeg(300.0), 8.0, 1e-12);
+  EXPECT_NEAR(c.HorizonElevationDeg(335.0), 6.5, 1e-12);   // after the last point
+  EXPECT_NEAR(c.HorizonElevationDeg(3.0), 5.3, 1e-12);     // before the first: 363 on the wrap
+  EXPECT_NEAR(c.HorizonElevationDeg(-25.0), 6.5, 1e-12);   // = 335
+  EXPECT_NEAR(c.HorizonElevationDeg(415.0), 12.5, 1e-12);  // = 55
+  EXPECT_EQ(SimulationConfig{}.HorizonElevationDeg(123.0), 0.0);  // no profile: flat
+}
+
 TEST(SimulationConfig, RigWithUnknownCameraIsAnError) {
   SKYREG_SKIP_WITHOUT_DEFAULT_CATALOG();
   EXPECT_THROW(SimulateRig(ScenarioAsRig("small-test", {{"cameras", {{"nope", {{"focal_mm", 50}}}}}}), DefaultCatalog()),

@@ -165,24 +165,21 @@ ImageModel SimulationConfig::ImageModelFor(const std::string& camera_name) const
 double SimulationConfig::HorizonElevationDeg(double az_deg) const {
   if (horizon.empty()) return 0.0;
   const double az = az_deg - 360.0 * std::floor(az_deg / 360.0);
-  // The segment [a, b] holding az, the last point joined to the first across 360.
-  for (size_t i = 0; i < horizon.size(); ++i) {
+  auto on_segment = [](const std::array<double, 2>& a, double b_az, double b_el, double x) {
+    const double t = b_az > a[0] ? (x - a[0]) / (b_az - a[0]) : 0.0;
+    return a[1] + t * (b_el - a[1]);
+  };
+  // The segment [a, b] holding az, between two points of the profile.
+  for (size_t i = 0; i + 1 < horizon.size(); ++i) {
     const std::array<double, 2>& a = horizon[i];
-    const std::array<double, 2>& b = horizon[(i + 1) % horizon.size()];
-    const double a_az = a[0];
-    double b_az = b[0], x = az;
-    if (i + 1 == horizon.size()) {
-      b_az += 360.0;
-      if (x < a_az) x += 360.0;
-    } else if (!(x >= a_az && x <= b_az)) {
-      continue;
-    }
-    if (i + 1 == horizon.size() && !(x >= a_az && x <= b_az)) continue;
-    const double t = b_az > a_az ? (x - a_az) / (b_az - a_az) : 0.0;
-    return a[1] + t * (b[1] - a[1]);
+    const std::array<double, 2>& b = horizon[i + 1];
+    if (az >= a[0] && az <= b[0]) return on_segment(a, b[0], b[1], az);
   }
-  // Before the first point: on the wrapping segment (handled above); not reached.
-  return horizon.front()[1];
+  // Else az is after the last point or before the first: the segment from the last point to
+  // the first across 360.
+  const std::array<double, 2>& last = horizon.back();
+  const std::array<double, 2>& first = horizon.front();
+  return on_segment(last, first[0] + 360.0, first[1], az < last[0] ? az + 360.0 : az);
 }
 
 SimulationConfig ParseSimulationConfig(const json& simulation, std::string_view source) {
