@@ -259,11 +259,18 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
     ApplySkyMask(*options.sky_mask, &masked);
     image = &masked;
   }
-  const DetectionResult detected = image != nullptr ? DetectStars(*image, options.solve.detection)
-                                   : options.sky_mask ? StarsOnSky(*stars, *options.sky_mask)
-                                                      : DetectionResult();
-  SolveAndWrite(image != nullptr || options.sky_mask ? detected : *stars, image, name, nullptr, used, options,
-                source.get(), solve_watch, &out);
+  // The detections solved: the image's, else the star list's on the sky mask, else the star
+  // list as given (not copied).
+  DetectionResult made;
+  const DetectionResult* detected = &made;
+  if (image != nullptr) {
+    made = DetectStars(*image, options.solve.detection);
+  } else if (options.sky_mask) {
+    made = StarsOnSky(*stars, *options.sky_mask);
+  } else {
+    detected = stars;
+  }
+  SolveAndWrite(*detected, image, name, nullptr, used, options, source.get(), solve_watch, &out);
   FinishDocument(options, total.ElapsedMs(), &out);
   return out;
 }
