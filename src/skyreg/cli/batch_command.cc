@@ -210,10 +210,9 @@ void AddBatchCommand(CLI::App& app, int& exit_code) {
       ->check(NonEmpty())
       ->check(InputPath("--catalog"));
   AddDeepCatalogOption(sub, &args->deep_catalog);
-  sub->add_option("--mask", args->mask,
-                  "Sky mask of the camera (an image of the frames' size, white = sky, black = trees, "
-                  "buildings, ground): masked pixels are never detected nor fitted, in every image frame")
-      ->check(InputPath("--mask"));
+  AddSkyMaskOption(sub, &args->mask,
+                   "masked pixels are never detected nor fitted, in every image frame (a manifest line's "
+                   "\"mask\" replaces it)");
   sub->add_flag("--blind",
                 args->blind,
                 "Solve frames blind (no pointing hint); frames seeded from the previous one are "

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "skyreg/cli/command.h"
+#include "skyreg/cli/solve_option_flags.h"
 #include "skyreg/cli/validators.h"
 #include "skyreg/detect/detect.h"
 #include "skyreg/detect/detect_json.h"
@@ -72,10 +73,7 @@ void AddDetectCommand(CLI::App& app, int& exit_code) {
   sub->add_option("--overlay", args->overlay_path,
                   "Write a PNG preview with every detection circled and rejects crossed")
       ->check(OutputPath("--overlay"));
-  sub->add_option("--mask", args->mask,
-                  "Sky mask: an image of the frame's size, white = sky, black = masked (trees, "
-                  "buildings, ground); nothing is detected on masked pixels")
-      ->check(InputPath("--mask"));
+  AddSkyMaskOption(sub, &args->mask, "nothing is detected on masked pixels");
   sub->add_option("--threshold", args->options.threshold_sigma,
                   "Detection threshold in sigma of the matched-filtered image")
       ->capture_default_str()

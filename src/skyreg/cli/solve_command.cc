@@ -215,11 +215,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write per-pixel sky maps (FITS image extensions AZ, EL: observed, refraction "
                   "included; RA, DEC: ICRS; degrees, NaN outside the usable frame), when solved")
       ->check(OutputPath("--maps"));
-  sub->add_option("--mask", args->mask,
-                  "Sky mask: an image of the frame's size, white where it sees sky, black where trees, "
-                  "buildings or the ground hide it (below half its maximum = masked); masked pixels are "
-                  "never detected nor fitted")
-      ->check(InputPath("--mask"));
+  AddSkyMaskOption(sub, &args->mask, "masked pixels are never detected nor fitted");
   sub->add_option("--image-size", args->image_size,
                   "W,H: the image size of a star list whose table has no IMAGEW/IMAGEH (pixels)")
       ->type_name("W,H");

@@ -1,7 +1,8 @@
 // skyreg/cli/solve_option_flags.h: the CLI flags of the solve options, generated from the one
 // options table (solve/solve_options_table.h): flag name, --help text (doc, range, unit,
 // default) and the strict parse and range check of each row. `skyreg solve` and `skyreg batch`
-// call it, so both take the same flags with the same checks.
+// call it, so both take the same flags with the same checks. Also the flags several commands
+// share: --deep-catalog (solve, batch) and --mask (solve, detect, batch).
 #pragma once
 
 #include <CLI/CLI.hpp>
@@ -67,6 +68,15 @@ inline void AddDeepCatalogOption(CLI::App* sub, std::string* deep_catalog) {
             return {};
           },
           "FILE|none"));
+}
+
+// --mask (skyreg solve, detect and batch): a sky mask image (detect/sky_mask.h), an existing
+// file. `effect` ends the --help text: what the command does with the masked pixels.
+inline void AddSkyMaskOption(CLI::App* sub, std::string* mask, const std::string& effect) {
+  sub->add_option("--mask", *mask,
+                  "Sky mask: an image of the frame's size, white where it sees sky, black where trees, "
+                  "buildings or the ground hide it (below half its maximum = masked); " + effect)
+      ->check(InputPath("--mask"));
 }
 
 // The deeper catalogues for --deep-catalog's value and --catalog's (empty = not given): the
