@@ -52,14 +52,17 @@
 
 #include <span>
 
+#include "skyreg/util/binomial.h"
+
 namespace skyreg::identify_internal {
+
+// Item 1's tail, -ln P(K >= k | Binomial(n, p)): its home is util/binomial.h (the night's sky
+// mask uses it too); named here as well for identify's callers.
+using ::skyreg::BinomialTailLogOdds;
 
 // P(one random position lies within gate_radius of a reference star), `density` in stars per
 // unit area (same length unit as the radius).
 double ChanceMatchProbability(double density, double gate_radius);
-
-// -ln P(K >= k) for K ~ Binomial(n, p); 0 when k <= 0; large but finite when p is tiny.
-double BinomialTailLogOdds(int n, int k, double p);
 
 // Item 2: the evidence of k = n_matched of n_tested after a refit that freed n_freed
 // parameters: BinomialTailLogOdds(n_tested - n_freed, n_matched - n_freed, p), 0 when either

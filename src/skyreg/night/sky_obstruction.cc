@@ -6,9 +6,9 @@
 #include <sstream>
 #include <vector>
 
-#include "skyreg/identify/chance.h"
 #include "skyreg/predict/predicted_map.h"
 #include "skyreg/sky/observed.h"
+#include "skyreg/util/binomial.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/units.h"
 
@@ -176,7 +176,7 @@ SkyObstruction LearnSkyObstruction(const NightResult& night, const Catalog& cata
     // -ln P(X <= found | n, rate) = -ln P(n - X >= n - found | n, 1 - rate).
     const bool few = identified[c] <= kObstructedRateFraction * rate * predicted[c];
     const double log_odds =
-        identify_internal::BinomialTailLogOdds(predicted[c], predicted[c] - identified[c], 1.0 - rate);
+        BinomialTailLogOdds(predicted[c], predicted[c] - identified[c], 1.0 - rate);
     if (few && log_odds > max_log_odds) {
       cell_sky[c] = 0;
       ++out.cells_obstructed;

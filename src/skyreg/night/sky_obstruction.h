@@ -19,9 +19,10 @@
 //     of a band do not lower what is expected there, and extinction and vignetting, which lower a
 //     whole band, do not mark it): a cell of at least min_predicted stars is obstructed when it
 //     found at most a fifth of the band's rate and finding so few is improbable at the band's
-//     rate, P(X <= found | Binomial(n, rate)) < max_chance_probability (identify/chance.h's
-//     binomial tail, the one home of it); then a cell with too few stars to judge, none found,
-//     with at least 3 obstructed neighbours of 8, is the same obstacle's (two sweeps);
+//     rate, P(X <= found | Binomial(n, rate)) < max_chance_probability (util/binomial.h's
+//     binomial tail, the one home of it, which identify/chance.h's test uses); then a cell
+//     with too few stars to judge, none found, with at least 3 obstructed neighbours of 8, is
+//     the same obstacle's (two sweeps);
 //  5. masks, besides, the cells whose centre ray looks below the astronomical horizon.
 // Cells with too few predicted stars are left as sky (not judged). The result's mask has the
 // frame's size (detect/sky_mask.h): 0 in the obstructed and below-horizon cells.
