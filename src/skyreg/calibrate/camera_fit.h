@@ -137,7 +137,8 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 // with a tilt span every quadratic field), four second-order terms: the six coefficients less
 // the two a camera tilt t = (a, b) gives (t + (a x^2 + b x y, a x y + b y^2), which the attitude
 // and principal point fit), i.e. q1 (x^2, -x y), q2 (x y, -y^2), q3 (y^2 in x), q4 (x^2 in y).
-// The step is the correction's part of one joint Gauss-Newton step in pixels with the
+// The step is the correction's part of one joint Levenberg-Marquardt solve (Ceres' trust
+// region: up to 50 iterations, 8 for each first guess of the zenith) in pixels with the
 // calibration's own free parameters (the attitude's three angles and the solved intrinsics;
 // exact derivatives by automatic differentiation) except the principal point, which the calibration holds
 // with its prior (left free here, it trades with the quadratic terms through the distortion's
