@@ -34,7 +34,18 @@ except ImportError as e:
 
 
 def harness(args, what):
-    p = subprocess.run([HARNESS] + args, cwd=WORK, capture_output=True, text=True, timeout=240)
+    # A run that does not end in 240 s (it normally takes 1-4 s) fails its checks with the end of
+    # StellarSolver's log, and the other cases still run. StellarSolver 2.4's online mode can wait
+    # forever by itself: its monitoring thread stops listening for replies when it wakes (every
+    # 2 s) to find the job's calibration requested and not yet answered (onlinesolver.cpp run()),
+    # so a calibration reply later than that never ends solve(); the log then ends at
+    # "Requesting the results...".
+    try:
+        p = subprocess.run([HARNESS] + args, cwd=WORK, capture_output=True, text=True, timeout=240)
+    except subprocess.TimeoutExpired as e:
+        log = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
+        check(False, "%s: the harness did not finish in 240 s; StellarSolver's log ends:\n%s" % (what, log[-3000:]))
+        return {"solved": False}
     check(p.returncode == 0, "%s: harness exit %d\n%s" % (what, p.returncode, p.stderr[-3000:]))
     try:
         return json.loads(p.stdout.strip().splitlines()[-1])
