@@ -13,10 +13,24 @@
 //        stellarsolver_harness online IMAGE.fits URL WORK_DIR [...]  (URL: http://HOST:PORT, the API below it)
 // Prints one line of JSON: {"solved": true|false, "ra_deg", "dec_deg", "orientation_deg",
 // "pixscale_arcsec", "field_width_arcmin", "field_height_arcmin", "parity", "has_wcs"}.
-// Exit 0 when StellarSolver solved, 1 when it did not, 2 on bad usage or an unreadable image.
+// Exit 0 when StellarSolver solved, 1 when it did not, 2 on bad usage or an unreadable image, 3
+// when StellarSolver's online mode stalled (below; it prints {"solved": false, "stalled": true}).
+//
+// The stall: StellarSolver 2.4's OnlineSolver polls the job from a thread that wakes every 2 s,
+// and when it wakes to find the calibration requested but not yet answered it stops listening
+// for replies and ends; nothing then ends solve(), which waits forever (onlinesolver.cpp run()).
+// A server whose calibration reply takes 3 s shows it every time (a delaying proxy in front of
+// skyreg serve: the log ends at "Requesting the results..." / "Waiting for Stars and WCS");
+// a loaded machine can make it happen once. The watchdog below ends the harness 20 s after
+// that request (a healthy run finishes within a second of it, and a reply can no longer end
+// the solve after at most 2 s + StellarSolver's own 10 s wait for the WCS).
+#include <unistd.h>
+
 #include <QCoreApplication>
 #include <QDir>
+#include <QElapsedTimer>
 #include <QString>
+#include <QTimer>
 #include <algorithm>
 #include <cstdio>
 #include <exception>
@@ -100,8 +114,22 @@ int main(int argc, char** argv) {
     solver.setSearchPositionInDegrees(std::stod(argv[7]), std::stod(argv[8]));
     solver.setProperty("UsePosition", true);
   }
-  QObject::connect(&solver, &StellarSolver::logOutput,
-                   [](const QString& text) { std::fprintf(stderr, "stellarsolver: %s\n", text.toUtf8().constData()); });
+  QElapsedTimer since_results_requested;  // started at "Requesting the results..." (online mode)
+  QObject::connect(&solver, &StellarSolver::logOutput, [&](const QString& text) {
+    std::fprintf(stderr, "stellarsolver: %s\n", text.toUtf8().constData());
+    if (text.startsWith("Requesting the results")) since_results_requested.start();
+  });
+  QTimer watchdog;
+  QObject::connect(&watchdog, &QTimer::timeout, [&] {
+    if (!since_results_requested.isValid() || since_results_requested.elapsed() < 20000) return;
+    std::fprintf(stderr, "harness: StellarSolver's online mode stalled: no end of solve() 20 s after it requested "
+                         "the calibration (its monitoring thread stopped listening)\n");
+    std::printf("{\"solved\": false, \"stalled\": true}\n");
+    std::fflush(stdout);
+    std::fflush(stderr);
+    ::_exit(3);  // solve() never returns by itself; nothing else to clean up in a test harness
+  });
+  if (mode == "online") watchdog.start(500);
   const bool solved = solver.solve() && solver.solvingDone() && !solver.failed();
   const FITSImage::Solution& s = solver.getSolution();
   if (solved) {

@@ -33,19 +33,23 @@ except ImportError as e:
     sys.exit(77)
 
 
-def harness(args, what):
-    # A run that does not end in 240 s (it normally takes 1-4 s) fails its checks with the end of
-    # StellarSolver's log, and the other cases still run. StellarSolver 2.4's online mode can wait
-    # forever by itself: its monitoring thread stops listening for replies when it wakes (every
-    # 2 s) to find the job's calibration requested and not yet answered (onlinesolver.cpp run()),
-    # so a calibration reply later than that never ends solve(); the log then ends at
-    # "Requesting the results...".
+def harness(args, what, stall_ok=False):
+    # A run that does not end in 240 s (it normally takes 1-9 s) fails its checks with the end of
+    # StellarSolver's log, and the other cases still run. Exit 3: StellarSolver's online mode
+    # stalled by itself (stellarsolver_harness.cc: its client stops listening when the
+    # calibration is answered later than its 2 s poll); with stall_ok that is returned as
+    # {"stalled": True} for the caller to run once more, else it fails like any other exit.
     try:
         p = subprocess.run([HARNESS] + args, cwd=WORK, capture_output=True, text=True, timeout=240)
     except subprocess.TimeoutExpired as e:
         log = e.stderr.decode(errors="replace") if isinstance(e.stderr, bytes) else (e.stderr or "")
         check(False, "%s: the harness did not finish in 240 s; StellarSolver's log ends:\n%s" % (what, log[-3000:]))
         return {"solved": False}
+    if p.returncode == 3 and stall_ok:
+        print("note  %s: StellarSolver's online mode stalled (skyreg serve's calibration came after its "
+              "2 s poll, which StellarSolver 2.4 never recovers from); run once more. Its log ends:\n%s"
+              % (what, p.stderr[-1500:]))
+        return {"solved": False, "stalled": True}
     check(p.returncode == 0, "%s: harness exit %d\n%s" % (what, p.returncode, p.stderr[-3000:]))
     try:
         return json.loads(p.stdout.strip().splitlines()[-1])
@@ -86,7 +90,12 @@ def main():
 def run_cases(cases, image, url, centre, scale):
     for mode, hints, what in cases:
         where = url if mode == "online" else PROGRAMS
-        s = harness([mode, image, where, os.path.join(WORK, mode + str(len(hints)))] + hints, what)
+        work = os.path.join(WORK, mode + str(len(hints)))
+        s = harness([mode, image, where, work] + hints, what, stall_ok=(mode == "online"))
+        if s.get("stalled"):
+            # StellarSolver's own stall, detected by the harness: the same case once more, which
+            # must then pass every check below as a first run would.
+            s = harness([mode, image, where, work + "_again"] + hints, what + " (run again after a stall)")
         check(s.get("solved") is True, "%s: StellarSolver reports solved" % what)
         if not s.get("solved"):
             continue
