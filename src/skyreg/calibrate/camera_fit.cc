@@ -140,7 +140,8 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 
 namespace {
 
-// One joint Gauss-Newton step of the plane correction with the camera (UpdatePlaneCorrection),
+// One joint step of the plane correction with the camera (UpdatePlaneCorrection; a Ceres
+// Levenberg-Marquardt solve of the linearised problem),
 // from the correction `start`, linearised on the raw directions. `refraction`: the step fits
 // the zenith (two angles) and the refraction's scale in place of the linear stretch.
 struct PlaneStep {
