@@ -209,7 +209,7 @@ void AddSolveCommand(CLI::App& app, int& exit_code) {
                   "Write a copy of the (FITS) image with the WCS in its header")
       ->check(OutputPath("--write-fits"));
   sub->add_option("--overlay", args->overlay_out,
-                  "Write a PNG: identified stars, outliers, the quad, residuals magnified; the horizon, altitude circles and the brightest named stars")
+                  "Write a PNG: identified stars, outliers, the quad, residuals magnified; the horizon, altitude circles and the brightest named stars; a --mask's part at half brightness")
       ->check(OutputPath("--overlay"));
   sub->add_option("--maps", args->maps_out,
                   "Write per-pixel sky maps (FITS image extensions AZ, EL: observed, refraction "

@@ -128,9 +128,11 @@ def score(doc):
     return len(stars), inside, wrong
 
 
-rc0, doc0 = solve()
+overlay0 = os.path.join(work, "overlay_unmasked.png")
+overlay1 = os.path.join(work, "overlay_masked.png")
+rc0, doc0 = solve("--overlay", overlay0)
 n0, inside0, wrong0 = score(doc0)
-rc1, doc1 = solve("--mask", mask_path)
+rc1, doc1 = solve("--mask", mask_path, "--overlay", overlay1)
 n1, inside1, wrong1 = score(doc1)
 print(f"     without the mask: rc {rc0}, {n0} identified, {inside0} in the sector, {wrong0} not their star's light")
 print(f"     with the mask:    rc {rc1}, {n1} identified, {inside1} in the sector, {wrong1} not their star's light")
@@ -138,6 +140,25 @@ check(rc1 == 0 and doc1["solved"], "with the mask the frame solves")
 check(inside1 == 0, f"with the mask no identified star in the masked sector ({inside1})")
 check(wrong1 == 0, f"with the mask every identified star is its catalogue star's light ({wrong1} not)")
 check(n1 >= (n0 - inside0) * 0.97, f"with the mask {n1} identified, >= 97 % of the {n0 - inside0} outside the sector without it")
+# The overlay of the masked solve shows the scene with the masked sector at half brightness
+# (solve_overlay.h), not blanked: the house lights stay visible there.
+from PIL import Image as PilImage
+grey0 = np.asarray(PilImage.open(overlay0).convert("L"), dtype=np.float64)
+grey1 = np.asarray(PilImage.open(overlay1).convert("L"), dtype=np.float64)
+check(grey0.shape == (h, w) and grey1.shape == (h, w), f"the overlays are {grey1.shape}, the frame ({h}, {w})")
+# The scene, not the marks drawn on it (the unmasked overlay circles the detected lights): the
+# sector's median (its sky) and the lights' own peak pixels.
+ratio = float(np.median(grey1[sector]) / max(np.median(grey0[sector]), 1.0))
+peaks0 = np.array([grey0[int(round(lv)), int(round(lu))] for (lu, lv) in lights])
+peaks1 = np.array([grey1[int(round(lv)), int(round(lu))] for (lu, lv) in lights])
+print(f"     overlay: sector median {np.median(grey0[sector]):.0f} -> {np.median(grey1[sector]):.0f} with the mask; "
+      f"the lights' peaks median {np.median(peaks0):.0f} -> {np.median(peaks1):.0f}")
+check(0.35 <= ratio <= 0.6, f"the masked overlay shows the sector's sky at half brightness ({ratio:.2f}), not blanked")
+check(np.median(peaks1) >= 0.35 * np.median(peaks0) and np.median(peaks1) >= 40,
+      f"the house lights stay visible in the masked overlay (peak median {np.median(peaks1):.0f})")
+outside = ~sector & (rr < 0.6 * radius)
+same = float(np.median(grey1[outside]) / max(np.median(grey0[outside]), 1.0))
+check(0.9 <= same <= 1.1, f"outside the sector the overlays agree ({same:.2f})")
 expected_masked = int(np.sum(mask == 0))
 got = doc1.get("sky_mask", {}).get("masked_px")
 check(got == expected_masked, f"the JSON's sky_mask.masked_px {got} = the mask's black pixels {expected_masked}")

@@ -116,7 +116,11 @@ void SolveAndWrite(const DetectionResult& stars,
     AddWcsToFits(fits_source->string(), options.fits_out_path.string(), out->wcs);
   }
   if (!options.overlay_path.empty() && image != nullptr) {
-    WriteSolveOverlay(options.overlay_path, *image, out->result, used, options.overlay);
+    // `image` is the frame as read, before the sky mask (callers below): the overlay shades the
+    // masked part and names no star behind it.
+    SolveOverlayOptions overlay = options.overlay;
+    if (options.sky_mask) overlay.sky_mask = options.sky_mask.get();
+    WriteSolveOverlay(options.overlay_path, *image, out->result, used, overlay);
   }
   if (out->result.solved && !options.maps_path.empty()) {
     Stopwatch maps_watch;
@@ -193,6 +197,10 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   HintedSolveFor(out.hints, options.solve);
   stage.Restart();
   Image image = ReadImage(image_path, read_options);
+  // An overlay of a masked frame shows the scene: the frame as read is kept beside the masked
+  // one until the detection is done (twice the image's memory, only then).
+  Image as_read;
+  if (options.sky_mask && !options.overlay_path.empty()) as_read = image;
   if (options.sky_mask) ApplySkyMask(*options.sky_mask, &image);
   out.timings.read_ms += stage.ElapsedMs();
   // Detection first (SolveImage's order: it is DetectStars, then SolveDetections). Without an
@@ -205,6 +213,8 @@ SolveFileResult SolveFile(const std::filesystem::path& image_path,
   if (options.overlay_path.empty()) {
     ReleasePixelPages(image.pixels.data(), image.pixels.size() * sizeof(float));
     image = Image();
+  } else if (!as_read.empty()) {
+    image = std::move(as_read);
   }
   stage.Restart();
   const std::unique_ptr<CandidateSource> source = DefaultCandidateSource(out.hints, options.solve, catalog);
@@ -252,19 +262,21 @@ SolveFileResult SolveInMemory(const Image* image, const DetectionResult* stars, 
                                         image != nullptr ? image->height : stars->summary.height, &out);
   out.timings.index_ms = stage.ElapsedMs();
   const Stopwatch solve_watch;
-  // The sky mask on a copy (the caller's image stays as given), or on the star list.
+  // The sky mask on a copy (the caller's image stays as given, and the overlay draws it), or
+  // on the star list.
   Image masked;
+  const Image* detected_image = image;
   if (image != nullptr && options.sky_mask) {
     masked = *image;
     ApplySkyMask(*options.sky_mask, &masked);
-    image = &masked;
+    detected_image = &masked;
   }
   // The detections solved: the image's, else the star list's on the sky mask, else the star
   // list as given (not copied).
   DetectionResult made;
   const DetectionResult* detected = &made;
-  if (image != nullptr) {
-    made = DetectStars(*image, options.solve.detection);
+  if (detected_image != nullptr) {
+    made = DetectStars(*detected_image, options.solve.detection);
   } else if (options.sky_mask) {
     made = StarsOnSky(*stars, *options.sky_mask);
   } else {

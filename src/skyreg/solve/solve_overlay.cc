@@ -1,6 +1,7 @@
 #include "skyreg/solve/solve_overlay.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <optional>
 #include <vector>
@@ -80,9 +81,17 @@ void DrawHorizontalGrid(Overlay* overlay, const SolveResult& result, double step
   }
 }
 
-// The named catalogue stars brighter than mag_max where the solution puts them.
+// Whether pixel `uv` is sky by `mask` (outside the frame: not).
+bool OnSky(const SkyMask& mask, const Eigen::Vector2d& uv) {
+  const long u = std::lround(uv.x()), v = std::lround(uv.y());
+  return u >= 0 && v >= 0 && u < mask.width && v < mask.height &&
+         mask.sky[static_cast<size_t>(v) * mask.width + static_cast<size_t>(u)] != 0;
+}
+
+// The named catalogue stars brighter than mag_max where the solution puts them, none behind
+// `mask` (may be null).
 void DrawNamedStars(Overlay* overlay, const SolveResult& result, const Catalog& catalog,
-                    double mag_max, double scale) {
+                    double mag_max, double scale, const SkyMask* mask) {
   const Intrinsics& k = result.intrinsics;
   const SkyDirection sky = SkyDirectionOf(result);
   for (uint32_t i = 0; i < catalog.size() && catalog.mag(i) <= mag_max; ++i) {
@@ -92,6 +101,7 @@ void DrawNamedStars(Overlay* overlay, const SolveResult& result, const Catalog& 
     if (!ray) continue;
     const std::optional<Eigen::Vector2d> uv = PixelOf(k, *ray);
     if (!uv) continue;
+    if (mask != nullptr && !OnSky(*mask, *uv)) continue;
     overlay->Cross(uv->x(), uv->y(), 6 * scale, kOverlayWhite, 1.2 * scale);
     overlay->Label(uv->x() + 7 * scale, uv->y() + 14 * scale, star.name, kOverlayWhite, 12.0 * scale);
   }
@@ -115,7 +125,23 @@ void WriteSolveOverlay(const std::filesystem::path& path,
   if (options.max_side_px > 0 && longer > options.max_side_px) {
     preview.bin = (longer + options.max_side_px - 1) / options.max_side_px;
   }
-  Overlay overlay(AsinhPreview(image, preview), preview.bin);
+  Raster8 background = AsinhPreview(image, preview);
+  const SkyMask* mask = options.sky_mask;
+  if (mask != nullptr && (mask->width != image.width || mask->height != image.height)) mask = nullptr;
+  if (mask != nullptr && background.channels == 1) {
+    // The masked part at half brightness: a preview pixel is the mean of bin x bin image pixels,
+    // judged by the one at its block's centre.
+    for (int y = 0; y < background.height; ++y) {
+      for (int x = 0; x < background.width; ++x) {
+        const Eigen::Vector2d centre((x + 0.5) * preview.bin - 0.5, (y + 0.5) * preview.bin - 0.5);
+        if (!OnSky(*mask, centre)) {
+          uint8_t& p = background.data[static_cast<size_t>(y) * background.width + x];
+          p = static_cast<uint8_t>(p / 2);
+        }
+      }
+    }
+  }
+  Overlay overlay(background, preview.bin);
   // Sizes scale with the image so the marks stay visible on large frames viewed shrunk.
   const double scale = std::max(1.0, std::max(image.width, image.height) / 1200.0);
   const double radius = 8.0 * scale;
@@ -177,7 +203,7 @@ void WriteSolveOverlay(const std::filesystem::path& path,
     }
   }
   if (naming) {
-    DrawNamedStars(&overlay, result, *catalog, options.named_star_mag_max, scale);
+    DrawNamedStars(&overlay, result, *catalog, options.named_star_mag_max, scale, mask);
   }
   char caption[256];
   std::snprintf(caption, sizeof caption, "%s   residuals x%.0f",

@@ -4,6 +4,7 @@
 #include <filesystem>
 
 #include "skyreg/catalog/catalog.h"
+#include "skyreg/detect/sky_mask.h"
 #include "skyreg/image/image.h"
 #include "skyreg/solve/solve.h"
 
@@ -25,6 +26,10 @@ struct SolveOverlayOptions {
   // 0: the picture at the image's size; else shrunk by a whole factor (block means) so that its
   // larger side is at most this many pixels (a display picture: nova's annotated_display).
   int max_side_px = 0;
+  // The sky mask the solve used (detect/sky_mask.h; not owned, may be null): the picture shows
+  // the masked part at half brightness (so pass the image as it was before the mask blanked it)
+  // and no named star predicted behind it.
+  const SkyMask* sky_mask = nullptr;
   void Check() const;  // throws InputError naming the field
 };
 
