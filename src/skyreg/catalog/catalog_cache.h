@@ -56,7 +56,7 @@ struct FileIdentity;
 namespace skyreg::catalog_internal {
 
 // 4: checksum of the star records; 5: that checksum is XXH3-64, verified once per file
-inline constexpr uint32_t kCatalogCacheVersion = 5;
+inline constexpr uint32_t kCatalogCacheVersion = 6;
 // Largest cone-index cell count accepted on open (the builder makes at most ~165k cells).
 inline constexpr uint64_t kMaxCells = 1u << 22;
 

@@ -253,49 +253,60 @@ std::string WhereLine(const std::filesystem::path& path, size_t line_number) {
 namespace {
 
 // Gives the stars of stars.dat the HD numbers of namedstars.dat/unnamedstars.dat (the same
-// Hipparcos stars at J1991.25, with HD numbers): each binary star is carried to J2000.0 by its
-// proper motion and matched to the nearest stars.dat star within kMatchArcsec and
-// kMatchMag; a binary star gives its number to one stars.dat star only (the nearest).
-// Measured on Debian's kstars-data: 34,357 of 125,982 stars get an HD number (the binary files
-// hold 42,864 stars to V 8, some with HD 0, alpha Cen A and B among them); the rest keep
-// "KS J...".
+// Hipparcos stars at J1991.25, with HD numbers): each binary star is matched to the nearest
+// stars.dat star within kMatchArcsec and kMatchMag, at its place carried to J2000.0 by its
+// proper motion or at its own place, whichever is nearer: stars.dat is not at one epoch (Vega
+// and Sirius are at J2000.0, Asellus Australis, HD 74442, 228 mas/yr, at its J1991.25 place,
+// 2.0" from its J2000.0 one), and 257 of KStars' 659 constellation segments had an end whose HD
+// number a J2000-only match lost. A binary star gives its number to one stars.dat star only (the
+// nearest). Measured on Debian's kstars-data: 37,838 of 125,982 stars get an HD number (34,357 by
+// the J2000 place alone; the binary files hold 42,864 stars to V 8, some with HD 0, alpha Cen A
+// and B among them); the rest keep "KS J...".
 void AssignHdNumbers(const std::filesystem::path& stars_dat, std::vector<Star>* stars) {
   // 1": stars.dat rounds to 0.01 s / 0.1" and both come from the same Hipparcos positions; a
   // wrong match needs two Hipparcos stars within 1" and 0.5 mag, which the binary files do not
   // hold (their components share one HD number anyway).
   constexpr double kMatchArcsec = 1.0, kMatchMag = 0.5;
+  // Each binary star twice: carried to J2000.0 and at its own place (`owner` its index).
+  struct Place {
+    double ra_rad, dec_rad, mag;
+    size_t owner;
+  };
   std::vector<Star> binary;
+  std::vector<Place> places;
   for (const char* name : {"namedstars.dat", "unnamedstars.dat"}) {
     const std::filesystem::path file = stars_dat.parent_path() / name;
     if (!std::filesystem::exists(file)) continue;
     for (Star& b : ReadKStarsBinary(file)) {
       if (b.id.rfind("HD ", 0) != 0) continue;
+      const size_t k = binary.size();
+      places.push_back({b.ra_rad, b.dec_rad, b.mag, k});
       const double dt = 2000.0 - b.epoch_jyear;
-      b.dec_rad += dt * b.pmdec_masyr * kMasToRad;
-      b.ra_rad += dt * b.pmra_masyr * kMasToRad / std::max(std::cos(b.dec_rad), 1e-9);
+      const double dec = b.dec_rad + dt * b.pmdec_masyr * kMasToRad;
+      const double ra = b.ra_rad + dt * b.pmra_masyr * kMasToRad / std::max(std::cos(dec), 1e-9);
+      places.push_back({ra, dec, b.mag, k});
       binary.push_back(std::move(b));
     }
   }
   if (binary.empty()) return;
-  std::sort(binary.begin(), binary.end(),
-            [](const Star& a, const Star& b) { return a.dec_rad < b.dec_rad; });
+  std::sort(places.begin(), places.end(), [](const Place& a, const Place& b) { return a.dec_rad < b.dec_rad; });
   const double radius = kMatchArcsec * kArcsecToRad;
   // For each binary star, the stars.dat star that matched it best (index, distance).
   std::vector<std::pair<size_t, double>> best(binary.size(), {SIZE_MAX, 1e9});
   for (size_t i = 0; i < stars->size(); ++i) {
     const Star& s = (*stars)[i];
-    auto lo = std::lower_bound(binary.begin(), binary.end(), s.dec_rad - radius,
-                               [](const Star& b, double d) { return b.dec_rad < d; });
+    auto lo = std::lower_bound(places.begin(), places.end(), s.dec_rad - radius,
+                               [](const Place& p, double d) { return p.dec_rad < d; });
     size_t match = SIZE_MAX;
     double match_d = radius;
-    for (auto it = lo; it != binary.end() && it->dec_rad <= s.dec_rad + radius; ++it) {
+    for (auto it = lo; it != places.end() && it->dec_rad <= s.dec_rad + radius; ++it) {
       if (std::abs(it->mag - s.mag) > kMatchMag) continue;
       const double c = std::sin(s.dec_rad) * std::sin(it->dec_rad) +
                        std::cos(s.dec_rad) * std::cos(it->dec_rad) * std::cos(s.ra_rad - it->ra_rad);
       const double d = std::acos(std::clamp(c, -1.0, 1.0));
       if (d <= match_d) {
         match_d = d;
-        match = static_cast<size_t>(it - binary.begin());
+        match = it->owner;
       }
     }
     if (match != SIZE_MAX && match_d < best[match].second) best[match] = {i, match_d};

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <filesystem>
 #include <map>
+#include <iostream>
 #include <set>
 #include <fstream>
 #include <string>
@@ -104,10 +105,12 @@ TEST(KStarsText, InstalledStarsDatHasKnownStars) {
       ASSERT_EQ(s.id.rfind("KS J", 0), 0u) << s.id;
     }
   }
-  // The binary files hold 42864 stars to V 8, 34357 of them with an HD number that matches a
-  // stars.dat star (the others have HD 0: alpha Cen A and B, for one).
+  // The binary files hold 42864 stars to V 8, 37838 of them with an HD number that matches a
+  // stars.dat star (34357 at the J2000 place alone; the others have HD 0: alpha Cen A and B, for
+  // one).
+  std::cout << with_hd << " of " << stars.size() << " stars.dat stars have an HD number\n";
   if (std::filesystem::exists(kNamedStars)) {
-    EXPECT_GT(with_hd, 34000u);
+    EXPECT_GT(with_hd, 37500u);
   }
   // Sirius: Hipparcos pmRA*cos(dec) -546.01, pmDec -1223.08 mas/yr, parallax 379.21 mas,
   // B-V 0.009; stars.dat keeps 0.1 mas(/yr) and 0.01 mag.

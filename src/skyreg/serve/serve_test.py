@@ -279,7 +279,7 @@ def check_annotations(url, job, truth, job_wcs, size):
             if 0.5 <= x <= width + 0.5 and 0.5 <= y <= height + 0.5]
     uv = np.array([[s_["u_px"], s_["v_px"]] for s_ in true_stars])
     off = [np.min(np.hypot(uv[:, 0] - (x - 1), uv[:, 1] - (y - 1))) for x, y in ends]
-    check(len(ends) >= 2 and max(off) < 0.1, "annotations: %d constellation line ends in the image, each on a true star"
+    check(len(ends) >= 2 and max(off) < 0.1 and ann["constellation_figures"]["unmatched"] <= 22, "annotations: %d constellation line ends in the image, each on a true star"
           " (worst %.4f px; %d of the sky's segments drawable, %d lack an HD id)" % (
               len(ends), max(off) if off else float("nan"), ann["constellation_figures"]["segments"],
               ann["constellation_figures"]["unmatched"]))
