@@ -147,6 +147,15 @@ TEST(CameraFit, PlaneCorrectionTakesUpRefractionInASkyFrameSolve) {
            el_deg, plain_px, fit_px, fit.plane_model_choice.c_str(), zenith_error_deg, scale,
            pc.refraction_scale_sigma, a_true / a0);
     EXPECT_TRUE(plain.plane_correction.IsIdentity());
+    // The refraction and polynomial turns on two threads (CameraFitOptions::threads): the same
+    // fits, so the same choice and camera to the last bit.
+    CameraFitOptions two_threads;
+    two_threads.threads = 2;
+    const CameraFit parallel = FitCamera(c.problem, PlaneCorrection{}, two_threads);
+    EXPECT_EQ(parallel.plane_model_choice, fit.plane_model_choice);
+    EXPECT_EQ(parallel.calibration.intrinsics.fx, fit.calibration.intrinsics.fx);
+    EXPECT_EQ(parallel.calibration.intrinsics.k1, fit.calibration.intrinsics.k1);
+    EXPECT_EQ(parallel.plane_correction.refraction_a, pc.refraction_a);
     EXPECT_LT(fit_px, 0.02);
     if (el_deg <= 40) {
       EXPECT_GT(plain_px, 4 * fit_px);
