@@ -12,7 +12,8 @@
 //                  Sirius), pm in mas/yr with pmRA = mu_alpha*cos(dec), parallax mas, mag V.
 //                  The file has no catalogue numbers: id is "HD <n>" when namedstars.dat /
 //                  unnamedstars.dat beside it hold the star (cross-match by position within 1"
-//                  and magnitude within 0.5, at the binary star's J2000 or own J1991.25 place,
+//                  and magnitude within 0.5, at the binary star's own place or that carried
+//                  from J1991.25 (the binary files mix the two epochs),
 //                  each HD number given once: 37,838 of 125,982 stars), else "KS J<hhmmss.ss><sddmmss.s>" from the record's own J2000
 //                  position text (+ " #2", " #3" for the 106 repeated positions). Name: the
 //                  proper name, else the Bayer/Flamsteed name. Rule: docs/catalog.md.

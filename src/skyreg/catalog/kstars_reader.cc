@@ -17,8 +17,9 @@
 // fields (int16 faint mag*100, uint8 HTM level, uint16 max stars per trixel) and the records.
 // Star records scale RA to hours*1e6, Dec to deg*1e5, pm and parallax *10, mag and B-V *100
 // as the descriptors say; HD is stored unscaled (KStars reads it raw although the table says 10).
-// Unlike stars.dat, the binary positions are at the Hipparcos epoch J1991.25: Sirius' record
-// (101.288535, -16.713140 deg) is the I/239 J1991.25 position, 11.7" from its J2000 place.
+// The binary positions are not all at one epoch: Sirius' record (101.288535, -16.713140 deg) is
+// the I/239 J1991.25 position, 11.7" from its J2000 place, but most records with a proper motion
+// are at J2000.0 as stars.dat is (AssignHdNumbers below); the reader labels them J1991.25.
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
@@ -253,12 +254,15 @@ std::string WhereLine(const std::filesystem::path& path, size_t line_number) {
 namespace {
 
 // Gives the stars of stars.dat the HD numbers of namedstars.dat/unnamedstars.dat (the same
-// Hipparcos stars at J1991.25, with HD numbers): each binary star is matched to the nearest
-// stars.dat star within kMatchArcsec and kMatchMag, at its place carried to J2000.0 by its
-// proper motion or at its own place, whichever is nearer: stars.dat is not at one epoch (Vega
-// and Sirius are at J2000.0, Asellus Australis, HD 74442, 228 mas/yr, at its J1991.25 place,
-// 2.0" from its J2000.0 one), and 257 of KStars' 659 constellation segments had an end whose HD
-// number a J2000-only match lost. A binary star gives its number to one stars.dat star only (the
+// Hipparcos stars, with HD numbers): each binary star is matched to the nearest stars.dat star
+// within kMatchArcsec and kMatchMag, at its own place or at that place carried from J1991.25 to
+// J2000.0 by its proper motion, whichever is nearer: the binary files are not at one epoch.
+// Sirius' record is at J1991.25 (above), but Asellus Australis' (HD 74442, 228 mas/yr) is
+// SIMBAD's J2000.0 place to 0.02" (and stars.dat's), as is 61 Cyg B's (no HD; 0.15", where
+// J1991.25 would be 46" off); of the binary stars whose two places differ by more than 0.5",
+// 8,661 meet stars.dat at their own place and 400 carried (measured 2026-12-25 with `skyreg
+// catalog cone --json` of both files). The J2000-only match of before lost 257 of KStars' 659
+// constellation segments. A binary star gives its number to one stars.dat star only (the
 // nearest). Measured on Debian's kstars-data: 37,838 of 125,982 stars get an HD number (34,357 by
 // the J2000 place alone; the binary files hold 42,864 stars to V 8, some with HD 0, alpha Cen A
 // and B among them); the rest keep "KS J...".

@@ -106,7 +106,7 @@ TEST(KStarsText, InstalledStarsDatHasKnownStars) {
     }
   }
   // The binary files hold 42864 stars to V 8, 37838 of them with an HD number that matches a
-  // stars.dat star (34357 at the J2000 place alone; the others have HD 0: alpha Cen A and B, for
+  // stars.dat star (34357 by the place carried from J1991.25 alone; the others have HD 0: alpha Cen A and B, for
   // one).
   std::cout << with_hd << " of " << stars.size() << " stars.dat stars have an HD number\n";
   if (std::filesystem::exists(kNamedStars)) {
