@@ -257,9 +257,10 @@ namespace {
 // Hipparcos stars, with HD numbers): each binary star is matched to the nearest stars.dat star
 // within kMatchArcsec and kMatchMag, at its own place or at that place carried from J1991.25 to
 // J2000.0 by its proper motion, whichever is nearer: the binary files are not at one epoch.
-// Sirius' record is at J1991.25 (above), but Asellus Australis' (HD 74442, 228 mas/yr) is
-// SIMBAD's J2000.0 place to 0.02" (and stars.dat's), as is 61 Cyg B's (no HD; 0.15", where
-// J1991.25 would be 46" off); of the binary stars whose two places differ by more than 0.5",
+// Sirius' record is at J1991.25 (above), but Asellus Australis' (HD 74442, 228 mas/yr) is its
+// published J2000.0 place (08 44 41.099 +18 09 15.51, Gaia DR3 carried to J2000) to 0.02", as
+// stars.dat's is, and 61 Cyg B's (no HD) its J2000.0 place (21 06 55.2648 +38 44 31.400,
+// Hipparcos) to 0.15", where J1991.25 would be about 45" off; of the binary stars whose two places differ by more than 0.5",
 // 8,661 meet stars.dat at their own place and 400 carried (measured 2026-12-25 with `skyreg
 // catalog cone --json` of both files). The J2000-only match of before lost 257 of KStars' 659
 // constellation segments. A binary star gives its number to one stars.dat star only (the
