@@ -13,8 +13,8 @@
 #include "skyreg/catalog/catalog.h"
 #include "skyreg/camera/intrinsics.h"
 #include "skyreg/identify/chance.h"
+#include "skyreg/identify/hypothesis.h"
 #include "skyreg/identify/point_index.h"
-#include "skyreg/identify/refit.h"
 #include "skyreg/identify/verify.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/timer.h"
@@ -26,9 +26,6 @@ namespace {
 using Eigen::Matrix3d;
 using Eigen::Vector2d;
 using Eigen::Vector3d;
-using identify_internal::BinomialTailLogOdds;
-using identify_internal::ChanceMatchProbability;
-using identify_internal::DiscountedLogOdds;
 using identify_internal::LookElsewhereThreshold;
 
 Vector3d UnitVector(const Catalog& catalog, uint32_t i) {
@@ -68,6 +65,8 @@ class Solver {
     std::vector<identify_internal::PointIndex<2>::Point> points;
     for (const Vector2d& p : obs_) points.push_back({p.x(), p.y()});
     obs_index_.Build(std::move(points));
+    for (size_t i = 0; i < obs_.size(); ++i)
+      observed_stars_.push_back({obs_[i], static_cast<double>(obs_.size() - i)});
   }
 
   BlindResult Run() {
@@ -116,42 +115,36 @@ class Solver {
     Vector2d uv;
   };
 
-  // Catalogue stars in the image for the camera, brightest first, at most `limit`, down to the
-  // magnitude at which about 1.6 x limit are expected in the image. With `centre`, only those
-  // within `disc_radius` of it (no count limit): the quick check around a pattern.
-  void ProjectCatalogue(const Matrix3d& rot, const Intrinsics& cam, size_t limit,
-                        std::vector<Projected>& out, const Vector3d* centre = nullptr,
-                        double disc_radius = 0) const {
-    out.clear();
-    const Vector3d bore = centre ? *centre : Vector3d(rot.transpose() * Vector3d::UnitZ());
-    const double ra = std::atan2(bore.y(), bore.x());
-    const double dec = std::asin(std::clamp(bore.z(), -1.0, 1.0));
-    const double rd = half_diag_ / cam.fy;
-    double radius = std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
-    if (centre) {
-      radius = std::min(radius, disc_radius);
-      limit = std::numeric_limits<size_t>::max();
-    }
+  // The faintest magnitude the verification takes for the camera: about 1.6 x twice the
+  // observed stars are expected in the image at that depth (the catalogue's sky-average counts).
+  double MagnitudeLimit(const Intrinsics& cam) const {
     const double a = std::atan(0.5 * width_ / cam.fy), b = std::atan(0.5 * height_ / cam.fy);
     const double solid_angle = 4.0 * std::asin(std::sin(a) * std::sin(b));
     const double rank = 2.0 * obs_.size() * 4.0 * kPi / solid_angle * 1.6 + 20.0;
-    const uint32_t r = static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1));
-    const double mag_max = catalog_.mag(r);
-    for (uint32_t j : catalog_.Cone(ra, dec, radius, mag_max)) {
-      // The quick check uses the index's float unit vectors (no trigonometry), the full
-      // verification and refit the catalogue's doubles.
-      Vector3d d;
-      if (centre) {
-        const float* xyz = index_.StarXyz(j);
-        d = Vector3d(xyz[0], xyz[1], xyz[2]);
-      } else {
-        d = UnitVector(catalog_, j);
-      }
+    return catalog_.mag(static_cast<uint32_t>(std::min<double>(rank, catalog_.size() - 1)));
+  }
+
+  // The cone that holds the image and `margin` px around it for the camera (its k1 bound).
+  double ConeRadius(const Intrinsics& cam, double margin) const {
+    const double rd = (half_diag_ + margin) / cam.fy;
+    return std::min(kPi, std::atan(rd * (1.0 + opt_.max_abs_k1 * rd * rd)) * 1.02 + 1e-4);
+  }
+
+  // The local check's catalogue stars: those at MagnitudeLimit within disc_radius of `centre`
+  // that fall in the image, from the index's float unit vectors (no trigonometry).
+  void ProjectNear(const Matrix3d& rot, const Intrinsics& cam, const Vector3d& centre, double disc_radius,
+                   std::vector<Projected>& out) const {
+    out.clear();
+    const double ra = std::atan2(centre.y(), centre.x());
+    const double dec = std::asin(std::clamp(centre.z(), -1.0, 1.0));
+    const double radius = std::min(ConeRadius(cam, 0.0), disc_radius);
+    for (uint32_t j : catalog_.Cone(ra, dec, radius, MagnitudeLimit(cam))) {
+      const float* xyz = index_.StarXyz(j);
+      const Vector3d d(xyz[0], xyz[1], xyz[2]);
       Vector2d uv;
       if (!Project(cam, rot * d, uv)) continue;
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > width_ - 0.5 || uv.y() > height_ - 0.5) continue;
       out.push_back({j, d, uv});
-      if (out.size() >= limit) break;
     }
   }
 
@@ -183,21 +176,48 @@ class Solver {
     }
   }
 
-  // The one refit of identification (identify/refit.h: Ceres, rotation, focal scale and
-  // optionally k1, Cauchy's loss of scale robust_px when > 0) on the matched pairs; returns
-  // the robust rms residual (identify's rule, RobustRmsFromNormsPx).
-  double Refit(const std::vector<Projected>& proj, const std::vector<Pair>& pairs, Matrix3d& rot,
-               Intrinsics& cam, bool fit_k1, double robust_px) {
-    refit_dir_.clear();
-    refit_uv_.clear();
-    for (const Pair& p : pairs) {
-      refit_dir_.push_back(proj[p.proj].dir);
-      refit_uv_.push_back(obs_[p.obs]);
+  // The catalogue stars the verification matches against, as identify's reference stars in the
+  // hypothesis's camera frame: the brightest in the image, at most `limit`, down to
+  // MagnitudeLimit, with those of that depth predicted within `margin` px outside it (a refit
+  // may move them in), and the pattern's 4 stars always among them. Returns the number
+  // inside the image.
+  int BuildReferences(const Matrix3d& rot, const Intrinsics& cam, size_t limit, double margin,
+                      const std::array<uint32_t, 4>& pattern) {
+    refs_.clear();
+    const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+    const double ra = std::atan2(bore.y(), bore.x());
+    const double dec = std::asin(std::clamp(bore.z(), -1.0, 1.0));
+    const double radius = ConeRadius(cam, margin);
+    const double mag_max = MagnitudeLimit(cam);
+    int inside = 0;
+    auto add = [&](uint32_t j, bool force) {
+      const Vector3d d = rot * UnitVector(catalog_, j);
+      if (!(d.z() > 1e-9)) return;
+      Vector2d uv;
+      if (!Project(cam, d, uv)) return;
+      const bool in = uv.x() >= -0.5 && uv.y() >= -0.5 && uv.x() <= width_ - 0.5 && uv.y() <= height_ - 0.5;
+      if (!force && (uv.x() < -0.5 - margin || uv.y() < -0.5 - margin || uv.x() > width_ - 0.5 + margin ||
+                     uv.y() > height_ - 0.5 + margin)) {
+        return;
+      }
+      ReferenceStar s;
+      s.uv_px = uv;
+      s.dir_in_cam = d;
+      s.catalog_index = static_cast<int>(j);
+      s.mag = catalog_.mag(j);
+      refs_.push_back(s);
+      inside += in;
+    };
+    for (uint32_t j : catalog_.Cone(ra, dec, radius, mag_max)) {
+      if (static_cast<size_t>(inside) >= limit) break;
+      add(j, false);
     }
-    identify_internal::RefitOptions refit;
-    refit.fit_k1 = fit_k1;
-    refit.robust_px = robust_px;
-    return identify_internal::RefitCamera(refit_dir_, refit_uv_, &rot, &cam, refit);
+    for (uint32_t c : pattern) {
+      bool present = false;
+      for (const ReferenceStar& s : refs_) present |= s.catalog_index == static_cast<int>(c);
+      if (!present) add(c, true);
+    }
+    return inside;
   }
 
   void Verify(const identify_internal::Hypothesis& h) {
@@ -212,20 +232,20 @@ class Solver {
       const float* xyz = index_.StarXyz(cat_ids[i]);
       cat[i] = Vector3d(xyz[0], xyz[1], xyz[2]);
     }
-    Matrix3d rot = h.alignment.ref_cam_from_obs_cam.transpose();  // cam_from_icrs
-    Intrinsics cam = h.alignment.camera;  // the 4-star pinhole; the refit adds k1
+    const Matrix3d rot = h.alignment.ref_cam_from_obs_cam.transpose();  // cam_from_icrs
+    const Intrinsics& cam = h.alignment.camera;  // the 4-star pinhole; the refit adds k1
     const size_t limit = 2 * obs_.size();
     const Vector2d centroid = (uv[0] + uv[1] + uv[2] + uv[3]) / 4.0;
     const double sigma = opt_.centroid_sigma_px;
     const double g0 = 3.0 * sigma + 1.0 * psf_scale_;
     {
-      // Quick check near the pattern, where the 4-star hypothesis is most accurate: a small
-      // cone (cheap), at least 2 more matches when >= 4 catalogue stars fall there. Most chance
-      // hypotheses end here.
+      // The pattern source's local check, near the pattern where the 4-star hypothesis is most
+      // accurate: a small cone (cheap), at least 2 more matches when >= 4 catalogue stars fall
+      // there. Most chance hypotheses end here, before the verification.
       const Vector3d c = (cat[0] + cat[1] + cat[2] + cat[3]).normalized();
       double chord = 0;
       for (const auto& e : kPairs) chord = std::max(chord, (cat[e[0]] - cat[e[1]]).norm());
-      ProjectCatalogue(rot, cam, limit, proj_, &c, 1.5 * chord);
+      ProjectNear(rot, cam, c, 1.5 * chord, proj_);
       int n = 0;
       for (const Projected& p : proj_)
         n += std::find(cat_ids.begin(), cat_ids.end(), p.catalog_index) == cat_ids.end();
@@ -239,113 +259,81 @@ class Solver {
       }
     }
     ++result_.verifications;
-    ProjectCatalogue(rot, cam, limit, proj_);
-    if (proj_.size() < 6) return;
-    auto is_pattern_star = [&](const Pair& p) {
-      for (int i = 0; i < 4; ++i)
-        if (ids[i] == p.obs || cat_ids[i] == proj_[p.proj].catalog_index) return true;
-      return false;
-    };
-    auto pattern_in_proj = [&]() {
-      int n = 0;
-      for (const Projected& p : proj_)
-        for (uint32_t c : cat_ids) n += p.catalog_index == c;
-      return n;
-    };
-    // Pass 0: gate grows away from the pattern (rotation and scale error) and with distortion.
-    auto gate0 = [&](size_t j) {
-      const double rn = std::hypot(proj_[j].uv.x() - cx_, proj_[j].uv.y() - cy_) / cam.fy;
-      return g0 + 0.01 * (proj_[j].uv - centroid).norm() + 1.5 * opt_.max_abs_k1 * cam.fy * rn * rn * rn;
-    };
-    Match(proj_, gate0, pairs_);
-    {
-      int k = 0;
-      double p_sum = 0;
-      for (const Pair& p : pairs_) k += !is_pattern_star(p);
-      for (size_t j = 0; j < proj_.size(); ++j) p_sum += ChanceMatchProbability(density_, gate0(j));
-      const int n = static_cast<int>(proj_.size()) - pattern_in_proj();
-      const double p_mean = std::min(0.999, p_sum / proj_.size());
-      const double lo = BinomialTailLogOdds(std::max(n, 0), k, p_mean);
-      if (k < 3 || lo < 4.0) {
-        result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, lo);
-        return;
-      }
+    // The one verification (identify/verify.h VerifyHypothesis) on the catalogue around the
+    // hypothesis, with the pattern index's plan: gates that first allow for the 4-star focal
+    // length and for distortion away from the pattern, a Cauchy refit, shrinking gates, k1 on
+    // wide fields, the look-elsewhere threshold.
+    const double g_min = std::max(1.5 * psf_scale_, 3.0 * sigma);
+    if (BuildReferences(rot, cam, limit, 3.0 * g0, cat_ids) < 6) return;
+    const identify_internal::StarField field(observed_stars_, refs_, {cam.fy, cam.fy, cam.cx, cam.cy, width_, height_});
+    identify_internal::Hypothesis hv;
+    hv.alignment.camera = cam;  // reference frame = the hypothesis's camera frame
+    std::vector<int> rank_of(refs_.size());
+    for (int rank = 0; rank < field.num_reference(); ++rank) rank_of[field.reference_index(rank)] = rank;
+    for (int i = 0; i < 4; ++i) {
+      hv.observed_quad.vertex[i] = ids[i];  // observed ranks = indices (observed_stars_ is in rank order)
+      for (size_t k = 0; k < refs_.size(); ++k)
+        if (refs_[k].catalog_index == static_cast<int>(cat_ids[i])) hv.reference_quad.vertex[i] = rank_of[k];
     }
     const bool fit_k1 = half_diag_ / cam.fy > opt_.fit_k1_min_radius;
-    const double g_min = std::max(1.5 * psf_scale_, 3.0 * sigma);
-    // Robust refit of rotation and focal length on the wide-gate pairs (the chance matches at
-    // the wide gates get small Cauchy weights), then rematching with shrinking gates; k1 joins
-    // once the pairs cover the field.
-    double rms = Refit(proj_, pairs_, rot, cam, false, 2.0 * g0);
-    double gate = 0;
+    identify_internal::VerifyPlan plan;
+    plan.quick_test = false;
+    plan.match_order = identify_internal::MatchOrder::kByReferenceMagnitude;
+    plan.gate_px = g0;
+    plan.gate_growth = 0.01;
+    plan.gate_radial_px = 1.5 * opt_.max_abs_k1 * cam.fy;
+    plan.first_log_odds = 4.0;
+    plan.first_min_matched = 3;
+    plan.first_pass_tight_gate = false;
+    plan.initial_robust_px = 2.0 * g0;
     const double alpha[4] = {0.005, 0.002, 0.0, 0.0};
+    plan.passes.clear();
     for (int pass = 0; pass < 6; ++pass) {
-      ProjectCatalogue(rot, cam, limit, proj_);
-      if (pass < 4) {
-        const double g = std::max(g_min, 4.0 * rms), a = alpha[pass];
-        Match(proj_, [&](size_t j) { return g + a * (proj_[j].uv - centroid).norm(); }, pairs_);
-      } else {
-        gate = std::clamp(4.0 * rms, g_min, 3.0 * g0);
-        Match(proj_, [&](size_t) { return gate; }, pairs_);
-      }
-      if (pairs_.size() < 5) return;
-      const bool k1_now = fit_k1 && pairs_.size() >= 10;
-      rms = Refit(proj_, pairs_, rot, cam, k1_now, pass < 4 ? std::max(g_min, 2.0 * rms) : 0.0);
+      identify_internal::RefinePass rp;
+      rp.gate = pass < 4 ? identify_internal::GateRule{4.0, g_min, 1e300, alpha[pass]}
+                         : identify_internal::GateRule{4.0, g_min, 3.0 * g0, 0.0};
+      rp.rematch = true;
+      rp.reject_below = 5;
+      rp.refit_min_pairs = 5;
+      rp.robust_sigmas = pass < 4 ? 2.0 : 0.0;
+      rp.robust_min_px = g_min;
+      rp.fit_k1 = fit_k1;
+      plan.passes.push_back(rp);
     }
-    // Final matching with the refitted camera, at the final gate.
-    ProjectCatalogue(rot, cam, limit, proj_);
-    Match(proj_, [&](size_t) { return gate; }, pairs_);
-    // The chance test (identify/chance.h, the one false-positive argument): the pattern's
-    // stars neither tested nor counted, the refit's freed parameters (focal length, and k1)
-    // discounted, the threshold grown with the hypotheses tried so far (look-elsewhere).
-    int k = 0;
-    for (const Pair& p : pairs_) k += !is_pattern_star(p);
-    const int freed = fit_k1 ? 2 : 1;
-    const int n_tested = static_cast<int>(proj_.size()) - pattern_in_proj();
-    const double p = ChanceMatchProbability(density_, gate);
-    double log_odds = DiscountedLogOdds(n_tested, k, freed, p);
-    const double threshold = LookElsewhereThreshold(opt_.accept_log_odds, source_->stats().hypotheses);
-    // Few pairs short of the evidence at this gate: the tight gates of their leave-one-out
-    // residuals (chance.h item 4), the same refit as the last pass, no discount.
-    identify_internal::TightGateEvidence tight;
-    bool by_tight_gate = false;  // the evidence is the tight gate's, not the gate's
-    const int n_pairs = static_cast<int>(pairs_.size());
-    if (log_odds < threshold && n_pairs >= opt_.min_matches && n_pairs <= identify_internal::kTightGateMaxPairs) {
-      refit_dir_.clear();
-      refit_uv_.clear();
-      std::vector<int> left_out;
-      for (const Pair& pr : pairs_) {
-        if (!is_pattern_star(pr)) left_out.push_back(static_cast<int>(refit_dir_.size()));
-        refit_dir_.push_back(proj_[pr.proj].dir);
-        refit_uv_.push_back(obs_[pr.obs]);
-      }
-      identify_internal::RefitOptions refit;
-      refit.fit_k1 = fit_k1 && n_pairs >= 10;
-      tight = identify_internal::TightGateTest(refit_dir_, refit_uv_, rot, cam, left_out, refit, n_tested, gate,
-                                               identify_internal::kTightGateMinPx * psf_scale_, density_, threshold);
-      result_.tight_gate_tests += tight.leave_one_out;
-      if (tight.leave_one_out && tight.gates > 0 && tight.log_odds > log_odds) {
-        log_odds = tight.log_odds;
-        by_tight_gate = true;
-      }
-    }
+    plan.final_rematch = true;
+    plan.freed_parameters = fit_k1 ? 2 : 1;
+    const long tried = source_->stats().hypotheses;
+    plan.log_odds_threshold = LookElsewhereThreshold(opt_.accept_log_odds, tried);
+    plan.min_matches = opt_.min_matches;
     // Automatic: max(2 px x the PSF scale, 4 sigma, 1e-3 half-diagonal) (large frames of wide
     // lenses keep a few px of distortion the k1 refit does not model); every term grows with
     // the image's resolution when the PSF is wider than the reference (blind.h).
-    const double max_rms = opt_.max_rms_px > 0
-                               ? opt_.max_rms_px
-                               : std::max({2.0 * psf_scale_, 4.0 * sigma, 1e-3 * half_diag_});
-    const int matched = static_cast<int>(pairs_.size());
-    if (log_odds < threshold || matched < opt_.min_matches || rms > max_rms) {
+    plan.max_rms_px = opt_.max_rms_px > 0 ? opt_.max_rms_px
+                                          : std::max({2.0 * psf_scale_, 4.0 * sigma, 1e-3 * half_diag_});
+    plan.tight_min_gate_px = identify_internal::kTightGateMinPx * psf_scale_;
+    plan.tight_fit_k1 = fit_k1;
+    const identify_internal::VerifyOutcome out = identify_internal::VerifyHypothesis(field, hv, plan);
+    const IdentifyVerification& v = out.final_pass;
+    if (out.stage == identify_internal::VerifyStage::kFirstPass) {
+      result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, out.first_pass.log_odds);
+      return;
+    }
+    if (out.too_few_pairs) return;
+    result_.tight_gate_tests += v.tight_gate;
+    const Matrix3d cam_from_icrs = out.alignment.ref_cam_from_obs_cam.transpose() * rot;
+    const Intrinsics& fitted = out.alignment.camera;
+    const int matched = static_cast<int>(out.matches.size());
+    if (!out.accepted()) {
+      const double log_odds = v.log_odds;
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, log_odds);
       if (log_odds > best_final_log_odds_) {
         best_final_log_odds_ = log_odds;
         std::ostringstream why;
         why.setf(std::ios::fixed);
         why.precision(1);
-        const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+        const Vector3d bore = cam_from_icrs.transpose() * Vector3d::UnitZ();
         why << "the best hypothesis (" << matched << " stars matched, log-odds " << log_odds
-            << ", field " << 2.0 * std::atan(half_long_ / cam.fy) * kRadToDeg << " deg at RA "
+            << ", field " << 2.0 * std::atan(half_long_ / fitted.fy) * kRadToDeg << " deg at RA "
             << WrapTwoPi(std::atan2(bore.y(), bore.x())) * kRadToDeg << ", Dec "
             << std::asin(std::clamp(bore.z(), -1.0, 1.0)) * kRadToDeg << ") was refused: ";
         std::vector<std::string> failed;
@@ -356,16 +344,11 @@ class Solver {
           write(os);
           return os.str();
         };
-        if (log_odds < threshold) {
+        if (log_odds < plan.log_odds_threshold) {
           failed.push_back(text([&](std::ostream& os) {
-            os << "log-odds " << log_odds << " < " << threshold << " (accept_log_odds "
-               << opt_.accept_log_odds << " + ln of " << source_->stats().hypotheses
-               << " hypotheses tried";
-            if (tight.gates > 0 && tight.leave_one_out) {
-              os << "; at the gate " << gate << " px " << DiscountedLogOdds(n_tested, k, freed, p)
-                 << ", at the tightest leave-one-out gate of " << tight.gates << " "
-                 << tight.log_odds << " (" << tight.n_matched << " within " << tight.gate_px << " px)";
-            }
+            os << "log-odds " << log_odds << " < " << plan.log_odds_threshold << " (accept_log_odds "
+               << opt_.accept_log_odds << " + ln of " << tried << " hypotheses tried";
+            if (v.tight_gate) os << "; the leave-one-out test, " << v.n_matched << " within " << v.gate_px << " px";
             os << ")";
           }));
         }
@@ -374,9 +357,9 @@ class Solver {
             os << matched << " matches < min_matches " << opt_.min_matches;
           }));
         }
-        if (rms > max_rms) {
+        if (out.rms_refused) {
           failed.push_back(text([&](std::ostream& os) {
-            os << "rms " << rms << " px > limit " << max_rms << " px";
+            os << "rms " << out.rms_px << " px > limit " << plan.max_rms_px << " px";
             if (opt_.max_rms_px > 0) {
               os << " (max_rms_px)";
             } else {
@@ -399,31 +382,30 @@ class Solver {
     BlindResult& r = result_;
     r.identified = true;
     r.reason = "identified";
-    r.cam_from_icrs = Eigen::Quaterniond(rot).normalized();
-    r.focal_px = cam.fy;
-    r.parity = cam.Parity();
-    r.k1 = cam.k1;
+    r.cam_from_icrs = Eigen::Quaterniond(cam_from_icrs).normalized();
+    r.focal_px = fitted.fy;
+    r.parity = fitted.Parity();
+    r.k1 = fitted.k1;
     r.k1_fitted = fit_k1;
     r.cx_px = cx_;
     r.cy_px = cy_;
-    r.fov_deg = 2.0 * std::atan(half_long_ / cam.fy) * kRadToDeg;
-    const Vector3d bore = rot.transpose() * Vector3d::UnitZ();
+    r.fov_deg = 2.0 * std::atan(half_long_ / fitted.fy) * kRadToDeg;
+    const Vector3d bore = cam_from_icrs.transpose() * Vector3d::UnitZ();
     r.ra_deg = WrapTwoPi(std::atan2(bore.y(), bore.x())) * kRadToDeg;
     r.dec_deg = std::asin(std::clamp(bore.z(), -1.0, 1.0)) * kRadToDeg;
-    r.log_odds = log_odds;
-    r.catalog_tested = static_cast<int>(proj_.size());
-    r.gate_px = gate;
-    r.tight_gate = by_tight_gate;
-    r.evidence_gate_px = by_tight_gate ? tight.gate_px : gate;
-    r.expected_by_chance = by_tight_gate ? n_tested * ChanceMatchProbability(density_, tight.gate_px)
-                                         : (n_tested - freed) * p;
+    r.log_odds = v.log_odds;
+    r.n_tested = v.n_tested;
+    r.gate_px = out.final_gate_px;
+    r.tight_gate = v.tight_gate;
+    r.evidence_gate_px = v.gate_px;
+    r.expected_by_chance = v.n_expected_by_chance;
     double ss = 0;
-    for (const Pair& pr : pairs_) {
+    for (const identify_internal::StarPair& pr : out.matches) {
       BlindMatch m;
-      m.observed_index = pr.obs;
-      m.catalog_index = proj_[pr.proj].catalog_index;
-      m.predicted_uv_px = proj_[pr.proj].uv;
-      m.residual_px = (obs_[pr.obs] - m.predicted_uv_px).norm();
+      m.observed_index = field.observed_index(pr.observed);
+      m.catalog_index = static_cast<uint32_t>(refs_[field.reference_index(pr.reference)].catalog_index);
+      if (!field.PredictInImage(pr.reference, out.alignment, &m.predicted_uv_px)) continue;
+      m.residual_px = (obs_[m.observed_index] - m.predicted_uv_px).norm();
       ss += m.residual_px * m.residual_px;
       r.matches.push_back(m);
     }
@@ -460,8 +442,8 @@ class Solver {
   identify_internal::PointIndex<2> obs_index_;  // observed pixels
   std::vector<uint32_t> near_;                   // scratch of Match
   std::vector<uint8_t> used_;
-  std::vector<Vector3d> refit_dir_;  // scratch of Refit
-  std::vector<Vector2d> refit_uv_;
+  std::vector<ObservedStar> observed_stars_;  // obs_ as identify's observed stars, in rank order
+  std::vector<ReferenceStar> refs_;           // scratch of BuildReferences
 };
 
 }  // namespace

@@ -24,21 +24,24 @@
 //     ratios that fits best), the parity (orientation of the largest triangle), the rotation
 //     (Wahba SVD, identify/wahba.h) and the focal length (least squares over the 4 stars,
 //     twice); it must fit the 4 stars and lie in the field range.
-//  4. Verification: catalogue stars around the boresight, as many as twice the observed stars
-//     (magnitude limit from the catalogue's sky-average counts), projected; matched to the
-//     observed stars with a gate that first allows for distortion away from the pattern, then
-//     refitted (rotation, focal length and, on fields wider than ~20 deg, k1 of the
-//     hypothesis's camera/intrinsics.h camera; Gauss-Newton), rematched with a gate of 4 x the
-//     robust rms residual (identify/verify.h's rule, median / sqrt(ln 2)), the matching a k-d
-//     tree over the observed pixels. The evidence and acceptance are identify/chance.h's one
-//     false-positive argument: the binomial tail of the match count beyond the pattern's 4
-//     stars, discounted by the refit's freed parameters, with the chance of a match from the
-//     observed star density and the gate; accepted when log_odds >= accept_log_odds (ln 1e9,
-//     astrometry.net's default) plus ln(hypotheses tried so far) (the look-elsewhere
-//     correction of a search over many hypotheses), at least min_matches stars match and the
-//     rms residual is at most max_rms_px. A hypothesis of few pairs short of the threshold is
-//     tested again on its leave-one-out residuals at tighter gates (chance.h item 4). The
-//     first accepted hypothesis is the answer.
+//  4. Verification: a local check near the pattern (a small cone; at least 2 more stars must
+//     match there), then identify's one verification (identify/verify.h VerifyHypothesis) on
+//     an identify StarField of the catalogue stars around the boresight (as many inside the
+//     image as twice the observed stars, magnitude limit from the catalogue's sky-average
+//     counts, and those of that depth a few gates outside), with the pattern index's
+//     VerifyPlan: reference stars in magnitude order each taking their nearest observed star
+//     (the catalogue is deeper than the detections), a first gate that allows for distortion
+//     away from the pattern, a Cauchy refit of rotation, focal length and, on fields wider
+//     than ~20 deg, k1 (identify/refit.h), rematching with shrinking gates of 4 x the robust
+//     rms residual (median / sqrt(ln 2)), a final gate. The evidence and acceptance are
+//     identify/chance.h's one false-positive argument: the binomial tail of the observed stars
+//     matched beyond the pattern's 4, discounted by the refit's freed parameters, with the
+//     chance of a match from the catalogue stars' density in the image and the gate; accepted
+//     when log_odds >= accept_log_odds (ln 1e9, astrometry.net's default) plus ln(hypotheses
+//     tried so far) (the look-elsewhere correction of a search over many hypotheses), at least
+//     min_matches stars match and the rms residual is at most max_rms_px. A hypothesis of few
+//     pairs short of the threshold is tested again on its leave-one-out residuals at tighter
+//     gates (chance.h item 4). The first accepted hypothesis is the answer.
 // Failure: "not identified" is a value (identified false, reason says why: the search effort,
 //   and the check that refused the best hypothesis that reached the final test, with its
 //   numbers: best_rejection). Bad input
@@ -139,7 +142,7 @@ struct BlindResult {
   double dec_deg = 0;
   // Verification of the accepted hypothesis.
   double log_odds = 0;
-  int catalog_tested = 0;       // catalogue stars projected into the image and tested
+  int n_tested = 0;             // observed stars tested (the pattern's 4 excluded)
   double gate_px = 0;           // final match gate
   // The chance test that decided: the standard one at gate_px, or (tight_gate) the
   // leave-one-out residuals' test at the tighter evidence_gate_px (identify/chance.h item 4).

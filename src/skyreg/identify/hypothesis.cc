@@ -16,7 +16,12 @@ StarField::StarField(const std::vector<ObservedStar>& observed,
   std::stable_sort(obs_order_.begin(), obs_order_.end(), [&](int a, int b) {
     return observed[a].flux > observed[b].flux;
   });
-  for (int i : obs_order_) obs_uv_.push_back(observed[i].uv_px);
+  std::vector<PointIndex<2>::Point> pixels;
+  for (int i : obs_order_) {
+    obs_uv_.push_back(observed[i].uv_px);
+    pixels.push_back({observed[i].uv_px.x(), observed[i].uv_px.y()});
+  }
+  obs_pixels_.Build(std::move(pixels));
   ref_order_.resize(reference.size());
   std::iota(ref_order_.begin(), ref_order_.end(), 0);
   std::stable_sort(ref_order_.begin(), ref_order_.end(), [&](int a, int b) {
@@ -86,6 +91,10 @@ bool StarField::NearestReference(int rank,
   if (!ref_plane_.Nearest(ReferencePlane(r), ref_rank, &d)) return false;
   *distance_px = d * Scale(a);
   return true;
+}
+
+void StarField::ObservedWithin(const Eigen::Vector2d& uv_px, double radius_px, std::vector<uint32_t>* ranks) const {
+  obs_pixels_.RadiusSearch({uv_px.x(), uv_px.y()}, radius_px, *ranks);
 }
 
 }  // namespace skyreg::identify_internal

@@ -12,10 +12,10 @@
 //                         robust refit, second pass; the first hypothesis it accepts is the
 //                         answer.
 // Another candidate source implements HypothesisSource: blind/pattern_source.h (the pattern
-// index: rotation, focal length, parity) does. Its hypotheses are verified by blind/blind.cc
-// against the catalogue around each one, not (yet) by IdentifyFromSource / VerifyHypothesis,
-// whose StarField holds one fixed reference set; both verifications accept only through the
-// one false-positive argument of chance.h.
+// index: rotation, focal length, parity) does. Its hypotheses go through the same
+// VerifyHypothesis, each on a StarField of the catalogue stars around it (blind/blind.cc), with
+// the pattern index's VerifyPlan; both accept only through the one false-positive argument of
+// chance.h.
 //
 // Stars are addressed by RANK: observed stars by decreasing flux, reference stars by
 // increasing magnitude (stable orders, so ties keep the caller's order); StarField maps ranks
@@ -95,6 +95,8 @@ class StarField {
   // (on the nominal image plane, times Scale(a)). False when the observed star maps behind
   // the nominal camera.
   bool NearestReference(int rank, const Alignment& a, int* ref_rank, double* distance_px) const;
+  // Observed ranks whose centroid lies within radius_px of uv_px (pixels), in any order.
+  void ObservedWithin(const Eigen::Vector2d& uv_px, double radius_px, std::vector<uint32_t>* ranks) const;
 
  private:
   // Gnomonic position of a nominal-frame direction in the nominal image, pixels.
@@ -105,6 +107,7 @@ class StarField {
   std::vector<Eigen::Vector2d> obs_uv_, ref_uv_;
   std::vector<Eigen::Vector3d> ref_dir_;
   PointIndex<2> ref_plane_;  // reference stars on the nominal image plane
+  PointIndex<2> obs_pixels_;  // observed centroids, pixels
   double image_diagonal_px_ = 0;
 };
 

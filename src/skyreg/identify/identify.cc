@@ -157,10 +157,11 @@ IdentifyResult IdentifyFromSource(const StarField& field,
   if (field.num_observed() < 4) return finish("fewer than 4 observed stars");
   if (field.num_reference() < 4) return finish("fewer than 4 reference stars");
 
+  const identify_internal::VerifyPlan plan = identify_internal::HintedPlan(options);
   Hypothesis hypothesis;
   while (source.Next(&hypothesis)) {
     Stopwatch watch;
-    const VerifyOutcome outcome = VerifyHypothesis(field, hypothesis, options);
+    const VerifyOutcome outcome = VerifyHypothesis(field, hypothesis, plan);
     verify_ms += watch.ElapsedMs() - outcome.refine_ms;
     refine_ms += outcome.refine_ms;
     if (outcome.stage == VerifyStage::kQuickTest) continue;

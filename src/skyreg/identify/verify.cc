@@ -8,11 +8,19 @@
 #include "skyreg/identify/refit.h"
 #include "skyreg/util/median.h"
 #include "skyreg/util/timer.h"
+#include "skyreg/util/units.h"
 
 namespace skyreg::identify_internal {
 namespace {
 
 bool Contains(const std::vector<int>& v, int x) { return std::find(v.begin(), v.end(), x) != v.end(); }
+
+// Density of the reference stars a tested star could match by chance (the `n_reserved` a pass
+// could not match excluded), per observed pixel^2.
+double ReferenceDensity(const StarField& field, double n_reference_in_image, int n_reserved) {
+  const NominalCamera& camera = field.camera();
+  return std::max(0.0, n_reference_in_image - n_reserved) / (double(camera.width_px) * camera.height_px);
+}
 
 // The chance test of a pass of `field` under `a`: the `n_reserved` reference stars the pass
 // could not match are taken out of the density.
@@ -21,14 +29,37 @@ IdentifyVerification FieldChanceTest(const StarField& field,
                                      int n_tested,
                                      int n_matched,
                                      double gate_px,
-                                     int n_reserved) {
-  const NominalCamera& camera = field.camera();
+                                     int n_reserved,
+                                     int n_freed = 0) {
   const double n_reference_in_image = CountReferenceInImage(field, a);
-  // Density of the reference stars a tested star could match by chance (the reserved quad
-  // stars excluded), per observed pixel^2.
-  const double density = std::max(0.0, n_reference_in_image - n_reserved) /
-                         (double(camera.width_px) * camera.height_px);
-  IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, density);
+  IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, ReferenceDensity(field, n_reference_in_image, n_reserved));
+  if (n_freed > 0) {
+    const double p = ChanceMatchProbability(ReferenceDensity(field, n_reference_in_image, n_reserved), gate_px);
+    v.log_odds = DiscountedLogOdds(n_tested, n_matched, n_freed, p);
+  }
+  v.n_reference_in_image = n_reference_in_image;
+  return v;
+}
+
+// The same with a gate per tested star: p the mean of their chances, gate_px reported the gate
+// of that mean chance.
+IdentifyVerification FieldChanceTestVarying(const StarField& field,
+                                            const Alignment& a,
+                                            const std::vector<double>& gates_px,
+                                            int n_matched,
+                                            int n_reserved) {
+  const double n_reference_in_image = CountReferenceInImage(field, a);
+  const double density = ReferenceDensity(field, n_reference_in_image, n_reserved);
+  double p_sum = 0;
+  for (double g : gates_px) p_sum += ChanceMatchProbability(density, g);
+  const int n_tested = static_cast<int>(gates_px.size());
+  const double p = n_tested ? std::min(0.999, p_sum / n_tested) : 0.0;
+  IdentifyVerification v;
+  v.n_tested = n_tested;
+  v.n_matched = n_matched;
+  v.gate_px = density > 0 ? std::sqrt(-std::log1p(-p) / (kPi * density)) : 0.0;
+  v.n_expected_by_chance = n_tested * p;
+  v.log_odds = BinomialTailLogOdds(n_tested, n_matched, p);
   v.n_reference_in_image = n_reference_in_image;
   return v;
 }
@@ -45,6 +76,8 @@ void TryTightGate(const StarField& field,
                   double wide_gate_px,
                   int n_reserved,
                   double needed_log_odds,
+                  const RefitOptions& refit,
+                  double min_gate_px,
                   IdentifyVerification* v) {
   const int n_pairs = static_cast<int>(tested.size() + held.size());
   if (tested.empty() || n_pairs > kTightGateMaxPairs) return;
@@ -58,18 +91,79 @@ void TryTightGate(const StarField& field,
       uvs.push_back(field.observed_uv_px()[p.observed]);
     }
   }
-  const NominalCamera& camera = field.camera();
-  const double density = std::max(0.0, v->n_reference_in_image - n_reserved) /
-                         (double(camera.width_px) * camera.height_px);
+  const double density = ReferenceDensity(field, v->n_reference_in_image, n_reserved);
+  RefitOptions fit = refit;
+  fit.fit_k1 = refit.fit_k1 && n_pairs >= kRefitK1MinPairs;
   const TightGateEvidence t =
-      TightGateTest(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out, RefitOptions{},
-                    v->n_tested, wide_gate_px, kTightGateMinPx, density, needed_log_odds);
+      TightGateTest(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out, fit,
+                    v->n_tested, wide_gate_px, min_gate_px, density, needed_log_odds);
   if (!t.leave_one_out || t.log_odds <= v->log_odds) return;
   v->tight_gate = true;
   v->log_odds = t.log_odds;
   v->gate_px = t.gate_px;
   v->n_matched = t.n_matched;
   v->n_expected_by_chance = v->n_tested * ChanceMatchProbability(density, t.gate_px);
+}
+
+// MatchGated with a gate per position, gate(uv) pixels (the observed star's position by
+// distance, the reference star's predicted one by magnitude), and either order (MatchOrder).
+template <typename GateFn>
+std::vector<StarPair> MatchGatedBy(const StarField& field,
+                                   const Alignment& alignment,
+                                   GateFn gate,
+                                   const std::vector<int>& skip_observed,
+                                   const std::vector<int>& reserved_reference,
+                                   MatchOrder order = MatchOrder::kByDistance) {
+  const std::vector<Eigen::Vector2d>& uv = field.observed_uv_px();
+  std::vector<StarPair> pairs;
+  if (order == MatchOrder::kByReferenceMagnitude) {
+    std::vector<char> taken(field.num_observed(), 0);
+    for (int i : skip_observed) taken[i] = 1;
+    std::vector<uint32_t> near;
+    Eigen::Vector2d p;
+    for (int j = 0; j < field.num_reference(); ++j) {
+      if (Contains(reserved_reference, j) || !field.PredictInImage(j, alignment, &p)) continue;
+      const double g = gate(p);
+      field.ObservedWithin(p, g, &near);
+      double best = g * g;
+      int bi = -1;
+      for (uint32_t i : near) {
+        if (taken[i]) continue;
+        const double d2 = (uv[i] - p).squaredNorm();
+        if (d2 < best || (d2 == best && static_cast<int>(i) > bi)) {
+          best = d2;
+          bi = static_cast<int>(i);
+        }
+      }
+      if (bi < 0) continue;
+      taken[bi] = 1;
+      pairs.push_back({bi, j, std::sqrt(best)});
+    }
+    return pairs;
+  }
+  std::vector<StarPair> candidates;
+  for (int i = 0; i < field.num_observed(); ++i) {
+    if (Contains(skip_observed, i)) continue;
+    StarPair p;
+    p.observed = i;
+    if (!field.NearestReference(i, alignment, &p.reference, &p.distance_px) ||
+        p.distance_px > gate(uv[i])) {
+      continue;
+    }
+    if (Contains(reserved_reference, p.reference)) continue;
+    candidates.push_back(p);
+  }
+  // One-to-one: where two observed stars claim one reference star the closer one keeps it.
+  std::stable_sort(candidates.begin(), candidates.end(), [](const StarPair& a, const StarPair& b) {
+    return a.distance_px < b.distance_px;
+  });
+  std::vector<char> used(field.num_reference(), 0);
+  for (const StarPair& p : candidates) {
+    if (used[p.reference]) continue;
+    used[p.reference] = 1;
+    pairs.push_back(p);
+  }
+  return pairs;
 }
 
 }  // namespace
@@ -123,31 +217,10 @@ std::vector<StarPair> MatchGated(const StarField& field,
                                  const Alignment& alignment,
                                  double gate_px,
                                  const std::vector<int>& skip_observed,
-                                 const std::vector<int>& reserved_reference) {
-  std::vector<StarPair> candidates;
-  for (int i = 0; i < field.num_observed(); ++i) {
-    if (Contains(skip_observed, i)) continue;
-    StarPair p;
-    p.observed = i;
-    if (!field.NearestReference(i, alignment, &p.reference, &p.distance_px) ||
-        p.distance_px > gate_px) {
-      continue;
-    }
-    if (Contains(reserved_reference, p.reference)) continue;
-    candidates.push_back(p);
-  }
-  // One-to-one: where two observed stars claim one reference star the closer one keeps it.
-  std::stable_sort(candidates.begin(), candidates.end(), [](const StarPair& a, const StarPair& b) {
-    return a.distance_px < b.distance_px;
-  });
-  std::vector<char> used(field.num_reference(), 0);
-  std::vector<StarPair> pairs;
-  for (const StarPair& p : candidates) {
-    if (used[p.reference]) continue;
-    used[p.reference] = 1;
-    pairs.push_back(p);
-  }
-  return pairs;
+                                 const std::vector<int>& reserved_reference,
+                                 MatchOrder order) {
+  return MatchGatedBy(field, alignment, [gate_px](const Eigen::Vector2d&) { return gate_px; }, skip_observed,
+                      reserved_reference, order);
 }
 
 int CountReferenceInImage(const StarField& field, const Alignment& alignment) {
@@ -175,7 +248,10 @@ IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, dou
   return v;
 }
 
-void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* m) {
+void RefitAlignment(const StarField& field,
+                    const std::vector<StarPair>& pairs,
+                    Alignment* m,
+                    const RefitOptions& refit) {
   std::vector<Eigen::Vector3d> reference_dir(pairs.size());
   std::vector<Eigen::Vector2d> observed_uv(pairs.size());
   for (size_t i = 0; i < pairs.size(); ++i) {
@@ -183,7 +259,7 @@ void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, 
     observed_uv[i] = field.observed_uv_px()[pairs[i].observed];
   }
   Eigen::Matrix3d obs_cam_from_ref_cam = m->ref_cam_from_obs_cam.transpose();
-  RefitCamera(reference_dir, observed_uv, &obs_cam_from_ref_cam, &m->camera);
+  RefitCamera(reference_dir, observed_uv, &obs_cam_from_ref_cam, &m->camera, refit);
   m->ref_cam_from_obs_cam = obs_cam_from_ref_cam.transpose();
 }
 
@@ -216,78 +292,142 @@ double RobustRmsFromNormsPx(std::vector<double> r) {
   return UpperMedianInPlace(r) / std::sqrt(std::log(2.0));
 }
 
+VerifyPlan HintedPlan(const IdentifyOptions& options) {
+  VerifyPlan plan;
+  plan.quick_test = true;
+  plan.gate_px = options.match_gate_px;
+  plan.first_log_odds = options.log_odds_threshold;
+  plan.first_min_matched = options.min_matches - 4;
+  plan.first_pass_tight_gate = true;
+  plan.initial_robust_px = 0;
+  const GateRule robust{options.refined_gate_sigmas, options.min_refined_gate_px, options.match_gate_px, 0.0};
+  RefinePass drop;  // chance matches of the wide first gate would pull a plain fit: drop them
+  drop.gate = robust;
+  drop.rematch = false;
+  RefinePass second;  // a tighter second pass over every star
+  second.gate = robust;
+  second.rematch = true;
+  plan.passes = {drop, second};
+  plan.final_rematch = false;
+  plan.freed_parameters = 0;  // chance.h item 2: the decisive pass is the first
+  plan.log_odds_threshold = options.log_odds_threshold;
+  plan.min_matches = options.min_matches;
+  return plan;
+}
+
 VerifyOutcome VerifyHypothesis(const StarField& field,
                                const Hypothesis& hypothesis,
-                               const IdentifyOptions& options) {
+                               const VerifyPlan& plan) {
   VerifyOutcome out;
+  out.log_odds_needed = plan.log_odds_threshold;
   Alignment m = hypothesis.alignment;
   out.alignment = m;
   const QuadFeature& oq = hypothesis.observed_quad;
   const QuadFeature& rq = hypothesis.reference_quad;
   const std::vector<int> quad_obs(oq.vertex.begin(), oq.vertex.end());
   const std::vector<int> quad_ref(rq.vertex.begin(), rq.vertex.end());
-  if (!PassesQuickTest(field, m, quad_obs, options.match_gate_px)) return out;
+  if (plan.quick_test && !PassesQuickTest(field, m, quad_obs, plan.gate_px)) return out;
 
   out.stage = VerifyStage::kFirstPass;
+  const std::vector<Eigen::Vector2d>& uv = field.observed_uv_px();
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  for (int i = 0; i < 4; ++i) centroid += uv[oq.vertex[i]] / 4.0;
+  const bool varying = plan.gate_growth != 0 || plan.gate_radial_px != 0;
+  auto first_gate = [&](const Eigen::Vector2d& at) {
+    if (!varying) return plan.gate_px;
+    const double rn = std::hypot(at.x() - m.camera.cx, at.y() - m.camera.cy) / m.camera.fy;
+    return plan.gate_px + plan.gate_growth * (at - centroid).norm() + plan.gate_radial_px * rn * rn * rn;
+  };
   const int n_tested = field.num_observed() - 4;
-  std::vector<StarPair> first = MatchGated(field, m, options.match_gate_px, quad_obs, quad_ref);
-  out.first_pass = FieldChanceTest(
-      field, m, n_tested, static_cast<int>(first.size()), options.match_gate_px, 4);
+  std::vector<StarPair> first = MatchGatedBy(field, m, first_gate, quad_obs, quad_ref, plan.match_order);
+  if (varying) {
+    std::vector<double> gates;
+    for (int i = 0; i < field.num_observed(); ++i)
+      if (!Contains(quad_obs, i)) gates.push_back(first_gate(uv[i]));
+    out.first_pass = FieldChanceTestVarying(field, m, gates, static_cast<int>(first.size()), 4);
+  } else {
+    out.first_pass =
+        FieldChanceTest(field, m, n_tested, static_cast<int>(first.size()), plan.gate_px, 4);
+  }
   std::vector<StarPair> quad_pairs;
   for (int i = 0; i < 4; ++i) quad_pairs.push_back({oq.vertex[i], rq.vertex[i], 0.0});
-  if (out.first_pass.log_odds < options.log_odds_threshold &&
-      static_cast<int>(first.size()) + 4 >= options.min_matches) {
-    TryTightGate(field, m, first, quad_pairs, options.match_gate_px, 4, options.log_odds_threshold, &out.first_pass);
+  const RefitOptions plain;
+  if (plan.first_pass_tight_gate && out.first_pass.log_odds < plan.first_log_odds &&
+      static_cast<int>(first.size()) + 4 >= plan.min_matches) {
+    TryTightGate(field, m, first, quad_pairs, plan.gate_px, 4, plan.first_log_odds, plain,
+                 plan.tight_min_gate_px, &out.first_pass);
   }
-  if (out.first_pass.log_odds < options.log_odds_threshold ||
-      static_cast<int>(first.size()) + 4 < options.min_matches) {
+  if (out.first_pass.log_odds < plan.first_log_odds ||
+      static_cast<int>(first.size()) < plan.first_min_matched) {
     return out;
   }
 
-  // Refit on quad + first-pass matches, then a tighter second pass over every star.
+  // The refit on the quad's and the first pass's pairs, then the refinement passes.
   Stopwatch refine_watch;
-  first.insert(first.end(), quad_pairs.begin(), quad_pairs.end());
-  // Chance matches of the wide first gate would pull a plain least-squares fit: refit, drop
-  // pairs beyond the robust gate, refit again.
-  RefitAlignment(field, first, &m);
-  double gate2 = options.match_gate_px;
-  for (int round = 0; round < 2; ++round) {
-    gate2 = std::clamp(options.refined_gate_sigmas * RobustRmsResidualPx(field, first, m),
-                       options.min_refined_gate_px,
-                       options.match_gate_px);
-    if (round == 1) break;
-    std::vector<StarPair> inliers;
-    Eigen::Vector2d uv;
-    for (const StarPair& p : first) {
-      if (field.PredictInImage(p.reference, m, &uv) &&
-          (uv - field.observed_uv_px()[p.observed]).norm() <= gate2)
-        inliers.push_back(p);
+  out.stage = VerifyStage::kFinalPass;
+  std::vector<StarPair> pairs = std::move(first);
+  pairs.insert(pairs.end(), quad_pairs.begin(), quad_pairs.end());
+  RefitOptions initial;
+  initial.robust_px = plan.initial_robust_px;
+  RefitAlignment(field, pairs, &m, initial);
+  double rms = RobustRmsResidualPx(field, pairs, m);
+  double gate = plan.gate_px;
+  for (const RefinePass& pass : plan.passes) {
+    const GateRule& rule = pass.gate;
+    gate = std::clamp(rule.sigmas * rms, rule.min_px, std::max(rule.min_px, rule.max_px));
+    auto pass_gate = [&](const Eigen::Vector2d& at) { return gate + rule.growth * (at - centroid).norm(); };
+    RefitOptions refit;
+    refit.robust_px = pass.robust_sigmas > 0 ? std::max(pass.robust_min_px, pass.robust_sigmas * rms) : 0.0;
+    if (pass.rematch) {
+      pairs = MatchGatedBy(field, m, pass_gate, {}, {}, plan.match_order);
+      if (static_cast<int>(pairs.size()) < pass.reject_below) {
+        out.too_few_pairs = true;
+        out.alignment = m;
+        out.matches = std::move(pairs);
+        out.refine_ms = refine_watch.ElapsedMs();
+        return out;
+      }
+      if (static_cast<int>(pairs.size()) < pass.refit_min_pairs) continue;
+    } else {
+      std::vector<StarPair> inliers;
+      Eigen::Vector2d p;
+      for (const StarPair& pr : pairs) {
+        if (field.PredictInImage(pr.reference, m, &p) && (p - uv[pr.observed]).norm() <= pass_gate(uv[pr.observed]))
+          inliers.push_back(pr);
+      }
+      if (static_cast<int>(inliers.size()) < pass.refit_min_pairs || inliers.size() >= pairs.size()) continue;
+      pairs = std::move(inliers);
     }
-    if (inliers.size() >= 4 && inliers.size() < first.size()) {
-      first = std::move(inliers);
-      RefitAlignment(field, first, &m);
-    }
+    refit.fit_k1 = pass.fit_k1 && static_cast<int>(pairs.size()) >= kRefitK1MinPairs;
+    RefitAlignment(field, pairs, &m, refit);
+    rms = RobustRmsResidualPx(field, pairs, m);
   }
-  std::vector<StarPair> second = MatchGated(field, m, gate2, {}, {});
-  if (static_cast<int>(second.size()) >= 4) RefitAlignment(field, second, &m);
+  if (plan.final_rematch)
+    pairs = MatchGatedBy(field, m, [gate](const Eigen::Vector2d&) { return gate; }, {}, {}, plan.match_order);
+  out.rms_px = rms;
+  out.final_gate_px = gate;
   // Final figures: the quad's stars are excluded from the count when they re-matched.
   std::vector<StarPair> counted, quad_rematched;
-  for (const StarPair& p : second) {
+  for (const StarPair& p : pairs) {
     bool in_quad = false;
     for (int i = 0; i < 4; ++i) in_quad |= (p.observed == oq.vertex[i] && p.reference == rq.vertex[i]);
     (in_quad ? quad_rematched : counted).push_back(p);
   }
-  out.final_pass = FieldChanceTest(field, m, n_tested, static_cast<int>(counted.size()), gate2, 4);
-  if (out.final_pass.log_odds < options.log_odds_threshold &&
-      static_cast<int>(second.size()) >= options.min_matches) {
-    TryTightGate(field, m, counted, quad_rematched, gate2, 4, options.log_odds_threshold, &out.final_pass);
+  out.final_pass = FieldChanceTest(field, m, n_tested, static_cast<int>(counted.size()), gate, 4,
+                                   plan.freed_parameters);
+  if (out.final_pass.log_odds < plan.log_odds_threshold &&
+      static_cast<int>(pairs.size()) >= plan.min_matches) {
+    RefitOptions tight;
+    tight.fit_k1 = plan.tight_fit_k1;
+    TryTightGate(field, m, counted, quad_rematched, gate, 4, plan.log_odds_threshold, tight,
+                 plan.tight_min_gate_px, &out.final_pass);
   }
   out.refine_ms = refine_watch.ElapsedMs();
-  out.stage = VerifyStage::kFinalPass;
   out.alignment = m;
-  out.matches = std::move(second);
-  if (out.final_pass.log_odds < options.log_odds_threshold ||
-      static_cast<int>(out.matches.size()) < options.min_matches) {
+  out.matches = std::move(pairs);
+  out.rms_refused = rms > plan.max_rms_px;
+  if (out.final_pass.log_odds < plan.log_odds_threshold ||
+      static_cast<int>(out.matches.size()) < plan.min_matches || out.rms_refused) {
     return out;
   }
   out.stage = VerifyStage::kAccepted;

@@ -1,8 +1,10 @@
 // skyreg/identify/verify.h: verification and refinement of one hypothesis (internal header of
 // identify; namespace skyreg::identify_internal). PAPER.md steps 5-6 and "No verification".
 //
-// VerifyHypothesis is the whole stage; the pieces are separate so that they can be tested on
-// their own and reused by another identifier:
+// VerifyHypothesis is the whole stage, for every candidate source (the hinted quad sources and
+// blind's pattern index): the steps are one, a VerifyPlan holds the numbers in which the
+// sources differ (gates, refinement passes, the match order, thresholds). The pieces are
+// separate so that they can be tested on their own:
 //   PassesQuickTest      3 of the 16 brightest non-quad stars within the gate (cheap reject);
 //   MatchGated           one-to-one gated nearest-neighbour matching (eq. 23 with unit vectors);
 //   ChanceTest           the match count against random positions (chance.h: the one
@@ -46,14 +48,30 @@ bool PassesQuickTest(const StarField& field,
                      const std::vector<int>& skip_observed,
                      double gate_px);
 
+// Which pairs a gated matching keeps where stars compete.
+enum class MatchOrder {
+  // Each observed star pairs with its nearest reference star; where two claim one, the closer
+  // keeps it (MatchGated). For a reference set of about the observed stars' depth.
+  kByDistance,
+  // The reference stars in magnitude order, each taking the nearest observed star not yet
+  // taken within its gate (of equal distances the later rank). For a reference set deeper
+  // than the detections (the blind plan's twice the observed stars): of two catalogue stars
+  // near one detection the brighter is the likelier to be the detected one.
+  kByReferenceMagnitude,
+};
+
 // Every observed rank except `skip_observed` paired with its nearest reference star under
 // `alignment` when that is within gate_px and not in `reserved_reference`; one-to-one: where
 // two observed stars claim one reference star the closer keeps it. Sorted by distance.
+// With MatchOrder::kByReferenceMagnitude, the reference stars not in `reserved_reference` in
+// magnitude order instead, each taking its nearest observed star within gate_px of its
+// prediction that is not taken or skipped (in the order found).
 std::vector<StarPair> MatchGated(const StarField& field,
                                  const Alignment& alignment,
                                  double gate_px,
                                  const std::vector<int>& skip_observed,
-                                 const std::vector<int>& reserved_reference);
+                                 const std::vector<int>& reserved_reference,
+                                 MatchOrder order = MatchOrder::kByDistance);
 
 // Reference stars whose prediction under `alignment` falls inside the image
 // ([-0.5, width - 0.5] x [-0.5, height - 0.5]).
@@ -67,9 +85,13 @@ int CountReferenceInImage(const StarField& field, const Alignment& alignment);
 IdentifyVerification ChanceTest(int n_tested, int n_matched, double gate_px, double density_per_px2);
 
 // Rotation + focal scale least squares over `pairs` in observed pixels: identification's one
-// refit (refit.h, Ceres LM, no robust loss, k1 held); parity, principal point and distortion
-// of a->camera held. Needs >= 2 pairs in front of the camera (else a is unchanged).
-void RefitAlignment(const StarField& field, const std::vector<StarPair>& pairs, Alignment* a);
+// refit (refit.h, Ceres LM; by default no robust loss, k1 held); parity, principal point and
+// the other distortion terms of a->camera held. Needs >= 2 pairs in front of the camera (else a is unchanged).
+// With `refit`, the refit of those options (a Cauchy loss, k1 freed).
+void RefitAlignment(const StarField& field,
+                    const std::vector<StarPair>& pairs,
+                    Alignment* a,
+                    const RefitOptions& refit = {});
 
 // RMS of |predicted - observed| over the pairs, pixels (0 when none is in front).
 double RmsResidualPx(const StarField& field, const std::vector<StarPair>& pairs, const Alignment& a);
@@ -108,7 +130,7 @@ TightGateEvidence TightGateTest(std::span<const Eigen::Vector3d> reference_dir,
 enum class VerifyStage {
   kQuickTest,  // failed the quick test
   kFirstPass,  // reached the first chance test and failed it
-  kFinalPass,  // passed the first, failed the final chance test
+  kFinalPass,  // passed the first, failed the final chance test (or a refinement pass)
   kAccepted,
 };
 
@@ -119,14 +141,85 @@ struct VerifyOutcome {
   const IdentifyVerification& rejection() const {
     return stage == VerifyStage::kFinalPass ? final_pass : first_pass;
   }
-  IdentifyVerification first_pass;  // quad's stars excluded and reserved, gate match_gate_px
+  IdentifyVerification first_pass;  // quad's stars excluded and reserved, the first gate
   IdentifyVerification final_pass;  // every star, refined gate
+  double rms_px = 0;                // robust rms residual of the last refit (RobustRmsResidualPx)
+  double final_gate_px = 0;         // the final pass's gate (final_pass.gate_px unless tight_gate)
+  double log_odds_needed = 0;       // the plan's final threshold
+  bool rms_refused = false;         // kFinalPass only because rms_px > the plan's max_rms_px
+  bool too_few_pairs = false;       // kFinalPass: a refinement pass kept fewer than its reject_below
   Alignment alignment;              // refined (accepted or kFinalPass), else the hypothesis's
   std::vector<StarPair> matches;    // the final pass (accepted or kFinalPass)
   double refine_ms = 0;             // CPU of the refit and the second pass
 };
 
-// The verification stage (identify.h method steps 4-5):
+// A gate of a refinement pass: clamp(sigmas x the robust rms of the pairs, min_px, max_px) +
+// growth x |observed star - the hypothesis's quad centroid| (pixels per pixel: a hypothesis
+// whose rotation and scale come from 4 stars errs more away from them).
+struct GateRule {
+  double sigmas = 5;
+  double min_px = 2;
+  double max_px = 10;
+  double growth = 0;
+};
+
+// One refinement pass: a gate from the last refit's rms, the pairs it keeps, the refit.
+struct RefinePass {
+  GateRule gate;
+  // true: every observed star matched again at the gate (MatchGated); false: the current
+  // pairs within the gate kept (when at least refit_min_pairs remain and some were dropped;
+  // else the pass changes nothing).
+  bool rematch = true;
+  // Fewer pairs than this after the pass: the hypothesis is refused (0: never).
+  int reject_below = 0;
+  // The refit runs with at least this many pairs (else the alignment is kept).
+  int refit_min_pairs = 4;
+  // The refit's Cauchy scale, max(robust_min_px, robust_sigmas x rms); robust_sigmas 0: plain
+  // least squares.
+  double robust_sigmas = 0;
+  double robust_min_px = 0;
+  // Free k1 in the refit when it has at least kRefitK1MinPairs pairs.
+  bool fit_k1 = false;
+};
+inline constexpr int kRefitK1MinPairs = 10;
+
+// How VerifyHypothesis matches, refits and decides, for the candidate source that feeds it:
+// HintedPlan (the quad sources of the hinted reference map, IdentifyOptions) or the pattern
+// index's (blind/blind.cc, BlindOptions: a focal length and no distortion from 4 stars). The
+// steps are the same for both; only these numbers differ.
+struct VerifyPlan {
+  // PassesQuickTest at the first gate's base before anything else.
+  bool quick_test = true;
+  MatchOrder match_order = MatchOrder::kByDistance;
+  // The first pass's gate of an observed star at uv: gate_px + gate_growth x |uv - quad
+  // centroid| + gate_radial_px x (|uv - principal point| / fy)^3 (distortion not yet fitted).
+  double gate_px = 10;
+  double gate_growth = 0;
+  double gate_radial_px = 0;
+  // The first pass needs log-odds >= first_log_odds and at least first_min_matched matches
+  // besides the quad's 4 pairs; short of the log-odds with few pairs, the tight-gate test
+  // (chance.h item 4) when first_pass_tight_gate.
+  double first_log_odds = 20.7232658369464;
+  int first_min_matched = 2;
+  bool first_pass_tight_gate = true;
+  // The refit on the quad's and the first pass's pairs: Cauchy scale (0: plain least squares).
+  double initial_robust_px = 0;
+  std::vector<RefinePass> passes;
+  // After the last pass, every star matched again at its gate with the refined alignment
+  // (true), or the last pass's pairs tested as they are (false).
+  bool final_rematch = false;
+  // The final test: the refit's freed parameters discounted (chance.h item 2), the threshold,
+  // at least min_matches pairs (the quad's included), the robust rms at most max_rms_px.
+  int freed_parameters = 0;
+  double log_odds_threshold = 20.7232658369464;
+  int min_matches = 6;
+  double max_rms_px = 1e300;
+  // The tight-gate test's smallest gate and whether its refit frees k1.
+  double tight_min_gate_px = kTightGateMinPx;
+  bool tight_fit_k1 = false;
+};
+
+// The hinted plan of `options` (identify.h method steps 4-5):
 //  1. PassesQuickTest at match_gate_px;
 //  2. first pass: MatchGated of all but the quad's observed stars, its reference stars
 //     reserved; ChanceTest over n_observed - 4 stars; needs log_odds >= log_odds_threshold and
@@ -135,12 +228,22 @@ struct VerifyOutcome {
 //     RobustRmsResidualPx, clamped to [min_refined_gate_px, match_gate_px]) dropped and refit;
 //  4. second pass: MatchGated of every star at the robust gate, refit, ChanceTest (the quad's
 //     re-matched pairs not counted); the same two thresholds.
-// A chance test of step 2 or 4 short of the threshold with at most kTightGateMaxPairs pairs
+VerifyPlan HintedPlan(const IdentifyOptions& options);
+
+// The verification stage, the one of every candidate source:
+//  1. the quick test (plan.quick_test);
+//  2. the first pass: MatchGated of all but the quad's observed stars at the first gate, the
+//     quad's reference stars reserved; ChanceTest over n_observed - 4 stars (the mean chance of
+//     the gates when they vary); the plan's first thresholds;
+//  3. the refit on the quad's and the first pass's pairs, then the plan's refinement passes;
+//  4. the final pairs (the last pass's, or rematched), the chance test with the quad's
+//     re-matched pairs not counted and the freed parameters discounted; the plan's thresholds.
+// A chance test of step 2 or 4 short of its threshold with at most kTightGateMaxPairs pairs
 // (and at least min_matches) is tried again on the pairs' leave-one-out residuals at tighter
 // gates (chance.h item 4; IdentifyVerification::tight_gate): a frame of few stars whose
 // residuals are a fraction of the gate.
 VerifyOutcome VerifyHypothesis(const StarField& field,
                                const Hypothesis& hypothesis,
-                               const IdentifyOptions& options);
+                               const VerifyPlan& plan);
 
 }  // namespace skyreg::identify_internal

@@ -73,6 +73,36 @@ TEST(MatchGated, OneToOneWithinTheGateClosestKeeps) {
   EXPECT_EQ(MatchGated(field, identity, 3.5, {}, {}).size(), 3u);
 }
 
+// A detection between a bright catalogue star and a fainter, closer one (a reference set deeper
+// than the detections, as blind's): by distance it takes the fainter star, by reference
+// magnitude the brighter one, and the fainter star then takes no other detection that another
+// star is closer to.
+TEST(MatchGated, ByReferenceMagnitudeTheBrighterStarChoosesFirst) {
+  const std::vector<ReferenceStar> reference = {
+      ReferenceAt(50, 50, 2), ReferenceAt(52, 50, 6), ReferenceAt(80, 70, 3), ReferenceAt(20, 20, 1)};
+  const StarField field(ObservedAt({{51.2, 50}, {80, 70.2}, {20.5, 20}}), reference, kCamera);
+  const Alignment identity = field.NominalAlignment();
+  // Ranks: references by magnitude, 0 = (20, 20), 1 = (50, 50), 2 = (80, 70), 3 = (52, 50).
+  std::vector<StarPair> by_distance = MatchGated(field, identity, 2.0, {}, {});
+  ASSERT_EQ(by_distance.size(), 3u);
+  for (const StarPair& p : by_distance)
+    if (p.observed == 0) EXPECT_EQ(p.reference, 3);  // 0.8 px from the faint star, 1.2 from the bright
+  std::vector<StarPair> by_mag = MatchGated(field, identity, 2.0, {}, {}, MatchOrder::kByReferenceMagnitude);
+  ASSERT_EQ(by_mag.size(), 3u);
+  // In magnitude order: (20, 20) takes observed 2, (50, 50) observed 0, (80, 70) observed 1.
+  EXPECT_EQ(by_mag[0].reference, 0);
+  EXPECT_EQ(by_mag[0].observed, 2);
+  EXPECT_EQ(by_mag[1].reference, 1);
+  EXPECT_EQ(by_mag[1].observed, 0);
+  EXPECT_NEAR(by_mag[1].distance_px, 1.2, 1e-9);
+  EXPECT_EQ(by_mag[2].reference, 2);
+  EXPECT_EQ(by_mag[2].observed, 1);
+  // Skipped observed and reserved references stay out in this order too.
+  by_mag = MatchGated(field, identity, 2.0, {0}, {0}, MatchOrder::kByReferenceMagnitude);
+  ASSERT_EQ(by_mag.size(), 1u);
+  EXPECT_EQ(by_mag[0].reference, 2);
+}
+
 TEST(CountReferenceInImage, OnlyPredictionsInsideTheImage) {
   const StarField field(ObservedAt({{50, 50}}),
                         {ReferenceAt(50, 50, 1), ReferenceAt(100.4, 0, 2), ReferenceAt(150, 50, 3),
@@ -182,7 +212,7 @@ TEST(VerifyHypothesis, AcceptsTheTruthWithEveryStarAndRejectsAWrongAlignment) {
   std::unique_ptr<StarField> holder;
   const TrueHypothesis t = MakeTrueHypothesis(FrameSpec{}, 6, &field, &holder);
   IdentifyOptions options;
-  const VerifyOutcome ok = VerifyHypothesis(*field, t.hypothesis, options);
+  const VerifyOutcome ok = VerifyHypothesis(*field, t.hypothesis, HintedPlan(options));
   ASSERT_TRUE(ok.accepted());
   EXPECT_GE(ok.first_pass.log_odds, options.log_odds_threshold);
   EXPECT_GE(ok.final_pass.log_odds, options.log_odds_threshold);
@@ -214,7 +244,7 @@ TEST(VerifyHypothesis, AcceptsTheTruthWithEveryStarAndRejectsAWrongAlignment) {
   wrong.alignment.ref_cam_from_obs_cam =
       Eigen::AngleAxisd(0.5 * kDegToRad, Eigen::Vector3d::UnitY()) *
       wrong.alignment.ref_cam_from_obs_cam;
-  const VerifyOutcome bad = VerifyHypothesis(*field, wrong, options);
+  const VerifyOutcome bad = VerifyHypothesis(*field, wrong, HintedPlan(options));
   EXPECT_FALSE(bad.accepted());
   EXPECT_EQ(bad.stage, VerifyStage::kQuickTest);
 }

@@ -253,7 +253,7 @@ FirstSolution BlindIndexSource::FindFirstSolution(const CandidateInput& in) {
   id.identified = true;
   id.parity = last_.parity;
   id.rms_residual_px = last_.rms_px;
-  id.final_pass.n_tested = last_.catalog_tested;
+  id.final_pass.n_tested = last_.n_tested;
   id.final_pass.n_matched = static_cast<int>(last_.matches.size());
   id.final_pass.gate_px = last_.evidence_gate_px;
   id.final_pass.n_expected_by_chance = last_.expected_by_chance;
