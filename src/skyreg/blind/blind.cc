@@ -149,30 +149,18 @@ class Solver {
   }
 
   // Greedy gated nearest neighbour, catalogue stars in magnitude order: each takes the nearest
-  // observed star not yet taken within its gate (the k-d tree of identify/point_index.h over
-  // the observed pixels; of equal distances the later observed star, as a scan would).
+  // observed star not yet taken within its gate (PointIndex::NearestFree over the observed
+  // pixels, the step of identify's MatchOrder::kByReferenceMagnitude).
   template <typename GateFn>
   void Match(const std::vector<Projected>& proj, GateFn gate, std::vector<Pair>& pairs) {
     pairs.clear();
     used_.assign(obs_.size(), 0);
     for (size_t j = 0; j < proj.size(); ++j) {
-      const double g = gate(j);
-      near_.clear();
-      obs_index_.RadiusSearch({proj[j].uv.x(), proj[j].uv.y()}, g, near_);
-      double best = g * g;
-      int bi = -1;
-      for (uint32_t i : near_) {
-        if (used_[i]) continue;
-        const double d2 = (obs_[i] - proj[j].uv).squaredNorm();
-        if (d2 < best || (d2 == best && static_cast<int>(i) > bi)) {
-          best = d2;
-          bi = static_cast<int>(i);
-        }
-      }
-      if (bi >= 0) {
-        used_[bi] = 1;
-        pairs.push_back({bi, static_cast<int>(j)});
-      }
+      double d = 0;
+      const int i = obs_index_.NearestFree({proj[j].uv.x(), proj[j].uv.y()}, gate(j), used_, &d);
+      if (i < 0) continue;
+      used_[i] = 1;
+      pairs.push_back({i, static_cast<int>(j)});
     }
   }
 
@@ -440,8 +428,7 @@ class Solver {
   std::vector<Pair> pairs_;
   double best_final_log_odds_ = -std::numeric_limits<double>::infinity();
   identify_internal::PointIndex<2> obs_index_;  // observed pixels
-  std::vector<uint32_t> near_;                   // scratch of Match
-  std::vector<uint8_t> used_;
+  std::vector<char> used_;  // scratch of Match
   std::vector<ObservedStar> observed_stars_;  // obs_ as identify's observed stars, in rank order
   std::vector<ReferenceStar> refs_;           // scratch of BuildReferences
 };

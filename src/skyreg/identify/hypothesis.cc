@@ -93,8 +93,4 @@ bool StarField::NearestReference(int rank,
   return true;
 }
 
-void StarField::ObservedWithin(const Eigen::Vector2d& uv_px, double radius_px, std::vector<uint32_t>* ranks) const {
-  obs_pixels_.RadiusSearch({uv_px.x(), uv_px.y()}, radius_px, *ranks);
-}
-
 }  // namespace skyreg::identify_internal

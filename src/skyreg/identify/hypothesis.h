@@ -95,8 +95,8 @@ class StarField {
   // (on the nominal image plane, times Scale(a)). False when the observed star maps behind
   // the nominal camera.
   bool NearestReference(int rank, const Alignment& a, int* ref_rank, double* distance_px) const;
-  // Observed ranks whose centroid lies within radius_px of uv_px (pixels), in any order.
-  void ObservedWithin(const Eigen::Vector2d& uv_px, double radius_px, std::vector<uint32_t>* ranks) const;
+  // The observed centroids (pixels, by rank) as a k-d tree.
+  const PointIndex<2>& observed_pixels() const { return obs_pixels_; }
 
  private:
   // Gnomonic position of a nominal-frame direction in the nominal image, pixels.

@@ -45,6 +45,32 @@ class PointIndex {
     for (const auto& m : matches_) out.push_back(m.first);
   }
 
+  // The nearest point within `radius` of `query` that `taken` (one flag per point) does not
+  // mark; of equal distances the larger index (as a scan that keeps the last best would).
+  // Returns its index, or -1 when there is none; *distance is Euclidean. The step of the
+  // greedy matchings that take their stars one at a time (identify/verify.h
+  // MatchOrder::kByReferenceMagnitude, blind's local check).
+  int NearestFree(const Point& query, double radius, const std::vector<char>& taken, double* distance) const {
+    if (!tree_) return -1;
+    matches_.clear();
+    tree_->radiusSearch(
+        query.data(), radius * radius, matches_, nanoflann::SearchParams(32, 0, false));
+    double best = radius * radius;
+    int bi = -1;
+    for (const auto& m : matches_) {
+      const int i = static_cast<int>(m.first);
+      if (taken[i]) continue;
+      double d2 = 0;
+      for (int k = 0; k < kDim; ++k) d2 += (cloud_->points[i][k] - query[k]) * (cloud_->points[i][k] - query[k]);
+      if (d2 < best || (d2 == best && i > bi)) {
+        best = d2;
+        bi = i;
+      }
+    }
+    if (bi >= 0) *distance = std::sqrt(best);
+    return bi;
+  }
+
   // Nearest point; returns false when the index is empty. `distance` is Euclidean.
   bool Nearest(const Point& query, int* index, double* distance) const {
     if (!tree_) return false;

@@ -119,25 +119,14 @@ std::vector<StarPair> MatchGatedBy(const StarField& field,
   if (order == MatchOrder::kByReferenceMagnitude) {
     std::vector<char> taken(field.num_observed(), 0);
     for (int i : skip_observed) taken[i] = 1;
-    std::vector<uint32_t> near;
     Eigen::Vector2d p;
     for (int j = 0; j < field.num_reference(); ++j) {
       if (Contains(reserved_reference, j) || !field.PredictInImage(j, alignment, &p)) continue;
-      const double g = gate(p);
-      field.ObservedWithin(p, g, &near);
-      double best = g * g;
-      int bi = -1;
-      for (uint32_t i : near) {
-        if (taken[i]) continue;
-        const double d2 = (uv[i] - p).squaredNorm();
-        if (d2 < best || (d2 == best && static_cast<int>(i) > bi)) {
-          best = d2;
-          bi = static_cast<int>(i);
-        }
-      }
-      if (bi < 0) continue;
-      taken[bi] = 1;
-      pairs.push_back({bi, j, std::sqrt(best)});
+      double d = 0;
+      const int i = field.observed_pixels().NearestFree({p.x(), p.y()}, gate(p), taken, &d);
+      if (i < 0) continue;
+      taken[i] = 1;
+      pairs.push_back({i, j, d});
     }
     return pairs;
   }

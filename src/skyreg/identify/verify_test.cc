@@ -86,7 +86,9 @@ TEST(MatchGated, ByReferenceMagnitudeTheBrighterStarChoosesFirst) {
   std::vector<StarPair> by_distance = MatchGated(field, identity, 2.0, {}, {});
   ASSERT_EQ(by_distance.size(), 3u);
   for (const StarPair& p : by_distance)
-    if (p.observed == 0) EXPECT_EQ(p.reference, 3);  // 0.8 px from the faint star, 1.2 from the bright
+    if (p.observed == 0) {
+      EXPECT_EQ(p.reference, 3);  // 0.8 px from the faint star, 1.2 from the bright
+    }
   std::vector<StarPair> by_mag = MatchGated(field, identity, 2.0, {}, {}, MatchOrder::kByReferenceMagnitude);
   ASSERT_EQ(by_mag.size(), 3u);
   // In magnitude order: (20, 20) takes observed 2, (50, 50) observed 0, (80, 70) observed 1.
