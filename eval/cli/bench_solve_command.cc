@@ -37,6 +37,7 @@
 #include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/solve/solve.h"
+#include "skyreg/solve/solve_file.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/timer.h"
@@ -89,33 +90,13 @@ ObservedFrame FrameOf(const SolveHints& hints) {
   return ObservedFrame(*hints.site, *hints.time, hints.weather, hints.earth_orientation);
 }
 
-// One solve from the file, as `skyreg solve FILE --wcs OUT` does it.
-struct FileSolve {
-  SolveResult result;
-  double read_ms = 0, solve_ms = 0, wcs_ms = 0, total_ms = 0;
-};
-
-FileSolve SolveFile(const fs::path& fits, const fs::path& wcs_out, const Catalog& catalog,
-                    int threads) {
-  FileSolve f;
-  Stopwatch total;
-  Stopwatch clock;
-  SolveHints hints = HintsFromFitsHeader(ReadFitsHeader(fits), fits.string());
-  RequireCompleteHints(hints);
-  const Image image = ReadImage(fits);
-  f.read_ms = clock.ElapsedMs();
-  clock.Restart();
-  SolveOptions options;
-  options.detection.num_threads = threads;
-  f.result = SolveImage(image, hints, catalog, options);
-  f.solve_ms = clock.ElapsedMs();
-  clock.Restart();
-  if (f.result.solved) {
-    WriteWcsHeader(wcs_out.string(), FitTanSip(f.result.intrinsics, f.result.cam_from_enu, FrameOf(hints)));
-  }
-  f.wcs_ms = clock.ElapsedMs();
-  f.total_ms = total.ElapsedMs();
-  return f;
+// One solve from the file through the library's file flow, as `skyreg solve FILE --wcs OUT`
+// does it (solve/solve_file.h SolveFile: header hints, read, solve, TAN-SIP fit, WCS file).
+SolveFileResult SolveFrame(const fs::path& fits, const fs::path& wcs_out, const Catalog& catalog, int threads) {
+  SolveFileOptions options;
+  options.solve.detection.num_threads = threads;
+  options.wcs_path = wcs_out;
+  return SolveFile(fits, {}, catalog, options);
 }
 
 // solve-field on one frame with the hints its users give it (scale within 10 %, RA/Dec and a
@@ -156,26 +137,27 @@ void RunBenchSolve(const BenchSolveArgs& args, int& exit_code) {
 
   // skyreg in this process: the first run warms the page cache and the catalogue cache.
   const fs::path our_wcs = dir / (simulated.stem + ".skyreg.wcs");
-  std::vector<FileSolve> runs;
+  std::vector<SolveFileResult> runs;
   for (int rep = 0; rep <= args.reps; ++rep) {
-    FileSolve f = SolveFile(fits, our_wcs, catalog, args.threads);
+    SolveFileResult f = SolveFrame(fits, our_wcs, catalog, args.threads);
     if (rep > 0) runs.push_back(std::move(f));
   }
   const SolveResult& ours = runs.back().result;
   SKYREG_REQUIRE(ours.solved, "bench solve: skyreg did not solve the frame: " << ours.summary.reason);
   auto median_of = [&](auto field) {
     std::vector<double> v;
-    for (const FileSolve& f : runs) v.push_back(field(f));
+    for (const SolveFileResult& f : runs) v.push_back(field(f));
     return Median(v);
   };
-  const double t_total = median_of([](const FileSolve& f) { return f.total_ms; });
-  const double t_read = median_of([](const FileSolve& f) { return f.read_ms; });
-  const double t_wcs = median_of([](const FileSolve& f) { return f.wcs_ms; });
-  const double t_detect = median_of([](const FileSolve& f) { return f.result.timings.detect_ms; });
-  const double t_predict = median_of([](const FileSolve& f) { return f.result.timings.predict_ms; });
-  const double t_identify = median_of([](const FileSolve& f) { return f.result.timings.identify_ms; });
-  const double t_calibrate = median_of([](const FileSolve& f) { return f.result.timings.calibrate_ms; });
-  const double t_pipeline = median_of([](const FileSolve& f) { return f.result.timings.total_ms; });
+  using F = SolveFileResult;
+  const double t_total = median_of([](const F& f) { return f.timings.total_ms; });
+  const double t_read = median_of([](const F& f) { return f.timings.read_ms; });
+  const double t_wcs = median_of([](const F& f) { return f.timings.wcs_ms + f.timings.write_ms; });
+  const double t_detect = median_of([](const F& f) { return f.result.timings.detect_ms; });
+  const double t_predict = median_of([](const F& f) { return f.result.timings.predict_ms; });
+  const double t_identify = median_of([](const F& f) { return f.result.timings.identify_ms; });
+  const double t_calibrate = median_of([](const F& f) { return f.result.timings.calibrate_ms; });
+  const double t_pipeline = median_of([](const F& f) { return f.result.timings.total_ms; });
 
   // skyreg and solve-field as separate processes, timed ALTERNATELY (even runs skyreg first),
   // after one untimed warm-up of each (skyreg's catalogue cache and index, solve-field's index
