@@ -640,8 +640,17 @@ std::filesystem::path PatternIndexPathFor(const Catalog& catalog) {
   return CacheDir() / name;
 }
 
+double DefaultFovMinDeg(const Catalog& catalog) {
+  constexpr double kSkySquareDegrees = 4.0 * kPi * kRadToDeg * kRadToDeg;  // 41,253
+  const double density = static_cast<double>(catalog.size()) / kSkySquareDegrees;
+  double fov = PatternIndexBuildOptions{}.fov_min_deg;
+  while (fov > 0.1 && 0.75 * (0.5 * fov) * (0.5 * fov) * density >= kMinFieldStarsForIndex) fov *= 0.5;
+  return fov;
+}
+
 PatternIndex OpenOrBuildDefaultIndex(const Catalog& catalog) {
-  const PatternIndexBuildOptions defaults;
+  PatternIndexBuildOptions defaults;
+  defaults.fov_min_deg = DefaultFovMinDeg(catalog);
   std::filesystem::path path;
   std::string not_written;
   try {

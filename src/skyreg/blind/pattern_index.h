@@ -202,8 +202,16 @@ bool PatternIndex::ForEachNear(size_t b, const std::array<double, 5>& key, doubl
 // CacheDir()/pattern-index-v<version>-<fingerprint hex>.bin: the default index of `catalog`.
 std::filesystem::path PatternIndexPathFor(const Catalog& catalog);
 
-// Opens PatternIndexPathFor(catalog); builds it with default options first when it is absent,
-// unreadable, of another version or of another catalogue. When the cache cannot be written
+// The smallest field of `catalog`'s default index: 1 deg, halved while a field of half the
+// size (4:3, the longer side) still holds kMinFieldStarsForIndex of its stars at the
+// catalogue's sky-average density. The default KStars catalogue (~3 stars per square degree)
+// stays at 1 deg; astrometry-data-tycho2's 1.87 million stars (~45) go down to 0.5 deg.
+inline constexpr double kMinFieldStarsForIndex = 8.0;
+double DefaultFovMinDeg(const Catalog& catalog);
+
+// Opens PatternIndexPathFor(catalog); builds it with default options (fov_min_deg
+// DefaultFovMinDeg(catalog)) first when it is absent, unreadable, of other options, of another
+// version or of another catalogue. When the cache cannot be written
 // (no cache directory, read-only, full), the index is built in memory instead and
 // Info().cache_status says so (the caller shows it as a warning). Throws InputError only when
 // it cannot be built.

@@ -22,7 +22,8 @@ square degree), written as a CSV catalogue. The frame holds about 2 KStars stars
   index files taken by themselves, the WCS within 0.1 px of every true star; and with no hint
   (`--blind --ignore-header`) the default catalogue's blind search fails and the index files'
   pattern index solves it; so do the astap_cli and solve-field drop-ins, and `skyreg serve`
-  through the nova API with no option.
+  through the nova API with no option; a 0.55 deg field (1240 mm) in the Milky Way is solved
+  blind with no hint from the index files' pattern index, which reaches 0.5 deg.
 
 Usage: narrow_field_test.py SKYREG WORKDIR   (exit 77 = skipped: astropy or the default
 catalogue absent)
@@ -342,6 +343,51 @@ def installed_index(rig_path, ra0, dec0):
         require(worst < 0.5, "solve-field: a .corr star %.3f px from its index star" % worst)
         print("drop-ins: astap_cli PLTSOLVD=T; solve-field %d .corr rows, worst %.3f px" % (len(rows), worst))
     serve_narrow(frame, wcs_path)
+    narrower_blind(index)
+
+
+def narrower_blind(index):
+    """A 0.55 deg field (1240 mm), blind with no hint, from the index files: below the 0.8 deg the
+    default index reaches; the index files' pattern index goes to 0.5 deg (their ~45 stars per
+    square degree: blind/pattern_index.h DefaultFovMinDeg). In the Milky Way in Auriga (RA 82,
+    Dec +36), where a field this small holds enough Tycho-2 stars."""
+    loc = EarthLocation(lon=SITE["lon_deg"] * u.deg, lat=SITE["lat_deg"] * u.deg,
+                        height=SITE["height_m"] * u.m)
+    altaz = SkyCoord(ra=82.0 * u.deg, dec=36.0 * u.deg).transform_to(
+        AltAz(obstime=Time(TIME), location=loc))
+    r = rig()
+    r["description"] = "narrower field: 1240 mm, 0.55 x 0.41 deg"
+    r["mount"] = {"az_deg": float(altaz.az.deg), "el_deg": float(altaz.alt.deg), "roll_deg": 5.0}
+    r["cameras"][0]["focal_mm"] = 1240.0
+    r["simulation"]["cameras"]["cam"]["focal_mm"] = 1243.0
+    path = os.path.join(WORK, "rig_narrower.json")
+    json.dump(r, open(path, "w"), indent=1)
+    sim = os.path.join(WORK, "sim_narrower")
+    subprocess.run([SKYREG, "simulate", "--rig", path, "--catalog", index, "--out", sim],
+                   check=True, stdout=subprocess.DEVNULL)
+    frame = os.path.join(sim, "cam.fits")
+    truth = json.load(open(os.path.join(sim, "cam.truth.json")))
+    in_image = [s for s in truth["stars"] if s["in_image"] and not s.get("companion")]
+    run, doc, wcs_path = solve(frame, "narrower_blind", ["--blind", "--ignore-header"])
+    require(run.returncode == 0 and doc and doc["solved"],
+            "narrower_blind: not solved (%d stars in the image): %s" % (
+                len(in_image), (doc or {}).get("reason")))
+    if not (doc and doc["solved"]):
+        return
+    require(doc["catalog"]["path"] == index, "narrower_blind: catalog %s" % doc["catalog"])
+    cone = subprocess.run([SKYREG, "catalog", "cone", "--catalog", index, "--ra-deg", "82",
+                           "--dec-deg", "36", "--radius-deg", "2", "--json"],
+                          capture_output=True, text=True, check=True)
+    stars = json.loads(cone.stdout)
+    stars = stars["stars"] if isinstance(stars, dict) else stars
+    radec = {s["id"]: (s["ra_deg"], s["dec_deg"]) for s in stars}
+    errs = wcs_errors(wcs_path, [s for s in in_image if s["id"] in radec], radec)
+    rms = math.sqrt(sum(e * e for e in errs) / max(1, len(errs)))
+    require(len(errs) >= 6 and max(errs) < 0.1,
+            "narrower_blind: WCS vs truth over %d true stars: rms %.4f max %.4f px (bound 0.1)" % (
+                len(errs), rms, max(errs) if errs else 0))
+    print("narrower_blind: 0.55 deg solved blind from %s with %d stars in the image; WCS vs truth "
+          "rms %.4f px, max %.4f px" % (index, len(in_image), rms, max(errs) if errs else 0))
 
 
 def serve_narrow(frame, blind_wcs_path):

@@ -65,7 +65,7 @@ void SolveAndWrite(const DetectionResult& stars,
                                 options.solve, source);
   // A blind solve that the given catalogue could not identify may be of a field too narrow for
   // it: the detections are tried again against each deeper catalogue's pattern index (the
-  // first build of the Tycho-2 index files' takes ~26 s and 1.6 GB; later opens ~0.1 s).
+  // first build of the Tycho-2 index files' takes ~54 s and 3.0 GB; later opens ~0.1 s).
   const Catalog* used = &catalog;
   if (!out->result.solved && out->result.method == "blind-index" && !options.deeper_catalogs.empty() &&
       out->result.summary.detected >= 5 &&
