@@ -10,6 +10,7 @@ The API mirrors the library calls the ``skyreg`` program makes (docs/python.md):
                                              focal_mm=400, pixel_um=6.5, pressure_hpa=1020))
     wcs = astropy.wcs.WCS(result.wcs_header())
     reg = skyreg.register("rig.json")
+    summary = skyreg.stack("rig.json", "stack.fits")   # writes stack.fits and stack.weight.fits
     night = skyreg.calibrate_night(["t0.fits", "t1.fits", "t2.fits"], attitude="tied")
     az, el = skyreg.sky.altaz(84.05, -1.20, site=(116.4075, 39.904, 50), time="2016-12-07T15:09:29Z")
     skyreg.batch.run(frames, client=dask.distributed.Client(...), out="results/")
@@ -25,7 +26,7 @@ from ._skyreg import (FLAG_SATURATED, FLAG_BLENDED, FLAG_EDGE, FLAG_TOO_SHARP,
 from ._results import Record
 from .catalog import Catalog, default_catalog
 from .detection import detect, DetectionResult
-from .solving import (solve, solve_centroids, SolveResult, register, RegistrationResult,
+from .solving import (solve, solve_centroids, SolveResult, register, RegistrationResult, stack,
                       installed_deeper_catalogs)
 from .night import calibrate_night, NightResult
 from . import sky
@@ -34,7 +35,7 @@ from . import batch
 __all__ = [
     "Error", "InputError", "InternalError", "Record", "Catalog", "default_catalog", "detect",
     "DetectionResult", "solve", "solve_centroids", "SolveResult", "register", "RegistrationResult",
-    "installed_deeper_catalogs", "calibrate_night",
+    "stack", "installed_deeper_catalogs", "calibrate_night",
     "NightResult", "sky", "batch",
     "read_image", "image_from_array", "FLAG_SATURATED", "FLAG_BLENDED", "FLAG_EDGE",
     "FLAG_TOO_SHARP", "FLAG_FIT_FAILED", "FLAG_EXTENDED",

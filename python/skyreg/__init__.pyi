@@ -11,7 +11,7 @@ from .detection import DetectionResult as DetectionResult, detect as detect
 from .night import NightResult as NightResult, calibrate_night as calibrate_night
 from .solving import (RegistrationResult as RegistrationResult, SolveResult as SolveResult,
                       installed_deeper_catalogs as installed_deeper_catalogs, register as register,
-                      solve as solve, solve_centroids as solve_centroids)
+                      solve as solve, solve_centroids as solve_centroids, stack as stack)
 
 __version__: str
 __all__: list[str]

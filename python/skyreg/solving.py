@@ -1,4 +1,5 @@
-"""Solving one image (solve/solve.h) and registering a rig (register/register.h)."""
+"""Solving one image (solve/solve.h), registering a rig (register/register.h) and stacking it
+(register/stack_rig.h)."""
 
 import os
 
@@ -401,3 +402,61 @@ def register(rig, catalog=None, pointing_tolerance_deg=1.0, seeded_pointing_tole
                                 seeded_pointing_tolerance_deg, seed, joint, reference_camera,
                                 num_threads)
     return RegistrationResult(document)
+
+
+def stack(rig, out, registration=None, reference_camera="", exposure="", method="mean",
+          resample="lanczos3", clip_sigma=3.0, subtract_background=True, catalog=None,
+          num_threads=2):
+    """Stacks a rig as `skyreg stack` does: registers its cameras (or reads back a
+    registration.json), co-adds one exposure's images in the reference camera's frame with flux
+    conserved, and writes `out` and its weight map with the reference camera's TAN-SIP WCS.
+
+    Parameters
+    ----------
+    rig : str, os.PathLike or dict
+        A rig file or a rig dict with image paths (docs/rig-file.md).
+    out : str or os.PathLike
+        The stack's FITS file; the weight map goes beside it (STACK.fits -> STACK.weight.fits).
+    registration : str or os.PathLike, optional
+        A registration.json of `skyreg register` on the same rig: its registered cameras are
+        stacked, nothing is detected or solved (default: register the rig now).
+    reference_camera : str, optional
+        The camera whose frame the stack is in ("": the registration's reference camera).
+    exposure : str, optional
+        The exposure stacked ("": the first).
+    method : str, optional
+        "mean", "median" or "sigma-clip".
+    resample : str, optional
+        "lanczos3" or "bilinear".
+    clip_sigma : float, optional
+        Sigma-clip threshold.
+    subtract_background : bool, optional
+        Subtract each image's median background before resampling.
+    catalog : Catalog, str or os.PathLike, optional
+        The catalogue of the registration (default: the shared `default_catalog`; not used with
+        `registration`).
+    num_threads : int, optional
+        Threads of the solves and of the resampling.
+
+    Returns
+    -------
+    dict
+        stacked (bool), reason (why not, "" when stacked), nothing_registered (bool),
+        reference_camera, exposure, method, resample, left_out (list of {camera, reason}: views
+        not solved), inputs (list of {camera, background_adu, noise_adu, coverage_fraction,
+        mean_flux_scale}), stack_path and weight_path (None when not stacked: nothing is
+        written), stack_noise_adu, register_ms, stack_ms.
+
+    Raises
+    ------
+    InputError
+        When the rig, an image, the catalogue or the registration cannot be read (or is of
+        another rig), a camera or exposure is unknown, an option is out of range, or an output
+        file cannot be written.
+    """
+    if isinstance(rig, (str, os.PathLike)):
+        rig = os.fspath(rig)
+    native = None if registration is not None else _native_catalog(catalog)
+    return _skyreg.stack(rig, os.fspath(out), "" if registration is None else os.fspath(registration),
+                         native, reference_camera, exposure, method, resample, clip_sigma,
+                         subtract_background, num_threads)

@@ -51,3 +51,10 @@ def register(rig: Union[str, os.PathLike[str], Mapping[str, Any]],
              pointing_tolerance_deg: float = ..., seeded_pointing_tolerance_deg: float = ...,
              seed: bool = ..., joint: bool = ..., reference_camera: str = ...,
              num_threads: int = ...) -> RegistrationResult: ...
+
+def stack(rig: Union[str, os.PathLike[str], Mapping[str, Any]], out: Union[str, os.PathLike[str]],
+          registration: Union[str, os.PathLike[str], None] = ..., reference_camera: str = ...,
+          exposure: str = ..., method: str = ..., resample: str = ..., clip_sigma: float = ...,
+          subtract_background: bool = ...,
+          catalog: Union[Catalog, str, os.PathLike[str], None] = ...,
+          num_threads: int = ...) -> dict[str, Any]: ...

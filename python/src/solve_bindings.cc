@@ -1,4 +1,4 @@
-// python/src/solve_bindings.cc: solve, register and batch-frame bindings of skyreg._skyreg.
+// python/src/solve_bindings.cc: solve, register, stack and batch-frame bindings of skyreg._skyreg.
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -26,6 +26,8 @@
 #include "skyreg/image/image_io.h"
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
+#include "skyreg/register/stack.h"
+#include "skyreg/register/stack_rig.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/solve/solve.h"
@@ -34,6 +36,7 @@
 #include "skyreg/solve/solve_options_table.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
+#include "skyreg/util/output_file.h"
 #include "skyreg/util/strings.h"
 #include "skyreg/util/units.h"
 #include "skyreg_bindings.h"
@@ -46,6 +49,52 @@ namespace {
 // The caller's hints: the keys of skyreg.solve(hints=...) (solve/hints.h HintsFromJson, docs/python.md),
 // the same meaning and units as the `skyreg solve` options of the same names.
 SolveHints HintsFromDict(const py::dict& d) { return HintsFromJson(PythonToJson(d), "hints"); }
+
+// A rig given as a path (str or os.PathLike: ReadRigFile) or as a dict (rig/rig.h ParseRig;
+// image paths relative to the current folder).
+Rig RigFromPython(const py::object& rig_source) {
+  if (py::isinstance<py::dict>(rig_source)) return ParseRig(PythonToJson(rig_source), "<rig dict>");
+  const std::string path = py::str(py::module_::import("os").attr("fspath")(rig_source));
+  return ReadRigFile(path);
+}
+
+// skyreg.stack's summary (register/stack_rig.h StackRigResult; docs/python.md).
+py::dict StackSummary(const Rig& rig, const StackRigResult& r, const StackRigOptions& options,
+                      const std::string& stack_path, const std::string& weight_path) {
+  py::dict d;
+  d["stacked"] = r.stacked;
+  d["reason"] = r.reason;
+  d["nothing_registered"] = r.nothing_registered;
+  d["reference_camera"] = r.reference_camera;
+  d["exposure"] = rig.exposures[r.exposure_index].name;
+  d["method"] = StackMethodName(options.stack.method);
+  d["resample"] = ResampleKernelName(options.stack.kernel);
+  py::list left_out;
+  for (const StackLeftOut& s : r.left_out) {
+    py::dict c;
+    c["camera"] = s.camera;
+    c["reason"] = s.reason;
+    left_out.append(c);
+  }
+  d["left_out"] = left_out;
+  py::list inputs;
+  for (const StackInputSummary& s : r.stack.inputs) {
+    py::dict c;
+    c["camera"] = s.name;
+    c["background_adu"] = s.background_adu;
+    c["noise_adu"] = s.noise_adu;
+    c["coverage_fraction"] = s.coverage_fraction;
+    c["mean_flux_scale"] = s.mean_flux_scale;
+    inputs.append(c);
+  }
+  d["inputs"] = inputs;
+  d["stack_path"] = r.stacked ? py::object(py::str(stack_path)) : py::object(py::none());
+  d["weight_path"] = r.stacked ? py::object(py::str(weight_path)) : py::object(py::none());
+  d["stack_noise_adu"] = r.stack_noise_adu;
+  d["register_ms"] = r.register_ms;
+  d["stack_ms"] = r.stack_ms;
+  return d;
+}
 
 // The identified stars of a solve as columns (numpy arrays; id and name lists).
 
@@ -432,13 +481,7 @@ void BindSolve(py::module_& m) {
         options.reference_camera = reference;
         options.num_threads = num_threads;
         options.Check();
-        Rig rig;
-        if (py::isinstance<py::dict>(rig_source)) {
-          rig = ParseRig(PythonToJson(rig_source), "<rig dict>");
-        } else {
-          const std::string path = py::str(py::module_::import("os").attr("fspath")(rig_source));
-          rig = ReadRigFile(path);
-        }
+        const Rig rig = RigFromPython(rig_source);
         nlohmann::json document;
         {
           py::gil_scoped_release release;
@@ -456,6 +499,44 @@ void BindSolve(py::module_& m) {
       py::arg("seeded_pointing_tolerance_deg") = 0.5, py::arg("seed") = true,
       py::arg("joint") = true, py::arg("reference_camera") = "", py::arg("num_threads") = 2,
       "Registers every camera of a rig (path or dict); returns the registration.json document.");
+
+  m.def(
+      "stack",
+      [](const py::object& rig_source, const std::string& out, const std::string& registration,
+         const Catalog* catalog, const std::string& reference, const std::string& exposure,
+         const std::string& method, const std::string& resample, double clip_sigma,
+         bool subtract_background, int num_threads) {
+        // The options and the output paths first: refused before the rig and its images are read.
+        StackRigOptions options;
+        options.stack.method = ParseStackMethod(method);
+        options.stack.kernel = ParseResampleKernel(resample);
+        options.stack.clip_sigma = clip_sigma;
+        options.stack.subtract_background = subtract_background;
+        options.stack.num_threads = num_threads;
+        options.register_options.num_threads = num_threads;
+        options.reference_camera = reference;
+        options.exposure = exposure;
+        options.registration_path = registration;
+        options.Check();
+        CheckOutputPath(out, "out");
+        const std::string weight_path = StackWeightPath(out).string();
+        CheckOutputPath(weight_path, "out's weight map");
+        const Rig rig = RigFromPython(rig_source);
+        StackRigResult result;
+        {
+          py::gil_scoped_release release;
+          result = StackRig(rig, options, catalog);
+          if (result.stacked) WriteStackFits(result, out);
+        }
+        CheckSignals();
+        return StackSummary(rig, result, options, out, weight_path);
+      },
+      py::arg("rig"), py::arg("out"), py::arg("registration"), py::arg("catalog"),
+      py::arg("reference_camera"), py::arg("exposure"), py::arg("method"), py::arg("resample"),
+      py::arg("clip_sigma"), py::arg("subtract_background"), py::arg("num_threads"),
+      "Stacks one exposure of a rig (register/stack_rig.h StackRig; registration: a "
+      "registration.json path or \"\", catalog: None with one) and writes OUT and its weight map "
+      "(WriteStackFits) when stacked; returns the summary dict.");
 
   py::class_<BatchOptions>(m, "BatchOptions")
       .def(py::init<>())

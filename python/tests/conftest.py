@@ -76,6 +76,39 @@ def night_rig(n_first=6, n_after=2):
                                  "mount_offset_deg": [-0.1, -0.02, 0.1]}}}}
 
 
+# Two 800 x 600 cameras on one mount, 4 deg apart in azimuth, overlapping by half (the CLI
+# test's pair rig: src/skyreg/cli/cli_commands_test.py TWO_CAMERA_RIG); truths differ from the
+# nominal focal lengths, principal points and mounting offsets.
+def pair_rig():
+    cam = {"width": 800, "height": 600, "focal_mm": 50.0, "pixel_um": 9.0}
+    return {
+        "skyreg_rig_version": 1,
+        "description": "pytest pair: two 50 mm cameras 4 deg apart in azimuth, overlapping",
+        "site": {"lon_deg": 116.4075, "lat_deg": 39.904, "height_m": 50.0},
+        "weather": {"pressure_hpa": 1010.0, "temperature_c": 0.0, "relative_humidity": 0.4},
+        "time": "2016-12-07T15:09:29Z",
+        "mount": {"az_deg": 146.3578, "el_deg": 43.5525, "roll_deg": -24.3},
+        "cameras": [dict(cam, name="a"), dict(cam, name="b", mount_offset_deg=[4.0, 0.0, 0.0])],
+        "simulation": {
+            "seed": 11,
+            "cameras": {"a": {"focal_mm": 50.3, "cx_px": 402.0, "cy_px": 297.5},
+                        "b": {"focal_mm": 49.8, "cx_px": 398.0, "cy_px": 301.0,
+                              "mount_offset_deg": [4.05, -0.03, 0.2]}},
+            "mount_error": {"sigma_deg": [0.05, 0.05, 0.05], "max_abs_deg": 0.1},
+            "image": {"fwhm_px": 2.0, "exposure_s": 2.0, "sky_e_per_px_s": 20.0,
+                      "read_noise_e": 4.0, "zero_point_mag": 16.0, "full_well_e": 60000.0}}}
+
+
+@pytest.fixture(scope="session")
+def pair(exe, tmp_path_factory):
+    """The pair rig simulated: rig.json, a.fits, b.fits and their truth files."""
+    out = tmp_path_factory.mktemp("pair")
+    rig = out / "input_rig.json"
+    rig.write_text(json.dumps(pair_rig()))
+    run_cli(exe, "simulate", "--rig", rig, "--out", out)
+    return out
+
+
 @pytest.fixture(scope="session")
 def small(exe, tmp_path_factory):
     """The small-test scenario: one camera, two exposures (FITS with full header hints)."""

@@ -1,23 +1,18 @@
 // skyreg stack RIG.json --out STACK.fits [--registration registration.json]: register the rig's
 // cameras (or take a registration an earlier `skyreg register` wrote), resample every image
-// into the reference camera's frame (flux conserved) and co-add them (register/stack.h).
+// into the reference camera's frame (flux conserved) and co-add them. The work is one library
+// call (register/stack_rig.h StackRig, WriteStackFits); this file parses and prints.
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
 #include <memory>
 #include <string>
 
-#include "skyreg/calibrate/wcs.h"
-#include "skyreg/catalog/catalog.h"
 #include "skyreg/cli/command.h"
 #include "skyreg/cli/validators.h"
-#include "skyreg/image/image_io.h"
-#include "skyreg/register/register.h"
-#include "skyreg/register/register_io.h"
 #include "skyreg/register/stack.h"
+#include "skyreg/register/stack_rig.h"
 #include "skyreg/rig/rig.h"
-#include "skyreg/util/error.h"
-#include "skyreg/util/timer.h"
 
 namespace skyreg::cli {
 namespace {
@@ -39,116 +34,42 @@ struct StackArgs {
 void RunStack(const StackArgs& a, int& exit_code) {
   const Rig rig = ReadRigFile(a.rig);
   RegisterRigImagesAsInputs(rig);  // --out may not be one of them (util/output_file.h)
-  StackOptions stack_options;
-  stack_options.method = ParseStackMethod(a.method);
-  stack_options.kernel = ParseResampleKernel(a.resample);
-  stack_options.clip_sigma = a.clip_sigma;
-  stack_options.subtract_background = !a.keep_background;
-  stack_options.Check();
-  int exposure = 0;
-  if (!a.exposure.empty()) {
-    const RigExposure& named = rig.Exposure(a.exposure);
-    exposure = static_cast<int>(&named - rig.exposures.data());
-  }
-  // Each camera's registered model in the chosen exposure, from a fresh registration or from
-  // the registration.json of an earlier `skyreg register` (no detection, no solve).
-  struct Source {
-    std::string camera;
-    bool solved = false;
-    std::string reason;
-    CameraModel model;
-    const Image* image = nullptr;
-  };
-  std::vector<Source> sources;
-  std::vector<Image> images;
-  int reference_camera = -1;
-  std::string nothing;  // why there is nothing to stack
-  Stopwatch clock;
-  if (a.registration.empty()) {
-    const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
-    RegisterOptions options;
-    options.reference_camera = a.reference;
-    images = ReadRigImages(rig);
-    const RegistrationResult reg = RegisterImages(rig, images, catalog, options);
-    if (!reg.summary.success) nothing = reg.summary.BriefReport();
-    reference_camera = reg.reference_camera;
-    for (size_t k = 0; k < reg.views.size(); ++k) {
-      const RegisteredView& v = reg.views[k];
-      if (v.exposure_index != exposure) continue;
-      sources.push_back({v.camera, v.solved, v.solve.summary.reason, v.model, &images[k]});
-    }
-  } else {
-    const RegistrationRecord record = ReadRegistrationFile(a.registration, rig);
-    if (!record.success) nothing = a.registration + ": " + record.message;
-    const std::string reference = a.reference.empty() ? record.reference_camera : a.reference;
-    reference_camera = static_cast<int>(&rig.Camera(reference) - rig.cameras.data());
-    images.reserve(rig.cameras.size());  // sources point into it
-    for (size_t c = 0; c < rig.cameras.size(); ++c) {
-      const RegisteredViewRecord* v = record.View(static_cast<int>(c), exposure);
-      if (v == nullptr) continue;  // the registration has no view of it (no image)
-      if (v->solved) images.push_back(ReadRigImage(rig, rig.cameras[c], rig.exposures[exposure]));
-      sources.push_back({v->camera, v->solved, v->reason, v->model, v->solved ? &images.back() : nullptr});
-    }
-  }
-  const double register_ms = clock.ElapsedMs();
-  // Nothing registered is a correct "no" (exit 1), like an image that does not solve.
-  if (!nothing.empty()) {
-    std::cerr << "skyreg stack: " << a.rig << ": nothing to stack: " << nothing << "\n";
+  StackRigOptions options;
+  options.stack.method = ParseStackMethod(a.method);
+  options.stack.kernel = ParseResampleKernel(a.resample);
+  options.stack.clip_sigma = a.clip_sigma;
+  options.stack.subtract_background = !a.keep_background;
+  options.reference_camera = a.reference;
+  options.exposure = a.exposure;
+  options.registration_path = a.registration;
+  options.catalog_path = a.catalog;
+  const StackRigResult result = StackRig(rig, options);
+  // Nothing registered, or the reference not solved, is a correct "no" (exit 1).
+  if (result.nothing_registered) {
+    std::cerr << "skyreg stack: " << a.rig << ": nothing to stack: " << result.reason << "\n";
     exit_code = kExitNotSolved;
     return;
   }
-  const Source* ref = nullptr;
-  for (const Source& s : sources) {
-    if (s.camera == rig.cameras[reference_camera].name) ref = &s;
-  }
-  if (ref == nullptr || !ref->solved) {
-    std::cerr << "skyreg stack: " << a.rig << ": the reference camera \""
-              << rig.cameras[reference_camera].name
-              << "\" did not solve; choose another with --reference\n";
+  if (!result.stacked) {
+    std::cerr << "skyreg stack: " << a.rig << ": " << result.reason
+              << "; choose another with --reference\n";
     exit_code = kExitNotSolved;
     return;
   }
-  std::vector<StackInput> inputs;
-  for (const Source& s : sources) {
-    if (!s.solved) {
-      std::cerr << "skyreg stack: " << s.camera << " not solved, left out: " << s.reason << "\n";
-      continue;
-    }
-    inputs.push_back({s.camera, s.image, s.model});
+  for (const StackLeftOut& s : result.left_out) {
+    std::cerr << "skyreg stack: " << s.camera << " not solved, left out: " << s.reason << "\n";
   }
-  clock.Restart();
-  const StackResult stack = StackImages(inputs, ref->model, stack_options);
-  const double stack_ms = clock.ElapsedMs();
-  std::vector<FitsCard> cards = {
-      {"STACKMTH", std::string(StackMethodName(stack_options.method)), "co-add method"},
-      {"RESAMPLE", std::string(ResampleKernelName(stack_options.kernel)), "resampling kernel"},
-      {"NSTACK", static_cast<long long>(inputs.size()), "images co-added"},
-      {"REFCAM", ref->camera, "reference camera (output frame)"},
-      {"BKGSUB", stack_options.subtract_background, "input backgrounds subtracted"},
-      {"FLUXCONS", stack_options.conserve_flux, "flux conserved (Jacobian scaling)"}};
-  for (size_t k = 0; k < stack.inputs.size(); ++k) {
-    cards.push_back({"STKIN" + std::to_string(k + 1), stack.inputs[k].name, "input camera"});
-  }
-  const RigExposure& rig_exposure = rig.exposures[exposure];
-  const ObservedFrame frame(
-      SiteOf(rig), UtcOf(rig_exposure), WeatherOf(rig), EarthOrientationOf(rig));
-  const WcsSolution wcs = FitTanSip(ref->model.intrinsics, ref->model.cam_from_enu, frame);
-  WriteFitsF32(a.out, stack.stack, cards);
-  AddWcsToFits(a.out, a.out, wcs);
-  std::filesystem::path weight_path(a.out);
-  weight_path.replace_extension(".weight.fits");
-  WriteFitsF32(weight_path, stack.weight, cards);
-  AddWcsToFits(weight_path.string(), weight_path.string(), wcs);
+  const std::filesystem::path weight_path = WriteStackFits(result, a.out);
   if (!a.quiet) {
     std::printf("%s: stacked %zu image(s) into %s's frame (%s, %s) -> %s (+ %s)\n",
                 a.rig.c_str(),
-                inputs.size(),
-                ref->camera.c_str(),
-                StackMethodName(stack_options.method),
-                ResampleKernelName(stack_options.kernel),
+                result.stack.inputs.size(),
+                result.reference_camera.c_str(),
+                StackMethodName(options.stack.method),
+                ResampleKernelName(options.stack.kernel),
                 a.out.c_str(),
                 weight_path.string().c_str());
-    for (const StackInputSummary& s : stack.inputs) {
+    for (const StackInputSummary& s : result.stack.inputs) {
       std::printf("  %-10s background %.1f ADU, noise %.2f ADU, coverage %.3f, flux scale %.4f\n",
                   s.name.c_str(),
                   s.background_adu,
@@ -156,10 +77,10 @@ void RunStack(const StackArgs& a, int& exit_code) {
                   s.coverage_fraction,
                   s.mean_flux_scale);
     }
-    double median = 0, noise = 0;
-    RobustBackground(stack.stack, &median, &noise);
-    std::printf(
-        "  stack noise %.2f ADU; register %.0f ms, stack %.0f ms\n", noise, register_ms, stack_ms);
+    std::printf("  stack noise %.2f ADU; register %.0f ms, stack %.0f ms\n",
+                result.stack_noise_adu,
+                result.register_ms,
+                result.stack_ms);
   }
   exit_code = kExitOk;
 }

@@ -1,5 +1,5 @@
 skyreg_add_library(register
-  SRCS pixel_map.cc joint.cc register.cc register_io.cc stack.cc
+  SRCS pixel_map.cc joint.cc register.cc register_io.cc stack.cc stack_rig.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_solve
        skyreg_calibrate Eigen3::Eigen Ceres::ceres nlohmann_json::nlohmann_json)
 skyreg_add_test(pixel_map_test SRCS pixel_map_test.cc DEPS skyreg_register)
