@@ -175,6 +175,12 @@ def test_stack_refuses_bad_input(pair, registration, tmp_path):
     with pytest.raises(skyreg.InputError, match="another rig"):
         skyreg.stack(_other_rig(pair, tmp_path), tmp_path / "x.fits", registration=registration)
     assert not (tmp_path / "x.fits").exists()
+    # A weight map that cannot be written: refused before any work, and the stack not written
+    # either (both files or none).
+    (tmp_path / "w.weight.fits").mkdir()
+    with pytest.raises(skyreg.InputError, match="w.weight.fits: is a directory"):
+        skyreg.stack(pair / "rig.json", tmp_path / "w.fits", registration=registration)
+    assert not (tmp_path / "w.fits").exists()
 
 
 def _other_rig(pair, tmp_path):

@@ -135,8 +135,8 @@ std::filesystem::path WriteStackFits(const StackRigResult& result,
   SKYREG_REQUIRE(result.stacked,
                  stack_path.string() << ": nothing was stacked (" << result.reason << ")");
   const std::filesystem::path weight_path = StackWeightPath(stack_path);
-  OutputFile stack_file(stack_path, "stack FITS file");
-  OutputFile weight_file(weight_path, "stack weight FITS file");
+  OutputFile stack_file(stack_path);
+  OutputFile weight_file(weight_path);
   const std::pair<OutputFile*, const Image*> files[] = {{&stack_file, &result.stack.stack},
                                                         {&weight_file, &result.stack.weight}};
   for (const auto& [file, image] : files) {
