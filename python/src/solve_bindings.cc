@@ -522,6 +522,7 @@ void BindSolve(py::module_& m) {
         const std::string weight_path = StackWeightPath(out).string();
         CheckOutputPath(weight_path, "out's weight map");
         const Rig rig = RigFromPython(rig_source);
+        CheckStackOutputs(rig, options, out);  // no input is overwritten
         StackRigResult result;
         {
           py::gil_scoped_release release;

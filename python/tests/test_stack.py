@@ -183,6 +183,26 @@ def test_stack_refuses_bad_input(pair, registration, tmp_path):
     assert not (tmp_path / "w.fits").exists()
 
 
+def test_stack_never_overwrites_an_input(pair, registration, tmp_path):
+    # OUT naming one of the rig's images, through a symbolic link to it, or the registration
+    # itself: refused before any work, the input's bytes unchanged (skyreg stack refuses the
+    # same through its file roles).
+    image = pair / "a.fits"
+    before = image.read_bytes()
+    with pytest.raises(skyreg.InputError, match="image of camera a"):
+        skyreg.stack(pair / "rig.json", image, registration=registration)
+    link = tmp_path / "link.fits"
+    link.symlink_to(image)
+    with pytest.raises(skyreg.InputError, match="image of camera a"):
+        skyreg.stack(pair / "rig.json", link, registration=registration)
+    assert image.read_bytes() == before
+    reg_copy = tmp_path / "reg.json"
+    reg_copy.write_bytes(registration.read_bytes())
+    with pytest.raises(skyreg.InputError, match="the registration"):
+        skyreg.stack(pair / "rig.json", reg_copy, registration=reg_copy)
+    assert reg_copy.read_bytes() == registration.read_bytes()
+
+
 def _other_rig(pair, tmp_path):
     # The pair rig with camera b renamed: the registration is not of this rig.
     rig = json.loads((pair / "rig.json").read_text())

@@ -130,6 +130,25 @@ std::filesystem::path StackWeightPath(const std::filesystem::path& stack_path) {
   return weight_path;
 }
 
+void CheckStackOutputs(const Rig& rig, const StackRigOptions& options, const std::filesystem::path& stack_path) {
+  std::vector<std::pair<std::filesystem::path, std::string>> inputs;
+  for (const RigExposure& exposure : rig.exposures) {
+    for (const RigCamera& camera : rig.cameras) {
+      if (std::optional<std::filesystem::path> image = rig.ImagePath(camera, exposure))
+        inputs.emplace_back(*image, "the image of camera " + camera.name + " (exposure " + exposure.name + ")");
+    }
+  }
+  if (!options.registration_path.empty()) inputs.emplace_back(options.registration_path, "the registration");
+  if (!options.catalog_path.empty()) inputs.emplace_back(options.catalog_path, "the catalogue");
+  for (const std::filesystem::path& out : {stack_path, StackWeightPath(stack_path)}) {
+    for (const auto& [in, what] : inputs) {
+      std::error_code ec;
+      SKYREG_REQUIRE(!std::filesystem::equivalent(out, in, ec),
+                     "stack: the output " << out << " is " << what << ", " << in << ": refused, it would be overwritten");
+    }
+  }
+}
+
 std::filesystem::path WriteStackFits(const StackRigResult& result,
                                      const std::filesystem::path& stack_path) {
   SKYREG_REQUIRE(result.stacked,

@@ -80,6 +80,12 @@ StackRigResult StackRig(const Rig& rig,
 // replaced).
 std::filesystem::path StackWeightPath(const std::filesystem::path& stack_path);
 
+// Throws InputError (before any work) when `stack_path` or its weight map is one of the files
+// the stack reads: a rig image (the same file: symbolic and hard links resolved), the
+// registration.json or the catalogue of `options`. The CLI refuses these through its file
+// roles (util/output_file.h); a library caller (Python's skyreg.stack) calls this.
+void CheckStackOutputs(const Rig& rig, const StackRigOptions& options, const std::filesystem::path& stack_path);
+
 // Writes result.stack.stack to `stack_path` and result.stack.weight to StackWeightPath(
 // stack_path), float32, each with result.cards and result.wcs. Each file is written whole or
 // not at all (util/output_file.h); both are written to temporary files before either
