@@ -252,7 +252,11 @@ class Solver {
     // length and for distortion away from the pattern, a Cauchy refit, shrinking gates, k1 on
     // wide fields, the look-elsewhere threshold.
     const double g_min = std::max(1.5 * psf_scale_, 3.0 * sigma);
-    if (BuildReferences(rot, cam, limit, 3.0 * g0, cat_ids) < 6) return;
+    // The catalogue stars the hypothesis puts in the image, none outside: a margin of 3 first
+    // gates let a star predicted outside take a detection at the edge (the real Svalbard
+    // all-sky frame's central patch: 41 pairs instead of 42, and the fit grown from them ended
+    // at 676 stars, 3.4 px, instead of 1360, 0.35 px).
+    if (BuildReferences(rot, cam, limit, 0.0, cat_ids) < 6) return;
     const identify_internal::StarField field(observed_stars_, refs_, {cam.fy, cam.fy, cam.cx, cam.cy, width_, height_});
     identify_internal::Hypothesis hv;
     hv.alignment.camera = cam;  // reference frame = the hypothesis's camera frame

@@ -28,7 +28,7 @@
 //     match there), then identify's one verification (identify/verify.h VerifyHypothesis) on
 //     an identify StarField of the catalogue stars around the boresight (as many inside the
 //     image as twice the observed stars, magnitude limit from the catalogue's sky-average
-//     counts, and those of that depth a few gates outside), with the pattern index's
+//     counts), with the pattern index's
 //     VerifyPlan: reference stars in magnitude order each taking their nearest observed star
 //     (the catalogue is deeper than the detections), a first gate that allows for distortion
 //     away from the pattern, a Cauchy refit of rotation, focal length and, on fields wider
