@@ -1,7 +1,8 @@
 // skyreg/bench/peer.h: running peer tools (and skyreg itself) as separate processes, timed.
 //
-// The benchmarks (`skyreg bench detect|solve|register|blind`, cli/bench_*_command.cc) compare
-// skyreg with a peer measured in the same run: astrometry.net's solve-field (Debian packages
+// The benchmarks (`skyreg bench detect|solve|register|blind|wide`: eval/cli/bench_*_command.cc,
+// the runs in solve_bench.h, register_bench.h, blind_bench.h, wide_bench.h) compare skyreg with
+// a peer measured in the same run: astrometry.net's solve-field (Debian packages
 // astrometry.net and astrometry-data-tycho2, offline) and SEP (python3-sep). This header holds
 // the runners: the exact command line, a wall clock around the process, and what the peer
 // wrote (.wcs file, SEP's JSON). Library code: nothing is printed; a missing peer is reported
