@@ -39,9 +39,9 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
   const simulate::SimulationResult sim = simulate::SimulateRig(input, catalog, sim_options);
   simulate::WriteSimulation(sim, dir);
   const fs::path rig_path = dir / "rig.json";
-  RegisterBenchResult bench;
-  bench.images = static_cast<int>(sim.images.size());
-  if (on_simulated) on_simulated(bench.images);
+  RegisterBenchResult report;
+  report.images = static_cast<int>(sim.images.size());
+  if (on_simulated) on_simulated(report.images);
 
   // skyreg from the files (the first run warms the page cache), and from images in memory.
   std::vector<double> total_ms, read_ms, solve_ms, joint_ms, pairs_ms, memory_ms;
@@ -67,14 +67,14 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
     memory_ms.push_back(clock.ElapsedMs());
   }
   images.clear();
-  bench.runs = static_cast<int>(total_ms.size());
-  bench.read_ms = Median(read_ms);
-  bench.solve_ms = Median(solve_ms);
-  bench.joint_ms = Median(joint_ms);
-  bench.pairs_ms = Median(pairs_ms);
-  bench.total_ms = Median(total_ms);
-  bench.memory_ms = Median(memory_ms);
-  bench.brief_report = result.summary.BriefReport();
+  report.runs = static_cast<int>(total_ms.size());
+  report.read_ms = Median(read_ms);
+  report.solve_ms = Median(solve_ms);
+  report.joint_ms = Median(joint_ms);
+  report.pairs_ms = Median(pairs_ms);
+  report.total_ms = Median(total_ms);
+  report.memory_ms = Median(memory_ms);
+  report.brief_report = result.summary.BriefReport();
   const fs::path out = dir / "registration";
   WriteRegistration(result, rig, out);
   std::map<std::string, fs::path> our_wcs, peer_wcs;
@@ -87,7 +87,7 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
   // one untimed solve-field run on the first frame (its index files into the page cache); the
   // ratio is the median over the rounds of (solve-field's round total / skyreg's run).
   bool peer_all = options.run_peer;
-  std::vector<PeerRun>& peer_runs = bench.peer_runs;  // the last round's
+  std::vector<PeerRun>& peer_runs = report.peer_runs;  // the last round's
   std::vector<double> round_ratios, peer_round_ms;
   auto solve_field_on = [&](size_t k) {
     const simulate::SimulatedImage& image = sim.images[k];
@@ -124,12 +124,12 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
       peer_round_ms.push_back(total);
       round_ratios.push_back(total / ours_ms);
     }
-    bench.peer_total_ms = Median(peer_round_ms);
+    report.peer_total_ms = Median(peer_round_ms);
   }
-  bench.peer_all = peer_all;
-  bench.peer_rounds = static_cast<int>(peer_round_ms.size());
-  bench.ratio_rounds = static_cast<int>(round_ratios.size());
-  if (peer_all) bench.ratio = Median(round_ratios);
+  report.peer_all = peer_all;
+  report.peer_rounds = static_cast<int>(peer_round_ms.size());
+  report.ratio_rounds = static_cast<int>(round_ratios.size());
+  if (peer_all) report.ratio = Median(round_ratios);
 
   // Inter-camera error on the TRUE pixels of stars rendered in both images, through each
   // tool's WCS files: j -> sky -> i against the true pixel in i.
@@ -160,13 +160,13 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
       t.to.push_back(it->second);
     }
     p.stars = t.to.size();
-    bench.pairs.push_back(std::move(p));
+    report.pairs.push_back(std::move(p));
     pixels.push_back(std::move(t));
   }
   auto pair_errors = [&](const std::map<std::string, fs::path>& wcs, const std::string& tag) {
     std::vector<PairTask> tasks;
-    for (size_t p = 0; p < bench.pairs.size(); ++p) {
-      tasks.push_back({wcs.at(bench.pairs[p].i), wcs.at(bench.pairs[p].j), pixels[p].from});
+    for (size_t p = 0; p < report.pairs.size(); ++p) {
+      tasks.push_back({wcs.at(report.pairs[p].i), wcs.at(report.pairs[p].j), pixels[p].from});
     }
     const std::vector<std::vector<Eigen::Vector2d>> mapped = MapThroughPairs(options.python, dir, tag, tasks);
     std::vector<std::pair<double, double>> rms_max;
@@ -183,18 +183,18 @@ RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
     return rms_max;
   };
   const auto ours = pair_errors(our_wcs, "skyreg");
-  for (size_t p = 0; p < bench.pairs.size(); ++p) {
-    bench.pairs[p].rms_px = ours[p].first;
-    bench.pairs[p].max_px = ours[p].second;
+  for (size_t p = 0; p < report.pairs.size(); ++p) {
+    report.pairs[p].rms_px = ours[p].first;
+    report.pairs[p].max_px = ours[p].second;
   }
   if (peer_all) {
     const auto theirs = pair_errors(peer_wcs, "astrometry");
-    for (size_t p = 0; p < bench.pairs.size(); ++p) {
-      bench.pairs[p].peer_rms_px = theirs[p].first;
-      bench.pairs[p].peer_max_px = theirs[p].second;
+    for (size_t p = 0; p < report.pairs.size(); ++p) {
+      report.pairs[p].peer_rms_px = theirs[p].first;
+      report.pairs[p].peer_max_px = theirs[p].second;
     }
   }
-  return bench;
+  return report;
 }
 
 }  // namespace skyreg::bench
