@@ -1,11 +1,10 @@
 # The benchmark harness (issue 14): peer runners (solve-field, SEP), truth grids, astropy
-# scoring, and the `skyreg bench solve|register|blind|wide` runs (solve_bench.h,
-# register_bench.h, blind_bench.h, wide_bench.h: options -> result); eval/cli/bench_solve,
-# bench_blind and bench_wide_command.cc only parse and print (bench_detect_command.cc still
-# runs its harness inline).
+# scoring, and the `skyreg bench solve|register|blind|wide|detect` runs (solve_bench.h,
+# register_bench.h, blind_bench.h, wide_bench.h, detect_bench.h: options -> result); every
+# eval/cli/bench_*_command.cc only parses and prints.
 skyreg_add_library(bench
   SRCS peer.cc score.cc wcs_check.cc blind_bench.cc blind_selftest.cc floor_pass.cc
-       solve_bench.cc register_bench.cc wide_bench.cc
+       solve_bench.cc register_bench.cc wide_bench.cc detect_bench.cc
   DEPS skyreg_util skyreg_catalog skyreg_sky skyreg_camera skyreg_rig skyreg_image skyreg_simulate
        skyreg_blind skyreg_solve skyreg_register nlohmann_json::nlohmann_json Eigen3::Eigen
        skyreg_testing)  # synthetic fields and star lists (testing/), for bench detect and blind
