@@ -102,6 +102,80 @@ TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiation) {
   EXPECT_EQ(compared, 200);
 }
 
+// The fisheye projections' Jacobians (ReprojectionCostAnalytic's Jet<6> branch) against Ceres'
+// automatic differentiation of the whole residual, over the whole field of a 190 deg lens
+// (off-axis angles 0..95 deg, the axis itself included: FisheyeDistortedFromCam's own branch).
+TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiationForFisheyes) {
+  using reprojection::ChainReprojectionCost;
+  using reprojection::ReprojectionCostAnalytic;
+  using reprojection::ScaledIntrinsics;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  const Projection projections[] = {Projection::kEquidistant, Projection::kEquisolid,
+                                    Projection::kStereographic, Projection::kOrthographic};
+  const char* sets[] = {"f,pp,k1,k2,k3", "fxfy,pp,k1", "f", "none", "f,k1,k2"};
+  int compared = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    Intrinsics k;
+    k.projection = projections[trial % 4];
+    k.width = 2000;
+    k.height = 2000;
+    k.fx = (trial % 3 == 0 ? -1 : 1) * (700 + 100 * uni(rng));
+    k.fy = std::abs(k.fx) * (1 + 0.01 * uni(rng));
+    k.cx = 1000 + 30 * uni(rng);
+    k.cy = 1000 + 30 * uni(rng);
+    k.k1 = 0.03 * uni(rng);
+    k.k2 = 0.003 * uni(rng);
+    k.k3 = 3e-4 * uni(rng);
+    const ScaledIntrinsics scaled(k, IntrinsicsParamSet::Parse(sets[trial % 5]));
+    // The orthographic projection's range ends at 90 deg.
+    const double max_theta = (k.projection == Projection::kOrthographic ? 85.0 : 95.0) * M_PI / 180;
+    const double theta = trial % 50 == 0 ? 0.0 : max_theta * (0.5 + 0.5 * uni(rng));
+    const double phi = M_PI * uni(rng);
+    const Eigen::Vector3d dir_in_cam(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
+    // The quaternion at the identity (trial % 50 == 0: the star on the axis) or a small turn.
+    Eigen::Quaterniond q = Eigen::Quaterniond::Identity();
+    if (trial % 50 != 0) {
+      q = Eigen::Quaterniond(Eigen::AngleAxisd(0.05 * uni(rng), Eigen::Vector3d(uni(rng), uni(rng), uni(rng)).normalized()));
+    }
+    const Eigen::Vector3d dir = q.conjugate() * dir_in_cam;
+    if (trial % 2 == 1) q.coeffs() *= 1 + 1e-3 * uni(rng);
+    const Eigen::Vector2d uv_obs(1000 + 500 * uni(rng), 1000 + 500 * uni(rng));
+    const double inv_sigma = 1.0 / (0.1 + uni(rng) * uni(rng));
+    ceres::AutoDiffCostFunction<ChainReprojectionCost<1>, 2, 4, ScaledIntrinsics::kBlockSize> automatic(
+        new ChainReprojectionCost<1>{dir, uv_obs, inv_sigma, &scaled});
+    const ReprojectionCostAnalytic analytic(dir, uv_obs, inv_sigma, &scaled);
+    const double* parameters[2] = {q.coeffs().data(), scaled.block()};
+    double r_auto[2], r_analytic[2], jq_auto[8], jq_analytic[8], jk_auto[18], jk_analytic[18];
+    double* j_auto[2] = {jq_auto, jk_auto};
+    double* j_analytic[2] = {jq_analytic, jk_analytic};
+    ASSERT_TRUE(automatic.Evaluate(parameters, r_auto, j_auto));
+    ASSERT_TRUE(analytic.Evaluate(parameters, r_analytic, j_analytic));
+    // As for the perspective cost above: the same value and Jacobians to rounding (here 1e-10
+    // of the row's largest entry: the chain of atan2, the polynomial in theta and g reorders
+    // more operations than Brown-Conrady's polynomial does).
+    for (int i = 0; i < 2; ++i) {
+      EXPECT_NEAR(r_analytic[i], r_auto[i], 1e-12 * std::max(1.0, std::abs(r_auto[i]))) << "trial " << trial;
+    }
+    for (int row = 0; row < 2; ++row) {
+      double scale_q = 0, scale_k = 0;
+      for (int c = 0; c < 4; ++c) scale_q = std::max(scale_q, std::abs(jq_auto[row * 4 + c]));
+      for (int c = 0; c < 9; ++c) scale_k = std::max(scale_k, std::abs(jk_auto[row * 9 + c]));
+      for (int c = 0; c < 4; ++c) {
+        EXPECT_NEAR(jq_analytic[row * 4 + c], jq_auto[row * 4 + c], 1e-10 * scale_q)
+            << "trial " << trial << " " << ProjectionName(k.projection) << " quaternion row " << row << " col " << c;
+      }
+      for (int c = 0; c < scaled.NumFree(); ++c) {
+        EXPECT_NEAR(jk_analytic[row * 9 + c], jk_auto[row * 9 + c], 1e-10 * scale_k)
+            << "trial " << trial << " " << ProjectionName(k.projection) << " set " << sets[trial % 5] << " row "
+            << row << " slot " << c;
+      }
+    }
+    ++compared;
+  }
+  EXPECT_EQ(compared, 400);
+}
+
 TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {
   const auto spec = PaperSpec();
   for (uint64_t seed : {1u, 2u, 3u}) {

@@ -128,19 +128,57 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
   residuals[1] = (uv[1] - uv_obs_px_.y()) * inv_sigma_;
   if (jacobians == nullptr) return true;
 
-  const double xn = p.x() / p.z(), yn = p.y() / p.z();
-  const double x2 = xn * xn, y2 = yn * yn, xy = xn * yn, r2 = x2 + y2;
-  const double fx = full[L::kFx], fy = full[L::kFy];
-  if (jacobians[0] != nullptr) {
+  // The distorted plane point (xd, yd) of p (before the focal lengths and the principal point),
+  // its derivatives by p and by the distortion terms k1, k2, k3, p1, p2 (IntrinsicsLayout order).
+  double xd, yd;
+  Eigen::Matrix<double, 2, 3> d_plane_p;
+  double dxd_dterm[5] = {0}, dyd_dterm[5] = {0};
+  const Projection projection = camera_internal::ProjectionOf(full);
+  if (projection == Projection::kPerspective) {
+    const double xn = p.x() / p.z(), yn = p.y() / p.z();
+    const double x2 = xn * xn, y2 = yn * yn, xy = xn * yn, r2 = x2 + y2;
     double radial, j00, j01, j11;
     camera_internal::DistortionJacobian(full, xn, yn, &radial, &j00, &j01, &j11);
-    // d(u, v)/dp = diag(fx, fy) J_distortion d(xn, yn)/dp, in sigmas.
     const double iz = 1.0 / p.z();
     Eigen::Matrix<double, 2, 3> d_norm;
     d_norm << iz, 0, -xn * iz, 0, iz, -yn * iz;
     Eigen::Matrix2d d_dist;
-    d_dist << fx * j00, fx * j01, fy * j01, fy * j11;
-    const Eigen::Matrix<double, 2, 3> d_uv_p = inv_sigma_ * (d_dist * d_norm);
+    d_dist << j00, j01, j01, j11;
+    d_plane_p = d_dist * d_norm;
+    xd = xn * radial + 2.0 * full[L::kP1] * xy + full[L::kP2] * (r2 + 2.0 * x2);
+    yd = yn * radial + full[L::kP1] * (r2 + 2.0 * y2) + 2.0 * full[L::kP2] * xy;
+    const double r4 = r2 * r2, r6 = r4 * r2;
+    const double dx[5] = {xn * r2, xn * r4, xn * r6, 2.0 * xy, r2 + 2.0 * x2};
+    const double dy[5] = {yn * r2, yn * r4, yn * r6, r2 + 2.0 * y2, 2.0 * xy};
+    std::copy(dx, dx + 5, dxd_dterm);
+    std::copy(dy, dy + 5, dyd_dterm);
+  } else {
+    // A fisheye: the projection's own templated code (camera/intrinsics.h) on Jets of six
+    // components, (p, k1, k2, k3), the rest chained in doubles below (p1, p2 are not used). The
+    // Jets of 13 over the quaternion and the whole block (ChainReprojectionCost) made 34 % of an
+    // all-sky blind solve's CPU (perf, 2026-12-25).
+    using Jet = ceres::Jet<double, 6>;
+    Jet params[L::kNumParams];
+    for (int i = 0; i < L::kNumParams; ++i) params[i] = Jet(full[i]);
+    for (int j = 0; j < 3; ++j) params[L::kK1 + j].v[3 + j] = 1.0;
+    const Jet point[3] = {Jet(p.x(), 0), Jet(p.y(), 1), Jet(p.z(), 2)};
+    Jet jet_xd, jet_yd;
+    FisheyeDistortedFromCam(params, projection, point, &jet_xd, &jet_yd);
+    xd = jet_xd.a;
+    yd = jet_yd.a;
+    d_plane_p.row(0) = jet_xd.v.head<3>().transpose();
+    d_plane_p.row(1) = jet_yd.v.head<3>().transpose();
+    for (int j = 0; j < 3; ++j) {
+      dxd_dterm[j] = jet_xd.v[3 + j];
+      dyd_dterm[j] = jet_yd.v[3 + j];
+    }
+  }
+  const double fx = full[L::kFx], fy = full[L::kFy];
+  if (jacobians[0] != nullptr) {
+    // d(u, v)/dp = diag(fx, fy) d(xd, yd)/dp, in sigmas.
+    Eigen::Matrix<double, 2, 3> d_uv_p;
+    d_uv_p.row(0) = inv_sigma_ * fx * d_plane_p.row(0);
+    d_uv_p.row(1) = inv_sigma_ * fy * d_plane_p.row(1);
     auto skew = [](const Eigen::Vector3d& a) {
       Eigen::Matrix3d m;
       m << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
@@ -154,26 +192,16 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     jq.col(3) = d_uv_p * t;
   }
   if (jacobians[1] != nullptr) {
-    const double xd_rad = 1.0 + r2 * (full[L::kK1] + r2 * (full[L::kK2] + r2 * full[L::kK3]));
-    const double xd = xn * xd_rad + 2.0 * full[L::kP1] * xy + full[L::kP2] * (r2 + 2.0 * x2);
-    const double yd = yn * xd_rad + full[L::kP1] * (r2 + 2.0 * y2) + 2.0 * full[L::kP2] * xy;
     // d(u, v)/d(full parameters), in sigmas.
     double du[L::kNumParams] = {0}, dv[L::kNumParams] = {0};
     du[L::kFx] = xd;
     du[L::kCx] = 1.0;
     dv[L::kFy] = yd;
     dv[L::kCy] = 1.0;
-    const double r4 = r2 * r2, r6 = r4 * r2;
-    du[L::kK1] = fx * xn * r2;
-    du[L::kK2] = fx * xn * r4;
-    du[L::kK3] = fx * xn * r6;
-    du[L::kP1] = fx * 2.0 * xy;
-    du[L::kP2] = fx * (r2 + 2.0 * x2);
-    dv[L::kK1] = fy * yn * r2;
-    dv[L::kK2] = fy * yn * r4;
-    dv[L::kK3] = fy * yn * r6;
-    dv[L::kP1] = fy * (r2 + 2.0 * y2);
-    dv[L::kP2] = fy * 2.0 * xy;
+    for (int j = 0; j < 5; ++j) {
+      du[L::kK1 + j] = fx * dxd_dterm[j];
+      dv[L::kK1 + j] = fy * dyd_dterm[j];
+    }
     const auto& e = intrinsics_->ExpandJacobian();
     double* jk = jacobians[1];
     for (int k = 0; k < kN; ++k) {
@@ -334,13 +362,8 @@ SolveOutcome ReprojectionProblem::Solve(const SolveSettings& settings) {
   for (const Observation& o : observations_) {
     if (!o.used) continue;
     ScaledIntrinsics* k = &cameras_[o.camera].intrinsics;
-    if (o.chain[1] < 0 && !IsFisheye(k->initial().projection)) {
+    if (o.chain[1] < 0) {
       auto* cost = new ReprojectionCostAnalytic(o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k);
-      problem.AddResidualBlock(cost, loss, rotations_[o.chain[0]].data(), k->block());
-    } else if (o.chain[1] < 0) {  // a fisheye: the analytic Jacobians are perspective only
-      using Cost = ChainReprojectionCost<1>;
-      auto* cost = new ceres::AutoDiffCostFunction<Cost, 2, 4, ScaledIntrinsics::kBlockSize>(
-          new Cost{o.dir_in_world, o.uv_px, 1.0 / o.sigma_px, k});
       problem.AddResidualBlock(cost, loss, rotations_[o.chain[0]].data(), k->block());
     } else {
       using Cost = ChainReprojectionCost<2>;

@@ -142,11 +142,14 @@ struct ChainReprojectionCost {
 };
 
 // ChainReprojectionCost<1> with its Jacobians written out (the star solve's hot loop: Ceres'
-// Jets of 13 components made 40-50 % of a blind solve's CPU). Same residual, computed by the
-// same double code; Jacobians with respect to the quaternion's four stored coefficients (x, y,
-// z, w: the ambient space EigenQuaternionManifold expects, as automatic differentiation of
-// Eigen's q * v gives them) and to the scaled intrinsics block. Checked against
-// AutoDiffCostFunction<ChainReprojectionCost<1>> in calibrate_test.
+// Jets of 13 components made 40-50 % of a blind solve's CPU, 34 % of an all-sky fisheye's).
+// Same residual, computed by the same double code; Jacobians with respect to the quaternion's
+// four stored coefficients (x, y, z, w: the ambient space EigenQuaternionManifold expects, as
+// automatic differentiation of Eigen's q * v gives them) and to the scaled intrinsics block,
+// chained in doubles from the projection's derivatives: perspective in closed form (Brown-
+// Conrady's), a fisheye through the projection's own templated code on Jets of six components
+// (the camera-frame point and k1..k3). Checked against
+// AutoDiffCostFunction<ChainReprojectionCost<1>> for every projection in calibrate_test.
 class ReprojectionCostAnalytic final : public ceres::SizedCostFunction<2, 4, ScaledIntrinsics::kBlockSize> {
  public:
   ReprojectionCostAnalytic(const Eigen::Vector3d& dir_in_world, const Eigen::Vector2d& uv_obs_px,
