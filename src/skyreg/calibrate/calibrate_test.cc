@@ -176,6 +176,64 @@ TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiationForFisheyes
   EXPECT_EQ(compared, 400);
 }
 
+// ProjectWithJacobians (the one derivative of the projection the star costs chain, the plane
+// step's included) against automatic differentiation of ImgFromCam over (p, the nine
+// coefficients), every projection, points off the axis and on it.
+TEST(ReprojectionCost, ProjectWithJacobiansEqualsAutomaticDifferentiationOfImgFromCam) {
+  using L = IntrinsicsLayout;
+  using Jet = ceres::Jet<double, 3 + L::kNumCoefficients>;
+  std::mt19937 rng(13);
+  std::uniform_real_distribution<double> uni(-1, 1);
+  int compared = 0;
+  for (int trial = 0; trial < 500; ++trial) {
+    Intrinsics k;
+    k.projection = static_cast<Projection>(trial % kNumProjections);
+    k.width = 2000;
+    k.height = 1600;
+    k.fx = (trial % 3 == 0 ? -1 : 1) * (900 + 300 * uni(rng));
+    k.fy = std::abs(k.fx) * (1 + 0.01 * uni(rng));
+    k.cx = 1000 + 30 * uni(rng);
+    k.cy = 800 + 30 * uni(rng);
+    const bool fisheye = IsFisheye(k.projection);
+    k.k1 = (fisheye ? 0.03 : 0.05) * uni(rng);
+    k.k2 = (fisheye ? 0.003 : 0.01) * uni(rng);
+    k.k3 = (fisheye ? 3e-4 : 0.002) * uni(rng);
+    k.p1 = fisheye ? 0.0 : 1e-3 * uni(rng);
+    k.p2 = fisheye ? 0.0 : 1e-3 * uni(rng);
+    const double max_theta_deg = !fisheye ? 40 : k.projection == Projection::kOrthographic ? 85 : 95;
+    const double theta = trial % 25 == 0 ? 0.0 : max_theta_deg * M_PI / 180 * (0.5 + 0.5 * uni(rng));
+    const double phi = M_PI * uni(rng);
+    // Not of unit length: the projection takes any point along the ray.
+    const Eigen::Vector3d p = (1.5 + uni(rng)) * Eigen::Vector3d(std::sin(theta) * std::cos(phi),
+                                                                 std::sin(theta) * std::sin(phi), std::cos(theta));
+    const std::array<double, L::kNumParams> full = k.Params();
+    Jet params[L::kNumParams], point[3], uv_jet[2];
+    for (int i = 0; i < L::kNumParams; ++i) params[i] = Jet(full[i]);
+    for (int i = 0; i < L::kNumCoefficients; ++i) params[i].v[3 + i] = 1.0;
+    for (int i = 0; i < 3; ++i) point[i] = Jet(p(i), i);
+    ImgFromCam(params, point, uv_jet);
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, 3> d_uv_p;
+    Eigen::Matrix<double, 2, L::kNumCoefficients> d_uv_full;
+    reprojection::ProjectWithJacobians(full.data(), p, &uv, &d_uv_p, &d_uv_full);
+    // To rounding: values to 1e-12 of their size, derivatives to 1e-10 of the row's largest.
+    for (int r = 0; r < 2; ++r) {
+      EXPECT_NEAR(uv(r), uv_jet[r].a, 1e-12 * std::max(1.0, std::abs(uv_jet[r].a))) << "trial " << trial;
+      const double scale = uv_jet[r].v.cwiseAbs().maxCoeff();
+      for (int c = 0; c < 3; ++c) {
+        EXPECT_NEAR(d_uv_p(r, c), uv_jet[r].v(c), 1e-10 * scale)
+            << "trial " << trial << " " << ProjectionName(k.projection) << " d/dp row " << r << " col " << c;
+      }
+      for (int c = 0; c < L::kNumCoefficients; ++c) {
+        EXPECT_NEAR(d_uv_full(r, c), uv_jet[r].v(3 + c), 1e-10 * scale)
+            << "trial " << trial << " " << ProjectionName(k.projection) << " d/d" << L::kNames[c] << " row " << r;
+      }
+    }
+    ++compared;
+  }
+  EXPECT_EQ(compared, 500);
+}
+
 TEST(Calibrate, PaperSetupMeetsTheAccuracyTargets) {
   const auto spec = PaperSpec();
   for (uint64_t seed : {1u, 2u, 3u}) {

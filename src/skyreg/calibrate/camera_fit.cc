@@ -15,7 +15,6 @@
 #include <cmath>
 #include <limits>
 #include <sstream>
-#include <type_traits>
 #include <utility>
 
 namespace skyreg {
@@ -227,11 +226,13 @@ struct PlaneStepModel {
 // turned by the rotation, corrected (PlaneStepModel) and projected by the intrinsics of the
 // (scaled) block. False where the double projection has no value (Intrinsics::ImgFromCam:
 // behind the camera, outside the distortion's or the fisheye's valid region), so that a trial
-// step there fails as it does for the calibration. The Jacobians are automatic derivatives in
-// two stages, each with Jets as wide as its own inputs, chained: the corrected ray of (e, the
-// rotation vector), kOwn + 3, then the pixel of (the ray, the intrinsics block), 3 + 9 (one
-// AutoDiffCostFunction's Jets over all kOwn + 12 unknowns carried the intrinsics' zero
-// derivatives through the whole ray path: a Jacobian cost 1.9x the forward differences').
+// step there fails as it does for the calibration. The Jacobians come in two stages, chained:
+// the corrected ray of (e, the rotation vector) by automatic derivatives on Jets of kOwn + 3,
+// then the pixel of (the ray, the intrinsics block) by the projection's own derivatives
+// (reprojection_problem.h ProjectWithJacobians; one AutoDiffCostFunction's Jets over all
+// kOwn + 12 unknowns carried the intrinsics' zero derivatives through the whole ray path: a
+// Jacobian cost 1.9x the forward differences'; the pixel's stage was on Jets of 3 + 9 until
+// 2026-12-25).
 template <int kOwn>
 class PlaneStepStarCost {
  public:
@@ -250,7 +251,7 @@ class PlaneStepStarCost {
                  double* residuals) const {
     const Eigen::Vector3d corrected = model_->ApplyToRay(parts, Eigen::Vector3d(rotation * ray_));
     double uv[2];
-    if (!Project(corrected, corrected.data(), block, uv)) return false;
+    if (!Project(corrected, block, uv)) return false;
     residuals[0] = uv_px_.x() - uv[0];
     residuals[1] = uv_px_.y() - uv[1];
     return true;
@@ -262,25 +263,24 @@ class PlaneStepStarCost {
                 const double* block_values,
                 double* residuals,
                 double** jacobians) const {
-    using PixelJet = ceres::Jet<double, 3 + kBlock>;
     // Stage 1: the corrected ray.
     const Eigen::Matrix<RayJet, 3, 1> corrected =
         model_->ApplyToRay(parts, Eigen::Matrix<RayJet, 3, 1>(rotation * ray_.cast<RayJet>()));
-    // Stage 2: its pixel.
+    // Stage 2: its pixel, with the projection's derivatives (reprojection_problem.h).
     const Eigen::Vector3d corrected_value(corrected.x().a, corrected.y().a, corrected.z().a);
-    PixelJet ray[3], block[kBlock];
-    for (int i = 0; i < 3; ++i) ray[i] = PixelJet(corrected_value(i), i);
-    for (int k = 0; k < kBlock; ++k) block[k] = PixelJet(block_values[k], 3 + k);
-    PixelJet uv[2];
-    if (!Project(corrected_value, ray, block, uv)) return false;
-    residuals[0] = uv_px_.x() - uv[0].a;
-    residuals[1] = uv_px_.y() - uv[1].a;
+    double full[IntrinsicsLayout::kNumParams];
+    if (!ValidFull(corrected_value, block_values, full)) return false;
+    Eigen::Vector2d uv;
+    Eigen::Matrix<double, 2, 3> d_uv_ray;
+    Eigen::Matrix<double, 2, IntrinsicsLayout::kNumCoefficients> d_uv_full;
+    reprojection::ProjectWithJacobians(full, corrected_value, &uv, &d_uv_ray, &d_uv_full);
+    if (!uv.allFinite()) return false;
+    residuals[0] = uv_px_.x() - uv.x();
+    residuals[1] = uv_px_.y() - uv.y();
     // d residual / d ray (2 x 3) times d ray / d (e, rotation) (3 x (kOwn + 3)).
-    Eigen::Matrix<double, 2, 3> d_ray;
     Eigen::Matrix<double, 3, kOwn + 3> ray_d;
-    for (int r = 0; r < 2; ++r) d_ray.row(r) = -uv[r].v.template head<3>().transpose();
     for (int i = 0; i < 3; ++i) ray_d.row(i) = corrected(i).v.transpose();
-    const Eigen::Matrix<double, 2, kOwn + 3> chained = d_ray * ray_d;
+    const Eigen::Matrix<double, 2, kOwn + 3> chained = -d_uv_ray * ray_d;
     if (jacobians[0] != nullptr) {
       Eigen::Map<Eigen::Matrix<double, 2, kOwn, Eigen::RowMajor>> d_e(jacobians[0]);
       d_e = chained.template leftCols<kOwn>();
@@ -289,35 +289,30 @@ class PlaneStepStarCost {
       Eigen::Map<Eigen::Matrix<double, 2, 3, Eigen::RowMajor>> d_rotation(jacobians[1]);
       d_rotation = chained.template rightCols<3>();
     }
-    if (jacobians[2] != nullptr) {
-      for (int r = 0; r < 2; ++r) {
-        for (int c = 0; c < kBlock; ++c) jacobians[2][r * kBlock + c] = -uv[r].v(3 + c);
-      }
-    }
+    if (jacobians[2] != nullptr) intrinsics_->ChainBlockJacobian(d_uv_full, -1.0, jacobians[2]);
     return true;
   }
 
  private:
-  // The pixel of `ray` (whose value is `ray_value`) by the intrinsics of `block`; false where
-  // the double projection has none, or the pixel is not finite.
-  template <typename T>
-  bool Project(const Eigen::Vector3d& ray_value, const T* ray, const T* block, T* uv) const {
-    using camera_internal::ScalarPart;
-    T full[IntrinsicsLayout::kNumParams];
+  // The full parameter array of `block` in *full; false where the double projection of `ray`
+  // by it has no value (Intrinsics::ImgFromCam's validity region).
+  bool ValidFull(const Eigen::Vector3d& ray, const double* block, double* full) const {
     intrinsics_->Expand(block, full);
-    double full_value[IntrinsicsLayout::kNumParams];
-    for (int i = 0; i < IntrinsicsLayout::kNumParams; ++i) full_value[i] = ScalarPart(full[i]);
     Intrinsics k = intrinsics_->initial();
-    k.SetParams(full_value);
-    const Eigen::Vector2d uv_value = k.ImgFromCam(ray_value);
-    if (!uv_value.allFinite()) return false;
-    if constexpr (std::is_same_v<T, double>) {
-      uv[0] = uv_value.x();
-      uv[1] = uv_value.y();
-    } else {
-      ImgFromCam(full, ray, uv);
-    }
-    return std::isfinite(ScalarPart(uv[0])) && std::isfinite(ScalarPart(uv[1]));
+    k.SetParams(full);
+    return k.ImgFromCam(ray).allFinite();
+  }
+  // The pixel of `ray` by the intrinsics of `block`; false where the double projection has
+  // none.
+  bool Project(const Eigen::Vector3d& ray, const double* block, double* uv) const {
+    double full[IntrinsicsLayout::kNumParams];
+    intrinsics_->Expand(block, full);
+    Intrinsics k = intrinsics_->initial();
+    k.SetParams(full);
+    const Eigen::Vector2d uv_value = k.ImgFromCam(ray);
+    uv[0] = uv_value.x();
+    uv[1] = uv_value.y();
+    return uv_value.allFinite();
   }
 
   const PlaneStepModel* model_;                      // outlives the Ceres problem

@@ -64,7 +64,11 @@ ProjectionChoice FitCameraChoosingProjection(const CalibrationProblem& problem,
   CalibrateOptions plain = options.fit.calibration;
   plain.max_rejection_rounds = 0;
   plain.compute_covariance = false;
-  ParallelForEach(n_candidates, options.fit.threads, [&](int i) {
+  // Taken last first, as the fits below: the orthographic candidate's plain fit of an all-sky
+  // lens runs to the iteration limit (200 iterations where the others take 10-11: 58 of the
+  // screen's 88 ms on the all-sky frame), and started last it ended the screen alone.
+  ParallelForEach(n_candidates, options.fit.threads, [&](int taken) {
+    const int i = n_candidates - 1 - taken;
     CalibrationProblem p = problems[i];
     if (p.directions_in_icrs) {
       std::vector<Eigen::Vector3d> raw;

@@ -111,23 +111,11 @@ void ScaledIntrinsics::SetParamSet(const IntrinsicsParamSet& set) {
   }
 }
 
-bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double* residuals,
-                                        double** jacobians) const {
-  using L = IntrinsicsLayout;
-  constexpr int kN = ScaledIntrinsics::kBlockSize;
-  const Eigen::Map<const Eigen::Quaterniond> q(parameters[0]);
-  double full[L::kNumParams];
-  intrinsics_->Expand(parameters[1], full);
-  // p = q * d as Eigen computes it: t = 2 u x d, p = d + w t + u x t (u the vector part).
-  const Eigen::Vector3d u = q.vec();
-  const Eigen::Vector3d t = 2.0 * u.cross(dir_in_world_);
-  const Eigen::Vector3d p = dir_in_world_ + q.w() * t + u.cross(t);
-  double uv[2];
-  ImgFromCam(full, p.data(), uv);
-  residuals[0] = (uv[0] - uv_obs_px_.x()) * inv_sigma_;
-  residuals[1] = (uv[1] - uv_obs_px_.y()) * inv_sigma_;
-  if (jacobians == nullptr) return true;
-
+void ProjectWithJacobians(const double* full,
+                          const Eigen::Vector3d& p,
+                          Eigen::Vector2d* uv,
+                          Eigen::Matrix<double, 2, 3>* d_uv_p,
+                          Eigen::Matrix<double, 2, IntrinsicsLayout::kNumCoefficients>* d_uv_full) {
   // The distorted plane point (xd, yd) of p (before the focal lengths and the principal point),
   // its derivatives by p and by the distortion terms k1, k2, k3, p1, p2 (IntrinsicsLayout order).
   double xd, yd;
@@ -145,6 +133,7 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     Eigen::Matrix2d d_dist;
     d_dist << j00, j01, j01, j11;
     d_plane_p = d_dist * d_norm;
+    // As DistortNormalized (camera/intrinsics.h).
     xd = xn * radial + 2.0 * full[L::kP1] * xy + full[L::kP2] * (r2 + 2.0 * x2);
     yd = yn * radial + full[L::kP1] * (r2 + 2.0 * y2) + 2.0 * full[L::kP2] * xy;
     const double r4 = r2 * r2, r6 = r4 * r2;
@@ -154,9 +143,9 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     std::copy(dy, dy + 5, dyd_dterm);
   } else {
     // A fisheye: the projection's own templated code (camera/intrinsics.h) on Jets of six
-    // components, (p, k1, k2, k3), the rest chained in doubles below (p1, p2 are not used). The
-    // Jets of 13 over the quaternion and the whole block (ChainReprojectionCost) made 34 % of an
-    // all-sky blind solve's CPU (perf, 2026-12-25).
+    // components, (p, k1, k2, k3); p1, p2 are not used. The Jets of 13 over the quaternion and
+    // the whole block (ChainReprojectionCost) made 34 % of an all-sky blind solve's CPU (perf,
+    // 2026-12-25).
     using Jet = ceres::Jet<double, 6>;
     Jet params[L::kNumParams];
     for (int i = 0; i < L::kNumParams; ++i) params[i] = Jet(full[i]);
@@ -174,11 +163,63 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     }
   }
   const double fx = full[L::kFx], fy = full[L::kFy];
+  // As ImgFromCam.
+  *uv = Eigen::Vector2d(fx * xd + full[L::kCx], fy * yd + full[L::kCy]);
+  d_uv_p->row(0) = fx * d_plane_p.row(0);
+  d_uv_p->row(1) = fy * d_plane_p.row(1);
+  d_uv_full->setZero();
+  (*d_uv_full)(0, L::kFx) = xd;
+  (*d_uv_full)(0, L::kCx) = 1.0;
+  (*d_uv_full)(1, L::kFy) = yd;
+  (*d_uv_full)(1, L::kCy) = 1.0;
+  for (int j = 0; j < 5; ++j) {
+    (*d_uv_full)(0, L::kK1 + j) = fx * dxd_dterm[j];
+    (*d_uv_full)(1, L::kK1 + j) = fy * dyd_dterm[j];
+  }
+}
+
+void ScaledIntrinsics::ChainBlockJacobian(const Eigen::Matrix<double, 2, L::kNumCoefficients>& d_uv_full,
+                                          double scale,
+                                          double* d_uv_block) const {
+  constexpr int kN = kBlockSize;
+  for (int k = 0; k < kN; ++k) {
+    double su = 0, sv = 0;
+    for (int i = 0; i < L::kNumCoefficients; ++i) {
+      const double c = expand_jacobian_[i * kN + k];
+      if (c == 0) continue;
+      su += d_uv_full(0, i) * c;
+      sv += d_uv_full(1, i) * c;
+    }
+    d_uv_block[k] = su * scale;
+    d_uv_block[kN + k] = sv * scale;
+  }
+}
+
+bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double* residuals,
+                                        double** jacobians) const {
+  const Eigen::Map<const Eigen::Quaterniond> q(parameters[0]);
+  double full[L::kNumParams];
+  intrinsics_->Expand(parameters[1], full);
+  // p = q * d as Eigen computes it: t = 2 u x d, p = d + w t + u x t (u the vector part).
+  const Eigen::Vector3d u = q.vec();
+  const Eigen::Vector3d t = 2.0 * u.cross(dir_in_world_);
+  const Eigen::Vector3d p = dir_in_world_ + q.w() * t + u.cross(t);
+  if (jacobians == nullptr) {
+    double uv[2];
+    ImgFromCam(full, p.data(), uv);
+    residuals[0] = (uv[0] - uv_obs_px_.x()) * inv_sigma_;
+    residuals[1] = (uv[1] - uv_obs_px_.y()) * inv_sigma_;
+    return true;
+  }
+  Eigen::Vector2d uv;
+  Eigen::Matrix<double, 2, 3> d_uv_p;
+  Eigen::Matrix<double, 2, L::kNumCoefficients> d_uv_full;
+  ProjectWithJacobians(full, p, &uv, &d_uv_p, &d_uv_full);
+  residuals[0] = (uv.x() - uv_obs_px_.x()) * inv_sigma_;
+  residuals[1] = (uv.y() - uv_obs_px_.y()) * inv_sigma_;
   if (jacobians[0] != nullptr) {
-    // d(u, v)/dp = diag(fx, fy) d(xd, yd)/dp, in sigmas.
-    Eigen::Matrix<double, 2, 3> d_uv_p;
-    d_uv_p.row(0) = inv_sigma_ * fx * d_plane_p.row(0);
-    d_uv_p.row(1) = inv_sigma_ * fy * d_plane_p.row(1);
+    // d(u, v)/dp in sigmas, times dp/dq.
+    const Eigen::Matrix<double, 2, 3> d_uv_p_sigmas = inv_sigma_ * d_uv_p;
     auto skew = [](const Eigen::Vector3d& a) {
       Eigen::Matrix3d m;
       m << 0, -a.z(), a.y(), a.z(), 0, -a.x(), -a.y(), a.x(), 0;
@@ -188,34 +229,10 @@ bool ReprojectionCostAnalytic::Evaluate(double const* const* parameters, double*
     const Eigen::Matrix3d d_skew = skew(dir_in_world_);
     const Eigen::Matrix3d dp_du = -2.0 * q.w() * d_skew - skew(t) - 2.0 * skew(u) * d_skew;
     Eigen::Map<Eigen::Matrix<double, 2, 4, Eigen::RowMajor>> jq(jacobians[0]);
-    jq.leftCols<3>() = d_uv_p * dp_du;
-    jq.col(3) = d_uv_p * t;
+    jq.leftCols<3>() = d_uv_p_sigmas * dp_du;
+    jq.col(3) = d_uv_p_sigmas * t;
   }
-  if (jacobians[1] != nullptr) {
-    // d(u, v)/d(full parameters), in sigmas.
-    double du[L::kNumParams] = {0}, dv[L::kNumParams] = {0};
-    du[L::kFx] = xd;
-    du[L::kCx] = 1.0;
-    dv[L::kFy] = yd;
-    dv[L::kCy] = 1.0;
-    for (int j = 0; j < 5; ++j) {
-      du[L::kK1 + j] = fx * dxd_dterm[j];
-      dv[L::kK1 + j] = fy * dyd_dterm[j];
-    }
-    const auto& e = intrinsics_->ExpandJacobian();
-    double* jk = jacobians[1];
-    for (int k = 0; k < kN; ++k) {
-      double su = 0, sv = 0;
-      for (int i = 0; i < L::kNumCoefficients; ++i) {
-        const double c = e[i * kN + k];
-        if (c == 0) continue;
-        su += du[i] * c;
-        sv += dv[i] * c;
-      }
-      jk[k] = su * inv_sigma_;
-      jk[kN + k] = sv * inv_sigma_;
-    }
-  }
+  if (jacobians[1] != nullptr) intrinsics_->ChainBlockJacobian(d_uv_full, inv_sigma_, jacobians[1]);
   return true;
 }
 

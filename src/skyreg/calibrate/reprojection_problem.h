@@ -90,6 +90,11 @@ class ScaledIntrinsics {
   // d full[i] / d block[k] at row-major [i * kBlockSize + k], i < kNumCoefficients (Expand is
   // linear in the block; zero for the slots past NumFree(); the projection code has none).
   const std::array<double, kBlockSize * kBlockSize>& ExpandJacobian() const { return expand_jacobian_; }
+  // d_uv_full (a pixel's derivatives by the full coefficients, ProjectWithJacobians) chained
+  // through ExpandJacobian to the block, times `scale`: d_uv_block is 2 x kBlockSize, row-major.
+  void ChainBlockJacobian(const Eigen::Matrix<double, 2, IntrinsicsLayout::kNumCoefficients>& d_uv_full,
+                          double scale,
+                          double* d_uv_block) const;
 
  private:
   Intrinsics initial_;
@@ -99,6 +104,19 @@ class ScaledIntrinsics {
   std::array<double, kBlockSize> block_{};
   std::array<double, kBlockSize * kBlockSize> expand_jacobian_{};
 };
+
+// The pixel *uv of the camera-frame point p by the parameter array `full` (IntrinsicsLayout),
+// the value ImgFromCam gives (camera/intrinsics.h), with its exact derivatives by p (*d_uv_p)
+// and by the coefficients full[0 .. kNumCoefficients) (*d_uv_full): perspective in closed form
+// (Brown-Conrady's), a fisheye through the projection's own templated code on Jets of six
+// components (p and k1..k3). No validity test (as ImgFromCam). The one derivative of the
+// projection the star costs chain: ReprojectionCostAnalytic here, the plane step's
+// (camera_fit.cc).
+void ProjectWithJacobians(const double* full,
+                          const Eigen::Vector3d& p,
+                          Eigen::Vector2d* uv,
+                          Eigen::Matrix<double, 2, 3>* d_uv_p,
+                          Eigen::Matrix<double, 2, IntrinsicsLayout::kNumCoefficients>* d_uv_full);
 
 // Reprojection residual in sigmas of one star through a chain of kChain rotations (outermost
 // first): (ImgFromCam(K, R_0 * ... * R_{kChain-1} * d) - uv_obs) / sigma.
@@ -146,9 +164,7 @@ struct ChainReprojectionCost {
 // Same residual, computed by the same double code; Jacobians with respect to the quaternion's
 // four stored coefficients (x, y, z, w: the ambient space EigenQuaternionManifold expects, as
 // automatic differentiation of Eigen's q * v gives them) and to the scaled intrinsics block,
-// chained in doubles from the projection's derivatives: perspective in closed form (Brown-
-// Conrady's), a fisheye through the projection's own templated code on Jets of six components
-// (the camera-frame point and k1..k3). Checked against
+// chained in doubles from the projection's derivatives (ProjectWithJacobians). Checked against
 // AutoDiffCostFunction<ChainReprojectionCost<1>> for every projection in calibrate_test.
 class ReprojectionCostAnalytic final : public ceres::SizedCostFunction<2, 4, ScaledIntrinsics::kBlockSize> {
  public:
