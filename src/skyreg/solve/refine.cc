@@ -244,6 +244,30 @@ PredictedMap PredictThroughSolution(const Catalog& catalog,
   return map;
 }
 
+// ReferenceMagLimit (stages.h) of the map PredictThroughSolution gives of the whole catalogue
+// (options.mag_max infinite), without predicting all of it: the map down to a trial limit holds
+// every star of the whole map as bright as that (the same stars, each projected the same way), and
+// ReferenceMagLimit takes the keep-th brightest in the image, so once that map has more than keep
+// in the image its limit is the whole map's. Trial limits from 4 mag by 1 mag to the catalogue's
+// faintest (the all-sky frame: 62,044 stars predicted in 56 ms for a limit of 6.29 mag, twice a
+// solve; now four trial maps of at most ~7,000 stars).
+double WholeCatalogueMagLimit(const Catalog& catalog,
+                              const SkyFrame& world,
+                              const SolveResult& solution,
+                              PredictedMapOptions options,
+                              int n_detected,
+                              double factor) {
+  constexpr double kFirstTrialMag = 4.0, kTrialStepMag = 1.0;
+  const double faintest = catalog.Info().mag_max;
+  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  for (double trial = kFirstTrialMag;; trial += kTrialStepMag) {
+    const bool whole = trial >= faintest;
+    options.mag_max = whole ? std::numeric_limits<double>::infinity() : trial;
+    const PredictedMap map = PredictThroughSolution(catalog, world, solution, options);
+    if (whole || map.summary.in_image > keep) return ReferenceMagLimit(map, n_detected, factor);
+  }
+}
+
 CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,
                                           const PredictedMap& map,
                                           const std::vector<CatalogMatch>& matches,
@@ -453,8 +477,8 @@ void GrowFromCentre(const ObservedField& field,
   if (!std::isfinite(map_options.mag_max)) {
     int usable = 0;
     for (char u : field.usable) usable += u;
-    const PredictedMap first = PredictThroughSolution(catalog, world, *result, map_options);
-    map_options.mag_max = ReferenceMagLimit(first, usable, 2.0 * options.reference_density_factor);
+    map_options.mag_max = WholeCatalogueMagLimit(catalog, world, *result, map_options, usable,
+                                                 2.0 * options.reference_density_factor);
   }
   CameraFitOptions fit_options;
   fit_options.calibration = options.calibration;
@@ -690,18 +714,18 @@ void RefineSolution(const ObservedField& field,
     GrowFromCentre(field, world, catalog, options, fine_options, held, &gate_px, &rms_px, result);
   }
   for (int round = 0; round < rounds; ++round) {
-    fine_map = PredictThroughSolution(catalog, world, *result, fine_options);
-    if (!std::isfinite(options.reference_mag_max)) {
+    if (round == 0 && !std::isfinite(options.reference_mag_max)) {
       // The limit from the first refined map, kept for the later rounds. Twice the
       // verification's factor: the re-match's 1.5-3 px gate is hardly diluted, and at 1x it
-      // lost 1-5 genuine faint matches on the real frames (tetra3: 122 -> 117 of 139).
-      if (round == 0) {
-        int usable = 0;
-        for (char u : field.usable) usable += u;
-        fine_options.mag_max = ReferenceMagLimit(fine_map, usable, 2.0 * options.reference_density_factor);
-      }
-      LimitPredictedMap(fine_options.mag_max, &fine_map);
+      // lost 1-5 genuine faint matches on the real frames (tetra3: 122 -> 117 of 139). The map
+      // at that limit is the whole catalogue's map limited to it (LimitPredictedMap), its stars
+      // and counts.
+      int usable = 0;
+      for (char u : field.usable) usable += u;
+      fine_options.mag_max = WholeCatalogueMagLimit(catalog, world, *result, fine_options, usable,
+                                                    2.0 * options.reference_density_factor);
     }
+    fine_map = PredictThroughSolution(catalog, world, *result, fine_options);
     std::vector<CatalogMatch> round_matches =
         MatchToPrediction(detection, field.usable, fine_map, gate_px, MatchSigmaPx(rms_px));
     if (round > 0 && SameMatches(round_matches, matches)) break;
