@@ -434,8 +434,8 @@ PlaneStep JointPlaneStep(const CalibrationProblem& problem,
   const double start_scale = refraction ? start.refraction_a / options.refraction_a0 : 1.0;
   // The residuals of the stars (measured - predicted, pixels) and of the priors for the
   // unknowns (the correction's e, the attitude's turn as a rotation vector, the free
-  // intrinsics as calibrate's scaled block), with exact derivatives (automatic
-  // differentiation; forward differences of one residual function over all the unknowns cost
+  // intrinsics as calibrate's scaled block), with exact derivatives (PlaneStepStarCost: automatic
+  // differentiation and the projection's own; forward differences of one residual function over all the unknowns cost
   // unknowns + 1 evaluations a Jacobian and were ~1e-8 accurate): a least-squares problem for
   // Ceres (Levenberg-Marquardt; the zenith is far from linear, and one Gauss-Newton step from a
   // rough zenith overshoots and oscillates with the calibration between turns: a 135 mm frame

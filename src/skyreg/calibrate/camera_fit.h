@@ -145,7 +145,8 @@ void ApplyPlaneCorrection(const PlaneCorrection& correction,
 // The step is the correction's part of one joint Levenberg-Marquardt solve (Ceres' trust
 // region: up to 50 iterations, 8 for each first guess of the zenith) in pixels with the
 // calibration's own free parameters (the attitude's three angles and the solved intrinsics;
-// exact derivatives by automatic differentiation) except the principal point, which the calibration holds
+// exact derivatives: the corrected ray by automatic differentiation, its pixel by
+// reprojection_problem.h ProjectWithJacobians) except the principal point, which the calibration holds
 // with its prior (left free here, it trades with the quadratic terms through the distortion's
 // gradient and the turns diverge). Fitted alone, the correction would take up a part of what
 // the camera's terms fit, hand it back at the next calibration, and converge at about 0.5 a
