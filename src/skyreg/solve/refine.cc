@@ -250,7 +250,7 @@ PredictedMap PredictThroughSolution(const Catalog& catalog,
 // ReferenceMagLimit takes the keep-th brightest in the image, so once that map has more than keep
 // in the image its limit is the whole map's. Trial limits from 4 mag by 1 mag to the catalogue's
 // faintest (the all-sky frame: 62,044 stars predicted in 56 ms for a limit of 6.29 mag, twice a
-// solve; now four trial maps of at most ~7,000 stars).
+// solve; now the trial maps to 4, 5, 6 and 7 mag).
 double WholeCatalogueMagLimit(const Catalog& catalog,
                               const SkyFrame& world,
                               const SolveResult& solution,
