@@ -388,7 +388,7 @@ namespace {
 constexpr double kMaxFisheyeHalfFieldRad = 100.0 * kDegToRad;
 
 template <typename Describe>
-std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe& describe) {
+std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, double within_radius_px, const Describe& describe) {
   const double half_diagonal_px = 0.5 * std::hypot(intrinsics.width, intrinsics.height);
   Intrinsics bare = intrinsics;
   bare.k1 = bare.k2 = bare.k3 = 0;
@@ -398,6 +398,7 @@ std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe
       const double u = -0.5 + intrinsics.width * i / (kGrid - 1.0);
       const double v = -0.5 + intrinsics.height * j / (kGrid - 1.0);
       if (!intrinsics.IsInImage(Eigen::Vector2d(u, v))) continue;  // outside the circle
+      if (std::hypot(u - intrinsics.cx, v - intrinsics.cy) > within_radius_px) continue;
       // Without an image circle, the pixels the bare projection puts beyond kMaxFisheyeHalfFieldRad
       // off the axis (a circular fisheye's black corners) see nothing any lens sees.
       const Eigen::Vector3d bare_ray = bare.CamFromImg(Eigen::Vector2d(u, v));
@@ -422,7 +423,7 @@ std::string ImplausibleFisheyeTerms(const Intrinsics& intrinsics, const Describe
 
 }  // namespace
 
-std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
+std::string ImplausibleDistortion(const Intrinsics& intrinsics, double within_radius_px) {
   if (!intrinsics.HasDistortion()) return {};
   const std::array<double, IntrinsicsLayout::kNumParams> params = intrinsics.Params();
   const double fx = std::abs(intrinsics.fx), fy = std::abs(intrinsics.fy);
@@ -435,7 +436,7 @@ std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
        << "): implausible for a lens (too few or badly placed stars)";
     return os.str();
   };
-  if (IsFisheye(intrinsics.projection)) return ImplausibleFisheyeTerms(intrinsics, describe);
+  if (IsFisheye(intrinsics.projection)) return ImplausibleFisheyeTerms(intrinsics, within_radius_px, describe);
   // Radial profile from the centre to beyond the farthest corner (normalised radius).
   double r_max = 0;
   for (double u : {-0.5, intrinsics.width - 0.5}) {
@@ -443,6 +444,7 @@ std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
       r_max = std::max(r_max, std::hypot((u - intrinsics.cx) / fx, (v - intrinsics.cy) / fy));
     }
   }
+  r_max = std::min(r_max, within_radius_px / std::max(fx, fy));
   for (int k = 1; k <= 64; ++k) {
     const double r = 1.05 * r_max * k / 64, r2 = r * r;
     const double slope = 1 + r2 * (3 * intrinsics.k1 + r2 * (5 * intrinsics.k2 + r2 * 7 * intrinsics.k3));
@@ -456,6 +458,7 @@ std::string ImplausibleDistortion(const Intrinsics& intrinsics) {
     for (int i = 0; i < kGrid; ++i) {
       const double u = -0.5 + intrinsics.width * i / (kGrid - 1.0);
       const double v = -0.5 + intrinsics.height * j / (kGrid - 1.0);
+      if (std::hypot(u - intrinsics.cx, v - intrinsics.cy) > within_radius_px) continue;
       const Eigen::Vector3d ray = intrinsics.CamFromImg(Eigen::Vector2d(u, v));
       if (!ray.allFinite() || !(ray.z() > 0)) return describe("cannot be inverted", u, v);
       const double xn = ray.x() / ray.z(), yn = ray.y() / ray.z();

@@ -269,6 +269,10 @@ CalibrationResult Calibrate(const CalibrationProblem& problem,
 // kMaxFisheyeTermShiftFraction of the half diagonal relative to the bare projection.
 inline constexpr double kMaxDistortionShiftFraction = 0.5;
 inline constexpr double kMaxFisheyeTermShiftFraction = 0.25;
-std::string ImplausibleDistortion(const Intrinsics& intrinsics);
+// With within_radius_px, only the pixels within that distance of the principal point are
+// judged: a fit whose stars reach only so far (the growth from the centre, solve/refine.cc)
+// is a lens there, whatever its polynomial does beyond.
+std::string ImplausibleDistortion(const Intrinsics& intrinsics,
+                                  double within_radius_px = std::numeric_limits<double>::infinity());
 
 }  // namespace skyreg

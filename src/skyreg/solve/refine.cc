@@ -501,12 +501,17 @@ void GrowFromCentre(const ObservedField& field,
                                                         result->hints.pixel_um.value_or(0.0));
     problem.directions_in_icrs = !world.horizontal();
     CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
-    if (fit.calibration.summary.success && !ImplausibleDistortion(fit.calibration.intrinsics).empty()) {
+    // The step's model is judged where it is used: out to the next step's radius (its stars
+    // reach this one). Judged over the whole frame, a step's polynomial folding beyond where
+    // any star constrains it ended the growth (the real Svalbard frame: at 994 px of 2003,
+    // folding at 1312 px; the fit then stopped at 523 stars instead of 1360).
+    const double judged_px = std::min(frame_radius, radius * kGrowth);
+    if (fit.calibration.summary.success && !ImplausibleDistortion(fit.calibration.intrinsics, judged_px).empty()) {
       CameraFitOptions choose = fit_options;
       choose.choose_distortion = true;
       fit = FitCamera(problem, result->plane_correction, choose);
     }
-    if (!fit.calibration.summary.success || !ImplausibleDistortion(fit.calibration.intrinsics).empty()) return;
+    if (!fit.calibration.summary.success || !ImplausibleDistortion(fit.calibration.intrinsics, judged_px).empty()) return;
     result->plane_correction = fit.plane_correction;
     result->intrinsics = fit.calibration.intrinsics;
     result->cam_from_world = fit.calibration.cam_from_enu;
