@@ -501,11 +501,11 @@ void GrowFromCentre(const ObservedField& field,
                                                         result->hints.pixel_um.value_or(0.0));
     problem.directions_in_icrs = !world.horizontal();
     CameraFit fit = FitCamera(problem, result->plane_correction, fit_options);
-    // The step's model is judged where it is used: out to the next step's radius (its stars
-    // reach this one). Judged over the whole frame, a step's polynomial folding beyond where
-    // any star constrains it ended the growth (the real Svalbard frame: at 994 px of 2003,
-    // folding at 1312 px; the fit then stopped at 523 stars instead of 1360).
-    const double judged_px = std::min(frame_radius, radius * kGrowth);
+    // The step's model is judged where its stars are: within the step's radius. Judged over the
+    // whole frame, a polynomial folding beyond where any star constrains it ended the growth
+    // (the real Svalbard frame: at 994 px of 2003, folding at ~1275 px; the fit then stopped at
+    // 523 stars instead of 1359); the next step refits it with the stars out to its radius.
+    const double judged_px = radius;
     if (fit.calibration.summary.success && !ImplausibleDistortion(fit.calibration.intrinsics, judged_px).empty()) {
       CameraFitOptions choose = fit_options;
       choose.choose_distortion = true;
