@@ -577,6 +577,26 @@ row("stack_out_onto_rig", ["stack", "r.json", "--out", "r.json"], 2,
 row("stack_out_onto_image", ["stack", "r.json", "--out", "img.fits"], 2,
     ["--out", "same file as the image of camera cam"], check=fits_is_intact("img.fits"),
     fixture=several(fits_with(), rig_file("r.json", rig_of_cameras("cam", image="img.fits"))))
+# An output folder's files: a symbolic link in --out to an input is refused before any work,
+# naming the file, and the input is left intact (util/output_file.h FileRoles::AddOutputsIn).
+def folder(name):
+    return lambda d: os.makedirs(os.path.join(d, name))
+
+
+row("register_out_file_link_to_image", ["register", "r.json", "--out", "o"], 2,
+    ["--out/cam.solve.json", "same file as the image of camera cam"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), rig_file("r.json", rig_of_cameras("cam", image="img.fits")),
+                    folder("o"), symlink("../img.fits", "o/cam.solve.json")))
+row("night_out_file_link_to_image", ["night", "img.fits", "--out", "o"], 2,
+    ["--out/camera_img.solve.json", "same file as the input img.fits"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), folder("o"), symlink("../img.fits", "o/camera_img.solve.json")))
+row("night_out_is_a_file", ["night", "img.fits", "--out", "o"], 2,
+    ["--out", "not a directory"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), text_file("o", "a file")))
+row("stack_weight_map_link_to_image", ["stack", "r.json", "--out", "s.fits"], 2,
+    ["--out's weight map", "same file as the image of camera cam"], check=fits_is_intact("img.fits"),
+    fixture=several(fits_with(), rig_file("r.json", rig_of_cameras("cam", image="img.fits")),
+                    symlink("img.fits", "s.weight.fits")))
 row("index_build_onto_catalogue", ["index", "build", "--catalog", "cat.csv", "--out", "cat.csv"],
     2, ["--out", "same file as the --catalog"], check=exists("cat.csv"),
     fixture=text_file("cat.csv", "ra_deg,dec_deg,mag\n10,20,5\n"))

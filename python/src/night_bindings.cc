@@ -69,6 +69,9 @@ void BindNight(py::module_& m) {
           const std::string path = py::str(py::module_::import("os").attr("fspath")(source));
           frames = NightFramesFromRig(ReadRigFile(path));
         }
+        // No output may replace a frame's image, refused before any work (util/output_file.h).
+        FileRoles roles;
+        if (!out.empty()) AddNightFileRoles(frames, out, learn_mask, "out", roles);
         nlohmann::json document;
         std::optional<SkyObstruction> obstruction;
         {

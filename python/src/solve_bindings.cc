@@ -522,7 +522,8 @@ void BindSolve(py::module_& m) {
         const std::string weight_path = StackWeightPath(out).string();
         CheckOutputPath(weight_path, "out's weight map");
         const Rig rig = RigFromPython(rig_source);
-        CheckStackOutputs(rig, options, out);  // no input is overwritten
+        FileRoles roles;  // this call's own (util/output_file.h): no input is overwritten
+        AddStackFileRoles(rig, options, out, "out", roles);
         StackRigResult result;
         {
           py::gil_scoped_release release;

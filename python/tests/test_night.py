@@ -3,6 +3,7 @@ exposures, against the simulator's truth; the rig, file-list and array forms agr
 raises InputError."""
 
 import json
+import os
 
 import numpy as np
 import pytest
@@ -86,3 +87,30 @@ def test_learned_sky_mask_masks_what_the_frame_cannot_see(exe, tmp_path):
     assert np.array_equal(again.sky_mask, mask)
     r = skyreg.solve(sim / "allsky.fits", mask=mask)
     assert r.solved and r.document["sky_mask"]["masked_px"] == int(np.sum(mask == 0))
+
+
+def test_out_never_overwrites_a_frame(small, tmp_path):
+    """A file in `out` named like one of the night's outputs that is a symbolic link to a frame's
+    image: refused before any work (the solves would take seconds), naming both, and the
+    image's bytes unchanged (`skyreg night` refuses the same through its file roles)."""
+    frames = []
+    for name in ("e1", "e2"):
+        frames.append(tmp_path / f"{name}.fits")
+        frames[-1].write_bytes((small / f"small_{name}.fits").read_bytes())
+    out = tmp_path / "n"
+    out.mkdir()
+    (out / "camera_e1.wcs").symlink_to(frames[0])
+    before = frames[0].read_bytes()
+    items = [{"image": f, "name": f.stem} for f in frames]
+    with pytest.raises(skyreg.InputError, match=r"camera_e1\.wcs.*same file as the image of frame e1"):
+        skyreg.calibrate_night(items, attitude="free", out=out)
+    assert frames[0].read_bytes() == before
+    assert not (out / "night.json").exists()
+    # The same through a hard link, and an `out` that is a file.
+    (out / "camera_e1.wcs").unlink()
+    os.link(frames[1], out / "camera_e2.solve.json")
+    with pytest.raises(skyreg.InputError, match="same file as the image of frame e2"):
+        skyreg.calibrate_night(items, attitude="free", out=out)
+    with pytest.raises(skyreg.InputError, match="not a directory"):
+        skyreg.calibrate_night(items, attitude="free", out=frames[1])
+    assert frames[1].read_bytes() == (small / "small_e2.fits").read_bytes()

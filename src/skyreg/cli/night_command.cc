@@ -21,6 +21,7 @@
 #include "skyreg/solve/hints.h"
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg::cli {
 namespace {
@@ -54,7 +55,7 @@ std::vector<NightFrame> FramesFromArgs(const NightArgs& a) {
     SKYREG_REQUIRE(a.hints_json.empty(), a.inputs[0] << ": --hints is for image files; a rig file gives "
                                                         "its own site, times and pointing");
     const Rig rig = ReadRigFile(a.inputs[0]);
-    RegisterRigImagesAsInputs(rig);  // no output may replace one (util/output_file.h)
+    AddRigImageInputs(rig, CommandFileRoles());  // no output may replace one (util/output_file.h)
     return NightFramesFromRig(rig);
   }
   const SolveHints caller =
@@ -86,6 +87,8 @@ void RunNight(const NightArgs& a, int& exit_code) {
   options.seeded_pointing_tolerance_deg = a.seeded_tol_deg;
   options.seed = !a.no_seed;
   const std::vector<NightFrame> frames = FramesFromArgs(a);
+  // Every file --out will hold, refused before any work when it would replace an input.
+  AddNightFileRoles(frames, a.out, a.learn_mask, "--out", CommandFileRoles());
   const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
   const NightResult result = CalibrateNight(frames, catalog, options);
   std::optional<SkyObstruction> obstruction;

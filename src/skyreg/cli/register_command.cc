@@ -13,6 +13,7 @@
 #include "skyreg/register/register_io.h"
 #include "skyreg/rig/rig.h"
 #include "skyreg/util/error.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg::cli {
 namespace {
@@ -34,7 +35,11 @@ struct RegisterArgs {
 
 void RunRegister(const RegisterArgs& a, int& exit_code) {
   const Rig rig = ReadRigFile(a.rig);
-  RegisterRigImagesAsInputs(rig);  // no output may replace one (util/output_file.h)
+  RegistrationOutputOptions out_options;
+  out_options.dense_map_step_px = a.dense_map_step;
+  // No output may replace one of the rig's images, refused before any work (util/output_file.h).
+  AddRigImageInputs(rig, CommandFileRoles());
+  CommandFileRoles().AddOutputsIn(a.out, RegistrationOutputNames(rig, out_options), "--out");
   const Catalog catalog = a.catalog.empty() ? LoadDefaultCatalog() : LoadCatalogCached(a.catalog);
   RegisterOptions options;
   options.solve.pointing_tolerance_deg = a.pointing_tol_deg;
@@ -44,8 +49,6 @@ void RunRegister(const RegisterArgs& a, int& exit_code) {
   options.joint = !a.no_joint;
   options.reference_camera = a.reference;
   const RegistrationResult result = RegisterRig(rig, catalog, options);
-  RegistrationOutputOptions out_options;
-  out_options.dense_map_step_px = a.dense_map_step;
   WriteRegistration(result, rig, a.out, out_options);
   if (!a.quiet) {
     std::cout << a.rig << ": " << result.summary.BriefReport() << "\n";

@@ -13,6 +13,7 @@
 #include "skyreg/register/stack.h"
 #include "skyreg/register/stack_rig.h"
 #include "skyreg/rig/rig.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg::cli {
 namespace {
@@ -33,7 +34,6 @@ struct StackArgs {
 
 void RunStack(const StackArgs& a, int& exit_code) {
   const Rig rig = ReadRigFile(a.rig);
-  RegisterRigImagesAsInputs(rig);  // --out may not be one of them (util/output_file.h)
   StackRigOptions options;
   options.stack.method = ParseStackMethod(a.method);
   options.stack.kernel = ParseResampleKernel(a.resample);
@@ -43,6 +43,8 @@ void RunStack(const StackArgs& a, int& exit_code) {
   options.exposure = a.exposure;
   options.registration_path = a.registration;
   options.catalog_path = a.catalog;
+  // --out and its weight map may not be an input (util/output_file.h), refused before any work.
+  AddStackFileRoles(rig, options, a.out, "--out", CommandFileRoles());
   const StackRigResult result = StackRig(rig, options);
   // Nothing registered, or the reference not solved, is a correct "no" (exit 1).
   if (result.nothing_registered) {

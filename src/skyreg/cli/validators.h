@@ -196,15 +196,4 @@ inline CLI::Validator InputPath(const std::string& what) {
       "FILE");
 }
 
-// Registers every image the rig names (RegisterInputFile), so that no output may replace one.
-inline void RegisterRigImagesAsInputs(const Rig& rig) {
-  for (const RigExposure& exposure : rig.exposures) {
-    for (const RigCamera& camera : rig.cameras) {
-      if (std::optional<std::filesystem::path> image = rig.ImagePath(camera, exposure)) {
-        RegisterInputFile(*image, "image of camera " + camera.name);
-      }
-    }
-  }
-}
-
 }  // namespace skyreg::cli

@@ -83,7 +83,7 @@ std::vector<NightFrame const*> CheckFrames(const std::vector<NightFrame>& frames
   std::vector<NightFrame const*> out;
   for (size_t k = 0; k < frames.size(); ++k) {
     const NightFrame& f = frames[k];
-    std::string name = f.name.empty() ? "frame" + std::to_string(k) : f.name;
+    std::string name = NightFrameName(f, k);
     CheckRigName(name, "night: frame " + std::to_string(k) + " name");
     SKYREG_REQUIRE(seen.insert(name).second, "night: frame name \"" << name << "\" given twice");
     names->push_back(name);
@@ -135,7 +135,7 @@ Rig NightRig(const std::vector<NightFrame>& frames,
                            weather.wavelength_um};
   rig.dut1_s = first.hints.earth_orientation.dut1_s;
   RigCamera camera;
-  camera.name = "camera";
+  camera.name = kNightCameraName;
   camera.width = first.image.width;
   camera.height = first.image.height;
   camera.pixel_um = first.hints.pixel_um.value_or(1.0);
@@ -242,6 +242,10 @@ void ZoneResiduals(const Rig& rig, const Catalog& catalog, NightResult* result) 
 
 }  // namespace
 
+std::string NightFrameName(const NightFrame& frame, size_t k) {
+  return frame.name.empty() ? "frame" + std::to_string(k) : frame.name;
+}
+
 NightResult CalibrateNight(const std::vector<NightFrame>& frames,
                            const Catalog& catalog,
                            const NightOptions& options) {
@@ -337,7 +341,7 @@ NightResult CalibrateNight(const std::vector<NightFrame>& frames,
   std::vector<RegisteredView> views(n);
   for (size_t k = 0; k < n; ++k) {
     RegisteredView& v = views[k];
-    v.camera = "camera";
+    v.camera = kNightCameraName;
     v.exposure = names[k];
     v.camera_index = 0;
     v.exposure_index = static_cast<int>(k);

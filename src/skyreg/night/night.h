@@ -126,6 +126,12 @@ struct NightResult {
   std::string BriefReport() const;
 };
 
+// The camera's name in the night's one-camera rig (result.rig), and so in its files
+// (camera_<frame>.wcs).
+inline constexpr const char* kNightCameraName = "camera";
+// The name of frame k in the night's rig and files: its own, or "frame<k>" when it has none.
+std::string NightFrameName(const NightFrame& frame, size_t k);
+
 NightResult CalibrateNight(const std::vector<NightFrame>& frames,
                            const Catalog& catalog,
                            const NightOptions& options = {});

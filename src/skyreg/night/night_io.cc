@@ -108,6 +108,33 @@ nlohmann::json SkyObstructionToJson(const SkyObstruction& o) {
   return j;
 }
 
+std::vector<std::string> NightOutputNames(const std::vector<NightFrame>& frames, bool learn_mask) {
+  // The night's rig as its files are named (night.cc NightRig): one camera, one exposure per frame.
+  Rig rig;
+  RigCamera camera;
+  camera.name = kNightCameraName;
+  rig.cameras.push_back(camera);
+  for (size_t k = 0; k < frames.size(); ++k) {
+    RigExposure exposure;
+    exposure.name = NightFrameName(frames[k], k);
+    rig.exposures.push_back(exposure);
+  }
+  std::vector<std::string> names = {"night.json"};
+  if (learn_mask) names.push_back("sky_mask.png");
+  for (std::string& name : RegistrationOutputNames(rig)) names.push_back(std::move(name));
+  return names;
+}
+
+void AddNightFileRoles(const std::vector<NightFrame>& frames, const std::filesystem::path& out_dir,
+                       bool learn_mask, const std::string& out_what, FileRoles& roles) {
+  for (size_t k = 0; k < frames.size(); ++k) {
+    if (!frames[k].image_path.empty()) {
+      roles.AddInput(frames[k].image_path, "image of frame " + NightFrameName(frames[k], k));
+    }
+  }
+  roles.AddOutputsIn(out_dir, NightOutputNames(frames, learn_mask), out_what);
+}
+
 std::vector<std::filesystem::path> WriteNight(const NightResult& result,
                                               const std::filesystem::path& out_dir,
                                               const SkyObstruction* obstruction) {

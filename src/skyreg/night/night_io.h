@@ -15,10 +15,12 @@
 
 #include <filesystem>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <vector>
 
 #include "skyreg/night/night.h"
 #include "skyreg/night/sky_obstruction.h"
+#include "skyreg/util/output_file.h"
 
 namespace skyreg {
 
@@ -34,5 +36,16 @@ nlohmann::json SkyObstructionToJson(const SkyObstruction& obstruction);
 std::vector<std::filesystem::path> WriteNight(const NightResult& result,
                                               const std::filesystem::path& out_dir,
                                               const SkyObstruction* obstruction = nullptr);
+
+// The names of every file WriteNight may write for these frames (night.json, sky_mask.png when
+// `learn_mask`, and RegistrationOutputNames of the night's rig), known before the night runs.
+std::vector<std::string> NightOutputNames(const std::vector<NightFrame>& frames, bool learn_mask);
+
+// Adds the night's files to `roles` (util/output_file.h), to be called before any work: each
+// frame's image file as an input, out_dir (made when missing) and NightOutputNames in it as
+// outputs (named "<out_what>/<name>"). Throws InputError when an output would replace an
+// input. The CLI passes its command's roles, Python's calibrate_night a FileRoles of its own.
+void AddNightFileRoles(const std::vector<NightFrame>& frames, const std::filesystem::path& out_dir,
+                       bool learn_mask, const std::string& out_what, FileRoles& roles);
 
 }  // namespace skyreg

@@ -59,6 +59,14 @@ std::string PairStem(const Rig& rig, const CameraPair& pair) {
   return RigPairStem(rig, pair.camera_i, pair.camera_j, pair.exposure);  // unique (rig.h)
 }
 
+// The file names of a pair's outputs (RegistrationOutputNames lists them for every pair).
+std::string ResidualsName(const Rig& rig, std::string_view ci, std::string_view cj, std::string_view exposure) {
+  return "residuals_" + RigPairStem(rig, ci, cj, exposure) + ".png";
+}
+std::string DenseMapStem(const Rig& rig, const std::string& ci, const std::string& cj, const std::string& exposure) {
+  return "map_" + ci + "_from_" + cj + (rig.IsSingleExposure() ? "" : "_" + exposure);
+}
+
 // Every file of the registration is written atomically (util/paths.h).
 void WriteText(const std::filesystem::path& path, const std::string& text) {
   WriteFileAtomically(path, text);
@@ -355,6 +363,32 @@ nlohmann::json RegistrationToJson(const RegistrationResult& result, const Rig& r
   return doc;
 }
 
+std::vector<std::string> RegistrationOutputNames(const Rig& rig, const RegistrationOutputOptions& options) {
+  std::vector<std::string> names = {"registration.json"};
+  for (const RigExposure& exposure : rig.exposures) {
+    for (const RigCamera& camera : rig.cameras) {
+      const std::string stem = RigViewStem(rig, camera.name, exposure.name);
+      if (options.solutions) names.push_back(stem + ".solve.json");
+      if (options.wcs) names.push_back(stem + ".wcs");
+    }
+  }
+  if (options.pngs) names.push_back("footprints.png");
+  for (const RigExposure& exposure : rig.exposures) {
+    for (const RigCamera& ci : rig.cameras) {
+      for (const RigCamera& cj : rig.cameras) {
+        if (&ci == &cj) continue;
+        if (options.pngs) names.push_back(ResidualsName(rig, ci.name, cj.name, exposure.name));
+        if (options.dense_map_step_px > 0) {
+          const std::string stem = DenseMapStem(rig, ci.name, cj.name, exposure.name);
+          names.push_back(stem + "_u.fits");
+          names.push_back(stem + "_v.fits");
+        }
+      }
+    }
+  }
+  return names;
+}
+
 std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& result,
                                                      const Rig& rig,
                                                      const std::filesystem::path& out_dir,
@@ -386,7 +420,7 @@ std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& r
     WriteFootprints(result, p);
     if (std::filesystem::exists(p)) written.push_back(p);
     for (const CameraPair& pair : result.pairs) {
-      const std::filesystem::path rp = out_dir / ("residuals_" + PairStem(rig, pair) + ".png");
+      const std::filesystem::path rp = out_dir / ResidualsName(rig, pair.camera_i, pair.camera_j, pair.exposure);
       WritePairResiduals(result, pair, rp);
       written.push_back(rp);
     }
@@ -408,8 +442,7 @@ std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& r
           {"MAPSTEP", static_cast<long long>(map.step_px), "sample step in camera j pixels"},
           {"CAMI", pair.camera_i, "values are pixels of this camera (0-based)"},
           {"CAMJ", pair.camera_j, "samples are pixels of this camera"}};
-      const std::string stem = "map_" + pair.camera_i + "_from_" + pair.camera_j +
-                               (rig.IsSingleExposure() ? "" : "_" + pair.exposure);
+      const std::string stem = DenseMapStem(rig, pair.camera_i, pair.camera_j, pair.exposure);
       WriteFitsF32(out_dir / (stem + "_u.fits"), u, cards);
       WriteFitsF32(out_dir / (stem + "_v.fits"), v, cards);
       written.push_back(out_dir / (stem + "_u.fits"));

@@ -74,6 +74,12 @@ RegistrationRecord RegistrationFromJson(const nlohmann::json& doc, const Rig& ri
                                         const std::string& what = "registration JSON");
 RegistrationRecord ReadRegistrationFile(const std::filesystem::path& path, const Rig& rig);
 
+// The names of every file WriteRegistration may write for `rig` with `options`: each view's
+// files for every camera x exposure, the pair files for every ordered pair of cameras in each
+// exposure. Known before the registration runs, so a caller can refuse an output that would
+// replace an input before any work (FileRoles::AddOutputsIn, util/output_file.h).
+std::vector<std::string> RegistrationOutputNames(const Rig& rig, const RegistrationOutputOptions& options = {});
+
 // Writes the files listed at the top; returns the paths written.
 std::vector<std::filesystem::path> WriteRegistration(const RegistrationResult& result,
                                                      const Rig& rig,

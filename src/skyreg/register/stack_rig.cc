@@ -130,23 +130,14 @@ std::filesystem::path StackWeightPath(const std::filesystem::path& stack_path) {
   return weight_path;
 }
 
-void CheckStackOutputs(const Rig& rig, const StackRigOptions& options, const std::filesystem::path& stack_path) {
-  std::vector<std::pair<std::filesystem::path, std::string>> inputs;
-  for (const RigExposure& exposure : rig.exposures) {
-    for (const RigCamera& camera : rig.cameras) {
-      if (std::optional<std::filesystem::path> image = rig.ImagePath(camera, exposure))
-        inputs.emplace_back(*image, "the image of camera " + camera.name + " (exposure " + exposure.name + ")");
-    }
-  }
-  if (!options.registration_path.empty()) inputs.emplace_back(options.registration_path, "the registration");
-  if (!options.catalog_path.empty()) inputs.emplace_back(options.catalog_path, "the catalogue");
-  for (const std::filesystem::path& out : {stack_path, StackWeightPath(stack_path)}) {
-    for (const auto& [in, what] : inputs) {
-      std::error_code ec;
-      SKYREG_REQUIRE(!std::filesystem::equivalent(out, in, ec),
-                     "stack: the output " << out << " is " << what << ", " << in << ": refused, it would be overwritten");
-    }
-  }
+void AddStackFileRoles(const Rig& rig, const StackRigOptions& options,
+                       const std::filesystem::path& stack_path, const std::string& out_what,
+                       FileRoles& roles) {
+  AddRigImageInputs(rig, roles);
+  if (!options.registration_path.empty()) roles.AddInput(options.registration_path, "registration");
+  if (!options.catalog_path.empty()) roles.AddInput(options.catalog_path, "catalogue");
+  roles.AddOutput(stack_path, out_what);
+  roles.AddOutput(StackWeightPath(stack_path), out_what + "'s weight map");
 }
 
 std::filesystem::path WriteStackFits(const StackRigResult& result,

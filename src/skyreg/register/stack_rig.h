@@ -80,11 +80,15 @@ StackRigResult StackRig(const Rig& rig,
 // replaced).
 std::filesystem::path StackWeightPath(const std::filesystem::path& stack_path);
 
-// Throws InputError (before any work) when `stack_path` or its weight map is one of the files
-// the stack reads: a rig image (the same file: symbolic and hard links resolved), the
-// registration.json or the catalogue of `options`. The CLI refuses these through its file
-// roles (util/output_file.h); a library caller (Python's skyreg.stack) calls this.
-void CheckStackOutputs(const Rig& rig, const StackRigOptions& options, const std::filesystem::path& stack_path);
+// Adds the stack's files to `roles` (util/output_file.h), to be called before any work: the rig's
+// images, the registration.json and the catalogue of `options` as inputs, `stack_path` and its
+// weight map as outputs (named `out_what` and "<out_what>'s weight map" in messages). Throws
+// InputError when an output is one of the inputs (the same file: symbolic and hard links
+// resolved), is a directory, or its directory takes no new file. The CLI passes its command's
+// roles (CommandFileRoles), a library caller (Python's skyreg.stack) a FileRoles of its own.
+void AddStackFileRoles(const Rig& rig, const StackRigOptions& options,
+                       const std::filesystem::path& stack_path, const std::string& out_what,
+                       FileRoles& roles);
 
 // Writes result.stack.stack to `stack_path` and result.stack.weight to StackWeightPath(
 // stack_path), float32, each with result.cards and result.wcs. Each file is written whole or

@@ -10,6 +10,7 @@
 
 #include "skyreg/util/error.h"
 #include "skyreg/util/json_read.h"
+#include "skyreg/util/output_file.h"
 #include "skyreg/util/paths.h"
 #include "skyreg/util/units.h"
 
@@ -461,6 +462,17 @@ void CheckRigName(std::string_view name, const std::string& where) {
   }
   SKYREG_REQUIRE(name.front() != '.' && name.front() != '-',
                  where << " " << quoted() << ": must not start with '.' or '-'");
+}
+
+void AddRigImageInputs(const Rig& rig, FileRoles& roles) {
+  for (const RigExposure& exposure : rig.exposures) {
+    for (const RigCamera& camera : rig.cameras) {
+      if (std::optional<std::filesystem::path> image = rig.ImagePath(camera, exposure)) {
+        roles.AddInput(*image, "image of camera " + camera.name +
+                                   (rig.IsSingleExposure() ? "" : " (exposure " + exposure.name + ")"));
+      }
+    }
+  }
 }
 
 std::string RigViewStem(const Rig& rig, std::string_view camera, std::string_view exposure) {

@@ -38,6 +38,10 @@
 #include "skyreg/sky/time.h"
 
 namespace skyreg {
+class FileRoles;  // util/output_file.h
+}  // namespace skyreg
+
+namespace skyreg {
 
 // Resource limits of one rig (docs/limits.md): registration costs ~9 ms of CPU per camera
 // (register_scaling_benchmark, 500 cameras 4.4 s), so 4096 cameras stay within a minute.
@@ -195,6 +199,10 @@ std::string RigPairStem(const Rig& rig,
                         std::string_view camera_i,
                         std::string_view camera_j,
                         std::string_view exposure);
+// Adds every image the rig names to `roles` as an input ("image of camera a", with " (exposure
+// e1)" when the rig has named exposures), so that no output of the work may replace one
+// (util/output_file.h).
+void AddRigImageInputs(const Rig& rig, FileRoles& roles);
 // Throws InputError when two views, or two camera pairs, of the rig get the same stem
 // (camera "a_b" in exposure "c" and "a" in "b_c"): ParseRig calls it, so on every rig it
 // accepts the name-to-file mapping is injective and no output replaces another.

@@ -60,28 +60,45 @@ struct RegisteredFile {
   std::string canonical;  // resolved absolute path (outputs)
   std::optional<FileId> id;
 };
-struct Registry {
-  std::mutex mutex;
-  std::vector<RegisteredFile> inputs, outputs;
-};
-Registry& Roles() {
-  static Registry* registry = new Registry;  // never destroyed: used until exit
-  return *registry;
-}
 
 bool SameId(const std::optional<FileId>& a, const std::optional<FileId>& b) {
   return a && b && a->dev == b->dev && a->ino == b->ino;
 }
 
-// The registered input that `id` is, or nullptr. Caller holds the mutex.
-const RegisteredFile* InputWithId(const Registry& r, const std::optional<FileId>& id) {
-  for (const RegisteredFile& f : r.inputs) {
-    if (SameId(f.id, id)) return &f;
-  }
-  return nullptr;
+std::string OverwriteMessage(const std::string& out_what, const std::string& out_name,
+                             const std::string& in_what, const std::string& in_name) {
+  return out_what + " " + out_name + ": is the same file as the " + in_what + " " + in_name +
+         "; refusing to overwrite an input (choose another name)";
 }
 
 }  // namespace
+
+struct FileRoles::State {
+  mutable std::mutex mutex;
+  std::vector<RegisteredFile> inputs, outputs;
+  // The added input that `id` is, or nullptr. Caller holds the mutex.
+  const RegisteredFile* InputWithId(const std::optional<FileId>& id) const {
+    for (const RegisteredFile& f : inputs) {
+      if (SameId(f.id, id)) return &f;
+    }
+    return nullptr;
+  }
+};
+
+FileRoles::FileRoles() : state_(std::make_unique<State>()) {}
+FileRoles::~FileRoles() = default;
+
+FileRoles& CommandFileRoles() {
+  static FileRoles* roles = new FileRoles;  // never destroyed: used until exit
+  return *roles;
+}
+
+std::optional<std::pair<std::string, std::string>> FileRoles::InputAt(const fs::path& path) const {
+  const std::optional<FileId> id = IdOf(path);
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  if (const RegisteredFile* input = state_->InputWithId(id)) return std::make_pair(input->name, input->what);
+  return std::nullopt;
+}
 
 bool IsStreamOutput(const fs::path& path) {
   return NamedDescriptor(path).has_value() || IsStreamType(path);
@@ -113,11 +130,8 @@ fs::path CheckOutputPath(const fs::path& path, const std::string& what) {
     if (IsStreamType(target)) return path;  // a device, FIFO or socket: written as a stream
     SKYREG_REQUIRE(fs::is_regular_file(status),
                    what << " " << name << ": exists and is not a regular file; refusing to replace it");
-    Registry& r = Roles();
-    std::lock_guard<std::mutex> lock(r.mutex);
-    if (const RegisteredFile* input = InputWithId(r, IdOf(target))) {
-      throw InputError(what + " " + name + ": is the same file as the " + input->what + " " +
-                       input->name + "; refusing to overwrite an input (choose another name)");
+    if (const auto input = CommandFileRoles().InputAt(target)) {
+      throw InputError(OverwriteMessage(what, name, input->second, input->first));
     }
   }
   fs::path parent = target.parent_path();
@@ -130,48 +144,67 @@ fs::path CheckOutputPath(const fs::path& path, const std::string& what) {
   return target;
 }
 
-void RegisterInputFile(const fs::path& path, const std::string& what) {
+void FileRoles::AddInput(const fs::path& path, const std::string& what) {
   const std::optional<FileId> id = IdOf(path);
   if (!id || IsStreamOutput(path)) return;  // missing (the reader says so) or a stream
-  Registry& r = Roles();
-  std::lock_guard<std::mutex> lock(r.mutex);
-  for (const RegisteredFile& out : r.outputs) {
-    if (SameId(out.id, id)) {
-      throw InputError(out.what + " " + out.name + ": is the same file as the " + what + " " +
-                       path.string() + "; refusing to overwrite an input (choose another name)");
-    }
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  for (const RegisteredFile& out : state_->outputs) {
+    if (SameId(out.id, id)) throw InputError(OverwriteMessage(out.what, out.name, what, path.string()));
   }
-  if (InputWithId(r, id) == nullptr) r.inputs.push_back({what, path.string(), "", id});
+  if (state_->InputWithId(id) == nullptr) state_->inputs.push_back({what, path.string(), "", id});
 }
 
-void RegisterOutputFile(const fs::path& path, const std::string& what) {
-  const fs::path target = CheckOutputPath(path, what);  // refuses a registered input
+void FileRoles::AddOutput(const fs::path& path, const std::string& what) {
+  const fs::path target = CheckOutputPath(path, what);  // refuses the command's inputs
   if (IsStreamOutput(path) || IsStreamOutput(target)) return;
-  // The directory must take a new file now, before the command's work, not only when the
-  // result is written (a read-only directory or file system, /proc, /sys, no inodes left): the
-  // temporary file the OutputFile will make, created and removed at once.
+  // The directory must take a new file now, before the work, not only when the result is
+  // written (a read-only directory or file system, /proc, /sys, no inodes left): the temporary
+  // file the OutputFile will make, created and removed at once.
   { OutputFile probe(path, what); }
   std::error_code ec;
   RegisteredFile file{what, path.string(), fs::weakly_canonical(fs::absolute(target, ec), ec).string(),
                       IdOf(target)};
   if (ec) file.canonical = fs::absolute(target).lexically_normal().string();
-  Registry& r = Roles();
-  std::lock_guard<std::mutex> lock(r.mutex);
-  for (const RegisteredFile& out : r.outputs) {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  if (const RegisteredFile* input = state_->InputWithId(file.id)) {
+    throw InputError(OverwriteMessage(what, file.name, input->what, input->name));
+  }
+  for (const RegisteredFile& out : state_->outputs) {
     if (out.canonical != file.canonical && !SameId(out.id, file.id)) continue;
     if (out.what == what) return;  // the same option checked twice
     throw InputError(what + " " + file.name + ": is the same file as " + out.what + " " + out.name +
                      "; two outputs of one command cannot share a file");
   }
-  r.outputs.push_back(std::move(file));
+  state_->outputs.push_back(std::move(file));
 }
 
-void ClearFileRoles() {
-  Registry& r = Roles();
-  std::lock_guard<std::mutex> lock(r.mutex);
-  r.inputs.clear();
-  r.outputs.clear();
+void FileRoles::AddOutputsIn(const fs::path& dir, const std::vector<std::string>& names,
+                             const std::string& what) {
+  const std::string name = dir.string();
+  SKYREG_REQUIRE(!name.empty(), what << ": empty folder name");
+  std::error_code ec;
+  SKYREG_REQUIRE(!fs::exists(dir, ec) || fs::is_directory(dir, ec),
+                 what << " " << name << ": exists and is not a directory (expected an output folder)");
+  fs::create_directories(dir, ec);
+  SKYREG_REQUIRE(!ec, what << " " << name << ": cannot make the folder: " << ec.message());
+  for (const std::string& file : names) AddOutput(dir / file, what + "/" + file);
 }
+
+void FileRoles::Clear() {
+  std::lock_guard<std::mutex> lock(state_->mutex);
+  state_->inputs.clear();
+  state_->outputs.clear();
+}
+
+void RegisterInputFile(const fs::path& path, const std::string& what) {
+  CommandFileRoles().AddInput(path, what);
+}
+
+void RegisterOutputFile(const fs::path& path, const std::string& what) {
+  CommandFileRoles().AddOutput(path, what);
+}
+
+void ClearFileRoles() { CommandFileRoles().Clear(); }
 
 OutputFile::OutputFile(const fs::path& path, const std::string& what) : path_(path) {
   target_ = CheckOutputPath(path, what);

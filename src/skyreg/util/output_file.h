@@ -34,7 +34,11 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
+#include <optional>
 #include <string>
+#include <utility>
+#include <vector>
 
 namespace skyreg {
 
@@ -48,9 +52,41 @@ std::filesystem::path CheckOutputPath(const std::filesystem::path& path,
 // True when `path` is written as a stream (rules above).
 bool IsStreamOutput(const std::filesystem::path& path);
 
-// The running command's file roles (rules above). `what` names the role in messages ("image",
-// "--json"). A missing input is ignored (its reader reports it). Both throw InputError when the
-// new file clashes with one registered before. The registry is process-wide and thread-safe.
+// A set of file roles (rules above): the files one piece of work reads and writes. `what` names
+// the role in messages ("image", "--json"). AddInput ignores a missing input (its reader reports
+// it) and a stream; AddOutput checks the path (CheckOutputPath) and that its directory takes a
+// new file. Both throw InputError when the new file clashes with one added before. Thread-safe.
+//  - The running command's roles are one process-wide set (RegisterInputFile and
+//    RegisterOutputFile below); every OutputFile refuses an input registered there.
+//  - A library call that writes files (Python's skyreg.stack and calibrate_night, and the CLI
+//    commands through their own set) makes a FileRoles of its own, adds its inputs and its
+//    outputs before any work, and so refuses an output that would replace an input without
+//    sharing state with other calls in the same process.
+class FileRoles {
+ public:
+  FileRoles();
+  ~FileRoles();
+  FileRoles(const FileRoles&) = delete;
+  FileRoles& operator=(const FileRoles&) = delete;
+
+  void AddInput(const std::filesystem::path& path, const std::string& what);
+  void AddOutput(const std::filesystem::path& path, const std::string& what);
+  // An output folder: creates `dir` when missing (InputError naming `what` when it cannot be, or
+  // is not a directory) and adds dir/name for each of `names` as an output ("<what>/<name>").
+  void AddOutputsIn(const std::filesystem::path& dir, const std::vector<std::string>& names,
+                    const std::string& what);
+  // The name and role of the added input that `path` is (the same file, links resolved), or
+  // nullopt.
+  std::optional<std::pair<std::string, std::string>> InputAt(const std::filesystem::path& path) const;
+  void Clear();
+
+ private:
+  struct State;
+  std::unique_ptr<State> state_;
+};
+
+// The running command's roles (process-wide).
+FileRoles& CommandFileRoles();
 void RegisterInputFile(const std::filesystem::path& path, const std::string& what);
 void RegisterOutputFile(const std::filesystem::path& path, const std::string& what);
 // Forgets every registered file (tests; a long-lived process between commands).

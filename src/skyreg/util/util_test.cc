@@ -173,6 +173,38 @@ TEST(OutputFile, TwoOutputsOfOneCommandMayNotShareAFile) {
   ClearFileRoles();
 }
 
+// A library call's own roles (Python's stack and calibrate_night): the same rules as the
+// command's, without touching the command's set or another call's.
+TEST(OutputFile, ALibraryCallsOwnRolesRefuseAnInputAndStayItsOwn) {
+  ScratchDir dir;
+  ClearFileRoles();
+  WriteFileAtomically(dir.path / "img.fits", "pixels");
+  fs::create_directory(dir.path / "out");
+  fs::create_symlink("../img.fits", dir.path / "out" / "a.wcs");
+  FileRoles call;
+  call.AddInput(dir.path / "img.fits", "image of frame a");
+  try {
+    call.AddOutputsIn(dir.path / "out", {"night.json", "a.wcs"}, "out");
+    FAIL() << "no exception";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("out/a.wcs"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("same file as the image of frame a"), std::string::npos) << e.what();
+  }
+  EXPECT_EQ(ReadFileToString(dir.path / "img.fits"), "pixels");
+  // Neither the command's roles nor a second call's know the first call's input.
+  WriteFileAtomically(dir.path / "other.json", "x");
+  RegisterOutputFile(dir.path / "img.fits", "--json");
+  ClearFileRoles();
+  FileRoles second;
+  second.AddOutput(dir.path / "img.fits", "out");
+  // An output folder that is a file, and one that is made when missing.
+  EXPECT_THROW(second.AddOutputsIn(dir.path / "img.fits", {"x.json"}, "out"), InputError);
+  second.AddOutputsIn(dir.path / "made" / "deeper", {"x.json"}, "out");
+  EXPECT_TRUE(fs::is_directory(dir.path / "made" / "deeper"));
+  // An input added after an output that is the same file is refused too.
+  EXPECT_THROW(second.AddInput(dir.path / "img.fits", "image"), InputError);
+}
+
 // `--json /dev/stdout >> log`: the bytes go to the open descriptor (append), the log stays.
 TEST(OutputFile, DescriptorNamesAreWrittenAsStreams) {
   ScratchDir dir;
