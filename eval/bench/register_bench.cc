@@ -15,7 +15,6 @@
 #include "skyreg/register/register.h"
 #include "skyreg/register/register_io.h"
 #include "skyreg/rig/rig.h"
-#include "skyreg/simulate/scenarios.h"
 #include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/solve/hints.h"
 #include "skyreg/util/error.h"
@@ -28,16 +27,10 @@ namespace fs = std::filesystem;
 
 RegisterBenchResult RunRegisterBench(const RegisterBenchOptions& options,
                                      const std::function<void(int images)>& on_simulated) {
-  SKYREG_REQUIRE(!options.run_peer || HaveSolveField(), "bench register: " << SolveFieldInstallHint());
+  const SimulatedScenario scenario = SimulateScenario(options, "bench register");
   const fs::path& dir = options.work_dir;
-  SKYREG_REQUIRE(!dir.empty(), "bench register: no work directory");
-  fs::create_directories(dir);
-  const Catalog catalog = LoadDefaultCatalog();
-  const Rig input = ParseRig(simulate::ScenarioRig(options.scenario), "scenario " + options.scenario);
-  simulate::SimulateOptions sim_options;
-  sim_options.seed = static_cast<uint64_t>(options.seed);
-  const simulate::SimulationResult sim = simulate::SimulateRig(input, catalog, sim_options);
-  simulate::WriteSimulation(sim, dir);
+  const Catalog& catalog = scenario.catalog;
+  const simulate::SimulationResult& sim = scenario.simulation;
   const fs::path rig_path = dir / "rig.json";
   RegisterBenchResult report;
   report.images = static_cast<int>(sim.images.size());

@@ -49,21 +49,28 @@ SolveFileResult SolveFrame(const fs::path& fits, const fs::path& wcs_out, const 
 
 }  // namespace
 
-SolveBenchResult RunSolveBench(const SolveBenchOptions& options,
-                               const std::function<void(const SolveBenchFrame&)>& on_frame) {
-  SKYREG_REQUIRE(!options.run_peer || HaveSolveField(), "bench solve: " << SolveFieldInstallHint());
-  const fs::path& dir = options.work_dir;
-  SKYREG_REQUIRE(!dir.empty(), "bench solve: no work directory");
-  fs::create_directories(dir);
-  const Catalog catalog = LoadDefaultCatalog();
+SimulatedScenario SimulateScenario(const PeerBenchOptions& options, const std::string& bench) {
+  SKYREG_REQUIRE(!options.run_peer || HaveSolveField(), bench << ": " << SolveFieldInstallHint());
+  SKYREG_REQUIRE(!options.work_dir.empty(), bench << ": no work directory");
+  fs::create_directories(options.work_dir);
+  SimulatedScenario scenario{LoadDefaultCatalog(), {}};
   const Rig rig = ParseRig(simulate::ScenarioRig(options.scenario), "scenario " + options.scenario);
   simulate::SimulateOptions sim_options;
   sim_options.seed = static_cast<uint64_t>(options.seed);
-  const simulate::SimulationResult sim = simulate::SimulateRig(rig, catalog, sim_options);
+  scenario.simulation = simulate::SimulateRig(rig, scenario.catalog, sim_options);
+  simulate::WriteSimulation(scenario.simulation, options.work_dir);
+  return scenario;
+}
+
+SolveBenchResult RunSolveBench(const SolveBenchOptions& options,
+                               const std::function<void(const SolveBenchFrame&)>& on_frame) {
+  const SimulatedScenario scenario = SimulateScenario(options, "bench solve");
+  const fs::path& dir = options.work_dir;
+  const Catalog& catalog = scenario.catalog;
+  const simulate::SimulationResult& sim = scenario.simulation;
   SKYREG_REQUIRE(options.camera >= 0 && options.camera < static_cast<int>(sim.images.size()),
                  "bench solve: --camera " << options.camera << " out of range (the scenario has "
                                           << sim.images.size() << " images)");
-  simulate::WriteSimulation(sim, dir);
   const simulate::SimulatedImage& simulated = sim.images[options.camera];
   const fs::path fits = dir / (simulated.stem + ".fits");
   const Intrinsics& true_k = simulated.true_intrinsics;

@@ -17,6 +17,8 @@
 #include <vector>
 
 #include "eval/bench/peer.h"
+#include "skyreg/catalog/catalog.h"
+#include "skyreg/simulate/simulate_rig.h"
 #include "skyreg/sky/observed.h"
 #include "skyreg/solve/hints.h"
 
@@ -34,6 +36,15 @@ struct PeerBenchOptions {
   std::string python = "/usr/bin/python3";
   std::filesystem::path work_dir;  // frames and outputs (created when missing)
 };
+
+// The set-up of a peer bench (solve, register): solve-field checked when the peer runs, the work
+// directory made, the default catalogue, and the scenario simulated (options.seed) and written
+// there. `bench` names the bench in messages ("bench solve").
+struct SimulatedScenario {
+  Catalog catalog;
+  simulate::SimulationResult simulation;
+};
+SimulatedScenario SimulateScenario(const PeerBenchOptions& options, const std::string& bench);
 
 struct SolveBenchOptions : PeerBenchOptions {
   int camera = 0;   // index of the scenario's image

@@ -110,7 +110,9 @@ def calibrate_night(frames, attitude="tied", catalog=None, hints=None, out=None,
     ------
     InputError
         No frames, frames of different sizes, a frame without a time or site, an unreadable
-        image, or an option out of range.
+        image, an option out of range, or an `out` that is a file or holds a file of the
+        night's names that is a frame's image (a symbolic or hard link): refused before any
+        work.
     """
     if isinstance(frames, (str, os.PathLike)):
         source = os.fspath(frames)

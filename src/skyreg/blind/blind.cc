@@ -111,7 +111,6 @@ class Solver {
  private:
   struct Projected {
     uint32_t catalog_index;
-    Vector3d dir;
     Vector2d uv;
   };
 
@@ -144,7 +143,7 @@ class Solver {
       Vector2d uv;
       if (!Project(cam, rot * d, uv)) continue;
       if (uv.x() < -0.5 || uv.y() < -0.5 || uv.x() > width_ - 0.5 || uv.y() > height_ - 0.5) continue;
-      out.push_back({j, d, uv});
+      out.push_back({j, uv});
     }
   }
 
@@ -306,12 +305,12 @@ class Solver {
     plan.tight_fit_k1 = fit_k1;
     const identify_internal::VerifyOutcome out = identify_internal::VerifyHypothesis(field, hv, plan);
     const IdentifyVerification& v = out.final_pass;
+    result_.tight_gate_tests += out.tight_gate_runs > 0;
     if (out.stage == identify_internal::VerifyStage::kFirstPass) {
       result_.best_rejected_log_odds = std::max(result_.best_rejected_log_odds, out.first_pass.log_odds);
       return;
     }
     if (out.too_few_pairs) return;
-    result_.tight_gate_tests += v.tight_gate;
     const Matrix3d cam_from_icrs = out.alignment.ref_cam_from_obs_cam.transpose() * rot;
     const Intrinsics& fitted = out.alignment.camera;
     const int matched = static_cast<int>(out.matches.size());

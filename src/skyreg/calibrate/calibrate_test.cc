@@ -7,6 +7,8 @@
 #include <cmath>
 #include <cstdio>
 #include <random>
+#include <sstream>
+#include <string>
 
 #include "eval/testing/calibrate_synthetic.h"
 #include "skyreg/calibrate/reprojection_problem.h"
@@ -39,13 +41,50 @@ double TrueModelRmsPx(const CalibrationProblem& problem, const SyntheticTruth& t
   return std::sqrt(sum / (2.0 * problem.stars.size()));
 }
 
+// One star's residual and Jacobians from ReprojectionCostAnalytic against Ceres' automatic
+// differentiation of ChainReprojectionCost (an independent way to differentiate the same
+// projection): the same value to rounding (the compiler contracts and vectorises the double and
+// the Jet arithmetic differently), 1e-12 relative, and the Jacobians to `jacobian_tol` of their
+// row's largest entry. `what` labels a failure.
+void ExpectAnalyticJacobiansEqualAutomatic(const Eigen::Vector3d& dir, const Eigen::Vector2d& uv_obs,
+                                           double inv_sigma, const reprojection::ScaledIntrinsics& scaled,
+                                           const Eigen::Quaterniond& q, double jacobian_tol,
+                                           const std::string& what) {
+  using reprojection::ChainReprojectionCost;
+  using reprojection::ReprojectionCostAnalytic;
+  using reprojection::ScaledIntrinsics;
+  ceres::AutoDiffCostFunction<ChainReprojectionCost<1>, 2, 4, ScaledIntrinsics::kBlockSize> automatic(
+      new ChainReprojectionCost<1>{dir, uv_obs, inv_sigma, &scaled});
+  const ReprojectionCostAnalytic analytic(dir, uv_obs, inv_sigma, &scaled);
+  const double* parameters[2] = {q.coeffs().data(), scaled.block()};
+  double r_auto[2], r_analytic[2], jq_auto[8], jq_analytic[8], jk_auto[18], jk_analytic[18];
+  double* j_auto[2] = {jq_auto, jk_auto};
+  double* j_analytic[2] = {jq_analytic, jk_analytic};
+  ASSERT_TRUE(automatic.Evaluate(parameters, r_auto, j_auto)) << what;
+  ASSERT_TRUE(analytic.Evaluate(parameters, r_analytic, j_analytic)) << what;
+  for (int i = 0; i < 2; ++i) {
+    EXPECT_NEAR(r_analytic[i], r_auto[i], 1e-12 * std::max(1.0, std::abs(r_auto[i]))) << what;
+  }
+  for (int row = 0; row < 2; ++row) {
+    double scale_q = 0, scale_k = 0;
+    for (int c = 0; c < 4; ++c) scale_q = std::max(scale_q, std::abs(jq_auto[row * 4 + c]));
+    for (int c = 0; c < 9; ++c) scale_k = std::max(scale_k, std::abs(jk_auto[row * 9 + c]));
+    for (int c = 0; c < 4; ++c) {
+      EXPECT_NEAR(jq_analytic[row * 4 + c], jq_auto[row * 4 + c], jacobian_tol * scale_q)
+          << what << " quaternion row " << row << " col " << c;
+    }
+    for (int c = 0; c < scaled.NumFree(); ++c) {
+      EXPECT_NEAR(jk_analytic[row * 9 + c], jk_auto[row * 9 + c], jacobian_tol * scale_k)
+          << what << " row " << row << " slot " << c;
+    }
+  }
+}
+
 // The hand-written Jacobians of the star residual against Ceres' automatic differentiation of
 // the templated functor (an independent way to differentiate the same projection): mirrored
 // and not, every distortion term, single and separate focal lengths, quaternions of norm 1 and
 // slightly off (the solver's ambient coordinates are not exactly unit between steps).
 TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiation) {
-  using reprojection::ChainReprojectionCost;
-  using reprojection::ReprojectionCostAnalytic;
   using reprojection::ScaledIntrinsics;
   std::mt19937 rng(7);
   std::uniform_real_distribution<double> uni(-1, 1);
@@ -70,33 +109,9 @@ TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiation) {
     if (trial % 2 == 1) q.coeffs() *= 1 + 1e-3 * uni(rng);
     const Eigen::Vector2d uv_obs(1000 + 500 * uni(rng), 700 + 400 * uni(rng));
     const double inv_sigma = 1.0 / (0.1 + uni(rng) * uni(rng));
-    ceres::AutoDiffCostFunction<ChainReprojectionCost<1>, 2, 4, ScaledIntrinsics::kBlockSize> automatic(
-        new ChainReprojectionCost<1>{dir, uv_obs, inv_sigma, &scaled});
-    const ReprojectionCostAnalytic analytic(dir, uv_obs, inv_sigma, &scaled);
-    const double* parameters[2] = {q.coeffs().data(), scaled.block()};
-    double r_auto[2], r_analytic[2], jq_auto[8], jq_analytic[8], jk_auto[18], jk_analytic[18];
-    double* j_auto[2] = {jq_auto, jk_auto};
-    double* j_analytic[2] = {jq_analytic, jk_analytic};
-    ASSERT_TRUE(automatic.Evaluate(parameters, r_auto, j_auto));
-    ASSERT_TRUE(analytic.Evaluate(parameters, r_analytic, j_analytic));
-    // The same value to rounding (the compiler contracts and vectorises the double and the Jet
-    // arithmetic differently), and Jacobians relative to the row's largest entry likewise.
-    for (int i = 0; i < 2; ++i) {
-      EXPECT_NEAR(r_analytic[i], r_auto[i], 1e-12 * std::max(1.0, std::abs(r_auto[i]))) << "trial " << trial;
-    }
-    for (int row = 0; row < 2; ++row) {
-      double scale_q = 0, scale_k = 0;
-      for (int c = 0; c < 4; ++c) scale_q = std::max(scale_q, std::abs(jq_auto[row * 4 + c]));
-      for (int c = 0; c < 9; ++c) scale_k = std::max(scale_k, std::abs(jk_auto[row * 9 + c]));
-      for (int c = 0; c < 4; ++c) {
-        EXPECT_NEAR(jq_analytic[row * 4 + c], jq_auto[row * 4 + c], 1e-12 * scale_q)
-            << "trial " << trial << " quaternion row " << row << " col " << c;
-      }
-      for (int c = 0; c < scaled.NumFree(); ++c) {
-        EXPECT_NEAR(jk_analytic[row * 9 + c], jk_auto[row * 9 + c], 1e-12 * scale_k)
-            << "trial " << trial << " set " << sets[trial % 5] << " row " << row << " slot " << c;
-      }
-    }
+    std::ostringstream what;
+    what << "trial " << trial << " set " << sets[trial % 5];
+    ExpectAnalyticJacobiansEqualAutomatic(dir, uv_obs, inv_sigma, scaled, q, 1e-12, what.str());
     ++compared;
   }
   EXPECT_EQ(compared, 200);
@@ -106,8 +121,6 @@ TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiation) {
 // automatic differentiation of the whole residual, over the whole field of a 190 deg lens
 // (off-axis angles 0..95 deg, the axis itself included: FisheyeDistortedFromCam's own branch).
 TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiationForFisheyes) {
-  using reprojection::ChainReprojectionCost;
-  using reprojection::ReprojectionCostAnalytic;
   using reprojection::ScaledIntrinsics;
   std::mt19937 rng(11);
   std::uniform_real_distribution<double> uni(-1, 1);
@@ -142,35 +155,12 @@ TEST(ReprojectionCost, AnalyticJacobiansEqualAutomaticDifferentiationForFisheyes
     if (trial % 2 == 1) q.coeffs() *= 1 + 1e-3 * uni(rng);
     const Eigen::Vector2d uv_obs(1000 + 500 * uni(rng), 1000 + 500 * uni(rng));
     const double inv_sigma = 1.0 / (0.1 + uni(rng) * uni(rng));
-    ceres::AutoDiffCostFunction<ChainReprojectionCost<1>, 2, 4, ScaledIntrinsics::kBlockSize> automatic(
-        new ChainReprojectionCost<1>{dir, uv_obs, inv_sigma, &scaled});
-    const ReprojectionCostAnalytic analytic(dir, uv_obs, inv_sigma, &scaled);
-    const double* parameters[2] = {q.coeffs().data(), scaled.block()};
-    double r_auto[2], r_analytic[2], jq_auto[8], jq_analytic[8], jk_auto[18], jk_analytic[18];
-    double* j_auto[2] = {jq_auto, jk_auto};
-    double* j_analytic[2] = {jq_analytic, jk_analytic};
-    ASSERT_TRUE(automatic.Evaluate(parameters, r_auto, j_auto));
-    ASSERT_TRUE(analytic.Evaluate(parameters, r_analytic, j_analytic));
-    // As for the perspective cost above: the same value and Jacobians to rounding (here 1e-10
-    // of the row's largest entry: the chain of atan2, the polynomial in theta and g reorders
-    // more operations than Brown-Conrady's polynomial does).
-    for (int i = 0; i < 2; ++i) {
-      EXPECT_NEAR(r_analytic[i], r_auto[i], 1e-12 * std::max(1.0, std::abs(r_auto[i]))) << "trial " << trial;
-    }
-    for (int row = 0; row < 2; ++row) {
-      double scale_q = 0, scale_k = 0;
-      for (int c = 0; c < 4; ++c) scale_q = std::max(scale_q, std::abs(jq_auto[row * 4 + c]));
-      for (int c = 0; c < 9; ++c) scale_k = std::max(scale_k, std::abs(jk_auto[row * 9 + c]));
-      for (int c = 0; c < 4; ++c) {
-        EXPECT_NEAR(jq_analytic[row * 4 + c], jq_auto[row * 4 + c], 1e-10 * scale_q)
-            << "trial " << trial << " " << ProjectionName(k.projection) << " quaternion row " << row << " col " << c;
-      }
-      for (int c = 0; c < scaled.NumFree(); ++c) {
-        EXPECT_NEAR(jk_analytic[row * 9 + c], jk_auto[row * 9 + c], 1e-10 * scale_k)
-            << "trial " << trial << " " << ProjectionName(k.projection) << " set " << sets[trial % 5] << " row "
-            << row << " slot " << c;
-      }
-    }
+    // As for the perspective cost above, here to 1e-10 of the row's largest entry: the chain of
+    // atan2, the polynomial in theta and g reorders more operations than Brown-Conrady's
+    // polynomial does.
+    std::ostringstream what;
+    what << "trial " << trial << " " << ProjectionName(k.projection) << " set " << sets[trial % 5];
+    ExpectAnalyticJacobiansEqualAutomatic(dir, uv_obs, inv_sigma, scaled, q, 1e-10, what.str());
     ++compared;
   }
   EXPECT_EQ(compared, 400);

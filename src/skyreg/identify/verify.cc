@@ -32,11 +32,9 @@ IdentifyVerification FieldChanceTest(const StarField& field,
                                      int n_reserved,
                                      int n_freed = 0) {
   const double n_reference_in_image = CountReferenceInImage(field, a);
-  IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, ReferenceDensity(field, n_reference_in_image, n_reserved));
-  if (n_freed > 0) {
-    const double p = ChanceMatchProbability(ReferenceDensity(field, n_reference_in_image, n_reserved), gate_px);
-    v.log_odds = DiscountedLogOdds(n_tested, n_matched, n_freed, p);
-  }
+  const double density = ReferenceDensity(field, n_reference_in_image, n_reserved);
+  IdentifyVerification v = ChanceTest(n_tested, n_matched, gate_px, density);
+  if (n_freed > 0) v.log_odds = DiscountedLogOdds(n_tested, n_matched, n_freed, ChanceMatchProbability(density, gate_px));
   v.n_reference_in_image = n_reference_in_image;
   return v;
 }
@@ -68,8 +66,10 @@ IdentifyVerification FieldChanceTestVarying(const StarField& field,
 // the `tested` pairs, each predicted by the refit (RefitAlignment's: rotation and focal scale)
 // from `a` on every other pair of `tested` and `held` (the quad's, always fitted, never
 // counted), over the gates from wide_gate_px down. *v becomes that test when it has more
-// evidence.
-void TryTightGate(const StarField& field,
+// evidence. Returns whether the leave-one-out refits ran (TightGateEvidence::leave_one_out; not
+// when the pass has more than kTightGateMaxPairs pairs, none to test, or when the plain
+// residuals already show the need cannot be met).
+bool TryTightGate(const StarField& field,
                   const Alignment& a,
                   const std::vector<StarPair>& tested,
                   const std::vector<StarPair>& held,
@@ -80,7 +80,7 @@ void TryTightGate(const StarField& field,
                   double min_gate_px,
                   IdentifyVerification* v) {
   const int n_pairs = static_cast<int>(tested.size() + held.size());
-  if (tested.empty() || n_pairs > kTightGateMaxPairs) return;
+  if (tested.empty() || n_pairs > kTightGateMaxPairs) return false;
   std::vector<Eigen::Vector3d> dirs;
   std::vector<Eigen::Vector2d> uvs;
   std::vector<int> left_out;
@@ -97,12 +97,13 @@ void TryTightGate(const StarField& field,
   const TightGateEvidence t =
       TightGateTest(dirs, uvs, a.ref_cam_from_obs_cam.transpose(), a.camera, left_out, fit,
                     v->n_tested, wide_gate_px, min_gate_px, density, needed_log_odds);
-  if (!t.leave_one_out || t.log_odds <= v->log_odds) return;
+  if (!t.leave_one_out || t.log_odds <= v->log_odds) return t.leave_one_out;
   v->tight_gate = true;
   v->log_odds = t.log_odds;
   v->gate_px = t.gate_px;
   v->n_matched = t.n_matched;
   v->n_expected_by_chance = v->n_tested * ChanceMatchProbability(density, t.gate_px);
+  return true;
 }
 
 // MatchGated with a gate per position, gate(uv) pixels (the observed star's position by
@@ -343,8 +344,8 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
   const RefitOptions plain;
   if (plan.first_pass_tight_gate && out.first_pass.log_odds < plan.first_log_odds &&
       static_cast<int>(first.size()) + 4 >= plan.min_matches) {
-    TryTightGate(field, m, first, quad_pairs, plan.gate_px, 4, plan.first_log_odds, plain,
-                 plan.tight_min_gate_px, &out.first_pass);
+    out.tight_gate_runs += TryTightGate(field, m, first, quad_pairs, plan.gate_px, 4, plan.first_log_odds,
+                                        plain, plan.tight_min_gate_px, &out.first_pass);
   }
   if (out.first_pass.log_odds < plan.first_log_odds ||
       static_cast<int>(first.size()) < plan.first_min_matched) {
@@ -408,8 +409,8 @@ VerifyOutcome VerifyHypothesis(const StarField& field,
       static_cast<int>(pairs.size()) >= plan.min_matches) {
     RefitOptions tight;
     tight.fit_k1 = plan.tight_fit_k1;
-    TryTightGate(field, m, counted, quad_rematched, gate, 4, plan.log_odds_threshold, tight,
-                 plan.tight_min_gate_px, &out.final_pass);
+    out.tight_gate_runs += TryTightGate(field, m, counted, quad_rematched, gate, 4, plan.log_odds_threshold,
+                                        tight, plan.tight_min_gate_px, &out.final_pass);
   }
   out.refine_ms = refine_watch.ElapsedMs();
   out.alignment = m;

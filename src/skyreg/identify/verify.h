@@ -151,6 +151,7 @@ struct VerifyOutcome {
   Alignment alignment;              // refined (accepted or kFinalPass), else the hypothesis's
   std::vector<StarPair> matches;    // the final pass (accepted or kFinalPass)
   double refine_ms = 0;             // CPU of the refit and the second pass
+  int tight_gate_runs = 0;          // passes that ran chance.h item 4's leave-one-out refits
 };
 
 // A gate of a refinement pass: clamp(sigmas x the robust rms of the pairs, min_px, max_px) +
