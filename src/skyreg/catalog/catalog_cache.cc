@@ -5,7 +5,9 @@
 #include <cstddef>
 #include <cstdio>
 #include <cstring>
+#include <string_view>
 #include <system_error>
+#include <vector>
 
 #include <fcntl.h>
 #include <sys/mman.h>
@@ -71,7 +73,9 @@ constexpr double kHalfPi = kPi / 2;
 
 // Order-dependent 64-bit mixing over 8-byte words (the cache's own integrity check and the
 // source content key; not cryptographic: it guards against accidents, not adversaries).
-uint64_t Mix(uint64_t h, std::string_view bytes) {
+// MixBytes is the mixing without the final step, so that bytes given in pieces (each but the
+// last a multiple of 8 bytes long) mix as the same bytes at once: Mix = MixEnd(MixBytes).
+uint64_t MixBytes(uint64_t h, std::string_view bytes) {
   size_t i = 0;
   for (; i + 8 <= bytes.size(); i += 8) {
     uint64_t w;
@@ -80,8 +84,10 @@ uint64_t Mix(uint64_t h, std::string_view bytes) {
     h *= 0x100000001B3ull;
   }
   for (; i < bytes.size(); ++i) h = (h ^ static_cast<unsigned char>(bytes[i])) * 0x100000001B3ull;
-  return h ^ (h >> 29);
+  return h;
 }
+uint64_t MixEnd(uint64_t h) { return h ^ (h >> 29); }
+uint64_t Mix(uint64_t h, std::string_view bytes) { return MixEnd(MixBytes(h, bytes)); }
 uint64_t MixWord(uint64_t h, uint64_t w) {
   return Mix(h, std::string_view(reinterpret_cast<const char*>(&w), sizeof(w)));
 }
@@ -133,15 +139,23 @@ uint64_t DataChecksum(std::string_view image, const ImageHeader& h) {
 }
 
 // Reads `bytes` at `offset` of an open file into `out` (appends); false on a short read.
-bool ReadAt(int fd, uint64_t offset, size_t bytes, std::string* out) {
-  const size_t start = out->size();
-  out->resize(start + bytes);
-  size_t done = 0;
-  while (done < bytes) {
-    const ssize_t got = ::pread(fd, out->data() + start + done, bytes - done,
-                                static_cast<off_t>(offset + done));
-    if (got <= 0) return false;
-    done += static_cast<size_t>(got);
+// MixBytes of `bytes` of the file from `offset` into *h through `buffer`, piece by piece (the
+// pieces are multiples of 8 bytes but the range's last), so that the ranges of a file, each but
+// the last a multiple of 8 bytes long, mix as their bytes at once, without a buffer the size
+// of the ranges (whose fresh pages cost more than the hashing: ~3 ms of a process start for
+// the KStars catalogue's 1.2 MB).
+bool MixFileRange(int fd, uint64_t offset, uint64_t bytes, std::vector<char>& buffer, uint64_t* h) {
+  while (bytes > 0) {
+    const size_t piece = static_cast<size_t>(std::min<uint64_t>(bytes, buffer.size()));
+    size_t done = 0;
+    while (done < piece) {
+      const ssize_t got = ::pread(fd, buffer.data() + done, piece - done, static_cast<off_t>(offset + done));
+      if (got <= 0) return false;
+      done += static_cast<size_t>(got);
+    }
+    *h = MixBytes(*h, std::string_view(buffer.data(), piece));
+    offset += piece;
+    bytes -= piece;
   }
   return true;
 }
@@ -220,6 +234,7 @@ std::vector<std::filesystem::path> CatalogSourceFiles(const std::filesystem::pat
 uint64_t SourceContentHash(const std::vector<std::filesystem::path>& files) {
   constexpr uint64_t kWhole = 1u << 20, kEnd = 256u << 10, kBlock = 4096, kSamples = 16;
   uint64_t h = 0x243F6A8885A308D3ull;
+  std::vector<char> buffer(64u << 10);
   for (const std::filesystem::path& file : files) {
     h = Mix(h, file.string());
     const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
@@ -234,19 +249,20 @@ uint64_t SourceContentHash(const std::vector<std::filesystem::path>& files) {
     h = MixWord(h, size);
     h = MixWord(h, static_cast<uint64_t>(st.st_mtim.tv_sec) * 1000000000ull +
                        static_cast<uint64_t>(st.st_mtim.tv_nsec));
-    std::string buf;
+    // The file's bytes hashed: all of a small file; of a large one its first and last 256 kB
+    // and 16 blocks of 4 kB between (ranges that are multiples of 8 bytes: MixFileRange).
     bool ok = true;
     if (size <= kWhole) {
-      ok = ReadAt(fd, 0, size, &buf);
+      ok = MixFileRange(fd, 0, size, buffer, &h);
     } else {
-      ok = ReadAt(fd, 0, kEnd, &buf) && ReadAt(fd, size - kEnd, kEnd, &buf);
+      ok = MixFileRange(fd, 0, kEnd, buffer, &h) && MixFileRange(fd, size - kEnd, kEnd, buffer, &h);
       for (uint64_t i = 0; ok && i < kSamples; ++i) {
-        ok = ReadAt(fd, kEnd + (size - 2 * kEnd - kBlock) * (i + 1) / (kSamples + 1), kBlock, &buf);
+        ok = MixFileRange(fd, kEnd + (size - 2 * kEnd - kBlock) * (i + 1) / (kSamples + 1), kBlock, buffer, &h);
       }
     }
     ::close(fd);
     SKYREG_REQUIRE(ok, file.string() << ": read error while hashing the catalogue");
-    h = Mix(h, buf);
+    h = MixEnd(h);  // the file's bytes as one Mix
   }
   return h;
 }

@@ -79,6 +79,16 @@ if(SKYREG_BUILD_TESTS)
   # Left out of `make asan` (label no_sanitizer): ~600 process starts, 3 minutes there; the
   # option parser runs under the sanitizers in every other CLI test.
   set_tests_properties(CliCommands.EveryNumericOptionIsStrict PROPERTIES TIMEOUT 300 LABELS no_sanitizer)
+  # A solve of a PNG (JPEG, TIFF) opens neither cfitsio nor cairo (docs/startup.md: ~7 ms of a
+  # small blind solve): the dynamic loader's own record of what it loads (LD_DEBUG=files), which
+  # must show the loads it does make (else the check could not fail).
+  add_test(NAME Startup.SolvingAPngOpensNeitherCfitsioNorCairo
+           COMMAND sh -c "d=$(mktemp -d) && \"$1\" simulate --scenario small-test --out \"$d\" >/dev/null && \
+LD_DEBUG=files \"$1\" solve \"$d/small_e1.png\" --site 116.4075,39.904,50 --time 2016-12-07T15:09:29Z \
+--pointing-azel 146.394,43.554,-24.338 --focal-mm 50 --pixel-um 9 --quiet >\"$d/log\" 2>&1; \
+r=0; grep -E 'file=lib(cfitsio|cairo)' \"$d/log\" && r=1; grep -q 'file=libstdc' \"$d/log\" || { echo 'no LD_DEBUG record'; r=1; }; \
+rm -rf \"$d\"; exit $r" sh $<TARGET_FILE:skyreg>)
+  set_tests_properties(Startup.SolvingAPngOpensNeitherCfitsioNorCairo PROPERTIES TIMEOUT 120)
   # The README's worked example, run as written (a file it names must be made by it).
   add_test(NAME Docs.ReadmeWorkedExampleRuns
            COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tools/readme_examples_test.py

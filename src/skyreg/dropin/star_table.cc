@@ -119,6 +119,9 @@ void WriteTable(const std::string& path, const std::string& what, const std::vec
 
 bool IsStarTable(const std::string& path) {
   try {
+    // Only a FITS file can hold one: a JPEG, PNG or TIFF is answered from its first bytes,
+    // without opening cfitsio (~7 ms of a ~40 ms blind solve of a small JPEG; docs/startup.md).
+    if (DetectImageFormat(path) != ImageFormat::kFits) return false;
     return FindTable(ReadFitsHdus(path)) != nullptr;
   } catch (const InputError&) {
     return false;
