@@ -2,6 +2,7 @@
 // magnitude limit both candidate sources and the refinement use.
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <sstream>
 #include <vector>
@@ -35,6 +36,25 @@ void LimitPredictedMap(double mag_max, PredictedMap* map) {
   map->stars = std::move(kept);
   map->summary.kept = map->stars.size();
   map->summary.in_image = in_image;
+}
+
+double WholeCatalogueMagLimit(double faintest_mag, const std::function<PredictedMap(double mag_max)>& predict,
+                              int n_detected, double factor, PredictedMap* map) {
+  constexpr double kFirstTrialMag = 4.0, kTrialStepMag = 1.0;
+  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  for (double trial = kFirstTrialMag;; trial += kTrialStepMag) {
+    const bool whole = trial >= faintest_mag;
+    PredictedMap trial_map = predict(whole ? std::numeric_limits<double>::infinity() : trial);
+    if (!whole && trial_map.summary.in_image <= keep) continue;
+    const double limit = ReferenceMagLimit(trial_map, n_detected, factor);
+    if (map != nullptr) {
+      // No limit (a factor of 0, no detections): the whole map.
+      if (!std::isfinite(limit) && !whole) trial_map = predict(std::numeric_limits<double>::infinity());
+      LimitPredictedMap(limit, &trial_map);
+      *map = std::move(trial_map);
+    }
+    return limit;
+  }
 }
 
 SolveHints WithAssumedWeather(const SolveHints& hints, RefractionEstimate* estimate) {

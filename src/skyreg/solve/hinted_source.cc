@@ -150,11 +150,17 @@ void IdentifyAt(const CandidateInput& in, const Eigen::Quaterniond& cam_from_wor
   PredictedMapOptions map_options;
   map_options.margin_deg = tolerance_deg + options.focal_tolerance * half_diagonal_rad * kRadToDeg + 0.05;
   map_options.mag_max = options.reference_mag_max;
-  first->reference = PredictStarMap(in.catalog, in.world, nominal, cam_from_world, map_options);
-  if (!std::isfinite(options.reference_mag_max)) {
-    LimitPredictedMap(ReferenceMagLimit(first->reference, static_cast<int>(in.field.observed.size()),
-                                        options.reference_density_factor),
-                      &first->reference);
+  if (std::isfinite(options.reference_mag_max)) {
+    first->reference = PredictStarMap(in.catalog, in.world, nominal, cam_from_world, map_options);
+  } else {
+    // The whole catalogue's map limited to the reference density, from trial maps (stages.h).
+    WholeCatalogueMagLimit(
+        in.catalog.Info().mag_max,
+        [&](double mag_max) {
+          map_options.mag_max = mag_max;
+          return PredictStarMap(in.catalog, in.world, nominal, cam_from_world, map_options);
+        },
+        static_cast<int>(in.field.observed.size()), options.reference_density_factor, &first->reference);
   }
   first->predict_ms += stage.ElapsedMs();
   if (first->reference.stars.size() < 4) {

@@ -244,28 +244,21 @@ PredictedMap PredictThroughSolution(const Catalog& catalog,
   return map;
 }
 
-// ReferenceMagLimit (stages.h) of the map PredictThroughSolution gives of the whole catalogue
-// (options.mag_max infinite), without predicting all of it: the map down to a trial limit holds
-// every star of the whole map as bright as that (the same stars, each projected the same way), and
-// ReferenceMagLimit takes the keep-th brightest in the image, so once that map has more than keep
-// in the image its limit is the whole map's. Trial limits from 4 mag by 1 mag to the catalogue's
-// faintest (the all-sky frame: 62,044 stars predicted in 56 ms for a limit of 6.29 mag, twice a
-// solve; now the trial maps to 4, 5, 6 and 7 mag).
+// WholeCatalogueMagLimit (stages.h) of the map PredictThroughSolution gives of the whole
+// catalogue (options.mag_max infinite).
 double WholeCatalogueMagLimit(const Catalog& catalog,
                               const SkyFrame& world,
                               const SolveResult& solution,
                               PredictedMapOptions options,
                               int n_detected,
                               double factor) {
-  constexpr double kFirstTrialMag = 4.0, kTrialStepMag = 1.0;
-  const double faintest = catalog.Info().mag_max;
-  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
-  for (double trial = kFirstTrialMag;; trial += kTrialStepMag) {
-    const bool whole = trial >= faintest;
-    options.mag_max = whole ? std::numeric_limits<double>::infinity() : trial;
-    const PredictedMap map = PredictThroughSolution(catalog, world, solution, options);
-    if (whole || map.summary.in_image > keep) return ReferenceMagLimit(map, n_detected, factor);
-  }
+  return skyreg::WholeCatalogueMagLimit(
+      catalog.Info().mag_max,
+      [&](double mag_max) {
+        options.mag_max = mag_max;
+        return PredictThroughSolution(catalog, world, solution, options);
+      },
+      n_detected, factor);
 }
 
 CalibrationProblem MakeCalibrationProblem(const DetectionResult& detection,

@@ -25,6 +25,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
+#include <functional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -73,6 +74,18 @@ double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor)
 
 // `map` without the stars fainter than mag_max (summary counts updated).
 void LimitPredictedMap(double mag_max, PredictedMap* map);
+
+// ReferenceMagLimit of the map `predict` gives of the whole catalogue (`predict(mag_max)`: the
+// map down to mag_max, infinity for the whole), without predicting all of it: the map down to a
+// trial limit holds every star of the whole map as bright as that (the same stars, each
+// projected the same way), and ReferenceMagLimit takes the keep-th brightest in the image, so
+// once that map has more than keep in the image its limit is the whole map's. Trial limits from
+// 4 mag by 1 mag up to `faintest_mag` (the catalogue's; the whole map from there). The
+// all-sky frame: 62,044 stars predicted in 56 ms for a limit of 6.29 mag; the trial maps to 4,
+// 5, 6 and 7 mag instead. `map`, when given, receives the map at the limit: the whole map's
+// stars down to it, in its order (summary.candidates counts the trial's cone).
+double WholeCatalogueMagLimit(double faintest_mag, const std::function<PredictedMap(double mag_max)>& predict,
+                              int n_detected, double factor, PredictedMap* map = nullptr);
 
 // Stage 2: horizontal when the hints have a site and a time, else ICRS at the hinted epoch.
 SkyFrame ChooseWorld(const SolveHints& hints);
