@@ -153,19 +153,35 @@ void HistogramRow(const float* row, int n, float origin, float bins, int* counts
   };
   MaxCount8 m8;
   int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 x = Load8(row + i);
-    m8.Add(x);
-    const Floats8 t = x - origin;
-    const Ints8 inside = (t >= 0.0f) & (t < bins);
+  // 32 values at a time: one test that all of them fall in the bins (the common case: sky),
+  // their bin indices stored once and read back as unsigned (no sign extension per index).
+  for (; i + 32 <= n; i += 32) {
+    Floats8 t[4];
+    Ints8 inside = Ints8{} - 1;
+    for (int k = 0; k < 4; ++k) {
+      const Floats8 x = Load8(row + i + 8 * k);
+      m8.Add(x);
+      t[k] = x - origin;
+      inside &= (t[k] >= 0.0f) & (t[k] < bins);
+    }
     uint64_t lanes[4];
     std::memcpy(lanes, &inside, sizeof lanes);
     if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
-      const Ints8 bin = __builtin_convertvector(t, Ints8);  // truncation = floor here (t >= 0)
-      for (int j = 0; j < 8; ++j) ++counts[bin[j]];
+      alignas(32) uint32_t bin[32];
+      for (int k = 0; k < 4; ++k) {
+        const Ints8 b = __builtin_convertvector(t[k], Ints8);  // truncation = floor (t >= 0)
+        std::memcpy(bin + 8 * k, &b, sizeof b);
+      }
+#pragma GCC unroll 32
+      for (int j = 0; j < 32; ++j) ++counts[bin[j]];
     } else {
-      for (int j = 0; j < 8; ++j) one(row[i + j]);
+      for (int j = 0; j < 32; ++j) one(row[i + j]);
     }
+  }
+  for (; i + 8 <= n; i += 8) {
+    const Floats8 x = Load8(row + i);
+    m8.Add(x);
+    for (int j = 0; j < 8; ++j) one(row[i + j]);
   }
   m8.JoinInto(max_count);
   for (; i < n; ++i) {
