@@ -137,12 +137,15 @@ void RowMaxCount(const float* row, int n, MaxCount& out) {
   for (; i < n; ++i) out.Add(row[i]);
 }
 
-// Adds row[0 .. n) to 1-wide bins: bin floor(x - origin) when in [0, bins); other finite values
-// are appended to `tails`, NaN and infinities dropped. The bin indices are computed 8 at a time,
-// and the row's maximum and its count joined into `max_count` from the same loads.
+// Adds the pixels of a cell, rows[r * stride + u] for r in [0, rows) and u in [0, n), to 1-wide
+// bins: bin floor(x - origin) when in [0, bins); other finite values are appended to `tails`
+// (in raster order), NaN and infinities dropped. The bin indices are computed 8 at a time, and
+// the cell's maximum and its count joined into `max_count` from the same loads. One call per
+// cell: the per-lane maxima are joined once, not once per row (~1.5 instructions per pixel of
+// a 64 px row in call and join overhead).
 SKYREG_DETECT_CLONES
-void HistogramRow(const float* row, int n, float origin, float bins, int* counts,
-                  std::vector<float>& tails, MaxCount& max_count) {
+void HistogramCell(const float* rows, size_t stride, int row_count, int n, float origin,
+                   float bins, int* counts, std::vector<float>& tails, MaxCount& max_count) {
   auto one = [&](float x) {
     const float t = x - origin;
     if (t >= 0.0f && t < bins) {  // false for NaN and infinities
@@ -152,42 +155,44 @@ void HistogramRow(const float* row, int n, float origin, float bins, int* counts
     }
   };
   MaxCount8 m8;
-  int i = 0;
-  // 32 values at a time: one test that all of them fall in the bins (the common case: sky),
-  // their bin indices stored once and read back as unsigned (no sign extension per index).
-  for (; i + 32 <= n; i += 32) {
-    Floats8 t[4];
-    Ints8 inside = Ints8{} - 1;
-    for (int k = 0; k < 4; ++k) {
-      const Floats8 x = Load8(row + i + 8 * k);
-      m8.Add(x);
-      t[k] = x - origin;
-      inside &= (t[k] >= 0.0f) & (t[k] < bins);
-    }
-    uint64_t lanes[4];
-    std::memcpy(lanes, &inside, sizeof lanes);
-    if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
-      alignas(32) uint32_t bin[32];
+  for (int r = 0; r < row_count; ++r) {
+    const float* row = rows + r * stride;
+    int i = 0;
+    // 32 values at a time: one test that all of them fall in the bins (the common case: sky),
+    // their bin indices stored once and read back as unsigned (no sign extension per index).
+    for (; i + 32 <= n; i += 32) {
+      Floats8 t[4];
+      Ints8 inside = Ints8{} - 1;
       for (int k = 0; k < 4; ++k) {
-        const Ints8 b = __builtin_convertvector(t[k], Ints8);  // truncation = floor (t >= 0)
-        std::memcpy(bin + 8 * k, &b, sizeof b);
+        const Floats8 x = Load8(row + i + 8 * k);
+        m8.Add(x);
+        t[k] = x - origin;
+        inside &= (t[k] >= 0.0f) & (t[k] < bins);
       }
+      uint64_t lanes[4];
+      std::memcpy(lanes, &inside, sizeof lanes);
+      if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
+        alignas(32) uint32_t bin[32];
+        for (int k = 0; k < 4; ++k) {
+          const Ints8 b = __builtin_convertvector(t[k], Ints8);  // truncation = floor (t >= 0)
+          std::memcpy(bin + 8 * k, &b, sizeof b);
+        }
 #pragma GCC unroll 32
-      for (int j = 0; j < 32; ++j) ++counts[bin[j]];
-    } else {
-      for (int j = 0; j < 32; ++j) one(row[i + j]);
+        for (int j = 0; j < 32; ++j) ++counts[bin[j]];
+      } else {
+        for (int j = 0; j < 32; ++j) one(row[i + j]);
+      }
     }
-  }
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 x = Load8(row + i);
-    m8.Add(x);
-    for (int j = 0; j < 8; ++j) one(row[i + j]);
+    for (; i + 8 <= n; i += 8) {
+      m8.Add(Load8(row + i));
+      for (int j = 0; j < 8; ++j) one(row[i + j]);
+    }
+    for (; i < n; ++i) {
+      max_count.Add(row[i]);
+      one(row[i]);
+    }
   }
   m8.JoinInto(max_count);
-  for (; i < n; ++i) {
-    max_count.Add(row[i]);
-    one(row[i]);
-  }
 }
 #pragma GCC diagnostic pop
 
@@ -248,12 +253,13 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
   scratch.clear();
   MaxCount max_count;
   const bool float_bins = binned && h == 1.0 && std::abs(origin) < 4194304.0;
-  for (int v = v0; v < v1; ++v) {
-    const float* row = &image.pixels[size_t(v) * image.width];
-    if (float_bins) {
-      HistogramRow(row + u0, u1 - u0, static_cast<float>(origin), static_cast<float>(bins),
-                   counts.data(), scratch, max_count);
-    } else {
+  if (float_bins) {
+    HistogramCell(&image.pixels[size_t(v0) * image.width + u0], size_t(image.width), v1 - v0,
+                  u1 - u0, static_cast<float>(origin), static_cast<float>(bins), counts.data(),
+                  scratch, max_count);
+  } else {
+    for (int v = v0; v < v1; ++v) {
+      const float* row = &image.pixels[size_t(v) * image.width];
       RowMaxCount(row + u0, u1 - u0, max_count);
       for (int u = u0; u < u1; ++u) {
         const float x = row[u];
