@@ -443,21 +443,32 @@ inline double SplineAt(const double* y, const double* m, int n, double t) {
   return b * y[k] + a * y[k + 1] + ((b * b * b - b) * m[k] + (a * a * a - a) * m[k + 1]) / 6.0;
 }
 
-// out[i] = max(w0[i] y0 + w1[i] y1 + w2[i] m0 + w3[i] m1, lowest), i in [0, n): one segment
-// of a row spline (simd.h: AVX2 and SSE2 clones with the same bits).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
+// One row of a spline surface: for each run r of columns [begin[r], begin[r + 1]) with segment
+// k = segment[r], out[i] = max(w0[i] y[k] + w1[i] y[k + 1] + w2[i] m[k] + w3[i] m[k + 1],
+// lowest) (simd.h: AVX2 and SSE2 clones with the same bits). All the row's runs in one call:
+// a call per run of 64 columns cost ~1.4 instructions per pixel in dispatch and set-up.
 SKYREG_DETECT_CLONES
-void EvaluateSegment(const float* __restrict w0, const float* __restrict w1,
-                     const float* __restrict w2, const float* __restrict w3, int n, float y0,
-                     float y1, float m0, float m1, float lowest, float* __restrict out) {
-  int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 value =
-        Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
-    Store8(out + i, value < lowest ? Floats8{} + lowest : value);
+void EvaluateRow(const int* begin, const int* segment, int runs, const float* __restrict w0,
+                 const float* __restrict w1, const float* __restrict w2,
+                 const float* __restrict w3, const float* y, const float* m, float lowest,
+                 float* __restrict out) {
+  for (int r = 0; r < runs; ++r) {
+    // One segment at a time: its four node values are constants.
+    const int k = segment[r];
+    const float y0 = y[k], y1 = y[k + 1], m0 = m[k], m1 = m[k + 1];
+    int i = begin[r];
+    const int end = begin[r + 1];
+    for (; i + 8 <= end; i += 8) {
+      const Floats8 value =
+          Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
+      Store8(out + i, value < lowest ? Floats8{} + lowest : value);
+    }
+    for (; i < end; ++i) {
+      out[i] = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+    }
   }
-  for (; i < n; ++i) out[i] = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
 }
 #pragma GCC diagnostic pop
 
@@ -610,16 +621,9 @@ float BackgroundMap::At(const Surface& s, int u, int v) const {
 
 void BackgroundMap::RowOf(const Surface& s, int v, float* out) const {
   const size_t base = size_t(v) * (size_t(nx_) + 1);
-  const float* y = &s.nodes[base];
-  const float* m = &s.second[base];
-  for (size_t run = 0; run + 1 < segment_begin_.size(); ++run) {
-    // One segment at a time: its four node values are constants.
-    const int k = segment_of_run_[run];
-    const int begin = segment_begin_[run];
-    EvaluateSegment(&w0_[begin], &w1_[begin], &w2_[begin], &w3_[begin],
-                    segment_begin_[run + 1] - begin, y[k], y[k + 1], m[k], m[k + 1], s.floor,
-                    out + begin);
-  }
+  EvaluateRow(segment_begin_.data(), segment_of_run_.data(),
+              static_cast<int>(segment_of_run_.size()), w0_.data(), w1_.data(), w2_.data(),
+              w3_.data(), &s.nodes[base], &s.second[base], s.floor, out);
 }
 
 void BackgroundMap::Row(int v, float* background, float* rms) const {
