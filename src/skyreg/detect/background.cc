@@ -418,12 +418,16 @@ std::vector<float> MedianFilter(const std::vector<float>& grid, int nx, int ny, 
   return out;
 }
 
-// Natural cubic spline through (x_k, y_k), x_k = x0 + k * step: second derivatives m_k.
-std::vector<double> SplineSecondDerivatives(const double* y, int n) {
-  std::vector<double> m(n, 0.0);
-  if (n < 3) return m;
+// Natural cubic spline through (x_k, y_k), x_k = x0 + k * step: second derivatives m_k, into
+// `m` (n values), with `work` as scratch (both reused across calls: no allocation per row).
+void SplineSecondDerivatives(const double* y, int n, std::vector<double>& m,
+                             std::vector<double>& work) {
+  m.assign(n, 0.0);
+  if (n < 3) return;
   // Uniform knots: m_{k-1} + 4 m_k + m_{k+1} = 6 (y_{k+1} - 2 y_k + y_{k-1}) / h^2 (h = 1 here).
-  std::vector<double> c(n, 0.0), d(n, 0.0);
+  work.assign(2 * size_t(n), 0.0);
+  double* c = work.data();
+  double* d = work.data() + n;
   for (int k = 1; k < n - 1; ++k) {
     const double rhs = 6.0 * (y[k + 1] - 2.0 * y[k] + y[k - 1]);
     const double denom = 4.0 - (k > 1 ? c[k - 1] : 0.0);
@@ -431,16 +435,32 @@ std::vector<double> SplineSecondDerivatives(const double* y, int n) {
     d[k] = (rhs - (k > 1 ? d[k - 1] : 0.0)) / denom;
   }
   for (int k = n - 2; k >= 1; --k) m[k] = d[k] - c[k] * m[k + 1];
-  return m;
 }
 
-// Evaluates the spline at t (in knot units; outside [0, n-1] the end segment is extended).
-inline double SplineAt(const double* y, const double* m, int n, double t) {
+// Where t (in knot units; outside [0, n-1] the end segment is extended) falls on a spline of n
+// knots: segment k and its weights, the same for every spline on those knots.
+struct SplinePoint {
+  int k = 0;
+  double a = 0, b = 1, cubic_a = 0, cubic_b = 0;  // cubic_x = x^3 - x
+};
+
+SplinePoint SplinePointAt(int n, double t) {
+  SplinePoint p;
+  if (n == 1) return p;
+  p.k = std::clamp(static_cast<int>(std::floor(t)), 0, n - 2);
+  p.a = t - p.k;
+  p.b = 1.0 - p.a;
+  p.cubic_a = p.a * p.a * p.a - p.a;
+  p.cubic_b = p.b * p.b * p.b - p.b;
+  return p;
+}
+
+// The spline of n knots (values y, second derivatives m) at a point from SplinePointAt; y[0]
+// when n == 1.
+inline double SplineAt(const double* y, const double* m, int n, const SplinePoint& p) {
   if (n == 1) return y[0];
-  int k = static_cast<int>(std::floor(t));
-  k = std::clamp(k, 0, n - 2);
-  const double a = t - k, b = 1.0 - a;
-  return b * y[k] + a * y[k + 1] + ((b * b * b - b) * m[k] + (a * a * a - a) * m[k + 1]) / 6.0;
+  const int k = p.k;
+  return p.b * y[k] + p.a * y[k + 1] + (p.cubic_b * m[k] + p.cubic_a * m[k + 1]) / 6.0;
 }
 
 #pragma GCC diagnostic push
@@ -581,10 +601,11 @@ void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floo
   // Spline along v for each mesh column, evaluated at every row; then the row spline's second
   // derivatives along u.
   std::vector<std::vector<double>> column_values(nx), column_m(nx);
+  std::vector<double> work;
   for (int i = 0; i < nx; ++i) {
     column_values[i].resize(ny);
     for (int j = 0; j < ny; ++j) column_values[i][j] = grid[size_t(j) * nx + i];
-    column_m[i] = SplineSecondDerivatives(column_values[i].data(), ny);
+    SplineSecondDerivatives(column_values[i].data(), ny, column_m[i], work);
   }
   const double cell_v = double(height_) / ny;
   const size_t stride = size_t(nx) + 1;
@@ -592,13 +613,13 @@ void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floo
   s.second.assign(size_t(height_) * stride, 0.0f);
   // Rows are independent: split over the threads (the same values on any number of them).
   ParallelFor(height_, threads, [&](long long begin, long long end, int) {
-    std::vector<double> row(nx);
+    std::vector<double> row(nx), m, scratch;
     for (long long v = begin; v < end; ++v) {
-      const double tv = (static_cast<double>(v) + 0.5) / cell_v - 0.5;
+      const SplinePoint at = SplinePointAt(ny, (static_cast<double>(v) + 0.5) / cell_v - 0.5);
       for (int i = 0; i < nx; ++i) {
-        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
+        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, at);
       }
-      const std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
+      SplineSecondDerivatives(row.data(), nx, m, scratch);
       float* nodes = &s.nodes[size_t(v) * stride];
       float* second = &s.second[size_t(v) * stride];
       for (int i = 0; i < nx; ++i) {
