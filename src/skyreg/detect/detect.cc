@@ -70,13 +70,17 @@ void SubtractRow(const float* __restrict in, const float* __restrict back, int w
 }
 
 // out[u] = sum_k g[k] src[u + k], k = 0 .. taps - 1, summed in that order from 0. Four blocks
-// of 8 outputs share each broadcast tap.
-SKYREG_DETECT_CLONES
-void ConvolveRow(const float* __restrict src, const float* __restrict g, int taps, int w,
-                 float* __restrict out) {
+// of 8 outputs share each broadcast tap. kTaps > 0: that many taps, known to the compiler
+// (the tap loop unrolled: its counter and branch were a quarter of the instructions); 0: `taps`.
+template <int kTaps>
+[[gnu::always_inline]] inline void ConvolveRowOf(const float* __restrict src,
+                                                 const float* __restrict g, int taps, int w,
+                                                 float* __restrict out) {
+  if (kTaps > 0) taps = kTaps;
   int u = 0;
   for (; u + 32 <= w; u += 32) {
     Floats8 a0 = {}, a1 = {}, a2 = {}, a3 = {};
+#pragma GCC unroll 16
     for (int k = 0; k < taps; ++k) {
       const float gk = g[k];
       const float* s = src + u + k;
@@ -102,11 +106,27 @@ void ConvolveRow(const float* __restrict src, const float* __restrict g, int tap
   }
 }
 
-// out[u] = (sum_i weight[i] rows[i][u]) * inv_norm / rms[u] (rows summed in order from 0);
-// returns how many outputs exceed `threshold`.
+// The filter's usual widths (PSF sigma 0.67-2 px: 7-13 taps) with the tap count fixed.
 SKYREG_DETECT_CLONES
-int CombineRows(const float* const* rows, const float* weight, int n, int w, float inv_norm,
-                const float* __restrict rms, float threshold, float* __restrict out) {
+void ConvolveRow(const float* __restrict src, const float* __restrict g, int taps, int w,
+                 float* __restrict out) {
+  switch (taps) {
+    case 7: return ConvolveRowOf<7>(src, g, taps, w, out);
+    case 9: return ConvolveRowOf<9>(src, g, taps, w, out);
+    case 11: return ConvolveRowOf<11>(src, g, taps, w, out);
+    case 13: return ConvolveRowOf<13>(src, g, taps, w, out);
+    default: return ConvolveRowOf<0>(src, g, taps, w, out);
+  }
+}
+
+// out[u] = (sum_i weight[i] rows[i][u]) * inv_norm / rms[u] (rows summed in order from 0);
+// returns how many outputs exceed `threshold`. kRows as kTaps above.
+template <int kRows>
+[[gnu::always_inline]] inline int CombineRowsOf(const float* const* rows, const float* weight,
+                                                int n, int w, float inv_norm,
+                                                const float* __restrict rms, float threshold,
+                                                float* __restrict out) {
+  if (kRows > 0) n = kRows;
   Ints8 above8 = {};
   int u = 0;
   auto finish = [&](int at, const Floats8& a) {
@@ -116,6 +136,7 @@ int CombineRows(const float* const* rows, const float* weight, int n, int w, flo
   };
   for (; u + 32 <= w; u += 32) {
     Floats8 a0 = {}, a1 = {}, a2 = {}, a3 = {};
+#pragma GCC unroll 16
     for (int i = 0; i < n; ++i) {
       const float gi = weight[i];
       const float* s = rows[i] + u;
@@ -144,6 +165,18 @@ int CombineRows(const float* const* rows, const float* weight, int n, int w, flo
     above += x > threshold;
   }
   return above;
+}
+
+SKYREG_DETECT_CLONES
+int CombineRows(const float* const* rows, const float* weight, int n, int w, float inv_norm,
+                const float* __restrict rms, float threshold, float* __restrict out) {
+  switch (n) {
+    case 7: return CombineRowsOf<7>(rows, weight, n, w, inv_norm, rms, threshold, out);
+    case 9: return CombineRowsOf<9>(rows, weight, n, w, inv_norm, rms, threshold, out);
+    case 11: return CombineRowsOf<11>(rows, weight, n, w, inv_norm, rms, threshold, out);
+    case 13: return CombineRowsOf<13>(rows, weight, n, w, inv_norm, rms, threshold, out);
+    default: return CombineRowsOf<0>(rows, weight, n, w, inv_norm, rms, threshold, out);
+  }
 }
 
 // The first u' >= u with row[u'] > threshold, or w when there is none; 8 at a time.
