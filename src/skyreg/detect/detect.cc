@@ -179,9 +179,17 @@ int CombineRows(const float* const* rows, const float* weight, int n, int w, flo
   }
 }
 
-// The first u' >= u with row[u'] > threshold, or w when there is none; 8 at a time.
+// The first u' >= u with row[u'] > threshold, or w when there is none; 32 at a time over the
+// long stretches of sky, then 8 at a time and one by one in the block that holds it.
 SKYREG_DETECT_CLONES
 int NextAbove(const float* row, int u, int w, float threshold) {
+  for (; u + 32 <= w; u += 32) {
+    const Ints8 above = (Load8(row + u) > threshold) | (Load8(row + u + 8) > threshold) |
+                        (Load8(row + u + 16) > threshold) | (Load8(row + u + 24) > threshold);
+    uint64_t lanes[4];
+    std::memcpy(lanes, &above, sizeof lanes);
+    if ((lanes[0] | lanes[1] | lanes[2] | lanes[3]) != 0) break;
+  }
   for (; u + 8 <= w; u += 8) {
     const Ints8 above = Load8(row + u) > threshold;
     uint64_t lanes[4];
