@@ -21,12 +21,17 @@ namespace {
 SKYREG_DETECT_CLONES
 void AccumulateRow(const float* __restrict row, const float* __restrict back,
                    const float* __restrict rms, int w, double saturation_adu, double clip_sigma,
-                   double* __restrict sum, double* __restrict sum_var, int* __restrict count) {
+                   double* __restrict sum, double* __restrict sum_var,
+                   long long* __restrict count) {
   typedef float Floats4 __attribute__((vector_size(16)));
   typedef int Ints4 __attribute__((vector_size(16)));
   typedef double Doubles4 __attribute__((vector_size(32)));
   typedef long long Longs4 __attribute__((vector_size(32)));
   const double saturation = saturation_adu > 0 ? saturation_adu : INFINITY;
+  // The saturation test in float: the smallest float >= the level, so that x < it exactly
+  // when double(x) < the level.
+  float saturation_f = static_cast<float>(saturation);
+  if (static_cast<double>(saturation_f) < saturation) saturation_f = std::nextafter(saturation_f, INFINITY);
   int u = 0;
   for (; u + 4 <= w; u += 4) {
     Floats4 x, b, s4;
@@ -36,18 +41,17 @@ void AccumulateRow(const float* __restrict row, const float* __restrict back,
     const Doubles4 r = __builtin_convertvector(x - b, Doubles4);
     const Doubles4 s = __builtin_convertvector(s4, Doubles4);
     const Doubles4 limit = clip_sigma * s;
-    const Ints4 finite = (x - x) == 0.0f;  // 0 for a finite x, NaN for NaN and infinities
-    const Longs4 keep = __builtin_convertvector(finite, Longs4) &
-                        (__builtin_convertvector(x, Doubles4) < saturation) &
-                        ~((r > limit) | (-r > limit));
+    // x - x is 0 for a finite x, NaN for NaN and infinities.
+    const Ints4 usable = ((x - x) == 0.0f) & (x < saturation_f);
+    const Longs4 keep = __builtin_convertvector(usable, Longs4) & ~((r > limit) | (-r > limit));
     Doubles4 sum4, var4;
-    Ints4 count4;
+    Longs4 count4;
     std::memcpy(&sum4, sum + u, sizeof sum4);
     std::memcpy(&var4, sum_var + u, sizeof var4);
     std::memcpy(&count4, count + u, sizeof count4);
     sum4 += keep ? r : Doubles4{};
     var4 += keep ? s * s : Doubles4{};
-    count4 -= __builtin_convertvector(keep, Ints4);  // true is -1
+    count4 -= keep;  // true is -1
     std::memcpy(sum + u, &sum4, sizeof sum4);
     std::memcpy(sum_var + u, &var4, sizeof var4);
     std::memcpy(count + u, &count4, sizeof count4);
@@ -74,7 +78,7 @@ ColumnPattern MeasureColumnPattern(const Image& image,
   const int w = image.width, h = image.height;
   if (h < 16 || w < 2) return out;
   std::vector<double> sum(w, 0.0), sum_var(w, 0.0);
-  std::vector<int> count(w, 0);
+  std::vector<long long> count(w, 0);
   std::vector<float> back(w), rms(w);
   // One clipped pass about the background (a column's offset is a fraction of the rms, so the
   // +-clip_sigma window about the background keeps its noise and drops stars and hot pixels).
