@@ -466,14 +466,16 @@ inline double SplineAt(const double* y, const double* m, int n, const SplinePoin
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
 // One row of a spline surface: for each run r of columns [begin[r], begin[r + 1]) with segment
-// k = segment[r], out[i] = max(w0[i] y[k] + w1[i] y[k + 1] + w2[i] m[k] + w3[i] m[k + 1],
-// lowest) (simd.h: AVX2 and SSE2 clones with the same bits). All the row's runs in one call:
-// a call per run of 64 columns cost ~1.4 instructions per pixel in dispatch and set-up.
-SKYREG_DETECT_CLONES
-void EvaluateRow(const int* begin, const int* segment, int runs, const float* __restrict w0,
-                 const float* __restrict w1, const float* __restrict w2,
-                 const float* __restrict w3, const float* y, const float* m, float lowest,
-                 float* __restrict out) {
+// k = segment[r], value[i] = max(w0[i] y[k] + w1[i] y[k + 1] + w2[i] m[k] + w3[i] m[k + 1],
+// lowest); out[i] = value[i], or with kSubtract out[i] = in[i] - value[i], a non-finite
+// difference as 0. All the row's runs in one call (a call per run of 64 columns cost ~1.4
+// instructions per pixel in dispatch and set-up), the subtraction in the same pass.
+template <bool kSubtract>
+[[gnu::always_inline]] inline void EvaluateRowOf(
+    const int* begin, const int* segment, int runs, const float* __restrict w0,
+    const float* __restrict w1, const float* __restrict w2, const float* __restrict w3,
+    const float* y, const float* m, float lowest, const float* __restrict in,
+    float* __restrict out) {
   for (int r = 0; r < runs; ++r) {
     // One segment at a time: its four node values are constants.
     const int k = segment[r];
@@ -483,12 +485,39 @@ void EvaluateRow(const int* begin, const int* segment, int runs, const float* __
     for (; i + 8 <= end; i += 8) {
       const Floats8 value =
           Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
-      Store8(out + i, value < lowest ? Floats8{} + lowest : value);
+      const Floats8 clamped = value < lowest ? Floats8{} + lowest : value;
+      if (kSubtract) {
+        const Floats8 x = Load8(in + i) - clamped;
+        Store8(out + i, (x - x) == 0.0f ? x : Floats8{});  // x - x is NaN unless x is finite
+      } else {
+        Store8(out + i, clamped);
+      }
     }
     for (; i < end; ++i) {
-      out[i] = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+      const float value = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+      if (kSubtract) {
+        const float x = in[i] - value;
+        out[i] = std::isfinite(x) ? x : 0.0f;
+      } else {
+        out[i] = value;
+      }
     }
   }
+}
+
+// The two instances (simd.h: AVX2 and SSE2 clones with the same bits).
+SKYREG_DETECT_CLONES
+void EvaluateRow(const int* begin, const int* segment, int runs, const float* w0,
+                 const float* w1, const float* w2, const float* w3, const float* y,
+                 const float* m, float lowest, float* out) {
+  EvaluateRowOf<false>(begin, segment, runs, w0, w1, w2, w3, y, m, lowest, nullptr, out);
+}
+
+SKYREG_DETECT_CLONES
+void EvaluateSubtractedRow(const int* begin, const int* segment, int runs, const float* w0,
+                           const float* w1, const float* w2, const float* w3, const float* y,
+                           const float* m, float lowest, const float* in, float* out) {
+  EvaluateRowOf<true>(begin, segment, runs, w0, w1, w2, w3, y, m, lowest, in, out);
 }
 #pragma GCC diagnostic pop
 
@@ -645,6 +674,14 @@ void BackgroundMap::RowOf(const Surface& s, int v, float* out) const {
   EvaluateRow(segment_begin_.data(), segment_of_run_.data(),
               static_cast<int>(segment_of_run_.size()), w0_.data(), w1_.data(), w2_.data(),
               w3_.data(), &s.nodes[base], &s.second[base], s.floor, out);
+}
+
+void BackgroundMap::SubtractRow(int v, const float* in, float* out) const {
+  const size_t base = size_t(v) * (size_t(nx_) + 1);
+  EvaluateSubtractedRow(segment_begin_.data(), segment_of_run_.data(),
+                        static_cast<int>(segment_of_run_.size()), w0_.data(), w1_.data(),
+                        w2_.data(), w3_.data(), &back_.nodes[base], &back_.second[base],
+                        back_.floor, in, out);
 }
 
 void BackgroundMap::Row(int v, float* background, float* rms) const {

@@ -58,6 +58,9 @@ class BackgroundMap {
   float Rms(int u, int v) const { return At(rms_, u, v); }
   // A whole row v: background[u] and rms[u] for u in [0, width); either may be null.
   void Row(int v, float* background, float* rms) const;
+  // out[u] = in[u] - background(u, v) for u in [0, width), a non-finite difference (a NaN or
+  // infinite pixel) as 0, i.e. as the background: the matched filter's input row, in one pass.
+  void SubtractRow(int v, const float* in, float* out) const;
   // Full-resolution images (for tests and previews; the pipeline never needs them).
   Image RenderBackground() const;
   Image RenderRms() const;

@@ -59,16 +59,6 @@ struct RunSet {
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"
 
-// out[u] = in[u] - back[u], non-finite differences (NaN/inf pixels) as 0 (= the background).
-SKYREG_DETECT_CLONES
-void SubtractRow(const float* __restrict in, const float* __restrict back, int w,
-                 float* __restrict out) {
-  for (int u = 0; u < w; ++u) {
-    const float x = in[u] - back[u];
-    out[u] = std::isfinite(x) ? x : 0.0f;
-  }
-}
-
 // out[u] = sum_k g[k] src[u + k], k = 0 .. taps - 1, summed in that order from 0. Four blocks
 // of 8 outputs share each broadcast tap. kTaps > 0: that many taps, known to the compiler
 // (the tap loop unrolled: its counter and branch were a quarter of the instructions); 0: `taps`.
@@ -227,12 +217,11 @@ RunSet SignificanceRuns(const Image& image, const BackgroundMap& bkg, double sig
       RunSet& out = parts[band];
       std::vector<float> ring(size_t(taps) * w);
       std::vector<float> padded(size_t(w) + 2 * radius, 0.0f);
-      std::vector<float> back(w), rms(w), acc(w);
+      std::vector<float> rms(w), acc(w);
       std::vector<const float*> rows(taps);
       std::vector<float> weights(taps);
       auto filter_row = [&](int y) {
-        bkg.Row(y, back.data(), nullptr);
-        SubtractRow(&image.pixels[size_t(y) * w], back.data(), w, padded.data() + radius);
+        bkg.SubtractRow(y, &image.pixels[size_t(y) * w], padded.data() + radius);
         ConvolveRow(padded.data(), g.data(), taps, w, &ring[size_t(y % taps) * w]);
       };
       int next = std::max(0, v_begin - radius);
