@@ -139,8 +139,9 @@ void RowMaxCount(const float* row, int n, MaxCount& out) {
 
 // Adds the pixels of a cell, rows[r * stride + u] for r in [0, rows) and u in [0, n), to 1-wide
 // bins: bin floor(x - origin) when in [0, bins); other finite values are appended to `tails`
-// (in raster order), NaN and infinities dropped. The bin indices are computed 8 at a time, and
-// the cell's maximum and its count joined into `max_count` from the same loads. One call per
+// (in raster order), NaN and infinities dropped. The bin indices are computed 8 at a time (and
+// tested 32 at a time), and the cell's maximum and its count joined into `max_count` from the
+// same loads. One call per
 // cell: the per-lane maxima are joined once, not once per row (~1.5 instructions per pixel of
 // a 64 px row in call and join overhead).
 SKYREG_DETECT_CLONES

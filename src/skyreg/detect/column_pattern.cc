@@ -31,7 +31,9 @@ void AccumulateRow(const float* __restrict row, const float* __restrict back,
   // The saturation test in float: the smallest float >= the level, so that x < it exactly
   // when double(x) < the level.
   float saturation_f = static_cast<float>(saturation);
-  if (static_cast<double>(saturation_f) < saturation) saturation_f = std::nextafter(saturation_f, INFINITY);
+  if (static_cast<double>(saturation_f) < saturation) {
+    saturation_f = std::nextafter(saturation_f, INFINITY);
+  }
   int u = 0;
   for (; u + 4 <= w; u += 4) {
     Floats4 x, b, s4;
