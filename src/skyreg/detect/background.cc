@@ -137,12 +137,16 @@ void RowMaxCount(const float* row, int n, MaxCount& out) {
   for (; i < n; ++i) out.Add(row[i]);
 }
 
-// Adds row[0 .. n) to 1-wide bins: bin floor(x - origin) when in [0, bins); other finite values
-// are appended to `tails`, NaN and infinities dropped. The bin indices are computed 8 at a time,
-// and the row's maximum and its count joined into `max_count` from the same loads.
+// Adds the pixels of a cell, rows[r * stride + u] for r in [0, rows) and u in [0, n), to 1-wide
+// bins: bin floor(x - origin) when in [0, bins); other finite values are appended to `tails`
+// (in raster order), NaN and infinities dropped. The bin indices are computed 8 at a time (and
+// tested 32 at a time), and the cell's maximum and its count joined into `max_count` from the
+// same loads. One call per
+// cell: the per-lane maxima are joined once, not once per row (~1.5 instructions per pixel of
+// a 64 px row in call and join overhead).
 SKYREG_DETECT_CLONES
-void HistogramRow(const float* row, int n, float origin, float bins, int* counts,
-                  std::vector<float>& tails, MaxCount& max_count) {
+void HistogramCell(const float* rows, size_t stride, int row_count, int n, float origin,
+                   float bins, int* counts, std::vector<float>& tails, MaxCount& max_count) {
   auto one = [&](float x) {
     const float t = x - origin;
     if (t >= 0.0f && t < bins) {  // false for NaN and infinities
@@ -152,26 +156,44 @@ void HistogramRow(const float* row, int n, float origin, float bins, int* counts
     }
   };
   MaxCount8 m8;
-  int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 x = Load8(row + i);
-    m8.Add(x);
-    const Floats8 t = x - origin;
-    const Ints8 inside = (t >= 0.0f) & (t < bins);
-    uint64_t lanes[4];
-    std::memcpy(lanes, &inside, sizeof lanes);
-    if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
-      const Ints8 bin = __builtin_convertvector(t, Ints8);  // truncation = floor here (t >= 0)
-      for (int j = 0; j < 8; ++j) ++counts[bin[j]];
-    } else {
+  for (int r = 0; r < row_count; ++r) {
+    const float* row = rows + r * stride;
+    int i = 0;
+    // 32 values at a time: one test that all of them fall in the bins (the common case: sky),
+    // their bin indices stored once and read back as unsigned (no sign extension per index).
+    for (; i + 32 <= n; i += 32) {
+      Floats8 t[4];
+      Ints8 inside = Ints8{} - 1;
+      for (int k = 0; k < 4; ++k) {
+        const Floats8 x = Load8(row + i + 8 * k);
+        m8.Add(x);
+        t[k] = x - origin;
+        inside &= (t[k] >= 0.0f) & (t[k] < bins);
+      }
+      uint64_t lanes[4];
+      std::memcpy(lanes, &inside, sizeof lanes);
+      if ((lanes[0] & lanes[1] & lanes[2] & lanes[3]) == ~uint64_t{0}) {
+        alignas(32) uint32_t bin[32];
+        for (int k = 0; k < 4; ++k) {
+          const Ints8 b = __builtin_convertvector(t[k], Ints8);  // truncation = floor (t >= 0)
+          std::memcpy(bin + 8 * k, &b, sizeof b);
+        }
+#pragma GCC unroll 32
+        for (int j = 0; j < 32; ++j) ++counts[bin[j]];
+      } else {
+        for (int j = 0; j < 32; ++j) one(row[i + j]);
+      }
+    }
+    for (; i + 8 <= n; i += 8) {
+      m8.Add(Load8(row + i));
       for (int j = 0; j < 8; ++j) one(row[i + j]);
+    }
+    for (; i < n; ++i) {
+      max_count.Add(row[i]);
+      one(row[i]);
     }
   }
   m8.JoinInto(max_count);
-  for (; i < n; ++i) {
-    max_count.Add(row[i]);
-    one(row[i]);
-  }
 }
 #pragma GCC diagnostic pop
 
@@ -232,12 +254,13 @@ CellStats ClipCell(const Image& image, int u0, int u1, int v0, int v1, double cl
   scratch.clear();
   MaxCount max_count;
   const bool float_bins = binned && h == 1.0 && std::abs(origin) < 4194304.0;
-  for (int v = v0; v < v1; ++v) {
-    const float* row = &image.pixels[size_t(v) * image.width];
-    if (float_bins) {
-      HistogramRow(row + u0, u1 - u0, static_cast<float>(origin), static_cast<float>(bins),
-                   counts.data(), scratch, max_count);
-    } else {
+  if (float_bins) {
+    HistogramCell(&image.pixels[size_t(v0) * image.width + u0], size_t(image.width), v1 - v0,
+                  u1 - u0, static_cast<float>(origin), static_cast<float>(bins), counts.data(),
+                  scratch, max_count);
+  } else {
+    for (int v = v0; v < v1; ++v) {
+      const float* row = &image.pixels[size_t(v) * image.width];
       RowMaxCount(row + u0, u1 - u0, max_count);
       for (int u = u0; u < u1; ++u) {
         const float x = row[u];
@@ -396,12 +419,16 @@ std::vector<float> MedianFilter(const std::vector<float>& grid, int nx, int ny, 
   return out;
 }
 
-// Natural cubic spline through (x_k, y_k), x_k = x0 + k * step: second derivatives m_k.
-std::vector<double> SplineSecondDerivatives(const double* y, int n) {
-  std::vector<double> m(n, 0.0);
-  if (n < 3) return m;
+// Natural cubic spline through (x_k, y_k), x_k = x0 + k * step: second derivatives m_k, into
+// `m` (n values), with `work` as scratch (both reused across calls: no allocation per row).
+void SplineSecondDerivatives(const double* y, int n, std::vector<double>& m,
+                             std::vector<double>& work) {
+  m.assign(n, 0.0);
+  if (n < 3) return;
   // Uniform knots: m_{k-1} + 4 m_k + m_{k+1} = 6 (y_{k+1} - 2 y_k + y_{k-1}) / h^2 (h = 1 here).
-  std::vector<double> c(n, 0.0), d(n, 0.0);
+  work.assign(2 * size_t(n), 0.0);
+  double* c = work.data();
+  double* d = work.data() + n;
   for (int k = 1; k < n - 1; ++k) {
     const double rhs = 6.0 * (y[k + 1] - 2.0 * y[k] + y[k - 1]);
     const double denom = 4.0 - (k > 1 ? c[k - 1] : 0.0);
@@ -409,33 +436,89 @@ std::vector<double> SplineSecondDerivatives(const double* y, int n) {
     d[k] = (rhs - (k > 1 ? d[k - 1] : 0.0)) / denom;
   }
   for (int k = n - 2; k >= 1; --k) m[k] = d[k] - c[k] * m[k + 1];
-  return m;
 }
 
-// Evaluates the spline at t (in knot units; outside [0, n-1] the end segment is extended).
-inline double SplineAt(const double* y, const double* m, int n, double t) {
+// Where t (in knot units; outside [0, n-1] the end segment is extended) falls on a spline of n
+// knots: segment k and its weights, the same for every spline on those knots.
+struct SplinePoint {
+  int k = 0;
+  double a = 0, b = 1, cubic_a = 0, cubic_b = 0;  // cubic_x = x^3 - x
+};
+
+SplinePoint SplinePointAt(int n, double t) {
+  SplinePoint p;
+  if (n == 1) return p;
+  p.k = std::clamp(static_cast<int>(std::floor(t)), 0, n - 2);
+  p.a = t - p.k;
+  p.b = 1.0 - p.a;
+  p.cubic_a = p.a * p.a * p.a - p.a;
+  p.cubic_b = p.b * p.b * p.b - p.b;
+  return p;
+}
+
+// The spline of n knots (values y, second derivatives m) at a point from SplinePointAt; y[0]
+// when n == 1.
+inline double SplineAt(const double* y, const double* m, int n, const SplinePoint& p) {
   if (n == 1) return y[0];
-  int k = static_cast<int>(std::floor(t));
-  k = std::clamp(k, 0, n - 2);
-  const double a = t - k, b = 1.0 - a;
-  return b * y[k] + a * y[k + 1] + ((b * b * b - b) * m[k] + (a * a * a - a) * m[k + 1]) / 6.0;
+  const int k = p.k;
+  return p.b * y[k] + p.a * y[k + 1] + (p.cubic_b * m[k] + p.cubic_a * m[k + 1]) / 6.0;
 }
 
-// out[i] = max(w0[i] y0 + w1[i] y1 + w2[i] m0 + w3[i] m1, lowest), i in [0, n): one segment
-// of a row spline (simd.h: AVX2 and SSE2 clones with the same bits).
 #pragma GCC diagnostic push
 #pragma GCC diagnostic ignored "-Wpsabi"  // vectors by value only in inlined calls (simd.h)
-SKYREG_DETECT_CLONES
-void EvaluateSegment(const float* __restrict w0, const float* __restrict w1,
-                     const float* __restrict w2, const float* __restrict w3, int n, float y0,
-                     float y1, float m0, float m1, float lowest, float* __restrict out) {
-  int i = 0;
-  for (; i + 8 <= n; i += 8) {
-    const Floats8 value =
-        Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
-    Store8(out + i, value < lowest ? Floats8{} + lowest : value);
+// One row of a spline surface: for each run r of columns [begin[r], begin[r + 1]) with segment
+// k = segment[r], value[i] = max(w0[i] y[k] + w1[i] y[k + 1] + w2[i] m[k] + w3[i] m[k + 1],
+// lowest); out[i] = value[i], or with kSubtract out[i] = in[i] - value[i], a non-finite
+// difference as 0. All the row's runs in one call (a call per run of 64 columns cost ~1.4
+// instructions per pixel in dispatch and set-up), the subtraction in the same pass.
+template <bool kSubtract>
+[[gnu::always_inline]] inline void EvaluateRowOf(
+    const int* begin, const int* segment, int runs, const float* __restrict w0,
+    const float* __restrict w1, const float* __restrict w2, const float* __restrict w3,
+    const float* y, const float* m, float lowest, const float* __restrict in,
+    float* __restrict out) {
+  for (int r = 0; r < runs; ++r) {
+    // One segment at a time: its four node values are constants.
+    const int k = segment[r];
+    const float y0 = y[k], y1 = y[k + 1], m0 = m[k], m1 = m[k + 1];
+    int i = begin[r];
+    const int end = begin[r + 1];
+    for (; i + 8 <= end; i += 8) {
+      const Floats8 value =
+          Load8(w0 + i) * y0 + Load8(w1 + i) * y1 + Load8(w2 + i) * m0 + Load8(w3 + i) * m1;
+      const Floats8 clamped = value < lowest ? Floats8{} + lowest : value;
+      if (kSubtract) {
+        const Floats8 x = Load8(in + i) - clamped;
+        Store8(out + i, (x - x) == 0.0f ? x : Floats8{});  // x - x is NaN unless x is finite
+      } else {
+        Store8(out + i, clamped);
+      }
+    }
+    for (; i < end; ++i) {
+      const float value = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+      if (kSubtract) {
+        const float x = in[i] - value;
+        out[i] = std::isfinite(x) ? x : 0.0f;
+      } else {
+        out[i] = value;
+      }
+    }
   }
-  for (; i < n; ++i) out[i] = std::max(w0[i] * y0 + w1[i] * y1 + w2[i] * m0 + w3[i] * m1, lowest);
+}
+
+// The two instances (simd.h: AVX2 and SSE2 clones with the same bits).
+SKYREG_DETECT_CLONES
+void EvaluateRow(const int* begin, const int* segment, int runs, const float* w0,
+                 const float* w1, const float* w2, const float* w3, const float* y,
+                 const float* m, float lowest, float* out) {
+  EvaluateRowOf<false>(begin, segment, runs, w0, w1, w2, w3, y, m, lowest, nullptr, out);
+}
+
+SKYREG_DETECT_CLONES
+void EvaluateSubtractedRow(const int* begin, const int* segment, int runs, const float* w0,
+                           const float* w1, const float* w2, const float* w3, const float* y,
+                           const float* m, float lowest, const float* in, float* out) {
+  EvaluateRowOf<true>(begin, segment, runs, w0, w1, w2, w3, y, m, lowest, in, out);
 }
 #pragma GCC diagnostic pop
 
@@ -548,10 +631,11 @@ void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floo
   // Spline along v for each mesh column, evaluated at every row; then the row spline's second
   // derivatives along u.
   std::vector<std::vector<double>> column_values(nx), column_m(nx);
+  std::vector<double> work;
   for (int i = 0; i < nx; ++i) {
     column_values[i].resize(ny);
     for (int j = 0; j < ny; ++j) column_values[i][j] = grid[size_t(j) * nx + i];
-    column_m[i] = SplineSecondDerivatives(column_values[i].data(), ny);
+    SplineSecondDerivatives(column_values[i].data(), ny, column_m[i], work);
   }
   const double cell_v = double(height_) / ny;
   const size_t stride = size_t(nx) + 1;
@@ -559,13 +643,13 @@ void BackgroundMap::Build(Surface& s, const std::vector<float>& grid, float floo
   s.second.assign(size_t(height_) * stride, 0.0f);
   // Rows are independent: split over the threads (the same values on any number of them).
   ParallelFor(height_, threads, [&](long long begin, long long end, int) {
-    std::vector<double> row(nx);
+    std::vector<double> row(nx), m, scratch;
     for (long long v = begin; v < end; ++v) {
-      const double tv = (static_cast<double>(v) + 0.5) / cell_v - 0.5;
+      const SplinePoint at = SplinePointAt(ny, (static_cast<double>(v) + 0.5) / cell_v - 0.5);
       for (int i = 0; i < nx; ++i) {
-        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, tv);
+        row[i] = SplineAt(column_values[i].data(), column_m[i].data(), ny, at);
       }
-      const std::vector<double> m = SplineSecondDerivatives(row.data(), nx);
+      SplineSecondDerivatives(row.data(), nx, m, scratch);
       float* nodes = &s.nodes[size_t(v) * stride];
       float* second = &s.second[size_t(v) * stride];
       for (int i = 0; i < nx; ++i) {
@@ -588,16 +672,17 @@ float BackgroundMap::At(const Surface& s, int u, int v) const {
 
 void BackgroundMap::RowOf(const Surface& s, int v, float* out) const {
   const size_t base = size_t(v) * (size_t(nx_) + 1);
-  const float* y = &s.nodes[base];
-  const float* m = &s.second[base];
-  for (size_t run = 0; run + 1 < segment_begin_.size(); ++run) {
-    // One segment at a time: its four node values are constants.
-    const int k = segment_of_run_[run];
-    const int begin = segment_begin_[run];
-    EvaluateSegment(&w0_[begin], &w1_[begin], &w2_[begin], &w3_[begin],
-                    segment_begin_[run + 1] - begin, y[k], y[k + 1], m[k], m[k + 1], s.floor,
-                    out + begin);
-  }
+  EvaluateRow(segment_begin_.data(), segment_of_run_.data(),
+              static_cast<int>(segment_of_run_.size()), w0_.data(), w1_.data(), w2_.data(),
+              w3_.data(), &s.nodes[base], &s.second[base], s.floor, out);
+}
+
+void BackgroundMap::SubtractRow(int v, const float* in, float* out) const {
+  const size_t base = size_t(v) * (size_t(nx_) + 1);
+  EvaluateSubtractedRow(segment_begin_.data(), segment_of_run_.data(),
+                        static_cast<int>(segment_of_run_.size()), w0_.data(), w1_.data(),
+                        w2_.data(), w3_.data(), &back_.nodes[base], &back_.second[base],
+                        back_.floor, in, out);
 }
 
 void BackgroundMap::Row(int v, float* background, float* rms) const {
