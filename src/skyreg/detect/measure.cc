@@ -321,17 +321,26 @@ DetectedStar MeasureCandidate(const Candidate& candidate, const MeasureContext& 
   // neighbours are at least the ratio times the clipped value); only a saturated PLATEAU (a
   // 4-neighbour clipped too: a bright star's flat top) has no usable ratio. A single saturated
   // pixel is the commonest hot pixel (and sets the automatic saturation level when there are
-  // many), so it must not be exempt.
-  if (pu > 0 && pv > 0 && pu < image.width - 1 && pv < image.height - 1 && peak > 0) {
-    const double row_pair = 0.5 * (Sub(pixels, pu - 1, pv) + Sub(pixels, pu + 1, pv));
-    const double col_pair = 0.5 * (Sub(pixels, pu, pv - 1) + Sub(pixels, pu, pv + 1));
+  // many), so it must not be exempt. A peak on the image's first or last column (row) has one
+  // complete pair, the one along that border: the PSF is separable, so along the border its
+  // neighbours hold the same ratio wherever the centre lies across it (a hot pixel in column 0
+  // escaped every test before); only a corner pixel has no complete pair.
+  const bool inside_u = pu > 0 && pu < image.width - 1;
+  const bool inside_v = pv > 0 && pv < image.height - 1;
+  if ((inside_u || inside_v) && peak > 0) {
     const auto clipped = [&](int x, int y) {
-      return c.saturation_adu > 0 && image.at(x, y) >= c.saturation_adu;
+      return x >= 0 && y >= 0 && x < image.width && y < image.height && c.saturation_adu > 0 &&
+             image.at(x, y) >= c.saturation_adu;
     };
     const bool plateau_top = clipped(pu, pv) && (clipped(pu - 1, pv) || clipped(pu + 1, pv) ||
                                                  clipped(pu, pv - 1) || clipped(pu, pv + 1));
-    if (!plateau_top &&
-        std::min(row_pair, col_pair) < c.sharpness_fraction * c.neighbour_ratio * peak) {
+    double lower_pair = INFINITY;
+    if (inside_u) lower_pair = 0.5 * (Sub(pixels, pu - 1, pv) + Sub(pixels, pu + 1, pv));
+    if (inside_v) {
+      lower_pair =
+          std::min(lower_pair, 0.5 * (Sub(pixels, pu, pv - 1) + Sub(pixels, pu, pv + 1)));
+    }
+    if (!plateau_top && lower_pair < c.sharpness_fraction * c.neighbour_ratio * peak) {
       star.flags |= kDetectTooSharp;
     }
   }

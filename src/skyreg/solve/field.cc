@@ -11,6 +11,10 @@
 
 namespace skyreg {
 
+size_t ReferenceKeep(int n_detected, double factor) {
+  return std::max(kMinReferenceStars, static_cast<size_t>(std::ceil(factor * n_detected)));
+}
+
 double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor) {
   const double inf = std::numeric_limits<double>::infinity();
   if (!(factor > 0) || n_detected <= 0) return inf;
@@ -18,7 +22,7 @@ double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor)
   for (const PredictedStar& p : map.stars) {
     if (p.in_image) mags.push_back(p.mag);
   }
-  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  const size_t keep = ReferenceKeep(n_detected, factor);
   if (mags.size() <= keep) return inf;
   std::nth_element(mags.begin(), mags.begin() + (keep - 1), mags.end());
   return mags[keep - 1];
@@ -41,7 +45,7 @@ void LimitPredictedMap(double mag_max, PredictedMap* map) {
 double WholeCatalogueMagLimit(double faintest_mag, const std::function<PredictedMap(double mag_max)>& predict,
                               int n_detected, double factor, PredictedMap* map) {
   constexpr double kFirstTrialMag = 4.0, kTrialStepMag = 1.0;
-  const size_t keep = static_cast<size_t>(std::ceil(factor * n_detected));
+  const size_t keep = ReferenceKeep(n_detected, factor);
   for (double trial = kFirstTrialMag;; trial += kTrialStepMag) {
     const bool whole = trial >= faintest_mag;
     PredictedMap trial_map = predict(whole ? std::numeric_limits<double>::infinity() : trial);

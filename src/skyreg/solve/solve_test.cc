@@ -283,7 +283,8 @@ TEST(SolveImage, AnAssumedWeatherGetsItsRefractionScaleFromTheStars) {
 }
 
 // The automatic reference limit keeps the (factor x detections) brightest stars inside the
-// image (counted by hand here), and none when the catalogue is shallower than that.
+// image (counted by hand here), at least kMinReferenceStars, and none when the catalogue is
+// shallower than that.
 TEST(ReferenceMagLimit, KeepsAMultipleOfTheDetectedDensity) {
   PredictedMap map;
   for (int i = 0; i < 100; ++i) {
@@ -292,14 +293,32 @@ TEST(ReferenceMagLimit, KeepsAMultipleOfTheDetectedDensity) {
     p.in_image = i % 4 != 0;                // 75 inside the image, 25 only in the margin
     map.stars.push_back(p);
   }
-  const double limit = ReferenceMagLimit(map, 10, 2.0);
+  const double limit = ReferenceMagLimit(map, 20, 2.0);
   int kept_in_image = 0;
   for (const PredictedStar& p : map.stars) kept_in_image += p.in_image && p.mag <= limit;
-  EXPECT_EQ(kept_in_image, 20);
+  EXPECT_EQ(kept_in_image, 40);
   LimitPredictedMap(limit, &map);
-  EXPECT_EQ(map.summary.in_image, 20u);
-  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 10, 2.0)));  // 20 left: not more than 2 x 10
-  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 10, 0.0)));  // off
+  EXPECT_EQ(map.summary.in_image, 40u);
+  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 20, 2.0)));  // 40 left: not more than 2 x 20
+  EXPECT_TRUE(std::isinf(ReferenceMagLimit(map, 20, 0.0)));  // off
+}
+
+// A frame of few detections keeps at least kMinReferenceStars (30): 7 detections at factor 2
+// would keep 14.
+TEST(ReferenceMagLimit, KeepsAtLeastTheMinimumForFewDetections) {
+  PredictedMap map;
+  for (int i = 0; i < 100; ++i) {
+    PredictedStar p;
+    p.mag = 2.0 + 0.07 * ((i * 37) % 100);
+    p.in_image = i % 4 != 0;  // 75 inside the image
+    map.stars.push_back(p);
+  }
+  const double limit = ReferenceMagLimit(map, 7, 2.0);
+  int kept_in_image = 0;
+  for (const PredictedStar& p : map.stars) kept_in_image += p.in_image && p.mag <= limit;
+  EXPECT_EQ(kept_in_image, 30);
+  EXPECT_EQ(ReferenceKeep(7, 2.0), 30u);
+  EXPECT_EQ(ReferenceKeep(40, 2.0), 80u);
 }
 
 TEST(SolveImage, MissingHintsNameTheHint) {

@@ -66,11 +66,18 @@ ObservedField SelectObservedField(const DetectionResult& detection,
 void ApplyImageCircle(const ObservedField& field, Intrinsics* intrinsics);
 
 // The automatic reference magnitude limit (SolveOptions::reference_density_factor): the
-// magnitude of the (factor x n_detected)-th brightest star of `map` inside the image, so the
-// reference star density is that multiple of the detected one; infinity when the map holds
-// fewer stars than that (the catalogue is the limit) or the factor is 0. Stars of equal
-// magnitude at the cut are all kept.
+// magnitude of the ReferenceKeep-th brightest star of `map` inside the image, so the reference
+// star density is that multiple of the detected one; infinity when the map holds fewer stars
+// than that (the catalogue is the limit) or the factor is 0. Stars of equal magnitude at the
+// cut are all kept.
 double ReferenceMagLimit(const PredictedMap& map, int n_detected, double factor);
+// How many of the brightest catalogue stars in the image ReferenceMagLimit keeps: factor x
+// n_detected, and at least kMinReferenceStars (factor > 0). A frame of few detections is not
+// its field's brightest few catalogue stars (vignetting, colour, a sensor's own response): a
+// simulated star-tracker frame's 7 stars, once its two edge hot pixels were rejected, were not
+// among the 14 brightest of the 35 in its image, and no reference quad matched.
+inline constexpr size_t kMinReferenceStars = 30;
+size_t ReferenceKeep(int n_detected, double factor);
 
 // `map` without the stars fainter than mag_max (summary counts updated).
 void LimitPredictedMap(double mag_max, PredictedMap* map);
