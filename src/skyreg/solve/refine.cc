@@ -246,13 +246,13 @@ PredictedMap PredictThroughSolution(const Catalog& catalog,
 
 // WholeCatalogueMagLimit (stages.h) of the map PredictThroughSolution gives of the whole
 // catalogue (options.mag_max infinite).
-double WholeCatalogueMagLimit(const Catalog& catalog,
-                              const SkyFrame& world,
-                              const SolveResult& solution,
-                              PredictedMapOptions options,
-                              int n_detected,
-                              double factor) {
-  return skyreg::WholeCatalogueMagLimit(
+double SolutionMagLimit(const Catalog& catalog,
+                        const SkyFrame& world,
+                        const SolveResult& solution,
+                        PredictedMapOptions options,
+                        int n_detected,
+                        double factor) {
+  return WholeCatalogueMagLimit(
       catalog.Info().mag_max,
       [&](double mag_max) {
         options.mag_max = mag_max;
@@ -470,7 +470,7 @@ void GrowFromCentre(const ObservedField& field,
   if (!std::isfinite(map_options.mag_max)) {
     int usable = 0;
     for (char u : field.usable) usable += u;
-    map_options.mag_max = WholeCatalogueMagLimit(catalog, world, *result, map_options, usable,
+    map_options.mag_max = SolutionMagLimit(catalog, world, *result, map_options, usable,
                                                  2.0 * options.reference_density_factor);
   }
   CameraFitOptions fit_options;
@@ -720,7 +720,7 @@ void RefineSolution(const ObservedField& field,
       // and counts.
       int usable = 0;
       for (char u : field.usable) usable += u;
-      fine_options.mag_max = WholeCatalogueMagLimit(catalog, world, *result, fine_options, usable,
+      fine_options.mag_max = SolutionMagLimit(catalog, world, *result, fine_options, usable,
                                                     2.0 * options.reference_density_factor);
     }
     fine_map = PredictThroughSolution(catalog, world, *result, fine_options);
